@@ -1,8 +1,19 @@
-"""Subcommands beyond `urdf` and `info`, each importing its module lazily."""
+"""Subcommands beyond `urdf` and `info`; each module registers its own and imports lazily."""
 from __future__ import annotations
 
 import argparse
+import importlib
+
+# Modules that define `add_commands(subparsers)`.
+COMMAND_MODULES = ("cobot7_env.reproduce", "cobot7_env.fmu_tools")
 
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
-    pass
+    for name in COMMAND_MODULES:
+        try:
+            module = importlib.import_module(name)
+        except ModuleNotFoundError as exc:
+            if exc.name != name:
+                raise
+            continue
+        module.add_commands(sub)
