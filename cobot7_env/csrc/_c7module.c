@@ -1,0 +1,350 @@
+/*
+ * _c7module.c - CPython bindings of the cobot7 dynamics core (c7dyn.c), module cobot7_env._c7.
+ *
+ * Every function takes the flat parameter vector (Model.c_params(), C7_NPARAMS float64) first,
+ * then its inputs, then caller-supplied output buffers, and returns the output object(s).
+ * Arguments are any objects exporting a C-contiguous float64 buffer (e.g. numpy arrays of
+ * dtype float64); no numpy headers are needed. Only the total number of values is checked
+ * here (the Python layer in dynamics.py checks shapes). Errors:
+ *   TypeError    an argument is not a C-contiguous float64 buffer, or an output is read-only;
+ *   ValueError   wrong number of values, or a non-finite q, qd, qdd, tau or dt;
+ *   RuntimeError the mass matrix is not positive definite (forward dynamics, RK4).
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+
+#include <math.h>
+#include <string.h>
+
+#include "c7dyn.h"
+
+enum { ARG_PARAMS = 0, ARG_IN = 1, ARG_OUT = 2 };
+
+typedef struct {
+    const char *name;
+    Py_ssize_t n;     /* number of float64 values */
+    int kind;         /* ARG_PARAMS: no finiteness check; ARG_IN: must be finite; ARG_OUT */
+} argspec;
+
+static int is_float64_format(const char *fmt)
+{
+    return fmt == NULL || strcmp(fmt, "d") == 0 || strcmp(fmt, "@d") == 0 ||
+           strcmp(fmt, "=d") == 0;
+}
+
+static void release_all(Py_buffer *views, int n)
+{
+    int i;
+    for (i = 0; i < n; ++i) {
+        PyBuffer_Release(&views[i]);
+    }
+}
+
+/* Acquire the buffers of args[0..nspec-1]; on failure set an exception, release what was
+ * acquired and return -1. */
+static int acquire(const char *fname, PyObject *const *args, Py_ssize_t nargs,
+                   const argspec *spec, int nspec, Py_buffer *views)
+{
+    int i;
+    if (nargs != nspec) {
+        PyErr_Format(PyExc_TypeError, "%s() takes exactly %d arguments (%zd given)", fname,
+                     nspec, nargs);
+        return -1;
+    }
+    for (i = 0; i < nspec; ++i) {
+        int flags = PyBUF_C_CONTIGUOUS | PyBUF_FORMAT;
+        Py_buffer *v = &views[i];
+        const double *x;
+        Py_ssize_t k;
+        if (spec[i].kind == ARG_OUT) {
+            flags |= PyBUF_WRITABLE;
+        }
+        if (PyObject_GetBuffer(args[i], v, flags) < 0) {
+            PyErr_Clear();
+            PyErr_Format(PyExc_TypeError,
+                         "%s(): %s must be a %sC-contiguous float64 buffer (e.g. a numpy "
+                         "float64 array), got %.100s",
+                         fname, spec[i].name, spec[i].kind == ARG_OUT ? "writable " : "",
+                         Py_TYPE(args[i])->tp_name);
+            release_all(views, i);
+            return -1;
+        }
+        if (!is_float64_format(v->format) || v->itemsize != (Py_ssize_t)sizeof(double)) {
+            PyErr_Format(PyExc_TypeError, "%s(): %s must have dtype float64 (format 'd'), "
+                         "got format '%s'", fname, spec[i].name, v->format ? v->format : "B");
+            release_all(views, i + 1);
+            return -1;
+        }
+        if (v->len != spec[i].n * (Py_ssize_t)sizeof(double)) {
+            PyErr_Format(PyExc_ValueError, "%s(): %s must hold %zd float64 values, got %zd",
+                         fname, spec[i].name, spec[i].n, v->len / (Py_ssize_t)sizeof(double));
+            release_all(views, i + 1);
+            return -1;
+        }
+        if (spec[i].kind == ARG_IN) {
+            x = (const double *)v->buf;
+            for (k = 0; k < spec[i].n; ++k) {
+                if (!isfinite(x[k])) {
+                    PyObject *val = PyFloat_FromDouble(x[k]);
+                    PyErr_Format(PyExc_ValueError, "%s(): %s[%zd] is not finite (%R)", fname,
+                                 spec[i].name, k, val);
+                    Py_XDECREF(val);
+                    release_all(views, i + 1);
+                    return -1;
+                }
+            }
+        }
+    }
+    return 0;
+}
+
+static int check_rc(const char *fname, int rc)
+{
+    if (rc == C7_OK) {
+        return 0;
+    }
+    if (rc == C7_ERR_NOT_PD) {
+        PyErr_Format(PyExc_RuntimeError, "%s(): the mass matrix is not positive definite "
+                     "(Cholesky failed)", fname);
+    } else {
+        PyErr_Format(PyExc_RuntimeError, "%s(): c7dyn error code %d", fname, rc);
+    }
+    return -1;
+}
+
+#define P(i) ((const double *)views[i].buf)
+#define W(i) ((double *)views[i].buf)
+#define NSPEC(s) ((int)(sizeof(s) / sizeof((s)[0])))
+
+/* Boilerplate for a function whose last argument is its single output. */
+#define RETURN_OUT(fname, call)                                  \
+    do {                                                         \
+        int rc_ = (call);                                        \
+        PyObject *out_ = args[nspec - 1];                        \
+        release_all(views, nspec);                               \
+        if (check_rc(fname, rc_) < 0) {                          \
+            return NULL;                                         \
+        }                                                        \
+        Py_INCREF(out_);                                         \
+        return out_;                                             \
+    } while (0)
+
+static const argspec SPEC_Q[] = {
+    {"params", C7_NPARAMS, ARG_PARAMS}, {"q", C7_NJ, ARG_IN}, {"out", 0, ARG_OUT}};
+
+static PyObject *py_q_out(const char *fname, PyObject *const *args, Py_ssize_t nargs,
+                          Py_ssize_t nout, int (*fn)(const double *, const double *, double *))
+{
+    argspec spec[3];
+    Py_buffer views[3];
+    const int nspec = 3;
+    memcpy(spec, SPEC_Q, sizeof spec);
+    spec[2].n = nout;
+    if (acquire(fname, args, nargs, spec, nspec, views) < 0) {
+        return NULL;
+    }
+    RETURN_OUT(fname, fn(P(0), P(1), W(2)));
+}
+
+PyDoc_STRVAR(frames_doc, "frames(params, q, out) -> out\n\nout (8x4x4): T_k^0(q), k = 0..7, eqs. (1)-(2).");
+static PyObject *py_frames(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    (void)self;
+    return py_q_out("frames", args, nargs, 8 * 16, c7_frames);
+}
+
+PyDoc_STRVAR(fk_doc, "fk(params, q, out) -> out\n\nout (4x4): pose of frame 7.");
+static PyObject *py_fk(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    (void)self;
+    return py_q_out("fk", args, nargs, 16, c7_fk);
+}
+
+PyDoc_STRVAR(jacobian_doc, "jacobian(params, q, out) -> out\n\nout (6x7): [J_T; J_R] of the frame-7 origin, eqs. (6)-(7).");
+static PyObject *py_jacobian(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    (void)self;
+    return py_q_out("jacobian", args, nargs, 6 * C7_NJ, c7_jacobian);
+}
+
+PyDoc_STRVAR(mass_matrix_doc, "mass_matrix(params, q, out) -> out\n\nout (7x7): M(q), eq. (21).");
+static PyObject *py_mass_matrix(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    (void)self;
+    return py_q_out("mass_matrix", args, nargs, C7_NJ * C7_NJ, c7_mass_matrix);
+}
+
+PyDoc_STRVAR(gravity_doc, "gravity(params, q, out) -> out\n\nout (7): g(q), eq. (22).");
+static PyObject *py_gravity(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    (void)self;
+    return py_q_out("gravity", args, nargs, C7_NJ, c7_gravity);
+}
+
+PyDoc_STRVAR(coriolis_doc, "coriolis(params, q, qd, out) -> out\n\nout (7x7): C(q, qd), eq. (23).");
+static PyObject *py_coriolis(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    static const argspec spec[] = {{"params", C7_NPARAMS, ARG_PARAMS}, {"q", C7_NJ, ARG_IN},
+                                   {"qd", C7_NJ, ARG_IN}, {"out", C7_NJ * C7_NJ, ARG_OUT}};
+    const int nspec = NSPEC(spec);
+    Py_buffer views[NSPEC(spec)];
+    (void)self;
+    if (acquire("coriolis", args, nargs, spec, nspec, views) < 0) {
+        return NULL;
+    }
+    RETURN_OUT("coriolis", c7_coriolis(P(0), P(1), P(2), W(3)));
+}
+
+PyDoc_STRVAR(rnea_doc, "rnea(params, q, qd, qdd, out) -> out\n\nout (7): tau = M qdd + C qd + g + b*qd (recursive Newton-Euler).");
+static PyObject *py_rnea(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    static const argspec spec[] = {{"params", C7_NPARAMS, ARG_PARAMS}, {"q", C7_NJ, ARG_IN},
+                                   {"qd", C7_NJ, ARG_IN}, {"qdd", C7_NJ, ARG_IN},
+                                   {"out", C7_NJ, ARG_OUT}};
+    const int nspec = NSPEC(spec);
+    Py_buffer views[NSPEC(spec)];
+    (void)self;
+    if (acquire("rnea", args, nargs, spec, nspec, views) < 0) {
+        return NULL;
+    }
+    RETURN_OUT("rnea", c7_rnea(P(0), P(1), P(2), P(3), W(4)));
+}
+
+PyDoc_STRVAR(forward_dynamics_doc, "forward_dynamics(params, q, qd, tau, out) -> out\n\nout (7): qdd = M^-1 (tau - C qd - g - b*qd). RuntimeError if M is not positive definite.");
+static PyObject *py_forward_dynamics(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    static const argspec spec[] = {{"params", C7_NPARAMS, ARG_PARAMS}, {"q", C7_NJ, ARG_IN},
+                                   {"qd", C7_NJ, ARG_IN}, {"tau", C7_NJ, ARG_IN},
+                                   {"out", C7_NJ, ARG_OUT}};
+    const int nspec = NSPEC(spec);
+    Py_buffer views[NSPEC(spec)];
+    (void)self;
+    if (acquire("forward_dynamics", args, nargs, spec, nspec, views) < 0) {
+        return NULL;
+    }
+    RETURN_OUT("forward_dynamics", c7_forward_dynamics(P(0), P(1), P(2), P(3), W(4)));
+}
+
+PyDoc_STRVAR(rk4_step_doc, "rk4_step(params, q, qd, tau, dt, q_out, qd_out) -> (q_out, qd_out)\n\nOne RK4 step of the forward dynamics with constant tau; outputs may be q and qd.");
+static PyObject *py_rk4_step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    static const argspec spec[] = {{"params", C7_NPARAMS, ARG_PARAMS}, {"q", C7_NJ, ARG_IN},
+                                   {"qd", C7_NJ, ARG_IN}, {"tau", C7_NJ, ARG_IN}};
+    static const argspec ospec[] = {{"q_out", C7_NJ, ARG_OUT}, {"qd_out", C7_NJ, ARG_OUT}};
+    Py_buffer views[6];
+    double dt;
+    int rc;
+    (void)self;
+    if (nargs != 7) {
+        PyErr_Format(PyExc_TypeError, "rk4_step() takes exactly 7 arguments (%zd given)", nargs);
+        return NULL;
+    }
+    dt = PyFloat_AsDouble(args[4]);
+    if (dt == -1.0 && PyErr_Occurred()) {
+        PyErr_Clear();
+        PyErr_Format(PyExc_TypeError, "rk4_step(): dt must be a float, got %.100s",
+                     Py_TYPE(args[4])->tp_name);
+        return NULL;
+    }
+    if (!isfinite(dt)) {
+        PyErr_Format(PyExc_ValueError, "rk4_step(): dt is not finite (%R)", args[4]);
+        return NULL;
+    }
+    if (acquire("rk4_step", args, 4, spec, 4, views) < 0) {
+        return NULL;
+    }
+    if (acquire("rk4_step", args + 5, 2, ospec, 2, views + 4) < 0) {
+        release_all(views, 4);
+        return NULL;
+    }
+    rc = c7_rk4_step(P(0), P(1), P(2), P(3), dt, W(4), W(5));
+    release_all(views, 6);
+    if (check_rc("rk4_step", rc) < 0) {
+        return NULL;
+    }
+    return PyTuple_Pack(2, args[5], args[6]);
+}
+
+PyDoc_STRVAR(kinetic_energy_doc, "kinetic_energy(params, q, qd) -> float\n\n1/2 qd^T M(q) qd, J.");
+static PyObject *py_kinetic_energy(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    static const argspec spec[] = {{"params", C7_NPARAMS, ARG_PARAMS}, {"q", C7_NJ, ARG_IN},
+                                   {"qd", C7_NJ, ARG_IN}};
+    Py_buffer views[3];
+    double T = 0.0;
+    int rc;
+    (void)self;
+    if (acquire("kinetic_energy", args, nargs, spec, 3, views) < 0) {
+        return NULL;
+    }
+    rc = c7_kinetic_energy(P(0), P(1), P(2), &T);
+    release_all(views, 3);
+    if (check_rc("kinetic_energy", rc) < 0) {
+        return NULL;
+    }
+    return PyFloat_FromDouble(T);
+}
+
+PyDoc_STRVAR(potential_energy_doc, "potential_energy(params, q) -> float\n\n-sum_i m_i g0 . p_ci, J (zero at the base origin).");
+static PyObject *py_potential_energy(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    static const argspec spec[] = {{"params", C7_NPARAMS, ARG_PARAMS}, {"q", C7_NJ, ARG_IN}};
+    Py_buffer views[2];
+    double V = 0.0;
+    int rc;
+    (void)self;
+    if (acquire("potential_energy", args, nargs, spec, 2, views) < 0) {
+        return NULL;
+    }
+    rc = c7_potential_energy(P(0), P(1), &V);
+    release_all(views, 2);
+    if (check_rc("potential_energy", rc) < 0) {
+        return NULL;
+    }
+    return PyFloat_FromDouble(V);
+}
+
+#define METHOD(name) {#name, (PyCFunction)(void (*)(void))py_##name, METH_FASTCALL, name##_doc}
+
+static PyMethodDef c7_methods[] = {
+    METHOD(frames),
+    METHOD(fk),
+    METHOD(jacobian),
+    METHOD(mass_matrix),
+    METHOD(gravity),
+    METHOD(coriolis),
+    METHOD(rnea),
+    METHOD(forward_dynamics),
+    METHOD(rk4_step),
+    METHOD(kinetic_energy),
+    METHOD(potential_energy),
+    {NULL, NULL, 0, NULL}};
+
+PyDoc_STRVAR(module_doc,
+             "cobot7 dynamics core (csrc/c7dyn.c). Functions take (params, inputs..., outputs...)\n"
+             "with C-contiguous float64 buffers; see cobot7_env.dynamics for the checked API.");
+
+static struct PyModuleDef c7_module = {PyModuleDef_HEAD_INIT, "_c7", module_doc, 0, c7_methods,
+                                       NULL, NULL, NULL, NULL};
+
+PyMODINIT_FUNC PyInit__c7(void)
+{
+    PyObject *m = PyModule_Create(&c7_module);
+    if (m == NULL) {
+        return NULL;
+    }
+    if (PyModule_AddIntConstant(m, "NJ", C7_NJ) < 0 ||
+        PyModule_AddIntConstant(m, "NPARAMS", C7_NPARAMS) < 0 ||
+        PyModule_AddIntConstant(m, "P_D", C7_P_D) < 0 ||
+        PyModule_AddIntConstant(m, "P_A", C7_P_A) < 0 ||
+        PyModule_AddIntConstant(m, "P_ALPHA", C7_P_ALPHA) < 0 ||
+        PyModule_AddIntConstant(m, "P_MASS", C7_P_MASS) < 0 ||
+        PyModule_AddIntConstant(m, "P_COM", C7_P_COM) < 0 ||
+        PyModule_AddIntConstant(m, "P_INERTIA", C7_P_INERTIA) < 0 ||
+        PyModule_AddIntConstant(m, "P_GRAVITY", C7_P_GRAVITY) < 0 ||
+        PyModule_AddIntConstant(m, "P_DAMPING", C7_P_DAMPING) < 0) {
+        Py_DECREF(m);
+        return NULL;
+    }
+    return m;
+}

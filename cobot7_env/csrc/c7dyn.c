@@ -1,0 +1,573 @@
+/*
+ * c7dyn.c - rigid-body kinematics and dynamics of the cobot7 7-DOF arm (see c7dyn.h).
+ *
+ * Plain C99, libc/libm only, no globals, reentrant. All quantities are expressed in the base
+ * frame 0 ("world"). Indices: frame f = 0..7; link l = 0..6 (the paper's link l+1) is attached
+ * to frame l+1 and is moved by joint l, whose axis is z_l (the z axis of frame l) through o_l.
+ */
+#include "c7dyn.h"
+
+#include <math.h>
+#include <string.h>
+
+typedef struct {
+    double R[8][9];   /* rotation of frame f, row-major */
+    double o[8][3];   /* origin of frame f */
+    double z[8][3];   /* z axis of frame f (third column of R) */
+    double pc[7][3];  /* centre of mass of link l */
+    double Ic[7][9];  /* inertia of link l about its centre of mass, world axes */
+} c7_kin;
+
+/* ---- small 3-vector / 3x3 helpers ------------------------------------------------------ */
+
+static void cross3(const double *a, const double *b, double *c)
+{
+    double c0 = a[1] * b[2] - a[2] * b[1];
+    double c1 = a[2] * b[0] - a[0] * b[2];
+    double c2 = a[0] * b[1] - a[1] * b[0];
+    c[0] = c0;
+    c[1] = c1;
+    c[2] = c2;
+}
+
+static double dot3(const double *a, const double *b)
+{
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+}
+
+static void sub3(const double *a, const double *b, double *c)
+{
+    c[0] = a[0] - b[0];
+    c[1] = a[1] - b[1];
+    c[2] = a[2] - b[2];
+}
+
+/* c = A b, A 3x3 row-major */
+static void matvec3(const double *A, const double *b, double *c)
+{
+    double c0 = A[0] * b[0] + A[1] * b[1] + A[2] * b[2];
+    double c1 = A[3] * b[0] + A[4] * b[1] + A[5] * b[2];
+    double c2 = A[6] * b[0] + A[7] * b[1] + A[8] * b[2];
+    c[0] = c0;
+    c[1] = c1;
+    c[2] = c2;
+}
+
+/* C = A B, 3x3 row-major, C must not alias A or B */
+static void matmul3(const double *A, const double *B, double *C)
+{
+    int i, j;
+    for (i = 0; i < 3; ++i) {
+        for (j = 0; j < 3; ++j) {
+            C[3 * i + j] = A[3 * i] * B[j] + A[3 * i + 1] * B[3 + j] + A[3 * i + 2] * B[6 + j];
+        }
+    }
+}
+
+/* I += m (r.r E - r r^T), the parallel-axis shift of a mass m at offset r */
+static void add_shift(double *I, double m, const double *r)
+{
+    double rr = dot3(r, r);
+    int i, j;
+    for (i = 0; i < 3; ++i) {
+        for (j = 0; j < 3; ++j) {
+            I[3 * i + j] += m * ((i == j ? rr : 0.0) - r[i] * r[j]);
+        }
+    }
+}
+
+/* ---- forward kinematics ------------------------------------------------------------------ */
+
+/* Frames (eqs. 1-2), and each link's centre of mass and world-axes inertia. */
+static void kinematics(const double *p, const double *q, c7_kin *K)
+{
+    int f, l, i, j, k;
+
+    memset(K->R[0], 0, 9 * sizeof(double));
+    K->R[0][0] = K->R[0][4] = K->R[0][8] = 1.0;
+    K->o[0][0] = K->o[0][1] = K->o[0][2] = 0.0;
+    K->z[0][0] = 0.0;
+    K->z[0][1] = 0.0;
+    K->z[0][2] = 1.0;
+    for (f = 1; f <= C7_NJ; ++f) {
+        double ct = cos(q[f - 1]), st = sin(q[f - 1]);
+        double ca = cos(p[C7_P_ALPHA + f - 1]), sa = sin(p[C7_P_ALPHA + f - 1]);
+        double a = p[C7_P_A + f - 1], d = p[C7_P_D + f - 1];
+        double A[9];
+        double t[3], rt[3];
+        A[0] = ct;  A[1] = -st * ca; A[2] = st * sa;
+        A[3] = st;  A[4] = ct * ca;  A[5] = -ct * sa;
+        A[6] = 0.0; A[7] = sa;       A[8] = ca;
+        t[0] = a * ct;
+        t[1] = a * st;
+        t[2] = d;
+        matmul3(K->R[f - 1], A, K->R[f]);
+        matvec3(K->R[f - 1], t, rt);
+        K->o[f][0] = K->o[f - 1][0] + rt[0];
+        K->o[f][1] = K->o[f - 1][1] + rt[1];
+        K->o[f][2] = K->o[f - 1][2] + rt[2];
+        K->z[f][0] = K->R[f][2];
+        K->z[f][1] = K->R[f][5];
+        K->z[f][2] = K->R[f][8];
+    }
+    for (l = 0; l < C7_NJ; ++l) {
+        const double *R = K->R[l + 1];
+        const double *I = p + C7_P_INERTIA + 9 * l;
+        double RI[9], rc[3];
+        matvec3(R, p + C7_P_COM + 3 * l, rc);
+        K->pc[l][0] = K->o[l + 1][0] + rc[0];
+        K->pc[l][1] = K->o[l + 1][1] + rc[1];
+        K->pc[l][2] = K->o[l + 1][2] + rc[2];
+        matmul3(R, I, RI);
+        for (i = 0; i < 3; ++i) {       /* Ic = R I R^T */
+            for (j = 0; j < 3; ++j) {
+                double s = 0.0;
+                for (k = 0; k < 3; ++k) {
+                    s += RI[3 * i + k] * R[3 * j + k];
+                }
+                K->Ic[l][3 * i + j] = s;
+            }
+        }
+    }
+}
+
+/* Composite bodies: mc[l], cc[l], Icc[l] = mass, centre of mass and inertia (about cc[l],
+ * world axes) of links l..6. Index 7 is the empty body. Icc may be NULL. */
+static void composite(const double *p, const c7_kin *K, double *mc, double (*cc)[3],
+                      double (*Icc)[9])
+{
+    int l, i;
+    mc[C7_NJ] = 0.0;
+    cc[C7_NJ][0] = cc[C7_NJ][1] = cc[C7_NJ][2] = 0.0;
+    if (Icc) {
+        memset(Icc[C7_NJ], 0, 9 * sizeof(double));
+    }
+    for (l = C7_NJ - 1; l >= 0; --l) {
+        double m = p[C7_P_MASS + l];
+        mc[l] = m + mc[l + 1];
+        for (i = 0; i < 3; ++i) {
+            cc[l][i] = mc[l] != 0.0 ? (m * K->pc[l][i] + mc[l + 1] * cc[l + 1][i]) / mc[l]
+                                    : K->pc[l][i];
+        }
+        if (Icc) {
+            double r[3];
+            for (i = 0; i < 9; ++i) {
+                Icc[l][i] = K->Ic[l][i] + Icc[l + 1][i];
+            }
+            sub3(K->pc[l], cc[l], r);
+            add_shift(Icc[l], m, r);
+            sub3(cc[l + 1], cc[l], r);
+            add_shift(Icc[l], mc[l + 1], r);
+        }
+    }
+}
+
+/* ---- dynamics kernels on precomputed kinematics ------------------------------------------- */
+
+/* Composite-rigid-body algorithm. Column j: the bodies j..6 turning about z_j at unit rate have
+ * linear momentum h = mc (z_j x (cc - o_j)) and angular momentum about cc Icc z_j; M_ij is that
+ * momentum's moment about o_i projected on z_i (i <= j). Equals eq. (21). */
+static void crba_k(const double *p, const c7_kin *K, double *M)
+{
+    double mc[C7_NJ + 1], cc[C7_NJ + 1][3], Icc[C7_NJ + 1][9];
+    int i, j;
+    composite(p, K, mc, cc, Icc);
+    for (j = 0; j < C7_NJ; ++j) {
+        double r[3], h[3], L[3];
+        sub3(cc[j], K->o[j], r);
+        cross3(K->z[j], r, h);
+        h[0] *= mc[j];
+        h[1] *= mc[j];
+        h[2] *= mc[j];
+        matvec3(Icc[j], K->z[j], L);
+        for (i = 0; i <= j; ++i) {
+            double ri[3], n[3];
+            sub3(cc[j], K->o[i], ri);
+            cross3(ri, h, n);
+            n[0] += L[0];
+            n[1] += L[1];
+            n[2] += L[2];
+            M[C7_NJ * i + j] = dot3(K->z[i], n);
+            M[C7_NJ * j + i] = M[C7_NJ * i + j];
+        }
+    }
+}
+
+/* Recursive Newton-Euler in world coordinates; gravity enters as a base acceleration -g0.
+ * If with_gravity is 0 the gravity term is left out. Adds b .* qd. */
+static void rnea_k(const double *p, const c7_kin *K, const double *qd, const double *qdd,
+                   int with_gravity, double *tau)
+{
+    double F[C7_NJ][3], N[C7_NJ][3];
+    double w[3] = {0.0, 0.0, 0.0}, wd[3] = {0.0, 0.0, 0.0}, ao[3];
+    double fn[3] = {0.0, 0.0, 0.0}, nn[3] = {0.0, 0.0, 0.0};
+    int f, l, i;
+    const double *g0 = p + C7_P_GRAVITY;
+
+    for (i = 0; i < 3; ++i) {
+        ao[i] = with_gravity ? -g0[i] : 0.0;
+    }
+    for (f = 1; f <= C7_NJ; ++f) {
+        const double *z = K->z[f - 1];
+        double wz[3], d[3], t[3], t2[3], rc[3], ac[3], Iw[3];
+        l = f - 1;
+        /* wd = wd_prev + z qdd + w_prev x z qd ; w = w_prev + z qd */
+        cross3(w, z, wz);
+        for (i = 0; i < 3; ++i) {
+            wd[i] += z[i] * qdd[l] + wz[i] * qd[l];
+            w[i] += z[i] * qd[l];
+        }
+        /* origin acceleration */
+        sub3(K->o[f], K->o[f - 1], d);
+        cross3(wd, d, t);
+        cross3(w, d, t2);
+        cross3(w, t2, t2);
+        for (i = 0; i < 3; ++i) {
+            ao[i] += t[i] + t2[i];
+        }
+        /* centre-of-mass acceleration */
+        sub3(K->pc[l], K->o[f], rc);
+        cross3(wd, rc, t);
+        cross3(w, rc, t2);
+        cross3(w, t2, t2);
+        for (i = 0; i < 3; ++i) {
+            ac[i] = ao[i] + t[i] + t2[i];
+            F[l][i] = p[C7_P_MASS + l] * ac[i];
+        }
+        /* Euler: N = Ic wd + w x Ic w */
+        matvec3(K->Ic[l], wd, N[l]);
+        matvec3(K->Ic[l], w, Iw);
+        cross3(w, Iw, t);
+        for (i = 0; i < 3; ++i) {
+            N[l][i] += t[i];
+        }
+    }
+    /* backward: force f and moment n about o_{f-1} transmitted through joint f-1 */
+    for (f = C7_NJ; f >= 1; --f) {
+        double r[3], d[3], t[3], t2[3], nl[3];
+        l = f - 1;
+        sub3(K->pc[l], K->o[f - 1], r);
+        sub3(K->o[f], K->o[f - 1], d);
+        cross3(r, F[l], t);
+        cross3(d, fn, t2);
+        for (i = 0; i < 3; ++i) {
+            nl[i] = N[l][i] + t[i] + nn[i] + t2[i];
+            fn[i] += F[l][i];
+            nn[i] = nl[i];
+        }
+        tau[l] = dot3(K->z[f - 1], nl) + p[C7_P_DAMPING + l] * qd[l];
+    }
+}
+
+/* Solve A x = b for symmetric positive definite 7x7 A by Cholesky; x may alias b. */
+static int chol_solve7(const double *A, const double *b, double *x)
+{
+    double L[C7_NJ][C7_NJ], y[C7_NJ];
+    int i, j, k;
+    for (j = 0; j < C7_NJ; ++j) {
+        double s = A[C7_NJ * j + j];
+        for (k = 0; k < j; ++k) {
+            s -= L[j][k] * L[j][k];
+        }
+        if (!(s > 0.0) || !isfinite(s)) {
+            return C7_ERR_NOT_PD;
+        }
+        L[j][j] = sqrt(s);
+        for (i = j + 1; i < C7_NJ; ++i) {
+            double t = A[C7_NJ * i + j];
+            for (k = 0; k < j; ++k) {
+                t -= L[i][k] * L[j][k];
+            }
+            L[i][j] = t / L[j][j];
+        }
+    }
+    for (i = 0; i < C7_NJ; ++i) {
+        double t = b[i];
+        for (k = 0; k < i; ++k) {
+            t -= L[i][k] * y[k];
+        }
+        y[i] = t / L[i][i];
+    }
+    for (i = C7_NJ - 1; i >= 0; --i) {
+        double t = y[i];
+        for (k = i + 1; k < C7_NJ; ++k) {
+            t -= L[k][i] * x[k];
+        }
+        x[i] = t / L[i][i];
+    }
+    return C7_OK;
+}
+
+static int fd_q(const double *p, const double *q, const double *qd, const double *tau,
+                double *qdd)
+{
+    c7_kin K;
+    double M[C7_NJ * C7_NJ], bias[C7_NJ], zero[C7_NJ] = {0.0};
+    int i;
+    kinematics(p, q, &K);
+    crba_k(p, &K, M);
+    rnea_k(p, &K, qd, zero, 1, bias);
+    for (i = 0; i < C7_NJ; ++i) {
+        bias[i] = tau[i] - bias[i];
+    }
+    return chol_solve7(M, bias, qdd);
+}
+
+/* ---- public API ---------------------------------------------------------------------------- */
+
+int c7_frames(const double *p, const double *q, double *T)
+{
+    c7_kin K;
+    int f, i;
+    if (!p || !q || !T) {
+        return C7_ERR_NULL;
+    }
+    kinematics(p, q, &K);
+    for (f = 0; f <= C7_NJ; ++f) {
+        double *Tf = T + 16 * f;
+        for (i = 0; i < 3; ++i) {
+            Tf[4 * i + 0] = K.R[f][3 * i + 0];
+            Tf[4 * i + 1] = K.R[f][3 * i + 1];
+            Tf[4 * i + 2] = K.R[f][3 * i + 2];
+            Tf[4 * i + 3] = K.o[f][i];
+        }
+        Tf[12] = Tf[13] = Tf[14] = 0.0;
+        Tf[15] = 1.0;
+    }
+    return C7_OK;
+}
+
+int c7_fk(const double *p, const double *q, double *T7)
+{
+    double T[8 * 16];
+    int rc = c7_frames(p, q, T7 ? T : NULL);
+    if (rc == C7_OK) {
+        memcpy(T7, T + 16 * C7_NJ, 16 * sizeof(double));
+    }
+    return rc;
+}
+
+int c7_jacobian(const double *p, const double *q, double *J)
+{
+    c7_kin K;
+    int j, i;
+    if (!p || !q || !J) {
+        return C7_ERR_NULL;
+    }
+    kinematics(p, q, &K);
+    for (j = 0; j < C7_NJ; ++j) {
+        double r[3], v[3];
+        sub3(K.o[C7_NJ], K.o[j], r);
+        cross3(K.z[j], r, v);
+        for (i = 0; i < 3; ++i) {
+            J[C7_NJ * i + j] = v[i];
+            J[C7_NJ * (i + 3) + j] = K.z[j][i];
+        }
+    }
+    return C7_OK;
+}
+
+int c7_mass_matrix(const double *p, const double *q, double *M)
+{
+    c7_kin K;
+    if (!p || !q || !M) {
+        return C7_ERR_NULL;
+    }
+    kinematics(p, q, &K);
+    crba_k(p, &K, M);
+    return C7_OK;
+}
+
+int c7_gravity(const double *p, const double *q, double *g)
+{
+    c7_kin K;
+    double mc[C7_NJ + 1], cc[C7_NJ + 1][3];
+    const double *g0;
+    int i;
+    if (!p || !q || !g) {
+        return C7_ERR_NULL;
+    }
+    g0 = p + C7_P_GRAVITY;
+    kinematics(p, q, &K);
+    composite(p, &K, mc, cc, NULL);
+    /* g_i = -sum_{l>=i} m_l (z_i x (p_cl - o_i)) . g0 = -mc_i (z_i x (cc_i - o_i)) . g0 */
+    for (i = 0; i < C7_NJ; ++i) {
+        double r[3], v[3];
+        sub3(cc[i], K.o[i], r);
+        cross3(K.z[i], r, v);
+        g[i] = -mc[i] * dot3(v, g0);
+    }
+    return C7_OK;
+}
+
+/* Per link l: C += m Jv^T Jdot_v + Jw^T (Ic Jdot_w + B(w) Jw), B(w) = 1/2([w]x Ic - Ic [w]x -
+ * [Ic w]x), with Jv, Jw the link's centre-of-mass Jacobian, w = Jw qd and Jdot along qd. */
+int c7_coriolis(const double *p, const double *q, const double *qd, double *C)
+{
+    c7_kin K;
+    double W[C7_NJ + 1][3], V[C7_NJ + 1][3], zd[C7_NJ][3];
+    double Jv[C7_NJ][3], Jdv[C7_NJ][3], a[C7_NJ][3];
+    int f, l, i, j;
+    if (!p || !q || !qd || !C) {
+        return C7_ERR_NULL;
+    }
+    kinematics(p, q, &K);
+    /* angular velocity W[f] and origin velocity V[f] of frame f; zd[j] = d z_j / dt */
+    W[0][0] = W[0][1] = W[0][2] = 0.0;
+    V[0][0] = V[0][1] = V[0][2] = 0.0;
+    for (f = 1; f <= C7_NJ; ++f) {
+        double d[3], t[3];
+        for (i = 0; i < 3; ++i) {
+            W[f][i] = W[f - 1][i] + K.z[f - 1][i] * qd[f - 1];
+        }
+        sub3(K.o[f], K.o[f - 1], d);
+        cross3(W[f], d, t);
+        for (i = 0; i < 3; ++i) {
+            V[f][i] = V[f - 1][i] + t[i];
+        }
+    }
+    for (j = 0; j < C7_NJ; ++j) {
+        cross3(W[j], K.z[j], zd[j]);
+    }
+    memset(C, 0, C7_NJ * C7_NJ * sizeof(double));
+    for (l = 0; l < C7_NJ; ++l) {
+        const double m = p[C7_P_MASS + l];
+        const double *Ic = K.Ic[l];
+        const double *w = W[l + 1];
+        double vc[3], r[3], t[3], Iw[3];
+        sub3(K.pc[l], K.o[l + 1], r);
+        cross3(w, r, t);
+        for (i = 0; i < 3; ++i) {
+            vc[i] = V[l + 1][i] + t[i];
+        }
+        matvec3(Ic, w, Iw);
+        for (j = 0; j <= l; ++j) {
+            double dv[3], t1[3], t2[3], Iz[3], wz[3], Iwz[3], Izd[3], c1[3], c3[3];
+            /* Jv_j = z_j x (pc - o_j); Jdot_v_j = zd_j x (pc - o_j) + z_j x (vc - V_j) */
+            sub3(K.pc[l], K.o[j], r);
+            cross3(K.z[j], r, Jv[j]);
+            cross3(zd[j], r, t1);
+            sub3(vc, V[j], dv);
+            cross3(K.z[j], dv, t2);
+            for (i = 0; i < 3; ++i) {
+                Jdv[j][i] = t1[i] + t2[i];
+            }
+            /* a_j = Ic zd_j + 1/2 (w x Ic z_j - Ic (w x z_j) - (Ic w) x z_j) */
+            matvec3(Ic, K.z[j], Iz);
+            cross3(w, Iz, c1);
+            cross3(w, K.z[j], wz);
+            matvec3(Ic, wz, Iwz);
+            cross3(Iw, K.z[j], c3);
+            matvec3(Ic, zd[j], Izd);
+            for (i = 0; i < 3; ++i) {
+                a[j][i] = Izd[i] + 0.5 * (c1[i] - Iwz[i] - c3[i]);
+            }
+        }
+        for (i = 0; i <= l; ++i) {
+            for (j = 0; j <= l; ++j) {
+                C[C7_NJ * i + j] += m * dot3(Jv[i], Jdv[j]) + dot3(K.z[i], a[j]);
+            }
+        }
+    }
+    return C7_OK;
+}
+
+int c7_rnea(const double *p, const double *q, const double *qd, const double *qdd, double *tau)
+{
+    c7_kin K;
+    if (!p || !q || !qd || !qdd || !tau) {
+        return C7_ERR_NULL;
+    }
+    kinematics(p, q, &K);
+    rnea_k(p, &K, qd, qdd, 1, tau);
+    return C7_OK;
+}
+
+int c7_forward_dynamics(const double *p, const double *q, const double *qd, const double *tau,
+                        double *qdd)
+{
+    if (!p || !q || !qd || !tau || !qdd) {
+        return C7_ERR_NULL;
+    }
+    return fd_q(p, q, qd, tau, qdd);
+}
+
+int c7_rk4_step(const double *p, const double *q, const double *qd, const double *tau, double dt,
+                double *q_out, double *qd_out)
+{
+    double k1[C7_NJ], k2[C7_NJ], k3[C7_NJ], k4[C7_NJ];
+    double v2[C7_NJ], v3[C7_NJ], v4[C7_NJ], qs[C7_NJ];
+    double h = 0.5 * dt;
+    int i, rc;
+    if (!p || !q || !qd || !tau || !q_out || !qd_out) {
+        return C7_ERR_NULL;
+    }
+    /* velocity stages: v1 = qd, v2 = qd + h k1, v3 = qd + h k2, v4 = qd + dt k3 */
+    if ((rc = fd_q(p, q, qd, tau, k1)) != C7_OK) {
+        return rc;
+    }
+    for (i = 0; i < C7_NJ; ++i) {
+        qs[i] = q[i] + h * qd[i];
+        v2[i] = qd[i] + h * k1[i];
+    }
+    if ((rc = fd_q(p, qs, v2, tau, k2)) != C7_OK) {
+        return rc;
+    }
+    for (i = 0; i < C7_NJ; ++i) {
+        qs[i] = q[i] + h * v2[i];
+        v3[i] = qd[i] + h * k2[i];
+    }
+    if ((rc = fd_q(p, qs, v3, tau, k3)) != C7_OK) {
+        return rc;
+    }
+    for (i = 0; i < C7_NJ; ++i) {
+        qs[i] = q[i] + dt * v3[i];
+        v4[i] = qd[i] + dt * k3[i];
+    }
+    if ((rc = fd_q(p, qs, v4, tau, k4)) != C7_OK) {
+        return rc;
+    }
+    for (i = 0; i < C7_NJ; ++i) {
+        double qn = q[i] + dt / 6.0 * (qd[i] + 2.0 * v2[i] + 2.0 * v3[i] + v4[i]);
+        double vn = qd[i] + dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+        q_out[i] = qn;
+        qd_out[i] = vn;
+    }
+    return C7_OK;
+}
+
+int c7_kinetic_energy(const double *p, const double *q, const double *qd, double *T)
+{
+    double M[C7_NJ * C7_NJ];
+    double s = 0.0;
+    int i, j;
+    if (!p || !q || !qd || !T) {
+        return C7_ERR_NULL;
+    }
+    c7_mass_matrix(p, q, M);
+    for (i = 0; i < C7_NJ; ++i) {
+        double t = 0.0;
+        for (j = 0; j < C7_NJ; ++j) {
+            t += M[C7_NJ * i + j] * qd[j];
+        }
+        s += qd[i] * t;
+    }
+    *T = 0.5 * s;
+    return C7_OK;
+}
+
+int c7_potential_energy(const double *p, const double *q, double *V)
+{
+    c7_kin K;
+    double s = 0.0;
+    int l;
+    if (!p || !q || !V) {
+        return C7_ERR_NULL;
+    }
+    kinematics(p, q, &K);
+    for (l = 0; l < C7_NJ; ++l) {
+        s -= p[C7_P_MASS + l] * dot3(p + C7_P_GRAVITY, K.pc[l]);
+    }
+    *V = s;
+    return C7_OK;
+}

@@ -1,0 +1,90 @@
+/*
+ * c7dyn.h - rigid-body kinematics and dynamics of the cobot7 7-DOF arm.
+ *
+ * Plain C99, libc/libm only, no globals, reentrant: every function reads the flat parameter
+ * vector p and its inputs and writes caller-allocated outputs. All matrices are row-major
+ * double arrays. Every function returns C7_OK (0) on success and a nonzero C7_ERR_* code on
+ * error; outputs are unspecified after an error.
+ *
+ * Conventions (paper eqs. 1-2, 6-7, 20-23; shared/SPEC.md):
+ *   - standard DH, theta_i = q_i, frame 0 = base (z up), frame 7 = end effector E;
+ *   - link i (1..7) is rigidly attached to DH frame i and is moved by joint i, whose axis is
+ *     z_{i-1} through the origin O_{i-1};
+ *   - centres of mass and inertias are given in DH frame i, inertias about the centre of mass;
+ *   - the equation of motion is
+ *         M(q) qdd + C(q, qd) qd + g(q) + b .* qd = tau,
+ *     with b the viscous joint damping (p[C7_P_DAMPING..]). M is eq. (21), g is eq. (22) and
+ *     C is the Christoffel matrix of eq. (23). The damping term is NOT part of C or g; it
+ *     appears only in c7_rnea (inverse dynamics: the joint torque needed), and hence in
+ *     c7_forward_dynamics and c7_rk4_step.
+ *
+ * The parameter layout is the one Model.c_params() (cobot7_env/model.py) produces.
+ */
+#ifndef C7DYN_H
+#define C7DYN_H
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+#define C7_NJ 7                 /* number of joints / links */
+
+/* Offsets into the flat parameter vector p (doubles). */
+#define C7_P_D        0         /* d[7], m */
+#define C7_P_A        7         /* a[7], m */
+#define C7_P_ALPHA    14        /* alpha[7], rad */
+#define C7_P_MASS     21        /* mass[7], kg (payload merged into link 7) */
+#define C7_P_COM      28        /* com[7][3], m, in DH frame i */
+#define C7_P_INERTIA  49        /* inertia[7][3][3], kg m^2, about the COM, DH frame i axes */
+#define C7_P_GRAVITY  112       /* gravity[3], m/s^2, base frame */
+#define C7_P_DAMPING  115       /* damping[7], N m s/rad (viscous, tau_f = -b qd) */
+#define C7_NPARAMS    122       /* total length of p */
+
+/* Return codes. */
+#define C7_OK          0
+#define C7_ERR_NULL    1        /* a required pointer is NULL */
+#define C7_ERR_NOT_PD  2        /* the mass matrix is not positive definite (Cholesky failed) */
+
+/* T: 8x4x4, T[k] = T_k^0(q) for k = 0..7 (T_0 = I), eqs. (1)-(2). */
+int c7_frames(const double *p, const double *q, double *T);
+
+/* T7: 4x4, pose of frame 7 (the end effector). */
+int c7_fk(const double *p, const double *q, double *T7);
+
+/* J: 6x7 geometric Jacobian of the frame-7 origin, rows [J_T; J_R], eqs. (6)-(7). */
+int c7_jacobian(const double *p, const double *q, double *J);
+
+/* M: 7x7 joint-space mass matrix, eq. (21) (computed by the composite-rigid-body algorithm). */
+int c7_mass_matrix(const double *p, const double *q, double *M);
+
+/* g: 7 gravity torques, eq. (22): g = -sum_i m_i J_Ti^T g0. */
+int c7_gravity(const double *p, const double *q, double *g);
+
+/* C: 7x7 Christoffel Coriolis matrix of eq. (23) (Mdot - 2C skew-symmetric), computed exactly
+ * by the Christoffel-consistent factorisation of Echeandia & Wensing (2021). No damping. */
+int c7_coriolis(const double *p, const double *q, const double *qd, double *C);
+
+/* tau: 7, recursive Newton-Euler inverse dynamics including viscous damping:
+ * tau = M qdd + C qd + g + b .* qd. */
+int c7_rnea(const double *p, const double *q, const double *qd, const double *qdd, double *tau);
+
+/* qdd: 7, forward dynamics qdd = M^{-1} (tau - C qd - g - b .* qd) by Cholesky.
+ * Returns C7_ERR_NOT_PD when M is not positive definite. */
+int c7_forward_dynamics(const double *p, const double *q, const double *qd, const double *tau,
+                        double *qdd);
+
+/* One classical RK4 step of length dt of the forward dynamics with constant tau.
+ * q_out / qd_out may alias q / qd. */
+int c7_rk4_step(const double *p, const double *q, const double *qd, const double *tau, double dt,
+                double *q_out, double *qd_out);
+
+/* Kinetic energy 1/2 qd^T M qd (J) and potential energy V = -sum_i m_i g0 . p_ci (J, zero at
+ * the base origin), so that T + V is conserved in free, undamped motion. */
+int c7_kinetic_energy(const double *p, const double *q, const double *qd, double *T);
+int c7_potential_energy(const double *p, const double *q, double *V);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* C7DYN_H */

@@ -1,0 +1,228 @@
+"""`cobot7 reproduce`: the paper's two cases, kinematic and dynamic stage, figures and summary.
+
+Kinematic stage: CLIK (eq. 19, RK4 at 1 ms) along the SPEC section 4 path from the IK start.
+Dynamic stage: the CLIK joint path (q_d, qd_d, qdd_d) -> computed torque (eq. 25) at 1 kHz -> a
+plant (PyBullet, or the model's own dynamics by RK4, "ideal"; the FMU in `cobot7 cosim`).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from . import ik
+from . import kinematics as kin
+from .control import ComputedTorqueController
+from .model import N_JOINTS, Model
+from .plant import IdealPlant, PyBulletPlant
+from .trajectory import CASE_POINTS, SPEC_START_Q_DEG, TOOL_DOWN, paper_case
+
+CASES = ("circle", "line")
+PAPER_CLAIMS_M = {"kinematic": 1e-10, "dynamic": 1e-4}
+# The documented poorly centred start of the null-space experiment: Case 2's start moved along its
+# self-motion (the pose at A held) until joint 3 reaches -155 deg; see poorly_centred_start().
+POOR_START_Q3_DEG = -155.0
+# The obstacle experiment: a sphere beside the elbow's path of Case 2 (see obstacle_experiment()).
+OBSTACLE_RADIUS_M = 0.05
+
+
+def start_configuration(model: Model, case: str) -> np.ndarray:
+    """q(t0): the in-limit IK solution at A with the tool down, nearest the SPEC seed."""
+    return ik.solve_ik(model, CASE_POINTS[case][0], TOOL_DOWN, np.radians(SPEC_START_Q_DEG[case]))
+
+
+def orientation_error(eta_d: np.ndarray, eta: np.ndarray) -> np.ndarray:
+    """Per-sample rotation angle (rad) between desired and achieved orientation (geodesic)."""
+    Rd, R = kin.rotation_from_rpy(eta_d[..., 3:]), kin.rotation_from_rpy(eta[..., 3:])
+    c = (np.einsum("...ij,...ij->...", Rd, R) - 1.0) / 2.0
+    return np.arccos(np.clip(c, -1.0, 1.0))
+
+
+def pose_of(model: Model, Q: np.ndarray) -> np.ndarray:
+    T = kin.fk(model, Q)
+    return np.concatenate([T[:, :3, 3], kin.rpy_from_rotation(T[:, :3, :3], strict=False)], axis=1)
+
+
+def metrics(model: Model, t, Q, QD, eta_d, tau) -> dict:
+    """The summary.json figures of one run."""
+    eta = pose_of(model, Q)
+    pos_err = np.linalg.norm(eta[:, :3] - eta_d[:, :3], axis=1)
+    margin = np.minimum(Q - model.q_min, model.q_max - Q) / (model.q_max - model.q_min)
+    phi_final = ik.JointMidrange().value_and_gradient(model, Q[-1])[0]
+    return {
+        "max_position_error_m": float(pos_err.max()),
+        "rms_position_error_m": float(np.sqrt(np.mean(pos_err ** 2))),
+        "max_orientation_error_rad": float(orientation_error(eta_d, eta).max()),
+        "min_limit_margin": float(margin.min()),
+        "max_joint_speed_rad_s": float(np.abs(QD).max()),
+        "max_abs_torque_nm": [float(x) for x in np.abs(tau).max(axis=0)],
+        "objective_phi_final": float(phi_final),
+        "within_limits": bool(np.all((Q >= model.q_min) & (Q <= model.q_max))),
+    }
+
+
+def run_kinematic(model: Model, case: str, null_space: bool = True, q0=None, config=None) -> dict:
+    traj = paper_case(case)
+    q0 = start_configuration(model, case) if q0 is None else q0
+    config = config or ik.ClikConfig(null_space=null_space)
+    res = ik.clik(model, traj, q0, config)
+    # The torque this joint motion needs (inverse dynamics), for Fig. 5 and the summary.
+    from . import dynamics as dyn
+
+    tau = np.array([dyn.rnea(model, q, qd, qdd) for q, qd, qdd in zip(res.q, res.qd, res.qdd)])
+    return {"t": res.t, "q": res.q, "qd": res.qd, "qdd": res.qdd, "eta_d": res.eta_d,
+            "eta": res.eta, "tau": tau, "dls_active": res.dls_active}
+
+
+def run_dynamic(case: str, plant, null_space: bool = True, model: Model | None = None,
+                kinematic: dict | None = None, start_error_rad: float = 0.0) -> dict:
+    """Computed torque at 1 kHz on ``plant`` (any object with dt, reset, step, state).
+
+    The controller uses the nominal ``model`` (default: the SPEC robot); the plant may differ.
+    """
+    model = model or Model.default()
+    kinematic = kinematic or run_kinematic(model, case, null_space)
+    if abs(plant.dt - 1e-3) > 1e-12:
+        raise ValueError(f"the reference is sampled at 1 ms; plant.dt = {plant.dt}")
+    t, q_d, qd_d, qdd_d = kinematic["t"], kinematic["q"], kinematic["qd"], kinematic["qdd"]
+    n = len(t)
+    ctl = ComputedTorqueController(model)
+    plant.reset(q_d[0] + start_error_rad)
+    Q, QD, TAU = np.empty((n, N_JOINTS)), np.empty((n, N_JOINTS)), np.empty((n, N_JOINTS))
+    saturated = 0
+    for k in range(n):
+        q, qd = plant.state()
+        Q[k], QD[k] = q, qd
+        ctl.set_goal(q_d[k], qd_d[k], qdd_d[k])
+        TAU[k] = ctl.run_controller(q, qd)
+        saturated += ctl.saturated
+        if k < n - 1:
+            plant.step(TAU[k])
+    return {"t": t, "q": Q, "qd": QD, "tau": TAU, "q_d": q_d, "qd_d": qd_d, "qdd_d": qdd_d,
+            "eta_d": kinematic["eta_d"], "eta": pose_of(model, Q), "saturated_ticks": int(saturated)}
+
+
+def poorly_centred_start(model: Model) -> np.ndarray:
+    """Case 2's start moved along its self-motion until q3 = POOR_START_Q3_DEG (pose at A held).
+
+    The self-motion is CLIK on a stationary target with a null-space term that pushes joint 3
+    away from mid-range (eq. 16 with c = e_3 and a negative alpha), stopped at the threshold.
+    """
+    from .trajectory import Line, Trajectory
+
+    A = CASE_POINTS["line"][0]
+    hold = Trajectory(Line(A, A), 3.0)
+    cfg = ik.ClikConfig(alpha=-150.0, objectives=((1.0, ik.JointMidrange(weights=[0, 0, 1, 0, 0, 0, 0])),))
+    res = ik.clik(model, hold, start_configuration(model, "line"), cfg, check_limits=False)
+    k = int(np.argmax(res.q[:, 2] < math.radians(POOR_START_Q3_DEG)))
+    if k == 0:
+        raise RuntimeError("the self-motion did not reach the poorly centred start")
+    return res.q[k]
+
+
+def null_space_experiment(model: Model) -> dict:
+    q0 = poorly_centred_start(model)
+    out = {"start_q_deg": np.degrees(q0).round(3).tolist(), "case": "line"}
+    for label, ns in (("with", True), ("without", False)):
+        r = run_kinematic(model, "line", q0=q0, config=ik.ClikConfig(null_space=ns))
+        m = metrics(model, r["t"], r["q"], r["qd"], r["eta_d"], r["tau"])
+        out[f"min_limit_margin_{label}"] = m["min_limit_margin"]
+        out[f"max_position_error_m_{label}"] = m["max_position_error_m"]
+    out["start_limit_margin"] = float(np.min(np.minimum(q0 - model.q_min, model.q_max - q0) / (model.q_max - model.q_min)))
+    out["ratio"] = out["min_limit_margin_with"] / out["min_limit_margin_without"]
+    return out
+
+
+def obstacle_experiment(model: Model) -> dict:
+    """A sphere beside the elbow (O_4) path of Case 2; midrange + obstacle objective vs midrange alone."""
+    free = run_kinematic(model, "line")
+    T = kin.frames(model, free["q"][len(free["t"]) // 2])
+    elbow = T[4, :3, 3]
+    # Place it 8 cm from the elbow, sideways (perpendicular to the upper arm and to z).
+    side = np.cross(T[4, :3, 3] - T[2, :3, 3], [0.0, 0.0, 1.0])
+    center = elbow + 0.08 * side / np.linalg.norm(side)
+    obstacle = ik.ObstacleDistance(center[None, :], [OBSTACLE_RADIUS_M])
+    cfg = ik.ClikConfig(objectives=((1.0, ik.JointMidrange()), (1.0, obstacle)))
+    avoid = run_kinematic(model, "line", config=cfg)
+    d_free = min(obstacle.min_distance(model, q) for q in free["q"][::10])
+    d_avoid = min(obstacle.min_distance(model, q) for q in avoid["q"][::10])
+    pos_err = float(np.linalg.norm(avoid["eta"][:, :3] - avoid["eta_d"][:, :3], axis=1).max())
+    return {"center_m": center.round(5).tolist(), "radius_m": OBSTACLE_RADIUS_M,
+            "min_clearance_without_m": float(d_free), "min_clearance_with_m": float(d_avoid),
+            "max_position_error_m_with": pos_err, "q_with": avoid["q"], "q_without": free["q"]}
+
+
+def _atomic_write_text(path: Path, text: str) -> None:
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
+    with os.fdopen(fd, "w") as fh:
+        fh.write(text)
+    os.replace(tmp, path)
+
+
+def reproduce(out_dir: str | os.PathLike = "results", figures: bool = True, log=print) -> dict:
+    """Run everything and write figures, summary.json and report.md into ``out_dir``."""
+    from . import figures as figs
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    model = Model.default()
+    summary: dict = {"meta": {"dt_s": 1e-3, "clik_K": 100.0, "clik_alpha": 20.0, "kp": 400.0, "kd": 40.0}}
+    t_start = time.perf_counter()
+    for case in CASES:
+        summary[case] = {}
+        runs = {}
+        for ns in (True, False):
+            suffix = "" if ns else "_without_null_space"
+            t0 = time.perf_counter()
+            kinr = run_kinematic(model, case, ns)
+            runs[("kinematic", ns)] = kinr
+            for stage, plant_cls in (("dynamic", PyBulletPlant), ("dynamic_ideal", IdealPlant)):
+                plant = plant_cls(model)
+                try:
+                    runs[(stage, ns)] = run_dynamic(case, plant, ns, model, kinr)
+                finally:
+                    plant.close()
+            for stage in ("kinematic", "dynamic", "dynamic_ideal"):
+                r = runs[(stage, ns)]
+                m = metrics(model, r["t"], r["q"], r["qd"], r["eta_d"], r["tau"])
+                if stage != "kinematic":
+                    m["saturated_ticks"] = r["saturated_ticks"]
+                for key, value in m.items():
+                    summary[case].setdefault(stage, {})[key + suffix] = value
+            log(f"[{time.perf_counter() - t_start:5.1f} s] {case:6s} {'with' if ns else 'without'} null space: "
+                f"kinematic {summary[case]['kinematic']['max_position_error_m' + suffix]:.1e} m, "
+                f"PyBullet {summary[case]['dynamic']['max_position_error_m' + suffix]:.1e} m, "
+                f"ideal {summary[case]['dynamic_ideal']['max_position_error_m' + suffix]:.1e} m "
+                f"({time.perf_counter() - t0:.1f} s)")
+        if figures:
+            figs.case_figures(model, case, runs[("kinematic", True)], runs[("dynamic", True)], out)
+            figs.arm_pictures(model, case, runs[("kinematic", True)], out)
+            log(f"[{time.perf_counter() - t_start:5.1f} s] {case:6s} figures written")
+    ns_exp = null_space_experiment(model)
+    summary["null_space_experiment"] = ns_exp
+    log(f"[{time.perf_counter() - t_start:5.1f} s] null space from a poorly centred start: margin "
+        f"{ns_exp['min_limit_margin_without']:.3f} without, {ns_exp['min_limit_margin_with']:.3f} with")
+    obs = obstacle_experiment(model)
+    if figures:
+        figs.obstacle_figure(model, obs, out)
+    summary["obstacle_experiment"] = {k: v for k, v in obs.items() if not k.startswith("q_")}
+    log(f"[{time.perf_counter() - t_start:5.1f} s] obstacle: clearance {obs['min_clearance_without_m']:.3f} m "
+        f"without, {obs['min_clearance_with_m']:.3f} m with the obstacle objective")
+    summary["meta"]["wall_time_s"] = round(time.perf_counter() - t_start, 2)
+    _atomic_write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n")
+    _atomic_write_text(out / "report.md", figs.report_markdown(summary, figures))
+    log(f"wrote {out / 'summary.json'} and {out / 'report.md'} in {summary['meta']['wall_time_s']:.1f} s")
+    return summary
+
+
+def add_commands(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("reproduce", help="reproduce the paper's figures and errors (the main job)")
+    p.add_argument("--out", default="results", help="output directory (default: results/)")
+    p.add_argument("--no-figures", action="store_true", help="only summary.json and report.md")
+    p.set_defaults(func=lambda a: reproduce(a.out, figures=not a.no_figures) and 0)

@@ -1,0 +1,708 @@
+/*
+ * fmi2Functions.c - the FMI 2.0 API (Model Exchange and Co-Simulation) over the model contract
+ * of model.h, after modelica/Reference-FMUs.
+ *
+ * Every function first checks that the instance is in a state that allows it: each call has a
+ * mask MASK_fmi2<Name> of the states (model.h) of the FMI 2.0 state machine in which it may be
+ * called (FMI 2.0.4, sections 3.2.3 and 4.2.4); other calls are refused with fmi2Error and a
+ * logged message, and leave the instance as it was. A model call that returns Error
+ * terminates the instance (afterwards only fmi2GetReal, fmi2Reset and fmi2FreeInstance).
+ */
+#include <stdlib.h>
+#include <string.h>
+
+#include "fmi2Functions.h"
+#include "model.h"
+
+/* Both interfaces live in one binary; config.h names the model. */
+#if !defined(MODEL_IDENTIFIER) || !defined(INSTANTIATION_TOKEN) || !defined(NX)
+#error "config.h must define MODEL_IDENTIFIER, INSTANTIATION_TOKEN and NX"
+#endif
+
+/* --- masks: the states in which each call is allowed ------------------------------------- */
+
+#define ALL_STATES (StartAndEnd | Instantiated | InitializationMode | EventMode \
+                    | ContinuousTimeMode | StepComplete | StepInProgress | StepFailed \
+                    | StepCanceled | Terminated)
+#define AFTER_INSTANTIATION (Instantiated | InitializationMode | EventMode | ContinuousTimeMode \
+                             | StepComplete | StepFailed | StepCanceled | Terminated)
+
+#define MASK_fmi2GetTypesPlatform        ALL_STATES
+#define MASK_fmi2GetVersion              ALL_STATES
+#define MASK_fmi2SetDebugLogging         AFTER_INSTANTIATION
+#define MASK_fmi2Instantiate             StartAndEnd
+#define MASK_fmi2FreeInstance            AFTER_INSTANTIATION
+#define MASK_fmi2SetupExperiment         Instantiated
+#define MASK_fmi2EnterInitializationMode Instantiated
+#define MASK_fmi2ExitInitializationMode  InitializationMode
+#define MASK_fmi2Terminate               (EventMode | ContinuousTimeMode | StepComplete \
+                                          | StepFailed)
+#define MASK_fmi2Reset                   AFTER_INSTANTIATION
+#define MASK_fmi2GetReal                 (InitializationMode | EventMode | ContinuousTimeMode \
+                                          | StepComplete | StepFailed | StepCanceled \
+                                          | Terminated)
+#define MASK_fmi2GetInteger              MASK_fmi2GetReal
+#define MASK_fmi2GetBoolean              MASK_fmi2GetReal
+#define MASK_fmi2GetString               MASK_fmi2GetReal
+#define MASK_fmi2SetReal                 (Instantiated | InitializationMode | EventMode \
+                                          | ContinuousTimeMode | StepComplete)
+#define MASK_fmi2SetInteger              (Instantiated | InitializationMode | EventMode \
+                                          | StepComplete)
+#define MASK_fmi2SetBoolean              MASK_fmi2SetInteger
+#define MASK_fmi2SetString               MASK_fmi2SetInteger
+#define MASK_fmi2GetFMUstate             AFTER_INSTANTIATION
+#define MASK_fmi2SetFMUstate             AFTER_INSTANTIATION
+#define MASK_fmi2FreeFMUstate            AFTER_INSTANTIATION
+#define MASK_fmi2SerializedFMUstateSize  AFTER_INSTANTIATION
+#define MASK_fmi2SerializeFMUstate       AFTER_INSTANTIATION
+#define MASK_fmi2DeSerializeFMUstate     AFTER_INSTANTIATION
+#define MASK_fmi2GetDirectionalDerivative (InitializationMode | EventMode | ContinuousTimeMode \
+                                           | StepComplete | StepFailed | StepCanceled \
+                                           | Terminated)
+
+/* Model Exchange */
+#define MASK_fmi2EnterEventMode          (EventMode | ContinuousTimeMode)
+#define MASK_fmi2NewDiscreteStates       EventMode
+#define MASK_fmi2EnterContinuousTimeMode EventMode
+#define MASK_fmi2CompletedIntegratorStep ContinuousTimeMode
+#define MASK_fmi2SetTime                 (EventMode | ContinuousTimeMode)
+#define MASK_fmi2SetContinuousStates     ContinuousTimeMode
+#define MASK_fmi2GetEventIndicators      (InitializationMode | EventMode | ContinuousTimeMode \
+                                          | Terminated)
+#define MASK_fmi2GetContinuousStates     MASK_fmi2GetEventIndicators
+#define MASK_fmi2GetDerivatives          (EventMode | ContinuousTimeMode | Terminated)
+#define MASK_fmi2GetNominalsOfContinuousStates (Instantiated | EventMode | ContinuousTimeMode \
+                                                | Terminated)
+
+/* Co-Simulation */
+#define MASK_fmi2SetRealInputDerivatives (Instantiated | InitializationMode | StepComplete)
+#define MASK_fmi2GetRealOutputDerivatives (StepComplete | StepFailed | StepCanceled | Terminated)
+#define MASK_fmi2DoStep                  StepComplete
+#define MASK_fmi2CancelStep              StepInProgress
+#define MASK_fmi2GetStatus               (StepComplete | StepInProgress | StepFailed | Terminated)
+#define MASK_fmi2GetRealStatus           MASK_fmi2GetStatus
+#define MASK_fmi2GetIntegerStatus        MASK_fmi2GetStatus
+#define MASK_fmi2GetBooleanStatus        MASK_fmi2GetStatus
+#define MASK_fmi2GetStringStatus         MASK_fmi2GetStatus
+
+/* --- call helpers -------------------------------------------------------------------------- */
+
+#define BEGIN_FUNCTION(F) \
+    Status status = OK; \
+    ModelInstance *S = (ModelInstance *)c; \
+    if (!S) { \
+        return fmi2Error; \
+    } \
+    if (!allowedState(S, MASK_##F, #F)) { \
+        return fmi2Error; \
+    }
+
+#define END_FUNCTION() \
+    goto TERMINATE; \
+TERMINATE: \
+    return (fmi2Status)status;
+
+/* Run a model call; Error terminates the instance, Fatal ends it. */
+#define CALL(f) \
+    do { \
+        const Status s_ = (f); \
+        if (s_ > status) { \
+            status = s_; \
+        } \
+        if (status == Discard) { \
+            goto TERMINATE; \
+        } else if (status == Error) { \
+            S->s.state = Terminated; \
+            goto TERMINATE; \
+        } else if (status == Fatal) { \
+            S->s.state = StartAndEnd; \
+            goto TERMINATE; \
+        } \
+    } while (0)
+
+#define FAIL(...) \
+    do { \
+        logError(S, __VA_ARGS__); \
+        status = Error; \
+        goto TERMINATE; \
+    } while (0)
+
+static Status ensureValues(ModelInstance *S)
+{
+    Status status = OK;
+    if (S->s.isDirtyValues) {
+        status = calculateValues(S);
+        if (status <= Warning) {
+            S->s.isDirtyValues = 0;
+        }
+    }
+    return status;
+}
+
+/* --- common functions ---------------------------------------------------------------------- */
+
+const char *fmi2GetTypesPlatform(void)
+{
+    return fmi2TypesPlatform;
+}
+
+const char *fmi2GetVersion(void)
+{
+    return fmi2Version;
+}
+
+fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nCategories,
+                               const fmi2String categories[])
+{
+    size_t i;
+    BEGIN_FUNCTION(fmi2SetDebugLogging)
+    if (nCategories == 0) {
+        S->logEvents = loggingOn ? 1 : 0;
+        S->logErrors = 1;
+    }
+    for (i = 0; i < nCategories; ++i) {
+        if (!categories || !categories[i]) {
+            FAIL("fmi2SetDebugLogging: category %u is NULL.", (unsigned)i);
+        } else if (strcmp(categories[i], "logEvents") == 0) {
+            S->logEvents = loggingOn ? 1 : 0;
+        } else if (strcmp(categories[i], "logStatusError") == 0) {
+            S->logErrors = loggingOn ? 1 : 0;
+        } else {
+            FAIL("fmi2SetDebugLogging: unknown log category \"%s\".", categories[i]);
+        }
+    }
+    END_FUNCTION()
+}
+
+fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
+                              fmi2String fmuResourceLocation,
+                              const fmi2CallbackFunctions *functions, fmi2Boolean visible,
+                              fmi2Boolean loggingOn)
+{
+    (void)fmuResourceLocation;  /* the model has no resources */
+    (void)visible;
+    if (!functions || !functions->logger) {
+        return NULL;
+    }
+    if (fmuType != fmi2ModelExchange && fmuType != fmi2CoSimulation) {
+        functions->logger(functions->componentEnvironment, instanceName, fmi2Error,
+                          "logStatusError", "fmi2Instantiate: unknown fmuType.");
+        return NULL;
+    }
+    return (fmi2Component)createModelInstance(
+        instanceName, fmuType == fmi2CoSimulation ? CoSimulation : ModelExchange, fmuGUID,
+        (LoggerFunction)functions->logger, functions->componentEnvironment, loggingOn);
+}
+
+void fmi2FreeInstance(fmi2Component c)
+{
+    ModelInstance *S = (ModelInstance *)c;
+    if (!S) {
+        return;
+    }
+    if (!allowedState(S, MASK_fmi2FreeInstance, "fmi2FreeInstance")) {
+        return;
+    }
+    freeModelInstance(S);
+}
+
+fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined,
+                               fmi2Real tolerance, fmi2Real startTime,
+                               fmi2Boolean stopTimeDefined, fmi2Real stopTime)
+{
+    BEGIN_FUNCTION(fmi2SetupExperiment)
+    (void)toleranceDefined;  /* fixed-step in CS; ME leaves accuracy to the importer */
+    (void)tolerance;
+    if (!isFiniteReal(startTime)) {
+        FAIL("fmi2SetupExperiment: startTime = %g must be finite.", startTime);
+    }
+    if (stopTimeDefined && !(stopTime >= startTime)) {
+        FAIL("fmi2SetupExperiment: stopTime = %g must not be before startTime = %g.", stopTime,
+             startTime);
+    }
+    S->s.startTime = startTime;
+    S->s.time = startTime;
+    S->s.anchorTime = startTime;
+    S->s.nSteps = 0;
+    END_FUNCTION()
+}
+
+fmi2Status fmi2EnterInitializationMode(fmi2Component c)
+{
+    BEGIN_FUNCTION(fmi2EnterInitializationMode)
+    S->s.state = InitializationMode;
+    S->s.isDirtyValues = 1;
+    END_FUNCTION()
+}
+
+fmi2Status fmi2ExitInitializationMode(fmi2Component c)
+{
+    BEGIN_FUNCTION(fmi2ExitInitializationMode)
+    CALL(checkParameters(S));
+    S->s.isDirtyValues = 1;
+    CALL(ensureValues(S));  /* still in InitializationMode: the states take their start values */
+    S->s.state = S->type == ModelExchange ? EventMode : StepComplete;
+    END_FUNCTION()
+}
+
+fmi2Status fmi2Terminate(fmi2Component c)
+{
+    BEGIN_FUNCTION(fmi2Terminate)
+    S->s.state = Terminated;
+    END_FUNCTION()
+}
+
+fmi2Status fmi2Reset(fmi2Component c)
+{
+    BEGIN_FUNCTION(fmi2Reset)
+    resetModelInstance(S);
+    END_FUNCTION()
+}
+
+/* --- getting and setting variable values --------------------------------------------------- */
+
+fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                       fmi2Real value[])
+{
+    size_t i;
+    BEGIN_FUNCTION(fmi2GetReal)
+    if (nvr > 0 && (!vr || !value)) {
+        FAIL("fmi2GetReal: vr or value is NULL.");
+    }
+    CALL(ensureValues(S));
+    for (i = 0; i < nvr; ++i) {
+        CALL(getFloat64(S, (ValueReference)vr[i], &value[i]));
+    }
+    END_FUNCTION()
+}
+
+static Status noVariablesOfType(ModelInstance *S, size_t nvr, const fmi2ValueReference vr[],
+                                const char *function)
+{
+    if (nvr > 0) {
+        logError(S, "%s: unknown value reference %u (the model has no variables of this type).",
+                 function, vr ? (unsigned)vr[0] : 0u);
+        return Error;
+    }
+    return OK;
+}
+
+fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                          fmi2Integer value[])
+{
+    BEGIN_FUNCTION(fmi2GetInteger)
+    (void)value;
+    CALL(noVariablesOfType(S, nvr, vr, "fmi2GetInteger"));
+    END_FUNCTION()
+}
+
+fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                          fmi2Boolean value[])
+{
+    BEGIN_FUNCTION(fmi2GetBoolean)
+    (void)value;
+    CALL(noVariablesOfType(S, nvr, vr, "fmi2GetBoolean"));
+    END_FUNCTION()
+}
+
+fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                         fmi2String value[])
+{
+    BEGIN_FUNCTION(fmi2GetString)
+    (void)value;
+    CALL(noVariablesOfType(S, nvr, vr, "fmi2GetString"));
+    END_FUNCTION()
+}
+
+fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                       const fmi2Real value[])
+{
+    size_t i;
+    BEGIN_FUNCTION(fmi2SetReal)
+    if (nvr > 0 && (!vr || !value)) {
+        FAIL("fmi2SetReal: vr or value is NULL.");
+    }
+    for (i = 0; i < nvr; ++i) {
+        CALL(setFloat64(S, (ValueReference)vr[i], value[i]));
+    }
+    if (nvr > 0) {
+        S->s.isDirtyValues = 1;
+    }
+    END_FUNCTION()
+}
+
+fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                          const fmi2Integer value[])
+{
+    BEGIN_FUNCTION(fmi2SetInteger)
+    (void)value;
+    CALL(noVariablesOfType(S, nvr, vr, "fmi2SetInteger"));
+    END_FUNCTION()
+}
+
+fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                          const fmi2Boolean value[])
+{
+    BEGIN_FUNCTION(fmi2SetBoolean)
+    (void)value;
+    CALL(noVariablesOfType(S, nvr, vr, "fmi2SetBoolean"));
+    END_FUNCTION()
+}
+
+fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                         const fmi2String value[])
+{
+    BEGIN_FUNCTION(fmi2SetString)
+    (void)value;
+    CALL(noVariablesOfType(S, nvr, vr, "fmi2SetString"));
+    END_FUNCTION()
+}
+
+/* --- FMU state: snapshots of InstanceState, serialised as its bytes ------------------------ */
+
+#define SERIAL_MAGIC "FMI2SNAP"
+
+typedef struct {
+    char magic[8];
+    char token[64];       /* INSTANTIATION_TOKEN: a state fits only the same model build */
+    unsigned int stateSize;
+    unsigned int interfaceType;
+} SerialHeader;
+
+/* A snapshot taken in one interface (e.g. a CS StepComplete) cannot be set into the other. */
+static int stateFitsInterface(const ModelInstance *S, ModelState state)
+{
+    const int me = EventMode | ContinuousTimeMode;
+    const int cs = StepComplete | StepInProgress | StepFailed | StepCanceled;
+    if (S->type == ModelExchange) {
+        return ((int)state & cs) == 0;
+    }
+    return ((int)state & me) == 0;
+}
+
+fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
+{
+    InstanceState *snapshot;
+    BEGIN_FUNCTION(fmi2GetFMUstate)
+    if (!FMUstate) {
+        FAIL("fmi2GetFMUstate: FMUstate is NULL.");
+    }
+    snapshot = (InstanceState *)*FMUstate;  /* FMI 2.0: a non-NULL state is overwritten */
+    if (!snapshot) {
+        snapshot = (InstanceState *)calloc(1, sizeof(InstanceState));
+        if (!snapshot) {
+            FAIL("fmi2GetFMUstate: out of memory.");
+        }
+    }
+    memcpy(snapshot, &S->s, sizeof(InstanceState));
+    *FMUstate = (fmi2FMUstate)snapshot;
+    END_FUNCTION()
+}
+
+fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate)
+{
+    const InstanceState *snapshot = (const InstanceState *)FMUstate;
+    BEGIN_FUNCTION(fmi2SetFMUstate)
+    if (!snapshot) {
+        FAIL("fmi2SetFMUstate: FMUstate is NULL.");
+    }
+    if (!stateFitsInterface(S, snapshot->state)) {
+        FAIL("fmi2SetFMUstate: the state was taken from an instance of the other interface "
+             "(Model Exchange / Co-Simulation).");
+    }
+    memcpy(&S->s, snapshot, sizeof(InstanceState));
+    END_FUNCTION()
+}
+
+fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
+{
+    BEGIN_FUNCTION(fmi2FreeFMUstate)
+    if (FMUstate) {
+        free(*FMUstate);
+        *FMUstate = NULL;
+    }
+    END_FUNCTION()
+}
+
+fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, size_t *size)
+{
+    BEGIN_FUNCTION(fmi2SerializedFMUstateSize)
+    (void)FMUstate;
+    if (!size) {
+        FAIL("fmi2SerializedFMUstateSize: size is NULL.");
+    }
+    *size = sizeof(SerialHeader) + sizeof(InstanceState);
+    END_FUNCTION()
+}
+
+fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byte serializedState[],
+                                 size_t size)
+{
+    SerialHeader header;
+    BEGIN_FUNCTION(fmi2SerializeFMUstate)
+    if (!FMUstate || !serializedState) {
+        FAIL("fmi2SerializeFMUstate: FMUstate or serializedState is NULL.");
+    }
+    if (size != sizeof(SerialHeader) + sizeof(InstanceState)) {
+        FAIL("fmi2SerializeFMUstate: size = %u, expected %u (fmi2SerializedFMUstateSize).",
+             (unsigned)size, (unsigned)(sizeof(SerialHeader) + sizeof(InstanceState)));
+    }
+    memset(&header, 0, sizeof(header));
+    memcpy(header.magic, SERIAL_MAGIC, sizeof(header.magic));
+    strncpy(header.token, INSTANTIATION_TOKEN, sizeof(header.token) - 1);
+    header.stateSize = (unsigned int)sizeof(InstanceState);
+    header.interfaceType = (unsigned int)S->type;
+    memcpy(serializedState, &header, sizeof(header));
+    memcpy(serializedState + sizeof(header), FMUstate, sizeof(InstanceState));
+    END_FUNCTION()
+}
+
+fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedState[], size_t size,
+                                   fmi2FMUstate *FMUstate)
+{
+    SerialHeader header;
+    InstanceState *snapshot;
+    BEGIN_FUNCTION(fmi2DeSerializeFMUstate)
+    if (!serializedState || !FMUstate) {
+        FAIL("fmi2DeSerializeFMUstate: serializedState or FMUstate is NULL.");
+    }
+    if (size != sizeof(SerialHeader) + sizeof(InstanceState)) {
+        FAIL("fmi2DeSerializeFMUstate: size = %u, expected %u.", (unsigned)size,
+             (unsigned)(sizeof(SerialHeader) + sizeof(InstanceState)));
+    }
+    memcpy(&header, serializedState, sizeof(header));
+    header.token[sizeof(header.token) - 1] = '\0';
+    if (memcmp(header.magic, SERIAL_MAGIC, sizeof(header.magic)) != 0 ||
+        header.stateSize != sizeof(InstanceState) ||
+        strcmp(header.token, INSTANTIATION_TOKEN) != 0) {
+        FAIL("fmi2DeSerializeFMUstate: the bytes are not a serialised state of this FMU "
+             "(GUID %s).", INSTANTIATION_TOKEN);
+    }
+    snapshot = (InstanceState *)*FMUstate;
+    if (!snapshot) {
+        snapshot = (InstanceState *)calloc(1, sizeof(InstanceState));
+        if (!snapshot) {
+            FAIL("fmi2DeSerializeFMUstate: out of memory.");
+        }
+    }
+    memcpy(snapshot, serializedState + sizeof(header), sizeof(InstanceState));
+    *FMUstate = (fmi2FMUstate)snapshot;
+    END_FUNCTION()
+}
+
+fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference vUnknown_ref[],
+                                        size_t nUnknown, const fmi2ValueReference vKnown_ref[],
+                                        size_t nKnown, const fmi2Real dvKnown[],
+                                        fmi2Real dvUnknown[])
+{
+    BEGIN_FUNCTION(fmi2GetDirectionalDerivative)
+    (void)vUnknown_ref; (void)nUnknown; (void)vKnown_ref; (void)nKnown; (void)dvKnown;
+    (void)dvUnknown;
+    FAIL("fmi2GetDirectionalDerivative: not provided (providesDirectionalDerivative=\"false\").");
+    END_FUNCTION()
+}
+
+/* --- Model Exchange ------------------------------------------------------------------------ */
+
+fmi2Status fmi2EnterEventMode(fmi2Component c)
+{
+    BEGIN_FUNCTION(fmi2EnterEventMode)
+    S->s.state = EventMode;
+    END_FUNCTION()
+}
+
+fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *eventInfo)
+{
+    BEGIN_FUNCTION(fmi2NewDiscreteStates)
+    if (!eventInfo) {
+        FAIL("fmi2NewDiscreteStates: eventInfo is NULL.");
+    }
+    CALL(eventUpdate(S));
+    eventInfo->newDiscreteStatesNeeded = fmi2False;
+    eventInfo->terminateSimulation = fmi2False;
+    eventInfo->nominalsOfContinuousStatesChanged = fmi2False;
+    eventInfo->valuesOfContinuousStatesChanged = fmi2False;
+    eventInfo->nextEventTimeDefined = fmi2False;
+    eventInfo->nextEventTime = 0.0;
+    END_FUNCTION()
+}
+
+fmi2Status fmi2EnterContinuousTimeMode(fmi2Component c)
+{
+    BEGIN_FUNCTION(fmi2EnterContinuousTimeMode)
+    S->s.state = ContinuousTimeMode;
+    END_FUNCTION()
+}
+
+fmi2Status fmi2CompletedIntegratorStep(fmi2Component c, fmi2Boolean noSetFMUStatePriorToCurrentPoint,
+                                       fmi2Boolean *enterEventMode,
+                                       fmi2Boolean *terminateSimulation)
+{
+    BEGIN_FUNCTION(fmi2CompletedIntegratorStep)
+    (void)noSetFMUStatePriorToCurrentPoint;
+    if (!enterEventMode || !terminateSimulation) {
+        FAIL("fmi2CompletedIntegratorStep: enterEventMode or terminateSimulation is NULL.");
+    }
+    *enterEventMode = fmi2False;
+    *terminateSimulation = fmi2False;
+    END_FUNCTION()
+}
+
+fmi2Status fmi2SetTime(fmi2Component c, fmi2Real time)
+{
+    BEGIN_FUNCTION(fmi2SetTime)
+    if (!isFiniteReal(time)) {
+        FAIL("fmi2SetTime: time = %g must be finite.", time);
+    }
+    S->s.time = time;
+    S->s.isDirtyValues = 1;
+    END_FUNCTION()
+}
+
+static Status checkNx(ModelInstance *S, size_t nx, const char *function)
+{
+    if (nx != getNumberOfContinuousStates(S)) {
+        logError(S, "%s: nx = %u, the model has %u continuous states.", function, (unsigned)nx,
+                 (unsigned)getNumberOfContinuousStates(S));
+        return Error;
+    }
+    return OK;
+}
+
+fmi2Status fmi2SetContinuousStates(fmi2Component c, const fmi2Real x[], size_t nx)
+{
+    BEGIN_FUNCTION(fmi2SetContinuousStates)
+    if (!x) {
+        FAIL("fmi2SetContinuousStates: x is NULL.");
+    }
+    CALL(checkNx(S, nx, "fmi2SetContinuousStates"));
+    CALL(setContinuousStates(S, x, nx));
+    S->s.isDirtyValues = 1;
+    END_FUNCTION()
+}
+
+fmi2Status fmi2GetDerivatives(fmi2Component c, fmi2Real derivatives[], size_t nx)
+{
+    BEGIN_FUNCTION(fmi2GetDerivatives)
+    if (!derivatives) {
+        FAIL("fmi2GetDerivatives: derivatives is NULL.");
+    }
+    CALL(checkNx(S, nx, "fmi2GetDerivatives"));
+    CALL(getDerivatives(S, derivatives, nx));
+    END_FUNCTION()
+}
+
+fmi2Status fmi2GetEventIndicators(fmi2Component c, fmi2Real eventIndicators[], size_t ni)
+{
+    BEGIN_FUNCTION(fmi2GetEventIndicators)
+    (void)eventIndicators;
+    if (ni != 0) {
+        FAIL("fmi2GetEventIndicators: ni = %u, the model has no event indicators.", (unsigned)ni);
+    }
+    END_FUNCTION()
+}
+
+fmi2Status fmi2GetContinuousStates(fmi2Component c, fmi2Real x[], size_t nx)
+{
+    BEGIN_FUNCTION(fmi2GetContinuousStates)
+    if (!x) {
+        FAIL("fmi2GetContinuousStates: x is NULL.");
+    }
+    CALL(checkNx(S, nx, "fmi2GetContinuousStates"));
+    CALL(ensureValues(S));
+    CALL(getContinuousStates(S, x, nx));
+    END_FUNCTION()
+}
+
+fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c, fmi2Real x_nominal[], size_t nx)
+{
+    BEGIN_FUNCTION(fmi2GetNominalsOfContinuousStates)
+    if (!x_nominal) {
+        FAIL("fmi2GetNominalsOfContinuousStates: x_nominal is NULL.");
+    }
+    CALL(checkNx(S, nx, "fmi2GetNominalsOfContinuousStates"));
+    CALL(getNominalsOfContinuousStates(S, x_nominal, nx));
+    END_FUNCTION()
+}
+
+/* --- Co-Simulation ------------------------------------------------------------------------- */
+
+fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                                       const fmi2Integer order[], const fmi2Real value[])
+{
+    BEGIN_FUNCTION(fmi2SetRealInputDerivatives)
+    (void)vr; (void)nvr; (void)order; (void)value;
+    FAIL("fmi2SetRealInputDerivatives: not supported (canInterpolateInputs=\"false\").");
+    END_FUNCTION()
+}
+
+fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                                        const fmi2Integer order[], fmi2Real value[])
+{
+    BEGIN_FUNCTION(fmi2GetRealOutputDerivatives)
+    (void)vr; (void)nvr; (void)order; (void)value;
+    FAIL("fmi2GetRealOutputDerivatives: not supported (maxOutputDerivativeOrder=\"0\").");
+    END_FUNCTION()
+}
+
+fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
+                      fmi2Real communicationStepSize, fmi2Boolean noSetFMUStatePriorToCurrentPoint)
+{
+    BEGIN_FUNCTION(fmi2DoStep)
+    (void)noSetFMUStatePriorToCurrentPoint;
+    CALL(doCommunicationStep(S, currentCommunicationPoint, communicationStepSize));
+    END_FUNCTION()
+}
+
+fmi2Status fmi2CancelStep(fmi2Component c)
+{
+    BEGIN_FUNCTION(fmi2CancelStep)
+    FAIL("fmi2CancelStep: fmi2DoStep never returns fmi2Pending.");
+    END_FUNCTION()
+}
+
+fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value)
+{
+    BEGIN_FUNCTION(fmi2GetStatus)
+    if (s != fmi2DoStepStatus || !value) {
+        FAIL("fmi2GetStatus: only fmi2DoStepStatus is provided.");
+    }
+    *value = fmi2OK;  /* doStep is synchronous */
+    END_FUNCTION()
+}
+
+fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value)
+{
+    BEGIN_FUNCTION(fmi2GetRealStatus)
+    if (s != fmi2LastSuccessfulTime || !value) {
+        FAIL("fmi2GetRealStatus: only fmi2LastSuccessfulTime is provided.");
+    }
+    *value = S->s.time;
+    END_FUNCTION()
+}
+
+fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value)
+{
+    BEGIN_FUNCTION(fmi2GetIntegerStatus)
+    (void)s; (void)value;
+    FAIL("fmi2GetIntegerStatus: no integer status is provided.");
+    END_FUNCTION()
+}
+
+fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value)
+{
+    BEGIN_FUNCTION(fmi2GetBooleanStatus)
+    if (s != fmi2Terminated || !value) {
+        FAIL("fmi2GetBooleanStatus: only fmi2Terminated is provided.");
+    }
+    *value = fmi2False;  /* the model never asks to end the simulation */
+    END_FUNCTION()
+}
+
+fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value)
+{
+    BEGIN_FUNCTION(fmi2GetStringStatus)
+    (void)s; (void)value;
+    FAIL("fmi2GetStringStatus: no string status is provided.");
+    END_FUNCTION()
+}
