@@ -23,21 +23,10 @@ from cobot7_env import _c7  # noqa: E402
 from cobot7_env import dynamics as dyn  # noqa: E402
 from cobot7_env.model import Model  # noqa: E402
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _peers import pinocchio_model, pybullet_body, time_calls as _time  # noqa: E402
+
 TARGETS_US = {"M": 30.0, "g": 30.0, "ID": 30.0, "C": 60.0}
-
-
-def _time(fn, args_pool, calls: int) -> np.ndarray:
-    n = len(args_pool)
-    for k in range(min(calls, 200)):  # warm-up
-        fn(*args_pool[k % n])
-    out = np.empty(calls)
-    clock = time.perf_counter_ns
-    for k in range(calls):
-        a = args_pool[k % n]
-        t0 = clock()
-        fn(*a)
-        out[k] = clock() - t0
-    return out / 1e3
 
 
 def main() -> None:
@@ -80,6 +69,31 @@ def main() -> None:
         ("g (gravity_ref, eq. 22)", "ref", lambda q: dyn.gravity_ref(m, q), [(s[0],) for s in pool]),
         ("C (coriolis_ref, eq. 23)", "ref", lambda q, qd: dyn.coriolis_ref(m, q, qd), [s[:2] for s in pool]),
     ]
+    client, body = pybullet_body()
+    zeros = [0.0] * 7
+    rows += [
+        ("M (calculateMassMatrix)", "PyBullet", lambda q: client.calculateMassMatrix(body, list(q)),
+         [(s[0],) for s in pool]),
+        ("ID (calculateInverseDynamics)", "PyBullet",
+         lambda q, qd, qdd: client.calculateInverseDynamics(body, list(q), list(qd), list(qdd)), pool),
+        ("g (calculateInverseDynamics, qd = qdd = 0)", "PyBullet",
+         lambda q: client.calculateInverseDynamics(body, list(q), zeros, zeros), [(s[0],) for s in pool]),
+    ]
+    pinned = pinocchio_model()
+    if pinned is not None:
+        pin, pm, pd = pinned
+        rows += [
+            ("M (crba)", "Pinocchio", lambda q: pin.crba(pm, pd, q), [(s[0],) for s in pool]),
+            ("C (computeCoriolisMatrix)", "Pinocchio", lambda q, qd: pin.computeCoriolisMatrix(pm, pd, q, qd),
+             [s[:2] for s in pool]),
+            ("g (computeGeneralizedGravity)", "Pinocchio", lambda q: pin.computeGeneralizedGravity(pm, pd, q),
+             [(s[0],) for s in pool]),
+            ("ID (rnea)", "Pinocchio", lambda q, qd, qdd: pin.rnea(pm, pd, q, qd, qdd), pool),
+            ("FD (aba)", "Pinocchio", lambda q, qd, tau: pin.aba(pm, pd, q, qd, tau),
+             [(s[0], s[1], t) for s, t in zip(pool, taus)]),
+        ]
+    else:
+        print("(Pinocchio not installed: `pip install pin` adds its rows)")
 
     print(f"Python {platform.python_version()}, numpy {np.__version__}, {platform.machine()}, "
           f"{args.calls} calls per function ({args.ref_calls} per reference)\n")

@@ -43,14 +43,18 @@ class JointMidrange:
 class ObstacleDistance:
     """phi(q) = min ||p(q) - o|| - r over points p along the links and obstacle spheres (o, r), eq. (17).
 
-    Points: ``points_per_link`` evenly spaced on each segment O_{k-1} -> O_k of links
-    ``links`` (1-based), each moving with link k. The gradient is that of the closest pair.
+    Points: ``points_per_link`` evenly spaced on each segment O_{k-1} -> O_k of links ``links``
+    (1-based), each moving with link k. The hard min switches its active point, which makes z0
+    discontinuous and costs the RK4 integration its accuracy; so by default the min is a smooth
+    soft-min, -1/beta log sum exp(-beta d), which is within log(n)/beta of it (``beta`` in 1/m;
+    None = the hard min of the paper).
     """
 
     centers: np.ndarray
     radii: np.ndarray
     points_per_link: int = 5
     links: Sequence[int] = (2, 3, 4, 5, 6, 7)
+    beta: float | None = 200.0
 
     def __post_init__(self):
         c = np.atleast_2d(np.asarray(self.centers, float))
@@ -70,18 +74,34 @@ class ObstacleDistance:
             owner += [k] * len(s)
         return np.vstack(pts), np.array(owner)
 
-    def value_and_gradient(self, model: Model, q: np.ndarray, T=None):
+    def _distances(self, model: Model, q: np.ndarray, T=None):
         T = kin.frames(model, q) if T is None else T
         pts, owner = self.link_points(T)
         diff = pts[:, None, :] - self.centers[None, :, :]
-        dist = np.linalg.norm(diff, axis=-1) - self.radii[None, :]
-        i, j = np.unravel_index(np.argmin(dist), dist.shape)
-        Jp = kin.point_jacobian(T, pts[i], upto=int(owner[i]))[:3]
-        n = diff[i, j] / max(np.linalg.norm(diff[i, j]), 1e-12)
-        return float(dist[i, j]), n @ Jp
+        norm = np.linalg.norm(diff, axis=-1)
+        return T, pts, owner, diff, norm, norm - self.radii[None, :]
+
+    def value_and_gradient(self, model: Model, q: np.ndarray, T=None):
+        T, pts, owner, diff, norm, dist = self._distances(model, q, T)
+        if self.beta is None:
+            weights = np.zeros_like(dist)
+            weights[np.unravel_index(np.argmin(dist), dist.shape)] = 1.0
+            value = float(dist.min())
+        else:
+            x = -self.beta * dist
+            x_max = x.max()
+            e = np.exp(x - x_max)
+            value = float(-(x_max + np.log(e.sum())) / self.beta)
+            weights = e / e.sum()  # d softmin / d dist
+        grad = np.zeros(N_JOINTS)
+        for i, j in zip(*np.nonzero(weights > 1e-12)):
+            Jp = kin.point_jacobian(T, pts[i], upto=int(owner[i]))[:3]
+            grad += weights[i, j] * (diff[i, j] / max(norm[i, j], 1e-12)) @ Jp
+        return value, grad
 
     def min_distance(self, model: Model, q: np.ndarray) -> float:
-        return self.value_and_gradient(model, q)[0]
+        """The true (hard) minimum clearance, m."""
+        return float(self._distances(model, q)[5].min())
 
 
 # --- the CLIK law --------------------------------------------------------------------------------
@@ -172,6 +192,7 @@ def clik(model: Model, trajectory, q0, config: ClikConfig | None = None, dt: flo
         raise ValueError(f"dt must be > 0 s, got {dt}")
     config = config or ClikConfig()
     q = kin.check_q(q0, "q0").copy()
+    check_workspace(model, trajectory)
     t = trajectory.times(dt)
     eta_d, eta_d_dot, _ = trajectory.sample(t)
     half = trajectory.sample(t[:-1] + dt / 2)
@@ -209,6 +230,21 @@ def clik(model: Model, trajectory, q0, config: ClikConfig | None = None, dt: flo
 def reach_radius(model: Model) -> float:
     """An upper bound on |E - O_1| over all q: the sum of the link offsets after joint 1."""
     return float(np.sum(model.d[1:]) + np.sum(np.abs(model.a)))
+
+
+def check_workspace(model: Model, trajectory, dt: float = 0.01) -> None:
+    """Raise TrajectoryError naming the first time and point that lie beyond the arm's reach."""
+    from .trajectory import TrajectoryError
+
+    t = trajectory.times(dt)
+    p = trajectory.sample(t)[0][:, :3]
+    dist = np.linalg.norm(p - np.array([0.0, 0.0, model.d[0]]), axis=1)
+    bad = np.flatnonzero(dist > reach_radius(model))
+    if bad.size:
+        k = bad[0]
+        raise TrajectoryError(f"the path leaves the reachable workspace at t = {t[k]:.3f} s, "
+                              f"p = {np.round(p[k], 4)} m ({dist[k]:.3f} m from the shoulder, reach "
+                              f"{reach_radius(model):.3f} m)")
 
 
 def solve_ik(model: Model, position, eta2, q_seed, tol: float = 1e-12, max_iter: int = 200,

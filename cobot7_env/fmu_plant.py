@@ -1,0 +1,217 @@
+"""The FMU as a plant: ``FmuPlant`` (FMPy's ``FMU2Slave``, Co-Simulation, 1 kHz) and ``cobot7 cosim``.
+
+``FmuPlant`` has the interface of the other plants (:mod:`cobot7_env.plant`)::
+
+    plant.dt; plant.reset(q0, qd0=None); plant.step(tau); plant.state() -> (q, qd); plant.close()
+
+so that :func:`cobot7_env.reproduce.run_dynamic` closes the paper's controller (CLIK joint path
+-> computed torque, eq. 25) around the FMU exactly as it does around PyBullet: a fixed-step master
+like Simulink's, the torque held over each 1 ms step. The FMU is instantiated once; ``reset`` is
+``fmi2Reset`` followed by a new initialisation with q0, qd0 as its start parameters.
+"""
+from __future__ import annotations
+
+import ctypes
+import json
+import os
+import shutil
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .model import N_JOINTS, Model
+
+_N = N_JOINTS
+
+
+class FmuPlant:
+    """``Cobot7Dynamics.fmu`` driven through FMPy as a Co-Simulation slave.
+
+    Args:
+        model: the plant's model. ``None`` uses the default FMU (``fmu/build/Cobot7Dynamics.fmu``,
+            rebuilt when missing or stale). A given model gets its own FMU, built into a temporary
+            directory, so its numbers (including the link parameters) are compiled in.
+        fmu_path: an existing FMU to load instead (its start values are used as they are).
+        dt: the communication step and the FMU's RK4 step ``step_size``, s.
+    """
+
+    def __init__(self, model: Model | None = None, fmu_path: str | os.PathLike | None = None,
+                 dt: float = 1e-3):
+        from fmpy import extract, read_model_description
+        from fmpy.fmi2 import FMU2Slave
+
+        from . import fmu_tools
+
+        dt = float(dt)
+        if not (dt > 0 and np.isfinite(dt)):
+            raise ValueError(f"dt: must be finite and > 0 s, got {dt}")
+        self.dt = dt
+        self._tmp = Path(tempfile.mkdtemp(prefix="cobot7_fmu_plant_"))
+        try:
+            if fmu_path is not None:
+                path = Path(fmu_path)
+            elif model is None:
+                path = fmu_tools.ensure_fmu()
+            else:
+                path = fmu_tools.build_fmu(self._tmp / f"{fmu_tools.MODEL_IDENTIFIER}.fmu", model)
+            self.fmu_path = path
+            md = read_model_description(str(path))
+            self.guid = md.guid
+            vrs = {v.name: v.valueReference for v in md.modelVariables}
+            unzipdir = extract(str(path), unzipdir=str(self._tmp / "unzipped"))
+            self._fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzipdir,
+                                  modelIdentifier=md.coSimulation.modelIdentifier,
+                                  instanceName="cobot7_plant")
+        except BaseException:
+            shutil.rmtree(self._tmp, ignore_errors=True)
+            raise
+
+        def arr(names):
+            return (ctypes.c_uint * len(names))(*[vrs[n] for n in names])
+
+        self._vr_tau = arr([f"tau[{i + 1}]" for i in range(_N)])
+        self._vr_state = arr([f"q[{i + 1}]" for i in range(_N)] + [f"qd[{i + 1}]" for i in range(_N)])
+        self._vr_start = arr([f"q0[{i + 1}]" for i in range(_N)] + [f"qd0[{i + 1}]" for i in range(_N)]
+                             + ["step_size"])
+        self._tau = (ctypes.c_double * _N)()
+        self._x = (ctypes.c_double * (2 * _N))()
+        self._fmu.instantiate()
+        self._initialized = False
+        self._steps = 0
+
+    def reset(self, q0, qd0=None) -> None:
+        """Start again at rest (or at ``qd0``) in ``q0`` (size 7, rad; rad/s), time 0."""
+        from .kinematics import check_q
+
+        q0 = check_q(q0, "q0")
+        qd0 = np.zeros(_N) if qd0 is None else check_q(qd0, "qd0")
+        fmu = self._require()
+        if self._initialized:
+            fmu.reset()
+            self._initialized = False
+        fmu.setupExperiment(startTime=0.0)
+        start = (ctypes.c_double * (2 * _N + 1))(*q0, *qd0, self.dt)
+        fmu.fmi2SetReal(fmu.component, self._vr_start, len(start), start)
+        fmu.enterInitializationMode()
+        fmu.exitInitializationMode()
+        self._initialized = True
+        self._steps = 0
+
+    def step(self, tau) -> None:
+        """Advance one ``dt`` with ``tau`` (size 7, N m) held."""
+        tau = np.asarray(tau, dtype=np.float64)
+        if tau.shape != (_N,):
+            raise ValueError(f"tau: expected shape (7,), got {tau.shape}")
+        if not np.all(np.isfinite(tau)):
+            raise ValueError(f"tau: contains NaN or inf: {tau.tolist()}")
+        fmu = self._require(initialized=True)
+        self._tau[:] = tau.tolist()
+        fmu.fmi2SetReal(fmu.component, self._vr_tau, _N, self._tau)
+        # The communication point from the step count, like the FMU's own time: no drift.
+        fmu.fmi2DoStep(fmu.component, self._steps * self.dt, self.dt, 1)
+        self._steps += 1
+
+    def state(self) -> tuple[np.ndarray, np.ndarray]:
+        """(q, qd), copies, rad and rad/s."""
+        fmu = self._require(initialized=True)
+        fmu.fmi2GetReal(fmu.component, self._vr_state, 2 * _N, self._x)
+        x = np.frombuffer(self._x, dtype=np.float64).copy()
+        return x[:_N], x[_N:]
+
+    @property
+    def time(self) -> float:
+        return self._steps * self.dt
+
+    def close(self) -> None:
+        """Terminate and free the instance, unload the library, remove the unzipped FMU.
+        Idempotent."""
+        fmu, self._fmu = getattr(self, "_fmu", None), None
+        if fmu is not None:
+            try:
+                if self._initialized:
+                    fmu.terminate()
+            except Exception:  # an instance that an error terminated already
+                pass
+            fmu.freeInstance()
+        tmp = getattr(self, "_tmp", None)
+        if tmp is not None:
+            shutil.rmtree(tmp, ignore_errors=True)
+            self._tmp = None
+
+    def _require(self, initialized: bool = False):
+        if self._fmu is None:
+            raise RuntimeError("FmuPlant: closed")
+        if initialized and not self._initialized:
+            raise RuntimeError("FmuPlant: call reset(q0) first")
+        return self._fmu
+
+    def __enter__(self) -> "FmuPlant":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def __del__(self):
+        try:
+            self.close()
+        except Exception:
+            pass
+
+
+def run_cosim(case: str, out_dir: str | os.PathLike | None = None,
+              fmu_path: str | os.PathLike | None = None, figures: bool = True,
+              log=print) -> dict:
+    """``cobot7 cosim``: the paper's controller closed around the FMU, for one case.
+
+    The same runs as ``cobot7 reproduce`` does for the PyBullet plant (kinematic stage, then
+    computed torque at 1 kHz, with and without the null-space term), the same summary.json keys
+    (``<case>.kinematic``, ``<case>.dynamic``, ``_without_null_space`` suffixes) and the same
+    figures (Fig. 4 and 5 of the case, file names prefixed ``fmu_``). ``meta`` adds the FMU's
+    path and GUID and the real-time factor of the closed loop (simulated / wall time).
+    """
+    from . import figures as figs
+    from .reproduce import CASES, _atomic_write_text, metrics, run_dynamic, run_kinematic
+
+    if case not in CASES:
+        raise ValueError(f"case: must be one of {CASES}, got {case!r}")
+    out = Path(out_dir) if out_dir is not None else Path("results") / f"cosim_{case}"
+    out.mkdir(parents=True, exist_ok=True)
+    model = Model.default()
+    summary: dict = {"meta": {"dt_s": 1e-3, "clik_K": 100.0, "clik_alpha": 20.0, "kp": 400.0,
+                              "kd": 40.0, "plant": "fmu"}, case: {}}
+    t_start = time.perf_counter()
+    runs = {}
+    with FmuPlant(fmu_path=fmu_path) as plant:
+        summary["meta"]["fmu"] = str(plant.fmu_path)
+        summary["meta"]["fmu_guid"] = plant.guid
+        for ns in (True, False):
+            suffix = "" if ns else "_without_null_space"
+            kinr = run_kinematic(model, case, ns)
+            t0 = time.perf_counter()
+            dynr = run_dynamic(case, plant, ns, model, kinr)
+            wall = time.perf_counter() - t0
+            runs[ns] = (kinr, dynr)
+            for stage, r in (("kinematic", kinr), ("dynamic", dynr)):
+                m = metrics(model, r["t"], r["q"], r["qd"], r["eta_d"], r["tau"])
+                if stage == "dynamic":
+                    m["saturated_ticks"] = r["saturated_ticks"]
+                for key, value in m.items():
+                    summary[case].setdefault(stage, {})[key + suffix] = value
+            if ns:
+                sim_time = float(dynr["t"][-1] - dynr["t"][0])
+                summary["meta"]["realtime_factor"] = round(sim_time / wall, 2)
+                summary["meta"]["loop_wall_time_s"] = round(wall, 3)
+            log(f"[{time.perf_counter() - t_start:5.1f} s] {case:6s} {'with' if ns else 'without'} "
+                f"null space: kinematic {summary[case]['kinematic']['max_position_error_m' + suffix]:.1e} m, "
+                f"FMU {summary[case]['dynamic']['max_position_error_m' + suffix]:.1e} m")
+    if figures:
+        kinr, dynr = runs[True]
+        figs.case_figures(model, case, kinr, dynr, out, prefix="fmu_")
+    summary["meta"]["wall_time_s"] = round(time.perf_counter() - t_start, 2)
+    _atomic_write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n")
+    log(f"wrote {out / 'summary.json'} (real-time factor of the closed loop "
+        f"{summary['meta']['realtime_factor']:.1f})")
+    return {"max_position_error_m": summary[case]["dynamic"]["max_position_error_m"],
+            "realtime_factor": summary["meta"]["realtime_factor"], "out": str(out)}

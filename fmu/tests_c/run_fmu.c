@@ -1,0 +1,263 @@
+/*
+ * run_fmu.c - load an unzipped Cobot7Dynamics FMU with dlopen and run it as Co-Simulation with
+ * no Python in the process:
+ *     instantiate -> setup -> enter/exit initialisation -> N doSteps -> terminate -> free.
+ *
+ * Usage: run_fmu <unzipped FMU dir> [steps (1000)] [repeats (5)] [--leak-check]
+ *
+ * Inputs are zero torques, step 1 ms. Prints "key value" lines: status, the time and q, qd
+ * after the steps (%.17g), and us_per_step (median over the repeats of the wall time of the N
+ * doSteps divided by N). With --leak-check it also instantiates and frees 2000 instances and
+ * prints the heap in use before and after (glibc mallinfo2), so that a leak shows.
+ *
+ * Build: cc -std=c99 -O2 -I <fmpy/c-code> run_fmu.c -o run_fmu -ldl
+ */
+#define _POSIX_C_SOURCE 200809L
+#define _GNU_SOURCE
+
+#include <dlfcn.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+#ifdef __GLIBC__
+#include <malloc.h>
+#endif
+
+#include "fmi2Functions.h"
+
+#define NJ 7
+#define MAX_REPEATS 101
+
+static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status,
+                   fmi2String category, fmi2String message, ...)
+{
+    va_list args;
+    (void)env;
+    fprintf(stderr, "[%s] %s status %d: ", category ? category : "", name ? name : "", status);
+    va_start(args, message);
+    vfprintf(stderr, message, args);
+    va_end(args);
+    fputc('\n', stderr);
+}
+
+/* The GUID from modelDescription.xml (the first guid="..." attribute). */
+static int readGuid(const char *dir, char *guid, size_t n)
+{
+    char path[4096], *text, *start, *end;
+    long size;
+    FILE *f;
+    snprintf(path, sizeof(path), "%s/modelDescription.xml", dir);
+    f = fopen(path, "rb");
+    if (!f) {
+        return 0;
+    }
+    fseek(f, 0, SEEK_END);
+    size = ftell(f);
+    fseek(f, 0, SEEK_SET);
+    text = (char *)calloc((size_t)size + 1, 1);
+    if (!text || fread(text, 1, (size_t)size, f) != (size_t)size) {
+        fclose(f);
+        free(text);
+        return 0;
+    }
+    fclose(f);
+    start = strstr(text, "guid=\"");
+    end = start ? strchr(start + 6, '"') : NULL;
+    if (!start || !end || (size_t)(end - start - 6) >= n) {
+        free(text);
+        return 0;
+    }
+    memcpy(guid, start + 6, (size_t)(end - start - 6));
+    guid[end - start - 6] = '\0';
+    free(text);
+    return 1;
+}
+
+static double now(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+static int compareDoubles(const void *a, const void *b)
+{
+    double x = *(const double *)a, y = *(const double *)b;
+    return (x > y) - (x < y);
+}
+
+typedef struct {
+    fmi2InstantiateTYPE *instantiate;
+    fmi2FreeInstanceTYPE *freeInstance;
+    fmi2SetupExperimentTYPE *setupExperiment;
+    fmi2EnterInitializationModeTYPE *enterInitializationMode;
+    fmi2ExitInitializationModeTYPE *exitInitializationMode;
+    fmi2TerminateTYPE *terminate;
+    fmi2SetRealTYPE *setReal;
+    fmi2GetRealTYPE *getReal;
+    fmi2DoStepTYPE *doStep;
+} Api;
+
+#define LOAD(field, name) \
+    do { \
+        *(void **)(&api->field) = dlsym(lib, name); \
+        if (!api->field) { \
+            fprintf(stderr, "run_fmu: %s not found: %s\n", name, dlerror()); \
+            return 0; \
+        } \
+    } while (0)
+
+static int loadApi(void *lib, Api *api)
+{
+    LOAD(instantiate, "fmi2Instantiate");
+    LOAD(freeInstance, "fmi2FreeInstance");
+    LOAD(setupExperiment, "fmi2SetupExperiment");
+    LOAD(enterInitializationMode, "fmi2EnterInitializationMode");
+    LOAD(exitInitializationMode, "fmi2ExitInitializationMode");
+    LOAD(terminate, "fmi2Terminate");
+    LOAD(setReal, "fmi2SetReal");
+    LOAD(getReal, "fmi2GetReal");
+    LOAD(doStep, "fmi2DoStep");
+    return 1;
+}
+
+#define CHECK(call) \
+    do { \
+        fmi2Status s_ = (call); \
+        if (s_ != fmi2OK) { \
+            fprintf(stderr, "run_fmu: %s returned %d\n", #call, s_); \
+            return 1; \
+        } \
+    } while (0)
+
+/* Value references: q[1..7] = 1..7, qd[1..7] = 8..14, tau[1..7] = 29..35 (config.h). The
+ * test checks these against modelDescription.xml before it trusts this program. */
+static const fmi2ValueReference VR_Q[NJ] = {1, 2, 3, 4, 5, 6, 7};
+static const fmi2ValueReference VR_QD[NJ] = {8, 9, 10, 11, 12, 13, 14};
+static const fmi2ValueReference VR_TAU[NJ] = {29, 30, 31, 32, 33, 34, 35};
+
+static int runOnce(const Api *api, const char *guid, const fmi2CallbackFunctions *callbacks,
+                   int steps, double *elapsed, double q[NJ], double qd[NJ], double *t)
+{
+    const double h = 1e-3;
+    double tau[NJ] = {0.0};
+    double t0;
+    int k;
+    fmi2Component c = api->instantiate("run_fmu", fmi2CoSimulation, guid, "", callbacks,
+                                       fmi2False, fmi2False);
+    if (!c) {
+        fprintf(stderr, "run_fmu: fmi2Instantiate failed\n");
+        return 1;
+    }
+    CHECK(api->setupExperiment(c, fmi2False, 0.0, 0.0, fmi2False, 0.0));
+    CHECK(api->enterInitializationMode(c));
+    CHECK(api->exitInitializationMode(c));
+    t0 = now();
+    for (k = 0; k < steps; ++k) {
+        CHECK(api->setReal(c, VR_TAU, NJ, tau));
+        CHECK(api->doStep(c, k * h, h, fmi2True));
+    }
+    *elapsed = now() - t0;
+    *t = steps * h;
+    CHECK(api->getReal(c, VR_Q, NJ, q));
+    CHECK(api->getReal(c, VR_QD, NJ, qd));
+    CHECK(api->terminate(c));
+    api->freeInstance(c);
+    return 0;
+}
+
+int main(int argc, char **argv)
+{
+    char path[4096], guid[128];
+    double q[NJ], qd[NJ], t = 0.0, times[MAX_REPEATS];
+    int steps = 1000, repeats = 5, leakCheck = 0, i, r;
+    fmi2CallbackFunctions callbacks;
+    void *lib;
+    Api api;
+
+    if (argc < 2) {
+        fprintf(stderr, "usage: %s <unzipped FMU dir> [steps] [repeats] [--leak-check]\n",
+                argv[0]);
+        return 2;
+    }
+    for (i = 2; i < argc; ++i) {
+        if (strcmp(argv[i], "--leak-check") == 0) {
+            leakCheck = 1;
+        } else if (i == 2) {
+            steps = atoi(argv[i]);
+        } else if (i == 3) {
+            repeats = atoi(argv[i]);
+        }
+    }
+    if (steps < 1 || repeats < 1 || repeats > MAX_REPEATS) {
+        fprintf(stderr, "run_fmu: steps >= 1 and 1 <= repeats <= %d\n", MAX_REPEATS);
+        return 2;
+    }
+    if (!readGuid(argv[1], guid, sizeof(guid))) {
+        fprintf(stderr, "run_fmu: no guid in %s/modelDescription.xml\n", argv[1]);
+        return 1;
+    }
+    snprintf(path, sizeof(path), "%s/binaries/linux64/Cobot7Dynamics.so", argv[1]);
+    lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);
+    if (!lib) {
+        fprintf(stderr, "run_fmu: dlopen failed: %s\n", dlerror());
+        return 1;
+    }
+    if (!loadApi(lib, &api)) {
+        return 1;
+    }
+    memset(&callbacks, 0, sizeof(callbacks));
+    callbacks.logger = logger;
+    callbacks.allocateMemory = calloc;
+    callbacks.freeMemory = free;
+
+    for (r = 0; r < repeats; ++r) {
+        if (runOnce(&api, guid, &callbacks, steps, &times[r], q, qd, &t) != 0) {
+            return 1;
+        }
+    }
+    qsort(times, (size_t)repeats, sizeof(double), compareDoubles);
+    printf("status ok\n");
+    printf("steps %d\n", steps);
+    printf("time %.17g\n", t);
+    for (i = 0; i < NJ; ++i) {
+        printf("q%d %.17g\n", i + 1, q[i]);
+    }
+    for (i = 0; i < NJ; ++i) {
+        printf("qd%d %.17g\n", i + 1, qd[i]);
+    }
+    printf("us_per_step %.4f\n", 1e6 * times[repeats / 2] / steps);
+    printf("realtime_factor %.1f\n", (steps * 1e-3) / times[repeats / 2]);
+
+#ifdef __GLIBC__
+    if (leakCheck) {
+        struct mallinfo2 before, after;
+        fmi2Component c = api.instantiate("warmup", fmi2CoSimulation, guid, "", &callbacks,
+                                          fmi2False, fmi2False);
+        api.freeInstance(c);
+        before = mallinfo2();
+        for (i = 0; i < 2000; ++i) {
+            c = api.instantiate("leak", fmi2CoSimulation, guid, "", &callbacks, fmi2False,
+                                fmi2False);
+            if (!c) {
+                fprintf(stderr, "run_fmu: fmi2Instantiate failed in the leak check\n");
+                return 1;
+            }
+            CHECK(api.setupExperiment(c, fmi2False, 0.0, 0.0, fmi2False, 0.0));
+            CHECK(api.enterInitializationMode(c));
+            CHECK(api.exitInitializationMode(c));
+            CHECK(api.doStep(c, 0.0, 1e-3, fmi2True));
+            api.freeInstance(c);
+        }
+        after = mallinfo2();
+        printf("heap_in_use_before %lu\n", (unsigned long)before.uordblks);
+        printf("heap_in_use_after %lu\n", (unsigned long)after.uordblks);
+    }
+#else
+    (void)leakCheck;
+#endif
+    dlclose(lib);
+    return 0;
+}

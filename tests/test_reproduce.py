@@ -1,0 +1,54 @@
+"""`cobot7 reproduce`, end to end: every file, every summary key, the paper's targets."""
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from cobot7_env.cli import main
+
+KEYS = ["max_position_error_m", "rms_position_error_m", "max_orientation_error_rad", "min_limit_margin",
+        "max_joint_speed_rad_s", "max_abs_torque_nm", "objective_phi_final"]
+
+
+@pytest.fixture(scope="module")
+def results(tmp_path_factory):
+    out = tmp_path_factory.mktemp("results")
+    assert main(["reproduce", "--out", str(out)]) == 0
+    return out, json.loads((out / "summary.json").read_text())
+
+
+def test_reproduce_writes_every_figure(results):
+    out, _ = results
+    for case in ("circle", "line"):
+        for name in (f"fig4_{case}_kinematic.png", f"fig5_{case}_dynamic.png", f"arm_{case}_3d.png",
+                     f"arm_{case}_pybullet.png", f"arm_{case}.gif"):
+            assert (out / name).stat().st_size > 1000, name
+    report = (out / "report.md").read_text()
+    assert "1e-10" in report and "1e-4" in report and "fig5_line_dynamic.png" in report
+    assert not list(out.glob("*.tmp"))
+
+
+@pytest.mark.parametrize("case", ["circle", "line"])
+@pytest.mark.parametrize("stage", ["kinematic", "dynamic", "dynamic_ideal"])
+def test_summary_has_every_key(results, case, stage):
+    s = results[1][case][stage]
+    for key in KEYS:
+        assert key in s and key + "_without_null_space" in s
+    assert len(s["max_abs_torque_nm"]) == 7
+
+
+@pytest.mark.parametrize("case", ["circle", "line"])
+def test_summary_meets_paper_targets(results, case):
+    s = results[1][case]
+    assert s["kinematic"]["max_position_error_m"] <= 1e-10
+    assert s["kinematic"]["max_orientation_error_rad"] <= 1e-9
+    assert s["dynamic"]["max_position_error_m"] <= 1e-4
+    for stage in ("kinematic", "dynamic", "dynamic_ideal"):
+        assert s[stage]["within_limits"] and s[stage]["within_limits_without_null_space"]
+
+
+def test_summary_experiments(results):
+    s = results[1]
+    assert s["null_space_experiment"]["ratio"] >= 3
+    assert s["obstacle_experiment"]["min_clearance_with_m"] > s["obstacle_experiment"]["min_clearance_without_m"]
