@@ -40,8 +40,9 @@ def start_configuration(model: Model, case: str) -> np.ndarray:
 def orientation_error(eta_d: np.ndarray, eta: np.ndarray) -> np.ndarray:
     """Per-sample rotation angle (rad) between desired and achieved orientation (geodesic)."""
     Rd, R = kin.rotation_from_rpy(eta_d[..., 3:]), kin.rotation_from_rpy(eta[..., 3:])
-    c = (np.einsum("...ij,...ij->...", Rd, R) - 1.0) / 2.0
-    return np.arccos(np.clip(c, -1.0, 1.0))
+    # ||R - Rd||_F = 2 sqrt(2) sin(angle / 2): accurate for tiny angles, unlike arccos of the trace.
+    chord = np.linalg.norm(R - Rd, axis=(-2, -1)) / (2.0 * np.sqrt(2.0))
+    return 2.0 * np.arcsin(np.clip(chord, 0.0, 1.0))
 
 
 def pose_of(model: Model, Q: np.ndarray) -> np.ndarray:

@@ -129,3 +129,60 @@ def rotation_angle(R_d: np.ndarray, R: np.ndarray) -> float:
     """Geodesic angle between two rotations, rad in [0, pi]."""
     c = (float(np.einsum("ij,ij->", R_d, R)) - 1.0) * 0.5
     return float(np.arccos(min(1.0, max(-1.0, c))))
+
+
+#: Joint-limit closeness starts within this fraction of a joint's range of a limit (0.1: 35 deg).
+LIMIT_ZONE = 0.1
+
+
+def limit_closeness(margin: np.ndarray) -> float:
+    """sum_j max(0, 1 - margin_j / LIMIT_ZONE)^2: 0 away from the limits, 1 per joint at a limit."""
+    x = np.maximum(0.0, 1.0 - margin / LIMIT_ZONE)
+    return float(np.sum(x * x))
+
+
+@dataclasses.dataclass
+class Features:
+    """What observations, rewards and infos are built from, at one instant (base frame).
+
+    Attributes:
+        q_norm: 2 (q - q_mid) / (q_max - q_min) (7,).  qd_norm: qd / qd_max (7,).
+        p: end-effector position (3,), m.  eta2: its Z-Y-X angles (3,), rad.
+        position_error: p_d - p (3,), m.  orientation_error: wrap(eta2_d - eta2) (3,), rad.
+        angle: geodesic angle between the desired and actual orientation, rad.
+        margin: limit_margin(q) (7,).  phase: min(t / t_f, 1).  eta_d_dot: reference rate (6,).
+    """
+
+    q_norm: np.ndarray
+    qd_norm: np.ndarray
+    p: np.ndarray
+    eta2: np.ndarray
+    position_error: np.ndarray
+    orientation_error: np.ndarray
+    angle: float
+    margin: np.ndarray
+    phase: float
+    eta_d_dot: np.ndarray
+
+
+def features(model: Model, q: np.ndarray, qd: np.ndarray, reference: Reference, tick: int) -> Features:
+    """Features of the state (q, qd) against the reference at ``tick``."""
+    i = reference.index(tick)
+    T = kin.fk_fast(model, q)
+    R = T[:3, :3]
+    eta2 = kin.rpy_from_rotation(R, strict=False)
+    eta_d = reference.eta[i]
+    e_o = eta_d[3:] - eta2
+    e_o = np.pi - np.mod(np.pi - e_o, 2 * np.pi)
+    eta_d_dot = reference.eta_dot[i] if tick < reference.n else np.zeros(6)
+    return Features(
+        q_norm=2.0 * (q - model.q_mid) / (model.q_max - model.q_min),
+        qd_norm=qd / model.qd_max,
+        p=T[:3, 3].copy(), eta2=eta2,
+        position_error=eta_d[:3] - T[:3, 3],
+        orientation_error=e_o,
+        angle=rotation_angle(reference.R[i], R),
+        margin=limit_margin(model, q),
+        phase=min(tick * reference.dt / reference.t_f, 1.0),
+        eta_d_dot=eta_d_dot,
+    )
