@@ -219,8 +219,6 @@ def _source_files() -> list[Path]:
 
 
 def _model_description(model: Model, guid: str) -> str:
-    from .kinematics import PITCH_SINGULARITY_TOL  # noqa: F401  (documented in config.h)
-
     vs = variables(model)
     index = {v.name: v.vr + 1 for v in vs}
     # FMI 2.0 lists the sources in the interface elements (fmpy compile reads these);

@@ -496,6 +496,15 @@ def test_out_of_order_call_is_refused(cs, vr, case):
     cs.fmu.doStep(0.0, DT)
 
 
+def _raw_call(fmu, function: str, *args):
+    """Call an FMI function that fmpy's class for this interface does not wrap."""
+    f = getattr(fmu.dll, function)
+    f.restype = ctypes.c_int
+    status = f(ctypes.c_void_p(fmu.component), *args)
+    if status != 0:
+        raise FMICallException(function, status)
+
+
 @pytest.mark.parametrize("case", ["wrong communication point", "negative step", "setup twice",
                                   "ME call on CS", "doStep after terminate"])
 def test_out_of_order_call_after_initialisation_is_refused(cs, vr, case):
@@ -505,7 +514,7 @@ def test_out_of_order_call_after_initialisation_is_refused(cs, vr, case):
         "wrong communication point": lambda: cs.fmu.doStep(5 * DT, DT),
         "negative step": lambda: cs.fmu.doStep(DT, -DT),
         "setup twice": lambda: cs.fmu.setupExperiment(startTime=0.0),
-        "ME call on CS": lambda: cs.fmu.fmi2SetTime(cs.fmu.component, 0.0),
+        "ME call on CS": lambda: _raw_call(cs.fmu, "fmi2SetTime", ctypes.c_double(DT)),
         "doStep after terminate": lambda: (cs.fmu.terminate(), cs.fmu.doStep(DT, DT)),
     }
     with pytest.raises(FMICallException):

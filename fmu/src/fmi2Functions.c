@@ -31,7 +31,7 @@
 #define MASK_fmi2GetVersion              ALL_STATES
 #define MASK_fmi2SetDebugLogging         AFTER_INSTANTIATION
 #define MASK_fmi2Instantiate             StartAndEnd
-#define MASK_fmi2FreeInstance            AFTER_INSTANTIATION
+#define MASK_fmi2FreeInstance            (AFTER_INSTANTIATION | StartAndEnd)  /* also after Fatal */
 #define MASK_fmi2SetupExperiment         Instantiated
 #define MASK_fmi2EnterInitializationMode Instantiated
 #define MASK_fmi2ExitInitializationMode  InitializationMode

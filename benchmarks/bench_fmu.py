@@ -1,0 +1,125 @@
+"""Timing of the FMU Cobot7Dynamics: microseconds per 1 ms doStep, as a Markdown table.
+
+    python benchmarks/bench_fmu.py [--steps N] [--repeats R] [--no-cosim]
+
+Rows:
+  * "C (dlopen)": fmu/tests_c/run_fmu.c, no Python in the process: setReal(tau) + doStep per
+    step, wall time of N steps / N, median over R runs.
+  * "FMPy": FMU2Slave.setReal(tau) + doStep + getReal(q, qd) per step, each step timed with
+    time.perf_counter_ns, median (and IQR) over N * R steps.
+  * "cobot7 cosim": the closed loop of `cobot7 cosim --case line` (computed torque in Python +
+    FmuPlant), wall time of the 3 s loop; reported as a real-time factor.
+Targets (issue 6): <= 5 us per doStep in C (>= 200x real time), <= 30 us through FMPy.
+"""
+from __future__ import annotations
+
+import argparse
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a checkout
+
+from cobot7_env import fmu_tools  # noqa: E402
+
+TARGET_C_US = 5.0
+TARGET_FMPY_US = 30.0
+
+
+def bench_c(unzipped: Path, tmp: Path, steps: int, repeats: int) -> float:
+    exe = tmp / "run_fmu"
+    subprocess.run([fmu_tools.find_c_compiler(), "-std=c99", "-O2", "-I",
+                    str(fmu_tools.fmi_headers_dir()),
+                    str(fmu_tools.FMU_DIR / "tests_c" / "run_fmu.c"), "-o", str(exe), "-ldl"],
+                   check=True)
+    out = subprocess.run([str(exe), str(unzipped), str(steps), str(repeats)], check=True,
+                         capture_output=True, text=True).stdout
+    values = dict(line.split(" ", 1) for line in out.splitlines())
+    return float(values["us_per_step"])
+
+
+def bench_fmpy(fmu_path: Path, unzipped: Path, steps: int, repeats: int) -> np.ndarray:
+    from fmpy import read_model_description
+    from fmpy.fmi2 import FMU2Slave
+
+    md = read_model_description(str(fmu_path))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    tau_vr = [vr[f"tau[{i}]"] for i in range(1, 8)]
+    out_vr = [vr[f"q[{i}]"] for i in range(1, 8)] + [vr[f"qd[{i}]"] for i in range(1, 8)]
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=str(unzipped),
+                    modelIdentifier=md.coSimulation.modelIdentifier, instanceName="bench")
+    fmu.instantiate()
+    samples = []
+    clock = time.perf_counter_ns
+    tau = [0.0] * 7
+    try:
+        for _ in range(repeats):
+            fmu.reset()
+            fmu.setupExperiment(startTime=0.0)
+            fmu.enterInitializationMode()
+            fmu.exitInitializationMode()
+            for k in range(steps):
+                t0 = clock()
+                fmu.setReal(tau_vr, tau)
+                fmu.doStep(k * 1e-3, 1e-3)
+                fmu.getReal(out_vr)
+                samples.append(clock() - t0)
+    finally:
+        fmu.terminate()
+        fmu.freeInstance()
+    return np.array(samples) / 1e3
+
+
+def bench_cosim(fmu_path: Path) -> tuple[float, float]:
+    from cobot7_env.fmu_plant import FmuPlant
+    from cobot7_env.model import Model
+    from cobot7_env.reproduce import run_dynamic, run_kinematic
+
+    model = Model.default()
+    kinematic = run_kinematic(model, "line")
+    with FmuPlant(fmu_path=fmu_path) as plant:
+        t0 = time.perf_counter()
+        r = run_dynamic("line", plant, True, model, kinematic)
+        wall = time.perf_counter() - t0
+    sim = float(r["t"][-1] - r["t"][0])
+    return sim / wall, 1e6 * wall / (len(r["t"]) - 1)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=int, default=1000)
+    parser.add_argument("--repeats", type=int, default=21)
+    parser.add_argument("--no-cosim", action="store_true")
+    args = parser.parse_args(argv)
+    from fmpy import extract
+
+    with tempfile.TemporaryDirectory(prefix="bench_fmu_") as tmp:
+        tmp = Path(tmp)
+        fmu_path = fmu_tools.build_fmu(tmp / "Cobot7Dynamics.fmu")
+        unzipped = Path(extract(str(fmu_path), unzipdir=str(tmp / "unzipped")))
+        c_us = bench_c(unzipped, tmp, args.steps, args.repeats)
+        py = bench_fmpy(fmu_path, unzipped, args.steps, max(3, args.repeats // 4))
+        cosim = None if args.no_cosim else bench_cosim(fmu_path)
+    q1, med, q3 = np.percentile(py, [25, 50, 75])
+    print(f"Cobot7Dynamics FMU, 1 ms doStep (RK4), {platform.processor() or platform.machine()}, "
+          f"Python {platform.python_version()}\n")
+    print("| path | us per step (median) | IQR | real-time factor | target | met |")
+    print("|---|---|---|---|---|---|")
+    print(f"| C (dlopen, setReal + doStep) | {c_us:.2f} | - | {1e3 / c_us:.0f}x | "
+          f"<= {TARGET_C_US:g} us | {'yes' if c_us <= TARGET_C_US else 'NO'} |")
+    print(f"| FMPy (setReal + doStep + getReal) | {med:.2f} | {q1:.2f}-{q3:.2f} | "
+          f"{1e3 / med:.0f}x | <= {TARGET_FMPY_US:g} us | "
+          f"{'yes' if med <= TARGET_FMPY_US else 'NO'} |")
+    if cosim is not None:
+        rtf, us = cosim
+        print(f"| cobot7 cosim --case line (controller + FMU) | {us:.1f} | - | {rtf:.0f}x | - | - |")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
