@@ -26,8 +26,6 @@ centre of mass and inertia come from ``model.body_inertials()`` (payload merged 
 """
 from __future__ import annotations
 
-import weakref
-
 import numpy as np
 
 from .model import N_JOINTS, Model
@@ -59,25 +57,11 @@ _SHAPE = (_N,)
 
 # --- parameters and input checks ------------------------------------------------------------
 
-_PARAMS: "weakref.WeakKeyDictionary[Model, np.ndarray]" = weakref.WeakKeyDictionary()
-
-
 def _params(model: Model) -> np.ndarray:
-    """``model.c_params()``, computed once per model object (Model is immutable)."""
-    try:
-        return _PARAMS[model]
-    except KeyError:
-        pass
-    except TypeError:  # not weak-referenceable / not hashable
-        raise TypeError(f"model: expected a cobot7_env.Model, got {type(model).__name__}") from None
+    """``model.c_params()`` (computed once per model object and cached there; Model is immutable)."""
     if not isinstance(model, Model):
         raise TypeError(f"model: expected a cobot7_env.Model, got {type(model).__name__}")
-    p = model.c_params()
-    if p.shape != (_c7.NPARAMS,):
-        raise ValueError(f"model.c_params(): expected {_c7.NPARAMS} values, got {p.shape}")
-    p.setflags(write=False)
-    _PARAMS[model] = p
-    return p
+    return model.c_params()
 
 
 def _vec(x, name: str) -> np.ndarray:

@@ -7,6 +7,10 @@ z0 = alpha * sum_k w_k grad phi_k(q)                                     eq. (15
 J is the analytic Jacobian of eq. (10). Beyond the paper, near a singularity the inverse becomes a
 damped least-squares one, W^-1 J^T (J W^-1 J^T + lambda^2 I)^-1, with lambda^2 growing from 0 as the
 manipulability sqrt(det(J J^T)) falls below a threshold (Nakamura & Hanafusa); each step reports it.
+
+``clik_rate_ref`` is the readable numpy implementation. ``clik_rate`` and ``clik`` run the same law
+compiled (csrc/c7clik.c, equal to it to rounding; tests/test_clik_fast.py) whenever the config's
+objectives are only JointMidrange, and fall back to ``clik_rate_ref`` otherwise (obstacles).
 """
 from __future__ import annotations
 
@@ -18,6 +22,13 @@ import numpy as np
 
 from . import kinematics as kin
 from .model import N_JOINTS, Model
+
+try:
+    from . import _c7 as _c7_fast
+except ImportError:  # pragma: no cover - extension not built: the numpy path only
+    _c7_fast = None
+if _c7_fast is not None and not hasattr(_c7_fast, "clik_rk4_step"):  # pragma: no cover - stale build
+    _c7_fast = None
 
 
 class IKError(ValueError):
@@ -118,6 +129,11 @@ class ClikConfig:
     dls_lambda_max: float = 0.05             # damping at manipulability 0
     null_space: bool = True                  # False: eq. (19) without the z0 term
 
+    def __setattr__(self, name, value):
+        # Any change drops the packed options of the compiled path (see _fast_opts).
+        self.__dict__.pop("_c_opts", None)
+        object.__setattr__(self, name, value)
+
     def __post_init__(self):
         if self.W is not None:
             W = np.asarray(self.W, float)
@@ -143,9 +159,71 @@ def pose_error(eta_d: np.ndarray, eta: np.ndarray) -> np.ndarray:
     return e
 
 
+def _fast_opts(model: Model, config: ClikConfig) -> np.ndarray | None:
+    """The option vector of csrc/c7clik.h for (model, config), or None when the compiled path
+    does not apply (an objective other than JointMidrange, or no extension). Packed once and
+    cached on the config (any attribute assignment drops it; arrays mutated in place are not seen)."""
+    cached = config.__dict__.get("_c_opts")
+    if cached is not None and cached[0] is model:
+        return cached[1]
+    try:
+        opts = _pack_opts(model, config)
+    except (TypeError, ValueError):  # e.g. a K or weights of the wrong shape: let the reference raise
+        opts = None
+    config.__dict__["_c_opts"] = (model, opts)
+    return opts
+
+
+def _pack_opts(model: Model, config: ClikConfig) -> np.ndarray | None:
+    opts = None
+    if _c7_fast is not None and all(type(obj) is JointMidrange for _, obj in config.objectives):
+        c = np.zeros(N_JOINTS)
+        for weight, obj in config.objectives:
+            cw = np.ones(N_JOINTS) if obj.weights is None else np.asarray(obj.weights, float)
+            c = c + weight * np.broadcast_to(cw, (N_JOINTS,))
+        opts = np.zeros(_c7_fast.CLIK_NOPTS)
+        opts[_c7_fast.CLIK_K:_c7_fast.CLIK_K + 6] = np.broadcast_to(np.asarray(config.K, float), (6,))
+        opts[_c7_fast.CLIK_ALPHA] = config.alpha
+        opts[_c7_fast.CLIK_C:_c7_fast.CLIK_C + N_JOINTS] = c
+        opts[_c7_fast.CLIK_QMIN:_c7_fast.CLIK_QMIN + N_JOINTS] = model.q_min
+        opts[_c7_fast.CLIK_QMAX:_c7_fast.CLIK_QMAX + N_JOINTS] = model.q_max
+        opts[_c7_fast.CLIK_NULL] = 1.0 if config.null_space else 0.0
+        opts[_c7_fast.CLIK_DLS_W0] = config.dls_threshold
+        opts[_c7_fast.CLIK_DLS_LAM] = config.dls_lambda_max
+        if config.W_inv is not None:
+            opts[_c7_fast.CLIK_HAS_W] = 1.0
+            opts[_c7_fast.CLIK_WINV:_c7_fast.CLIK_WINV + N_JOINTS * N_JOINTS] = np.ravel(config.W_inv)
+        opts.setflags(write=False)
+    return opts
+
+
+def _as_f64(x) -> np.ndarray:
+    return np.ascontiguousarray(x, dtype=np.float64)
+
+
 def clik_rate(model: Model, q: np.ndarray, eta_d: np.ndarray, eta_d_dot: np.ndarray,
               config: ClikConfig) -> tuple[np.ndarray, float]:
-    """qdot of eq. (19) and the DLS damping lambda^2 used (0 away from singularities)."""
+    """qdot of eq. (19) and the DLS damping lambda^2 used (0 away from singularities).
+
+    Compiled (csrc/c7clik.c) when the objectives are only JointMidrange, else clik_rate_ref."""
+    opts = _fast_opts(model, config)
+    if opts is None:
+        return clik_rate_ref(model, q, eta_d, eta_d_dot, config)
+    qdot = np.empty(N_JOINTS)
+    params = model.c_params()
+    try:
+        try:
+            lam2 = _c7_fast.clik_rate(params, opts, q, eta_d, eta_d_dot, qdot)
+        except TypeError:  # not float64 C-contiguous buffers (e.g. lists): convert once
+            lam2 = _c7_fast.clik_rate(params, opts, _as_f64(q), _as_f64(eta_d), _as_f64(eta_d_dot), qdot)
+    except _c7_fast.SingularOrientationError as exc:
+        raise kin.SingularOrientationError(str(exc)) from None
+    return qdot, lam2
+
+
+def clik_rate_ref(model: Model, q: np.ndarray, eta_d: np.ndarray, eta_d_dot: np.ndarray,
+                  config: ClikConfig) -> tuple[np.ndarray, float]:
+    """qdot of eq. (19) and the DLS damping lambda^2 used: the readable numpy implementation."""
     from . import _c7
 
     params = model.c_params()
@@ -164,6 +242,35 @@ def clik_rate(model: Model, q: np.ndarray, eta_d: np.ndarray, eta_d_dot: np.ndar
         A = A + lam2 * np.eye(6)
     # J+ v + (I - J+ J) z0 = z0 + J+ (v - J z0): one solve instead of forming J+.
     return z0 + JWi.T @ np.linalg.solve(A, v - JA @ z0), lam2
+
+
+def clik_rk4_step(model: Model, q: np.ndarray, eta_d: np.ndarray, eta_d_dot: np.ndarray,
+                  config: ClikConfig, dt: float) -> tuple[np.ndarray, np.ndarray, float]:
+    """One classical RK4 step of eq. (19) of length ``dt`` from ``q`` (one controller tick).
+
+    ``eta_d``, ``eta_d_dot`` (3, 6): the reference at t, t + dt/2 and t + dt. Returns q(t + dt) and
+    the rate and DLS damping at the start, (q_next, qdot(t), lambda^2(t)). Compiled under the same
+    condition as clik_rate, else RK4 of clik_rate_ref.
+    """
+    opts = _fast_opts(model, config)
+    if opts is None:
+        E, V = np.asarray(eta_d, float), np.asarray(eta_d_dot, float)
+        k1, lam2 = clik_rate_ref(model, q, E[0], V[0], config)
+        k2 = clik_rate_ref(model, q + 0.5 * dt * k1, E[1], V[1], config)[0]
+        k3 = clik_rate_ref(model, q + 0.5 * dt * k2, E[1], V[1], config)[0]
+        k4 = clik_rate_ref(model, q + dt * k3, E[2], V[2], config)[0]
+        return q + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4), k1, lam2
+    q_next, qdot = np.empty(N_JOINTS), np.empty(N_JOINTS)
+    params = model.c_params()
+    try:
+        try:
+            lam2 = _c7_fast.clik_rk4_step(params, opts, q, eta_d, eta_d_dot, dt, q_next, qdot)
+        except TypeError:
+            lam2 = _c7_fast.clik_rk4_step(params, opts, _as_f64(q), _as_f64(eta_d), _as_f64(eta_d_dot),
+                                          float(dt), q_next, qdot)
+    except _c7_fast.SingularOrientationError as exc:
+        raise kin.SingularOrientationError(str(exc)) from None
+    return q_next, qdot, lam2
 
 
 @dataclasses.dataclass
@@ -200,16 +307,25 @@ def clik(model: Model, trajectory, q0, config: ClikConfig | None = None, dt: flo
     Q = np.empty((n, N_JOINTS))
     QD = np.empty((n, N_JOINTS))
     lam = np.zeros(n)
+    # The reference at t, t + dt/2, t + dt for every step, (n - 1, 3, 6).
+    E3 = np.ascontiguousarray(np.stack([eta_d[:-1], half[0], eta_d[1:]], axis=1))
+    V3 = np.ascontiguousarray(np.stack([eta_d_dot[:-1], half[1], eta_d_dot[1:]], axis=1))
+    opts = _fast_opts(model, config)
+    params = model.c_params()
     for k in range(n):
         Q[k] = q
-        QD[k], lam[k] = clik_rate(model, q, eta_d[k], eta_d_dot[k], config)
         if k == n - 1:
+            QD[k], lam[k] = clik_rate(model, q, eta_d[k], eta_d_dot[k], config)
             break
-        k1 = QD[k]
-        k2 = clik_rate(model, q + 0.5 * dt * k1, half[0][k], half[1][k], config)[0]
-        k3 = clik_rate(model, q + 0.5 * dt * k2, half[0][k], half[1][k], config)[0]
-        k4 = clik_rate(model, q + dt * k3, eta_d[k + 1], eta_d_dot[k + 1], config)[0]
-        q = q + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+        if opts is not None:  # compiled step, writing the rate straight into QD[k]
+            q_next = np.empty(N_JOINTS)
+            try:
+                lam[k] = _c7_fast.clik_rk4_step(params, opts, q, E3[k], V3[k], dt, q_next, QD[k])
+            except _c7_fast.SingularOrientationError as exc:
+                raise kin.SingularOrientationError(str(exc)) from None
+            q = q_next
+        else:
+            q, QD[k], lam[k] = clik_rk4_step(model, q, E3[k], V3[k], config, dt)
         if not np.isfinite(q).all():
             raise IKError(f"CLIK diverged at t = {t[k + 1]:.3f} s, p_d = {np.round(eta_d[k + 1, :3], 4)} m")
         if check_limits and (np.any(q < model.q_min) or np.any(q > model.q_max)):

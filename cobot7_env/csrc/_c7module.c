@@ -8,7 +8,12 @@
  * here (the Python layer in dynamics.py checks shapes). Errors:
  *   TypeError    an argument is not a C-contiguous float64 buffer, or an output is read-only;
  *   ValueError   wrong number of values, or a non-finite q, qd, qdd, tau or dt;
- *   RuntimeError the mass matrix is not positive definite (forward dynamics, RK4).
+ *   RuntimeError the mass matrix is not positive definite (forward dynamics, RK4), or the
+ *                CLIK 6x6 system is not (clik_rate, clik_rk4_step);
+ *   SingularOrientationError (a ValueError subclass, _c7.SingularOrientationError) the pitch of
+ *                the end effector is at +-90 deg, where the Z-Y-X angles are singular (CLIK).
+ * The CLIK functions (csrc/c7clik.c) also take the option vector (C7_CLIK_NOPTS float64) that
+ * cobot7_env.ik packs from a ClikConfig.
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
@@ -16,7 +21,11 @@
 #include <math.h>
 #include <string.h>
 
+#include "c7clik.h"
 #include "c7dyn.h"
+
+/* _c7.SingularOrientationError, created at module init (read-only afterwards). */
+static PyObject *SingularOrientationError = NULL;
 
 enum { ARG_PARAMS = 0, ARG_IN = 1, ARG_OUT = 2 };
 
@@ -106,6 +115,16 @@ static int check_rc(const char *fname, int rc)
     if (rc == C7_ERR_NOT_PD) {
         PyErr_Format(PyExc_RuntimeError, "%s(): the mass matrix is not positive definite "
                      "(Cholesky failed)", fname);
+    } else if (rc == C7_ERR_SINGULAR_PITCH) {
+        PyErr_Format(SingularOrientationError, "%s(): the end-effector pitch theta is at +-90 deg "
+                     "(|cos theta| < 1e-6): the Z-Y-X angles are singular there and Q(eta_2) of "
+                     "eq. (8) is not invertible (eq. 9)", fname);
+    } else if (rc == C7_ERR_SOLVE) {
+        PyErr_Format(PyExc_RuntimeError, "%s(): the CLIK matrix J W^-1 J^T (+ lambda^2 I) is not "
+                     "positive definite (Cholesky failed)", fname);
+    } else if (rc == C7_ERR_NONFINITE) {
+        PyErr_Format(PyExc_ValueError, "%s(): an RK4 stage configuration is not finite (the CLIK "
+                     "rate overflowed)", fname);
     } else {
         PyErr_Format(PyExc_RuntimeError, "%s(): c7dyn error code %d", fname, rc);
     }
@@ -304,6 +323,73 @@ static PyObject *py_potential_energy(PyObject *self, PyObject *const *args, Py_s
     return PyFloat_FromDouble(V);
 }
 
+/* eta_d / eta_d_dot are references, passed through unchecked (NaN propagates to qdot, as in
+ * ik.clik_rate_ref); opts is packed by ik.py. */
+PyDoc_STRVAR(clik_rate_doc, "clik_rate(params, opts, q, eta_d, eta_d_dot, qdot_out) -> lam2\n\nqdot_out (7): the CLIK rate of eq. (19) (csrc/c7clik.h); returns the DLS damping lambda^2 used.\nSingularOrientationError (ValueError) at pitch +-90 deg.");
+static PyObject *py_clik_rate(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    static const argspec spec[] = {{"params", C7_NPARAMS, ARG_PARAMS},
+                                   {"opts", C7_CLIK_NOPTS, ARG_PARAMS}, {"q", C7_NJ, ARG_IN},
+                                   {"eta_d", 6, ARG_PARAMS}, {"eta_d_dot", 6, ARG_PARAMS},
+                                   {"qdot_out", C7_NJ, ARG_OUT}};
+    const int nspec = NSPEC(spec);
+    Py_buffer views[NSPEC(spec)];
+    double lam2 = 0.0;
+    int rc;
+    (void)self;
+    if (acquire("clik_rate", args, nargs, spec, nspec, views) < 0) {
+        return NULL;
+    }
+    rc = c7_clik_rate(P(0), P(2), P(3), P(4), P(1), W(5), &lam2);
+    release_all(views, nspec);
+    if (check_rc("clik_rate", rc) < 0) {
+        return NULL;
+    }
+    return PyFloat_FromDouble(lam2);
+}
+
+PyDoc_STRVAR(clik_rk4_step_doc, "clik_rk4_step(params, opts, q, eta_d, eta_d_dot, dt, q_out, qdot_out) -> lam2\n\nOne RK4 step of eq. (19); eta_d, eta_d_dot (3x6) are the reference at t, t + dt/2, t + dt.\nq_out (7): q(t + dt) (may be q); qdot_out (7) and the returned lambda^2: the rate at the start.");
+static PyObject *py_clik_rk4_step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    static const argspec spec[] = {{"params", C7_NPARAMS, ARG_PARAMS},
+                                   {"opts", C7_CLIK_NOPTS, ARG_PARAMS}, {"q", C7_NJ, ARG_IN},
+                                   {"eta_d", 18, ARG_PARAMS}, {"eta_d_dot", 18, ARG_PARAMS}};
+    static const argspec ospec[] = {{"q_out", C7_NJ, ARG_OUT}, {"qdot_out", C7_NJ, ARG_OUT}};
+    Py_buffer views[7];
+    double dt, lam2 = 0.0;
+    int rc;
+    (void)self;
+    if (nargs != 8) {
+        PyErr_Format(PyExc_TypeError, "clik_rk4_step() takes exactly 8 arguments (%zd given)",
+                     nargs);
+        return NULL;
+    }
+    dt = PyFloat_AsDouble(args[5]);
+    if (dt == -1.0 && PyErr_Occurred()) {
+        PyErr_Clear();
+        PyErr_Format(PyExc_TypeError, "clik_rk4_step(): dt must be a float, got %.100s",
+                     Py_TYPE(args[5])->tp_name);
+        return NULL;
+    }
+    if (!isfinite(dt)) {
+        PyErr_Format(PyExc_ValueError, "clik_rk4_step(): dt is not finite (%R)", args[5]);
+        return NULL;
+    }
+    if (acquire("clik_rk4_step", args, 5, spec, 5, views) < 0) {
+        return NULL;
+    }
+    if (acquire("clik_rk4_step", args + 6, 2, ospec, 2, views + 5) < 0) {
+        release_all(views, 5);
+        return NULL;
+    }
+    rc = c7_clik_rk4_step(P(0), P(2), P(3), P(4), P(1), dt, W(5), W(6), &lam2);
+    release_all(views, 7);
+    if (check_rc("clik_rk4_step", rc) < 0) {
+        return NULL;
+    }
+    return PyFloat_FromDouble(lam2);
+}
+
 #define METHOD(name) {#name, (PyCFunction)(void (*)(void))py_##name, METH_FASTCALL, name##_doc}
 
 static PyMethodDef c7_methods[] = {
@@ -318,6 +404,8 @@ static PyMethodDef c7_methods[] = {
     METHOD(rk4_step),
     METHOD(kinetic_energy),
     METHOD(potential_energy),
+    METHOD(clik_rate),
+    METHOD(clik_rk4_step),
     {NULL, NULL, 0, NULL}};
 
 PyDoc_STRVAR(module_doc,
@@ -333,6 +421,23 @@ PyMODINIT_FUNC PyInit__c7(void)
     if (m == NULL) {
         return NULL;
     }
+    if (SingularOrientationError == NULL) {
+        SingularOrientationError = PyErr_NewExceptionWithDoc(
+            "cobot7_env._c7.SingularOrientationError",
+            "The end-effector pitch is at +-90 deg, where the Z-Y-X angles are singular "
+            "(ik.py re-raises it as kinematics.SingularOrientationError).",
+            PyExc_ValueError, NULL);
+        if (SingularOrientationError == NULL) {
+            Py_DECREF(m);
+            return NULL;
+        }
+    }
+    Py_INCREF(SingularOrientationError);
+    if (PyModule_AddObject(m, "SingularOrientationError", SingularOrientationError) < 0) {
+        Py_DECREF(SingularOrientationError);
+        Py_DECREF(m);
+        return NULL;
+    }
     if (PyModule_AddIntConstant(m, "NJ", C7_NJ) < 0 ||
         PyModule_AddIntConstant(m, "NPARAMS", C7_NPARAMS) < 0 ||
         PyModule_AddIntConstant(m, "P_D", C7_P_D) < 0 ||
@@ -342,7 +447,18 @@ PyMODINIT_FUNC PyInit__c7(void)
         PyModule_AddIntConstant(m, "P_COM", C7_P_COM) < 0 ||
         PyModule_AddIntConstant(m, "P_INERTIA", C7_P_INERTIA) < 0 ||
         PyModule_AddIntConstant(m, "P_GRAVITY", C7_P_GRAVITY) < 0 ||
-        PyModule_AddIntConstant(m, "P_DAMPING", C7_P_DAMPING) < 0) {
+        PyModule_AddIntConstant(m, "P_DAMPING", C7_P_DAMPING) < 0 ||
+        PyModule_AddIntConstant(m, "CLIK_NOPTS", C7_CLIK_NOPTS) < 0 ||
+        PyModule_AddIntConstant(m, "CLIK_K", C7_CLIK_K) < 0 ||
+        PyModule_AddIntConstant(m, "CLIK_ALPHA", C7_CLIK_ALPHA) < 0 ||
+        PyModule_AddIntConstant(m, "CLIK_C", C7_CLIK_C) < 0 ||
+        PyModule_AddIntConstant(m, "CLIK_QMIN", C7_CLIK_QMIN) < 0 ||
+        PyModule_AddIntConstant(m, "CLIK_QMAX", C7_CLIK_QMAX) < 0 ||
+        PyModule_AddIntConstant(m, "CLIK_NULL", C7_CLIK_NULL) < 0 ||
+        PyModule_AddIntConstant(m, "CLIK_DLS_W0", C7_CLIK_DLS_W0) < 0 ||
+        PyModule_AddIntConstant(m, "CLIK_DLS_LAM", C7_CLIK_DLS_LAM) < 0 ||
+        PyModule_AddIntConstant(m, "CLIK_HAS_W", C7_CLIK_HAS_W) < 0 ||
+        PyModule_AddIntConstant(m, "CLIK_WINV", C7_CLIK_WINV) < 0) {
         Py_DECREF(m);
         return NULL;
     }
