@@ -5,7 +5,7 @@ import argparse
 import importlib
 
 # Modules that define `add_commands(subparsers)`.
-COMMAND_MODULES = ("cobot7_env.reproduce", "cobot7_env.fmu_tools")
+COMMAND_MODULES = ("cobot7_env.reproduce", "cobot7_env.fmu_tools", "agents.cli")
 
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
@@ -13,7 +13,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
         try:
             module = importlib.import_module(name)
         except ModuleNotFoundError as exc:
-            if exc.name != name:
-                raise
+            if not (exc.name == name or name.startswith(f"{exc.name}.")):
+                raise  # a missing dependency inside the module is a real error
             continue
         module.add_commands(sub)

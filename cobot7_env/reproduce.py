@@ -194,6 +194,8 @@ def reproduce(out_dir: str | os.PathLike = "results", figures: bool = True, log=
                 m = metrics(model, r["t"], r["q"], r["qd"], r["eta_d"], r["tau"])
                 if stage != "kinematic":
                     m["saturated_ticks"] = r["saturated_ticks"]
+                else:
+                    m["dls_active"] = bool(r["dls_active"])  # damped least squares ever switched on
                 for key, value in m.items():
                     summary[case].setdefault(stage, {})[key + suffix] = value
             log(f"[{time.perf_counter() - t_start:5.1f} s] {case:6s} {'with' if ns else 'without'} null space: "
