@@ -5,6 +5,8 @@ Importing the package registers the Gymnasium environments (``cobot7/...``).
 """
 from .model import Model, ModelError
 from .robot import Robot
+from . import envs  # registers the Gymnasium IDs
+from .expert import Expert
 
 __version__ = "0.1.0"
-__all__ = ["Model", "ModelError", "Robot", "__version__"]
+__all__ = ["Expert", "Model", "ModelError", "Robot", "__version__"]

@@ -64,6 +64,32 @@ class PyBulletSim:
         states = self.client.getJointStates(self.body, self.joints)
         return (np.array([s[0] for s in states]), np.array([s[1] for s in states]))
 
+    def fast_io(self):
+        """(step(tau), state()) equal to ``step`` and ``state`` minus the ~3 us per call that
+        ``BulletClient.__getattr__`` spends building a partial on every attribute access (the
+        environments' torque mode has ~30 us per physics tick). Bound to this instance's client."""
+        import functools
+
+        client = self.client
+        set_torque = functools.partial(client.setJointMotorControlArray, self.body, self.joints,
+                                       self._pb.TORQUE_CONTROL)
+        step_simulation, joint_states = client.stepSimulation, client.getJointStates
+        body, joints = self.body, self.joints
+
+        def step(tau) -> None:
+            set_torque(forces=tau if isinstance(tau, list) else tau.tolist())
+            step_simulation()
+
+        def state() -> tuple[np.ndarray, np.ndarray]:
+            states = joint_states(body, joints)
+            return np.array([x[0] for x in states]), np.array([x[1] for x in states])
+
+        return step, state
+
+    def move_body(self, body: int, position) -> None:
+        """Move a marker body (e.g. from ``add_marker``) to ``position`` (3,), m, identity orientation."""
+        self.client.resetBasePositionAndOrientation(body, [float(x) for x in position], [0.0, 0.0, 0.0, 1.0])
+
     def link_pose(self, name: str) -> tuple[np.ndarray, np.ndarray]:
         """(position (3,), rotation (3, 3)) of a URDF link, base frame."""
         s = self.client.getLinkState(self.body, PYBULLET_LINK_INDEX[name], computeForwardKinematics=True)

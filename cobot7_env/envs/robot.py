@@ -1,6 +1,7 @@
 """`ArmRobot`: the simulated arm of the environments: plant, control mode and action space.
 
-Control modes (all actions ``Box(-1, 1, (7,), float32)``; values outside [-1, 1] are clipped):
+Control modes (actions ``Box(-1, 1, (7,), float32)``, in task mode ``(6,)``; values outside [-1, 1]
+are clipped):
 
 - ``torque``: tau = action * tau_max, held over the env step (zero-order hold).
 - ``residual``: tau = computed torque (eq. 25, nominal model) tracking the task's joint reference,
@@ -29,6 +30,8 @@ from ..sim import PyBulletSim
 from .mismatch import PlantMismatch
 
 CONTROL_MODES = ("torque", "residual", "task")
+
+
 PITCH_LIMIT_RAD = np.radians(80.0)
 
 
@@ -66,7 +69,8 @@ class ArmRobot:
         self.twist_scale = np.array([max_linear_speed] * 3 + [max_angular_speed] * 3)
         self.mismatch = mismatch or PlantMismatch()
         self.clik_config = ik.ClikConfig()
-        self.action_space = spaces.Box(-1.0, 1.0, (N_JOINTS,), np.float32)
+        self.action_size = 6 if control == "task" else N_JOINTS
+        self.action_space = spaces.Box(-1.0, 1.0, (self.action_size,), np.float32)
         self.sim: PyBulletSim | None = None
         self._plant_key = None
         self.tick = 0
@@ -80,13 +84,14 @@ class ArmRobot:
             self.close()
             plant = self.model.replace(payload_mass=v["payload_mass"], payload_offset=v["payload_offset"])
             self.sim, self._plant_key = PyBulletSim(plant, self.dt, gui=self.gui), key
+            self._step, self._state = self.sim.fast_io()
         self.friction = v["joint_friction"] if v["joint_friction"].any() else None
         self.torque_noise = v["torque_noise_std"] * self.model.tau_max if v["torque_noise_std"] > 0 else None
         self.obs_noise = v["obs_noise_std"]
         self.plant_values = v
         self.rng, self.reference, self.tick = rng, reference, 0
         self.sim.reset(q0)
-        self.q, self.qd = self.sim.state()
+        self.q, self.qd = self._state()
         self.saturated, self.effort, self.last_torque = False, 0.0, np.zeros(N_JOINTS)
         if self.control == "task":
             self.q_r, self.qd_r = self.q.copy(), np.zeros(N_JOINTS)
@@ -94,13 +99,13 @@ class ArmRobot:
             self.v_prev = np.zeros(6)
 
     def check_action(self, action) -> np.ndarray:
-        """The action as float64 (7,) clipped to [-1, 1]; ValueError names a bad shape or value."""
+        """The action as float64 clipped to [-1, 1]; ValueError names a bad shape or value."""
         try:
             a = np.asarray(action, dtype=np.float64)
         except (TypeError, ValueError) as exc:
-            raise ValueError(f"action must be numeric, shape (7,): {exc}") from None
-        if a.shape != (N_JOINTS,):
-            raise ValueError(f"action must have shape ({N_JOINTS},), got {a.shape}")
+            raise ValueError(f"action must be numeric, shape ({self.action_size},): {exc}") from None
+        if a.shape != (self.action_size,):
+            raise ValueError(f"action must have shape ({self.action_size},) in {self.control!r} mode, got {a.shape}")
         if not np.isfinite(a).all():
             bad = [int(i) for i in np.flatnonzero(~np.isfinite(a))]
             raise ValueError(f"action has non-finite entries (NaN or inf) at indices {bad}: {a.tolist()}")
@@ -113,9 +118,9 @@ class ArmRobot:
         noise = self.rng.normal(0.0, 1.0, (n, N_JOINTS)) * self.torque_noise if self.torque_noise is not None else None
         sat, effort = False, 0.0
         if self.control == "torque" and noise is None and self.friction is None:
-            tau = a * tau_max  # fast path: nothing changes within the step
+            tau = (a * tau_max).tolist()  # fast path: nothing changes within the step
             for _ in range(n):
-                self.sim.step(tau)
+                self._step(tau)
             sat, effort = bool(np.any(np.abs(np.asarray(action, float)) > 1.0)), float(np.mean(a * a))
             self.tick += n
         else:
@@ -124,14 +129,14 @@ class ArmRobot:
             q, qd = self.q, self.qd
             for k in range(n):
                 if k:
-                    q, qd = self.sim.state()
+                    q, qd = self._state()
                 if self.control == "torque":
                     u = a * tau_max
                 else:
                     if self.control == "residual":
                         q_d, qd_d, qdd_d = self.reference.joint(self.tick)
                     else:
-                        q_d, qd_d, qdd_d = self._task_reference(self.v_prev + (k + 1) * dv)
+                        q_d, qd_d, qdd_d = self._task_reference(self.v_prev + (k + 0.5) * dv)
                     u = computed_torque(self.model, q, qd, q_d, qd_d, qdd_d, KP_DEFAULT, KD_DEFAULT)
                     if self.control == "residual":
                         u = u + a * self.residual_scale
@@ -140,23 +145,27 @@ class ArmRobot:
                 if np.any(np.abs(u) > tau_max):
                     sat, u = True, np.clip(u, -tau_max, tau_max)
                 effort += float(np.mean((u / tau_max) ** 2))
-                self.sim.step(u if self.friction is None else u - self.friction * qd)
+                self._step(u if self.friction is None else u - self.friction * qd)
                 self.tick += 1
             effort /= n
             if self.control == "task":
                 self.v_prev = v_new
         self.saturated, self.effort = sat, effort
-        self.q, self.qd = self.sim.state()
+        self.q, self.qd = self._state()
 
     def _task_reference(self, v: np.ndarray):
         """Advance the commanded pose and the CLIK joint reference by one tick (task mode)."""
-        dt = self.dt
-        self.eta_c = self.eta_c + v * dt
-        self.eta_c[4] = min(max(self.eta_c[4], -PITCH_LIMIT_RAD), PITCH_LIMIT_RAD)
-        q_r = self.q_r
-        qd_r, _ = ik.clik_rate(self.model, q_r, self.eta_c, v, self.clik_config)
+        dt, q_r = self.dt, self.q_r
+        # eq. (19) at this tick's commanded pose, then advance both by one tick (explicit Euler):
+        # q_r and eta_c stay synchronous, so the arm neither leads nor lags the command.
+        try:
+            qd_r, _ = ik.clik_rate(self.model, q_r, self.eta_c, v, self.clik_config)
+        except kin.SingularOrientationError:  # fk(q_r) at pitch +-90 deg (eta_c is kept within 80)
+            qd_r = np.zeros(N_JOINTS)  # hold the reference for this tick
         qdd_r = (qd_r - self.qd_r) / dt  # backward difference: bounded, the command is ramped
         self.q_r, self.qd_r = q_r + qd_r * dt, qd_r
+        self.eta_c = self.eta_c + v * dt
+        self.eta_c[4] = min(max(self.eta_c[4], -PITCH_LIMIT_RAD), PITCH_LIMIT_RAD)
         return q_r, qd_r, qdd_r
 
     # --- measurements ----------------------------------------------------------------------

@@ -11,12 +11,13 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import math
 
 import numpy as np
 
 from .. import ik
 from .. import kinematics as kin
-from ..model import Model
+from ..model import N_JOINTS, Model
 
 KNOT_DT_S = 0.01
 
@@ -30,7 +31,8 @@ class Reference:
         eta: (n + 1, 6) desired pose [x, y, z, psi, theta, phi], m and rad, base frame.
         eta_dot: (n + 1, 6) its time derivative, m/s and rad/s (Z-Y-X angle rates).
         R: (n + 1, 3, 3) desired rotation.
-        q, qd, qdd: (n + 1, 7) joint reference from CLIK, rad, rad/s, rad/s^2.
+        q, qd, qdd: (n + 1, 7) joint reference from CLIK, rad, rad/s, rad/s^2, computed on first
+            use by ``joint_solver`` (a task whose agent never needs them does not pay for CLIK).
     """
 
     dt: float
@@ -38,9 +40,23 @@ class Reference:
     eta: np.ndarray
     eta_dot: np.ndarray
     R: np.ndarray
-    q: np.ndarray
-    qd: np.ndarray
-    qdd: np.ndarray
+    joint_solver: object = dataclasses.field(repr=False, compare=False)
+
+    @functools.cached_property
+    def _joint(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return self.joint_solver()
+
+    @property
+    def q(self) -> np.ndarray:
+        return self._joint[0]
+
+    @property
+    def qd(self) -> np.ndarray:
+        return self._joint[1]
+
+    @property
+    def qdd(self) -> np.ndarray:
+        return self._joint[2]
 
     @property
     def n(self) -> int:
@@ -51,13 +67,14 @@ class Reference:
 
     def joint(self, tick: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(q_d, qd_d, qdd_d) at a tick; at rest at the end point after the motion."""
+        q, qd, qdd = self._joint
         if tick >= self.n:
-            return self.q[-1], self._zero, self._zero
-        return self.q[tick], self.qd[tick], self.qdd[tick]
+            return q[-1], self._zero, self._zero
+        return q[tick], qd[tick], qdd[tick]
 
     @functools.cached_property
     def _zero(self) -> np.ndarray:
-        return np.zeros(self.q.shape[1])
+        return np.zeros(N_JOINTS)
 
 
 # Quintic Hermite basis on s in [0, 1]: rows multiply (y0, h y0', h^2 y0'', y1, h y1', h^2 y1''),
@@ -89,21 +106,31 @@ def hermite(t_knots: np.ndarray, y: np.ndarray, yd: np.ndarray, ydd: np.ndarray,
 
 
 def make_reference(model: Model, trajectory, q0: np.ndarray, dt: float = 1e-3,
-                   knot_dt: float = KNOT_DT_S) -> Reference:
-    """The reference of ``trajectory`` from ``q0`` at every tick (raises ik.IKError if CLIK leaves the
-    joint limits)."""
+                   knot_dt: float = KNOT_DT_S, lazy: bool = False) -> Reference:
+    """The reference of ``trajectory`` from ``q0`` at every tick. The joint part raises ik.IKError
+    if CLIK leaves the joint limits: here, or with ``lazy`` on first use."""
     n = int(round(trajectory.t_f / dt))
-    n_knots = max(int(round(trajectory.t_f / knot_dt)), 1)
-    coarse = _Retimed(trajectory, trajectory.t_f / n_knots)
-    res = ik.clik(model, coarse, q0, dt=trajectory.t_f / n_knots)
     t = np.arange(n + 1) * dt
-    q, qd, qdd = hermite(res.t, res.q, res.qd, res.qdd, t)
+    q0 = np.array(q0, dtype=np.float64)
+
+    def solve():
+        n_knots = max(int(round(trajectory.t_f / knot_dt)), 1)
+        res = ik.clik(model, _Retimed(trajectory, trajectory.t_f / n_knots), q0, dt=trajectory.t_f / n_knots)
+        return _frozen(hermite(res.t, res.q, res.qd, res.qdd, t))
+
     eta, eta_dot, _ = trajectory.sample(t)
-    R = kin.rotation_from_rpy(eta[:, 3:])
-    arrays = [np.ascontiguousarray(a) for a in (eta, eta_dot, R, q, qd, qdd)]
-    for a in arrays:
+    eta, eta_dot, R = _frozen((eta, eta_dot, kin.rotation_from_rpy(eta[:, 3:])))
+    ref = Reference(dt, float(trajectory.t_f), eta, eta_dot, R, solve)
+    if not lazy:
+        ref.q  # noqa: B018  (solve now)
+    return ref
+
+
+def _frozen(arrays):
+    out = tuple(np.ascontiguousarray(a) for a in arrays)
+    for a in out:
         a.setflags(write=False)
-    return Reference(dt, float(trajectory.t_f), *arrays)
+    return out
 
 
 class _Retimed:
@@ -138,7 +165,7 @@ LIMIT_ZONE = 0.1
 def limit_closeness(margin: np.ndarray) -> float:
     """sum_j max(0, 1 - margin_j / LIMIT_ZONE)^2: 0 away from the limits, 1 per joint at a limit."""
     x = np.maximum(0.0, 1.0 - margin / LIMIT_ZONE)
-    return float(np.sum(x * x))
+    return float(np.dot(x, x))
 
 
 @dataclasses.dataclass
@@ -165,24 +192,33 @@ class Features:
     eta_d_dot: np.ndarray
 
 
+def _rpy(R: np.ndarray) -> np.ndarray:
+    """kinematics.rpy_from_rotation(R, strict=False) for one rotation, with scalar math (~10x faster)."""
+    cth = math.hypot(R[0, 0], R[1, 0])
+    theta = math.atan2(-R[2, 0], cth)
+    if cth < kin.PITCH_SINGULARITY_TOL:
+        return np.array([math.atan2(-R[0, 1], R[1, 1]), theta, 0.0])
+    return np.array([math.atan2(R[1, 0], R[0, 0]), theta, math.atan2(R[2, 1], R[2, 2])])
+
+
 def features(model: Model, q: np.ndarray, qd: np.ndarray, reference: Reference, tick: int) -> Features:
     """Features of the state (q, qd) against the reference at ``tick``."""
     i = reference.index(tick)
     T = kin.fk_fast(model, q)
     R = T[:3, :3]
-    eta2 = kin.rpy_from_rotation(R, strict=False)
+    eta2 = _rpy(R)
     eta_d = reference.eta[i]
     e_o = eta_d[3:] - eta2
     e_o = np.pi - np.mod(np.pi - e_o, 2 * np.pi)
-    eta_d_dot = reference.eta_dot[i] if tick < reference.n else np.zeros(6)
+    c = (float(np.dot(reference.R[i].ravel(), R.ravel())) - 1.0) * 0.5
     return Features(
         q_norm=2.0 * (q - model.q_mid) / (model.q_max - model.q_min),
         qd_norm=qd / model.qd_max,
         p=T[:3, 3].copy(), eta2=eta2,
         position_error=eta_d[:3] - T[:3, 3],
         orientation_error=e_o,
-        angle=rotation_angle(reference.R[i], R),
+        angle=math.acos(min(1.0, max(-1.0, c))),
         margin=limit_margin(model, q),
         phase=min(tick * reference.dt / reference.t_f, 1.0),
-        eta_d_dot=eta_d_dot,
+        eta_d_dot=reference.eta_dot[i] if tick < reference.n else np.zeros(6),
     )

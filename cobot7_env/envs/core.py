@@ -1,0 +1,160 @@
+"""`Cobot7Env`: joins an :class:`ArmRobot` and a task (track or reach), MujocoEnv-style.
+
+``reset()`` seeds, has the task choose its reference (or goal) and start pose from ``np_random``,
+resets the robot's simulator there, then returns ``reset_model()``'s observation and
+``_get_reset_info()``. ``step()`` runs the robot's control mode for one action period, then builds the
+observation, reward (``_get_rew`` -> (reward, reward_info)), termination and info.
+"""
+from __future__ import annotations
+
+import math
+import os
+
+import gymnasium as gym
+import numpy as np
+
+from ..model import Model
+from ..tasks.base import Features, features, limit_closeness
+from .robot import ArmRobot
+
+N_PATH_MARKERS = 30
+
+
+class Cobot7Env(gym.Env):
+    """The base of the cobot7 environments (see the per-ID classes for the full documentation).
+
+    Args:
+        robot: the arm (plant, control mode, action space).
+        task: a TrackTask or ReachTask on the same nominal model.
+        render_mode: None, "rgb_array" (TinyRenderer, works headless) or "human" (PyBullet GUI).
+        width, height: rgb_array frame size, pixels.
+    """
+
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 100}
+
+    def __init__(self, robot: ArmRobot, task, render_mode: str | None = None,
+                 width: int = 480, height: int = 360):
+        if robot.model is not task.model:
+            raise ValueError("robot and task must share one nominal model")
+        if render_mode not in (None, *self.metadata["render_modes"]):
+            raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
+        self.robot, self.task, self.model = robot, task, robot.model
+        self.render_mode, self.width, self.height = render_mode, int(width), int(height)
+        self.action_space = robot.action_space
+        self.observation_space = task.observation_space
+        # An instance copy: the class-level metadata stays untouched (STYLE.md).
+        self.metadata = {**type(self).metadata, "render_fps": int(round(1.0 / (robot.dt * robot.n_ticks)))}
+        self._markers, self._marker_sim, self._camera = [], None, {}
+
+    # --- reset -----------------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        obs = self.reset_model()
+        return obs, self._get_reset_info()
+
+    def reset_model(self):
+        q0 = self.task.reset(self.np_random)
+        self.robot.reset(q0, self.task.reference, self.np_random)
+        if self.render_mode is not None:
+            self._place_markers()
+        obs, self._info = self._observe(False, "")
+        del self._info["_features"]
+        return obs
+
+    def _get_reset_info(self) -> dict:
+        return dict(self._info)
+
+    # --- step --------------------------------------------------------------------------------
+    def step(self, action):
+        self.robot.set_action(action)  # raises ValueError on a bad action, before any physics
+        q, qd = self.robot.q, self.robot.qd
+        reason = ""
+        if not (np.isfinite(q).all() and np.isfinite(qd).all()):
+            reason = "non_finite_state"
+        elif np.any(q < self.model.q_min) or np.any(q > self.model.q_max):
+            reason = "joint_limit"
+        terminated = bool(reason)
+        obs, info = self._observe(terminated, reason)
+        reward, reward_info = self._get_rew(info["_features"], obs, info, terminated)
+        del info["_features"]
+        info.update(reward_info)
+        self._info = info
+        if self.render_mode == "human":
+            self.render()
+        return obs, reward, terminated, False, info
+
+    def _get_rew(self, f: Features, obs, info: dict, terminated: bool) -> tuple[float, dict]:
+        """(reward, reward_info): the task's reward and each of its terms (their sum is the reward)."""
+        return self.task._get_rew(f, self.robot.effort, terminated, obs, info)
+
+    def _observe(self, terminated: bool, reason: str):
+        robot = self.robot
+        q, qd = robot.q, robot.qd
+        if reason == "non_finite_state":  # keep obs and info finite; the episode has ended
+            q, qd = np.nan_to_num(q, nan=0.0, posinf=0.0, neginf=0.0), np.nan_to_num(qd, nan=0.0, posinf=0.0, neginf=0.0)
+        f_true = features(self.model, q, qd, self.task.reference, robot.tick)
+        qm, qdm = robot.get_obs()
+        f = f_true if (qm is robot.q or reason) else features(self.model, qm, qdm, self.task.reference, robot.tick)
+        obs = self.task.get_obs(f, f_true)
+        info = {
+            "position_error_m": math.sqrt(float(np.dot(f_true.position_error, f_true.position_error))),
+            "orientation_error_rad": f_true.angle,
+            "joint_limit_margin": float(np.min(f_true.margin)),
+            "torque_saturated": robot.saturated,
+            "effort": robot.effort,
+            "limit_closeness": limit_closeness(f_true.margin),
+            "violation": terminated,
+            "termination_reason": reason,
+            "time_s": robot.tick * robot.dt,
+        }
+        info.update(self.task.extra_info(f_true))
+        if hasattr(self.task, "is_success"):
+            info["is_success"] = bool(self.task.is_success(obs["achieved_goal"], obs["desired_goal"]))
+        info["_features"] = f_true
+        return obs, info
+
+    # --- rendering ---------------------------------------------------------------------------
+    def _place_markers(self) -> None:
+        """Spheres along the reference path (and at the goal), which TinyRenderer draws; the
+        camera looks at the middle of the arm's base and the path."""
+        sim = self.robot.sim
+        ref = self.task.reference
+        pts = ref.eta[np.linspace(0, ref.n, N_PATH_MARKERS).round().astype(int), :3]
+        goal = getattr(self.task, "goal", None)
+        if self._marker_sim is not sim:
+            self._markers = [sim.add_marker(p, 0.006, (1.0, 0.5, 0.0, 1.0)) for p in pts]
+            if goal is not None:
+                self._markers.append(sim.add_marker(goal, 0.015, (0.1, 0.8, 0.2, 1.0)))
+            self._marker_sim = sim
+        else:  # move the existing ones (the sim has no remove; bodies would pile up)
+            for body, p in zip(self._markers, list(pts) + ([goal] if goal is not None else [])):
+                sim.move_body(body, p)
+        centre = 0.5 * (pts.min(axis=0) + pts.max(axis=0))
+        target = (0.5 * centre[0], 0.5 * centre[1], 0.35)
+        # A three-quarter view from the path's side (chosen by eye on the paper's paths and Reach):
+        # the arm's links spread out and the path is not hidden behind the forearm.
+        yaw = float(np.degrees(np.arctan2(centre[1], centre[0]))) + 150.0
+        self._camera = {"target": target, "distance": 1.3, "yaw": yaw, "pitch": -35.0}
+
+    def render(self):
+        if self.render_mode == "rgb_array":
+            return self.robot.render(self.width, self.height, **self._camera)
+        return None  # "human": the GUI draws itself; None: nothing to render
+
+    def close(self) -> None:
+        self.robot.close()
+        self._marker_sim = None
+
+
+def check_display(render_mode: str | None) -> bool:
+    """True if the PyBullet GUI is wanted; a clear error if it cannot open."""
+    if render_mode != "human":
+        return False
+    if not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
+        raise RuntimeError("render_mode='human' opens the PyBullet GUI, which needs a display, but "
+                           "DISPLAY is not set; use render_mode='rgb_array' (TinyRenderer, headless)")
+    return True
+
+
+def default_model(model: Model | None) -> Model:
+    return Model.default() if model is None else model

@@ -1,0 +1,169 @@
+"""The paper's controller as a policy for the cobot7 environments, and a recorder of its episodes.
+
+``Expert(env).predict(observation, state=None, episode_start=None, deterministic=True)`` has
+stable-baselines3's policy signature, so ``evaluate_policy`` and imitation tools take it as is:
+
+- ``torque``: the computed torque of eq. (25) (nominal model, Kp = 400, Kd = 40) tracking the task's
+  CLIK joint reference at the step's start, divided by tau_max (held over the step by the env);
+- ``residual``: zeros (the env's own computed torque is the paper's controller);
+- ``task``: the reference pose rate at the step's end plus feedback ``feedback_gain`` (1/s) on the
+  current commanded-pose error, divided by the task-mode scales.
+
+What it reads: the joint state from the observation (indices 0-13 of the Track observation or of
+Reach's ``observation``: positions and velocities, denormalised), so observation noise reaches the
+expert as it reaches an agent; and from ``env.unwrapped`` only what is not observable: the task's
+reference (``task.reference``, the time ``robot.tick``) and, in task mode, the commanded pose of the
+env's CLIK (``robot.eta_c``). It must therefore be bound to the very env instance(s) it acts in:
+a gymnasium env (wrapped or not) or an SB3 ``DummyVecEnv`` of them, not a ``SubprocVecEnv``.
+
+``record_expert_episodes`` writes expert episodes to one ``.npz`` file, atomically.
+"""
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from .control import KD_DEFAULT, KP_DEFAULT, computed_torque
+from .ik import pose_error
+
+#: Task-mode feedback gain on the commanded pose, 1/s (the env's CLIK adds its own K = 100).
+FEEDBACK_GAIN = 10.0
+
+
+class Expert:
+    """The paper's controller (CLIK + computed torque, nominal model) acting through ``env``.
+
+    Args:
+        env: a cobot7 env (``gym.make(...)`` result or unwrapped) or an SB3 DummyVecEnv of them.
+        feedback_gain: task mode's pose feedback, 1/s.
+    """
+
+    def __init__(self, env, feedback_gain: float = FEEDBACK_GAIN):
+        from .envs.core import Cobot7Env
+
+        if hasattr(env, "envs"):
+            self.envs = [e.unwrapped for e in env.envs]
+        elif hasattr(env, "unwrapped"):
+            self.envs = [env.unwrapped]
+        else:
+            raise TypeError(f"Expert needs the env instance itself (not a {type(env).__name__}): it "
+                            "reads the task's reference through env.unwrapped")
+        for e in self.envs:
+            if not isinstance(e, Cobot7Env):
+                raise TypeError(f"Expert works with cobot7 environments, got {type(e).__name__}")
+        self.feedback_gain = float(feedback_gain)
+
+    def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
+        """(action, state): one action (7,) / (6,) or, for batched observations, (n_envs, 7)."""
+        obs = observation["observation"] if isinstance(observation, dict) else observation
+        obs = np.asarray(obs, dtype=np.float64)
+        if obs.ndim == 1:
+            if len(self.envs) != 1:
+                raise ValueError(f"one observation for {len(self.envs)} envs")
+            return self._action(self.envs[0], obs), state
+        if len(obs) != len(self.envs):
+            raise ValueError(f"{len(obs)} observations for {len(self.envs)} envs")
+        return np.stack([self._action(e, o) for e, o in zip(self.envs, obs)]), state
+
+    def _action(self, env, obs: np.ndarray) -> np.ndarray:
+        robot, ref, model = env.robot, env.task.reference, env.model
+        if robot.control == "residual":
+            return np.zeros(robot.action_size, np.float32)
+        if robot.control == "torque":
+            q = model.q_mid + 0.5 * obs[:7] * (model.q_max - model.q_min)
+            qd = obs[7:14] * model.qd_max
+            q_d, qd_d, qdd_d = ref.joint(robot.tick)
+            u = computed_torque(model, q, qd, q_d, qd_d, qdd_d, KP_DEFAULT, KD_DEFAULT)
+            return np.clip(u / model.tau_max, -1.0, 1.0).astype(np.float32)
+        # Feedforward: the reference rate at the step's end (the env ramps the command to it over the
+        # step, so the commanded pose integrates the reference by the trapezoidal rule); feedback:
+        # the commanded-pose error now (feedback on the step's end pose would make it lead by a step).
+        k = robot.tick + robot.n_ticks
+        v_ff = ref.eta_dot[ref.index(k)] if k < ref.n else np.zeros(6)
+        v = v_ff + self.feedback_gain * pose_error(ref.eta[ref.index(robot.tick)].copy(), robot.eta_c)
+        return np.clip(v / robot.twist_scale, -1.0, 1.0).astype(np.float32)
+
+
+def record_expert_episodes(env, path: str | os.PathLike, n_episodes: int, seed: int = 0,
+                           **make_kwargs) -> dict:
+    """Run the expert for ``n_episodes`` (reset seeds ``seed``, ``seed + 1``, ...) and write them.
+
+    Args:
+        env: an env ID (made with ``gym.make(env, **make_kwargs)`` and closed afterwards) or an env.
+        path: the ``.npz`` file; written to a temporary file beside it, then renamed (atomic).
+
+    The file holds, per step (N steps in all): ``observations`` (N, d) (for Dict observations one
+    array per key, ``observations.<key>``), ``actions`` (N, a), ``rewards``, ``terminated``,
+    ``truncated``, ``episode_starts`` (bool), ``episode_index`` (int); per episode:
+    ``episode_returns``, ``episode_lengths``, ``episode_success`` (``info["is_success"]`` at the
+    end, or NaN where the env has none), ``episode_max_position_error_m``; and ``metadata``, a
+    JSON string (env ID, kwargs, seed, control). Returns the per-episode summary.
+    """
+    import gymnasium as gym
+
+    own = isinstance(env, str)
+    env_id = env if own else (env.spec.id if env.spec else type(env.unwrapped).__name__)
+    env = gym.make(env, **make_kwargs) if own else env
+    try:
+        expert = Expert(env)
+        obs_log, cols = [], {k: [] for k in ("actions", "rewards", "terminated", "truncated",
+                                             "episode_starts", "episode_index")}
+        returns, lengths, success, max_err = [], [], [], []
+        for ep in range(n_episodes):
+            obs, info = env.reset(seed=seed + ep)
+            done, ret, n, err = False, 0.0, 0, info["position_error_m"]
+            while not done:
+                action, _ = expert.predict(obs)
+                next_obs, reward, terminated, truncated, info = env.step(action)
+                obs_log.append(obs)
+                for key, value in (("actions", action), ("rewards", reward), ("terminated", terminated),
+                                   ("truncated", truncated), ("episode_starts", n == 0), ("episode_index", ep)):
+                    cols[key].append(value)
+                obs, ret, n, done = next_obs, ret + reward, n + 1, terminated or truncated
+                err = max(err, info["position_error_m"])
+            returns.append(ret)
+            lengths.append(n)
+            success.append(float(info["is_success"]) if "is_success" in info else np.nan)
+            max_err.append(err)
+        arrays = {"actions": np.asarray(cols["actions"], np.float32),
+                  "rewards": np.asarray(cols["rewards"], np.float64),
+                  "terminated": np.asarray(cols["terminated"], bool),
+                  "truncated": np.asarray(cols["truncated"], bool),
+                  "episode_starts": np.asarray(cols["episode_starts"], bool),
+                  "episode_index": np.asarray(cols["episode_index"], np.int64),
+                  "episode_returns": np.asarray(returns), "episode_lengths": np.asarray(lengths),
+                  "episode_success": np.asarray(success),
+                  "episode_max_position_error_m": np.asarray(max_err)}
+        if obs_log and isinstance(obs_log[0], dict):
+            for key in obs_log[0]:
+                arrays[f"observations.{key}"] = np.stack([o[key] for o in obs_log])
+        else:
+            arrays["observations"] = np.asarray(obs_log, np.float32)
+        meta = {"env_id": env_id, "kwargs": make_kwargs, "seed": seed, "n_episodes": n_episodes,
+                "control": env.unwrapped.robot.control}
+        arrays["metadata"] = np.asarray(json.dumps(meta, default=repr))
+        _atomic_savez(Path(path), arrays)
+    finally:
+        if own:
+            env.close()
+    return {k: arrays[k] for k in ("episode_returns", "episode_lengths", "episode_success",
+                                   "episode_max_position_error_m")}
+
+
+def _atomic_savez(path: Path, arrays: dict) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            np.savez_compressed(fh, **arrays)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise

@@ -1,0 +1,136 @@
+"""`ReachTask`: bring the end effector to a random goal position with the tool down (goal-conditioned).
+
+The goal is drawn per reset inside GOAL_REGION and accepted only where an in-limit, tool-down IK
+solution with a joint-limit margin >= GOAL_MARGIN exists from the start pose's branch, so every goal
+is reachable. The expert's reference is a straight line from the start to the goal, timed by eq. (26)
+over ``duration`` seconds (hidden from the agent). ``compute_reward`` is batched for HER.
+"""
+from __future__ import annotations
+
+import numpy as np
+from gymnasium import spaces
+
+from .. import ik
+from ..model import Model
+from ..reproduce import start_configuration
+from ..trajectory import CASE_POINTS, TOOL_DOWN, Line, Trajectory
+from .base import Features, Reference, limit_closeness, make_reference
+from .track import MAX_ATTEMPTS, _model_key
+
+#: Box (low, high) goals are drawn from, m, base frame (around the paper's workspace).
+GOAL_REGION = (np.array([0.25, -0.50, 0.18]), np.array([0.45, -0.25, 0.38]))
+GOAL_MIN_DISTANCE_M = 0.05        # a goal is at least this far from the start
+GOAL_MARGIN = 0.10                # joint-limit margin (fraction of range) of the goal's IK solution
+REWARD_TYPES = ("dense", "sparse")
+OBS_SIZE = 28
+_START: dict = {}
+
+
+class ReachTask:
+    """Reach a goal position; success within ``distance_threshold`` (m).
+
+    Dense reward terms: position -w |goal - p| (m), orientation -w angle(tool down, R) (rad), effort
+    -w mean((tau/tau_max)^2), limit -w limit_closeness(margin), termination -w once on a
+    violation. Sparse: success -1 per step while |goal - p| > distance_threshold (0 at the goal), and
+    the same termination term. ``compute_reward(achieved, desired, info)`` returns exactly the step
+    reward; the goal-independent terms come from ``info``.
+    """
+
+    def __init__(self, model: Model, dt: float = 1e-3, reward_type: str = "dense",
+                 distance_threshold: float = 0.01, duration: float = 1.5,
+                 reward_position_weight: float = 1.0, reward_orientation_weight: float = 0.1,
+                 reward_effort_weight: float = 0.01, reward_limit_weight: float = 0.1,
+                 reward_termination_weight: float = 200.0):
+        if reward_type not in REWARD_TYPES:
+            raise ValueError(f"reward_type must be one of {REWARD_TYPES}, got {reward_type!r}")
+        if not (distance_threshold > 0 and duration > 0):
+            raise ValueError(f"distance_threshold and duration must be > 0, got {distance_threshold}, {duration}")
+        self.model, self.dt, self.reward_type = model, dt, reward_type
+        self.distance_threshold, self.duration = float(distance_threshold), float(duration)
+        self._reward_position_weight = float(reward_position_weight)
+        self._reward_orientation_weight = float(reward_orientation_weight)
+        self._reward_effort_weight = float(reward_effort_weight)
+        self._reward_limit_weight = float(reward_limit_weight)
+        self._reward_termination_weight = float(reward_termination_weight)
+        box = spaces.Box(-np.inf, np.inf, (3,), np.float32)
+        self.observation_space = spaces.Dict({
+            "observation": spaces.Box(-np.inf, np.inf, (OBS_SIZE,), np.float32),
+            "achieved_goal": box, "desired_goal": box})
+        self.reference: Reference | None = None
+        self.goal = np.zeros(3)
+
+    def reset(self, rng: np.random.Generator) -> np.ndarray:
+        """Draw a reachable goal; returns the start configuration (the paper's line start) (7,), rad."""
+        key = _model_key(self.model)
+        if key not in _START:
+            _START[key] = start_configuration(self.model, "line")
+        q0, start = _START[key], CASE_POINTS["line"][0]
+        for _ in range(MAX_ATTEMPTS):
+            goal = rng.uniform(*GOAL_REGION)
+            if np.linalg.norm(goal - start) < GOAL_MIN_DISTANCE_M:
+                continue
+            try:
+                qg = ik.solve_ik(self.model, goal, TOOL_DOWN, q0)
+                if np.min(np.minimum(qg - self.model.q_min, self.model.q_max - qg)
+                          / (self.model.q_max - self.model.q_min)) < GOAL_MARGIN:
+                    continue
+                traj = Trajectory(Line(start, goal), self.duration, TOOL_DOWN.copy(), TOOL_DOWN.copy(), "reach")
+                self.reference = make_reference(self.model, traj, q0, self.dt, lazy=True)
+            except ik.IKError:
+                continue
+            self.goal = goal
+            return q0.copy()
+        raise RuntimeError(f"no reachable goal in GOAL_REGION after {MAX_ATTEMPTS} draws")
+
+    def get_obs(self, f: Features, f_true: Features) -> dict:
+        """Observation from the measured features; achieved_goal is the true position (the
+        reward's), desired_goal the goal, m."""
+        obs = np.concatenate([f.q_norm, f.qd_norm, f.p, f.orientation_error, f.margin, [f.phase]])
+        return {"observation": obs.astype(np.float32), "achieved_goal": f_true.p.astype(np.float32),
+                "desired_goal": self.goal.astype(np.float32)}
+
+    def is_success(self, achieved_goal, desired_goal) -> np.ndarray:
+        return _distance(achieved_goal, desired_goal) < self.distance_threshold
+
+    def compute_reward(self, achieved_goal, desired_goal, info):
+        """The reward for (batches of) goals; ``info`` is one dict or a sequence of dicts."""
+        d = _distance(achieved_goal, desired_goal)
+        extra = _info_terms(info, ("orientation_error_rad", "effort", "limit_closeness", "violation"))
+        r = -self._reward_termination_weight * extra["violation"]
+        if self.reward_type == "sparse":
+            r = r - (d > self.distance_threshold).astype(np.float64)
+        else:
+            r = r - (self._reward_position_weight * d + self._reward_orientation_weight * extra["orientation_error_rad"]
+                     + self._reward_effort_weight * extra["effort"]
+                     + self._reward_limit_weight * extra["limit_closeness"])
+        return float(r) if np.ndim(r) == 0 else r
+
+    def _get_rew(self, f: Features, effort: float, terminated: bool, obs: dict, info: dict) -> tuple[float, dict]:
+        d = float(_distance(obs["achieved_goal"], obs["desired_goal"]))
+        term = -self._reward_termination_weight * float(terminated)
+        if self.reward_type == "sparse":
+            reward_info = {"reward_success": -float(d > self.distance_threshold), "reward_termination": term}
+        else:
+            reward_info = {
+                "reward_position": -self._reward_position_weight * d,
+                "reward_orientation": -self._reward_orientation_weight * f.angle,
+                "reward_effort": -self._reward_effort_weight * effort,
+                "reward_limit": -self._reward_limit_weight * limit_closeness(f.margin),
+                "reward_termination": term}
+        return self.compute_reward(obs["achieved_goal"], obs["desired_goal"], info), reward_info
+
+    def extra_info(self, f: Features) -> dict:
+        """Reach reports the distance to the goal (not to the hidden reference) as the position error."""
+        return {"position_error_m": float(np.linalg.norm(self.goal - f.p))}
+
+
+def _distance(a, b) -> np.ndarray:
+    diff = np.asarray(a, np.float64) - np.asarray(b, np.float64)
+    return np.sqrt(np.sum(diff * diff, axis=-1))
+
+
+def _info_terms(info, keys) -> dict:
+    if isinstance(info, dict):
+        return {k: np.float64(info[k]) for k in keys}
+    infos = list(info)
+    return {k: np.array([i[k] for i in infos], dtype=np.float64) for k in keys}

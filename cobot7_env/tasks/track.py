@@ -1,0 +1,142 @@
+"""`TrackTask`: follow a reference end-effector trajectory (the paper's two cases, or random ones).
+
+The task owns the reference (Cartesian and the CLIK joint reference), the observation built from
+it, and the dense reward. Randomness comes only from the ``rng`` passed to :meth:`TrackTask.reset`.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from gymnasium import spaces
+
+from .. import ik
+from ..model import Model
+from ..reproduce import start_configuration
+from ..trajectory import SPEC_START_Q_DEG, TOOL_DOWN, Arc, Line, Trajectory, paper_case
+from .base import Features, Reference, limit_closeness, make_reference
+
+PATHS = ("circle", "line", "random")
+#: Box (low, high) every point of a random path lies in, m, base frame: around the paper's paths,
+#: reachable with the tool down by the elbow-up branch of the SPEC start configurations.
+RANDOM_REGION = (np.array([0.22, -0.52, 0.18]), np.array([0.45, -0.20, 0.38]))
+RANDOM_DURATION_S = 4.0           # every random path takes this long (the registered time limit)
+RANDOM_LINE_LENGTH_M = (0.10, 0.25)
+RANDOM_ARC_RADIUS_M = (0.05, 0.12)
+RANDOM_YAW_CHANGE_RAD = 0.5       # |psi change| over a random path, at most
+START_MARGIN = 0.10               # smallest joint-limit margin (fraction of range) of a start pose
+PATH_MARGIN = 0.05                # ... and along a random path's joint reference
+OBS_SIZE = 34
+MAX_ATTEMPTS = 1000               # rejection-sampling bound (a few draws suffice in practice)
+
+_CACHE: dict = {}
+
+
+def _model_key(model: Model) -> bytes:
+    return model.c_params().tobytes() + model.q_min.tobytes() + model.q_max.tobytes()
+
+
+def paper_reference(model: Model, case: str, dt: float) -> tuple[np.ndarray, Reference]:
+    """(q0, reference) of a paper case, computed once per process and model (~0.1 s)."""
+    key = (_model_key(model), case, dt)
+    if key not in _CACHE:
+        q0 = start_configuration(model, case)
+        _CACHE[key] = (q0, make_reference(model, paper_case(case), q0, dt))
+    return _CACHE[key]
+
+
+def _inside(points: np.ndarray) -> bool:
+    return bool(np.all(points >= RANDOM_REGION[0]) and np.all(points <= RANDOM_REGION[1]))
+
+
+def random_trajectory(rng: np.random.Generator) -> Trajectory:
+    """A random line or arc inside RANDOM_REGION, tool down, with a random yaw change."""
+    lo, hi = RANDOM_REGION
+    for _ in range(MAX_ATTEMPTS):
+        if rng.random() < 0.5:
+            a = rng.uniform(lo, hi)
+            d = rng.normal(size=3)
+            b = a + rng.uniform(*RANDOM_LINE_LENGTH_M) * d / np.linalg.norm(d)
+            path = Line(a, b)
+        else:
+            tilt, azimuth = rng.uniform(0, np.radians(30)), rng.uniform(-np.pi, np.pi)
+            normal = np.array([np.sin(tilt) * np.cos(azimuth), np.sin(tilt) * np.sin(azimuth), np.cos(tilt)])
+            path = Arc.from_plane(rng.uniform(lo, hi), rng.uniform(*RANDOM_ARC_RADIUS_M),
+                                  normal * rng.choice([-1.0, 1.0]), rng.uniform(-np.pi, np.pi),
+                                  rng.uniform(np.pi / 2, 1.5 * np.pi))
+        if _inside(path.point(np.linspace(*path.s_range, 41))[0]):
+            yaw = rng.uniform(-RANDOM_YAW_CHANGE_RAD, RANDOM_YAW_CHANGE_RAD)
+            return Trajectory(path, RANDOM_DURATION_S, TOOL_DOWN.copy(), TOOL_DOWN + [yaw, 0.0, 0.0], "random")
+    raise RuntimeError(f"no random path inside RANDOM_REGION after {MAX_ATTEMPTS} draws")
+
+
+def random_reference(model: Model, rng: np.random.Generator, dt: float) -> tuple[np.ndarray, Reference]:
+    """A random trajectory from a valid start pose (IK at its start, tool down, elbow up, margin >=
+    START_MARGIN) whose CLIK joint reference keeps PATH_MARGIN and half the velocity limits."""
+    seed = np.radians(SPEC_START_Q_DEG["line"])
+    rng_q = model.q_max - model.q_min
+    for _ in range(MAX_ATTEMPTS):
+        traj = random_trajectory(rng)
+        eta0 = traj.sample(0.0)[0]
+        try:
+            q0 = ik.solve_ik(model, eta0[:3], eta0[3:], seed)
+            if np.min(np.minimum(q0 - model.q_min, model.q_max - q0) / rng_q) < START_MARGIN:
+                continue
+            ref = make_reference(model, traj, q0, dt)
+        except ik.IKError:
+            continue
+        margin = np.minimum(ref.q - model.q_min, model.q_max - ref.q) / rng_q
+        if margin.min() >= PATH_MARGIN and np.all(np.abs(ref.qd) <= 0.5 * model.qd_max):
+            return q0, ref
+    raise RuntimeError(f"no valid random path (start pose, joint margins) after {MAX_ATTEMPTS} draws")
+
+
+class TrackTask:
+    """Track the reference of ``path`` ("circle", "line": the paper's cases; "random": new each reset).
+
+    Reward terms (each stored as ``_reward_<term>_weight``, the reward is their sum):
+    position -w |p_d - p| (m), orientation -w angle(R_d, R) (rad), effort -w mean((tau/tau_max)^2),
+    limit -w limit_closeness(margin), alive +w per step while not terminated.
+    """
+
+    observation_space = spaces.Box(-np.inf, np.inf, (OBS_SIZE,), np.float32)
+
+    def __init__(self, model: Model, path: str = "line", dt: float = 1e-3,
+                 reward_position_weight: float = 10.0, reward_orientation_weight: float = 1.0,
+                 reward_effort_weight: float = 0.1, reward_limit_weight: float = 1.0,
+                 reward_alive_weight: float = 1.0):
+        if path not in PATHS:
+            raise ValueError(f"path must be one of {PATHS}, got {path!r}")
+        self.model, self.path, self.dt = model, path, dt
+        self._reward_position_weight = float(reward_position_weight)
+        self._reward_orientation_weight = float(reward_orientation_weight)
+        self._reward_effort_weight = float(reward_effort_weight)
+        self._reward_limit_weight = float(reward_limit_weight)
+        self._reward_alive_weight = float(reward_alive_weight)
+        self.reference: Reference | None = None
+
+    def reset(self, rng: np.random.Generator) -> np.ndarray:
+        """Choose this episode's reference; returns the start configuration q0 (7,), rad."""
+        if self.path == "random":
+            q0, self.reference = random_reference(self.model, rng, self.dt)
+        else:
+            q0, self.reference = paper_reference(self.model, self.path, self.dt)
+        return q0.copy()
+
+    def get_obs(self, f: Features, f_true: Features) -> np.ndarray:
+        """The observation from the measured features (``f_true``: the true ones, unused here)."""
+        return np.concatenate([f.q_norm, f.qd_norm, f.position_error, f.orientation_error,
+                               f.eta_d_dot, f.margin, [f.phase]]).astype(np.float32)
+
+    def _get_rew(self, f: Features, effort: float, terminated: bool, obs, info: dict) -> tuple[float, dict]:
+        reward_info = {
+            "reward_position": -self._reward_position_weight * math.sqrt(float(np.dot(f.position_error, f.position_error))),
+            "reward_orientation": -self._reward_orientation_weight * f.angle,
+            "reward_effort": -self._reward_effort_weight * effort,
+            "reward_limit": -self._reward_limit_weight * limit_closeness(f.margin),
+            "reward_alive": 0.0 if terminated else self._reward_alive_weight,
+        }
+        return float(sum(reward_info.values())), reward_info
+
+    def extra_info(self, f: Features) -> dict:
+        return {}
