@@ -172,7 +172,8 @@ def run_cosim(case: str, out_dir: str | os.PathLike | None = None,
     path and GUID and the real-time factor of the closed loop (simulated / wall time).
     """
     from . import figures as figs
-    from .reproduce import CASES, _atomic_write_text, metrics, run_dynamic, run_kinematic
+    from .atomic import write_text
+    from .reproduce import CASES, metrics, run_dynamic, run_kinematic
 
     if case not in CASES:
         raise ValueError(f"case: must be one of {CASES}, got {case!r}")
@@ -210,7 +211,7 @@ def run_cosim(case: str, out_dir: str | os.PathLike | None = None,
         kinr, dynr = runs[True]
         figs.case_figures(model, case, kinr, dynr, out, prefix="fmu_")
     summary["meta"]["wall_time_s"] = round(time.perf_counter() - t_start, 2)
-    _atomic_write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n")
+    write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n")
     log(f"wrote {out / 'summary.json'} (real-time factor of the closed loop "
         f"{summary['meta']['realtime_factor']:.1f})")
     return {"max_position_error_m": summary[case]["dynamic"]["max_position_error_m"],

@@ -34,6 +34,7 @@ from xml.sax.saxutils import escape, quoteattr
 
 import numpy as np
 
+from .atomic import atomic_path
 from .model import N_JOINTS, Model
 
 MODEL_IDENTIFIER = "Cobot7Dynamics"
@@ -539,15 +540,8 @@ def build_fmu(out: str | os.PathLike | None = None, model: Model | None = None) 
         lib_dir = root / "binaries" / binaries
         lib_dir.mkdir(parents=True)
         compile_shared_library(root / "sources", lib_dir / f"{MODEL_IDENTIFIER}{suffix}", cc)
-        out.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp_zip = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent)
-        os.close(fd)
-        try:
-            _zip_dir(root, Path(tmp_zip))
-            os.replace(tmp_zip, out)
-        except BaseException:
-            Path(tmp_zip).unlink(missing_ok=True)
-            raise
+        with atomic_path(out) as tmp_zip:
+            _zip_dir(root, tmp_zip)
     return out
 
 

@@ -10,13 +10,13 @@ import argparse
 import json
 import math
 import os
-import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
 from . import ik
+from .atomic import write_text
 from . import kinematics as kin
 from .control import ComputedTorqueController
 from .model import N_JOINTS, Model
@@ -159,13 +159,6 @@ def obstacle_experiment(model: Model) -> dict:
             "max_position_error_m_with": pos_err, "q_with": avoid["q"], "q_without": free["q"]}
 
 
-def _atomic_write_text(path: Path, text: str) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-    with os.fdopen(fd, "w") as fh:
-        fh.write(text)
-    os.replace(tmp, path)
-
-
 def reproduce(out_dir: str | os.PathLike = "results", figures: bool = True, log=print) -> dict:
     """Run everything and write figures, summary.json and report.md into ``out_dir``."""
     from . import figures as figs
@@ -218,8 +211,8 @@ def reproduce(out_dir: str | os.PathLike = "results", figures: bool = True, log=
     log(f"[{time.perf_counter() - t_start:5.1f} s] obstacle: clearance {obs['min_clearance_without_m']:.3f} m "
         f"without, {obs['min_clearance_with_m']:.3f} m with the obstacle objective")
     summary["meta"]["wall_time_s"] = round(time.perf_counter() - t_start, 2)
-    _atomic_write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n")
-    _atomic_write_text(out / "report.md", figs.report_markdown(summary, figures))
+    write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n")
+    write_text(out / "report.md", figs.report_markdown(summary, figures))
     log(f"wrote {out / 'summary.json'} and {out / 'report.md'} in {summary['meta']['wall_time_s']:.1f} s")
     return summary
 

@@ -17,11 +17,11 @@ point-mass link ``payload`` at its offset in frame 7.
 from __future__ import annotations
 
 import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
+from .atomic import write_text
 from .kinematics import rpy_from_rotation
 from .model import N_JOINTS, Model
 
@@ -148,15 +148,4 @@ def urdf_string(model: Model) -> str:
 
 def write_urdf(model: Model, path: str | os.PathLike) -> Path:
     """Write atomically (a temp file renamed over the target), so a reader never sees half a file."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as fh:
-            fh.write(urdf_string(model))
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
-
+    return write_text(path, urdf_string(model))

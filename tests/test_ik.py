@@ -39,7 +39,6 @@ def test_clik_velocity_matches_reference_twist(model, case_run):
     _, r = case_run
     for k in range(0, len(r["t"]), 400):
         JA = kin.analytic_jacobian(model, r["q"][k])
-        eta_dot = np.concatenate([np.zeros(0)])
         np.testing.assert_allclose(JA @ r["qd"][k], _ref_rate(case_run[0], r["t"][k]), atol=1e-7)
 
 

@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import numpy as np
 import pybullet
-import pytest
 
 from cobot7_env import dynamics as dyn
 from cobot7_env.urdf import REPO_URDF, write_urdf
