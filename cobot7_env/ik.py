@@ -335,8 +335,7 @@ def clik(model: Model, trajectory, q0, config: ClikConfig | None = None, dt: flo
                           f"t = {t[k + 1]:.3f} s, p_d = {np.round(eta_d[k + 1, :3], 4)} m")
         if progress is not None and k % 500 == 0:
             progress(t[k] / trajectory.t_f)
-    T7 = kin.fk(model, Q)
-    eta = np.concatenate([T7[:, :3, 3], kin.rpy_from_rotation(T7[:, :3, :3])], axis=1)
+    eta = kin.pose_vector(kin.fk(model, Q))
     qdd = np.gradient(QD, dt, axis=0, edge_order=2)
     return ClikResult(t, Q, QD, qdd, eta_d, eta, lam)
 

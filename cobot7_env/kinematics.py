@@ -180,9 +180,9 @@ def jacobian_fast(model: Model, q) -> np.ndarray:
     return _c7.jacobian(model.c_params(), check_q(q), np.empty((6, N_JOINTS)))
 
 
-def pose_vector(T7: np.ndarray) -> np.ndarray:
-    """eta = [eta_1; eta_2] = [x, y, z, psi, theta, phi] of a pose (4, 4)."""
-    return np.concatenate([T7[:3, 3], rpy_from_rotation(T7[:3, :3])])
+def pose_vector(T7: np.ndarray, strict: bool = True) -> np.ndarray:
+    """eta = [eta_1; eta_2] = [x, y, z, psi, theta, phi] of a pose (4, 4), or (N, 6) of (N, 4, 4)."""
+    return np.concatenate([T7[..., :3, 3], rpy_from_rotation(T7[..., :3, :3], strict)], axis=-1)
 
 
 def manipulability(J: np.ndarray) -> float:

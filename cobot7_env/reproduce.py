@@ -46,8 +46,8 @@ def orientation_error(eta_d: np.ndarray, eta: np.ndarray) -> np.ndarray:
 
 
 def pose_of(model: Model, Q: np.ndarray) -> np.ndarray:
-    T = kin.fk(model, Q)
-    return np.concatenate([T[:, :3, 3], kin.rpy_from_rotation(T[:, :3, :3], strict=False)], axis=1)
+    """eta (N, 6) along a joint path (N, 7); a plant may pass through pitch 90 deg, so not strict."""
+    return kin.pose_vector(kin.fk(model, Q), strict=False)
 
 
 def metrics(model: Model, t, Q, QD, eta_d, tau) -> dict:
