@@ -107,7 +107,8 @@ def arm_pictures(model: Model, case: str, kinematic: dict, out: Path, frames: in
 
     sim = PyBulletSim(model)
     try:
-        sim.add_polyline(eta_d[::50, :3])
+        for p in eta_d[::100, :3]:  # TinyRenderer draws no debug lines: mark the path with dots
+            sim.add_marker(p, 0.006, (1.0, 0.5, 0.0, 1.0))
         images = []
         for k in np.linspace(0, len(q) - 1, frames).astype(int):
             sim.reset(q[k])

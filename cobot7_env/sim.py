@@ -105,8 +105,8 @@ class PyBulletSim:
         for a, b in zip(points[:-1], points[1:]):
             self.client.addUserDebugLine(list(a), list(b), list(rgb), width)
 
-    def render(self, width: int = 480, height: int = 360, target=(0.2, -0.2, 0.3),
-               distance: float = 1.05, yaw: float = 60.0, pitch: float = -20.0) -> np.ndarray:
+    def render(self, width: int = 480, height: int = 360, target=(0.1, -0.15, 0.32),
+               distance: float = 1.2, yaw: float = -30.0, pitch: float = -20.0) -> np.ndarray:
         """An RGB image (height, width, 3) uint8 from PyBullet's TinyRenderer (works in DIRECT)."""
         c = self.client
         view = c.computeViewMatrixFromYawPitchRoll(list(target), distance, yaw, pitch, 0.0, 2)
