@@ -1,0 +1,312 @@
+"""``cobot7 bench``: the paper's controller and every trained agent on the same seeded episodes.
+
+Every run directory under ``runs_dir`` with a ``model.zip`` (``cobot7 train`` or ``cobot7 bc``) is
+evaluated deterministically on its env ID and control mode, on each plant of ``PLANTS`` (the nominal
+one and :data:`agents.config.MISMATCH`), with reset seeds ``seed, seed + 1, ...``; the expert
+(:class:`cobot7_env.expert.Expert`) runs on exactly the same env configurations and seeds. The
+benchmark env keeps only the agent's *interface* kwargs (control mode, action rate, residual and
+task-mode scales, success radius): reward weights are each run's own training choice, so every
+policy's return is measured with the env's default reward, and the plant comes from the benchmark.
+
+Outputs in ``out``: ``bench.md`` (the table), ``bench.csv``, ``bench.json`` (rows and the error
+series of the first episode), ``error_vs_time_<env>_<control>_<plant>.png`` and
+``learning_curves.png``. Everything but ``bench_meta.json`` (date, machine, command) is a function
+of the runs and the seed only.
+
+Columns: success rate (Reach: ``info["is_success"]`` at the episode's end; Track: no termination
+and a position error below ``TRACK_SUCCESS_M`` at every step); position error mean, RMS and max over
+all steps, and at the final step (m); orientation error mean (rad, geodesic); the smallest joint-limit
+margin seen (fraction of the range); torque RMS (sqrt of the mean over steps of
+``info["effort"]`` = mean over ticks and joints of (tau/tau_max)^2, so a fraction of tau_max);
+return (mean over episodes); episodes; terminated episodes; training steps and wall time (s).
+"""
+from __future__ import annotations
+
+import csv
+import io
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from . import runs
+from .config import MISMATCH
+
+PLANTS = {"nominal": {}, "mismatch": dict(MISMATCH)}
+#: A tracking episode succeeds when its position error stays below this at every step, m.
+TRACK_SUCCESS_M = 0.01
+#: Env kwargs that define the interface a policy acts through (kept from a run's config).
+INTERFACE_KEYS = ("control", "action_rate_hz", "residual_fraction", "max_linear_speed",
+                  "max_angular_speed", "distance_threshold")
+COLUMNS = ("policy", "env", "control", "plant", "success_rate", "pos_err_mean_m", "pos_err_rms_m",
+           "pos_err_max_m", "pos_err_final_m", "ori_err_mean_rad", "min_joint_margin", "torque_rms",
+           "return_mean", "episodes", "terminated", "train_steps", "train_wall_s")
+
+
+def find_runs(runs_dir: str | Path) -> list[dict]:
+    """Finished run directories (any depth) holding config.yaml and model.zip, sorted by path."""
+    found = []
+    for cfg_path in sorted(Path(runs_dir).rglob("config.yaml")):
+        run_dir = cfg_path.parent
+        if not (run_dir / "model.zip").exists() or runs.CHECKPOINTS in run_dir.parts:
+            continue
+        cfg = runs.read_yaml(cfg_path)
+        meta_path = run_dir / "meta.json"
+        meta = json.loads(meta_path.read_text()) if meta_path.exists() else {}
+        if meta and not meta.get("finished", True):
+            continue  # still training (or resuming): its model.zip is an older one
+        found.append({"dir": run_dir, "name": run_dir.name, "cfg": cfg, "meta": meta})
+    return found
+
+
+def interface_kwargs(env_kwargs: dict) -> dict:
+    return {k: env_kwargs[k] for k in INTERFACE_KEYS if k in env_kwargs}
+
+
+def load_agent(run: dict):
+    """A predict(obs) -> action function for a run directory (deterministic actions)."""
+    import pickle
+
+    import stable_baselines3 as sb3
+    import stable_baselines3.common.buffers  # noqa: F401
+
+    algo = run["cfg"]["algo"]
+    cls = {"sac": sb3.SAC, "td3": sb3.TD3, "ppo": sb3.PPO, "bc": sb3.SAC}[algo]
+    custom = None
+    if algo in ("sac", "td3", "bc"):  # no replay buffer (HER's would need an env) for evaluation
+        is_dict = run["cfg"].get("policy") == "MultiInputPolicy"
+        custom = {"replay_buffer_class": sb3.common.buffers.DictReplayBuffer if is_dict else sb3.common.buffers.ReplayBuffer,
+                  "replay_buffer_kwargs": {}, "buffer_size": 1}
+    model = cls.load(str(run["dir"] / "model.zip"), device="cpu", custom_objects=custom)
+    stats = run["dir"] / "vecnormalize.pkl"
+    vecnorm = pickle.loads(stats.read_bytes()) if stats.exists() else None  # statistics only, no venv
+
+    def predict(obs):
+        if vecnorm is not None:
+            obs = vecnorm.normalize_obs(obs)
+        action, _ = model.predict(obs, deterministic=True)
+        return action
+
+    return predict
+
+
+def evaluate(env_id: str, env_kwargs: dict, make_predict, episodes: int, seed: int,
+             max_episode_steps: int | None = None) -> dict:
+    """Run ``episodes`` episodes (reset seeds seed, seed + 1, ...); ``make_predict(env)`` returns
+    the policy's ``predict(obs) -> action``. Returns the metrics and the first episode's series."""
+    import gymnasium as gym
+
+    import cobot7_env.envs  # noqa: F401
+
+    kwargs = dict(env_kwargs)
+    if max_episode_steps is not None:
+        kwargs["max_episode_steps"] = int(max_episode_steps)
+    env = gym.make(env_id, **kwargs)
+    is_reach = "is_success" in (env.reset(seed=seed)[1])
+    predict = make_predict(env)
+    pos, ori, margin, effort, final, returns, success, terminated = [], [], [], [], [], [], [], []
+    series = None
+    try:
+        for ep in range(episodes):
+            obs, info = env.reset(seed=seed + ep)
+            done, ret = False, 0.0
+            ep_pos, ep_t = [], []
+            while not done:
+                obs, reward, term, trunc, info = env.step(predict(obs))
+                ret += float(reward)
+                done = term or trunc
+                ep_pos.append(info["position_error_m"])
+                ep_t.append(info["time_s"])
+                ori.append(info["orientation_error_rad"])
+                margin.append(info["joint_limit_margin"])
+                effort.append(info["effort"])
+            pos.extend(ep_pos)
+            final.append(ep_pos[-1])
+            returns.append(ret)
+            terminated.append(bool(term))
+            if is_reach:
+                success.append(bool(info["is_success"]) and not term)
+            else:
+                success.append(not term and max(ep_pos) < TRACK_SUCCESS_M)
+            if ep == 0:
+                series = {"time_s": ep_t, "position_error_m": ep_pos}
+    finally:
+        env.close()
+    pos = np.asarray(pos)
+    return {"success_rate": float(np.mean(success)), "pos_err_mean_m": float(pos.mean()),
+            "pos_err_rms_m": float(np.sqrt(np.mean(pos ** 2))), "pos_err_max_m": float(pos.max()),
+            "pos_err_final_m": float(np.mean(final)), "ori_err_mean_rad": float(np.mean(ori)),
+            "min_joint_margin": float(np.min(margin)), "torque_rms": float(np.sqrt(np.mean(effort))),
+            "return_mean": float(np.mean(returns)), "episodes": int(episodes),
+            "terminated": int(np.sum(terminated)), "series": series}
+
+
+def expert_predict(env):
+    from cobot7_env.expert import Expert
+
+    expert = Expert(env)
+    return lambda obs: expert.predict(obs)[0]
+
+
+def run_bench(runs_dir: str | Path = "runs", out: str | Path = "results/bench_agents", episodes: int = 20,
+              seed: int = 1000, plants: tuple = ("nominal", "mismatch"), expert_envs: list | None = None,
+              max_episode_steps: int | None = None, log=print) -> list[dict]:
+    """Evaluate the expert and every run; write the table, CSV, JSON and plots; returns the rows."""
+    import torch
+
+    torch.set_num_threads(1)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    found = find_runs(runs_dir)
+    groups: dict = {}  # (env_id, interface kwargs) -> [runs]
+    for run in found:
+        key = (run["cfg"]["env_id"], json.dumps(interface_kwargs(run["cfg"].get("env_kwargs", {})), sort_keys=True))
+        groups.setdefault(key, []).append(run)
+    for spec in expert_envs or []:
+        env_id, _, control = spec.partition(":")
+        groups.setdefault((env_id, json.dumps({"control": control or "torque"}, sort_keys=True)), [])
+    rows = []
+    t0 = time.time()
+    for (env_id, iface_json), group in sorted(groups.items()):
+        iface = json.loads(iface_json)
+        for plant in plants:
+            kwargs = {**iface, **PLANTS[plant]}
+            entries = [("expert", expert_predict, None)] + [(r["name"], None, r) for r in group]
+            for name, make_predict, run in entries:
+                if run is not None:
+                    predict = load_agent(run)
+                    make_predict = (lambda p: (lambda env: p))(predict)
+                metrics = evaluate(env_id, kwargs, make_predict, episodes, seed, max_episode_steps)
+                meta = run["meta"] if run else {}
+                row = {"policy": name, "env": env_id, "control": iface.get("control", "torque"),
+                       "plant": plant, **metrics,
+                       "train_steps": int(meta.get("steps", 0)) if run else 0,
+                       "train_wall_s": round(float(meta.get("wall_time_s", 0.0)), 1) if run else 0.0,
+                       "interface": iface, "run": str(run["dir"]) if run else None}
+                rows.append(row)
+                log(f"{env_id} {iface} {plant:8s} {name:40s} success {metrics['success_rate']:.2f} "
+                    f"pos rms {metrics['pos_err_rms_m']:.2e} m, max {metrics['pos_err_max_m']:.2e} m")
+    write_outputs(rows, found, out, episodes, seed)
+    runs.write_json(out / "bench_meta.json", {
+        "command": " ".join(sys.argv), "runs_dir": str(runs_dir), "episodes": episodes, "seed": seed,
+        "plants": {p: PLANTS[p] for p in plants}, "wall_time_s": time.time() - t0,
+        "date": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "machine": _machine(), **runs.provenance()})
+    log(f"wrote {out}/bench.md, bench.csv, bench.json and plots ({time.time() - t0:.0f} s)")
+    return rows
+
+
+def _machine() -> dict:
+    from .train import machine
+
+    return machine()
+
+
+def _fmt(key: str, value) -> str:
+    if isinstance(value, float):
+        if key in ("success_rate",):
+            return f"{value:.2f}"
+        if key.endswith("_m") or key.endswith("_rad"):
+            return f"{value:.2e}"
+        if key in ("min_joint_margin", "torque_rms"):
+            return f"{value:.3f}"
+        if key == "train_wall_s":
+            return f"{value:.0f}"
+        return f"{value:.1f}"
+    return str(value)
+
+
+def markdown_table(rows: list[dict]) -> str:
+    head = ("policy", "env", "control", "plant", "success", "pos err mean (m)", "pos err RMS (m)",
+            "pos err max (m)", "final pos err (m)", "ori err mean (rad)", "min joint margin",
+            "torque RMS (/tau_max)", "return", "episodes", "terminated", "train steps", "train wall (s)")
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in rows:
+        cells = [_fmt(k, r[k]) for k in COLUMNS]
+        cells[1] = cells[1].replace("cobot7/", "")
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def write_outputs(rows: list[dict], found: list[dict], out: Path, episodes: int, seed: int) -> None:
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=COLUMNS, lineterminator="\n")
+    writer.writeheader()
+    for r in rows:
+        writer.writerow({k: r[k] for k in COLUMNS})
+    runs.write_text(out / "bench.csv", buf.getvalue())
+    runs.write_json(out / "bench.json", {"episodes": episodes, "seed": seed, "track_success_m": TRACK_SUCCESS_M,
+                                         "plants": PLANTS, "rows": rows})
+    note = (f"{episodes} episodes per row, reset seeds {seed}..{seed + episodes - 1}; plants: "
+            + "; ".join(f"{k} = {v or 'as modelled'}" for k, v in PLANTS.items())
+            + f". Track success: no termination and position error < {TRACK_SUCCESS_M} m throughout.\n\n")
+    runs.write_text(out / "bench.md", note + markdown_table(rows))
+    plot_errors(rows, out)
+    plot_learning_curves(found, out / "learning_curves.png")
+
+
+def plot_errors(rows: list[dict], out: Path) -> list[Path]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    paths = []
+    keys = sorted({(r["env"], r["control"], json.dumps(r["interface"], sort_keys=True), r["plant"]) for r in rows})
+    names = {}
+    for env, control, iface, plant in keys:
+        group = [r for r in rows if (r["env"], r["control"], json.dumps(r["interface"], sort_keys=True), r["plant"])
+                 == (env, control, iface, plant)]
+        stem = f"error_vs_time_{env.split('/')[-1]}_{control}_{plant}"
+        names[stem] = names.get(stem, 0) + 1
+        if names[stem] > 1:
+            stem += f"_{names[stem]}"
+        fig, ax = plt.subplots(figsize=(7, 3.6))
+        for i, r in enumerate(group):
+            s = r["series"]
+            ax.semilogy(s["time_s"], np.maximum(s["position_error_m"], 1e-9), label=r["policy"],
+                        color="k" if r["policy"] == "expert" else f"C{i}", lw=1.4 if r["policy"] == "expert" else 1.0)
+        ax.set_xlabel("time (s)")
+        ax.set_ylabel("position error (m)")
+        ax.set_title(f"{env} ({control}), {plant} plant, first episode", fontsize=10)
+        ax.grid(alpha=0.3, which="both")
+        ax.legend(fontsize=7)
+        fig.tight_layout()
+        path = out / f"{stem}.png"
+        with runs.atomic_path(path) as tmp:
+            fig.savefig(tmp, dpi=110, format="png")
+        plt.close(fig)
+        paths.append(path)
+    return paths
+
+
+def plot_learning_curves(found: list[dict], path: Path) -> Path | None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    curves = [(r["name"], runs.load_curve(r["dir"])) for r in found]
+    curves = [(n, c) for n, c in curves if len(c[0])]
+    if not curves:
+        return None
+    fig, axes = plt.subplots(len(curves), 1, figsize=(7, 2.4 * len(curves) + 0.4), squeeze=False)
+    for ax, (name, (steps, returns, success)) in zip(axes[:, 0], curves):
+        ax.plot(steps, runs.smooth(returns, 20), color="C0")
+        ax.set_ylabel("return", color="C0")
+        ax.set_title(name, fontsize=9)
+        ax.grid(alpha=0.3)
+        if success is not None:
+            ax2 = ax.twinx()
+            ax2.plot(steps, runs.smooth(success, 20), color="C2")
+            ax2.set_ylabel("success", color="C2")
+            ax2.set_ylim(-0.05, 1.05)
+    axes[-1, 0].set_xlabel("environment steps")
+    fig.tight_layout()
+    with runs.atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
+    plt.close(fig)
+    return path
+
+

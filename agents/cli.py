@@ -1,0 +1,85 @@
+"""The ``cobot7 train``, ``cobot7 bc`` and ``cobot7 bench`` subcommands (registered by
+``cobot7_env.commands``); each imports its module (and stable-baselines3) only when it runs."""
+from __future__ import annotations
+
+import argparse
+
+from . import ALGOS
+
+
+def _cmd_train(args: argparse.Namespace) -> int:
+    from .config import parse_pairs
+    from .train import train
+
+    train(args.algo, args.env, control=args.control, steps=args.steps, seed=args.seed, out=args.out,
+          resume=args.resume, tensorboard=args.tensorboard, config=args.config,
+          hyperparams=parse_pairs(args.hyperparams), env_kwargs=parse_pairs(args.env_kwargs),
+          mismatch=args.mismatch, progress_bar=not args.no_progress,
+          checkpoint_freq=args.checkpoint_freq, init_actor=args.init_actor)
+    return 0
+
+
+def _cmd_bc(args: argparse.Namespace) -> int:
+    from .config import parse_pairs
+    from .imitation import train_bc
+
+    train_bc(args.env, control=args.control, seed=args.seed, out=args.out, data=args.data,
+             episodes=args.episodes, epochs=args.epochs, noise_std=args.noise_std, config=args.config,
+             hyperparams=parse_pairs(args.hyperparams), env_kwargs=parse_pairs(args.env_kwargs),
+             mismatch=args.mismatch)
+    return 0
+
+
+def _cmd_bench(args: argparse.Namespace) -> int:
+    from .bench import run_bench
+
+    run_bench(runs_dir=args.runs, out=args.out, episodes=args.episodes, seed=args.seed,
+              plants=tuple(args.plants), expert_envs=args.expert_env or None)
+    return 0
+
+
+def add_commands(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("train", help="train an SB3 agent (SAC, TD3, PPO) on a cobot7 env into a run directory")
+    p.add_argument("--algo", required=True, choices=ALGOS)
+    p.add_argument("--env", required=True, help="env ID, e.g. cobot7/Reach-v0")
+    p.add_argument("--control", choices=("torque", "residual", "task"), help="control mode (default: the config's)")
+    p.add_argument("--steps", type=int, help="total env steps (default: the config's n_timesteps)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", help="run directory (default runs/<algo>_<task>_<control>[_mismatch]_s<seed>)")
+    p.add_argument("--resume", action="store_true", help="continue the run in --out from its newest checkpoint")
+    p.add_argument("--tensorboard", action="store_true", help="log to <out>/tb")
+    p.add_argument("--config", help="hyperparameter YAML (default agents/configs/<algo>_<task>.yaml)")
+    p.add_argument("--mismatch", action="store_true",
+                   help="train on the mismatched plant (agents.config.MISMATCH: +2 kg payload, joint friction)")
+    p.add_argument("--hyperparams", "-params", nargs="*", metavar="KEY=VALUE",
+                   help="override config entries (YAML values; dots nest: policy_kwargs.net_arch=[64,64])")
+    p.add_argument("--env-kwargs", nargs="*", metavar="KEY=VALUE", help="extra gym.make kwargs")
+    p.add_argument("--checkpoint-freq", type=int, help="env steps between checkpoints (default: the config's)")
+    p.add_argument("--init-actor", help="model.zip whose actor starts this run's (e.g. a `cobot7 bc` run's)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_train)
+
+    p = sub.add_parser("bc", help="behaviour cloning of the expert into an SB3 (SAC) policy")
+    p.add_argument("--env", required=True)
+    p.add_argument("--control", choices=("torque", "residual", "task"))
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", help="run directory (default runs/bc_<task>_<control>[_mismatch]_s<seed>)")
+    p.add_argument("--data", help="an .npz of cobot7_env.expert.record_expert_episodes (default: record here)")
+    p.add_argument("--episodes", type=int, help="expert episodes to record (default: the config's)")
+    p.add_argument("--epochs", type=int, help="training epochs (default: the config's)")
+    p.add_argument("--noise-std", type=float, help="DART noise on the executed action (default: the config's)")
+    p.add_argument("--config", help="BC YAML (default agents/configs/bc_<task>.yaml)")
+    p.add_argument("--mismatch", action="store_true", help="record on the mismatched plant")
+    p.add_argument("--hyperparams", "-params", nargs="*", metavar="KEY=VALUE")
+    p.add_argument("--env-kwargs", nargs="*", metavar="KEY=VALUE")
+    p.set_defaults(func=_cmd_bc)
+
+    p = sub.add_parser("bench", help="the expert and every trained agent on the same seeded episodes")
+    p.add_argument("--runs", default="runs", help="directory searched for run directories (default runs/)")
+    p.add_argument("--out", default="results/bench_agents", help="output directory")
+    p.add_argument("--episodes", type=int, default=20, help="episodes per policy and plant")
+    p.add_argument("--seed", type=int, default=1000, help="reset seed of the first episode")
+    p.add_argument("--plants", nargs="+", default=["nominal", "mismatch"], choices=("nominal", "mismatch"))
+    p.add_argument("--expert-env", nargs="*", metavar="ID[:CONTROL]",
+                   help="also bench the expert here (default: only where an agent is benched)")
+    p.set_defaults(func=_cmd_bench)

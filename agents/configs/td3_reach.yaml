@@ -1,0 +1,31 @@
+# TD3 + HER on cobot7/Reach-v0 (rl-zoo3 style; the env choices of sac_reach.yaml, Gaussian exploration
+# noise). Not trained for the table (docs/AGENTS.md): only the CI round trip uses it.
+cobot7/Reach-v0:
+  n_timesteps: 50000
+  policy: MultiInputPolicy
+  env_kwargs:
+    control: task
+    reward_type: dense
+    reward_position_weight: 20.0
+    reward_termination_weight: 50.0
+    max_angular_speed: 0.1
+  replay_buffer_class: HerReplayBuffer
+  replay_buffer_kwargs:
+    n_sampled_goal: 4
+    goal_selection_strategy: future
+    copy_info_dict: true  # compute_reward reads the violation (and dense terms) from info
+  buffer_size: 100000
+  batch_size: 256
+  learning_rate: 0.001
+  learning_starts: 1000
+  gamma: 0.95
+  tau: 0.05
+  train_freq: 1
+  gradient_steps: 1
+  noise_type: normal
+  noise_std: 0.1
+  policy_kwargs:
+    net_arch: [64, 64]
+    n_critics: 2
+  normalize: false
+  checkpoint_freq: 10000

@@ -1,0 +1,256 @@
+"""``cobot7 bc``: behaviour cloning of the paper's controller into a stable-baselines3 SAC policy.
+
+Plain torch on SB3's own networks (the ``imitation`` library is not needed, and its pins lag behind
+gymnasium 1.x): the expert (:class:`cobot7_env.expert.Expert`) is recorded, or read from an
+``.npz`` of :func:`cobot7_env.expert.record_expert_episodes`; the observations are normalised with
+their dataset statistics (saved as a ``VecNormalize`` file, so the clone loads and evaluates exactly
+like a trained agent); and the deterministic action of a SAC actor, ``tanh(mu(obs))``, is regressed
+on the expert's action (mean squared error, Adam). The result is a full SAC model (``model.zip``:
+``SAC.load`` works, and ``cobot7 train --algo sac --init-actor <run>/model.zip`` starts SAC from the
+clone) plus the policy alone (``policy.zip``, ``SACPolicy.load``).
+
+Recording with DART-style noise (Laskey et al., 2017, "DART: Noise injection for robust imitation
+learning"): the env executes the expert's action plus Gaussian noise whose std rises linearly from 0
+(first episode) to ``noise_std`` (last), while the label stays the clean expert action. On the
+paper's fixed paths every clean episode is the same, so without noise the data would be one
+trajectory, and the clone would never see how to recover from its own errors.
+"""
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from . import config as cfgmod
+from . import runs
+
+
+def collect(env_id: str, env_kwargs: dict, episodes: int, seed: int = 0, noise_std: float = 0.0,
+            log=print) -> dict:
+    """Expert transitions with DART noise: ``observations`` (N, d) or {key: (N, d)}, ``actions``
+    (N, a) (clean labels), ``episode_starts`` (N,), and per episode ``returns``,
+    ``noise_std``, ``max_position_error_m`` (of the executed, noisy episode)."""
+    from cobot7_env.expert import Expert
+
+    from .train import make_env
+
+    env = make_env(env_id, env_kwargs)
+    expert = Expert(env)
+    rng = np.random.default_rng(seed)
+    obs_log, act_log, starts, returns, sigmas, max_err = [], [], [], [], [], []
+    try:
+        for ep in range(episodes):
+            sigma = noise_std * ep / max(1, episodes - 1)
+            obs, info = env.reset(seed=seed + ep)
+            done, ret, first, err = False, 0.0, True, info["position_error_m"]
+            while not done:
+                action, _ = expert.predict(obs)
+                obs_log.append(obs)
+                act_log.append(action)
+                starts.append(first)
+                executed = np.clip(action + sigma * rng.standard_normal(action.shape), -1.0, 1.0) if sigma > 0 else action
+                obs, reward, terminated, truncated, info = env.step(executed.astype(np.float32))
+                ret, first, done = ret + reward, False, terminated or truncated
+                err = max(err, info["position_error_m"])
+            returns.append(ret)
+            sigmas.append(sigma)
+            max_err.append(err)
+    finally:
+        env.close()
+    if isinstance(obs_log[0], dict):
+        observations = {k: np.stack([o[k] for o in obs_log]).astype(np.float32) for k in obs_log[0]}
+    else:
+        observations = np.asarray(obs_log, np.float32)
+    log(f"recorded {episodes} expert episodes ({len(act_log)} steps) on {env_id}, DART noise up to {noise_std:g}")
+    return {"observations": observations, "actions": np.asarray(act_log, np.float32),
+            "episode_starts": np.asarray(starts, bool), "returns": np.asarray(returns),
+            "noise_std": np.asarray(sigmas), "max_position_error_m": np.asarray(max_err)}
+
+
+def load_npz(path: str | Path) -> dict:
+    """Observations and actions from an ``.npz`` of ``record_expert_episodes`` (or of ``save_data``)."""
+    with np.load(path, allow_pickle=False) as z:
+        keys = list(z.keys())
+        if "observations" in keys:
+            observations = z["observations"].astype(np.float32)
+        else:
+            observations = {k.split(".", 1)[1]: z[k].astype(np.float32) for k in keys if k.startswith("observations.")}
+        return {"observations": observations, "actions": z["actions"].astype(np.float32),
+                "episode_starts": z["episode_starts"].astype(bool)}
+
+
+def save_data(path: Path, data: dict) -> None:
+    arrays = {k: v for k, v in data.items() if k != "observations"}
+    if isinstance(data["observations"], dict):
+        arrays.update({f"observations.{k}": v for k, v in data["observations"].items()})
+    else:
+        arrays["observations"] = data["observations"]
+    with runs.atomic_path(path) as tmp:
+        with open(tmp, "wb") as fh:
+            np.savez_compressed(fh, **arrays)
+
+
+def _n(observations) -> int:
+    return len(next(iter(observations.values()))) if isinstance(observations, dict) else len(observations)
+
+
+def _take(observations, idx):
+    return {k: v[idx] for k, v in observations.items()} if isinstance(observations, dict) else observations[idx]
+
+
+def fit(model, vecnorm, data: dict, epochs: int, batch_size: int, learning_rate: float, seed: int,
+        val_fraction: float = 0.1, log=print) -> list[dict]:
+    """Regress ``model.actor``'s deterministic action on the data's actions; returns the loss log."""
+    import torch
+
+    torch.manual_seed(seed)
+    rng = np.random.default_rng(seed)
+    obs = vecnorm.normalize_obs(data["observations"])
+    target = torch.as_tensor(np.clip(data["actions"], -1.0, 1.0))
+    n = _n(obs)
+    perm = rng.permutation(n)
+    n_val = int(round(val_fraction * n)) if n >= 20 else 0
+    val_idx, train_idx = perm[:n_val], perm[n_val:]
+
+    def tensor(idx):
+        sub = _take(obs, idx)
+        if isinstance(sub, dict):
+            return {k: torch.as_tensor(v) for k, v in sub.items()}
+        return torch.as_tensor(sub)
+
+    actor = model.actor
+    optimizer = torch.optim.Adam(actor.parameters(), lr=learning_rate)
+    scheduler = torch.optim.lr_scheduler.CosineAnnealingLR(optimizer, T_max=max(1, epochs))
+    history = []
+    val_obs = tensor(val_idx) if n_val else None
+    for epoch in range(epochs):
+        actor.train()
+        order = rng.permutation(train_idx)
+        total = 0.0
+        for start in range(0, len(order), batch_size):
+            idx = order[start:start + batch_size]
+            loss = torch.mean((actor(tensor(idx), deterministic=True) - target[idx]) ** 2)
+            optimizer.zero_grad()
+            loss.backward()
+            optimizer.step()
+            total += loss.item() * len(idx)
+        scheduler.step()
+        row = {"epoch": epoch + 1, "train_mse": total / max(1, len(order))}
+        if n_val:
+            actor.eval()
+            with torch.no_grad():
+                row["val_mse"] = float(torch.mean((actor(val_obs, deterministic=True) - target[val_idx]) ** 2))
+        history.append(row)
+        if (epoch + 1) % max(1, epochs // 10) == 0 or epoch + 1 == epochs:
+            log(f"epoch {epoch + 1}/{epochs}: train mse {row['train_mse']:.3e}"
+                + (f", val mse {row['val_mse']:.3e}" if n_val else ""))
+    actor.eval()
+    return history
+
+
+def train_bc(env_id: str, control: str | None = None, seed: int = 0, out: str | Path | None = None,
+             data: str | Path | None = None, episodes: int | None = None, epochs: int | None = None,
+             noise_std: float | None = None, config: str | Path | None = None,
+             hyperparams: dict | None = None, env_kwargs: dict | None = None, mismatch: bool = False,
+             log=print) -> Path:
+    """Clone the expert on ``env_id`` into a run directory (config.yaml, meta.json, model.zip,
+    policy.zip, vecnormalize.pkl, expert_data.npz, bc_loss.csv, learning_curve.png); returns it."""
+    import torch
+    from stable_baselines3 import SAC
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    from .train import default_run_dir, machine, make_env
+
+    torch.set_num_threads(1)
+    extra_env = dict(cfgmod.MISMATCH) if mismatch else {}
+    extra_env.update(env_kwargs or {})
+    cfg = cfgmod.resolve("bc", env_id, control, config, hyperparams, extra_env)
+    for key, value in (("episodes", episodes), ("epochs", epochs), ("noise_std", noise_std)):
+        if value is not None:
+            cfg[key] = value
+    cfg.update(seed=int(seed), mismatch=bool(mismatch), command=" ".join(sys.argv), data=str(data) if data else None)
+    cfg.setdefault("policy", "MultiInputPolicy" if cfgmod.task_name(env_id) == "reach" else "MlpPolicy")
+    run_dir = Path(out) if out else default_run_dir("bc", env_id, cfg["env_kwargs"]["control"], seed, mismatch)
+    if (run_dir / "model.zip").exists():
+        raise FileExistsError(f"{run_dir} already holds a model; pass another --out")
+    run_dir.mkdir(parents=True, exist_ok=True)
+    runs.write_yaml(run_dir / "config.yaml", cfg)
+    t0 = time.time()
+    if data:
+        dataset = load_npz(data)
+        log(f"loaded {_n(dataset['observations'])} expert steps from {data}")
+    else:
+        dataset = collect(env_id, cfg["env_kwargs"], int(cfg["episodes"]), seed, float(cfg["noise_std"]), log)
+        save_data(run_dir / "expert_data.npz", dataset)
+    venv = DummyVecEnv([lambda: make_env(env_id, cfg["env_kwargs"])])
+    vecnorm = VecNormalize(venv, norm_obs=True, norm_reward=False)
+    obs = dataset["observations"]
+    if isinstance(obs, dict):
+        for key in vecnorm.norm_obs_keys:
+            vecnorm.obs_rms[key].update(obs[key])
+    else:
+        vecnorm.obs_rms.update(obs)
+    vecnorm.training = False
+    model = SAC(cfg["policy"], vecnorm, seed=seed, device="cpu", verbose=0,
+                policy_kwargs=cfg.get("policy_kwargs"), learning_starts=0, buffer_size=1)
+    history = fit(model, vecnorm, dataset, int(cfg["epochs"]), int(cfg.get("batch_size", 256)),
+                  float(cfg.get("learning_rate", 1e-3)), seed, log=log)
+    wall = time.time() - t0
+    with runs.atomic_path(run_dir / "model.zip") as tmp:
+        model.save(tmp)
+    with runs.atomic_path(run_dir / "policy.zip") as tmp:
+        model.policy.save(tmp)
+    with runs.atomic_path(run_dir / "vecnormalize.pkl") as tmp:
+        vecnorm.save(tmp)
+    lines = ["epoch,train_mse,val_mse"] + [f"{h['epoch']},{h['train_mse']:.6e},{h.get('val_mse', float('nan')):.6e}" for h in history]
+    runs.write_text(run_dir / "bc_loss.csv", "\n".join(lines) + "\n")
+    _plot_loss(run_dir, history)
+    n = _n(dataset["observations"])
+    runs.write_json(run_dir / "meta.json", {
+        **runs.provenance(), "algo": "bc", "env_id": env_id, "steps": n, "expert_steps": n,
+        "epochs": int(cfg["epochs"]), "wall_time_s": wall, "finished": True, "machine": machine(),
+        "final_train_mse": history[-1]["train_mse"], "final_val_mse": history[-1].get("val_mse"),
+        "created": time.strftime("%Y-%m-%dT%H:%M:%S%z")})
+    venv.close()
+    log(f"done: BC on {n} expert steps in {wall:.0f} s -> {run_dir}")
+    return run_dir
+
+
+def _plot_loss(run_dir: Path, history: list[dict]) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.4, 3.2))
+    ep = [h["epoch"] for h in history]
+    ax.semilogy(ep, [h["train_mse"] for h in history], label="train")
+    if "val_mse" in history[0]:
+        ax.semilogy(ep, [h["val_mse"] for h in history], label="validation")
+    ax.set_xlabel("epoch")
+    ax.set_ylabel("action MSE")
+    ax.set_title(f"{run_dir.name}: behaviour cloning loss", fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    with runs.atomic_path(run_dir / "learning_curve.png") as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
+    plt.close(fig)
+
+
+def load_policy(run_dir: str | Path):
+    """(SAC model, VecNormalize or None) of a BC run directory (or any SAC run)."""
+    import pickle
+
+    from stable_baselines3 import SAC
+
+    run_dir = Path(run_dir)
+    model = SAC.load(str(run_dir / "model.zip"), device="cpu")
+    stats = run_dir / "vecnormalize.pkl"
+    vecnorm = pickle.loads(stats.read_bytes()) if stats.exists() else None
+    return model, vecnorm
+
+
+__all__ = ["collect", "fit", "load_npz", "load_policy", "save_data", "train_bc"]

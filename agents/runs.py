@@ -1,0 +1,244 @@
+"""The run directory: atomic artifacts, metadata, checkpoints and the learning curve.
+
+A run directory holds::
+
+    config.yaml           the resolved config (algo, env, hyperparameters, seed, budget)
+    meta.json             cobot7_env version, git commit, steps done, wall time, finished flag
+    model.zip             the final model (written last, atomically)
+    vecnormalize.pkl      VecNormalize statistics, when the config normalises
+    monitor/*.monitor.csv one Monitor file per training env (the learning curve's data)
+    learning_curve.png    episode return (and success rate) against environment steps
+    checkpoints/          step_<n>.zip (+ .replay.pkl, .vecnormalize.pkl) and latest.json
+    tb/                   TensorBoard logs, with --tensorboard
+
+Every file that a later step reads is written to a temporary name in the same directory and then
+renamed (``os.replace`` is atomic on POSIX), so an interrupted run never leaves a half-written
+model, checkpoint or config behind. ``checkpoints/latest.json`` is written after all files of a
+checkpoint, so it only ever names a complete one.
+"""
+from __future__ import annotations
+
+import contextlib
+import csv
+import json
+import os
+import subprocess
+import tempfile
+from pathlib import Path
+
+import yaml
+
+CHECKPOINTS = "checkpoints"
+LATEST = "latest.json"
+MONITOR_DIR = "monitor"
+
+
+@contextlib.contextmanager
+def atomic_path(path: str | os.PathLike):
+    """Yield a temporary path beside ``path`` (same suffix); rename it to ``path`` on success."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=f".tmp{path.suffix}")
+    os.close(fd)
+    try:
+        yield Path(tmp)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+
+
+def write_text(path: str | os.PathLike, text: str) -> None:
+    with atomic_path(path) as tmp:
+        tmp.write_text(text)
+
+
+def write_json(path: str | os.PathLike, obj) -> None:
+    write_text(path, json.dumps(obj, indent=2, sort_keys=True, default=_jsonable) + "\n")
+
+
+def write_yaml(path: str | os.PathLike, obj) -> None:
+    write_text(path, yaml.safe_dump(_plain(obj), sort_keys=False))
+
+
+def read_yaml(path: str | os.PathLike) -> dict:
+    with open(path) as fh:
+        return yaml.safe_load(fh) or {}
+
+
+def _jsonable(x):
+    try:
+        import numpy as np
+
+        if isinstance(x, np.generic):
+            return x.item()
+        if isinstance(x, np.ndarray):
+            return x.tolist()
+    except ImportError:  # pragma: no cover
+        pass
+    return repr(x)
+
+
+def _plain(obj):
+    """Tuples to lists and numpy scalars to Python ones, so that yaml.safe_dump accepts them."""
+    if isinstance(obj, dict):
+        return {str(k): _plain(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_plain(v) for v in obj]
+    if hasattr(obj, "item") and hasattr(obj, "dtype"):
+        return obj.item() if getattr(obj, "ndim", 0) == 0 else obj.tolist()
+    return obj
+
+
+def git_commit() -> str:
+    """``git rev-parse HEAD`` of the checkout this package lives in, or "unknown"."""
+    root = Path(__file__).resolve().parents[1]
+    try:
+        out = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True,
+                             text=True, timeout=10, check=True)
+        return out.stdout.strip() or "unknown"
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+def git_dirty() -> bool | None:
+    """True if the checkout has uncommitted changes to tracked files (None: not a checkout)."""
+    root = Path(__file__).resolve().parents[1]
+    try:
+        out = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+                             capture_output=True, text=True, timeout=10, check=True)
+        return bool(out.stdout.strip())
+    except (OSError, subprocess.SubprocessError):
+        return None
+
+
+def provenance() -> dict:
+    import cobot7_env
+
+    return {"cobot7_env_version": cobot7_env.__version__, "git_commit": git_commit(), "git_dirty": git_dirty()}
+
+
+# --- checkpoints ---------------------------------------------------------------------------------
+def checkpoint_files(run_dir: Path, steps: int) -> dict:
+    base = Path(run_dir) / CHECKPOINTS / f"step_{steps}"
+    return {"model": base.with_suffix(".zip"), "replay_buffer": base.with_suffix(".replay.pkl"),
+            "vecnormalize": base.with_suffix(".vecnormalize.pkl")}
+
+
+def latest_checkpoint(run_dir: str | os.PathLike) -> dict | None:
+    """The record of the newest complete checkpoint ({"steps", "model", ...} as paths), or None."""
+    path = Path(run_dir) / CHECKPOINTS / LATEST
+    if not path.exists():
+        return None
+    rec = json.loads(path.read_text())
+    out = {"steps": int(rec["steps"]), "wall_time_s": float(rec.get("wall_time_s", 0.0))}
+    for key in ("model", "replay_buffer", "vecnormalize"):
+        if rec.get(key):
+            out[key] = Path(run_dir) / CHECKPOINTS / rec[key]
+    return out
+
+
+# --- learning curve ------------------------------------------------------------------------------
+def monitor_files(run_dir: str | os.PathLike) -> list[Path]:
+    return sorted((Path(run_dir) / MONITOR_DIR).glob("*.monitor.csv"))
+
+
+def truncate_monitor(path: Path, max_steps: int) -> None:
+    """Drop the episodes of ``path`` that ended after env step ``max_steps`` of this monitor (what
+    a resume from a checkpoint at ``max_steps`` replays), keeping the header lines."""
+    if not path.exists():
+        return
+    lines = path.read_text().splitlines(keepends=True)
+    head = [ln for ln in lines[:2]]
+    kept, total = [], 0
+    reader = csv.DictReader(lines[1:])
+    for row, line in zip(reader, lines[2:]):
+        total += int(float(row["l"]))
+        if total > max_steps:
+            break
+        kept.append(line)
+    with atomic_path(path) as tmp:
+        tmp.write_text("".join(head + kept))
+
+
+def load_curve(run_dir: str | os.PathLike):
+    """(steps, returns, successes or None) over all monitor files; steps is the number of env steps
+    (over all training envs) at each episode's end.
+
+    Rows are taken in file order, not by their ``t`` column: a resumed run appends to the monitor
+    file with a new Monitor whose clock restarts at 0. The training envs step in lock-step
+    (DummyVecEnv), so env i's own step count times the number of envs places its episodes on the
+    common axis."""
+    import numpy as np
+
+    files = monitor_files(run_dir)
+    rows = []
+    for path in files:
+        own = 0
+        for row in csv.DictReader(path.read_text().splitlines()[1:]):
+            own += int(float(row["l"]))
+            rows.append((own * len(files), float(row["r"]), _flag(row.get("is_success"))))
+    rows.sort(key=lambda r: r[0])
+    if not rows:
+        return np.zeros(0), np.zeros(0), None
+    arr = np.array(rows, dtype=float)
+    steps, returns, success = arr[:, 0], arr[:, 1], arr[:, 2]
+    return steps, returns, (None if np.isnan(success).all() else success)
+
+
+def _flag(text: str | None) -> float:
+    """A Monitor CSV boolean ("True", "False", "1.0", "") as 1.0, 0.0 or NaN."""
+    if text in (None, ""):
+        return float("nan")
+    word = text.strip().lower()
+    return {"true": 1.0, "false": 0.0}[word] if word in ("true", "false") else float(word)
+
+
+def smooth(x, window: int):
+    import numpy as np
+
+    x = np.asarray(x, float)
+    if len(x) == 0:
+        return x
+    w = max(1, min(window, len(x)))
+    c = np.cumsum(np.insert(x, 0, 0.0))
+    out = np.empty_like(x)
+    for i in range(len(x)):  # trailing mean over up to w episodes
+        lo = max(0, i + 1 - w)
+        out[i] = (c[i + 1] - c[lo]) / (i + 1 - lo)
+    return out
+
+
+def plot_learning_curve(run_dir: str | os.PathLike, path: str | os.PathLike | None = None,
+                        title: str | None = None) -> Path | None:
+    """Write ``learning_curve.png`` (return, and success rate where recorded, vs env steps)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    steps, returns, success = load_curve(run_dir)
+    if len(steps) == 0:
+        return None
+    path = Path(path) if path else Path(run_dir) / "learning_curve.png"
+    n_ax = 2 if success is not None else 1
+    fig, axes = plt.subplots(n_ax, 1, figsize=(6.4, 2.6 * n_ax + 0.6), sharex=True, squeeze=False)
+    ax = axes[0, 0]
+    ax.plot(steps, returns, ".", ms=2, alpha=0.3, color="C0")
+    ax.plot(steps, smooth(returns, 20), color="C0", label="return (20-episode mean)")
+    ax.set_ylabel("episode return")
+    ax.legend(loc="lower right", fontsize=8)
+    ax.grid(alpha=0.3)
+    if success is not None:
+        ax = axes[1, 0]
+        ax.plot(steps, smooth(success, 20), color="C2")
+        ax.set_ylabel("success (20-ep mean)")
+        ax.set_ylim(-0.05, 1.05)
+        ax.grid(alpha=0.3)
+    axes[-1, 0].set_xlabel("environment steps")
+    fig.suptitle(title or Path(run_dir).name, fontsize=10)
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
+    plt.close(fig)
+    return path
