@@ -12,7 +12,9 @@ are clipped):
   step, so the joint reference stays smooth) moves a commanded pose eta_c; CLIK (eq. 19 with the
   null-space joint-midrange term, ``ik.clik_rate``) integrates the joint reference q_r with explicit
   Euler at the tick (K dt = 0.1), and computed torque tracks q_r. Commanded pitch is clipped to
-  +-80 deg, away from the Z-Y-X singularity.
+  +-80 deg, away from the Z-Y-X singularity, and the commanded position to ``TASK_BOX`` (the tasks'
+  workspace with a 5 cm margin), where the command's velocity along a clipped axis becomes 0: a
+  saturated command cannot wind the reference up into the joint limits.
 
 In every mode the motor torque is saturated at tau_max; plant friction and torque noise
 (:class:`PlantMismatch`) act after the controller, which never sees them.
@@ -33,6 +35,9 @@ CONTROL_MODES = ("torque", "residual", "task")
 
 
 PITCH_LIMIT_RAD = np.radians(80.0)
+#: Box (low, high), m, base frame, the task-mode commanded position stays in: the Reach goal region and
+#: the TrackRandom paths' box (tasks/) with a 5 cm margin.
+TASK_BOX = (np.array([0.17, -0.57, 0.13]), np.array([0.50, -0.15, 0.43]))
 
 
 class ArmRobot:
@@ -156,6 +161,11 @@ class ArmRobot:
     def _task_reference(self, v: np.ndarray):
         """Advance the commanded pose and the CLIK joint reference by one tick (task mode)."""
         dt, q_r = self.dt, self.q_r
+        # Bound the command first (TASK_BOX, pitch), so that v is the rate eta_c really moves at.
+        nxt = self.eta_c + v * dt
+        nxt[:3] = np.clip(nxt[:3], *TASK_BOX)
+        nxt[4] = min(max(nxt[4], -PITCH_LIMIT_RAD), PITCH_LIMIT_RAD)
+        v = (nxt - self.eta_c) / dt
         # eq. (19) at this tick's commanded pose, then advance both by one tick (explicit Euler):
         # q_r and eta_c stay synchronous, so the arm neither leads nor lags the command.
         try:
@@ -164,8 +174,7 @@ class ArmRobot:
             qd_r = np.zeros(N_JOINTS)  # hold the reference for this tick
         qdd_r = (qd_r - self.qd_r) / dt  # backward difference: bounded, the command is ramped
         self.q_r, self.qd_r = q_r + qd_r * dt, qd_r
-        self.eta_c = self.eta_c + v * dt
-        self.eta_c[4] = min(max(self.eta_c[4], -PITCH_LIMIT_RAD), PITCH_LIMIT_RAD)
+        self.eta_c = nxt
         return q_r, qd_r, qdd_r
 
     # --- measurements ----------------------------------------------------------------------
