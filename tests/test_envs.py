@@ -469,3 +469,13 @@ def test_registered_entry_points(cls, registered):
     spec = gym.spec(registered)
     module, name = spec.entry_point.split(":")
     assert (cls.__module__, cls.__name__) == (module, name)
+
+
+def test_compute_reward_without_info_terms_says_what_is_missing():
+    env = gym.make("cobot7/Reach-v0", control="task", reward_type="dense")
+    try:
+        obs, _ = env.reset(seed=0)
+        with pytest.raises(KeyError, match="copy_info_dict"):
+            env.unwrapped.compute_reward(obs["achieved_goal"], obs["desired_goal"], {})
+    finally:
+        env.close()

@@ -95,7 +95,9 @@ class ReachTask:
     def compute_reward(self, achieved_goal, desired_goal, info):
         """The reward for (batches of) goals; ``info`` is one dict or a sequence of dicts."""
         d = _distance(achieved_goal, desired_goal)
-        extra = _info_terms(info, ("orientation_error_rad", "effort", "limit_closeness", "violation"))
+        keys = ("violation",) if self.reward_type == "sparse" else \
+            ("orientation_error_rad", "effort", "limit_closeness", "violation")
+        extra = _info_terms(info, keys)
         r = -self._reward_termination_weight * extra["violation"]
         if self.reward_type == "sparse":
             r = r - (d > self.distance_threshold).astype(np.float64)
@@ -130,7 +132,12 @@ def _distance(a, b) -> np.ndarray:
 
 
 def _info_terms(info, keys) -> dict:
+    infos = [info] if isinstance(info, dict) else list(info)
+    for i in infos:
+        missing = [k for k in keys if k not in i]
+        if missing:
+            raise KeyError(f"compute_reward needs the step's info terms {missing}; with SB3's "
+                           "HerReplayBuffer pass replay_buffer_kwargs={'copy_info_dict': True}")
     if isinstance(info, dict):
         return {k: np.float64(info[k]) for k in keys}
-    infos = list(info)
     return {k: np.array([i[k] for i in infos], dtype=np.float64) for k in keys}
