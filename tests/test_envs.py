@@ -18,6 +18,7 @@ import cobot7_env.envs  # noqa: F401  (registers the IDs)
 from cobot7_env.envs import ENV_IDS
 from cobot7_env.envs.reach import ReachEnv
 from cobot7_env.envs.track import TrackEnv
+from cobot7_env.tasks.reach import OBS_SIZE as REACH_OBS_SIZE
 from cobot7_env.expert import Expert, record_expert_episodes
 
 MODES = ("torque", "residual", "task")
@@ -159,7 +160,7 @@ def test_sb3_subproc_vec_env():
     venv = make_vec_env("cobot7_env.envs:cobot7/Reach-v0", n_envs=2, seed=0, vec_env_cls=SubprocVecEnv,
                         env_kwargs={"control": "residual"})
     obs = venv.reset()
-    assert obs["observation"].shape == (2, 28)
+    assert obs["observation"].shape == (2, REACH_OBS_SIZE)
     for _ in range(5):
         obs, reward, done, info = venv.step(np.zeros((2, 7), np.float32))
     assert reward.shape == (2,) and "is_success" in info[0]
@@ -305,7 +306,7 @@ def test_record_expert_episodes(tmp_path):
     summary = record_expert_episodes("cobot7/Reach-v0", path, n_episodes=3, seed=5, control="task")
     data = np.load(path)
     n = int(data["episode_lengths"].sum())
-    assert data["actions"].shape == (n, 6) and data["observations.observation"].shape == (n, 28)
+    assert data["actions"].shape == (n, 6) and data["observations.observation"].shape == (n, REACH_OBS_SIZE)
     assert data["rewards"].shape == data["terminated"].shape == data["truncated"].shape == (n,)
     assert data["episode_starts"].sum() == 3 and data["truncated"].sum() == 3
     assert summary["episode_success"].tolist() == [1.0, 1.0, 1.0]

@@ -48,6 +48,7 @@ class ReachEnv(Cobot7Env):
     | 17-19 | orientation error to tool down, wrap(eta2_d - eta2), Z-Y-X | [-pi, pi] | rad |
     | 20-26 | joint-limit margins min(q - q_min, q_max - q) / (q_max - q_min) | [0, 0.5] inside | - |
     | 27 | phase t / duration, capped at 1 | [0, 1] | - |
+    | 28-30 | end-effector linear velocity J_T(q) qd, base frame | unbounded | m/s |
 
     ## Rewards
     ``reward_type="dense"`` (default): ``reward_position = -reward_position_weight * |goal - p|``,

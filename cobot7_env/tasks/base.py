@@ -178,6 +178,7 @@ class Features:
         position_error: p_d - p (3,), m.  orientation_error: wrap(eta2_d - eta2) (3,), rad.
         angle: geodesic angle between the desired and actual orientation, rad.
         margin: limit_margin(q) (7,).  phase: min(t / t_f, 1).  eta_d_dot: reference rate (6,).
+        v: end-effector linear velocity J_T qd (3,), m/s.
     """
 
     q_norm: np.ndarray
@@ -190,6 +191,7 @@ class Features:
     margin: np.ndarray
     phase: float
     eta_d_dot: np.ndarray
+    v: np.ndarray
 
 
 def _rpy(R: np.ndarray) -> np.ndarray:
@@ -210,15 +212,17 @@ def features(model: Model, q: np.ndarray, qd: np.ndarray, reference: Reference, 
     eta_d = reference.eta[i]
     e_o = eta_d[3:] - eta2
     e_o = np.pi - np.mod(np.pi - e_o, 2 * np.pi)
-    c = (float(np.dot(reference.R[i].ravel(), R.ravel())) - 1.0) * 0.5
+    # ||R - R_d||_F = 2 sqrt(2) sin(angle / 2): accurate for tiny angles, unlike acos of the trace.
+    chord = math.sqrt(float(np.sum((R - reference.R[i]) ** 2))) / (2.0 * math.sqrt(2.0))
     return Features(
         q_norm=2.0 * (q - model.q_mid) / (model.q_max - model.q_min),
         qd_norm=qd / model.qd_max,
         p=T[:3, 3].copy(), eta2=eta2,
         position_error=eta_d[:3] - T[:3, 3],
         orientation_error=e_o,
-        angle=math.acos(min(1.0, max(-1.0, c))),
+        angle=2.0 * math.asin(min(1.0, chord)),
         margin=limit_margin(model, q),
         phase=min(tick * reference.dt / reference.t_f, 1.0),
         eta_d_dot=reference.eta_dot[i] if tick < reference.n else np.zeros(6),
+        v=kin.jacobian_fast(model, q)[:3] @ qd,
     )

@@ -22,7 +22,7 @@ GOAL_REGION = (np.array([0.25, -0.50, 0.18]), np.array([0.45, -0.25, 0.38]))
 GOAL_MIN_DISTANCE_M = 0.05        # a goal is at least this far from the start
 GOAL_MARGIN = 0.10                # joint-limit margin (fraction of range) of the goal's IK solution
 REWARD_TYPES = ("dense", "sparse")
-OBS_SIZE = 28
+OBS_SIZE = 31
 _START: dict = {}
 
 
@@ -85,7 +85,7 @@ class ReachTask:
     def get_obs(self, f: Features, f_true: Features) -> dict:
         """Observation from the measured features; achieved_goal is the true position (the
         reward's), desired_goal the goal, m."""
-        obs = np.concatenate([f.q_norm, f.qd_norm, f.p, f.orientation_error, f.margin, [f.phase]])
+        obs = np.concatenate([f.q_norm, f.qd_norm, f.p, f.orientation_error, f.margin, [f.phase], f.v])
         return {"observation": obs.astype(np.float32), "achieved_goal": f_true.p.astype(np.float32),
                 "desired_goal": self.goal.astype(np.float32)}
 
