@@ -18,34 +18,19 @@ checkpoint, so it only ever names a complete one.
 """
 from __future__ import annotations
 
-import contextlib
 import csv
 import json
 import os
 import subprocess
-import tempfile
 from pathlib import Path
 
 import yaml
 
+from cobot7_env.atomic import atomic_path
+
 CHECKPOINTS = "checkpoints"
 LATEST = "latest.json"
 MONITOR_DIR = "monitor"
-
-
-@contextlib.contextmanager
-def atomic_path(path: str | os.PathLike):
-    """Yield a temporary path beside ``path`` (same suffix); rename it to ``path`` on success."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=f".tmp{path.suffix}")
-    os.close(fd)
-    try:
-        yield Path(tmp)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
 
 
 def write_text(path: str | os.PathLike, text: str) -> None:
