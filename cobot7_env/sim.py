@@ -1,7 +1,9 @@
 """The only module that touches PyBullet: one private DIRECT (or GUI) client per instance."""
 from __future__ import annotations
 
+import contextlib
 import os
+import sys
 import tempfile
 from pathlib import Path
 
@@ -9,6 +11,25 @@ import numpy as np
 
 from .model import N_JOINTS, Model
 from .urdf import PYBULLET_LINK_INDEX, REPO_URDF, REVOLUTE_JOINT_INDEX, urdf_string
+
+
+@contextlib.contextmanager
+def _quiet_stdout():
+    """Silence the C-level stdout for a moment: PyBullet prints "argv[0]=" on every connect."""
+    try:
+        sys.stdout.flush()
+        saved = os.dup(1)
+    except (OSError, ValueError):  # no real fd 1 (embedded interpreters): leave it alone
+        yield
+        return
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 1)
+        yield
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+        os.close(devnull)
 
 
 class PyBulletSim:
@@ -27,7 +48,8 @@ class PyBulletSim:
 
         self._pb = pybullet
         mode = pybullet.GUI if gui else pybullet.DIRECT
-        self.client = bullet_client.BulletClient(connection_mode=mode)
+        with _quiet_stdout():
+            self.client = bullet_client.BulletClient(connection_mode=mode)
         self.model = model
         self.dt = float(dt)
         c = self.client
