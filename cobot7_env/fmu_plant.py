@@ -173,15 +173,14 @@ def run_cosim(case: str, out_dir: str | os.PathLike | None = None,
     """
     from . import figures as figs
     from .atomic import write_text
-    from .reproduce import CASES, metrics, run_dynamic, run_kinematic
+    from .reproduce import CASES, record_stage, run_dynamic, run_kinematic, run_meta
 
     if case not in CASES:
         raise ValueError(f"case: must be one of {CASES}, got {case!r}")
     out = Path(out_dir) if out_dir is not None else Path("results") / f"cosim_{case}"
     out.mkdir(parents=True, exist_ok=True)
     model = Model.default()
-    summary: dict = {"meta": {"dt_s": 1e-3, "clik_K": 100.0, "clik_alpha": 20.0, "kp": 400.0,
-                              "kd": 40.0, "plant": "fmu"}, case: {}}
+    summary: dict = {"meta": {**run_meta(), "plant": "fmu"}, case: {}}
     t_start = time.perf_counter()
     runs = {}
     with FmuPlant(fmu_path=fmu_path) as plant:
@@ -195,11 +194,7 @@ def run_cosim(case: str, out_dir: str | os.PathLike | None = None,
             wall = time.perf_counter() - t0
             runs[ns] = (kinr, dynr)
             for stage, r in (("kinematic", kinr), ("dynamic", dynr)):
-                m = metrics(model, r["t"], r["q"], r["qd"], r["eta_d"], r["tau"])
-                if stage == "dynamic":
-                    m["saturated_ticks"] = r["saturated_ticks"]
-                for key, value in m.items():
-                    summary[case].setdefault(stage, {})[key + suffix] = value
+                record_stage(summary[case], model, stage, r, ns)
             if ns:
                 sim_time = float(dynr["t"][-1] - dynr["t"][0])
                 summary["meta"]["realtime_factor"] = round(sim_time / wall, 2)

@@ -185,6 +185,15 @@ def pose_vector(T7: np.ndarray, strict: bool = True) -> np.ndarray:
     return np.concatenate([T7[..., :3, 3], rpy_from_rotation(T7[..., :3, :3], strict)], axis=-1)
 
 
+def rotation_angle(Ra, Rb):
+    """Angle (rad) of the rotation between Ra and Rb, (3, 3) or batched (..., 3, 3).
+
+    ||Ra - Rb||_F = 2 sqrt(2) sin(angle / 2): accurate for tiny angles, unlike acos of the trace.
+    """
+    chord = np.linalg.norm(np.asarray(Ra) - np.asarray(Rb), axis=(-2, -1)) / (2.0 * np.sqrt(2.0))
+    return 2.0 * np.arcsin(np.clip(chord, 0.0, 1.0))
+
+
 def manipulability(J: np.ndarray) -> float:
     """sqrt(det(J J^T)) (Yoshikawa)."""
     return float(np.sqrt(max(np.linalg.det(J @ J.T), 0.0)))

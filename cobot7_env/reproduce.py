@@ -18,7 +18,7 @@ import numpy as np
 from . import ik
 from .atomic import write_text
 from . import kinematics as kin
-from .control import ComputedTorqueController
+from .control import KD_DEFAULT, KP_DEFAULT, ComputedTorqueController
 from .model import N_JOINTS, Model
 from .plant import IdealPlant, PyBulletPlant
 from .trajectory import CASE_POINTS, SPEC_START_Q_DEG, TOOL_DOWN, paper_case
@@ -39,10 +39,7 @@ def start_configuration(model: Model, case: str) -> np.ndarray:
 
 def orientation_error(eta_d: np.ndarray, eta: np.ndarray) -> np.ndarray:
     """Per-sample rotation angle (rad) between desired and achieved orientation (geodesic)."""
-    Rd, R = kin.rotation_from_rpy(eta_d[..., 3:]), kin.rotation_from_rpy(eta[..., 3:])
-    # ||R - Rd||_F = 2 sqrt(2) sin(angle / 2): accurate for tiny angles, unlike arccos of the trace.
-    chord = np.linalg.norm(R - Rd, axis=(-2, -1)) / (2.0 * np.sqrt(2.0))
-    return 2.0 * np.arcsin(np.clip(chord, 0.0, 1.0))
+    return kin.rotation_angle(kin.rotation_from_rpy(eta_d[..., 3:]), kin.rotation_from_rpy(eta[..., 3:]))
 
 
 def pose_of(model: Model, Q: np.ndarray) -> np.ndarray:
@@ -66,6 +63,26 @@ def metrics(model: Model, t, Q, QD, eta_d, tau) -> dict:
         "objective_phi_final": float(phi_final),
         "within_limits": bool(np.all((Q >= model.q_min) & (Q <= model.q_max))),
     }
+
+
+def run_meta() -> dict:
+    """The controller settings every summary.json records (from their defaults, not retyped)."""
+    clik = ik.ClikConfig()
+    return {"dt_s": 1e-3, "clik_K": float(clik.K), "clik_alpha": float(clik.alpha),
+            "kp": KP_DEFAULT, "kd": KD_DEFAULT}
+
+
+def record_stage(case_summary: dict, model: Model, stage: str, run: dict, null_space: bool) -> None:
+    """Put one run's metrics into ``case_summary[stage]`` (suffix ``_without_null_space`` when off)."""
+    m = metrics(model, run["t"], run["q"], run["qd"], run["eta_d"], run["tau"])
+    if "saturated_ticks" in run:  # a dynamic stage
+        m["saturated_ticks"] = run["saturated_ticks"]
+    else:
+        m["dls_active"] = bool(run["dls_active"])  # damped least squares ever switched on
+    suffix = "" if null_space else "_without_null_space"
+    stage_summary = case_summary.setdefault(stage, {})
+    for key, value in m.items():
+        stage_summary[key + suffix] = value
 
 
 def run_kinematic(model: Model, case: str, null_space: bool = True, q0=None, config=None) -> dict:
@@ -166,7 +183,7 @@ def reproduce(out_dir: str | os.PathLike = "results", figures: bool = True, log=
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     model = Model.default()
-    summary: dict = {"meta": {"dt_s": 1e-3, "clik_K": 100.0, "clik_alpha": 20.0, "kp": 400.0, "kd": 40.0}}
+    summary: dict = {"meta": run_meta()}
     t_start = time.perf_counter()
     for case in CASES:
         summary[case] = {}
@@ -183,14 +200,7 @@ def reproduce(out_dir: str | os.PathLike = "results", figures: bool = True, log=
                 finally:
                     plant.close()
             for stage in ("kinematic", "dynamic", "dynamic_ideal"):
-                r = runs[(stage, ns)]
-                m = metrics(model, r["t"], r["q"], r["qd"], r["eta_d"], r["tau"])
-                if stage != "kinematic":
-                    m["saturated_ticks"] = r["saturated_ticks"]
-                else:
-                    m["dls_active"] = bool(r["dls_active"])  # damped least squares ever switched on
-                for key, value in m.items():
-                    summary[case].setdefault(stage, {})[key + suffix] = value
+                record_stage(summary[case], model, stage, runs[(stage, ns)], ns)
             log(f"[{time.perf_counter() - t_start:5.1f} s] {case:6s} {'with' if ns else 'without'} null space: "
                 f"kinematic {summary[case]['kinematic']['max_position_error_m' + suffix]:.1e} m, "
                 f"PyBullet {summary[case]['dynamic']['max_position_error_m' + suffix]:.1e} m, "

@@ -212,15 +212,13 @@ def features(model: Model, q: np.ndarray, qd: np.ndarray, reference: Reference, 
     eta_d = reference.eta[i]
     e_o = eta_d[3:] - eta2
     e_o = np.pi - np.mod(np.pi - e_o, 2 * np.pi)
-    # ||R - R_d||_F = 2 sqrt(2) sin(angle / 2): accurate for tiny angles, unlike acos of the trace.
-    chord = math.sqrt(float(np.sum((R - reference.R[i]) ** 2))) / (2.0 * math.sqrt(2.0))
     return Features(
         q_norm=2.0 * (q - model.q_mid) / (model.q_max - model.q_min),
         qd_norm=qd / model.qd_max,
         p=T[:3, 3].copy(), eta2=eta2,
         position_error=eta_d[:3] - T[:3, 3],
         orientation_error=e_o,
-        angle=2.0 * math.asin(min(1.0, chord)),
+        angle=float(kin.rotation_angle(R, reference.R[i])),
         margin=limit_margin(model, q),
         phase=min(tick * reference.dt / reference.t_f, 1.0),
         eta_d_dot=reference.eta_dot[i] if tick < reference.n else np.zeros(6),
