@@ -136,6 +136,14 @@ def algo_kwargs(cfg: dict, env) -> dict:
         import torch.nn as nn
 
         policy_kwargs["activation_fn"] = getattr(nn, policy_kwargs["activation_fn"])
+    if isinstance(policy_kwargs.get("features_extractor_class"), str):
+        from . import extractors
+
+        name = policy_kwargs["features_extractor_class"]
+        if not hasattr(extractors, name):
+            raise ValueError(f"unknown features_extractor_class {name!r} (agents.extractors has "
+                             "GoalErrorExtractor)")
+        policy_kwargs["features_extractor_class"] = getattr(extractors, name)
     if policy_kwargs:
         kwargs["policy_kwargs"] = policy_kwargs
     if cfg.get("noise_type"):

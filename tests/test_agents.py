@@ -235,3 +235,42 @@ def test_atomic_path_leaves_no_partial_file(tmp_path):
             tmp.write_bytes(b"half")
             raise RuntimeError
     assert not target.exists() and list(tmp_path.iterdir()) == []
+
+
+def test_goal_error_extractor_appends_scaled_goal_error():
+    import gymnasium as gym
+    import torch as th
+
+    from agents.extractors import GoalErrorExtractor
+
+    env = gym.make(REACH, control="task")
+    try:
+        space = env.observation_space
+        obs = [env.reset(seed=s)[0] for s in (0, 1)]
+    finally:
+        env.close()
+    ext = GoalErrorExtractor(space, error_scale=0.01)
+    batch = {k: th.as_tensor(np.stack([o[k] for o in obs])) for k in space.spaces}
+    out = ext(batch).numpy()
+    n_obs = space["observation"].shape[0]
+    assert out.shape == (2, ext.features_dim) and ext.features_dim == 3 + 3 + n_obs + 3
+    for row, o in zip(out, obs):
+        np.testing.assert_allclose(row[:6], np.concatenate([o["achieved_goal"], o["desired_goal"]]))
+        np.testing.assert_allclose(row[6:6 + n_obs], o["observation"])
+        # HER relabels desired_goal: the error feature must be recomputed from it, not stored
+        np.testing.assert_allclose(row[-3:], (o["desired_goal"] - o["achieved_goal"]) / 0.01, rtol=1e-5)
+    assert np.linalg.norm(out[0, -3:]) > 1.0  # goals are >= 5 cm away: several error scales
+    with pytest.raises(ValueError, match="missing"):
+        GoalErrorExtractor(gym.spaces.Dict({"observation": space["observation"]}))
+    with pytest.raises(ValueError, match="error_scale"):
+        GoalErrorExtractor(space, error_scale=0.0)
+
+
+def test_config_resolves_features_extractor_by_name():
+    from agents.extractors import GoalErrorExtractor
+
+    cfg = config.resolve("sac", REACH, hyperparams={"policy_kwargs": {"features_extractor_class": "GoalErrorExtractor"}})
+    assert config.algo_kwargs(cfg, None)["policy_kwargs"]["features_extractor_class"] is GoalErrorExtractor
+    bad = config.resolve("sac", REACH, hyperparams={"policy_kwargs": {"features_extractor_class": "Nope"}})
+    with pytest.raises(ValueError, match="unknown features_extractor_class 'Nope'"):
+        config.algo_kwargs(bad, None)

@@ -1,6 +1,11 @@
 # SAC + HER on cobot7/Reach-v0 (rl-zoo3 style; after rl-zoo3's PandaReach entry in hyperparams/sac.yml:
 # HER future/4, gamma 0.95, lr 1e-3, tau 0.05, [64, 64]). Task mode: the action is an end-effector
 # velocity. What the real runs (docs/AGENTS.md) led to, against rl-zoo3's PandaReach recipe:
+# - GoalErrorExtractor (agents/extractors.py): the policy and critics also get (goal - p) / 2 cm.
+#   Without it the 1 cm radius is a small difference of two ~0.3 m inputs, and the deterministic
+#   policy stopped 1.4-2.6 cm short (0-5 % success at 50k, 5 % at 100k); with it, 100 % at 20k steps
+#   (2 seeds). VecNormalize on the observations (rl-zoo3's normalize) also works, a little slower
+#   (90-100 % at 20k, 100 % at 30k) and coarser (final error 2.8 against 1.5 mm).
 # - the sparse reward at the env's 1 cm radius gave 0% success at 20k steps twice (with the full
 #   1 rad/s orientation rate the saturated policy drove the arm into joint limits); the dense reward
 #   with HER learns to come within 2-3 cm;
@@ -36,5 +41,7 @@ cobot7/Reach-v0:
   policy_kwargs:
     net_arch: [64, 64]
     n_critics: 2
+    features_extractor_class: GoalErrorExtractor
+    features_extractor_kwargs: {error_scale: 0.02}
   normalize: false
   checkpoint_freq: 10000
