@@ -1,5 +1,5 @@
-# TD3 + HER on cobot7/Reach-v0 (rl-zoo3 style; the env choices of sac_reach.yaml, Gaussian exploration
-# noise). Not trained for the table (docs/AGENTS.md): only the CI round trip uses it.
+# TD3 + HER on cobot7/Reach-v0 (rl-zoo3 style; the env choices and the GoalErrorExtractor of
+# sac_reach.yaml, Gaussian exploration noise). 100 % success at 30k steps (one seed, docs/AGENTS.md).
 cobot7/Reach-v0:
   n_timesteps: 50000
   policy: MultiInputPolicy
@@ -27,5 +27,7 @@ cobot7/Reach-v0:
   policy_kwargs:
     net_arch: [64, 64]
     n_critics: 2
+    features_extractor_class: GoalErrorExtractor
+    features_extractor_kwargs: {error_scale: 0.02}
   normalize: false
   checkpoint_freq: 10000
