@@ -131,7 +131,8 @@ def algo_kwargs(cfg: dict, env) -> dict:
         kwargs["replay_buffer_class"] = HerReplayBuffer
     elif kwargs.get("replay_buffer_class"):
         raise ValueError(f"unknown replay_buffer_class {kwargs['replay_buffer_class']!r}")
-    policy_kwargs = kwargs.get("policy_kwargs") or {}
+    # a null value (``--hyperparams policy_kwargs.features_extractor_class=null``) restores SB3's default
+    policy_kwargs = {k: v for k, v in (kwargs.get("policy_kwargs") or {}).items() if v is not None}
     if isinstance(policy_kwargs.get("activation_fn"), str):
         import torch.nn as nn
 
@@ -144,6 +145,7 @@ def algo_kwargs(cfg: dict, env) -> dict:
             raise ValueError(f"unknown features_extractor_class {name!r} (agents.extractors has "
                              "GoalErrorExtractor)")
         policy_kwargs["features_extractor_class"] = getattr(extractors, name)
+    kwargs.pop("policy_kwargs", None)
     if policy_kwargs:
         kwargs["policy_kwargs"] = policy_kwargs
     if cfg.get("noise_type"):

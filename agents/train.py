@@ -14,6 +14,7 @@ was made on has two cores, and the env steps are cheap next to the gradient upda
 from __future__ import annotations
 
 import platform
+import shutil
 import sys
 import time
 from pathlib import Path
@@ -208,6 +209,7 @@ def train(algo: str, env_id: str, control: str | None = None, steps: int | None 
 
     torch.set_num_threads(1)
     cls = algo_class(algo)
+    fresh_dir = False  # True when this call creates the run directory
     if resume and out is not None and (Path(out) / "config.yaml").exists():
         cfg = load_run_config(out)
         run_dir = Path(out)
@@ -229,6 +231,7 @@ def train(algo: str, env_id: str, control: str | None = None, steps: int | None 
         if (run_dir / "config.yaml").exists() and not resume:
             raise FileExistsError(f"{run_dir} already holds a run: pass --resume to continue it or "
                                   "another --out")
+        fresh_dir = not run_dir.exists()
         run_dir.mkdir(parents=True, exist_ok=True)
         cfg["command"] = " ".join(sys.argv)
         if init_actor:
@@ -262,13 +265,18 @@ def train(algo: str, env_id: str, control: str | None = None, steps: int | None 
         wall_before = ck["wall_time_s"]
         log(f"resuming {run_dir} from checkpoint at {ck['steps']} steps (target {target})")
     else:
-        env = build_vec_env(cfg, run_dir)
-        if norm is not None:
-            env = VecNormalize(env, gamma=float(cfg.get("gamma", 0.99)), **norm)
-        model = cls(cfg["policy"], env, seed=seed, device="cpu", verbose=0, tensorboard_log=tb,
-                    **cfgmod.algo_kwargs(cfg, env))
-        if init_actor:
-            _init_actor(model, Path(init_actor), env)
+        try:
+            env = build_vec_env(cfg, run_dir)
+            if norm is not None:
+                env = VecNormalize(env, gamma=float(cfg.get("gamma", 0.99)), **norm)
+            model = cls(cfg["policy"], env, seed=seed, device="cpu", verbose=0, tensorboard_log=tb,
+                        **cfgmod.algo_kwargs(cfg, env))
+            if init_actor:
+                _init_actor(model, Path(init_actor), env)
+        except BaseException:
+            if fresh_dir:  # a run that never started leaves no directory behind
+                shutil.rmtree(run_dir, ignore_errors=True)
+            raise
         wall_before = 0.0
         log(f"training {algo} on {env_id} ({cfg['env_kwargs']}) for {target} steps -> {run_dir}")
     from stable_baselines3.common.callbacks import CallbackList
@@ -308,7 +316,14 @@ def _init_actor(model, path: Path, env) -> None:
     from stable_baselines3.common.vec_env import VecNormalize
 
     src = type(model).load(str(path), device="cpu")
-    model.actor.load_state_dict(src.actor.state_dict())
+    try:
+        model.actor.load_state_dict(src.actor.state_dict())
+    except RuntimeError as exc:  # torch's size-mismatch list: say which two policies differ
+        raise ValueError(f"--init-actor {path}: its actor does not fit this run's policy (net_arch "
+                         f"{src.policy_kwargs.get('net_arch')} vs {model.policy_kwargs.get('net_arch')}, "
+                         f"features extractor {src.actor.features_extractor.__class__.__name__} vs "
+                         f"{model.actor.features_extractor.__class__.__name__}); pass matching "
+                         "--hyperparams policy_kwargs...") from exc
     if hasattr(model, "actor_target"):
         model.actor_target.load_state_dict(src.actor.state_dict())
     stats = path.parent / "vecnormalize.pkl"

@@ -214,6 +214,11 @@ def test_bc_dart_recording_and_sac_warm_start(tmp_path):
     a = SAC.load(str(bc / "model.zip"), device="cpu").actor.state_dict()
     b = SAC.load(str(sac / "model.zip"), device="cpu").actor.state_dict()
     assert all(torch.equal(a[k], b[k]) for k in a)
+    with pytest.raises(ValueError, match="does not fit this run's policy"):
+        train("sac", LINE, control="task", steps=30, seed=0, out=tmp_path / "sac_small", progress_bar=False,
+              hyperparams={"learning_starts": 1000, "buffer_size": 100, "policy_kwargs": {"net_arch": [8]}},
+              env_kwargs={"max_episode_steps": 20}, init_actor=bc / "model.zip", log=lambda *_: None)
+    assert not (tmp_path / "sac_small").exists()  # the run that never started left nothing behind
 
 
 def test_cli_registers_train_bc_bench():
@@ -274,3 +279,9 @@ def test_config_resolves_features_extractor_by_name():
     bad = config.resolve("sac", REACH, hyperparams={"policy_kwargs": {"features_extractor_class": "Nope"}})
     with pytest.raises(ValueError, match="unknown features_extractor_class 'Nope'"):
         config.algo_kwargs(bad, None)
+    # null restores SB3's default extractor (the no-extractor ablation in docs/AGENTS.md)
+    off = config.resolve("sac", REACH, hyperparams=config.parse_pairs(
+        ["policy_kwargs.features_extractor_class=null", "policy_kwargs.features_extractor_kwargs=null"]))
+    kwargs = config.algo_kwargs(off, None)["policy_kwargs"]
+    assert "features_extractor_class" not in kwargs and "features_extractor_kwargs" not in kwargs
+    assert kwargs["net_arch"] == [64, 64]
