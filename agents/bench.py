@@ -8,7 +8,8 @@ benchmark env keeps only the agent's *interface* kwargs (control mode, action ra
 task-mode scales, success radius): reward weights are each run's own training choice, so every
 policy's return is measured with the env's default reward, and the plant comes from the benchmark.
 
-Outputs in ``out``: ``bench.md`` (the table), ``bench.csv``, ``bench.json`` (rows and the error
+Outputs in ``out``: ``bench.md`` (the table), ``bench_short.md`` (its main columns, for the
+README), ``bench.csv``, ``bench.json`` (rows and the error
 series of the first episode), ``error_vs_time_<env>_<control>_<plant>.png`` and
 ``learning_curves.png``. Everything but ``bench_meta.json`` (date, machine, command) is a function
 of the runs and the seed only.
@@ -217,14 +218,19 @@ def _fmt(key: str, value) -> str:
     return str(value)
 
 
-def markdown_table(rows: list[dict]) -> str:
-    head = ("policy", "env", "control", "plant", "success", "pos err mean (m)", "pos err RMS (m)",
-            "pos err max (m)", "final pos err (m)", "ori err mean (rad)", "min joint margin",
-            "torque RMS (/tau_max)", "return", "episodes", "terminated", "train steps", "train wall (s)")
-    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+HEADERS = dict(zip(COLUMNS, (
+    "policy", "env", "control", "plant", "success", "pos err mean (m)", "pos err RMS (m)",
+    "pos err max (m)", "final pos err (m)", "ori err mean (rad)", "min joint margin",
+    "torque RMS (/tau_max)", "return", "episodes", "terminated", "train steps", "train wall (s)")))
+#: The columns of ``bench_short.md``, the README's table.
+SHORT_COLUMNS = ("policy", "env", "control", "plant", "success_rate", "pos_err_rms_m", "pos_err_final_m",
+                 "ori_err_mean_rad", "torque_rms", "train_steps", "train_wall_s")
+
+
+def markdown_table(rows: list[dict], columns: tuple = COLUMNS) -> str:
+    lines = ["| " + " | ".join(HEADERS[k] for k in columns) + " |", "|" + "---|" * len(columns)]
     for r in rows:
-        cells = [_fmt(k, r[k]) for k in COLUMNS]
-        cells[1] = cells[1].replace("cobot7/", "")
+        cells = [_fmt(k, r[k]).replace("cobot7/", "") if k == "env" else _fmt(k, r[k]) for k in columns]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
@@ -242,6 +248,7 @@ def write_outputs(rows: list[dict], found: list[dict], out: Path, episodes: int,
             + "; ".join(f"{k} = {v or 'as modelled'}" for k, v in PLANTS.items())
             + f". Track success: no termination and position error < {TRACK_SUCCESS_M} m throughout.\n\n")
     runs.write_text(out / "bench.md", note + markdown_table(rows))
+    runs.write_text(out / "bench_short.md", note + markdown_table(rows, SHORT_COLUMNS))
     plot_errors(rows, out)
     plot_learning_curves(found, out / "learning_curves.png")
 

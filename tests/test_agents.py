@@ -149,13 +149,16 @@ def test_bench_writes_every_column_and_is_deterministic(trained, tmp_path):
     assert {r["policy"] for r in table} == {"expert", "sac_tiny", "td3_tiny", "ppo_tiny"}
     md = (tmp_path / "a" / "bench.md").read_text()
     assert md.count("\n| ") == len(rows) + 1 and "torque RMS" in md and "train steps" in md
+    short = (tmp_path / "a" / "bench_short.md").read_text().splitlines()[-len(rows) - 2:]
+    assert short[0].count("|") == len(bench.SHORT_COLUMNS) + 1 and "final pos err (m)" in short[0]
+    assert [line.split(" | ")[0] for line in short[2:]] == ["| " + r["policy"] for r in rows]
     data = json.loads((tmp_path / "a" / "bench.json").read_text())
     assert all(len(r["series"]["time_s"]) == 20 for r in data["rows"])
     for name in ("learning_curves.png", "error_vs_time_Reach-v0_task_nominal.png",
                  "error_vs_time_TrackLine-v0_residual_mismatch.png", "bench_meta.json"):
         assert (tmp_path / "a" / name).is_file(), name
     bench.run_bench(out=tmp_path / "b", **kwargs)
-    for name in ("bench.csv", "bench.md", "bench.json"):
+    for name in ("bench.csv", "bench.md", "bench_short.md", "bench.json"):
         assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes(), name
 
 
