@@ -274,8 +274,7 @@ def train(algo: str, env_id: str, control: str | None = None, steps: int | None 
             if init_actor:
                 _init_actor(model, Path(init_actor), env)
         except BaseException:
-            if fresh_dir:  # a run that never started leaves no directory behind
-                shutil.rmtree(run_dir, ignore_errors=True)
+            _discard_unstarted(run_dir, fresh_dir)
             raise
         wall_before = 0.0
         log(f"training {algo} on {env_id} ({cfg['env_kwargs']}) for {target} steps -> {run_dir}")
@@ -308,6 +307,17 @@ def train(algo: str, env_id: str, control: str | None = None, steps: int | None 
     log(f"done: {model.num_timesteps} steps in {wall:.0f} s; " + summary_line(run_dir))
     env.close()
     return run_dir
+
+
+def _discard_unstarted(run_dir: Path, fresh_dir: bool) -> None:
+    """A run that failed before its first step leaves nothing behind (so the same --out works
+    again): the directory if this call made it, else only the files it wrote there."""
+    if fresh_dir:
+        shutil.rmtree(run_dir, ignore_errors=True)
+        return
+    shutil.rmtree(run_dir / "monitor", ignore_errors=True)
+    for name in ("config.yaml", "meta.json"):
+        (run_dir / name).unlink(missing_ok=True)
 
 
 def _init_actor(model, path: Path, env) -> None:

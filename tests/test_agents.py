@@ -217,11 +217,20 @@ def test_bc_dart_recording_and_sac_warm_start(tmp_path):
     a = SAC.load(str(bc / "model.zip"), device="cpu").actor.state_dict()
     b = SAC.load(str(sac / "model.zip"), device="cpu").actor.state_dict()
     assert all(torch.equal(a[k], b[k]) for k in a)
-    with pytest.raises(ValueError, match="does not fit this run's policy"):
-        train("sac", LINE, control="task", steps=30, seed=0, out=tmp_path / "sac_small", progress_bar=False,
+    def train_small(out):  # an actor of another net_arch than the clone's
+        train("sac", LINE, control="task", steps=30, seed=0, out=out, progress_bar=False,
               hyperparams={"learning_starts": 1000, "buffer_size": 100, "policy_kwargs": {"net_arch": [8]}},
               env_kwargs={"max_episode_steps": 20}, init_actor=bc / "model.zip", log=lambda *_: None)
+
+    with pytest.raises(ValueError, match="does not fit this run's policy"):
+        train_small(tmp_path / "sac_small")
     assert not (tmp_path / "sac_small").exists()  # the run that never started left nothing behind
+    mine = tmp_path / "mine"  # a directory the user made: only the run's own files go
+    mine.mkdir()
+    (mine / "notes.txt").write_text("keep")
+    with pytest.raises(ValueError, match="does not fit this run's policy"):
+        train_small(mine)
+    assert sorted(p.name for p in mine.iterdir()) == ["notes.txt"]
 
 
 def test_cli_registers_train_bc_bench():
