@@ -287,8 +287,9 @@ def test_expert_reach_other_modes(mode):
 
 def test_expert_with_sb3_evaluate_policy():
     from stable_baselines3.common.evaluation import evaluate_policy
+    from stable_baselines3.common.monitor import Monitor
 
-    env = _make("cobot7/TrackLine-v0", control="torque")
+    env = Monitor(_make("cobot7/TrackLine-v0", control="torque"))
     mean_reward, _ = evaluate_policy(Expert(env), env, n_eval_episodes=1)
     env.close()
     assert mean_reward > 0.99 * 300  # alive bonus 1 per step minus tiny error/effort terms
@@ -422,12 +423,12 @@ def test_record_video(tmp_path):
     from gymnasium.wrappers import RecordVideo
 
     env = RecordVideo(_make("cobot7/TrackLine-v0", render_mode="rgb_array", width=64, height=48),
-                      str(tmp_path), episode_trigger=lambda ep: True, disable_logger=True)
+                      str(tmp_path / "videos"), episode_trigger=lambda ep: True, disable_logger=True)
     env.reset(seed=0)
     for _ in range(10):
         env.step(np.zeros(7))
     env.close()
-    assert list(tmp_path.glob("*.mp4"))
+    assert list((tmp_path / "videos").glob("*.mp4"))
 
 
 def test_human_without_display_raises(monkeypatch):
