@@ -4,8 +4,8 @@
 # - GoalErrorExtractor (agents/extractors.py): the policy and critics also get (goal - p) / 2 cm.
 #   Without it the 1 cm radius is a small difference of two ~0.3 m inputs, and the deterministic
 #   policy stopped 1.4-2.6 cm short (0-5 % success at 50k, 5 % at 100k); with it, 100 % at 20k steps
-#   (2 seeds). VecNormalize on the observations (rl-zoo3's normalize) also works, a little slower
-#   (90-100 % at 20k, 100 % at 30k) and coarser (final error 2.8 against 1.5 mm).
+#   (3 seeds). VecNormalize on the observations (rl-zoo3's normalize) also works, a little slower
+#   (90-95 % at 20k, 100 % at 30k) and coarser early (final error 4-6 mm at 20-30k, against 1.6-2.0).
 # - the sparse reward at the env's 1 cm radius gave 0% success at 20k steps twice (with the full
 #   1 rad/s orientation rate the saturated policy drove the arm into joint limits); the dense reward
 #   with HER learns to come within 2-3 cm;
