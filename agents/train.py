@@ -209,6 +209,8 @@ def train(algo: str, env_id: str, control: str | None = None, steps: int | None 
 
     torch.set_num_threads(1)
     cls = algo_class(algo)
+    if init_actor and not Path(init_actor).is_file():
+        raise FileNotFoundError(f"--init-actor {init_actor}: no such model file (a run's model.zip)")
     fresh_dir = False  # True when this call creates the run directory
     if resume and out is not None and (Path(out) / "config.yaml").exists():
         cfg = load_run_config(out)

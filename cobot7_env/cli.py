@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
@@ -46,7 +47,15 @@ def main(argv: list[str] | None = None) -> int:
 
     commands.add_commands(sub)
     args = parser.parse_args(argv)
-    return int(args.func(args) or 0)
+    try:
+        return int(args.func(args) or 0)
+    except (ValueError, KeyError, FileNotFoundError, FileExistsError) as exc:
+        # bad input (a config key, a path, an occupied run directory): one line, as argparse does;
+        # COBOT7_TRACEBACK=1 shows where it was raised
+        if os.environ.get("COBOT7_TRACEBACK"):
+            raise
+        print(f"cobot7 {args.command}: error: {exc}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

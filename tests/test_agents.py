@@ -245,6 +245,21 @@ def test_cli_registers_train_bc_bench():
     assert parser.parse_args(["bc", "--env", LINE, "--epochs", "4"]).epochs == 4
 
 
+def test_cli_bad_input_is_one_line_error(tmp_path, capsys, monkeypatch):
+    from cobot7_env.cli import main
+
+    monkeypatch.delenv("COBOT7_TRACEBACK", raising=False)
+    missing = tmp_path / "nope" / "model.zip"
+    out = tmp_path / "run"
+    assert main(["train", "--algo", "sac", "--env", LINE, "--steps", "10", "--out", str(out),
+                 "--init-actor", str(missing), "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("cobot7 train: error: --init-actor") and str(missing) in err
+    assert "Traceback" not in err and not out.exists()
+    assert main(["train", "--algo", "sac", "--env", LINE, "--hyperparams", "gamma"]) == 2
+    assert "expected key=value, got 'gamma'" in capsys.readouterr().err
+
+
 def test_atomic_path_leaves_no_partial_file(tmp_path):
     target = tmp_path / "model.zip"
     with pytest.raises(RuntimeError):
