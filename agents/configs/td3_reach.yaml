@@ -1,5 +1,5 @@
 # TD3 + HER on cobot7/Reach-v0 (rl-zoo3 style; the env choices and the GoalErrorExtractor of
-# sac_reach.yaml, Gaussian exploration noise). 100 % success at 20k steps (one seed, docs/AGENTS.md).
+# sac_reach.yaml, Gaussian exploration noise). 100 % success at 20k steps (two seeds, docs/AGENTS.md).
 cobot7/Reach-v0:
   n_timesteps: 50000
   policy: MultiInputPolicy
