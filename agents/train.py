@@ -317,7 +317,7 @@ def _discard_unstarted(run_dir: Path, fresh_dir: bool) -> None:
     if fresh_dir:
         shutil.rmtree(run_dir, ignore_errors=True)
         return
-    shutil.rmtree(run_dir / "monitor", ignore_errors=True)
+    shutil.rmtree(run_dir / runs.MONITOR_DIR, ignore_errors=True)
     for name in ("config.yaml", "meta.json"):
         (run_dir / name).unlink(missing_ok=True)
 
