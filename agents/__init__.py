@@ -3,7 +3,7 @@
 - :mod:`agents.train`: ``cobot7 train`` (SAC, TD3, PPO with stable-baselines3; HER for Reach,
   VecNormalize where the config asks; checkpoints and ``--resume``).
 - :mod:`agents.imitation`: ``cobot7 bc``, behaviour cloning of the paper's controller
-  (:class:`cobot7_env.expert.Expert`) into an SB3 SAC policy, in plain torch.
+  (:class:`cobot7_env.envs.expert.Expert`) into an SB3 SAC policy, in plain torch.
 - :mod:`agents.bench`: ``cobot7 bench``, the expert and every trained agent on the same seeded
   episodes, nominal and mismatched plants.
 - :mod:`agents.config`: the rl-zoo3-style hyperparameter files in ``agents/configs/``.

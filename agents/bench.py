@@ -3,7 +3,7 @@
 Every run directory under ``runs_dir`` with a ``model.zip`` (``cobot7 train`` or ``cobot7 bc``) is
 evaluated deterministically on its env ID and control mode, on each plant of ``PLANTS`` (the nominal
 one and :data:`agents.config.MISMATCH`), with reset seeds ``seed, seed + 1, ...``; the expert
-(:class:`cobot7_env.expert.Expert`) runs on exactly the same env configurations and seeds. The
+(:class:`cobot7_env.envs.expert.Expert`) runs on exactly the same env configurations and seeds. The
 benchmark env keeps only the agent's *interface* kwargs (control mode, action rate, residual and
 task-mode scales, success radius): reward weights are each run's own training choice, so every
 policy's return is measured with the env's default reward, and the plant comes from the benchmark.
@@ -145,7 +145,7 @@ def evaluate(env_id: str, env_kwargs: dict, make_predict, episodes: int, seed: i
 
 
 def expert_predict(env):
-    from cobot7_env.expert import Expert
+    from cobot7_env.envs.expert import Expert
 
     expert = Expert(env)
     return lambda obs: expert.predict(obs)[0]

@@ -64,7 +64,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--control", choices=("torque", "residual", "task"))
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", help="run directory (default runs/bc_<task>_<control>[_mismatch]_s<seed>)")
-    p.add_argument("--data", help="an .npz of cobot7_env.expert.record_expert_episodes (default: record here)")
+    p.add_argument("--data", help="an .npz of cobot7_env.envs.expert.record_expert_episodes (default: record here)")
     p.add_argument("--episodes", type=int, help="expert episodes to record (default: the config's)")
     p.add_argument("--epochs", type=int, help="training epochs (default: the config's)")
     p.add_argument("--noise-std", type=float, help="DART noise on the executed action (default: the config's)")

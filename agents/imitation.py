@@ -1,8 +1,8 @@
 """``cobot7 bc``: behaviour cloning of the paper's controller into a stable-baselines3 SAC policy.
 
 Plain torch on SB3's own networks (the ``imitation`` library is not needed, and its pins lag behind
-gymnasium 1.x): the expert (:class:`cobot7_env.expert.Expert`) is recorded, or read from an
-``.npz`` of :func:`cobot7_env.expert.record_expert_episodes`; the observations are normalised with
+gymnasium 1.x): the expert (:class:`cobot7_env.envs.expert.Expert`) is recorded, or read from an
+``.npz`` of :func:`cobot7_env.envs.expert.record_expert_episodes`; the observations are normalised with
 their dataset statistics (saved as a ``VecNormalize`` file, so the clone loads and evaluates exactly
 like a trained agent); and the deterministic action of a SAC actor, ``tanh(mu(obs))``, is regressed
 on the expert's action (mean squared error, Adam). The result is a full SAC model (``model.zip``:
@@ -32,7 +32,7 @@ def collect(env_id: str, env_kwargs: dict, episodes: int, seed: int = 0, noise_s
     """Expert transitions with DART noise: ``observations`` (N, d) or {key: (N, d)}, ``actions``
     (N, a) (clean labels), ``episode_starts`` (N,), and per episode ``returns``,
     ``noise_std``, ``max_position_error_m`` (of the executed, noisy episode)."""
-    from cobot7_env.expert import Expert
+    from cobot7_env.envs.expert import Expert
 
     from .train import make_env
 

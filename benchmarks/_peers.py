@@ -9,7 +9,7 @@ def pybullet_body():
     from pybullet_utils import bullet_client
 
     from cobot7_env.model import Model
-    from cobot7_env.urdf import REPO_URDF
+    from cobot7_env.export.urdf import REPO_URDF
 
     c = bullet_client.BulletClient(connection_mode=pybullet.DIRECT)
     c.setGravity(*Model.default().gravity)
@@ -23,7 +23,7 @@ def pinocchio_model():
         import pinocchio as pin
     except ImportError:
         return None
-    from cobot7_env.urdf import REPO_URDF
+    from cobot7_env.export.urdf import REPO_URDF
 
     model = pin.buildModelFromUrdf(str(REPO_URDF))
     return pin, model, model.createData()

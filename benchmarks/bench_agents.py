@@ -22,8 +22,8 @@ CASES_TRACK = {"sac_residual": ("sac", "cobot7/TrackLine-v0", "residual")}
 
 
 def measure(algo: str, env_id: str, control: str, steps: int) -> tuple[float, float]:
-    from agents import bench
-    from agents.train import train
+    from cobot7_agents import bench
+    from cobot7_agents.train import train
 
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "run"
@@ -32,7 +32,7 @@ def measure(algo: str, env_id: str, control: str, steps: int) -> tuple[float, fl
               checkpoint_freq=10 ** 9, hyperparams={"learning_starts": 300} if algo != "ppo" else {},  # > one Reach episode (HER)
               log=lambda *_: None)
         rate = steps / (time.perf_counter() - t0)
-        from agents import runs
+        from cobot7_agents import runs
 
         run = {"dir": out, "name": "run", "cfg": runs.read_yaml(out / "config.yaml"),
                "meta": json.loads((out / "meta.json").read_text())}

@@ -25,11 +25,11 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from cobot7_env import ik  # noqa: E402
-from cobot7_env.control import ComputedTorqueController  # noqa: E402
+from cobot7_env.motion import clik as ik  # noqa: E402
+from cobot7_env.motion.control import ComputedTorqueController  # noqa: E402
 from cobot7_env.model import Model  # noqa: E402
-from cobot7_env.reproduce import reproduce, start_configuration  # noqa: E402
-from cobot7_env.trajectory import paper_case  # noqa: E402
+from cobot7_env.experiments.reproduce import reproduce  # noqa: E402
+from cobot7_env.motion.cases import paper_case, start_configuration  # noqa: E402
 
 DT = 1e-3
 

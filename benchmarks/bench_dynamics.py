@@ -4,7 +4,7 @@
 
 Each sample times one call with time.perf_counter_ns (timer overhead, ~0.05 us, included), on a
 pool of random in-limit states so that no branch or cache is favoured. "public" rows go through
-cobot7_env.dynamics (input conversion and checks, output allocation); "raw C" rows call
+cobot7_env.model.dynamics (input conversion and checks, output allocation); "raw C" rows call
 cobot7_env._c7 directly with preallocated buffers; "ref" rows are the numpy references.
 """
 from __future__ import annotations
@@ -19,7 +19,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a checkout
 
 from cobot7_env import _c7  # noqa: E402
-from cobot7_env import dynamics as dyn  # noqa: E402
+from cobot7_env.model import dynamics as dyn  # noqa: E402
 from cobot7_env.model import Model  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))

@@ -25,7 +25,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a checkout
 
-from cobot7_env import fmu_tools  # noqa: E402
+from cobot7_env.export import fmu as fmu_tools  # noqa: E402
 
 TARGET_C_US = 5.0
 TARGET_FMPY_US = 30.0
@@ -76,9 +76,9 @@ def bench_fmpy(fmu_path: Path, unzipped: Path, steps: int, repeats: int) -> np.n
 
 
 def bench_cosim(fmu_path: Path) -> tuple[float, float]:
-    from cobot7_env.fmu_plant import FmuPlant
+    from cobot7_env.plants.fmu import FmuPlant
     from cobot7_env.model import Model
-    from cobot7_env.reproduce import run_dynamic, run_kinematic
+    from cobot7_env.experiments.reproduce import run_dynamic, run_kinematic
 
     model = Model.default()
     kinematic = run_kinematic(model, "line")

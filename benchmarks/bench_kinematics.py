@@ -15,10 +15,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _peers import pybullet_body, time_calls  # noqa: E402
 
-from cobot7_env import kinematics as kin  # noqa: E402
+from cobot7_env.model import kinematics as kin  # noqa: E402
 from cobot7_env.model import Model  # noqa: E402
-from cobot7_env.robot import Robot  # noqa: E402
-from cobot7_env.urdf import PYBULLET_LINK_INDEX, REVOLUTE_JOINT_INDEX  # noqa: E402
+from cobot7_env.model.robot import Robot  # noqa: E402
+from cobot7_env.export.urdf import PYBULLET_LINK_INDEX, REVOLUTE_JOINT_INDEX  # noqa: E402
 
 
 def main() -> None:

@@ -16,8 +16,8 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
-from agents import ALGOS, bench, config, imitation, runs  # noqa: E402
-from agents.train import train  # noqa: E402
+from cobot7_agents import ALGOS, bench, config, imitation, runs  # noqa: E402
+from cobot7_agents.train import train  # noqa: E402
 
 REACH, LINE = "cobot7/Reach-v0", "cobot7/TrackLine-v0"
 SHORT = 50  # max_episode_steps of the tiny training envs
@@ -178,7 +178,7 @@ def test_bc_trains_on_a_recording_and_loads_as_sb3_policy(tmp_path):
     from stable_baselines3 import SAC
     from stable_baselines3.sac.policies import MultiInputPolicy
 
-    from cobot7_env.expert import record_expert_episodes
+    from cobot7_env.envs.expert import record_expert_episodes
 
     npz = tmp_path / "expert.npz"
     record_expert_episodes(REACH, npz, n_episodes=2, seed=0, control="task", max_episode_steps=30)
@@ -234,7 +234,7 @@ def test_bc_dart_recording_and_sac_warm_start(tmp_path):
 
 
 def test_cli_registers_train_bc_bench():
-    from agents.cli import add_commands
+    from cobot7_agents.cli import add_commands
 
     parser = argparse.ArgumentParser()
     add_commands(parser.add_subparsers(dest="command"))
@@ -273,7 +273,7 @@ def test_goal_error_extractor_appends_scaled_goal_error():
     import gymnasium as gym
     import torch as th
 
-    from agents.extractors import GoalErrorExtractor
+    from cobot7_agents.extractors import GoalErrorExtractor
 
     env = gym.make(REACH, control="task")
     try:
@@ -299,7 +299,7 @@ def test_goal_error_extractor_appends_scaled_goal_error():
 
 
 def test_config_resolves_features_extractor_by_name():
-    from agents.extractors import GoalErrorExtractor
+    from cobot7_agents.extractors import GoalErrorExtractor
 
     cfg = config.resolve("sac", REACH, hyperparams={"policy_kwargs": {"features_extractor_class": "GoalErrorExtractor"}})
     assert config.algo_kwargs(cfg, None)["policy_kwargs"]["features_extractor_class"] is GoalErrorExtractor

@@ -12,10 +12,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cobot7_env import _c7, ik
-from cobot7_env import kinematics as kin
-from cobot7_env.reproduce import run_kinematic, start_configuration
-from cobot7_env.trajectory import paper_case
+from cobot7_env import _c7
+from cobot7_env.motion import clik as ik
+from cobot7_env.model import kinematics as kin
+from cobot7_env.experiments.reproduce import run_kinematic
+from cobot7_env.motion.cases import paper_case, start_configuration
 
 from .conftest import random_q
 

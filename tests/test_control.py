@@ -4,10 +4,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cobot7_env import dynamics as dyn
-from cobot7_env.control import ComputedTorqueController, computed_torque
-from cobot7_env.plant import IdealPlant, PyBulletPlant
-from cobot7_env.reproduce import run_dynamic, run_kinematic
+from cobot7_env.model import dynamics as dyn
+from cobot7_env.motion.control import ComputedTorqueController, computed_torque
+from cobot7_env.plants.ideal import IdealPlant
+from cobot7_env.plants.pybullet import PyBulletPlant
+from cobot7_env.experiments.reproduce import run_dynamic, run_kinematic
 
 from .conftest import random_q
 

@@ -1,4 +1,4 @@
-"""Dynamics, eqs. (20)-(23): the C core (cobot7_env._c7 via cobot7_env.dynamics) against the
+"""Dynamics, eqs. (20)-(23): the C core (cobot7_env._c7 via cobot7_env.model.dynamics) against the
 numpy reference that implements the equations literally, and physical consistency checks."""
 from __future__ import annotations
 
@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from cobot7_env import _c7
-from cobot7_env import dynamics as dyn
-from cobot7_env import kinematics as kin
+from cobot7_env.model import dynamics as dyn
+from cobot7_env.model import kinematics as kin
 from cobot7_env.model import Model
 
 N = 7
@@ -249,7 +249,7 @@ def test_rk4_step_equals_python_rk4():
         np.testing.assert_allclose(qd_new, qd_ref, rtol=0, atol=1e-11)
 
 
-# --- the C kinematics agree with cobot7_env.kinematics ------------------------------------------
+# --- the C kinematics agree with cobot7_env.model.kinematics ------------------------------------------
 
 def test_c7_frames_match_kinematics():
     model = MODELS["default"]

@@ -19,7 +19,7 @@ from cobot7_env.envs import ENV_IDS
 from cobot7_env.envs.reach import ReachEnv
 from cobot7_env.envs.track import TrackEnv
 from cobot7_env.tasks.reach import OBS_SIZE as REACH_OBS_SIZE
-from cobot7_env.expert import Expert, record_expert_episodes
+from cobot7_env.envs.expert import Expert, record_expert_episodes
 
 MODES = ("torque", "residual", "task")
 REPO = Path(__file__).resolve().parent.parent

@@ -25,10 +25,10 @@ from fmpy.fmi2 import (FMU2Model, FMU2Slave, fmi2CallbackAllocateMemoryTYPE,  # 
                        fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions,
                        fmi2CallbackLoggerTYPE)
 
-from cobot7_env import dynamics as dyn  # noqa: E402
-from cobot7_env import fmu_tools  # noqa: E402
+from cobot7_env.model import dynamics as dyn  # noqa: E402
+from cobot7_env.export import fmu as fmu_tools  # noqa: E402
 from cobot7_env.model import Model  # noqa: E402
-from cobot7_env.trajectory import SPEC_START_Q_DEG  # noqa: E402
+from cobot7_env.motion.cases import SPEC_START_Q_DEG  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 Q0 = np.radians(SPEC_START_Q_DEG["line"])
@@ -343,7 +343,7 @@ def test_payload_parameter_equals_model_payload(fmu_path):
 
 
 def test_end_effector_outputs_equal_fk(cs, vr):
-    from cobot7_env import kinematics as kin
+    from cobot7_env.model import kinematics as kin
 
     cs.init(vr)
     for _ in range(50):
@@ -555,7 +555,7 @@ def test_two_instances_are_independent(unzipped, md, vr):
 
 @pytest.fixture(scope="module")
 def case2_kinematic():
-    from cobot7_env.reproduce import run_kinematic
+    from cobot7_env.experiments.reproduce import run_kinematic
 
     return run_kinematic(Model.default(), "line")
 
@@ -578,8 +578,8 @@ def test_open_loop_inverse_dynamics_follows_case2_path(fmu_path, case2_kinematic
 
 @pytest.mark.parametrize("case", ["line", "circle"])
 def test_cosim_tracks_case(fmu_path, case):
-    from cobot7_env.fmu_plant import FmuPlant
-    from cobot7_env.reproduce import run_dynamic
+    from cobot7_env.plants.fmu import FmuPlant
+    from cobot7_env.experiments.reproduce import run_dynamic
 
     with FmuPlant(fmu_path=fmu_path) as plant:
         r = run_dynamic(case, plant, null_space=True)
@@ -588,8 +588,8 @@ def test_cosim_tracks_case(fmu_path, case):
 
 
 def test_fmu_plant_interface(fmu_path):
-    from cobot7_env.fmu_plant import FmuPlant
-    from cobot7_env.plant import IdealPlant
+    from cobot7_env.plants.fmu import FmuPlant
+    from cobot7_env.plants.ideal import IdealPlant
 
     model = Model.default()
     plant, ideal = FmuPlant(fmu_path=fmu_path), IdealPlant(model)

@@ -4,11 +4,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cobot7_env import ik
-from cobot7_env import kinematics as kin
-from cobot7_env.reproduce import (null_space_experiment, obstacle_experiment, run_kinematic,
-                                  start_configuration)
-from cobot7_env.trajectory import CASE_POINTS, TOOL_DOWN, Line, Trajectory, TrajectoryError
+from cobot7_env.motion import clik as ik
+from cobot7_env.model import kinematics as kin
+from cobot7_env.experiments.reproduce import null_space_experiment, obstacle_experiment, run_kinematic
+from cobot7_env.motion.cases import CASE_POINTS, start_configuration
+from cobot7_env.motion.trajectory import TOOL_DOWN, Line, Trajectory, TrajectoryError
 
 from .conftest import random_q
 
@@ -43,7 +43,7 @@ def test_clik_velocity_matches_reference_twist(model, case_run):
 
 
 def _ref_rate(case, t):
-    from cobot7_env.trajectory import paper_case
+    from cobot7_env.motion.cases import paper_case
 
     return paper_case(case).sample(t)[1]
 

@@ -4,9 +4,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cobot7_env import kinematics as kin
-from cobot7_env.robot import Robot
-from cobot7_env.trajectory import CASE_POINTS, SPEC_START_Q_DEG, TOOL_DOWN
+from cobot7_env.model import kinematics as kin
+from cobot7_env.model.robot import Robot
+from cobot7_env.motion.cases import CASE_POINTS, SPEC_START_Q_DEG
+from cobot7_env.motion.trajectory import TOOL_DOWN
 
 from .conftest import random_q
 

@@ -4,8 +4,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cobot7_env.trajectory import (CASE_POINTS, Arc, Line, Trajectory, TrajectoryError, paper_case,
-                                   timing_law)
+from cobot7_env.motion.cases import CASE_POINTS, paper_case
+from cobot7_env.motion.trajectory import Arc, Line, Trajectory, TrajectoryError, timing_law
 
 
 def test_timing_law_end_points_and_rest():

@@ -5,8 +5,8 @@ import numpy as np
 import pybullet
 import pytest
 
-from cobot7_env import kinematics as kin
-from cobot7_env.urdf import PYBULLET_LINK_INDEX, REPO_URDF, REVOLUTE_JOINT_INDEX, urdf_string, write_urdf
+from cobot7_env.model import kinematics as kin
+from cobot7_env.export.urdf import PYBULLET_LINK_INDEX, REPO_URDF, REVOLUTE_JOINT_INDEX, urdf_string, write_urdf
 
 from .conftest import random_q
 

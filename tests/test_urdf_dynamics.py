@@ -4,8 +4,8 @@ from __future__ import annotations
 import numpy as np
 import pybullet
 
-from cobot7_env import dynamics as dyn
-from cobot7_env.urdf import REPO_URDF, write_urdf
+from cobot7_env.model import dynamics as dyn
+from cobot7_env.export.urdf import REPO_URDF, write_urdf
 
 from .conftest import random_q
 
@@ -65,7 +65,7 @@ def test_paper_inertias_are_refused_by_pybullet(tmp_path, bullet):
     """SPEC section 1: Table 3 as printed breaks the triangle inequality and PyBullet zeroes it,
     which is why the default model repairs links 2 and 3."""
     from cobot7_env.model import Model
-    from cobot7_env.urdf import PYBULLET_LINK_INDEX, urdf_string
+    from cobot7_env.export.urdf import PYBULLET_LINK_INDEX, urdf_string
 
     paper = Model.load(variant="paper")
     path = tmp_path / "paper.urdf"

@@ -13,9 +13,9 @@ import os
 import gymnasium as gym
 import numpy as np
 
-from ..model import Model
+from ..model.params import Model
 from ..tasks.base import Features, features, limit_closeness
-from .robot import ArmRobot
+from .arm import ArmRobot
 
 N_PATH_MARKERS = 30
 

@@ -10,7 +10,7 @@ from typing import Mapping
 
 import numpy as np
 
-from ..model import N_JOINTS
+from ..model.params import N_JOINTS
 
 #: The keys ``randomize`` accepts, each with a (low, high) range sampled uniformly at every reset.
 RANDOMIZABLE = ("payload_mass", "payload_offset", "joint_friction", "torque_noise_std", "obs_noise_std")

@@ -5,7 +5,7 @@ from ..tasks.reach import GOAL_MARGIN, GOAL_MIN_DISTANCE_M, GOAL_REGION, OBS_SIZ
 from . import _doc
 from .core import Cobot7Env, check_display, default_model
 from .mismatch import PlantMismatch
-from .robot import ArmRobot
+from .arm import ArmRobot
 
 MAX_EPISODE_STEPS = 200
 ARGUMENTS = _doc.COMMON_ARGUMENTS[:3] + [

@@ -6,7 +6,7 @@ from ..tasks.track import OBS_SIZE, RANDOM_DURATION_S, TrackTask
 from . import _doc
 from .core import Cobot7Env, check_display, default_model
 from .mismatch import PlantMismatch
-from .robot import ArmRobot
+from .arm import ArmRobot
 
 ARGUMENTS = [("path", "line", '"circle", "line" (the paper\'s cases) or "random" (set by the ID)')] + \
     _doc.COMMON_ARGUMENTS[:3] + [

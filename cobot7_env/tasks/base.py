@@ -2,7 +2,7 @@
 
 A task's reference is a Cartesian trajectory (SPEC section 4 timing law) plus the joint trajectory
 the paper's CLIK (eq. 19, with its null-space joint-limit term) turns it into. The joint trajectory is
-integrated with RK4 at ``knot_dt`` (10 ms) by :func:`cobot7_env.ik.clik` and interpolated to every
+integrated with RK4 at ``knot_dt`` (10 ms) by :func:`cobot7_env.motion.clik.clik` and interpolated to every
 1 ms physics tick with quintic Hermite polynomials on (q, qdot, qddot) at the knots: 4 CLIK evaluations per
 10 ms instead of 40, and an end-effector error of the interpolated reference below 1e-7 m on the
 paper's paths (tests/test_envs.py checks the tracking end to end).
@@ -15,9 +15,9 @@ import math
 
 import numpy as np
 
-from .. import ik
-from .. import kinematics as kin
-from ..model import N_JOINTS, Model
+from ..model import kinematics as kin
+from ..model.params import N_JOINTS, Model
+from ..motion import clik as ik
 
 KNOT_DT_S = 0.01
 

@@ -10,10 +10,10 @@ from __future__ import annotations
 import numpy as np
 from gymnasium import spaces
 
-from .. import ik
-from ..model import Model
-from ..reproduce import start_configuration
-from ..trajectory import CASE_POINTS, TOOL_DOWN, Line, Trajectory
+from ..model.params import Model
+from ..motion import clik as ik
+from ..motion.cases import CASE_POINTS, start_configuration
+from ..motion.trajectory import TOOL_DOWN, Line, Trajectory
 from .base import Features, Reference, limit_closeness, make_reference
 from .track import MAX_ATTEMPTS, _model_key
 

@@ -10,10 +10,10 @@ import math
 import numpy as np
 from gymnasium import spaces
 
-from .. import ik
-from ..model import Model
-from ..reproduce import start_configuration
-from ..trajectory import SPEC_START_Q_DEG, TOOL_DOWN, Arc, Line, Trajectory, paper_case
+from ..model.params import Model
+from ..motion import clik as ik
+from ..motion.cases import SPEC_START_Q_DEG, paper_case, start_configuration
+from ..motion.trajectory import TOOL_DOWN, Arc, Line, Trajectory
 from .base import Features, Reference, limit_closeness, make_reference
 
 PATHS = ("circle", "line", "random")

@@ -24,11 +24,11 @@ from __future__ import annotations
 import numpy as np
 from gymnasium import spaces
 
-from .. import ik
-from .. import kinematics as kin
-from ..control import KD_DEFAULT, KP_DEFAULT, computed_torque
-from ..model import N_JOINTS, Model
-from ..sim import PyBulletSim
+from ..model import kinematics as kin
+from ..model.params import N_JOINTS, Model
+from ..motion import clik as ik
+from ..motion.control import KD_DEFAULT, KP_DEFAULT, computed_torque
+from ..plants.pybullet import PyBulletSim
 from .mismatch import PlantMismatch
 
 CONTROL_MODES = ("torque", "residual", "task")

@@ -7,14 +7,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from .model import N_JOINTS, Model
+from ..errors import SingularOrientationError
+from ._core import _c7
+from .params import N_JOINTS, Model
 
 #: |cos(theta)| below which the Z-Y-X angles are treated as singular (theta = +-pi/2).
 PITCH_SINGULARITY_TOL = 1e-6
-
-
-class SingularOrientationError(ValueError):
-    """The pitch angle theta is at +-pi/2, where Q(eta_2) of eq. (8) is not invertible."""
 
 
 def check_q(q: np.ndarray, name: str = "q", batch: bool = False) -> np.ndarray:
@@ -168,15 +166,11 @@ def analytic_jacobian(model: Model, q) -> np.ndarray:
 
 def fk_fast(model: Model, q) -> np.ndarray:
     """fk() through the C core (one configuration); equal to fk() to rounding."""
-    from . import _c7
-
     return _c7.fk(model.c_params(), check_q(q), np.empty((4, 4)))
 
 
 def jacobian_fast(model: Model, q) -> np.ndarray:
     """geometric_jacobian() through the C core (one configuration)."""
-    from . import _c7
-
     return _c7.jacobian(model.c_params(), check_q(q), np.empty((6, N_JOINTS)))
 
 

@@ -28,22 +28,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .model import N_JOINTS, Model
+from .params import N_JOINTS, Model
 
-try:
-    from . import _c7
-except ImportError as _exc:  # keep the package importable (kinematics etc.) without the build
-    class _MissingC7:
-        """Stands in for the unbuilt extension: the fast functions raise a clear ImportError."""
-
-        def __init__(self, exc: ImportError) -> None:
-            self._msg = ("the C dynamics core cobot7_env._c7 is not built (run `python setup.py "
-                         f"build_ext --inplace` or `pip install -e .`): {exc}")
-
-        def __getattr__(self, name: str):
-            raise ImportError(self._msg)
-
-    _c7 = _MissingC7(_exc)
+from ._core import _c7
 
 __all__ = [
     "mass_matrix", "crba", "compute_coriolis_matrix", "compute_gravity", "rnea",

@@ -20,19 +20,11 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from . import kinematics as kin
-from .model import N_JOINTS, Model
+from ..errors import IKError, TrajectoryError
+from ..model import kinematics as kin
+from ..model.params import N_JOINTS, Model
 
-try:
-    from . import _c7 as _c7_fast
-except ImportError:  # pragma: no cover - extension not built: the numpy path only
-    _c7_fast = None
-if _c7_fast is not None and not hasattr(_c7_fast, "clik_rk4_step"):  # pragma: no cover - stale build
-    _c7_fast = None
-
-
-class IKError(ValueError):
-    """The inverse kinematics cannot reach the target; the message says how far off it is."""
+from ..model._core import _c7
 
 
 # --- objectives for the null-space term ---------------------------------------------------------
@@ -176,23 +168,23 @@ def _fast_opts(model: Model, config: ClikConfig) -> np.ndarray | None:
 
 def _pack_opts(model: Model, config: ClikConfig) -> np.ndarray | None:
     opts = None
-    if _c7_fast is not None and all(type(obj) is JointMidrange for _, obj in config.objectives):
+    if all(type(obj) is JointMidrange for _, obj in config.objectives):
         c = np.zeros(N_JOINTS)
         for weight, obj in config.objectives:
             cw = np.ones(N_JOINTS) if obj.weights is None else np.asarray(obj.weights, float)
             c = c + weight * np.broadcast_to(cw, (N_JOINTS,))
-        opts = np.zeros(_c7_fast.CLIK_NOPTS)
-        opts[_c7_fast.CLIK_K:_c7_fast.CLIK_K + 6] = np.broadcast_to(np.asarray(config.K, float), (6,))
-        opts[_c7_fast.CLIK_ALPHA] = config.alpha
-        opts[_c7_fast.CLIK_C:_c7_fast.CLIK_C + N_JOINTS] = c
-        opts[_c7_fast.CLIK_QMIN:_c7_fast.CLIK_QMIN + N_JOINTS] = model.q_min
-        opts[_c7_fast.CLIK_QMAX:_c7_fast.CLIK_QMAX + N_JOINTS] = model.q_max
-        opts[_c7_fast.CLIK_NULL] = 1.0 if config.null_space else 0.0
-        opts[_c7_fast.CLIK_DLS_W0] = config.dls_threshold
-        opts[_c7_fast.CLIK_DLS_LAM] = config.dls_lambda_max
+        opts = np.zeros(_c7.CLIK_NOPTS)
+        opts[_c7.CLIK_K:_c7.CLIK_K + 6] = np.broadcast_to(np.asarray(config.K, float), (6,))
+        opts[_c7.CLIK_ALPHA] = config.alpha
+        opts[_c7.CLIK_C:_c7.CLIK_C + N_JOINTS] = c
+        opts[_c7.CLIK_QMIN:_c7.CLIK_QMIN + N_JOINTS] = model.q_min
+        opts[_c7.CLIK_QMAX:_c7.CLIK_QMAX + N_JOINTS] = model.q_max
+        opts[_c7.CLIK_NULL] = 1.0 if config.null_space else 0.0
+        opts[_c7.CLIK_DLS_W0] = config.dls_threshold
+        opts[_c7.CLIK_DLS_LAM] = config.dls_lambda_max
         if config.W_inv is not None:
-            opts[_c7_fast.CLIK_HAS_W] = 1.0
-            opts[_c7_fast.CLIK_WINV:_c7_fast.CLIK_WINV + N_JOINTS * N_JOINTS] = np.ravel(config.W_inv)
+            opts[_c7.CLIK_HAS_W] = 1.0
+            opts[_c7.CLIK_WINV:_c7.CLIK_WINV + N_JOINTS * N_JOINTS] = np.ravel(config.W_inv)
         opts.setflags(write=False)
     return opts
 
@@ -213,10 +205,10 @@ def clik_rate(model: Model, q: np.ndarray, eta_d: np.ndarray, eta_d_dot: np.ndar
     params = model.c_params()
     try:
         try:
-            lam2 = _c7_fast.clik_rate(params, opts, q, eta_d, eta_d_dot, qdot)
+            lam2 = _c7.clik_rate(params, opts, q, eta_d, eta_d_dot, qdot)
         except TypeError:  # not float64 C-contiguous buffers (e.g. lists): convert once
-            lam2 = _c7_fast.clik_rate(params, opts, _as_f64(q), _as_f64(eta_d), _as_f64(eta_d_dot), qdot)
-    except _c7_fast.SingularOrientationError as exc:
+            lam2 = _c7.clik_rate(params, opts, _as_f64(q), _as_f64(eta_d), _as_f64(eta_d_dot), qdot)
+    except _c7.SingularOrientationError as exc:
         raise kin.SingularOrientationError(str(exc)) from None
     return qdot, lam2
 
@@ -224,11 +216,9 @@ def clik_rate(model: Model, q: np.ndarray, eta_d: np.ndarray, eta_d_dot: np.ndar
 def clik_rate_ref(model: Model, q: np.ndarray, eta_d: np.ndarray, eta_d_dot: np.ndarray,
                   config: ClikConfig) -> tuple[np.ndarray, float]:
     """qdot of eq. (19) and the DLS damping lambda^2 used: the readable numpy implementation."""
-    from . import _c7
-
-    params = model.c_params()
-    T7 = _c7.fk(params, q, np.empty((4, 4)))
-    J = _c7.jacobian(params, q, np.empty((6, N_JOINTS)))
+    T = kin.frames(model, q)  # numpy, eq. (2): independent of the compiled path
+    T7 = T[N_JOINTS]
+    J = kin.point_jacobian(T, T7[:3, 3])
     JA, eta2 = kin.analytic_jacobian_from(T7, J)  # eq. (10)
     eta = np.concatenate([T7[:3, 3], eta2])
     v = eta_d_dot + np.multiply(config.K, pose_error(eta_d, eta))
@@ -264,11 +254,11 @@ def clik_rk4_step(model: Model, q: np.ndarray, eta_d: np.ndarray, eta_d_dot: np.
     params = model.c_params()
     try:
         try:
-            lam2 = _c7_fast.clik_rk4_step(params, opts, q, eta_d, eta_d_dot, dt, q_next, qdot)
+            lam2 = _c7.clik_rk4_step(params, opts, q, eta_d, eta_d_dot, dt, q_next, qdot)
         except TypeError:
-            lam2 = _c7_fast.clik_rk4_step(params, opts, _as_f64(q), _as_f64(eta_d), _as_f64(eta_d_dot),
+            lam2 = _c7.clik_rk4_step(params, opts, _as_f64(q), _as_f64(eta_d), _as_f64(eta_d_dot),
                                           float(dt), q_next, qdot)
-    except _c7_fast.SingularOrientationError as exc:
+    except _c7.SingularOrientationError as exc:
         raise kin.SingularOrientationError(str(exc)) from None
     return q_next, qdot, lam2
 
@@ -320,8 +310,8 @@ def clik(model: Model, trajectory, q0, config: ClikConfig | None = None, dt: flo
         if opts is not None:  # compiled step, writing the rate straight into QD[k]
             q_next = np.empty(N_JOINTS)
             try:
-                lam[k] = _c7_fast.clik_rk4_step(params, opts, q, E3[k], V3[k], dt, q_next, QD[k])
-            except _c7_fast.SingularOrientationError as exc:
+                lam[k] = _c7.clik_rk4_step(params, opts, q, E3[k], V3[k], dt, q_next, QD[k])
+            except _c7.SingularOrientationError as exc:
                 raise kin.SingularOrientationError(str(exc)) from None
             q = q_next
         else:
@@ -349,8 +339,6 @@ def reach_radius(model: Model) -> float:
 
 def check_workspace(model: Model, trajectory, dt: float = 0.01) -> None:
     """Raise TrajectoryError naming the first time and point that lie beyond the arm's reach."""
-    from .trajectory import TrajectoryError
-
     t = trajectory.times(dt)
     p = trajectory.sample(t)[0][:, :3]
     dist = np.linalg.norm(p - np.array([0.0, 0.0, model.d[0]]), axis=1)

@@ -6,7 +6,6 @@ plant (PyBullet, or the model's own dynamics by RK4, "ideal"; the FMU in `cobot7
 """
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import os
@@ -15,26 +14,23 @@ from pathlib import Path
 
 import numpy as np
 
-from . import ik
-from .atomic import write_text
-from . import kinematics as kin
-from .control import KD_DEFAULT, KP_DEFAULT, ComputedTorqueController
-from .model import N_JOINTS, Model
-from .plant import IdealPlant, PyBulletPlant
-from .trajectory import CASE_POINTS, SPEC_START_Q_DEG, TOOL_DOWN, paper_case
-
-CASES = ("circle", "line")
+from ..atomic import write_text
+from ..model import dynamics as dyn
+from ..model import kinematics as kin
+from ..model.params import N_JOINTS, Model
+from ..motion import clik as ik
+from ..motion.cases import CASE_POINTS, CASES, paper_case, start_configuration
+from ..motion.control import KD_DEFAULT, KP_DEFAULT, ComputedTorqueController
+from ..motion.trajectory import Line, Trajectory
+from ..plants.ideal import IdealPlant
+from ..plants.pybullet import PyBulletPlant
+from . import figures as figs
 PAPER_CLAIMS_M = {"kinematic": 1e-10, "dynamic": 1e-4}
 # The documented poorly centred start of the null-space experiment: Case 2's start moved along its
 # self-motion (the pose at A held) until joint 3 reaches -155 deg; see poorly_centred_start().
 POOR_START_Q3_DEG = -155.0
 # The obstacle experiment: a sphere beside the elbow's path of Case 2 (see obstacle_experiment()).
 OBSTACLE_RADIUS_M = 0.05
-
-
-def start_configuration(model: Model, case: str) -> np.ndarray:
-    """q(t0): the in-limit IK solution at A with the tool down, nearest the SPEC seed."""
-    return ik.solve_ik(model, CASE_POINTS[case][0], TOOL_DOWN, np.radians(SPEC_START_Q_DEG[case]))
 
 
 def orientation_error(eta_d: np.ndarray, eta: np.ndarray) -> np.ndarray:
@@ -91,8 +87,6 @@ def run_kinematic(model: Model, case: str, null_space: bool = True, q0=None, con
     config = config or ik.ClikConfig(null_space=null_space)
     res = ik.clik(model, traj, q0, config)
     # The torque this joint motion needs (inverse dynamics), for Fig. 5 and the summary.
-    from . import dynamics as dyn
-
     tau = np.array([dyn.rnea(model, q, qd, qdd) for q, qd, qdd in zip(res.q, res.qd, res.qdd)])
     return {"t": res.t, "q": res.q, "qd": res.qd, "qdd": res.qdd, "eta_d": res.eta_d,
             "eta": res.eta, "tau": tau, "dls_active": res.dls_active}
@@ -132,8 +126,6 @@ def poorly_centred_start(model: Model) -> np.ndarray:
     The self-motion is CLIK on a stationary target with a null-space term that pushes joint 3
     away from mid-range (eq. 16 with c = e_3 and a negative alpha), stopped at the threshold.
     """
-    from .trajectory import Line, Trajectory
-
     A = CASE_POINTS["line"][0]
     hold = Trajectory(Line(A, A), 3.0)
     cfg = ik.ClikConfig(alpha=-150.0, objectives=((1.0, ik.JointMidrange(weights=[0, 0, 1, 0, 0, 0, 0])),))
@@ -178,8 +170,6 @@ def obstacle_experiment(model: Model) -> dict:
 
 def reproduce(out_dir: str | os.PathLike = "results", figures: bool = True, log=print) -> dict:
     """Run everything and write figures, summary.json and report.md into ``out_dir``."""
-    from . import figures as figs
-
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     model = Model.default()
@@ -225,10 +215,3 @@ def reproduce(out_dir: str | os.PathLike = "results", figures: bool = True, log=
     write_text(out / "report.md", figs.report_markdown(summary, figures))
     log(f"wrote {out / 'summary.json'} and {out / 'report.md'} in {summary['meta']['wall_time_s']:.1f} s")
     return summary
-
-
-def add_commands(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("reproduce", help="reproduce the paper's figures and errors (the main job)")
-    p.add_argument("--out", default="results", help="output directory (default: results/)")
-    p.add_argument("--no-figures", action="store_true", help="only summary.json and report.md")
-    p.set_defaults(func=lambda a: reproduce(a.out, figures=not a.no_figures) and 0)

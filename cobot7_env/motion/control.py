@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import dynamics as dyn
-from .model import N_JOINTS, Model
+from ..model import dynamics as dyn
+from ..model.params import N_JOINTS, Model
 
 KP_DEFAULT = 400.0  # SPEC section 3: critically damped at 20 rad/s
 KD_DEFAULT = 40.0

@@ -26,9 +26,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .atomic import atomic_path
-from .control import KD_DEFAULT, KP_DEFAULT, computed_torque
-from .ik import pose_error
+from ..atomic import atomic_path
+from ..motion.clik import pose_error
+from ..motion.control import KD_DEFAULT, KP_DEFAULT, computed_torque
+from .core import Cobot7Env
 
 #: Task-mode feedback gain on the commanded pose, 1/s (the env's CLIK adds its own K = 100).
 FEEDBACK_GAIN = 10.0
@@ -43,8 +44,6 @@ class Expert:
     """
 
     def __init__(self, env, feedback_gain: float = FEEDBACK_GAIN):
-        from .envs.core import Cobot7Env
-
         if hasattr(env, "envs"):
             self.envs = [e.unwrapped for e in env.envs]
         elif hasattr(env, "unwrapped"):

@@ -13,18 +13,16 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import ModelError
+
 try:  # Python >= 3.11
     import tomllib
 except ModuleNotFoundError:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
 N_JOINTS = 7
-DATA_FILE = Path(__file__).with_name("data") / "cobot7.toml"
+DATA_FILE = Path(__file__).resolve().parents[1] / "data" / "cobot7.toml"
 VARIANTS = ("default", "paper")
-
-
-class ModelError(ValueError):
-    """The model file or a model parameter is invalid; the message names the entry."""
 
 
 def _frozen(x: Any, shape: tuple[int, ...], name: str) -> np.ndarray:

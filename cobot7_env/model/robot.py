@@ -9,7 +9,7 @@ import numpy as np
 
 from . import dynamics as dyn
 from . import kinematics as kin
-from .model import Model
+from .params import Model
 
 
 class Robot:

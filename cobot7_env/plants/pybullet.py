@@ -1,4 +1,5 @@
-"""The only module that touches PyBullet: one private DIRECT (or GUI) client per instance."""
+"""The PyBullet plant, the only module that touches PyBullet: one private DIRECT (or GUI) client
+per instance (``PyBulletSim``), and ``PyBulletPlant``, the plant interface over it."""
 from __future__ import annotations
 
 import contextlib
@@ -9,8 +10,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .model import N_JOINTS, Model
-from .urdf import PYBULLET_LINK_INDEX, REPO_URDF, REVOLUTE_JOINT_INDEX, urdf_string
+from ..export.urdf import PYBULLET_LINK_INDEX, REPO_URDF, REVOLUTE_JOINT_INDEX, urdf_string
+from ..model.kinematics import check_q
+from ..model.params import N_JOINTS, Model
 
 
 @contextlib.contextmanager
@@ -146,3 +148,28 @@ class PyBulletSim:
 
     def __del__(self):
         self.close()
+
+
+class PyBulletPlant:
+    """The generated URDF in PyBullet, torque-driven every tick; viscous damping -b qd of the
+    plant's model is added to the applied torque explicitly (PyBullet's joint damping is off)."""
+
+    def __init__(self, model: Model, dt: float = 1e-3):
+        self.model, self.dt = model, float(dt)
+        self.sim = PyBulletSim(model, dt)
+        self._b = np.array(model.damping)
+
+    def reset(self, q0, qd0=None) -> None:
+        self.sim.reset(check_q(q0, "q0"), None if qd0 is None else check_q(qd0, "qd0"))
+
+    def step(self, tau) -> None:
+        tau = np.asarray(tau, dtype=np.float64)
+        if self._b.any():
+            tau = tau - self._b * self.sim.state()[1]
+        self.sim.step(tau)
+
+    def state(self) -> tuple[np.ndarray, np.ndarray]:
+        return self.sim.state()
+
+    def close(self) -> None:
+        self.sim.close()

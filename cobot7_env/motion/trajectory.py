@@ -1,5 +1,5 @@
 """Cartesian reference trajectories: the timing law of eq. (26), lines, circular arcs, and the
-RPY interpolation after eq. (26); plus the paper's two cases as SPEC section 4 fixes them.
+RPY interpolation after eq. (26). The paper's two cases are in :mod:`cobot7_env.motion.cases`.
 """
 from __future__ import annotations
 
@@ -8,28 +8,13 @@ import math
 
 import numpy as np
 
-from .kinematics import PITCH_SINGULARITY_TOL
+from ..errors import TrajectoryError
+from ..model.kinematics import PITCH_SINGULARITY_TOL
 
 #: Pitch within this many degrees of +-90 deg is refused: Q^{-1}(eta_2) of eq. (9) blows up there.
 PITCH_MARGIN_DEG = 5.0
 #: Tool pointing down (SPEC section 4): R = Rz(0) Ry(0) Rx(pi).
 TOOL_DOWN = np.array([0.0, 0.0, np.pi])
-
-# SPEC section 4: points A, B (m) and the IK seeds (deg) of the start configurations.
-CASE_POINTS = {
-    "circle": (np.array([0.3335, -0.4781, 0.2654]), np.array([0.3205, -0.2131, 0.2855])),
-    "line": (np.array([0.3534, -0.4814, 0.2818]), np.array([0.2586, -0.3318, 0.2256])),
-}
-CASE_DURATION_S = {"circle": 5.0, "line": 3.0}
-SPEC_START_Q_DEG = {
-    "circle": np.array([-53.35, 138.77, -0.97, 261.15, 0.76, 122.38, -54.48]),
-    "line": np.array([-51.91, 138.21, -1.15, 256.55, 0.87, 118.33, -53.18]),
-}
-
-
-class TrajectoryError(ValueError):
-    """A trajectory that cannot be followed; the message names the time and the point."""
-
 
 def timing_law(t, t_f: float, s_i: float = 0.0, s_f: float = 1.0):
     """s(t), s'(t), s''(t) of eq. (26); held at s_f (at rest) for t > t_f, at s_i for t < 0.
@@ -160,23 +145,3 @@ class Trajectory:
     def times(self, dt: float = 1e-3) -> np.ndarray:
         n = int(round(self.t_f / dt))
         return np.arange(n + 1) * dt
-
-
-def paper_case(case: str, yaw_change: float = 0.0) -> Trajectory:
-    """The paper's Case 1 ("circle") or Case 2 ("line") as SPEC section 4 defines them.
-
-    ``yaw_change`` (rad) optionally turns psi over the path, to exercise the RPY interpolation.
-    """
-    if case not in CASE_POINTS:
-        raise ValueError(f"case must be one of {sorted(CASE_POINTS)}, got {case!r}")
-    A, B = CASE_POINTS[case]
-    if case == "circle":
-        C = (A + B) / 2
-        R = float(np.linalg.norm(B - A) / 2)  # |AB| / 2 = 0.13304: R = 0.133 cannot pass A and B
-        e1 = (A - C) / R
-        u = np.cross([0.0, 0.0, 1.0], e1)
-        path: Line | Arc = Arc(C, R, e1, u / np.linalg.norm(u), 0.0, np.pi)
-    else:
-        path = Line(A, B)
-    end = TOOL_DOWN + np.array([yaw_change, 0.0, 0.0])
-    return Trajectory(path, CASE_DURATION_S[case], TOOL_DOWN.copy(), end, name=case)

@@ -21,11 +21,11 @@ from pathlib import Path
 
 import numpy as np
 
-from .atomic import write_text
-from .kinematics import rpy_from_rotation
-from .model import N_JOINTS, Model
+from ..atomic import write_text
+from ..model.kinematics import rpy_from_rotation
+from ..model.params import N_JOINTS, Model
 
-REPO_URDF = Path(__file__).resolve().parent.parent / "urdf" / "cobot7.urdf"
+REPO_URDF = Path(__file__).resolve().parents[2] / "urdf" / "cobot7.urdf"
 LINK_RADIUS = (0.060, 0.055, 0.050, 0.045, 0.040, 0.035, 0.030)  # visual/collision only, m
 COLORS = {"base": "0.25 0.25 0.28 1", "link": "0.85 0.86 0.88 1", "joint": "0.20 0.45 0.75 1",
           "tool": "0.90 0.45 0.10 1"}

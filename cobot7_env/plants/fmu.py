@@ -1,10 +1,10 @@
-"""The FMU as a plant: ``FmuPlant`` (FMPy's ``FMU2Slave``, Co-Simulation, 1 kHz) and ``cobot7 cosim``.
+"""The FMU as a plant: ``FmuPlant`` (FMPy's ``FMU2Slave``, Co-Simulation, 1 kHz).
 
-``FmuPlant`` has the interface of the other plants (:mod:`cobot7_env.plant`)::
+``FmuPlant`` has the interface of the other plants (:mod:`cobot7_env.plants`)::
 
     plant.dt; plant.reset(q0, qd0=None); plant.step(tau); plant.state() -> (q, qd); plant.close()
 
-so that :func:`cobot7_env.reproduce.run_dynamic` closes the paper's controller (CLIK joint path
+so that :func:`cobot7_env.experiments.reproduce.run_dynamic` closes the paper's controller (CLIK joint path
 -> computed torque, eq. 25) around the FMU exactly as it does around PyBullet: a fixed-step master
 like Simulink's, the torque held over each 1 ms step. The FMU is instantiated once; ``reset`` is
 ``fmi2Reset`` followed by a new initialisation with q0, qd0 as its start parameters.
@@ -12,16 +12,15 @@ like Simulink's, the torque held over each 1 ms step. The FMU is instantiated on
 from __future__ import annotations
 
 import ctypes
-import json
 import os
 import shutil
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
 
-from .model import N_JOINTS, Model
+from ..model.kinematics import check_q
+from ..model.params import N_JOINTS, Model
 
 _N = N_JOINTS
 
@@ -42,7 +41,7 @@ class FmuPlant:
         from fmpy import extract, read_model_description
         from fmpy.fmi2 import FMU2Slave
 
-        from . import fmu_tools
+        from ..export import fmu as fmu_tools
 
         dt = float(dt)
         if not (dt > 0 and np.isfinite(dt)):
@@ -83,8 +82,6 @@ class FmuPlant:
 
     def reset(self, q0, qd0=None) -> None:
         """Start again at rest (or at ``qd0``) in ``q0`` (size 7, rad; rad/s), time 0."""
-        from .kinematics import check_q
-
         q0 = check_q(q0, "q0")
         qd0 = np.zeros(_N) if qd0 is None else check_q(qd0, "qd0")
         fmu = self._require()
@@ -158,56 +155,3 @@ class FmuPlant:
             self.close()
         except Exception:
             pass
-
-
-def run_cosim(case: str, out_dir: str | os.PathLike | None = None,
-              fmu_path: str | os.PathLike | None = None, figures: bool = True,
-              log=print) -> dict:
-    """``cobot7 cosim``: the paper's controller closed around the FMU, for one case.
-
-    The same runs as ``cobot7 reproduce`` does for the PyBullet plant (kinematic stage, then
-    computed torque at 1 kHz, with and without the null-space term), the same summary.json keys
-    (``<case>.kinematic``, ``<case>.dynamic``, ``_without_null_space`` suffixes) and the same
-    figures (Fig. 4 and 5 of the case, file names prefixed ``fmu_``). ``meta`` adds the FMU's
-    path and GUID and the real-time factor of the closed loop (simulated / wall time).
-    """
-    from . import figures as figs
-    from .atomic import write_text
-    from .reproduce import CASES, record_stage, run_dynamic, run_kinematic, run_meta
-
-    if case not in CASES:
-        raise ValueError(f"case: must be one of {CASES}, got {case!r}")
-    out = Path(out_dir) if out_dir is not None else Path("results") / f"cosim_{case}"
-    out.mkdir(parents=True, exist_ok=True)
-    model = Model.default()
-    summary: dict = {"meta": {**run_meta(), "plant": "fmu"}, case: {}}
-    t_start = time.perf_counter()
-    runs = {}
-    with FmuPlant(fmu_path=fmu_path) as plant:
-        summary["meta"]["fmu"] = str(plant.fmu_path)
-        summary["meta"]["fmu_guid"] = plant.guid
-        for ns in (True, False):
-            suffix = "" if ns else "_without_null_space"
-            kinr = run_kinematic(model, case, ns)
-            t0 = time.perf_counter()
-            dynr = run_dynamic(case, plant, ns, model, kinr)
-            wall = time.perf_counter() - t0
-            runs[ns] = (kinr, dynr)
-            for stage, r in (("kinematic", kinr), ("dynamic", dynr)):
-                record_stage(summary[case], model, stage, r, ns)
-            if ns:
-                sim_time = float(dynr["t"][-1] - dynr["t"][0])
-                summary["meta"]["realtime_factor"] = round(sim_time / wall, 2)
-                summary["meta"]["loop_wall_time_s"] = round(wall, 3)
-            log(f"[{time.perf_counter() - t_start:5.1f} s] {case:6s} {'with' if ns else 'without'} "
-                f"null space: kinematic {summary[case]['kinematic']['max_position_error_m' + suffix]:.1e} m, "
-                f"FMU {summary[case]['dynamic']['max_position_error_m' + suffix]:.1e} m")
-    if figures:
-        kinr, dynr = runs[True]
-        figs.case_figures(model, case, kinr, dynr, out, prefix="fmu_")
-    summary["meta"]["wall_time_s"] = round(time.perf_counter() - t_start, 2)
-    write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n")
-    log(f"wrote {out / 'summary.json'} (real-time factor of the closed loop "
-        f"{summary['meta']['realtime_factor']:.1f})")
-    return {"max_position_error_m": summary[case]["dynamic"]["max_position_error_m"],
-            "realtime_factor": summary["meta"]["realtime_factor"], "out": str(out)}

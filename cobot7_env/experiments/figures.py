@@ -5,8 +5,9 @@ from pathlib import Path
 
 import numpy as np
 
-from . import kinematics as kin
-from .model import Model
+from ..model import kinematics as kin
+from ..model.params import Model
+from ..plants.pybullet import PyBulletSim
 
 JOINT_LABELS = [f"$q_{i}$" for i in range(1, 8)]
 XYZ = ["x", "y", "z"]
@@ -102,8 +103,6 @@ def arm_pictures(model: Model, case: str, kinematic: dict, out: Path, frames: in
     _save(fig, path3d)
 
     from PIL import Image
-
-    from .sim import PyBulletSim
 
     sim = PyBulletSim(model)
     try:

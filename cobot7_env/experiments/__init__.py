@@ -1,0 +1,2 @@
+"""Layer 6, experiments: the paper reproduced (``reproduce``, ``figures``) and the FMU
+co-simulation (``cosim``)."""
