@@ -5,6 +5,8 @@ Readable numpy, batched where useful. The controller's hot path uses the C core
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ..errors import SingularOrientationError
@@ -106,9 +108,13 @@ def rpy_from_rotation(R, strict: bool = True) -> np.ndarray:
     """eta_2 = [psi, theta, phi] of a rotation, theta in [-pi/2, pi/2], psi, phi in (-pi, pi].
 
     Raises SingularOrientationError at theta = +-pi/2 (gimbal lock: psi and phi are not
-    separately defined) unless ``strict`` is False, when phi = 0 is chosen there.
+    separately defined) unless ``strict`` is False, when phi = 0 is chosen there. One rotation
+    (3, 3) takes a scalar path (~10x faster, the environments call it every step); batches
+    (..., 3, 3) are vectorised. The C core's copy is ``c7_rpy_from_rotation`` (tests compare).
     """
     R = np.asarray(R, dtype=np.float64)
+    if R.shape == (3, 3):
+        return _rpy_one(R, strict)
     cth = np.hypot(R[..., 0, 0], R[..., 1, 0])
     theta = np.arctan2(-R[..., 2, 0], cth)
     singular = cth < PITCH_SINGULARITY_TOL
@@ -119,6 +125,25 @@ def rpy_from_rotation(R, strict: bool = True) -> np.ndarray:
     psi = np.where(singular, np.arctan2(-R[..., 0, 1], R[..., 1, 1]), np.arctan2(R[..., 1, 0], R[..., 0, 0]))
     phi = np.where(singular, 0.0, np.arctan2(R[..., 2, 1], R[..., 2, 2]))
     return np.stack([psi, theta, phi], axis=-1)
+
+
+def _rpy_one(R: np.ndarray, strict: bool) -> np.ndarray:
+    cth = math.hypot(R[0, 0], R[1, 0])
+    theta = math.atan2(-R[2, 0], cth)
+    if cth < PITCH_SINGULARITY_TOL:
+        if strict:
+            raise SingularOrientationError(
+                f"pitch theta = {math.degrees(abs(theta)):.6f} deg is at +-90 deg: the Z-Y-X "
+                "angles are singular there (eq. 8-9)")
+        return np.array([math.atan2(-R[0, 1], R[1, 1]), theta, 0.0])
+    return np.array([math.atan2(R[1, 0], R[0, 0]), theta, math.atan2(R[2, 1], R[2, 2])])
+
+
+def limit_margin(model: Model, q) -> np.ndarray:
+    """Distance to the nearer joint limit as a fraction of the range, per joint: 0 at a limit,
+    0.5 at mid-range, negative beyond. ``q`` (7,) or (N, 7); no input checks (hot path)."""
+    q = np.asarray(q, dtype=np.float64)
+    return np.minimum(q - model.q_min, model.q_max - q) / (model.q_max - model.q_min)
 
 
 def wrap_angle(x):

@@ -53,9 +53,7 @@ class Robot:
 
     def limit_margin(self, q) -> np.ndarray:
         """Normalised distance to the nearer limit per joint: 0 at a limit, 0.5 at mid-range."""
-        q = kin.check_q(q, batch=True)
-        rng = self.model.q_max - self.model.q_min
-        return np.minimum(q - self.model.q_min, self.model.q_max - q) / rng
+        return kin.limit_margin(self.model, kin.check_q(q, batch=True))
 
     # --- kinematics, eq. (1)-(10) --------------------------------------------------------------
     def fk(self, q) -> np.ndarray:

@@ -146,8 +146,8 @@ def z0_term(model: Model, q: np.ndarray, config: ClikConfig, T=None) -> np.ndarr
 
 def pose_error(eta_d: np.ndarray, eta: np.ndarray) -> np.ndarray:
     """eta_d - eta with the angle differences wrapped to (-pi, pi] (SPEC section 2)."""
-    e = eta_d - eta
-    e[3:] = np.pi - np.mod(np.pi - e[3:], 2 * np.pi)
+    e = np.subtract(eta_d, eta, dtype=np.float64)
+    e[3:] = kin.wrap_angle(e[3:])
     return e
 
 
