@@ -7,6 +7,7 @@ import time
 from pathlib import Path
 
 from ..atomic import write_text
+from ..errors import Cobot7ValueError
 from ..model.params import Model
 from ..motion.cases import CASES
 from ..plants.fmu import FmuPlant
@@ -26,7 +27,7 @@ def run_cosim(case: str, out_dir: str | os.PathLike | None = None,
     path and GUID and the real-time factor of the closed loop (simulated / wall time).
     """
     if case not in CASES:
-        raise ValueError(f"case: must be one of {CASES}, got {case!r}")
+        raise Cobot7ValueError(f"case: must be one of {CASES}, got {case!r}")
     out = Path(out_dir) if out_dir is not None else Path("results") / f"cosim_{case}"
     out.mkdir(parents=True, exist_ok=True)
     model = Model.default()

@@ -53,7 +53,7 @@ def case_figures(model: Model, case: str, kinematic: dict, dynamic: dict, out: P
     _panel(axes[0, 2], t, pos_err, XYZ, "(d) position error of E", "m")
     _panel(axes[1, 0], t, eta_d[:, 3:], RPY, "(e) desired orientation angles", "rad")
     _panel(axes[1, 1], t, ori_err, RPY, "(f) orientation angle error", "rad")
-    margin = np.minimum(kinematic["q"] - model.q_min, model.q_max - kinematic["q"]) / (model.q_max - model.q_min)
+    margin = kin.limit_margin(model, kinematic["q"])
     _panel(axes[1, 2], t, margin, JOINT_LABELS, "joint-limit margin (0 at a limit)", "-")
     fig.suptitle(f"Fig. 4 ({case}): inverse kinematics (CLIK, eq. 19) with joint-limit avoidance")
     path = out / f"{prefix}fig4_{case}_kinematic.png"

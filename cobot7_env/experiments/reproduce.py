@@ -17,7 +17,9 @@ import numpy as np
 from ..atomic import write_text
 from ..model import dynamics as dyn
 from ..model import kinematics as kin
+from ..errors import Cobot7ValueError
 from ..model.params import N_JOINTS, Model
+from ..model.spec import SPEC
 from ..motion import clik as ik
 from ..motion.cases import CASE_POINTS, CASES, paper_case, start_configuration
 from ..motion.control import KD_DEFAULT, KP_DEFAULT, ComputedTorqueController
@@ -47,7 +49,7 @@ def metrics(model: Model, t, Q, QD, eta_d, tau) -> dict:
     """The summary.json figures of one run."""
     eta = pose_of(model, Q)
     pos_err = np.linalg.norm(eta[:, :3] - eta_d[:, :3], axis=1)
-    margin = np.minimum(Q - model.q_min, model.q_max - Q) / (model.q_max - model.q_min)
+    margin = kin.limit_margin(model, Q)
     phi_final = ik.JointMidrange().value_and_gradient(model, Q[-1])[0]
     return {
         "max_position_error_m": float(pos_err.max()),
@@ -64,7 +66,7 @@ def metrics(model: Model, t, Q, QD, eta_d, tau) -> dict:
 def run_meta() -> dict:
     """The controller settings every summary.json records (from their defaults, not retyped)."""
     clik = ik.ClikConfig()
-    return {"dt_s": 1e-3, "clik_K": float(clik.K), "clik_alpha": float(clik.alpha),
+    return {"dt_s": SPEC.dt, "clik_K": float(clik.K), "clik_alpha": float(clik.alpha),
             "kp": KP_DEFAULT, "kd": KD_DEFAULT}
 
 
@@ -100,8 +102,8 @@ def run_dynamic(case: str, plant, null_space: bool = True, model: Model | None =
     """
     model = model or Model.default()
     kinematic = kinematic or run_kinematic(model, case, null_space)
-    if abs(plant.dt - 1e-3) > 1e-12:
-        raise ValueError(f"the reference is sampled at 1 ms; plant.dt = {plant.dt}")
+    if abs(plant.dt - SPEC.dt) > 1e-12:
+        raise Cobot7ValueError(f"plant.dt = {plant.dt} s: the reference is sampled at {SPEC.dt} s")
     t, q_d, qd_d, qdd_d = kinematic["t"], kinematic["q"], kinematic["qd"], kinematic["qdd"]
     n = len(t)
     ctl = ComputedTorqueController(model)
@@ -144,7 +146,7 @@ def null_space_experiment(model: Model) -> dict:
         m = metrics(model, r["t"], r["q"], r["qd"], r["eta_d"], r["tau"])
         out[f"min_limit_margin_{label}"] = m["min_limit_margin"]
         out[f"max_position_error_m_{label}"] = m["max_position_error_m"]
-    out["start_limit_margin"] = float(np.min(np.minimum(q0 - model.q_min, model.q_max - q0) / (model.q_max - model.q_min)))
+    out["start_limit_margin"] = float(np.min(kin.limit_margin(model, q0)))
     out["ratio"] = out["min_limit_margin_with"] / out["min_limit_margin_without"]
     return out
 

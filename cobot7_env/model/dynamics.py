@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..errors import Cobot7TypeError, Cobot7ValueError
 from .params import N_JOINTS, Model
 
 from ._core import _c7
@@ -47,7 +48,7 @@ _SHAPE = (_N,)
 def _params(model: Model) -> np.ndarray:
     """``model.c_params()`` (computed once per model object and cached there; Model is immutable)."""
     if not isinstance(model, Model):
-        raise TypeError(f"model: expected a cobot7_env.Model, got {type(model).__name__}")
+        raise Cobot7TypeError(f"model: expected a cobot7_env.Model, got {type(model).__name__}")
     return model.c_params()
 
 
@@ -56,9 +57,9 @@ def _vec(x, name: str) -> np.ndarray:
     try:
         a = np.ascontiguousarray(x, dtype=np.float64)
     except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name}: not a numeric array ({exc})") from None
+        raise Cobot7ValueError(f"{name}: not a numeric array ({exc})") from None
     if a.shape != _SHAPE:
-        raise ValueError(f"{name}: expected shape (7,), got {a.shape}")
+        raise Cobot7ValueError(f"{name}: expected shape (7,), got {a.shape}")
     return a
 
 
@@ -66,7 +67,7 @@ def _vec_ref(x, name: str) -> np.ndarray:
     """Like :func:`_vec` but also checks finiteness in numpy (for the reference functions)."""
     a = _vec(x, name)
     if not np.all(np.isfinite(a)):
-        raise ValueError(f"{name}: contains a non-finite value {a.tolist()}")
+        raise Cobot7ValueError(f"{name}: contains a non-finite value {a.tolist()}")
     return a
 
 
@@ -131,7 +132,7 @@ def rk4_step(model: Model, q, qd, tau, dt: float) -> tuple[np.ndarray, np.ndarra
     """
     dt = float(dt)
     if not dt > 0.0 or dt == float("inf"):
-        raise ValueError(f"dt: must be finite and > 0, got {dt}")
+        raise Cobot7ValueError(f"dt: must be finite and > 0, got {dt}")
     q_out, qd_out = np.empty(_N), np.empty(_N)
     _c7.rk4_step(_params(model), _vec(q, "q"), _vec(qd, "qd"), _vec(tau, "tau"), dt,
                  q_out, qd_out)

@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 
-from ..errors import SingularOrientationError
+from ..errors import Cobot7ValueError, SingularOrientationError
 from ._core import _c7
 from .params import N_JOINTS, Model
 
@@ -23,9 +23,9 @@ def check_q(q: np.ndarray, name: str = "q", batch: bool = False) -> np.ndarray:
     ok = arr.shape == (N_JOINTS,) or (batch and arr.ndim == 2 and arr.shape[1] == N_JOINTS)
     if not ok:
         want = f"({N_JOINTS},)" + (f" or (N, {N_JOINTS})" if batch else "")
-        raise ValueError(f"{name}: expected shape {want}, got {arr.shape}")
+        raise Cobot7ValueError(f"{name}: expected shape {want}, got {arr.shape}")
     if not np.isfinite(arr).all():
-        raise ValueError(f"{name}: contains NaN or inf: {arr.tolist()}")
+        raise Cobot7ValueError(f"{name}: contains NaN or inf: {arr.tolist()}")
     return arr
 
 

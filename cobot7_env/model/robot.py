@@ -9,6 +9,7 @@ import numpy as np
 
 from . import dynamics as dyn
 from . import kinematics as kin
+from ..errors import Cobot7TypeError
 from .params import Model
 
 
@@ -22,7 +23,7 @@ class Robot:
 
     def __init__(self, model: Model):
         if not isinstance(model, Model):
-            raise TypeError(f"model: expected a cobot7_env.Model, got {type(model).__name__}")
+            raise Cobot7TypeError(f"model: expected a cobot7_env.Model, got {type(model).__name__}")
         self.model = model
 
     @classmethod

@@ -3,20 +3,16 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..errors import Cobot7ValueError
 from ..model.params import Model
+from ..model.spec import SPEC
 from .clik import solve_ik
 from .trajectory import TOOL_DOWN, Arc, Line, Trajectory
 
-# SPEC section 4: points A, B (m) and the IK seeds (deg) of the start configurations.
-CASE_POINTS = {
-    "circle": (np.array([0.3335, -0.4781, 0.2654]), np.array([0.3205, -0.2131, 0.2855])),
-    "line": (np.array([0.3534, -0.4814, 0.2818]), np.array([0.2586, -0.3318, 0.2256])),
-}
-CASE_DURATION_S = {"circle": 5.0, "line": 3.0}
-SPEC_START_Q_DEG = {
-    "circle": np.array([-53.35, 138.77, -0.97, 261.15, 0.76, 122.38, -54.48]),
-    "line": np.array([-51.91, 138.21, -1.15, 256.55, 0.87, 118.33, -53.18]),
-}
+# SPEC section 4 (data/cobot7.toml [cases.*]): points A, B (m), durations (s), IK seeds (deg).
+CASE_POINTS = {name: (c.A, c.B) for name, c in SPEC.cases.items()}
+CASE_DURATION_S = {name: c.duration_s for name, c in SPEC.cases.items()}
+SPEC_START_Q_DEG = {name: c.start_seed_deg for name, c in SPEC.cases.items()}
 CASES = tuple(CASE_POINTS)
 
 
@@ -26,7 +22,7 @@ def paper_case(case: str, yaw_change: float = 0.0) -> Trajectory:
     ``yaw_change`` (rad) optionally turns psi over the path, to exercise the RPY interpolation.
     """
     if case not in CASE_POINTS:
-        raise ValueError(f"case must be one of {sorted(CASE_POINTS)}, got {case!r}")
+        raise Cobot7ValueError(f"case must be one of {sorted(CASE_POINTS)}, got {case!r}")
     A, B = CASE_POINTS[case]
     if case == "circle":
         C = (A + B) / 2

@@ -20,9 +20,10 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from ..errors import IKError, TrajectoryError
+from ..errors import Cobot7ValueError, IKError, TrajectoryError
 from ..model import kinematics as kin
 from ..model.params import N_JOINTS, Model
+from ..model.spec import SPEC
 
 from ..model._core import _c7
 
@@ -63,7 +64,7 @@ class ObstacleDistance:
         c = np.atleast_2d(np.asarray(self.centers, float))
         r = np.broadcast_to(np.asarray(self.radii, float), (len(c),)).copy()
         if c.shape[1] != 3 or not np.isfinite(c).all() or not (np.isfinite(r).all() and (r >= 0).all()):
-            raise ValueError("obstacles: centers must be finite (n, 3) m and radii finite >= 0 m")
+            raise Cobot7ValueError("obstacles: centers must be finite (n, 3) m and radii finite >= 0 m")
         object.__setattr__(self, "centers", c)
         object.__setattr__(self, "radii", r)
 
@@ -111,14 +112,14 @@ class ObstacleDistance:
 
 @dataclasses.dataclass
 class ClikConfig:
-    """Gains and options of eq. (19) (defaults: SPEC section 3)."""
+    """Gains and options of eq. (19) (defaults: SPEC section 3, data/cobot7.toml [clik])."""
 
-    K: float | np.ndarray = 100.0            # feedback gain, scalar or (6,) diagonal, 1/s
-    alpha: float = 20.0                      # null-space gain of eq. (15)
+    K: float | np.ndarray = SPEC.clik_K      # feedback gain, scalar or (6,) diagonal, 1/s
+    alpha: float = SPEC.clik_alpha           # null-space gain of eq. (15)
     objectives: Sequence[tuple[float, object]] = ((1.0, JointMidrange()),)
     W: np.ndarray | None = None              # (7, 7) SPD weighting of eq. (12); None = I
-    dls_threshold: float = 0.01              # manipulability below which damping starts
-    dls_lambda_max: float = 0.05             # damping at manipulability 0
+    dls_threshold: float = SPEC.dls_threshold    # manipulability below which damping starts
+    dls_lambda_max: float = SPEC.dls_lambda_max  # damping at manipulability 0
     null_space: bool = True                  # False: eq. (19) without the z0 term
 
     def __setattr__(self, name, value):
@@ -130,7 +131,7 @@ class ClikConfig:
         if self.W is not None:
             W = np.asarray(self.W, float)
             if W.shape != (7, 7) or not np.allclose(W, W.T) or np.linalg.eigvalsh(W)[0] <= 0:
-                raise ValueError("W must be a symmetric positive-definite (7, 7) matrix")
+                raise Cobot7ValueError("W must be a symmetric positive-definite (7, 7) matrix")
             self.W_inv = np.linalg.inv(W)
         else:
             self.W_inv = None
@@ -153,17 +154,21 @@ def pose_error(eta_d: np.ndarray, eta: np.ndarray) -> np.ndarray:
 
 def _fast_opts(model: Model, config: ClikConfig) -> np.ndarray | None:
     """The option vector of csrc/c7clik.h for (model, config), or None when the compiled path
-    does not apply (an objective other than JointMidrange, or no extension). Packed once and
-    cached on the config (any attribute assignment drops it; arrays mutated in place are not seen)."""
+    does not apply (an objective other than JointMidrange). Packed once and cached on the config
+    (any attribute assignment drops it; arrays mutated in place are not seen)."""
     cached = config.__dict__.get("_c_opts")
     if cached is not None and cached[0] is model:
         return cached[1]
-    try:
-        opts = _pack_opts(model, config)
-    except (TypeError, ValueError):  # e.g. a K or weights of the wrong shape: let the reference raise
-        opts = None
+    opts = _pack_opts(model, config)
     config.__dict__["_c_opts"] = (model, opts)
     return opts
+
+
+def _broadcast(value, shape: tuple[int, ...], name: str) -> np.ndarray:
+    try:
+        return np.broadcast_to(np.asarray(value, dtype=np.float64), shape)
+    except (TypeError, ValueError):
+        raise Cobot7ValueError(f"{name}: expected a number or shape {shape}, got {value!r}") from None
 
 
 def _pack_opts(model: Model, config: ClikConfig) -> np.ndarray | None:
@@ -171,10 +176,10 @@ def _pack_opts(model: Model, config: ClikConfig) -> np.ndarray | None:
     if all(type(obj) is JointMidrange for _, obj in config.objectives):
         c = np.zeros(N_JOINTS)
         for weight, obj in config.objectives:
-            cw = np.ones(N_JOINTS) if obj.weights is None else np.asarray(obj.weights, float)
-            c = c + weight * np.broadcast_to(cw, (N_JOINTS,))
+            cw = np.ones(N_JOINTS) if obj.weights is None else obj.weights
+            c = c + weight * _broadcast(cw, (N_JOINTS,), "JointMidrange.weights")
         opts = np.zeros(_c7.CLIK_NOPTS)
-        opts[_c7.CLIK_K:_c7.CLIK_K + 6] = np.broadcast_to(np.asarray(config.K, float), (6,))
+        opts[_c7.CLIK_K:_c7.CLIK_K + 6] = _broadcast(config.K, (6,), "ClikConfig.K")
         opts[_c7.CLIK_ALPHA] = config.alpha
         opts[_c7.CLIK_C:_c7.CLIK_C + N_JOINTS] = c
         opts[_c7.CLIK_QMIN:_c7.CLIK_QMIN + N_JOINTS] = model.q_min
@@ -190,6 +195,7 @@ def _pack_opts(model: Model, config: ClikConfig) -> np.ndarray | None:
 
 
 def _as_f64(x) -> np.ndarray:
+    """The buffers the compiled step reads: C-contiguous float64 (a no-op for such arrays)."""
     return np.ascontiguousarray(x, dtype=np.float64)
 
 
@@ -204,10 +210,7 @@ def clik_rate(model: Model, q: np.ndarray, eta_d: np.ndarray, eta_d_dot: np.ndar
     qdot = np.empty(N_JOINTS)
     params = model.c_params()
     try:
-        try:
-            lam2 = _c7.clik_rate(params, opts, q, eta_d, eta_d_dot, qdot)
-        except TypeError:  # not float64 C-contiguous buffers (e.g. lists): convert once
-            lam2 = _c7.clik_rate(params, opts, _as_f64(q), _as_f64(eta_d), _as_f64(eta_d_dot), qdot)
+        lam2 = _c7.clik_rate(params, opts, _as_f64(q), _as_f64(eta_d), _as_f64(eta_d_dot), qdot)
     except _c7.SingularOrientationError as exc:
         raise kin.SingularOrientationError(str(exc)) from None
     return qdot, lam2
@@ -253,11 +256,8 @@ def clik_rk4_step(model: Model, q: np.ndarray, eta_d: np.ndarray, eta_d_dot: np.
     q_next, qdot = np.empty(N_JOINTS), np.empty(N_JOINTS)
     params = model.c_params()
     try:
-        try:
-            lam2 = _c7.clik_rk4_step(params, opts, q, eta_d, eta_d_dot, dt, q_next, qdot)
-        except TypeError:
-            lam2 = _c7.clik_rk4_step(params, opts, _as_f64(q), _as_f64(eta_d), _as_f64(eta_d_dot),
-                                          float(dt), q_next, qdot)
+        lam2 = _c7.clik_rk4_step(params, opts, _as_f64(q), _as_f64(eta_d), _as_f64(eta_d_dot),
+                                 float(dt), q_next, qdot)
     except _c7.SingularOrientationError as exc:
         raise kin.SingularOrientationError(str(exc)) from None
     return q_next, qdot, lam2
@@ -286,7 +286,7 @@ def clik(model: Model, trajectory, q0, config: ClikConfig | None = None, dt: flo
     diverges, naming the time and the point.
     """
     if not (dt > 0 and math.isfinite(dt)):
-        raise ValueError(f"dt must be > 0 s, got {dt}")
+        raise Cobot7ValueError(f"dt must be > 0 s, got {dt}")
     config = config or ClikConfig()
     q = kin.check_q(q0, "q0").copy()
     check_workspace(model, trajectory)
@@ -360,7 +360,7 @@ def solve_ik(model: Model, position, eta2, q_seed, tol: float = 1e-12, max_iter:
     p = np.asarray(position, float)
     eta2 = np.asarray(eta2, float)
     if p.shape != (3,) or not np.isfinite(p).all() or eta2.shape != (3,) or not np.isfinite(eta2).all():
-        raise ValueError(f"target must be a finite position (3,) and eta_2 (3,), got {p}, {eta2}")
+        raise Cobot7ValueError(f"target must be a finite position (3,) and eta_2 (3,), got {p}, {eta2}")
     if abs(math.cos(eta2[1])) < kin.PITCH_SINGULARITY_TOL:
         raise kin.SingularOrientationError(f"target pitch {math.degrees(eta2[1]):.4f} deg is at +-90 deg")
     shoulder = np.array([0.0, 0.0, model.d[0]])

@@ -8,11 +8,13 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..errors import Cobot7ValueError
 from ..model import dynamics as dyn
 from ..model.params import N_JOINTS, Model
+from ..model.spec import SPEC
 
-KP_DEFAULT = 400.0  # SPEC section 3: critically damped at 20 rad/s
-KD_DEFAULT = 40.0
+KP_DEFAULT = SPEC.kp  # SPEC section 3: critically damped at 20 rad/s (data/cobot7.toml [control])
+KD_DEFAULT = SPEC.kd
 
 
 def computed_torque(model: Model, q, qd, q_d, qd_d, qdd_d, kp=KP_DEFAULT, kd=KD_DEFAULT) -> np.ndarray:
@@ -33,7 +35,7 @@ class ComputedTorqueController:
         self.kp = np.broadcast_to(np.asarray(kp, float), (N_JOINTS,)).copy()
         self.kd = np.broadcast_to(np.asarray(kd, float), (N_JOINTS,)).copy()
         if not (np.isfinite(self.kp).all() and np.isfinite(self.kd).all() and (self.kp >= 0).all() and (self.kd >= 0).all()):
-            raise ValueError(f"gains must be finite and >= 0, got kp={kp}, kd={kd}")
+            raise Cobot7ValueError(f"gains must be finite and >= 0, got kp={kp}, kd={kd}")
         self.saturate = saturate
         self.saturated = False
         self.goal = (np.zeros(N_JOINTS), np.zeros(N_JOINTS), np.zeros(N_JOINTS))

@@ -1,0 +1,124 @@
+"""The package's architecture as a test: imports go down the layers only, with no circle.
+
+Every ``import`` in ``cobot7_env`` (module level and inside functions alike) is read from the
+source with ``ast``; a module's layer is its folder. The order is the one the package docstring
+and the README give.
+"""
+from __future__ import annotations
+
+import ast
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+PACKAGE = ROOT / "cobot7_env"
+#: folder -> rank; a module may import its own folder or a lower rank. Rank 0: shared helpers.
+LAYERS = {"errors": 0, "atomic": 0, "_moved": 0, "_c7": 0, "model": 1, "motion": 2, "export": 3,
+          "plants": 4, "tasks": 5, "envs": 6, "experiments": 7, "cli": 8}
+#: third-party imports the math layers may use: "math never imports a simulator"
+PURE = {"model": {"numpy", "tomllib", "tomli"}, "motion": {"numpy"}}
+
+
+def module_name(path: Path) -> str:
+    parts = list(path.relative_to(ROOT).with_suffix("").parts)
+    if parts[-1] == "__init__":
+        parts.pop()
+    return ".".join(parts)
+
+
+def imports_of(path: Path) -> set[str]:
+    """Absolute names of what ``path`` imports (relative imports resolved)."""
+    name = module_name(path)
+    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    found = set()
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if isinstance(node, ast.Import):
+            found.update(alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package.split(".")
+                base = base[:len(base) - node.level + 1]
+                mod = ".".join(base + ([node.module] if node.module else []))
+            else:
+                mod = node.module
+            subs = {f"{mod}.{alias.name}" for alias in node.names}
+            submodules = subs & SUBMODULES
+            found.update(submodules)
+            if submodules != subs:  # names defined in mod itself
+                found.add(mod)
+    return found
+
+
+MODULES = {module_name(p): p for p in PACKAGE.rglob("*.py")}
+SUBMODULES = set(MODULES) | {"cobot7_env._c7"}  # the compiled core
+GRAPH = {m: {i for i in imports_of(p) if i in MODULES and i != m} for m, p in MODULES.items()}
+
+
+def layer(module: str) -> str | None:
+    parts = module.split(".")
+    return parts[1] if len(parts) > 1 else None  # None: the package's __init__ (public face)
+
+
+def test_every_folder_has_a_layer():
+    folders = {layer(m) for m in MODULES} - {None}
+    assert folders <= set(LAYERS), f"modules outside the known layers: {folders - set(LAYERS)}"
+
+
+@pytest.mark.parametrize("module", sorted(m for m in MODULES if layer(m) is not None))
+def test_imports_go_down_the_layers(module):
+    mine = layer(module)
+    for target in GRAPH[module]:
+        theirs = layer(target)
+        if theirs is None or theirs == mine:
+            continue
+        assert LAYERS[theirs] < LAYERS[mine], f"{module} ({mine}) imports {target} ({theirs}): upward"
+
+
+@pytest.mark.parametrize("module", sorted(m for m in MODULES if layer(m) in PURE))
+def test_math_never_imports_a_simulator(module):
+    third_party = {i.split(".")[0] for i in imports_of(MODULES[module])} - {"cobot7_env"}
+    stdlib = set(sys.stdlib_module_names) | {"__future__"}
+    extra = third_party - stdlib - PURE[layer(module)]
+    assert not extra, f"{module} imports {extra}"
+
+
+def test_nothing_inside_imports_the_public_face():
+    """``cobot7_env/__init__.py`` imports every layer; a module importing names from it would
+    close a circle through it."""
+    for module, path in MODULES.items():
+        if layer(module) is not None:
+            assert "cobot7_env" not in imports_of(path), f"{module} imports from cobot7_env itself"
+
+
+def test_no_circles():
+    state: dict[str, int] = {}
+
+    def visit(m: str, path: list[str]) -> None:
+        state[m] = 1
+        for t in sorted(GRAPH[m]):
+            if state.get(t) == 1:
+                pytest.fail("import circle: " + " -> ".join(path[path.index(t):] + [t]))
+            if t not in state:
+                visit(t, path + [t])
+        state[m] = 2
+
+    for m in sorted(MODULES):
+        if m not in state:
+            visit(m, [m])
+
+
+def test_the_library_never_imports_the_agents():
+    for module, path in MODULES.items():
+        bad = {i for i in imports_of(path) if i.split(".")[0] in ("agents", "cobot7_agents")}
+        assert not bad, f"{module} imports {bad}"
+
+
+def test_the_wheel_lists_every_package():
+    """pyproject lists the packages explicitly (for the agents' package-dir mapping): none missed."""
+    from cobot7_env.model import tomllib
+
+    listed = set(tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"])
+    found = {module_name(p.parent / "__init__.py") for p in PACKAGE.rglob("__init__.py")}
+    assert found | {"cobot7_agents"} == listed
