@@ -36,10 +36,14 @@ class _Alias(importlib.abc.Loader):
         self.target = target
 
     def create_module(self, spec):
-        return importlib.import_module(self.target)
+        module = importlib.import_module(self.target)
+        self._spec = module.__spec__
+        return module
 
     def exec_module(self, module) -> None:
-        pass  # the target module is already executed
+        # The target is already executed; the import machinery has just set its __spec__ to the
+        # alias's: give it back its own (reload, pickling and multiprocessing read it).
+        module.__spec__ = self._spec
 
 
 class MovedModuleFinder(importlib.abc.MetaPathFinder):

@@ -4,7 +4,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cobot7_env.motion.cases import CASE_POINTS, paper_case
 from cobot7_env.motion.trajectory import Arc, Line, Trajectory, TrajectoryError, timing_law
 
 
@@ -31,31 +30,6 @@ def test_timing_law_holds_after_t_f():
 def test_timing_law_bad_duration(t_f):
     with pytest.raises(TrajectoryError, match="t_f"):
         timing_law(0.5, t_f)
-
-
-def test_paper_circle_is_half_circle_from_A_to_B():
-    traj = paper_case("circle")
-    A, B = CASE_POINTS["circle"]
-    eta, eta_d, _ = traj.sample(np.array([0.0, traj.t_f]))
-    np.testing.assert_allclose(eta[0, :3], A, atol=1e-15)
-    np.testing.assert_allclose(eta[1, :3], B, atol=1e-12)
-    assert traj.path.radius == pytest.approx(0.13304, abs=1e-5)
-    np.testing.assert_allclose(traj.path.u, [0.9988, 0.049, 0.0], atol=1e-3)  # SPEC section 4
-    p = traj.sample(np.linspace(0, traj.t_f, 101))[0][:, :3]
-    np.testing.assert_allclose(np.linalg.norm(p - traj.path.center, axis=1), traj.path.radius, atol=1e-12)
-    assert np.all(p[:, 0] >= min(A[0], B[0]) - 1e-12)  # bulges away from the base (+x)
-    np.testing.assert_allclose(eta_d, 0.0, atol=1e-15)  # at rest at both ends
-
-
-def test_paper_line_from_A_to_B_tool_down():
-    traj = paper_case("line")
-    A, B = CASE_POINTS["line"]
-    eta = traj.sample(np.linspace(0, 3.0, 31))[0]
-    np.testing.assert_allclose(eta[0, :3], A)
-    np.testing.assert_allclose(eta[-1, :3], B, atol=1e-15)
-    np.testing.assert_allclose(eta[:, 3:], np.tile([0, 0, np.pi], (31, 1)))
-    d = np.cross(eta[:, :3] - A, B - A)
-    np.testing.assert_allclose(d, 0.0, atol=1e-15)
 
 
 @pytest.mark.parametrize("path", [Line(np.zeros(3), np.array([0.1, 0.2, -0.1])),

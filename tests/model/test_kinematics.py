@@ -9,7 +9,7 @@ from cobot7_env.model.robot import Robot
 from cobot7_env.motion.cases import CASE_POINTS, SPEC_START_Q_DEG
 from cobot7_env.motion.trajectory import TOOL_DOWN
 
-from .conftest import random_q
+from ..conftest import random_q
 
 Q100 = 100
 

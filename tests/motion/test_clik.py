@@ -10,7 +10,7 @@ from cobot7_env.experiments.reproduce import null_space_experiment, obstacle_exp
 from cobot7_env.motion.cases import CASE_POINTS, start_configuration
 from cobot7_env.motion.trajectory import TOOL_DOWN, Line, Trajectory, TrajectoryError
 
-from .conftest import random_q
+from ..conftest import random_q
 
 
 @pytest.fixture(scope="module", params=["circle", "line"])

@@ -10,7 +10,7 @@ from cobot7_env.plants.ideal import IdealPlant
 from cobot7_env.plants.pybullet import PyBulletPlant
 from cobot7_env.experiments.reproduce import run_dynamic, run_kinematic
 
-from .conftest import random_q
+from ..conftest import random_q
 
 
 def test_computed_torque_is_eq25(model):
