@@ -45,12 +45,8 @@ def reference_samples(traj, n: int):
 
 
 def rk4_step_ref(model, q, E, V, cfg):
-    """The same step from the numpy reference rate."""
-    k1, lam = ik.clik_rate_ref(model, q, E[0], V[0], cfg)
-    k2 = ik.clik_rate_ref(model, q + 0.5 * DT * k1, E[1], V[1], cfg)[0]
-    k3 = ik.clik_rate_ref(model, q + 0.5 * DT * k2, E[1], V[1], cfg)[0]
-    k4 = ik.clik_rate_ref(model, q + DT * k3, E[2], V[2], cfg)[0]
-    return q + DT / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4), k1, lam
+    """The numpy reference tick (ik.clik_rk4_step_ref)."""
+    return ik.clik_rk4_step_ref(model, q, E, V, cfg, DT)
 
 
 def run_ticks(model, cfg, step, E, V, q0, ticks: int):

@@ -139,12 +139,6 @@ def test_obstacle_config_keeps_the_python_path(model):
 
 # --- the RK4 step ------------------------------------------------------------------------------
 
-def _rk4_ref(model, q, E, V, config, dt):
-    k1, lam = ik.clik_rate_ref(model, q, E[0], V[0], config)
-    k2 = ik.clik_rate_ref(model, q + 0.5 * dt * k1, E[1], V[1], config)[0]
-    k3 = ik.clik_rate_ref(model, q + 0.5 * dt * k2, E[1], V[1], config)[0]
-    k4 = ik.clik_rate_ref(model, q + dt * k3, E[2], V[2], config)[0]
-    return q + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4), k1, lam
 
 
 @pytest.mark.parametrize("name", ["default", "W_full_alpha", "two_midrange"])
@@ -158,7 +152,7 @@ def test_c_rk4_step_matches_python_rk4(model, name):
         refs = [_random_reference(rng, model, q) for _ in range(3)]
         E = np.array([r[0] for r in refs])
         V = np.array([r[1] for r in refs])
-        q_r, k1_r, lam_r = _rk4_ref(model, q, E, V, config, dt)
+        q_r, k1_r, lam_r = ik.clik_rk4_step_ref(model, q, E, V, config, dt)
         kappa = _kappa(model, q, config, lam_r)
         if kappa > 1e4:
             continue  # the rate test covers the ill-conditioned ones

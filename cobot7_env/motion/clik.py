@@ -237,6 +237,19 @@ def clik_rate_ref(model: Model, q: np.ndarray, eta_d: np.ndarray, eta_d_dot: np.
     return z0 + JWi.T @ np.linalg.solve(A, v - JA @ z0), lam2
 
 
+def clik_rk4_step_ref(model: Model, q: np.ndarray, eta_d: np.ndarray, eta_d_dot: np.ndarray,
+                      config: ClikConfig, dt: float) -> tuple[np.ndarray, np.ndarray, float]:
+    """:func:`clik_rk4_step` in numpy: classical RK4 stages of :func:`clik_rate_ref` (the
+    specification the compiled step is tested against)."""
+    q = np.asarray(q, dtype=np.float64)
+    E, V = np.asarray(eta_d, dtype=np.float64), np.asarray(eta_d_dot, dtype=np.float64)
+    k1, lam2 = clik_rate_ref(model, q, E[0], V[0], config)
+    k2 = clik_rate_ref(model, q + 0.5 * dt * k1, E[1], V[1], config)[0]
+    k3 = clik_rate_ref(model, q + 0.5 * dt * k2, E[1], V[1], config)[0]
+    k4 = clik_rate_ref(model, q + dt * k3, E[2], V[2], config)[0]
+    return q + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4), k1, lam2
+
+
 def clik_rk4_step(model: Model, q: np.ndarray, eta_d: np.ndarray, eta_d_dot: np.ndarray,
                   config: ClikConfig, dt: float) -> tuple[np.ndarray, np.ndarray, float]:
     """One classical RK4 step of eq. (19) of length ``dt`` from ``q`` (one controller tick).
@@ -247,12 +260,7 @@ def clik_rk4_step(model: Model, q: np.ndarray, eta_d: np.ndarray, eta_d_dot: np.
     """
     opts = _fast_opts(model, config)
     if opts is None:
-        E, V = np.asarray(eta_d, float), np.asarray(eta_d_dot, float)
-        k1, lam2 = clik_rate_ref(model, q, E[0], V[0], config)
-        k2 = clik_rate_ref(model, q + 0.5 * dt * k1, E[1], V[1], config)[0]
-        k3 = clik_rate_ref(model, q + 0.5 * dt * k2, E[1], V[1], config)[0]
-        k4 = clik_rate_ref(model, q + dt * k3, E[2], V[2], config)[0]
-        return q + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4), k1, lam2
+        return clik_rk4_step_ref(model, q, eta_d, eta_d_dot, config, dt)
     q_next, qdot = np.empty(N_JOINTS), np.empty(N_JOINTS)
     params = model.c_params()
     try:
