@@ -23,6 +23,11 @@
 
 #include "c7clik.h"
 #include "c7dyn.h"
+#include "c7geom.h"
+
+/* The tolerance's literal in messages (PyErr_Format has no %g), so it is typed only in c7geom.h. */
+#define XSTR_(x) #x
+#define XSTR(x) XSTR_(x)
 
 /* _c7.SingularOrientationError, created at module init (read-only afterwards). */
 static PyObject *SingularOrientationError = NULL;
@@ -117,8 +122,8 @@ static int check_rc(const char *fname, int rc)
                      "(Cholesky failed)", fname);
     } else if (rc == C7_ERR_SINGULAR_PITCH) {
         PyErr_Format(SingularOrientationError, "%s(): the end-effector pitch theta is at +-90 deg "
-                     "(|cos theta| < 1e-6): the Z-Y-X angles are singular there and Q(eta_2) of "
-                     "eq. (8) is not invertible (eq. 9)", fname);
+                     "(|cos theta| < " XSTR(C7_PITCH_SINGULARITY_TOL) "): the Z-Y-X angles are "
+                     "singular there and Q(eta_2) of eq. (8) is not invertible (eq. 9)", fname);
     } else if (rc == C7_ERR_SOLVE) {
         PyErr_Format(PyExc_RuntimeError, "%s(): the CLIK matrix J W^-1 J^T (+ lambda^2 I) is not "
                      "positive definite (Cholesky failed)", fname);
@@ -129,6 +134,23 @@ static int check_rc(const char *fname, int rc)
         PyErr_Format(PyExc_RuntimeError, "%s(): c7dyn error code %d", fname, rc);
     }
     return -1;
+}
+
+/* *x = float(obj), which must be finite; on failure set TypeError / ValueError, return -1. */
+static int parse_finite(const char *fname, const char *name, PyObject *obj, double *x)
+{
+    *x = PyFloat_AsDouble(obj);
+    if (*x == -1.0 && PyErr_Occurred()) {
+        PyErr_Clear();
+        PyErr_Format(PyExc_TypeError, "%s(): %s must be a float, got %.100s", fname, name,
+                     Py_TYPE(obj)->tp_name);
+        return -1;
+    }
+    if (!isfinite(*x)) {
+        PyErr_Format(PyExc_ValueError, "%s(): %s is not finite (%R)", fname, name, obj);
+        return -1;
+    }
+    return 0;
 }
 
 #define P(i) ((const double *)views[i].buf)
@@ -258,15 +280,7 @@ static PyObject *py_rk4_step(PyObject *self, PyObject *const *args, Py_ssize_t n
         PyErr_Format(PyExc_TypeError, "rk4_step() takes exactly 7 arguments (%zd given)", nargs);
         return NULL;
     }
-    dt = PyFloat_AsDouble(args[4]);
-    if (dt == -1.0 && PyErr_Occurred()) {
-        PyErr_Clear();
-        PyErr_Format(PyExc_TypeError, "rk4_step(): dt must be a float, got %.100s",
-                     Py_TYPE(args[4])->tp_name);
-        return NULL;
-    }
-    if (!isfinite(dt)) {
-        PyErr_Format(PyExc_ValueError, "rk4_step(): dt is not finite (%R)", args[4]);
+    if (parse_finite("rk4_step", "dt", args[4], &dt) < 0) {
         return NULL;
     }
     if (acquire("rk4_step", args, 4, spec, 4, views) < 0) {
@@ -324,7 +338,7 @@ static PyObject *py_potential_energy(PyObject *self, PyObject *const *args, Py_s
 }
 
 /* eta_d / eta_d_dot are references, passed through unchecked (NaN propagates to qdot, as in
- * ik.clik_rate_ref); opts is packed by ik.py. */
+ * clik.clik_rate_ref); opts is packed by motion/clik.py. */
 PyDoc_STRVAR(clik_rate_doc, "clik_rate(params, opts, q, eta_d, eta_d_dot, qdot_out) -> lam2\n\nqdot_out (7): the CLIK rate of eq. (19) (csrc/c7clik.h); returns the DLS damping lambda^2 used.\nSingularOrientationError (ValueError) at pitch +-90 deg.");
 static PyObject *py_clik_rate(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
@@ -364,15 +378,7 @@ static PyObject *py_clik_rk4_step(PyObject *self, PyObject *const *args, Py_ssiz
                      nargs);
         return NULL;
     }
-    dt = PyFloat_AsDouble(args[5]);
-    if (dt == -1.0 && PyErr_Occurred()) {
-        PyErr_Clear();
-        PyErr_Format(PyExc_TypeError, "clik_rk4_step(): dt must be a float, got %.100s",
-                     Py_TYPE(args[5])->tp_name);
-        return NULL;
-    }
-    if (!isfinite(dt)) {
-        PyErr_Format(PyExc_ValueError, "clik_rk4_step(): dt is not finite (%R)", args[5]);
+    if (parse_finite("clik_rk4_step", "dt", args[5], &dt) < 0) {
         return NULL;
     }
     if (acquire("clik_rk4_step", args, 5, spec, 5, views) < 0) {
@@ -388,6 +394,74 @@ static PyObject *py_clik_rk4_step(PyObject *self, PyObject *const *args, Py_ssiz
         return NULL;
     }
     return PyFloat_FromDouble(lam2);
+}
+
+/* The shared formulas of c7geom.h and c7_merge_payload, exposed so that tests/model/test_core.py
+ * can compare every C copy with its Python home (the extension itself does not need them). */
+PyDoc_STRVAR(rpy_from_rotation_doc, "rpy_from_rotation(R, out) -> singular\n\nout (3): eta_2 = [psi, theta, phi] of the rotation R (3x3, row-major) (csrc/c7geom.h);\nreturns True at the singular pitch, where phi = 0 (kinematics.rpy_from_rotation(strict=False)).");
+static PyObject *py_rpy_from_rotation(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    static const argspec spec[] = {{"R", 9, ARG_IN}, {"out", 3, ARG_OUT}};
+    Py_buffer views[2];
+    int singular;
+    (void)self;
+    if (acquire("rpy_from_rotation", args, nargs, spec, 2, views) < 0) {
+        return NULL;
+    }
+    singular = c7_rpy_from_rotation(P(0), 3, W(1));
+    release_all(views, 2);
+    return PyBool_FromLong(singular);
+}
+
+PyDoc_STRVAR(wrap_angle_doc, "wrap_angle(x) -> float\n\nx wrapped to (-pi, pi] (csrc/c7geom.h; kinematics.wrap_angle).");
+static PyObject *py_wrap_angle(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    double x;
+    (void)self;
+    if (nargs != 1) {
+        PyErr_Format(PyExc_TypeError, "wrap_angle() takes exactly 1 argument (%zd given)", nargs);
+        return NULL;
+    }
+    x = PyFloat_AsDouble(args[0]);  /* non-finite x is allowed: NaN propagates, as in numpy */
+    if (x == -1.0 && PyErr_Occurred()) {
+        return NULL;
+    }
+    return PyFloat_FromDouble(c7_wrap_angle(x));
+}
+
+PyDoc_STRVAR(merge_payload_doc, "merge_payload(params, payload_mass, payload_offset, out) -> out\n\nout (C7_NPARAMS): params with a point mass payload_mass (kg) at payload_offset (3, m, frame 7)\nmerged into link 7 (c7_merge_payload; Model.body_inertials). out may be params.");
+static PyObject *py_merge_payload(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    static const argspec spec[] = {{"params", C7_NPARAMS, ARG_PARAMS}};
+    static const argspec ospec[] = {{"payload_offset", 3, ARG_IN},
+                                    {"out", C7_NPARAMS, ARG_OUT}};
+    Py_buffer views[3];
+    double mass;
+    int rc;
+    (void)self;
+    if (nargs != 4) {
+        PyErr_Format(PyExc_TypeError, "merge_payload() takes exactly 4 arguments (%zd given)",
+                     nargs);
+        return NULL;
+    }
+    if (parse_finite("merge_payload", "payload_mass", args[1], &mass) < 0) {
+        return NULL;
+    }
+    if (acquire("merge_payload", args, 1, spec, 1, views) < 0) {
+        return NULL;
+    }
+    if (acquire("merge_payload", args + 2, 2, ospec, 2, views + 1) < 0) {
+        release_all(views, 1);
+        return NULL;
+    }
+    memmove(W(2), P(0), C7_NPARAMS * sizeof(double));
+    rc = c7_merge_payload(W(2), mass, P(1));
+    release_all(views, 3);
+    if (check_rc("merge_payload", rc) < 0) {
+        return NULL;
+    }
+    Py_INCREF(args[3]);
+    return args[3];
 }
 
 #define METHOD(name) {#name, (PyCFunction)(void (*)(void))py_##name, METH_FASTCALL, name##_doc}
@@ -406,6 +480,9 @@ static PyMethodDef c7_methods[] = {
     METHOD(potential_energy),
     METHOD(clik_rate),
     METHOD(clik_rk4_step),
+    METHOD(rpy_from_rotation),
+    METHOD(wrap_angle),
+    METHOD(merge_payload),
     {NULL, NULL, 0, NULL}};
 
 PyDoc_STRVAR(module_doc,
@@ -417,7 +494,7 @@ static struct PyModuleDef c7_module = {PyModuleDef_HEAD_INIT, "_c7", module_doc,
 
 PyMODINIT_FUNC PyInit__c7(void)
 {
-    PyObject *m = PyModule_Create(&c7_module);
+    PyObject *tol, *m = PyModule_Create(&c7_module);
     if (m == NULL) {
         return NULL;
     }
@@ -425,7 +502,7 @@ PyMODINIT_FUNC PyInit__c7(void)
         SingularOrientationError = PyErr_NewExceptionWithDoc(
             "cobot7_env._c7.SingularOrientationError",
             "The end-effector pitch is at +-90 deg, where the Z-Y-X angles are singular "
-            "(ik.py re-raises it as kinematics.SingularOrientationError).",
+            "(motion/clik.py re-raises it as cobot7_env.errors.SingularOrientationError).",
             PyExc_ValueError, NULL);
         if (SingularOrientationError == NULL) {
             Py_DECREF(m);
@@ -438,6 +515,13 @@ PyMODINIT_FUNC PyInit__c7(void)
         Py_DECREF(m);
         return NULL;
     }
+    tol = PyFloat_FromDouble(C7_PITCH_SINGULARITY_TOL);
+    if (tol == NULL || PyModule_AddObjectRef(m, "PITCH_SINGULARITY_TOL", tol) < 0) {
+        Py_XDECREF(tol);
+        Py_DECREF(m);
+        return NULL;
+    }
+    Py_DECREF(tol);
     if (PyModule_AddIntConstant(m, "NJ", C7_NJ) < 0 ||
         PyModule_AddIntConstant(m, "NPARAMS", C7_NPARAMS) < 0 ||
         PyModule_AddIntConstant(m, "P_D", C7_P_D) < 0 ||

@@ -1,37 +1,17 @@
 /*
  * c7clik.c - closed-loop inverse kinematics of the cobot7 arm (see c7clik.h).
  *
- * Plain C99, libc/libm only, no globals, reentrant. Mirrors cobot7_env/ik.py:clik_rate_ref step
- * by step (same formulas, same order of floating-point operations where numpy's is known), so
- * the two agree to rounding; tests/test_clik_fast.py checks it.
+ * Plain C99, libc/libm only, no globals, reentrant. Mirrors clik_rate_ref of
+ * cobot7_env/motion/clik.py step by step (same formulas, same order of floating-point operations
+ * where numpy's is known), so the two agree to rounding; tests/test_clik_fast.py checks it.
  */
 #include "c7clik.h"
+#include "c7geom.h"
 
 #include <math.h>
 #include <string.h>
 
 #define NJ C7_NJ
-#define C7_PI 3.141592653589793
-
-/* numpy's float remainder (np.mod, npy_divmod): the result has the sign of b. */
-static double np_mod(double a, double b)
-{
-    double m = fmod(a, b);
-    if (m != 0.0) {
-        if ((b < 0.0) != (m < 0.0)) {
-            m += b;
-        }
-    } else {
-        m = copysign(0.0, b);
-    }
-    return m;
-}
-
-/* Wrap to (-pi, pi] exactly as kinematics.wrap_angle / ik.pose_error do. */
-static double wrap_angle(double x)
-{
-    return C7_PI - np_mod(C7_PI - x, 2.0 * C7_PI);
-}
 
 /* det of a 6x6 matrix by LU with partial pivoting (what numpy.linalg.det does). */
 static double det6(const double *A_in)
@@ -109,43 +89,27 @@ static int chol_solve6(const double *A, const double *b, double *x)
     return C7_OK;
 }
 
-int c7_clik_rate(const double *p, const double *q, const double *eta_d, const double *eta_d_dot,
-                 const double *opts, double *qdot, double *lam2_out)
+/* JA = [J_T; Q^-1(eta_2) J_R], the analytic Jacobian of eq. (10), and eta = [p_E; eta_2] from
+ * the pose T (4x4) and the geometric Jacobian J (6x7). */
+static int analytic_jacobian(const double *T, const double *J, double *JA, double *eta)
 {
-    double T[16], J[6 * NJ], JA[6 * NJ], JWi[6 * NJ], A[36], G[36];
-    double eta[6], v[6], z0[NJ], r[6], y[6];
-    double cth, theta, psi, phi, cos_t, cps, sps, tth, Qi[9], w, lam2 = 0.0;
-    const double *K = opts + C7_CLIK_K, *Wi = opts + C7_CLIK_WINV;
-    const int has_w = opts[C7_CLIK_HAS_W] != 0.0;
-    int i, j, k, rc;
-
-    if (!p || !q || !eta_d || !eta_d_dot || !opts || !qdot) {
-        return C7_ERR_NULL;
-    }
-    if ((rc = c7_fk(p, q, T)) != C7_OK || (rc = c7_jacobian(p, q, J)) != C7_OK) {
-        return rc;
-    }
-
-    /* eta_2 = rpy_from_rotation(R) (kinematics.py), then Q^-1(eta_2) of eq. (9). */
-    cth = hypot(T[0], T[4]);
-    if (cth < C7_PITCH_SINGULARITY_TOL) {
+    double cos_t, cps, sps, tth, Qi[9];
+    int i, j;
+    /* eta_2 = kinematics.rpy_from_rotation(R) (strict), then Q^-1(eta_2) of eq. (9). */
+    if (c7_rpy_from_rotation(T, 4, eta + 3)) {
         return C7_ERR_SINGULAR_PITCH;
     }
-    theta = atan2(-T[8], cth);
-    psi = atan2(T[4], T[0]);
-    phi = atan2(T[9], T[10]);
-    cos_t = cos(theta);
+    eta[0] = T[3]; eta[1] = T[7]; eta[2] = T[11];
+    cos_t = cos(eta[4]);
     if (fabs(cos_t) < C7_PITCH_SINGULARITY_TOL) {
         return C7_ERR_SINGULAR_PITCH;
     }
-    cps = cos(psi);
-    sps = sin(psi);
-    tth = tan(theta);
+    cps = cos(eta[3]);
+    sps = sin(eta[3]);
+    tth = tan(eta[4]);
     Qi[0] = cps * tth; Qi[1] = sps * tth; Qi[2] = 1.0;
     Qi[3] = -sps;      Qi[4] = cps;       Qi[5] = 0.0;
     Qi[6] = cps / cos_t; Qi[7] = sps / cos_t; Qi[8] = 0.0;
-
-    /* Analytic Jacobian, eq. (10): JA = [J_T; Q^-1 J_R]. */
     memcpy(JA, J, 3 * NJ * sizeof(double));
     for (i = 0; i < 3; ++i) {
         for (j = 0; j < NJ; ++j) {
@@ -153,19 +117,27 @@ int c7_clik_rate(const double *p, const double *q, const double *eta_d, const do
                                    Qi[3 * i + 2] * J[NJ * 5 + j];
         }
     }
+    return C7_OK;
+}
 
-    /* v = eta_d_dot + K (eta_d - eta), angles wrapped. */
-    eta[0] = T[3]; eta[1] = T[7]; eta[2] = T[11];
-    eta[3] = psi; eta[4] = theta; eta[5] = phi;
+/* v = eta_d_dot + K (eta_d - eta), the angle components of the error wrapped to (-pi, pi]. */
+static void task_rate(const double *eta, const double *eta_d, const double *eta_d_dot,
+                      const double *K, double *v)
+{
+    int i;
     for (i = 0; i < 6; ++i) {
         double e = eta_d[i] - eta[i];
         if (i >= 3) {
-            e = wrap_angle(e);
+            e = c7_wrap_angle(e);
         }
         v[i] = eta_d_dot[i] + K[i] * e;
     }
+}
 
-    /* z0 = alpha * grad phi (eq. 15-16), or 0. */
+/* z0 = alpha * grad phi of the joint mid-range objective (eq. 15-16), or 0 when it is off. */
+static void null_space_rate(const double *opts, const double *q, double *z0)
+{
+    int j;
     if (opts[C7_CLIK_NULL] != 0.0 && opts[C7_CLIK_ALPHA] != 0.0) {
         const double *c = opts + C7_CLIK_C, *qmin = opts + C7_CLIK_QMIN, *qmax = opts + C7_CLIK_QMAX;
         for (j = 0; j < NJ; ++j) {
@@ -178,8 +150,16 @@ int c7_clik_rate(const double *p, const double *q, const double *eta_d, const do
             z0[j] = 0.0;
         }
     }
+}
 
-    /* JWi = J W^-1; A = JWi J^T; w from det(J J^T). */
+/* JWi = JA W^-1 (JA when W = I) and A = JWi JA^T, damped as in eq. (12): returns lambda^2
+ * (0 when the manipulability w = sqrt(det(JA JA^T)) is at least w0). */
+static double damped_system(const double *JA, const double *opts, double *JWi, double *A)
+{
+    const double *Wi = opts + C7_CLIK_WINV;
+    const int has_w = opts[C7_CLIK_HAS_W] != 0.0;
+    double G[36], w, lam2 = 0.0;
+    int i, j, k;
     if (has_w) {
         for (i = 0; i < 6; ++i) {
             for (j = 0; j < NJ; ++j) {
@@ -191,7 +171,7 @@ int c7_clik_rate(const double *p, const double *q, const double *eta_d, const do
             }
         }
     } else {
-        memcpy(JWi, JA, sizeof JWi);
+        memcpy(JWi, JA, 6 * NJ * sizeof(double));
     }
     for (i = 0; i < 6; ++i) {
         for (j = 0; j < 6; ++j) {
@@ -213,8 +193,15 @@ int c7_clik_rate(const double *p, const double *q, const double *eta_d, const do
             A[6 * i + i] += lam2;
         }
     }
+    return lam2;
+}
 
-    /* qdot = z0 + JWi^T A^-1 (v - J z0). */
+/* qdot = z0 + JWi^T A^-1 (v - JA z0), the last line of eq. (19). */
+static int projected_rate(const double *JA, const double *JWi, const double *A, const double *v,
+                          const double *z0, double *qdot)
+{
+    double r[6], y[6];
+    int i, j, k, rc;
     for (i = 0; i < 6; ++i) {
         double s = 0.0;
         for (k = 0; k < NJ; ++k) {
@@ -231,6 +218,28 @@ int c7_clik_rate(const double *p, const double *q, const double *eta_d, const do
             s += JWi[NJ * i + j] * y[i];
         }
         qdot[j] = z0[j] + s;
+    }
+    return C7_OK;
+}
+
+int c7_clik_rate(const double *p, const double *q, const double *eta_d, const double *eta_d_dot,
+                 const double *opts, double *qdot, double *lam2_out)
+{
+    double T[16], J[6 * NJ], JA[6 * NJ], JWi[6 * NJ], A[36], eta[6], v[6], z0[NJ], lam2;
+    int rc;
+
+    if (!p || !q || !eta_d || !eta_d_dot || !opts || !qdot) {
+        return C7_ERR_NULL;
+    }
+    if ((rc = c7_fk(p, q, T)) != C7_OK || (rc = c7_jacobian(p, q, J)) != C7_OK ||
+        (rc = analytic_jacobian(T, J, JA, eta)) != C7_OK) {
+        return rc;
+    }
+    task_rate(eta, eta_d, eta_d_dot, opts + C7_CLIK_K, v);
+    null_space_rate(opts, q, z0);
+    lam2 = damped_system(JA, opts, JWi, A);
+    if ((rc = projected_rate(JA, JWi, A, v, z0, qdot)) != C7_OK) {
+        return rc;
     }
     if (lam2_out) {
         *lam2_out = lam2;

@@ -1,8 +1,8 @@
 /*
  * c7clik.h - closed-loop inverse kinematics (CLIK) of the cobot7 arm, the paper's eq. (10)-(19).
  *
- * Plain C99, libc/libm only, no globals, reentrant. The compiled twin of
- * cobot7_env/ik.py:clik_rate_ref (read that for the equations); it follows the same sequence of
+ * Plain C99, libc/libm only, no globals, reentrant. The compiled twin of clik_rate_ref in
+ * cobot7_env/motion/clik.py (read that for the equations); it follows the same sequence of
  * operations so that the two agree to rounding:
  *
  *   eta(q)  = [p_E; eta_2], eta_2 = [psi, theta, phi] Z-Y-X angles, R = Rz(psi) Ry(theta) Rx(phi)
@@ -17,7 +17,7 @@
  * Several weighted JointMidrange objectives sum into one c (c = sum_k w_k c_k). Other objectives
  * (obstacles, eq. 17) are not handled here; the Python layer keeps them.
  *
- * Options: a flat vector of C7_CLIK_NOPTS doubles at the offsets below (ik.py packs it from a
+ * Options: a flat vector of C7_CLIK_NOPTS doubles at the offsets below (motion/clik.py packs it from a
  * ClikConfig and a Model). Every function returns C7_OK (0) or a nonzero code (c7dyn.h's or
  * the C7_ERR_* below); outputs are unspecified after an error.
  */
@@ -25,6 +25,7 @@
 #define C7CLIK_H
 
 #include "c7dyn.h"
+#include "c7geom.h"
 
 #ifdef __cplusplus
 extern "C" {
@@ -43,11 +44,9 @@ extern "C" {
 #define C7_CLIK_WINV      32    /* W_inv[7][7], row-major, inverse of the SPD weighting W */
 #define C7_CLIK_NOPTS     81    /* total length of opts */
 
-/* |cos(theta)| below which the Z-Y-X angles are singular (kinematics.PITCH_SINGULARITY_TOL). */
-#define C7_PITCH_SINGULARITY_TOL 1e-6
-
 /* Return codes beyond c7dyn.h's. */
-#define C7_ERR_SINGULAR_PITCH 16  /* pitch theta at +-90 deg: Q(eta_2) of eq. (8) singular */
+#define C7_ERR_SINGULAR_PITCH 16  /* pitch theta at +-90 deg (cos theta < C7_PITCH_SINGULARITY_TOL
+                                     of c7geom.h): Q(eta_2) of eq. (8) singular */
 #define C7_ERR_SOLVE          17  /* the 6x6 system is not positive definite (Cholesky failed) */
 #define C7_ERR_NONFINITE      18  /* an RK4 stage configuration is not finite */
 

@@ -400,6 +400,29 @@ int c7_gravity(const double *p, const double *q, double *g)
     return C7_OK;
 }
 
+/* Angular velocity W[f] and origin velocity V[f] of frame f (f = 0..7), and zd[j] = d z_j / dt. */
+static void frame_velocities(const c7_kin *K, const double *qd, double (*W)[3], double (*V)[3],
+                             double (*zd)[3])
+{
+    int f, i, j;
+    W[0][0] = W[0][1] = W[0][2] = 0.0;
+    V[0][0] = V[0][1] = V[0][2] = 0.0;
+    for (f = 1; f <= C7_NJ; ++f) {
+        double d[3], t[3];
+        for (i = 0; i < 3; ++i) {
+            W[f][i] = W[f - 1][i] + K->z[f - 1][i] * qd[f - 1];
+        }
+        sub3(K->o[f], K->o[f - 1], d);
+        cross3(W[f], d, t);
+        for (i = 0; i < 3; ++i) {
+            V[f][i] = V[f - 1][i] + t[i];
+        }
+    }
+    for (j = 0; j < C7_NJ; ++j) {
+        cross3(W[j], K->z[j], zd[j]);
+    }
+}
+
 /* Per link l: C += m Jv^T Jdot_v + Jw^T (Ic Jdot_w + B(w) Jw), B(w) = 1/2([w]x Ic - Ic [w]x -
  * [Ic w]x), with Jv, Jw the link's centre-of-mass Jacobian, w = Jw qd and Jdot along qd. */
 int c7_coriolis(const double *p, const double *q, const double *qd, double *C)
@@ -407,28 +430,12 @@ int c7_coriolis(const double *p, const double *q, const double *qd, double *C)
     c7_kin K;
     double W[C7_NJ + 1][3], V[C7_NJ + 1][3], zd[C7_NJ][3];
     double Jv[C7_NJ][3], Jdv[C7_NJ][3], a[C7_NJ][3];
-    int f, l, i, j;
+    int l, i, j;
     if (!p || !q || !qd || !C) {
         return C7_ERR_NULL;
     }
     kinematics(p, q, &K);
-    /* angular velocity W[f] and origin velocity V[f] of frame f; zd[j] = d z_j / dt */
-    W[0][0] = W[0][1] = W[0][2] = 0.0;
-    V[0][0] = V[0][1] = V[0][2] = 0.0;
-    for (f = 1; f <= C7_NJ; ++f) {
-        double d[3], t[3];
-        for (i = 0; i < 3; ++i) {
-            W[f][i] = W[f - 1][i] + K.z[f - 1][i] * qd[f - 1];
-        }
-        sub3(K.o[f], K.o[f - 1], d);
-        cross3(W[f], d, t);
-        for (i = 0; i < 3; ++i) {
-            V[f][i] = V[f - 1][i] + t[i];
-        }
-    }
-    for (j = 0; j < C7_NJ; ++j) {
-        cross3(W[j], K.z[j], zd[j]);
-    }
+    frame_velocities(&K, qd, W, V, zd);
     memset(C, 0, C7_NJ * C7_NJ * sizeof(double));
     for (l = 0; l < C7_NJ; ++l) {
         const double m = p[C7_P_MASS + l];
@@ -533,6 +540,30 @@ int c7_rk4_step(const double *p, const double *q, const double *qd, const double
         q_out[i] = qn;
         qd_out[i] = vn;
     }
+    return C7_OK;
+}
+
+int c7_merge_payload(double *p, double mass, const double *offset)
+{
+    double *m7 = p + C7_P_MASS + 6, *c7 = p + C7_P_COM + 18, *I7 = p + C7_P_INERTIA + 54;
+    double c[3], r1[3], r2[3];
+    int i;
+    if (!p || !offset) {
+        return C7_ERR_NULL;
+    }
+    if (!(mass > 0.0)) {
+        return C7_OK;  /* no payload (Model.body_inertials merges only a positive mass) */
+    }
+    /* the combined centre of mass, then both bodies shifted to it: I7 + m7 S(r1) + mp S(r2) */
+    for (i = 0; i < 3; ++i) {
+        c[i] = (*m7 * c7[i] + mass * offset[i]) / (*m7 + mass);
+    }
+    sub3(c7, c, r1);
+    sub3(offset, c, r2);
+    add_shift(I7, *m7, r1);
+    add_shift(I7, mass, r2);
+    memcpy(c7, c, sizeof c);
+    *m7 += mass;
     return C7_OK;
 }
 

@@ -18,7 +18,7 @@
  *     appears only in c7_rnea (inverse dynamics: the joint torque needed), and hence in
  *     c7_forward_dynamics and c7_rk4_step.
  *
- * The parameter layout is the one Model.c_params() (cobot7_env/model.py) produces.
+ * The parameter layout is the one Model.c_params() (cobot7_env/model/params.py) produces.
  */
 #ifndef C7DYN_H
 #define C7DYN_H
@@ -77,6 +77,12 @@ int c7_forward_dynamics(const double *p, const double *q, const double *qd, cons
  * q_out / qd_out may alias q / qd. */
 int c7_rk4_step(const double *p, const double *q, const double *qd, const double *tau, double dt,
                 double *q_out, double *qd_out);
+
+/* Merge a payload point mass (kg, >= 0) at offset (3, m, in DH frame 7) into link 7 of p, in
+ * place, by the parallel-axis theorem: mass, centre of mass and inertia about the new centre of
+ * mass (Model.body_inertials() in Python; tests/model/test_core.py compares). A mass <= 0 leaves
+ * p as it is. The only C copy: the FMU applies its payload parameters with it. */
+int c7_merge_payload(double *p, double mass, const double *offset);
 
 /* Kinetic energy 1/2 qd^T M qd (J) and potential energy V = -sum_i m_i g0 . p_ci (J, zero at
  * the base origin), so that T + V is conserved in free, undamped motion. */

@@ -14,7 +14,7 @@ from ._core import _c7
 from .params import N_JOINTS, Model
 
 #: |cos(theta)| below which the Z-Y-X angles are treated as singular (theta = +-pi/2).
-PITCH_SINGULARITY_TOL = 1e-6
+PITCH_SINGULARITY_TOL = _c7.PITCH_SINGULARITY_TOL  # csrc/c7geom.h, shared with the FMU
 
 
 def check_q(q: np.ndarray, name: str = "q", batch: bool = False) -> np.ndarray:

@@ -168,6 +168,58 @@ static int runOnce(const Api *api, const char *guid, const fmi2CallbackFunctions
     return 0;
 }
 
+/* The result lines "key value" that tests/export/test_fmu.py and bench_fmu.py parse. */
+static void printResults(int steps, double t, const double q[NJ], const double qd[NJ],
+                         double medianSeconds)
+{
+    int i;
+    printf("status ok\n");
+    printf("steps %d\n", steps);
+    printf("time %.17g\n", t);
+    for (i = 0; i < NJ; ++i) {
+        printf("q%d %.17g\n", i + 1, q[i]);
+    }
+    for (i = 0; i < NJ; ++i) {
+        printf("qd%d %.17g\n", i + 1, qd[i]);
+    }
+    printf("us_per_step %.4f\n", 1e6 * medianSeconds / steps);
+    printf("realtime_factor %.1f\n", (steps * 1e-3) / medianSeconds);
+}
+
+/* 2000 instantiate/step/free cycles; prints the heap in use before and after (glibc only). */
+static int checkLeaks(const Api *api, const char *guid, const fmi2CallbackFunctions *callbacks)
+{
+#ifdef __GLIBC__
+    struct mallinfo2 before, after;
+    int i;
+    fmi2Component c = api->instantiate("warmup", fmi2CoSimulation, guid, "", callbacks,
+                                       fmi2False, fmi2False);
+    api->freeInstance(c);
+    before = mallinfo2();
+    for (i = 0; i < 2000; ++i) {
+        c = api->instantiate("leak", fmi2CoSimulation, guid, "", callbacks, fmi2False,
+                             fmi2False);
+        if (!c) {
+            fprintf(stderr, "run_fmu: fmi2Instantiate failed in the leak check\n");
+            return 1;
+        }
+        CHECK(api->setupExperiment(c, fmi2False, 0.0, 0.0, fmi2False, 0.0));
+        CHECK(api->enterInitializationMode(c));
+        CHECK(api->exitInitializationMode(c));
+        CHECK(api->doStep(c, 0.0, 1e-3, fmi2True));
+        api->freeInstance(c);
+    }
+    after = mallinfo2();
+    printf("heap_in_use_before %lu\n", (unsigned long)before.uordblks);
+    printf("heap_in_use_after %lu\n", (unsigned long)after.uordblks);
+#else
+    (void)api;
+    (void)guid;
+    (void)callbacks;
+#endif
+    return 0;
+}
+
 int main(int argc, char **argv)
 {
     char path[4096], guid[128];
@@ -219,45 +271,11 @@ int main(int argc, char **argv)
         }
     }
     qsort(times, (size_t)repeats, sizeof(double), compareDoubles);
-    printf("status ok\n");
-    printf("steps %d\n", steps);
-    printf("time %.17g\n", t);
-    for (i = 0; i < NJ; ++i) {
-        printf("q%d %.17g\n", i + 1, q[i]);
-    }
-    for (i = 0; i < NJ; ++i) {
-        printf("qd%d %.17g\n", i + 1, qd[i]);
-    }
-    printf("us_per_step %.4f\n", 1e6 * times[repeats / 2] / steps);
-    printf("realtime_factor %.1f\n", (steps * 1e-3) / times[repeats / 2]);
+    printResults(steps, t, q, qd, times[repeats / 2]);
 
-#ifdef __GLIBC__
-    if (leakCheck) {
-        struct mallinfo2 before, after;
-        fmi2Component c = api.instantiate("warmup", fmi2CoSimulation, guid, "", &callbacks,
-                                          fmi2False, fmi2False);
-        api.freeInstance(c);
-        before = mallinfo2();
-        for (i = 0; i < 2000; ++i) {
-            c = api.instantiate("leak", fmi2CoSimulation, guid, "", &callbacks, fmi2False,
-                                fmi2False);
-            if (!c) {
-                fprintf(stderr, "run_fmu: fmi2Instantiate failed in the leak check\n");
-                return 1;
-            }
-            CHECK(api.setupExperiment(c, fmi2False, 0.0, 0.0, fmi2False, 0.0));
-            CHECK(api.enterInitializationMode(c));
-            CHECK(api.exitInitializationMode(c));
-            CHECK(api.doStep(c, 0.0, 1e-3, fmi2True));
-            api.freeInstance(c);
-        }
-        after = mallinfo2();
-        printf("heap_in_use_before %lu\n", (unsigned long)before.uordblks);
-        printf("heap_in_use_after %lu\n", (unsigned long)after.uordblks);
+    if (leakCheck && checkLeaks(&api, guid, &callbacks) != 0) {
+        return 1;
     }
-#else
-    (void)leakCheck;
-#endif
     dlclose(lib);
     return 0;
 }

@@ -1,8 +1,10 @@
-"""The FMU Cobot7Dynamics (issue 6): validity, equality with the Python dynamics, bad input,
-FMU state, independence of instances, the no-Python C loader, open loop and co-simulation.
+"""The FMU Cobot7Dynamics as the exporter builds it (issue 6): the archive, modelDescription.xml
+and config.h against the table of variables, validity (FMPy, fmutool), equality with the Python
+dynamics, bad input, FMU state, independence of instances, the no-Python C loader, building.
 
 The FMU is built once per module into a temporary directory; without a C compiler every test
-here is skipped with the builder's message.
+here is skipped with the builder's message. The fixtures and helpers here (fmu_path, Instance,
+python_rk4, ...) are imported by tests/plants/test_fmu.py and tests/experiments/test_cosim.py.
 """
 from __future__ import annotations
 
@@ -12,6 +14,7 @@ import re
 import shutil
 import subprocess
 import sys
+import xml.etree.ElementTree as ET
 import zipfile
 from pathlib import Path
 
@@ -30,18 +33,12 @@ from cobot7_env.export import fmu as fmu_tools  # noqa: E402
 from cobot7_env.model import Model  # noqa: E402
 from cobot7_env.motion.cases import SPEC_START_Q_DEG  # noqa: E402
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 Q0 = np.radians(SPEC_START_Q_DEG["line"])
 DT = 1e-3
 Q = [f"q[{i}]" for i in range(1, 8)]
 QD = [f"qd[{i}]" for i in range(1, 8)]
 TAU = [f"tau[{i}]" for i in range(1, 8)]
-#: Open loop (test_open_loop_*): the inverse-dynamics torques of the Case 2 CLIK path, sampled at
-#: 1 ms and held (zero-order hold, as Simulink's "From Workspace" into a fixed-step CS FMU). The
-#: arm under gravity is open-loop unstable, so the hold's O(dt) torque error grows (measured:
-#: 3.3e-4 rad at 2 s, 2.3e-2 rad at 3 s); feedback removes it (co-simulation: < 1e-5 m).
-OPEN_LOOP_TOL_2S_RAD = 1e-3
-OPEN_LOOP_TOL_3S_RAD = 5e-2
 
 
 # --- fixtures ---------------------------------------------------------------------------------
@@ -180,7 +177,7 @@ def test_generated_files_are_generator_output(fmu_path):
         assert zf.read("modelDescription.xml").decode() == generated["modelDescription.xml"]
         assert zf.read("sources/config.h").decode() == generated["config.h"]
         for path in (fmu_tools.SRC_DIR / "fmi2Functions.c", fmu_tools.MODEL_DIR / "model.c",
-                     fmu_tools.CORE_DIR / "c7dyn.c"):
+                     fmu_tools.CORE_DIR / "c7dyn.c", fmu_tools.CORE_DIR / "c7geom.h"):
             assert zf.read(f"sources/{path.name}") == path.read_bytes(), path.name
 
 
@@ -227,7 +224,8 @@ def test_readme_variables_table_is_generated():
 
 
 @pytest.mark.parametrize("path", sorted(
-    [p for d in ("src", "Cobot7Dynamics", "tests_c") for p in (ROOT / "fmu" / d).glob("*.[ch]")]),
+    [p for d in ("src", "Cobot7Dynamics", "tests_c") for p in (ROOT / "fmu" / d).glob("*.[ch]")]
+    + list(fmu_tools.CORE_DIR.glob("*.[ch]"))),  # c7dyn.*, c7geom.h ship in sources/ too
     ids=lambda p: p.name)
 def test_c_sources_ascii_without_tabs(path):
     data = path.read_bytes()
@@ -551,74 +549,6 @@ def test_two_instances_are_independent(unzipped, md, vr):
         b.close()
 
 
-# --- open loop and co-simulation --------------------------------------------------------------
-
-@pytest.fixture(scope="module")
-def case2_kinematic():
-    from cobot7_env.experiments.reproduce import run_kinematic
-
-    return run_kinematic(Model.default(), "line")
-
-
-def test_open_loop_inverse_dynamics_follows_case2_path(fmu_path, case2_kinematic):
-    t, q_d, tau = case2_kinematic["t"], case2_kinematic["q"], case2_kinematic["tau"]
-    signals = np.zeros(len(t), dtype=[("time", np.float64)] + [(n, np.float64) for n in TAU])
-    signals["time"] = t
-    for i, n in enumerate(TAU):
-        signals[n] = tau[:, i]
-    res = simulate_fmu(str(fmu_path), fmi_type="CoSimulation", stop_time=float(t[-1]),
-                       output_interval=DT, input=signals, output=Q,
-                       start_values={f"q0[{i + 1}]": q_d[0, i] for i in range(7)})
-    q = np.stack([res[n] for n in Q], axis=1)
-    assert q.shape == q_d.shape
-    dev = np.abs(q - q_d).max(axis=1)
-    assert dev[: int(round(2.0 / DT)) + 1].max() <= OPEN_LOOP_TOL_2S_RAD
-    assert dev.max() <= OPEN_LOOP_TOL_3S_RAD
-
-
-@pytest.mark.parametrize("case", ["line", "circle"])
-def test_cosim_tracks_case(fmu_path, case):
-    from cobot7_env.plants.fmu import FmuPlant
-    from cobot7_env.experiments.reproduce import run_dynamic
-
-    with FmuPlant(fmu_path=fmu_path) as plant:
-        r = run_dynamic(case, plant, null_space=True)
-    err = np.linalg.norm(r["eta"][:, :3] - r["eta_d"][:, :3], axis=1)
-    assert err.max() <= 1e-4
-
-
-def test_fmu_plant_interface(fmu_path):
-    from cobot7_env.plants.fmu import FmuPlant
-    from cobot7_env.plants.ideal import IdealPlant
-
-    model = Model.default()
-    plant, ideal = FmuPlant(fmu_path=fmu_path), IdealPlant(model)
-    try:
-        assert plant.dt == 1e-3
-        for attempt in range(2):  # the second reset goes through fmi2Reset
-            plant.reset(Q0)
-            ideal.reset(Q0)
-            tau = dyn.compute_gravity(model, Q0) + 0.5
-            for _ in range(10):
-                plant.step(tau)
-                ideal.step(tau)
-            q, qd = plant.state()
-            q_i, qd_i = ideal.state()
-            np.testing.assert_array_equal(q, q_i)
-            np.testing.assert_array_equal(qd, qd_i)
-        q[:] = 0.0
-        assert not np.array_equal(plant.state()[0], q)  # state() returns copies
-        with pytest.raises(ValueError, match="tau"):
-            plant.step(np.full(7, np.nan))
-        with pytest.raises(ValueError, match="shape"):
-            plant.step(np.zeros(6))
-    finally:
-        plant.close()
-        plant.close()  # idempotent
-    with pytest.raises(RuntimeError, match="closed"):
-        plant.state()
-
-
 # --- building -------------------------------------------------------------------------------
 
 def test_build_without_compiler_names_the_problem(monkeypatch, tmp_path):
@@ -636,3 +566,89 @@ def test_cli_fmu_build_writes_only_the_fmu(tmp_path):
     assert main(["fmu", "build", "--out", str(out)]) == 0
     assert [p.name for p in out.parent.iterdir()] == ["C.fmu"]  # no temporary left behind
     assert zipfile.is_zipfile(out)
+
+
+# --- modelDescription.xml against the table; the GUID reader; ensure_fmu ------------------------
+
+def test_model_description_variables_are_the_table(md):
+    """Every ScalarVariable of the XML (read by FMPy) has the attributes of its row in
+    fmu_tools.variables(), in value-reference order."""
+    table = fmu_tools.variables()
+    assert [v.name for v in md.modelVariables] == [v.name for v in table]
+    # FMPy fills in FMI's default "initial"; the attribute as written is in the raw XML
+    raw = ET.fromstring(fmu_tools.generate()["modelDescription.xml"].encode())
+    written = [sv.get("initial") for sv in raw.iter("ScalarVariable")]
+    assert written == [row.initial for row in table]
+    for v, row in zip(md.modelVariables, table):
+        assert (v.valueReference, v.causality, v.variability) == (row.vr, row.causality,
+                                                                   row.variability), row.name
+        assert v.description == row.description, row.name
+        if row.name != "time":
+            assert v.unit == row.unit, row.name
+        if row.start is not None:
+            assert float(v.start) == row.start, row.name
+        if row.derivative_of is not None:
+            assert v.derivative.name == row.derivative_of, row.name
+    assert [u.variable.name for u in md.derivatives] == [r.name for r in table if r.derivative_of]
+    assert [u.variable.name for u in md.outputs] == [r.name for r in table
+                                                    if r.causality == "output"]
+
+
+def test_model_description_is_well_formed_and_escaped(monkeypatch):
+    """ElementTree reads the generated XML back; a description with XML special characters
+    survives (the library escapes, no string concatenation)."""
+    xml = fmu_tools.generate()["modelDescription.xml"]
+    root = ET.fromstring(xml.encode())
+    assert root.tag == "fmiModelDescription" and root.get("fmiVersion") == "2.0"
+    for interface in ("ModelExchange", "CoSimulation"):
+        files = [f.get("name") for f in root.findall(f"{interface}/SourceFiles/File")]
+        assert files == list(fmu_tools.C_SOURCES)
+    build = ET.fromstring(fmu_tools.build_description_xml().encode())
+    assert [f.get("name") for f in build.iter("SourceFile")] == list(fmu_tools.C_SOURCES)
+    from cobot7_env.export import fmu_xml
+
+    odd = fmu_tools.Variable(vr=0, name='a<b & "c"', c_name="x", causality="independent",
+                             variability="continuous", initial=None, unit="s",
+                             description="x < y && y > 'z'\n")
+    real = fmu_xml.variables
+    monkeypatch.setattr(fmu_xml, "variables", lambda model=None: [odd] + real(model)[1:])
+    text = fmu_xml.model_description(Model.default(), "{g}", fmu_tools.C_SOURCES)
+    first = ET.fromstring(text.encode()).find("ModelVariables/ScalarVariable")
+    assert (first.get("name"), first.get("description")) == (odd.name, odd.description)
+
+
+def test_config_h_has_no_pitch_tolerance_copy():
+    """model.c takes the pitch tolerance from c7geom.h (the one C copy, tests/model/test_core.py
+    ties it to Python's); config.h must not define a second one."""
+    config = fmu_tools.generate()["config.h"]
+    assert "PITCH_SINGULARITY_TOL" not in config
+    model_c = (fmu_tools.MODEL_DIR / "model.c").read_text(encoding="ascii")
+    assert '#include "c7geom.h"' in model_c
+
+
+def test_fmu_guid_reads_the_archive(fmu_path, md):
+    assert fmu_tools.fmu_guid(fmu_path) == md.guid == fmu_tools._guid(Model.default())
+
+
+@pytest.mark.parametrize("content", [b"not a zip", None], ids=["not a zip", "no XML"])
+def test_fmu_guid_of_a_broken_archive_names_it(tmp_path, content):
+    path = tmp_path / "broken.fmu"
+    if content is None:
+        with zipfile.ZipFile(path, "w") as zf:
+            zf.writestr("other.txt", "x")
+    else:
+        path.write_bytes(content)
+    with pytest.raises(fmu_tools.FmuBuildError, match="not a readable FMU"):
+        fmu_tools.fmu_guid(path)
+
+
+def test_ensure_fmu_keeps_a_current_fmu_and_rebuilds_a_broken_one(fmu_path, tmp_path):
+    current = tmp_path / "current.fmu"
+    shutil.copy(fmu_path, current)
+    stamp = current.stat().st_mtime_ns
+    assert fmu_tools.ensure_fmu(current) == current
+    assert current.stat().st_mtime_ns == stamp  # not rebuilt
+    broken = tmp_path / "broken.fmu"
+    broken.write_bytes(b"truncated")
+    assert fmu_tools.ensure_fmu(broken) == broken
+    assert fmu_tools.fmu_guid(broken) == fmu_tools.fmu_guid(fmu_path)

@@ -1,0 +1,61 @@
+/*
+ * c7geom.h - the orientation formulas that the C code shares: Z-Y-X angles of a rotation matrix,
+ * angle wrapping and the pitch-singularity tolerance.
+ *
+ * Header-only (static inline), plain C99, math.h only, so that the Python extension (c7clik.c,
+ * _c7module.c) and the FMU (fmu/Cobot7Dynamics/model.c, which ships this file in sources/) compile
+ * the one copy. The Python homes are cobot7_env/model/kinematics.py: rpy_from_rotation,
+ * wrap_angle and PITCH_SINGULARITY_TOL; tests/model/test_core.py compares them through _c7.
+ */
+#ifndef C7GEOM_H
+#define C7GEOM_H
+
+#include <math.h>
+
+/* cos(theta) below which the Z-Y-X angles are singular (theta = +-pi/2, gimbal lock, where
+ * Q(eta_2) of eq. (8) loses rank); kinematics.PITCH_SINGULARITY_TOL must equal it (tested). */
+#define C7_PITCH_SINGULARITY_TOL 1e-6
+
+#define C7_PI 3.141592653589793
+
+/* eta2 = [psi, theta, phi], R = Rz(psi) Ry(theta) Rx(phi), of a rotation matrix R stored
+ * row-major with row stride rs (3 for a 3x3 array, 4 for the rotation block of a 4x4 pose):
+ * R[i][j] = R[rs * i + j]. theta in [-pi/2, pi/2], psi and phi in (-pi, pi].
+ * Returns 1 at the singularity (cos theta < C7_PITCH_SINGULARITY_TOL), where psi and phi are not
+ * separately defined and phi = 0 is chosen (kinematics.rpy_from_rotation(strict=False)); else 0.
+ * The same operations in the same order as kinematics.py, so the two agree to the bit. */
+static inline int c7_rpy_from_rotation(const double *R, int rs, double *eta2)
+{
+    const double cth = hypot(R[0], R[rs]);
+    eta2[1] = atan2(-R[2 * rs], cth);
+    if (cth < C7_PITCH_SINGULARITY_TOL) {
+        eta2[0] = atan2(-R[1], R[rs + 1]);
+        eta2[2] = 0.0;
+        return 1;
+    }
+    eta2[0] = atan2(R[rs], R[0]);
+    eta2[2] = atan2(R[2 * rs + 1], R[2 * rs + 2]);
+    return 0;
+}
+
+/* numpy's float remainder (np.mod, npy_divmod): the result has the sign of b. */
+static inline double c7_np_mod(double a, double b)
+{
+    double m = fmod(a, b);
+    if (m != 0.0) {
+        if ((b < 0.0) != (m < 0.0)) {
+            m += b;
+        }
+    } else {
+        m = copysign(0.0, b);
+    }
+    return m;
+}
+
+/* x wrapped to (-pi, pi] as kinematics.wrap_angle does: pi - mod(pi - x, 2 pi). */
+static inline double c7_wrap_angle(double x)
+{
+    return C7_PI - c7_np_mod(C7_PI - x, 2.0 * C7_PI);
+}
+
+#endif /* C7GEOM_H */

@@ -1,0 +1,180 @@
+"""The one table of the FMU's variables (:func:`variables`), from which :mod:`.fmu` generates
+``config.h`` and :mod:`.fmu_xml` ``modelDescription.xml``, and fmu/README.md's table
+(:func:`variables_markdown`). Every start value comes from the model file through :class:`Model`
+or from the SPEC's Case 2 start configuration, never typed again.
+"""
+from __future__ import annotations
+
+import dataclasses
+import re
+
+import numpy as np
+
+from ..errors import FmuBuildError
+from ..model.params import N_JOINTS, Model
+
+MODEL_IDENTIFIER = "Cobot7Dynamics"
+#: Co-Simulation RK4 step, s (SPEC section 3: RK4 at dt = 1 ms). A parameter of the FMU.
+DEFAULT_STEP_SIZE = 1e-3
+#: Default experiment: Case 2 (the line) lasts 3 s (SPEC section 4).
+DEFAULT_STOP_TIME = 3.0
+
+#: Units used by the variables: name -> SI base-unit exponents (kg, m, s, rad).
+UNITS = {
+    "s": {"s": 1},
+    "rad": {"rad": 1},
+    "rad/s": {"rad": 1, "s": -1},
+    "rad/s2": {"rad": 1, "s": -2},
+    "N.m": {"kg": 1, "m": 2, "s": -2},
+    "N.m.s/rad": {"kg": 1, "m": 2, "s": -1, "rad": -1},
+    "m": {"m": 1},
+    "kg": {"kg": 1},
+    "m/s2": {"m": 1, "s": -2},
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class Variable:
+    """One scalar variable of the FMU: a row of the table that generates config.h and the XML.
+
+    ``vr`` is also the variable's position in ModelVariables minus one (the XML index), and the
+    C enum entry is ``vr_<c_name>``.
+    """
+
+    vr: int
+    name: str              # FMI name (structured naming: "q[1]", "der(q[1])")
+    c_name: str            # enum ValueReference entry without the "vr_" prefix
+    causality: str         # independent, input, output, local, parameter
+    variability: str       # continuous, fixed
+    initial: str | None    # exact, calculated, or None (not allowed, e.g. for inputs)
+    unit: str
+    description: str
+    start: float | None = None
+    min: float | None = None
+    derivative_of: str | None = None  # name of the state this is the derivative of
+    state: bool = False
+    group: str = ""        # ModelData field
+
+
+def fmt_num(x: float) -> str:
+    """Shortest round-trip decimal of a float (the same double in C, XML and Python)."""
+    s = repr(float(x))
+    if not np.isfinite(x):
+        raise FmuBuildError(f"non-finite number {s} cannot be a start value")
+    return s
+
+
+def _idx(i: int) -> str:
+    return str(i + 1)
+
+
+def _state_rows(n: int) -> list[dict]:
+    """time, the states q, qd and their derivatives."""
+    rows: list[dict] = [dict(name="time", c_name="time", causality="independent",
+                             variability="continuous", initial=None, unit="s",
+                             description="simulation time", group="")]
+    for i in range(n):
+        rows.append(dict(name=f"q[{_idx(i)}]", c_name=f"q{_idx(i)}", causality="output",
+                         variability="continuous", initial="calculated", unit="rad", state=True,
+                         description=f"joint {i + 1} angle q{i + 1} (DH theta_{i + 1}); a "
+                         "continuous state, q0[{0}] at the start".format(i + 1), group="q"))
+    for i in range(n):
+        rows.append(dict(name=f"qd[{_idx(i)}]", c_name=f"qd{_idx(i)}", causality="output",
+                         variability="continuous", initial="calculated", unit="rad/s", state=True,
+                         description=f"joint {i + 1} velocity; a continuous state, qd0[{i + 1}] "
+                         "at the start", group="qd"))
+    for i in range(n):
+        rows.append(dict(name=f"der(q[{_idx(i)}])", c_name=f"der_q{_idx(i)}", causality="local",
+                         variability="continuous", initial="calculated", unit="rad/s",
+                         derivative_of=f"q[{_idx(i)}]",
+                         description=f"derivative of q[{i + 1}] (equals qd[{i + 1}])", group="qd"))
+    for i in range(n):
+        rows.append(dict(name=f"der(qd[{_idx(i)}])", c_name=f"der_qd{_idx(i)}", causality="local",
+                         variability="continuous", initial="calculated", unit="rad/s2",
+                         derivative_of=f"qd[{_idx(i)}]",
+                         description=f"joint {i + 1} acceleration, forward dynamics "
+                         "M(q) qdd = tau - C(q, qd) qd - g(q) - b qd", group="qdd"))
+    return rows
+
+
+def _input_output_rows(n: int) -> list[dict]:
+    """The torque inputs and the end-effector pose outputs."""
+    rows = [dict(name=f"tau[{_idx(i)}]", c_name=f"tau{_idx(i)}", causality="input",
+                 variability="continuous", initial=None, unit="N.m", start=0.0,
+                 description=f"joint {i + 1} actuator torque (held constant over each "
+                 "Co-Simulation step)", group="tau") for i in range(n)]
+    for axis, unit, what in (
+            ("x", "m", "end-effector position x, base frame"),
+            ("y", "m", "end-effector position y, base frame"),
+            ("z", "m", "end-effector position z, base frame"),
+            ("psi", "rad", "end-effector Z-Y-X angle psi (about z), R = Rz(psi) Ry(theta) Rx(phi)"),
+            ("theta", "rad", "end-effector Z-Y-X angle theta (about y), in [-pi/2, pi/2]"),
+            ("phi", "rad", "end-effector Z-Y-X angle phi (about x), in (-pi, pi]; set to 0 at "
+             "theta = +-pi/2")):
+        rows.append(dict(name=f"ee_{axis}", c_name=f"ee_{axis}", causality="output",
+                         variability="continuous", initial="calculated", unit=unit,
+                         description=what, group="ee"))
+    return rows
+
+
+def _parameter_rows(model: Model, q0: np.ndarray, n: int) -> list[dict]:
+    """The fixed parameters (the last block of value references: model.c relies on it)."""
+    par = dict(causality="parameter", variability="fixed", initial="exact")
+    rows = [dict(name=f"q0[{_idx(i)}]", c_name=f"q0_{_idx(i)}", unit="rad", start=float(q0[i]),
+                 description=f"initial joint {i + 1} angle (default: SPEC Case 2 start "
+                 "seed); no joint-limit stops are modelled", group="q0", **par) for i in range(n)]
+    rows += [dict(name=f"qd0[{_idx(i)}]", c_name=f"qd0_{_idx(i)}", unit="rad/s", start=0.0,
+                  description=f"initial joint {i + 1} velocity", group="qd0", **par)
+             for i in range(n)]
+    rows.append(dict(name="payload_mass", c_name="payload_mass", unit="kg", min=0.0,
+                     start=float(model.payload_mass),
+                     description="payload point mass rigidly fixed in frame 7, merged into link 7 "
+                     "(>= 0)", group="payload_mass", **par))
+    rows += [dict(name=f"payload_offset[{k + 1}]", c_name=f"payload_offset{k + 1}", unit="m",
+                  start=float(model.payload_offset[k]),
+                  description=f"payload position {axis} in frame 7", group="payload_offset", **par)
+             for k, axis in enumerate("xyz")]
+    rows += [dict(name=f"damping[{_idx(i)}]", c_name=f"damping{_idx(i)}", unit="N.m.s/rad",
+                  min=0.0, start=float(model.damping[i]),
+                  description=f"viscous damping of joint {i + 1}, tau_f = -b qd (>= 0)",
+                  group="damping", **par) for i in range(n)]
+    rows += [dict(name=f"gravity[{k + 1}]", c_name=f"gravity{k + 1}", unit="m/s2",
+                  start=float(model.gravity[k]),
+                  description=f"gravitational acceleration {axis}, base frame", group="gravity",
+                  **par) for k, axis in enumerate("xyz")]
+    rows.append(dict(name="step_size", c_name="step_size", unit="s", start=DEFAULT_STEP_SIZE,
+                     description="Co-Simulation RK4 step (> 0); a communication step that is not "
+                     "a multiple of it ends with one shorter RK4 step", group="step_size", **par))
+    return rows
+
+
+def variables(model: Model | None = None) -> list[Variable]:
+    """The FMU's variables in value-reference order (time, states, derivatives, inputs, outputs,
+    parameters). Start values come from ``model`` (default ``Model.default()``)."""
+    from ..motion.cases import SPEC_START_Q_DEG
+
+    model = model if model is not None else Model.default()
+    q0 = np.radians(SPEC_START_Q_DEG["line"])
+    rows = (_state_rows(N_JOINTS) + _input_output_rows(N_JOINTS)
+            + _parameter_rows(model, q0, N_JOINTS))
+    return [Variable(vr=k, **row) for k, row in enumerate(rows)]
+
+
+def variables_markdown(model: Model | None = None) -> str:
+    """The table of variables for fmu/README.md (scalar groups collapsed to [1..n])."""
+    vs = variables(model)
+    out = ["| name | value references | causality | variability | unit | description |",
+           "|---|---|---|---|---|---|"]
+    seen: dict[str, list[Variable]] = {}
+    for v in vs:
+        key = re.sub(r"\[\d+\]", "[i]", v.name)
+        seen.setdefault(key, []).append(v)
+    for key, group in seen.items():
+        v = group[0]
+        name = key.replace("[i]", f"[1..{len(group)}]") if len(group) > 1 else v.name
+        vr = f"{group[0].vr}..{group[-1].vr}" if len(group) > 1 else str(v.vr)
+        desc = re.sub(r"\b(joint|link) 1\b", r"\1 i", v.description)
+        desc = re.sub(r"\[1\]", "[i]", desc).replace("q1 (DH theta_1)", "q_i (DH theta_i)")
+        desc = desc.replace(" x in frame 7", " in frame 7").replace("acceleration x,", "acceleration,")
+        out.append(f"| `{name}` | {vr} | {v.causality} | {v.variability} | {v.unit} | {desc} |")
+    return "\n".join(out) + "\n"

@@ -1,0 +1,45 @@
+"""FmuPlant (cobot7_env.plants.fmu): the FMU through FMPy with the plants' interface, step for
+step equal to IdealPlant (the model's own RK4). The FMU is built by tests/export/test_fmu.py's
+fixture; without fmpy or a C compiler these tests are skipped.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from cobot7_env.model import Model
+from cobot7_env.model import dynamics as dyn
+
+from ..export.test_fmu import Q0, fmu_path  # noqa: F401 (fmu_path is a fixture)
+
+
+def test_fmu_plant_interface(fmu_path):
+    from cobot7_env.plants.fmu import FmuPlant
+    from cobot7_env.plants.ideal import IdealPlant
+
+    model = Model.default()
+    plant, ideal = FmuPlant(fmu_path=fmu_path), IdealPlant(model)
+    try:
+        assert plant.dt == 1e-3
+        for attempt in range(2):  # the second reset goes through fmi2Reset
+            plant.reset(Q0)
+            ideal.reset(Q0)
+            tau = dyn.compute_gravity(model, Q0) + 0.5
+            for _ in range(10):
+                plant.step(tau)
+                ideal.step(tau)
+            q, qd = plant.state()
+            q_i, qd_i = ideal.state()
+            np.testing.assert_array_equal(q, q_i)
+            np.testing.assert_array_equal(qd, qd_i)
+        q[:] = 0.0
+        assert not np.array_equal(plant.state()[0], q)  # state() returns copies
+        with pytest.raises(ValueError, match="tau"):
+            plant.step(np.full(7, np.nan))
+        with pytest.raises(ValueError, match="shape"):
+            plant.step(np.zeros(6))
+    finally:
+        plant.close()
+        plant.close()  # idempotent
+    with pytest.raises(RuntimeError, match="closed"):
+        plant.state()
