@@ -1,49 +1,82 @@
-"""Docstring pieces the environments share (tests/test_envs.py checks them against the code)."""
+"""Docstring pieces the environments share (tests/envs check them against the code).
+
+The numbers come from the code (the model's limits, the CLIK gains, the signatures' defaults): the
+docstrings cannot drift from it.
+"""
 from __future__ import annotations
 
-#: (name, default, meaning) of the arguments every cobot7 environment takes, in signature order.
-COMMON_ARGUMENTS = [
-    ("control", "torque", 'action interface: "torque", "residual" or "task" (see Action Space)'),
-    ("action_rate_hz", 100.0, "env steps per second; 1000 / action_rate_hz physics ticks per step must be whole"),
-    ("render_mode", None, 'None, "rgb_array" (TinyRenderer, headless) or "human" (PyBullet GUI, needs a display)'),
-    ("residual_fraction", 0.1, "residual mode: action 1 adds this fraction of tau_max"),
-    ("max_linear_speed", 0.5, "task mode: action 1 commands this end-effector speed per axis, m/s"),
-    ("max_angular_speed", 1.0, "task mode: action 1 commands this Z-Y-X angle rate, rad/s"),
-    ("payload_mass", 0.0, "unknown point mass at the end effector, kg (the controller keeps the nominal model)"),
-    ("payload_offset", (0.0, 0.0, 0.0), "its position (x, y, z) in frame 7, m"),
-    ("joint_friction", 0.0, "viscous joint friction b, scalar or 7 values, N m s/rad (unknown to the controller)"),
-    ("torque_noise_std", 0.0, "Gaussian motor-torque noise per tick, std as a fraction of tau_max"),
-    ("obs_noise_std", 0.0, "Gaussian noise on the observed joint positions (rad) and velocities (rad/s)"),
-    ("randomize", None, "{key: (low, high)} drawn uniformly per reset for any of payload_mass, payload_offset, "
-                        "joint_friction, torque_noise_std, obs_noise_std"),
-    ("width", 480, "rgb_array frame width, pixels"),
-    ("height", 360, "rgb_array frame height, pixels"),
-    ("model", None, "nominal cobot7_env.Model (None: the SPEC robot)"),
-]
+import inspect
+
+from ..model.params import Model
+from ..motion.clik import ClikConfig
+
+#: What each argument of an environment means; its default is read from the signature.
+MEANINGS = {
+    "control": 'action interface: "torque", "residual" or "task" (see Action Space)',
+    "action_rate_hz": "env steps per second; 1000 / action_rate_hz physics ticks per step must be whole",
+    "render_mode": 'None, "rgb_array" (TinyRenderer, headless) or "human" (PyBullet GUI, needs a display)',
+    "residual_fraction": "residual mode: action 1 adds this fraction of tau_max",
+    "max_linear_speed": "task mode: action 1 commands this end-effector speed per axis, m/s",
+    "max_angular_speed": "task mode: action 1 commands this Z-Y-X angle rate, rad/s",
+    "payload_mass": "unknown point mass at the end effector, kg (the controller keeps the nominal model)",
+    "payload_offset": "its position (x, y, z) in frame 7, m",
+    "joint_friction": "viscous joint friction b, scalar or 7 values, N m s/rad (unknown to the controller)",
+    "torque_noise_std": "Gaussian motor-torque noise per tick, std as a fraction of tau_max",
+    "obs_noise_std": "Gaussian noise on the observed joint positions (rad) and velocities (rad/s)",
+    "randomize": "{key: (low, high)} drawn uniformly per reset for any of payload_mass, payload_offset, "
+                 "joint_friction, torque_noise_std, obs_noise_std",
+    "width": "rgb_array frame width, pixels",
+    "height": "rgb_array frame height, pixels",
+    "model": "nominal cobot7_env.Model (None: the SPEC robot)",
+}
 
 
 def fmt(value) -> str:
     return f"`{value!r}`"
 
 
-def argument_table(rows) -> str:
+def numbers(values) -> str:
+    """(120, 120, 60, ...) of an array; one number if all are equal."""
+    values = [f"{float(x):g}" for x in values]
+    return values[0] if len(set(values)) == 1 else f"({', '.join(values)})"
+
+
+def argument_table(init, meanings: dict) -> str:
+    """The Markdown table of ``init``'s arguments, in signature order, defaults from the signature."""
+    params = [p for name, p in inspect.signature(init).parameters.items() if name != "self"]
     lines = ["| Parameter | Default | Description |", "|---|---|---|"]
-    lines += [f"| `{name}` | {fmt(default)} | {meaning} |" for name, default, meaning in rows]
+    lines += [f"| `{p.name}` | {fmt(p.default)} | {meanings[p.name]} |" for p in params]
     return "\n    ".join(lines)
 
 
-ACTION_SPACE = """## Action Space
+def with_arguments(meanings: dict):
+    """Class decorator: fills the ``{arguments}`` slot of the class docstring from its ``__init__``."""
+    def decorate(cls):
+        cls.__doc__ = cls.__doc__.replace("{arguments}", argument_table(cls.__init__, {**MEANINGS, **meanings}))
+        return cls
+    return decorate
+
+
+_MODEL, _CLIK = Model.default(), ClikConfig()
+TAU_MAX = numbers(_MODEL.tau_max)
+QD_MAX = numbers(_MODEL.qd_max)
+
+ACTION_SPACE = f"""## Action Space
     ``Box(-1.0, 1.0, (7,), float32)`` (``(6,)`` in task mode); values outside [-1, 1] are clipped, a
     NaN, an inf or another shape raises ``ValueError`` before anything reaches PyBullet. One action
     is held for ``1000 / action_rate_hz`` physics ticks at 1 kHz (10 by default).
 
     | control | action means | scale |
     |---|---|---|
-    | `"torque"` | joint torque tau_i = a_i tau_max,i (zero-order hold) | tau_max = (120, 120, 60, 60, 30, 30, 10) N m |
+    | `"torque"` | joint torque tau_i = a_i tau_max,i (zero-order hold) | tau_max = {TAU_MAX} N m |
     | `"residual"` | added to the computed torque (eq. 25, nominal model) that tracks the CLIK joint reference, recomputed at every tick | `residual_fraction` * tau_max |
-    | `"task"` | indices 0-2: end-effector velocity (x, y, z)', m/s; 3-5: Z-Y-X angle rates (psi, theta, phi)', rad/s (shape (6,)). The command ramps linearly from the previous one over the step; CLIK (eq. 19 with its null-space joint-midrange term, K = 100, alpha = 20) integrates the joint reference at every tick (explicit Euler, 1 ms) and computed torque tracks it | `max_linear_speed`, `max_angular_speed` |
+    | `"task"` | indices 0-2: end-effector velocity (x, y, z)', m/s; 3-5: Z-Y-X angle rates (psi, theta, phi)', rad/s (shape (6,)). The command ramps linearly from the previous one over the step; CLIK (eq. 19 with its null-space joint-midrange term, K = {numbers([_CLIK.K])}, alpha = {_CLIK.alpha:g}) integrates the joint reference at every tick (explicit Euler, 1 ms) and computed torque tracks it | `max_linear_speed`, `max_angular_speed` |
 
     In every mode the motor torque is saturated at tau_max (``info["torque_saturated"]``)."""
+
+#: The rows of the joint state every task's observation starts with (tasks.base.JOINT_POSITIONS, ...).
+JOINT_ROWS = f"""| 0-6 | joint positions, 2 (q - q_mid) / (q_max - q_min) | [-1, 1] inside the limits | - |
+    | 7-13 | joint velocities qd / qd_max (qd_max = {QD_MAX} rad/s) | unbounded | - |"""
 
 MISMATCH = """The plant may differ from the nominal model the controllers and the expert use: ``payload_mass``
     at ``payload_offset``, ``joint_friction``, ``torque_noise_std`` and ``obs_noise_std``, each fixed

@@ -1,7 +1,7 @@
-"""`Cobot7Env`: joins an :class:`ArmRobot` and a task (track or reach), MujocoEnv-style.
+"""`Cobot7Env`: joins an :class:`~cobot7_env.envs.arm.Arm` and a task (track or reach), MujocoEnv-style.
 
 ``reset()`` seeds, has the task choose its reference (or goal) and start pose from ``np_random``,
-resets the robot's simulator there, then returns ``reset_model()``'s observation and
+resets the robot's plant there, then returns ``reset_model()``'s observation and
 ``_get_reset_info()``. ``step()`` runs the robot's control mode for one action period, then builds the
 observation, reward (``_get_rew`` -> (reward, reward_info)), termination and info.
 """
@@ -13,11 +13,13 @@ import os
 import gymnasium as gym
 import numpy as np
 
+from ..errors import Cobot7ValueError
 from ..model.params import Model
 from ..tasks.base import Features, features, limit_closeness
-from .arm import ArmRobot
+from .arm import Arm
 
 N_PATH_MARKERS = 30
+DEFAULT_WIDTH, DEFAULT_HEIGHT = 480, 360  # rgb_array frame, pixels
 
 
 class Cobot7Env(gym.Env):
@@ -32,12 +34,13 @@ class Cobot7Env(gym.Env):
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 100}
 
-    def __init__(self, robot: ArmRobot, task, render_mode: str | None = None,
-                 width: int = 480, height: int = 360):
+    def __init__(self, robot: Arm, task, render_mode: str | None = None,
+                 width: int = DEFAULT_WIDTH, height: int = DEFAULT_HEIGHT):
         if robot.model is not task.model:
-            raise ValueError("robot and task must share one nominal model")
+            raise Cobot7ValueError("robot and task must share one nominal model (robot.model is not task.model)")
         if render_mode not in (None, *self.metadata["render_modes"]):
-            raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
+            raise Cobot7ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, "
+                                   f"got {render_mode!r}")
         self.robot, self.task, self.model = robot, task, robot.model
         self.render_mode, self.width, self.height = render_mode, int(width), int(height)
         self.action_space = robot.action_space
@@ -66,7 +69,7 @@ class Cobot7Env(gym.Env):
 
     # --- step --------------------------------------------------------------------------------
     def step(self, action):
-        self.robot.set_action(action)  # raises ValueError on a bad action, before any physics
+        self.robot.set_action(action)  # raises Cobot7ValueError on a bad action, before any physics
         q, qd = self.robot.q, self.robot.qd
         reason = ""
         if not (np.isfinite(q).all() and np.isfinite(qd).all()):
@@ -117,7 +120,10 @@ class Cobot7Env(gym.Env):
     def _place_markers(self) -> None:
         """Spheres along the reference path (and at the goal), which TinyRenderer draws; the
         camera looks at the middle of the arm's base and the path."""
-        sim = self.robot.sim
+        sim = self.robot.renderer
+        if sim is None:
+            raise Cobot7ValueError(f"render_mode={self.render_mode!r} needs a plant that renders (e.g. "
+                                   f"'pybullet'), got plant {self.robot.plant_name!r}")
         ref = self.task.reference
         pts = ref.eta[np.linspace(0, ref.n, N_PATH_MARKERS).round().astype(int), :3]
         goal = getattr(self.task, "goal", None)

@@ -3,18 +3,20 @@
 ``Expert(env).predict(observation, state=None, episode_start=None, deterministic=True)`` has
 stable-baselines3's policy signature, so ``evaluate_policy`` and imitation tools take it as is:
 
-- ``torque``: the computed torque of eq. (25) (nominal model, Kp = 400, Kd = 40) tracking the task's
-  CLIK joint reference at the step's start, divided by tau_max (held over the step by the env);
+- ``torque``: the computed torque of eq. (25) (nominal model, the gains of the env's controller)
+  tracking the task's CLIK joint reference at the step's start, divided by tau_max (held over the step by the env);
 - ``residual``: zeros (the env's own computed torque is the paper's controller);
 - ``task``: the reference pose rate at the step's end plus feedback ``feedback_gain`` (1/s) on the
   current commanded-pose error, divided by the task-mode scales.
 
-What it reads: the joint state from the observation (indices 0-13 of the Track observation or of
-Reach's ``observation``: positions and velocities, denormalised), so observation noise reaches the
-expert as it reaches an agent; and from ``env.unwrapped`` only what is not observable: the task's
-reference (``task.reference``, the time ``robot.tick``) and, in task mode, the commanded pose of the
-env's CLIK (``robot.eta_c``). It must therefore be bound to the very env instance(s) it acts in:
-a gymnasium env (wrapped or not) or an SB3 ``DummyVecEnv`` of them, not a ``SubprocVecEnv``.
+What it reads: the joint state from the observation (``tasks.base.joint_state_from_obs`` of the
+Track observation or of Reach's ``observation``), so observation noise reaches the expert as it
+reaches an agent; and from ``env.unwrapped`` only what is not observable: the task's reference, the
+time ``robot.tick`` and, in task mode, the commanded pose of the env's CLIK (``robot.mode.eta_c``).
+Each mode's action is its own (``robot.mode.expert_action``, :mod:`cobot7_env.envs.modes`), with the
+gains of the controller object the env itself uses. It must therefore be bound to the very env
+instance(s) it acts in: a gymnasium env (wrapped or not) or an SB3 ``DummyVecEnv`` of them, not a
+``SubprocVecEnv``.
 
 ``record_expert_episodes`` writes expert episodes to one ``.npz`` file, atomically.
 """
@@ -27,12 +29,10 @@ from pathlib import Path
 import numpy as np
 
 from ..atomic import atomic_path
-from ..motion.clik import pose_error
-from ..motion.control import KD_DEFAULT, KP_DEFAULT, computed_torque
+from ..errors import Cobot7TypeError, Cobot7ValueError
+from ..tasks.base import joint_state_from_obs
 from .core import Cobot7Env
-
-#: Task-mode feedback gain on the commanded pose, 1/s (the env's CLIK adds its own K = 100).
-FEEDBACK_GAIN = 10.0
+from .modes import FEEDBACK_GAIN
 
 
 class Expert:
@@ -49,11 +49,11 @@ class Expert:
         elif hasattr(env, "unwrapped"):
             self.envs = [env.unwrapped]
         else:
-            raise TypeError(f"Expert needs the env instance itself (not a {type(env).__name__}): it "
-                            "reads the task's reference through env.unwrapped")
+            raise Cobot7TypeError(f"Expert needs the env instance itself (not a {type(env).__name__}): it "
+                                  "reads the task's reference through env.unwrapped")
         for e in self.envs:
             if not isinstance(e, Cobot7Env):
-                raise TypeError(f"Expert works with cobot7 environments, got {type(e).__name__}")
+                raise Cobot7TypeError(f"Expert works with cobot7 environments, got {type(e).__name__}")
         self.feedback_gain = float(feedback_gain)
 
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
@@ -62,29 +62,15 @@ class Expert:
         obs = np.asarray(obs, dtype=np.float64)
         if obs.ndim == 1:
             if len(self.envs) != 1:
-                raise ValueError(f"one observation for {len(self.envs)} envs")
+                raise Cobot7ValueError(f"observation: one observation for {len(self.envs)} envs")
             return self._action(self.envs[0], obs), state
         if len(obs) != len(self.envs):
-            raise ValueError(f"{len(obs)} observations for {len(self.envs)} envs")
+            raise Cobot7ValueError(f"observation: {len(obs)} observations for {len(self.envs)} envs")
         return np.stack([self._action(e, o) for e, o in zip(self.envs, obs)]), state
 
     def _action(self, env, obs: np.ndarray) -> np.ndarray:
-        robot, ref, model = env.robot, env.task.reference, env.model
-        if robot.control == "residual":
-            return np.zeros(robot.action_size, np.float32)
-        if robot.control == "torque":
-            q = model.q_mid + 0.5 * obs[:7] * (model.q_max - model.q_min)
-            qd = obs[7:14] * model.qd_max
-            q_d, qd_d, qdd_d = ref.joint(robot.tick)
-            u = computed_torque(model, q, qd, q_d, qd_d, qdd_d, KP_DEFAULT, KD_DEFAULT)
-            return np.clip(u / model.tau_max, -1.0, 1.0).astype(np.float32)
-        # Feedforward: the reference rate at the step's end (the env ramps the command to it over the
-        # step, so the commanded pose integrates the reference by the trapezoidal rule); feedback:
-        # the commanded-pose error now (feedback on the step's end pose would make it lead by a step).
-        k = robot.tick + robot.n_ticks
-        v_ff = ref.eta_dot[ref.index(k)] if k < ref.n else np.zeros(6)
-        v = v_ff + self.feedback_gain * pose_error(ref.eta[ref.index(robot.tick)].copy(), robot.eta_c)
-        return np.clip(v / robot.twist_scale, -1.0, 1.0).astype(np.float32)
+        q, qd = joint_state_from_obs(env.model, obs)
+        return env.robot.mode.expert_action(q, qd, env.robot.tick, self.feedback_gain)
 
 
 def record_expert_episodes(env, path: str | os.PathLike, n_episodes: int, seed: int = 0,

@@ -10,6 +10,7 @@ from typing import Mapping
 
 import numpy as np
 
+from ..errors import Cobot7ValueError
 from ..model.params import N_JOINTS
 
 #: The keys ``randomize`` accepts, each with a (low, high) range sampled uniformly at every reset.
@@ -42,14 +43,14 @@ class PlantMismatch:
     def __post_init__(self):
         for key in self.randomize or {}:
             if key not in RANDOMIZABLE:
-                raise ValueError(f"randomize: unknown key {key!r}; expected one of {RANDOMIZABLE}")
+                raise Cobot7ValueError(f"randomize: unknown key {key!r}; expected one of {RANDOMIZABLE}")
             lo, hi = (np.asarray(x, float) for x in self.randomize[key])
             if not (np.isfinite(lo).all() and np.isfinite(hi).all() and (lo <= hi).all()):
-                raise ValueError(f"randomize[{key!r}]: need finite low <= high, got {self.randomize[key]}")
+                raise Cobot7ValueError(f"randomize[{key!r}]: need finite low <= high, got {self.randomize[key]}")
         values = self.values()
         if values["payload_mass"] < 0 or (values["joint_friction"] < 0).any() or \
                 values["torque_noise_std"] < 0 or values["obs_noise_std"] < 0:
-            raise ValueError(f"payload mass, friction and noise levels must be >= 0, got {values}")
+            raise Cobot7ValueError(f"payload mass, friction and noise levels must be >= 0, got {values}")
 
     def values(self) -> dict:
         """The fixed values as arrays (payload_offset (3,), joint_friction (7,))."""

@@ -1,25 +1,29 @@
 """`cobot7/Reach-v0`: bring the end effector of the 7-DOF cobot to a random goal (goal-conditioned)."""
 from __future__ import annotations
 
-from ..tasks.reach import GOAL_MARGIN, GOAL_MIN_DISTANCE_M, GOAL_REGION, OBS_SIZE, ReachTask
+from ..tasks.reach import (DEFAULT_REWARD_TYPE, DISTANCE_THRESHOLD_M, GOAL_MARGIN, GOAL_MIN_DISTANCE_M,
+                           GOAL_REGION, OBS_SIZE, REFERENCE_DURATION_S, ReachRewardWeights, ReachTask)
 from . import _doc
-from .core import Cobot7Env, check_display, default_model
+from .arm import Arm, ArmConfig
+from .core import DEFAULT_HEIGHT, DEFAULT_WIDTH, Cobot7Env, check_display, default_model
 from .mismatch import PlantMismatch
-from .arm import ArmRobot
 
 MAX_EPISODE_STEPS = 200
-ARGUMENTS = _doc.COMMON_ARGUMENTS[:3] + [
-    ("reward_type", "dense", '"dense" or "sparse"'),
-    ("distance_threshold", 0.01, "success radius around the goal, m"),
-    ("duration", 1.5, "duration of the expert's straight-line reference to the goal, s"),
-    ("reward_position_weight", 1.0, "dense: w of the goal-distance term, 1/m"),
-    ("reward_orientation_weight", 0.1, "dense: w of the orientation term, 1/rad"),
-    ("reward_effort_weight", 0.01, "dense: w of the effort term"),
-    ("reward_limit_weight", 0.1, "dense: w of the joint-limit closeness term"),
-    ("reward_termination_weight", 200.0, "penalty once on a joint-limit violation (both reward types)"),
-] + _doc.COMMON_ARGUMENTS[3:]
+# The defaults' homes: the signature below reads them, the Arguments table reads the signature.
+_ARM, _MISMATCH, _WEIGHTS = ArmConfig(), PlantMismatch(), ReachRewardWeights()
+MEANINGS = {
+    "reward_type": '"dense" or "sparse"',
+    "distance_threshold": "success radius around the goal, m",
+    "duration": "duration of the expert's straight-line reference to the goal, s",
+    "reward_position_weight": "dense: w of the goal-distance term, 1/m",
+    "reward_orientation_weight": "dense: w of the orientation term, 1/rad",
+    "reward_effort_weight": "dense: w of the effort term",
+    "reward_limit_weight": "dense: w of the joint-limit closeness term",
+    "reward_termination_weight": "penalty once on a joint-limit violation (both reward types)",
+}
 
 
+@_doc.with_arguments(MEANINGS)
 class ReachEnv(Cobot7Env):
     __doc__ = f"""
     ## Description
@@ -42,8 +46,7 @@ class ReachEnv(Cobot7Env):
 
     | index | observation | range | unit |
     |---|---|---|---|
-    | 0-6 | joint positions, 2 (q - q_mid) / (q_max - q_min) | [-1, 1] inside the limits | - |
-    | 7-13 | joint velocities qd / qd_max (qd_max = 2 rad/s) | unbounded | - |
+    {_doc.JOINT_ROWS}
     | 14-16 | end-effector position p, base frame | workspace | m |
     | 17-19 | orientation error to tool down, wrap(eta2_d - eta2), Z-Y-X | [-pi, pi] | rad |
     | 20-26 | joint-limit margins min(q - q_min, q_max - q) / (q_max - q_min) | [0, 0.5] inside | - |
@@ -73,33 +76,42 @@ class ReachEnv(Cobot7Env):
     {_doc.INFO} ``info["is_success"]`` is ``|goal - p| < distance_threshold``.
 
     ## Arguments
-    {_doc.argument_table(ARGUMENTS)}
+    {{arguments}}
 
     ## Version History
     * v0: initial version.
     """
 
-    def __init__(self, control: str = "torque", action_rate_hz: float = 100.0,
-                 render_mode: str | None = None, reward_type: str = "dense",
-                 distance_threshold: float = 0.01, duration: float = 1.5,
-                 reward_position_weight: float = 1.0, reward_orientation_weight: float = 0.1,
-                 reward_effort_weight: float = 0.01, reward_limit_weight: float = 0.1,
-                 reward_termination_weight: float = 200.0, residual_fraction: float = 0.1,
-                 max_linear_speed: float = 0.5, max_angular_speed: float = 1.0,
-                 payload_mass: float = 0.0, payload_offset: tuple = (0.0, 0.0, 0.0),
-                 joint_friction: float | tuple = 0.0, torque_noise_std: float = 0.0,
-                 obs_noise_std: float = 0.0, randomize: dict | None = None,
-                 width: int = 480, height: int = 360, model=None):
+    def __init__(self, control: str = _ARM.control, action_rate_hz: float = _ARM.action_rate_hz,
+                 render_mode: str | None = None, reward_type: str = DEFAULT_REWARD_TYPE,
+                 distance_threshold: float = DISTANCE_THRESHOLD_M, duration: float = REFERENCE_DURATION_S,
+                 reward_position_weight: float = _WEIGHTS.position,
+                 reward_orientation_weight: float = _WEIGHTS.orientation,
+                 reward_effort_weight: float = _WEIGHTS.effort, reward_limit_weight: float = _WEIGHTS.limit,
+                 reward_termination_weight: float = _WEIGHTS.termination,
+                 residual_fraction: float = _ARM.residual_fraction,
+                 max_linear_speed: float = _ARM.max_linear_speed,
+                 max_angular_speed: float = _ARM.max_angular_speed,
+                 payload_mass: float = _MISMATCH.payload_mass, payload_offset: tuple = _MISMATCH.payload_offset,
+                 joint_friction: float | tuple = _MISMATCH.joint_friction,
+                 torque_noise_std: float = _MISMATCH.torque_noise_std,
+                 obs_noise_std: float = _MISMATCH.obs_noise_std, randomize: dict | None = _MISMATCH.randomize,
+                 width: int = DEFAULT_WIDTH, height: int = DEFAULT_HEIGHT, model=None):
         model = default_model(model)
-        gui = check_display(render_mode)
-        mismatch = PlantMismatch(payload_mass, payload_offset, joint_friction, torque_noise_std,
-                                 obs_noise_std, randomize)
-        robot = ArmRobot(model, control, action_rate_hz, residual_fraction, max_linear_speed,
-                         max_angular_speed, mismatch, gui=gui)
-        task = ReachTask(model, robot.dt, reward_type, distance_threshold, duration,
-                         reward_position_weight, reward_orientation_weight, reward_effort_weight,
-                         reward_limit_weight, reward_termination_weight)
-        super().__init__(robot, task, render_mode, width, height)
+        robot = Arm(model,
+                    config=ArmConfig(control=control, action_rate_hz=action_rate_hz,
+                                     residual_fraction=residual_fraction, max_linear_speed=max_linear_speed,
+                                     max_angular_speed=max_angular_speed),
+                    mismatch=PlantMismatch(payload_mass=payload_mass, payload_offset=payload_offset,
+                                           joint_friction=joint_friction, torque_noise_std=torque_noise_std,
+                                           obs_noise_std=obs_noise_std, randomize=randomize),
+                    plant_options={"gui": True} if check_display(render_mode) else None)
+        weights = ReachRewardWeights(position=reward_position_weight, orientation=reward_orientation_weight,
+                                     effort=reward_effort_weight, limit=reward_limit_weight,
+                                     termination=reward_termination_weight)
+        task = ReachTask(model, dt=robot.dt, reward_type=reward_type, distance_threshold=distance_threshold,
+                         duration=duration, weights=weights)
+        super().__init__(robot, task, render_mode=render_mode, width=width, height=height)
 
     def compute_reward(self, achieved_goal, desired_goal, info):
         """The reward of (batches of) goals: float for one, array (n,) for n (HER relabelling)."""

@@ -2,22 +2,27 @@
 end-effector trajectory with the redundant 7-DOF cobot."""
 from __future__ import annotations
 
-from ..tasks.track import OBS_SIZE, RANDOM_DURATION_S, TrackTask
+from ..tasks.track import (DEFAULT_PATH, OBS_SIZE, RANDOM_ARC_RADIUS_M, RANDOM_DURATION_S,
+                           RANDOM_LINE_LENGTH_M, RANDOM_REGION, TrackRewardWeights, TrackTask)
 from . import _doc
-from .core import Cobot7Env, check_display, default_model
+from .arm import Arm, ArmConfig
+from .core import DEFAULT_HEIGHT, DEFAULT_WIDTH, Cobot7Env, check_display, default_model
 from .mismatch import PlantMismatch
-from .arm import ArmRobot
 
-ARGUMENTS = [("path", "line", '"circle", "line" (the paper\'s cases) or "random" (set by the ID)')] + \
-    _doc.COMMON_ARGUMENTS[:3] + [
-    ("reward_position_weight", 10.0, "w of the position term, 1/m"),
-    ("reward_orientation_weight", 1.0, "w of the orientation term, 1/rad"),
-    ("reward_effort_weight", 0.1, "w of the effort term"),
-    ("reward_limit_weight", 1.0, "w of the joint-limit closeness term"),
-    ("reward_alive_weight", 1.0, "reward per step while not terminated"),
-] + _doc.COMMON_ARGUMENTS[3:]
+# The defaults' homes: the signature below reads them, the Arguments table reads the signature.
+_ARM, _MISMATCH, _WEIGHTS = ArmConfig(), PlantMismatch(), TrackRewardWeights()
+_LO, _HI = RANDOM_REGION
+MEANINGS = {
+    "path": '"circle", "line" (the paper\'s cases) or "random" (set by the ID)',
+    "reward_position_weight": "w of the position term, 1/m",
+    "reward_orientation_weight": "w of the orientation term, 1/rad",
+    "reward_effort_weight": "w of the effort term",
+    "reward_limit_weight": "w of the joint-limit closeness term",
+    "reward_alive_weight": "reward per step while not terminated",
+}
 
 
+@_doc.with_arguments(MEANINGS)
 class TrackEnv(Cobot7Env):
     __doc__ = f"""
     ## Description
@@ -28,7 +33,7 @@ class TrackEnv(Cobot7Env):
     |---|---|---|---|
     | `cobot7/TrackLine-v0` | `"line"` | the paper's Case 2: A = (0.3534, -0.4814, 0.2818) to B = (0.2586, -0.3318, 0.2256) m | 3 s, 300 steps |
     | `cobot7/TrackCircle-v0` | `"circle"` | the paper's Case 1: half circle A to B, R = 0.13304 m | 5 s, 500 steps |
-    | `cobot7/TrackRandom-v0` | `"random"` | a random line (0.10-0.25 m) or arc (R 0.05-0.12 m, 90-270 deg, plane tilted <= 30 deg) inside x 0.22-0.45, y -0.52 to -0.20, z 0.18-0.38 m, yaw change <= 0.5 rad, new every reset | {RANDOM_DURATION_S:g} s, 400 steps |
+    | `cobot7/TrackRandom-v0` | `"random"` | a random line ({RANDOM_LINE_LENGTH_M[0]:g}-{RANDOM_LINE_LENGTH_M[1]:g} m) or arc (R {RANDOM_ARC_RADIUS_M[0]:g}-{RANDOM_ARC_RADIUS_M[1]:g} m, 90-270 deg, plane tilted <= 30 deg) inside x {_LO[0]:g}-{_HI[0]:g}, y {_LO[1]:g} to {_HI[1]:g}, z {_LO[2]:g}-{_HI[2]:g} m, yaw change <= 0.5 rad, new every reset | {RANDOM_DURATION_S:g} s, 400 steps |
 
     Each reference also carries the joint trajectory the paper's CLIK (eq. 19 with its null-space
     joint-limit term) makes of it; the ``residual`` mode's computed torque and ``cobot7_env.Expert``
@@ -42,8 +47,7 @@ class TrackEnv(Cobot7Env):
 
     | index | observation | range | unit |
     |---|---|---|---|
-    | 0-6 | joint positions, 2 (q - q_mid) / (q_max - q_min) | [-1, 1] inside the limits | - |
-    | 7-13 | joint velocities qd / qd_max (qd_max = 2 rad/s) | unbounded | - |
+    {_doc.JOINT_ROWS}
     | 14-16 | position error p_d - p, base frame | unbounded | m |
     | 17-19 | orientation error wrap(eta2_d - eta2), Z-Y-X (psi, theta, phi) | [-pi, pi] | rad |
     | 20-25 | reference velocity eta_d' (x', y', z', psi', theta', phi') | path-dependent | m/s, rad/s |
@@ -73,27 +77,37 @@ class TrackEnv(Cobot7Env):
     {_doc.INFO}
 
     ## Arguments
-    {_doc.argument_table(ARGUMENTS)}
+    {{arguments}}
 
     ## Version History
     * v0: initial version (1 kHz PyBullet plant, CLIK + computed-torque expert).
     """
 
-    def __init__(self, path: str = "line", control: str = "torque", action_rate_hz: float = 100.0,
-                 render_mode: str | None = None, reward_position_weight: float = 10.0,
-                 reward_orientation_weight: float = 1.0, reward_effort_weight: float = 0.1,
-                 reward_limit_weight: float = 1.0, reward_alive_weight: float = 1.0,
-                 residual_fraction: float = 0.1, max_linear_speed: float = 0.5,
-                 max_angular_speed: float = 1.0, payload_mass: float = 0.0,
-                 payload_offset: tuple = (0.0, 0.0, 0.0), joint_friction: float | tuple = 0.0,
-                 torque_noise_std: float = 0.0, obs_noise_std: float = 0.0, randomize: dict | None = None,
-                 width: int = 480, height: int = 360, model=None):
+    def __init__(self, path: str = DEFAULT_PATH, control: str = _ARM.control,
+                 action_rate_hz: float = _ARM.action_rate_hz, render_mode: str | None = None,
+                 reward_position_weight: float = _WEIGHTS.position,
+                 reward_orientation_weight: float = _WEIGHTS.orientation,
+                 reward_effort_weight: float = _WEIGHTS.effort, reward_limit_weight: float = _WEIGHTS.limit,
+                 reward_alive_weight: float = _WEIGHTS.alive,
+                 residual_fraction: float = _ARM.residual_fraction,
+                 max_linear_speed: float = _ARM.max_linear_speed,
+                 max_angular_speed: float = _ARM.max_angular_speed,
+                 payload_mass: float = _MISMATCH.payload_mass, payload_offset: tuple = _MISMATCH.payload_offset,
+                 joint_friction: float | tuple = _MISMATCH.joint_friction,
+                 torque_noise_std: float = _MISMATCH.torque_noise_std,
+                 obs_noise_std: float = _MISMATCH.obs_noise_std, randomize: dict | None = _MISMATCH.randomize,
+                 width: int = DEFAULT_WIDTH, height: int = DEFAULT_HEIGHT, model=None):
         model = default_model(model)
-        gui = check_display(render_mode)
-        mismatch = PlantMismatch(payload_mass, payload_offset, joint_friction, torque_noise_std,
-                                 obs_noise_std, randomize)
-        robot = ArmRobot(model, control, action_rate_hz, residual_fraction, max_linear_speed,
-                         max_angular_speed, mismatch, gui=gui)
-        task = TrackTask(model, path, robot.dt, reward_position_weight, reward_orientation_weight,
-                         reward_effort_weight, reward_limit_weight, reward_alive_weight)
-        super().__init__(robot, task, render_mode, width, height)
+        robot = Arm(model,
+                    config=ArmConfig(control=control, action_rate_hz=action_rate_hz,
+                                     residual_fraction=residual_fraction, max_linear_speed=max_linear_speed,
+                                     max_angular_speed=max_angular_speed),
+                    mismatch=PlantMismatch(payload_mass=payload_mass, payload_offset=payload_offset,
+                                           joint_friction=joint_friction, torque_noise_std=torque_noise_std,
+                                           obs_noise_std=obs_noise_std, randomize=randomize),
+                    plant_options={"gui": True} if check_display(render_mode) else None)
+        weights = TrackRewardWeights(position=reward_position_weight, orientation=reward_orientation_weight,
+                                     effort=reward_effort_weight, limit=reward_limit_weight,
+                                     alive=reward_alive_weight)
+        task = TrackTask(model, path=path, dt=robot.dt, weights=weights)
+        super().__init__(robot, task, render_mode=render_mode, width=width, height=height)

@@ -1,8 +1,9 @@
 """The FMU as a plant: ``FmuPlant`` (FMPy's ``FMU2Slave``, Co-Simulation, 1 kHz).
 
-``FmuPlant`` has the interface of the other plants (:mod:`cobot7_env.plants`)::
+``FmuPlant`` has the interface of the other plants (:class:`cobot7_env.plants.base.Plant`)::
 
-    plant.dt; plant.reset(q0, qd0=None); plant.step(tau); plant.state() -> (q, qd); plant.close()
+    plant.dt; plant.reset(q0, qd0=None); plant.step(tau); plant.step_many(tau, n);
+    plant.state() -> (q, qd); plant.close()
 
 so that :func:`cobot7_env.experiments.reproduce.run_dynamic` closes the paper's controller (CLIK joint path
 -> computed torque, eq. 25) around the FMU exactly as it does around PyBullet: a fixed-step master
@@ -19,13 +20,15 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import Cobot7ValueError
 from ..model.kinematics import check_q
 from ..model.params import N_JOINTS, Model
+from .base import PlantBase
 
 _N = N_JOINTS
 
 
-class FmuPlant:
+class FmuPlant(PlantBase):
     """``Cobot7Dynamics.fmu`` driven through FMPy as a Co-Simulation slave.
 
     Args:
@@ -45,7 +48,7 @@ class FmuPlant:
 
         dt = float(dt)
         if not (dt > 0 and np.isfinite(dt)):
-            raise ValueError(f"dt: must be finite and > 0 s, got {dt}")
+            raise Cobot7ValueError(f"dt: must be finite and > 0 s, got {dt}")
         self.dt = dt
         self._tmp = Path(tempfile.mkdtemp(prefix="cobot7_fmu_plant_"))
         try:
@@ -100,9 +103,9 @@ class FmuPlant:
         """Advance one ``dt`` with ``tau`` (size 7, N m) held."""
         tau = np.asarray(tau, dtype=np.float64)
         if tau.shape != (_N,):
-            raise ValueError(f"tau: expected shape (7,), got {tau.shape}")
+            raise Cobot7ValueError(f"tau: expected shape (7,), got {tau.shape}")
         if not np.all(np.isfinite(tau)):
-            raise ValueError(f"tau: contains NaN or inf: {tau.tolist()}")
+            raise Cobot7ValueError(f"tau: contains NaN or inf: {tau.tolist()}")
         fmu = self._require(initialized=True)
         self._tau[:] = tau.tolist()
         fmu.fmi2SetReal(fmu.component, self._vr_tau, _N, self._tau)

@@ -6,10 +6,12 @@ import numpy as np
 from ..model import dynamics as dyn
 from ..model.kinematics import check_q
 from ..model.params import N_JOINTS, Model
+from .base import PlantBase
 
 
-class IdealPlant:
-    """The model's dynamics eq. (20) (with its damping), RK4 at ``dt`` with the torque held."""
+class IdealPlant(PlantBase):
+    """The model's dynamics eq. (20) (with its damping), RK4 at ``dt`` with the torque held
+    (the :class:`~.base.Plant` protocol)."""
 
     def __init__(self, model: Model, dt: float = 1e-3):
         self.model, self.dt = model, float(dt)

@@ -1,8 +1,10 @@
 """The PyBullet plant, the only module that touches PyBullet: one private DIRECT (or GUI) client
-per instance (``PyBulletSim``), and ``PyBulletPlant``, the plant interface over it."""
+per instance (``PyBulletSim``, with markers and TinyRenderer images), and ``PyBulletPlant``, the
+:class:`~cobot7_env.plants.base.Plant` over it."""
 from __future__ import annotations
 
 import contextlib
+import functools
 import os
 import sys
 import tempfile
@@ -10,9 +12,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..export.urdf import PYBULLET_LINK_INDEX, REPO_URDF, REVOLUTE_JOINT_INDEX, urdf_string
+from ..export.urdf import REPO_URDF, REVOLUTE_JOINT_INDEX, urdf_string
 from ..model.kinematics import check_q
 from ..model.params import N_JOINTS, Model
+from .base import PlantBase
 
 
 @contextlib.contextmanager
@@ -88,46 +91,15 @@ class PyBulletSim:
         states = self.client.getJointStates(self.body, self.joints)
         return (np.array([s[0] for s in states]), np.array([s[1] for s in states]))
 
-    def fast_io(self):
-        """(step(tau), state()) equal to ``step`` and ``state`` minus the ~3 us per call that
-        ``BulletClient.__getattr__`` spends building a partial on every attribute access (the
-        environments' torque mode has ~30 us per physics tick). Bound to this instance's client."""
-        import functools
-
-        client = self.client
-        set_torque = functools.partial(client.setJointMotorControlArray, self.body, self.joints,
-                                       self._pb.TORQUE_CONTROL)
-        step_simulation, joint_states = client.stepSimulation, client.getJointStates
-        body, joints = self.body, self.joints
-
-        def step(tau) -> None:
-            set_torque(forces=tau if isinstance(tau, list) else tau.tolist())
-            step_simulation()
-
-        def state() -> tuple[np.ndarray, np.ndarray]:
-            states = joint_states(body, joints)
-            return np.array([x[0] for x in states]), np.array([x[1] for x in states])
-
-        return step, state
-
     def move_body(self, body: int, position) -> None:
         """Move a marker body (e.g. from ``add_marker``) to ``position`` (3,), m, identity orientation."""
         self.client.resetBasePositionAndOrientation(body, [float(x) for x in position], [0.0, 0.0, 0.0, 1.0])
-
-    def link_pose(self, name: str) -> tuple[np.ndarray, np.ndarray]:
-        """(position (3,), rotation (3, 3)) of a URDF link, base frame."""
-        s = self.client.getLinkState(self.body, PYBULLET_LINK_INDEX[name], computeForwardKinematics=True)
-        return np.array(s[4]), np.reshape(self.client.getMatrixFromQuaternion(s[5]), (3, 3))
 
     def add_marker(self, position, radius: float = 0.01, rgba=(1.0, 0.2, 0.2, 0.8)) -> int:
         """A visual-only sphere (no collision, no mass), e.g. an obstacle or a path point."""
         shape = self.client.createVisualShape(self._pb.GEOM_SPHERE, radius=radius, rgbaColor=list(rgba))
         return self.client.createMultiBody(baseMass=0.0, baseVisualShapeIndex=shape,
                                            basePosition=[float(x) for x in position])
-
-    def add_polyline(self, points, rgb=(1.0, 0.5, 0.0), width: float = 2.0) -> None:
-        for a, b in zip(points[:-1], points[1:]):
-            self.client.addUserDebugLine(list(a), list(b), list(rgb), width)
 
     def render(self, width: int = 480, height: int = 360, target=(0.1, -0.15, 0.32),
                distance: float = 1.2, yaw: float = -30.0, pitch: float = -20.0) -> np.ndarray:
@@ -150,26 +122,55 @@ class PyBulletSim:
         self.close()
 
 
-class PyBulletPlant:
-    """The generated URDF in PyBullet, torque-driven every tick; viscous damping -b qd of the
-    plant's model is added to the applied torque explicitly (PyBullet's joint damping is off)."""
+class PyBulletPlant(PlantBase):
+    """The generated URDF in PyBullet, torque-driven every tick (the :class:`~.base.Plant` protocol);
+    viscous damping -b qd of the plant's model is added to the applied torque explicitly
+    (PyBullet's joint damping is off).
 
-    def __init__(self, model: Model, dt: float = 1e-3):
+    Args:
+        model: the plant's model (payload included). dt: the tick, s.
+        gui: open the PyBullet GUI instead of DIRECT (needs a display).
+    """
+
+    def __init__(self, model: Model, dt: float = 1e-3, gui: bool = False):
         self.model, self.dt = model, float(dt)
-        self.sim = PyBulletSim(model, dt)
-        self._b = np.array(model.damping)
+        self.sim = PyBulletSim(model, dt, gui=gui)
+        self._b = np.array(model.damping) if np.any(model.damping) else None
+        # Bound once: ``BulletClient.__getattr__`` builds a partial on every attribute access
+        # (~3 us, against ~30 us per tick of the environments' torque mode).
+        client, pb = self.sim.client, self.sim._pb
+        self._set_torque = functools.partial(client.setJointMotorControlArray, self.sim.body,
+                                             self.sim.joints, pb.TORQUE_CONTROL)
+        self._step_simulation = client.stepSimulation
+        self._joint_states = functools.partial(client.getJointStates, self.sim.body, self.sim.joints)
+
+    @property
+    def renderer(self) -> PyBulletSim:
+        """The client's markers and camera (``add_marker``, ``move_body``, ``render``)."""
+        return self.sim
 
     def reset(self, q0, qd0=None) -> None:
         self.sim.reset(check_q(q0, "q0"), None if qd0 is None else check_q(qd0, "qd0"))
 
     def step(self, tau) -> None:
-        tau = np.asarray(tau, dtype=np.float64)
-        if self._b.any():
-            tau = tau - self._b * self.sim.state()[1]
-        self.sim.step(tau)
+        if self._b is not None:
+            tau = np.asarray(tau, dtype=np.float64) - self._b * self.state()[1]
+        # PyBullet clears the motor torques after every stepSimulation: set them at each tick.
+        self._set_torque(forces=tau if isinstance(tau, list) else np.asarray(tau, dtype=np.float64).tolist())
+        self._step_simulation()
+
+    def step_many(self, tau, n: int) -> None:
+        if self._b is not None:
+            return super().step_many(tau, n)
+        forces = tau if isinstance(tau, list) else np.asarray(tau, dtype=np.float64).tolist()
+        set_torque, step_simulation = self._set_torque, self._step_simulation
+        for _ in range(n):
+            set_torque(forces=forces)
+            step_simulation()
 
     def state(self) -> tuple[np.ndarray, np.ndarray]:
-        return self.sim.state()
+        states = self._joint_states()
+        return np.array([x[0] for x in states]), np.array([x[1] for x in states])
 
     def close(self) -> None:
         self.sim.close()

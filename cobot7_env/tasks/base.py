@@ -5,7 +5,7 @@ the paper's CLIK (eq. 19, with its null-space joint-limit term) turns it into. T
 integrated with RK4 at ``knot_dt`` (10 ms) by :func:`cobot7_env.motion.clik.clik` and interpolated to every
 1 ms physics tick with quintic Hermite polynomials on (q, qdot, qddot) at the knots: 4 CLIK evaluations per
 10 ms instead of 40, and an end-effector error of the interpolated reference below 1e-7 m on the
-paper's paths (tests/test_envs.py checks the tracking end to end).
+paper's paths (tests/envs/test_expert.py checks the tracking end to end).
 """
 from __future__ import annotations
 
@@ -15,6 +15,7 @@ import math
 
 import numpy as np
 
+from ..errors import Cobot7TypeError, Cobot7ValueError
 from ..model import kinematics as kin
 from ..model.params import N_JOINTS, Model
 from ..motion import clik as ik
@@ -147,15 +148,27 @@ class _Retimed:
         return np.arange(int(round(self.t_f / self._step)) + 1) * self._step
 
 
-def limit_margin(model: Model, q: np.ndarray) -> np.ndarray:
-    """Distance to the nearer joint limit as a fraction of the range (7,): 0 at a limit, 0.5 mid."""
-    return np.minimum(q - model.q_min, model.q_max - q) / (model.q_max - model.q_min)
+def model_key(model: Model) -> bytes:
+    """A hashable key of the model numbers a reference depends on (for per-process caches)."""
+    return model.c_params().tobytes() + model.q_min.tobytes() + model.q_max.tobytes()
 
 
-def rotation_angle(R_d: np.ndarray, R: np.ndarray) -> float:
-    """Geodesic angle between two rotations, rad in [0, pi]."""
-    c = (float(np.einsum("ij,ij->", R_d, R)) - 1.0) * 0.5
-    return float(np.arccos(min(1.0, max(-1.0, c))))
+@dataclasses.dataclass(frozen=True)
+class RewardWeights:
+    """Base of a task's reward weights (one field per reward term, the task's defaults); the
+    fields become floats and must be finite."""
+
+    def __post_init__(self):
+        for field in dataclasses.fields(self):
+            value = getattr(self, field.name)
+            try:
+                x = float(value)
+            except (TypeError, ValueError):
+                raise Cobot7TypeError(f"{type(self).__name__}.{field.name}: expected a real number, "
+                                      f"got {value!r}") from None
+            if not math.isfinite(x):
+                raise Cobot7ValueError(f"{type(self).__name__}.{field.name}: must be finite, got {value!r}")
+            object.__setattr__(self, field.name, x)
 
 
 #: Joint-limit closeness starts within this fraction of a joint's range of a limit (0.1: 35 deg).
@@ -177,7 +190,7 @@ class Features:
         p: end-effector position (3,), m.  eta2: its Z-Y-X angles (3,), rad.
         position_error: p_d - p (3,), m.  orientation_error: wrap(eta2_d - eta2) (3,), rad.
         angle: geodesic angle between the desired and actual orientation, rad.
-        margin: limit_margin(q) (7,).  phase: min(t / t_f, 1).  eta_d_dot: reference rate (6,).
+        margin: kinematics.limit_margin(q) (7,).  phase: min(t / t_f, 1).  eta_d_dot: reference rate (6,).
         v: end-effector linear velocity J_T qd (3,), m/s.
     """
 
@@ -194,13 +207,16 @@ class Features:
     v: np.ndarray
 
 
-def _rpy(R: np.ndarray) -> np.ndarray:
-    """kinematics.rpy_from_rotation(R, strict=False) for one rotation, with scalar math (~10x faster)."""
-    cth = math.hypot(R[0, 0], R[1, 0])
-    theta = math.atan2(-R[2, 0], cth)
-    if cth < kin.PITCH_SINGULARITY_TOL:
-        return np.array([math.atan2(-R[0, 1], R[1, 1]), theta, 0.0])
-    return np.array([math.atan2(R[1, 0], R[0, 0]), theta, math.atan2(R[2, 1], R[2, 2])])
+# The observation layout every task shares: its vector starts with the normalised joint state.
+#: Indices of Features.q_norm and of Features.qd_norm in a task's observation vector.
+JOINT_POSITIONS = slice(0, N_JOINTS)
+JOINT_VELOCITIES = slice(N_JOINTS, 2 * N_JOINTS)
+
+
+def joint_state_from_obs(model: Model, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(q, qd), rad and rad/s, of an observation vector: the inverse of Features.q_norm, .qd_norm."""
+    return (model.q_mid + 0.5 * obs[JOINT_POSITIONS] * (model.q_max - model.q_min),
+            obs[JOINT_VELOCITIES] * model.qd_max)
 
 
 def features(model: Model, q: np.ndarray, qd: np.ndarray, reference: Reference, tick: int) -> Features:
@@ -208,18 +224,16 @@ def features(model: Model, q: np.ndarray, qd: np.ndarray, reference: Reference, 
     i = reference.index(tick)
     T = kin.fk_fast(model, q)
     R = T[:3, :3]
-    eta2 = _rpy(R)
+    eta2 = kin.rpy_from_rotation(R, strict=False)
     eta_d = reference.eta[i]
-    e_o = eta_d[3:] - eta2
-    e_o = np.pi - np.mod(np.pi - e_o, 2 * np.pi)
     return Features(
         q_norm=2.0 * (q - model.q_mid) / (model.q_max - model.q_min),
         qd_norm=qd / model.qd_max,
         p=T[:3, 3].copy(), eta2=eta2,
         position_error=eta_d[:3] - T[:3, 3],
-        orientation_error=e_o,
+        orientation_error=kin.wrap_angle(eta_d[3:] - eta2),
         angle=float(kin.rotation_angle(R, reference.R[i])),
-        margin=limit_margin(model, q),
+        margin=kin.limit_margin(model, q),
         phase=min(tick * reference.dt / reference.t_f, 1.0),
         eta_d_dot=reference.eta_dot[i] if tick < reference.n else np.zeros(6),
         v=kin.jacobian_fast(model, q)[:3] @ qd,

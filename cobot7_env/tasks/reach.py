@@ -7,23 +7,41 @@ over ``duration`` seconds (hidden from the agent). ``compute_reward`` is batched
 """
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 from gymnasium import spaces
 
+from ..errors import Cobot7ValueError
+from ..model import kinematics as kin
 from ..model.params import Model
 from ..motion import clik as ik
 from ..motion.cases import CASE_POINTS, start_configuration
 from ..motion.trajectory import TOOL_DOWN, Line, Trajectory
-from .base import Features, Reference, limit_closeness, make_reference
-from .track import MAX_ATTEMPTS, _model_key
+from .base import Features, Reference, RewardWeights, limit_closeness, make_reference, model_key
+from .track import MAX_ATTEMPTS
 
 #: Box (low, high) goals are drawn from, m, base frame (around the paper's workspace).
 GOAL_REGION = (np.array([0.25, -0.50, 0.18]), np.array([0.45, -0.25, 0.38]))
 GOAL_MIN_DISTANCE_M = 0.05        # a goal is at least this far from the start
 GOAL_MARGIN = 0.10                # joint-limit margin (fraction of range) of the goal's IK solution
 REWARD_TYPES = ("dense", "sparse")
+DEFAULT_REWARD_TYPE = "dense"
+DISTANCE_THRESHOLD_M = 0.01       # success radius around the goal
+REFERENCE_DURATION_S = 1.5        # the expert's straight-line reference to the goal takes this long
 OBS_SIZE = 31
 _START: dict = {}
+
+
+@dataclasses.dataclass(frozen=True)
+class ReachRewardWeights(RewardWeights):
+    """Weights of the Reach reward terms (the defaults of ``cobot7/Reach-v0``'s arguments)."""
+
+    position: float = 1.0        # dense: -w |goal - p|, 1/m
+    orientation: float = 0.1     # dense: -w angle(tool down, R), 1/rad
+    effort: float = 0.01         # dense: -w mean((tau / tau_max)^2)
+    limit: float = 0.1           # dense: -w limit_closeness(margin)
+    termination: float = 200.0   # both types: -w once on a joint-limit violation
 
 
 class ReachTask:
@@ -36,22 +54,17 @@ class ReachTask:
     reward; the goal-independent terms come from ``info``.
     """
 
-    def __init__(self, model: Model, dt: float = 1e-3, reward_type: str = "dense",
-                 distance_threshold: float = 0.01, duration: float = 1.5,
-                 reward_position_weight: float = 1.0, reward_orientation_weight: float = 0.1,
-                 reward_effort_weight: float = 0.01, reward_limit_weight: float = 0.1,
-                 reward_termination_weight: float = 200.0):
+    def __init__(self, model: Model, dt: float = 1e-3, reward_type: str = DEFAULT_REWARD_TYPE,
+                 distance_threshold: float = DISTANCE_THRESHOLD_M, duration: float = REFERENCE_DURATION_S,
+                 weights: ReachRewardWeights | None = None):
         if reward_type not in REWARD_TYPES:
-            raise ValueError(f"reward_type must be one of {REWARD_TYPES}, got {reward_type!r}")
+            raise Cobot7ValueError(f"reward_type must be one of {REWARD_TYPES}, got {reward_type!r}")
         if not (distance_threshold > 0 and duration > 0):
-            raise ValueError(f"distance_threshold and duration must be > 0, got {distance_threshold}, {duration}")
+            raise Cobot7ValueError(f"distance_threshold and duration must be > 0 (m, s), got "
+                                   f"{distance_threshold!r}, {duration!r}")
         self.model, self.dt, self.reward_type = model, dt, reward_type
         self.distance_threshold, self.duration = float(distance_threshold), float(duration)
-        self._reward_position_weight = float(reward_position_weight)
-        self._reward_orientation_weight = float(reward_orientation_weight)
-        self._reward_effort_weight = float(reward_effort_weight)
-        self._reward_limit_weight = float(reward_limit_weight)
-        self._reward_termination_weight = float(reward_termination_weight)
+        self.weights = ReachRewardWeights() if weights is None else weights
         box = spaces.Box(-np.inf, np.inf, (3,), np.float32)
         self.observation_space = spaces.Dict({
             "observation": spaces.Box(-np.inf, np.inf, (OBS_SIZE,), np.float32),
@@ -61,7 +74,7 @@ class ReachTask:
 
     def reset(self, rng: np.random.Generator) -> np.ndarray:
         """Draw a reachable goal; returns the start configuration (the paper's line start) (7,), rad."""
-        key = _model_key(self.model)
+        key = model_key(self.model)
         if key not in _START:
             _START[key] = start_configuration(self.model, "line")
         q0, start = _START[key], CASE_POINTS["line"][0]
@@ -71,8 +84,7 @@ class ReachTask:
                 continue
             try:
                 qg = ik.solve_ik(self.model, goal, TOOL_DOWN, q0)
-                if np.min(np.minimum(qg - self.model.q_min, self.model.q_max - qg)
-                          / (self.model.q_max - self.model.q_min)) < GOAL_MARGIN:
+                if np.min(kin.limit_margin(self.model, qg)) < GOAL_MARGIN:
                     continue
                 traj = Trajectory(Line(start, goal), self.duration, TOOL_DOWN.copy(), TOOL_DOWN.copy(), "reach")
                 self.reference = make_reference(self.model, traj, q0, self.dt, lazy=True)
@@ -98,26 +110,27 @@ class ReachTask:
         keys = ("violation",) if self.reward_type == "sparse" else \
             ("orientation_error_rad", "effort", "limit_closeness", "violation")
         extra = _info_terms(info, keys)
-        r = -self._reward_termination_weight * extra["violation"]
+        w = self.weights
+        r = -w.termination * extra["violation"]
         if self.reward_type == "sparse":
             r = r - (d > self.distance_threshold).astype(np.float64)
         else:
-            r = r - (self._reward_position_weight * d + self._reward_orientation_weight * extra["orientation_error_rad"]
-                     + self._reward_effort_weight * extra["effort"]
-                     + self._reward_limit_weight * extra["limit_closeness"])
+            r = r - (w.position * d + w.orientation * extra["orientation_error_rad"]
+                     + w.effort * extra["effort"] + w.limit * extra["limit_closeness"])
         return float(r) if np.ndim(r) == 0 else r
 
     def _get_rew(self, f: Features, effort: float, terminated: bool, obs: dict, info: dict) -> tuple[float, dict]:
         d = float(_distance(obs["achieved_goal"], obs["desired_goal"]))
-        term = -self._reward_termination_weight * float(terminated)
+        w = self.weights
+        term = -w.termination * float(terminated)
         if self.reward_type == "sparse":
             reward_info = {"reward_success": -float(d > self.distance_threshold), "reward_termination": term}
         else:
             reward_info = {
-                "reward_position": -self._reward_position_weight * d,
-                "reward_orientation": -self._reward_orientation_weight * f.angle,
-                "reward_effort": -self._reward_effort_weight * effort,
-                "reward_limit": -self._reward_limit_weight * limit_closeness(f.margin),
+                "reward_position": -w.position * d,
+                "reward_orientation": -w.orientation * f.angle,
+                "reward_effort": -w.effort * effort,
+                "reward_limit": -w.limit * limit_closeness(f.margin),
                 "reward_termination": term}
         return self.compute_reward(obs["achieved_goal"], obs["desired_goal"], info), reward_info
 

@@ -5,18 +5,22 @@ it, and the dense reward. Randomness comes only from the ``rng`` passed to :meth
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
 from gymnasium import spaces
 
+from ..errors import Cobot7ValueError
+from ..model import kinematics as kin
 from ..model.params import Model
 from ..motion import clik as ik
 from ..motion.cases import SPEC_START_Q_DEG, paper_case, start_configuration
 from ..motion.trajectory import TOOL_DOWN, Arc, Line, Trajectory
-from .base import Features, Reference, limit_closeness, make_reference
+from .base import Features, Reference, RewardWeights, limit_closeness, make_reference, model_key
 
 PATHS = ("circle", "line", "random")
+DEFAULT_PATH = "line"
 #: Box (low, high) every point of a random path lies in, m, base frame: around the paper's paths,
 #: reachable with the tool down by the elbow-up branch of the SPEC start configurations.
 RANDOM_REGION = (np.array([0.22, -0.52, 0.18]), np.array([0.45, -0.20, 0.38]))
@@ -32,13 +36,20 @@ MAX_ATTEMPTS = 1000               # rejection-sampling bound (a few draws suffic
 _CACHE: dict = {}
 
 
-def _model_key(model: Model) -> bytes:
-    return model.c_params().tobytes() + model.q_min.tobytes() + model.q_max.tobytes()
+@dataclasses.dataclass(frozen=True)
+class TrackRewardWeights(RewardWeights):
+    """Weights of the Track reward terms (the defaults of the Track environments' arguments)."""
+
+    position: float = 10.0     # -w |p_d - p|, 1/m
+    orientation: float = 1.0   # -w angle(R_d, R), 1/rad
+    effort: float = 0.1        # -w mean((tau / tau_max)^2)
+    limit: float = 1.0         # -w limit_closeness(margin)
+    alive: float = 1.0         # +w per step while not terminated
 
 
 def paper_reference(model: Model, case: str, dt: float) -> tuple[np.ndarray, Reference]:
     """(q0, reference) of a paper case, computed once per process and model (~0.1 s)."""
-    key = (_model_key(model), case, dt)
+    key = (model_key(model), case, dt)
     if key not in _CACHE:
         q0 = start_configuration(model, case)
         _CACHE[key] = (q0, make_reference(model, paper_case(case), q0, dt))
@@ -74,19 +85,17 @@ def random_reference(model: Model, rng: np.random.Generator, dt: float) -> tuple
     """A random trajectory from a valid start pose (IK at its start, tool down, elbow up, margin >=
     START_MARGIN) whose CLIK joint reference keeps PATH_MARGIN and half the velocity limits."""
     seed = np.radians(SPEC_START_Q_DEG["line"])
-    rng_q = model.q_max - model.q_min
     for _ in range(MAX_ATTEMPTS):
         traj = random_trajectory(rng)
         eta0 = traj.sample(0.0)[0]
         try:
             q0 = ik.solve_ik(model, eta0[:3], eta0[3:], seed)
-            if np.min(np.minimum(q0 - model.q_min, model.q_max - q0) / rng_q) < START_MARGIN:
+            if np.min(kin.limit_margin(model, q0)) < START_MARGIN:
                 continue
             ref = make_reference(model, traj, q0, dt)
         except ik.IKError:
             continue
-        margin = np.minimum(ref.q - model.q_min, model.q_max - ref.q) / rng_q
-        if margin.min() >= PATH_MARGIN and np.all(np.abs(ref.qd) <= 0.5 * model.qd_max):
+        if kin.limit_margin(model, ref.q).min() >= PATH_MARGIN and np.all(np.abs(ref.qd) <= 0.5 * model.qd_max):
             return q0, ref
     raise RuntimeError(f"no valid random path (start pose, joint margins) after {MAX_ATTEMPTS} draws")
 
@@ -94,25 +103,19 @@ def random_reference(model: Model, rng: np.random.Generator, dt: float) -> tuple
 class TrackTask:
     """Track the reference of ``path`` ("circle", "line": the paper's cases; "random": new each reset).
 
-    Reward terms (each stored as ``_reward_<term>_weight``, the reward is their sum):
+    Reward terms (weights ``weights``, a :class:`TrackRewardWeights`; the reward is their sum):
     position -w |p_d - p| (m), orientation -w angle(R_d, R) (rad), effort -w mean((tau/tau_max)^2),
     limit -w limit_closeness(margin), alive +w per step while not terminated.
     """
 
     observation_space = spaces.Box(-np.inf, np.inf, (OBS_SIZE,), np.float32)
 
-    def __init__(self, model: Model, path: str = "line", dt: float = 1e-3,
-                 reward_position_weight: float = 10.0, reward_orientation_weight: float = 1.0,
-                 reward_effort_weight: float = 0.1, reward_limit_weight: float = 1.0,
-                 reward_alive_weight: float = 1.0):
+    def __init__(self, model: Model, path: str = DEFAULT_PATH, dt: float = 1e-3,
+                 weights: TrackRewardWeights | None = None):
         if path not in PATHS:
-            raise ValueError(f"path must be one of {PATHS}, got {path!r}")
+            raise Cobot7ValueError(f"path must be one of {PATHS}, got {path!r}")
         self.model, self.path, self.dt = model, path, dt
-        self._reward_position_weight = float(reward_position_weight)
-        self._reward_orientation_weight = float(reward_orientation_weight)
-        self._reward_effort_weight = float(reward_effort_weight)
-        self._reward_limit_weight = float(reward_limit_weight)
-        self._reward_alive_weight = float(reward_alive_weight)
+        self.weights = TrackRewardWeights() if weights is None else weights
         self.reference: Reference | None = None
 
     def reset(self, rng: np.random.Generator) -> np.ndarray:
@@ -129,12 +132,13 @@ class TrackTask:
                                f.eta_d_dot, f.margin, [f.phase]]).astype(np.float32)
 
     def _get_rew(self, f: Features, effort: float, terminated: bool, obs, info: dict) -> tuple[float, dict]:
+        w = self.weights
         reward_info = {
-            "reward_position": -self._reward_position_weight * math.sqrt(float(np.dot(f.position_error, f.position_error))),
-            "reward_orientation": -self._reward_orientation_weight * f.angle,
-            "reward_effort": -self._reward_effort_weight * effort,
-            "reward_limit": -self._reward_limit_weight * limit_closeness(f.margin),
-            "reward_alive": 0.0 if terminated else self._reward_alive_weight,
+            "reward_position": -w.position * math.sqrt(float(np.dot(f.position_error, f.position_error))),
+            "reward_orientation": -w.orientation * f.angle,
+            "reward_effort": -w.effort * effort,
+            "reward_limit": -w.limit * limit_closeness(f.margin),
+            "reward_alive": 0.0 if terminated else w.alive,
         }
         return float(sum(reward_info.values())), reward_info
 

@@ -1,0 +1,171 @@
+"""The control modes of the environments, one class each: action space, action -> torque per tick,
+per-episode state, and the expert's action (what :class:`~cobot7_env.envs.expert.Expert` returns).
+
+- ``torque``: tau = action * tau_max, held over the env step (zero-order hold).
+- ``residual``: tau = computed torque (eq. 25, nominal model) tracking the task's joint reference,
+  evaluated at every physics tick on the measured state, + action * ``residual_fraction`` * tau_max.
+- ``task``: action = end-effector pose rate eta_dot = [x', y', z' (m/s), psi', theta', phi' (rad/s,
+  Z-Y-X angle rates, the paper's eta of eq. 10)] scaled by ``max_linear_speed`` and
+  ``max_angular_speed``. At every tick the command (ramped linearly from the previous one over the
+  step, so the joint reference stays smooth) moves a commanded pose eta_c; CLIK (eq. 19 with the
+  null-space joint-midrange term, ``clik.clik_rate``) integrates the joint reference q_r with explicit
+  Euler at the tick (K dt = 0.1), and computed torque tracks q_r. Commanded pitch is clipped to
+  +-80 deg, away from the Z-Y-X singularity, and the commanded position to ``TASK_BOX`` (the tasks'
+  regions with a 5 cm margin), where the command's velocity along a clipped axis becomes 0: a
+  saturated command cannot wind the reference up into the joint limits.
+
+The computed-torque controller (its gains) is one object per arm, shared by the modes and the expert.
+"""
+from __future__ import annotations
+
+import numpy as np
+from gymnasium import spaces
+
+from ..model import kinematics as kin
+from ..model.params import N_JOINTS, Model
+from ..motion import clik as ik
+from ..motion.clik import pose_error
+from ..motion.control import ComputedTorqueController, computed_torque
+from ..tasks.base import Reference
+from ..tasks.reach import GOAL_REGION
+from ..tasks.track import RANDOM_REGION
+
+#: Task mode: commanded pitch bound, rad (Z-Y-X is singular at +-90 deg).
+PITCH_LIMIT_RAD = np.radians(80.0)
+TASK_BOX_MARGIN_M = 0.05
+#: Box (low, high), m, base frame, the task-mode commanded position stays in: the box around the
+#: TrackRandom paths' and the Reach goals' regions, grown by TASK_BOX_MARGIN_M (rounded to 1 um, so
+#: that the bounds are the decimal numbers, not 0.22 - 0.05 = 0.16999999999999998).
+TASK_BOX = (np.round(np.minimum(RANDOM_REGION[0], GOAL_REGION[0]) - TASK_BOX_MARGIN_M, 6),
+            np.round(np.maximum(RANDOM_REGION[1], GOAL_REGION[1]) + TASK_BOX_MARGIN_M, 6))
+#: Task-mode expert: feedback gain on the commanded pose, 1/s (the env's CLIK adds its own K).
+FEEDBACK_GAIN = 10.0
+
+
+def _tracking_torque(ctrl: ComputedTorqueController, q, qd, goal) -> np.ndarray:
+    # eq. (25) with the shared controller's gains, unsaturated (the arm adds noise, then saturates);
+    # set_goal()/run_controller() would copy the goal at every tick.
+    return computed_torque(ctrl.model, q, qd, *goal, ctrl.kp, ctrl.kd)
+
+
+class ControlMode:
+    """One control mode of an arm. ``begin(a)``, then ``torque(tick, k, q, qd)`` for each tick k of
+    the env step, then ``end()``; ``reset(q0, reference)`` at every episode."""
+
+    name = ""
+    action_size = N_JOINTS
+    #: True if the torque is constant over the step (the arm may then use ``plant.step_many``).
+    constant = False
+
+    def __init__(self, model: Model, controller: ComputedTorqueController, config):
+        # config: an ArmConfig (envs.arm): the tick, ticks per step and this mode's scales.
+        self.model, self.controller, self.dt, self.n_ticks = model, controller, config.dt, config.n_ticks
+        self.action_space = spaces.Box(-1.0, 1.0, (self.action_size,), np.float32)
+        self.reference: Reference | None = None
+        self.action = np.zeros(self.action_size)
+
+    def reset(self, q0: np.ndarray, reference: Reference) -> None:
+        self.reference = reference
+
+    def begin(self, a: np.ndarray) -> None:
+        self.action = a
+
+    def torque(self, tick: int, k: int, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+    def end(self) -> None:
+        pass
+
+    def expert_action(self, q: np.ndarray, qd: np.ndarray, tick: int, feedback_gain: float) -> np.ndarray:
+        """The paper's controller's action at ``tick`` from the (observed) joint state."""
+        raise NotImplementedError
+
+
+class TorqueMode(ControlMode):
+    name, constant = "torque", True
+
+    def torque(self, tick, k, q, qd):
+        return self.action * self.model.tau_max
+
+    def expert_action(self, q, qd, tick, feedback_gain):
+        # Computed torque on the CLIK joint reference at the step's start, held by the env.
+        u = _tracking_torque(self.controller, q, qd, self.reference.joint(tick))
+        return np.clip(u / self.model.tau_max, -1.0, 1.0).astype(np.float32)
+
+
+class ResidualMode(ControlMode):
+    name = "residual"
+
+    def __init__(self, model, controller, config):
+        super().__init__(model, controller, config)
+        self.residual_scale = config.residual_fraction * model.tau_max
+
+    def torque(self, tick, k, q, qd):
+        u = _tracking_torque(self.controller, q, qd, self.reference.joint(tick))
+        return u + self.action * self.residual_scale
+
+    def expert_action(self, q, qd, tick, feedback_gain):
+        return np.zeros(self.action_size, np.float32)  # the env's own computed torque is the expert
+
+
+class TaskMode(ControlMode):
+    name, action_size = "task", 6
+
+    def __init__(self, model, controller, config):
+        super().__init__(model, controller, config)
+        self.twist_scale = np.array([config.max_linear_speed] * 3 + [config.max_angular_speed] * 3)
+        self.clik_config = ik.ClikConfig()
+        self.q_r, self.qd_r = np.zeros(N_JOINTS), np.zeros(N_JOINTS)  # the CLIK joint reference
+        self.eta_c = np.zeros(6)                                        # the commanded pose
+        self.v_prev, self.v_new, self.dv = np.zeros(6), np.zeros(6), np.zeros(6)
+
+    def reset(self, q0, reference):
+        super().reset(q0, reference)
+        self.q_r, self.qd_r = np.array(q0, dtype=np.float64), np.zeros(N_JOINTS)
+        self.eta_c = kin.pose_vector(kin.fk_fast(self.model, self.q_r))
+        self.v_prev = np.zeros(6)
+
+    def begin(self, a):
+        super().begin(a)
+        self.v_new = a * self.twist_scale
+        self.dv = (self.v_new - self.v_prev) / self.n_ticks
+
+    def torque(self, tick, k, q, qd):
+        goal = self._advance(self.v_prev + (k + 0.5) * self.dv)
+        return _tracking_torque(self.controller, q, qd, goal)
+
+    def end(self):
+        self.v_prev = self.v_new
+
+    def _advance(self, v: np.ndarray):
+        """Advance the commanded pose and the CLIK joint reference by one tick: (q_r, qd_r, qdd_r)."""
+        dt, q_r = self.dt, self.q_r
+        # Bound the command first (TASK_BOX, pitch), so that v is the rate eta_c really moves at.
+        nxt = self.eta_c + v * dt
+        nxt[:3] = np.clip(nxt[:3], *TASK_BOX)
+        nxt[4] = min(max(nxt[4], -PITCH_LIMIT_RAD), PITCH_LIMIT_RAD)
+        v = (nxt - self.eta_c) / dt
+        # eq. (19) at this tick's commanded pose, then advance both by one tick (explicit Euler):
+        # q_r and eta_c stay synchronous, so the arm neither leads nor lags the command.
+        try:
+            qd_r, _ = ik.clik_rate(self.model, q_r, self.eta_c, v, self.clik_config)
+        except kin.SingularOrientationError:  # fk(q_r) at pitch +-90 deg (eta_c is kept within 80)
+            qd_r = np.zeros(N_JOINTS)  # hold the reference for this tick
+        qdd_r = (qd_r - self.qd_r) / dt  # backward difference: bounded, the command is ramped
+        self.q_r, self.qd_r = q_r + qd_r * dt, qd_r
+        self.eta_c = nxt
+        return q_r, qd_r, qdd_r
+
+    def expert_action(self, q, qd, tick, feedback_gain):
+        # Feedforward: the reference rate at the step's end (the env ramps the command to it over the
+        # step, so the commanded pose integrates the reference by the trapezoidal rule); feedback:
+        # the commanded-pose error now (feedback on the step's end pose would make it lead by a step).
+        ref = self.reference
+        k = tick + self.n_ticks
+        v_ff = ref.eta_dot[ref.index(k)] if k < ref.n else np.zeros(6)
+        v = v_ff + feedback_gain * pose_error(ref.eta[ref.index(tick)].copy(), self.eta_c)
+        return np.clip(v / self.twist_scale, -1.0, 1.0).astype(np.float32)
+
+
+MODES = {"torque": TorqueMode, "residual": ResidualMode, "task": TaskMode}
+CONTROL_MODES = tuple(MODES)

@@ -1,0 +1,97 @@
+"""Arm (envs/arm.py): configuration, action validation, the plant protocol and its fast path."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from cobot7_env.envs.arm import Arm, ArmConfig
+from cobot7_env.envs.mismatch import PlantMismatch
+from cobot7_env.model import Model
+from cobot7_env.plants.base import Plant
+from cobot7_env.tasks.track import TrackTask
+
+from ._util import MODES, make
+
+
+@pytest.mark.parametrize("mode", MODES)
+@pytest.mark.parametrize("bad, word", [("nan", "non-finite"), ("inf", "non-finite"),
+                                       ("long", "shape"), ("batch", "shape")])
+def test_bad_action_raises(mode, bad, word):
+    env = make("cobot7/TrackLine-v0", control=mode)
+    env.reset(seed=0)
+    robot = env.unwrapped.robot
+    n = robot.action_size
+    action = {"nan": np.r_[np.nan, np.zeros(n - 1)], "inf": np.r_[np.zeros(n - 1), np.inf],
+              "long": np.zeros(n + 1), "batch": np.zeros((1, n))}[bad]
+    q_before, tick = robot.plant.state()[0], robot.tick
+    with pytest.raises(ValueError, match=word):
+        env.step(action)
+    assert robot.tick == tick
+    np.testing.assert_array_equal(robot.plant.state()[0], q_before)  # nothing reached the plant
+    env.close()
+
+
+def test_action_outside_box_is_clipped():
+    a, b = make("cobot7/TrackLine-v0"), make("cobot7/TrackLine-v0")
+    a.reset(seed=0)
+    b.reset(seed=0)
+    oa = a.step(np.full(7, 5.0))[0]
+    ob = b.step(np.ones(7))[0]
+    np.testing.assert_array_equal(oa, ob)
+    a.close()
+    b.close()
+
+
+@pytest.mark.parametrize("kwargs, word", [({"control": "velocity"}, "control"),
+                                          ({"action_rate_hz": 300.0}, "action_rate_hz"),
+                                          ({"action_rate_hz": 0.0}, "action_rate_hz"),
+                                          ({"residual_fraction": -0.1}, "residual_fraction"),
+                                          ({"max_linear_speed": np.inf}, "max_linear_speed")])
+def test_arm_config_rejects_bad_values(kwargs, word):
+    with pytest.raises(ValueError, match=word):
+        ArmConfig(**kwargs)
+    with pytest.raises(ValueError, match=word):  # the env's keyword reaches the same check
+        make("cobot7/TrackLine-v0", **kwargs)
+
+
+def test_arm_config_ticks():
+    assert (ArmConfig().n_ticks, ArmConfig().dt) == (10, 1e-3)
+    assert ArmConfig(action_rate_hz=50.0).n_ticks == 20
+
+
+def test_plant_is_a_plant_and_rebuilt_only_for_a_new_payload():
+    model = Model.default()
+    arm = Arm(model, mismatch=PlantMismatch(randomize={"joint_friction": (0.0, 0.1)}))
+    task = TrackTask(model)
+    rng = np.random.default_rng(0)
+    arm.reset(task.reset(rng), task.reference, rng)
+    first = arm.plant
+    assert isinstance(first, Plant)
+    arm.reset(task.reset(rng), task.reference, rng)  # friction changes, the payload does not
+    assert arm.plant is first
+    arm.mismatch = PlantMismatch(payload_mass=1.0)
+    arm.reset(task.reset(rng), task.reference, rng)
+    assert arm.plant is not first and arm.plant.model.payload_mass == 1.0 and arm.model.payload_mass == 0.0
+    arm.close()
+
+
+def test_torque_fast_path_equals_tick_by_tick():
+    # The fast path (one step_many) and the general loop (friction 0 through the loop) must agree
+    # bit for bit: a zero friction vector sends the same torque through the per-tick path.
+    model = Model.default()
+    results = []
+    for per_tick in (False, True):
+        arm = Arm(model)
+        task = TrackTask(model)
+        rng = np.random.default_rng(1)
+        arm.reset(task.reset(rng), task.reference, rng)
+        if per_tick:
+            arm.friction = np.zeros(7)
+        for a in np.random.default_rng(2).uniform(-0.3, 0.3, (5, 7)):
+            arm.set_action(a)
+        results.append((arm.q.copy(), arm.qd.copy(), arm.tick, arm.effort))
+        arm.close()
+    (qa, qda, ta, ea), (qb, qdb, tb, eb) = results
+    np.testing.assert_array_equal(qa, qb)
+    np.testing.assert_array_equal(qda, qdb)
+    assert ta == tb == 50 and ea == pytest.approx(eb, rel=1e-12)

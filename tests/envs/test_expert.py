@@ -1,0 +1,110 @@
+"""Expert (envs/expert.py): tracking and success in every mode, SB3 use, recording, mismatch."""
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from cobot7_env.envs.arm import Arm, ArmConfig
+from cobot7_env.envs.core import Cobot7Env
+from cobot7_env.envs.expert import Expert, record_expert_episodes
+from cobot7_env.envs.mismatch import PlantMismatch
+from cobot7_env.model import Model
+from cobot7_env.tasks.reach import OBS_SIZE as REACH_OBS_SIZE
+from cobot7_env.tasks.track import TrackTask
+
+from ._util import expert_episode, make
+
+
+def test_expert_residual_tracks_line():
+    env = make("cobot7/TrackLine-v0", control="residual")
+    worst, terminated, info = expert_episode(env, 0)
+    env.close()
+    assert not terminated and info["time_s"] == pytest.approx(3.0)
+    assert worst <= 1e-4, worst
+
+
+@pytest.mark.parametrize("mode, tol", [("torque", 1e-4), ("task", 1e-4)])
+@pytest.mark.parametrize("env_id", ["cobot7/TrackCircle-v0", "cobot7/TrackRandom-v0"])
+def test_expert_tracks_other_modes(env_id, mode, tol):
+    env = make(env_id, control=mode)
+    worst, terminated, _ = expert_episode(env, 1)
+    env.close()
+    assert not terminated and worst <= tol, worst
+
+
+def test_expert_reach_success_rate():
+    env = make("cobot7/Reach-v0")
+    successes = sum(expert_episode(env, seed)[2]["is_success"] for seed in range(100))
+    env.close()
+    assert successes >= 99
+
+
+@pytest.mark.parametrize("mode", ["residual", "task"])
+def test_expert_reach_other_modes(mode):
+    env = make("cobot7/Reach-v0", control=mode)
+    assert all(expert_episode(env, seed)[2]["is_success"] for seed in range(5))
+    env.close()
+
+
+def test_expert_with_sb3_evaluate_policy():
+    from stable_baselines3.common.evaluation import evaluate_policy
+    from stable_baselines3.common.monitor import Monitor
+
+    env = Monitor(make("cobot7/TrackLine-v0", control="torque"))
+    mean_reward, _ = evaluate_policy(Expert(env), env, n_eval_episodes=1)
+    env.close()
+    assert mean_reward > 0.99 * 300  # alive bonus 1 per step minus tiny error/effort terms
+
+
+def _line_on(plant: str, **mismatch) -> gym.Env:
+    model = Model.default()
+    arm = Arm(model, ArmConfig(control="residual"), PlantMismatch(**mismatch), plant=plant)
+    return gym.wrappers.TimeLimit(Cobot7Env(arm, TrackTask(model, "line", arm.dt)), 300)
+
+
+def test_expert_residual_with_payload_mismatch_degrades_but_holds():
+    # The same closed loop on two engines that integrate the same rigid-body model: PyBullet
+    # (semi-implicit Euler) and the model's RK4. What they may disagree by is their integration
+    # error, and on the nominal plant that is below the nominal tracking error itself (both track
+    # to a few um); so the mismatched worst error must agree across engines to twice that, while
+    # the unknown 2 kg payload and friction raise it far above the nominal one.
+    kwargs = dict(payload_mass=2.0, joint_friction=0.5)
+    env = make("cobot7/TrackLine-v0", control="residual", **kwargs)
+    worst, terminated, _ = expert_episode(env, 0)
+    env.close()
+    nominal = [expert_episode(_line_on(p), 0)[0] for p in ("pybullet", "ideal")]
+    ideal, ideal_terminated, _ = expert_episode(_line_on("ideal", **kwargs), 0)
+    assert not terminated and not ideal_terminated
+    assert abs(worst - ideal) <= 2 * max(nominal), (worst, ideal, nominal)
+    assert worst > 100 * max(nominal), (worst, nominal)  # the mismatch shows (~1.8 cm vs ~5 um)
+
+
+def test_record_expert_episodes(tmp_path):
+    path = tmp_path / "expert.npz"
+    summary = record_expert_episodes("cobot7/Reach-v0", path, n_episodes=3, seed=5, control="task")
+    data = np.load(path)
+    n = int(data["episode_lengths"].sum())
+    assert data["actions"].shape == (n, 6) and data["observations.observation"].shape == (n, REACH_OBS_SIZE)
+    assert data["rewards"].shape == data["terminated"].shape == data["truncated"].shape == (n,)
+    assert data["episode_starts"].sum() == 3 and data["truncated"].sum() == 3
+    assert summary["episode_success"].tolist() == [1.0, 1.0, 1.0]
+    assert [p.name for p in tmp_path.iterdir()] == ["expert.npz"]  # no temporary file left
+
+
+def test_expert_rejects_other_envs():
+    with pytest.raises(TypeError, match="cobot7"):
+        Expert(gym.make("CartPole-v1"))
+
+
+def test_expert_batched_and_count_checks():
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    venv = DummyVecEnv([lambda: make("cobot7/TrackLine-v0", control="torque") for _ in range(2)])
+    obs = venv.reset()
+    expert = Expert(venv)
+    actions, _ = expert.predict(obs)
+    assert actions.shape == (2, 7)
+    with pytest.raises(ValueError, match="observation"):
+        expert.predict(obs[0])
+    venv.close()

@@ -1,0 +1,64 @@
+"""PyBulletPlant and PyBulletSim (plants/pybullet.py): step_many, damping, rendering, clients."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from cobot7_env.plants.ideal import IdealPlant
+from cobot7_env.plants.pybullet import PyBulletPlant, PyBulletSim
+
+Q0 = np.radians([10.0, 150.0, -20.0, 120.0, 15.0, 140.0, 5.0])
+
+
+def test_step_many_equals_repeated_steps(model):
+    a, b = PyBulletPlant(model), PyBulletPlant(model)
+    for p in (a, b):
+        p.reset(Q0)
+    tau = np.array([1.0, 2.0, 0.5, 0.5, 0.1, 0.1, 0.0])
+    a.step_many(tau, 10)
+    for _ in range(10):
+        b.step(tau)
+    np.testing.assert_array_equal(a.state()[0], b.state()[0])
+    np.testing.assert_array_equal(a.state()[1], b.state()[1])
+    a.close()
+    b.close()
+
+
+def test_damping_is_applied_by_the_plant(model):
+    # With the model's damping b the PyBullet plant must slow down like the model's RK4 does
+    # (PyBullet's own joint damping is off: the plant subtracts b qd itself).
+    damped = model.replace(damping=np.full(7, 0.05))  # b dt / I stays small: explicit damping is stable
+    free, pb, ideal = PyBulletPlant(model), PyBulletPlant(damped), IdealPlant(damped)
+    qd0 = np.full(7, 0.5)
+    for p in (free, pb, ideal):
+        p.reset(Q0, qd0)
+        p.step_many(np.zeros(7), 50)
+    drop = np.abs(free.state()[1] - ideal.state()[1]).max()
+    assert np.abs(pb.state()[1] - ideal.state()[1]).max() < 0.05 * drop
+    free.close()
+    pb.close()
+
+
+def test_renderer_draws_markers(model):
+    plant = PyBulletPlant(model)
+    plant.reset(Q0)
+    sim = plant.renderer
+    assert isinstance(sim, PyBulletSim)
+    body = sim.add_marker((0.3, -0.4, 0.3), 0.02)
+    sim.move_body(body, (0.3, -0.3, 0.3))
+    image = sim.render(64, 48)
+    assert image.shape == (48, 64, 3) and image.dtype == np.uint8 and image.std() > 1
+    plant.close()
+    plant.close()
+    assert plant.sim.client is None
+
+
+def test_no_dead_helpers():
+    assert not hasattr(PyBulletSim, "link_pose") and not hasattr(PyBulletSim, "add_polyline")
+
+
+def test_reset_checks_its_input(model):
+    plant = PyBulletPlant(model)
+    with pytest.raises(ValueError):
+        plant.reset(np.zeros(5))
+    plant.close()

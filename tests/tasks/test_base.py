@@ -1,0 +1,86 @@
+"""tasks/base.py: the reference (interpolation, holding), features, the observation layout, weights."""
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from cobot7_env.model import Model
+from cobot7_env.model import kinematics as kin
+from cobot7_env.tasks.base import (JOINT_POSITIONS, JOINT_VELOCITIES, LIMIT_ZONE, RewardWeights, features, hermite,
+                                   joint_state_from_obs, limit_closeness, model_key)
+from cobot7_env.tasks.reach import ReachTask
+from cobot7_env.tasks.track import TrackTask, paper_reference
+
+
+def test_hermite_reproduces_a_quintic():
+    t_knots = np.linspace(0.0, 1.0, 5)
+    c = np.array([0.3, -1.0, 2.0, 0.5, -0.7, 0.2])
+    y = lambda t: np.polyval(c, t)[:, None]  # noqa: E731
+    dy, ddy = np.polyder(c), np.polyder(c, 2)
+    t = np.linspace(0.0, 1.0, 101)
+    val, d1, d2 = hermite(t_knots, y(t_knots), np.polyval(dy, t_knots)[:, None],
+                          np.polyval(ddy, t_knots)[:, None], t)
+    np.testing.assert_allclose(val, y(t), atol=1e-12)
+    np.testing.assert_allclose(d1[:, 0], np.polyval(dy, t), atol=1e-10)
+    np.testing.assert_allclose(d2[:, 0], np.polyval(ddy, t), atol=1e-8)
+
+
+def test_reference_follows_the_path_and_holds_at_the_end(model):
+    _, ref = paper_reference(model, "line", 1e-3)
+    p = np.array([kin.fk_fast(model, q)[:3, 3] for q in ref.q])
+    # CLIK's own lag (K = 100 1/s, ~3e-7 m on this path) plus the interpolation between its knots
+    assert np.linalg.norm(p - ref.eta[:, :3], axis=1).max() < 1e-6
+    q_end, qd_end, qdd_end = ref.joint(ref.n + 10)
+    np.testing.assert_array_equal(q_end, ref.q[-1])
+    assert not qd_end.any() and not qdd_end.any()
+
+
+@pytest.mark.parametrize("make_task", [lambda m: TrackTask(m, "line"), lambda m: ReachTask(m)])
+def test_observation_layout_inverts_to_the_joint_state(model, make_task):
+    task = make_task(model)
+    task.reset(np.random.default_rng(0))
+    rng = np.random.default_rng(1)
+    q, qd = rng.uniform(model.q_min, model.q_max), rng.normal(size=7)
+    f = features(model, q, qd, task.reference, 7)
+    obs = task.get_obs(f, f)
+    vec = obs["observation"] if isinstance(obs, dict) else obs
+    np.testing.assert_array_equal(vec[JOINT_POSITIONS], f.q_norm.astype(np.float32))
+    np.testing.assert_array_equal(vec[JOINT_VELOCITIES], f.qd_norm.astype(np.float32))
+    q_back, qd_back = joint_state_from_obs(model, vec.astype(np.float64))
+    np.testing.assert_allclose(q_back, q, atol=4e-7 * np.max(model.q_max - model.q_min))  # float32
+    np.testing.assert_allclose(qd_back, qd, rtol=1e-6, atol=1e-7)
+
+
+def test_features_use_the_model_formulas(model):
+    _, ref = paper_reference(model, "circle", 1e-3)
+    q = ref.q[1234] + 0.01
+    f = features(model, q, np.zeros(7), ref, 1234)
+    np.testing.assert_array_equal(f.margin, kin.limit_margin(model, q))
+    np.testing.assert_array_equal(f.eta2, kin.rpy_from_rotation(kin.fk_fast(model, q)[:3, :3]))
+    np.testing.assert_array_equal(f.orientation_error, kin.wrap_angle(ref.eta[1234, 3:] - f.eta2))
+    assert f.angle == pytest.approx(float(kin.rotation_angle(kin.fk_fast(model, q)[:3, :3], ref.R[1234])))
+
+
+def test_limit_closeness():
+    assert limit_closeness(np.full(7, 0.5)) == 0.0
+    assert limit_closeness(np.r_[0.0, np.full(6, 0.5)]) == 1.0
+    assert limit_closeness(np.r_[LIMIT_ZONE / 2, np.full(6, 0.5)]) == pytest.approx(0.25)
+
+
+def test_reward_weights_validate():
+    @dataclasses.dataclass(frozen=True)
+    class W(RewardWeights):
+        a: float = 1
+
+    assert W().a == 1.0 and isinstance(W().a, float)
+    with pytest.raises(ValueError, match="W.a"):
+        W(a=float("nan"))
+    with pytest.raises(TypeError, match="W.a"):
+        W(a="heavy")
+
+
+def test_model_key_tells_models_apart(model):
+    assert model_key(model) == model_key(Model.default())
+    assert model_key(model) != model_key(model.replace(payload_mass=1.0))

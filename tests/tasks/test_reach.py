@@ -1,0 +1,37 @@
+"""tasks/reach.py: goals in the region, reachable and far enough; batched rewards; bad input."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from cobot7_env.model import kinematics as kin
+from cobot7_env.motion.cases import CASE_POINTS
+from cobot7_env.tasks.reach import GOAL_MIN_DISTANCE_M, GOAL_REGION, ReachRewardWeights, ReachTask
+
+
+def test_goals_in_region_and_away_from_start(model):
+    task = ReachTask(model)
+    rng = np.random.default_rng(0)
+    for _ in range(10):
+        task.reset(rng)
+        assert np.all(task.goal >= GOAL_REGION[0]) and np.all(task.goal <= GOAL_REGION[1])
+        assert np.linalg.norm(task.goal - CASE_POINTS["line"][0]) >= GOAL_MIN_DISTANCE_M
+        # the hidden reference ends at the goal
+        np.testing.assert_allclose(task.reference.eta[-1, :3], task.goal, atol=1e-12)
+        assert kin.limit_margin(model, task.reference.q).min() > 0
+
+
+def test_compute_reward_sparse_batch(model):
+    task = ReachTask(model, reward_type="sparse", distance_threshold=0.01)
+    info = {"violation": False}
+    achieved = np.array([[0.3, -0.4, 0.3], [0.3, -0.4, 0.3]])
+    desired = np.array([[0.3, -0.4, 0.305], [0.3, -0.4, 0.32]])
+    np.testing.assert_array_equal(task.compute_reward(achieved, desired, [info, info]), [0.0, -1.0])
+
+
+def test_bad_arguments(model):
+    assert ReachTask(model).weights == ReachRewardWeights()
+    with pytest.raises(ValueError, match="reward_type"):
+        ReachTask(model, reward_type="shaped")
+    with pytest.raises(ValueError, match="distance_threshold"):
+        ReachTask(model, distance_threshold=0.0)
