@@ -94,40 +94,7 @@ def record_expert_episodes(env, path: str | os.PathLike, n_episodes: int, seed: 
     env_id = env if own else (env.spec.id if env.spec else type(env.unwrapped).__name__)
     env = gym.make(env, **make_kwargs) if own else env
     try:
-        expert = Expert(env)
-        obs_log, cols = [], {k: [] for k in ("actions", "rewards", "terminated", "truncated",
-                                             "episode_starts", "episode_index")}
-        returns, lengths, success, max_err = [], [], [], []
-        for ep in range(n_episodes):
-            obs, info = env.reset(seed=seed + ep)
-            done, ret, n, err = False, 0.0, 0, info["position_error_m"]
-            while not done:
-                action, _ = expert.predict(obs)
-                next_obs, reward, terminated, truncated, info = env.step(action)
-                obs_log.append(obs)
-                for key, value in (("actions", action), ("rewards", reward), ("terminated", terminated),
-                                   ("truncated", truncated), ("episode_starts", n == 0), ("episode_index", ep)):
-                    cols[key].append(value)
-                obs, ret, n, done = next_obs, ret + reward, n + 1, terminated or truncated
-                err = max(err, info["position_error_m"])
-            returns.append(ret)
-            lengths.append(n)
-            success.append(float(info["is_success"]) if "is_success" in info else np.nan)
-            max_err.append(err)
-        arrays = {"actions": np.asarray(cols["actions"], np.float32),
-                  "rewards": np.asarray(cols["rewards"], np.float64),
-                  "terminated": np.asarray(cols["terminated"], bool),
-                  "truncated": np.asarray(cols["truncated"], bool),
-                  "episode_starts": np.asarray(cols["episode_starts"], bool),
-                  "episode_index": np.asarray(cols["episode_index"], np.int64),
-                  "episode_returns": np.asarray(returns), "episode_lengths": np.asarray(lengths),
-                  "episode_success": np.asarray(success),
-                  "episode_max_position_error_m": np.asarray(max_err)}
-        if obs_log and isinstance(obs_log[0], dict):
-            for key in obs_log[0]:
-                arrays[f"observations.{key}"] = np.stack([o[key] for o in obs_log])
-        else:
-            arrays["observations"] = np.asarray(obs_log, np.float32)
+        arrays = _run_episodes(env, Expert(env), n_episodes, seed)
         meta = {"env_id": env_id, "kwargs": make_kwargs, "seed": seed, "n_episodes": n_episodes,
                 "control": env.unwrapped.robot.control}
         arrays["metadata"] = np.asarray(json.dumps(meta, default=repr))
@@ -137,6 +104,39 @@ def record_expert_episodes(env, path: str | os.PathLike, n_episodes: int, seed: 
             env.close()
     return {k: arrays[k] for k in ("episode_returns", "episode_lengths", "episode_success",
                                    "episode_max_position_error_m")}
+
+
+_STEP_COLUMNS = {"actions": np.float32, "rewards": np.float64, "terminated": bool, "truncated": bool,
+                 "episode_starts": bool, "episode_index": np.int64}
+
+
+def _run_episodes(env, expert: Expert, n_episodes: int, seed: int) -> dict:
+    """The arrays of :func:`record_expert_episodes` (without ``metadata``)."""
+    obs_log, cols = [], {k: [] for k in _STEP_COLUMNS}
+    per_episode = {k: [] for k in ("episode_returns", "episode_lengths", "episode_success",
+                                   "episode_max_position_error_m")}
+    for ep in range(n_episodes):
+        obs, info = env.reset(seed=seed + ep)
+        done, ret, n, err = False, 0.0, 0, info["position_error_m"]
+        while not done:
+            action, _ = expert.predict(obs)
+            next_obs, reward, terminated, truncated, info = env.step(action)
+            obs_log.append(obs)
+            for key, value in zip(_STEP_COLUMNS, (action, reward, terminated, truncated, n == 0, ep)):
+                cols[key].append(value)
+            obs, ret, n, done = next_obs, ret + reward, n + 1, terminated or truncated
+            err = max(err, info["position_error_m"])
+        for key, value in zip(per_episode, (ret, n, float(info["is_success"]) if "is_success" in info
+                                            else np.nan, err)):
+            per_episode[key].append(value)
+    arrays = {k: np.asarray(cols[k], dtype) for k, dtype in _STEP_COLUMNS.items()}
+    arrays.update({k: np.asarray(v) for k, v in per_episode.items()})
+    if obs_log and isinstance(obs_log[0], dict):
+        for key in obs_log[0]:
+            arrays[f"observations.{key}"] = np.stack([o[key] for o in obs_log])
+    else:
+        arrays["observations"] = np.asarray(obs_log, np.float32)
+    return arrays
 
 
 def _atomic_savez(path: Path, arrays: dict) -> None:

@@ -59,6 +59,7 @@ class FmuPlant(PlantBase):
             else:
                 path = fmu_tools.build_fmu(self._tmp / f"{fmu_tools.MODEL_IDENTIFIER}.fmu", model)
             self.fmu_path = path
+            fmu_tools.fmu_guid(path)  # an unreadable archive: FmuBuildError naming the file
             md = read_model_description(str(path))
             self.guid = md.guid
             vrs = {v.name: v.valueReference for v in md.modelVariables}

@@ -6,6 +6,7 @@ import json
 import pytest
 
 from cobot7_env.cli import main
+from cobot7_env.experiments.reproduce import null_space_experiment, obstacle_experiment
 
 KEYS = ["max_position_error_m", "rms_position_error_m", "max_orientation_error_rad", "min_limit_margin",
         "max_joint_speed_rad_s", "max_abs_torque_nm", "objective_phi_final"]
@@ -52,3 +53,16 @@ def test_summary_experiments(results):
     s = results[1]
     assert s["null_space_experiment"]["ratio"] >= 3
     assert s["obstacle_experiment"]["min_clearance_with_m"] > s["obstacle_experiment"]["min_clearance_without_m"]
+
+
+def test_null_space_raises_margin_from_poor_start(model):
+    """Documented experiment (reproduce.poorly_centred_start): >= 3x the margin without it."""
+    out = null_space_experiment(model)
+    assert out["min_limit_margin_with"] >= 3 * out["min_limit_margin_without"]
+    assert out["max_position_error_m_with"] <= 1e-9
+
+
+def test_obstacle_objective_increases_clearance(model):
+    out = obstacle_experiment(model)
+    assert out["min_clearance_with_m"] > out["min_clearance_without_m"] + 0.005
+    assert out["max_position_error_m_with"] <= 1e-10

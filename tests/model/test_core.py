@@ -186,3 +186,21 @@ def test_merge_payload_rejects_bad_arguments():
         _c7.merge_payload(p0, 1.0, np.zeros(4), np.empty_like(p0))
     with pytest.raises(TypeError, match="takes exactly 4 arguments"):
         _c7.merge_payload(p0, 1.0, np.zeros(3))
+
+
+def test_without_the_compiled_core_the_import_says_so():
+    """No pure-Python fallback (model/_core.py): hiding the extension gives one clear ImportError."""
+    import subprocess
+    import sys
+
+    code = ("import sys, importlib.abc\n"
+            "class Hide(importlib.abc.MetaPathFinder):\n"
+            "    def find_spec(self, name, path=None, target=None):\n"
+            "        if name == 'cobot7_env._c7': raise ImportError('hidden for the test')\n"
+            "sys.meta_path.insert(0, Hide())\n"
+            "import cobot7_env\n")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert proc.returncode == 1
+    last = proc.stderr.strip().splitlines()[-1]
+    assert last.startswith("ImportError: cobot7_env._c7, the compiled dynamics core, is not built")
+    assert "no pure-Python fallback" in last and "pip install" in last

@@ -6,11 +6,12 @@ import pytest
 
 from cobot7_env.motion import clik as ik
 from cobot7_env.model import kinematics as kin
-from cobot7_env.experiments.reproduce import null_space_experiment, obstacle_experiment, run_kinematic
-from cobot7_env.motion.cases import CASE_POINTS, start_configuration
+from cobot7_env.experiments.reproduce import run_kinematic
 from cobot7_env.motion.trajectory import TOOL_DOWN, Line, Trajectory, TrajectoryError
 
 from ..conftest import random_q
+from cobot7_env import _c7
+from cobot7_env.motion.cases import CASE_POINTS, paper_case, start_configuration
 
 
 @pytest.fixture(scope="module", params=["circle", "line"])
@@ -48,13 +49,6 @@ def _ref_rate(case, t):
     return paper_case(case).sample(t)[1]
 
 
-def test_null_space_raises_margin_from_poor_start(model):
-    """Documented experiment (reproduce.poorly_centred_start): >= 3x the margin without it."""
-    out = null_space_experiment(model)
-    assert out["min_limit_margin_with"] >= 3 * out["min_limit_margin_without"]
-    assert out["max_position_error_m_with"] <= 1e-9
-
-
 def test_null_space_term_leaves_the_task_alone(model):
     """(I - J+ J) z0 does not move the end effector: J qdot equals the task-space command."""
     config = ik.ClikConfig(K=0.0)
@@ -66,12 +60,6 @@ def test_null_space_term_leaves_the_task_alone(model):
         qdot, lam2 = ik.clik_rate(model, q, eta, v, config)
         if lam2 == 0.0:
             np.testing.assert_allclose(kin.analytic_jacobian(model, q) @ qdot, v, atol=1e-10)
-
-
-def test_obstacle_objective_increases_clearance(model):
-    out = obstacle_experiment(model)
-    assert out["min_clearance_with_m"] > out["min_clearance_without_m"] + 0.005
-    assert out["max_position_error_m_with"] <= 1e-10
 
 
 def test_obstacle_gradient_finite_differences(model):
@@ -151,3 +139,226 @@ def test_obstacle_softmin_gradient_finite_differences(model):
     fd = [(obstacle.value_and_gradient(model, q + h * e)[0] - obstacle.value_and_gradient(model, q - h * e)[0]) / (2 * h)
           for e in np.eye(7)]
     np.testing.assert_allclose(grad, fd, atol=1e-6)
+
+
+# --- the compiled CLIK path against the numpy reference ---------------------------------------
+#
+# The compiled CLIK path (csrc/c7clik.c via ik.clik_rate / ik.clik) against the numpy reference
+# ik.clik_rate_ref: rates, RK4 steps, the singular pitch, the paper cases.
+#
+# Agreement bound: two correct floating-point implementations of eq. (19) (here: Cholesky vs
+# LAPACK LU, different summation orders) can differ by about eps * kappa relative, kappa the
+# condition number of the 6x6 system (and of J J^T, whose determinant sets the DLS damping). So
+# the rate must agree to 1e-12 relative wherever kappa <= 1e4 (about 90 % of random in-limit
+# configurations), and to 2 eps kappa elsewhere (measured: <= 0.5 eps kappa on 3000 samples).
+EPS = np.finfo(float).eps
+W_DIAG = np.diag([1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0])
+
+
+def _w_full():
+    A = np.random.default_rng(7).normal(size=(7, 7))
+    return A @ A.T + 7 * np.eye(7)
+
+
+CONFIGS = {
+    "default": lambda: ik.ClikConfig(),
+    "no_null_space": lambda: ik.ClikConfig(null_space=False),
+    "W_diag_K_vector": lambda: ik.ClikConfig(W=W_DIAG, K=np.array([50.0, 80, 100, 20, 30, 40])),
+    "W_full_alpha": lambda: ik.ClikConfig(W=_w_full(), alpha=-7.5),
+    "two_midrange": lambda: ik.ClikConfig(objectives=(
+        (0.7, ik.JointMidrange(weights=[1, 2, 3, 0, 1, 0.5, 2])), (0.3, ik.JointMidrange()))),
+}
+
+
+class _PythonMidrange(ik.JointMidrange):
+    """Same objective; a subclass is not a plain JointMidrange, so clik() takes the numpy path."""
+
+
+def _random_reference(rng, model, q):
+    eta = kin.pose_vector(kin.fk(model, q))
+    eta_d = eta + rng.normal(scale=[0.05, 0.05, 0.05, 1.0, 0.5, 1.0])  # wrapped angles included
+    return eta_d, rng.normal(scale=0.3, size=6)
+
+
+def _kappa(model, q, config, lam2):
+    JA = kin.analytic_jacobian(model, q)
+    Wi = np.eye(7) if config.W_inv is None else config.W_inv
+    return max(np.linalg.cond(JA @ Wi @ JA.T + lam2 * np.eye(6)), np.linalg.cond(JA @ JA.T))
+
+
+def _rel(a, b):
+    return float(np.abs(a - b).max() / max(np.abs(b).max(), 1e-300))
+
+
+def _pitch_singular_q(model):
+    """An in-limit q with the end-effector x axis vertical (theta = -90 deg): z6 made horizontal
+    by bisection on q6, then q7 turns x7 onto +z."""
+    q = model.q_mid + 0.3
+
+    def z6z(x):
+        return kin.frames(model, np.r_[q[:5], x, q[6]])[6][2, 2]
+
+    xs = np.linspace(model.q_min[5], model.q_max[5], 200)
+    vals = [z6z(x) for x in xs]
+    i = next(i for i in range(len(xs) - 1) if vals[i] * vals[i + 1] < 0)
+    a, b = xs[i], xs[i + 1]
+    for _ in range(200):
+        c = 0.5 * (a + b)
+        a, b = (a, c) if z6z(a) * z6z(c) <= 0 else (c, b)
+    q[5] = 0.5 * (a + b)
+    R6 = kin.frames(model, q)[6][:3, :3]
+    q[6] = np.arctan2(R6[2, 1], R6[2, 0])
+    return q
+
+
+# --- the rate ----------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("name", list(CONFIGS))
+def test_c_rate_matches_reference_random(model, name):
+    config = CONFIGS[name]()
+    assert ik._fast_opts(model, config) is not None
+    rng = np.random.default_rng(101)
+    n_tight = 0
+    for q in random_q(model, 200, seed=100):
+        eta_d, eta_d_dot = _random_reference(rng, model, q)
+        qd_c, lam_c = ik.clik_rate(model, q, eta_d, eta_d_dot, config)
+        qd_r, lam_r = ik.clik_rate_ref(model, q, eta_d, eta_d_dot, config)
+        kappa = _kappa(model, q, config, lam_r)
+        tol = 1e-12 if kappa <= 1e4 else max(1e-12, 2 * EPS * kappa)
+        n_tight += kappa <= 1e4
+        assert _rel(qd_c, qd_r) <= tol, (q, kappa)
+        assert (lam_c > 0) == (lam_r > 0)
+        assert abs(lam_c - lam_r) <= max(1e-12, 2 * EPS * kappa) * lam_r
+    assert n_tight >= 150  # the flat 1e-12 bound covers most of the sample
+
+
+@pytest.mark.parametrize("W", [None, W_DIAG])
+def test_c_rate_matches_reference_dls_near_straight_up(model, W):
+    """Near the straight-up (singular) pose the damping is on; the damped system is well
+    conditioned there, so the flat 1e-12 bound holds for qdot and lambda^2."""
+    config = ik.ClikConfig(W=W)
+    rng = np.random.default_rng(102)
+    for _ in range(200):
+        q = model.q_mid + rng.uniform(-1e-2, 1e-2, 7)
+        eta_d, eta_d_dot = _random_reference(rng, model, q)
+        qd_c, lam_c = ik.clik_rate(model, q, eta_d, eta_d_dot, config)
+        qd_r, lam_r = ik.clik_rate_ref(model, q, eta_d, eta_d_dot, config)
+        assert lam_r > 0
+        assert _rel(qd_c, qd_r) <= 1e-12
+        assert abs(lam_c - lam_r) <= 1e-12 * lam_r
+
+
+def test_c_rate_accepts_lists_and_sees_config_changes(model):
+    q = start_configuration(model, "line")
+    e, v, _ = paper_case("line").sample(0.7)
+    config = ik.ClikConfig()
+    ref = ik.clik_rate_ref(model, q, e, v, config)[0]
+    np.testing.assert_allclose(ik.clik_rate(model, q, list(e), list(v), config)[0], ref, rtol=1e-12, atol=0)
+    config.K = 30.0  # the packed options are dropped on assignment
+    np.testing.assert_allclose(ik.clik_rate(model, q, e, v, config)[0],
+                               ik.clik_rate_ref(model, q, e, v, config)[0], rtol=1e-12, atol=1e-15)
+    config.null_space = False
+    np.testing.assert_allclose(ik.clik_rate(model, q, e, v, config)[0],
+                               ik.clik_rate_ref(model, q, e, v, config)[0], rtol=1e-12, atol=1e-15)
+
+
+def test_obstacle_config_keeps_the_python_path(model):
+    obstacle = ik.ObstacleDistance([[0.3, -0.3, 0.5]], [0.05])
+    assert ik._fast_opts(model, ik.ClikConfig(objectives=((1.0, ik.JointMidrange()), (1.0, obstacle)))) is None
+    assert ik._fast_opts(model, ik.ClikConfig(objectives=((1.0, _PythonMidrange()),))) is None
+
+
+# --- the RK4 step ------------------------------------------------------------------------------
+
+
+
+@pytest.mark.parametrize("name", ["default", "W_full_alpha", "two_midrange"])
+def test_c_rk4_step_matches_python_rk4(model, name):
+    config = CONFIGS[name]()
+    opts = ik._fast_opts(model, config)
+    params = model.c_params()
+    rng = np.random.default_rng(103)
+    dt = 1e-3
+    for q in random_q(model, 100, seed=104, margin=0.2):
+        refs = [_random_reference(rng, model, q) for _ in range(3)]
+        E = np.array([r[0] for r in refs])
+        V = np.array([r[1] for r in refs])
+        q_r, k1_r, lam_r = ik.clik_rk4_step_ref(model, q, E, V, config, dt)
+        kappa = _kappa(model, q, config, lam_r)
+        if kappa > 1e4:
+            continue  # the rate test covers the ill-conditioned ones
+        q_c, k1_c = np.empty(7), np.empty(7)
+        lam_c = _c7.clik_rk4_step(params, opts, q, E, V, dt, q_c, k1_c)
+        assert _rel(k1_c, k1_r) <= 1e-12
+        assert _rel(q_c - q, q_r - q) <= 1e-12  # the increment, relative
+        assert abs(lam_c - lam_r) <= 1e-12 * max(lam_r, 1e-300)
+        q_alias = q.copy()  # q_out may be q
+        _c7.clik_rk4_step(params, opts, q_alias, E, V, dt, q_alias, k1_c)
+        np.testing.assert_array_equal(q_alias, q_c)
+
+
+def test_public_rk4_step_fast_equals_python(model):
+    traj = paper_case("circle")
+    dt = 1e-3
+    t = 0.8
+    E = np.array([traj.sample(t + s)[0] for s in (0.0, dt / 2, dt)])
+    V = np.array([traj.sample(t + s)[1] for s in (0.0, dt / 2, dt)])
+    q = start_configuration(model, "circle")
+    fast = ik.clik_rk4_step(model, q, E, V, ik.ClikConfig(), dt)
+    slow = ik.clik_rk4_step(model, q, E, V, ik.ClikConfig(objectives=((1.0, _PythonMidrange()),)), dt)
+    assert _rel(fast[0] - q, slow[0] - q) <= 1e-12 and _rel(fast[1], slow[1]) <= 1e-12
+    assert fast[2] == slow[2] == 0.0
+    lists = ik.clik_rk4_step(model, q, E.tolist(), V.tolist(), ik.ClikConfig(), dt)
+    np.testing.assert_array_equal(lists[0], fast[0])
+
+
+# --- errors ------------------------------------------------------------------------------------
+
+def test_singular_pitch_raises(model):
+    q = _pitch_singular_q(model)
+    assert np.all(q > model.q_min) and np.all(q < model.q_max)
+    assert np.hypot(*kin.fk(model, q)[:2, 0]) < kin.PITCH_SINGULARITY_TOL
+    config = ik.ClikConfig()
+    for fn in (ik.clik_rate, ik.clik_rate_ref):
+        with pytest.raises(kin.SingularOrientationError, match="90 deg"):
+            fn(model, q, np.zeros(6), np.zeros(6), config)
+    with pytest.raises(_c7.SingularOrientationError, match="90 deg"):
+        _c7.clik_rk4_step(model.c_params(), ik._fast_opts(model, config), q, np.zeros(18), np.zeros(18),
+                          1e-3, np.empty(7), np.empty(7))
+    assert issubclass(_c7.SingularOrientationError, ValueError)
+
+
+def test_binding_checks_its_arguments(model):
+    config = ik.ClikConfig()
+    opts, params = ik._fast_opts(model, config), model.c_params()
+    q = start_configuration(model, "line")
+    with pytest.raises(ValueError, match="opts must hold 81"):
+        _c7.clik_rate(params, np.zeros(10), q, np.zeros(6), np.zeros(6), np.empty(7))
+    with pytest.raises(ValueError, match=r"q\[2\] is not finite"):
+        _c7.clik_rate(params, opts, np.r_[q[:2], np.nan, q[3:]], np.zeros(6), np.zeros(6), np.empty(7))
+    with pytest.raises(TypeError, match="writable"):
+        out = np.empty(7)
+        out.setflags(write=False)
+        _c7.clik_rate(params, opts, q, np.zeros(6), np.zeros(6), out)
+    with pytest.raises(ValueError, match="dt is not finite"):
+        _c7.clik_rk4_step(params, opts, q, np.zeros(18), np.zeros(18), float("inf"), np.empty(7), np.empty(7))
+
+
+# --- the paper cases through clik() --------------------------------------------------------------
+
+@pytest.mark.parametrize("case", ["circle", "line"])
+def test_paper_cases_fast_path(model, case):
+    r = run_kinematic(model, case, null_space=True)
+    assert np.linalg.norm(r["eta"][:, :3] - r["eta_d"][:, :3], axis=1).max() <= 1e-10
+    assert np.abs(kin.wrap_angle(r["eta_d"][:, 3:] - r["eta"][:, 3:])).max() <= 1e-9
+
+
+def test_clik_fast_equals_clik_python(model):
+    """The same CLIK run through the compiled RK4 step and through the numpy path."""
+    traj = paper_case("line")
+    q0 = start_configuration(model, "line")
+    fast = ik.clik(model, traj, q0, ik.ClikConfig())
+    slow = ik.clik(model, traj, q0, ik.ClikConfig(objectives=((1.0, _PythonMidrange()),)))
+    assert np.abs(fast.q - slow.q).max() <= 1e-12   # measured 9e-16 rad
+    assert np.abs(fast.qd - slow.qd).max() <= 1e-10  # measured 2e-13 rad/s
+    np.testing.assert_array_equal(fast.dls_lambda2 > 0, slow.dls_lambda2 > 0)

@@ -43,3 +43,13 @@ def test_fmu_plant_interface(fmu_path):
         plant.close()  # idempotent
     with pytest.raises(RuntimeError, match="closed"):
         plant.state()
+
+
+def test_a_file_that_is_not_an_fmu_is_named(tmp_path):
+    from cobot7_env.errors import FmuBuildError
+    from cobot7_env.plants.fmu import FmuPlant
+
+    bad = tmp_path / "broken.fmu"
+    bad.write_bytes(b"not a zip archive")
+    with pytest.raises(FmuBuildError, match="broken.fmu: not a readable FMU"):
+        FmuPlant(fmu_path=bad)
