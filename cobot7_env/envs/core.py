@@ -7,8 +7,10 @@ observation, reward (``_get_rew`` -> (reward, reward_info)), termination and inf
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
+from typing import Mapping
 
 import gymnasium as gym
 import numpy as np
@@ -16,7 +18,8 @@ import numpy as np
 from ..errors import Cobot7ValueError
 from ..model.params import Model
 from ..tasks.base import Features, features, limit_closeness
-from .arm import Arm
+from .arm import Arm, ArmConfig
+from .mismatch import PlantMismatch
 
 N_PATH_MARKERS = 30
 DEFAULT_WIDTH, DEFAULT_HEIGHT = 480, 360  # rgb_array frame, pixels
@@ -164,3 +167,19 @@ def check_display(render_mode: str | None) -> bool:
 
 def default_model(model: Model | None) -> Model:
     return Model.default() if model is None else model
+
+
+def arm_from_arguments(model: Model, args: Mapping) -> Arm:
+    """The arm an env's keyword arguments describe (``args``: the env's ``locals()``): the fields
+    of :class:`ArmConfig` and :class:`PlantMismatch` are taken by name, so that each env lists its
+    arguments (and their defaults) once, in its signature."""
+    def pick(cls) -> dict:
+        return {f.name: args[f.name] for f in dataclasses.fields(cls) if f.name in args}
+
+    return Arm(model, config=ArmConfig(**pick(ArmConfig)), mismatch=PlantMismatch(**pick(PlantMismatch)),
+               plant_options={"gui": True} if check_display(args.get("render_mode")) else None)
+
+
+def reward_weights_from_arguments(cls, args: Mapping):
+    """A reward-weights dataclass from an env's ``reward_<term>_weight`` arguments."""
+    return cls(**{f.name: args[f"reward_{f.name}_weight"] for f in dataclasses.fields(cls)})

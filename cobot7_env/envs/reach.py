@@ -4,8 +4,9 @@ from __future__ import annotations
 from ..tasks.reach import (DEFAULT_REWARD_TYPE, DISTANCE_THRESHOLD_M, GOAL_MARGIN, GOAL_MIN_DISTANCE_M,
                            GOAL_REGION, OBS_SIZE, REFERENCE_DURATION_S, ReachRewardWeights, ReachTask)
 from . import _doc
-from .arm import Arm, ArmConfig
-from .core import DEFAULT_HEIGHT, DEFAULT_WIDTH, Cobot7Env, check_display, default_model
+from .arm import ArmConfig
+from .core import (DEFAULT_HEIGHT, DEFAULT_WIDTH, Cobot7Env, arm_from_arguments, default_model,
+                   reward_weights_from_arguments)
 from .mismatch import PlantMismatch
 
 MAX_EPISODE_STEPS = 200
@@ -98,17 +99,8 @@ class ReachEnv(Cobot7Env):
                  obs_noise_std: float = _MISMATCH.obs_noise_std, randomize: dict | None = _MISMATCH.randomize,
                  width: int = DEFAULT_WIDTH, height: int = DEFAULT_HEIGHT, model=None):
         model = default_model(model)
-        robot = Arm(model,
-                    config=ArmConfig(control=control, action_rate_hz=action_rate_hz,
-                                     residual_fraction=residual_fraction, max_linear_speed=max_linear_speed,
-                                     max_angular_speed=max_angular_speed),
-                    mismatch=PlantMismatch(payload_mass=payload_mass, payload_offset=payload_offset,
-                                           joint_friction=joint_friction, torque_noise_std=torque_noise_std,
-                                           obs_noise_std=obs_noise_std, randomize=randomize),
-                    plant_options={"gui": True} if check_display(render_mode) else None)
-        weights = ReachRewardWeights(position=reward_position_weight, orientation=reward_orientation_weight,
-                                     effort=reward_effort_weight, limit=reward_limit_weight,
-                                     termination=reward_termination_weight)
+        robot = arm_from_arguments(model, locals())
+        weights = reward_weights_from_arguments(ReachRewardWeights, locals())
         task = ReachTask(model, dt=robot.dt, reward_type=reward_type, distance_threshold=distance_threshold,
                          duration=duration, weights=weights)
         super().__init__(robot, task, render_mode=render_mode, width=width, height=height)
