@@ -225,7 +225,7 @@ def clik_rate_ref(model: Model, q: np.ndarray, eta_d: np.ndarray, eta_d_dot: np.
     JA, eta2 = kin.analytic_jacobian_from(T7, J)  # eq. (10)
     eta = np.concatenate([T7[:3, 3], eta2])
     v = eta_d_dot + np.multiply(config.K, pose_error(eta_d, eta))
-    z0 = z0_term(model, q, config) if config.null_space and config.alpha != 0 else np.zeros(N_JOINTS)
+    z0 = z0_term(model, q, config, T) if config.null_space and config.alpha != 0 else np.zeros(N_JOINTS)
     JWi = JA if config.W_inv is None else JA @ config.W_inv  # J W^-1
     A = JWi @ JA.T
     w = math.sqrt(max(np.linalg.det(A if config.W_inv is None else JA @ JA.T), 0.0))
