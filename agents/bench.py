@@ -2,7 +2,7 @@
 
 Every run directory under ``runs_dir`` with a ``model.zip`` (``cobot7 train`` or ``cobot7 bc``) is
 evaluated deterministically on its env ID and control mode, on each plant of ``PLANTS`` (the nominal
-one and :data:`agents.config.MISMATCH`), with reset seeds ``seed, seed + 1, ...``; the expert
+one and :data:`cobot7_agents.config.MISMATCH`), with reset seeds ``seed, seed + 1, ...``; the expert
 (:class:`cobot7_env.envs.expert.Expert`) runs on exactly the same env configurations and seeds. The
 benchmark env keeps only the agent's *interface* kwargs (control mode, action rate, residual and
 task-mode scales, success radius): reward weights are each run's own training choice, so every
@@ -32,8 +32,10 @@ from pathlib import Path
 
 import numpy as np
 
+from cobot7_env.errors import Cobot7ValueError
+
 from . import runs
-from .config import MISMATCH
+from .config import MISMATCH, check_env
 
 PLANTS = {"nominal": {}, "mismatch": dict(MISMATCH)}
 #: A tracking episode succeeds when its position error stays below this at every step, m.
@@ -49,13 +51,17 @@ COLUMNS = ("policy", "env", "control", "plant", "success_rate", "pos_err_mean_m"
 def find_runs(runs_dir: str | Path) -> list[dict]:
     """Finished run directories (any depth) holding config.yaml and model.zip, sorted by path."""
     found = []
-    for cfg_path in sorted(Path(runs_dir).rglob("config.yaml")):
+    if not Path(runs_dir).is_dir():
+        raise runs.missing_path("--runs", runs_dir, "no such directory (where cobot7 train and bc put their runs)")
+    for cfg_path in sorted(Path(runs_dir).rglob(runs.CONFIG)):
         run_dir = cfg_path.parent
-        if not (run_dir / "model.zip").exists() or runs.CHECKPOINTS in run_dir.parts:
+        if not (run_dir / runs.MODEL).exists() or runs.CHECKPOINTS in run_dir.parts:
             continue
-        cfg = runs.read_yaml(cfg_path)
-        meta_path = run_dir / "meta.json"
-        meta = json.loads(meta_path.read_text()) if meta_path.exists() else {}
+        try:
+            cfg = runs.read_run_config(run_dir)
+        except Cobot7ValueError:
+            continue  # a config.yaml beside a model.zip that no cobot7 run wrote
+        meta = runs.read_meta(run_dir)
         if meta and not meta.get("finished", True):
             continue  # still training (or resuming): its model.zip is an older one
         found.append({"dir": run_dir, "name": run_dir.name, "cfg": cfg, "meta": meta})
@@ -66,23 +72,21 @@ def interface_kwargs(env_kwargs: dict) -> dict:
     return {k: env_kwargs[k] for k in INTERFACE_KEYS if k in env_kwargs}
 
 
-def load_agent(run: dict):
-    """A predict(obs) -> action function for a run directory (deterministic actions)."""
-    import pickle
+def load_agent(run: dict, env=None):
+    """A predict(obs) -> action function for a run directory (deterministic actions); ``env`` (default:
+    one made with the run's interface kwargs) is what its VecNormalize statistics wrap."""
+    from .loading import load_model, load_vecnormalize
 
-    import stable_baselines3 as sb3
-    import stable_baselines3.common.buffers  # noqa: F401
+    # no replay buffer (HER's would need an env) for evaluation
+    model = load_model(run["dir"] / runs.MODEL, run["cfg"]["algo"], inference=True)
+    stats = run["dir"] / runs.VECNORMALIZE
+    vecnorm = None
+    if stats.exists():
+        if env is None:
+            from .train import make_env
 
-    algo = run["cfg"]["algo"]
-    cls = {"sac": sb3.SAC, "td3": sb3.TD3, "ppo": sb3.PPO, "bc": sb3.SAC}[algo]
-    custom = None
-    if algo in ("sac", "td3", "bc"):  # no replay buffer (HER's would need an env) for evaluation
-        is_dict = run["cfg"].get("policy") == "MultiInputPolicy"
-        custom = {"replay_buffer_class": sb3.common.buffers.DictReplayBuffer if is_dict else sb3.common.buffers.ReplayBuffer,
-                  "replay_buffer_kwargs": {}, "buffer_size": 1}
-    model = cls.load(str(run["dir"] / "model.zip"), device="cpu", custom_objects=custom)
-    stats = run["dir"] / "vecnormalize.pkl"
-    vecnorm = pickle.loads(stats.read_bytes()) if stats.exists() else None  # statistics only, no venv
+            env = make_env(run["cfg"]["env_id"], interface_kwargs(run["cfg"].get("env_kwargs", {})))
+        vecnorm = load_vecnormalize(stats, env)
 
     def predict(obs):
         if vecnorm is not None:
@@ -158,16 +162,13 @@ def run_bench(runs_dir: str | Path = "runs", out: str | Path = "results/bench_ag
     import torch
 
     torch.set_num_threads(1)
+    bad = [p for p in plants if p not in PLANTS]
+    if bad:
+        raise Cobot7ValueError(f"--plants: expected some of {', '.join(PLANTS)}, got {', '.join(map(repr, bad))}")
+    found = find_runs(runs_dir)
+    groups = _groups(found, expert_envs)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    found = find_runs(runs_dir)
-    groups: dict = {}  # (env_id, interface kwargs) -> [runs]
-    for run in found:
-        key = (run["cfg"]["env_id"], json.dumps(interface_kwargs(run["cfg"].get("env_kwargs", {})), sort_keys=True))
-        groups.setdefault(key, []).append(run)
-    for spec in expert_envs or []:
-        env_id, _, control = spec.partition(":")
-        groups.setdefault((env_id, json.dumps({"control": control or "torque"}, sort_keys=True)), [])
     rows = []
     t0 = time.time()
     for (env_id, iface_json), group in sorted(groups.items()):
@@ -177,8 +178,7 @@ def run_bench(runs_dir: str | Path = "runs", out: str | Path = "results/bench_ag
             entries = [("expert", expert_predict, None)] + [(r["name"], None, r) for r in group]
             for name, make_predict, run in entries:
                 if run is not None:
-                    predict = load_agent(run)
-                    make_predict = (lambda p: (lambda env: p))(predict)
+                    make_predict = (lambda r: (lambda env: load_agent(r, env)))(run)
                 metrics = evaluate(env_id, kwargs, make_predict, episodes, seed, max_episode_steps)
                 meta = run["meta"] if run else {}
                 row = {"policy": name, "env": env_id, "control": iface.get("control", "torque"),
@@ -193,15 +193,23 @@ def run_bench(runs_dir: str | Path = "runs", out: str | Path = "results/bench_ag
     runs.write_json(out / "bench_meta.json", {
         "command": " ".join(sys.argv), "runs_dir": str(runs_dir), "episodes": episodes, "seed": seed,
         "plants": {p: PLANTS[p] for p in plants}, "wall_time_s": time.time() - t0,
-        "date": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "machine": _machine(), **runs.provenance()})
+        "date": runs.now(), "machine": runs.machine(), **runs.provenance()})
     log(f"wrote {out}/bench.md, bench.csv, bench.json and plots ({time.time() - t0:.0f} s)")
     return rows
 
 
-def _machine() -> dict:
-    from .train import machine
-
-    return machine()
+def _groups(found: list[dict], expert_envs: list | None) -> dict:
+    """(env ID, interface kwargs as JSON) -> the runs benched there; ``expert_envs`` (``ID[:CONTROL]``)
+    adds groups of the expert alone."""
+    groups: dict = {}
+    for run in found:
+        key = (run["cfg"]["env_id"], json.dumps(interface_kwargs(run["cfg"].get("env_kwargs", {})), sort_keys=True))
+        groups.setdefault(key, []).append(run)
+    for spec in expert_envs or []:
+        env_id, _, control = spec.partition(":")
+        check_env(env_id)
+        groups.setdefault((env_id, json.dumps({"control": control or "torque"}, sort_keys=True)), [])
+    return groups
 
 
 def _fmt(key: str, value) -> str:

@@ -1,5 +1,7 @@
-"""The ``cobot7 train``, ``cobot7 bc`` and ``cobot7 bench`` subcommands (registered by
-``cobot7_env.commands``); each imports its module (and stable-baselines3) only when it runs."""
+"""The ``cobot7 train``, ``cobot7 bc`` and ``cobot7 bench`` subcommands, registered through the
+``cobot7.commands`` entry point (``cobot7_agents.cli:add_commands``); each imports its module (and
+stable-baselines3) only when it runs. Bad input raises a :mod:`cobot7_env.errors` class (or an
+OSError naming the path), which ``cobot7`` prints as one ``cobot7 <command>: error:`` line."""
 from __future__ import annotations
 
 import argparse
@@ -9,13 +11,14 @@ from . import ALGOS
 
 def _cmd_train(args: argparse.Namespace) -> int:
     from .config import parse_pairs
-    from .train import train
+    from .train import TrainOptions, run_training
 
-    train(args.algo, args.env, control=args.control, steps=args.steps, seed=args.seed, out=args.out,
-          resume=args.resume, tensorboard=args.tensorboard, config=args.config,
-          hyperparams=parse_pairs(args.hyperparams), env_kwargs=parse_pairs(args.env_kwargs),
-          mismatch=args.mismatch, progress_bar=not args.no_progress,
-          checkpoint_freq=args.checkpoint_freq, init_actor=args.init_actor)
+    run_training(TrainOptions(
+        args.algo, args.env, control=args.control, steps=args.steps, seed=args.seed, out=args.out,
+        resume=args.resume, tensorboard=args.tensorboard, config=args.config,
+        hyperparams=parse_pairs(args.hyperparams, "--hyperparams"),
+        env_kwargs=parse_pairs(args.env_kwargs, "--env-kwargs"), mismatch=args.mismatch,
+        progress_bar=not args.no_progress, checkpoint_freq=args.checkpoint_freq, init_actor=args.init_actor))
     return 0
 
 
@@ -25,8 +28,8 @@ def _cmd_bc(args: argparse.Namespace) -> int:
 
     train_bc(args.env, control=args.control, seed=args.seed, out=args.out, data=args.data,
              episodes=args.episodes, epochs=args.epochs, noise_std=args.noise_std, config=args.config,
-             hyperparams=parse_pairs(args.hyperparams), env_kwargs=parse_pairs(args.env_kwargs),
-             mismatch=args.mismatch)
+             hyperparams=parse_pairs(args.hyperparams, "--hyperparams"),
+             env_kwargs=parse_pairs(args.env_kwargs, "--env-kwargs"), mismatch=args.mismatch)
     return 0
 
 
@@ -50,7 +53,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--tensorboard", action="store_true", help="log to <out>/tb")
     p.add_argument("--config", help="hyperparameter YAML (default agents/configs/<algo>_<task>.yaml)")
     p.add_argument("--mismatch", action="store_true",
-                   help="train on the mismatched plant (agents.config.MISMATCH: +2 kg payload, joint friction)")
+                   help="train on the mismatched plant (cobot7_agents.config.MISMATCH: +2 kg payload, joint friction)")
     p.add_argument("--hyperparams", "-params", nargs="*", metavar="KEY=VALUE",
                    help="override config entries (YAML values; dots nest: policy_kwargs.net_arch=[64,64])")
     p.add_argument("--env-kwargs", nargs="*", metavar="KEY=VALUE", help="extra gym.make kwargs")

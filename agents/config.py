@@ -16,15 +16,20 @@ through a YAML anchor). Keys the algorithm's constructor does not take:
 | ``noise_type``, ``noise_std`` | TD3/SAC action noise: ``normal`` or ``ornstein-uhlenbeck`` |
 | ``replay_buffer_class`` | ``HerReplayBuffer`` turns on HER (with ``replay_buffer_kwargs``) |
 
-Schedules are written ``lin_<value>`` (linear decay to 0), as in rl-zoo3.
+Every other key is a constructor argument of the algorithm (``policy_kwargs`` of its policy), and
+:func:`algo_kwargs` rejects one that is not, naming it, before anything is built. Schedules are
+written ``lin_<value>`` (linear decay to 0), as in rl-zoo3.
 """
 from __future__ import annotations
 
 import copy
+import inspect
 from pathlib import Path
 
+from cobot7_env.errors import Cobot7ValueError
+
 from . import ALGOS
-from .runs import read_yaml
+from .runs import missing_path, read_yaml
 
 CONFIG_DIR = Path(__file__).resolve().parent / "configs"
 #: Keys of a config entry that are not algorithm constructor arguments.
@@ -35,6 +40,33 @@ META_KEYS = ("n_timesteps", "policy", "n_envs", "normalize", "env_kwargs", "cont
 MISMATCH = {"payload_mass": 2.0, "joint_friction": 1.0}
 #: Keys train() adds to a resolved config (provenance), not constructor arguments either.
 NON_ALGO_KEYS = ("algo", "env_id", "config_file", "seed", "mismatch", "command", "init_actor")
+#: Every algorithm name a config or a run directory may carry (a ``bc`` run saves a SAC model).
+CONFIG_ALGOS = ALGOS + ("bc",)
+#: The action noises of ``noise_type``.
+NOISE_TYPES = ("normal", "ornstein-uhlenbeck")
+
+
+def check_algo(algo: str, allowed: tuple = CONFIG_ALGOS) -> str:
+    if algo not in allowed:
+        raise Cobot7ValueError(f"--algo: expected one of {', '.join(allowed)}, got {algo!r}")
+    return algo
+
+
+def algo_class(algo: str):
+    """The stable-baselines3 class of ``algo`` (``bc`` runs are SAC models)."""
+    import stable_baselines3 as sb3
+
+    check_algo(algo)
+    return {"sac": sb3.SAC, "td3": sb3.TD3, "ppo": sb3.PPO, "bc": sb3.SAC}[algo]
+
+
+def check_env(env_id: str) -> str:
+    """``env_id`` if it is a registered cobot7 ID, else a Cobot7ValueError listing them."""
+    from cobot7_env.envs import ENV_IDS
+
+    if env_id not in ENV_IDS:
+        raise Cobot7ValueError(f"--env: expected a cobot7 env ID ({', '.join(ENV_IDS)}), got {env_id!r}")
+    return env_id
 
 
 def task_name(env_id: str) -> str:
@@ -44,7 +76,7 @@ def task_name(env_id: str) -> str:
         return "reach"
     if name.startswith("track"):
         return "track"
-    raise ValueError(f"no config task for env {env_id!r}")
+    raise Cobot7ValueError(f"--env: no config task (reach or track) for env {env_id!r}")
 
 
 def config_path(algo: str, env_id: str) -> Path:
@@ -62,13 +94,16 @@ def resolve(algo: str, env_id: str, control: str | None = None, path: str | Path
             hyperparams: dict | None = None, env_kwargs: dict | None = None) -> dict:
     """The config entry for ``env_id`` in ``path`` (default: ``configs/<algo>_<task>.yaml``), with
     the ``control`` mode's overrides merged and then ``env_kwargs`` and ``hyperparams`` over it."""
-    if algo not in ALGOS + ("bc",):
-        raise ValueError(f"algo must be one of {ALGOS + ('bc',)}, got {algo!r}")
+    check_algo(algo)
+    check_env(env_id)
+    if path is not None and not Path(path).is_file():
+        raise missing_path("--config", path, "no such config file (a YAML of env ID -> hyperparameters)")
     path = Path(path) if path else config_path(algo, env_id)
-    table = read_yaml(path)
+    table = _read_table(path)
     entry = table.get(env_id, table.get("default"))
-    if entry is None:
-        raise KeyError(f"{path} has no entry for {env_id!r} (keys: {sorted(table)})")
+    if not isinstance(entry, dict):
+        raise Cobot7ValueError(f"--config {path}: expected an entry for {env_id!r} (or 'default'), "
+                               f"found entries {sorted(table)}")
     entry = copy.deepcopy(entry)
     overrides = entry.pop("control_overrides", {}) or {}
     entry.setdefault("env_kwargs", {})
@@ -76,12 +111,59 @@ def resolve(algo: str, env_id: str, control: str | None = None, path: str | Path
     entry = deep_merge(entry, overrides.get(control, {}))
     entry["env_kwargs"]["control"] = control
     entry["env_kwargs"].update(env_kwargs or {})
+    check_env_kwargs(env_id, entry["env_kwargs"])
     entry = deep_merge(entry, hyperparams or {})
     entry.setdefault("policy", "MultiInputPolicy" if task_name(env_id) == "reach" else "MlpPolicy")
     entry.setdefault("n_envs", 1)
     entry.setdefault("normalize", False)
     entry.setdefault("checkpoint_freq", 10000)
     return {"algo": algo, "env_id": env_id, "config_file": str(path), **entry}
+
+
+def _read_table(path: Path) -> dict:
+    import yaml
+
+    try:
+        table = read_yaml(path)
+    except yaml.YAMLError as exc:
+        raise Cobot7ValueError(f"--config {path}: expected YAML, got a syntax error ({exc})".replace("\n", " ")) from None
+    if not isinstance(table, dict):
+        raise Cobot7ValueError(f"--config {path}: expected a mapping of env ID -> hyperparameters, "
+                               f"got a {type(table).__name__}")
+    return table
+
+
+#: ``gym.make`` keywords an ``env_kwargs`` entry may hold besides the env's own.
+MAKE_KWARGS = ("max_episode_steps", "disable_env_checker")
+
+
+def check_env_kwargs(env_id: str, env_kwargs: dict) -> None:
+    """Every key of ``env_kwargs`` a parameter of ``env_id``'s class (or of ``gym.make``)."""
+    import importlib
+
+    import gymnasium as gym
+
+    import cobot7_env.envs  # noqa: F401  (registers the IDs)
+
+    entry = gym.spec(env_id).entry_point
+    if isinstance(entry, str):
+        module, _, name = entry.partition(":")
+        entry = getattr(importlib.import_module(module), name)
+    params = inspect.signature(entry).parameters
+    if any(p.kind is p.VAR_KEYWORD for p in params.values()):
+        return
+    bad = sorted(set(env_kwargs) - set(params) - set(MAKE_KWARGS))
+    if bad:
+        raise Cobot7ValueError(f"{', '.join(map(repr, bad))}: not an env kwarg of {env_id} (config, --env-kwargs); "
+                               f"expected one of {', '.join(list(params) + list(MAKE_KWARGS))}")
+
+
+def require(cfg: dict, keys: tuple, hint: str = "") -> None:
+    """Every key of ``keys`` in ``cfg``, else a Cobot7ValueError naming the config file."""
+    missing = [k for k in keys if cfg.get(k) is None]
+    if missing:
+        raise Cobot7ValueError(f"{cfg.get('config_file', 'the config')}: entry for {cfg.get('env_id')!r} "
+                               f"has no {', '.join(missing)}{hint}")
 
 
 def parse_value(text: str):
@@ -94,18 +176,22 @@ def parse_value(text: str):
         return text
 
 
-def parse_pairs(pairs: list[str] | None) -> dict:
-    """``["a=1", "b.c=x"]`` -> ``{"a": 1, "b": {"c": "x"}}`` (dots make nested keys)."""
+def parse_pairs(pairs: list[str] | None, arg: str = "key=value") -> dict:
+    """``["a=1", "b.c=x"]`` -> ``{"a": 1, "b": {"c": "x"}}`` (dots make nested keys); ``arg``
+    names the option in the error of a malformed pair."""
     out: dict = {}
     for pair in pairs or []:
-        if "=" not in pair:
-            raise ValueError(f"expected key=value, got {pair!r}")
-        key, value = pair.split("=", 1)
+        key, sep, value = pair.partition("=")
+        parts = key.split(".")
+        if not sep or not all(parts):
+            raise Cobot7ValueError(f"{arg}: expected key=value, got {pair!r}")
         node = out
-        *parents, leaf = key.split(".")
-        for p in parents:
+        for depth, p in enumerate(parts[:-1]):
             node = node.setdefault(p, {})
-        node[leaf] = parse_value(value)
+            if not isinstance(node, dict):
+                raise Cobot7ValueError(f"{arg}: {pair!r} sets a key inside {'.'.join(parts[:depth + 1])!r}, "
+                                       "which an earlier pair set to a value")
+        node[parts[-1]] = parse_value(value)
     return out
 
 
@@ -117,42 +203,102 @@ def linear_schedule(initial: float):
 
 
 def algo_kwargs(cfg: dict, env) -> dict:
-    """The SB3 constructor arguments of a resolved config (schedules, noise, HER class resolved)."""
-    import numpy as np
-
-    kwargs = {k: copy.deepcopy(v) for k, v in cfg.items()
-              if k not in META_KEYS + NON_ALGO_KEYS}
+    """The SB3 constructor arguments of a resolved config (schedules, noise, HER, activation and
+    features extractor resolved), after checking every key against the algorithm and its policy.
+    With ``env`` None it only checks (no action noise is built)."""
+    kwargs = {k: copy.deepcopy(v) for k, v in cfg.items() if k not in META_KEYS + NON_ALGO_KEYS}
+    cls = algo_class(cfg["algo"])
+    _check_params(kwargs, cls, f"a {cfg['algo']} hyperparameter", cfg)
     for key in ("learning_rate", "clip_range"):
         if isinstance(kwargs.get(key), str) and kwargs[key].startswith("lin_"):
-            kwargs[key] = linear_schedule(float(kwargs[key][4:]))
+            kwargs[key] = linear_schedule(_lin_value(key, kwargs[key]))
     if kwargs.get("replay_buffer_class") == "HerReplayBuffer":
         from stable_baselines3 import HerReplayBuffer
 
         kwargs["replay_buffer_class"] = HerReplayBuffer
     elif kwargs.get("replay_buffer_class"):
-        raise ValueError(f"unknown replay_buffer_class {kwargs['replay_buffer_class']!r}")
-    # a null value (``--hyperparams policy_kwargs.features_extractor_class=null``) restores SB3's default
-    policy_kwargs = {k: v for k, v in (kwargs.get("policy_kwargs") or {}).items() if v is not None}
+        raise Cobot7ValueError(f"replay_buffer_class: expected HerReplayBuffer (or none), "
+                               f"got {kwargs['replay_buffer_class']!r}")
+    kwargs.pop("policy_kwargs", None)
+    policy_kwargs = resolve_policy_kwargs(cfg)
+    if policy_kwargs:
+        kwargs["policy_kwargs"] = policy_kwargs
+    if cfg.get("noise_type"):
+        _check_noise_type(cfg)
+        if env is not None:
+            kwargs["action_noise"] = action_noise(cfg, env.action_space.shape[0])
+    return kwargs
+
+
+def resolve_policy_kwargs(cfg: dict) -> dict:
+    """``cfg["policy_kwargs"]`` with names resolved (``activation_fn``, ``features_extractor_class``);
+    a null value (``--hyperparams policy_kwargs.features_extractor_class=null``) restores SB3's default."""
+    policy_kwargs = {k: v for k, v in (cfg.get("policy_kwargs") or {}).items() if v is not None}
+    cls = algo_class(cfg["algo"])
+    policy = cfg.get("policy")
+    if isinstance(policy, str):
+        if policy not in cls.policy_aliases:
+            raise Cobot7ValueError(f"policy: expected one of {', '.join(cls.policy_aliases)} for "
+                                   f"{cfg['algo']}, got {policy!r}")
+        _check_params(policy_kwargs, cls.policy_aliases[policy], f"a {policy} policy_kwargs entry", cfg)
     if isinstance(policy_kwargs.get("activation_fn"), str):
         import torch.nn as nn
 
-        policy_kwargs["activation_fn"] = getattr(nn, policy_kwargs["activation_fn"])
+        name = policy_kwargs["activation_fn"]
+        if not isinstance(getattr(nn, name, None), type):
+            raise Cobot7ValueError(f"policy_kwargs.activation_fn: expected a torch.nn class name "
+                                   f"(ReLU, Tanh, ...), got {name!r}")
+        policy_kwargs["activation_fn"] = getattr(nn, name)
     if isinstance(policy_kwargs.get("features_extractor_class"), str):
         from . import extractors
 
         name = policy_kwargs["features_extractor_class"]
-        if not hasattr(extractors, name):
-            raise ValueError(f"unknown features_extractor_class {name!r} (agents.extractors has "
-                             "GoalErrorExtractor)")
+        if name not in extractors.__all__:
+            raise Cobot7ValueError(f"unknown features_extractor_class {name!r} (expected one of "
+                                   f"cobot7_agents.extractors: {', '.join(extractors.__all__)})")
         policy_kwargs["features_extractor_class"] = getattr(extractors, name)
-    kwargs.pop("policy_kwargs", None)
-    if policy_kwargs:
-        kwargs["policy_kwargs"] = policy_kwargs
-    if cfg.get("noise_type"):
-        from stable_baselines3.common.noise import NormalActionNoise, OrnsteinUhlenbeckActionNoise
+    if isinstance(policy_kwargs.get("features_extractor_class"), type):
+        _check_params(policy_kwargs.get("features_extractor_kwargs") or {}, policy_kwargs["features_extractor_class"],
+                      "a features_extractor_kwargs entry", cfg)
+    return policy_kwargs
 
-        n = env.action_space.shape[0]
-        std = float(cfg.get("noise_std", 0.1)) * np.ones(n)
-        cls = {"normal": NormalActionNoise, "ornstein-uhlenbeck": OrnsteinUhlenbeckActionNoise}[cfg["noise_type"]]
-        kwargs["action_noise"] = cls(mean=np.zeros(n), sigma=std)
-    return kwargs
+
+def action_noise(cfg: dict, n: int):
+    """The ``noise_type`` action noise of std ``noise_std`` (default 0.1) on ``n`` action dims."""
+    import numpy as np
+    from stable_baselines3.common.noise import NormalActionNoise, OrnsteinUhlenbeckActionNoise
+
+    std = float(cfg.get("noise_std", 0.1)) * np.ones(n)
+    cls = {"normal": NormalActionNoise, "ornstein-uhlenbeck": OrnsteinUhlenbeckActionNoise}[_check_noise_type(cfg)]
+    return cls(mean=np.zeros(n), sigma=std)
+
+
+def _check_noise_type(cfg: dict) -> str:
+    if cfg["noise_type"] not in NOISE_TYPES:
+        raise Cobot7ValueError(f"noise_type: expected one of {', '.join(NOISE_TYPES)}, got {cfg['noise_type']!r}")
+    return cfg["noise_type"]
+
+
+def _lin_value(key: str, text: str) -> float:
+    try:
+        return float(text[4:])
+    except ValueError:
+        raise Cobot7ValueError(f"{key}: expected a number or lin_<number>, got {text!r}") from None
+
+
+#: Constructor parameters that train() or SB3 set, never a config entry.
+_SET_BY_CODE = ("self", "policy", "env", "verbose", "seed", "device", "tensorboard_log",
+                "observation_space", "action_space", "lr_schedule")
+
+
+def _check_params(kwargs: dict, fn, what: str, cfg: dict) -> None:
+    """Every key of ``kwargs`` a parameter of ``fn`` (a class: its ``__init__``), unless it takes ``**kwargs``."""
+    params = inspect.signature(fn).parameters
+    if any(p.kind is p.VAR_KEYWORD for p in params.values()):
+        return
+    names = [n for n, p in params.items() if not n.startswith("_") and n not in _SET_BY_CODE
+             and p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)]
+    bad = sorted(set(kwargs) - set(names))
+    if bad:
+        raise Cobot7ValueError(f"{', '.join(map(repr, bad))}: not {what} (config {cfg.get('config_file')}, "
+                               f"--hyperparams); expected one of {', '.join(names)}")

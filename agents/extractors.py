@@ -13,6 +13,11 @@ import gymnasium as gym
 import torch as th
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 
+from cobot7_env.errors import Cobot7ValueError
+
+#: The extractors a config may name in ``policy_kwargs.features_extractor_class``.
+__all__ = ["GoalErrorExtractor"]
+
 
 class GoalErrorExtractor(BaseFeaturesExtractor):
     """Flatten ``observation``, ``achieved_goal``, ``desired_goal`` and append
@@ -28,12 +33,13 @@ class GoalErrorExtractor(BaseFeaturesExtractor):
     def __init__(self, observation_space: gym.spaces.Dict, error_scale: float = 0.02):
         missing = [k for k in self.KEYS if k not in observation_space.spaces]
         if missing:
-            raise ValueError(f"GoalErrorExtractor needs a goal-conditioned Dict observation; missing {missing}")
+            raise Cobot7ValueError(f"features_extractor_class GoalErrorExtractor: expected a goal-conditioned "
+                                   f"Dict observation with {self.KEYS}; missing {missing}")
         if not error_scale > 0:
-            raise ValueError(f"error_scale must be > 0, got {error_scale!r}")
+            raise Cobot7ValueError(f"features_extractor_kwargs.error_scale: expected a goal error > 0 (m), got {error_scale!r}")
         sizes = {k: int(observation_space.spaces[k].shape[0]) for k in self.KEYS}
         if sizes["achieved_goal"] != sizes["desired_goal"]:
-            raise ValueError(f"achieved_goal and desired_goal differ in size: {sizes}")
+            raise Cobot7ValueError(f"GoalErrorExtractor: expected achieved_goal and desired_goal of one size, got {sizes}")
         super().__init__(observation_space, sum(sizes.values()) + sizes["desired_goal"])
         self.error_scale = float(error_scale)
 

@@ -23,6 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
+from cobot7_env.errors import Cobot7ValueError
+
 from . import config as cfgmod
 from . import runs
 
@@ -77,6 +79,10 @@ def load_npz(path: str | Path) -> dict:
             observations = z["observations"].astype(np.float32)
         else:
             observations = {k.split(".", 1)[1]: z[k].astype(np.float32) for k in keys if k.startswith("observations.")}
+        missing = [k for k in ("actions", "episode_starts") if k not in keys] + ([] if len(observations) else ["observations"])
+        if missing:
+            raise Cobot7ValueError(f"--data {path}: expected an expert recording (record_expert_episodes); "
+                                   f"missing {', '.join(missing)} (has {', '.join(keys)})")
         return {"observations": observations, "actions": z["actions"].astype(np.float32),
                 "episode_starts": z["episode_starts"].astype(bool)}
 
@@ -150,6 +156,10 @@ def fit(model, vecnorm, data: dict, epochs: int, batch_size: int, learning_rate:
     return history
 
 
+#: The keys of a BC config entry besides the shared ones (config.META_KEYS, config.NON_ALGO_KEYS).
+BC_KEYS = ("episodes", "epochs", "noise_std", "batch_size", "learning_rate", "policy_kwargs", "data")
+
+
 def train_bc(env_id: str, control: str | None = None, seed: int = 0, out: str | Path | None = None,
              data: str | Path | None = None, episodes: int | None = None, epochs: int | None = None,
              noise_std: float | None = None, config: str | Path | None = None,
@@ -159,24 +169,19 @@ def train_bc(env_id: str, control: str | None = None, seed: int = 0, out: str | 
     policy.zip, vecnormalize.pkl, expert_data.npz, bc_loss.csv, learning_curve.png); returns it."""
     import torch
     from stable_baselines3 import SAC
-    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
-    from .train import default_run_dir, machine, make_env
+    from .train import make_env
 
     torch.set_num_threads(1)
-    extra_env = dict(cfgmod.MISMATCH) if mismatch else {}
-    extra_env.update(env_kwargs or {})
-    cfg = cfgmod.resolve("bc", env_id, control, config, hyperparams, extra_env)
-    for key, value in (("episodes", episodes), ("epochs", epochs), ("noise_std", noise_std)):
-        if value is not None:
-            cfg[key] = value
-    cfg.update(seed=int(seed), mismatch=bool(mismatch), command=" ".join(sys.argv), data=str(data) if data else None)
-    cfg.setdefault("policy", "MultiInputPolicy" if cfgmod.task_name(env_id) == "reach" else "MlpPolicy")
-    run_dir = Path(out) if out else default_run_dir("bc", env_id, cfg["env_kwargs"]["control"], seed, mismatch)
-    if (run_dir / "model.zip").exists():
-        raise FileExistsError(f"{run_dir} already holds a model; pass another --out")
+    if data and not Path(data).is_file():
+        raise runs.missing_path("--data", data, "no such file (an .npz of record_expert_episodes)")
+    cfg = bc_config(env_id, control, seed, data, episodes, epochs, noise_std, config, hyperparams,
+                    env_kwargs, mismatch)
+    run_dir = Path(out) if out else runs.default_run_dir("bc", env_id, cfg["env_kwargs"]["control"], seed, mismatch)
+    if (run_dir / runs.MODEL).exists():
+        raise runs.occupied_path("--out", run_dir, "already holds a model; pass another --out")
     run_dir.mkdir(parents=True, exist_ok=True)
-    runs.write_yaml(run_dir / "config.yaml", cfg)
+    runs.write_yaml(run_dir / runs.CONFIG, cfg)
     t0 = time.time()
     if data:
         dataset = load_npz(data)
@@ -184,38 +189,67 @@ def train_bc(env_id: str, control: str | None = None, seed: int = 0, out: str | 
     else:
         dataset = collect(env_id, cfg["env_kwargs"], int(cfg["episodes"]), seed, float(cfg["noise_std"]), log)
         save_data(run_dir / "expert_data.npz", dataset)
-    venv = DummyVecEnv([lambda: make_env(env_id, cfg["env_kwargs"])])
-    vecnorm = VecNormalize(venv, norm_obs=True, norm_reward=False)
-    obs = dataset["observations"]
-    if isinstance(obs, dict):
-        for key in vecnorm.norm_obs_keys:
-            vecnorm.obs_rms[key].update(obs[key])
-    else:
-        vecnorm.obs_rms.update(obs)
-    vecnorm.training = False
+    vecnorm = _dataset_vecnormalize(make_env(env_id, cfg["env_kwargs"]), dataset["observations"])
     model = SAC(cfg["policy"], vecnorm, seed=seed, device="cpu", verbose=0,
-                policy_kwargs=cfg.get("policy_kwargs"), learning_starts=0, buffer_size=1)
+                policy_kwargs=cfgmod.resolve_policy_kwargs(cfg), learning_starts=0, buffer_size=1)
     history = fit(model, vecnorm, dataset, int(cfg["epochs"]), int(cfg.get("batch_size", 256)),
                   float(cfg.get("learning_rate", 1e-3)), seed, log=log)
-    wall = time.time() - t0
-    with runs.atomic_path(run_dir / "model.zip") as tmp:
+    wall, n = time.time() - t0, _n(dataset["observations"])
+    _save_bc(run_dir, model, vecnorm, history, cfg, n, wall)
+    vecnorm.close()
+    log(f"done: BC on {n} expert steps in {wall:.0f} s -> {run_dir}")
+    return run_dir
+
+
+def bc_config(env_id: str, control: str | None, seed: int, data, episodes, epochs, noise_std, config,
+              hyperparams: dict | None, env_kwargs: dict | None, mismatch: bool) -> dict:
+    """The resolved and checked config of a BC run (what its config.yaml holds)."""
+    extra_env = dict(cfgmod.MISMATCH) if mismatch else {}
+    extra_env.update(env_kwargs or {})
+    cfg = cfgmod.resolve("bc", env_id, control, config, hyperparams, extra_env)
+    for key, value in (("episodes", episodes), ("epochs", epochs), ("noise_std", noise_std)):
+        if value is not None:
+            cfg[key] = value
+    cfg.update(seed=int(seed), mismatch=bool(mismatch), command=" ".join(sys.argv), data=str(data) if data else None)
+    unknown = sorted(set(cfg) - set(cfgmod.META_KEYS + cfgmod.NON_ALGO_KEYS + BC_KEYS))
+    if unknown:
+        raise Cobot7ValueError(f"{', '.join(map(repr, unknown))}: not a bc config key (config "
+                                      f"{cfg['config_file']}, --hyperparams); expected one of {', '.join(BC_KEYS)}")
+    cfgmod.require(cfg, ("epochs",) + (() if data else ("episodes", "noise_std")))
+    cfgmod.resolve_policy_kwargs(cfg)
+    return cfg
+
+
+def _dataset_vecnormalize(env, observations):
+    """A frozen VecNormalize (observations only) around ``env`` with the dataset's statistics."""
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    vecnorm = VecNormalize(DummyVecEnv([lambda: env]), norm_obs=True, norm_reward=False)
+    if isinstance(observations, dict):
+        for key in vecnorm.norm_obs_keys:
+            vecnorm.obs_rms[key].update(observations[key])
+    else:
+        vecnorm.obs_rms.update(observations)
+    vecnorm.training = False
+    return vecnorm
+
+
+def _save_bc(run_dir: Path, model, vecnorm, history: list[dict], cfg: dict, n: int, wall: float) -> None:
+    """model.zip, policy.zip, vecnormalize.pkl, bc_loss.csv, learning_curve.png, meta.json."""
+    with runs.atomic_path(run_dir / runs.MODEL) as tmp:
         model.save(tmp)
     with runs.atomic_path(run_dir / "policy.zip") as tmp:
         model.policy.save(tmp)
-    with runs.atomic_path(run_dir / "vecnormalize.pkl") as tmp:
+    with runs.atomic_path(run_dir / runs.VECNORMALIZE) as tmp:
         vecnorm.save(tmp)
     lines = ["epoch,train_mse,val_mse"] + [f"{h['epoch']},{h['train_mse']:.6e},{h.get('val_mse', float('nan')):.6e}" for h in history]
     runs.write_text(run_dir / "bc_loss.csv", "\n".join(lines) + "\n")
     _plot_loss(run_dir, history)
-    n = _n(dataset["observations"])
-    runs.write_json(run_dir / "meta.json", {
-        **runs.provenance(), "algo": "bc", "env_id": env_id, "steps": n, "expert_steps": n,
-        "epochs": int(cfg["epochs"]), "wall_time_s": wall, "finished": True, "machine": machine(),
+    runs.write_json(run_dir / runs.META, {
+        **runs.provenance(), "algo": "bc", "env_id": cfg["env_id"], "steps": n, "expert_steps": n,
+        "epochs": int(cfg["epochs"]), "wall_time_s": wall, "finished": True, "machine": runs.machine(),
         "final_train_mse": history[-1]["train_mse"], "final_val_mse": history[-1].get("val_mse"),
-        "created": time.strftime("%Y-%m-%dT%H:%M:%S%z")})
-    venv.close()
-    log(f"done: BC on {n} expert steps in {wall:.0f} s -> {run_dir}")
-    return run_dir
+        "created": runs.now()})
 
 
 def _plot_loss(run_dir: Path, history: list[dict]) -> None:
@@ -240,16 +274,22 @@ def _plot_loss(run_dir: Path, history: list[dict]) -> None:
     plt.close(fig)
 
 
-def load_policy(run_dir: str | Path):
-    """(SAC model, VecNormalize or None) of a BC run directory (or any SAC run)."""
-    import pickle
-
-    from stable_baselines3 import SAC
+def load_policy(run_dir: str | Path, env=None):
+    """(SAC model, VecNormalize or None) of a BC run directory (or any SAC run), through
+    :mod:`cobot7_agents.loading`; ``env`` (default: one made from the run's config) is what the
+    VecNormalize wraps."""
+    from .loading import load_model, load_vecnormalize
+    from .train import make_env
 
     run_dir = Path(run_dir)
-    model = SAC.load(str(run_dir / "model.zip"), device="cpu")
-    stats = run_dir / "vecnormalize.pkl"
-    vecnorm = pickle.loads(stats.read_bytes()) if stats.exists() else None
+    model = load_model(run_dir / runs.MODEL, "sac", inference=True)
+    stats = run_dir / runs.VECNORMALIZE
+    vecnorm = None
+    if stats.exists():
+        if env is None:
+            cfg = runs.read_run_config(run_dir, "run directory")
+            env = make_env(cfg["env_id"], cfg["env_kwargs"])
+        vecnorm = load_vecnormalize(stats, env)
     return model, vecnorm
 
 

@@ -21,21 +21,25 @@ from __future__ import annotations
 import csv
 import json
 import os
+import platform
 import subprocess
+import time
 from pathlib import Path
 
 import yaml
 
-from cobot7_env.atomic import atomic_path
+from cobot7_env.atomic import atomic_path, write_text  # noqa: F401  (write_text: the agents' text writer)
+from cobot7_env.errors import missing_path, occupied_path  # noqa: F401  (the agents raise them from here)
 
 CHECKPOINTS = "checkpoints"
 LATEST = "latest.json"
+CHECKPOINT_PREFIX = "step_"
 MONITOR_DIR = "monitor"
-
-
-def write_text(path: str | os.PathLike, text: str) -> None:
-    with atomic_path(path) as tmp:
-        tmp.write_text(text)
+META = "meta.json"
+CONFIG = "config.yaml"
+MODEL = "model.zip"
+VECNORMALIZE = "vecnormalize.pkl"
+LEARNING_CURVE = "learning_curve.png"
 
 
 def write_json(path: str | os.PathLike, obj) -> None:
@@ -103,11 +107,83 @@ def provenance() -> dict:
     return {"cobot7_env_version": cobot7_env.__version__, "git_commit": git_commit(), "git_dirty": git_dirty()}
 
 
+def machine() -> dict:
+    """Node, CPU model, core count and the Python, torch and SB3 versions (``meta.json``)."""
+    info = {"node": platform.node(), "cpu": platform.processor() or platform.machine(),
+            "cores": os.cpu_count(), "python": platform.python_version()}
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                info["cpu"] = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    try:
+        import stable_baselines3
+        import torch
+
+        info["torch"], info["sb3"] = torch.__version__, stable_baselines3.__version__
+    except ImportError:  # pragma: no cover
+        pass
+    return info
+
+
+def now() -> str:
+    """The timestamp format of ``meta.json``."""
+    return time.strftime("%Y-%m-%dT%H:%M:%S%z")
+
+
+def default_run_dir(algo: str, env_id: str, control: str, seed: int, mismatch: bool,
+                    root: str | Path = "runs") -> Path:
+    """``runs/<algo>_<task>_<control>[_mismatch]_s<seed>``."""
+    name = env_id.split("/")[-1].split("-v")[0].lower()
+    return Path(root) / f"{algo}_{name}_{control}{'_mismatch' if mismatch else ''}_s{seed}"
+
+
+def read_meta(run_dir: str | os.PathLike) -> dict:
+    path = Path(run_dir) / META
+    return json.loads(path.read_text()) if path.exists() else {}
+
+
+def update_meta(run_dir: str | os.PathLike, **fields) -> dict:
+    """Merge ``fields`` into ``meta.json`` (atomically); returns the new record."""
+    meta = read_meta(run_dir)
+    meta.update(fields)
+    write_json(Path(run_dir) / META, meta)
+    return meta
+
+
+def read_run_config(run_dir: str | os.PathLike, arg: str = "--out") -> dict:
+    """A run directory's ``config.yaml``, checked to be a run's (``algo`` and ``env_id``)."""
+    path = Path(run_dir) / CONFIG
+    cfg = read_yaml(path)
+    if not isinstance(cfg, dict) or not {"algo", "env_id"} <= set(cfg):
+        from cobot7_env.errors import Cobot7ValueError
+
+        raise Cobot7ValueError(f"{arg} {run_dir}: expected a run's config.yaml (with algo and env_id), "
+                               f"got keys {sorted(cfg) if isinstance(cfg, dict) else type(cfg).__name__}")
+    return cfg
+
+
 # --- checkpoints ---------------------------------------------------------------------------------
 def checkpoint_files(run_dir: Path, steps: int) -> dict:
-    base = Path(run_dir) / CHECKPOINTS / f"step_{steps}"
+    """The files of the checkpoint at ``steps``: ``{"model", "replay_buffer", "vecnormalize"}``."""
+    base = Path(run_dir) / CHECKPOINTS / f"{CHECKPOINT_PREFIX}{steps}"
     return {"model": base.with_suffix(".zip"), "replay_buffer": base.with_suffix(".replay.pkl"),
             "vecnormalize": base.with_suffix(".vecnormalize.pkl")}
+
+
+def checkpoint_steps(run_dir: str | os.PathLike) -> list[int]:
+    """The steps of the checkpoints in ``run_dir`` (by their model files), ascending."""
+    models = (Path(run_dir) / CHECKPOINTS).glob(f"{CHECKPOINT_PREFIX}*.zip")
+    return sorted({int(p.name[len(CHECKPOINT_PREFIX):].split(".")[0]) for p in models})
+
+
+def prune_checkpoints(run_dir: str | os.PathLike, keep: int) -> None:
+    """Delete every checkpoint but the newest ``keep`` (all their files)."""
+    for steps in checkpoint_steps(run_dir)[:-keep]:
+        for p in (Path(run_dir) / CHECKPOINTS).glob(f"{CHECKPOINT_PREFIX}{steps}.*"):
+            p.unlink(missing_ok=True)
 
 
 def latest_checkpoint(run_dir: str | os.PathLike) -> dict | None:
@@ -125,7 +201,10 @@ def latest_checkpoint(run_dir: str | os.PathLike) -> dict | None:
 
 # --- learning curve ------------------------------------------------------------------------------
 def monitor_files(run_dir: str | os.PathLike) -> list[Path]:
-    return sorted((Path(run_dir) / MONITOR_DIR).glob("*.monitor.csv"))
+    """The run's Monitor files (SB3's ``get_monitor_files``), sorted."""
+    from stable_baselines3.common.monitor import get_monitor_files
+
+    return sorted(Path(p) for p in get_monitor_files(str(Path(run_dir) / MONITOR_DIR)))
 
 
 def truncate_monitor(path: Path, max_steps: int) -> None:
@@ -153,7 +232,8 @@ def load_curve(run_dir: str | os.PathLike):
     Rows are taken in file order, not by their ``t`` column: a resumed run appends to the monitor
     file with a new Monitor whose clock restarts at 0. The training envs step in lock-step
     (DummyVecEnv), so env i's own step count times the number of envs places its episodes on the
-    common axis."""
+    common axis. (SB3's ``load_results`` sorts by ``t`` and needs pandas, which neither SB3 nor
+    the ``rl`` extra installs, so it does not fit here.)"""
     import numpy as np
 
     files = monitor_files(run_dir)
@@ -177,6 +257,19 @@ def _flag(text: str | None) -> float:
         return float("nan")
     word = text.strip().lower()
     return {"true": 1.0, "false": 0.0}[word] if word in ("true", "false") else float(word)
+
+
+def summary_line(run_dir: str | os.PathLike, window: int = 20) -> str:
+    """``episodes N, return(last 20) R[, success(last 20) S]`` of the learning curve so far."""
+    import numpy as np
+
+    steps, returns, success = load_curve(run_dir)
+    if len(returns) == 0:
+        return "(no finished episode yet)"
+    text = f"episodes {len(returns)}, return(last {window}) {np.mean(returns[-window:]):.2f}"
+    if success is not None:
+        text += f", success(last {window}) {np.mean(success[-window:]):.2f}"
+    return text
 
 
 def smooth(x, window: int):
@@ -205,7 +298,7 @@ def plot_learning_curve(run_dir: str | os.PathLike, path: str | os.PathLike | No
     steps, returns, success = load_curve(run_dir)
     if len(steps) == 0:
         return None
-    path = Path(path) if path else Path(run_dir) / "learning_curve.png"
+    path = Path(path) if path else Path(run_dir) / LEARNING_CURVE
     n_ax = 2 if success is not None else 1
     fig, axes = plt.subplots(n_ax, 1, figsize=(6.4, 2.6 * n_ax + 0.6), sharex=True, squeeze=False)
     ax = axes[0, 0]

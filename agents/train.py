@@ -1,43 +1,170 @@
 """``cobot7 train``: SAC, TD3 or PPO (stable-baselines3) on a cobot7 environment, into a run directory.
 
-The hyperparameters come from ``agents/configs/<algo>_<task>.yaml`` (:mod:`agents.config`); the run
-directory's layout is described in :mod:`agents.runs`. Checkpoints every ``checkpoint_freq`` env steps
-hold the model, the replay buffer (off-policy) and the VecNormalize statistics, so ``resume=True``
-continues from the newest one with the step counter, the optimiser state, the entropy coefficient, the
-replay buffer and the normalisation intact, and an interruption costs at most one checkpoint
-interval. The monitor files are cut back to the checkpoint's step, so the learning curve has no
-duplicated stretch.
+The hyperparameters come from ``agents/configs/<algo>_<task>.yaml`` (:mod:`cobot7_agents.config`);
+the run directory's layout is described in :mod:`cobot7_agents.runs`. Checkpoints every
+``checkpoint_freq`` env steps (:mod:`cobot7_agents.checkpoints`) hold the model, the replay buffer
+(off-policy) and the VecNormalize statistics, so ``resume=True`` continues from the newest one with
+the step counter, the optimiser state, the entropy coefficient, the replay buffer and the
+normalisation intact, and an interruption costs at most one checkpoint interval. The monitor files
+are cut back to the checkpoint's step, so the learning curve has no duplicated stretch.
 
 All training runs in this process (``DummyVecEnv``; ``torch.set_num_threads(1)``): the machine this
 was made on has two cores, and the env steps are cheap next to the gradient updates.
 """
 from __future__ import annotations
 
-import platform
+import dataclasses
 import shutil
 import sys
 import time
 from pathlib import Path
+from typing import Callable
+
+from cobot7_env.errors import Cobot7ValueError
 
 from . import ALGOS
 from . import config as cfgmod
 from . import runs
+from .loading import legacy_module_names, load_model, load_vecnormalize
 
 OFF_POLICY = ("sac", "td3")
 
 
-def algo_class(algo: str):
-    import stable_baselines3 as sb3
+@dataclasses.dataclass
+class TrainOptions:
+    """One training request (the options of ``cobot7 train``).
 
-    if algo not in ALGOS:
-        raise ValueError(f"algo must be one of {ALGOS}, got {algo!r}")
-    return {"sac": sb3.SAC, "td3": sb3.TD3, "ppo": sb3.PPO}[algo]
+    Attributes:
+        algo: "sac", "td3" or "ppo".  env_id: a cobot7 ID.  control: overrides the config's mode.
+        steps: total env steps (default: the config's ``n_timesteps``); on resume, the new total.
+        seed: the run's seed.  out: run directory (default :func:`cobot7_agents.runs.default_run_dir`).
+        resume: continue from the newest checkpoint in ``out`` (its config.yaml wins).
+        tensorboard: log to ``<out>/tb``.  config: a hyperparameter YAML (default: the shipped one).
+        hyperparams, env_kwargs: merged over the config entry.  mismatch: train on config.MISMATCH.
+        progress_bar: SB3's progress bar.  checkpoint_freq: env steps between checkpoints
+        (default: the config's).  init_actor: a model.zip (e.g. ``cobot7 bc``'s) whose actor
+        weights start this run's actor.  callbacks: extra SB3 callbacks (the tests use one to
+        interrupt a run).  log: where the progress lines go.
+    """
+
+    algo: str
+    env_id: str
+    control: str | None = None
+    steps: int | None = None
+    seed: int = 0
+    out: str | Path | None = None
+    resume: bool = False
+    tensorboard: bool = False
+    config: str | Path | None = None
+    hyperparams: dict | None = None
+    env_kwargs: dict | None = None
+    mismatch: bool = False
+    progress_bar: bool = True
+    checkpoint_freq: int | None = None
+    init_actor: str | Path | None = None
+    callbacks: list | None = None
+    log: Callable = print
+
+    def check(self) -> None:
+        """Raise the user error of a bad option before anything is built or written."""
+        cfgmod.check_algo(self.algo, ALGOS)
+        cfgmod.check_env(self.env_id)
+        for name in ("steps", "checkpoint_freq"):
+            value = getattr(self, name)
+            if value is not None and not int(value) > 0:
+                raise Cobot7ValueError(f"--{name.replace('_', '-')}: expected a number of env steps > 0, got {value!r}")
+        if self.init_actor and self.algo not in OFF_POLICY:
+            raise Cobot7ValueError(f"--init-actor: expected --algo {' or '.join(OFF_POLICY)} (an actor to "
+                                   f"start), got {self.algo!r}")
+        if self.init_actor and not Path(self.init_actor).is_file():
+            raise runs.missing_path("--init-actor", self.init_actor, "no such model file (a run's model.zip)")
 
 
-def default_run_dir(algo: str, env_id: str, control: str, seed: int, mismatch: bool,
-                    root: str | Path = "runs") -> Path:
-    name = env_id.split("/")[-1].split("-v")[0].lower()
-    return Path(root) / f"{algo}_{name}_{control}{'_mismatch' if mismatch else ''}_s{seed}"
+def train(algo: str, env_id: str, **options) -> Path:
+    """Train (or resume) one run; returns its directory. ``options``: :class:`TrainOptions`' fields."""
+    return run_training(TrainOptions(algo, env_id, **options))
+
+
+def run_training(opts: TrainOptions) -> Path:
+    """Train (or resume) the run ``opts`` asks for (see the module docstring); returns its directory."""
+    import torch
+
+    from .checkpoints import RunCheckpointCallback
+
+    torch.set_num_threads(1)
+    opts.check()
+    cfg, run_dir, fresh_dir = prepare_run_dir(opts)
+    target = int(cfg["n_timesteps"])
+    ck = runs.latest_checkpoint(run_dir) if opts.resume else None
+    if ck is not None and ck["steps"] >= target and (run_dir / runs.MODEL).exists():
+        opts.log(f"{run_dir} already has {ck['steps']} >= {target} steps; nothing to do")
+        return run_dir
+    if ck is not None:
+        runs.update_meta(run_dir, finished=False, target_steps=target)
+        model = _resume_model(cfg, run_dir, ck, opts)
+    else:
+        model = _new_model(cfg, run_dir, fresh_dir, opts)
+    try:  # the env's simulators are freed however the run ends (Ctrl-C included)
+        ckpt = RunCheckpointCallback(run_dir, int(cfg["checkpoint_freq"]), ck["wall_time_s"] if ck else 0.0,
+                                     opts.log)
+        _learn(model, run_dir, target, [ckpt] + list(opts.callbacks or []), opts.progress_bar)
+        if model.num_timesteps > (ck["steps"] if ck else 0):
+            ckpt.save()  # so that a later --resume --steps M extends exactly
+        _finish(model, run_dir, ckpt.wall(), opts.log)
+    finally:
+        model.get_env().close()
+    return run_dir
+
+
+def prepare_run_dir(opts: TrainOptions) -> tuple[dict, Path, Path | None]:
+    """(resolved config, run directory, the topmost directory this call created or None): a
+    resumed run's own config.yaml, or a new run's, checked and written with a fresh meta.json."""
+    cfg = None if opts.out else new_config(opts)
+    run_dir = Path(opts.out) if opts.out else runs.default_run_dir(
+        opts.algo, opts.env_id, cfg["env_kwargs"]["control"], opts.seed, opts.mismatch)
+    if opts.resume and (run_dir / runs.CONFIG).exists():
+        return _resumed_config(opts, run_dir), run_dir, None
+    cfg = cfg or new_config(opts)
+    if (run_dir / runs.CONFIG).exists():
+        raise runs.occupied_path("--out", run_dir, "already holds a run: pass --resume to continue it "
+                                 "or another --out")
+    fresh_dir = next((d for d in reversed([run_dir, *run_dir.parents]) if not d.exists()), None)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    runs.write_yaml(run_dir / runs.CONFIG, cfg)
+    runs.write_json(run_dir / runs.META, {
+        **runs.provenance(), "algo": opts.algo, "env_id": opts.env_id, "steps": 0,
+        "target_steps": cfg["n_timesteps"], "wall_time_s": 0.0, "finished": False,
+        "machine": runs.machine(), "created": runs.now(), "segments": []})
+    return cfg, run_dir, fresh_dir
+
+
+def new_config(opts: TrainOptions) -> dict:
+    """The resolved and checked config of a new run (what its config.yaml holds)."""
+    extra_env = dict(cfgmod.MISMATCH) if opts.mismatch else {}
+    extra_env.update(opts.env_kwargs or {})
+    cfg = cfgmod.resolve(opts.algo, opts.env_id, opts.control, opts.config, opts.hyperparams, extra_env)
+    if opts.steps is not None:
+        cfg["n_timesteps"] = int(opts.steps)
+    if opts.checkpoint_freq is not None:
+        cfg["checkpoint_freq"] = int(opts.checkpoint_freq)
+    cfgmod.require(cfg, ("n_timesteps",), "; pass --steps")
+    cfgmod.algo_kwargs(cfg, None)  # every key and name checked, before the run directory is made
+    cfg["seed"] = int(opts.seed)
+    cfg["mismatch"] = bool(opts.mismatch)
+    cfg["command"] = " ".join(sys.argv)
+    if opts.init_actor:
+        cfg["init_actor"] = str(opts.init_actor)
+    return cfg
+
+
+def _resumed_config(opts: TrainOptions, run_dir: Path) -> dict:
+    cfg = runs.read_run_config(run_dir)
+    if cfg["algo"] != opts.algo or cfg["env_id"] != opts.env_id:
+        raise Cobot7ValueError(f"--resume --out {run_dir}: expected a {opts.algo} run on {opts.env_id}, "
+                               f"found a {cfg['algo']} run on {cfg['env_id']}")
+    if opts.steps is not None:
+        cfg["n_timesteps"] = int(opts.steps)
+    return cfg
 
 
 def make_env(env_id: str, env_kwargs: dict, monitor_file: str | None = None,
@@ -86,239 +213,92 @@ def normalize_kwargs(cfg: dict) -> dict | None:
     return kwargs
 
 
-class CheckpointCallback:
-    """Factory of the SB3 callback that writes atomic checkpoints, meta.json and the learning curve."""
-
-    def __new__(cls, *args, **kwargs):
-        from stable_baselines3.common.callbacks import BaseCallback
-
-        class _Checkpoint(BaseCallback):
-            def __init__(self, run_dir: Path, freq: int, wall_before: float, log):
-                super().__init__()
-                self.run_dir, self.freq, self.wall_before, self.log = run_dir, int(freq), wall_before, log
-                self.t0 = time.time()
-                self.next_at = None
-
-            def _on_training_start(self) -> None:
-                self.t0 = time.time()
-                self.start_steps = self.model.num_timesteps
-                self.next_at = (self.model.num_timesteps // self.freq + 1) * self.freq
-
-            def wall(self) -> float:
-                return self.wall_before + time.time() - self.t0
-
-            def _on_step(self) -> bool:
-                return True
-
-            def _on_rollout_start(self) -> None:
-                # Between rollouts the model has trained on everything it collected (and an
-                # off-policy buffer holds every transition so far; in _on_step the current one is
-                # not stored yet), so a checkpoint here resumes without a gap or a repeat.
-                if self.model.num_timesteps >= self.next_at:
-                    save_checkpoint(self.model, self.run_dir, self.wall())
-                    self.next_at = (self.model.num_timesteps // self.freq + 1) * self.freq
-                    fps = (self.model.num_timesteps - self.start_steps) / max(1e-9, time.time() - self.t0)
-                    self.log(f"checkpoint at {self.model.num_timesteps} steps ({fps:.0f} steps/s) "
-                             + summary_line(self.run_dir))
-
-        return _Checkpoint(*args, **kwargs)
+def _tensorboard_dir(run_dir: Path, opts: TrainOptions) -> str | None:
+    return str(run_dir / "tb") if opts.tensorboard else None
 
 
-def summary_line(run_dir: Path, window: int = 20) -> str:
-    import numpy as np
-
-    steps, returns, success = runs.load_curve(run_dir)
-    if len(returns) == 0:
-        return "(no finished episode yet)"
-    text = f"episodes {len(returns)}, return(last {window}) {np.mean(returns[-window:]):.2f}"
-    if success is not None:
-        text += f", success(last {window}) {np.mean(success[-window:]):.2f}"
-    return text
-
-
-def save_checkpoint(model, run_dir: Path, wall_time_s: float, keep: int = 2) -> dict:
-    """Model, replay buffer (off-policy), VecNormalize; then ``latest.json``; keep the newest ``keep``."""
-    steps = int(model.num_timesteps)
-    files = runs.checkpoint_files(run_dir, steps)
-    files["model"].parent.mkdir(parents=True, exist_ok=True)
-    record = {"steps": steps, "wall_time_s": wall_time_s}
-    with runs.atomic_path(files["model"]) as tmp:
-        model.save(tmp)
-    record["model"] = files["model"].name
-    if hasattr(model, "replay_buffer") and model.replay_buffer is not None:
-        with runs.atomic_path(files["replay_buffer"]) as tmp:
-            model.save_replay_buffer(tmp)
-        record["replay_buffer"] = files["replay_buffer"].name
-    vecnorm = model.get_vec_normalize_env()
-    if vecnorm is not None:
-        with runs.atomic_path(files["vecnormalize"]) as tmp:
-            vecnorm.save(tmp)
-        record["vecnormalize"] = files["vecnormalize"].name
-    runs.write_json(Path(run_dir) / runs.CHECKPOINTS / runs.LATEST, record)
-    _prune_checkpoints(Path(run_dir) / runs.CHECKPOINTS, keep)
-    _update_meta(run_dir, steps=steps, wall_time_s=wall_time_s)
-    try:
-        runs.plot_learning_curve(run_dir)
-    except Exception as exc:  # a plot must never stop training
-        print(f"learning curve not plotted: {exc}", file=sys.stderr)
-    return record
-
-
-def _prune_checkpoints(ck_dir: Path, keep: int) -> None:
-    steps = sorted({int(p.name.split("_")[1].split(".")[0]) for p in ck_dir.glob("step_*.zip")})
-    for s in steps[:-keep]:
-        for p in ck_dir.glob(f"step_{s}.*"):
-            p.unlink(missing_ok=True)
-
-
-def _update_meta(run_dir: Path, **fields) -> dict:
-    path = Path(run_dir) / "meta.json"
-    meta = {}
-    if path.exists():
-        import json
-
-        meta = json.loads(path.read_text())
-    meta.update(fields)
-    runs.write_json(path, meta)
-    return meta
-
-
-def load_run_config(run_dir: str | Path) -> dict:
-    return runs.read_yaml(Path(run_dir) / "config.yaml")
-
-
-def train(algo: str, env_id: str, control: str | None = None, steps: int | None = None, seed: int = 0,
-          out: str | Path | None = None, resume: bool = False, tensorboard: bool = False,
-          config: str | Path | None = None, hyperparams: dict | None = None,
-          env_kwargs: dict | None = None, mismatch: bool = False, progress_bar: bool = True,
-          checkpoint_freq: int | None = None, init_actor: str | Path | None = None,
-          callbacks: list | None = None, log=print) -> Path:
-    """Train (or resume) one run; returns its directory (see the module docstring).
-
-    Args:
-        algo: "sac", "td3" or "ppo".  env_id: a cobot7 ID.  control: overrides the config's mode.
-        steps: total env steps (default: the config's ``n_timesteps``); on resume, the new total.
-        out: run directory (default ``runs/<algo>_<task>_<control>[_mismatch]_s<seed>``).
-        resume: continue from the newest checkpoint in ``out`` (its config.yaml wins).
-        hyperparams, env_kwargs: merged over the config entry.  mismatch: train on config.MISMATCH.
-        checkpoint_freq: env steps between checkpoints (default: the config's).
-        init_actor: a model.zip (e.g. ``cobot7 bc``'s) whose actor weights start this run's actor.
-        callbacks: extra SB3 callbacks (the tests use one to interrupt a run).
-    """
-    import torch
-
-    torch.set_num_threads(1)
-    cls = algo_class(algo)
-    if init_actor and not Path(init_actor).is_file():
-        raise FileNotFoundError(f"--init-actor {init_actor}: no such model file (a run's model.zip)")
-    fresh_dir = False  # True when this call creates the run directory
-    if resume and out is not None and (Path(out) / "config.yaml").exists():
-        cfg = load_run_config(out)
-        run_dir = Path(out)
-        if cfg["algo"] != algo or cfg["env_id"] != env_id:
-            raise ValueError(f"{run_dir} is a {cfg['algo']} run on {cfg['env_id']}, not {algo} on {env_id}")
-        if steps is not None:
-            cfg["n_timesteps"] = int(steps)
-    else:
-        extra_env = dict(cfgmod.MISMATCH) if mismatch else {}
-        extra_env.update(env_kwargs or {})
-        cfg = cfgmod.resolve(algo, env_id, control, config, hyperparams, extra_env)
-        if steps is not None:
-            cfg["n_timesteps"] = int(steps)
-        if checkpoint_freq is not None:
-            cfg["checkpoint_freq"] = int(checkpoint_freq)
-        cfg["seed"] = int(seed)
-        cfg["mismatch"] = bool(mismatch)
-        run_dir = Path(out) if out else default_run_dir(algo, env_id, cfg["env_kwargs"]["control"], seed, mismatch)
-        if (run_dir / "config.yaml").exists() and not resume:
-            raise FileExistsError(f"{run_dir} already holds a run: pass --resume to continue it or "
-                                  "another --out")
-        fresh_dir = not run_dir.exists()
-        run_dir.mkdir(parents=True, exist_ok=True)
-        cfg["command"] = " ".join(sys.argv)
-        if init_actor:
-            cfg["init_actor"] = str(init_actor)
-        runs.write_yaml(run_dir / "config.yaml", cfg)
-        runs.write_json(run_dir / "meta.json", {
-            **runs.provenance(), "algo": algo, "env_id": env_id, "steps": 0,
-            "target_steps": cfg["n_timesteps"], "wall_time_s": 0.0, "finished": False,
-            "machine": machine(), "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "segments": []})
-    target = int(cfg["n_timesteps"])
-    seed = int(cfg["seed"])
-    ck = runs.latest_checkpoint(run_dir) if resume else None
-    if ck is not None and ck["steps"] >= target and (run_dir / "model.zip").exists():
-        log(f"{run_dir} already has {ck['steps']} >= {target} steps; nothing to do")
-        return run_dir
-    if ck is not None:
-        _update_meta(run_dir, finished=False, target_steps=target)
-    tb = str(run_dir / "tb") if tensorboard else None
-    norm = normalize_kwargs(cfg)
+def _new_model(cfg: dict, run_dir: Path, fresh_dir: Path | None, opts: TrainOptions):
+    """A new model on a new env (its actor from ``--init-actor``); a failure removes the run."""
     from stable_baselines3.common.vec_env import VecNormalize
 
-    if ck is not None:
-        env = build_vec_env(cfg, run_dir, resume_steps=ck["steps"])
+    norm = normalize_kwargs(cfg)
+    env = None
+    try:
+        env = build_vec_env(cfg, run_dir)
         if norm is not None:
-            env = VecNormalize.load(str(ck["vecnormalize"]), env)
-            env.training = True
-        model = cls.load(str(ck["model"]), env=env, device="cpu", tensorboard_log=tb)
-        if algo in OFF_POLICY and "replay_buffer" in ck:
-            model.load_replay_buffer(str(ck["replay_buffer"]))
-        model.set_random_seed(seed + ck["steps"])  # new episodes after the checkpoint, reproducibly
-        wall_before = ck["wall_time_s"]
-        log(f"resuming {run_dir} from checkpoint at {ck['steps']} steps (target {target})")
-    else:
-        try:
-            env = build_vec_env(cfg, run_dir)
-            if norm is not None:
-                env = VecNormalize(env, gamma=float(cfg.get("gamma", 0.99)), **norm)
-            model = cls(cfg["policy"], env, seed=seed, device="cpu", verbose=0, tensorboard_log=tb,
-                        **cfgmod.algo_kwargs(cfg, env))
-            if init_actor:
-                _init_actor(model, Path(init_actor), env)
-        except BaseException:
-            _discard_unstarted(run_dir, fresh_dir)
-            raise
-        wall_before = 0.0
-        log(f"training {algo} on {env_id} ({cfg['env_kwargs']}) for {target} steps -> {run_dir}")
+            env = VecNormalize(env, gamma=float(cfg.get("gamma", 0.99)), **norm)
+        model = cfgmod.algo_class(opts.algo)(
+            cfg["policy"], env, seed=int(cfg["seed"]), device="cpu", verbose=0,
+            tensorboard_log=_tensorboard_dir(run_dir, opts), **cfgmod.algo_kwargs(cfg, env))
+        if opts.init_actor:
+            _init_actor(model, Path(opts.init_actor), env)
+    except BaseException:
+        if env is not None:
+            env.close()
+        _discard_unstarted(run_dir, fresh_dir)
+        raise
+    opts.log(f"training {opts.algo} on {opts.env_id} ({cfg['env_kwargs']}) for {cfg['n_timesteps']} "
+             f"steps -> {run_dir}")
+    return model
+
+
+def _resume_model(cfg: dict, run_dir: Path, ck: dict, opts: TrainOptions):
+    """The checkpoint ``ck``'s model, replay buffer and VecNormalize, on an env whose monitor files
+    are cut back to its step."""
+    env = build_vec_env(cfg, run_dir, resume_steps=ck["steps"])
+    try:
+        if normalize_kwargs(cfg) is not None:
+            env = load_vecnormalize(ck["vecnormalize"], env, training=True)
+        model = load_model(ck["model"], cfg["algo"], env=env, tensorboard_log=_tensorboard_dir(run_dir, opts))
+        if cfg["algo"] in OFF_POLICY and "replay_buffer" in ck:
+            with legacy_module_names():
+                model.load_replay_buffer(str(ck["replay_buffer"]))
+    except BaseException:
+        env.close()
+        raise
+    model.set_random_seed(int(cfg["seed"]) + ck["steps"])  # new episodes after the checkpoint, reproducibly
+    opts.log(f"resuming {run_dir} from checkpoint at {ck['steps']} steps (target {cfg['n_timesteps']})")
+    return model
+
+
+def _learn(model, run_dir: Path, target: int, callbacks: list, progress_bar: bool) -> None:
+    """``model.learn`` up to ``target`` steps; the segment goes into meta.json even if interrupted."""
     from stable_baselines3.common.callbacks import CallbackList
 
-    ckpt = CheckpointCallback(run_dir, int(cfg["checkpoint_freq"]), wall_before, log)
     start_steps = int(model.num_timesteps)
-    remaining = target - start_steps
     t0 = time.time()
     try:
-        if remaining > 0:
-            model.learn(total_timesteps=remaining, reset_num_timesteps=False, tb_log_name="run",
-                        callback=CallbackList([ckpt] + list(callbacks or [])), progress_bar=progress_bar)
+        if target > start_steps:
+            model.learn(total_timesteps=target - start_steps, reset_num_timesteps=False, tb_log_name="run",
+                        callback=CallbackList(callbacks), progress_bar=progress_bar)
     finally:
         seg = {"start_step": start_steps, "end_step": int(model.num_timesteps), "wall_s": time.time() - t0}
-        meta = _update_meta(run_dir)
-        _update_meta(run_dir, segments=meta.get("segments", []) + [seg])
-    wall = wall_before + time.time() - t0
-    if model.num_timesteps > (ck["steps"] if ck else 0):
-        save_checkpoint(model, run_dir, wall)  # so that a later --resume --steps M extends exactly
-    with runs.atomic_path(run_dir / "model.zip") as tmp:
+        runs.update_meta(run_dir, segments=runs.read_meta(run_dir).get("segments", []) + [seg])
+
+
+def _finish(model, run_dir: Path, wall: float, log) -> None:
+    """The final model.zip (and vecnormalize.pkl), meta.json finished, the learning curve."""
+    with runs.atomic_path(run_dir / runs.MODEL) as tmp:
         model.save(tmp)
     vecnorm = model.get_vec_normalize_env()
     if vecnorm is not None:
-        with runs.atomic_path(run_dir / "vecnormalize.pkl") as tmp:
+        with runs.atomic_path(run_dir / runs.VECNORMALIZE) as tmp:
             vecnorm.save(tmp)
-    _update_meta(run_dir, steps=int(model.num_timesteps), wall_time_s=wall, finished=True,
-                 finished_at=time.strftime("%Y-%m-%dT%H:%M:%S%z"))
+    runs.update_meta(run_dir, steps=int(model.num_timesteps), wall_time_s=wall, finished=True,
+                     finished_at=runs.now())
     runs.plot_learning_curve(run_dir)
-    log(f"done: {model.num_timesteps} steps in {wall:.0f} s; " + summary_line(run_dir))
-    env.close()
-    return run_dir
+    log(f"done: {model.num_timesteps} steps in {wall:.0f} s; " + runs.summary_line(run_dir))
 
 
-def _discard_unstarted(run_dir: Path, fresh_dir: bool) -> None:
+def _discard_unstarted(run_dir: Path, fresh_dir: Path | None) -> None:
     """A run that failed before its first step leaves nothing behind (so the same --out works
-    again): the directory if this call made it, else only the files it wrote there."""
-    if fresh_dir:
-        shutil.rmtree(run_dir, ignore_errors=True)
+    again): the directories this call made (``fresh_dir``, the topmost), else only the files it
+    wrote in ``run_dir``."""
+    if fresh_dir is not None:
+        shutil.rmtree(fresh_dir, ignore_errors=True)
         return
     shutil.rmtree(run_dir / runs.MONITOR_DIR, ignore_errors=True)
-    for name in ("config.yaml", "meta.json"):
+    for name in (runs.CONFIG, runs.META):
         (run_dir / name).unlink(missing_ok=True)
 
 
@@ -327,40 +307,18 @@ def _init_actor(model, path: Path, env) -> None:
     VecNormalize observation statistics from the file beside it, if both normalise."""
     from stable_baselines3.common.vec_env import VecNormalize
 
-    src = type(model).load(str(path), device="cpu")
+    src = load_model(path, type(model), inference=True)
     try:
         model.actor.load_state_dict(src.actor.state_dict())
     except RuntimeError as exc:  # torch's size-mismatch list: say which two policies differ
-        raise ValueError(f"--init-actor {path}: its actor does not fit this run's policy (net_arch "
-                         f"{src.policy_kwargs.get('net_arch')} vs {model.policy_kwargs.get('net_arch')}, "
-                         f"features extractor {src.actor.features_extractor.__class__.__name__} vs "
-                         f"{model.actor.features_extractor.__class__.__name__}); pass matching "
-                         "--hyperparams policy_kwargs...") from exc
+        raise Cobot7ValueError(
+            f"--init-actor {path}: its actor does not fit this run's policy (net_arch "
+            f"{src.policy_kwargs.get('net_arch')} vs {model.policy_kwargs.get('net_arch')}, features "
+            f"extractor {src.actor.features_extractor.__class__.__name__} vs "
+            f"{model.actor.features_extractor.__class__.__name__}); pass matching --hyperparams policy_kwargs...") from exc
     if hasattr(model, "actor_target"):
         model.actor_target.load_state_dict(src.actor.state_dict())
-    stats = path.parent / "vecnormalize.pkl"
+    stats = path.parent / runs.VECNORMALIZE
     vecnorm = model.get_vec_normalize_env()
     if stats.exists() and vecnorm is not None:
-        vecnorm.obs_rms = VecNormalize.load(str(stats), env.venv if isinstance(env, VecNormalize) else env).obs_rms
-
-
-def machine() -> dict:
-    import os
-
-    info = {"node": platform.node(), "cpu": platform.processor() or platform.machine(),
-            "cores": os.cpu_count(), "python": platform.python_version()}
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                info["cpu"] = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    try:
-        import stable_baselines3
-        import torch
-
-        info["torch"], info["sb3"] = torch.__version__, stable_baselines3.__version__
-    except ImportError:  # pragma: no cover
-        pass
-    return info
+        vecnorm.obs_rms = load_vecnormalize(stats, env.venv if isinstance(env, VecNormalize) else env).obs_rms

@@ -10,7 +10,6 @@ updates, not the env, dominate on a CPU.
 from __future__ import annotations
 
 import argparse
-import json
 import platform
 import tempfile
 import time
@@ -22,7 +21,9 @@ CASES_TRACK = {"sac_residual": ("sac", "cobot7/TrackLine-v0", "residual")}
 
 
 def measure(algo: str, env_id: str, control: str, steps: int) -> tuple[float, float]:
-    from cobot7_agents import bench
+    import gymnasium as gym
+
+    from cobot7_agents import bench, runs
     from cobot7_agents.train import train
 
     with tempfile.TemporaryDirectory() as tmp:
@@ -32,14 +33,9 @@ def measure(algo: str, env_id: str, control: str, steps: int) -> tuple[float, fl
               checkpoint_freq=10 ** 9, hyperparams={"learning_starts": 300} if algo != "ppo" else {},  # > one Reach episode (HER)
               log=lambda *_: None)
         rate = steps / (time.perf_counter() - t0)
-        from cobot7_agents import runs
-
-        run = {"dir": out, "name": "run", "cfg": runs.read_yaml(out / "config.yaml"),
-               "meta": json.loads((out / "meta.json").read_text())}
-        predict = bench.load_agent(run)
-        import gymnasium as gym
-
+        run = {"dir": out, "name": "run", "cfg": runs.read_run_config(out), "meta": runs.read_meta(out)}
         env = gym.make(env_id, control=control)
+        predict = bench.load_agent(run, env)
         obs, _ = env.reset(seed=0)
         t0 = time.perf_counter()
         for _ in range(200):

@@ -6,6 +6,9 @@ hierarchy (or an OSError on a user's path) as one line and exits 2; anything els
 """
 from __future__ import annotations
 
+import errno
+import os
+
 
 class Cobot7Error(Exception):
     """Base of every exception cobot7 raises on purpose."""
@@ -41,3 +44,29 @@ class FmuBuildError(Cobot7Error, RuntimeError):
 
 class MissingExtraError(Cobot7Error, ImportError):
     """An optional dependency is not installed; the message names the pip command."""
+
+
+class _PathMessage(Cobot7Error):
+    """An OSError on a user's path whose ``str`` is its message alone (``"--out runs/x: ..."``),
+    not ``"[Errno 17] ...: 'runs/x'"``; ``errno`` and ``filename`` are set as the OS would."""
+
+    def __str__(self) -> str:
+        return str(self.strerror)
+
+
+class MissingPathError(_PathMessage, FileNotFoundError):
+    """A path given by the user does not exist; the message names the option and what was expected."""
+
+
+class OccupiedPathError(_PathMessage, FileExistsError):
+    """A path given by the user is taken; the message names the option and what to do instead."""
+
+
+def missing_path(arg: str, path: str | os.PathLike, what: str) -> MissingPathError:
+    """The error (to raise) of a path given as ``arg`` that does not exist: ``"<arg> <path>: <what>"``."""
+    return MissingPathError(errno.ENOENT, f"{arg} {path}: {what}", str(path))
+
+
+def occupied_path(arg: str, path: str | os.PathLike, what: str) -> OccupiedPathError:
+    """The error (to raise) of a path given as ``arg`` that is taken: ``"<arg> <path>: <what>"``."""
+    return OccupiedPathError(errno.EEXIST, f"{arg} {path}: {what}", str(path))

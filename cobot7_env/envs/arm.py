@@ -12,7 +12,7 @@ import dataclasses
 
 import numpy as np
 
-from ..errors import Cobot7ValueError
+from ..errors import Cobot7TypeError, Cobot7ValueError
 from ..model.params import N_JOINTS, Model
 from ..motion.control import ComputedTorqueController
 from ..plants.base import Plant, make_plant
@@ -40,6 +40,11 @@ class ArmConfig:
     physics_hz: float = 1000.0
 
     def __post_init__(self):
+        for name in ("action_rate_hz", "residual_fraction", "max_linear_speed", "max_angular_speed",
+                     "physics_hz"):
+            x = getattr(self, name)
+            if isinstance(x, bool) or not isinstance(x, (int, float, np.integer, np.floating)):
+                raise Cobot7TypeError(f"{name}: expected a number, got {x!r} ({type(x).__name__})")
         if self.control not in CONTROL_MODES:
             raise Cobot7ValueError(f"control must be one of {CONTROL_MODES}, got {self.control!r}")
         ticks = self.physics_hz / self.action_rate_hz if self.action_rate_hz > 0 else np.nan

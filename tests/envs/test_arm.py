@@ -95,3 +95,13 @@ def test_torque_fast_path_equals_tick_by_tick():
     np.testing.assert_array_equal(qa, qb)
     np.testing.assert_array_equal(qda, qdb)
     assert ta == tb == 50 and ea == pytest.approx(eb, rel=1e-12)
+
+
+@pytest.mark.parametrize("name, value", [("residual_fraction", "abc"), ("action_rate_hz", True),
+                                         ("max_linear_speed", None)])
+def test_a_non_number_is_named_before_anything_is_built(name, value):
+    from cobot7_env.envs.arm import ArmConfig
+    from cobot7_env.errors import Cobot7TypeError
+
+    with pytest.raises(Cobot7TypeError, match=f"{name}: expected a number, got {value!r}"):
+        ArmConfig(**{name: value})

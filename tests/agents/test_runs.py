@@ -1,0 +1,83 @@
+"""cobot7_agents.runs: the run directory's files, checkpoint records, monitor files and learning
+curve, and the path errors the CLI prints as one line."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from cobot7_agents import runs
+
+MONITOR_HEAD = '#{"t_start": 0.0, "env_id": "x"}\nr,l,t,is_success\n'
+
+
+def _monitor(path, rows):
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(MONITOR_HEAD + "".join(f"{r},{n},{t},{s}\n" for r, n, t, s in rows))
+
+
+def test_path_errors_read_as_one_line_and_name_the_file(tmp_path):
+    missing = runs.missing_path("--data", tmp_path / "x.npz", "no such file")
+    taken = runs.occupied_path("--out", tmp_path, "already holds a run")
+    assert isinstance(missing, FileNotFoundError) and isinstance(taken, FileExistsError)
+    assert str(missing) == f"--data {tmp_path / 'x.npz'}: no such file" and missing.filename == str(tmp_path / "x.npz")
+    assert str(taken) == f"--out {tmp_path}: already holds a run" and taken.errno == 17
+    assert taken.filename == str(tmp_path)  # an OSError with its filename set: the CLI's user error
+
+
+def test_meta_config_and_default_run_dir(tmp_path):
+    runs.write_json(tmp_path / "meta.json", {"steps": 1, "a": np.float32(0.5)})
+    assert runs.update_meta(tmp_path, steps=2, b=[1]) == {"steps": 2, "a": 0.5, "b": [1]}
+    assert runs.read_meta(tmp_path) == json.loads((tmp_path / "meta.json").read_text()) == {"steps": 2, "a": 0.5, "b": [1]}
+    assert runs.read_meta(tmp_path / "none") == {}
+    assert runs.default_run_dir("sac", "cobot7/TrackLine-v0", "residual", 1, True).as_posix() == \
+        "runs/sac_trackline_residual_mismatch_s1"
+    runs.write_yaml(tmp_path / "config.yaml", {"algo": "sac", "env_id": "cobot7/Reach-v0", "t": (1, 2)})
+    assert runs.read_run_config(tmp_path) == {"algo": "sac", "env_id": "cobot7/Reach-v0", "t": [1, 2]}
+    runs.write_yaml(tmp_path / "config.yaml", {"gamma": 0.9})
+    from cobot7_env.errors import Cobot7ValueError
+
+    with pytest.raises(Cobot7ValueError, match="expected a run's config.yaml"):
+        runs.read_run_config(tmp_path)
+    assert set(runs.machine()) >= {"node", "cpu", "cores", "python"}
+    assert runs.provenance()["git_commit"]
+
+
+def test_checkpoint_records_and_pruning(tmp_path):
+    assert runs.latest_checkpoint(tmp_path) is None
+    for steps in (100, 200, 300):
+        for path in runs.checkpoint_files(tmp_path, steps).values():
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_bytes(b"x")
+    assert runs.checkpoint_steps(tmp_path) == [100, 200, 300]
+    runs.prune_checkpoints(tmp_path, keep=2)
+    assert sorted(p.name for p in (tmp_path / "checkpoints").iterdir()) == [
+        "step_200.replay.pkl", "step_200.vecnormalize.pkl", "step_200.zip",
+        "step_300.replay.pkl", "step_300.vecnormalize.pkl", "step_300.zip"]
+    runs.write_json(tmp_path / "checkpoints" / "latest.json", {"steps": 300, "wall_time_s": 1.5, "model": "step_300.zip"})
+    assert runs.latest_checkpoint(tmp_path) == {"steps": 300, "wall_time_s": 1.5,
+                                                "model": tmp_path / "checkpoints" / "step_300.zip"}
+
+
+def test_learning_curve_in_file_order_on_the_lockstep_axis(tmp_path):
+    # env 0 was resumed: its appended episodes restart the clock (t) but follow in the file
+    _monitor(tmp_path / "monitor" / "0.monitor.csv", [(1.0, 10, 5.0, True), (2.0, 10, 9.0, False), (3.0, 10, 1.0, True)])
+    _monitor(tmp_path / "monitor" / "1.monitor.csv", [(4.0, 15, 2.0, "")])
+    steps, returns, success = runs.load_curve(tmp_path)
+    assert steps.tolist() == [20, 30, 40, 60] and returns.tolist() == [1.0, 4.0, 2.0, 3.0]
+    assert success[0] == 1.0 and np.isnan(success[1]) and success[2:].tolist() == [0.0, 1.0]
+    assert [p.name for p in runs.monitor_files(tmp_path)] == ["0.monitor.csv", "1.monitor.csv"]
+    assert runs.summary_line(tmp_path, window=2) == "episodes 4, return(last 2) 2.50, success(last 2) 0.50"
+    assert runs.plot_learning_curve(tmp_path) == tmp_path / "learning_curve.png"
+    assert (tmp_path / "learning_curve.png").read_bytes()[:4] == b"\x89PNG"
+    # a resume from a checkpoint at env step 20 of this monitor drops what came after it
+    runs.truncate_monitor(tmp_path / "monitor" / "0.monitor.csv", 20)
+    assert (tmp_path / "monitor" / "0.monitor.csv").read_text() == MONITOR_HEAD + "1.0,10,5.0,True\n2.0,10,9.0,False\n"
+    assert runs.summary_line(tmp_path / "none") == "(no finished episode yet)"
+    assert runs.plot_learning_curve(tmp_path / "none") is None
+
+
+def test_smooth_is_a_trailing_mean():
+    assert runs.smooth([1.0, 3.0, 5.0, 7.0], 2).tolist() == [1.0, 2.0, 4.0, 6.0]
+    assert runs.smooth([], 5).tolist() == []

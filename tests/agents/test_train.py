@@ -1,0 +1,141 @@
+"""cobot7_agents.train: every algorithm's train/save/load/evaluate round trip, resume from a
+checkpoint, and the options checked before anything is written.
+
+Round trips, not learning claims: the budgets are ~1k steps on short episodes. The learning results
+are in docs/AGENTS.md.
+"""
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+
+from cobot7_env.errors import Cobot7ValueError  # noqa: E402
+
+from cobot7_agents import ALGOS, bench, runs  # noqa: E402
+from cobot7_agents.train import TrainOptions, prepare_run_dir, train  # noqa: E402
+
+from .common import LINE, REACH, SHORT, TINY, run_record  # noqa: E402
+
+
+@pytest.mark.parametrize("algo", ALGOS)
+def test_train_round_trip_saves_loads_evaluates(trained, algo):
+    _, dirs = trained
+    run_dir = dirs[algo]
+    for name in ("model.zip", "config.yaml", "meta.json", "learning_curve.png"):
+        assert (run_dir / name).is_file(), name
+    assert runs.monitor_files(run_dir)
+    meta = json.loads((run_dir / "meta.json").read_text())
+    cfg = runs.read_yaml(run_dir / "config.yaml")
+    env_id, control, steps, _ = TINY[algo]
+    assert meta["finished"] and meta["steps"] == steps
+    assert meta["cobot7_env_version"] and meta["git_commit"]
+    assert cfg["algo"] == algo and cfg["env_id"] == env_id and cfg["env_kwargs"]["control"] == control
+    assert (run_dir / "vecnormalize.pkl").exists() == bool(cfg["normalize"])
+    latest = runs.latest_checkpoint(run_dir)
+    assert latest is not None and latest["model"].is_file() and latest["steps"] <= steps
+    if algo != "ppo":
+        assert latest["replay_buffer"].is_file()
+    predict = bench.load_agent(run_record(run_dir))
+    m = bench.evaluate(env_id, bench.interface_kwargs(cfg["env_kwargs"]), lambda env: predict, 1, 0,
+                       max_episode_steps=20)
+    assert m["episodes"] == 1 and math.isfinite(m["pos_err_mean_m"]) and math.isfinite(m["return_mean"])
+
+
+class _Interrupt(Exception):
+    pass
+
+
+def _interrupt_at(steps: int):
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class Stop(BaseCallback):
+        def _on_step(self) -> bool:
+            if self.num_timesteps >= steps:
+                raise _Interrupt
+            return True
+
+    return Stop()
+
+
+def test_train_resume_continues_from_checkpoint(tmp_path):
+    out = tmp_path / "sac_resume"
+    kwargs = dict(control="residual", steps=1000, seed=1, out=out, progress_bar=False,
+                  hyperparams={"learning_starts": 100, "buffer_size": 2000, "policy_kwargs": {"net_arch": [32, 32]}},
+                  env_kwargs={"max_episode_steps": SHORT}, checkpoint_freq=400, log=lambda *_: None)
+    with pytest.raises(_Interrupt):
+        train("sac", LINE, callbacks=[_interrupt_at(900)], **kwargs)
+    latest = runs.latest_checkpoint(out)
+    assert latest["steps"] == 800 and latest["vecnormalize"].is_file()
+    assert not (out / "model.zip").exists()
+    with pytest.raises(FileExistsError) as occupied:
+        train("sac", LINE, **kwargs)  # no silent restart over an existing run
+    assert occupied.value.filename == str(out) and str(occupied.value).startswith(f"--out {out}: ")
+    with pytest.raises(Cobot7ValueError, match="expected a td3 run on"):
+        train("td3", LINE, resume=True, **kwargs)
+    train("sac", LINE, resume=True, **kwargs)
+    meta = json.loads((out / "meta.json").read_text())
+    assert meta["finished"] and meta["steps"] == 1000
+    assert [(s["start_step"], s["end_step"]) for s in meta["segments"]] == [(0, 900), (800, 1000)]
+    # the learning curve holds no episode twice: the replayed stretch after 800 was cut
+    steps, _, _ = runs.load_curve(out)
+    assert steps[-1] <= 1000 and np.all(np.diff(steps) > 0)
+    from stable_baselines3 import SAC
+
+    model = SAC.load(str(out / "model.zip"), device="cpu")
+    assert model.num_timesteps == 1000
+    model.load_replay_buffer(str(latest["replay_buffer"]))
+    assert model.replay_buffer.size() == 800  # the buffer came back with the checkpoint
+    # a finished run saved a last checkpoint: --resume with a larger budget extends it exactly
+    train("sac", LINE, resume=True, **{**kwargs, "steps": 1100})
+    meta = json.loads((out / "meta.json").read_text())
+    assert meta["segments"][-1]["start_step"] == 1000 and meta["steps"] == 1100 and meta["finished"]
+    # the checkpoint files keep their names (and only the newest two are kept)
+    assert sorted(p.name for p in (out / "checkpoints").iterdir()) == [
+        "latest.json", "step_1000.replay.pkl", "step_1000.vecnormalize.pkl", "step_1000.zip",
+        "step_1100.replay.pkl", "step_1100.vecnormalize.pkl", "step_1100.zip"]
+
+
+@pytest.mark.parametrize("options, match", [
+    ({"algo": "bc"}, "--algo: expected one of sac, td3, ppo, got 'bc'"),
+    ({"env_id": "cobot7/Nope-v0"}, "--env: expected a cobot7 env ID"),
+    ({"steps": 0}, "--steps: expected a number of env steps > 0, got 0"),
+    ({"checkpoint_freq": -1}, "--checkpoint-freq: expected"),
+    ({"algo": "ppo", "init_actor": "x.zip"}, "--init-actor: expected --algo sac or td3"),
+    ({"hyperparams": {"gama": 0.9}}, "'gama': not a sac hyperparameter"),
+    ({"env_kwargs": {"foo": 1}}, "'foo': not an env kwarg of cobot7/TrackLine-v0"),
+])
+def test_train_rejects_bad_options_before_writing(tmp_path, options, match):
+    out = tmp_path / "a" / "run"
+    with pytest.raises(Cobot7ValueError, match=match):
+        train(**{"algo": "sac", "env_id": LINE, "steps": 10, "out": out, "log": lambda *_: None, **options})
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_train_missing_init_actor_names_the_file(tmp_path):
+    missing = tmp_path / "nope" / "model.zip"
+    with pytest.raises(FileNotFoundError) as err:
+        train("sac", LINE, steps=10, out=tmp_path / "run", init_actor=missing)
+    assert err.value.filename == str(missing) and str(err.value).startswith(f"--init-actor {missing}: ")
+    assert not (tmp_path / "run").exists()
+
+
+def test_prepare_run_dir_writes_config_and_meta_of_the_options(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # the default run directory is relative: runs/<algo>_<task>_...
+    opts = TrainOptions("td3", REACH, steps=77, seed=3, mismatch=True, hyperparams={"gamma": 0.9})
+    cfg, run_dir, fresh = prepare_run_dir(opts)
+    assert run_dir == runs.default_run_dir("td3", REACH, "task", 3, True) == tmp_path.joinpath(
+        "runs", "td3_reach_task_mismatch_s3").relative_to(tmp_path)
+    assert fresh == run_dir.parent  # the topmost directory it made: runs/
+    assert runs.read_yaml(run_dir / "config.yaml") == cfg
+    assert cfg["n_timesteps"] == 77 and cfg["gamma"] == 0.9 and cfg["seed"] == 3
+    assert cfg["env_kwargs"]["payload_mass"] == 2.0
+    meta = runs.read_meta(run_dir)
+    assert meta["target_steps"] == 77 and meta["steps"] == 0 and not meta["finished"] and meta["segments"] == []
+    # --resume without --out finds the same default directory, and its config.yaml wins
+    cfg2, run_dir2, fresh2 = prepare_run_dir(TrainOptions("td3", REACH, seed=3, mismatch=True, resume=True))
+    assert run_dir2 == run_dir and fresh2 is None and cfg2["gamma"] == 0.9 and cfg2["n_timesteps"] == 77
