@@ -33,6 +33,10 @@ PAPER_CLAIMS_M = {"kinematic": 1e-10, "dynamic": 1e-4}
 POOR_START_Q3_DEG = -155.0
 # The obstacle experiment: a sphere beside the elbow's path of Case 2 (see obstacle_experiment()).
 OBSTACLE_RADIUS_M = 0.05
+OBSTACLE_SAMPLE_STRIDE = 10  # the clearance is evaluated at every 10th sample (10 ms)
+# obstacle_experiment()'s entries that are arrays for the figure, not summary.json values.
+OBSTACLE_SERIES = ("q_with", "q_without", "series_index", "series_t_s", "series_clearance_without_m",
+                   "series_clearance_with_m")
 
 
 def orientation_error(eta_d: np.ndarray, eta: np.ndarray) -> np.ndarray:
@@ -162,12 +166,17 @@ def obstacle_experiment(model: Model) -> dict:
     obstacle = ik.ObstacleDistance(center[None, :], [OBSTACLE_RADIUS_M])
     cfg = ik.ClikConfig(objectives=((1.0, ik.JointMidrange()), (1.0, obstacle)))
     avoid = run_kinematic(model, "line", config=cfg)
-    d_free = min(obstacle.min_distance(model, q) for q in free["q"][::10])
-    d_avoid = min(obstacle.min_distance(model, q) for q in avoid["q"][::10])
+    # The clearance along time (every OBSTACLE_SAMPLE_STRIDE-th sample), for the summary and the figure.
+    index = np.arange(0, len(free["t"]), OBSTACLE_SAMPLE_STRIDE)
+    d_free = np.array([obstacle.min_distance(model, free["q"][k]) for k in index])
+    d_avoid = np.array([obstacle.min_distance(model, avoid["q"][k]) for k in index])
     pos_err = float(np.linalg.norm(avoid["eta"][:, :3] - avoid["eta_d"][:, :3], axis=1).max())
     return {"center_m": center.round(5).tolist(), "radius_m": OBSTACLE_RADIUS_M,
-            "min_clearance_without_m": float(d_free), "min_clearance_with_m": float(d_avoid),
-            "max_position_error_m_with": pos_err, "q_with": avoid["q"], "q_without": free["q"]}
+            "min_clearance_without_m": float(d_free.min()), "min_clearance_with_m": float(d_avoid.min()),
+            "max_position_error_m_with": pos_err,
+            # Not in summary.json (OBSTACLE_SERIES): the paths and the clearance along time.
+            "q_with": avoid["q"], "q_without": free["q"], "series_index": index, "series_t_s": free["t"][index],
+            "series_clearance_without_m": d_free, "series_clearance_with_m": d_avoid}
 
 
 def reproduce(out_dir: str | os.PathLike = "results", figures: bool = True, log=print) -> dict:
@@ -209,7 +218,7 @@ def reproduce(out_dir: str | os.PathLike = "results", figures: bool = True, log=
     obs = obstacle_experiment(model)
     if figures:
         figs.obstacle_figure(model, obs, out)
-    summary["obstacle_experiment"] = {k: v for k, v in obs.items() if not k.startswith("q_")}
+    summary["obstacle_experiment"] = {k: v for k, v in obs.items() if k not in OBSTACLE_SERIES}
     log(f"[{time.perf_counter() - t_start:5.1f} s] obstacle: clearance {obs['min_clearance_without_m']:.3f} m "
         f"without, {obs['min_clearance_with_m']:.3f} m with the obstacle objective")
     summary["meta"]["wall_time_s"] = round(time.perf_counter() - t_start, 2)

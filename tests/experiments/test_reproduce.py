@@ -66,3 +66,23 @@ def test_obstacle_objective_increases_clearance(model):
     out = obstacle_experiment(model)
     assert out["min_clearance_with_m"] > out["min_clearance_without_m"] + 0.005
     assert out["max_position_error_m_with"] <= 1e-10
+
+
+def test_reproduce_writes_the_obstacle_figure_and_pngs(results):
+    from PIL import Image
+
+    out, _ = results
+    names = ["obstacle_line.png"] + [f"{kind}_{case}{tail}" for case in ("circle", "line") for kind, tail in
+                                     (("fig4", "_kinematic.png"), ("fig5", "_dynamic.png"), ("arm", "_3d.png"),
+                                      ("arm", "_pybullet.png"))]
+    for name in names:
+        with Image.open(out / name) as im:
+            assert im.format == "PNG", name
+    with Image.open(out / "arm_line_pybullet.png") as im:
+        assert len(im.text["frame_times_s"].split()) == 4
+
+
+def test_summary_obstacle_fields_are_scalars_only(results):
+    """The figure's series (joint paths, clearance along time) stay out of summary.json."""
+    assert set(results[1]["obstacle_experiment"]) == {"center_m", "radius_m", "min_clearance_without_m",
+                                                      "min_clearance_with_m", "max_position_error_m_with"}
