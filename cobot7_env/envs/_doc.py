@@ -85,4 +85,7 @@ MISMATCH = """The plant may differ from the nominal model the controllers and th
 INFO = """``info`` always has ``position_error_m`` (m), ``orientation_error_rad`` (geodesic, rad),
     ``joint_limit_margin`` (smallest joint margin, fraction of the range), ``torque_saturated``,
     ``effort``, ``limit_closeness``, ``violation``, ``termination_reason`` ("", "joint_limit" or
-    "non_finite_state"), ``time_s``, and after a step every ``reward_<term>``."""
+    "non_finite_state"), ``time_s``, and every ``reward_<term>`` (0.0 in the reset's info, which has
+    the keys of a step's). ``env.unwrapped.dt`` is the action period, s (0.01 at 100 Hz).
+    ``pickle``, ``copy.deepcopy`` and cloudpickle copy an environment with its whole state (a new
+    PyBullet client at the same joint state): the copy continues as the original would."""

@@ -68,7 +68,13 @@ class Cobot7Env(gym.Env):
         return obs
 
     def _get_reset_info(self) -> dict:
-        return dict(self._info)
+        # The keys of a step's info: the reward terms are 0.0 (no reward is paid at reset).
+        return {**self._info, **{f"reward_{term}": 0.0 for term in self.task.reward_terms}}
+
+    @property
+    def dt(self) -> float:
+        """The action period, s (0.01 at the default 100 Hz), as Gymnasium's MuJoCo envs have it."""
+        return self.robot.dt * self.robot.n_ticks
 
     # --- step --------------------------------------------------------------------------------
     def step(self, action):
@@ -144,6 +150,8 @@ class Cobot7Env(gym.Env):
         # the arm's links spread out and the path is not hidden behind the forearm.
         yaw = float(np.degrees(np.arctan2(centre[1], centre[0]))) + 150.0
         self._camera = {"target": target, "distance": 1.3, "yaw": yaw, "pitch": -35.0}
+        if self.render_mode == "human":  # the GUI's camera: the rgb_array view
+            sim.set_camera(**self._camera)
 
     def render(self):
         if self.render_mode == "rgb_array":
@@ -153,6 +161,19 @@ class Cobot7Env(gym.Env):
     def close(self) -> None:
         self.robot.close()
         self._marker_sim = None
+
+    # --- copies ------------------------------------------------------------------------------
+    # pickle, copy.deepcopy and cloudpickle copy the whole state (np_random, the task's reference
+    # and goal, the arm's tick, mismatch draw and mode state); the plant rebuilds its engine from
+    # its constructor's arguments at the same joint state (PyBulletPlant: a new client). The
+    # markers are the engine's bodies: the copy places its own.
+    def __getstate__(self) -> dict:
+        return {**self.__dict__, "_markers": [], "_marker_sim": None}
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        if self.render_mode is not None and self.robot.plant is not None and self.task.reference is not None:
+            self._place_markers()
 
 
 def check_display(render_mode: str | None) -> bool:

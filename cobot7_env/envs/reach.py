@@ -63,7 +63,8 @@ class ReachEnv(Cobot7Env):
     Both add ``reward_termination = -reward_termination_weight`` on the step that violates a joint
     limit, so that ending an episode early never pays. The reward is the sum of the terms (each in
     ``info``), and ``compute_reward(achieved_goal, desired_goal, info)`` returns it exactly, also for
-    batches (the goal-independent terms are read from ``info``).
+    batches (the goal-independent terms are read from ``info``; the sparse reward also takes
+    ``info=None``, read as no violation).
 
     ## Starting State
     At rest at the paper's line-case start configuration (tool down at (0.3534, -0.4814, 0.2818) m).

@@ -37,6 +37,14 @@ def _quiet_stdout():
         os.close(devnull)
 
 
+@functools.lru_cache(maxsize=None)
+def _client_class(bullet_client):
+    class Client(bullet_client.BulletClient):
+        # BulletClient.__del__ reads _client, which a failed connect never sets (a second GUI).
+        _client = -1
+    return Client
+
+
 class PyBulletSim:
     """The arm in its own PyBullet client: fixed base, URDF inertias, velocity motors off.
 
@@ -51,12 +59,16 @@ class PyBulletSim:
         import pybullet
         from pybullet_utils import bullet_client
 
+        self.client = None  # set first: close() and __del__ work on a half-built object
         self._pb = pybullet
+        self.model, self.dt, self.gui = model, float(dt), bool(gui)
         mode = pybullet.GUI if gui else pybullet.DIRECT
-        with _quiet_stdout():
-            self.client = bullet_client.BulletClient(connection_mode=mode)
-        self.model = model
-        self.dt = float(dt)
+        try:
+            with _quiet_stdout():
+                client = _client_class(bullet_client)(connection_mode=mode)
+        except pybullet.error as exc:  # e.g. a second GUI in one process
+            raise RuntimeError(f"cannot connect to PyBullet in {'GUI' if gui else 'DIRECT'} mode: {exc}") from None
+        self.client = client
         c = self.client
         c.setTimeStep(self.dt)
         c.setGravity(*model.gravity)
@@ -101,6 +113,11 @@ class PyBulletSim:
         return self.client.createMultiBody(baseMass=0.0, baseVisualShapeIndex=shape,
                                            basePosition=[float(x) for x in position])
 
+    def set_camera(self, target=(0.1, -0.15, 0.32), distance: float = 1.2, yaw: float = -30.0,
+                   pitch: float = -20.0) -> None:
+        """Point the GUI's camera (``render``'s arguments); nothing to see in DIRECT mode."""
+        self.client.resetDebugVisualizerCamera(distance, yaw, pitch, [float(x) for x in target])
+
     def render(self, width: int = 480, height: int = 360, target=(0.1, -0.15, 0.32),
                distance: float = 1.2, yaw: float = -30.0, pitch: float = -20.0) -> np.ndarray:
         """An RGB image (height, width, 3) uint8 from PyBullet's TinyRenderer (works in DIRECT)."""
@@ -111,15 +128,29 @@ class PyBulletSim:
         return np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[..., :3]
 
     def close(self) -> None:
-        if self.client is not None:
+        client = getattr(self, "client", None)  # None too on an object __init__ did not finish
+        if client is not None:
+            self.client = None
             try:
-                self.client.disconnect()
+                client.disconnect()
             except Exception:  # already disconnected (e.g. the GUI window was closed)
                 pass
-            self.client = None
 
     def __del__(self):
         self.close()
+
+    # --- pickling: a copy gets its own client, built anew, at the same joint state ------------
+    def __getstate__(self) -> dict:
+        q, qd = self.state() if self.client is not None else (None, None)
+        return {"model": self.model, "dt": self.dt, "gui": self.gui, "q": q, "qd": qd}
+
+    def __setstate__(self, state: dict) -> None:
+        # A closed sim copies as closed; markers and other bodies added later are not carried.
+        if state["q"] is None:
+            self.client, self.model, self.dt, self.gui = None, state["model"], state["dt"], state["gui"]
+            return
+        self.__init__(state["model"], state["dt"], gui=state["gui"])
+        self.reset(state["q"], state["qd"])
 
 
 class PyBulletPlant(PlantBase):
@@ -133,7 +164,7 @@ class PyBulletPlant(PlantBase):
     """
 
     def __init__(self, model: Model, dt: float = 1e-3, gui: bool = False):
-        self.model, self.dt = model, float(dt)
+        self.model, self.dt, self.gui = model, float(dt), bool(gui)
         self.sim = PyBulletSim(model, dt, gui=gui)
         self._b = np.array(model.damping) if np.any(model.damping) else None
         # Bound once: ``BulletClient.__getattr__`` builds a partial on every attribute access
@@ -174,3 +205,20 @@ class PyBulletPlant(PlantBase):
 
     def close(self) -> None:
         self.sim.close()
+
+    # --- pickling (and copy.deepcopy): the engine's state is the joint state --------------------
+    def __getstate__(self) -> dict:
+        """What a copy needs: the constructor's arguments and the joint state (None once closed).
+        The copy opens its own client (a GUI one if this one is: PyBullet allows one per process)."""
+        closed = self.sim.client is None
+        q, qd = (None, None) if closed else self.state()
+        return {"model": self.model, "dt": self.dt, "gui": self.gui, "q": q, "qd": qd}
+
+    def __setstate__(self, state: dict) -> None:
+        if state["q"] is None:  # a closed plant copies as closed: no client to open
+            self.model, self.dt, self.gui = state["model"], state["dt"], state["gui"]
+            self.sim = PyBulletSim.__new__(PyBulletSim)
+            self.sim.__setstate__(state)
+            return
+        self.__init__(state["model"], state["dt"], gui=state["gui"])
+        self.sim.reset(state["q"], state["qd"])

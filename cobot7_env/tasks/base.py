@@ -77,6 +77,32 @@ class Reference:
     def _zero(self) -> np.ndarray:
         return np.zeros(N_JOINTS)
 
+    # --- pickling (copies of an env carry their reference) ---------------------------------------
+    def __reduce__(self):
+        # A reference a cache can rebuild bit for bit (``pickle_as``, e.g. a paper case's) pickles
+        # as that recipe; any other as its arrays, with the joint part if solved, else its solver.
+        recipe = self.__dict__.get("_pickle_as")
+        if recipe is not None:
+            return recipe
+        return _restore_reference, ({k: v for k, v in self.__dict__.items() if k != "_zero"},)
+
+    def __deepcopy__(self, memo) -> "Reference":
+        return self  # immutable (read-only arrays; the lazy joint part is the same whoever solves it)
+
+    def pickle_as(self, function, *args) -> "Reference":
+        """Pickle (and deep-copy) this reference as ``function(*args)``, which must return an equal
+        reference (a per-process cache's): the copy then shares the cached arrays. Returns self."""
+        object.__setattr__(self, "_pickle_as", (function, args))
+        return self
+
+
+def _restore_reference(state: dict) -> Reference:
+    ref = object.__new__(Reference)
+    ref.__dict__.update(state)
+    for value in (ref.eta, ref.eta_dot, ref.R, *state.get("_joint", ())):
+        value.setflags(write=False)  # as make_reference leaves them (the arrays are shared)
+    return ref
+
 
 # Quintic Hermite basis on s in [0, 1]: rows multiply (y0, h y0', h^2 y0'', y1, h y1', h^2 y1''),
 # columns are the coefficients of s^0 .. s^5.
@@ -114,14 +140,9 @@ def make_reference(model: Model, trajectory, q0: np.ndarray, dt: float = 1e-3,
     t = np.arange(n + 1) * dt
     q0 = np.array(q0, dtype=np.float64)
 
-    def solve():
-        n_knots = max(int(round(trajectory.t_f / knot_dt)), 1)
-        res = ik.clik(model, _Retimed(trajectory, trajectory.t_f / n_knots), q0, dt=trajectory.t_f / n_knots)
-        return _frozen(hermite(res.t, res.q, res.qd, res.qdd, t))
-
     eta, eta_dot, _ = trajectory.sample(t)
     eta, eta_dot, R = _frozen((eta, eta_dot, kin.rotation_from_rpy(eta[:, 3:])))
-    ref = Reference(dt, float(trajectory.t_f), eta, eta_dot, R, solve)
+    ref = Reference(dt, float(trajectory.t_f), eta, eta_dot, R, _JointSolver(model, trajectory, q0, t, knot_dt))
     if not lazy:
         ref.q  # noqa: B018  (solve now)
     return ref
@@ -132,6 +153,21 @@ def _frozen(arrays):
     for a in out:
         a.setflags(write=False)
     return out
+
+
+class _JointSolver:
+    """The joint part of a reference: CLIK at the knots, quintic Hermite at the ticks' times ``t``.
+    A class, not a closure, so that a lazy reference (Reach's) pickles unsolved."""
+
+    def __init__(self, model: Model, trajectory, q0: np.ndarray, t: np.ndarray, knot_dt: float):
+        self.model, self.trajectory, self.q0, self.t, self.knot_dt = model, trajectory, q0, t, knot_dt
+
+    def __call__(self):
+        trajectory = self.trajectory
+        n_knots = max(int(round(trajectory.t_f / self.knot_dt)), 1)
+        res = ik.clik(self.model, _Retimed(trajectory, trajectory.t_f / n_knots), self.q0,
+                      dt=trajectory.t_f / n_knots)
+        return _frozen(hermite(res.t, res.q, res.qd, res.qdd, self.t))
 
 
 class _Retimed:

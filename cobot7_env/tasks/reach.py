@@ -94,6 +94,13 @@ class ReachTask:
             return q0.copy()
         raise RuntimeError(f"no reachable goal in GOAL_REGION after {MAX_ATTEMPTS} draws")
 
+    @property
+    def reward_terms(self) -> tuple[str, ...]:
+        """The reward's terms, in ``info`` as ``reward_<term>`` (in this order)."""
+        if self.reward_type == "sparse":
+            return ("success", "termination")
+        return ("position", "orientation", "effort", "limit", "termination")
+
     def get_obs(self, f: Features, f_true: Features) -> dict:
         """Observation from the measured features; achieved_goal is the true position (the
         reward's), desired_goal the goal, m."""
@@ -105,16 +112,18 @@ class ReachTask:
         return _distance(achieved_goal, desired_goal) < self.distance_threshold
 
     def compute_reward(self, achieved_goal, desired_goal, info):
-        """The reward for (batches of) goals; ``info`` is one dict or a sequence of dicts."""
+        """The reward for (batches of) goals; ``info`` is one dict or a sequence of dicts. The
+        sparse reward also takes ``info=None``, read as no violation (the goal term alone, which is
+        all the reward of gymnasium-robotics' Fetch envs); the dense one needs the step's info
+        terms and raises Cobot7ValueError naming the missing ones."""
         d = _distance(achieved_goal, desired_goal)
-        keys = ("violation",) if self.reward_type == "sparse" else \
-            ("orientation_error_rad", "effort", "limit_closeness", "violation")
-        extra = _info_terms(info, keys)
         w = self.weights
-        r = -w.termination * extra["violation"]
         if self.reward_type == "sparse":
-            r = r - (d > self.distance_threshold).astype(np.float64)
+            violation = 0.0 if info is None else _info_terms(info, ("violation",))["violation"]
+            r = -w.termination * violation - (d > self.distance_threshold).astype(np.float64)
         else:
+            extra = _info_terms(info, ("orientation_error_rad", "effort", "limit_closeness", "violation"))
+            r = -w.termination * extra["violation"]
             r = r - (w.position * d + w.orientation * extra["orientation_error_rad"]
                      + w.effort * extra["effort"] + w.limit * extra["limit_closeness"])
         return float(r) if np.ndim(r) == 0 else r
@@ -145,12 +154,15 @@ def _distance(a, b) -> np.ndarray:
 
 
 def _info_terms(info, keys) -> dict:
+    hint = "; with SB3's HerReplayBuffer pass replay_buffer_kwargs={'copy_info_dict': True}"
+    if info is None:
+        raise Cobot7ValueError(f"compute_reward: the dense reward needs the step's info terms "
+                               f"{list(keys)}, got info=None{hint}")
     infos = [info] if isinstance(info, dict) else list(info)
     for i in infos:
-        missing = [k for k in keys if k not in i]
+        missing = [k for k in keys if not isinstance(i, dict) or k not in i]
         if missing:
-            raise KeyError(f"compute_reward needs the step's info terms {missing}; with SB3's "
-                           "HerReplayBuffer pass replay_buffer_kwargs={'copy_info_dict': True}")
+            raise Cobot7ValueError(f"compute_reward needs the step's info terms {missing}{hint}")
     if isinstance(info, dict):
         return {k: np.float64(info[k]) for k in keys}
     return {k: np.array([i[k] for i in infos], dtype=np.float64) for k in keys}

@@ -52,8 +52,14 @@ def paper_reference(model: Model, case: str, dt: float) -> tuple[np.ndarray, Ref
     key = (model_key(model), case, dt)
     if key not in _CACHE:
         q0 = start_configuration(model, case)
-        _CACHE[key] = (q0, make_reference(model, paper_case(case), q0, dt))
+        ref = make_reference(model, paper_case(case), q0, dt).pickle_as(_paper_reference, model, case, dt)
+        _CACHE[key] = (q0, ref)
     return _CACHE[key]
+
+
+def _paper_reference(model: Model, case: str, dt: float) -> Reference:
+    # How a paper case's reference pickles: a few bytes, rebuilt (or found) in the cache.
+    return paper_reference(model, case, dt)[1]
 
 
 def _inside(points: np.ndarray) -> bool:
@@ -109,6 +115,8 @@ class TrackTask:
     """
 
     observation_space = spaces.Box(-np.inf, np.inf, (OBS_SIZE,), np.float32)
+    #: The reward's terms, in ``info`` as ``reward_<term>`` (in this order).
+    reward_terms = ("position", "orientation", "effort", "limit", "alive")
 
     def __init__(self, model: Model, path: str = DEFAULT_PATH, dt: float = 1e-3,
                  weights: TrackRewardWeights | None = None):

@@ -4,6 +4,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from cobot7_env.errors import Cobot7ValueError
+
 from ._util import make
 
 
@@ -39,8 +41,27 @@ def test_compute_reward_without_info_terms_says_what_is_missing():
     env = make("cobot7/Reach-v0", control="task", reward_type="dense")
     try:
         obs, _ = env.reset(seed=0)
-        with pytest.raises(KeyError, match="copy_info_dict"):
-            env.unwrapped.compute_reward(obs["achieved_goal"], obs["desired_goal"], {})
+        for info in ({}, None, [{"effort": 0.0}]):
+            with pytest.raises(Cobot7ValueError, match="copy_info_dict") as exc:
+                env.unwrapped.compute_reward(obs["achieved_goal"], obs["desired_goal"], info)
+            assert "limit_closeness" in str(exc.value) and "violation" in str(exc.value)
+    finally:
+        env.close()
+
+
+def test_compute_reward_sparse_without_info_is_the_goal_term():
+    env = make("cobot7/Reach-v0", control="task", reward_type="sparse")
+    try:
+        obs, _ = env.reset(seed=0)
+        obs, reward, terminated, _, info = env.step(np.zeros(6, np.float32))
+        assert not terminated
+        ag, dg = obs["achieved_goal"], obs["desired_goal"]
+        assert env.unwrapped.compute_reward(ag, dg, None) == reward == -1.0
+        assert env.unwrapped.compute_reward(dg, dg, None) == 0.0
+        batch = env.unwrapped.compute_reward(np.stack([ag, dg]), np.stack([dg, dg]), None)
+        np.testing.assert_array_equal(batch, [-1.0, 0.0])
+        # A violation is an info term: without info it is taken as none.
+        assert env.unwrapped.compute_reward(ag, dg, {"violation": True}) == -1.0 - 200.0
     finally:
         env.close()
 

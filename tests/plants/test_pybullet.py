@@ -62,3 +62,44 @@ def test_reset_checks_its_input(model):
     with pytest.raises(ValueError):
         plant.reset(np.zeros(5))
     plant.close()
+
+
+# --- copies and half-built objects ---------------------------------------------------------------
+
+@pytest.mark.parametrize("how", ["pickle", "deepcopy"])
+def test_copy_has_its_own_client_and_continues_bit_for_bit(model, how):
+    import copy
+    import pickle
+
+    a = PyBulletPlant(model.replace(damping=np.full(7, 0.2)))
+    a.reset(Q0)
+    rng = np.random.default_rng(0)
+    for _ in range(100):
+        a.step(rng.uniform(-20.0, 20.0, 7))
+    b = pickle.loads(pickle.dumps(a)) if how == "pickle" else copy.deepcopy(a)
+    assert b.sim.client._client != a.sim.client._client
+    for tau in rng.uniform(-20.0, 20.0, (300, 7)):
+        a.step(tau)
+        b.step(tau)
+    for x, y in zip(a.state(), b.state()):
+        np.testing.assert_array_equal(x, y, strict=True)
+    b.close()
+    a.step(np.zeros(7))  # closing the copy left the original's client open
+    assert np.isfinite(a.state()[0]).all()
+    a.close()
+    closed = copy.deepcopy(a)  # a closed plant copies as closed: no client is opened
+    assert closed.sim.client is None
+    closed.close()
+
+
+def test_half_built_sim_deletes_quietly(monkeypatch):
+    import gc
+    import sys
+
+    unraisable = []
+    monkeypatch.setattr(sys, "unraisablehook", unraisable.append)
+    sim = PyBulletSim.__new__(PyBulletSim)  # what a failed copy or __init__ leaves behind
+    sim.close()
+    del sim
+    gc.collect()
+    assert unraisable == []
