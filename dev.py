@@ -45,7 +45,7 @@ def setup() -> None:
         run(sys.executable, "-m", "venv", VENV)
     run(PY, "-m", "pip", "install", "--upgrade", "pip", "setuptools", "wheel")
     run(PY, "-m", "pip", "install", TORCH)
-    run(PY, "-m", "pip", "install", "-c", "constraints.txt", "-e", ".[rl,dev]")
+    run(PY, "-m", "pip", "install", "-c", "constraints.txt", "-e", ".[rl,dev,zoo]")
     marker.write_text(stamp())
 
 

@@ -8,6 +8,10 @@ benchmark env keeps only the agent's *interface* kwargs (control mode, action ra
 task-mode scales, success radius): reward weights are each run's own training choice, so every
 policy's return is measured with the env's default reward, and the plant comes from the benchmark.
 
+A missing runs directory, or one where no run can be benched (without ``expert_envs``), is an
+error and nothing is written; a run that cannot be (a bad config.yaml, a model.zip that does not
+load, an unfinished run) is reported by path and skipped, and listed under the tables.
+
 Outputs in ``out``: ``bench.md`` (the table), ``bench_short.md`` (its main columns, for the
 README), ``bench.csv``, ``bench.json`` (rows and the error
 series of the first episode), ``error_vs_time_<env>_<control>_<plant>.png`` and
@@ -35,7 +39,7 @@ import numpy as np
 from cobot7_env.errors import Cobot7ValueError
 
 from . import runs
-from .config import MISMATCH, check_env
+from .config import MISMATCH, check_algo, check_env
 
 PLANTS = {"nominal": {}, "mismatch": dict(MISMATCH)}
 #: A tracking episode succeeds when its position error stays below this at every step, m.
@@ -48,24 +52,64 @@ COLUMNS = ("policy", "env", "control", "plant", "success_rate", "pos_err_mean_m"
            "return_mean", "episodes", "terminated", "train_steps", "train_wall_s")
 
 
-def find_runs(runs_dir: str | Path) -> list[dict]:
-    """Finished run directories (any depth) holding config.yaml and model.zip, sorted by path."""
-    found = []
+def scan_runs(runs_dir: str | Path) -> tuple[list[dict], list[dict]]:
+    """(finished run directories, skipped ones) under ``runs_dir`` (any depth), sorted by path.
+
+    A run is a directory with a config.yaml (``checkpoints/`` folders excluded). It is benched if
+    its config is a cobot7 run's, it has a model.zip, meta.json says it finished, and its model
+    (and VecNormalize statistics) load; otherwise it is skipped, as ``{"path", "reason"}``. A
+    missing ``runs_dir`` is an error.
+    """
     if not Path(runs_dir).is_dir():
         raise runs.missing_path("--runs", runs_dir, "no such directory (where cobot7 train and bc put their runs)")
+    found, skipped = [], []
     for cfg_path in sorted(Path(runs_dir).rglob(runs.CONFIG)):
         run_dir = cfg_path.parent
-        if not (run_dir / runs.MODEL).exists() or runs.CHECKPOINTS in run_dir.parts:
+        if runs.CHECKPOINTS in run_dir.relative_to(runs_dir).parts:
             continue
-        try:
-            cfg = runs.read_run_config(run_dir)
-        except Cobot7ValueError:
-            continue  # a config.yaml beside a model.zip that no cobot7 run wrote
-        meta = runs.read_meta(run_dir)
-        if meta and not meta.get("finished", True):
-            continue  # still training (or resuming): its model.zip is an older one
-        found.append({"dir": run_dir, "name": run_dir.name, "cfg": cfg, "meta": meta})
-    return found
+        reason, run = _check_run(run_dir)
+        if reason:
+            skipped.append({"path": str(run_dir), "reason": reason})
+        else:
+            found.append(run)
+    return found, skipped
+
+
+def _check_run(run_dir: Path) -> tuple[str | None, dict | None]:
+    """(why ``run_dir`` cannot be benched, or None; its record)."""
+    import yaml
+
+    try:
+        cfg = runs.read_run_config(run_dir)
+        check_env(cfg["env_id"])
+        check_algo(cfg["algo"])
+    except (Cobot7ValueError, yaml.YAMLError, OSError) as exc:
+        return f"bad config.yaml: {' '.join(str(exc).split())}", None
+    meta = runs.read_meta(run_dir) if (run_dir / runs.META).exists() else {}
+    if not (run_dir / runs.MODEL).exists():
+        return f"unfinished: no {runs.MODEL} (steps {meta.get('steps', '?')} of {meta.get('target_steps', '?')})", None
+    if meta and not meta.get("finished", True):
+        return (f"unfinished: meta.json says finished: false (steps {meta.get('steps', '?')} of "
+                f"{meta.get('target_steps', '?')}); its model.zip is an older one"), None
+    run = {"dir": run_dir, "name": run_dir.name, "cfg": cfg, "meta": meta}
+    env = None
+    try:
+        if (run_dir / runs.VECNORMALIZE).exists():
+            from .train import make_env
+
+            env = make_env(cfg["env_id"], interface_kwargs(cfg.get("env_kwargs", {})))
+        load_agent(run, env)
+    except Exception as exc:  # a truncated or foreign file: any error of the unpickling is possible
+        return f"cannot load its model: {type(exc).__name__}: {' '.join(str(exc).split())[:200]}", None
+    finally:
+        if env is not None:
+            env.close()
+    return None, run
+
+
+def find_runs(runs_dir: str | Path) -> list[dict]:
+    """The finished, loadable run directories of :func:`scan_runs`."""
+    return scan_runs(runs_dir)[0]
 
 
 def interface_kwargs(env_kwargs: dict) -> dict:
@@ -165,10 +209,20 @@ def run_bench(runs_dir: str | Path = "runs", out: str | Path = "results/bench_ag
     bad = [p for p in plants if p not in PLANTS]
     if bad:
         raise Cobot7ValueError(f"--plants: expected some of {', '.join(PLANTS)}, got {', '.join(map(repr, bad))}")
-    found = find_runs(runs_dir)
+    if not (isinstance(episodes, int) and episodes > 0):
+        raise Cobot7ValueError(f"--episodes: expected a number of episodes > 0, got {episodes!r}")
+    if not (isinstance(seed, int) and seed >= 0):
+        raise Cobot7ValueError(f"--seed: expected a reset seed >= 0, got {seed!r}")
+    found, skipped = scan_runs(runs_dir)
     groups = _groups(found, expert_envs)
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    if not found and not expert_envs:
+        what = (f"no run could be benched ({len(skipped)} skipped: "
+                + "; ".join(f"{s['path']}: {s['reason']}" for s in skipped) + ")") if skipped else \
+            "no run directory in it (none holds a config.yaml)"
+        raise Cobot7ValueError(f"--runs {runs_dir}: {what}; nothing written to {out}")
+    out = runs.check_writable("--out", out)
+    for s in skipped:
+        log(f"skipped {s['path']}: {s['reason']}")
     rows = []
     t0 = time.time()
     for (env_id, iface_json), group in sorted(groups.items()):
@@ -189,7 +243,7 @@ def run_bench(runs_dir: str | Path = "runs", out: str | Path = "results/bench_ag
                 rows.append(row)
                 log(f"{env_id} {iface} {plant:8s} {name:40s} success {metrics['success_rate']:.2f} "
                     f"pos rms {metrics['pos_err_rms_m']:.2e} m, max {metrics['pos_err_max_m']:.2e} m")
-    write_outputs(rows, found, out, episodes, seed)
+    write_outputs(rows, found, out, episodes, seed, skipped)
     runs.write_json(out / "bench_meta.json", {
         "command": " ".join(sys.argv), "runs_dir": str(runs_dir), "episodes": episodes, "seed": seed,
         "plants": {p: PLANTS[p] for p in plants}, "wall_time_s": time.time() - t0,
@@ -243,7 +297,8 @@ def markdown_table(rows: list[dict], columns: tuple = COLUMNS) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_outputs(rows: list[dict], found: list[dict], out: Path, episodes: int, seed: int) -> None:
+def write_outputs(rows: list[dict], found: list[dict], out: Path, episodes: int, seed: int,
+                  skipped: list[dict] = ()) -> None:
     buf = io.StringIO()
     writer = csv.DictWriter(buf, fieldnames=COLUMNS, lineterminator="\n")
     writer.writeheader()
@@ -251,12 +306,13 @@ def write_outputs(rows: list[dict], found: list[dict], out: Path, episodes: int,
         writer.writerow({k: r[k] for k in COLUMNS})
     runs.write_text(out / "bench.csv", buf.getvalue())
     runs.write_json(out / "bench.json", {"episodes": episodes, "seed": seed, "track_success_m": TRACK_SUCCESS_M,
-                                         "plants": PLANTS, "rows": rows})
+                                         "plants": PLANTS, "rows": rows, "skipped": list(skipped)})
     note = (f"{episodes} episodes per row, reset seeds {seed}..{seed + episodes - 1}; plants: "
             + "; ".join(f"{k} = {v or 'as modelled'}" for k, v in PLANTS.items())
             + f". Track success: no termination and position error < {TRACK_SUCCESS_M} m throughout.\n\n")
-    runs.write_text(out / "bench.md", note + markdown_table(rows))
-    runs.write_text(out / "bench_short.md", note + markdown_table(rows, SHORT_COLUMNS))
+    tail = ("\nSkipped runs:\n\n" + "".join(f"- `{s['path']}`: {s['reason']}\n" for s in skipped)) if skipped else ""
+    runs.write_text(out / "bench.md", note + markdown_table(rows) + tail)
+    runs.write_text(out / "bench_short.md", note + markdown_table(rows, SHORT_COLUMNS) + tail)
     plot_errors(rows, out)
     plot_learning_curves(found, out / "learning_curves.png")
 

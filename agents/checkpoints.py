@@ -1,44 +1,154 @@
 """The checkpoints of a training run: SB3's ``CheckpointCallback`` with the run directory's file
 names (:func:`cobot7_agents.runs.checkpoint_files`), atomic writes, ``latest.json`` and the
-newest ``keep`` kept.
+newest ``keep`` kept; and what makes a resumed run continue exactly.
 
-SB3's callback saves in ``_on_step`` every ``save_freq`` calls; this one saves between rollouts,
-once per ``save_freq`` env steps: there the model has trained on everything it collected and an
-off-policy buffer holds every transition so far (in ``_on_step`` the current one is not stored
-yet), so a checkpoint resumes without a gap or a repeat.
+Where checkpoints fall. SB3's callback saves in ``_on_step`` every ``save_freq`` calls; this one
+saves between rollouts, where the model has trained on everything it collected and an off-policy
+buffer holds every transition so far (in ``_on_step`` the current one is not stored yet). An
+off-policy run with one env (every shipped SAC/TD3 config) moreover saves only on an *episode
+boundary*: the first rollout start after each ``save_freq`` steps at which the last step ended an
+episode. There no simulator state is in flight, so nothing of the simulator needs saving: the
+resumed env is reset into exactly the episode the uninterrupted run had just begun. PPO (and
+off-policy runs with several envs, whose episodes do not end together) save at the first rollout
+boundary after each interval; their resume starts fresh episodes, so it continues the run but not
+bit for bit.
+
+The random streams. Every reset of a training env is seeded from ``(run seed, env rank, episode
+index)`` (:class:`SeededResets`), so an episode's start and its in-episode noise depend on the
+seed and the count only, never on a generator's history. A checkpoint also saves (``.rng.pkl``)
+the torch, numpy-global (replay and HER sampling, SB3's action noise) and Python ``random``
+states, the action space's generator (the random actions before ``learning_starts``) and the
+envs' episode counters; the action noise object itself is in the model file. Saving restores
+those states afterwards, so taking a checkpoint (on Ctrl-C too) never changes the run: a run
+resumed from any of its checkpoints equals the uninterrupted run with the same seed.
+
+Ctrl-C (:meth:`RunCheckpointCallback.request_stop`): the current episode (off-policy) or rollout
+(PPO) is finished, a checkpoint taken, and training stops.
 """
 from __future__ import annotations
 
+import pickle
+import random
 import sys
 import time
 from pathlib import Path
 
+import gymnasium as gym
+import numpy as np
 from stable_baselines3.common.callbacks import CheckpointCallback
 
 from . import runs
 
+#: The checkpoint file of the random states (beside ``step_<n>.zip``).
+RNG_SUFFIX = ".rng.pkl"
+
+
+class SeededResets(gym.Wrapper):
+    """Seeds every reset from ``(seed, rank, episode)`` (whatever seed the caller passes), so that
+    episode ``k`` of env ``rank`` is the same however the run got there; ``episode`` counts the
+    resets so far (set it to resume)."""
+
+    def __init__(self, env, seed: int, rank: int = 0):
+        super().__init__(env)
+        self.base_seed, self.rank, self.episode = int(seed), int(rank), 0
+
+    def episode_seed(self, episode: int) -> int:
+        return int(np.random.SeedSequence([self.base_seed % 2**32, self.rank, int(episode)]).generate_state(1)[0])
+
+    def reset(self, *, seed=None, options=None):
+        seed = self.episode_seed(self.episode)
+        self.episode += 1
+        return self.env.reset(seed=seed, options=options)
+
+
+def _dummy(venv):
+    """The DummyVecEnv under ``venv``'s VecEnv wrappers (VecNormalize)."""
+    while hasattr(venv, "venv"):
+        venv = venv.venv
+    return venv
+
+
+def seeded_wrappers(venv) -> list:
+    """The :class:`SeededResets` of each env of ``venv`` (empty if it has none)."""
+    out = []
+    for env in getattr(_dummy(venv), "envs", []):
+        while isinstance(env, gym.Wrapper) and not isinstance(env, SeededResets):
+            env = env.env
+        if isinstance(env, SeededResets):
+            out.append(env)
+    return out
+
+
+def rng_state(model, boundary: bool) -> dict:
+    """The random states a resumed run needs (module docstring)."""
+    import torch
+
+    return {"torch": torch.get_rng_state(), "numpy": np.random.get_state(), "random": random.getstate(),
+            "action_space": model.action_space.np_random.bit_generator.state,
+            "env_episodes": [w.episode for w in seeded_wrappers(model.get_env())], "boundary": bool(boundary)}
+
+
+def set_rng_state(model, state: dict) -> None:
+    """Put back the global and action-space generators of :func:`rng_state`."""
+    import torch
+
+    torch.set_rng_state(state["torch"])
+    np.random.set_state(state["numpy"])
+    random.setstate(state["random"])
+    model.action_space.np_random.bit_generator.state = state["action_space"]
+
+
+def restore_env(model, state: dict) -> None:
+    """Reset ``model``'s envs into the episodes the checkpoint's run was at: the one each had just
+    begun (a checkpoint on an episode boundary) or the next one; VecNormalize's statistics are
+    not updated by this reset (the uninterrupted run counted those observations already)."""
+    venv = model.get_env()
+    for wrapper, episodes in zip(seeded_wrappers(venv), state["env_episodes"]):
+        wrapper.episode = max(0, int(episodes) - (1 if state["boundary"] else 0))
+    vecnorm = model.get_vec_normalize_env()
+    training = vecnorm.training if vecnorm is not None else None
+    if vecnorm is not None:
+        vecnorm.training = False
+    try:
+        model._last_obs = venv.reset()
+    finally:
+        if vecnorm is not None:
+            vecnorm.training = training
+    model._last_episode_starts = np.ones((venv.num_envs,), dtype=bool)
+    if vecnorm is not None:
+        model._last_original_obs = vecnorm.get_original_obs()
+
 
 class RunCheckpointCallback(CheckpointCallback):
-    """Checkpoints (model, replay buffer of an off-policy model, VecNormalize statistics) into
-    ``<run_dir>/checkpoints``, then ``latest.json``, ``meta.json`` and the learning curve.
+    """Checkpoints (model, replay buffer of an off-policy model, VecNormalize statistics, random
+    states) into ``<run_dir>/checkpoints``, then ``latest.json``, ``meta.json`` (the run's steps and
+    the current segment's end) and the learning curve.
 
     Args:
         run_dir: the run directory.  freq: env steps between checkpoints.
         wall_before: training wall time of the run's earlier segments, s.
         log: where the one line per checkpoint goes.  keep: checkpoints kept (the newest).
+        segment: index of this process's segment in ``meta.json`` (None: not recorded).
     """
 
     #: SB3's checkpoint types -> the keys of :func:`cobot7_agents.runs.checkpoint_files`.
     KINDS = {"": "model", "replay_buffer_": "replay_buffer", "vecnormalize_": "vecnormalize"}
 
-    def __init__(self, run_dir: str | Path, freq: int, wall_before: float = 0.0, log=print, keep: int = 2):
+    def __init__(self, run_dir: str | Path, freq: int, wall_before: float = 0.0, log=print, keep: int = 2,
+                 segment: int | None = None):
         super().__init__(save_freq=int(freq), save_path=str(Path(run_dir) / runs.CHECKPOINTS),
                          name_prefix=runs.CHECKPOINT_PREFIX.rstrip("_"), save_replay_buffer=True,
                          save_vecnormalize=True)
         self.run_dir, self.wall_before, self.log, self.keep = Path(run_dir), float(wall_before), log, int(keep)
+        self.segment = segment
         self.t0 = time.time()
         self.start_steps = 0
         self.next_at = None
+        self.episodic = False  # checkpoints only on episode boundaries (set in _on_training_start)
+        self._episode_ended = False
+        self.stop_requested = False
+        self._announced = False
+        self.stopped = None  # the record of the checkpoint a requested stop took
 
     def _checkpoint_path(self, checkpoint_type: str = "", extension: str = "") -> str:
         return str(runs.checkpoint_files(self.run_dir, self.num_timesteps)[self.KINDS[checkpoint_type]])
@@ -50,35 +160,75 @@ class RunCheckpointCallback(CheckpointCallback):
         """Training wall time of the run so far (earlier segments included), s."""
         return self.wall_before + time.time() - self.t0
 
+    def request_stop(self) -> None:
+        """Take a checkpoint at the next boundary (module docstring) and stop training there."""
+        self.stop_requested = True
+
     def _on_training_start(self) -> None:
+        from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+
         self.t0 = time.time()
         self.start_steps = self.model.num_timesteps
         self.next_at = self._next_checkpoint(self.model.num_timesteps)
+        self.episodic = isinstance(self.model, OffPolicyAlgorithm) and self.model.get_env().num_envs == 1
+        self._episode_ended = False
 
     def _on_step(self) -> bool:
-        return True  # checkpoints are taken in _on_rollout_start (module docstring)
+        if self.stop_requested and not self._announced:
+            self._announced = True
+            self.log(f"Ctrl-C: finishing the current {'episode' if self.episodic else 'rollout'} to save a "
+                     "checkpoint (Ctrl-C again stops at once)")
+        if self.episodic:
+            self._episode_ended = bool(np.all(self.locals["dones"]))
+        return self.stopped is None  # checkpoints are taken in _on_rollout_start (module docstring)
 
     def _on_rollout_start(self) -> None:
-        if self.model.num_timesteps >= self.next_at:
+        if self.model.num_timesteps <= self.start_steps or (self.episodic and not self._episode_ended):
+            return  # not a boundary
+        if self.stop_requested:
+            self.stopped = self.save()
+            self.log(f"checkpoint at {self.model.num_timesteps} steps (interrupted) " + runs.summary_line(self.run_dir))
+        elif self.model.num_timesteps >= self.next_at:
             self.save()
             self.next_at = self._next_checkpoint(self.model.num_timesteps)
             fps = (self.model.num_timesteps - self.start_steps) / max(1e-9, time.time() - self.t0)
             self.log(f"checkpoint at {self.model.num_timesteps} steps ({fps:.0f} steps/s) "
                      + runs.summary_line(self.run_dir))
 
-    def save(self) -> dict:
-        """Write the checkpoint at the model's step now; returns its ``latest.json`` record."""
+    def save(self, boundary: bool | None = None) -> dict:
+        """Write the checkpoint at the model's step now; returns its ``latest.json`` record.
+        ``boundary``: whether the envs are between episodes (default: whether this callback's
+        rule says so); the random states are put back afterwards, so saving changes nothing."""
+        if boundary is None:
+            boundary = self.episodic and self._episode_ended
+        state = rng_state(self.model, boundary)
+        try:
+            record = self._save_files(state)
+        finally:
+            set_rng_state(self.model, state)
+        return record
+
+    def _save_files(self, state: dict) -> dict:
         self.num_timesteps = steps = int(self.model.num_timesteps)
-        record = {"steps": steps, "wall_time_s": self.wall()}
+        record = {"steps": steps, "wall_time_s": self.wall(), "exact": state["boundary"]}
         record["model"] = self._write("", "zip", self.model.save)
         if self.save_replay_buffer and getattr(self.model, "replay_buffer", None) is not None:
             record["replay_buffer"] = self._write("replay_buffer_", "pkl", self.model.save_replay_buffer)
         vecnorm = self.model.get_vec_normalize_env()
         if self.save_vecnormalize and vecnorm is not None:
             record["vecnormalize"] = self._write("vecnormalize_", "pkl", vecnorm.save)
+        rng_path = runs.checkpoint_files(self.run_dir, steps)["rng"]
+        with runs.atomic_path(rng_path) as tmp:
+            tmp.write_bytes(pickle.dumps(state))
+        record["rng"] = rng_path.name
         runs.write_json(self.run_dir / runs.CHECKPOINTS / runs.LATEST, record)
         runs.prune_checkpoints(self.run_dir, self.keep)
-        runs.update_meta(self.run_dir, steps=steps, wall_time_s=record["wall_time_s"])
+        meta = {"steps": steps, "wall_time_s": record["wall_time_s"]}
+        if self.segment is not None:
+            runs.update_segment(self.run_dir, self.segment, meta, end_step=steps,
+                                wall_s=time.time() - self.t0, checkpoint=record["model"])
+        else:
+            runs.update_meta(self.run_dir, **meta)
         try:
             runs.plot_learning_curve(self.run_dir)
         except Exception as exc:  # a plot must never stop training
@@ -90,3 +240,8 @@ class RunCheckpointCallback(CheckpointCallback):
         with runs.atomic_path(path) as tmp:
             save(tmp)
         return path.name
+
+
+def load_rng_state(path: str | Path) -> dict:
+    """The random states a checkpoint saved (its ``.rng.pkl``)."""
+    return pickle.loads(Path(path).read_bytes())

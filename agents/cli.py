@@ -10,15 +10,21 @@ from . import ALGOS
 
 
 def _cmd_train(args: argparse.Namespace) -> int:
-    from .config import parse_pairs
-    from .train import TrainOptions, run_training
+    import sys
 
-    run_training(TrainOptions(
-        args.algo, args.env, control=args.control, steps=args.steps, seed=args.seed, out=args.out,
-        resume=args.resume, tensorboard=args.tensorboard, config=args.config,
-        hyperparams=parse_pairs(args.hyperparams, "--hyperparams"),
-        env_kwargs=parse_pairs(args.env_kwargs, "--env-kwargs"), mismatch=args.mismatch,
-        progress_bar=not args.no_progress, checkpoint_freq=args.checkpoint_freq, init_actor=args.init_actor))
+    from .config import parse_pairs
+    from .train import TrainingInterrupted, TrainOptions, run_training
+
+    try:
+        run_training(TrainOptions(
+            args.algo, args.env, control=args.control, steps=args.steps, seed=args.seed, out=args.out,
+            resume=args.resume, tensorboard=args.tensorboard, config=args.config,
+            hyperparams=parse_pairs(args.hyperparams, "--hyperparams"),
+            env_kwargs=parse_pairs(args.env_kwargs, "--env-kwargs"), mismatch=args.mismatch,
+            progress_bar=not args.no_progress, checkpoint_freq=args.checkpoint_freq, init_actor=args.init_actor))
+    except TrainingInterrupted as stop:  # Ctrl-C: the checkpoint and the command that continues
+        print(f"cobot7 train: {stop}", file=sys.stderr)
+        return 130
     return 0
 
 
@@ -41,13 +47,28 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
+class DefaultsHelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """argparse's formatter that appends ``(default: X)``, except where the help text already says
+    what the default is in words, or there is none (``None``)."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        if "default" in text or action.default is None:
+            return text
+        return super()._get_help_string(action)
+
+
 def add_commands(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("train", help="train an SB3 agent (SAC, TD3, PPO) on a cobot7 env into a run directory")
+    fmt = {"formatter_class": DefaultsHelpFormatter}
+    p = sub.add_parser("train", help="train an SB3 agent (SAC, TD3, PPO) on a cobot7 env into a run directory",
+                       description="Train an SB3 agent into a run directory. Ctrl-C finishes the current "
+                       "episode, saves a checkpoint and exits 130 (a second Ctrl-C stops at once); "
+                       "--resume continues exactly from the newest checkpoint.", **fmt)
     p.add_argument("--algo", required=True, choices=ALGOS)
     p.add_argument("--env", required=True, help="env ID, e.g. cobot7/Reach-v0")
     p.add_argument("--control", choices=("torque", "residual", "task"), help="control mode (default: the config's)")
     p.add_argument("--steps", type=int, help="total env steps (default: the config's n_timesteps)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=0, help="the run's seed (networks, exploration, env resets)")
     p.add_argument("--out", help="run directory (default runs/<algo>_<task>_<control>[_mismatch]_s<seed>)")
     p.add_argument("--resume", action="store_true", help="continue the run in --out from its newest checkpoint")
     p.add_argument("--tensorboard", action="store_true", help="log to <out>/tb")
@@ -62,10 +83,10 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_train)
 
-    p = sub.add_parser("bc", help="behaviour cloning of the expert into an SB3 (SAC) policy")
+    p = sub.add_parser("bc", help="behaviour cloning of the expert into an SB3 (SAC) policy", **fmt)
     p.add_argument("--env", required=True)
     p.add_argument("--control", choices=("torque", "residual", "task"))
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=0, help="seed of the recording and the training")
     p.add_argument("--out", help="run directory (default runs/bc_<task>_<control>[_mismatch]_s<seed>)")
     p.add_argument("--data", help="an .npz of cobot7_env.envs.expert.record_expert_episodes (default: record here)")
     p.add_argument("--episodes", type=int, help="expert episodes to record (default: the config's)")
@@ -77,12 +98,13 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--env-kwargs", nargs="*", metavar="KEY=VALUE")
     p.set_defaults(func=_cmd_bc)
 
-    p = sub.add_parser("bench", help="the expert and every trained agent on the same seeded episodes")
-    p.add_argument("--runs", default="runs", help="directory searched for run directories (default runs/)")
+    p = sub.add_parser("bench", help="the expert and every trained agent on the same seeded episodes", **fmt)
+    p.add_argument("--runs", default="runs", help="directory searched for run directories")
     p.add_argument("--out", default="results/bench_agents", help="output directory")
     p.add_argument("--episodes", type=int, default=20, help="episodes per policy and plant")
     p.add_argument("--seed", type=int, default=1000, help="reset seed of the first episode")
-    p.add_argument("--plants", nargs="+", default=["nominal", "mismatch"], choices=("nominal", "mismatch"))
+    p.add_argument("--plants", nargs="+", default=["nominal", "mismatch"], choices=("nominal", "mismatch"),
+                   help="plants to bench on (mismatch: cobot7_agents.config.MISMATCH)")
     p.add_argument("--expert-env", nargs="*", metavar="ID[:CONTROL]",
                    help="also bench the expert here (default: only where an agent is benched)")
     p.set_defaults(func=_cmd_bench)

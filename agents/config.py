@@ -19,6 +19,12 @@ through a YAML anchor). Keys the algorithm's constructor does not take:
 Every other key is a constructor argument of the algorithm (``policy_kwargs`` of its policy), and
 :func:`algo_kwargs` rejects one that is not, naming it, before anything is built. Schedules are
 written ``lin_<value>`` (linear decay to 0), as in rl-zoo3.
+
+rl-zoo3 cannot read these files as they are (``checkpoint_freq`` and ``control_overrides`` are the
+project's, and it needs ``policy_kwargs`` as a Python expression naming the extractor's class):
+:func:`zoo_entry` turns an entry into the zoo's format and :func:`write_zoo_files` writes
+``agents/zoo/<algo>_<task>.yml`` for :data:`ZOO_RECIPES` (``python -m cobot7_agents.config`` does it;
+a test checks that the shipped files equal what it writes). The files here are the source.
 """
 from __future__ import annotations
 
@@ -32,9 +38,18 @@ from . import ALGOS
 from .runs import missing_path, read_yaml
 
 CONFIG_DIR = Path(__file__).resolve().parent / "configs"
+#: rl-zoo3's own hyperparameter files (``-conf``), written from ``CONFIG_DIR`` by :func:`write_zoo_files`.
+ZOO_DIR = Path(__file__).resolve().parent / "zoo"
+#: The (algo, env ID) entries shipped in ``ZOO_DIR``.
+ZOO_RECIPES = (("sac", "cobot7/Reach-v0"), ("td3", "cobot7/Reach-v0"))
+#: Keys of a config entry that are not constructor arguments but that rl-zoo3 reads too, with the
+#: same meaning (its ``ExperimentManager`` consumes them before building the model).
+ZOO_KEYS = ("n_timesteps", "policy", "n_envs", "normalize", "env_kwargs", "noise_type", "noise_std")
+#: The project's own keys: neither SB3 nor rl-zoo3 takes them (the zoo checkpoints with ``--save-freq``);
+#: :func:`zoo_entry` leaves them out.
+PROJECT_KEYS = ("control_overrides", "checkpoint_freq")
 #: Keys of a config entry that are not algorithm constructor arguments.
-META_KEYS = ("n_timesteps", "policy", "n_envs", "normalize", "env_kwargs", "control_overrides",
-             "checkpoint_freq", "noise_type", "noise_std")
+META_KEYS = ZOO_KEYS + PROJECT_KEYS
 #: The plant of the mismatch experiments: an unknown 2 kg payload at the end effector and viscous
 #: joint friction, neither known to the nominal-model controller (``--mismatch``, the benchmark).
 MISMATCH = {"payload_mass": 2.0, "joint_friction": 1.0}
@@ -302,3 +317,85 @@ def _check_params(kwargs: dict, fn, what: str, cfg: dict) -> None:
     if bad:
         raise Cobot7ValueError(f"{', '.join(map(repr, bad))}: not {what} (config {cfg.get('config_file')}, "
                                f"--hyperparams); expected one of {', '.join(names)}")
+
+
+#: A header for the generated zoo files (``{source}``: the project config it came from).
+ZOO_HEADER = """\
+# GENERATED from agents/{source} by cobot7_agents.config.write_zoo_files
+# (python -m cobot7_agents.config): edit that file and regenerate; do not edit this one.
+# rl-zoo3's own format (-conf), e.g.
+#   python -m rl_zoo3.train --algo {algo} --env {env_id} --gym-packages cobot7_env -conf agents/zoo/{name}
+#   python -m rl_zoo3.enjoy --algo {algo} --env {env_id} --gym-packages cobot7_env -f logs --no-render
+# Checkpoints: the zoo's --save-freq (the project's checkpoint_freq is not a zoo key).
+"""
+
+
+def zoo_entry(algo: str, env_id: str, control: str | None = None, path: str | Path | None = None) -> dict:
+    """The rl-zoo3 hyperparameters (one entry of a ``-conf`` YAML) of a config entry, checked first
+    by :func:`algo_kwargs`: the ``control`` mode's overrides merged, the project's keys
+    (:data:`PROJECT_KEYS`) left out, ``policy_kwargs`` written as the Python expression the zoo
+    evaluates (classes by import path), and, for the goal-conditioned Reach, the Monitor logging
+    ``is_success`` as the zoo does for its own robotics envs."""
+    cfg = resolve(check_algo(algo, ALGOS), env_id, control, path)
+    algo_kwargs(cfg, None)
+    entry = {k: copy.deepcopy(v) for k, v in cfg.items() if k not in PROJECT_KEYS + NON_ALGO_KEYS}
+    if entry.get("noise_type"):
+        entry["noise_std"] = entry.get("noise_std", 0.1)  # the zoo needs it with noise_type
+    policy_kwargs = resolve_policy_kwargs(cfg)
+    entry.pop("policy_kwargs", None)
+    if policy_kwargs:
+        entry["policy_kwargs"] = zoo_expression(policy_kwargs)
+    if task_name(env_id) == "reach":
+        entry["monitor_kwargs"] = "dict(info_keywords=('is_success',))"
+    return entry
+
+
+def zoo_expression(value) -> str:
+    """``value`` as a Python expression rl-zoo3's ``eval`` rebuilds: dicts as ``dict(...)``, torch.nn
+    classes as ``nn.<Name>`` (the zoo's own spelling), any other class by its import path through
+    the builtin ``__import__`` (so it imports whatever the zoo's module namespace holds)."""
+    import torch.nn as nn
+
+    if isinstance(value, dict):
+        if all(isinstance(k, str) and k.isidentifier() for k in value):
+            return "dict(" + ", ".join(f"{k}={zoo_expression(v)}" for k, v in value.items()) + ")"
+        return "{" + ", ".join(f"{k!r}: {zoo_expression(v)}" for k, v in value.items()) + "}"
+    if isinstance(value, (list, tuple)):
+        items = ", ".join(map(zoo_expression, value))
+        return f"[{items}]" if isinstance(value, list) else f"({items}{',' if len(value) == 1 else ''})"
+    if isinstance(value, type):
+        name = value.__qualname__
+        if getattr(nn, name, None) is value:
+            return f"nn.{name}"
+        return f"__import__({value.__module__!r}, fromlist=[{name!r}]).{name}"
+    return repr(value)
+
+
+def zoo_path(algo: str, env_id: str) -> Path:
+    return ZOO_DIR / f"{algo}_{task_name(env_id)}.yml"
+
+
+def zoo_yaml(algo: str, env_id: str) -> str:
+    """The text of ``zoo_path(algo, env_id)``: :func:`zoo_entry` under its env ID, with a header."""
+    import yaml
+
+    header = ZOO_HEADER.format(source=config_path(algo, env_id).relative_to(CONFIG_DIR.parent).as_posix(),
+                               algo=algo, env_id=env_id, name=zoo_path(algo, env_id).name)
+    body = yaml.safe_dump({env_id: zoo_entry(algo, env_id)}, sort_keys=False, default_flow_style=None, width=4096)
+    return header + body
+
+
+def write_zoo_files(recipes: tuple = ZOO_RECIPES) -> list[Path]:
+    """Write the zoo file of every (algo, env ID) in ``recipes``; returns their paths."""
+    out = []
+    for algo, env_id in recipes:
+        path = zoo_path(algo, env_id)
+        path.parent.mkdir(exist_ok=True)
+        path.write_text(zoo_yaml(algo, env_id))
+        out.append(path)
+    return out
+
+
+if __name__ == "__main__":
+    for written in write_zoo_files():
+        print(written)

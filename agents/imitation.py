@@ -180,7 +180,7 @@ def train_bc(env_id: str, control: str | None = None, seed: int = 0, out: str | 
     run_dir = Path(out) if out else runs.default_run_dir("bc", env_id, cfg["env_kwargs"]["control"], seed, mismatch)
     if (run_dir / runs.MODEL).exists():
         raise runs.occupied_path("--out", run_dir, "already holds a model; pass another --out")
-    run_dir.mkdir(parents=True, exist_ok=True)
+    runs.check_writable("--out", run_dir)
     runs.write_yaml(run_dir / runs.CONFIG, cfg)
     t0 = time.time()
     if data:
@@ -216,6 +216,16 @@ def bc_config(env_id: str, control: str | None, seed: int, data, episodes, epoch
         raise Cobot7ValueError(f"{', '.join(map(repr, unknown))}: not a bc config key (config "
                                       f"{cfg['config_file']}, --hyperparams); expected one of {', '.join(BC_KEYS)}")
     cfgmod.require(cfg, ("epochs",) + (() if data else ("episodes", "noise_std")))
+    for key, what in (("epochs", "a number of epochs"), ("episodes", "a number of episodes"),
+                      ("batch_size", "a batch size")):
+        value = cfg.get(key)
+        if value is not None and not (key == "episodes" and data) and not (
+                isinstance(value, int) and not isinstance(value, bool) and value > 0):
+            raise Cobot7ValueError(f"--{key}: expected {what} > 0 (an integer), got {value!r}")
+    noise = cfg.get("noise_std")
+    if noise is not None and not data and not (isinstance(noise, (int, float)) and not isinstance(noise, bool)
+                                               and 0 <= noise < float("inf")):
+        raise Cobot7ValueError(f"--noise-std: expected a standard deviation >= 0, got {noise!r}")
     cfgmod.resolve_policy_kwargs(cfg)
     return cfg
 

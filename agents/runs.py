@@ -8,17 +8,23 @@ A run directory holds::
     vecnormalize.pkl      VecNormalize statistics, when the config normalises
     monitor/*.monitor.csv one Monitor file per training env (the learning curve's data)
     learning_curve.png    episode return (and success rate) against environment steps
-    checkpoints/          step_<n>.zip (+ .replay.pkl, .vecnormalize.pkl) and latest.json
+    checkpoints/          step_<n>.zip (+ .replay.pkl, .vecnormalize.pkl, .rng.pkl) and latest.json
     tb/                   TensorBoard logs, with --tensorboard
+    .lock                 the flock a training process holds (:class:`RunLock`)
 
 Every file that a later step reads is written to a temporary name in the same directory and then
 renamed (``os.replace`` is atomic on POSIX), so an interrupted run never leaves a half-written
 model, checkpoint or config behind. ``checkpoints/latest.json`` is written after all files of a
-checkpoint, so it only ever names a complete one.
+checkpoint, so it only ever names a complete one. What a killed process leaves (temporary files,
+a checkpoint newer than ``latest.json``) is removed by the next one (:func:`remove_stale_files`).
+``meta.json`` lists every training segment (``start_step``, ``end_step``, ``status``: running,
+finished, interrupted, failed, or killed for one whose process died without a word), written when
+the segment starts and updated at each checkpoint.
 """
 from __future__ import annotations
 
 import csv
+import errno
 import json
 import os
 import platform
@@ -29,7 +35,7 @@ from pathlib import Path
 import yaml
 
 from cobot7_env.atomic import atomic_path, write_text  # noqa: F401  (write_text: the agents' text writer)
-from cobot7_env.errors import missing_path, occupied_path  # noqa: F401  (the agents raise them from here)
+from cobot7_env.errors import Cobot7Error, missing_path, occupied_path  # noqa: F401  (the agents raise them from here)
 
 CHECKPOINTS = "checkpoints"
 LATEST = "latest.json"
@@ -167,10 +173,11 @@ def read_run_config(run_dir: str | os.PathLike, arg: str = "--out") -> dict:
 
 # --- checkpoints ---------------------------------------------------------------------------------
 def checkpoint_files(run_dir: Path, steps: int) -> dict:
-    """The files of the checkpoint at ``steps``: ``{"model", "replay_buffer", "vecnormalize"}``."""
+    """The files of the checkpoint at ``steps``: ``{"model", "replay_buffer", "vecnormalize", "rng"}``
+    (``rng``: the random states, :mod:`cobot7_agents.checkpoints`)."""
     base = Path(run_dir) / CHECKPOINTS / f"{CHECKPOINT_PREFIX}{steps}"
     return {"model": base.with_suffix(".zip"), "replay_buffer": base.with_suffix(".replay.pkl"),
-            "vecnormalize": base.with_suffix(".vecnormalize.pkl")}
+            "vecnormalize": base.with_suffix(".vecnormalize.pkl"), "rng": base.with_suffix(".rng.pkl")}
 
 
 def checkpoint_steps(run_dir: str | os.PathLike) -> list[int]:
@@ -192,8 +199,9 @@ def latest_checkpoint(run_dir: str | os.PathLike) -> dict | None:
     if not path.exists():
         return None
     rec = json.loads(path.read_text())
-    out = {"steps": int(rec["steps"]), "wall_time_s": float(rec.get("wall_time_s", 0.0))}
-    for key in ("model", "replay_buffer", "vecnormalize"):
+    out = {"steps": int(rec["steps"]), "wall_time_s": float(rec.get("wall_time_s", 0.0)),
+           "exact": bool(rec.get("exact", False))}
+    for key in ("model", "replay_buffer", "vecnormalize", "rng"):
         if rec.get(key):
             out[key] = Path(run_dir) / CHECKPOINTS / rec[key]
     return out
@@ -320,3 +328,134 @@ def plot_learning_curve(run_dir: str | os.PathLike, path: str | os.PathLike | No
         fig.savefig(tmp, dpi=110, format="png")
     plt.close(fig)
     return path
+
+
+# --- the run's lock, stale files, segments, writability ------------------------------------------
+LOCK = ".lock"
+
+
+class UnwritablePathError(Cobot7Error, PermissionError):
+    """A path given by the user cannot be written (read-only file system, permissions); the
+    message names the option and the reason, ``errno`` and ``filename`` are the OS's."""
+
+    def __str__(self) -> str:
+        return str(self.strerror)
+
+
+def check_writable(arg: str, path: str | os.PathLike) -> Path:
+    """Make the directory ``path`` (and its parents) and write and remove a file in it, so that an
+    unwritable ``--out`` fails at once as one error naming ``arg``, not after the work."""
+    import tempfile
+
+    path = Path(path)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(dir=path, prefix=".write-test.", suffix=".tmp")
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        raise UnwritablePathError(exc.errno or errno.EACCES,
+                                  f"{arg} {path}: cannot write there ({exc.strerror or exc})", str(path)) from exc
+    return path
+
+
+class RunLock:
+    """An exclusive ``fcntl.flock`` on ``<run_dir>/.lock``, held while a process trains the run.
+
+    The OS releases it when the process ends, however it ends (``kill -9`` included), so a stale
+    lock cannot exist; the file itself stays (its presence means nothing). A second process on the
+    same run directory gets an :class:`~cobot7_env.errors.OccupiedPathError` naming the holder's pid.
+    """
+
+    def __init__(self, run_dir: str | os.PathLike, arg: str = "--out"):
+        import fcntl
+
+        self.path = Path(run_dir) / LOCK
+        self.fh = open(self.path, "a+")
+        try:
+            fcntl.flock(self.fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            self.fh.seek(0)
+            holder = self.fh.read().strip() or "?"
+            self.fh.close()
+            raise occupied_path(arg, run_dir, f"is being trained by another process (pid {holder}); "
+                                "wait for it to end or stop it (Ctrl-C) first") from None
+        self.fh.seek(0)
+        self.fh.truncate()
+        self.fh.write(f"{os.getpid()}\n")
+        self.fh.flush()
+
+    def release(self) -> None:
+        if not self.fh.closed:
+            self.fh.close()  # closing the descriptor releases the flock
+
+    def __enter__(self) -> "RunLock":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.release()
+
+
+def is_locked(run_dir: str | os.PathLike) -> bool:
+    """True if a process holds the run's lock now."""
+    import fcntl
+
+    path = Path(run_dir) / LOCK
+    if not path.exists():
+        return False
+    with open(path) as fh:
+        try:
+            fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            return True
+        fcntl.flock(fh.fileno(), fcntl.LOCK_UN)
+    return False
+
+
+def _is_temporary(p: Path) -> bool:
+    """A file of :func:`cobot7_env.atomic.atomic_path` (``.<name>.<random>.tmp<suffix>``)."""
+    return p.is_file() and p.name.startswith(".") and ".tmp" in p.name
+
+
+def remove_stale_files(run_dir: str | os.PathLike) -> list[Path]:
+    """What a killed process left (call with the run's lock held): temporary files of interrupted
+    atomic writes, and checkpoint files newer than ``latest.json`` (a checkpoint not completed).
+    Returns the removed paths."""
+    run_dir = Path(run_dir)
+    removed = []
+    for folder in (run_dir, run_dir / CHECKPOINTS, run_dir / MONITOR_DIR):
+        if folder.is_dir():
+            removed += [p for p in folder.iterdir() if _is_temporary(p)]
+    latest = latest_checkpoint(run_dir)
+    newest = latest["steps"] if latest else -1
+    for steps in checkpoint_steps(run_dir):
+        if steps > newest:
+            removed += list((run_dir / CHECKPOINTS).glob(f"{CHECKPOINT_PREFIX}{steps}.*"))
+    for p in removed:
+        p.unlink(missing_ok=True)
+    return removed
+
+
+def start_segment(run_dir: str | os.PathLike, start_step: int) -> int:
+    """Append a training segment (status ``running``) to ``meta.json``; segments left ``running``
+    by a killed process become ``killed``. Returns the new segment's index."""
+    segments = read_meta(run_dir).get("segments", [])
+    for seg in segments:
+        if seg.get("status", "running") == "running":
+            seg["status"] = "killed"
+    segments.append({"start_step": int(start_step), "end_step": int(start_step), "wall_s": 0.0,
+                     "started": now(), "pid": os.getpid(), "status": "running"})
+    update_meta(run_dir, segments=segments)
+    return len(segments) - 1
+
+
+def update_segment(run_dir: str | os.PathLike, index: int, meta_fields: dict | None = None, **fields) -> dict:
+    """Merge ``fields`` into segment ``index`` of ``meta.json`` and ``meta_fields`` into the record
+    itself, in one atomic write; returns the new record."""
+    meta = read_meta(run_dir)
+    meta.update(meta_fields or {})
+    segments = meta.get("segments", [])
+    if 0 <= index < len(segments):
+        segments[index].update(fields)
+    write_json(Path(run_dir) / META, meta)
+    return meta

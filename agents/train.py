@@ -1,24 +1,32 @@
 """``cobot7 train``: SAC, TD3 or PPO (stable-baselines3) on a cobot7 environment, into a run directory.
 
 The hyperparameters come from ``agents/configs/<algo>_<task>.yaml`` (:mod:`cobot7_agents.config`);
-the run directory's layout is described in :mod:`cobot7_agents.runs`. Checkpoints every
-``checkpoint_freq`` env steps (:mod:`cobot7_agents.checkpoints`) hold the model, the replay buffer
-(off-policy) and the VecNormalize statistics, so ``resume=True`` continues from the newest one with
-the step counter, the optimiser state, the entropy coefficient, the replay buffer and the
-normalisation intact, and an interruption costs at most one checkpoint interval. The monitor files
-are cut back to the checkpoint's step, so the learning curve has no duplicated stretch.
+the run directory's layout is described in :mod:`cobot7_agents.runs`. Checkpoints after every
+``checkpoint_freq`` env steps (:mod:`cobot7_agents.checkpoints`; on the first episode boundary
+after each interval for SAC and TD3) hold the model, the replay buffer (off-policy), the
+VecNormalize statistics and the random states, so ``resume=True`` continues from the newest one
+with the step counter, the optimiser state, the entropy coefficient, the replay buffer, the
+normalisation and the random streams intact: a SAC or TD3 run resumed from a checkpoint equals the
+uninterrupted run with the same seed. The monitor files are cut back to the checkpoint's step, so
+the learning curve has no duplicated stretch.
+
+Ctrl-C finishes the current episode, takes a checkpoint and stops (``cobot7 train`` prints one line
+naming it and the ``--resume`` command, exit 130); a second Ctrl-C stops at once. One process at a
+time trains a run directory (an OS file lock, released however the process ends); what a killed
+process left is cleaned up by the next start, and ``meta.json`` keeps every segment.
 
 All training runs in this process (``DummyVecEnv``; ``torch.set_num_threads(1)``): the machine this
 was made on has two cores, and the env steps are cheap next to the gradient updates.
 """
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import shutil
 import sys
 import time
 from pathlib import Path
-from typing import Callable
+from typing import Callable, Iterator, NamedTuple
 
 from cobot7_env.errors import Cobot7ValueError
 
@@ -85,57 +93,187 @@ def train(algo: str, env_id: str, **options) -> Path:
     return run_training(TrainOptions(algo, env_id, **options))
 
 
-def run_training(opts: TrainOptions) -> Path:
-    """Train (or resume) the run ``opts`` asks for (see the module docstring); returns its directory."""
-    import torch
+class TrainingInterrupted(KeyboardInterrupt):
+    """Ctrl-C stopped a run (a KeyboardInterrupt, so callers that do not catch it stop as on any
+    Ctrl-C). ``str()`` is the one line ``cobot7 train`` prints: the checkpoint and the command that
+    continues from it. ``run_dir``; ``checkpoint``: its :func:`cobot7_agents.runs.latest_checkpoint`
+    record, or None when the run had none (a new run is then removed)."""
 
-    from .checkpoints import RunCheckpointCallback
+    def __init__(self, message: str, run_dir: Path, checkpoint: dict | None):
+        super().__init__(message)
+        self.message, self.run_dir, self.checkpoint = message, run_dir, checkpoint
+
+    def __str__(self) -> str:
+        return self.message
+
+
+class PreparedRun(NamedTuple):
+    """What :func:`prepare_run_dir` returns: the resolved config, the run directory, the topmost
+    directory this call made (or None), the run's lock (held), and whether this call wrote the
+    run's config.yaml and meta.json (a new run, which a failure before its first checkpoint removes)."""
+
+    cfg: dict
+    run_dir: Path
+    fresh_dir: Path | None
+    lock: runs.RunLock
+    created: bool
+
+
+def run_training(opts: TrainOptions) -> Path:
+    """Train (or resume) the run ``opts`` asks for (see the module docstring); returns its directory.
+
+    The run directory is locked (:class:`cobot7_agents.runs.RunLock`) while this runs. Ctrl-C (in
+    the main thread) finishes the current episode, takes a checkpoint and raises
+    :class:`TrainingInterrupted`; a second Ctrl-C raises it at once. A new run that fails or is
+    stopped before its first checkpoint leaves nothing behind.
+    """
+    import torch
 
     torch.set_num_threads(1)
     opts.check()
-    cfg, run_dir, fresh_dir = prepare_run_dir(opts)
+    prepared = prepare_run_dir(opts)
+    try:
+        return _run_locked(opts, prepared)
+    finally:
+        prepared.lock.release()
+
+
+def _run_locked(opts: TrainOptions, prepared: PreparedRun) -> Path:
+    from stable_baselines3.common.callbacks import CallbackList
+
+    from .checkpoints import RunCheckpointCallback
+
+    cfg, run_dir, created = prepared.cfg, prepared.run_dir, prepared.created
+    removed = runs.remove_stale_files(run_dir)
+    if removed:
+        opts.log(f"removed {len(removed)} file(s) an interrupted process left in {run_dir}")
     target = int(cfg["n_timesteps"])
     ck = runs.latest_checkpoint(run_dir) if opts.resume else None
     if ck is not None and ck["steps"] >= target and (run_dir / runs.MODEL).exists():
         opts.log(f"{run_dir} already has {ck['steps']} >= {target} steps; nothing to do")
         return run_dir
-    if ck is not None:
+    if not created:
         runs.update_meta(run_dir, finished=False, target_steps=target)
+    if ck is not None:
         model = _resume_model(cfg, run_dir, ck, opts)
     else:
-        model = _new_model(cfg, run_dir, fresh_dir, opts)
+        if not created:
+            opts.log(f"--resume: {run_dir} has no checkpoint yet; training from step 0")
+        model = _new_model(cfg, run_dir, prepared.fresh_dir if created else None, opts, discard=created)
+    start = int(model.num_timesteps)
+    segment = runs.start_segment(run_dir, start)
+    ckpt = RunCheckpointCallback(run_dir, int(cfg["checkpoint_freq"]), ck["wall_time_s"] if ck else 0.0,
+                                 opts.log, segment=segment)
+    status, t0 = "failed", time.time()
     try:  # the env's simulators are freed however the run ends (Ctrl-C included)
-        ckpt = RunCheckpointCallback(run_dir, int(cfg["checkpoint_freq"]), ck["wall_time_s"] if ck else 0.0,
-                                     opts.log)
-        _learn(model, run_dir, target, [ckpt] + list(opts.callbacks or []), opts.progress_bar)
+        try:
+            with _ctrl_c_stops(ckpt):
+                if target > start:
+                    model.learn(total_timesteps=target - start, reset_num_timesteps=False, tb_log_name="run",
+                                callback=CallbackList([ckpt] + list(opts.callbacks or [])),
+                                progress_bar=opts.progress_bar)
+        except KeyboardInterrupt:  # a second Ctrl-C (or one outside the main thread's handler)
+            status = "interrupted"
+            raise _interrupted(opts, cfg, run_dir, prepared) from None
+        if ckpt.stopped is not None:
+            status = "interrupted"
+            raise _interrupted(opts, cfg, run_dir, prepared)
         if model.num_timesteps > (ck["steps"] if ck else 0):
-            ckpt.save()  # so that a later --resume --steps M extends exactly
+            ckpt.save()  # so that a later --resume --steps M extends the run
         _finish(model, run_dir, ckpt.wall(), opts.log)
+        status = "finished"
+    except BaseException:
+        if created and runs.latest_checkpoint(run_dir) is None:
+            model.get_env().close()
+            prepared.lock.release()
+            _discard_unstarted(run_dir, prepared.fresh_dir)
+            status = None
+        raise
     finally:
-        model.get_env().close()
+        if status is not None:
+            model.get_env().close()
+            runs.update_segment(run_dir, segment, end_step=int(model.num_timesteps), wall_s=time.time() - t0,
+                                status=status, ended=runs.now())
     return run_dir
 
 
-def prepare_run_dir(opts: TrainOptions) -> tuple[dict, Path, Path | None]:
-    """(resolved config, run directory, the topmost directory this call created or None): a
-    resumed run's own config.yaml, or a new run's, checked and written with a fresh meta.json."""
+@contextlib.contextmanager
+def _ctrl_c_stops(ckpt) -> Iterator[None]:
+    """While the block runs (main thread only): the first SIGINT asks ``ckpt`` for a checkpoint
+    and a stop at the next boundary; a second raises KeyboardInterrupt."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def first(signum, frame):  # nothing but flags here: printing in a handler can hit a reentrant write
+        ckpt.request_stop()
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+
+    previous = signal.signal(signal.SIGINT, first)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def resume_command(cfg: dict, run_dir: Path, target: int) -> str:
+    """The ``cobot7 train`` command line that continues the run in ``run_dir`` to ``target`` steps."""
+    import shlex
+
+    cmd = f"cobot7 train --algo {cfg['algo']} --env {cfg['env_id']} --out {shlex.quote(str(run_dir))} --resume"
+    saved = runs.read_yaml(run_dir / runs.CONFIG).get("n_timesteps")
+    return cmd + ("" if saved is not None and int(saved) == int(target) else f" --steps {int(target)}")
+
+
+def _interrupted(opts: TrainOptions, cfg: dict, run_dir: Path, prepared: PreparedRun) -> TrainingInterrupted:
+    ck = runs.latest_checkpoint(run_dir)
+    if ck is None and prepared.created:
+        return TrainingInterrupted("interrupted before the first checkpoint; the new run was removed "
+                                   "(nothing to resume)", run_dir, None)
+    cmd = resume_command(cfg, run_dir, int(cfg["n_timesteps"]))
+    if ck is None:
+        return TrainingInterrupted(f"interrupted before the first checkpoint of {run_dir}; continue "
+                                   f"(from step 0) with: {cmd}", run_dir, None)
+    return TrainingInterrupted(f"interrupted; checkpoint at {ck['steps']} steps: {ck['model']}; continue "
+                               f"with: {cmd}", run_dir, ck)
+
+
+def prepare_run_dir(opts: TrainOptions) -> PreparedRun:
+    """The resolved config and the locked run directory (:class:`PreparedRun`): a resumed run's own
+    config.yaml, or a new run's, checked and written with a fresh meta.json."""
     cfg = None if opts.out else new_config(opts)
     run_dir = Path(opts.out) if opts.out else runs.default_run_dir(
         opts.algo, opts.env_id, cfg["env_kwargs"]["control"], opts.seed, opts.mismatch)
     if opts.resume and (run_dir / runs.CONFIG).exists():
-        return _resumed_config(opts, run_dir), run_dir, None
+        runs.check_writable("--out", run_dir)
+        lock = runs.RunLock(run_dir)
+        try:
+            return PreparedRun(_resumed_config(opts, run_dir), run_dir, None, lock, False)
+        except BaseException:
+            lock.release()
+            raise
     cfg = cfg or new_config(opts)
     if (run_dir / runs.CONFIG).exists():
         raise runs.occupied_path("--out", run_dir, "already holds a run: pass --resume to continue it "
                                  "or another --out")
     fresh_dir = next((d for d in reversed([run_dir, *run_dir.parents]) if not d.exists()), None)
-    run_dir.mkdir(parents=True, exist_ok=True)
+    runs.check_writable("--out", run_dir)
+    lock = runs.RunLock(run_dir)
+    if (run_dir / runs.CONFIG).exists():  # another process made it meanwhile
+        lock.release()
+        raise runs.occupied_path("--out", run_dir, "already holds a run: pass --resume to continue it "
+                                 "or another --out")
+    if opts.resume:
+        opts.log(f"--resume: {run_dir} holds no run yet; starting a new one")
     runs.write_yaml(run_dir / runs.CONFIG, cfg)
     runs.write_json(run_dir / runs.META, {
         **runs.provenance(), "algo": opts.algo, "env_id": opts.env_id, "steps": 0,
         "target_steps": cfg["n_timesteps"], "wall_time_s": 0.0, "finished": False,
         "machine": runs.machine(), "created": runs.now(), "segments": []})
-    return cfg, run_dir, fresh_dir
+    return PreparedRun(cfg, run_dir, fresh_dir, lock, True)
 
 
 def new_config(opts: TrainOptions) -> dict:
@@ -182,8 +320,11 @@ def make_env(env_id: str, env_kwargs: dict, monitor_file: str | None = None,
 
 
 def build_vec_env(cfg: dict, run_dir: Path | None, resume_steps: int | None = None):
-    """The DummyVecEnv of a resolved config, with one monitor file per env under ``run_dir``."""
+    """The DummyVecEnv of a resolved config, with one monitor file per env under ``run_dir`` and
+    every reset seeded from (seed, rank, episode) (:class:`cobot7_agents.checkpoints.SeededResets`)."""
     from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from .checkpoints import SeededResets
 
     n_envs = int(cfg["n_envs"])
     info_keywords = ("is_success",) if cfgmod.task_name(cfg["env_id"]) == "reach" else ()
@@ -197,9 +338,9 @@ def build_vec_env(cfg: dict, run_dir: Path | None, resume_steps: int | None = No
             if resume_steps is not None:
                 runs.truncate_monitor(path, resume_steps // n_envs)
         append = resume_steps is not None and monitor is not None and Path(f"{monitor}.monitor.csv").exists()
-        fns.append(lambda m=monitor, a=append: make_env(cfg["env_id"], cfg["env_kwargs"],
-                                                        None if m is None else str(m), info_keywords,
-                                                        override_existing=not a))
+        fns.append(lambda m=monitor, a=append, r=rank: SeededResets(
+            make_env(cfg["env_id"], cfg["env_kwargs"], None if m is None else str(m), info_keywords,
+                     override_existing=not a), int(cfg.get("seed", 0)), r))
     return DummyVecEnv(fns)
 
 
@@ -217,8 +358,9 @@ def _tensorboard_dir(run_dir: Path, opts: TrainOptions) -> str | None:
     return str(run_dir / "tb") if opts.tensorboard else None
 
 
-def _new_model(cfg: dict, run_dir: Path, fresh_dir: Path | None, opts: TrainOptions):
-    """A new model on a new env (its actor from ``--init-actor``); a failure removes the run."""
+def _new_model(cfg: dict, run_dir: Path, fresh_dir: Path | None, opts: TrainOptions, discard: bool = True):
+    """A new model on a new env (its actor from ``--init-actor``); a failure removes the run
+    (with ``discard``: a run this call created)."""
     from stable_baselines3.common.vec_env import VecNormalize
 
     norm = normalize_kwargs(cfg)
@@ -235,7 +377,8 @@ def _new_model(cfg: dict, run_dir: Path, fresh_dir: Path | None, opts: TrainOpti
     except BaseException:
         if env is not None:
             env.close()
-        _discard_unstarted(run_dir, fresh_dir)
+        if discard:
+            _discard_unstarted(run_dir, fresh_dir)
         raise
     opts.log(f"training {opts.algo} on {opts.env_id} ({cfg['env_kwargs']}) for {cfg['n_timesteps']} "
              f"steps -> {run_dir}")
@@ -243,8 +386,10 @@ def _new_model(cfg: dict, run_dir: Path, fresh_dir: Path | None, opts: TrainOpti
 
 
 def _resume_model(cfg: dict, run_dir: Path, ck: dict, opts: TrainOptions):
-    """The checkpoint ``ck``'s model, replay buffer and VecNormalize, on an env whose monitor files
-    are cut back to its step."""
+    """The checkpoint ``ck``'s model, replay buffer, VecNormalize and random states, on an env whose
+    monitor files are cut back to its step, reset into the episode the checkpoint's run was at."""
+    from .checkpoints import load_rng_state, restore_env, set_rng_state
+
     env = build_vec_env(cfg, run_dir, resume_steps=ck["steps"])
     try:
         if normalize_kwargs(cfg) is not None:
@@ -256,24 +401,14 @@ def _resume_model(cfg: dict, run_dir: Path, ck: dict, opts: TrainOptions):
     except BaseException:
         env.close()
         raise
-    model.set_random_seed(int(cfg["seed"]) + ck["steps"])  # new episodes after the checkpoint, reproducibly
+    if "rng" in ck:  # the random streams continue where the checkpoint left them (checkpoints module)
+        state = load_rng_state(ck["rng"])
+        set_rng_state(model, state)
+        restore_env(model, state)
+    else:  # a checkpoint from before the random states were saved: new streams, reproducibly
+        model.set_random_seed(int(cfg["seed"]) + ck["steps"])
     opts.log(f"resuming {run_dir} from checkpoint at {ck['steps']} steps (target {cfg['n_timesteps']})")
     return model
-
-
-def _learn(model, run_dir: Path, target: int, callbacks: list, progress_bar: bool) -> None:
-    """``model.learn`` up to ``target`` steps; the segment goes into meta.json even if interrupted."""
-    from stable_baselines3.common.callbacks import CallbackList
-
-    start_steps = int(model.num_timesteps)
-    t0 = time.time()
-    try:
-        if target > start_steps:
-            model.learn(total_timesteps=target - start_steps, reset_num_timesteps=False, tb_log_name="run",
-                        callback=CallbackList(callbacks), progress_bar=progress_bar)
-    finally:
-        seg = {"start_step": start_steps, "end_step": int(model.num_timesteps), "wall_s": time.time() - t0}
-        runs.update_meta(run_dir, segments=runs.read_meta(run_dir).get("segments", []) + [seg])
 
 
 def _finish(model, run_dir: Path, wall: float, log) -> None:
@@ -297,8 +432,9 @@ def _discard_unstarted(run_dir: Path, fresh_dir: Path | None) -> None:
     if fresh_dir is not None:
         shutil.rmtree(fresh_dir, ignore_errors=True)
         return
-    shutil.rmtree(run_dir / runs.MONITOR_DIR, ignore_errors=True)
-    for name in (runs.CONFIG, runs.META):
+    for name in (runs.MONITOR_DIR, runs.CHECKPOINTS, "tb"):
+        shutil.rmtree(run_dir / name, ignore_errors=True)
+    for name in (runs.CONFIG, runs.META, runs.LOCK, runs.LEARNING_CURVE, runs.MODEL, runs.VECNORMALIZE):
         (run_dir / name).unlink(missing_ok=True)
 
 

@@ -2,7 +2,9 @@
 
 ``Cobot7Error`` is the base. A bad value is also a ``ValueError`` and a wrong type also a
 ``TypeError``, so code that catches the builtins keeps working. The CLI prints an error of this
-hierarchy (or an OSError on a user's path) as one line and exits 2; anything else is a bug.
+hierarchy (or an OSError on a user's path) as one line and exits 2; anything else is a bug. A
+missing optional dependency is a ``MissingExtraError`` naming the pip command of its extra
+(:func:`require`, :func:`missing_extra`).
 """
 from __future__ import annotations
 
@@ -70,3 +72,63 @@ def missing_path(arg: str, path: str | os.PathLike, what: str) -> MissingPathErr
 def occupied_path(arg: str, path: str | os.PathLike, what: str) -> OccupiedPathError:
     """The error (to raise) of a path given as ``arg`` that is taken: ``"<arg> <path>: <what>"``."""
     return OccupiedPathError(errno.EEXIST, f"{arg} {path}: {what}", str(path))
+
+
+# --- optional dependencies (the extras of pyproject.toml) ----------------------------------------
+
+#: Import name of each optional module -> the extra of ``cobot7-env`` that installs it. The CLI
+#: turns a ModuleNotFoundError of one of these (raised while a command runs) into
+#: :func:`missing_extra`'s one line; tests/cli/test_app.py checks the table against pyproject.
+OPTIONAL_MODULES = {
+    "stable_baselines3": "rl", "torch": "rl", "yaml": "rl", "tensorboard": "rl", "tqdm": "rl",
+    "rich": "rl",
+    "rl_zoo3": "zoo",
+    "pinocchio": "bench", "panda_gym": "bench", "cffi": "bench",
+}
+
+
+def pip_install_extra(extra: str) -> str:
+    """The pip command that installs ``extra``: ``pip install 'cobot7-env[rl]'``."""
+    return f"pip install 'cobot7-env[{extra}]'"
+
+
+def missing_extra(module: str, extra: str | None = None) -> MissingExtraError:
+    """The error (to raise) of an optional ``module`` that is not installed: ``"needs the rl extra
+    (yaml is not installed): pip install 'cobot7-env[rl]'"``. ``extra`` defaults to the one
+    :data:`OPTIONAL_MODULES` names for the module's top-level package."""
+    top = module.split(".")[0]
+    extra = extra or OPTIONAL_MODULES.get(top)
+    if extra is None:
+        return MissingExtraError(f"needs {top}, which is not installed: pip install {top}",
+                                 name=top)
+    return MissingExtraError(f"needs the {extra} extra ({top} is not installed): "
+                             f"{pip_install_extra(extra)}", name=top)
+
+
+def require(module: str, extra: str | None = None):
+    """Import and return ``module``; if it (or a module it imports that :data:`OPTIONAL_MODULES`
+    knows) is missing, raise :func:`missing_extra`'s MissingExtraError (the CLI prints it as one
+    line, exit 2). A missing module that no extra installs propagates as it is (a broken install).
+
+    >>> yaml = require("yaml", "rl")        # doctest: +SKIP
+    """
+    import importlib
+
+    try:
+        return importlib.import_module(module)
+    except ModuleNotFoundError as exc:
+        missing = (exc.name or module).split(".")[0]
+        if missing == module.split(".")[0]:
+            raise missing_extra(module, extra) from exc
+        if missing in OPTIONAL_MODULES:
+            raise missing_extra(missing) from exc
+        raise
+
+
+def as_missing_extra(exc: BaseException) -> MissingExtraError | None:
+    """The MissingExtraError a ModuleNotFoundError of a known optional module stands for (else
+    None): how the CLI maps a bare ``import yaml`` failing deep in a command to one line."""
+    if isinstance(exc, MissingExtraError) or not isinstance(exc, ModuleNotFoundError):
+        return None
+    top = (exc.name or "").split(".")[0]
+    return missing_extra(top) if top in OPTIONAL_MODULES else None

@@ -52,3 +52,43 @@ def test_write_text_interrupted_leaves_the_old_file_intact(tmp_path, monkeypatch
         atomic.write_text(target, '{"steps": 3}\n')
     monkeypatch.undo()
     assert target.read_text() == '{"steps": 1}\n' and list(tmp_path.iterdir()) == [target]
+
+
+# --- file modes: the umask's, as open(path, "w") gives (issue 12, item 7) --------------------------
+
+@pytest.fixture
+def umask():
+    """Set the process umask for one test (``umask(0o077)``), restored afterwards."""
+    import os
+
+    old = os.umask(0o022)
+    os.umask(old)
+    yield lambda mask: os.umask(mask)
+    os.umask(old)
+
+
+@pytest.mark.parametrize("mask, mode", [(0o022, 0o644), (0o077, 0o600), (0o002, 0o664)])
+def test_written_files_have_the_umasks_mode(tmp_path, umask, mask, mode):
+    umask(mask)
+    text = atomic.write_text(tmp_path / "summary.json", "{}\n")
+    with atomic.atomic_path(tmp_path / "model.zip") as tmp:
+        assert tmp.stat().st_mode & 0o777 == mode  # already, for writers that open it
+        tmp.write_bytes(b"zip")
+    with atomic.atomic_path(tmp_path / "replaced.npy") as tmp:
+        tmp.unlink()  # a writer that removes and recreates the file
+        tmp.write_bytes(b"npy")
+    for path in (text, tmp_path / "model.zip", tmp_path / "replaced.npy"):
+        assert path.stat().st_mode & 0o777 == mode, path.name
+
+
+def test_the_umask_is_left_alone(tmp_path, umask, monkeypatch):
+    """atomic never changes the (process-global) umask, not even for a moment: it lets the
+    kernel apply it (os.open with 0o666)."""
+    import os
+
+    umask(0o027)
+    calls = []
+    real = os.umask
+    monkeypatch.setattr(os, "umask", lambda mask: calls.append(mask) or real(mask))
+    atomic.write_text(tmp_path / "a.txt", "a")
+    assert calls == [] and (tmp_path / "a.txt").stat().st_mode & 0o777 == 0o640

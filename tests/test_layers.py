@@ -116,9 +116,11 @@ def test_the_library_never_imports_the_agents():
 
 
 def test_the_wheel_lists_every_package():
-    """pyproject lists the packages explicitly (for the agents' package-dir mapping): none missed."""
+    """pyproject lists the packages explicitly (for the package-dir mappings: the agents, and the
+    FMU's C sources as the data package ``cobot7_env._fmu``): none missed."""
     from cobot7_env.model import tomllib
 
-    listed = set(tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"])
+    setuptools = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
     found = {module_name(p.parent / "__init__.py") for p in PACKAGE.rglob("__init__.py")}
-    assert found | {"cobot7_agents"} == listed
+    assert found | {"cobot7_agents", "cobot7_env._fmu"} == set(setuptools["packages"])
+    assert setuptools["package-dir"] == {"cobot7_agents": "agents", "cobot7_env._fmu": "fmu"}

@@ -1,5 +1,11 @@
 """The package's own subcommands: ``urdf``, ``info``, ``reproduce``, ``fmu build|generate`` and
-``cosim``. Each imports what it runs only when it runs."""
+``cosim``. Each imports what it runs only when it runs.
+
+A command that writes takes ``--out`` and otherwise writes under the current directory (never
+into the installation): ``cobot7.urdf``, ``Cobot7Dynamics.fmu``, ``results/``,
+``results/cosim_<case>/``. The one exception is an FMU built because none was named
+(``cosim`` without ``--fmu``): it goes to the user's cache (:func:`cobot7_env.export.fmu.ensure_fmu`).
+None of them needs an extra (fmpy and matplotlib are core dependencies)."""
 from __future__ import annotations
 
 import argparse
@@ -9,11 +15,10 @@ import numpy as np
 
 
 def _cmd_urdf(args: argparse.Namespace) -> int:
-    from ..export.urdf import REPO_URDF, write_urdf
+    from ..export.urdf import write_urdf
     from ..model.params import Model
 
-    out = Path(args.out) if args.out else REPO_URDF
-    print(f"wrote {write_urdf(Model.default(), out)}")
+    print(f"wrote {write_urdf(Model.default(), Path(args.out))}")
     return 0
 
 
@@ -65,29 +70,31 @@ def _cmd_cosim(args: argparse.Namespace) -> int:
 
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
-    from ..export.fmu import DEFAULT_OUT, ROOT
+    from ..export.fmu import FMU_NAME
+    from ..export.urdf import DEFAULT_OUT as URDF_OUT
     from ..motion.cases import CASES
 
-    p = sub.add_parser("urdf", help="write urdf/cobot7.urdf from the model")
-    p.add_argument("--out", help="output path (default: the repository's urdf/cobot7.urdf)")
+    p = sub.add_parser("urdf", help="write the URDF of the model (in a checkout, `cobot7 urdf "
+                       "--out urdf/cobot7.urdf` regenerates the committed one)")
+    p.add_argument("--out", default=str(URDF_OUT), help="output path")
     p.set_defaults(func=_cmd_urdf)
     p = sub.add_parser("info", help="print the model and the forward kinematics of the SPEC seeds")
     p.set_defaults(func=_cmd_info)
     p = sub.add_parser("reproduce", help="reproduce the paper's figures and errors (the main job)")
-    p.add_argument("--out", default="results", help="output directory (default: results/)")
+    p.add_argument("--out", default="results", help="output directory")
     p.add_argument("--no-figures", action="store_true", help="only summary.json and report.md")
     p.set_defaults(func=_cmd_reproduce)
     p = sub.add_parser("fmu", help="build the FMU of the dynamics (FMI 2.0, CS + ME)")
     fsub = p.add_subparsers(dest="fmu_command", required=True)
     b = fsub.add_parser("build", help="generate, compile and zip Cobot7Dynamics.fmu")
-    b.add_argument("--out", help=f"output path (default {DEFAULT_OUT.relative_to(ROOT)})")
+    b.add_argument("--out", default=FMU_NAME, help="output path")
     b.set_defaults(func=_cmd_fmu_build)
     g = fsub.add_parser("generate", help="write the generated config.h and modelDescription.xml")
     g.add_argument("--out", required=True, help="output directory")
     g.set_defaults(func=_cmd_fmu_generate)
     c = sub.add_parser("cosim", help="the paper's controller closed around the FMU (FMPy, 1 kHz)")
     c.add_argument("--case", choices=CASES, required=True)
-    c.add_argument("--out", help="output directory (default results/cosim_<case>)")
-    c.add_argument("--fmu", help="FMU to use (default: fmu/build/Cobot7Dynamics.fmu, rebuilt if "
-                   "missing or stale)")
+    c.add_argument("--out", help="output directory (default: results/cosim_<case>)")
+    c.add_argument("--fmu", help="FMU to use (default: the model's FMU in the user's cache, "
+                   "$XDG_CACHE_HOME/cobot7 or ~/.cache/cobot7, built there when missing)")
     c.set_defaults(func=_cmd_cosim)

@@ -7,7 +7,7 @@ import time
 from pathlib import Path
 
 from ..atomic import write_text
-from ..errors import Cobot7ValueError
+from ..errors import Cobot7ValueError, missing_path
 from ..model.params import Model
 from ..motion.cases import CASES
 from ..plants.fmu import FmuPlant
@@ -25,9 +25,16 @@ def run_cosim(case: str, out_dir: str | os.PathLike | None = None,
     (``<case>.kinematic``, ``<case>.dynamic``, ``_without_null_space`` suffixes) and the same
     figures (Fig. 4 and 5 of the case, file names prefixed ``fmu_``). ``meta`` adds the FMU's
     path and GUID and the real-time factor of the closed loop (simulated / wall time).
+
+    ``out_dir`` defaults to ``results/cosim_<case>`` in the current directory; ``fmu_path`` to the
+    model file's FMU in the user's cache (built there when missing: see
+    :func:`cobot7_env.export.fmu.ensure_fmu`).
     """
     if case not in CASES:
         raise Cobot7ValueError(f"case: must be one of {CASES}, got {case!r}")
+    if fmu_path is not None and not Path(fmu_path).is_file():
+        raise missing_path("--fmu", fmu_path, "no such FMU file (build one with `cobot7 fmu build "
+                           "--out PATH`, or leave --fmu out to use the cached one)")
     out = Path(out_dir) if out_dir is not None else Path("results") / f"cosim_{case}"
     out.mkdir(parents=True, exist_ok=True)
     model = Model.default()

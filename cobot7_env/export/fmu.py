@@ -15,6 +15,14 @@ shared with the Python extension) with the system C compiler into a shared libra
 only libc and libm, and zips it with ``sources/`` (so ``fmpy compile`` or another platform can
 rebuild it). Commands: ``cobot7 fmu build [--out PATH]``, ``cobot7 fmu generate --out DIR`` and
 ``cobot7 cosim --case line|circle [--out DIR]``.
+
+Where the sources are: ``fmu/`` of a checkout (an editable install), or the wheel's copy of it, the
+data package ``cobot7_env/_fmu/`` (pyproject maps ``cobot7_env._fmu`` to ``fmu``): :data:`FMU_DIR`.
+Where an FMU goes: :func:`build_fmu` writes to the path it is given; an FMU built because none was
+given (:func:`ensure_fmu` without a path: ``cobot7 cosim`` without ``--fmu``, ``FmuPlant()``) lives
+in the user's cache, ``$XDG_CACHE_HOME/cobot7`` (else ``~/.cache/cobot7``), at
+``fmu/<guid>/Cobot7Dynamics.fmu`` (:func:`cached_fmu_path`), so nothing is written into the
+installation and a changed model or source gets a new file.
 """
 from __future__ import annotations
 
@@ -31,25 +39,28 @@ from pathlib import Path
 
 import numpy as np
 
-from ..atomic import atomic_path
+from ..atomic import atomic_path, write_text
 from ..errors import FmuBuildError
 from ..model.params import N_JOINTS, Model
 from .fmu_variables import (DEFAULT_STEP_SIZE, DEFAULT_STOP_TIME, MODEL_IDENTIFIER, UNITS,
                             Variable, fmt_num, variables, variables_markdown)
 from .fmu_xml import build_description, model_description
 
-__all__ = ["DEFAULT_OUT", "DEFAULT_STEP_SIZE", "DEFAULT_STOP_TIME", "MODEL_IDENTIFIER", "UNITS",
+__all__ = ["DEFAULT_STEP_SIZE", "DEFAULT_STOP_TIME", "MODEL_IDENTIFIER", "UNITS",
            "C_SOURCES", "C_HEADERS", "FmuBuildError", "Variable", "variables",
            "variables_markdown", "generate", "write_generated", "build_description_xml",
            "fmi_headers_dir", "find_c_compiler", "compile_shared_library", "write_sources",
-           "build_fmu", "fmu_guid", "ensure_fmu"]
+           "build_fmu", "fmu_guid", "ensure_fmu", "cache_dir", "cached_fmu_path", "FMU_DIR"]
 
-ROOT = Path(__file__).resolve().parents[2]
-FMU_DIR = ROOT / "fmu"
+PACKAGE_DIR = Path(__file__).resolve().parents[1]
+#: The checkout's root (in a wheel install: site-packages, where nothing of cobot7's lies).
+ROOT = PACKAGE_DIR.parent
+#: The FMU's hand-written sources: the wheel's package data, else the checkout's fmu/.
+FMU_DIR = PACKAGE_DIR / "_fmu" if (PACKAGE_DIR / "_fmu").is_dir() else ROOT / "fmu"
 SRC_DIR = FMU_DIR / "src"
 MODEL_DIR = FMU_DIR / MODEL_IDENTIFIER
-CORE_DIR = Path(__file__).resolve().parents[1] / "csrc"
-DEFAULT_OUT = FMU_DIR / "build" / f"{MODEL_IDENTIFIER}.fmu"
+CORE_DIR = PACKAGE_DIR / "csrc"
+FMU_NAME = f"{MODEL_IDENTIFIER}.fmu"
 
 #: The C files of sources/, in compile order: the wrapper, the model, the dynamics core.
 C_SOURCES = ("fmi2Functions.c", "instance.c", "solver.c", "model.c", "c7dyn.c")
@@ -187,13 +198,8 @@ def build_description_xml() -> str:
 def write_generated(out_dir: str | os.PathLike, model: Model | None = None) -> list[Path]:
     """Write config.h and modelDescription.xml into ``out_dir`` (for inspection)."""
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    paths = []
-    for name, text in generate(model).items():
-        path = out_dir / name
-        path.write_text(text, encoding="ascii")
-        paths.append(path)
-    return paths
+    return [write_text(out_dir / name, text, encoding="ascii")
+            for name, text in generate(model).items()]
 
 
 # --- building --------------------------------------------------------------------------------
@@ -273,7 +279,7 @@ def _zip_dir(src: Path, out_zip: Path) -> None:
 
 
 def build_fmu(out: str | os.PathLike | None = None, model: Model | None = None) -> Path:
-    """Generate, compile and zip the FMU; returns its path (default fmu/build/Cobot7Dynamics.fmu).
+    """Generate, compile and zip the FMU; returns its path (default :func:`cached_fmu_path`).
 
     The archive holds modelDescription.xml, binaries/<platform>/Cobot7Dynamics.<so|dylib> and
     sources/ (all C files, config.h, buildDescription.xml). It is written to a temporary file
@@ -282,8 +288,8 @@ def build_fmu(out: str | os.PathLike | None = None, model: Model | None = None) 
     Raises:
         FmuBuildError: no C compiler, no FMI headers, or the compiler failed (its stderr).
     """
-    out = Path(out) if out is not None else DEFAULT_OUT
     model = model if model is not None else Model.default()
+    out = Path(out) if out is not None else cached_fmu_path(model)
     cc = find_c_compiler()
     binaries, suffix = _platform()
     with tempfile.TemporaryDirectory(prefix="cobot7_fmu_") as tmp:
@@ -319,16 +325,33 @@ def fmu_guid(path: str | os.PathLike) -> str:
     return guid
 
 
+def cache_dir() -> Path:
+    """cobot7's folder in the user's cache: ``$XDG_CACHE_HOME/cobot7``, else ``~/.cache/cobot7``
+    (a relative XDG_CACHE_HOME is ignored, as the XDG spec says)."""
+    xdg = os.environ.get("XDG_CACHE_HOME", "")
+    base = Path(xdg) if xdg and os.path.isabs(xdg) else Path.home() / ".cache"
+    return base / "cobot7"
+
+
+def cached_fmu_path(model: Model | None = None) -> Path:
+    """Where the FMU of ``model`` (default: the model file's) is cached:
+    ``<cache_dir()>/fmu/<guid>/Cobot7Dynamics.fmu``, the GUID without its braces. The GUID hashes
+    the model and the C sources, so a file there is never stale."""
+    model = model if model is not None else Model.default()
+    return cache_dir() / "fmu" / _guid(model).strip("{}") / FMU_NAME
+
+
 def ensure_fmu(path: str | os.PathLike | None = None, model: Model | None = None) -> Path:
-    """``path`` (default fmu/build/Cobot7Dynamics.fmu), (re)built when missing or when its GUID
-    is not the one the current model and sources generate (stale).
+    """``path`` (default :func:`cached_fmu_path`), (re)built when missing or when its GUID is not
+    the one the current model and sources generate (stale). The build is atomic (a temporary file
+    renamed over ``path``): processes building the same FMU at once each see a whole one.
 
     A file at ``path`` that :func:`fmu_guid` cannot read (FmuBuildError: a truncated or corrupt
     archive, e.g. from an interrupted copy) is deliberately treated as stale and rebuilt in
     place; anything else it raises (e.g. an unreadable file, OSError) propagates.
     """
-    path = Path(path) if path is not None else DEFAULT_OUT
     model = model if model is not None else Model.default()
+    path = Path(path) if path is not None else cached_fmu_path(model)
     if path.is_file():
         try:
             if fmu_guid(path) == _guid(model):

@@ -1,4 +1,7 @@
-"""Generate the URDF of the arm from the one model (``cobot7 urdf`` writes ``urdf/cobot7.urdf``).
+"""Generate the URDF of the arm from the one model: ``cobot7 urdf [--out PATH]`` (default
+``./cobot7.urdf``). The checkout's committed copy, :data:`REPO_URDF`, is regenerated from the
+checkout's root with ``cobot7 urdf --out urdf/cobot7.urdf`` (``tests/export/test_urdf.py`` fails
+when it drifts).
 
 Frames. Standard DH (eq. 1) rotates about z_{i-1} *before* the fixed offset D_i = Tz(d_i) Tx(a_i)
 Rx(alpha_i), while a URDF joint rotates its child *after* the joint origin, about an axis through
@@ -26,7 +29,10 @@ from ..atomic import write_text
 from ..model.kinematics import rpy_from_rotation
 from ..model.params import N_JOINTS, Model
 
+#: The checkout's committed URDF (read only; in a wheel install this path does not exist).
 REPO_URDF = Path(__file__).resolve().parents[2] / "urdf" / "cobot7.urdf"
+#: Where ``cobot7 urdf`` writes without ``--out`` (relative: the current directory).
+DEFAULT_OUT = Path("cobot7.urdf")
 LINK_RADIUS = (0.060, 0.055, 0.050, 0.045, 0.040, 0.035, 0.030)  # visual/collision only, m
 COLORS = {"base": "0.25 0.25 0.28 1", "link": "0.85 0.86 0.88 1", "joint": "0.20 0.45 0.75 1",
           "tool": "0.90 0.45 0.10 1"}

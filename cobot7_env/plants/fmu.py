@@ -32,9 +32,11 @@ class FmuPlant(PlantBase):
     """``Cobot7Dynamics.fmu`` driven through FMPy as a Co-Simulation slave.
 
     Args:
-        model: the plant's model. ``None`` uses the default FMU (``fmu/build/Cobot7Dynamics.fmu``,
-            rebuilt when missing or stale). A given model gets its own FMU, built into a temporary
-            directory, so its numbers (including the link parameters) are compiled in.
+        model: the plant's model. ``None`` uses the model file's FMU from the user's cache
+            (``$XDG_CACHE_HOME/cobot7``, else ``~/.cache/cobot7``: ``fmu/<guid>/Cobot7Dynamics.fmu``,
+            built atomically when missing; see :func:`cobot7_env.export.fmu.ensure_fmu`). A given
+            model gets its own FMU, built into a temporary directory, so its numbers (including
+            the link parameters) are compiled in.
         fmu_path: an existing FMU to load instead (its start values are used as they are).
         dt: the communication step and the FMU's RK4 step ``step_size``, s.
     """

@@ -56,20 +56,77 @@ def test_bench_evaluate_expert_deterministic_under_seed(env_id):
     assert first["pos_err_mean_m"] != other["pos_err_mean_m"]
 
 
-def test_find_runs_takes_finished_runs_only(trained, tmp_path):
+def _copy_run(src, dst, **meta):
+    import shutil
+
+    shutil.copytree(src, dst, ignore=shutil.ignore_patterns("checkpoints", "monitor", "*.png"))
+    if meta:
+        (dst / "meta.json").write_text(json.dumps({**json.loads((dst / "meta.json").read_text()), **meta}))
+    return dst
+
+
+def _odd_runs(trained, tmp_path):
+    """tmp_path/runs with one good run and one of each kind the bench skips."""
+    _, dirs = trained
+    root = tmp_path / "runs"
+    _copy_run(dirs["sac"], root / "done")
+    _copy_run(dirs["sac"], root / "running", finished=False)
+    truncated = _copy_run(dirs["sac"], root / "truncated")
+    data = (truncated / "model.zip").read_bytes()
+    (truncated / "model.zip").write_bytes(data[: len(data) // 2])
+    _copy_run(dirs["sac"], root / "badyaml")
+    (root / "badyaml" / "config.yaml").write_text("algo: [sac\n")
+    (root / "foreign").mkdir()
+    (root / "foreign" / "config.yaml").write_text("gamma: 0.9\n")
+    (root / "killed").mkdir()
+    (root / "killed" / "config.yaml").write_text(f"algo: sac\nenv_id: {REACH}\n")
+    (root / "done" / "checkpoints").mkdir()  # a checkpoint folder is never a run
+    (root / "done" / "checkpoints" / "config.yaml").write_text(f"algo: sac\nenv_id: {REACH}\n")
+    return root
+
+
+def test_scan_runs_benches_finished_loadable_runs_and_names_the_rest(trained, tmp_path):
     root, dirs = trained
     assert [r["name"] for r in bench.find_runs(root)] == sorted(d.name for d in dirs.values())
-    for name, cfg, meta in (("done", "algo: sac\nenv_id: cobot7/Reach-v0\n", {"finished": True}),
-                            ("running", "algo: sac\nenv_id: cobot7/Reach-v0\n", {"finished": False}),
-                            ("foreign", "gamma: 0.9\n", {})):
-        (tmp_path / name).mkdir()
-        (tmp_path / name / "config.yaml").write_text(cfg)
-        (tmp_path / name / "model.zip").write_bytes(b"")
-        (tmp_path / name / "meta.json").write_text(json.dumps(meta))
-    (tmp_path / "done" / "checkpoints").mkdir()  # a checkpoint folder is never a run
-    (tmp_path / "done" / "checkpoints" / "config.yaml").write_text("algo: sac\nenv_id: cobot7/Reach-v0\n")
-    (tmp_path / "done" / "checkpoints" / "model.zip").write_bytes(b"")
-    assert [r["name"] for r in bench.find_runs(tmp_path)] == ["done"]
+    runs_dir = _odd_runs(trained, tmp_path)
+    found, skipped = bench.scan_runs(runs_dir)
+    assert [r["name"] for r in found] == ["done"]
+    reasons = {s["path"]: s["reason"] for s in skipped}
+    assert sorted(reasons) == [str(runs_dir / n) for n in ("badyaml", "foreign", "killed", "running", "truncated")]
+    assert reasons[str(runs_dir / "badyaml")].startswith("bad config.yaml: ")
+    assert reasons[str(runs_dir / "foreign")].startswith("bad config.yaml: ")
+    assert reasons[str(runs_dir / "killed")].startswith("unfinished: no model.zip")
+    assert reasons[str(runs_dir / "running")].startswith("unfinished: meta.json says finished: false")
+    assert reasons[str(runs_dir / "truncated")].startswith("cannot load its model: ")
+
+
+def test_bench_never_destroys_a_table(trained, tmp_path):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "bench.md").write_text("| a filled table |\n")
+    kwargs = dict(out=out, episodes=1, seed=5, max_episode_steps=5, plants=("nominal",), log=lambda *_: None)
+    with pytest.raises(FileNotFoundError, match="--runs .*: no such directory"):
+        bench.run_bench(runs_dir=tmp_path / "mistyped", **kwargs)
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(Cobot7ValueError, match="no run directory in it"):
+        bench.run_bench(runs_dir=tmp_path / "empty", **kwargs)
+    runs_dir = _odd_runs(trained, tmp_path)
+    (tmp_path / "bad").mkdir()
+    import shutil
+
+    shutil.copytree(runs_dir / "truncated", tmp_path / "bad" / "truncated")
+    with pytest.raises(Cobot7ValueError, match=r"no run could be benched \(1 skipped: .*truncated: cannot load"):
+        bench.run_bench(runs_dir=tmp_path / "bad", **kwargs)
+    assert (out / "bench.md").read_text() == "| a filled table |\n"
+    assert sorted(p.name for p in out.iterdir()) == ["bench.md"]
+    # one good run among bad ones: its rows are written, the others listed as skipped
+    log = []
+    rows = bench.run_bench(runs_dir=runs_dir, **{**kwargs, "log": log.append})
+    assert [r["policy"] for r in rows] == ["expert", "done"]
+    md = (out / "bench.md").read_text()
+    assert "| done |" in md and "Skipped runs:" in md and f"`{runs_dir / 'truncated'}`: cannot load" in md
+    assert len(json.loads((out / "bench.json").read_text())["skipped"]) == 5
+    assert sum(line.startswith("skipped ") for line in log) == 5
 
 
 def test_bench_bad_input_is_a_user_error(tmp_path):

@@ -105,3 +105,38 @@ def test_resolve_rejects_bad_algo_env_file_and_env_kwargs(tmp_path):
     cfg = config.resolve("sac", LINE, path=other)
     with pytest.raises(Cobot7ValueError, match="has no n_timesteps; pass --steps"):
         config.require(cfg, ("n_timesteps",), "; pass --steps")
+
+
+@pytest.mark.parametrize("algo, env_id", config.ZOO_RECIPES)
+def test_shipped_zoo_files_are_what_the_generator_writes(algo, env_id):
+    """agents/zoo/*.yml is generated from agents/configs/ (the numbers live there once):
+    after editing a config, regenerate with ``python -m cobot7_agents.config``."""
+    path = config.zoo_path(algo, env_id)
+    assert path.is_file(), f"{path} missing: run python -m cobot7_agents.config"
+    assert path.read_text() == config.zoo_yaml(algo, env_id), \
+        f"{path} differs from agents/configs/{algo}_reach.yaml: run python -m cobot7_agents.config"
+
+
+def test_zoo_entry_keeps_the_project_keys_out_and_names_classes_by_import_path():
+    cfg = config.resolve("sac", REACH)
+    entry = config.zoo_entry("sac", REACH)
+    assert not set(entry) & set(config.PROJECT_KEYS + config.NON_ALGO_KEYS)
+    assert "checkpoint_freq" in cfg and "checkpoint_freq" not in entry
+    assert set(config.META_KEYS) == set(config.ZOO_KEYS + config.PROJECT_KEYS)
+    for key in ("n_timesteps", "env_kwargs", "replay_buffer_kwargs", "learning_rate", "gamma"):
+        assert entry[key] == cfg[key]
+    assert entry["replay_buffer_class"] == "HerReplayBuffer"  # the zoo evaluates it (and enjoy greps it)
+    assert "__import__('cobot7_agents.extractors', fromlist=['GoalErrorExtractor']).GoalErrorExtractor" \
+        in entry["policy_kwargs"]
+    import torch.nn as nn
+
+    from cobot7_agents.extractors import GoalErrorExtractor
+
+    kwargs = eval(entry["policy_kwargs"], {"nn": nn})  # as the zoo does
+    assert kwargs == {**cfg["policy_kwargs"], "features_extractor_class": GoalErrorExtractor}
+    assert config.zoo_expression({"activation_fn": nn.Tanh, "net_arch": {"pi": [8], "vf": (8,)}}) == \
+        "dict(activation_fn=nn.Tanh, net_arch=dict(pi=[8], vf=(8,)))"
+    td3 = config.zoo_entry("td3", REACH, path=None)
+    assert (td3["noise_type"], td3["noise_std"]) == ("normal", 0.1)
+    with pytest.raises(Cobot7ValueError, match="--algo: expected one of sac, td3, ppo, got 'bc'"):
+        config.zoo_entry("bc", REACH)

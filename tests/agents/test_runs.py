@@ -53,10 +53,10 @@ def test_checkpoint_records_and_pruning(tmp_path):
     assert runs.checkpoint_steps(tmp_path) == [100, 200, 300]
     runs.prune_checkpoints(tmp_path, keep=2)
     assert sorted(p.name for p in (tmp_path / "checkpoints").iterdir()) == [
-        "step_200.replay.pkl", "step_200.vecnormalize.pkl", "step_200.zip",
-        "step_300.replay.pkl", "step_300.vecnormalize.pkl", "step_300.zip"]
+        "step_200.replay.pkl", "step_200.rng.pkl", "step_200.vecnormalize.pkl", "step_200.zip",
+        "step_300.replay.pkl", "step_300.rng.pkl", "step_300.vecnormalize.pkl", "step_300.zip"]
     runs.write_json(tmp_path / "checkpoints" / "latest.json", {"steps": 300, "wall_time_s": 1.5, "model": "step_300.zip"})
-    assert runs.latest_checkpoint(tmp_path) == {"steps": 300, "wall_time_s": 1.5,
+    assert runs.latest_checkpoint(tmp_path) == {"steps": 300, "wall_time_s": 1.5, "exact": False,
                                                 "model": tmp_path / "checkpoints" / "step_300.zip"}
 
 
@@ -81,3 +81,54 @@ def test_learning_curve_in_file_order_on_the_lockstep_axis(tmp_path):
 def test_smooth_is_a_trailing_mean():
     assert runs.smooth([1.0, 3.0, 5.0, 7.0], 2).tolist() == [1.0, 2.0, 4.0, 6.0]
     assert runs.smooth([], 5).tolist() == []
+
+
+def test_run_lock_is_exclusive_and_released(tmp_path):
+    from cobot7_agents import runs
+
+    lock = runs.RunLock(tmp_path)
+    assert runs.is_locked(tmp_path)
+    assert (tmp_path / ".lock").read_text().strip() == str(__import__("os").getpid())
+    with pytest.raises(FileExistsError, match=f"--out {tmp_path}: is being trained by another process"):
+        runs.RunLock(tmp_path)  # another open file description: flock refuses it as it would another process
+    lock.release()
+    assert not runs.is_locked(tmp_path)
+    with runs.RunLock(tmp_path):
+        assert runs.is_locked(tmp_path)
+    assert not runs.is_locked(tmp_path)
+
+
+def test_remove_stale_files_and_killed_segments(tmp_path):
+    from cobot7_agents import runs
+
+    ck = tmp_path / "checkpoints"
+    ck.mkdir()
+    for name in ("step_100.zip", "step_100.rng.pkl", "step_200.zip", "step_200.replay.pkl", ".step_300.zip.ab.tmp.zip"):
+        (ck / name).write_bytes(b"x")
+    (ck / "latest.json").write_text('{"steps": 100, "model": "step_100.zip"}')
+    (tmp_path / ".meta.json.cd.tmp.json").write_text("{")
+    (tmp_path / "notes.txt").write_text("keep")
+    removed = runs.remove_stale_files(tmp_path)
+    assert sorted(p.name for p in removed) == [".meta.json.cd.tmp.json", ".step_300.zip.ab.tmp.zip",
+                                               "step_200.replay.pkl", "step_200.zip"]
+    assert sorted(p.name for p in ck.iterdir()) == ["latest.json", "step_100.rng.pkl", "step_100.zip"]
+    assert (tmp_path / "notes.txt").exists()
+    runs.write_json(tmp_path / "meta.json", {"segments": []})
+    assert runs.start_segment(tmp_path, 0) == 0
+    runs.update_segment(tmp_path, 0, {"steps": 100}, end_step=100)
+    assert runs.start_segment(tmp_path, 100) == 1  # the first one's process never said how it ended
+    meta = runs.read_meta(tmp_path)
+    assert meta["steps"] == 100 and [(s["start_step"], s["end_step"], s["status"]) for s in meta["segments"]] == [
+        (0, 100, "killed"), (100, 100, "running")]
+
+
+def test_check_writable_names_the_option(tmp_path):
+    from cobot7_agents import runs
+
+    assert runs.check_writable("--out", tmp_path / "a" / "b") == tmp_path / "a" / "b"
+    assert list((tmp_path / "a" / "b").iterdir()) == []
+    (tmp_path / "file").write_text("")
+    with pytest.raises(PermissionError) as err:
+        runs.check_writable("--out", tmp_path / "file" / "x")
+    assert err.value.filename == str(tmp_path / "file" / "x")
+    assert str(err.value).startswith(f"--out {tmp_path / 'file' / 'x'}: cannot write there (")

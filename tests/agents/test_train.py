@@ -80,7 +80,8 @@ def test_train_resume_continues_from_checkpoint(tmp_path):
     train("sac", LINE, resume=True, **kwargs)
     meta = json.loads((out / "meta.json").read_text())
     assert meta["finished"] and meta["steps"] == 1000
-    assert [(s["start_step"], s["end_step"]) for s in meta["segments"]] == [(0, 900), (800, 1000)]
+    assert [(s["start_step"], s["end_step"], s["status"]) for s in meta["segments"]] == [
+        (0, 900, "failed"), (800, 1000, "finished")]
     # the learning curve holds no episode twice: the replayed stretch after 800 was cut
     steps, _, _ = runs.load_curve(out)
     assert steps[-1] <= 1000 and np.all(np.diff(steps) > 0)
@@ -96,8 +97,8 @@ def test_train_resume_continues_from_checkpoint(tmp_path):
     assert meta["segments"][-1]["start_step"] == 1000 and meta["steps"] == 1100 and meta["finished"]
     # the checkpoint files keep their names (and only the newest two are kept)
     assert sorted(p.name for p in (out / "checkpoints").iterdir()) == [
-        "latest.json", "step_1000.replay.pkl", "step_1000.vecnormalize.pkl", "step_1000.zip",
-        "step_1100.replay.pkl", "step_1100.vecnormalize.pkl", "step_1100.zip"]
+        "latest.json", "step_1000.replay.pkl", "step_1000.rng.pkl", "step_1000.vecnormalize.pkl", "step_1000.zip",
+        "step_1100.replay.pkl", "step_1100.rng.pkl", "step_1100.vecnormalize.pkl", "step_1100.zip"]
 
 
 @pytest.mark.parametrize("options, match", [
@@ -127,7 +128,10 @@ def test_train_missing_init_actor_names_the_file(tmp_path):
 def test_prepare_run_dir_writes_config_and_meta_of_the_options(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)  # the default run directory is relative: runs/<algo>_<task>_...
     opts = TrainOptions("td3", REACH, steps=77, seed=3, mismatch=True, hyperparams={"gamma": 0.9})
-    cfg, run_dir, fresh = prepare_run_dir(opts)
+    cfg, run_dir, fresh, lock, created = prepare_run_dir(opts)
+    assert created and runs.is_locked(run_dir)
+    lock.release()
+    assert not runs.is_locked(run_dir)
     assert run_dir == runs.default_run_dir("td3", REACH, "task", 3, True) == tmp_path.joinpath(
         "runs", "td3_reach_task_mismatch_s3").relative_to(tmp_path)
     assert fresh == run_dir.parent  # the topmost directory it made: runs/
@@ -137,5 +141,37 @@ def test_prepare_run_dir_writes_config_and_meta_of_the_options(tmp_path, monkeyp
     meta = runs.read_meta(run_dir)
     assert meta["target_steps"] == 77 and meta["steps"] == 0 and not meta["finished"] and meta["segments"] == []
     # --resume without --out finds the same default directory, and its config.yaml wins
-    cfg2, run_dir2, fresh2 = prepare_run_dir(TrainOptions("td3", REACH, seed=3, mismatch=True, resume=True))
+    cfg2, run_dir2, fresh2, lock2, created2 = prepare_run_dir(TrainOptions("td3", REACH, seed=3, mismatch=True,
+                                                                            resume=True))
+    lock2.release()
+    assert not created2
     assert run_dir2 == run_dir and fresh2 is None and cfg2["gamma"] == 0.9 and cfg2["n_timesteps"] == 77
+
+
+def test_a_run_that_fails_before_its_first_checkpoint_leaves_nothing(tmp_path):
+    from .common import train_tiny
+
+    with pytest.raises(_Interrupt):
+        train_tiny("sac", tmp_path / "new" / "run", callbacks=[_interrupt_at(30)])
+    assert not (tmp_path / "new").exists()
+    mine = tmp_path / "mine"  # a directory the user made: only the run's own files go
+    mine.mkdir()
+    (mine / "notes.txt").write_text("keep")
+    with pytest.raises(_Interrupt):
+        train_tiny("sac", mine, callbacks=[_interrupt_at(30)])
+    assert sorted(p.name for p in mine.iterdir()) == ["notes.txt"]
+
+
+def test_resume_without_a_checkpoint_says_so(tmp_path):
+    out = tmp_path / "run"
+    kwargs = dict(control="residual", steps=40, seed=0, out=out, progress_bar=False, checkpoint_freq=1000,
+                  hyperparams={"learning_starts": 1000, "buffer_size": 100}, env_kwargs={"max_episode_steps": 20})
+    log = []
+    train("sac", LINE, resume=True, log=log.append, **kwargs)  # nothing there yet: a new run, said so
+    assert log[0] == f"--resume: {out} holds no run yet; starting a new one"
+    (out / "checkpoints" / "latest.json").unlink()  # as if killed before its first checkpoint
+    (out / "model.zip").unlink()
+    log.clear()
+    train("sac", LINE, resume=True, log=log.append, **kwargs)
+    assert f"--resume: {out} has no checkpoint yet; training from step 0" in log
+    assert [s["status"] for s in runs.read_meta(out)["segments"]] == ["finished", "finished"]

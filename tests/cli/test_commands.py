@@ -2,8 +2,10 @@
 from __future__ import annotations
 
 import json
+import os
 
 import numpy as np
+import pytest
 
 from cobot7_env.cli import main
 from cobot7_env.export.urdf import urdf_string
@@ -11,11 +13,46 @@ from cobot7_env.model import Model
 from cobot7_env.motion.cases import SPEC_START_Q_DEG
 
 
+@pytest.fixture
+def umask():
+    """Set the process umask for one test, restored afterwards."""
+    old = os.umask(0o022)
+    os.umask(old)
+    yield os.umask
+    os.umask(old)
+
+
 def test_urdf_writes_the_generated_file(tmp_path, capsys):
     out = tmp_path / "arm.urdf"
     assert main(["urdf", "--out", str(out)]) == 0
     assert out.read_text() == urdf_string(Model.default())
     assert capsys.readouterr().out == f"wrote {out}\n"
+
+
+def test_writing_commands_default_to_the_current_directory(tmp_path, monkeypatch, capsys, umask):
+    """Without --out, `cobot7 urdf` writes ./cobot7.urdf and `cobot7 fmu build`
+    ./Cobot7Dynamics.fmu (never into the installation); the FMU has the umask's mode."""
+    from cobot7_env.export import fmu as fmu_tools
+
+    try:
+        fmu_tools.find_c_compiler()
+    except fmu_tools.FmuBuildError as exc:
+        pytest.skip(f"cannot build the FMU: {exc}")
+    monkeypatch.chdir(tmp_path)
+    assert main(["urdf"]) == 0
+    assert (tmp_path / "cobot7.urdf").read_text() == urdf_string(Model.default())
+    umask(0o077)
+    assert main(["fmu", "build"]) == 0
+    fmu = tmp_path / "Cobot7Dynamics.fmu"
+    assert fmu_tools.fmu_guid(fmu) == fmu_tools._guid(Model.default())
+    assert fmu.stat().st_mode & 0o777 == 0o600
+    assert capsys.readouterr().out == "wrote cobot7.urdf\nwrote Cobot7Dynamics.fmu\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["Cobot7Dynamics.fmu", "cobot7.urdf"]
+
+
+def test_fmu_generate_writes_both_files(tmp_path, capsys):
+    assert main(["fmu", "generate", "--out", str(tmp_path / "gen")]) == 0
+    assert sorted(p.name for p in (tmp_path / "gen").iterdir()) == ["config.h", "modelDescription.xml"]
 
 
 def test_info_prints_the_seed_poses(capsys):
@@ -27,11 +64,16 @@ def test_info_prints_the_seed_poses(capsys):
     assert f"line seed pose: p = {np.round(eta[:3], 4)} m" in out
 
 
-def test_reproduce_without_figures_writes_the_summary(tmp_path):
+def test_reproduce_without_figures_writes_the_summary(tmp_path, umask):
+    """... with the umask's mode (0600 under 077: no other account reads it; tests/test_atomic.py
+    has 022 -> 0644)."""
+    umask(0o077)
     assert main(["reproduce", "--out", str(tmp_path), "--no-figures"]) == 0
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["line"]["kinematic"]["max_position_error_m"] < 1e-10  # the paper's claim
     assert (tmp_path / "report.md").is_file()
+    for name in ("summary.json", "report.md"):
+        assert (tmp_path / name).stat().st_mode & 0o777 == 0o600, name
 
 
 def test_reproduce_into_a_file_is_a_one_line_error(tmp_path, capsys):

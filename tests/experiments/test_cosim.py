@@ -89,3 +89,35 @@ def test_cli_cosim_rejects_an_unknown_case(capsys):
         main(["cosim", "--case", "square"])
     assert exc.value.code == 2
     assert "invalid choice: 'square'" in capsys.readouterr().err
+
+
+def test_cli_cosim_defaults_write_under_cwd_with_the_cached_fmu(fmu_path, tmp_path, monkeypatch,
+                                                                capsys):
+    """`cobot7 cosim --case line`: the FMU from the user's cache (copied there: nothing built),
+    the results in ./results/cosim_line (figures stubbed: their own tests draw them)."""
+    import shutil
+
+    from cobot7_env.cli import main
+    from cobot7_env.experiments import cosim
+    from cobot7_env.export import fmu as fmu_tools
+
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(cosim.figs, "case_figures", lambda *a, **k: None)
+    cached = fmu_tools.cached_fmu_path()
+    cached.parent.mkdir(parents=True)
+    shutil.copy(fmu_path, cached)
+    assert main(["cosim", "--case", "line"]) == 0
+    summary = json.loads((tmp_path / "results" / "cosim_line" / "summary.json").read_text())
+    assert summary["meta"]["fmu"] == str(cached)
+    assert "out: results/cosim_line" in capsys.readouterr().out
+
+
+def test_cli_cosim_names_a_missing_fmu(tmp_path, capsys):
+    from cobot7_env.cli import main
+
+    assert main(["cosim", "--case", "line", "--fmu", str(tmp_path / "none.fmu"),
+                 "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"cobot7 cosim: error: --fmu {tmp_path / 'none.fmu'}: no such FMU file")
+    assert err.count("\n") == 1 and not (tmp_path / "out").exists()

@@ -652,3 +652,84 @@ def test_ensure_fmu_keeps_a_current_fmu_and_rebuilds_a_broken_one(fmu_path, tmp_
     broken.write_bytes(b"truncated")
     assert fmu_tools.ensure_fmu(broken) == broken
     assert fmu_tools.fmu_guid(broken) == fmu_tools.fmu_guid(fmu_path)
+
+
+# --- where FMUs go: the user's cache, never the installation (issue 12, items 1 and 7) ---------
+
+def test_cache_dir_follows_xdg_else_home(monkeypatch, tmp_path):
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    assert fmu_tools.cache_dir() == tmp_path / "xdg" / "cobot7"
+    monkeypatch.setenv("HOME", str(tmp_path / "home"))
+    for value in ("", "relative/cache"):  # unset, or relative: ignored as the XDG spec says
+        monkeypatch.setenv("XDG_CACHE_HOME", value)
+        assert fmu_tools.cache_dir() == tmp_path / "home" / ".cache" / "cobot7"
+    monkeypatch.delenv("XDG_CACHE_HOME")
+    assert fmu_tools.cache_dir() == tmp_path / "home" / ".cache" / "cobot7"
+
+
+def test_cached_fmu_path_is_keyed_by_the_guid(monkeypatch, tmp_path):
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    model = Model.default()
+    guid = fmu_tools._guid(model)
+    assert fmu_tools.cached_fmu_path() == tmp_path / "cobot7" / "fmu" / guid.strip("{}") / "Cobot7Dynamics.fmu"
+    heavier = fmu_tools.cached_fmu_path(model.replace(payload_mass=1.0))
+    assert heavier.parent.parent == fmu_tools.cached_fmu_path().parent.parent
+    assert heavier != fmu_tools.cached_fmu_path()
+
+
+def test_the_sources_are_found_in_the_checkout_or_the_wheel():
+    """In the checkout: fmu/ (cobot7_env/_fmu/ exists only in a wheel install, see
+    tests/test_wheel.py); every source of sources/ is there."""
+    installed = fmu_tools.PACKAGE_DIR / "_fmu"
+    assert fmu_tools.FMU_DIR == (installed if installed.is_dir() else ROOT / "fmu")
+    assert fmu_tools._source_files()
+
+
+def test_implicit_fmu_is_built_into_the_cache_with_the_umasks_mode(fmu_path, monkeypatch, tmp_path):
+    """ensure_fmu() without a path (cosim without --fmu, FmuPlant()) builds into the cache, once;
+    every FMU (as every written file) has the umask's mode: 0600 under 077, 0644 under 022."""
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    old = os.umask(0o077)
+    try:
+        path = fmu_tools.ensure_fmu()
+    finally:
+        os.umask(old)
+    assert path == fmu_tools.cached_fmu_path() and path.is_relative_to(tmp_path / "cache")
+    assert path.stat().st_mode & 0o777 == 0o600
+    assert fmu_tools.fmu_guid(path) == fmu_tools.fmu_guid(fmu_path)
+    assert [p.name for p in path.parent.iterdir()] == ["Cobot7Dynamics.fmu"]  # no temporary left
+    stamp = path.stat().st_mtime_ns
+    assert fmu_tools.ensure_fmu() == path and path.stat().st_mtime_ns == stamp  # not rebuilt
+    assert fmu_path.stat().st_mode & 0o777 == 0o666 & ~old  # the fixture's, under the umask of the run
+    old = os.umask(0o022)
+    try:
+        out = fmu_tools.build_fmu(tmp_path / "shared" / "Cobot7Dynamics.fmu")
+    finally:
+        os.umask(old)
+    assert out.stat().st_mode & 0o777 == 0o644
+
+
+def test_two_builders_at_once_leave_one_whole_fmu(fmu_path, monkeypatch, tmp_path):
+    """Two processes building the cached FMU at the same moment (here: threads, each with its own
+    compile): each renames a whole archive over the path, so a reader sees one or the other,
+    never half of one, and no temporary file is left."""
+    import threading
+
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    results, errors = [], []
+
+    def build():
+        try:
+            results.append(fmu_tools.ensure_fmu())
+        except BaseException as exc:  # noqa: BLE001 (reported below)
+            errors.append(exc)
+
+    threads = [threading.Thread(target=build) for _ in range(2)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert not errors and len(set(results)) == 1
+    (path,) = set(results)
+    assert fmu_tools.fmu_guid(path) == fmu_tools.fmu_guid(fmu_path)
+    assert [p.name for p in path.parent.iterdir()] == ["Cobot7Dynamics.fmu"]

@@ -40,7 +40,7 @@ def _floats(text: str) -> list[float]:
 
 def test_committed_urdf_matches_generator(model):
     assert REPO_URDF.read_text() == urdf_string(model), \
-        "urdf/cobot7.urdf is stale: run `cobot7 urdf` and commit it"
+        "urdf/cobot7.urdf is stale: run `cobot7 urdf --out urdf/cobot7.urdf` in the checkout and commit it"
 
 
 def test_write_urdf_is_atomic_and_deterministic(model, tmp_path):

@@ -53,3 +53,23 @@ def test_a_file_that_is_not_an_fmu_is_named(tmp_path):
     bad.write_bytes(b"not a zip archive")
     with pytest.raises(FmuBuildError, match="broken.fmu: not a readable FMU"):
         FmuPlant(fmu_path=bad)
+
+
+def test_without_a_path_the_plant_loads_the_cached_fmu(fmu_path, tmp_path, monkeypatch):
+    """FmuPlant() takes the model file's FMU from the user's cache (here: one copied there, so
+    nothing is built), never from the installation."""
+    import shutil
+
+    from cobot7_env.export import fmu as fmu_tools
+    from cobot7_env.plants.fmu import FmuPlant
+
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    cached = fmu_tools.cached_fmu_path()
+    cached.parent.mkdir(parents=True)
+    shutil.copy(fmu_path, cached)
+    stamp = cached.stat().st_mtime_ns
+    with FmuPlant() as plant:
+        assert plant.fmu_path == cached and plant.guid == fmu_tools.fmu_guid(fmu_path)
+        plant.reset(Q0)
+        plant.step(np.zeros(7))
+    assert cached.stat().st_mtime_ns == stamp
