@@ -14,6 +14,8 @@ import secrets
 from pathlib import Path
 from typing import Iterator
 
+from .errors import unwritable_path
+
 _FLAGS = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_CLOEXEC", 0)
 
 
@@ -30,6 +32,17 @@ def _create_temp(folder: Path, prefix: str, suffix: str) -> Path:
     raise FileExistsError(f"no free temporary name {prefix}*{suffix} in {folder}")
 
 
+def ensure_dir(path: str | os.PathLike) -> Path:
+    """``path`` as a folder, made with its parents if missing; an UnwritablePathError naming it
+    if that is not possible (read-only file system, no permission, a file in the way)."""
+    path = Path(path)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise unwritable_path(path, exc) from exc
+    return path
+
+
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     """Yield a temporary path in ``path``'s folder; on success it replaces ``path``, on error it is removed.
@@ -39,8 +52,11 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     starts, with the umask's mode; a writer that opens it for writing keeps that mode.
     """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = _create_temp(path.parent, f".{path.name}.", f".tmp{path.suffix}")
+    ensure_dir(path.parent)
+    try:
+        tmp = _create_temp(path.parent, f".{path.name}.", f".tmp{path.suffix}")
+    except OSError as exc:  # read-only, no permission: name the user's path, not the temporary one
+        raise unwritable_path(path, exc) from exc
     try:
         yield tmp
         os.replace(tmp, path)

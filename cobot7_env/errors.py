@@ -64,6 +64,16 @@ class OccupiedPathError(_PathMessage, FileExistsError):
     """A path given by the user is taken; the message names the option and what to do instead."""
 
 
+class UnwritablePathError(_PathMessage, OSError):
+    """A path the user asked to write cannot be written (read-only, no permission, not a folder)."""
+
+
+def unwritable_path(path: str | os.PathLike, exc: OSError) -> UnwritablePathError:
+    """The error (to raise) of writing ``path`` that failed with ``exc``: ``"<path>: cannot write
+    there (<reason>)"``; ``errno`` is the OS's."""
+    return UnwritablePathError(exc.errno, f"{path}: cannot write there ({exc.strerror or exc})", str(path))
+
+
 def missing_path(arg: str, path: str | os.PathLike, what: str) -> MissingPathError:
     """The error (to raise) of a path given as ``arg`` that does not exist: ``"<arg> <path>: <what>"``."""
     return MissingPathError(errno.ENOENT, f"{arg} {path}: {what}", str(path))

@@ -14,8 +14,9 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = ROOT / "cobot7_env"
-#: folder -> rank; a module may import its own folder or a lower rank. Rank 0: shared helpers.
-LAYERS = {"errors": 0, "atomic": 0, "_moved": 0, "_c7": 0, "model": 1, "motion": 2, "export": 3,
+#: folder -> rank; a module may import its own folder or a lower rank. Below 1: shared helpers
+#: (atomic writes raise the hierarchy's path errors).
+LAYERS = {"errors": 0, "atomic": 0.5, "_moved": 0, "_c7": 0, "model": 1, "motion": 2, "export": 3,
           "plants": 4, "tasks": 5, "envs": 6, "experiments": 7, "cli": 8}
 #: third-party imports the math layers may use: "math never imports a simulator"
 PURE = {"model": {"numpy", "tomllib", "tomli"}, "motion": {"numpy"}}

@@ -6,7 +6,7 @@ import os
 import time
 from pathlib import Path
 
-from ..atomic import write_text
+from ..atomic import ensure_dir, write_text
 from ..errors import Cobot7ValueError, missing_path
 from ..model.params import Model
 from ..motion.cases import CASES
@@ -36,7 +36,7 @@ def run_cosim(case: str, out_dir: str | os.PathLike | None = None,
         raise missing_path("--fmu", fmu_path, "no such FMU file (build one with `cobot7 fmu build "
                            "--out PATH`, or leave --fmu out to use the cached one)")
     out = Path(out_dir) if out_dir is not None else Path("results") / f"cosim_{case}"
-    out.mkdir(parents=True, exist_ok=True)
+    ensure_dir(out)
     model = Model.default()
     summary: dict = {"meta": {**run_meta(), "plant": "fmu"}, case: {}}
     t_start = time.perf_counter()

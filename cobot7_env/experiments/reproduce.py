@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..atomic import write_text
+from ..atomic import ensure_dir, write_text
 from ..model import dynamics as dyn
 from ..model import kinematics as kin
 from ..errors import Cobot7ValueError
@@ -182,7 +182,7 @@ def obstacle_experiment(model: Model) -> dict:
 def reproduce(out_dir: str | os.PathLike = "results", figures: bool = True, log=print) -> dict:
     """Run everything and write figures, summary.json and report.md into ``out_dir``."""
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    ensure_dir(out)
     model = Model.default()
     summary: dict = {"meta": run_meta()}
     t_start = time.perf_counter()

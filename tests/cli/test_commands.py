@@ -82,3 +82,38 @@ def test_reproduce_into_a_file_is_a_one_line_error(tmp_path, capsys):
     assert main(["reproduce", "--out", str(blocker), "--no-figures"]) == 2
     err = capsys.readouterr().err
     assert err.startswith("cobot7 reproduce: error: ") and err.count("\n") == 1
+
+
+def test_read_only_out_is_one_line_for_every_writing_command(tmp_path):
+    """Root ignores permission bits: the --out folder is made read-only by a read-only bind mount in
+    a private mount namespace (``unshare -m``); each writing command must say so in one line."""
+    import os
+    import shutil
+    import subprocess
+    import sys
+
+    import pytest
+
+    if shutil.which("unshare") is None or os.geteuid() != 0:
+        pytest.skip("a read-only bind mount needs unshare and root (as a user, permission bits would do)")
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    script = f"""
+import sys
+from cobot7_env.cli import main
+for argv in (["urdf", "--out", "{ro}/arm.urdf"], ["fmu", "build", "--out", "{ro}/x.fmu"],
+             ["fmu", "generate", "--out", "{ro}/gen"], ["reproduce", "--no-figures", "--out", "{ro}/res"]):
+    print("rc", main(argv), file=sys.stderr)
+"""
+    env = {k: v for k, v in os.environ.items() if k != "COBOT7_TRACEBACK"}
+    proc = subprocess.run(["unshare", "-m", "sh", "-c", f'mount --bind -o ro "{ro}" "{ro}" && exec "$0" -c "$1"',
+                           sys.executable, script], capture_output=True, text=True, timeout=300, env=env)
+    if proc.returncode != 0 and "mount" in proc.stderr and "rc" not in proc.stderr:
+        pytest.skip(f"unshare -m with a bind mount failed here: {proc.stderr.strip()}")
+    assert "Traceback" not in proc.stderr, proc.stderr
+    lines = [line for line in proc.stderr.splitlines() if not line.startswith("pybullet build time")]
+    assert lines[1::2] == ["rc 2"] * 4, proc.stderr
+    targets = (f"{ro}/arm.urdf", f"{ro}/x.fmu", f"{ro}/gen", f"{ro}/res")
+    for cmd, target, line in zip(("urdf", "fmu", "fmu", "reproduce"), targets, lines[0::2]):
+        assert line == f"cobot7 {cmd}: error: {target}: cannot write there (Read-only file system)"
+    assert list(ro.iterdir()) == []
