@@ -38,7 +38,7 @@ import numpy as np
 
 from cobot7_env.errors import Cobot7ValueError
 
-from . import runs
+from . import curves, locking, runs
 from .config import MISMATCH, check_algo, check_env
 
 PLANTS = {"nominal": {}, "mismatch": dict(MISMATCH)}
@@ -95,7 +95,7 @@ def _check_run(run_dir: Path) -> tuple[str | None, dict | None]:
     env = None
     try:
         if (run_dir / runs.VECNORMALIZE).exists():
-            from .train import make_env
+            from .vecenv import make_env
 
             env = make_env(cfg["env_id"], interface_kwargs(cfg.get("env_kwargs", {})))
         load_agent(run, env)
@@ -127,7 +127,7 @@ def load_agent(run: dict, env=None):
     vecnorm = None
     if stats.exists():
         if env is None:
-            from .train import make_env
+            from .vecenv import make_env
 
             env = make_env(run["cfg"]["env_id"], interface_kwargs(run["cfg"].get("env_kwargs", {})))
         vecnorm = load_vecnormalize(stats, env)
@@ -220,7 +220,7 @@ def run_bench(runs_dir: str | Path = "runs", out: str | Path = "results/bench_ag
                 + "; ".join(f"{s['path']}: {s['reason']}" for s in skipped) + ")") if skipped else \
             "no run directory in it (none holds a config.yaml)"
         raise Cobot7ValueError(f"--runs {runs_dir}: {what}; nothing written to {out}")
-    out = runs.check_writable("--out", out)
+    out = locking.check_writable("--out", out)
     for s in skipped:
         log(f"skipped {s['path']}: {s['reason']}")
     rows = []
@@ -358,19 +358,19 @@ def plot_learning_curves(found: list[dict], path: Path) -> Path | None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    curves = [(r["name"], runs.load_curve(r["dir"])) for r in found]
-    curves = [(n, c) for n, c in curves if len(c[0])]
-    if not curves:
+    loaded = [(r["name"], curves.load_curve(r["dir"])) for r in found]
+    loaded = [(n, c) for n, c in loaded if len(c[0])]
+    if not loaded:
         return None
-    fig, axes = plt.subplots(len(curves), 1, figsize=(7, 2.4 * len(curves) + 0.4), squeeze=False)
-    for ax, (name, (steps, returns, success)) in zip(axes[:, 0], curves):
-        ax.plot(steps, runs.smooth(returns, 20), color="C0")
+    fig, axes = plt.subplots(len(loaded), 1, figsize=(7, 2.4 * len(loaded) + 0.4), squeeze=False)
+    for ax, (name, (steps, returns, success)) in zip(axes[:, 0], loaded):
+        ax.plot(steps, curves.smooth(returns, 20), color="C0")
         ax.set_ylabel("return", color="C0")
         ax.set_title(name, fontsize=9)
         ax.grid(alpha=0.3)
         if success is not None:
             ax2 = ax.twinx()
-            ax2.plot(steps, runs.smooth(success, 20), color="C2")
+            ax2.plot(steps, curves.smooth(success, 20), color="C2")
             ax2.set_ylabel("success", color="C2")
             ax2.set_ylim(-0.05, 1.05)
     axes[-1, 0].set_xlabel("environment steps")

@@ -37,7 +37,7 @@ import gymnasium as gym
 import numpy as np
 from stable_baselines3.common.callbacks import CheckpointCallback
 
-from . import runs
+from . import curves, runs
 
 #: The checkpoint file of the random states (beside ``step_<n>.zip``).
 RNG_SUFFIX = ".rng.pkl"
@@ -187,13 +187,13 @@ class RunCheckpointCallback(CheckpointCallback):
             return  # not a boundary
         if self.stop_requested:
             self.stopped = self.save()
-            self.log(f"checkpoint at {self.model.num_timesteps} steps (interrupted) " + runs.summary_line(self.run_dir))
+            self.log(f"checkpoint at {self.model.num_timesteps} steps (interrupted) " + curves.summary_line(self.run_dir))
         elif self.model.num_timesteps >= self.next_at:
             self.save()
             self.next_at = self._next_checkpoint(self.model.num_timesteps)
             fps = (self.model.num_timesteps - self.start_steps) / max(1e-9, time.time() - self.t0)
             self.log(f"checkpoint at {self.model.num_timesteps} steps ({fps:.0f} steps/s) "
-                     + runs.summary_line(self.run_dir))
+                     + curves.summary_line(self.run_dir))
 
     def save(self, boundary: bool | None = None) -> dict:
         """Write the checkpoint at the model's step now; returns its ``latest.json`` record.
@@ -230,7 +230,7 @@ class RunCheckpointCallback(CheckpointCallback):
         else:
             runs.update_meta(self.run_dir, **meta)
         try:
-            runs.plot_learning_curve(self.run_dir)
+            curves.plot_learning_curve(self.run_dir)
         except Exception as exc:  # a plot must never stop training
             print(f"learning curve not plotted: {exc}", file=sys.stderr)
         return record

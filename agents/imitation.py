@@ -26,7 +26,7 @@ import numpy as np
 from cobot7_env.errors import Cobot7ValueError
 
 from . import config as cfgmod
-from . import runs
+from . import locking, runs
 
 
 def collect(env_id: str, env_kwargs: dict, episodes: int, seed: int = 0, noise_std: float = 0.0,
@@ -36,7 +36,7 @@ def collect(env_id: str, env_kwargs: dict, episodes: int, seed: int = 0, noise_s
     ``noise_std``, ``max_position_error_m`` (of the executed, noisy episode)."""
     from cobot7_env.envs.expert import Expert
 
-    from .train import make_env
+    from .vecenv import make_env
 
     env = make_env(env_id, env_kwargs)
     expert = Expert(env)
@@ -170,7 +170,7 @@ def train_bc(env_id: str, control: str | None = None, seed: int = 0, out: str | 
     import torch
     from stable_baselines3 import SAC
 
-    from .train import make_env
+    from .vecenv import make_env
 
     torch.set_num_threads(1)
     if data and not Path(data).is_file():
@@ -180,7 +180,7 @@ def train_bc(env_id: str, control: str | None = None, seed: int = 0, out: str | 
     run_dir = Path(out) if out else runs.default_run_dir("bc", env_id, cfg["env_kwargs"]["control"], seed, mismatch)
     if (run_dir / runs.MODEL).exists():
         raise runs.occupied_path("--out", run_dir, "already holds a model; pass another --out")
-    runs.check_writable("--out", run_dir)
+    locking.check_writable("--out", run_dir)
     runs.write_yaml(run_dir / runs.CONFIG, cfg)
     t0 = time.time()
     if data:
@@ -289,7 +289,7 @@ def load_policy(run_dir: str | Path, env=None):
     :mod:`cobot7_agents.loading`; ``env`` (default: one made from the run's config) is what the
     VecNormalize wraps."""
     from .loading import load_model, load_vecnormalize
-    from .train import make_env
+    from .vecenv import make_env
 
     run_dir = Path(run_dir)
     model = load_model(run_dir / runs.MODEL, "sac", inference=True)

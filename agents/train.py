@@ -32,8 +32,9 @@ from cobot7_env.errors import Cobot7ValueError
 
 from . import ALGOS
 from . import config as cfgmod
-from . import runs
+from . import curves, locking, runs
 from .loading import legacy_module_names, load_model, load_vecnormalize
+from .vecenv import build_vec_env, normalize_kwargs
 
 OFF_POLICY = ("sac", "td3")
 
@@ -115,14 +116,14 @@ class PreparedRun(NamedTuple):
     cfg: dict
     run_dir: Path
     fresh_dir: Path | None
-    lock: runs.RunLock
+    lock: locking.RunLock
     created: bool
 
 
 def run_training(opts: TrainOptions) -> Path:
     """Train (or resume) the run ``opts`` asks for (see the module docstring); returns its directory.
 
-    The run directory is locked (:class:`cobot7_agents.runs.RunLock`) while this runs. Ctrl-C (in
+    The run directory is locked (:class:`cobot7_agents.locking.RunLock`) while this runs. Ctrl-C (in
     the main thread) finishes the current episode, takes a checkpoint and raises
     :class:`TrainingInterrupted`; a second Ctrl-C raises it at once. A new run that fails or is
     stopped before its first checkpoint leaves nothing behind.
@@ -144,7 +145,7 @@ def _run_locked(opts: TrainOptions, prepared: PreparedRun) -> Path:
     from .checkpoints import RunCheckpointCallback
 
     cfg, run_dir, created = prepared.cfg, prepared.run_dir, prepared.created
-    removed = runs.remove_stale_files(run_dir)
+    removed = locking.remove_stale_files(run_dir)
     if removed:
         opts.log(f"removed {len(removed)} file(s) an interrupted process left in {run_dir}")
     target = int(cfg["n_timesteps"])
@@ -248,8 +249,8 @@ def prepare_run_dir(opts: TrainOptions) -> PreparedRun:
     run_dir = Path(opts.out) if opts.out else runs.default_run_dir(
         opts.algo, opts.env_id, cfg["env_kwargs"]["control"], opts.seed, opts.mismatch)
     if opts.resume and (run_dir / runs.CONFIG).exists():
-        runs.check_writable("--out", run_dir)
-        lock = runs.RunLock(run_dir)
+        locking.check_writable("--out", run_dir)
+        lock = locking.RunLock(run_dir)
         try:
             return PreparedRun(_resumed_config(opts, run_dir), run_dir, None, lock, False)
         except BaseException:
@@ -260,8 +261,8 @@ def prepare_run_dir(opts: TrainOptions) -> PreparedRun:
         raise runs.occupied_path("--out", run_dir, "already holds a run: pass --resume to continue it "
                                  "or another --out")
     fresh_dir = next((d for d in reversed([run_dir, *run_dir.parents]) if not d.exists()), None)
-    runs.check_writable("--out", run_dir)
-    lock = runs.RunLock(run_dir)
+    locking.check_writable("--out", run_dir)
+    lock = locking.RunLock(run_dir)
     if (run_dir / runs.CONFIG).exists():  # another process made it meanwhile
         lock.release()
         raise runs.occupied_path("--out", run_dir, "already holds a run: pass --resume to continue it "
@@ -303,55 +304,6 @@ def _resumed_config(opts: TrainOptions, run_dir: Path) -> dict:
     if opts.steps is not None:
         cfg["n_timesteps"] = int(opts.steps)
     return cfg
-
-
-def make_env(env_id: str, env_kwargs: dict, monitor_file: str | None = None,
-             info_keywords: tuple = (), override_existing: bool = True):
-    """One monitored gymnasium env (``max_episode_steps`` in ``env_kwargs`` goes to ``gym.make``)."""
-    import gymnasium as gym
-    from stable_baselines3.common.monitor import Monitor
-
-    import cobot7_env.envs  # noqa: F401  (registers the IDs)
-
-    env = gym.make(env_id, **env_kwargs)
-    if monitor_file is not None:
-        env = Monitor(env, monitor_file, info_keywords=info_keywords, override_existing=override_existing)
-    return env
-
-
-def build_vec_env(cfg: dict, run_dir: Path | None, resume_steps: int | None = None):
-    """The DummyVecEnv of a resolved config, with one monitor file per env under ``run_dir`` and
-    every reset seeded from (seed, rank, episode) (:class:`cobot7_agents.checkpoints.SeededResets`)."""
-    from stable_baselines3.common.vec_env import DummyVecEnv
-
-    from .checkpoints import SeededResets
-
-    n_envs = int(cfg["n_envs"])
-    info_keywords = ("is_success",) if cfgmod.task_name(cfg["env_id"]) == "reach" else ()
-    fns = []
-    for rank in range(n_envs):
-        monitor = None
-        if run_dir is not None:
-            monitor = run_dir / runs.MONITOR_DIR / f"{rank}"
-            monitor.parent.mkdir(parents=True, exist_ok=True)
-            path = Path(f"{monitor}.monitor.csv")
-            if resume_steps is not None:
-                runs.truncate_monitor(path, resume_steps // n_envs)
-        append = resume_steps is not None and monitor is not None and Path(f"{monitor}.monitor.csv").exists()
-        fns.append(lambda m=monitor, a=append, r=rank: SeededResets(
-            make_env(cfg["env_id"], cfg["env_kwargs"], None if m is None else str(m), info_keywords,
-                     override_existing=not a), int(cfg.get("seed", 0)), r))
-    return DummyVecEnv(fns)
-
-
-def normalize_kwargs(cfg: dict) -> dict | None:
-    norm = cfg.get("normalize")
-    if not norm:
-        return None
-    kwargs = {"norm_obs": True, "norm_reward": True} if norm is True else dict(norm)
-    if cfg.get("replay_buffer_class") == "HerReplayBuffer":
-        kwargs["norm_reward"] = False  # HER recomputes rewards from the env; they must stay raw
-    return kwargs
 
 
 def _tensorboard_dir(run_dir: Path, opts: TrainOptions) -> str | None:
@@ -421,8 +373,8 @@ def _finish(model, run_dir: Path, wall: float, log) -> None:
             vecnorm.save(tmp)
     runs.update_meta(run_dir, steps=int(model.num_timesteps), wall_time_s=wall, finished=True,
                      finished_at=runs.now())
-    runs.plot_learning_curve(run_dir)
-    log(f"done: {model.num_timesteps} steps in {wall:.0f} s; " + runs.summary_line(run_dir))
+    curves.plot_learning_curve(run_dir)
+    log(f"done: {model.num_timesteps} steps in {wall:.0f} s; " + curves.summary_line(run_dir))
 
 
 def _discard_unstarted(run_dir: Path, fresh_dir: Path | None) -> None:
@@ -434,7 +386,7 @@ def _discard_unstarted(run_dir: Path, fresh_dir: Path | None) -> None:
         return
     for name in (runs.MONITOR_DIR, runs.CHECKPOINTS, "tb"):
         shutil.rmtree(run_dir / name, ignore_errors=True)
-    for name in (runs.CONFIG, runs.META, runs.LOCK, runs.LEARNING_CURVE, runs.MODEL, runs.VECNORMALIZE):
+    for name in (runs.CONFIG, runs.META, locking.LOCK, runs.LEARNING_CURVE, runs.MODEL, runs.VECNORMALIZE):
         (run_dir / name).unlink(missing_ok=True)
 
 

@@ -3,39 +3,60 @@
 The numbers live in ``data/cobot7.toml`` and nowhere else; this module loads and checks them
 into an immutable :class:`Model`. Algorithms (kinematics, dynamics, ...) are free functions
 that take a model as their first argument.
+
+Checks. :meth:`Model.load` reads the file as UTF-8 TOML and refuses, naming the file and the
+entry, an unknown table or key (with the nearest valid name), a missing one, a boolean or string
+where a number belongs, a wrong length and a non-finite number; file indices count from 1, like
+the paper's joints and links (``link[3].mass``, ``dh.d[1]``). ``[control]``, ``[clik]`` and
+``[cases.*]`` are ``spec.py``'s. Every value is then checked against :data:`RANGES` by
+:class:`Model`'s constructor, so ``replace(...)`` and direct construction are checked alike
+(their messages name the field with its 0-based index, ``mass[2] (link 3)``). The table is in
+the Model's units (rad where the file has degrees). "required" is physics and always holds;
+"plausible" catches a slip of orders of magnitude and is lifted by ``check_ranges=False``:
+
+    =================== ================================== ========= ======== =============
+    field               file entry                         unit      required plausible
+    =================== ================================== ========= ======== =============
+    d[i]                dh.d[i]                            m                  -10 .. 10
+    a[i]                dh.a[i]                            m                  -10 .. 10
+    alpha[i]            dh.alpha_deg[i]                    rad                -2 pi .. 2 pi
+    q_min[i]            limits.q_min_deg[i]                rad                -2 pi .. 2 pi
+    q_max[i]            limits.q_max_deg[i]                rad                -2 pi .. 2 pi
+    q_max[i] - q_min[i] limits.q_max_deg[i] - q_min_deg[i] rad       > 0      <= 2 pi
+    tau_max[i]          limits.tau_max[i]                  N m       > 0
+    qd_max[i]           limits.qd_max[i]                   rad/s     > 0
+    mass[i]             link[i].mass                       kg        > 0      <= 1000
+    com[i][k]           link[i].com[k]                     m                  -10 .. 10
+    inertia[i] moment   link[i].inertia moment             kg m^2    > 0      <= 1000
+    inertia[i] triangle link[i].inertia triangle           kg m^2    >= 0
+    gravity[k]          gravity.g[k]                       m/s^2              -100 .. 100
+    payload_mass        payload.mass                       kg        >= 0     <= 1000
+    payload_offset[k]   payload.offset[k]                  m                  -10 .. 10
+    damping[i]          damping.b[i]                       N m s/rad >= 0     <= 10000
+    =================== ================================== ========= ======== =============
+
+Every number is also finite and each inertia symmetric. "moment": its principal moments (the
+file gives them as the diagonal); "triangle": the two smaller moments' sum less the largest, which
+no real body has negative (PyBullet zeroes such an inertia); Table 3 as printed breaks it on
+links 2 and 3 (SPEC section 1), so the ``paper`` variant is exempt from that row.
 """
 from __future__ import annotations
 
 import dataclasses
-import math
+import difflib
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from ..errors import ModelError
+from ..errors import Cobot7TypeError, ModelError
 
 try:  # Python >= 3.11
     import tomllib
 except ModuleNotFoundError:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
-N_JOINTS = 7
-DATA_FILE = Path(__file__).resolve().parents[1] / "data" / "cobot7.toml"
-VARIANTS = ("default", "paper")
-
-
-def _frozen(x: Any, shape: tuple[int, ...], name: str) -> np.ndarray:
-    try:
-        arr = np.array(x, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise ModelError(f"{name}: not a numeric array ({exc})") from None
-    if arr.shape != shape:
-        raise ModelError(f"{name}: expected shape {shape}, got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ModelError(f"{name}: contains a non-finite number {arr.tolist()}")
-    arr.setflags(write=False)
-    return arr
+from .modelfile import (DATA_FILE, N_JOINTS, RANGES, VARIANTS, _SHAPES, _check_ranges, _numbers, _read, _short)  # noqa: F401
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -52,6 +73,8 @@ class Model:
         payload_mass: kg, a point mass at ``payload_offset`` (3,), m, in frame 7.
         damping: viscous joint damping (size 7), N m s/rad.
         variant: "default" (realisable inertias) or "paper" (Table 3 as printed).
+        check_ranges: whether the "plausible" ranges of :data:`RANGES` are enforced (the
+            "required" ones always are); ``replace`` keeps it unless given.
     """
 
     name: str
@@ -70,110 +93,72 @@ class Model:
     payload_mass: float = 0.0
     payload_offset: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3))
     damping: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(N_JOINTS))
+    check_ranges: bool = True
 
     def __post_init__(self) -> None:
-        n = N_JOINTS
-        for field, shape in (("d", (n,)), ("a", (n,)), ("alpha", (n,)), ("q_min", (n,)),
-                             ("q_max", (n,)), ("tau_max", (n,)), ("qd_max", (n,)),
-                             ("mass", (n,)), ("com", (n, 3)), ("inertia", (n, 3, 3)),
-                             ("gravity", (3,)), ("payload_offset", (3,)), ("damping", (n,))):
-            object.__setattr__(self, field, _frozen(getattr(self, field), shape, field))
-        pm = float(self.payload_mass)
-        if not math.isfinite(pm) or pm < 0:
-            raise ModelError(f"payload_mass: must be finite and >= 0, got {self.payload_mass}")
-        object.__setattr__(self, "payload_mass", pm)
-        if self.variant not in VARIANTS:
+        if not isinstance(self.name, str):
+            raise ModelError(f"name = {_short(self.name)}: expected a string")
+        if not isinstance(self.variant, str) or self.variant not in VARIANTS:
             raise ModelError(f"variant: must be one of {VARIANTS}, got {self.variant!r}")
-        for i in range(n):
-            j = i + 1
-            if self.mass[i] <= 0:
-                raise ModelError(f"link {j} mass: must be > 0, got {self.mass[i]}")
-            if self.q_min[i] >= self.q_max[i]:
-                raise ModelError(f"joint {j} limits: lower {np.degrees(self.q_min[i]):.6g} deg is "
-                                 f"not below upper {np.degrees(self.q_max[i]):.6g} deg")
-            if self.tau_max[i] <= 0:
-                raise ModelError(f"joint {j} tau_max: must be > 0, got {self.tau_max[i]}")
-            if self.qd_max[i] <= 0:
-                raise ModelError(f"joint {j} qd_max: must be > 0, got {self.qd_max[i]}")
-            if self.damping[i] < 0:
-                raise ModelError(f"joint {j} damping: must be >= 0, got {self.damping[i]}")
-            inertia = self.inertia[i]
-            if not np.allclose(inertia, inertia.T, rtol=0, atol=1e-15):
-                raise ModelError(f"link {j} inertia: not symmetric")
-            moments = np.linalg.eigvalsh(inertia)
-            if moments[0] <= 0:
-                raise ModelError(f"link {j} inertia: not positive definite (moments {moments})")
-            # Triangle inequality: every real body has Ia <= Ib + Ic. Table 3 breaks it on
-            # links 2 and 3 (SPEC section 1), so only the "paper" variant may.
-            if self.variant == "default" and 2 * moments[-1] > moments.sum() * (1 + 1e-12):
-                raise ModelError(f"link {j} inertia: moments {moments} break the triangle "
-                                 "inequality (no real body has them; PyBullet zeroes them)")
+        if not isinstance(self.check_ranges, bool):
+            raise ModelError(f"check_ranges = {_short(self.check_ranges)}: expected True or False")
+        for field, shape in _SHAPES.items():
+            arr = _numbers(getattr(self, field), shape, field)
+            object.__setattr__(self, field, float(arr) if field == "payload_mass" else arr)
+        asymmetric = np.abs(self.inertia - self.inertia.transpose(0, 2, 1)).max(axis=(1, 2)) > 1e-15
+        if asymmetric.any():
+            i = int(np.argmax(asymmetric))
+            raise ModelError(f"inertia[{i}] (link {i + 1}) = {_short(self.inertia[i])}: expected "
+                             "a symmetric matrix")
+        violation = _check_ranges(self)
+        if violation is not None:
+            err = ModelError(violation.message())
+            err._violation = violation  # from_dict renames the entry in the file's terms
+            raise err
 
     # --- construction ---------------------------------------------------------------------
     @classmethod
-    def load(cls, path: str | Path | None = None, variant: str = "default") -> "Model":
-        """Load and check a model file (default: the package's ``data/cobot7.toml``)."""
+    def load(cls, path: str | Path | None = None, variant: str = "default", *,
+             check_ranges: bool = True) -> "Model":
+        """Load and check a model file (default: the package's ``data/cobot7.toml``); a bad file
+        is a ModelError naming it and the entry. ``check_ranges=False`` lifts the plausible
+        ranges of :data:`RANGES`."""
         path = Path(path) if path is not None else DATA_FILE
+        with open(path, "rb") as fh:  # a missing file: FileNotFoundError with its filename
+            data = fh.read()
         try:
-            with open(path, "rb") as fh:
-                raw = tomllib.load(fh)
+            raw = tomllib.loads(data.decode("utf-8"))
+        except UnicodeDecodeError as exc:
+            raise ModelError(f"{path}: not UTF-8 TOML ({exc})") from None
         except tomllib.TOMLDecodeError as exc:
             raise ModelError(f"{path}: not valid TOML ({exc})") from None
-        return cls.from_dict(raw, variant=variant)
+        return cls.from_dict(raw, variant=variant, check_ranges=check_ranges, source=str(path))
 
     @classmethod
     def default(cls) -> "Model":
         return cls.load()
 
     @classmethod
-    def from_dict(cls, raw: dict, variant: str = "default") -> "Model":
-        if variant not in VARIANTS:
-            raise ModelError(f"variant: must be one of {VARIANTS}, got {variant!r}")
-
-        def get(*keys: str) -> Any:
-            node: Any = raw
-            for k in keys:
-                if not isinstance(node, dict) or k not in node:
-                    raise ModelError(f"missing key {'.'.join(keys)!r}")
-                node = node[k]
-            return node
-
-        links = get("link")
-        if not isinstance(links, list) or len(links) != N_JOINTS:
-            raise ModelError(f"link: expected {N_JOINTS} [[link]] tables, got "
-                             f"{len(links) if isinstance(links, list) else type(links).__name__}")
-        inertia_key = "inertia" if variant == "default" else "inertia_paper"
-        masses, coms, inertias = [], [], []
-        for i, link in enumerate(links, start=1):
-            for key in ("mass", "com", inertia_key):
-                if key not in link:
-                    raise ModelError(f"missing key 'link[{i}].{key}'")
-            masses.append(link["mass"])
-            coms.append(link["com"])
-            moments = _frozen(link[inertia_key], (3,), f"link {i} {inertia_key}")
-            inertias.append(np.diag(moments))
-        payload = raw.get("payload", {"mass": 0.0, "offset": [0.0, 0.0, 0.0]})
-        return cls(
-            name=str(raw.get("name", "cobot7")),
-            variant=variant,
-            d=get("dh", "d"),
-            a=get("dh", "a"),
-            alpha=np.deg2rad(_frozen(get("dh", "alpha_deg"), (N_JOINTS,), "dh.alpha_deg")),
-            q_min=np.deg2rad(_frozen(get("limits", "q_min_deg"), (N_JOINTS,), "limits.q_min_deg")),
-            q_max=np.deg2rad(_frozen(get("limits", "q_max_deg"), (N_JOINTS,), "limits.q_max_deg")),
-            tau_max=get("limits", "tau_max"),
-            qd_max=get("limits", "qd_max"),
-            mass=masses,
-            com=coms,
-            inertia=inertias,
-            gravity=get("gravity", "g"),
-            payload_mass=payload.get("mass", 0.0),
-            payload_offset=payload.get("offset", [0.0, 0.0, 0.0]),
-            damping=raw.get("damping", {}).get("b", [0.0] * N_JOINTS),
-        )
+    def from_dict(cls, raw: dict, variant: str = "default", *, check_ranges: bool = True,
+                  source: str | None = None) -> "Model":
+        """A model from a parsed model file; ``source`` (the file) prefixes every message."""
+        inertia_key = "inertia_paper" if variant == "paper" else "inertia"
+        try:
+            if variant not in VARIANTS:
+                raise ModelError(f"variant: must be one of {VARIANTS}, got {variant!r}")
+            return cls(variant=variant, check_ranges=check_ranges, **_read(raw, inertia_key))
+        except ModelError as exc:
+            violation = getattr(exc, "_violation", None)
+            text = violation.message(inertia_key) if violation else str(exc)
+            raise ModelError(f"{source}: {text}" if source else text) from None
 
     def replace(self, **changes: Any) -> "Model":
         """A checked copy with some fields changed, e.g. ``model.replace(payload_mass=2.0)``."""
+        unknown = [k for k in changes if k not in _FIELDS]
+        if unknown:
+            near = difflib.get_close_matches(unknown[0], _FIELDS, n=1)
+            hint = f"did you mean {near[0]!r}?" if near else f"expected one of {', '.join(_FIELDS)}"
+            raise Cobot7TypeError(f"replace: unknown field {unknown[0]!r} ({hint})")
         return dataclasses.replace(self, **changes)
 
     # --- derived quantities -----------------------------------------------------------------
@@ -212,3 +197,6 @@ class Model:
     def __repr__(self) -> str:
         return (f"Model({self.name!r}, variant={self.variant!r}, total mass "
                 f"{self.mass.sum():.2f} kg, payload {self.payload_mass:g} kg)")
+
+
+_FIELDS = tuple(f.name for f in dataclasses.fields(Model))

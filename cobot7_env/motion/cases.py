@@ -3,10 +3,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import Cobot7ValueError
+from ..errors import Cobot7TypeError, Cobot7ValueError
 from ..model.params import Model
 from ..model.spec import SPEC
-from .clik import solve_ik
+from . import checks
+from .ik import solve_ik
 from .trajectory import TOOL_DOWN, Arc, Line, Trajectory
 
 # SPEC section 4 (data/cobot7.toml [cases.*]): points A, B (m), durations (s), IK seeds (deg).
@@ -21,8 +22,8 @@ def paper_case(case: str, yaw_change: float = 0.0) -> Trajectory:
 
     ``yaw_change`` (rad) optionally turns psi over the path, to exercise the RPY interpolation.
     """
-    if case not in CASE_POINTS:
-        raise Cobot7ValueError(f"case must be one of {sorted(CASE_POINTS)}, got {case!r}")
+    _check_case(case)
+    yaw_change = checks.real("yaw_change", yaw_change, "a finite angle (rad)")
     A, B = CASE_POINTS[case]
     if case == "circle":
         C = (A + B) / 2
@@ -38,4 +39,15 @@ def paper_case(case: str, yaw_change: float = 0.0) -> Trajectory:
 
 def start_configuration(model: Model, case: str) -> np.ndarray:
     """q(t0): the in-limit IK solution at A with the tool down, nearest the SPEC seed."""
+    if not isinstance(model, Model):
+        raise Cobot7TypeError(f"model: expected a Model, got {type(model).__name__}")
+    _check_case(case)
     return solve_ik(model, CASE_POINTS[case][0], TOOL_DOWN, np.radians(SPEC_START_Q_DEG[case]))
+
+
+def _check_case(case) -> None:
+    if not isinstance(case, str):
+        raise Cobot7TypeError(f"case: expected one of {sorted(CASE_POINTS)} (a str), got {case!r} "
+                              f"({type(case).__name__})")
+    if case not in CASE_POINTS:
+        raise Cobot7ValueError(f"case must be one of {sorted(CASE_POINTS)}, got {case!r}")

@@ -20,92 +20,20 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from ..errors import Cobot7ValueError, IKError, TrajectoryError
+from ..errors import Cobot7TypeError, Cobot7ValueError, IKError, SingularOrientationError, TrajectoryError  # noqa: F401
 from ..model import kinematics as kin
 from ..model.params import N_JOINTS, Model
 from ..model.spec import SPEC
 
 from ..model._core import _c7
+from . import checks
+from .objectives import JointMidrange, ObstacleDistance  # noqa: F401  (their home before objectives.py)
+from .workspace import check_samples, check_workspace, reach_radius, shoulder  # noqa: F401
 
-
-# --- objectives for the null-space term ---------------------------------------------------------
-
-@dataclasses.dataclass(frozen=True)
-class JointMidrange:
-    """phi(q) = -1/2 sum c_i ((q_i - qbar_i) / (q_iM - q_im))^2, eq. (16)."""
-
-    weights: Sequence[float] | None = None  # c_i, default 1 (SPEC section 3)
-
-    def value_and_gradient(self, model: Model, q: np.ndarray, T=None):
-        c = np.ones(N_JOINTS) if self.weights is None else np.asarray(self.weights, float)
-        rng = model.q_max - model.q_min
-        x = (q - model.q_mid) / rng
-        return -0.5 * float(np.sum(c * x * x)), -c * x / rng
-
-
-@dataclasses.dataclass(frozen=True)
-class ObstacleDistance:
-    """phi(q) = min ||p(q) - o|| - r over points p along the links and obstacle spheres (o, r), eq. (17).
-
-    Points: ``points_per_link`` evenly spaced on each segment O_{k-1} -> O_k of links ``links``
-    (1-based), each moving with link k. The hard min switches its active point, which makes z0
-    discontinuous and costs the RK4 integration its accuracy; so by default the min is a smooth
-    soft-min, -1/beta log sum exp(-beta d), which is within log(n)/beta of it (``beta`` in 1/m;
-    None = the hard min of the paper).
-    """
-
-    centers: np.ndarray
-    radii: np.ndarray
-    points_per_link: int = 5
-    links: Sequence[int] = (2, 3, 4, 5, 6, 7)
-    beta: float | None = 200.0
-
-    def __post_init__(self):
-        c = np.atleast_2d(np.asarray(self.centers, float))
-        r = np.broadcast_to(np.asarray(self.radii, float), (len(c),)).copy()
-        if c.shape[1] != 3 or not np.isfinite(c).all() or not (np.isfinite(r).all() and (r >= 0).all()):
-            raise Cobot7ValueError("obstacles: centers must be finite (n, 3) m and radii finite >= 0 m")
-        object.__setattr__(self, "centers", c)
-        object.__setattr__(self, "radii", r)
-
-    def link_points(self, T: np.ndarray):
-        """Points (n, 3) on the links and the 1-based link each belongs to."""
-        s = np.linspace(0.0, 1.0, self.points_per_link)
-        pts, owner = [], []
-        for k in self.links:
-            a, b = T[k - 1, :3, 3], T[k, :3, 3]
-            pts.append(a + s[:, None] * (b - a))
-            owner += [k] * len(s)
-        return np.vstack(pts), np.array(owner)
-
-    def _distances(self, model: Model, q: np.ndarray, T=None):
-        T = kin.frames(model, q) if T is None else T
-        pts, owner = self.link_points(T)
-        diff = pts[:, None, :] - self.centers[None, :, :]
-        norm = np.linalg.norm(diff, axis=-1)
-        return T, pts, owner, diff, norm, norm - self.radii[None, :]
-
-    def value_and_gradient(self, model: Model, q: np.ndarray, T=None):
-        T, pts, owner, diff, norm, dist = self._distances(model, q, T)
-        if self.beta is None:
-            weights = np.zeros_like(dist)
-            weights[np.unravel_index(np.argmin(dist), dist.shape)] = 1.0
-            value = float(dist.min())
-        else:
-            x = -self.beta * dist
-            x_max = x.max()
-            e = np.exp(x - x_max)
-            value = float(-(x_max + np.log(e.sum())) / self.beta)
-            weights = e / e.sum()  # d softmin / d dist
-        grad = np.zeros(N_JOINTS)
-        for i, j in zip(*np.nonzero(weights > 1e-12)):
-            Jp = kin.point_jacobian(T, pts[i], upto=int(owner[i]))[:3]
-            grad += weights[i, j] * (diff[i, j] / max(norm[i, j], 1e-12)) @ Jp
-        return value, grad
-
-    def min_distance(self, model: Model, q: np.ndarray) -> float:
-        """The true (hard) minimum clearance, m."""
-        return float(self._distances(model, q)[5].min())
+#: Default bounds on CLIK's tracking error |p_d - p| (m) and angle(R_d, R) (rad): far above the
+#: ~1e-11 m of the paper's paths at 1 ms, far below anything a user would call following the path.
+POSITION_TOL_M = 1e-6
+ORIENTATION_TOL_RAD = 1e-5
 
 
 # --- the CLIK law --------------------------------------------------------------------------------
@@ -128,13 +56,46 @@ class ClikConfig:
         object.__setattr__(self, name, value)
 
     def __post_init__(self):
-        if self.W is not None:
-            W = np.asarray(self.W, float)
-            if W.shape != (7, 7) or not np.allclose(W, W.T) or np.linalg.eigvalsh(W)[0] <= 0:
-                raise Cobot7ValueError("W must be a symmetric positive-definite (7, 7) matrix")
-            self.W_inv = np.linalg.inv(W)
-        else:
-            self.W_inv = None
+        K = np.asarray(self.K, dtype=np.float64) if not isinstance(self.K, (str, bytes, bool)) else None
+        if K is None or K.shape not in ((), (6,)) or not np.isfinite(K).all() or not (K >= 0).all():
+            raise Cobot7ValueError(f"ClikConfig.K: expected a finite gain >= 0 (1/s), a number or (6,), "
+                                   f"got {self.K!r}")
+        self.K = float(K) if K.shape == () else K
+        self.alpha = checks.real("ClikConfig.alpha", self.alpha, "a finite null-space gain")
+        self.objectives = _check_objectives(self.objectives)
+        self.dls_threshold = checks.real("ClikConfig.dls_threshold", self.dls_threshold,
+                                         "a finite manipulability >= 0", low=0.0)
+        self.dls_lambda_max = checks.real("ClikConfig.dls_lambda_max", self.dls_lambda_max,
+                                          "a finite damping >= 0", low=0.0)
+        if not isinstance(self.null_space, (bool, np.bool_)):
+            raise Cobot7TypeError(f"ClikConfig.null_space: expected True or False, got {self.null_space!r}")
+        self.W_inv = None if self.W is None else np.linalg.inv(_check_W(self.W))
+
+
+def _check_W(W) -> np.ndarray:
+    try:
+        W = np.asarray(W, dtype=np.float64)
+    except (TypeError, ValueError):
+        W = None
+    if W is None or W.shape != (7, 7) or not np.isfinite(W).all() or not np.allclose(W, W.T) \
+            or np.linalg.eigvalsh(W)[0] <= 0:
+        raise Cobot7ValueError(f"ClikConfig.W: expected None or a symmetric positive-definite (7, 7) "
+                               f"matrix, got {W.tolist() if W is not None else W!r}")
+    return W
+
+
+def _check_objectives(objectives) -> tuple:
+    """A tuple of (finite weight, objective with value_and_gradient) pairs."""
+    try:
+        pairs = tuple(tuple(pair) for pair in objectives)
+    except TypeError:
+        raise Cobot7TypeError(f"ClikConfig.objectives: expected (weight, objective) pairs, got {objectives!r}") from None
+    for i, pair in enumerate(pairs):
+        if len(pair) != 2 or not callable(getattr(pair[1], "value_and_gradient", None)):
+            raise Cobot7TypeError(f"ClikConfig.objectives[{i}]: expected a (weight, objective) pair with a "
+                                  f"value_and_gradient method (JointMidrange, ObstacleDistance), got {pair!r}")
+        checks.real(f"ClikConfig.objectives[{i}] weight", pair[0], "a finite weight")
+    return tuple((float(w), obj) for w, obj in pairs)
 
 
 def z0_term(model: Model, q: np.ndarray, config: ClikConfig, T=None) -> np.ndarray:
@@ -287,106 +248,137 @@ class ClikResult:
 
 
 def clik(model: Model, trajectory, q0, config: ClikConfig | None = None, dt: float = 1e-3,
-         progress: Callable[[float], None] | None = None, check_limits: bool = True) -> ClikResult:
+         progress: Callable[[float], None] | None = None, check_limits: bool = True,
+         position_tol: float = POSITION_TOL_M, orientation_tol: float = ORIENTATION_TOL_RAD) -> ClikResult:
     """Integrate eq. (19) with RK4 at ``dt`` along ``trajectory`` (eq. 18) from ``q0``.
 
-    Raises IKError if a joint leaves its limits (unless ``check_limits`` is False) or the solution
-    diverges, naming the time and the point.
+    The arguments are checked first (Cobot7ValueError / Cobot7TypeError naming the one at fault),
+    and the reference at every step against the workspace (TrajectoryError naming the time and the
+    point). Raises IKError, naming the time and the point, if a joint is outside its limits at t = 0
+    or leaves them (unless ``check_limits`` is False), if the solution diverges, or if the tracking
+    error exceeds ``position_tol`` (m) or ``orientation_tol`` (rad; math.inf turns a check off).
     """
-    if not (dt > 0 and math.isfinite(dt)):
-        raise Cobot7ValueError(f"dt must be > 0 s, got {dt}")
-    config = config or ClikConfig()
-    q = kin.check_q(q0, "q0").copy()
-    check_workspace(model, trajectory)
-    t = trajectory.times(dt)
-    eta_d, eta_d_dot, _ = trajectory.sample(t)
-    half = trajectory.sample(t[:-1] + dt / 2)
-    n = len(t)
-    Q = np.empty((n, N_JOINTS))
-    QD = np.empty((n, N_JOINTS))
-    lam = np.zeros(n)
-    # The reference at t, t + dt/2, t + dt for every step, (n - 1, 3, 6).
-    E3 = np.ascontiguousarray(np.stack([eta_d[:-1], half[0], eta_d[1:]], axis=1))
-    V3 = np.ascontiguousarray(np.stack([eta_d_dot[:-1], half[1], eta_d_dot[1:]], axis=1))
-    opts = _fast_opts(model, config)
-    params = model.c_params()
-    for k in range(n):
-        Q[k] = q
-        if k == n - 1:
-            QD[k], lam[k] = clik_rate(model, q, eta_d[k], eta_d_dot[k], config)
-            break
-        if opts is not None:  # compiled step, writing the rate straight into QD[k]
-            q_next = np.empty(N_JOINTS)
-            try:
-                lam[k] = _c7.clik_rk4_step(params, opts, q, E3[k], V3[k], dt, q_next, QD[k])
-            except _c7.SingularOrientationError as exc:
-                raise kin.SingularOrientationError(str(exc)) from None
-            q = q_next
-        else:
-            q, QD[k], lam[k] = clik_rk4_step(model, q, E3[k], V3[k], config, dt)
-        if not np.isfinite(q).all():
-            raise IKError(f"CLIK diverged at t = {t[k + 1]:.3f} s, p_d = {np.round(eta_d[k + 1, :3], 4)} m")
-        if check_limits and (np.any(q < model.q_min) or np.any(q > model.q_max)):
-            j = int(np.argmax(np.maximum(model.q_min - q, q - model.q_max)))
-            raise IKError(f"joint {j + 1} left its limits ({np.degrees(q[j]):.2f} deg outside "
-                          f"[{np.degrees(model.q_min[j]):.0f}, {np.degrees(model.q_max[j]):.0f}] deg) at "
-                          f"t = {t[k + 1]:.3f} s, p_d = {np.round(eta_d[k + 1, :3], 4)} m")
-        if progress is not None and k % 500 == 0:
-            progress(t[k] / trajectory.t_f)
-    eta = kin.pose_vector(kin.fk(model, Q))
+    config, q, dt = _check_clik_args(model, trajectory, q0, config, dt, progress, check_limits)
+    position_tol = _tolerance("position_tol", position_tol, "m")
+    orientation_tol = _tolerance("orientation_tol", orientation_tol, "rad")
+    t, eta_d, eta_d_dot, E3, V3 = _reference(model, trajectory, dt)
+    if check_limits:
+        _check_limits(model, q, "q0: ", 0.0, eta_d[0])
+    Q, QD, lam = _integrate(model, config, q, t, eta_d, eta_d_dot, E3, V3, dt, progress, check_limits,
+                            trajectory.t_f)
+    T7 = kin.fk(model, Q)
+    eta = kin.pose_vector(T7, strict=False)
+    _check_tracking(t, eta_d, T7, lam, position_tol, orientation_tol)
     qdd = np.gradient(QD, dt, axis=0, edge_order=2)
     return ClikResult(t, Q, QD, qdd, eta_d, eta, lam)
 
 
-# --- one-shot pose -> q ------------------------------------------------------------------------
-
-def reach_radius(model: Model) -> float:
-    """An upper bound on |E - O_1| over all q: the sum of the link offsets after joint 1."""
-    return float(np.sum(model.d[1:]) + np.sum(np.abs(model.a)))
-
-
-def check_workspace(model: Model, trajectory, dt: float = 0.01) -> None:
-    """Raise TrajectoryError naming the first time and point that lie beyond the arm's reach."""
-    t = trajectory.times(dt)
-    p = trajectory.sample(t)[0][:, :3]
-    dist = np.linalg.norm(p - np.array([0.0, 0.0, model.d[0]]), axis=1)
-    bad = np.flatnonzero(dist > reach_radius(model))
-    if bad.size:
-        k = bad[0]
-        raise TrajectoryError(f"the path leaves the reachable workspace at t = {t[k]:.3f} s, "
-                              f"p = {np.round(p[k], 4)} m ({dist[k]:.3f} m from the shoulder, reach "
-                              f"{reach_radius(model):.3f} m)")
+def _tolerance(name: str, value, unit: str) -> float:
+    if not checks._is_real(value) or not float(value) > 0:
+        raise (Cobot7ValueError if checks._is_real(value) else Cobot7TypeError)(
+            f"{name}: expected a tolerance > 0 {unit} (math.inf for none), got {value!r}")
+    return float(value)
 
 
-def solve_ik(model: Model, position, eta2, q_seed, tol: float = 1e-12, max_iter: int = 200,
-             limit_margin: float = 1e-3) -> np.ndarray:
-    """q with fk(q) = (position, R(eta2)) inside the joint limits, found from ``q_seed`` by damped
-    Newton steps on the same analytic-Jacobian machinery (minimum-norm steps stay near the seed).
+def _check_clik_args(model, trajectory, q0, config, dt, progress, check_limits):
+    if not isinstance(model, Model):
+        raise Cobot7TypeError(f"model: expected a Model, got {type(model).__name__}")
+    if not all(hasattr(trajectory, a) for a in ("t_f", "times", "sample")):
+        raise Cobot7TypeError(f"trajectory: expected a Trajectory (t_f, times, sample), got {trajectory!r}")
+    t_f = checks.duration("trajectory.t_f", trajectory.t_f)
+    dt = checks.duration("dt", dt)
+    if dt > t_f / 2:
+        raise Cobot7ValueError(f"dt: expected a step of at most t_f / 2 = {t_f / 2:g} s (two steps along "
+                               f"the trajectory, t_f = {t_f:g} s), got {dt:g} s")
+    if config is None:
+        config = ClikConfig()
+    elif not isinstance(config, ClikConfig):
+        raise Cobot7TypeError(f"config: expected a ClikConfig or None, got {type(config).__name__}")
+    if progress is not None and not callable(progress):
+        raise Cobot7TypeError(f"progress: expected a callable or None, got {progress!r}")
+    if not isinstance(check_limits, (bool, np.bool_)):
+        raise Cobot7TypeError(f"check_limits: expected True or False, got {check_limits!r}")
+    return config, kin.check_q(q0, "q0").copy(), dt
 
-    Raises IKError naming the target when it is out of reach or no in-limit solution is found.
-    """
-    p = np.asarray(position, float)
-    eta2 = np.asarray(eta2, float)
-    if p.shape != (3,) or not np.isfinite(p).all() or eta2.shape != (3,) or not np.isfinite(eta2).all():
-        raise Cobot7ValueError(f"target must be a finite position (3,) and eta_2 (3,), got {p}, {eta2}")
-    if abs(math.cos(eta2[1])) < kin.PITCH_SINGULARITY_TOL:
-        raise kin.SingularOrientationError(f"target pitch {math.degrees(eta2[1]):.4f} deg is at +-90 deg")
-    shoulder = np.array([0.0, 0.0, model.d[0]])
-    if np.linalg.norm(p - shoulder) > reach_radius(model):
-        raise IKError(f"target p = {np.round(p, 4)} m is {np.linalg.norm(p - shoulder):.3f} m from the "
-                      f"shoulder, beyond the arm's reach of {reach_radius(model):.3f} m")
-    lo, hi = model.q_min + limit_margin, model.q_max - limit_margin
-    q = np.clip(kin.check_q(q_seed, "q_seed"), lo, hi)
-    target = np.concatenate([p, eta2])
-    config = ClikConfig(K=1.0, null_space=False)
-    err = np.inf
-    for _ in range(max_iter):
-        eta = kin.pose_vector(kin.fk_fast(model, q))
-        e = pose_error(target, eta)
-        err = float(np.linalg.norm(e))
-        if err < tol:
-            return q
-        step, _ = clik_rate(model, q, target, np.zeros(6), config)
-        q = np.clip(q + step, lo, hi)
-    raise IKError(f"no in-limit IK solution for p = {np.round(p, 4)} m, eta_2 = {np.round(eta2, 4)} rad "
-                  f"from this seed (pose error {err:.2e} after {max_iter} iterations): out of reach")
+
+def _reference(model: Model, trajectory, dt: float):
+    """Times, the reference and its rate at them, and at t, t + dt/2, t + dt per step (n - 1, 3, 6)."""
+    t = np.asarray(trajectory.times(dt), dtype=np.float64)
+    if t.ndim != 1 or len(t) < 3 or not np.isfinite(t).all():
+        raise Cobot7ValueError(f"trajectory.times(dt): expected >= 3 finite times (s), got {t!r}")
+    eta_d, eta_d_dot, _ = trajectory.sample(t)
+    half = trajectory.sample(t[:-1] + dt / 2)
+    check_samples(t, eta_d, shoulder(model), reach_radius(model))
+    for label, (tt, v) in (("rate", (t, eta_d_dot)), ("half-step pose", (t[:-1] + dt / 2, half[0])),
+                           ("half-step rate", (t[:-1] + dt / 2, half[1]))):
+        if not np.isfinite(v).all():
+            k = int(np.argmax(~np.isfinite(v).all(axis=1)))
+            raise TrajectoryError(f"the reference {label} is not finite at t = {tt[k]:.3f} s: {v[k].tolist()}")
+    E3 = np.ascontiguousarray(np.stack([eta_d[:-1], half[0], eta_d[1:]], axis=1))
+    V3 = np.ascontiguousarray(np.stack([eta_d_dot[:-1], half[1], eta_d_dot[1:]], axis=1))
+    return t, eta_d, eta_d_dot, E3, V3
+
+
+def _check_limits(model: Model, q: np.ndarray, what: str, t: float, p_d: np.ndarray) -> None:
+    if np.any(q < model.q_min) or np.any(q > model.q_max):
+        j = int(np.argmax(np.maximum(model.q_min - q, q - model.q_max)))
+        verb = "is outside" if what else "left"
+        raise IKError(f"{what}joint {j + 1} {verb} its limits ({np.degrees(q[j]):.2f} deg outside "
+                      f"[{np.degrees(model.q_min[j]):.0f}, {np.degrees(model.q_max[j]):.0f}] deg) at "
+                      f"t = {t:.3f} s, p_d = {np.round(p_d[:3], 4)} m")
+
+
+def _integrate(model, config, q, t, eta_d, eta_d_dot, E3, V3, dt, progress, check_limits, t_f):
+    """The RK4 loop of :func:`clik`: Q, QD (n, 7) and the DLS damping (n,)."""
+    n = len(t)
+    Q, QD, lam = np.empty((n, N_JOINTS)), np.empty((n, N_JOINTS)), np.zeros(n)
+    opts = _fast_opts(model, config)
+    params = model.c_params()
+    for k in range(n):
+        Q[k] = q
+        try:
+            if k == n - 1:
+                QD[k], lam[k] = clik_rate(model, q, eta_d[k], eta_d_dot[k], config)
+                break
+            if opts is not None:  # compiled step, writing the rate straight into QD[k]
+                q_next = np.empty(N_JOINTS)
+                try:
+                    lam[k] = _c7.clik_rk4_step(params, opts, q, E3[k], V3[k], dt, q_next, QD[k])
+                except _c7.SingularOrientationError as exc:
+                    raise kin.SingularOrientationError(str(exc)) from None
+                q = q_next
+            else:
+                q, QD[k], lam[k] = clik_rk4_step(model, q, E3[k], V3[k], config, dt)
+        except kin.SingularOrientationError as exc:
+            raise kin.SingularOrientationError(f"CLIK at t = {t[k]:.3f} s, p_d = {np.round(eta_d[k, :3], 4)} m: "
+                                               f"{exc}") from None
+        if not np.isfinite(q).all():
+            raise IKError(f"CLIK diverged at t = {t[k + 1]:.3f} s, p_d = {np.round(eta_d[k + 1, :3], 4)} m")
+        if check_limits:
+            _check_limits(model, q, "", t[k + 1], eta_d[k + 1])
+        if progress is not None and k % 500 == 0:
+            progress(t[k] / t_f)
+    return Q, QD, lam
+
+
+def _check_tracking(t, eta_d, T7, lam, position_tol: float, orientation_tol: float) -> None:
+    """IKError at the first time the achieved pose T7 (n, 4, 4) is off eta_d beyond a tolerance."""
+    pos = np.linalg.norm(T7[:, :3, 3] - eta_d[:, :3], axis=1)
+    ori = kin.rotation_angle(kin.rotation_from_rpy(eta_d[:, 3:]), T7[:, :3, :3])
+    bad = ~((pos <= position_tol) & (ori <= orientation_tol))
+    if bad.any():
+        k = int(np.argmax(bad))
+        raise IKError(f"CLIK lost the path at t = {t[k]:.3f} s, p_d = {np.round(eta_d[k, :3], 4)} m: "
+                      f"position error {pos[k]:.2e} m (position_tol {position_tol:.0e} m), orientation error "
+                      f"{ori[k]:.2e} rad (orientation_tol {orientation_tol:.0e} rad)"
+                      + ("; damped least squares was active (near a singularity)" if lam[:k + 1].any() else ""))
+
+
+def __getattr__(name: str):
+    # 0.1 imported solve_ik from here (cobot7_env.ik); it lives in motion/ik.py, which builds on
+    # this module, so it is looked up on use (a static import would close a circle).
+    if name == "solve_ik":
+        import importlib
+
+        return importlib.import_module(f"{__package__}.ik").solve_ik
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -1,30 +1,42 @@
 """Cartesian reference trajectories: the timing law of eq. (26), lines, circular arcs, and the
 RPY interpolation after eq. (26). The paper's two cases are in :mod:`cobot7_env.motion.cases`.
+
+Every path is checked when it is built: a :class:`Line` or :class:`Arc` needs finite geometry, and a
+:class:`Trajectory` refuses (TrajectoryError naming the first bad time and point) a path whose pitch
+comes within PITCH_MARGIN_DEG of +-90 deg anywhere along it, or that leaves the SPEC arm's reach
+sphere (:func:`spec_workspace`) or goes below the floor z = FLOOR_Z_M of the base frame. The check
+is vectorised: CHECK_SAMPLES times plus the parameters where z, the distance from the shoulder and
+the pitch are extreme, so it is exact for lines and arcs and costs well under a millisecond.
 """
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 
 import numpy as np
 
-from ..errors import TrajectoryError
-from ..model.kinematics import PITCH_SINGULARITY_TOL
-
-#: Pitch within this many degrees of +-90 deg is refused: Q^{-1}(eta_2) of eq. (9) blows up there.
-PITCH_MARGIN_DEG = 5.0
+from ..errors import Cobot7TypeError, TrajectoryError
+from . import checks
+from .workspace import FLOOR_Z_M, PITCH_COS_MIN, PITCH_MARGIN_DEG, check_samples, spec_workspace  # noqa: F401
+#: Times (evenly spaced over [0, t_f]) at which a Trajectory is checked, besides its extreme points.
+CHECK_SAMPLES = 201
+#: Largest |sweep| of an arc, rad (a full circle).
+MAX_SWEEP = 2 * np.pi
 #: Tool pointing down (SPEC section 4): R = Rz(0) Ry(0) Rx(pi).
 TOOL_DOWN = np.array([0.0, 0.0, np.pi])
+
 
 def timing_law(t, t_f: float, s_i: float = 0.0, s_f: float = 1.0):
     """s(t), s'(t), s''(t) of eq. (26); held at s_f (at rest) for t > t_f, at s_i for t < 0.
 
     s(t) = s_i + (s_f - s_i)/pi (pi t/t_f - 1/2 sin(2 pi t/t_f)), zero velocity at both ends.
     """
-    if not (t_f > 0 and math.isfinite(t_f)):
-        raise TrajectoryError(f"t_f must be a finite duration > 0 s, got {t_f}")
-    tc = np.clip(np.asarray(t, dtype=np.float64), 0.0, t_f)
-    moving = (np.asarray(t) >= 0) & (np.asarray(t) <= t_f)
+    t_f = checks.duration("t_f", t_f, error=TrajectoryError)
+    s_i, s_f = checks.real("s_i", s_i), checks.real("s_f", s_f)
+    t = checks.times("t", t)
+    tc = np.clip(t, 0.0, t_f)
+    moving = (t >= 0) & (t <= t_f)
     w = 2 * np.pi / t_f
     ds = s_f - s_i
     s = s_i + ds / np.pi * (np.pi * tc / t_f - 0.5 * np.sin(w * tc))
@@ -33,25 +45,45 @@ def timing_law(t, t_f: float, s_i: float = 0.0, s_f: float = 1.0):
     return s, sd, sdd
 
 
+def _sigma(tau):
+    """The normalised timing law sigma(t / t_f) of eq. (26), 0 -> 1."""
+    return tau - 0.5 / np.pi * np.sin(2 * np.pi * tau)
+
+
+def _angles_between(phis, s0: float, s1: float) -> list[float]:
+    """The angles phi + k pi (k integer) for each phi that lie between s0 and s1."""
+    lo, hi = min(s0, s1), max(s0, s1)
+    return [phi + k * math.pi for phi in phis
+            for k in range(math.ceil((lo - phi) / math.pi), math.floor((hi - phi) / math.pi) + 1)]
+
+
 @dataclasses.dataclass(frozen=True)
 class Line:
-    """p(s) = A + s (B - A), s in [0, 1] (m, base frame)."""
+    """p(s) = A + s (B - A), s in [0, 1] (m, base frame). A = B is a stationary target."""
 
     start: np.ndarray
     end: np.ndarray
     s_range = (0.0, 1.0)
 
+    def __post_init__(self):
+        object.__setattr__(self, "start", checks.vector("Line start", self.start, error=TrajectoryError))
+        object.__setattr__(self, "end", checks.vector("Line end", self.end, error=TrajectoryError))
+
     def point(self, s):
         s = np.asarray(s, dtype=np.float64)[..., None]
-        d = np.asarray(self.end) - np.asarray(self.start)
-        return np.asarray(self.start) + s * d, np.broadcast_to(d, s.shape[:-1] + (3,)), np.zeros(s.shape[:-1] + (3,))
+        d = self.end - self.start
+        return self.start + s * d, np.broadcast_to(d, s.shape[:-1] + (3,)), np.zeros(s.shape[:-1] + (3,))
+
+    def extreme_s(self, origin: np.ndarray) -> list[float]:
+        """Parameters, besides the ends, where z or the distance from ``origin`` is extreme: none."""
+        return []
 
 
 @dataclasses.dataclass(frozen=True)
 class Arc:
     """p(s) = C + R (cos s e1 + sin s u), s from ``start_angle`` to ``start_angle + sweep`` (rad).
 
-    ``e1`` and ``u`` are orthonormal and span the arc's plane.
+    ``e1`` and ``u`` are orthonormal and span the arc's plane; 0 < |sweep| <= 2 pi.
     """
 
     center: np.ndarray
@@ -62,28 +94,44 @@ class Arc:
     sweep: float = np.pi
 
     def __post_init__(self):
-        if not (self.radius > 0 and math.isfinite(self.radius)):
-            raise TrajectoryError(f"arc radius must be > 0 m, got {self.radius}")
-        e1, u = np.asarray(self.e1, float), np.asarray(self.u, float)
+        err = TrajectoryError
+        set_ = functools.partial(object.__setattr__, self)
+        set_("center", checks.vector("arc center", self.center, error=err))
+        set_("radius", checks.real("arc radius", self.radius, "a finite radius > 0 m", error=err,
+                                   low=0.0, low_open=True))
+        set_("e1", checks.vector("arc axis e1", self.e1, what="a unit vector (3,)", error=err))
+        set_("u", checks.vector("arc axis u", self.u, what="a unit vector (3,)", error=err))
+        set_("start_angle", checks.real("arc start_angle", self.start_angle, "a finite angle (rad)", error=err))
+        set_("sweep", checks.real("arc sweep", self.sweep, "an angle with 0 < |sweep| <= 2 pi rad",
+                                  error=err, low=-MAX_SWEEP, high=MAX_SWEEP))
+        if self.sweep == 0.0:
+            raise TrajectoryError("arc sweep: expected an angle with 0 < |sweep| <= 2 pi rad, got 0.0 "
+                                  "(a zero-length arc; use Line(p, p) for a stationary target)")
+        e1, u = self.e1, self.u
         if abs(np.linalg.norm(e1) - 1) > 1e-9 or abs(np.linalg.norm(u) - 1) > 1e-9 or abs(e1 @ u) > 1e-9:
-            raise TrajectoryError("arc axes e1 and u must be orthonormal")
+            raise TrajectoryError(f"arc axes e1 and u must be orthonormal, got e1 = {e1.tolist()}, "
+                                  f"u = {u.tolist()} (|e1| = {np.linalg.norm(e1):.6g}, |u| = "
+                                  f"{np.linalg.norm(u):.6g}, e1.u = {e1 @ u:.3g})")
 
     @classmethod
     def from_plane(cls, center, radius: float, normal, start_angle: float = 0.0,
                    sweep: float = np.pi, reference=None) -> "Arc":
         """An arc in the plane through ``center`` with unit ``normal``; angle 0 points along
         ``reference`` projected into the plane (default: the base x axis, or y if x is normal)."""
-        n = np.asarray(normal, float)
+        n = checks.vector("arc plane normal", normal, what="a nonzero vector (3,)", error=TrajectoryError)
         if not np.linalg.norm(n) > 0:
-            raise TrajectoryError("arc plane normal must be a nonzero vector")
+            raise TrajectoryError(f"arc plane normal: expected a nonzero vector (3,), got {n.tolist()}")
         n = n / np.linalg.norm(n)
-        ref = np.asarray(reference if reference is not None else
-                         ([1.0, 0, 0] if abs(n[0]) < 0.9 else [0, 1.0, 0]), float)
+        if reference is None:
+            ref = np.array([1.0, 0, 0] if abs(n[0]) < 0.9 else [0, 1.0, 0])
+        else:
+            ref = checks.vector("arc reference", reference, what="a direction (3,)", error=TrajectoryError)
         e1 = ref - (ref @ n) * n
-        if np.linalg.norm(e1) < 1e-9:
-            raise TrajectoryError("arc reference direction is parallel to the plane normal")
-        e1 /= np.linalg.norm(e1)
-        return cls(np.asarray(center, float), float(radius), e1, np.cross(n, e1), start_angle, sweep)
+        if not np.linalg.norm(e1) >= 1e-9 * max(np.linalg.norm(ref), 1e-300):
+            raise TrajectoryError(f"arc reference: the direction {ref.tolist()} is parallel to the plane "
+                                  f"normal {n.tolist()} (or zero); expected one with a part in the plane")
+        e1 = e1 / np.linalg.norm(e1)
+        return cls(center, radius, e1, np.cross(n, e1), start_angle, sweep)
 
     @property
     def s_range(self):
@@ -92,11 +140,18 @@ class Arc:
     def point(self, s):
         s = np.asarray(s, dtype=np.float64)[..., None]
         c, sn = np.cos(s), np.sin(s)
-        e1, u, R = np.asarray(self.e1), np.asarray(self.u), self.radius
-        p = np.asarray(self.center) + R * (c * e1 + sn * u)
+        e1, u, R = self.e1, self.u, self.radius
+        p = self.center + R * (c * e1 + sn * u)
         dp = R * (-sn * e1 + c * u)
         ddp = -R * (c * e1 + sn * u)
         return p, dp, ddp
+
+    def extreme_s(self, origin: np.ndarray) -> list[float]:
+        """Parameters inside the arc where z or the distance from ``origin`` is extreme: both are
+        a + b cos s + c sin s on a circle, extreme at atan2(c, b) + k pi."""
+        w = self.center - origin
+        phis = (math.atan2(self.u[2], self.e1[2]), math.atan2(w @ self.u, w @ self.e1))
+        return _angles_between(phis, *self.s_range)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -105,6 +160,8 @@ class Trajectory:
 
     ``sample(t)`` returns eta = [p; eta_2], its first and second time derivatives, each (6,)
     (or (N, 6) for an array t): p in m (base frame), eta_2 = [psi, theta, phi] in rad.
+    Building one checks the whole path (module docstring) and raises TrajectoryError naming the
+    first bad time and point.
     """
 
     path: Line | Arc
@@ -114,20 +171,37 @@ class Trajectory:
     name: str = "custom"
 
     def __post_init__(self):
-        if not (self.t_f > 0 and math.isfinite(self.t_f)):
-            raise TrajectoryError(f"t_f must be a finite duration > 0 s, got {self.t_f}")
-        for label, eta2 in (("start", self.eta2_start), ("end", self.eta2_end)):
-            eta2 = np.asarray(eta2, float)
-            if eta2.shape != (3,) or not np.isfinite(eta2).all():
-                raise TrajectoryError(f"eta2_{label} must be 3 finite angles, got {eta2}")
-        # eta_2 is interpolated linearly in sigma, so its pitch is extreme at an end point.
-        for t, eta2 in ((0.0, self.eta2_start), (self.t_f, self.eta2_end)):
-            theta = float(np.asarray(eta2)[1])
-            if abs(np.cos(theta)) < max(np.sin(np.radians(PITCH_MARGIN_DEG)), PITCH_SINGULARITY_TOL):
-                p = self.sample(t)[0][:3]
-                raise TrajectoryError(
-                    f"pitch theta = {np.degrees(theta):.3f} deg at t = {t:.3f} s, p = {np.round(p, 4)} m "
-                    f"is within {PITCH_MARGIN_DEG} deg of +-90 deg, where the Z-Y-X angles are singular")
+        if not isinstance(self.path, (Line, Arc)):
+            raise Cobot7TypeError(f"path: expected a Line or an Arc, got {self.path!r} "
+                                  f"({type(self.path).__name__})")
+        set_ = functools.partial(object.__setattr__, self)
+        set_("t_f", checks.duration("t_f", self.t_f, error=TrajectoryError))
+        for label in ("eta2_start", "eta2_end"):
+            set_(label, checks.vector(label, getattr(self, label), what="3 finite angles [psi, theta, phi] (rad)",
+                                      error=TrajectoryError))
+        if not isinstance(self.name, str):
+            raise Cobot7TypeError(f"name: expected a str, got {self.name!r} ({type(self.name).__name__})")
+        self._check_path()
+
+    def _check_path(self) -> None:
+        """The whole path against the pitch singularity, the floor and the SPEC arm's reach: at
+        CHECK_SAMPLES times and where z, the distance from the shoulder or the pitch is extreme."""
+        t_grid = np.linspace(0.0, self.t_f, CHECK_SAMPLES)
+        sig_grid = _sigma(t_grid / self.t_f)
+        s0, s1 = self.path.s_range
+        centre, reach = spec_workspace()
+        extra = [(s - s0) / (s1 - s0) for s in self.path.extreme_s(centre)]
+        th0, dth = float(self.eta2_start[1]), float(self.eta2_end[1] - self.eta2_start[1])
+        if dth != 0.0:  # theta is linear in sigma: its closest approach to each +-90 deg inside
+            extra += [(a - th0) / dth for a in _angles_between([math.pi / 2], th0, th0 + dth)]
+        sig_extra = np.clip(np.array(extra, dtype=np.float64), 0.0, 1.0)
+        sig = np.concatenate([sig_grid, sig_extra])
+        t = np.concatenate([t_grid, np.interp(sig_extra, sig_grid, t_grid)])
+        order = np.argsort(t, kind="stable")
+        sig, t = sig[order], t[order]
+        p = self.path.point(s0 + sig * (s1 - s0))[0]
+        eta2 = self.eta2_start + sig[:, None] * (self.eta2_end - self.eta2_start)
+        check_samples(t, np.concatenate([p, eta2], axis=1), centre, reach)
 
     def sample(self, t):
         s0, s1 = self.path.s_range
@@ -135,13 +209,17 @@ class Trajectory:
         p, dp, ddp = self.path.point(s)
         sd_, sdd_ = np.asarray(sd)[..., None], np.asarray(sdd)[..., None]
         sigma, sigd, sigdd = timing_law(t, self.t_f, 0.0, 1.0)
-        d_eta2 = np.asarray(self.eta2_end, float) - np.asarray(self.eta2_start, float)
-        eta2 = np.asarray(self.eta2_start, float) + np.asarray(sigma)[..., None] * d_eta2
+        d_eta2 = self.eta2_end - self.eta2_start
+        eta2 = self.eta2_start + np.asarray(sigma)[..., None] * d_eta2
         eta = np.concatenate([p, eta2], axis=-1)
         eta_d = np.concatenate([dp * sd_, np.asarray(sigd)[..., None] * d_eta2], axis=-1)
         eta_dd = np.concatenate([ddp * sd_ ** 2 + dp * sdd_, np.asarray(sigdd)[..., None] * d_eta2], axis=-1)
         return eta, eta_d, eta_dd
 
     def times(self, dt: float = 1e-3) -> np.ndarray:
+        """0, dt, 2 dt, ... n dt with n = round(t_f / dt) >= 1."""
+        dt = checks.duration("dt", dt)
         n = int(round(self.t_f / dt))
+        if n < 1:
+            raise TrajectoryError(f"dt: expected a step of at most t_f = {self.t_f:g} s, got {dt:g} s")
         return np.arange(n + 1) * dt

@@ -32,7 +32,7 @@ def test_checkpoints_between_rollouts_with_every_file(tmp_path):
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecNormalize
 
-    from cobot7_agents.train import build_vec_env
+    from cobot7_agents.vecenv import build_vec_env
 
     cfg = {"env_id": LINE, "n_envs": 1, "env_kwargs": {"control": "residual", "max_episode_steps": 20}}
     env = VecNormalize(build_vec_env(cfg, tmp_path))

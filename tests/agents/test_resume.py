@@ -14,7 +14,7 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
-from cobot7_agents import runs  # noqa: E402
+from cobot7_agents import curves, locking, runs  # noqa: E402
 from cobot7_agents.train import TrainingInterrupted  # noqa: E402
 
 from .common import LINE, train_tiny  # noqa: E402
@@ -42,7 +42,7 @@ def _raise():
 
 def _returns(run_dir) -> list[str]:
     """The episode returns of the monitor files, as written (6 decimals), in order."""
-    return [line.split(",")[0] for f in runs.monitor_files(run_dir) for line in f.read_text().splitlines()[2:]]
+    return [line.split(",")[0] for f in curves.monitor_files(run_dir) for line in f.read_text().splitlines()[2:]]
 
 
 def _params(run_dir, algo):
@@ -115,7 +115,7 @@ def test_ctrl_c_kill_9_and_the_lock_in_real_processes(tmp_path):
     out = tmp_path / "run"
     first = _cobot7(*TRAIN, "--steps", "100000", "--out", str(out))
     _wait_for(lambda: _steps(out) > 0, first)
-    assert runs.is_locked(out)
+    assert locking.is_locked(out)
     # a second process on the same run directory is refused while the first trains
     second = _cobot7(*TRAIN, "--steps", "100000", "--out", str(out), "--resume")
     _, err = second.communicate(timeout=120)
@@ -130,7 +130,7 @@ def test_ctrl_c_kill_9_and_the_lock_in_real_processes(tmp_path):
     assert err.splitlines()[-1] == (f"cobot7 train: interrupted; checkpoint at {ck['steps']} steps: {ck['model']}; "
                                     f"continue with: cobot7 train --algo sac --env {LINE} --out {out} --resume")
     assert "Traceback" not in err and err.count("cobot7 train:") == 1 and ck["model"].is_file() and ck["exact"]
-    assert not runs.is_locked(out)
+    assert not locking.is_locked(out)
     interrupted_at = ck["steps"]
     assert runs.read_meta(out)["segments"][0]["status"] == "interrupted"
     # --resume continues from that checkpoint; kill -9 it after its first checkpoint of its own
@@ -145,7 +145,7 @@ def test_ctrl_c_kill_9_and_the_lock_in_real_processes(tmp_path):
                  out / "checkpoints" / f"step_{killed_at + 100}.zip"]
     for p in leftovers:
         p.write_bytes(b"partial")
-    assert not runs.is_locked(out)  # the lock died with the process
+    assert not locking.is_locked(out)  # the lock died with the process
     fourth = _cobot7(*TRAIN, "--out", str(out), "--resume", "--steps", str(killed_at + 40))
     stdout, err = fourth.communicate(timeout=120)
     assert fourth.returncode == 0, err

@@ -1,5 +1,5 @@
-"""cobot7_agents.runs: the run directory's files, checkpoint records, monitor files and learning
-curve, and the path errors the CLI prints as one line."""
+"""cobot7_agents.runs: the run directory's files, checkpoint records and segments, and the path
+errors the CLI prints as one line."""
 from __future__ import annotations
 
 import json
@@ -7,15 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from cobot7_agents import runs
-
-MONITOR_HEAD = '#{"t_start": 0.0, "env_id": "x"}\nr,l,t,is_success\n'
-
-
-def _monitor(path, rows):
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(MONITOR_HEAD + "".join(f"{r},{n},{t},{s}\n" for r, n, t, s in rows))
-
+from cobot7_agents import locking, runs
 
 def test_path_errors_read_as_one_line_and_name_the_file(tmp_path):
     missing = runs.missing_path("--data", tmp_path / "x.npz", "no such file")
@@ -60,44 +52,6 @@ def test_checkpoint_records_and_pruning(tmp_path):
                                                 "model": tmp_path / "checkpoints" / "step_300.zip"}
 
 
-def test_learning_curve_in_file_order_on_the_lockstep_axis(tmp_path):
-    # env 0 was resumed: its appended episodes restart the clock (t) but follow in the file
-    _monitor(tmp_path / "monitor" / "0.monitor.csv", [(1.0, 10, 5.0, True), (2.0, 10, 9.0, False), (3.0, 10, 1.0, True)])
-    _monitor(tmp_path / "monitor" / "1.monitor.csv", [(4.0, 15, 2.0, "")])
-    steps, returns, success = runs.load_curve(tmp_path)
-    assert steps.tolist() == [20, 30, 40, 60] and returns.tolist() == [1.0, 4.0, 2.0, 3.0]
-    assert success[0] == 1.0 and np.isnan(success[1]) and success[2:].tolist() == [0.0, 1.0]
-    assert [p.name for p in runs.monitor_files(tmp_path)] == ["0.monitor.csv", "1.monitor.csv"]
-    assert runs.summary_line(tmp_path, window=2) == "episodes 4, return(last 2) 2.50, success(last 2) 0.50"
-    assert runs.plot_learning_curve(tmp_path) == tmp_path / "learning_curve.png"
-    assert (tmp_path / "learning_curve.png").read_bytes()[:4] == b"\x89PNG"
-    # a resume from a checkpoint at env step 20 of this monitor drops what came after it
-    runs.truncate_monitor(tmp_path / "monitor" / "0.monitor.csv", 20)
-    assert (tmp_path / "monitor" / "0.monitor.csv").read_text() == MONITOR_HEAD + "1.0,10,5.0,True\n2.0,10,9.0,False\n"
-    assert runs.summary_line(tmp_path / "none") == "(no finished episode yet)"
-    assert runs.plot_learning_curve(tmp_path / "none") is None
-
-
-def test_smooth_is_a_trailing_mean():
-    assert runs.smooth([1.0, 3.0, 5.0, 7.0], 2).tolist() == [1.0, 2.0, 4.0, 6.0]
-    assert runs.smooth([], 5).tolist() == []
-
-
-def test_run_lock_is_exclusive_and_released(tmp_path):
-    from cobot7_agents import runs
-
-    lock = runs.RunLock(tmp_path)
-    assert runs.is_locked(tmp_path)
-    assert (tmp_path / ".lock").read_text().strip() == str(__import__("os").getpid())
-    with pytest.raises(FileExistsError, match=f"--out {tmp_path}: is being trained by another process"):
-        runs.RunLock(tmp_path)  # another open file description: flock refuses it as it would another process
-    lock.release()
-    assert not runs.is_locked(tmp_path)
-    with runs.RunLock(tmp_path):
-        assert runs.is_locked(tmp_path)
-    assert not runs.is_locked(tmp_path)
-
-
 def test_remove_stale_files_and_killed_segments(tmp_path):
     from cobot7_agents import runs
 
@@ -108,7 +62,7 @@ def test_remove_stale_files_and_killed_segments(tmp_path):
     (ck / "latest.json").write_text('{"steps": 100, "model": "step_100.zip"}')
     (tmp_path / ".meta.json.cd.tmp.json").write_text("{")
     (tmp_path / "notes.txt").write_text("keep")
-    removed = runs.remove_stale_files(tmp_path)
+    removed = locking.remove_stale_files(tmp_path)
     assert sorted(p.name for p in removed) == [".meta.json.cd.tmp.json", ".step_300.zip.ab.tmp.zip",
                                                "step_200.replay.pkl", "step_200.zip"]
     assert sorted(p.name for p in ck.iterdir()) == ["latest.json", "step_100.rng.pkl", "step_100.zip"]
@@ -120,15 +74,3 @@ def test_remove_stale_files_and_killed_segments(tmp_path):
     meta = runs.read_meta(tmp_path)
     assert meta["steps"] == 100 and [(s["start_step"], s["end_step"], s["status"]) for s in meta["segments"]] == [
         (0, 100, "killed"), (100, 100, "running")]
-
-
-def test_check_writable_names_the_option(tmp_path):
-    from cobot7_agents import runs
-
-    assert runs.check_writable("--out", tmp_path / "a" / "b") == tmp_path / "a" / "b"
-    assert list((tmp_path / "a" / "b").iterdir()) == []
-    (tmp_path / "file").write_text("")
-    with pytest.raises(PermissionError) as err:
-        runs.check_writable("--out", tmp_path / "file" / "x")
-    assert err.value.filename == str(tmp_path / "file" / "x")
-    assert str(err.value).startswith(f"--out {tmp_path / 'file' / 'x'}: cannot write there (")

@@ -16,7 +16,7 @@ pytest.importorskip("stable_baselines3")
 
 from cobot7_env.errors import Cobot7ValueError  # noqa: E402
 
-from cobot7_agents import ALGOS, bench, runs  # noqa: E402
+from cobot7_agents import ALGOS, bench, curves, locking, runs  # noqa: E402
 from cobot7_agents.train import TrainOptions, prepare_run_dir, train  # noqa: E402
 
 from .common import LINE, REACH, SHORT, TINY, run_record  # noqa: E402
@@ -28,7 +28,7 @@ def test_train_round_trip_saves_loads_evaluates(trained, algo):
     run_dir = dirs[algo]
     for name in ("model.zip", "config.yaml", "meta.json", "learning_curve.png"):
         assert (run_dir / name).is_file(), name
-    assert runs.monitor_files(run_dir)
+    assert curves.monitor_files(run_dir)
     meta = json.loads((run_dir / "meta.json").read_text())
     cfg = runs.read_yaml(run_dir / "config.yaml")
     env_id, control, steps, _ = TINY[algo]
@@ -83,7 +83,7 @@ def test_train_resume_continues_from_checkpoint(tmp_path):
     assert [(s["start_step"], s["end_step"], s["status"]) for s in meta["segments"]] == [
         (0, 900, "failed"), (800, 1000, "finished")]
     # the learning curve holds no episode twice: the replayed stretch after 800 was cut
-    steps, _, _ = runs.load_curve(out)
+    steps, _, _ = curves.load_curve(out)
     assert steps[-1] <= 1000 and np.all(np.diff(steps) > 0)
     from stable_baselines3 import SAC
 
@@ -129,9 +129,9 @@ def test_prepare_run_dir_writes_config_and_meta_of_the_options(tmp_path, monkeyp
     monkeypatch.chdir(tmp_path)  # the default run directory is relative: runs/<algo>_<task>_...
     opts = TrainOptions("td3", REACH, steps=77, seed=3, mismatch=True, hyperparams={"gamma": 0.9})
     cfg, run_dir, fresh, lock, created = prepare_run_dir(opts)
-    assert created and runs.is_locked(run_dir)
+    assert created and locking.is_locked(run_dir)
     lock.release()
-    assert not runs.is_locked(run_dir)
+    assert not locking.is_locked(run_dir)
     assert run_dir == runs.default_run_dir("td3", REACH, "task", 3, True) == tmp_path.joinpath(
         "runs", "td3_reach_task_mismatch_s3").relative_to(tmp_path)
     assert fresh == run_dir.parent  # the topmost directory it made: runs/

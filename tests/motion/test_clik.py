@@ -116,10 +116,29 @@ def test_solve_ik_out_of_reach_raises(model):
         ik.solve_ik(model, [1.5, 0.0, 0.3], TOOL_DOWN, start_configuration(model, "line"))
 
 
-def test_clik_path_out_of_workspace_names_time_and_point(model):
-    traj = Trajectory(Line(CASE_POINTS["line"][0], np.array([1.4, -0.5, 0.3])), 2.0)
+def test_path_out_of_workspace_names_time_and_point(model):
     with pytest.raises(TrajectoryError, match=r"leaves the reachable workspace at t = \d\.\d{3} s, p = "):
-        ik.clik(model, traj, start_configuration(model, "line"))
+        Trajectory(Line(CASE_POINTS["line"][0], np.array([1.4, -0.5, 0.3])), 2.0)
+
+
+class _Unchecked:
+    """A duck-typed trajectory that skips Trajectory's own checks: clik checks it again."""
+
+    def __init__(self, end, t_f=2.0):
+        self.A, self.end, self.t_f = CASE_POINTS["line"][0], np.asarray(end, float), t_f
+
+    def times(self, dt):
+        return np.arange(int(round(self.t_f / dt)) + 1) * dt
+
+    def sample(self, t):
+        s = np.asarray(t)[..., None] / self.t_f
+        eta = np.concatenate([self.A + s * (self.end - self.A), np.broadcast_to(TOOL_DOWN, s.shape[:-1] + (3,))], -1)
+        return eta, np.zeros_like(eta), np.zeros_like(eta)
+
+
+def test_clik_path_out_of_workspace_names_time_and_point(model):
+    with pytest.raises(TrajectoryError, match=r"leaves the reachable workspace at t = \d\.\d{3} s, p = "):
+        ik.clik(model, _Unchecked([1.4, -0.5, 0.3]), start_configuration(model, "line"))
 
 
 def test_clik_limit_violation_raises(model):

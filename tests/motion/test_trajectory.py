@@ -32,7 +32,7 @@ def test_timing_law_bad_duration(t_f):
         timing_law(0.5, t_f)
 
 
-@pytest.mark.parametrize("path", [Line(np.zeros(3), np.array([0.1, 0.2, -0.1])),
+@pytest.mark.parametrize("path", [Line(np.array([0.3, -0.3, 0.3]), np.array([0.4, -0.1, 0.2])),
                                   Arc.from_plane([0.3, 0.0, 0.3], 0.1, [0.2, 0.3, 1.0], 0.3, 2.0)])
 def test_sample_velocity_acceleration_finite_differences(path):
     traj = Trajectory(path, 2.0, np.array([0.1, 0.2, 3.0]), np.array([-0.4, -0.1, 2.5]))
@@ -51,8 +51,9 @@ def test_rpy_interpolation_formula_after_eq26():
 
 
 def test_pitch_near_90_deg_is_refused_with_time_and_point():
-    with pytest.raises(TrajectoryError, match=r"pitch.*t = 2.000 s, p = "):
-        Trajectory(Line(np.zeros(3), np.ones(3)), 2.0, np.zeros(3), np.array([0.0, np.radians(88.0), 0.0]))
+    with pytest.raises(TrajectoryError, match=r"pitch theta = 85\.\d{3} deg at t = 1\.650 s, p = "):
+        Trajectory(Line(np.array([0.3, -0.3, 0.3]), np.array([0.4, -0.2, 0.35])), 2.0, np.zeros(3),
+                   np.array([0.0, np.radians(88.0), 0.0]))
 
 
 def test_arc_rejects_bad_geometry():

@@ -1,0 +1,106 @@
+"""Who may write a run directory: the run's OS lock (one training process at a time, released
+however the process ends), the removal of a killed run's temporary files, and the check that an
+``--out`` is writable before any work starts."""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from cobot7_env.errors import occupied_path, unwritable_path
+
+from .runs import CHECKPOINT_PREFIX, CHECKPOINTS, MONITOR_DIR, checkpoint_steps, latest_checkpoint
+
+LOCK = ".lock"
+
+
+def check_writable(arg: str, path: str | os.PathLike) -> Path:
+    """Make the directory ``path`` (and its parents) and write and remove a file in it, so that an
+    unwritable ``--out`` fails at once as one error naming ``arg``, not after the work."""
+    import tempfile
+
+    path = Path(path)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(dir=path, prefix=".write-test.", suffix=".tmp")
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        raise unwritable_path(path, exc, arg) from exc
+    return path
+
+
+class RunLock:
+    """An exclusive ``fcntl.flock`` on ``<run_dir>/.lock``, held while a process trains the run.
+
+    The OS releases it when the process ends, however it ends (``kill -9`` included), so a stale
+    lock cannot exist; the file itself stays (its presence means nothing). A second process on the
+    same run directory gets an :class:`~cobot7_env.errors.OccupiedPathError` naming the holder's pid.
+    """
+
+    def __init__(self, run_dir: str | os.PathLike, arg: str = "--out"):
+        import fcntl
+
+        self.path = Path(run_dir) / LOCK
+        self.fh = open(self.path, "a+")
+        try:
+            fcntl.flock(self.fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            self.fh.seek(0)
+            holder = self.fh.read().strip() or "?"
+            self.fh.close()
+            raise occupied_path(arg, run_dir, f"is being trained by another process (pid {holder}); "
+                                "wait for it to end or stop it (Ctrl-C) first") from None
+        self.fh.seek(0)
+        self.fh.truncate()
+        self.fh.write(f"{os.getpid()}\n")
+        self.fh.flush()
+
+    def release(self) -> None:
+        if not self.fh.closed:
+            self.fh.close()  # closing the descriptor releases the flock
+
+    def __enter__(self) -> "RunLock":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.release()
+
+
+def is_locked(run_dir: str | os.PathLike) -> bool:
+    """True if a process holds the run's lock now."""
+    import fcntl
+
+    path = Path(run_dir) / LOCK
+    if not path.exists():
+        return False
+    with open(path) as fh:
+        try:
+            fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            return True
+        fcntl.flock(fh.fileno(), fcntl.LOCK_UN)
+    return False
+
+
+def _is_temporary(p: Path) -> bool:
+    """A file of :func:`cobot7_env.atomic.atomic_path` (``.<name>.<random>.tmp<suffix>``)."""
+    return p.is_file() and p.name.startswith(".") and ".tmp" in p.name
+
+
+def remove_stale_files(run_dir: str | os.PathLike) -> list[Path]:
+    """What a killed process left (call with the run's lock held): temporary files of interrupted
+    atomic writes, and checkpoint files newer than ``latest.json`` (a checkpoint not completed).
+    Returns the removed paths."""
+    run_dir = Path(run_dir)
+    removed = []
+    for folder in (run_dir, run_dir / CHECKPOINTS, run_dir / MONITOR_DIR):
+        if folder.is_dir():
+            removed += [p for p in folder.iterdir() if _is_temporary(p)]
+    latest = latest_checkpoint(run_dir)
+    newest = latest["steps"] if latest else -1
+    for steps in checkpoint_steps(run_dir):
+        if steps > newest:
+            removed += list((run_dir / CHECKPOINTS).glob(f"{CHECKPOINT_PREFIX}{steps}.*"))
+    for p in removed:
+        p.unlink(missing_ok=True)
+    return removed

@@ -1,0 +1,58 @@
+"""The envs of a run: one monitored gymnasium env per rank, every reset seeded from (seed, rank,
+episode) so that a resumed run replays the same episodes, in a DummyVecEnv (and the VecNormalize
+settings of a config)."""
+from __future__ import annotations
+
+from pathlib import Path
+
+from . import config as cfgmod
+from . import curves, runs
+
+
+def make_env(env_id: str, env_kwargs: dict, monitor_file: str | None = None,
+             info_keywords: tuple = (), override_existing: bool = True):
+    """One monitored gymnasium env (``max_episode_steps`` in ``env_kwargs`` goes to ``gym.make``)."""
+    import gymnasium as gym
+    from stable_baselines3.common.monitor import Monitor
+
+    import cobot7_env.envs  # noqa: F401  (registers the IDs)
+
+    env = gym.make(env_id, **env_kwargs)
+    if monitor_file is not None:
+        env = Monitor(env, monitor_file, info_keywords=info_keywords, override_existing=override_existing)
+    return env
+
+
+def build_vec_env(cfg: dict, run_dir: Path | None, resume_steps: int | None = None):
+    """The DummyVecEnv of a resolved config, with one monitor file per env under ``run_dir`` and
+    every reset seeded from (seed, rank, episode) (:class:`cobot7_agents.checkpoints.SeededResets`)."""
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from .checkpoints import SeededResets
+
+    n_envs = int(cfg["n_envs"])
+    info_keywords = ("is_success",) if cfgmod.task_name(cfg["env_id"]) == "reach" else ()
+    fns = []
+    for rank in range(n_envs):
+        monitor = None
+        if run_dir is not None:
+            monitor = run_dir / runs.MONITOR_DIR / f"{rank}"
+            monitor.parent.mkdir(parents=True, exist_ok=True)
+            path = Path(f"{monitor}.monitor.csv")
+            if resume_steps is not None:
+                curves.truncate_monitor(path, resume_steps // n_envs)
+        append = resume_steps is not None and monitor is not None and Path(f"{monitor}.monitor.csv").exists()
+        fns.append(lambda m=monitor, a=append, r=rank: SeededResets(
+            make_env(cfg["env_id"], cfg["env_kwargs"], None if m is None else str(m), info_keywords,
+                     override_existing=not a), int(cfg.get("seed", 0)), r))
+    return DummyVecEnv(fns)
+
+
+def normalize_kwargs(cfg: dict) -> dict | None:
+    norm = cfg.get("normalize")
+    if not norm:
+        return None
+    kwargs = {"norm_obs": True, "norm_reward": True} if norm is True else dict(norm)
+    if cfg.get("replay_buffer_class") == "HerReplayBuffer":
+        kwargs["norm_reward"] = False  # HER recomputes rewards from the env; they must stay raw
+    return kwargs
