@@ -32,6 +32,12 @@ class SingularOrientationError(Cobot7ValueError):
     """The pitch angle theta is at +-pi/2, where Q(eta_2) of eq. (8) is not invertible."""
 
 
+class PhysicsOverflowError(Cobot7ValueError, OverflowError):
+    """Finite inputs whose physics overflows float64 (e.g. qd = 1e300 in the dynamics): the
+    result would be inf or NaN. The message names the input(s) to blame, their value and, for
+    an integrator, the stage that overflowed. Also an ``OverflowError`` (an ``ArithmeticError``)."""
+
+
 class TrajectoryError(Cobot7ValueError):
     """A trajectory that cannot be followed; the message names the time and the point."""
 
@@ -64,14 +70,16 @@ class OccupiedPathError(_PathMessage, FileExistsError):
     """A path given by the user is taken; the message names the option and what to do instead."""
 
 
-class UnwritablePathError(_PathMessage, OSError):
+class UnwritablePathError(_PathMessage, PermissionError):
     """A path the user asked to write cannot be written (read-only, no permission, not a folder)."""
 
 
-def unwritable_path(path: str | os.PathLike, exc: OSError) -> UnwritablePathError:
-    """The error (to raise) of writing ``path`` that failed with ``exc``: ``"<path>: cannot write
-    there (<reason>)"``; ``errno`` is the OS's."""
-    return UnwritablePathError(exc.errno, f"{path}: cannot write there ({exc.strerror or exc})", str(path))
+def unwritable_path(path: str | os.PathLike, exc: OSError, arg: str | None = None) -> UnwritablePathError:
+    """The error (to raise) of writing ``path`` (given as option ``arg``, if any) that failed with
+    ``exc``: ``"[<arg> ]<path>: cannot write there (<reason>)"``; ``errno`` is the OS's."""
+    where = f"{arg} {path}" if arg else f"{path}"
+    return UnwritablePathError(exc.errno or errno.EACCES, f"{where}: cannot write there ({exc.strerror or exc})",
+                               str(path))
 
 
 def missing_path(arg: str, path: str | os.PathLike, what: str) -> MissingPathError:

@@ -8,6 +8,10 @@
  * here (the Python layer in dynamics.py checks shapes). Errors:
  *   TypeError    an argument is not a C-contiguous float64 buffer, or an output is read-only;
  *   ValueError   wrong number of values, or a non-finite q, qd, qdd, tau or dt;
+ *   NonFiniteResultError (an OverflowError, _c7.NonFiniteResultError) finite inputs overflowed:
+ *                an output of the dynamics or kinematics is not finite, or (rk4_step) an RK4
+ *                stage state or acceleration is not finite; the message says which (the Python
+ *                layer re-raises it as errors.PhysicsOverflowError naming the input to blame);
  *   RuntimeError the mass matrix is not positive definite (forward dynamics, RK4), or the
  *                CLIK 6x6 system is not (clik_rate, clik_rk4_step);
  *   SingularOrientationError (a ValueError subclass, _c7.SingularOrientationError) the pitch of
@@ -29,8 +33,24 @@
 #define XSTR_(x) #x
 #define XSTR(x) XSTR_(x)
 
-/* _c7.SingularOrientationError, created at module init (read-only afterwards). */
+/* _c7.SingularOrientationError and _c7.NonFiniteResultError, created at module init
+ * (read-only afterwards). */
 static PyObject *SingularOrientationError = NULL;
+static PyObject *NonFiniteResultError = NULL;
+
+/* Return code of this file only: an output is not finite (checked after the C7 call). */
+#define RC_NONFINITE_OUT 1000
+
+static int finite_out(const double *x, Py_ssize_t n)
+{
+    Py_ssize_t i;
+    for (i = 0; i < n; ++i) {
+        if (!isfinite(x[i])) {
+            return 0;
+        }
+    }
+    return 1;
+}
 
 enum { ARG_PARAMS = 0, ARG_IN = 1, ARG_OUT = 2 };
 
@@ -127,6 +147,8 @@ static int check_rc(const char *fname, int rc)
     } else if (rc == C7_ERR_SOLVE) {
         PyErr_Format(PyExc_RuntimeError, "%s(): the CLIK matrix J W^-1 J^T (+ lambda^2 I) is not "
                      "positive definite (Cholesky failed)", fname);
+    } else if (rc == RC_NONFINITE_OUT) {
+        PyErr_Format(NonFiniteResultError, "%s(): the result is not finite", fname);
     } else if (rc == C7_ERR_NONFINITE) {
         PyErr_Format(PyExc_ValueError, "%s(): an RK4 stage configuration is not finite (the CLIK "
                      "rate overflowed)", fname);
@@ -157,11 +179,15 @@ static int parse_finite(const char *fname, const char *name, PyObject *obj, doub
 #define W(i) ((double *)views[i].buf)
 #define NSPEC(s) ((int)(sizeof(s) / sizeof((s)[0])))
 
-/* Boilerplate for a function whose last argument is its single output. */
+/* Boilerplate for a function whose last argument is its single output (spec[nspec - 1]);
+ * a non-finite output is an error (RC_NONFINITE_OUT). */
 #define RETURN_OUT(fname, call)                                  \
     do {                                                         \
         int rc_ = (call);                                        \
         PyObject *out_ = args[nspec - 1];                        \
+        if (rc_ == C7_OK && !finite_out(W(nspec - 1), spec[nspec - 1].n)) { \
+            rc_ = RC_NONFINITE_OUT;                              \
+        }                                                        \
         release_all(views, nspec);                               \
         if (check_rc(fname, rc_) < 0) {                          \
             return NULL;                                         \
@@ -266,6 +292,22 @@ static PyObject *py_forward_dynamics(PyObject *self, PyObject *const *args, Py_s
     RETURN_OUT("forward_dynamics", c7_forward_dynamics(P(0), P(1), P(2), P(3), W(4)));
 }
 
+/* Raise NonFiniteResultError for C7_ERR_OVERFLOW of c7_rk4_step_checked at *where. */
+static PyObject *rk4_overflow(int where)
+{
+    if (where == C7_RK4_UPDATE) {
+        PyErr_SetString(NonFiniteResultError, "rk4_step(): the final update q + dt/6 (qd + 2 v2 + "
+                        "2 v3 + v4), qd + dt/6 (k1 + 2 k2 + 2 k3 + k4) is not finite");
+    } else if (where > 10) {
+        PyErr_Format(NonFiniteResultError, "rk4_step(): the state (q, qd) entering RK4 stage %d "
+                     "of 4 is not finite", where - 10);
+    } else {
+        PyErr_Format(NonFiniteResultError, "rk4_step(): the acceleration k%d of RK4 stage %d of "
+                     "4 is not finite", where, where);
+    }
+    return NULL;
+}
+
 PyDoc_STRVAR(rk4_step_doc, "rk4_step(params, q, qd, tau, dt, q_out, qd_out) -> (q_out, qd_out)\n\nOne RK4 step of the forward dynamics with constant tau; outputs may be q and qd.");
 static PyObject *py_rk4_step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
@@ -274,7 +316,7 @@ static PyObject *py_rk4_step(PyObject *self, PyObject *const *args, Py_ssize_t n
     static const argspec ospec[] = {{"q_out", C7_NJ, ARG_OUT}, {"qd_out", C7_NJ, ARG_OUT}};
     Py_buffer views[6];
     double dt;
-    int rc;
+    int rc, where = 0;
     (void)self;
     if (nargs != 7) {
         PyErr_Format(PyExc_TypeError, "rk4_step() takes exactly 7 arguments (%zd given)", nargs);
@@ -290,8 +332,11 @@ static PyObject *py_rk4_step(PyObject *self, PyObject *const *args, Py_ssize_t n
         release_all(views, 4);
         return NULL;
     }
-    rc = c7_rk4_step(P(0), P(1), P(2), P(3), dt, W(4), W(5));
+    rc = c7_rk4_step_checked(P(0), P(1), P(2), P(3), dt, W(4), W(5), &where);
     release_all(views, 6);
+    if (rc == C7_ERR_OVERFLOW) {
+        return rk4_overflow(where);
+    }
     if (check_rc("rk4_step", rc) < 0) {
         return NULL;
     }
@@ -312,6 +357,9 @@ static PyObject *py_kinetic_energy(PyObject *self, PyObject *const *args, Py_ssi
     }
     rc = c7_kinetic_energy(P(0), P(1), P(2), &T);
     release_all(views, 3);
+    if (rc == C7_OK && !isfinite(T)) {
+        rc = RC_NONFINITE_OUT;
+    }
     if (check_rc("kinetic_energy", rc) < 0) {
         return NULL;
     }
@@ -331,6 +379,9 @@ static PyObject *py_potential_energy(PyObject *self, PyObject *const *args, Py_s
     }
     rc = c7_potential_energy(P(0), P(1), &V);
     release_all(views, 2);
+    if (rc == C7_OK && !isfinite(V)) {
+        rc = RC_NONFINITE_OUT;
+    }
     if (check_rc("potential_energy", rc) < 0) {
         return NULL;
     }
@@ -512,6 +563,21 @@ PyMODINIT_FUNC PyInit__c7(void)
     Py_INCREF(SingularOrientationError);
     if (PyModule_AddObject(m, "SingularOrientationError", SingularOrientationError) < 0) {
         Py_DECREF(SingularOrientationError);
+        Py_DECREF(m);
+        return NULL;
+    }
+    if (NonFiniteResultError == NULL) {
+        NonFiniteResultError = PyErr_NewExceptionWithDoc(
+            "cobot7_env._c7.NonFiniteResultError",
+            "Finite inputs overflowed: a result (or an RK4 stage) is not finite "
+            "(cobot7_env.model re-raises it as errors.PhysicsOverflowError).",
+            PyExc_OverflowError, NULL);
+        if (NonFiniteResultError == NULL) {
+            Py_DECREF(m);
+            return NULL;
+        }
+    }
+    if (PyModule_AddObjectRef(m, "NonFiniteResultError", NonFiniteResultError) < 0) {
         Py_DECREF(m);
         return NULL;
     }

@@ -499,48 +499,89 @@ int c7_forward_dynamics(const double *p, const double *q, const double *qd, cons
     return fd_q(p, q, qd, tau, qdd);
 }
 
-int c7_rk4_step(const double *p, const double *q, const double *qd, const double *tau, double dt,
-                double *q_out, double *qd_out)
+static int all_finite(const double *x, int n)
+{
+    int i;
+    for (i = 0; i < n; ++i) {
+        if (!isfinite(x[i])) {
+            return 0;
+        }
+    }
+    return 1;
+}
+
+/* k = fd(qs, v) of RK4 stage s (1..4). With where != NULL, a non-finite stage state (qs, v) or
+ * acceleration k returns C7_ERR_OVERFLOW with *where = C7_RK4_STATE(s) / C7_RK4_ACCEL(s). */
+static int rk4_stage(const double *p, const double *qs, const double *v, const double *tau,
+                     double *k, int s, int *where)
+{
+    int rc;
+    if (where && !(all_finite(qs, C7_NJ) && all_finite(v, C7_NJ))) {
+        *where = C7_RK4_STATE(s);
+        return C7_ERR_OVERFLOW;
+    }
+    if ((rc = fd_q(p, qs, v, tau, k)) != C7_OK) {
+        return rc;
+    }
+    if (where && !all_finite(k, C7_NJ)) {
+        *where = C7_RK4_ACCEL(s);
+        return C7_ERR_OVERFLOW;
+    }
+    return C7_OK;
+}
+
+int c7_rk4_step_checked(const double *p, const double *q, const double *qd, const double *tau,
+                        double dt, double *q_out, double *qd_out, int *where)
 {
     double k1[C7_NJ], k2[C7_NJ], k3[C7_NJ], k4[C7_NJ];
-    double v2[C7_NJ], v3[C7_NJ], v4[C7_NJ], qs[C7_NJ];
+    double v2[C7_NJ], v3[C7_NJ], v4[C7_NJ], qs[C7_NJ], qn[C7_NJ], vn[C7_NJ];
     double h = 0.5 * dt;
     int i, rc;
     if (!p || !q || !qd || !tau || !q_out || !qd_out) {
         return C7_ERR_NULL;
     }
     /* velocity stages: v1 = qd, v2 = qd + h k1, v3 = qd + h k2, v4 = qd + dt k3 */
-    if ((rc = fd_q(p, q, qd, tau, k1)) != C7_OK) {
+    if ((rc = rk4_stage(p, q, qd, tau, k1, 1, where)) != C7_OK) {
         return rc;
     }
     for (i = 0; i < C7_NJ; ++i) {
         qs[i] = q[i] + h * qd[i];
         v2[i] = qd[i] + h * k1[i];
     }
-    if ((rc = fd_q(p, qs, v2, tau, k2)) != C7_OK) {
+    if ((rc = rk4_stage(p, qs, v2, tau, k2, 2, where)) != C7_OK) {
         return rc;
     }
     for (i = 0; i < C7_NJ; ++i) {
         qs[i] = q[i] + h * v2[i];
         v3[i] = qd[i] + h * k2[i];
     }
-    if ((rc = fd_q(p, qs, v3, tau, k3)) != C7_OK) {
+    if ((rc = rk4_stage(p, qs, v3, tau, k3, 3, where)) != C7_OK) {
         return rc;
     }
     for (i = 0; i < C7_NJ; ++i) {
         qs[i] = q[i] + dt * v3[i];
         v4[i] = qd[i] + dt * k3[i];
     }
-    if ((rc = fd_q(p, qs, v4, tau, k4)) != C7_OK) {
+    if ((rc = rk4_stage(p, qs, v4, tau, k4, 4, where)) != C7_OK) {
         return rc;
     }
     for (i = 0; i < C7_NJ; ++i) {
-        double qn = q[i] + dt / 6.0 * (qd[i] + 2.0 * v2[i] + 2.0 * v3[i] + v4[i]);
-        double vn = qd[i] + dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
-        q_out[i] = qn;
-        qd_out[i] = vn;
+        qn[i] = q[i] + dt / 6.0 * (qd[i] + 2.0 * v2[i] + 2.0 * v3[i] + v4[i]);
+        vn[i] = qd[i] + dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
     }
+    if (where && !(all_finite(qn, C7_NJ) && all_finite(vn, C7_NJ))) {
+        *where = C7_RK4_UPDATE;
+        return C7_ERR_OVERFLOW;
+    }
+    memcpy(q_out, qn, sizeof qn);    /* after all reads: q_out / qd_out may alias q / qd */
+    memcpy(qd_out, vn, sizeof vn);
     return C7_OK;
+}
+
+int c7_rk4_step(const double *p, const double *q, const double *qd, const double *tau, double dt,
+                double *q_out, double *qd_out)
+{
+    return c7_rk4_step_checked(p, q, qd, tau, dt, q_out, qd_out, NULL);
 }
 
 int c7_merge_payload(double *p, double mass, const double *offset)

@@ -44,6 +44,13 @@ extern "C" {
 #define C7_OK          0
 #define C7_ERR_NULL    1        /* a required pointer is NULL */
 #define C7_ERR_NOT_PD  2        /* the mass matrix is not positive definite (Cholesky failed) */
+#define C7_ERR_OVERFLOW 3       /* finite inputs overflowed: a state or result is not finite
+                                 * (c7_rk4_step_checked only; *where says where) */
+
+/* *where of C7_ERR_OVERFLOW in c7_rk4_step_checked: RK4 stage s = 1..4 of the step. */
+#define C7_RK4_ACCEL(s) (s)          /* the acceleration k_s = fd(state of stage s) */
+#define C7_RK4_STATE(s) (10 + (s))   /* the state (q, qd) entering stage s (s = 2..4) */
+#define C7_RK4_UPDATE   5            /* the update q + dt/6 (...), qd + dt/6 (k1 + ... + k4) */
 
 /* T: 8x4x4, T[k] = T_k^0(q) for k = 0..7 (T_0 = I), eqs. (1)-(2). */
 int c7_frames(const double *p, const double *q, double *T);
@@ -77,6 +84,12 @@ int c7_forward_dynamics(const double *p, const double *q, const double *qd, cons
  * q_out / qd_out may alias q / qd. */
 int c7_rk4_step(const double *p, const double *q, const double *qd, const double *tau, double dt,
                 double *q_out, double *qd_out);
+
+/* c7_rk4_step (bit-identical results) that also checks every stage: if a stage state, an
+ * acceleration or the update is not finite it returns C7_ERR_OVERFLOW, sets *where (C7_RK4_*)
+ * and leaves q_out / qd_out unchanged. where == NULL: no checks (exactly c7_rk4_step). */
+int c7_rk4_step_checked(const double *p, const double *q, const double *qd, const double *tau,
+                        double dt, double *q_out, double *qd_out, int *where);
 
 /* Merge a payload point mass (kg, >= 0) at offset (3, m, in DH frame 7) into link 7 of p, in
  * place, by the parallel-axis theorem: mass, centre of mass and inertia about the new centre of

@@ -88,4 +88,11 @@ INFO = """``info`` always has ``position_error_m`` (m), ``orientation_error_rad`
     "non_finite_state"), ``time_s``, and every ``reward_<term>`` (0.0 in the reset's info, which has
     the keys of a step's). ``env.unwrapped.dt`` is the action period, s (0.01 at 100 Hz).
     ``pickle``, ``copy.deepcopy`` and cloudpickle copy an environment with its whole state (a new
-    PyBullet client at the same joint state): the copy continues as the original would."""
+    PyBullet client at the same joint state): the copy continues as the original would.
+    After ``terminated``, ``step()`` raises ``cobot7_env.envs.core.ResetNeeded`` (a Gymnasium
+    ``ResetNeeded`` too) until ``reset()``, as before the first ``reset()`` and after ``close()``.
+    Truncation is the ``TimeLimit`` wrapper's (``gym.make`` adds it): as in Gymnasium, a step after
+    ``truncated`` is not refused (SB3's ``Monitor`` refuses it; vector envs reset first).
+    ``reset(seed=...)`` takes None or an int >= 0, ``reset(options=...)`` None or ``{}`` (no options
+    exist: an unknown key raises). Every bad argument, action, size or goal raises an error of
+    ``cobot7_env.errors`` (a ``ValueError`` or ``TypeError``) naming it, before anything changes."""

@@ -16,6 +16,7 @@ from ..errors import Cobot7TypeError, Cobot7ValueError
 from ..model.params import N_JOINTS, Model
 from ..motion.control import ComputedTorqueController
 from ..plants.base import Plant, make_plant
+from ._checks import REAL_KINDS, short_repr
 from .mismatch import PlantMismatch
 from .modes import CONTROL_MODES, MODES
 
@@ -118,14 +119,20 @@ class Arm:
         self.mode.reset(self.q, reference)
 
     def check_action(self, action) -> np.ndarray:
-        """The action as float64 clipped to [-1, 1]; ValueError names a bad shape or value."""
+        """The action as float64 clipped to [-1, 1]; Cobot7TypeError names a non-real dtype (str,
+        complex, bool, object), Cobot7ValueError a bad shape or a NaN or inf."""
         try:
-            a = np.asarray(action, dtype=np.float64)
-        except (TypeError, ValueError) as exc:
-            raise Cobot7ValueError(f"action must be numeric, shape ({self.action_size},): {exc}") from None
+            a = np.asarray(action)
+        except (TypeError, ValueError) as exc:  # ragged nesting
+            raise Cobot7ValueError(f"action: expected real numbers, shape ({self.action_size},), in "
+                                   f"{self.control!r} mode: {exc}") from None
+        if a.dtype.kind not in REAL_KINDS:
+            raise Cobot7TypeError(f"action: expected real numbers (int or float), shape ({self.action_size},), "
+                                  f"got dtype {a.dtype} ({short_repr(action)})")
         if a.shape != (self.action_size,):
             raise Cobot7ValueError(f"action must have shape ({self.action_size},) in {self.control!r} mode, "
                                    f"got {a.shape}")
+        a = a.astype(np.float64, copy=False)
         if not np.isfinite(a).all():
             bad = [int(i) for i in np.flatnonzero(~np.isfinite(a))]
             raise Cobot7ValueError(f"action has non-finite entries (NaN or inf) at indices {bad}: {a.tolist()}")

@@ -4,6 +4,13 @@
 resets the robot's plant there, then returns ``reset_model()``'s observation and
 ``_get_reset_info()``. ``step()`` runs the robot's control mode for one action period, then builds the
 observation, reward (``_get_rew`` -> (reward, reward_info)), termination and info.
+
+Every input is checked before anything changes (:mod:`._checks`); a bad one raises from
+:mod:`cobot7_env.errors`, naming the argument. ``step()`` after ``terminated``, before the first
+``reset()`` or after ``close()`` raises :class:`ResetNeeded` (Gymnasium's ``ResetNeeded`` too, as its
+OrderEnforcing wrapper raises before the first reset). Truncation is the ``TimeLimit`` wrapper's, which
+``gym.make`` adds: as in Gymnasium, it does not stop a step after ``truncated`` (SB3's ``Monitor`` does;
+vector envs and SB3's VecEnvs reset first, so no caller steps a finished episode).
 """
 from __future__ import annotations
 
@@ -15,14 +22,23 @@ from typing import Mapping
 import gymnasium as gym
 import numpy as np
 
-from ..errors import Cobot7ValueError
+from ..errors import Cobot7Error, Cobot7TypeError, Cobot7ValueError
 from ..model.params import Model
+from . import _checks
 from ..tasks.base import Features, features, limit_closeness
 from .arm import Arm, ArmConfig
 from .mismatch import PlantMismatch
 
 N_PATH_MARKERS = 30
 DEFAULT_WIDTH, DEFAULT_HEIGHT = 480, 360  # rgb_array frame, pixels
+
+
+class ResetNeeded(Cobot7Error, gym.error.ResetNeeded):
+    """``step()`` or ``render()`` on an env whose episode has ended (or not begun): call ``reset()``."""
+
+
+class DisplayError(Cobot7Error, RuntimeError):
+    """``render_mode="human"`` without a display to open the PyBullet GUI on."""
 
 
 class Cobot7Env(gym.Env):
@@ -32,7 +48,7 @@ class Cobot7Env(gym.Env):
         robot: the arm (plant, control mode, action space).
         task: a TrackTask or ReachTask on the same nominal model.
         render_mode: None, "rgb_array" (TinyRenderer, works headless) or "human" (PyBullet GUI).
-        width, height: rgb_array frame size, pixels.
+        width, height: rgb_array frame size, pixels (ints in [1, ``MAX_FRAME_SIZE``]).
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 100}
@@ -45,17 +61,23 @@ class Cobot7Env(gym.Env):
             raise Cobot7ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, "
                                    f"got {render_mode!r}")
         self.robot, self.task, self.model = robot, task, robot.model
-        self.render_mode, self.width, self.height = render_mode, int(width), int(height)
+        width, height = _checks.frame_size("width", width), _checks.frame_size("height", height)
+        self.render_mode, self.width, self.height = render_mode, width, height
         self.action_space = robot.action_space
         self.observation_space = task.observation_space
         # An instance copy: the class-level metadata stays untouched (STYLE.md).
         self.metadata = {**type(self).metadata, "render_fps": int(round(1.0 / (robot.dt * robot.n_ticks)))}
         self._markers, self._marker_sim, self._camera = [], None, {}
+        self._ended = "before the first reset()"  # why step() needs a reset first; None while running
 
     # --- reset -----------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        """``seed``: None or an int >= 0; ``options``: None or ``{}`` (these envs take no options)."""
+        seed = _checks.seed(seed)
+        _checks.reset_options(options)
         super().reset(seed=seed)
         obs = self.reset_model()
+        self._ended = None
         return obs, self._get_reset_info()
 
     def reset_model(self):
@@ -78,7 +100,9 @@ class Cobot7Env(gym.Env):
 
     # --- step --------------------------------------------------------------------------------
     def step(self, action):
-        self.robot.set_action(action)  # raises Cobot7ValueError on a bad action, before any physics
+        if self._ended is not None:
+            raise ResetNeeded(f"step() {self._ended}: call reset() first")
+        self.robot.set_action(action)  # raises on a bad action (Arm.check_action), before any physics
         q, qd = self.robot.q, self.robot.qd
         reason = ""
         if not (np.isfinite(q).all() and np.isfinite(qd).all()):
@@ -86,6 +110,8 @@ class Cobot7Env(gym.Env):
         elif np.any(q < self.model.q_min) or np.any(q > self.model.q_max):
             reason = "joint_limit"
         terminated = bool(reason)
+        if terminated:
+            self._ended = f"after the episode terminated ({reason})"
         obs, info = self._observe(terminated, reason)
         reward, reward_info = self._get_rew(info["_features"], obs, info, terminated)
         del info["_features"]
@@ -155,12 +181,15 @@ class Cobot7Env(gym.Env):
 
     def render(self):
         if self.render_mode == "rgb_array":
+            if self.robot.plant is None:
+                raise ResetNeeded("render() before the first reset() or after close(): call reset() first")
             return self.robot.render(self.width, self.height, **self._camera)
         return None  # "human": the GUI draws itself; None: nothing to render
 
     def close(self) -> None:
         self.robot.close()
         self._marker_sim = None
+        self._ended = "after close()"
 
     # --- copies ------------------------------------------------------------------------------
     # pickle, copy.deepcopy and cloudpickle copy the whole state (np_random, the task's reference
@@ -171,6 +200,7 @@ class Cobot7Env(gym.Env):
         return {**self.__dict__, "_markers": [], "_marker_sim": None}
 
     def __setstate__(self, state: dict) -> None:
+        state.setdefault("_ended", None if state["robot"].plant is not None else "before the first reset()")
         self.__dict__.update(state)
         if self.render_mode is not None and self.robot.plant is not None and self.task.reference is not None:
             self._place_markers()
@@ -181,13 +211,19 @@ def check_display(render_mode: str | None) -> bool:
     if render_mode != "human":
         return False
     if not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
-        raise RuntimeError("render_mode='human' opens the PyBullet GUI, which needs a display, but "
+        raise DisplayError("render_mode='human' opens the PyBullet GUI, which needs a display, but "
                            "DISPLAY is not set; use render_mode='rgb_array' (TinyRenderer, headless)")
     return True
 
 
 def default_model(model: Model | None) -> Model:
-    return Model.default() if model is None else model
+    """``model``: None (the paper's, ``Model.default()``) or a :class:`~cobot7_env.model.params.Model`."""
+    if model is None:
+        return Model.default()
+    if not isinstance(model, Model):
+        raise Cobot7TypeError(f"model: expected None or a cobot7_env.model.Model (e.g. Model.default()), "
+                              f"got {_checks.short_repr(model)} ({type(model).__name__})")
+    return model
 
 
 def arm_from_arguments(model: Model, args: Mapping) -> Arm:
@@ -202,5 +238,6 @@ def arm_from_arguments(model: Model, args: Mapping) -> Arm:
 
 
 def reward_weights_from_arguments(cls, args: Mapping):
-    """A reward-weights dataclass from an env's ``reward_<term>_weight`` arguments."""
-    return cls(**{f.name: args[f"reward_{f.name}_weight"] for f in dataclasses.fields(cls)})
+    """A reward-weights dataclass from an env's ``reward_<term>_weight`` arguments (finite numbers)."""
+    return cls(**{f.name: _checks.real(f"reward_{f.name}_weight", args[f"reward_{f.name}_weight"])
+                  for f in dataclasses.fields(cls)})

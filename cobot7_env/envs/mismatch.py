@@ -10,11 +10,42 @@ from typing import Mapping
 
 import numpy as np
 
-from ..errors import Cobot7ValueError
+from ..errors import Cobot7TypeError, Cobot7ValueError
 from ..model.params import N_JOINTS
+from ._checks import real_array
 
 #: The keys ``randomize`` accepts, each with a (low, high) range sampled uniformly at every reset.
 RANDOMIZABLE = ("payload_mass", "payload_offset", "joint_friction", "torque_noise_std", "obs_noise_std")
+#: Each value's accepted shapes and what it is (for the errors); all but the offset are >= 0.
+_SHAPES = {"payload_mass": ((),), "payload_offset": ((), (3,)), "joint_friction": ((), (N_JOINTS,)),
+           "torque_noise_std": ((),), "obs_noise_std": ((),)}
+_WHAT = {"payload_mass": "one number >= 0, kg",
+         "payload_offset": "3 numbers x, y, z in frame 7, m, or one for all three",
+         "joint_friction": f"one number >= 0 or {N_JOINTS} (one per joint), N m s/rad",
+         "torque_noise_std": "one number >= 0, a fraction of tau_max",
+         "obs_noise_std": "one number >= 0, rad and rad/s"}
+
+
+def check_value(name: str, key: str, value) -> np.ndarray:
+    """``value`` of the RANDOMIZABLE ``key`` (given as ``name``) as an array; a clear error if bad."""
+    return real_array(name, value, _SHAPES[key], _WHAT[key], nonnegative=key != "payload_offset")
+
+
+def check_randomize(randomize) -> None:
+    """``randomize``: None or ``{key: (low, high)}``, keys in RANDOMIZABLE, finite low <= high."""
+    if randomize is None:
+        return
+    if not isinstance(randomize, Mapping):
+        raise Cobot7TypeError(f"randomize: expected None or a dict {{key: (low, high)}} with keys in "
+                              f"{RANDOMIZABLE}, got {randomize!r} ({type(randomize).__name__})")
+    for key, pair in randomize.items():
+        if key not in RANDOMIZABLE:
+            raise Cobot7ValueError(f"randomize: unknown key {key!r}; expected one of {RANDOMIZABLE}")
+        if isinstance(pair, (str, bytes, Mapping)) or not hasattr(pair, "__len__") or len(pair) != 2:
+            raise Cobot7ValueError(f"randomize[{key!r}]: expected a pair (low, high), got {pair!r}")
+        lo, hi = (check_value(f"randomize[{key!r}] {end}", key, x) for end, x in zip(("low", "high"), pair))
+        if not (lo <= hi).all():
+            raise Cobot7ValueError(f"randomize[{key!r}]: need finite low <= high, got {pair!r}")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -41,16 +72,9 @@ class PlantMismatch:
     randomize: Mapping | None = None
 
     def __post_init__(self):
-        for key in self.randomize or {}:
-            if key not in RANDOMIZABLE:
-                raise Cobot7ValueError(f"randomize: unknown key {key!r}; expected one of {RANDOMIZABLE}")
-            lo, hi = (np.asarray(x, float) for x in self.randomize[key])
-            if not (np.isfinite(lo).all() and np.isfinite(hi).all() and (lo <= hi).all()):
-                raise Cobot7ValueError(f"randomize[{key!r}]: need finite low <= high, got {self.randomize[key]}")
-        values = self.values()
-        if values["payload_mass"] < 0 or (values["joint_friction"] < 0).any() or \
-                values["torque_noise_std"] < 0 or values["obs_noise_std"] < 0:
-            raise Cobot7ValueError(f"payload mass, friction and noise levels must be >= 0, got {values}")
+        for key in RANDOMIZABLE:
+            check_value(key, key, getattr(self, key))
+        check_randomize(self.randomize)
 
     def values(self) -> dict:
         """The fixed values as arrays (payload_offset (3,), joint_friction (7,))."""

@@ -19,16 +19,23 @@ Two implementations, which the tests hold equal to ~1e-10:
 * the fast functions (:func:`mass_matrix`/:func:`crba`, :func:`compute_coriolis_matrix`,
   :func:`compute_gravity`, :func:`rnea`, :func:`forward_dynamics`/:func:`aba`,
   :func:`rk4_step`, energies) call the C core ``csrc/c7dyn.c`` through ``cobot7_env._c7``.
-  They check their inputs (shape (7,), finite) and raise ``ValueError`` naming the argument.
+  They convert their inputs with :func:`kinematics.check_q` (any real array-like of shape (7,))
+  and raise Cobot7TypeError / Cobot7ValueError naming the argument for a bad one (wrong dtype,
+  shape, NaN or inf), and PhysicsOverflowError (a ValueError and an OverflowError) naming the
+  input(s) when finite inputs overflow the physics (e.g. qd = 1e300): never a NaN or inf result.
 
 Units: rad, rad/s, rad/s^2, N m, J. All vectors are in the base frame 0. Each link's mass,
 centre of mass and inertia come from ``model.body_inertials()`` (payload merged into link 7).
 """
 from __future__ import annotations
 
+import math
+import numbers
+
 import numpy as np
 
-from ..errors import Cobot7TypeError, Cobot7ValueError
+from ..errors import Cobot7TypeError, Cobot7ValueError, PhysicsOverflowError
+from .kinematics import _show, as_real_array, check_q, core_input_error
 from .params import N_JOINTS, Model
 
 from ._core import _c7
@@ -43,7 +50,7 @@ __all__ = [
 _N = N_JOINTS
 _SHAPE = (_N,)
 
-# --- parameters and input checks ------------------------------------------------------------
+# --- parameters, input checks and errors ----------------------------------------------------
 
 def _params(model: Model) -> np.ndarray:
     """``model.c_params()`` (computed once per model object and cached there; Model is immutable)."""
@@ -53,30 +60,67 @@ def _params(model: Model) -> np.ndarray:
 
 
 def _vec(x, name: str) -> np.ndarray:
-    """``x`` as a C-contiguous float64 array of shape (7,). Finiteness is checked in C."""
-    try:
-        a = np.ascontiguousarray(x, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise Cobot7ValueError(f"{name}: not a numeric array ({exc})") from None
-    if a.shape != _SHAPE:
-        raise Cobot7ValueError(f"{name}: expected shape (7,), got {a.shape}")
-    return a
+    """``x`` as a C-contiguous float64 (7,) array (:func:`kinematics.check_q`, the model layer's
+    one input conversion); finiteness is checked in C, and :func:`_failure` names the input."""
+    return as_real_array(x, name, _SHAPE, 0, False)
 
 
 def _vec_ref(x, name: str) -> np.ndarray:
     """Like :func:`_vec` but also checks finiteness in numpy (for the reference functions)."""
-    a = _vec(x, name)
-    if not np.all(np.isfinite(a)):
-        raise Cobot7ValueError(f"{name}: contains a non-finite value {a.tolist()}")
-    return a
+    return check_q(x, name)
+
+
+def _dt(dt) -> float:
+    """The RK4 step ``dt`` as a float: a real number, finite and > 0."""
+    if type(dt) is not float:
+        if isinstance(dt, (bool, np.bool_)) or not isinstance(dt, numbers.Real):
+            raise Cobot7TypeError(f"dt: expected a real number of seconds, got "
+                                  f"{type(dt).__name__} {_show(dt)}")
+        dt = float(dt)
+    if not 0.0 < dt < math.inf:
+        raise Cobot7ValueError(f"dt: expected a finite step > 0 s, got {dt}")
+    return dt
+
+
+#: What the C core raises for a non-finite input (ValueError) or an overflowed result.
+_CORE_ERRORS = (ValueError, _c7.NonFiniteResultError)
+
+
+def _failure(fname: str, exc: Exception, call, inputs: dict, mention: tuple = ()) -> Exception:
+    """The exception to raise for ``exc`` of the C core in ``fname``: Cobot7ValueError naming a
+    non-finite input, or PhysicsOverflowError naming the input(s) whose physics overflowed. Error
+    path only: ``call(**inputs)`` re-runs the C function to find which inputs overflow alone
+    (the others zero, dt 1 ms). The inputs in ``mention`` are named at the end if not blamed."""
+    if not isinstance(exc, _c7.NonFiniteResultError):
+        return core_input_error(exc, **inputs)
+
+    def overflows(**changed) -> bool:
+        try:
+            call(**{**inputs, **changed})
+        except _c7.NonFiniteResultError:
+            return True
+        return False
+
+    neutral = {n: (min(v, 1e-3) if n == "dt" else np.zeros_like(v)) for n, v in inputs.items()}
+    suspects = [n for n in inputs if not np.array_equal(inputs[n], neutral[n])]
+    blamed = [n for n in suspects
+              if overflows(**{m: neutral[m] for m in suspects if m != n})] or suspects
+    what = " and ".join(f"{n} = {_show(inputs[n])}" for n in blamed)
+    detail = str(exc).split("(): ", 1)[-1]
+    also = "".join(f" ({n} = {_show(inputs[n])})" for n in mention if n not in blamed)
+    return PhysicsOverflowError(f"{fname}: {what} overflow{'s' if len(blamed) == 1 else ''}: "
+                                f"{detail}{also}")
 
 
 # --- fast functions (C core) ----------------------------------------------------------------
 
 def mass_matrix(model: Model, q) -> np.ndarray:
     """M(q) (7, 7), eq. (21), kg m^2 (composite-rigid-body algorithm in C)."""
-    out = np.empty((_N, _N))
-    _c7.mass_matrix(_params(model), _vec(q, "q"), out)
+    p, out, q = _params(model), np.empty((_N, _N)), _vec(q, "q")
+    try:
+        _c7.mass_matrix(p, q, out)
+    except _CORE_ERRORS as exc:
+        raise _failure("mass_matrix", exc, lambda q: _c7.mass_matrix(p, q, out), {"q": q}) from None
     return out
 
 
@@ -85,8 +129,11 @@ crba = mass_matrix
 
 def compute_gravity(model: Model, q) -> np.ndarray:
     """g(q) (7,), eq. (22): g = -sum_i m_i J_Ti^T g0, N m."""
-    out = np.empty(_N)
-    _c7.gravity(_params(model), _vec(q, "q"), out)
+    p, out, q = _params(model), np.empty(_N), _vec(q, "q")
+    try:
+        _c7.gravity(p, q, out)
+    except _CORE_ERRORS as exc:
+        raise _failure("compute_gravity", exc, lambda q: _c7.gravity(p, q, out), {"q": q}) from None
     return out
 
 
@@ -96,8 +143,12 @@ def compute_coriolis_matrix(model: Model, q, qd) -> np.ndarray:
     Computed exactly (not by differences) with the Christoffel-consistent factorisation of
     Echeandia & Wensing (2021): per link, C += m Jv^T dJv + Jw^T (Ic dJw + B(w) Jw).
     """
-    out = np.empty((_N, _N))
-    _c7.coriolis(_params(model), _vec(q, "q"), _vec(qd, "qd"), out)
+    p, out, q, qd = _params(model), np.empty((_N, _N)), _vec(q, "q"), _vec(qd, "qd")
+    try:
+        _c7.coriolis(p, q, qd, out)
+    except _CORE_ERRORS as exc:
+        raise _failure("compute_coriolis_matrix", exc, lambda q, qd: _c7.coriolis(p, q, qd, out),
+                       {"q": q, "qd": qd}) from None
     return out
 
 
@@ -107,18 +158,29 @@ def rnea(model: Model, q, qd, qdd) -> np.ndarray:
     Includes the viscous joint damping b = ``model.damping``: tau is the torque the joint
     actuators must supply.
     """
-    out = np.empty(_N)
-    _c7.rnea(_params(model), _vec(q, "q"), _vec(qd, "qd"), _vec(qdd, "qdd"), out)
+    p, out = _params(model), np.empty(_N)
+    q, qd, qdd = _vec(q, "q"), _vec(qd, "qd"), _vec(qdd, "qdd")
+    try:
+        _c7.rnea(p, q, qd, qdd, out)
+    except _CORE_ERRORS as exc:
+        raise _failure("rnea", exc, lambda q, qd, qdd: _c7.rnea(p, q, qd, qdd, out),
+                       {"q": q, "qd": qd, "qdd": qdd}) from None
     return out
 
 
 def forward_dynamics(model: Model, q, qd, tau) -> np.ndarray:
     """qdd = M^{-1} (tau - C qd - g - b * qd) (7,), rad/s^2 (Cholesky solve in C).
 
-    Raises RuntimeError if M(q) is not positive definite.
+    Raises PhysicsOverflowError if qdd is not finite, RuntimeError if M(q) is not positive definite.
     """
-    out = np.empty(_N)
-    _c7.forward_dynamics(_params(model), _vec(q, "q"), _vec(qd, "qd"), _vec(tau, "tau"), out)
+    p, out = _params(model), np.empty(_N)
+    q, qd, tau = _vec(q, "q"), _vec(qd, "qd"), _vec(tau, "tau")
+    try:
+        _c7.forward_dynamics(p, q, qd, tau, out)
+    except _CORE_ERRORS as exc:
+        raise _failure("forward_dynamics", exc,
+                       lambda q, qd, tau: _c7.forward_dynamics(p, q, qd, tau, out),
+                       {"q": q, "qd": qd, "tau": tau}) from None
     return out
 
 
@@ -128,26 +190,39 @@ aba = forward_dynamics
 def rk4_step(model: Model, q, qd, tau, dt: float) -> tuple[np.ndarray, np.ndarray]:
     """One classical RK4 step of length ``dt`` (s) of the forward dynamics, tau held constant.
 
-    Returns (q_next, qd_next).
+    Returns (q_next, qd_next). Raises PhysicsOverflowError naming the input(s) and the RK4 stage
+    if a stage state or acceleration, or the result, is not finite.
     """
-    dt = float(dt)
-    if not dt > 0.0 or dt == float("inf"):
-        raise Cobot7ValueError(f"dt: must be finite and > 0, got {dt}")
-    q_out, qd_out = np.empty(_N), np.empty(_N)
-    _c7.rk4_step(_params(model), _vec(q, "q"), _vec(qd, "qd"), _vec(tau, "tau"), dt,
-                 q_out, qd_out)
+    p, dt, q_out, qd_out = _params(model), _dt(dt), np.empty(_N), np.empty(_N)
+    q, qd, tau = _vec(q, "q"), _vec(qd, "qd"), _vec(tau, "tau")
+    try:
+        _c7.rk4_step(p, q, qd, tau, dt, q_out, qd_out)
+    except _CORE_ERRORS as exc:
+        raise _failure("rk4_step", exc, lambda q, qd, tau, dt: _c7.rk4_step(
+            p, q, qd, tau, dt, np.empty(_N), np.empty(_N)),
+            {"q": q, "qd": qd, "tau": tau, "dt": dt}, ("dt",)) from None
     return q_out, qd_out
 
 
 def kinetic_energy(model: Model, q, qd) -> float:
     """T = 1/2 qd^T M(q) qd, J."""
-    return _c7.kinetic_energy(_params(model), _vec(q, "q"), _vec(qd, "qd"))
+    p, q, qd = _params(model), _vec(q, "q"), _vec(qd, "qd")
+    try:
+        return _c7.kinetic_energy(p, q, qd)
+    except _CORE_ERRORS as exc:
+        raise _failure("kinetic_energy", exc, lambda q, qd: _c7.kinetic_energy(p, q, qd),
+                       {"q": q, "qd": qd}) from None
 
 
 def potential_energy(model: Model, q) -> float:
     """V = -sum_i m_i g0 . p_ci, J, zero at the base origin; dV/dq = g(q) and T + V is conserved
     in free undamped motion."""
-    return _c7.potential_energy(_params(model), _vec(q, "q"))
+    p, q = _params(model), _vec(q, "q")
+    try:
+        return _c7.potential_energy(p, q)
+    except _CORE_ERRORS as exc:
+        raise _failure("potential_energy", exc, lambda q: _c7.potential_energy(p, q),
+                       {"q": q}) from None
 
 
 # --- numpy reference: the paper's equations, literally -------------------------------------

@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 
-from ..errors import Cobot7ValueError, SingularOrientationError
+from ..errors import Cobot7TypeError, Cobot7ValueError, SingularOrientationError
 from ._core import _c7
 from .params import N_JOINTS, Model
 
@@ -17,16 +17,99 @@ from .params import N_JOINTS, Model
 PITCH_SINGULARITY_TOL = _c7.PITCH_SINGULARITY_TOL  # csrc/c7geom.h, shared with the FMU
 
 
-def check_q(q: np.ndarray, name: str = "q", batch: bool = False) -> np.ndarray:
-    """Return ``q`` as float64 of shape (7,) (or (N, 7) when ``batch``); raise ValueError otherwise."""
-    arr = np.asarray(q, dtype=np.float64)
-    ok = arr.shape == (N_JOINTS,) or (batch and arr.ndim == 2 and arr.shape[1] == N_JOINTS)
-    if not ok:
-        want = f"({N_JOINTS},)" + (f" or (N, {N_JOINTS})" if batch else "")
-        raise Cobot7ValueError(f"{name}: expected shape {want}, got {arr.shape}")
-    if not np.isfinite(arr).all():
-        raise Cobot7ValueError(f"{name}: contains NaN or inf: {arr.tolist()}")
-    return arr
+_SHAPE_Q = (N_JOINTS,)
+_F64 = np.dtype(np.float64)
+_BATCH = (0, 1)  # lead of check_q(batch=True): (7,) or (N, 7)
+
+
+def as_real_array(x, name: str, shape: tuple = _SHAPE_Q, lead: int | None = 0,
+                  finite: bool = True) -> np.ndarray:
+    """``x`` as a C-contiguous float64 array: THE input conversion of the model layer.
+
+    Accepts any array-like of real numbers (float or integer dtype: lists, tuples, views of any
+    strides, Fortran order, float32, int, read-only; copied only when needed). ``shape`` is the
+    trailing shape (None: any length) after ``lead`` batch axes (an int, a tuple of the counts
+    allowed, or None: any number).
+    Raises Cobot7TypeError for None, bool, complex, str and object data (object arrays are
+    refused: their elements could be anything) and Cobot7ValueError for a wrong shape, a ragged
+    sequence or (if ``finite``) NaN or inf; each message names ``name``, the value and what was
+    expected. ``finite=False`` is for callers whose C core checks finiteness itself (cheaper).
+    """
+    exact_ok = lead == 0 or lead is None or (type(lead) is tuple and 0 in lead)
+    if (type(x) is np.ndarray and x.dtype is _F64 and x.shape == shape and exact_ok
+            and x.flags.c_contiguous):
+        a = x  # the hot path: nothing to convert
+    else:
+        if type(x) is not np.ndarray or x.dtype.kind != "f":
+            x = _as_real(x, name, shape, lead)
+        a = np.asarray(x, dtype=np.float64, order="C")  # no copy if float64 C-contiguous
+        if not (a.shape == shape and exact_ok):
+            _check_shape(a, name, shape, lead)
+    # a Python sum of a few values is ~4x cheaper than np.isfinite(a).all(); it can only give a
+    # false alarm (a finite sum overflowing), which the exact check below then clears
+    if finite and (a.size > 32 or not math.isfinite(sum(a.ravel().tolist()))) and \
+            not np.isfinite(a).all():
+        bad = np.argwhere(~np.isfinite(a))[0]
+        raise Cobot7ValueError(f"{name}: expected finite values, got {a[tuple(bad)]} at index "
+                               f"{tuple(bad.tolist()) if a.ndim > 1 else int(bad[0])} (NaN or "
+                               f"inf): {_show(a)}")
+    return a
+
+
+def _check_shape(a: np.ndarray, name: str, shape: tuple, lead) -> None:
+    nd = a.ndim - len(shape)
+    if (nd < 0 if lead is None else nd != lead if type(lead) is int else nd not in lead) or any(
+            w is not None and w != n for w, n in zip(shape, a.shape[nd:])):
+        raise Cobot7ValueError(f"{name}: expected shape {_want(shape, lead)}, got {a.shape}: "
+                               f"{_show(a)}")
+
+
+def check_q(q, name: str = "q", batch: bool = False, finite: bool = True) -> np.ndarray:
+    """``q`` as float64 of shape (7,) (or (N, 7) when ``batch``), finite (see :func:`as_real_array`)."""
+    return as_real_array(q, name, _SHAPE_Q, _BATCH if batch else 0, finite)
+
+
+def _as_real(x, name: str, shape: tuple, lead) -> np.ndarray:
+    """``x`` as an array of a real (float or integer) dtype, or our exception."""
+    want = _want(shape, lead)
+    if x is None:
+        raise Cobot7TypeError(f"{name}: expected an array of real numbers of shape {want}, got None")
+    try:
+        a = np.asarray(x)
+    except (TypeError, ValueError):  # a ragged nested sequence
+        raise Cobot7ValueError(f"{name}: expected an array of real numbers of shape {want}, got "
+                               f"a ragged nested sequence {_show(x)}") from None
+    if a.dtype.kind not in "fiu":
+        raise Cobot7TypeError(f"{name}: expected real numbers (a float or integer array of shape "
+                              f"{want}), got dtype {a.dtype}: {_show(x)}")
+    return a
+
+
+def _want(shape: tuple, lead) -> str:
+    """``(7,)``, ``(N, 7)``, ``(7,) or (N, 7)``, ``(..., 3, 3)``."""
+    if type(lead) is tuple:
+        return " or ".join(_want(shape, n) for n in lead)
+    dims = ", ".join("n" if w is None else str(w) for w in shape)
+    pre = "" if lead == 0 else "N, " if lead == 1 else "..., "
+    return f"({pre}{dims}{',' if len(shape) == 1 and not pre else ''})"
+
+
+def _show(x, limit: int = 160) -> str:
+    """A short repr of an input for messages."""
+    r = (np.array2string(x, threshold=24, separator=", ", max_line_width=1 << 30)
+         if isinstance(x, np.ndarray) else repr(x))
+    return r if len(r) <= limit else r[:limit - 3] + "..."
+
+
+def core_input_error(exc: ValueError, **inputs) -> Exception:
+    """The exception to raise for a ValueError of the C core (which checks finiteness itself):
+    our Cobot7ValueError naming the first non-finite input, else ``exc`` itself."""
+    for name, x in inputs.items():
+        try:
+            as_real_array(x, name, np.shape(x), 0)
+        except Cobot7ValueError as ours:
+            return ours
+    return exc
 
 
 def dh_transform(theta, d: float, a: float, alpha: float) -> np.ndarray:
@@ -55,7 +138,7 @@ def frames(model: Model, q) -> np.ndarray:
 
 def fk(model: Model, q) -> np.ndarray:
     """Pose of frame 7 (the end effector E), (4, 4) or (N, 4, 4)."""
-    return frames(model, q)[..., N_JOINTS, :, :]
+    return frames(model, q)[..., N_JOINTS, :, :]  # checked by frames()
 
 
 def origins(model: Model, q) -> np.ndarray:
@@ -79,7 +162,7 @@ def point_jacobian(T: np.ndarray, point: np.ndarray, upto: int = N_JOINTS) -> np
 
 def geometric_jacobian(model: Model, q) -> np.ndarray:
     """[J_T; J_R] (6, 7) of the end effector, eq. (6)-(7), base frame."""
-    T = frames(model, q)
+    T = frames(model, check_q(q))
     return point_jacobian(T, T[N_JOINTS, :3, 3])
 
 
@@ -112,7 +195,11 @@ def rpy_from_rotation(R, strict: bool = True) -> np.ndarray:
     (3, 3) takes a scalar path (~10x faster, the environments call it every step); batches
     (..., 3, 3) are vectorised. The C core's copy is ``c7_rpy_from_rotation`` (tests compare).
     """
-    R = np.asarray(R, dtype=np.float64)
+    return _rpy(as_real_array(R, "R", (3, 3), None), strict)
+
+
+def _rpy(R: np.ndarray, strict: bool) -> np.ndarray:
+    """:func:`rpy_from_rotation` of a checked float64 array."""
     if R.shape == (3, 3):
         return _rpy_one(R, strict)
     cth = np.hypot(R[..., 0, 0], R[..., 1, 0])
@@ -175,8 +262,13 @@ def Q_inv(eta2) -> np.ndarray:
 
 
 def analytic_jacobian_from(T7: np.ndarray, J: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """J(eta_2, q) of eq. (10) from the pose and geometric Jacobian; returns (J_A, eta_2)."""
-    eta2 = rpy_from_rotation(T7[:3, :3])
+    """J(eta_2, q) of eq. (10) from the pose (4, 4) and geometric Jacobian (6, 7); returns (J_A, eta_2)."""
+    return _analytic_jacobian_from(as_real_array(T7, "T7", (4, 4)),
+                                   as_real_array(J, "J", (6, N_JOINTS)))
+
+
+def _analytic_jacobian_from(T7: np.ndarray, J: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    eta2 = _rpy(T7[:3, :3], True)
     JA = np.empty_like(J)
     JA[:3] = J[:3]
     JA[3:] = Q_inv(eta2) @ J[3:]
@@ -185,23 +277,35 @@ def analytic_jacobian_from(T7: np.ndarray, J: np.ndarray) -> tuple[np.ndarray, n
 
 def analytic_jacobian(model: Model, q) -> np.ndarray:
     """J(eta_2, q) = [J_T; Q^{-1}(eta_2) J_R] (6, 7), eq. (10)."""
-    T = frames(model, q)
-    return analytic_jacobian_from(T[N_JOINTS], point_jacobian(T, T[N_JOINTS, :3, 3]))[0]
+    T = frames(model, check_q(q))
+    return _analytic_jacobian_from(T[N_JOINTS], point_jacobian(T, T[N_JOINTS, :3, 3]))[0]
 
 
 def fk_fast(model: Model, q) -> np.ndarray:
     """fk() through the C core (one configuration); equal to fk() to rounding."""
-    return _c7.fk(model.c_params(), check_q(q), np.empty((4, 4)))
+    q = check_q(q, finite=False)  # the C core checks finiteness
+    try:
+        return _c7.fk(model.c_params(), q, np.empty((4, 4)))
+    except ValueError as exc:
+        raise core_input_error(exc, q=q) from None
 
 
 def jacobian_fast(model: Model, q) -> np.ndarray:
     """geometric_jacobian() through the C core (one configuration)."""
-    return _c7.jacobian(model.c_params(), check_q(q), np.empty((6, N_JOINTS)))
+    q = check_q(q, finite=False)  # the C core checks finiteness
+    try:
+        return _c7.jacobian(model.c_params(), q, np.empty((6, N_JOINTS)))
+    except ValueError as exc:
+        raise core_input_error(exc, q=q) from None
 
 
 def pose_vector(T7: np.ndarray, strict: bool = True) -> np.ndarray:
     """eta = [eta_1; eta_2] = [x, y, z, psi, theta, phi] of a pose (4, 4), or (N, 6) of (N, 4, 4)."""
-    return np.concatenate([T7[..., :3, 3], rpy_from_rotation(T7[..., :3, :3], strict)], axis=-1)
+    return _pose_vector(as_real_array(T7, "T7", (4, 4), _BATCH), strict)
+
+
+def _pose_vector(T7: np.ndarray, strict: bool = True) -> np.ndarray:
+    return np.concatenate([T7[..., :3, 3], _rpy(T7[..., :3, :3], strict)], axis=-1)
 
 
 def rotation_angle(Ra, Rb):
@@ -214,5 +318,9 @@ def rotation_angle(Ra, Rb):
 
 
 def manipulability(J: np.ndarray) -> float:
-    """sqrt(det(J J^T)) (Yoshikawa)."""
+    """sqrt(det(J J^T)) (Yoshikawa) of a finite Jacobian (m, n), e.g. the geometric one (6, 7)."""
+    return _manipulability(as_real_array(J, "J", (None, None)))
+
+
+def _manipulability(J: np.ndarray) -> float:
     return float(np.sqrt(max(np.linalg.det(J @ J.T), 0.0)))

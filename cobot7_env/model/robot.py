@@ -59,7 +59,7 @@ class Robot:
     # --- kinematics, eq. (1)-(10) --------------------------------------------------------------
     def fk(self, q) -> np.ndarray:
         """Pose T_7^0 of frame 7 (4, 4); for q of shape (N, 7), (N, 4, 4)."""
-        q = kin.check_q(q, batch=True)
+        q = kin.check_q(q, batch=True, finite=False)  # fk_fast's C core / fk check finiteness
         if q.ndim == 1:
             return kin.fk_fast(self.model, q)
         return kin.fk(self.model, q)
@@ -74,15 +74,17 @@ class Robot:
 
     def analytic_jacobian(self, q) -> np.ndarray:
         """J(eta_2, q) = [J_T; Q^{-1}(eta_2) J_R], eq. (10); SingularOrientationError at theta = +-pi/2."""
-        q = kin.check_q(q)
-        return kin.analytic_jacobian_from(kin.fk_fast(self.model, q), kin.jacobian_fast(self.model, q))[0]
+        q = kin.check_q(q, finite=False)
+        return kin._analytic_jacobian_from(kin.fk_fast(self.model, q),
+                                           kin.jacobian_fast(self.model, q))[0]
 
     def pose(self, q) -> np.ndarray:
         """eta = [x, y, z, psi, theta, phi] of the end effector (Z-Y-X angles, SPEC section 2)."""
-        return kin.pose_vector(self.fk(q))
+        return kin._pose_vector(self.fk(q))  # a checked, finite pose: no second check
 
     def manipulability(self, q) -> float:
-        return kin.manipulability(self.jacobian(q))
+        """sqrt(det(J J^T)) of the geometric Jacobian (Yoshikawa)."""
+        return kin._manipulability(self.jacobian(q))
 
     # --- dynamics, eq. (20)-(23) -----------------------------------------------------------------
     def mass_matrix(self, q) -> np.ndarray:

@@ -12,10 +12,25 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import Cobot7TypeError, Cobot7ValueError
 from ..export.urdf import REPO_URDF, REVOLUTE_JOINT_INDEX, urdf_string
 from ..model.kinematics import check_q
 from ..model.params import N_JOINTS, Model
 from .base import PlantBase
+
+#: Largest image side ``PyBulletSim.render`` draws, pixels: TinyRenderer aborts the whole process
+#: (``std::bad_alloc``, exit 134) on a non-positive size or one it cannot allocate.
+MAX_IMAGE_SIZE = 8192
+
+
+def check_image_size(name: str, value) -> int:
+    """An image side: an int (numpy integers too, not bool) in [1, MAX_IMAGE_SIZE]."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        raise Cobot7TypeError(f"{name}: expected an int number of pixels in [1, {MAX_IMAGE_SIZE}], "
+                              f"got {value!r} ({type(value).__name__})")
+    if not 1 <= value <= MAX_IMAGE_SIZE:
+        raise Cobot7ValueError(f"{name}: expected a number of pixels in [1, {MAX_IMAGE_SIZE}], got {value!r}")
+    return int(value)
 
 
 @contextlib.contextmanager
@@ -120,7 +135,9 @@ class PyBulletSim:
 
     def render(self, width: int = 480, height: int = 360, target=(0.1, -0.15, 0.32),
                distance: float = 1.2, yaw: float = -30.0, pitch: float = -20.0) -> np.ndarray:
-        """An RGB image (height, width, 3) uint8 from PyBullet's TinyRenderer (works in DIRECT)."""
+        """An RGB image (height, width, 3) uint8 from PyBullet's TinyRenderer (works in DIRECT);
+        ``width`` and ``height`` are ints in [1, MAX_IMAGE_SIZE] (checked: PyBullet would abort)."""
+        width, height = check_image_size("width", width), check_image_size("height", height)
         c = self.client
         view = c.computeViewMatrixFromYawPitchRoll(list(target), distance, yaw, pitch, 0.0, 2)
         proj = c.computeProjectionMatrixFOV(45.0, width / height, 0.05, 10.0)

@@ -12,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
+import numbers
 
 import numpy as np
 
@@ -21,6 +22,9 @@ from ..model.params import N_JOINTS, Model
 from ..motion import clik as ik
 
 KNOT_DT_S = 0.01
+#: The knot CLIK's tracking bounds: at 10 ms knots the paper's law reaches ~1.2e-6 m on the tasks'
+#: paths (measured over 400 random paths and Reach lines), above clik()'s 1 ms defaults.
+KNOT_POSITION_TOL_M, KNOT_ORIENTATION_TOL_RAD = 1e-4, 1e-3
 
 
 @dataclasses.dataclass(frozen=True)
@@ -166,7 +170,8 @@ class _JointSolver:
         trajectory = self.trajectory
         n_knots = max(int(round(trajectory.t_f / self.knot_dt)), 1)
         res = ik.clik(self.model, _Retimed(trajectory, trajectory.t_f / n_knots), self.q0,
-                      dt=trajectory.t_f / n_knots)
+                      dt=trajectory.t_f / n_knots,
+                      position_tol=KNOT_POSITION_TOL_M, orientation_tol=KNOT_ORIENTATION_TOL_RAD)
         return _frozen(hermite(res.t, res.q, res.qd, res.qdd, self.t))
 
 
@@ -192,19 +197,23 @@ def model_key(model: Model) -> bytes:
 @dataclasses.dataclass(frozen=True)
 class RewardWeights:
     """Base of a task's reward weights (one field per reward term, the task's defaults); the
-    fields become floats and must be finite."""
+    fields become floats and must be finite real numbers (of either sign; not bool or str)."""
 
     def __post_init__(self):
         for field in dataclasses.fields(self):
-            value = getattr(self, field.name)
-            try:
-                x = float(value)
-            except (TypeError, ValueError):
-                raise Cobot7TypeError(f"{type(self).__name__}.{field.name}: expected a real number, "
-                                      f"got {value!r}") from None
-            if not math.isfinite(x):
-                raise Cobot7ValueError(f"{type(self).__name__}.{field.name}: must be finite, got {value!r}")
+            x = check_real(f"{type(self).__name__}.{field.name}", getattr(self, field.name))
             object.__setattr__(self, field.name, x)
+
+
+def check_real(name: str, value, positive: bool = False) -> float:
+    """``value`` as a float: a finite real number (``positive``: > 0); Cobot7TypeError for a
+    non-number (bool and str too), Cobot7ValueError for NaN, inf (or <= 0), naming ``name``."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
+        raise Cobot7TypeError(f"{name}: expected a real number, got {value!r} ({type(value).__name__})")
+    x = float(value)
+    if not math.isfinite(x) or (positive and x <= 0):
+        raise Cobot7ValueError(f"{name}: must be finite{' and > 0' if positive else ''}, got {value!r}")
+    return x
 
 
 #: Joint-limit closeness starts within this fraction of a joint's range of a limit (0.1: 35 deg).

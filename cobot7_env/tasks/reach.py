@@ -12,13 +12,14 @@ import dataclasses
 import numpy as np
 from gymnasium import spaces
 
-from ..errors import Cobot7ValueError
+from ..errors import Cobot7TypeError, Cobot7ValueError
 from ..model import kinematics as kin
 from ..model.params import Model
-from ..motion import clik as ik
+from ..motion import ik
 from ..motion.cases import CASE_POINTS, start_configuration
 from ..motion.trajectory import TOOL_DOWN, Line, Trajectory
-from .base import Features, Reference, RewardWeights, limit_closeness, make_reference, model_key
+from .base import (Features, Reference, RewardWeights, check_real, limit_closeness, make_reference,
+                   model_key)
 from .track import MAX_ATTEMPTS
 
 #: Box (low, high) goals are drawn from, m, base frame (around the paper's workspace).
@@ -59,11 +60,9 @@ class ReachTask:
                  weights: ReachRewardWeights | None = None):
         if reward_type not in REWARD_TYPES:
             raise Cobot7ValueError(f"reward_type must be one of {REWARD_TYPES}, got {reward_type!r}")
-        if not (distance_threshold > 0 and duration > 0):
-            raise Cobot7ValueError(f"distance_threshold and duration must be > 0 (m, s), got "
-                                   f"{distance_threshold!r}, {duration!r}")
+        self.distance_threshold = check_real("distance_threshold (m)", distance_threshold, positive=True)
+        self.duration = check_real("duration (s)", duration, positive=True)
         self.model, self.dt, self.reward_type = model, dt, reward_type
-        self.distance_threshold, self.duration = float(distance_threshold), float(duration)
         self.weights = ReachRewardWeights() if weights is None else weights
         box = spaces.Box(-np.inf, np.inf, (3,), np.float32)
         self.observation_space = spaces.Dict({
@@ -112,10 +111,20 @@ class ReachTask:
         return _distance(achieved_goal, desired_goal) < self.distance_threshold
 
     def compute_reward(self, achieved_goal, desired_goal, info):
-        """The reward for (batches of) goals; ``info`` is one dict or a sequence of dicts. The
-        sparse reward also takes ``info=None``, read as no violation (the goal term alone, which is
-        all the reward of gymnasium-robotics' Fetch envs); the dense one needs the step's info
-        terms and raises Cobot7ValueError naming the missing ones."""
+        """The reward for (batches of) goals; ``info`` is one dict or a sequence of dicts, one per
+        goal. The sparse reward also takes ``info=None``, read as no violation (the goal term alone,
+        which is all the reward of gymnasium-robotics' Fetch envs); the dense one needs the step's
+        info terms. Goals must be finite real (..., 3) arrays of one shape; a bad goal or info raises
+        Cobot7ValueError (Cobot7TypeError for a non-number) naming the argument."""
+        batch = _check_goals(achieved_goal, desired_goal)
+        if batch and info is not None and not isinstance(info, dict) and hasattr(info, "__len__") \
+                and (len(info),) != batch:
+            raise Cobot7ValueError(f"compute_reward: info has {len(info)} dicts for goals of batch shape {batch} "
+                                   f"(one dict per goal, or one dict for all)")
+        return self._reward(achieved_goal, desired_goal, info)
+
+    def _reward(self, achieved_goal, desired_goal, info):
+        # compute_reward without the goal checks: the step's goals are the env's own.
         d = _distance(achieved_goal, desired_goal)
         w = self.weights
         if self.reward_type == "sparse":
@@ -141,7 +150,7 @@ class ReachTask:
                 "reward_effort": -w.effort * effort,
                 "reward_limit": -w.limit * limit_closeness(f.margin),
                 "reward_termination": term}
-        return self.compute_reward(obs["achieved_goal"], obs["desired_goal"], info), reward_info
+        return self._reward(obs["achieved_goal"], obs["desired_goal"], info), reward_info
 
     def extra_info(self, f: Features) -> dict:
         """Reach reports the distance to the goal (not to the hidden reference) as the position error."""
@@ -153,16 +162,45 @@ def _distance(a, b) -> np.ndarray:
     return np.sqrt(np.sum(diff * diff, axis=-1))
 
 
+def _check_goals(achieved_goal, desired_goal) -> tuple:
+    """The goals' batch shape (their shape less the last axis, 3); a clear error on bad goals."""
+    shapes = []
+    for name, goal in (("achieved_goal", achieved_goal), ("desired_goal", desired_goal)):
+        try:
+            a = np.asarray(goal)
+        except (TypeError, ValueError):  # ragged nesting
+            raise Cobot7ValueError(f"compute_reward: {name} must be a (..., 3) array of positions, m") from None
+        if a.dtype.kind not in "iuf":
+            raise Cobot7TypeError(f"compute_reward: {name} must hold real numbers (positions, m), got dtype "
+                                  f"{a.dtype}")
+        if a.ndim == 0 or a.shape[-1] != 3:
+            raise Cobot7ValueError(f"compute_reward: {name} must be a (..., 3) array of positions, m, "
+                                   f"got shape {a.shape}")
+        if not np.isfinite(a).all():
+            raise Cobot7ValueError(f"compute_reward: {name} has NaN or inf entries")
+        shapes.append(a.shape)
+    if shapes[0] != shapes[1]:
+        raise Cobot7ValueError(f"compute_reward: achieved_goal and desired_goal must have one shape, got "
+                               f"{shapes[0]} and {shapes[1]}")
+    return shapes[0][:-1]
+
+
 def _info_terms(info, keys) -> dict:
     hint = "; with SB3's HerReplayBuffer pass replay_buffer_kwargs={'copy_info_dict': True}"
     if info is None:
         raise Cobot7ValueError(f"compute_reward: the dense reward needs the step's info terms "
                                f"{list(keys)}, got info=None{hint}")
+    if not isinstance(info, dict) and (isinstance(info, (str, bytes)) or not hasattr(info, "__iter__")):
+        raise Cobot7TypeError(f"compute_reward: info must be a dict or a sequence of dicts (one per goal), "
+                              f"got {type(info).__name__}")
     infos = [info] if isinstance(info, dict) else list(info)
     for i in infos:
         missing = [k for k in keys if not isinstance(i, dict) or k not in i]
         if missing:
             raise Cobot7ValueError(f"compute_reward needs the step's info terms {missing}{hint}")
-    if isinstance(info, dict):
-        return {k: np.float64(info[k]) for k in keys}
-    return {k: np.array([i[k] for i in infos], dtype=np.float64) for k in keys}
+    try:
+        if isinstance(info, dict):
+            return {k: np.float64(info[k]) for k in keys}
+        return {k: np.array([i[k] for i in infos], dtype=np.float64) for k in keys}
+    except (TypeError, ValueError) as exc:
+        raise Cobot7ValueError(f"compute_reward: info terms {list(keys)} must be numbers: {exc}") from None

@@ -14,7 +14,7 @@ from gymnasium import spaces
 from ..errors import Cobot7ValueError
 from ..model import kinematics as kin
 from ..model.params import Model
-from ..motion import clik as ik
+from ..motion import ik
 from ..motion.cases import SPEC_START_Q_DEG, paper_case, start_configuration
 from ..motion.trajectory import TOOL_DOWN, Arc, Line, Trajectory
 from .base import Features, Reference, RewardWeights, limit_closeness, make_reference, model_key

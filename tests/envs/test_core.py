@@ -90,7 +90,8 @@ def test_two_envs_independent():
     b.reset(seed=99)
     observations, rewards = [obs], []
     for _ in range(60):
-        b.step(b.action_space.sample())  # b moves wildly in between a's steps
+        if b.step(b.action_space.sample())[2]:  # b moves wildly in between a's steps
+            b.reset()  # (terminated: a step would raise ResetNeeded)
         obs, reward, terminated, truncated, _ = a.step(a.action_space.sample())
         observations.append(obs)
         rewards.append(reward)
@@ -310,8 +311,8 @@ def test_copy_mid_episode_continues_identically(env_id, mode, how):
     env = make(env_id, control=mode, **MISMATCH)
     env.action_space.seed(1)
     env.reset(seed=3)
-    for _ in range(7):
-        env.step(0.3 * env.action_space.sample())
+    for _ in range(7):  # small actions: the episode goes on (torque mode's 0.3 hits a limit in 6 steps)
+        assert not env.step(0.05 * env.action_space.sample())[2]
     copy_ = COPIES[how](env)
     try:
         assert copy_.unwrapped.robot.tick == env.unwrapped.robot.tick == 70

@@ -2,10 +2,15 @@
 numpy reference that implements the equations literally, and physical consistency checks."""
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 import pytest
 
 from cobot7_env import _c7
+from cobot7_env.errors import Cobot7TypeError, Cobot7ValueError, PhysicsOverflowError
+
+from .bad_inputs import BAD_VECTORS, assert_unchanged
 from cobot7_env.model import dynamics as dyn
 from cobot7_env.model import kinematics as kin
 from cobot7_env.model import Model
@@ -287,43 +292,70 @@ def test_c7_params_layout_matches_header():
     assert not p.flags.writeable
 
 
-# --- bad inputs ----------------------------------------------------------------------------------
+# --- bad inputs: one table of (function, bad input, exception, words of the message) -------------
 
 _Q0 = np.full(N, 0.5)
-_CALLS = {
-    "mass_matrix": (dyn.mass_matrix, ("q",)),
-    "compute_gravity": (dyn.compute_gravity, ("q",)),
-    "compute_coriolis_matrix": (dyn.compute_coriolis_matrix, ("q", "qd")),
-    "rnea": (dyn.rnea, ("q", "qd", "qdd")),
-    "forward_dynamics": (dyn.forward_dynamics, ("q", "qd", "tau")),
-    "kinetic_energy": (dyn.kinetic_energy, ("q", "qd")),
-    "potential_energy": (dyn.potential_energy, ("q",)),
-    "rk4_step": (lambda m, q, qd, tau: dyn.rk4_step(m, q, qd, tau, 1e-3), ("q", "qd", "tau")),
-    "mass_matrix_ref": (dyn.mass_matrix_ref, ("q",)),
-    "coriolis_ref": (dyn.coriolis_ref, ("q", "qd")),
-    "rnea_ref": (dyn.rnea_ref, ("q", "qd", "qdd")),
+_ARGS = {  # function -> its arguments after the model, with good values
+    "mass_matrix": {"q": _Q0}, "compute_gravity": {"q": _Q0}, "potential_energy": {"q": _Q0},
+    "compute_coriolis_matrix": {"q": _Q0, "qd": np.zeros(N)},
+    "kinetic_energy": {"q": _Q0, "qd": np.zeros(N)},
+    "rnea": {"q": _Q0, "qd": np.zeros(N), "qdd": np.zeros(N)},
+    "forward_dynamics": {"q": _Q0, "qd": np.zeros(N), "tau": np.zeros(N)},
+    "rk4_step": {"q": _Q0, "qd": np.zeros(N), "tau": np.zeros(N), "dt": 1e-3},
+    "mass_matrix_ref": {"q": _Q0}, "gravity_ref": {"q": _Q0}, "com_jacobians": {"q": _Q0},
+    "coriolis_ref": {"q": _Q0, "qd": np.zeros(N)},
+    "rnea_ref": {"q": _Q0, "qd": np.zeros(N), "qdd": np.zeros(N)},
 }
-_BAD = {
-    "nan": (lambda: np.array([0.1, 0.2, np.nan, 0.4, 0.5, 0.6, 0.7]), "finite"),
-    "inf": (lambda: np.array([0.1, 0.2, 0.3, -np.inf, 0.5, 0.6, 0.7]), "finite"),
-    "short": (lambda: np.zeros(6), r"shape \(7,\)"),
-    "column": (lambda: np.zeros((7, 1)), r"shape \(7,\)"),
-    "scalar": (lambda: 0.3, r"shape \(7,\)"),
-    "strings": (lambda: ["a"] * 7, "numeric"),
-}
+_BIG = np.full(N, 1e300)
+#: Finite inputs that overflow the physics, and bad steps.
+BAD_SPECIFIC = [
+    ("forward_dynamics", {"qd": _BIG}, PhysicsOverflowError,
+     ["forward_dynamics: qd = [1.e+300", "overflows", "the result is not finite"]),
+    ("forward_dynamics", {"tau": np.full(N, 1e308)}, PhysicsOverflowError,
+     ["forward_dynamics: tau = [1.e+308", "overflows", "not finite"]),
+    ("rnea", {"qd": _BIG}, PhysicsOverflowError, ["rnea: qd = [1.e+300", "not finite"]),
+    ("rnea", {"qdd": np.full(N, 1e308)}, PhysicsOverflowError, ["rnea: qdd = [1.e+308"]),
+    ("kinetic_energy", {"qd": _BIG}, PhysicsOverflowError,
+     ["kinetic_energy: qd = [1.e+300", "overflows"]),
+    ("rk4_step", {"tau": _BIG}, PhysicsOverflowError,
+     ["rk4_step: tau = [1.e+300", "overflows", "RK4 stage 2 of 4", "(dt = 0.001)"]),
+    ("rk4_step", {"dt": 1e300}, PhysicsOverflowError,
+     ["rk4_step: dt = 1e+300 overflows", "RK4 stage"]),
+    ("rk4_step", {"qd": np.full(N, 1e160)}, PhysicsOverflowError,
+     ["rk4_step: qd = [1.e+160", "acceleration k1 of RK4 stage 1"]),
+    *[("rk4_step", {"dt": dt}, Cobot7ValueError, ["dt:", "finite step > 0", want])
+      for dt, want in [(0.0, "0.0"), (-1e-3, "-0.001"), (np.nan, "nan"), (np.inf, "inf")]],
+    *[("rk4_step", {"dt": dt}, Cobot7TypeError, ["dt:", "real number", want])
+      for dt, want in [(None, "None"), ("1e-3", "'1e-3'"), (True, "bool"), ([1e-3], "list")]],
+]
+DYNAMICS_BAD = [
+    (f, {name: bad}, exc, [w.format(name) for w in words])
+    for f, args in _ARGS.items() for name in args if name != "dt"
+    for _, bad, exc, words in BAD_VECTORS] + BAD_SPECIFIC
+_IDS = [f"{f}-{'-'.join(kw)}-{i}" for i, (f, kw, _, _) in enumerate(DYNAMICS_BAD)]
 
 
-@pytest.mark.parametrize("bad", list(_BAD))
-@pytest.mark.parametrize("func", list(_CALLS))
-def test_bad_inputs_raise_value_error(func, bad):
-    fn, names = _CALLS[func]
-    make, match = _BAD[bad]
-    for k, name in enumerate(names):
-        args = [_Q0.copy() for _ in names]
-        args[k] = make()
-        with pytest.raises(ValueError, match=match) as info:
-            fn(MODELS["default"], *args)
-        assert name in str(info.value)
+@pytest.mark.parametrize("func, bad, exc, words", DYNAMICS_BAD, ids=_IDS)
+def test_bad_inputs_raise_our_errors(func, bad, exc, words):
+    model = MODELS["default"]
+    args = {**_ARGS[func], **bad}
+    before = copy.deepcopy(args)
+    params = model.c_params().copy()
+    with np.errstate(all="raise"):  # no numpy warning on the way either
+        with pytest.raises(exc) as info:
+            getattr(dyn, func)(model, *args.values())
+    for word in words:
+        assert word in str(info.value), (word, str(info.value))
+    assert_unchanged(args, before)  # nothing changed on a rejected call
+    np.testing.assert_array_equal(model.c_params(), params)
+
+
+def test_overflow_error_is_a_value_and_arithmetic_error():
+    with pytest.raises(PhysicsOverflowError) as info:
+        dyn.kinetic_energy(MODELS["default"], _Q0, _BIG)
+    assert isinstance(info.value, (ValueError)) and isinstance(info.value, OverflowError)
+    with pytest.raises(_c7.NonFiniteResultError, match=r"kinetic_energy\(\): the result is not"):
+        _c7.kinetic_energy(dyn._params(MODELS["default"]), _Q0, _BIG)  # the raw C core
 
 
 def test_good_inputs_of_other_types_are_accepted():
@@ -337,12 +369,8 @@ def test_good_inputs_of_other_types_are_accepted():
     strided = np.zeros(2 * N)
     strided[::2] = q
     np.testing.assert_array_equal(dyn.mass_matrix(model, strided[::2]), M)
-
-
-@pytest.mark.parametrize("dt", [0.0, -1e-3, np.nan, np.inf])
-def test_rk4_step_bad_dt_raises(dt):
-    with pytest.raises(ValueError, match="dt"):
-        dyn.rk4_step(MODELS["default"], _Q0, np.zeros(N), np.zeros(N), dt)
+    np.testing.assert_array_equal(dyn.rk4_step(model, q, q, q, np.float32(1e-3))[0],
+                                  dyn.rk4_step(model, q, q, q, float(np.float32(1e-3)))[0])
 
 
 def test_bad_model_raises_type_error():

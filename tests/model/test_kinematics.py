@@ -1,15 +1,19 @@
 """Kinematics, eq. (1)-(10): closed forms, finite differences, round trips, singularities."""
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 import pytest
 
+from cobot7_env.errors import Cobot7TypeError, Cobot7ValueError
 from cobot7_env.model import kinematics as kin
 from cobot7_env.model.robot import Robot
 from cobot7_env.motion.cases import CASE_POINTS, SPEC_START_Q_DEG
 from cobot7_env.motion.trajectory import TOOL_DOWN
 
 from ..conftest import random_q
+from .bad_inputs import assert_unchanged
 
 Q100 = 100
 
@@ -137,16 +141,62 @@ def test_analytic_jacobian_singular_pose_raises(model):
         kin.analytic_jacobian_from(T7, J)
 
 
-@pytest.mark.parametrize("bad, message", [
-    (np.zeros(6), r"expected shape \(7,\)"),
-    (np.full(7, np.nan), "NaN or inf"),
-    (np.r_[np.zeros(6), np.inf], "NaN or inf"),
-])
-def test_fk_bad_input_raises(robot, bad, message):
-    with pytest.raises(ValueError, match=message):
-        robot.fk(bad)
-    with pytest.raises(ValueError, match=message):
-        robot.jacobian(bad)
+_Q0 = np.full(7, 0.5)
+_R0 = np.eye(3)
+_T0 = np.eye(4)
+_J0 = np.ones((6, 7))
+_Q_FUNCS = {  # functions of (model, q); True: a batch (N, 7) is accepted
+    "frames": True, "fk": True, "origins": True, "geometric_jacobian": False,
+    "analytic_jacobian": False, "fk_fast": False, "jacobian_fast": False,
+}
+_NOT_Q = [  # bad values of any q ({} is the argument's name) that no function accepts
+    ("nan", np.r_[np.zeros(6), np.nan], Cobot7ValueError, ["{}:", "expected finite", "nan", "index 6"]),
+    ("inf", np.r_[np.inf, np.zeros(6)], Cobot7ValueError, ["{}:", "expected finite", "inf", "index 0"]),
+    ("short", np.zeros(6), Cobot7ValueError, ["{}:", "expected shape (7,)", "got (6,)"]),
+    ("batch of 6", np.zeros((2, 6)), Cobot7ValueError, ["{}:", "(7,)", "got (2, 6)"]),
+    ("3-d", np.zeros((2, 3, 7)), Cobot7ValueError, ["{}:", "(7,)", "got (2, 3, 7)"]),
+    ("0-d", np.float64(0.5), Cobot7ValueError, ["{}:", "(7,)", "got ()"]),
+    ("ragged", [[0.5] * 7, [0.5] * 6], Cobot7ValueError, ["{}:", "ragged"]),
+    ("complex", _Q0 + 1j, Cobot7TypeError, ["{}:", "real numbers", "complex128"]),
+    ("bool", np.ones(7, bool), Cobot7TypeError, ["{}:", "dtype bool"]),
+    ("str list", ["1"] * 7, Cobot7TypeError, ["{}:", "dtype <U1"]),
+    ("object", np.array([None] * 7), Cobot7TypeError, ["{}:", "dtype object", "None"]),
+    ("None", None, Cobot7TypeError, ["{}:", "got None"]),
+]
+KINEMATICS_BAD = [
+    *[(f, {"q": bad}, exc, [w.format("q") for w in words])
+      for f in _Q_FUNCS for _, bad, exc, words in _NOT_Q],
+    *[(f, {"q": np.zeros((2, 7))}, Cobot7ValueError, ["q:", "expected shape (7,)", "got (2, 7)"])
+      for f, batch in _Q_FUNCS.items() if not batch],
+    *[("check_q", {"q": bad}, exc, [w.format("q") for w in words]) for _, bad, exc, words in _NOT_Q],
+    ("rpy_from_rotation", {"R": np.eye(4)}, Cobot7ValueError, ["R:", "(..., 3, 3)", "got (4, 4)"]),
+    ("rpy_from_rotation", {"R": np.full((3, 3), np.nan)}, Cobot7ValueError, ["R:", "finite", "nan"]),
+    ("rpy_from_rotation", {"R": np.eye(3) * 1j}, Cobot7TypeError, ["R:", "complex128"]),
+    ("rpy_from_rotation", {"R": [[1, 0, 0], [0, 1, 0], [0, 0]]}, Cobot7ValueError, ["R:", "ragged"]),
+    ("pose_vector", {"T7": np.eye(3)}, Cobot7ValueError, ["T7:", "(4, 4) or (N, 4, 4)", "got (3, 3)"]),
+    ("pose_vector", {"T7": np.r_[np.eye(4)[:3], [[0, 0, 0, np.inf]]]}, Cobot7ValueError, ["T7:", "inf"]),
+    ("pose_vector", {"T7": "eye"}, Cobot7TypeError, ["T7:", "<U3"]),
+    ("manipulability", {"J": np.ones(7)}, Cobot7ValueError, ["J:", "(n, n)", "got (7,)"]),
+    ("manipulability", {"J": np.full((6, 7), np.nan)}, Cobot7ValueError, ["J:", "finite"]),
+    ("manipulability", {"J": None}, Cobot7TypeError, ["J:", "None"]),
+    ("manipulability", {"J": np.ones((6, 7), bool)}, Cobot7TypeError, ["J:", "bool"]),
+    ("analytic_jacobian_from", {"T7": _T0, "J": np.ones((7, 6))}, Cobot7ValueError,
+     ["J:", "(6, 7)", "got (7, 6)"]),
+    ("analytic_jacobian_from", {"T7": _T0[:3], "J": _J0}, Cobot7ValueError, ["T7:", "(4, 4)"]),
+    ("analytic_jacobian_from", {"T7": _T0 + 0j, "J": _J0}, Cobot7TypeError, ["T7:", "complex"]),
+]
+
+
+@pytest.mark.parametrize("func, args, exc, words", KINEMATICS_BAD,
+                         ids=[f"{f}-{i}" for i, (f, *_) in enumerate(KINEMATICS_BAD)])
+def test_bad_inputs_raise_our_errors(model, func, args, exc, words):
+    before = copy.deepcopy(args)
+    fn = getattr(kin, func)
+    with pytest.raises(exc) as info:
+        fn(model, *args.values()) if func in _Q_FUNCS else fn(*args.values())
+    for word in words:
+        assert word in str(info.value), (word, str(info.value))
+    assert_unchanged(args, before)
 
 
 @pytest.mark.parametrize("case", ["circle", "line"])

@@ -103,3 +103,30 @@ def test_half_built_sim_deletes_quietly(monkeypatch):
     del sim
     gc.collect()
     assert unraisable == []
+
+
+SIZE_CASES = [(-5, 24, "width", "-5", ValueError), (32, 0, "height", "0", ValueError),
+              (8193, 24, "width", "8193", ValueError), (32, 10 ** 6, "height", "1000000", ValueError),
+              (32.0, 24, "width", "32.0", TypeError), (32, "24", "height", "'24'", TypeError),
+              (True, 24, "width", "True", TypeError)]
+
+
+@pytest.mark.parametrize(("width", "height", "name", "value", "exc"), SIZE_CASES)
+def test_render_checks_its_size_before_pybullet(model, width, height, name, value, exc):
+    # TinyRenderer aborts the process (std::bad_alloc, exit 134) on these; a clear error instead.
+    from cobot7_env.errors import Cobot7Error
+    from cobot7_env.plants.pybullet import MAX_IMAGE_SIZE
+
+    sim = PyBulletSim(model)
+    with pytest.raises(exc, match=rf"{name}: expected .*pixels in \[1, {MAX_IMAGE_SIZE}\], got {value}") as info:
+        sim.render(width, height)
+    assert isinstance(info.value, Cobot7Error)
+    assert sim.render(np.int64(8), 6).shape == (6, 8, 3)
+    sim.close()
+
+
+def test_render_size_limit_is_the_envs():
+    from cobot7_env.envs._checks import MAX_FRAME_SIZE
+    from cobot7_env.plants.pybullet import MAX_IMAGE_SIZE
+
+    assert MAX_FRAME_SIZE == MAX_IMAGE_SIZE

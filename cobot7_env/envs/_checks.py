@@ -1,0 +1,80 @@
+"""Checks of the environments' inputs: each names the argument, the value and what was expected, and
+raises from the project's hierarchy (:mod:`cobot7_env.errors`) before any state changes."""
+from __future__ import annotations
+
+import numbers
+from typing import Mapping
+
+import numpy as np
+
+from ..errors import Cobot7TypeError, Cobot7ValueError
+from ..tasks.base import check_real as real  # noqa: F401  (a finite real number, named)
+
+#: Largest rgb_array frame side, pixels (PyBullet's TinyRenderer aborts the process, std::bad_alloc,
+#: on a size it cannot allocate, and a non-positive one).
+MAX_FRAME_SIZE = 8192
+#: The numpy dtype kinds read as real numbers (signed, unsigned, floating); not bool, complex, str.
+REAL_KINDS = "iuf"
+
+
+def short_repr(value, limit: int = 120) -> str:
+    text = repr(value)
+    return text if len(text) <= limit else text[:limit] + "..."
+
+
+def is_integer(value) -> bool:
+    return isinstance(value, numbers.Integral) and not isinstance(value, (bool, np.bool_))
+
+
+def frame_size(name: str, value) -> int:
+    """An rgb_array frame side: an int in [1, MAX_FRAME_SIZE]."""
+    if not is_integer(value):
+        raise Cobot7TypeError(f"{name}: expected an int number of pixels in [1, {MAX_FRAME_SIZE}], "
+                              f"got {short_repr(value)} ({type(value).__name__})")
+    if not 1 <= value <= MAX_FRAME_SIZE:
+        raise Cobot7ValueError(f"{name}: expected a number of pixels in [1, {MAX_FRAME_SIZE}], got {value!r}")
+    return int(value)
+
+
+def real_array(name: str, value, shapes: tuple, what: str, nonnegative: bool = False) -> np.ndarray:
+    """``value`` as a float64 array of one of ``shapes``, finite (and >= 0 if ``nonnegative``)."""
+    try:
+        a = np.asarray(value)
+    except (TypeError, ValueError):  # ragged nesting
+        raise Cobot7ValueError(f"{name}: expected {what}, got {short_repr(value)}") from None
+    if a.dtype.kind not in REAL_KINDS:
+        raise Cobot7TypeError(f"{name}: expected {what} (real numbers), got {short_repr(value)} "
+                              f"({type(value).__name__}, dtype {a.dtype})")
+    if a.shape not in shapes:
+        raise Cobot7ValueError(f"{name}: expected {what}, got {short_repr(value)} (shape {a.shape})")
+    a = a.astype(np.float64)
+    if not np.isfinite(a).all():
+        raise Cobot7ValueError(f"{name}: expected finite numbers ({what}), got {short_repr(value)}")
+    if nonnegative and (a < 0).any():
+        raise Cobot7ValueError(f"{name}: expected numbers >= 0 ({what}), got {short_repr(value)}")
+    return a
+
+
+def seed(value) -> int | None:
+    """A reset seed: None or an int >= 0 (numpy integers too)."""
+    if value is None:
+        return None
+    if not is_integer(value):
+        raise Cobot7TypeError(f"reset(seed=...): expected None or an int >= 0, got {short_repr(value)} "
+                              f"({type(value).__name__})")
+    if value < 0:
+        raise Cobot7ValueError(f"reset(seed=...): expected None or an int >= 0, got {value!r}")
+    return int(value)
+
+
+def reset_options(value) -> None:
+    """``reset(options=...)``: None or a dict; the cobot7 envs take no options, so it must be empty
+    (an unknown key is a typo or an option another env has: neither is silently ignored)."""
+    if value is None:
+        return
+    if not isinstance(value, Mapping):
+        raise Cobot7TypeError(f"reset(options=...): expected None or a dict, got {short_repr(value)} "
+                              f"({type(value).__name__})")
+    if value:
+        raise Cobot7ValueError(f"reset(options=...): the cobot7 envs take no reset options (None or {{}}), "
+                               f"got unknown keys {sorted(map(str, value))}")
