@@ -41,17 +41,6 @@ static PyObject *NonFiniteResultError = NULL;
 /* Return code of this file only: an output is not finite (checked after the C7 call). */
 #define RC_NONFINITE_OUT 1000
 
-static int finite_out(const double *x, Py_ssize_t n)
-{
-    Py_ssize_t i;
-    for (i = 0; i < n; ++i) {
-        if (!isfinite(x[i])) {
-            return 0;
-        }
-    }
-    return 1;
-}
-
 enum { ARG_PARAMS = 0, ARG_IN = 1, ARG_OUT = 2 };
 
 typedef struct {
@@ -185,7 +174,7 @@ static int parse_finite(const char *fname, const char *name, PyObject *obj, doub
     do {                                                         \
         int rc_ = (call);                                        \
         PyObject *out_ = args[nspec - 1];                        \
-        if (rc_ == C7_OK && !finite_out(W(nspec - 1), spec[nspec - 1].n)) { \
+        if (rc_ == C7_OK && !c7_all_finite(W(nspec - 1), spec[nspec - 1].n)) { \
             rc_ = RC_NONFINITE_OUT;                              \
         }                                                        \
         release_all(views, nspec);                               \

@@ -247,17 +247,6 @@ int c7_clik_rate(const double *p, const double *q, const double *eta_d, const do
     return C7_OK;
 }
 
-static int all_finite(const double *x, int n)
-{
-    int i;
-    for (i = 0; i < n; ++i) {
-        if (!isfinite(x[i])) {
-            return 0;
-        }
-    }
-    return 1;
-}
-
 int c7_clik_rk4_step(const double *p, const double *q, const double *eta_d,
                      const double *eta_d_dot, const double *opts, double dt, double *q_out,
                      double *qdot_out, double *lam2)
@@ -276,7 +265,7 @@ int c7_clik_rk4_step(const double *p, const double *q, const double *eta_d,
     for (i = 0; i < NJ; ++i) {
         qs[i] = q0[i] + h * k1[i];
     }
-    if (!all_finite(qs, NJ)) {
+    if (!c7_all_finite(qs, NJ)) {
         return C7_ERR_NONFINITE;
     }
     if ((rc = c7_clik_rate(p, qs, eta_d + 6, eta_d_dot + 6, opts, k2, NULL)) != C7_OK) {
@@ -285,7 +274,7 @@ int c7_clik_rk4_step(const double *p, const double *q, const double *eta_d,
     for (i = 0; i < NJ; ++i) {
         qs[i] = q0[i] + h * k2[i];
     }
-    if (!all_finite(qs, NJ)) {
+    if (!c7_all_finite(qs, NJ)) {
         return C7_ERR_NONFINITE;
     }
     if ((rc = c7_clik_rate(p, qs, eta_d + 6, eta_d_dot + 6, opts, k3, NULL)) != C7_OK) {
@@ -294,7 +283,7 @@ int c7_clik_rk4_step(const double *p, const double *q, const double *eta_d,
     for (i = 0; i < NJ; ++i) {
         qs[i] = q0[i] + dt * k3[i];
     }
-    if (!all_finite(qs, NJ)) {
+    if (!c7_all_finite(qs, NJ)) {
         return C7_ERR_NONFINITE;
     }
     if ((rc = c7_clik_rate(p, qs, eta_d + 12, eta_d_dot + 12, opts, k4, NULL)) != C7_OK) {

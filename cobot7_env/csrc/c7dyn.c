@@ -6,6 +6,7 @@
  * to frame l+1 and is moved by joint l, whose axis is z_l (the z axis of frame l) through o_l.
  */
 #include "c7dyn.h"
+#include "c7geom.h"
 
 #include <math.h>
 #include <string.h>
@@ -499,31 +500,20 @@ int c7_forward_dynamics(const double *p, const double *q, const double *qd, cons
     return fd_q(p, q, qd, tau, qdd);
 }
 
-static int all_finite(const double *x, int n)
-{
-    int i;
-    for (i = 0; i < n; ++i) {
-        if (!isfinite(x[i])) {
-            return 0;
-        }
-    }
-    return 1;
-}
-
 /* k = fd(qs, v) of RK4 stage s (1..4). With where != NULL, a non-finite stage state (qs, v) or
  * acceleration k returns C7_ERR_OVERFLOW with *where = C7_RK4_STATE(s) / C7_RK4_ACCEL(s). */
 static int rk4_stage(const double *p, const double *qs, const double *v, const double *tau,
                      double *k, int s, int *where)
 {
     int rc;
-    if (where && !(all_finite(qs, C7_NJ) && all_finite(v, C7_NJ))) {
+    if (where && !(c7_all_finite(qs, C7_NJ) && c7_all_finite(v, C7_NJ))) {
         *where = C7_RK4_STATE(s);
         return C7_ERR_OVERFLOW;
     }
     if ((rc = fd_q(p, qs, v, tau, k)) != C7_OK) {
         return rc;
     }
-    if (where && !all_finite(k, C7_NJ)) {
+    if (where && !c7_all_finite(k, C7_NJ)) {
         *where = C7_RK4_ACCEL(s);
         return C7_ERR_OVERFLOW;
     }
@@ -569,7 +559,7 @@ int c7_rk4_step_checked(const double *p, const double *q, const double *qd, cons
         qn[i] = q[i] + dt / 6.0 * (qd[i] + 2.0 * v2[i] + 2.0 * v3[i] + v4[i]);
         vn[i] = qd[i] + dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
     }
-    if (where && !(all_finite(qn, C7_NJ) && all_finite(vn, C7_NJ))) {
+    if (where && !(c7_all_finite(qn, C7_NJ) && c7_all_finite(vn, C7_NJ))) {
         *where = C7_RK4_UPDATE;
         return C7_ERR_OVERFLOW;
     }

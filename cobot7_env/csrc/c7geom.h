@@ -58,4 +58,16 @@ static inline double c7_wrap_angle(double x)
     return C7_PI - c7_np_mod(C7_PI - x, 2.0 * C7_PI);
 }
 
+/* 1 if the n values at x are all finite (the C core's overflow checks); 0 otherwise. */
+static inline int c7_all_finite(const double *x, long n)
+{
+    long i;
+    for (i = 0; i < n; ++i) {
+        if (!isfinite(x[i])) {
+            return 0;
+        }
+    }
+    return 1;
+}
+
 #endif /* C7GEOM_H */
