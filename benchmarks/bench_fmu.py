@@ -1,6 +1,6 @@
 """Timing of the FMU Cobot7Dynamics: microseconds per 1 ms doStep, as a Markdown table.
 
-    python benchmarks/bench_fmu.py [--steps N] [--repeats R] [--no-cosim]
+    python benchmarks/bench_fmu.py [--steps N] [--repeats R] [--no-cosim] [--baseline-ref REF]
 
 Rows:
   * "C (dlopen)": fmu/tests_c/run_fmu.c, no Python in the process: setReal(tau) + doStep per
@@ -9,12 +9,17 @@ Rows:
     time.perf_counter_ns, median (and IQR) over N * R steps.
   * "cobot7 cosim": the closed loop of `cobot7 cosim --case line` (computed torque in Python +
     FmuPlant), wall time of the 3 s loop; reported as a real-time factor.
-Targets (issue 6): <= 5 us per doStep in C (>= 200x real time), <= 30 us through FMPy.
+  * "C, baseline <REF>" (with --baseline-ref, e.g. HEAD): the same C host on the FMU built from
+    the C sources of git REF (with today's config.h), run alternately with the current build in
+    the same process run, so that both see the same machine load; the row gives the change.
+Targets (issue 6): <= 5 us per doStep in C (>= 200x real time), <= 30 us through FMPy; the
+hardening of issue 14 may cost at most 5 % against its baseline.
 """
 from __future__ import annotations
 
 import argparse
 import platform
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -41,6 +46,32 @@ def bench_c(unzipped: Path, tmp: Path, steps: int, repeats: int) -> float:
                          capture_output=True, text=True).stdout
     values = dict(line.split(" ", 1) for line in out.splitlines())
     return float(values["us_per_step"])
+
+
+def baseline_dir(unzipped: Path, tmp: Path, ref: str) -> Path:
+    """A copy of ``unzipped`` whose binary is compiled from the hand-written C sources of git
+    ``ref`` (config.h stays the current one: it only adds macros)."""
+    out = tmp / "baseline"
+    shutil.copytree(unzipped, out)
+    src = out / "sources"
+    for path in fmu_tools._source_files():
+        rel = path.resolve().relative_to(fmu_tools.ROOT.resolve()).as_posix()
+        text = subprocess.run(["git", "-C", str(fmu_tools.ROOT), "show", f"{ref}:{rel}"],
+                              check=True, capture_output=True, text=True).stdout
+        (src / path.name).write_text(text, encoding="ascii")
+    lib = next((out / "binaries").glob("*/Cobot7Dynamics.*"))
+    fmu_tools.compile_shared_library(src, lib)
+    return out
+
+
+def bench_c_pair(unzipped: Path, baseline: Path, tmp: Path, steps: int, repeats: int,
+                 rounds: int = 7) -> tuple[float, float]:
+    """Median us per step of the current and the baseline build, runs interleaved."""
+    current, base = [], []
+    for _ in range(rounds):
+        current.append(bench_c(unzipped, tmp, steps, repeats))
+        base.append(bench_c(baseline, tmp, steps, repeats))
+    return float(np.median(current)), float(np.median(base))
 
 
 def bench_fmpy(fmu_path: Path, unzipped: Path, steps: int, repeats: int) -> np.ndarray:
@@ -95,6 +126,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--steps", type=int, default=1000)
     parser.add_argument("--repeats", type=int, default=21)
     parser.add_argument("--no-cosim", action="store_true")
+    parser.add_argument("--baseline-ref", metavar="REF",
+                        help="also time the C sources of this git ref (e.g. HEAD), interleaved")
     args = parser.parse_args(argv)
     from fmpy import extract
 
@@ -102,7 +135,12 @@ def main(argv: list[str] | None = None) -> int:
         tmp = Path(tmp)
         fmu_path = fmu_tools.build_fmu(tmp / "Cobot7Dynamics.fmu")
         unzipped = Path(extract(str(fmu_path), unzipdir=str(tmp / "unzipped")))
-        c_us = bench_c(unzipped, tmp, args.steps, args.repeats)
+        base_us = None
+        if args.baseline_ref:
+            base = baseline_dir(unzipped, tmp, args.baseline_ref)
+            c_us, base_us = bench_c_pair(unzipped, base, tmp, args.steps, args.repeats)
+        else:
+            c_us = bench_c(unzipped, tmp, args.steps, args.repeats)
         py = bench_fmpy(fmu_path, unzipped, args.steps, max(3, args.repeats // 4))
         cosim = None if args.no_cosim else bench_cosim(fmu_path)
     q1, med, q3 = np.percentile(py, [25, 50, 75])
@@ -112,6 +150,11 @@ def main(argv: list[str] | None = None) -> int:
     print("|---|---|---|---|---|---|")
     print(f"| C (dlopen, setReal + doStep) | {c_us:.2f} | - | {1e3 / c_us:.0f}x | "
           f"<= {TARGET_C_US:g} us | {'yes' if c_us <= TARGET_C_US else 'NO'} |")
+    if base_us is not None:
+        change = 100.0 * (c_us / base_us - 1.0)
+        print(f"| C, baseline {args.baseline_ref} (same run, interleaved) | {base_us:.2f} | - | "
+              f"{1e3 / base_us:.0f}x | current <= +5 % | {change:+.1f} % "
+              f"{'yes' if change <= 5.0 else 'NO'} |")
     print(f"| FMPy (setReal + doStep + getReal) | {med:.2f} | {q1:.2f}-{q3:.2f} | "
           f"{1e3 / med:.0f}x | <= {TARGET_FMPY_US:g} us | "
           f"{'yes' if med <= TARGET_FMPY_US else 'NO'} |")

@@ -24,5 +24,5 @@ from .errors import Cobot7Error, ModelError  # noqa: E402
 from .model.params import Model  # noqa: E402
 from .model.robot import Robot  # noqa: E402
 
-__version__ = "0.1.0"
+from ._version import __version__  # noqa: E402
 __all__ = ["Cobot7Error", "Expert", "Model", "ModelError", "Robot", "__version__"]

@@ -16,7 +16,7 @@ ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = ROOT / "cobot7_env"
 #: folder -> rank; a module may import its own folder or a lower rank. Below 1: shared helpers
 #: (atomic writes raise the hierarchy's path errors).
-LAYERS = {"errors": 0, "atomic": 0.5, "_moved": 0, "_c7": 0, "model": 1, "motion": 2, "export": 3,
+LAYERS = {"errors": 0, "atomic": 0.5, "_moved": 0, "_version": 0, "_c7": 0, "model": 1, "motion": 2, "export": 3,
           "plants": 4, "tasks": 5, "envs": 6, "experiments": 7, "cli": 8}
 #: third-party imports the math layers may use: "math never imports a simulator"
 PURE = {"model": {"numpy", "tomllib", "tomli"}, "motion": {"numpy"}}
@@ -125,3 +125,10 @@ def test_the_wheel_lists_every_package():
     found = {module_name(p.parent / "__init__.py") for p in PACKAGE.rglob("__init__.py")}
     assert found | {"cobot7_agents", "cobot7_env._fmu"} == set(setuptools["packages"])
     assert setuptools["package-dir"] == {"cobot7_agents": "agents", "cobot7_env._fmu": "fmu"}
+
+
+def test_one_version():
+    from cobot7_env import __version__
+    from cobot7_env.model import tomllib
+
+    assert tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["version"] == __version__

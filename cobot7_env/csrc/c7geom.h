@@ -2,15 +2,17 @@
  * c7geom.h - the orientation formulas that the C code shares: Z-Y-X angles of a rotation matrix,
  * angle wrapping and the pitch-singularity tolerance.
  *
- * Header-only (static inline), plain C99, math.h only, so that the Python extension (c7clik.c,
- * _c7module.c) and the FMU (fmu/Cobot7Dynamics/model.c, which ships this file in sources/) compile
- * the one copy. The Python homes are cobot7_env/model/kinematics.py: rpy_from_rotation,
+ * Header-only (static inline), plain C99 (math.h, stdint.h, string.h), so that the Python
+ * extension (c7clik.c, _c7module.c) and the FMU (fmu/Cobot7Dynamics/model.c, which ships this
+ * file in sources/) compile the one copy. The Python homes are cobot7_env/model/kinematics.py: rpy_from_rotation,
  * wrap_angle and PITCH_SINGULARITY_TOL; tests/model/test_core.py compares them through _c7.
  */
 #ifndef C7GEOM_H
 #define C7GEOM_H
 
 #include <math.h>
+#include <stdint.h>
+#include <string.h>
 
 /* cos(theta) below which the Z-Y-X angles are singular (theta = +-pi/2, gimbal lock, where
  * Q(eta_2) of eq. (8) loses rank); kinematics.PITCH_SINGULARITY_TOL must equal it (tested). */
@@ -58,12 +60,21 @@ static inline double c7_wrap_angle(double x)
     return C7_PI - c7_np_mod(C7_PI - x, 2.0 * C7_PI);
 }
 
+/* 1 if x is finite: tested on the bits (NaN and +-inf have all exponent bits set), because
+ * -ffast-math (-ffinite-math-only) lets the compiler fold isfinite(x) to 1. */
+static inline int c7_isfinite_bits(double x)
+{
+    uint64_t bits;
+    memcpy(&bits, &x, sizeof(bits));
+    return (bits & UINT64_C(0x7ff0000000000000)) != UINT64_C(0x7ff0000000000000);
+}
+
 /* 1 if the n values at x are all finite (the C core's overflow checks); 0 otherwise. */
 static inline int c7_all_finite(const double *x, long n)
 {
     long i;
     for (i = 0; i < n; ++i) {
-        if (!isfinite(x[i])) {
+        if (!c7_isfinite_bits(x[i])) {
             return 0;
         }
     }

@@ -42,8 +42,9 @@ import numpy as np
 from ..atomic import atomic_path, write_text
 from ..errors import FmuBuildError
 from ..model.params import N_JOINTS, Model
-from .fmu_variables import (DEFAULT_STEP_SIZE, DEFAULT_STOP_TIME, MODEL_IDENTIFIER, UNITS,
-                            Variable, fmt_num, variables, variables_markdown)
+from .fmu_variables import (DEFAULT_STEP_SIZE, DEFAULT_STOP_TIME, MAX_SUBSTEPS, MODEL_IDENTIFIER,
+                            RUNAWAY_Q, RUNAWAY_QD, STEP_SIZE_MAX, STEP_SIZE_MIN, UNITS, Variable,
+                            fmt_num, variables, variables_markdown)
 from .fmu_xml import build_description, model_description
 
 __all__ = ["DEFAULT_STEP_SIZE", "DEFAULT_STOP_TIME", "MODEL_IDENTIFIER", "UNITS",
@@ -122,6 +123,11 @@ def _config_defines(guid: str, n_params: int) -> list[str]:
             f"#define NX {2 * N_JOINTS}   /* continuous states q[1..7], qd[1..7] */",
             "#define NZ 0    /* event indicators */",
             f"#define DEFAULT_STEP_SIZE {fmt_num(DEFAULT_STEP_SIZE)}",
+            f"#define STEP_SIZE_MIN {fmt_num(STEP_SIZE_MIN)}   /* s, range of step_size */",
+            f"#define STEP_SIZE_MAX {fmt_num(STEP_SIZE_MAX)}",
+            f"#define MAX_SUBSTEPS {MAX_SUBSTEPS}   /* RK4 steps in one fmi2DoStep */",
+            f"#define RUNAWAY_Q {fmt_num(RUNAWAY_Q)}   /* rad: |q| beyond it = diverged */",
+            f"#define RUNAWAY_QD {fmt_num(RUNAWAY_QD)}   /* rad/s: |qd| beyond it = diverged */",
             f"#define N_C7_PARAMS {n_params}",
             ""]
 

@@ -18,6 +18,19 @@ MODEL_IDENTIFIER = "Cobot7Dynamics"
 DEFAULT_STEP_SIZE = 1e-3
 #: Default experiment: Case 2 (the line) lasts 3 s (SPEC section 4).
 DEFAULT_STOP_TIME = 3.0
+#: The range of ``step_size``, s (min/max in modelDescription.xml; model.c refuses others): below
+#: 1 us a 1 ms communication step already needs 1000 RK4 steps, and above 0.1 s explicit RK4 is
+#: unstable for this arm anyway.
+STEP_SIZE_MIN = 1e-6
+STEP_SIZE_MAX = 0.1
+#: At most this many RK4 substeps in one fmi2DoStep (about 0.5 s of CPU); a longer step is refused
+#: with fmi2Error instead of blocking the importer (e.g. a huge communication step, or a time so
+#: large that adding step_size to it no longer changes it).
+MAX_SUBSTEPS = 100000
+#: Runaway bounds of the continuous states: a state beyond them ends the step with fmi2Error (the
+#: RK4 solution diverged). No motion of the arm comes near them (1e4 rad/s is ~1600 rev/s).
+RUNAWAY_Q = 1e6      # rad
+RUNAWAY_QD = 1e4     # rad/s
 
 #: Units used by the variables: name -> SI base-unit exponents (kg, m, s, rad).
 UNITS = {
@@ -51,6 +64,7 @@ class Variable:
     description: str
     start: float | None = None
     min: float | None = None
+    max: float | None = None
     derivative_of: str | None = None  # name of the state this is the derivative of
     state: bool = False
     group: str = ""        # ModelData field
@@ -143,8 +157,10 @@ def _parameter_rows(model: Model, q0: np.ndarray, n: int) -> list[dict]:
                   description=f"gravitational acceleration {axis}, base frame", group="gravity",
                   **par) for k, axis in enumerate("xyz")]
     rows.append(dict(name="step_size", c_name="step_size", unit="s", start=DEFAULT_STEP_SIZE,
-                     description="Co-Simulation RK4 step (> 0); a communication step that is not "
-                     "a multiple of it ends with one shorter RK4 step", group="step_size", **par))
+                     min=STEP_SIZE_MIN, max=STEP_SIZE_MAX,
+                     description=f"Co-Simulation RK4 step ({STEP_SIZE_MIN:g} to {STEP_SIZE_MAX:g} "
+                     "s); a communication step that is not a multiple of it ends with one shorter "
+                     "RK4 step", group="step_size", **par))
     return rows
 
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import xml.etree.ElementTree as ET
 
+from .._version import __version__
 from ..model.params import N_JOINTS, Model
 from .fmu_variables import (DEFAULT_STEP_SIZE, DEFAULT_STOP_TIME, MODEL_IDENTIFIER, UNITS,
                             Variable, fmt_num, variables)
@@ -63,6 +64,8 @@ def _model_variables(root: ET.Element, vs: list[Variable], index: dict[str, int]
         real = {"unit": v.unit}
         if v.min is not None:
             real["min"] = fmt_num(v.min)
+        if v.max is not None:
+            real["max"] = fmt_num(v.max)
         if v.start is not None:
             real["start"] = fmt_num(v.start)
         if v.derivative_of:
@@ -100,11 +103,12 @@ def _model_structure(root: ET.Element, vs: list[Variable], index: dict[str, int]
 
 def model_description(model: Model, guid: str, sources: tuple[str, ...]) -> str:
     """modelDescription.xml of ``model`` with ``guid``; ``sources`` are the C files to list."""
+
     vs = variables(model)
     index = {v.name: v.vr + 1 for v in vs}
     root = ET.Element("fmiModelDescription", fmiVersion="2.0", modelName=MODEL_IDENTIFIER,
                       guid=guid, description=_DESCRIPTION,
-                      generationTool="cobot7_env.export.fmu", version="1",
+                      generationTool=f"cobot7_env.export.fmu {__version__}", version="1",
                       variableNamingConvention="structured", numberOfEventIndicators="0")
     _interfaces(root, sources)
     _units_categories_experiment(root)

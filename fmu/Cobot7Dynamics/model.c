@@ -12,6 +12,7 @@
  * to compile otherwise.
  */
 #include <math.h>
+#include <stdint.h>
 #include <string.h>
 
 #include "c7dyn.h"
@@ -107,7 +108,11 @@ static Status updateDerivatives(ModelInstance *comp)
         return OK;
     }
     rc = c7_forward_dynamics(M(p), M(q), M(qd), M(tau), M(qdd));
-    if (rc != C7_OK) {
+    if (rc == C7_ERR_OVERFLOW) {
+        logError(comp, "forward dynamics overflowed at t = %.9g s (c7 error %d: the inputs or "
+                 "states are too large for a finite acceleration).", comp->s.time, rc);
+        return Error;
+    } else if (rc != C7_OK) {
         logError(comp, "forward dynamics failed at t = %.9g s (c7 error %d: the mass matrix is "
                  "not positive definite; check the mass and inertia parameters).",
                  comp->s.time, rc);
@@ -179,6 +184,12 @@ Status setFloat64(ModelInstance *comp, ValueReference vr, double value)
 {
     const char *name = variableName(vr);
     double *slot = variable(&comp->s.modelData, vr);
+    if (vr == vr_time) {
+        logError(comp, "fmi2SetReal: time (value reference %u) is the independent variable and "
+                 "cannot be set (it advances with fmi2DoStep, or fmi2SetTime in Model "
+                 "Exchange).", (unsigned)vr);
+        return Error;
+    }
     if (!slot) {
         logError(comp, "fmi2SetReal: unknown value reference %u.", (unsigned)vr);
         return Error;
@@ -207,8 +218,9 @@ Status setFloat64(ModelInstance *comp, ValueReference vr, double value)
             logError(comp, "fmi2SetReal: %s = %g N.m.s/rad must be >= 0.", name, value);
             return Error;
         }
-        if (vr == vr_step_size && !(value > 0.0)) {
-            logError(comp, "fmi2SetReal: step_size = %g s must be > 0.", value);
+        if (vr == vr_step_size && !(value >= STEP_SIZE_MIN && value <= STEP_SIZE_MAX)) {
+            logError(comp, "fmi2SetReal: step_size = %g s must be in [%g, %g] s.", value,
+                     STEP_SIZE_MIN, STEP_SIZE_MAX);
             return Error;
         }
     }
@@ -224,9 +236,10 @@ Status checkParameters(ModelInstance *comp)
 {
     double qdd[C7_NJ];
     int rc;
-    if (!(M(payload_mass) >= 0.0) || !(M(step_size) > 0.0)) {
-        logError(comp, "invalid parameters: payload_mass = %g kg (>= 0), step_size = %g s (> 0).",
-                 M(payload_mass), M(step_size));
+    if (!(M(payload_mass) >= 0.0) ||
+        !(M(step_size) >= STEP_SIZE_MIN && M(step_size) <= STEP_SIZE_MAX)) {
+        logError(comp, "invalid parameters: payload_mass = %g kg (>= 0), step_size = %g s "
+                 "([%g, %g]).", M(payload_mass), M(step_size), STEP_SIZE_MIN, STEP_SIZE_MAX);
         return Error;
     }
     rc = c7_forward_dynamics(M(p), M(q0), M(qd0), M(tau), qdd);
@@ -301,4 +314,96 @@ Status eventUpdate(ModelInstance *comp)
 double getFixedStepSize(ModelInstance *comp)
 {
     return M(step_size);
+}
+
+const char *getStateName(ModelInstance *comp, size_t i)
+{
+    (void)comp;
+    return variableName((ValueReference)(i < C7_NJ ? vr_q1 + i : vr_qd1 + i - C7_NJ));
+}
+
+/* The bits of |x|: for doubles >= 0 the order of the bit patterns as integers is the order of
+ * the values, and NaN and inf lie above every finite value. So one integer compare per state
+ * tests "finite and within the bound", on the bits, which -ffast-math cannot fold away, and
+ * cheaply enough for every RK4 stage. */
+static uint64_t absBits(double x)
+{
+    uint64_t bits;
+    memcpy(&bits, &x, sizeof(bits));
+    return bits & UINT64_C(0x7fffffffffffffff);
+}
+
+int firstDivergedState(ModelInstance *comp, const double x[], size_t nx, double *bound)
+{
+    const uint64_t bq = absBits(RUNAWAY_Q), bqd = absBits(RUNAWAY_QD);
+    size_t i;
+    (void)comp;
+    for (i = 0; i < nx; ++i) {
+        if (absBits(x[i]) > (i < C7_NJ ? bq : bqd)) {
+            *bound = i < C7_NJ ? RUNAWAY_Q : RUNAWAY_QD;
+            return (int)i;
+        }
+    }
+    return -1;
+}
+
+/* --- validation of a deserialised state ------------------------------------------------- */
+
+static int allFinite(const double *x, size_t n)
+{
+    size_t i;
+    for (i = 0; i < n; ++i) {
+        if (!isFiniteReal(x[i])) {
+            return 0;
+        }
+    }
+    return 1;
+}
+
+static int allNonNegative(const double *x, size_t n)
+{
+    size_t i;
+    for (i = 0; i < n; ++i) {
+        if (!(x[i] >= 0.0)) {
+            return 0;
+        }
+    }
+    return 1;
+}
+
+/* The first field of md that no sequence of setter calls could have produced, or NULL. */
+static const char *invalidModelDataField(ModelInstance *comp, const ModelData *md)
+{
+    ModelData derived;
+    double x[NX], bound;
+    memcpy(x, md->q, sizeof(md->q));
+    memcpy(x + C7_NJ, md->qd, sizeof(md->qd));
+    if (firstDivergedState(comp, x, NX, &bound) >= 0) return "q, qd (not finite or runaway)";
+    if (!allFinite(md->tau, C7_NJ)) return "tau";
+    if (!allFinite(md->qdd, C7_NJ) || !allFinite(md->ee, 6)) return "qdd, ee (not finite)";
+    if (!allFinite(md->q0, C7_NJ) || !allFinite(md->qd0, C7_NJ)) return "q0, qd0";
+    if (!allFinite(&md->payload_mass, 1) || !allNonNegative(&md->payload_mass, 1))
+        return "payload_mass (finite, >= 0)";
+    if (!allFinite(md->payload_offset, 3) || !allFinite(md->gravity, 3))
+        return "payload_offset, gravity";
+    if (!allFinite(md->damping, C7_NJ) || !allNonNegative(md->damping, C7_NJ))
+        return "damping (finite, >= 0)";
+    if (!allFinite(&md->step_size, 1) ||
+        !(md->step_size >= STEP_SIZE_MIN && md->step_size <= STEP_SIZE_MAX))
+        return "step_size (in [STEP_SIZE_MIN, STEP_SIZE_MAX])";
+    if (md->derivativesValid != 0 && md->derivativesValid != 1) return "derivativesValid";
+    derived = *md;  /* p is derived from the parameters: it must be what they give */
+    updateParameters(&derived);
+    if (memcmp(derived.p, md->p, sizeof(md->p)) != 0) return "p (not the parameters' value)";
+    return NULL;
+}
+
+Status checkModelData(ModelInstance *comp, const ModelData *md, const char *function)
+{
+    const char *field = invalidModelDataField(comp, md);
+    if (field) {
+        logError(comp, "%s: the state's model data is invalid: %s.", function, field);
+        return Error;
+    }
+    return OK;
 }

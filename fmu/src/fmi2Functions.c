@@ -5,9 +5,13 @@
  * Every function first checks that the instance is in a state that allows it: each call has a
  * mask MASK_fmi2<Name> of the states (model.h) of the FMI 2.0 state machine in which it may be
  * called (FMI 2.0.4, sections 3.2.3 and 4.2.4); other calls are refused with fmi2Error and a
- * logged message, and leave the instance as it was. A model call that returns Error
- * terminates the instance (afterwards only fmi2GetReal, fmi2Reset and fmi2FreeInstance).
+ * logged message, and leave the instance as it was. Every other fmi2Error (a bad argument such
+ * as a NULL pointer or an unknown log category, a refused value, a failed step, a refused FMU
+ * state) terminates the instance, as in the Reference-FMUs' wrapper (its CALL and
+ * ASSERT_NOT_NULL): afterwards only the getters, fmi2SetFMUstate, fmi2Reset and
+ * fmi2FreeInstance are allowed. fmi2Fatal (never returned today) would end it (StartAndEnd).
  */
+#include <stddef.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -31,7 +35,6 @@
 #define MASK_fmi2GetVersion              ALL_STATES
 #define MASK_fmi2SetDebugLogging         AFTER_INSTANTIATION
 #define MASK_fmi2Instantiate             StartAndEnd
-#define MASK_fmi2FreeInstance            (AFTER_INSTANTIATION | StartAndEnd)  /* also after Fatal */
 #define MASK_fmi2SetupExperiment         Instantiated
 #define MASK_fmi2EnterInitializationMode Instantiated
 #define MASK_fmi2ExitInitializationMode  InitializationMode
@@ -124,6 +127,7 @@ TERMINATE: \
     do { \
         logError(S, __VA_ARGS__); \
         status = Error; \
+        S->s.state = Terminated; \
         goto TERMINATE; \
     } while (0)
 
@@ -196,14 +200,11 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
 
 void fmi2FreeInstance(fmi2Component c)
 {
-    ModelInstance *S = (ModelInstance *)c;
-    if (!S) {
-        return;
+    /* Allowed in every state; a pointer that is not a live instance (a second free) is only
+     * logged, through the registry of instance.c, which never dereferences it. */
+    if (c) {
+        (void)freeLiveInstance(c);
     }
-    if (!allowedState(S, MASK_fmi2FreeInstance, "fmi2FreeInstance")) {
-        return;
-    }
-    freeModelInstance(S);
 }
 
 fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined,
@@ -360,14 +361,71 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
 
 /* --- FMU state: snapshots of InstanceState, serialised as its bytes ------------------------ */
 
-#define SERIAL_MAGIC "FMI2SNAP"
+#define SERIAL_MAGIC "FMI2SNP2"
 
 typedef struct {
     char magic[8];
-    char token[64];       /* INSTANTIATION_TOKEN: a state fits only the same model build */
+    char token[64];       /* INSTANTIATION_TOKEN, zero-padded: a state fits only this build */
     unsigned int stateSize;
     unsigned int interfaceType;
+    unsigned long long checksum;  /* FNV-1a 64 of the body: any single changed byte is seen */
 } SerialHeader;
+
+static unsigned long long fnv1a(const unsigned char *bytes, size_t n)
+{
+    unsigned long long h = 14695981039346656037ULL;
+    size_t i;
+    for (i = 0; i < n; ++i) {
+        h = (h ^ bytes[i]) * 1099511628211ULL;
+    }
+    return h;
+}
+
+/* The header of a state of this build and interface with the given body. */
+static void makeHeader(const ModelInstance *S, const void *body, SerialHeader *header)
+{
+    memset(header, 0, sizeof(*header));
+    memcpy(header->magic, SERIAL_MAGIC, sizeof(header->magic));
+    strncpy(header->token, INSTANTIATION_TOKEN, sizeof(header->token) - 1);
+    header->stateSize = (unsigned int)sizeof(InstanceState);
+    header->interfaceType = (unsigned int)S->type;
+    header->checksum = fnv1a((const unsigned char *)body, sizeof(InstanceState));
+}
+
+/* A deserialised state must be one this instance could have reached through its setters. */
+static Status checkSnapshot(ModelInstance *S, const InstanceState *x)
+{
+    const int states = Instantiated | InitializationMode | EventMode | ContinuousTimeMode
+                       | StepComplete | StepFailed | StepCanceled | Terminated;
+    const int st = (int)x->state;
+    const char *bad = NULL;
+    if ((st & states) == 0 || (st & (st - 1)) != 0) {
+        bad = "the model state is not a state of the FMI 2.0 state machine";
+    } else if ((st & (S->type == ModelExchange ? (StepComplete | StepFailed | StepCanceled)
+                                               : (EventMode | ContinuousTimeMode))) != 0) {
+        bad = "the model state belongs to the other interface";
+    } else if (!isFiniteReal(x->time) || !isFiniteReal(x->startTime) ||
+               !isFiniteReal(x->anchorTime)) {
+        bad = "time, startTime or anchorTime is not finite";
+    } else if (x->nSteps < 0 || (x->isDirtyValues != 0 && x->isDirtyValues != 1)) {
+        bad = "nSteps < 0 or isDirtyValues not 0/1";
+    }
+    if (bad) {
+        logError(S, "fmi2DeSerializeFMUstate: invalid state: %s.", bad);
+        return Error;
+    }
+    if (checkModelData(S, &x->modelData, "fmi2DeSerializeFMUstate") > Warning) {
+        return Error;
+    }
+    /* Co-Simulation time is computed, never accumulated: it must be the grid's */
+    if (S->type == CoSimulation &&
+        x->time != x->anchorTime + (double)x->nSteps * x->modelData.step_size) {
+        logError(S, "fmi2DeSerializeFMUstate: invalid state: time %.17g s is not anchorTime + "
+                 "nSteps * step_size.", x->time);
+        return Error;
+    }
+    return OK;
+}
 
 /* A snapshot taken in one interface (e.g. a CS StepComplete) cannot be set into the other. */
 static int stateFitsInterface(const ModelInstance *S, ModelState state)
@@ -447,11 +505,7 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byt
         FAIL("fmi2SerializeFMUstate: size = %u, expected %u (fmi2SerializedFMUstateSize).",
              (unsigned)size, (unsigned)(sizeof(SerialHeader) + sizeof(InstanceState)));
     }
-    memset(&header, 0, sizeof(header));
-    memcpy(header.magic, SERIAL_MAGIC, sizeof(header.magic));
-    strncpy(header.token, INSTANTIATION_TOKEN, sizeof(header.token) - 1);
-    header.stateSize = (unsigned int)sizeof(InstanceState);
-    header.interfaceType = (unsigned int)S->type;
+    makeHeader(S, FMUstate, &header);
     memcpy(serializedState, &header, sizeof(header));
     memcpy(serializedState + sizeof(header), FMUstate, sizeof(InstanceState));
     END_FUNCTION()
@@ -460,8 +514,8 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byt
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedState[], size_t size,
                                    fmi2FMUstate *FMUstate)
 {
-    SerialHeader header;
-    InstanceState *snapshot;
+    SerialHeader header, expected;
+    InstanceState body, *snapshot;
     BEGIN_FUNCTION(fmi2DeSerializeFMUstate)
     if (!serializedState || !FMUstate) {
         FAIL("fmi2DeSerializeFMUstate: serializedState or FMUstate is NULL.");
@@ -471,13 +525,17 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedSta
              (unsigned)(sizeof(SerialHeader) + sizeof(InstanceState)));
     }
     memcpy(&header, serializedState, sizeof(header));
-    header.token[sizeof(header.token) - 1] = '\0';
-    if (memcmp(header.magic, SERIAL_MAGIC, sizeof(header.magic)) != 0 ||
-        header.stateSize != sizeof(InstanceState) ||
-        strcmp(header.token, INSTANTIATION_TOKEN) != 0) {
-        FAIL("fmi2DeSerializeFMUstate: the bytes are not a serialised state of this FMU "
-             "(GUID %s).", INSTANTIATION_TOKEN);
+    memcpy(&body, serializedState + sizeof(header), sizeof(body));
+    makeHeader(S, &body, &expected);
+    /* every header byte is compared, so that no byte of it can change unnoticed */
+    if (memcmp(&header, &expected, offsetof(SerialHeader, checksum)) != 0) {
+        FAIL("fmi2DeSerializeFMUstate: the bytes are not a serialised state of this FMU and "
+             "interface (GUID %s).", INSTANTIATION_TOKEN);
     }
+    if (header.checksum != expected.checksum) {
+        FAIL("fmi2DeSerializeFMUstate: checksum mismatch: the serialised state is corrupted.");
+    }
+    CALL(checkSnapshot(S, &body));
     snapshot = (InstanceState *)*FMUstate;
     if (!snapshot) {
         snapshot = (InstanceState *)calloc(1, sizeof(InstanceState));
@@ -485,7 +543,7 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedSta
             FAIL("fmi2DeSerializeFMUstate: out of memory.");
         }
     }
-    memcpy(snapshot, serializedState + sizeof(header), sizeof(InstanceState));
+    memcpy(snapshot, &body, sizeof(InstanceState));
     *FMUstate = (fmi2FMUstate)snapshot;
     END_FUNCTION()
 }

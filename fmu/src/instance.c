@@ -1,11 +1,13 @@
 /*
  * instance.c - creating, resetting and freeing a model instance, and logging.
  *
- * Model-agnostic: everything model-specific is behind model.h. No globals, so that several
- * instances in one process are independent; every allocation is released by
- * freeModelInstance.
+ * Model-agnostic: everything model-specific is behind model.h. Instances share no model data;
+ * the one global is the registry of live instances (below), touched only by instantiate and
+ * free, so that a second fmi2FreeInstance of the same pointer is recognised without reading
+ * freed memory. Every allocation is released by freeModelInstance.
  */
 #include <stdarg.h>
+#include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -17,9 +19,97 @@
 
 int isFiniteReal(double x)
 {
-    /* x - x is 0 for every finite x and NaN for NaN and +-inf; NaN != NaN. */
-    double d = x - x;
-    return d == d;
+    /* On the bits: NaN and +-inf are the doubles whose exponent bits are all ones. Unlike
+     * isfinite() or x - x == 0, -ffast-math (-ffinite-math-only) cannot fold this away. */
+    uint64_t bits;
+    memcpy(&bits, &x, sizeof(bits));
+    return (bits & UINT64_C(0x7ff0000000000000)) != UINT64_C(0x7ff0000000000000);
+}
+
+/* --- registry of live instances ------------------------------------------------------------
+ * A linked list through ModelInstance.next, under a spin lock (instances may live in several
+ * threads; instantiate and free are rare, so the lock is never contended in practice and the
+ * stepping functions never take it). It makes fmi2FreeInstance of a pointer that is not live a
+ * no-op, instead of a double free. The last RECENTLY_FREED instances keep their logger, so that
+ * the second free can be logged to the importer. */
+
+#define RECENTLY_FREED 16
+
+typedef struct {
+    const void *pointer;
+    LoggerFunction logger;
+    void *componentEnvironment;
+    char instanceName[64];
+} FreedInstance;
+
+static ModelInstance *liveInstances = NULL;
+static FreedInstance recentlyFreed[RECENTLY_FREED];
+static unsigned nFreed = 0;
+static volatile long registryLock = 0;
+
+static void lockRegistry(void)
+{
+    while (__sync_lock_test_and_set(&registryLock, 1)) {
+    }
+}
+
+static void unlockRegistry(void)
+{
+    __sync_lock_release(&registryLock);
+}
+
+static void registerInstance(ModelInstance *comp)
+{
+    lockRegistry();
+    comp->next = liveInstances;
+    liveInstances = comp;
+    unlockRegistry();
+}
+
+/* Remove comp from the live list; 1 if it was live. Only pointers are compared: comp itself is
+ * dereferenced only once it is known to be live. */
+static int unregisterInstance(ModelInstance *comp)
+{
+    ModelInstance **link;
+    int found = 0;
+    lockRegistry();
+    for (link = &liveInstances; *link; link = &(*link)->next) {
+        if (*link == comp) {
+            FreedInstance *f = &recentlyFreed[nFreed++ % RECENTLY_FREED];
+            *link = comp->next;
+            f->pointer = comp;
+            f->logger = comp->logger;
+            f->componentEnvironment = comp->componentEnvironment;
+            snprintf(f->instanceName, sizeof(f->instanceName), "%s", comp->instanceName);
+            found = 1;
+            break;
+        }
+    }
+    unlockRegistry();
+    return found;
+}
+
+int freeLiveInstance(void *pointer)
+{
+    FreedInstance f;
+    unsigned i;
+    if (unregisterInstance((ModelInstance *)pointer)) {
+        freeModelInstance((ModelInstance *)pointer);
+        return 1;
+    }
+    memset(&f, 0, sizeof(f));
+    lockRegistry();
+    for (i = 0; i < RECENTLY_FREED; ++i) {
+        if (recentlyFreed[i].pointer == pointer) {
+            f = recentlyFreed[i];
+        }
+    }
+    unlockRegistry();
+    if (f.logger) {
+        f.logger(f.componentEnvironment, f.instanceName, (int)Error, "logStatusError",
+                 "fmi2FreeInstance: the instance was already freed; the call is ignored.");
+    }
+    return 0;
 }
 
 static char *duplicateString(const char *s)
@@ -110,7 +200,13 @@ ModelInstance *createModelInstance(const char *instanceName, InterfaceType type,
 {
     ModelInstance *comp;
     if (!instanceName || !instanceName[0]) {
-        return NULL;  /* no name to log under; FMI 2.0 requires a non-empty name */
+        /* FMI 2.0 requires a non-empty name: no instance to log with, so log directly */
+        if (logger) {  /* no '%' in the message: the logger may format it */
+            logger(componentEnvironment, "", (int)Error, "logStatusError", instanceName
+                   ? "fmi2Instantiate: instanceName is empty; FMI 2.0 requires a non-empty name."
+                   : "fmi2Instantiate: instanceName is NULL; FMI 2.0 requires a non-empty name.");
+        }
+        return NULL;
     }
     comp = (ModelInstance *)calloc(1, sizeof(ModelInstance));
     if (!comp) {
@@ -134,6 +230,7 @@ ModelInstance *createModelInstance(const char *instanceName, InterfaceType type,
         return NULL;
     }
     resetModelInstance(comp);
+    registerInstance(comp);
     return comp;
 }
 

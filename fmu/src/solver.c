@@ -10,6 +10,48 @@
 
 #include "model.h"
 
+/* Divergence is the step's fault, not a setter's: report it from fmi2DoStep, naming the time,
+ * the RK4 stage and the first bad state, and put the states back to the start of the substep so
+ * that the outputs stay the last finite ones. */
+static Status diverged(ModelInstance *comp, const double x0[], const double xs[], size_t nx,
+                       const char *where, double h)
+{
+    double bound = 0.0;
+    const int i = firstDivergedState(comp, xs, nx, &bound);
+    if (i < 0) {
+        return OK;
+    }
+    if (isFiniteReal(xs[i])) {
+        logError(comp, "fmi2DoStep: the solution diverged in the RK4 step from t = %.9g s to "
+                 "%.9g s (%s): %s = %g is beyond the runaway bound %g (reduce step_size or the "
+                 "inputs).", comp->s.time, comp->s.time + h, where,
+                 getStateName(comp, (size_t)i), xs[i], bound);
+    } else {
+        logError(comp, "fmi2DoStep: the solution diverged in the RK4 step from t = %.9g s to "
+                 "%.9g s (%s): %s = %g is not finite (reduce step_size or the inputs).",
+                 comp->s.time, comp->s.time + h, where, getStateName(comp, (size_t)i), xs[i]);
+    }
+    (void)setContinuousStates(comp, x0, nx);
+    return Error;
+}
+
+/* One RK4 stage: xs = x + a * k, checked, set as the model's states, and k_next = f(xs). */
+static Status stage(ModelInstance *comp, const double x[], const double k[], double a,
+                    double xs[], double kNext[], size_t nx, const char *name, double h)
+{
+    size_t i;
+    Status status;
+    for (i = 0; i < nx; ++i) {
+        xs[i] = x[i] + a * k[i];
+    }
+    if ((status = diverged(comp, x, xs, nx, name, h)) > Warning ||
+        (status = setContinuousStates(comp, xs, nx)) > Warning ||
+        (status = getDerivatives(comp, kNext, nx)) > Warning) {
+        return status;
+    }
+    return OK;
+}
+
 Status rk4Step(ModelInstance *comp, double h)
 {
     double x[NX], xs[NX], k1[NX], k2[NX], k3[NX], k4[NX];
@@ -23,57 +65,31 @@ Status rk4Step(ModelInstance *comp, double h)
                  (unsigned)nx, (unsigned)NX);
         return Error;
     }
-    if ((status = getContinuousStates(comp, x, nx)) > Warning) {
+    if ((status = getContinuousStates(comp, x, nx)) > Warning ||
+        (status = getDerivatives(comp, k1, nx)) > Warning) {
         return status;
     }
     /* The stage order and arithmetic match cobot7's c7_rk4_step, so that both give the same
      * bits for the same problem. */
-    if ((status = getDerivatives(comp, k1, nx)) > Warning) {
-        return status;
-    }
-    for (i = 0; i < nx; ++i) {
-        xs[i] = x[i] + half * k1[i];
-    }
-    if ((status = setContinuousStates(comp, xs, nx)) > Warning ||
-        (status = getDerivatives(comp, k2, nx)) > Warning) {
-        return status;
-    }
-    for (i = 0; i < nx; ++i) {
-        xs[i] = x[i] + half * k2[i];
-    }
-    if ((status = setContinuousStates(comp, xs, nx)) > Warning ||
-        (status = getDerivatives(comp, k3, nx)) > Warning) {
-        return status;
-    }
-    for (i = 0; i < nx; ++i) {
-        xs[i] = x[i] + h * k3[i];
-    }
-    if ((status = setContinuousStates(comp, xs, nx)) > Warning ||
-        (status = getDerivatives(comp, k4, nx)) > Warning) {
+    if ((status = stage(comp, x, k1, half, xs, k2, nx, "stage 2", h)) > Warning ||
+        (status = stage(comp, x, k2, half, xs, k3, nx, "stage 3", h)) > Warning ||
+        (status = stage(comp, x, k3, h, xs, k4, nx, "stage 4", h)) > Warning) {
         return status;
     }
     for (i = 0; i < nx; ++i) {
         xs[i] = x[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
-        if (!isFiniteReal(xs[i])) {
-            logError(comp, "rk4Step: continuous state %u became %g at t = %.9g s (the model "
-                     "diverged; reduce the step size or the inputs).", (unsigned)i, xs[i],
-                     comp->s.time);
-            return Error;
-        }
+    }
+    if ((status = diverged(comp, x, xs, nx, "the update", h)) > Warning) {
+        return status;
     }
     return setContinuousStates(comp, xs, nx);
 }
 
-Status doCommunicationStep(ModelInstance *comp, double currentCommunicationPoint,
-                           double communicationStepSize)
+/* The arguments of fmi2DoStep: finite, a step > 0 that needs at most MAX_SUBSTEPS RK4 steps
+ * of h, from the FMU's own time (within tol). */
+static Status checkStep(ModelInstance *comp, double currentCommunicationPoint,
+                        double communicationStepSize, double h, double tol)
 {
-    const double h = getFixedStepSize(comp);
-    /* Times closer than a millionth of a solver step are equal (1 ns at h = 1 ms): far above
-     * the rounding of any master's time arithmetic, far below any meaningful step. */
-    const double tol = 1e-6 * h;
-    double endTime, rest;
-    Status status = OK;
-
     if (!isFiniteReal(currentCommunicationPoint) || !isFiniteReal(communicationStepSize)) {
         logError(comp, "fmi2DoStep: currentCommunicationPoint = %g and communicationStepSize = "
                  "%g must be finite.", currentCommunicationPoint, communicationStepSize);
@@ -90,8 +106,40 @@ Status doCommunicationStep(ModelInstance *comp, double currentCommunicationPoint
                  currentCommunicationPoint, comp->s.time);
         return Error;
     }
+    /* A bounded step: refuse up front what would take more than MAX_SUBSTEPS RK4 steps, and
+     * count them too (at a time so large that t + h == t, the loop would never end). */
+    if (communicationStepSize / h > (double)MAX_SUBSTEPS) {
+        logError(comp, "fmi2DoStep: communicationStepSize = %g s needs %.3g RK4 steps of "
+                 "step_size = %g s, more than MAX_SUBSTEPS = %d; use shorter communication "
+                 "steps.", communicationStepSize, communicationStepSize / h, h, MAX_SUBSTEPS);
+        return Error;
+    }
+    return OK;
+}
+
+Status doCommunicationStep(ModelInstance *comp, double currentCommunicationPoint,
+                           double communicationStepSize)
+{
+    const double h = getFixedStepSize(comp);
+    /* Times closer than a millionth of a solver step are equal (1 ns at h = 1 ms): far above
+     * the rounding of any master's time arithmetic, far below any meaningful step. */
+    const double tol = 1e-6 * h;
+    double endTime, rest;
+    long substeps = 0;
+    Status status = OK;
+
+    if ((status = checkStep(comp, currentCommunicationPoint, communicationStepSize, h, tol)) >
+        Warning) {
+        return status;
+    }
     endTime = currentCommunicationPoint + communicationStepSize;
     while (comp->s.anchorTime + (double)(comp->s.nSteps + 1) * h <= endTime + tol) {
+        if (++substeps > MAX_SUBSTEPS) {
+            logError(comp, "fmi2DoStep: more than MAX_SUBSTEPS = %d RK4 steps from t = %.17g s "
+                     "(time no longer advances by step_size = %g s at this magnitude).",
+                     MAX_SUBSTEPS, currentCommunicationPoint, h);
+            return Error;
+        }
         if ((status = rk4Step(comp, h)) > Warning) {
             return status;
         }

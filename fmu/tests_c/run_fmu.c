@@ -3,12 +3,15 @@
  * no Python in the process:
  *     instantiate -> setup -> enter/exit initialisation -> N doSteps -> terminate -> free.
  *
- * Usage: run_fmu <unzipped FMU dir> [steps (1000)] [repeats (5)] [--leak-check]
+ * Usage: run_fmu <unzipped FMU dir> [steps (1000)] [repeats (5)] [--leak-check] [--misuse]
  *
  * Inputs are zero torques, step 1 ms. Prints "key value" lines: status, the time and q, qd
  * after the steps (%.17g), and us_per_step (median over the repeats of the wall time of the N
  * doSteps divided by N). With --leak-check it also instantiates and frees 2000 instances and
- * prints the heap in use before and after (glibc mallinfo2), so that a leak shows.
+ * prints the heap in use before and after (glibc mallinfo2), so that a leak shows. With
+ * --misuse it only runs the misuse cases of issue 14 that once hung or aborted a host (a tiny
+ * step_size, a step that would need unbounded substeps, a double free) and prints
+ * "misuse_<case> <fmi2Status>" for each; a hang shows as the caller's timeout.
  *
  * Build: cc -std=c99 -O2 -I <fmpy/c-code> run_fmu.c -o run_fmu -ldl
  */
@@ -186,6 +189,46 @@ static void printResults(int steps, double t, const double q[NJ], const double q
     printf("realtime_factor %.1f\n", (steps * 1e-3) / medianSeconds);
 }
 
+static const fmi2ValueReference VR_STEP_SIZE = 70;
+
+/* An initialised instance with step_size h (a refused h is printed as misuse_step_size_<h>). */
+static fmi2Component initialised(const Api *api, const char *guid,
+                                 const fmi2CallbackFunctions *callbacks, double h, double start)
+{
+    fmi2Component c = api->instantiate("misuse", fmi2CoSimulation, guid, "", callbacks,
+                                       fmi2False, fmi2False);
+    if (!c) {
+        return NULL;
+    }
+    printf("misuse_set_step_size_%g %d\n", h, api->setReal(c, &VR_STEP_SIZE, 1, &h));
+    api->setupExperiment(c, fmi2False, 0.0, start, fmi2False, 0.0);
+    api->enterInitializationMode(c);
+    api->exitInitializationMode(c);
+    return c;
+}
+
+static int runMisuse(const Api *api, const char *guid, const fmi2CallbackFunctions *callbacks)
+{
+    const double tiny[2] = {1e-300, 1e-9};
+    fmi2Component c;
+    int i;
+    for (i = 0; i < 2; ++i) {  /* refused: the instance is terminated, doStep refused */
+        c = initialised(api, guid, callbacks, tiny[i], 0.0);
+        printf("misuse_dostep_after_step_size_%g %d\n", tiny[i],
+               api->doStep(c, 0.0, 1e-3, fmi2True));
+        api->freeInstance(c);
+    }
+    c = initialised(api, guid, callbacks, 1e-6, 0.0);  /* 1e9 substeps: refused at once */
+    printf("misuse_long_step %d\n", api->doStep(c, 0.0, 1e3, fmi2True));
+    api->freeInstance(c);
+    c = initialised(api, guid, callbacks, 1e-3, 1e20);  /* t + h == t: bounded substeps */
+    printf("misuse_time_does_not_advance %d\n", api->doStep(c, 1e20, 1.0, fmi2True));
+    api->freeInstance(c);
+    api->freeInstance(c);  /* double free: logged and ignored */
+    printf("misuse_double_free survived\n");
+    return 0;
+}
+
 /* 2000 instantiate/step/free cycles; prints the heap in use before and after (glibc only). */
 static int checkLeaks(const Api *api, const char *guid, const fmi2CallbackFunctions *callbacks)
 {
@@ -224,7 +267,7 @@ int main(int argc, char **argv)
 {
     char path[4096], guid[128];
     double q[NJ], qd[NJ], t = 0.0, times[MAX_REPEATS];
-    int steps = 1000, repeats = 5, leakCheck = 0, i, r;
+    int steps = 1000, repeats = 5, leakCheck = 0, misuse = 0, i, r;
     fmi2CallbackFunctions callbacks;
     void *lib;
     Api api;
@@ -237,6 +280,8 @@ int main(int argc, char **argv)
     for (i = 2; i < argc; ++i) {
         if (strcmp(argv[i], "--leak-check") == 0) {
             leakCheck = 1;
+        } else if (strcmp(argv[i], "--misuse") == 0) {
+            misuse = 1;
         } else if (i == 2) {
             steps = atoi(argv[i]);
         } else if (i == 3) {
@@ -265,6 +310,9 @@ int main(int argc, char **argv)
     callbacks.allocateMemory = calloc;
     callbacks.freeMemory = free;
 
+    if (misuse) {
+        return runMisuse(&api, guid, &callbacks);
+    }
     for (r = 0; r < repeats; ++r) {
         if (runOnce(&api, guid, &callbacks, steps, &times[r], q, qd, &t) != 0) {
             return 1;
