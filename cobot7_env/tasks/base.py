@@ -11,14 +11,13 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import math
-import numbers
 
 import numpy as np
 
 from ..errors import Cobot7TypeError, Cobot7ValueError
 from ..model import kinematics as kin
 from ..model.params import N_JOINTS, Model
+from ..motion import checks
 from ..motion import clik as ik
 
 KNOT_DT_S = 0.01
@@ -206,14 +205,10 @@ class RewardWeights:
 
 
 def check_real(name: str, value, positive: bool = False) -> float:
-    """``value`` as a float: a finite real number (``positive``: > 0); Cobot7TypeError for a
-    non-number (bool and str too), Cobot7ValueError for NaN, inf (or <= 0), naming ``name``."""
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
-        raise Cobot7TypeError(f"{name}: expected a real number, got {value!r} ({type(value).__name__})")
-    x = float(value)
-    if not math.isfinite(x) or (positive and x <= 0):
-        raise Cobot7ValueError(f"{name}: must be finite{' and > 0' if positive else ''}, got {value!r}")
-    return x
+    """``value`` as a float: a finite real number (``positive``: > 0), by the motion layer's check
+    (Cobot7TypeError for a non-number, bool and str too; Cobot7ValueError for NaN, inf or <= 0)."""
+    what = "a finite real number" + (" > 0" if positive else "")
+    return checks.real(name, value, what, low=0.0 if positive else None, low_open=positive)
 
 
 #: Joint-limit closeness starts within this fraction of a joint's range of a limit (0.1: 35 deg).
