@@ -14,7 +14,6 @@ import functools
 
 import numpy as np
 
-from ..errors import Cobot7TypeError, Cobot7ValueError
 from ..model import kinematics as kin
 from ..model.params import N_JOINTS, Model
 from ..motion import checks
