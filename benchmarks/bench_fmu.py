@@ -12,6 +12,9 @@ Rows:
   * "C, baseline <REF>" (with --baseline-ref, e.g. HEAD): the same C host on the FMU built from
     the C sources of git REF (with today's config.h), run alternately with the current build in
     the same process run, so that both see the same machine load; the row gives the change.
+  * With --cross (needs the cross extra and Wine): the linux64 binary of `--platforms all`
+    (zig) in the same C host, interleaved with the native build; and the win64 DLL under Wine
+    (the C host cross-compiled for Windows), for what Wine's overhead is worth.
 Targets (issue 6): <= 5 us per doStep in C (>= 200x real time), <= 30 us through FMPy; the
 hardening of issue 14 may cost at most 5 % against its baseline.
 """
@@ -74,6 +77,34 @@ def bench_c_pair(unzipped: Path, baseline: Path, tmp: Path, steps: int, repeats:
     return float(np.median(current)), float(np.median(base))
 
 
+def bench_cross(unzipped: Path, tmp: Path, steps: int, repeats: int) -> dict[str, float]:
+    """us per step: the native build, the zig-built linux64 binary (interleaved) and win64 under
+    Wine (median of 3 runs)."""
+    import os
+    from fmpy import extract
+
+    from cobot7_env.export import fmu_binaries
+
+    all_fmu = fmu_tools.build_fmu(tmp / "all" / "Cobot7Dynamics.fmu", platforms="all")
+    all_dir = Path(extract(str(all_fmu), unzipdir=str(tmp / "all_unzipped")))
+    native, zig = bench_c_pair(unzipped, all_dir, tmp, steps, repeats)
+    host = tmp / "run_fmu.exe"
+    subprocess.run([*fmu_binaries.zig_command(), "cc", "-target", "x86_64-windows-gnu",
+                    "-std=c99", "-O2", "-I", str(fmu_binaries.fmi_headers_dir()),
+                    str(fmu_tools.FMU_DIR / "tests_c" / "run_fmu.c"), "-o", str(host)],
+                   check=True, cwd=tmp)
+    wine = shutil.which("wine64") or "/usr/lib/wine/wine64"
+    env = dict(os.environ, WINEPREFIX=str(tmp / "wine"), WINEDEBUG="-all",
+               WINEDLLOVERRIDES="mscoree,mshtml=")
+    runs = []
+    for _ in range(3):
+        out = subprocess.run([wine, str(host), str(all_dir), str(steps), str(repeats)],
+                             check=True, capture_output=True, text=True, env=env).stdout
+        runs.append(float(dict(line.strip().split(" ", 1)
+                               for line in out.splitlines())["us_per_step"]))
+    return {"native": native, "zig": zig, "wine": float(np.median(runs))}
+
+
 def bench_fmpy(fmu_path: Path, unzipped: Path, steps: int, repeats: int) -> np.ndarray:
     from fmpy import read_model_description
     from fmpy.fmi2 import FMU2Slave
@@ -126,6 +157,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--steps", type=int, default=1000)
     parser.add_argument("--repeats", type=int, default=21)
     parser.add_argument("--no-cosim", action="store_true")
+    parser.add_argument("--cross", action="store_true",
+                        help="also time the zig-built linux64 binary and win64 under Wine")
     parser.add_argument("--baseline-ref", metavar="REF",
                         help="also time the C sources of this git ref (e.g. HEAD), interleaved")
     args = parser.parse_args(argv)
@@ -141,6 +174,7 @@ def main(argv: list[str] | None = None) -> int:
             c_us, base_us = bench_c_pair(unzipped, base, tmp, args.steps, args.repeats)
         else:
             c_us = bench_c(unzipped, tmp, args.steps, args.repeats)
+        cross = bench_cross(unzipped, tmp, args.steps, args.repeats) if args.cross else None
         py = bench_fmpy(fmu_path, unzipped, args.steps, max(3, args.repeats // 4))
         cosim = None if args.no_cosim else bench_cosim(fmu_path)
     q1, med, q3 = np.percentile(py, [25, 50, 75])
@@ -155,6 +189,13 @@ def main(argv: list[str] | None = None) -> int:
         print(f"| C, baseline {args.baseline_ref} (same run, interleaved) | {base_us:.2f} | - | "
               f"{1e3 / base_us:.0f}x | current <= +5 % | {change:+.1f} % "
               f"{'yes' if change <= 5.0 else 'NO'} |")
+    if cross is not None:
+        change = 100.0 * (cross["zig"] / cross["native"] - 1.0)
+        print(f"| C, linux64 of --platforms all (zig), interleaved with native "
+              f"({cross['native']:.2f}) | {cross['zig']:.2f} | - | {1e3 / cross['zig']:.0f}x | - | "
+              f"{change:+.1f} % |")
+        print(f"| C, win64 DLL under Wine (host cross-compiled) | {cross['wine']:.2f} | - | "
+              f"{1e3 / cross['wine']:.0f}x | - | - |")
     print(f"| FMPy (setReal + doStep + getReal) | {med:.2f} | {q1:.2f}-{q3:.2f} | "
           f"{1e3 / med:.0f}x | <= {TARGET_FMPY_US:g} us | "
           f"{'yes' if med <= TARGET_FMPY_US else 'NO'} |")

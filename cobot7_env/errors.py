@@ -102,6 +102,7 @@ OPTIONAL_MODULES = {
     "rich": "rl",
     "rl_zoo3": "zoo",
     "pinocchio": "bench", "panda_gym": "bench", "cffi": "bench",
+    "ziglang": "cross",
 }
 
 

@@ -48,7 +48,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 def _cmd_fmu_build(args: argparse.Namespace) -> int:
     from ..export.fmu import build_fmu
 
-    print(f"wrote {build_fmu(args.out)}")
+    print(f"wrote {build_fmu(args.out, platforms=args.platforms)}")
     return 0
 
 
@@ -70,7 +70,7 @@ def _cmd_cosim(args: argparse.Namespace) -> int:
 
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
-    from ..export.fmu import FMU_NAME
+    from ..export.fmu import FMU_NAME, PLATFORMS
     from ..export.urdf import DEFAULT_OUT as URDF_OUT
     from ..motion.cases import CASES
 
@@ -88,6 +88,10 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     fsub = p.add_subparsers(dest="fmu_command", required=True)
     b = fsub.add_parser("build", help="generate, compile and zip Cobot7Dynamics.fmu")
     b.add_argument("--out", default=FMU_NAME, help="output path")
+    b.add_argument("--platforms", nargs="+", default="native", metavar="PLATFORM",
+                   help="binaries to build: 'native' (this machine's, with its C compiler), "
+                   "'all', or some of " + ", ".join(PLATFORMS) + " (all but native are built "
+                   "with zig: pip install 'cobot7-env[cross]')")
     b.set_defaults(func=_cmd_fmu_build)
     g = fsub.add_parser("generate", help="write the generated config.h and modelDescription.xml")
     g.add_argument("--out", required=True, help="output directory")

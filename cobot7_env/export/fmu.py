@@ -11,10 +11,11 @@ nothing can drift); ``tests/export/test_fmu.py`` checks that config.h and the XM
 
 :func:`build_fmu` compiles ``fmu/src`` (the model-agnostic FMI wrapper), ``fmu/Cobot7Dynamics/model.c``
 and the dynamics core ``cobot7_env/csrc/c7dyn.c`` (with ``c7geom.h``, the orientation formulas
-shared with the Python extension) with the system C compiler into a shared library that needs
-only libc and libm, and zips it with ``sources/`` (so ``fmpy compile`` or another platform can
-rebuild it). Commands: ``cobot7 fmu build [--out PATH]``, ``cobot7 fmu generate --out DIR`` and
-``cobot7 cosim --case line|circle [--out DIR]``.
+shared with the Python extension) into shared libraries that need only the C library, this
+machine's with the system C compiler or every platform's with zig (:mod:`.fmu_binaries`), and
+zips them with ``sources/`` (so ``fmpy compile`` or another platform can rebuild it). Commands:
+``cobot7 fmu build [--out PATH] [--platforms native|all|NAME...]``, ``cobot7 fmu generate --out
+DIR`` and ``cobot7 cosim --case line|circle [--out DIR]``.
 
 Where the sources are: ``fmu/`` of a checkout (an editable install), or the wheel's copy of it, the
 data package ``cobot7_env/_fmu/`` (pyproject maps ``cobot7_env._fmu`` to ``fmu``): :data:`FMU_DIR`.
@@ -28,20 +29,19 @@ from __future__ import annotations
 
 import hashlib
 import os
-import platform
-import shutil
-import subprocess
-import sys
 import tempfile
 import uuid
 import zipfile
 from pathlib import Path
+from typing import Sequence
 
 import numpy as np
 
 from ..atomic import atomic_path, write_text
 from ..errors import FmuBuildError
 from ..model.params import N_JOINTS, Model
+from .fmu_binaries import (PLATFORMS, build_binaries, compile_native, find_c_compiler,
+                           fmi_headers_dir, resolve_platforms, zig_command)
 from .fmu_variables import (DEFAULT_STEP_SIZE, DEFAULT_STOP_TIME, MAX_SUBSTEPS, MODEL_IDENTIFIER,
                             RUNAWAY_Q, RUNAWAY_QD, STEP_SIZE_MAX, STEP_SIZE_MIN, UNITS, Variable,
                             fmt_num, variables, variables_markdown)
@@ -51,7 +51,7 @@ __all__ = ["DEFAULT_STEP_SIZE", "DEFAULT_STOP_TIME", "MODEL_IDENTIFIER", "UNITS"
            "C_SOURCES", "C_HEADERS", "FmuBuildError", "Variable", "variables",
            "variables_markdown", "generate", "write_generated", "build_description_xml",
            "fmi_headers_dir", "find_c_compiler", "compile_shared_library", "write_sources",
-           "build_fmu", "fmu_guid", "ensure_fmu", "cache_dir", "cached_fmu_path", "FMU_DIR"]
+           "build_fmu", "fmu_guid", "PLATFORMS", "ensure_fmu", "cache_dir", "cached_fmu_path", "FMU_DIR"]
 
 PACKAGE_DIR = Path(__file__).resolve().parents[1]
 #: The checkout's root (in a wheel install: site-packages, where nothing of cobot7's lies).
@@ -210,55 +210,10 @@ def write_generated(out_dir: str | os.PathLike, model: Model | None = None) -> l
 
 # --- building --------------------------------------------------------------------------------
 
-def fmi_headers_dir() -> Path:
-    """The FMI 2.0 headers that FMPy ships (``fmpy/c-code``)."""
-    try:
-        import fmpy
-    except ModuleNotFoundError:
-        raise FmuBuildError("fmpy is not installed: it provides the FMI 2.0 headers "
-                            "(pip install fmpy)") from None
-    path = Path(fmpy.__file__).resolve().parent / "c-code"
-    if not (path / "fmi2Functions.h").is_file():
-        raise FmuBuildError(f"FMI 2.0 headers not found in {path} (fmpy {fmpy.__version__})")
-    return path
-
-
-def find_c_compiler() -> str:
-    """The C compiler: $CC, else cc, gcc or clang on PATH. Raises FmuBuildError if none."""
-    candidates = [os.environ["CC"]] if os.environ.get("CC") else ["cc", "gcc", "clang"]
-    for cand in candidates:
-        exe = shutil.which(cand.split()[0])
-        if exe:
-            return exe
-    raise FmuBuildError(f"no C compiler found (tried {', '.join(candidates)} on PATH): install "
-                        "gcc or clang, or set CC, to build the FMU")
-
-
-def _platform() -> tuple[str, str]:
-    """(FMI 2.0 binaries folder, shared-library suffix) of this machine."""
-    system, machine = sys.platform, platform.machine().lower()
-    bits = "64" if sys.maxsize > 2 ** 32 else "32"
-    if system.startswith("linux"):
-        return f"linux{bits}", ".so"
-    if system == "darwin":
-        return "darwin64", ".dylib"
-    raise FmuBuildError(f"building on {system}/{machine} is not supported by build_fmu; use "
-                        "`fmpy compile` on the FMU's sources/ there")
-
-
 def compile_shared_library(sources_dir: Path, out_lib: Path, cc: str | None = None) -> None:
-    """Compile sources_dir/*.c (C_SOURCES) into ``out_lib``: only libc and libm, only the fmi2*
-    functions exported (the dynamics core stays internal, so it cannot clash with another copy
-    of itself in the importing process)."""
-    cc = cc or find_c_compiler()
-    cmd = [cc, "-std=c99", "-O3", "-fPIC", "-shared", "-fvisibility=hidden", "-Wall", "-Wextra",
-           "-I", str(sources_dir), "-I", str(fmi_headers_dir()),
-           *[str(sources_dir / f) for f in C_SOURCES], "-o", str(out_lib), "-lm"]
-    if sys.platform.startswith("linux"):
-        cmd.insert(-3, "-Wl,--no-undefined")
-    proc = subprocess.run(cmd, capture_output=True, text=True)
-    if proc.returncode != 0:
-        raise FmuBuildError(f"C compilation failed ({' '.join(cmd)}):\n{proc.stderr.strip()}")
+    """Compile sources_dir's C_SOURCES into ``out_lib`` with the system compiler
+    (:func:`.fmu_binaries.compile_native`)."""
+    compile_native(sources_dir, C_SOURCES, out_lib, cc)
 
 
 def write_sources(dest: Path, model: Model | None = None) -> dict[str, str]:
@@ -284,28 +239,35 @@ def _zip_dir(src: Path, out_zip: Path) -> None:
             zf.writestr(info, path.read_bytes())
 
 
-def build_fmu(out: str | os.PathLike | None = None, model: Model | None = None) -> Path:
+def build_fmu(out: str | os.PathLike | None = None, model: Model | None = None,
+              platforms: str | Sequence[str] = "native") -> Path:
     """Generate, compile and zip the FMU; returns its path (default :func:`cached_fmu_path`).
 
-    The archive holds modelDescription.xml, binaries/<platform>/Cobot7Dynamics.<so|dylib> and
-    sources/ (all C files, config.h, buildDescription.xml). It is written to a temporary file
-    beside ``out`` and renamed, so a reader never sees a half-written FMU.
+    The archive holds modelDescription.xml, ``binaries/<platform>/Cobot7Dynamics.<so|dll|dylib>``
+    for each of ``platforms`` and sources/ (all C files, config.h, buildDescription.xml).
+    ``platforms``: ``"native"`` (this machine's binary, the system C compiler), ``"all"`` or names
+    of :data:`.fmu_binaries.PLATFORMS` (every one with zig, the cross extra; see
+    :mod:`.fmu_binaries`). It is written to a temporary file beside ``out`` and renamed, so a
+    reader never sees a half-written FMU.
 
     Raises:
+        Cobot7ValueError: ``platforms`` names no known platform (before anything is built).
         FmuBuildError: no C compiler, no FMI headers, or the compiler failed (its stderr).
+        MissingExtraError: a cross build without the cross extra.
     """
+    chosen = resolve_platforms(platforms)
     model = model if model is not None else Model.default()
     out = Path(out) if out is not None else cached_fmu_path(model)
-    cc = find_c_compiler()
-    binaries, suffix = _platform()
+    cc = find_c_compiler() if chosen == ("native",) else None
+    if cc is None:
+        zig_command()  # a missing extra is reported before anything is generated
     with tempfile.TemporaryDirectory(prefix="cobot7_fmu_") as tmp:
         root = Path(tmp) / "fmu"
         generated = write_sources(root / "sources", model)
         (root / "modelDescription.xml").write_text(generated["modelDescription.xml"],
                                                    encoding="ascii")
-        lib_dir = root / "binaries" / binaries
-        lib_dir.mkdir(parents=True)
-        compile_shared_library(root / "sources", lib_dir / f"{MODEL_IDENTIFIER}{suffix}", cc)
+        build_binaries(root / "sources", C_SOURCES, root / "binaries", chosen, MODEL_IDENTIFIER,
+                       cc)
         with atomic_path(out) as tmp_zip:
             _zip_dir(root, tmp_zip)
     return out

@@ -1,6 +1,6 @@
 /*
- * run_fmu.c - load an unzipped Cobot7Dynamics FMU with dlopen and run it as Co-Simulation with
- * no Python in the process:
+ * run_fmu.c - load an unzipped Cobot7Dynamics FMU (dlopen / LoadLibrary) and run it as
+ * Co-Simulation with no Python in the process:
  *     instantiate -> setup -> enter/exit initialisation -> N doSteps -> terminate -> free.
  *
  * Usage: run_fmu <unzipped FMU dir> [steps (1000)] [repeats (5)] [--leak-check] [--misuse]
@@ -13,12 +13,15 @@
  * step_size, a step that would need unbounded substeps, a double free) and prints
  * "misuse_<case> <fmi2Status>" for each; a hang shows as the caller's timeout.
  *
+ * It loads the binary of its own platform, as an importer does: binaries/win64/Cobot7Dynamics.dll
+ * when built for Windows, binaries/aarch64-linux/Cobot7Dynamics.so on Linux ARM, else linux64.
+ *
  * Build: cc -std=c99 -O2 -I <fmpy/c-code> run_fmu.c -o run_fmu -ldl
+ *        (Windows: zig cc -target x86_64-windows-gnu ... run_fmu.c -o run_fmu.exe)
  */
 #define _POSIX_C_SOURCE 200809L
 #define _GNU_SOURCE
 
-#include <dlfcn.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -29,6 +32,31 @@
 #endif
 
 #include "fmi2Functions.h"
+
+#ifdef _WIN32
+#include <windows.h>
+#define BINARY "binaries/win64/Cobot7Dynamics.dll"
+typedef HMODULE Library;
+static Library openLibrary(const char *path) { return LoadLibraryA(path); }
+static void *librarySymbol(Library lib, const char *name)
+{
+    return (void *)GetProcAddress(lib, name);
+}
+static const char *libraryError(void) { return "Windows error (GetLastError)"; }
+static void closeLibrary(Library lib) { FreeLibrary(lib); }
+#else
+#include <dlfcn.h>
+#if defined(__aarch64__) && defined(__linux__)
+#define BINARY "binaries/aarch64-linux/Cobot7Dynamics.so"
+#else
+#define BINARY "binaries/linux64/Cobot7Dynamics.so"
+#endif
+typedef void *Library;
+static Library openLibrary(const char *path) { return dlopen(path, RTLD_NOW | RTLD_LOCAL); }
+static void *librarySymbol(Library lib, const char *name) { return dlsym(lib, name); }
+static const char *libraryError(void) { return dlerror(); }
+static void closeLibrary(Library lib) { dlclose(lib); }
+#endif
 
 #define NJ 7
 #define MAX_REPEATS 101
@@ -80,9 +108,16 @@ static int readGuid(const char *dir, char *guid, size_t n)
 
 static double now(void)
 {
+#ifdef _WIN32
+    LARGE_INTEGER count, frequency;
+    QueryPerformanceCounter(&count);
+    QueryPerformanceFrequency(&frequency);
+    return (double)count.QuadPart / (double)frequency.QuadPart;
+#else
     struct timespec ts;
     clock_gettime(CLOCK_MONOTONIC, &ts);
     return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+#endif
 }
 
 static int compareDoubles(const void *a, const void *b)
@@ -105,14 +140,14 @@ typedef struct {
 
 #define LOAD(field, name) \
     do { \
-        *(void **)(&api->field) = dlsym(lib, name); \
+        *(void **)(&api->field) = librarySymbol(lib, name); \
         if (!api->field) { \
-            fprintf(stderr, "run_fmu: %s not found: %s\n", name, dlerror()); \
+            fprintf(stderr, "run_fmu: %s not found: %s\n", name, libraryError()); \
             return 0; \
         } \
     } while (0)
 
-static int loadApi(void *lib, Api *api)
+static int loadApi(Library lib, Api *api)
 {
     LOAD(instantiate, "fmi2Instantiate");
     LOAD(freeInstance, "fmi2FreeInstance");
@@ -269,7 +304,7 @@ int main(int argc, char **argv)
     double q[NJ], qd[NJ], t = 0.0, times[MAX_REPEATS];
     int steps = 1000, repeats = 5, leakCheck = 0, misuse = 0, i, r;
     fmi2CallbackFunctions callbacks;
-    void *lib;
+    Library lib;
     Api api;
 
     if (argc < 2) {
@@ -296,10 +331,10 @@ int main(int argc, char **argv)
         fprintf(stderr, "run_fmu: no guid in %s/modelDescription.xml\n", argv[1]);
         return 1;
     }
-    snprintf(path, sizeof(path), "%s/binaries/linux64/Cobot7Dynamics.so", argv[1]);
-    lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);
+    snprintf(path, sizeof(path), "%s/" BINARY, argv[1]);
+    lib = openLibrary(path);
     if (!lib) {
-        fprintf(stderr, "run_fmu: dlopen failed: %s\n", dlerror());
+        fprintf(stderr, "run_fmu: loading %s failed: %s\n", path, libraryError());
         return 1;
     }
     if (!loadApi(lib, &api)) {
@@ -324,6 +359,6 @@ int main(int argc, char **argv)
     if (leakCheck && checkLeaks(&api, guid, &callbacks) != 0) {
         return 1;
     }
-    dlclose(lib);
+    closeLibrary(lib);
     return 0;
 }

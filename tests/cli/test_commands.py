@@ -55,6 +55,23 @@ def test_fmu_generate_writes_both_files(tmp_path, capsys):
     assert sorted(p.name for p in (tmp_path / "gen").iterdir()) == ["config.h", "modelDescription.xml"]
 
 
+def test_fmu_build_platforms_writes_those_binaries(tmp_path, capsys):
+    pytest.importorskip("ziglang")
+    import zipfile
+
+    out = tmp_path / "two.fmu"
+    assert main(["fmu", "build", "--platforms", "win64", "aarch64-linux", "--out", str(out)]) == 0
+    assert sorted(n for n in zipfile.ZipFile(out).namelist() if n.startswith("binaries/")) == [
+        "binaries/aarch64-linux/Cobot7Dynamics.so", "binaries/win64/Cobot7Dynamics.dll"]
+
+
+def test_fmu_build_unknown_platform_is_one_line_exit_2(tmp_path, capsys):
+    assert main(["fmu", "build", "--platforms", "win32", "--out", str(tmp_path / "x.fmu")]) == 2
+    assert not (tmp_path / "x.fmu").exists()
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("cobot7 fmu: error: platforms = ['win32']"), err
+
+
 def test_info_prints_the_seed_poses(capsys):
     from cobot7_env import Robot
 
