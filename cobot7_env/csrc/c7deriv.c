@@ -1,0 +1,437 @@
+/*
+ * c7deriv.c - exact derivatives of the cobot7 dynamics (see c7deriv.h).
+ *
+ * Method: forward-mode (tangent-linear) differentiation, by hand, of c7dyn.c's world-frame
+ * recursive Newton-Euler algorithm (Luh, Walker & Paul 1980; the world-frame form of
+ * Featherstone, "Rigid Body Dynamics Algorithms", 2008, ch. 5), one tangent direction at a time:
+ * 7 directions e_j in q and 7 in qd. The kinematic tangents are those of a rigid rotation: a
+ * unit rate of joint j turns everything distal to it about the axis z_j through o_j, so
+ *     d x / d q_j = z_j x (x - o_j)  for a point x (frame origin o_f, f > j; centre of mass pc_l,
+ *                                     link l >= j),
+ *     d z / d q_j = z_j x z          for a direction (frame axis z_f, f > j),
+ *     d Ic / d q_j = [z_j]x Ic - Ic [z_j]x                              (link l >= j),
+ * and zero otherwise (the joint-motion-subspace derivative of Carpentier & Mansard, "Analytical
+ * derivatives of rigid body dynamics algorithms", RSS 2018, eqs. 8-10, written in world
+ * coordinates). The tangents of w, wd, the accelerations, forces and moments then follow each
+ * line of the recursion by the product rule. The forward-dynamics derivatives use
+ * d qdd = -M^{-1} d tau(q, qd, qdd) (Carpentier & Mansard 2018, eq. 15; M from c7_mass_matrix,
+ * factorised by Cholesky). Plain C99, libc/libm only, no globals, reentrant.
+ */
+#include "c7deriv.h"
+#include "c7dyn.h"
+#include "c7geom.h"
+
+#include <math.h>
+#include <string.h>
+
+#define NJ C7_NJ
+
+/* Copies of c7dyn.c's static 3-vector helpers (same operations in the same order, so that the
+ * primal pass below reproduces c7_rnea to the bit). */
+static void cross3(const double *a, const double *b, double *c)
+{
+    double c0 = a[1] * b[2] - a[2] * b[1];
+    double c1 = a[2] * b[0] - a[0] * b[2];
+    double c2 = a[0] * b[1] - a[1] * b[0];
+    c[0] = c0;
+    c[1] = c1;
+    c[2] = c2;
+}
+
+static double dot3(const double *a, const double *b)
+{
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+}
+
+static void sub3(const double *a, const double *b, double *c)
+{
+    c[0] = a[0] - b[0];
+    c[1] = a[1] - b[1];
+    c[2] = a[2] - b[2];
+}
+
+static void matvec3(const double *A, const double *b, double *c)
+{
+    double c0 = A[0] * b[0] + A[1] * b[1] + A[2] * b[2];
+    double c1 = A[3] * b[0] + A[4] * b[1] + A[5] * b[2];
+    double c2 = A[6] * b[0] + A[7] * b[1] + A[8] * b[2];
+    c[0] = c0;
+    c[1] = c1;
+    c[2] = c2;
+}
+
+/* Kinematics (c7dyn.c's c7_kin minus R) and the primal Newton-Euler intermediates. */
+typedef struct {
+    double o[NJ + 1][3], z[NJ + 1][3];   /* frame origins and z axes, world */
+    double pc[NJ][3], Ic[NJ][9];         /* link centres of mass, inertias (world axes) */
+    double w[NJ][3], wz[NJ][3], wd[NJ][3];  /* link l: w, w_prev x z_l, wd */
+    double F[NJ][3], N[NJ][3], Iw[NJ][3];              /* m a_c, Euler moment, Ic w */
+    double fc[NJ][3], nl[NJ][3];         /* force from links > l; moment at o_l through joint l */
+} c7_nek;
+
+/* Frames from c7_frames (the same R and o as c7dyn.c's kinematics()), then pc and Ic exactly as
+ * kinematics() computes them (it is static in c7dyn.c). */
+static void kin(const double *p, const double *q, c7_nek *K)
+{
+    double T[(NJ + 1) * 16];
+    int f, l, i, j;
+    c7_frames(p, q, T);
+    for (f = 0; f <= NJ; ++f) {
+        for (i = 0; i < 3; ++i) {
+            K->o[f][i] = T[16 * f + 4 * i + 3];
+            K->z[f][i] = T[16 * f + 4 * i + 2];
+        }
+    }
+    for (l = 0; l < NJ; ++l) {
+        const double *I = p + C7_P_INERTIA + 9 * l;
+        double R[9], RI[9], rc[3];
+        for (i = 0; i < 9; ++i) {
+            R[i] = T[16 * (l + 1) + 4 * (i / 3) + i % 3];
+        }
+        matvec3(R, p + C7_P_COM + 3 * l, rc);
+        for (i = 0; i < 3; ++i) {
+            K->pc[l][i] = K->o[l + 1][i] + rc[i];
+        }
+        for (i = 0; i < 3; ++i) {       /* RI = R I, then Ic = RI R^T */
+            for (j = 0; j < 3; ++j) {
+                RI[3 * i + j] = R[3 * i] * I[j] + R[3 * i + 1] * I[3 + j] + R[3 * i + 2] * I[6 + j];
+            }
+        }
+        for (i = 0; i < 3; ++i) {
+            for (j = 0; j < 3; ++j) {
+                K->Ic[l][3 * i + j] = RI[3 * i] * R[3 * j] + RI[3 * i + 1] * R[3 * j + 1]
+                                      + RI[3 * i + 2] * R[3 * j + 2];
+            }
+        }
+    }
+}
+
+/* Primal pass: c7dyn.c's rnea_k (with gravity), line for line, keeping the intermediates. */
+static void rnea_primal(const double *p, c7_nek *K, const double *qd, const double *qdd,
+                        double *tau)
+{
+    double w[3] = {0.0, 0.0, 0.0}, wd[3] = {0.0, 0.0, 0.0}, ao[3];
+    double fn[3] = {0.0, 0.0, 0.0}, nn[3] = {0.0, 0.0, 0.0};
+    int f, l, i;
+    for (i = 0; i < 3; ++i) {
+        ao[i] = -p[C7_P_GRAVITY + i];
+    }
+    for (l = 0; l < NJ; ++l) {
+        const double *z = K->z[l];
+        double d[3], t[3], t2[3], rc[3], ac[3];
+        f = l + 1;
+        cross3(w, z, K->wz[l]);
+        for (i = 0; i < 3; ++i) {
+            wd[i] += z[i] * qdd[l] + K->wz[l][i] * qd[l];
+            w[i] += z[i] * qd[l];
+        }
+        sub3(K->o[f], K->o[f - 1], d);
+        cross3(wd, d, t);
+        cross3(w, d, t2);
+        cross3(w, t2, t2);
+        for (i = 0; i < 3; ++i) {
+            ao[i] += t[i] + t2[i];
+        }
+        sub3(K->pc[l], K->o[f], rc);
+        cross3(wd, rc, t);
+        cross3(w, rc, t2);
+        cross3(w, t2, t2);
+        for (i = 0; i < 3; ++i) {
+            ac[i] = ao[i] + t[i] + t2[i];
+            K->F[l][i] = p[C7_P_MASS + l] * ac[i];
+        }
+        matvec3(K->Ic[l], wd, K->N[l]);
+        matvec3(K->Ic[l], w, K->Iw[l]);
+        cross3(w, K->Iw[l], t);
+        for (i = 0; i < 3; ++i) {
+            K->N[l][i] += t[i];
+        }
+        memcpy(K->w[l], w, sizeof w);
+        memcpy(K->wd[l], wd, sizeof wd);
+    }
+    for (l = NJ - 1; l >= 0; --l) {
+        double r[3], d[3], t[3], t2[3];
+        f = l + 1;
+        memcpy(K->fc[l], fn, sizeof fn);
+        sub3(K->pc[l], K->o[f - 1], r);
+        sub3(K->o[f], K->o[f - 1], d);
+        cross3(r, K->F[l], t);
+        cross3(d, fn, t2);
+        for (i = 0; i < 3; ++i) {
+            K->nl[l][i] = K->N[l][i] + t[i] + nn[i] + t2[i];
+            fn[i] += K->F[l][i];
+            nn[i] = K->nl[l][i];
+        }
+        tau[l] = dot3(K->z[l], K->nl[l]) + p[C7_P_DAMPING + l] * qd[l];
+    }
+}
+
+/* a x b + c x d */
+static void cross2(const double *a, const double *b, const double *c, const double *d, double *o)
+{
+    double t[3];
+    cross3(a, b, o);
+    cross3(c, d, t);
+    o[0] += t[0];
+    o[1] += t[1];
+    o[2] += t[2];
+}
+
+/* d/dt of w x (w x r) along the tangent (dw, dr): dw x (w x r) + w x (dw x r + w x dr) */
+static void dcentripetal(const double *w, const double *dw, const double *r, const double *dr,
+                         double *o)
+{
+    double wr[3], u[3];
+    cross3(w, r, wr);
+    cross2(dw, r, w, dr, u);
+    cross2(dw, wr, w, u, o);
+}
+
+/* Tangent pass along e_j in q (isq = 1) or in qd (isq = 0): dtau = column j of d tau / d q or of
+ * d tau / d qd. Forward tangents vanish on links < j, so the forward loop starts at link j. */
+static void rnea_tangent(const double *p, const c7_nek *K, const double *qd, const double *qdd,
+                         int j, int isq, double *dtau)
+{
+    double dO[NJ + 1][3] = {{0.0}}, dZ[NJ + 1][3] = {{0.0}}, dP[NJ][3] = {{0.0}};  /* o, z, pc */
+    double dF[NJ][3] = {{0.0}}, dN[NJ][3] = {{0.0}};
+    double dw[3] = {0.0, 0.0, 0.0}, dwd[3] = {0.0, 0.0, 0.0}, dao[3] = {0.0, 0.0, 0.0};
+    double dfn[3] = {0.0, 0.0, 0.0}, dnn[3] = {0.0, 0.0, 0.0};
+    const double zero[3] = {0.0, 0.0, 0.0};
+    const double *zj = K->z[j], *oj = K->o[j];
+    int f, l, i;
+
+    if (isq) {              /* rigid rotation about (z_j, o_j) of frames f > j and links l >= j */
+        for (f = j + 1; f <= NJ; ++f) {
+            double r[3];
+            sub3(K->o[f], oj, r);
+            cross3(zj, r, dO[f]);
+            cross3(zj, K->z[f], dZ[f]);
+            sub3(K->pc[f - 1], oj, r);
+            cross3(zj, r, dP[f - 1]);
+        }
+    }
+    for (l = j; l < NJ; ++l) {
+        const double *z = K->z[l], *w = K->w[l], *wd = K->wd[l], *Ic = K->Ic[l];
+        const double *wp = l > 0 ? K->w[l - 1] : zero;   /* w_prev */
+        const double dqd = (!isq && l == j) ? 1.0 : 0.0;
+        double dwz[3], d[3], dd[3], rc[3], drc[3], t[3], t2[3], u[3];
+        f = l + 1;
+        /* wz = w_prev x z; wd += z qdd + wz qd; w += z qd */
+        cross2(dw, z, wp, dZ[l], dwz);
+        for (i = 0; i < 3; ++i) {
+            dwd[i] += dZ[l][i] * qdd[l] + dwz[i] * qd[l] + K->wz[l][i] * dqd;
+            dw[i] += dZ[l][i] * qd[l] + z[i] * dqd;
+        }
+        /* ao += wd x d + w x (w x d), d = o_f - o_{f-1} */
+        sub3(K->o[f], K->o[f - 1], d);
+        sub3(dO[f], dO[f - 1], dd);
+        cross2(dwd, d, wd, dd, t);
+        dcentripetal(w, dw, d, dd, t2);
+        for (i = 0; i < 3; ++i) {
+            dao[i] += t[i] + t2[i];
+        }
+        /* F = m (ao + wd x rc + w x (w x rc)), rc = pc - o_f */
+        sub3(K->pc[l], K->o[f], rc);
+        sub3(dP[l], dO[f], drc);
+        cross2(dwd, rc, wd, drc, t);
+        dcentripetal(w, dw, rc, drc, t2);
+        for (i = 0; i < 3; ++i) {
+            dF[l][i] = p[C7_P_MASS + l] * (dao[i] + t[i] + t2[i]);
+        }
+        /* N = Ic wd + w x Ic w, with dIc v = z_j x (Ic v) - Ic (z_j x v) when isq */
+        matvec3(Ic, dwd, dN[l]);
+        matvec3(Ic, dw, u);                           /* u = d(Ic w) */
+        if (isq) {
+            double a[3], b[3], c[3], Iwd[3];
+            cross3(zj, K->Iw[l], a);
+            cross3(zj, w, b);
+            matvec3(Ic, b, c);
+            matvec3(Ic, wd, Iwd);
+            for (i = 0; i < 3; ++i) {
+                u[i] += a[i] - c[i];
+            }
+            cross3(zj, Iwd, a);
+            cross3(zj, wd, b);
+            matvec3(Ic, b, c);
+            for (i = 0; i < 3; ++i) {
+                dN[l][i] += a[i] - c[i];
+            }
+        }
+        cross2(dw, K->Iw[l], w, u, t);
+        for (i = 0; i < 3; ++i) {
+            dN[l][i] += t[i];
+        }
+    }
+    /* backward: nl = N + r x F + nn + d x fc, r = pc - o_{f-1}; tau = z . nl + b qd */
+    for (l = NJ - 1; l >= 0; --l) {
+        double r[3], dr[3], d[3], dd[3], t[3], t2[3];
+        f = l + 1;
+        sub3(K->pc[l], K->o[f - 1], r);
+        sub3(dP[l], dO[f - 1], dr);
+        sub3(K->o[f], K->o[f - 1], d);
+        sub3(dO[f], dO[f - 1], dd);
+        cross2(dr, K->F[l], r, dF[l], t);
+        cross2(dd, K->fc[l], d, dfn, t2);
+        for (i = 0; i < 3; ++i) {
+            dnn[i] += dN[l][i] + t[i] + t2[i];
+            dfn[i] += dF[l][i];
+        }
+        dtau[l] = dot3(dZ[l], K->nl[l]) + dot3(K->z[l], dnn)
+                  + ((!isq && l == j) ? p[C7_P_DAMPING + l] : 0.0);
+    }
+}
+
+/* tau and the two Jacobians (either may be NULL) on a filled c7_nek. */
+static void rnea_derivs(const double *p, c7_nek *K, const double *qd, const double *qdd,
+                        double *tau, double *dq, double *dqd)
+{
+    double col[NJ];
+    int j, i, isq;
+    rnea_primal(p, K, qd, qdd, tau);
+    for (isq = 0; isq <= 1; ++isq) {
+        double *out = isq ? dq : dqd;
+        if (!out) {
+            continue;
+        }
+        for (j = 0; j < NJ; ++j) {
+            rnea_tangent(p, K, qd, qdd, j, isq, col);
+            for (i = 0; i < NJ; ++i) {
+                out[NJ * i + j] = col[i];
+            }
+        }
+    }
+}
+
+static int finite_inputs(const double *p, const double *a, const double *b, const double *c)
+{
+    return c7_all_finite(p, C7_NPARAMS) && c7_all_finite(a, NJ) && c7_all_finite(b, NJ)
+           && c7_all_finite(c, NJ);
+}
+
+int c7_rnea_derivatives(const double *p, const double *q, const double *qd, const double *qdd,
+                        double *tau, double *dtau_dq, double *dtau_dqd)
+{
+    c7_nek K;
+    if (!p || !q || !qd || !qdd || !tau) {
+        return C7_ERR_NULL;
+    }
+    if (!finite_inputs(p, q, qd, qdd)) {
+        return C7_ERR_NONFINITE_INPUT;
+    }
+    kin(p, q, &K);
+    rnea_derivs(p, &K, qd, qdd, tau, dtau_dq, dtau_dqd);
+    return C7_OK;
+}
+
+/* Cholesky factor L (lower) of SPD 7x7 A: the factorisation of c7dyn.c's chol_solve7 (static). */
+static int chol7(const double *A, double L[NJ][NJ])
+{
+    int i, j, k;
+    memset(L, 0, NJ * sizeof L[0]);
+    for (j = 0; j < NJ; ++j) {
+        double s = A[NJ * j + j];
+        for (k = 0; k < j; ++k) {
+            s -= L[j][k] * L[j][k];
+        }
+        if (!(s > 0.0) || !c7_isfinite_bits(s)) {
+            return C7_ERR_NOT_PD;
+        }
+        L[j][j] = sqrt(s);
+        for (i = j + 1; i < NJ; ++i) {
+            double t = A[NJ * i + j];
+            for (k = 0; k < j; ++k) {
+                t -= L[i][k] * L[j][k];
+            }
+            L[i][j] = t / L[j][j];
+        }
+    }
+    return C7_OK;
+}
+
+/* X = -M^{-1} B for 7x7 row-major B (column by column), L L^T = M; X may alias B. */
+static void neg_solve(double L[NJ][NJ], const double *B, double *X)
+{
+    double y[NJ], x[NJ];
+    int i, j, k;
+    for (j = 0; j < NJ; ++j) {
+        for (i = 0; i < NJ; ++i) {
+            double t = -B[NJ * i + j];
+            for (k = 0; k < i; ++k) {
+                t -= L[i][k] * y[k];
+            }
+            y[i] = t / L[i][i];
+        }
+        for (i = NJ - 1; i >= 0; --i) {
+            double t = y[i];
+            for (k = i + 1; k < NJ; ++k) {
+                t -= L[k][i] * x[k];
+            }
+            x[i] = t / L[i][i];
+        }
+        for (i = 0; i < NJ; ++i) {
+            X[NJ * i + j] = x[i];
+        }
+    }
+}
+
+int c7_forward_dynamics_derivatives(const double *p, const double *q, const double *qd,
+                                    const double *tau, double *qdd, double *dqdd_dq,
+                                    double *dqdd_dqd, double *Minv)
+{
+    c7_nek K;
+    double M[NJ * NJ], L[NJ][NJ], tau2[NJ];
+    int rc, i, j, k;
+    if (!p || !q || !qd || !tau || !qdd) {
+        return C7_ERR_NULL;
+    }
+    if (!finite_inputs(p, q, qd, tau)) {
+        return C7_ERR_NONFINITE_INPUT;
+    }
+    if ((rc = c7_forward_dynamics(p, q, qd, tau, qdd)) != C7_OK) {
+        return rc;
+    }
+    if (!dqdd_dq && !dqdd_dqd && !Minv) {
+        return C7_OK;
+    }
+    c7_mass_matrix(p, q, M);
+    if ((rc = chol7(M, L)) != C7_OK) {
+        return rc;
+    }
+    if (dqdd_dq || dqdd_dqd) {
+        /* d qdd = -M^{-1} (d tau/dq dq + d tau/dqd dqd) at (q, qd, qdd): differentiate
+         * rnea(q, qd, fd(q, qd, tau)) = tau (Carpentier & Mansard 2018, eq. 15). */
+        kin(p, q, &K);
+        rnea_derivs(p, &K, qd, qdd, tau2, dqdd_dq, dqdd_dqd);
+        if (dqdd_dq) {
+            neg_solve(L, dqdd_dq, dqdd_dq);
+        }
+        if (dqdd_dqd) {
+            neg_solve(L, dqdd_dqd, dqdd_dqd);
+        }
+    }
+    if (Minv) {
+        /* M^{-1} = L^{-T} L^{-1}: Li = L^{-1} (lower), Minv_ij = sum_k Li_ki Li_kj (symmetric) */
+        double Li[NJ][NJ];
+        memset(Li, 0, sizeof Li);
+        for (j = 0; j < NJ; ++j) {
+            Li[j][j] = 1.0 / L[j][j];
+            for (i = j + 1; i < NJ; ++i) {
+                double t = 0.0;
+                for (k = j; k < i; ++k) {
+                    t -= L[i][k] * Li[k][j];
+                }
+                Li[i][j] = t / L[i][i];
+            }
+        }
+        for (i = 0; i < NJ; ++i) {
+            for (j = 0; j <= i; ++j) {
+                double s = 0.0;
+                for (k = i; k < NJ; ++k) {
+                    s += Li[k][i] * Li[k][j];
+                }
+                Minv[NJ * i + j] = Minv[NJ * j + i] = s;
+            }
+        }
+    }
+    return C7_OK;
+}
