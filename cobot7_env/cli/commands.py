@@ -48,14 +48,14 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 def _cmd_fmu_build(args: argparse.Namespace) -> int:
     from ..export.fmu import build_fmu
 
-    print(f"wrote {build_fmu(args.out, platforms=args.platforms)}")
+    print(f"wrote {build_fmu(args.out, platforms=args.platforms, fmi_version=args.fmi)}")
     return 0
 
 
 def _cmd_fmu_generate(args: argparse.Namespace) -> int:
     from ..export.fmu import write_generated
 
-    for path in write_generated(args.out):
+    for path in write_generated(args.out, fmi_version=args.fmi):
         print(f"wrote {path}")
     return 0
 
@@ -70,7 +70,7 @@ def _cmd_cosim(args: argparse.Namespace) -> int:
 
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
-    from ..export.fmu import FMU_NAME, PLATFORMS
+    from ..export.fmu import FMI_VERSIONS, FMU_NAME, PLATFORMS
     from ..export.urdf import DEFAULT_OUT as URDF_OUT
     from ..motion.cases import CASES
 
@@ -84,7 +84,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", default="results", help="output directory")
     p.add_argument("--no-figures", action="store_true", help="only summary.json and report.md")
     p.set_defaults(func=_cmd_reproduce)
-    p = sub.add_parser("fmu", help="build the FMU of the dynamics (FMI 2.0, CS + ME)")
+    p = sub.add_parser("fmu", help="build the FMU of the dynamics (FMI 2.0 or 3.0, CS + ME)")
     fsub = p.add_subparsers(dest="fmu_command", required=True)
     b = fsub.add_parser("build", help="generate, compile and zip Cobot7Dynamics.fmu")
     b.add_argument("--out", default=FMU_NAME, help="output path")
@@ -96,6 +96,10 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     g = fsub.add_parser("generate", help="write the generated config.h and modelDescription.xml")
     g.add_argument("--out", required=True, help="output directory")
     g.set_defaults(func=_cmd_fmu_generate)
+    for parser in (b, g):
+        parser.add_argument("--fmi", type=int, choices=FMI_VERSIONS, default=2,
+                            help="FMI version: 2 (FMI 2.0) or 3 (FMI 3.0: arrays, exact "
+                            "directional and adjoint derivatives)")
     c = sub.add_parser("cosim", help="the paper's controller closed around the FMU (FMPy, 1 kHz)")
     c.add_argument("--case", choices=CASES, required=True)
     c.add_argument("--out", help="output directory (default: results/cosim_<case>)")

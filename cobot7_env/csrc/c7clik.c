@@ -93,23 +93,16 @@ static int chol_solve6(const double *A, const double *b, double *x)
  * the pose T (4x4) and the geometric Jacobian J (6x7). */
 static int analytic_jacobian(const double *T, const double *J, double *JA, double *eta)
 {
-    double cos_t, cps, sps, tth, Qi[9];
+    double Qi[9];
     int i, j;
     /* eta_2 = kinematics.rpy_from_rotation(R) (strict), then Q^-1(eta_2) of eq. (9). */
     if (c7_rpy_from_rotation(T, 4, eta + 3)) {
         return C7_ERR_SINGULAR_PITCH;
     }
     eta[0] = T[3]; eta[1] = T[7]; eta[2] = T[11];
-    cos_t = cos(eta[4]);
-    if (fabs(cos_t) < C7_PITCH_SINGULARITY_TOL) {
+    if (c7_rpy_rate_map(eta + 3, Qi)) {
         return C7_ERR_SINGULAR_PITCH;
     }
-    cps = cos(eta[3]);
-    sps = sin(eta[3]);
-    tth = tan(eta[4]);
-    Qi[0] = cps * tth; Qi[1] = sps * tth; Qi[2] = 1.0;
-    Qi[3] = -sps;      Qi[4] = cps;       Qi[5] = 0.0;
-    Qi[6] = cps / cos_t; Qi[7] = sps / cos_t; Qi[8] = 0.0;
     memcpy(JA, J, 3 * NJ * sizeof(double));
     for (i = 0; i < 3; ++i) {
         for (j = 0; j < NJ; ++j) {

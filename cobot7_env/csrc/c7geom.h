@@ -1,6 +1,7 @@
 /*
  * c7geom.h - the orientation formulas that the C code shares: Z-Y-X angles of a rotation matrix,
- * angle wrapping and the pitch-singularity tolerance.
+ * the map from angular velocity to their rates, angle wrapping and the pitch-singularity
+ * tolerance.
  *
  * Header-only (static inline), plain C99 (math.h, stdint.h, string.h), so that the Python
  * extension (c7clik.c, _c7module.c) and the FMU (fmu/Cobot7Dynamics/model.c, which ships this
@@ -37,6 +38,25 @@ static inline int c7_rpy_from_rotation(const double *R, int rs, double *eta2)
     }
     eta2[0] = atan2(R[rs], R[0]);
     eta2[2] = atan2(R[2 * rs + 1], R[2 * rs + 2]);
+    return 0;
+}
+
+/* Qi = Q^-1(eta_2) of eq. (9), 3x3 row-major: eta_2_dot = Qi omega for the Z-Y-X angles
+ * eta_2 = [psi, theta, phi] (the rotation rows of the analytic Jacobian of eq. (10) are
+ * Qi J_R). Returns 1, Qi unset, at the singular pitch (|cos theta| < C7_PITCH_SINGULARITY_TOL). */
+static inline int c7_rpy_rate_map(const double *eta2, double *Qi)
+{
+    const double cos_t = cos(eta2[1]);
+    double cps, sps, tth;
+    if (fabs(cos_t) < C7_PITCH_SINGULARITY_TOL) {
+        return 1;
+    }
+    cps = cos(eta2[0]);
+    sps = sin(eta2[0]);
+    tth = tan(eta2[1]);
+    Qi[0] = cps * tth; Qi[1] = sps * tth; Qi[2] = 1.0;
+    Qi[3] = -sps;      Qi[4] = cps;       Qi[5] = 0.0;
+    Qi[6] = cps / cos_t; Qi[7] = sps / cos_t; Qi[8] = 0.0;
     return 0;
 }
 

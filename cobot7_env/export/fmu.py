@@ -38,17 +38,18 @@ from typing import Sequence
 import numpy as np
 
 from ..atomic import atomic_path, write_text
-from ..errors import FmuBuildError
+from ..errors import Cobot7ValueError, FmuBuildError
 from ..model.params import N_JOINTS, Model
 from .fmu_binaries import (PLATFORMS, build_binaries, compile_native, find_c_compiler,
                            fmi_headers_dir, resolve_platforms, zig_command)
 from .fmu_variables import (DEFAULT_STEP_SIZE, DEFAULT_STOP_TIME, MAX_SUBSTEPS, MODEL_IDENTIFIER,
                             RUNAWAY_Q, RUNAWAY_QD, STEP_SIZE_MAX, STEP_SIZE_MIN, UNITS, Variable,
-                            fmt_num, variables, variables_markdown)
+                            fmi3_elements_by_vr, fmt_num, variables, variables_markdown)
 from .fmu_xml import build_description, model_description
+from .fmu_xml3 import model_description as model_description_3
 
 __all__ = ["DEFAULT_STEP_SIZE", "DEFAULT_STOP_TIME", "MODEL_IDENTIFIER", "UNITS",
-           "C_SOURCES", "C_HEADERS", "FmuBuildError", "Variable", "variables",
+           "C_SOURCES", "C_SOURCES_3", "C_HEADERS", "FMI_VERSIONS", "c_sources", "FmuBuildError", "Variable", "variables",
            "variables_markdown", "generate", "write_generated", "build_description_xml",
            "fmi_headers_dir", "find_c_compiler", "compile_shared_library", "write_sources",
            "build_fmu", "fmu_guid", "PLATFORMS", "ensure_fmu", "cache_dir", "cached_fmu_path", "FMU_DIR"]
@@ -64,9 +65,14 @@ CORE_DIR = PACKAGE_DIR / "csrc"
 FMU_NAME = f"{MODEL_IDENTIFIER}.fmu"
 
 #: The C files of sources/, in compile order: the wrapper, the model, the dynamics core.
-C_SOURCES = ("fmi2Functions.c", "instance.c", "solver.c", "model.c", "c7dyn.c")
+COMMON_SOURCES = ("instance.c", "state.c", "solver.c", "model.c", "c7dyn.c", "c7deriv.c")
+#: The C files of sources/ per FMI version, in compile order: the FMI wrapper, the shared
+#: model-agnostic parts, the model, the dynamics core and its exact derivatives.
+C_SOURCES = ("fmi2Functions.c",) + COMMON_SOURCES
+C_SOURCES_3 = ("fmi3Functions.c",) + COMMON_SOURCES
+FMI_VERSIONS = (2, 3)
 #: c7geom.h: the orientation formulas model.c shares with the Python extension.
-C_HEADERS = ("model.h", "c7dyn.h", "c7geom.h", "config.h")
+C_HEADERS = ("model.h", "api.h", "c7dyn.h", "c7deriv.h", "c7geom.h", "config.h")
 
 
 # --- rendering -------------------------------------------------------------------------------
@@ -77,11 +83,18 @@ def _link_params(model: Model) -> np.ndarray:
     return model.replace(payload_mass=0.0, payload_offset=np.zeros(3)).c_params()
 
 
-def _source_files() -> list[Path]:
-    """The hand-written files of sources/: C_SOURCES and C_HEADERS but config.h, each found in
-    exactly one of fmu/src, fmu/Cobot7Dynamics and cobot7_env/csrc."""
+def c_sources(fmi_version: int = 2) -> tuple[str, ...]:
+    """The C files of sources/ of the FMI ``fmi_version`` (2 or 3) FMU."""
+    if fmi_version not in FMI_VERSIONS:
+        raise Cobot7ValueError(f"fmi_version = {fmi_version!r}: expected 2 or 3")
+    return C_SOURCES if fmi_version == 2 else C_SOURCES_3
+
+
+def _source_files(fmi_version: int = 2) -> list[Path]:
+    """The hand-written files of sources/: the version's C sources and C_HEADERS but config.h,
+    each found in exactly one of fmu/src, fmu/Cobot7Dynamics and cobot7_env/csrc."""
     files, problems = [], []
-    for name in C_SOURCES + C_HEADERS:
+    for name in c_sources(fmi_version) + C_HEADERS:
         if name == "config.h":
             continue  # generated
         found = [d / name for d in (SRC_DIR, MODEL_DIR, CORE_DIR) if (d / name).is_file()]
@@ -94,10 +107,10 @@ def _source_files() -> list[Path]:
     return files
 
 
-def _source_digest() -> str:
+def _source_digest(fmi_version: int = 2) -> str:
     """Hash of the hand-written C sources; part of the GUID, so a changed binary gets a new one."""
     h = hashlib.sha256()
-    for path in _source_files():
+    for path in _source_files(fmi_version):
         h.update(path.name.encode())
         h.update(path.read_bytes())
     return h.hexdigest()
@@ -164,6 +177,11 @@ def _config_tables(vs: list[Variable], p: np.ndarray) -> list[str]:
             "/* Variable names indexed by value reference (for messages). */",
             "#define VARIABLE_NAMES_BY_VR {" + _c_initializer([f'"{v.name}"' for v in vs]) + "}",
             "",
+            "/* FMI 3.0: the number of elements of the variable whose first element has this "
+            "scalar value reference (0: an inner element of an array). */",
+            "#define FMI3_ELEMENTS_BY_VR {" + _c_initializer([str(n) for n in
+                                                              fmi3_elements_by_vr()]) + "}",
+            "",
             "/* Model.c_params() of the model file with the payload not merged (c7dyn.h "
             "layout). */",
             "#define START_LINK_PARAMS {" + _c_initializer([fmt_num(x) for x in p]) + "}",
@@ -177,35 +195,42 @@ def _config_h(model: Model, guid: str) -> str:
     return "\n".join(_config_defines(guid, p.size) + _config_types(vs) + _config_tables(vs, p))
 
 
-def _guid(model: Model) -> str:
+def _description(model: Model, token: str, fmi_version: int) -> str:
+    if fmi_version == 3:
+        return model_description_3(model, token)
+    return model_description(model, token, C_SOURCES)
+
+
+def _guid(model: Model, fmi_version: int = 2) -> str:
     """A hash of the XML (without the GUID), the model's link parameters and the C sources: any
-    change to the model or the code gives a new GUID."""
+    change to the model, the code or the FMI version gives a new GUID (FMI 3.0: the
+    instantiation token)."""
     h = hashlib.sha256()
-    h.update(model_description(model, "{00000000-0000-0000-0000-000000000000}",
-                               C_SOURCES).encode())
+    h.update(_description(model, "{00000000-0000-0000-0000-000000000000}", fmi_version).encode())
     h.update(_link_params(model).tobytes())
-    h.update(_source_digest().encode())
+    h.update(_source_digest(fmi_version).encode())
     return "{" + str(uuid.UUID(bytes=h.digest()[:16], version=4)) + "}"
 
 
-def generate(model: Model | None = None) -> dict[str, str]:
+def generate(model: Model | None = None, fmi_version: int = 2) -> dict[str, str]:
     """The generated files: ``{"config.h": ..., "modelDescription.xml": ...}`` (see :func:`_guid`)."""
     model = model if model is not None else Model.default()
-    guid = _guid(model)
+    guid = _guid(model, fmi_version)
     return {"config.h": _config_h(model, guid),
-            "modelDescription.xml": model_description(model, guid, C_SOURCES)}
+            "modelDescription.xml": _description(model, guid, fmi_version)}
 
 
-def build_description_xml() -> str:
+def build_description_xml(fmi_version: int = 2) -> str:
     """sources/buildDescription.xml (FMI 3.0 form of the source list)."""
-    return build_description(C_SOURCES)
+    return build_description(c_sources(fmi_version))
 
 
-def write_generated(out_dir: str | os.PathLike, model: Model | None = None) -> list[Path]:
+def write_generated(out_dir: str | os.PathLike, model: Model | None = None,
+                    fmi_version: int = 2) -> list[Path]:
     """Write config.h and modelDescription.xml into ``out_dir`` (for inspection)."""
     out_dir = Path(out_dir)
     return [write_text(out_dir / name, text, encoding="ascii")
-            for name, text in generate(model).items()]
+            for name, text in generate(model, fmi_version).items()]
 
 
 # --- building --------------------------------------------------------------------------------
@@ -216,16 +241,17 @@ def compile_shared_library(sources_dir: Path, out_lib: Path, cc: str | None = No
     compile_native(sources_dir, C_SOURCES, out_lib, cc)
 
 
-def write_sources(dest: Path, model: Model | None = None) -> dict[str, str]:
+def write_sources(dest: Path, model: Model | None = None, fmi_version: int = 2) -> dict[str, str]:
     """Populate ``dest`` (the FMU's sources/): the C files, config.h and buildDescription.xml.
     Returns the generated files."""
-    generated = generate(model)
+    generated = generate(model, fmi_version)
     dest.mkdir(parents=True, exist_ok=True)
-    for path in _source_files():
+    for path in _source_files(fmi_version):
         text = path.read_text(encoding="ascii")
         (dest / path.name).write_text(text, encoding="ascii")
     (dest / "config.h").write_text(generated["config.h"], encoding="ascii")
-    (dest / "buildDescription.xml").write_text(build_description_xml(), encoding="ascii")
+    (dest / "buildDescription.xml").write_text(build_description_xml(fmi_version),
+                                               encoding="ascii")
     return generated
 
 
@@ -240,15 +266,16 @@ def _zip_dir(src: Path, out_zip: Path) -> None:
 
 
 def build_fmu(out: str | os.PathLike | None = None, model: Model | None = None,
-              platforms: str | Sequence[str] = "native") -> Path:
+              platforms: str | Sequence[str] = "native", fmi_version: int = 2) -> Path:
     """Generate, compile and zip the FMU; returns its path (default :func:`cached_fmu_path`).
 
     The archive holds modelDescription.xml, ``binaries/<platform>/Cobot7Dynamics.<so|dll|dylib>``
     for each of ``platforms`` and sources/ (all C files, config.h, buildDescription.xml).
     ``platforms``: ``"native"`` (this machine's binary, the system C compiler), ``"all"`` or names
     of :data:`.fmu_binaries.PLATFORMS` (every one with zig, the cross extra; see
-    :mod:`.fmu_binaries`). It is written to a temporary file beside ``out`` and renamed, so a
-    reader never sees a half-written FMU.
+    :mod:`.fmu_binaries`). ``fmi_version`` 3 builds the FMI 3.0 FMU of the same model (arrays,
+    directional and adjoint derivatives; FMI 3.0's binaries folders). It is written to a
+    temporary file beside ``out`` and renamed, so a reader never sees a half-written FMU.
 
     Raises:
         Cobot7ValueError: ``platforms`` names no known platform (before anything is built).
@@ -256,6 +283,7 @@ def build_fmu(out: str | os.PathLike | None = None, model: Model | None = None,
         MissingExtraError: a cross build without the cross extra.
     """
     chosen = resolve_platforms(platforms)
+    sources = c_sources(fmi_version)
     model = model if model is not None else Model.default()
     out = Path(out) if out is not None else cached_fmu_path(model)
     cc = find_c_compiler() if chosen == ("native",) else None
@@ -263,11 +291,11 @@ def build_fmu(out: str | os.PathLike | None = None, model: Model | None = None,
         zig_command()  # a missing extra is reported before anything is generated
     with tempfile.TemporaryDirectory(prefix="cobot7_fmu_") as tmp:
         root = Path(tmp) / "fmu"
-        generated = write_sources(root / "sources", model)
+        generated = write_sources(root / "sources", model, fmi_version)
         (root / "modelDescription.xml").write_text(generated["modelDescription.xml"],
                                                    encoding="ascii")
-        build_binaries(root / "sources", C_SOURCES, root / "binaries", chosen, MODEL_IDENTIFIER,
-                       cc)
+        build_binaries(root / "sources", sources, root / "binaries", chosen, MODEL_IDENTIFIER,
+                       cc, fmi_version)
         with atomic_path(out) as tmp_zip:
             _zip_dir(root, tmp_zip)
     return out

@@ -40,9 +40,10 @@ from typing import Iterable, Sequence
 
 from ..errors import Cobot7ValueError, FmuBuildError, require
 
-__all__ = ["C_FLAGS", "Platform", "PLATFORMS", "native_platform", "resolve_platforms",
-           "fmi_headers_dir", "find_c_compiler", "zig_command", "compile_native",
-           "cross_compile", "universal_macho", "build_binaries"]
+__all__ = ["C_FLAGS", "Platform", "PLATFORMS", "native_platform", "native_fmi3_folder",
+           "resolve_platforms", "fmi_headers_dir", "find_c_compiler", "zig_command",
+           "compile_native", "zig_compile", "cross_compile", "universal_macho",
+           "build_binaries"]
 
 #: Flags of every build (see the module docstring for why each).
 C_FLAGS = ("-std=c99", "-O3", "-ffp-contract=off", "-fvisibility=hidden", "-Wall", "-Wextra")
@@ -50,23 +51,27 @@ C_FLAGS = ("-std=c99", "-O3", "-ffp-contract=off", "-fvisibility=hidden", "-Wall
 
 @dataclass(frozen=True)
 class Platform:
-    """One folder of ``binaries/``: its file suffix, the zig targets of its binary (two for the
-    universal Mach-O) and how the tests check it."""
+    """One platform: its FMI 2.0 folder of ``binaries/`` (``name``), its file suffix, the zig
+    targets of its binary (two for the universal Mach-O of FMI 2.0), the FMI 3.0 folder of each
+    target (FMI 3.0 has one folder per architecture, so no universal binary) and how the tests
+    check it."""
     name: str
     suffix: str
     targets: tuple[str, ...]
+    fmi3: tuple[str, ...]
     checked: str
 
 
 #: Every platform ``--platforms`` knows, in the order they are built.
 PLATFORMS = {p.name: p for p in (
-    Platform("linux64", ".so", ("x86_64-linux-gnu.2.17",),
+    Platform("linux64", ".so", ("x86_64-linux-gnu.2.17",), ("x86_64-linux",),
              "run natively: 1000 steps in the C host, FMPy, both validators"),
-    Platform("win64", ".dll", ("x86_64-windows-gnu",),
+    Platform("win64", ".dll", ("x86_64-windows-gnu",), ("x86_64-windows",),
              "run under Wine: the C host cross-compiled for Windows, 1000 steps"),
     Platform("darwin64", ".dylib", ("x86_64-macos.11.0", "aarch64-macos.11.0"),
+             ("x86_64-darwin", "aarch64-darwin"),
              "not run here: export table, both architectures, arm64 signature, -Werror build"),
-    Platform("aarch64-linux", ".so", ("aarch64-linux-gnu.2.17",),
+    Platform("aarch64-linux", ".so", ("aarch64-linux-gnu.2.17",), ("aarch64-linux",),
              "run under qemu-aarch64-static: the C host against Debian's aarch64 glibc"),
 )}
 
@@ -85,6 +90,15 @@ def native_platform() -> Platform:
     raise FmuBuildError(f"no FMU platform for {system}/{machine}: build one of "
                         f"{', '.join(PLATFORMS)} with --platforms, or `fmpy compile` the FMU's "
                         "sources/ here")
+
+
+def native_fmi3_folder() -> str:
+    """The FMI 3.0 folder of this machine's binary (``x86_64-linux``, ``aarch64-darwin``, ...)."""
+    plat = native_platform()
+    if plat.name != "darwin64":
+        return plat.fmi3[0]
+    machine = _platform_module.machine().lower()
+    return "aarch64-darwin" if machine in ("arm64", "aarch64") else "x86_64-darwin"
 
 
 def resolve_platforms(platforms: str | Iterable[str]) -> tuple[str, ...]:
@@ -162,24 +176,33 @@ def compile_native(sources_dir: Path, sources: Sequence[str], out_lib: Path,
     _run(cmd, "C compilation")
 
 
+def zig_compile(target: str, sources_dir: Path, sources: Sequence[str], out_lib: Path) -> None:
+    """Compile ``sources`` for one zig ``target`` into ``out_lib`` (warnings are errors). The
+    build happens in a temporary folder, so its by-products (.lib, .pdb) never reach
+    ``out_lib``'s folder."""
+    zig = zig_command()
+    flags = [*C_FLAGS, "-Werror", "-shared", "-s"]
+    if "macos" in target:
+        flags.append(f"-Wl,-install_name,@rpath/{out_lib.name}")
+    elif "linux" in target:
+        flags += ["-fPIC", "-Wl,--no-undefined"]
+    with tempfile.TemporaryDirectory(prefix="cobot7_zig_") as tmp:
+        lib = Path(tmp) / out_lib.name
+        _run([*zig, "cc", "-target", target, *flags, *_inputs(sources_dir, sources),
+              "-o", str(lib), "-lm"], f"zig cc -target {target}", cwd=Path(tmp))
+        out_lib.write_bytes(lib.read_bytes())
+
+
 def cross_compile(platform: str, sources_dir: Path, sources: Sequence[str], out_lib: Path) -> None:
     """Compile ``sources`` for ``platform`` (a key of :data:`PLATFORMS`) with ``zig cc`` into
-    ``out_lib``; a universal Mach-O for darwin64. The build happens in a temporary folder, so the
-    by-products (.lib, .pdb, the slices) never reach ``out_lib``'s folder."""
+    ``out_lib``: one universal Mach-O of both slices for darwin64 (FMI 2.0's folder)."""
     plat = PLATFORMS[platform]
-    zig = zig_command()
-    with tempfile.TemporaryDirectory(prefix="cobot7_zig_") as tmp:
+    with tempfile.TemporaryDirectory(prefix="cobot7_slices_") as tmp:
         slices = []
-        for target in plat.targets:
-            lib = Path(tmp) / target / f"{out_lib.stem}{plat.suffix}"
+        for k, target in enumerate(plat.targets):
+            lib = Path(tmp) / str(k) / out_lib.name
             lib.parent.mkdir()
-            flags = [*C_FLAGS, "-Werror", "-shared", "-s"]
-            if plat.suffix == ".dylib":
-                flags.append(f"-Wl,-install_name,@rpath/{lib.name}")
-            elif plat.suffix == ".so":
-                flags += ["-fPIC", "-Wl,--no-undefined"]
-            _run([*zig, "cc", "-target", target, *flags, *_inputs(sources_dir, sources),
-                  "-o", str(lib), "-lm"], f"zig cc -target {target}", cwd=lib.parent)
+            zig_compile(target, sources_dir, sources, lib)
             slices.append(lib.read_bytes())
         out_lib.write_bytes(universal_macho(slices) if len(slices) > 1 else slices[0])
 
@@ -218,17 +241,29 @@ def universal_macho(slices: Sequence[bytes]) -> bytes:
 
 
 def build_binaries(sources_dir: Path, sources: Sequence[str], binaries_dir: Path,
-                   platforms: Sequence[str], library_name: str, cc: str | None = None) -> list[Path]:
-    """Compile ``binaries_dir/<platform>/<library_name><suffix>`` for each of ``platforms`` (as
-    :func:`resolve_platforms` returns them). Returns the libraries written."""
+                   platforms: Sequence[str], library_name: str, cc: str | None = None,
+                   fmi_version: int = 2) -> list[Path]:
+    """Compile the binaries of ``platforms`` (as :func:`resolve_platforms` returns them) into
+    ``binaries_dir``: ``<platform>/<library_name><suffix>`` in FMI 2.0's folders, or FMI 3.0's
+    (``x86_64-linux``, ..., one thin binary per macOS architecture). Returns the libraries."""
     written = []
     for name in platforms:
         plat = native_platform() if name == "native" else PLATFORMS[name]
-        lib = binaries_dir / plat.name / f"{library_name}{plat.suffix}"
-        lib.parent.mkdir(parents=True, exist_ok=True)
         if name == "native":
-            compile_native(sources_dir, sources, lib, cc)
+            folder = native_fmi3_folder() if fmi_version == 3 else plat.name
+            jobs = [(None, binaries_dir / folder / f"{library_name}{plat.suffix}")]
+        elif fmi_version == 3:
+            jobs = [(t, binaries_dir / f / f"{library_name}{plat.suffix}")
+                    for t, f in zip(plat.targets, plat.fmi3)]
         else:
-            cross_compile(name, sources_dir, sources, lib)
-        written.append(lib)
+            jobs = [(name, binaries_dir / plat.name / f"{library_name}{plat.suffix}")]
+        for target, lib in jobs:
+            lib.parent.mkdir(parents=True, exist_ok=True)
+            if name == "native":
+                compile_native(sources_dir, sources, lib, cc)
+            elif fmi_version == 3:
+                zig_compile(target, sources_dir, sources, lib)
+            else:
+                cross_compile(target, sources_dir, sources, lib)
+            written.append(lib)
     return written

@@ -176,6 +176,59 @@ def variables(model: Model | None = None) -> list[Variable]:
     return [Variable(vr=k, **row) for k, row in enumerate(rows)]
 
 
+@dataclasses.dataclass(frozen=True)
+class ArrayVariable:
+    """One FMI 3.0 variable: a run of scalars of :func:`variables` (an array when ``elements``
+    holds more than one). Its value reference is its first element's, so the C code maps it to
+    the same storage."""
+
+    name: str
+    elements: tuple[Variable, ...]
+
+    @property
+    def vr(self) -> int:
+        return self.elements[0].vr
+
+    @property
+    def first(self) -> Variable:
+        return self.elements[0]
+
+
+def fmi3_name(v: Variable) -> str:
+    """The FMI 3.0 variable a scalar belongs to: ``q[3]`` -> ``q``, ``der(q[3])`` -> ``der(q)``;
+    the pose splits by unit into ``ee_position`` (m) and ``ee_rpy`` (rad)."""
+    if v.group == "ee":
+        return "ee_position" if v.unit == "m" else "ee_rpy"
+    return re.sub(r"\[\d+\]", "", v.name)
+
+
+def fmi3_variables(model: Model | None = None) -> list[ArrayVariable]:
+    """The FMI 3.0 variables: consecutive scalars of one :func:`fmi3_name` become one array."""
+    out: list[ArrayVariable] = []
+    for v in variables(model):
+        if out and fmi3_name(out[-1].first) == fmi3_name(v):
+            out[-1] = ArrayVariable(out[-1].name, out[-1].elements + (v,))
+        else:
+            out.append(ArrayVariable(fmi3_name(v), (v,)))
+    return out
+
+
+def fmi3_elements_by_vr(model: Model | None = None) -> list[int]:
+    """Per scalar value reference: the element count of the FMI 3.0 variable that starts there,
+    0 for an inner element (config.h's FMI3_ELEMENTS_BY_VR)."""
+    counts = [0] * len(variables(model))
+    for a in fmi3_variables(model):
+        counts[a.vr] = len(a.elements)
+    return counts
+
+
+def generic_description(v: Variable) -> str:
+    """``v``'s description for all elements of its group ("joint 1" -> "joint i")."""
+    desc = re.sub(r"\b(joint|link) 1\b", r"\1 i", v.description)
+    desc = re.sub(r"\[1\]", "[i]", desc).replace("q1 (DH theta_1)", "q_i (DH theta_i)")
+    return desc.replace(" x in frame 7", " in frame 7").replace("acceleration x,", "acceleration,")
+
+
 def variables_markdown(model: Model | None = None) -> str:
     """The table of variables for fmu/README.md (scalar groups collapsed to [1..n])."""
     vs = variables(model)
@@ -189,8 +242,6 @@ def variables_markdown(model: Model | None = None) -> str:
         v = group[0]
         name = key.replace("[i]", f"[1..{len(group)}]") if len(group) > 1 else v.name
         vr = f"{group[0].vr}..{group[-1].vr}" if len(group) > 1 else str(v.vr)
-        desc = re.sub(r"\b(joint|link) 1\b", r"\1 i", v.description)
-        desc = re.sub(r"\[1\]", "[i]", desc).replace("q1 (DH theta_1)", "q_i (DH theta_i)")
-        desc = desc.replace(" x in frame 7", " in frame 7").replace("acceleration x,", "acceleration,")
-        out.append(f"| `{name}` | {vr} | {v.causality} | {v.variability} | {v.unit} | {desc} |")
+        out.append(f"| `{name}` | {vr} | {v.causality} | {v.variability} | {v.unit} | "
+                   f"{generic_description(v)} |")
     return "\n".join(out) + "\n"

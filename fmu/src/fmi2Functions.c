@@ -18,6 +18,9 @@
 #include "fmi2Functions.h"
 #include "model.h"
 
+#define API_STATUS fmi2Status
+#include "api.h"
+
 /* Both interfaces live in one binary; config.h names the model. */
 #if !defined(MODEL_IDENTIFIER) || !defined(INSTANTIATION_TOKEN) || !defined(NX)
 #error "config.h must define MODEL_IDENTIFIER, INSTANTIATION_TOKEN and NX"
@@ -88,61 +91,6 @@
 #define MASK_fmi2GetBooleanStatus        MASK_fmi2GetStatus
 #define MASK_fmi2GetStringStatus         MASK_fmi2GetStatus
 
-/* --- call helpers -------------------------------------------------------------------------- */
-
-#define BEGIN_FUNCTION(F) \
-    Status status = OK; \
-    ModelInstance *S = (ModelInstance *)c; \
-    if (!S) { \
-        return fmi2Error; \
-    } \
-    if (!allowedState(S, MASK_##F, #F)) { \
-        return fmi2Error; \
-    }
-
-#define END_FUNCTION() \
-    goto TERMINATE; \
-TERMINATE: \
-    return (fmi2Status)status;
-
-/* Run a model call; Error terminates the instance, Fatal ends it. */
-#define CALL(f) \
-    do { \
-        const Status s_ = (f); \
-        if (s_ > status) { \
-            status = s_; \
-        } \
-        if (status == Discard) { \
-            goto TERMINATE; \
-        } else if (status == Error) { \
-            S->s.state = Terminated; \
-            goto TERMINATE; \
-        } else if (status == Fatal) { \
-            S->s.state = StartAndEnd; \
-            goto TERMINATE; \
-        } \
-    } while (0)
-
-#define FAIL(...) \
-    do { \
-        logError(S, __VA_ARGS__); \
-        status = Error; \
-        S->s.state = Terminated; \
-        goto TERMINATE; \
-    } while (0)
-
-static Status ensureValues(ModelInstance *S)
-{
-    Status status = OK;
-    if (S->s.isDirtyValues) {
-        status = calculateValues(S);
-        if (status <= Warning) {
-            S->s.isDirtyValues = 0;
-        }
-    }
-    return status;
-}
-
 /* --- common functions ---------------------------------------------------------------------- */
 
 const char *fmi2GetTypesPlatform(void)
@@ -194,8 +142,8 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         return NULL;
     }
     return (fmi2Component)createModelInstance(
-        instanceName, fmuType == fmi2CoSimulation ? CoSimulation : ModelExchange, fmuGUID,
-        (LoggerFunction)functions->logger, functions->componentEnvironment, loggingOn);
+        instanceName, fmuType == fmi2CoSimulation ? CoSimulation : ModelExchange, fmuGUID, 2,
+        (LoggerFunction)functions->logger, NULL, functions->componentEnvironment, loggingOn);
 }
 
 void fmi2FreeInstance(fmi2Component c)
@@ -359,126 +307,26 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
     END_FUNCTION()
 }
 
-/* --- FMU state: snapshots of InstanceState, serialised as its bytes ------------------------ */
-
-#define SERIAL_MAGIC "FMI2SNP2"
-
-typedef struct {
-    char magic[8];
-    char token[64];       /* INSTANTIATION_TOKEN, zero-padded: a state fits only this build */
-    unsigned int stateSize;
-    unsigned int interfaceType;
-    unsigned long long checksum;  /* FNV-1a 64 of the body: any single changed byte is seen */
-} SerialHeader;
-
-static unsigned long long fnv1a(const unsigned char *bytes, size_t n)
-{
-    unsigned long long h = 14695981039346656037ULL;
-    size_t i;
-    for (i = 0; i < n; ++i) {
-        h = (h ^ bytes[i]) * 1099511628211ULL;
-    }
-    return h;
-}
-
-/* The header of a state of this build and interface with the given body. */
-static void makeHeader(const ModelInstance *S, const void *body, SerialHeader *header)
-{
-    memset(header, 0, sizeof(*header));
-    memcpy(header->magic, SERIAL_MAGIC, sizeof(header->magic));
-    strncpy(header->token, INSTANTIATION_TOKEN, sizeof(header->token) - 1);
-    header->stateSize = (unsigned int)sizeof(InstanceState);
-    header->interfaceType = (unsigned int)S->type;
-    header->checksum = fnv1a((const unsigned char *)body, sizeof(InstanceState));
-}
-
-/* A deserialised state must be one this instance could have reached through its setters. */
-static Status checkSnapshot(ModelInstance *S, const InstanceState *x)
-{
-    const int states = Instantiated | InitializationMode | EventMode | ContinuousTimeMode
-                       | StepComplete | StepFailed | StepCanceled | Terminated;
-    const int st = (int)x->state;
-    const char *bad = NULL;
-    if ((st & states) == 0 || (st & (st - 1)) != 0) {
-        bad = "the model state is not a state of the FMI 2.0 state machine";
-    } else if ((st & (S->type == ModelExchange ? (StepComplete | StepFailed | StepCanceled)
-                                               : (EventMode | ContinuousTimeMode))) != 0) {
-        bad = "the model state belongs to the other interface";
-    } else if (!isFiniteReal(x->time) || !isFiniteReal(x->startTime) ||
-               !isFiniteReal(x->anchorTime)) {
-        bad = "time, startTime or anchorTime is not finite";
-    } else if (x->nSteps < 0 || (x->isDirtyValues != 0 && x->isDirtyValues != 1)) {
-        bad = "nSteps < 0 or isDirtyValues not 0/1";
-    }
-    if (bad) {
-        logError(S, "fmi2DeSerializeFMUstate: invalid state: %s.", bad);
-        return Error;
-    }
-    if (checkModelData(S, &x->modelData, "fmi2DeSerializeFMUstate") > Warning) {
-        return Error;
-    }
-    /* Co-Simulation time is computed, never accumulated: it must be the grid's */
-    if (S->type == CoSimulation &&
-        x->time != x->anchorTime + (double)x->nSteps * x->modelData.step_size) {
-        logError(S, "fmi2DeSerializeFMUstate: invalid state: time %.17g s is not anchorTime + "
-                 "nSteps * step_size.", x->time);
-        return Error;
-    }
-    return OK;
-}
-
-/* A snapshot taken in one interface (e.g. a CS StepComplete) cannot be set into the other. */
-static int stateFitsInterface(const ModelInstance *S, ModelState state)
-{
-    const int me = EventMode | ContinuousTimeMode;
-    const int cs = StepComplete | StepInProgress | StepFailed | StepCanceled;
-    if (S->type == ModelExchange) {
-        return ((int)state & cs) == 0;
-    }
-    return ((int)state & me) == 0;
-}
+/* --- FMU state (state.c) ------------------------------------------------------------------ */
 
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
 {
-    InstanceState *snapshot;
     BEGIN_FUNCTION(fmi2GetFMUstate)
-    if (!FMUstate) {
-        FAIL("fmi2GetFMUstate: FMUstate is NULL.");
-    }
-    snapshot = (InstanceState *)*FMUstate;  /* FMI 2.0: a non-NULL state is overwritten */
-    if (!snapshot) {
-        snapshot = (InstanceState *)calloc(1, sizeof(InstanceState));
-        if (!snapshot) {
-            FAIL("fmi2GetFMUstate: out of memory.");
-        }
-    }
-    memcpy(snapshot, &S->s, sizeof(InstanceState));
-    *FMUstate = (fmi2FMUstate)snapshot;
+    CALL(getState(S, (void **)FMUstate, "fmi2GetFMUstate"));
     END_FUNCTION()
 }
 
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate)
 {
-    const InstanceState *snapshot = (const InstanceState *)FMUstate;
     BEGIN_FUNCTION(fmi2SetFMUstate)
-    if (!snapshot) {
-        FAIL("fmi2SetFMUstate: FMUstate is NULL.");
-    }
-    if (!stateFitsInterface(S, snapshot->state)) {
-        FAIL("fmi2SetFMUstate: the state was taken from an instance of the other interface "
-             "(Model Exchange / Co-Simulation).");
-    }
-    memcpy(&S->s, snapshot, sizeof(InstanceState));
+    CALL(setState(S, FMUstate, "fmi2SetFMUstate"));
     END_FUNCTION()
 }
 
 fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
 {
     BEGIN_FUNCTION(fmi2FreeFMUstate)
-    if (FMUstate) {
-        free(*FMUstate);
-        *FMUstate = NULL;
-    }
+    freeState((void **)FMUstate);
     END_FUNCTION()
 }
 
@@ -489,62 +337,25 @@ fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, si
     if (!size) {
         FAIL("fmi2SerializedFMUstateSize: size is NULL.");
     }
-    *size = sizeof(SerialHeader) + sizeof(InstanceState);
+    *size = serializedStateSize();
     END_FUNCTION()
 }
 
 fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byte serializedState[],
                                  size_t size)
 {
-    SerialHeader header;
     BEGIN_FUNCTION(fmi2SerializeFMUstate)
-    if (!FMUstate || !serializedState) {
-        FAIL("fmi2SerializeFMUstate: FMUstate or serializedState is NULL.");
-    }
-    if (size != sizeof(SerialHeader) + sizeof(InstanceState)) {
-        FAIL("fmi2SerializeFMUstate: size = %u, expected %u (fmi2SerializedFMUstateSize).",
-             (unsigned)size, (unsigned)(sizeof(SerialHeader) + sizeof(InstanceState)));
-    }
-    makeHeader(S, FMUstate, &header);
-    memcpy(serializedState, &header, sizeof(header));
-    memcpy(serializedState + sizeof(header), FMUstate, sizeof(InstanceState));
+    CALL(serializeState(S, FMUstate, (unsigned char *)serializedState, size,
+                        "fmi2SerializeFMUstate"));
     END_FUNCTION()
 }
 
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedState[], size_t size,
                                    fmi2FMUstate *FMUstate)
 {
-    SerialHeader header, expected;
-    InstanceState body, *snapshot;
     BEGIN_FUNCTION(fmi2DeSerializeFMUstate)
-    if (!serializedState || !FMUstate) {
-        FAIL("fmi2DeSerializeFMUstate: serializedState or FMUstate is NULL.");
-    }
-    if (size != sizeof(SerialHeader) + sizeof(InstanceState)) {
-        FAIL("fmi2DeSerializeFMUstate: size = %u, expected %u.", (unsigned)size,
-             (unsigned)(sizeof(SerialHeader) + sizeof(InstanceState)));
-    }
-    memcpy(&header, serializedState, sizeof(header));
-    memcpy(&body, serializedState + sizeof(header), sizeof(body));
-    makeHeader(S, &body, &expected);
-    /* every header byte is compared, so that no byte of it can change unnoticed */
-    if (memcmp(&header, &expected, offsetof(SerialHeader, checksum)) != 0) {
-        FAIL("fmi2DeSerializeFMUstate: the bytes are not a serialised state of this FMU and "
-             "interface (GUID %s).", INSTANTIATION_TOKEN);
-    }
-    if (header.checksum != expected.checksum) {
-        FAIL("fmi2DeSerializeFMUstate: checksum mismatch: the serialised state is corrupted.");
-    }
-    CALL(checkSnapshot(S, &body));
-    snapshot = (InstanceState *)*FMUstate;
-    if (!snapshot) {
-        snapshot = (InstanceState *)calloc(1, sizeof(InstanceState));
-        if (!snapshot) {
-            FAIL("fmi2DeSerializeFMUstate: out of memory.");
-        }
-    }
-    memcpy(snapshot, &body, sizeof(InstanceState));
-    *FMUstate = (fmi2FMUstate)snapshot;
+    CALL(deserializeState(S, (const unsigned char *)serializedState, size, (void **)FMUstate,
+                          "fmi2DeSerializeFMUstate"));
     END_FUNCTION()
 }
 
@@ -553,10 +364,21 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReferenc
                                         size_t nKnown, const fmi2Real dvKnown[],
                                         fmi2Real dvUnknown[])
 {
+    size_t i, j;
     BEGIN_FUNCTION(fmi2GetDirectionalDerivative)
-    (void)vUnknown_ref; (void)nUnknown; (void)vKnown_ref; (void)nKnown; (void)dvKnown;
-    (void)dvUnknown;
-    FAIL("fmi2GetDirectionalDerivative: not provided (providesDirectionalDerivative=\"false\").");
+    if ((nUnknown > 0 && (!vUnknown_ref || !dvUnknown)) ||
+        (nKnown > 0 && (!vKnown_ref || !dvKnown))) {
+        FAIL("fmi2GetDirectionalDerivative: a value reference or value array is NULL.");
+    }
+    for (i = 0; i < nUnknown; ++i) {  /* dvUnknown = J dvKnown, J exact (model.c) */
+        dvUnknown[i] = 0.0;
+        for (j = 0; j < nKnown; ++j) {
+            double partial;
+            CALL(getPartialDerivative(S, (ValueReference)vUnknown_ref[i],
+                                      (ValueReference)vKnown_ref[j], &partial));
+            dvUnknown[i] += partial * dvKnown[j];
+        }
+    }
     END_FUNCTION()
 }
 

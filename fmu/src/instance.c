@@ -38,6 +38,7 @@ int isFiniteReal(double x)
 typedef struct {
     const void *pointer;
     LoggerFunction logger;
+    LogMessage3Function logMessage3;
     void *componentEnvironment;
     char instanceName[64];
 } FreedInstance;
@@ -79,6 +80,7 @@ static int unregisterInstance(ModelInstance *comp)
             *link = comp->next;
             f->pointer = comp;
             f->logger = comp->logger;
+            f->logMessage3 = comp->logMessage3;
             f->componentEnvironment = comp->componentEnvironment;
             snprintf(f->instanceName, sizeof(f->instanceName), "%s", comp->instanceName);
             found = 1;
@@ -108,6 +110,9 @@ int freeLiveInstance(void *pointer)
     if (f.logger) {
         f.logger(f.componentEnvironment, f.instanceName, (int)Error, "logStatusError",
                  "fmi2FreeInstance: the instance was already freed; the call is ignored.");
+    } else if (f.logMessage3) {
+        f.logMessage3(f.componentEnvironment, (int)Error, "logStatusError",
+                      "fmi3FreeInstance: the instance was already freed; the call is ignored.");
     }
     return 0;
 }
@@ -122,18 +127,22 @@ static char *duplicateString(const char *s)
     return copy;
 }
 
-/* The importer's logger formats its message with printf rules: pass it pre-formatted, with
- * every '%' doubled, so that it is printed verbatim. */
+/* An FMI 2.0 importer's logger formats its message with printf rules: pass it pre-formatted,
+ * with every '%' doubled, so that it is printed verbatim. FMI 3.0's takes plain text. */
 static void logMessage(ModelInstance *comp, Status status, const char *category,
                        const char *format, va_list args)
 {
     char text[LOG_BUFFER_SIZE];
     char escaped[2 * LOG_BUFFER_SIZE];
     size_t i, j = 0;
-    if (!comp || !comp->logger) {
+    if (!comp || !(comp->logger || comp->logMessage3)) {
         return;
     }
     vsnprintf(text, sizeof(text), format, args);
+    if (comp->logMessage3) {
+        comp->logMessage3(comp->componentEnvironment, (int)status, category, text);
+        return;
+    }
     for (i = 0; text[i] != '\0' && j + 2 < sizeof(escaped); ++i) {
         escaped[j++] = text[i];
         if (text[i] == '%') {
@@ -184,6 +193,18 @@ static const char *stateName(ModelState state)
     }
 }
 
+Status ensureValues(ModelInstance *comp)
+{
+    Status status = OK;
+    if (comp->s.isDirtyValues) {
+        status = calculateValues(comp);
+        if (status <= Warning) {
+            comp->s.isDirtyValues = 0;
+        }
+    }
+    return status;
+}
+
 int allowedState(ModelInstance *comp, int mask, const char *function)
 {
     if ((int)comp->s.state & mask) {
@@ -195,16 +216,22 @@ int allowedState(ModelInstance *comp, int mask, const char *function)
 }
 
 ModelInstance *createModelInstance(const char *instanceName, InterfaceType type,
-                                   const char *instantiationToken, LoggerFunction logger,
+                                   const char *instantiationToken, int fmiVersion,
+                                   LoggerFunction logger, LogMessage3Function logMessage3,
                                    void *componentEnvironment, int loggingOn)
 {
     ModelInstance *comp;
     if (!instanceName || !instanceName[0]) {
-        /* FMI 2.0 requires a non-empty name: no instance to log with, so log directly */
-        if (logger) {  /* no '%' in the message: the logger may format it */
-            logger(componentEnvironment, "", (int)Error, "logStatusError", instanceName
-                   ? "fmi2Instantiate: instanceName is empty; FMI 2.0 requires a non-empty name."
-                   : "fmi2Instantiate: instanceName is NULL; FMI 2.0 requires a non-empty name.");
+        /* FMI requires a non-empty name: no instance to log with, so log directly (no '%' in
+         * the message: an FMI 2.0 logger may format it) */
+        const char *why = instanceName ? "empty" : "NULL";
+        char text[128];
+        snprintf(text, sizeof(text), "fmi%dInstantiate: instanceName is %s; FMI %d.0 requires a "
+                 "non-empty name.", fmiVersion, why, fmiVersion);
+        if (logger) {
+            logger(componentEnvironment, "", (int)Error, "logStatusError", text);
+        } else if (logMessage3) {
+            logMessage3(componentEnvironment, (int)Error, "logStatusError", text);
         }
         return NULL;
     }
@@ -218,13 +245,15 @@ ModelInstance *createModelInstance(const char *instanceName, InterfaceType type,
         return NULL;
     }
     comp->type = type;
+    comp->fmiVersion = fmiVersion;
     comp->logger = logger;
+    comp->logMessage3 = logMessage3;
     comp->componentEnvironment = componentEnvironment;
     comp->logEvents = loggingOn ? 1 : 0;
     comp->logErrors = 1;
     if (!instantiationToken || strcmp(instantiationToken, INSTANTIATION_TOKEN) != 0) {
-        logError(comp, "fmi2Instantiate: wrong GUID %s, expected %s (the binary does not belong "
-                 "to this modelDescription.xml).",
+        logError(comp, "%s: wrong GUID %s, expected %s (the binary does not belong "
+                 "to this modelDescription.xml).", INSTANTIATE(comp),
                  instantiationToken ? instantiationToken : "(null)", INSTANTIATION_TOKEN);
         freeModelInstance(comp);
         return NULL;
@@ -251,6 +280,7 @@ void freeModelInstance(ModelInstance *comp)
     if (!comp) {
         return;
     }
+    freeModelCache(comp);
     free(comp->instanceName);
     free(comp);
 }

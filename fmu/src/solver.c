@@ -22,13 +22,13 @@ static Status diverged(ModelInstance *comp, const double x0[], const double xs[]
         return OK;
     }
     if (isFiniteReal(xs[i])) {
-        logError(comp, "fmi2DoStep: the solution diverged in the RK4 step from t = %.9g s to "
+        logError(comp, "%s: the solution diverged in the RK4 step from t = %.9g s to "
                  "%.9g s (%s): %s = %g is beyond the runaway bound %g (reduce step_size or the "
-                 "inputs).", comp->s.time, comp->s.time + h, where,
+                 "inputs).", DO_STEP(comp), comp->s.time, comp->s.time + h, where,
                  getStateName(comp, (size_t)i), xs[i], bound);
     } else {
-        logError(comp, "fmi2DoStep: the solution diverged in the RK4 step from t = %.9g s to "
-                 "%.9g s (%s): %s = %g is not finite (reduce step_size or the inputs).",
+        logError(comp, "%s: the solution diverged in the RK4 step from t = %.9g s to "
+                 "%.9g s (%s): %s = %g is not finite (reduce step_size or the inputs).", DO_STEP(comp),
                  comp->s.time, comp->s.time + h, where, getStateName(comp, (size_t)i), xs[i]);
     }
     (void)setContinuousStates(comp, x0, nx);
@@ -91,27 +91,28 @@ static Status checkStep(ModelInstance *comp, double currentCommunicationPoint,
                         double communicationStepSize, double h, double tol)
 {
     if (!isFiniteReal(currentCommunicationPoint) || !isFiniteReal(communicationStepSize)) {
-        logError(comp, "fmi2DoStep: currentCommunicationPoint = %g and communicationStepSize = "
-                 "%g must be finite.", currentCommunicationPoint, communicationStepSize);
+        logError(comp, "%s: currentCommunicationPoint = %g and communicationStepSize = "
+                 "%g must be finite.", DO_STEP(comp), currentCommunicationPoint, communicationStepSize);
         return Error;
     }
     if (communicationStepSize <= 0.0) {
-        logError(comp, "fmi2DoStep: communicationStepSize = %g must be > 0.",
+        logError(comp, "%s: communicationStepSize = %g must be > 0.", DO_STEP(comp),
                  communicationStepSize);
         return Error;
     }
     if (fabs(currentCommunicationPoint - comp->s.time) > tol) {
-        logError(comp, "fmi2DoStep: currentCommunicationPoint = %.17g s differs from the FMU's "
-                 "time %.17g s (steps must be contiguous; use fmi2SetFMUstate to go back).",
+        logError(comp, "%s: currentCommunicationPoint = %.17g s differs from the FMU's "
+                 "time %.17g s (steps must be contiguous; set a saved FMU state to go back).",
+                 DO_STEP(comp),
                  currentCommunicationPoint, comp->s.time);
         return Error;
     }
     /* A bounded step: refuse up front what would take more than MAX_SUBSTEPS RK4 steps, and
      * count them too (at a time so large that t + h == t, the loop would never end). */
     if (communicationStepSize / h > (double)MAX_SUBSTEPS) {
-        logError(comp, "fmi2DoStep: communicationStepSize = %g s needs %.3g RK4 steps of "
+        logError(comp, "%s: communicationStepSize = %g s needs %.3g RK4 steps of "
                  "step_size = %g s, more than MAX_SUBSTEPS = %d; use shorter communication "
-                 "steps.", communicationStepSize, communicationStepSize / h, h, MAX_SUBSTEPS);
+                 "steps.", DO_STEP(comp), communicationStepSize, communicationStepSize / h, h, MAX_SUBSTEPS);
         return Error;
     }
     return OK;
@@ -135,8 +136,8 @@ Status doCommunicationStep(ModelInstance *comp, double currentCommunicationPoint
     endTime = currentCommunicationPoint + communicationStepSize;
     while (comp->s.anchorTime + (double)(comp->s.nSteps + 1) * h <= endTime + tol) {
         if (++substeps > MAX_SUBSTEPS) {
-            logError(comp, "fmi2DoStep: more than MAX_SUBSTEPS = %d RK4 steps from t = %.17g s "
-                     "(time no longer advances by step_size = %g s at this magnitude).",
+            logError(comp, "%s: more than MAX_SUBSTEPS = %d RK4 steps from t = %.17g s "
+                     "(time no longer advances by step_size = %g s at this magnitude).", DO_STEP(comp),
                      MAX_SUBSTEPS, currentCommunicationPoint, h);
             return Error;
         }
@@ -153,8 +154,8 @@ Status doCommunicationStep(ModelInstance *comp, double currentCommunicationPoint
     if (rest > tol) {
         /* Not a multiple of h: one shorter step to the communication point, and the step
          * grid restarts there. */
-        logEvent(comp, "fmi2DoStep: communicationStepSize = %.17g s is not a multiple of the "
-                 "solver step %.17g s: last substep shortened to %.17g s.",
+        logEvent(comp, "%s: communicationStepSize = %.17g s is not a multiple of the "
+                 "solver step %.17g s: last substep shortened to %.17g s.", DO_STEP(comp),
                  communicationStepSize, h, rest);
         if ((status = rk4Step(comp, rest)) > Warning) {
             return status;

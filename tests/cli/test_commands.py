@@ -72,6 +72,16 @@ def test_fmu_build_unknown_platform_is_one_line_exit_2(tmp_path, capsys):
     assert len(err) == 1 and err[0].startswith("cobot7 fmu: error: platforms = ['win32']"), err
 
 
+def test_fmu_build_fmi3_writes_an_fmi3_archive(tmp_path, capsys):
+    from fmpy import read_model_description
+
+    out = tmp_path / "three.fmu"
+    assert main(["fmu", "build", "--fmi", "3", "--out", str(out)]) == 0
+    assert read_model_description(str(out)).fmiVersion == "3.0"
+    assert main(["fmu", "generate", "--fmi", "3", "--out", str(tmp_path / "g")]) == 0
+    assert 'fmiVersion="3.0"' in (tmp_path / "g" / "modelDescription.xml").read_text()
+
+
 def test_info_prints_the_seed_poses(capsys):
     from cobot7_env import Robot
 

@@ -213,6 +213,44 @@ def test_universal_macho_refuses_two_slices_of_one_cpu(all_dir, tmp_path):
         fb.universal_macho([data, data])
 
 
+# --- the FMI 3.0 FMU on every platform ---------------------------------------------------------
+
+FMI3_FUNCTIONS = frozenset(re.findall(r"FMI3_Export\s+\w+TYPE\s+(fmi3\w+);",
+                                      (fb.fmi_headers_dir() / "fmi3Functions.h").read_text()))
+
+
+@pytest.fixture(scope="module")
+def all_fmu3(tmp_path_factory) -> Path:
+    return fmu_tools.build_fmu(tmp_path_factory.mktemp("all3") / "Cobot7Dynamics.fmu",
+                               platforms="all", fmi_version=3)
+
+
+def test_fmi3_archive_has_fmi3_folders_one_thin_binary_each_and_validates(all_fmu3):
+    from fmpy.validation import validate_fmu
+
+    names = sorted(n for n in zipfile.ZipFile(all_fmu3).namelist() if n.startswith("binaries/"))
+    assert names == sorted(f"binaries/{folder}/Cobot7Dynamics{p.suffix}"
+                           for p in fb.PLATFORMS.values() for folder in p.fmi3)
+    assert validate_fmu(str(all_fmu3)) == []
+
+
+def test_fmi3_binaries_export_exactly_the_fmi3_functions(all_fmu3, tmp_path):
+    assert {"fmi3DoStep", "fmi3GetAdjointDerivative", "fmi3SetClock"} <= FMI3_FUNCTIONS  # parsed
+    zipfile.ZipFile(all_fmu3).extractall(tmp_path)
+    for lib in sorted((tmp_path / "binaries").glob("*/Cobot7Dynamics.*")):
+        binary = lief.parse(str(lib))
+        if isinstance(binary, lief.PE.Binary):
+            exported = {e.name for e in binary.get_export().entries}
+        elif isinstance(binary, lief.MachO.Binary):
+            exported = {s.name[1:] for s in binary.exported_symbols} - \
+                {s[1:] for s in MACHO_LINKER_SYMBOLS}
+            assert binary.header.cpu_type.name == \
+                {"x86_64-darwin": "X86_64", "aarch64-darwin": "ARM64"}[lib.parent.name]
+        else:
+            exported = elf_facts(binary)[0]
+        assert exported == FMI3_FUNCTIONS, lib
+
+
 # --- the binaries run ----------------------------------------------------------------------------
 
 def host_for(target: str, out: Path) -> Path:
