@@ -103,6 +103,7 @@ OPTIONAL_MODULES = {
     "rl_zoo3": "zoo",
     "pinocchio": "bench", "panda_gym": "bench", "cffi": "bench",
     "ziglang": "cross",
+    "mujoco": "mujoco",
 }
 
 

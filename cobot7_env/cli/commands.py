@@ -9,6 +9,8 @@ None of them needs an extra (fmpy and matplotlib are core dependencies)."""
 from __future__ import annotations
 
 import argparse
+
+from ..errors import Cobot7ValueError
 from pathlib import Path
 
 import numpy as np
@@ -41,36 +43,54 @@ def _cmd_info(args: argparse.Namespace) -> int:
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from ..experiments.reproduce import reproduce
 
-    reproduce(args.out, figures=not args.no_figures)
+    reproduce(args.out, figures=not args.no_figures, plant=args.plant)
     return 0
 
 
 def _cmd_fmu_build(args: argparse.Namespace) -> int:
-    from ..export.fmu import build_fmu
+    from ..export.fmu import build_fmu, spec_of
 
-    print(f"wrote {build_fmu(args.out, platforms=args.platforms, fmi_version=args.fmi)}")
+    out = args.out or spec_of(args.model).file_name
+    print(f"wrote {build_fmu(out, platforms=args.platforms, fmi_version=args.fmi, spec=args.model)}")
     return 0
 
 
 def _cmd_fmu_generate(args: argparse.Namespace) -> int:
     from ..export.fmu import write_generated
 
-    for path in write_generated(args.out, fmi_version=args.fmi):
+    for path in write_generated(args.out, fmi_version=args.fmi, spec=args.model):
         print(f"wrote {path}")
     return 0
 
 
-def _cmd_cosim(args: argparse.Namespace) -> int:
-    from ..experiments.cosim import run_cosim
+def _cmd_fmu_ssp(args: argparse.Namespace) -> int:
+    from ..export.ssp import build_ssp
 
-    summary = run_cosim(args.case, args.out, fmu_path=args.fmu)
+    print(f"wrote {build_ssp(args.out, args.case)}")
+    return 0
+
+
+def _cmd_cosim(args: argparse.Namespace) -> int:
+    if args.fmus:
+        from ..experiments.cosim_fmus import run_cosim_fmus
+
+        summary = run_cosim_fmus(args.case, args.out, controller_fmu=args.controller_fmu,
+                                 fmu_path=args.fmu)
+    else:
+        if args.controller_fmu:
+            raise Cobot7ValueError("--controller-fmu: needs --fmus (without it the controller "
+                                   "is Python)")
+        from ..experiments.cosim import run_cosim
+
+        summary = run_cosim(args.case, args.out, fmu_path=args.fmu)
     for key, value in summary.items():
         print(f"{key}: {value}")
     return 0
 
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
-    from ..export.fmu import FMI_VERSIONS, FMU_NAME, PLATFORMS
+    from ..export.fmu import FMI_VERSIONS, PLATFORMS, SPECS
+    from ..export.ssp import SSP_NAME
     from ..export.urdf import DEFAULT_OUT as URDF_OUT
     from ..motion.cases import CASES
 
@@ -83,11 +103,21 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("reproduce", help="reproduce the paper's figures and errors (the main job)")
     p.add_argument("--out", default="results", help="output directory")
     p.add_argument("--no-figures", action="store_true", help="only summary.json and report.md")
+    from ..plants.base import plant_names  # names only: no engine is imported
+
+    p.add_argument("--plant", default="pybullet", choices=plant_names(),
+                   help="the plant of the dynamic stage: pybullet, mujoco (needs the mujoco extra: "
+                   "pip install 'cobot7-env[mujoco]'), ideal (the model's RK4) or fmu (the FMU "
+                   "through FMPy, built with a C compiler); the dynamic_ideal stage always runs on "
+                   "the ideal plant")
     p.set_defaults(func=_cmd_reproduce)
-    p = sub.add_parser("fmu", help="build the FMU of the dynamics (FMI 2.0 or 3.0, CS + ME)")
+    p = sub.add_parser("fmu", help="build the FMUs: the dynamics (FMI 2.0 or 3.0, CS + ME), the "
+                       "controller (FMI 2.0 CS), the SSP of the loop")
     fsub = p.add_subparsers(dest="fmu_command", required=True)
-    b = fsub.add_parser("build", help="generate, compile and zip Cobot7Dynamics.fmu")
-    b.add_argument("--out", default=FMU_NAME, help="output path")
+    b = fsub.add_parser("build", help="generate, compile and zip Cobot7Dynamics.fmu (or "
+                        "Cobot7Controller.fmu)")
+    b.add_argument("--out", help="output path (default: ./Cobot7Dynamics.fmu, "
+                   "./Cobot7Controller.fmu with --model controller)")
     b.add_argument("--platforms", nargs="+", default="native", metavar="PLATFORM",
                    help="binaries to build: 'native' (this machine's, with its C compiler), "
                    "'all', or some of " + ", ".join(PLATFORMS) + " (all but native are built "
@@ -99,10 +129,23 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     for parser in (b, g):
         parser.add_argument("--fmi", type=int, choices=FMI_VERSIONS, default=2,
                             help="FMI version: 2 (FMI 2.0) or 3 (FMI 3.0: arrays, exact "
-                            "directional and adjoint derivatives)")
+                            "directional and adjoint derivatives; the dynamics only)")
+        parser.add_argument("--model", choices=tuple(SPECS), default="dynamics",
+                            help="which FMU: the arm's dynamics or the paper's controller")
+    s_ = fsub.add_parser("ssp", help="write Cobot7Loop.ssp: both FMUs wired as a closed loop, "
+                         "with a paper case's parameters")
+    s_.add_argument("--out", default=SSP_NAME, help="output path")
+    s_.add_argument("--case", choices=CASES, default="line", help="the paper case")
+    s_.set_defaults(func=_cmd_fmu_ssp)
     c = sub.add_parser("cosim", help="the paper's controller closed around the FMU (FMPy, 1 kHz)")
     c.add_argument("--case", choices=CASES, required=True)
-    c.add_argument("--out", help="output directory (default: results/cosim_<case>)")
-    c.add_argument("--fmu", help="FMU to use (default: the model's FMU in the user's cache, "
-                   "$XDG_CACHE_HOME/cobot7 or ~/.cache/cobot7, built there when missing)")
+    c.add_argument("--out", help="output directory (default: results/cosim_<case>, "
+                   "results/cosim_fmus_<case> with --fmus)")
+    c.add_argument("--fmu", help="FMU of the dynamics to use (default: the model's FMU in the "
+                   "user's cache, $XDG_CACHE_HOME/cobot7 or ~/.cache/cobot7, built there when "
+                   "missing)")
+    c.add_argument("--fmus", action="store_true", help="the controller as an FMU too "
+                   "(Cobot7Controller): the whole loop in C, FMPy only as the master")
+    c.add_argument("--controller-fmu", help="with --fmus: the controller FMU to use (default: "
+                   "the model's, in the user's cache)")
     c.set_defaults(func=_cmd_cosim)

@@ -28,6 +28,9 @@ MEANINGS = {
     "width": "rgb_array frame width, pixels",
     "height": "rgb_array frame height, pixels",
     "model": "nominal cobot7_env.Model (None: the SPEC robot)",
+    "plant": 'physics engine: "pybullet", "mujoco" (the mujoco extra), "ideal" (the model\'s own RK4) '
+             'or "fmu" (the FMU via FMPy), any name of cobot7_env.plants.base.plant_names(); '
+             'rendering needs "pybullet"',
 }
 
 

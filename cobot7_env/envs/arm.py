@@ -15,10 +15,24 @@ import numpy as np
 from ..errors import Cobot7TypeError, Cobot7ValueError
 from ..model.params import N_JOINTS, Model
 from ..motion.control import ComputedTorqueController
-from ..plants.base import Plant, make_plant
+from ..plants.base import Plant, make_plant, plant_names
 from ._checks import REAL_KINDS, short_repr
 from .mismatch import PlantMismatch
 from .modes import CONTROL_MODES, MODES
+
+#: The engine of the environments unless ``plant=`` says otherwise.
+DEFAULT_PLANT = "pybullet"
+
+
+def check_plant(plant) -> str:
+    """``plant``: a registered plant name (:func:`cobot7_env.plants.base.plant_names`); checked
+    without importing its engine."""
+    if not isinstance(plant, str):
+        raise Cobot7TypeError(f"plant: expected a plant name (str), one of {plant_names()}, got "
+                              f"{short_repr(plant)} ({type(plant).__name__})")
+    if plant not in plant_names():
+        raise Cobot7ValueError(f"plant: unknown name {plant!r}; expected one of {plant_names()}")
+    return plant
 
 
 @dataclasses.dataclass(frozen=True)
@@ -73,12 +87,13 @@ class Arm:
         model: the nominal model (the controllers' and the expert's).
         config: the control mode and its scales (:class:`ArmConfig`).
         mismatch: the plant differences (payload, friction, noise) and their randomisation.
-        plant: a registered plant name ("pybullet", "ideal", "fmu", ...).
+        plant: a registered plant name ("pybullet", "mujoco", "ideal", "fmu", ...).
         plant_options: keyword arguments of that plant's factory (e.g. ``{"gui": True}``).
     """
 
     def __init__(self, model: Model, config: ArmConfig | None = None, mismatch: PlantMismatch | None = None,
-                 plant: str = "pybullet", plant_options: dict | None = None):
+                 plant: str = DEFAULT_PLANT, plant_options: dict | None = None):
+        check_plant(plant)
         self.model, self.config = model, config or ArmConfig()
         self.mismatch = mismatch or PlantMismatch()
         self.plant_name, self.plant_options = plant, dict(plant_options or {})

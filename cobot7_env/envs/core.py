@@ -24,9 +24,10 @@ import numpy as np
 
 from ..errors import Cobot7Error, Cobot7TypeError, Cobot7ValueError
 from ..model.params import Model
+from ..plants.base import plant_factory
 from . import _checks
 from ..tasks.base import Features, features, limit_closeness
-from .arm import Arm, ArmConfig
+from .arm import DEFAULT_PLANT, Arm, ArmConfig, check_plant
 from .mismatch import PlantMismatch
 
 N_PATH_MARKERS = 30
@@ -229,12 +230,17 @@ def default_model(model: Model | None) -> Model:
 def arm_from_arguments(model: Model, args: Mapping) -> Arm:
     """The arm an env's keyword arguments describe (``args``: the env's ``locals()``): the fields
     of :class:`ArmConfig` and :class:`PlantMismatch` are taken by name, so that each env lists its
-    arguments (and their defaults) once, in its signature."""
+    arguments (and their defaults) once, in its signature; ``plant`` names the engine. A
+    ``render_mode`` needs a plant that renders (``renderer``: PyBullet's), checked here."""
     def pick(cls) -> dict:
         return {f.name: args[f.name] for f in dataclasses.fields(cls) if f.name in args}
 
+    plant, render_mode = check_plant(args.get("plant", DEFAULT_PLANT)), args.get("render_mode")
+    if render_mode is not None and not hasattr(plant_factory(plant), "renderer"):
+        raise Cobot7ValueError(f"render_mode={render_mode!r} needs a plant that renders (e.g. "
+                               f"'pybullet'), got plant {plant!r}")
     return Arm(model, config=ArmConfig(**pick(ArmConfig)), mismatch=PlantMismatch(**pick(PlantMismatch)),
-               plant_options={"gui": True} if check_display(args.get("render_mode")) else None)
+               plant=plant, plant_options={"gui": True} if check_display(render_mode) else None)
 
 
 def reward_weights_from_arguments(cls, args: Mapping):

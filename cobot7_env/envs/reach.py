@@ -4,7 +4,7 @@ from __future__ import annotations
 from ..tasks.reach import (DEFAULT_REWARD_TYPE, DISTANCE_THRESHOLD_M, GOAL_MARGIN, GOAL_MIN_DISTANCE_M,
                            GOAL_REGION, OBS_SIZE, REFERENCE_DURATION_S, ReachRewardWeights, ReachTask)
 from . import _doc
-from .arm import ArmConfig
+from .arm import DEFAULT_PLANT, ArmConfig
 from .core import (DEFAULT_HEIGHT, DEFAULT_WIDTH, Cobot7Env, arm_from_arguments, default_model,
                    reward_weights_from_arguments)
 from .mismatch import PlantMismatch
@@ -82,6 +82,8 @@ class ReachEnv(Cobot7Env):
 
     ## Version History
     * v0: initial version.
+    * v0, later: the ``plant`` argument (default ``"pybullet"``: the behaviour of the initial version;
+      ``"mujoco"``, ``"ideal"``, ``"fmu"`` run the same model on another engine).
     """
 
     def __init__(self, control: str = _ARM.control, action_rate_hz: float = _ARM.action_rate_hz,
@@ -98,7 +100,8 @@ class ReachEnv(Cobot7Env):
                  joint_friction: float | tuple = _MISMATCH.joint_friction,
                  torque_noise_std: float = _MISMATCH.torque_noise_std,
                  obs_noise_std: float = _MISMATCH.obs_noise_std, randomize: dict | None = _MISMATCH.randomize,
-                 width: int = DEFAULT_WIDTH, height: int = DEFAULT_HEIGHT, model=None):
+                 width: int = DEFAULT_WIDTH, height: int = DEFAULT_HEIGHT, model=None,
+                 plant: str = DEFAULT_PLANT):
         model = default_model(model)
         robot = arm_from_arguments(model, locals())
         weights = reward_weights_from_arguments(ReachRewardWeights, locals())

@@ -5,7 +5,7 @@ from __future__ import annotations
 from ..tasks.track import (DEFAULT_PATH, OBS_SIZE, RANDOM_ARC_RADIUS_M, RANDOM_DURATION_S,
                            RANDOM_LINE_LENGTH_M, RANDOM_REGION, TrackRewardWeights, TrackTask)
 from . import _doc
-from .arm import ArmConfig
+from .arm import DEFAULT_PLANT, ArmConfig
 from .core import (DEFAULT_HEIGHT, DEFAULT_WIDTH, Cobot7Env, arm_from_arguments, default_model,
                    reward_weights_from_arguments)
 from .mismatch import PlantMismatch
@@ -82,6 +82,8 @@ class TrackEnv(Cobot7Env):
 
     ## Version History
     * v0: initial version (1 kHz PyBullet plant, CLIK + computed-torque expert).
+    * v0, later: the ``plant`` argument (default ``"pybullet"``: the behaviour of the initial version;
+      ``"mujoco"``, ``"ideal"``, ``"fmu"`` run the same model on another engine).
     """
 
     def __init__(self, path: str = DEFAULT_PATH, control: str = _ARM.control,
@@ -97,7 +99,8 @@ class TrackEnv(Cobot7Env):
                  joint_friction: float | tuple = _MISMATCH.joint_friction,
                  torque_noise_std: float = _MISMATCH.torque_noise_std,
                  obs_noise_std: float = _MISMATCH.obs_noise_std, randomize: dict | None = _MISMATCH.randomize,
-                 width: int = DEFAULT_WIDTH, height: int = DEFAULT_HEIGHT, model=None):
+                 width: int = DEFAULT_WIDTH, height: int = DEFAULT_HEIGHT, model=None,
+                 plant: str = DEFAULT_PLANT):
         model = default_model(model)
         robot = arm_from_arguments(model, locals())
         weights = reward_weights_from_arguments(TrackRewardWeights, locals())

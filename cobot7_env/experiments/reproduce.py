@@ -2,7 +2,9 @@
 
 Kinematic stage: CLIK (eq. 19, RK4 at 1 ms) along the SPEC section 4 path from the IK start.
 Dynamic stage: the CLIK joint path (q_d, qd_d, qdd_d) -> computed torque (eq. 25) at 1 kHz -> a
-plant (PyBullet, or the model's own dynamics by RK4, "ideal"; the FMU in `cobot7 cosim`).
+plant: ``dynamic`` on the one ``reproduce(plant=...)`` names (``cobot7 reproduce --plant P``:
+"pybullet" by default, "mujoco", "ideal", "fmu" or any registered name), ``dynamic_ideal`` always on
+the model's own dynamics by RK4 (the FMU co-simulation proper is `cobot7 cosim`).
 """
 from __future__ import annotations
 
@@ -24,9 +26,13 @@ from ..motion import clik as ik
 from ..motion.cases import CASE_POINTS, CASES, paper_case, start_configuration
 from ..motion.control import KD_DEFAULT, KP_DEFAULT, ComputedTorqueController
 from ..motion.trajectory import Line, Trajectory
+from ..plants.base import make_plant, plant_factory
 from ..plants.ideal import IdealPlant
-from ..plants.pybullet import PyBulletPlant
 from . import figures as figs
+
+DEFAULT_PLANT = "pybullet"
+#: How the log, Fig. 5 and report.md name a plant (else by its registered name).
+PLANT_LABELS = {"pybullet": "PyBullet", "mujoco": "MuJoCo", "ideal": "ideal", "fmu": "FMU"}
 PAPER_CLAIMS_M = {"kinematic": 1e-10, "dynamic": 1e-4}
 # The documented poorly centred start of the null-space experiment: Case 2's start moved along its
 # self-motion (the pose at A held) until joint 3 reaches -155 deg; see poorly_centred_start().
@@ -179,12 +185,36 @@ def obstacle_experiment(model: Model) -> dict:
             "series_clearance_without_m": d_free, "series_clearance_with_m": d_avoid}
 
 
-def reproduce(out_dir: str | os.PathLike = "results", figures: bool = True, log=print) -> dict:
-    """Run everything and write figures, summary.json and report.md into ``out_dir``."""
+def reproduce(out_dir: str | os.PathLike = "results", figures: bool = True, log=print,
+              plant: str = DEFAULT_PLANT) -> dict:
+    """Run everything and write figures, summary.json and report.md into ``out_dir``; the
+    ``dynamic`` stage runs on the registered plant ``plant`` (built once, reset for each run),
+    ``dynamic_ideal`` on the ideal plant. summary.json's fields are the same for every plant
+    (``meta.plant`` names it)."""
+    plant_factory(plant)  # an unknown name: Cobot7ValueError naming the registered ones
+    label = PLANT_LABELS.get(plant, plant)
     out = Path(out_dir)
     ensure_dir(out)
     model = Model.default()
-    summary: dict = {"meta": run_meta()}
+    # Built first: a missing extra (mujoco) or compiler (fmu) fails before any work.
+    dynamic_plant = make_plant(plant, model, dt=SPEC.dt)
+    try:
+        return _reproduce(out, figures, log, model, plant, label, dynamic_plant)
+    finally:
+        dynamic_plant.close()
+
+
+def _case_figures(model: Model, case: str, runs: dict, out: Path, plant: str, label: str) -> None:
+    if plant == DEFAULT_PLANT:
+        figs.case_figures(model, case, runs[("kinematic", True)], runs[("dynamic", True)], out)
+        return
+    # The same files, Fig. 5 titled with the plant's name (case_figures names it by its prefix).
+    figs._save(figs.kinematic_figure(model, case, runs[("kinematic", True)]), out / f"fig4_{case}_kinematic.png")
+    figs._save(figs.dynamic_figure(case, runs[("dynamic", True)], label), out / f"fig5_{case}_dynamic.png")
+
+
+def _reproduce(out: Path, figures: bool, log, model: Model, plant: str, label: str, dynamic_plant) -> dict:
+    summary: dict = {"meta": {**run_meta(), "plant": plant}}
     t_start = time.perf_counter()
     for case in CASES:
         summary[case] = {}
@@ -194,21 +224,18 @@ def reproduce(out_dir: str | os.PathLike = "results", figures: bool = True, log=
             t0 = time.perf_counter()
             kinr = run_kinematic(model, case, ns)
             runs[("kinematic", ns)] = kinr
-            for stage, plant_cls in (("dynamic", PyBulletPlant), ("dynamic_ideal", IdealPlant)):
-                plant = plant_cls(model)
-                try:
-                    runs[(stage, ns)] = run_dynamic(case, plant, ns, model, kinr)
-                finally:
-                    plant.close()
+            runs[("dynamic", ns)] = run_dynamic(case, dynamic_plant, ns, model, kinr)
+            with IdealPlant(model) as ideal:
+                runs[("dynamic_ideal", ns)] = run_dynamic(case, ideal, ns, model, kinr)
             for stage in ("kinematic", "dynamic", "dynamic_ideal"):
                 record_stage(summary[case], model, stage, runs[(stage, ns)], ns)
             log(f"[{time.perf_counter() - t_start:5.1f} s] {case:6s} {'with' if ns else 'without'} null space: "
                 f"kinematic {summary[case]['kinematic']['max_position_error_m' + suffix]:.1e} m, "
-                f"PyBullet {summary[case]['dynamic']['max_position_error_m' + suffix]:.1e} m, "
+                f"{label} {summary[case]['dynamic']['max_position_error_m' + suffix]:.1e} m, "
                 f"ideal {summary[case]['dynamic_ideal']['max_position_error_m' + suffix]:.1e} m "
                 f"({time.perf_counter() - t0:.1f} s)")
         if figures:
-            figs.case_figures(model, case, runs[("kinematic", True)], runs[("dynamic", True)], out)
+            _case_figures(model, case, runs, out, plant, label)
             figs.arm_pictures(model, case, runs[("kinematic", True)], out)
             log(f"[{time.perf_counter() - t_start:5.1f} s] {case:6s} figures written")
     ns_exp = null_space_experiment(model)
@@ -223,6 +250,8 @@ def reproduce(out_dir: str | os.PathLike = "results", figures: bool = True, log=
         f"without, {obs['min_clearance_with_m']:.3f} m with the obstacle objective")
     summary["meta"]["wall_time_s"] = round(time.perf_counter() - t_start, 2)
     write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n")
-    write_text(out / "report.md", figs.report_markdown(summary, figures))
+    report = figs.report_markdown(summary, figures)  # it names PyBullet as the dynamic stage's plant
+    write_text(out / "report.md", report.replace("`dynamic` is the PyBullet plant",
+                                                 f"`dynamic` is the {label} plant"))
     log(f"wrote {out / 'summary.json'} and {out / 'report.md'} in {summary['meta']['wall_time_s']:.1f} s")
     return summary

@@ -35,24 +35,24 @@ import zipfile
 from pathlib import Path
 from typing import Sequence
 
-import numpy as np
-
 from ..atomic import atomic_path, write_text
 from ..errors import Cobot7ValueError, FmuBuildError
-from ..model.params import N_JOINTS, Model
+from ..model.params import Model
 from .fmu_binaries import (PLATFORMS, build_binaries, compile_native, find_c_compiler,
                            fmi_headers_dir, resolve_platforms, zig_command)
-from .fmu_variables import (DEFAULT_STEP_SIZE, DEFAULT_STOP_TIME, MAX_SUBSTEPS, MODEL_IDENTIFIER,
-                            RUNAWAY_Q, RUNAWAY_QD, STEP_SIZE_MAX, STEP_SIZE_MIN, UNITS, Variable,
-                            fmi3_elements_by_vr, fmt_num, variables, variables_markdown)
+from .fmu_config import config_h, link_params
+from .fmu_controller import CONTROLLER
+from .fmu_spec import FmuSpec
+from .fmu_variables import (DEFAULT_STEP_SIZE, DEFAULT_STOP_TIME, DYNAMICS, MODEL_IDENTIFIER,
+                            UNITS, Variable, variables, variables_markdown)
 from .fmu_xml import build_description, model_description
 from .fmu_xml3 import model_description as model_description_3
 
-__all__ = ["DEFAULT_STEP_SIZE", "DEFAULT_STOP_TIME", "MODEL_IDENTIFIER", "UNITS",
+__all__ = ["DEFAULT_STEP_SIZE", "DEFAULT_STOP_TIME", "MODEL_IDENTIFIER", "UNITS", "DYNAMICS", "MODEL_DIR",
            "C_SOURCES", "C_SOURCES_3", "C_HEADERS", "FMI_VERSIONS", "c_sources", "FmuBuildError", "Variable", "variables",
            "variables_markdown", "generate", "write_generated", "build_description_xml",
            "fmi_headers_dir", "find_c_compiler", "compile_shared_library", "write_sources",
-           "build_fmu", "fmu_guid", "PLATFORMS", "ensure_fmu", "cache_dir", "cached_fmu_path", "FMU_DIR"]
+           "build_fmu", "fmu_guid", "PLATFORMS", "SPECS", "spec_of", "ensure_fmu", "cache_dir", "cached_fmu_path", "FMU_DIR"]
 
 PACKAGE_DIR = Path(__file__).resolve().parents[1]
 #: The checkout's root (in a wheel install: site-packages, where nothing of cobot7's lies).
@@ -60,177 +60,109 @@ ROOT = PACKAGE_DIR.parent
 #: The FMU's hand-written sources: the wheel's package data, else the checkout's fmu/.
 FMU_DIR = PACKAGE_DIR / "_fmu" if (PACKAGE_DIR / "_fmu").is_dir() else ROOT / "fmu"
 SRC_DIR = FMU_DIR / "src"
-MODEL_DIR = FMU_DIR / MODEL_IDENTIFIER
 CORE_DIR = PACKAGE_DIR / "csrc"
-FMU_NAME = f"{MODEL_IDENTIFIER}.fmu"
-
-#: The C files of sources/, in compile order: the wrapper, the model, the dynamics core.
-COMMON_SOURCES = ("instance.c", "state.c", "solver.c", "model.c", "c7dyn.c", "c7deriv.c")
-#: The C files of sources/ per FMI version, in compile order: the FMI wrapper, the shared
-#: model-agnostic parts, the model, the dynamics core and its exact derivatives.
-C_SOURCES = ("fmi2Functions.c",) + COMMON_SOURCES
-C_SOURCES_3 = ("fmi3Functions.c",) + COMMON_SOURCES
+#: The dynamics FMU's model folder (each FMU's is FMU_DIR / its identifier).
+MODEL_DIR = FMU_DIR / DYNAMICS.identifier
+FMU_NAME = DYNAMICS.file_name
+#: The project's FMUs by the name ``cobot7 fmu build --model`` takes.
+SPECS: dict[str, FmuSpec] = {"dynamics": DYNAMICS, "controller": CONTROLLER}
 FMI_VERSIONS = (2, 3)
-#: c7geom.h: the orientation formulas model.c shares with the Python extension.
-C_HEADERS = ("model.h", "api.h", "c7dyn.h", "c7deriv.h", "c7geom.h", "config.h")
+
+#: The C files and headers of the dynamics FMU's sources/ (FMI 2.0 and 3.0).
+C_SOURCES = DYNAMICS.c_sources(2)
+C_SOURCES_3 = DYNAMICS.c_sources(3)
+C_HEADERS = DYNAMICS.c_headers
 
 
 # --- rendering -------------------------------------------------------------------------------
 
-def _link_params(model: Model) -> np.ndarray:
-    """The C core's parameter vector of the model file, payload not merged (the FMU merges its
-    payload parameters into link 7 itself)."""
-    return model.replace(payload_mass=0.0, payload_offset=np.zeros(3)).c_params()
+def spec_of(name: str | FmuSpec) -> FmuSpec:
+    """The spec of an FMU name of :data:`SPECS` (a spec passes through)."""
+    if isinstance(name, FmuSpec):
+        return name
+    if name not in SPECS:
+        raise Cobot7ValueError(f"model = {name!r}: expected one of {', '.join(SPECS)}")
+    return SPECS[name]
 
 
-def c_sources(fmi_version: int = 2) -> tuple[str, ...]:
-    """The C files of sources/ of the FMI ``fmi_version`` (2 or 3) FMU."""
-    if fmi_version not in FMI_VERSIONS:
-        raise Cobot7ValueError(f"fmi_version = {fmi_version!r}: expected 2 or 3")
-    return C_SOURCES if fmi_version == 2 else C_SOURCES_3
+def c_sources(fmi_version: int = 2, spec: str | FmuSpec = DYNAMICS) -> tuple[str, ...]:
+    """The C files of sources/ of the FMI ``fmi_version`` (2 or 3) FMU of ``spec``."""
+    spec = spec_of(spec)
+    if fmi_version not in spec.fmi_versions:
+        raise Cobot7ValueError(f"fmi_version = {fmi_version!r}: {spec.identifier} is built for "
+                               f"FMI {' or '.join(map(str, spec.fmi_versions))}")
+    return spec.c_sources(fmi_version)
 
 
-def _source_files(fmi_version: int = 2) -> list[Path]:
-    """The hand-written files of sources/: the version's C sources and C_HEADERS but config.h,
-    each found in exactly one of fmu/src, fmu/Cobot7Dynamics and cobot7_env/csrc."""
+def _source_files(fmi_version: int = 2, spec: FmuSpec = DYNAMICS) -> list[Path]:
+    """The hand-written files of sources/: the C sources and headers but config.h, each found
+    in exactly one of fmu/src, fmu/<identifier> and cobot7_env/csrc."""
     files, problems = [], []
-    for name in c_sources(fmi_version) + C_HEADERS:
+    model_dir = FMU_DIR / spec.identifier
+    for name in c_sources(fmi_version, spec) + spec.c_headers:
         if name == "config.h":
             continue  # generated
-        found = [d / name for d in (SRC_DIR, MODEL_DIR, CORE_DIR) if (d / name).is_file()]
+        found = [d / name for d in (SRC_DIR, model_dir, CORE_DIR) if (d / name).is_file()]
         if len(found) != 1:
             problems.append(f"{name} ({'missing' if not found else 'in several folders'})")
         files += found[:1]
     if problems:
-        raise FmuBuildError(f"FMU source files: {', '.join(problems)} in {SRC_DIR}, {MODEL_DIR}, "
+        raise FmuBuildError(f"FMU source files: {', '.join(problems)} in {SRC_DIR}, {model_dir}, "
                             f"{CORE_DIR}")
     return files
 
 
-def _source_digest(fmi_version: int = 2) -> str:
+def _source_digest(fmi_version: int = 2, spec: FmuSpec = DYNAMICS) -> str:
     """Hash of the hand-written C sources; part of the GUID, so a changed binary gets a new one."""
     h = hashlib.sha256()
-    for path in _source_files(fmi_version):
+    for path in _source_files(fmi_version, spec):
         h.update(path.name.encode())
         h.update(path.read_bytes())
     return h.hexdigest()
 
 
-def _c_initializer(items: list[str]) -> str:
-    """The body of a C array initializer macro, six items a line."""
-    rows = [", ".join(items[k:k + 6]) for k in range(0, len(items), 6)]
-    return " \\\n    " + ", \\\n    ".join(rows) + " \\\n"
-
-
-def _config_defines(guid: str, n_params: int) -> list[str]:
-    return ["/* GENERATED by cobot7_env/export/fmu.py from cobot7_env/data/cobot7.toml: do not "
-            "edit. */",
-            "#ifndef CONFIG_H",
-            "#define CONFIG_H",
-            "",
-            f"#define MODEL_IDENTIFIER {MODEL_IDENTIFIER}",
-            f'#define INSTANTIATION_TOKEN "{guid}"',
-            "#define CO_SIMULATION",
-            "#define MODEL_EXCHANGE",
-            "",
-            f"#define NX {2 * N_JOINTS}   /* continuous states q[1..7], qd[1..7] */",
-            "#define NZ 0    /* event indicators */",
-            f"#define DEFAULT_STEP_SIZE {fmt_num(DEFAULT_STEP_SIZE)}",
-            f"#define STEP_SIZE_MIN {fmt_num(STEP_SIZE_MIN)}   /* s, range of step_size */",
-            f"#define STEP_SIZE_MAX {fmt_num(STEP_SIZE_MAX)}",
-            f"#define MAX_SUBSTEPS {MAX_SUBSTEPS}   /* RK4 steps in one fmi2DoStep */",
-            f"#define RUNAWAY_Q {fmt_num(RUNAWAY_Q)}   /* rad: |q| beyond it = diverged */",
-            f"#define RUNAWAY_QD {fmt_num(RUNAWAY_QD)}   /* rad/s: |qd| beyond it = diverged */",
-            f"#define N_C7_PARAMS {n_params}",
-            ""]
-
-
-def _config_types(vs: list[Variable]) -> list[str]:
-    """The enum of value references and the ModelData struct (one field per group)."""
-    lines = ["typedef enum {"]
-    lines += [f"    vr_{v.c_name} = {v.vr},   /* {v.name} */" for v in vs]
-    lines += [f"    N_VALUE_REFERENCES = {len(vs)}", "} ValueReference;", "",
-              "/* Every variable of one instance (ModelData of Reference-FMUs). */",
-              "typedef struct {"]
-    groups: dict[str, tuple[int, str]] = {}
-    for v in vs:
-        if not v.group or (v.derivative_of is not None and v.group != "qdd"):
-            continue  # time is comp->s.time; der(q) is stored as qd
-        n, unit = groups.get(v.group, (0, v.unit))
-        groups[v.group] = (n + 1, unit if v.unit in unit.split(", ") else f"{unit}, {v.unit}")
-    for g, (n, unit) in groups.items():
-        decl = f"{g}[{n}]" if n > 1 or g in ("q", "qd", "qdd", "tau", "ee", "q0", "qd0") else g
-        lines.append(f"    double {decl};   /* {unit} */")
-    lines += ["    double p[N_C7_PARAMS];   /* derived: c7dyn.h parameter vector with gravity, "
-              "damping and payload applied */",
-              "    int derivativesValid;    /* qdd belongs to the current q, qd, tau, p */",
-              "} ModelData;", ""]
-    return lines
-
-
-def _config_tables(vs: list[Variable], p: np.ndarray) -> list[str]:
-    """Start values and names by value reference, and the link parameters."""
-    starts = [fmt_num(v.start if v.start is not None else 0.0) for v in vs]
-    return ["/* Start values indexed by value reference (0.0 where a variable has none). */",
-            "#define START_VALUES_BY_VR {" + _c_initializer(starts) + "}",
-            "",
-            "/* Variable names indexed by value reference (for messages). */",
-            "#define VARIABLE_NAMES_BY_VR {" + _c_initializer([f'"{v.name}"' for v in vs]) + "}",
-            "",
-            "/* FMI 3.0: the number of elements of the variable whose first element has this "
-            "scalar value reference (0: an inner element of an array). */",
-            "#define FMI3_ELEMENTS_BY_VR {" + _c_initializer([str(n) for n in
-                                                              fmi3_elements_by_vr()]) + "}",
-            "",
-            "/* Model.c_params() of the model file with the payload not merged (c7dyn.h "
-            "layout). */",
-            "#define START_LINK_PARAMS {" + _c_initializer([fmt_num(x) for x in p]) + "}",
-            "", "#endif /* CONFIG_H */", ""]
-
-
-def _config_h(model: Model, guid: str) -> str:
-    """config.h: what model.c reads. The pitch tolerance is not here: model.c takes it from
-    c7geom.h, the one C copy."""
-    vs, p = variables(model), _link_params(model)
-    return "\n".join(_config_defines(guid, p.size) + _config_types(vs) + _config_tables(vs, p))
-
-
-def _description(model: Model, token: str, fmi_version: int) -> str:
+def _description(spec: FmuSpec, model: Model, token: str, fmi_version: int) -> str:
     if fmi_version == 3:
-        return model_description_3(model, token)
-    return model_description(model, token, C_SOURCES)
+        return model_description_3(spec, model, token)
+    return model_description(spec, model, token, spec.c_sources(2))
 
 
-def _guid(model: Model, fmi_version: int = 2) -> str:
+def _guid(model: Model, fmi_version: int = 2, spec: str | FmuSpec = DYNAMICS) -> str:
     """A hash of the XML (without the GUID), the model's link parameters and the C sources: any
     change to the model, the code or the FMI version gives a new GUID (FMI 3.0: the
     instantiation token)."""
+    spec = spec_of(spec)
+    c_sources(fmi_version, spec)  # checks the version
     h = hashlib.sha256()
-    h.update(_description(model, "{00000000-0000-0000-0000-000000000000}", fmi_version).encode())
-    h.update(_link_params(model).tobytes())
-    h.update(_source_digest(fmi_version).encode())
+    h.update(_description(spec, model, "{00000000-0000-0000-0000-000000000000}",
+                          fmi_version).encode())
+    h.update(link_params(model).tobytes())
+    h.update(_source_digest(fmi_version, spec).encode())
     return "{" + str(uuid.UUID(bytes=h.digest()[:16], version=4)) + "}"
 
 
-def generate(model: Model | None = None, fmi_version: int = 2) -> dict[str, str]:
+def generate(model: Model | None = None, fmi_version: int = 2,
+             spec: str | FmuSpec = DYNAMICS) -> dict[str, str]:
     """The generated files: ``{"config.h": ..., "modelDescription.xml": ...}`` (see :func:`_guid`)."""
+    spec = spec_of(spec)
     model = model if model is not None else Model.default()
-    guid = _guid(model, fmi_version)
-    return {"config.h": _config_h(model, guid),
-            "modelDescription.xml": _description(model, guid, fmi_version)}
+    guid = _guid(model, fmi_version, spec)
+    return {"config.h": config_h(spec, model, guid),
+            "modelDescription.xml": _description(spec, model, guid, fmi_version)}
 
 
-def build_description_xml(fmi_version: int = 2) -> str:
+def build_description_xml(fmi_version: int = 2, spec: str | FmuSpec = DYNAMICS) -> str:
     """sources/buildDescription.xml (FMI 3.0 form of the source list)."""
-    return build_description(c_sources(fmi_version))
+    spec = spec_of(spec)
+    return build_description(spec, c_sources(fmi_version, spec))
 
 
 def write_generated(out_dir: str | os.PathLike, model: Model | None = None,
-                    fmi_version: int = 2) -> list[Path]:
+                    fmi_version: int = 2, spec: str | FmuSpec = DYNAMICS) -> list[Path]:
     """Write config.h and modelDescription.xml into ``out_dir`` (for inspection)."""
     out_dir = Path(out_dir)
     return [write_text(out_dir / name, text, encoding="ascii")
-            for name, text in generate(model, fmi_version).items()]
+            for name, text in generate(model, fmi_version, spec).items()]
 
 
 # --- building --------------------------------------------------------------------------------
@@ -241,16 +173,18 @@ def compile_shared_library(sources_dir: Path, out_lib: Path, cc: str | None = No
     compile_native(sources_dir, C_SOURCES, out_lib, cc)
 
 
-def write_sources(dest: Path, model: Model | None = None, fmi_version: int = 2) -> dict[str, str]:
+def write_sources(dest: Path, model: Model | None = None, fmi_version: int = 2,
+                  spec: str | FmuSpec = DYNAMICS) -> dict[str, str]:
     """Populate ``dest`` (the FMU's sources/): the C files, config.h and buildDescription.xml.
     Returns the generated files."""
-    generated = generate(model, fmi_version)
+    spec = spec_of(spec)
+    generated = generate(model, fmi_version, spec)
     dest.mkdir(parents=True, exist_ok=True)
-    for path in _source_files(fmi_version):
+    for path in _source_files(fmi_version, spec):
         text = path.read_text(encoding="ascii")
         (dest / path.name).write_text(text, encoding="ascii")
     (dest / "config.h").write_text(generated["config.h"], encoding="ascii")
-    (dest / "buildDescription.xml").write_text(build_description_xml(fmi_version),
+    (dest / "buildDescription.xml").write_text(build_description_xml(fmi_version, spec),
                                                encoding="ascii")
     return generated
 
@@ -266,7 +200,8 @@ def _zip_dir(src: Path, out_zip: Path) -> None:
 
 
 def build_fmu(out: str | os.PathLike | None = None, model: Model | None = None,
-              platforms: str | Sequence[str] = "native", fmi_version: int = 2) -> Path:
+              platforms: str | Sequence[str] = "native", fmi_version: int = 2,
+              spec: str | FmuSpec = DYNAMICS) -> Path:
     """Generate, compile and zip the FMU; returns its path (default :func:`cached_fmu_path`).
 
     The archive holds modelDescription.xml, ``binaries/<platform>/Cobot7Dynamics.<so|dll|dylib>``
@@ -283,18 +218,19 @@ def build_fmu(out: str | os.PathLike | None = None, model: Model | None = None,
         MissingExtraError: a cross build without the cross extra.
     """
     chosen = resolve_platforms(platforms)
-    sources = c_sources(fmi_version)
+    spec = spec_of(spec)
+    sources = c_sources(fmi_version, spec)
     model = model if model is not None else Model.default()
-    out = Path(out) if out is not None else cached_fmu_path(model)
+    out = Path(out) if out is not None else cached_fmu_path(model, spec)
     cc = find_c_compiler() if chosen == ("native",) else None
     if cc is None:
         zig_command()  # a missing extra is reported before anything is generated
     with tempfile.TemporaryDirectory(prefix="cobot7_fmu_") as tmp:
         root = Path(tmp) / "fmu"
-        generated = write_sources(root / "sources", model, fmi_version)
+        generated = write_sources(root / "sources", model, fmi_version, spec)
         (root / "modelDescription.xml").write_text(generated["modelDescription.xml"],
                                                    encoding="ascii")
-        build_binaries(root / "sources", sources, root / "binaries", chosen, MODEL_IDENTIFIER,
+        build_binaries(root / "sources", sources, root / "binaries", chosen, spec.identifier,
                        cc, fmi_version)
         with atomic_path(out) as tmp_zip:
             _zip_dir(root, tmp_zip)
@@ -329,15 +265,17 @@ def cache_dir() -> Path:
     return base / "cobot7"
 
 
-def cached_fmu_path(model: Model | None = None) -> Path:
+def cached_fmu_path(model: Model | None = None, spec: str | FmuSpec = DYNAMICS) -> Path:
     """Where the FMU of ``model`` (default: the model file's) is cached:
     ``<cache_dir()>/fmu/<guid>/Cobot7Dynamics.fmu``, the GUID without its braces. The GUID hashes
     the model and the C sources, so a file there is never stale."""
     model = model if model is not None else Model.default()
-    return cache_dir() / "fmu" / _guid(model).strip("{}") / FMU_NAME
+    spec = spec_of(spec)
+    return cache_dir() / "fmu" / _guid(model, 2, spec).strip("{}") / spec.file_name
 
 
-def ensure_fmu(path: str | os.PathLike | None = None, model: Model | None = None) -> Path:
+def ensure_fmu(path: str | os.PathLike | None = None, model: Model | None = None,
+               spec: str | FmuSpec = DYNAMICS) -> Path:
     """``path`` (default :func:`cached_fmu_path`), (re)built when missing or when its GUID is not
     the one the current model and sources generate (stale). The build is atomic (a temporary file
     renamed over ``path``): processes building the same FMU at once each see a whole one.
@@ -347,11 +285,11 @@ def ensure_fmu(path: str | os.PathLike | None = None, model: Model | None = None
     place; anything else it raises (e.g. an unreadable file, OSError) propagates.
     """
     model = model if model is not None else Model.default()
-    path = Path(path) if path is not None else cached_fmu_path(model)
+    path = Path(path) if path is not None else cached_fmu_path(model, spec)
     if path.is_file():
         try:
-            if fmu_guid(path) == _guid(model):
+            if fmu_guid(path) == _guid(model, 2, spec):
                 return path
         except FmuBuildError:
             pass  # unreadable: rebuilt below, as documented
-    return build_fmu(path, model)
+    return build_fmu(path, model, spec=spec)

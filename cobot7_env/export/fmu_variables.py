@@ -12,6 +12,7 @@ import numpy as np
 
 from ..errors import FmuBuildError
 from ..model.params import N_JOINTS, Model
+from .fmu_spec import FmuSpec
 
 MODEL_IDENTIFIER = "Cobot7Dynamics"
 #: Co-Simulation RK4 step, s (SPEC section 3: RK4 at dt = 1 ms). A parameter of the FMU.
@@ -43,6 +44,8 @@ UNITS = {
     "m": {"m": 1},
     "kg": {"kg": 1},
     "m/s2": {"m": 1, "s": -2},
+    "1/s": {"s": -1},
+    "1/s2": {"s": -2},
 }
 
 
@@ -202,10 +205,11 @@ def fmi3_name(v: Variable) -> str:
     return re.sub(r"\[\d+\]", "", v.name)
 
 
-def fmi3_variables(model: Model | None = None) -> list[ArrayVariable]:
-    """The FMI 3.0 variables: consecutive scalars of one :func:`fmi3_name` become one array."""
+def fmi3_variables(vs: list[Variable]) -> list[ArrayVariable]:
+    """The FMI 3.0 variables of the scalars ``vs``: consecutive scalars of one
+    :func:`fmi3_name` become one array."""
     out: list[ArrayVariable] = []
-    for v in variables(model):
+    for v in vs:
         if out and fmi3_name(out[-1].first) == fmi3_name(v):
             out[-1] = ArrayVariable(out[-1].name, out[-1].elements + (v,))
         else:
@@ -213,11 +217,11 @@ def fmi3_variables(model: Model | None = None) -> list[ArrayVariable]:
     return out
 
 
-def fmi3_elements_by_vr(model: Model | None = None) -> list[int]:
+def fmi3_elements_by_vr(vs: list[Variable]) -> list[int]:
     """Per scalar value reference: the element count of the FMI 3.0 variable that starts there,
     0 for an inner element (config.h's FMI3_ELEMENTS_BY_VR)."""
-    counts = [0] * len(variables(model))
-    for a in fmi3_variables(model):
+    counts = [0] * len(vs)
+    for a in fmi3_variables(vs):
         counts[a.vr] = len(a.elements)
     return counts
 
@@ -229,9 +233,10 @@ def generic_description(v: Variable) -> str:
     return desc.replace(" x in frame 7", " in frame 7").replace("acceleration x,", "acceleration,")
 
 
-def variables_markdown(model: Model | None = None) -> str:
-    """The table of variables for fmu/README.md (scalar groups collapsed to [1..n])."""
-    vs = variables(model)
+def variables_markdown(model: Model | None = None, vs: list[Variable] | None = None) -> str:
+    """The table of variables for fmu/README.md (scalar groups collapsed to [1..n]): the
+    dynamics FMU's, or those of ``vs`` (e.g. the controller's)."""
+    vs = vs if vs is not None else variables(model)
     out = ["| name | value references | causality | variability | unit | description |",
            "|---|---|---|---|---|---|"]
     seen: dict[str, list[Variable]] = {}
@@ -245,3 +250,28 @@ def variables_markdown(model: Model | None = None) -> str:
         out.append(f"| `{name}` | {vr} | {v.causality} | {v.variability} | {v.unit} | "
                    f"{generic_description(v)} |")
     return "\n".join(out) + "\n"
+
+
+def _dynamics_depends(v: Variable, vs: list[Variable]) -> list[str]:
+    """The knowns an output or a derivative depends on: q, qd themselves, the pose on q,
+    der(q[i]) on qd[i], der(qd) on q, qd, tau. No output depends on an input directly (no
+    algebraic loop when the FMU is closed in a feedback loop)."""
+    names = {g: [u.name for u in vs if u.state and u.group == g] for g in ("q", "qd")}
+    names["tau"] = [u.name for u in vs if u.causality == "input"]
+    if v.derivative_of is not None:
+        return [v.derivative_of.replace("q[", "qd[")] if v.group == "qd" else \
+            names["q"] + names["qd"] + names["tau"]
+    return [v.name] if v.group in ("q", "qd") else names["q"]
+
+
+#: The FMU of the arm's dynamics.
+DYNAMICS = FmuSpec(
+    identifier=MODEL_IDENTIFIER,
+    description="Rigid-body dynamics of the cobot7 7-DOF arm: M(q) qdd + C(q, qd) qd + g(q) + b qd "
+                "= tau (RK4 at step_size in Co-Simulation)",
+    variables=variables, sources=("model.c", "c7dyn.c", "c7deriv.c"),
+    headers=("c7dyn.h", "c7deriv.h", "c7geom.h"), depends=_dynamics_depends,
+    config_lines=lambda model: [], stop_time=DEFAULT_STOP_TIME, nx=2 * N_JOINTS,
+    model_data_fields=("double p[N_C7_PARAMS];   /* derived: c7dyn.h parameter vector with "
+                       "gravity, damping and payload applied */",
+                       "int derivativesValid;    /* qdd belongs to the current q, qd, tau, p */"))

@@ -9,9 +9,10 @@ import xml.etree.ElementTree as ET
 
 from .._version import __version__
 from ..model.params import Model
-from .fmu_variables import (DEFAULT_STEP_SIZE, MODEL_IDENTIFIER, ArrayVariable, fmi3_variables,
-                            fmt_num, generic_description)
-from .fmu_xml import DESCRIPTION, to_text, units_categories_experiment
+from .fmu_spec import FmuSpec
+from .fmu_variables import (DEFAULT_STEP_SIZE, ArrayVariable, fmi3_variables, fmt_num,
+                            generic_description)
+from .fmu_xml import to_text, units_categories_experiment
 
 _CAPABILITIES = {"canGetAndSetFMUState": "true", "canSerializeFMUState": "true",
                  "providesDirectionalDerivatives": "true", "providesAdjointDerivatives": "true"}
@@ -23,10 +24,11 @@ _ARRAY_DESCRIPTIONS = {
 }
 
 
-def _interfaces(root: ET.Element) -> None:
-    ET.SubElement(root, "ModelExchange", modelIdentifier=MODEL_IDENTIFIER,
-                  needsCompletedIntegratorStep="false", **_CAPABILITIES)
-    ET.SubElement(root, "CoSimulation", modelIdentifier=MODEL_IDENTIFIER,
+def _interfaces(root: ET.Element, spec: FmuSpec) -> None:
+    if spec.model_exchange:
+        ET.SubElement(root, "ModelExchange", modelIdentifier=spec.identifier,
+                      needsCompletedIntegratorStep="false", **_CAPABILITIES)
+    ET.SubElement(root, "CoSimulation", modelIdentifier=spec.identifier,
                   canHandleVariableCommunicationStepSize="true", hasEventMode="false",
                   maxOutputDerivativeOrder="0", fixedInternalStepSize=fmt_num(DEFAULT_STEP_SIZE),
                   **_CAPABILITIES)
@@ -52,7 +54,8 @@ def _model_variables(root: ET.Element, arrays: list[ArrayVariable]) -> None:
         if v.derivative_of:
             attrs["derivative"] = str(next(b.vr for b in arrays if v.derivative_of in
                                            (e.name for e in b.elements)))
-        attrs["unit"] = v.unit
+        if v.unit:
+            attrs["unit"] = v.unit
         for field in ("min", "max", "start"):
             value = _values(a, field) if field == "start" else (
                 fmt_num(getattr(v, field)) if getattr(v, field) is not None else None)
@@ -63,29 +66,26 @@ def _model_variables(root: ET.Element, arrays: list[ArrayVariable]) -> None:
             ET.SubElement(var, "Dimension", start=str(len(a.elements)))
 
 
-def _dependencies(a: ArrayVariable, arrays: list[ArrayVariable]) -> list[int]:
-    """The knowns (states, inputs) an unknown depends on, by value reference: q, qd themselves,
-    der(q) on qd, der(qd) on q, qd, tau, the pose on q. No output depends on an input."""
-    by_name = {b.name: b.vr for b in arrays}
-    group = a.first.group
-    if a.name in ("q", "qd"):
-        return [a.vr]
-    if a.name == "der(q)":
-        return [by_name["qd"]]
-    if a.name == "der(qd)":
-        return [by_name["q"], by_name["qd"], by_name["tau"]]
-    if group == "ee":
-        return [by_name["q"]]
-    raise ValueError(f"no dependencies defined for {a.name}")
+def _dependencies(spec: FmuSpec, a: ArrayVariable, arrays: list[ArrayVariable]) -> list[int]:
+    """The value references of the knowns any element of ``a`` depends on (the spec's
+    dependencies of the scalars, lifted to the arrays that hold them)."""
+    vs = [v for b in arrays for v in b.elements]
+    owner = {v.name: b.vr for b in arrays for v in b.elements}
+    deps: list[int] = []
+    for v in a.elements:
+        for name in spec.depends(v, vs):
+            if owner[name] not in deps:
+                deps.append(owner[name])
+    return deps
 
 
-def _model_structure(root: ET.Element, arrays: list[ArrayVariable]) -> None:
+def _model_structure(root: ET.Element, spec: FmuSpec, arrays: list[ArrayVariable]) -> None:
     structure = ET.SubElement(root, "ModelStructure")
     for tag, pick in (("Output", lambda a: a.first.causality == "output"),
                       ("ContinuousStateDerivative", lambda a: a.first.derivative_of is not None)):
         for a in arrays:
             if pick(a):
-                deps = _dependencies(a, arrays)
+                deps = _dependencies(spec, a, arrays)
                 ET.SubElement(structure, tag, valueReference=str(a.vr),
                               dependencies=" ".join(map(str, deps)),
                               dependenciesKind=" ".join(["dependent"] * len(deps)))
@@ -94,15 +94,16 @@ def _model_structure(root: ET.Element, arrays: list[ArrayVariable]) -> None:
             ET.SubElement(structure, "InitialUnknown", valueReference=str(a.vr))
 
 
-def model_description(model: Model, token: str) -> str:
-    """modelDescription.xml (FMI 3.0) of ``model`` with the instantiation ``token``."""
-    arrays = fmi3_variables(model)
-    root = ET.Element("fmiModelDescription", fmiVersion="3.0", modelName=MODEL_IDENTIFIER,
-                      instantiationToken=token, description=DESCRIPTION,
+def model_description(spec: FmuSpec, model: Model, token: str) -> str:
+    """modelDescription.xml (FMI 3.0) of ``spec`` for ``model`` with the instantiation ``token``."""
+    vs = spec.variables(model)
+    arrays = fmi3_variables(vs)
+    root = ET.Element("fmiModelDescription", fmiVersion="3.0", modelName=spec.identifier,
+                      instantiationToken=token, description=spec.description,
                       generationTool=f"cobot7_env.export.fmu {__version__}", version="1",
                       variableNamingConvention="structured")
-    _interfaces(root)
-    units_categories_experiment(root)
+    _interfaces(root, spec)
+    units_categories_experiment(root, spec, vs)
     _model_variables(root, arrays)
-    _model_structure(root, arrays)
+    _model_structure(root, spec, arrays)
     return to_text(root)

@@ -61,6 +61,7 @@ _BUILTIN = {
     "pybullet": "cobot7_env.plants.pybullet:PyBulletPlant",
     "ideal": "cobot7_env.plants.ideal:IdealPlant",
     "fmu": "cobot7_env.plants.fmu:FmuPlant",
+    "mujoco": "cobot7_env.plants.mujoco:MujocoPlant",
 }
 _REGISTRY: dict[str, str | Callable[..., Plant]] = dict(_BUILTIN)
 

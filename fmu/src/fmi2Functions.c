@@ -136,6 +136,14 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     if (!functions || !functions->logger) {
         return NULL;
     }
+#ifndef MODEL_EXCHANGE
+    if (fmuType == fmi2ModelExchange) {
+        functions->logger(functions->componentEnvironment, instanceName, fmi2Error,
+                          "logStatusError", "fmi2Instantiate: the FMU provides Co-Simulation "
+                          "only.");
+        return NULL;
+    }
+#endif
     if (fmuType != fmi2ModelExchange && fmuType != fmi2CoSimulation) {
         functions->logger(functions->componentEnvironment, instanceName, fmi2Error,
                           "logStatusError", "fmi2Instantiate: unknown fmuType.");

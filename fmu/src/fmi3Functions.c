@@ -129,8 +129,17 @@ fmi3Instance fmi3InstantiateModelExchange(fmi3String instanceName,
 {
     (void)resourcePath;  /* the model has no resources */
     (void)visible;
+#ifndef MODEL_EXCHANGE
+    if (logMessage) {
+        logMessage(instanceEnvironment, fmi3Error, "logStatusError",
+                   "fmi3InstantiateModelExchange: the FMU provides Co-Simulation only.");
+    }
+    (void)instanceName; (void)instantiationToken; (void)loggingOn;
+    return NULL;
+#else
     return instantiate(instanceName, ModelExchange, instantiationToken, loggingOn,
                        instanceEnvironment, logMessage);
+#endif
 }
 
 fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String instantiationToken,

@@ -30,6 +30,9 @@ extern "C" {
 
 typedef enum { OK, Warning, Discard, Error, Fatal } Status;
 
+/* The length of a state array: NX, at least 1 (C has no arrays of length 0). */
+#define NX_ALLOC ((NX) > 0 ? (NX) : 1)
+
 typedef enum { ModelExchange, CoSimulation } InterfaceType;
 
 /* The states of the FMI 2.0 state machine (FMI 2.0.4, figs. 6 and 8), as bit flags so that a

@@ -54,12 +54,15 @@ static Status stage(ModelInstance *comp, const double x[], const double k[], dou
 
 Status rk4Step(ModelInstance *comp, double h)
 {
-    double x[NX], xs[NX], k1[NX], k2[NX], k3[NX], k4[NX];
+    double x[NX_ALLOC], xs[NX_ALLOC], k1[NX_ALLOC], k2[NX_ALLOC], k3[NX_ALLOC], k4[NX_ALLOC];
     const double half = 0.5 * h;
     const size_t nx = getNumberOfContinuousStates(comp);
     size_t i;
     Status status;
 
+    if (nx == 0) {
+        return OK;  /* a model without continuous states (e.g. a sampled controller) */
+    }
     if (nx != NX) {
         logError(comp, "rk4Step: the model reports %u continuous states, config.h says %u.",
                  (unsigned)nx, (unsigned)NX);

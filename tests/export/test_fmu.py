@@ -615,9 +615,11 @@ def test_model_description_is_well_formed_and_escaped(monkeypatch):
     odd = fmu_tools.Variable(vr=0, name='a<b & "c"', c_name="x", causality="independent",
                              variability="continuous", initial=None, unit="s",
                              description="x < y && y > 'z'\n")
-    real = fmu_xml.variables
-    monkeypatch.setattr(fmu_xml, "variables", lambda model=None: [odd] + real(model)[1:])
-    text = fmu_xml.model_description(Model.default(), "{g}", fmu_tools.C_SOURCES)
+    import dataclasses
+
+    spec = dataclasses.replace(fmu_tools.DYNAMICS,
+                               variables=lambda model=None: [odd] + fmu_tools.variables(model)[1:])
+    text = fmu_xml.model_description(spec, Model.default(), "{g}", fmu_tools.C_SOURCES)
     first = ET.fromstring(text.encode()).find("ModelVariables/ScalarVariable")
     assert (first.get("name"), first.get("description")) == (odd.name, odd.description)
 

@@ -15,10 +15,10 @@ METHODS = ("reset", "step", "step_many", "state", "close")
 
 
 def test_builtin_names():
-    assert {"pybullet", "ideal", "fmu"} <= set(plant_names())
+    assert {"pybullet", "ideal", "fmu", "mujoco"} <= set(plant_names())
 
 
-@pytest.mark.parametrize("name", ["pybullet", "ideal", "fmu"])
+@pytest.mark.parametrize("name", ["pybullet", "ideal", "fmu", "mujoco"])
 def test_registered_factories_have_the_protocol(name):
     if name == "fmu":
         pytest.importorskip("fmpy")
@@ -27,8 +27,10 @@ def test_registered_factories_have_the_protocol(name):
         assert callable(getattr(cls, method, None)), (name, method)
 
 
-@pytest.mark.parametrize("name", ["pybullet", "ideal"])
+@pytest.mark.parametrize("name", ["pybullet", "ideal", "mujoco"])
 def test_instances_satisfy_the_protocol(model, name):
+    if name == "mujoco":
+        pytest.importorskip("mujoco")
     with make_plant(name, model, dt=1e-3) as plant:
         assert isinstance(plant, Plant) and plant.dt == 1e-3
         plant.reset(Q0, QD0)
@@ -42,7 +44,7 @@ def test_instances_satisfy_the_protocol(model, name):
 
 def test_unknown_and_bad_registrations(model):
     with pytest.raises(ValueError, match="unknown"):
-        make_plant("mujoco", model)
+        make_plant("no_such_engine", model)
     with pytest.raises(TypeError):
         register_plant("", IdealPlant)
     with pytest.raises(TypeError):
