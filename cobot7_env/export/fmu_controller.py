@@ -1,4 +1,4 @@
-"""The FMU of the paper's controller, ``Cobot7Controller`` (FMI 2.0 Co-Simulation): its table of
+"""The FMU of the paper's controller, ``Cobot7Controller`` (Co-Simulation, FMI 2.0 or 3.0): its table of
 variables and its spec (:data:`CONTROLLER`); the C model is ``fmu/Cobot7Controller/model.c`` over
 the controller core ``cobot7_env/csrc/c7ctrl.c`` (with c7clik.c and c7dyn.c, the same C the
 Python package runs).
@@ -149,7 +149,7 @@ def _config_lines(model: Model) -> list[str]:
             f"#define IK_MARGIN {fmt_num(ik['limit_margin'].default)}", ""]
 
 
-#: The FMU of the controller (FMI 2.0 Co-Simulation).
+#: The FMU of the controller (Co-Simulation; FMI 2.0, and FMI 3.0 with arrays).
 CONTROLLER = FmuSpec(
     identifier=CONTROLLER_IDENTIFIER,
     description="The paper's controller for the cobot7 arm: CLIK joint reference (eq. 19, null "
@@ -157,7 +157,7 @@ CONTROLLER = FmuSpec(
     variables=controller_variables, sources=("model.c", "c7ctrl.c", "c7clik.c", "c7dyn.c"),
     headers=("c7ctrl.h", "c7clik.h", "c7dyn.h", "c7geom.h"), depends=_depends,
     config_lines=_config_lines, stop_time=float(CASE_DURATION_S["line"]), nx=0,
-    model_exchange=False, directional_derivatives=False, fmi_versions=(2,))
+    model_exchange=False, directional_derivatives=False, fmi_versions=(2, 3))
 
 __all__ = ["CONTROLLER", "CONTROLLER_IDENTIFIER", "SHAPES", "CASES", "case_parameters",
            "controller_variables"]

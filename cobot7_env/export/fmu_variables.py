@@ -197,11 +197,16 @@ class ArrayVariable:
         return self.elements[0]
 
 
+#: Groups of six that hold a pose (x, y, z in m, then Z-Y-X angles in rad): FMI 3.0 arrays have
+#: one unit, so each is two arrays, ``<group>_position`` and ``<group>_rpy``.
+POSE_GROUPS = ("ee", "eta_d")
+
+
 def fmi3_name(v: Variable) -> str:
     """The FMI 3.0 variable a scalar belongs to: ``q[3]`` -> ``q``, ``der(q[3])`` -> ``der(q)``;
-    the pose splits by unit into ``ee_position`` (m) and ``ee_rpy`` (rad)."""
-    if v.group == "ee":
-        return "ee_position" if v.unit == "m" else "ee_rpy"
+    a pose splits by unit: ``ee_position`` (m) and ``ee_rpy`` (rad)."""
+    if v.group in POSE_GROUPS:
+        return f"{v.group}_{'position' if v.unit == 'm' else 'rpy'}"
     return re.sub(r"\[\d+\]", "", v.name)
 
 

@@ -14,24 +14,28 @@ from .fmu_variables import (DEFAULT_STEP_SIZE, ArrayVariable, fmi3_variables, fm
                             generic_description)
 from .fmu_xml import to_text, units_categories_experiment
 
-_CAPABILITIES = {"canGetAndSetFMUState": "true", "canSerializeFMUState": "true",
-                 "providesDirectionalDerivatives": "true", "providesAdjointDerivatives": "true"}
+_CAPABILITIES = {"canGetAndSetFMUState": "true", "canSerializeFMUState": "true"}
 #: The pose arrays' descriptions (the scalar rows describe one angle each).
 _ARRAY_DESCRIPTIONS = {
     "ee_position": "end-effector position (x, y, z), base frame",
     "ee_rpy": "end-effector Z-Y-X angles (psi, theta, phi), R = Rz(psi) Ry(theta) Rx(phi); theta "
               "in [-pi/2, pi/2], phi set to 0 at theta = +-pi/2",
+    "eta_d_position": "desired end-effector position (x, y, z), base frame (eq. 26)",
+    "eta_d_rpy": "desired end-effector Z-Y-X angles (psi, theta, phi)",
 }
 
 
 def _interfaces(root: ET.Element, spec: FmuSpec) -> None:
+    derivatives = str(spec.directional_derivatives).lower()
+    caps = dict(_CAPABILITIES, providesDirectionalDerivatives=derivatives,
+                providesAdjointDerivatives=derivatives)
     if spec.model_exchange:
         ET.SubElement(root, "ModelExchange", modelIdentifier=spec.identifier,
-                      needsCompletedIntegratorStep="false", **_CAPABILITIES)
+                      needsCompletedIntegratorStep="false", **caps)
     ET.SubElement(root, "CoSimulation", modelIdentifier=spec.identifier,
                   canHandleVariableCommunicationStepSize="true", hasEventMode="false",
                   maxOutputDerivativeOrder="0", fixedInternalStepSize=fmt_num(DEFAULT_STEP_SIZE),
-                  **_CAPABILITIES)
+                  **caps)
 
 
 def _values(a: ArrayVariable, field: str) -> str | None:

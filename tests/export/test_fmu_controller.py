@@ -173,9 +173,7 @@ def test_fmu_state_restores_the_outputs_bit_for_bit(controller_fmu):
         c.close()
 
 
-def test_model_exchange_and_fmi3_are_refused(controller_fmu, tmp_path):
-    with pytest.raises(fmu_tools.Cobot7ValueError, match="built for FMI 2"):
-        fmu_tools.build_fmu(tmp_path / "x.fmu", spec="controller", fmi_version=3)
+def test_model_exchange_is_refused(controller_fmu):
     from fmpy.fmi2 import FMU2Model
     from fmpy import extract
 
@@ -222,3 +220,53 @@ def test_deserialised_state_with_an_impossible_parameter_is_refused(controller_f
     finally:
         c.close()
     assert "model data is invalid: shape (0: line, 1: half circle)" in capfd.readouterr().out
+
+
+def test_fmi3_loop_equals_the_fmi2_loop_to_the_bit(controller_fmu, tmp_path, model):
+    """Both FMUs as FMI 3.0 (arrays) through FMPy's FMU3Slave, the same master as run_loop:
+    the same joints, torques and errors as the two FMI 2.0 FMUs."""
+    from fmpy import extract
+    from fmpy.fmi3 import FMU3Slave
+
+    from cobot7_env.experiments.cosim_fmus import run_loop
+    from cobot7_env.motion.cases import start_configuration
+
+    paths = {name: fmu_tools.build_fmu(tmp_path / f"{name}3.fmu", spec=name, fmi_version=3)
+             for name in ("controller", "dynamics")}
+    from fmpy.validation import validate_fmu
+
+    assert validate_fmu(str(paths["controller"])) == []
+    slaves = {}
+    for name, path in paths.items():
+        md = read_model_description(str(path))
+        f = FMU3Slave(guid=md.guid, unzipDirectory=extract(str(path)),
+                      modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
+        f.instantiate()
+        slaves[name] = (f, {v.name: v.valueReference for v in md.modelVariables})
+    (ctl, cv), (arm, av) = slaves["controller"], slaves["dynamics"]
+    arrays: dict[str, list[float]] = {}
+    for name, value in case_parameters("line").items():  # whole arrays: A[1..3] -> A
+        arrays.setdefault(name.partition("[")[0], []).append(value)
+    for base, values in arrays.items():
+        ctl.setFloat64([cv[base]], values)
+    arm.setFloat64([av["q0"]], list(start_configuration(model, "line")))
+    for f in (ctl, arm):
+        f.enterInitializationMode(startTime=0.0)
+        f.exitInitializationMode()
+    n, errors = 3001, []
+    for k in range(n):
+        x = arm.getFloat64([av["q"], av["qd"]], 14)
+        ctl.setFloat64([cv["q_meas"], cv["qd_meas"]], x)
+        errors.append(ctl.getFloat64([cv["position_error"]], 1)[0])
+        if k < n - 1:
+            arm.setFloat64([av["tau"]], ctl.getFloat64([cv["tau"]], 7))
+            arm.doStep(k * 1e-3, 1e-3)
+            ctl.doStep(k * 1e-3, 1e-3)
+    q3 = np.array(arm.getFloat64([av["q"]], 7))
+    for f in (ctl, arm):
+        f.terminate()
+        f.freeInstance()
+    run = run_loop("line", controller_fmu, fmu_tools.build_fmu(tmp_path / "d2.fmu"), True, model)
+    np.testing.assert_array_equal(q3, run["q"][-1])
+    err2 = np.linalg.norm(run["eta"][:, :3] - run["eta_d"][:, :3], axis=1).max()
+    assert max(errors) == pytest.approx(err2, abs=1e-15)
