@@ -26,40 +26,6 @@
 
 #define NJ C7_NJ
 
-/* Copies of c7dyn.c's static 3-vector helpers (same operations in the same order, so that the
- * primal pass below reproduces c7_rnea to the bit). */
-static void cross3(const double *a, const double *b, double *c)
-{
-    double c0 = a[1] * b[2] - a[2] * b[1];
-    double c1 = a[2] * b[0] - a[0] * b[2];
-    double c2 = a[0] * b[1] - a[1] * b[0];
-    c[0] = c0;
-    c[1] = c1;
-    c[2] = c2;
-}
-
-static double dot3(const double *a, const double *b)
-{
-    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
-}
-
-static void sub3(const double *a, const double *b, double *c)
-{
-    c[0] = a[0] - b[0];
-    c[1] = a[1] - b[1];
-    c[2] = a[2] - b[2];
-}
-
-static void matvec3(const double *A, const double *b, double *c)
-{
-    double c0 = A[0] * b[0] + A[1] * b[1] + A[2] * b[2];
-    double c1 = A[3] * b[0] + A[4] * b[1] + A[5] * b[2];
-    double c2 = A[6] * b[0] + A[7] * b[1] + A[8] * b[2];
-    c[0] = c0;
-    c[1] = c1;
-    c[2] = c2;
-}
-
 /* Kinematics (c7dyn.c's c7_kin minus R) and the primal Newton-Euler intermediates. */
 typedef struct {
     double o[NJ + 1][3], z[NJ + 1][3];   /* frame origins and z axes, world */
@@ -88,7 +54,7 @@ static void kin(const double *p, const double *q, c7_nek *K)
         for (i = 0; i < 9; ++i) {
             R[i] = T[16 * (l + 1) + 4 * (i / 3) + i % 3];
         }
-        matvec3(R, p + C7_P_COM + 3 * l, rc);
+        c7_matvec3(R, p + C7_P_COM + 3 * l, rc);
         for (i = 0; i < 3; ++i) {
             K->pc[l][i] = K->o[l + 1][i] + rc[i];
         }
@@ -120,29 +86,29 @@ static void rnea_primal(const double *p, c7_nek *K, const double *qd, const doub
         const double *z = K->z[l];
         double d[3], t[3], t2[3], rc[3], ac[3];
         f = l + 1;
-        cross3(w, z, K->wz[l]);
+        c7_cross3(w, z, K->wz[l]);
         for (i = 0; i < 3; ++i) {
             wd[i] += z[i] * qdd[l] + K->wz[l][i] * qd[l];
             w[i] += z[i] * qd[l];
         }
-        sub3(K->o[f], K->o[f - 1], d);
-        cross3(wd, d, t);
-        cross3(w, d, t2);
-        cross3(w, t2, t2);
+        c7_sub3(K->o[f], K->o[f - 1], d);
+        c7_cross3(wd, d, t);
+        c7_cross3(w, d, t2);
+        c7_cross3(w, t2, t2);
         for (i = 0; i < 3; ++i) {
             ao[i] += t[i] + t2[i];
         }
-        sub3(K->pc[l], K->o[f], rc);
-        cross3(wd, rc, t);
-        cross3(w, rc, t2);
-        cross3(w, t2, t2);
+        c7_sub3(K->pc[l], K->o[f], rc);
+        c7_cross3(wd, rc, t);
+        c7_cross3(w, rc, t2);
+        c7_cross3(w, t2, t2);
         for (i = 0; i < 3; ++i) {
             ac[i] = ao[i] + t[i] + t2[i];
             K->F[l][i] = p[C7_P_MASS + l] * ac[i];
         }
-        matvec3(K->Ic[l], wd, K->N[l]);
-        matvec3(K->Ic[l], w, K->Iw[l]);
-        cross3(w, K->Iw[l], t);
+        c7_matvec3(K->Ic[l], wd, K->N[l]);
+        c7_matvec3(K->Ic[l], w, K->Iw[l]);
+        c7_cross3(w, K->Iw[l], t);
         for (i = 0; i < 3; ++i) {
             K->N[l][i] += t[i];
         }
@@ -153,16 +119,16 @@ static void rnea_primal(const double *p, c7_nek *K, const double *qd, const doub
         double r[3], d[3], t[3], t2[3];
         f = l + 1;
         memcpy(K->fc[l], fn, sizeof fn);
-        sub3(K->pc[l], K->o[f - 1], r);
-        sub3(K->o[f], K->o[f - 1], d);
-        cross3(r, K->F[l], t);
-        cross3(d, fn, t2);
+        c7_sub3(K->pc[l], K->o[f - 1], r);
+        c7_sub3(K->o[f], K->o[f - 1], d);
+        c7_cross3(r, K->F[l], t);
+        c7_cross3(d, fn, t2);
         for (i = 0; i < 3; ++i) {
             K->nl[l][i] = K->N[l][i] + t[i] + nn[i] + t2[i];
             fn[i] += K->F[l][i];
             nn[i] = K->nl[l][i];
         }
-        tau[l] = dot3(K->z[l], K->nl[l]) + p[C7_P_DAMPING + l] * qd[l];
+        tau[l] = c7_dot3(K->z[l], K->nl[l]) + p[C7_P_DAMPING + l] * qd[l];
     }
 }
 
@@ -170,8 +136,8 @@ static void rnea_primal(const double *p, c7_nek *K, const double *qd, const doub
 static void cross2(const double *a, const double *b, const double *c, const double *d, double *o)
 {
     double t[3];
-    cross3(a, b, o);
-    cross3(c, d, t);
+    c7_cross3(a, b, o);
+    c7_cross3(c, d, t);
     o[0] += t[0];
     o[1] += t[1];
     o[2] += t[2];
@@ -182,7 +148,7 @@ static void dcentripetal(const double *w, const double *dw, const double *r, con
                          double *o)
 {
     double wr[3], u[3];
-    cross3(w, r, wr);
+    c7_cross3(w, r, wr);
     cross2(dw, r, w, dr, u);
     cross2(dw, wr, w, u, o);
 }
@@ -203,11 +169,11 @@ static void rnea_tangent(const double *p, const c7_nek *K, const double *qd, con
     if (isq) {              /* rigid rotation about (z_j, o_j) of frames f > j and links l >= j */
         for (f = j + 1; f <= NJ; ++f) {
             double r[3];
-            sub3(K->o[f], oj, r);
-            cross3(zj, r, dO[f]);
-            cross3(zj, K->z[f], dZ[f]);
-            sub3(K->pc[f - 1], oj, r);
-            cross3(zj, r, dP[f - 1]);
+            c7_sub3(K->o[f], oj, r);
+            c7_cross3(zj, r, dO[f]);
+            c7_cross3(zj, K->z[f], dZ[f]);
+            c7_sub3(K->pc[f - 1], oj, r);
+            c7_cross3(zj, r, dP[f - 1]);
         }
     }
     for (l = j; l < NJ; ++l) {
@@ -223,36 +189,36 @@ static void rnea_tangent(const double *p, const c7_nek *K, const double *qd, con
             dw[i] += dZ[l][i] * qd[l] + z[i] * dqd;
         }
         /* ao += wd x d + w x (w x d), d = o_f - o_{f-1} */
-        sub3(K->o[f], K->o[f - 1], d);
-        sub3(dO[f], dO[f - 1], dd);
+        c7_sub3(K->o[f], K->o[f - 1], d);
+        c7_sub3(dO[f], dO[f - 1], dd);
         cross2(dwd, d, wd, dd, t);
         dcentripetal(w, dw, d, dd, t2);
         for (i = 0; i < 3; ++i) {
             dao[i] += t[i] + t2[i];
         }
         /* F = m (ao + wd x rc + w x (w x rc)), rc = pc - o_f */
-        sub3(K->pc[l], K->o[f], rc);
-        sub3(dP[l], dO[f], drc);
+        c7_sub3(K->pc[l], K->o[f], rc);
+        c7_sub3(dP[l], dO[f], drc);
         cross2(dwd, rc, wd, drc, t);
         dcentripetal(w, dw, rc, drc, t2);
         for (i = 0; i < 3; ++i) {
             dF[l][i] = p[C7_P_MASS + l] * (dao[i] + t[i] + t2[i]);
         }
         /* N = Ic wd + w x Ic w, with dIc v = z_j x (Ic v) - Ic (z_j x v) when isq */
-        matvec3(Ic, dwd, dN[l]);
-        matvec3(Ic, dw, u);                           /* u = d(Ic w) */
+        c7_matvec3(Ic, dwd, dN[l]);
+        c7_matvec3(Ic, dw, u);                           /* u = d(Ic w) */
         if (isq) {
             double a[3], b[3], c[3], Iwd[3];
-            cross3(zj, K->Iw[l], a);
-            cross3(zj, w, b);
-            matvec3(Ic, b, c);
-            matvec3(Ic, wd, Iwd);
+            c7_cross3(zj, K->Iw[l], a);
+            c7_cross3(zj, w, b);
+            c7_matvec3(Ic, b, c);
+            c7_matvec3(Ic, wd, Iwd);
             for (i = 0; i < 3; ++i) {
                 u[i] += a[i] - c[i];
             }
-            cross3(zj, Iwd, a);
-            cross3(zj, wd, b);
-            matvec3(Ic, b, c);
+            c7_cross3(zj, Iwd, a);
+            c7_cross3(zj, wd, b);
+            c7_matvec3(Ic, b, c);
             for (i = 0; i < 3; ++i) {
                 dN[l][i] += a[i] - c[i];
             }
@@ -266,17 +232,17 @@ static void rnea_tangent(const double *p, const c7_nek *K, const double *qd, con
     for (l = NJ - 1; l >= 0; --l) {
         double r[3], dr[3], d[3], dd[3], t[3], t2[3];
         f = l + 1;
-        sub3(K->pc[l], K->o[f - 1], r);
-        sub3(dP[l], dO[f - 1], dr);
-        sub3(K->o[f], K->o[f - 1], d);
-        sub3(dO[f], dO[f - 1], dd);
+        c7_sub3(K->pc[l], K->o[f - 1], r);
+        c7_sub3(dP[l], dO[f - 1], dr);
+        c7_sub3(K->o[f], K->o[f - 1], d);
+        c7_sub3(dO[f], dO[f - 1], dd);
         cross2(dr, K->F[l], r, dF[l], t);
         cross2(dd, K->fc[l], d, dfn, t2);
         for (i = 0; i < 3; ++i) {
             dnn[i] += dN[l][i] + t[i] + t2[i];
             dfn[i] += dF[l][i];
         }
-        dtau[l] = dot3(dZ[l], K->nl[l]) + dot3(K->z[l], dnn)
+        dtau[l] = c7_dot3(dZ[l], K->nl[l]) + c7_dot3(K->z[l], dnn)
                   + ((!isq && l == j) ? p[C7_P_DAMPING + l] : 0.0);
     }
 }

@@ -19,42 +19,8 @@ typedef struct {
     double Ic[7][9];  /* inertia of link l about its centre of mass, world axes */
 } c7_kin;
 
-/* ---- small 3-vector / 3x3 helpers ------------------------------------------------------ */
+/* ---- small 3x3 helpers (the 3-vector ones are c7geom.h's) ------------------------------ */
 
-static void cross3(const double *a, const double *b, double *c)
-{
-    double c0 = a[1] * b[2] - a[2] * b[1];
-    double c1 = a[2] * b[0] - a[0] * b[2];
-    double c2 = a[0] * b[1] - a[1] * b[0];
-    c[0] = c0;
-    c[1] = c1;
-    c[2] = c2;
-}
-
-static double dot3(const double *a, const double *b)
-{
-    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
-}
-
-static void sub3(const double *a, const double *b, double *c)
-{
-    c[0] = a[0] - b[0];
-    c[1] = a[1] - b[1];
-    c[2] = a[2] - b[2];
-}
-
-/* c = A b, A 3x3 row-major */
-static void matvec3(const double *A, const double *b, double *c)
-{
-    double c0 = A[0] * b[0] + A[1] * b[1] + A[2] * b[2];
-    double c1 = A[3] * b[0] + A[4] * b[1] + A[5] * b[2];
-    double c2 = A[6] * b[0] + A[7] * b[1] + A[8] * b[2];
-    c[0] = c0;
-    c[1] = c1;
-    c[2] = c2;
-}
-
-/* C = A B, 3x3 row-major, C must not alias A or B */
 static void matmul3(const double *A, const double *B, double *C)
 {
     int i, j;
@@ -68,7 +34,7 @@ static void matmul3(const double *A, const double *B, double *C)
 /* I += m (r.r E - r r^T), the parallel-axis shift of a mass m at offset r */
 static void add_shift(double *I, double m, const double *r)
 {
-    double rr = dot3(r, r);
+    double rr = c7_dot3(r, r);
     int i, j;
     for (i = 0; i < 3; ++i) {
         for (j = 0; j < 3; ++j) {
@@ -103,7 +69,7 @@ static void kinematics(const double *p, const double *q, c7_kin *K)
         t[1] = a * st;
         t[2] = d;
         matmul3(K->R[f - 1], A, K->R[f]);
-        matvec3(K->R[f - 1], t, rt);
+        c7_matvec3(K->R[f - 1], t, rt);
         K->o[f][0] = K->o[f - 1][0] + rt[0];
         K->o[f][1] = K->o[f - 1][1] + rt[1];
         K->o[f][2] = K->o[f - 1][2] + rt[2];
@@ -115,7 +81,7 @@ static void kinematics(const double *p, const double *q, c7_kin *K)
         const double *R = K->R[l + 1];
         const double *I = p + C7_P_INERTIA + 9 * l;
         double RI[9], rc[3];
-        matvec3(R, p + C7_P_COM + 3 * l, rc);
+        c7_matvec3(R, p + C7_P_COM + 3 * l, rc);
         K->pc[l][0] = K->o[l + 1][0] + rc[0];
         K->pc[l][1] = K->o[l + 1][1] + rc[1];
         K->pc[l][2] = K->o[l + 1][2] + rc[2];
@@ -155,9 +121,9 @@ static void composite(const double *p, const c7_kin *K, double *mc, double (*cc)
             for (i = 0; i < 9; ++i) {
                 Icc[l][i] = K->Ic[l][i] + Icc[l + 1][i];
             }
-            sub3(K->pc[l], cc[l], r);
+            c7_sub3(K->pc[l], cc[l], r);
             add_shift(Icc[l], m, r);
-            sub3(cc[l + 1], cc[l], r);
+            c7_sub3(cc[l + 1], cc[l], r);
             add_shift(Icc[l], mc[l + 1], r);
         }
     }
@@ -175,20 +141,20 @@ static void crba_k(const double *p, const c7_kin *K, double *M)
     composite(p, K, mc, cc, Icc);
     for (j = 0; j < C7_NJ; ++j) {
         double r[3], h[3], L[3];
-        sub3(cc[j], K->o[j], r);
-        cross3(K->z[j], r, h);
+        c7_sub3(cc[j], K->o[j], r);
+        c7_cross3(K->z[j], r, h);
         h[0] *= mc[j];
         h[1] *= mc[j];
         h[2] *= mc[j];
-        matvec3(Icc[j], K->z[j], L);
+        c7_matvec3(Icc[j], K->z[j], L);
         for (i = 0; i <= j; ++i) {
             double ri[3], n[3];
-            sub3(cc[j], K->o[i], ri);
-            cross3(ri, h, n);
+            c7_sub3(cc[j], K->o[i], ri);
+            c7_cross3(ri, h, n);
             n[0] += L[0];
             n[1] += L[1];
             n[2] += L[2];
-            M[C7_NJ * i + j] = dot3(K->z[i], n);
+            M[C7_NJ * i + j] = c7_dot3(K->z[i], n);
             M[C7_NJ * j + i] = M[C7_NJ * i + j];
         }
     }
@@ -213,32 +179,32 @@ static void rnea_k(const double *p, const c7_kin *K, const double *qd, const dou
         double wz[3], d[3], t[3], t2[3], rc[3], ac[3], Iw[3];
         l = f - 1;
         /* wd = wd_prev + z qdd + w_prev x z qd ; w = w_prev + z qd */
-        cross3(w, z, wz);
+        c7_cross3(w, z, wz);
         for (i = 0; i < 3; ++i) {
             wd[i] += z[i] * qdd[l] + wz[i] * qd[l];
             w[i] += z[i] * qd[l];
         }
         /* origin acceleration */
-        sub3(K->o[f], K->o[f - 1], d);
-        cross3(wd, d, t);
-        cross3(w, d, t2);
-        cross3(w, t2, t2);
+        c7_sub3(K->o[f], K->o[f - 1], d);
+        c7_cross3(wd, d, t);
+        c7_cross3(w, d, t2);
+        c7_cross3(w, t2, t2);
         for (i = 0; i < 3; ++i) {
             ao[i] += t[i] + t2[i];
         }
         /* centre-of-mass acceleration */
-        sub3(K->pc[l], K->o[f], rc);
-        cross3(wd, rc, t);
-        cross3(w, rc, t2);
-        cross3(w, t2, t2);
+        c7_sub3(K->pc[l], K->o[f], rc);
+        c7_cross3(wd, rc, t);
+        c7_cross3(w, rc, t2);
+        c7_cross3(w, t2, t2);
         for (i = 0; i < 3; ++i) {
             ac[i] = ao[i] + t[i] + t2[i];
             F[l][i] = p[C7_P_MASS + l] * ac[i];
         }
         /* Euler: N = Ic wd + w x Ic w */
-        matvec3(K->Ic[l], wd, N[l]);
-        matvec3(K->Ic[l], w, Iw);
-        cross3(w, Iw, t);
+        c7_matvec3(K->Ic[l], wd, N[l]);
+        c7_matvec3(K->Ic[l], w, Iw);
+        c7_cross3(w, Iw, t);
         for (i = 0; i < 3; ++i) {
             N[l][i] += t[i];
         }
@@ -247,16 +213,16 @@ static void rnea_k(const double *p, const c7_kin *K, const double *qd, const dou
     for (f = C7_NJ; f >= 1; --f) {
         double r[3], d[3], t[3], t2[3], nl[3];
         l = f - 1;
-        sub3(K->pc[l], K->o[f - 1], r);
-        sub3(K->o[f], K->o[f - 1], d);
-        cross3(r, F[l], t);
-        cross3(d, fn, t2);
+        c7_sub3(K->pc[l], K->o[f - 1], r);
+        c7_sub3(K->o[f], K->o[f - 1], d);
+        c7_cross3(r, F[l], t);
+        c7_cross3(d, fn, t2);
         for (i = 0; i < 3; ++i) {
             nl[i] = N[l][i] + t[i] + nn[i] + t2[i];
             fn[i] += F[l][i];
             nn[i] = nl[i];
         }
-        tau[l] = dot3(K->z[f - 1], nl) + p[C7_P_DAMPING + l] * qd[l];
+        tau[l] = c7_dot3(K->z[f - 1], nl) + p[C7_P_DAMPING + l] * qd[l];
     }
 }
 
@@ -358,8 +324,8 @@ int c7_jacobian(const double *p, const double *q, double *J)
     kinematics(p, q, &K);
     for (j = 0; j < C7_NJ; ++j) {
         double r[3], v[3];
-        sub3(K.o[C7_NJ], K.o[j], r);
-        cross3(K.z[j], r, v);
+        c7_sub3(K.o[C7_NJ], K.o[j], r);
+        c7_cross3(K.z[j], r, v);
         for (i = 0; i < 3; ++i) {
             J[C7_NJ * i + j] = v[i];
             J[C7_NJ * (i + 3) + j] = K.z[j][i];
@@ -394,9 +360,9 @@ int c7_gravity(const double *p, const double *q, double *g)
     /* g_i = -sum_{l>=i} m_l (z_i x (p_cl - o_i)) . g0 = -mc_i (z_i x (cc_i - o_i)) . g0 */
     for (i = 0; i < C7_NJ; ++i) {
         double r[3], v[3];
-        sub3(cc[i], K.o[i], r);
-        cross3(K.z[i], r, v);
-        g[i] = -mc[i] * dot3(v, g0);
+        c7_sub3(cc[i], K.o[i], r);
+        c7_cross3(K.z[i], r, v);
+        g[i] = -mc[i] * c7_dot3(v, g0);
     }
     return C7_OK;
 }
@@ -413,14 +379,14 @@ static void frame_velocities(const c7_kin *K, const double *qd, double (*W)[3], 
         for (i = 0; i < 3; ++i) {
             W[f][i] = W[f - 1][i] + K->z[f - 1][i] * qd[f - 1];
         }
-        sub3(K->o[f], K->o[f - 1], d);
-        cross3(W[f], d, t);
+        c7_sub3(K->o[f], K->o[f - 1], d);
+        c7_cross3(W[f], d, t);
         for (i = 0; i < 3; ++i) {
             V[f][i] = V[f - 1][i] + t[i];
         }
     }
     for (j = 0; j < C7_NJ; ++j) {
-        cross3(W[j], K->z[j], zd[j]);
+        c7_cross3(W[j], K->z[j], zd[j]);
     }
 }
 
@@ -443,37 +409,37 @@ int c7_coriolis(const double *p, const double *q, const double *qd, double *C)
         const double *Ic = K.Ic[l];
         const double *w = W[l + 1];
         double vc[3], r[3], t[3], Iw[3];
-        sub3(K.pc[l], K.o[l + 1], r);
-        cross3(w, r, t);
+        c7_sub3(K.pc[l], K.o[l + 1], r);
+        c7_cross3(w, r, t);
         for (i = 0; i < 3; ++i) {
             vc[i] = V[l + 1][i] + t[i];
         }
-        matvec3(Ic, w, Iw);
+        c7_matvec3(Ic, w, Iw);
         for (j = 0; j <= l; ++j) {
             double dv[3], t1[3], t2[3], Iz[3], wz[3], Iwz[3], Izd[3], c1[3], c3[3];
             /* Jv_j = z_j x (pc - o_j); Jdot_v_j = zd_j x (pc - o_j) + z_j x (vc - V_j) */
-            sub3(K.pc[l], K.o[j], r);
-            cross3(K.z[j], r, Jv[j]);
-            cross3(zd[j], r, t1);
-            sub3(vc, V[j], dv);
-            cross3(K.z[j], dv, t2);
+            c7_sub3(K.pc[l], K.o[j], r);
+            c7_cross3(K.z[j], r, Jv[j]);
+            c7_cross3(zd[j], r, t1);
+            c7_sub3(vc, V[j], dv);
+            c7_cross3(K.z[j], dv, t2);
             for (i = 0; i < 3; ++i) {
                 Jdv[j][i] = t1[i] + t2[i];
             }
             /* a_j = Ic zd_j + 1/2 (w x Ic z_j - Ic (w x z_j) - (Ic w) x z_j) */
-            matvec3(Ic, K.z[j], Iz);
-            cross3(w, Iz, c1);
-            cross3(w, K.z[j], wz);
-            matvec3(Ic, wz, Iwz);
-            cross3(Iw, K.z[j], c3);
-            matvec3(Ic, zd[j], Izd);
+            c7_matvec3(Ic, K.z[j], Iz);
+            c7_cross3(w, Iz, c1);
+            c7_cross3(w, K.z[j], wz);
+            c7_matvec3(Ic, wz, Iwz);
+            c7_cross3(Iw, K.z[j], c3);
+            c7_matvec3(Ic, zd[j], Izd);
             for (i = 0; i < 3; ++i) {
                 a[j][i] = Izd[i] + 0.5 * (c1[i] - Iwz[i] - c3[i]);
             }
         }
         for (i = 0; i <= l; ++i) {
             for (j = 0; j <= l; ++j) {
-                C[C7_NJ * i + j] += m * dot3(Jv[i], Jdv[j]) + dot3(K.z[i], a[j]);
+                C[C7_NJ * i + j] += m * c7_dot3(Jv[i], Jdv[j]) + c7_dot3(K.z[i], a[j]);
             }
         }
     }
@@ -589,8 +555,8 @@ int c7_merge_payload(double *p, double mass, const double *offset)
     for (i = 0; i < 3; ++i) {
         c[i] = (*m7 * c7[i] + mass * offset[i]) / (*m7 + mass);
     }
-    sub3(c7, c, r1);
-    sub3(offset, c, r2);
+    c7_sub3(c7, c, r1);
+    c7_sub3(offset, c, r2);
     add_shift(I7, *m7, r1);
     add_shift(I7, mass, r2);
     memcpy(c7, c, sizeof c);
@@ -628,7 +594,7 @@ int c7_potential_energy(const double *p, const double *q, double *V)
     }
     kinematics(p, q, &K);
     for (l = 0; l < C7_NJ; ++l) {
-        s -= p[C7_P_MASS + l] * dot3(p + C7_P_GRAVITY, K.pc[l]);
+        s -= p[C7_P_MASS + l] * c7_dot3(p + C7_P_GRAVITY, K.pc[l]);
     }
     *V = s;
     return C7_OK;

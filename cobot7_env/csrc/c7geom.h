@@ -1,7 +1,7 @@
 /*
  * c7geom.h - the orientation formulas that the C code shares: Z-Y-X angles of a rotation matrix,
- * the map from angular velocity to their rates, angle wrapping and the pitch-singularity
- * tolerance.
+ * the map from angular velocity to their rates, angle wrapping, the pitch-singularity
+ * tolerance, and the 3-vector helpers of the dynamics core.
  *
  * Header-only (static inline), plain C99 (math.h, stdint.h, string.h), so that the Python
  * extension (c7clik.c, _c7module.c) and the FMU (fmu/Cobot7Dynamics/model.c, which ships this
@@ -58,6 +58,42 @@ static inline int c7_rpy_rate_map(const double *eta2, double *Qi)
     Qi[3] = -sps;      Qi[4] = cps;       Qi[5] = 0.0;
     Qi[6] = cps / cos_t; Qi[7] = sps / cos_t; Qi[8] = 0.0;
     return 0;
+}
+
+/* ---- 3-vector / 3x3 helpers of the dynamics core (c7dyn.c) and its derivatives (c7deriv.c): one
+ * copy, so that c7deriv's primal pass repeats c7_rnea's operations to the bit. ---- */
+
+static inline void c7_cross3(const double *a, const double *b, double *c)
+{
+    double c0 = a[1] * b[2] - a[2] * b[1];
+    double c1 = a[2] * b[0] - a[0] * b[2];
+    double c2 = a[0] * b[1] - a[1] * b[0];
+    c[0] = c0;
+    c[1] = c1;
+    c[2] = c2;
+}
+
+static inline double c7_dot3(const double *a, const double *b)
+{
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+}
+
+static inline void c7_sub3(const double *a, const double *b, double *c)
+{
+    c[0] = a[0] - b[0];
+    c[1] = a[1] - b[1];
+    c[2] = a[2] - b[2];
+}
+
+/* c = A b, A 3x3 row-major */
+static inline void c7_matvec3(const double *A, const double *b, double *c)
+{
+    double c0 = A[0] * b[0] + A[1] * b[1] + A[2] * b[2];
+    double c1 = A[3] * b[0] + A[4] * b[1] + A[5] * b[2];
+    double c2 = A[6] * b[0] + A[7] * b[1] + A[8] * b[2];
+    c[0] = c0;
+    c[1] = c1;
+    c[2] = c2;
 }
 
 /* numpy's float remainder (np.mod, npy_divmod): the result has the sign of b. */
