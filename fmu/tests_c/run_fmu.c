@@ -33,45 +33,12 @@
 
 #include "fmi2Functions.h"
 
-#ifdef _WIN32
-#include <windows.h>
-#define BINARY "binaries/win64/Cobot7Dynamics.dll"
-typedef HMODULE Library;
-static Library openLibrary(const char *path) { return LoadLibraryA(path); }
-static void *librarySymbol(Library lib, const char *name)
-{
-    return (void *)GetProcAddress(lib, name);
-}
-static const char *libraryError(void) { return "Windows error (GetLastError)"; }
-static void closeLibrary(Library lib) { FreeLibrary(lib); }
-#else
-#include <dlfcn.h>
-#if defined(__aarch64__) && defined(__linux__)
-#define BINARY "binaries/aarch64-linux/Cobot7Dynamics.so"
-#else
-#define BINARY "binaries/linux64/Cobot7Dynamics.so"
-#endif
-typedef void *Library;
-static Library openLibrary(const char *path) { return dlopen(path, RTLD_NOW | RTLD_LOCAL); }
-static void *librarySymbol(Library lib, const char *name) { return dlsym(lib, name); }
-static const char *libraryError(void) { return dlerror(); }
-static void closeLibrary(Library lib) { dlclose(lib); }
-#endif
+#include "host.h"
+
+#define BINARY BINARY_DIR "Cobot7Dynamics" BINARY_EXT
 
 #define NJ 7
 #define MAX_REPEATS 101
-
-static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status,
-                   fmi2String category, fmi2String message, ...)
-{
-    va_list args;
-    (void)env;
-    fprintf(stderr, "[%s] %s status %d: ", category ? category : "", name ? name : "", status);
-    va_start(args, message);
-    vfprintf(stderr, message, args);
-    va_end(args);
-    fputc('\n', stderr);
-}
 
 /* The GUID from modelDescription.xml (the first guid="..." attribute). */
 static int readGuid(const char *dir, char *guid, size_t n)
@@ -104,26 +71,6 @@ static int readGuid(const char *dir, char *guid, size_t n)
     guid[end - start - 6] = '\0';
     free(text);
     return 1;
-}
-
-static double now(void)
-{
-#ifdef _WIN32
-    LARGE_INTEGER count, frequency;
-    QueryPerformanceCounter(&count);
-    QueryPerformanceFrequency(&frequency);
-    return (double)count.QuadPart / (double)frequency.QuadPart;
-#else
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
-#endif
-}
-
-static int compareDoubles(const void *a, const void *b)
-{
-    double x = *(const double *)a, y = *(const double *)b;
-    return (x > y) - (x < y);
 }
 
 typedef struct {

@@ -70,36 +70,7 @@
 
 #include "fmi2Functions.h"
 
-#ifdef _WIN32
-#include <windows.h>
-#define BINARY_DIR "binaries/win64/"
-#define BINARY_EXT ".dll"
-typedef HMODULE Library;
-static Library openLibrary(const char *path) { return LoadLibraryA(path); }
-static void *librarySymbol(Library lib, const char *name)
-{
-    return (void *)GetProcAddress(lib, name);
-}
-static const char *libraryError(void) { return "Windows error (GetLastError)"; }
-static void closeLibrary(Library lib) { FreeLibrary(lib); }
-#else
-#include <dlfcn.h>
-#if defined(__aarch64__) && defined(__linux__)
-#define BINARY_DIR "binaries/aarch64-linux/"
-#else
-#define BINARY_DIR "binaries/linux64/"
-#endif
-#define BINARY_EXT ".so"
-typedef void *Library;
-static Library openLibrary(const char *path) { return dlopen(path, RTLD_NOW | RTLD_LOCAL); }
-static void *librarySymbol(Library lib, const char *name) { return dlsym(lib, name); }
-static const char *libraryError(void)
-{
-    const char *e = dlerror();
-    return e ? e : "unknown error";
-}
-static void closeLibrary(Library lib) { dlclose(lib); }
-#endif
+#include "host.h"
 
 #define NJ 7
 #define MAX_REPEATS 101
@@ -111,38 +82,6 @@ static void closeLibrary(Library lib) { dlclose(lib); }
 static const char *PROG = "run_loop";
 
 /* --- small helpers ------------------------------------------------------------------------ */
-
-static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status,
-                   fmi2String category, fmi2String message, ...)
-{
-    va_list args;
-    (void)env;
-    fprintf(stderr, "[%s] %s status %d: ", category ? category : "", name ? name : "", status);
-    va_start(args, message);
-    vfprintf(stderr, message, args);
-    va_end(args);
-    fputc('\n', stderr);
-}
-
-static double now(void)
-{
-#ifdef _WIN32
-    LARGE_INTEGER count, frequency;
-    QueryPerformanceCounter(&count);
-    QueryPerformanceFrequency(&frequency);
-    return (double)count.QuadPart / (double)frequency.QuadPart;
-#else
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
-#endif
-}
-
-static int compareDoubles(const void *a, const void *b)
-{
-    double x = *(const double *)a, y = *(const double *)b;
-    return (x > y) - (x < y);
-}
 
 /* The whole file, NUL-terminated, with every XML comment blanked (newlines kept, so that line
  * numbers stay right); NULL (and a message) if it cannot be read. */
