@@ -9,6 +9,7 @@ import inspect
 
 from ..model.params import Model
 from ..motion.clik import ClikConfig
+from ..tasks.base import LIMIT_CONTACT_TOL_RAD
 
 #: What each argument of an environment means; its default is read from the signature.
 MEANINGS = {
@@ -31,6 +32,9 @@ MEANINGS = {
     "plant": 'physics engine: "pybullet", "mujoco" (the mujoco extra), "ideal" (the model\'s own RK4) '
              'or "fmu" (the FMU via FMPy), any name of cobot7_env.plants.base.plant_names(); '
              'rendering needs "pybullet"',
+    "joint_limits": '"terminate": a joint beyond its limit ends the episode; "enforce": the plant\'s limit '
+                    'stops hold the joints, each joint on a stop costs reward_limit_contact and the episode '
+                    'goes on (see Episode End)',
 }
 
 
@@ -89,7 +93,8 @@ INFO = """``info`` always has ``position_error_m`` (m), ``orientation_error_rad`
     ``joint_limit_margin`` (smallest joint margin, fraction of the range), ``torque_saturated``,
     ``effort``, ``limit_closeness``, ``violation``, ``termination_reason`` ("", "joint_limit" or
     "non_finite_state"), ``time_s``, and every ``reward_<term>`` (0.0 in the reset's info, which has
-    the keys of a step's). ``env.unwrapped.dt`` is the action period, s (0.01 at 100 Hz).
+    the keys of a step's); with ``joint_limits="enforce"`` also ``limit_contacts`` (the number of
+    joints on a limit stop). ``env.unwrapped.dt`` is the action period, s (0.01 at 100 Hz).
     ``pickle``, ``copy.deepcopy`` and cloudpickle copy an environment with its whole state (a new
     PyBullet client at the same joint state): the copy continues as the original would.
     After ``terminated``, ``step()`` raises ``cobot7_env.envs.core.ResetNeeded`` (a Gymnasium
@@ -99,3 +104,16 @@ INFO = """``info`` always has ``position_error_m`` (m), ``orientation_error_rad`
     ``reset(seed=...)`` takes None or an int >= 0, ``reset(options=...)`` None or ``{}`` (no options
     exist: an unknown key raises). Every bad argument, action, size or goal raises an error of
     ``cobot7_env.errors`` (a ``ValueError`` or ``TypeError``) naming it, before anything changes."""
+
+JOINT_LIMITS = f"""### Joint limits
+    ``joint_limits="terminate"`` (default, the behaviour of the initial version): a joint beyond its
+    limit after a step ends the episode (``termination_reason`` "joint_limit"). ``"enforce"``: the
+    plant holds each joint at its limits as an arm's end stops do, each engine its own way (PyBullet
+    its URDF limit constraint, MuJoCo its soft limit constraint, the ideal plant and the FMU rigid,
+    inelastic stops after every tick, ``cobot7_env.plants.stops``); a joint within
+    {LIMIT_CONTACT_TOL_RAD:g} rad of a limit or past it is on its stop (``info["limit_contacts"]``
+    counts them), and only a non-finite state ends the episode. On the ideal plant and the FMU a
+    joint never ends a tick outside its limits; the other engines' stops let a joint that hits them
+    pass by about its speed times their reaction time: under random full torques, up to 0.1 rad on
+    PyBullet (one 1 ms tick at its joint-speed cap of 100 rad/s) and ~1 rad on MuJoCo (its 5 ms soft
+    stop against the ~550 rad/s the wrist joints reach)."""

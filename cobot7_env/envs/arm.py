@@ -5,17 +5,26 @@ clipped. What an action means is the mode's (:mod:`cobot7_env.envs.modes`). In e
 torque is saturated at tau_max; plant friction and torque noise (:class:`PlantMismatch`) act after
 the controller, which never sees them. The plant is any registered engine
 (:func:`cobot7_env.plants.base.make_plant`, PyBullet by default), driven through the plant protocol.
+
+Joint limits (``ArmConfig.joint_limits``): with "terminate" (the default) the plant is built with
+its factory's own defaults (PyBullet and MuJoCo hold the limits with their stops, the ideal plant
+and the FMU leave the joints free) and the env ends the episode on a joint beyond its limit. With
+"enforce" the Arm asks every plant for its limit stops (the factory option ``limit_stops=True``:
+PyBullet's URDF limits, MuJoCo's soft limit constraint, the rigid inelastic stops of
+:mod:`cobot7_env.plants.stops` for the ideal plant and the FMU) and the env goes on at a limit.
 """
 from __future__ import annotations
 
 import dataclasses
+import inspect
 
 import numpy as np
 
 from ..errors import Cobot7TypeError, Cobot7ValueError
 from ..model.params import N_JOINTS, Model
 from ..motion.control import ComputedTorqueController
-from ..plants.base import Plant, make_plant, plant_names
+from ..plants.base import Plant, make_plant, plant_factory, plant_names
+from ..tasks.base import DEFAULT_JOINT_LIMITS, check_joint_limits
 from ._checks import REAL_KINDS, short_repr
 from .mismatch import PlantMismatch
 from .modes import CONTROL_MODES, MODES
@@ -45,6 +54,8 @@ class ArmConfig:
         residual_fraction: residual action scale, fraction of tau_max.
         max_linear_speed, max_angular_speed: task-mode scales, m/s and rad/s.
         physics_hz: physics rate, Hz (SPEC section 3: 1 kHz).
+        joint_limits: "terminate" (a joint beyond its limit ends the episode) or "enforce" (the
+            plant's limit stops hold the joints; the episode goes on) (see the module docstring).
     """
 
     control: str = "torque"
@@ -53,8 +64,10 @@ class ArmConfig:
     max_linear_speed: float = 0.5
     max_angular_speed: float = 1.0
     physics_hz: float = 1000.0
+    joint_limits: str = DEFAULT_JOINT_LIMITS
 
     def __post_init__(self):
+        check_joint_limits(self.joint_limits)
         for name in ("action_rate_hz", "residual_fraction", "max_linear_speed", "max_angular_speed",
                      "physics_hz"):
             x = getattr(self, name)
@@ -88,15 +101,19 @@ class Arm:
         config: the control mode and its scales (:class:`ArmConfig`).
         mismatch: the plant differences (payload, friction, noise) and their randomisation.
         plant: a registered plant name ("pybullet", "mujoco", "ideal", "fmu", ...).
-        plant_options: keyword arguments of that plant's factory (e.g. ``{"gui": True}``).
+        plant_options: keyword arguments of that plant's factory (e.g. ``{"gui": True}``); with
+            ``config.joint_limits="enforce"`` the Arm adds ``limit_stops=True``.
     """
 
     def __init__(self, model: Model, config: ArmConfig | None = None, mismatch: PlantMismatch | None = None,
                  plant: str = DEFAULT_PLANT, plant_options: dict | None = None):
         check_plant(plant)
-        self.model, self.config = model, config or ArmConfig()
+        config = config or ArmConfig()
+        plant_options = _plant_options(plant, plant_options, config.joint_limits)
+        self.model, self.config = model, config
         self.mismatch = mismatch or PlantMismatch()
-        self.plant_name, self.plant_options = plant, dict(plant_options or {})
+        self.plant_name, self.plant_options = plant, plant_options
+        self.joint_limits = config.joint_limits
         self.control, self.dt, self.n_ticks = self.config.control, self.config.dt, self.config.n_ticks
         self.controller = ComputedTorqueController(model, saturate=False)  # the modes' and the expert's
         self.mode = MODES[self.control](model, self.controller, self.config)
@@ -206,6 +223,24 @@ class Arm:
             self.plant.close()
             self.plant = None
 
+
+def _plant_options(plant: str, options: dict | None, joint_limits: str) -> dict:
+    """The plant factory's keyword arguments: ``options``, with ``limit_stops=True`` under "enforce"
+    (a factory that cannot take it, or ``limit_stops=False`` in ``options``, is refused)."""
+    options = dict(options or {})
+    if joint_limits != "enforce":
+        return options
+    if not options.get("limit_stops", True):
+        raise Cobot7ValueError(f"plant_options: limit_stops={options['limit_stops']!r} contradicts "
+                               f"joint_limits='enforce', which needs the plant's limit stops (limit_stops=True)")
+    try:
+        params = inspect.signature(plant_factory(plant)).parameters.values()
+    except (TypeError, ValueError):  # no signature to read: let the factory decide
+        params = ()
+    if params and not any(p.name == "limit_stops" or p.kind is p.VAR_KEYWORD for p in params):
+        raise Cobot7ValueError(f"joint_limits='enforce' needs a plant with limit stops (a factory taking "
+                               f"limit_stops=True), but plant {plant!r} takes no limit_stops")
+    return {**options, "limit_stops": True}
 
 
 def __getattr__(name: str):

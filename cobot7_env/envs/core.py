@@ -26,7 +26,7 @@ from ..errors import Cobot7Error, Cobot7TypeError, Cobot7ValueError
 from ..model.params import Model
 from ..plants.base import plant_factory
 from . import _checks
-from ..tasks.base import Features, features, limit_closeness
+from ..tasks.base import Features, features, limit_closeness, limit_contacts
 from .arm import DEFAULT_PLANT, Arm, ArmConfig, check_plant
 from .mismatch import PlantMismatch
 
@@ -58,10 +58,15 @@ class Cobot7Env(gym.Env):
                  width: int = DEFAULT_WIDTH, height: int = DEFAULT_HEIGHT):
         if robot.model is not task.model:
             raise Cobot7ValueError("robot and task must share one nominal model (robot.model is not task.model)")
+        task_limits = getattr(task, "joint_limits", "terminate")
+        if robot.joint_limits != task_limits:
+            raise Cobot7ValueError(f"robot and task must handle joint limits alike, got robot.joint_limits = "
+                                   f"{robot.joint_limits!r} and task.joint_limits = {task_limits!r}")
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise Cobot7ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, "
                                    f"got {render_mode!r}")
         self.robot, self.task, self.model = robot, task, robot.model
+        self._enforce = robot.joint_limits == "enforce"  # limits held by the plant: no termination
         width, height = _checks.frame_size("width", width), _checks.frame_size("height", height)
         self.render_mode, self.width, self.height = render_mode, width, height
         self.action_space = robot.action_space
@@ -108,7 +113,7 @@ class Cobot7Env(gym.Env):
         reason = ""
         if not (np.isfinite(q).all() and np.isfinite(qd).all()):
             reason = "non_finite_state"
-        elif np.any(q < self.model.q_min) or np.any(q > self.model.q_max):
+        elif not self._enforce and (np.any(q < self.model.q_min) or np.any(q > self.model.q_max)):
             reason = "joint_limit"
         terminated = bool(reason)
         if terminated:
@@ -146,6 +151,8 @@ class Cobot7Env(gym.Env):
             "termination_reason": reason,
             "time_s": robot.tick * robot.dt,
         }
+        if self._enforce:  # the joints on a limit stop (the reward's limit_contact term)
+            info["limit_contacts"] = limit_contacts(self.model, q)
         info.update(self.task.extra_info(f_true))
         if hasattr(self.task, "is_success"):
             info["is_success"] = bool(self.task.is_success(obs["achieved_goal"], obs["desired_goal"]))

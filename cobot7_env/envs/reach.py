@@ -21,6 +21,8 @@ MEANINGS = {
     "reward_effort_weight": "dense: w of the effort term",
     "reward_limit_weight": "dense: w of the joint-limit closeness term",
     "reward_termination_weight": "penalty once on a joint-limit violation (both reward types)",
+    "reward_limit_contact_weight": 'w of the limit-contact term (joint_limits="enforce", both reward types), '
+                                   'per joint on a stop',
 }
 
 
@@ -61,18 +63,21 @@ class ReachEnv(Cobot7Env):
     ``reward_limit = -reward_limit_weight * sum_j max(0, 1 - margin_j / 0.1)^2``.
     ``reward_type="sparse"``: ``reward_success = -1`` while ``|goal - p| >= distance_threshold``, else 0.
     Both add ``reward_termination = -reward_termination_weight`` on the step that violates a joint
-    limit, so that ending an episode early never pays. The reward is the sum of the terms (each in
-    ``info``), and ``compute_reward(achieved_goal, desired_goal, info)`` returns it exactly, also for
-    batches (the goal-independent terms are read from ``info``; the sparse reward also takes
-    ``info=None``, read as no violation).
+    limit (or turns non-finite), so that ending an episode early never pays, and with
+    ``joint_limits="enforce"`` ``reward_limit_contact = -reward_limit_contact_weight *
+    info["limit_contacts"]`` (each joint on a limit stop, every step). The reward is the sum of the
+    terms (each in ``info``), and ``compute_reward(achieved_goal, desired_goal, info)`` returns it
+    exactly, also for batches (the goal-independent terms are read from ``info``; the sparse reward
+    also takes ``info=None``, read as no violation and no limit contact).
 
     ## Starting State
     At rest at the paper's line-case start configuration (tool down at (0.3534, -0.4814, 0.2818) m).
 
     ## Episode End
     ### Termination
-    A joint beyond its limit, or a non-finite state (``info["termination_reason"]``). Reaching the
-    goal does not end the episode.
+    A joint beyond its limit (with ``joint_limits="terminate"``, the default), or a non-finite
+    state (``info["termination_reason"]``). Reaching the goal does not end the episode.
+    {_doc.JOINT_LIMITS}
     ### Truncation
     The registered ``max_episode_steps`` = {MAX_EPISODE_STEPS} (2 s at 100 Hz).
     {_doc.INFO} ``info["is_success"]`` is ``|goal - p| < distance_threshold``.
@@ -84,6 +89,9 @@ class ReachEnv(Cobot7Env):
     * v0: initial version.
     * v0, later: the ``plant`` argument (default ``"pybullet"``: the behaviour of the initial version;
       ``"mujoco"``, ``"ideal"``, ``"fmu"`` run the same model on another engine).
+    * v0, later: the ``joint_limits`` argument (default ``"terminate"``: the behaviour of the initial
+      version; ``"enforce"``: the plant's limit stops hold the joints, no termination at a limit,
+      the ``reward_limit_contact`` term and its ``reward_limit_contact_weight``).
     """
 
     def __init__(self, control: str = _ARM.control, action_rate_hz: float = _ARM.action_rate_hz,
@@ -101,12 +109,13 @@ class ReachEnv(Cobot7Env):
                  torque_noise_std: float = _MISMATCH.torque_noise_std,
                  obs_noise_std: float = _MISMATCH.obs_noise_std, randomize: dict | None = _MISMATCH.randomize,
                  width: int = DEFAULT_WIDTH, height: int = DEFAULT_HEIGHT, model=None,
-                 plant: str = DEFAULT_PLANT):
+                 plant: str = DEFAULT_PLANT, joint_limits: str = _ARM.joint_limits,
+                 reward_limit_contact_weight: float = _WEIGHTS.limit_contact):
         model = default_model(model)
         robot = arm_from_arguments(model, locals())
         weights = reward_weights_from_arguments(ReachRewardWeights, locals())
         task = ReachTask(model, dt=robot.dt, reward_type=reward_type, distance_threshold=distance_threshold,
-                         duration=duration, weights=weights)
+                         duration=duration, weights=weights, joint_limits=joint_limits)
         super().__init__(robot, task, render_mode=render_mode, width=width, height=height)
 
     def compute_reward(self, achieved_goal, desired_goal, info):

@@ -20,6 +20,7 @@ MEANINGS = {
     "reward_effort_weight": "w of the effort term",
     "reward_limit_weight": "w of the joint-limit closeness term",
     "reward_alive_weight": "reward per step while not terminated",
+    "reward_limit_contact_weight": 'w of the limit-contact term (joint_limits="enforce"), per joint on a stop',
 }
 
 
@@ -62,6 +63,8 @@ class TrackEnv(Cobot7Env):
     ``reward_effort = -reward_effort_weight * mean((tau / tau_max)^2)`` over the ticks and joints of
     the step, ``reward_limit = -reward_limit_weight * sum_j max(0, 1 - margin_j / 0.1)^2`` (from a tenth
     of the range, 35 deg, to the limit), ``reward_alive = reward_alive_weight`` while not terminated.
+    With ``joint_limits="enforce"`` also ``reward_limit_contact = -reward_limit_contact_weight *
+    info["limit_contacts"]`` (each joint on a limit stop costs one step's alive reward by default).
 
     ## Starting State
     At rest at the in-limit, tool-down IK solution at the path's start (SPEC section 4's start
@@ -70,8 +73,9 @@ class TrackEnv(Cobot7Env):
 
     ## Episode End
     ### Termination
-    A joint beyond its limit (checked after each step), or a non-finite state;
-    ``info["termination_reason"]`` says which.
+    A joint beyond its limit (checked after each step; with ``joint_limits="terminate"``, the
+    default), or a non-finite state; ``info["termination_reason"]`` says which.
+    {_doc.JOINT_LIMITS}
     ### Truncation
     The registered ``max_episode_steps``: the end of the path at 100 Hz (300, 500, 400 steps). With
     another ``action_rate_hz`` pass ``max_episode_steps=round(t_f * action_rate_hz)`` to ``gym.make``.
@@ -84,6 +88,9 @@ class TrackEnv(Cobot7Env):
     * v0: initial version (1 kHz PyBullet plant, CLIK + computed-torque expert).
     * v0, later: the ``plant`` argument (default ``"pybullet"``: the behaviour of the initial version;
       ``"mujoco"``, ``"ideal"``, ``"fmu"`` run the same model on another engine).
+    * v0, later: the ``joint_limits`` argument (default ``"terminate"``: the behaviour of the initial
+      version; ``"enforce"``: the plant's limit stops hold the joints, no termination at a limit,
+      the ``reward_limit_contact`` term and its ``reward_limit_contact_weight``).
     """
 
     def __init__(self, path: str = DEFAULT_PATH, control: str = _ARM.control,
@@ -100,9 +107,10 @@ class TrackEnv(Cobot7Env):
                  torque_noise_std: float = _MISMATCH.torque_noise_std,
                  obs_noise_std: float = _MISMATCH.obs_noise_std, randomize: dict | None = _MISMATCH.randomize,
                  width: int = DEFAULT_WIDTH, height: int = DEFAULT_HEIGHT, model=None,
-                 plant: str = DEFAULT_PLANT):
+                 plant: str = DEFAULT_PLANT, joint_limits: str = _ARM.joint_limits,
+                 reward_limit_contact_weight: float = _WEIGHTS.limit_contact):
         model = default_model(model)
         robot = arm_from_arguments(model, locals())
         weights = reward_weights_from_arguments(TrackRewardWeights, locals())
-        task = TrackTask(model, path=path, dt=robot.dt, weights=weights)
+        task = TrackTask(model, path=path, dt=robot.dt, weights=weights, joint_limits=joint_limits)
         super().__init__(robot, task, render_mode=render_mode, width=width, height=height)

@@ -9,6 +9,13 @@ so that :func:`cobot7_env.experiments.reproduce.run_dynamic` closes the paper's 
 -> computed torque, eq. 25) around the FMU exactly as it does around PyBullet: a fixed-step master
 like Simulink's, the torque held over each 1 ms step. The FMU is instantiated once; ``reset`` is
 ``fmi2Reset`` followed by a new initialisation with q0, qd0 as its start parameters.
+
+The FMU models no joint-limit stops (its joints are free, as the model's). ``limit_stops=True``
+adds them here, in the wrapper, as :class:`~cobot7_env.plants.ideal.IdealPlant` does
+(:class:`~cobot7_env.plants.stops.LimitStops`, rigid and inelastic, after every step): the state
+is read after each step, and when a stop acts the FMU is restarted from the corrected state at
+the current time (``fmi2Reset``, then an initialisation with that state as q0, qd0 and
+``startTime`` = the step count times dt), so that the FMU itself stays the free arm it is.
 """
 from __future__ import annotations
 
@@ -24,6 +31,7 @@ from ..errors import Cobot7ValueError
 from ..model.kinematics import check_q
 from ..model.params import N_JOINTS, Model
 from .base import PlantBase
+from .stops import LimitStops, check_limit_stops
 
 _N = N_JOINTS
 
@@ -39,10 +47,13 @@ class FmuPlant(PlantBase):
             the link parameters) are compiled in.
         fmu_path: an existing FMU to load instead (its start values are used as they are).
         dt: the communication step and the FMU's RK4 step ``step_size``, s.
+        limit_stops: False (default): the FMU's free joints; True: rigid, inelastic stops at the
+            joint limits of ``model`` (the model file's if None; with ``fmu_path``, the FMU's
+            model must be that one), applied by this wrapper (the module docstring).
     """
 
     def __init__(self, model: Model | None = None, fmu_path: str | os.PathLike | None = None,
-                 dt: float = 1e-3):
+                 dt: float = 1e-3, limit_stops: bool = False):
         from fmpy import extract, read_model_description
         from fmpy.fmi2 import FMU2Slave
 
@@ -51,7 +62,9 @@ class FmuPlant(PlantBase):
         dt = float(dt)
         if not (dt > 0 and np.isfinite(dt)):
             raise Cobot7ValueError(f"dt: must be finite and > 0 s, got {dt}")
+        self.limit_stops = check_limit_stops(limit_stops)
         self.dt = dt
+        self._stops = LimitStops(model if model is not None else Model.default()) if self.limit_stops else None
         self._tmp = Path(tempfile.mkdtemp(prefix="cobot7_fmu_plant_"))
         try:
             if fmu_path is not None:
@@ -90,17 +103,22 @@ class FmuPlant(PlantBase):
         """Start again at rest (or at ``qd0``) in ``q0`` (size 7, rad; rad/s), time 0."""
         q0 = check_q(q0, "q0")
         qd0 = np.zeros(_N) if qd0 is None else check_q(qd0, "qd0")
-        fmu = self._require()
+        self._require()
+        self._steps = 0
+        self._start(q0, qd0)
+
+    def _start(self, q0, qd0) -> None:
+        """(Re)initialise the FMU at (q0, qd0) at the time of the step count."""
+        fmu = self._fmu
         if self._initialized:
             fmu.reset()
             self._initialized = False
-        fmu.setupExperiment(startTime=0.0)
+        fmu.setupExperiment(startTime=self._steps * self.dt)
         start = (ctypes.c_double * (2 * _N + 1))(*q0, *qd0, self.dt)
         fmu.fmi2SetReal(fmu.component, self._vr_start, len(start), start)
         fmu.enterInitializationMode()
         fmu.exitInitializationMode()
         self._initialized = True
-        self._steps = 0
 
     def step(self, tau) -> None:
         """Advance one ``dt`` with ``tau`` (size 7, N m) held."""
@@ -115,6 +133,10 @@ class FmuPlant(PlantBase):
         # The communication point from the step count, like the FMU's own time: no drift.
         fmu.fmi2DoStep(fmu.component, self._steps * self.dt, self.dt, 1)
         self._steps += 1
+        if self._stops is not None:
+            q, qd = self.state()
+            if self._stops.apply(q, qd):
+                self._start(q, qd)
 
     def state(self) -> tuple[np.ndarray, np.ndarray]:
         """(q, qd), copies, rad and rad/s."""

@@ -41,7 +41,9 @@ class MujocoPlant(PlantBase):
             tick) or "RK4" (the model's own integration scheme, torque held over the tick).
         limit_stops: hold the joints at their limits with MuJoCo's soft limit constraint, as
             PyBullet holds the URDF's (default); False leaves them free, as the ideal plant
-            and the FMU do.
+            and the FMU are by default. The soft stop lets a joint past its limit by about its
+            speed times the stop's 5 ms time constant: ~2-8 mrad at 1 rad/s, up to ~1 rad at
+            the ~500 rad/s that random full torques reach on the light wrist joints.
     """
 
     def __init__(self, model: Model, dt: float = 1e-3, integrator: str = mjx.DEFAULT_INTEGRATOR,

@@ -17,6 +17,7 @@ from ..export.urdf import REPO_URDF, REVOLUTE_JOINT_INDEX, urdf_string
 from ..model.kinematics import check_q
 from ..model.params import N_JOINTS, Model
 from .base import PlantBase
+from .stops import check_limit_stops
 
 #: Largest image side ``PyBulletSim.render`` draws, pixels: TinyRenderer aborts the whole process
 #: (``std::bad_alloc``, exit 134) on a non-positive size or one it cannot allocate.
@@ -175,13 +176,24 @@ class PyBulletPlant(PlantBase):
     viscous damping -b qd of the plant's model is added to the applied torque explicitly
     (PyBullet's joint damping is off).
 
+    Joint limits: PyBullet holds the URDF's revolute limits [q_min, q_max] with its own limit
+    constraint, always (``limit_stops`` is True and only True: the URDF is the export layer's).
+    A joint driven into a limit passes it by about one tick of its travel and is pushed back
+    onto it (~0.5 mrad at 1 rad/s; under random full torques, where PyBullet's joint-speed cap of
+    100 rad/s is reached, up to ~0.1 rad), then rests on it while pushed.
+
     Args:
         model: the plant's model (payload included). dt: the tick, s.
         gui: open the PyBullet GUI instead of DIRECT (needs a display).
+        limit_stops: True (the only value): the URDF's joint limits are held.
     """
 
-    def __init__(self, model: Model, dt: float = 1e-3, gui: bool = False):
+    def __init__(self, model: Model, dt: float = 1e-3, gui: bool = False, limit_stops: bool = True):
+        if not check_limit_stops(limit_stops):
+            raise Cobot7ValueError("limit_stops: PyBullet always holds the URDF's joint limits, expected "
+                                   "True, got False (the ideal plant and the FMU run without stops)")
         self.model, self.dt, self.gui = model, float(dt), bool(gui)
+        self.limit_stops = True
         self.sim = PyBulletSim(model, dt, gui=gui)
         self._b = np.array(model.damping) if np.any(model.damping) else None
         # Bound once: ``BulletClient.__getattr__`` builds a partial on every attribute access

@@ -14,6 +14,7 @@ import functools
 
 import numpy as np
 
+from ..errors import Cobot7TypeError, Cobot7ValueError
 from ..model import kinematics as kin
 from ..model.params import N_JOINTS, Model
 from ..motion import checks
@@ -208,6 +209,32 @@ def check_real(name: str, value, positive: bool = False) -> float:
     (Cobot7TypeError for a non-number, bool and str too; Cobot7ValueError for NaN, inf or <= 0)."""
     what = "a finite real number" + (" > 0" if positive else "")
     return checks.real(name, value, what, low=0.0 if positive else None, low_open=positive)
+
+
+#: What a joint limit does in the envs (``joint_limits``): "terminate" (the v0 default: a joint
+#: beyond its limit ends the episode) or "enforce" (the plant's limit stops hold the joints, the
+#: reward's ``limit_contact`` term costs each joint on a stop and the episode goes on).
+JOINT_LIMITS = ("terminate", "enforce")
+DEFAULT_JOINT_LIMITS = "terminate"
+#: A joint within this distance of a limit, or past it, is on its stop (rad): the engines' stops
+#: leave a resting joint on the limit to round-off (ideal, FMU, PyBullet) or past it (MuJoCo).
+LIMIT_CONTACT_TOL_RAD = 1e-6
+
+
+def check_joint_limits(value) -> str:
+    """``joint_limits``: one of :data:`JOINT_LIMITS`."""
+    if not isinstance(value, str):
+        raise Cobot7TypeError(f"joint_limits: expected one of {JOINT_LIMITS} (a str), got {value!r} "
+                              f"({type(value).__name__})")
+    if value not in JOINT_LIMITS:
+        raise Cobot7ValueError(f"joint_limits: expected one of {JOINT_LIMITS}, got {value!r}")
+    return value
+
+
+def limit_contacts(model: Model, q: np.ndarray) -> int:
+    """How many joints are on a limit stop: within LIMIT_CONTACT_TOL_RAD of q_min or q_max, or past it."""
+    tol = LIMIT_CONTACT_TOL_RAD
+    return int(np.count_nonzero((q <= model.q_min + tol) | (q >= model.q_max - tol)))
 
 
 #: Joint-limit closeness starts within this fraction of a joint's range of a limit (0.1: 35 deg).

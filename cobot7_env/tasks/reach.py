@@ -18,8 +18,8 @@ from ..model.params import Model
 from ..motion import ik
 from ..motion.cases import CASE_POINTS, start_configuration
 from ..motion.trajectory import TOOL_DOWN, Line, Trajectory
-from .base import (Features, Reference, RewardWeights, check_real, limit_closeness, make_reference,
-                   model_key)
+from .base import (DEFAULT_JOINT_LIMITS, Features, Reference, RewardWeights, check_joint_limits, check_real,
+                   limit_closeness, make_reference, model_key)
 from .track import MAX_ATTEMPTS
 
 #: Box (low, high) goals are drawn from, m, base frame (around the paper's workspace).
@@ -43,6 +43,7 @@ class ReachRewardWeights(RewardWeights):
     effort: float = 0.01         # dense: -w mean((tau / tau_max)^2)
     limit: float = 0.1           # dense: -w limit_closeness(margin)
     termination: float = 200.0   # both types: -w once on a joint-limit violation
+    limit_contact: float = 1.0   # both types, joint_limits="enforce": -w per joint on a stop, per step
 
 
 class ReachTask:
@@ -51,15 +52,19 @@ class ReachTask:
     Dense reward terms: position -w |goal - p| (m), orientation -w angle(tool down, R) (rad), effort
     -w mean((tau/tau_max)^2), limit -w limit_closeness(margin), termination -w once on a
     violation. Sparse: success -1 per step while |goal - p| > distance_threshold (0 at the goal), and
-    the same termination term. ``compute_reward(achieved, desired, info)`` returns exactly the step
-    reward; the goal-independent terms come from ``info``.
+    the same termination term. With ``joint_limits="enforce"`` both add limit_contact -w per joint
+    on a limit stop (``info["limit_contacts"]``, which the env adds in that mode).
+    ``compute_reward(achieved, desired, info)`` returns exactly the step reward; the
+    goal-independent terms come from ``info``.
     """
 
     def __init__(self, model: Model, dt: float = 1e-3, reward_type: str = DEFAULT_REWARD_TYPE,
                  distance_threshold: float = DISTANCE_THRESHOLD_M, duration: float = REFERENCE_DURATION_S,
-                 weights: ReachRewardWeights | None = None):
+                 weights: ReachRewardWeights | None = None, joint_limits: str = DEFAULT_JOINT_LIMITS):
         if reward_type not in REWARD_TYPES:
             raise Cobot7ValueError(f"reward_type must be one of {REWARD_TYPES}, got {reward_type!r}")
+        self.joint_limits = check_joint_limits(joint_limits)
+        self._contact = self.joint_limits == "enforce"
         self.distance_threshold = check_real("distance_threshold (m)", distance_threshold, positive=True)
         self.duration = check_real("duration (s)", duration, positive=True)
         self.model, self.dt, self.reward_type = model, dt, reward_type
@@ -96,9 +101,10 @@ class ReachTask:
     @property
     def reward_terms(self) -> tuple[str, ...]:
         """The reward's terms, in ``info`` as ``reward_<term>`` (in this order)."""
+        contact = ("limit_contact",) if self._contact else ()
         if self.reward_type == "sparse":
-            return ("success", "termination")
-        return ("position", "orientation", "effort", "limit", "termination")
+            return ("success", "termination") + contact
+        return ("position", "orientation", "effort", "limit", "termination") + contact
 
     def get_obs(self, f: Features, f_true: Features) -> dict:
         """Observation from the measured features; achieved_goal is the true position (the
@@ -112,10 +118,11 @@ class ReachTask:
 
     def compute_reward(self, achieved_goal, desired_goal, info):
         """The reward for (batches of) goals; ``info`` is one dict or a sequence of dicts, one per
-        goal. The sparse reward also takes ``info=None``, read as no violation (the goal term alone,
-        which is all the reward of gymnasium-robotics' Fetch envs); the dense one needs the step's
-        info terms. Goals must be finite real (..., 3) arrays of one shape; a bad goal or info raises
-        Cobot7ValueError (Cobot7TypeError for a non-number) naming the argument."""
+        goal. The sparse reward also takes ``info=None``, read as no violation and no limit
+        contact (the goal term alone, which is all the reward of gymnasium-robotics' Fetch envs);
+        the dense one needs the step's info terms. Goals must be finite real (..., 3) arrays of
+        one shape; a bad goal or info raises Cobot7ValueError (Cobot7TypeError for a non-number)
+        naming the argument."""
         batch = _check_goals(achieved_goal, desired_goal)
         if batch and info is not None and not isinstance(info, dict) and hasattr(info, "__len__") \
                 and (len(info),) != batch:
@@ -127,14 +134,19 @@ class ReachTask:
         # compute_reward without the goal checks: the step's goals are the env's own.
         d = _distance(achieved_goal, desired_goal)
         w = self.weights
+        contact = ("limit_contacts",) if self._contact else ()
         if self.reward_type == "sparse":
-            violation = 0.0 if info is None else _info_terms(info, ("violation",))["violation"]
+            extra = {} if info is None else _info_terms(info, ("violation",) + contact)
+            violation = extra.get("violation", 0.0)
             r = -w.termination * violation - (d > self.distance_threshold).astype(np.float64)
         else:
-            extra = _info_terms(info, ("orientation_error_rad", "effort", "limit_closeness", "violation"))
+            keys = ("orientation_error_rad", "effort", "limit_closeness", "violation") + contact
+            extra = _info_terms(info, keys)
             r = -w.termination * extra["violation"]
             r = r - (w.position * d + w.orientation * extra["orientation_error_rad"]
                      + w.effort * extra["effort"] + w.limit * extra["limit_closeness"])
+        if self._contact:
+            r = r - w.limit_contact * extra.get("limit_contacts", 0.0)
         return float(r) if np.ndim(r) == 0 else r
 
     def _get_rew(self, f: Features, effort: float, terminated: bool, obs: dict, info: dict) -> tuple[float, dict]:
@@ -150,6 +162,8 @@ class ReachTask:
                 "reward_effort": -w.effort * effort,
                 "reward_limit": -w.limit * limit_closeness(f.margin),
                 "reward_termination": term}
+        if self._contact:
+            reward_info["reward_limit_contact"] = -w.limit_contact * info["limit_contacts"]
         return self._reward(obs["achieved_goal"], obs["desired_goal"], info), reward_info
 
     def extra_info(self, f: Features) -> dict:

@@ -17,7 +17,8 @@ from ..model.params import Model
 from ..motion import ik
 from ..motion.cases import SPEC_START_Q_DEG, paper_case, start_configuration
 from ..motion.trajectory import TOOL_DOWN, Arc, Line, Trajectory
-from .base import Features, Reference, RewardWeights, limit_closeness, make_reference, model_key
+from .base import (DEFAULT_JOINT_LIMITS, Features, Reference, RewardWeights, check_joint_limits,
+                   limit_closeness, make_reference, model_key)
 
 PATHS = ("circle", "line", "random")
 DEFAULT_PATH = "line"
@@ -45,6 +46,7 @@ class TrackRewardWeights(RewardWeights):
     effort: float = 0.1        # -w mean((tau / tau_max)^2)
     limit: float = 1.0         # -w limit_closeness(margin)
     alive: float = 1.0         # +w per step while not terminated
+    limit_contact: float = 1.0  # joint_limits="enforce": -w per joint on a limit stop, per step
 
 
 def paper_reference(model: Model, case: str, dt: float) -> tuple[np.ndarray, Reference]:
@@ -111,20 +113,24 @@ class TrackTask:
 
     Reward terms (weights ``weights``, a :class:`TrackRewardWeights`; the reward is their sum):
     position -w |p_d - p| (m), orientation -w angle(R_d, R) (rad), effort -w mean((tau/tau_max)^2),
-    limit -w limit_closeness(margin), alive +w per step while not terminated.
+    limit -w limit_closeness(margin), alive +w per step while not terminated; with
+    ``joint_limits="enforce"`` also limit_contact -w per joint on a limit stop (the step's
+    ``info["limit_contacts"]``, which the env adds in that mode).
     """
 
     observation_space = spaces.Box(-np.inf, np.inf, (OBS_SIZE,), np.float32)
-    #: The reward's terms, in ``info`` as ``reward_<term>`` (in this order).
-    reward_terms = ("position", "orientation", "effort", "limit", "alive")
 
     def __init__(self, model: Model, path: str = DEFAULT_PATH, dt: float = 1e-3,
-                 weights: TrackRewardWeights | None = None):
+                 weights: TrackRewardWeights | None = None, joint_limits: str = DEFAULT_JOINT_LIMITS):
         if path not in PATHS:
             raise Cobot7ValueError(f"path must be one of {PATHS}, got {path!r}")
+        self.joint_limits = check_joint_limits(joint_limits)
         self.model, self.path, self.dt = model, path, dt
         self.weights = TrackRewardWeights() if weights is None else weights
         self.reference: Reference | None = None
+        #: The reward's terms, in ``info`` as ``reward_<term>`` (in this order).
+        self.reward_terms = ("position", "orientation", "effort", "limit", "alive") + \
+            (("limit_contact",) if self.joint_limits == "enforce" else ())
 
     def reset(self, rng: np.random.Generator) -> np.ndarray:
         """Choose this episode's reference; returns the start configuration q0 (7,), rad."""
@@ -148,6 +154,8 @@ class TrackTask:
             "reward_limit": -w.limit * limit_closeness(f.margin),
             "reward_alive": 0.0 if terminated else w.alive,
         }
+        if self.joint_limits == "enforce":
+            reward_info["reward_limit_contact"] = -w.limit_contact * info["limit_contacts"]
         return float(sum(reward_info.values())), reward_info
 
     def extra_info(self, f: Features) -> dict:

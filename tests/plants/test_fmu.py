@@ -73,3 +73,29 @@ def test_without_a_path_the_plant_loads_the_cached_fmu(fmu_path, tmp_path, monke
         plant.reset(Q0)
         plant.step(np.zeros(7))
     assert cached.stat().st_mtime_ns == stamp
+
+
+def test_limit_stops_in_the_wrapper_equal_the_ideal_plants(fmu_path):
+    """limit_stops=True: the wrapper applies the ideal plant's stops and restarts the FMU from the
+    corrected state at the current time: under random full torques the two agree to the bit, every
+    tick inside the limits, and the FMU's time runs on."""
+    from cobot7_env.plants.fmu import FmuPlant
+    from cobot7_env.plants.ideal import IdealPlant
+
+    model, rng = Model.default(), np.random.default_rng(0)
+    fmu, ideal = FmuPlant(fmu_path=fmu_path, limit_stops=True), IdealPlant(model, limit_stops=True)
+    with fmu:
+        for p in (fmu, ideal):
+            p.reset(Q0)
+        hits = 0
+        for _ in range(150):
+            tau = rng.uniform(-1.0, 1.0, 7) * model.tau_max
+            for _ in range(10):
+                fmu.step(tau)
+                ideal.step(tau)
+                (q, qd), (qi, qdi) = fmu.state(), ideal.state()
+                np.testing.assert_array_equal(q, qi)
+                np.testing.assert_array_equal(qd, qdi)
+                assert np.all(q >= model.q_min) and np.all(q <= model.q_max)
+                hits += int(np.any((q == model.q_min) | (q == model.q_max)))
+        assert hits > 0 and fmu.time == pytest.approx(1.5, abs=1e-12)

@@ -38,3 +38,36 @@ def test_reset_checks_its_input(model):
         plant.reset(np.zeros(6))
     with pytest.raises(ValueError):
         plant.reset(np.full(7, np.nan))
+
+
+def _random_torque_ticks(model, plant, n_steps: int, seed: int = 0):
+    """(q, qd) after every tick of n_steps env-like steps (10 ticks of one random torque in
+    [-tau_max, tau_max] each) from Q0."""
+    rng, states = np.random.default_rng(seed), []
+    plant.reset(Q0)
+    for _ in range(n_steps):
+        tau = rng.uniform(-1.0, 1.0, 7) * model.tau_max
+        for _ in range(10):
+            plant.step(tau)
+            states.append(plant.state())
+    return states
+
+
+def test_limit_stops_hold_every_tick_exactly(model):
+    """Random full torques drive the joints into their limits within ~0.1 s: with limit_stops the
+    joints never end a tick outside them (tolerance 0), without (the default) they pass them."""
+    states = _random_torque_ticks(model, IdealPlant(model, limit_stops=True), 300)
+    q = np.array([s[0] for s in states])
+    assert np.all(q >= model.q_min) and np.all(q <= model.q_max)
+    assert np.any((q == model.q_min) | (q == model.q_max))  # the stops were hit
+    free = np.array([s[0] for s in _random_torque_ticks(model, IdealPlant(model), 30)])
+    assert np.any((free < model.q_min) | (free > model.q_max))
+
+
+def test_away_from_the_limits_the_stops_change_nothing(model):
+    a, b = IdealPlant(model), IdealPlant(model, limit_stops=True)
+    for p in (a, b):
+        p.reset(Q0)
+        p.step_many(np.linspace(-1.0, 1.0, 7), 50)
+    for x, y in zip(a.state(), b.state()):
+        np.testing.assert_array_equal(x, y)

@@ -130,3 +130,30 @@ def test_render_size_limit_is_the_envs():
     from cobot7_env.plants.pybullet import MAX_IMAGE_SIZE
 
     assert MAX_FRAME_SIZE == MAX_IMAGE_SIZE
+
+
+def test_the_urdf_limits_are_held(model):
+    """PyBullet's limit constraint: a joint driven into its limit passes it by about one tick of its
+    travel (speed x dt) and, pushed on, rests on it; limit_stops=False is refused (the URDF always
+    has its limits)."""
+    from cobot7_env.errors import Cobot7ValueError
+    from cobot7_env.model import dynamics as dyn
+
+    plant = PyBulletPlant(model, limit_stops=True)
+    q = Q0.copy()
+    q[6] = model.q_max[6] - 0.05
+    plant.reset(q)
+    excess, speed = [], 0.0
+    for _ in range(300):
+        q, qd = plant.state()
+        if q[6] < model.q_max[6]:
+            speed = qd[6]  # the speed at contact: the last one before the limit
+        tau = dyn.compute_gravity(model, q)
+        tau[6] += 3.0
+        plant.step(tau)
+        excess.append(plant.state()[0][6] - model.q_max[6])
+    assert 0.0 < max(excess) <= 1.5 * speed * plant.dt
+    assert abs(excess[-1]) < 1e-9
+    plant.close()
+    with pytest.raises(Cobot7ValueError, match="limit_stops: PyBullet always holds the URDF's joint limits"):
+        PyBulletPlant(model, limit_stops=False)

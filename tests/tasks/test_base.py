@@ -8,8 +8,9 @@ import pytest
 
 from cobot7_env.model import Model
 from cobot7_env.model import kinematics as kin
-from cobot7_env.tasks.base import (JOINT_POSITIONS, JOINT_VELOCITIES, LIMIT_ZONE, RewardWeights, features, hermite,
-                                   joint_state_from_obs, limit_closeness, model_key)
+from cobot7_env.tasks.base import (JOINT_LIMITS, JOINT_POSITIONS, JOINT_VELOCITIES, LIMIT_CONTACT_TOL_RAD,
+                                   LIMIT_ZONE, RewardWeights, check_joint_limits, features, hermite,
+                                   joint_state_from_obs, limit_closeness, limit_contacts, model_key)
 from cobot7_env.tasks.reach import ReachTask
 from cobot7_env.tasks.track import TrackTask, paper_reference
 
@@ -67,6 +68,22 @@ def test_limit_closeness():
     assert limit_closeness(np.full(7, 0.5)) == 0.0
     assert limit_closeness(np.r_[0.0, np.full(6, 0.5)]) == 1.0
     assert limit_closeness(np.r_[LIMIT_ZONE / 2, np.full(6, 0.5)]) == pytest.approx(0.25)
+
+
+def test_limit_contacts_count_the_joints_on_a_stop(model):
+    q = 0.5 * (model.q_min + model.q_max)
+    assert limit_contacts(model, q) == 0
+    q[0], q[3] = model.q_max[0] - 0.5 * LIMIT_CONTACT_TOL_RAD, model.q_min[3] - 0.2  # on, and past
+    q[5] = model.q_max[5] - 2 * LIMIT_CONTACT_TOL_RAD  # near, not on
+    assert limit_contacts(model, q) == 2
+
+
+def test_check_joint_limits():
+    assert JOINT_LIMITS == ("terminate", "enforce") and all(check_joint_limits(v) == v for v in JOINT_LIMITS)
+    with pytest.raises(ValueError, match=r"joint_limits: expected one of \('terminate', 'enforce'\), got 'clamp'"):
+        check_joint_limits("clamp")
+    with pytest.raises(TypeError, match="joint_limits: expected one of .* got None"):
+        check_joint_limits(None)
 
 
 def test_reward_weights_validate():

@@ -29,8 +29,25 @@ def test_compute_reward_sparse_batch(model):
     np.testing.assert_array_equal(task.compute_reward(achieved, desired, [info, info]), [0.0, -1.0])
 
 
+@pytest.mark.parametrize("reward_type", ["dense", "sparse"])
+def test_enforce_adds_the_limit_contact_term(model, reward_type):
+    plain, task = ReachTask(model, reward_type=reward_type), ReachTask(model, reward_type=reward_type,
+                                                                      joint_limits="enforce")
+    assert task.reward_terms == plain.reward_terms + ("limit_contact",)
+    info = {"violation": False, "orientation_error_rad": 0.1, "effort": 0.2, "limit_closeness": 0.0}
+    goal = np.array([0.3, -0.4, 0.3])
+    base = plain.compute_reward(goal, goal, info)
+    assert task.compute_reward(goal, goal, {**info, "limit_contacts": 2}) == base - 2 * task.weights.limit_contact
+    with pytest.raises(ValueError, match="limit_contacts"):
+        task.compute_reward(goal, goal, info)
+    if reward_type == "sparse":
+        assert task.compute_reward(goal, goal, None) == 0.0
+
+
 def test_bad_arguments(model):
     assert ReachTask(model).weights == ReachRewardWeights()
+    with pytest.raises(ValueError, match="joint_limits"):
+        ReachTask(model, joint_limits="clamp")
     with pytest.raises(ValueError, match="reward_type"):
         ReachTask(model, reward_type="shaped")
     with pytest.raises(ValueError, match="distance_threshold"):

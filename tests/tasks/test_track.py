@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from cobot7_env.model import kinematics as kin
+from cobot7_env.tasks.base import features
 from cobot7_env.tasks.track import (PATH_MARGIN, RANDOM_REGION, START_MARGIN, TrackRewardWeights, TrackTask,
                                     random_reference, random_trajectory)
 
@@ -36,3 +37,15 @@ def test_weights_default_and_bad_path(model):
     assert TrackTask(model).weights == TrackRewardWeights()
     with pytest.raises(ValueError, match="path"):
         TrackTask(model, "zigzag")
+    with pytest.raises(ValueError, match="joint_limits"):
+        TrackTask(model, joint_limits="clamp")
+
+
+def test_enforce_adds_the_limit_contact_term(model):
+    assert TrackTask(model).reward_terms == ("position", "orientation", "effort", "limit", "alive")
+    task = TrackTask(model, joint_limits="enforce", weights=TrackRewardWeights(limit_contact=0.5))
+    assert task.reward_terms[-1] == "limit_contact"
+    q0 = task.reset(np.random.default_rng(0))
+    f = features(model, q0, np.zeros(7), task.reference, 0)
+    reward, terms = task._get_rew(f, 0.0, False, None, {"limit_contacts": 3})
+    assert terms["reward_limit_contact"] == -1.5 and reward == pytest.approx(sum(terms.values()))
