@@ -2,7 +2,8 @@
 
 Every run directory under ``runs_dir`` with a ``model.zip`` (``cobot7 train`` or ``cobot7 bc``) is
 evaluated deterministically on its env ID and control mode, on each plant of ``PLANTS`` (the nominal
-one and :data:`cobot7_agents.config.MISMATCH`), with reset seeds ``seed, seed + 1, ...``; the expert
+one and :data:`cobot7_agents.config.MISMATCH`) and each physics engine of ``engines`` (PyBullet
+unless asked: :mod:`cobot7_agents.engines`), with reset seeds ``seed, seed + 1, ...``; the expert
 (:class:`cobot7_env.envs.expert.Expert`) runs on exactly the same env configurations and seeds. The
 benchmark env keeps only the agent's *interface* kwargs (control mode, action rate, residual and
 task-mode scales, success radius): reward weights are each run's own training choice, so every
@@ -15,7 +16,8 @@ load, an unfinished run) is reported by path and skipped, and listed under the t
 Outputs in ``out``: ``bench.md`` (the table), ``bench_short.md`` (its main columns, for the
 README), ``bench.csv``, ``bench.json`` (rows and the error
 series of the first episode), ``error_vs_time_<env>_<control>_<plant>.png`` and
-``learning_curves.png``. Everything but ``bench_meta.json`` (date, machine, command) is a function
+``learning_curves.png`` (engines other than PyBullet add columns: :mod:`cobot7_agents.engines`).
+Everything but ``bench_meta.json`` (date, machine, command) is a function
 of the runs and the seed only.
 
 Columns: success rate (Reach: ``info["is_success"]`` at the episode's end; Track: no termination
@@ -39,6 +41,7 @@ import numpy as np
 from cobot7_env.errors import Cobot7ValueError
 
 from . import curves, locking, runs
+from . import engines as engmod
 from .config import MISMATCH, check_algo, check_env
 
 PLANTS = {"nominal": {}, "mismatch": dict(MISMATCH)}
@@ -201,8 +204,9 @@ def expert_predict(env):
 
 def run_bench(runs_dir: str | Path = "runs", out: str | Path = "results/bench_agents", episodes: int = 20,
               seed: int = 1000, plants: tuple = ("nominal", "mismatch"), expert_envs: list | None = None,
-              max_episode_steps: int | None = None, log=print) -> list[dict]:
-    """Evaluate the expert and every run; write the table, CSV, JSON and plots; returns the rows."""
+              max_episode_steps: int | None = None, log=print,
+              engines: tuple = engmod.DEFAULT_ENGINES) -> list[dict]:
+    """Evaluate the expert and every run per plant and engine; write the tables, JSON, plots; the rows."""
     import torch
 
     torch.set_num_threads(1)
@@ -213,6 +217,7 @@ def run_bench(runs_dir: str | Path = "runs", out: str | Path = "results/bench_ag
         raise Cobot7ValueError(f"--episodes: expected a number of episodes > 0, got {episodes!r}")
     if not (isinstance(seed, int) and seed >= 0):
         raise Cobot7ValueError(f"--seed: expected a reset seed >= 0, got {seed!r}")
+    engines = engmod.check_engines(engines)
     found, skipped = scan_runs(runs_dir)
     groups = _groups(found, expert_envs)
     if not found and not expert_envs:
@@ -223,30 +228,33 @@ def run_bench(runs_dir: str | Path = "runs", out: str | Path = "results/bench_ag
     out = locking.check_writable("--out", out)
     for s in skipped:
         log(f"skipped {s['path']}: {s['reason']}")
-    rows = []
+    rows, show = [], engmod.shows_engines(engines, found)
     t0 = time.time()
     for (env_id, iface_json), group in sorted(groups.items()):
         iface = json.loads(iface_json)
         for plant in plants:
-            kwargs = {**iface, **PLANTS[plant]}
             entries = [("expert", expert_predict, None)] + [(r["name"], None, r) for r in group]
-            for name, make_predict, run in entries:
+            for (name, make_predict, run), engine in ((e, g) for e in entries for g in engines):
                 if run is not None:
                     make_predict = (lambda r: (lambda env: load_agent(r, env)))(run)
+                kwargs = {**iface, **PLANTS[plant], "plant": engine}
                 metrics = evaluate(env_id, kwargs, make_predict, episodes, seed, max_episode_steps)
                 meta = run["meta"] if run else {}
+                where = {"engine": engine, "train_engine": engmod.train_engine(run)} if show else {}
                 row = {"policy": name, "env": env_id, "control": iface.get("control", "torque"),
-                       "plant": plant, **metrics,
+                       "plant": plant, **where, **metrics,
                        "train_steps": int(meta.get("steps", 0)) if run else 0,
                        "train_wall_s": round(float(meta.get("wall_time_s", 0.0)), 1) if run else 0.0,
                        "interface": iface, "run": str(run["dir"]) if run else None}
                 rows.append(row)
-                log(f"{env_id} {iface} {plant:8s} {name:40s} success {metrics['success_rate']:.2f} "
-                    f"pos rms {metrics['pos_err_rms_m']:.2e} m, max {metrics['pos_err_max_m']:.2e} m")
-    write_outputs(rows, found, out, episodes, seed, skipped)
+                log(f"{env_id} {iface} {plant:8s} {f'{engine:8s} ' if show else ''}{name:40s} success "
+                    f"{metrics['success_rate']:.2f} pos rms {metrics['pos_err_rms_m']:.2e} m, max "
+                    f"{metrics['pos_err_max_m']:.2e} m")
+    write_outputs(rows, found, out, episodes, seed, skipped, engines if show else None)
     runs.write_json(out / "bench_meta.json", {
         "command": " ".join(sys.argv), "runs_dir": str(runs_dir), "episodes": episodes, "seed": seed,
-        "plants": {p: PLANTS[p] for p in plants}, "wall_time_s": time.time() - t0,
+        "plants": {p: PLANTS[p] for p in plants}, **engmod.described(engines if show else None),
+        "wall_time_s": time.time() - t0,
         "date": runs.now(), "machine": runs.machine(), **runs.provenance()})
     log(f"wrote {out}/bench.md, bench.csv, bench.json and plots ({time.time() - t0:.0f} s)")
     return rows
@@ -283,7 +291,8 @@ def _fmt(key: str, value) -> str:
 HEADERS = dict(zip(COLUMNS, (
     "policy", "env", "control", "plant", "success", "pos err mean (m)", "pos err RMS (m)",
     "pos err max (m)", "final pos err (m)", "ori err mean (rad)", "min joint margin",
-    "torque RMS (/tau_max)", "return", "episodes", "terminated", "train steps", "train wall (s)")))
+    "torque RMS (/tau_max)", "return", "episodes", "terminated", "train steps", "train wall (s)")),
+    **engmod.HEADERS)
 #: The columns of ``bench_short.md``, the README's table.
 SHORT_COLUMNS = ("policy", "env", "control", "plant", "success_rate", "pos_err_rms_m", "pos_err_final_m",
                  "ori_err_mean_rad", "torque_rms", "train_steps", "train_wall_s")
@@ -298,21 +307,26 @@ def markdown_table(rows: list[dict], columns: tuple = COLUMNS) -> str:
 
 
 def write_outputs(rows: list[dict], found: list[dict], out: Path, episodes: int, seed: int,
-                  skipped: list[dict] = ()) -> None:
+                  skipped: list[dict] = (), engines: tuple | None = None) -> None:
+    """The files of :func:`run_bench`; ``engines`` (None: today's files) adds the engine columns."""
+    columns = engmod.with_columns(COLUMNS, engines is not None)
     buf = io.StringIO()
-    writer = csv.DictWriter(buf, fieldnames=COLUMNS, lineterminator="\n")
+    writer = csv.DictWriter(buf, fieldnames=columns, lineterminator="\n")
     writer.writeheader()
     for r in rows:
-        writer.writerow({k: r[k] for k in COLUMNS})
+        writer.writerow({k: r[k] for k in columns})
     runs.write_text(out / "bench.csv", buf.getvalue())
     runs.write_json(out / "bench.json", {"episodes": episodes, "seed": seed, "track_success_m": TRACK_SUCCESS_M,
-                                         "plants": PLANTS, "rows": rows, "skipped": list(skipped)})
+                                         "plants": PLANTS, **engmod.described(engines), "rows": rows,
+                                         "skipped": list(skipped)})
     note = (f"{episodes} episodes per row, reset seeds {seed}..{seed + episodes - 1}; plants: "
-            + "; ".join(f"{k} = {v or 'as modelled'}" for k, v in PLANTS.items())
-            + f". Track success: no termination and position error < {TRACK_SUCCESS_M} m throughout.\n\n")
+            + "; ".join(f"{k} = {v or 'as modelled'}" for k, v in PLANTS.items()) + ". "
+            + (engmod.note(engines) if engines is not None else "")
+            + f"Track success: no termination and position error < {TRACK_SUCCESS_M} m throughout.\n\n")
     tail = ("\nSkipped runs:\n\n" + "".join(f"- `{s['path']}`: {s['reason']}\n" for s in skipped)) if skipped else ""
-    runs.write_text(out / "bench.md", note + markdown_table(rows) + tail)
-    runs.write_text(out / "bench_short.md", note + markdown_table(rows, SHORT_COLUMNS) + tail)
+    runs.write_text(out / "bench.md", note + markdown_table(rows, columns) + tail)
+    runs.write_text(out / "bench_short.md", note + markdown_table(
+        rows, engmod.with_columns(SHORT_COLUMNS, engines is not None)) + tail)
     plot_errors(rows, out)
     plot_learning_curves(found, out / "learning_curves.png")
 
@@ -324,12 +338,13 @@ def plot_errors(rows: list[dict], out: Path) -> list[Path]:
     import matplotlib.pyplot as plt
 
     paths = []
-    keys = sorted({(r["env"], r["control"], json.dumps(r["interface"], sort_keys=True), r["plant"]) for r in rows})
+    def key(r):  # the engine is "" in today's rows (PyBullet alone)
+        return r["env"], r["control"], json.dumps(r["interface"], sort_keys=True), r["plant"], r.get("engine", "")
+
     names = {}
-    for env, control, iface, plant in keys:
-        group = [r for r in rows if (r["env"], r["control"], json.dumps(r["interface"], sort_keys=True), r["plant"])
-                 == (env, control, iface, plant)]
-        stem = f"error_vs_time_{env.split('/')[-1]}_{control}_{plant}"
+    for env, control, iface, plant, engine in sorted({key(r) for r in rows}):
+        group = [r for r in rows if key(r) == (env, control, iface, plant, engine)]
+        stem = f"error_vs_time_{env.split('/')[-1]}_{control}_{plant}" + (f"_{engine}" if engine else "")
         names[stem] = names.get(stem, 0) + 1
         if names[stem] > 1:
             stem += f"_{names[stem]}"
@@ -340,7 +355,8 @@ def plot_errors(rows: list[dict], out: Path) -> list[Path]:
                         color="k" if r["policy"] == "expert" else f"C{i}", lw=1.4 if r["policy"] == "expert" else 1.0)
         ax.set_xlabel("time (s)")
         ax.set_ylabel("position error (m)")
-        ax.set_title(f"{env} ({control}), {plant} plant, first episode", fontsize=10)
+        on = f" on {engine}" if engine else ""
+        ax.set_title(f"{env} ({control}), {plant} plant{on}, first episode", fontsize=10)
         ax.grid(alpha=0.3, which="both")
         ax.legend(fontsize=7)
         fig.tight_layout()

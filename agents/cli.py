@@ -43,7 +43,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     from .bench import run_bench
 
     run_bench(runs_dir=args.runs, out=args.out, episodes=args.episodes, seed=args.seed,
-              plants=tuple(args.plants), expert_envs=args.expert_env or None)
+              plants=tuple(args.plants), expert_envs=args.expert_env or None, engines=tuple(args.engines))
     return 0
 
 
@@ -59,6 +59,8 @@ class DefaultsHelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
 
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
+    from .engines import HELP as ENGINES_HELP  # names only (cobot7_env.errors), no engine imported
+
     fmt = {"formatter_class": DefaultsHelpFormatter}
     p = sub.add_parser("train", help="train an SB3 agent (SAC, TD3, PPO) on a cobot7 env into a run directory",
                        description="Train an SB3 agent into a run directory. Ctrl-C finishes the current "
@@ -105,6 +107,8 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=1000, help="reset seed of the first episode")
     p.add_argument("--plants", nargs="+", default=["nominal", "mismatch"], choices=("nominal", "mismatch"),
                    help="plants to bench on (mismatch: cobot7_agents.config.MISMATCH)")
+    p.add_argument("--engines", nargs="+", default=["pybullet"], metavar="ENGINE",
+                   help=f"{ENGINES_HELP} (default: pybullet alone, no engine columns)")
     p.add_argument("--expert-env", nargs="*", metavar="ID[:CONTROL]",
                    help="also bench the expert here (default: only where an agent is benched)")
     p.set_defaults(func=_cmd_bench)

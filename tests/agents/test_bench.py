@@ -1,5 +1,5 @@
-"""cobot7_agents.bench: every column of the table, determinism under the seed, and which
-directories count as runs."""
+"""cobot7_agents.bench: every column of the table, determinism under the seed, which
+directories count as runs, and the rows of each engine (sim-to-sim)."""
 from __future__ import annotations
 
 import csv
@@ -138,3 +138,36 @@ def test_bench_bad_input_is_a_user_error(tmp_path):
     with pytest.raises(Cobot7ValueError, match="--env: expected a cobot7 env ID"):
         bench.run_bench(runs_dir=tmp_path, out=tmp_path / "out", expert_envs=["cobot7/Nope-v0:task"])
     assert list(tmp_path.iterdir()) == []
+
+
+def test_bench_on_two_engines_names_each_and_keeps_pybullet_rows(trained, tmp_path):
+    pytest.importorskip("mujoco")  # the mujoco extra (in dev)
+    from cobot7_agents import engines
+
+    root, _ = trained
+    kwargs = dict(runs_dir=root, episodes=1, seed=5, max_episode_steps=20, plants=("nominal",), log=lambda *_: None)
+    rows = bench.run_bench(out=tmp_path / "e", engines=("pybullet", "mujoco"), **kwargs)
+    # each policy's engines side by side: expert, sac, td3 on Reach, expert, ppo on TrackLine
+    assert [(r["policy"], r["engine"]) for r in rows] == [
+        (p, e) for p in ("expert", "sac_tiny", "td3_tiny", "expert", "ppo_tiny") for e in ("pybullet", "mujoco")]
+    assert {r["train_engine"] for r in rows if r["policy"] != "expert"} == {"pybullet"}
+    assert {r["train_engine"] for r in rows if r["policy"] == "expert"} == {engines.NOT_TRAINED}
+    with open(tmp_path / "e" / "bench.csv") as fh:
+        table = list(csv.DictReader(fh))
+    assert tuple(table[0]) == engines.with_columns(bench.COLUMNS, True) and table[0]["plant"] == "nominal"
+    assert [(r["policy"], r["engine"]) for r in table] == [(r["policy"], r["engine"]) for r in rows]
+    for name in ("bench.md", "bench_short.md"):
+        md = (tmp_path / "e" / name).read_text()
+        assert "| evaluated on | trained on |" in md and md.count("| mujoco | pybullet |") == 3, name
+        assert "mujoco = MuJoCo" in md
+    data = json.loads((tmp_path / "e" / "bench.json").read_text())
+    assert list(data["engines"]) == ["mujoco", "pybullet"] and all("engine" in r for r in data["rows"])
+    assert json.loads((tmp_path / "e" / "bench_meta.json").read_text())["engines"].keys() == {"pybullet", "mujoco"}
+    for name in ("error_vs_time_TrackLine-v0_residual_nominal_mujoco.png",
+                 "error_vs_time_Reach-v0_task_nominal_pybullet.png"):
+        assert (tmp_path / "e" / name).is_file(), name
+    # the PyBullet rows are the default bench's, which writes no engine column
+    default = bench.run_bench(out=tmp_path / "d", **kwargs)
+    strip = [{k: v for k, v in r.items() if k not in engines.COLUMNS} for r in rows if r["engine"] == "pybullet"]
+    assert strip == default and not any("engine" in r for r in default)
+    assert "evaluated on" not in (tmp_path / "d" / "bench.md").read_text()

@@ -49,6 +49,8 @@ def test_cli_bad_input_is_one_line_error(tmp_path, capsys, monkeypatch):
     (["bench", "--runs", "OUT/none"], "cobot7 bench: error: --runs OUT/none: no such directory"),
     (["bench", "--runs", "OUT/taken", "--out", "OUT/b"], "cobot7 bench: error: --runs OUT/taken: no run could be benched"),
     (["bench", "--runs", "OUT", "--episodes", "0"], "cobot7 bench: error: --episodes: expected a number of episodes > 0, got 0"),
+    (["bench", "--runs", "OUT", "--engines", "pybullet", "moon"],
+     "cobot7 bench: error: --engines: expected some of pybullet, mujoco, ideal, got 'moon'"),
     (["train", "--algo", "sac", "--env", LINE, "--steps", "0"], "cobot7 train: error: --steps: expected a number of env steps > 0, got 0"),
     (["train", "--algo", "sac", "--env", LINE, "--steps", "-5"], "cobot7 train: error: --steps: expected a number of env steps > 0, got -5"),
     (["train", "--algo", "sac", "--env", LINE, "--checkpoint-freq", "0"], "cobot7 train: error: --checkpoint-freq: expected"),
