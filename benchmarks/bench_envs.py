@@ -1,72 +1,195 @@
 """Environment throughput: env steps per second, single env, uniform random actions, at 100 Hz.
 
-    python benchmarks/bench_envs.py [--steps N] [--seed S]
+    python benchmarks/bench_envs.py [--steps N] [--seed S] [--joint-limits terminate|enforce]
+                                    [--plants pybullet mujoco ideal] [--modes torque residual task]
+                                    [--resets N] [--no-peer]
 
-For each control mode of ``cobot7/TrackLine-v0`` (and ``cobot7/Reach-v0``), and panda-gym's
-``PandaReach-v3`` when panda-gym is installed (an optional dependency; its row is skipped
-otherwise), runs ``--steps`` steps of ``gym.make(...)`` with resets at episode ends (included in the
-time) and prints a Markdown table: steps/s and simulated seconds per wall-clock second.
-Targets (issue 5): torque >= 3000 steps/s, residual and task >= 800 steps/s.
+For each ID (``cobot7/TrackLine-v0``, ``cobot7/Reach-v0``), control mode and plant, and panda-gym's
+``PandaReach-v3`` when panda-gym is installed (the ``bench`` extra; its row is skipped otherwise),
+runs ``--steps`` steps of ``gym.make(...)`` with resets at episode ends (included in the time) and
+prints a Markdown table: steps/s, simulated seconds per wall-clock second, the ratio to
+PandaReach-v3, and the engine's share of the step (the plant's ticks and state reads, timed in a
+second, instrumented run; the rest is the env's own overhead). Then the median ``reset()`` time of
+every ID on each plant over ``--resets`` resets.
+
+Targets (issue 16 item 5, ratios in one run): torque mode with joint_limits="enforce" on PyBullet,
+TrackLine-v0 >= 5x and Reach-v0 >= 4x PandaReach-v3, the env's overhead <= 50 % of the step; the
+same on MuJoCo >= 1.5x and on the ideal plant >= 2x the PyBullet plant; task and residual modes
+>= 2x PandaReach-v3; TrackRandom-v0.reset() <= 5 ms median, the other IDs' <= 1 ms.
 """
 from __future__ import annotations
 
 import argparse
+import functools
 import platform
+import statistics
 import time
 
 import gymnasium as gym
 
 import cobot7_env.envs  # noqa: F401  (registers the IDs)
+from cobot7_env.plants.base import plant_factory
 
-TARGETS = {"torque": 3000, "residual": 800, "task": 800}
+IDS = ("cobot7/TrackLine-v0", "cobot7/Reach-v0")
+RESET_IDS = ("cobot7/TrackLine-v0", "cobot7/TrackCircle-v0", "cobot7/TrackRandom-v0", "cobot7/Reach-v0")
+PEER = "PandaReach-v3"
+#: (ID, mode) -> least ratio to PandaReach-v3 on PyBullet; plant -> least ratio to PyBullet (torque).
+PEER_TARGETS = {("cobot7/TrackLine-v0", "torque"): 5.0, ("cobot7/Reach-v0", "torque"): 4.0}
+MODE_PEER_TARGET = {"residual": 2.0, "task": 2.0}
+PLANT_TARGETS = {"mujoco": 1.5, "ideal": 2.0}
+OVERHEAD_TARGET = 0.5
+RESET_TARGETS_MS = {"cobot7/TrackRandom-v0": 5.0}
+RESET_TARGET_MS = 1.0
 
 
-def measure(env_id: str, steps: int, seed: int, **kwargs) -> tuple[float, float]:
-    """(env steps per wall second, simulated seconds per wall second)."""
+class _EngineTimer:
+    """Times the plant's step, step_many and state (outermost calls only) by patching its class."""
+
+    def __init__(self, cls):
+        self.cls, self.seconds, self._depth, self._saved = cls, 0.0, 0, {}
+
+    def __enter__(self):
+        for name in ("step", "step_many", "state"):
+            original = getattr(self.cls, name)
+            self._saved[name] = self.cls.__dict__.get(name)
+            setattr(self.cls, name, self._wrap(original))
+        return self
+
+    def _wrap(self, f):
+        @functools.wraps(f)
+        def timed(*args, **kwargs):
+            if self._depth:
+                return f(*args, **kwargs)
+            self._depth += 1
+            t0 = time.perf_counter()
+            try:
+                return f(*args, **kwargs)
+            finally:
+                self.seconds += time.perf_counter() - t0
+                self._depth -= 1
+        return timed
+
+    def __exit__(self, *exc):
+        for name, original in self._saved.items():
+            if original is None:
+                delattr(self.cls, name)
+            else:
+                setattr(self.cls, name, original)
+
+
+def _run(env_id: str, steps: int, seed: int, timer_cls=None, **kwargs) -> tuple[float, float, float]:
+    """(wall seconds, engine seconds or nan, simulated seconds per step)."""
     env = gym.make(env_id, **kwargs)
     env.action_space.seed(seed)
     env.reset(seed=seed)
     actions = [env.action_space.sample() for _ in range(steps)]
     sim = getattr(env.unwrapped, "sim", None)  # panda-gym: one step = sim.dt (20 ticks of 2 ms)
     dt = sim.dt if sim is not None and hasattr(sim, "dt") else 1.0 / env.unwrapped.metadata["render_fps"]
-    t0 = time.perf_counter()
-    for a in actions:
-        _, _, terminated, truncated, _ = env.step(a)
-        if terminated or truncated:
-            env.reset()
-    wall = time.perf_counter() - t0
+    timer = _EngineTimer(timer_cls) if timer_cls is not None else None
+    if timer is not None:
+        timer.__enter__()
+    try:
+        t0 = time.perf_counter()
+        for a in actions:
+            _, _, terminated, truncated, _ = env.step(a)
+            if terminated or truncated:
+                env.reset()
+        wall = time.perf_counter() - t0
+    finally:
+        if timer is not None:
+            timer.__exit__()
     env.close()
-    return steps / wall, steps * dt / wall
+    return wall, (timer.seconds if timer is not None else float("nan")), dt
+
+
+def measure(env_id: str, steps: int, seed: int, plant: str | None = None, **kwargs) -> dict:
+    """Steps/s and simulated s per wall s; with ``plant``, also the engine's share of the step."""
+    if plant is None:
+        wall, _, dt = _run(env_id, steps, seed, **kwargs)
+        return {"sps": steps / wall, "rt": steps * dt / wall, "engine": None}
+    wall, _, dt = _run(env_id, steps, seed, plant=plant, **kwargs)
+    _, engine, _ = _run(env_id, steps, seed, timer_cls=plant_factory(plant), plant=plant, **kwargs)
+    engine = min(engine, wall)  # the instrumented run's engine time, against the plain run's wall
+    return {"sps": steps / wall, "rt": steps * dt / wall, "engine": engine / wall,
+            "overhead_us": (wall - engine) / steps * 1e6}
+
+
+def reset_times(env_id: str, n: int, seed: int, **kwargs) -> float:
+    """Median reset() time, ms, over ``n`` resets (after a first, seeded one)."""
+    env = gym.make(env_id, **kwargs)
+    env.reset(seed=seed)
+    times = []
+    for _ in range(n):
+        t0 = time.perf_counter()
+        env.reset()
+        times.append(time.perf_counter() - t0)
+    env.close()
+    return statistics.median(times) * 1e3
 
 
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=3000)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--joint-limits", choices=("terminate", "enforce"), default="enforce")
+    ap.add_argument("--plants", nargs="+", default=["pybullet", "mujoco", "ideal"],
+                    help="engines to run (pybullet first: the others' ratio is to it)")
+    ap.add_argument("--modes", nargs="+", default=["torque", "residual", "task"])
+    ap.add_argument("--resets", type=int, default=200, help="resets timed per ID and plant (0: none)")
+    ap.add_argument("--no-peer", action="store_true", help="skip PandaReach-v3")
     args = ap.parse_args(argv)
-    rows = []
-    for env_id in ("cobot7/TrackLine-v0", "cobot7/Reach-v0"):
-        for mode in ("torque", "residual", "task"):
-            sps, rt = measure(env_id, args.steps, args.seed, control=mode)
-            target = TARGETS[mode] if env_id.endswith("TrackLine-v0") else None
-            rows.append((env_id, mode, sps, rt, target))
-    try:
-        import panda_gym  # noqa: F401
-    except ImportError:
-        rows.append(("PandaReach-v3", "(panda-gym not installed: skipped)", None, None, None))
-    else:
-        sps, rt = measure("PandaReach-v3", args.steps, args.seed)
-        rows.append(("PandaReach-v3", "ee displacement (panda-gym)", sps, rt, None))
-    print(f"Python {platform.python_version()}, {platform.processor() or platform.machine()}, "
-          f"{args.steps} steps per row, random actions, resets included\n")
-    print("| env | control | steps/s | simulated s / wall s | target steps/s |")
-    print("|---|---|---|---|---|")
-    for env_id, mode, sps, rt, target in rows:
-        if sps is None:
-            print(f"| {env_id} | {mode} | - | - | - |")
+    peer = None
+    if not args.no_peer:
+        try:
+            import panda_gym  # noqa: F401
+        except ImportError:
+            pass
         else:
-            ok = "" if target is None else (f"{target} ({'met' if sps >= target else 'MISSED'})")
-            print(f"| {env_id} | {mode} | {sps:.0f} | {rt:.1f} | {ok} |")
+            peer = measure(PEER, args.steps, args.seed)["sps"]
+    rows, by_key = [], {}
+    for env_id in IDS:
+        for mode in args.modes:
+            for plant in args.plants:
+                r = measure(env_id, args.steps, args.seed, plant=plant, control=mode,
+                            joint_limits=args.joint_limits)
+                by_key[env_id, mode, plant] = r["sps"]
+                rows.append((env_id, mode, plant, r))
+    print(f"Python {platform.python_version()}, {platform.processor() or platform.machine()}, "
+          f"{args.steps} steps per row, random actions, resets included, joint_limits="
+          f"{args.joint_limits!r}\n")
+    print("| env | control | plant | steps/s | simulated s / wall s | engine share | env overhead (us/step) "
+          "| x PandaReach | x PyBullet | targets |")
+    print("|---|---|---|---:|---:|---:|---:|---:|---:|---|")
+    for env_id, mode, plant, r in rows:
+        x_peer = r["sps"] / peer if peer else None
+        base = by_key.get((env_id, mode, "pybullet"))
+        x_pb = r["sps"] / base if base and plant != "pybullet" else None
+        notes = []
+        if plant == "pybullet" and x_peer is not None:
+            goal = PEER_TARGETS.get((env_id, mode), MODE_PEER_TARGET.get(mode))
+            if goal:
+                notes.append(f">= {goal:g}x peer ({'met' if x_peer >= goal else 'MISSED'})")
+        if mode == "torque" and plant in PLANT_TARGETS and x_pb is not None:
+            goal = PLANT_TARGETS[plant]
+            notes.append(f">= {goal:g}x PyBullet ({'met' if x_pb >= goal else 'MISSED'})")
+        if mode == "torque" and plant == "pybullet":
+            ok = 1.0 - r["engine"] <= OVERHEAD_TARGET
+            notes.append(f"overhead <= 50 % ({'met' if ok else 'MISSED'})")
+        print(f"| {env_id} | {mode} | {plant} | {r['sps']:.0f} | {r['rt']:.1f} | {100 * r['engine']:.0f} % | "
+              f"{r['overhead_us']:.0f} | {'-' if x_peer is None else f'{x_peer:.2f}'} | "
+              f"{'-' if x_pb is None else f'{x_pb:.2f}'} | {'; '.join(notes)} |")
+    if peer:
+        print(f"| {PEER} | ee displacement (panda-gym) | pybullet | {peer:.0f} | - | - | - | 1.00 | - | |")
+    else:
+        print(f"| {PEER} | (panda-gym not installed or --no-peer: skipped) | - | - | - | - | - | - | - | |")
+    if args.resets > 0:
+        print(f"\n| env | plant | reset() median (ms), {args.resets} resets | target (ms) |")
+        print("|---|---|---:|---|")
+        for env_id in RESET_IDS:
+            for plant in args.plants:
+                ms = reset_times(env_id, args.resets, args.seed, plant=plant, joint_limits=args.joint_limits)
+                goal = RESET_TARGETS_MS.get(env_id, RESET_TARGET_MS)
+                print(f"| {env_id} | {plant} | {ms:.3f} | <= {goal:g} ({'met' if ms <= goal else 'MISSED'}) |")
 
 
 if __name__ == "__main__":

@@ -27,6 +27,7 @@
 
 #include "c7clik.h"
 #include "c7dyn.h"
+#include "c7plant.h"
 #include "c7geom.h"
 
 /* The tolerance's literal in messages (PyErr_Format has no %g), so it is typed only in c7geom.h. */
@@ -504,6 +505,52 @@ static PyObject *py_merge_payload(PyObject *self, PyObject *const *args, Py_ssiz
     return args[3];
 }
 
+/* --- plants (c7plant.c) --------------------------------------------------------------- */
+static const argspec SPEC_STOPS[] = {{"params", C7_NPARAMS, ARG_PARAMS}, {"bounds", 2 * C7_NJ, ARG_PARAMS},
+                                     {"tau", C7_NJ, ARG_IN}, {"q", C7_NJ, ARG_OUT}, {"qd", C7_NJ, ARG_OUT}};
+PyDoc_STRVAR(ideal_run_doc, "ideal_run(params, bounds, tau, q, qd, dt, n, stops) -> (done, contacts)\n\n"
+             "n RK4 ticks (then the limit stops if stops) on q, qd in place; done < n: tick done overflowed.");
+static PyObject *py_ideal_run(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    Py_buffer views[5];
+    double dt;
+    long n, done = 0;
+    int stops, contacts = 0, rc;
+    if (nargs != 8) {
+        PyErr_Format(PyExc_TypeError, "ideal_run() takes exactly 8 arguments (%zd given)", nargs);
+        return NULL;
+    }
+    if (parse_finite("ideal_run", "dt", args[5], &dt) < 0 || ((n = PyLong_AsLong(args[6])) == -1 &&
+        PyErr_Occurred()) || (stops = PyObject_IsTrue(args[7])) < 0 || acquire("ideal_run", args, 5,
+        SPEC_STOPS, 5, views) < 0) {
+        return NULL;
+    }
+    rc = c7_ideal_run(P(0), P(1), stops, P(2), dt, n, W(3), W(4), &done, &contacts);
+    release_all(views, 5);
+    if (rc != C7_OK && rc != C7_ERR_OVERFLOW && check_rc("ideal_run", rc) < 0) {
+        return NULL;
+    }
+    return Py_BuildValue("(li)", done, contacts);
+}
+PyDoc_STRVAR(limit_stops_doc, "limit_stops(params, bounds, q, qd) -> (changed, contacts)\n\n"
+             "plants/stops.LimitStops.apply on q, qd in place (bounds: q_min, q_max).");
+static PyObject *py_limit_stops(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    static const argspec spec[] = {{"params", C7_NPARAMS, ARG_PARAMS}, {"bounds", 2 * C7_NJ, ARG_PARAMS},
+                                   {"q", C7_NJ, ARG_OUT}, {"qd", C7_NJ, ARG_OUT}};
+    Py_buffer views[4];
+    int changed = 0, contacts = 0, rc;
+    if (acquire("limit_stops", args, nargs, spec, 4, views) < 0) {
+        return NULL;
+    }
+    rc = c7_stops_apply(P(0), P(1), W(2), W(3), &changed, &contacts);
+    release_all(views, 4);
+    if (check_rc("limit_stops", rc) < 0) {
+        return NULL;
+    }
+    return Py_BuildValue("(Oi)", changed ? Py_True : Py_False, contacts);
+}
+
 #define METHOD(name) {#name, (PyCFunction)(void (*)(void))py_##name, METH_FASTCALL, name##_doc}
 
 static PyMethodDef c7_methods[] = {
@@ -523,6 +570,8 @@ static PyMethodDef c7_methods[] = {
     METHOD(rpy_from_rotation),
     METHOD(wrap_angle),
     METHOD(merge_payload),
+    METHOD(ideal_run),
+    METHOD(limit_stops),
     {NULL, NULL, 0, NULL}};
 
 PyDoc_STRVAR(module_doc,

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 import inspect
+import math
 
 import numpy as np
 
@@ -29,6 +30,7 @@ from ._checks import REAL_KINDS, short_repr
 from .mismatch import PlantMismatch
 from .modes import CONTROL_MODES, MODES
 
+_FLOATS = (np.dtype(np.float32), np.dtype(np.float64))
 #: The engine of the environments unless ``plant=`` says otherwise.
 DEFAULT_PLANT = "pybullet"
 
@@ -153,6 +155,14 @@ class Arm:
     def check_action(self, action) -> np.ndarray:
         """The action as float64 clipped to [-1, 1]; Cobot7TypeError names a non-real dtype (str,
         complex, bool, object), Cobot7ValueError a bad shape or a NaN or inf."""
+        return np.clip(self._checked(action), -1.0, 1.0)
+
+    def _checked(self, action) -> np.ndarray:
+        """:meth:`check_action` before the clip (float64, finite, the right shape)."""
+        if type(action) is np.ndarray and action.dtype in _FLOATS and action.shape == (self.action_size,):
+            a = action.astype(np.float64, copy=False)  # the hot path: an array from a policy
+            if math.isfinite(sum(a.tolist())):  # else the exact check below names the entries
+                return a
         try:
             a = np.asarray(action)
         except (TypeError, ValueError) as exc:  # ragged nesting
@@ -168,18 +178,20 @@ class Arm:
         if not np.isfinite(a).all():
             bad = [int(i) for i in np.flatnonzero(~np.isfinite(a))]
             raise Cobot7ValueError(f"action has non-finite entries (NaN or inf) at indices {bad}: {a.tolist()}")
-        return np.clip(a, -1.0, 1.0)
+        return a
 
     def set_action(self, action) -> None:
         """Check the action and run ``n_ticks`` physics ticks under it."""
-        a = self.check_action(action)
+        a64 = self._checked(action)
+        a = np.clip(a64, -1.0, 1.0)
         mode, n = self.mode, self.n_ticks
         if mode.constant and self.torque_noise is None and self.friction is None:
             # Nothing changes within the step: one call, which the plant may run faster.
             mode.begin(a)
             self.plant.step_many(mode.torque(self.tick, 0, self.q, self.qd), n)
-            # Saturated here means the action was clipped (the torque itself is within tau_max).
-            sat, effort = bool(np.any(np.abs(np.asarray(action, float)) > 1.0)), float(np.mean(a * a))
+            # Saturated here means the action was clipped (the torque itself is within tau_max);
+            # the effort is np.mean(a * a), without its wrapper.
+            sat, effort = bool(a64.max() > 1.0 or a64.min() < -1.0), float(np.add.reduce(a * a) / a.size)
             self.tick += n
         else:
             sat, effort = self._run_ticks(a)

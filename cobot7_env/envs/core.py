@@ -67,6 +67,7 @@ class Cobot7Env(gym.Env):
                                    f"got {render_mode!r}")
         self.robot, self.task, self.model = robot, task, robot.model
         self._enforce = robot.joint_limits == "enforce"  # limits held by the plant: no termination
+        self._has_success = hasattr(task, "is_success")
         width, height = _checks.frame_size("width", width), _checks.frame_size("height", height)
         self.render_mode, self.width, self.height = render_mode, width, height
         self.action_space = robot.action_space
@@ -111,7 +112,10 @@ class Cobot7Env(gym.Env):
         self.robot.set_action(action)  # raises on a bad action (Arm.check_action), before any physics
         q, qd = self.robot.q, self.robot.qd
         reason = ""
-        if not (np.isfinite(q).all() and np.isfinite(qd).all()):
+        # a Python sum is a cheaper finiteness test; it can only raise a false alarm (a finite
+        # sum overflowing), which the exact test clears
+        if not math.isfinite(sum(q.tolist()) + sum(qd.tolist())) and \
+                not (np.isfinite(q).all() and np.isfinite(qd).all()):
             reason = "non_finite_state"
         elif not self._enforce and (np.any(q < self.model.q_min) or np.any(q > self.model.q_max)):
             reason = "joint_limit"
@@ -143,7 +147,7 @@ class Cobot7Env(gym.Env):
         info = {
             "position_error_m": math.sqrt(float(np.dot(f_true.position_error, f_true.position_error))),
             "orientation_error_rad": f_true.angle,
-            "joint_limit_margin": float(np.min(f_true.margin)),
+            "joint_limit_margin": float(f_true.margin.min()),
             "torque_saturated": robot.saturated,
             "effort": robot.effort,
             "limit_closeness": limit_closeness(f_true.margin),
@@ -154,7 +158,7 @@ class Cobot7Env(gym.Env):
         if self._enforce:  # the joints on a limit stop (the reward's limit_contact term)
             info["limit_contacts"] = limit_contacts(self.model, q)
         info.update(self.task.extra_info(f_true))
-        if hasattr(self.task, "is_success"):
+        if self._has_success:
             info["is_success"] = bool(self.task.is_success(obs["achieved_goal"], obs["desired_goal"]))
         info["_features"] = f_true
         return obs, info
@@ -209,6 +213,7 @@ class Cobot7Env(gym.Env):
 
     def __setstate__(self, state: dict) -> None:
         state.setdefault("_ended", None if state["robot"].plant is not None else "before the first reset()")
+        state.setdefault("_has_success", hasattr(state["task"], "is_success"))
         self.__dict__.update(state)
         if self.render_mode is not None and self.robot.plant is not None and self.task.reference is not None:
             self._place_markers()

@@ -27,6 +27,7 @@ from ..model.spec import SPEC
 
 from ..model._core import _c7
 from . import checks
+from .clik_checks import _check_limits, _check_tracking, _first_failure
 from .objectives import JointMidrange, ObstacleDistance  # noqa: F401  (their home before objectives.py)
 from .workspace import check_samples, check_workspace, reach_radius, shoulder  # noqa: F401
 
@@ -319,17 +320,11 @@ def _reference(model: Model, trajectory, dt: float):
     return t, eta_d, eta_d_dot, E3, V3
 
 
-def _check_limits(model: Model, q: np.ndarray, what: str, t: float, p_d: np.ndarray) -> None:
-    if np.any(q < model.q_min) or np.any(q > model.q_max):
-        j = int(np.argmax(np.maximum(model.q_min - q, q - model.q_max)))
-        verb = "is outside" if what else "left"
-        raise IKError(f"{what}joint {j + 1} {verb} its limits ({np.degrees(q[j]):.2f} deg outside "
-                      f"[{np.degrees(model.q_min[j]):.0f}, {np.degrees(model.q_max[j]):.0f}] deg) at "
-                      f"t = {t:.3f} s, p_d = {np.round(p_d[:3], 4)} m")
-
-
 def _integrate(model, config, q, t, eta_d, eta_d_dot, E3, V3, dt, progress, check_limits, t_f):
     """The RK4 loop of :func:`clik`: Q, QD (n, 7) and the DLS damping (n,)."""
+    opts = _fast_opts(model, config)
+    if opts is not None and progress is None:
+        return _integrate_compiled(model, config, opts, q, t, eta_d, eta_d_dot, E3, V3, dt, check_limits)
     n = len(t)
     Q, QD, lam = np.empty((n, N_JOINTS)), np.empty((n, N_JOINTS)), np.zeros(n)
     opts = _fast_opts(model, config)
@@ -361,17 +356,31 @@ def _integrate(model, config, q, t, eta_d, eta_d_dot, E3, V3, dt, progress, chec
     return Q, QD, lam
 
 
-def _check_tracking(t, eta_d, T7, lam, position_tol: float, orientation_tol: float) -> None:
-    """IKError at the first time the achieved pose T7 (n, 4, 4) is off eta_d beyond a tolerance."""
-    pos = np.linalg.norm(T7[:, :3, 3] - eta_d[:, :3], axis=1)
-    ori = kin.rotation_angle(kin.rotation_from_rpy(eta_d[:, 3:]), T7[:, :3, :3])
-    bad = ~((pos <= position_tol) & (ori <= orientation_tol))
-    if bad.any():
-        k = int(np.argmax(bad))
-        raise IKError(f"CLIK lost the path at t = {t[k]:.3f} s, p_d = {np.round(eta_d[k, :3], 4)} m: "
-                      f"position error {pos[k]:.2e} m (position_tol {position_tol:.0e} m), orientation error "
-                      f"{ori[k]:.2e} rad (orientation_tol {orientation_tol:.0e} rad)"
-                      + ("; damped least squares was active (near a singularity)" if lam[:k + 1].any() else ""))
+def _integrate_compiled(model, config, opts, q, t, eta_d, eta_d_dot, E3, V3, dt, check_limits):
+    """:func:`_integrate`'s loop for the compiled step and no progress callback: the same steps
+    (the same bits), with the finiteness and limit checks done on the whole result afterwards
+    (or on the steps so far, when a step raises), so that the first failure raises as before."""
+    n = len(t)
+    Q, QD, lam = np.empty((n, N_JOINTS)), np.empty((n, N_JOINTS)), np.zeros(n)
+    params, step = model.c_params(), _c7.clik_rk4_step
+    k = 0
+    try:
+        for k in range(n - 1):
+            Q[k] = q
+            q_next = np.empty(N_JOINTS)
+            lam[k] = step(params, opts, q, E3[k], V3[k], dt, q_next, QD[k])
+            q = q_next
+        k = n - 1
+        Q[k] = q
+        _first_failure(model, Q, t, eta_d, n, check_limits)
+        QD[k], lam[k] = clik_rate(model, q, eta_d[k], eta_d_dot[k], config)
+    except (_c7.SingularOrientationError, kin.SingularOrientationError, ValueError) as exc:
+        _first_failure(model, Q, t, eta_d, k + 1, check_limits)  # an earlier step's failure first
+        if isinstance(exc, (_c7.SingularOrientationError, kin.SingularOrientationError)):
+            raise kin.SingularOrientationError(f"CLIK at t = {t[k]:.3f} s, p_d = {np.round(eta_d[k, :3], 4)} m: "
+                                               f"{exc}") from None
+        raise
+    return Q, QD, lam
 
 
 def __getattr__(name: str):

@@ -4,6 +4,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..model import dynamics as dyn
+from ..model._core import _c7
 from ..model.kinematics import check_q
 from ..model.params import N_JOINTS, Model
 from .base import PlantBase
@@ -25,6 +26,8 @@ class IdealPlant(PlantBase):
         self.limit_stops = check_limit_stops(limit_stops)
         self.model, self.dt = model, float(dt)
         self._stops = LimitStops(model) if self.limit_stops else None
+        self._params = model.c_params()
+        self._bounds = np.concatenate([model.q_min, model.q_max]).astype(np.float64)
         self.q, self.qd = np.zeros(N_JOINTS), np.zeros(N_JOINTS)
 
     def reset(self, q0, qd0=None) -> None:
@@ -32,9 +35,21 @@ class IdealPlant(PlantBase):
         self.qd = np.zeros(N_JOINTS) if qd0 is None else check_q(qd0, "qd0").copy()
 
     def step(self, tau) -> None:
-        self.q, self.qd = dyn.rk4_step(self.model, self.q, self.qd, tau, self.dt)
-        if self._stops is not None:
-            self._stops.apply(self.q, self.qd)
+        self.step_many(tau, 1)
+
+    def step_many(self, tau, n: int) -> None:
+        """``n`` ticks under ``tau`` in one compiled call (csrc/c7plant.c: the C core's RK4, then
+        the stops): the same bits as ``n`` calls of the RK4 step and the stops' ``apply``."""
+        tau = dyn._vec(tau, "tau")
+        if not np.isfinite(tau).all():  # dyn.rk4_step's error, naming tau
+            dyn.rk4_step(self.model, self.q, self.qd, tau, self.dt)
+        stops = self._stops
+        done, contacts = _c7.ideal_run(self._params, self._bounds, tau, self.q, self.qd, self.dt, int(n),
+                                       stops is not None)
+        if stops is not None and n > 0:
+            stops.contacts = contacts
+        if done < n:  # tick ``done`` overflowed: dyn.rk4_step raises its PhysicsOverflowError
+            dyn.rk4_step(self.model, self.q, self.qd, tau, self.dt)
 
     def state(self) -> tuple[np.ndarray, np.ndarray]:
         return self.q.copy(), self.qd.copy()

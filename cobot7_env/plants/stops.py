@@ -28,6 +28,7 @@ import numpy as np
 
 from ..errors import Cobot7TypeError
 from ..model import dynamics as dyn
+from ..model._core import _c7
 from ..model.params import Model
 
 #: Outward velocities below this count as at rest on the stop (rad/s): the pivoting's round-off.
@@ -51,12 +52,20 @@ class LimitStops:
     def __init__(self, model: Model):
         self.model = model
         self.q_min, self.q_max = np.array(model.q_min, dtype=np.float64), np.array(model.q_max, dtype=np.float64)
+        self.bounds = np.concatenate([self.q_min, self.q_max])  # the compiled stops' (14,)
+        self._params = model.c_params()
         self.contacts = 0
 
     def apply(self, q: np.ndarray, qd: np.ndarray) -> bool:
         """Put the joints back inside their limits and stop the outward motion on them, in place
-        (``q``, ``qd``: float64 (7,), rad and rad/s). A NaN state is left as it is (the envs end
-        the episode on it)."""
+        (``q``, ``qd``: C-contiguous float64 (7,), rad and rad/s). A NaN state is left as it is
+        (the envs end the episode on it). Compiled (csrc/c7plant.c); :meth:`apply_ref` is the
+        numpy version (equal to rounding: numpy's inverse there, a Cholesky solve here)."""
+        changed, self.contacts = _c7.limit_stops(self._params, self.bounds, q, qd)
+        return changed
+
+    def apply_ref(self, q: np.ndarray, qd: np.ndarray) -> bool:
+        """:meth:`apply` in numpy (the specification the compiled stops are tested against)."""
         high = q >= self.q_max
         hit = high | (q <= self.q_min)
         if not hit.any():

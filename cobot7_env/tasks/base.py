@@ -16,6 +16,7 @@ import numpy as np
 
 from ..errors import Cobot7TypeError, Cobot7ValueError
 from ..model import kinematics as kin
+from ..model._core import _c7
 from ..model.params import N_JOINTS, Model
 from ..motion import checks
 from ..motion import clik as ik
@@ -233,8 +234,31 @@ def check_joint_limits(value) -> str:
 
 def limit_contacts(model: Model, q: np.ndarray) -> int:
     """How many joints are on a limit stop: within LIMIT_CONTACT_TOL_RAD of q_min or q_max, or past it."""
-    tol = LIMIT_CONTACT_TOL_RAD
-    return int(np.count_nonzero((q <= model.q_min + tol) | (q >= model.q_max - tol)))
+    c = _consts(model)
+    return int(np.count_nonzero((q <= c.contact_low) | (q >= c.contact_high)))
+
+
+class _Consts:
+    """A model's numbers the per-step features use, computed once (the same bits as inline)."""
+
+    def __init__(self, model: Model):
+        self.model, self.params = model, model.c_params()
+        self.q_min, self.q_max, self.q_mid, self.qd_max = model.q_min, model.q_max, model.q_mid, model.qd_max
+        self.q_range = model.q_max - model.q_min
+        self.contact_low = model.q_min + LIMIT_CONTACT_TOL_RAD
+        self.contact_high = model.q_max - LIMIT_CONTACT_TOL_RAD
+
+
+_CONSTS: dict = {}
+
+
+def _consts(model: Model) -> _Consts:
+    c = _CONSTS.get(id(model))
+    if c is None or c.model is not model:
+        if len(_CONSTS) > 64:  # models are few; a long-lived process making many drops the old ones
+            _CONSTS.clear()
+        c = _CONSTS[id(model)] = _Consts(model)
+    return c
 
 
 #: Joint-limit closeness starts within this fraction of a joint's range of a limit (0.1: 35 deg).
@@ -286,21 +310,36 @@ def joint_state_from_obs(model: Model, obs: np.ndarray) -> tuple[np.ndarray, np.
 
 
 def features(model: Model, q: np.ndarray, qd: np.ndarray, reference: Reference, tick: int) -> Features:
-    """Features of the state (q, qd) against the reference at ``tick``."""
+    """Features of the state (q, qd) against the reference at ``tick``.
+
+    The hot path of every env step: the C core straight on float64 (7,) arrays (any other input
+    goes through the checked kinematics functions), and the kinematics helpers' numpy operations
+    inline (rpy_from_rotation, wrap_angle, rotation_angle, limit_margin: the same bits)."""
+    c = _consts(model)
     i = reference.index(tick)
-    T = kin.fk_fast(model, q)
+    try:
+        T = _c7.fk(c.params, q, np.empty((4, 4)))
+        J = _c7.jacobian(c.params, q, np.empty((6, N_JOINTS)))
+    except (TypeError, ValueError):  # not a float64 (7,) C array, or not finite: the checked path
+        T, J = kin.fk_fast(model, q), kin.jacobian_fast(model, q)
     R = T[:3, :3]
-    eta2 = kin.rpy_from_rotation(R, strict=False)
+    eta2 = kin._rpy_one(R, False)
     eta_d = reference.eta[i]
+    d = R - reference.R[i]  # kin.rotation_angle: ||Ra - Rb||_F = 2 sqrt(2) sin(angle / 2)
+    chord = np.sqrt(np.add.reduce(d * d, axis=(-2, -1))) / _TWO_SQRT2
+    x = eta_d[3:] - eta2
     return Features(
-        q_norm=2.0 * (q - model.q_mid) / (model.q_max - model.q_min),
-        qd_norm=qd / model.qd_max,
+        q_norm=2.0 * (q - c.q_mid) / c.q_range,
+        qd_norm=qd / c.qd_max,
         p=T[:3, 3].copy(), eta2=eta2,
         position_error=eta_d[:3] - T[:3, 3],
-        orientation_error=kin.wrap_angle(eta_d[3:] - eta2),
-        angle=float(kin.rotation_angle(R, reference.R[i])),
-        margin=kin.limit_margin(model, q),
+        orientation_error=np.pi - np.mod(np.pi - x, 2 * np.pi),  # kin.wrap_angle
+        angle=float(2.0 * np.arcsin(min(max(chord, 0.0), 1.0))),  # np.clip, without its wrapper
+        margin=np.minimum(q - c.q_min, c.q_max - q) / c.q_range,  # kin.limit_margin
         phase=min(tick * reference.dt / reference.t_f, 1.0),
         eta_d_dot=reference.eta_dot[i] if tick < reference.n else np.zeros(6),
-        v=kin.jacobian_fast(model, q)[:3] @ qd,
+        v=J[:3] @ qd,
     )
+
+
+_TWO_SQRT2 = 2.0 * np.sqrt(2.0)

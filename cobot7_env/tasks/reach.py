@@ -160,11 +160,25 @@ class ReachTask:
                 "reward_position": -w.position * d,
                 "reward_orientation": -w.orientation * f.angle,
                 "reward_effort": -w.effort * effort,
-                "reward_limit": -w.limit * limit_closeness(f.margin),
+                "reward_limit": -w.limit * info["limit_closeness"],
                 "reward_termination": term}
         if self._contact:
             reward_info["reward_limit_contact"] = -w.limit_contact * info["limit_contacts"]
-        return self._reward(obs["achieved_goal"], obs["desired_goal"], info), reward_info
+        return self._step_reward(d, info), reward_info
+
+    def _step_reward(self, d: float, info: dict) -> float:
+        """``_reward`` of the step's own goals (their distance ``d``) and info, in float
+        arithmetic: the same operations in the same order, so the same bits."""
+        w = self.weights
+        if self.reward_type == "sparse":
+            r = -w.termination * float(info["violation"]) - float(d > self.distance_threshold)
+        else:
+            r = -w.termination * float(info["violation"])
+            r = r - (w.position * d + w.orientation * float(info["orientation_error_rad"])
+                     + w.effort * float(info["effort"]) + w.limit * float(info["limit_closeness"]))
+        if self._contact:
+            r = r - w.limit_contact * float(info["limit_contacts"])
+        return r
 
     def extra_info(self, f: Features) -> dict:
         """Reach reports the distance to the goal (not to the hidden reference) as the position error."""

@@ -151,7 +151,8 @@ class TrackTask:
             "reward_position": -w.position * math.sqrt(float(np.dot(f.position_error, f.position_error))),
             "reward_orientation": -w.orientation * f.angle,
             "reward_effort": -w.effort * effort,
-            "reward_limit": -w.limit * limit_closeness(f.margin),
+            "reward_limit": -w.limit * (info["limit_closeness"] if "limit_closeness" in info
+                                        else limit_closeness(f.margin)),
             "reward_alive": 0.0 if terminated else w.alive,
         }
         if self.joint_limits == "enforce":

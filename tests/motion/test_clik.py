@@ -381,3 +381,12 @@ def test_clik_fast_equals_clik_python(model):
     assert np.abs(fast.q - slow.q).max() <= 1e-12   # measured 9e-16 rad
     assert np.abs(fast.qd - slow.qd).max() <= 1e-10  # measured 2e-13 rad/s
     np.testing.assert_array_equal(fast.dls_lambda2 > 0, slow.dls_lambda2 > 0)
+
+def test_the_compiled_loop_equals_the_stepwise_one(model):
+    # clik() without a progress callback runs _integrate_compiled (checks after the loop); with
+    # one, the step-by-step loop: the same bits.
+    q0 = start_configuration(model, "line")
+    fast = ik.clik(model, paper_case("line"), q0, dt=0.01)
+    slow = ik.clik(model, paper_case("line"), q0, dt=0.01, progress=lambda _: None)
+    for a, b in ((fast.q, slow.q), (fast.qd, slow.qd), (fast.dls_lambda2, slow.dls_lambda2)):
+        np.testing.assert_array_equal(a, b)

@@ -71,3 +71,39 @@ def test_away_from_the_limits_the_stops_change_nothing(model):
         p.step_many(np.linspace(-1.0, 1.0, 7), 50)
     for x, y in zip(a.state(), b.state()):
         np.testing.assert_array_equal(x, y)
+
+
+def test_step_many_is_n_rk4_steps_bit_for_bit():
+    from cobot7_env.model import dynamics as dyn
+    from cobot7_env.model.params import Model
+    from cobot7_env.plants.ideal import IdealPlant
+    from cobot7_env.plants.stops import LimitStops
+
+    model = Model.default()
+    q0, tau = 0.5 * (model.q_min + model.q_max), 0.3 * model.tau_max
+    for limit_stops in (False, True):
+        plant = IdealPlant(model, limit_stops=limit_stops)
+        plant.reset(q0)
+        plant.step_many(tau, 300)  # long enough to reach a stop under this torque
+        q, qd, stops = q0.copy(), np.zeros(7), LimitStops(model)
+        for _ in range(300):
+            q, qd = dyn.rk4_step(model, q, qd, tau, plant.dt)
+            if limit_stops:
+                stops.apply(q, qd)
+        got = plant.state()
+        np.testing.assert_array_equal(got[0], q)
+        np.testing.assert_array_equal(got[1], qd)
+        if limit_stops:
+            assert plant._stops.contacts == stops.contacts > 0
+
+
+def test_step_many_reports_an_overflow_as_rk4_step_does():
+    from cobot7_env.errors import PhysicsOverflowError
+    from cobot7_env.model.params import Model
+    from cobot7_env.plants.ideal import IdealPlant
+
+    model = Model.default()
+    plant = IdealPlant(model)
+    plant.reset(0.5 * (model.q_min + model.q_max))
+    with pytest.raises(PhysicsOverflowError):
+        plant.step_many(np.full(7, 1e300), 5)

@@ -79,3 +79,19 @@ def test_limit_stops_is_a_bool(value):
     with pytest.raises(Cobot7TypeError, match=f"limit_stops: expected True or False, got {value!r}"):
         check_limit_stops(value)
     assert check_limit_stops(np.bool_(True)) is True
+
+
+def test_the_compiled_stops_equal_the_numpy_ones(model):
+    # csrc/c7plant.c (Cholesky solves) against apply_ref (numpy's inverse): the same joints put
+    # back on the same limits, the same contacts, the velocities equal to rounding.
+    stops, rng = LimitStops(model), np.random.default_rng(7)
+    for _ in range(2000):
+        q = rng.uniform(model.q_min - 0.2, model.q_max + 0.2)
+        for j in rng.choice(7, rng.integers(0, 8), replace=False):
+            q[j] = (model.q_max[j] if rng.random() < 0.5 else model.q_min[j]) + rng.choice([0.0, 0.01, -0.01])
+        qd = rng.normal(0.0, 5.0, 7)
+        q1, qd1, q2, qd2 = q.copy(), qd.copy(), q.copy(), qd.copy()
+        changed, contacts = stops.apply(q1, qd1), stops.contacts
+        assert changed == stops.apply_ref(q2, qd2) and contacts == stops.contacts
+        np.testing.assert_array_equal(q1, q2)
+        np.testing.assert_allclose(qd1, qd2, rtol=1e-11, atol=1e-11)

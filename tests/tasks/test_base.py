@@ -101,3 +101,23 @@ def test_reward_weights_validate():
 def test_model_key_tells_models_apart(model):
     assert model_key(model) == model_key(Model.default())
     assert model_key(model) != model_key(model.replace(payload_mass=1.0))
+
+
+def test_features_equal_the_kinematics_functions_bit_for_bit(model):
+    from cobot7_env.tasks.base import features
+
+    q0, ref = paper_reference(model, "line", 1e-3)
+    rng = np.random.default_rng(3)
+    for tick in (0, 7, 1500, ref.n + 5):
+        q, qd = q0 + rng.normal(0.0, 0.2, 7), rng.normal(0.0, 1.0, 7)
+        f, i = features(model, q, qd, ref, tick), ref.index(tick)
+        T = kin.fk_fast(model, q)
+        eta2 = kin.rpy_from_rotation(T[:3, :3], strict=False)
+        np.testing.assert_array_equal(f.eta2, eta2)
+        np.testing.assert_array_equal(f.orientation_error, kin.wrap_angle(ref.eta[i, 3:] - eta2))
+        np.testing.assert_array_equal(f.margin, kin.limit_margin(model, q))
+        np.testing.assert_array_equal(f.v, kin.jacobian_fast(model, q)[:3] @ qd)
+        np.testing.assert_array_equal(f.q_norm, 2.0 * (q - model.q_mid) / (model.q_max - model.q_min))
+        assert f.angle == float(kin.rotation_angle(T[:3, :3], ref.R[i]))
+        g = features(model, list(q), list(qd), ref, tick)  # not float64 arrays: the checked path
+        np.testing.assert_array_equal(g.margin, f.margin)
