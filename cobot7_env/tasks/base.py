@@ -121,15 +121,19 @@ _QUINTIC = np.array([
 
 
 def hermite(t_knots: np.ndarray, y: np.ndarray, yd: np.ndarray, ydd: np.ndarray, t: np.ndarray):
-    """Quintic Hermite interpolation through (y, y', y'') at the knots: (y, y', y'') at times t."""
+    """Quintic Hermite interpolation through (y, y', y'') at the knots: (y, y', y'') at times t.
+    The polynomial coefficients are computed once per interval, then gathered per time (the
+    same operations on the same numbers as per time, so the same bits, ~3x faster)."""
     i = np.clip(np.searchsorted(t_knots, t, side="right") - 1, 0, len(t_knots) - 2)
-    h = (t_knots[i + 1] - t_knots[i])[:, None]
+    hk = (t_knots[1:] - t_knots[:-1])[:, None]               # (intervals, 1)
+    terms = np.stack([y[:-1], hk * yd[:-1], hk * hk * ydd[:-1], y[1:], hk * yd[1:],
+                      hk * hk * ydd[1:]], axis=1)
+    coeff = np.einsum("bk,mbj->mkj", _QUINTIC, terms)[i]    # (m, 6 powers, dims)
+    h = hk[i]
     s = (t - t_knots[i])[:, None] / h
     pw = s ** np.arange(6)                                   # (m, 6): s^0..s^5
     dpw = np.arange(6) * np.concatenate([np.zeros_like(s), pw[:, :5]], axis=1)
     ddpw = np.arange(6) * np.arange(-1, 5) * np.concatenate([np.zeros_like(s), np.zeros_like(s), pw[:, :4]], axis=1)
-    terms = np.stack([y[i], h * yd[i], h * h * ydd[i], y[i + 1], h * yd[i + 1], h * h * ydd[i + 1]], axis=1)
-    coeff = np.einsum("bk,mbj->mkj", _QUINTIC, terms)       # (m, 6 powers, dims)
     val = np.einsum("mk,mkj->mj", pw, coeff)
     d1 = np.einsum("mk,mkj->mj", dpw, coeff) / h
     d2 = np.einsum("mk,mkj->mj", ddpw, coeff) / (h * h)

@@ -121,3 +121,35 @@ def test_features_equal_the_kinematics_functions_bit_for_bit(model):
         assert f.angle == float(kin.rotation_angle(T[:3, :3], ref.R[i]))
         g = features(model, list(q), list(qd), ref, tick)  # not float64 arrays: the checked path
         np.testing.assert_array_equal(g.margin, f.margin)
+
+
+def _hermite_per_tick(t_knots, y, yd, ydd, t):
+    """The textbook form: the Hermite coefficients computed at every time (the reference)."""
+    from cobot7_env.tasks.base import _QUINTIC
+
+    i = np.clip(np.searchsorted(t_knots, t, side="right") - 1, 0, len(t_knots) - 2)
+    h = (t_knots[i + 1] - t_knots[i])[:, None]
+    s = (t - t_knots[i])[:, None] / h
+    pw = s ** np.arange(6)
+    dpw = np.arange(6) * np.concatenate([np.zeros_like(s), pw[:, :5]], axis=1)
+    ddpw = np.arange(6) * np.arange(-1, 5) * np.concatenate([np.zeros_like(s), np.zeros_like(s),
+                                                             pw[:, :4]], axis=1)
+    terms = np.stack([y[i], h * yd[i], h * h * ydd[i], y[i + 1], h * yd[i + 1],
+                      h * h * ydd[i + 1]], axis=1)
+    coeff = np.einsum("bk,mbj->mkj", _QUINTIC, terms)
+    return (np.einsum("mk,mkj->mj", pw, coeff), np.einsum("mk,mkj->mj", dpw, coeff) / h,
+            np.einsum("mk,mkj->mj", ddpw, coeff) / (h * h))
+
+
+def test_hermite_per_interval_equals_per_tick_to_the_bit():
+    from cobot7_env.tasks.base import hermite
+
+    rng = np.random.default_rng(7)
+    for trial in range(30):
+        n = int(rng.integers(3, 500))
+        tk = np.cumsum(rng.uniform(0.005, 0.02, n))
+        y, yd, ydd = (rng.normal(size=(n, 7)) for _ in range(3))
+        y[trial % n] = -0.0  # signed zeros too: compared as bytes
+        t = np.linspace(tk[0] - 0.01, tk[-1] + 0.01, int(rng.integers(10, 3000)))
+        for a, b in zip(hermite(tk, y, yd, ydd, t), _hermite_per_tick(tk, y, yd, ydd, t)):
+            assert a.tobytes() == b.tobytes(), trial
