@@ -1,5 +1,5 @@
-"""The ``cobot7 train``, ``cobot7 bc`` and ``cobot7 bench`` subcommands, registered through the
-``cobot7.commands`` entry point (``cobot7_agents.cli:add_commands``); each imports its module (and
+"""The ``cobot7 train``, ``cobot7 bc``, ``cobot7 bench`` and ``cobot7 sweep`` subcommands, registered
+through the ``cobot7.commands`` entry point (``cobot7_agents.cli:add_commands``); each imports its module (and
 stable-baselines3) only when it runs. Bad input raises a :mod:`cobot7_env.errors` class (or an
 OSError naming the path), which ``cobot7`` prints as one ``cobot7 <command>: error:`` line."""
 from __future__ import annotations
@@ -45,6 +45,31 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     run_bench(runs_dir=args.runs, out=args.out, episodes=args.episodes, seed=args.seed,
               plants=tuple(args.plants), expert_envs=args.expert_env or None, engines=tuple(args.engines))
     return 0
+
+
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    import sys
+
+    from cobot7_env.errors import Cobot7ValueError
+
+    if args.status:
+        if args.grid or args.out:
+            raise Cobot7ValueError(f"--status {args.status}: expected no GRID.yaml or --out with it "
+                                   "(it only reads DIR)")
+        from .manifest import status_text
+
+        print(status_text(args.status))
+        return 0
+    if not args.grid or not args.out:
+        raise Cobot7ValueError("expected GRID.yaml and --out DIR (or --status DIR)")
+    from .sweep import SweepInterrupted, run_sweep
+
+    try:
+        return run_sweep(args.grid, args.out, workers=args.workers, backend=args.backend)
+    except KeyboardInterrupt as stop:  # Ctrl-C: the cells saved checkpoints; the command that continues
+        why = stop if isinstance(stop, SweepInterrupted) else "interrupted before any cell started"
+        print(f"cobot7 sweep: {why}", file=sys.stderr)
+        return 130
 
 
 class DefaultsHelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
@@ -112,3 +137,16 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--expert-env", nargs="*", metavar="ID[:CONTROL]",
                    help="also bench the expert here (default: only where an agent is benched)")
     p.set_defaults(func=_cmd_bench)
+
+    p = sub.add_parser("sweep", help="train and evaluate every cell of a grid of cobot7 train options, resumably",
+                       description="Train and evaluate every cell of GRID.yaml (cobot7 train's options; a list "
+                       "is an axis) into DIR/cells/, on a pool of local worker processes. A rerun skips done "
+                       "cells and resumes interrupted ones from their checkpoints; Ctrl-C stops every cell at "
+                       "a checkpoint (exit 130). See docs/AGENTS.md.", **fmt)
+    p.add_argument("grid", nargs="?", metavar="GRID.yaml", help="the grid file")
+    p.add_argument("--out", metavar="DIR", help="the sweep directory (manifest.json, cells/)")
+    p.add_argument("--workers", type=int, default=1, help="worker processes (one cell and one torch thread each)")
+    p.add_argument("--backend", default="local", choices=("local", "ray"),
+                   help="where the cells run (ray: not available in this version)")
+    p.add_argument("--status", metavar="DIR", help="print the manifest of the sweep in DIR and exit")
+    p.set_defaults(func=_cmd_sweep)

@@ -80,6 +80,7 @@ def test_cli_every_bad_input_is_one_line(tmp_path, capsys, monkeypatch, argv, st
                "(default: ['nominal', 'mismatch'])"]),
     ("train", ["(default: 0)", "(default: the config's)", "(default: False)"]),
     ("bc", ["(default: 0)", "(default: the config's)"]),
+    ("sweep", ["(default: 1)", "(default: local)"]),
 ])
 def test_cli_help_shows_every_default(capsys, command, defaults):
     from cobot7_agents.cli import add_commands
@@ -103,7 +104,7 @@ import sys
 for name in ("torch", "stable_baselines3"):
     sys.modules[name] = None  # import name -> ModuleNotFoundError
 from cobot7_env.cli.app import build_parser, main
-for argv in (["--help"], ["train", "--help"], ["bc", "--help"], ["bench", "--help"]):
+for argv in (["--help"], ["train", "--help"], ["bc", "--help"], ["bench", "--help"], ["sweep", "--help"]):
     try:
         build_parser().parse_args(argv)
     except SystemExit as exc:

@@ -1,0 +1,380 @@
+"""The statistics of a sweep (issue 17 item 3): per row, the IQM across training seeds with its 95 %
+stratified bootstrap interval, the probability of improvement over the expert, sample-efficiency
+curves and performance profiles (estimators: :mod:`cobot7_agents.stats`).
+
+What it reads
+-------------
+``SWEEP/**/result.json``, one per cell (at any depth; found by name), UTF-8 JSON::
+
+    {"config": {"algo": "sac", "env": "cobot7/Reach-v0", "control": "task", "mismatch": false,
+                "seed": 0, ...any other resolved option...},
+     "final": {"episodes": [EPISODE, ...]},
+     "checkpoints": [{"steps": 5000, "episodes": [EPISODE, ...]}, ...]}
+
+    EPISODE = {"seed": 1000, "success": true, "pos_err_rms_m": 0.0012, "pos_err_final_m": 0.0008}
+
+``config`` may also be the run's resolved config (its config.yaml, ``cobot7_agents.train.new_config``):
+where ``env`` is missing, ``env_id`` is read as ``env``, and ``env_kwargs["control"]`` as ``control``.
+The episode fields are ``cobot7 bench``'s column names; ``seed`` is the episode's reset seed; other
+keys are ignored (also elsewhere in the file); ``checkpoints`` may be absent or ``[]`` (no curve).
+A cell whose result.json does not parse, lacks a row key, has no ``final.episodes``, or has an
+episode without these four fields (numbers finite, ``success`` a bool or 0/1) is skipped and listed.
+
+``SWEEP/expert.json`` (or the path given), the expert on the same reset seeds::
+
+    {"experts": [{"config": {"env": "cobot7/Reach-v0", "control": "task", "mismatch": false},
+                  "episodes": [EPISODE, ...]}, ...]}
+
+An expert applies to a row when each item of its ``config`` equals the row's (so it may name
+``env_kwargs`` too); two applying to a row is an error, none leaves the row without a probability
+of improvement (null). No expert file at the default path: no expert. A given path that is missing,
+or a malformed expert, is an error.
+
+Rows: the cells with equal :data:`ROW_KEYS` values (env, control, mismatch, algo). They must agree
+on every other config key except :data:`IGNORE_KEYS` (``seed``, ``command``), else it is an error
+naming the key (add it to ``row_keys`` to split rows by it); each seed appears once, and every cell
+of a row has the same final-episode reset seeds, all of which the row's expert has.
+
+Scores: a cell's score on a metric (:data:`METRICS`) is the mean over its final episodes (success
+as 0/1); a row's value is the IQM of its cells' scores with a ``1 - alpha`` interval resampling the
+cells. The probability of improvement over the expert takes each reset seed as a task: on episode
+seed e, the fraction of the row's runs that beat the expert (ties 1/2; lower error is better),
+averaged over episode seeds; its interval resamples the runs. Curves: at each checkpoint step, the
+IQM and interval over the cells that have it. Profiles: the fraction of cells whose score beats
+tau (success above, errors below), on taus shared by the rows of a plot.
+
+What it writes (in ``out``, the sweep directory by default, each file atomically)
+---------------------------------------------------------------------------------
+``stats.json``: ``{"format": 1, "alpha", "reps", "band_reps", "seed", "row_keys", "metrics": {name:
+{"field", "higher_is_better"}}, "rows": [ROW, ...], "skipped": [{"path", "reason"}], "plots": [names]}`` with
+``ROW = {"key": {row key: value}, "config", "seeds", "cells" (paths relative to the sweep),
+"episode_seeds", "expert" (its config or null), "metrics": {name: {"per_seed", "iqm", "ci": [lo, hi],
+"expert" (its mean or null), "poi" (or null), "poi_ci" (or null)}}, "curve": {"steps", "runs",
+name: {"iqm", "low", "high"}}, "profile": {name: {"taus", "fraction", "low", "high"}}}``;
+``stats.md`` (the table); ``sample_efficiency_<group>.png`` and ``performance_profile_<group>.png``
+per group of rows (a group: equal row keys but the algorithm), e.g. ``..._Reach-v0_task_nominal.png``.
+Everything is a function of the result files and the arguments only.
+"""
+from __future__ import annotations
+
+import json
+import math
+import re
+import zlib
+from pathlib import Path
+
+import numpy as np
+
+from cobot7_env.atomic import atomic_path, write_text
+from cobot7_env.errors import Cobot7ValueError, missing_path
+
+from . import stats
+
+RESULT, EXPERT, STATS_JSON, STATS_MD = "result.json", "expert.json", "stats.json", "stats.md"
+ROW_KEYS = ("env", "control", "mismatch", "algo")
+#: metric name -> (episode field, higher is better, label).
+METRICS = {"success_rate": ("success", True, "success rate"),
+           "pos_err_rms_m": ("pos_err_rms_m", False, "RMS position error (m)"),
+           "pos_err_final_m": ("pos_err_final_m", False, "final position error (m)")}
+SHORT = {"success_rate": "success", "pos_err_rms_m": "RMS", "pos_err_final_m": "final"}
+IGNORE_KEYS = ("seed", "command")
+N_TAUS = 101
+
+
+def _episodes(eps, where: str) -> dict[int, dict]:
+    """reset seed -> {field: value} of a list of EPISODEs; a Cobot7ValueError names what is wrong."""
+    if not isinstance(eps, list) or not eps:
+        raise Cobot7ValueError(f"{where}: no episodes")
+    out = {}
+    for i, ep in enumerate(eps):
+        try:
+            seed = ep["seed"]
+            vals = {f: float(ep[f]) for f, _, _ in METRICS.values()}
+        except (KeyError, TypeError, ValueError) as exc:
+            raise Cobot7ValueError(f"{where}: episode {i} lacks or has a bad {exc}") from None
+        if not isinstance(seed, int) or isinstance(seed, bool) or seed in out:
+            raise Cobot7ValueError(f"{where}: episode {i}: seed {seed!r} is not an int or repeats")
+        if not all(map(math.isfinite, vals.values())) or vals["success"] not in (0.0, 1.0):
+            raise Cobot7ValueError(f"{where}: episode {i} (seed {seed}): {vals} is not finite or success not 0/1")
+        out[seed] = vals
+    return out
+
+
+def load_cells(sweep_dir: str | Path) -> tuple[list[dict], list[dict]]:
+    """(cells, skipped) under ``sweep_dir``: a cell is ``{"path", "config", "final": {seed: values},
+    "checkpoints": {step: {seed: values}}}``; skipped are ``{"path", "reason"}``. Sorted by path."""
+    root = Path(sweep_dir)
+    if not root.is_dir():
+        raise missing_path("--sweep", root, "no such directory (where cobot7 sweep put its cells)")
+    cells, skipped = [], []
+    for path in sorted(root.rglob(RESULT)):
+        rel = path.parent.relative_to(root).as_posix()
+        try:
+            res = json.loads(path.read_text(encoding="utf-8"))
+            if not isinstance(res, dict) or not isinstance(res.get("config"), dict):
+                raise Cobot7ValueError("no config")
+            cfg = _normalized(res["config"])
+            if missing := [k for k in (*ROW_KEYS, "seed") if k not in cfg]:
+                raise Cobot7ValueError(f"config lacks {', '.join(missing)}")
+            final = _episodes((res.get("final") or {}).get("episodes"), "final")
+            cks = {}
+            for ck in res.get("checkpoints") or []:
+                cks[int(ck["steps"])] = _episodes(ck.get("episodes"), f"checkpoint at {ck['steps']} steps")
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            skipped.append({"path": rel, "reason": f"{type(exc).__name__}: {exc}" if not isinstance(
+                exc, Cobot7ValueError) else str(exc)})
+            continue
+        cells.append({"path": rel, "config": cfg, "final": final, "checkpoints": cks})
+    return cells, skipped
+
+
+def _normalized(config: dict) -> dict:
+    """A cell's config with ``env`` and ``control`` where a resolved run config has them elsewhere."""
+    cfg = dict(config)
+    if "env" not in cfg and "env_id" in cfg:
+        cfg["env"] = cfg.pop("env_id")
+    if "control" not in cfg and isinstance(cfg.get("env_kwargs"), dict) and "control" in cfg["env_kwargs"]:
+        cfg["control"] = cfg["env_kwargs"]["control"]
+    return cfg
+
+
+def load_experts(path: str | Path | None, sweep_dir: str | Path) -> list[dict]:
+    """The experts of ``path`` (default ``sweep_dir/expert.json``, none if that is missing)."""
+    if path is None:
+        path = Path(sweep_dir) / EXPERT
+        if not path.exists():
+            return []
+    elif not Path(path).is_file():
+        raise missing_path("--expert", path, "no such file (the expert's evaluation, expert.json)")
+    data = json.loads(Path(path).read_text(encoding="utf-8"))
+    if not isinstance(data, dict) or not isinstance(data.get("experts"), list):
+        raise Cobot7ValueError(f"{path}: expected {{\"experts\": [{{\"config\": ..., \"episodes\": ...}}]}}")
+    out = []
+    for i, e in enumerate(data["experts"]):
+        if not isinstance(e, dict) or not isinstance(e.get("config"), dict):
+            raise Cobot7ValueError(f"{path}: experts[{i}] has no config")
+        out.append({"config": e["config"], "episodes": _episodes(e.get("episodes"), f"{path}: experts[{i}]")})
+    return out
+
+
+def _rows(cells: list[dict], row_keys: tuple, ignore_keys: tuple) -> list[list[dict]]:
+    groups: dict[str, list[dict]] = {}
+    for c in cells:
+        groups.setdefault(json.dumps([c["config"][k] for k in row_keys], sort_keys=True), []).append(c)
+    rows = []
+    for key in sorted(groups):
+        row = sorted(groups[key], key=lambda c: c["config"]["seed"])
+        label = ", ".join(f"{k}={c}" for k, c in zip(row_keys, json.loads(key)))
+        free = set(row_keys) | set(ignore_keys)
+        keys = {k for c in row for k in c["config"]} - free
+        for k in sorted(keys):
+            values = {json.dumps(c["config"].get(k), sort_keys=True) for c in row}
+            if len(values) > 1:
+                raise Cobot7ValueError(f"row {label}: cells differ in config key {k!r} ({', '.join(sorted(values))}): "
+                                       f"pass it in row_keys to split the row, or in ignore_keys")
+        seeds = [c["config"]["seed"] for c in row]
+        if len(set(map(str, seeds))) < len(seeds):
+            raise Cobot7ValueError(f"row {label}: a seed appears twice ({seeds})")
+        if len({tuple(sorted(c["final"])) for c in row}) > 1:
+            raise Cobot7ValueError(f"row {label}: the cells' final evaluations use different reset seeds")
+        rows.append(row)
+    return rows
+
+
+def _rng(seed: int, *label) -> np.random.RandomState:
+    """The stream of one estimate: the user's seed and the estimate's name, not the row order."""
+    return np.random.RandomState([seed, zlib.crc32(json.dumps(label, sort_keys=True).encode())])
+
+
+def _taus(values: list[float], higher: bool) -> np.ndarray:
+    if higher:
+        return np.linspace(0.0, 1.0, N_TAUS)
+    lo, hi = min(values), max(values)
+    if lo > 0:
+        return np.geomspace(lo / 1.5, hi * 1.5, N_TAUS)
+    return np.linspace(0.0, (hi or 1.0) * 1.05, N_TAUS)
+
+
+def compute(cells: list[dict], experts: list[dict], reps: int = stats.DEFAULT_REPS,
+            band_reps: int = stats.PROFILE_REPS, seed: int = 0, alpha: float = 0.05,
+            row_keys: tuple = ROW_KEYS, ignore_keys: tuple = IGNORE_KEYS) -> list[dict]:
+    """The ROWs of stats.json (without plots) of :func:`load_cells`' cells."""
+    out = []
+    for row in _rows(cells, tuple(row_keys), tuple(ignore_keys)):
+        cfg = {k: v for k, v in row[0]["config"].items() if k not in ignore_keys}
+        key = {k: cfg[k] for k in row_keys}
+        ep_seeds = sorted(row[0]["final"])
+        matching = [e for e in experts if all(k in cfg and cfg[k] == v for k, v in e["config"].items())]
+        if len(matching) > 1:
+            raise Cobot7ValueError(f"row {key}: {len(matching)} experts apply ({[e['config'] for e in matching]})")
+        expert = matching[0] if matching else None
+        if expert and (lack := [s for s in ep_seeds if s not in expert["episodes"]]):
+            raise Cobot7ValueError(f"row {key}: the expert has no episode with reset seed {lack[:5]}")
+        metrics = {}
+        for name, (field, higher, _) in METRICS.items():
+            per_ep = np.array([[c["final"][s][field] for s in ep_seeds] for c in row])
+            per_seed = per_ep.mean(axis=1)
+            est = stats.stratified_bootstrap_ci(per_seed, stats.iqm, reps, _rng(seed, key, name, "iqm"), alpha)
+            m = {"per_seed": per_seed.tolist(), "iqm": est.point, "ci": [est.low, est.high],
+                 "expert": None, "poi": None, "poi_ci": None}
+            if expert:
+                y = np.array([[expert["episodes"][s][field] for s in ep_seeds]])
+                poi = stats.probability_of_improvement(per_ep, y, reps, _rng(seed, key, name, "poi"), alpha, higher)
+                m.update(expert=float(y.mean()), poi=poi.point, poi_ci=[poi.low, poi.high])
+            metrics[name] = m
+        steps = sorted({s for c in row for s in c["checkpoints"]})
+        curve = {"steps": steps, "runs": [sum(s in c["checkpoints"] for c in row) for s in steps]}
+        for name, (field, _, _) in METRICS.items():
+            pts = [stats.stratified_bootstrap_ci(
+                [np.mean([e[field] for e in c["checkpoints"][s].values()]) for c in row if s in c["checkpoints"]],
+                stats.iqm, band_reps, _rng(seed, key, name, "curve", s), alpha) for s in steps]
+            curve[name] = {"iqm": [p.point for p in pts], "low": [p.low for p in pts], "high": [p.high for p in pts]}
+        out.append({"key": key, "config": cfg, "seeds": [c["config"]["seed"] for c in row],
+                    "cells": [c["path"] for c in row], "episode_seeds": ep_seeds,
+                    "expert": expert["config"] if expert else None, "metrics": metrics, "curve": curve})
+    for group in _groups(out, row_keys).values():
+        for name, (_, higher, _) in METRICS.items():
+            values = [v for r in group for v in r["metrics"][name]["per_seed"]]
+            values += [r["metrics"][name]["expert"] for r in group if r["metrics"][name]["expert"] is not None]
+            taus = _taus(values, higher)
+            for r in group:
+                p = stats.performance_profile(r["metrics"][name]["per_seed"], taus, band_reps,
+                                              _rng(seed, r["key"], name, "profile"), alpha, higher)
+                r.setdefault("profile", {})[name] = {"taus": taus.tolist(), "fraction": p.point.tolist(),
+                                                     "low": p.low.tolist(), "high": p.high.tolist()}
+    return out
+
+
+def _groups(rows: list[dict], row_keys: tuple) -> dict[str, list[dict]]:
+    """Rows by their key less the algorithm (one plot each), keyed by the plot's name suffix."""
+    groups: dict[tuple, list[dict]] = {}
+    for r in rows:
+        groups.setdefault(json.dumps([r["key"][k] for k in row_keys if k != "algo"], sort_keys=True), []).append(r)
+    named, seen = {}, {}
+    for g, members in groups.items():
+        parts = [_slug(k, v) for k, v in zip([k for k in row_keys if k != "algo"], json.loads(g))]
+        stem = "_".join(parts) or "all"
+        seen[stem] = seen.get(stem, 0) + 1
+        named[stem + (f"_{seen[stem]}" if seen[stem] > 1 else "")] = members
+    return named
+
+
+def _slug(key: str, value) -> str:
+    if key == "mismatch":
+        return "mismatch" if value else "nominal"
+    if key == "env" and isinstance(value, str):
+        value = value.split("/")[-1]
+    text = value if isinstance(value, str) else json.dumps(value, sort_keys=True)
+    return re.sub(r"[^A-Za-z0-9.-]+", "-", text).strip("-") or "x"
+
+
+def _fmt(name: str, v: float | None, ci=None) -> str:
+    if v is None:
+        return "-"
+    f = (lambda x: f"{x:.2f}") if name in ("success_rate", "poi") else (lambda x: f"{x:.2e}")
+    return f(v) + (f" [{f(ci[0])}, {f(ci[1])}]" if ci else "")
+
+
+def markdown_table(doc: dict) -> str:
+    """stats.md: a note, the table (each group's expert first) and the skipped cells."""
+    keys = [k for k in doc["row_keys"] if k != "algo"]
+    head = [{"mismatch": "plant"}.get(k, k) for k in keys] + ["policy", "seeds"]
+    for name in METRICS:
+        better = ">" if METRICS[name][1] else "<"
+        head += [f"{METRICS[name][2]} IQM [95% CI]", f"P({SHORT[name]} {better} expert)"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for group in _groups(doc["rows"], doc["row_keys"]).values():
+        lead = [_slug(k, group[0]["key"][k]) if k in ("mismatch", "env") else str(group[0]["key"][k]) for k in keys]
+        ex = next((r for r in group if r["expert"] is not None), None)
+        if ex:
+            cells = [_fmt(n, ex["metrics"][n]["expert"]) for n in METRICS]
+            lines.append("| " + " | ".join(lead + ["expert", "-"] + [x for c in cells for x in (c, "-")]) + " |")
+        for r in group:
+            cells = [lead[:], [str(r["key"].get("algo")), str(len(r["seeds"]))]]
+            for n, m in r["metrics"].items():
+                cells.append([_fmt(n, m["iqm"], m["ci"]), _fmt("poi", m["poi"], m["poi_ci"])])
+            lines.append("| " + " | ".join(x for c in cells for x in c) + " |")
+    pct = round(100 * (1 - doc["alpha"]))
+    note = (f"IQM across training seeds of each seed's mean over its final-evaluation episodes, [{pct}% CI]: "
+            f"stratified bootstrap, percentile, {doc['reps']} resamples, seed {doc['seed']}. P(... expert): "
+            "probability of improvement over the expert: per reset seed, the fraction of runs better than the "
+            "expert (ties 1/2), averaged over the reset seeds; the CI resamples the runs. Lower errors are "
+            "better. The expert's row: its mean on the same reset seeds.\n\n")
+    tail = "".join(f"- `{s['path']}`: {s['reason']}\n" for s in doc["skipped"])
+    return note + "\n".join(lines) + "\n" + ("\nSkipped cells:\n\n" + tail if tail else "")
+
+
+def plot(doc: dict, out: Path) -> list[str]:
+    """sample_efficiency_<group>.png and performance_profile_<group>.png; their file names."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import matplotlib.ticker
+
+    names = []
+    for stem, group in _groups(doc["rows"], doc["row_keys"]).items():
+        for kind in ("sample_efficiency", "performance_profile"):
+            fig, axes = plt.subplots(1, len(METRICS), figsize=(4.2 * len(METRICS), 3.4), squeeze=False)
+            for ax, (name, (_, higher, label)) in zip(axes[0], METRICS.items()):
+                log = not higher and (all(v > 0 for r in group for v in r["curve"][name]["iqm"])
+                                      if kind == "sample_efficiency" else group[0]["profile"][name]["taus"][0] > 0)
+                for i, r in enumerate(group):
+                    if kind == "sample_efficiency":
+                        x, c = r["curve"]["steps"], r["curve"][name]
+                        y, lo, hi = c["iqm"], c["low"], c["high"]
+                    else:
+                        p = r["profile"][name]
+                        x, y, lo, hi = p["taus"], p["fraction"], p["low"], p["high"]
+                    if x:
+                        ax.plot(x, y, color=f"C{i}", label=str(r["key"].get("algo")), lw=1.3)
+                        ax.fill_between(x, lo, hi, color=f"C{i}", alpha=0.2, lw=0)
+                ex = next((r["metrics"][name]["expert"] for r in group if r["metrics"][name]["expert"] is not None), None)
+                if kind == "sample_efficiency":
+                    if ex is not None:
+                        ax.axhline(ex, color="k", ls="--", lw=1.0, label="expert")
+                    ax.set_xlabel("training steps")
+                    ax.set_ylabel(f"{label}, IQM")
+                    ax.set_yscale("log" if log else "linear")
+                else:
+                    if ex is not None:
+                        ax.axvline(ex, color="k", ls="--", lw=1.0, label="expert")
+                    ax.set_xlabel(f"{label} τ")
+                    ax.set_ylabel(f"fraction of runs {'>' if higher else '<'} τ")
+                    ax.set_xscale("log" if log else "linear")
+                    ax.set_ylim(-0.03, 1.03)
+                ax.grid(alpha=0.3, which="both")
+                for axis in (ax.xaxis, ax.yaxis):  # minor labels of a log axis overlap
+                    axis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+                if ax.get_legend_handles_labels()[0]:
+                    ax.legend(fontsize=7)
+            what = "IQM over seeds" if kind == "sample_efficiency" else "performance profile"
+            fig.suptitle(f"{stem.replace('_', ', ')}: {what}, {round(100 * (1 - doc['alpha']))}% CI", fontsize=10)
+            fig.tight_layout()
+            names.append(f"{kind}_{stem}.png")
+            with atomic_path(out / names[-1]) as tmp:
+                fig.savefig(tmp, dpi=110, format="png")
+            plt.close(fig)
+    return names
+
+
+def write_sweep_stats(sweep_dir: str | Path, out: str | Path | None = None, expert: str | Path | None = None,
+                      reps: int = stats.DEFAULT_REPS, band_reps: int = stats.PROFILE_REPS, seed: int = 0,
+                      alpha: float = 0.05, row_keys: tuple = ROW_KEYS, ignore_keys: tuple = IGNORE_KEYS) -> dict:
+    """Read the sweep, write stats.json, stats.md and the plots in ``out`` (default: the sweep
+    directory) and return stats.json's content. No finished cell: an error, nothing written."""
+    cells, skipped = load_cells(sweep_dir)
+    if not cells:
+        raise Cobot7ValueError(f"--sweep {sweep_dir}: no finished cell (a {RESULT} with final episodes)"
+                               + (f"; skipped: {skipped[0]['path']}: {skipped[0]['reason']}" if skipped else ""))
+    experts = load_experts(expert, sweep_dir)
+    rows = compute(cells, experts, reps, band_reps, seed, alpha, row_keys, ignore_keys)
+    out = Path(out) if out is not None else Path(sweep_dir)
+    doc = {"format": 1, "alpha": alpha, "reps": reps, "band_reps": band_reps, "seed": seed,
+           "row_keys": list(row_keys),
+           "metrics": {n: {"field": f, "higher_is_better": h} for n, (f, h, _) in METRICS.items()},
+           "rows": rows, "skipped": skipped}
+    doc["plots"] = plot(doc, out)
+    write_text(out / STATS_JSON, json.dumps(doc, indent=1) + "\n")
+    write_text(out / STATS_MD, markdown_table(doc))
+    return doc

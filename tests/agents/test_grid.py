@@ -1,0 +1,120 @@
+"""cobot7_agents.grid: axes and shared values, exclude, the checks (one error naming the key and
+the value, before anything is trained) and the cell hash (the config file's contents included)."""
+from __future__ import annotations
+
+import shutil
+
+import pytest
+
+pytest.importorskip("stable_baselines3")
+
+from cobot7_env.errors import Cobot7Error, Cobot7ValueError  # noqa: E402
+
+from cobot7_agents import config as cfgmod  # noqa: E402
+from cobot7_agents import grid as gridmod  # noqa: E402
+
+from .common import REACH  # noqa: E402
+
+BASE = f"env: {REACH}\ncontrol: task\nsteps: 300\n"
+
+
+def _grid(tmp_path, text: str, name: str = "grid.yaml"):
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def test_axes_shared_values_and_exclude(tmp_path):
+    path = _grid(tmp_path, BASE + "algo: [sac, td3]\nseed: [0, 1, 2]\nhyperparams: {gamma: 0.9}\n"
+                 "env_kwargs: [{max_episode_steps: 50}, {max_episode_steps: 80}]\n"
+                 "exclude:\n  - {algo: td3, seed: [1, 2]}\n  - {algo: sac, env_kwargs: {max_episode_steps: 80}}\n")
+    grid = gridmod.load_grid(path)
+    assert grid.axes == ("algo", "seed", "env_kwargs")  # in the file's order; hyperparams (a mapping) is shared
+    combos = gridmod.combinations(grid)
+    assert [(c["algo"], c["seed"], c["env_kwargs"]["max_episode_steps"]) for c in combos] == [
+        ("sac", 0, 50), ("sac", 1, 50), ("sac", 2, 50), ("td3", 0, 50), ("td3", 0, 80)]
+    assert all(c["hyperparams"] == {"gamma": 0.9} for c in combos)
+    cells = gridmod.cells(grid)
+    assert len({c.hash for c in cells}) == len(cells) == 5
+    assert cells[0].name == f"sac_reach_task_s0-{cells[0].hash[:12]}" and cells[0].target == 300
+    assert cells[0].cfg["gamma"] == 0.9 and cells[0].cfg["env_kwargs"]["max_episode_steps"] == 50
+    assert grid.evaluation == gridmod.EVAL_DEFAULTS
+
+
+def test_dotted_keys_nest_and_alike_combinations_are_one_cell(tmp_path):
+    # control null is the config's (task for sac_reach): both resolve to the same run
+    grid = gridmod.load_grid(_grid(tmp_path, f"algo: sac\nenv: {REACH}\ncontrol: [task, null]\nsteps: 300\n"
+                                   "hyperparams: {policy_kwargs.net_arch: [16]}\n"))
+    cells = gridmod.cells(grid)
+    assert len(gridmod.combinations(grid)) == 2 and len(cells) == 1
+    assert cells[0].cfg["policy_kwargs"]["net_arch"] == [16]
+
+
+def test_the_hash_follows_the_config_files_contents_not_its_path(tmp_path):
+    recipe = tmp_path / "a" / "sac.yaml"
+    recipe.parent.mkdir()
+    shutil.copy(cfgmod.config_path("sac", REACH), recipe)
+    text = f"algo: sac\n{BASE}config: a/sac.yaml\n"
+
+    def digest(grid_text=text, folder=tmp_path):
+        return gridmod.cells(gridmod.load_grid(_grid(folder, grid_text)))[0].hash
+
+    shipped = digest(f"algo: sac\n{BASE}")
+    first = digest()
+    assert first == shipped  # the same contents, another path
+    moved = tmp_path / "b"
+    (moved / "a").mkdir(parents=True)
+    shutil.copy(recipe, moved / "a" / "sac.yaml")
+    assert digest(folder=moved) == first
+    recipe.write_text(recipe.read_text().replace("gamma: 0.95", "gamma: 0.9"))
+    edited = digest()
+    assert edited != first
+    recipe.write_text(recipe.read_text() + "# a comment is an edit too\n")
+    assert digest() not in (first, edited)
+    assert digest(text + "eval: {episodes: 3}\n") != digest()  # the evaluation is part of the cell
+    assert digest(text + "seed: 1\n") != digest()
+
+
+@pytest.mark.parametrize("text, message", [
+    ("algos: [sac]\n", "'algos' (= ['sac']): not a grid key; expected one of algo, env,"),
+    (f"env: {REACH}\n", "algo: missing"),
+    ("algo: [sac, dqn]\n" + BASE, "algo: expected one of sac, td3, ppo, got 'dqn'"),
+    ("algo: sac\nenv: cobot7/Nope-v0\n", "env: expected a cobot7 env ID"),
+    ("algo: sac\n" + BASE + "seed: [0, -1]\n", "seed: expected a seed (an integer >= 0), got -1"),
+    ("algo: sac\n" + BASE + "seed: true\n", "seed: expected a seed (an integer >= 0), got True"),
+    ("algo: sac\n" + BASE.replace("300", "0"),
+     "steps: expected a number of env steps (an integer >= 1, or null), got 0"),
+    ("algo: []\n" + BASE, "algo: expected a value or a non-empty list of values (an axis), got []"),
+    ("algo: [sac, sac]\n" + BASE, "algo: expected an axis without repeated values ('sac' twice)"),
+    ("algo: sac\n" + BASE.replace("task", "joint"), "control: expected one of torque, residual, task"),
+    ("algo: sac\n" + BASE + "mismatch: 1\n", "mismatch: expected true or false, got 1"),
+    ("algo: sac\n" + BASE + "hyperparams: 3\n",
+     "hyperparams: expected a mapping (or a list of mappings: an axis), got 3"),
+    ("algo: sac\n" + BASE + "config: none.yaml\n", "config: expected a hyperparameter YAML"),
+    ("algo: [sac, td3]\n" + BASE + "exclude: [{seed: 1}]\n",
+     "exclude[0].seed: expected an axis of the grid (algo), got 1"),
+    ("algo: [sac, td3]\n" + BASE + "exclude: [{algo: ppo}]\n", "exclude[0].algo: expected a value of the algo axis"),
+    ("algo: sac\n" + BASE + "exclude: {algo: sac}\n", "exclude: expected a list of partial combinations"),
+    ("algo: [sac]\n" + BASE + "exclude: [{algo: sac}]\n", "exclude drops every combination; nothing to train"),
+    ("algo: sac\n" + BASE + "eval: {episode: 3}\n", "eval.episode (= 3): not an eval key; expected one of episodes,"),
+    ("algo: sac\n" + BASE + "eval: {episodes: 0}\n",
+     "eval.episodes: expected a number of episodes (an integer >= 1), got 0"),
+    ("algo: [sac, td3]\n" + BASE + "hyperparams: {bogus: 1}\n", "cell algo=sac: 'bogus': not a sac hyperparameter"),
+    ("algo: sac\n" + BASE + "env_kwargs: {foo: 1}\n",
+     "cell (the only one): 'foo': not an env kwarg of cobot7/Reach-v0"),
+    ("- algo\n", "expected a mapping of cobot7 train options, got a list"),
+    ("algo: [sac\n", "expected YAML, got a syntax error"),
+])
+def test_a_bad_grid_is_one_error_naming_the_key_and_value(tmp_path, text, message):
+    path = _grid(tmp_path, text)
+    with pytest.raises(Cobot7Error) as err:
+        gridmod.cells(gridmod.load_grid(path))
+    assert str(err.value).startswith(f"{path}: ") and message in str(err.value), str(err.value)
+    assert "\n" not in str(err.value)
+
+
+def test_a_missing_grid_file_names_it(tmp_path):
+    with pytest.raises(FileNotFoundError) as err:
+        gridmod.load_grid(tmp_path / "none.yaml")
+    assert str(err.value).startswith(f"GRID {tmp_path / 'none.yaml'}: no such grid file")
+    assert isinstance(err.value, Cobot7Error) and not isinstance(err.value, Cobot7ValueError)

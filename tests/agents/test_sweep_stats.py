@@ -1,0 +1,185 @@
+"""cobot7_agents.sweep_stats on synthetic sweep directories (result.json cells and an expert.json
+written here; no training)."""
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from cobot7_agents import stats, sweep_stats
+from cobot7_env.errors import Cobot7ValueError, MissingPathError
+
+REACH = "cobot7/Reach-v0"
+FAST = {"reps": 300, "band_reps": 100}
+
+
+def _eps(err, success=True, seeds=range(4)):
+    """Episodes with RMS error err * (1 + seed / 10) and final error half that."""
+    return [{"seed": s, "success": success, "pos_err_rms_m": err * (1 + s / 10),
+             "pos_err_final_m": err * (1 + s / 10) / 2, "return": -1.0} for s in seeds]
+
+
+def _cell(root, name, algo, seed, err, env=REACH, mismatch=False, success=True, seeds=range(4),
+          checkpoints=((100, 10.0), (200, 2.0)), **config):
+    cfg = {"algo": algo, "env": env, "control": "task", "mismatch": mismatch, "seed": seed, "steps": 200, **config}
+    res = {"config": cfg, "final": {"episodes": _eps(err, success, seeds)},
+           "checkpoints": [{"steps": st, "episodes": _eps(err * f, success, seeds)} for st, f in checkpoints]}
+    (root / name).mkdir(parents=True)
+    (root / name / "result.json").write_text(json.dumps(res))
+
+
+def _expert(root, *entries):
+    (root / "expert.json").write_text(json.dumps({"experts": [
+        {"config": {"env": env, "control": "task", "mismatch": mm}, "episodes": _eps(err, True, range(6))}
+        for env, mm, err in entries]}))
+
+
+@pytest.fixture
+def sweep(tmp_path):
+    root = tmp_path / "sweep"
+    for seed, err in enumerate((1e-3, 2e-3, 1.5e-3)):
+        _cell(root, f"cells/sac_{seed}", "sac", seed, err)          # better than the expert everywhere
+        _cell(root, f"cells/td3_{seed}", "td3", seed, 0.1 * (1 + seed), success=seed > 0)  # worse
+    _expert(root, (REACH, False, 0.01))
+    return root
+
+
+def test_rows_intervals_and_improvement_over_the_expert(sweep):
+    doc = sweep_stats.write_sweep_stats(sweep, **FAST)
+    sac, td3 = doc["rows"]
+    assert sac["key"] == {"env": REACH, "control": "task", "mismatch": False, "algo": "sac"}
+    assert sac["seeds"] == [0, 1, 2] and sac["cells"] == ["cells/sac_0", "cells/sac_1", "cells/sac_2"]
+    assert sac["episode_seeds"] == [0, 1, 2, 3] and sac["config"]["steps"] == 200 and "seed" not in sac["config"]
+    rms = sac["metrics"]["pos_err_rms_m"]
+    assert rms["per_seed"] == pytest.approx([1.15e-3, 2.3e-3, 1.725e-3])  # mean over episodes
+    assert rms["iqm"] == pytest.approx(stats.iqm(rms["per_seed"]))
+    assert rms["ci"][0] <= rms["iqm"] <= rms["ci"][1]
+    assert rms["expert"] == pytest.approx(0.0115)  # on the rows' reset seeds 0..3, not the expert's 0..5
+    assert (rms["poi"], rms["poi_ci"]) == (1.0, [1.0, 1.0])  # lower error is better
+    assert td3["metrics"]["pos_err_final_m"]["poi"] == 0.0
+    assert sac["metrics"]["success_rate"]["poi"] == 0.5  # both always succeed: all ties
+    succ = td3["metrics"]["success_rate"]
+    assert succ["per_seed"] == [0.0, 1.0, 1.0] and succ["poi"] == pytest.approx(0.5 * 2 / 3)
+    curve = sac["curve"]
+    assert curve["steps"] == [100, 200] and curve["runs"] == [3, 3]
+    assert curve["pos_err_rms_m"]["iqm"] == pytest.approx([10 * rms["iqm"], 2 * rms["iqm"]])
+    prof_s, prof_t = sac["profile"]["pos_err_rms_m"], td3["profile"]["pos_err_rms_m"]
+    assert prof_s["taus"] == prof_t["taus"] and len(prof_s["taus"]) == sweep_stats.N_TAUS  # shared axis
+    assert prof_s["fraction"][-1] == 1.0 and prof_t["fraction"][0] == 0.0  # errors below tau
+    assert doc["plots"] == ["sample_efficiency_Reach-v0_task_nominal.png",
+                            "performance_profile_Reach-v0_task_nominal.png"]
+    for name in doc["plots"]:
+        assert (sweep / name).read_bytes()[:4] == b"\x89PNG"
+    assert json.loads((sweep / "stats.json").read_text()) == doc
+    md = (sweep / "stats.md").read_text()
+    assert "| env | control | plant | policy | seeds | success rate IQM [95% CI] | P(success > expert) |" in md
+    assert "| Reach-v0 | task | nominal | expert | - | 1.00 | - | 1.15e-02 | - | 5.75e-03 | - |" in md
+    assert "| Reach-v0 | task | nominal | sac | 3 | 1.00 [1.00, 1.00] | 0.50 [0.50, 0.50] | 1.72e-03 [" in md
+    assert "300 resamples, seed 0" in md and "Skipped" not in md
+
+
+def test_a_function_of_the_results_and_seed_alone(sweep, tmp_path):
+    first = (sweep_stats.write_sweep_stats(sweep, out=tmp_path / "a", **FAST), (tmp_path / "a" / "stats.json").read_text())
+    again = sweep_stats.write_sweep_stats(sweep, out=tmp_path / "b", **FAST)
+    assert (tmp_path / "b" / "stats.json").read_text() == first[1] and not (sweep / "stats.json").exists()
+    assert sweep_stats.write_sweep_stats(sweep, out=tmp_path / "c", reps=300, band_reps=100, seed=1) != again
+    # each estimate's stream is named by its row, not its place: sac alone gives the same numbers
+    alone = tmp_path / "alone"
+    for seed, err in enumerate((1e-3, 2e-3, 1.5e-3)):
+        _cell(alone, f"s{seed}", "sac", seed, err)
+    _expert(alone, (REACH, False, 0.01))
+    assert sweep_stats.write_sweep_stats(alone, **FAST)["rows"][0]["metrics"] == first[0]["rows"][0]["metrics"]
+
+
+def test_groups_experts_and_skipped_cells(tmp_path):
+    root = tmp_path / "sweep"
+    for seed in (0, 1):
+        _cell(root, f"n{seed}", "sac", seed, 1e-3)
+        _cell(root, f"m{seed}", "sac", seed, 5e-3, mismatch=True, checkpoints=())
+    _expert(root, (REACH, True, 1e-3))  # the mismatch plant's expert only
+    (root / "broken").mkdir()
+    (root / "broken" / "result.json").write_text("{")
+    _cell(root, "unfinished", "sac", 7, 1e-3)
+    res = json.loads((root / "unfinished" / "result.json").read_text())
+    del res["final"]
+    (root / "unfinished" / "result.json").write_text(json.dumps(res))
+    _cell(root, "nan", "sac", 8, float("nan"))
+    doc = sweep_stats.write_sweep_stats(root, **FAST)
+    assert [s["path"] for s in doc["skipped"]] == ["broken", "nan", "unfinished"]
+    assert "JSONDecodeError" in doc["skipped"][0]["reason"] and "finite" in doc["skipped"][1]["reason"]
+    assert doc["skipped"][2]["reason"] == "final: no episodes"
+    mism, nominal = sorted(doc["rows"], key=lambda r: not r["key"]["mismatch"])
+    assert mism["expert"] == {"env": REACH, "control": "task", "mismatch": True}
+    assert mism["metrics"]["pos_err_rms_m"]["poi"] == 0.0 and mism["curve"]["steps"] == []
+    assert nominal["expert"] is None and nominal["metrics"]["pos_err_rms_m"]["poi"] is None
+    assert sorted(doc["plots"]) == ["performance_profile_Reach-v0_task_mismatch.png",
+                                    "performance_profile_Reach-v0_task_nominal.png",
+                                    "sample_efficiency_Reach-v0_task_mismatch.png",
+                                    "sample_efficiency_Reach-v0_task_nominal.png"]
+    md = (root / "stats.md").read_text()
+    assert "Skipped cells:\n\n- `broken`: JSONDecodeError" in md
+    assert "| Reach-v0 | task | nominal | sac | 2 | 1.00 [1.00, 1.00] | - |" in md
+    # an expert may name more config (env_kwargs): it then applies to those rows alone
+    (root / "expert.json").write_text(json.dumps({"experts": [
+        {"config": {"env": REACH, "mismatch": False, "env_kwargs": {"plant": "mujoco"}}, "episodes": _eps(1.0)}]}))
+    assert all(r["expert"] is None for r in sweep_stats.write_sweep_stats(root, **FAST)["rows"])
+
+
+def test_a_resolved_run_config_is_read_as_the_row_keys(tmp_path):
+    """config may be the run's config.yaml (env_id, env_kwargs.control, a command per process)."""
+    root = tmp_path / "sweep"
+    for seed in (0, 1):
+        _cell(root, f"c{seed}", "sac", seed, 1e-3, command=f"cobot7 train --seed {seed}", n_timesteps=200,
+              env_kwargs={"control": "task", "reward_type": "dense"})
+        res = json.loads((root / f"c{seed}" / "result.json").read_text())
+        cfg = res["config"]
+        cfg["env_id"] = cfg.pop("env")
+        del cfg["control"]
+        (root / f"c{seed}" / "result.json").write_text(json.dumps(res))
+    _cell(root, "old", "sac", 5, 1e-3)
+    res = json.loads((root / "old" / "result.json").read_text())
+    del res["config"]["mismatch"]
+    (root / "old" / "result.json").write_text(json.dumps(res))
+    doc = sweep_stats.write_sweep_stats(root, **FAST)
+    (row,) = doc["rows"]
+    assert row["key"] == {"env": REACH, "control": "task", "mismatch": False, "algo": "sac"} and row["seeds"] == [0, 1]
+    assert "command" not in row["config"] and row["config"]["env_kwargs"]["reward_type"] == "dense"
+    assert doc["skipped"] == [{"path": "old", "reason": "config lacks mismatch"}]
+
+
+def test_rows_that_cannot_be_compared_are_errors(tmp_path):
+    with pytest.raises(MissingPathError, match="--sweep"):
+        sweep_stats.write_sweep_stats(tmp_path / "none")
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(Cobot7ValueError, match="no finished cell"):
+        sweep_stats.write_sweep_stats(tmp_path / "empty")
+    assert list((tmp_path / "empty").iterdir()) == []
+
+    def sweep(name, *cells, expert=((REACH, False, 0.01),)):
+        root = tmp_path / name
+        for i, (seed, kw) in enumerate(cells):
+            _cell(root, f"c{i}", "sac", seed, 1e-3, **kw)
+        _expert(root, *expert)
+        return root
+
+    steps = sweep("steps", (0, {}), (1, {"steps": 400}))
+    with pytest.raises(Cobot7ValueError, match="differ in config key 'steps'"):
+        sweep_stats.write_sweep_stats(steps, **FAST)
+    split = sweep_stats.write_sweep_stats(steps, out=tmp_path / "split", row_keys=(*sweep_stats.ROW_KEYS, "steps"),
+                                         **FAST)
+    assert [r["key"]["steps"] for r in split["rows"]] == [200, 400]
+    assert split["plots"][0] == "sample_efficiency_Reach-v0_task_nominal_200.png"
+    with pytest.raises(Cobot7ValueError, match="seed appears twice"):
+        sweep_stats.write_sweep_stats(sweep("dup", (0, {}), (0, {})), **FAST)
+    with pytest.raises(Cobot7ValueError, match="different reset seeds"):
+        sweep_stats.write_sweep_stats(sweep("eps", (0, {}), (1, {"seeds": range(1, 5)})), **FAST)
+    with pytest.raises(Cobot7ValueError, match=r"no episode with reset seed \[6, 7\]"):
+        sweep_stats.write_sweep_stats(sweep("lack", (0, {"seeds": range(8)})), **FAST)
+    with pytest.raises(Cobot7ValueError, match="2 experts apply"):
+        sweep_stats.write_sweep_stats(sweep("two", (0, {}), expert=[(REACH, False, 1.0)] * 2), **FAST)
+    with pytest.raises(MissingPathError, match="--expert"):
+        sweep_stats.write_sweep_stats(steps, expert=tmp_path / "no.json")
+    (steps / "expert.json").write_text(json.dumps({"experts": [{"config": {}, "episodes": [{"seed": 0}]}]}))
+    with pytest.raises(Cobot7ValueError, match="lacks or has a bad 'success'"):
+        sweep_stats.write_sweep_stats(steps, row_keys=(*sweep_stats.ROW_KEYS, "steps"), **FAST)
+    assert not (steps / "stats.json").exists()
