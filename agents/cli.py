@@ -1,6 +1,6 @@
-"""The ``cobot7 train``, ``cobot7 bc``, ``cobot7 bench`` and ``cobot7 sweep`` subcommands, registered
-through the ``cobot7.commands`` entry point (``cobot7_agents.cli:add_commands``); each imports its module (and
-stable-baselines3) only when it runs. Bad input raises a :mod:`cobot7_env.errors` class (or an
+"""The ``cobot7 train``, ``cobot7 bc``, ``cobot7 bench`` (``--sweep``: :mod:`.sweep_bench`) and ``cobot7 sweep``
+subcommands, registered through the ``cobot7.commands`` entry point (``cobot7_agents.cli:add_commands``); each
+imports its module (and stable-baselines3) only when it runs. Bad input raises a :mod:`cobot7_env.errors` class (or an
 OSError naming the path), which ``cobot7`` prints as one ``cobot7 <command>: error:`` line."""
 from __future__ import annotations
 
@@ -40,11 +40,41 @@ def _cmd_bc(args: argparse.Namespace) -> int:
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
+    if args.sweep is not None:
+        return _bench_sweep(args)
     from .bench import run_bench
 
     run_bench(runs_dir=args.runs, out=args.out, episodes=args.episodes, seed=args.seed,
               plants=tuple(args.plants), expert_envs=args.expert_env or None, engines=tuple(args.engines))
     return 0
+
+
+def _bench_sweep(args: argparse.Namespace) -> int:
+    import sys
+
+    from cobot7_env.errors import Cobot7ValueError
+
+    given = getattr(args, "given", ())
+    if other := [o for o in given if o != "--out"]:
+        raise Cobot7ValueError(f"--sweep {args.sweep}: {', '.join(other)}: not with --sweep (the expert runs with "
+                               "the cells' own evaluation settings, from their result.json); pass only --out")
+    from .sweep_bench import bench_sweep
+
+    doc = bench_sweep(args.sweep, args.out if "--out" in given else None,
+                      log=lambda *a: print(*a, file=sys.stderr))
+    print(doc["table"])
+    print()
+    print(open(doc["table"], encoding="utf-8").read(), end="")
+    return 0
+
+
+class _Given(argparse.Action):
+    """Store the value and note the option in ``namespace.given`` (so --sweep can refuse the options
+    of a bench over run directories that were given, whatever their value)."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        setattr(namespace, self.dest, values)
+        namespace.given = (*getattr(namespace, "given", ()), option_string)
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
@@ -125,16 +155,23 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--env-kwargs", nargs="*", metavar="KEY=VALUE")
     p.set_defaults(func=_cmd_bc)
 
-    p = sub.add_parser("bench", help="the expert and every trained agent on the same seeded episodes", **fmt)
-    p.add_argument("--runs", default="runs", help="directory searched for run directories")
-    p.add_argument("--out", default="results/bench_agents", help="output directory")
-    p.add_argument("--episodes", type=int, default=20, help="episodes per policy and plant")
-    p.add_argument("--seed", type=int, default=1000, help="reset seed of the first episode")
+    p = sub.add_parser("bench", help="the expert and every trained agent on the same seeded episodes",
+                       description="Bench the expert and every run directory under --runs on the same seeded "
+                       "episodes; or, with --sweep DIR, the expert on a cobot7 sweep's evaluation episodes and "
+                       "the sweep's statistics across seeds (IQM with 95% bootstrap CIs, probability of "
+                       "improvement over the expert, performance profiles). See docs/AGENTS.md.", **fmt)
+    p.add_argument("--runs", default="runs", action=_Given, help="directory searched for run directories")
+    p.add_argument("--sweep", metavar="DIR", help="a cobot7 sweep directory: bench the expert on its cells' "
+                   "evaluation episodes, write expert.json, stats.json, stats.md and plots, print the table")
+    p.add_argument("--out", default="results/bench_agents", action=_Given,
+                   help="output directory (with --sweep DIR: DIR itself unless given)")
+    p.add_argument("--episodes", type=int, default=20, action=_Given, help="episodes per policy and plant")
+    p.add_argument("--seed", type=int, default=1000, action=_Given, help="reset seed of the first episode")
     p.add_argument("--plants", nargs="+", default=["nominal", "mismatch"], choices=("nominal", "mismatch"),
-                   help="plants to bench on (mismatch: cobot7_agents.config.MISMATCH)")
-    p.add_argument("--engines", nargs="+", default=["pybullet"], metavar="ENGINE",
+                   action=_Given, help="plants to bench on (mismatch: cobot7_agents.config.MISMATCH)")
+    p.add_argument("--engines", nargs="+", default=["pybullet"], metavar="ENGINE", action=_Given,
                    help=f"{ENGINES_HELP} (default: pybullet alone, no engine columns)")
-    p.add_argument("--expert-env", nargs="*", metavar="ID[:CONTROL]",
+    p.add_argument("--expert-env", nargs="*", metavar="ID[:CONTROL]", action=_Given,
                    help="also bench the expert here (default: only where an agent is benched)")
     p.set_defaults(func=_cmd_bench)
 
