@@ -106,23 +106,9 @@ const char *fmi2GetVersion(void)
 fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nCategories,
                                const fmi2String categories[])
 {
-    size_t i;
     BEGIN_FUNCTION(fmi2SetDebugLogging)
-    if (nCategories == 0) {
-        S->logEvents = loggingOn ? 1 : 0;
-        S->logErrors = 1;
-    }
-    for (i = 0; i < nCategories; ++i) {
-        if (!categories || !categories[i]) {
-            FAIL("fmi2SetDebugLogging: category %u is NULL.", (unsigned)i);
-        } else if (strcmp(categories[i], "logEvents") == 0) {
-            S->logEvents = loggingOn ? 1 : 0;
-        } else if (strcmp(categories[i], "logStatusError") == 0) {
-            S->logErrors = loggingOn ? 1 : 0;
-        } else {
-            FAIL("fmi2SetDebugLogging: unknown log category \"%s\".", categories[i]);
-        }
-    }
+    CALL(setDebugLogging(S, loggingOn, nCategories, (const char *const *)categories,
+                         "fmi2SetDebugLogging"));
     END_FUNCTION()
 }
 
@@ -170,17 +156,7 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined,
     BEGIN_FUNCTION(fmi2SetupExperiment)
     (void)toleranceDefined;  /* fixed-step in CS; ME leaves accuracy to the importer */
     (void)tolerance;
-    if (!isFiniteReal(startTime)) {
-        FAIL("fmi2SetupExperiment: startTime = %g must be finite.", startTime);
-    }
-    if (stopTimeDefined && !(stopTime >= startTime)) {
-        FAIL("fmi2SetupExperiment: stopTime = %g must not be before startTime = %g.", stopTime,
-             startTime);
-    }
-    S->s.startTime = startTime;
-    S->s.time = startTime;
-    S->s.anchorTime = startTime;
-    S->s.nSteps = 0;
+    CALL(setupExperiment(S, startTime, stopTimeDefined, stopTime, "fmi2SetupExperiment"));
     END_FUNCTION()
 }
 
@@ -195,10 +171,7 @@ fmi2Status fmi2EnterInitializationMode(fmi2Component c)
 fmi2Status fmi2ExitInitializationMode(fmi2Component c)
 {
     BEGIN_FUNCTION(fmi2ExitInitializationMode)
-    CALL(checkParameters(S));
-    S->s.isDirtyValues = 1;
-    CALL(ensureValues(S));  /* still in InitializationMode: the states take their start values */
-    S->s.state = S->type == ModelExchange ? EventMode : StepComplete;
+    CALL(exitInitializationMode(S));
     END_FUNCTION()
 }
 
@@ -447,23 +420,13 @@ fmi2Status fmi2SetTime(fmi2Component c, fmi2Real time)
     END_FUNCTION()
 }
 
-static Status checkNx(ModelInstance *S, size_t nx, const char *function)
-{
-    if (nx != getNumberOfContinuousStates(S)) {
-        logError(S, "%s: nx = %u, the model has %u continuous states.", function, (unsigned)nx,
-                 (unsigned)getNumberOfContinuousStates(S));
-        return Error;
-    }
-    return OK;
-}
-
 fmi2Status fmi2SetContinuousStates(fmi2Component c, const fmi2Real x[], size_t nx)
 {
     BEGIN_FUNCTION(fmi2SetContinuousStates)
     if (!x) {
         FAIL("fmi2SetContinuousStates: x is NULL.");
     }
-    CALL(checkNx(S, nx, "fmi2SetContinuousStates"));
+    CALL(checkNumberOfStates(S, nx, "fmi2SetContinuousStates"));
     CALL(setContinuousStates(S, x, nx));
     S->s.isDirtyValues = 1;
     END_FUNCTION()
@@ -475,7 +438,7 @@ fmi2Status fmi2GetDerivatives(fmi2Component c, fmi2Real derivatives[], size_t nx
     if (!derivatives) {
         FAIL("fmi2GetDerivatives: derivatives is NULL.");
     }
-    CALL(checkNx(S, nx, "fmi2GetDerivatives"));
+    CALL(checkNumberOfStates(S, nx, "fmi2GetDerivatives"));
     CALL(getDerivatives(S, derivatives, nx));
     END_FUNCTION()
 }
@@ -496,7 +459,7 @@ fmi2Status fmi2GetContinuousStates(fmi2Component c, fmi2Real x[], size_t nx)
     if (!x) {
         FAIL("fmi2GetContinuousStates: x is NULL.");
     }
-    CALL(checkNx(S, nx, "fmi2GetContinuousStates"));
+    CALL(checkNumberOfStates(S, nx, "fmi2GetContinuousStates"));
     CALL(ensureValues(S));
     CALL(getContinuousStates(S, x, nx));
     END_FUNCTION()
@@ -508,7 +471,7 @@ fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c, fmi2Real x_nominal
     if (!x_nominal) {
         FAIL("fmi2GetNominalsOfContinuousStates: x_nominal is NULL.");
     }
-    CALL(checkNx(S, nx, "fmi2GetNominalsOfContinuousStates"));
+    CALL(checkNumberOfStates(S, nx, "fmi2GetNominalsOfContinuousStates"));
     CALL(getNominalsOfContinuousStates(S, x_nominal, nx));
     END_FUNCTION()
 }

@@ -87,23 +87,9 @@ const char *fmi3GetVersion(void)
 fmi3Status fmi3SetDebugLogging(fmi3Instance c, fmi3Boolean loggingOn, size_t nCategories,
                                const fmi3String categories[])
 {
-    size_t i;
     BEGIN_FUNCTION(fmi3SetDebugLogging)
-    if (nCategories == 0) {
-        S->logEvents = loggingOn ? 1 : 0;
-        S->logErrors = 1;
-    }
-    for (i = 0; i < nCategories; ++i) {
-        if (!categories || !categories[i]) {
-            FAIL("fmi3SetDebugLogging: category %u is NULL.", (unsigned)i);
-        } else if (strcmp(categories[i], "logEvents") == 0) {
-            S->logEvents = loggingOn ? 1 : 0;
-        } else if (strcmp(categories[i], "logStatusError") == 0) {
-            S->logErrors = loggingOn ? 1 : 0;
-        } else {
-            FAIL("fmi3SetDebugLogging: unknown log category \"%s\".", categories[i]);
-        }
-    }
+    CALL(setDebugLogging(S, loggingOn, nCategories, (const char *const *)categories,
+                         "fmi3SetDebugLogging"));
     END_FUNCTION()
 }
 
@@ -198,17 +184,8 @@ fmi3Status fmi3EnterInitializationMode(fmi3Instance c, fmi3Boolean toleranceDefi
     BEGIN_FUNCTION(fmi3EnterInitializationMode)
     (void)toleranceDefined;  /* fixed-step in CS; ME leaves accuracy to the importer */
     (void)tolerance;
-    if (!isFiniteReal(startTime)) {
-        FAIL("fmi3EnterInitializationMode: startTime = %g must be finite.", startTime);
-    }
-    if (stopTimeDefined && !(stopTime >= startTime)) {
-        FAIL("fmi3EnterInitializationMode: stopTime = %g must not be before startTime = %g.",
-             stopTime, startTime);
-    }
-    S->s.startTime = startTime;
-    S->s.time = startTime;
-    S->s.anchorTime = startTime;
-    S->s.nSteps = 0;
+    CALL(setupExperiment(S, startTime, stopTimeDefined, stopTime,
+                         "fmi3EnterInitializationMode"));
     S->s.state = InitializationMode;
     S->s.isDirtyValues = 1;
     END_FUNCTION()
@@ -217,10 +194,7 @@ fmi3Status fmi3EnterInitializationMode(fmi3Instance c, fmi3Boolean toleranceDefi
 fmi3Status fmi3ExitInitializationMode(fmi3Instance c)
 {
     BEGIN_FUNCTION(fmi3ExitInitializationMode)
-    CALL(checkParameters(S));
-    S->s.isDirtyValues = 1;
-    CALL(ensureValues(S));  /* still in InitializationMode: the states take their start values */
-    S->s.state = S->type == ModelExchange ? EventMode : StepComplete;
+    CALL(exitInitializationMode(S));
     END_FUNCTION()
 }
 
@@ -689,23 +663,13 @@ fmi3Status fmi3SetTime(fmi3Instance c, fmi3Float64 time)
     END_FUNCTION()
 }
 
-static Status checkNx(ModelInstance *S, size_t nx, const char *function)
-{
-    if (nx != getNumberOfContinuousStates(S)) {
-        logError(S, "%s: nContinuousStates = %u, the model has %u.", function, (unsigned)nx,
-                 (unsigned)getNumberOfContinuousStates(S));
-        return Error;
-    }
-    return OK;
-}
-
 fmi3Status fmi3SetContinuousStates(fmi3Instance c, const fmi3Float64 x[], size_t nx)
 {
     BEGIN_FUNCTION(fmi3SetContinuousStates)
     if (!x) {
         FAIL("fmi3SetContinuousStates: continuousStates is NULL.");
     }
-    CALL(checkNx(S, nx, "fmi3SetContinuousStates"));
+    CALL(checkNumberOfStates(S, nx, "fmi3SetContinuousStates"));
     CALL(setContinuousStates(S, x, nx));
     S->s.isDirtyValues = 1;
     END_FUNCTION()
@@ -717,7 +681,7 @@ fmi3Status fmi3GetContinuousStateDerivatives(fmi3Instance c, fmi3Float64 derivat
     if (!derivatives) {
         FAIL("fmi3GetContinuousStateDerivatives: derivatives is NULL.");
     }
-    CALL(checkNx(S, nx, "fmi3GetContinuousStateDerivatives"));
+    CALL(checkNumberOfStates(S, nx, "fmi3GetContinuousStateDerivatives"));
     CALL(getDerivatives(S, derivatives, nx));
     END_FUNCTION()
 }
@@ -738,7 +702,7 @@ fmi3Status fmi3GetContinuousStates(fmi3Instance c, fmi3Float64 x[], size_t nx)
     if (!x) {
         FAIL("fmi3GetContinuousStates: continuousStates is NULL.");
     }
-    CALL(checkNx(S, nx, "fmi3GetContinuousStates"));
+    CALL(checkNumberOfStates(S, nx, "fmi3GetContinuousStates"));
     CALL(ensureValues(S));
     CALL(getContinuousStates(S, x, nx));
     END_FUNCTION()
@@ -750,7 +714,7 @@ fmi3Status fmi3GetNominalsOfContinuousStates(fmi3Instance c, fmi3Float64 nominal
     if (!nominals) {
         FAIL("fmi3GetNominalsOfContinuousStates: nominals is NULL.");
     }
-    CALL(checkNx(S, nx, "fmi3GetNominalsOfContinuousStates"));
+    CALL(checkNumberOfStates(S, nx, "fmi3GetNominalsOfContinuousStates"));
     CALL(getNominalsOfContinuousStates(S, nominals, nx));
     END_FUNCTION()
 }

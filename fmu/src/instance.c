@@ -193,6 +193,75 @@ static const char *stateName(ModelState state)
     }
 }
 
+Status setDebugLogging(ModelInstance *comp, int loggingOn, size_t nCategories,
+                       const char *const categories[], const char *function)
+{
+    size_t i;
+    if (nCategories == 0) {
+        comp->logEvents = loggingOn ? 1 : 0;
+        comp->logErrors = 1;
+    }
+    for (i = 0; i < nCategories; ++i) {
+        if (!categories || !categories[i]) {
+            logError(comp, "%s: category %u is NULL.", function, (unsigned)i);
+            return Error;
+        } else if (strcmp(categories[i], "logEvents") == 0) {
+            comp->logEvents = loggingOn ? 1 : 0;
+        } else if (strcmp(categories[i], "logStatusError") == 0) {
+            comp->logErrors = loggingOn ? 1 : 0;
+        } else {
+            logError(comp, "%s: unknown log category \"%s\".", function, categories[i]);
+            return Error;
+        }
+    }
+    return OK;
+}
+
+Status setupExperiment(ModelInstance *comp, double startTime, int stopTimeDefined,
+                       double stopTime, const char *function)
+{
+    if (!isFiniteReal(startTime)) {
+        logError(comp, "%s: startTime = %g must be finite.", function, startTime);
+        return Error;
+    }
+    if (stopTimeDefined && !(stopTime >= startTime)) {
+        logError(comp, "%s: stopTime = %g must not be before startTime = %g.", function, stopTime,
+                 startTime);
+        return Error;
+    }
+    comp->s.startTime = startTime;
+    comp->s.time = startTime;
+    comp->s.anchorTime = startTime;
+    comp->s.nSteps = 0;
+    return OK;
+}
+
+Status exitInitializationMode(ModelInstance *comp)
+{
+    Status status = checkParameters(comp);
+    if (status > Warning) {
+        return status;
+    }
+    comp->s.isDirtyValues = 1;
+    status = ensureValues(comp);  /* still in InitializationMode: the states take their start values */
+    if (status > Warning) {
+        return status;
+    }
+    comp->s.state = comp->type == ModelExchange ? EventMode : StepComplete;
+    return OK;
+}
+
+Status checkNumberOfStates(ModelInstance *comp, size_t nx, const char *function)
+{
+    if (nx != getNumberOfContinuousStates(comp)) {
+        logError(comp, API_NAME(comp, "%s: nx = %u, the model has %u continuous states.",
+                                "%s: nContinuousStates = %u, the model has %u."),
+                 function, (unsigned)nx, (unsigned)getNumberOfContinuousStates(comp));
+        return Error;
+    }
+    return OK;
+}
+
 Status ensureValues(ModelInstance *comp)
 {
     Status status = OK;

@@ -166,6 +166,17 @@ int freeLiveInstance(void *pointer);
 /* calculateValues if the outputs are out of date (isDirtyValues). */
 Status ensureValues(ModelInstance *comp);
 
+/* The bodies the two wrappers share (function names the API call in messages): the debug-log
+ * categories ("logEvents", "logStatusError"), the experiment's start and stop time, leaving
+ * initialisation (parameters checked, outputs computed, then Event Mode or Step Mode), and the
+ * number of continuous states an array argument must have. */
+Status setDebugLogging(ModelInstance *comp, int loggingOn, size_t nCategories,
+                       const char *const categories[], const char *function);
+Status setupExperiment(ModelInstance *comp, double startTime, int stopTimeDefined,
+                       double stopTime, const char *function);
+Status exitInitializationMode(ModelInstance *comp);
+Status checkNumberOfStates(ModelInstance *comp, size_t nx, const char *function);
+
 /* 1 if comp->s.state is in mask, else log "<function>: illegal call sequence" and return 0. */
 int allowedState(ModelInstance *comp, int mask, const char *function);
 
