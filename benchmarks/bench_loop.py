@@ -79,42 +79,11 @@ def bench_c(paths: dict[str, Path], repeats: int) -> float:
 
 
 def bench_fmpy_loop(case: str, paths: dict[str, Path]) -> float:
-    """us per tick of run_loop's loop alone (its code, with the timer around the for loop)."""
-    from cobot7_env.experiments.cosim_fmus import Slave, _vector
-    from cobot7_env.export.fmu_controller import case_parameters
-    from cobot7_env.model import Model
-    from cobot7_env.model.params import N_JOINTS
-    from cobot7_env.model.spec import SPEC
-    from cobot7_env.motion.cases import CASE_DURATION_S, start_configuration
+    """us per tick of run_loop's loop alone (its own timer around the for loop)."""
+    from cobot7_env.experiments.cosim_fmus import run_loop
 
-    dt = SPEC.dt
-    n = int(round(CASE_DURATION_S[case] / dt)) + 1
-    ctl, arm = Slave(paths["Controller_fmu"], "controller"), Slave(paths["Arm_fmu"], "arm")
-    try:
-        ctl.start({**case_parameters(case), "null_space": 1.0, "step_size": dt})
-        q0 = start_configuration(Model.default(), case)
-        arm.start({**dict(zip(_vector("q0"), q0)), "step_size": dt})
-        y = arm.refs(*_vector("q"), *_vector("qd"))
-        u = ctl.refs(*_vector("q_meas"), *_vector("qd_meas"))
-        out = ctl.refs(*_vector("tau"), *_vector("eta_d", 6), "saturated")
-        tau_in = arm.refs(*_vector("tau"))
-        X, TAU, ETA_D, SAT = (np.empty((n, 2 * N_JOINTS)), np.empty((n, N_JOINTS)),
-                              np.empty((n, 6)), np.empty(n))
-        t0 = time.perf_counter()
-        for k in range(n):
-            X[k] = arm.fmu.getReal(y)
-            ctl.fmu.setReal(u, list(X[k]))
-            o = ctl.fmu.getReal(out)
-            TAU[k], ETA_D[k], SAT[k] = o[:N_JOINTS], o[N_JOINTS:N_JOINTS + 6], o[-1]
-            if k < n - 1:
-                arm.fmu.setReal(tau_in, list(TAU[k]))
-                arm.fmu.doStep(k * dt, dt)
-                ctl.fmu.doStep(k * dt, dt)
-        wall = time.perf_counter() - t0
-    finally:
-        ctl.close()
-        arm.close()
-    return 1e6 * wall / (n - 1)
+    run = run_loop(case, paths["Controller_fmu"], paths["Arm_fmu"])
+    return 1e6 * run["loop_wall_s"] / (len(run["t"]) - 1)
 
 
 def bench_run_loop(case: str, paths: dict[str, Path]) -> tuple[float, np.ndarray]:

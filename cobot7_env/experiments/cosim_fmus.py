@@ -67,7 +67,8 @@ def _vector(prefix: str, n: int = N_JOINTS) -> list[str]:
 def run_loop(case: str, controller_fmu: Path, plant_fmu: Path, null_space: bool = True,
              model: Model | None = None) -> dict:
     """One run of the two-FMU loop for ``case`` (the paper's path, the arm starting at rest on
-    the IK start of the path); the arrays ``record_stage`` reads."""
+    the IK start of the path); the arrays ``record_stage`` reads, and ``loop_wall_s``, the wall
+    time of the loop alone (without loading and initialising the FMUs)."""
     from ..export.fmu_controller import case_parameters
 
     model = model if model is not None else Model.default()
@@ -85,6 +86,7 @@ def run_loop(case: str, controller_fmu: Path, plant_fmu: Path, null_space: bool 
         tau_in = arm.refs(*_vector("tau"))
         X, TAU, ETA_D, SAT = (np.empty((n, 2 * N_JOINTS)), np.empty((n, N_JOINTS)),
                               np.empty((n, 6)), np.empty(n))
+        t0 = time.perf_counter()
         for k in range(n):
             X[k] = arm.fmu.getReal(y)
             ctl.fmu.setReal(u, list(X[k]))
@@ -94,13 +96,14 @@ def run_loop(case: str, controller_fmu: Path, plant_fmu: Path, null_space: bool 
                 arm.fmu.setReal(tau_in, list(TAU[k]))
                 arm.fmu.doStep(k * dt, dt)
                 ctl.fmu.doStep(k * dt, dt)
+        loop_wall = time.perf_counter() - t0
     finally:
         ctl.close()
         arm.close()
     Q, QD = X[:, :N_JOINTS], X[:, N_JOINTS:]
     return {"t": np.arange(n) * dt, "q": Q, "qd": QD, "tau": TAU, "eta_d": ETA_D,
             "eta": pose_of(model, Q), "saturated_ticks": int(SAT.sum()),
-            "guids": {"controller": ctl.guid, "arm": arm.guid}}
+            "guids": {"controller": ctl.guid, "arm": arm.guid}, "loop_wall_s": loop_wall}
 
 
 def run_cosim_fmus(case: str, out_dir: str | os.PathLike | None = None,
