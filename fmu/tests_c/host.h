@@ -1,6 +1,7 @@
 /*
  * host.h - what the C hosts of fmu/tests_c (run_fmu.c, run_loop.c) share: loading an FMU's
- * binary of this platform (dlopen / LoadLibrary), the FMI 2.0 logger, a monotonic clock.
+ * binary of this platform (dlopen / LoadLibrary) and its fmi2* functions, the FMI 2.0 logger, a
+ * monotonic clock.
  * Header-only (static functions); include it after fmi2Functions.h.
  *
  * BINARY_DIR and BINARY_EXT name the binary of the platform the host is built for, as an
@@ -78,6 +79,42 @@ static int compareDoubles(const void *a, const void *b)
 {
     double x = *(const double *)a, y = *(const double *)b;
     return (x > y) - (x < y);
+}
+
+/* The fmi2* functions the hosts call. */
+typedef struct {
+    fmi2InstantiateTYPE *instantiate;
+    fmi2FreeInstanceTYPE *freeInstance;
+    fmi2SetupExperimentTYPE *setupExperiment;
+    fmi2EnterInitializationModeTYPE *enterInitializationMode;
+    fmi2ExitInitializationModeTYPE *exitInitializationMode;
+    fmi2TerminateTYPE *terminate;
+    fmi2SetRealTYPE *setReal;
+    fmi2GetRealTYPE *getReal;
+    fmi2DoStepTYPE *doStep;
+} Api;
+
+#define LOAD_SYMBOL(field, name) \
+    do { \
+        *(void **)(&api->field) = librarySymbol(lib, name); \
+        if (!api->field) { \
+            return name; \
+        } \
+    } while (0)
+
+/* Fill api from lib: NULL, or the name of the first function the binary does not export. */
+static const char *loadApi(Library lib, Api *api)
+{
+    LOAD_SYMBOL(instantiate, "fmi2Instantiate");
+    LOAD_SYMBOL(freeInstance, "fmi2FreeInstance");
+    LOAD_SYMBOL(setupExperiment, "fmi2SetupExperiment");
+    LOAD_SYMBOL(enterInitializationMode, "fmi2EnterInitializationMode");
+    LOAD_SYMBOL(exitInitializationMode, "fmi2ExitInitializationMode");
+    LOAD_SYMBOL(terminate, "fmi2Terminate");
+    LOAD_SYMBOL(setReal, "fmi2SetReal");
+    LOAD_SYMBOL(getReal, "fmi2GetReal");
+    LOAD_SYMBOL(doStep, "fmi2DoStep");
+    return NULL;
 }
 
 #endif /* HOST_H */

@@ -73,41 +73,6 @@ static int readGuid(const char *dir, char *guid, size_t n)
     return 1;
 }
 
-typedef struct {
-    fmi2InstantiateTYPE *instantiate;
-    fmi2FreeInstanceTYPE *freeInstance;
-    fmi2SetupExperimentTYPE *setupExperiment;
-    fmi2EnterInitializationModeTYPE *enterInitializationMode;
-    fmi2ExitInitializationModeTYPE *exitInitializationMode;
-    fmi2TerminateTYPE *terminate;
-    fmi2SetRealTYPE *setReal;
-    fmi2GetRealTYPE *getReal;
-    fmi2DoStepTYPE *doStep;
-} Api;
-
-#define LOAD(field, name) \
-    do { \
-        *(void **)(&api->field) = librarySymbol(lib, name); \
-        if (!api->field) { \
-            fprintf(stderr, "run_fmu: %s not found: %s\n", name, libraryError()); \
-            return 0; \
-        } \
-    } while (0)
-
-static int loadApi(Library lib, Api *api)
-{
-    LOAD(instantiate, "fmi2Instantiate");
-    LOAD(freeInstance, "fmi2FreeInstance");
-    LOAD(setupExperiment, "fmi2SetupExperiment");
-    LOAD(enterInitializationMode, "fmi2EnterInitializationMode");
-    LOAD(exitInitializationMode, "fmi2ExitInitializationMode");
-    LOAD(terminate, "fmi2Terminate");
-    LOAD(setReal, "fmi2SetReal");
-    LOAD(getReal, "fmi2GetReal");
-    LOAD(doStep, "fmi2DoStep");
-    return 1;
-}
-
 #define CHECK(call) \
     do { \
         fmi2Status s_ = (call); \
@@ -252,6 +217,7 @@ int main(int argc, char **argv)
     int steps = 1000, repeats = 5, leakCheck = 0, misuse = 0, i, r;
     fmi2CallbackFunctions callbacks;
     Library lib;
+    const char *missing;
     Api api;
 
     if (argc < 2) {
@@ -284,7 +250,8 @@ int main(int argc, char **argv)
         fprintf(stderr, "run_fmu: loading %s failed: %s\n", path, libraryError());
         return 1;
     }
-    if (!loadApi(lib, &api)) {
+    if ((missing = loadApi(lib, &api)) != NULL) {
+        fprintf(stderr, "run_fmu: %s not found: %s\n", missing, libraryError());
         return 1;
     }
     memset(&callbacks, 0, sizeof(callbacks));

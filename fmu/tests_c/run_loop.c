@@ -283,18 +283,6 @@ typedef struct {
 } Variable;
 
 typedef struct {
-    fmi2InstantiateTYPE *instantiate;
-    fmi2FreeInstanceTYPE *freeInstance;
-    fmi2SetupExperimentTYPE *setupExperiment;
-    fmi2EnterInitializationModeTYPE *enterInitializationMode;
-    fmi2ExitInitializationModeTYPE *exitInitializationMode;
-    fmi2TerminateTYPE *terminate;
-    fmi2SetRealTYPE *setReal;
-    fmi2GetRealTYPE *getReal;
-    fmi2DoStepTYPE *doStep;
-} Api;
-
-typedef struct {
     const char *component; /* the SSD's name: "Controller" or "Arm" */
     const char *dir;
     char guid[MAX_NAME], identifier[MAX_NAME];
@@ -436,35 +424,22 @@ static int vectorReferences(const Fmu *fmu, const char *name, int n, fmi2ValueRe
     return 1;
 }
 
-#define LOAD(field, name) \
-    do { \
-        *(void **)(&fmu->api.field) = librarySymbol(fmu->lib, name); \
-        if (!fmu->api.field) { \
-            fprintf(stderr, "%s: %s: %s not found in %s: %s\n", PROG, fmu->component, name, path, \
-                    libraryError()); \
-            return 0; \
-        } \
-    } while (0)
-
 /* Load the FMU's binary for this platform and its fmi2* functions. */
 static int loadBinary(Fmu *fmu)
 {
     char path[4096];
+    const char *missing;
     snprintf(path, sizeof(path), "%s/" BINARY_DIR "%s" BINARY_EXT, fmu->dir, fmu->identifier);
     if (!(fmu->lib = openLibrary(path))) {
         fprintf(stderr, "%s: %s: loading %s failed: %s\n", PROG, fmu->component, path,
                 libraryError());
         return 0;
     }
-    LOAD(instantiate, "fmi2Instantiate");
-    LOAD(freeInstance, "fmi2FreeInstance");
-    LOAD(setupExperiment, "fmi2SetupExperiment");
-    LOAD(enterInitializationMode, "fmi2EnterInitializationMode");
-    LOAD(exitInitializationMode, "fmi2ExitInitializationMode");
-    LOAD(terminate, "fmi2Terminate");
-    LOAD(setReal, "fmi2SetReal");
-    LOAD(getReal, "fmi2GetReal");
-    LOAD(doStep, "fmi2DoStep");
+    if ((missing = loadApi(fmu->lib, &fmu->api)) != NULL) {
+        fprintf(stderr, "%s: %s: %s not found in %s: %s\n", PROG, fmu->component, missing, path,
+                libraryError());
+        return 0;
+    }
     return 1;
 }
 
