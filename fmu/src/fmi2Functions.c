@@ -345,21 +345,13 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReferenc
                                         size_t nKnown, const fmi2Real dvKnown[],
                                         fmi2Real dvUnknown[])
 {
-    size_t i, j;
     BEGIN_FUNCTION(fmi2GetDirectionalDerivative)
     if ((nUnknown > 0 && (!vUnknown_ref || !dvUnknown)) ||
         (nKnown > 0 && (!vKnown_ref || !dvKnown))) {
         FAIL("fmi2GetDirectionalDerivative: a value reference or value array is NULL.");
     }
-    for (i = 0; i < nUnknown; ++i) {  /* dvUnknown = J dvKnown, J exact (model.c) */
-        dvUnknown[i] = 0.0;
-        for (j = 0; j < nKnown; ++j) {
-            double partial;
-            CALL(getPartialDerivative(S, (ValueReference)vUnknown_ref[i],
-                                      (ValueReference)vKnown_ref[j], &partial));
-            dvUnknown[i] += partial * dvKnown[j];
-        }
-    }
+    /* dvUnknown = J dvKnown, J exact (model.c) */
+    CALL(jacobianProduct(S, vUnknown_ref, nUnknown, vKnown_ref, nKnown, dvKnown, dvUnknown, 0));
     END_FUNCTION()
 }
 

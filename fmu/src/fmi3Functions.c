@@ -230,7 +230,7 @@ static size_t elementsOf(fmi3ValueReference vr)
 /* The scalar value references of nvr FMI 3.0 value references, in serialisation order, into
  * scalars[max]; their number, or -1 (logged) for an unknown value reference or too many. */
 static long expand(ModelInstance *S, const fmi3ValueReference vr[], size_t nvr,
-                   ValueReference scalars[], size_t max, const char *function)
+                   unsigned int scalars[], size_t max, const char *function)
 {
     size_t i, e, n = 0;
     for (i = 0; i < nvr; ++i) {
@@ -244,7 +244,7 @@ static long expand(ModelInstance *S, const fmi3ValueReference vr[], size_t nvr,
                 logError(S, "%s: more than %u values.", function, (unsigned)max);
                 return -1;
             }
-            scalars[n++] = (ValueReference)(vr[i] + e);
+            scalars[n++] = (unsigned int)(vr[i] + e);
         }
     }
     return (long)n;
@@ -252,7 +252,7 @@ static long expand(ModelInstance *S, const fmi3ValueReference vr[], size_t nvr,
 
 /* The scalars of vr[], checked against the caller's count nValues. */
 static Status scalarsOf(ModelInstance *S, const fmi3ValueReference vr[], size_t nvr,
-                        size_t nValues, ValueReference scalars[], const char *function)
+                        size_t nValues, unsigned int scalars[], const char *function)
 {
     const long n = expand(S, vr, nvr, scalars, N_VALUE_REFERENCES, function);
     if (n < 0) {
@@ -269,7 +269,7 @@ static Status scalarsOf(ModelInstance *S, const fmi3ValueReference vr[], size_t 
 fmi3Status fmi3GetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr,
                           fmi3Float64 values[], size_t nValues)
 {
-    ValueReference scalars[N_VALUE_REFERENCES];
+    unsigned int scalars[N_VALUE_REFERENCES];
     size_t i;
     BEGIN_FUNCTION(fmi3GetFloat64)
     if (nvr > 0 && (!vr || !values)) {
@@ -278,7 +278,7 @@ fmi3Status fmi3GetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t 
     CALL(scalarsOf(S, vr, nvr, nValues, scalars, "fmi3GetFloat64"));
     CALL(ensureValues(S));
     for (i = 0; i < nValues; ++i) {
-        CALL(getFloat64(S, scalars[i], &values[i]));
+        CALL(getFloat64(S, (ValueReference)scalars[i], &values[i]));
     }
     END_FUNCTION()
 }
@@ -286,7 +286,7 @@ fmi3Status fmi3GetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t 
 fmi3Status fmi3SetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr,
                           const fmi3Float64 values[], size_t nValues)
 {
-    ValueReference scalars[N_VALUE_REFERENCES];
+    unsigned int scalars[N_VALUE_REFERENCES];
     size_t i;
     BEGIN_FUNCTION(fmi3SetFloat64)
     if (nvr > 0 && (!vr || !values)) {
@@ -294,7 +294,7 @@ fmi3Status fmi3SetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t 
     }
     CALL(scalarsOf(S, vr, nvr, nValues, scalars, "fmi3SetFloat64"));
     for (i = 0; i < nValues; ++i) {
-        CALL(setFloat64(S, scalars[i], values[i]));
+        CALL(setFloat64(S, (ValueReference)scalars[i], values[i]));
     }
     if (nValues > 0) {
         S->s.isDirtyValues = 1;
@@ -461,9 +461,8 @@ static Status derivative(ModelInstance *S, const fmi3ValueReference unknowns[], 
                          size_t nSeed, double sensitivity[], size_t nSensitivity, int adjoint,
                          const char *function)
 {
-    ValueReference u[N_VALUE_REFERENCES], k[N_VALUE_REFERENCES];
+    unsigned int u[N_VALUE_REFERENCES], k[N_VALUE_REFERENCES];
     long nu, nk;
-    size_t i, j;
     if ((nUnknowns > 0 && (!unknowns || !sensitivity)) || (nKnowns > 0 && (!knowns || !seed))) {
         logError(S, "%s: unknowns, knowns, seed or sensitivity is NULL.", function);
         return Error;
@@ -480,24 +479,7 @@ static Status derivative(ModelInstance *S, const fmi3ValueReference unknowns[], 
                  adjoint ? "knowns" : "unknowns");
         return Error;
     }
-    for (i = 0; i < nSensitivity; ++i) {
-        sensitivity[i] = 0.0;
-    }
-    for (i = 0; i < (size_t)nu; ++i) {
-        for (j = 0; j < (size_t)nk; ++j) {
-            double partial;
-            const Status status = getPartialDerivative(S, u[i], k[j], &partial);
-            if (status > Warning) {
-                return status;
-            }
-            if (adjoint) {
-                sensitivity[j] += partial * seed[i];
-            } else {
-                sensitivity[i] += partial * seed[j];
-            }
-        }
-    }
-    return OK;
+    return jacobianProduct(S, u, (size_t)nu, k, (size_t)nk, seed, sensitivity, adjoint);
 }
 
 fmi3Status fmi3GetDirectionalDerivative(fmi3Instance c, const fmi3ValueReference unknowns[],

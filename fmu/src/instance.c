@@ -262,6 +262,32 @@ Status checkNumberOfStates(ModelInstance *comp, size_t nx, const char *function)
     return OK;
 }
 
+Status jacobianProduct(ModelInstance *comp, const unsigned int unknowns[], size_t nUnknowns,
+                       const unsigned int knowns[], size_t nKnowns, const double seed[],
+                       double sensitivity[], int adjoint)
+{
+    size_t i, j;
+    for (i = 0; i < (adjoint ? nKnowns : nUnknowns); ++i) {
+        sensitivity[i] = 0.0;
+    }
+    for (i = 0; i < nUnknowns; ++i) {
+        for (j = 0; j < nKnowns; ++j) {
+            double partial;
+            const Status status = getPartialDerivative(comp, (ValueReference)unknowns[i],
+                                                       (ValueReference)knowns[j], &partial);
+            if (status > Warning) {
+                return status;
+            }
+            if (adjoint) {
+                sensitivity[j] += partial * seed[i];
+            } else {
+                sensitivity[i] += partial * seed[j];
+            }
+        }
+    }
+    return OK;
+}
+
 Status ensureValues(ModelInstance *comp)
 {
     Status status = OK;

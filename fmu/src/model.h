@@ -177,6 +177,12 @@ Status setupExperiment(ModelInstance *comp, double startTime, int stopTimeDefine
 Status exitInitializationMode(ModelInstance *comp);
 Status checkNumberOfStates(ModelInstance *comp, size_t nx, const char *function);
 
+/* sensitivity = J seed (adjoint: J^T seed), J[i][j] = d unknowns[i] / d knowns[j] by
+ * getPartialDerivative, for scalar value references (both wrappers' directional derivatives). */
+Status jacobianProduct(ModelInstance *comp, const unsigned int unknowns[], size_t nUnknowns,
+                       const unsigned int knowns[], size_t nKnowns, const double seed[],
+                       double sensitivity[], int adjoint);
+
 /* 1 if comp->s.state is in mask, else log "<function>: illegal call sequence" and return 0. */
 int allowedState(ModelInstance *comp, int mask, const char *function);
 
