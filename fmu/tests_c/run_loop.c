@@ -293,6 +293,21 @@ typedef struct {
     fmi2Component c;
 } Fmu;
 
+/* A problem at `at` in `text`, the contents of `file`: "run_loop: FILE:LINE: MESSAGE<hint>" on
+ * stderr, then leave through the caller's `done` label (the readers below use these names). */
+#define XML_FAIL_HINT(at, hint, ...) \
+    do { \
+        fprintf(stderr, "%s: %s:%d: ", PROG, file, lineOf(text, at)); \
+        fprintf(stderr, __VA_ARGS__); \
+        fprintf(stderr, "%s\n", hint); \
+        goto done; \
+    } while (0)
+#define XML_FAIL(at, ...) XML_FAIL_HINT(at, "", __VA_ARGS__)
+#define SSV_FAIL(at, ...) \
+    XML_FAIL_HINT(at, " (this host reads only <ssv:Parameter name=\"X\"><ssv:Real " \
+                  "value=\"V\"/></ssv:Parameter>, as cobot7_env.export.ssp writes it)", \
+                  __VA_ARGS__)
+
 /* modelDescription.xml of an unzipped FMU: GUID, Co-Simulation model identifier, and the name,
  * value reference, type and start value of every ScalarVariable. 0 (and a message) on failure. */
 static int readModelDescription(Fmu *fmu)
@@ -305,26 +320,19 @@ static int readModelDescription(Fmu *fmu)
     if (!(text = readText(path))) {
         return 0;
     }
-#define MD_FAIL(at, ...) \
-    do { \
-        fprintf(stderr, "%s: %s:%d: ", PROG, file, lineOf(text, at)); \
-        fprintf(stderr, __VA_ARGS__); \
-        fputc('\n', stderr); \
-        goto done; \
-    } while (0)
     if (!(p = findTag(text, "fmiModelDescription")) || !parseTag(p, &tag)) {
-        MD_FAIL(p ? p : text, "no <fmiModelDescription> start tag");
+        XML_FAIL(p ? p : text, "no <fmiModelDescription> start tag");
     }
     if (attribute(&tag, "fmiVersion", value, sizeof(value)) != 1 || strcmp(value, "2.0") != 0) {
-        MD_FAIL(p, "fmiVersion must be \"2.0\" (this host is FMI 2.0)");
+        XML_FAIL(p, "fmiVersion must be \"2.0\" (this host is FMI 2.0)");
     }
     if (attribute(&tag, "guid", fmu->guid, sizeof(fmu->guid)) != 1) {
-        MD_FAIL(p, "no guid attribute");
+        XML_FAIL(p, "no guid attribute");
     }
     if (!(p = findTag(text, "CoSimulation")) || !parseTag(p, &tag) ||
         attribute(&tag, "modelIdentifier", fmu->identifier, sizeof(fmu->identifier)) != 1 ||
         !fmu->identifier[0] || strpbrk(fmu->identifier, "/\\")) {
-        MD_FAIL(p ? p : text, "no <CoSimulation modelIdentifier=\"...\">: not a Co-Simulation FMU");
+        XML_FAIL(p ? p : text, "no <CoSimulation modelIdentifier=\"...\">: not a Co-Simulation FMU");
     }
     for (p = findTag(text, "ScalarVariable"); p; p = findTag(p + 1, "ScalarVariable")) {
         Variable *v;
@@ -332,28 +340,28 @@ static int readModelDescription(Fmu *fmu)
         char *end;
         unsigned long vr;
         if (!parseTag(p, &tag) || tag.selfClosing) {
-            MD_FAIL(p, "a <ScalarVariable> start tag this parser does not understand");
+            XML_FAIL(p, "a <ScalarVariable> start tag this parser does not understand");
         }
         if (fmu->nvars == cap) {
             Variable *more;
             cap = cap ? 2 * cap : 64;
             if (!(more = (Variable *)realloc(fmu->vars, (size_t)cap * sizeof(Variable)))) {
-                MD_FAIL(p, "out of memory");
+                XML_FAIL(p, "out of memory");
             }
             fmu->vars = more;
         }
         v = &fmu->vars[fmu->nvars];
         memset(v, 0, sizeof(*v));
         if (attribute(&tag, "name", v->name, sizeof(v->name)) != 1 || !v->name[0]) {
-            MD_FAIL(p, "a ScalarVariable without a name this parser reads");
+            XML_FAIL(p, "a ScalarVariable without a name this parser reads");
         }
         if (attribute(&tag, "valueReference", value, sizeof(value)) != 1) {
-            MD_FAIL(p, "ScalarVariable %s: no valueReference", v->name);
+            XML_FAIL(p, "ScalarVariable %s: no valueReference", v->name);
         }
         errno = 0;
         vr = strtoul(value, &end, 10);
         if (end == value || *end || errno || value[0] == '-' || vr > 0xFFFFFFFFUL) {
-            MD_FAIL(p, "ScalarVariable %s: valueReference \"%s\" is not an unsigned int", v->name,
+            XML_FAIL(p, "ScalarVariable %s: valueReference \"%s\" is not an unsigned int", v->name,
                     value);
         }
         v->vr = (fmi2ValueReference)vr;
@@ -361,12 +369,12 @@ static int readModelDescription(Fmu *fmu)
         if (isTag(child, "Real")) {
             v->isReal = 1;
             if (!parseTag(child, &tag)) {
-                MD_FAIL(child, "ScalarVariable %s: a <Real> tag this parser does not understand",
+                XML_FAIL(child, "ScalarVariable %s: a <Real> tag this parser does not understand",
                         v->name);
             }
             if (attribute(&tag, "start", value, sizeof(value)) == 1) {
                 if (!parseDouble(value, &v->start)) {
-                    MD_FAIL(child, "ScalarVariable %s: start \"%s\" is not a number", v->name,
+                    XML_FAIL(child, "ScalarVariable %s: start \"%s\" is not a number", v->name,
                             value);
                 }
                 v->hasStart = 1;
@@ -375,11 +383,10 @@ static int readModelDescription(Fmu *fmu)
         ++fmu->nvars;
     }
     if (fmu->nvars == 0) {
-        MD_FAIL(text, "no ScalarVariable");
+        XML_FAIL(text, "no ScalarVariable");
     }
     ok = 1;
 done:
-#undef MD_FAIL
     free(text);
     return ok;
 }
@@ -469,14 +476,6 @@ static int readParameters(const char *file, ParameterSet *set)
     if (!(text = readText(file))) {
         return 0;
     }
-#define SSV_FAIL(at, ...) \
-    do { \
-        fprintf(stderr, "%s: %s:%d: ", PROG, file, lineOf(text, at)); \
-        fprintf(stderr, __VA_ARGS__); \
-        fprintf(stderr, " (this host reads only <ssv:Parameter name=\"X\"><ssv:Real " \
-                "value=\"V\"/></ssv:Parameter>, as cobot7_env.export.ssp writes it)\n"); \
-        goto done; \
-    } while (0)
     if (!(p = findTag(text, "ssv:ParameterSet")) || !parseTag(p, &tag)) {
         SSV_FAIL(p ? p : text, "no <ssv:ParameterSet> start tag");
     }
@@ -531,7 +530,6 @@ static int readParameters(const char *file, ParameterSet *set)
     }
     ok = 1;
 done:
-#undef SSV_FAIL
     free(text);
     return ok;
 }
@@ -559,30 +557,23 @@ static int readSystemStructure(const char *file, double *start, double *stop, in
     if (!(text = readText(file))) {
         return 0;
     }
-#define SSD_FAIL(at, ...) \
-    do { \
-        fprintf(stderr, "%s: %s:%d: ", PROG, file, lineOf(text, at)); \
-        fprintf(stderr, __VA_ARGS__); \
-        fputc('\n', stderr); \
-        goto done; \
-    } while (0)
     memset(seen, 0, sizeof(seen));
     if (!findTag(text, "ssd:SystemStructureDescription")) {
-        SSD_FAIL(text, "no <ssd:SystemStructureDescription> start tag");
+        XML_FAIL(text, "no <ssd:SystemStructureDescription> start tag");
     }
     *start = 0.0;
     *hasStop = 0;
     if ((p = findTag(text, "ssd:DefaultExperiment"))) {
         if (!parseTag(p, &tag)) {
-            SSD_FAIL(p, "an <ssd:DefaultExperiment> tag this parser does not understand");
+            XML_FAIL(p, "an <ssd:DefaultExperiment> tag this parser does not understand");
         }
         if (attribute(&tag, "startTime", value, sizeof(value)) == 1 &&
             !parseDouble(value, start)) {
-            SSD_FAIL(p, "startTime \"%s\" is not a number", value);
+            XML_FAIL(p, "startTime \"%s\" is not a number", value);
         }
         if (attribute(&tag, "stopTime", value, sizeof(value)) == 1) {
             if (!parseDouble(value, stop)) {
-                SSD_FAIL(p, "stopTime \"%s\" is not a number", value);
+                XML_FAIL(p, "stopTime \"%s\" is not a number", value);
             }
             *hasStop = 1;
         }
@@ -592,7 +583,7 @@ static int readSystemStructure(const char *file, double *start, double *stop, in
             attribute(&tag, "startConnector", ca, sizeof(ca)) != 1 ||
             attribute(&tag, "endElement", b, sizeof(b)) != 1 ||
             attribute(&tag, "endConnector", cb, sizeof(cb)) != 1) {
-            SSD_FAIL(p, "an <ssd:Connection> without startElement, startConnector, endElement "
+            XML_FAIL(p, "an <ssd:Connection> without startElement, startConnector, endElement "
                      "and endConnector");
         }
         snprintf(wire, sizeof(wire), "%s.%s->%s.%s", a, ca, b, cb);
@@ -603,7 +594,7 @@ static int readSystemStructure(const char *file, double *start, double *stop, in
             }
         }
         if (k == 3 * NJ || seen[k]) {
-            SSD_FAIL(p, "connection %s is not %s of the loop this host wires (Arm.q[i] -> "
+            XML_FAIL(p, "connection %s is not %s of the loop this host wires (Arm.q[i] -> "
                      "Controller.q_meas[i], Arm.qd[i] -> Controller.qd_meas[i], "
                      "Controller.tau[i] -> Arm.tau[i])", wire, k == 3 * NJ ? "one" : "once");
         }
@@ -614,12 +605,11 @@ static int readSystemStructure(const char *file, double *start, double *stop, in
         for (k = 0; seen[k]; ++k) {
         }
         loopConnection(k, expected, sizeof(expected));
-        SSD_FAIL(text, "%d connections, the loop has %d: %s is missing", count, 3 * NJ,
+        XML_FAIL(text, "%d connections, the loop has %d: %s is missing", count, 3 * NJ,
                  expected);
     }
     ok = 1;
 done:
-#undef SSD_FAIL
     free(text);
     return ok;
 }
