@@ -44,6 +44,14 @@ def _q(tag: str) -> str:
     return f"{{{NS[prefix]}}}{name}"
 
 
+def _to_text(root: ET.Element) -> str:
+    """The document, indented, with the SSP namespaces' usual prefixes."""
+    for prefix, uri in NS.items():
+        ET.register_namespace(prefix, uri)
+    ET.indent(root, space="  ")
+    return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
+
+
 def connections() -> list[tuple[str, str, str, str]]:
     """(start element, start connector, end element, end connector) of the loop."""
     out = []
@@ -74,8 +82,6 @@ def parameters(case: str, model: Model | None = None) -> dict[str, float]:
 
 def system_structure(case: str) -> str:
     """SystemStructure.ssd: the two components, their connectors and connections."""
-    for prefix, uri in NS.items():
-        ET.register_namespace(prefix, uri)
     root = ET.Element(_q("ssd:SystemStructureDescription"), version="1.0", name="Cobot7Loop",
                       generationTool=f"cobot7_env.export.ssp {__version__}")
     system = ET.SubElement(root, _q("ssd:System"), name="Cobot7Loop",
@@ -100,28 +106,24 @@ def system_structure(case: str) -> str:
                       endElement=b, endConnector=cb)
     ET.SubElement(root, _q("ssd:DefaultExperiment"), startTime="0.0",
                   stopTime=fmt_num(CASE_DURATION_S[case]))
-    ET.indent(root, space="  ")
-    return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
+    return _to_text(root)
 
 
 def parameter_values(case: str, model: Model | None = None) -> str:
     """resources/Cobot7Loop.ssv: :func:`parameters` of the case."""
-    for prefix, uri in NS.items():
-        ET.register_namespace(prefix, uri)
     root = ET.Element(_q("ssv:ParameterSet"), version="1.0", name=case)
     params = ET.SubElement(root, _q("ssv:Parameters"))
     for name, value in parameters(case, model).items():
         ET.SubElement(ET.SubElement(params, _q("ssv:Parameter"), name=name), _q("ssv:Real"),
                       value=fmt_num(value))
-    ET.indent(root, space="  ")
-    return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
+    return _to_text(root)
 
 
 def build_ssp(out: str | os.PathLike = SSP_NAME, case: str = "line",
               model: Model | None = None) -> Path:
     """Write the SSP of ``case`` to ``out`` (atomically): both FMUs (built here for this
     machine), the SSD and the SSV."""
-    parameters(case, model)  # checks the case before anything is built
+    ssv = parameter_values(case, model)  # checks the case before anything is built
     out = Path(out)
     with tempfile.TemporaryDirectory(prefix="cobot7_ssp_") as tmp:
         fmus = {spec.file_name: build_fmu(Path(tmp) / spec.file_name, model, spec=spec)
@@ -131,7 +133,7 @@ def build_ssp(out: str | os.PathLike = SSP_NAME, case: str = "line",
                 zf.writestr("SystemStructure.ssd", system_structure(case))
                 for name, path in sorted(fmus.items()):
                     zf.write(path, f"resources/{name}")
-                zf.writestr(SSV, parameter_values(case, model))
+                zf.writestr(SSV, ssv)
     return out
 
 
