@@ -60,11 +60,11 @@ def _model_variables(root: ET.Element, arrays: list[ArrayVariable]) -> None:
                                            (e.name for e in b.elements)))
         if v.unit:
             attrs["unit"] = v.unit
-        for field in ("min", "max", "start"):
-            value = _values(a, field) if field == "start" else (
-                fmt_num(getattr(v, field)) if getattr(v, field) is not None else None)
-            if value is not None:
-                attrs[field] = value
+        for field in ("min", "max"):  # one bound for all elements (the table gives them alike)
+            if getattr(v, field) is not None:
+                attrs[field] = fmt_num(getattr(v, field))
+        if (start := _values(a, "start")) is not None:
+            attrs["start"] = start
         var = ET.SubElement(mv, "Float64", attrs)
         if len(a.elements) > 1:
             ET.SubElement(var, "Dimension", start=str(len(a.elements)))
