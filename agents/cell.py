@@ -24,8 +24,8 @@ from __future__ import annotations
 
 import json
 import os
-import signal
 import sys
+import threading
 import time
 import traceback
 from pathlib import Path
@@ -38,6 +38,8 @@ from .config import MISMATCH
 RESULT, CELL, CHECKPOINT_EVALS, LOG = "result.json", "cell.json", "checkpoint_evals.json", "train.log"
 #: The env kwargs that make the plant (besides the interface kwargs of :data:`bench.INTERFACE_KEYS`).
 PLANT_KEYS = ("plant",) + tuple(MISMATCH)
+#: What a worker's progress report may set in its manifest entry.
+PROGRESS_KEYS = ("steps", "target", "rate", "phase")
 #: Seconds between the progress messages of a worker.
 REPORT_EVERY_S = 0.5
 #: How long a worker waits for a cell's lock (a killed sweep's worker still saving its checkpoint).
@@ -133,16 +135,17 @@ class CheckpointEvals:
         return len(todo)
 
 
-def _callback(report, evals: CheckpointEvals | None, target: int):
-    """The worker's SB3 callback: progress to the sweep, a stop when the sweep is gone, and the
-    evaluation of each new checkpoint (after :class:`RunCheckpointCallback` wrote it)."""
+def _callback(report, evals: CheckpointEvals | None, target: int, stop):
+    """The worker's SB3 callback: progress to the sweep, ``stop.set()`` when the sweep is gone or
+    asks for a stop (the run then stops as on Ctrl-C), and the evaluation of each new checkpoint
+    (after :class:`RunCheckpointCallback` wrote it)."""
     from stable_baselines3.common.callbacks import BaseCallback
 
     from .checkpoints import rng_state, set_rng_state
 
     class CellCallback(BaseCallback):
         def _on_training_start(self) -> None:
-            self.t0, self.start, self.last, self.stopping = time.time(), self.model.num_timesteps, 0.0, False
+            self.t0, self.start, self.last = time.time(), self.model.num_timesteps, 0.0
             self._evaluate()
 
         def _on_rollout_start(self) -> None:
@@ -165,9 +168,8 @@ def _callback(report, evals: CheckpointEvals | None, target: int):
                 rate = (self.num_timesteps - self.start) / max(1e-9, now - self.t0)
                 report.send("progress", {"steps": int(self.num_timesteps), "target": target, "rate": rate,
                                          "phase": "training"})
-                if report.parent_gone() and not self.stopping:
-                    self.stopping = True  # as Ctrl-C: a checkpoint at the next boundary, then stop
-                    os.kill(os.getpid(), signal.SIGINT)
+                if report.parent_gone():
+                    stop.set()  # as Ctrl-C: a checkpoint at the next boundary, then stop
             return True
 
     return CellCallback()
@@ -217,9 +219,10 @@ def train_and_evaluate(spec: dict, report: Reporter, log) -> dict:
     evals = CheckpointEvals(cell_dir, cfg, evaluation)
     target = int(cfg["n_timesteps"])
     argv, sys.argv = sys.argv, list(spec["argv"])  # what the run's config.yaml records as its command
+    stop = threading.Event()
     try:
         run_training(TrainOptions(**spec["options"], out=cell_dir, resume=True, progress_bar=False, log=log,
-                                  callbacks=[_callback(report, evals, target)]))
+                                  callbacks=[_callback(report, evals, target, stop)], stop=stop))
     finally:
         sys.argv = argv
     meta = runs.read_meta(cell_dir)
@@ -257,10 +260,31 @@ def _one_line(exc: BaseException) -> str:
     return text if isinstance(exc, Cobot7Error) else f"{type(exc).__name__}: {text} (traceback in {LOG})"
 
 
+def run_logged(spec: dict, report, logfile) -> tuple[int, tuple]:
+    """Train and evaluate the cell of ``spec``, its output in ``logfile``: (exit code, outcome),
+    the outcome ``("done", summary)``, ``("interrupted", None)`` or ``("failed", one line)``."""
+    try:
+        print(f"--- {runs.now()} worker pid {os.getpid()}: cell {Path(spec['dir']).name}", file=logfile)
+        result = train_and_evaluate(spec, report, lambda *a: print(*a, file=logfile))
+        return 0, ("done", summary(result))
+    except KeyboardInterrupt as stop:  # the sweep's stop (TrainingInterrupted: a checkpoint was taken)
+        print(f"interrupted: {stop}", file=logfile)
+        return 0, ("interrupted", None)
+    except BaseException as exc:
+        traceback.print_exc(file=logfile)
+        return 1, ("failed", _one_line(exc))
+    finally:
+        logfile.flush()
+
+
+def open_log(spec: dict):
+    """The cell's train.log, appended to, line-buffered."""
+    return open(Path(spec["dir"]) / LOG, "a", buffering=1)
+
+
 def run_cell(spec: dict, conn) -> None:
-    """The worker process's target: one cell, then exit (0 done or interrupted, 1 failed); the
-    outcome goes to the sweep as ``("done", summary)``, ``("interrupted", None)`` or
-    ``("failed", one line)``."""
+    """The local worker process's target: one cell (:func:`run_logged`), its outcome sent to the
+    sweep, then exit (0 done or interrupted, 1 failed)."""
     try:
         os.setpgid(0, 0)  # out of the terminal's process group: the sweep passes Ctrl-C on, once
     except OSError:
@@ -268,26 +292,12 @@ def run_cell(spec: dict, conn) -> None:
     import torch
 
     torch.set_num_threads(1)
-    cell_dir = Path(spec["dir"])
-    logfile = open(cell_dir / LOG, "a", buffering=1)
+    logfile = open_log(spec)
     sys.stdout.flush()
     sys.stderr.flush()
     os.dup2(logfile.fileno(), 1)
     os.dup2(logfile.fileno(), 2)
     report = Reporter(conn)
-    code = 1
-    try:
-        print(f"--- {runs.now()} worker pid {os.getpid()}: cell {cell_dir.name}", file=logfile)
-        result = train_and_evaluate(spec, report, lambda *a: print(*a, file=logfile))
-        report.send("done", summary(result))
-        code = 0
-    except KeyboardInterrupt as stop:  # the sweep's SIGINT (TrainingInterrupted: a checkpoint was taken)
-        print(f"interrupted: {stop}", file=logfile)
-        report.send("interrupted", None)
-        code = 0
-    except BaseException as exc:
-        traceback.print_exc(file=logfile)
-        report.send("failed", _one_line(exc))
-    finally:
-        logfile.flush()
+    code, outcome = run_logged(spec, report, logfile)
+    report.send(*outcome)
     sys.exit(code)

@@ -129,18 +129,20 @@ class RunCheckpointCallback(CheckpointCallback):
         wall_before: training wall time of the run's earlier segments, s.
         log: where the one line per checkpoint goes.  keep: checkpoints kept (the newest).
         segment: index of this process's segment in ``meta.json`` (None: not recorded).
+        stop: an object with ``is_set()`` (a ``threading.Event``): once set, as :meth:`request_stop`
+        (how a sweep's worker stops where no signal reaches it: a Ray task).
     """
 
     #: SB3's checkpoint types -> the keys of :func:`cobot7_agents.runs.checkpoint_files`.
     KINDS = {"": "model", "replay_buffer_": "replay_buffer", "vecnormalize_": "vecnormalize"}
 
     def __init__(self, run_dir: str | Path, freq: int, wall_before: float = 0.0, log=print, keep: int = 2,
-                 segment: int | None = None):
+                 segment: int | None = None, stop=None):
         super().__init__(save_freq=int(freq), save_path=str(Path(run_dir) / runs.CHECKPOINTS),
                          name_prefix=runs.CHECKPOINT_PREFIX.rstrip("_"), save_replay_buffer=True,
                          save_vecnormalize=True)
         self.run_dir, self.wall_before, self.log, self.keep = Path(run_dir), float(wall_before), log, int(keep)
-        self.segment = segment
+        self.segment, self.stop = segment, stop
         self.t0 = time.time()
         self.start_steps = 0
         self.next_at = None
@@ -174,6 +176,8 @@ class RunCheckpointCallback(CheckpointCallback):
         self._episode_ended = False
 
     def _on_step(self) -> bool:
+        if self.stop is not None and self.stop.is_set():
+            self.stop_requested = True
         if self.stop_requested and not self._announced:
             self._announced = True
             self.log(f"Ctrl-C: finishing the current {'episode' if self.episodic else 'rollout'} to save a "

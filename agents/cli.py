@@ -95,7 +95,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     from .sweep import SweepInterrupted, run_sweep
 
     try:
-        return run_sweep(args.grid, args.out, workers=args.workers, backend=args.backend)
+        return run_sweep(args.grid, args.out, workers=args.workers, backend=args.backend, address=args.address)
     except KeyboardInterrupt as stop:  # Ctrl-C: the cells saved checkpoints; the command that continues
         why = stop if isinstance(stop, SweepInterrupted) else "interrupted before any cell started"
         print(f"cobot7 sweep: {why}", file=sys.stderr)
@@ -177,13 +177,17 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
 
     p = sub.add_parser("sweep", help="train and evaluate every cell of a grid of cobot7 train options, resumably",
                        description="Train and evaluate every cell of GRID.yaml (cobot7 train's options; a list "
-                       "is an axis) into DIR/cells/, on a pool of local worker processes. A rerun skips done "
+                       "is an axis) into DIR/cells/, on a pool of local worker processes or as Ray tasks. A rerun "
+                       "skips done "
                        "cells and resumes interrupted ones from their checkpoints; Ctrl-C stops every cell at "
                        "a checkpoint (exit 130). See docs/AGENTS.md.", **fmt)
     p.add_argument("grid", nargs="?", metavar="GRID.yaml", help="the grid file")
     p.add_argument("--out", metavar="DIR", help="the sweep directory (manifest.json, cells/)")
-    p.add_argument("--workers", type=int, default=1, help="worker processes (one cell and one torch thread each)")
+    p.add_argument("--workers", type=int, default=None,
+                   help="cells at a time, one torch thread each (default: 1 locally, the Ray cluster's CPUs)")
     p.add_argument("--backend", default="local", choices=("local", "ray"),
-                   help="where the cells run (ray: not available in this version)")
+                   help="where the cells run: local processes, or Ray tasks with retries (the ray extra)")
+    p.add_argument("--address", metavar="HOST:PORT",
+                   help="with --backend ray: join this Ray cluster (default: start a local one on 127.0.0.1)")
     p.add_argument("--status", metavar="DIR", help="print the manifest of the sweep in DIR and exit")
     p.set_defaults(func=_cmd_sweep)

@@ -7,9 +7,10 @@ and with the running cells' steps every few seconds) lists every cell of the gri
     {"grid", "out", "backend", "workers", "pid", "state": running|finished|interrupted|failed,
      "updated", "axes", "counts": {pending, running, done, failed},
      "cells": [{"name", "hash", "params", "state", "steps", "target", "phase", "pid", "rate",
-                "started", "finished", "error", "summary"}],
+                "started", "finished", "error", "summary", ("retried": [pids of dead Ray workers])}],
      "outside_grid": [cell directories of DIR/cells that the grid no longer has],
-     "invocations": [{"started", "ended", "workers", "trained": [cell names], "status"}]}
+     "invocations": [{"started", "ended", "workers", "trained": [cell names], "status",
+                      ("address": the Ray cluster's)}]}
 
 A cell is ``pending`` (not started, or stopped with a checkpoint to resume from: ``steps``),
 ``running`` (``pid`` is its worker), ``done`` (result.json written) or ``failed`` (``error``, one

@@ -13,7 +13,8 @@ result.json of its hash is done and skipped; any other is (re)started with ``cob
 run that lacks its evaluation is only evaluated. A grid that grows adds cells (new hashes) and
 trains only those; cells the grid no longer has stay on disk and are named in the manifest.
 
-Backend ``local``: at most ``workers`` processes at a time, one per cell, forked from a
+The loop (:class:`Sweep`) is the same for every backend; a pool runs the cells. ``local``
+(:class:`LocalPool`): at most ``workers`` processes at a time, one per cell, forked from a
 multiprocessing forkserver that imported torch and stable-baselines3 once (no per-cell import
 cost, no state shared between cells); each uses one torch thread. A worker that dies (``kill
 -9``, out of memory) marks its cell failed with how it ended; the next sweep retries it from its
@@ -21,6 +22,8 @@ checkpoint. Ctrl-C (SIGINT or SIGTERM) is passed to every running worker once: e
 episode, saves a checkpoint and stops, no new cell starts, and the sweep exits 130 (a second
 Ctrl-C makes the workers stop at once, after their newest checkpoint). If the sweep process itself
 is killed, its workers notice, save a checkpoint at their next episode boundary and exit.
+``ray`` (:class:`cobot7_agents.sweep_ray.RayPool`): one Ray task per cell, retried when its
+worker dies.
 """
 from __future__ import annotations
 
@@ -51,13 +54,13 @@ class SweepInterrupted(KeyboardInterrupt):
     """Ctrl-C stopped a sweep; ``str()`` is the line ``cobot7 sweep`` prints (how to continue)."""
 
 
-def check_options(workers, backend: str) -> None:
-    if backend == "ray":
-        raise Cobot7ValueError("--backend ray: not available in this version; use --backend local (the default)")
+def check_options(workers, backend: str, address: str | None = None) -> None:
     if backend not in BACKENDS:
-        raise Cobot7ValueError(f"--backend: expected local, got {backend!r}")
-    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise Cobot7ValueError(f"--backend: expected one of {', '.join(BACKENDS)}, got {backend!r}")
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
         raise Cobot7ValueError(f"--workers: expected a number of worker processes >= 1, got {workers!r}")
+    if address is not None and backend != "ray":
+        raise Cobot7ValueError(f"--address {address}: only with --backend ray (the address of a Ray cluster)")
 
 
 def _context():
@@ -83,24 +86,94 @@ def _how_it_ended(code: int | None) -> str:
 
 
 class _Worker:
-    def __init__(self, entry: dict, spec: dict, proc, conn):
-        self.entry, self.spec, self.proc, self.conn = entry, spec, proc, conn
+    """A running cell: its manifest entry, its spec and what its pool keeps of it."""
+
+    def __init__(self, entry: dict, spec: dict):
+        self.entry, self.spec = entry, spec
         self.outcome = None  # ("done" | "failed" | "interrupted", data)
-        self.eof = False  # the worker closed its end (it is exiting)
-        self.signals = 0  # the SIGINTs passed on to it
+        self.signals = 0  # the stops passed on to it
+        self.proc = self.conn = self.ref = None
+        self.eof = False  # the local worker closed its end (it is exiting)
+
+
+class LocalPool:
+    """The local backend: one forkserver process per cell, a pipe for its progress and outcome."""
+
+    name, address = "local", None
+
+    def __init__(self, workers: int | None):
+        self.workers, self.ctx = workers or 1, None
+
+    def open(self) -> int:
+        """Ready the pool; the number of cells it runs at a time."""
+        return self.workers
+
+    def start(self, w: _Worker) -> int:
+        if self.ctx is None:
+            self.ctx = _context()
+        r, wr = self.ctx.Pipe(duplex=False)
+        w.proc = self.ctx.Process(target=cellmod.run_cell, args=(w.spec, wr), name=f"cobot7-sweep {w.entry['name']}")
+        w.proc.start()
+        wr.close()
+        w.conn = r
+        return w.proc.pid
+
+    @staticmethod
+    def _drain(w: _Worker) -> None:
+        try:
+            while w.conn.poll():
+                kind, data = w.conn.recv()
+                if kind == "progress":
+                    w.entry.update({k: v for k, v in data.items() if k in cellmod.PROGRESS_KEYS})
+                else:
+                    w.outcome = (kind, data)
+        except (EOFError, OSError):
+            w.eof = True
+
+    def poll(self, running: list[_Worker], timeout: float) -> tuple[list[_Worker], list[str]]:
+        """Wait up to ``timeout`` s; take the workers' progress; (the workers that ended, events)."""
+        from multiprocessing.connection import wait
+
+        wait([w.conn for w in running if not w.eof] + [w.proc.sentinel for w in running], timeout)
+        ended = []
+        for w in running:
+            self._drain(w)
+            if w.proc.exitcode is not None:
+                self._drain(w)
+                w.conn.close()
+                ended.append(w)
+        return ended, []
+
+    def interrupt(self, w: _Worker, stops: int) -> None:
+        while w.signals < stops:
+            w.signals += 1
+            try:
+                os.kill(w.proc.pid, signal.SIGINT)
+            except ProcessLookupError:
+                pass
+
+    def died(self, w: _Worker) -> str:
+        return f"worker died ({_how_it_ended(w.proc.exitcode)}; its output is in {Path(w.spec['dir']) / cellmod.LOG})"
+
+    def close(self, running: list[_Worker]) -> None:
+        for w in running:
+            w.proc.join()
 
 
 class Sweep:
     """One run of a grid into ``out`` (see the module docstring); :meth:`run` returns the exit status."""
 
-    def __init__(self, grid_path, out, workers: int = 1, stream=None, live: bool | None = None,
-                 every_s: float = 30.0):
+    def __init__(self, grid_path, out, workers: int | None = 1, stream=None, live: bool | None = None,
+                 every_s: float = 30.0, backend: str = "local", address: str | None = None):
         self.grid = gridmod.load_grid(grid_path)
         self.cells = gridmod.cells(self.grid)  # every cell resolved and checked before anything is written
-        self.out, self.workers = Path(out), workers
+        self.out, self.backend, self.address = Path(out), backend, address
+        self.requested = workers  # None: the pool's default
+        self.pool = _pool(backend, workers, address)  # a missing extra or a dead address: before any write
+        self.workers = self.pool.workers
         self.display = Display(stream or sys.stderr, live, every_s)
         self.running: dict[str, _Worker] = {}
-        self.entries, self.manifest = [], None
+        self.entries, self.manifest = [], {}
         self.stops, self.t0, self.last_write = 0, time.time(), 0.0
 
     # --- the plan -------------------------------------------------------------------------------
@@ -129,8 +202,8 @@ class Sweep:
             if cells_dir.is_dir() else []
         self.invocation = {"started": runs.now(), "ended": None, "workers": self.workers, "trained": [],
                            "status": "running"}
-        self.manifest = {"grid": str(self.grid.path.resolve()), "out": str(self.out.resolve()), "backend": "local",
-                         "workers": self.workers, "pid": os.getpid(), "state": "running",
+        self.manifest = {"grid": str(self.grid.path.resolve()), "out": str(self.out.resolve()),
+                         "backend": self.pool.name, "workers": self.workers, "pid": os.getpid(), "state": "running",
                          "axes": list(self.grid.axes), "cells": self.entries, "outside_grid": outside,
                          "invocations": history + [self.invocation]}
 
@@ -139,30 +212,16 @@ class Sweep:
         write_manifest(self.out, self.manifest)
 
     # --- workers --------------------------------------------------------------------------------
-    def _start(self, ctx, entry: dict) -> None:
-        r, w = ctx.Pipe(duplex=False)
-        proc = ctx.Process(target=cellmod.run_cell, args=(self.specs[entry["hash"]], w),
-                           name=f"cobot7-sweep {entry['name']}")
-        proc.start()
-        w.close()
-        entry.update(state="running", pid=proc.pid, phase="starting", rate=None, started=runs.now(), error=None)
+    def _start(self, entry: dict) -> None:
+        w = _Worker(entry, self.specs[entry["hash"]])
+        pid = self.pool.start(w)
+        entry.update(state="running", pid=pid, phase="starting" if pid else "queued", rate=None,
+                     started=runs.now(), error=None)
         self.invocation["trained"].append(entry["name"])
-        self.running[entry["hash"]] = _Worker(entry, self.specs[entry["hash"]], proc, r)
+        self.running[entry["hash"]] = w
         resumes = f" (resumes at {entry['steps']} steps)" if entry["steps"] else ""
         self.display.event(f"started {entry['name']}{resumes}")
         self._write()
-
-    @staticmethod
-    def _drain(w: _Worker) -> None:
-        try:
-            while w.conn.poll():
-                kind, data = w.conn.recv()
-                if kind == "progress":
-                    w.entry.update({k: v for k, v in data.items() if k in ("steps", "target", "rate", "phase")})
-                else:
-                    w.outcome = (kind, data)
-        except (EOFError, OSError):
-            w.eof = True
 
     def _ended(self, w: _Worker) -> None:
         e, d = w.entry, Path(w.spec["dir"])
@@ -177,11 +236,9 @@ class Sweep:
             e.update(state="pending", steps=_disk_steps(d))
             self.display.event(f"stopped {e['name']} at its checkpoint ({e['steps']} steps)")
         else:
-            why = data if kind == "failed" else \
-                f"worker died ({_how_it_ended(w.proc.exitcode)}; its output is in {d / cellmod.LOG})"
+            why = data if kind == "failed" else self.pool.died(w)
             e.update(state="failed", steps=_disk_steps(d), error=why)
             self.display.event(f"failed {e['name']}: {why}")
-        w.conn.close()
         self._write()
 
     def _on_signal(self, signum, frame) -> None:
@@ -192,31 +249,28 @@ class Sweep:
         """Pass every Ctrl-C so far on to each running worker once (one that started while the
         signal came gets it from the loop)."""
         for w in list(self.running.values()):
-            while w.signals < self.stops:
-                w.signals += 1
-                try:
-                    os.kill(w.proc.pid, signal.SIGINT)
-                except ProcessLookupError:
-                    pass
+            self.pool.interrupt(w, self.stops)
 
     def _lines(self) -> list[str]:
         return [cell_line(w.entry) for w in self.running.values()] + [summary_line(self.entries, time.time() - self.t0)]
 
     # --- the loop -------------------------------------------------------------------------------
     def run(self) -> int:
-        from multiprocessing.connection import wait
-
         locking.check_writable("--out", self.out)
         lock = locking.RunLock(self.out, "--out")
         handlers = {}
         try:
             self._plan()
-            self._write()
             queue = [e for e in self.entries if e["state"] != "done"]
+            if queue:  # a Ray cluster is joined (or started) only when there is a cell to run
+                self.workers = self.manifest["workers"] = self.invocation["workers"] = self.pool.open()
+                if self.pool.address is not None:
+                    self.invocation["address"] = self.pool.address
+            self._write()
             n_resume = sum(1 for e in queue if e["steps"])
             self.display.event(f"sweep {self.out}: {len(self.entries)} cells, {len(self.entries) - len(queue)} done, "
-                               f"{len(queue)} to run ({n_resume} resume from a checkpoint); {self.workers} worker(s)")
-            ctx = _context() if queue else None
+                               f"{len(queue)} to run ({n_resume} resume from a checkpoint); {self.workers} worker(s)"
+                               + (f" on the Ray cluster at {self.pool.address}" if self.pool.address else ""))
             if threading.current_thread() is threading.main_thread():
                 for sig in (signal.SIGINT, signal.SIGTERM):
                     handlers[sig] = signal.signal(sig, self._on_signal)
@@ -228,17 +282,15 @@ class Sweep:
                     self.display.event("interrupted: the running cells finish their episode and save a checkpoint"
                                        if announced == 1 else "interrupted again: the running cells stop at once")
                 while not self.stops and queue and len(self.running) < self.workers:
-                    self._start(ctx, queue.pop(0))
+                    self._start(queue.pop(0))
                 if not self.running:
                     break
-                wait([w.conn for w in self.running.values() if not w.eof]
-                     + [w.proc.sentinel for w in self.running.values()], 0.5)
-                for key, w in list(self.running.items()):
-                    self._drain(w)
-                    if w.proc.exitcode is not None:
-                        self._drain(w)
-                        del self.running[key]
-                        self._ended(w)
+                ended, events = self.pool.poll(list(self.running.values()), 0.5)
+                for text in events:
+                    self.display.event(text)
+                for w in ended:
+                    del self.running[w.entry["hash"]]
+                    self._ended(w)
                 self.display.update(self._lines())
                 if time.time() - self.last_write >= MANIFEST_EVERY_S:
                     self._write()
@@ -246,14 +298,13 @@ class Sweep:
             if self.running:  # only on a bug of this loop: the workers stop at a checkpoint
                 self.stops = max(self.stops, 1)
                 self._forward()
-            for w in self.running.values():
-                w.proc.join()
+            self.pool.close(list(self.running.values()))
             for sig, handler in handlers.items():
                 signal.signal(sig, handler)
             n_failed = sum(e["state"] == "failed" for e in self.entries)
             pending = any(e["state"] == "pending" for e in self.entries)
             status = "interrupted" if self.stops and pending else ("failed" if n_failed else "finished")
-            if self.manifest is not None:
+            if self.manifest:
                 self.invocation.update(ended=runs.now(), status=status)
                 self.manifest["state"], self.manifest["pid"] = status, None
                 self._write()
@@ -271,14 +322,25 @@ class Sweep:
     def continue_command(self) -> str:
         import shlex
 
-        return f"cobot7 sweep {shlex.quote(str(self.grid.path))} --out {shlex.quote(str(self.out))}" + \
-            (f" --workers {self.workers}" if self.workers != 1 else "")
+        cmd = f"cobot7 sweep {shlex.quote(str(self.grid.path))} --out {shlex.quote(str(self.out))}"
+        if self.backend != "local":
+            cmd += f" --backend {self.backend}" + (f" --address {self.address}" if self.address else "")
+        return cmd + (f" --workers {self.requested}" if self.requested not in (None, 1) else "")
 
 
-def run_sweep(grid_path, out, workers: int = 1, backend: str = "local", stream=None, live: bool | None = None,
-              every_s: float = 30.0) -> int:
+def _pool(backend: str, workers: int | None, address: str | None):
+    if backend == "ray":
+        from .sweep_ray import RayPool
+
+        return RayPool(workers, address)
+    return LocalPool(workers)
+
+
+def run_sweep(grid_path, out, workers: int | None = 1, backend: str = "local", stream=None,
+              live: bool | None = None, every_s: float = 30.0, address: str | None = None) -> int:
     """Train and evaluate every cell of ``grid_path`` into ``out``; 0 when all are done, 1 when some
-    failed. Raises :class:`SweepInterrupted` after Ctrl-C (the cells resume), a Cobot7ValueError
+    failed. ``workers``: the most cells at a time (local default 1; ray default the cluster's
+    CPUs). Raises :class:`SweepInterrupted` after Ctrl-C (the cells resume), a Cobot7ValueError
     (or an OSError naming the path) for a bad grid or option, before anything is written."""
-    check_options(workers, backend)
-    return Sweep(grid_path, out, workers, stream, live, every_s).run()
+    check_options(workers, backend, address)
+    return Sweep(grid_path, out, workers, stream, live, every_s, backend, address).run()

@@ -26,7 +26,7 @@ import shutil
 import sys
 import time
 from pathlib import Path
-from typing import Callable, Iterator, NamedTuple
+from typing import Any, Callable, Iterator, NamedTuple
 
 from cobot7_env.errors import Cobot7ValueError
 
@@ -53,7 +53,8 @@ class TrainOptions:
         progress_bar: SB3's progress bar.  checkpoint_freq: env steps between checkpoints
         (default: the config's).  init_actor: a model.zip (e.g. ``cobot7 bc``'s) whose actor
         weights start this run's actor.  callbacks: extra SB3 callbacks (the tests use one to
-        interrupt a run).  log: where the progress lines go.
+        interrupt a run).  log: where the progress lines go.  stop: an object with ``is_set()``
+        (a ``threading.Event``); once set, the run stops as on Ctrl-C (a checkpoint first).
     """
 
     algo: str
@@ -73,6 +74,7 @@ class TrainOptions:
     init_actor: str | Path | None = None
     callbacks: list | None = None
     log: Callable = print
+    stop: Any = None
 
     def check(self) -> None:
         """Raise the user error of a bad option before anything is built or written."""
@@ -164,7 +166,7 @@ def _run_locked(opts: TrainOptions, prepared: PreparedRun) -> Path:
     start = int(model.num_timesteps)
     segment = runs.start_segment(run_dir, start)
     ckpt = RunCheckpointCallback(run_dir, int(cfg["checkpoint_freq"]), ck["wall_time_s"] if ck else 0.0,
-                                 opts.log, segment=segment)
+                                 opts.log, segment=segment, stop=opts.stop)
     status, t0 = "failed", time.time()
     try:  # the env's simulators are freed however the run ends (Ctrl-C included)
         try:

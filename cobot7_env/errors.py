@@ -104,6 +104,7 @@ OPTIONAL_MODULES = {
     "pinocchio": "bench", "panda_gym": "bench", "cffi": "bench",
     "ziglang": "cross",
     "mujoco": "mujoco",
+    "ray": "ray",
 }
 
 

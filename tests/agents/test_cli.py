@@ -80,7 +80,7 @@ def test_cli_every_bad_input_is_one_line(tmp_path, capsys, monkeypatch, argv, st
                "(default: ['nominal', 'mismatch'])"]),
     ("train", ["(default: 0)", "(default: the config's)", "(default: False)"]),
     ("bc", ["(default: 0)", "(default: the config's)"]),
-    ("sweep", ["(default: 1)", "(default: local)"]),
+    ("sweep", ["(default: 1 locally, the Ray cluster's CPUs)", "(default: local)"]),
 ])
 def test_cli_help_shows_every_default(capsys, command, defaults):
     from cobot7_agents.cli import add_commands
