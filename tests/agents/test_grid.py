@@ -3,6 +3,7 @@ the value, before anything is trained) and the cell hash (the config file's cont
 from __future__ import annotations
 
 import shutil
+from pathlib import Path
 
 import pytest
 
@@ -118,3 +119,21 @@ def test_a_missing_grid_file_names_it(tmp_path):
         gridmod.load_grid(tmp_path / "none.yaml")
     assert str(err.value).startswith(f"GRID {tmp_path / 'none.yaml'}: no such grid file")
     assert isinstance(err.value, Cobot7Error) and not isinstance(err.value, Cobot7ValueError)
+
+
+def test_the_shipped_readme_grid_is_the_readme_table_s_15_cells():
+    """agents/grids/readme.yaml (the README's agents table): 5 seeds each of SAC+HER and TD3+HER
+    on Reach in task mode for 20k steps and of residual SAC on TrackLine under the mismatch for
+    50k steps, all evaluated on the README's 20 episodes (reset seeds 1000..1019)."""
+    from importlib.resources import files
+
+    cells = gridmod.cells(gridmod.load_grid(Path(str(files("cobot7_agents") / "grids" / "readme.yaml"))))
+    kinds = sorted({(c.cfg["algo"], c.cfg["env_id"], c.cfg["env_kwargs"]["control"], c.cfg["mismatch"], c.target)
+                    for c in cells})
+    assert kinds == [("sac", "cobot7/Reach-v0", "task", False, 20000),
+                     ("sac", "cobot7/TrackLine-v0", "residual", True, 50000),
+                     ("td3", "cobot7/Reach-v0", "task", False, 20000)]
+    assert len(cells) == 15 and sorted(c.cfg["seed"] for c in cells) == sorted(list(range(5)) * 3)
+    assert sorted({Path(c.cfg["config_file"]).name for c in cells}) == ["sac_reach.yaml", "sac_track.yaml",
+                                                                         "td3_reach.yaml"]  # the shipped recipes
+    assert all(c.evaluation == {**gridmod.EVAL_DEFAULTS, "episodes": 20, "seed": 1000} for c in cells)
