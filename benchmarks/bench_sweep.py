@@ -1,6 +1,6 @@
 """The cost of ``cobot7 sweep``'s machinery per cell, and the speed-up of 2 workers over 1.
 
-    python benchmarks/bench_sweep.py [--steps N] [--seeds K] [--algos sac td3] [--episodes E]
+    python benchmarks/bench_sweep.py [--steps N] [--seeds K] [--algos sac td3] [--episodes E] [--backend local|ray]
 
 Runs the same tiny grid (``--algos`` x ``--seeds`` seeds x ``--steps`` steps on Reach, task mode,
 checkpoints every ``--steps // 2``, ``--episodes`` evaluation episodes of 50 steps) twice as
@@ -8,7 +8,8 @@ checkpoints every ``--steps // 2``, ``--episodes`` evaluation episodes of 50 ste
 and prints a Markdown table per run:
 
 - wall: the command's wall time, start to exit (imports, grid resolution, forkserver, cells);
-- startup: until the first cell started (imports, resolution, the forkserver's imports);
+- startup: until the first cell started (imports, resolution, the forkserver's imports; with
+  ``--backend ray``, the start of the local Ray cluster of ``--workers`` CPUs);
 - train: the training time the cells report (result.json ``time.train_s``, summed);
 - eval: the evaluation time they report (final model and checkpoints, summed);
 - overhead per cell: (wall - train) / cells with 1 worker, i.e. everything but training
@@ -41,9 +42,9 @@ eval: {{episodes: {episodes}, max_episode_steps: 50}}
 """
 
 
-def run(grid: Path, out: Path, workers: int) -> dict:
+def run(grid: Path, out: Path, workers: int, backend: str = "local") -> dict:
     cmd = [sys.executable, "-c", "import sys; from cobot7_env.cli import main; sys.exit(main())",
-           "sweep", str(grid), "--out", str(out), "--workers", str(workers)]
+           "sweep", str(grid), "--out", str(out), "--workers", str(workers), "--backend", backend]
     load = os.getloadavg()[0]
     t0 = time.perf_counter()
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
@@ -67,6 +68,7 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=2)
     parser.add_argument("--algos", nargs="+", default=["sac", "td3"])
     parser.add_argument("--episodes", type=int, default=2)
+    parser.add_argument("--backend", choices=("local", "ray"), default="local")
     args = parser.parse_args()
     from cobot7_agents.runs import machine
 
@@ -76,10 +78,10 @@ def main() -> None:
         grid = Path(tmp) / "grid.yaml"
         grid.write_text(GRID.format(algos=json.dumps(args.algos), seeds=list(range(args.seeds)), steps=args.steps,
                                     freq=max(1, args.steps // 2), episodes=args.episodes))
-        rows = [run(grid, Path(tmp) / f"w{w}", w) for w in (1, 2)]
+        rows = [run(grid, Path(tmp) / f"w{w}", w, args.backend) for w in (1, 2)]
     n = rows[0]["cells"]
     print(f"\ngrid: {' x '.join(args.algos)} x {args.seeds} seeds x {args.steps} steps on Reach (task) = {n} cells; "
-          f"{args.episodes} evaluation episodes per model\n")
+          f"{args.episodes} evaluation episodes per model; backend {args.backend}\n")
     print("| workers | load avg before | wall (s) | startup (s) | train, summed (s) | eval, summed (s) |\n"
           "|---|---|---|---|---|---|")
     for r in rows:

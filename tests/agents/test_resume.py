@@ -51,18 +51,23 @@ def _params(run_dir, algo):
     return load_model(run_dir / "model.zip", algo, inference=True).policy.state_dict()
 
 
-@pytest.mark.parametrize("algo, stop", [("sac", "ctrl-c"), ("td3", "crash")])
+@pytest.mark.parametrize("algo, stop", [("sac", "ctrl-c"), ("td3", "crash"), ("td3", "stop")])
 def test_resumed_run_equals_the_uninterrupted_one(trained, tmp_path, algo, stop):
     """The fixture's run is the uninterrupted one; this one stops at step 700 (SAC: a Ctrl-C, which
     finishes the episode and saves there; TD3 + HER: an error, so the resume starts from the
-    periodic checkpoint on the first episode boundary after 512) and resumes to the same total."""
+    periodic checkpoint on the first episode boundary after 512; or ``TrainOptions.stop`` set, a
+    Ray task's Ctrl-C, as the Ctrl-C) and resumes to the same total."""
+    import threading
+
     import torch
 
     _, dirs = trained
-    out = tmp_path / algo
-    if stop == "ctrl-c":
+    out = tmp_path / f"{algo}_{stop}"
+    if stop in ("ctrl-c", "stop"):
+        event = threading.Event()
+        action = event.set if stop == "stop" else (lambda: os.kill(os.getpid(), signal.SIGINT))
         with pytest.raises(TrainingInterrupted) as stopped:
-            train_tiny(algo, out, callbacks=[_callback(700, lambda: os.kill(os.getpid(), signal.SIGINT))])
+            train_tiny(algo, out, callbacks=[_callback(700, action)], stop=event)
         ck = stopped.value.checkpoint
         assert ck["steps"] >= 700 and ck["exact"] and ck["steps"] % 50 == 0  # an episode boundary (50-step episodes)
         assert str(stopped.value).startswith(f"interrupted; checkpoint at {ck['steps']} steps: {ck['model']}; "
@@ -79,7 +84,7 @@ def test_resumed_run_equals_the_uninterrupted_one(trained, tmp_path, algo, stop)
     assert all(torch.equal(a[k], b[k]) for k in a)
     segments = runs.read_meta(out)["segments"]
     assert [(s["start_step"], s["status"]) for s in segments] == [
-        (0, "interrupted" if stop == "ctrl-c" else "failed"), (ck["steps"], "finished")]
+        (0, "failed" if stop == "crash" else "interrupted"), (ck["steps"], "finished")]
 
 
 # --- separate processes: Ctrl-C, kill -9, the lock -------------------------------------------------
