@@ -17,10 +17,10 @@
  *   SingularOrientationError (a ValueError subclass, _c7.SingularOrientationError) the pitch of
  *                the end effector is at +-90 deg, where the Z-Y-X angles are singular (CLIK).
  * The CLIK functions (csrc/c7clik.c) also take the option vector (C7_CLIK_NOPTS float64) that
- * cobot7_env.ik packs from a ClikConfig.
+ * cobot7_env.ik packs from a ClikConfig. The argument handling is _c7args.h's; the bindings of the
+ * compiled hot paths (clik_run, path_sample, hermite_eval, features) are in _c7hot.c.
  */
-#define PY_SSIZE_T_CLEAN
-#include <Python.h>
+#include "_c7args.h" /* first: it includes Python.h, which must precede the system headers */
 
 #include <math.h>
 #include <string.h>
@@ -29,6 +29,7 @@
 #include "c7dyn.h"
 #include "c7plant.h"
 #include "c7geom.h"
+#include "c7task.h"
 
 /* The tolerance's literal in messages (PyErr_Format has no %g), so it is typed only in c7geom.h. */
 #define XSTR_(x) #x
@@ -41,86 +42,6 @@ static PyObject *NonFiniteResultError = NULL;
 
 /* Return code of this file only: an output is not finite (checked after the C7 call). */
 #define RC_NONFINITE_OUT 1000
-
-enum { ARG_PARAMS = 0, ARG_IN = 1, ARG_OUT = 2 };
-
-typedef struct {
-    const char *name;
-    Py_ssize_t n;     /* number of float64 values */
-    int kind;         /* ARG_PARAMS: no finiteness check; ARG_IN: must be finite; ARG_OUT */
-} argspec;
-
-static int is_float64_format(const char *fmt)
-{
-    return fmt == NULL || strcmp(fmt, "d") == 0 || strcmp(fmt, "@d") == 0 ||
-           strcmp(fmt, "=d") == 0;
-}
-
-static void release_all(Py_buffer *views, int n)
-{
-    int i;
-    for (i = 0; i < n; ++i) {
-        PyBuffer_Release(&views[i]);
-    }
-}
-
-/* Acquire the buffers of args[0..nspec-1]; on failure set an exception, release what was
- * acquired and return -1. */
-static int acquire(const char *fname, PyObject *const *args, Py_ssize_t nargs,
-                   const argspec *spec, int nspec, Py_buffer *views)
-{
-    int i;
-    if (nargs != nspec) {
-        PyErr_Format(PyExc_TypeError, "%s() takes exactly %d arguments (%zd given)", fname,
-                     nspec, nargs);
-        return -1;
-    }
-    for (i = 0; i < nspec; ++i) {
-        int flags = PyBUF_C_CONTIGUOUS | PyBUF_FORMAT;
-        Py_buffer *v = &views[i];
-        const double *x;
-        Py_ssize_t k;
-        if (spec[i].kind == ARG_OUT) {
-            flags |= PyBUF_WRITABLE;
-        }
-        if (PyObject_GetBuffer(args[i], v, flags) < 0) {
-            PyErr_Clear();
-            PyErr_Format(PyExc_TypeError,
-                         "%s(): %s must be a %sC-contiguous float64 buffer (e.g. a numpy "
-                         "float64 array), got %.100s",
-                         fname, spec[i].name, spec[i].kind == ARG_OUT ? "writable " : "",
-                         Py_TYPE(args[i])->tp_name);
-            release_all(views, i);
-            return -1;
-        }
-        if (!is_float64_format(v->format) || v->itemsize != (Py_ssize_t)sizeof(double)) {
-            PyErr_Format(PyExc_TypeError, "%s(): %s must have dtype float64 (format 'd'), "
-                         "got format '%s'", fname, spec[i].name, v->format ? v->format : "B");
-            release_all(views, i + 1);
-            return -1;
-        }
-        if (v->len != spec[i].n * (Py_ssize_t)sizeof(double)) {
-            PyErr_Format(PyExc_ValueError, "%s(): %s must hold %zd float64 values, got %zd",
-                         fname, spec[i].name, spec[i].n, v->len / (Py_ssize_t)sizeof(double));
-            release_all(views, i + 1);
-            return -1;
-        }
-        if (spec[i].kind == ARG_IN) {
-            x = (const double *)v->buf;
-            for (k = 0; k < spec[i].n; ++k) {
-                if (!isfinite(x[k])) {
-                    PyObject *val = PyFloat_FromDouble(x[k]);
-                    PyErr_Format(PyExc_ValueError, "%s(): %s[%zd] is not finite (%R)", fname,
-                                 spec[i].name, k, val);
-                    Py_XDECREF(val);
-                    release_all(views, i + 1);
-                    return -1;
-                }
-            }
-        }
-    }
-    return 0;
-}
 
 static int check_rc(const char *fname, int rc)
 {
@@ -147,27 +68,6 @@ static int check_rc(const char *fname, int rc)
     }
     return -1;
 }
-
-/* *x = float(obj), which must be finite; on failure set TypeError / ValueError, return -1. */
-static int parse_finite(const char *fname, const char *name, PyObject *obj, double *x)
-{
-    *x = PyFloat_AsDouble(obj);
-    if (*x == -1.0 && PyErr_Occurred()) {
-        PyErr_Clear();
-        PyErr_Format(PyExc_TypeError, "%s(): %s must be a float, got %.100s", fname, name,
-                     Py_TYPE(obj)->tp_name);
-        return -1;
-    }
-    if (!isfinite(*x)) {
-        PyErr_Format(PyExc_ValueError, "%s(): %s is not finite (%R)", fname, name, obj);
-        return -1;
-    }
-    return 0;
-}
-
-#define P(i) ((const double *)views[i].buf)
-#define W(i) ((double *)views[i].buf)
-#define NSPEC(s) ((int)(sizeof(s) / sizeof((s)[0])))
 
 /* Boilerplate for a function whose last argument is its single output (spec[nspec - 1]);
  * a non-finite output is an error (RC_NONFINITE_OUT). */
@@ -567,6 +467,10 @@ static PyMethodDef c7_methods[] = {
     METHOD(potential_energy),
     METHOD(clik_rate),
     METHOD(clik_rk4_step),
+    METHOD(clik_run),
+    METHOD(hermite_eval),
+    METHOD(path_sample),
+    METHOD(features),
     METHOD(rpy_from_rotation),
     METHOD(wrap_angle),
     METHOD(merge_payload),
@@ -646,7 +550,15 @@ PyMODINIT_FUNC PyInit__c7(void)
         PyModule_AddIntConstant(m, "CLIK_DLS_W0", C7_CLIK_DLS_W0) < 0 ||
         PyModule_AddIntConstant(m, "CLIK_DLS_LAM", C7_CLIK_DLS_LAM) < 0 ||
         PyModule_AddIntConstant(m, "CLIK_HAS_W", C7_CLIK_HAS_W) < 0 ||
-        PyModule_AddIntConstant(m, "CLIK_WINV", C7_CLIK_WINV) < 0) {
+        PyModule_AddIntConstant(m, "CLIK_WINV", C7_CLIK_WINV) < 0 ||
+        PyModule_AddIntConstant(m, "FEAT_Q_NORM", C7_FEAT_Q_NORM) < 0 ||
+        PyModule_AddIntConstant(m, "FEAT_QD_NORM", C7_FEAT_QD_NORM) < 0 ||
+        PyModule_AddIntConstant(m, "FEAT_MARGIN", C7_FEAT_MARGIN) < 0 ||
+        PyModule_AddIntConstant(m, "FEAT_POS_ERROR", C7_FEAT_POS_ERROR) < 0 ||
+        PyModule_AddIntConstant(m, "FEAT_P", C7_FEAT_P) < 0 ||
+        PyModule_AddIntConstant(m, "FEAT_R_DIFF", C7_FEAT_R_DIFF) < 0 ||
+        PyModule_AddIntConstant(m, "FEAT_N", C7_FEAT_N) < 0 ||
+        PyModule_AddIntConstant(m, "FEAT_NC", C7_FEAT_NC) < 0) {
         Py_DECREF(m);
         return NULL;
     }

@@ -19,9 +19,11 @@ static double det6(const double *A_in)
     double A[36], det = 1.0;
     int i, j, k;
     memcpy(A, A_in, sizeof A);
+    C7_UNROLL
     for (k = 0; k < 6; ++k) {
         int piv = k;
         double amax = fabs(A[6 * k + k]);
+        C7_UNROLL
         for (i = k + 1; i < 6; ++i) {
             if (fabs(A[6 * i + k]) > amax) {
                 amax = fabs(A[6 * i + k]);
@@ -29,6 +31,7 @@ static double det6(const double *A_in)
             }
         }
         if (piv != k) {
+            C7_UNROLL
             for (j = 0; j < 6; ++j) {
                 double t = A[6 * k + j];
                 A[6 * k + j] = A[6 * piv + j];
@@ -40,8 +43,10 @@ static double det6(const double *A_in)
         if (A[6 * k + k] == 0.0) {
             return 0.0;
         }
+        C7_UNROLL
         for (i = k + 1; i < 6; ++i) {
             double f = A[6 * i + k] / A[6 * k + k];
+            C7_UNROLL
             for (j = k + 1; j < 6; ++j) {
                 A[6 * i + j] -= f * A[6 * k + j];
             }
@@ -55,8 +60,10 @@ static int chol_solve6(const double *A, const double *b, double *x)
 {
     double L[6][6], y[6];
     int i, j, k;
+    C7_UNROLL
     for (j = 0; j < 6; ++j) {
         double s = A[6 * j + j];
+        C7_UNROLL
         for (k = 0; k < j; ++k) {
             s -= L[j][k] * L[j][k];
         }
@@ -64,23 +71,29 @@ static int chol_solve6(const double *A, const double *b, double *x)
             return C7_ERR_SOLVE;
         }
         L[j][j] = sqrt(s);
+        C7_UNROLL
         for (i = j + 1; i < 6; ++i) {
             double t = A[6 * i + j];
+            C7_UNROLL
             for (k = 0; k < j; ++k) {
                 t -= L[i][k] * L[j][k];
             }
             L[i][j] = t / L[j][j];
         }
     }
+    C7_UNROLL
     for (i = 0; i < 6; ++i) {
         double t = b[i];
+        C7_UNROLL
         for (k = 0; k < i; ++k) {
             t -= L[i][k] * y[k];
         }
         y[i] = t / L[i][i];
     }
+    C7_UNROLL
     for (i = 5; i >= 0; --i) {
         double t = y[i];
+        C7_UNROLL
         for (k = i + 1; k < 6; ++k) {
             t -= L[k][i] * x[k];
         }
@@ -171,10 +184,14 @@ static double damped_system(const double *JA, const double *opts, double *JWi, d
             double s = 0.0, g = 0.0;
             for (k = 0; k < NJ; ++k) {
                 s += JWi[NJ * i + k] * JA[NJ * j + k];
-                g += JA[NJ * i + k] * JA[NJ * j + k];
             }
             A[6 * i + j] = s;
-            G[6 * i + j] = g;
+            if (has_w) { /* J J^T: the manipulability's matrix when A is weighted (else A) */
+                for (k = 0; k < NJ; ++k) {
+                    g += JA[NJ * i + k] * JA[NJ * j + k];
+                }
+                G[6 * i + j] = g;
+            }
         }
     }
     w = det6(has_w ? G : A);
@@ -224,7 +241,7 @@ int c7_clik_rate(const double *p, const double *q, const double *eta_d, const do
     if (!p || !q || !eta_d || !eta_d_dot || !opts || !qdot) {
         return C7_ERR_NULL;
     }
-    if ((rc = c7_fk(p, q, T)) != C7_OK || (rc = c7_jacobian(p, q, J)) != C7_OK ||
+    if ((rc = c7_fk_jacobian(p, q, T, J)) != C7_OK ||
         (rc = analytic_jacobian(T, J, JA, eta)) != C7_OK) {
         return rc;
     }
@@ -287,4 +304,21 @@ int c7_clik_rk4_step(const double *p, const double *q, const double *eta_d,
         qdot_out[i] = k1[i];
     }
     return C7_OK;
+}
+
+long c7_clik_run(const double *p, const double *q0, const double *eta_d, const double *eta_d_dot,
+                 const double *opts, double dt, long n, double *Q, double *QD, double *lam2)
+{
+    long k;
+    memcpy(Q, q0, NJ * sizeof(double));
+    for (k = 0; k < n; ++k) {
+        const double *q = Q + NJ * k;
+        /* a non-finite start is the Python binding's input error for a single step */
+        if (!c7_all_finite(q, NJ) || c7_clik_rk4_step(p, q, eta_d + 18 * k, eta_d_dot + 18 * k, opts,
+                                                      dt, Q + NJ * (k + 1), QD + NJ * k,
+                                                      lam2 + k) != C7_OK) {
+            return k;
+        }
+    }
+    return n;
 }

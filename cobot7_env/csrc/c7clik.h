@@ -62,6 +62,14 @@ int c7_clik_rk4_step(const double *p, const double *q, const double *eta_d,
                      const double *eta_d_dot, const double *opts, double dt, double *q_out,
                      double *qdot_out, double *lam2);
 
+/* CLIK's knot loop (motion/clik.py _integrate_compiled): Q[0] = q0, then for k = 0..n-1 step k is
+ * c7_clik_rk4_step from Q[k] with the reference rows eta_d + 18 k, eta_d_dot + 18 k (3x6 each),
+ * writing Q[k + 1] (Q: (n + 1) x 7), its start rate QD[k] (n x 7 at least) and damping lam2[k].
+ * Returns the steps completed: n, or the first k whose start Q[k] is not finite or whose step
+ * returned an error (run that step alone to see the error: the same inputs give the same one). */
+long c7_clik_run(const double *p, const double *q0, const double *eta_d, const double *eta_d_dot,
+                 const double *opts, double dt, long n, double *Q, double *QD, double *lam2);
+
 #ifdef __cplusplus
 }
 #endif

@@ -64,10 +64,10 @@ static void timing_law(double t, double t_f, double s_i, double s_f, double *s)
 {
     const double tc = t < 0.0 ? 0.0 : (t > t_f ? t_f : t);   /* np.clip(t, 0, t_f) */
     const int moving = t >= 0.0 && t <= t_f;
-    const double w = 2.0 * C7_PI / t_f, ds = s_f - s_i;
-    s[0] = s_i + ds / C7_PI * (C7_PI * tc / t_f - 0.5 * sin(w * tc));
+    const double w = 2.0 * C7_PI / t_f, ds = s_f - s_i, sn = sin(w * tc);  /* sin once */
+    s[0] = s_i + ds / C7_PI * (C7_PI * tc / t_f - 0.5 * sn);
     s[1] = moving ? ds / t_f * (1.0 - cos(w * tc)) : 0.0;
-    s[2] = moving ? ds / t_f * w * sin(w * tc) : 0.0;
+    s[2] = moving ? ds / t_f * w * sn : 0.0;
 }
 
 int c7_path_sample(const c7_path *path, double t, double *eta_d, double *eta_d_dot,

@@ -11,14 +11,6 @@
 #include <math.h>
 #include <string.h>
 
-typedef struct {
-    double R[8][9];   /* rotation of frame f, row-major */
-    double o[8][3];   /* origin of frame f */
-    double z[8][3];   /* z axis of frame f (third column of R) */
-    double pc[7][3];  /* centre of mass of link l */
-    double Ic[7][9];  /* inertia of link l about its centre of mass, world axes */
-} c7_kin;
-
 /* ---- small 3x3 helpers (the 3-vector ones are c7geom.h's) ------------------------------ */
 
 static void matmul3(const double *A, const double *B, double *C)
@@ -45,10 +37,25 @@ static void add_shift(double *I, double m, const double *r)
 
 /* ---- forward kinematics ------------------------------------------------------------------ */
 
-/* Frames (eqs. 1-2), and each link's centre of mass and world-axes inertia. */
-static void kinematics(const double *p, const double *q, c7_kin *K)
+/* cos and sin of the DH twists alpha_i: constants of p, so an RK4 step computes them once for its
+ * four forward-dynamics evaluations (7 sin/cos pairs instead of 28; the same values). */
+typedef struct {
+    double ca[C7_NJ], sa[C7_NJ];
+} c7_twists;
+
+static void twists(const double *p, c7_twists *tw)
 {
-    int f, l, i, j, k;
+    int f;
+    for (f = 0; f < C7_NJ; ++f) {
+        tw->ca[f] = cos(p[C7_P_ALPHA + f]);
+        tw->sa[f] = sin(p[C7_P_ALPHA + f]);
+    }
+}
+
+/* The frames R, o, z (eqs. 1-2) with the twists tw: all that the kinematics functions need. */
+static void frames_tw(const double *p, const c7_twists *tw, const double *q, c7_kin *K)
+{
+    int f;
 
     memset(K->R[0], 0, 9 * sizeof(double));
     K->R[0][0] = K->R[0][4] = K->R[0][8] = 1.0;
@@ -58,7 +65,7 @@ static void kinematics(const double *p, const double *q, c7_kin *K)
     K->z[0][2] = 1.0;
     for (f = 1; f <= C7_NJ; ++f) {
         double ct = cos(q[f - 1]), st = sin(q[f - 1]);
-        double ca = cos(p[C7_P_ALPHA + f - 1]), sa = sin(p[C7_P_ALPHA + f - 1]);
+        double ca = tw->ca[f - 1], sa = tw->sa[f - 1];
         double a = p[C7_P_A + f - 1], d = p[C7_P_D + f - 1];
         double A[9];
         double t[3], rt[3];
@@ -77,6 +84,13 @@ static void kinematics(const double *p, const double *q, c7_kin *K)
         K->z[f][1] = K->R[f][5];
         K->z[f][2] = K->R[f][8];
     }
+}
+
+/* The frames, then each link's centre of mass and world-axes inertia (the dynamics' needs). */
+static void kinematics_tw(const double *p, const c7_twists *tw, const double *q, c7_kin *K)
+{
+    int l, i, j, k;
+    frames_tw(p, tw, q, K);
     for (l = 0; l < C7_NJ; ++l) {
         const double *R = K->R[l + 1];
         const double *I = p + C7_P_INERTIA + 9 * l;
@@ -98,6 +112,20 @@ static void kinematics(const double *p, const double *q, c7_kin *K)
     }
 }
 
+static void kinematics(const double *p, const double *q, c7_kin *K)
+{
+    c7_twists tw;
+    twists(p, &tw);
+    kinematics_tw(p, &tw, q, K);
+}
+
+static void frames_only(const double *p, const double *q, c7_kin *K)
+{
+    c7_twists tw;
+    twists(p, &tw);
+    frames_tw(p, &tw, q, K);
+}
+
 /* Composite bodies: mc[l], cc[l], Icc[l] = mass, centre of mass and inertia (about cc[l],
  * world axes) of links l..6. Index 7 is the empty body. Icc may be NULL. */
 static void composite(const double *p, const c7_kin *K, double *mc, double (*cc)[3],
@@ -109,6 +137,7 @@ static void composite(const double *p, const c7_kin *K, double *mc, double (*cc)
     if (Icc) {
         memset(Icc[C7_NJ], 0, 9 * sizeof(double));
     }
+    C7_UNROLL
     for (l = C7_NJ - 1; l >= 0; --l) {
         double m = p[C7_P_MASS + l];
         mc[l] = m + mc[l + 1];
@@ -139,6 +168,7 @@ static void crba_k(const double *p, const c7_kin *K, double *M)
     double mc[C7_NJ + 1], cc[C7_NJ + 1][3], Icc[C7_NJ + 1][9];
     int i, j;
     composite(p, K, mc, cc, Icc);
+    C7_UNROLL
     for (j = 0; j < C7_NJ; ++j) {
         double r[3], h[3], L[3];
         c7_sub3(cc[j], K->o[j], r);
@@ -147,6 +177,7 @@ static void crba_k(const double *p, const c7_kin *K, double *M)
         h[1] *= mc[j];
         h[2] *= mc[j];
         c7_matvec3(Icc[j], K->z[j], L);
+        C7_UNROLL
         for (i = 0; i <= j; ++i) {
             double ri[3], n[3];
             c7_sub3(cc[j], K->o[i], ri);
@@ -231,8 +262,10 @@ static int chol_solve7(const double *A, const double *b, double *x)
 {
     double L[C7_NJ][C7_NJ], y[C7_NJ];
     int i, j, k;
+    C7_UNROLL
     for (j = 0; j < C7_NJ; ++j) {
         double s = A[C7_NJ * j + j];
+        C7_UNROLL
         for (k = 0; k < j; ++k) {
             s -= L[j][k] * L[j][k];
         }
@@ -240,23 +273,29 @@ static int chol_solve7(const double *A, const double *b, double *x)
             return C7_ERR_NOT_PD;
         }
         L[j][j] = sqrt(s);
+        C7_UNROLL
         for (i = j + 1; i < C7_NJ; ++i) {
             double t = A[C7_NJ * i + j];
+            C7_UNROLL
             for (k = 0; k < j; ++k) {
                 t -= L[i][k] * L[j][k];
             }
             L[i][j] = t / L[j][j];
         }
     }
+    C7_UNROLL
     for (i = 0; i < C7_NJ; ++i) {
         double t = b[i];
+        C7_UNROLL
         for (k = 0; k < i; ++k) {
             t -= L[i][k] * y[k];
         }
         y[i] = t / L[i][i];
     }
+    C7_UNROLL
     for (i = C7_NJ - 1; i >= 0; --i) {
         double t = y[i];
+        C7_UNROLL
         for (k = i + 1; k < C7_NJ; ++k) {
             t -= L[k][i] * x[k];
         }
@@ -265,41 +304,55 @@ static int chol_solve7(const double *A, const double *b, double *x)
     return C7_OK;
 }
 
-static int fd_q(const double *p, const double *q, const double *qd, const double *tau,
-                double *qdd)
+/* qdd of eq. (20) from the kinematics K and M = M(q) of q (the RNEA's bias, then Cholesky). */
+static int fd_at(const double *p, const c7_kin *K, const double *M, const double *qd,
+                 const double *tau, double *qdd)
 {
-    c7_kin K;
-    double M[C7_NJ * C7_NJ], bias[C7_NJ], zero[C7_NJ] = {0.0};
+    double bias[C7_NJ], zero[C7_NJ] = {0.0};
     int i;
-    kinematics(p, q, &K);
-    crba_k(p, &K, M);
-    rnea_k(p, &K, qd, zero, 1, bias);
+    rnea_k(p, K, qd, zero, 1, bias);
     for (i = 0; i < C7_NJ; ++i) {
         bias[i] = tau[i] - bias[i];
     }
     return chol_solve7(M, bias, qdd);
 }
 
+static int fd_q(const double *p, const c7_twists *tw, const double *q, const double *qd,
+                const double *tau, double *qdd)
+{
+    c7_kin K;
+    double M[C7_NJ * C7_NJ];
+    kinematics_tw(p, tw, q, &K);
+    crba_k(p, &K, M);
+    return fd_at(p, &K, M, qd, tau, qdd);
+}
+
 /* ---- public API ---------------------------------------------------------------------------- */
+
+/* Tf (4x4) = T_f^0, the pose of frame f. */
+static void pose_k(const c7_kin *K, int f, double *Tf)
+{
+    int i;
+    for (i = 0; i < 3; ++i) {
+        Tf[4 * i + 0] = K->R[f][3 * i + 0];
+        Tf[4 * i + 1] = K->R[f][3 * i + 1];
+        Tf[4 * i + 2] = K->R[f][3 * i + 2];
+        Tf[4 * i + 3] = K->o[f][i];
+    }
+    Tf[12] = Tf[13] = Tf[14] = 0.0;
+    Tf[15] = 1.0;
+}
 
 int c7_frames(const double *p, const double *q, double *T)
 {
     c7_kin K;
-    int f, i;
+    int f;
     if (!p || !q || !T) {
         return C7_ERR_NULL;
     }
-    kinematics(p, q, &K);
+    frames_only(p, q, &K);
     for (f = 0; f <= C7_NJ; ++f) {
-        double *Tf = T + 16 * f;
-        for (i = 0; i < 3; ++i) {
-            Tf[4 * i + 0] = K.R[f][3 * i + 0];
-            Tf[4 * i + 1] = K.R[f][3 * i + 1];
-            Tf[4 * i + 2] = K.R[f][3 * i + 2];
-            Tf[4 * i + 3] = K.o[f][i];
-        }
-        Tf[12] = Tf[13] = Tf[14] = 0.0;
-        Tf[15] = 1.0;
+        pose_k(&K, f, T + 16 * f);
     }
     return C7_OK;
 }
@@ -314,23 +367,41 @@ int c7_fk(const double *p, const double *q, double *T7)
     return rc;
 }
 
+/* J (6x7) of the frame-7 origin from the frames, eqs. (6)-(7). */
+static void jacobian_k(const c7_kin *K, double *J)
+{
+    int j, i;
+    for (j = 0; j < C7_NJ; ++j) {
+        double r[3], v[3];
+        c7_sub3(K->o[C7_NJ], K->o[j], r);
+        c7_cross3(K->z[j], r, v);
+        for (i = 0; i < 3; ++i) {
+            J[C7_NJ * i + j] = v[i];
+            J[C7_NJ * (i + 3) + j] = K->z[j][i];
+        }
+    }
+}
+
 int c7_jacobian(const double *p, const double *q, double *J)
 {
     c7_kin K;
-    int j, i;
     if (!p || !q || !J) {
         return C7_ERR_NULL;
     }
-    kinematics(p, q, &K);
-    for (j = 0; j < C7_NJ; ++j) {
-        double r[3], v[3];
-        c7_sub3(K.o[C7_NJ], K.o[j], r);
-        c7_cross3(K.z[j], r, v);
-        for (i = 0; i < 3; ++i) {
-            J[C7_NJ * i + j] = v[i];
-            J[C7_NJ * (i + 3) + j] = K.z[j][i];
-        }
+    frames_only(p, q, &K);
+    jacobian_k(&K, J);
+    return C7_OK;
+}
+
+int c7_fk_jacobian(const double *p, const double *q, double *T7, double *J)
+{
+    c7_kin K;
+    if (!p || !q || !T7 || !J) {
+        return C7_ERR_NULL;
     }
+    frames_only(p, q, &K);
+    pose_k(&K, C7_NJ, T7);
+    jacobian_k(&K, J);
     return C7_OK;
 }
 
@@ -460,23 +531,27 @@ int c7_rnea(const double *p, const double *q, const double *qd, const double *qd
 int c7_forward_dynamics(const double *p, const double *q, const double *qd, const double *tau,
                         double *qdd)
 {
+    c7_twists tw;
     if (!p || !q || !qd || !tau || !qdd) {
         return C7_ERR_NULL;
     }
-    return fd_q(p, q, qd, tau, qdd);
+    twists(p, &tw);
+    return fd_q(p, &tw, q, qd, tau, qdd);
 }
 
-/* k = fd(qs, v) of RK4 stage s (1..4). With where != NULL, a non-finite stage state (qs, v) or
- * acceleration k returns C7_ERR_OVERFLOW with *where = C7_RK4_STATE(s) / C7_RK4_ACCEL(s). */
-static int rk4_stage(const double *p, const double *qs, const double *v, const double *tau,
-                     double *k, int s, int *where)
+/* k = fd(qs, v) of RK4 stage s (1..4), from at (the kinematics and M of qs) when not NULL. With
+ * where != NULL, a non-finite stage state (qs, v) or acceleration k returns C7_ERR_OVERFLOW with
+ * *where = C7_RK4_STATE(s) / C7_RK4_ACCEL(s). */
+static int rk4_stage(const double *p, const c7_twists *tw, const c7_at_q *at, const double *qs,
+                     const double *v, const double *tau, double *k, int s, int *where)
 {
     int rc;
     if (where && !(c7_all_finite(qs, C7_NJ) && c7_all_finite(v, C7_NJ))) {
         *where = C7_RK4_STATE(s);
         return C7_ERR_OVERFLOW;
     }
-    if ((rc = fd_q(p, qs, v, tau, k)) != C7_OK) {
+    rc = at ? fd_at(p, &at->K, at->M, v, tau, k) : fd_q(p, tw, qs, v, tau, k);
+    if (rc != C7_OK) {
         return rc;
     }
     if (where && !c7_all_finite(k, C7_NJ)) {
@@ -486,39 +561,57 @@ static int rk4_stage(const double *p, const double *qs, const double *v, const d
     return C7_OK;
 }
 
+int c7_prepare(const double *p, const double *q, c7_at_q *at)
+{
+    if (!p || !q || !at) {
+        return C7_ERR_NULL;
+    }
+    kinematics(p, q, &at->K);
+    crba_k(p, &at->K, at->M);
+    return C7_OK;
+}
+
 int c7_rk4_step_checked(const double *p, const double *q, const double *qd, const double *tau,
                         double dt, double *q_out, double *qd_out, int *where)
+{
+    return c7_rk4_step_at(p, NULL, q, qd, tau, dt, q_out, qd_out, where);
+}
+
+int c7_rk4_step_at(const double *p, const c7_at_q *at, const double *q, const double *qd,
+                   const double *tau, double dt, double *q_out, double *qd_out, int *where)
 {
     double k1[C7_NJ], k2[C7_NJ], k3[C7_NJ], k4[C7_NJ];
     double v2[C7_NJ], v3[C7_NJ], v4[C7_NJ], qs[C7_NJ], qn[C7_NJ], vn[C7_NJ];
     double h = 0.5 * dt;
+    c7_twists tw;
     int i, rc;
     if (!p || !q || !qd || !tau || !q_out || !qd_out) {
         return C7_ERR_NULL;
     }
+    twists(p, &tw);
     /* velocity stages: v1 = qd, v2 = qd + h k1, v3 = qd + h k2, v4 = qd + dt k3 */
-    if ((rc = rk4_stage(p, q, qd, tau, k1, 1, where)) != C7_OK) {
+    if ((rc = rk4_stage(p, &tw, at, q, qd, tau, k1, 1, where)) != C7_OK) {
         return rc;
     }
     for (i = 0; i < C7_NJ; ++i) {
         qs[i] = q[i] + h * qd[i];
         v2[i] = qd[i] + h * k1[i];
     }
-    if ((rc = rk4_stage(p, qs, v2, tau, k2, 2, where)) != C7_OK) {
+    if ((rc = rk4_stage(p, &tw, NULL, qs, v2, tau, k2, 2, where)) != C7_OK) {
         return rc;
     }
     for (i = 0; i < C7_NJ; ++i) {
         qs[i] = q[i] + h * v2[i];
         v3[i] = qd[i] + h * k2[i];
     }
-    if ((rc = rk4_stage(p, qs, v3, tau, k3, 3, where)) != C7_OK) {
+    if ((rc = rk4_stage(p, &tw, NULL, qs, v3, tau, k3, 3, where)) != C7_OK) {
         return rc;
     }
     for (i = 0; i < C7_NJ; ++i) {
         qs[i] = q[i] + dt * v3[i];
         v4[i] = qd[i] + dt * k3[i];
     }
-    if ((rc = rk4_stage(p, qs, v4, tau, k4, 4, where)) != C7_OK) {
+    if ((rc = rk4_stage(p, &tw, NULL, qs, v4, tau, k4, 4, where)) != C7_OK) {
         return rc;
     }
     for (i = 0; i < C7_NJ; ++i) {

@@ -52,6 +52,23 @@ extern "C" {
 #define C7_RK4_STATE(s) (10 + (s))   /* the state (q, qd) entering stage s (s = 2..4) */
 #define C7_RK4_UPDATE   5            /* the update q + dt/6 (...), qd + dt/6 (k1 + ... + k4) */
 
+/* The kinematics of one configuration, in the base frame, as every dynamics function computes
+ * it: the frames f = 0..7 and each link l = 0..6's centre of mass and inertia. */
+typedef struct {
+    double R[8][9];   /* rotation of frame f, row-major */
+    double o[8][3];   /* origin of frame f */
+    double z[8][3];   /* z axis of frame f (third column of R) */
+    double pc[7][3];  /* centre of mass of link l */
+    double Ic[7][9];  /* inertia of link l about its centre of mass, world axes */
+} c7_kin;
+
+/* What an RK4 step's first stage computes of its q alone: the kinematics and M(q). A caller that
+ * needs M at that q anyway (the ideal plant's limit stops, before the next tick) keeps it. */
+typedef struct {
+    c7_kin K;
+    double M[C7_NJ * C7_NJ];  /* M(q), eq. (21): c7_mass_matrix's */
+} c7_at_q;
+
 /* T: 8x4x4, T[k] = T_k^0(q) for k = 0..7 (T_0 = I), eqs. (1)-(2). */
 int c7_frames(const double *p, const double *q, double *T);
 
@@ -60,6 +77,9 @@ int c7_fk(const double *p, const double *q, double *T7);
 
 /* J: 6x7 geometric Jacobian of the frame-7 origin, rows [J_T; J_R], eqs. (6)-(7). */
 int c7_jacobian(const double *p, const double *q, double *J);
+
+/* c7_fk and c7_jacobian from one evaluation of the frames (the same bits as the two calls). */
+int c7_fk_jacobian(const double *p, const double *q, double *T7, double *J);
 
 /* M: 7x7 joint-space mass matrix, eq. (21) (computed by the composite-rigid-body algorithm). */
 int c7_mass_matrix(const double *p, const double *q, double *M);
@@ -90,6 +110,14 @@ int c7_rk4_step(const double *p, const double *q, const double *qd, const double
  * and leaves q_out / qd_out unchanged. where == NULL: no checks (exactly c7_rk4_step). */
 int c7_rk4_step_checked(const double *p, const double *q, const double *qd, const double *tau,
                         double dt, double *q_out, double *qd_out, int *where);
+
+/* *at = the kinematics and M of q (at->M is c7_mass_matrix's, bit for bit). */
+int c7_prepare(const double *p, const double *q, c7_at_q *at);
+
+/* c7_rk4_step_checked with the first stage's kinematics and M taken from at (c7_prepare of this
+ * q; at == NULL: computed), so the same bits with one evaluation less. */
+int c7_rk4_step_at(const double *p, const c7_at_q *at, const double *q, const double *qd,
+                   const double *tau, double dt, double *q_out, double *qd_out, int *where);
 
 /* Merge a payload point mass (kg, >= 0) at offset (3, m, in DH frame 7) into link 7 of p, in
  * place, by the parallel-axis theorem: mass, centre of mass and inertia about the new centre of

@@ -60,6 +60,17 @@ static inline int c7_rpy_rate_map(const double *eta2, double *Qi)
     return 0;
 }
 
+/* Unroll the next loop (over the joints or the 6 task coordinates) completely: GCC's and clang's
+ * pragma; other compilers just run the loop. The dynamics and CLIK are bound by instructions and
+ * branches, and their triangular loops (Cholesky, CRBA, composite bodies, LU), whose trip counts
+ * vary, take a tenth less time unrolled (c7dyn.c's RK4 tick). The same operations in the same
+ * order: the same bits. */
+#if defined(__GNUC__)
+#define C7_UNROLL _Pragma("GCC unroll 8")
+#else
+#define C7_UNROLL
+#endif
+
 /* ---- 3-vector / 3x3 helpers of the dynamics core (c7dyn.c) and its derivatives (c7deriv.c): one
  * copy, so that c7deriv's primal pass repeats c7_rnea's operations to the bit. ---- */
 

@@ -106,13 +106,16 @@ static int lcp(const double *a, const double *b, int n, double *mu)
     return C7_OK;
 }
 
-int c7_stops_apply(const double *p, const double *bounds, double *q, double *qd, int *changed,
-                   int *contacts)
+/* c7_stops_apply, leaving in *at the kinematics and M of the final q when it computed them
+ * (*prepared = 1): the next tick's first RK4 stage starts from the same q. */
+static int stops_apply(const double *p, const double *bounds, double *q, double *qd, int *changed,
+                       int *contacts, c7_at_q *at, int *prepared)
 {
-    const double *qmin = bounds, *qmax = bounds + NJ;
+    const double *qmin = bounds, *qmax = bounds + NJ, *M = at->M;
     int on[NJ], high[NJ], n = 0, past = 0, i, j, rc;
-    double M[NJ * NJ], L[NJ * NJ], minv[NJ][NJ], e[NJ], side[NJ], b[NJ], a[NJ * NJ], mu[NJ];
+    double L[NJ * NJ], minv[NJ][NJ], e[NJ], side[NJ], b[NJ], a[NJ * NJ], mu[NJ];
     double bmax = -INFINITY;
+    *prepared = 0;
     *changed = 0;
     for (j = 0; j < NJ; ++j) {
         high[j] = q[j] >= qmax[j];
@@ -139,9 +142,10 @@ int c7_stops_apply(const double *p, const double *bounds, double *q, double *qd,
     if (bmax <= C7_STOP_VELOCITY_TOL) {
         return C7_OK;
     }
-    if ((rc = c7_mass_matrix(p, q, M)) != C7_OK) {
+    if ((rc = c7_prepare(p, q, at)) != C7_OK) { /* M(q) as c7_mass_matrix computes it */
         return rc;
     }
+    *prepared = 1;
     if (chol(M, NJ, NJ, L) < 0) {
         return C7_ERR_NOT_PD;
     }
@@ -177,22 +181,32 @@ int c7_stops_apply(const double *p, const double *bounds, double *q, double *qd,
     return C7_OK;
 }
 
+int c7_stops_apply(const double *p, const double *bounds, double *q, double *qd, int *changed,
+                   int *contacts)
+{
+    c7_at_q at;
+    int prepared;
+    return stops_apply(p, bounds, q, qd, changed, contacts, &at, &prepared);
+}
+
 int c7_ideal_run(const double *p, const double *bounds, int stops, const double *tau, double dt,
                  long n, double *q, double *qd, long *done, int *contacts)
 {
     double qn[NJ], qdn[NJ];
-    int where, changed, rc;
+    c7_at_q at;   /* a stop's kinematics and M of q: the next tick's first stage reuses them */
+    int where, changed, prepared = 0, rc;
     long k;
     *done = 0;
     *contacts = 0;
     for (k = 0; k < n; ++k) {
-        rc = c7_rk4_step_checked(p, q, qd, tau, dt, qn, qdn, &where);
+        rc = c7_rk4_step_at(p, prepared ? &at : NULL, q, qd, tau, dt, qn, qdn, &where);
         if (rc != C7_OK) {
             return rc;
         }
         memcpy(q, qn, sizeof qn);
         memcpy(qd, qdn, sizeof qdn);
-        if (stops && (rc = c7_stops_apply(p, bounds, q, qd, &changed, contacts)) != C7_OK) {
+        prepared = 0;
+        if (stops && (rc = stops_apply(p, bounds, q, qd, &changed, contacts, &at, &prepared)) != C7_OK) {
             return rc;
         }
         *done = k + 1;

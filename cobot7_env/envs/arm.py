@@ -183,7 +183,9 @@ class Arm:
     def set_action(self, action) -> None:
         """Check the action and run ``n_ticks`` physics ticks under it."""
         a64 = self._checked(action)
-        a = np.clip(a64, -1.0, 1.0)
+        values = a64.tolist()  # finite: their max and min are the array's
+        clipped = max(values) > 1.0 or min(values) < -1.0
+        a = np.clip(a64, -1.0, 1.0) if clipped else a64.copy()  # a copy is clip's result in range
         mode, n = self.mode, self.n_ticks
         if mode.constant and self.torque_noise is None and self.friction is None:
             # Nothing changes within the step: one call, which the plant may run faster.
@@ -191,7 +193,7 @@ class Arm:
             self.plant.step_many(mode.torque(self.tick, 0, self.q, self.qd), n)
             # Saturated here means the action was clipped (the torque itself is within tau_max);
             # the effort is np.mean(a * a), without its wrapper.
-            sat, effort = bool(a64.max() > 1.0 or a64.min() < -1.0), float(np.add.reduce(a * a) / a.size)
+            sat, effort = clipped, float(np.add.reduce(a * a) / a.size)
             self.tick += n
         else:
             sat, effort = self._run_ticks(a)

@@ -147,7 +147,7 @@ class Cobot7Env(gym.Env):
         info = {
             "position_error_m": math.sqrt(float(np.dot(f_true.position_error, f_true.position_error))),
             "orientation_error_rad": f_true.angle,
-            "joint_limit_margin": float(f_true.margin.min()),
+            "joint_limit_margin": float(np.minimum.reduce(f_true.margin)),  # margin.min(), unwrapped
             "torque_saturated": robot.saturated,
             "effort": robot.effort,
             "limit_closeness": limit_closeness(f_true.margin),

@@ -357,23 +357,20 @@ def _integrate(model, config, q, t, eta_d, eta_d_dot, E3, V3, dt, progress, chec
 
 
 def _integrate_compiled(model, config, opts, q, t, eta_d, eta_d_dot, E3, V3, dt, check_limits):
-    """:func:`_integrate`'s loop for the compiled step and no progress callback: the same steps
-    (the same bits), with the finiteness and limit checks done on the whole result afterwards
-    (or on the steps so far, when a step raises), so that the first failure raises as before."""
+    """:func:`_integrate`'s loop for the compiled step and no progress callback, in one C call
+    (csrc/c7clik.c, c7_clik_run: the same steps, the same bits), with the finiteness and limit
+    checks done on the whole result afterwards (or on the steps so far, when a step fails), so
+    that the first failure raises as before."""
     n = len(t)
     Q, QD, lam = np.empty((n, N_JOINTS)), np.empty((n, N_JOINTS)), np.zeros(n)
-    params, step = model.c_params(), _c7.clik_rk4_step
-    k = 0
+    params = model.c_params()
+    k = _c7.clik_run(params, opts, q, E3, V3, dt, n - 1, Q, QD, lam)  # Q[0..k] set
     try:
-        for k in range(n - 1):
-            Q[k] = q
-            q_next = np.empty(N_JOINTS)
-            lam[k] = step(params, opts, q, E3[k], V3[k], dt, q_next, QD[k])
-            q = q_next
-        k = n - 1
-        Q[k] = q
+        if k < n - 1:  # step k failed: alone, it raises the stepwise loop's error (same inputs)
+            _c7.clik_rk4_step(params, opts, Q[k], E3[k], V3[k], dt, np.empty(N_JOINTS), np.empty(N_JOINTS))
+            raise RuntimeError(f"clik: step {k} failed in the knot loop but not alone")  # not reached
         _first_failure(model, Q, t, eta_d, n, check_limits)
-        QD[k], lam[k] = clik_rate(model, q, eta_d[k], eta_d_dot[k], config)
+        QD[k], lam[k] = clik_rate(model, Q[k], eta_d[k], eta_d_dot[k], config)
     except (_c7.SingularOrientationError, kin.SingularOrientationError, ValueError) as exc:
         _first_failure(model, Q, t, eta_d, k + 1, check_limits)  # an earlier step's failure first
         if isinstance(exc, (_c7.SingularOrientationError, kin.SingularOrientationError)):

@@ -17,6 +17,7 @@ import math
 import numpy as np
 
 from ..errors import Cobot7TypeError, TrajectoryError
+from ..model._core import _c7
 from . import checks
 from .workspace import FLOOR_Z_M, PITCH_COS_MIN, PITCH_MARGIN_DEG, check_samples, spec_workspace  # noqa: F401
 #: Times (evenly spaced over [0, t_f]) at which a Trajectory is checked, besides its extreme points.
@@ -34,14 +35,26 @@ def timing_law(t, t_f: float, s_i: float = 0.0, s_f: float = 1.0):
     """
     t_f = checks.duration("t_f", t_f, error=TrajectoryError)
     s_i, s_f = checks.real("s_i", s_i), checks.real("s_f", s_f)
-    t = checks.times("t", t)
+    return _timed(_phase(checks.times("t", t), t_f), t_f, s_i, s_f)
+
+
+def _phase(t, t_f: float) -> tuple:
+    """What eq. (26) at times t shares between ranges (s_i, s_f): whether t is inside [0, t_f],
+    w = 2 pi / t_f, and the shapes of s, s' and s'' (each sine and cosine computed once)."""
     tc = np.clip(t, 0.0, t_f)
     moving = (t >= 0) & (t <= t_f)
     w = 2 * np.pi / t_f
+    sin_wt = np.sin(w * tc)
+    return moving, w, np.pi * tc / t_f - 0.5 * sin_wt, 1 - np.cos(w * tc), sin_wt
+
+
+def _timed(phase: tuple, t_f: float, s_i: float, s_f: float):
+    """s, s', s'' of eq. (26) from s_i to s_f, from :func:`_phase` (timing_law's operations)."""
+    moving, w, shape, rate, accel = phase
     ds = s_f - s_i
-    s = s_i + ds / np.pi * (np.pi * tc / t_f - 0.5 * np.sin(w * tc))
-    sd = np.where(moving, ds / t_f * (1 - np.cos(w * tc)), 0.0)
-    sdd = np.where(moving, ds / t_f * w * np.sin(w * tc), 0.0)
+    s = s_i + ds / np.pi * shape
+    sd = np.where(moving, ds / t_f * rate, 0.0)
+    sdd = np.where(moving, ds / t_f * w * accel, 0.0)
     return s, sd, sdd
 
 
@@ -141,9 +154,10 @@ class Arc:
         s = np.asarray(s, dtype=np.float64)[..., None]
         c, sn = np.cos(s), np.sin(s)
         e1, u, R = self.e1, self.u, self.radius
-        p = self.center + R * (c * e1 + sn * u)
+        r = c * e1 + sn * u  # the unit radius vector, of p and of ddp
+        p = self.center + R * r
         dp = R * (-sn * e1 + c * u)
-        ddp = -R * (c * e1 + sn * u)
+        ddp = -R * r
         return p, dp, ddp
 
     def extreme_s(self, origin: np.ndarray) -> list[float]:
@@ -204,11 +218,39 @@ class Trajectory:
         check_samples(t, np.concatenate([p, eta2], axis=1), centre, reach)
 
     def sample(self, t):
-        s0, s1 = self.path.s_range
-        s, sd, sdd = timing_law(t, self.t_f, s0, s1)
+        # timing_law's checks, then the compiled twin of _sample (csrc/c7ctrl.c c7_path_sample,
+        # the same operations: the same bits), or _sample itself for a path the C checks refuse
+        t_f = checks.duration("t_f", self.t_f, error=TrajectoryError)
+        s0, s1 = checks.real("s_i", self.path.s_range[0]), checks.real("s_f", self.path.s_range[1])
+        t = checks.times("t", t)
+        eta, eta_d, eta_dd = np.empty(t.shape + (6,)), np.empty(t.shape + (6,)), np.empty(t.shape + (6,))
+        if _c7.path_sample(self._c_path(), np.ascontiguousarray(t), eta, eta_d, eta_dd, t.size) == 0:
+            return eta, eta_d, eta_dd
+        return self._sample(t, t_f, s0, s1)
+
+    def _c_path(self) -> np.ndarray:
+        """The path packed for csrc/_c7hot.c (struct c7_path of c7ctrl.h), computed once."""
+        packed = self.__dict__.get("_c_packed")
+        if packed is None:
+            path, line = self.path, isinstance(self.path, Line)
+            zero = np.zeros(3)
+            packed = np.concatenate([
+                [1.0 if line else 2.0], path.start if line else zero, path.end if line else zero,
+                zero if line else path.center, [0.0 if line else path.radius],
+                zero if line else path.e1, zero if line else path.u, path.s_range, [self.t_f],
+                self.eta2_start, self.eta2_end]).astype(np.float64)
+            packed.setflags(write=False)
+            object.__setattr__(self, "_c_packed", packed)  # frozen: a cache beside the fields
+        return packed
+
+    def _sample(self, t: np.ndarray, t_f: float, s0: float, s1: float):
+        """:meth:`sample` in numpy (the reference of c7_path_sample): timing_law's two ranges,
+        the path's and the RPY interpolation's 0 -> 1, from one _phase."""
+        phase = _phase(t, t_f)
+        s, sd, sdd = _timed(phase, t_f, s0, s1)
         p, dp, ddp = self.path.point(s)
         sd_, sdd_ = np.asarray(sd)[..., None], np.asarray(sdd)[..., None]
-        sigma, sigd, sigdd = timing_law(t, self.t_f, 0.0, 1.0)
+        sigma, sigd, sigdd = _timed(phase, t_f, 0.0, 1.0)
         d_eta2 = self.eta2_end - self.eta2_start
         eta2 = self.eta2_start + np.asarray(sigma)[..., None] * d_eta2
         eta = np.concatenate([p, eta2], axis=-1)

@@ -1,6 +1,8 @@
 """``IdealPlant``: the model's own forward dynamics, integrated with RK4 (no second engine)."""
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ..model import dynamics as dyn
@@ -41,7 +43,9 @@ class IdealPlant(PlantBase):
         """``n`` ticks under ``tau`` in one compiled call (csrc/c7plant.c: the C core's RK4, then
         the stops): the same bits as ``n`` calls of the RK4 step and the stops' ``apply``."""
         tau = dyn._vec(tau, "tau")
-        if not np.isfinite(tau).all():  # dyn.rk4_step's error, naming tau
+        # a Python sum is the cheaper finiteness test (a false alarm, a finite sum overflowing, is
+        # cleared by the exact one); a non-finite tau gets dyn.rk4_step's error, naming tau
+        if not math.isfinite(sum(tau.tolist())) and not np.isfinite(tau).all():
             dyn.rk4_step(self.model, self.q, self.qd, tau, self.dt)
         stops = self._stops
         done, contacts = _c7.ideal_run(self._params, self._bounds, tau, self.q, self.qd, self.dt, int(n),

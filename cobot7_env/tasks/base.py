@@ -122,18 +122,34 @@ _QUINTIC = np.array([
 
 def hermite(t_knots: np.ndarray, y: np.ndarray, yd: np.ndarray, ydd: np.ndarray, t: np.ndarray):
     """Quintic Hermite interpolation through (y, y', y'') at the knots: (y, y', y'') at times t.
-    The polynomial coefficients are computed once per interval, then gathered per time (the
-    same operations on the same numbers as per time, so the same bits, ~3x faster)."""
+    The polynomial coefficients are computed once per interval, then evaluated at each time (the
+    same operations on the same numbers as per time, so the same bits, ~3x faster): compiled
+    (csrc/c7task.c, the same bits, ~4x faster again) for float64 values of two or more dimensions,
+    else by :func:`_hermite_eval` (numpy's einsum sums one dimension in another order)."""
     i = np.clip(np.searchsorted(t_knots, t, side="right") - 1, 0, len(t_knots) - 2)
     hk = (t_knots[1:] - t_knots[:-1])[:, None]               # (intervals, 1)
     terms = np.stack([y[:-1], hk * yd[:-1], hk * hk * ydd[:-1], y[1:], hk * yd[1:],
                       hk * hk * ydd[1:]], axis=1)
-    coeff = np.einsum("bk,mbj->mkj", _QUINTIC, terms)[i]    # (m, 6 powers, dims)
+    coeff = np.ascontiguousarray(np.einsum("bk,mbj->mkj", _QUINTIC, terms))  # (intervals, 6, dims)
     h = hk[i]
     s = (t - t_knots[i])[:, None] / h
     pw = s ** np.arange(6)                                   # (m, 6): s^0..s^5
-    dpw = np.arange(6) * np.concatenate([np.zeros_like(s), pw[:, :5]], axis=1)
-    ddpw = np.arange(6) * np.arange(-1, 5) * np.concatenate([np.zeros_like(s), np.zeros_like(s), pw[:, :4]], axis=1)
+    m, dims = len(pw), coeff.shape[2]
+    if dims < 2 or coeff.dtype != np.float64 or pw.dtype != np.float64 or h.dtype != np.float64:
+        return _hermite_eval(pw, coeff[i], h)
+    val, d1, d2 = np.empty((m, dims)), np.empty((m, dims)), np.empty((m, dims))
+    _c7.hermite_eval(pw, coeff, i.astype(np.float64), np.ascontiguousarray(h), val, d1, d2, m, dims,
+                     len(coeff))
+    return val, d1, d2
+
+
+def _hermite_eval(pw: np.ndarray, coeff: np.ndarray, h: np.ndarray):
+    """:func:`hermite`'s evaluation in numpy (the reference of csrc/c7task.c): the value and its
+    first two derivatives from the powers s^0..s^5 (m, 6), each time's coefficients (m, 6, dims)
+    and its interval's length h (m, 1)."""
+    zero = np.zeros_like(pw[:, :1])
+    dpw = np.arange(6) * np.concatenate([zero, pw[:, :5]], axis=1)
+    ddpw = np.arange(6) * np.arange(-1, 5) * np.concatenate([zero, zero, pw[:, :4]], axis=1)
     val = np.einsum("mk,mkj->mj", pw, coeff)
     d1 = np.einsum("mk,mkj->mj", dpw, coeff) / h
     d2 = np.einsum("mk,mkj->mj", ddpw, coeff) / (h * h)
@@ -251,6 +267,8 @@ class _Consts:
         self.q_range = model.q_max - model.q_min
         self.contact_low = model.q_min + LIMIT_CONTACT_TOL_RAD
         self.contact_high = model.q_max - LIMIT_CONTACT_TOL_RAD
+        # the joint constants of csrc/c7task.h (C7_FEAT_C_*): q_mid, range, qd_max, q_min, q_max
+        self.packed = np.concatenate([self.q_mid, self.q_range, self.qd_max, self.q_min, self.q_max])
 
 
 _CONSTS: dict = {}
@@ -316,9 +334,38 @@ def joint_state_from_obs(model: Model, obs: np.ndarray) -> tuple[np.ndarray, np.
 def features(model: Model, q: np.ndarray, qd: np.ndarray, reference: Reference, tick: int) -> Features:
     """Features of the state (q, qd) against the reference at ``tick``.
 
-    The hot path of every env step: the C core straight on float64 (7,) arrays (any other input
-    goes through the checked kinematics functions), and the kinematics helpers' numpy operations
-    inline (rpy_from_rotation, wrap_angle, rotation_angle, limit_margin: the same bits)."""
+    The hot path of every env step: for float64 (7,) arrays, one compiled call (csrc/c7task.c,
+    the same operations on the same numbers as :func:`_features_ref`, so the same bits) gives the
+    pose, the Jacobian and the elementwise numbers; the Z-Y-X angles (math.hypot), the angle
+    (np.arcsin) and v (a BLAS product) stay Python's, whose functions are not the C library's, and
+    the orientation error wraps by the C core's copy of kin.wrap_angle. Any other input, or a pose
+    that is not finite, takes :func:`_features_ref`."""
+    c = _consts(model)
+    i = reference.index(tick)
+    eta_d = reference.eta[i]
+    T, J, out = np.empty((4, 4)), np.empty((6, N_JOINTS)), np.empty(_c7.FEAT_N)
+    try:
+        done = _c7.features(c.params, c.packed, q, qd, eta_d, reference.R[i], T, J, out)
+    except (TypeError, ValueError):  # not float64 (7,) C arrays, or not finite
+        done = False
+    if not done:
+        return _features_ref(model, q, qd, reference, tick)
+    eta2 = kin._rpy_one(T[:3, :3], False)
+    d = out[_R_DIFF].reshape(3, 3)  # R - R_d: kin.rotation_angle's ||Ra - Rb||_F = 2 sqrt(2) sin(angle / 2)
+    chord = np.sqrt(np.add.reduce(d * d, axis=(-2, -1))) / _TWO_SQRT2
+    wrap = _c7.wrap_angle  # wrap(eta2_d - eta2) of three floats: kin.wrap_angle's bits
+    orientation_error = np.array([wrap(a - b) for a, b in zip(eta_d[3:].tolist(), eta2.tolist())])
+    return Features(out[_Q_NORM], out[_QD_NORM], out[_P], eta2, out[_POS_ERROR], orientation_error,
+                    float(2.0 * np.arcsin(min(max(chord, 0.0), 1.0))),  # angle; np.clip without its wrapper
+                    out[_MARGIN], min(tick * reference.dt / reference.t_f, 1.0),  # margin, phase
+                    reference.eta_dot[i] if tick < reference.n else np.zeros(6), J[:3] @ qd)  # eta_d_dot, v
+
+
+def _features_ref(model: Model, q: np.ndarray, qd: np.ndarray, reference: Reference, tick: int) -> Features:
+    """:func:`features` in numpy (the reference of csrc/c7task.c), for any input: the C core
+    straight on float64 (7,) arrays (anything else through the checked kinematics functions), and
+    the kinematics helpers' numpy operations inline (rpy_from_rotation, wrap_angle, rotation_angle,
+    limit_margin: the same bits)."""
     c = _consts(model)
     i = reference.index(tick)
     try:
@@ -346,4 +393,8 @@ def features(model: Model, q: np.ndarray, qd: np.ndarray, reference: Reference, 
     )
 
 
+#: The fields of c7_task_features' output (csrc/c7task.h).
+_Q_NORM, _QD_NORM, _MARGIN = (slice(k, k + N_JOINTS) for k in (_c7.FEAT_Q_NORM, _c7.FEAT_QD_NORM, _c7.FEAT_MARGIN))
+_POS_ERROR, _P, _R_DIFF = slice(_c7.FEAT_POS_ERROR, _c7.FEAT_POS_ERROR + 3), slice(_c7.FEAT_P, _c7.FEAT_P + 3), \
+    slice(_c7.FEAT_R_DIFF, _c7.FEAT_R_DIFF + 9)
 _TWO_SQRT2 = 2.0 * np.sqrt(2.0)

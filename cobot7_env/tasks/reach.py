@@ -8,6 +8,7 @@ over ``duration`` seconds (hidden from the agent). ``compute_reward`` is batched
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 from gymnasium import spaces
@@ -182,12 +183,13 @@ class ReachTask:
 
     def extra_info(self, f: Features) -> dict:
         """Reach reports the distance to the goal (not to the hidden reference) as the position error."""
-        return {"position_error_m": float(np.linalg.norm(self.goal - f.p))}
+        x = self.goal - f.p  # np.linalg.norm's own operations for a vector, without its wrapper
+        return {"position_error_m": math.sqrt(float(x.dot(x)))}
 
 
 def _distance(a, b) -> np.ndarray:
     diff = np.asarray(a, np.float64) - np.asarray(b, np.float64)
-    return np.sqrt(np.sum(diff * diff, axis=-1))
+    return np.sqrt(np.add.reduce(diff * diff, axis=-1))  # np.sum without its wrapper
 
 
 def _check_goals(achieved_goal, desired_goal) -> tuple:

@@ -390,3 +390,74 @@ def test_the_compiled_loop_equals_the_stepwise_one(model):
     slow = ik.clik(model, paper_case("line"), q0, dt=0.01, progress=lambda _: None)
     for a, b in ((fast.q, slow.q), (fast.qd, slow.qd), (fast.dls_lambda2, slow.dls_lambda2)):
         np.testing.assert_array_equal(a, b)
+
+
+def _stepwise(params, opts, q, E3, V3, dt):
+    """The knot loop clik_run replaces: clik_rk4_step per step, until one raises."""
+    n = len(E3)
+    Q, QD, lam = np.empty((n + 1, 7)), np.empty((n + 1, 7)), np.zeros(n + 1)
+    for k in range(n):
+        Q[k] = q
+        q_next = np.empty(7)
+        try:
+            lam[k] = _c7.clik_rk4_step(params, opts, q, E3[k], V3[k], dt, q_next, QD[k])
+        except ValueError as exc:  # the singular pitch (a ValueError) or a non-finite q
+            return k, Q, QD, lam, exc
+        q = q_next
+    Q[n] = q
+    return n, Q, QD, lam, None
+
+
+def test_the_knot_loop_equals_its_steps_to_the_bit(model):
+    # _c7.clik_run (csrc/c7clik.c c7_clik_run) against clik_rk4_step in a Python loop: the same
+    # knots, rates and damping, byte for byte, and the same first failing step
+    config = ik.ClikConfig()
+    opts, params = ik._fast_opts(model, config), model.c_params()
+    rng = np.random.default_rng(5)
+    q0 = start_configuration(model, "line")
+    eta0 = kin.pose_vector(kin.fk(model, q0))
+    for trial, bad in enumerate([None, None, None, np.inf, 1e305]):
+        n = int(rng.integers(2, 60))
+        E3 = eta0 + np.cumsum(rng.normal(scale=2e-3, size=(n, 3, 6)), axis=0)
+        V3 = rng.normal(scale=0.1, size=(n, 3, 6))
+        if bad is not None:  # a stage state (inf) or the next start (1e305) that is not finite
+            E3[n // 2, 1:] = bad
+        Q, QD, lam = np.empty((n + 1, 7)), np.empty((n + 1, 7)), np.zeros(n + 1)
+        done = _c7.clik_run(params, opts, q0, E3, V3, 0.01, n, Q, QD, lam)
+        k, Qs, QDs, lams, exc = _stepwise(params, opts, q0, E3, V3, 0.01)
+        assert done == k and (exc is None) == (bad is None) and (k < n) == (bad is not None)
+        assert Q[:k + 1].tobytes() == Qs[:k + 1].tobytes()
+        assert QD[:k].tobytes() == QDs[:k].tobytes() and lam[:k].tobytes() == lams[:k].tobytes()
+
+
+def test_the_knot_loop_stops_at_a_start_that_is_not_finite(model):
+    # a step's start (the previous step's end) that is not finite stops the loop there, where
+    # clik_rk4_step raised for its q argument
+    opts, params = ik._fast_opts(model, ik.ClikConfig()), model.c_params()
+    q = np.r_[start_configuration(model, "line")[:3], np.nan, 0.0, 0.0, 0.0]
+    Q, QD, lam = np.empty((3, 7)), np.empty((3, 7)), np.zeros(3)
+    assert _c7.clik_run(params, opts, q, np.zeros(36), np.zeros(36), 1e-3, 2, Q, QD, lam) == 0
+    k, _, _, _, exc = _stepwise(params, opts, q, np.zeros((2, 3, 6)), np.zeros((2, 3, 6)), 1e-3)
+    assert k == 0 and "q[3] is not finite" in str(exc)
+
+
+def test_the_knot_loop_stops_at_a_singular_pitch(model):
+    q = _pitch_singular_q(model)
+    config = ik.ClikConfig()
+    opts, params = ik._fast_opts(model, config), model.c_params()
+    Q, QD, lam = np.empty((3, 7)), np.empty((3, 7)), np.zeros(3)
+    assert _c7.clik_run(params, opts, q, np.zeros(36), np.zeros(36), 1e-3, 2, Q, QD, lam) == 0
+    np.testing.assert_array_equal(Q[0], q)
+
+
+def test_the_knot_loop_checks_its_arguments(model):
+    opts, params = ik._fast_opts(model, ik.ClikConfig()), model.c_params()
+    q = start_configuration(model, "line")
+    with pytest.raises(ValueError, match=r"Q must hold 21 float64 values, got 14"):
+        _c7.clik_run(params, opts, q, np.zeros(36), np.zeros(36), 1e-3, 2, np.empty(14), np.empty(21), np.empty(3))
+    with pytest.raises(ValueError, match="dt is not finite"):
+        _c7.clik_run(params, opts, q, np.zeros(36), np.zeros(36), np.nan, 2, np.empty(21), np.empty(21), np.empty(3))
+    with pytest.raises(ValueError, match="n must be >= 0"):
+        _c7.clik_run(params, opts, q, np.zeros(0), np.zeros(0), 1e-3, -1, np.empty(0), np.empty(0), np.empty(0))
+    with pytest.raises(TypeError, match="takes exactly 10 arguments"):
+        _c7.clik_run(params, opts, q)

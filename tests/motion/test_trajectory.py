@@ -61,3 +61,36 @@ def test_arc_rejects_bad_geometry():
         Arc(np.zeros(3), 0.0, np.array([1.0, 0, 0]), np.array([0, 1.0, 0]))
     with pytest.raises(TrajectoryError, match="orthonormal"):
         Arc(np.zeros(3), 0.1, np.array([1.0, 0, 0]), np.array([1.0, 1.0, 0]))
+
+
+def test_the_compiled_sample_equals_numpys_to_the_bit():
+    # sample() runs csrc/c7ctrl.c's c7_path_sample (through _c7.path_sample) on every path the C
+    # checks accept: the same bits as _sample, its numpy form, for lines and arcs of any sweep and
+    # RPY change, scalar and array times before, inside and after the motion
+    from cobot7_env.tasks.track import random_trajectory
+
+    rng = np.random.default_rng(23)
+    trajs = [random_trajectory(rng) for _ in range(40)] + [
+        Trajectory(Arc.from_plane([0.4, 0.0, 0.4], 0.1, [0.3, 0.2, 1.0], 0.4, -4.0), 2.0,
+                   np.array([0.2, 0.3, 3.0]), np.array([-0.3, -0.1, 2.5])),
+        Trajectory(Line(np.array([0.3, -0.3, 0.3]), np.array([0.3, -0.3, 0.3])), 0.5)]
+    for traj in trajs:
+        s0, s1 = traj.path.s_range
+        for t in (0.0, traj.t_f, -0.5, traj.t_f + 0.3, np.arange(4001) * 1e-3,
+                  np.linspace(-0.5, traj.t_f + 0.5, 66).reshape(6, 11)):
+            got, want = traj.sample(t), traj._sample(np.asarray(t, dtype=np.float64), traj.t_f, s0, s1)
+            for a, b in zip(got, want):
+                assert a.shape == b.shape and a.tobytes() == b.tobytes()
+
+
+def test_a_path_the_c_checks_refuse_takes_the_numpy_form():
+    # a full circle from 1.72 rad: s1 - s0 rounds above 2 pi, which c7_path_sample refuses
+    from cobot7_env.model._core import _c7
+
+    traj = Trajectory(Arc.from_plane([0.35, -0.2, 0.3], 0.05, [0.0, 0.0, 1.0], 1.72, 2 * np.pi), 2.0)
+    t = np.linspace(0.0, 2.0, 11)
+    assert _c7.path_sample(traj._c_path(), t, np.empty(66), np.empty(66), np.empty(66), 11) != 0
+    for a, b in zip(traj.sample(t), traj._sample(t, 2.0, *traj.path.s_range)):
+        assert a.tobytes() == b.tobytes()
+    with pytest.raises(ValueError, match="path must hold 26 float64 values"):
+        _c7.path_sample(np.zeros(3), t, np.empty(66), np.empty(66), np.empty(66), 11)

@@ -97,6 +97,27 @@ def test_step_many_is_n_rk4_steps_bit_for_bit():
             assert plant._stops.contacts == stops.contacts > 0
 
 
+def test_step_many_with_many_stops_is_rk4_and_apply_bit_for_bit(model):
+    # random full torques: joints hit and leave their stops often, so most ticks start where a
+    # stop computed M (csrc/c7plant.c hands it to the next tick's first RK4 stage)
+    from cobot7_env.plants.stops import LimitStops
+
+    plant, stops = IdealPlant(model, limit_stops=True), LimitStops(model)
+    plant.reset(Q0)
+    q, qd = np.array(Q0, dtype=np.float64), np.zeros(7)
+    rng, touched = np.random.default_rng(9), 0
+    for _ in range(60):
+        tau = rng.uniform(-1.0, 1.0, 7) * model.tau_max
+        plant.step_many(tau, 10)
+        for _ in range(10):
+            q, qd = dyn.rk4_step(model, q, qd, tau, plant.dt)
+            stops.apply(q, qd)
+            touched += stops.contacts > 0
+        got = plant.state()
+        assert got[0].tobytes() == q.tobytes() and got[1].tobytes() == qd.tobytes()
+    assert touched > 100  # the stops did act on many ticks
+
+
 def test_step_many_reports_an_overflow_as_rk4_step_does():
     from cobot7_env.errors import PhysicsOverflowError
     from cobot7_env.model.params import Model

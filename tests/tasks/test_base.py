@@ -153,3 +153,61 @@ def test_hermite_per_interval_equals_per_tick_to_the_bit():
         t = np.linspace(tk[0] - 0.01, tk[-1] + 0.01, int(rng.integers(10, 3000)))
         for a, b in zip(hermite(tk, y, yd, ydd, t), _hermite_per_tick(tk, y, yd, ydd, t)):
             assert a.tobytes() == b.tobytes(), trial
+
+
+def test_the_compiled_hermite_evaluation_equals_numpys_to_the_bit():
+    # _c7.hermite_eval (csrc/c7task.c) against _hermite_eval, the einsum form, on every dimension
+    # it takes (two or more; one stays numpy's), signed zeros and times outside the knots included
+    from cobot7_env import _c7
+    from cobot7_env.tasks.base import _QUINTIC, _hermite_eval
+
+    rng = np.random.default_rng(11)
+    for dims in (2, 3, 7, 9):
+        n, m = int(rng.integers(3, 200)), int(rng.integers(1, 900))
+        tk = np.cumsum(rng.uniform(0.005, 0.02, n))
+        y, yd, ydd = (rng.normal(size=(n, dims)) * np.exp(rng.normal(size=(n, dims))) for _ in range(3))
+        y[n // 2] = -0.0
+        t = np.sort(rng.uniform(tk[0] - 0.01, tk[-1] + 0.01, m))
+        i = np.clip(np.searchsorted(tk, t, side="right") - 1, 0, n - 2)
+        hk = (tk[1:] - tk[:-1])[:, None]
+        terms = np.stack([y[:-1], hk * yd[:-1], hk * hk * ydd[:-1], y[1:], hk * yd[1:], hk * hk * ydd[1:]], axis=1)
+        coeff = np.einsum("bk,mbj->mkj", _QUINTIC, terms)
+        h = hk[i]
+        pw = ((t - tk[i])[:, None] / h) ** np.arange(6)
+        got = [np.empty((m, dims)) for _ in range(3)]
+        _c7.hermite_eval(pw, coeff, i.astype(np.float64), h, *got, m, dims, n - 1)
+        for a, b in zip(got, _hermite_eval(pw, coeff[i], h)):
+            assert a.tobytes() == b.tobytes(), dims
+        for a, b in zip(hermite(tk, y, yd, ydd, t), got):  # and hermite() takes that path
+            assert a.tobytes() == b.tobytes(), dims
+    with pytest.raises(ValueError, match=r"index\[0\] = 5.0 is not an interval of 0..4"):
+        _c7.hermite_eval(np.zeros(6), np.zeros(6 * 2 * 5), np.array([5.0]), np.ones(1), np.empty(2),
+                         np.empty(2), np.empty(2), 1, 2, 5)
+    with pytest.raises(ValueError, match="coeff must hold 60 float64 values"):
+        _c7.hermite_eval(np.zeros(6), np.zeros(6), np.zeros(1), np.ones(1), np.empty(2), np.empty(2),
+                         np.empty(2), 1, 2, 5)
+
+
+def test_the_compiled_features_equal_numpys_to_the_bit(model):
+    # _c7.features (csrc/c7task.c) through features() against _features_ref, the numpy form, on
+    # random states in and beyond the limits, at every kind of tick
+    from cobot7_env.tasks.base import _features_ref
+
+    for case in ("line", "circle"):
+        q0, ref = paper_reference(model, case, 1e-3)
+        rng = np.random.default_rng(17)
+        for k in range(200):
+            q = q0 + rng.normal(0.0, 0.5 if k % 2 else 2.0, 7)
+            qd = rng.normal(0.0, 2.0, 7)
+            if k == 0:
+                q = model.q_min.copy()  # on the limits: margins of zero
+            tick = int(rng.integers(0, ref.n + 20))
+            f, g = features(model, q, qd, ref, tick), _features_ref(model, q, qd, ref, tick)
+            for name in ("q_norm", "qd_norm", "p", "eta2", "position_error", "orientation_error", "margin",
+                         "eta_d_dot", "v"):
+                assert getattr(f, name).tobytes() == getattr(g, name).tobytes(), (name, k)
+            assert np.float64(f.angle).tobytes() == np.float64(g.angle).tobytes() and f.phase == g.phase
+    q = q0.copy()
+    q[2] = np.inf  # the compiled call refuses it: the checked path names q
+    with pytest.raises(ValueError, match="q"):
+        features(model, q, np.zeros(7), ref, 0)

@@ -1,0 +1,184 @@
+/*
+ * _c7hot.c - the bindings of cobot7_env._c7 for the hot paths that were Python loops over C calls
+ * or many small numpy operations (issue 16 item 5): CLIK's knot loop (c7clik.c, motion/clik.py
+ * _integrate_compiled), the timed path at many times (c7ctrl.c c7_path_sample, motion/trajectory.py
+ * Trajectory.sample), and the tasks layer's (c7task.c, tasks/base.py): the quintic Hermite
+ * evaluation of the joint reference (hermite) and the per-step numbers of features. Each is the
+ * same operations as its Python form (the same bits). Conventions and errors as in _c7module.c.
+ */
+#include "_c7args.h"
+#include "c7clik.h"
+#include "c7ctrl.h"
+#include "c7task.h"
+
+/* No error is raised for a failed step: the caller runs that step alone through clik_rk4_step,
+ * which raises exactly the error (and message) the stepwise loop did. */
+const char clik_run_doc[] = "clik_run(params, opts, q0, eta_d, eta_d_dot, dt, n, Q, QD, lam2) -> done\n\nn clik_rk4_step steps from q0 (c7_clik_run): eta_d, eta_d_dot (n x 3 x 6) the reference per step;\nQ ((n + 1) x 7) the knots, QD ((n + 1) x 7) and lam2 (n + 1) each step's start rate and damping.\nReturns the steps completed; done < n: step done failed (its start Q[done] set).";
+PyObject *py_clik_run(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    argspec spec[] = {{"params", C7_NPARAMS, ARG_PARAMS}, {"opts", C7_CLIK_NOPTS, ARG_PARAMS},
+                      {"q0", C7_NJ, ARG_PARAMS}, {"eta_d", 0, ARG_PARAMS},
+                      {"eta_d_dot", 0, ARG_PARAMS}, {"Q", 0, ARG_OUT}, {"QD", 0, ARG_OUT},
+                      {"lam2", 0, ARG_OUT}};
+    Py_buffer views[8];
+    double dt;
+    long n, done;
+    (void)self;
+    if (nargs != 10) {
+        PyErr_Format(PyExc_TypeError, "clik_run() takes exactly 10 arguments (%zd given)", nargs);
+        return NULL;
+    }
+    if (parse_finite("clik_run", "dt", args[5], &dt) < 0 ||
+        ((n = PyLong_AsLong(args[6])) == -1 && PyErr_Occurred())) {
+        return NULL;
+    }
+    if (n < 0) {
+        PyErr_Format(PyExc_ValueError, "clik_run(): n must be >= 0, got %ld", n);
+        return NULL;
+    }
+    spec[3].n = spec[4].n = 18 * (Py_ssize_t)n;
+    spec[5].n = spec[6].n = C7_NJ * ((Py_ssize_t)n + 1);
+    spec[7].n = (Py_ssize_t)n + 1;
+    if (acquire("clik_run", args, 5, spec, 5, views) < 0) {
+        return NULL;
+    }
+    if (acquire("clik_run", args + 7, 3, spec + 5, 3, views + 5) < 0) {
+        release_all(views, 5);
+        return NULL;
+    }
+    done = c7_clik_run(P(0), P(2), P(3), P(4), P(1), dt, n, W(5), W(6), W(7));
+    release_all(views, 8);
+    return PyLong_FromLong(done);
+}
+
+
+const char hermite_eval_doc[] = "hermite_eval(pw, coeff, index, h, val, d1, d2, m, dims, intervals) -> val\n\n"
+    "tasks/base.hermite's evaluation (c7task.c c7_hermite_eval): pw (m x 6) the powers s^0..s^5 of each time,\n"
+    "coeff (intervals x 6 x dims) the quintic coefficients, index (m) each time's interval (an integer\n"
+    "as float64), h (m) its length; val, d1, d2 (m x dims) the value and its first two derivatives.";
+PyObject *py_hermite_eval(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    argspec spec[] = {{"pw", 0, ARG_PARAMS}, {"coeff", 0, ARG_PARAMS}, {"index", 0, ARG_PARAMS},
+                      {"h", 0, ARG_PARAMS}, {"val", 0, ARG_OUT}, {"d1", 0, ARG_OUT},
+                      {"d2", 0, ARG_OUT}};
+    Py_buffer views[7];
+    long m = 0, dims = 0, intervals = 0, i;
+    (void)self;
+    if (nargs != 10) {
+        PyErr_Format(PyExc_TypeError, "hermite_eval() takes exactly 10 arguments (%zd given)", nargs);
+        return NULL;
+    }
+    if (((m = PyLong_AsLong(args[7])) == -1 && PyErr_Occurred()) ||
+        ((dims = PyLong_AsLong(args[8])) == -1 && PyErr_Occurred()) ||
+        ((intervals = PyLong_AsLong(args[9])) == -1 && PyErr_Occurred())) {
+        return NULL;
+    }
+    if (m < 0 || dims < 1 || intervals < 1) {
+        PyErr_Format(PyExc_ValueError, "hermite_eval(): expected m >= 0, dims >= 1 and intervals >= "
+                     "1, got %ld, %ld, %ld", m, dims, intervals);
+        return NULL;
+    }
+    spec[0].n = 6 * (Py_ssize_t)m;
+    spec[1].n = 6 * (Py_ssize_t)dims * intervals;
+    spec[2].n = spec[3].n = m;
+    spec[4].n = spec[5].n = spec[6].n = (Py_ssize_t)m * dims;
+    if (acquire("hermite_eval", args, 7, spec, 7, views) < 0) {
+        return NULL;
+    }
+    for (i = 0; i < m; ++i) { /* every index an interval's: 0, 1, ..., intervals - 1 */
+        const double x = P(2)[i];
+        if (!(x >= 0.0 && x < (double)intervals && x == floor(x))) {
+            PyObject *val = PyFloat_FromDouble(x);
+            PyErr_Format(PyExc_ValueError, "hermite_eval(): index[%ld] = %R is not an interval of "
+                         "0..%ld", i, val, intervals - 1);
+            Py_XDECREF(val);
+            release_all(views, 7);
+            return NULL;
+        }
+    }
+    c7_hermite_eval(m, dims, P(0), P(1), P(2), P(3), W(4), W(5), W(6));
+    release_all(views, 7);
+    Py_INCREF(args[4]);
+    return args[4];
+}
+
+/* The c7_path of a packed vector (motion/trajectory.py Trajectory._c_path): kind, a, b, centre,
+ * radius, e1, e2, s0, s1, t_f, eta2_start, eta2_end. */
+#define PATH_NPACKED 26
+static void unpack_path(const double *v, c7_path *path)
+{
+    path->kind = (int)v[0];
+    memcpy(path->a, v + 1, 3 * sizeof(double));
+    memcpy(path->b, v + 4, 3 * sizeof(double));
+    memcpy(path->centre, v + 7, 3 * sizeof(double));
+    path->radius = v[10];
+    memcpy(path->e1, v + 11, 3 * sizeof(double));
+    memcpy(path->e2, v + 14, 3 * sizeof(double));
+    path->s0 = v[17];
+    path->s1 = v[18];
+    path->t_f = v[19];
+    memcpy(path->eta2_start, v + 20, 3 * sizeof(double));
+    memcpy(path->eta2_end, v + 23, 3 * sizeof(double));
+}
+
+/* A path c7_path_sample refuses (its build checks, a non-finite t) returns its code, not an
+ * error: the caller then takes the numpy path, which raises or accepts as it always has. */
+const char path_sample_doc[] = "path_sample(path, t, eta, eta_d, eta_dd, n) -> rc\n\n"
+    "Trajectory.sample at the n times t (c7_path_sample): eta, eta_d, eta_dd (n x 6); path: the\n"
+    "packed c7_path (Trajectory._c_path). Returns 0, or c7_path_sample's error code (outputs unset).";
+PyObject *py_path_sample(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    argspec spec[] = {{"path", PATH_NPACKED, ARG_PARAMS}, {"t", 0, ARG_PARAMS},
+                      {"eta", 0, ARG_OUT}, {"eta_d", 0, ARG_OUT}, {"eta_dd", 0, ARG_OUT}};
+    Py_buffer views[5];
+    c7_path path;
+    long n, k;
+    int rc = C7_OK;
+    (void)self;
+    if (nargs != 6) {
+        PyErr_Format(PyExc_TypeError, "path_sample() takes exactly 6 arguments (%zd given)", nargs);
+        return NULL;
+    }
+    if ((n = PyLong_AsLong(args[5])) == -1 && PyErr_Occurred()) {
+        return NULL;
+    }
+    if (n < 0) {
+        PyErr_Format(PyExc_ValueError, "path_sample(): n must be >= 0, got %ld", n);
+        return NULL;
+    }
+    spec[1].n = n;
+    spec[2].n = spec[3].n = spec[4].n = 6 * (Py_ssize_t)n;
+    if (acquire("path_sample", args, 5, spec, 5, views) < 0) {
+        return NULL;
+    }
+    unpack_path(P(0), &path);
+    for (k = 0; k < n && rc == C7_OK; ++k) {
+        rc = c7_path_sample(&path, P(1)[k], W(2) + 6 * k, W(3) + 6 * k, W(4) + 6 * k);
+    }
+    release_all(views, 5);
+    return PyLong_FromLong(rc);
+}
+
+/* A non-finite pose or Jacobian returns False, not an error: the caller's checked path then
+ * raises the C core's NonFiniteResultError, naming fk or jacobian as it always has. */
+const char features_doc[] = "features(params, consts, q, qd, eta_d, R_d, T, J, out) -> bool\n\n"
+    "tasks/base.features' numbers (c7_task_features): T (4x4) and J (6x7) of q, and out\n"
+    "(C7_FEAT_N: q_norm, qd_norm, margin, position error, p, R - R_d); consts: q_mid, q_max - q_min,\n"
+    "qd_max, q_min, q_max. False if T or J is not finite (outputs unspecified).";
+PyObject *py_features(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    static const argspec spec[] = {{"params", C7_NPARAMS, ARG_PARAMS},
+                                   {"consts", C7_FEAT_NC, ARG_PARAMS}, {"q", C7_NJ, ARG_IN},
+                                   {"qd", C7_NJ, ARG_IN}, {"eta_d", 6, ARG_PARAMS},
+                                   {"R_d", 9, ARG_PARAMS}, {"T", 16, ARG_OUT},
+                                   {"J", 6 * C7_NJ, ARG_OUT}, {"out", C7_FEAT_N, ARG_OUT}};
+    Py_buffer views[9];
+    int rc;
+    (void)self;
+    if (acquire("features", args, nargs, spec, 9, views) < 0) {
+        return NULL;
+    }
+    rc = c7_task_features(P(0), P(1), P(2), P(3), P(4), P(5), W(6), W(7), W(8));
+    release_all(views, 9);
+    return PyBool_FromLong(rc == 0);
+}
