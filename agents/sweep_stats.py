@@ -39,8 +39,11 @@ Scores: a cell's score on a metric (:data:`METRICS`) is the mean over its final 
 as 0/1); a row's value is the IQM of its cells' scores with a ``1 - alpha`` interval resampling the
 cells. The probability of improvement over the expert takes each reset seed as a task: on episode
 seed e, the fraction of the row's runs that beat the expert (ties 1/2; lower error is better),
-averaged over episode seeds; its interval resamples the runs. Curves: at each checkpoint step, the
-IQM and interval over the cells that have it. Profiles: the fraction of cells whose score beats
+averaged over episode seeds; its interval resamples the runs. Curves: at each multiple of the
+cells' ``checkpoint_freq``, the IQM and interval over the cells that have a checkpoint there (a
+checkpoint is taken at the first episode boundary after the multiple, so a seed whose episodes
+ended early takes it a few steps later than the others: :func:`checkpoint_step` files it under
+its multiple). Profiles: the fraction of cells whose score beats
 tau (success above, errors below), on taus shared by the rows of a plot.
 
 What it writes (in ``out``, the sweep directory by default, each file atomically)
@@ -118,14 +121,23 @@ def load_cells(sweep_dir: str | Path) -> tuple[list[dict], list[dict]]:
                 raise Cobot7ValueError(f"config lacks {', '.join(missing)}")
             final = _episodes((res.get("final") or {}).get("episodes"), "final")
             cks = {}
-            for ck in res.get("checkpoints") or []:
-                cks[int(ck["steps"])] = _episodes(ck.get("episodes"), f"checkpoint at {ck['steps']} steps")
+            for ck in sorted(res.get("checkpoints") or [], key=lambda ck: int(ck["steps"])):
+                at = checkpoint_step(int(ck["steps"]), cfg.get("checkpoint_freq"))
+                if at and at not in cks:  # the earliest of a window: the periodic one, not a Ctrl-C's
+                    cks[at] = _episodes(ck.get("episodes"), f"checkpoint at {ck['steps']} steps")
         except (OSError, ValueError, KeyError, TypeError) as exc:
             skipped.append({"path": rel, "reason": f"{type(exc).__name__}: {exc}" if not isinstance(
                 exc, Cobot7ValueError) else str(exc)})
             continue
         cells.append({"path": rel, "config": cfg, "final": final, "checkpoints": cks})
     return cells, skipped
+
+
+def checkpoint_step(steps: int, freq) -> int:
+    """The multiple of ``freq`` that a checkpoint at ``steps`` was taken for (its curve's x): the
+    periodic checkpoint is the first episode boundary at or after ``k * freq`` and before the next
+    multiple; 0 (no point) for one a Ctrl-C took before the first multiple."""
+    return steps if not freq else steps // int(freq) * int(freq)
 
 
 def _normalized(config: dict) -> dict:

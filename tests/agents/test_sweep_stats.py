@@ -183,3 +183,20 @@ def test_rows_that_cannot_be_compared_are_errors(tmp_path):
     with pytest.raises(Cobot7ValueError, match="lacks or has a bad 'success'"):
         sweep_stats.write_sweep_stats(steps, row_keys=(*sweep_stats.ROW_KEYS, "steps"), **FAST)
     assert not (steps / "stats.json").exists()
+
+
+def test_a_late_checkpoint_is_filed_under_its_multiple_of_checkpoint_freq(tmp_path):
+    """Checkpoints come at the first episode boundary after each multiple of checkpoint_freq: a
+    seed whose episodes ended early takes them later (121, 221), a Ctrl-C adds one (250) or takes
+    one before the first multiple (60). The curve has one point per multiple, over every seed."""
+    root = tmp_path / "sweep"
+    _cell(root, "cells/sac_0", "sac", 0, 1e-3, checkpoint_freq=100)
+    _cell(root, "cells/sac_1", "sac", 1, 1e-3, checkpoint_freq=100, checkpoints=((121, 10.0), (221, 2.0)))
+    _cell(root, "cells/sac_2", "sac", 2, 1e-3, checkpoint_freq=100,
+          checkpoints=((60, 50.0), (100, 10.0), (200, 2.0), (250, 1.5)))
+    _expert(root, (REACH, False, 0.01))
+    (row,) = sweep_stats.write_sweep_stats(root, **FAST)["rows"]
+    rms = row["metrics"]["pos_err_rms_m"]
+    assert row["curve"]["steps"] == [100, 200] and row["curve"]["runs"] == [3, 3]
+    assert row["curve"]["pos_err_rms_m"]["iqm"] == pytest.approx([10 * rms["iqm"], 2 * rms["iqm"]])
+    assert sweep_stats.checkpoint_step(221, 100) == 200 and sweep_stats.checkpoint_step(221, None) == 221
