@@ -2,8 +2,9 @@
 subprocess, and the local cluster the sweep starts itself), each with a temporary HOME (Ray's
 token file) and nothing else of this machine: every listening socket of the cluster is on
 127.0.0.1; the tiny grid gives the local backend's results bit for bit; a worker killed mid-cell
-is retried by Ray and its cell ends exactly as an uninterrupted one; Ctrl-C stops every cell at a
-checkpoint and a rerun resumes; bad input is one error line."""
+is retried by Ray and its cell ends exactly as an uninterrupted one; kill -9 of the sweep ends its
+tasks and a rerun resumes them; Ctrl-C stops every cell at a checkpoint and a rerun resumes; bad
+input is one error line."""
 from __future__ import annotations
 
 import json
@@ -21,7 +22,7 @@ pytest.importorskip("stable_baselines3")
 pytest.importorskip("ray")
 
 from cobot7_agents import cell as cellmod  # noqa: E402
-from cobot7_agents import runs  # noqa: E402
+from cobot7_agents import locking, runs  # noqa: E402
 from cobot7_agents.manifest import CELLS  # noqa: E402
 from cobot7_agents.sweep_ray import LOOPBACK_ENV  # noqa: E402
 
@@ -117,6 +118,16 @@ def head(tmp_path_factory):
         _stop(home)
 
 
+@pytest.fixture(scope="module")
+def long_reference(tmp_path_factory):
+    """The results of LONG's cells on the local backend, never interrupted."""
+    root = tmp_path_factory.mktemp("long")
+    (root / "grid.yaml").write_text(LONG)
+    rc, _ = _sweep(root / "grid.yaml", root / "out")
+    assert rc == 0
+    return _results(root / "out")
+
+
 def _results(out) -> dict:
     return {d.name: cellmod.read_result(d) for d in sorted((out / CELLS).iterdir())}
 
@@ -156,7 +167,7 @@ def test_a_tiny_grid_through_the_head_gives_the_local_results(head, tmp_path):
     assert _manifest(tmp_path / "ray")["invocations"][-1]["trained"] == []
 
 
-def test_a_killed_worker_is_retried_and_its_cell_loses_nothing(head, tmp_path):
+def test_a_killed_worker_is_retried_and_its_cell_loses_nothing(head, long_reference, tmp_path):
     grid, out = tmp_path / "grid.yaml", tmp_path / "ray"
     grid.write_text(LONG)
     proc = _cobot7(head["env"], "sweep", str(grid), "--out", str(out), "--backend", "ray",
@@ -178,10 +189,34 @@ def test_a_killed_worker_is_retried_and_its_cell_loses_nothing(head, tmp_path):
     first = out / CELLS / m["cells"][0]["name"]
     assert [status for _, status in _segments(first)] == ["killed", "finished"] and _segments(first)[1][0] >= 200
     assert runs.read_meta(first)["steps"] == 1000
-    rc, _ = _sweep(grid, tmp_path / "local")  # the same cells, never interrupted
-    assert rc == 0
-    mine, local = _results(out), _results(tmp_path / "local")
-    assert all(mine[k]["final"] == local[k]["final"] and mine[k]["hash"] == local[k]["hash"] for k in mine)
+    mine = _results(out)  # the same as the cells never interrupted
+    assert list(mine) == list(long_reference)
+    assert all(mine[k]["final"] == long_reference[k]["final"] and mine[k]["hash"] == long_reference[k]["hash"]
+               for k in mine)
+
+
+def test_kill_9_of_the_sweep_ends_its_tasks_and_a_rerun_resumes(head, long_reference, tmp_path):
+    """The driver's death ends its job: Ray stops the cells' workers (their newest checkpoints
+    stay), so nothing is left running or locked, and the next sweep resumes every cell."""
+    grid, out = tmp_path / "grid.yaml", tmp_path / "ray"
+    grid.write_text(LONG)
+    args = ("sweep", str(grid), "--out", str(out), "--backend", "ray", "--address", head["address"])
+    proc = _cobot7(head["env"], *args)
+    _wait_for(lambda: len(_cell_dirs(out)) == 2 and all(_ck(d) >= 200 for d in _cell_dirs(out)), proc,
+              timeout=300)
+    proc.send_signal(signal.SIGKILL)
+    proc.communicate(timeout=60)
+    _wait_for(lambda: not any(locking.is_locked(d) for d in _cell_dirs(out)), timeout=60)
+    steps = [_ck(d) for d in _cell_dirs(out)]
+    assert all(200 <= s < 1000 for s in steps) and not any((d / cellmod.RESULT).exists() for d in _cell_dirs(out))
+    proc = _cobot7(head["env"], *args)
+    _, err = proc.communicate(timeout=600)
+    assert proc.returncode == 0 and "2 to run (2 resume from a checkpoint)" in err, err
+    for d, s in zip(_cell_dirs(out), steps):  # the first segment "killed" (SIGKILL) or "failed" (Ray's SIGTERM)
+        (start, ended), resumed = _segments(d)
+        assert start == 0 and ended in ("killed", "failed") and resumed == (s, "finished")
+    mine = _results(out)
+    assert all(mine[k]["final"] == long_reference[k]["final"] for k in mine) and list(mine) == list(long_reference)
 
 
 def test_a_sweep_starts_its_own_loopback_cluster_and_ctrl_c_stops_at_checkpoints(tmp_path):
