@@ -38,12 +38,17 @@ from .config import MISMATCH
 RESULT, CELL, CHECKPOINT_EVALS, LOG = "result.json", "cell.json", "checkpoint_evals.json", "train.log"
 #: The env kwargs that make the plant (besides the interface kwargs of :data:`bench.INTERFACE_KEYS`).
 PLANT_KEYS = ("plant",) + tuple(MISMATCH)
-#: What a worker's progress report may set in its manifest entry.
+#: What a worker's progress report may set in its manifest entry (:func:`take_progress`).
 PROGRESS_KEYS = ("steps", "target", "rate", "phase")
 #: Seconds between the progress messages of a worker.
 REPORT_EVERY_S = 0.5
 #: How long a worker waits for a cell's lock (a killed sweep's worker still saving its checkpoint).
 LOCK_WAIT_S = 600.0
+
+
+def take_progress(entry: dict, data: dict) -> None:
+    """Set a cell's manifest ``entry`` from a worker's progress report (its :data:`PROGRESS_KEYS`)."""
+    entry.update({k: v for k, v in data.items() if k in PROGRESS_KEYS})
 
 
 def read_result(cell_dir: str | Path, digest: str | None = None) -> dict | None:

@@ -92,8 +92,9 @@ class _Worker:
         self.entry, self.spec = entry, spec
         self.outcome = None  # ("done" | "failed" | "interrupted", data)
         self.signals = 0  # the stops passed on to it
-        self.proc = self.conn = self.ref = None
+        self.proc = self.conn = None  # LocalPool's: the process and its pipe
         self.eof = False  # the local worker closed its end (it is exiting)
+        self.ref, self.pids, self.error = None, [], None  # RayPool's: the task, its workers' pids, why it died
 
 
 class LocalPool:
@@ -124,7 +125,7 @@ class LocalPool:
             while w.conn.poll():
                 kind, data = w.conn.recv()
                 if kind == "progress":
-                    w.entry.update({k: v for k, v in data.items() if k in cellmod.PROGRESS_KEYS})
+                    cellmod.take_progress(w.entry, data)
                 else:
                     w.outcome = (kind, data)
         except (EOFError, OSError):
@@ -167,7 +168,7 @@ class Sweep:
                  every_s: float = 30.0, backend: str = "local", address: str | None = None):
         self.grid = gridmod.load_grid(grid_path)
         self.cells = gridmod.cells(self.grid)  # every cell resolved and checked before anything is written
-        self.out, self.backend, self.address = Path(out), backend, address
+        self.out, self.address = Path(out), address
         self.requested = workers  # None: the pool's default
         self.pool = _pool(backend, workers, address)  # a missing extra or a dead address: before any write
         self.workers = self.pool.workers
@@ -323,8 +324,8 @@ class Sweep:
         import shlex
 
         cmd = f"cobot7 sweep {shlex.quote(str(self.grid.path))} --out {shlex.quote(str(self.out))}"
-        if self.backend != "local":
-            cmd += f" --backend {self.backend}" + (f" --address {self.address}" if self.address else "")
+        if self.pool.name != "local":
+            cmd += f" --backend {self.pool.name}" + (f" --address {self.address}" if self.address else "")
         return cmd + (f" --workers {self.requested}" if self.requested not in (None, 1) else "")
 
 

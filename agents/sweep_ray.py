@@ -164,7 +164,6 @@ class RayPool:
 
     def start(self, w) -> None:
         w.ref = self.task.options(name=f"cobot7-sweep {w.entry['name']}").remote(w.spec, self.progress)
-        w.pids, w.error = [], None
         return None  # its pid is known once the task reports
 
     def poll(self, running: list, timeout: float) -> tuple[list, list[str]]:
@@ -177,7 +176,8 @@ class RayPool:
             if seen is None:
                 continue
             pids = seen["pids"]
-            w.entry.update({k: v for k, v in seen.items() if k in cellmod.PROGRESS_KEYS}, pid=pids[-1])
+            cellmod.take_progress(w.entry, seen)
+            w.entry["pid"] = pids[-1]
             for attempt in range(max(len(w.pids), 1), len(pids)):  # each new pid: its predecessor died
                 events.append(f"retrying {w.entry['name']}: its worker (pid {pids[attempt - 1]}) died; attempt "
                               f"{attempt + 1} of {RETRIES + 1} resumes from its checkpoint")
