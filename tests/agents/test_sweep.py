@@ -108,9 +108,10 @@ def test_a_grown_grid_trains_only_the_new_cells(finished):
 
 
 # --- separate processes: Ctrl-C, kill -9 of a worker, kill -9 of the sweep ---------------------------
-def _cobot7(*args):
+def _cobot7(*args, env=None):
+    """``cobot7 ARGS`` in a subprocess, in ``env`` (default this one's), unbuffered, without COBOT7_TRACEBACK."""
     cmd = [sys.executable, "-c", "import sys; from cobot7_env.cli import main; sys.exit(main())", *args]
-    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    env = {**(os.environ if env is None else env), "PYTHONUNBUFFERED": "1"}
     env.pop("COBOT7_TRACEBACK", None)
     return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
 

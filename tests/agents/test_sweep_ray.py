@@ -26,7 +26,7 @@ from cobot7_agents import locking, runs  # noqa: E402
 from cobot7_agents.manifest import CELLS  # noqa: E402
 from cobot7_agents.sweep_ray import LOOPBACK_ENV  # noqa: E402
 
-from .test_sweep import LONG, TINY, _cell_dirs, _ck, _manifest, _segments, _sweep, _wait_for  # noqa: E402
+from .test_sweep import LONG, TINY, _cell_dirs, _ck, _cobot7, _manifest, _segments, _sweep, _wait_for  # noqa: E402
 
 RAY = str(Path(sys.executable).with_name("ray"))
 
@@ -93,14 +93,7 @@ def _stop(home: Path) -> None:
 
 
 def _env(home: Path) -> dict:
-    env = {**os.environ, "HOME": str(home), "PYTHONUNBUFFERED": "1", LOOPBACK_ENV: "0"}
-    env.pop("COBOT7_TRACEBACK", None)
-    return env
-
-
-def _cobot7(env, *args):
-    cmd = [sys.executable, "-c", "import sys; from cobot7_env.cli import main; sys.exit(main())", *args]
-    return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    return {**os.environ, "HOME": str(home), LOOPBACK_ENV: "0"}
 
 
 @pytest.fixture(scope="module")
@@ -146,8 +139,8 @@ def test_the_head_listens_on_loopback_only(head):
 def test_a_tiny_grid_through_the_head_gives_the_local_results(head, tmp_path):
     grid = tmp_path / "grid.yaml"
     grid.write_text(TINY)
-    proc = _cobot7(head["env"], "sweep", str(grid), "--out", str(tmp_path / "ray"), "--backend", "ray",
-                   "--address", head["address"])
+    proc = _cobot7("sweep", str(grid), "--out", str(tmp_path / "ray"), "--backend", "ray",
+                   "--address", head["address"], env=head["env"])
     _, err = proc.communicate(timeout=600)
     assert proc.returncode == 0, err
     assert f"4 cells, 0 done, 4 to run (0 resume from a checkpoint); 2 worker(s) on the Ray cluster at " \
@@ -160,8 +153,8 @@ def test_a_tiny_grid_through_the_head_gives_the_local_results(head, tmp_path):
     mine, local = _results(tmp_path / "ray"), _results(tmp_path / "local")
     assert list(mine) == list(local) and all(_same(mine[k], local[k]) for k in mine)
     # a rerun trains nothing (and joins no cluster: nothing to run)
-    proc = _cobot7(head["env"], "sweep", str(grid), "--out", str(tmp_path / "ray"), "--backend", "ray",
-                   "--address", head["address"])
+    proc = _cobot7("sweep", str(grid), "--out", str(tmp_path / "ray"), "--backend", "ray",
+                   "--address", head["address"], env=head["env"])
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 0 and "4 cells, 4 done, 0 to run" in err and "started" not in err
     assert _manifest(tmp_path / "ray")["invocations"][-1]["trained"] == []
@@ -170,8 +163,8 @@ def test_a_tiny_grid_through_the_head_gives_the_local_results(head, tmp_path):
 def test_a_killed_worker_is_retried_and_its_cell_loses_nothing(head, long_reference, tmp_path):
     grid, out = tmp_path / "grid.yaml", tmp_path / "ray"
     grid.write_text(LONG)
-    proc = _cobot7(head["env"], "sweep", str(grid), "--out", str(out), "--backend", "ray",
-                   "--address", head["address"])
+    proc = _cobot7("sweep", str(grid), "--out", str(out), "--backend", "ray",
+                   "--address", head["address"], env=head["env"])
 
     def mid_cell():
         dirs = _cell_dirs(out)
@@ -201,7 +194,7 @@ def test_kill_9_of_the_sweep_ends_its_tasks_and_a_rerun_resumes(head, long_refer
     grid, out = tmp_path / "grid.yaml", tmp_path / "ray"
     grid.write_text(LONG)
     args = ("sweep", str(grid), "--out", str(out), "--backend", "ray", "--address", head["address"])
-    proc = _cobot7(head["env"], *args)
+    proc = _cobot7(*args, env=head["env"])
     _wait_for(lambda: len(_cell_dirs(out)) == 2 and all(_ck(d) >= 200 for d in _cell_dirs(out)), proc,
               timeout=300)
     proc.send_signal(signal.SIGKILL)
@@ -209,7 +202,7 @@ def test_kill_9_of_the_sweep_ends_its_tasks_and_a_rerun_resumes(head, long_refer
     _wait_for(lambda: not any(locking.is_locked(d) for d in _cell_dirs(out)), timeout=60)
     steps = [_ck(d) for d in _cell_dirs(out)]
     assert all(200 <= s < 1000 for s in steps) and not any((d / cellmod.RESULT).exists() for d in _cell_dirs(out))
-    proc = _cobot7(head["env"], *args)
+    proc = _cobot7(*args, env=head["env"])
     _, err = proc.communicate(timeout=600)
     assert proc.returncode == 0 and "2 to run (2 resume from a checkpoint)" in err, err
     for d, s in zip(_cell_dirs(out), steps):  # the first segment "killed" (SIGKILL) or "failed" (Ray's SIGTERM)
@@ -227,7 +220,7 @@ def test_a_sweep_starts_its_own_loopback_cluster_and_ctrl_c_stops_at_checkpoints
     env = _env(home)
     env.pop(LOOPBACK_ENV)  # the sweep sets it itself for the cluster it starts
     try:
-        proc = _cobot7(env, "sweep", str(grid), "--out", str(out), "--backend", "ray", "--workers", "2")
+        proc = _cobot7("sweep", str(grid), "--out", str(out), "--backend", "ray", "--workers", "2", env=env)
         _wait_for(lambda: len(_cell_dirs(out)) == 2 and all(_ck(d) >= 200 for d in _cell_dirs(out)), proc,
                   timeout=300)
         sockets = _listening(_pids_with_home(home))
