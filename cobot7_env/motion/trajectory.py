@@ -33,9 +33,15 @@ def timing_law(t, t_f: float, s_i: float = 0.0, s_f: float = 1.0):
 
     s(t) = s_i + (s_f - s_i)/pi (pi t/t_f - 1/2 sin(2 pi t/t_f)), zero velocity at both ends.
     """
+    t, t_f, s_i, s_f = _timing_args(t, t_f, s_i, s_f)
+    return _timed(_phase(t, t_f), t_f, s_i, s_f)
+
+
+def _timing_args(t, t_f, s_i, s_f) -> tuple:
+    """:func:`timing_law`'s arguments checked, in its order: (t, t_f, s_i, s_f)."""
     t_f = checks.duration("t_f", t_f, error=TrajectoryError)
     s_i, s_f = checks.real("s_i", s_i), checks.real("s_f", s_f)
-    return _timed(_phase(checks.times("t", t), t_f), t_f, s_i, s_f)
+    return checks.times("t", t), t_f, s_i, s_f
 
 
 def _phase(t, t_f: float) -> tuple:
@@ -220,9 +226,7 @@ class Trajectory:
     def sample(self, t):
         # timing_law's checks, then the compiled twin of _sample (csrc/c7ctrl.c c7_path_sample,
         # the same operations: the same bits), or _sample itself for a path the C checks refuse
-        t_f = checks.duration("t_f", self.t_f, error=TrajectoryError)
-        s0, s1 = checks.real("s_i", self.path.s_range[0]), checks.real("s_f", self.path.s_range[1])
-        t = checks.times("t", t)
+        t, t_f, s0, s1 = _timing_args(t, self.t_f, *self.path.s_range)
         eta, eta_d, eta_dd = np.empty(t.shape + (6,)), np.empty(t.shape + (6,)), np.empty(t.shape + (6,))
         if _c7.path_sample(self._c_path(), np.ascontiguousarray(t), eta, eta_d, eta_dd, t.size) == 0:
             return eta, eta_d, eta_dd
