@@ -114,7 +114,7 @@ class DefaultsHelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
 
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
-    from .engines import HELP as ENGINES_HELP  # names only (cobot7_env.errors), no engine imported
+    from .engines import HELP as ENGINES_HELP  # from the plant registry: names only, no engine imported
 
     fmt = {"formatter_class": DefaultsHelpFormatter}
     p = sub.add_parser("train", help="train an SB3 agent (SAC, TD3, PPO) on a cobot7 env into a run directory",

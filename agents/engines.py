@@ -5,7 +5,8 @@ the benchmark evaluates it, and the expert as the baseline, on each engine of ``
 the same seeds, interface and mismatch, so that the table shows e.g. "trained on pybullet,
 evaluated on mujoco" beside the PyBullet row: how much of a policy is the engine's rather than
 the model's. The engines are plants of :mod:`cobot7_env.plants` built from the same model file
-(the mismatch's payload and friction included).
+(the mismatch's payload and friction included): those of the plant registry whose record offers
+the bench (:func:`offered`; all but the FMU, and another package's plants too).
 
 Files. A bench whose runs were all trained on PyBullet and that evaluates on PyBullet alone (the
 default) writes exactly the files it always wrote. Otherwise every table, the CSV and each JSON
@@ -17,26 +18,32 @@ env, plant, policy, engine (one policy's engines side by side).
 from __future__ import annotations
 
 from cobot7_env.errors import Cobot7ValueError, require
+from cobot7_env.plants.base import listing, plant_info, plant_names
 
-#: The engines ``--engines`` accepts, with what each is.
-ENGINES = {
-    "pybullet": "PyBullet (the envs' default plant; the shipped configs train on it)",
-    "mujoco": "MuJoCo, generated from the same model file (the mujoco extra)",
-    "ideal": "the model's own dynamics eq. (20), RK4 in C",
-}
 #: The engine of today's benchmark (and of a run whose config names no plant).
 DEFAULT_ENGINE = "pybullet"
 DEFAULT_ENGINES = (DEFAULT_ENGINE,)
-#: engine -> (module, extra) it needs beyond the base install.
-EXTRAS = {"mujoco": ("mujoco", "mujoco")}
 #: The columns a bench over other engines adds after ``plant``, and their headers.
 COLUMNS = ("engine", "train_engine")
 HEADERS = {"engine": "evaluated on", "train_engine": "trained on"}
 #: ``train_engine`` of the expert (the paper's controller, not trained).
 NOT_TRAINED = "-"
-#: The help of ``--engines``.
-HELP = ("engines to evaluate each policy and the expert on: pybullet, mujoco (the mujoco extra), ideal "
-        "(the model's own RK4); beyond pybullet alone the tables gain 'evaluated on' and 'trained on'")
+
+
+def offered() -> tuple[str, ...]:
+    """The engines ``--engines`` accepts: the registered plants the bench offers
+    (:class:`cobot7_env.plants.base.PlantInfo`'s ``bench``), in the registry's order."""
+    return plant_names(bench=True)
+
+
+def __getattr__(name: str):
+    # Read from the registry when asked, so that a plant registered later is in them too.
+    if name == "ENGINES":  # name -> what it is, of the engines --engines accepts
+        return {e: plant_info(e).description for e in offered()}
+    if name == "HELP":  # the help of --engines
+        return (f"engines to evaluate each policy and the expert on: {listing(offered(), last=', ')}; "
+                "beyond pybullet alone the tables gain 'evaluated on' and 'trained on'")
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def check_engines(engines) -> tuple[str, ...]:
@@ -45,13 +52,17 @@ def check_engines(engines) -> tuple[str, ...]:
     if isinstance(engines, str):
         engines = (engines,)
     engines = tuple(dict.fromkeys(engines))
-    bad = [e for e in engines if e not in ENGINES]
+    for engine in set(engines) & set(plant_names()):
+        plant_info(engine)  # an installed plant's record (its bench flag) loaded, or its PluginError
+    choices = offered()
+    bad = [e for e in engines if e not in choices]
     if bad or not engines:
         got = ", ".join(map(repr, bad)) if bad else "none"
-        raise Cobot7ValueError(f"--engines: expected some of {', '.join(ENGINES)}, got {got}")
+        raise Cobot7ValueError(f"--engines: expected some of {', '.join(choices)}, got {got}")
     for engine in engines:
-        if engine in EXTRAS:
-            require(*EXTRAS[engine])
+        info = plant_info(engine)
+        if info.extra:
+            require(info.module, info.extra)
     return engines
 
 
@@ -77,10 +88,10 @@ def with_columns(columns: tuple, show: bool) -> tuple:
 
 def described(engines) -> dict:
     """``{"engines": {name: description}}`` for the JSON files, ``{}`` for None (today's files)."""
-    return {} if engines is None else {"engines": {e: ENGINES[e] for e in engines}}
+    return {} if engines is None else {"engines": {e: plant_info(e).description for e in engines}}
 
 
 def note(engines) -> str:
     """The sentence of the tables' header naming the engines."""
-    return ("Engines (evaluated on): " + "; ".join(f"{e} = {ENGINES[e]}" for e in engines)
+    return ("Engines (evaluated on): " + "; ".join(f"{e} = {plant_info(e).description}" for e in engines)
             + "; 'trained on' is the engine of the run's training env. ")

@@ -54,6 +54,11 @@ class MissingExtraError(Cobot7Error, ImportError):
     """An optional dependency is not installed; the message names the pip command."""
 
 
+class PluginError(Cobot7Error, ImportError):
+    """An installed package's entry point (a plant of the ``cobot7.plants`` group) that does not
+    load: the one-line message names the entry point, its distribution and what went wrong."""
+
+
 class _PathMessage(Cobot7Error):
     """An OSError on a user's path whose ``str`` is its message alone (``"--out runs/x: ..."``),
     not ``"[Errno 17] ...: 'runs/x'"``; ``errno`` and ``filename`` are set as the OS would."""

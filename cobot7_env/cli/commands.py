@@ -103,13 +103,11 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("reproduce", help="reproduce the paper's figures and errors (the main job)")
     p.add_argument("--out", default="results", help="output directory")
     p.add_argument("--no-figures", action="store_true", help="only summary.json and report.md")
-    from ..plants.base import plant_names  # names only: no engine is imported
+    from ..plants.base import listing, plant_names  # names only: no engine is imported
 
     p.add_argument("--plant", default="pybullet", choices=plant_names(),
-                   help="the plant of the dynamic stage: pybullet, mujoco (needs the mujoco extra: "
-                   "pip install 'cobot7-env[mujoco]'), ideal (the model's RK4) or fmu (the FMU "
-                   "through FMPy, built with a C compiler); the dynamic_ideal stage always runs on "
-                   "the ideal plant")
+                   help=f"the plant of the dynamic stage: {listing()}; the dynamic_ideal stage always "
+                   "runs on the ideal plant")
     p.set_defaults(func=_cmd_reproduce)
     p = sub.add_parser("fmu", help="build the FMUs: the dynamics (FMI 2.0 or 3.0, CS + ME), the "
                        "controller (FMI 2.0 CS), the SSP of the loop")

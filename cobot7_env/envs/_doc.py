@@ -9,6 +9,7 @@ import inspect
 
 from ..model.params import Model
 from ..motion.clik import ClikConfig
+from ..plants.base import BUILTIN, listing
 from ..tasks.base import LIMIT_CONTACT_TOL_RAD
 
 #: What each argument of an environment means; its default is read from the signature.
@@ -29,9 +30,8 @@ MEANINGS = {
     "width": "rgb_array frame width, pixels",
     "height": "rgb_array frame height, pixels",
     "model": "nominal cobot7_env.Model (None: the SPEC robot)",
-    "plant": 'physics engine: "pybullet", "mujoco" (the mujoco extra), "ideal" (the model\'s own RK4) '
-             'or "fmu" (the FMU via FMPy), any name of cobot7_env.plants.base.plant_names(); '
-             'rendering needs "pybullet"',
+    "plant": f"physics engine: {listing([p.name for p in BUILTIN], quote=True)}, any name of "
+             'cobot7_env.plants.base.plant_names(); rendering needs "pybullet"',
     "joint_limits": '"terminate": a joint beyond its limit ends the episode; "enforce": the plant\'s limit '
                     'stops hold the joints, each joint on a stop costs reward_limit_contact and the episode '
                     'goes on (see Episode End)',

@@ -102,7 +102,7 @@ class Arm:
         model: the nominal model (the controllers' and the expert's).
         config: the control mode and its scales (:class:`ArmConfig`).
         mismatch: the plant differences (payload, friction, noise) and their randomisation.
-        plant: a registered plant name ("pybullet", "mujoco", "ideal", "fmu", ...).
+        plant: a registered plant name (:func:`cobot7_env.plants.base.plant_names`).
         plant_options: keyword arguments of that plant's factory (e.g. ``{"gui": True}``); with
             ``config.joint_limits="enforce"`` the Arm adds ``limit_stops=True``.
     """

@@ -3,7 +3,7 @@
 Kinematic stage: CLIK (eq. 19, RK4 at 1 ms) along the SPEC section 4 path from the IK start.
 Dynamic stage: the CLIK joint path (q_d, qd_d, qdd_d) -> computed torque (eq. 25) at 1 kHz -> a
 plant: ``dynamic`` on the one ``reproduce(plant=...)`` names (``cobot7 reproduce --plant P``:
-"pybullet" by default, "mujoco", "ideal", "fmu" or any registered name), ``dynamic_ideal`` always on
+"pybullet" by default, or any name of ``plants.base.plant_names()``), ``dynamic_ideal`` always on
 the model's own dynamics by RK4 (the FMU co-simulation proper is `cobot7 cosim`).
 """
 from __future__ import annotations
@@ -26,13 +26,11 @@ from ..motion import clik as ik
 from ..motion.cases import CASE_POINTS, CASES, paper_case, start_configuration
 from ..motion.control import KD_DEFAULT, KP_DEFAULT, ComputedTorqueController
 from ..motion.trajectory import Line, Trajectory
-from ..plants.base import make_plant, plant_factory
+from ..plants.base import make_plant, plant_info
 from ..plants.ideal import IdealPlant
 from . import figures as figs
 
 DEFAULT_PLANT = "pybullet"
-#: How the log, Fig. 5 and report.md name a plant (else by its registered name).
-PLANT_LABELS = {"pybullet": "PyBullet", "mujoco": "MuJoCo", "ideal": "ideal", "fmu": "FMU"}
 PAPER_CLAIMS_M = {"kinematic": 1e-10, "dynamic": 1e-4}
 # The documented poorly centred start of the null-space experiment: Case 2's start moved along its
 # self-motion (the pose at A held) until joint 3 reaches -155 deg; see poorly_centred_start().
@@ -191,8 +189,9 @@ def reproduce(out_dir: str | os.PathLike = "results", figures: bool = True, log=
     ``dynamic`` stage runs on the registered plant ``plant`` (built once, reset for each run),
     ``dynamic_ideal`` on the ideal plant. summary.json's fields are the same for every plant
     (``meta.plant`` names it)."""
-    plant_factory(plant)  # an unknown name: Cobot7ValueError naming the registered ones
-    label = PLANT_LABELS.get(plant, plant)
+    # The log, Fig. 5 and report.md name the plant by its label; an unknown name is a
+    # Cobot7ValueError naming the registered ones.
+    label = plant_info(plant).label
     out = Path(out_dir)
     ensure_dir(out)
     model = Model.default()

@@ -9,19 +9,39 @@ A plant is the simulated arm a controller drives at a fixed tick ``dt``::
     plant.state() -> (q, qd)      # fresh arrays (7,), rad and rad/s
     plant.close()                 # idempotent
 
-``make_plant(name, model, dt=..., **opts)`` builds a registered one. Adding an engine is one module
-with its class plus one line in ``_BUILTIN`` (or a call to :func:`register_plant`); tasks, envs and
+``make_plant(name, model, dt=..., **opts)`` builds a registered one. The registry is the one list
+of plants: each is a :class:`PlantInfo` (its factory, and the words help texts, logs and the bench
+name it by), which the envs' ``plant=``, the CLI's choices, ``cobot7 bench --engines``,
+``cobot7 reproduce`` and the generated docstrings read. Adding an engine is one module with its
+class plus one record in :data:`BUILTIN` (or a call to :func:`register_plant`); tasks, envs and
 the controller only ever see this protocol. A plant that can draw itself offers ``renderer`` (see
 :class:`cobot7_env.plants.pybullet.PyBulletPlant`); the protocol does not require it.
+
+Plants of other packages. A distribution adds a plant through the entry-point group
+``cobot7.plants`` (as Gymnasium's plugins add envs), in its ``pyproject.toml``::
+
+    [project.entry-points."cobot7.plants"]
+    toy = "toyplant:PLANT"
+
+``toyplant.PLANT`` is a :class:`PlantInfo` named ``"toy"`` (its factory best a "module:attribute"
+string, so that describing the plant imports no engine) or the factory itself. Listing the plants
+(:func:`plant_names`, ``cobot7 --help``, an env's check of ``plant=``) reads the entry points'
+names from the installed metadata and imports nothing; an entry point is loaded, once, when its
+plant is first used or described (:func:`plant_info`), and one that does not load is a one-line
+:class:`~cobot7_env.errors.PluginError` naming it and its distribution. A name registered in this
+process (the built-ins included) wins over an entry point of the same name; of two distributions
+declaring one name, the first on ``sys.path`` wins, as for imports.
 """
 from __future__ import annotations
 
+import dataclasses
 import importlib
+from importlib.metadata import EntryPoint, entry_points
 from typing import Callable, Protocol, runtime_checkable
 
 import numpy as np
 
-from ..errors import Cobot7TypeError, Cobot7ValueError
+from ..errors import Cobot7TypeError, Cobot7ValueError, PluginError
 
 
 @runtime_checkable
@@ -55,43 +75,198 @@ class PlantBase:
         self.close()
 
 
-#: name -> "module:attribute" of a factory(model, *, dt, **opts); imported on first use, so that
-#: naming a plant imports neither PyBullet nor FMPy.
-_BUILTIN = {
-    "pybullet": "cobot7_env.plants.pybullet:PyBulletPlant",
-    "ideal": "cobot7_env.plants.ideal:IdealPlant",
-    "fmu": "cobot7_env.plants.fmu:FmuPlant",
-    "mujoco": "cobot7_env.plants.mujoco:MujocoPlant",
-}
-_REGISTRY: dict[str, str | Callable[..., Plant]] = dict(_BUILTIN)
+#: The group of the entry points other distributions declare their plants in.
+ENTRY_POINT_GROUP = "cobot7.plants"
 
 
-def register_plant(name: str, factory: str | Callable[..., Plant]) -> None:
-    """Register ``factory(model, *, dt, **opts) -> Plant`` (or its "module:attribute") as ``name``."""
+@dataclasses.dataclass(frozen=True)
+class PlantInfo:
+    """One registered plant.
+
+    Attributes:
+        name: what ``plant=``, ``--plant`` and ``--engines`` call it.
+        factory: ``factory(model, *, dt, **opts) -> Plant``, or its "module:attribute" (imported on
+            first use, so that naming or listing a plant imports no engine).
+        label: how the reproduce log, Fig. 5 and report.md name it (default: ``name``).
+        description: one sentence for the files that name it (bench.json's ``engines``, the bench
+            tables' header; default: ``label``).
+        note: the words in brackets after its name in help texts (default: "the X extra" for a
+            plant that needs the extra X, else none).
+        extra: the pip extra it needs beyond the base install (None: none).
+        module: the module that extra installs, imported to check it (default: ``extra``).
+        bench: whether ``cobot7 bench --engines`` offers it.
+    """
+
+    name: str
+    factory: str | Callable[..., Plant]
+    label: str = ""
+    description: str = ""
+    note: str = ""
+    extra: str | None = None
+    module: str | None = None
+    bench: bool = True
+
+    def __post_init__(self) -> None:
+        _check_entry("PlantInfo", self.name, self.factory)
+        for field in ("label", "description", "note"):
+            if not isinstance(getattr(self, field), str):
+                raise Cobot7TypeError(f"PlantInfo: {field} of {self.name!r} must be a str, got "
+                                      f"{getattr(self, field)!r}")
+        for field in ("extra", "module"):
+            value = getattr(self, field)
+            if value is not None and not (isinstance(value, str) and value):
+                raise Cobot7TypeError(f"PlantInfo: {field} of {self.name!r} must be None or a non-empty "
+                                      f"str, got {value!r}")
+        if not isinstance(self.bench, bool):
+            raise Cobot7TypeError(f"PlantInfo: bench of {self.name!r} must be a bool, got {self.bench!r}")
+        object.__setattr__(self, "label", self.label or self.name)
+        object.__setattr__(self, "description", self.description or self.label)
+        object.__setattr__(self, "module", self.module or self.extra)
+        if not self.note and self.extra:
+            object.__setattr__(self, "note", f"the {self.extra} extra")
+
+
+def _check_entry(where: str, name, factory) -> None:
     if not isinstance(name, str) or not name:
-        raise Cobot7TypeError(f"register_plant: name must be a non-empty str, got {name!r}")
-    if not (callable(factory) or (isinstance(factory, str) and ":" in factory)):
-        raise Cobot7TypeError(f"register_plant: factory for {name!r} must be callable or "
+        raise Cobot7TypeError(f"{where}: name must be a non-empty str, got {name!r}")
+    if not (callable(factory) or (isinstance(factory, str) and factory.count(":") == 1)):
+        raise Cobot7TypeError(f"{where}: factory for {name!r} must be callable or "
                               f"'module:attribute', got {factory!r}")
-    _REGISTRY[name] = factory
 
 
-def plant_names() -> tuple[str, ...]:
-    return tuple(_REGISTRY)
+#: The engines this package ships, in the order help texts list them.
+BUILTIN = (
+    PlantInfo("pybullet", "cobot7_env.plants.pybullet:PyBulletPlant", label="PyBullet",
+              description="PyBullet (the envs' default plant; the shipped configs train on it)"),
+    PlantInfo("mujoco", "cobot7_env.plants.mujoco:MujocoPlant", label="MuJoCo",
+              description="MuJoCo, generated from the same model file (the mujoco extra)", extra="mujoco"),
+    PlantInfo("ideal", "cobot7_env.plants.ideal:IdealPlant",
+              description="the model's own dynamics eq. (20), RK4 in C", note="the model's own RK4"),
+    # Not offered by the bench: each env would build (or find) the FMU with a C compiler.
+    PlantInfo("fmu", "cobot7_env.plants.fmu:FmuPlant", label="FMU",
+              description="the dynamics FMU (Cobot7Dynamics.fmu) co-simulated through FMPy",
+              note="the FMU via FMPy", bench=False),
+)
+#: name -> its record (or, as registered by hand, a bare factory or "module:attribute").
+_REGISTRY: dict[str, PlantInfo | str | Callable[..., Plant]] = {p.name: p for p in BUILTIN}
+#: name -> entry point of ``cobot7.plants``, read once from the installed metadata (None: not yet).
+_ENTRY_POINTS: dict[str, EntryPoint] | None = None
+#: name -> the record an entry point gave, once loaded.
+_LOADED: dict[str, PlantInfo] = {}
+
+
+def register_plant(name: str, factory: str | Callable[..., Plant], *, label: str = "",
+                   description: str = "", note: str = "", extra: str | None = None,
+                   module: str | None = None, bench: bool = True) -> PlantInfo:
+    """Register ``factory(model, *, dt, **opts) -> Plant`` (or its "module:attribute") as ``name``,
+    with :class:`PlantInfo`'s other fields; returns the record (a name registered again is replaced)."""
+    _check_entry("register_plant", name, factory)
+    info = _REGISTRY[name] = PlantInfo(name, factory, label=label, description=description, note=note,
+                                       extra=extra, module=module, bench=bench)
+    return info
+
+
+def _entry_points() -> dict[str, EntryPoint]:
+    global _ENTRY_POINTS
+    if _ENTRY_POINTS is None:
+        found: dict[str, EntryPoint] = {}
+        for ep in entry_points(group=ENTRY_POINT_GROUP):
+            found.setdefault(ep.name, ep)
+        _ENTRY_POINTS = found
+    return _ENTRY_POINTS
+
+
+def plant_names(*, bench: bool = False) -> tuple[str, ...]:
+    """The registered names (the built-ins first), then those of installed entry points; nothing is
+    imported. ``bench=True``: those ``cobot7 bench --engines`` offers (an installed plant not
+    loaded yet counts until its record says otherwise)."""
+    names = list(_REGISTRY) + [n for n in _entry_points() if n not in _REGISTRY]
+    if bench:
+        names = [n for n in names if getattr(_peek(n), "bench", True)]
+    return tuple(names)
+
+
+def _unknown(name) -> Cobot7ValueError:
+    return Cobot7ValueError(f"plant: unknown name {name!r}; expected one of {plant_names()}")
+
+
+def _peek(name: str) -> PlantInfo | None:
+    """The record of ``name`` if it is known without importing anything, else None."""
+    value = _REGISTRY.get(name)
+    if value is None:
+        return _LOADED.get(name)
+    return value if isinstance(value, PlantInfo) else PlantInfo(name, value)
+
+
+def plant_info(name: str) -> PlantInfo:
+    """The record of the plant ``name`` (an installed plant's entry point loaded now, once)."""
+    if not isinstance(name, str):
+        raise _unknown(name)
+    info = _peek(name)
+    if info is not None:
+        return info
+    ep = _entry_points().get(name)
+    if ep is None:
+        raise _unknown(name)
+    info = _LOADED[name] = _load(ep)
+    return info
+
+
+def _where(ep: EntryPoint) -> str:
+    dist = getattr(ep, "dist", None)
+    of = f"distribution {dist.name} {dist.version}" if dist is not None else "an unknown distribution"
+    return f"plant {ep.name!r}: entry point '{ep.name} = {ep.value}' (group {ENTRY_POINT_GROUP}) of {of}"
+
+
+def _failed(what: str, exc: BaseException) -> PluginError:
+    first = (str(exc).splitlines() or [""])[0]
+    return PluginError(f"{what} does not load: {type(exc).__name__}: {first}".rstrip(": "))
+
+
+def _load(ep: EntryPoint) -> PlantInfo:
+    try:
+        obj = ep.load()
+    except Exception as exc:  # whatever a third party's import raises, said in one line
+        raise _failed(_where(ep), exc) from exc
+    if isinstance(obj, PlantInfo):
+        if obj.name != ep.name:
+            raise PluginError(f"{_where(ep)} gives the plant {obj.name!r}, not {ep.name!r}")
+        return obj
+    if callable(obj):
+        return PlantInfo(ep.name, obj)
+    raise PluginError(f"{_where(ep)} gives {obj!r} ({type(obj).__name__}), neither a PlantInfo nor a "
+                      f"plant factory")
 
 
 def plant_factory(name: str) -> Callable[..., Plant]:
     """The factory registered as ``name`` (imported now if it was a "module:attribute")."""
+    info = plant_info(name)
+    if callable(info.factory):
+        return info.factory
+    module, attr = info.factory.split(":")
+    if name in _REGISTRY:  # an engine of this process: its import errors are its own
+        factory = getattr(importlib.import_module(module), attr)
+        _REGISTRY[name] = dataclasses.replace(info, factory=factory)
+        return factory
     try:
-        factory = _REGISTRY[name]
-    except (KeyError, TypeError):
-        raise Cobot7ValueError(f"plant: unknown name {name!r}; expected one of {plant_names()}") from None
-    if isinstance(factory, str):
-        module, attr = factory.split(":")
-        factory = _REGISTRY[name] = getattr(importlib.import_module(module), attr)
+        factory = getattr(importlib.import_module(module), attr)
+    except Exception as exc:  # an installed plant's: named with its entry point
+        raise _failed(f"{_where(_entry_points()[name])}: its factory {info.factory!r}", exc) from exc
+    _LOADED[name] = dataclasses.replace(info, factory=factory)
     return factory
 
 
 def make_plant(name: str, model, dt: float = 1e-3, **opts) -> Plant:
     """A new plant of engine ``name`` for ``model`` at tick ``dt`` (s); ``opts`` go to its factory."""
     return plant_factory(name)(model, dt=dt, **opts)
+
+
+def listing(names=None, *, quote: bool = False, last: str = " or ") -> str:
+    """``pybullet, mujoco (the mujoco extra), ideal (the model's own RK4) or fmu (the FMU via FMPy)``:
+    ``names`` (default: :func:`plant_names`) for a help text, each with its note where it is known
+    without importing (an installed plant not loaded yet goes by its name); ``quote``: "names"."""
+    parts = []
+    for name in plant_names() if names is None else names:
+        info, word = _peek(name), f'"{name}"' if quote else name
+        parts.append(f"{word} ({info.note})" if info is not None and info.note else word)
+    return last.join([", ".join(parts[:-1]), parts[-1]]) if len(parts) > 1 else "".join(parts)
