@@ -61,7 +61,7 @@ def check_engines(engines) -> tuple[str, ...]:
         raise Cobot7ValueError(f"--engines: expected some of {', '.join(choices)}, got {got}")
     for engine in engines:
         info = plant_info(engine)
-        if info.extra:
+        if info.module:  # set with the extra
             require(info.module, info.extra)
     return engines
 

@@ -25,6 +25,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from cobot7_env.plants.base import BUILTIN
+
 CASES = {"sac": ("cobot7/Reach-v0", "task"), "td3": ("cobot7/Reach-v0", "task"),
          "ppo": ("cobot7/TrackLine-v0", "residual")}
 CASES_TRACK = {"sac_residual": ("sac", "cobot7/TrackLine-v0", "residual")}
@@ -56,7 +58,7 @@ def measure(algo: str, env_id: str, control: str, steps: int) -> tuple[float, fl
 
 
 PPO_CASE = ("cobot7/TrackLine-v0", "residual")
-PPO_PLANTS = ("pybullet", "mujoco", "ideal")
+PPO_PLANTS = tuple(p.name for p in BUILTIN if p.bench)  # the engines `cobot7 bench --engines` offers
 PPO_ENVS = 8
 
 

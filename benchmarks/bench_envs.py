@@ -28,7 +28,7 @@ import time
 import gymnasium as gym
 
 import cobot7_env.envs  # noqa: F401  (registers the IDs)
-from cobot7_env.plants.base import plant_factory
+from cobot7_env.plants.base import BUILTIN, plant_factory
 
 IDS = ("cobot7/TrackLine-v0", "cobot7/Reach-v0")
 RESET_IDS = ("cobot7/TrackLine-v0", "cobot7/TrackCircle-v0", "cobot7/TrackRandom-v0", "cobot7/Reach-v0")
@@ -132,7 +132,7 @@ def main(argv=None) -> None:
     ap.add_argument("--steps", type=int, default=3000)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--joint-limits", choices=("terminate", "enforce"), default="enforce")
-    ap.add_argument("--plants", nargs="+", default=["pybullet", "mujoco", "ideal"],
+    ap.add_argument("--plants", nargs="+", default=[p.name for p in BUILTIN if p.bench],
                     help="engines to run (pybullet first: the others' ratio is to it)")
     ap.add_argument("--modes", nargs="+", default=["torque", "residual", "task"])
     ap.add_argument("--resets", type=int, default=200, help="resets timed per ID and plant (0: none)")

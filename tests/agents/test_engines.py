@@ -61,3 +61,26 @@ def test_bench_help_names_the_engines(capsys):
         parser.parse_args(["bench", "--help"])
     text = " ".join(capsys.readouterr().out.split())
     assert all(name in text for name in engines.ENGINES) and "(default: pybullet alone" in text
+
+
+def test_the_engines_are_the_plant_registry_s_that_offer_the_bench(monkeypatch):
+    from cobot7_env.plants import base
+
+    # The built-ins' descriptions, word for word as bench.json and the committed tables hold them.
+    assert engines.ENGINES == {
+        "pybullet": "PyBullet (the envs' default plant; the shipped configs train on it)",
+        "mujoco": "MuJoCo, generated from the same model file (the mujoco extra)",
+        "ideal": "the model's own dynamics eq. (20), RK4 in C"}
+    with pytest.raises(Cobot7ValueError, match=r"^--engines: expected some of pybullet, mujoco, ideal, got 'fmu'$"):
+        engines.check_engines(("fmu",))  # registered, but not offered by the bench
+    monkeypatch.setattr(base, "_REGISTRY", dict(base._REGISTRY))
+    base.register_plant("slow", "cobot7_env.plants.ideal:IdealPlant", description="the ideal plant, slower",
+                        note="a copy of ideal")
+    base.register_plant("needs_ray", "cobot7_env.plants.ideal:IdealPlant", extra="ray", module="no_such_ray")
+    assert engines.check_engines(("slow", "pybullet")) == ("slow", "pybullet")
+    assert engines.ENGINES["slow"] == "the ideal plant, slower"
+    assert engines.described(("slow",)) == {"engines": {"slow": "the ideal plant, slower"}}
+    assert "; slow = the ideal plant, slower; 'trained on'" in engines.note(("ideal", "slow"))
+    assert ", slow (a copy of ideal), needs_ray (the ray extra); beyond pybullet" in engines.HELP
+    with pytest.raises(MissingExtraError, match=r"^needs the ray extra \(no_such_ray is not installed\)"):
+        engines.check_engines(("needs_ray",))  # its record's extra, checked as mujoco's is

@@ -144,3 +144,18 @@ for argv in (["urdf", "--out", "{ro}/arm.urdf"], ["fmu", "build", "--out", "{ro}
     for cmd, target, line in zip(("urdf", "fmu", "fmu", "reproduce"), targets, lines[0::2]):
         assert line == f"cobot7 {cmd}: error: {target}: cannot write there (Read-only file system)"
     assert list(ro.iterdir()) == []
+
+
+def test_reproduce_offers_every_registered_plant_with_its_note(monkeypatch, capsys):
+    from cobot7_env.plants import base
+
+    monkeypatch.setattr(base, "_REGISTRY", dict(base._REGISTRY))
+    base.register_plant("toy", "cobot7_env.plants.ideal:IdealPlant", note="a test's")
+    monkeypatch.setenv("COLUMNS", "1000")  # one line per option
+    with pytest.raises(SystemExit):
+        main(["reproduce", "--help"])
+    text = capsys.readouterr().out
+    assert "--plant {pybullet,mujoco,ideal,fmu,toy}" in text
+    assert ("the plant of the dynamic stage: pybullet, mujoco (the mujoco extra), ideal (the model's own RK4), "
+            "fmu (the FMU via FMPy) or toy (a test's); the dynamic_ideal stage always runs on the ideal plant "
+            "(default: pybullet)") in text

@@ -57,7 +57,7 @@ def _episodes(env, n: int, seed: int = 0):
             yield env.unwrapped.robot.q, reward, terminated, truncated, info
 
 
-@pytest.mark.parametrize("plant", ["pybullet", "mujoco", "ideal", "fmu"])
+@pytest.mark.parametrize("plant", [p.name for p in plants.BUILTIN])
 @pytest.mark.parametrize("env_id", ["cobot7/TrackLine-v0", "cobot7/Reach-v0"])
 def test_enforce_holds_the_joints_and_runs_whole_episodes(env_id, plant, request):
     fmu_path = _plant(plant, request)

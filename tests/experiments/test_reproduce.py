@@ -86,3 +86,23 @@ def test_summary_obstacle_fields_are_scalars_only(results):
     """The figure's series (joint paths, clearance along time) stay out of summary.json."""
     assert set(results[1]["obstacle_experiment"]) == {"center_m", "radius_m", "min_clearance_without_m",
                                                       "min_clearance_with_m", "max_position_error_m_with"}
+
+
+def test_the_dynamic_stage_is_named_by_the_plant_s_registered_label(tmp_path, monkeypatch):
+    from cobot7_env.errors import Cobot7ValueError
+    from cobot7_env.experiments import reproduce
+    from cobot7_env.plants import base
+
+    monkeypatch.setattr(base, "_REGISTRY", dict(base._REGISTRY))
+    base.register_plant("toy", "cobot7_env.plants.ideal:IdealPlant", label="Toy engine")
+    seen = []
+    monkeypatch.setattr(reproduce, "_reproduce", lambda out, figures, log, model, plant, label, dynamic:
+                        seen.append((plant, label, type(dynamic).__name__)) or {})
+    for plant in ("toy", "mujoco", "pybullet"):
+        if plant == "mujoco":
+            pytest.importorskip("mujoco")
+        reproduce.reproduce(tmp_path, plant=plant)
+    assert seen == [("toy", "Toy engine", "IdealPlant"), ("mujoco", "MuJoCo", "MujocoPlant"),
+                    ("pybullet", "PyBullet", "PyBulletPlant")]
+    with pytest.raises(Cobot7ValueError, match=r"^plant: unknown name 'moon'; expected one of \('pybullet', "):
+        reproduce.reproduce(tmp_path, plant="moon")

@@ -1,12 +1,21 @@
-"""The plant protocol and registry (plants/base.py): every registered plant satisfies it, and a free
-fall agrees between the engines to their integration error."""
+"""The plant protocol and registry (plants/base.py): every registered plant satisfies it, a free
+fall agrees between the engines to their integration error, the records carry what help texts
+and logs name a plant by, and another distribution's plant comes in through the cobot7.plants
+entry points (a .dist-info written into a temporary path)."""
 from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import textwrap
 
 import numpy as np
 import pytest
 
+from cobot7_env.errors import Cobot7TypeError, PluginError
 from cobot7_env.plants import base
-from cobot7_env.plants.base import Plant, make_plant, plant_factory, plant_names, register_plant
+from cobot7_env.plants.base import (BUILTIN, Plant, PlantInfo, listing, make_plant, plant_factory, plant_info,
+                                    plant_names, register_plant)
 from cobot7_env.plants.ideal import IdealPlant
 
 Q0 = np.radians([10.0, 150.0, -20.0, 120.0, 15.0, 140.0, 5.0])  # inside every joint's limits
@@ -18,7 +27,7 @@ def test_builtin_names():
     assert {"pybullet", "ideal", "fmu", "mujoco"} <= set(plant_names())
 
 
-@pytest.mark.parametrize("name", ["pybullet", "ideal", "fmu", "mujoco"])
+@pytest.mark.parametrize("name", [p.name for p in BUILTIN])
 def test_registered_factories_have_the_protocol(name):
     if name == "fmu":
         pytest.importorskip("fmpy")
@@ -27,7 +36,7 @@ def test_registered_factories_have_the_protocol(name):
         assert callable(getattr(cls, method, None)), (name, method)
 
 
-@pytest.mark.parametrize("name", ["pybullet", "ideal", "mujoco"])
+@pytest.mark.parametrize("name", [p.name for p in BUILTIN if p.name != "fmu"])  # fmu: tests/plants/test_fmu.py
 def test_instances_satisfy_the_protocol(model, name):
     if name == "mujoco":
         pytest.importorskip("mujoco")
@@ -96,3 +105,176 @@ def test_free_fall_agrees_to_the_integration_error(model):
     assert np.abs(qd_pb - qd_rk).max() == pytest.approx(est_qd, rel=0.1)
     assert est_q < 1e-2  # and the fall did move: 0.2 s from QD0 under gravity
     assert np.abs(q_rk - Q0).max() > 0.1
+
+
+def test_the_builtin_records_name_each_plant_once_in_the_help_texts_order():
+    assert plant_names()[:4] == ("pybullet", "mujoco", "ideal", "fmu") == tuple(p.name for p in BUILTIN)
+    assert [plant_info(n).label for n in plant_names()[:4]] == ["PyBullet", "MuJoCo", "ideal", "FMU"]
+    assert plant_info("mujoco").extra == plant_info("mujoco").module == "mujoco"
+    assert plant_info("mujoco").note == "the mujoco extra"  # from its extra
+    assert plant_names(bench=True)[:3] == ("pybullet", "mujoco", "ideal") and "fmu" not in plant_names(bench=True)
+    assert listing(["pybullet", "ideal"], quote=True) == '"pybullet" or "ideal" (the model\'s own RK4)'
+    assert listing(["fmu"]) == "fmu (the FMU via FMPy)" and listing([]) == ""
+    assert listing(["pybullet", "mujoco", "ideal"], last=", ") == ("pybullet, mujoco (the mujoco extra), "
+                                                                    "ideal (the model's own RK4)")
+
+
+def test_a_record_checks_its_fields_and_fills_its_defaults():
+    info = PlantInfo("x", "pkg.mod:Cls")
+    assert (info.label, info.description, info.note, info.extra, info.module, info.bench) == \
+        ("x", "x", "", None, None, True)
+    assert PlantInfo("x", IdealPlant, label="X").description == "X"
+    assert PlantInfo("x", IdealPlant, extra="ray", module="ray.util").module == "ray.util"
+    for kwargs, match in (({"label": 3}, "label of 'x' must be a str, got 3"),
+                          ({"extra": ""}, "extra of 'x' must be None or a non-empty str, got ''"),
+                          ({"bench": 1}, "bench of 'x' must be a bool, got 1")):
+        with pytest.raises(Cobot7TypeError, match=f"^PlantInfo: {match}$"):
+            PlantInfo("x", IdealPlant, **kwargs)
+    with pytest.raises(Cobot7TypeError, match="^PlantInfo: factory for 'x' must be callable or 'module:attribute', "
+                       "got 'a:b:c'$"):
+        PlantInfo("x", "a:b:c")
+
+
+def test_register_plant_takes_the_record_fields(monkeypatch):
+    monkeypatch.setattr(base, "_REGISTRY", dict(base._REGISTRY))
+    info = register_plant("slow", "cobot7_env.plants.ideal:IdealPlant", label="Slow", description="the ideal "
+                          "plant, again", note="a copy", bench=False)
+    assert plant_info("slow") == info and plant_names()[-1] == "slow" and "slow" not in plant_names(bench=True)
+    assert listing(["slow"]) == "slow (a copy)"
+    assert plant_factory("slow") is IdealPlant and plant_info("slow").factory is IdealPlant  # imported once
+
+
+# A distribution as pip would install it: its .dist-info (METADATA, entry_points.txt) and modules.
+TOY_REGISTRATION = """
+from cobot7_env.plants.base import PlantInfo
+
+PLANT = PlantInfo("toy", "toyplant_engine:ToyPlant", label="Toy", description="the ideal plant, counting its ticks",
+                  note="a test's")
+WRONG_NAME = PlantInfo("other", "toyplant_engine:ToyPlant")
+NOT_A_FACTORY = 42
+BAD_FACTORY = PlantInfo("bad_factory", "toyplant_engine:Missing")
+"""
+TOY_ENGINE = """
+from cobot7_env.plants.ideal import IdealPlant
+
+TICKS = [0]
+
+
+class ToyPlant(IdealPlant):
+    def step(self, tau):
+        TICKS[0] += 1
+        super().step(tau)
+
+    def step_many(self, tau, n):
+        TICKS[0] += n
+        super().step_many(tau, n)
+"""
+ENTRY_POINTS = {"toy": "toyplant:PLANT", "bare": "toyplant_engine:ToyPlant", "missing": "no_such_toy_module:PLANT",
+                "wrong_name": "toyplant:WRONG_NAME", "not_a_factory": "toyplant:NOT_A_FACTORY",
+                "bad_factory": "toyplant:BAD_FACTORY", "pybullet": "toyplant:PLANT"}
+
+
+def _install_toy(path):
+    info = path / "toyplant-0.0.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: toyplant\nVersion: 0.0\n")
+    (info / "entry_points.txt").write_text(f"[{base.ENTRY_POINT_GROUP}]\n"
+                                           + "".join(f"{k} = {v}\n" for k, v in ENTRY_POINTS.items()))
+    (path / "toyplant.py").write_text(TOY_REGISTRATION)
+    (path / "toyplant_engine.py").write_text(TOY_ENGINE)
+    return path
+
+
+@pytest.fixture
+def toy(tmp_path, monkeypatch):
+    """The toy distribution on sys.path of this process, the registry's entry points read afresh."""
+    monkeypatch.syspath_prepend(str(_install_toy(tmp_path)))
+    monkeypatch.setattr(base, "_ENTRY_POINTS", None)
+    monkeypatch.setattr(base, "_LOADED", {})
+    yield
+    for module in ("toyplant", "toyplant_engine"):
+        sys.modules.pop(module, None)
+
+
+def test_installed_plants_are_listed_without_importing_them(toy):
+    names = plant_names()
+    assert names[:4] == tuple(p.name for p in BUILTIN) and names.count("pybullet") == 1  # a built-in wins
+    assert set(names[4:]) >= {"toy", "bare", "missing", "wrong_name", "not_a_factory", "bad_factory"}
+    assert "toy (a test's)" not in listing() and ", toy, " in listing()  # not loaded: by its name
+    assert "toyplant" not in sys.modules and "toyplant_engine" not in sys.modules
+    assert plant_info("toy").label == "Toy" and "toyplant_engine" not in sys.modules  # the record only
+    assert "toy (a test's)" in listing()
+    assert plant_factory("toy").__name__ == "ToyPlant" and plant_info("toy").factory is plant_factory("toy")
+    assert plant_info("bare") == PlantInfo("bare", plant_factory("toy"))  # a bare factory: defaults
+
+
+WHERE = "plant '{0}': entry point '{0} = {1}' (group cobot7.plants) of distribution toyplant 0.0"
+
+
+BROKEN = {
+    "missing": " does not load: ModuleNotFoundError: No module named 'no_such_toy_module'",
+    "wrong_name": " gives the plant 'other', not 'wrong_name'",
+    "not_a_factory": " gives 42 (int), neither a PlantInfo nor a plant factory",
+    "bad_factory": (": its factory 'toyplant_engine:Missing' does not load: AttributeError: module "
+                    "'toyplant_engine' has no attribute 'Missing'"),
+}
+
+
+@pytest.mark.parametrize("name", BROKEN)
+def test_a_broken_entry_point_is_one_line_naming_it_and_its_distribution(toy, model, name):
+    with pytest.raises(PluginError) as exc:
+        make_plant(name, model)
+    assert str(exc.value) == WHERE.format(name, ENTRY_POINTS[name]) + BROKEN[name]
+    assert name in plant_names() and make_plant("toy", model).dt == 1e-3  # the others still work
+
+
+_IN_SUBPROCESS = """
+import json, sys
+import gymnasium as gym
+import numpy as np
+import cobot7_env
+
+from cobot7_env.plants.base import listing, plant_names
+
+plant_names(), listing()
+out = {"imported_to_list": sorted({"toyplant", "toyplant_engine", "mujoco", "pybullet"} & set(sys.modules))}
+env = gym.make("cobot7/TrackLine-v0", plant="toy", control="torque")
+obs, _ = env.reset(seed=0)
+twin = gym.make("cobot7/TrackLine-v0", plant="ideal", control="torque")
+twin_obs, _ = twin.reset(seed=0)
+action = np.full(7, 0.05, dtype=np.float32)
+import toyplant_engine
+ticks = toyplant_engine.TICKS[0]
+for _ in range(3):
+    obs = env.step(action)[0]
+    twin_obs = twin.step(action)[0]
+out.update(plant=type(env.unwrapped.robot.plant).__name__, ticks=toyplant_engine.TICKS[0] - ticks,
+           same_as_ideal=bool(np.array_equal(obs, twin_obs)))
+try:
+    gym.make("cobot7/TrackLine-v0", plant="missing").reset(seed=0)
+except cobot7_env.errors.PluginError as exc:
+    out["missing"] = str(exc)
+print(json.dumps(out))
+"""
+
+
+def test_an_installed_plant_reaches_gym_make_and_the_cli(tmp_path):
+    """The toy distribution on PYTHONPATH of a fresh process: gym.make(..., plant="toy") steps
+    its plant (the ideal one, counting its ticks), and `cobot7 reproduce --help` offers it."""
+    import os
+
+    env = {**os.environ, "PYTHONPATH": str(_install_toy(tmp_path))}
+    run = subprocess.run([sys.executable, "-c", _IN_SUBPROCESS], capture_output=True, text=True, env=env,
+                         cwd=tmp_path, timeout=300)
+    assert run.returncode == 0, run.stderr
+    out = json.loads(run.stdout.splitlines()[-1])
+    assert out["plant"] == "ToyPlant" and out["same_as_ideal"] and out["imported_to_list"] == []
+    assert out["ticks"] == 3 * 10  # 3 steps of 10 ticks at the default 100 Hz action rate
+    assert out["missing"] == WHERE.format("missing", ENTRY_POINTS["missing"]) + BROKEN["missing"]
+    run = subprocess.run([sys.executable, "-m", "cobot7_env.cli", "reproduce", "--help"], capture_output=True,
+                         text=True, env={**env, "COLUMNS": "1000"}, cwd=tmp_path, timeout=300)
+    assert run.returncode == 0, run.stderr  # the broken entry points break no listing
+    installed = [n for n in ENTRY_POINTS if n != "pybullet"]  # a built-in's name is the built-in's
+    assert f"--plant {{{','.join([p.name for p in BUILTIN] + installed)}}}" in run.stdout
+    assert (f"the plant of the dynamic stage: pybullet, mujoco (the mujoco extra), ideal (the model's own RK4), "
+            f"fmu (the FMU via FMPy), {', '.join(installed[:-1])} or {installed[-1]};") in run.stdout
