@@ -52,7 +52,8 @@ def check_engines(engines) -> tuple[str, ...]:
     if isinstance(engines, str):
         engines = (engines,)
     engines = tuple(dict.fromkeys(engines))
-    for engine in set(engines) & set(plant_names()):
+    names = plant_names()
+    for engine in (e for e in engines if e in names):
         plant_info(engine)  # an installed plant's record (its bench flag) loaded, or its PluginError
     choices = offered()
     bad = [e for e in engines if e not in choices]
