@@ -14,21 +14,17 @@ vector envs and SB3's VecEnvs reset first, so no caller steps a finished episode
 """
 from __future__ import annotations
 
-import dataclasses
 import math
 import os
-from typing import Mapping
 
 import gymnasium as gym
 import numpy as np
 
 from ..errors import Cobot7Error, Cobot7TypeError, Cobot7ValueError
-from ..model.params import Model
-from ..plants.base import plant_factory
 from . import _checks
 from ..tasks.base import Features, features, limit_closeness, limit_contacts
-from .arm import DEFAULT_PLANT, Arm, ArmConfig, check_plant
-from .mismatch import PlantMismatch
+from ..tasks.interface import Task
+from .arm import Arm
 
 N_PATH_MARKERS = 30
 DEFAULT_WIDTH, DEFAULT_HEIGHT = 480, 360  # rgb_array frame, pixels
@@ -47,27 +43,30 @@ class Cobot7Env(gym.Env):
 
     Args:
         robot: the arm (plant, control mode, action space).
-        task: a TrackTask or ReachTask on the same nominal model.
+        task: a :class:`~cobot7_env.tasks.interface.Task` (TrackTask, ReachTask, ...) on the same
+            nominal model and with the same ``joint_limits``.
         render_mode: None, "rgb_array" (TinyRenderer, works headless) or "human" (PyBullet GUI).
         width, height: rgb_array frame size, pixels (ints in [1, ``MAX_FRAME_SIZE``]).
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 100}
 
-    def __init__(self, robot: Arm, task, render_mode: str | None = None,
+    def __init__(self, robot: Arm, task: Task, render_mode: str | None = None,
                  width: int = DEFAULT_WIDTH, height: int = DEFAULT_HEIGHT):
+        if not isinstance(task, Task):
+            raise Cobot7TypeError(f"task: expected a cobot7_env.tasks.interface.Task (TrackTask, ReachTask or "
+                                  f"another subclass), got {_checks.short_repr(task)} ({type(task).__name__})")
         if robot.model is not task.model:
             raise Cobot7ValueError("robot and task must share one nominal model (robot.model is not task.model)")
-        task_limits = getattr(task, "joint_limits", "terminate")
-        if robot.joint_limits != task_limits:
+        if robot.joint_limits != task.joint_limits:
             raise Cobot7ValueError(f"robot and task must handle joint limits alike, got robot.joint_limits = "
-                                   f"{robot.joint_limits!r} and task.joint_limits = {task_limits!r}")
+                                   f"{robot.joint_limits!r} and task.joint_limits = {task.joint_limits!r}")
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise Cobot7ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, "
                                    f"got {render_mode!r}")
         self.robot, self.task, self.model = robot, task, robot.model
         self._enforce = robot.joint_limits == "enforce"  # limits held by the plant: no termination
-        self._has_success = hasattr(task, "is_success")
+        self._has_success = task.has_success
         width, height = _checks.frame_size("width", width), _checks.frame_size("height", height)
         self.render_mode, self.width, self.height = render_mode, width, height
         self.action_space = robot.action_space
@@ -159,7 +158,7 @@ class Cobot7Env(gym.Env):
             info["limit_contacts"] = limit_contacts(self.model, q)
         info.update(self.task.extra_info(f_true))
         if self._has_success:
-            info["is_success"] = bool(self.task.is_success(obs["achieved_goal"], obs["desired_goal"]))
+            info["is_success"] = bool(self.task.success(obs))
         info["_features"] = f_true
         return obs, info
 
@@ -173,7 +172,7 @@ class Cobot7Env(gym.Env):
                                    f"'pybullet'), got plant {self.robot.plant_name!r}")
         ref = self.task.reference
         pts = ref.eta[np.linspace(0, ref.n, N_PATH_MARKERS).round().astype(int), :3]
-        goal = getattr(self.task, "goal", None)
+        goal = self.task.goal
         if self._marker_sim is not sim:
             self._markers = [sim.add_marker(p, 0.006, (1.0, 0.5, 0.0, 1.0)) for p in pts]
             if goal is not None:
@@ -213,7 +212,7 @@ class Cobot7Env(gym.Env):
 
     def __setstate__(self, state: dict) -> None:
         state.setdefault("_ended", None if state["robot"].plant is not None else "before the first reset()")
-        state.setdefault("_has_success", hasattr(state["task"], "is_success"))
+        state.setdefault("_has_success", state["task"].has_success)  # pickled before it was kept
         self.__dict__.update(state)
         if self.render_mode is not None and self.robot.plant is not None and self.task.reference is not None:
             self._place_markers()
@@ -227,35 +226,3 @@ def check_display(render_mode: str | None) -> bool:
         raise DisplayError("render_mode='human' opens the PyBullet GUI, which needs a display, but "
                            "DISPLAY is not set; use render_mode='rgb_array' (TinyRenderer, headless)")
     return True
-
-
-def default_model(model: Model | None) -> Model:
-    """``model``: None (the paper's, ``Model.default()``) or a :class:`~cobot7_env.model.params.Model`."""
-    if model is None:
-        return Model.default()
-    if not isinstance(model, Model):
-        raise Cobot7TypeError(f"model: expected None or a cobot7_env.model.Model (e.g. Model.default()), "
-                              f"got {_checks.short_repr(model)} ({type(model).__name__})")
-    return model
-
-
-def arm_from_arguments(model: Model, args: Mapping) -> Arm:
-    """The arm an env's keyword arguments describe (``args``: the env's ``locals()``): the fields
-    of :class:`ArmConfig` and :class:`PlantMismatch` are taken by name, so that each env lists its
-    arguments (and their defaults) once, in its signature; ``plant`` names the engine. A
-    ``render_mode`` needs a plant that renders (``renderer``: PyBullet's), checked here."""
-    def pick(cls) -> dict:
-        return {f.name: args[f.name] for f in dataclasses.fields(cls) if f.name in args}
-
-    plant, render_mode = check_plant(args.get("plant", DEFAULT_PLANT)), args.get("render_mode")
-    if render_mode is not None and not hasattr(plant_factory(plant), "renderer"):
-        raise Cobot7ValueError(f"render_mode={render_mode!r} needs a plant that renders (e.g. "
-                               f"'pybullet'), got plant {plant!r}")
-    return Arm(model, config=ArmConfig(**pick(ArmConfig)), mismatch=PlantMismatch(**pick(PlantMismatch)),
-               plant=plant, plant_options={"gui": True} if check_display(render_mode) else None)
-
-
-def reward_weights_from_arguments(cls, args: Mapping):
-    """A reward-weights dataclass from an env's ``reward_<term>_weight`` arguments (finite numbers)."""
-    return cls(**{f.name: _checks.real(f"reward_{f.name}_weight", args[f"reward_{f.name}_weight"])
-                  for f in dataclasses.fields(cls)})

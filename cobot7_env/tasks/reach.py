@@ -21,6 +21,7 @@ from ..motion.cases import CASE_POINTS, start_configuration
 from ..motion.trajectory import TOOL_DOWN, Line, Trajectory
 from .base import (DEFAULT_JOINT_LIMITS, Features, Reference, RewardWeights, check_joint_limits, check_real,
                    limit_closeness, make_reference, model_key)
+from .interface import Task
 from .track import MAX_ATTEMPTS
 
 #: Box (low, high) goals are drawn from, m, base frame (around the paper's workspace).
@@ -47,7 +48,7 @@ class ReachRewardWeights(RewardWeights):
     limit_contact: float = 1.0   # both types, joint_limits="enforce": -w per joint on a stop, per step
 
 
-class ReachTask:
+class ReachTask(Task):
     """Reach a goal position; success within ``distance_threshold`` (m).
 
     Dense reward terms: position -w |goal - p| (m), orientation -w angle(tool down, R) (rad), effort
@@ -58,6 +59,8 @@ class ReachTask:
     ``compute_reward(achieved, desired, info)`` returns exactly the step reward; the
     goal-independent terms come from ``info``.
     """
+
+    has_success = True
 
     def __init__(self, model: Model, dt: float = 1e-3, reward_type: str = DEFAULT_REWARD_TYPE,
                  distance_threshold: float = DISTANCE_THRESHOLD_M, duration: float = REFERENCE_DURATION_S,
@@ -116,6 +119,10 @@ class ReachTask:
 
     def is_success(self, achieved_goal, desired_goal) -> np.ndarray:
         return _distance(achieved_goal, desired_goal) < self.distance_threshold
+
+    def success(self, obs: dict) -> bool:
+        """The step's ``info["is_success"]``: the observation's achieved goal within the threshold."""
+        return bool(self.is_success(obs["achieved_goal"], obs["desired_goal"]))
 
     def compute_reward(self, achieved_goal, desired_goal, info):
         """The reward for (batches of) goals; ``info`` is one dict or a sequence of dicts, one per

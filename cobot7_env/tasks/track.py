@@ -19,6 +19,7 @@ from ..motion.cases import SPEC_START_Q_DEG, paper_case, start_configuration
 from ..motion.trajectory import TOOL_DOWN, Arc, Line, Trajectory
 from .base import (DEFAULT_JOINT_LIMITS, Features, Reference, RewardWeights, check_joint_limits,
                    limit_closeness, make_reference, model_key)
+from .interface import Task
 
 PATHS = ("circle", "line", "random")
 DEFAULT_PATH = "line"
@@ -108,7 +109,7 @@ def random_reference(model: Model, rng: np.random.Generator, dt: float) -> tuple
     raise RuntimeError(f"no valid random path (start pose, joint margins) after {MAX_ATTEMPTS} draws")
 
 
-class TrackTask:
+class TrackTask(Task):
     """Track the reference of ``path`` ("circle", "line": the paper's cases; "random": new each reset).
 
     Reward terms (weights ``weights``, a :class:`TrackRewardWeights`; the reward is their sum):
