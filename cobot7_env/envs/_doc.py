@@ -1,41 +1,13 @@
 """Docstring pieces the environments share (tests/envs check them against the code).
 
-The numbers come from the code (the model's limits, the CLIK gains, the signatures' defaults): the
-docstrings cannot drift from it.
+The numbers come from the code (the model's limits, the CLIK gains, the arguments' defaults and
+meanings of :mod:`cobot7_env.envs.arguments`): the docstrings cannot drift from it.
 """
 from __future__ import annotations
 
-import inspect
-
 from ..model.params import Model
 from ..motion.clik import ClikConfig
-from ..plants.base import BUILTIN, listing
 from ..tasks.base import LIMIT_CONTACT_TOL_RAD
-
-#: What each argument of an environment means; its default is read from the signature.
-MEANINGS = {
-    "control": 'action interface: "torque", "residual" or "task" (see Action Space)',
-    "action_rate_hz": "env steps per second; 1000 / action_rate_hz physics ticks per step must be whole",
-    "render_mode": 'None, "rgb_array" (TinyRenderer, headless) or "human" (PyBullet GUI, needs a display)',
-    "residual_fraction": "residual mode: action 1 adds this fraction of tau_max",
-    "max_linear_speed": "task mode: action 1 commands this end-effector speed per axis, m/s",
-    "max_angular_speed": "task mode: action 1 commands this Z-Y-X angle rate, rad/s",
-    "payload_mass": "unknown point mass at the end effector, kg (the controller keeps the nominal model)",
-    "payload_offset": "its position (x, y, z) in frame 7, m",
-    "joint_friction": "viscous joint friction b, scalar or 7 values, N m s/rad (unknown to the controller)",
-    "torque_noise_std": "Gaussian motor-torque noise per tick, std as a fraction of tau_max",
-    "obs_noise_std": "Gaussian noise on the observed joint positions (rad) and velocities (rad/s)",
-    "randomize": "{key: (low, high)} drawn uniformly per reset for any of payload_mass, payload_offset, "
-                 "joint_friction, torque_noise_std, obs_noise_std",
-    "width": "rgb_array frame width, pixels",
-    "height": "rgb_array frame height, pixels",
-    "model": "nominal cobot7_env.Model (None: the SPEC robot)",
-    "plant": f"physics engine: {listing([p.name for p in BUILTIN], quote=True)}, any name of "
-             'cobot7_env.plants.base.plant_names(); rendering needs "pybullet"',
-    "joint_limits": '"terminate": a joint beyond its limit ends the episode; "enforce": the plant\'s limit '
-                    'stops hold the joints, each joint on a stop costs reward_limit_contact and the episode '
-                    'goes on (see Episode End)',
-}
 
 
 def fmt(value) -> str:
@@ -48,18 +20,18 @@ def numbers(values) -> str:
     return values[0] if len(set(values)) == 1 else f"({', '.join(values)})"
 
 
-def argument_table(init, meanings: dict) -> str:
-    """The Markdown table of ``init``'s arguments, in signature order, defaults from the signature."""
-    params = [p for name, p in inspect.signature(init).parameters.items() if name != "self"]
+def argument_table(arguments) -> str:
+    """The Markdown table of an env's :class:`~cobot7_env.envs.arguments.Arguments`, in signature
+    order: each one's name, default and meaning."""
     lines = ["| Parameter | Default | Description |", "|---|---|---|"]
-    lines += [f"| `{p.name}` | {fmt(p.default)} | {meanings[p.name]} |" for p in params]
+    lines += [f"| `{a.name}` | {fmt(a.default)} | {a.help} |" for a in arguments.arguments]
     return "\n    ".join(lines)
 
 
-def with_arguments(meanings: dict):
-    """Class decorator: fills the ``{arguments}`` slot of the class docstring from its ``__init__``."""
+def with_arguments(arguments):
+    """Class decorator: fills the ``{arguments}`` slot of the class docstring from its arguments."""
     def decorate(cls):
-        cls.__doc__ = cls.__doc__.replace("{arguments}", argument_table(cls.__init__, {**MEANINGS, **meanings}))
+        cls.__doc__ = cls.__doc__.replace("{arguments}", argument_table(arguments))
         return cls
     return decorate
 

@@ -3,30 +3,33 @@ from __future__ import annotations
 
 from ..tasks.reach import (DEFAULT_REWARD_TYPE, DISTANCE_THRESHOLD_M, GOAL_MARGIN, GOAL_MIN_DISTANCE_M,
                            GOAL_REGION, OBS_SIZE, REFERENCE_DURATION_S, ReachRewardWeights, ReachTask)
-from . import _doc
-from .arm import DEFAULT_PLANT, ArmConfig
-from .core import (DEFAULT_HEIGHT, DEFAULT_WIDTH, Cobot7Env, arm_from_arguments, default_model,
-                   reward_weights_from_arguments)
-from .mismatch import PlantMismatch
+from . import _doc, arguments
+from .arguments import Argument
+from .core import Cobot7Env
 
 MAX_EPISODE_STEPS = 200
-# The defaults' homes: the signature below reads them, the Arguments table reads the signature.
-_ARM, _MISMATCH, _WEIGHTS = ArmConfig(), PlantMismatch(), ReachRewardWeights()
-MEANINGS = {
-    "reward_type": '"dense" or "sparse"',
-    "distance_threshold": "success radius around the goal, m",
-    "duration": "duration of the expert's straight-line reference to the goal, s",
-    "reward_position_weight": "dense: w of the goal-distance term, 1/m",
-    "reward_orientation_weight": "dense: w of the orientation term, 1/rad",
-    "reward_effort_weight": "dense: w of the effort term",
-    "reward_limit_weight": "dense: w of the joint-limit closeness term",
-    "reward_termination_weight": "penalty once on a joint-limit violation (both reward types)",
-    "reward_limit_contact_weight": 'w of the limit-contact term (joint_limits="enforce", both reward types), '
-                                   'per joint on a stop',
-}
+_WEIGHTS = arguments.reward_weights(ReachRewardWeights, {
+    "position": "dense: w of the goal-distance term, 1/m",
+    "orientation": "dense: w of the orientation term, 1/rad",
+    "effort": "dense: w of the effort term",
+    "limit": "dense: w of the joint-limit closeness term",
+    "termination": "penalty once on a joint-limit violation (both reward types)",
+    "limit_contact": 'w of the limit-contact term (joint_limits="enforce", both reward types), per joint on a stop',
+})
+#: The signature: the shared head, the task's own, the shared tail, then the weight that came later
+#: (v0, later: joint_limits), last so that positional calls of the first version still work.
+ARGUMENTS = arguments.Arguments(
+    arguments.HEAD,
+    [Argument("reward_type", DEFAULT_REWARD_TYPE, '"dense" or "sparse"', "str"),
+     Argument("distance_threshold", DISTANCE_THRESHOLD_M, "success radius around the goal, m", "float"),
+     Argument("duration", REFERENCE_DURATION_S, "duration of the expert's straight-line reference to the goal, s",
+              "float")]
+    + [_WEIGHTS[t] for t in ("position", "orientation", "effort", "limit", "termination")],
+    arguments.TAIL,
+    [_WEIGHTS["limit_contact"]])
 
 
-@_doc.with_arguments(MEANINGS)
+@_doc.with_arguments(ARGUMENTS)
 class ReachEnv(Cobot7Env):
     __doc__ = f"""
     ## Description
@@ -94,29 +97,15 @@ class ReachEnv(Cobot7Env):
       the ``reward_limit_contact`` term and its ``reward_limit_contact_weight``).
     """
 
-    def __init__(self, control: str = _ARM.control, action_rate_hz: float = _ARM.action_rate_hz,
-                 render_mode: str | None = None, reward_type: str = DEFAULT_REWARD_TYPE,
-                 distance_threshold: float = DISTANCE_THRESHOLD_M, duration: float = REFERENCE_DURATION_S,
-                 reward_position_weight: float = _WEIGHTS.position,
-                 reward_orientation_weight: float = _WEIGHTS.orientation,
-                 reward_effort_weight: float = _WEIGHTS.effort, reward_limit_weight: float = _WEIGHTS.limit,
-                 reward_termination_weight: float = _WEIGHTS.termination,
-                 residual_fraction: float = _ARM.residual_fraction,
-                 max_linear_speed: float = _ARM.max_linear_speed,
-                 max_angular_speed: float = _ARM.max_angular_speed,
-                 payload_mass: float = _MISMATCH.payload_mass, payload_offset: tuple = _MISMATCH.payload_offset,
-                 joint_friction: float | tuple = _MISMATCH.joint_friction,
-                 torque_noise_std: float = _MISMATCH.torque_noise_std,
-                 obs_noise_std: float = _MISMATCH.obs_noise_std, randomize: dict | None = _MISMATCH.randomize,
-                 width: int = DEFAULT_WIDTH, height: int = DEFAULT_HEIGHT, model=None,
-                 plant: str = DEFAULT_PLANT, joint_limits: str = _ARM.joint_limits,
-                 reward_limit_contact_weight: float = _WEIGHTS.limit_contact):
-        model = default_model(model)
-        robot = arm_from_arguments(model, locals())
-        weights = reward_weights_from_arguments(ReachRewardWeights, locals())
-        task = ReachTask(model, dt=robot.dt, reward_type=reward_type, distance_threshold=distance_threshold,
-                         duration=duration, weights=weights, joint_limits=joint_limits)
-        super().__init__(robot, task, render_mode=render_mode, width=width, height=height)
+    @arguments.takes(ARGUMENTS)
+    def __init__(self, values: dict):
+        model = arguments.model(values)
+        robot = arguments.arm(model, values)
+        weights = arguments.weights_of(ReachRewardWeights, values)
+        task = ReachTask(model, dt=robot.dt, reward_type=values["reward_type"],
+                         distance_threshold=values["distance_threshold"], duration=values["duration"],
+                         weights=weights, joint_limits=values["joint_limits"])
+        super().__init__(robot, task, **arguments.render(values))
 
     def compute_reward(self, achieved_goal, desired_goal, info):
         """The reward of (batches of) goals: float for one, array (n,) for n (HER relabelling)."""

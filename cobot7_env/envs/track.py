@@ -4,27 +4,30 @@ from __future__ import annotations
 
 from ..tasks.track import (DEFAULT_PATH, OBS_SIZE, RANDOM_ARC_RADIUS_M, RANDOM_DURATION_S,
                            RANDOM_LINE_LENGTH_M, RANDOM_REGION, TrackRewardWeights, TrackTask)
-from . import _doc
-from .arm import DEFAULT_PLANT, ArmConfig
-from .core import (DEFAULT_HEIGHT, DEFAULT_WIDTH, Cobot7Env, arm_from_arguments, default_model,
-                   reward_weights_from_arguments)
-from .mismatch import PlantMismatch
+from . import _doc, arguments
+from .arguments import Argument
+from .core import Cobot7Env
 
-# The defaults' homes: the signature below reads them, the Arguments table reads the signature.
-_ARM, _MISMATCH, _WEIGHTS = ArmConfig(), PlantMismatch(), TrackRewardWeights()
 _LO, _HI = RANDOM_REGION
-MEANINGS = {
-    "path": '"circle", "line" (the paper\'s cases) or "random" (set by the ID)',
-    "reward_position_weight": "w of the position term, 1/m",
-    "reward_orientation_weight": "w of the orientation term, 1/rad",
-    "reward_effort_weight": "w of the effort term",
-    "reward_limit_weight": "w of the joint-limit closeness term",
-    "reward_alive_weight": "reward per step while not terminated",
-    "reward_limit_contact_weight": 'w of the limit-contact term (joint_limits="enforce"), per joint on a stop',
-}
+_WEIGHTS = arguments.reward_weights(TrackRewardWeights, {
+    "position": "w of the position term, 1/m",
+    "orientation": "w of the orientation term, 1/rad",
+    "effort": "w of the effort term",
+    "limit": "w of the joint-limit closeness term",
+    "alive": "reward per step while not terminated",
+    "limit_contact": 'w of the limit-contact term (joint_limits="enforce"), per joint on a stop',
+})
+#: The signature: path, the shared head, the weights, the shared tail, then the weight that came
+#: later (v0, later: joint_limits), last so that positional calls of the first version still work.
+ARGUMENTS = arguments.Arguments(
+    [Argument("path", DEFAULT_PATH, '"circle", "line" (the paper\'s cases) or "random" (set by the ID)', "str")],
+    arguments.HEAD,
+    [_WEIGHTS[t] for t in ("position", "orientation", "effort", "limit", "alive")],
+    arguments.TAIL,
+    [_WEIGHTS["limit_contact"]])
 
 
-@_doc.with_arguments(MEANINGS)
+@_doc.with_arguments(ARGUMENTS)
 class TrackEnv(Cobot7Env):
     __doc__ = f"""
     ## Description
@@ -93,24 +96,11 @@ class TrackEnv(Cobot7Env):
       the ``reward_limit_contact`` term and its ``reward_limit_contact_weight``).
     """
 
-    def __init__(self, path: str = DEFAULT_PATH, control: str = _ARM.control,
-                 action_rate_hz: float = _ARM.action_rate_hz, render_mode: str | None = None,
-                 reward_position_weight: float = _WEIGHTS.position,
-                 reward_orientation_weight: float = _WEIGHTS.orientation,
-                 reward_effort_weight: float = _WEIGHTS.effort, reward_limit_weight: float = _WEIGHTS.limit,
-                 reward_alive_weight: float = _WEIGHTS.alive,
-                 residual_fraction: float = _ARM.residual_fraction,
-                 max_linear_speed: float = _ARM.max_linear_speed,
-                 max_angular_speed: float = _ARM.max_angular_speed,
-                 payload_mass: float = _MISMATCH.payload_mass, payload_offset: tuple = _MISMATCH.payload_offset,
-                 joint_friction: float | tuple = _MISMATCH.joint_friction,
-                 torque_noise_std: float = _MISMATCH.torque_noise_std,
-                 obs_noise_std: float = _MISMATCH.obs_noise_std, randomize: dict | None = _MISMATCH.randomize,
-                 width: int = DEFAULT_WIDTH, height: int = DEFAULT_HEIGHT, model=None,
-                 plant: str = DEFAULT_PLANT, joint_limits: str = _ARM.joint_limits,
-                 reward_limit_contact_weight: float = _WEIGHTS.limit_contact):
-        model = default_model(model)
-        robot = arm_from_arguments(model, locals())
-        weights = reward_weights_from_arguments(TrackRewardWeights, locals())
-        task = TrackTask(model, path=path, dt=robot.dt, weights=weights, joint_limits=joint_limits)
-        super().__init__(robot, task, render_mode=render_mode, width=width, height=height)
+    @arguments.takes(ARGUMENTS)
+    def __init__(self, values: dict):
+        model = arguments.model(values)
+        robot = arguments.arm(model, values)
+        weights = arguments.weights_of(TrackRewardWeights, values)
+        task = TrackTask(model, path=values["path"], dt=robot.dt, weights=weights,
+                         joint_limits=values["joint_limits"])
+        super().__init__(robot, task, **arguments.render(values))

@@ -1,0 +1,199 @@
+"""The environments' keyword arguments, each defined once: name, default, type and meaning.
+
+Every cobot7 env takes flat keyword arguments, as Gymnasium users and JSON env specs pass them
+(``gym.make("cobot7/Reach-v0", control="task", payload_mass=2.0)``). The arm, mismatch, plant and
+render arguments are every env's: :data:`HEAD` and :data:`TAIL` define them here, their defaults
+read from their homes (:class:`~cobot7_env.envs.arm.ArmConfig`,
+:class:`~cobot7_env.envs.mismatch.PlantMismatch`, the env's constants). An env adds its task's own
+(the reward weights, whose defaults are the task's, and e.g. Track's ``path``) as
+:class:`Argument` s, lays all of them out in one :class:`Arguments` and decorates its
+``__init__(self, values)`` with :func:`takes`: the decorated ``__init__`` has the flat signature
+(``inspect.signature``, ``help()``, the docstring's Arguments table read it) and hands the bound
+values, defaults applied, to the body, which builds the arm with :func:`arm` and the task.
+
+An argument reaches its dataclass through its ``home``: :func:`arm` gives ArmConfig every argument
+whose home is ArmConfig and PlantMismatch every one whose home is PlantMismatch (a field of the same
+name, checked when the argument is defined).
+"""
+from __future__ import annotations
+
+import dataclasses
+import inspect
+from typing import Any, Mapping, Sequence
+
+from ..errors import Cobot7TypeError, Cobot7ValueError
+from ..model.params import Model
+from ..plants.base import BUILTIN, listing, plant_factory
+from . import _checks
+from .arm import DEFAULT_PLANT, Arm, ArmConfig, check_plant
+from .core import DEFAULT_HEIGHT, DEFAULT_WIDTH, check_display
+from .mismatch import PlantMismatch
+
+
+@dataclasses.dataclass(frozen=True)
+class Argument:
+    """One keyword argument of an environment.
+
+    Attributes:
+        name: the keyword.  default: its default value.  help: its row in the docstring's
+        Arguments table.  annotation: its type as the signature shows it (``"float"``), or None.
+        home: the dataclass (ArmConfig, PlantMismatch) whose field ``name`` it fills, or None (the
+        env's body reads it from the values).
+    """
+
+    name: str
+    default: Any
+    help: str
+    annotation: str | None = None
+    home: type | None = None
+
+    def parameter(self) -> inspect.Parameter:
+        return inspect.Parameter(self.name, inspect.Parameter.POSITIONAL_OR_KEYWORD, default=self.default,
+                                 annotation=inspect.Parameter.empty if self.annotation is None else self.annotation)
+
+
+def field(home: type, name: str, annotation: str, help: str) -> Argument:
+    """The argument that fills field ``name`` of the dataclass ``home``, with that field's default."""
+    fields = {f.name: f for f in dataclasses.fields(home)}
+    if name not in fields:
+        raise Cobot7ValueError(f"argument {name!r}: {home.__name__} has no such field; expected one of {list(fields)}")
+    return Argument(name, fields[name].default, help, annotation, home)
+
+
+def _arm(name: str, annotation: str, help: str) -> Argument:
+    return field(ArmConfig, name, annotation, help)
+
+
+def _mismatch(name: str, annotation: str, help: str) -> Argument:
+    return field(PlantMismatch, name, annotation, help)
+
+
+#: The shared arguments every env starts with (after any of its task's leading ones).
+HEAD: tuple[Argument, ...] = (
+    _arm("control", "str", 'action interface: "torque", "residual" or "task" (see Action Space)'),
+    _arm("action_rate_hz", "float",
+         "env steps per second; 1000 / action_rate_hz physics ticks per step must be whole"),
+    Argument("render_mode", None,
+             'None, "rgb_array" (TinyRenderer, headless) or "human" (PyBullet GUI, needs a display)', "str | None"),
+)
+
+#: The shared arguments after the task's own (the task's newest ones may follow them).
+TAIL: tuple[Argument, ...] = (
+    _arm("residual_fraction", "float", "residual mode: action 1 adds this fraction of tau_max"),
+    _arm("max_linear_speed", "float", "task mode: action 1 commands this end-effector speed per axis, m/s"),
+    _arm("max_angular_speed", "float", "task mode: action 1 commands this Z-Y-X angle rate, rad/s"),
+    _mismatch("payload_mass", "float",
+              "unknown point mass at the end effector, kg (the controller keeps the nominal model)"),
+    _mismatch("payload_offset", "tuple", "its position (x, y, z) in frame 7, m"),
+    _mismatch("joint_friction", "float | tuple",
+              "viscous joint friction b, scalar or 7 values, N m s/rad (unknown to the controller)"),
+    _mismatch("torque_noise_std", "float", "Gaussian motor-torque noise per tick, std as a fraction of tau_max"),
+    _mismatch("obs_noise_std", "float",
+              "Gaussian noise on the observed joint positions (rad) and velocities (rad/s)"),
+    _mismatch("randomize", "dict | None",
+              "{key: (low, high)} drawn uniformly per reset for any of payload_mass, payload_offset, "
+              "joint_friction, torque_noise_std, obs_noise_std"),
+    Argument("width", DEFAULT_WIDTH, "rgb_array frame width, pixels", "int"),
+    Argument("height", DEFAULT_HEIGHT, "rgb_array frame height, pixels", "int"),
+    Argument("model", None, "nominal cobot7_env.Model (None: the SPEC robot)"),
+    Argument("plant", DEFAULT_PLANT,
+             f"physics engine: {listing([p.name for p in BUILTIN], quote=True)}, any name of "
+             'cobot7_env.plants.base.plant_names(); rendering needs "pybullet"', "str"),
+    _arm("joint_limits", "str",
+         '"terminate": a joint beyond its limit ends the episode; "enforce": the plant\'s limit '
+         'stops hold the joints, each joint on a stop costs reward_limit_contact and the episode '
+         'goes on (see Episode End)'),
+)
+
+SHARED = HEAD + TAIL
+
+
+class Arguments:
+    """An env's arguments in signature order: ``Arguments(task_lead, HEAD, task_own, TAIL,
+    task_newest)``, each group a sequence of :class:`Argument` (every shared one included, each
+    name once). ``signature`` is its ``__init__``'s (``self`` first)."""
+
+    def __init__(self, *groups: Sequence[Argument]):
+        self.arguments = tuple(a for group in groups for a in group)
+        names = [a.name for a in self.arguments]
+        if dup := sorted({n for n in names if names.count(n) > 1}):
+            raise Cobot7ValueError(f"Arguments: {dup} given more than once")
+        if missing := [a.name for a in SHARED if a not in self.arguments]:
+            raise Cobot7ValueError(f"Arguments: missing the shared arguments {missing} (arguments.HEAD, .TAIL)")
+        self.signature = inspect.Signature(
+            [inspect.Parameter("self", inspect.Parameter.POSITIONAL_OR_KEYWORD)]
+            + [a.parameter() for a in self.arguments])
+
+    def bind(self, env, args: tuple, kwargs: dict) -> dict:
+        """``{name: value}`` of every argument, defaults applied, as a call of ``__init__`` binds
+        them (a TypeError like Python's for an unknown or doubled keyword, or too many positionals)."""
+        try:
+            bound = self.signature.bind(env, *args, **kwargs)
+        except TypeError as exc:
+            raise TypeError(f"{type(env).__name__}.__init__() {exc}") from None
+        bound.apply_defaults()
+        values = dict(bound.arguments)
+        del values["self"]
+        return values
+
+
+def takes(arguments: Arguments):
+    """Decorator of an env's ``__init__(self, values)``: the ``__init__`` with the flat keyword
+    arguments of ``arguments`` (its ``__signature__``), calling the body with their values."""
+    def decorate(body):
+        def __init__(self, *args, **kwargs):
+            body(self, arguments.bind(self, args, kwargs))
+        __init__.__signature__ = arguments.signature  # type: ignore[attr-defined]  (inspect reads it)
+        __init__.__qualname__, __init__.__module__ = body.__qualname__, body.__module__
+        __init__.arguments = arguments  # type: ignore[attr-defined]  (the docstring's table reads it)
+        return __init__
+    return decorate
+
+
+def reward_weights(cls: type, help: Mapping[str, str]) -> dict[str, Argument]:
+    """``{term: Argument}``: a ``reward_<term>_weight`` argument per field of the reward-weights
+    dataclass ``cls``, its default the task's, ``help`` its meaning (one per field)."""
+    defaults = cls()
+    terms = [f.name for f in dataclasses.fields(cls)]
+    if sorted(help) != sorted(terms):
+        raise Cobot7ValueError(f"reward_weights({cls.__name__}): expected the meaning of each of {terms}, "
+                               f"got {sorted(help)}")
+    return {t: Argument(f"reward_{t}_weight", getattr(defaults, t), help[t], "float") for t in terms}
+
+
+def weights_of(cls: type, values: Mapping):
+    """The reward-weights dataclass ``cls`` from the values of its ``reward_<term>_weight``
+    arguments (finite real numbers, each named in its error)."""
+    return cls(**{f.name: _checks.real(f"reward_{f.name}_weight", values[f"reward_{f.name}_weight"])
+                  for f in dataclasses.fields(cls)})
+
+
+def model(values: Mapping) -> Model:
+    """``model``: None (the paper's, ``Model.default()``) or a :class:`~cobot7_env.model.params.Model`."""
+    value = values["model"]
+    if value is None:
+        return Model.default()
+    if not isinstance(value, Model):
+        raise Cobot7TypeError(f"model: expected None or a cobot7_env.model.Model (e.g. Model.default()), "
+                              f"got {_checks.short_repr(value)} ({type(value).__name__})")
+    return value
+
+
+def arm(model: Model, values: Mapping) -> Arm:
+    """The arm the shared arguments describe: ArmConfig and PlantMismatch from the arguments whose
+    home they are, ``plant`` the engine. A ``render_mode`` needs a plant that renders
+    (``renderer``: PyBullet's), checked here."""
+    def home(cls) -> dict:
+        return {a.name: values[a.name] for a in SHARED if a.home is cls}
+
+    plant, render_mode = check_plant(values["plant"]), values["render_mode"]
+    if render_mode is not None and not hasattr(plant_factory(plant), "renderer"):
+        raise Cobot7ValueError(f"render_mode={render_mode!r} needs a plant that renders (e.g. "
+                               f"'pybullet'), got plant {plant!r}")
+    return Arm(model, config=ArmConfig(**home(ArmConfig)), mismatch=PlantMismatch(**home(PlantMismatch)),
+               plant=plant, plant_options={"gui": True} if check_display(render_mode) else None)
+
+
+def render(values: Mapping) -> dict:
+    """The render arguments of ``Cobot7Env.__init__``: ``render_mode``, ``width``, ``height``."""
+    return {name: values[name] for name in ("render_mode", "width", "height")}
