@@ -2,7 +2,11 @@
 
 Each file maps an env ID to its hyperparameters, like rl-zoo3's ``hyperparams/<algo>.yml``;
 ``<task>`` is ``reach`` (``cobot7/Reach-v0``) or ``track`` (the three Track IDs, sharing one entry
-through a YAML anchor). Keys the algorithm's constructor does not take:
+through a YAML anchor), and an ID's file is the one with an entry for it (:func:`config_path`). An
+ID none has (a new task's, registered by its module: ``--env module:ID``) trains with the generic
+default: SB3's own hyperparameters, ``MlpPolicy`` (``MultiInputPolicy`` for a Dict observation
+space), one env, no VecNormalize, ``is_success`` logged where its task has a success test, and no
+``n_timesteps`` (pass ``--steps``). Keys the algorithm's constructor does not take:
 
 | key | meaning |
 |---|---|
@@ -76,26 +80,71 @@ def algo_class(algo: str):
 
 
 def check_env(env_id: str) -> str:
-    """``env_id`` if it is a registered cobot7 ID, else a Cobot7ValueError listing them."""
+    """``env_id`` if it names a cobot7 env: a shipped ID, or any registered ID whose entry point is
+    a :class:`~cobot7_env.envs.core.Cobot7Env` subclass (``module:ID`` imports ``module`` first,
+    as ``gym.make`` does, e.g. a module registering a new task's ID); else a Cobot7ValueError."""
     from cobot7_env.envs import ENV_IDS
 
-    if env_id not in ENV_IDS:
-        raise Cobot7ValueError(f"--env: expected a cobot7 env ID ({', '.join(ENV_IDS)}), got {env_id!r}")
+    if env_id not in ENV_IDS:  # the shipped IDs are Cobot7Envs; any other is looked up
+        env_class(env_id)
     return env_id
 
 
-def task_name(env_id: str) -> str:
-    """``reach`` or ``track``: the config file's task part for an env ID."""
-    name = env_id.split("/")[-1].lower()
-    if name.startswith("reach"):
-        return "reach"
-    if name.startswith("track"):
-        return "track"
-    raise Cobot7ValueError(f"--env: no config task (reach or track) for env {env_id!r}")
+def env_class(env_id: str) -> type:
+    """The Cobot7Env subclass ``env_id`` is registered to (a Cobot7ValueError for any other ID)."""
+    import importlib
+
+    import gymnasium as gym
+
+    from cobot7_env.envs import ENV_IDS
+    from cobot7_env.envs.core import Cobot7Env
+
+    expected = (f"--env: expected a cobot7 env ID ({', '.join(ENV_IDS)}, or another registered ID of a "
+                f"Cobot7Env subclass; module:ID imports module first), got {env_id!r}")
+    if not isinstance(env_id, str):
+        raise Cobot7ValueError(expected)
+    module, _, name = env_id.rpartition(":")
+    if module:
+        try:
+            importlib.import_module(module)
+        except ImportError as exc:
+            raise Cobot7ValueError(f"{expected}: cannot import {module!r} ({exc})") from None
+    if name not in gym.registry:
+        raise Cobot7ValueError(expected)
+    entry = gym.spec(name).entry_point
+    if isinstance(entry, str):
+        path, _, attr = entry.partition(":")
+        entry = getattr(importlib.import_module(path), attr)
+    if not (isinstance(entry, type) and issubclass(entry, Cobot7Env)):
+        raise Cobot7ValueError(f"{expected}: its entry point {entry!r} is not a Cobot7Env subclass")
+    return entry
 
 
-def config_path(algo: str, env_id: str) -> Path:
-    return CONFIG_DIR / f"{algo}_{task_name(env_id)}.yaml"
+def config_path(algo: str, env_id: str) -> Path | None:
+    """The shipped config file with an entry for ``env_id`` (``configs/<algo>_<task>.yaml``), or
+    None: that ID trains with the generic default of :func:`resolve`."""
+    name = env_id.rpartition(":")[2]
+    return next((p for p in sorted(CONFIG_DIR.glob(f"{check_algo(algo)}_*.yaml")) if name in _read_table(p)), None)
+
+
+def env_traits(env_id: str, env_kwargs: dict) -> tuple[object, bool]:
+    """(observation space, whether its task has a success test) of ``env_id`` made with
+    ``env_kwargs`` (made, read and closed; it never resets, so no engine starts)."""
+    import gymnasium as gym
+
+    env = gym.make(env_id, **env_kwargs)
+    try:
+        return env.observation_space, env.unwrapped.task.has_success
+    finally:
+        env.close()
+
+
+def default_policy(observation_space) -> str:
+    """SB3's policy for an observation space: ``MultiInputPolicy`` for a Dict (a goal-conditioned
+    task's), ``MlpPolicy`` for a Box."""
+    import gymnasium as gym
+
+    return "MultiInputPolicy" if isinstance(observation_space, gym.spaces.Dict) else "MlpPolicy"
 
 
 def deep_merge(base: dict, over: dict) -> dict:
@@ -114,11 +163,14 @@ def resolve(algo: str, env_id: str, control: str | None = None, path: str | Path
     if path is not None and not Path(path).is_file():
         raise missing_path("--config", path, "no such config file (a YAML of env ID -> hyperparameters)")
     path = Path(path) if path else config_path(algo, env_id)
-    table = _read_table(path)
-    entry = table.get(env_id, table.get("default"))
-    if not isinstance(entry, dict):
-        raise Cobot7ValueError(f"--config {path}: expected an entry for {env_id!r} (or 'default'), "
-                               f"found entries {sorted(table)}")
+    if path is None:  # an env no shipped file knows: the generic default (SB3's own hyperparameters)
+        entry = {}
+    else:
+        table = _read_table(path)
+        entry = table.get(env_id.rpartition(":")[2], table.get("default"))
+        if not isinstance(entry, dict):
+            raise Cobot7ValueError(f"--config {path}: expected an entry for {env_id!r} (or 'default'), "
+                                   f"found entries {sorted(table)}")
     entry = copy.deepcopy(entry)
     overrides = entry.pop("control_overrides", {}) or {}
     entry.setdefault("env_kwargs", {})
@@ -128,11 +180,12 @@ def resolve(algo: str, env_id: str, control: str | None = None, path: str | Path
     entry["env_kwargs"].update(env_kwargs or {})
     check_env_kwargs(env_id, entry["env_kwargs"])
     entry = deep_merge(entry, hyperparams or {})
-    entry.setdefault("policy", "MultiInputPolicy" if task_name(env_id) == "reach" else "MlpPolicy")
+    if "policy" not in entry:
+        entry["policy"] = default_policy(env_traits(env_id, entry["env_kwargs"])[0])
     entry.setdefault("n_envs", 1)
     entry.setdefault("normalize", False)
     entry.setdefault("checkpoint_freq", 10000)
-    return {"algo": algo, "env_id": env_id, "config_file": str(path), **entry}
+    return {"algo": algo, "env_id": env_id, "config_file": None if path is None else str(path), **entry}
 
 
 def _read_table(path: Path) -> dict:
@@ -154,17 +207,7 @@ MAKE_KWARGS = ("max_episode_steps", "disable_env_checker")
 
 def check_env_kwargs(env_id: str, env_kwargs: dict) -> None:
     """Every key of ``env_kwargs`` a parameter of ``env_id``'s class (or of ``gym.make``)."""
-    import importlib
-
-    import gymnasium as gym
-
-    import cobot7_env.envs  # noqa: F401  (registers the IDs)
-
-    entry = gym.spec(env_id).entry_point
-    if isinstance(entry, str):
-        module, _, name = entry.partition(":")
-        entry = getattr(importlib.import_module(module), name)
-    params = inspect.signature(entry).parameters
+    params = inspect.signature(env_class(env_id)).parameters
     if any(p.kind is p.VAR_KEYWORD for p in params.values()):
         return
     bad = sorted(set(env_kwargs) - set(params) - set(MAKE_KWARGS))
@@ -334,8 +377,8 @@ def zoo_entry(algo: str, env_id: str, control: str | None = None, path: str | Pa
     """The rl-zoo3 hyperparameters (one entry of a ``-conf`` YAML) of a config entry, checked first
     by :func:`algo_kwargs`: the ``control`` mode's overrides merged, the project's keys
     (:data:`PROJECT_KEYS`) left out, ``policy_kwargs`` written as the Python expression the zoo
-    evaluates (classes by import path), and, for the goal-conditioned Reach, the Monitor logging
-    ``is_success`` as the zoo does for its own robotics envs."""
+    evaluates (classes by import path), and, where the task has a success test (Reach's), the
+    Monitor logging ``is_success`` as the zoo does for its own robotics envs."""
     cfg = resolve(check_algo(algo, ALGOS), env_id, control, path)
     algo_kwargs(cfg, None)
     entry = {k: copy.deepcopy(v) for k, v in cfg.items() if k not in PROJECT_KEYS + NON_ALGO_KEYS}
@@ -345,7 +388,7 @@ def zoo_entry(algo: str, env_id: str, control: str | None = None, path: str | Pa
     entry.pop("policy_kwargs", None)
     if policy_kwargs:
         entry["policy_kwargs"] = zoo_expression(policy_kwargs)
-    if task_name(env_id) == "reach":
+    if env_traits(env_id, cfg["env_kwargs"])[1]:
         entry["monitor_kwargs"] = "dict(info_keywords=('is_success',))"
     return entry
 
@@ -372,7 +415,11 @@ def zoo_expression(value) -> str:
 
 
 def zoo_path(algo: str, env_id: str) -> Path:
-    return ZOO_DIR / f"{algo}_{task_name(env_id)}.yml"
+    """``zoo/<algo>_<task>.yml``: named as the config file it is written from."""
+    source = config_path(algo, env_id)
+    if source is None:
+        raise Cobot7ValueError(f"--env: no shipped config for {algo} on {env_id!r} to write a zoo file from")
+    return ZOO_DIR / f"{source.stem}.yml"
 
 
 def zoo_yaml(algo: str, env_id: str) -> str:

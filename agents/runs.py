@@ -140,7 +140,7 @@ def now() -> str:
 def default_run_dir(algo: str, env_id: str, control: str, seed: int, mismatch: bool,
                     root: str | Path = "runs") -> Path:
     """``runs/<algo>_<task>_<control>[_mismatch]_s<seed>``."""
-    name = env_id.split("/")[-1].split("-v")[0].lower()
+    name = env_id.rpartition(":")[2].split("/")[-1].split("-v")[0].lower()  # module:ID names the ID
     return Path(root) / f"{algo}_{name}_{control}{'_mismatch' if mismatch else ''}_s{seed}"
 
 

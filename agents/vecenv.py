@@ -5,13 +5,13 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from . import config as cfgmod
 from . import curves, runs
 
 
 def make_env(env_id: str, env_kwargs: dict, monitor_file: str | None = None,
-             info_keywords: tuple = (), override_existing: bool = True):
-    """One monitored gymnasium env (``max_episode_steps`` in ``env_kwargs`` goes to ``gym.make``)."""
+             info_keywords: tuple | None = (), override_existing: bool = True):
+    """One monitored gymnasium env (``max_episode_steps`` in ``env_kwargs`` goes to ``gym.make``);
+    ``info_keywords`` None: ``is_success`` where the env's task has a success test, else none."""
     import gymnasium as gym
     from stable_baselines3.common.monitor import Monitor
 
@@ -19,6 +19,8 @@ def make_env(env_id: str, env_kwargs: dict, monitor_file: str | None = None,
 
     env = gym.make(env_id, **env_kwargs)
     if monitor_file is not None:
+        if info_keywords is None:
+            info_keywords = ("is_success",) if env.unwrapped.task.has_success else ()
         env = Monitor(env, monitor_file, info_keywords=info_keywords, override_existing=override_existing)
     return env
 
@@ -31,7 +33,6 @@ def build_vec_env(cfg: dict, run_dir: Path | None, resume_steps: int | None = No
     from .checkpoints import SeededResets
 
     n_envs = int(cfg["n_envs"])
-    info_keywords = ("is_success",) if cfgmod.task_name(cfg["env_id"]) == "reach" else ()
     fns = []
     for rank in range(n_envs):
         monitor = None
@@ -43,7 +44,7 @@ def build_vec_env(cfg: dict, run_dir: Path | None, resume_steps: int | None = No
                 curves.truncate_monitor(path, resume_steps // n_envs)
         append = resume_steps is not None and monitor is not None and Path(f"{monitor}.monitor.csv").exists()
         fns.append(lambda m=monitor, a=append, r=rank: SeededResets(
-            make_env(cfg["env_id"], cfg["env_kwargs"], None if m is None else str(m), info_keywords,
+            make_env(cfg["env_id"], cfg["env_kwargs"], None if m is None else str(m), None,
                      override_existing=not a), int(cfg.get("seed", 0)), r))
     return DummyVecEnv(fns)
 
