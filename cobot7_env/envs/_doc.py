@@ -6,8 +6,10 @@ meanings of :mod:`cobot7_env.envs.arguments`): the docstrings cannot drift from 
 from __future__ import annotations
 
 from ..model.params import Model
+from ..motion.cases import CASE_DURATION_S, CASE_POINTS, paper_case
 from ..motion.clik import ClikConfig
 from ..tasks.base import LIMIT_CONTACT_TOL_RAD
+from . import _SPECS
 
 
 def fmt(value) -> str:
@@ -35,6 +37,22 @@ def with_arguments(arguments):
         return cls
     return decorate
 
+
+def point(p) -> str:
+    """(x, y, z) of a point, each number as the model file has it."""
+    return f"({', '.join(f'{float(x):g}' for x in p)})"
+
+
+def steps(env_id: str) -> int:
+    """The registered ``max_episode_steps`` of ``env_id`` (envs/__init__.py)."""
+    return _SPECS[env_id][1]
+
+
+#: The paper's cases as the model file gives them (data/cobot7.toml [cases.*]): the line's end
+#: points, m; the circle's radius |AB| / 2, m, to 10 um; each case's duration, s.
+LINE_A, LINE_B = (point(p) for p in CASE_POINTS["line"])
+CIRCLE_RADIUS = f"{paper_case('circle').path.radius:.5f}"
+DURATION = {case: f"{t:g}" for case, t in CASE_DURATION_S.items()}
 
 _MODEL, _CLIK = Model.default(), ClikConfig()
 TAU_MAX = numbers(_MODEL.tau_max)

@@ -7,7 +7,7 @@ from . import _doc, arguments
 from .arguments import Argument
 from .core import Cobot7Env
 
-MAX_EPISODE_STEPS = 200
+MAX_EPISODE_STEPS = _doc.steps("cobot7/Reach-v0")
 _WEIGHTS = arguments.reward_weights(ReachRewardWeights, {
     "position": "dense: w of the goal-distance term, 1/m",
     "orientation": "dense: w of the orientation term, 1/rad",
@@ -74,7 +74,7 @@ class ReachEnv(Cobot7Env):
     also takes ``info=None``, read as no violation and no limit contact).
 
     ## Starting State
-    At rest at the paper's line-case start configuration (tool down at (0.3534, -0.4814, 0.2818) m).
+    At rest at the paper's line-case start configuration (tool down at {_doc.LINE_A} m).
 
     ## Episode End
     ### Termination

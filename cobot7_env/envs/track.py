@@ -9,6 +9,7 @@ from .arguments import Argument
 from .core import Cobot7Env
 
 _LO, _HI = RANDOM_REGION
+_LINE, _CIRCLE, _RANDOM = "cobot7/TrackLine-v0", "cobot7/TrackCircle-v0", "cobot7/TrackRandom-v0"
 _WEIGHTS = arguments.reward_weights(TrackRewardWeights, {
     "position": "w of the position term, 1/m",
     "orientation": "w of the orientation term, 1/rad",
@@ -36,9 +37,9 @@ class TrackEnv(Cobot7Env):
 
     | ID | path | reference | episode |
     |---|---|---|---|
-    | `cobot7/TrackLine-v0` | `"line"` | the paper's Case 2: A = (0.3534, -0.4814, 0.2818) to B = (0.2586, -0.3318, 0.2256) m | 3 s, 300 steps |
-    | `cobot7/TrackCircle-v0` | `"circle"` | the paper's Case 1: half circle A to B, R = 0.13304 m | 5 s, 500 steps |
-    | `cobot7/TrackRandom-v0` | `"random"` | a random line ({RANDOM_LINE_LENGTH_M[0]:g}-{RANDOM_LINE_LENGTH_M[1]:g} m) or arc (R {RANDOM_ARC_RADIUS_M[0]:g}-{RANDOM_ARC_RADIUS_M[1]:g} m, 90-270 deg, plane tilted <= 30 deg) inside x {_LO[0]:g}-{_HI[0]:g}, y {_LO[1]:g} to {_HI[1]:g}, z {_LO[2]:g}-{_HI[2]:g} m, yaw change <= 0.5 rad, new every reset | {RANDOM_DURATION_S:g} s, 400 steps |
+    | `cobot7/TrackLine-v0` | `"line"` | the paper's Case 2: A = {_doc.LINE_A} to B = {_doc.LINE_B} m | {_doc.DURATION['line']} s, {_doc.steps(_LINE)} steps |
+    | `cobot7/TrackCircle-v0` | `"circle"` | the paper's Case 1: half circle A to B, R = {_doc.CIRCLE_RADIUS} m | {_doc.DURATION['circle']} s, {_doc.steps(_CIRCLE)} steps |
+    | `cobot7/TrackRandom-v0` | `"random"` | a random line ({RANDOM_LINE_LENGTH_M[0]:g}-{RANDOM_LINE_LENGTH_M[1]:g} m) or arc (R {RANDOM_ARC_RADIUS_M[0]:g}-{RANDOM_ARC_RADIUS_M[1]:g} m, 90-270 deg, plane tilted <= 30 deg) inside x {_LO[0]:g}-{_HI[0]:g}, y {_LO[1]:g} to {_HI[1]:g}, z {_LO[2]:g}-{_HI[2]:g} m, yaw change <= 0.5 rad, new every reset | {RANDOM_DURATION_S:g} s, {_doc.steps(_RANDOM)} steps |
 
     Each reference also carries the joint trajectory the paper's CLIK (eq. 19 with its null-space
     joint-limit term) makes of it; the ``residual`` mode's computed torque and ``cobot7_env.Expert``
@@ -80,7 +81,7 @@ class TrackEnv(Cobot7Env):
     default), or a non-finite state; ``info["termination_reason"]`` says which.
     {_doc.JOINT_LIMITS}
     ### Truncation
-    The registered ``max_episode_steps``: the end of the path at 100 Hz (300, 500, 400 steps). With
+    The registered ``max_episode_steps``: the end of the path at 100 Hz ({_doc.steps(_LINE)}, {_doc.steps(_CIRCLE)}, {_doc.steps(_RANDOM)} steps). With
     another ``action_rate_hz`` pass ``max_episode_steps=round(t_f * action_rate_hz)`` to ``gym.make``.
     {_doc.INFO}
 

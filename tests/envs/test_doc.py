@@ -47,3 +47,34 @@ def test_docstring_numbers_are_the_code_numbers(env_id):
     assert f"tau_max = ({tau}) N m" in doc
     assert f"K = {clik.K:g}, alpha = {clik.alpha:g}" in doc
     assert f"qd_max = {model.qd_max[0]:g} rad/s" in doc and len(set(model.qd_max)) == 1
+
+
+def test_docstring_case_numbers_are_the_model_files():
+    """The paper's cases in the Track table and Reach's start come from data/cobot7.toml (read
+    here with tomllib), the episode lengths from the registration."""
+    import tomllib
+    from pathlib import Path
+
+    import numpy as np
+
+    import cobot7_env
+
+    cases = tomllib.loads((Path(cobot7_env.__file__).parent / "data" / "cobot7.toml").read_text())["cases"]
+
+    def point(p) -> str:
+        return "(" + ", ".join(f"{x:g}" for x in p) + ")"
+
+    track = inspect.getdoc(type(make("cobot7/TrackLine-v0").unwrapped))
+    line, circle = cases["line"], cases["circle"]
+    radius = np.linalg.norm(np.subtract(circle["B"], circle["A"])) / 2
+    rows = {
+        "cobot7/TrackLine-v0": f"A = {point(line['A'])} to B = {point(line['B'])} m | {line['duration_s']:g} s, "
+                               f"{gym.spec('cobot7/TrackLine-v0').max_episode_steps} steps |",
+        "cobot7/TrackCircle-v0": f"half circle A to B, R = {radius:.5f} m | {circle['duration_s']:g} s, "
+                                 f"{gym.spec('cobot7/TrackCircle-v0').max_episode_steps} steps |",
+    }
+    for env_id, row in rows.items():
+        assert row in next(r for r in track.splitlines() if r.startswith(f"| `{env_id}`")), env_id
+    reach = inspect.getdoc(type(make("cobot7/Reach-v0").unwrapped))
+    assert f"(tool down at {point(line['A'])} m)" in reach
+    assert f"``max_episode_steps`` = {gym.spec('cobot7/Reach-v0').max_episode_steps} " in reach
