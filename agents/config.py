@@ -134,9 +134,19 @@ def env_traits(env_id: str, env_kwargs: dict) -> tuple[object, bool]:
 
     env = gym.make(env_id, **env_kwargs)
     try:
-        return env.observation_space, env.unwrapped.task.has_success
+        return env.observation_space, has_success(env)
     finally:
         env.close()
+
+
+def has_success(env) -> bool:
+    """Whether the task of a cobot7 env (wrapped or not) has a success test (``info["is_success"]``)."""
+    from cobot7_env.envs.core import Cobot7Env
+
+    unwrapped = env.unwrapped
+    if not isinstance(unwrapped, Cobot7Env):
+        raise Cobot7ValueError(f"--env: expected a cobot7 env, got a {type(unwrapped).__name__}")
+    return unwrapped.task.has_success
 
 
 def default_policy(observation_space) -> str:
@@ -164,14 +174,14 @@ def resolve(algo: str, env_id: str, control: str | None = None, path: str | Path
         raise missing_path("--config", path, "no such config file (a YAML of env ID -> hyperparameters)")
     path = Path(path) if path else config_path(algo, env_id)
     if path is None:  # an env no shipped file knows: the generic default (SB3's own hyperparameters)
-        entry = {}
+        entry: dict = {}
     else:
         table = _read_table(path)
-        entry = table.get(env_id.rpartition(":")[2], table.get("default"))
-        if not isinstance(entry, dict):
+        found = table.get(env_id.rpartition(":")[2], table.get("default"))
+        if not isinstance(found, dict):
             raise Cobot7ValueError(f"--config {path}: expected an entry for {env_id!r} (or 'default'), "
                                    f"found entries {sorted(table)}")
-    entry = copy.deepcopy(entry)
+        entry = copy.deepcopy(found)
     overrides = entry.pop("control_overrides", {}) or {}
     entry.setdefault("env_kwargs", {})
     control = control or entry["env_kwargs"].get("control", "torque")
@@ -414,19 +424,23 @@ def zoo_expression(value) -> str:
     return repr(value)
 
 
-def zoo_path(algo: str, env_id: str) -> Path:
-    """``zoo/<algo>_<task>.yml``: named as the config file it is written from."""
+def _shipped_config(algo: str, env_id: str) -> Path:
     source = config_path(algo, env_id)
     if source is None:
         raise Cobot7ValueError(f"--env: no shipped config for {algo} on {env_id!r} to write a zoo file from")
-    return ZOO_DIR / f"{source.stem}.yml"
+    return source
+
+
+def zoo_path(algo: str, env_id: str) -> Path:
+    """``zoo/<algo>_<task>.yml``: named as the config file it is written from."""
+    return ZOO_DIR / f"{_shipped_config(algo, env_id).stem}.yml"
 
 
 def zoo_yaml(algo: str, env_id: str) -> str:
     """The text of ``zoo_path(algo, env_id)``: :func:`zoo_entry` under its env ID, with a header."""
     import yaml
 
-    header = ZOO_HEADER.format(source=config_path(algo, env_id).relative_to(CONFIG_DIR.parent).as_posix(),
+    header = ZOO_HEADER.format(source=_shipped_config(algo, env_id).relative_to(CONFIG_DIR.parent).as_posix(),
                                algo=algo, env_id=env_id, name=zoo_path(algo, env_id).name)
     body = yaml.safe_dump({env_id: zoo_entry(algo, env_id)}, sort_keys=False, default_flow_style=None, width=4096)
     return header + body

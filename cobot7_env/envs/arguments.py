@@ -19,7 +19,8 @@ from __future__ import annotations
 
 import dataclasses
 import inspect
-from typing import Any, Mapping, Sequence
+from collections.abc import Mapping, Sequence
+from typing import Any
 
 from ..errors import Cobot7TypeError, Cobot7ValueError
 from ..model.params import Model
@@ -124,13 +125,14 @@ class Arguments:
             [inspect.Parameter("self", inspect.Parameter.POSITIONAL_OR_KEYWORD)]
             + [a.parameter() for a in self.arguments])
 
-    def bind(self, env, args: tuple, kwargs: dict) -> dict:
+    def bind(self, env, args: tuple, kwargs: dict, function: str = "__init__") -> dict:
         """``{name: value}`` of every argument, defaults applied, as a call of ``__init__`` binds
-        them (a TypeError like Python's for an unknown or doubled keyword, or too many positionals)."""
+        them (a TypeError like Python's, naming ``function``, for an unknown or doubled keyword, or
+        too many positionals)."""
         try:
             bound = self.signature.bind(env, *args, **kwargs)
         except TypeError as exc:
-            raise TypeError(f"{type(env).__name__}.__init__() {exc}") from None
+            raise TypeError(f"{function}() {exc}") from None
         bound.apply_defaults()
         values = dict(bound.arguments)
         del values["self"]
@@ -142,10 +144,10 @@ def takes(arguments: Arguments):
     arguments of ``arguments`` (its ``__signature__``), calling the body with their values."""
     def decorate(body):
         def __init__(self, *args, **kwargs):
-            body(self, arguments.bind(self, args, kwargs))
-        __init__.__signature__ = arguments.signature  # type: ignore[attr-defined]  (inspect reads it)
+            body(self, arguments.bind(self, args, kwargs, body.__qualname__))
+        __init__.__signature__ = arguments.signature  # type: ignore[attr-defined]  # inspect reads it
         __init__.__qualname__, __init__.__module__ = body.__qualname__, body.__module__
-        __init__.arguments = arguments  # type: ignore[attr-defined]  (the docstring's table reads it)
+        __init__.arguments = arguments  # type: ignore[attr-defined]  # the docstring's table reads it
         return __init__
     return decorate
 

@@ -21,9 +21,9 @@ import gymnasium as gym
 import numpy as np
 
 from ..errors import Cobot7Error, Cobot7TypeError, Cobot7ValueError
-from . import _checks
-from ..tasks.base import Features, features, limit_closeness, limit_contacts
+from ..tasks.base import Features, Reference, features, limit_closeness, limit_contacts
 from ..tasks.interface import Task
+from . import _checks
 from .arm import Arm
 
 N_PATH_MARKERS = 30
@@ -139,9 +139,10 @@ class Cobot7Env(gym.Env):
         q, qd = robot.q, robot.qd
         if reason == "non_finite_state":  # keep obs and info finite; the episode has ended
             q, qd = np.nan_to_num(q, nan=0.0, posinf=0.0, neginf=0.0), np.nan_to_num(qd, nan=0.0, posinf=0.0, neginf=0.0)
-        f_true = features(self.model, q, qd, self.task.reference, robot.tick)
+        ref = self._reference()
+        f_true = features(self.model, q, qd, ref, robot.tick)
         qm, qdm = robot.get_obs()
-        f = f_true if (qm is robot.q or reason) else features(self.model, qm, qdm, self.task.reference, robot.tick)
+        f = f_true if (qm is robot.q or reason) else features(self.model, qm, qdm, ref, robot.tick)
         obs = self.task.get_obs(f, f_true)
         info = {
             "position_error_m": math.sqrt(float(np.dot(f_true.position_error, f_true.position_error))),
@@ -162,6 +163,14 @@ class Cobot7Env(gym.Env):
         info["_features"] = f_true
         return obs, info
 
+    def _reference(self) -> Reference:
+        """This episode's reference, which the task's reset() sets."""
+        ref = self.task.reference
+        if ref is None:
+            raise Cobot7ValueError(f"task: {type(self.task).__name__}.reset() set no reference (Task.reference), "
+                                   f"which the control modes and the features need")
+        return ref
+
     # --- rendering ---------------------------------------------------------------------------
     def _place_markers(self) -> None:
         """Spheres along the reference path (and at the goal), which TinyRenderer draws; the
@@ -170,7 +179,7 @@ class Cobot7Env(gym.Env):
         if sim is None:
             raise Cobot7ValueError(f"render_mode={self.render_mode!r} needs a plant that renders (e.g. "
                                    f"'pybullet'), got plant {self.robot.plant_name!r}")
-        ref = self.task.reference
+        ref = self._reference()
         pts = ref.eta[np.linspace(0, ref.n, N_PATH_MARKERS).round().astype(int), :3]
         goal = self.task.goal
         if self._marker_sim is not sim:

@@ -34,11 +34,9 @@ class Task(abc.ABC):
     """What :class:`~cobot7_env.envs.core.Cobot7Env` reads of a task (subclass it; the env refuses
     any other object).
 
-    Attributes (a subclass sets the first three, as class or instance attributes):
+    Attributes (a subclass sets the first two, as class or instance attributes):
         model: the nominal model; the arm's must be the same object.
         observation_space: the space of :meth:`get_obs` (a Box, or a Dict for a goal-conditioned task).
-        reward_terms: the names of the reward's terms, in order; each is in ``info`` as
-            ``reward_<term>`` (0.0 in the reset's info).
         joint_limits: ``"terminate"`` or ``"enforce"`` (:data:`~cobot7_env.tasks.base.JOINT_LIMITS`),
             the arm's: the env refuses a task that differs.
         reference: this episode's :class:`~cobot7_env.tasks.base.Reference`, set by :meth:`reset`:
@@ -52,11 +50,16 @@ class Task(abc.ABC):
 
     model: Model
     observation_space: spaces.Space
-    reward_terms: tuple[str, ...]
     joint_limits: str = DEFAULT_JOINT_LIMITS
     reference: Reference | None = None
     goal: np.ndarray | None = None
     has_success: bool = False
+
+    @property
+    @abc.abstractmethod
+    def reward_terms(self) -> tuple[str, ...]:
+        """The names of the reward's terms, in order; each is in ``info`` as ``reward_<term>``
+        (0.0 in the reset's info). A property or a class attribute."""
 
     @abc.abstractmethod
     def reset(self, rng: np.random.Generator) -> np.ndarray:

@@ -78,7 +78,7 @@ class ReachTask(Task):
             "observation": spaces.Box(-np.inf, np.inf, (OBS_SIZE,), np.float32),
             "achieved_goal": box, "desired_goal": box})
         self.reference: Reference | None = None
-        self.goal = np.zeros(3)
+        self.goal: np.ndarray = np.zeros(3)
 
     def reset(self, rng: np.random.Generator) -> np.ndarray:
         """Draw a reachable goal; returns the start configuration (the paper's line start) (7,), rad."""

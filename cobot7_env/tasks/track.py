@@ -129,8 +129,11 @@ class TrackTask(Task):
         self.model, self.path, self.dt = model, path, dt
         self.weights = TrackRewardWeights() if weights is None else weights
         self.reference: Reference | None = None
-        #: The reward's terms, in ``info`` as ``reward_<term>`` (in this order).
-        self.reward_terms = ("position", "orientation", "effort", "limit", "alive") + \
+
+    @property
+    def reward_terms(self) -> tuple[str, ...]:
+        """The reward's terms, in ``info`` as ``reward_<term>`` (in this order)."""
+        return ("position", "orientation", "effort", "limit", "alive") + \
             (("limit_contact",) if self.joint_limits == "enforce" else ())
 
     def reset(self, rng: np.random.Generator) -> np.ndarray:

@@ -42,7 +42,7 @@ def _still(q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 def hold_reference(model, q0: np.ndarray, dt: float, t_f: float) -> Reference:
     """The reference of standing still at q0 for t_f seconds (every tick the same pose)."""
-    n = int(round(t_f / dt))
+    n = round(t_f / dt)
     T = kin.fk(model, q0)
     eta = np.tile(kin.pose_vector(T), (n + 1, 1))
     R = np.tile(T[:3, :3], (n + 1, 1, 1))
@@ -53,12 +53,11 @@ class HoldTask(Task):
     """Hold the paper's line-case start pose; success while every joint is within ``tolerance``
     (a fraction of its half range) of it. A Box observation with a success test, and no goal."""
 
-    has_success = True
+    has_success, reward_terms = True, ("hold", "effort")
 
     def __init__(self, model, dt: float, tolerance: float, joint_limits: str):
         self.model, self.dt, self.tolerance, self.joint_limits = model, dt, tolerance, joint_limits
         self.observation_space = spaces.Box(-np.inf, np.inf, (21,), np.float32)
-        self.reward_terms = ("hold", "effort")
         self.q0 = start_configuration(model, "line")
         self.q0_norm = 2.0 * (self.q0 - model.q_mid) / (model.q_max - model.q_min)
 
@@ -107,7 +106,7 @@ def test_check_env_every_mode_two_plants(mode, plant):
         warnings.simplefilter("error", UserWarning)  # any checker warning fails the test
         warnings.filterwarnings("ignore", message=".*infinity")  # unbounded Box: intended
         check_env(env.unwrapped, skip_render_check=True)
-    obs, info = env.reset(seed=0)
+    _, info = env.reset(seed=0)
     assert env.action_space.shape == ((6,) if mode == "task" else (7,))
     assert info["is_success"] and info["reward_hold"] == 0.0  # at rest on the pose
     _, reward, _, _, info = env.step(np.zeros(env.action_space.shape, np.float32))
@@ -167,6 +166,6 @@ def test_cobot7_train_imports_the_task_module_in_a_fresh_process(tmp_path):
     out = tmp_path / "run"
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
     proc = subprocess.run([sys.executable, "-m", "cobot7_env.cli", *_train_argv("torque", "ideal", out, 40)],
-                          cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
+                          cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300, check=False)
     assert proc.returncode == 0, proc.stderr
     _check_run(out, "torque", "ideal", 40)

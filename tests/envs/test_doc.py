@@ -52,10 +52,10 @@ def test_docstring_numbers_are_the_code_numbers(env_id):
 def test_docstring_case_numbers_are_the_model_files():
     """The paper's cases in the Track table and Reach's start come from data/cobot7.toml (read
     here with tomllib), the episode lengths from the registration."""
-    import tomllib
     from pathlib import Path
 
     import numpy as np
+    import tomllib
 
     import cobot7_env
 

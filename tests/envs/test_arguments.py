@@ -1,0 +1,80 @@
+"""The env arguments (envs/arguments.py): each shared one reaches its dataclass through its home, the
+envs' flat signatures lay them out, binding errs as Python does, and bad layouts are refused."""
+from __future__ import annotations
+
+import dataclasses
+import inspect
+import pydoc
+
+import gymnasium as gym
+import pytest
+
+from cobot7_env.envs import arguments
+from cobot7_env.envs.arguments import Argument, Arguments
+from cobot7_env.envs.arm import ArmConfig
+from cobot7_env.envs.mismatch import PlantMismatch
+from cobot7_env.envs.reach import ReachEnv
+from cobot7_env.envs.track import TrackEnv
+from cobot7_env.errors import Cobot7ValueError
+from cobot7_env.tasks.track import TrackRewardWeights
+
+# A value other than the default for every field the shared arguments fill.
+ARM = {"control": "task", "action_rate_hz": 50.0, "residual_fraction": 0.2, "max_linear_speed": 0.3,
+       "max_angular_speed": 0.7, "joint_limits": "enforce"}
+MISMATCH = {"payload_mass": 1.0, "payload_offset": (0.0, 0.0, 0.1), "joint_friction": 0.5,
+            "torque_noise_std": 0.01, "obs_noise_std": 0.001, "randomize": {"payload_mass": (0.0, 1.0)}}
+
+
+def test_every_field_has_one_shared_argument_with_its_default():
+    for home, skip in ((ArmConfig, {"physics_hz"}), (PlantMismatch, set())):
+        homed = {a.name: a for a in arguments.SHARED if a.home is home}
+        fields = {f.name: f.default for f in dataclasses.fields(home)}
+        assert set(homed) == set(fields) - skip, home.__name__  # physics_hz: no env argument (1 kHz)
+        assert {n: a.default for n, a in homed.items()} == {n: fields[n] for n in homed}
+    assert set(ARM) | set(MISMATCH) == {a.name for a in arguments.SHARED if a.home is not None}
+
+
+@pytest.mark.parametrize("env_id", ("cobot7/TrackLine-v0", "cobot7/Reach-v0"))
+def test_the_arguments_reach_their_dataclasses(env_id):
+    env = gym.make(env_id, **ARM, **MISMATCH, plant="ideal").unwrapped
+    assert env.robot.config == ArmConfig(**ARM) and env.robot.mismatch == PlantMismatch(**MISMATCH)
+    assert env.robot.plant_name == "ideal" and env.task.joint_limits == "enforce"
+    env.close()
+
+
+@pytest.mark.parametrize("cls", (TrackEnv, ReachEnv))
+def test_the_signatures_hold_the_shared_arguments_in_their_runs(cls):
+    names = list(inspect.signature(cls).parameters)
+    for run in (arguments.HEAD, arguments.TAIL):
+        start = names.index(run[0].name)
+        assert names[start:start + len(run)] == [a.name for a in run]
+    assert names[-1] == "reward_limit_contact_weight"  # the v0-later weight stays last
+    text = pydoc.render_doc(cls, renderer=pydoc.plaintext)
+    assert f"__init__(self, {str(inspect.signature(cls))[1:]}" in text  # help() shows the flat keywords
+
+
+def test_binding_errs_as_a_python_signature_does():
+    def python(self, path="line"):
+        pass
+
+    with pytest.raises(TypeError) as expected:
+        python(None, bogus=1)
+    with pytest.raises(TypeError) as got:
+        TrackEnv(bogus=1)
+    assert str(got.value) == str(expected.value).replace(python.__qualname__, "TrackEnv.__init__")
+    with pytest.raises(TypeError, match=r"ReachEnv.__init__\(\) multiple values for argument 'control'"):
+        ReachEnv("torque", control="task")
+    env = TrackEnv("circle", "residual")  # positional, in signature order
+    assert (env.task.path, env.robot.control) == ("circle", "residual")
+    env.close()
+
+
+def test_bad_layouts_and_fields_are_refused():
+    with pytest.raises(Cobot7ValueError, match=r"missing the shared arguments \['render_mode'\]"):
+        Arguments(arguments.HEAD[:2], arguments.TAIL)
+    with pytest.raises(Cobot7ValueError, match=r"\['control'\] given more than once"):
+        Arguments(arguments.HEAD, arguments.TAIL, [Argument("control", "x", "again")])
+    with pytest.raises(Cobot7ValueError, match="ArmConfig has no such field"):
+        arguments.field(ArmConfig, "gain", "float", "a gain")
+    with pytest.raises(Cobot7ValueError, match=r"expected the meaning of each of \['position'"):
+        arguments.reward_weights(TrackRewardWeights, {"position": "w"})
