@@ -122,7 +122,8 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
                        "episode, saves a checkpoint and exits 130 (a second Ctrl-C stops at once); "
                        "--resume continues exactly from the newest checkpoint.", **fmt)
     p.add_argument("--algo", required=True, choices=ALGOS)
-    p.add_argument("--env", required=True, help="env ID, e.g. cobot7/Reach-v0")
+    p.add_argument("--env", required=True, help="env ID, e.g. cobot7/Reach-v0 (module:ID imports module first, "
+                   "e.g. a new task's; an ID without a config trains with the generic default)")
     p.add_argument("--control", choices=("torque", "residual", "task"), help="control mode (default: the config's)")
     p.add_argument("--steps", type=int, help="total env steps (default: the config's n_timesteps)")
     p.add_argument("--seed", type=int, default=0, help="the run's seed (networks, exploration, env resets)")

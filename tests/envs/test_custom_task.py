@@ -169,3 +169,20 @@ def test_cobot7_train_imports_the_task_module_in_a_fresh_process(tmp_path):
                           cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300, check=False)
     assert proc.returncode == 0, proc.stderr
     _check_run(out, "torque", "ideal", 40)
+
+
+def test_the_contributing_docs_name_the_files_of_a_new_task():
+    """CONTRIBUTING.md's "Adding a task" names the files the pieces above stand for (placeholders:
+    their folder) and the names this test uses from them."""
+    import re
+
+    text = (ROOT / "CONTRIBUTING.md").read_text()
+    section = text[text.index("## Adding a task"):text.index("\n## ", text.index("## Adding a task") + 1)]
+    paths = set(re.findall(r"`((?:cobot7_env|agents|tests)/[\w/<>.]+)`", section))
+    assert {"cobot7_env/tasks/<name>.py", "cobot7_env/envs/<name>.py", "cobot7_env/envs/__init__.py",
+            "cobot7_env/tasks/interface.py", "cobot7_env/envs/arguments.py", Path(__file__).relative_to(ROOT).as_posix()} <= paths
+    for path in paths:
+        assert (ROOT / path.replace("<name>.py", "")).exists(), path
+    for name in ("Task", "Reference", "reward_terms", "_get_rew", "has_success", "success(obs)", "arguments.takes",
+                 "arguments.HEAD", "arguments.TAIL", "arguments.arm", "ENV_IDS", "cobot7 train --env module:ID"):
+        assert f"`{name}" in section, name
