@@ -42,7 +42,8 @@ from cobot7_env.errors import Cobot7ValueError
 
 from . import curves, locking, runs
 from . import engines as engmod
-from .config import MISMATCH, check_algo, check_env
+from .config import MISMATCH, check_algo
+from .envids import check_env
 
 PLANTS = {"nominal": {}, "mismatch": dict(MISMATCH)}
 #: A tracking episode succeeds when its position error stays below this at every step, m.

@@ -33,6 +33,7 @@ from cobot7_env.errors import Cobot7ValueError
 from . import ALGOS
 from . import config as cfgmod
 from . import curves, locking, runs
+from .envids import check_env
 from .loading import legacy_module_names, load_model, load_vecnormalize
 from .vecenv import build_vec_env, normalize_kwargs
 
@@ -79,7 +80,7 @@ class TrainOptions:
     def check(self) -> None:
         """Raise the user error of a bad option before anything is built or written."""
         cfgmod.check_algo(self.algo, ALGOS)
-        cfgmod.check_env(self.env_id)
+        check_env(self.env_id)
         for name in ("steps", "checkpoint_freq"):
             value = getattr(self, name)
             if value is not None and not int(value) > 0:

@@ -5,8 +5,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from . import config as cfgmod
 from . import curves, runs
+from .envids import has_success
 
 
 def make_env(env_id: str, env_kwargs: dict, monitor_file: str | None = None,
@@ -21,7 +21,7 @@ def make_env(env_id: str, env_kwargs: dict, monitor_file: str | None = None,
     env = gym.make(env_id, **env_kwargs)
     if monitor_file is not None:
         if info_keywords is None:
-            info_keywords = ("is_success",) if cfgmod.has_success(env) else ()
+            info_keywords = ("is_success",) if has_success(env) else ()
         env = Monitor(env, monitor_file, info_keywords=info_keywords, override_existing=override_existing)
     return env
 

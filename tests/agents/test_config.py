@@ -151,26 +151,13 @@ def test_an_env_no_config_knows_gets_the_generic_default():
                    "policy": "MlpPolicy", "n_envs": 1, "normalize": False, "checkpoint_freq": 10000}
     assert config.algo_kwargs(cfg, None) == {}  # SB3's own hyperparameters
     assert config.resolve("ppo", HOLD_MODULE_ID, control="task")["env_kwargs"] == {"control": "task"}
-    assert config.env_traits(HOLD_MODULE_ID, {})[1]  # its task has a success test: is_success is logged
     with pytest.raises(Cobot7ValueError, match="no shipped config for sac"):
         config.zoo_path("sac", HOLD_MODULE_ID)
 
 
-def test_the_config_file_policy_and_success_come_from_the_entries_and_the_env_not_the_name():
+def test_the_config_file_is_the_one_with_an_entry_and_the_policy_reads_the_space():
     assert [config.config_path("sac", e).name for e in (REACH, LINE)] == ["sac_reach.yaml", "sac_track.yaml"]
     assert config.config_path("bc", "cobot7/TrackRandom-v0").name == "bc_track.yaml"
-    (reach_space, reach_success), (line_space, line_success) = (config.env_traits(e, {}) for e in (REACH, LINE))
-    assert config.default_policy(reach_space) == "MultiInputPolicy" and config.default_policy(line_space) == "MlpPolicy"
-    assert (reach_success, line_success) == (True, False)
+    assert config.config_path("sac", "cobot7_env.envs:" + REACH).name == "sac_reach.yaml"  # module:ID
     assert config.resolve("bc", REACH)["policy"] == "MultiInputPolicy"  # bc_reach.yaml names none
-
-
-@pytest.mark.parametrize("env_id, match", [
-    ("CartPole-v1", "its entry point .* is not a Cobot7Env subclass"),
-    ("no_such_module_x:cobot7/Hold-v0", "cannot import 'no_such_module_x'"),
-    ("cobot7_env.envs:cobot7/Nope-v0", "expected a cobot7 env ID .* got 'cobot7_env.envs:cobot7/Nope-v0'$"),
-])
-def test_check_env_takes_registered_cobot7_envs_only(env_id, match):
-    with pytest.raises(Cobot7ValueError, match=match):
-        config.check_env(env_id)
-    assert config.check_env("cobot7_env.envs:" + LINE) == "cobot7_env.envs:" + LINE
+    assert config.resolve("bc", LINE)["policy"] == "MlpPolicy"
