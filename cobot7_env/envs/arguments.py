@@ -8,8 +8,9 @@ read from their homes (:class:`~cobot7_env.envs.arm.ArmConfig`,
 (the reward weights, whose defaults are the task's, and e.g. Track's ``path``) as
 :class:`Argument` s, lays all of them out in one :class:`Arguments` and decorates its
 ``__init__(self, values)`` with :func:`takes`: the decorated ``__init__`` has the flat signature
-(``inspect.signature``, ``help()``, the docstring's Arguments table read it) and hands the bound
-values, defaults applied, to the body, which builds the arm with :func:`arm` and the task.
+(``inspect.signature``, ``help()`` and ``gym.make`` see it) and hands the bound values, defaults
+applied, to the body, which builds the arm with :func:`arm` and the task; ``_doc.with_arguments``
+writes the docstring's Arguments table from the same layout.
 
 An argument reaches its dataclass through its ``home``: :func:`arm` gives ArmConfig every argument
 whose home is ArmConfig and PlantMismatch every one whose home is PlantMismatch (a field of the same
@@ -53,20 +54,20 @@ class Argument:
                                  annotation=inspect.Parameter.empty if self.annotation is None else self.annotation)
 
 
-def field(home: type, name: str, annotation: str, help: str) -> Argument:
+def field(home: type, name: str, annotation: str, meaning: str) -> Argument:
     """The argument that fills field ``name`` of the dataclass ``home``, with that field's default."""
     fields = {f.name: f for f in dataclasses.fields(home)}
     if name not in fields:
         raise Cobot7ValueError(f"argument {name!r}: {home.__name__} has no such field; expected one of {list(fields)}")
-    return Argument(name, fields[name].default, help, annotation, home)
+    return Argument(name, fields[name].default, meaning, annotation, home)
 
 
-def _arm(name: str, annotation: str, help: str) -> Argument:
-    return field(ArmConfig, name, annotation, help)
+def _arm(name: str, annotation: str, meaning: str) -> Argument:
+    return field(ArmConfig, name, annotation, meaning)
 
 
-def _mismatch(name: str, annotation: str, help: str) -> Argument:
-    return field(PlantMismatch, name, annotation, help)
+def _mismatch(name: str, annotation: str, meaning: str) -> Argument:
+    return field(PlantMismatch, name, annotation, meaning)
 
 
 #: The shared arguments every env starts with (after any of its task's leading ones).
@@ -147,20 +148,19 @@ def takes(arguments: Arguments):
             body(self, arguments.bind(self, args, kwargs, body.__qualname__))
         __init__.__signature__ = arguments.signature  # type: ignore[attr-defined]  # inspect reads it
         __init__.__qualname__, __init__.__module__ = body.__qualname__, body.__module__
-        __init__.arguments = arguments  # type: ignore[attr-defined]  # the docstring's table reads it
         return __init__
     return decorate
 
 
-def reward_weights(cls: type, help: Mapping[str, str]) -> dict[str, Argument]:
+def reward_weights(cls: type, meanings: Mapping[str, str]) -> dict[str, Argument]:
     """``{term: Argument}``: a ``reward_<term>_weight`` argument per field of the reward-weights
-    dataclass ``cls``, its default the task's, ``help`` its meaning (one per field)."""
+    dataclass ``cls``, its default the task's, ``meanings`` theirs (one per field)."""
     defaults = cls()
     terms = [f.name for f in dataclasses.fields(cls)]
-    if sorted(help) != sorted(terms):
+    if sorted(meanings) != sorted(terms):
         raise Cobot7ValueError(f"reward_weights({cls.__name__}): expected the meaning of each of {terms}, "
-                               f"got {sorted(help)}")
-    return {t: Argument(f"reward_{t}_weight", getattr(defaults, t), help[t], "float") for t in terms}
+                               f"got {sorted(meanings)}")
+    return {t: Argument(f"reward_{t}_weight", getattr(defaults, t), meanings[t], "float") for t in terms}
 
 
 def weights_of(cls: type, values: Mapping):
