@@ -1,2 +1,2 @@
-"""The package version (pyproject.toml's [project] version; tests/test_layers.py checks they agree)."""
-__version__ = "0.1.0"
+"""The package version, in one place: pyproject.toml reads it (``[tool.setuptools.dynamic]``)."""
+__version__ = "0.2.0"

@@ -255,11 +255,3 @@ def _plant_options(plant: str, options: dict | None, joint_limits: str) -> dict:
         raise Cobot7ValueError(f"joint_limits='enforce' needs a plant with limit stops (a factory taking "
                                f"limit_stops=True), but plant {plant!r} takes no limit_stops")
     return {**options, "limit_stops": True}
-
-
-def __getattr__(name: str):
-    # 0.1's name for the arm; it clashed with the math facade Robot.
-    if name == "ArmRobot":
-        raise AttributeError("cobot7_env.envs.arm.ArmRobot is now cobot7_env.envs.arm.Arm "
-                             "(Arm(model, ArmConfig(control=...), mismatch, plant=...))")
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

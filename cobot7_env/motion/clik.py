@@ -378,13 +378,3 @@ def _integrate_compiled(model, config, opts, q, t, eta_d, eta_d_dot, E3, V3, dt,
                                                f"{exc}") from None
         raise
     return Q, QD, lam
-
-
-def __getattr__(name: str):
-    # 0.1 imported solve_ik from here (cobot7_env.ik); it lives in motion/ik.py, which builds on
-    # this module, so it is looked up on use (a static import would close a circle).
-    if name == "solve_ik":
-        import importlib
-
-        return importlib.import_module(f"{__package__}.ik").solve_ik
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
