@@ -6,7 +6,8 @@ The cell directory is a ``cobot7 train`` run directory (:mod:`cobot7_agents.runs
 
     cell.json              the cell's grid values, its hash and what was hashed (the sweep writes it)
     checkpoint_evals.json  the evaluation of each checkpoint so far (checkpoints are pruned to two)
-    result.json            the final evaluation's per-episode scores and every checkpoint's (done)
+    result.json            the final evaluation's per-episode scores and every checkpoint's (done);
+                           its config's ``config_file`` is relative to the sweep directory
     train.log              the worker's output (training lines, warnings, a failure's traceback)
 
 A checkpoint is evaluated right after it is written, inside training, with the random states put
@@ -237,9 +238,11 @@ def train_and_evaluate(spec: dict, report: Reporter, log) -> dict:
     final = evaluate_model(cfg, evaluation, cell_dir / runs.MODEL, cell_dir / runs.VECNORMALIZE)
     in_training = sum(r["eval_s"] for r in evals.records if r.get("during_training"))
     wall = float(meta.get("wall_time_s", 0.0))
+    config = runs._plain({k: v for k, v in cfg.items() if k != "command"})  # the resolved config
+    if config.get("config_file"):  # relative to the sweep directory, SWEEP/cells/NAME/../..
+        config["config_file"] = runs.relative_path(config["config_file"], cell_dir.parent.parent)
     result = {
-        "hash": spec["hash"], "name": cell_dir.name, "params": spec["params"],
-        "config": runs._plain({k: v for k, v in cfg.items() if k != "command"}),  # the resolved config
+        "hash": spec["hash"], "name": cell_dir.name, "params": spec["params"], "config": config,
         "evaluation": {**evaluation, "env_id": cfg["env_id"], "env_kwargs": eval_env_kwargs(cfg)},
         "final": {"steps": steps, "episodes": final["episodes"], "mean": final["mean"]},
         "checkpoints": [{"steps": r["steps"], "episodes": r["episodes"], "mean": r["mean"]} for r in evals.records],

@@ -4,7 +4,7 @@
 The manifest (written atomically by the sweep process alone: on every change of a cell's state,
 and with the running cells' steps every few seconds) lists every cell of the grid::
 
-    {"grid", "out", "backend", "workers", "pid", "state": running|finished|interrupted|failed,
+    {"grid" (relative to DIR), "backend", "workers", "pid", "state": running|finished|interrupted|failed,
      "updated", "axes", "counts": {pending, running, done, failed},
      "cells": [{"name", "hash", "params", "state", "steps", "target", "phase", "pid", "rate",
                 "started", "finished", "error", "summary", ("retried": [pids of dead Ray workers])}],
@@ -97,7 +97,8 @@ def status_text(out: str | Path) -> str:
                 c["steps"], c["rate"] = (ck["steps"] if ck else 0), None
     axes = manifest.get("axes", [])
     who = f"a sweep is running it (pid {manifest.get('pid')})" if alive else "no sweep is running it"
-    lines = [f"{out}: {len(manifest['cells'])} cells of {manifest.get('grid')}; {who}; "
+    grid = runs.resolve_path(manifest["grid"], out) if manifest.get("grid") else None
+    lines = [f"{out}: {len(manifest['cells'])} cells of {grid}; {who}; "
              f"updated {manifest.get('updated')}"]
     rows = [("state", "steps", "cell", *axes, "result")]
     for c in manifest["cells"]:

@@ -72,6 +72,23 @@ def _jsonable(x):
     return repr(x)
 
 
+def relative_path(path: str | os.PathLike, base: str | os.PathLike) -> str:
+    """``path`` relative to the directory ``base``, with ``/``: what a sweep's JSON files store, so
+    that the folder moves (or is committed) without the machine's absolute paths. Absolute only
+    where no relative path exists (another drive on Windows)."""
+    path, base = os.path.abspath(path), os.path.abspath(base)
+    try:
+        return Path(os.path.relpath(path, base)).as_posix()
+    except ValueError:
+        return path
+
+
+def resolve_path(stored: str, base: str | os.PathLike) -> Path:
+    """The file a stored path names: a relative one (:func:`relative_path`) from ``base``, an
+    absolute one (what sweeps wrote before 0.2) as it is."""
+    return Path(os.path.normpath(Path(base) / stored))  # an absolute ``stored`` replaces ``base``
+
+
 def _plain(obj):
     """Tuples to lists and numpy scalars to Python ones, so that yaml.safe_dump accepts them."""
     if isinstance(obj, dict):

@@ -203,7 +203,7 @@ class Sweep:
             if cells_dir.is_dir() else []
         self.invocation = {"started": runs.now(), "ended": None, "workers": self.workers, "trained": [],
                            "status": "running"}
-        self.manifest = {"grid": str(self.grid.path.resolve()), "out": str(self.out.resolve()),
+        self.manifest = {"grid": runs.relative_path(self.grid.path, self.out),
                          "backend": self.pool.name, "workers": self.workers, "pid": os.getpid(), "state": "running",
                          "axes": list(self.grid.axes), "cells": self.entries, "outside_grid": outside,
                          "invocations": history + [self.invocation]}

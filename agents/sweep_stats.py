@@ -62,6 +62,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import re
 import zlib
 from pathlib import Path
@@ -71,7 +72,7 @@ import numpy as np
 from cobot7_env.atomic import atomic_path, write_text
 from cobot7_env.errors import Cobot7ValueError, missing_path
 
-from . import stats
+from . import runs, stats
 
 RESULT, EXPERT, STATS_JSON, STATS_MD = "result.json", "expert.json", "stats.json", "stats.md"
 ROW_KEYS = ("env", "control", "mismatch", "algo")
@@ -116,7 +117,7 @@ def load_cells(sweep_dir: str | Path) -> tuple[list[dict], list[dict]]:
             res = json.loads(path.read_text(encoding="utf-8"))
             if not isinstance(res, dict) or not isinstance(res.get("config"), dict):
                 raise Cobot7ValueError("no config")
-            cfg = _normalized(res["config"])
+            cfg = _normalized(res["config"], root)
             if missing := [k for k in (*ROW_KEYS, "seed") if k not in cfg]:
                 raise Cobot7ValueError(f"config lacks {', '.join(missing)}")
             final = _episodes((res.get("final") or {}).get("episodes"), "final")
@@ -140,9 +141,12 @@ def checkpoint_step(steps: int, freq) -> int:
     return steps if not freq else steps // int(freq) * int(freq)
 
 
-def _normalized(config: dict) -> dict:
-    """A cell's config with ``env`` and ``control`` where a resolved run config has them elsewhere."""
+def _normalized(config: dict, sweep_dir: Path) -> dict:
+    """A cell's config with ``env`` and ``control`` where a resolved run config has them elsewhere,
+    and ``config_file`` relative to the sweep (as written since 0.2; absolute before)."""
     cfg = dict(config)
+    if isinstance(cfg.get("config_file"), str) and os.path.isabs(cfg["config_file"]):
+        cfg["config_file"] = runs.relative_path(cfg["config_file"], sweep_dir)
     if "env" not in cfg and "env_id" in cfg:
         cfg["env"] = cfg.pop("env_id")
     if "control" not in cfg and isinstance(cfg.get("env_kwargs"), dict) and "control" in cfg["env_kwargs"]:

@@ -63,3 +63,9 @@ def test_live_block_is_redrawn_in_place_and_plain_output_is_periodic():
     d.update(["b", "sum"], force=True)
     d.close("final")
     assert plain.getvalue() == "done x\nb\nsum\nfinal\n"
+
+
+def test_status_names_the_grid_from_its_path_relative_to_the_sweep(tmp_path):
+    out = tmp_path / "runs" / "sweep"
+    manifest.write_manifest(out, {"grid": "../../grid.yaml", "pid": None, "axes": [], "cells": []})
+    assert manifest.status_text(out).splitlines()[0].startswith(f"{out}: 0 cells of {tmp_path / 'grid.yaml'};")

@@ -74,3 +74,11 @@ def test_remove_stale_files_and_killed_segments(tmp_path):
     meta = runs.read_meta(tmp_path)
     assert meta["steps"] == 100 and [(s["start_step"], s["end_step"], s["status"]) for s in meta["segments"]] == [
         (0, 100, "killed"), (100, 100, "running")]
+
+
+def test_stored_paths_are_relative_and_resolve_either_form(tmp_path):
+    grid, sweep = tmp_path / "grids" / "g.yaml", tmp_path / "runs" / "sweep"
+    assert runs.relative_path(grid, sweep) == "../../grids/g.yaml"
+    assert runs.relative_path(sweep / "cells" / "c", sweep) == "cells/c"
+    assert runs.resolve_path("../../grids/g.yaml", sweep) == grid
+    assert runs.resolve_path(str(grid), tmp_path / "elsewhere") == grid  # an absolute one (before 0.2)

@@ -80,6 +80,20 @@ def test_a_tiny_grid_runs_on_two_local_workers(finished, capsys):
     assert len(status) == 1 + 1 + 4 + 1 and all(line.startswith("done ") for line in status[2:6])
 
 
+def test_the_sweep_stores_paths_relative_to_its_directory(finished):
+    """No absolute path of this machine in the manifest or a result: the folder can move."""
+    grid, out, _, _ = finished
+    m = _manifest(out)
+    assert "out" not in m and not os.path.isabs(m["grid"])
+    assert runs.resolve_path(m["grid"], out).parent == grid.parent and m["grid"].startswith("../")
+    for c in m["cells"]:
+        text = (out / CELLS / c["name"] / cellmod.RESULT).read_text()
+        config_file = json.loads(text)["config"]["config_file"]
+        assert not os.path.isabs(config_file) and runs.resolve_path(config_file, out).is_file()
+        assert str(out.parent) not in text
+    assert str(out.parent) not in (out / MANIFEST).read_text()
+
+
 def test_a_rerun_of_a_finished_sweep_trains_nothing(finished):
     grid, out, _, _ = finished
     before = _snapshot(out)

@@ -200,3 +200,14 @@ def test_a_late_checkpoint_is_filed_under_its_multiple_of_checkpoint_freq(tmp_pa
     assert row["curve"]["steps"] == [100, 200] and row["curve"]["runs"] == [3, 3]
     assert row["curve"]["pos_err_rms_m"]["iqm"] == pytest.approx([10 * rms["iqm"], 2 * rms["iqm"]])
     assert sweep_stats.checkpoint_step(221, 100) == 200 and sweep_stats.checkpoint_step(221, None) == 221
+
+
+def test_a_config_file_reads_relative_to_the_sweep_in_either_form(tmp_path):
+    """Results written before 0.2 hold the config file's absolute path, later ones its path relative
+    to the sweep: the same file is the same row config."""
+    root = tmp_path / "sweep"
+    config = tmp_path / "configs" / "sac_reach.yaml"
+    _cell(root, "cells/old", "sac", 0, 1e-3, config_file=str(config))
+    _cell(root, "cells/new", "sac", 1, 1e-3, config_file="../configs/sac_reach.yaml")
+    (row,) = sweep_stats.write_sweep_stats(root, **FAST)["rows"]
+    assert row["seeds"] == [0, 1] and row["config"]["config_file"] == "../configs/sac_reach.yaml"
