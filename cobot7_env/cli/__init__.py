@@ -1,4 +1,4 @@
-"""Layer 7, the ``cobot7`` command (:func:`main`)."""
+"""Layer 8, the ``cobot7`` command (:func:`main`)."""
 from .app import main
 
 __all__ = ["main"]

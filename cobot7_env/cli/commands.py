@@ -110,7 +110,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
                    "runs on the ideal plant")
     p.set_defaults(func=_cmd_reproduce)
     p = sub.add_parser("fmu", help="build the FMUs: the dynamics (FMI 2.0 or 3.0, CS + ME), the "
-                       "controller (FMI 2.0 CS), the SSP of the loop")
+                       "controller (FMI 2.0 or 3.0 CS), the SSP of the loop")
     fsub = p.add_subparsers(dest="fmu_command", required=True)
     b = fsub.add_parser("build", help="generate, compile and zip Cobot7Dynamics.fmu (or "
                         "Cobot7Controller.fmu)")

@@ -72,7 +72,7 @@ class Cobot7Env(gym.Env):
         self.render_mode, self.width, self.height = render_mode, width, height
         self.action_space = robot.action_space
         self.observation_space = task.observation_space
-        # An instance copy: the class-level metadata stays untouched (STYLE.md).
+        # An instance copy: the class-level metadata, shared by every instance, stays untouched.
         self.metadata = {**type(self).metadata, "render_fps": int(round(1.0 / (robot.dt * robot.n_ticks)))}
         self._markers, self._marker_sim, self._camera = [], None, {}
         self._ended = "before the first reset()"  # why step() needs a reset first; None while running

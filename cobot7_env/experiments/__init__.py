@@ -1,2 +1,2 @@
-"""Layer 6, experiments: the paper reproduced (``reproduce``, ``figures``) and the FMU
+"""Layer 7, experiments: the paper reproduced (``reproduce``, ``figures``) and the FMU
 co-simulation (``cosim``)."""

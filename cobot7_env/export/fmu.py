@@ -1,4 +1,4 @@
-"""The FMU of the dynamics, ``Cobot7Dynamics`` (FMI 2.0, Co-Simulation and Model Exchange).
+"""The FMU of the dynamics, ``Cobot7Dynamics`` (FMI 2.0 or 3.0, Co-Simulation and Model Exchange).
 
 One Python table of variables (:func:`variables`, in :mod:`.fmu_variables`) generates both
 ``config.h`` (here: the enum of value references, the start values and the link parameters the C

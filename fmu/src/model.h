@@ -1,6 +1,7 @@
 /*
- * model.h - the contract between the model-agnostic FMI 2.0 wrapper (fmi2Functions.c,
- * instance.c, solver.c) and one model (<Model>/model.c), after modelica/Reference-FMUs.
+ * model.h - the contract between the model-agnostic wrapper of FMI 2 and FMI 3 (fmi2Functions.c
+ * or fmi3Functions.c over instance.c, solver.c and state.c) and one model (<Model>/model.c),
+ * after modelica/Reference-FMUs.
  *
  * The same contract serves both wrappers, fmi2Functions.c (FMI 2.0) and fmi3Functions.c (FMI
  * 3.0): a model is written once.
