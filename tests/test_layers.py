@@ -159,6 +159,12 @@ def test_the_docstring_and_the_readme_number_the_layers_alike():
     assert drawn == NUMBERED
 
 
+@pytest.mark.parametrize("name", sorted(NUMBERED, key=NUMBERED.get))
+def test_each_layers_docstring_says_its_number(name):
+    doc = ast.get_docstring(ast.parse((PACKAGE / name / "__init__.py").read_text())) or ""
+    assert doc.startswith(f"Layer {NUMBERED[name]}, "), f"cobot7_env/{name}/__init__.py: {doc[:40]!r}"
+
+
 def _loaded_after(code: str) -> dict:
     """Run ``code`` in a fresh interpreter; the cobot7_env layers and RL-stack packages it loaded."""
     probe = (f"{code}\nimport json, sys\n"

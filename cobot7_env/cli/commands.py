@@ -98,7 +98,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
                        "--out urdf/cobot7.urdf` regenerates the committed one)")
     p.add_argument("--out", default=str(URDF_OUT), help="output path")
     p.set_defaults(func=_cmd_urdf)
-    p = sub.add_parser("info", help="print the model and the forward kinematics of the SPEC seeds")
+    p = sub.add_parser("info", help="print the model and the forward kinematics of the cases' seeds")
     p.set_defaults(func=_cmd_info)
     p = sub.add_parser("reproduce", help="reproduce the paper's figures and errors (the main job)")
     p.add_argument("--out", default="results", help="output directory")

@@ -6,7 +6,7 @@
  * double arrays. Every function returns C7_OK (0) on success and a nonzero C7_ERR_* code on
  * error; outputs are unspecified after an error.
  *
- * Conventions (paper eqs. 1-2, 6-7, 20-23; shared/SPEC.md):
+ * Conventions (paper eqs. 1-2, 6-7, 20-23; docs/model.md#robot, #equations):
  *   - standard DH, theta_i = q_i, frame 0 = base (z up), frame 7 = end effector E;
  *   - link i (1..7) is rigidly attached to DH frame i and is moved by joint i, whose axis is
  *     z_{i-1} through the origin O_{i-1};

@@ -1,4 +1,4 @@
-"""The cobot7 Gymnasium environments; importing this module registers their IDs.
+"""Layer 6, the cobot7 Gymnasium environments; importing this module registers their IDs.
 
 | ID | entry point | max_episode_steps |
 |---|---|---|

@@ -29,7 +29,7 @@ MEANINGS = {
                  "joint_friction, torque_noise_std, obs_noise_std",
     "width": "rgb_array frame width, pixels",
     "height": "rgb_array frame height, pixels",
-    "model": "nominal cobot7_env.Model (None: the SPEC robot)",
+    "model": "nominal cobot7_env.Model (None: the default robot)",
     "plant": f"physics engine: {listing([p.name for p in BUILTIN], quote=True)}, any name of "
              'cobot7_env.plants.base.plant_names(); rendering needs "pybullet"',
     "joint_limits": '"terminate": a joint beyond its limit ends the episode; "enforce": the plant\'s limit '

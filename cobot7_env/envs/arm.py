@@ -55,7 +55,7 @@ class ArmConfig:
         action_rate_hz: env steps per second; ``physics_hz / action_rate_hz`` must be whole.
         residual_fraction: residual action scale, fraction of tau_max.
         max_linear_speed, max_angular_speed: task-mode scales, m/s and rad/s.
-        physics_hz: physics rate, Hz (SPEC section 3: 1 kHz).
+        physics_hz: physics rate, Hz (docs/model.md#gains: 1 kHz).
         joint_limits: "terminate" (a joint beyond its limit ends the episode) or "enforce" (the
             plant's limit stops hold the joints; the episode goes on) (see the module docstring).
     """

@@ -30,7 +30,7 @@ MEANINGS = {
 class ReachEnv(Cobot7Env):
     __doc__ = f"""
     ## Description
-    ``cobot7/Reach-v0``: the redundant 7-DOF cobot of the paper (shared/SPEC.md) brings its end
+    ``cobot7/Reach-v0``: the redundant 7-DOF cobot of the paper (docs/model.md) brings its end
     effector to a goal position, keeping the tool pointing down. Goals are drawn uniformly per reset
     in the box x {GOAL_REGION[0][0]:g}-{GOAL_REGION[1][0]:g}, y {GOAL_REGION[0][1]:g} to {GOAL_REGION[1][1]:g}, z {GOAL_REGION[0][2]:g}-{GOAL_REGION[1][2]:g} m,
     at least {GOAL_MIN_DISTANCE_M:g} m from the start, and kept only where a tool-down in-limit IK

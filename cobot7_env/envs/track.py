@@ -28,7 +28,7 @@ MEANINGS = {
 class TrackEnv(Cobot7Env):
     __doc__ = f"""
     ## Description
-    The redundant 7-DOF cobot of the paper (shared/SPEC.md) follows a reference end-effector
+    The redundant 7-DOF cobot of the paper (docs/model.md) follows a reference end-effector
     trajectory: position and orientation timed by the paper's eq. (26), tool pointing down.
 
     | ID | path | reference | episode |
@@ -67,8 +67,8 @@ class TrackEnv(Cobot7Env):
     info["limit_contacts"]`` (each joint on a limit stop costs one step's alive reward by default).
 
     ## Starting State
-    At rest at the in-limit, tool-down IK solution at the path's start (SPEC section 4's start
-    configurations for the paper's cases; for random paths the one nearest the line case's seed,
+    At rest at the in-limit, tool-down IK solution at the path's start (the start configurations
+    of docs/model.md#cases for the paper's cases; for random paths the one nearest the line case's seed,
     joint margin >= 0.1 of the range). No start noise: the paper's IDs start identically every time.
 
     ## Episode End

@@ -1,6 +1,6 @@
 """`cobot7 reproduce`: the paper's two cases, kinematic and dynamic stage, figures and summary.
 
-Kinematic stage: CLIK (eq. 19, RK4 at 1 ms) along the SPEC section 4 path from the IK start.
+Kinematic stage: CLIK (eq. 19, RK4 at 1 ms) along the docs/model.md#cases path from the IK start.
 Dynamic stage: the CLIK joint path (q_d, qd_d, qdd_d) -> computed torque (eq. 25) at 1 kHz -> a
 plant: ``dynamic`` on the one ``reproduce(plant=...)`` names (``cobot7 reproduce --plant P``:
 "pybullet" by default, or any name of ``plants.base.plant_names()``), ``dynamic_ideal`` always on
@@ -106,7 +106,7 @@ def run_dynamic(case: str, plant, null_space: bool = True, model: Model | None =
                 kinematic: dict | None = None, start_error_rad: float = 0.0) -> dict:
     """Computed torque at 1 kHz on ``plant`` (any object with dt, reset, step, state).
 
-    The controller uses the nominal ``model`` (default: the SPEC robot); the plant may differ.
+    The controller uses the nominal ``model`` (default: docs/model.md#robot's); the plant may differ.
     """
     model = model or Model.default()
     kinematic = kinematic or run_kinematic(model, case, null_space)

@@ -4,7 +4,8 @@ One Python table of variables (:func:`variables`, in :mod:`.fmu_variables`) gene
 ``config.h`` (here: the enum of value references, the start values and the link parameters the C
 code reads) and ``modelDescription.xml`` (:mod:`.fmu_xml`); every number comes from the model file
 through :class:`Model` (``Model.c_params()``, ``payload_*``, ``damping``, ``gravity``) or from the
-SPEC's Case 2 start configuration (``motion.cases.SPEC_START_Q_DEG["line"]``), never typed again.
+Case 2's start configuration (``motion.cases.SPEC_START_Q_DEG["line"]``, docs/model.md#cases),
+never typed again.
 The generated files are written only into the build directory (nothing generated is committed, so
 nothing can drift); ``tests/export/test_fmu.py`` checks that config.h and the XML agree, and that
 ``fmu/README.md``'s table of variables is :func:`variables_markdown`.

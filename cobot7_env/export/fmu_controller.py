@@ -12,7 +12,7 @@ path). ``tau`` depends directly on the inputs (a Simulink-style discrete control
 feedthrough: the master calls the controller, then the plant, with no delay).
 
 The defaults are the paper's Case 2 (the line); ``shape`` 1 with Case 1's points and duration
-gives the circle (:func:`case_parameters`). Every default comes from the model file, the SPEC
+gives the circle (:func:`case_parameters`). Every default comes from the model file, its
 cases and the Python defaults (ClikConfig, solve_ik, the controller gains), never typed again.
 """
 from __future__ import annotations
@@ -97,7 +97,7 @@ def _rows(model: Model) -> list[dict]:
                     "psi, theta, phi, held along the path (default: tool down)", starts=TOOL_DOWN,
                     **par)
     rows += _vector("q_seed", "q_seed", N_JOINTS, "parameter", "rad", "IK seed of the start "
-                    "configuration, joint {i} (default: SPEC Case 2 seed)",
+                    "configuration, joint {i} (default: Case 2 seed)",
                     starts=[line[f"q_seed[{i}]"] for i in range(1, 8)], **par)
     config = clik.ClikConfig()
     for name, value, unit, what, extra in (

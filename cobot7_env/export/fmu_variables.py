@@ -1,7 +1,7 @@
 """The one table of the FMU's variables (:func:`variables`), from which :mod:`.fmu` generates
 ``config.h`` and :mod:`.fmu_xml` ``modelDescription.xml``, and fmu/README.md's table
 (:func:`variables_markdown`). Every start value comes from the model file through :class:`Model`
-or from the SPEC's Case 2 start configuration, never typed again.
+or from Case 2's start configuration (docs/model.md#cases), never typed again.
 """
 from __future__ import annotations
 
@@ -15,9 +15,9 @@ from ..model.params import N_JOINTS, Model
 from .fmu_spec import FmuSpec
 
 MODEL_IDENTIFIER = "Cobot7Dynamics"
-#: Co-Simulation RK4 step, s (SPEC section 3: RK4 at dt = 1 ms). A parameter of the FMU.
+#: Co-Simulation RK4 step, s (docs/model.md#gains: RK4 at dt = 1 ms). A parameter of the FMU.
 DEFAULT_STEP_SIZE = 1e-3
-#: Default experiment: Case 2 (the line) lasts 3 s (SPEC section 4).
+#: Default experiment: Case 2 (the line) lasts 3 s (docs/model.md#cases).
 DEFAULT_STOP_TIME = 3.0
 #: The range of ``step_size``, s (min/max in modelDescription.xml; model.c refuses others): below
 #: 1 us a 1 ms communication step already needs 1000 RK4 steps, and above 0.1 s explicit RK4 is
@@ -138,7 +138,7 @@ def _parameter_rows(model: Model, q0: np.ndarray, n: int) -> list[dict]:
     """The fixed parameters (the last block of value references: model.c relies on it)."""
     par = dict(causality="parameter", variability="fixed", initial="exact")
     rows = [dict(name=f"q0[{_idx(i)}]", c_name=f"q0_{_idx(i)}", unit="rad", start=float(q0[i]),
-                 description=f"initial joint {i + 1} angle (default: SPEC Case 2 start "
+                 description=f"initial joint {i + 1} angle (default: Case 2 start "
                  "seed); no joint-limit stops are modelled", group="q0", **par) for i in range(n)]
     rows += [dict(name=f"qd0[{_idx(i)}]", c_name=f"qd0_{_idx(i)}", unit="rad/s", start=0.0,
                   description=f"initial joint {i + 1} velocity", group="qd0", **par)

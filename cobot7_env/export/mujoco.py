@@ -20,7 +20,7 @@ What is carried over from the model (``Model``), and the choices made here:
 * torque input: one ``motor`` actuator per joint (gear 1, ``ctrl`` = joint torque, N m), with no
   control or force limit, like PyBullet's TORQUE_CONTROL: saturation at tau_max is the
   controller's (the envs' ``Arm``), not the plant's;
-* time step ``dt`` (1 ms, SPEC section 3) and ``integrator``: "implicitfast" (default) or "RK4".
+* time step ``dt`` (1 ms, docs/model.md#gains) and ``integrator``: "implicitfast" (default) or "RK4".
   implicitfast is MuJoCo's recommended integrator: one dynamics evaluation per tick (RK4 needs
   four, ~2.5x the time), stable for any damping and stiff limit stops, first order in dt like
   PyBullet's semi-implicit Euler, and an integration of the engine's own rather than the

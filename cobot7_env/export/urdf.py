@@ -14,7 +14,7 @@ and the URDF link frame *is* DH frame i. Link 6 has a_6 != 0: z_5 does not pass 
 ``link6``'s URDF frame is DH frame 6 moved by -a_6 along x_6 (its inertial is shifted to match), and
 the massless fixed link ``link6_dh`` carries DH frame 6 exactly; joint 7 hangs off it. The
 zero-mass fixed link ``ee`` is frame 7 (the end effector E); without an explicit zero-mass inertial
-PyBullet would invent 1 kg for it (SPEC section 5). A payload, when the model has one, is a fixed
+PyBullet would invent 1 kg for it (docs/model.md#checks). A payload, when the model has one, is a fixed
 point-mass link ``payload`` at its offset in frame 7.
 """
 from __future__ import annotations

@@ -259,7 +259,7 @@ def _link_terms(model: Model, q: np.ndarray):
 
 
 def com_jacobians(model: Model, q) -> np.ndarray:
-    """[J_Ti; J_Ri] of each link's centre of mass, (7, 6, 7), base frame (SPEC section 2).
+    """[J_Ti; J_Ri] of each link's centre of mass, (7, 6, 7), base frame (docs/model.md#equations).
 
     Column j <= i of link i: J_T = z_{j-1} x (p_ci - r_{O,j-1}), J_R = z_{j-1}; columns after i
     are zero (eqs. 6-7 applied to the centre of mass).

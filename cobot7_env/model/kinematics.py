@@ -169,7 +169,7 @@ def geometric_jacobian(model: Model, q) -> np.ndarray:
 # --- orientation: Z-Y-X angles eta_2 = [psi, theta, phi], R = Rz(psi) Ry(theta) Rx(phi) --------
 
 def rotation_from_rpy(eta2) -> np.ndarray:
-    """R = Rz(psi) Ry(theta) Rx(phi) (SPEC section 2), (3, 3) or batched (N, 3, 3)."""
+    """R = Rz(psi) Ry(theta) Rx(phi) (docs/model.md#equations), (3, 3) or batched (N, 3, 3)."""
     eta2 = np.asarray(eta2, dtype=np.float64)
     cps, sps = np.cos(eta2[..., 0]), np.sin(eta2[..., 0])
     cth, sth = np.cos(eta2[..., 1]), np.sin(eta2[..., 1])
@@ -234,7 +234,7 @@ def limit_margin(model: Model, q) -> np.ndarray:
 
 
 def wrap_angle(x):
-    """Wrap to (-pi, pi] (SPEC section 2, orientation differences)."""
+    """Wrap to (-pi, pi] (docs/model.md#equations, orientation differences)."""
     x = np.asarray(x, dtype=np.float64)
     return np.pi - np.mod(np.pi - x, 2 * np.pi)
 

@@ -38,7 +38,7 @@ the Model's units (rad where the file has degrees). "required" is physics and al
 Every number is also finite and each inertia symmetric. "moment": its principal moments (the
 file gives them as the diagonal); "triangle": the two smaller moments' sum less the largest, which
 no real body has negative (PyBullet zeroes such an inertia); Table 3 as printed breaks it on
-links 2 and 3 (SPEC section 1), so the ``paper`` variant is exempt from that row.
+links 2 and 3 (docs/model.md#robot), so the ``paper`` variant is exempt from that row.
 """
 from __future__ import annotations
 
@@ -61,7 +61,7 @@ from .modelfile import (DATA_FILE, N_JOINTS, RANGES, VARIANTS, _SHAPES, _check_r
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class Model:
-    """Constant parameters of the 7-DOF arm (SPEC section 1). All arrays are read-only float64.
+    """Constant parameters of the 7-DOF arm (docs/model.md#robot). All arrays are read-only float64.
 
     Attributes:
         d, a, alpha: DH parameters (size 7), m, m, rad; theta_i = q_i (eq. 1).

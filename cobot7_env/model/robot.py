@@ -14,7 +14,7 @@ from .params import Model
 
 
 class Robot:
-    """The SPEC robot (or any checked model). All arrays are float64, radians, metres, base frame.
+    """The default robot (or any checked model). All arrays are float64, radians, metres, base frame.
 
     Example:
         >>> robot = Robot.default()
@@ -28,7 +28,7 @@ class Robot:
 
     @classmethod
     def default(cls, variant: str = "default") -> "Robot":
-        """The SPEC section 1 robot; ``variant="paper"`` uses Table 3's inertias as printed."""
+        """The default robot (docs/model.md#robot); ``variant="paper"`` uses Table 3's inertias as printed."""
         return cls(Model.load(variant=variant))
 
     def with_model(self, **changes) -> "Robot":
@@ -79,7 +79,7 @@ class Robot:
                                            kin.jacobian_fast(self.model, q))[0]
 
     def pose(self, q) -> np.ndarray:
-        """eta = [x, y, z, psi, theta, phi] of the end effector (Z-Y-X angles, SPEC section 2)."""
+        """eta = [x, y, z, psi, theta, phi] of the end effector (Z-Y-X angles, docs/model.md#equations)."""
         return kin._pose_vector(self.fk(q))  # a checked, finite pose: no second check
 
     def manipulability(self, q) -> float:

@@ -1,4 +1,4 @@
-"""The SPEC numbers that are not the robot's: controller gains and the paper's two cases.
+"""The model file's numbers that are not the robot's: controller gains and the paper's two cases.
 
 They live in ``data/cobot7.toml`` beside the robot's numbers ([control], [clik], [cases.*]);
 :data:`SPEC` is that file's, loaded and checked once. ``motion.control``, ``motion.clik`` and

@@ -1,4 +1,4 @@
-"""The paper's two cases as SPEC section 4 fixes them: paths, durations and start configurations."""
+"""The paper's two cases as docs/model.md#cases fixes them: paths, durations and start configurations."""
 from __future__ import annotations
 
 import numpy as np
@@ -10,7 +10,7 @@ from . import checks
 from .ik import solve_ik
 from .trajectory import TOOL_DOWN, Arc, Line, Trajectory
 
-# SPEC section 4 (data/cobot7.toml [cases.*]): points A, B (m), durations (s), IK seeds (deg).
+# docs/model.md#cases (data/cobot7.toml [cases.*]): points A, B (m), durations (s), IK seeds (deg).
 CASE_POINTS = {name: (c.A, c.B) for name, c in SPEC.cases.items()}
 CASE_DURATION_S = {name: c.duration_s for name, c in SPEC.cases.items()}
 SPEC_START_Q_DEG = {name: c.start_seed_deg for name, c in SPEC.cases.items()}
@@ -18,7 +18,7 @@ CASES = tuple(CASE_POINTS)
 
 
 def paper_case(case: str, yaw_change: float = 0.0) -> Trajectory:
-    """The paper's Case 1 ("circle") or Case 2 ("line") as SPEC section 4 defines them.
+    """The paper's Case 1 ("circle") or Case 2 ("line") as docs/model.md#cases defines them.
 
     ``yaw_change`` (rad) optionally turns psi over the path, to exercise the RPY interpolation.
     """
@@ -38,7 +38,7 @@ def paper_case(case: str, yaw_change: float = 0.0) -> Trajectory:
 
 
 def start_configuration(model: Model, case: str) -> np.ndarray:
-    """q(t0): the in-limit IK solution at A with the tool down, nearest the SPEC seed."""
+    """q(t0): the in-limit IK solution at A with the tool down, nearest the case's seed."""
     if not isinstance(model, Model):
         raise Cobot7TypeError(f"model: expected a Model, got {type(model).__name__}")
     _check_case(case)

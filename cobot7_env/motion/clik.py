@@ -1,6 +1,6 @@
 """Closed-loop inverse kinematics (CLIK), the paper's eq. (11)-(19), and a one-shot pose -> q solver.
 
-qdot = J_W^+ (eta_d_dot + K (eta_d - eta(q))) + (I - J_W^+ J) z0          eq. (19) as SPEC section 2 reads it
+qdot = J_W^+ (eta_d_dot + K (eta_d - eta(q))) + (I - J_W^+ J) z0     eq. (19), docs/model.md#equations
 J_W^+ = W^-1 J^T (J W^-1 J^T)^-1                                         eq. (12)
 z0 = alpha * sum_k w_k grad phi_k(q)                                     eq. (15), objectives eq. (16), (17)
 
@@ -41,7 +41,7 @@ ORIENTATION_TOL_RAD = 1e-5
 
 @dataclasses.dataclass
 class ClikConfig:
-    """Gains and options of eq. (19) (defaults: SPEC section 3, data/cobot7.toml [clik])."""
+    """Gains and options of eq. (19) (defaults: docs/model.md#gains, data/cobot7.toml [clik])."""
 
     K: float | np.ndarray = SPEC.clik_K      # feedback gain, scalar or (6,) diagonal, 1/s
     alpha: float = SPEC.clik_alpha           # null-space gain of eq. (15)
@@ -108,7 +108,7 @@ def z0_term(model: Model, q: np.ndarray, config: ClikConfig, T=None) -> np.ndarr
 
 
 def pose_error(eta_d: np.ndarray, eta: np.ndarray) -> np.ndarray:
-    """eta_d - eta with the angle differences wrapped to (-pi, pi] (SPEC section 2)."""
+    """eta_d - eta with the angle differences wrapped to (-pi, pi] (docs/model.md#equations)."""
     e = np.subtract(eta_d, eta, dtype=np.float64)
     e[3:] = kin.wrap_angle(e[3:])
     return e

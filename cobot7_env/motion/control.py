@@ -1,7 +1,7 @@
 """Computed-torque tracking control, the paper's eq. (24)-(25) (robosuite-style controller object).
 
 With e = q_d - q:  y = qdd_d + Kd (qd_d - qd) + Kp (q_d - q),  u = M(q) y + C(q, qd) qd + g(q)  (eq. 25),
-so that e'' + Kd e' + Kp e = 0 (eq. 24, SPEC section 2). The model's viscous damping b qd is part of
+so that e'' + Kd e' + Kp e = 0 (eq. 24, docs/model.md#equations). The model's viscous damping b qd is part of
 inverse dynamics and is compensated too. One RNEA call evaluates M y + C qd + g + b qd exactly.
 """
 from __future__ import annotations
@@ -13,7 +13,7 @@ from ..model import dynamics as dyn
 from ..model.params import N_JOINTS, Model
 from ..model.spec import SPEC
 
-KP_DEFAULT = SPEC.kp  # SPEC section 3: critically damped at 20 rad/s (data/cobot7.toml [control])
+KP_DEFAULT = SPEC.kp  # docs/model.md#gains: critically damped at 20 rad/s (data/cobot7.toml [control])
 KD_DEFAULT = SPEC.kd
 
 

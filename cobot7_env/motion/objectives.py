@@ -18,7 +18,7 @@ from . import checks
 class JointMidrange:
     """phi(q) = -1/2 sum c_i ((q_i - qbar_i) / (q_iM - q_im))^2, eq. (16)."""
 
-    weights: Sequence[float] | None = None  # c_i, default 1 (SPEC section 3)
+    weights: Sequence[float] | None = None  # c_i, default 1 (docs/model.md#gains)
 
     def __post_init__(self):
         if self.weights is not None:  # kept as a tuple of 7 floats (comparable, hashable)

@@ -3,7 +3,7 @@ RPY interpolation after eq. (26). The paper's two cases are in :mod:`cobot7_env.
 
 Every path is checked when it is built: a :class:`Line` or :class:`Arc` needs finite geometry, and a
 :class:`Trajectory` refuses (TrajectoryError naming the first bad time and point) a path whose pitch
-comes within PITCH_MARGIN_DEG of +-90 deg anywhere along it, or that leaves the SPEC arm's reach
+comes within PITCH_MARGIN_DEG of +-90 deg anywhere along it, or that leaves the default arm's reach
 sphere (:func:`spec_workspace`) or goes below the floor z = FLOOR_Z_M of the base frame. The check
 is vectorised: CHECK_SAMPLES times plus the parameters where z, the distance from the shoulder and
 the pitch are extreme, so it is exact for lines and arcs and costs well under a millisecond.
@@ -24,7 +24,7 @@ from .workspace import FLOOR_Z_M, PITCH_COS_MIN, PITCH_MARGIN_DEG, check_samples
 CHECK_SAMPLES = 201
 #: Largest |sweep| of an arc, rad (a full circle).
 MAX_SWEEP = 2 * np.pi
-#: Tool pointing down (SPEC section 4): R = Rz(0) Ry(0) Rx(pi).
+#: Tool pointing down (docs/model.md#cases): R = Rz(0) Ry(0) Rx(pi).
 TOOL_DOWN = np.array([0.0, 0.0, np.pi])
 
 
@@ -204,7 +204,7 @@ class Trajectory:
         self._check_path()
 
     def _check_path(self) -> None:
-        """The whole path against the pitch singularity, the floor and the SPEC arm's reach: at
+        """The whole path against the pitch singularity, the floor and the default arm's reach: at
         CHECK_SAMPLES times and where z, the distance from the shoulder or the pitch is extreme."""
         t_grid = np.linspace(0.0, self.t_f, CHECK_SAMPLES)
         sig_grid = _sigma(t_grid / self.t_f)

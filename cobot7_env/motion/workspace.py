@@ -31,7 +31,7 @@ def shoulder(model: Model) -> np.ndarray:
 
 @functools.lru_cache(maxsize=1)
 def spec_workspace() -> tuple[np.ndarray, float]:
-    """(shoulder, reach radius) of the SPEC arm (data/cobot7.toml): what a Trajectory is built against."""
+    """(shoulder, reach radius) of the default arm (data/cobot7.toml): what a Trajectory is built against."""
     model = Model.default()
     return shoulder(model), reach_radius(model)
 

@@ -1,6 +1,6 @@
 """What every task shares: the joint reference the expert tracks, and the dense reward terms.
 
-A task's reference is a Cartesian trajectory (SPEC section 4 timing law) plus the joint trajectory
+A task's reference is a Cartesian trajectory (docs/model.md#cases timing law) plus the joint trajectory
 the paper's CLIK (eq. 19, with its null-space joint-limit term) turns it into. The joint trajectory is
 integrated with RK4 at ``knot_dt`` (10 ms) by :func:`cobot7_env.motion.clik.clik` and interpolated to every
 1 ms physics tick with quintic Hermite polynomials on (q, qdot, qddot) at the knots: 4 CLIK evaluations per

@@ -23,7 +23,7 @@ from .base import (DEFAULT_JOINT_LIMITS, Features, Reference, RewardWeights, che
 PATHS = ("circle", "line", "random")
 DEFAULT_PATH = "line"
 #: Box (low, high) every point of a random path lies in, m, base frame: around the paper's paths,
-#: reachable with the tool down by the elbow-up branch of the SPEC start configurations.
+#: reachable with the tool down by the elbow-up branch of the cases' start configurations.
 RANDOM_REGION = (np.array([0.22, -0.52, 0.18]), np.array([0.45, -0.20, 0.38]))
 RANDOM_DURATION_S = 4.0           # every random path takes this long (the registered time limit)
 RANDOM_LINE_LENGTH_M = (0.10, 0.25)

@@ -251,7 +251,7 @@ Status calculateValues(ModelInstance *comp)
     if ((status = updateReference(comp)) > Warning) {
         return status;
     }
-    for (i = 0; i < C7_NJ; ++i) {  /* the same gains on every joint (SPEC section 3) */
+    for (i = 0; i < C7_NJ; ++i) {  /* the same gains on every joint (docs/model.md#gains) */
         kp[i] = M(kp);
         kd[i] = M(kd);
     }

@@ -183,7 +183,7 @@ def test_payload_matches_pybullet_point_mass_link(model, bullet, tmp_path):
 
 
 def test_paper_inertias_are_refused_by_pybullet(tmp_path, bullet):
-    """SPEC section 1: Table 3 as printed breaks the triangle inequality and PyBullet zeroes it,
+    """docs/model.md#robot: Table 3 as printed breaks the triangle inequality and PyBullet zeroes it,
     which is why the default model repairs links 2 and 3."""
     paper = Model.load(variant="paper")
     path = tmp_path / "paper.urdf"

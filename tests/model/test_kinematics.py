@@ -201,7 +201,7 @@ def test_bad_inputs_raise_our_errors(model, func, args, exc, words):
 
 @pytest.mark.parametrize("case", ["circle", "line"])
 def test_spec_seeds_are_near_start_point_tool_down(model, robot, case):
-    """The SPEC seeds (2-decimal degrees) put E within a few mm of A with the tool down."""
+    """The cases' seeds (2-decimal degrees) put E within a few mm of A with the tool down."""
     q = np.radians(SPEC_START_Q_DEG[case])
     T = robot.fk(q)
     assert np.linalg.norm(T[:3, 3] - CASE_POINTS[case][0]) < 5e-3

@@ -1,4 +1,4 @@
-"""The model file: SPEC values load, and every kind of bad entry is refused by name.
+"""The model file: the shipped values load, and every kind of bad entry is refused by name.
 
 One table (``BAD``) of bad inputs, each with the exception it raises and the words its message
 must contain; a Hypothesis property that perturbed numbers either load exactly or raise

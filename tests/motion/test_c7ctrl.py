@@ -199,7 +199,7 @@ def test_reference_length_is_len_of_times(lib, t_f, dt):
 
 def test_default_options_vector_layout(model):
     """What the controller FMU packs without Python: the c7clik.h offsets (equal to the binding's)
-    filled from SPEC section 3 as clik.py's _pack_opts does for ClikConfig()."""
+    filled from docs/model.md#gains as clik.py's _pack_opts does for ClikConfig()."""
     text = (CSRC / "c7clik.h").read_text()
     offsets = {m[1]: int(m[2]) for m in re.finditer(r"#define\s+C7_(CLIK_\w+)\s+(\d+)", text)}
     from cobot7_env import _c7
@@ -243,7 +243,7 @@ def test_reference_equals_run_kinematic(c_reference, kinematic, case):
 
 
 def test_reference_without_null_space_equals_run_kinematic(lib, model, params):
-    """The null-space switch of the options vector (the line, from the SPEC start)."""
+    """The null-space switch of the options vector (the line, from the case's start)."""
     q0 = start_configuration(model, "line")
     k = run_kinematic(model, "line", null_space=False, q0=q0)
     cp = c_path(paper_case("line"))

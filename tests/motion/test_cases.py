@@ -1,4 +1,4 @@
-"""The paper's two cases (SPEC section 4) and the SPEC numbers behind them."""
+"""The paper's two cases (docs/model.md#cases) and the numbers behind them."""
 from __future__ import annotations
 
 import re
@@ -12,8 +12,6 @@ from cobot7_env.model.spec import SPEC
 from cobot7_env.motion.cases import CASE_POINTS, CASES, SPEC_START_Q_DEG, paper_case, start_configuration
 from cobot7_env.motion.trajectory import TOOL_DOWN
 
-SPEC_MD = Path(__file__).resolve().parents[3] / "shared" / "SPEC.md"
-
 
 def test_paper_circle_is_half_circle_from_A_to_B():
     traj = paper_case("circle")
@@ -22,7 +20,7 @@ def test_paper_circle_is_half_circle_from_A_to_B():
     np.testing.assert_allclose(eta[0, :3], A, atol=1e-15)
     np.testing.assert_allclose(eta[1, :3], B, atol=1e-12)
     assert traj.path.radius == pytest.approx(0.13304, abs=1e-5)
-    np.testing.assert_allclose(traj.path.u, [0.9988, 0.049, 0.0], atol=1e-3)  # SPEC section 4
+    np.testing.assert_allclose(traj.path.u, [0.9988, 0.049, 0.0], atol=1e-3)  # docs/model.md#cases
     p = traj.sample(np.linspace(0, traj.t_f, 101))[0][:, :3]
     np.testing.assert_allclose(np.linalg.norm(p - traj.path.center, axis=1), traj.path.radius, atol=1e-12)
     assert np.all(p[:, 0] >= min(A[0], B[0]) - 1e-12)  # bulges away from the base (+x)
@@ -47,42 +45,44 @@ def test_start_configuration_is_the_tool_down_ik_solution_at_A(model, case):
     assert np.linalg.norm(T[:3, 3] - CASE_POINTS[case][0]) < 1e-10
     assert kin.rotation_angle(T[:3, :3], kin.rotation_from_rpy(TOOL_DOWN)) < 1e-10
     assert np.all(kin.limit_margin(model, q0) > 0)
-    # SPEC section 4: "manipulability sqrt(det(J J^T)) about 0.1"
+    # docs/model.md#cases: "manipulability sqrt(det(J J^T)) about 0.1"
     assert abs(kin.manipulability(kin.geometric_jacobian(model, q0)) - 0.1) < 0.01
     # The seeds are printed to 0.01 deg: the solution nearest them rounds to them.
     assert np.max(np.abs(np.degrees(q0) - SPEC_START_Q_DEG[case])) < 0.01
 
 
-def _spec_text() -> str:
-    if not SPEC_MD.is_file():
-        pytest.skip(f"{SPEC_MD} not beside the checkout")
-    return SPEC_MD.read_text()
+#: The cases as the paper prints them (A and B of its Cases 1 and 2) and as docs/model.md#cases
+#: fixes the rest (durations, IK seeds), typed here once more: an independent copy of the model file.
+PRINTED = {
+    "circle": {"A": [0.3335, -0.4781, 0.2654], "B": [0.3205, -0.2131, 0.2855], "duration_s": 5.0,
+               "start_seed_deg": [-53.35, 138.77, -0.97, 261.15, 0.76, 122.38, -54.48]},
+    "line": {"A": [0.3534, -0.4814, 0.2818], "B": [0.2586, -0.3318, 0.2256], "duration_s": 3.0,
+             "start_seed_deg": [-51.91, 138.21, -1.15, 256.55, 0.87, 118.33, -53.18]},
+}
+MODEL_MD = (Path(__file__).resolve().parents[2] / "docs" / "model.md").read_text(encoding="utf-8")
 
 
-def _numbers(text: str) -> list[float]:
-    return [float(x) for x in re.findall(r"-?\d+\.\d+|-?\d+", text)]
+def test_model_file_cases_are_the_printed_ones():
+    assert set(SPEC.cases) == set(PRINTED)
+    for case, want in PRINTED.items():
+        got = SPEC.cases[case]
+        assert np.array_equal(got.A, want["A"]) and np.array_equal(got.B, want["B"])
+        assert np.array_equal(got.start_seed_deg, want["start_seed_deg"]) and got.duration_s == want["duration_s"]
 
 
-def test_model_file_cases_are_the_ones_spec_md_prints():
-    """The [cases.*] tables against SPEC.md's own text (an independent copy of the numbers)."""
-    text = _spec_text()
-    for case, label in (("circle", "Case 1, circle"), ("line", "Case 2, line")):
-        para = text[text.index(label):]
-        A = _numbers(para[para.index("A = ("):para.index(")", para.index("A = ("))])
-        B = _numbers(para[para.index("B = ("):para.index(")", para.index("B = ("))])
-        assert np.array_equal(SPEC.cases[case].A, A) and np.array_equal(SPEC.cases[case].B, B)
-        seed_label = "Case 1: (" if case == "circle" else "Case 2: ("
-        i = text.index(seed_label)
-        seed = _numbers(text[i + len(seed_label) - 1:text.index(")", i)])
-        assert np.array_equal(SPEC.cases[case].start_seed_deg, seed)
-    assert SPEC.cases["circle"].duration_s == 5.0 and SPEC.cases["line"].duration_s == 3.0
+def test_model_file_gains_are_the_printed_ones():
+    assert (SPEC.clik_K, SPEC.clik_alpha, SPEC.kp, SPEC.kd, SPEC.dt) == (100.0, 20.0, 400.0, 40.0, 0.001)
 
 
-def test_model_file_gains_are_the_ones_spec_md_prints():
-    text = _spec_text()
-    assert f"K = {SPEC.clik_K:g} I_6" in text and f"alpha = {SPEC.clik_alpha:g}" in text
-    assert f"Kp = {SPEC.kp:g} I, Kd = {SPEC.kd:g} I" in text
-    assert f"dt = {SPEC.dt * 1e3:g} ms" in text
+def test_the_prose_of_docs_model_md_states_the_circle_the_code_builds():
+    """docs/model.md#cases's hand-written figures (|AB|, R, u) are the circle paper_case builds."""
+    traj = paper_case("circle")
+    A, B = CASE_POINTS["circle"]
+    ab = float(re.search(r"\|AB\| = (\d\.\d+)", MODEL_MD)[1])
+    radius = float(re.search(r"R = \|AB\|/2 = (\d\.\d+)", MODEL_MD)[1])
+    u = [float(x) for x in re.search(r"u = unit\(z x e1\) ~ \(([-\d., ]+)\)", MODEL_MD)[1].split(",")]
+    assert np.linalg.norm(B - A) == pytest.approx(ab, abs=5e-6) and traj.path.radius == pytest.approx(radius, abs=5e-6)
+    np.testing.assert_allclose(traj.path.u, u, atol=1e-3)
 
 
 def test_bad_spec_entries_are_named(tmp_path):

@@ -95,7 +95,7 @@ def test_weighted_pseudoinverse_eq12(model):
 
 
 def test_dls_activates_near_singularity(model):
-    """At the straight-up pose (singular, SPEC section 1) the damping switches on and qdot stays finite."""
+    """At the straight-up pose (singular, docs/model.md#robot) damping switches on and qdot stays finite."""
     q = model.q_mid + 1e-4
     eta = kin.pose_vector(kin.fk(model, q))
     qdot, lam2 = ik.clik_rate(model, q, eta, np.array([0.05, 0, 0, 0, 0, 0]), ik.ClikConfig())
