@@ -168,8 +168,8 @@ def test_each_layers_docstring_says_its_number(name):
 def _loaded_after(code: str) -> dict:
     """Run ``code`` in a fresh interpreter; the cobot7_env layers and RL-stack packages it loaded."""
     probe = (f"{code}\nimport json, sys\n"
-             "print(json.dumps({'layers': sorted({m.split('.')[1] for m in sys.modules if m.startswith('cobot7_env.')}),"
-             f" 'third': sorted(m for m in {RL_STACK!r} if m in sys.modules)}}))")
+             "layers = sorted({m.split('.')[1] for m in sys.modules if m.startswith('cobot7_env.')})\n"
+             f"print(json.dumps({{'layers': layers, 'third': sorted(m for m in {RL_STACK!r} if m in sys.modules)}}))")
     proc = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, cwd=ROOT, check=True)
     return json.loads(proc.stdout.strip().splitlines()[-1])
 

@@ -17,8 +17,8 @@
  *   SingularOrientationError (a ValueError subclass, _c7.SingularOrientationError) the pitch of
  *                the end effector is at +-90 deg, where the Z-Y-X angles are singular (CLIK).
  * The CLIK functions (csrc/c7clik.c) also take the option vector (C7_CLIK_NOPTS float64) that
- * cobot7_env.ik packs from a ClikConfig. The argument handling is _c7args.h's; the bindings of the
- * compiled hot paths (clik_run, path_sample, hermite_eval, features) are in _c7hot.c.
+ * cobot7_env.motion.clik packs from a ClikConfig. The argument handling is _c7args.h's; the
+ * bindings of the compiled hot paths (clik_run, path_sample, hermite_eval, features) are in _c7hot.c.
  */
 #include "_c7args.h" /* first: it includes Python.h, which must precede the system headers */
 
@@ -480,7 +480,7 @@ static PyMethodDef c7_methods[] = {
 
 PyDoc_STRVAR(module_doc,
              "cobot7 dynamics core (csrc/c7dyn.c). Functions take (params, inputs..., outputs...)\n"
-             "with C-contiguous float64 buffers; see cobot7_env.dynamics for the checked API.");
+             "with C-contiguous float64 buffers; see cobot7_env.model.dynamics for the checked API.");
 
 static struct PyModuleDef c7_module = {PyModuleDef_HEAD_INIT, "_c7", module_doc, 0, c7_methods,
                                        NULL, NULL, NULL, NULL};
