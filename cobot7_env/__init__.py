@@ -1,5 +1,5 @@
 """cobot7: the redundant 7-DOF cobot of the paper as a library, PyBullet and MuJoCo plants,
-Gymnasium environments and an FMU.
+Gymnasium environments and FMUs.
 
 Layers (each imports only the ones above it in this list; ``tests/test_layers.py`` checks the
 imports and that this list, its numbers and the README's agree):

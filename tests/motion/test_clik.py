@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from cobot7_env.motion import clik as ik
+from cobot7_env.motion.ik import solve_ik  # 0.1's clik.solve_ik alias is gone
 from cobot7_env.model import kinematics as kin
 from cobot7_env.experiments.reproduce import run_kinematic
 from cobot7_env.motion.trajectory import TOOL_DOWN, Line, Trajectory, TrajectoryError
@@ -113,7 +114,7 @@ def test_solve_ik_reaches_pose_inside_limits(model):
 
 def test_solve_ik_out_of_reach_raises(model):
     with pytest.raises(ik.IKError, match="beyond the arm's reach"):
-        ik.solve_ik(model, [1.5, 0.0, 0.3], TOOL_DOWN, start_configuration(model, "line"))
+        solve_ik(model, [1.5, 0.0, 0.3], TOOL_DOWN, start_configuration(model, "line"))
 
 
 def test_path_out_of_workspace_names_time_and_point(model):

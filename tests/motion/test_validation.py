@@ -11,6 +11,7 @@ from hypothesis import HealthCheck, given, settings, strategies as st
 from cobot7_env.errors import (Cobot7Error, Cobot7TypeError, Cobot7ValueError, IKError,
                                SingularOrientationError, TrajectoryError)
 from cobot7_env.motion import clik as ik
+from cobot7_env.motion.ik import solve_ik  # 0.1's clik.solve_ik alias is gone
 from cobot7_env.motion.cases import CASE_POINTS, paper_case, start_configuration
 from cobot7_env.motion.objectives import JointMidrange, ObstacleDistance
 from cobot7_env.motion.trajectory import TOOL_DOWN, Arc, Line, Trajectory, timing_law
@@ -230,7 +231,7 @@ def test_clik_tolerance_can_be_loosened(model, q_line):
 def _solve(model, q_line, **kw):
     args = dict(position=A, eta2=TOOL_DOWN, q_seed=q_line)
     args.update(kw)
-    return lambda: ik.solve_ik(model, **args)
+    return lambda: solve_ik(model, **args)
 
 
 SOLVE_CASES = {
