@@ -82,7 +82,8 @@ class _RegisterAfterGymnasium(importlib.abc.MetaPathFinder):
                 del loader.exec_module  # the loader's own method again
             _register()
 
-        loader.exec_module = exec_and_register  # type: ignore[method-assign]  (this loader only)
+        # this loader instance only; mypy: assigning to a method is deliberate here
+        loader.exec_module = exec_and_register  # type: ignore[method-assign]
         return spec
 
 

@@ -66,7 +66,9 @@ def _sections(text: str) -> dict[str, list]:
     (one per [[link]]). A comment block that only blank lines part from the next header is that
     table's."""
     sections: dict[str, list] = {"": []}
-    current, block, floating = "", [], []
+    current = ""
+    block: list[str] = []
+    floating: list[tuple[str, list]] = []
 
     def flush_block():
         if block:
