@@ -97,7 +97,7 @@ TAIL: tuple[Argument, ...] = (
               "joint_friction, torque_noise_std, obs_noise_std"),
     Argument("width", DEFAULT_WIDTH, "rgb_array frame width, pixels", "int"),
     Argument("height", DEFAULT_HEIGHT, "rgb_array frame height, pixels", "int"),
-    Argument("model", None, "nominal cobot7_env.Model (None: the SPEC robot)"),
+    Argument("model", None, "nominal cobot7_env.Model (None: the default robot)"),
     Argument("plant", DEFAULT_PLANT,
              f"physics engine: {listing([p.name for p in BUILTIN], quote=True)}, any name of "
              'cobot7_env.plants.base.plant_names(); rendering needs "pybullet"', "str"),

@@ -55,7 +55,7 @@ class ArmConfig:
         action_rate_hz: env steps per second; ``physics_hz / action_rate_hz`` must be whole.
         residual_fraction: residual action scale, fraction of tau_max.
         max_linear_speed, max_angular_speed: task-mode scales, m/s and rad/s.
-        physics_hz: physics rate, Hz (SPEC section 3: 1 kHz).
+        physics_hz: physics rate, Hz (docs/model.md#gains: 1 kHz).
         joint_limits: "terminate" (a joint beyond its limit ends the episode) or "enforce" (the
             plant's limit stops hold the joints; the episode goes on) (see the module docstring).
     """
@@ -255,11 +255,3 @@ def _plant_options(plant: str, options: dict | None, joint_limits: str) -> dict:
         raise Cobot7ValueError(f"joint_limits='enforce' needs a plant with limit stops (a factory taking "
                                f"limit_stops=True), but plant {plant!r} takes no limit_stops")
     return {**options, "limit_stops": True}
-
-
-def __getattr__(name: str):
-    # 0.1's name for the arm; it clashed with the math facade Robot.
-    if name == "ArmRobot":
-        raise AttributeError("cobot7_env.envs.arm.ArmRobot is now cobot7_env.envs.arm.Arm "
-                             "(Arm(model, ArmConfig(control=...), mismatch, plant=...))")
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
