@@ -46,17 +46,46 @@ typedef struct {
 static ModelInstance *liveInstances = NULL;
 static FreedInstance recentlyFreed[RECENTLY_FREED];
 static unsigned nFreed = 0;
+
+/* The lock's one atomic exchange, from what the compiler has: ISO C99 has no atomics, so each
+ * compiler's own is behind its #if (C11 <stdatomic.h>, MSVC's Interlocked intrinsics, the
+ * __sync builtins of GCC and clang), each an acquire on taking and a release on giving back.
+ * A compiler with none of them (tcc, say) builds without the lock: correct as long as one thread
+ * at a time instantiates and frees (across all instances of the process; the stepping functions
+ * never touch the registry), not thread-safe. REGISTRY_LOCK names the choice (the tests read it
+ * with the preprocessor). */
+#if defined(__STDC_VERSION__) && __STDC_VERSION__ >= 201112L && !defined(__STDC_NO_ATOMICS__)
+#include <stdatomic.h>
+#define REGISTRY_LOCK "C11 atomic_flag"
+static atomic_flag registryLock = ATOMIC_FLAG_INIT;
+#define TAKE_LOCK() atomic_flag_test_and_set_explicit(&registryLock, memory_order_acquire)
+#define GIVE_LOCK() atomic_flag_clear_explicit(&registryLock, memory_order_release)
+#elif defined(_MSC_VER)
+#include <intrin.h>
+#define REGISTRY_LOCK "MSVC _InterlockedExchange"
 static volatile long registryLock = 0;
+#define TAKE_LOCK() _InterlockedExchange(&registryLock, 1)
+#define GIVE_LOCK() ((void)_InterlockedExchange(&registryLock, 0))
+#elif defined(__GNUC__)
+#define REGISTRY_LOCK "GCC __sync builtins"
+static volatile long registryLock = 0;
+#define TAKE_LOCK() __sync_lock_test_and_set(&registryLock, 1)
+#define GIVE_LOCK() __sync_lock_release(&registryLock)
+#else
+#define REGISTRY_LOCK "none (single-threaded use only)"
+#define TAKE_LOCK() 0
+#define GIVE_LOCK() ((void)0)
+#endif
 
 static void lockRegistry(void)
 {
-    while (__sync_lock_test_and_set(&registryLock, 1)) {
+    while (TAKE_LOCK()) {
     }
 }
 
 static void unlockRegistry(void)
 {
-    __sync_lock_release(&registryLock);
+    GIVE_LOCK();
 }
 
 static void registerInstance(ModelInstance *comp)
