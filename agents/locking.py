@@ -6,11 +6,57 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from cobot7_env.errors import occupied_path, unwritable_path
+from cobot7_env.errors import Cobot7Error, occupied_path, unwritable_path
 
 from .runs import CHECKPOINT_PREFIX, CHECKPOINTS, MONITOR_DIR, checkpoint_steps, latest_checkpoint
 
+# The OS lock: flock where there is fcntl (POSIX), else msvcrt's byte-range lock (Windows). Both
+# bind the lock to the open file, so the OS drops it when the process ends, however it ends.
+try:
+    import fcntl
+except ImportError:
+    fcntl = None  # type: ignore[assignment]  # not POSIX
+try:
+    import msvcrt
+except ImportError:
+    msvcrt = None  # type: ignore[assignment]  # not Windows
+
 LOCK = ".lock"
+#: The byte msvcrt locks: past the pid the holder writes, because a Windows lock is mandatory (a
+#: locked byte cannot be read), and a second process must read the pid to name the holder.
+MSVCRT_LOCKED_BYTE = 1 << 20
+
+
+def _try_lock(fd: int) -> bool:
+    """Take the exclusive lock on the open file ``fd`` without waiting; False if it is held."""
+    if fcntl is not None:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            return False
+        return True
+    if msvcrt is not None:
+        position = os.lseek(fd, 0, os.SEEK_CUR)
+        os.lseek(fd, MSVCRT_LOCKED_BYTE, os.SEEK_SET)
+        try:
+            msvcrt.locking(fd, msvcrt.LK_NBLCK, 1)
+        except OSError:  # held: EACCES or EDEADLOCK
+            return False
+        finally:
+            os.lseek(fd, position, os.SEEK_SET)
+        return True
+    raise Cobot7Error("cannot lock a run directory: this platform has neither fcntl (POSIX) nor "
+                      "msvcrt (Windows)")
+
+
+def _unlock(fd: int) -> None:
+    if fcntl is not None:
+        fcntl.flock(fd, fcntl.LOCK_UN)
+    elif msvcrt is not None:
+        position = os.lseek(fd, 0, os.SEEK_CUR)
+        os.lseek(fd, MSVCRT_LOCKED_BYTE, os.SEEK_SET)
+        msvcrt.locking(fd, msvcrt.LK_UNLCK, 1)
+        os.lseek(fd, position, os.SEEK_SET)
 
 
 def check_writable(arg: str, path: str | os.PathLike) -> Path:
@@ -30,7 +76,8 @@ def check_writable(arg: str, path: str | os.PathLike) -> Path:
 
 
 class RunLock:
-    """An exclusive ``fcntl.flock`` on ``<run_dir>/.lock``, held while a process trains the run.
+    """An exclusive OS lock on ``<run_dir>/.lock`` (``fcntl.flock``; on Windows ``msvcrt.locking``),
+    held while a process trains the run.
 
     The OS releases it when the process ends, however it ends (``kill -9`` included), so a stale
     lock cannot exist; the file itself stays (its presence means nothing). A second process on the
@@ -38,18 +85,19 @@ class RunLock:
     """
 
     def __init__(self, run_dir: str | os.PathLike, arg: str = "--out"):
-        import fcntl
-
         self.path = Path(run_dir) / LOCK
         self.fh = open(self.path, "a+")
         try:
-            fcntl.flock(self.fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
+            locked = _try_lock(self.fh.fileno())
+        except BaseException:
+            self.fh.close()
+            raise
+        if not locked:
             self.fh.seek(0)
             holder = self.fh.read().strip() or "?"
             self.fh.close()
             raise occupied_path(arg, run_dir, f"is being trained by another process (pid {holder}); "
-                                "wait for it to end or stop it (Ctrl-C) first") from None
+                                "wait for it to end or stop it (Ctrl-C) first")
         self.fh.seek(0)
         self.fh.truncate()
         self.fh.write(f"{os.getpid()}\n")
@@ -57,6 +105,8 @@ class RunLock:
 
     def release(self) -> None:
         if not self.fh.closed:
+            if fcntl is None:
+                _unlock(self.fh.fileno())  # Windows asks for the unlock before the close
             self.fh.close()  # closing the descriptor releases the flock
 
     def __enter__(self) -> "RunLock":
@@ -68,17 +118,13 @@ class RunLock:
 
 def is_locked(run_dir: str | os.PathLike) -> bool:
     """True if a process holds the run's lock now."""
-    import fcntl
-
     path = Path(run_dir) / LOCK
     if not path.exists():
         return False
     with open(path) as fh:
-        try:
-            fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
+        if not _try_lock(fh.fileno()):
             return True
-        fcntl.flock(fh.fileno(), fcntl.LOCK_UN)
+        _unlock(fh.fileno())
     return False
 
 

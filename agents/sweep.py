@@ -66,6 +66,8 @@ def check_options(workers, backend: str, address: str | None = None) -> None:
 def _context():
     import multiprocessing as mp
 
+    if "forkserver" not in mp.get_all_start_methods():  # Windows: spawn, each cell imports anew
+        return mp.get_context("spawn")
     ctx = mp.get_context("forkserver")
     ctx.set_forkserver_preload(PRELOAD)
     return ctx
