@@ -68,7 +68,8 @@ def compiler(case: str) -> list[str]:
 
 
 def run(cmd: list[str], cwd: Path | None = None) -> subprocess.CompletedProcess:
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600, cwd=cwd)
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600, cwd=cwd,
+                          check=False)
     assert proc.returncode == 0, f"{' '.join(cmd)}\n{proc.stderr[-4000:]}"
     return proc
 
@@ -118,7 +119,7 @@ def test_instance_c_takes_the_atomic_its_compiler_has(shipped, case):
     sources = shipped["dynamics", 2] / "sources"
     macros = run([*compiler(case), *COMPILERS[case][1], "-I", str(sources), "-I",
                   str(fmi_headers_dir()), "-dM", "-E", str(sources / "instance.c")]).stdout
-    found = re.findall(r'^#define REGISTRY_LOCK "(.*)"$', macros, re.M)
+    found = re.findall(r'^#define REGISTRY_LOCK "(.*)"$', macros, re.MULTILINE)
     assert found == [COMPILERS[case][2]]
 
 
@@ -178,7 +179,7 @@ CONDITIONAL = re.compile(r"^\s*#\s*(if|ifdef|ifndef|elif|else|endif)\b(.*)")
 def unguarded(text: str) -> list[tuple[int, str]]:
     """The lines with something of NON_ISO not inside an #if/#elif/#else that tests a compiler
     macro (a chain's #else: the chain's own conditions), after comments are removed."""
-    text = re.sub(r"/\*.*?\*/", lambda m: re.sub(r"[^\n]", " ", m.group()), text, flags=re.S)
+    text = re.sub(r"/\*.*?\*/", lambda m: re.sub(r"[^\n]", " ", m.group()), text, flags=re.DOTALL)
     text = re.sub(r"//[^\n]*", "", text)
     stack: list[bool] = []  # per open #if chain: does any of its conditions test a compiler?
     found = []
