@@ -58,47 +58,11 @@ static double det6(const double *A_in)
 /* Solve A x = b for symmetric positive definite 6x6 A (lower triangle read) by Cholesky. */
 static int chol_solve6(const double *A, const double *b, double *x)
 {
-    double L[6][6], y[6];
-    int i, j, k;
-    C7_UNROLL
-    for (j = 0; j < 6; ++j) {
-        double s = A[6 * j + j];
-        C7_UNROLL
-        for (k = 0; k < j; ++k) {
-            s -= L[j][k] * L[j][k];
-        }
-        if (!(s > 0.0) || !isfinite(s)) {
-            return C7_ERR_SOLVE;
-        }
-        L[j][j] = sqrt(s);
-        C7_UNROLL
-        for (i = j + 1; i < 6; ++i) {
-            double t = A[6 * i + j];
-            C7_UNROLL
-            for (k = 0; k < j; ++k) {
-                t -= L[i][k] * L[j][k];
-            }
-            L[i][j] = t / L[j][j];
-        }
+    double L[6 * 6];
+    if (!c7_cholesky(A, 6, L)) {
+        return C7_ERR_SOLVE;
     }
-    C7_UNROLL
-    for (i = 0; i < 6; ++i) {
-        double t = b[i];
-        C7_UNROLL
-        for (k = 0; k < i; ++k) {
-            t -= L[i][k] * y[k];
-        }
-        y[i] = t / L[i][i];
-    }
-    C7_UNROLL
-    for (i = 5; i >= 0; --i) {
-        double t = y[i];
-        C7_UNROLL
-        for (k = i + 1; k < 6; ++k) {
-            t -= L[k][i] * x[k];
-        }
-        x[i] = t / L[i][i];
-    }
+    c7_cholesky_solve(L, 6, b, x);
     return C7_OK;
 }
 

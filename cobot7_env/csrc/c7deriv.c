@@ -289,51 +289,16 @@ int c7_rnea_derivatives(const double *p, const double *q, const double *qd, cons
     return C7_OK;
 }
 
-/* Cholesky factor L (lower) of SPD 7x7 A: the factorisation of c7dyn.c's chol_solve7 (static). */
-static int chol7(const double *A, double L[NJ][NJ])
+/* X = -M^{-1} B for 7x7 row-major B (column by column), L L^T = M (c7_cholesky); X may alias B. */
+static void neg_solve(const double *L, const double *B, double *X)
 {
-    int i, j, k;
-    memset(L, 0, NJ * sizeof L[0]);
-    for (j = 0; j < NJ; ++j) {
-        double s = A[NJ * j + j];
-        for (k = 0; k < j; ++k) {
-            s -= L[j][k] * L[j][k];
-        }
-        if (!(s > 0.0) || !c7_isfinite_bits(s)) {
-            return C7_ERR_NOT_PD;
-        }
-        L[j][j] = sqrt(s);
-        for (i = j + 1; i < NJ; ++i) {
-            double t = A[NJ * i + j];
-            for (k = 0; k < j; ++k) {
-                t -= L[i][k] * L[j][k];
-            }
-            L[i][j] = t / L[j][j];
-        }
-    }
-    return C7_OK;
-}
-
-/* X = -M^{-1} B for 7x7 row-major B (column by column), L L^T = M; X may alias B. */
-static void neg_solve(double L[NJ][NJ], const double *B, double *X)
-{
-    double y[NJ], x[NJ];
-    int i, j, k;
+    double b[NJ], x[NJ];
+    int i, j;
     for (j = 0; j < NJ; ++j) {
         for (i = 0; i < NJ; ++i) {
-            double t = -B[NJ * i + j];
-            for (k = 0; k < i; ++k) {
-                t -= L[i][k] * y[k];
-            }
-            y[i] = t / L[i][i];
+            b[i] = -B[NJ * i + j];
         }
-        for (i = NJ - 1; i >= 0; --i) {
-            double t = y[i];
-            for (k = i + 1; k < NJ; ++k) {
-                t -= L[k][i] * x[k];
-            }
-            x[i] = t / L[i][i];
-        }
+        c7_cholesky_solve(L, NJ, b, x);
         for (i = 0; i < NJ; ++i) {
             X[NJ * i + j] = x[i];
         }
@@ -345,7 +310,7 @@ int c7_forward_dynamics_derivatives(const double *p, const double *q, const doub
                                     double *dqdd_dqd, double *Minv)
 {
     c7_nek K;
-    double M[NJ * NJ], L[NJ][NJ], tau2[NJ];
+    double M[NJ * NJ], L[NJ * NJ], tau2[NJ];
     int rc, i, j, k;
     if (!p || !q || !qd || !tau || !qdd) {
         return C7_ERR_NULL;
@@ -360,8 +325,8 @@ int c7_forward_dynamics_derivatives(const double *p, const double *q, const doub
         return C7_OK;
     }
     c7_mass_matrix(p, q, M);
-    if ((rc = chol7(M, L)) != C7_OK) {
-        return rc;
+    if (!c7_cholesky(M, NJ, L)) {
+        return C7_ERR_NOT_PD;
     }
     if (dqdd_dq || dqdd_dqd) {
         /* d qdd = -M^{-1} (d tau/dq dq + d tau/dqd dqd) at (q, qd, qdd): differentiate
@@ -380,13 +345,13 @@ int c7_forward_dynamics_derivatives(const double *p, const double *q, const doub
         double Li[NJ][NJ];
         memset(Li, 0, sizeof Li);
         for (j = 0; j < NJ; ++j) {
-            Li[j][j] = 1.0 / L[j][j];
+            Li[j][j] = 1.0 / L[NJ * j + j];
             for (i = j + 1; i < NJ; ++i) {
                 double t = 0.0;
                 for (k = j; k < i; ++k) {
-                    t -= L[i][k] * Li[k][j];
+                    t -= L[NJ * i + k] * Li[k][j];
                 }
-                Li[i][j] = t / L[i][i];
+                Li[i][j] = t / L[NJ * i + i];
             }
         }
         for (i = 0; i < NJ; ++i) {

@@ -260,47 +260,11 @@ static void rnea_k(const double *p, const c7_kin *K, const double *qd, const dou
 /* Solve A x = b for symmetric positive definite 7x7 A by Cholesky; x may alias b. */
 static int chol_solve7(const double *A, const double *b, double *x)
 {
-    double L[C7_NJ][C7_NJ], y[C7_NJ];
-    int i, j, k;
-    C7_UNROLL
-    for (j = 0; j < C7_NJ; ++j) {
-        double s = A[C7_NJ * j + j];
-        C7_UNROLL
-        for (k = 0; k < j; ++k) {
-            s -= L[j][k] * L[j][k];
-        }
-        if (!(s > 0.0) || !isfinite(s)) {
-            return C7_ERR_NOT_PD;
-        }
-        L[j][j] = sqrt(s);
-        C7_UNROLL
-        for (i = j + 1; i < C7_NJ; ++i) {
-            double t = A[C7_NJ * i + j];
-            C7_UNROLL
-            for (k = 0; k < j; ++k) {
-                t -= L[i][k] * L[j][k];
-            }
-            L[i][j] = t / L[j][j];
-        }
+    double L[C7_NJ * C7_NJ];
+    if (!c7_cholesky(A, C7_NJ, L)) {
+        return C7_ERR_NOT_PD;
     }
-    C7_UNROLL
-    for (i = 0; i < C7_NJ; ++i) {
-        double t = b[i];
-        C7_UNROLL
-        for (k = 0; k < i; ++k) {
-            t -= L[i][k] * y[k];
-        }
-        y[i] = t / L[i][i];
-    }
-    C7_UNROLL
-    for (i = C7_NJ - 1; i >= 0; --i) {
-        double t = y[i];
-        C7_UNROLL
-        for (k = i + 1; k < C7_NJ; ++k) {
-            t -= L[k][i] * x[k];
-        }
-        x[i] = t / L[i][i];
-    }
+    c7_cholesky_solve(L, C7_NJ, b, x);
     return C7_OK;
 }
 

@@ -1,7 +1,8 @@
 /*
  * c7geom.h - the orientation formulas that the C code shares: Z-Y-X angles of a rotation matrix,
  * the map from angular velocity to their rates, angle wrapping, the pitch-singularity
- * tolerance, and the 3-vector helpers of the dynamics core.
+ * tolerance, the 3-vector helpers of the dynamics core, and the Cholesky solver of the dynamics
+ * (M qdd = ..., eq. 20) and of CLIK's 6x6 system (eq. 12).
  *
  * Header-only (static inline), plain C99 (math.h, stdint.h, string.h), so that the Python
  * extension (c7clik.c, _c7module.c) and the FMU (fmu/Cobot7Dynamics/model.c, which ships this
@@ -146,6 +147,68 @@ static inline int c7_all_finite(const double *x, long n)
         }
     }
     return 1;
+}
+
+/* ---- Cholesky: the one copy (c7dyn.c's forward dynamics, c7deriv.c's derivatives, c7clik.c) */
+
+/* Largest n of c7_cholesky (the 7 joints). */
+#define C7_CHOL_MAX 7
+
+/* A = L L^T for the symmetric positive definite n x n matrix A (row-major, lower triangle read,
+ * n <= C7_CHOL_MAX): L row-major n x n, its lower triangle and diagonal written (the rest not
+ * touched). Returns 0 if A is not positive definite (a pivot not > 0 or not finite), else 1.
+ * Inlined with a constant n, its loops unroll as the fixed-size copies did: the same operations
+ * in the same order, so the same bits. */
+static inline int c7_cholesky(const double *A, int n, double *L)
+{
+    int i, j, k;
+    C7_UNROLL
+    for (j = 0; j < n; ++j) {
+        double s = A[n * j + j];
+        C7_UNROLL
+        for (k = 0; k < j; ++k) {
+            s -= L[n * j + k] * L[n * j + k];
+        }
+        if (!(s > 0.0) || !c7_isfinite_bits(s)) {
+            return 0;
+        }
+        L[n * j + j] = sqrt(s);
+        C7_UNROLL
+        for (i = j + 1; i < n; ++i) {
+            double t = A[n * i + j];
+            C7_UNROLL
+            for (k = 0; k < j; ++k) {
+                t -= L[n * i + k] * L[n * j + k];
+            }
+            L[n * i + j] = t / L[n * j + j];
+        }
+    }
+    return 1;
+}
+
+/* x = A^{-1} b from L of c7_cholesky(A): L y = b forward, then L^T x = y back; x may alias b. */
+static inline void c7_cholesky_solve(const double *L, int n, const double *b, double *x)
+{
+    double y[C7_CHOL_MAX];
+    int i, k;
+    C7_UNROLL
+    for (i = 0; i < n; ++i) {
+        double t = b[i];
+        C7_UNROLL
+        for (k = 0; k < i; ++k) {
+            t -= L[n * i + k] * y[k];
+        }
+        y[i] = t / L[n * i + i];
+    }
+    C7_UNROLL
+    for (i = n - 1; i >= 0; --i) {
+        double t = y[i];
+        C7_UNROLL
+        for (k = i + 1; k < n; ++k) {
+            t -= L[n * k + i] * x[k];
+        }
+        x[i] = t / L[n * i + i];
+    }
 }
 
 #endif /* C7GEOM_H */
