@@ -17,6 +17,7 @@
 #include <stdint.h>
 #include <string.h>
 
+#include <stdio.h>
 #include <stdlib.h>
 
 #include "c7deriv.h"
@@ -77,6 +78,69 @@ static double *variable(ModelData *md, ValueReference vr)
     if (IN_RANGE(vr, vr_gravity1, vr_gravity3)) return &md->gravity[vr - vr_gravity1];
     if (vr == vr_step_size) return &md->step_size;
     return NULL;
+}
+
+/* --- the parameters' rules, written once: the setter refuses a value that breaks them,
+ * checkParameters checks the start values against them, checkModelData a deserialised state. */
+
+/* The range [*lo, *hi] (*hi = HUGE_VAL: no upper bound) and unit of a parameter that has one;
+ * 0 for a parameter that only has to be finite. */
+static int parameterRange(ValueReference vr, double *lo, double *hi, const char **unit)
+{
+    if (vr == vr_payload_mass || IN_RANGE(vr, vr_damping1, vr_damping7)) {
+        *lo = 0.0;
+        *hi = HUGE_VAL;
+        *unit = vr == vr_payload_mass ? "kg" : "N.m.s/rad";
+        return 1;
+    }
+    if (vr == vr_step_size) {
+        *lo = STEP_SIZE_MIN;
+        *hi = STEP_SIZE_MAX;
+        *unit = "s";
+        return 1;
+    }
+    return 0;
+}
+
+/* 1 if value obeys the rule of parameter vr: finite, and within its range if it has one. */
+static int parameterValid(ValueReference vr, double value)
+{
+    double lo, hi;
+    const char *unit;
+    return isFiniteReal(value) &&
+           (!parameterRange(vr, &lo, &hi, &unit) || (value >= lo && value <= hi));
+}
+
+/* Log "<where>: <name> = <value> ..." saying which rule value breaks; returns Error. */
+static Status refuseParameter(ModelInstance *comp, const char *where, ValueReference vr,
+                              double value)
+{
+    const char *name = variableName(vr), *unit = "";
+    double lo = 0.0, hi = 0.0;
+    if (!isFiniteReal(value)) {
+        logError(comp, "%s: %s = %g is not finite (value reference %u).", where, name, value,
+                 (unsigned)vr);
+    } else if (parameterRange(vr, &lo, &hi, &unit) && hi == HUGE_VAL) {
+        logError(comp, "%s: %s = %g %s must be >= %g.", where, name, value, unit, lo);
+    } else {
+        logError(comp, "%s: %s = %g %s must be in [%g, %g] %s.", where, name, value, unit, lo,
+                 hi, unit);
+    }
+    return Error;
+}
+
+/* The value reference of the first parameter of md that breaks its rule, or -1. */
+static int firstInvalidParameter(const ModelData *md)
+{
+    int vr;
+    for (vr = 0; vr < N_VALUE_REFERENCES; ++vr) {
+        /* variable() only locates the field; nothing is written through it */
+        const double *slot = variable((ModelData *)md, (ValueReference)vr);
+        if (isParameter((ValueReference)vr) && !parameterValid((ValueReference)vr, *slot)) {
+            return vr;
+        }
+    }
+    return -1;
 }
 
 /* p = the link parameters with gravity, damping and the payload applied (the payload point mass
@@ -215,18 +279,8 @@ Status setFloat64(ModelInstance *comp, ValueReference vr, double value)
                      "initialization mode is left.", SET_REAL(comp), name);
             return Error;
         }
-        if (vr == vr_payload_mass && value < 0.0) {
-            logError(comp, "%s: payload_mass = %g kg must be >= 0.", SET_REAL(comp), value);
-            return Error;
-        }
-        if (IN_RANGE(vr, vr_damping1, vr_damping7) && value < 0.0) {
-            logError(comp, "%s: %s = %g N.m.s/rad must be >= 0.", SET_REAL(comp), name, value);
-            return Error;
-        }
-        if (vr == vr_step_size && !(value >= STEP_SIZE_MIN && value <= STEP_SIZE_MAX)) {
-            logError(comp, "%s: step_size = %g s must be in [%g, %g] s.", SET_REAL(comp), value,
-                     STEP_SIZE_MIN, STEP_SIZE_MAX);
-            return Error;
+        if (!parameterValid(vr, value)) {
+            return refuseParameter(comp, SET_REAL(comp), vr, value);
         }
     }
     *slot = value;
@@ -240,12 +294,10 @@ Status setFloat64(ModelInstance *comp, ValueReference vr, double value)
 Status checkParameters(ModelInstance *comp)
 {
     double qdd[C7_NJ];
-    int rc;
-    if (!(M(payload_mass) >= 0.0) ||
-        !(M(step_size) >= STEP_SIZE_MIN && M(step_size) <= STEP_SIZE_MAX)) {
-        logError(comp, "invalid parameters: payload_mass = %g kg (>= 0), step_size = %g s "
-                 "([%g, %g]).", M(payload_mass), M(step_size), STEP_SIZE_MIN, STEP_SIZE_MAX);
-        return Error;
+    int rc, vr = firstInvalidParameter(&comp->s.modelData);
+    if (vr >= 0) {
+        return refuseParameter(comp, "invalid parameters", (ValueReference)vr,
+                               *variable(&comp->s.modelData, (ValueReference)vr));
     }
     rc = c7_forward_dynamics(M(p), M(q0), M(qd0), M(tau), qdd);
     if (rc != C7_OK) {
@@ -497,37 +549,19 @@ static int allFinite(const double *x, size_t n)
     return 1;
 }
 
-static int allNonNegative(const double *x, size_t n)
-{
-    size_t i;
-    for (i = 0; i < n; ++i) {
-        if (!(x[i] >= 0.0)) {
-            return 0;
-        }
-    }
-    return 1;
-}
-
-/* The first field of md that no sequence of setter calls could have produced, or NULL. */
-static const char *invalidModelDataField(ModelInstance *comp, const ModelData *md)
+/* The first field of md that no sequence of setter calls could have produced, or NULL; a
+ * parameter that breaks its rule is *parameter (its value reference; -1: none). */
+static const char *invalidModelDataField(ModelInstance *comp, const ModelData *md, int *parameter)
 {
     ModelData derived;
     double x[NX], bound;
+    *parameter = -1;
     memcpy(x, md->q, sizeof(md->q));
     memcpy(x + C7_NJ, md->qd, sizeof(md->qd));
     if (firstDivergedState(comp, x, NX, &bound) >= 0) return "q, qd (not finite or runaway)";
     if (!allFinite(md->tau, C7_NJ)) return "tau";
     if (!allFinite(md->qdd, C7_NJ) || !allFinite(md->ee, 6)) return "qdd, ee (not finite)";
-    if (!allFinite(md->q0, C7_NJ) || !allFinite(md->qd0, C7_NJ)) return "q0, qd0";
-    if (!allFinite(&md->payload_mass, 1) || !allNonNegative(&md->payload_mass, 1))
-        return "payload_mass (finite, >= 0)";
-    if (!allFinite(md->payload_offset, 3) || !allFinite(md->gravity, 3))
-        return "payload_offset, gravity";
-    if (!allFinite(md->damping, C7_NJ) || !allNonNegative(md->damping, C7_NJ))
-        return "damping (finite, >= 0)";
-    if (!allFinite(&md->step_size, 1) ||
-        !(md->step_size >= STEP_SIZE_MIN && md->step_size <= STEP_SIZE_MAX))
-        return "step_size (in [STEP_SIZE_MIN, STEP_SIZE_MAX])";
+    if ((*parameter = firstInvalidParameter(md)) >= 0) return NULL;
     if (md->derivativesValid != 0 && md->derivativesValid != 1) return "derivativesValid";
     derived = *md;  /* p is derived from the parameters: it must be what they give */
     updateParameters(&derived);
@@ -537,10 +571,17 @@ static const char *invalidModelDataField(ModelInstance *comp, const ModelData *m
 
 Status checkModelData(ModelInstance *comp, const ModelData *md, const char *function)
 {
-    const char *field = invalidModelDataField(comp, md);
+    int vr;
+    const char *field = invalidModelDataField(comp, md, &vr);
     if (field) {
         logError(comp, "%s: the state's model data is invalid: %s.", function, field);
         return Error;
+    }
+    if (vr >= 0) {
+        char where[128];
+        snprintf(where, sizeof(where), "%s: the state's model data is invalid", function);
+        return refuseParameter(comp, where, (ValueReference)vr,
+                               *variable((ModelData *)md, (ValueReference)vr));
     }
     return OK;
 }

@@ -167,6 +167,30 @@ def test_deserialize_refuses_an_invalid_state(cs, vr, at, fmt, value, message):
     cs.fmu.freeFMUstate(state)
 
 
+@pytest.mark.parametrize("name, at, value, rule", [
+    ("payload_mass", PAYLOAD_MASS_AT, -1.0, "payload_mass = -1 kg must be >= 0."),
+    ("damping[4]", DAMPING_AT + 8 * 3, -0.5, "damping[4] = -0.5 N.m.s/rad must be >= 0."),
+    ("step_size", STEP_SIZE_AT, 1e-300, "step_size = 1e-300 s must be in [1e-06, 0.1] s."),
+    ("step_size", STEP_SIZE_AT, float("nan"), "step_size = nan is not finite (value reference 70)."),
+], ids=lambda x: str(x))
+def test_setter_and_deserialize_refuse_a_parameter_by_the_same_rule(cs, vr, name, at, value, rule):
+    """model.c writes each parameter's rule once: the setter's message and a deserialised
+    state's are the same words."""
+    state, serialized = _stepped_state(cs, vr)
+    cs.messages.clear()
+    with pytest.raises(FMICallException):
+        cs.fmu.deSerializeFMUstate(resigned(serialized, at, "d", value))
+    assert [m for m in cs.messages if "model data is invalid" in m] == [
+        f"fmi2DeSerializeFMUstate: the state's model data is invalid: {rule}"]
+    cs.fmu.freeFMUstate(state)
+    cs.fmu.reset()
+    cs.messages.clear()
+    with pytest.raises(FMICallException):
+        cs.fmu.setReal([vr[name]], [value])
+    assert [m for m in cs.messages if rule in m] == [f"fmi2SetReal: {rule}"]
+    cs.fmu.reset()
+
+
 def test_resigned_unchanged_state_is_accepted(cs, vr):
     state, serialized = _stepped_state(cs, vr)
     restored = cs.fmu.deSerializeFMUstate(resigned(serialized, STEP_SIZE_AT, "d", DT))
