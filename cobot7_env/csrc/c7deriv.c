@@ -26,111 +26,13 @@
 
 #define NJ C7_NJ
 
-/* Kinematics (c7dyn.c's c7_kin minus R) and the primal Newton-Euler intermediates. */
+/* The primal pass: c7dyn.c's own kinematics (c7_kinematics) and Newton-Euler pass
+ * (c7_rnea_pass) with its intermediates, so that the tangents below differentiate exactly the
+ * operations that compute tau. */
 typedef struct {
-    double o[NJ + 1][3], z[NJ + 1][3];   /* frame origins and z axes, world */
-    double pc[NJ][3], Ic[NJ][9];         /* link centres of mass, inertias (world axes) */
-    double w[NJ][3], wz[NJ][3], wd[NJ][3];  /* link l: w, w_prev x z_l, wd */
-    double F[NJ][3], N[NJ][3], Iw[NJ][3];              /* m a_c, Euler moment, Ic w */
-    double fc[NJ][3], nl[NJ][3];         /* force from links > l; moment at o_l through joint l */
+    c7_kin k;
+    c7_rnea_trace t;
 } c7_nek;
-
-/* Frames from c7_frames (the same R and o as c7dyn.c's kinematics()), then pc and Ic exactly as
- * kinematics() computes them (it is static in c7dyn.c). */
-static void kin(const double *p, const double *q, c7_nek *K)
-{
-    double T[(NJ + 1) * 16];
-    int f, l, i, j;
-    c7_frames(p, q, T);
-    for (f = 0; f <= NJ; ++f) {
-        for (i = 0; i < 3; ++i) {
-            K->o[f][i] = T[16 * f + 4 * i + 3];
-            K->z[f][i] = T[16 * f + 4 * i + 2];
-        }
-    }
-    for (l = 0; l < NJ; ++l) {
-        const double *I = p + C7_P_INERTIA + 9 * l;
-        double R[9], RI[9], rc[3];
-        for (i = 0; i < 9; ++i) {
-            R[i] = T[16 * (l + 1) + 4 * (i / 3) + i % 3];
-        }
-        c7_matvec3(R, p + C7_P_COM + 3 * l, rc);
-        for (i = 0; i < 3; ++i) {
-            K->pc[l][i] = K->o[l + 1][i] + rc[i];
-        }
-        for (i = 0; i < 3; ++i) {       /* RI = R I, then Ic = RI R^T */
-            for (j = 0; j < 3; ++j) {
-                RI[3 * i + j] = R[3 * i] * I[j] + R[3 * i + 1] * I[3 + j] + R[3 * i + 2] * I[6 + j];
-            }
-        }
-        for (i = 0; i < 3; ++i) {
-            for (j = 0; j < 3; ++j) {
-                K->Ic[l][3 * i + j] = RI[3 * i] * R[3 * j] + RI[3 * i + 1] * R[3 * j + 1]
-                                      + RI[3 * i + 2] * R[3 * j + 2];
-            }
-        }
-    }
-}
-
-/* Primal pass: c7dyn.c's rnea_k (with gravity), line for line, keeping the intermediates. */
-static void rnea_primal(const double *p, c7_nek *K, const double *qd, const double *qdd,
-                        double *tau)
-{
-    double w[3] = {0.0, 0.0, 0.0}, wd[3] = {0.0, 0.0, 0.0}, ao[3];
-    double fn[3] = {0.0, 0.0, 0.0}, nn[3] = {0.0, 0.0, 0.0};
-    int f, l, i;
-    for (i = 0; i < 3; ++i) {
-        ao[i] = -p[C7_P_GRAVITY + i];
-    }
-    for (l = 0; l < NJ; ++l) {
-        const double *z = K->z[l];
-        double d[3], t[3], t2[3], rc[3], ac[3];
-        f = l + 1;
-        c7_cross3(w, z, K->wz[l]);
-        for (i = 0; i < 3; ++i) {
-            wd[i] += z[i] * qdd[l] + K->wz[l][i] * qd[l];
-            w[i] += z[i] * qd[l];
-        }
-        c7_sub3(K->o[f], K->o[f - 1], d);
-        c7_cross3(wd, d, t);
-        c7_cross3(w, d, t2);
-        c7_cross3(w, t2, t2);
-        for (i = 0; i < 3; ++i) {
-            ao[i] += t[i] + t2[i];
-        }
-        c7_sub3(K->pc[l], K->o[f], rc);
-        c7_cross3(wd, rc, t);
-        c7_cross3(w, rc, t2);
-        c7_cross3(w, t2, t2);
-        for (i = 0; i < 3; ++i) {
-            ac[i] = ao[i] + t[i] + t2[i];
-            K->F[l][i] = p[C7_P_MASS + l] * ac[i];
-        }
-        c7_matvec3(K->Ic[l], wd, K->N[l]);
-        c7_matvec3(K->Ic[l], w, K->Iw[l]);
-        c7_cross3(w, K->Iw[l], t);
-        for (i = 0; i < 3; ++i) {
-            K->N[l][i] += t[i];
-        }
-        memcpy(K->w[l], w, sizeof w);
-        memcpy(K->wd[l], wd, sizeof wd);
-    }
-    for (l = NJ - 1; l >= 0; --l) {
-        double r[3], d[3], t[3], t2[3];
-        f = l + 1;
-        memcpy(K->fc[l], fn, sizeof fn);
-        c7_sub3(K->pc[l], K->o[f - 1], r);
-        c7_sub3(K->o[f], K->o[f - 1], d);
-        c7_cross3(r, K->F[l], t);
-        c7_cross3(d, fn, t2);
-        for (i = 0; i < 3; ++i) {
-            K->nl[l][i] = K->N[l][i] + t[i] + nn[i] + t2[i];
-            fn[i] += K->F[l][i];
-            nn[i] = K->nl[l][i];
-        }
-        tau[l] = c7_dot3(K->z[l], K->nl[l]) + p[C7_P_DAMPING + l] * qd[l];
-    }
-}
 
 /* a x b + c x d */
 static void cross2(const double *a, const double *b, const double *c, const double *d, double *o)
@@ -163,33 +65,33 @@ static void rnea_tangent(const double *p, const c7_nek *K, const double *qd, con
     double dw[3] = {0.0, 0.0, 0.0}, dwd[3] = {0.0, 0.0, 0.0}, dao[3] = {0.0, 0.0, 0.0};
     double dfn[3] = {0.0, 0.0, 0.0}, dnn[3] = {0.0, 0.0, 0.0};
     const double zero[3] = {0.0, 0.0, 0.0};
-    const double *zj = K->z[j], *oj = K->o[j];
+    const double *zj = K->k.z[j], *oj = K->k.o[j];
     int f, l, i;
 
     if (isq) {              /* rigid rotation about (z_j, o_j) of frames f > j and links l >= j */
         for (f = j + 1; f <= NJ; ++f) {
             double r[3];
-            c7_sub3(K->o[f], oj, r);
+            c7_sub3(K->k.o[f], oj, r);
             c7_cross3(zj, r, dO[f]);
-            c7_cross3(zj, K->z[f], dZ[f]);
-            c7_sub3(K->pc[f - 1], oj, r);
+            c7_cross3(zj, K->k.z[f], dZ[f]);
+            c7_sub3(K->k.pc[f - 1], oj, r);
             c7_cross3(zj, r, dP[f - 1]);
         }
     }
     for (l = j; l < NJ; ++l) {
-        const double *z = K->z[l], *w = K->w[l], *wd = K->wd[l], *Ic = K->Ic[l];
-        const double *wp = l > 0 ? K->w[l - 1] : zero;   /* w_prev */
+        const double *z = K->k.z[l], *w = K->t.w[l], *wd = K->t.wd[l], *Ic = K->k.Ic[l];
+        const double *wp = l > 0 ? K->t.w[l - 1] : zero;   /* w_prev */
         const double dqd = (!isq && l == j) ? 1.0 : 0.0;
         double dwz[3], d[3], dd[3], rc[3], drc[3], t[3], t2[3], u[3];
         f = l + 1;
         /* wz = w_prev x z; wd += z qdd + wz qd; w += z qd */
         cross2(dw, z, wp, dZ[l], dwz);
         for (i = 0; i < 3; ++i) {
-            dwd[i] += dZ[l][i] * qdd[l] + dwz[i] * qd[l] + K->wz[l][i] * dqd;
+            dwd[i] += dZ[l][i] * qdd[l] + dwz[i] * qd[l] + K->t.wz[l][i] * dqd;
             dw[i] += dZ[l][i] * qd[l] + z[i] * dqd;
         }
         /* ao += wd x d + w x (w x d), d = o_f - o_{f-1} */
-        c7_sub3(K->o[f], K->o[f - 1], d);
+        c7_sub3(K->k.o[f], K->k.o[f - 1], d);
         c7_sub3(dO[f], dO[f - 1], dd);
         cross2(dwd, d, wd, dd, t);
         dcentripetal(w, dw, d, dd, t2);
@@ -197,7 +99,7 @@ static void rnea_tangent(const double *p, const c7_nek *K, const double *qd, con
             dao[i] += t[i] + t2[i];
         }
         /* F = m (ao + wd x rc + w x (w x rc)), rc = pc - o_f */
-        c7_sub3(K->pc[l], K->o[f], rc);
+        c7_sub3(K->k.pc[l], K->k.o[f], rc);
         c7_sub3(dP[l], dO[f], drc);
         cross2(dwd, rc, wd, drc, t);
         dcentripetal(w, dw, rc, drc, t2);
@@ -209,7 +111,7 @@ static void rnea_tangent(const double *p, const c7_nek *K, const double *qd, con
         c7_matvec3(Ic, dw, u);                           /* u = d(Ic w) */
         if (isq) {
             double a[3], b[3], c[3], Iwd[3];
-            c7_cross3(zj, K->Iw[l], a);
+            c7_cross3(zj, K->t.Iw[l], a);
             c7_cross3(zj, w, b);
             c7_matvec3(Ic, b, c);
             c7_matvec3(Ic, wd, Iwd);
@@ -223,7 +125,7 @@ static void rnea_tangent(const double *p, const c7_nek *K, const double *qd, con
                 dN[l][i] += a[i] - c[i];
             }
         }
-        cross2(dw, K->Iw[l], w, u, t);
+        cross2(dw, K->t.Iw[l], w, u, t);
         for (i = 0; i < 3; ++i) {
             dN[l][i] += t[i];
         }
@@ -232,17 +134,17 @@ static void rnea_tangent(const double *p, const c7_nek *K, const double *qd, con
     for (l = NJ - 1; l >= 0; --l) {
         double r[3], dr[3], d[3], dd[3], t[3], t2[3];
         f = l + 1;
-        c7_sub3(K->pc[l], K->o[f - 1], r);
+        c7_sub3(K->k.pc[l], K->k.o[f - 1], r);
         c7_sub3(dP[l], dO[f - 1], dr);
-        c7_sub3(K->o[f], K->o[f - 1], d);
+        c7_sub3(K->k.o[f], K->k.o[f - 1], d);
         c7_sub3(dO[f], dO[f - 1], dd);
-        cross2(dr, K->F[l], r, dF[l], t);
-        cross2(dd, K->fc[l], d, dfn, t2);
+        cross2(dr, K->t.F[l], r, dF[l], t);
+        cross2(dd, K->t.fc[l], d, dfn, t2);
         for (i = 0; i < 3; ++i) {
             dnn[i] += dN[l][i] + t[i] + t2[i];
             dfn[i] += dF[l][i];
         }
-        dtau[l] = c7_dot3(dZ[l], K->nl[l]) + c7_dot3(K->z[l], dnn)
+        dtau[l] = c7_dot3(dZ[l], K->t.nl[l]) + c7_dot3(K->k.z[l], dnn)
                   + ((!isq && l == j) ? p[C7_P_DAMPING + l] : 0.0);
     }
 }
@@ -253,7 +155,7 @@ static void rnea_derivs(const double *p, c7_nek *K, const double *qd, const doub
 {
     double col[NJ];
     int j, i, isq;
-    rnea_primal(p, K, qd, qdd, tau);
+    c7_rnea_pass(p, &K->k, qd, qdd, tau, &K->t);
     for (isq = 0; isq <= 1; ++isq) {
         double *out = isq ? dq : dqd;
         if (!out) {
@@ -284,7 +186,7 @@ int c7_rnea_derivatives(const double *p, const double *q, const double *qd, cons
     if (!finite_inputs(p, q, qd, qdd)) {
         return C7_ERR_NONFINITE_INPUT;
     }
-    kin(p, q, &K);
+    c7_kinematics(p, q, &K.k);
     rnea_derivs(p, &K, qd, qdd, tau, dtau_dq, dtau_dqd);
     return C7_OK;
 }
@@ -331,7 +233,7 @@ int c7_forward_dynamics_derivatives(const double *p, const double *q, const doub
     if (dqdd_dq || dqdd_dqd) {
         /* d qdd = -M^{-1} (d tau/dq dq + d tau/dqd dqd) at (q, qd, qdd): differentiate
          * rnea(q, qd, fd(q, qd, tau)) = tau (Carpentier & Mansard 2018, eq. 15). */
-        kin(p, q, &K);
+        c7_kinematics(p, q, &K.k);
         rnea_derivs(p, &K, qd, qdd, tau2, dqdd_dq, dqdd_dqd);
         if (dqdd_dq) {
             neg_solve(L, dqdd_dq, dqdd_dq);

@@ -27,9 +27,8 @@ extern "C" {
 #define C7_ERR_NONFINITE_INPUT 4   /* p (all C7_NPARAMS values) or an input vector holds a NaN
                                     * or an infinity (tested on the bits, c7geom.h) */
 
-/* Inverse dynamics tau = rnea(q, qd, qdd) (the operations of c7_rnea in the same order: equal
- * to the bit unless the compiler contracts them into FMAs differently, e.g. -ffp-contract=fast
- * with FMA hardware; -std=c99 in GCC implies -ffp-contract=off) and its partial
+/* Inverse dynamics tau = rnea(q, qd, qdd) (c7_rnea's own pass, c7_rnea_pass: the same bits)
+ * and its partial
  * derivatives dtau_dq = d tau / d q and dtau_dqd = d tau / d qd (which includes diag(b)).
  * d tau / d qdd is M(q) (c7_mass_matrix).
  * Required: p, q, qd, qdd, tau. dtau_dq and dtau_dqd may each be NULL to skip it. */

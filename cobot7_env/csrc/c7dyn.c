@@ -11,6 +11,15 @@
 #include <math.h>
 #include <string.h>
 
+/* A function to copy into each caller, so that each copy is specialised to its constant
+ * arguments (rnea_k's tr = NULL: the RK4 tick pays nothing for c7_rnea_pass's trace; otherwise
+ * 1% more instructions per tick). GCC's and clang's attribute; other compilers may or may not. */
+#if defined(__GNUC__)
+#define C7_ALWAYS_INLINE static inline __attribute__((always_inline))
+#else
+#define C7_ALWAYS_INLINE static inline
+#endif
+
 /* ---- small 3x3 helpers (the 3-vector ones are c7geom.h's) ------------------------------ */
 
 static void matmul3(const double *A, const double *B, double *C)
@@ -192,9 +201,10 @@ static void crba_k(const double *p, const c7_kin *K, double *M)
 }
 
 /* Recursive Newton-Euler in world coordinates; gravity enters as a base acceleration -g0.
- * If with_gravity is 0 the gravity term is left out. Adds b .* qd. */
-static void rnea_k(const double *p, const c7_kin *K, const double *qd, const double *qdd,
-                   int with_gravity, double *tau)
+ * If with_gravity is 0 the gravity term is left out. Adds b .* qd. tr (may be NULL) receives
+ * the intermediates (c7_rnea_trace); they change nothing of the computation. */
+C7_ALWAYS_INLINE void rnea_k(const double *p, const c7_kin *K, const double *qd, const double *qdd,
+                   int with_gravity, double *tau, c7_rnea_trace *tr)
 {
     double F[C7_NJ][3], N[C7_NJ][3];
     double w[3] = {0.0, 0.0, 0.0}, wd[3] = {0.0, 0.0, 0.0}, ao[3];
@@ -239,11 +249,22 @@ static void rnea_k(const double *p, const c7_kin *K, const double *qd, const dou
         for (i = 0; i < 3; ++i) {
             N[l][i] += t[i];
         }
+        if (tr) {
+            memcpy(tr->wz[l], wz, sizeof wz);
+            memcpy(tr->w[l], w, sizeof w);
+            memcpy(tr->wd[l], wd, sizeof wd);
+            memcpy(tr->F[l], F[l], sizeof F[l]);
+            memcpy(tr->N[l], N[l], sizeof N[l]);
+            memcpy(tr->Iw[l], Iw, sizeof Iw);
+        }
     }
     /* backward: force f and moment n about o_{f-1} transmitted through joint f-1 */
     for (f = C7_NJ; f >= 1; --f) {
         double r[3], d[3], t[3], t2[3], nl[3];
         l = f - 1;
+        if (tr) {
+            memcpy(tr->fc[l], fn, sizeof fn);
+        }
         c7_sub3(K->pc[l], K->o[f - 1], r);
         c7_sub3(K->o[f], K->o[f - 1], d);
         c7_cross3(r, F[l], t);
@@ -253,8 +274,18 @@ static void rnea_k(const double *p, const c7_kin *K, const double *qd, const dou
             fn[i] += F[l][i];
             nn[i] = nl[i];
         }
+        if (tr) {
+            memcpy(tr->nl[l], nl, sizeof nl);
+        }
         tau[l] = c7_dot3(K->z[f - 1], nl) + p[C7_P_DAMPING + l] * qd[l];
     }
+}
+
+/* rnea_k without the trace (its copy with tr = NULL, C7_ALWAYS_INLINE). */
+static void rnea_plain(const double *p, const c7_kin *K, const double *qd, const double *qdd,
+                       double *tau)
+{
+    rnea_k(p, K, qd, qdd, 1, tau, NULL);
 }
 
 /* Solve A x = b for symmetric positive definite 7x7 A by Cholesky; x may alias b. */
@@ -274,7 +305,7 @@ static int fd_at(const double *p, const c7_kin *K, const double *M, const double
 {
     double bias[C7_NJ], zero[C7_NJ] = {0.0};
     int i;
-    rnea_k(p, K, qd, zero, 1, bias);
+    rnea_plain(p, K, qd, zero, bias);
     for (i = 0; i < C7_NJ; ++i) {
         bias[i] = tau[i] - bias[i];
     }
@@ -488,8 +519,19 @@ int c7_rnea(const double *p, const double *q, const double *qd, const double *qd
         return C7_ERR_NULL;
     }
     kinematics(p, q, &K);
-    rnea_k(p, &K, qd, qdd, 1, tau);
+    rnea_plain(p, &K, qd, qdd, tau);
     return C7_OK;
+}
+
+void c7_kinematics(const double *p, const double *q, c7_kin *K)
+{
+    kinematics(p, q, K);
+}
+
+void c7_rnea_pass(const double *p, const c7_kin *K, const double *qd, const double *qdd,
+                  double *tau, c7_rnea_trace *tr)
+{
+    rnea_k(p, K, qd, qdd, 1, tau, tr);
 }
 
 int c7_forward_dynamics(const double *p, const double *q, const double *qd, const double *tau,

@@ -69,6 +69,26 @@ typedef struct {
     double M[C7_NJ * C7_NJ];  /* M(q), eq. (21): c7_mass_matrix's */
 } c7_at_q;
 
+/* The intermediates of one Newton-Euler pass, per link l (what c7deriv.c's tangents need). */
+typedef struct {
+    double wz[7][3];  /* w_{l-1} x z_l */
+    double w[7][3];   /* angular velocity of link l */
+    double wd[7][3];  /* angular acceleration of link l */
+    double F[7][3];   /* m_l times the acceleration of its centre of mass */
+    double N[7][3];   /* Euler moment Ic wd + w x Ic w */
+    double Iw[7][3];  /* Ic w */
+    double fc[7][3];  /* force from the links > l */
+    double nl[7][3];  /* moment at o_l transmitted through joint l */
+} c7_rnea_trace;
+
+/* *K = the kinematics of q (as every dynamics function here computes them). */
+void c7_kinematics(const double *p, const double *q, c7_kin *K);
+
+/* tau (7) of c7_rnea on the kinematics K (gravity and damping included), the same bits; tr (may
+ * be NULL) receives the pass's intermediates. No checks: K must be c7_kinematics'. */
+void c7_rnea_pass(const double *p, const c7_kin *K, const double *qd, const double *qdd,
+                  double *tau, c7_rnea_trace *tr);
+
 /* T: 8x4x4, T[k] = T_k^0(q) for k = 0..7 (T_0 = I), eqs. (1)-(2). */
 int c7_frames(const double *p, const double *q, double *T);
 

@@ -73,7 +73,7 @@ static inline int c7_rpy_rate_map(const double *eta2, double *Qi)
 #endif
 
 /* ---- 3-vector / 3x3 helpers of the dynamics core (c7dyn.c) and its derivatives (c7deriv.c): one
- * copy, so that c7deriv's primal pass repeats c7_rnea's operations to the bit. ---- */
+ * copy, so that c7deriv's tangents use the operations of the pass they differentiate. ---- */
 
 static inline void c7_cross3(const double *a, const double *b, double *c)
 {
