@@ -10,7 +10,7 @@ A run directory holds::
     learning_curve.png    episode return (and success rate) against environment steps
     checkpoints/          step_<n>.zip (+ .replay.pkl, .vecnormalize.pkl, .rng.pkl) and latest.json
     tb/                   TensorBoard logs, with --tensorboard
-    .lock                 the flock a training process holds (:class:`RunLock`)
+    .lock                 the OS lock a training process holds (:class:`RunLock`)
 
 Every file that a later step reads is written to a temporary name in the same directory and then
 renamed (``os.replace`` is atomic on POSIX), so an interrupted run never leaves a half-written
