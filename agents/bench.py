@@ -30,6 +30,7 @@ return (mean over episodes); episodes; terminated episodes; training steps and w
 from __future__ import annotations
 
 import csv
+import functools
 import io
 import json
 import sys
@@ -103,7 +104,7 @@ def _check_run(run_dir: Path) -> tuple[str | None, dict | None]:
 
             env = make_env(cfg["env_id"], interface_kwargs(cfg.get("env_kwargs", {})))
         load_agent(run, env)
-    except Exception as exc:  # a truncated or foreign file: any error of the unpickling is possible
+    except Exception as exc:  # noqa: BLE001  (a truncated or foreign file: any error of the unpickling is possible)
         return f"cannot load its model: {type(exc).__name__}: {' '.join(str(exc).split())[:200]}", None
     finally:
         if env is not None:
@@ -151,7 +152,7 @@ def evaluate(env_id: str, env_kwargs: dict, make_predict, episodes: int, seed: i
     the policy's ``predict(obs) -> action``. Returns the metrics and the first episode's series."""
     import gymnasium as gym
 
-    import cobot7_env.envs  # noqa: F401
+    import cobot7_env.envs  # noqa: F401  (registers the IDs)
 
     kwargs = dict(env_kwargs)
     if max_episode_steps is not None:
@@ -236,10 +237,9 @@ def run_bench(runs_dir: str | Path = "runs", out: str | Path = "results/bench_ag
         for plant in plants:
             entries = [("expert", expert_predict, None)] + [(r["name"], None, r) for r in group]
             for (name, make_predict, run), engine in ((e, g) for e in entries for g in engines):
-                if run is not None:
-                    make_predict = (lambda r: (lambda env: load_agent(r, env)))(run)
+                predict = make_predict if run is None else functools.partial(load_agent, run)
                 kwargs = {**iface, **PLANTS[plant], "plant": engine}
-                metrics = evaluate(env_id, kwargs, make_predict, episodes, seed, max_episode_steps)
+                metrics = evaluate(env_id, kwargs, predict, episodes, seed, max_episode_steps)
                 meta = run["meta"] if run else {}
                 where = {"engine": engine, "train_engine": engmod.train_engine(run)} if show else {}
                 row = {"policy": name, "env": env_id, "control": iface.get("control", "torque"),
@@ -279,7 +279,7 @@ def _fmt(key: str, value) -> str:
     if isinstance(value, float):
         if key in ("success_rate",):
             return f"{value:.2f}"
-        if key.endswith("_m") or key.endswith("_rad"):
+        if key.endswith(("_m", "_rad")):
             return f"{value:.2e}"
         if key in ("min_joint_margin", "torque_rms"):
             return f"{value:.3f}"

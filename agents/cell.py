@@ -23,6 +23,7 @@ the sweep process is gone (``kill -9``).
 """
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import sys
@@ -278,7 +279,7 @@ def run_logged(spec: dict, report, logfile) -> tuple[int, tuple]:
     except KeyboardInterrupt as stop:  # the sweep's stop (TrainingInterrupted: a checkpoint was taken)
         print(f"interrupted: {stop}", file=logfile)
         return 0, ("interrupted", None)
-    except BaseException as exc:
+    except BaseException as exc:  # noqa: BLE001  (whatever ends the cell is reported to the sweep)
         traceback.print_exc(file=logfile)
         return 1, ("failed", _one_line(exc))
     finally:
@@ -293,10 +294,8 @@ def open_log(spec: dict):
 def run_cell(spec: dict, conn) -> None:
     """The local worker process's target: one cell (:func:`run_logged`), its outcome sent to the
     sweep, then exit (0 done or interrupted, 1 failed)."""
-    try:
+    with contextlib.suppress(OSError):
         os.setpgid(0, 0)  # out of the terminal's process group: the sweep passes Ctrl-C on, once
-    except OSError:
-        pass
     import torch
 
     torch.set_num_threads(1)

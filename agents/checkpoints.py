@@ -32,6 +32,7 @@ import random
 import sys
 import time
 from pathlib import Path
+from typing import ClassVar
 
 import gymnasium as gym
 import numpy as np
@@ -71,7 +72,8 @@ def _dummy(venv):
 def seeded_wrappers(venv) -> list:
     """The :class:`SeededResets` of each env of ``venv`` (empty if it has none)."""
     out = []
-    for env in getattr(_dummy(venv), "envs", []):
+    for outer in getattr(_dummy(venv), "envs", []):
+        env = outer
         while isinstance(env, gym.Wrapper) and not isinstance(env, SeededResets):
             env = env.env
         if isinstance(env, SeededResets):
@@ -134,7 +136,7 @@ class RunCheckpointCallback(CheckpointCallback):
     """
 
     #: SB3's checkpoint types -> the keys of :func:`cobot7_agents.runs.checkpoint_files`.
-    KINDS = {"": "model", "replay_buffer_": "replay_buffer", "vecnormalize_": "vecnormalize"}
+    KINDS: ClassVar[dict[str, str]] = {"": "model", "replay_buffer_": "replay_buffer", "vecnormalize_": "vecnormalize"}
 
     def __init__(self, run_dir: str | Path, freq: int, wall_before: float = 0.0, log=print, keep: int = 2,
                  segment: int | None = None, stop=None):
@@ -235,7 +237,7 @@ class RunCheckpointCallback(CheckpointCallback):
             runs.update_meta(self.run_dir, **meta)
         try:
             curves.plot_learning_curve(self.run_dir)
-        except Exception as exc:  # a plot must never stop training
+        except Exception as exc:  # noqa: BLE001  (a plot must never stop training)
             print(f"learning curve not plotted: {exc}", file=sys.stderr)
         return record
 

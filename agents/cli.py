@@ -5,6 +5,7 @@ OSError naming the path), which ``cobot7`` prints as one ``cobot7 <command>: err
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 from . import ALGOS
 
@@ -64,7 +65,7 @@ def _bench_sweep(args: argparse.Namespace) -> int:
                       log=lambda *a: print(*a, file=sys.stderr))
     print(doc["table"])
     print()
-    print(open(doc["table"], encoding="utf-8").read(), end="")
+    print(Path(doc["table"]).read_text(encoding="utf-8"), end="")
     return 0
 
 

@@ -23,7 +23,7 @@ def truncate_monitor(path: Path, max_steps: int) -> None:
     if not path.exists():
         return
     lines = path.read_text().splitlines(keepends=True)
-    head = [ln for ln in lines[:2]]
+    head = lines[:2]
     kept, total = [], 0
     reader = csv.DictReader(lines[1:])
     for row, line in zip(reader, lines[2:]):
@@ -73,7 +73,7 @@ def summary_line(run_dir: str | os.PathLike, window: int = 20) -> str:
     """``episodes N, return(last 20) R[, success(last 20) S]`` of the learning curve so far."""
     import numpy as np
 
-    steps, returns, success = load_curve(run_dir)
+    _, returns, success = load_curve(run_dir)
     if len(returns) == 0:
         return "(no finished episode yet)"
     text = f"episodes {len(returns)}, return(last {window}) {np.mean(returns[-window:]):.2f}"

@@ -93,9 +93,8 @@ def save_data(path: Path, data: dict) -> None:
         arrays.update({f"observations.{k}": v for k, v in data["observations"].items()})
     else:
         arrays["observations"] = data["observations"]
-    with runs.atomic_path(path) as tmp:
-        with open(tmp, "wb") as fh:
-            np.savez_compressed(fh, **arrays)
+    with runs.atomic_path(path) as tmp, open(tmp, "wb") as fh:
+        np.savez_compressed(fh, **arrays)
 
 
 def _n(observations) -> int:

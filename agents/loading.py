@@ -14,7 +14,7 @@ import importlib
 import importlib.util
 import sys
 from pathlib import Path
-from typing import Iterator
+from collections.abc import Iterator
 
 #: Module names older model files pickle -> the modules they are now.
 LEGACY_MODULES = {"agents": "cobot7_agents", "agents.extractors": "cobot7_agents.extractors"}

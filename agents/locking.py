@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from cobot7_env.errors import Cobot7Error, occupied_path, unwritable_path
 
@@ -20,6 +21,9 @@ try:
     import msvcrt
 except ImportError:
     msvcrt = None  # type: ignore[assignment]  # not Windows
+
+if TYPE_CHECKING:
+    from typing_extensions import Self  # typing.Self from Python 3.11
 
 LOCK = ".lock"
 #: The byte msvcrt locks: past the pid the holder writes, because a Windows lock is mandatory (a
@@ -86,7 +90,7 @@ class RunLock:
 
     def __init__(self, run_dir: str | os.PathLike, arg: str = "--out"):
         self.path = Path(run_dir) / LOCK
-        self.fh = open(self.path, "a+")
+        self.fh = open(self.path, "a+")  # noqa: SIM115  (held open: the open file is the lock, until release())
         try:
             locked = _try_lock(self.fh.fileno())
         except BaseException:
@@ -109,7 +113,7 @@ class RunLock:
                 _unlock(self.fh.fileno())  # Windows asks for the unlock before the close
             self.fh.close()  # closing the descriptor releases the flock
 
-    def __enter__(self) -> "RunLock":
+    def __enter__(self) -> Self:
         return self
 
     def __exit__(self, *exc) -> None:

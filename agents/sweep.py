@@ -27,6 +27,7 @@ worker dies.
 """
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import sys
@@ -150,10 +151,8 @@ class LocalPool:
     def interrupt(self, w: _Worker, stops: int) -> None:
         while w.signals < stops:
             w.signals += 1
-            try:
+            with contextlib.suppress(ProcessLookupError):
                 os.kill(w.proc.pid, signal.SIGINT)
-            except ProcessLookupError:
-                pass
 
     def died(self, w: _Worker) -> str:
         return f"worker died ({_how_it_ended(w.proc.exitcode)}; its output is in {Path(w.spec['dir']) / cellmod.LOG})"

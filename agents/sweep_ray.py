@@ -164,7 +164,7 @@ class RayPool:
 
     def start(self, w) -> None:
         w.ref = self.task.options(name=f"cobot7-sweep {w.entry['name']}").remote(w.spec, self.progress)
-        return None  # its pid is known once the task reports
+        return  # its pid is known once the task reports
 
     def poll(self, running: list, timeout: float) -> tuple[list, list[str]]:
         ray = self.ray

@@ -12,7 +12,7 @@ import contextlib
 import os
 import secrets
 from pathlib import Path
-from typing import Iterator
+from collections.abc import Iterator
 
 from .errors import unwritable_path
 

@@ -3,7 +3,7 @@ raises from the project's hierarchy (:mod:`cobot7_env.errors`) before any state 
 from __future__ import annotations
 
 import numbers
-from typing import Mapping
+from collections.abc import Mapping
 
 import numpy as np
 

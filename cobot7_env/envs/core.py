@@ -49,7 +49,7 @@ class Cobot7Env(gym.Env):
         width, height: rgb_array frame size, pixels (ints in [1, ``MAX_FRAME_SIZE``]).
     """
 
-    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 100}
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 100}  # noqa: RUF012  (gymnasium.Env declares it a plain dict)
 
     def __init__(self, robot: Arm, task: Task, render_mode: str | None = None,
                  width: int = DEFAULT_WIDTH, height: int = DEFAULT_HEIGHT):

@@ -140,6 +140,5 @@ def _run_episodes(env, expert: Expert, n_episodes: int, seed: int) -> dict:
 
 
 def _atomic_savez(path: Path, arrays: dict) -> None:
-    with atomic_path(path) as tmp:
-        with open(tmp, "wb") as fh:
-            np.savez_compressed(fh, **arrays)
+    with atomic_path(path) as tmp, open(tmp, "wb") as fh:
+        np.savez_compressed(fh, **arrays)

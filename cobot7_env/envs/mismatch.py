@@ -6,7 +6,7 @@ model; only the simulated plant (and what the agent observes) changes.
 from __future__ import annotations
 
 import dataclasses
-from typing import Mapping
+from collections.abc import Mapping
 
 import numpy as np
 

@@ -7,6 +7,7 @@ then the controller steps. No Python computes anything of the control law here; 
 """
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import time
@@ -52,10 +53,8 @@ class Slave:
 
         from fmpy.fmi1 import FMICallException
 
-        try:
+        with contextlib.suppress(FMICallException):  # an FMU that returned an error is terminated already (the FMI rule)
             self.fmu.terminate()
-        except FMICallException:
-            pass  # an FMU that returned an error is terminated already (the FMI rule)
         self.fmu.freeInstance()
         shutil.rmtree(self._dir, ignore_errors=True)
 

@@ -233,7 +233,7 @@ def obstacle_fig(model: Model, obs: dict):
     ax3 = fig.add_subplot(1, 2, 2, projection="3d")
     index = np.asarray(obs["series_index"])
     pts = []
-    for key, color, label in styles:
+    for key, color, _label in styles:
         Q = obs[f"q_{key}"]
         pts.append(_draw_arm(ax3, model, Q[index[k_min[key]]], color, lw=2.5,
                              label=f"{key}: closest pose"))
@@ -288,10 +288,10 @@ def report_markdown(summary: dict, figures: bool = True) -> str:
               f"the null-space term (x{ns['ratio']:.1f}); position error with it "
               f"{ns['max_position_error_m_with']:.1e} m.", "",
               "## Obstacle objective (eq. 17)", "",
-              f"A sphere of radius {ob['radius_m']} m at {ob['center_m']} m beside the elbow's path: the "
-              f"closest link point stays {ob['min_clearance_without_m']:.3f} m from its surface without the "
-              f"objective and {ob['min_clearance_with_m']:.3f} m with it; position error "
-              f"{ob['max_position_error_m_with']:.1e} m.", ""]
+              (f"A sphere of radius {ob['radius_m']} m at {ob['center_m']} m beside the elbow's path: the "
+               f"closest link point stays {ob['min_clearance_without_m']:.3f} m from its surface without the "
+               f"objective and {ob['min_clearance_with_m']:.3f} m with it; position error "
+               f"{ob['max_position_error_m_with']:.1e} m."), ""]
     if figures:
         lines += ["## Figures", ""]
         for case in ("circle", "line"):

@@ -67,7 +67,7 @@ def metrics(model: Model, t, Q, QD, eta_d, tau) -> dict:
         "max_joint_speed_rad_s": float(np.abs(QD).max()),
         "max_abs_torque_nm": [float(x) for x in np.abs(tau).max(axis=0)],
         "objective_phi_final": float(phi_final),
-        "within_limits": bool(np.all((Q >= model.q_min) & (Q <= model.q_max))),
+        "within_limits": bool(np.all((Q >= model.q_min) & (Q <= model.q_max))),  # noqa: SIM300  (Q: the joint trajectory, not a constant)
     }
 
 

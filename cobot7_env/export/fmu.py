@@ -34,7 +34,7 @@ import tempfile
 import uuid
 import zipfile
 from pathlib import Path
-from typing import Sequence
+from collections.abc import Sequence
 
 from ..atomic import atomic_path, write_text
 from ..errors import Cobot7ValueError, FmuBuildError

@@ -36,7 +36,7 @@ import sys
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterable, Sequence
+from collections.abc import Iterable, Sequence
 
 from ..errors import Cobot7ValueError, FmuBuildError, require
 
@@ -154,7 +154,7 @@ def zig_command() -> list[str]:
 
 
 def _run(cmd: Sequence[str], what: str, cwd: Path | None = None) -> None:
-    proc = subprocess.run(list(cmd), capture_output=True, text=True, cwd=cwd)
+    proc = subprocess.run(list(cmd), capture_output=True, text=True, cwd=cwd, check=False)  # the code is read below
     if proc.returncode != 0:
         raise FmuBuildError(f"{what} failed ({' '.join(cmd)}):\n{proc.stderr.strip()}")
 

@@ -8,7 +8,7 @@ The specs: ``DYNAMICS`` (:mod:`.fmu_variables`, the arm) and ``CONTROLLER``
 from __future__ import annotations
 
 import dataclasses
-from typing import Callable
+from collections.abc import Callable
 
 from ..model.params import Model
 

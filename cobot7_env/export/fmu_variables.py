@@ -126,8 +126,8 @@ def _input_output_rows(n: int) -> list[dict]:
             ("z", "m", "end-effector position z, base frame"),
             ("psi", "rad", "end-effector Z-Y-X angle psi (about z), R = Rz(psi) Ry(theta) Rx(phi)"),
             ("theta", "rad", "end-effector Z-Y-X angle theta (about y), in [-pi/2, pi/2]"),
-            ("phi", "rad", "end-effector Z-Y-X angle phi (about x), in (-pi, pi]; set to 0 at "
-             "theta = +-pi/2")):
+            ("phi", "rad", ("end-effector Z-Y-X angle phi (about x), in (-pi, pi]; set to 0 at "
+                            "theta = +-pi/2"))):
         rows.append(dict(name=f"ee_{axis}", c_name=f"ee_{axis}", causality="output",
                          variability="continuous", initial="calculated", unit=unit,
                          description=what, group="ee"))
@@ -277,6 +277,6 @@ DYNAMICS = FmuSpec(
     variables=variables, sources=("model.c", "c7dyn.c", "c7deriv.c"),
     headers=("c7dyn.h", "c7deriv.h", "c7geom.h"), depends=_dynamics_depends,
     config_lines=lambda model: [], stop_time=DEFAULT_STOP_TIME, nx=2 * N_JOINTS,
-    model_data_fields=("double p[N_C7_PARAMS];   /* derived: c7dyn.h parameter vector with "
-                       "gravity, damping and payload applied */",
+    model_data_fields=(("double p[N_C7_PARAMS];   /* derived: c7dyn.h parameter vector with "
+                        "gravity, damping and payload applied */"),
                        "int derivativesValid;    /* qdd belongs to the current q, qd, tau, p */"))

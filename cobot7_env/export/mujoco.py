@@ -105,7 +105,7 @@ def _arm_body(mj, parent, model: Model, i: int, mass, com, inertia, limit_stops:
                            quat=[np.cos(alpha / 2), np.sin(alpha / 2), 0.0, 0.0])
     body.mass = float(mass[i])
     body.ipos = [float(x) for x in com[i]]
-    I = inertia[i]
+    I = inertia[i]  # noqa: E741  (the link's inertia tensor, as the paper writes it)
     body.fullinertia = [I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]]
     body.explicitinertial = True
     o_prev, z_prev = np.array([-a, -d * sa, -d * ca]), np.array([0.0, sa, ca])

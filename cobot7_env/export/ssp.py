@@ -128,12 +128,11 @@ def build_ssp(out: str | os.PathLike = SSP_NAME, case: str = "line",
     with tempfile.TemporaryDirectory(prefix="cobot7_ssp_") as tmp:
         fmus = {spec.file_name: build_fmu(Path(tmp) / spec.file_name, model, spec=spec)
                 for spec in COMPONENTS.values()}
-        with atomic_path(out) as tmp_zip:
-            with zipfile.ZipFile(tmp_zip, "w", compression=zipfile.ZIP_DEFLATED) as zf:
-                zf.writestr("SystemStructure.ssd", system_structure(case))
-                for name, path in sorted(fmus.items()):
-                    zf.write(path, f"resources/{name}")
-                zf.writestr(SSV, ssv)
+        with atomic_path(out) as tmp_zip, zipfile.ZipFile(tmp_zip, "w", compression=zipfile.ZIP_DEFLATED) as zf:
+            zf.writestr("SystemStructure.ssd", system_structure(case))
+            for name, path in sorted(fmus.items()):
+                zf.write(path, f"resources/{name}")
+            zf.writestr(SSV, ssv)
     return out
 
 

@@ -97,7 +97,7 @@ def _cylinder(link: ET.Element, p0, p1, radius: float, color: str, name: str) ->
 
 def _link(robot: ET.Element, name: str, mass: float = 0.0, com=ZERO3, inertia=None) -> ET.Element:
     """A link with an explicit inertial; zero mass by default (else PyBullet invents 1 kg)."""
-    I = np.zeros((3, 3)) if inertia is None else inertia
+    I = np.zeros((3, 3)) if inertia is None else inertia  # noqa: E741  (the inertia tensor, as the paper writes it)
     link = _sub(robot, "link", name=name)
     inertial = _sub(link, "inertial")
     _origin(inertial, com)

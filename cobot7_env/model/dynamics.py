@@ -315,7 +315,7 @@ def mass_matrix_derivatives_ref(model: Model, q) -> np.ndarray:
     J = _com_jacobians(T, pc)
     z, o = T[:, :3, 2], T[:, :3, 3]
     dM = np.zeros((_N, _N, _N))
-    for l in range(_N):
+    for l in range(_N):  # noqa: E741  (the link index l of the sum over links, eq. (21))
         JT, JR = J[l, :3], J[l, 3:]
         for i in range(l + 1):                     # derivative w.r.t. q_{i+1}
             dJT = np.zeros((3, _N))

@@ -56,7 +56,7 @@ try:  # Python >= 3.11
 except ModuleNotFoundError:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
-from .modelfile import (DATA_FILE, N_JOINTS, RANGES, VARIANTS, _SHAPES, _check_ranges, _numbers, _read, _short)  # noqa: F401
+from .modelfile import (DATA_FILE, N_JOINTS, RANGES, VARIANTS, _SHAPES, _check_ranges, _numbers, _read, _short)  # noqa: F401  (RANGES: the table this docstring cites)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -119,7 +119,7 @@ class Model:
     # --- construction ---------------------------------------------------------------------
     @classmethod
     def load(cls, path: str | Path | None = None, variant: str = "default", *,
-             check_ranges: bool = True) -> "Model":
+             check_ranges: bool = True) -> Model:
         """Load and check a model file (default: the package's ``data/cobot7.toml``); a bad file
         is a ModelError naming it and the entry. ``check_ranges=False`` lifts the plausible
         ranges of :data:`RANGES`."""
@@ -135,12 +135,12 @@ class Model:
         return cls.from_dict(raw, variant=variant, check_ranges=check_ranges, source=str(path))
 
     @classmethod
-    def default(cls) -> "Model":
+    def default(cls) -> Model:
         return cls.load()
 
     @classmethod
     def from_dict(cls, raw: dict, variant: str = "default", *, check_ranges: bool = True,
-                  source: str | None = None) -> "Model":
+                  source: str | None = None) -> Model:
         """A model from a parsed model file; ``source`` (the file) prefixes every message."""
         inertia_key = "inertia_paper" if variant == "paper" else "inertia"
         try:
@@ -152,7 +152,7 @@ class Model:
             text = violation.message(inertia_key) if violation else str(exc)
             raise ModelError(f"{source}: {text}" if source else text) from None
 
-    def replace(self, **changes: Any) -> "Model":
+    def replace(self, **changes: Any) -> Model:
         """A checked copy with some fields changed, e.g. ``model.replace(payload_mass=2.0)``."""
         unknown = [k for k in changes if k not in _FIELDS]
         if unknown:

@@ -31,7 +31,7 @@ class Robot:
         """The default robot (docs/model.md#robot); ``variant="paper"`` uses Table 3's inertias as printed."""
         return cls(Model.load(variant=variant))
 
-    def with_model(self, **changes) -> "Robot":
+    def with_model(self, **changes) -> Robot:
         """A robot on a changed model, e.g. ``robot.with_model(payload_mass=2.0)``."""
         return Robot(self.model.replace(**changes))
 

@@ -10,7 +10,8 @@ import dataclasses
 import math
 from pathlib import Path
 from types import MappingProxyType
-from typing import Any, Mapping
+from typing import Any
+from collections.abc import Mapping
 
 import numpy as np
 
@@ -42,14 +43,14 @@ class Spec:
     cases: Mapping[str, Case]
 
     @classmethod
-    def load(cls, path: str | Path | None = None) -> "Spec":
+    def load(cls, path: str | Path | None = None) -> Spec:
         path = Path(path) if path is not None else DATA_FILE
         with open(path, "rb") as fh:
             raw = tomllib.load(fh)
         return cls.from_dict(raw, str(path))
 
     @classmethod
-    def from_dict(cls, raw: dict, source: str = "model file") -> "Spec":
+    def from_dict(cls, raw: dict, source: str = "model file") -> Spec:
         def number(table: str, key: str, positive: bool = True) -> float:
             value = _entry(raw, source, *table.split("."), key)
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \

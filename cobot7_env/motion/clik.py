@@ -16,11 +16,11 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Callable, Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from ..errors import Cobot7TypeError, Cobot7ValueError, IKError, SingularOrientationError, TrajectoryError  # noqa: F401
+from ..errors import Cobot7TypeError, Cobot7ValueError, IKError, SingularOrientationError, TrajectoryError  # noqa: F401  (re-exported: callers catch them from here)
 from ..model import kinematics as kin
 from ..model.params import N_JOINTS, Model
 from ..model.spec import SPEC
@@ -29,7 +29,7 @@ from ..model._core import _c7
 from . import checks
 from .clik_checks import _check_limits, _check_tracking, _first_failure
 from .objectives import JointMidrange, ObstacleDistance  # noqa: F401  (their home before objectives.py)
-from .workspace import check_samples, check_workspace, reach_radius, shoulder  # noqa: F401
+from .workspace import check_samples, check_workspace, reach_radius, shoulder  # noqa: F401  (their home before workspace.py)
 
 #: Default bounds on CLIK's tracking error |p_d - p| (m) and angle(R_d, R) (rad): far above the
 #: ~1e-11 m of the paper's paths at 1 ms, far below anything a user would call following the path.

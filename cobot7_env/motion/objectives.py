@@ -4,7 +4,7 @@ Both are importable from :mod:`cobot7_env.motion.clik` as before."""
 from __future__ import annotations
 
 import dataclasses
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 

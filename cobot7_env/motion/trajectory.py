@@ -19,7 +19,7 @@ import numpy as np
 from ..errors import Cobot7TypeError, TrajectoryError
 from ..model._core import _c7
 from . import checks
-from .workspace import FLOOR_Z_M, PITCH_COS_MIN, PITCH_MARGIN_DEG, check_samples, spec_workspace  # noqa: F401
+from .workspace import FLOOR_Z_M, PITCH_COS_MIN, PITCH_MARGIN_DEG, check_samples, spec_workspace  # noqa: F401  (their home before workspace.py)
 #: Times (evenly spaced over [0, t_f]) at which a Trajectory is checked, besides its extreme points.
 CHECK_SAMPLES = 201
 #: Largest |sweep| of an arc, rad (a full circle).
@@ -134,7 +134,7 @@ class Arc:
 
     @classmethod
     def from_plane(cls, center, radius: float, normal, start_angle: float = 0.0,
-                   sweep: float = np.pi, reference=None) -> "Arc":
+                   sweep: float = np.pi, reference=None) -> Arc:
         """An arc in the plane through ``center`` with unit ``normal``; angle 0 points along
         ``reference`` projected into the plane (default: the base x axis, or y if x is normal)."""
         n = checks.vector("arc plane normal", normal, what="a nonzero vector (3,)", error=TrajectoryError)
@@ -186,8 +186,8 @@ class Trajectory:
 
     path: Line | Arc
     t_f: float
-    eta2_start: np.ndarray = dataclasses.field(default_factory=lambda: TOOL_DOWN.copy())
-    eta2_end: np.ndarray = dataclasses.field(default_factory=lambda: TOOL_DOWN.copy())
+    eta2_start: np.ndarray = dataclasses.field(default_factory=TOOL_DOWN.copy)
+    eta2_end: np.ndarray = dataclasses.field(default_factory=TOOL_DOWN.copy)
     name: str = "custom"
 
     def __post_init__(self):

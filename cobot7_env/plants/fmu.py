@@ -19,11 +19,13 @@ the current time (``fmi2Reset``, then an initialisation with that state as q0, q
 """
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import os
 import shutil
 import tempfile
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -32,6 +34,9 @@ from ..model.kinematics import check_q
 from ..model.params import N_JOINTS, Model
 from .base import PlantBase
 from .stops import LimitStops, check_limit_stops
+
+if TYPE_CHECKING:
+    from typing_extensions import Self  # typing.Self from Python 3.11
 
 _N = N_JOINTS
 
@@ -154,11 +159,9 @@ class FmuPlant(PlantBase):
         Idempotent."""
         fmu, self._fmu = getattr(self, "_fmu", None), None
         if fmu is not None:
-            try:
+            with contextlib.suppress(Exception):  # an instance that an error terminated already
                 if self._initialized:
                     fmu.terminate()
-            except Exception:  # an instance that an error terminated already
-                pass
             fmu.freeInstance()
         tmp = getattr(self, "_tmp", None)
         if tmp is not None:
@@ -172,14 +175,12 @@ class FmuPlant(PlantBase):
             raise RuntimeError("FmuPlant: call reset(q0) first")
         return self._fmu
 
-    def __enter__(self) -> "FmuPlant":
+    def __enter__(self) -> Self:
         return self
 
     def __exit__(self, *exc) -> None:
         self.close()
 
     def __del__(self):
-        try:
+        with contextlib.suppress(Exception):  # at interpreter exit, what close() needs may be gone
             self.close()
-        except Exception:
-            pass

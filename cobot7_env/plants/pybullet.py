@@ -53,7 +53,7 @@ def _quiet_stdout():
         os.close(devnull)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _client_class(bullet_client):
     class Client(bullet_client.BulletClient):
         # BulletClient.__del__ reads _client, which a failed connect never sets (a second GUI).
@@ -149,10 +149,8 @@ class PyBulletSim:
         client = getattr(self, "client", None)  # None too on an object __init__ did not finish
         if client is not None:
             self.client = None
-            try:
+            with contextlib.suppress(Exception):  # already disconnected (e.g. the GUI window was closed)
                 client.disconnect()
-            except Exception:  # already disconnected (e.g. the GUI window was closed)
-                pass
 
     def __del__(self):
         self.close()

@@ -90,10 +90,10 @@ class Reference:
             return recipe
         return _restore_reference, ({k: v for k, v in self.__dict__.items() if k != "_zero"},)
 
-    def __deepcopy__(self, memo) -> "Reference":
+    def __deepcopy__(self, memo) -> Reference:
         return self  # immutable (read-only arrays; the lazy joint part is the same whoever solves it)
 
-    def pickle_as(self, function, *args) -> "Reference":
+    def pickle_as(self, function, *args) -> Reference:
         """Pickle (and deep-copy) this reference as ``function(*args)``, which must return an equal
         reference (a per-process cache's): the copy then shares the cached arrays. Returns self."""
         object.__setattr__(self, "_pickle_as", (function, args))
