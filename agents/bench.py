@@ -35,7 +35,9 @@ import io
 import json
 import sys
 import time
+from collections.abc import Sequence
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 
@@ -67,7 +69,8 @@ def scan_runs(runs_dir: str | Path) -> tuple[list[dict], list[dict]]:
     """
     if not Path(runs_dir).is_dir():
         raise runs.missing_path("--runs", runs_dir, "no such directory (where cobot7 train and bc put their runs)")
-    found, skipped = [], []
+    found: list[dict] = []
+    skipped: list[dict] = []
     for cfg_path in sorted(Path(runs_dir).rglob(runs.CONFIG)):
         run_dir = cfg_path.parent
         if runs.CHECKPOINTS in run_dir.relative_to(runs_dir).parts:
@@ -76,7 +79,7 @@ def scan_runs(runs_dir: str | Path) -> tuple[list[dict], list[dict]]:
         if reason:
             skipped.append({"path": str(run_dir), "reason": reason})
         else:
-            found.append(run)
+            found.append(cast(dict, run))  # no reason: the run loaded
     return found, skipped
 
 
@@ -188,9 +191,9 @@ def evaluate(env_id: str, env_kwargs: dict, make_predict, episodes: int, seed: i
                 series = {"time_s": ep_t, "position_error_m": ep_pos}
     finally:
         env.close()
-    pos = np.asarray(pos)
-    return {"success_rate": float(np.mean(success)), "pos_err_mean_m": float(pos.mean()),
-            "pos_err_rms_m": float(np.sqrt(np.mean(pos ** 2))), "pos_err_max_m": float(pos.max()),
+    pos_m = np.asarray(pos)
+    return {"success_rate": float(np.mean(success)), "pos_err_mean_m": float(pos_m.mean()),
+            "pos_err_rms_m": float(np.sqrt(np.mean(pos_m ** 2))), "pos_err_max_m": float(pos_m.max()),
             "pos_err_final_m": float(np.mean(final)), "ori_err_mean_rad": float(np.mean(ori)),
             "min_joint_margin": float(np.min(margin)), "torque_rms": float(np.sqrt(np.mean(effort))),
             "return_mean": float(np.mean(returns)), "episodes": int(episodes),
@@ -308,7 +311,7 @@ def markdown_table(rows: list[dict], columns: tuple = COLUMNS) -> str:
 
 
 def write_outputs(rows: list[dict], found: list[dict], out: Path, episodes: int, seed: int,
-                  skipped: list[dict] = (), engines: tuple | None = None) -> None:
+                  skipped: Sequence[dict] = (), engines: tuple | None = None) -> None:
     """The files of :func:`run_bench`; ``engines`` (None: today's files) adds the engine columns."""
     columns = engmod.with_columns(COLUMNS, engines is not None)
     buf = io.StringIO()
@@ -342,7 +345,7 @@ def plot_errors(rows: list[dict], out: Path) -> list[Path]:
     def key(r):  # the engine is "" in today's rows (PyBullet alone)
         return r["env"], r["control"], json.dumps(r["interface"], sort_keys=True), r["plant"], r.get("engine", "")
 
-    names = {}
+    names: dict[str, int] = {}
     for env, control, iface, plant, engine in sorted({key(r) for r in rows}):
         group = [r for r in rows if key(r) == (env, control, iface, plant, engine)]
         stem = f"error_vs_time_{env.split('/')[-1]}_{control}_{plant}" + (f"_{engine}" if engine else "")

@@ -32,7 +32,7 @@ import random
 import sys
 import time
 from pathlib import Path
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import gymnasium as gym
 import numpy as np
@@ -147,12 +147,12 @@ class RunCheckpointCallback(CheckpointCallback):
         self.segment, self.stop = segment, stop
         self.t0 = time.time()
         self.start_steps = 0
-        self.next_at = None
+        self.next_at = 0  # set in _on_training_start
         self.episodic = False  # checkpoints only on episode boundaries (set in _on_training_start)
         self._episode_ended = False
         self.stop_requested = False
         self._announced = False
-        self.stopped = None  # the record of the checkpoint a requested stop took
+        self.stopped: dict | None = None  # the record of the checkpoint a requested stop took
 
     def _checkpoint_path(self, checkpoint_type: str = "", extension: str = "") -> str:
         return str(runs.checkpoint_files(self.run_dir, self.num_timesteps)[self.KINDS[checkpoint_type]])
@@ -174,7 +174,7 @@ class RunCheckpointCallback(CheckpointCallback):
         self.t0 = time.time()
         self.start_steps = self.model.num_timesteps
         self.next_at = self._next_checkpoint(self.model.num_timesteps)
-        self.episodic = isinstance(self.model, OffPolicyAlgorithm) and self.model.get_env().num_envs == 1
+        self.episodic = isinstance(self.model, OffPolicyAlgorithm) and self.model.get_env().num_envs == 1  # type: ignore[union-attr]  # a model being trained has its env
         self._episode_ended = False
 
     def _on_step(self) -> bool:
@@ -219,7 +219,8 @@ class RunCheckpointCallback(CheckpointCallback):
         record = {"steps": steps, "wall_time_s": self.wall(), "exact": state["boundary"]}
         record["model"] = self._write("", "zip", self.model.save)
         if self.save_replay_buffer and getattr(self.model, "replay_buffer", None) is not None:
-            record["replay_buffer"] = self._write("replay_buffer_", "pkl", self.model.save_replay_buffer)
+            model: Any = self.model  # an off-policy algorithm: it has a replay buffer
+            record["replay_buffer"] = self._write("replay_buffer_", "pkl", model.save_replay_buffer)
         vecnorm = self.model.get_vec_normalize_env()
         if self.save_vecnormalize and vecnorm is not None:
             record["vecnormalize"] = self._write("vecnormalize_", "pkl", vecnorm.save)

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import Any
 
 from . import ALGOS
 
@@ -107,7 +108,7 @@ class DefaultsHelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
     """argparse's formatter that appends ``(default: X)``, except where the help text already says
     what the default is in words, or there is none (``None``)."""
 
-    def _get_help_string(self, action: argparse.Action) -> str:
+    def _get_help_string(self, action: argparse.Action) -> str | None:
         text = action.help or ""
         if "default" in text or action.default is None:
             return text
@@ -117,7 +118,7 @@ class DefaultsHelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
 def add_commands(sub: argparse._SubParsersAction) -> None:
     from .engines import HELP as ENGINES_HELP  # from the plant registry: names only, no engine imported
 
-    fmt = {"formatter_class": DefaultsHelpFormatter}
+    fmt: dict[str, Any] = {"formatter_class": DefaultsHelpFormatter}
     p = sub.add_parser("train", help="train an SB3 agent (SAC, TD3, PPO) on a cobot7 env into a run directory",
                        description="Train an SB3 agent into a run directory. Ctrl-C finishes the current "
                        "episode, saves a checkpoint and exits 130 (a second Ctrl-C stops at once); "

@@ -35,6 +35,7 @@ from __future__ import annotations
 import copy
 import inspect
 from pathlib import Path
+from typing import Any
 
 from cobot7_env.errors import Cobot7ValueError
 

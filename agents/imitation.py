@@ -61,6 +61,7 @@ def collect(env_id: str, env_kwargs: dict, episodes: int, seed: int = 0, noise_s
             max_err.append(err)
     finally:
         env.close()
+    observations: dict | np.ndarray
     if isinstance(obs_log[0], dict):
         observations = {k: np.stack([o[k] for o in obs_log]).astype(np.float32) for k in obs_log[0]}
     else:

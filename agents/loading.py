@@ -14,13 +14,14 @@ import importlib
 import importlib.util
 import sys
 from pathlib import Path
+from typing import Any
 from collections.abc import Iterator
 
 #: Module names older model files pickle -> the modules they are now.
 LEGACY_MODULES = {"agents": "cobot7_agents", "agents.extractors": "cobot7_agents.extractors"}
 #: ``custom_objects`` for a model loaded to act, not to train: a one-transition replay buffer of
 #: SB3's default class (HER's would need the env), whatever the model trained with.
-INFERENCE_OBJECTS = {"replay_buffer_class": None, "replay_buffer_kwargs": {}, "buffer_size": 1}
+INFERENCE_OBJECTS: dict[str, Any] = {"replay_buffer_class": None, "replay_buffer_kwargs": {}, "buffer_size": 1}
 
 
 def _foreign_agents_importable() -> bool:
@@ -31,7 +32,7 @@ def _foreign_agents_importable() -> bool:
         return False
     if spec is None or spec.origin is None:
         return spec is not None
-    ours = Path(importlib.import_module("cobot7_agents").__file__).resolve().parent
+    ours = Path(importlib.import_module("cobot7_agents").__file__).resolve().parent  # type: ignore[arg-type]  # a regular package: __file__ is set
     return Path(spec.origin).resolve().parent != ours
 
 
@@ -71,7 +72,8 @@ def load_model(path: str | Path, algo, *, inference: bool = False, **kwargs):
     if inference:
         kwargs["custom_objects"] = {**INFERENCE_OBJECTS, **(kwargs.get("custom_objects") or {})}
     with legacy_module_names():
-        return (algo if isinstance(algo, type) else algo_class(algo)).load(str(path), **kwargs)
+        cls: Any = algo if isinstance(algo, type) else algo_class(algo)  # an SB3 algorithm class
+        return cls.load(str(path), **kwargs)
 
 
 def load_vecnormalize(path: str | Path, venv, training: bool = False):
@@ -80,7 +82,8 @@ def load_vecnormalize(path: str | Path, venv, training: bool = False):
     from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecNormalize
 
     if not isinstance(venv, VecEnv):
-        venv = DummyVecEnv([lambda env=venv: env])
+        env = venv
+        venv = DummyVecEnv([lambda: env])
     with legacy_module_names():
         vecnorm = VecNormalize.load(str(path), venv)
     vecnorm.training = training

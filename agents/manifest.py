@@ -137,7 +137,8 @@ class Display:
         self.stream = stream
         self.live = bool(getattr(stream, "isatty", lambda: False)()) if live is None else live
         self.every_s = 0.5 if self.live else every_s
-        self.drawn, self.last, self.lines = 0, time.time(), []
+        self.drawn, self.last = 0, time.time()
+        self.lines: list[str] = []
 
     def _clear(self) -> None:
         if self.live and self.drawn:

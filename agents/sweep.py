@@ -34,6 +34,7 @@ import sys
 import threading
 import time
 from pathlib import Path
+from typing import Any
 
 from cobot7_env.errors import Cobot7ValueError
 
@@ -93,11 +94,14 @@ class _Worker:
 
     def __init__(self, entry: dict, spec: dict):
         self.entry, self.spec = entry, spec
-        self.outcome = None  # ("done" | "failed" | "interrupted", data)
+        self.outcome: Any = None  # ("done" | "failed" | "interrupted", data)
         self.signals = 0  # the stops passed on to it
-        self.proc = self.conn = None  # LocalPool's: the process and its pipe
+        self.proc: Any = None  # LocalPool's: the process and its pipe
+        self.conn: Any = None
         self.eof = False  # the local worker closed its end (it is exiting)
-        self.ref, self.pids, self.error = None, [], None  # RayPool's: the task, its workers' pids, why it died
+        self.ref: Any = None  # RayPool's: the task, its workers' pids, why it died
+        self.pids: list[int] = []
+        self.error: str | None = None
 
 
 class LocalPool:
@@ -106,7 +110,8 @@ class LocalPool:
     name, address = "local", None
 
     def __init__(self, workers: int | None):
-        self.workers, self.ctx = workers or 1, None
+        self.workers = workers or 1
+        self.ctx: Any = None  # the multiprocessing context, once open()
 
     def open(self) -> int:
         """Ready the pool; the number of cells it runs at a time."""
@@ -175,7 +180,8 @@ class Sweep:
         self.workers = self.pool.workers
         self.display = Display(stream or sys.stderr, live, every_s)
         self.running: dict[str, _Worker] = {}
-        self.entries, self.manifest = [], {}
+        self.entries: list[dict] = []
+        self.manifest: dict = {}
         self.stops, self.t0, self.last_write = 0, time.time(), 0.0
 
     # --- the plan -------------------------------------------------------------------------------
@@ -227,6 +233,7 @@ class Sweep:
 
     def _ended(self, w: _Worker) -> None:
         e, d = w.entry, Path(w.spec["dir"])
+        data: Any
         kind, data = w.outcome or (None, None)
         e.update(pid=None, rate=None, phase=None)
         result = cellmod.read_result(d, e["hash"]) if kind == "done" else None

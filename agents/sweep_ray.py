@@ -31,6 +31,7 @@ from __future__ import annotations
 import contextlib
 import os
 import socket
+from typing import Any
 
 from cobot7_env.errors import Cobot7ValueError, require
 
@@ -145,7 +146,8 @@ class RayPool:
                                    f"imported in this process before {LOOPBACK_ENV}=0 was set; set it in the "
                                    "environment, or start the sweep in a fresh process")
         self.workers, self.requested_address, self.address = workers, address, address
-        self.progress = self.task = None
+        self.progress: Any = None  # the Progress actor and the remote cell task, once open()
+        self.task: Any = None
 
     def open(self) -> int:
         ray = self.ray

@@ -65,6 +65,7 @@ import math
 import os
 import re
 import zlib
+from typing import Any
 from pathlib import Path
 
 import numpy as np
@@ -239,7 +240,7 @@ def compute(cells: list[dict], experts: list[dict], reps: int = stats.DEFAULT_RE
                 m.update(expert=float(y.mean()), poi=poi.point, poi_ci=[poi.low, poi.high])
             metrics[name] = m
         steps = sorted({s for c in row for s in c["checkpoints"]})
-        curve = {"steps": steps, "runs": [sum(s in c["checkpoints"] for c in row) for s in steps]}
+        curve: dict[str, Any] = {"steps": steps, "runs": [sum(s in c["checkpoints"] for c in row) for s in steps]}
         for name, (field, _, _) in METRICS.items():
             pts = [stats.stratified_bootstrap_ci(
                 [np.mean([e[field] for e in c["checkpoints"][s].values()]) for c in row if s in c["checkpoints"]],
@@ -256,17 +257,19 @@ def compute(cells: list[dict], experts: list[dict], reps: int = stats.DEFAULT_RE
             for r in group:
                 p = stats.performance_profile(r["metrics"][name]["per_seed"], taus, band_reps,
                                               _rng(seed, r["key"], name, "profile"), alpha, higher)
-                r.setdefault("profile", {})[name] = {"taus": taus.tolist(), "fraction": p.point.tolist(),
-                                                     "low": p.low.tolist(), "high": p.high.tolist()}
+                r.setdefault("profile", {})[name] = {"taus": taus.tolist(), "fraction": np.asarray(p.point).tolist(),
+                                                     "low": np.asarray(p.low).tolist(),
+                                                     "high": np.asarray(p.high).tolist()}
     return out
 
 
 def _groups(rows: list[dict], row_keys: tuple) -> dict[str, list[dict]]:
     """Rows by their key less the algorithm (one plot each), keyed by the plot's name suffix."""
-    groups: dict[tuple, list[dict]] = {}
+    groups: dict[str, list[dict]] = {}
     for r in rows:
         groups.setdefault(json.dumps([r["key"][k] for k in row_keys if k != "algo"], sort_keys=True), []).append(r)
-    named, seen = {}, {}
+    named: dict[str, list[dict]] = {}
+    seen: dict[str, int] = {}
     for g, members in groups.items():
         parts = [_slug(k, v) for k, v in zip([k for k in row_keys if k != "algo"], json.loads(g))]
         stem = "_".join(parts) or "all"
@@ -306,10 +309,10 @@ def markdown_table(doc: dict) -> str:
             cells = [_fmt(n, ex["metrics"][n]["expert"]) for n in METRICS]
             lines.append("| " + " | ".join(lead + ["expert", "-"] + [x for c in cells for x in (c, "-")]) + " |")
         for r in group:
-            cells = [lead[:], [str(r["key"].get("algo")), str(len(r["seeds"]))]]
+            groups_of_cells = [lead[:], [str(r["key"].get("algo")), str(len(r["seeds"]))]]
             for n, m in r["metrics"].items():
-                cells.append([_fmt(n, m["iqm"], m["ci"]), _fmt("poi", m["poi"], m["poi_ci"])])
-            lines.append("| " + " | ".join(x for c in cells for x in c) + " |")
+                groups_of_cells.append([_fmt(n, m["iqm"], m["ci"]), _fmt("poi", m["poi"], m["poi_ci"])])
+            lines.append("| " + " | ".join(x for c in groups_of_cells for x in c) + " |")
     pct = round(100 * (1 - doc["alpha"]))
     note = (f"IQM across training seeds of each seed's mean over its final-evaluation episodes, [{pct}% CI]: "
             f"stratified bootstrap, percentile, {doc['reps']} resamples, seed {doc['seed']}. P(... expert): "

@@ -169,7 +169,8 @@ def _run_locked(opts: TrainOptions, prepared: PreparedRun) -> Path:
     segment = runs.start_segment(run_dir, start)
     ckpt = RunCheckpointCallback(run_dir, int(cfg["checkpoint_freq"]), ck["wall_time_s"] if ck else 0.0,
                                  opts.log, segment=segment, stop=opts.stop)
-    status, t0 = "failed", time.time()
+    status: str | None = "failed"
+    t0 = time.time()
     try:  # the env's simulators are freed however the run ends (Ctrl-C included)
         try:
             with _ctrl_c_stops(ckpt):
@@ -249,9 +250,12 @@ def _interrupted(opts: TrainOptions, cfg: dict, run_dir: Path, prepared: Prepare
 def prepare_run_dir(opts: TrainOptions) -> PreparedRun:
     """The resolved config and the locked run directory (:class:`PreparedRun`): a resumed run's own
     config.yaml, or a new run's, checked and written with a fresh meta.json."""
-    cfg = None if opts.out else new_config(opts)
-    run_dir = Path(opts.out) if opts.out else runs.default_run_dir(
-        opts.algo, opts.env_id, cfg["env_kwargs"]["control"], opts.seed, opts.mismatch)
+    cfg: dict | None = None
+    if opts.out:
+        run_dir = Path(opts.out)
+    else:
+        cfg = new_config(opts)
+        run_dir = runs.default_run_dir(opts.algo, opts.env_id, cfg["env_kwargs"]["control"], opts.seed, opts.mismatch)
     if opts.resume and (run_dir / runs.CONFIG).exists():
         locking.check_writable("--out", run_dir)
         lock = locking.RunLock(run_dir)

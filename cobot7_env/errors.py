@@ -27,6 +27,8 @@ class Cobot7TypeError(Cobot7Error, TypeError):
 class ModelError(Cobot7ValueError):
     """The model file or a model parameter is invalid; the message names the entry."""
 
+    _violation: object  # set on a range violation (model/params.py), for the file's names
+
 
 class SingularOrientationError(Cobot7ValueError):
     """The pitch angle theta is at +-pi/2, where Q(eta_2) of eq. (8) is not invertible."""
@@ -62,6 +64,8 @@ class PluginError(Cobot7Error, ImportError):
 class _PathMessage(Cobot7Error):
     """An OSError on a user's path whose ``str`` is its message alone (``"--out runs/x: ..."``),
     not ``"[Errno 17] ...: 'runs/x'"``; ``errno`` and ``filename`` are set as the OS would."""
+
+    strerror: str | None  # OSError's, which each subclass also is
 
     def __str__(self) -> str:
         return str(self.strerror)

@@ -18,6 +18,8 @@ from __future__ import annotations
 import dataclasses
 import inspect
 import math
+from collections.abc import Iterable
+from typing import cast
 
 import numpy as np
 
@@ -120,10 +122,12 @@ class Arm:
         self.controller = ComputedTorqueController(model, saturate=False)  # the modes' and the expert's
         self.mode = MODES[self.control](model, self.controller, self.config)
         self.action_size, self.action_space = self.mode.action_size, self.mode.action_space
-        self.plant: Plant | None = None
-        self._plant_key = None
-        self.rng, self.reference = None, None
-        self.friction, self.torque_noise, self.obs_noise, self.plant_values = None, None, 0.0, None
+        self.plant: Plant | None = None  # made by reset()
+        self._plant_key: tuple | None = None
+        self.rng: np.random.Generator | None = None
+        self.reference = None
+        self.plant_values: dict | None = None
+        self.friction, self.torque_noise, self.obs_noise = None, None, 0.0
         self.q, self.qd = np.zeros(N_JOINTS), np.zeros(N_JOINTS)
         self.tick, self.saturated, self.effort = 0, False, 0.0
 
@@ -186,11 +190,11 @@ class Arm:
         values = a64.tolist()  # finite: their max and min are the array's
         clipped = max(values) > 1.0 or min(values) < -1.0
         a = np.clip(a64, -1.0, 1.0) if clipped else a64.copy()  # a copy is clip's result in range
-        mode, n = self.mode, self.n_ticks
+        mode, n, plant = self.mode, self.n_ticks, cast(Plant, self.plant)  # None only before reset()
         if mode.constant and self.torque_noise is None and self.friction is None:
             # Nothing changes within the step: one call, which the plant may run faster.
             mode.begin(a)
-            self.plant.step_many(mode.torque(self.tick, 0, self.q, self.qd), n)
+            plant.step_many(mode.torque(self.tick, 0, self.q, self.qd), n)
             # Saturated here means the action was clipped (the torque itself is within tau_max);
             # the effort is np.mean(a * a), without its wrapper.
             sat, effort = clipped, float(np.add.reduce(a * a) / a.size)
@@ -198,12 +202,13 @@ class Arm:
         else:
             sat, effort = self._run_ticks(a)
         self.saturated, self.effort = sat, effort
-        self.q, self.qd = self.plant.state()
+        self.q, self.qd = plant.state()
 
     def _run_ticks(self, a: np.ndarray) -> tuple[bool, float]:
         """The step tick by tick: the mode's torque on the measured state, noise, saturation, friction."""
-        mode, n, tau_max, step, state = self.mode, self.n_ticks, self.model.tau_max, self.plant.step, self.plant.state
-        noise = self.rng.normal(0.0, 1.0, (n, N_JOINTS)) * self.torque_noise if self.torque_noise is not None else None
+        plant, rng = cast(Plant, self.plant), cast(np.random.Generator, self.rng)  # None only before reset()
+        mode, n, tau_max, step, state = self.mode, self.n_ticks, self.model.tau_max, plant.step, plant.state
+        noise = rng.normal(0.0, 1.0, (n, N_JOINTS)) * self.torque_noise if self.torque_noise is not None else None
         sat, effort = False, 0.0
         mode.begin(a)
         q, qd = self.q, self.qd
@@ -225,7 +230,7 @@ class Arm:
     def get_obs(self) -> tuple[np.ndarray, np.ndarray]:
         """The joint positions (rad) and velocities (rad/s) the agent sees (with observation noise)."""
         if self.obs_noise > 0:
-            noise = self.rng.normal(0.0, self.obs_noise, (2, N_JOINTS))
+            noise = cast(np.random.Generator, self.rng).normal(0.0, self.obs_noise, (2, N_JOINTS))
             return self.q + noise[0], self.qd + noise[1]
         return self.q, self.qd
 
@@ -247,6 +252,7 @@ def _plant_options(plant: str, options: dict | None, joint_limits: str) -> dict:
     if not options.get("limit_stops", True):
         raise Cobot7ValueError(f"plant_options: limit_stops={options['limit_stops']!r} contradicts "
                                f"joint_limits='enforce', which needs the plant's limit stops (limit_stops=True)")
+    params: Iterable[inspect.Parameter]
     try:
         params = inspect.signature(plant_factory(plant)).parameters.values()
     except (TypeError, ValueError):  # no signature to read: let the factory decide

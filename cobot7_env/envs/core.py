@@ -73,8 +73,10 @@ class Cobot7Env(gym.Env):
         self.observation_space = task.observation_space
         # An instance copy: the class-level metadata, shared by every instance, stays untouched.
         self.metadata = {**type(self).metadata, "render_fps": int(round(1.0 / (robot.dt * robot.n_ticks)))}
-        self._markers, self._marker_sim, self._camera = [], None, {}
-        self._ended = "before the first reset()"  # why step() needs a reset first; None while running
+        self._markers: list[int] = []  # the marker bodies drawn in _marker_sim
+        self._marker_sim: Any = None
+        self._camera: dict[str, Any] = {}
+        self._ended: str | None = "before the first reset()"  # why step() needs a reset first; None while running
 
     # --- reset -----------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):

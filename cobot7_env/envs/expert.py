@@ -112,8 +112,9 @@ _STEP_COLUMNS = {"actions": np.float32, "rewards": np.float64, "terminated": boo
 
 def _run_episodes(env, expert: Expert, n_episodes: int, seed: int) -> dict:
     """The arrays of :func:`record_expert_episodes` (without ``metadata``)."""
-    obs_log, cols = [], {k: [] for k in _STEP_COLUMNS}
-    per_episode = {k: [] for k in ("episode_returns", "episode_lengths", "episode_success",
+    obs_log: list = []
+    cols: dict[str, list] = {k: [] for k in _STEP_COLUMNS}
+    per_episode: dict[str, list] = {k: [] for k in ("episode_returns", "episode_lengths", "episode_success",
                                    "episode_max_position_error_m")}
     for ep in range(n_episodes):
         obs, info = env.reset(seed=seed + ep)

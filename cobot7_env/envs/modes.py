@@ -45,7 +45,8 @@ FEEDBACK_GAIN = 10.0
 def _tracking_torque(ctrl: ComputedTorqueController, q, qd, goal) -> np.ndarray:
     # eq. (25) with the shared controller's gains, unsaturated (the arm adds noise, then saturates);
     # set_goal()/run_controller() would copy the goal at every tick.
-    return computed_torque(ctrl.model, q, qd, *goal, ctrl.kp, ctrl.kd)
+    q_d, qd_d, qdd_d = goal
+    return computed_torque(ctrl.model, q, qd, q_d, qd_d, qdd_d, ctrl.kp, ctrl.kd)
 
 
 class ControlMode:

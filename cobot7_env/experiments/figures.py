@@ -134,8 +134,7 @@ def arm_3d_figure(model: Model, case: str, kinematic: dict, poses: int = 4):
     ax.text(*p[0] + [0, 0, 0.02], "start", color="red", fontsize=9)
     ax.text(*p[-1] + [0, 0, -0.04], "end", color="red", fontsize=9)
     ax.set_xlabel("x (m)"), ax.set_ylabel("y (m)"), ax.set_zlabel("z (m)")
-    pts = np.vstack(pts)
-    _equal_limits(ax, pts)
+    _equal_limits(ax, np.vstack(pts))
     ax.view_init(elev=18, azim=_side_azimuth(p))
     ax.legend(loc="center left", bbox_to_anchor=(1.02, 0.5), fontsize=8)
     ax.set_title(f"({'Fig. 4a' if case == 'circle' else 'Fig. 5a'}) motion of the cobot, {case}: "

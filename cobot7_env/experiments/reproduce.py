@@ -167,7 +167,7 @@ def obstacle_experiment(model: Model) -> dict:
     # Place it 8 cm from the elbow, sideways (perpendicular to the upper arm and to z).
     side = np.cross(T[4, :3, 3] - T[2, :3, 3], [0.0, 0.0, 1.0])
     center = elbow + 0.08 * side / np.linalg.norm(side)
-    obstacle = ik.ObstacleDistance(center[None, :], [OBSTACLE_RADIUS_M])
+    obstacle = ik.ObstacleDistance(center[None, :], np.array([OBSTACLE_RADIUS_M]))
     cfg = ik.ClikConfig(objectives=((1.0, ik.JointMidrange()), (1.0, obstacle)))
     avoid = run_kinematic(model, "line", config=cfg)
     # The clearance along time (every OBSTACLE_SAMPLE_STRIDE-th sample), for the summary and the figure.

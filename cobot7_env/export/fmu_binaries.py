@@ -36,6 +36,7 @@ import sys
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
+from typing import cast
 from collections.abc import Iterable, Sequence
 
 from ..errors import Cobot7ValueError, FmuBuildError, require
@@ -251,7 +252,7 @@ def build_binaries(sources_dir: Path, sources: Sequence[str], binaries_dir: Path
         plat = native_platform() if name == "native" else PLATFORMS[name]
         if name == "native":
             folder = native_fmi3_folder() if fmi_version == 3 else plat.name
-            jobs = [(None, binaries_dir / folder / f"{library_name}{plat.suffix}")]
+            jobs: list[tuple[str | None, Path]] = [(None, binaries_dir / folder / f"{library_name}{plat.suffix}")]
         elif fmi_version == 3:
             jobs = [(t, binaries_dir / f / f"{library_name}{plat.suffix}")
                     for t, f in zip(plat.targets, plat.fmi3)]
@@ -262,8 +263,8 @@ def build_binaries(sources_dir: Path, sources: Sequence[str], binaries_dir: Path
             if name == "native":
                 compile_native(sources_dir, sources, lib, cc)
             elif fmi_version == 3:
-                zig_compile(target, sources_dir, sources, lib)
+                zig_compile(cast(str, target), sources_dir, sources, lib)  # a target off the native platform
             else:
-                cross_compile(target, sources_dir, sources, lib)
+                cross_compile(cast(str, target), sources_dir, sources, lib)
             written.append(lib)
     return written

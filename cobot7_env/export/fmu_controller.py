@@ -18,6 +18,7 @@ cases and the Python defaults (ClikConfig, solve_ik, the controller gains), neve
 from __future__ import annotations
 
 import inspect
+from typing import Any
 
 import numpy as np
 
@@ -56,11 +57,11 @@ def _vector(name, c_name, n, causality, unit, what, group=None, starts=None, **k
 
 
 def _rows(model: Model) -> list[dict]:
-    out = dict(variability="continuous", initial="calculated")
-    inp = dict(variability="continuous", initial=None)
-    par = dict(variability="fixed", initial="exact")
+    out: dict[str, Any] = dict(variability="continuous", initial="calculated")
+    inp: dict[str, Any] = dict(variability="continuous", initial=None)
+    par: dict[str, Any] = dict(variability="fixed", initial="exact")
     line = case_parameters("line")
-    rows = [dict(name="time", c_name="time", causality="independent", variability="continuous",
+    rows: list[dict[str, Any]] = [dict(name="time", c_name="time", causality="independent", variability="continuous",
                  initial=None, unit="s", description="simulation time", group="")]
     rows += _vector("q_meas", "q_meas", N_JOINTS, "input", "rad", "measured joint {i} angle",
                     starts=np.zeros(N_JOINTS), **inp)
@@ -137,6 +138,7 @@ def _config_lines(model: Model) -> list[str]:
     from .fmu_config import c_initializer
 
     opts = clik._pack_opts(model, clik.ClikConfig())
+    assert opts is not None  # the default config (JointMidrange only) packs
     ik = inspect.signature(solve_ik).parameters
     return ["/* The nominal model's torque limits, N m (saturation of eq. 25). */",
             "#define TAU_MAX {" + c_initializer([fmt_num(x) for x in model.tau_max]) + "}",

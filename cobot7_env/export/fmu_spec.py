@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable
+from typing import Any
 
 from ..model.params import Model
 
@@ -29,7 +30,7 @@ class FmuSpec:
     variables: Callable[[Model], list]
     sources: tuple[str, ...]
     headers: tuple[str, ...]
-    depends: Callable[[object, list], list[str]]
+    depends: Callable[[Any, list], list[str]]  # (Variable, its table) -> names
     config_lines: Callable[[Model], list[str]]
     stop_time: float
     nx: int

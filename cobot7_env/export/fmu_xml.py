@@ -30,12 +30,12 @@ def _interfaces(root: ET.Element, spec: FmuSpec, sources: tuple[str, ...]) -> No
         spec.directional_derivatives).lower())
     interfaces = []
     if spec.model_exchange:
-        interfaces.append(ET.SubElement(root, "ModelExchange", modelIdentifier=spec.identifier,
-                                        completedIntegratorStepNotNeeded="true", **caps))
-    interfaces.append(ET.SubElement(root, "CoSimulation", modelIdentifier=spec.identifier,
-                                    canHandleVariableCommunicationStepSize="true",
-                                    canInterpolateInputs="false", maxOutputDerivativeOrder="0",
-                                    **caps))
+        interfaces.append(ET.SubElement(root, "ModelExchange", {"modelIdentifier": spec.identifier,
+                                        "completedIntegratorStepNotNeeded": "true", **caps}))
+    interfaces.append(ET.SubElement(root, "CoSimulation", {"modelIdentifier": spec.identifier,
+                                    "canHandleVariableCommunicationStepSize": "true",
+                                    "canInterpolateInputs": "false", "maxOutputDerivativeOrder": "0",
+                                    **caps}))
     for interface in interfaces:
         files = ET.SubElement(interface, "SourceFiles")
         for name in sources:

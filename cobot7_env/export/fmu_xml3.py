@@ -30,12 +30,12 @@ def _interfaces(root: ET.Element, spec: FmuSpec) -> None:
     caps = dict(_CAPABILITIES, providesDirectionalDerivatives=derivatives,
                 providesAdjointDerivatives=derivatives)
     if spec.model_exchange:
-        ET.SubElement(root, "ModelExchange", modelIdentifier=spec.identifier,
-                      needsCompletedIntegratorStep="false", **caps)
-    ET.SubElement(root, "CoSimulation", modelIdentifier=spec.identifier,
-                  canHandleVariableCommunicationStepSize="true", hasEventMode="false",
-                  maxOutputDerivativeOrder="0", fixedInternalStepSize=fmt_num(DEFAULT_STEP_SIZE),
-                  **caps)
+        ET.SubElement(root, "ModelExchange", {"modelIdentifier": spec.identifier,
+                                              "needsCompletedIntegratorStep": "false", **caps})
+    ET.SubElement(root, "CoSimulation", {"modelIdentifier": spec.identifier,
+                                         "canHandleVariableCommunicationStepSize": "true", "hasEventMode": "false",
+                                         "maxOutputDerivativeOrder": "0",
+                                         "fixedInternalStepSize": fmt_num(DEFAULT_STEP_SIZE), **caps})
 
 
 def _values(a: ArrayVariable, field: str) -> str | None:

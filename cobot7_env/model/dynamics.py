@@ -296,7 +296,7 @@ def gravity_ref(model: Model, q) -> np.ndarray:
     q = _vec_ref(q, "q")
     T, mass, pc, _ = _link_terms(model, q)
     J = _com_jacobians(T, pc)
-    return -sum(mass[i] * J[i, :3].T @ model.gravity for i in range(_N))
+    return -sum((mass[i] * J[i, :3].T @ model.gravity for i in range(_N)), np.zeros(_N))
 
 
 def mass_matrix_derivatives_ref(model: Model, q) -> np.ndarray:

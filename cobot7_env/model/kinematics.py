@@ -14,7 +14,7 @@ from ._core import _c7
 from .params import N_JOINTS, Model
 
 #: |cos(theta)| below which the Z-Y-X angles are treated as singular (theta = +-pi/2).
-PITCH_SINGULARITY_TOL = _c7.PITCH_SINGULARITY_TOL  # csrc/c7geom.h, shared with the FMU
+PITCH_SINGULARITY_TOL: float = _c7.PITCH_SINGULARITY_TOL  # csrc/c7geom.h, shared with the FMU
 
 
 _SHAPE_Q = (N_JOINTS,)
@@ -22,7 +22,7 @@ _F64 = np.dtype(np.float64)
 _BATCH = (0, 1)  # lead of check_q(batch=True): (7,) or (N, 7)
 
 
-def as_real_array(x, name: str, shape: tuple = _SHAPE_Q, lead: int | None = 0,
+def as_real_array(x, name: str, shape: tuple = _SHAPE_Q, lead: int | tuple[int, ...] | None = 0,
                   finite: bool = True) -> np.ndarray:
     """``x`` as a C-contiguous float64 array: THE input conversion of the model layer.
 
@@ -101,7 +101,7 @@ def _show(x, limit: int = 160) -> str:
     return r if len(r) <= limit else r[:limit - 3] + "..."
 
 
-def core_input_error(exc: ValueError, **inputs) -> Exception:
+def core_input_error(exc: Exception, **inputs) -> Exception:
     """The exception to raise for a ValueError of the C core (which checks finiteness itself):
     our Cobot7ValueError naming the first non-finite input, else ``exc`` itself."""
     for name, x in inputs.items():

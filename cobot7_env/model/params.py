@@ -44,6 +44,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -51,9 +52,9 @@ import numpy as np
 
 from ..errors import Cobot7TypeError, ModelError
 
-try:  # Python >= 3.11
+if sys.version_info >= (3, 11):
     import tomllib
-except ModuleNotFoundError:  # pragma: no cover - Python 3.10
+else:  # pragma: no cover - Python 3.10: the backport
     import tomli as tomllib
 
 from .modelfile import (DATA_FILE, N_JOINTS, RANGES, VARIANTS, _SHAPES, _check_ranges, _numbers, _read, _short)  # noqa: F401  (RANGES: the table this docstring cites)

@@ -17,6 +17,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -45,7 +46,7 @@ class ClikConfig:
 
     K: float | np.ndarray = SPEC.clik_K      # feedback gain, scalar or (6,) diagonal, 1/s
     alpha: float = SPEC.clik_alpha           # null-space gain of eq. (15)
-    objectives: Sequence[tuple[float, object]] = ((1.0, JointMidrange()),)
+    objectives: Sequence[tuple[float, Any]] = ((1.0, JointMidrange()),)  # (weight, objective) pairs
     W: np.ndarray | None = None              # (7, 7) SPD weighting of eq. (12); None = I
     dls_threshold: float = SPEC.dls_threshold    # manipulability below which damping starts
     dls_lambda_max: float = SPEC.dls_lambda_max  # damping at manipulability 0

@@ -38,7 +38,7 @@ class ComputedTorqueController:
             raise Cobot7ValueError(f"gains must be finite and >= 0, got kp={kp}, kd={kd}")
         self.saturate = saturate
         self.saturated = False
-        self.goal = (np.zeros(N_JOINTS), np.zeros(N_JOINTS), np.zeros(N_JOINTS))
+        self.goal: tuple[np.ndarray, ...] = (np.zeros(N_JOINTS), np.zeros(N_JOINTS), np.zeros(N_JOINTS))
 
     def set_goal(self, q_d, qd_d=None, qdd_d=None) -> None:
         z = np.zeros(N_JOINTS)

@@ -13,6 +13,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
+from typing import Any
 
 import numpy as np
 
@@ -146,14 +147,14 @@ class Arc:
         else:
             ref = checks.vector("arc reference", reference, what="a direction (3,)", error=TrajectoryError)
         e1 = ref - (ref @ n) * n
-        if not np.linalg.norm(e1) >= 1e-9 * max(np.linalg.norm(ref), 1e-300):
+        if not np.linalg.norm(e1) >= 1e-9 * max(float(np.linalg.norm(ref)), 1e-300):
             raise TrajectoryError(f"arc reference: the direction {ref.tolist()} is parallel to the plane "
                                   f"normal {n.tolist()} (or zero); expected one with a part in the plane")
         e1 = e1 / np.linalg.norm(e1)
         return cls(center, radius, e1, np.cross(n, e1), start_angle, sweep)
 
     @property
-    def s_range(self):
+    def s_range(self) -> tuple[float, float]:
         return (self.start_angle, self.start_angle + self.sweep)
 
     def point(self, s):
@@ -236,7 +237,8 @@ class Trajectory:
         """The path packed for csrc/_c7hot.c (struct c7_path of c7ctrl.h), computed once."""
         packed = self.__dict__.get("_c_packed")
         if packed is None:
-            path, line = self.path, isinstance(self.path, Line)
+            path: Any = self.path  # a Line or an Arc, told apart by `line`
+            line = isinstance(path, Line)
             zero = np.zeros(3)
             packed = np.concatenate([
                 [1.0 if line else 2.0], path.start if line else zero, path.end if line else zero,

@@ -38,7 +38,7 @@ import dataclasses
 import importlib
 from collections.abc import Callable
 from importlib.metadata import EntryPoint, entry_points
-from typing import Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -64,6 +64,11 @@ class Plant(Protocol):
 
 class PlantBase:
     """Defaults for a plant: ``step_many`` as ``n`` calls of ``step``, and a context manager."""
+
+    if TYPE_CHECKING:  # what each plant defines (Plant); declared for the type checker only
+        def step(self, tau) -> None: ...
+
+        def close(self) -> None: ...
 
     def step_many(self, tau, n: int) -> None:
         for _ in range(n):

@@ -70,25 +70,26 @@ class FmuPlant(PlantBase):
         self.limit_stops = check_limit_stops(limit_stops)
         self.dt = dt
         self._stops = LimitStops(model if model is not None else Model.default()) if self.limit_stops else None
-        self._tmp = Path(tempfile.mkdtemp(prefix="cobot7_fmu_plant_"))
+        tmp = Path(tempfile.mkdtemp(prefix="cobot7_fmu_plant_"))
+        self._tmp: Path | None = tmp  # None once closed
         try:
             if fmu_path is not None:
                 path = Path(fmu_path)
             elif model is None:
                 path = fmu_tools.ensure_fmu()
             else:
-                path = fmu_tools.build_fmu(self._tmp / f"{fmu_tools.MODEL_IDENTIFIER}.fmu", model)
+                path = fmu_tools.build_fmu(tmp / f"{fmu_tools.MODEL_IDENTIFIER}.fmu", model)
             self.fmu_path = path
             fmu_tools.fmu_guid(path)  # an unreadable archive: FmuBuildError naming the file
             md = read_model_description(str(path))
             self.guid = md.guid
             vrs = {v.name: v.valueReference for v in md.modelVariables}
-            unzipdir = extract(str(path), unzipdir=str(self._tmp / "unzipped"))
+            unzipdir = extract(str(path), unzipdir=str(tmp / "unzipped"))
             self._fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzipdir,
                                   modelIdentifier=md.coSimulation.modelIdentifier,
                                   instanceName="cobot7_plant")
         except BaseException:
-            shutil.rmtree(self._tmp, ignore_errors=True)
+            shutil.rmtree(tmp, ignore_errors=True)
             raise
 
         def arr(names):
@@ -147,7 +148,7 @@ class FmuPlant(PlantBase):
         """(q, qd), copies, rad and rad/s."""
         fmu = self._require(initialized=True)
         fmu.fmi2GetReal(fmu.component, self._vr_state, 2 * _N, self._x)
-        x = np.frombuffer(self._x, dtype=np.float64).copy()
+        x = np.frombuffer(self._x, dtype=np.float64).copy()  # type: ignore[call-overload]  # a ctypes array is a buffer
         return x[:_N], x[_N:]
 
     @property

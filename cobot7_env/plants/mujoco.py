@@ -18,6 +18,8 @@ is refused before the step, naming ``tau``.
 """
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from ..errors import Cobot7TypeError, Cobot7ValueError
@@ -48,7 +50,9 @@ class MujocoPlant(PlantBase):
 
     def __init__(self, model: Model, dt: float = 1e-3, integrator: str = mjx.DEFAULT_INTEGRATOR,
                  limit_stops: bool = True):
-        self._m = self._d = None  # set first: close() works on a half-built object
+        # MjModel and MjData; None once closed. Set first: close() works on a half-built object.
+        self._m: Any = None
+        self._d: Any = None
         self.model, self.dt = model, mjx.check_dt(dt)
         self.integrator, self.limit_stops = integrator, limit_stops
         self._mj = mjx.import_mujoco()
@@ -160,7 +164,7 @@ class MujocoPlant(PlantBase):
         return state
 
     def __setstate__(self, state: dict) -> None:
-        self.__init__(state["model"], state["dt"], state["integrator"], state["limit_stops"])
+        self.__init__(state["model"], state["dt"], state["integrator"], state["limit_stops"])  # type: ignore[misc]  # how the copy rebuilds its engine
         engine = state["engine"]
         if engine is None:
             self.close()

@@ -9,6 +9,7 @@ import os
 import sys
 import tempfile
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -75,7 +76,9 @@ class PyBulletSim:
         import pybullet
         from pybullet_utils import bullet_client
 
-        self.client = None  # set first: close() and __del__ work on a half-built object
+        # A BulletClient (pybullet is untyped), None once closed. Set first: close() and __del__
+        # work on a half-built object.
+        self.client: Any = None
         self._pb = pybullet
         self.model, self.dt, self.gui = model, float(dt), bool(gui)
         mode = pybullet.GUI if gui else pybullet.DIRECT
@@ -165,7 +168,7 @@ class PyBulletSim:
         if state["q"] is None:
             self.client, self.model, self.dt, self.gui = None, state["model"], state["dt"], state["gui"]
             return
-        self.__init__(state["model"], state["dt"], gui=state["gui"])
+        self.__init__(state["model"], state["dt"], gui=state["gui"])  # type: ignore[misc]  # how the copy rebuilds its engine
         self.reset(state["q"], state["qd"])
 
 
@@ -247,5 +250,5 @@ class PyBulletPlant(PlantBase):
             self.sim = PyBulletSim.__new__(PyBulletSim)
             self.sim.__setstate__(state)
             return
-        self.__init__(state["model"], state["dt"], gui=state["gui"])
+        self.__init__(state["model"], state["dt"], gui=state["gui"])  # type: ignore[misc]  # how the copy rebuilds its engine
         self.sim.reset(state["q"], state["qd"])

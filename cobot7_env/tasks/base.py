@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+from collections.abc import Callable
 
 import numpy as np
 
@@ -45,7 +46,7 @@ class Reference:
     eta: np.ndarray
     eta_dot: np.ndarray
     R: np.ndarray
-    joint_solver: object = dataclasses.field(repr=False, compare=False)
+    joint_solver: Callable[[], tuple[np.ndarray, np.ndarray, np.ndarray]] = dataclasses.field(repr=False, compare=False)
 
     @functools.cached_property
     def _joint(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

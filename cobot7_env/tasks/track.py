@@ -77,7 +77,7 @@ def random_trajectory(rng: np.random.Generator) -> Trajectory:
             a = rng.uniform(lo, hi)
             d = rng.normal(size=3)
             b = a + rng.uniform(*RANDOM_LINE_LENGTH_M) * d / np.linalg.norm(d)
-            path = Line(a, b)
+            path: Line | Arc = Line(a, b)
         else:
             tilt, azimuth = rng.uniform(0, np.radians(30)), rng.uniform(-np.pi, np.pi)
             normal = np.array([np.sin(tilt) * np.cos(azimuth), np.sin(tilt) * np.sin(azimuth), np.cos(tilt)])
