@@ -40,9 +40,6 @@ from stable_baselines3.common.callbacks import CheckpointCallback
 
 from . import curves, runs
 
-#: The checkpoint file of the random states (beside ``step_<n>.zip``).
-RNG_SUFFIX = ".rng.pkl"
-
 
 class SeededResets(gym.Wrapper):
     """Seeds every reset from ``(seed, rank, episode)`` (whatever seed the caller passes), so that

@@ -156,13 +156,9 @@ class Arm:
         self.saturated, self.effort = False, 0.0
         self.mode.reset(self.q, reference)
 
-    def check_action(self, action) -> np.ndarray:
-        """The action as float64 clipped to [-1, 1]; Cobot7TypeError names a non-real dtype (str,
-        complex, bool, object), Cobot7ValueError a bad shape or a NaN or inf."""
-        return np.clip(self._checked(action), -1.0, 1.0)
-
     def _checked(self, action) -> np.ndarray:
-        """:meth:`check_action` before the clip (float64, finite, the right shape)."""
+        """The action as float64 before the clip to [-1, 1]: Cobot7TypeError names a non-real dtype
+        (str, complex, bool, object), Cobot7ValueError a bad shape or a NaN or inf."""
         if type(action) is np.ndarray and action.dtype in _FLOATS and action.shape == (self.action_size,):
             a = action.astype(np.float64, copy=False)  # the hot path: an array from a policy
             if math.isfinite(sum(a.tolist())):  # else the exact check below names the entries

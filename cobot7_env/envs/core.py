@@ -110,7 +110,7 @@ class Cobot7Env(gym.Env):
     def step(self, action):
         if self._ended is not None:
             raise ResetNeeded(f"step() {self._ended}: call reset() first")
-        self.robot.set_action(action)  # raises on a bad action (Arm.check_action), before any physics
+        self.robot.set_action(action)  # raises on a bad action (Arm._checked), before any physics
         q, qd = self.robot.q, self.robot.qd
         reason = ""
         # a Python sum is a cheaper finiteness test; it can only raise a false alarm (a finite

@@ -31,7 +31,6 @@ from ..plants.ideal import IdealPlant
 from . import figures as figs
 
 DEFAULT_PLANT = "pybullet"
-PAPER_CLAIMS_M = {"kinematic": 1e-10, "dynamic": 1e-4}
 # The documented poorly centred start of the null-space experiment: Case 2's start moved along its
 # self-motion (the pose at A held) until joint 3 reaches -155 deg; see poorly_centred_start().
 POOR_START_Q3_DEG = -155.0

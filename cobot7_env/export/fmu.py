@@ -64,7 +64,6 @@ SRC_DIR = FMU_DIR / "src"
 CORE_DIR = PACKAGE_DIR / "csrc"
 #: The dynamics FMU's model folder (each FMU's is FMU_DIR / its identifier).
 MODEL_DIR = FMU_DIR / DYNAMICS.identifier
-FMU_NAME = DYNAMICS.file_name
 #: The project's FMUs by the name ``cobot7 fmu build --model`` takes.
 SPECS: dict[str, FmuSpec] = {"dynamics": DYNAMICS, "controller": CONTROLLER}
 FMI_VERSIONS = (2, 3)
