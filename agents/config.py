@@ -37,7 +37,7 @@ import inspect
 from pathlib import Path
 from typing import Any
 
-from cobot7_env.errors import Cobot7ValueError
+from cobot7_env.errors import Cobot7ValueError, require_one_of
 
 from . import ALGOS
 from .envids import check_env, check_env_kwargs, default_policy, env_traits
@@ -68,9 +68,7 @@ NOISE_TYPES = ("normal", "ornstein-uhlenbeck")
 
 
 def check_algo(algo: str, allowed: tuple = CONFIG_ALGOS) -> str:
-    if algo not in allowed:
-        raise Cobot7ValueError(f"--algo: expected one of {', '.join(allowed)}, got {algo!r}")
-    return algo
+    return require_one_of("--algo", algo, allowed, joined=True)
 
 
 def algo_class(algo: str):
@@ -258,9 +256,7 @@ def action_noise(cfg: dict, n: int):
 
 
 def _check_noise_type(cfg: dict) -> str:
-    if cfg["noise_type"] not in NOISE_TYPES:
-        raise Cobot7ValueError(f"noise_type: expected one of {', '.join(NOISE_TYPES)}, got {cfg['noise_type']!r}")
-    return cfg["noise_type"]
+    return require_one_of("noise_type", cfg["noise_type"], NOISE_TYPES, joined=True)
 
 
 def _lin_value(key: str, text: str) -> float:

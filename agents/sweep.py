@@ -36,7 +36,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from cobot7_env.errors import Cobot7ValueError
+from cobot7_env.errors import Cobot7ValueError, require_one_of
 
 from . import cell as cellmod
 from . import grid as gridmod
@@ -57,8 +57,7 @@ class SweepInterrupted(KeyboardInterrupt):
 
 
 def check_options(workers, backend: str, address: str | None = None) -> None:
-    if backend not in BACKENDS:
-        raise Cobot7ValueError(f"--backend: expected one of {', '.join(BACKENDS)}, got {backend!r}")
+    require_one_of("--backend", backend, BACKENDS, joined=True)
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
         raise Cobot7ValueError(f"--workers: expected a number of worker processes >= 1, got {workers!r}")
     if address is not None and backend != "ray":

@@ -52,6 +52,26 @@ class FmuBuildError(Cobot7Error, RuntimeError):
     """The FMU cannot be built; the message names the missing tool, file or failing command."""
 
 
+class PlantError(Cobot7Error, RuntimeError):
+    """A plant cannot do what was asked in the state it is in (also a ``RuntimeError``)."""
+
+
+class PlantClosedError(PlantError):
+    """A plant used after ``close()``: the message names the plant."""
+
+
+class PlantNotResetError(PlantError):
+    """A plant stepped or read before its first ``reset(q0)``: the message names the plant."""
+
+
+class EngineConnectionError(PlantError):
+    """The plant's physics engine refused to start (e.g. a second PyBullet GUI in one process)."""
+
+
+class SamplingError(Cobot7Error, RuntimeError):
+    """A task found no valid random path or goal in its region within its number of draws."""
+
+
 class MissingExtraError(Cobot7Error, ImportError):
     """An optional dependency is not installed; the message names the pip command."""
 
@@ -81,6 +101,25 @@ class OccupiedPathError(_PathMessage, FileExistsError):
 
 class UnwritablePathError(_PathMessage, PermissionError):
     """A path the user asked to write cannot be written (read-only, no permission, not a folder)."""
+
+
+def one_of_error(name: str, value, choices, *, joined: bool = False, wording: str = ": expected",
+                 error: type[Cobot7Error] = Cobot7ValueError) -> Cobot7Error:
+    """The error (to raise) of ``value`` given as ``name`` that is not one of ``choices``:
+    ``"<name>: expected one of <choices>, got <value!r>"``, the choices shown as the container
+    given (a tuple: ``('a', 'b')``) or, ``joined``, as ``a, b``. ``wording`` is what stands between
+    the name and "one of": ``" must be"`` or ``": must be"`` in the messages that always said so."""
+    shown = ", ".join(str(c) for c in choices) if joined else choices
+    return error(f"{name}{wording} one of {shown}, got {value!r}")
+
+
+def require_one_of(name: str, value, choices, *, joined: bool = False, wording: str = ": expected",
+                   error: type[Cobot7Error] = Cobot7ValueError):
+    """``value`` if it is in ``choices``, else raise :func:`one_of_error`'s error: the one check of
+    an argument that must be one of a few names."""
+    if value not in choices:
+        raise one_of_error(name, value, choices, joined=joined, wording=wording, error=error)
+    return value
 
 
 def unwritable_path(path: str | os.PathLike, exc: OSError, arg: str | None = None) -> UnwritablePathError:

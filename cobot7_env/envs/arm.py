@@ -23,7 +23,7 @@ from typing import cast
 
 import numpy as np
 
-from ..errors import Cobot7TypeError, Cobot7ValueError
+from ..errors import Cobot7TypeError, Cobot7ValueError, require_one_of
 from ..model.params import N_JOINTS, Model
 from ..motion.control import ComputedTorqueController
 from ..plants.base import Plant, make_plant, plant_factory, plant_names
@@ -77,8 +77,7 @@ class ArmConfig:
             x = getattr(self, name)
             if isinstance(x, bool) or not isinstance(x, (int, float, np.integer, np.floating)):
                 raise Cobot7TypeError(f"{name}: expected a number, got {x!r} ({type(x).__name__})")
-        if self.control not in CONTROL_MODES:
-            raise Cobot7ValueError(f"control must be one of {CONTROL_MODES}, got {self.control!r}")
+        require_one_of("control", self.control, CONTROL_MODES, wording=" must be")
         ticks = self.physics_hz / self.action_rate_hz if self.action_rate_hz > 0 else np.nan
         if not (np.isfinite(ticks) and ticks >= 1 and abs(ticks - round(ticks)) < 1e-9):
             raise Cobot7ValueError(f"action_rate_hz must divide physics_hz = {self.physics_hz:g} Hz into a "

@@ -7,7 +7,7 @@ import time
 from pathlib import Path
 
 from ..atomic import ensure_dir, write_text
-from ..errors import Cobot7ValueError, missing_path
+from ..errors import missing_path, require_one_of
 from ..model.params import Model
 from ..motion.cases import CASES
 from ..plants.fmu import FmuPlant
@@ -30,8 +30,7 @@ def run_cosim(case: str, out_dir: str | os.PathLike | None = None,
     model file's FMU in the user's cache (built there when missing: see
     :func:`cobot7_env.export.fmu.ensure_fmu`).
     """
-    if case not in CASES:
-        raise Cobot7ValueError(f"case: must be one of {CASES}, got {case!r}")
+    require_one_of("case", case, CASES, wording=": must be")
     if fmu_path is not None and not Path(fmu_path).is_file():
         raise missing_path("--fmu", fmu_path, "no such FMU file (build one with `cobot7 fmu build "
                            "--out PATH`, or leave --fmu out to use the cached one)")

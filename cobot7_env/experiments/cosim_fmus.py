@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from ..atomic import ensure_dir, write_text
-from ..errors import Cobot7ValueError, missing_path
+from ..errors import missing_path, require_one_of
 from ..model.params import N_JOINTS, Model
 from ..model.spec import SPEC
 from ..motion.cases import CASE_DURATION_S, CASES, start_configuration
@@ -114,8 +114,7 @@ def run_cosim_fmus(case: str, out_dir: str | os.PathLike | None = None,
     the user's cache when missing."""
     from ..export.fmu import ensure_fmu
 
-    if case not in CASES:
-        raise Cobot7ValueError(f"case: must be one of {CASES}, got {case!r}")
+    require_one_of("case", case, CASES, wording=": must be")
     for flag, path in (("--controller-fmu", controller_fmu), ("--fmu", fmu_path)):
         if path is not None and not Path(path).is_file():
             raise missing_path(flag, path, "no such FMU file")

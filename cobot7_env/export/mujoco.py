@@ -48,7 +48,7 @@ import numbers
 
 import numpy as np
 
-from ..errors import Cobot7TypeError, Cobot7ValueError, require
+from ..errors import Cobot7TypeError, Cobot7ValueError, require, require_one_of
 from .urdf import COLORS, LINK_RADIUS
 from ..model.params import N_JOINTS, Model
 
@@ -83,9 +83,7 @@ def check_dt(dt) -> float:
 
 
 def check_integrator(integrator) -> str:
-    if integrator not in INTEGRATORS:
-        raise Cobot7ValueError(f"integrator: expected one of {INTEGRATORS}, got {integrator!r}")
-    return integrator
+    return require_one_of("integrator", integrator, INTEGRATORS)
 
 
 def _cylinder(mj, body, p0, p1, radius: float, color: str, name: str) -> None:

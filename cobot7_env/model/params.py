@@ -50,7 +50,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import Cobot7TypeError, ModelError
+from ..errors import Cobot7TypeError, ModelError, one_of_error, require_one_of
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -100,7 +100,7 @@ class Model:
         if not isinstance(self.name, str):
             raise ModelError(f"name = {_short(self.name)}: expected a string")
         if not isinstance(self.variant, str) or self.variant not in VARIANTS:
-            raise ModelError(f"variant: must be one of {VARIANTS}, got {self.variant!r}")
+            raise one_of_error("variant", self.variant, VARIANTS, wording=": must be", error=ModelError)
         if not isinstance(self.check_ranges, bool):
             raise ModelError(f"check_ranges = {_short(self.check_ranges)}: expected True or False")
         for field, shape in _SHAPES.items():
@@ -145,8 +145,7 @@ class Model:
         """A model from a parsed model file; ``source`` (the file) prefixes every message."""
         inertia_key = "inertia_paper" if variant == "paper" else "inertia"
         try:
-            if variant not in VARIANTS:
-                raise ModelError(f"variant: must be one of {VARIANTS}, got {variant!r}")
+            require_one_of("variant", variant, VARIANTS, wording=": must be", error=ModelError)
             return cls(variant=variant, check_ranges=check_ranges, **_read(raw, inertia_key))
         except ModelError as exc:
             violation = getattr(exc, "_violation", None)

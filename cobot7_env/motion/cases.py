@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import Cobot7TypeError, Cobot7ValueError
+from ..errors import Cobot7TypeError, require_one_of
 from ..model.params import Model
 from ..model.spec import SPEC
 from . import checks
@@ -49,5 +49,4 @@ def _check_case(case) -> None:
     if not isinstance(case, str):
         raise Cobot7TypeError(f"case: expected one of {sorted(CASE_POINTS)} (a str), got {case!r} "
                               f"({type(case).__name__})")
-    if case not in CASE_POINTS:
-        raise Cobot7ValueError(f"case must be one of {sorted(CASE_POINTS)}, got {case!r}")
+    require_one_of("case", case, sorted(CASE_POINTS), wording=" must be")

@@ -29,7 +29,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..errors import Cobot7ValueError
+from ..errors import Cobot7ValueError, PlantClosedError, PlantNotResetError
 from ..model.kinematics import check_q
 from ..model.params import N_JOINTS, Model
 from .base import PlantBase
@@ -171,9 +171,9 @@ class FmuPlant(PlantBase):
 
     def _require(self, initialized: bool = False):
         if self._fmu is None:
-            raise RuntimeError("FmuPlant: closed")
+            raise PlantClosedError("FmuPlant: closed")
         if initialized and not self._initialized:
-            raise RuntimeError("FmuPlant: call reset(q0) first")
+            raise PlantNotResetError("FmuPlant: call reset(q0) first")
         return self._fmu
 
     def __enter__(self) -> Self:

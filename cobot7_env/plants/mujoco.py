@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import Cobot7TypeError, Cobot7ValueError
+from ..errors import Cobot7TypeError, Cobot7ValueError, PlantClosedError
 from ..export import mujoco as mjx
 from ..model.kinematics import check_q
 from ..model.params import N_JOINTS, Model
@@ -147,7 +147,7 @@ class MujocoPlant(PlantBase):
 
     def _require(self):
         if self._d is None:
-            raise RuntimeError("MujocoPlant: closed")
+            raise PlantClosedError("MujocoPlant: closed")
         return self._m, self._d
 
     # --- pickling (and copy.deepcopy): rebuilt from the constructor's arguments ---------------

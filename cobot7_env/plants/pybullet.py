@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import Cobot7TypeError, Cobot7ValueError
+from ..errors import Cobot7TypeError, Cobot7ValueError, EngineConnectionError
 from ..export.urdf import REPO_URDF, REVOLUTE_JOINT_INDEX, urdf_string
 from ..model.kinematics import check_q
 from ..model.params import N_JOINTS, Model
@@ -86,7 +86,7 @@ class PyBulletSim:
             with _quiet_stdout():
                 client = _client_class(bullet_client)(connection_mode=mode)
         except pybullet.error as exc:  # e.g. a second GUI in one process
-            raise RuntimeError(f"cannot connect to PyBullet in {'GUI' if gui else 'DIRECT'} mode: {exc}") from None
+            raise EngineConnectionError(f"cannot connect to PyBullet in {'GUI' if gui else 'DIRECT'} mode: {exc}") from None
         self.client = client
         c = self.client
         c.setTimeStep(self.dt)

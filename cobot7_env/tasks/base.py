@@ -15,7 +15,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ..errors import Cobot7TypeError, Cobot7ValueError
+from ..errors import Cobot7TypeError, require_one_of
 from ..model import kinematics as kin
 from ..model._core import _c7
 from ..model.params import N_JOINTS, Model
@@ -248,9 +248,7 @@ def check_joint_limits(value) -> str:
     if not isinstance(value, str):
         raise Cobot7TypeError(f"joint_limits: expected one of {JOINT_LIMITS} (a str), got {value!r} "
                               f"({type(value).__name__})")
-    if value not in JOINT_LIMITS:
-        raise Cobot7ValueError(f"joint_limits: expected one of {JOINT_LIMITS}, got {value!r}")
-    return value
+    return require_one_of("joint_limits", value, JOINT_LIMITS)
 
 
 def limit_contacts(model: Model, q: np.ndarray) -> int:

@@ -13,7 +13,7 @@ import math
 import numpy as np
 from gymnasium import spaces
 
-from ..errors import Cobot7TypeError, Cobot7ValueError
+from ..errors import Cobot7TypeError, Cobot7ValueError, SamplingError, require_one_of
 from ..model import kinematics as kin
 from ..model.params import Model
 from ..motion import ik
@@ -65,8 +65,7 @@ class ReachTask(Task):
     def __init__(self, model: Model, dt: float = 1e-3, reward_type: str = DEFAULT_REWARD_TYPE,
                  distance_threshold: float = DISTANCE_THRESHOLD_M, duration: float = REFERENCE_DURATION_S,
                  weights: ReachRewardWeights | None = None, joint_limits: str = DEFAULT_JOINT_LIMITS):
-        if reward_type not in REWARD_TYPES:
-            raise Cobot7ValueError(f"reward_type must be one of {REWARD_TYPES}, got {reward_type!r}")
+        require_one_of("reward_type", reward_type, REWARD_TYPES, wording=" must be")
         self.joint_limits = check_joint_limits(joint_limits)
         self._contact = self.joint_limits == "enforce"
         self.distance_threshold = check_real("distance_threshold (m)", distance_threshold, positive=True)
@@ -100,7 +99,7 @@ class ReachTask(Task):
                 continue
             self.goal = goal
             return q0.copy()
-        raise RuntimeError(f"no reachable goal in GOAL_REGION after {MAX_ATTEMPTS} draws")
+        raise SamplingError(f"no reachable goal in GOAL_REGION after {MAX_ATTEMPTS} draws")
 
     @property
     def reward_terms(self) -> tuple[str, ...]:

@@ -11,7 +11,7 @@ import math
 import numpy as np
 from gymnasium import spaces
 
-from ..errors import Cobot7ValueError
+from ..errors import SamplingError, require_one_of
 from ..model import kinematics as kin
 from ..model.params import Model
 from ..motion import ik
@@ -87,7 +87,7 @@ def random_trajectory(rng: np.random.Generator) -> Trajectory:
         if _inside(path.point(np.linspace(*path.s_range, 41))[0]):
             yaw = rng.uniform(-RANDOM_YAW_CHANGE_RAD, RANDOM_YAW_CHANGE_RAD)
             return Trajectory(path, RANDOM_DURATION_S, TOOL_DOWN.copy(), TOOL_DOWN + [yaw, 0.0, 0.0], "random")
-    raise RuntimeError(f"no random path inside RANDOM_REGION after {MAX_ATTEMPTS} draws")
+    raise SamplingError(f"no random path inside RANDOM_REGION after {MAX_ATTEMPTS} draws")
 
 
 def random_reference(model: Model, rng: np.random.Generator, dt: float) -> tuple[np.ndarray, Reference]:
@@ -106,7 +106,7 @@ def random_reference(model: Model, rng: np.random.Generator, dt: float) -> tuple
             continue
         if kin.limit_margin(model, ref.q).min() >= PATH_MARGIN and np.all(np.abs(ref.qd) <= 0.5 * model.qd_max):
             return q0, ref
-    raise RuntimeError(f"no valid random path (start pose, joint margins) after {MAX_ATTEMPTS} draws")
+    raise SamplingError(f"no valid random path (start pose, joint margins) after {MAX_ATTEMPTS} draws")
 
 
 class TrackTask(Task):
@@ -123,8 +123,7 @@ class TrackTask(Task):
 
     def __init__(self, model: Model, path: str = DEFAULT_PATH, dt: float = 1e-3,
                  weights: TrackRewardWeights | None = None, joint_limits: str = DEFAULT_JOINT_LIMITS):
-        if path not in PATHS:
-            raise Cobot7ValueError(f"path must be one of {PATHS}, got {path!r}")
+        require_one_of("path", path, PATHS, wording=" must be")
         self.joint_limits = check_joint_limits(joint_limits)
         self.model, self.path, self.dt = model, path, dt
         self.weights = TrackRewardWeights() if weights is None else weights
