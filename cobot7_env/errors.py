@@ -103,6 +103,12 @@ class UnwritablePathError(_PathMessage, PermissionError):
     """A path the user asked to write cannot be written (read-only, no permission, not a folder)."""
 
 
+def short_repr(value, limit: int = 120) -> str:
+    """``repr(value)``, cut at ``limit`` characters (``...``): a bad value as a message shows it."""
+    text = repr(value)
+    return text if len(text) <= limit else text[:limit] + "..."
+
+
 def one_of_error(name: str, value, choices, *, joined: bool = False, wording: str = ": expected",
                  error: type[Cobot7Error] = Cobot7ValueError) -> Cobot7Error:
     """The error (to raise) of ``value`` given as ``name`` that is not one of ``choices``:

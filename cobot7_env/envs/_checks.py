@@ -7,33 +7,17 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from ..errors import Cobot7TypeError, Cobot7ValueError
+from ..errors import Cobot7TypeError, Cobot7ValueError, short_repr
+from ..plants.base import MAX_IMAGE_SIZE as MAX_FRAME_SIZE  # noqa: F401  (the rgb_array frame's limit)
+from ..plants.base import check_image_size as frame_size  # noqa: F401  (an rgb_array frame side)
 from ..tasks.base import check_real as real  # noqa: F401  (a finite real number, named)
 
-#: Largest rgb_array frame side, pixels (PyBullet's TinyRenderer aborts the process, std::bad_alloc,
-#: on a size it cannot allocate, and a non-positive one).
-MAX_FRAME_SIZE = 8192
 #: The numpy dtype kinds read as real numbers (signed, unsigned, floating); not bool, complex, str.
 REAL_KINDS = "iuf"
 
 
-def short_repr(value, limit: int = 120) -> str:
-    text = repr(value)
-    return text if len(text) <= limit else text[:limit] + "..."
-
-
 def is_integer(value) -> bool:
     return isinstance(value, numbers.Integral) and not isinstance(value, (bool, np.bool_))
-
-
-def frame_size(name: str, value) -> int:
-    """An rgb_array frame side: an int in [1, MAX_FRAME_SIZE]."""
-    if not is_integer(value):
-        raise Cobot7TypeError(f"{name}: expected an int number of pixels in [1, {MAX_FRAME_SIZE}], "
-                              f"got {short_repr(value)} ({type(value).__name__})")
-    if not 1 <= value <= MAX_FRAME_SIZE:
-        raise Cobot7ValueError(f"{name}: expected a number of pixels in [1, {MAX_FRAME_SIZE}], got {value!r}")
-    return int(value)
 
 
 def real_array(name: str, value, shapes: tuple, what: str, nonnegative: bool = False) -> np.ndarray:

@@ -7,15 +7,15 @@ import difflib
 import math
 import numbers
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, NamedTuple
+from typing import Any, NamedTuple
 from collections.abc import Callable
 
 import numpy as np
 
 from ..errors import ModelError
 
-if TYPE_CHECKING:
-    from .params import Model  # params imports this module
+#: A :class:`~cobot7_env.model.params.Model` in the annotations below (params imports this module).
+_Model = Any
 
 N_JOINTS = 7
 DATA_FILE = Path(__file__).resolve().parents[1] / "data" / "cobot7.toml"
@@ -58,7 +58,7 @@ RANGES = (
 )
 
 
-def _triangle_margin(model: Model) -> np.ndarray:
+def _triangle_margin(model: _Model) -> np.ndarray:
     """Per link, the two smaller principal moments' sum less the largest (relative slack 1e-12);
     zeros for the ``paper`` variant (Table 3 breaks it on links 2 and 3)."""
     moments = np.linalg.eigvalsh(model.inertia)
@@ -67,7 +67,7 @@ def _triangle_margin(model: Model) -> np.ndarray:
 
 
 #: What each row checks, computed from a model (default: the field its name starts with).
-_DERIVED: dict[str, Callable[[Model], np.ndarray]] = {
+_DERIVED: dict[str, Callable[[_Model], np.ndarray]] = {
     "q_max[i] - q_min[i]": lambda m: m.q_max - m.q_min,
     "inertia[i] moment": lambda m: np.linalg.eigvalsh(m.inertia),
     "inertia[i] triangle": _triangle_margin,
@@ -179,7 +179,7 @@ def _numbers(x: Any, shape: tuple[int, ...], name: str, base: int = 0) -> np.nda
     return arr
 
 
-def _check_ranges(model: Model) -> _RangeViolation | None:
+def _check_ranges(model: _Model) -> _RangeViolation | None:
     """The first value of ``model`` outside :data:`RANGES`, or None."""
     for row in RANGES:
         getter = _DERIVED.get(row.name)

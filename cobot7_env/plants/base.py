@@ -36,13 +36,29 @@ from __future__ import annotations
 
 import dataclasses
 import importlib
+import numbers
 from collections.abc import Callable
 from importlib.metadata import EntryPoint, entry_points
 from typing import TYPE_CHECKING, Protocol, runtime_checkable
 
 import numpy as np
 
-from ..errors import Cobot7TypeError, Cobot7ValueError, PluginError
+from ..errors import Cobot7TypeError, Cobot7ValueError, PluginError, short_repr
+
+#: Largest image side a plant's renderer draws (and an env's rgb_array frame), pixels: PyBullet's
+#: TinyRenderer aborts the whole process (``std::bad_alloc``, exit 134) on a non-positive size or
+#: one it cannot allocate.
+MAX_IMAGE_SIZE = 8192
+
+
+def check_image_size(name: str, value) -> int:
+    """An image side: an int (numpy integers too, not bool) in [1, MAX_IMAGE_SIZE]."""
+    if not isinstance(value, numbers.Integral) or isinstance(value, (bool, np.bool_)):
+        raise Cobot7TypeError(f"{name}: expected an int number of pixels in [1, {MAX_IMAGE_SIZE}], "
+                              f"got {short_repr(value)} ({type(value).__name__})")
+    if not 1 <= int(value) <= MAX_IMAGE_SIZE:
+        raise Cobot7ValueError(f"{name}: expected a number of pixels in [1, {MAX_IMAGE_SIZE}], got {value!r}")
+    return int(value)
 
 
 @runtime_checkable

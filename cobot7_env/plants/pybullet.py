@@ -13,26 +13,13 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import Cobot7TypeError, Cobot7ValueError, EngineConnectionError
+from ..errors import Cobot7ValueError, EngineConnectionError
 from ..export.urdf import REPO_URDF, REVOLUTE_JOINT_INDEX, urdf_string
 from ..model.kinematics import check_q
 from ..model.params import N_JOINTS, Model
-from .base import PlantBase
+from .base import MAX_IMAGE_SIZE, PlantBase, check_image_size  # noqa: F401  (MAX_IMAGE_SIZE: render()'s limit)
 from .stops import check_limit_stops
 
-#: Largest image side ``PyBulletSim.render`` draws, pixels: TinyRenderer aborts the whole process
-#: (``std::bad_alloc``, exit 134) on a non-positive size or one it cannot allocate.
-MAX_IMAGE_SIZE = 8192
-
-
-def check_image_size(name: str, value) -> int:
-    """An image side: an int (numpy integers too, not bool) in [1, MAX_IMAGE_SIZE]."""
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
-        raise Cobot7TypeError(f"{name}: expected an int number of pixels in [1, {MAX_IMAGE_SIZE}], "
-                              f"got {value!r} ({type(value).__name__})")
-    if not 1 <= value <= MAX_IMAGE_SIZE:
-        raise Cobot7ValueError(f"{name}: expected a number of pixels in [1, {MAX_IMAGE_SIZE}], got {value!r}")
-    return int(value)
 
 
 @contextlib.contextmanager
