@@ -190,7 +190,8 @@ class RunCheckpointCallback(CheckpointCallback):
             return  # not a boundary
         if self.stop_requested:
             self.stopped = self.save()
-            self.log(f"checkpoint at {self.model.num_timesteps} steps (interrupted) " + curves.summary_line(self.run_dir))
+            self.log(f"checkpoint at {self.model.num_timesteps} steps (interrupted) "
+                     + curves.summary_line(self.run_dir))
         elif self.model.num_timesteps >= self.next_at:
             self.save()
             self.next_at = self._next_checkpoint(self.model.num_timesteps)

@@ -133,7 +133,8 @@ def _read_table(path: Path) -> dict:
     try:
         table = read_yaml(path)
     except yaml.YAMLError as exc:
-        raise Cobot7ValueError(f"--config {path}: expected YAML, got a syntax error ({exc})".replace("\n", " ")) from None
+        raise Cobot7ValueError(
+            f"--config {path}: expected YAML, got a syntax error ({exc})".replace("\n", " ")) from None
     if not isinstance(table, dict):
         raise Cobot7ValueError(f"--config {path}: expected a mapping of env ID -> hyperparameters, "
                                f"got a {type(table).__name__}")

@@ -10,6 +10,7 @@ from cobot7_env.atomic import atomic_path
 
 from .runs import LEARNING_CURVE, MONITOR_DIR
 
+
 def monitor_files(run_dir: str | os.PathLike) -> list[Path]:
     """The run's Monitor files (SB3's ``get_monitor_files``), sorted."""
     from stable_baselines3.common.monitor import get_monitor_files

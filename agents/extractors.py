@@ -36,10 +36,12 @@ class GoalErrorExtractor(BaseFeaturesExtractor):
             raise Cobot7ValueError(f"features_extractor_class GoalErrorExtractor: expected a goal-conditioned "
                                    f"Dict observation with {self.KEYS}; missing {missing}")
         if not error_scale > 0:
-            raise Cobot7ValueError(f"features_extractor_kwargs.error_scale: expected a goal error > 0 (m), got {error_scale!r}")
+            raise Cobot7ValueError(f"features_extractor_kwargs.error_scale: expected a goal error > 0 (m), "
+                                   f"got {error_scale!r}")
         sizes = {k: int(observation_space.spaces[k].shape[0]) for k in self.KEYS}  # type: ignore[index]  # Boxes: shapes set
         if sizes["achieved_goal"] != sizes["desired_goal"]:
-            raise Cobot7ValueError(f"GoalErrorExtractor: expected achieved_goal and desired_goal of one size, got {sizes}")
+            raise Cobot7ValueError(f"GoalErrorExtractor: expected achieved_goal and desired_goal of one size, "
+                                   f"got {sizes}")
         super().__init__(observation_space, sum(sizes.values()) + sizes["desired_goal"])
         self.error_scale = float(error_scale)
 

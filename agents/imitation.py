@@ -52,7 +52,8 @@ def collect(env_id: str, env_kwargs: dict, episodes: int, seed: int = 0, noise_s
                 obs_log.append(obs)
                 act_log.append(action)
                 starts.append(first)
-                executed = np.clip(action + sigma * rng.standard_normal(action.shape), -1.0, 1.0) if sigma > 0 else action
+                executed = (np.clip(action + sigma * rng.standard_normal(action.shape), -1.0, 1.0) if sigma > 0
+                            else action)
                 obs, reward, terminated, truncated, info = env.step(executed.astype(np.float32))
                 ret, first, done = ret + reward, False, terminated or truncated
                 err = max(err, info["position_error_m"])
@@ -80,7 +81,8 @@ def load_npz(path: str | Path) -> dict:
             observations = z["observations"].astype(np.float32)
         else:
             observations = {k.split(".", 1)[1]: z[k].astype(np.float32) for k in keys if k.startswith("observations.")}
-        missing = [k for k in ("actions", "episode_starts") if k not in keys] + ([] if len(observations) else ["observations"])
+        missing = ([k for k in ("actions", "episode_starts") if k not in keys]
+                   + ([] if len(observations) else ["observations"]))
         if missing:
             raise Cobot7ValueError(f"--data {path}: expected an expert recording (record_expert_episodes); "
                                    f"missing {', '.join(missing)} (has {', '.join(keys)})")
@@ -252,7 +254,8 @@ def _save_bc(run_dir: Path, model, vecnorm, history: list[dict], cfg: dict, n: i
         model.policy.save(tmp)
     with runs.atomic_path(run_dir / runs.VECNORMALIZE) as tmp:
         vecnorm.save(tmp)
-    lines = ["epoch,train_mse,val_mse"] + [f"{h['epoch']},{h['train_mse']:.6e},{h.get('val_mse', float('nan')):.6e}" for h in history]
+    lines = ["epoch,train_mse,val_mse"] + [f"{h['epoch']},{h['train_mse']:.6e},{h.get('val_mse', float('nan')):.6e}"
+                                           for h in history]
     runs.write_text(run_dir / "bc_loss.csv", "\n".join(lines) + "\n")
     _plot_loss(run_dir, history)
     runs.write_json(run_dir / runs.META, {

@@ -13,9 +13,9 @@ import contextlib
 import importlib
 import importlib.util
 import sys
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
-from collections.abc import Iterator
 
 #: Module names older model files pickle -> the modules they are now.
 LEGACY_MODULES = {"agents": "cobot7_agents", "agents.extractors": "cobot7_agents.extractors"}

@@ -37,9 +37,8 @@ with a score *below* tau.
 """
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import NamedTuple
-from collections.abc import Callable
 
 import numpy as np
 
@@ -190,7 +189,8 @@ def stratified_bootstrap_ci(scores_by_task, statistic: Callable = iqm, reps: int
     rs = _random_state(seed)
     if statistic in _POOLED:
         rows = _POOLED[statistic]
-        values = _bootstrap(mats, rs, reps, lambda res: rows(np.concatenate([r.reshape(len(r), -1) for r in res], axis=1)))
+        values = _bootstrap(mats, rs, reps,
+                            lambda res: rows(np.concatenate([r.reshape(len(r), -1) for r in res], axis=1)))
     else:
         def each(res):
             return np.stack([np.asarray(statistic(_layout([r[i] for r in res], layout)), dtype=float)

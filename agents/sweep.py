@@ -238,7 +238,8 @@ class Sweep:
         result = cellmod.read_result(d, e["hash"]) if kind == "done" else None
         if result is not None:
             e.update(state="done", steps=e["target"], finished=result["finished"], summary=data)
-            self.display.event(f"done {e['name']}: success {data['success']:.2f}, pos RMS {data['pos_err_rms_m']:.2e} m "
+            self.display.event(f"done {e['name']}: success {data['success']:.2f}, "
+                               f"pos RMS {data['pos_err_rms_m']:.2e} m "
                                f"(train {data['train_s']:.1f} s, eval {data['eval_s']:.1f} s)")
         elif kind == "interrupted" or (kind is None and self.stops):
             e.update(state="pending", steps=_disk_steps(d))

@@ -65,8 +65,8 @@ import math
 import os
 import re
 import zlib
-from typing import Any
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -348,7 +348,8 @@ def plot(doc: dict, out: Path) -> list[str]:
                     if x:
                         ax.plot(x, y, color=f"C{i}", label=str(r["key"].get("algo")), lw=1.3)
                         ax.fill_between(x, lo, hi, color=f"C{i}", alpha=0.2, lw=0)
-                ex = next((r["metrics"][name]["expert"] for r in group if r["metrics"][name]["expert"] is not None), None)
+                ex = next((r["metrics"][name]["expert"] for r in group if r["metrics"][name]["expert"] is not None),
+                          None)
                 if kind == "sample_efficiency":
                     if ex is not None:
                         ax.axhline(ex, color="k", ls="--", lw=1.0, label="expert")

@@ -25,13 +25,13 @@ import dataclasses
 import shutil
 import sys
 import time
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any, NamedTuple
-from collections.abc import Callable, Iterator
 
 from cobot7_env.errors import Cobot7ValueError
 
-from . import ALGOS
+from . import ALGOS, curves, locking, runs
 from . import config as cfgmod
 from . import curves, locking, runs
 from .envids import check_env
@@ -411,7 +411,8 @@ def _init_actor(model, path: Path, env) -> None:
             f"--init-actor {path}: its actor does not fit this run's policy (net_arch "
             f"{src.policy_kwargs.get('net_arch')} vs {model.policy_kwargs.get('net_arch')}, features "
             f"extractor {src.actor.features_extractor.__class__.__name__} vs "
-            f"{model.actor.features_extractor.__class__.__name__}); pass matching --hyperparams policy_kwargs...") from exc
+            f"{model.actor.features_extractor.__class__.__name__}); "
+            "pass matching --hyperparams policy_kwargs...") from exc
     if hasattr(model, "actor_target"):
         model.actor_target.load_state_dict(src.actor.state_dict())
     stats = path.parent / runs.VECNORMALIZE

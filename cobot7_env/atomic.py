@@ -11,8 +11,8 @@ from __future__ import annotations
 import contextlib
 import os
 import secrets
-from pathlib import Path
 from collections.abc import Iterator
+from pathlib import Path
 
 from .errors import unwritable_path
 

@@ -9,11 +9,11 @@ None of them needs an extra (fmpy and matplotlib are core dependencies)."""
 from __future__ import annotations
 
 import argparse
-
-from ..errors import Cobot7ValueError
 from pathlib import Path
 
 import numpy as np
+
+from ..errors import Cobot7ValueError
 
 
 def _cmd_urdf(args: argparse.Namespace) -> int:

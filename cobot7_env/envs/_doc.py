@@ -69,7 +69,7 @@ ACTION_SPACE = f"""## Action Space
     | `"residual"` | added to the computed torque (eq. 25, nominal model) that tracks the CLIK joint reference, recomputed at every tick | `residual_fraction` * tau_max |
     | `"task"` | indices 0-2: end-effector velocity (x, y, z)', m/s; 3-5: Z-Y-X angle rates (psi, theta, phi)', rad/s (shape (6,)). The command ramps linearly from the previous one over the step; CLIK (eq. 19 with its null-space joint-midrange term, K = {numbers([_CLIK.K])}, alpha = {_CLIK.alpha:g}) integrates the joint reference at every tick (explicit Euler, 1 ms) and computed torque tracks it | `max_linear_speed`, `max_angular_speed` |
 
-    In every mode the motor torque is saturated at tau_max (``info["torque_saturated"]``)."""
+    In every mode the motor torque is saturated at tau_max (``info["torque_saturated"]``)."""  # noqa: E501  (Markdown table rows cannot wrap)
 
 #: The rows of the joint state every task's observation starts with (tasks.base.JOINT_POSITIONS, ...).
 JOINT_ROWS = f"""| 0-6 | joint positions, 2 (q - q_mid) / (q_max - q_min) | [-1, 1] inside the limits | - |

@@ -97,7 +97,7 @@ class TrackEnv(Cobot7Env):
     * v0, later: the ``joint_limits`` argument (default ``"terminate"``: the behaviour of the initial
       version; ``"enforce"``: the plant's limit stops hold the joints, no termination at a limit,
       the ``reward_limit_contact`` term and its ``reward_limit_contact_weight``).
-    """
+    """  # noqa: E501  (Markdown table rows cannot wrap)
 
     @arguments.takes(ARGUMENTS)
     def __init__(self, values: dict):

@@ -53,7 +53,8 @@ class Slave:
 
         from fmpy.fmi1 import FMICallException
 
-        with contextlib.suppress(FMICallException):  # an FMU that returned an error is terminated already (the FMI rule)
+        # An FMU that returned an error is terminated already (the FMI rule).
+        with contextlib.suppress(FMICallException):
             self.fmu.terminate()
         self.fmu.freeInstance()
         shutil.rmtree(self._dir, ignore_errors=True)

@@ -17,9 +17,9 @@ from pathlib import Path
 import numpy as np
 
 from ..atomic import ensure_dir, write_text
+from ..errors import Cobot7ValueError
 from ..model import dynamics as dyn
 from ..model import kinematics as kin
-from ..errors import Cobot7ValueError
 from ..model.params import N_JOINTS, Model
 from ..model.spec import SPEC
 from ..motion import clik as ik

@@ -33,27 +33,43 @@ import os
 import tempfile
 import uuid
 import zipfile
-from pathlib import Path
 from collections.abc import Sequence
+from pathlib import Path
 
 from ..atomic import atomic_path, write_text
 from ..errors import Cobot7ValueError, FmuBuildError
 from ..model.params import Model
-from .fmu_binaries import (PLATFORMS, build_binaries, compile_native, find_c_compiler,
-                           fmi_headers_dir, resolve_platforms, zig_command)
+from .fmu_binaries import (
+    PLATFORMS,
+    build_binaries,
+    compile_native,
+    find_c_compiler,
+    fmi_headers_dir,
+    resolve_platforms,
+    zig_command,
+)
 from .fmu_config import config_h, link_params
 from .fmu_controller import CONTROLLER
 from .fmu_spec import FmuSpec
-from .fmu_variables import (DEFAULT_STEP_SIZE, DEFAULT_STOP_TIME, DYNAMICS, MODEL_IDENTIFIER,
-                            UNITS, Variable, variables, variables_markdown)
+from .fmu_variables import (
+    DEFAULT_STEP_SIZE,
+    DEFAULT_STOP_TIME,
+    DYNAMICS,
+    MODEL_IDENTIFIER,
+    UNITS,
+    Variable,
+    variables,
+    variables_markdown,
+)
 from .fmu_xml import build_description, model_description
 from .fmu_xml3 import model_description as model_description_3
 
 __all__ = ["DEFAULT_STEP_SIZE", "DEFAULT_STOP_TIME", "MODEL_IDENTIFIER", "UNITS", "DYNAMICS", "MODEL_DIR",
-           "C_SOURCES", "C_SOURCES_3", "C_HEADERS", "FMI_VERSIONS", "c_sources", "FmuBuildError", "Variable", "variables",
-           "variables_markdown", "generate", "write_generated", "build_description_xml",
+           "C_SOURCES", "C_SOURCES_3", "C_HEADERS", "FMI_VERSIONS", "c_sources", "FmuBuildError", "Variable",
+           "variables", "variables_markdown", "generate", "write_generated", "build_description_xml",
            "fmi_headers_dir", "find_c_compiler", "compile_shared_library", "write_sources",
-           "build_fmu", "fmu_guid", "PLATFORMS", "SPECS", "spec_of", "ensure_fmu", "cache_dir", "cached_fmu_path", "FMU_DIR"]
+           "build_fmu", "fmu_guid", "PLATFORMS", "SPECS", "spec_of", "ensure_fmu", "cache_dir", "cached_fmu_path",
+           "FMU_DIR"]
 
 PACKAGE_DIR = Path(__file__).resolve().parents[1]
 #: The checkout's root (in a wheel install: site-packages, where nothing of cobot7's lies).

@@ -34,10 +34,10 @@ import struct
 import subprocess
 import sys
 import tempfile
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import cast
-from collections.abc import Iterable, Sequence
 
 from ..errors import Cobot7ValueError, FmuBuildError, require
 

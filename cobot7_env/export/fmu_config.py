@@ -10,8 +10,17 @@ import numpy as np
 
 from ..model.params import Model
 from .fmu_spec import FmuSpec
-from .fmu_variables import (DEFAULT_STEP_SIZE, MAX_SUBSTEPS, RUNAWAY_Q, RUNAWAY_QD, STEP_SIZE_MAX,
-                            STEP_SIZE_MIN, Variable, fmi3_elements_by_vr, fmt_num)
+from .fmu_variables import (
+    DEFAULT_STEP_SIZE,
+    MAX_SUBSTEPS,
+    RUNAWAY_Q,
+    RUNAWAY_QD,
+    STEP_SIZE_MAX,
+    STEP_SIZE_MIN,
+    Variable,
+    fmi3_elements_by_vr,
+    fmt_num,
+)
 
 
 def link_params(model: Model) -> np.ndarray:

@@ -10,8 +10,7 @@ import xml.etree.ElementTree as ET
 from .._version import __version__
 from ..model.params import Model
 from .fmu_spec import FmuSpec
-from .fmu_variables import (DEFAULT_STEP_SIZE, ArrayVariable, fmi3_variables, fmt_num,
-                            generic_description)
+from .fmu_variables import DEFAULT_STEP_SIZE, ArrayVariable, fmi3_variables, fmt_num, generic_description
 from .fmu_xml import to_text, units_categories_experiment
 
 _CAPABILITIES = {"canGetAndSetFMUState": "true", "canSerializeFMUState": "true"}

@@ -49,8 +49,8 @@ import numbers
 import numpy as np
 
 from ..errors import Cobot7TypeError, Cobot7ValueError, require, require_one_of
-from .urdf import COLORS, LINK_RADIUS
 from ..model.params import N_JOINTS, Model
+from .urdf import COLORS, LINK_RADIUS
 
 #: The integrators offered, MJCF names; the first is the default (see the module docstring).
 INTEGRATORS = ("implicitfast", "RK4")

@@ -35,10 +35,9 @@ import numbers
 import numpy as np
 
 from ..errors import Cobot7TypeError, Cobot7ValueError, PhysicsOverflowError
+from ._core import _c7
 from .kinematics import _show, as_real_array, check_q, core_input_error
 from .params import N_JOINTS, Model
-
-from ._core import _c7
 
 __all__ = [
     "mass_matrix", "crba", "compute_coriolis_matrix", "compute_gravity", "rnea",

@@ -6,9 +6,9 @@ from __future__ import annotations
 import difflib
 import math
 import numbers
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any, NamedTuple
-from collections.abc import Callable
 
 import numpy as np
 
@@ -203,7 +203,8 @@ _FILE = {"d": ("dh", "d"), "a": ("dh", "a"), "alpha": ("dh", "alpha_deg"),
          "payload_mass": ("payload", "mass"), "payload_offset": ("payload", "offset"),
          "damping": ("damping", "b")}
 _TABLES = {t: tuple(k for tt, k in _FILE.values() if tt == t) for t, _ in _FILE.values()}
-_DEFAULTS: dict[str, dict[str, Any]] = {"payload": {"mass": 0.0, "offset": [0.0] * 3}, "damping": {"b": [0.0] * N_JOINTS}}
+_DEFAULTS: dict[str, dict[str, Any]] = {"payload": {"mass": 0.0, "offset": [0.0] * 3},
+                                        "damping": {"b": [0.0] * N_JOINTS}}
 _TOP_KEYS = ("name", "version", "link", *_TABLES, "control", "clik", "cases")  # last 3: spec.py's
 _LINK_KEYS = ("mass", "com", "inertia", "inertia_paper")
 

@@ -57,7 +57,7 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover - Python 3.10: the backport
     import tomli as tomllib
 
-from .modelfile import (DATA_FILE, N_JOINTS, RANGES, VARIANTS, _SHAPES, _check_ranges, _numbers, _read, _short)  # noqa: F401  (RANGES: the table this docstring cites)
+from .modelfile import _SHAPES, DATA_FILE, N_JOINTS, RANGES, VARIANTS, _check_ranges, _numbers, _read, _short  # noqa: F401  (RANGES: the table this docstring cites)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)

@@ -7,9 +7,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..errors import Cobot7TypeError
 from . import dynamics as dyn
 from . import kinematics as kin
-from ..errors import Cobot7TypeError
 from .params import Model
 
 

@@ -23,10 +23,9 @@ import numpy as np
 
 from ..errors import Cobot7TypeError, Cobot7ValueError, IKError, SingularOrientationError, TrajectoryError  # noqa: F401  (re-exported: callers catch them from here)
 from ..model import kinematics as kin
+from ..model._core import _c7
 from ..model.params import N_JOINTS, Model
 from ..model.spec import SPEC
-
-from ..model._core import _c7
 from . import checks
 from .clik_checks import _check_limits, _check_tracking, _first_failure
 from .objectives import JointMidrange, ObstacleDistance  # noqa: F401  (their home before objectives.py)
@@ -91,7 +90,8 @@ def _check_objectives(objectives) -> tuple:
     try:
         pairs = tuple(tuple(pair) for pair in objectives)
     except TypeError:
-        raise Cobot7TypeError(f"ClikConfig.objectives: expected (weight, objective) pairs, got {objectives!r}") from None
+        raise Cobot7TypeError(f"ClikConfig.objectives: expected (weight, objective) pairs, "
+                              f"got {objectives!r}") from None
     for i, pair in enumerate(pairs):
         if len(pair) != 2 or not callable(getattr(pair[1], "value_and_gradient", None)):
             raise Cobot7TypeError(f"ClikConfig.objectives[{i}]: expected a (weight, objective) pair with a "

@@ -34,7 +34,8 @@ class ComputedTorqueController:
         self.model = model
         self.kp = np.broadcast_to(np.asarray(kp, float), (N_JOINTS,)).copy()
         self.kd = np.broadcast_to(np.asarray(kd, float), (N_JOINTS,)).copy()
-        if not (np.isfinite(self.kp).all() and np.isfinite(self.kd).all() and (self.kp >= 0).all() and (self.kd >= 0).all()):
+        if not (np.isfinite(self.kp).all() and np.isfinite(self.kd).all()
+                and (self.kp >= 0).all() and (self.kd >= 0).all()):
             raise Cobot7ValueError(f"gains must be finite and >= 0, got kp={kp}, kd={kd}")
         self.saturate = saturate
         self.saturated = False

@@ -21,6 +21,7 @@ from ..errors import Cobot7TypeError, TrajectoryError
 from ..model._core import _c7
 from . import checks
 from .workspace import FLOOR_Z_M, PITCH_COS_MIN, PITCH_MARGIN_DEG, check_samples, spec_workspace  # noqa: F401  (their home before workspace.py)
+
 #: Times (evenly spaced over [0, t_f]) at which a Trajectory is checked, besides its extreme points.
 CHECK_SAMPLES = 201
 #: Largest |sweep| of an arc, rad (a full circle).

@@ -21,7 +21,6 @@ from .base import MAX_IMAGE_SIZE, PlantBase, check_image_size  # noqa: F401  (MA
 from .stops import check_limit_stops
 
 
-
 @contextlib.contextmanager
 def _quiet_stdout():
     """Silence the C-level stdout for a moment: PyBullet prints "argv[0]=" on every connect."""
@@ -73,7 +72,8 @@ class PyBulletSim:
             with _quiet_stdout():
                 client = _client_class(bullet_client)(connection_mode=mode)
         except pybullet.error as exc:  # e.g. a second GUI in one process
-            raise EngineConnectionError(f"cannot connect to PyBullet in {'GUI' if gui else 'DIRECT'} mode: {exc}") from None
+            raise EngineConnectionError(
+                f"cannot connect to PyBullet in {'GUI' if gui else 'DIRECT'} mode: {exc}") from None
         self.client = client
         c = self.client
         c.setTimeStep(self.dt)
