@@ -189,7 +189,7 @@ def register_plant(name: str, factory: str | Callable[..., Plant], *, label: str
 
 
 def _entry_points() -> dict[str, EntryPoint]:
-    global _ENTRY_POINTS
+    global _ENTRY_POINTS  # noqa: PLW0603  (the entry points, read once on first use; tests reset it)
     if _ENTRY_POINTS is None:
         found: dict[str, EntryPoint] = {}
         for ep in entry_points(group=ENTRY_POINT_GROUP):
