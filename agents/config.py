@@ -35,7 +35,6 @@ from __future__ import annotations
 import copy
 import inspect
 from pathlib import Path
-from typing import Any
 
 from cobot7_env.errors import Cobot7ValueError, require_one_of
 

@@ -98,8 +98,8 @@ def status_text(out: str | Path) -> str:
     axes = manifest.get("axes", [])
     who = f"a sweep is running it (pid {manifest.get('pid')})" if alive else "no sweep is running it"
     grid = runs.resolve_path(manifest["grid"], out) if manifest.get("grid") else None
-    lines = [f"{out}: {len(manifest['cells'])} cells of {grid}; {who}; "
-             f"updated {manifest.get('updated')}"]
+    lines = [(f"{out}: {len(manifest['cells'])} cells of {grid}; {who}; "
+              f"updated {manifest.get('updated')}")]
     rows = [("state", "steps", "cell", *axes, "result")]
     for c in manifest["cells"]:
         state = c["state"]

@@ -33,7 +33,6 @@ from cobot7_env.errors import Cobot7ValueError
 
 from . import ALGOS, curves, locking, runs
 from . import config as cfgmod
-from . import curves, locking, runs
 from .envids import check_env
 from .loading import legacy_module_names, load_model, load_vecnormalize
 from .vecenv import build_vec_env, normalize_kwargs

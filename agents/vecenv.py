@@ -34,7 +34,7 @@ def build_vec_env(cfg: dict, run_dir: Path | None, resume_steps: int | None = No
     from .checkpoints import SeededResets
 
     n_envs = int(cfg["n_envs"])
-    fns = []
+    fns: list = []  # env factories, called with no argument
     for rank in range(n_envs):
         monitor = None
         if run_dir is not None:
@@ -44,9 +44,11 @@ def build_vec_env(cfg: dict, run_dir: Path | None, resume_steps: int | None = No
             if resume_steps is not None:
                 curves.truncate_monitor(path, resume_steps // n_envs)
         append = resume_steps is not None and monitor is not None and Path(f"{monitor}.monitor.csv").exists()
-        fns.append(lambda m=monitor, a=append, r=rank: SeededResets(
-            make_env(cfg["env_id"], cfg["env_kwargs"], None if m is None else str(m), None,
-                     override_existing=not a), int(cfg.get("seed", 0)), r))
+
+        def fn(m=monitor, a=append, r=rank) -> SeededResets:  # the defaults bind this rank's values
+            return SeededResets(make_env(cfg["env_id"], cfg["env_kwargs"], None if m is None else str(m), None,
+                                         override_existing=not a), int(cfg.get("seed", 0)), r)
+        fns.append(fn)
     return DummyVecEnv(fns)
 
 

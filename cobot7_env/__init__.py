@@ -82,8 +82,7 @@ class _RegisterAfterGymnasium(importlib.abc.MetaPathFinder):
                 del loader.exec_module  # the loader's own method again
             _register()
 
-        # this loader instance only; mypy: assigning to a method is deliberate here
-        loader.exec_module = exec_and_register  # type: ignore[method-assign]
+        loader.exec_module = exec_and_register  # this loader instance only
         return spec
 
 

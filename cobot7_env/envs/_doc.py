@@ -5,9 +5,12 @@ meanings of :mod:`cobot7_env.envs.arguments`): the docstrings cannot drift from 
 """
 from __future__ import annotations
 
+from typing import cast
+
 from ..model.params import Model
 from ..motion.cases import CASE_DURATION_S, CASE_POINTS, paper_case
 from ..motion.clik import ClikConfig
+from ..motion.trajectory import Arc
 from ..tasks.base import LIMIT_CONTACT_TOL_RAD
 from . import _SPECS
 
@@ -51,7 +54,7 @@ def steps(env_id: str) -> int:
 #: The paper's cases as the model file gives them (data/cobot7.toml [cases.*]): the line's end
 #: points, m; the circle's radius |AB| / 2, m, to 10 um; each case's duration, s.
 LINE_A, LINE_B = (point(p) for p in CASE_POINTS["line"])
-CIRCLE_RADIUS = f"{paper_case('circle').path.radius:.5f}"
+CIRCLE_RADIUS = f"{cast(Arc, paper_case('circle').path).radius:.5f}"
 DURATION = {case: f"{t:g}" for case, t in CASE_DURATION_S.items()}
 
 _MODEL, _CLIK = Model.default(), ClikConfig()

@@ -146,7 +146,7 @@ def takes(arguments: Arguments):
     def decorate(body):
         def __init__(self, *args, **kwargs):
             body(self, arguments.bind(self, args, kwargs, body.__qualname__))
-        __init__.__signature__ = arguments.signature  # type: ignore[attr-defined]  # inspect reads it
+        __init__.__signature__ = arguments.signature  # inspect reads it
         __init__.__qualname__, __init__.__module__ = body.__qualname__, body.__module__
         return __init__
     return decorate

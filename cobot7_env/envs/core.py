@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 import os
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -140,7 +141,8 @@ class Cobot7Env(gym.Env):
         robot = self.robot
         q, qd = robot.q, robot.qd
         if reason == "non_finite_state":  # keep obs and info finite; the episode has ended
-            q, qd = np.nan_to_num(q, nan=0.0, posinf=0.0, neginf=0.0), np.nan_to_num(qd, nan=0.0, posinf=0.0, neginf=0.0)
+            q = np.nan_to_num(q, nan=0.0, posinf=0.0, neginf=0.0)
+            qd = np.nan_to_num(qd, nan=0.0, posinf=0.0, neginf=0.0)
         ref = self._reference()
         f_true = features(self.model, q, qd, ref, robot.tick)
         qm, qdm = robot.get_obs()

@@ -1,10 +1,17 @@
 """`cobot7/Reach-v0`: bring the end effector of the 7-DOF cobot to a random goal (goal-conditioned)."""
 from __future__ import annotations
 
-from collections.abc import Mapping
-
-from ..tasks.reach import (DEFAULT_REWARD_TYPE, DISTANCE_THRESHOLD_M, GOAL_MARGIN, GOAL_MIN_DISTANCE_M,
-                           GOAL_REGION, OBS_SIZE, REFERENCE_DURATION_S, ReachRewardWeights, ReachTask)
+from ..tasks.reach import (
+    DEFAULT_REWARD_TYPE,
+    DISTANCE_THRESHOLD_M,
+    GOAL_MARGIN,
+    GOAL_MIN_DISTANCE_M,
+    GOAL_REGION,
+    OBS_SIZE,
+    REFERENCE_DURATION_S,
+    ReachRewardWeights,
+    ReachTask,
+)
 from . import _doc, arguments
 from .arguments import Argument
 from .core import Cobot7Env

@@ -2,10 +2,16 @@
 end-effector trajectory with the redundant 7-DOF cobot."""
 from __future__ import annotations
 
-from collections.abc import Mapping
-
-from ..tasks.track import (DEFAULT_PATH, OBS_SIZE, RANDOM_ARC_RADIUS_M, RANDOM_DURATION_S,
-                           RANDOM_LINE_LENGTH_M, RANDOM_REGION, TrackRewardWeights, TrackTask)
+from ..tasks.track import (
+    DEFAULT_PATH,
+    OBS_SIZE,
+    RANDOM_ARC_RADIUS_M,
+    RANDOM_DURATION_S,
+    RANDOM_LINE_LENGTH_M,
+    RANDOM_REGION,
+    TrackRewardWeights,
+    TrackTask,
+)
 from . import _doc, arguments
 from .arguments import Argument
 from .core import Cobot7Env

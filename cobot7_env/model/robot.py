@@ -27,7 +27,7 @@ class Robot:
         self.model = model
 
     @classmethod
-    def default(cls, variant: str = "default") -> "Robot":
+    def default(cls, variant: str = "default") -> Robot:
         """The default robot (docs/model.md#robot); ``variant="paper"`` uses Table 3's inertias as printed."""
         return cls(Model.load(variant=variant))
 

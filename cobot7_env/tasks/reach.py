@@ -19,8 +19,16 @@ from ..model.params import Model
 from ..motion import ik
 from ..motion.cases import CASE_POINTS, start_configuration
 from ..motion.trajectory import TOOL_DOWN, Line, Trajectory
-from .base import (DEFAULT_JOINT_LIMITS, Features, Reference, RewardWeights, check_joint_limits, check_real,
-                   limit_closeness, make_reference, model_key)
+from .base import (
+    DEFAULT_JOINT_LIMITS,
+    Features,
+    Reference,
+    RewardWeights,
+    check_joint_limits,
+    check_real,
+    make_reference,
+    model_key,
+)
 from .interface import Task
 from .track import MAX_ATTEMPTS
 

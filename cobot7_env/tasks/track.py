@@ -17,8 +17,16 @@ from ..model.params import Model
 from ..motion import ik
 from ..motion.cases import SPEC_START_Q_DEG, paper_case, start_configuration
 from ..motion.trajectory import TOOL_DOWN, Arc, Line, Trajectory
-from .base import (DEFAULT_JOINT_LIMITS, Features, Reference, RewardWeights, check_joint_limits,
-                   limit_closeness, make_reference, model_key)
+from .base import (
+    DEFAULT_JOINT_LIMITS,
+    Features,
+    Reference,
+    RewardWeights,
+    check_joint_limits,
+    limit_closeness,
+    make_reference,
+    model_key,
+)
 from .interface import Task
 
 PATHS = ("circle", "line", "random")
