@@ -128,6 +128,10 @@ class Arc:
         if self.sweep == 0.0:
             raise TrajectoryError("arc sweep: expected an angle with 0 < |sweep| <= 2 pi rad, got 0.0 "
                                   "(a zero-length arc; use Line(p, p) for a stationary target)")
+        if self.start_angle + self.sweep == self.start_angle:  # s_range would be empty in floats
+            raise TrajectoryError(f"arc sweep: expected an angle with 0 < |sweep| <= 2 pi rad that changes "
+                                  f"start_angle, got sweep = {self.sweep!r} at start_angle = {self.start_angle!r} "
+                                  "(start_angle + sweep == start_angle: a zero-length arc)")
         e1, u = self.e1, self.u
         if abs(np.linalg.norm(e1) - 1) > 1e-9 or abs(np.linalg.norm(u) - 1) > 1e-9 or abs(e1 @ u) > 1e-9:
             raise TrajectoryError(f"arc axes e1 and u must be orthonormal, got e1 = {e1.tolist()}, "

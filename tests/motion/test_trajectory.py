@@ -94,3 +94,15 @@ def test_a_path_the_c_checks_refuse_takes_the_numpy_form():
         assert a.tobytes() == b.tobytes()
     with pytest.raises(ValueError, match="path must hold 26 float64 values"):
         _c7.path_sample(np.zeros(3), t, np.empty(66), np.empty(66), np.empty(66), 11)
+
+
+@pytest.mark.parametrize("start_angle, sweep", [(1.0, 1e-300), (-3.0, -1e-17), (1e6, 1e-12)])
+def test_an_arc_whose_sweep_does_not_change_its_start_is_refused(start_angle, sweep):
+    """A sweep too small to move start_angle in floats is a zero-length arc: refused where it is
+    given (Trajectory used to divide by its empty s_range)."""
+    with pytest.raises(TrajectoryError, match=r"^arc sweep: .*start_angle \+ sweep == start_angle"):
+        Arc(np.array([0.4, 0.0, 0.5]), 0.1, np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0]),
+            start_angle, sweep)
+    arc = Arc(np.array([0.4, 0.0, 0.5]), 0.1, np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0]),
+              start_angle, 1e-3)  # a sweep that moves start_angle is an arc
+    assert arc.s_range[1] > arc.s_range[0]
