@@ -1,8 +1,14 @@
 #!/usr/bin/env python3
 """Set up and run cobot7 with nothing but Python >= 3.10 and pip.
 
-    python3 dev.py demo    # venv + install, then `cobot7 reproduce` (the paper, into results/)
-    python3 dev.py test    # venv + install (with dev extras), then the whole test suite
+    python3 dev.py demo         # venv + install, then `cobot7 reproduce` (the paper, into results/)
+    python3 dev.py test         # venv + install (with dev extras), then the whole test suite, in
+                                # parallel: one pytest-xdist worker per core, the slow tests first
+    python3 dev.py test --fast  # the fast lane: every module's unit tests, no training, wheel, Ray
+                                # or signal tests (pytest -m "not slow")
+
+Arguments after `test` (and `--fast`) go to pytest, after these: `-n 1` runs on one worker,
+`-n 0` serially in one process, `-m EXPR` replaces the fast lane's marker expression.
 
 The virtual environment is `.venv/` (override with COBOT7_VENV). Installs use the pinned versions
 in constraints.txt; torch's CPU build is installed first, so that stable-baselines3 does not pull
@@ -49,6 +55,23 @@ def setup() -> None:
     marker.write_text(stamp())
 
 
+def cores() -> int:
+    """The CPUs this process may run on (its affinity mask where the OS has one)."""
+    if hasattr(os, "sched_getaffinity"):
+        return len(os.sched_getaffinity(0))
+    return os.cpu_count() or 1
+
+
+def pytest_args(argv: list[str]) -> list[str]:
+    """pytest's arguments for `dev.py test [--fast] [ARGS]`. --dist loadgroup keeps each group of
+    tests that shares a costly fixture on one worker (tests/conftest.py groups them), and
+    --no-loadscope-reorder keeps conftest's order, the slowest groups first, so that no worker
+    is left with a long one at the end."""
+    fast = "--fast" in argv
+    args = ["-q", "-n", str(cores()), "--dist", "loadgroup", "--no-loadscope-reorder"]
+    return args + (["-m", "not slow"] if fast else []) + [a for a in argv if a != "--fast"]
+
+
 def main(argv: list[str]) -> int:
     if not argv or argv[0] not in ("demo", "test", "setup"):
         print(__doc__)
@@ -57,7 +80,7 @@ def main(argv: list[str]) -> int:
     if argv[0] == "demo":
         run(BIN / "cobot7", "reproduce", "--out", "results", *argv[1:])
     elif argv[0] == "test":
-        run(PY, "-m", "pytest", "-q", *argv[1:])
+        run(PY, "-m", "pytest", *pytest_args(argv[1:]))
     return 0
 
 

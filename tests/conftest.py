@@ -1,4 +1,5 @@
-"""Shared fixtures: the model, seeded random configurations, and a PyBullet client per test."""
+"""Shared fixtures: the model, seeded random configurations, a PyBullet client per test, and the
+system C compiler (the test skipped where there is none)."""
 from __future__ import annotations
 
 import numpy as np
@@ -27,3 +28,61 @@ def bullet():
     client = bullet_client.BulletClient(connection_mode=pybullet.DIRECT)
     yield client
     client.disconnect()
+
+
+@pytest.fixture(scope="session")
+def c_compiler() -> str:
+    """The system C compiler (find_c_compiler: $CC, else cc, gcc or clang on PATH); a test or
+    fixture that asks for it is skipped, with the reason, where there is none."""
+    from cobot7_env.export.fmu_binaries import FmuBuildError, find_c_compiler
+
+    try:
+        return find_c_compiler()
+    except FmuBuildError as exc:
+        pytest.skip(f"no C compiler: {exc}")
+
+
+# --- the parallel suite -----------------------------------------------------------------------
+# `python3 dev.py test` runs pytest -n <cores> --dist loadgroup --no-loadscope-reorder: xdist hands
+# each group below to one worker, whole, in the order of the items. Each test is grouped with its
+# module (its module-scoped fixtures are then built once, as under --dist loadscope), the users of
+# the agents' session fixture `trained` with each other (it trains three runs), and the groups that
+# take longest go first (longest processing time first), so no worker is left alone with one at the
+# end. The fast lane, `python3 dev.py test --fast`, is `-m "not slow"`.
+
+TRAINED = "trained"  # the group of tests/agents/conftest.py's `trained` users
+
+#: About how many seconds each of the slowest groups takes on one worker of the quiet 2-core VM
+#: (issue 22 item 9: a loaded `-n 2` run's junit times over 2.8, the wheel's from the quiet serial
+#: run); the other groups take under 10 s and follow in collection order. Only the order matters:
+#: refresh it from `--durations=0` (or --junitxml) when a group moves far.
+GROUP_SECONDS: dict[str, float] = {
+    "tests/agents/test_sweep_ray.py": 134,
+    "tests/test_wheel.py": 100,
+    "tests/agents/test_sweep.py": 97,
+    TRAINED: 73,
+    "tests/export/test_fmu_binaries.py": 45,
+    "tests/experiments/test_reproduce.py": 36,
+    "tests/export/test_fmu_controller.py": 36,
+    "tests/export/test_fmu.py": 19,
+    "tests/agents/test_resume.py": 18,
+    "tests/export/test_ssp.py": 16,
+    "tests/envs/test_core.py": 15,
+    "tests/envs/test_expert.py": 15,
+    "tests/agents/test_sweep_bench.py": 14,
+    "tests/export/test_fmu_hardening.py": 10,
+    "tests/cli/test_commands.py": 10,
+}
+
+
+def _group(item: pytest.Item) -> str:
+    return TRAINED if TRAINED in getattr(item, "fixturenames", ()) else item.nodeid.split("::")[0]
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    stale = [g for g in GROUP_SECONDS if g != TRAINED and not (config.rootpath / g).is_file()]
+    if stale:
+        raise pytest.UsageError(f"tests/conftest.py GROUP_SECONDS names no test module: {stale}")
+    for item in items:
+        item.add_marker(pytest.mark.xdist_group(_group(item)))
+    items.sort(key=lambda item: -GROUP_SECONDS.get(_group(item), 0.0))  # stable: collection order after

@@ -16,6 +16,7 @@ from cobot7_agents import bench  # noqa: E402
 from .common import LINE, REACH  # noqa: E402
 
 
+@pytest.mark.slow  # the trained runs
 def test_bench_writes_every_column_and_is_deterministic(trained, tmp_path):
     root, _ = trained
     kwargs = dict(runs_dir=root, episodes=1, seed=5, max_episode_steps=20, log=lambda *_: None)
@@ -85,6 +86,7 @@ def _odd_runs(trained, tmp_path):
     return root
 
 
+@pytest.mark.slow  # the trained runs
 def test_scan_runs_benches_finished_loadable_runs_and_names_the_rest(trained, tmp_path):
     root, dirs = trained
     assert [r["name"] for r in bench.find_runs(root)] == sorted(d.name for d in dirs.values())
@@ -100,6 +102,7 @@ def test_scan_runs_benches_finished_loadable_runs_and_names_the_rest(trained, tm
     assert reasons[str(runs_dir / "truncated")].startswith("cannot load its model: ")
 
 
+@pytest.mark.slow  # the trained runs
 def test_bench_never_destroys_a_table(trained, tmp_path):
     out = tmp_path / "out"
     out.mkdir()
@@ -140,6 +143,7 @@ def test_bench_bad_input_is_a_user_error(tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.slow  # the trained runs
 def test_bench_on_two_engines_names_each_and_keeps_pybullet_rows(trained, tmp_path):
     pytest.importorskip("mujoco")  # the mujoco extra (in dev)
     from cobot7_agents import engines

@@ -7,6 +7,7 @@ import json
 
 import pytest
 
+pytestmark = pytest.mark.slow  # trains a cell
 pytest.importorskip("stable_baselines3")
 
 from cobot7_agents import cell as cellmod  # noqa: E402

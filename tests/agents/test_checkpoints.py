@@ -27,6 +27,7 @@ def test_checkpoint_callback_is_sb3s_with_the_run_directory_names(tmp_path):
     assert cb._checkpoint_path("vecnormalize_", "pkl") == str(files["vecnormalize"])
 
 
+@pytest.mark.slow  # trains
 def test_checkpoints_between_rollouts_with_every_file(tmp_path):
     """PPO with VecNormalize: a checkpoint at each rollout boundary past a multiple of the frequency."""
     from stable_baselines3 import PPO

@@ -138,6 +138,7 @@ def _unshare_works() -> str | None:
     return None if probe.returncode == 0 else f"unshare -m with a bind mount failed: {probe.stderr!r}"
 
 
+@pytest.mark.slow  # the trained runs
 def test_cli_read_only_out_is_one_line_for_every_command(trained, tmp_path):
     """Root ignores permission bits: the --out folder is made read-only by a read-only bind mount
     in a private mount namespace (``unshare -m``)."""

@@ -17,6 +17,7 @@ from cobot7_agents.train import train  # noqa: E402
 from .common import LINE, REACH  # noqa: E402
 
 
+@pytest.mark.slow  # trains
 def test_bc_trains_on_a_recording_and_loads_as_sb3_policy(tmp_path):
     from stable_baselines3 import SAC
     from stable_baselines3.sac.policies import MultiInputPolicy
@@ -49,6 +50,7 @@ def test_bc_trains_on_a_recording_and_loads_as_sb3_policy(tmp_path):
     assert taken.value.filename == str(out) and str(taken.value).startswith(f"--out {out}: already holds a model")
 
 
+@pytest.mark.slow  # trains
 def test_bc_dart_recording_and_sac_warm_start(tmp_path):
     import torch
     from stable_baselines3 import SAC

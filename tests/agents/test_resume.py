@@ -12,6 +12,7 @@ import time
 
 import pytest
 
+pytestmark = pytest.mark.slow  # every test trains (and test_ctrl_c_... sends signals)
 pytest.importorskip("stable_baselines3")
 
 from cobot7_agents import curves, locking, runs  # noqa: E402
@@ -116,6 +117,19 @@ def _steps(run_dir) -> int:
     return ck["steps"] if ck else -1
 
 
+def _stop_between_checkpoints(proc, run_dir, after: int) -> None:
+    """SIGSTOP ``proc`` once it has a checkpoint beyond ``after`` and at a moment when meta.json
+    records it (a checkpoint's files land before its meta.json update: a kill in between, likely
+    on a loaded machine, would leave the segment's end_step one checkpoint behind)."""
+    while True:
+        _wait_for(lambda: _steps(run_dir) > after, proc)
+        proc.send_signal(signal.SIGSTOP)
+        if runs.read_meta(run_dir)["segments"][-1]["end_step"] == _steps(run_dir):
+            return
+        proc.send_signal(signal.SIGCONT)
+        time.sleep(0.05)
+
+
 def test_ctrl_c_kill_9_and_the_lock_in_real_processes(tmp_path):
     out = tmp_path / "run"
     first = _cobot7(*TRAIN, "--steps", "100000", "--out", str(out))
@@ -140,7 +154,7 @@ def test_ctrl_c_kill_9_and_the_lock_in_real_processes(tmp_path):
     assert runs.read_meta(out)["segments"][0]["status"] == "interrupted"
     # --resume continues from that checkpoint; kill -9 it after its first checkpoint of its own
     third = _cobot7(*TRAIN, "--steps", "100000", "--out", str(out), "--resume")
-    _wait_for(lambda: _steps(out) > interrupted_at, third)
+    _stop_between_checkpoints(third, out, after=interrupted_at)
     third.send_signal(signal.SIGKILL)
     stdout, _ = third.communicate(timeout=60)
     assert f"resuming {out} from checkpoint at {interrupted_at} steps" in stdout

@@ -55,6 +55,7 @@ def finished(tmp_path_factory):
     return grid, root / "out", rc, text
 
 
+@pytest.mark.slow  # trains a sweep
 def test_a_tiny_grid_runs_on_two_local_workers(finished, capsys):
     from cobot7_env.cli import main
 
@@ -80,6 +81,7 @@ def test_a_tiny_grid_runs_on_two_local_workers(finished, capsys):
     assert len(status) == 1 + 1 + 4 + 1 and all(line.startswith("done ") for line in status[2:6])
 
 
+@pytest.mark.slow  # trains a sweep
 def test_the_sweep_stores_paths_relative_to_its_directory(finished):
     """No absolute path of this machine in the manifest or a result: the folder can move."""
     grid, out, _, _ = finished
@@ -94,6 +96,7 @@ def test_the_sweep_stores_paths_relative_to_its_directory(finished):
     assert str(out.parent) not in (out / MANIFEST).read_text()
 
 
+@pytest.mark.slow  # trains a sweep
 def test_a_rerun_of_a_finished_sweep_trains_nothing(finished):
     grid, out, _, _ = finished
     before = _snapshot(out)
@@ -104,6 +107,7 @@ def test_a_rerun_of_a_finished_sweep_trains_nothing(finished):
     assert "4 cells, 4 done, 0 to run" in text and "started" not in text
 
 
+@pytest.mark.slow  # trains a sweep
 def test_a_grown_grid_trains_only_the_new_cells(finished):
     grid, out, _, _ = finished
     before = _snapshot(out)
@@ -176,6 +180,7 @@ def interrupted(tmp_path_factory):
             "segments": segments, "rerun_rc": rc}
 
 
+@pytest.mark.slow  # trains a sweep
 def test_sigint_stops_every_cell_at_a_checkpoint_and_a_rerun_resumes(interrupted):
     grid, out = interrupted["grid"], interrupted["out"]
     assert interrupted["rc"] == 130, interrupted["err"]
@@ -194,6 +199,7 @@ def test_sigint_stops_every_cell_at_a_checkpoint_and_a_rerun_resumes(interrupted
         assert runs.read_meta(d)["steps"] == 1000
 
 
+@pytest.mark.slow  # trains a sweep
 def test_kill_9_of_a_worker_and_of_the_sweep_lose_nothing(interrupted, tmp_path):
     out = tmp_path / "out"
     proc = _cobot7("sweep", str(interrupted["grid"]), "--out", str(out), "--workers", "2")

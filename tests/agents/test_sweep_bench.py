@@ -8,6 +8,7 @@ import shutil
 
 import pytest
 
+pytestmark = pytest.mark.slow  # every test benches a trained sweep
 pytest.importorskip("stable_baselines3")
 
 from cobot7_agents import sweep_bench  # noqa: E402

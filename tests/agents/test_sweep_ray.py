@@ -129,6 +129,7 @@ def _same(a: dict, b: dict) -> bool:
     return a["hash"] == b["hash"] and a["final"] == b["final"] and a["checkpoints"] == b["checkpoints"]
 
 
+@pytest.mark.slow  # a Ray cluster
 def test_the_head_listens_on_loopback_only(head):
     sockets = _listening(_pids_with_home(head["home"]))
     assert len(sockets) >= 3, sockets  # the GCS, the raylet's two servers, ...
@@ -136,6 +137,7 @@ def test_the_head_listens_on_loopback_only(head):
     assert any(addr.endswith(":" + head["address"].rsplit(":", 1)[1]) for _, addr in sockets)
 
 
+@pytest.mark.slow  # a Ray cluster
 def test_a_tiny_grid_through_the_head_gives_the_local_results(head, tmp_path):
     grid = tmp_path / "grid.yaml"
     grid.write_text(TINY)
@@ -160,6 +162,7 @@ def test_a_tiny_grid_through_the_head_gives_the_local_results(head, tmp_path):
     assert _manifest(tmp_path / "ray")["invocations"][-1]["trained"] == []
 
 
+@pytest.mark.slow  # a Ray cluster
 def test_a_killed_worker_is_retried_and_its_cell_loses_nothing(head, long_reference, tmp_path):
     grid, out = tmp_path / "grid.yaml", tmp_path / "ray"
     grid.write_text(LONG)
@@ -188,6 +191,7 @@ def test_a_killed_worker_is_retried_and_its_cell_loses_nothing(head, long_refere
                for k in mine)
 
 
+@pytest.mark.slow  # a Ray cluster
 def test_kill_9_of_the_sweep_ends_its_tasks_and_a_rerun_resumes(head, long_reference, tmp_path):
     """The driver's death ends its job: Ray stops the cells' workers (their newest checkpoints
     stay), so nothing is left running or locked, and the next sweep resumes every cell."""
@@ -212,6 +216,7 @@ def test_kill_9_of_the_sweep_ends_its_tasks_and_a_rerun_resumes(head, long_refer
     assert all(mine[k]["final"] == long_reference[k]["final"] for k in mine) and list(mine) == list(long_reference)
 
 
+@pytest.mark.slow  # a Ray cluster
 def test_a_sweep_starts_its_own_loopback_cluster_and_ctrl_c_stops_at_checkpoints(tmp_path):
     home = tmp_path / "home"
     home.mkdir()

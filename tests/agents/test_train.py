@@ -23,6 +23,7 @@ from .common import LINE, REACH, SHORT, TINY, run_record  # noqa: E402
 
 
 @pytest.mark.parametrize("algo", ALGOS)
+@pytest.mark.slow  # trains
 def test_train_round_trip_saves_loads_evaluates(trained, algo):
     _, dirs = trained
     run_dir = dirs[algo]
@@ -62,6 +63,7 @@ def _interrupt_at(steps: int):
     return Stop()
 
 
+@pytest.mark.slow  # trains
 def test_train_resume_continues_from_checkpoint(tmp_path):
     out = tmp_path / "sac_resume"
     kwargs = dict(control="residual", steps=1000, seed=1, out=out, progress_bar=False,
@@ -148,6 +150,7 @@ def test_prepare_run_dir_writes_config_and_meta_of_the_options(tmp_path, monkeyp
     assert run_dir2 == run_dir and fresh2 is None and cfg2["gamma"] == 0.9 and cfg2["n_timesteps"] == 77
 
 
+@pytest.mark.slow  # trains
 def test_a_run_that_fails_before_its_first_checkpoint_leaves_nothing(tmp_path):
     from .common import train_tiny
 
@@ -162,6 +165,7 @@ def test_a_run_that_fails_before_its_first_checkpoint_leaves_nothing(tmp_path):
     assert sorted(p.name for p in mine.iterdir()) == ["notes.txt"]
 
 
+@pytest.mark.slow  # trains
 def test_resume_without_a_checkpoint_says_so(tmp_path):
     out = tmp_path / "run"
     kwargs = dict(control="residual", steps=40, seed=0, out=out, progress_bar=False, checkpoint_freq=1000,

@@ -43,6 +43,7 @@ def test_zoo_policy_kwargs_evaluate_in_the_zoos_namespace():
 
 @pytest.mark.timeout(600)
 @pytest.mark.parametrize("algo, env_id", config.ZOO_RECIPES)
+@pytest.mark.slow  # trains
 def test_zoo_trains_and_enjoys_the_shipped_reach_recipe(algo, env_id, tmp_path):
     logs = tmp_path / "logs"
     out = zoo("train", algo, env_id, "-conf", str(config.zoo_path(algo, env_id)), "-f", str(logs), "-n", str(STEPS),

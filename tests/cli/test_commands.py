@@ -29,15 +29,11 @@ def test_urdf_writes_the_generated_file(tmp_path, capsys):
     assert capsys.readouterr().out == f"wrote {out}\n"
 
 
-def test_writing_commands_default_to_the_current_directory(tmp_path, monkeypatch, capsys, umask):
+def test_writing_commands_default_to_the_current_directory(tmp_path, monkeypatch, capsys, umask, c_compiler):
     """Without --out, `cobot7 urdf` writes ./cobot7.urdf and `cobot7 fmu build`
     ./Cobot7Dynamics.fmu (never into the installation); the FMU has the umask's mode."""
     from cobot7_env.export import fmu as fmu_tools
 
-    try:
-        fmu_tools.find_c_compiler()
-    except fmu_tools.FmuBuildError as exc:
-        pytest.skip(f"cannot build the FMU: {exc}")
     monkeypatch.chdir(tmp_path)
     assert main(["urdf"]) == 0
     assert (tmp_path / "cobot7.urdf").read_text() == urdf_string(Model.default())

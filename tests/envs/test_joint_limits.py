@@ -29,13 +29,9 @@ EPISODES = 2
 
 
 @pytest.fixture(scope="module")
-def cached_fmu():
+def cached_fmu(c_compiler):
     from cobot7_env.export import fmu as fmu_tools
 
-    try:
-        fmu_tools.find_c_compiler()
-    except fmu_tools.FmuBuildError as exc:
-        pytest.skip(f"cannot build the FMU: {exc}")
     return fmu_tools.ensure_fmu()  # the user's cache: built once, not per env
 
 

@@ -19,6 +19,7 @@ def results(tmp_path_factory):
     return out, json.loads((out / "summary.json").read_text())
 
 
+@pytest.mark.slow  # the paper's whole reproduction
 def test_reproduce_writes_every_figure(results):
     out, _ = results
     for case in ("circle", "line"):
@@ -32,6 +33,7 @@ def test_reproduce_writes_every_figure(results):
 
 @pytest.mark.parametrize("case", ["circle", "line"])
 @pytest.mark.parametrize("stage", ["kinematic", "dynamic", "dynamic_ideal"])
+@pytest.mark.slow  # the paper's whole reproduction
 def test_summary_has_every_key(results, case, stage):
     s = results[1][case][stage]
     for key in KEYS:
@@ -40,6 +42,7 @@ def test_summary_has_every_key(results, case, stage):
 
 
 @pytest.mark.parametrize("case", ["circle", "line"])
+@pytest.mark.slow  # the paper's whole reproduction
 def test_summary_meets_paper_targets(results, case):
     s = results[1][case]
     assert s["kinematic"]["max_position_error_m"] <= 1e-10
@@ -49,6 +52,7 @@ def test_summary_meets_paper_targets(results, case):
         assert s[stage]["within_limits"] and s[stage]["within_limits_without_null_space"]
 
 
+@pytest.mark.slow  # the paper's whole reproduction
 def test_summary_experiments(results):
     s = results[1]
     assert s["null_space_experiment"]["ratio"] >= 3
@@ -68,6 +72,7 @@ def test_obstacle_objective_increases_clearance(model):
     assert out["max_position_error_m_with"] <= 1e-10
 
 
+@pytest.mark.slow  # the paper's whole reproduction
 def test_reproduce_writes_the_obstacle_figure_and_pngs(results):
     from PIL import Image
 
@@ -82,6 +87,7 @@ def test_reproduce_writes_the_obstacle_figure_and_pngs(results):
         assert len(im.text["frame_times_s"].split()) == 4
 
 
+@pytest.mark.slow  # the paper's whole reproduction
 def test_summary_obstacle_fields_are_scalars_only(results):
     """The figure's series (joint paths, clearance along time) stay out of summary.json."""
     assert set(results[1]["obstacle_experiment"]) == {"center_m", "radius_m", "min_clearance_without_m",

@@ -44,11 +44,7 @@ TAU = [f"tau[{i}]" for i in range(1, 8)]
 # --- fixtures ---------------------------------------------------------------------------------
 
 @pytest.fixture(scope="module")
-def fmu_path(tmp_path_factory) -> Path:
-    try:
-        fmu_tools.find_c_compiler()
-    except fmu_tools.FmuBuildError as exc:
-        pytest.skip(f"cannot build the FMU: {exc}")
+def fmu_path(tmp_path_factory, c_compiler) -> Path:
     return fmu_tools.build_fmu(tmp_path_factory.mktemp("fmu") / "Cobot7Dynamics.fmu")
 
 

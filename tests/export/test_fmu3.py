@@ -36,11 +36,7 @@ VR = {"q": 1, "qd": 8, "der(q)": 15, "der(qd)": 22, "tau": 29, "ee_position": 36
 
 
 @pytest.fixture(scope="module")
-def builds(tmp_path_factory) -> dict[int, tuple[Path, Path]]:
-    try:
-        fb.find_c_compiler()
-    except fmu_tools.FmuBuildError as exc:
-        pytest.skip(f"cannot build the FMU: {exc}")
+def builds(tmp_path_factory, c_compiler) -> dict[int, tuple[Path, Path]]:
     out = {}
     for version in (2, 3):
         tmp = tmp_path_factory.mktemp(f"fmi{version}")

@@ -108,28 +108,27 @@ def all_dir(all_fmu, tmp_path_factory) -> Path:
 
 
 @pytest.fixture(scope="module")
-def native_dir(tmp_path_factory) -> Path:
+def native_dir(tmp_path_factory, c_compiler) -> Path:
     """The default build: this machine's binary from the system C compiler."""
-    try:
-        fb.find_c_compiler()
-    except FmuBuildError as exc:
-        pytest.skip(str(exc))
     path = fmu_tools.build_fmu(tmp_path_factory.mktemp("native") / "Cobot7Dynamics.fmu")
     return Path(extract(str(path), unzipdir=str(tmp_path_factory.mktemp("native_unzipped"))))
 
 
+@pytest.mark.slow  # cross-compiles for every platform
 def test_archive_holds_one_shared_library_per_platform_and_nothing_else(all_fmu):
     names = [n for n in zipfile.ZipFile(all_fmu).namelist() if n.startswith("binaries/")]
     assert sorted(names) == sorted(f"binaries/{p.name}/Cobot7Dynamics{p.suffix}"
                                    for p in fb.PLATFORMS.values())  # no .lib, .pdb, slices
 
 
+@pytest.mark.slow  # cross-compiles for every platform
 def test_all_platform_archive_passes_fmpy_validate(all_fmu):
     from fmpy.validation import validate_fmu
 
     assert validate_fmu(str(all_fmu)) == []
 
 
+@pytest.mark.slow  # cross-compiles for every platform
 def test_all_platform_archive_passes_fmutool_check(all_fmu):
     # fmutool (fmu-manipulation-toolbox) is in the dev extra: no skip.
     exe = shutil.which("fmutool", path=str(Path(sys.executable).parent)) or "fmutool"
@@ -151,6 +150,7 @@ def elf_facts(binary) -> tuple[set[str], set[str], tuple[int, ...]]:
 
 
 @pytest.mark.parametrize("platform, machine", [("linux64", "X86_64"), ("aarch64-linux", "AARCH64")])
+@pytest.mark.slow  # cross-compiles for every platform
 def test_elf_exports_exactly_fmi2_needs_only_libc_libm_of_glibc_2_17(all_dir, platform, machine):
     binary = lief.parse(str(all_dir / "binaries" / platform / "Cobot7Dynamics.so"))
     assert binary.header.machine_type.name == machine
@@ -160,6 +160,7 @@ def test_elf_exports_exactly_fmi2_needs_only_libc_libm_of_glibc_2_17(all_dir, pl
     assert newest <= (2, 17), newest  # loads on every glibc since 2.17 (manylinux2014)
 
 
+@pytest.mark.slow  # cross-compiles for every platform
 def test_windows_dll_exports_exactly_fmi2_and_imports_only_the_system(all_dir):
     binary = lief.parse(str(all_dir / "binaries" / "win64" / "Cobot7Dynamics.dll"))
     assert binary.header.machine.name == "AMD64"
@@ -168,6 +169,7 @@ def test_windows_dll_exports_exactly_fmi2_and_imports_only_the_system(all_dir):
     assert all(d == "kernel32.dll" or d.startswith("api-ms-win-crt-") for d in dlls), dlls
 
 
+@pytest.mark.slow  # cross-compiles for every platform
 def test_macos_dylib_is_universal_x86_64_arm64_exporting_fmi2(all_dir):
     fat = lief.MachO.parse(str(all_dir / "binaries" / "darwin64" / "Cobot7Dynamics.dylib"))
     slices = {b.header.cpu_type.name: b for b in fat}
@@ -180,6 +182,7 @@ def test_macos_dylib_is_universal_x86_64_arm64_exporting_fmi2(all_dir):
     assert slices["ARM64"].has_code_signature  # Apple silicon loads signed code only
 
 
+@pytest.mark.slow  # cross-compiles for every platform
 def test_universal_macho_equals_llvm_lipo_byte_for_byte(all_dir, tmp_path):
     lipo = llvm_lipo()
     fat = all_dir / "binaries" / "darwin64" / "Cobot7Dynamics.dylib"
@@ -204,6 +207,7 @@ def test_universal_macho_refuses_what_is_not_a_thin_macho(slices, fragment):
         fb.universal_macho(slices)
 
 
+@pytest.mark.slow  # cross-compiles for every platform
 def test_universal_macho_refuses_two_slices_of_one_cpu(all_dir, tmp_path):
     fat = lief.MachO.parse(str(all_dir / "binaries" / "darwin64" / "Cobot7Dynamics.dylib"))
     arm = next(b for b in fat if b.header.cpu_type.name == "ARM64")
@@ -225,6 +229,7 @@ def all_fmu3(tmp_path_factory) -> Path:
                                platforms="all", fmi_version=3)
 
 
+@pytest.mark.slow  # cross-compiles for every platform
 def test_fmi3_archive_has_fmi3_folders_one_thin_binary_each_and_validates(all_fmu3):
     from fmpy.validation import validate_fmu
 
@@ -234,6 +239,7 @@ def test_fmi3_archive_has_fmi3_folders_one_thin_binary_each_and_validates(all_fm
     assert validate_fmu(str(all_fmu3)) == []
 
 
+@pytest.mark.slow  # cross-compiles for every platform
 def test_fmi3_binaries_export_exactly_the_fmi3_functions(all_fmu3, tmp_path):
     assert {"fmi3DoStep", "fmi3GetAdjointDerivative", "fmi3SetClock"} <= FMI3_FUNCTIONS  # parsed
     zipfile.ZipFile(all_fmu3).extractall(tmp_path)
@@ -299,6 +305,7 @@ def wine(tmp_path_factory) -> tuple[list[str], dict[str, str]]:
     return [exe, str(host)], env
 
 
+@pytest.mark.slow  # cross-compiles for every platform
 def test_windows_dll_runs_under_wine_and_agrees_with_linux(all_dir, wine, native_joints):
     cmd, env = wine
     win = joints(run_host(cmd, str(all_dir), "1000", "1", env=env))
@@ -306,6 +313,7 @@ def test_windows_dll_runs_under_wine_and_agrees_with_linux(all_dir, wine, native
     np.testing.assert_allclose(win, native_joints, rtol=0, atol=JOINT_ATOL)
 
 
+@pytest.mark.slow  # cross-compiles for every platform
 def test_windows_dll_answers_the_misuse_cases_as_linux_does(all_dir, wine, native_host,
                                                              native_dir):
     cmd, env = wine
@@ -314,6 +322,7 @@ def test_windows_dll_answers_the_misuse_cases_as_linux_does(all_dir, wine, nativ
     assert win["misuse_long_step"] == "3" and win["misuse_double_free"] == "survived"
 
 
+@pytest.mark.slow  # cross-compiles for every platform
 def test_aarch64_binary_runs_under_qemu_and_agrees_with_linux(all_dir, native_joints, tmp_path):
     qemu = tool("qemu-aarch64-static")
     sysroot = Path("/usr/aarch64-linux-gnu")
@@ -325,6 +334,7 @@ def test_aarch64_binary_runs_under_qemu_and_agrees_with_linux(all_dir, native_jo
     np.testing.assert_allclose(arm, native_joints, rtol=0, atol=JOINT_ATOL)
 
 
+@pytest.mark.slow  # cross-compiles for every platform
 def test_zig_linux64_binary_agrees_with_the_native_build(all_dir, native_host, native_joints):
     zig_built = joints(run_host(native_host, str(all_dir), "1000", "1"))
     np.testing.assert_allclose(zig_built, native_joints, rtol=0, atol=JOINT_ATOL)

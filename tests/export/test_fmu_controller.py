@@ -32,11 +32,7 @@ N = 7
 
 
 @pytest.fixture(scope="module")
-def controller_fmu(tmp_path_factory) -> Path:
-    try:
-        fb.find_c_compiler()
-    except fmu_tools.FmuBuildError as exc:
-        pytest.skip(f"cannot build the FMU: {exc}")
+def controller_fmu(tmp_path_factory, c_compiler) -> Path:
     return fmu_tools.build_fmu(tmp_path_factory.mktemp("ctl") / "Cobot7Controller.fmu",
                                spec="controller")
 
@@ -184,6 +180,7 @@ def test_model_exchange_is_refused(controller_fmu):
         fmu.instantiate()
 
 
+@pytest.mark.slow  # cross-compiles for every platform
 def test_controller_builds_for_every_platform(tmp_path):
     pytest.importorskip("ziglang")
     import zipfile

@@ -16,7 +16,6 @@ from fmpy.ssp.ssd import read_ssd  # noqa: E402
 from fmpy.ssp.simulation import simulate_ssp  # noqa: E402
 
 from cobot7_env.errors import Cobot7ValueError  # noqa: E402
-from cobot7_env.export import fmu_binaries as fb  # noqa: E402
 from cobot7_env.export import ssp  # noqa: E402
 from cobot7_env.model import Model  # noqa: E402
 from cobot7_env.motion.cases import CASE_DURATION_S, start_configuration  # noqa: E402
@@ -29,11 +28,7 @@ FMPY_SSP_SETTLED_M = 2e-5
 
 
 @pytest.fixture(scope="module")
-def ssps(tmp_path_factory) -> dict:
-    try:
-        fb.find_c_compiler()
-    except fb.FmuBuildError as exc:
-        pytest.skip(f"cannot build the FMUs: {exc}")
+def ssps(tmp_path_factory, c_compiler) -> dict:
     tmp = tmp_path_factory.mktemp("ssp")
     return {case: ssp.build_ssp(tmp / f"{case}.ssp", case) for case in ("line", "circle")}
 

@@ -31,13 +31,9 @@ TIMEOUT_S = 120
 
 
 @pytest.fixture(scope="module")
-def host(tmp_path_factory) -> Path:
-    try:
-        cc = fb.find_c_compiler()
-    except fb.FmuBuildError as exc:
-        pytest.skip(f"cannot build the FMUs: {exc}")
+def host(tmp_path_factory, c_compiler) -> Path:
     exe = tmp_path_factory.mktemp("run_loop") / "run_loop"
-    proc = subprocess.run([cc, "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-I",
+    proc = subprocess.run([c_compiler, "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-I",
                            str(fb.fmi_headers_dir()), str(RUN_LOOP_C), "-o", str(exe), "-ldl"],
                           capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr

@@ -11,7 +11,6 @@ import subprocess
 import numpy as np
 import pytest
 
-from cobot7_env.export import fmu_binaries
 from cobot7_env.export.urdf import REPO_URDF
 from cobot7_env.model import Model
 
@@ -60,13 +59,9 @@ class Lib:
 
 
 @pytest.fixture(scope="module")
-def lib(tmp_path_factory) -> Lib:
-    try:
-        cc = fmu_binaries.find_c_compiler()
-    except fmu_binaries.FmuBuildError as exc:
-        pytest.skip(f"no C compiler: {exc}")
+def lib(tmp_path_factory, c_compiler) -> Lib:
     so = tmp_path_factory.mktemp("c7deriv") / "libc7deriv.so"
-    subprocess.run([cc, "-std=c99", "-O2", "-fPIC", "-shared", str(CSRC / "c7deriv.c"),
+    subprocess.run([c_compiler, "-std=c99", "-O2", "-fPIC", "-shared", str(CSRC / "c7deriv.c"),
                     str(CSRC / "c7dyn.c"), "-o", str(so), "-lm"], check=True)
     return Lib(so)
 

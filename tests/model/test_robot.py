@@ -78,7 +78,7 @@ _METHODS = {  # method -> good arguments; the q of the first five may also be a 
     "inverse_dynamics": {"q": _Q0, "qd": _Z, "qdd": _Z},
     "forward_dynamics": {"q": _Q0, "qd": _Z, "tau": _Z},
 }
-_BATCHED = {"fk", "frames", "pose", "limit_margin"}
+_BATCHED = ("fk", "frames", "pose", "limit_margin")  # a tuple: ordered ids under any hash seed (xdist)
 ROBOT_BAD = [
     *[(m, {name: bad}, exc, [w.format(name) for w in words])
       for m, args in _METHODS.items() for name in args

@@ -12,7 +12,6 @@ import numpy as np
 import pytest
 
 from cobot7_env.experiments.reproduce import pose_of, run_dynamic, run_kinematic
-from cobot7_env.export import fmu_binaries
 from cobot7_env.motion.cases import CASE_POINTS, CASES, SPEC_START_Q_DEG, paper_case, start_configuration
 from cobot7_env.motion.clik import ClikConfig, _pack_opts
 from cobot7_env.motion.control import KD_DEFAULT, KP_DEFAULT, ComputedTorqueController
@@ -76,13 +75,9 @@ def f64(x) -> np.ndarray:
 
 
 @pytest.fixture(scope="module")
-def lib(tmp_path_factory):
-    try:
-        cc = fmu_binaries.find_c_compiler()
-    except fmu_binaries.FmuBuildError as exc:
-        pytest.skip(f"no C compiler: {exc}")
+def lib(tmp_path_factory, c_compiler):
     out = tmp_path_factory.mktemp("c7ctrl") / "libc7ctrl.so"
-    subprocess.run([cc, "-std=c99", "-O2", "-fPIC", "-shared", *[str(CSRC / s) for s in SOURCES],
+    subprocess.run([c_compiler, "-std=c99", "-O2", "-fPIC", "-shared", *[str(CSRC / s) for s in SOURCES],
                     "-o", str(out), "-lm"], check=True, capture_output=True)
     so = ctypes.CDLL(str(out))
     so.c7_path_sample.argtypes = [ctypes.POINTER(CPath), D, PTR, PTR, PTR]
@@ -413,11 +408,7 @@ def test_codes_are_distinct():
     assert {"C7_ERR_INPUT", "C7_ERR_ARG", "C7_ERR_IK", "C7_ERR_LIMITS"} <= set(CODES)
 
 
-def test_compiles_cleanly_with_all_warnings(tmp_path):
-    try:
-        cc = fmu_binaries.find_c_compiler()
-    except fmu_binaries.FmuBuildError as exc:
-        pytest.skip(f"no C compiler: {exc}")
-    proc = subprocess.run([cc, "-Wall", "-Wextra", "-Werror", "-std=c99", "-pedantic", "-c",
+def test_compiles_cleanly_with_all_warnings(tmp_path, c_compiler):
+    proc = subprocess.run([c_compiler, "-Wall", "-Wextra", "-Werror", "-std=c99", "-pedantic", "-c",
                            str(CSRC / "c7ctrl.c"), "-o", str(tmp_path / "c7ctrl.o")], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr

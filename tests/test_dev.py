@@ -1,0 +1,90 @@
+"""dev.py, the README's commands: `test` runs the whole suite on one pytest-xdist worker per core,
+conftest's groups whole and the slowest first, `test --fast` the fast lane (-m "not slow"), and
+pytest's own arguments come last (so they win); the fast lane keeps unit tests of every module."""
+from __future__ import annotations
+
+import importlib.util
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from . import conftest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _dev():
+    spec = importlib.util.spec_from_file_location("dev", ROOT / "dev.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_test_runs_one_worker_per_core_with_the_groups_in_order():
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    assert _dev().pytest_args([]) == ["-q", "-n", str(cores), "--dist", "loadgroup", "--no-loadscope-reorder"]
+
+
+def test_fast_is_not_slow_and_pytest_arguments_come_last():
+    args = _dev().pytest_args(["-x", "--fast", "tests/model", "-n", "1"])
+    assert "--fast" not in args
+    assert args[-6:] == ["-m", "not slow", "-x", "tests/model", "-n", "1"]
+
+
+class _Item:
+    def __init__(self, nodeid: str, *fixturenames: str):
+        self.nodeid, self.fixturenames, self.groups = nodeid, fixturenames, []
+
+    def add_marker(self, mark) -> None:
+        assert mark.name == "xdist_group"
+        self.groups.append(mark.args[0])
+
+
+class _Config:
+    rootpath = ROOT
+
+
+def test_groups_go_slowest_first_whole_and_the_rest_keep_their_order():
+    items = [_Item("tests/model/test_core.py::test_a"), _Item("tests/agents/test_bench.py::test_b", "trained"),
+             _Item("tests/agents/test_sweep.py::test_c"), _Item("tests/model/test_core.py::test_d"),
+             _Item("tests/agents/test_train.py::test_e", "tmp_path", "trained"),
+             _Item("tests/agents/test_sweep_ray.py::test_f"), _Item("tests/agents/test_sweep.py::test_g")]
+    conftest.pytest_collection_modifyitems(_Config(), items)
+    order = [(i.nodeid.rsplit("_", 1)[1], i.groups) for i in items]
+    assert conftest.GROUP_SECONDS["tests/agents/test_sweep_ray.py"] > conftest.GROUP_SECONDS["tests/agents/test_sweep.py"]
+    assert conftest.GROUP_SECONDS["tests/agents/test_sweep.py"] > conftest.GROUP_SECONDS["trained"]
+    assert "tests/model/test_core.py" not in conftest.GROUP_SECONDS
+    assert order == [("f", ["tests/agents/test_sweep_ray.py"]), ("c", ["tests/agents/test_sweep.py"]),
+                     ("g", ["tests/agents/test_sweep.py"]), ("b", ["trained"]), ("e", ["trained"]),
+                     ("a", ["tests/model/test_core.py"]), ("d", ["tests/model/test_core.py"])]
+
+
+def test_a_group_of_no_module_is_a_usage_error(monkeypatch):
+    monkeypatch.setitem(conftest.GROUP_SECONDS, "tests/agents/test_gone.py", 1.0)
+    with pytest.raises(pytest.UsageError, match=r"GROUP_SECONDS names no test module: \['tests/agents/test_gone.py'\]"):
+        conftest.pytest_collection_modifyitems(_Config(), [])
+
+
+def _collect(*args: str) -> list[str]:
+    proc = subprocess.run([sys.executable, "-m", "pytest", "--collect-only", "-q", "-p", "no:cacheprovider", *args],
+                          cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+    return [line for line in proc.stdout.splitlines() if "::" in line]
+
+
+#: The modules all of whose tests are slow: the wheel's, and those that train in every test.
+ALL_SLOW = {"tests/test_wheel.py", "tests/agents/test_resume.py", "tests/agents/test_sweep_bench.py",
+            "tests/agents/test_cell.py"}
+
+
+@pytest.mark.slow  # collects the whole suite twice
+def test_the_real_suite_starts_with_the_slowest_group_and_the_fast_lane_keeps_every_module():
+    every, fast = _collect(), _collect("-m", "not slow")
+    slowest = max(conftest.GROUP_SECONDS, key=conftest.GROUP_SECONDS.get)
+    assert every[0].startswith(slowest + "::")
+    modules = {n.split("::")[0] for n in every}
+    assert 0 < len(fast) < len(every) and set(fast) < set(every)
+    assert modules - {n.split("::")[0] for n in fast} == ALL_SLOW
