@@ -150,6 +150,7 @@ def _check_run(out: Path, mode: str, plant: str, steps: int) -> None:
 
 @pytest.mark.parametrize("plant", PLANTS)
 @pytest.mark.parametrize("mode", CONTROL_MODES)
+@pytest.mark.slow  # trains
 def test_cobot7_train_every_mode_two_plants(mode, plant, tmp_path, capsys):
     pytest.importorskip("stable_baselines3")
     from cobot7_env.cli.app import main
@@ -159,6 +160,7 @@ def test_cobot7_train_every_mode_two_plants(mode, plant, tmp_path, capsys):
     _check_run(out, mode, plant, 60)
 
 
+@pytest.mark.slow  # trains
 def test_cobot7_train_imports_the_task_module_in_a_fresh_process(tmp_path):
     """``--env module:ID`` imports the module that registers the ID (as ``gym.make`` does): the
     command trains an env no installed package registers."""
