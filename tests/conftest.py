@@ -52,26 +52,32 @@ def c_compiler() -> str:
 
 TRAINED = "trained"  # the group of tests/agents/conftest.py's `trained` users
 
-#: About how many seconds each of the slowest groups takes on one worker of the quiet 2-core VM
-#: (issue 22 item 9: a loaded `-n 2` run's junit times over 2.8, the wheel's from the quiet serial
-#: run); the other groups take under 10 s and follow in collection order. Only the order matters:
-#: refresh it from `--durations=0` (or --junitxml) when a group moves far.
+#: Seconds each of the slowest groups took on one worker in a full `python3 dev.py test` on the
+#: 2-core VM (2026-12-24, five other sessions on it, load average about 4: junit times, about 1.5x a
+#: quiet machine's); the other groups take under 10 s and follow in collection order. Only the order
+#: matters: refresh it from `--junitxml` or `--durations=0` when a group moves far.
 GROUP_SECONDS: dict[str, float] = {
-    "tests/agents/test_sweep_ray.py": 134,
-    "tests/test_wheel.py": 100,
-    "tests/agents/test_sweep.py": 97,
-    TRAINED: 73,
-    "tests/export/test_fmu_binaries.py": 45,
-    "tests/experiments/test_reproduce.py": 36,
-    "tests/export/test_fmu_controller.py": 36,
+    "tests/agents/test_sweep_ray.py": 380,
+    "tests/test_wheel.py": 105,
+    TRAINED: 90,
+    "tests/agents/test_sweep.py": 67,
+    "tests/export/test_fmu_portability.py": 56,
+    "tests/experiments/test_reproduce.py": 39,
+    "tests/envs/test_core.py": 28,
+    "tests/cli/test_commands.py": 26,
+    "tests/agents/test_zoo.py": 24,
+    "tests/test_dev.py": 20,
+    "tests/agents/test_resume.py": 20,
+    "tests/export/test_fmu_binaries.py": 19,
     "tests/export/test_fmu.py": 19,
-    "tests/agents/test_resume.py": 18,
-    "tests/export/test_ssp.py": 16,
-    "tests/envs/test_core.py": 15,
-    "tests/envs/test_expert.py": 15,
-    "tests/agents/test_sweep_bench.py": 14,
-    "tests/export/test_fmu_hardening.py": 10,
-    "tests/cli/test_commands.py": 10,
+    "tests/export/test_fmu_controller.py": 16,
+    "tests/agents/test_train.py": 12,
+    "tests/agents/test_sweep_stats.py": 12,
+    "tests/envs/test_expert.py": 12,
+    "tests/agents/test_sweep_bench.py": 12,
+    "tests/export/test_ssp.py": 10,
+    "tests/export/test_ssp_host.py": 10,
+    "tests/envs/test_custom_task.py": 10,
 }
 
 

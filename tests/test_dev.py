@@ -47,30 +47,29 @@ class _Config:
     rootpath = ROOT
 
 
-def test_groups_go_slowest_first_whole_and_the_rest_keep_their_order():
+def test_groups_go_slowest_first_whole_and_the_rest_keep_their_order(monkeypatch):
+    monkeypatch.setattr(conftest, "GROUP_SECONDS", {"tests/agents/test_sweep_ray.py": 300.0,
+                                                    conftest.TRAINED: 90.0, "tests/agents/test_sweep.py": 60.0})
     items = [_Item("tests/model/test_core.py::test_a"), _Item("tests/agents/test_bench.py::test_b", "trained"),
              _Item("tests/agents/test_sweep.py::test_c"), _Item("tests/model/test_core.py::test_d"),
              _Item("tests/agents/test_train.py::test_e", "tmp_path", "trained"),
              _Item("tests/agents/test_sweep_ray.py::test_f"), _Item("tests/agents/test_sweep.py::test_g")]
     conftest.pytest_collection_modifyitems(_Config(), items)
-    order = [(i.nodeid.rsplit("_", 1)[1], i.groups) for i in items]
-    assert conftest.GROUP_SECONDS["tests/agents/test_sweep_ray.py"] > conftest.GROUP_SECONDS["tests/agents/test_sweep.py"]
-    assert conftest.GROUP_SECONDS["tests/agents/test_sweep.py"] > conftest.GROUP_SECONDS["trained"]
-    assert "tests/model/test_core.py" not in conftest.GROUP_SECONDS
-    assert order == [("f", ["tests/agents/test_sweep_ray.py"]), ("c", ["tests/agents/test_sweep.py"]),
-                     ("g", ["tests/agents/test_sweep.py"]), ("b", ["trained"]), ("e", ["trained"]),
-                     ("a", ["tests/model/test_core.py"]), ("d", ["tests/model/test_core.py"])]
+    assert [(i.nodeid.rsplit("_", 1)[1], i.groups) for i in items] == [
+        ("f", ["tests/agents/test_sweep_ray.py"]), ("b", ["trained"]), ("e", ["trained"]),
+        ("c", ["tests/agents/test_sweep.py"]), ("g", ["tests/agents/test_sweep.py"]),
+        ("a", ["tests/model/test_core.py"]), ("d", ["tests/model/test_core.py"])]
 
 
 def test_a_group_of_no_module_is_a_usage_error(monkeypatch):
-    monkeypatch.setitem(conftest.GROUP_SECONDS, "tests/agents/test_gone.py", 1.0)
+    monkeypatch.setattr(conftest, "GROUP_SECONDS", {conftest.TRAINED: 2.0, "tests/agents/test_gone.py": 1.0})
     with pytest.raises(pytest.UsageError, match=r"GROUP_SECONDS names no test module: \['tests/agents/test_gone.py'\]"):
         conftest.pytest_collection_modifyitems(_Config(), [])
 
 
 def _collect(*args: str) -> list[str]:
     proc = subprocess.run([sys.executable, "-m", "pytest", "--collect-only", "-q", "-p", "no:cacheprovider", *args],
-                          cwd=ROOT, capture_output=True, text=True, timeout=600)
+                          cwd=ROOT, capture_output=True, text=True, timeout=600, check=False)
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
     return [line for line in proc.stdout.splitlines() if "::" in line]
 

@@ -87,6 +87,7 @@ def test_info_prints_the_seed_poses(capsys):
     assert f"line seed pose: p = {np.round(eta[:3], 4)} m" in out
 
 
+@pytest.mark.slow  # the whole reproduction
 def test_reproduce_without_figures_writes_the_summary(tmp_path, umask):
     """... with the umask's mode (0600 under 077: no other account reads it; tests/test_atomic.py
     has 022 -> 0644)."""

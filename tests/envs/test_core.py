@@ -136,6 +136,7 @@ def _rss_mb() -> float:
         return int(fh.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
 
 
+@pytest.mark.slow  # a soak: many make/close cycles
 def test_make_close_cycles_leave_no_client_or_memory():
     import pybullet
 

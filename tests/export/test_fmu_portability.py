@@ -105,6 +105,7 @@ def build(case: str, sources_dir: Path, names: list[str], out: Path) -> Path:
 
 @pytest.mark.parametrize("case", COMPILERS)
 @pytest.mark.parametrize("name,version", FMUS)
+@pytest.mark.slow  # compiles with every compiler
 def test_shipped_sources_compile_strictly_and_load(shipped, tmp_path, case, name, version):
     unzipped = shipped[name, version]
     lib = build(case, unzipped / "sources", shipped_sources(unzipped), tmp_path / "fmu.so")
@@ -124,6 +125,7 @@ def test_instance_c_takes_the_atomic_its_compiler_has(shipped, case):
 
 
 @pytest.mark.parametrize("case", ["tcc", "clang-c99", "gcc-c11"])
+@pytest.mark.slow  # compiles with every compiler
 def test_other_compilers_dynamics_steps_to_the_gcc_builds_bits(shipped, tmp_path, case,
                                                                run_fmu_host):
     """1000 steps of free fall (fmu/tests_c/run_fmu.c): the same bits from each compiler's
@@ -155,6 +157,7 @@ def run_fmu_host(tmp_path_factory) -> Path:
 
 
 @pytest.mark.parametrize("case", COMPILERS)
+@pytest.mark.slow  # compiles with every compiler
 def test_core_sources_compile_strictly(tmp_path, case):
     """Every C file of the core (also those only the Python extension builds), but the two that
     include Python.h."""
