@@ -63,6 +63,7 @@ GROUP_SECONDS: dict[str, float] = {
     "tests/agents/test_sweep.py": 67,
     "tests/export/test_fmu_portability.py": 56,
     "tests/experiments/test_reproduce.py": 39,
+    "tests/test_tooling.py": 30,  # mypy without its cache (issue 22 item 7)
     "tests/envs/test_core.py": 28,
     "tests/cli/test_commands.py": 26,
     "tests/agents/test_zoo.py": 24,
