@@ -16,4 +16,5 @@ policies on the cobot7 environments.
 Nothing here is imported by ``cobot7_env``; it needs the ``rl`` extra (stable-baselines3, torch).
 Bad input raises a :mod:`cobot7_env.errors` class (or an OSError with the path as ``filename``).
 """
+
 ALGOS = ("sac", "td3", "ppo")

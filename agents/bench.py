@@ -27,6 +27,7 @@ margin seen (fraction of the range); torque RMS (sqrt of the mean over steps of
 ``info["effort"]`` = mean over ticks and joints of (tau/tau_max)^2, so a fraction of tau_max);
 return (mean over episodes); episodes; terminated episodes; training steps and wall time (s).
 """
+
 from __future__ import annotations
 
 import csv
@@ -52,11 +53,33 @@ PLANTS = {"nominal": {}, "mismatch": dict(MISMATCH)}
 #: A tracking episode succeeds when its position error stays below this at every step, m.
 TRACK_SUCCESS_M = 0.01
 #: Env kwargs that define the interface a policy acts through (kept from a run's config).
-INTERFACE_KEYS = ("control", "action_rate_hz", "residual_fraction", "max_linear_speed",
-                  "max_angular_speed", "distance_threshold")
-COLUMNS = ("policy", "env", "control", "plant", "success_rate", "pos_err_mean_m", "pos_err_rms_m",
-           "pos_err_max_m", "pos_err_final_m", "ori_err_mean_rad", "min_joint_margin", "torque_rms",
-           "return_mean", "episodes", "terminated", "train_steps", "train_wall_s")
+INTERFACE_KEYS = (
+    "control",
+    "action_rate_hz",
+    "residual_fraction",
+    "max_linear_speed",
+    "max_angular_speed",
+    "distance_threshold",
+)
+COLUMNS = (
+    "policy",
+    "env",
+    "control",
+    "plant",
+    "success_rate",
+    "pos_err_mean_m",
+    "pos_err_rms_m",
+    "pos_err_max_m",
+    "pos_err_final_m",
+    "ori_err_mean_rad",
+    "min_joint_margin",
+    "torque_rms",
+    "return_mean",
+    "episodes",
+    "terminated",
+    "train_steps",
+    "train_wall_s",
+)
 
 
 def scan_runs(runs_dir: str | Path) -> tuple[list[dict], list[dict]]:
@@ -97,8 +120,10 @@ def _check_run(run_dir: Path) -> tuple[str | None, dict | None]:
     if not (run_dir / runs.MODEL).exists():
         return f"unfinished: no {runs.MODEL} (steps {meta.get('steps', '?')} of {meta.get('target_steps', '?')})", None
     if meta and not meta.get("finished", True):
-        return (f"unfinished: meta.json says finished: false (steps {meta.get('steps', '?')} of "
-                f"{meta.get('target_steps', '?')}); its model.zip is an older one"), None
+        return (
+            f"unfinished: meta.json says finished: false (steps {meta.get('steps', '?')} of "
+            f"{meta.get('target_steps', '?')}); its model.zip is an older one"
+        ), None
     run = {"dir": run_dir, "name": run_dir.name, "cfg": cfg, "meta": meta}
     env = None
     try:
@@ -149,8 +174,9 @@ def load_agent(run: dict, env=None):
     return predict
 
 
-def evaluate(env_id: str, env_kwargs: dict, make_predict, episodes: int, seed: int,
-             max_episode_steps: int | None = None) -> dict:
+def evaluate(
+    env_id: str, env_kwargs: dict, make_predict, episodes: int, seed: int, max_episode_steps: int | None = None
+) -> dict:
     """Run ``episodes`` episodes (reset seeds seed, seed + 1, ...); ``make_predict(env)`` returns
     the policy's ``predict(obs) -> action``. Returns the metrics and the first episode's series."""
     import gymnasium as gym
@@ -192,12 +218,20 @@ def evaluate(env_id: str, env_kwargs: dict, make_predict, episodes: int, seed: i
     finally:
         env.close()
     pos_m = np.asarray(pos)
-    return {"success_rate": float(np.mean(success)), "pos_err_mean_m": float(pos_m.mean()),
-            "pos_err_rms_m": float(np.sqrt(np.mean(pos_m ** 2))), "pos_err_max_m": float(pos_m.max()),
-            "pos_err_final_m": float(np.mean(final)), "ori_err_mean_rad": float(np.mean(ori)),
-            "min_joint_margin": float(np.min(margin)), "torque_rms": float(np.sqrt(np.mean(effort))),
-            "return_mean": float(np.mean(returns)), "episodes": int(episodes),
-            "terminated": int(np.sum(terminated)), "series": series}
+    return {
+        "success_rate": float(np.mean(success)),
+        "pos_err_mean_m": float(pos_m.mean()),
+        "pos_err_rms_m": float(np.sqrt(np.mean(pos_m**2))),
+        "pos_err_max_m": float(pos_m.max()),
+        "pos_err_final_m": float(np.mean(final)),
+        "ori_err_mean_rad": float(np.mean(ori)),
+        "min_joint_margin": float(np.min(margin)),
+        "torque_rms": float(np.sqrt(np.mean(effort))),
+        "return_mean": float(np.mean(returns)),
+        "episodes": int(episodes),
+        "terminated": int(np.sum(terminated)),
+        "series": series,
+    }
 
 
 def expert_predict(env):
@@ -207,10 +241,17 @@ def expert_predict(env):
     return lambda obs: expert.predict(obs)[0]
 
 
-def run_bench(runs_dir: str | Path = "runs", out: str | Path = "results/bench_agents", episodes: int = 20,
-              seed: int = 1000, plants: tuple = ("nominal", "mismatch"), expert_envs: list | None = None,
-              max_episode_steps: int | None = None, log=print,
-              engines: tuple = engmod.DEFAULT_ENGINES) -> list[dict]:
+def run_bench(
+    runs_dir: str | Path = "runs",
+    out: str | Path = "results/bench_agents",
+    episodes: int = 20,
+    seed: int = 1000,
+    plants: tuple = ("nominal", "mismatch"),
+    expert_envs: list | None = None,
+    max_episode_steps: int | None = None,
+    log=print,
+    engines: tuple = engmod.DEFAULT_ENGINES,
+) -> list[dict]:
     """Evaluate the expert and every run per plant and engine; write the tables, JSON, plots; the rows."""
     import torch
 
@@ -226,9 +267,15 @@ def run_bench(runs_dir: str | Path = "runs", out: str | Path = "results/bench_ag
     found, skipped = scan_runs(runs_dir)
     groups = _groups(found, expert_envs)
     if not found and not expert_envs:
-        what = (f"no run could be benched ({len(skipped)} skipped: "
-                + "; ".join(f"{s['path']}: {s['reason']}" for s in skipped) + ")") if skipped else \
-            "no run directory in it (none holds a config.yaml)"
+        what = (
+            (
+                f"no run could be benched ({len(skipped)} skipped: "
+                + "; ".join(f"{s['path']}: {s['reason']}" for s in skipped)
+                + ")"
+            )
+            if skipped
+            else "no run directory in it (none holds a config.yaml)"
+        )
         raise Cobot7ValueError(f"--runs {runs_dir}: {what}; nothing written to {out}")
     out = locking.check_writable("--out", out)
     for s in skipped:
@@ -245,21 +292,40 @@ def run_bench(runs_dir: str | Path = "runs", out: str | Path = "results/bench_ag
                 metrics = evaluate(env_id, kwargs, predict, episodes, seed, max_episode_steps)
                 meta = run["meta"] if run else {}
                 where = {"engine": engine, "train_engine": engmod.train_engine(run)} if show else {}
-                row = {"policy": name, "env": env_id, "control": iface.get("control", "torque"),
-                       "plant": plant, **where, **metrics,
-                       "train_steps": int(meta.get("steps", 0)) if run else 0,
-                       "train_wall_s": round(float(meta.get("wall_time_s", 0.0)), 1) if run else 0.0,
-                       "interface": iface, "run": str(run["dir"]) if run else None}
+                row = {
+                    "policy": name,
+                    "env": env_id,
+                    "control": iface.get("control", "torque"),
+                    "plant": plant,
+                    **where,
+                    **metrics,
+                    "train_steps": int(meta.get("steps", 0)) if run else 0,
+                    "train_wall_s": round(float(meta.get("wall_time_s", 0.0)), 1) if run else 0.0,
+                    "interface": iface,
+                    "run": str(run["dir"]) if run else None,
+                }
                 rows.append(row)
-                log(f"{env_id} {iface} {plant:8s} {f'{engine:8s} ' if show else ''}{name:40s} success "
+                log(
+                    f"{env_id} {iface} {plant:8s} {f'{engine:8s} ' if show else ''}{name:40s} success "
                     f"{metrics['success_rate']:.2f} pos rms {metrics['pos_err_rms_m']:.2e} m, max "
-                    f"{metrics['pos_err_max_m']:.2e} m")
+                    f"{metrics['pos_err_max_m']:.2e} m"
+                )
     write_outputs(rows, found, out, episodes, seed, skipped, engines if show else None)
-    runs.write_json(out / "bench_meta.json", {
-        "command": " ".join(sys.argv), "runs_dir": str(runs_dir), "episodes": episodes, "seed": seed,
-        "plants": {p: PLANTS[p] for p in plants}, **engmod.described(engines if show else None),
-        "wall_time_s": time.time() - t0,
-        "date": runs.now(), "machine": runs.machine(), **runs.provenance()})
+    runs.write_json(
+        out / "bench_meta.json",
+        {
+            "command": " ".join(sys.argv),
+            "runs_dir": str(runs_dir),
+            "episodes": episodes,
+            "seed": seed,
+            "plants": {p: PLANTS[p] for p in plants},
+            **engmod.described(engines if show else None),
+            "wall_time_s": time.time() - t0,
+            "date": runs.now(),
+            "machine": runs.machine(),
+            **runs.provenance(),
+        },
+    )
     log(f"wrote {out}/bench.md, bench.csv, bench.json and plots ({time.time() - t0:.0f} s)")
     return rows
 
@@ -292,14 +358,45 @@ def _fmt(key: str, value) -> str:
     return str(value)
 
 
-HEADERS = dict(zip(COLUMNS, (
-    "policy", "env", "control", "plant", "success", "pos err mean (m)", "pos err RMS (m)",
-    "pos err max (m)", "final pos err (m)", "ori err mean (rad)", "min joint margin",
-    "torque RMS (/tau_max)", "return", "episodes", "terminated", "train steps", "train wall (s)")),
-    **engmod.HEADERS)
+HEADERS = dict(
+    zip(
+        COLUMNS,
+        (
+            "policy",
+            "env",
+            "control",
+            "plant",
+            "success",
+            "pos err mean (m)",
+            "pos err RMS (m)",
+            "pos err max (m)",
+            "final pos err (m)",
+            "ori err mean (rad)",
+            "min joint margin",
+            "torque RMS (/tau_max)",
+            "return",
+            "episodes",
+            "terminated",
+            "train steps",
+            "train wall (s)",
+        ),
+    ),
+    **engmod.HEADERS,
+)
 #: The columns of ``bench_short.md``, the README's table.
-SHORT_COLUMNS = ("policy", "env", "control", "plant", "success_rate", "pos_err_rms_m", "pos_err_final_m",
-                 "ori_err_mean_rad", "torque_rms", "train_steps", "train_wall_s")
+SHORT_COLUMNS = (
+    "policy",
+    "env",
+    "control",
+    "plant",
+    "success_rate",
+    "pos_err_rms_m",
+    "pos_err_final_m",
+    "ori_err_mean_rad",
+    "torque_rms",
+    "train_steps",
+    "train_wall_s",
+)
 
 
 def markdown_table(rows: list[dict], columns: tuple = COLUMNS) -> str:
@@ -310,8 +407,15 @@ def markdown_table(rows: list[dict], columns: tuple = COLUMNS) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_outputs(rows: list[dict], found: list[dict], out: Path, episodes: int, seed: int,
-                  skipped: Sequence[dict] = (), engines: tuple | None = None) -> None:
+def write_outputs(
+    rows: list[dict],
+    found: list[dict],
+    out: Path,
+    episodes: int,
+    seed: int,
+    skipped: Sequence[dict] = (),
+    engines: tuple | None = None,
+) -> None:
     """The files of :func:`run_bench`; ``engines`` (None: today's files) adds the engine columns."""
     columns = engmod.with_columns(COLUMNS, engines is not None)
     buf = io.StringIO()
@@ -320,17 +424,31 @@ def write_outputs(rows: list[dict], found: list[dict], out: Path, episodes: int,
     for r in rows:
         writer.writerow({k: r[k] for k in columns})
     runs.write_text(out / "bench.csv", buf.getvalue())
-    runs.write_json(out / "bench.json", {"episodes": episodes, "seed": seed, "track_success_m": TRACK_SUCCESS_M,
-                                         "plants": PLANTS, **engmod.described(engines), "rows": rows,
-                                         "skipped": list(skipped)})
-    note = (f"{episodes} episodes per row, reset seeds {seed}..{seed + episodes - 1}; plants: "
-            + "; ".join(f"{k} = {v or 'as modelled'}" for k, v in PLANTS.items()) + ". "
-            + (engmod.note(engines) if engines is not None else "")
-            + f"Track success: no termination and position error < {TRACK_SUCCESS_M} m throughout.\n\n")
+    runs.write_json(
+        out / "bench.json",
+        {
+            "episodes": episodes,
+            "seed": seed,
+            "track_success_m": TRACK_SUCCESS_M,
+            "plants": PLANTS,
+            **engmod.described(engines),
+            "rows": rows,
+            "skipped": list(skipped),
+        },
+    )
+    note = (
+        f"{episodes} episodes per row, reset seeds {seed}..{seed + episodes - 1}; plants: "
+        + "; ".join(f"{k} = {v or 'as modelled'}" for k, v in PLANTS.items())
+        + ". "
+        + (engmod.note(engines) if engines is not None else "")
+        + f"Track success: no termination and position error < {TRACK_SUCCESS_M} m throughout.\n\n"
+    )
     tail = ("\nSkipped runs:\n\n" + "".join(f"- `{s['path']}`: {s['reason']}\n" for s in skipped)) if skipped else ""
     runs.write_text(out / "bench.md", note + markdown_table(rows, columns) + tail)
-    runs.write_text(out / "bench_short.md", note + markdown_table(
-        rows, engmod.with_columns(SHORT_COLUMNS, engines is not None)) + tail)
+    runs.write_text(
+        out / "bench_short.md",
+        note + markdown_table(rows, engmod.with_columns(SHORT_COLUMNS, engines is not None)) + tail,
+    )
     plot_errors(rows, out)
     plot_learning_curves(found, out / "learning_curves.png")
 
@@ -342,6 +460,7 @@ def plot_errors(rows: list[dict], out: Path) -> list[Path]:
     import matplotlib.pyplot as plt
 
     paths = []
+
     def key(r):  # the engine is "" in today's rows (PyBullet alone)
         return r["env"], r["control"], json.dumps(r["interface"], sort_keys=True), r["plant"], r.get("engine", "")
 
@@ -355,8 +474,13 @@ def plot_errors(rows: list[dict], out: Path) -> list[Path]:
         fig, ax = plt.subplots(figsize=(7, 3.6))
         for i, r in enumerate(group):
             s = r["series"]
-            ax.semilogy(s["time_s"], np.maximum(s["position_error_m"], 1e-9), label=r["policy"],
-                        color="k" if r["policy"] == "expert" else f"C{i}", lw=1.4 if r["policy"] == "expert" else 1.0)
+            ax.semilogy(
+                s["time_s"],
+                np.maximum(s["position_error_m"], 1e-9),
+                label=r["policy"],
+                color="k" if r["policy"] == "expert" else f"C{i}",
+                lw=1.4 if r["policy"] == "expert" else 1.0,
+            )
         ax.set_xlabel("time (s)")
         ax.set_ylabel("position error (m)")
         on = f" on {engine}" if engine else ""
@@ -399,5 +523,3 @@ def plot_learning_curves(found: list[dict], path: Path) -> Path | None:
         fig.savefig(tmp, dpi=110, format="png")
     plt.close(fig)
     return path
-
-

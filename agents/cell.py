@@ -21,6 +21,7 @@ The worker runs in its own process group (a terminal's Ctrl-C reaches the sweep,
 one SIGINT on), and stops itself as on Ctrl-C (a checkpoint at the next episode boundary) when
 the sweep process is gone (``kill -9``).
 """
+
 from __future__ import annotations
 
 import contextlib
@@ -69,10 +70,23 @@ def prepare(cell, cell_dir: str | Path, argv: list[str]) -> dict:
 
     cell_dir = Path(cell_dir)
     if not (cell_dir / CELL).exists():
-        runs.write_json(cell_dir / CELL, {"name": cell.name, "hash": cell.hash, "params": cell.params,
-                                          "hashed": cell_hash(cell.cfg, cell.evaluation)[1]})
-    return {"dir": os.path.abspath(cell_dir), "hash": cell.hash, "params": cell.params, "options": cell.options,
-            "evaluation": cell.evaluation, "argv": list(argv)}
+        runs.write_json(
+            cell_dir / CELL,
+            {
+                "name": cell.name,
+                "hash": cell.hash,
+                "params": cell.params,
+                "hashed": cell_hash(cell.cfg, cell.evaluation)[1],
+            },
+        )
+    return {
+        "dir": os.path.abspath(cell_dir),
+        "hash": cell.hash,
+        "params": cell.params,
+        "options": cell.options,
+        "evaluation": cell.evaluation,
+        "argv": list(argv),
+    }
 
 
 def eval_env_kwargs(cfg: dict) -> dict:
@@ -104,11 +118,20 @@ def evaluate_model(cfg: dict, evaluation: dict, model_path: Path, vecnorm_path: 
     episodes = []
     for i in range(int(evaluation["episodes"])):
         seed = int(evaluation["seed"]) + i
-        m = bench.evaluate(cfg["env_id"], eval_env_kwargs(cfg), lambda env: predict, 1, seed,
-                           evaluation.get("max_episode_steps"))
-        episodes.append({"seed": seed, "success": bool(m["success_rate"]), "return": m["return_mean"],
-                         "pos_err_rms_m": m["pos_err_rms_m"], "pos_err_final_m": m["pos_err_final_m"],
-                         "pos_err_max_m": m["pos_err_max_m"], "terminated": bool(m["terminated"])})
+        m = bench.evaluate(
+            cfg["env_id"], eval_env_kwargs(cfg), lambda env: predict, 1, seed, evaluation.get("max_episode_steps")
+        )
+        episodes.append(
+            {
+                "seed": seed,
+                "success": bool(m["success_rate"]),
+                "return": m["return_mean"],
+                "pos_err_rms_m": m["pos_err_rms_m"],
+                "pos_err_final_m": m["pos_err_final_m"],
+                "pos_err_max_m": m["pos_err_max_m"],
+                "terminated": bool(m["terminated"]),
+            }
+        )
     keys = [k for k in episodes[0] if k != "seed"]
     mean = {k: float(sum(float(e[k]) for e in episodes) / len(episodes)) for k in keys}
     return {"episodes": episodes, "mean": mean, "eval_s": time.time() - t0}
@@ -131,8 +154,11 @@ class CheckpointEvals:
             return 0
         latest = runs.latest_checkpoint(self.dir)
         done = {r["steps"] for r in self.records}
-        todo = [s for s in runs.checkpoint_steps(self.dir) if latest and s <= latest["steps"] and s not in done
-                and (below is None or s < below)]
+        todo = [
+            s
+            for s in runs.checkpoint_steps(self.dir)
+            if latest and s <= latest["steps"] and s not in done and (below is None or s < below)
+        ]
         for steps in todo:
             files = runs.checkpoint_files(self.dir, steps)
             rec = evaluate_model(self.cfg, self.evaluation, files["model"], files["vecnormalize"])
@@ -173,8 +199,9 @@ def _callback(report, evals: CheckpointEvals | None, target: int, stop):
             if now - self.last >= REPORT_EVERY_S:
                 self.last = now
                 rate = (self.num_timesteps - self.start) / max(1e-9, now - self.t0)
-                report.send("progress", {"steps": int(self.num_timesteps), "target": target, "rate": rate,
-                                         "phase": "training"})
+                report.send(
+                    "progress", {"steps": int(self.num_timesteps), "target": target, "rate": rate, "phase": "training"}
+                )
                 if report.parent_gone():
                     stop.set()  # as Ctrl-C: a checkpoint at the next boundary, then stop
             return True
@@ -220,16 +247,27 @@ def train_and_evaluate(spec: dict, report: Reporter, log) -> dict:
         return done
     cfg = new_config(TrainOptions(**spec["options"]))
     if cell_hash(cfg, evaluation)[0] != spec["hash"]:
-        raise Cobot7ValueError(f"{cell_dir}: the cell's config changed since the sweep resolved it (an edited "
-                               "hyperparameter file?); run the sweep again")
+        raise Cobot7ValueError(
+            f"{cell_dir}: the cell's config changed since the sweep resolved it (an edited "
+            "hyperparameter file?); run the sweep again"
+        )
     _wait_for_lock(cell_dir, report)
     evals = CheckpointEvals(cell_dir, cfg, evaluation)
     target = int(cfg["n_timesteps"])
     argv, sys.argv = sys.argv, list(spec["argv"])  # what the run's config.yaml records as its command
     stop = threading.Event()
     try:
-        run_training(TrainOptions(**spec["options"], out=cell_dir, resume=True, progress_bar=False, log=log,
-                                  callbacks=[_callback(report, evals, target, stop)], stop=stop))
+        run_training(
+            TrainOptions(
+                **spec["options"],
+                out=cell_dir,
+                resume=True,
+                progress_bar=False,
+                log=log,
+                callbacks=[_callback(report, evals, target, stop)],
+                stop=stop,
+            )
+        )
     finally:
         sys.argv = argv
     meta = runs.read_meta(cell_dir)
@@ -243,15 +281,25 @@ def train_and_evaluate(spec: dict, report: Reporter, log) -> dict:
     if config.get("config_file"):  # relative to the sweep directory, SWEEP/cells/NAME/../..
         config["config_file"] = runs.relative_path(config["config_file"], cell_dir.parent.parent)
     result = {
-        "hash": spec["hash"], "name": cell_dir.name, "params": spec["params"], "config": config,
+        "hash": spec["hash"],
+        "name": cell_dir.name,
+        "params": spec["params"],
+        "config": config,
         "evaluation": {**evaluation, "env_id": cfg["env_id"], "env_kwargs": eval_env_kwargs(cfg)},
         "final": {"steps": steps, "episodes": final["episodes"], "mean": final["mean"]},
         "checkpoints": [{"steps": r["steps"], "episodes": r["episodes"], "mean": r["mean"]} for r in evals.records],
-        "train": {"steps": steps, "wall_time_s": wall, "segments": [
-            {k: s.get(k) for k in ("start_step", "end_step", "status")} for s in meta.get("segments", [])]},
-        "time": {"train_s": wall - in_training, "eval_s": final["eval_s"] + sum(r["eval_s"] for r in evals.records),
-                 "worker_s": time.time() - t0},
-        "finished": runs.now()}
+        "train": {
+            "steps": steps,
+            "wall_time_s": wall,
+            "segments": [{k: s.get(k) for k in ("start_step", "end_step", "status")} for s in meta.get("segments", [])],
+        },
+        "time": {
+            "train_s": wall - in_training,
+            "eval_s": final["eval_s"] + sum(r["eval_s"] for r in evals.records),
+            "worker_s": time.time() - t0,
+        },
+        "finished": runs.now(),
+    }
     runs.write_json(cell_dir / RESULT, result)
     return result
 
@@ -259,9 +307,13 @@ def train_and_evaluate(spec: dict, report: Reporter, log) -> dict:
 def summary(result: dict) -> dict:
     """The few numbers of a result the manifest shows."""
     mean = result["final"]["mean"]
-    return {"success": mean["success"], "pos_err_rms_m": mean["pos_err_rms_m"],
-            "pos_err_final_m": mean["pos_err_final_m"], "train_s": result["time"]["train_s"],
-            "eval_s": result["time"]["eval_s"]}
+    return {
+        "success": mean["success"],
+        "pos_err_rms_m": mean["pos_err_rms_m"],
+        "pos_err_final_m": mean["pos_err_final_m"],
+        "train_s": result["time"]["train_s"],
+        "eval_s": result["time"]["eval_s"],
+    }
 
 
 def _one_line(exc: BaseException) -> str:

@@ -25,6 +25,7 @@ resumed from any of its checkpoints equals the uninterrupted run with the same s
 Ctrl-C (:meth:`RunCheckpointCallback.request_stop`): the current episode (off-policy) or rollout
 (PPO) is finished, a checkpoint taken, and training stops.
 """
+
 from __future__ import annotations
 
 import pickle
@@ -82,9 +83,14 @@ def rng_state(model, boundary: bool) -> dict:
     """The random states a resumed run needs (module docstring)."""
     import torch
 
-    return {"torch": torch.get_rng_state(), "numpy": np.random.get_state(), "random": random.getstate(),
-            "action_space": model.action_space.np_random.bit_generator.state,
-            "env_episodes": [w.episode for w in seeded_wrappers(model.get_env())], "boundary": bool(boundary)}
+    return {
+        "torch": torch.get_rng_state(),
+        "numpy": np.random.get_state(),
+        "random": random.getstate(),
+        "action_space": model.action_space.np_random.bit_generator.state,
+        "env_episodes": [w.episode for w in seeded_wrappers(model.get_env())],
+        "boundary": bool(boundary),
+    }
 
 
 def set_rng_state(model, state: dict) -> None:
@@ -135,11 +141,23 @@ class RunCheckpointCallback(CheckpointCallback):
     #: SB3's checkpoint types -> the keys of :func:`cobot7_agents.runs.checkpoint_files`.
     KINDS: ClassVar[dict[str, str]] = {"": "model", "replay_buffer_": "replay_buffer", "vecnormalize_": "vecnormalize"}
 
-    def __init__(self, run_dir: str | Path, freq: int, wall_before: float = 0.0, log=print, keep: int = 2,
-                 segment: int | None = None, stop=None):
-        super().__init__(save_freq=int(freq), save_path=str(Path(run_dir) / runs.CHECKPOINTS),
-                         name_prefix=runs.CHECKPOINT_PREFIX.rstrip("_"), save_replay_buffer=True,
-                         save_vecnormalize=True)
+    def __init__(
+        self,
+        run_dir: str | Path,
+        freq: int,
+        wall_before: float = 0.0,
+        log=print,
+        keep: int = 2,
+        segment: int | None = None,
+        stop=None,
+    ):
+        super().__init__(
+            save_freq=int(freq),
+            save_path=str(Path(run_dir) / runs.CHECKPOINTS),
+            name_prefix=runs.CHECKPOINT_PREFIX.rstrip("_"),
+            save_replay_buffer=True,
+            save_vecnormalize=True,
+        )
         self.run_dir, self.wall_before, self.log, self.keep = Path(run_dir), float(wall_before), log, int(keep)
         self.segment, self.stop = segment, stop
         self.t0 = time.time()
@@ -179,8 +197,10 @@ class RunCheckpointCallback(CheckpointCallback):
             self.stop_requested = True
         if self.stop_requested and not self._announced:
             self._announced = True
-            self.log(f"Ctrl-C: finishing the current {'episode' if self.episodic else 'rollout'} to save a "
-                     "checkpoint (Ctrl-C again stops at once)")
+            self.log(
+                f"Ctrl-C: finishing the current {'episode' if self.episodic else 'rollout'} to save a "
+                "checkpoint (Ctrl-C again stops at once)"
+            )
         if self.episodic:
             self._episode_ended = bool(np.all(self.locals["dones"]))
         return self.stopped is None  # checkpoints are taken in _on_rollout_start (module docstring)
@@ -190,14 +210,17 @@ class RunCheckpointCallback(CheckpointCallback):
             return  # not a boundary
         if self.stop_requested:
             self.stopped = self.save()
-            self.log(f"checkpoint at {self.model.num_timesteps} steps (interrupted) "
-                     + curves.summary_line(self.run_dir))
+            self.log(
+                f"checkpoint at {self.model.num_timesteps} steps (interrupted) " + curves.summary_line(self.run_dir)
+            )
         elif self.model.num_timesteps >= self.next_at:
             self.save()
             self.next_at = self._next_checkpoint(self.model.num_timesteps)
             fps = (self.model.num_timesteps - self.start_steps) / max(1e-9, time.time() - self.t0)
-            self.log(f"checkpoint at {self.model.num_timesteps} steps ({fps:.0f} steps/s) "
-                     + curves.summary_line(self.run_dir))
+            self.log(
+                f"checkpoint at {self.model.num_timesteps} steps ({fps:.0f} steps/s) "
+                + curves.summary_line(self.run_dir)
+            )
 
     def save(self, boundary: bool | None = None) -> dict:
         """Write the checkpoint at the model's step now; returns its ``latest.json`` record.
@@ -230,8 +253,14 @@ class RunCheckpointCallback(CheckpointCallback):
         runs.prune_checkpoints(self.run_dir, self.keep)
         meta = {"steps": steps, "wall_time_s": record["wall_time_s"]}
         if self.segment is not None:
-            runs.update_segment(self.run_dir, self.segment, meta, end_step=steps,
-                                wall_s=time.time() - self.t0, checkpoint=record["model"])
+            runs.update_segment(
+                self.run_dir,
+                self.segment,
+                meta,
+                end_step=steps,
+                wall_s=time.time() - self.t0,
+                checkpoint=record["model"],
+            )
         else:
             runs.update_meta(self.run_dir, **meta)
         try:

@@ -2,6 +2,7 @@
 subcommands, registered through the ``cobot7.commands`` entry point (``cobot7_agents.cli:add_commands``); each
 imports its module (and stable-baselines3) only when it runs. Bad input raises a :mod:`cobot7_env.errors` class (or an
 OSError naming the path), which ``cobot7`` prints as one ``cobot7 <command>: error:`` line."""
+
 from __future__ import annotations
 
 import argparse
@@ -18,12 +19,25 @@ def _cmd_train(args: argparse.Namespace) -> int:
     from .train import TrainingInterrupted, TrainOptions, run_training
 
     try:
-        run_training(TrainOptions(
-            args.algo, args.env, control=args.control, steps=args.steps, seed=args.seed, out=args.out,
-            resume=args.resume, tensorboard=args.tensorboard, config=args.config,
-            hyperparams=parse_pairs(args.hyperparams, "--hyperparams"),
-            env_kwargs=parse_pairs(args.env_kwargs, "--env-kwargs"), mismatch=args.mismatch,
-            progress_bar=not args.no_progress, checkpoint_freq=args.checkpoint_freq, init_actor=args.init_actor))
+        run_training(
+            TrainOptions(
+                args.algo,
+                args.env,
+                control=args.control,
+                steps=args.steps,
+                seed=args.seed,
+                out=args.out,
+                resume=args.resume,
+                tensorboard=args.tensorboard,
+                config=args.config,
+                hyperparams=parse_pairs(args.hyperparams, "--hyperparams"),
+                env_kwargs=parse_pairs(args.env_kwargs, "--env-kwargs"),
+                mismatch=args.mismatch,
+                progress_bar=not args.no_progress,
+                checkpoint_freq=args.checkpoint_freq,
+                init_actor=args.init_actor,
+            )
+        )
     except TrainingInterrupted as stop:  # Ctrl-C: the checkpoint and the command that continues
         print(f"cobot7 train: {stop}", file=sys.stderr)
         return 130
@@ -34,10 +48,20 @@ def _cmd_bc(args: argparse.Namespace) -> int:
     from .config import parse_pairs
     from .imitation import train_bc
 
-    train_bc(args.env, control=args.control, seed=args.seed, out=args.out, data=args.data,
-             episodes=args.episodes, epochs=args.epochs, noise_std=args.noise_std, config=args.config,
-             hyperparams=parse_pairs(args.hyperparams, "--hyperparams"),
-             env_kwargs=parse_pairs(args.env_kwargs, "--env-kwargs"), mismatch=args.mismatch)
+    train_bc(
+        args.env,
+        control=args.control,
+        seed=args.seed,
+        out=args.out,
+        data=args.data,
+        episodes=args.episodes,
+        epochs=args.epochs,
+        noise_std=args.noise_std,
+        config=args.config,
+        hyperparams=parse_pairs(args.hyperparams, "--hyperparams"),
+        env_kwargs=parse_pairs(args.env_kwargs, "--env-kwargs"),
+        mismatch=args.mismatch,
+    )
     return 0
 
 
@@ -46,8 +70,15 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         return _bench_sweep(args)
     from .bench import run_bench
 
-    run_bench(runs_dir=args.runs, out=args.out, episodes=args.episodes, seed=args.seed,
-              plants=tuple(args.plants), expert_envs=args.expert_env or None, engines=tuple(args.engines))
+    run_bench(
+        runs_dir=args.runs,
+        out=args.out,
+        episodes=args.episodes,
+        seed=args.seed,
+        plants=tuple(args.plants),
+        expert_envs=args.expert_env or None,
+        engines=tuple(args.engines),
+    )
     return 0
 
 
@@ -58,12 +89,13 @@ def _bench_sweep(args: argparse.Namespace) -> int:
 
     given = getattr(args, "given", ())
     if other := [o for o in given if o != "--out"]:
-        raise Cobot7ValueError(f"--sweep {args.sweep}: {', '.join(other)}: not with --sweep (the expert runs with "
-                               "the cells' own evaluation settings, from their result.json); pass only --out")
+        raise Cobot7ValueError(
+            f"--sweep {args.sweep}: {', '.join(other)}: not with --sweep (the expert runs with "
+            "the cells' own evaluation settings, from their result.json); pass only --out"
+        )
     from .sweep_bench import bench_sweep
 
-    doc = bench_sweep(args.sweep, args.out if "--out" in given else None,
-                      log=lambda *a: print(*a, file=sys.stderr))
+    doc = bench_sweep(args.sweep, args.out if "--out" in given else None, log=lambda *a: print(*a, file=sys.stderr))
     print(doc["table"])
     print()
     print(Path(doc["table"]).read_text(encoding="utf-8"), end="")
@@ -86,8 +118,9 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 
     if args.status:
         if args.grid or args.out:
-            raise Cobot7ValueError(f"--status {args.status}: expected no GRID.yaml or --out with it "
-                                   "(it only reads DIR)")
+            raise Cobot7ValueError(
+                f"--status {args.status}: expected no GRID.yaml or --out with it (it only reads DIR)"
+            )
         from .manifest import status_text
 
         print(status_text(args.status))
@@ -119,13 +152,21 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     from .engines import HELP as ENGINES_HELP  # from the plant registry: names only, no engine imported
 
     fmt: dict[str, Any] = {"formatter_class": DefaultsHelpFormatter}
-    p = sub.add_parser("train", help="train an SB3 agent (SAC, TD3, PPO) on a cobot7 env into a run directory",
-                       description="Train an SB3 agent into a run directory. Ctrl-C finishes the current "
-                       "episode, saves a checkpoint and exits 130 (a second Ctrl-C stops at once); "
-                       "--resume continues exactly from the newest checkpoint.", **fmt)
+    p = sub.add_parser(
+        "train",
+        help="train an SB3 agent (SAC, TD3, PPO) on a cobot7 env into a run directory",
+        description="Train an SB3 agent into a run directory. Ctrl-C finishes the current "
+        "episode, saves a checkpoint and exits 130 (a second Ctrl-C stops at once); "
+        "--resume continues exactly from the newest checkpoint.",
+        **fmt,
+    )
     p.add_argument("--algo", required=True, choices=ALGOS)
-    p.add_argument("--env", required=True, help="env ID, e.g. cobot7/Reach-v0 (module:ID imports module first, "
-                   "e.g. a new task's; an ID without a config trains with the generic default)")
+    p.add_argument(
+        "--env",
+        required=True,
+        help="env ID, e.g. cobot7/Reach-v0 (module:ID imports module first, "
+        "e.g. a new task's; an ID without a config trains with the generic default)",
+    )
     p.add_argument("--control", choices=("torque", "residual", "task"), help="control mode (default: the config's)")
     p.add_argument("--steps", type=int, help="total env steps (default: the config's n_timesteps)")
     p.add_argument("--seed", type=int, default=0, help="the run's seed (networks, exploration, env resets)")
@@ -133,10 +174,18 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--resume", action="store_true", help="continue the run in --out from its newest checkpoint")
     p.add_argument("--tensorboard", action="store_true", help="log to <out>/tb")
     p.add_argument("--config", help="hyperparameter YAML (default agents/configs/<algo>_<task>.yaml)")
-    p.add_argument("--mismatch", action="store_true",
-                   help="train on the mismatched plant (cobot7_agents.config.MISMATCH: +2 kg payload, joint friction)")
-    p.add_argument("--hyperparams", "-params", nargs="*", metavar="KEY=VALUE",
-                   help="override config entries (YAML values; dots nest: policy_kwargs.net_arch=[64,64])")
+    p.add_argument(
+        "--mismatch",
+        action="store_true",
+        help="train on the mismatched plant (cobot7_agents.config.MISMATCH: +2 kg payload, joint friction)",
+    )
+    p.add_argument(
+        "--hyperparams",
+        "-params",
+        nargs="*",
+        metavar="KEY=VALUE",
+        help="override config entries (YAML values; dots nest: policy_kwargs.net_arch=[64,64])",
+    )
     p.add_argument("--env-kwargs", nargs="*", metavar="KEY=VALUE", help="extra gym.make kwargs")
     p.add_argument("--checkpoint-freq", type=int, help="env steps between checkpoints (default: the config's)")
     p.add_argument("--init-actor", help="model.zip whose actor starts this run's (e.g. a `cobot7 bc` run's)")
@@ -158,39 +207,83 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--env-kwargs", nargs="*", metavar="KEY=VALUE")
     p.set_defaults(func=_cmd_bc)
 
-    p = sub.add_parser("bench", help="the expert and every trained agent on the same seeded episodes",
-                       description="Bench the expert and every run directory under --runs on the same seeded "
-                       "episodes; or, with --sweep DIR, the expert on a cobot7 sweep's evaluation episodes and "
-                       "the sweep's statistics across seeds (IQM with 95% bootstrap CIs, probability of "
-                       "improvement over the expert, performance profiles). See docs/AGENTS.md.", **fmt)
+    p = sub.add_parser(
+        "bench",
+        help="the expert and every trained agent on the same seeded episodes",
+        description="Bench the expert and every run directory under --runs on the same seeded "
+        "episodes; or, with --sweep DIR, the expert on a cobot7 sweep's evaluation episodes and "
+        "the sweep's statistics across seeds (IQM with 95% bootstrap CIs, probability of "
+        "improvement over the expert, performance profiles). See docs/AGENTS.md.",
+        **fmt,
+    )
     p.add_argument("--runs", default="runs", action=_Given, help="directory searched for run directories")
-    p.add_argument("--sweep", metavar="DIR", help="a cobot7 sweep directory: bench the expert on its cells' "
-                   "evaluation episodes, write expert.json, stats.json, stats.md and plots, print the table")
-    p.add_argument("--out", default="results/bench_agents", action=_Given,
-                   help="output directory (with --sweep DIR: DIR itself unless given)")
+    p.add_argument(
+        "--sweep",
+        metavar="DIR",
+        help="a cobot7 sweep directory: bench the expert on its cells' "
+        "evaluation episodes, write expert.json, stats.json, stats.md and plots, print the table",
+    )
+    p.add_argument(
+        "--out",
+        default="results/bench_agents",
+        action=_Given,
+        help="output directory (with --sweep DIR: DIR itself unless given)",
+    )
     p.add_argument("--episodes", type=int, default=20, action=_Given, help="episodes per policy and plant")
     p.add_argument("--seed", type=int, default=1000, action=_Given, help="reset seed of the first episode")
-    p.add_argument("--plants", nargs="+", default=["nominal", "mismatch"], choices=("nominal", "mismatch"),
-                   action=_Given, help="plants to bench on (mismatch: cobot7_agents.config.MISMATCH)")
-    p.add_argument("--engines", nargs="+", default=["pybullet"], metavar="ENGINE", action=_Given,
-                   help=f"{ENGINES_HELP} (default: pybullet alone, no engine columns)")
-    p.add_argument("--expert-env", nargs="*", metavar="ID[:CONTROL]", action=_Given,
-                   help="also bench the expert here (default: only where an agent is benched)")
+    p.add_argument(
+        "--plants",
+        nargs="+",
+        default=["nominal", "mismatch"],
+        choices=("nominal", "mismatch"),
+        action=_Given,
+        help="plants to bench on (mismatch: cobot7_agents.config.MISMATCH)",
+    )
+    p.add_argument(
+        "--engines",
+        nargs="+",
+        default=["pybullet"],
+        metavar="ENGINE",
+        action=_Given,
+        help=f"{ENGINES_HELP} (default: pybullet alone, no engine columns)",
+    )
+    p.add_argument(
+        "--expert-env",
+        nargs="*",
+        metavar="ID[:CONTROL]",
+        action=_Given,
+        help="also bench the expert here (default: only where an agent is benched)",
+    )
     p.set_defaults(func=_cmd_bench)
 
-    p = sub.add_parser("sweep", help="train and evaluate every cell of a grid of cobot7 train options, resumably",
-                       description="Train and evaluate every cell of GRID.yaml (cobot7 train's options; a list "
-                       "is an axis) into DIR/cells/, on a pool of local worker processes or as Ray tasks. A rerun "
-                       "skips done "
-                       "cells and resumes interrupted ones from their checkpoints; Ctrl-C stops every cell at "
-                       "a checkpoint (exit 130). See docs/AGENTS.md.", **fmt)
+    p = sub.add_parser(
+        "sweep",
+        help="train and evaluate every cell of a grid of cobot7 train options, resumably",
+        description="Train and evaluate every cell of GRID.yaml (cobot7 train's options; a list "
+        "is an axis) into DIR/cells/, on a pool of local worker processes or as Ray tasks. A rerun "
+        "skips done "
+        "cells and resumes interrupted ones from their checkpoints; Ctrl-C stops every cell at "
+        "a checkpoint (exit 130). See docs/AGENTS.md.",
+        **fmt,
+    )
     p.add_argument("grid", nargs="?", metavar="GRID.yaml", help="the grid file")
     p.add_argument("--out", metavar="DIR", help="the sweep directory (manifest.json, cells/)")
-    p.add_argument("--workers", type=int, default=None,
-                   help="cells at a time, one torch thread each (default: 1 locally, the Ray cluster's CPUs)")
-    p.add_argument("--backend", default="local", choices=("local", "ray"),
-                   help="where the cells run: local processes, or Ray tasks with retries (the ray extra)")
-    p.add_argument("--address", metavar="HOST:PORT",
-                   help="with --backend ray: join this Ray cluster (default: start a local one on 127.0.0.1)")
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="cells at a time, one torch thread each (default: 1 locally, the Ray cluster's CPUs)",
+    )
+    p.add_argument(
+        "--backend",
+        default="local",
+        choices=("local", "ray"),
+        help="where the cells run: local processes, or Ray tasks with retries (the ray extra)",
+    )
+    p.add_argument(
+        "--address",
+        metavar="HOST:PORT",
+        help="with --backend ray: join this Ray cluster (default: start a local one on 127.0.0.1)",
+    )
     p.add_argument("--status", metavar="DIR", help="print the manifest of the sweep in DIR and exit")
     p.set_defaults(func=_cmd_sweep)

@@ -30,6 +30,7 @@ project's, and it needs ``policy_kwargs`` as a Python expression naming the extr
 ``agents/zoo/<algo>_<task>.yml`` for :data:`ZOO_RECIPES` (``python -m cobot7_agents.config`` does it;
 a test checks that the shipped files equal what it writes). The files here are the source.
 """
+
 from __future__ import annotations
 
 import copy
@@ -92,8 +93,14 @@ def deep_merge(base: dict, over: dict) -> dict:
     return out
 
 
-def resolve(algo: str, env_id: str, control: str | None = None, path: str | Path | None = None,
-            hyperparams: dict | None = None, env_kwargs: dict | None = None) -> dict:
+def resolve(
+    algo: str,
+    env_id: str,
+    control: str | None = None,
+    path: str | Path | None = None,
+    hyperparams: dict | None = None,
+    env_kwargs: dict | None = None,
+) -> dict:
     """The config entry for ``env_id`` in ``path`` (default: ``configs/<algo>_<task>.yaml``), with
     the ``control`` mode's overrides merged and then ``env_kwargs`` and ``hyperparams`` over it."""
     check_algo(algo)
@@ -107,8 +114,9 @@ def resolve(algo: str, env_id: str, control: str | None = None, path: str | Path
         table = _read_table(path)
         found = table.get(env_id.rpartition(":")[2], table.get("default"))
         if not isinstance(found, dict):
-            raise Cobot7ValueError(f"--config {path}: expected an entry for {env_id!r} (or 'default'), "
-                                   f"found entries {sorted(table)}")
+            raise Cobot7ValueError(
+                f"--config {path}: expected an entry for {env_id!r} (or 'default'), found entries {sorted(table)}"
+            )
         entry = copy.deepcopy(found)
     overrides = entry.pop("control_overrides", {}) or {}
     entry.setdefault("env_kwargs", {})
@@ -133,10 +141,12 @@ def _read_table(path: Path) -> dict:
         table = read_yaml(path)
     except yaml.YAMLError as exc:
         raise Cobot7ValueError(
-            f"--config {path}: expected YAML, got a syntax error ({exc})".replace("\n", " ")) from None
+            f"--config {path}: expected YAML, got a syntax error ({exc})".replace("\n", " ")
+        ) from None
     if not isinstance(table, dict):
-        raise Cobot7ValueError(f"--config {path}: expected a mapping of env ID -> hyperparameters, "
-                               f"got a {type(table).__name__}")
+        raise Cobot7ValueError(
+            f"--config {path}: expected a mapping of env ID -> hyperparameters, got a {type(table).__name__}"
+        )
     return table
 
 
@@ -144,8 +154,9 @@ def require(cfg: dict, keys: tuple, hint: str = "") -> None:
     """Every key of ``keys`` in ``cfg``, else a Cobot7ValueError naming the config file."""
     missing = [k for k in keys if cfg.get(k) is None]
     if missing:
-        raise Cobot7ValueError(f"{cfg.get('config_file', 'the config')}: entry for {cfg.get('env_id')!r} "
-                               f"has no {', '.join(missing)}{hint}")
+        raise Cobot7ValueError(
+            f"{cfg.get('config_file', 'the config')}: entry for {cfg.get('env_id')!r} has no {', '.join(missing)}{hint}"
+        )
 
 
 def parse_value(text: str):
@@ -171,8 +182,10 @@ def parse_pairs(pairs: list[str] | None, arg: str = "key=value") -> dict:
         for depth, p in enumerate(parts[:-1]):
             node = node.setdefault(p, {})
             if not isinstance(node, dict):
-                raise Cobot7ValueError(f"{arg}: {pair!r} sets a key inside {'.'.join(parts[:depth + 1])!r}, "
-                                       "which an earlier pair set to a value")
+                raise Cobot7ValueError(
+                    f"{arg}: {pair!r} sets a key inside {'.'.join(parts[: depth + 1])!r}, "
+                    "which an earlier pair set to a value"
+                )
         node[parts[-1]] = parse_value(value)
     return out
 
@@ -199,8 +212,9 @@ def algo_kwargs(cfg: dict, env) -> dict:
 
         kwargs["replay_buffer_class"] = HerReplayBuffer
     elif kwargs.get("replay_buffer_class"):
-        raise Cobot7ValueError(f"replay_buffer_class: expected HerReplayBuffer (or none), "
-                               f"got {kwargs['replay_buffer_class']!r}")
+        raise Cobot7ValueError(
+            f"replay_buffer_class: expected HerReplayBuffer (or none), got {kwargs['replay_buffer_class']!r}"
+        )
     kwargs.pop("policy_kwargs", None)
     policy_kwargs = resolve_policy_kwargs(cfg)
     if policy_kwargs:
@@ -220,28 +234,36 @@ def resolve_policy_kwargs(cfg: dict) -> dict:
     policy = cfg.get("policy")
     if isinstance(policy, str):
         if policy not in cls.policy_aliases:
-            raise Cobot7ValueError(f"policy: expected one of {', '.join(cls.policy_aliases)} for "
-                                   f"{cfg['algo']}, got {policy!r}")
+            raise Cobot7ValueError(
+                f"policy: expected one of {', '.join(cls.policy_aliases)} for {cfg['algo']}, got {policy!r}"
+            )
         _check_params(policy_kwargs, cls.policy_aliases[policy], f"a {policy} policy_kwargs entry", cfg)
     if isinstance(policy_kwargs.get("activation_fn"), str):
         import torch.nn as nn
 
         name = policy_kwargs["activation_fn"]
         if not isinstance(getattr(nn, name, None), type):
-            raise Cobot7ValueError(f"policy_kwargs.activation_fn: expected a torch.nn class name "
-                                   f"(ReLU, Tanh, ...), got {name!r}")
+            raise Cobot7ValueError(
+                f"policy_kwargs.activation_fn: expected a torch.nn class name (ReLU, Tanh, ...), got {name!r}"
+            )
         policy_kwargs["activation_fn"] = getattr(nn, name)
     if isinstance(policy_kwargs.get("features_extractor_class"), str):
         from . import extractors
 
         name = policy_kwargs["features_extractor_class"]
         if name not in extractors.__all__:
-            raise Cobot7ValueError(f"unknown features_extractor_class {name!r} (expected one of "
-                                   f"cobot7_agents.extractors: {', '.join(extractors.__all__)})")
+            raise Cobot7ValueError(
+                f"unknown features_extractor_class {name!r} (expected one of "
+                f"cobot7_agents.extractors: {', '.join(extractors.__all__)})"
+            )
         policy_kwargs["features_extractor_class"] = getattr(extractors, name)
     if isinstance(policy_kwargs.get("features_extractor_class"), type):
-        _check_params(policy_kwargs.get("features_extractor_kwargs") or {}, policy_kwargs["features_extractor_class"],
-                      "a features_extractor_kwargs entry", cfg)
+        _check_params(
+            policy_kwargs.get("features_extractor_kwargs") or {},
+            policy_kwargs["features_extractor_class"],
+            "a features_extractor_kwargs entry",
+            cfg,
+        )
     return policy_kwargs
 
 
@@ -267,8 +289,18 @@ def _lin_value(key: str, text: str) -> float:
 
 
 #: Constructor parameters that train() or SB3 set, never a config entry.
-_SET_BY_CODE = ("self", "policy", "env", "verbose", "seed", "device", "tensorboard_log",
-                "observation_space", "action_space", "lr_schedule")
+_SET_BY_CODE = (
+    "self",
+    "policy",
+    "env",
+    "verbose",
+    "seed",
+    "device",
+    "tensorboard_log",
+    "observation_space",
+    "action_space",
+    "lr_schedule",
+)
 
 
 def _check_params(kwargs: dict, fn, what: str, cfg: dict) -> None:
@@ -276,12 +308,17 @@ def _check_params(kwargs: dict, fn, what: str, cfg: dict) -> None:
     params = inspect.signature(fn).parameters
     if any(p.kind is p.VAR_KEYWORD for p in params.values()):
         return
-    names = [n for n, p in params.items() if not n.startswith("_") and n not in _SET_BY_CODE
-             and p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)]
+    names = [
+        n
+        for n, p in params.items()
+        if not n.startswith("_") and n not in _SET_BY_CODE and p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)
+    ]
     bad = sorted(set(kwargs) - set(names))
     if bad:
-        raise Cobot7ValueError(f"{', '.join(map(repr, bad))}: not {what} (config {cfg.get('config_file')}, "
-                               f"--hyperparams); expected one of {', '.join(names)}")
+        raise Cobot7ValueError(
+            f"{', '.join(map(repr, bad))}: not {what} (config {cfg.get('config_file')}, "
+            f"--hyperparams); expected one of {', '.join(names)}"
+        )
 
 
 #: A header for the generated zoo files (``{source}``: the project config it came from).
@@ -352,8 +389,12 @@ def zoo_yaml(algo: str, env_id: str) -> str:
     """The text of ``zoo_path(algo, env_id)``: :func:`zoo_entry` under its env ID, with a header."""
     import yaml
 
-    header = ZOO_HEADER.format(source=_shipped_config(algo, env_id).relative_to(CONFIG_DIR.parent).as_posix(),
-                               algo=algo, env_id=env_id, name=zoo_path(algo, env_id).name)
+    header = ZOO_HEADER.format(
+        source=_shipped_config(algo, env_id).relative_to(CONFIG_DIR.parent).as_posix(),
+        algo=algo,
+        env_id=env_id,
+        name=zoo_path(algo, env_id).name,
+    )
     body = yaml.safe_dump({env_id: zoo_entry(algo, env_id)}, sort_keys=False, default_flow_style=None, width=4096)
     return header + body
 

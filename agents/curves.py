@@ -1,5 +1,6 @@
 """A run's learning curve: the monitor files (SB3's ``Monitor``), cut back on resume, read, smoothed
 and plotted (``learning_curve.png``)."""
+
 from __future__ import annotations
 
 import csv
@@ -98,8 +99,9 @@ def smooth(x, window: int):
     return out
 
 
-def plot_learning_curve(run_dir: str | os.PathLike, path: str | os.PathLike | None = None,
-                        title: str | None = None) -> Path | None:
+def plot_learning_curve(
+    run_dir: str | os.PathLike, path: str | os.PathLike | None = None, title: str | None = None
+) -> Path | None:
     """Write ``learning_curve.png`` (return, and success rate where recorded, vs env steps)."""
     import matplotlib
 

@@ -15,6 +15,7 @@ row gain two columns after ``plant``: ``engine`` (evaluated on) and ``train_engi
 ``engines`` ({name: description}), the plots' names end in ``_<engine>``, and rows are ordered
 env, plant, policy, engine (one policy's engines side by side).
 """
+
 from __future__ import annotations
 
 from cobot7_env.errors import Cobot7ValueError, require
@@ -41,8 +42,10 @@ def __getattr__(name: str):
     if name == "ENGINES":  # name -> what it is, of the engines --engines accepts
         return {e: plant_info(e).description for e in offered()}
     if name == "HELP":  # the help of --engines
-        return (f"engines to evaluate each policy and the expert on: {listing(offered(), last=', ')}; "
-                "beyond pybullet alone the tables gain 'evaluated on' and 'trained on'")
+        return (
+            f"engines to evaluate each policy and the expert on: {listing(offered(), last=', ')}; "
+            "beyond pybullet alone the tables gain 'evaluated on' and 'trained on'"
+        )
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
@@ -94,5 +97,8 @@ def described(engines) -> dict:
 
 def note(engines) -> str:
     """The sentence of the tables' header naming the engines."""
-    return ("Engines (evaluated on): " + "; ".join(f"{e} = {plant_info(e).description}" for e in engines)
-            + "; 'trained on' is the engine of the run's training env. ")
+    return (
+        "Engines (evaluated on): "
+        + "; ".join(f"{e} = {plant_info(e).description}" for e in engines)
+        + "; 'trained on' is the engine of the run's training env. "
+    )

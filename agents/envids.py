@@ -2,6 +2,7 @@
 :class:`~cobot7_env.envs.core.Cobot7Env` subclass, ``module:ID`` importing its module first), its
 env kwargs, and what the agents read of the env instead of its name: the observation space (the
 default policy) and whether its task has a success test (``is_success`` in the monitor files)."""
+
 from __future__ import annotations
 
 import inspect
@@ -29,8 +30,10 @@ def env_class(env_id: str) -> type:
     from cobot7_env.envs import ENV_IDS
     from cobot7_env.envs.core import Cobot7Env
 
-    expected = (f"--env: expected a cobot7 env ID ({', '.join(ENV_IDS)}, or another registered ID of a "
-                f"Cobot7Env subclass; module:ID imports module first), got {env_id!r}")
+    expected = (
+        f"--env: expected a cobot7 env ID ({', '.join(ENV_IDS)}, or another registered ID of a "
+        f"Cobot7Env subclass; module:ID imports module first), got {env_id!r}"
+    )
     if not isinstance(env_id, str):
         raise Cobot7ValueError(expected)
     module, _, name = env_id.rpartition(":")
@@ -61,8 +64,10 @@ def check_env_kwargs(env_id: str, env_kwargs: dict) -> None:
         return
     bad = sorted(set(env_kwargs) - set(params) - set(MAKE_KWARGS))
     if bad:
-        raise Cobot7ValueError(f"{', '.join(map(repr, bad))}: not an env kwarg of {env_id} (config, --env-kwargs); "
-                               f"expected one of {', '.join(list(params) + list(MAKE_KWARGS))}")
+        raise Cobot7ValueError(
+            f"{', '.join(map(repr, bad))}: not an env kwarg of {env_id} (config, --env-kwargs); "
+            f"expected one of {', '.join(list(params) + list(MAKE_KWARGS))}"
+        )
 
 
 def env_traits(env_id: str, env_kwargs: dict) -> tuple[object, bool]:

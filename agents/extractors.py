@@ -7,6 +7,7 @@ directly, scaled, beside the flattened observation. It is computed inside the po
 goal entries, so HER's relabelling of ``desired_goal`` stays consistent (the ``observation`` entry
 never depends on the goal).
 """
+
 from __future__ import annotations
 
 import gymnasium as gym
@@ -33,15 +34,19 @@ class GoalErrorExtractor(BaseFeaturesExtractor):
     def __init__(self, observation_space: gym.spaces.Dict, error_scale: float = 0.02):
         missing = [k for k in self.KEYS if k not in observation_space.spaces]
         if missing:
-            raise Cobot7ValueError(f"features_extractor_class GoalErrorExtractor: expected a goal-conditioned "
-                                   f"Dict observation with {self.KEYS}; missing {missing}")
+            raise Cobot7ValueError(
+                f"features_extractor_class GoalErrorExtractor: expected a goal-conditioned "
+                f"Dict observation with {self.KEYS}; missing {missing}"
+            )
         if not error_scale > 0:
-            raise Cobot7ValueError(f"features_extractor_kwargs.error_scale: expected a goal error > 0 (m), "
-                                   f"got {error_scale!r}")
+            raise Cobot7ValueError(
+                f"features_extractor_kwargs.error_scale: expected a goal error > 0 (m), got {error_scale!r}"
+            )
         sizes = {k: int(observation_space.spaces[k].shape[0]) for k in self.KEYS}  # type: ignore[index]  # Boxes: shapes set
         if sizes["achieved_goal"] != sizes["desired_goal"]:
-            raise Cobot7ValueError(f"GoalErrorExtractor: expected achieved_goal and desired_goal of one size, "
-                                   f"got {sizes}")
+            raise Cobot7ValueError(
+                f"GoalErrorExtractor: expected achieved_goal and desired_goal of one size, got {sizes}"
+            )
         super().__init__(observation_space, sum(sizes.values()) + sizes["desired_goal"])
         self.error_scale = float(error_scale)
 

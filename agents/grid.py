@@ -13,6 +13,7 @@ the value, or the cell and what is wrong with it) before anything is trained. A 
 :func:`cell_hash`: the SHA-256 of its resolved config (without the command line and the config
 file's path), the config file's contents and the evaluation settings.
 """
+
 from __future__ import annotations
 
 import copy
@@ -27,8 +28,18 @@ from cobot7_env.errors import Cobot7ValueError
 from . import ALGOS, runs
 
 #: ``cobot7 train``'s options a grid may set (``env`` is ``--env``), in the order cells are named.
-TRAIN_KEYS = ("algo", "env", "control", "mismatch", "seed", "steps", "hyperparams", "env_kwargs",
-              "config", "checkpoint_freq")
+TRAIN_KEYS = (
+    "algo",
+    "env",
+    "control",
+    "mismatch",
+    "seed",
+    "steps",
+    "hyperparams",
+    "env_kwargs",
+    "config",
+    "checkpoint_freq",
+)
 #: Options whose value is a mapping: a list of mappings is their axis.
 MAPPING_KEYS = ("hyperparams", "env_kwargs")
 #: The keys that are not training options.
@@ -149,8 +160,9 @@ def load_grid(path: str | Path) -> Grid:
         raise Cobot7ValueError(f"{path}: expected a mapping of cobot7 train options, got a {type(data).__name__}")
     for key, value in data.items():
         if key not in TRAIN_KEYS + SWEEP_KEYS:
-            raise Cobot7ValueError(f"{path}: {key!r} (= {value!r}): not a grid key; expected one of "
-                                   f"{', '.join(TRAIN_KEYS + SWEEP_KEYS)}")
+            raise Cobot7ValueError(
+                f"{path}: {key!r} (= {value!r}): not a grid key; expected one of {', '.join(TRAIN_KEYS + SWEEP_KEYS)}"
+            )
     for key in ("algo", "env"):
         if key not in data:
             raise Cobot7ValueError(f"{path}: {key}: missing (every cell needs one; a list makes it an axis)")
@@ -183,8 +195,9 @@ def _check_eval(path, value) -> dict:
         raise _err(path, "eval", value, f"a mapping with some of {', '.join(EVAL_DEFAULTS)}")
     bad = sorted(set(value) - set(EVAL_DEFAULTS))
     if bad:
-        raise Cobot7ValueError(f"{path}: eval.{bad[0]} (= {value[bad[0]]!r}): not an eval key; expected "
-                               f"one of {', '.join(EVAL_DEFAULTS)}")
+        raise Cobot7ValueError(
+            f"{path}: eval.{bad[0]} (= {value[bad[0]]!r}): not an eval key; expected one of {', '.join(EVAL_DEFAULTS)}"
+        )
     out = {**EVAL_DEFAULTS, **value}
     _int(path, "eval.episodes", out["episodes"], 1, "a number of episodes")
     _int(path, "eval.seed", out["seed"], 0, "a reset seed")
@@ -243,8 +256,12 @@ def cell_hash(cfg: dict, evaluation: dict) -> tuple[str, dict]:
     even a comment, is a new cell), the evaluation settings and :data:`HASH_VERSION`."""
     config = {k: v for k, v in cfg.items() if k not in ("command", "config_file")}
     data = Path(cfg["config_file"]).read_bytes()
-    payload = {"version": HASH_VERSION, "config": runs._plain(config), "evaluation": dict(evaluation),
-               "config_file_sha256": hashlib.sha256(data).hexdigest()}
+    payload = {
+        "version": HASH_VERSION,
+        "config": runs._plain(config),
+        "evaluation": dict(evaluation),
+        "config_file_sha256": hashlib.sha256(data).hexdigest(),
+    }
     text = json.dumps(payload, sort_keys=True, separators=(",", ":"), allow_nan=False)
     return hashlib.sha256(text.encode()).hexdigest(), payload
 
@@ -260,8 +277,9 @@ def resolve_cell(grid: Grid, params: dict) -> Cell:
         label = " ".join(f"{k}={_short(params[k])}" for k in grid.axes)
         raise Cobot7ValueError(f"{grid.path}: cell {label or '(the only one)'}: {exc}") from None
     digest, _ = cell_hash(cfg, grid.evaluation)
-    base = runs.default_run_dir(cfg["algo"], cfg["env_id"], cfg["env_kwargs"]["control"], cfg["seed"],
-                                cfg["mismatch"], root=".").name
+    base = runs.default_run_dir(
+        cfg["algo"], cfg["env_id"], cfg["env_kwargs"]["control"], cfg["seed"], cfg["mismatch"], root="."
+    ).name
     return Cell(params, options, cfg, digest, f"{base}-{digest[:12]}", grid.evaluation)
 
 

@@ -15,6 +15,7 @@ learning"): the env executes the expert's action plus Gaussian noise whose std r
 paper's fixed paths every clean episode is the same, so without noise the data would be one
 trajectory, and the clone would never see how to recover from its own errors.
 """
+
 from __future__ import annotations
 
 import sys
@@ -29,8 +30,7 @@ from . import config as cfgmod
 from . import locking, runs
 
 
-def collect(env_id: str, env_kwargs: dict, episodes: int, seed: int = 0, noise_std: float = 0.0,
-            log=print) -> dict:
+def collect(env_id: str, env_kwargs: dict, episodes: int, seed: int = 0, noise_std: float = 0.0, log=print) -> dict:
     """Expert transitions with DART noise: ``observations`` (N, d) or {key: (N, d)}, ``actions``
     (N, a) (clean labels), ``episode_starts`` (N,), and per episode ``returns``,
     ``noise_std``, ``max_position_error_m`` (of the executed, noisy episode)."""
@@ -52,8 +52,9 @@ def collect(env_id: str, env_kwargs: dict, episodes: int, seed: int = 0, noise_s
                 obs_log.append(obs)
                 act_log.append(action)
                 starts.append(first)
-                executed = (np.clip(action + sigma * rng.standard_normal(action.shape), -1.0, 1.0) if sigma > 0
-                            else action)
+                executed = (
+                    np.clip(action + sigma * rng.standard_normal(action.shape), -1.0, 1.0) if sigma > 0 else action
+                )
                 obs, reward, terminated, truncated, info = env.step(executed.astype(np.float32))
                 ret, first, done = ret + reward, False, terminated or truncated
                 err = max(err, info["position_error_m"])
@@ -68,9 +69,14 @@ def collect(env_id: str, env_kwargs: dict, episodes: int, seed: int = 0, noise_s
     else:
         observations = np.asarray(obs_log, np.float32)
     log(f"recorded {episodes} expert episodes ({len(act_log)} steps) on {env_id}, DART noise up to {noise_std:g}")
-    return {"observations": observations, "actions": np.asarray(act_log, np.float32),
-            "episode_starts": np.asarray(starts, bool), "returns": np.asarray(returns),
-            "noise_std": np.asarray(sigmas), "max_position_error_m": np.asarray(max_err)}
+    return {
+        "observations": observations,
+        "actions": np.asarray(act_log, np.float32),
+        "episode_starts": np.asarray(starts, bool),
+        "returns": np.asarray(returns),
+        "noise_std": np.asarray(sigmas),
+        "max_position_error_m": np.asarray(max_err),
+    }
 
 
 def load_npz(path: str | Path) -> dict:
@@ -81,13 +87,19 @@ def load_npz(path: str | Path) -> dict:
             observations = z["observations"].astype(np.float32)
         else:
             observations = {k.split(".", 1)[1]: z[k].astype(np.float32) for k in keys if k.startswith("observations.")}
-        missing = ([k for k in ("actions", "episode_starts") if k not in keys]
-                   + ([] if len(observations) else ["observations"]))
+        missing = [k for k in ("actions", "episode_starts") if k not in keys] + (
+            [] if len(observations) else ["observations"]
+        )
         if missing:
-            raise Cobot7ValueError(f"--data {path}: expected an expert recording (record_expert_episodes); "
-                                   f"missing {', '.join(missing)} (has {', '.join(keys)})")
-        return {"observations": observations, "actions": z["actions"].astype(np.float32),
-                "episode_starts": z["episode_starts"].astype(bool)}
+            raise Cobot7ValueError(
+                f"--data {path}: expected an expert recording (record_expert_episodes); "
+                f"missing {', '.join(missing)} (has {', '.join(keys)})"
+            )
+        return {
+            "observations": observations,
+            "actions": z["actions"].astype(np.float32),
+            "episode_starts": z["episode_starts"].astype(bool),
+        }
 
 
 def save_data(path: Path, data: dict) -> None:
@@ -108,8 +120,17 @@ def _take(observations, idx):
     return {k: v[idx] for k, v in observations.items()} if isinstance(observations, dict) else observations[idx]
 
 
-def fit(model, vecnorm, data: dict, epochs: int, batch_size: int, learning_rate: float, seed: int,
-        val_fraction: float = 0.1, log=print) -> list[dict]:
+def fit(
+    model,
+    vecnorm,
+    data: dict,
+    epochs: int,
+    batch_size: int,
+    learning_rate: float,
+    seed: int,
+    val_fraction: float = 0.1,
+    log=print,
+) -> list[dict]:
     """Regress ``model.actor``'s deterministic action on the data's actions; returns the loss log."""
     import torch
 
@@ -138,7 +159,7 @@ def fit(model, vecnorm, data: dict, epochs: int, batch_size: int, learning_rate:
         order = rng.permutation(train_idx)
         total = 0.0
         for start in range(0, len(order), batch_size):
-            idx = order[start:start + batch_size]
+            idx = order[start : start + batch_size]
             loss = torch.mean((actor(tensor(idx), deterministic=True) - target[idx]) ** 2)
             optimizer.zero_grad()
             loss.backward()
@@ -152,8 +173,10 @@ def fit(model, vecnorm, data: dict, epochs: int, batch_size: int, learning_rate:
                 row["val_mse"] = float(torch.mean((actor(val_obs, deterministic=True) - target[val_idx]) ** 2))
         history.append(row)
         if (epoch + 1) % max(1, epochs // 10) == 0 or epoch + 1 == epochs:
-            log(f"epoch {epoch + 1}/{epochs}: train mse {row['train_mse']:.3e}"
-                + (f", val mse {row['val_mse']:.3e}" if n_val else ""))
+            log(
+                f"epoch {epoch + 1}/{epochs}: train mse {row['train_mse']:.3e}"
+                + (f", val mse {row['val_mse']:.3e}" if n_val else "")
+            )
     actor.eval()
     return history
 
@@ -162,11 +185,21 @@ def fit(model, vecnorm, data: dict, epochs: int, batch_size: int, learning_rate:
 BC_KEYS = ("episodes", "epochs", "noise_std", "batch_size", "learning_rate", "policy_kwargs", "data")
 
 
-def train_bc(env_id: str, control: str | None = None, seed: int = 0, out: str | Path | None = None,
-             data: str | Path | None = None, episodes: int | None = None, epochs: int | None = None,
-             noise_std: float | None = None, config: str | Path | None = None,
-             hyperparams: dict | None = None, env_kwargs: dict | None = None, mismatch: bool = False,
-             log=print) -> Path:
+def train_bc(
+    env_id: str,
+    control: str | None = None,
+    seed: int = 0,
+    out: str | Path | None = None,
+    data: str | Path | None = None,
+    episodes: int | None = None,
+    epochs: int | None = None,
+    noise_std: float | None = None,
+    config: str | Path | None = None,
+    hyperparams: dict | None = None,
+    env_kwargs: dict | None = None,
+    mismatch: bool = False,
+    log=print,
+) -> Path:
     """Clone the expert on ``env_id`` into a run directory (config.yaml, meta.json, model.zip,
     policy.zip, vecnormalize.pkl, expert_data.npz, bc_loss.csv, learning_curve.png); returns it."""
     import torch
@@ -177,8 +210,7 @@ def train_bc(env_id: str, control: str | None = None, seed: int = 0, out: str | 
     torch.set_num_threads(1)
     if data and not Path(data).is_file():
         raise runs.missing_path("--data", data, "no such file (an .npz of record_expert_episodes)")
-    cfg = bc_config(env_id, control, seed, data, episodes, epochs, noise_std, config, hyperparams,
-                    env_kwargs, mismatch)
+    cfg = bc_config(env_id, control, seed, data, episodes, epochs, noise_std, config, hyperparams, env_kwargs, mismatch)
     run_dir = Path(out) if out else runs.default_run_dir("bc", env_id, cfg["env_kwargs"]["control"], seed, mismatch)
     if (run_dir / runs.MODEL).exists():
         raise runs.occupied_path("--out", run_dir, "already holds a model; pass another --out")
@@ -192,10 +224,26 @@ def train_bc(env_id: str, control: str | None = None, seed: int = 0, out: str | 
         dataset = collect(env_id, cfg["env_kwargs"], int(cfg["episodes"]), seed, float(cfg["noise_std"]), log)
         save_data(run_dir / "expert_data.npz", dataset)
     vecnorm = _dataset_vecnormalize(make_env(env_id, cfg["env_kwargs"]), dataset["observations"])
-    model = SAC(cfg["policy"], vecnorm, seed=seed, device="cpu", verbose=0,
-                policy_kwargs=cfgmod.resolve_policy_kwargs(cfg), learning_starts=0, buffer_size=1)
-    history = fit(model, vecnorm, dataset, int(cfg["epochs"]), int(cfg.get("batch_size", 256)),
-                  float(cfg.get("learning_rate", 1e-3)), seed, log=log)
+    model = SAC(
+        cfg["policy"],
+        vecnorm,
+        seed=seed,
+        device="cpu",
+        verbose=0,
+        policy_kwargs=cfgmod.resolve_policy_kwargs(cfg),
+        learning_starts=0,
+        buffer_size=1,
+    )
+    history = fit(
+        model,
+        vecnorm,
+        dataset,
+        int(cfg["epochs"]),
+        int(cfg.get("batch_size", 256)),
+        float(cfg.get("learning_rate", 1e-3)),
+        seed,
+        log=log,
+    )
     wall, n = time.time() - t0, _n(dataset["observations"])
     _save_bc(run_dir, model, vecnorm, history, cfg, n, wall)
     vecnorm.close()
@@ -203,8 +251,19 @@ def train_bc(env_id: str, control: str | None = None, seed: int = 0, out: str | 
     return run_dir
 
 
-def bc_config(env_id: str, control: str | None, seed: int, data, episodes, epochs, noise_std, config,
-              hyperparams: dict | None, env_kwargs: dict | None, mismatch: bool) -> dict:
+def bc_config(
+    env_id: str,
+    control: str | None,
+    seed: int,
+    data,
+    episodes,
+    epochs,
+    noise_std,
+    config,
+    hyperparams: dict | None,
+    env_kwargs: dict | None,
+    mismatch: bool,
+) -> dict:
     """The resolved and checked config of a BC run (what its config.yaml holds)."""
     extra_env = dict(cfgmod.MISMATCH) if mismatch else {}
     extra_env.update(env_kwargs or {})
@@ -215,18 +274,29 @@ def bc_config(env_id: str, control: str | None, seed: int, data, episodes, epoch
     cfg.update(seed=int(seed), mismatch=bool(mismatch), command=" ".join(sys.argv), data=str(data) if data else None)
     unknown = sorted(set(cfg) - set(cfgmod.META_KEYS + cfgmod.NON_ALGO_KEYS + BC_KEYS))
     if unknown:
-        raise Cobot7ValueError(f"{', '.join(map(repr, unknown))}: not a bc config key (config "
-                                      f"{cfg['config_file']}, --hyperparams); expected one of {', '.join(BC_KEYS)}")
+        raise Cobot7ValueError(
+            f"{', '.join(map(repr, unknown))}: not a bc config key (config "
+            f"{cfg['config_file']}, --hyperparams); expected one of {', '.join(BC_KEYS)}"
+        )
     cfgmod.require(cfg, ("epochs",) + (() if data else ("episodes", "noise_std")))
-    for key, what in (("epochs", "a number of epochs"), ("episodes", "a number of episodes"),
-                      ("batch_size", "a batch size")):
+    for key, what in (
+        ("epochs", "a number of epochs"),
+        ("episodes", "a number of episodes"),
+        ("batch_size", "a batch size"),
+    ):
         value = cfg.get(key)
-        if value is not None and not (key == "episodes" and data) and not (
-                isinstance(value, int) and not isinstance(value, bool) and value > 0):
+        if (
+            value is not None
+            and not (key == "episodes" and data)
+            and not (isinstance(value, int) and not isinstance(value, bool) and value > 0)
+        ):
             raise Cobot7ValueError(f"--{key}: expected {what} > 0 (an integer), got {value!r}")
     noise = cfg.get("noise_std")
-    if noise is not None and not data and not (isinstance(noise, (int, float)) and not isinstance(noise, bool)
-                                               and 0 <= noise < float("inf")):
+    if (
+        noise is not None
+        and not data
+        and not (isinstance(noise, (int, float)) and not isinstance(noise, bool) and 0 <= noise < float("inf"))
+    ):
         raise Cobot7ValueError(f"--noise-std: expected a standard deviation >= 0, got {noise!r}")
     cfgmod.resolve_policy_kwargs(cfg)
     return cfg
@@ -254,15 +324,28 @@ def _save_bc(run_dir: Path, model, vecnorm, history: list[dict], cfg: dict, n: i
         model.policy.save(tmp)
     with runs.atomic_path(run_dir / runs.VECNORMALIZE) as tmp:
         vecnorm.save(tmp)
-    lines = ["epoch,train_mse,val_mse"] + [f"{h['epoch']},{h['train_mse']:.6e},{h.get('val_mse', float('nan')):.6e}"
-                                           for h in history]
+    lines = ["epoch,train_mse,val_mse"] + [
+        f"{h['epoch']},{h['train_mse']:.6e},{h.get('val_mse', float('nan')):.6e}" for h in history
+    ]
     runs.write_text(run_dir / "bc_loss.csv", "\n".join(lines) + "\n")
     _plot_loss(run_dir, history)
-    runs.write_json(run_dir / runs.META, {
-        **runs.provenance(), "algo": "bc", "env_id": cfg["env_id"], "steps": n, "expert_steps": n,
-        "epochs": int(cfg["epochs"]), "wall_time_s": wall, "finished": True, "machine": runs.machine(),
-        "final_train_mse": history[-1]["train_mse"], "final_val_mse": history[-1].get("val_mse"),
-        "created": runs.now()})
+    runs.write_json(
+        run_dir / runs.META,
+        {
+            **runs.provenance(),
+            "algo": "bc",
+            "env_id": cfg["env_id"],
+            "steps": n,
+            "expert_steps": n,
+            "epochs": int(cfg["epochs"]),
+            "wall_time_s": wall,
+            "finished": True,
+            "machine": runs.machine(),
+            "final_train_mse": history[-1]["train_mse"],
+            "final_val_mse": history[-1].get("val_mse"),
+            "created": runs.now(),
+        },
+    )
 
 
 def _plot_loss(run_dir: Path, history: list[dict]) -> None:

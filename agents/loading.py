@@ -7,6 +7,7 @@ where no other ``agents`` package is importable; :func:`load_model` loads inside
 keep loading everywhere the agents load a model (``cobot7 bench``, ``--init-actor``, ``--resume``,
 :func:`cobot7_agents.imitation.load_policy`).
 """
+
 from __future__ import annotations
 
 import contextlib

@@ -1,6 +1,7 @@
 """Who may write a run directory: the run's OS lock (one training process at a time, released
 however the process ends), the removal of a killed run's temporary files, and the check that an
 ``--out`` is writable before any work starts."""
+
 from __future__ import annotations
 
 import os
@@ -49,8 +50,7 @@ def _try_lock(fd: int) -> bool:
         finally:
             os.lseek(fd, position, os.SEEK_SET)
         return True
-    raise Cobot7Error("cannot lock a run directory: this platform has neither fcntl (POSIX) nor "
-                      "msvcrt (Windows)")
+    raise Cobot7Error("cannot lock a run directory: this platform has neither fcntl (POSIX) nor msvcrt (Windows)")
 
 
 def _unlock(fd: int) -> None:
@@ -100,8 +100,11 @@ class RunLock:
             self.fh.seek(0)
             holder = self.fh.read().strip() or "?"
             self.fh.close()
-            raise occupied_path(arg, run_dir, f"is being trained by another process (pid {holder}); "
-                                "wait for it to end or stop it (Ctrl-C) first")
+            raise occupied_path(
+                arg,
+                run_dir,
+                f"is being trained by another process (pid {holder}); wait for it to end or stop it (Ctrl-C) first",
+            )
         self.fh.seek(0)
         self.fh.truncate()
         self.fh.write(f"{os.getpid()}\n")

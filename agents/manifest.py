@@ -17,6 +17,7 @@ A cell is ``pending`` (not started, or stopped with a checkpoint to resume from:
 line). The truth is in the cell directories: a sweep recomputes every state from them when it
 starts, so a manifest left by a killed sweep says ``running`` only until the next one.
 """
+
 from __future__ import annotations
 
 import json
@@ -98,8 +99,7 @@ def status_text(out: str | Path) -> str:
     axes = manifest.get("axes", [])
     who = f"a sweep is running it (pid {manifest.get('pid')})" if alive else "no sweep is running it"
     grid = runs.resolve_path(manifest["grid"], out) if manifest.get("grid") else None
-    lines = [(f"{out}: {len(manifest['cells'])} cells of {grid}; {who}; "
-              f"updated {manifest.get('updated')}")]
+    lines = [(f"{out}: {len(manifest['cells'])} cells of {grid}; {who}; updated {manifest.get('updated')}")]
     rows = [("state", "steps", "cell", *axes, "result")]
     for c in manifest["cells"]:
         state = c["state"]
@@ -114,14 +114,27 @@ def status_text(out: str | Path) -> str:
             note = cell_line(c).split("steps", 1)[1].strip()
         else:
             note = "resumes from its checkpoint" if c.get("steps") else ""
-        rows.append((state, f"{c.get('steps') or 0}/{c['target']}", c["name"],
-                     *(_value(c["params"].get(a)) for a in axes), note))
+        rows.append(
+            (
+                state,
+                f"{c.get('steps') or 0}/{c['target']}",
+                c["name"],
+                *(_value(c["params"].get(a)) for a in axes),
+                note,
+            )
+        )
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]) - 1)]
     lines += ["  ".join(v.ljust(w) for v, w in zip(r[:-1], widths)) + "  " + r[-1] for r in rows]
     if manifest.get("outside_grid"):
         lines.append(f"not in the grid (kept, not listed above): {', '.join(manifest['outside_grid'])}")
-    lines.append(summary_line([{**c, "state": "pending" if c["state"] == "running" and not alive else c["state"]}
-                               for c in manifest["cells"]]))
+    lines.append(
+        summary_line(
+            [
+                {**c, "state": "pending" if c["state"] == "running" and not alive else c["state"]}
+                for c in manifest["cells"]
+            ]
+        )
+    )
     return "\n".join(line.rstrip() for line in lines)
 
 

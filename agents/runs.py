@@ -21,6 +21,7 @@ a checkpoint newer than ``latest.json``) is removed by the next one (:func:`remo
 finished, interrupted, failed, or killed for one whose process died without a word), written when
 the segment starts and updated at each checkpoint.
 """
+
 from __future__ import annotations
 
 import json
@@ -104,8 +105,9 @@ def git_commit() -> str:
     """``git rev-parse HEAD`` of the checkout this package lives in, or "unknown"."""
     root = Path(__file__).resolve().parents[1]
     try:
-        out = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True,
-                             text=True, timeout=10, check=True)
+        out = subprocess.run(
+            ["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True, timeout=10, check=True
+        )
         return out.stdout.strip() or "unknown"
     except (OSError, subprocess.SubprocessError):
         return "unknown"
@@ -115,8 +117,13 @@ def git_dirty() -> bool | None:
     """True if the checkout has uncommitted changes to tracked files (None: not a checkout)."""
     root = Path(__file__).resolve().parents[1]
     try:
-        out = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
-                             capture_output=True, text=True, timeout=10, check=True)
+        out = subprocess.run(
+            ["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+            capture_output=True,
+            text=True,
+            timeout=10,
+            check=True,
+        )
         return bool(out.stdout.strip())
     except (OSError, subprocess.SubprocessError):
         return None
@@ -130,8 +137,12 @@ def provenance() -> dict:
 
 def machine() -> dict:
     """Node, CPU model, core count and the Python, torch and SB3 versions (``meta.json``)."""
-    info = {"node": platform.node(), "cpu": platform.processor() or platform.machine(),
-            "cores": os.cpu_count(), "python": platform.python_version()}
+    info = {
+        "node": platform.node(),
+        "cpu": platform.processor() or platform.machine(),
+        "cores": os.cpu_count(),
+        "python": platform.python_version(),
+    }
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():
             if line.startswith("model name"):
@@ -154,8 +165,7 @@ def now() -> str:
     return time.strftime("%Y-%m-%dT%H:%M:%S%z")
 
 
-def default_run_dir(algo: str, env_id: str, control: str, seed: int, mismatch: bool,
-                    root: str | Path = "runs") -> Path:
+def default_run_dir(algo: str, env_id: str, control: str, seed: int, mismatch: bool, root: str | Path = "runs") -> Path:
     """``runs/<algo>_<task>_<control>[_mismatch]_s<seed>``."""
     name = env_id.rpartition(":")[2].split("/")[-1].split("-v")[0].lower()  # module:ID names the ID
     return Path(root) / f"{algo}_{name}_{control}{'_mismatch' if mismatch else ''}_s{seed}"
@@ -181,8 +191,10 @@ def read_run_config(run_dir: str | os.PathLike, arg: str = "--out") -> dict:
     if not isinstance(cfg, dict) or not {"algo", "env_id"} <= set(cfg):
         from cobot7_env.errors import Cobot7ValueError
 
-        raise Cobot7ValueError(f"{arg} {run_dir}: expected a run's config.yaml (with algo and env_id), "
-                               f"got keys {sorted(cfg) if isinstance(cfg, dict) else type(cfg).__name__}")
+        raise Cobot7ValueError(
+            f"{arg} {run_dir}: expected a run's config.yaml (with algo and env_id), "
+            f"got keys {sorted(cfg) if isinstance(cfg, dict) else type(cfg).__name__}"
+        )
     return cfg
 
 
@@ -191,14 +203,18 @@ def checkpoint_files(run_dir: Path, steps: int) -> dict:
     """The files of the checkpoint at ``steps``: ``{"model", "replay_buffer", "vecnormalize", "rng"}``
     (``rng``: the random states, :mod:`cobot7_agents.checkpoints`)."""
     base = Path(run_dir) / CHECKPOINTS / f"{CHECKPOINT_PREFIX}{steps}"
-    return {"model": base.with_suffix(".zip"), "replay_buffer": base.with_suffix(".replay.pkl"),
-            "vecnormalize": base.with_suffix(".vecnormalize.pkl"), "rng": base.with_suffix(".rng.pkl")}
+    return {
+        "model": base.with_suffix(".zip"),
+        "replay_buffer": base.with_suffix(".replay.pkl"),
+        "vecnormalize": base.with_suffix(".vecnormalize.pkl"),
+        "rng": base.with_suffix(".rng.pkl"),
+    }
 
 
 def checkpoint_steps(run_dir: str | os.PathLike) -> list[int]:
     """The steps of the checkpoints in ``run_dir`` (by their model files), ascending."""
     models = (Path(run_dir) / CHECKPOINTS).glob(f"{CHECKPOINT_PREFIX}*.zip")
-    return sorted({int(p.name[len(CHECKPOINT_PREFIX):].split(".")[0]) for p in models})
+    return sorted({int(p.name[len(CHECKPOINT_PREFIX) :].split(".")[0]) for p in models})
 
 
 def prune_checkpoints(run_dir: str | os.PathLike, keep: int) -> None:
@@ -214,8 +230,11 @@ def latest_checkpoint(run_dir: str | os.PathLike) -> dict | None:
     if not path.exists():
         return None
     rec = json.loads(path.read_text())
-    out = {"steps": int(rec["steps"]), "wall_time_s": float(rec.get("wall_time_s", 0.0)),
-           "exact": bool(rec.get("exact", False))}
+    out = {
+        "steps": int(rec["steps"]),
+        "wall_time_s": float(rec.get("wall_time_s", 0.0)),
+        "exact": bool(rec.get("exact", False)),
+    }
     for key in ("model", "replay_buffer", "vecnormalize", "rng"):
         if rec.get(key):
             out[key] = Path(run_dir) / CHECKPOINTS / rec[key]
@@ -230,8 +249,16 @@ def start_segment(run_dir: str | os.PathLike, start_step: int) -> int:
     for seg in segments:
         if seg.get("status", "running") == "running":
             seg["status"] = "killed"
-    segments.append({"start_step": int(start_step), "end_step": int(start_step), "wall_s": 0.0,
-                     "started": now(), "pid": os.getpid(), "status": "running"})
+    segments.append(
+        {
+            "start_step": int(start_step),
+            "end_step": int(start_step),
+            "wall_s": 0.0,
+            "started": now(),
+            "pid": os.getpid(),
+            "status": "running",
+        }
+    )
     update_meta(run_dir, segments=segments)
     return len(segments) - 1
 

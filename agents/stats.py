@@ -35,6 +35,7 @@ metric (a position error) needs nothing for :func:`iqm` and its interval (IQM(-x
 which equals rliable on the negated scores (and taus): P(X < Y), ties 1/2, and the fraction of runs
 with a score *below* tau.
 """
+
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
@@ -55,12 +56,14 @@ _CHUNK = 1 << 21  # resampled values (or comparisons) held in memory at once
 
 class Interval(NamedTuple):
     """A point estimate and its confidence interval (floats, or arrays for a vector statistic)."""
+
     point: float | np.ndarray
     low: float | np.ndarray
     high: float | np.ndarray
 
 
 # --- inputs ----------------------------------------------------------------------------------------
+
 
 def _matrices(scores, name: str = "scores") -> tuple[list[np.ndarray], str]:
     """(the ``(runs, tasks)`` matrices to resample, the layout: "1d", "2d" or "tasks")."""
@@ -76,14 +79,17 @@ def _matrices(scores, name: str = "scores") -> tuple[list[np.ndarray], str]:
     except ValueError as exc:
         if isinstance(exc, Cobot7ValueError):
             raise
-        raise Cobot7ValueError(f"{name}: not an array of numbers ({exc}); tasks with different run "
-                               "counts go as a mapping task -> run scores") from None
+        raise Cobot7ValueError(
+            f"{name}: not an array of numbers ({exc}); tasks with different run "
+            "counts go as a mapping task -> run scores"
+        ) from None
     if arr.ndim == 1:
         return [arr[:, None]], "1d"
     if arr.ndim == 2:
         return [arr], "2d"
-    raise Cobot7ValueError(f"{name}: expected a (runs, tasks) array, a 1-D array or a mapping task -> "
-                           f"run scores, got shape {arr.shape}")
+    raise Cobot7ValueError(
+        f"{name}: expected a (runs, tasks) array, a 1-D array or a mapping task -> run scores, got shape {arr.shape}"
+    )
 
 
 def _check(arr: np.ndarray, name: str) -> np.ndarray:
@@ -120,6 +126,7 @@ def _check_args(reps: int, alpha: float) -> None:
 
 # --- estimators ------------------------------------------------------------------------------------
 
+
 def _pooled(scores) -> np.ndarray:
     mats, _ = _matrices(scores)
     return np.concatenate([m.ravel() for m in mats])
@@ -133,7 +140,7 @@ def iqm(scores) -> float:
 def _iqm_rows(rows: np.ndarray) -> np.ndarray:
     n = rows.shape[1]
     k = int(IQM_TRIM * n)
-    return np.sort(rows, axis=1)[:, k:n - k].mean(axis=1)
+    return np.sort(rows, axis=1)[:, k : n - k].mean(axis=1)
 
 
 def _mean_rows(rows: np.ndarray) -> np.ndarray:
@@ -144,8 +151,13 @@ def _mean_rows(rows: np.ndarray) -> np.ndarray:
 _POOLED = {iqm: _iqm_rows, np.mean: _mean_rows}
 
 
-def _bootstrap(mats: list[np.ndarray], rs: np.random.RandomState, reps: int,
-               stat: Callable[[list[np.ndarray]], np.ndarray], cost: int = 1) -> np.ndarray:
+def _bootstrap(
+    mats: list[np.ndarray],
+    rs: np.random.RandomState,
+    reps: int,
+    stat: Callable[[list[np.ndarray]], np.ndarray],
+    cost: int = 1,
+) -> np.ndarray:
     """``stat`` of ``reps`` stratified resamples of ``mats``: ``stat`` takes the list of resampled
     matrices, each ``(chunk, runs, tasks)``, and returns ``(chunk, ...)``; ``cost`` is its memory per
     resampled value. Per resample the indices of each matrix are drawn in turn (rliable's order);
@@ -159,7 +171,7 @@ def _bootstrap(mats: list[np.ndarray], rs: np.random.RandomState, reps: int,
         resampled, off = [], 0
         for m in mats:
             n, t = m.shape
-            resampled.append(m[idx[:, off:off + n * t].reshape(c, n, t), np.arange(t)])
+            resampled.append(m[idx[:, off : off + n * t].reshape(c, n, t), np.arange(t)])
             off += n * t
         out.append(np.asarray(stat(resampled), dtype=float))
     return np.concatenate(out)
@@ -174,8 +186,9 @@ def _percentile_interval(point, values: np.ndarray, alpha: float) -> Interval:
     return Interval(np.asarray(point, dtype=float), low, high)
 
 
-def stratified_bootstrap_ci(scores_by_task, statistic: Callable = iqm, reps: int = DEFAULT_REPS,
-                            seed=0, alpha: float = 0.05) -> Interval:
+def stratified_bootstrap_ci(
+    scores_by_task, statistic: Callable = iqm, reps: int = DEFAULT_REPS, seed=0, alpha: float = 0.05
+) -> Interval:
     """``statistic`` of ``scores_by_task`` and its ``1 - alpha`` stratified bootstrap interval.
 
     ``statistic`` receives scores in the caller's layout (see the module docstring) and returns a
@@ -189,12 +202,16 @@ def stratified_bootstrap_ci(scores_by_task, statistic: Callable = iqm, reps: int
     rs = _random_state(seed)
     if statistic in _POOLED:
         rows = _POOLED[statistic]
-        values = _bootstrap(mats, rs, reps,
-                            lambda res: rows(np.concatenate([r.reshape(len(r), -1) for r in res], axis=1)))
+        values = _bootstrap(
+            mats, rs, reps, lambda res: rows(np.concatenate([r.reshape(len(r), -1) for r in res], axis=1))
+        )
     else:
+
         def each(res):
-            return np.stack([np.asarray(statistic(_layout([r[i] for r in res], layout)), dtype=float)
-                             for i in range(len(res[0]))])
+            return np.stack(
+                [np.asarray(statistic(_layout([r[i] for r in res], layout)), dtype=float) for i in range(len(res[0]))]
+            )
+
         values = _bootstrap(mats, rs, reps, each)
     return _percentile_interval(point, values, alpha)
 
@@ -205,20 +222,22 @@ def _pair_matrices(x, y) -> tuple[np.ndarray, np.ndarray]:
     (mx,), _ = _matrices(x, "x")
     (my,), _ = _matrices(y, "y")
     if mx.shape[1] != my.shape[1]:
-        raise Cobot7ValueError(f"x, y: expected arrays (runs, tasks) with the same tasks, got shapes "
-                               f"{mx.shape} and {my.shape}")
+        raise Cobot7ValueError(
+            f"x, y: expected arrays (runs, tasks) with the same tasks, got shapes {mx.shape} and {my.shape}"
+        )
     return mx, my
 
 
 def _improvement_rows(xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
     """P(X > Y) + P(X = Y) / 2 per resample, averaged over tasks: xs (R, n, T), ys (R, m, T)."""
     a, b = xs[:, :, None, :], ys[:, None, :, :]
-    per_task = ((a > b).mean(axis=(1, 2)) + 0.5 * (a == b).mean(axis=(1, 2)))
+    per_task = (a > b).mean(axis=(1, 2)) + 0.5 * (a == b).mean(axis=(1, 2))
     return per_task.mean(axis=1)
 
 
-def probability_of_improvement(x, y, reps: int = DEFAULT_REPS, seed=0, alpha: float = 0.05,
-                               higher_is_better: bool = True) -> Interval:
+def probability_of_improvement(
+    x, y, reps: int = DEFAULT_REPS, seed=0, alpha: float = 0.05, higher_is_better: bool = True
+) -> Interval:
     """The probability that a run of X scores better than a run of Y on the same task, averaged over
     tasks, and its ``1 - alpha`` bootstrap interval (rliable's ``probability_of_improvement``).
 
@@ -234,8 +253,9 @@ def probability_of_improvement(x, y, reps: int = DEFAULT_REPS, seed=0, alpha: fl
     if not higher_is_better:
         mx, my = -mx, -my
     point = float(_improvement_rows(mx[None], my[None])[0])
-    values = _bootstrap([mx, my], _random_state(seed), reps, lambda res: _improvement_rows(*res),
-                        cost=max(mx.shape[0], my.shape[0]))
+    values = _bootstrap(
+        [mx, my], _random_state(seed), reps, lambda res: _improvement_rows(*res), cost=max(mx.shape[0], my.shape[0])
+    )
     return _percentile_interval(point, values, alpha)
 
 
@@ -243,8 +263,9 @@ def _profile_rows(rows: np.ndarray, taus: np.ndarray) -> np.ndarray:
     return (rows[:, :, None] > taus[None, None, :]).mean(axis=1)
 
 
-def performance_profile(scores, taus, reps: int = PROFILE_REPS, seed=0, alpha: float = 0.05,
-                        higher_is_better: bool = True) -> Interval:
+def performance_profile(
+    scores, taus, reps: int = PROFILE_REPS, seed=0, alpha: float = 0.05, higher_is_better: bool = True
+) -> Interval:
     """The fraction of runs (all tasks pooled) with a score above each tau, and its ``1 - alpha``
     stratified bootstrap band (rliable's ``create_performance_profile``, score distributions).
     ``higher_is_better=False``: the fraction with a score *below* each tau. Arrays of len(taus)."""
@@ -256,7 +277,11 @@ def performance_profile(scores, taus, reps: int = PROFILE_REPS, seed=0, alpha: f
     sign = 1.0 if higher_is_better else -1.0
     mats, taus = [sign * m for m in mats], sign * taus
     point = _profile_rows(np.concatenate([m.ravel() for m in mats])[None], taus)[0]
-    values = _bootstrap(mats, _random_state(seed), reps,
-                        lambda res: _profile_rows(np.concatenate([r.reshape(len(r), -1) for r in res], axis=1), taus),
-                        cost=taus.size)
+    values = _bootstrap(
+        mats,
+        _random_state(seed),
+        reps,
+        lambda res: _profile_rows(np.concatenate([r.reshape(len(r), -1) for r in res], axis=1), taus),
+        cost=taus.size,
+    )
     return _percentile_interval(point, values, alpha)

@@ -25,6 +25,7 @@ is killed, its workers notice, save a checkpoint at their next episode boundary 
 ``ray`` (:class:`cobot7_agents.sweep_ray.RayPool`): one Ray task per cell, retried when its
 worker dies.
 """
+
 from __future__ import annotations
 
 import contextlib
@@ -48,8 +49,16 @@ BACKENDS = ("local", "ray")
 MANIFEST_EVERY_S = 2.0
 #: What the forkserver imports once, so that a worker starts training at once (torch._dynamo: what
 #: the first torch optimiser imports, ~1.3 s here; matplotlib.pyplot: the learning-curve plots').
-PRELOAD = ["cobot7_agents.cell", "cobot7_agents.train", "cobot7_agents.checkpoints", "stable_baselines3",
-           "torch", "torch._dynamo", "matplotlib.pyplot", "cobot7_env.envs"]
+PRELOAD = [
+    "cobot7_agents.cell",
+    "cobot7_agents.train",
+    "cobot7_agents.checkpoints",
+    "stable_baselines3",
+    "torch",
+    "torch._dynamo",
+    "matplotlib.pyplot",
+    "cobot7_env.envs",
+]
 
 
 class SweepInterrupted(KeyboardInterrupt):
@@ -169,8 +178,17 @@ class LocalPool:
 class Sweep:
     """One run of a grid into ``out`` (see the module docstring); :meth:`run` returns the exit status."""
 
-    def __init__(self, grid_path, out, workers: int | None = 1, stream=None, live: bool | None = None,
-                 every_s: float = 30.0, backend: str = "local", address: str | None = None):
+    def __init__(
+        self,
+        grid_path,
+        out,
+        workers: int | None = 1,
+        stream=None,
+        live: bool | None = None,
+        every_s: float = 30.0,
+        backend: str = "local",
+        address: str | None = None,
+    ):
         self.grid = gridmod.load_grid(grid_path)
         self.cells = gridmod.cells(self.grid)  # every cell resolved and checked before anything is written
         self.out, self.address = Path(out), address
@@ -196,23 +214,48 @@ class Sweep:
             d = cells_dir / c.name
             self.specs[c.hash] = cellmod.prepare(c, d, sys.argv)
             result = cellmod.read_result(d, c.hash)
-            entry = {"name": c.name, "hash": c.hash, "params": c.params, "target": c.target,
-                     "state": "done" if result else "pending", "steps": c.target if result else _disk_steps(d),
-                     "phase": None, "pid": None, "rate": None, "started": old.get(c.hash, {}).get("started"),
-                     "finished": result.get("finished") if result else None, "error": None,
-                     "summary": cellmod.summary(result) if result else None}
+            entry = {
+                "name": c.name,
+                "hash": c.hash,
+                "params": c.params,
+                "target": c.target,
+                "state": "done" if result else "pending",
+                "steps": c.target if result else _disk_steps(d),
+                "phase": None,
+                "pid": None,
+                "rate": None,
+                "started": old.get(c.hash, {}).get("started"),
+                "finished": result.get("finished") if result else None,
+                "error": None,
+                "summary": cellmod.summary(result) if result else None,
+            }
             if not result and old.get(c.hash, {}).get("state") == "failed":
                 entry["last_error"] = old[c.hash].get("error")
             self.entries.append(entry)
         names = {c.name for c in self.cells}
-        outside = sorted(p.name for p in cells_dir.iterdir() if p.is_dir() and p.name not in names) \
-            if cells_dir.is_dir() else []
-        self.invocation = {"started": runs.now(), "ended": None, "workers": self.workers, "trained": [],
-                           "status": "running"}
-        self.manifest = {"grid": runs.relative_path(self.grid.path, self.out),
-                         "backend": self.pool.name, "workers": self.workers, "pid": os.getpid(), "state": "running",
-                         "axes": list(self.grid.axes), "cells": self.entries, "outside_grid": outside,
-                         "invocations": history + [self.invocation]}
+        outside = (
+            sorted(p.name for p in cells_dir.iterdir() if p.is_dir() and p.name not in names)
+            if cells_dir.is_dir()
+            else []
+        )
+        self.invocation = {
+            "started": runs.now(),
+            "ended": None,
+            "workers": self.workers,
+            "trained": [],
+            "status": "running",
+        }
+        self.manifest = {
+            "grid": runs.relative_path(self.grid.path, self.out),
+            "backend": self.pool.name,
+            "workers": self.workers,
+            "pid": os.getpid(),
+            "state": "running",
+            "axes": list(self.grid.axes),
+            "cells": self.entries,
+            "outside_grid": outside,
+            "invocations": history + [self.invocation],
+        }
 
     def _write(self) -> None:
         self.last_write = time.time()
@@ -222,8 +265,9 @@ class Sweep:
     def _start(self, entry: dict) -> None:
         w = _Worker(entry, self.specs[entry["hash"]])
         pid = self.pool.start(w)
-        entry.update(state="running", pid=pid, phase="starting" if pid else "queued", rate=None,
-                     started=runs.now(), error=None)
+        entry.update(
+            state="running", pid=pid, phase="starting" if pid else "queued", rate=None, started=runs.now(), error=None
+        )
         self.invocation["trained"].append(entry["name"])
         self.running[entry["hash"]] = w
         resumes = f" (resumes at {entry['steps']} steps)" if entry["steps"] else ""
@@ -238,9 +282,11 @@ class Sweep:
         result = cellmod.read_result(d, e["hash"]) if kind == "done" else None
         if result is not None:
             e.update(state="done", steps=e["target"], finished=result["finished"], summary=data)
-            self.display.event(f"done {e['name']}: success {data['success']:.2f}, "
-                               f"pos RMS {data['pos_err_rms_m']:.2e} m "
-                               f"(train {data['train_s']:.1f} s, eval {data['eval_s']:.1f} s)")
+            self.display.event(
+                f"done {e['name']}: success {data['success']:.2f}, "
+                f"pos RMS {data['pos_err_rms_m']:.2e} m "
+                f"(train {data['train_s']:.1f} s, eval {data['eval_s']:.1f} s)"
+            )
         elif kind == "interrupted" or (kind is None and self.stops):
             e.update(state="pending", steps=_disk_steps(d))
             self.display.event(f"stopped {e['name']} at its checkpoint ({e['steps']} steps)")
@@ -277,9 +323,11 @@ class Sweep:
                     self.invocation["address"] = self.pool.address
             self._write()
             n_resume = sum(1 for e in queue if e["steps"])
-            self.display.event(f"sweep {self.out}: {len(self.entries)} cells, {len(self.entries) - len(queue)} done, "
-                               f"{len(queue)} to run ({n_resume} resume from a checkpoint); {self.workers} worker(s)"
-                               + (f" on the Ray cluster at {self.pool.address}" if self.pool.address else ""))
+            self.display.event(
+                f"sweep {self.out}: {len(self.entries)} cells, {len(self.entries) - len(queue)} done, "
+                f"{len(queue)} to run ({n_resume} resume from a checkpoint); {self.workers} worker(s)"
+                + (f" on the Ray cluster at {self.pool.address}" if self.pool.address else "")
+            )
             if threading.current_thread() is threading.main_thread():
                 for sig in (signal.SIGINT, signal.SIGTERM):
                     handlers[sig] = signal.signal(sig, self._on_signal)
@@ -288,8 +336,11 @@ class Sweep:
                 self._forward()
                 if self.stops > announced:
                     announced = self.stops
-                    self.display.event("interrupted: the running cells finish their episode and save a checkpoint"
-                                       if announced == 1 else "interrupted again: the running cells stop at once")
+                    self.display.event(
+                        "interrupted: the running cells finish their episode and save a checkpoint"
+                        if announced == 1
+                        else "interrupted again: the running cells stop at once"
+                    )
                 while not self.stops and queue and len(self.running) < self.workers:
                     self._start(queue.pop(0))
                 if not self.running:
@@ -321,11 +372,14 @@ class Sweep:
         self.display.close(summary_line(self.entries, time.time() - self.t0))
         left = sum(e["state"] == "pending" for e in self.entries)
         if self.stops and left:
-            raise SweepInterrupted(f"interrupted; {left} cell(s) to finish (each resumes from its newest "
-                                   f"checkpoint); continue with: {self.continue_command()}")
+            raise SweepInterrupted(
+                f"interrupted; {left} cell(s) to finish (each resumes from its newest "
+                f"checkpoint); continue with: {self.continue_command()}"
+            )
         if n_failed:
-            self.display.event(f"{n_failed} cell(s) failed (the next sweep retries them): "
-                               f"cobot7 sweep --status {self.out}")
+            self.display.event(
+                f"{n_failed} cell(s) failed (the next sweep retries them): cobot7 sweep --status {self.out}"
+            )
         return 1 if n_failed else 0
 
     def continue_command(self) -> str:
@@ -345,8 +399,16 @@ def _pool(backend: str, workers: int | None, address: str | None):
     return LocalPool(workers)
 
 
-def run_sweep(grid_path, out, workers: int | None = 1, backend: str = "local", stream=None,
-              live: bool | None = None, every_s: float = 30.0, address: str | None = None) -> int:
+def run_sweep(
+    grid_path,
+    out,
+    workers: int | None = 1,
+    backend: str = "local",
+    stream=None,
+    live: bool | None = None,
+    every_s: float = 30.0,
+    address: str | None = None,
+) -> int:
     """Train and evaluate every cell of ``grid_path`` into ``out``; 0 when all are done, 1 when some
     failed. ``workers``: the most cells at a time (local default 1; ray default the cluster's
     CPUs). Raises :class:`SweepInterrupted` after Ctrl-C (the cells resume), a Cobot7ValueError

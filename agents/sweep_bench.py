@@ -14,6 +14,7 @@ Written in ``out`` (the sweep directory by default), each file atomically: ``exp
 and its wall time), then :func:`cobot7_agents.sweep_stats.write_sweep_stats`' ``stats.json``,
 ``stats.md`` and plots. The sweep directory must hold a sweep's ``manifest.json``.
 """
+
 from __future__ import annotations
 
 import json
@@ -39,13 +40,17 @@ def _settings(sweep_dir: Path, cell: dict) -> dict:
     ev = json.loads((sweep_dir / cell["path"] / RESULT).read_text(encoding="utf-8")).get("evaluation")
     lack = [k for k in SETTINGS if k != "max_episode_steps" and k not in ev] if isinstance(ev, dict) else ["evaluation"]
     if lack:
-        raise Cobot7ValueError(f"{where}: no evaluation settings ({', '.join(lack)} missing): not a result of "
-                               "this version's cobot7 sweep; rerun the sweep")
+        raise Cobot7ValueError(
+            f"{where}: no evaluation settings ({', '.join(lack)} missing): not a result of "
+            "this version's cobot7 sweep; rerun the sweep"
+        )
     ev = {k: ev.get(k) for k in SETTINGS}
     seeds = list(range(int(ev["seed"]), int(ev["seed"]) + int(ev["episodes"])))
     if sorted(cell["final"]) != seeds:
-        raise Cobot7ValueError(f"{where}: its final episodes' reset seeds {sorted(cell['final'])[:5]} are not the "
-                               f"{ev['episodes']} from seed {ev['seed']} its evaluation settings say")
+        raise Cobot7ValueError(
+            f"{where}: its final episodes' reset seeds {sorted(cell['final'])[:5]} are not the "
+            f"{ev['episodes']} from seed {ev['seed']} its evaluation settings say"
+        )
     return ev
 
 
@@ -68,7 +73,8 @@ def expert_groups(sweep_dir: str | Path, cells: list[dict]) -> list[tuple[dict, 
                 f"mismatch={cfg['mismatch']}) were evaluated with different settings ({', '.join(diff)}: "
                 f"{', '.join(json.dumps(first[k], sort_keys=True) for k in diff)} vs "
                 f"{', '.join(json.dumps(ev[k], sort_keys=True) for k in diff)}); one expert evaluation cannot "
-                "match both: bench them as separate sweeps")
+                "match both: bench them as separate sweeps"
+            )
         paths.append(c["path"])
     return [groups[k] for k in sorted(groups)]
 
@@ -78,16 +84,30 @@ def evaluate_expert(settings: dict) -> list[dict]:
     episodes = []
     for i in range(int(settings["episodes"])):
         seed = int(settings["seed"]) + i
-        m = bench.evaluate(settings["env_id"], settings["env_kwargs"], bench.expert_predict, 1, seed,
-                           settings["max_episode_steps"])
-        episodes.append({"seed": seed, "success": bool(m["success_rate"]), "return": m["return_mean"],
-                         "pos_err_rms_m": m["pos_err_rms_m"], "pos_err_final_m": m["pos_err_final_m"],
-                         "pos_err_max_m": m["pos_err_max_m"], "terminated": bool(m["terminated"])})
+        m = bench.evaluate(
+            settings["env_id"], settings["env_kwargs"], bench.expert_predict, 1, seed, settings["max_episode_steps"]
+        )
+        episodes.append(
+            {
+                "seed": seed,
+                "success": bool(m["success_rate"]),
+                "return": m["return_mean"],
+                "pos_err_rms_m": m["pos_err_rms_m"],
+                "pos_err_final_m": m["pos_err_final_m"],
+                "pos_err_max_m": m["pos_err_max_m"],
+                "terminated": bool(m["terminated"]),
+            }
+        )
     return episodes
 
 
-def bench_sweep(sweep_dir: str | Path, out: str | Path | None = None, log=print,
-                reps: int = stats.DEFAULT_REPS, band_reps: int = stats.PROFILE_REPS) -> dict:
+def bench_sweep(
+    sweep_dir: str | Path,
+    out: str | Path | None = None,
+    log=print,
+    reps: int = stats.DEFAULT_REPS,
+    band_reps: int = stats.PROFILE_REPS,
+) -> dict:
     """Evaluate the expert for the sweep in ``sweep_dir``, write ``out/expert.json`` and the
     statistics (:func:`write_sweep_stats`); stats.json's content, plus ``"table"``: stats.md's path."""
     sweep_dir = Path(sweep_dir)
@@ -102,13 +122,22 @@ def bench_sweep(sweep_dir: str | Path, out: str | Path | None = None, log=print,
     for cfg, ev, paths in groups:
         t0 = time.time()
         episodes = evaluate_expert(ev)
-        experts.append({"config": cfg, "evaluation": ev, "episodes": episodes, "cells": paths,
-                        "eval_s": round(time.time() - t0, 3)})
+        experts.append(
+            {
+                "config": cfg,
+                "evaluation": ev,
+                "episodes": episodes,
+                "cells": paths,
+                "eval_s": round(time.time() - t0, 3),
+            }
+        )
         n = len(episodes)
-        log(f"expert on {cfg['env']} {cfg['control']} {'mismatch' if cfg['mismatch'] else 'nominal'}: {n} "
+        log(
+            f"expert on {cfg['env']} {cfg['control']} {'mismatch' if cfg['mismatch'] else 'nominal'}: {n} "
             f"episodes (reset seeds {ev['seed']}..{ev['seed'] + n - 1}), success "
             f"{sum(e['success'] for e in episodes) / n:.2f}, pos RMS "
-            f"{sum(e['pos_err_rms_m'] for e in episodes) / n:.2e} m ({len(paths)} cells)")
+            f"{sum(e['pos_err_rms_m'] for e in episodes) / n:.2e} m ({len(paths)} cells)"
+        )
     write_text(out / EXPERT, json.dumps({"experts": experts}, indent=1) + "\n")
     doc = write_sweep_stats(sweep_dir, out, expert=out / EXPERT, reps=reps, band_reps=band_reps)
     return {**doc, "table": str(out / STATS_MD)}

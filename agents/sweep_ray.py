@@ -26,6 +26,7 @@ names or on a local one the sweep starts (and stops) itself.
   another node and resumes from the checkpoint in its directory); then ``cobot7 sweep GRID --out
   DIR --backend ray --address HEAD:6379`` on any node.
 """
+
 from __future__ import annotations
 
 import contextlib
@@ -53,8 +54,10 @@ def parse_address(address: str) -> tuple[str, int]:
     """``HOST:PORT`` of a Ray head's GCS, checked; a Cobot7ValueError naming it otherwise."""
     host, sep, port = str(address).rpartition(":")
     if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
-        raise Cobot7ValueError(f"--address {address}: expected HOST:PORT of a Ray cluster's head "
-                               "(as `ray start --head` prints it, e.g. 10.0.0.5:6379)")
+        raise Cobot7ValueError(
+            f"--address {address}: expected HOST:PORT of a Ray cluster's head "
+            "(as `ray start --head` prints it, e.g. 10.0.0.5:6379)"
+        )
     return host.strip("[]"), int(port)
 
 
@@ -65,8 +68,10 @@ def check_reachable(address: str) -> None:
         with socket.create_connection((host, port), timeout=CONNECT_TIMEOUT_S):
             pass
     except OSError as exc:
-        raise Cobot7ValueError(f"--address {address}: no Ray cluster answers there "
-                               f"({exc.strerror or exc}); start one with `ray start --head`") from None
+        raise Cobot7ValueError(
+            f"--address {address}: no Ray cluster answers there "
+            f"({exc.strerror or exc}); start one with `ray start --head`"
+        ) from None
 
 
 def _binds_every_interface() -> bool:
@@ -142,9 +147,11 @@ class RayPool:
             os.environ[LOOPBACK_ENV] = "0"
         self.ray = require("ray", "ray")
         if address is None and _binds_every_interface():
-            raise Cobot7ValueError(f"--backend ray: a local cluster must listen on 127.0.0.1 only, but ray was "
-                                   f"imported in this process before {LOOPBACK_ENV}=0 was set; set it in the "
-                                   "environment, or start the sweep in a fresh process")
+            raise Cobot7ValueError(
+                f"--backend ray: a local cluster must listen on 127.0.0.1 only, but ray was "
+                f"imported in this process before {LOOPBACK_ENV}=0 was set; set it in the "
+                "environment, or start the sweep in a fresh process"
+            )
         self.workers, self.requested_address, self.address = workers, address, address
         self.progress: Any = None  # the Progress actor and the remote cell task, once open()
         self.task: Any = None
@@ -155,8 +162,14 @@ class RayPool:
             ray.init(address=self.requested_address, log_to_driver=False, logging_level="WARNING")
         else:
             # "local": a new cluster even where another one runs (ray.init() would join that)
-            ray.init(address="local", num_cpus=self.workers or os.cpu_count() or 1, include_dashboard=False,
-                     log_to_driver=False, logging_level="WARNING", object_store_memory=LOCAL_OBJECT_STORE_BYTES)
+            ray.init(
+                address="local",
+                num_cpus=self.workers or os.cpu_count() or 1,
+                include_dashboard=False,
+                log_to_driver=False,
+                logging_level="WARNING",
+                object_store_memory=LOCAL_OBJECT_STORE_BYTES,
+            )
             self.address = ray.get_runtime_context().gcs_address
         if self.workers is None:
             self.workers = max(1, int(ray.cluster_resources().get("CPU", 1)))
@@ -181,8 +194,10 @@ class RayPool:
             cellmod.take_progress(w.entry, seen)
             w.entry["pid"] = pids[-1]
             for attempt in range(max(len(w.pids), 1), len(pids)):  # each new pid: its predecessor died
-                events.append(f"retrying {w.entry['name']}: its worker (pid {pids[attempt - 1]}) died; attempt "
-                              f"{attempt + 1} of {RETRIES + 1} resumes from its checkpoint")
+                events.append(
+                    f"retrying {w.entry['name']}: its worker (pid {pids[attempt - 1]}) died; attempt "
+                    f"{attempt + 1} of {RETRIES + 1} resumes from its checkpoint"
+                )
             if len(pids) > 1:
                 w.entry["retried"] = pids[:-1]  # the pids of the workers that died
             w.pids = list(pids)
@@ -211,8 +226,10 @@ class RayPool:
             self.ray.cancel(w.ref, force=bool(w.pids), recursive=False)
 
     def died(self, w) -> str:
-        return (f"worker died {len(w.pids) or 1} time(s), retried {RETRIES} times by Ray "
-                f"({w.error}); its output is in {os.path.join(w.spec['dir'], cellmod.LOG)}")
+        return (
+            f"worker died {len(w.pids) or 1} time(s), retried {RETRIES} times by Ray "
+            f"({w.error}); its output is in {os.path.join(w.spec['dir'], cellmod.LOG)}"
+        )
 
     def close(self, running: list) -> None:
         """Disconnect (and stop the cluster this sweep started). The loop has waited for every

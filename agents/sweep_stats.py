@@ -58,6 +58,7 @@ name: {"iqm", "low", "high"}}, "profile": {name: {"taus", "fraction", "low", "hi
 per group of rows (a group: equal row keys but the algorithm), e.g. ``..._Reach-v0_task_nominal.png``.
 Everything is a function of the result files and the arguments only.
 """
+
 from __future__ import annotations
 
 import json
@@ -78,9 +79,11 @@ from . import runs, stats
 RESULT, EXPERT, STATS_JSON, STATS_MD = "result.json", "expert.json", "stats.json", "stats.md"
 ROW_KEYS = ("env", "control", "mismatch", "algo")
 #: metric name -> (episode field, higher is better, label).
-METRICS = {"success_rate": ("success", True, "success rate"),
-           "pos_err_rms_m": ("pos_err_rms_m", False, "RMS position error (m)"),
-           "pos_err_final_m": ("pos_err_final_m", False, "final position error (m)")}
+METRICS = {
+    "success_rate": ("success", True, "success rate"),
+    "pos_err_rms_m": ("pos_err_rms_m", False, "RMS position error (m)"),
+    "pos_err_final_m": ("pos_err_final_m", False, "final position error (m)"),
+}
 SHORT = {"success_rate": "success", "pos_err_rms_m": "RMS", "pos_err_final_m": "final"}
 IGNORE_KEYS = ("seed", "command")
 N_TAUS = 101
@@ -128,8 +131,12 @@ def load_cells(sweep_dir: str | Path) -> tuple[list[dict], list[dict]]:
                 if at and at not in cks:  # the earliest of a window: the periodic one, not a Ctrl-C's
                     cks[at] = _episodes(ck.get("episodes"), f"checkpoint at {ck['steps']} steps")
         except (OSError, ValueError, KeyError, TypeError) as exc:
-            skipped.append({"path": rel, "reason": f"{type(exc).__name__}: {exc}" if not isinstance(
-                exc, Cobot7ValueError) else str(exc)})
+            skipped.append(
+                {
+                    "path": rel,
+                    "reason": f"{type(exc).__name__}: {exc}" if not isinstance(exc, Cobot7ValueError) else str(exc),
+                }
+            )
             continue
         cells.append({"path": rel, "config": cfg, "final": final, "checkpoints": cks})
     return cells, skipped
@@ -165,7 +172,7 @@ def load_experts(path: str | Path | None, sweep_dir: str | Path) -> list[dict]:
         raise missing_path("--expert", path, "no such file (the expert's evaluation, expert.json)")
     data = json.loads(Path(path).read_text(encoding="utf-8"))
     if not isinstance(data, dict) or not isinstance(data.get("experts"), list):
-        raise Cobot7ValueError(f"{path}: expected {{\"experts\": [{{\"config\": ..., \"episodes\": ...}}]}}")
+        raise Cobot7ValueError(f'{path}: expected {{"experts": [{{"config": ..., "episodes": ...}}]}}')
     out = []
     for i, e in enumerate(data["experts"]):
         if not isinstance(e, dict) or not isinstance(e.get("config"), dict):
@@ -187,8 +194,10 @@ def _rows(cells: list[dict], row_keys: tuple, ignore_keys: tuple) -> list[list[d
         for k in sorted(keys):
             values = {json.dumps(c["config"].get(k), sort_keys=True) for c in row}
             if len(values) > 1:
-                raise Cobot7ValueError(f"row {label}: cells differ in config key {k!r} ({', '.join(sorted(values))}): "
-                                       f"pass it in row_keys to split the row, or in ignore_keys")
+                raise Cobot7ValueError(
+                    f"row {label}: cells differ in config key {k!r} ({', '.join(sorted(values))}): "
+                    f"pass it in row_keys to split the row, or in ignore_keys"
+                )
         seeds = [c["config"]["seed"] for c in row]
         if len(set(map(str, seeds))) < len(seeds):
             raise Cobot7ValueError(f"row {label}: a seed appears twice ({seeds})")
@@ -212,9 +221,16 @@ def _taus(values: list[float], higher: bool) -> np.ndarray:
     return np.linspace(0.0, (hi or 1.0) * 1.05, N_TAUS)
 
 
-def compute(cells: list[dict], experts: list[dict], reps: int = stats.DEFAULT_REPS,
-            band_reps: int = stats.PROFILE_REPS, seed: int = 0, alpha: float = 0.05,
-            row_keys: tuple = ROW_KEYS, ignore_keys: tuple = IGNORE_KEYS) -> list[dict]:
+def compute(
+    cells: list[dict],
+    experts: list[dict],
+    reps: int = stats.DEFAULT_REPS,
+    band_reps: int = stats.PROFILE_REPS,
+    seed: int = 0,
+    alpha: float = 0.05,
+    row_keys: tuple = ROW_KEYS,
+    ignore_keys: tuple = IGNORE_KEYS,
+) -> list[dict]:
     """The ROWs of stats.json (without plots) of :func:`load_cells`' cells."""
     out = []
     for row in _rows(cells, tuple(row_keys), tuple(ignore_keys)):
@@ -232,8 +248,14 @@ def compute(cells: list[dict], experts: list[dict], reps: int = stats.DEFAULT_RE
             per_ep = np.array([[c["final"][s][field] for s in ep_seeds] for c in row])
             per_seed = per_ep.mean(axis=1)
             est = stats.stratified_bootstrap_ci(per_seed, stats.iqm, reps, _rng(seed, key, name, "iqm"), alpha)
-            m = {"per_seed": per_seed.tolist(), "iqm": est.point, "ci": [est.low, est.high],
-                 "expert": None, "poi": None, "poi_ci": None}
+            m = {
+                "per_seed": per_seed.tolist(),
+                "iqm": est.point,
+                "ci": [est.low, est.high],
+                "expert": None,
+                "poi": None,
+                "poi_ci": None,
+            }
             if expert:
                 y = np.array([[expert["episodes"][s][field] for s in ep_seeds]])
                 poi = stats.probability_of_improvement(per_ep, y, reps, _rng(seed, key, name, "poi"), alpha, higher)
@@ -242,24 +264,49 @@ def compute(cells: list[dict], experts: list[dict], reps: int = stats.DEFAULT_RE
         steps = sorted({s for c in row for s in c["checkpoints"]})
         curve: dict[str, Any] = {"steps": steps, "runs": [sum(s in c["checkpoints"] for c in row) for s in steps]}
         for name, (field, _, _) in METRICS.items():
-            pts = [stats.stratified_bootstrap_ci(
-                [np.mean([e[field] for e in c["checkpoints"][s].values()]) for c in row if s in c["checkpoints"]],
-                stats.iqm, band_reps, _rng(seed, key, name, "curve", s), alpha) for s in steps]
+            pts = [
+                stats.stratified_bootstrap_ci(
+                    [np.mean([e[field] for e in c["checkpoints"][s].values()]) for c in row if s in c["checkpoints"]],
+                    stats.iqm,
+                    band_reps,
+                    _rng(seed, key, name, "curve", s),
+                    alpha,
+                )
+                for s in steps
+            ]
             curve[name] = {"iqm": [p.point for p in pts], "low": [p.low for p in pts], "high": [p.high for p in pts]}
-        out.append({"key": key, "config": cfg, "seeds": [c["config"]["seed"] for c in row],
-                    "cells": [c["path"] for c in row], "episode_seeds": ep_seeds,
-                    "expert": expert["config"] if expert else None, "metrics": metrics, "curve": curve})
+        out.append(
+            {
+                "key": key,
+                "config": cfg,
+                "seeds": [c["config"]["seed"] for c in row],
+                "cells": [c["path"] for c in row],
+                "episode_seeds": ep_seeds,
+                "expert": expert["config"] if expert else None,
+                "metrics": metrics,
+                "curve": curve,
+            }
+        )
     for group in _groups(out, row_keys).values():
         for name, (_, higher, _) in METRICS.items():
             values = [v for r in group for v in r["metrics"][name]["per_seed"]]
             values += [r["metrics"][name]["expert"] for r in group if r["metrics"][name]["expert"] is not None]
             taus = _taus(values, higher)
             for r in group:
-                p = stats.performance_profile(r["metrics"][name]["per_seed"], taus, band_reps,
-                                              _rng(seed, r["key"], name, "profile"), alpha, higher)
-                r.setdefault("profile", {})[name] = {"taus": taus.tolist(), "fraction": np.asarray(p.point).tolist(),
-                                                     "low": np.asarray(p.low).tolist(),
-                                                     "high": np.asarray(p.high).tolist()}
+                p = stats.performance_profile(
+                    r["metrics"][name]["per_seed"],
+                    taus,
+                    band_reps,
+                    _rng(seed, r["key"], name, "profile"),
+                    alpha,
+                    higher,
+                )
+                r.setdefault("profile", {})[name] = {
+                    "taus": taus.tolist(),
+                    "fraction": np.asarray(p.point).tolist(),
+                    "low": np.asarray(p.low).tolist(),
+                    "high": np.asarray(p.high).tolist(),
+                }
     return out
 
 
@@ -314,11 +361,13 @@ def markdown_table(doc: dict) -> str:
                 groups_of_cells.append([_fmt(n, m["iqm"], m["ci"]), _fmt("poi", m["poi"], m["poi_ci"])])
             lines.append("| " + " | ".join(x for c in groups_of_cells for x in c) + " |")
     pct = round(100 * (1 - doc["alpha"]))
-    note = (f"IQM across training seeds of each seed's mean over its final-evaluation episodes, [{pct}% CI]: "
-            f"stratified bootstrap, percentile, {doc['reps']} resamples, seed {doc['seed']}. P(... expert): "
-            "probability of improvement over the expert: per reset seed, the fraction of runs better than the "
-            "expert (ties 1/2), averaged over the reset seeds; the CI resamples the runs. Lower errors are "
-            "better. The expert's row: its mean on the same reset seeds.\n\n")
+    note = (
+        f"IQM across training seeds of each seed's mean over its final-evaluation episodes, [{pct}% CI]: "
+        f"stratified bootstrap, percentile, {doc['reps']} resamples, seed {doc['seed']}. P(... expert): "
+        "probability of improvement over the expert: per reset seed, the fraction of runs better than the "
+        "expert (ties 1/2), averaged over the reset seeds; the CI resamples the runs. Lower errors are "
+        "better. The expert's row: its mean on the same reset seeds.\n\n"
+    )
     tail = "".join(f"- `{s['path']}`: {s['reason']}\n" for s in doc["skipped"])
     return note + "\n".join(lines) + "\n" + ("\nSkipped cells:\n\n" + tail if tail else "")
 
@@ -336,8 +385,11 @@ def plot(doc: dict, out: Path) -> list[str]:
         for kind in ("sample_efficiency", "performance_profile"):
             fig, axes = plt.subplots(1, len(METRICS), figsize=(4.2 * len(METRICS), 3.4), squeeze=False)
             for ax, (name, (_, higher, label)) in zip(axes[0], METRICS.items()):
-                log = not higher and (all(v > 0 for r in group for v in r["curve"][name]["iqm"])
-                                      if kind == "sample_efficiency" else group[0]["profile"][name]["taus"][0] > 0)
+                log = not higher and (
+                    all(v > 0 for r in group for v in r["curve"][name]["iqm"])
+                    if kind == "sample_efficiency"
+                    else group[0]["profile"][name]["taus"][0] > 0
+                )
                 for i, r in enumerate(group):
                     if kind == "sample_efficiency":
                         x, c = r["curve"]["steps"], r["curve"][name]
@@ -348,8 +400,9 @@ def plot(doc: dict, out: Path) -> list[str]:
                     if x:
                         ax.plot(x, y, color=f"C{i}", label=str(r["key"].get("algo")), lw=1.3)
                         ax.fill_between(x, lo, hi, color=f"C{i}", alpha=0.2, lw=0)
-                ex = next((r["metrics"][name]["expert"] for r in group if r["metrics"][name]["expert"] is not None),
-                          None)
+                ex = next(
+                    (r["metrics"][name]["expert"] for r in group if r["metrics"][name]["expert"] is not None), None
+                )
                 if kind == "sample_efficiency":
                     if ex is not None:
                         ax.axhline(ex, color="k", ls="--", lw=1.0, label="expert")
@@ -378,22 +431,39 @@ def plot(doc: dict, out: Path) -> list[str]:
     return names
 
 
-def write_sweep_stats(sweep_dir: str | Path, out: str | Path | None = None, expert: str | Path | None = None,
-                      reps: int = stats.DEFAULT_REPS, band_reps: int = stats.PROFILE_REPS, seed: int = 0,
-                      alpha: float = 0.05, row_keys: tuple = ROW_KEYS, ignore_keys: tuple = IGNORE_KEYS) -> dict:
+def write_sweep_stats(
+    sweep_dir: str | Path,
+    out: str | Path | None = None,
+    expert: str | Path | None = None,
+    reps: int = stats.DEFAULT_REPS,
+    band_reps: int = stats.PROFILE_REPS,
+    seed: int = 0,
+    alpha: float = 0.05,
+    row_keys: tuple = ROW_KEYS,
+    ignore_keys: tuple = IGNORE_KEYS,
+) -> dict:
     """Read the sweep, write stats.json, stats.md and the plots in ``out`` (default: the sweep
     directory) and return stats.json's content. No finished cell: an error, nothing written."""
     cells, skipped = load_cells(sweep_dir)
     if not cells:
-        raise Cobot7ValueError(f"--sweep {sweep_dir}: no finished cell (a {RESULT} with final episodes)"
-                               + (f"; skipped: {skipped[0]['path']}: {skipped[0]['reason']}" if skipped else ""))
+        raise Cobot7ValueError(
+            f"--sweep {sweep_dir}: no finished cell (a {RESULT} with final episodes)"
+            + (f"; skipped: {skipped[0]['path']}: {skipped[0]['reason']}" if skipped else "")
+        )
     experts = load_experts(expert, sweep_dir)
     rows = compute(cells, experts, reps, band_reps, seed, alpha, row_keys, ignore_keys)
     out = Path(out) if out is not None else Path(sweep_dir)
-    doc = {"format": 1, "alpha": alpha, "reps": reps, "band_reps": band_reps, "seed": seed,
-           "row_keys": list(row_keys),
-           "metrics": {n: {"field": f, "higher_is_better": h} for n, (f, h, _) in METRICS.items()},
-           "rows": rows, "skipped": skipped}
+    doc = {
+        "format": 1,
+        "alpha": alpha,
+        "reps": reps,
+        "band_reps": band_reps,
+        "seed": seed,
+        "row_keys": list(row_keys),
+        "metrics": {n: {"field": f, "higher_is_better": h} for n, (f, h, _) in METRICS.items()},
+        "rows": rows,
+        "skipped": skipped,
+    }
     doc["plots"] = plot(doc, out)
     write_text(out / STATS_JSON, json.dumps(doc, indent=1) + "\n")
     write_text(out / STATS_MD, markdown_table(doc))

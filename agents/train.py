@@ -18,6 +18,7 @@ process left is cleaned up by the next start, and ``meta.json`` keeps every segm
 All training runs in this process (``DummyVecEnv``; ``torch.set_num_threads(1)``): the machine this
 was made on has two cores, and the env steps are cheap next to the gradient updates.
 """
+
 from __future__ import annotations
 
 import contextlib
@@ -86,8 +87,9 @@ class TrainOptions:
             if value is not None and not int(value) > 0:
                 raise Cobot7ValueError(f"--{name.replace('_', '-')}: expected a number of env steps > 0, got {value!r}")
         if self.init_actor and self.algo not in OFF_POLICY:
-            raise Cobot7ValueError(f"--init-actor: expected --algo {' or '.join(OFF_POLICY)} (an actor to "
-                                   f"start), got {self.algo!r}")
+            raise Cobot7ValueError(
+                f"--init-actor: expected --algo {' or '.join(OFF_POLICY)} (an actor to start), got {self.algo!r}"
+            )
         if self.init_actor and not Path(self.init_actor).is_file():
             raise runs.missing_path("--init-actor", self.init_actor, "no such model file (a run's model.zip)")
 
@@ -166,17 +168,27 @@ def _run_locked(opts: TrainOptions, prepared: PreparedRun) -> Path:
         model = _new_model(cfg, run_dir, prepared.fresh_dir if created else None, opts, discard=created)
     start = int(model.num_timesteps)
     segment = runs.start_segment(run_dir, start)
-    ckpt = RunCheckpointCallback(run_dir, int(cfg["checkpoint_freq"]), ck["wall_time_s"] if ck else 0.0,
-                                 opts.log, segment=segment, stop=opts.stop)
+    ckpt = RunCheckpointCallback(
+        run_dir,
+        int(cfg["checkpoint_freq"]),
+        ck["wall_time_s"] if ck else 0.0,
+        opts.log,
+        segment=segment,
+        stop=opts.stop,
+    )
     status: str | None = "failed"
     t0 = time.time()
     try:  # the env's simulators are freed however the run ends (Ctrl-C included)
         try:
             with _ctrl_c_stops(ckpt):
                 if target > start:
-                    model.learn(total_timesteps=target - start, reset_num_timesteps=False, tb_log_name="run",
-                                callback=CallbackList([ckpt] + list(opts.callbacks or [])),
-                                progress_bar=opts.progress_bar)
+                    model.learn(
+                        total_timesteps=target - start,
+                        reset_num_timesteps=False,
+                        tb_log_name="run",
+                        callback=CallbackList([ckpt] + list(opts.callbacks or [])),
+                        progress_bar=opts.progress_bar,
+                    )
         except KeyboardInterrupt:  # a second Ctrl-C (or one outside the main thread's handler)
             status = "interrupted"
             raise _interrupted(opts, cfg, run_dir, prepared) from None
@@ -197,8 +209,14 @@ def _run_locked(opts: TrainOptions, prepared: PreparedRun) -> Path:
     finally:
         if status is not None:
             model.get_env().close()
-            runs.update_segment(run_dir, segment, end_step=int(model.num_timesteps), wall_s=time.time() - t0,
-                                status=status, ended=runs.now())
+            runs.update_segment(
+                run_dir,
+                segment,
+                end_step=int(model.num_timesteps),
+                wall_s=time.time() - t0,
+                status=status,
+                ended=runs.now(),
+            )
     return run_dir
 
 
@@ -236,14 +254,17 @@ def resume_command(cfg: dict, run_dir: Path, target: int) -> str:
 def _interrupted(opts: TrainOptions, cfg: dict, run_dir: Path, prepared: PreparedRun) -> TrainingInterrupted:
     ck = runs.latest_checkpoint(run_dir)
     if ck is None and prepared.created:
-        return TrainingInterrupted("interrupted before the first checkpoint; the new run was removed "
-                                   "(nothing to resume)", run_dir, None)
+        return TrainingInterrupted(
+            "interrupted before the first checkpoint; the new run was removed (nothing to resume)", run_dir, None
+        )
     cmd = resume_command(cfg, run_dir, int(cfg["n_timesteps"]))
     if ck is None:
-        return TrainingInterrupted(f"interrupted before the first checkpoint of {run_dir}; continue "
-                                   f"(from step 0) with: {cmd}", run_dir, None)
-    return TrainingInterrupted(f"interrupted; checkpoint at {ck['steps']} steps: {ck['model']}; continue "
-                               f"with: {cmd}", run_dir, ck)
+        return TrainingInterrupted(
+            f"interrupted before the first checkpoint of {run_dir}; continue (from step 0) with: {cmd}", run_dir, None
+        )
+    return TrainingInterrupted(
+        f"interrupted; checkpoint at {ck['steps']} steps: {ck['model']}; continue with: {cmd}", run_dir, ck
+    )
 
 
 def prepare_run_dir(opts: TrainOptions) -> PreparedRun:
@@ -265,22 +286,31 @@ def prepare_run_dir(opts: TrainOptions) -> PreparedRun:
             raise
     cfg = cfg or new_config(opts)
     if (run_dir / runs.CONFIG).exists():
-        raise runs.occupied_path("--out", run_dir, "already holds a run: pass --resume to continue it "
-                                 "or another --out")
+        raise runs.occupied_path("--out", run_dir, "already holds a run: pass --resume to continue it or another --out")
     fresh_dir = next((d for d in reversed([run_dir, *run_dir.parents]) if not d.exists()), None)
     locking.check_writable("--out", run_dir)
     lock = locking.RunLock(run_dir)
     if (run_dir / runs.CONFIG).exists():  # another process made it meanwhile
         lock.release()
-        raise runs.occupied_path("--out", run_dir, "already holds a run: pass --resume to continue it "
-                                 "or another --out")
+        raise runs.occupied_path("--out", run_dir, "already holds a run: pass --resume to continue it or another --out")
     if opts.resume:
         opts.log(f"--resume: {run_dir} holds no run yet; starting a new one")
     runs.write_yaml(run_dir / runs.CONFIG, cfg)
-    runs.write_json(run_dir / runs.META, {
-        **runs.provenance(), "algo": opts.algo, "env_id": opts.env_id, "steps": 0,
-        "target_steps": cfg["n_timesteps"], "wall_time_s": 0.0, "finished": False,
-        "machine": runs.machine(), "created": runs.now(), "segments": []})
+    runs.write_json(
+        run_dir / runs.META,
+        {
+            **runs.provenance(),
+            "algo": opts.algo,
+            "env_id": opts.env_id,
+            "steps": 0,
+            "target_steps": cfg["n_timesteps"],
+            "wall_time_s": 0.0,
+            "finished": False,
+            "machine": runs.machine(),
+            "created": runs.now(),
+            "segments": [],
+        },
+    )
     return PreparedRun(cfg, run_dir, fresh_dir, lock, True)
 
 
@@ -306,8 +336,10 @@ def new_config(opts: TrainOptions) -> dict:
 def _resumed_config(opts: TrainOptions, run_dir: Path) -> dict:
     cfg = runs.read_run_config(run_dir)
     if cfg["algo"] != opts.algo or cfg["env_id"] != opts.env_id:
-        raise Cobot7ValueError(f"--resume --out {run_dir}: expected a {opts.algo} run on {opts.env_id}, "
-                               f"found a {cfg['algo']} run on {cfg['env_id']}")
+        raise Cobot7ValueError(
+            f"--resume --out {run_dir}: expected a {opts.algo} run on {opts.env_id}, "
+            f"found a {cfg['algo']} run on {cfg['env_id']}"
+        )
     if opts.steps is not None:
         cfg["n_timesteps"] = int(opts.steps)
     return cfg
@@ -329,8 +361,14 @@ def _new_model(cfg: dict, run_dir: Path, fresh_dir: Path | None, opts: TrainOpti
         if norm is not None:
             env = VecNormalize(env, gamma=float(cfg.get("gamma", 0.99)), **norm)
         model = cfgmod.algo_class(opts.algo)(
-            cfg["policy"], env, seed=int(cfg["seed"]), device="cpu", verbose=0,
-            tensorboard_log=_tensorboard_dir(run_dir, opts), **cfgmod.algo_kwargs(cfg, env))
+            cfg["policy"],
+            env,
+            seed=int(cfg["seed"]),
+            device="cpu",
+            verbose=0,
+            tensorboard_log=_tensorboard_dir(run_dir, opts),
+            **cfgmod.algo_kwargs(cfg, env),
+        )
         if opts.init_actor:
             _init_actor(model, Path(opts.init_actor), env)
     except BaseException:
@@ -339,8 +377,7 @@ def _new_model(cfg: dict, run_dir: Path, fresh_dir: Path | None, opts: TrainOpti
         if discard:
             _discard_unstarted(run_dir, fresh_dir)
         raise
-    opts.log(f"training {opts.algo} on {opts.env_id} ({cfg['env_kwargs']}) for {cfg['n_timesteps']} "
-             f"steps -> {run_dir}")
+    opts.log(f"training {opts.algo} on {opts.env_id} ({cfg['env_kwargs']}) for {cfg['n_timesteps']} steps -> {run_dir}")
     return model
 
 
@@ -378,8 +415,7 @@ def _finish(model, run_dir: Path, wall: float, log) -> None:
     if vecnorm is not None:
         with runs.atomic_path(run_dir / runs.VECNORMALIZE) as tmp:
             vecnorm.save(tmp)
-    runs.update_meta(run_dir, steps=int(model.num_timesteps), wall_time_s=wall, finished=True,
-                     finished_at=runs.now())
+    runs.update_meta(run_dir, steps=int(model.num_timesteps), wall_time_s=wall, finished=True, finished_at=runs.now())
     curves.plot_learning_curve(run_dir)
     log(f"done: {model.num_timesteps} steps in {wall:.0f} s; " + curves.summary_line(run_dir))
 
@@ -411,7 +447,8 @@ def _init_actor(model, path: Path, env) -> None:
             f"{src.policy_kwargs.get('net_arch')} vs {model.policy_kwargs.get('net_arch')}, features "
             f"extractor {src.actor.features_extractor.__class__.__name__} vs "
             f"{model.actor.features_extractor.__class__.__name__}); "
-            "pass matching --hyperparams policy_kwargs...") from exc
+            "pass matching --hyperparams policy_kwargs..."
+        ) from exc
     if hasattr(model, "actor_target"):
         model.actor_target.load_state_dict(src.actor.state_dict())
     stats = path.parent / runs.VECNORMALIZE

@@ -1,6 +1,7 @@
 """The envs of a run: one monitored gymnasium env per rank, every reset seeded from (seed, rank,
 episode) so that a resumed run replays the same episodes, in a DummyVecEnv (and the VecNormalize
 settings of a config)."""
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -9,8 +10,13 @@ from . import curves, runs
 from .envids import has_success
 
 
-def make_env(env_id: str, env_kwargs: dict, monitor_file: str | None = None,
-             info_keywords: tuple | None = (), override_existing: bool = True):
+def make_env(
+    env_id: str,
+    env_kwargs: dict,
+    monitor_file: str | None = None,
+    info_keywords: tuple | None = (),
+    override_existing: bool = True,
+):
     """One monitored gymnasium env (``max_episode_steps`` in ``env_kwargs`` goes to ``gym.make``);
     ``info_keywords`` None: ``is_success`` where the env's task has a success test, else none."""
     import gymnasium as gym
@@ -46,8 +52,14 @@ def build_vec_env(cfg: dict, run_dir: Path | None, resume_steps: int | None = No
         append = resume_steps is not None and monitor is not None and Path(f"{monitor}.monitor.csv").exists()
 
         def fn(m=monitor, a=append, r=rank) -> SeededResets:  # the defaults bind this rank's values
-            return SeededResets(make_env(cfg["env_id"], cfg["env_kwargs"], None if m is None else str(m), None,
-                                         override_existing=not a), int(cfg.get("seed", 0)), r)
+            return SeededResets(
+                make_env(
+                    cfg["env_id"], cfg["env_kwargs"], None if m is None else str(m), None, override_existing=not a
+                ),
+                int(cfg.get("seed", 0)),
+                r,
+            )
+
         fns.append(fn)
     return DummyVecEnv(fns)
 

@@ -27,6 +27,7 @@ moment ``gymnasium.envs.registration`` finishes loading, through a one-shot impo
 way only the ID table is imported (the entry points are lazy strings), never an environment or a
 simulator.
 """
+
 from __future__ import annotations
 
 import importlib

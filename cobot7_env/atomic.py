@@ -6,6 +6,7 @@ umask 022, 0600 under 077): the temporary file is created with ``os.open(..., 0o
 kernel applies the umask (and a default ACL) itself, so nothing reads or changes the
 process-global umask.
 """
+
 from __future__ import annotations
 
 import contextlib

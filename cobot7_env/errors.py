@@ -6,6 +6,7 @@ hierarchy (or an OSError on a user's path) as one line and exits 2; anything els
 missing optional dependency is a ``MissingExtraError`` naming the pip command of its extra
 (:func:`require`, :func:`missing_extra`).
 """
+
 from __future__ import annotations
 
 import errno
@@ -109,8 +110,15 @@ def short_repr(value, limit: int = 120) -> str:
     return text if len(text) <= limit else text[:limit] + "..."
 
 
-def one_of_error(name: str, value, choices, *, joined: bool = False, wording: str = ": expected",
-                 error: type[Cobot7Error] = Cobot7ValueError) -> Cobot7Error:
+def one_of_error(
+    name: str,
+    value,
+    choices,
+    *,
+    joined: bool = False,
+    wording: str = ": expected",
+    error: type[Cobot7Error] = Cobot7ValueError,
+) -> Cobot7Error:
     """The error (to raise) of ``value`` given as ``name`` that is not one of ``choices``:
     ``"<name>: expected one of <choices>, got <value!r>"``, the choices shown as the container
     given (a tuple: ``('a', 'b')``) or, ``joined``, as ``a, b``. ``wording`` is what stands between
@@ -119,8 +127,15 @@ def one_of_error(name: str, value, choices, *, joined: bool = False, wording: st
     return error(f"{name}{wording} one of {shown}, got {value!r}")
 
 
-def require_one_of(name: str, value, choices, *, joined: bool = False, wording: str = ": expected",
-                   error: type[Cobot7Error] = Cobot7ValueError):
+def require_one_of(
+    name: str,
+    value,
+    choices,
+    *,
+    joined: bool = False,
+    wording: str = ": expected",
+    error: type[Cobot7Error] = Cobot7ValueError,
+):
     """``value`` if it is in ``choices``, else raise :func:`one_of_error`'s error: the one check of
     an argument that must be one of a few names."""
     if value not in choices:
@@ -132,8 +147,9 @@ def unwritable_path(path: str | os.PathLike, exc: OSError, arg: str | None = Non
     """The error (to raise) of writing ``path`` (given as option ``arg``, if any) that failed with
     ``exc``: ``"[<arg> ]<path>: cannot write there (<reason>)"``; ``errno`` is the OS's."""
     where = f"{arg} {path}" if arg else f"{path}"
-    return UnwritablePathError(exc.errno or errno.EACCES, f"{where}: cannot write there ({exc.strerror or exc})",
-                               str(path))
+    return UnwritablePathError(
+        exc.errno or errno.EACCES, f"{where}: cannot write there ({exc.strerror or exc})", str(path)
+    )
 
 
 def missing_path(arg: str, path: str | os.PathLike, what: str) -> MissingPathError:
@@ -152,10 +168,16 @@ def occupied_path(arg: str, path: str | os.PathLike, what: str) -> OccupiedPathE
 #: turns a ModuleNotFoundError of one of these (raised while a command runs) into
 #: :func:`missing_extra`'s one line; tests/cli/test_app.py checks the table against pyproject.
 OPTIONAL_MODULES = {
-    "stable_baselines3": "rl", "torch": "rl", "yaml": "rl", "tensorboard": "rl", "tqdm": "rl",
+    "stable_baselines3": "rl",
+    "torch": "rl",
+    "yaml": "rl",
+    "tensorboard": "rl",
+    "tqdm": "rl",
     "rich": "rl",
     "rl_zoo3": "zoo",
-    "pinocchio": "bench", "panda_gym": "bench", "cffi": "bench",
+    "pinocchio": "bench",
+    "panda_gym": "bench",
+    "cffi": "bench",
     "ziglang": "cross",
     "mujoco": "mujoco",
     "ray": "ray",
@@ -174,10 +196,8 @@ def missing_extra(module: str, extra: str | None = None) -> MissingExtraError:
     top = module.split(".")[0]
     extra = extra or OPTIONAL_MODULES.get(top)
     if extra is None:
-        return MissingExtraError(f"needs {top}, which is not installed: pip install {top}",
-                                 name=top)
-    return MissingExtraError(f"needs the {extra} extra ({top} is not installed): "
-                             f"{pip_install_extra(extra)}", name=top)
+        return MissingExtraError(f"needs {top}, which is not installed: pip install {top}", name=top)
+    return MissingExtraError(f"needs the {extra} extra ({top} is not installed): {pip_install_extra(extra)}", name=top)
 
 
 def require(module: str, extra: str | None = None):

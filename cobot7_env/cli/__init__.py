@@ -1,4 +1,5 @@
 """Layer 8, the ``cobot7`` command (:func:`main`)."""
+
 from .app import main
 
 __all__ = ["main"]

@@ -15,6 +15,7 @@ Other packages add subcommands through the entry-point group ``cobot7.commands``
 point names a function ``add_commands(subparsers)`` (the agents register ``train``, ``bc`` and
 ``bench`` this way), so this package never imports them.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -32,9 +33,13 @@ ENTRY_POINT_GROUP = "cobot7.commands"
 def _shows_default(action: argparse.Action) -> bool:
     """An option whose default is worth printing: not None (the help text says what happens
     then), not a flag's False, not suppressed."""
-    return (bool(action.option_strings) and not action.required
-            and action.default is not None and action.default is not argparse.SUPPRESS
-            and not isinstance(action.default, bool))
+    return (
+        bool(action.option_strings)
+        and not action.required
+        and action.default is not None
+        and action.default is not argparse.SUPPRESS
+        and not isinstance(action.default, bool)
+    )
 
 
 class HelpFormatter(argparse.HelpFormatter):

@@ -6,6 +6,7 @@ into the installation): ``cobot7.urdf``, ``Cobot7Dynamics.fmu``, ``results/``,
 ``results/cosim_<case>/``. The one exception is an FMU built because none was named
 (``cosim`` without ``--fmu``): it goes to the user's cache (:func:`cobot7_env.export.fmu.ensure_fmu`).
 None of them needs an extra (fmpy and matplotlib are core dependencies)."""
+
 from __future__ import annotations
 
 import argparse
@@ -74,12 +75,10 @@ def _cmd_cosim(args: argparse.Namespace) -> int:
     if args.fmus:
         from ..experiments.cosim_fmus import run_cosim_fmus
 
-        summary = run_cosim_fmus(args.case, args.out, controller_fmu=args.controller_fmu,
-                                 fmu_path=args.fmu)
+        summary = run_cosim_fmus(args.case, args.out, controller_fmu=args.controller_fmu, fmu_path=args.fmu)
     else:
         if args.controller_fmu:
-            raise Cobot7ValueError("--controller-fmu: needs --fmus (without it the controller "
-                                   "is Python)")
+            raise Cobot7ValueError("--controller-fmu: needs --fmus (without it the controller is Python)")
         from ..experiments.cosim import run_cosim
 
         summary = run_cosim(args.case, args.out, fmu_path=args.fmu)
@@ -94,8 +93,11 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     from ..export.urdf import DEFAULT_OUT as URDF_OUT
     from ..motion.cases import CASES
 
-    p = sub.add_parser("urdf", help="write the URDF of the model (in a checkout, `cobot7 urdf "
-                       "--out urdf/cobot7.urdf` regenerates the committed one)")
+    p = sub.add_parser(
+        "urdf",
+        help="write the URDF of the model (in a checkout, `cobot7 urdf "
+        "--out urdf/cobot7.urdf` regenerates the committed one)",
+    )
     p.add_argument("--out", default=str(URDF_OUT), help="output path")
     p.set_defaults(func=_cmd_urdf)
     p = sub.add_parser("info", help="print the model and the forward kinematics of the cases' seeds")
@@ -105,45 +107,74 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-figures", action="store_true", help="only summary.json and report.md")
     from ..plants.base import listing, plant_names  # names only: no engine is imported
 
-    p.add_argument("--plant", default="pybullet", choices=plant_names(),
-                   help=f"the plant of the dynamic stage: {listing()}; the dynamic_ideal stage always "
-                   "runs on the ideal plant")
+    p.add_argument(
+        "--plant",
+        default="pybullet",
+        choices=plant_names(),
+        help=f"the plant of the dynamic stage: {listing()}; the dynamic_ideal stage always runs on the ideal plant",
+    )
     p.set_defaults(func=_cmd_reproduce)
-    p = sub.add_parser("fmu", help="build the FMUs: the dynamics (FMI 2.0 or 3.0, CS + ME), the "
-                       "controller (FMI 2.0 or 3.0 CS), the SSP of the loop")
+    p = sub.add_parser(
+        "fmu",
+        help="build the FMUs: the dynamics (FMI 2.0 or 3.0, CS + ME), the "
+        "controller (FMI 2.0 or 3.0 CS), the SSP of the loop",
+    )
     fsub = p.add_subparsers(dest="fmu_command", required=True)
-    b = fsub.add_parser("build", help="generate, compile and zip Cobot7Dynamics.fmu (or "
-                        "Cobot7Controller.fmu)")
-    b.add_argument("--out", help="output path (default: ./Cobot7Dynamics.fmu, "
-                   "./Cobot7Controller.fmu with --model controller)")
-    b.add_argument("--platforms", nargs="+", default="native", metavar="PLATFORM",
-                   help="binaries to build: 'native' (this machine's, with its C compiler), "
-                   "'all', or some of " + ", ".join(PLATFORMS) + " (all but native are built "
-                   "with zig: pip install 'cobot7-env[cross]')")
+    b = fsub.add_parser("build", help="generate, compile and zip Cobot7Dynamics.fmu (or Cobot7Controller.fmu)")
+    b.add_argument(
+        "--out", help="output path (default: ./Cobot7Dynamics.fmu, ./Cobot7Controller.fmu with --model controller)"
+    )
+    b.add_argument(
+        "--platforms",
+        nargs="+",
+        default="native",
+        metavar="PLATFORM",
+        help="binaries to build: 'native' (this machine's, with its C compiler), "
+        "'all', or some of " + ", ".join(PLATFORMS) + " (all but native are built "
+        "with zig: pip install 'cobot7-env[cross]')",
+    )
     b.set_defaults(func=_cmd_fmu_build)
     g = fsub.add_parser("generate", help="write the generated config.h and modelDescription.xml")
     g.add_argument("--out", required=True, help="output directory")
     g.set_defaults(func=_cmd_fmu_generate)
     for parser in (b, g):
-        parser.add_argument("--fmi", type=int, choices=FMI_VERSIONS, default=2,
-                            help="FMI version: 2 (FMI 2.0) or 3 (FMI 3.0: arrays, exact "
-                            "directional and adjoint derivatives; the dynamics only)")
-        parser.add_argument("--model", choices=tuple(SPECS), default="dynamics",
-                            help="which FMU: the arm's dynamics or the paper's controller")
-    s_ = fsub.add_parser("ssp", help="write Cobot7Loop.ssp: both FMUs wired as a closed loop, "
-                         "with a paper case's parameters")
+        parser.add_argument(
+            "--fmi",
+            type=int,
+            choices=FMI_VERSIONS,
+            default=2,
+            help="FMI version: 2 (FMI 2.0) or 3 (FMI 3.0: arrays, exact "
+            "directional and adjoint derivatives; the dynamics only)",
+        )
+        parser.add_argument(
+            "--model",
+            choices=tuple(SPECS),
+            default="dynamics",
+            help="which FMU: the arm's dynamics or the paper's controller",
+        )
+    s_ = fsub.add_parser(
+        "ssp", help="write Cobot7Loop.ssp: both FMUs wired as a closed loop, with a paper case's parameters"
+    )
     s_.add_argument("--out", default=SSP_NAME, help="output path")
     s_.add_argument("--case", choices=CASES, default="line", help="the paper case")
     s_.set_defaults(func=_cmd_fmu_ssp)
     c = sub.add_parser("cosim", help="the paper's controller closed around the FMU (FMPy, 1 kHz)")
     c.add_argument("--case", choices=CASES, required=True)
-    c.add_argument("--out", help="output directory (default: results/cosim_<case>, "
-                   "results/cosim_fmus_<case> with --fmus)")
-    c.add_argument("--fmu", help="FMU of the dynamics to use (default: the model's FMU in the "
-                   "user's cache, $XDG_CACHE_HOME/cobot7 or ~/.cache/cobot7, built there when "
-                   "missing)")
-    c.add_argument("--fmus", action="store_true", help="the controller as an FMU too "
-                   "(Cobot7Controller): the whole loop in C, FMPy only as the master")
-    c.add_argument("--controller-fmu", help="with --fmus: the controller FMU to use (default: "
-                   "the model's, in the user's cache)")
+    c.add_argument(
+        "--out", help="output directory (default: results/cosim_<case>, results/cosim_fmus_<case> with --fmus)"
+    )
+    c.add_argument(
+        "--fmu",
+        help="FMU of the dynamics to use (default: the model's FMU in the "
+        "user's cache, $XDG_CACHE_HOME/cobot7 or ~/.cache/cobot7, built there when "
+        "missing)",
+    )
+    c.add_argument(
+        "--fmus",
+        action="store_true",
+        help="the controller as an FMU too (Cobot7Controller): the whole loop in C, FMPy only as the master",
+    )
+    c.add_argument(
+        "--controller-fmu", help="with --fmus: the controller FMU to use (default: the model's, in the user's cache)"
+    )
     c.set_defaults(func=_cmd_cosim)

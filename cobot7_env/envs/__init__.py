@@ -10,6 +10,7 @@
 Step counts are at the default 100 Hz action rate. Entry points are lazy strings: registering
 imports neither PyBullet nor the environments.
 """
+
 from __future__ import annotations
 
 from gymnasium.envs.registration import register, registry

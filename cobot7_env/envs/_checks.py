@@ -1,5 +1,6 @@
 """Checks of the environments' inputs: each names the argument, the value and what was expected, and
 raises from the project's hierarchy (:mod:`cobot7_env.errors`) before any state changes."""
+
 from __future__ import annotations
 
 import numbers
@@ -27,8 +28,9 @@ def real_array(name: str, value, shapes: tuple, what: str, nonnegative: bool = F
     except (TypeError, ValueError):  # ragged nesting
         raise Cobot7ValueError(f"{name}: expected {what}, got {short_repr(value)}") from None
     if a.dtype.kind not in REAL_KINDS:
-        raise Cobot7TypeError(f"{name}: expected {what} (real numbers), got {short_repr(value)} "
-                              f"({type(value).__name__}, dtype {a.dtype})")
+        raise Cobot7TypeError(
+            f"{name}: expected {what} (real numbers), got {short_repr(value)} ({type(value).__name__}, dtype {a.dtype})"
+        )
     if a.shape not in shapes:
         raise Cobot7ValueError(f"{name}: expected {what}, got {short_repr(value)} (shape {a.shape})")
     a = a.astype(np.float64)
@@ -44,8 +46,9 @@ def seed(value) -> int | None:
     if value is None:
         return None
     if not is_integer(value):
-        raise Cobot7TypeError(f"reset(seed=...): expected None or an int >= 0, got {short_repr(value)} "
-                              f"({type(value).__name__})")
+        raise Cobot7TypeError(
+            f"reset(seed=...): expected None or an int >= 0, got {short_repr(value)} ({type(value).__name__})"
+        )
     if value < 0:
         raise Cobot7ValueError(f"reset(seed=...): expected None or an int >= 0, got {value!r}")
     return int(value)
@@ -57,8 +60,11 @@ def reset_options(value) -> None:
     if value is None:
         return
     if not isinstance(value, Mapping):
-        raise Cobot7TypeError(f"reset(options=...): expected None or a dict, got {short_repr(value)} "
-                              f"({type(value).__name__})")
+        raise Cobot7TypeError(
+            f"reset(options=...): expected None or a dict, got {short_repr(value)} ({type(value).__name__})"
+        )
     if value:
-        raise Cobot7ValueError(f"reset(options=...): the cobot7 envs take no reset options (None or {{}}), "
-                               f"got unknown keys {sorted(map(str, value))}")
+        raise Cobot7ValueError(
+            f"reset(options=...): the cobot7 envs take no reset options (None or {{}}), "
+            f"got unknown keys {sorted(map(str, value))}"
+        )

@@ -3,6 +3,7 @@
 The numbers come from the code (the model's limits, the CLIK gains, the arguments' defaults and
 meanings of :mod:`cobot7_env.envs.arguments`): the docstrings cannot drift from it.
 """
+
 from __future__ import annotations
 
 from typing import cast
@@ -35,9 +36,11 @@ def argument_table(arguments) -> str:
 
 def with_arguments(arguments):
     """Class decorator: fills the ``{arguments}`` slot of the class docstring from its arguments."""
+
     def decorate(cls):
         cls.__doc__ = cls.__doc__.replace("{arguments}", argument_table(arguments))
         return cls
+
     return decorate
 
 

@@ -16,6 +16,7 @@ An argument reaches its dataclass through its ``home``: :func:`arm` gives ArmCon
 whose home is ArmConfig and PlantMismatch every one whose home is PlantMismatch (a field of the same
 name, checked when the argument is defined).
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -50,8 +51,12 @@ class Argument:
     home: type | None = None
 
     def parameter(self) -> inspect.Parameter:
-        return inspect.Parameter(self.name, inspect.Parameter.POSITIONAL_OR_KEYWORD, default=self.default,
-                                 annotation=inspect.Parameter.empty if self.annotation is None else self.annotation)
+        return inspect.Parameter(
+            self.name,
+            inspect.Parameter.POSITIONAL_OR_KEYWORD,
+            default=self.default,
+            annotation=inspect.Parameter.empty if self.annotation is None else self.annotation,
+        )
 
 
 def field(home: type, name: str, annotation: str, meaning: str) -> Argument:
@@ -73,10 +78,13 @@ def _mismatch(name: str, annotation: str, meaning: str) -> Argument:
 #: The shared arguments every env starts with (after any of its task's leading ones).
 HEAD: tuple[Argument, ...] = (
     _arm("control", "str", 'action interface: "torque", "residual" or "task" (see Action Space)'),
-    _arm("action_rate_hz", "float",
-         "env steps per second; 1000 / action_rate_hz physics ticks per step must be whole"),
-    Argument("render_mode", None,
-             'None, "rgb_array" (TinyRenderer, headless) or "human" (PyBullet GUI, needs a display)', "str | None"),
+    _arm("action_rate_hz", "float", "env steps per second; 1000 / action_rate_hz physics ticks per step must be whole"),
+    Argument(
+        "render_mode",
+        None,
+        'None, "rgb_array" (TinyRenderer, headless) or "human" (PyBullet GUI, needs a display)',
+        "str | None",
+    ),
 )
 
 #: The shared arguments after the task's own (the task's newest ones may follow them).
@@ -84,27 +92,40 @@ TAIL: tuple[Argument, ...] = (
     _arm("residual_fraction", "float", "residual mode: action 1 adds this fraction of tau_max"),
     _arm("max_linear_speed", "float", "task mode: action 1 commands this end-effector speed per axis, m/s"),
     _arm("max_angular_speed", "float", "task mode: action 1 commands this Z-Y-X angle rate, rad/s"),
-    _mismatch("payload_mass", "float",
-              "unknown point mass at the end effector, kg (the controller keeps the nominal model)"),
+    _mismatch(
+        "payload_mass", "float", "unknown point mass at the end effector, kg (the controller keeps the nominal model)"
+    ),
     _mismatch("payload_offset", "tuple", "its position (x, y, z) in frame 7, m"),
-    _mismatch("joint_friction", "float | tuple",
-              "viscous joint friction b, scalar or 7 values, N m s/rad (unknown to the controller)"),
+    _mismatch(
+        "joint_friction",
+        "float | tuple",
+        "viscous joint friction b, scalar or 7 values, N m s/rad (unknown to the controller)",
+    ),
     _mismatch("torque_noise_std", "float", "Gaussian motor-torque noise per tick, std as a fraction of tau_max"),
-    _mismatch("obs_noise_std", "float",
-              "Gaussian noise on the observed joint positions (rad) and velocities (rad/s)"),
-    _mismatch("randomize", "dict | None",
-              "{key: (low, high)} drawn uniformly per reset for any of payload_mass, payload_offset, "
-              "joint_friction, torque_noise_std, obs_noise_std"),
+    _mismatch("obs_noise_std", "float", "Gaussian noise on the observed joint positions (rad) and velocities (rad/s)"),
+    _mismatch(
+        "randomize",
+        "dict | None",
+        "{key: (low, high)} drawn uniformly per reset for any of payload_mass, payload_offset, "
+        "joint_friction, torque_noise_std, obs_noise_std",
+    ),
     Argument("width", DEFAULT_WIDTH, "rgb_array frame width, pixels", "int"),
     Argument("height", DEFAULT_HEIGHT, "rgb_array frame height, pixels", "int"),
     Argument("model", None, "nominal cobot7_env.Model (None: the default robot)"),
-    Argument("plant", DEFAULT_PLANT,
-             f"physics engine: {listing([p.name for p in BUILTIN], quote=True)}, any name of "
-             'cobot7_env.plants.base.plant_names(); rendering needs "pybullet"', "str"),
-    _arm("joint_limits", "str",
-         '"terminate": a joint beyond its limit ends the episode; "enforce": the plant\'s limit '
-         'stops hold the joints, each joint on a stop costs reward_limit_contact and the episode '
-         'goes on (see Episode End)'),
+    Argument(
+        "plant",
+        DEFAULT_PLANT,
+        f"physics engine: {listing([p.name for p in BUILTIN], quote=True)}, any name of "
+        'cobot7_env.plants.base.plant_names(); rendering needs "pybullet"',
+        "str",
+    ),
+    _arm(
+        "joint_limits",
+        "str",
+        '"terminate": a joint beyond its limit ends the episode; "enforce": the plant\'s limit '
+        "stops hold the joints, each joint on a stop costs reward_limit_contact and the episode "
+        "goes on (see Episode End)",
+    ),
 )
 
 SHARED = HEAD + TAIL
@@ -124,7 +145,8 @@ class Arguments:
             raise Cobot7ValueError(f"Arguments: missing the shared arguments {missing} (arguments.HEAD, .TAIL)")
         self.signature = inspect.Signature(
             [inspect.Parameter("self", inspect.Parameter.POSITIONAL_OR_KEYWORD)]
-            + [a.parameter() for a in self.arguments])
+            + [a.parameter() for a in self.arguments]
+        )
 
     def bind(self, env, args: tuple, kwargs: dict, function: str = "__init__") -> dict:
         """``{name: value}`` of every argument, defaults applied, as a call of ``__init__`` binds
@@ -143,12 +165,15 @@ class Arguments:
 def takes(arguments: Arguments):
     """Decorator of an env's ``__init__(self, values)``: the ``__init__`` with the flat keyword
     arguments of ``arguments`` (its ``__signature__``), calling the body with their values."""
+
     def decorate(body):
         def __init__(self, *args, **kwargs):
             body(self, arguments.bind(self, args, kwargs, body.__qualname__))
+
         __init__.__signature__ = arguments.signature  # inspect reads it
         __init__.__qualname__, __init__.__module__ = body.__qualname__, body.__module__
         return __init__
+
     return decorate
 
 
@@ -158,16 +183,21 @@ def reward_weights(cls: type, meanings: Mapping[str, str]) -> dict[str, Argument
     defaults = cls()
     terms = [f.name for f in dataclasses.fields(cls)]
     if sorted(meanings) != sorted(terms):
-        raise Cobot7ValueError(f"reward_weights({cls.__name__}): expected the meaning of each of {terms}, "
-                               f"got {sorted(meanings)}")
+        raise Cobot7ValueError(
+            f"reward_weights({cls.__name__}): expected the meaning of each of {terms}, got {sorted(meanings)}"
+        )
     return {t: Argument(f"reward_{t}_weight", getattr(defaults, t), meanings[t], "float") for t in terms}
 
 
 def weights_of(cls: type, values: Mapping):
     """The reward-weights dataclass ``cls`` from the values of its ``reward_<term>_weight``
     arguments (finite real numbers, each named in its error)."""
-    return cls(**{f.name: _checks.real(f"reward_{f.name}_weight", values[f"reward_{f.name}_weight"])
-                  for f in dataclasses.fields(cls)})
+    return cls(
+        **{
+            f.name: _checks.real(f"reward_{f.name}_weight", values[f"reward_{f.name}_weight"])
+            for f in dataclasses.fields(cls)
+        }
+    )
 
 
 def model(values: Mapping) -> Model:
@@ -176,8 +206,10 @@ def model(values: Mapping) -> Model:
     if value is None:
         return Model.default()
     if not isinstance(value, Model):
-        raise Cobot7TypeError(f"model: expected None or a cobot7_env.model.Model (e.g. Model.default()), "
-                              f"got {_checks.short_repr(value)} ({type(value).__name__})")
+        raise Cobot7TypeError(
+            f"model: expected None or a cobot7_env.model.Model (e.g. Model.default()), "
+            f"got {_checks.short_repr(value)} ({type(value).__name__})"
+        )
     return value
 
 
@@ -185,15 +217,22 @@ def arm(model: Model, values: Mapping) -> Arm:
     """The arm the shared arguments describe: ArmConfig and PlantMismatch from the arguments whose
     home they are, ``plant`` the engine. A ``render_mode`` needs a plant that renders
     (``renderer``: PyBullet's), checked here."""
+
     def home(cls) -> dict:
         return {a.name: values[a.name] for a in SHARED if a.home is cls}
 
     plant, render_mode = check_plant(values["plant"]), values["render_mode"]
     if render_mode is not None and not hasattr(plant_factory(plant), "renderer"):
-        raise Cobot7ValueError(f"render_mode={render_mode!r} needs a plant that renders (e.g. "
-                               f"'pybullet'), got plant {plant!r}")
-    return Arm(model, config=ArmConfig(**home(ArmConfig)), mismatch=PlantMismatch(**home(PlantMismatch)),
-               plant=plant, plant_options={"gui": True} if check_display(render_mode) else None)
+        raise Cobot7ValueError(
+            f"render_mode={render_mode!r} needs a plant that renders (e.g. 'pybullet'), got plant {plant!r}"
+        )
+    return Arm(
+        model,
+        config=ArmConfig(**home(ArmConfig)),
+        mismatch=PlantMismatch(**home(PlantMismatch)),
+        plant=plant,
+        plant_options={"gui": True} if check_display(render_mode) else None,
+    )
 
 
 def render(values: Mapping) -> dict:

@@ -13,6 +13,7 @@ and the FMU leave the joints free) and the env ends the episode on a joint beyon
 PyBullet's URDF limits, MuJoCo's soft limit constraint, the rigid inelastic stops of
 :mod:`cobot7_env.plants.stops` for the ideal plant and the FMU) and the env goes on at a limit.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -41,8 +42,10 @@ def check_plant(plant) -> str:
     """``plant``: a registered plant name (:func:`cobot7_env.plants.base.plant_names`); checked
     without importing its engine."""
     if not isinstance(plant, str):
-        raise Cobot7TypeError(f"plant: expected a plant name (str), one of {plant_names()}, got "
-                              f"{short_repr(plant)} ({type(plant).__name__})")
+        raise Cobot7TypeError(
+            f"plant: expected a plant name (str), one of {plant_names()}, got "
+            f"{short_repr(plant)} ({type(plant).__name__})"
+        )
     if plant not in plant_names():
         raise Cobot7ValueError(f"plant: unknown name {plant!r}; expected one of {plant_names()}")
     return plant
@@ -72,16 +75,17 @@ class ArmConfig:
 
     def __post_init__(self):
         check_joint_limits(self.joint_limits)
-        for name in ("action_rate_hz", "residual_fraction", "max_linear_speed", "max_angular_speed",
-                     "physics_hz"):
+        for name in ("action_rate_hz", "residual_fraction", "max_linear_speed", "max_angular_speed", "physics_hz"):
             x = getattr(self, name)
             if isinstance(x, bool) or not isinstance(x, (int, float, np.integer, np.floating)):
                 raise Cobot7TypeError(f"{name}: expected a number, got {x!r} ({type(x).__name__})")
         require_one_of("control", self.control, CONTROL_MODES, wording=" must be")
         ticks = self.physics_hz / self.action_rate_hz if self.action_rate_hz > 0 else np.nan
         if not (np.isfinite(ticks) and ticks >= 1 and abs(ticks - round(ticks)) < 1e-9):
-            raise Cobot7ValueError(f"action_rate_hz must divide physics_hz = {self.physics_hz:g} Hz into a "
-                                   f"whole number of ticks, got {self.action_rate_hz!r}")
+            raise Cobot7ValueError(
+                f"action_rate_hz must divide physics_hz = {self.physics_hz:g} Hz into a "
+                f"whole number of ticks, got {self.action_rate_hz!r}"
+            )
         for name in ("residual_fraction", "max_linear_speed", "max_angular_speed"):
             x = getattr(self, name)
             if not (np.isfinite(x) and x > 0):
@@ -108,8 +112,14 @@ class Arm:
             ``config.joint_limits="enforce"`` the Arm adds ``limit_stops=True``.
     """
 
-    def __init__(self, model: Model, config: ArmConfig | None = None, mismatch: PlantMismatch | None = None,
-                 plant: str = DEFAULT_PLANT, plant_options: dict | None = None):
+    def __init__(
+        self,
+        model: Model,
+        config: ArmConfig | None = None,
+        mismatch: PlantMismatch | None = None,
+        plant: str = DEFAULT_PLANT,
+        plant_options: dict | None = None,
+    ):
         check_plant(plant)
         config = config or ArmConfig()
         plant_options = _plant_options(plant, plant_options, config.joint_limits)
@@ -165,14 +175,18 @@ class Arm:
         try:
             a = np.asarray(action)
         except (TypeError, ValueError) as exc:  # ragged nesting
-            raise Cobot7ValueError(f"action: expected real numbers, shape ({self.action_size},), in "
-                                   f"{self.control!r} mode: {exc}") from None
+            raise Cobot7ValueError(
+                f"action: expected real numbers, shape ({self.action_size},), in {self.control!r} mode: {exc}"
+            ) from None
         if a.dtype.kind not in REAL_KINDS:
-            raise Cobot7TypeError(f"action: expected real numbers (int or float), shape ({self.action_size},), "
-                                  f"got dtype {a.dtype} ({short_repr(action)})")
+            raise Cobot7TypeError(
+                f"action: expected real numbers (int or float), shape ({self.action_size},), "
+                f"got dtype {a.dtype} ({short_repr(action)})"
+            )
         if a.shape != (self.action_size,):
-            raise Cobot7ValueError(f"action must have shape ({self.action_size},) in {self.control!r} mode, "
-                                   f"got {a.shape}")
+            raise Cobot7ValueError(
+                f"action must have shape ({self.action_size},) in {self.control!r} mode, got {a.shape}"
+            )
         a = a.astype(np.float64, copy=False)
         if not np.isfinite(a).all():
             bad = [int(i) for i in np.flatnonzero(~np.isfinite(a))]
@@ -245,14 +259,18 @@ def _plant_options(plant: str, options: dict | None, joint_limits: str) -> dict:
     if joint_limits != "enforce":
         return options
     if not options.get("limit_stops", True):
-        raise Cobot7ValueError(f"plant_options: limit_stops={options['limit_stops']!r} contradicts "
-                               f"joint_limits='enforce', which needs the plant's limit stops (limit_stops=True)")
+        raise Cobot7ValueError(
+            f"plant_options: limit_stops={options['limit_stops']!r} contradicts "
+            f"joint_limits='enforce', which needs the plant's limit stops (limit_stops=True)"
+        )
     params: Iterable[inspect.Parameter]
     try:
         params = inspect.signature(plant_factory(plant)).parameters.values()
     except (TypeError, ValueError):  # no signature to read: let the factory decide
         params = ()
     if params and not any(p.name == "limit_stops" or p.kind is p.VAR_KEYWORD for p in params):
-        raise Cobot7ValueError(f"joint_limits='enforce' needs a plant with limit stops (a factory taking "
-                               f"limit_stops=True), but plant {plant!r} takes no limit_stops")
+        raise Cobot7ValueError(
+            f"joint_limits='enforce' needs a plant with limit stops (a factory taking "
+            f"limit_stops=True), but plant {plant!r} takes no limit_stops"
+        )
     return {**options, "limit_stops": True}

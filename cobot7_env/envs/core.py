@@ -12,6 +12,7 @@ OrderEnforcing wrapper raises before the first reset). Truncation is the ``TimeL
 ``gym.make`` adds: as in Gymnasium, it does not stop a step after ``truncated`` (SB3's ``Monitor`` does;
 vector envs and SB3's VecEnvs reset first, so no caller steps a finished episode).
 """
+
 from __future__ import annotations
 
 import math
@@ -52,19 +53,30 @@ class Cobot7Env(gym.Env):
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 100}  # noqa: RUF012  (gymnasium.Env declares it a plain dict)
 
-    def __init__(self, robot: Arm, task: Task, render_mode: str | None = None,
-                 width: int = DEFAULT_WIDTH, height: int = DEFAULT_HEIGHT):
+    def __init__(
+        self,
+        robot: Arm,
+        task: Task,
+        render_mode: str | None = None,
+        width: int = DEFAULT_WIDTH,
+        height: int = DEFAULT_HEIGHT,
+    ):
         if not isinstance(task, Task):
-            raise Cobot7TypeError(f"task: expected a cobot7_env.tasks.interface.Task (TrackTask, ReachTask or "
-                                  f"another subclass), got {_checks.short_repr(task)} ({type(task).__name__})")
+            raise Cobot7TypeError(
+                f"task: expected a cobot7_env.tasks.interface.Task (TrackTask, ReachTask or "
+                f"another subclass), got {_checks.short_repr(task)} ({type(task).__name__})"
+            )
         if robot.model is not task.model:
             raise Cobot7ValueError("robot and task must share one nominal model (robot.model is not task.model)")
         if robot.joint_limits != task.joint_limits:
-            raise Cobot7ValueError(f"robot and task must handle joint limits alike, got robot.joint_limits = "
-                                   f"{robot.joint_limits!r} and task.joint_limits = {task.joint_limits!r}")
+            raise Cobot7ValueError(
+                f"robot and task must handle joint limits alike, got robot.joint_limits = "
+                f"{robot.joint_limits!r} and task.joint_limits = {task.joint_limits!r}"
+            )
         if render_mode not in (None, *self.metadata["render_modes"]):
-            raise Cobot7ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, "
-                                   f"got {render_mode!r}")
+            raise Cobot7ValueError(
+                f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}"
+            )
         self.robot, self.task, self.model = robot, task, robot.model
         self._enforce = robot.joint_limits == "enforce"  # limits held by the plant: no termination
         self._has_success = task.has_success
@@ -116,8 +128,9 @@ class Cobot7Env(gym.Env):
         reason = ""
         # a Python sum is a cheaper finiteness test; it can only raise a false alarm (a finite
         # sum overflowing), which the exact test clears
-        if not math.isfinite(sum(q.tolist()) + sum(qd.tolist())) and \
-                not (np.isfinite(q).all() and np.isfinite(qd).all()):
+        if not math.isfinite(sum(q.tolist()) + sum(qd.tolist())) and not (
+            np.isfinite(q).all() and np.isfinite(qd).all()
+        ):
             reason = "non_finite_state"
         elif not self._enforce and (np.any(q < self.model.q_min) or np.any(q > self.model.q_max)):
             reason = "joint_limit"
@@ -171,8 +184,10 @@ class Cobot7Env(gym.Env):
         """This episode's reference, which the task's reset() sets."""
         ref = self.task.reference
         if ref is None:
-            raise Cobot7ValueError(f"task: {type(self.task).__name__}.reset() set no reference (Task.reference), "
-                                   f"which the control modes and the features need")
+            raise Cobot7ValueError(
+                f"task: {type(self.task).__name__}.reset() set no reference (Task.reference), "
+                f"which the control modes and the features need"
+            )
         return ref
 
     # --- rendering ---------------------------------------------------------------------------
@@ -181,8 +196,10 @@ class Cobot7Env(gym.Env):
         camera looks at the middle of the arm's base and the path."""
         sim = self.robot.renderer
         if sim is None:
-            raise Cobot7ValueError(f"render_mode={self.render_mode!r} needs a plant that renders (e.g. "
-                                   f"'pybullet'), got plant {self.robot.plant_name!r}")
+            raise Cobot7ValueError(
+                f"render_mode={self.render_mode!r} needs a plant that renders (e.g. "
+                f"'pybullet'), got plant {self.robot.plant_name!r}"
+            )
         ref = self._reference()
         pts = ref.eta[np.linspace(0, ref.n, N_PATH_MARKERS).round().astype(int), :3]
         goal = self.task.goal
@@ -236,6 +253,8 @@ def check_display(render_mode: str | None) -> bool:
     if render_mode != "human":
         return False
     if not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
-        raise DisplayError("render_mode='human' opens the PyBullet GUI, which needs a display, but "
-                           "DISPLAY is not set; use render_mode='rgb_array' (TinyRenderer, headless)")
+        raise DisplayError(
+            "render_mode='human' opens the PyBullet GUI, which needs a display, but "
+            "DISPLAY is not set; use render_mode='rgb_array' (TinyRenderer, headless)"
+        )
     return True

@@ -20,6 +20,7 @@ instance(s) it acts in: a gymnasium env (wrapped or not) or an SB3 ``DummyVecEnv
 
 ``record_expert_episodes`` writes expert episodes to one ``.npz`` file, atomically.
 """
+
 from __future__ import annotations
 
 import json
@@ -49,8 +50,10 @@ class Expert:
         elif hasattr(env, "unwrapped"):
             self.envs = [env.unwrapped]
         else:
-            raise Cobot7TypeError(f"Expert needs the env instance itself (not a {type(env).__name__}): it "
-                                  "reads the task's reference through env.unwrapped")
+            raise Cobot7TypeError(
+                f"Expert needs the env instance itself (not a {type(env).__name__}): it "
+                "reads the task's reference through env.unwrapped"
+            )
         for e in self.envs:
             if not isinstance(e, Cobot7Env):
                 raise Cobot7TypeError(f"Expert works with cobot7 environments, got {type(e).__name__}")
@@ -73,8 +76,7 @@ class Expert:
         return env.robot.mode.expert_action(q, qd, env.robot.tick, self.feedback_gain)
 
 
-def record_expert_episodes(env, path: str | os.PathLike, n_episodes: int, seed: int = 0,
-                           **make_kwargs) -> dict:
+def record_expert_episodes(env, path: str | os.PathLike, n_episodes: int, seed: int = 0, **make_kwargs) -> dict:
     """Run the expert for ``n_episodes`` (reset seeds ``seed``, ``seed + 1``, ...) and write them.
 
     Args:
@@ -95,27 +97,40 @@ def record_expert_episodes(env, path: str | os.PathLike, n_episodes: int, seed: 
     env = gym.make(env, **make_kwargs) if own else env
     try:
         arrays = _run_episodes(env, Expert(env), n_episodes, seed)
-        meta = {"env_id": env_id, "kwargs": make_kwargs, "seed": seed, "n_episodes": n_episodes,
-                "control": env.unwrapped.robot.control}
+        meta = {
+            "env_id": env_id,
+            "kwargs": make_kwargs,
+            "seed": seed,
+            "n_episodes": n_episodes,
+            "control": env.unwrapped.robot.control,
+        }
         arrays["metadata"] = np.asarray(json.dumps(meta, default=repr))
         _atomic_savez(Path(path), arrays)
     finally:
         if own:
             env.close()
-    return {k: arrays[k] for k in ("episode_returns", "episode_lengths", "episode_success",
-                                   "episode_max_position_error_m")}
+    return {
+        k: arrays[k] for k in ("episode_returns", "episode_lengths", "episode_success", "episode_max_position_error_m")
+    }
 
 
-_STEP_COLUMNS = {"actions": np.float32, "rewards": np.float64, "terminated": bool, "truncated": bool,
-                 "episode_starts": bool, "episode_index": np.int64}
+_STEP_COLUMNS = {
+    "actions": np.float32,
+    "rewards": np.float64,
+    "terminated": bool,
+    "truncated": bool,
+    "episode_starts": bool,
+    "episode_index": np.int64,
+}
 
 
 def _run_episodes(env, expert: Expert, n_episodes: int, seed: int) -> dict:
     """The arrays of :func:`record_expert_episodes` (without ``metadata``)."""
     obs_log: list = []
     cols: dict[str, list] = {k: [] for k in _STEP_COLUMNS}
-    per_episode: dict[str, list] = {k: [] for k in ("episode_returns", "episode_lengths", "episode_success",
-                                   "episode_max_position_error_m")}
+    per_episode: dict[str, list] = {
+        k: [] for k in ("episode_returns", "episode_lengths", "episode_success", "episode_max_position_error_m")
+    }
     for ep in range(n_episodes):
         obs, info = env.reset(seed=seed + ep)
         done, ret, n, err = False, 0.0, 0, info["position_error_m"]
@@ -127,8 +142,9 @@ def _run_episodes(env, expert: Expert, n_episodes: int, seed: int) -> dict:
                 cols[key].append(value)
             obs, ret, n, done = next_obs, ret + reward, n + 1, terminated or truncated
             err = max(err, info["position_error_m"])
-        for key, value in zip(per_episode, (ret, n, float(info["is_success"]) if "is_success" in info
-                                            else np.nan, err)):
+        for key, value in zip(
+            per_episode, (ret, n, float(info["is_success"]) if "is_success" in info else np.nan, err)
+        ):
             per_episode[key].append(value)
     arrays = {k: np.asarray(cols[k], dtype) for k, dtype in _STEP_COLUMNS.items()}
     arrays.update({k: np.asarray(v) for k, v in per_episode.items()})

@@ -3,6 +3,7 @@
 The expert and the inner controllers of the ``residual`` and ``task`` modes always use the nominal
 model; only the simulated plant (and what the agent observes) changes.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -17,13 +18,20 @@ from ._checks import real_array
 #: The keys ``randomize`` accepts, each with a (low, high) range sampled uniformly at every reset.
 RANDOMIZABLE = ("payload_mass", "payload_offset", "joint_friction", "torque_noise_std", "obs_noise_std")
 #: Each value's accepted shapes and what it is (for the errors); all but the offset are >= 0.
-_SHAPES = {"payload_mass": ((),), "payload_offset": ((), (3,)), "joint_friction": ((), (N_JOINTS,)),
-           "torque_noise_std": ((),), "obs_noise_std": ((),)}
-_WHAT = {"payload_mass": "one number >= 0, kg",
-         "payload_offset": "3 numbers x, y, z in frame 7, m, or one for all three",
-         "joint_friction": f"one number >= 0 or {N_JOINTS} (one per joint), N m s/rad",
-         "torque_noise_std": "one number >= 0, a fraction of tau_max",
-         "obs_noise_std": "one number >= 0, rad and rad/s"}
+_SHAPES = {
+    "payload_mass": ((),),
+    "payload_offset": ((), (3,)),
+    "joint_friction": ((), (N_JOINTS,)),
+    "torque_noise_std": ((),),
+    "obs_noise_std": ((),),
+}
+_WHAT = {
+    "payload_mass": "one number >= 0, kg",
+    "payload_offset": "3 numbers x, y, z in frame 7, m, or one for all three",
+    "joint_friction": f"one number >= 0 or {N_JOINTS} (one per joint), N m s/rad",
+    "torque_noise_std": "one number >= 0, a fraction of tau_max",
+    "obs_noise_std": "one number >= 0, rad and rad/s",
+}
 
 
 def check_value(name: str, key: str, value) -> np.ndarray:
@@ -36,8 +44,10 @@ def check_randomize(randomize) -> None:
     if randomize is None:
         return
     if not isinstance(randomize, Mapping):
-        raise Cobot7TypeError(f"randomize: expected None or a dict {{key: (low, high)}} with keys in "
-                              f"{RANDOMIZABLE}, got {randomize!r} ({type(randomize).__name__})")
+        raise Cobot7TypeError(
+            f"randomize: expected None or a dict {{key: (low, high)}} with keys in "
+            f"{RANDOMIZABLE}, got {randomize!r} ({type(randomize).__name__})"
+        )
     for key, pair in randomize.items():
         if key not in RANDOMIZABLE:
             raise Cobot7ValueError(f"randomize: unknown key {key!r}; expected one of {RANDOMIZABLE}")
@@ -78,11 +88,13 @@ class PlantMismatch:
 
     def values(self) -> dict:
         """The fixed values as arrays (payload_offset (3,), joint_friction (7,))."""
-        return {"payload_mass": float(self.payload_mass),
-                "payload_offset": np.broadcast_to(np.asarray(self.payload_offset, float), (3,)).copy(),
-                "joint_friction": np.broadcast_to(np.asarray(self.joint_friction, float), (N_JOINTS,)).copy(),
-                "torque_noise_std": float(self.torque_noise_std),
-                "obs_noise_std": float(self.obs_noise_std)}
+        return {
+            "payload_mass": float(self.payload_mass),
+            "payload_offset": np.broadcast_to(np.asarray(self.payload_offset, float), (3,)).copy(),
+            "joint_friction": np.broadcast_to(np.asarray(self.joint_friction, float), (N_JOINTS,)).copy(),
+            "torque_noise_std": float(self.torque_noise_std),
+            "obs_noise_std": float(self.obs_noise_std),
+        }
 
     def sample(self, rng: np.random.Generator) -> dict:
         """The values for one episode: the fixed ones with the ``randomize`` ranges drawn from ``rng``."""

@@ -16,6 +16,7 @@ per-episode state, and the expert's action (what :class:`~cobot7_env.envs.expert
 
 The computed-torque controller (its gains) is one object per arm, shared by the modes and the expert.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -36,8 +37,10 @@ TASK_BOX_MARGIN_M = 0.05
 #: Box (low, high), m, base frame, the task-mode commanded position stays in: the box around the
 #: TrackRandom paths' and the Reach goals' regions, grown by TASK_BOX_MARGIN_M (rounded to 1 um, so
 #: that the bounds are the decimal numbers, not 0.22 - 0.05 = 0.16999999999999998).
-TASK_BOX = (np.round(np.minimum(RANDOM_REGION[0], GOAL_REGION[0]) - TASK_BOX_MARGIN_M, 6),
-            np.round(np.maximum(RANDOM_REGION[1], GOAL_REGION[1]) + TASK_BOX_MARGIN_M, 6))
+TASK_BOX = (
+    np.round(np.minimum(RANDOM_REGION[0], GOAL_REGION[0]) - TASK_BOX_MARGIN_M, 6),
+    np.round(np.maximum(RANDOM_REGION[1], GOAL_REGION[1]) + TASK_BOX_MARGIN_M, 6),
+)
 #: Task-mode expert: feedback gain on the commanded pose, 1/s (the env's CLIK adds its own K).
 FEEDBACK_GAIN = 10.0
 
@@ -117,7 +120,7 @@ class TaskMode(ControlMode):
         self.twist_scale = np.array([config.max_linear_speed] * 3 + [config.max_angular_speed] * 3)
         self.clik_config = ik.ClikConfig()
         self.q_r, self.qd_r = np.zeros(N_JOINTS), np.zeros(N_JOINTS)  # the CLIK joint reference
-        self.eta_c = np.zeros(6)                                        # the commanded pose
+        self.eta_c = np.zeros(6)  # the commanded pose
         self.v_prev, self.v_new, self.dv = np.zeros(6), np.zeros(6), np.zeros(6)
 
     def reset(self, q0, reference):

@@ -1,4 +1,5 @@
 """`cobot7/Reach-v0`: bring the end effector of the 7-DOF cobot to a random goal (goal-conditioned)."""
+
 from __future__ import annotations
 
 from ..tasks.reach import (
@@ -17,25 +18,32 @@ from .arguments import Argument
 from .core import Cobot7Env
 
 MAX_EPISODE_STEPS = _doc.steps("cobot7/Reach-v0")
-_WEIGHTS = arguments.reward_weights(ReachRewardWeights, {
-    "position": "dense: w of the goal-distance term, 1/m",
-    "orientation": "dense: w of the orientation term, 1/rad",
-    "effort": "dense: w of the effort term",
-    "limit": "dense: w of the joint-limit closeness term",
-    "termination": "penalty once on a joint-limit violation (both reward types)",
-    "limit_contact": 'w of the limit-contact term (joint_limits="enforce", both reward types), per joint on a stop',
-})
+_WEIGHTS = arguments.reward_weights(
+    ReachRewardWeights,
+    {
+        "position": "dense: w of the goal-distance term, 1/m",
+        "orientation": "dense: w of the orientation term, 1/rad",
+        "effort": "dense: w of the effort term",
+        "limit": "dense: w of the joint-limit closeness term",
+        "termination": "penalty once on a joint-limit violation (both reward types)",
+        "limit_contact": 'w of the limit-contact term (joint_limits="enforce", both reward types), per joint on a stop',
+    },
+)
 #: The signature: the shared head, the task's own, the shared tail, then the weight that came later
 #: (v0, later: joint_limits), last so that positional calls of the first version still work.
 ARGUMENTS = arguments.Arguments(
     arguments.HEAD,
-    [Argument("reward_type", DEFAULT_REWARD_TYPE, '"dense" or "sparse"', "str"),
-     Argument("distance_threshold", DISTANCE_THRESHOLD_M, "success radius around the goal, m", "float"),
-     Argument("duration", REFERENCE_DURATION_S, "duration of the expert's straight-line reference to the goal, s",
-              "float")]
+    [
+        Argument("reward_type", DEFAULT_REWARD_TYPE, '"dense" or "sparse"', "str"),
+        Argument("distance_threshold", DISTANCE_THRESHOLD_M, "success radius around the goal, m", "float"),
+        Argument(
+            "duration", REFERENCE_DURATION_S, "duration of the expert's straight-line reference to the goal, s", "float"
+        ),
+    ]
     + [_WEIGHTS[t] for t in ("position", "orientation", "effort", "limit", "termination")],
     arguments.TAIL,
-    [_WEIGHTS["limit_contact"]])
+    [_WEIGHTS["limit_contact"]],
+)
 
 
 @_doc.with_arguments(ARGUMENTS)
@@ -111,9 +119,15 @@ class ReachEnv(Cobot7Env):
         model = arguments.model(values)
         robot = arguments.arm(model, values)
         weights = arguments.weights_of(ReachRewardWeights, values)
-        task = ReachTask(model, dt=robot.dt, reward_type=values["reward_type"],
-                         distance_threshold=values["distance_threshold"], duration=values["duration"],
-                         weights=weights, joint_limits=values["joint_limits"])
+        task = ReachTask(
+            model,
+            dt=robot.dt,
+            reward_type=values["reward_type"],
+            distance_threshold=values["distance_threshold"],
+            duration=values["duration"],
+            weights=weights,
+            joint_limits=values["joint_limits"],
+        )
         super().__init__(robot, task, **arguments.render(values))
 
     def compute_reward(self, achieved_goal, desired_goal, info):

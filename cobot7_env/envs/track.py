@@ -1,5 +1,6 @@
 """`cobot7/TrackCircle-v0`, `cobot7/TrackLine-v0`, `cobot7/TrackRandom-v0`: follow a reference
 end-effector trajectory with the redundant 7-DOF cobot."""
+
 from __future__ import annotations
 
 from ..tasks.track import (
@@ -18,14 +19,17 @@ from .core import Cobot7Env
 
 _LO, _HI = RANDOM_REGION
 _LINE, _CIRCLE, _RANDOM = "cobot7/TrackLine-v0", "cobot7/TrackCircle-v0", "cobot7/TrackRandom-v0"
-_WEIGHTS = arguments.reward_weights(TrackRewardWeights, {
-    "position": "w of the position term, 1/m",
-    "orientation": "w of the orientation term, 1/rad",
-    "effort": "w of the effort term",
-    "limit": "w of the joint-limit closeness term",
-    "alive": "reward per step while not terminated",
-    "limit_contact": 'w of the limit-contact term (joint_limits="enforce"), per joint on a stop',
-})
+_WEIGHTS = arguments.reward_weights(
+    TrackRewardWeights,
+    {
+        "position": "w of the position term, 1/m",
+        "orientation": "w of the orientation term, 1/rad",
+        "effort": "w of the effort term",
+        "limit": "w of the joint-limit closeness term",
+        "alive": "reward per step while not terminated",
+        "limit_contact": 'w of the limit-contact term (joint_limits="enforce"), per joint on a stop',
+    },
+)
 #: The signature: path, the shared head, the weights, the shared tail, then the weight that came
 #: later (v0, later: joint_limits), last so that positional calls of the first version still work.
 ARGUMENTS = arguments.Arguments(
@@ -33,7 +37,8 @@ ARGUMENTS = arguments.Arguments(
     arguments.HEAD,
     [_WEIGHTS[t] for t in ("position", "orientation", "effort", "limit", "alive")],
     arguments.TAIL,
-    [_WEIGHTS["limit_contact"]])
+    [_WEIGHTS["limit_contact"]],
+)
 
 
 @_doc.with_arguments(ARGUMENTS)
@@ -45,8 +50,8 @@ class TrackEnv(Cobot7Env):
 
     | ID | path | reference | episode |
     |---|---|---|---|
-    | `cobot7/TrackLine-v0` | `"line"` | the paper's Case 2: A = {_doc.LINE_A} to B = {_doc.LINE_B} m | {_doc.DURATION['line']} s, {_doc.steps(_LINE)} steps |
-    | `cobot7/TrackCircle-v0` | `"circle"` | the paper's Case 1: half circle A to B, R = {_doc.CIRCLE_RADIUS} m | {_doc.DURATION['circle']} s, {_doc.steps(_CIRCLE)} steps |
+    | `cobot7/TrackLine-v0` | `"line"` | the paper's Case 2: A = {_doc.LINE_A} to B = {_doc.LINE_B} m | {_doc.DURATION["line"]} s, {_doc.steps(_LINE)} steps |
+    | `cobot7/TrackCircle-v0` | `"circle"` | the paper's Case 1: half circle A to B, R = {_doc.CIRCLE_RADIUS} m | {_doc.DURATION["circle"]} s, {_doc.steps(_CIRCLE)} steps |
     | `cobot7/TrackRandom-v0` | `"random"` | a random line ({RANDOM_LINE_LENGTH_M[0]:g}-{RANDOM_LINE_LENGTH_M[1]:g} m) or arc (R {RANDOM_ARC_RADIUS_M[0]:g}-{RANDOM_ARC_RADIUS_M[1]:g} m, 90-270 deg, plane tilted <= 30 deg) inside x {_LO[0]:g}-{_HI[0]:g}, y {_LO[1]:g} to {_HI[1]:g}, z {_LO[2]:g}-{_HI[2]:g} m, yaw change <= 0.5 rad, new every reset | {RANDOM_DURATION_S:g} s, {_doc.steps(_RANDOM)} steps |
 
     Each reference also carries the joint trajectory the paper's CLIK (eq. 19 with its null-space
@@ -110,6 +115,5 @@ class TrackEnv(Cobot7Env):
         model = arguments.model(values)
         robot = arguments.arm(model, values)
         weights = arguments.weights_of(TrackRewardWeights, values)
-        task = TrackTask(model, path=values["path"], dt=robot.dt, weights=weights,
-                         joint_limits=values["joint_limits"])
+        task = TrackTask(model, path=values["path"], dt=robot.dt, weights=weights, joint_limits=values["joint_limits"])
         super().__init__(robot, task, **arguments.render(values))

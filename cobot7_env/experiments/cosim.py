@@ -1,4 +1,5 @@
 """``cobot7 cosim``: the paper's controller closed around the FMU ``Cobot7Dynamics`` through FMPy."""
+
 from __future__ import annotations
 
 import json
@@ -15,9 +16,13 @@ from . import figures as figs
 from .reproduce import record_stage, run_dynamic, run_kinematic, run_meta
 
 
-def run_cosim(case: str, out_dir: str | os.PathLike | None = None,
-              fmu_path: str | os.PathLike | None = None, figures: bool = True,
-              log=print) -> dict:
+def run_cosim(
+    case: str,
+    out_dir: str | os.PathLike | None = None,
+    fmu_path: str | os.PathLike | None = None,
+    figures: bool = True,
+    log=print,
+) -> dict:
     """``cobot7 cosim``: the paper's controller closed around the FMU, for one case.
 
     The same runs as ``cobot7 reproduce`` does for the PyBullet plant (kinematic stage, then
@@ -32,8 +37,11 @@ def run_cosim(case: str, out_dir: str | os.PathLike | None = None,
     """
     require_one_of("case", case, CASES, wording=": must be")
     if fmu_path is not None and not Path(fmu_path).is_file():
-        raise missing_path("--fmu", fmu_path, "no such FMU file (build one with `cobot7 fmu build "
-                           "--out PATH`, or leave --fmu out to use the cached one)")
+        raise missing_path(
+            "--fmu",
+            fmu_path,
+            "no such FMU file (build one with `cobot7 fmu build --out PATH`, or leave --fmu out to use the cached one)",
+        )
     out = Path(out_dir) if out_dir is not None else Path("results") / f"cosim_{case}"
     ensure_dir(out)
     model = Model.default()
@@ -56,15 +64,19 @@ def run_cosim(case: str, out_dir: str | os.PathLike | None = None,
                 sim_time = float(dynr["t"][-1] - dynr["t"][0])
                 summary["meta"]["realtime_factor"] = round(sim_time / wall, 2)
                 summary["meta"]["loop_wall_time_s"] = round(wall, 3)
-            log(f"[{time.perf_counter() - t_start:5.1f} s] {case:6s} {'with' if ns else 'without'} "
+            log(
+                f"[{time.perf_counter() - t_start:5.1f} s] {case:6s} {'with' if ns else 'without'} "
                 f"null space: kinematic {summary[case]['kinematic']['max_position_error_m' + suffix]:.1e} m, "
-                f"FMU {summary[case]['dynamic']['max_position_error_m' + suffix]:.1e} m")
+                f"FMU {summary[case]['dynamic']['max_position_error_m' + suffix]:.1e} m"
+            )
     if figures:
         kinr, dynr = runs[True]
         figs.case_figures(model, case, kinr, dynr, out, prefix="fmu_")
     summary["meta"]["wall_time_s"] = round(time.perf_counter() - t_start, 2)
     write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n")
-    log(f"wrote {out / 'summary.json'} (real-time factor of the closed loop "
-        f"{summary['meta']['realtime_factor']:.1f})")
-    return {"max_position_error_m": summary[case]["dynamic"]["max_position_error_m"],
-            "realtime_factor": summary["meta"]["realtime_factor"], "out": str(out)}
+    log(f"wrote {out / 'summary.json'} (real-time factor of the closed loop {summary['meta']['realtime_factor']:.1f})")
+    return {
+        "max_position_error_m": summary[case]["dynamic"]["max_position_error_m"],
+        "realtime_factor": summary["meta"]["realtime_factor"],
+        "out": str(out),
+    }

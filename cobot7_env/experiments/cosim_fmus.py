@@ -5,6 +5,7 @@ arm's q, qd and gives tau (direct feedthrough, no delay), then the arm steps wit
 then the controller steps. No Python computes anything of the control law here; ``cobot7 cosim``
 (the Python controller around the dynamics FMU) gives the same torques (tests/experiments).
 """
+
 from __future__ import annotations
 
 import contextlib
@@ -34,8 +35,9 @@ class Slave:
         self.guid = md.guid
         self.vr = {v.name: v.valueReference for v in md.modelVariables}
         self._dir = extract(str(path))
-        self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=self._dir,
-                             modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
+        self.fmu = FMU2Slave(
+            guid=md.guid, unzipDirectory=self._dir, modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name
+        )
         self.fmu.instantiate()
 
     def refs(self, *names: str) -> list[int]:
@@ -64,8 +66,9 @@ def _vector(prefix: str, n: int = N_JOINTS) -> list[str]:
     return [f"{prefix}[{i}]" for i in range(1, n + 1)]
 
 
-def run_loop(case: str, controller_fmu: Path, plant_fmu: Path, null_space: bool = True,
-             model: Model | None = None) -> dict:
+def run_loop(
+    case: str, controller_fmu: Path, plant_fmu: Path, null_space: bool = True, model: Model | None = None
+) -> dict:
     """One run of the two-FMU loop for ``case`` (the paper's path, the arm starting at rest on
     the IK start of the path); the arrays ``record_stage`` reads, and ``loop_wall_s``, the wall
     time of the loop alone (without loading and initialising the FMUs)."""
@@ -76,22 +79,20 @@ def run_loop(case: str, controller_fmu: Path, plant_fmu: Path, null_space: bool 
     n = int(round(CASE_DURATION_S[case] / dt)) + 1
     ctl, arm = Slave(controller_fmu, "controller"), Slave(plant_fmu, "arm")
     try:
-        ctl.start({**case_parameters(case), "null_space": 1.0 if null_space else 0.0,
-                   "step_size": dt})
+        ctl.start({**case_parameters(case), "null_space": 1.0 if null_space else 0.0, "step_size": dt})
         q0 = start_configuration(model, case)
         arm.start({**dict(zip(_vector("q0"), q0)), "step_size": dt})
         y = arm.refs(*_vector("q"), *_vector("qd"))
         u = ctl.refs(*_vector("q_meas"), *_vector("qd_meas"))
         out = ctl.refs(*_vector("tau"), *_vector("eta_d", 6), "saturated")
         tau_in = arm.refs(*_vector("tau"))
-        X, TAU, ETA_D, SAT = (np.empty((n, 2 * N_JOINTS)), np.empty((n, N_JOINTS)),
-                              np.empty((n, 6)), np.empty(n))
+        X, TAU, ETA_D, SAT = (np.empty((n, 2 * N_JOINTS)), np.empty((n, N_JOINTS)), np.empty((n, 6)), np.empty(n))
         t0 = time.perf_counter()
         for k in range(n):
             X[k] = arm.fmu.getReal(y)
             ctl.fmu.setReal(u, list(X[k]))
             o = ctl.fmu.getReal(out)
-            TAU[k], ETA_D[k], SAT[k] = o[:N_JOINTS], o[N_JOINTS:N_JOINTS + 6], o[-1]
+            TAU[k], ETA_D[k], SAT[k] = o[:N_JOINTS], o[N_JOINTS : N_JOINTS + 6], o[-1]
             if k < n - 1:
                 arm.fmu.setReal(tau_in, list(TAU[k]))
                 arm.fmu.doStep(k * dt, dt)
@@ -101,14 +102,26 @@ def run_loop(case: str, controller_fmu: Path, plant_fmu: Path, null_space: bool 
         ctl.close()
         arm.close()
     Q, QD = X[:, :N_JOINTS], X[:, N_JOINTS:]
-    return {"t": np.arange(n) * dt, "q": Q, "qd": QD, "tau": TAU, "eta_d": ETA_D,
-            "eta": pose_of(model, Q), "saturated_ticks": int(SAT.sum()),
-            "guids": {"controller": ctl.guid, "arm": arm.guid}, "loop_wall_s": loop_wall}
+    return {
+        "t": np.arange(n) * dt,
+        "q": Q,
+        "qd": QD,
+        "tau": TAU,
+        "eta_d": ETA_D,
+        "eta": pose_of(model, Q),
+        "saturated_ticks": int(SAT.sum()),
+        "guids": {"controller": ctl.guid, "arm": arm.guid},
+        "loop_wall_s": loop_wall,
+    }
 
 
-def run_cosim_fmus(case: str, out_dir: str | os.PathLike | None = None,
-                   controller_fmu: str | os.PathLike | None = None,
-                   fmu_path: str | os.PathLike | None = None, log=print) -> dict:
+def run_cosim_fmus(
+    case: str,
+    out_dir: str | os.PathLike | None = None,
+    controller_fmu: str | os.PathLike | None = None,
+    fmu_path: str | os.PathLike | None = None,
+    log=print,
+) -> dict:
     """``cobot7 cosim --fmus``: :func:`run_loop` with and without the null-space term; writes
     ``summary.json`` (``<case>.dynamic`` with the keys of ``cobot7 cosim``) into ``out_dir``
     (default ``results/cosim_fmus_<case>``). Both FMUs default to the model file's, built into
@@ -124,21 +137,33 @@ def run_cosim_fmus(case: str, out_dir: str | os.PathLike | None = None,
     model = Model.default()
     controller_fmu = Path(controller_fmu) if controller_fmu else ensure_fmu(spec="controller")
     fmu_path = Path(fmu_path) if fmu_path else ensure_fmu()
-    summary: dict = {"meta": {**run_meta(), "plant": "fmu", "controller": "fmu",
-                              "controller_fmu": str(controller_fmu), "fmu": str(fmu_path)},
-                     case: {}}
+    summary: dict = {
+        "meta": {
+            **run_meta(),
+            "plant": "fmu",
+            "controller": "fmu",
+            "controller_fmu": str(controller_fmu),
+            "fmu": str(fmu_path),
+        },
+        case: {},
+    }
     for ns in (True, False):
         t0 = time.perf_counter()
         run = run_loop(case, controller_fmu, fmu_path, ns, model)
         wall = time.perf_counter() - t0
         record_stage(summary[case], model, "dynamic", run, ns)
         if ns:
-            summary["meta"].update(guids=run["guids"], loop_wall_time_s=round(wall, 3),
-                                   realtime_factor=round(float(run["t"][-1]) / wall, 2))
+            summary["meta"].update(
+                guids=run["guids"],
+                loop_wall_time_s=round(wall, 3),
+                realtime_factor=round(float(run["t"][-1]) / wall, 2),
+            )
         key = "max_position_error_m" + ("" if ns else "_without_null_space")
-        log(f"{case:6s} {'with' if ns else 'without'} null space: two FMUs "
-            f"{summary[case]['dynamic'][key]:.1e} m")
+        log(f"{case:6s} {'with' if ns else 'without'} null space: two FMUs {summary[case]['dynamic'][key]:.1e} m")
     write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n")
     log(f"wrote {out / 'summary.json'}")
-    return {"max_position_error_m": summary[case]["dynamic"]["max_position_error_m"],
-            "realtime_factor": summary["meta"]["realtime_factor"], "out": str(out)}
+    return {
+        "max_position_error_m": summary[case]["dynamic"]["max_position_error_m"],
+        "realtime_factor": summary["meta"]["realtime_factor"],
+        "out": str(out),
+    }

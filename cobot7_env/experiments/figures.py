@@ -1,4 +1,5 @@
 """The paper's figures (Fig. 4 b-f, Fig. 5 b-h), pictures of the arm, and the report text."""
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -57,8 +58,14 @@ def kinematic_figure(model: Model, case: str, kinematic: dict):
     _panel(axes[1, 0], t, eta_d[:, 3:], RPY, "(e) desired orientation angles", "rad")
     _panel(axes[1, 1], t, ori_err, RPY, "(f) orientation angle error", "rad")
     margin = kin.limit_margin(model, kinematic["q"])
-    _panel(axes[1, 2], t, margin, JOINT_LABELS, "joint-limit margin (0 at a limit, 0.5 at mid-range)",
-           "fraction of the joint range")
+    _panel(
+        axes[1, 2],
+        t,
+        margin,
+        JOINT_LABELS,
+        "joint-limit margin (0 at a limit, 0.5 at mid-range)",
+        "fraction of the joint range",
+    )
     fig.suptitle(f"Fig. 4 ({case}): inverse kinematics (CLIK, eq. 19) with joint-limit avoidance")
     return fig
 
@@ -126,8 +133,17 @@ def arm_3d_figure(model: Model, case: str, kinematic: dict, poses: int = 4):
     idx = np.linspace(0, len(q) - 1, poses).astype(int)
     pts = [eta_d[:, :3]]
     for n, k in enumerate(idx):
-        pts.append(_draw_arm(ax, model, q[k], plt.cm.viridis(0.85 * n / (poses - 1)), alpha=0.8, lw=2.0,
-                             label=f"arm at t = {t[k]:.1f} s"))
+        pts.append(
+            _draw_arm(
+                ax,
+                model,
+                q[k],
+                plt.cm.viridis(0.85 * n / (poses - 1)),
+                alpha=0.8,
+                lw=2.0,
+                label=f"arm at t = {t[k]:.1f} s",
+            )
+        )
     p = eta_d[:, :3]
     ax.plot(*p.T, "-", color="red", lw=3.0, label="path of E", zorder=10)
     ax.scatter(*p[[0, -1]].T, color="red", s=30, depthshade=False, zorder=11)
@@ -137,8 +153,11 @@ def arm_3d_figure(model: Model, case: str, kinematic: dict, poses: int = 4):
     _equal_limits(ax, np.vstack(pts))
     ax.view_init(elev=18, azim=_side_azimuth(p))
     ax.legend(loc="center left", bbox_to_anchor=(1.02, 0.5), fontsize=8)
-    ax.set_title(f"({'Fig. 4a' if case == 'circle' else 'Fig. 5a'}) motion of the cobot, {case}: "
-                 f"{poses} poses and the end-effector path (equal scale)", fontsize=10)
+    ax.set_title(
+        f"({'Fig. 4a' if case == 'circle' else 'Fig. 5a'}) motion of the cobot, {case}: "
+        f"{poses} poses and the end-effector path (equal scale)",
+        fontsize=10,
+    )
     return fig
 
 
@@ -211,16 +230,24 @@ def obstacle_fig(model: Model, obs: dict):
     fig = plt.figure(figsize=(13, 5.5), layout="constrained")
     ax = fig.add_subplot(1, 2, 1)
     t = np.asarray(obs["series_t_s"])
-    styles = (("without", "tab:gray", "without the obstacle objective (midrange only)"),
-              ("with", "tab:blue", "with the obstacle objective (eq. 17)"))
+    styles = (
+        ("without", "tab:gray", "without the obstacle objective (midrange only)"),
+        ("with", "tab:blue", "with the obstacle objective (eq. 17)"),
+    )
     k_min = {}
     for key, color, label in styles:
         d = 100.0 * np.asarray(obs[f"series_clearance_{key}_m"])
         k_min[key] = int(np.argmin(d))
         ax.plot(t, d, color=color, lw=1.8, label=label)
         ax.plot(t[k_min[key]], d[k_min[key]], "o", color=color)
-        ax.annotate(f"min {d[k_min[key]]:.1f} cm", (t[k_min[key]], d[k_min[key]]), textcoords="offset points",
-                    xytext=(6, -12 if key == "without" else 6), color=color, fontsize=8)
+        ax.annotate(
+            f"min {d[k_min[key]]:.1f} cm",
+            (t[k_min[key]], d[k_min[key]]),
+            textcoords="offset points",
+            xytext=(6, -12 if key == "without" else 6),
+            color=color,
+            fontsize=8,
+        )
     ax.axhline(0.0, color="tab:red", lw=1.0, ls="--", label="surface of the sphere")
     ax.set_ylim(bottom=min(-0.5, ax.get_ylim()[0]))
     ax.set_xlabel("t (s)")
@@ -234,15 +261,19 @@ def obstacle_fig(model: Model, obs: dict):
     pts = []
     for key, color, _label in styles:
         Q = obs[f"q_{key}"]
-        pts.append(_draw_arm(ax3, model, Q[index[k_min[key]]], color, lw=2.5,
-                             label=f"{key}: closest pose"))
+        pts.append(_draw_arm(ax3, model, Q[index[k_min[key]]], color, lw=2.5, label=f"{key}: closest pose"))
         for k in (0, len(Q) - 1):
             pts.append(_draw_arm(ax3, model, Q[k], color, alpha=0.25, lw=1.2))
     ee = kin.origins(model, obs["q_with"][-1])[-1]
     c, r = np.array(obs["center_m"]), obs["radius_m"]
-    u, v = np.mgrid[0:2 * np.pi:24j, 0:np.pi:12j]
-    ax3.plot_surface(c[0] + r * np.cos(u) * np.sin(v), c[1] + r * np.sin(u) * np.sin(v),
-                     c[2] + r * np.cos(v), color="tab:red", alpha=0.35)
+    u, v = np.mgrid[0 : 2 * np.pi : 24j, 0 : np.pi : 12j]
+    ax3.plot_surface(
+        c[0] + r * np.cos(u) * np.sin(v),
+        c[1] + r * np.sin(u) * np.sin(v),
+        c[2] + r * np.cos(v),
+        color="tab:red",
+        alpha=0.35,
+    )
     pts.append(np.vstack([c - r, c + r, ee]))
     ax3.set_xlabel("x (m)"), ax3.set_ylabel("y (m)"), ax3.set_zlabel("z (m)")
     _equal_limits(ax3, np.vstack(pts))
@@ -253,8 +284,10 @@ def obstacle_fig(model: Model, obs: dict):
     ax3.view_init(elev=25, azim=float(np.degrees(np.arctan2(gap[1], gap[0]))) + 45.0)
     ax3.legend(fontsize=8, loc="upper left", bbox_to_anchor=(0.0, 1.0))
     ax3.set_title(f"sphere r = {r * 100:.0f} cm; faint: start and end poses (equal scale)", fontsize=10)
-    fig.suptitle(f"Obstacle objective (eq. 17): minimum clearance {obs['min_clearance_without_m'] * 100:.1f} cm "
-                 f"without -> {obs['min_clearance_with_m'] * 100:.1f} cm with it")
+    fig.suptitle(
+        f"Obstacle objective (eq. 17): minimum clearance {obs['min_clearance_without_m'] * 100:.1f} cm "
+        f"without -> {obs['min_clearance_with_m'] * 100:.1f} cm with it"
+    )
     return fig
 
 
@@ -265,38 +298,67 @@ def obstacle_figure(model: Model, obs: dict, out: Path) -> Path:
 
 
 def report_markdown(summary: dict, figures: bool = True) -> str:
-    lines = ["# cobot7: the paper reproduced", "",
-             "Generated by `cobot7 reproduce`. Paths, gains, start poses: docs/model.md#gains, #cases.", "",
-             ("| case | stage | max position error (m) | paper | max orientation error (rad) | "
-              "min limit margin | max joint speed (rad/s) | without null space: pos. err. / margin |"),
-             "|---|---|---|---|---|---|---|---|"]
+    lines = [
+        "# cobot7: the paper reproduced",
+        "",
+        "Generated by `cobot7 reproduce`. Paths, gains, start poses: docs/model.md#gains, #cases.",
+        "",
+        (
+            "| case | stage | max position error (m) | paper | max orientation error (rad) | "
+            "min limit margin | max joint speed (rad/s) | without null space: pos. err. / margin |"
+        ),
+        "|---|---|---|---|---|---|---|---|",
+    ]
     for case in ("circle", "line"):
         for stage, claim in (("kinematic", "1e-10"), ("dynamic", "1e-4"), ("dynamic_ideal", "1e-4")):
             s = summary[case][stage]
-            lines.append(f"| {case} | {stage} | {s['max_position_error_m']:.2e} | {claim} | "
-                         f"{s['max_orientation_error_rad']:.2e} | {s['min_limit_margin']:.3f} | "
-                         f"{s['max_joint_speed_rad_s']:.3f} | {s['max_position_error_m_without_null_space']:.2e} / "
-                         f"{s['min_limit_margin_without_null_space']:.3f} |")
+            lines.append(
+                f"| {case} | {stage} | {s['max_position_error_m']:.2e} | {claim} | "
+                f"{s['max_orientation_error_rad']:.2e} | {s['min_limit_margin']:.3f} | "
+                f"{s['max_joint_speed_rad_s']:.3f} | {s['max_position_error_m_without_null_space']:.2e} / "
+                f"{s['min_limit_margin_without_null_space']:.3f} |"
+            )
     ns = summary["null_space_experiment"]
     ob = summary["obstacle_experiment"]
-    lines += ["", "`dynamic` is the PyBullet plant, `dynamic_ideal` the model's own dynamics by RK4.", "",
-              "## Null space (eq. 15-16) from a poorly centred start", "",
-              (f"Case 2 from q0 = {ns['start_q_deg']} deg (the case's start moved along its self-motion to "
-               f"q3 = -155 deg; start margin {ns['start_limit_margin']:.3f}): minimum joint-limit margin "
-               f"**{ns['min_limit_margin_without']:.3f} without** and **{ns['min_limit_margin_with']:.3f} with** "
-               f"the null-space term (x{ns['ratio']:.1f}); position error with it "
-               f"{ns['max_position_error_m_with']:.1e} m."), "",
-              "## Obstacle objective (eq. 17)", "",
-              (f"A sphere of radius {ob['radius_m']} m at {ob['center_m']} m beside the elbow's path: the "
-               f"closest link point stays {ob['min_clearance_without_m']:.3f} m from its surface without the "
-               f"objective and {ob['min_clearance_with_m']:.3f} m with it; position error "
-               f"{ob['max_position_error_m_with']:.1e} m."), ""]
+    lines += [
+        "",
+        "`dynamic` is the PyBullet plant, `dynamic_ideal` the model's own dynamics by RK4.",
+        "",
+        "## Null space (eq. 15-16) from a poorly centred start",
+        "",
+        (
+            f"Case 2 from q0 = {ns['start_q_deg']} deg (the case's start moved along its self-motion to "
+            f"q3 = -155 deg; start margin {ns['start_limit_margin']:.3f}): minimum joint-limit margin "
+            f"**{ns['min_limit_margin_without']:.3f} without** and **{ns['min_limit_margin_with']:.3f} with** "
+            f"the null-space term (x{ns['ratio']:.1f}); position error with it "
+            f"{ns['max_position_error_m_with']:.1e} m."
+        ),
+        "",
+        "## Obstacle objective (eq. 17)",
+        "",
+        (
+            f"A sphere of radius {ob['radius_m']} m at {ob['center_m']} m beside the elbow's path: the "
+            f"closest link point stays {ob['min_clearance_without_m']:.3f} m from its surface without the "
+            f"objective and {ob['min_clearance_with_m']:.3f} m with it; position error "
+            f"{ob['max_position_error_m_with']:.1e} m."
+        ),
+        "",
+    ]
     if figures:
         lines += ["## Figures", ""]
         for case in ("circle", "line"):
-            lines += [f"### {case}", "", f"![arm](arm_{case}_pybullet.png)", "",
-                      f"![3d](arm_{case}_3d.png) ![gif](arm_{case}.gif)", "",
-                      f"![fig4](fig4_{case}_kinematic.png)", "", f"![fig5](fig5_{case}_dynamic.png)", ""]
+            lines += [
+                f"### {case}",
+                "",
+                f"![arm](arm_{case}_pybullet.png)",
+                "",
+                f"![3d](arm_{case}_3d.png) ![gif](arm_{case}.gif)",
+                "",
+                f"![fig4](fig4_{case}_kinematic.png)",
+                "",
+                f"![fig5](fig5_{case}_dynamic.png)",
+                "",
+            ]
         lines += ["![obstacle](obstacle_line.png)", ""]
     lines += [f"Wall time: {summary['meta']['wall_time_s']} s.", ""]
     return "\n".join(lines)

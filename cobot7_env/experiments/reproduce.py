@@ -6,6 +6,7 @@ plant: ``dynamic`` on the one ``reproduce(plant=...)`` names (``cobot7 reproduce
 "pybullet" by default, or any name of ``plants.base.plant_names()``), ``dynamic_ideal`` always on
 the model's own dynamics by RK4 (the FMU co-simulation proper is `cobot7 cosim`).
 """
+
 from __future__ import annotations
 
 import json
@@ -38,8 +39,14 @@ POOR_START_Q3_DEG = -155.0
 OBSTACLE_RADIUS_M = 0.05
 OBSTACLE_SAMPLE_STRIDE = 10  # the clearance is evaluated at every 10th sample (10 ms)
 # obstacle_experiment()'s entries that are arrays for the figure, not summary.json values.
-OBSTACLE_SERIES = ("q_with", "q_without", "series_index", "series_t_s", "series_clearance_without_m",
-                   "series_clearance_with_m")
+OBSTACLE_SERIES = (
+    "q_with",
+    "q_without",
+    "series_index",
+    "series_t_s",
+    "series_clearance_without_m",
+    "series_clearance_with_m",
+)
 
 
 def orientation_error(eta_d: np.ndarray, eta: np.ndarray) -> np.ndarray:
@@ -60,7 +67,7 @@ def metrics(model: Model, t, Q, QD, eta_d, tau) -> dict:
     phi_final = ik.JointMidrange().value_and_gradient(model, Q[-1])[0]
     return {
         "max_position_error_m": float(pos_err.max()),
-        "rms_position_error_m": float(np.sqrt(np.mean(pos_err ** 2))),
+        "rms_position_error_m": float(np.sqrt(np.mean(pos_err**2))),
         "max_orientation_error_rad": float(orientation_error(eta_d, eta).max()),
         "min_limit_margin": float(margin.min()),
         "max_joint_speed_rad_s": float(np.abs(QD).max()),
@@ -73,8 +80,13 @@ def metrics(model: Model, t, Q, QD, eta_d, tau) -> dict:
 def run_meta() -> dict:
     """The controller settings every summary.json records (from their defaults, not retyped)."""
     clik = ik.ClikConfig()
-    return {"dt_s": SPEC.dt, "clik_K": float(clik.K), "clik_alpha": float(clik.alpha),
-            "kp": KP_DEFAULT, "kd": KD_DEFAULT}
+    return {
+        "dt_s": SPEC.dt,
+        "clik_K": float(clik.K),
+        "clik_alpha": float(clik.alpha),
+        "kp": KP_DEFAULT,
+        "kd": KD_DEFAULT,
+    }
 
 
 def record_stage(case_summary: dict, model: Model, stage: str, run: dict, null_space: bool) -> None:
@@ -97,12 +109,26 @@ def run_kinematic(model: Model, case: str, null_space: bool = True, q0=None, con
     res = ik.clik(model, traj, q0, config)
     # The torque this joint motion needs (inverse dynamics), for Fig. 5 and the summary.
     tau = np.array([dyn.rnea(model, q, qd, qdd) for q, qd, qdd in zip(res.q, res.qd, res.qdd)])
-    return {"t": res.t, "q": res.q, "qd": res.qd, "qdd": res.qdd, "eta_d": res.eta_d,
-            "eta": res.eta, "tau": tau, "dls_active": res.dls_active}
+    return {
+        "t": res.t,
+        "q": res.q,
+        "qd": res.qd,
+        "qdd": res.qdd,
+        "eta_d": res.eta_d,
+        "eta": res.eta,
+        "tau": tau,
+        "dls_active": res.dls_active,
+    }
 
 
-def run_dynamic(case: str, plant, null_space: bool = True, model: Model | None = None,
-                kinematic: dict | None = None, start_error_rad: float = 0.0) -> dict:
+def run_dynamic(
+    case: str,
+    plant,
+    null_space: bool = True,
+    model: Model | None = None,
+    kinematic: dict | None = None,
+    start_error_rad: float = 0.0,
+) -> dict:
     """Computed torque at 1 kHz on ``plant`` (any object with dt, reset, step, state).
 
     The controller uses the nominal ``model`` (default: docs/model.md#robot's); the plant may differ.
@@ -125,8 +151,18 @@ def run_dynamic(case: str, plant, null_space: bool = True, model: Model | None =
         saturated += ctl.saturated
         if k < n - 1:
             plant.step(TAU[k])
-    return {"t": t, "q": Q, "qd": QD, "tau": TAU, "q_d": q_d, "qd_d": qd_d, "qdd_d": qdd_d,
-            "eta_d": kinematic["eta_d"], "eta": pose_of(model, Q), "saturated_ticks": int(saturated)}
+    return {
+        "t": t,
+        "q": Q,
+        "qd": QD,
+        "tau": TAU,
+        "q_d": q_d,
+        "qd_d": qd_d,
+        "qdd_d": qdd_d,
+        "eta_d": kinematic["eta_d"],
+        "eta": pose_of(model, Q),
+        "saturated_ticks": int(saturated),
+    }
 
 
 def poorly_centred_start(model: Model) -> np.ndarray:
@@ -174,16 +210,25 @@ def obstacle_experiment(model: Model) -> dict:
     d_free = np.array([obstacle.min_distance(model, free["q"][k]) for k in index])
     d_avoid = np.array([obstacle.min_distance(model, avoid["q"][k]) for k in index])
     pos_err = float(np.linalg.norm(avoid["eta"][:, :3] - avoid["eta_d"][:, :3], axis=1).max())
-    return {"center_m": center.round(5).tolist(), "radius_m": OBSTACLE_RADIUS_M,
-            "min_clearance_without_m": float(d_free.min()), "min_clearance_with_m": float(d_avoid.min()),
-            "max_position_error_m_with": pos_err,
-            # Not in summary.json (OBSTACLE_SERIES): the paths and the clearance along time.
-            "q_with": avoid["q"], "q_without": free["q"], "series_index": index, "series_t_s": free["t"][index],
-            "series_clearance_without_m": d_free, "series_clearance_with_m": d_avoid}
+    return {
+        "center_m": center.round(5).tolist(),
+        "radius_m": OBSTACLE_RADIUS_M,
+        "min_clearance_without_m": float(d_free.min()),
+        "min_clearance_with_m": float(d_avoid.min()),
+        "max_position_error_m_with": pos_err,
+        # Not in summary.json (OBSTACLE_SERIES): the paths and the clearance along time.
+        "q_with": avoid["q"],
+        "q_without": free["q"],
+        "series_index": index,
+        "series_t_s": free["t"][index],
+        "series_clearance_without_m": d_free,
+        "series_clearance_with_m": d_avoid,
+    }
 
 
-def reproduce(out_dir: str | os.PathLike = "results", figures: bool = True, log=print,
-              plant: str = DEFAULT_PLANT) -> dict:
+def reproduce(
+    out_dir: str | os.PathLike = "results", figures: bool = True, log=print, plant: str = DEFAULT_PLANT
+) -> dict:
     """Run everything and write figures, summary.json and report.md into ``out_dir``; the
     ``dynamic`` stage runs on the registered plant ``plant`` (built once, reset for each run),
     ``dynamic_ideal`` on the ideal plant. summary.json's fields are the same for every plant
@@ -227,29 +272,34 @@ def _reproduce(out: Path, figures: bool, log, model: Model, plant: str, label: s
                 runs[("dynamic_ideal", ns)] = run_dynamic(case, ideal, ns, model, kinr)
             for stage in ("kinematic", "dynamic", "dynamic_ideal"):
                 record_stage(summary[case], model, stage, runs[(stage, ns)], ns)
-            log(f"[{time.perf_counter() - t_start:5.1f} s] {case:6s} {'with' if ns else 'without'} null space: "
+            log(
+                f"[{time.perf_counter() - t_start:5.1f} s] {case:6s} {'with' if ns else 'without'} null space: "
                 f"kinematic {summary[case]['kinematic']['max_position_error_m' + suffix]:.1e} m, "
                 f"{label} {summary[case]['dynamic']['max_position_error_m' + suffix]:.1e} m, "
                 f"ideal {summary[case]['dynamic_ideal']['max_position_error_m' + suffix]:.1e} m "
-                f"({time.perf_counter() - t0:.1f} s)")
+                f"({time.perf_counter() - t0:.1f} s)"
+            )
         if figures:
             _case_figures(model, case, runs, out, plant, label)
             figs.arm_pictures(model, case, runs[("kinematic", True)], out)
             log(f"[{time.perf_counter() - t_start:5.1f} s] {case:6s} figures written")
     ns_exp = null_space_experiment(model)
     summary["null_space_experiment"] = ns_exp
-    log(f"[{time.perf_counter() - t_start:5.1f} s] null space from a poorly centred start: margin "
-        f"{ns_exp['min_limit_margin_without']:.3f} without, {ns_exp['min_limit_margin_with']:.3f} with")
+    log(
+        f"[{time.perf_counter() - t_start:5.1f} s] null space from a poorly centred start: margin "
+        f"{ns_exp['min_limit_margin_without']:.3f} without, {ns_exp['min_limit_margin_with']:.3f} with"
+    )
     obs = obstacle_experiment(model)
     if figures:
         figs.obstacle_figure(model, obs, out)
     summary["obstacle_experiment"] = {k: v for k, v in obs.items() if k not in OBSTACLE_SERIES}
-    log(f"[{time.perf_counter() - t_start:5.1f} s] obstacle: clearance {obs['min_clearance_without_m']:.3f} m "
-        f"without, {obs['min_clearance_with_m']:.3f} m with the obstacle objective")
+    log(
+        f"[{time.perf_counter() - t_start:5.1f} s] obstacle: clearance {obs['min_clearance_without_m']:.3f} m "
+        f"without, {obs['min_clearance_with_m']:.3f} m with the obstacle objective"
+    )
     summary["meta"]["wall_time_s"] = round(time.perf_counter() - t_start, 2)
     write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n")
     report = figs.report_markdown(summary, figures)  # it names PyBullet as the dynamic stage's plant
-    write_text(out / "report.md", report.replace("`dynamic` is the PyBullet plant",
-                                                 f"`dynamic` is the {label} plant"))
+    write_text(out / "report.md", report.replace("`dynamic` is the PyBullet plant", f"`dynamic` is the {label} plant"))
     log(f"wrote {out / 'summary.json'} and {out / 'report.md'} in {summary['meta']['wall_time_s']:.1f} s")
     return summary

@@ -26,6 +26,7 @@ in the user's cache, ``$XDG_CACHE_HOME/cobot7`` (else ``~/.cache/cobot7``), at
 ``fmu/<guid>/Cobot7Dynamics.fmu`` (:func:`cached_fmu_path`), so nothing is written into the
 installation and a changed model or source gets a new file.
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -64,12 +65,39 @@ from .fmu_variables import (
 from .fmu_xml import build_description, model_description
 from .fmu_xml3 import model_description as model_description_3
 
-__all__ = ["DEFAULT_STEP_SIZE", "DEFAULT_STOP_TIME", "MODEL_IDENTIFIER", "UNITS", "DYNAMICS", "MODEL_DIR",
-           "C_SOURCES", "C_SOURCES_3", "C_HEADERS", "FMI_VERSIONS", "c_sources", "FmuBuildError", "Variable",
-           "variables", "variables_markdown", "generate", "write_generated", "build_description_xml",
-           "fmi_headers_dir", "find_c_compiler", "compile_shared_library", "write_sources",
-           "build_fmu", "fmu_guid", "PLATFORMS", "SPECS", "spec_of", "ensure_fmu", "cache_dir", "cached_fmu_path",
-           "FMU_DIR"]
+__all__ = [
+    "DEFAULT_STEP_SIZE",
+    "DEFAULT_STOP_TIME",
+    "MODEL_IDENTIFIER",
+    "UNITS",
+    "DYNAMICS",
+    "MODEL_DIR",
+    "C_SOURCES",
+    "C_SOURCES_3",
+    "C_HEADERS",
+    "FMI_VERSIONS",
+    "c_sources",
+    "FmuBuildError",
+    "Variable",
+    "variables",
+    "variables_markdown",
+    "generate",
+    "write_generated",
+    "build_description_xml",
+    "fmi_headers_dir",
+    "find_c_compiler",
+    "compile_shared_library",
+    "write_sources",
+    "build_fmu",
+    "fmu_guid",
+    "PLATFORMS",
+    "SPECS",
+    "spec_of",
+    "ensure_fmu",
+    "cache_dir",
+    "cached_fmu_path",
+    "FMU_DIR",
+]
 
 PACKAGE_DIR = Path(__file__).resolve().parents[1]
 #: The checkout's root (in a wheel install: site-packages, where nothing of cobot7's lies).
@@ -92,6 +120,7 @@ C_HEADERS = DYNAMICS.c_headers
 
 # --- rendering -------------------------------------------------------------------------------
 
+
 def spec_of(name: str | FmuSpec) -> FmuSpec:
     """The spec of an FMU name of :data:`SPECS` (a spec passes through)."""
     if isinstance(name, FmuSpec):
@@ -105,8 +134,10 @@ def c_sources(fmi_version: int = 2, spec: str | FmuSpec = DYNAMICS) -> tuple[str
     """The C files of sources/ of the FMI ``fmi_version`` (2 or 3) FMU of ``spec``."""
     spec = spec_of(spec)
     if fmi_version not in spec.fmi_versions:
-        raise Cobot7ValueError(f"fmi_version = {fmi_version!r}: {spec.identifier} is built for "
-                               f"FMI {' or '.join(map(str, spec.fmi_versions))}")
+        raise Cobot7ValueError(
+            f"fmi_version = {fmi_version!r}: {spec.identifier} is built for "
+            f"FMI {' or '.join(map(str, spec.fmi_versions))}"
+        )
     return spec.c_sources(fmi_version)
 
 
@@ -123,8 +154,7 @@ def _source_files(fmi_version: int = 2, spec: FmuSpec = DYNAMICS) -> list[Path]:
             problems.append(f"{name} ({'missing' if not found else 'in several folders'})")
         files += found[:1]
     if problems:
-        raise FmuBuildError(f"FMU source files: {', '.join(problems)} in {SRC_DIR}, {model_dir}, "
-                            f"{CORE_DIR}")
+        raise FmuBuildError(f"FMU source files: {', '.join(problems)} in {SRC_DIR}, {model_dir}, {CORE_DIR}")
     return files
 
 
@@ -150,21 +180,21 @@ def _guid(model: Model, fmi_version: int = 2, spec: str | FmuSpec = DYNAMICS) ->
     spec = spec_of(spec)
     c_sources(fmi_version, spec)  # checks the version
     h = hashlib.sha256()
-    h.update(_description(spec, model, "{00000000-0000-0000-0000-000000000000}",
-                          fmi_version).encode())
+    h.update(_description(spec, model, "{00000000-0000-0000-0000-000000000000}", fmi_version).encode())
     h.update(link_params(model).tobytes())
     h.update(_source_digest(fmi_version, spec).encode())
     return "{" + str(uuid.UUID(bytes=h.digest()[:16], version=4)) + "}"
 
 
-def generate(model: Model | None = None, fmi_version: int = 2,
-             spec: str | FmuSpec = DYNAMICS) -> dict[str, str]:
+def generate(model: Model | None = None, fmi_version: int = 2, spec: str | FmuSpec = DYNAMICS) -> dict[str, str]:
     """The generated files: ``{"config.h": ..., "modelDescription.xml": ...}`` (see :func:`_guid`)."""
     spec = spec_of(spec)
     model = model if model is not None else Model.default()
     guid = _guid(model, fmi_version, spec)
-    return {"config.h": config_h(spec, model, guid),
-            "modelDescription.xml": _description(spec, model, guid, fmi_version)}
+    return {
+        "config.h": config_h(spec, model, guid),
+        "modelDescription.xml": _description(spec, model, guid, fmi_version),
+    }
 
 
 def build_description_xml(fmi_version: int = 2, spec: str | FmuSpec = DYNAMICS) -> str:
@@ -173,15 +203,18 @@ def build_description_xml(fmi_version: int = 2, spec: str | FmuSpec = DYNAMICS) 
     return build_description(spec, c_sources(fmi_version, spec))
 
 
-def write_generated(out_dir: str | os.PathLike, model: Model | None = None,
-                    fmi_version: int = 2, spec: str | FmuSpec = DYNAMICS) -> list[Path]:
+def write_generated(
+    out_dir: str | os.PathLike, model: Model | None = None, fmi_version: int = 2, spec: str | FmuSpec = DYNAMICS
+) -> list[Path]:
     """Write config.h and modelDescription.xml into ``out_dir`` (for inspection)."""
     out_dir = Path(out_dir)
-    return [write_text(out_dir / name, text, encoding="ascii")
-            for name, text in generate(model, fmi_version, spec).items()]
+    return [
+        write_text(out_dir / name, text, encoding="ascii") for name, text in generate(model, fmi_version, spec).items()
+    ]
 
 
 # --- building --------------------------------------------------------------------------------
+
 
 def compile_shared_library(sources_dir: Path, out_lib: Path, cc: str | None = None) -> None:
     """Compile sources_dir's C_SOURCES into ``out_lib`` with the system compiler
@@ -189,8 +222,9 @@ def compile_shared_library(sources_dir: Path, out_lib: Path, cc: str | None = No
     compile_native(sources_dir, C_SOURCES, out_lib, cc)
 
 
-def write_sources(dest: Path, model: Model | None = None, fmi_version: int = 2,
-                  spec: str | FmuSpec = DYNAMICS) -> dict[str, str]:
+def write_sources(
+    dest: Path, model: Model | None = None, fmi_version: int = 2, spec: str | FmuSpec = DYNAMICS
+) -> dict[str, str]:
     """Populate ``dest`` (the FMU's sources/): the C files, config.h and buildDescription.xml.
     Returns the generated files."""
     spec = spec_of(spec)
@@ -200,8 +234,7 @@ def write_sources(dest: Path, model: Model | None = None, fmi_version: int = 2,
         text = path.read_text(encoding="ascii")
         (dest / path.name).write_text(text, encoding="ascii")
     (dest / "config.h").write_text(generated["config.h"], encoding="ascii")
-    (dest / "buildDescription.xml").write_text(build_description_xml(fmi_version, spec),
-                                               encoding="ascii")
+    (dest / "buildDescription.xml").write_text(build_description_xml(fmi_version, spec), encoding="ascii")
     return generated
 
 
@@ -215,9 +248,13 @@ def _zip_dir(src: Path, out_zip: Path) -> None:
             zf.writestr(info, path.read_bytes())
 
 
-def build_fmu(out: str | os.PathLike | None = None, model: Model | None = None,
-              platforms: str | Sequence[str] = "native", fmi_version: int = 2,
-              spec: str | FmuSpec = DYNAMICS) -> Path:
+def build_fmu(
+    out: str | os.PathLike | None = None,
+    model: Model | None = None,
+    platforms: str | Sequence[str] = "native",
+    fmi_version: int = 2,
+    spec: str | FmuSpec = DYNAMICS,
+) -> Path:
     """Generate, compile and zip the FMU; returns its path (default :func:`cached_fmu_path`).
 
     The archive holds modelDescription.xml, ``binaries/<platform>/Cobot7Dynamics.<so|dll|dylib>``
@@ -244,10 +281,8 @@ def build_fmu(out: str | os.PathLike | None = None, model: Model | None = None,
     with tempfile.TemporaryDirectory(prefix="cobot7_fmu_") as tmp:
         root = Path(tmp) / "fmu"
         generated = write_sources(root / "sources", model, fmi_version, spec)
-        (root / "modelDescription.xml").write_text(generated["modelDescription.xml"],
-                                                   encoding="ascii")
-        build_binaries(root / "sources", sources, root / "binaries", chosen, spec.identifier,
-                       cc, fmi_version)
+        (root / "modelDescription.xml").write_text(generated["modelDescription.xml"], encoding="ascii")
+        build_binaries(root / "sources", sources, root / "binaries", chosen, spec.identifier, cc, fmi_version)
         with atomic_path(out) as tmp_zip:
             _zip_dir(root, tmp_zip)
     return out
@@ -290,8 +325,9 @@ def cached_fmu_path(model: Model | None = None, spec: str | FmuSpec = DYNAMICS) 
     return cache_dir() / "fmu" / _guid(model, 2, spec).strip("{}") / spec.file_name
 
 
-def ensure_fmu(path: str | os.PathLike | None = None, model: Model | None = None,
-               spec: str | FmuSpec = DYNAMICS) -> Path:
+def ensure_fmu(
+    path: str | os.PathLike | None = None, model: Model | None = None, spec: str | FmuSpec = DYNAMICS
+) -> Path:
     """``path`` (default :func:`cached_fmu_path`), (re)built when missing or when its GUID is not
     the one the current model and sources generate (stale). The build is atomic (a temporary file
     renamed over ``path``): processes building the same FMU at once each see a whole one.

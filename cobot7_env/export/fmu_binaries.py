@@ -25,6 +25,7 @@ binary goes to ``binaries/aarch64-linux/``, FMI 3.0's platform tuple (FMPy's val
 fmutool accept the folder in an FMI 2.0 archive). Only the shared libraries are kept (a Windows
 build also leaves ``.lib`` and ``.pdb`` files).
 """
+
 from __future__ import annotations
 
 import os
@@ -41,10 +42,22 @@ from typing import cast
 
 from ..errors import Cobot7ValueError, FmuBuildError, require
 
-__all__ = ["C_FLAGS", "Platform", "PLATFORMS", "native_platform", "native_fmi3_folder",
-           "resolve_platforms", "fmi_headers_dir", "find_c_compiler", "zig_command",
-           "compile_native", "zig_compile", "cross_compile", "universal_macho",
-           "build_binaries"]
+__all__ = [
+    "C_FLAGS",
+    "Platform",
+    "PLATFORMS",
+    "native_platform",
+    "native_fmi3_folder",
+    "resolve_platforms",
+    "fmi_headers_dir",
+    "find_c_compiler",
+    "zig_command",
+    "compile_native",
+    "zig_compile",
+    "cross_compile",
+    "universal_macho",
+    "build_binaries",
+]
 
 #: Flags of every build (see the module docstring for why each).
 C_FLAGS = ("-std=c99", "-O3", "-ffp-contract=off", "-fvisibility=hidden", "-Wall", "-Wextra")
@@ -56,6 +69,7 @@ class Platform:
     targets of its binary (two for the universal Mach-O of FMI 2.0), the FMI 3.0 folder of each
     target (FMI 3.0 has one folder per architecture, so no universal binary) and how the tests
     check it."""
+
     name: str
     suffix: str
     targets: tuple[str, ...]
@@ -64,17 +78,39 @@ class Platform:
 
 
 #: Every platform ``--platforms`` knows, in the order they are built.
-PLATFORMS = {p.name: p for p in (
-    Platform("linux64", ".so", ("x86_64-linux-gnu.2.17",), ("x86_64-linux",),
-             "run natively: 1000 steps in the C host, FMPy, both validators"),
-    Platform("win64", ".dll", ("x86_64-windows-gnu",), ("x86_64-windows",),
-             "run under Wine: the C host cross-compiled for Windows, 1000 steps"),
-    Platform("darwin64", ".dylib", ("x86_64-macos.11.0", "aarch64-macos.11.0"),
-             ("x86_64-darwin", "aarch64-darwin"),
-             "not run here: export table, both architectures, arm64 signature, -Werror build"),
-    Platform("aarch64-linux", ".so", ("aarch64-linux-gnu.2.17",), ("aarch64-linux",),
-             "run under qemu-aarch64-static: the C host against Debian's aarch64 glibc"),
-)}
+PLATFORMS = {
+    p.name: p
+    for p in (
+        Platform(
+            "linux64",
+            ".so",
+            ("x86_64-linux-gnu.2.17",),
+            ("x86_64-linux",),
+            "run natively: 1000 steps in the C host, FMPy, both validators",
+        ),
+        Platform(
+            "win64",
+            ".dll",
+            ("x86_64-windows-gnu",),
+            ("x86_64-windows",),
+            "run under Wine: the C host cross-compiled for Windows, 1000 steps",
+        ),
+        Platform(
+            "darwin64",
+            ".dylib",
+            ("x86_64-macos.11.0", "aarch64-macos.11.0"),
+            ("x86_64-darwin", "aarch64-darwin"),
+            "not run here: export table, both architectures, arm64 signature, -Werror build",
+        ),
+        Platform(
+            "aarch64-linux",
+            ".so",
+            ("aarch64-linux-gnu.2.17",),
+            ("aarch64-linux",),
+            "run under qemu-aarch64-static: the C host against Debian's aarch64 glibc",
+        ),
+    )
+}
 
 
 def native_platform() -> Platform:
@@ -88,9 +124,11 @@ def native_platform() -> Platform:
         return PLATFORMS["darwin64"]
     if system == "win32" and machine in ("x86_64", "amd64"):
         return PLATFORMS["win64"]
-    raise FmuBuildError(f"no FMU platform for {system}/{machine}: build one of "
-                        f"{', '.join(PLATFORMS)} with --platforms, or `fmpy compile` the FMU's "
-                        "sources/ here")
+    raise FmuBuildError(
+        f"no FMU platform for {system}/{machine}: build one of "
+        f"{', '.join(PLATFORMS)} with --platforms, or `fmpy compile` the FMU's "
+        "sources/ here"
+    )
 
 
 def native_fmi3_folder() -> str:
@@ -115,8 +153,7 @@ def resolve_platforms(platforms: str | Iterable[str]) -> tuple[str, ...]:
     if not names or unknown:
         raise Cobot7ValueError(f"platforms = {unknown or names!r}: expected {expected}")
     if len(names) > 1 and ("native" in names or "all" in names):
-        raise Cobot7ValueError(f"platforms = {names!r}: 'native' and 'all' stand alone; "
-                               f"expected {expected}")
+        raise Cobot7ValueError(f"platforms = {names!r}: 'native' and 'all' stand alone; expected {expected}")
     if names == ["native"]:
         return ("native",)
     return tuple(p for p in PLATFORMS if names == ["all"] or p in names)
@@ -127,8 +164,7 @@ def fmi_headers_dir() -> Path:
     try:
         import fmpy
     except ModuleNotFoundError:
-        raise FmuBuildError("fmpy is not installed: it provides the FMI 2.0 headers "
-                            "(pip install fmpy)") from None
+        raise FmuBuildError("fmpy is not installed: it provides the FMI 2.0 headers (pip install fmpy)") from None
     path = Path(fmpy.__file__).resolve().parent / "c-code"
     if not (path / "fmi2Functions.h").is_file():
         raise FmuBuildError(f"FMI 2.0 headers not found in {path} (fmpy {fmpy.__version__})")
@@ -142,9 +178,11 @@ def find_c_compiler() -> str:
         exe = shutil.which(cand.split()[0])
         if exe:
             return exe
-    raise FmuBuildError(f"no C compiler found (tried {', '.join(candidates)} on PATH): install "
-                        "gcc or clang, or set CC, to build the FMU (or build it with "
-                        "--platforms all, which needs only the cross extra)")
+    raise FmuBuildError(
+        f"no C compiler found (tried {', '.join(candidates)} on PATH): install "
+        "gcc or clang, or set CC, to build the FMU (or build it with "
+        "--platforms all, which needs only the cross extra)"
+    )
 
 
 def zig_command() -> list[str]:
@@ -161,17 +199,23 @@ def _run(cmd: Sequence[str], what: str, cwd: Path | None = None) -> None:
 
 
 def _inputs(sources_dir: Path, sources: Sequence[str]) -> list[str]:
-    return ["-I", str(sources_dir), "-I", str(fmi_headers_dir()),
-            *[str(sources_dir / f) for f in sources]]
+    return ["-I", str(sources_dir), "-I", str(fmi_headers_dir()), *[str(sources_dir / f) for f in sources]]
 
 
-def compile_native(sources_dir: Path, sources: Sequence[str], out_lib: Path,
-                   cc: str | None = None) -> None:
+def compile_native(sources_dir: Path, sources: Sequence[str], out_lib: Path, cc: str | None = None) -> None:
     """Compile ``sources`` of ``sources_dir`` with the system compiler into ``out_lib``: only libc
     and libm, only the fmi2* functions exported (the dynamics core stays internal, so it cannot
     clash with another copy of itself in the importing process)."""
-    cmd = [cc or find_c_compiler(), *C_FLAGS, "-fPIC", "-shared",
-           *_inputs(sources_dir, sources), "-o", str(out_lib), "-lm"]
+    cmd = [
+        cc or find_c_compiler(),
+        *C_FLAGS,
+        "-fPIC",
+        "-shared",
+        *_inputs(sources_dir, sources),
+        "-o",
+        str(out_lib),
+        "-lm",
+    ]
     if sys.platform.startswith("linux"):
         cmd.insert(-3, "-Wl,--no-undefined")
     _run(cmd, "C compilation")
@@ -189,8 +233,11 @@ def zig_compile(target: str, sources_dir: Path, sources: Sequence[str], out_lib:
         flags += ["-fPIC", "-Wl,--no-undefined"]
     with tempfile.TemporaryDirectory(prefix="cobot7_zig_") as tmp:
         lib = Path(tmp) / out_lib.name
-        _run([*zig, "cc", "-target", target, *flags, *_inputs(sources_dir, sources),
-              "-o", str(lib), "-lm"], f"zig cc -target {target}", cwd=Path(tmp))
+        _run(
+            [*zig, "cc", "-target", target, *flags, *_inputs(sources_dir, sources), "-o", str(lib), "-lm"],
+            f"zig cc -target {target}",
+            cwd=Path(tmp),
+        )
         out_lib.write_bytes(lib.read_bytes())
 
 
@@ -224,11 +271,11 @@ def universal_macho(slices: Sequence[bytes]) -> bytes:
     """
     archs, seen = [], set()
     for k, data in enumerate(slices):
-        magic, cputype, cpusubtype = struct.unpack_from("<IiI", data, 0) if len(data) >= 12 \
-            else (None, None, None)
+        magic, cputype, cpusubtype = struct.unpack_from("<IiI", data, 0) if len(data) >= 12 else (None, None, None)
         if magic != _MH_MAGIC_64 or cputype not in _CPU_ALIGN or cputype in seen:
-            raise FmuBuildError(f"slices[{k}]: not a thin x86_64/arm64 Mach-O of its own CPU "
-                                f"(magic {magic!r}, cputype {cputype!r})")
+            raise FmuBuildError(
+                f"slices[{k}]: not a thin x86_64/arm64 Mach-O of its own CPU (magic {magic!r}, cputype {cputype!r})"
+            )
         seen.add(cputype)
         archs.append((cputype, cpusubtype, _CPU_ALIGN[cputype], data))
     header = struct.pack(">II", _FAT_MAGIC, len(archs))
@@ -241,9 +288,15 @@ def universal_macho(slices: Sequence[bytes]) -> bytes:
     return header + table + body
 
 
-def build_binaries(sources_dir: Path, sources: Sequence[str], binaries_dir: Path,
-                   platforms: Sequence[str], library_name: str, cc: str | None = None,
-                   fmi_version: int = 2) -> list[Path]:
+def build_binaries(
+    sources_dir: Path,
+    sources: Sequence[str],
+    binaries_dir: Path,
+    platforms: Sequence[str],
+    library_name: str,
+    cc: str | None = None,
+    fmi_version: int = 2,
+) -> list[Path]:
     """Compile the binaries of ``platforms`` (as :func:`resolve_platforms` returns them) into
     ``binaries_dir``: ``<platform>/<library_name><suffix>`` in FMI 2.0's folders, or FMI 3.0's
     (``x86_64-linux``, ..., one thin binary per macOS architecture). Returns the libraries."""
@@ -254,8 +307,7 @@ def build_binaries(sources_dir: Path, sources: Sequence[str], binaries_dir: Path
             folder = native_fmi3_folder() if fmi_version == 3 else plat.name
             jobs: list[tuple[str | None, Path]] = [(None, binaries_dir / folder / f"{library_name}{plat.suffix}")]
         elif fmi_version == 3:
-            jobs = [(t, binaries_dir / f / f"{library_name}{plat.suffix}")
-                    for t, f in zip(plat.targets, plat.fmi3)]
+            jobs = [(t, binaries_dir / f / f"{library_name}{plat.suffix}") for t, f in zip(plat.targets, plat.fmi3)]
         else:
             jobs = [(name, binaries_dir / plat.name / f"{library_name}{plat.suffix}")]
         for target, lib in jobs:

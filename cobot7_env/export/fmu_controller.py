@@ -15,6 +15,7 @@ The defaults are the paper's Case 2 (the line); ``shape`` 1 with Case 1's points
 gives the circle (:func:`case_parameters`). Every default comes from the model file, its
 cases and the Python defaults (ClikConfig, solve_ik, the controller gains), never typed again.
 """
+
 from __future__ import annotations
 
 import inspect
@@ -50,9 +51,18 @@ def case_parameters(case: str) -> dict[str, float]:
 def _vector(name, c_name, n, causality, unit, what, group=None, starts=None, **kw):
     rows = []
     for i in range(n):
-        rows.append(dict(name=f"{name}[{i + 1}]", c_name=f"{c_name}{i + 1}", causality=causality,
-                         unit=unit, description=what.format(i=i + 1), group=group or c_name,
-                         start=None if starts is None else float(starts[i]), **kw))
+        rows.append(
+            dict(
+                name=f"{name}[{i + 1}]",
+                c_name=f"{c_name}{i + 1}",
+                causality=causality,
+                unit=unit,
+                description=what.format(i=i + 1),
+                group=group or c_name,
+                start=None if starts is None else float(starts[i]),
+                **kw,
+            )
+        )
     return rows
 
 
@@ -61,59 +71,180 @@ def _rows(model: Model) -> list[dict]:
     inp: dict[str, Any] = dict(variability="continuous", initial=None)
     par: dict[str, Any] = dict(variability="fixed", initial="exact")
     line = case_parameters("line")
-    rows: list[dict[str, Any]] = [dict(name="time", c_name="time", causality="independent", variability="continuous",
-                 initial=None, unit="s", description="simulation time", group="")]
-    rows += _vector("q_meas", "q_meas", N_JOINTS, "input", "rad", "measured joint {i} angle",
-                    starts=np.zeros(N_JOINTS), **inp)
-    rows += _vector("qd_meas", "qd_meas", N_JOINTS, "input", "rad/s",
-                    "measured joint {i} velocity", starts=np.zeros(N_JOINTS), **inp)
-    rows += _vector("tau", "tau", N_JOINTS, "output", "N.m", "joint {i} torque command, computed "
-                    "torque eq. (25) on the nominal model, saturated at tau_max", **out)
-    rows += _vector("q_d", "q_d", N_JOINTS, "output", "rad", "joint {i} reference angle (the CLIK "
-                    "path, eq. 19)", **out)
-    rows += _vector("qd_d", "qd_d", N_JOINTS, "output", "rad/s", "joint {i} reference velocity",
-                    **out)
-    rows += [dict(name=f"eta_d[{k + 1}]", c_name=f"eta_d{k + 1}", causality="output",
-                  unit="m" if k < 3 else "rad", group="eta_d",
-                  description="desired end-effector pose (eq. 26): x, y, z (m), then the Z-Y-X "
-                  "angles psi, theta, phi (rad)", **out) for k in range(6)]
-    rows.append(dict(name="position_error", c_name="position_error", causality="output", unit="m",
-                     group="position_error", description="the end-effector position error at the "
-                     "measured joints, norm of p_d - p(q_meas)", **out))
-    rows.append(dict(name="saturated", c_name="saturated", causality="output", unit="",
-                     group="saturated", description="1 if the torque command was clipped at "
-                     "tau_max at this sample, else 0", **out))
-    rows += _vector("A", "A", 3, "parameter", "m", "path start point A (x, y, z), base frame",
-                    starts=[line[f"A[{k}]"] for k in (1, 2, 3)], **par)
-    rows += _vector("B", "B", 3, "parameter", "m", "path end point B (x, y, z), base frame",
-                    starts=[line[f"B[{k}]"] for k in (1, 2, 3)], **par)
-    rows.append(dict(name="shape", c_name="shape", causality="parameter", unit="", start=0.0,
-                     min=0.0, max=1.0, group="shape", description="0: the straight line A to B "
-                     "(Case 2); 1: the half circle with diameter AB in the horizontal plane, "
-                     "counter-clockwise about z from A (Case 1)", **par))
-    rows.append(dict(name="t_f", c_name="t_f", causality="parameter", unit="s",
-                     start=line["t_f"], min=1e-6, group="t_f",
-                     description="path duration (eq. 26 timing law)", **par))
-    rows += _vector("eta2", "eta2", 3, "parameter", "rad", "tool orientation, the Z-Y-X angles "
-                    "psi, theta, phi, held along the path (default: tool down)", starts=TOOL_DOWN,
-                    **par)
-    rows += _vector("q_seed", "q_seed", N_JOINTS, "parameter", "rad", "IK seed of the start "
-                    "configuration, joint {i} (default: Case 2 seed)",
-                    starts=[line[f"q_seed[{i}]"] for i in range(1, 8)], **par)
+    rows: list[dict[str, Any]] = [
+        dict(
+            name="time",
+            c_name="time",
+            causality="independent",
+            variability="continuous",
+            initial=None,
+            unit="s",
+            description="simulation time",
+            group="",
+        )
+    ]
+    rows += _vector(
+        "q_meas", "q_meas", N_JOINTS, "input", "rad", "measured joint {i} angle", starts=np.zeros(N_JOINTS), **inp
+    )
+    rows += _vector(
+        "qd_meas",
+        "qd_meas",
+        N_JOINTS,
+        "input",
+        "rad/s",
+        "measured joint {i} velocity",
+        starts=np.zeros(N_JOINTS),
+        **inp,
+    )
+    rows += _vector(
+        "tau",
+        "tau",
+        N_JOINTS,
+        "output",
+        "N.m",
+        "joint {i} torque command, computed torque eq. (25) on the nominal model, saturated at tau_max",
+        **out,
+    )
+    rows += _vector("q_d", "q_d", N_JOINTS, "output", "rad", "joint {i} reference angle (the CLIK path, eq. 19)", **out)
+    rows += _vector("qd_d", "qd_d", N_JOINTS, "output", "rad/s", "joint {i} reference velocity", **out)
+    rows += [
+        dict(
+            name=f"eta_d[{k + 1}]",
+            c_name=f"eta_d{k + 1}",
+            causality="output",
+            unit="m" if k < 3 else "rad",
+            group="eta_d",
+            description="desired end-effector pose (eq. 26): x, y, z (m), then the Z-Y-X angles psi, theta, phi (rad)",
+            **out,
+        )
+        for k in range(6)
+    ]
+    rows.append(
+        dict(
+            name="position_error",
+            c_name="position_error",
+            causality="output",
+            unit="m",
+            group="position_error",
+            description="the end-effector position error at the measured joints, norm of p_d - p(q_meas)",
+            **out,
+        )
+    )
+    rows.append(
+        dict(
+            name="saturated",
+            c_name="saturated",
+            causality="output",
+            unit="",
+            group="saturated",
+            description="1 if the torque command was clipped at tau_max at this sample, else 0",
+            **out,
+        )
+    )
+    rows += _vector(
+        "A",
+        "A",
+        3,
+        "parameter",
+        "m",
+        "path start point A (x, y, z), base frame",
+        starts=[line[f"A[{k}]"] for k in (1, 2, 3)],
+        **par,
+    )
+    rows += _vector(
+        "B",
+        "B",
+        3,
+        "parameter",
+        "m",
+        "path end point B (x, y, z), base frame",
+        starts=[line[f"B[{k}]"] for k in (1, 2, 3)],
+        **par,
+    )
+    rows.append(
+        dict(
+            name="shape",
+            c_name="shape",
+            causality="parameter",
+            unit="",
+            start=0.0,
+            min=0.0,
+            max=1.0,
+            group="shape",
+            description="0: the straight line A to B "
+            "(Case 2); 1: the half circle with diameter AB in the horizontal plane, "
+            "counter-clockwise about z from A (Case 1)",
+            **par,
+        )
+    )
+    rows.append(
+        dict(
+            name="t_f",
+            c_name="t_f",
+            causality="parameter",
+            unit="s",
+            start=line["t_f"],
+            min=1e-6,
+            group="t_f",
+            description="path duration (eq. 26 timing law)",
+            **par,
+        )
+    )
+    rows += _vector(
+        "eta2",
+        "eta2",
+        3,
+        "parameter",
+        "rad",
+        "tool orientation, the Z-Y-X angles psi, theta, phi, held along the path (default: tool down)",
+        starts=TOOL_DOWN,
+        **par,
+    )
+    rows += _vector(
+        "q_seed",
+        "q_seed",
+        N_JOINTS,
+        "parameter",
+        "rad",
+        "IK seed of the start configuration, joint {i} (default: Case 2 seed)",
+        starts=[line[f"q_seed[{i}]"] for i in range(1, 8)],
+        **par,
+    )
     config = clik.ClikConfig()
     for name, value, unit, what, extra in (
-            ("K", config.K, "1/s", "CLIK feedback gain (eq. 19)", {"min": 0.0}),
-            ("alpha", config.alpha, "", "CLIK null-space gain (eq. 15)", {}),
-            ("null_space", 1.0, "", "1: CLIK with the null-space term z0, 0: without",
-             {"min": 0.0, "max": 1.0}),
-            ("kp", SPEC.kp, "1/s2", "computed-torque position gain Kp (eq. 24)", {"min": 0.0}),
-            ("kd", SPEC.kd, "1/s", "computed-torque velocity gain Kd (eq. 24)", {"min": 0.0})):
-        rows.append(dict(name=name, c_name=name, causality="parameter", unit=unit,
-                         start=float(value), group=name, description=what, **extra, **par))
-    rows.append(dict(name="step_size", c_name="step_size", causality="parameter", unit="s",
-                     start=DEFAULT_STEP_SIZE, min=STEP_SIZE_MIN, max=STEP_SIZE_MAX,
-                     group="step_size", description="controller period: the CLIK step and the "
-                     "sampling of the reference", **par))
+        ("K", config.K, "1/s", "CLIK feedback gain (eq. 19)", {"min": 0.0}),
+        ("alpha", config.alpha, "", "CLIK null-space gain (eq. 15)", {}),
+        ("null_space", 1.0, "", "1: CLIK with the null-space term z0, 0: without", {"min": 0.0, "max": 1.0}),
+        ("kp", SPEC.kp, "1/s2", "computed-torque position gain Kp (eq. 24)", {"min": 0.0}),
+        ("kd", SPEC.kd, "1/s", "computed-torque velocity gain Kd (eq. 24)", {"min": 0.0}),
+    ):
+        rows.append(
+            dict(
+                name=name,
+                c_name=name,
+                causality="parameter",
+                unit=unit,
+                start=float(value),
+                group=name,
+                description=what,
+                **extra,
+                **par,
+            )
+        )
+    rows.append(
+        dict(
+            name="step_size",
+            c_name="step_size",
+            causality="parameter",
+            unit="s",
+            start=DEFAULT_STEP_SIZE,
+            min=STEP_SIZE_MIN,
+            max=STEP_SIZE_MAX,
+            group="step_size",
+            description="controller period: the CLIK step and the sampling of the reference",
+            **par,
+        )
+    )
     return rows
 
 
@@ -140,26 +271,35 @@ def _config_lines(model: Model) -> list[str]:
     opts = clik._pack_opts(model, clik.ClikConfig())
     assert opts is not None  # the default config (JointMidrange only) packs
     ik = inspect.signature(solve_ik).parameters
-    return ["/* The nominal model's torque limits, N m (saturation of eq. 25). */",
-            "#define TAU_MAX {" + c_initializer([fmt_num(x) for x in model.tau_max]) + "}",
-            "/* motion/clik.py _pack_opts(model, ClikConfig()): the c7clik.h options. */",
-            f"#define N_CLIK_OPTS {opts.size}",
-            "#define START_CLIK_OPTS {" + c_initializer([fmt_num(x) for x in opts]) + "}",
-            "/* motion/ik.py solve_ik defaults: tolerance, iterations, limit margin (rad). */",
-            f"#define IK_TOL {fmt_num(ik['tol'].default)}",
-            f"#define IK_MAX_ITER {ik['max_iter'].default}",
-            f"#define IK_MARGIN {fmt_num(ik['limit_margin'].default)}", ""]
+    return [
+        "/* The nominal model's torque limits, N m (saturation of eq. 25). */",
+        "#define TAU_MAX {" + c_initializer([fmt_num(x) for x in model.tau_max]) + "}",
+        "/* motion/clik.py _pack_opts(model, ClikConfig()): the c7clik.h options. */",
+        f"#define N_CLIK_OPTS {opts.size}",
+        "#define START_CLIK_OPTS {" + c_initializer([fmt_num(x) for x in opts]) + "}",
+        "/* motion/ik.py solve_ik defaults: tolerance, iterations, limit margin (rad). */",
+        f"#define IK_TOL {fmt_num(ik['tol'].default)}",
+        f"#define IK_MAX_ITER {ik['max_iter'].default}",
+        f"#define IK_MARGIN {fmt_num(ik['limit_margin'].default)}",
+        "",
+    ]
 
 
 #: The FMU of the controller (Co-Simulation; FMI 2.0, and FMI 3.0 with arrays).
 CONTROLLER = FmuSpec(
     identifier=CONTROLLER_IDENTIFIER,
     description="The paper's controller for the cobot7 arm: CLIK joint reference (eq. 19, null "
-                "space) of a timed path (eq. 26), computed torque (eq. 25) on the nominal model",
-    variables=controller_variables, sources=("model.c", "c7ctrl.c", "c7clik.c", "c7dyn.c"),
-    headers=("c7ctrl.h", "c7clik.h", "c7dyn.h", "c7geom.h"), depends=_depends,
-    config_lines=_config_lines, stop_time=float(CASE_DURATION_S["line"]), nx=0,
-    model_exchange=False, directional_derivatives=False, fmi_versions=(2, 3))
+    "space) of a timed path (eq. 26), computed torque (eq. 25) on the nominal model",
+    variables=controller_variables,
+    sources=("model.c", "c7ctrl.c", "c7clik.c", "c7dyn.c"),
+    headers=("c7ctrl.h", "c7clik.h", "c7dyn.h", "c7geom.h"),
+    depends=_depends,
+    config_lines=_config_lines,
+    stop_time=float(CASE_DURATION_S["line"]),
+    nx=0,
+    model_exchange=False,
+    directional_derivatives=False,
+    fmi_versions=(2, 3),
+)
 
-__all__ = ["CONTROLLER", "CONTROLLER_IDENTIFIER", "SHAPES", "CASES", "case_parameters",
-           "controller_variables"]
+__all__ = ["CONTROLLER", "CONTROLLER_IDENTIFIER", "SHAPES", "CASES", "case_parameters", "controller_variables"]

@@ -5,6 +5,7 @@ else of a model, so a new FMU is a spec plus its ``model.c`` (the Reference-FMUs
 The specs: ``DYNAMICS`` (:mod:`.fmu_variables`, the arm) and ``CONTROLLER``
 (:mod:`.fmu_controller`, the paper's controller).
 """
+
 from __future__ import annotations
 
 import dataclasses

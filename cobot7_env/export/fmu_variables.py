@@ -3,6 +3,7 @@
 (:func:`variables_markdown`). Every start value comes from the model file through :class:`Model`
 or from Case 2's start configuration (docs/model.md#cases), never typed again.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -30,8 +31,8 @@ STEP_SIZE_MAX = 0.1
 MAX_SUBSTEPS = 100000
 #: Runaway bounds of the continuous states: a state beyond them ends the step with fmi2Error (the
 #: RK4 solution diverged). No motion of the arm comes near them (1e4 rad/s is ~1600 rev/s).
-RUNAWAY_Q = 1e6      # rad
-RUNAWAY_QD = 1e4     # rad/s
+RUNAWAY_Q = 1e6  # rad
+RUNAWAY_QD = 1e4  # rad/s
 
 #: Units used by the variables: name -> SI base-unit exponents (kg, m, s, rad).
 UNITS = {
@@ -58,11 +59,11 @@ class Variable:
     """
 
     vr: int
-    name: str              # FMI name (structured naming: "q[1]", "der(q[1])")
-    c_name: str            # enum ValueReference entry without the "vr_" prefix
-    causality: str         # independent, input, output, local, parameter
-    variability: str       # continuous, fixed
-    initial: str | None    # exact, calculated, or None (not allowed, e.g. for inputs)
+    name: str  # FMI name (structured naming: "q[1]", "der(q[1])")
+    c_name: str  # enum ValueReference entry without the "vr_" prefix
+    causality: str  # independent, input, output, local, parameter
+    variability: str  # continuous, fixed
+    initial: str | None  # exact, calculated, or None (not allowed, e.g. for inputs)
     unit: str
     description: str
     start: float | None = None
@@ -70,7 +71,7 @@ class Variable:
     max: float | None = None
     derivative_of: str | None = None  # name of the state this is the derivative of
     state: bool = False
-    group: str = ""        # ModelData field
+    group: str = ""  # ModelData field
 
 
 def fmt_num(x: float) -> str:
@@ -87,83 +88,208 @@ def _idx(i: int) -> str:
 
 def _state_rows(n: int) -> list[dict]:
     """time, the states q, qd and their derivatives."""
-    rows: list[dict] = [dict(name="time", c_name="time", causality="independent",
-                             variability="continuous", initial=None, unit="s",
-                             description="simulation time", group="")]
+    rows: list[dict] = [
+        dict(
+            name="time",
+            c_name="time",
+            causality="independent",
+            variability="continuous",
+            initial=None,
+            unit="s",
+            description="simulation time",
+            group="",
+        )
+    ]
     for i in range(n):
-        rows.append(dict(name=f"q[{_idx(i)}]", c_name=f"q{_idx(i)}", causality="output",
-                         variability="continuous", initial="calculated", unit="rad", state=True,
-                         description=f"joint {i + 1} angle q{i + 1} (DH theta_{i + 1}); a "
-                         "continuous state, q0[{0}] at the start".format(i + 1), group="q"))
+        rows.append(
+            dict(
+                name=f"q[{_idx(i)}]",
+                c_name=f"q{_idx(i)}",
+                causality="output",
+                variability="continuous",
+                initial="calculated",
+                unit="rad",
+                state=True,
+                description=f"joint {i + 1} angle q{i + 1} (DH theta_{i + 1}); a "
+                "continuous state, q0[{0}] at the start".format(i + 1),
+                group="q",
+            )
+        )
     for i in range(n):
-        rows.append(dict(name=f"qd[{_idx(i)}]", c_name=f"qd{_idx(i)}", causality="output",
-                         variability="continuous", initial="calculated", unit="rad/s", state=True,
-                         description=f"joint {i + 1} velocity; a continuous state, qd0[{i + 1}] "
-                         "at the start", group="qd"))
+        rows.append(
+            dict(
+                name=f"qd[{_idx(i)}]",
+                c_name=f"qd{_idx(i)}",
+                causality="output",
+                variability="continuous",
+                initial="calculated",
+                unit="rad/s",
+                state=True,
+                description=f"joint {i + 1} velocity; a continuous state, qd0[{i + 1}] at the start",
+                group="qd",
+            )
+        )
     for i in range(n):
-        rows.append(dict(name=f"der(q[{_idx(i)}])", c_name=f"der_q{_idx(i)}", causality="local",
-                         variability="continuous", initial="calculated", unit="rad/s",
-                         derivative_of=f"q[{_idx(i)}]",
-                         description=f"derivative of q[{i + 1}] (equals qd[{i + 1}])", group="qd"))
+        rows.append(
+            dict(
+                name=f"der(q[{_idx(i)}])",
+                c_name=f"der_q{_idx(i)}",
+                causality="local",
+                variability="continuous",
+                initial="calculated",
+                unit="rad/s",
+                derivative_of=f"q[{_idx(i)}]",
+                description=f"derivative of q[{i + 1}] (equals qd[{i + 1}])",
+                group="qd",
+            )
+        )
     for i in range(n):
-        rows.append(dict(name=f"der(qd[{_idx(i)}])", c_name=f"der_qd{_idx(i)}", causality="local",
-                         variability="continuous", initial="calculated", unit="rad/s2",
-                         derivative_of=f"qd[{_idx(i)}]",
-                         description=f"joint {i + 1} acceleration, forward dynamics "
-                         "M(q) qdd = tau - C(q, qd) qd - g(q) - b qd", group="qdd"))
+        rows.append(
+            dict(
+                name=f"der(qd[{_idx(i)}])",
+                c_name=f"der_qd{_idx(i)}",
+                causality="local",
+                variability="continuous",
+                initial="calculated",
+                unit="rad/s2",
+                derivative_of=f"qd[{_idx(i)}]",
+                description=f"joint {i + 1} acceleration, forward dynamics M(q) qdd = tau - C(q, qd) qd - g(q) - b qd",
+                group="qdd",
+            )
+        )
     return rows
 
 
 def _input_output_rows(n: int) -> list[dict]:
     """The torque inputs and the end-effector pose outputs."""
-    rows = [dict(name=f"tau[{_idx(i)}]", c_name=f"tau{_idx(i)}", causality="input",
-                 variability="continuous", initial=None, unit="N.m", start=0.0,
-                 description=f"joint {i + 1} actuator torque (held constant over each "
-                 "Co-Simulation step)", group="tau") for i in range(n)]
+    rows = [
+        dict(
+            name=f"tau[{_idx(i)}]",
+            c_name=f"tau{_idx(i)}",
+            causality="input",
+            variability="continuous",
+            initial=None,
+            unit="N.m",
+            start=0.0,
+            description=f"joint {i + 1} actuator torque (held constant over each Co-Simulation step)",
+            group="tau",
+        )
+        for i in range(n)
+    ]
     for axis, unit, what in (
-            ("x", "m", "end-effector position x, base frame"),
-            ("y", "m", "end-effector position y, base frame"),
-            ("z", "m", "end-effector position z, base frame"),
-            ("psi", "rad", "end-effector Z-Y-X angle psi (about z), R = Rz(psi) Ry(theta) Rx(phi)"),
-            ("theta", "rad", "end-effector Z-Y-X angle theta (about y), in [-pi/2, pi/2]"),
-            ("phi", "rad", ("end-effector Z-Y-X angle phi (about x), in (-pi, pi]; set to 0 at "
-                            "theta = +-pi/2"))):
-        rows.append(dict(name=f"ee_{axis}", c_name=f"ee_{axis}", causality="output",
-                         variability="continuous", initial="calculated", unit=unit,
-                         description=what, group="ee"))
+        ("x", "m", "end-effector position x, base frame"),
+        ("y", "m", "end-effector position y, base frame"),
+        ("z", "m", "end-effector position z, base frame"),
+        ("psi", "rad", "end-effector Z-Y-X angle psi (about z), R = Rz(psi) Ry(theta) Rx(phi)"),
+        ("theta", "rad", "end-effector Z-Y-X angle theta (about y), in [-pi/2, pi/2]"),
+        ("phi", "rad", ("end-effector Z-Y-X angle phi (about x), in (-pi, pi]; set to 0 at theta = +-pi/2")),
+    ):
+        rows.append(
+            dict(
+                name=f"ee_{axis}",
+                c_name=f"ee_{axis}",
+                causality="output",
+                variability="continuous",
+                initial="calculated",
+                unit=unit,
+                description=what,
+                group="ee",
+            )
+        )
     return rows
 
 
 def _parameter_rows(model: Model, q0: np.ndarray, n: int) -> list[dict]:
     """The fixed parameters (the last block of value references: model.c relies on it)."""
     par = dict(causality="parameter", variability="fixed", initial="exact")
-    rows = [dict(name=f"q0[{_idx(i)}]", c_name=f"q0_{_idx(i)}", unit="rad", start=float(q0[i]),
-                 description=f"initial joint {i + 1} angle (default: Case 2 start "
-                 "seed); no joint-limit stops are modelled", group="q0", **par) for i in range(n)]
-    rows += [dict(name=f"qd0[{_idx(i)}]", c_name=f"qd0_{_idx(i)}", unit="rad/s", start=0.0,
-                  description=f"initial joint {i + 1} velocity", group="qd0", **par)
-             for i in range(n)]
-    rows.append(dict(name="payload_mass", c_name="payload_mass", unit="kg", min=0.0,
-                     start=float(model.payload_mass),
-                     description="payload point mass rigidly fixed in frame 7, merged into link 7 "
-                     "(>= 0)", group="payload_mass", **par))
-    rows += [dict(name=f"payload_offset[{k + 1}]", c_name=f"payload_offset{k + 1}", unit="m",
-                  start=float(model.payload_offset[k]),
-                  description=f"payload position {axis} in frame 7", group="payload_offset", **par)
-             for k, axis in enumerate("xyz")]
-    rows += [dict(name=f"damping[{_idx(i)}]", c_name=f"damping{_idx(i)}", unit="N.m.s/rad",
-                  min=0.0, start=float(model.damping[i]),
-                  description=f"viscous damping of joint {i + 1}, tau_f = -b qd (>= 0)",
-                  group="damping", **par) for i in range(n)]
-    rows += [dict(name=f"gravity[{k + 1}]", c_name=f"gravity{k + 1}", unit="m/s2",
-                  start=float(model.gravity[k]),
-                  description=f"gravitational acceleration {axis}, base frame", group="gravity",
-                  **par) for k, axis in enumerate("xyz")]
-    rows.append(dict(name="step_size", c_name="step_size", unit="s", start=DEFAULT_STEP_SIZE,
-                     min=STEP_SIZE_MIN, max=STEP_SIZE_MAX,
-                     description=f"Co-Simulation RK4 step ({STEP_SIZE_MIN:g} to {STEP_SIZE_MAX:g} "
-                     "s); a communication step that is not a multiple of it ends with one shorter "
-                     "RK4 step", group="step_size", **par))
+    rows = [
+        dict(
+            name=f"q0[{_idx(i)}]",
+            c_name=f"q0_{_idx(i)}",
+            unit="rad",
+            start=float(q0[i]),
+            description=f"initial joint {i + 1} angle (default: Case 2 start seed); no joint-limit stops are modelled",
+            group="q0",
+            **par,
+        )
+        for i in range(n)
+    ]
+    rows += [
+        dict(
+            name=f"qd0[{_idx(i)}]",
+            c_name=f"qd0_{_idx(i)}",
+            unit="rad/s",
+            start=0.0,
+            description=f"initial joint {i + 1} velocity",
+            group="qd0",
+            **par,
+        )
+        for i in range(n)
+    ]
+    rows.append(
+        dict(
+            name="payload_mass",
+            c_name="payload_mass",
+            unit="kg",
+            min=0.0,
+            start=float(model.payload_mass),
+            description="payload point mass rigidly fixed in frame 7, merged into link 7 (>= 0)",
+            group="payload_mass",
+            **par,
+        )
+    )
+    rows += [
+        dict(
+            name=f"payload_offset[{k + 1}]",
+            c_name=f"payload_offset{k + 1}",
+            unit="m",
+            start=float(model.payload_offset[k]),
+            description=f"payload position {axis} in frame 7",
+            group="payload_offset",
+            **par,
+        )
+        for k, axis in enumerate("xyz")
+    ]
+    rows += [
+        dict(
+            name=f"damping[{_idx(i)}]",
+            c_name=f"damping{_idx(i)}",
+            unit="N.m.s/rad",
+            min=0.0,
+            start=float(model.damping[i]),
+            description=f"viscous damping of joint {i + 1}, tau_f = -b qd (>= 0)",
+            group="damping",
+            **par,
+        )
+        for i in range(n)
+    ]
+    rows += [
+        dict(
+            name=f"gravity[{k + 1}]",
+            c_name=f"gravity{k + 1}",
+            unit="m/s2",
+            start=float(model.gravity[k]),
+            description=f"gravitational acceleration {axis}, base frame",
+            group="gravity",
+            **par,
+        )
+        for k, axis in enumerate("xyz")
+    ]
+    rows.append(
+        dict(
+            name="step_size",
+            c_name="step_size",
+            unit="s",
+            start=DEFAULT_STEP_SIZE,
+            min=STEP_SIZE_MIN,
+            max=STEP_SIZE_MAX,
+            description=f"Co-Simulation RK4 step ({STEP_SIZE_MIN:g} to {STEP_SIZE_MAX:g} "
+            "s); a communication step that is not a multiple of it ends with one shorter "
+            "RK4 step",
+            group="step_size",
+            **par,
+        )
+    )
     return rows
 
 
@@ -174,8 +300,7 @@ def variables(model: Model | None = None) -> list[Variable]:
 
     model = model if model is not None else Model.default()
     q0 = np.radians(SPEC_START_Q_DEG["line"])
-    rows = (_state_rows(N_JOINTS) + _input_output_rows(N_JOINTS)
-            + _parameter_rows(model, q0, N_JOINTS))
+    rows = _state_rows(N_JOINTS) + _input_output_rows(N_JOINTS) + _parameter_rows(model, q0, N_JOINTS)
     return [Variable(vr=k, **row) for k, row in enumerate(rows)]
 
 
@@ -242,8 +367,7 @@ def variables_markdown(model: Model | None = None, vs: list[Variable] | None = N
     """The table of variables for fmu/README.md (scalar groups collapsed to [1..n]): the
     dynamics FMU's, or those of ``vs`` (e.g. the controller's)."""
     vs = vs if vs is not None else variables(model)
-    out = ["| name | value references | causality | variability | unit | description |",
-           "|---|---|---|---|---|---|"]
+    out = ["| name | value references | causality | variability | unit | description |", "|---|---|---|---|---|---|"]
     seen: dict[str, list[Variable]] = {}
     for v in vs:
         key = re.sub(r"\[\d+\]", "[i]", v.name)
@@ -252,8 +376,7 @@ def variables_markdown(model: Model | None = None, vs: list[Variable] | None = N
         v = group[0]
         name = key.replace("[i]", f"[1..{len(group)}]") if len(group) > 1 else v.name
         vr = f"{group[0].vr}..{group[-1].vr}" if len(group) > 1 else str(v.vr)
-        out.append(f"| `{name}` | {vr} | {v.causality} | {v.variability} | {v.unit} | "
-                   f"{generic_description(v)} |")
+        out.append(f"| `{name}` | {vr} | {v.causality} | {v.variability} | {v.unit} | {generic_description(v)} |")
     return "\n".join(out) + "\n"
 
 
@@ -264,8 +387,7 @@ def _dynamics_depends(v: Variable, vs: list[Variable]) -> list[str]:
     names = {g: [u.name for u in vs if u.state and u.group == g] for g in ("q", "qd")}
     names["tau"] = [u.name for u in vs if u.causality == "input"]
     if v.derivative_of is not None:
-        return [v.derivative_of.replace("q[", "qd[")] if v.group == "qd" else \
-            names["q"] + names["qd"] + names["tau"]
+        return [v.derivative_of.replace("q[", "qd[")] if v.group == "qd" else names["q"] + names["qd"] + names["tau"]
     return [v.name] if v.group in ("q", "qd") else names["q"]
 
 
@@ -273,10 +395,16 @@ def _dynamics_depends(v: Variable, vs: list[Variable]) -> list[str]:
 DYNAMICS = FmuSpec(
     identifier=MODEL_IDENTIFIER,
     description="Rigid-body dynamics of the cobot7 7-DOF arm: M(q) qdd + C(q, qd) qd + g(q) + b qd "
-                "= tau (RK4 at step_size in Co-Simulation)",
-    variables=variables, sources=("model.c", "c7dyn.c", "c7deriv.c"),
-    headers=("c7dyn.h", "c7deriv.h", "c7geom.h"), depends=_dynamics_depends,
-    config_lines=lambda model: [], stop_time=DEFAULT_STOP_TIME, nx=2 * N_JOINTS,
-    model_data_fields=(("double p[N_C7_PARAMS];   /* derived: c7dyn.h parameter vector with "
-                        "gravity, damping and payload applied */"),
-                       "int derivativesValid;    /* qdd belongs to the current q, qd, tau, p */"))
+    "= tau (RK4 at step_size in Co-Simulation)",
+    variables=variables,
+    sources=("model.c", "c7dyn.c", "c7deriv.c"),
+    headers=("c7dyn.h", "c7deriv.h", "c7geom.h"),
+    depends=_dynamics_depends,
+    config_lines=lambda model: [],
+    stop_time=DEFAULT_STOP_TIME,
+    nx=2 * N_JOINTS,
+    model_data_fields=(
+        ("double p[N_C7_PARAMS];   /* derived: c7dyn.h parameter vector with gravity, damping and payload applied */"),
+        "int derivativesValid;    /* qdd belongs to the current q, qd, tau, p */",
+    ),
+)

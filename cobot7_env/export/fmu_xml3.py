@@ -3,6 +3,7 @@ table of variables as the FMI 2.0 one (:mod:`.fmu_variables`), with the model's 
 arrays (:func:`.fmu_variables.fmi3_variables`: ``q`` [7], ``tau`` [7], ``ee_position`` [3],
 ``ee_rpy`` [3], ...). Built with :mod:`xml.etree.ElementTree`, like :mod:`.fmu_xml`.
 """
+
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
@@ -18,7 +19,7 @@ _CAPABILITIES = {"canGetAndSetFMUState": "true", "canSerializeFMUState": "true"}
 _ARRAY_DESCRIPTIONS = {
     "ee_position": "end-effector position (x, y, z), base frame",
     "ee_rpy": "end-effector Z-Y-X angles (psi, theta, phi), R = Rz(psi) Ry(theta) Rx(phi); theta "
-              "in [-pi/2, pi/2], phi set to 0 at theta = +-pi/2",
+    "in [-pi/2, pi/2], phi set to 0 at theta = +-pi/2",
     "eta_d_position": "desired end-effector position (x, y, z), base frame (eq. 26)",
     "eta_d_rpy": "desired end-effector Z-Y-X angles (psi, theta, phi)",
 }
@@ -26,15 +27,23 @@ _ARRAY_DESCRIPTIONS = {
 
 def _interfaces(root: ET.Element, spec: FmuSpec) -> None:
     derivatives = str(spec.directional_derivatives).lower()
-    caps = dict(_CAPABILITIES, providesDirectionalDerivatives=derivatives,
-                providesAdjointDerivatives=derivatives)
+    caps = dict(_CAPABILITIES, providesDirectionalDerivatives=derivatives, providesAdjointDerivatives=derivatives)
     if spec.model_exchange:
-        ET.SubElement(root, "ModelExchange", {"modelIdentifier": spec.identifier,
-                                              "needsCompletedIntegratorStep": "false", **caps})
-    ET.SubElement(root, "CoSimulation", {"modelIdentifier": spec.identifier,
-                                         "canHandleVariableCommunicationStepSize": "true", "hasEventMode": "false",
-                                         "maxOutputDerivativeOrder": "0",
-                                         "fixedInternalStepSize": fmt_num(DEFAULT_STEP_SIZE), **caps})
+        ET.SubElement(
+            root, "ModelExchange", {"modelIdentifier": spec.identifier, "needsCompletedIntegratorStep": "false", **caps}
+        )
+    ET.SubElement(
+        root,
+        "CoSimulation",
+        {
+            "modelIdentifier": spec.identifier,
+            "canHandleVariableCommunicationStepSize": "true",
+            "hasEventMode": "false",
+            "maxOutputDerivativeOrder": "0",
+            "fixedInternalStepSize": fmt_num(DEFAULT_STEP_SIZE),
+            **caps,
+        },
+    )
 
 
 def _values(a: ArrayVariable, field: str) -> str | None:
@@ -49,14 +58,17 @@ def _model_variables(root: ET.Element, arrays: list[ArrayVariable]) -> None:
     mv = ET.SubElement(root, "ModelVariables")
     for a in arrays:
         v = a.first
-        attrs = dict(name=a.name, valueReference=str(a.vr),
-                     description=_ARRAY_DESCRIPTIONS.get(a.name, generic_description(v)),
-                     causality=v.causality, variability=v.variability)
+        attrs = dict(
+            name=a.name,
+            valueReference=str(a.vr),
+            description=_ARRAY_DESCRIPTIONS.get(a.name, generic_description(v)),
+            causality=v.causality,
+            variability=v.variability,
+        )
         if v.initial:
             attrs["initial"] = v.initial
         if v.derivative_of:
-            attrs["derivative"] = str(next(b.vr for b in arrays if v.derivative_of in
-                                           (e.name for e in b.elements)))
+            attrs["derivative"] = str(next(b.vr for b in arrays if v.derivative_of in (e.name for e in b.elements)))
         if v.unit:
             attrs["unit"] = v.unit
         for field in ("min", "max"):  # one bound for all elements (the table gives them alike)
@@ -84,14 +96,20 @@ def _dependencies(spec: FmuSpec, a: ArrayVariable, arrays: list[ArrayVariable]) 
 
 def _model_structure(root: ET.Element, spec: FmuSpec, arrays: list[ArrayVariable]) -> None:
     structure = ET.SubElement(root, "ModelStructure")
-    for tag, pick in (("Output", lambda a: a.first.causality == "output"),
-                      ("ContinuousStateDerivative", lambda a: a.first.derivative_of is not None)):
+    for tag, pick in (
+        ("Output", lambda a: a.first.causality == "output"),
+        ("ContinuousStateDerivative", lambda a: a.first.derivative_of is not None),
+    ):
         for a in arrays:
             if pick(a):
                 deps = _dependencies(spec, a, arrays)
-                ET.SubElement(structure, tag, valueReference=str(a.vr),
-                              dependencies=" ".join(map(str, deps)),
-                              dependenciesKind=" ".join(["dependent"] * len(deps)))
+                ET.SubElement(
+                    structure,
+                    tag,
+                    valueReference=str(a.vr),
+                    dependencies=" ".join(map(str, deps)),
+                    dependenciesKind=" ".join(["dependent"] * len(deps)),
+                )
     for a in arrays:  # no dependencies listed: each may depend on every start value
         if a.first.initial == "calculated":
             ET.SubElement(structure, "InitialUnknown", valueReference=str(a.vr))
@@ -101,10 +119,16 @@ def model_description(spec: FmuSpec, model: Model, token: str) -> str:
     """modelDescription.xml (FMI 3.0) of ``spec`` for ``model`` with the instantiation ``token``."""
     vs = spec.variables(model)
     arrays = fmi3_variables(vs)
-    root = ET.Element("fmiModelDescription", fmiVersion="3.0", modelName=spec.identifier,
-                      instantiationToken=token, description=spec.description,
-                      generationTool=f"cobot7_env.export.fmu {__version__}", version="1",
-                      variableNamingConvention="structured")
+    root = ET.Element(
+        "fmiModelDescription",
+        fmiVersion="3.0",
+        modelName=spec.identifier,
+        instantiationToken=token,
+        description=spec.description,
+        generationTool=f"cobot7_env.export.fmu {__version__}",
+        version="1",
+        variableNamingConvention="structured",
+    )
     _interfaces(root, spec)
     units_categories_experiment(root, spec, vs)
     _model_variables(root, arrays)

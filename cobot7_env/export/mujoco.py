@@ -42,6 +42,7 @@ What is carried over from the model (``Model``), and the choices made here:
 :func:`mjcf_string` is MuJoCo's writer's text, numbers rounded to 6 significant digits (a joint
 limit moves by up to ~4e-6 rad); the plant compiles the spec itself, at full precision.
 """
+
 from __future__ import annotations
 
 import numbers
@@ -91,25 +92,38 @@ def _cylinder(mj, body, p0, p1, radius: float, color: str, name: str) -> None:
     p0, p1 = np.asarray(p0, float), np.asarray(p1, float)
     if np.linalg.norm(p1 - p0) < 1e-9:
         return
-    body.add_geom(name=name, type=mj.mjtGeom.mjGEOM_CYLINDER, fromto=[*p0, *p1], size=[radius, 0, 0],
-                  rgba=_rgba(color), contype=0, conaffinity=0, mass=0.0)
+    body.add_geom(
+        name=name,
+        type=mj.mjtGeom.mjGEOM_CYLINDER,
+        fromto=[*p0, *p1],
+        size=[radius, 0, 0],
+        rgba=_rgba(color),
+        contype=0,
+        conaffinity=0,
+        mass=0.0,
+    )
 
 
 def _arm_body(mj, parent, model: Model, i: int, mass, com, inertia, limit_stops: bool):
     """Body i+1 (DH frame i+1) with its hinge, inertial and visual geoms."""
     d, a, alpha = float(model.d[i]), float(model.a[i]), float(model.alpha[i])
     ca, sa = np.cos(alpha), np.sin(alpha)
-    body = parent.add_body(name=BODY_NAMES[i], pos=[a, 0.0, d],
-                           quat=[np.cos(alpha / 2), np.sin(alpha / 2), 0.0, 0.0])
+    body = parent.add_body(name=BODY_NAMES[i], pos=[a, 0.0, d], quat=[np.cos(alpha / 2), np.sin(alpha / 2), 0.0, 0.0])
     body.mass = float(mass[i])
     body.ipos = [float(x) for x in com[i]]
     I = inertia[i]  # noqa: E741  (the link's inertia tensor, as the paper writes it)
     body.fullinertia = [I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]]
     body.explicitinertial = True
     o_prev, z_prev = np.array([-a, -d * sa, -d * ca]), np.array([0.0, sa, ca])
-    joint = body.add_joint(name=JOINT_NAMES[i], type=mj.mjtJoint.mjJNT_HINGE, pos=list(o_prev),
-                           axis=list(z_prev), damping=float(model.damping[i]), armature=0.0,
-                           frictionloss=0.0)
+    joint = body.add_joint(
+        name=JOINT_NAMES[i],
+        type=mj.mjtJoint.mjJNT_HINGE,
+        pos=list(o_prev),
+        axis=list(z_prev),
+        damping=float(model.damping[i]),
+        armature=0.0,
+        frictionloss=0.0,
+    )
     if limit_stops:
         joint.limited = mj.mjtLimited.mjLIMITED_TRUE
         joint.range = [float(model.q_min[i]), float(model.q_max[i])]
@@ -119,16 +133,16 @@ def _arm_body(mj, parent, model: Model, i: int, mass, com, inertia, limit_stops:
     r = LINK_RADIUS[i]
     # As the URDF: the joint housing along z_{i-1} at O_{i-1}, the link from O_{i-1} to O_i (d_i
     # along z_{i-1}, then a_i along x_i).
-    _cylinder(mj, body, o_prev - 0.6 * r * z_prev, o_prev + 0.6 * r * z_prev, 1.15 * r, "joint",
-              f"joint{i + 1}_housing")
+    _cylinder(
+        mj, body, o_prev - 0.6 * r * z_prev, o_prev + 0.6 * r * z_prev, 1.15 * r, "joint", f"joint{i + 1}_housing"
+    )
     elbow = o_prev + d * z_prev
     _cylinder(mj, body, o_prev, elbow, r, "link", f"link{i + 1}_d")
     _cylinder(mj, body, elbow, np.zeros(3), r, "link", f"link{i + 1}_a")
     return body
 
 
-def mujoco_spec(model: Model, dt: float = 1e-3, integrator: str = DEFAULT_INTEGRATOR,
-                limit_stops: bool = True):
+def mujoco_spec(model: Model, dt: float = 1e-3, integrator: str = DEFAULT_INTEGRATOR, limit_stops: bool = True):
     """A new ``mujoco.MjSpec`` of ``model`` (see the module docstring for every choice).
 
     Args:
@@ -149,8 +163,9 @@ def mujoco_spec(model: Model, dt: float = 1e-3, integrator: str = DEFAULT_INTEGR
     spec.compiler.inertiafromgeom = mj.mjtInertiaFromGeom.mjINERTIAFROMGEOM_FALSE
     spec.option.timestep = dt
     spec.option.gravity = [float(x) for x in model.gravity]
-    spec.option.integrator = {"RK4": mj.mjtIntegrator.mjINT_RK4,
-                              "implicitfast": mj.mjtIntegrator.mjINT_IMPLICITFAST}[integrator]
+    spec.option.integrator = {"RK4": mj.mjtIntegrator.mjINT_RK4, "implicitfast": mj.mjtIntegrator.mjINT_IMPLICITFAST}[
+        integrator
+    ]
     # No geom collides (module docstring); skipping collision detection altogether saves ~5 %
     # of an implicitfast tick and ~10 % of an RK4 one. Clear the flag to add colliding bodies.
     spec.option.disableflags |= mj.mjtDisableBit.mjDSBL_CONTACT
@@ -165,9 +180,14 @@ def mujoco_spec(model: Model, dt: float = 1e-3, integrator: str = DEFAULT_INTEGR
     if model.payload_mass > 0:  # where the payload's mass (merged into link 7) sits
         parent.add_site(name="payload", pos=[float(x) for x in model.payload_offset])
     for i in range(N_JOINTS):
-        spec.add_actuator(name=ACTUATOR_NAMES[i], target=JOINT_NAMES[i], trntype=mj.mjtTrn.mjTRN_JOINT,
-                          gear=[1.0, 0, 0, 0, 0, 0], ctrllimited=mj.mjtLimited.mjLIMITED_FALSE,
-                          forcelimited=mj.mjtLimited.mjLIMITED_FALSE)
+        spec.add_actuator(
+            name=ACTUATOR_NAMES[i],
+            target=JOINT_NAMES[i],
+            trntype=mj.mjtTrn.mjTRN_JOINT,
+            gear=[1.0, 0, 0, 0, 0, 0],
+            ctrllimited=mj.mjtLimited.mjLIMITED_FALSE,
+            forcelimited=mj.mjtLimited.mjLIMITED_FALSE,
+        )
     return spec
 
 
@@ -178,14 +198,12 @@ def _compile(spec):
         raise Cobot7ValueError(f"model: MuJoCo cannot compile it: {exc}") from None
 
 
-def mujoco_model(model: Model, dt: float = 1e-3, integrator: str = DEFAULT_INTEGRATOR,
-                 limit_stops: bool = True):
+def mujoco_model(model: Model, dt: float = 1e-3, integrator: str = DEFAULT_INTEGRATOR, limit_stops: bool = True):
     """The compiled ``mujoco.MjModel`` of :func:`mujoco_spec` (same arguments)."""
     return _compile(mujoco_spec(model, dt, integrator, limit_stops))
 
 
-def mjcf_string(model: Model, dt: float = 1e-3, integrator: str = DEFAULT_INTEGRATOR,
-                limit_stops: bool = True) -> str:
+def mjcf_string(model: Model, dt: float = 1e-3, integrator: str = DEFAULT_INTEGRATOR, limit_stops: bool = True) -> str:
     """The generated model as MJCF text (``mujoco.MjModel.from_xml_string`` loads it back)."""
     spec = mujoco_spec(model, dt, integrator, limit_stops)
     _compile(spec)

@@ -13,6 +13,7 @@ The archive::
 Built with :mod:`xml.etree.ElementTree`; FMPy's ``read_ssd`` validates it against the SSP schema
 (tests/export/test_ssp.py). Command: ``cobot7 fmu ssp --out PATH.ssp [--case line|circle]``.
 """
+
 from __future__ import annotations
 
 import os
@@ -31,9 +32,11 @@ from .fmu_controller import CONTROLLER, case_parameters
 from .fmu_variables import DYNAMICS, fmt_num
 
 SSP_NAME = "Cobot7Loop.ssp"
-NS = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
-      "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
-      "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues"}
+NS = {
+    "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
+    "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
+    "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
+}
 #: The components' names in the system, and their FMUs.
 COMPONENTS = {"Controller": CONTROLLER, "Arm": DYNAMICS}
 SSV = "resources/Cobot7Loop.ssv"
@@ -65,8 +68,7 @@ def connections() -> list[tuple[str, str, str, str]]:
 def _connectors(component: ET.Element, names: list[tuple[str, str]]) -> None:
     parent = ET.SubElement(component, _q("ssd:Connectors"))
     for name, kind in names:
-        ET.SubElement(ET.SubElement(parent, _q("ssd:Connector"), name=name, kind=kind),
-                      _q("ssc:Real"))
+        ET.SubElement(ET.SubElement(parent, _q("ssd:Connector"), name=name, kind=kind), _q("ssc:Real"))
 
 
 def parameters(case: str, model: Model | None = None) -> dict[str, float]:
@@ -82,11 +84,18 @@ def parameters(case: str, model: Model | None = None) -> dict[str, float]:
 
 def system_structure(case: str) -> str:
     """SystemStructure.ssd: the two components, their connectors and connections."""
-    root = ET.Element(_q("ssd:SystemStructureDescription"), version="1.0", name="Cobot7Loop",
-                      generationTool=f"cobot7_env.export.ssp {__version__}")
-    system = ET.SubElement(root, _q("ssd:System"), name="Cobot7Loop",
-                           description="The paper's controller closed around the arm "
-                           "(computed torque on the CLIK reference, 1 kHz)")
+    root = ET.Element(
+        _q("ssd:SystemStructureDescription"),
+        version="1.0",
+        name="Cobot7Loop",
+        generationTool=f"cobot7_env.export.ssp {__version__}",
+    )
+    system = ET.SubElement(
+        root,
+        _q("ssd:System"),
+        name="Cobot7Loop",
+        description="The paper's controller closed around the arm (computed torque on the CLIK reference, 1 kHz)",
+    )
     bindings = ET.SubElement(system, _q("ssd:ParameterBindings"))
     ET.SubElement(bindings, _q("ssd:ParameterBinding"), source=SSV)
     elements = ET.SubElement(system, _q("ssd:Elements"))
@@ -96,16 +105,18 @@ def system_structure(case: str) -> str:
         used[b].append((cb, "input"))
     used["Controller"].append(("position_error", "output"))
     for name, spec in COMPONENTS.items():
-        component = ET.SubElement(elements, _q("ssd:Component"), name=name,
-                                  type="application/x-fmu-sharedlibrary",
-                                  source=f"resources/{spec.file_name}")
+        component = ET.SubElement(
+            elements,
+            _q("ssd:Component"),
+            name=name,
+            type="application/x-fmu-sharedlibrary",
+            source=f"resources/{spec.file_name}",
+        )
         _connectors(component, sorted(set(used[name]), key=used[name].index))
     links = ET.SubElement(system, _q("ssd:Connections"))
     for a, ca, b, cb in connections():
-        ET.SubElement(links, _q("ssd:Connection"), startElement=a, startConnector=ca,
-                      endElement=b, endConnector=cb)
-    ET.SubElement(root, _q("ssd:DefaultExperiment"), startTime="0.0",
-                  stopTime=fmt_num(CASE_DURATION_S[case]))
+        ET.SubElement(links, _q("ssd:Connection"), startElement=a, startConnector=ca, endElement=b, endConnector=cb)
+    ET.SubElement(root, _q("ssd:DefaultExperiment"), startTime="0.0", stopTime=fmt_num(CASE_DURATION_S[case]))
     return _to_text(root)
 
 
@@ -114,20 +125,17 @@ def parameter_values(case: str, model: Model | None = None) -> str:
     root = ET.Element(_q("ssv:ParameterSet"), version="1.0", name=case)
     params = ET.SubElement(root, _q("ssv:Parameters"))
     for name, value in parameters(case, model).items():
-        ET.SubElement(ET.SubElement(params, _q("ssv:Parameter"), name=name), _q("ssv:Real"),
-                      value=fmt_num(value))
+        ET.SubElement(ET.SubElement(params, _q("ssv:Parameter"), name=name), _q("ssv:Real"), value=fmt_num(value))
     return _to_text(root)
 
 
-def build_ssp(out: str | os.PathLike = SSP_NAME, case: str = "line",
-              model: Model | None = None) -> Path:
+def build_ssp(out: str | os.PathLike = SSP_NAME, case: str = "line", model: Model | None = None) -> Path:
     """Write the SSP of ``case`` to ``out`` (atomically): both FMUs (built here for this
     machine), the SSD and the SSV."""
     ssv = parameter_values(case, model)  # checks the case before anything is built
     out = Path(out)
     with tempfile.TemporaryDirectory(prefix="cobot7_ssp_") as tmp:
-        fmus = {spec.file_name: build_fmu(Path(tmp) / spec.file_name, model, spec=spec)
-                for spec in COMPONENTS.values()}
+        fmus = {spec.file_name: build_fmu(Path(tmp) / spec.file_name, model, spec=spec) for spec in COMPONENTS.values()}
         with atomic_path(out) as tmp_zip, zipfile.ZipFile(tmp_zip, "w", compression=zipfile.ZIP_DEFLATED) as zf:
             zf.writestr("SystemStructure.ssd", system_structure(case))
             for name, path in sorted(fmus.items()):
@@ -136,5 +144,4 @@ def build_ssp(out: str | os.PathLike = SSP_NAME, case: str = "line",
     return out
 
 
-__all__ = ["SSP_NAME", "COMPONENTS", "connections", "parameters", "system_structure",
-           "parameter_values", "build_ssp"]
+__all__ = ["SSP_NAME", "COMPONENTS", "connections", "parameters", "system_structure", "parameter_values", "build_ssp"]

@@ -27,6 +27,7 @@ Two implementations, which the tests hold equal to ~1e-10:
 Units: rad, rad/s, rad/s^2, N m, J. All vectors are in the base frame 0. Each link's mass,
 centre of mass and inertia come from ``model.body_inertials()`` (payload merged into link 7).
 """
+
 from __future__ import annotations
 
 import math
@@ -40,16 +41,30 @@ from .kinematics import _show, as_real_array, check_q, core_input_error
 from .params import N_JOINTS, Model
 
 __all__ = [
-    "mass_matrix", "crba", "compute_coriolis_matrix", "compute_gravity", "rnea",
-    "forward_dynamics", "aba", "rk4_step", "kinetic_energy", "potential_energy",
-    "com_jacobians", "mass_matrix_ref", "gravity_ref", "mass_matrix_derivatives_ref",
-    "christoffel_ref", "coriolis_ref", "rnea_ref",
+    "mass_matrix",
+    "crba",
+    "compute_coriolis_matrix",
+    "compute_gravity",
+    "rnea",
+    "forward_dynamics",
+    "aba",
+    "rk4_step",
+    "kinetic_energy",
+    "potential_energy",
+    "com_jacobians",
+    "mass_matrix_ref",
+    "gravity_ref",
+    "mass_matrix_derivatives_ref",
+    "christoffel_ref",
+    "coriolis_ref",
+    "rnea_ref",
 ]
 
 _N = N_JOINTS
 _SHAPE = (_N,)
 
 # --- parameters, input checks and errors ----------------------------------------------------
+
 
 def _params(model: Model) -> np.ndarray:
     """``model.c_params()`` (computed once per model object and cached there; Model is immutable)."""
@@ -73,8 +88,7 @@ def _dt(dt) -> float:
     """The RK4 step ``dt`` as a float: a real number, finite and > 0."""
     if type(dt) is not float:
         if isinstance(dt, (bool, np.bool_)) or not isinstance(dt, numbers.Real):
-            raise Cobot7TypeError(f"dt: expected a real number of seconds, got "
-                                  f"{type(dt).__name__} {_show(dt)}")
+            raise Cobot7TypeError(f"dt: expected a real number of seconds, got {type(dt).__name__} {_show(dt)}")
         dt = float(dt)
     if not 0.0 < dt < math.inf:
         raise Cobot7ValueError(f"dt: expected a finite step > 0 s, got {dt}")
@@ -102,16 +116,15 @@ def _failure(fname: str, exc: Exception, call, inputs: dict, mention: tuple = ()
 
     neutral = {n: (min(v, 1e-3) if n == "dt" else np.zeros_like(v)) for n, v in inputs.items()}
     suspects = [n for n in inputs if not np.array_equal(inputs[n], neutral[n])]
-    blamed = [n for n in suspects
-              if overflows(**{m: neutral[m] for m in suspects if m != n})] or suspects
+    blamed = [n for n in suspects if overflows(**{m: neutral[m] for m in suspects if m != n})] or suspects
     what = " and ".join(f"{n} = {_show(inputs[n])}" for n in blamed)
     detail = str(exc).split("(): ", 1)[-1]
     also = "".join(f" ({n} = {_show(inputs[n])})" for n in mention if n not in blamed)
-    return PhysicsOverflowError(f"{fname}: {what} overflow{'s' if len(blamed) == 1 else ''}: "
-                                f"{detail}{also}")
+    return PhysicsOverflowError(f"{fname}: {what} overflow{'s' if len(blamed) == 1 else ''}: {detail}{also}")
 
 
 # --- fast functions (C core) ----------------------------------------------------------------
+
 
 def mass_matrix(model: Model, q) -> np.ndarray:
     """M(q) (7, 7), eq. (21), kg m^2 (composite-rigid-body algorithm in C)."""
@@ -146,8 +159,9 @@ def compute_coriolis_matrix(model: Model, q, qd) -> np.ndarray:
     try:
         _c7.coriolis(p, q, qd, out)
     except _CORE_ERRORS as exc:
-        raise _failure("compute_coriolis_matrix", exc, lambda q, qd: _c7.coriolis(p, q, qd, out),
-                       {"q": q, "qd": qd}) from None
+        raise _failure(
+            "compute_coriolis_matrix", exc, lambda q, qd: _c7.coriolis(p, q, qd, out), {"q": q, "qd": qd}
+        ) from None
     return out
 
 
@@ -162,8 +176,9 @@ def rnea(model: Model, q, qd, qdd) -> np.ndarray:
     try:
         _c7.rnea(p, q, qd, qdd, out)
     except _CORE_ERRORS as exc:
-        raise _failure("rnea", exc, lambda q, qd, qdd: _c7.rnea(p, q, qd, qdd, out),
-                       {"q": q, "qd": qd, "qdd": qdd}) from None
+        raise _failure(
+            "rnea", exc, lambda q, qd, qdd: _c7.rnea(p, q, qd, qdd, out), {"q": q, "qd": qd, "qdd": qdd}
+        ) from None
     return out
 
 
@@ -177,9 +192,12 @@ def forward_dynamics(model: Model, q, qd, tau) -> np.ndarray:
     try:
         _c7.forward_dynamics(p, q, qd, tau, out)
     except _CORE_ERRORS as exc:
-        raise _failure("forward_dynamics", exc,
-                       lambda q, qd, tau: _c7.forward_dynamics(p, q, qd, tau, out),
-                       {"q": q, "qd": qd, "tau": tau}) from None
+        raise _failure(
+            "forward_dynamics",
+            exc,
+            lambda q, qd, tau: _c7.forward_dynamics(p, q, qd, tau, out),
+            {"q": q, "qd": qd, "tau": tau},
+        ) from None
     return out
 
 
@@ -197,9 +215,13 @@ def rk4_step(model: Model, q, qd, tau, dt: float) -> tuple[np.ndarray, np.ndarra
     try:
         _c7.rk4_step(p, q, qd, tau, dt, q_out, qd_out)
     except _CORE_ERRORS as exc:
-        raise _failure("rk4_step", exc, lambda q, qd, tau, dt: _c7.rk4_step(
-            p, q, qd, tau, dt, np.empty(_N), np.empty(_N)),
-            {"q": q, "qd": qd, "tau": tau, "dt": dt}, ("dt",)) from None
+        raise _failure(
+            "rk4_step",
+            exc,
+            lambda q, qd, tau, dt: _c7.rk4_step(p, q, qd, tau, dt, np.empty(_N), np.empty(_N)),
+            {"q": q, "qd": qd, "tau": tau, "dt": dt},
+            ("dt",),
+        ) from None
     return q_out, qd_out
 
 
@@ -209,8 +231,7 @@ def kinetic_energy(model: Model, q, qd) -> float:
     try:
         return _c7.kinetic_energy(p, q, qd)
     except _CORE_ERRORS as exc:
-        raise _failure("kinetic_energy", exc, lambda q, qd: _c7.kinetic_energy(p, q, qd),
-                       {"q": q, "qd": qd}) from None
+        raise _failure("kinetic_energy", exc, lambda q, qd: _c7.kinetic_energy(p, q, qd), {"q": q, "qd": qd}) from None
 
 
 def potential_energy(model: Model, q) -> float:
@@ -220,11 +241,11 @@ def potential_energy(model: Model, q) -> float:
     try:
         return _c7.potential_energy(p, q)
     except _CORE_ERRORS as exc:
-        raise _failure("potential_energy", exc, lambda q: _c7.potential_energy(p, q),
-                       {"q": q}) from None
+        raise _failure("potential_energy", exc, lambda q: _c7.potential_energy(p, q), {"q": q}) from None
 
 
 # --- numpy reference: the paper's equations, literally -------------------------------------
+
 
 def _frames_ref(model: Model, q: np.ndarray) -> np.ndarray:
     """T_k^0(q), k = 0..7, eqs. (1)-(2): (8, 4, 4)."""
@@ -234,10 +255,9 @@ def _frames_ref(model: Model, q: np.ndarray) -> np.ndarray:
         ct, st = np.cos(q[i]), np.sin(q[i])
         ca, sa = np.cos(model.alpha[i]), np.sin(model.alpha[i])
         a, d = model.a[i], model.d[i]
-        A = np.array([[ct, -st * ca, st * sa, a * ct],
-                      [st, ct * ca, -ct * sa, a * st],
-                      [0.0, sa, ca, d],
-                      [0.0, 0.0, 0.0, 1.0]])
+        A = np.array(
+            [[ct, -st * ca, st * sa, a * ct], [st, ct * ca, -ct * sa, a * st], [0.0, sa, ca, d], [0.0, 0.0, 0.0, 1.0]]
+        )
         T[i + 1] = T[i] @ A
     return T
 
@@ -271,8 +291,8 @@ def com_jacobians(model: Model, q) -> np.ndarray:
 def _com_jacobians(T: np.ndarray, pc: np.ndarray) -> np.ndarray:
     z, o = T[:, :3, 2], T[:, :3, 3]
     J = np.zeros((_N, 6, _N))
-    for i in range(_N):            # link i + 1
-        for j in range(i + 1):     # joint j + 1: axis z_j through o_j (0-based frames)
+    for i in range(_N):  # link i + 1
+        for j in range(i + 1):  # joint j + 1: axis z_j through o_j (0-based frames)
             J[i, :3, j] = np.cross(z[j], pc[i] - o[j])
             J[i, 3:, j] = z[j]
     return J
@@ -316,7 +336,7 @@ def mass_matrix_derivatives_ref(model: Model, q) -> np.ndarray:
     dM = np.zeros((_N, _N, _N))
     for l in range(_N):  # noqa: E741  (the link index l of the sum over links, eq. (21))
         JT, JR = J[l, :3], J[l, 3:]
-        for i in range(l + 1):                     # derivative w.r.t. q_{i+1}
+        for i in range(l + 1):  # derivative w.r.t. q_{i+1}
             dJT = np.zeros((3, _N))
             dJR = np.zeros((3, _N))
             for j in range(l + 1):
@@ -328,15 +348,14 @@ def mass_matrix_derivatives_ref(model: Model, q) -> np.ndarray:
                     dJT[:, j] = np.cross(z[j], np.cross(z[i], pc[l] - o[i]))
             S = _skew(z[i])
             dIc = S @ Ic[l] - Ic[l] @ S
-            dM[i] += (mass[l] * (dJT.T @ JT + JT.T @ dJT)
-                      + dJR.T @ Ic[l] @ JR + JR.T @ Ic[l] @ dJR + JR.T @ dIc @ JR)
+            dM[i] += mass[l] * (dJT.T @ JT + JT.T @ dJT) + dJR.T @ Ic[l] @ JR + JR.T @ Ic[l] @ dJR + JR.T @ dIc @ JR
     return dM
 
 
 def christoffel_ref(model: Model, q) -> np.ndarray:
     """Christoffel symbols of the first kind, eq. (23): c[i, j, k] = c_ijk (7, 7, 7)."""
-    dM = mass_matrix_derivatives_ref(model, q)   # dM[k, i, j] = d m_ij / d q_k
-    d = dM.transpose(1, 2, 0)                    # d[i, j, k] = d m_ij / d q_k
+    dM = mass_matrix_derivatives_ref(model, q)  # dM[k, i, j] = d m_ij / d q_k
+    d = dM.transpose(1, 2, 0)  # d[i, j, k] = d m_ij / d q_k
     # c_ijk = 1/2 (d m_ij/dq_k + d m_ik/dq_j - d m_jk/dq_i)
     return 0.5 * (d + d.transpose(0, 2, 1) - d.transpose(2, 0, 1))
 
@@ -350,5 +369,6 @@ def coriolis_ref(model: Model, q, qd) -> np.ndarray:
 def rnea_ref(model: Model, q, qd, qdd) -> np.ndarray:
     """tau = M qdd + C qd + g + b * qd from the references of eqs. (21)-(23)."""
     q, qd, qdd = _vec_ref(q, "q"), _vec_ref(qd, "qd"), _vec_ref(qdd, "qdd")
-    return (mass_matrix_ref(model, q) @ qdd + coriolis_ref(model, q, qd) @ qd
-            + gravity_ref(model, q) + model.damping * qd)
+    return (
+        mass_matrix_ref(model, q) @ qdd + coriolis_ref(model, q, qd) @ qd + gravity_ref(model, q) + model.damping * qd
+    )

@@ -3,6 +3,7 @@
 Readable numpy, batched where useful. The controller's hot path uses the C core
 (``cobot7_env._c7``) for FK and the Jacobian; ``tests/test_kinematics.py`` checks both.
 """
+
 from __future__ import annotations
 
 import math
@@ -22,8 +23,9 @@ _F64 = np.dtype(np.float64)
 _BATCH = (0, 1)  # lead of check_q(batch=True): (7,) or (N, 7)
 
 
-def as_real_array(x, name: str, shape: tuple = _SHAPE_Q, lead: int | tuple[int, ...] | None = 0,
-                  finite: bool = True) -> np.ndarray:
+def as_real_array(
+    x, name: str, shape: tuple = _SHAPE_Q, lead: int | tuple[int, ...] | None = 0, finite: bool = True
+) -> np.ndarray:
     """``x`` as a C-contiguous float64 array: THE input conversion of the model layer.
 
     Accepts any array-like of real numbers (float or integer dtype: lists, tuples, views of any
@@ -36,8 +38,7 @@ def as_real_array(x, name: str, shape: tuple = _SHAPE_Q, lead: int | tuple[int, 
     expected. ``finite=False`` is for callers whose C core checks finiteness itself (cheaper).
     """
     exact_ok = lead == 0 or lead is None or (type(lead) is tuple and 0 in lead)
-    if (type(x) is np.ndarray and x.dtype is _F64 and x.shape == shape and exact_ok
-            and x.flags.c_contiguous):
+    if type(x) is np.ndarray and x.dtype is _F64 and x.shape == shape and exact_ok and x.flags.c_contiguous:
         a = x  # the hot path: nothing to convert
     else:
         if type(x) is not np.ndarray or x.dtype.kind != "f":
@@ -47,21 +48,22 @@ def as_real_array(x, name: str, shape: tuple = _SHAPE_Q, lead: int | tuple[int, 
             _check_shape(a, name, shape, lead)
     # a Python sum of a few values is ~4x cheaper than np.isfinite(a).all(); it can only give a
     # false alarm (a finite sum overflowing), which the exact check below then clears
-    if finite and (a.size > 32 or not math.isfinite(sum(a.ravel().tolist()))) and \
-            not np.isfinite(a).all():
+    if finite and (a.size > 32 or not math.isfinite(sum(a.ravel().tolist()))) and not np.isfinite(a).all():
         bad = np.argwhere(~np.isfinite(a))[0]
-        raise Cobot7ValueError(f"{name}: expected finite values, got {a[tuple(bad)]} at index "
-                               f"{tuple(bad.tolist()) if a.ndim > 1 else int(bad[0])} (NaN or "
-                               f"inf): {_show(a)}")
+        raise Cobot7ValueError(
+            f"{name}: expected finite values, got {a[tuple(bad)]} at index "
+            f"{tuple(bad.tolist()) if a.ndim > 1 else int(bad[0])} (NaN or "
+            f"inf): {_show(a)}"
+        )
     return a
 
 
 def _check_shape(a: np.ndarray, name: str, shape: tuple, lead) -> None:
     nd = a.ndim - len(shape)
     if (nd < 0 if lead is None else nd != lead if type(lead) is int else nd not in lead) or any(
-            w is not None and w != n for w, n in zip(shape, a.shape[nd:])):
-        raise Cobot7ValueError(f"{name}: expected shape {_want(shape, lead)}, got {a.shape}: "
-                               f"{_show(a)}")
+        w is not None and w != n for w, n in zip(shape, a.shape[nd:])
+    ):
+        raise Cobot7ValueError(f"{name}: expected shape {_want(shape, lead)}, got {a.shape}: {_show(a)}")
 
 
 def check_q(q, name: str = "q", batch: bool = False, finite: bool = True) -> np.ndarray:
@@ -77,11 +79,13 @@ def _as_real(x, name: str, shape: tuple, lead) -> np.ndarray:
     try:
         a = np.asarray(x)
     except (TypeError, ValueError):  # a ragged nested sequence
-        raise Cobot7ValueError(f"{name}: expected an array of real numbers of shape {want}, got "
-                               f"a ragged nested sequence {_show(x)}") from None
+        raise Cobot7ValueError(
+            f"{name}: expected an array of real numbers of shape {want}, got a ragged nested sequence {_show(x)}"
+        ) from None
     if a.dtype.kind not in "fiu":
-        raise Cobot7TypeError(f"{name}: expected real numbers (a float or integer array of shape "
-                              f"{want}), got dtype {a.dtype}: {_show(x)}")
+        raise Cobot7TypeError(
+            f"{name}: expected real numbers (a float or integer array of shape {want}), got dtype {a.dtype}: {_show(x)}"
+        )
     return a
 
 
@@ -96,9 +100,12 @@ def _want(shape: tuple, lead) -> str:
 
 def _show(x, limit: int = 160) -> str:
     """A short repr of an input for messages."""
-    r = (np.array2string(x, threshold=24, separator=", ", max_line_width=1 << 30)
-         if isinstance(x, np.ndarray) else repr(x))
-    return r if len(r) <= limit else r[:limit - 3] + "..."
+    r = (
+        np.array2string(x, threshold=24, separator=", ", max_line_width=1 << 30)
+        if isinstance(x, np.ndarray)
+        else repr(x)
+    )
+    return r if len(r) <= limit else r[: limit - 3] + "..."
 
 
 def core_input_error(exc: Exception, **inputs) -> Exception:
@@ -168,6 +175,7 @@ def geometric_jacobian(model: Model, q) -> np.ndarray:
 
 # --- orientation: Z-Y-X angles eta_2 = [psi, theta, phi], R = Rz(psi) Ry(theta) Rx(phi) --------
 
+
 def rotation_from_rpy(eta2) -> np.ndarray:
     """R = Rz(psi) Ry(theta) Rx(phi) (docs/model.md#equations), (3, 3) or batched (N, 3, 3)."""
     eta2 = np.asarray(eta2, dtype=np.float64)
@@ -208,7 +216,8 @@ def _rpy(R: np.ndarray, strict: bool) -> np.ndarray:
     if strict and np.any(singular):
         raise SingularOrientationError(
             f"pitch theta = {np.degrees(np.max(np.abs(theta))):.6f} deg is at +-90 deg: the Z-Y-X "
-            "angles are singular there (eq. 8-9)")
+            "angles are singular there (eq. 8-9)"
+        )
     psi = np.where(singular, np.arctan2(-R[..., 0, 1], R[..., 1, 1]), np.arctan2(R[..., 1, 0], R[..., 0, 0]))
     phi = np.where(singular, 0.0, np.arctan2(R[..., 2, 1], R[..., 2, 2]))
     return np.stack([psi, theta, phi], axis=-1)
@@ -221,7 +230,8 @@ def _rpy_one(R: np.ndarray, strict: bool) -> np.ndarray:
         if strict:
             raise SingularOrientationError(
                 f"pitch theta = {math.degrees(abs(theta)):.6f} deg is at +-90 deg: the Z-Y-X "
-                "angles are singular there (eq. 8-9)")
+                "angles are singular there (eq. 8-9)"
+            )
         return np.array([math.atan2(-R[0, 1], R[1, 1]), theta, 0.0])
     return np.array([math.atan2(R[1, 0], R[0, 0]), theta, math.atan2(R[2, 1], R[2, 2])])
 
@@ -243,9 +253,7 @@ def Q(eta2) -> np.ndarray:
     """Q(eta_2) of eq. (8): omega = Q(eta_2) eta_2_dot."""
     psi, theta, _ = np.asarray(eta2, dtype=np.float64)
     cps, sps, cth, sth = np.cos(psi), np.sin(psi), np.cos(theta), np.sin(theta)
-    return np.array([[0.0, -sps, cps * cth],
-                     [0.0, cps, sps * cth],
-                     [1.0, 0.0, -sth]])
+    return np.array([[0.0, -sps, cps * cth], [0.0, cps, sps * cth], [1.0, 0.0, -sth]])
 
 
 def Q_inv(eta2) -> np.ndarray:
@@ -254,17 +262,15 @@ def Q_inv(eta2) -> np.ndarray:
     cth = np.cos(theta)
     if abs(cth) < PITCH_SINGULARITY_TOL:
         raise SingularOrientationError(
-            f"Q(eta_2) is singular at pitch theta = {np.degrees(theta):.6f} deg (+-90 deg, eq. 9)")
+            f"Q(eta_2) is singular at pitch theta = {np.degrees(theta):.6f} deg (+-90 deg, eq. 9)"
+        )
     cps, sps, tth = np.cos(psi), np.sin(psi), np.tan(theta)
-    return np.array([[cps * tth, sps * tth, 1.0],
-                     [-sps, cps, 0.0],
-                     [cps / cth, sps / cth, 0.0]])
+    return np.array([[cps * tth, sps * tth, 1.0], [-sps, cps, 0.0], [cps / cth, sps / cth, 0.0]])
 
 
 def analytic_jacobian_from(T7: np.ndarray, J: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """J(eta_2, q) of eq. (10) from the pose (4, 4) and geometric Jacobian (6, 7); returns (J_A, eta_2)."""
-    return _analytic_jacobian_from(as_real_array(T7, "T7", (4, 4)),
-                                   as_real_array(J, "J", (6, N_JOINTS)))
+    return _analytic_jacobian_from(as_real_array(T7, "T7", (4, 4)), as_real_array(J, "J", (6, N_JOINTS)))
 
 
 def _analytic_jacobian_from(T7: np.ndarray, J: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

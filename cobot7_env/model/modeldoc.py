@@ -9,6 +9,7 @@ one table, a row per link. The prose around the blocks is written by hand.
 ``python -m cobot7_env.model.modeldoc --write`` rewrites the blocks; ``--check`` (and
 ``tests/model/test_modeldoc.py``) fails where the committed file differs.
 """
+
 from __future__ import annotations
 
 import re
@@ -24,11 +25,22 @@ DOC_FILE = Path(__file__).resolve().parents[2] / "docs" / "model.md"
 _BLOCK = re.compile(r"(<!-- model-file: ([\w. ]+?) -->\n)(.*?)(<!-- end model-file -->)", re.S)
 
 #: units of the entries that modelfile.RANGES does not hold (the controller and the cases)
-_UNITS = {"name": "-", "version": "-", "link.inertia_paper": "kg m^2",
-          "control.kp": "1/s^2", "control.kd": "1/s", "control.dt": "s",
-          "clik.K": "1/s", "clik.alpha": "- (gain of the eq. (16) gradient)",
-          "clik.dls_threshold": "- (manipulability)", "clik.dls_lambda_max": "- (damping factor)",
-          "cases.A": "m", "cases.B": "m", "cases.duration_s": "s", "cases.start_seed_deg": "deg"}
+_UNITS = {
+    "name": "-",
+    "version": "-",
+    "link.inertia_paper": "kg m^2",
+    "control.kp": "1/s^2",
+    "control.kd": "1/s",
+    "control.dt": "s",
+    "clik.K": "1/s",
+    "clik.alpha": "- (gain of the eq. (16) gradient)",
+    "clik.dls_threshold": "- (manipulability)",
+    "clik.dls_lambda_max": "- (damping factor)",
+    "cases.A": "m",
+    "cases.B": "m",
+    "cases.duration_s": "s",
+    "cases.start_seed_deg": "deg",
+}
 
 
 def units() -> dict[str, str]:
@@ -124,8 +136,13 @@ def render(names: list[str], path: str | Path = DATA_FILE) -> str:
         if not tables:
             raise ModelError(f"docs/model.md names table {name!r}, which the model file lacks")
         for table in tables:
-            out.append(f"`[{table}]`" if table and table != "link" else
-                       "`[[link]]`, links 1 to 7" if table else "Top-level keys")
+            out.append(
+                f"`[{table}]`"
+                if table and table != "link"
+                else "`[[link]]`, links 1 to 7"
+                if table
+                else "Top-level keys"
+            )
             out.append("")
             links = [keys for kind, keys in sections[table] if kind == "link"]
             for kind, items in sections[table]:
@@ -148,8 +165,9 @@ def _unit(unit: dict, table: str, key: str) -> str:
 def _key_table(raw: dict, table: str, items: list, unit: dict) -> list[str]:
     rows = ["| key | value | unit | note |", "|---|---|---|---|"]
     for key, note in items:
-        rows.append(f"| `{key}` | {_value(_lookup(raw, table, key))} | {_unit(unit, table, key)} | "
-                    f"{_own_links(note)} |")
+        rows.append(
+            f"| `{key}` | {_value(_lookup(raw, table, key))} | {_unit(unit, table, key)} | {_own_links(note)} |"
+        )
     return rows
 
 
@@ -159,8 +177,11 @@ def _link_table(raw: dict, links: list, unit: dict) -> list[str]:
     rows = [head, "|---" * (len(keys) + 2) + "|"]
     for i, items in enumerate(links):
         notes = _own_links("; ".join(f"{k}: {c}" for k, c in items if c))
-        rows.append(f"| {i + 1} | " + " | ".join(_value(raw["link"][i][k]) if k in raw["link"][i] else ""
-                                                 for k in keys) + f" | {notes} |")
+        rows.append(
+            f"| {i + 1} | "
+            + " | ".join(_value(raw["link"][i][k]) if k in raw["link"][i] else "" for k in keys)
+            + f" | {notes} |"
+        )
     return rows
 
 

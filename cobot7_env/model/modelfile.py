@@ -1,6 +1,7 @@
 """The model file's checks, in one table (:data:`RANGES`) that :mod:`cobot7_env.model.params`'s
 docstring prints: the ranges, the value checks every :class:`~cobot7_env.model.params.Model`
 runs, and the reading of the file's layout (tables, keys, nearest names)."""
+
 from __future__ import annotations
 
 import difflib
@@ -75,9 +76,22 @@ _DERIVED: dict[str, Callable[[_Model], np.ndarray]] = {
 
 
 #: Model array fields and their shapes.
-_SHAPES = {"d": (7,), "a": (7,), "alpha": (7,), "q_min": (7,), "q_max": (7,), "tau_max": (7,),
-           "qd_max": (7,), "mass": (7,), "com": (7, 3), "inertia": (7, 3, 3), "gravity": (3,),
-           "payload_mass": (), "payload_offset": (3,), "damping": (7,)}
+_SHAPES = {
+    "d": (7,),
+    "a": (7,),
+    "alpha": (7,),
+    "q_min": (7,),
+    "q_max": (7,),
+    "tau_max": (7,),
+    "qd_max": (7,),
+    "mass": (7,),
+    "com": (7, 3),
+    "inertia": (7, 3, 3),
+    "gravity": (3,),
+    "payload_mass": (),
+    "payload_offset": (3,),
+    "damping": (7,),
+}
 
 
 def _num(x: float, deg: bool = False) -> str:
@@ -111,8 +125,7 @@ def _label(row: Range, idx: tuple[int, ...], file_key: str | None = None) -> str
     i = idx[0] if "[i]" in row.name else 0
     k = idx[-1] if "[k]" in row.name else 0
     if file_key is None:
-        where = f" ({'link' if row.entry.startswith('link') else 'joint'} {i + 1})" \
-            if "[i]" in row.name else ""
+        where = f" ({'link' if row.entry.startswith('link') else 'joint'} {i + 1})" if "[i]" in row.name else ""
         return row.name.replace("[i]", f"[{i}]").replace("[k]", f"[{k}]") + where
     label = row.entry.replace("[i]", f"[{i + 1}]").replace("[k]", f"[{k + 1}]")
     return label.replace(".inertia", f".{file_key}")
@@ -129,8 +142,10 @@ class _RangeViolation(NamedTuple):
         unit = "deg" if deg else self.row.unit
         what = "a plausible value" if self.plausible else "a value"
         hint = "; check_ranges=False lifts this bound" if self.plausible else ""
-        return (f"{_label(self.row, self.idx, file_key)} = {_num(self.value, deg)} {unit}: expected "
-                f"{what} {_bounds(self.row, self.plausible, deg)} {unit}{hint}")
+        return (
+            f"{_label(self.row, self.idx, file_key)} = {_num(self.value, deg)} {unit}: expected "
+            f"{what} {_bounds(self.row, self.plausible, deg)} {unit}{hint}"
+        )
 
 
 def _non_number(x: Any, idx: tuple[int, ...] = ()) -> tuple[tuple[int, ...], Any] | None:
@@ -197,14 +212,24 @@ def _check_ranges(model: _Model) -> _RangeViolation | None:
 
 # --- the file's layout -------------------------------------------------------------------------
 #: Model field -> (table, key) of the file; keys ending in _deg hold degrees.
-_FILE = {"d": ("dh", "d"), "a": ("dh", "a"), "alpha": ("dh", "alpha_deg"),
-         "q_min": ("limits", "q_min_deg"), "q_max": ("limits", "q_max_deg"),
-         "tau_max": ("limits", "tau_max"), "qd_max": ("limits", "qd_max"), "gravity": ("gravity", "g"),
-         "payload_mass": ("payload", "mass"), "payload_offset": ("payload", "offset"),
-         "damping": ("damping", "b")}
+_FILE = {
+    "d": ("dh", "d"),
+    "a": ("dh", "a"),
+    "alpha": ("dh", "alpha_deg"),
+    "q_min": ("limits", "q_min_deg"),
+    "q_max": ("limits", "q_max_deg"),
+    "tau_max": ("limits", "tau_max"),
+    "qd_max": ("limits", "qd_max"),
+    "gravity": ("gravity", "g"),
+    "payload_mass": ("payload", "mass"),
+    "payload_offset": ("payload", "offset"),
+    "damping": ("damping", "b"),
+}
 _TABLES = {t: tuple(k for tt, k in _FILE.values() if tt == t) for t, _ in _FILE.values()}
-_DEFAULTS: dict[str, dict[str, Any]] = {"payload": {"mass": 0.0, "offset": [0.0] * 3},
-                                        "damping": {"b": [0.0] * N_JOINTS}}
+_DEFAULTS: dict[str, dict[str, Any]] = {
+    "payload": {"mass": 0.0, "offset": [0.0] * 3},
+    "damping": {"b": [0.0] * N_JOINTS},
+}
 _TOP_KEYS = ("name", "version", "link", *_TABLES, "control", "clik", "cases")  # last 3: spec.py's
 _LINK_KEYS = ("mass", "com", "inertia", "inertia_paper")
 
@@ -215,8 +240,7 @@ def _known(table: dict, known: tuple[str, ...], where: str) -> None:
         if key not in known:
             near = difflib.get_close_matches(str(key), known, n=1)
             hint = f"did you mean {near[0]!r}?" if near else f"expected one of {', '.join(known)}"
-            raise ModelError(f"unknown {'table' if isinstance(table[key], dict) else 'key'} "
-                             f"'{where}{key}' ({hint})")
+            raise ModelError(f"unknown {'table' if isinstance(table[key], dict) else 'key'} '{where}{key}' ({hint})")
 
 
 def _links(raw: dict, inertia_key: str) -> dict[str, list]:
@@ -255,8 +279,9 @@ def _read(raw: Any, inertia_key: str) -> dict[str, Any]:
     for t, keys in _TABLES.items():
         table = raw.get(t, _DEFAULTS.get(t))
         if not isinstance(table, dict):
-            raise ModelError(f"missing table [{t}]" if table is None else
-                             f"{t} = {_short(table)}: expected a [{t}] table")
+            raise ModelError(
+                f"missing table [{t}]" if table is None else f"{t} = {_short(table)}: expected a [{t}] table"
+            )
         _known(table, keys, f"{t}.")
         tables[t] = {**_DEFAULTS.get(t, {}), **table}
     fields: dict[str, Any] = {"name": name, **_links(raw, inertia_key)}
@@ -266,4 +291,3 @@ def _read(raw: Any, inertia_key: str) -> dict[str, Any]:
         value = _numbers(tables[t][key], _SHAPES[field], f"{t}.{key}", base=1)
         fields[field] = np.deg2rad(value) if key.endswith("_deg") else value
     return fields
-

@@ -40,6 +40,7 @@ file gives them as the diagonal); "triangle": the two smaller moments' sum less 
 no real body has negative (PyBullet zeroes such an inertia); Table 3 as printed breaks it on
 links 2 and 3 (docs/model.md#robot), so the ``paper`` variant is exempt from that row.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -109,8 +110,7 @@ class Model:
         asymmetric = np.abs(self.inertia - self.inertia.transpose(0, 2, 1)).max(axis=(1, 2)) > 1e-15
         if asymmetric.any():
             i = int(np.argmax(asymmetric))
-            raise ModelError(f"inertia[{i}] (link {i + 1}) = {_short(self.inertia[i])}: expected "
-                             "a symmetric matrix")
+            raise ModelError(f"inertia[{i}] (link {i + 1}) = {_short(self.inertia[i])}: expected a symmetric matrix")
         violation = _check_ranges(self)
         if violation is not None:
             err = ModelError(violation.message())
@@ -119,8 +119,7 @@ class Model:
 
     # --- construction ---------------------------------------------------------------------
     @classmethod
-    def load(cls, path: str | Path | None = None, variant: str = "default", *,
-             check_ranges: bool = True) -> Model:
+    def load(cls, path: str | Path | None = None, variant: str = "default", *, check_ranges: bool = True) -> Model:
         """Load and check a model file (default: the package's ``data/cobot7.toml``); a bad file
         is a ModelError naming it and the entry. ``check_ranges=False`` lifts the plausible
         ranges of :data:`RANGES`."""
@@ -140,8 +139,9 @@ class Model:
         return cls.load()
 
     @classmethod
-    def from_dict(cls, raw: dict, variant: str = "default", *, check_ranges: bool = True,
-                  source: str | None = None) -> Model:
+    def from_dict(
+        cls, raw: dict, variant: str = "default", *, check_ranges: bool = True, source: str | None = None
+    ) -> Model:
         """A model from a parsed model file; ``source`` (the file) prefixes every message."""
         inertia_key = "inertia_paper" if variant == "paper" else "inertia"
         try:
@@ -187,16 +187,21 @@ class Model:
         cached = self.__dict__.get("_c_params")
         if cached is None:
             mass, com, inertia = self.body_inertials()
-            cached = np.ascontiguousarray(np.concatenate([
-                self.d, self.a, self.alpha, mass, com.ravel(), inertia.ravel(), self.gravity,
-                self.damping]), dtype=np.float64)
+            cached = np.ascontiguousarray(
+                np.concatenate(
+                    [self.d, self.a, self.alpha, mass, com.ravel(), inertia.ravel(), self.gravity, self.damping]
+                ),
+                dtype=np.float64,
+            )
             cached.setflags(write=False)
             self.__dict__["_c_params"] = cached  # frozen dataclass: bypass __setattr__ for the cache
         return cached
 
     def __repr__(self) -> str:
-        return (f"Model({self.name!r}, variant={self.variant!r}, total mass "
-                f"{self.mass.sum():.2f} kg, payload {self.payload_mass:g} kg)")
+        return (
+            f"Model({self.name!r}, variant={self.variant!r}, total mass "
+            f"{self.mass.sum():.2f} kg, payload {self.payload_mass:g} kg)"
+        )
 
 
 _FIELDS = tuple(f.name for f in dataclasses.fields(Model))

@@ -3,6 +3,7 @@
 A thin object over the constant :class:`~cobot7_env.model.Model` and the free functions of
 ``kinematics`` and ``dynamics``; it adds nothing to the physics, only a convenient place to call it.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -75,8 +76,7 @@ class Robot:
     def analytic_jacobian(self, q) -> np.ndarray:
         """J(eta_2, q) = [J_T; Q^{-1}(eta_2) J_R], eq. (10); SingularOrientationError at theta = +-pi/2."""
         q = kin.check_q(q, finite=False)
-        return kin._analytic_jacobian_from(kin.fk_fast(self.model, q),
-                                           kin.jacobian_fast(self.model, q))[0]
+        return kin._analytic_jacobian_from(kin.fk_fast(self.model, q), kin.jacobian_fast(self.model, q))[0]
 
     def pose(self, q) -> np.ndarray:
         """eta = [x, y, z, psi, theta, phi] of the end effector (Z-Y-X angles, docs/model.md#equations)."""

@@ -1,4 +1,5 @@
 """The paper's two cases as docs/model.md#cases fixes them: paths, durations and start configurations."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -47,6 +48,7 @@ def start_configuration(model: Model, case: str) -> np.ndarray:
 
 def _check_case(case) -> None:
     if not isinstance(case, str):
-        raise Cobot7TypeError(f"case: expected one of {sorted(CASE_POINTS)} (a str), got {case!r} "
-                              f"({type(case).__name__})")
+        raise Cobot7TypeError(
+            f"case: expected one of {sorted(CASE_POINTS)} (a str), got {case!r} ({type(case).__name__})"
+        )
     require_one_of("case", case, sorted(CASE_POINTS), wording=" must be")

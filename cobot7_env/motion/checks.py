@@ -1,6 +1,7 @@
 """Argument checks of the motion layer: each raises an exception of :mod:`cobot7_env.errors` naming the
 argument, the value and what was expected (Cobot7TypeError for a wrong type, else Cobot7ValueError or
 the subclass ``error`` given), before anything is computed or changed."""
+
 from __future__ import annotations
 
 import math
@@ -15,15 +16,26 @@ def _is_real(value) -> bool:
     return isinstance(value, (numbers.Real, np.floating, np.integer)) and not isinstance(value, (bool, np.bool_))
 
 
-def real(name: str, value, what: str = "a finite number", *, error=Cobot7ValueError, low=None,
-         low_open: bool = False, high=None) -> float:
+def real(
+    name: str,
+    value,
+    what: str = "a finite number",
+    *,
+    error=Cobot7ValueError,
+    low=None,
+    low_open: bool = False,
+    high=None,
+) -> float:
     """``value`` as a float: a real number (not a bool), finite, >= ``low`` (> when ``low_open``)
     and <= ``high``; ``what`` describes it in the message (with its unit)."""
     if not _is_real(value):
         raise Cobot7TypeError(f"{name}: expected {what}, got {value!r} ({type(value).__name__})")
     x = float(value)
-    bad = not math.isfinite(x) or (low is not None and (x <= low if low_open else x < low)) \
+    bad = (
+        not math.isfinite(x)
+        or (low is not None and (x <= low if low_open else x < low))
         or (high is not None and x > high)
+    )
     if bad:
         raise error(f"{name}: expected {what}, got {x!r}")
     return x
@@ -35,8 +47,9 @@ MIN_DURATION_S = 1e-6
 
 def duration(name: str, value, *, error=Cobot7ValueError) -> float:
     """A finite duration >= MIN_DURATION_S (> 0 s)."""
-    return real(name, value, f"a finite duration > 0 s (at least {MIN_DURATION_S:g} s)", error=error,
-                low=MIN_DURATION_S)
+    return real(
+        name, value, f"a finite duration > 0 s (at least {MIN_DURATION_S:g} s)", error=error, low=MIN_DURATION_S
+    )
 
 
 def count(name: str, value, what: str = "an integer >= 1", low: int = 1) -> int:
@@ -48,8 +61,9 @@ def count(name: str, value, what: str = "an integer >= 1", low: int = 1) -> int:
     return int(value)
 
 
-def vector(name: str, value, shape=(3,), what: str = "3 finite coordinates (m)", *,
-           error=Cobot7ValueError) -> np.ndarray:
+def vector(
+    name: str, value, shape=(3,), what: str = "3 finite coordinates (m)", *, error=Cobot7ValueError
+) -> np.ndarray:
     """``value`` as a read-only float64 array of ``shape`` with finite entries."""
     if isinstance(value, (str, bytes)) or value is None:
         raise Cobot7TypeError(f"{name}: expected {what}, got {value!r} ({type(value).__name__})")

@@ -12,6 +12,7 @@ manipulability sqrt(det(J J^T)) falls below a threshold (Nakamura & Hanafusa); e
 compiled (csrc/c7clik.c, equal to it to rounding; tests/test_clik_fast.py) whenever the config's
 objectives are only JointMidrange, and fall back to ``clik_rate_ref`` otherwise (obstacles).
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -39,17 +40,18 @@ ORIENTATION_TOL_RAD = 1e-5
 
 # --- the CLIK law --------------------------------------------------------------------------------
 
+
 @dataclasses.dataclass
 class ClikConfig:
     """Gains and options of eq. (19) (defaults: docs/model.md#gains, data/cobot7.toml [clik])."""
 
-    K: float | np.ndarray = SPEC.clik_K      # feedback gain, scalar or (6,) diagonal, 1/s
-    alpha: float = SPEC.clik_alpha           # null-space gain of eq. (15)
+    K: float | np.ndarray = SPEC.clik_K  # feedback gain, scalar or (6,) diagonal, 1/s
+    alpha: float = SPEC.clik_alpha  # null-space gain of eq. (15)
     objectives: Sequence[tuple[float, Any]] = ((1.0, JointMidrange()),)  # (weight, objective) pairs
-    W: np.ndarray | None = None              # (7, 7) SPD weighting of eq. (12); None = I
-    dls_threshold: float = SPEC.dls_threshold    # manipulability below which damping starts
+    W: np.ndarray | None = None  # (7, 7) SPD weighting of eq. (12); None = I
+    dls_threshold: float = SPEC.dls_threshold  # manipulability below which damping starts
     dls_lambda_max: float = SPEC.dls_lambda_max  # damping at manipulability 0
-    null_space: bool = True                  # False: eq. (19) without the z0 term
+    null_space: bool = True  # False: eq. (19) without the z0 term
 
     def __setattr__(self, name, value):
         # Any change drops the packed options of the compiled path (see _fast_opts).
@@ -59,15 +61,16 @@ class ClikConfig:
     def __post_init__(self):
         K = np.asarray(self.K, dtype=np.float64) if not isinstance(self.K, (str, bytes, bool)) else None
         if K is None or K.shape not in ((), (6,)) or not np.isfinite(K).all() or not (K >= 0).all():
-            raise Cobot7ValueError(f"ClikConfig.K: expected a finite gain >= 0 (1/s), a number or (6,), "
-                                   f"got {self.K!r}")
+            raise Cobot7ValueError(f"ClikConfig.K: expected a finite gain >= 0 (1/s), a number or (6,), got {self.K!r}")
         self.K = float(K) if K.shape == () else K
         self.alpha = checks.real("ClikConfig.alpha", self.alpha, "a finite null-space gain")
         self.objectives = _check_objectives(self.objectives)
-        self.dls_threshold = checks.real("ClikConfig.dls_threshold", self.dls_threshold,
-                                         "a finite manipulability >= 0", low=0.0)
-        self.dls_lambda_max = checks.real("ClikConfig.dls_lambda_max", self.dls_lambda_max,
-                                          "a finite damping >= 0", low=0.0)
+        self.dls_threshold = checks.real(
+            "ClikConfig.dls_threshold", self.dls_threshold, "a finite manipulability >= 0", low=0.0
+        )
+        self.dls_lambda_max = checks.real(
+            "ClikConfig.dls_lambda_max", self.dls_lambda_max, "a finite damping >= 0", low=0.0
+        )
         if not isinstance(self.null_space, (bool, np.bool_)):
             raise Cobot7TypeError(f"ClikConfig.null_space: expected True or False, got {self.null_space!r}")
         self.W_inv = None if self.W is None else np.linalg.inv(_check_W(self.W))
@@ -78,10 +81,17 @@ def _check_W(W) -> np.ndarray:
         W = np.asarray(W, dtype=np.float64)
     except (TypeError, ValueError):
         W = None
-    if W is None or W.shape != (7, 7) or not np.isfinite(W).all() or not np.allclose(W, W.T) \
-            or np.linalg.eigvalsh(W)[0] <= 0:
-        raise Cobot7ValueError(f"ClikConfig.W: expected None or a symmetric positive-definite (7, 7) "
-                               f"matrix, got {W.tolist() if W is not None else W!r}")
+    if (
+        W is None
+        or W.shape != (7, 7)
+        or not np.isfinite(W).all()
+        or not np.allclose(W, W.T)
+        or np.linalg.eigvalsh(W)[0] <= 0
+    ):
+        raise Cobot7ValueError(
+            f"ClikConfig.W: expected None or a symmetric positive-definite (7, 7) "
+            f"matrix, got {W.tolist() if W is not None else W!r}"
+        )
     return W
 
 
@@ -90,12 +100,15 @@ def _check_objectives(objectives) -> tuple:
     try:
         pairs = tuple(tuple(pair) for pair in objectives)
     except TypeError:
-        raise Cobot7TypeError(f"ClikConfig.objectives: expected (weight, objective) pairs, "
-                              f"got {objectives!r}") from None
+        raise Cobot7TypeError(
+            f"ClikConfig.objectives: expected (weight, objective) pairs, got {objectives!r}"
+        ) from None
     for i, pair in enumerate(pairs):
         if len(pair) != 2 or not callable(getattr(pair[1], "value_and_gradient", None)):
-            raise Cobot7TypeError(f"ClikConfig.objectives[{i}]: expected a (weight, objective) pair with a "
-                                  f"value_and_gradient method (JointMidrange, ObstacleDistance), got {pair!r}")
+            raise Cobot7TypeError(
+                f"ClikConfig.objectives[{i}]: expected a (weight, objective) pair with a "
+                f"value_and_gradient method (JointMidrange, ObstacleDistance), got {pair!r}"
+            )
         checks.real(f"ClikConfig.objectives[{i}] weight", pair[0], "a finite weight")
     return tuple((float(w), obj) for w, obj in pairs)
 
@@ -142,17 +155,17 @@ def _pack_opts(model: Model, config: ClikConfig) -> np.ndarray | None:
             cw = np.ones(N_JOINTS) if obj.weights is None else obj.weights
             c = c + weight * _broadcast(cw, (N_JOINTS,), "JointMidrange.weights")
         opts = np.zeros(_c7.CLIK_NOPTS)
-        opts[_c7.CLIK_K:_c7.CLIK_K + 6] = _broadcast(config.K, (6,), "ClikConfig.K")
+        opts[_c7.CLIK_K : _c7.CLIK_K + 6] = _broadcast(config.K, (6,), "ClikConfig.K")
         opts[_c7.CLIK_ALPHA] = config.alpha
-        opts[_c7.CLIK_C:_c7.CLIK_C + N_JOINTS] = c
-        opts[_c7.CLIK_QMIN:_c7.CLIK_QMIN + N_JOINTS] = model.q_min
-        opts[_c7.CLIK_QMAX:_c7.CLIK_QMAX + N_JOINTS] = model.q_max
+        opts[_c7.CLIK_C : _c7.CLIK_C + N_JOINTS] = c
+        opts[_c7.CLIK_QMIN : _c7.CLIK_QMIN + N_JOINTS] = model.q_min
+        opts[_c7.CLIK_QMAX : _c7.CLIK_QMAX + N_JOINTS] = model.q_max
         opts[_c7.CLIK_NULL] = 1.0 if config.null_space else 0.0
         opts[_c7.CLIK_DLS_W0] = config.dls_threshold
         opts[_c7.CLIK_DLS_LAM] = config.dls_lambda_max
         if config.W_inv is not None:
             opts[_c7.CLIK_HAS_W] = 1.0
-            opts[_c7.CLIK_WINV:_c7.CLIK_WINV + N_JOINTS * N_JOINTS] = np.ravel(config.W_inv)
+            opts[_c7.CLIK_WINV : _c7.CLIK_WINV + N_JOINTS * N_JOINTS] = np.ravel(config.W_inv)
         opts.setflags(write=False)
     return opts
 
@@ -162,8 +175,9 @@ def _as_f64(x) -> np.ndarray:
     return np.ascontiguousarray(x, dtype=np.float64)
 
 
-def clik_rate(model: Model, q: np.ndarray, eta_d: np.ndarray, eta_d_dot: np.ndarray,
-              config: ClikConfig) -> tuple[np.ndarray, float]:
+def clik_rate(
+    model: Model, q: np.ndarray, eta_d: np.ndarray, eta_d_dot: np.ndarray, config: ClikConfig
+) -> tuple[np.ndarray, float]:
     """qdot of eq. (19) and the DLS damping lambda^2 used (0 away from singularities).
 
     Compiled (csrc/c7clik.c) when the objectives are only JointMidrange, else clik_rate_ref."""
@@ -179,8 +193,9 @@ def clik_rate(model: Model, q: np.ndarray, eta_d: np.ndarray, eta_d_dot: np.ndar
     return qdot, lam2
 
 
-def clik_rate_ref(model: Model, q: np.ndarray, eta_d: np.ndarray, eta_d_dot: np.ndarray,
-                  config: ClikConfig) -> tuple[np.ndarray, float]:
+def clik_rate_ref(
+    model: Model, q: np.ndarray, eta_d: np.ndarray, eta_d_dot: np.ndarray, config: ClikConfig
+) -> tuple[np.ndarray, float]:
     """qdot of eq. (19) and the DLS damping lambda^2 used: the readable numpy implementation."""
     T = kin.frames(model, q)  # numpy, eq. (2): independent of the compiled path
     T7 = T[N_JOINTS]
@@ -194,14 +209,15 @@ def clik_rate_ref(model: Model, q: np.ndarray, eta_d: np.ndarray, eta_d_dot: np.
     w = math.sqrt(max(np.linalg.det(A if config.W_inv is None else JA @ JA.T), 0.0))
     lam2 = 0.0
     if w < config.dls_threshold:
-        lam2 = config.dls_lambda_max ** 2 * (1.0 - w / config.dls_threshold) ** 2
+        lam2 = config.dls_lambda_max**2 * (1.0 - w / config.dls_threshold) ** 2
         A = A + lam2 * np.eye(6)
     # J+ v + (I - J+ J) z0 = z0 + J+ (v - J z0): one solve instead of forming J+.
     return z0 + JWi.T @ np.linalg.solve(A, v - JA @ z0), lam2
 
 
-def clik_rk4_step_ref(model: Model, q: np.ndarray, eta_d: np.ndarray, eta_d_dot: np.ndarray,
-                      config: ClikConfig, dt: float) -> tuple[np.ndarray, np.ndarray, float]:
+def clik_rk4_step_ref(
+    model: Model, q: np.ndarray, eta_d: np.ndarray, eta_d_dot: np.ndarray, config: ClikConfig, dt: float
+) -> tuple[np.ndarray, np.ndarray, float]:
     """:func:`clik_rk4_step` in numpy: classical RK4 stages of :func:`clik_rate_ref` (the
     specification the compiled step is tested against)."""
     q = np.asarray(q, dtype=np.float64)
@@ -213,8 +229,9 @@ def clik_rk4_step_ref(model: Model, q: np.ndarray, eta_d: np.ndarray, eta_d_dot:
     return q + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4), k1, lam2
 
 
-def clik_rk4_step(model: Model, q: np.ndarray, eta_d: np.ndarray, eta_d_dot: np.ndarray,
-                  config: ClikConfig, dt: float) -> tuple[np.ndarray, np.ndarray, float]:
+def clik_rk4_step(
+    model: Model, q: np.ndarray, eta_d: np.ndarray, eta_d_dot: np.ndarray, config: ClikConfig, dt: float
+) -> tuple[np.ndarray, np.ndarray, float]:
     """One classical RK4 step of eq. (19) of length ``dt`` from ``q`` (one controller tick).
 
     ``eta_d``, ``eta_d_dot`` (3, 6): the reference at t, t + dt/2 and t + dt. Returns q(t + dt) and
@@ -227,8 +244,7 @@ def clik_rk4_step(model: Model, q: np.ndarray, eta_d: np.ndarray, eta_d_dot: np.
     q_next, qdot = np.empty(N_JOINTS), np.empty(N_JOINTS)
     params = model.c_params()
     try:
-        lam2 = _c7.clik_rk4_step(params, opts, _as_f64(q), _as_f64(eta_d), _as_f64(eta_d_dot),
-                                 float(dt), q_next, qdot)
+        lam2 = _c7.clik_rk4_step(params, opts, _as_f64(q), _as_f64(eta_d), _as_f64(eta_d_dot), float(dt), q_next, qdot)
     except _c7.SingularOrientationError as exc:
         raise kin.SingularOrientationError(str(exc)) from None
     return q_next, qdot, lam2
@@ -236,12 +252,12 @@ def clik_rk4_step(model: Model, q: np.ndarray, eta_d: np.ndarray, eta_d_dot: np.
 
 @dataclasses.dataclass
 class ClikResult:
-    t: np.ndarray          # (n,) s
-    q: np.ndarray          # (n, 7) rad
-    qd: np.ndarray         # (n, 7) rad/s
-    qdd: np.ndarray        # (n, 7) rad/s^2
-    eta_d: np.ndarray      # (n, 6) desired pose
-    eta: np.ndarray        # (n, 6) achieved pose
+    t: np.ndarray  # (n,) s
+    q: np.ndarray  # (n, 7) rad
+    qd: np.ndarray  # (n, 7) rad/s
+    qdd: np.ndarray  # (n, 7) rad/s^2
+    eta_d: np.ndarray  # (n, 6) desired pose
+    eta: np.ndarray  # (n, 6) achieved pose
     dls_lambda2: np.ndarray  # (n,) damping used (0 = plain pseudoinverse)
 
     @property
@@ -249,9 +265,17 @@ class ClikResult:
         return bool(np.any(self.dls_lambda2 > 0))
 
 
-def clik(model: Model, trajectory, q0, config: ClikConfig | None = None, dt: float = 1e-3,
-         progress: Callable[[float], None] | None = None, check_limits: bool = True,
-         position_tol: float = POSITION_TOL_M, orientation_tol: float = ORIENTATION_TOL_RAD) -> ClikResult:
+def clik(
+    model: Model,
+    trajectory,
+    q0,
+    config: ClikConfig | None = None,
+    dt: float = 1e-3,
+    progress: Callable[[float], None] | None = None,
+    check_limits: bool = True,
+    position_tol: float = POSITION_TOL_M,
+    orientation_tol: float = ORIENTATION_TOL_RAD,
+) -> ClikResult:
     """Integrate eq. (19) with RK4 at ``dt`` along ``trajectory`` (eq. 18) from ``q0``.
 
     The arguments are checked first (Cobot7ValueError / Cobot7TypeError naming the one at fault),
@@ -266,8 +290,7 @@ def clik(model: Model, trajectory, q0, config: ClikConfig | None = None, dt: flo
     t, eta_d, eta_d_dot, E3, V3 = _reference(model, trajectory, dt)
     if check_limits:
         _check_limits(model, q, "q0: ", 0.0, eta_d[0])
-    Q, QD, lam = _integrate(model, config, q, t, eta_d, eta_d_dot, E3, V3, dt, progress, check_limits,
-                            trajectory.t_f)
+    Q, QD, lam = _integrate(model, config, q, t, eta_d, eta_d_dot, E3, V3, dt, progress, check_limits, trajectory.t_f)
     T7 = kin.fk(model, Q)
     eta = kin.pose_vector(T7, strict=False)
     _check_tracking(t, eta_d, T7, lam, position_tol, orientation_tol)
@@ -278,7 +301,8 @@ def clik(model: Model, trajectory, q0, config: ClikConfig | None = None, dt: flo
 def _tolerance(name: str, value, unit: str) -> float:
     if not checks._is_real(value) or not float(value) > 0:
         raise (Cobot7ValueError if checks._is_real(value) else Cobot7TypeError)(
-            f"{name}: expected a tolerance > 0 {unit} (math.inf for none), got {value!r}")
+            f"{name}: expected a tolerance > 0 {unit} (math.inf for none), got {value!r}"
+        )
     return float(value)
 
 
@@ -290,8 +314,10 @@ def _check_clik_args(model, trajectory, q0, config, dt, progress, check_limits):
     t_f = checks.duration("trajectory.t_f", trajectory.t_f)
     dt = checks.duration("dt", dt)
     if dt > t_f / 2:
-        raise Cobot7ValueError(f"dt: expected a step of at most t_f / 2 = {t_f / 2:g} s (two steps along "
-                               f"the trajectory, t_f = {t_f:g} s), got {dt:g} s")
+        raise Cobot7ValueError(
+            f"dt: expected a step of at most t_f / 2 = {t_f / 2:g} s (two steps along "
+            f"the trajectory, t_f = {t_f:g} s), got {dt:g} s"
+        )
     if config is None:
         config = ClikConfig()
     elif not isinstance(config, ClikConfig):
@@ -311,8 +337,11 @@ def _reference(model: Model, trajectory, dt: float):
     eta_d, eta_d_dot, _ = trajectory.sample(t)
     half = trajectory.sample(t[:-1] + dt / 2)
     check_samples(t, eta_d, shoulder(model), reach_radius(model))
-    for label, (tt, v) in (("rate", (t, eta_d_dot)), ("half-step pose", (t[:-1] + dt / 2, half[0])),
-                           ("half-step rate", (t[:-1] + dt / 2, half[1]))):
+    for label, (tt, v) in (
+        ("rate", (t, eta_d_dot)),
+        ("half-step pose", (t[:-1] + dt / 2, half[0])),
+        ("half-step rate", (t[:-1] + dt / 2, half[1])),
+    ):
         if not np.isfinite(v).all():
             k = int(np.argmax(~np.isfinite(v).all(axis=1)))
             raise TrajectoryError(f"the reference {label} is not finite at t = {tt[k]:.3f} s: {v[k].tolist()}")
@@ -346,8 +375,9 @@ def _integrate(model, config, q, t, eta_d, eta_d_dot, E3, V3, dt, progress, chec
             else:
                 q, QD[k], lam[k] = clik_rk4_step(model, q, E3[k], V3[k], config, dt)
         except kin.SingularOrientationError as exc:
-            raise kin.SingularOrientationError(f"CLIK at t = {t[k]:.3f} s, p_d = {np.round(eta_d[k, :3], 4)} m: "
-                                               f"{exc}") from None
+            raise kin.SingularOrientationError(
+                f"CLIK at t = {t[k]:.3f} s, p_d = {np.round(eta_d[k, :3], 4)} m: {exc}"
+            ) from None
         if not np.isfinite(q).all():
             raise IKError(f"CLIK diverged at t = {t[k + 1]:.3f} s, p_d = {np.round(eta_d[k + 1, :3], 4)} m")
         if check_limits:
@@ -375,7 +405,8 @@ def _integrate_compiled(model, config, opts, q, t, eta_d, eta_d_dot, E3, V3, dt,
     except (_c7.SingularOrientationError, kin.SingularOrientationError, ValueError) as exc:
         _first_failure(model, Q, t, eta_d, k + 1, check_limits)  # an earlier step's failure first
         if isinstance(exc, (_c7.SingularOrientationError, kin.SingularOrientationError)):
-            raise kin.SingularOrientationError(f"CLIK at t = {t[k]:.3f} s, p_d = {np.round(eta_d[k, :3], 4)} m: "
-                                               f"{exc}") from None
+            raise kin.SingularOrientationError(
+                f"CLIK at t = {t[k]:.3f} s, p_d = {np.round(eta_d[k, :3], 4)} m: {exc}"
+            ) from None
         raise
     return Q, QD, lam

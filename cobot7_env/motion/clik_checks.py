@@ -1,5 +1,6 @@
 """The failure checks of :func:`cobot7_env.motion.clik.clik`: joint limits, divergence and the
 tracking error along a CLIK solution, each raising IKError at the first time it fails."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -13,9 +14,11 @@ def _check_limits(model: Model, q: np.ndarray, what: str, t: float, p_d: np.ndar
     if np.any(q < model.q_min) or np.any(q > model.q_max):
         j = int(np.argmax(np.maximum(model.q_min - q, q - model.q_max)))
         verb = "is outside" if what else "left"
-        raise IKError(f"{what}joint {j + 1} {verb} its limits ({np.degrees(q[j]):.2f} deg outside "
-                      f"[{np.degrees(model.q_min[j]):.0f}, {np.degrees(model.q_max[j]):.0f}] deg) at "
-                      f"t = {t:.3f} s, p_d = {np.round(p_d[:3], 4)} m")
+        raise IKError(
+            f"{what}joint {j + 1} {verb} its limits ({np.degrees(q[j]):.2f} deg outside "
+            f"[{np.degrees(model.q_min[j]):.0f}, {np.degrees(model.q_max[j]):.0f}] deg) at "
+            f"t = {t:.3f} s, p_d = {np.round(p_d[:3], 4)} m"
+        )
 
 
 def _first_failure(model: Model, Q: np.ndarray, t, eta_d, m: int, check_limits: bool) -> None:
@@ -39,7 +42,9 @@ def _check_tracking(t, eta_d, T7, lam, position_tol: float, orientation_tol: flo
     bad = ~((pos <= position_tol) & (ori <= orientation_tol))
     if bad.any():
         k = int(np.argmax(bad))
-        raise IKError(f"CLIK lost the path at t = {t[k]:.3f} s, p_d = {np.round(eta_d[k, :3], 4)} m: "
-                      f"position error {pos[k]:.2e} m (position_tol {position_tol:.0e} m), orientation error "
-                      f"{ori[k]:.2e} rad (orientation_tol {orientation_tol:.0e} rad)"
-                      + ("; damped least squares was active (near a singularity)" if lam[:k + 1].any() else ""))
+        raise IKError(
+            f"CLIK lost the path at t = {t[k]:.3f} s, p_d = {np.round(eta_d[k, :3], 4)} m: "
+            f"position error {pos[k]:.2e} m (position_tol {position_tol:.0e} m), orientation error "
+            f"{ori[k]:.2e} rad (orientation_tol {orientation_tol:.0e} rad)"
+            + ("; damped least squares was active (near a singularity)" if lam[: k + 1].any() else "")
+        )

@@ -4,6 +4,7 @@ With e = q_d - q:  y = qdd_d + Kd (qd_d - qd) + Kp (q_d - q),  u = M(q) y + C(q,
 so that e'' + Kd e' + Kp e = 0 (eq. 24, docs/model.md#equations). The model's viscous damping b qd is part of
 inverse dynamics and is compensated too. One RNEA call evaluates M y + C qd + g + b qd exactly.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -34,8 +35,9 @@ class ComputedTorqueController:
         self.model = model
         self.kp = np.broadcast_to(np.asarray(kp, float), (N_JOINTS,)).copy()
         self.kd = np.broadcast_to(np.asarray(kd, float), (N_JOINTS,)).copy()
-        if not (np.isfinite(self.kp).all() and np.isfinite(self.kd).all()
-                and (self.kp >= 0).all() and (self.kd >= 0).all()):
+        if not (
+            np.isfinite(self.kp).all() and np.isfinite(self.kd).all() and (self.kp >= 0).all() and (self.kd >= 0).all()
+        ):
             raise Cobot7ValueError(f"gains must be finite and >= 0, got kp={kp}, kd={kd}")
         self.saturate = saturate
         self.saturated = False

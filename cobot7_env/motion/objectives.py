@@ -1,6 +1,7 @@
 """Objectives phi(q) for the null-space term of CLIK (eq. 15-17); the gradient drives z0.
 
 Both are importable from :mod:`cobot7_env.motion.clik` as before."""
+
 from __future__ import annotations
 
 import dataclasses
@@ -57,25 +58,35 @@ class ObstacleDistance:
             c = np.atleast_2d(np.asarray(self.centers, dtype=np.float64))
             r = np.asarray(self.radii, dtype=np.float64)
         except (TypeError, ValueError):
-            raise Cobot7TypeError(f"ObstacleDistance: centers and radii must be numbers (m), got "
-                                  f"{self.centers!r}, {self.radii!r}") from None
+            raise Cobot7TypeError(
+                f"ObstacleDistance: centers and radii must be numbers (m), got {self.centers!r}, {self.radii!r}"
+            ) from None
         if c.ndim != 2 or c.shape[1] != 3 or len(c) == 0 or not np.isfinite(c).all():
-            raise Cobot7ValueError(f"ObstacleDistance.centers: expected finite (n, 3) points (m), n >= 1, "
-                                   f"got shape {c.shape}: {np.asarray(self.centers).tolist()}")
+            raise Cobot7ValueError(
+                f"ObstacleDistance.centers: expected finite (n, 3) points (m), n >= 1, "
+                f"got shape {c.shape}: {np.asarray(self.centers).tolist()}"
+            )
         if r.ndim > 1 or (r.ndim == 1 and len(r) not in (1, len(c))) or not (np.isfinite(r).all() and (r >= 0).all()):
-            raise Cobot7ValueError(f"ObstacleDistance.radii: expected {len(c)} finite radii >= 0 m (or one), "
-                                   f"got {r.tolist()}")
+            raise Cobot7ValueError(
+                f"ObstacleDistance.radii: expected {len(c)} finite radii >= 0 m (or one), got {r.tolist()}"
+            )
         checks.count("ObstacleDistance.points_per_link", self.points_per_link)
         links = self.links
         if isinstance(links, (str, bytes)) or not hasattr(links, "__iter__"):
             raise Cobot7TypeError(f"ObstacleDistance.links: expected link numbers in 1..{N_JOINTS}, got {links!r}")
         links = tuple(links)
-        if not links or not all(isinstance(k, (int, np.integer)) and not isinstance(k, bool)
-                                and 1 <= k <= N_JOINTS for k in links):
+        if not links or not all(
+            isinstance(k, (int, np.integer)) and not isinstance(k, bool) and 1 <= k <= N_JOINTS for k in links
+        ):
             raise Cobot7ValueError(f"ObstacleDistance.links: expected link numbers in 1..{N_JOINTS}, got {links!r}")
         if self.beta is not None:
-            checks.real("ObstacleDistance.beta", self.beta, "None or a finite soft-min sharpness > 0 (1/m)",
-                        low=0.0, low_open=True)
+            checks.real(
+                "ObstacleDistance.beta",
+                self.beta,
+                "None or a finite soft-min sharpness > 0 (1/m)",
+                low=0.0,
+                low_open=True,
+            )
         object.__setattr__(self, "centers", c)
         object.__setattr__(self, "radii", np.broadcast_to(r, (len(c),)).copy())
         object.__setattr__(self, "links", tuple(int(k) for k in links))
@@ -118,5 +129,3 @@ class ObstacleDistance:
     def min_distance(self, model: Model, q: np.ndarray) -> float:
         """The true (hard) minimum clearance, m."""
         return float(self._distances(model, q)[5].min())
-
-

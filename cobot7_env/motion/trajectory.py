@@ -8,6 +8,7 @@ sphere (:func:`spec_workspace`) or goes below the floor z = FLOOR_Z_M of the bas
 is vectorised: CHECK_SAMPLES times plus the parameters where z, the distance from the shoulder and
 the pitch are extreme, so it is exact for lines and arcs and costs well under a millisecond.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -74,8 +75,11 @@ def _sigma(tau):
 def _angles_between(phis, s0: float, s1: float) -> list[float]:
     """The angles phi + k pi (k integer) for each phi that lie between s0 and s1."""
     lo, hi = min(s0, s1), max(s0, s1)
-    return [phi + k * math.pi for phi in phis
-            for k in range(math.ceil((lo - phi) / math.pi), math.floor((hi - phi) / math.pi) + 1)]
+    return [
+        phi + k * math.pi
+        for phi in phis
+        for k in range(math.ceil((lo - phi) / math.pi), math.floor((hi - phi) / math.pi) + 1)
+    ]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -118,29 +122,46 @@ class Arc:
         err = TrajectoryError
         set_ = functools.partial(object.__setattr__, self)
         set_("center", checks.vector("arc center", self.center, error=err))
-        set_("radius", checks.real("arc radius", self.radius, "a finite radius > 0 m", error=err,
-                                   low=0.0, low_open=True))
+        set_(
+            "radius", checks.real("arc radius", self.radius, "a finite radius > 0 m", error=err, low=0.0, low_open=True)
+        )
         set_("e1", checks.vector("arc axis e1", self.e1, what="a unit vector (3,)", error=err))
         set_("u", checks.vector("arc axis u", self.u, what="a unit vector (3,)", error=err))
         set_("start_angle", checks.real("arc start_angle", self.start_angle, "a finite angle (rad)", error=err))
-        set_("sweep", checks.real("arc sweep", self.sweep, "an angle with 0 < |sweep| <= 2 pi rad",
-                                  error=err, low=-MAX_SWEEP, high=MAX_SWEEP))
+        set_(
+            "sweep",
+            checks.real(
+                "arc sweep",
+                self.sweep,
+                "an angle with 0 < |sweep| <= 2 pi rad",
+                error=err,
+                low=-MAX_SWEEP,
+                high=MAX_SWEEP,
+            ),
+        )
         if self.sweep == 0.0:
-            raise TrajectoryError("arc sweep: expected an angle with 0 < |sweep| <= 2 pi rad, got 0.0 "
-                                  "(a zero-length arc; use Line(p, p) for a stationary target)")
+            raise TrajectoryError(
+                "arc sweep: expected an angle with 0 < |sweep| <= 2 pi rad, got 0.0 "
+                "(a zero-length arc; use Line(p, p) for a stationary target)"
+            )
         if self.start_angle + self.sweep == self.start_angle:  # s_range would be empty in floats
-            raise TrajectoryError(f"arc sweep: expected an angle with 0 < |sweep| <= 2 pi rad that changes "
-                                  f"start_angle, got sweep = {self.sweep!r} at start_angle = {self.start_angle!r} "
-                                  "(start_angle + sweep == start_angle: a zero-length arc)")
+            raise TrajectoryError(
+                f"arc sweep: expected an angle with 0 < |sweep| <= 2 pi rad that changes "
+                f"start_angle, got sweep = {self.sweep!r} at start_angle = {self.start_angle!r} "
+                "(start_angle + sweep == start_angle: a zero-length arc)"
+            )
         e1, u = self.e1, self.u
         if abs(np.linalg.norm(e1) - 1) > 1e-9 or abs(np.linalg.norm(u) - 1) > 1e-9 or abs(e1 @ u) > 1e-9:
-            raise TrajectoryError(f"arc axes e1 and u must be orthonormal, got e1 = {e1.tolist()}, "
-                                  f"u = {u.tolist()} (|e1| = {np.linalg.norm(e1):.6g}, |u| = "
-                                  f"{np.linalg.norm(u):.6g}, e1.u = {e1 @ u:.3g})")
+            raise TrajectoryError(
+                f"arc axes e1 and u must be orthonormal, got e1 = {e1.tolist()}, "
+                f"u = {u.tolist()} (|e1| = {np.linalg.norm(e1):.6g}, |u| = "
+                f"{np.linalg.norm(u):.6g}, e1.u = {e1 @ u:.3g})"
+            )
 
     @classmethod
-    def from_plane(cls, center, radius: float, normal, start_angle: float = 0.0,
-                   sweep: float = np.pi, reference=None) -> Arc:
+    def from_plane(
+        cls, center, radius: float, normal, start_angle: float = 0.0, sweep: float = np.pi, reference=None
+    ) -> Arc:
         """An arc in the plane through ``center`` with unit ``normal``; angle 0 points along
         ``reference`` projected into the plane (default: the base x axis, or y if x is normal)."""
         n = checks.vector("arc plane normal", normal, what="a nonzero vector (3,)", error=TrajectoryError)
@@ -153,8 +174,10 @@ class Arc:
             ref = checks.vector("arc reference", reference, what="a direction (3,)", error=TrajectoryError)
         e1 = ref - (ref @ n) * n
         if not np.linalg.norm(e1) >= 1e-9 * max(float(np.linalg.norm(ref)), 1e-300):
-            raise TrajectoryError(f"arc reference: the direction {ref.tolist()} is parallel to the plane "
-                                  f"normal {n.tolist()} (or zero); expected one with a part in the plane")
+            raise TrajectoryError(
+                f"arc reference: the direction {ref.tolist()} is parallel to the plane "
+                f"normal {n.tolist()} (or zero); expected one with a part in the plane"
+            )
         e1 = e1 / np.linalg.norm(e1)
         return cls(center, radius, e1, np.cross(n, e1), start_angle, sweep)
 
@@ -198,13 +221,16 @@ class Trajectory:
 
     def __post_init__(self):
         if not isinstance(self.path, (Line, Arc)):
-            raise Cobot7TypeError(f"path: expected a Line or an Arc, got {self.path!r} "
-                                  f"({type(self.path).__name__})")
+            raise Cobot7TypeError(f"path: expected a Line or an Arc, got {self.path!r} ({type(self.path).__name__})")
         set_ = functools.partial(object.__setattr__, self)
         set_("t_f", checks.duration("t_f", self.t_f, error=TrajectoryError))
         for label in ("eta2_start", "eta2_end"):
-            set_(label, checks.vector(label, getattr(self, label), what="3 finite angles [psi, theta, phi] (rad)",
-                                      error=TrajectoryError))
+            set_(
+                label,
+                checks.vector(
+                    label, getattr(self, label), what="3 finite angles [psi, theta, phi] (rad)", error=TrajectoryError
+                ),
+            )
         if not isinstance(self.name, str):
             raise Cobot7TypeError(f"name: expected a str, got {self.name!r} ({type(self.name).__name__})")
         self._check_path()
@@ -245,11 +271,21 @@ class Trajectory:
             path: Any = self.path  # a Line or an Arc, told apart by `line`
             line = isinstance(path, Line)
             zero = np.zeros(3)
-            packed = np.concatenate([
-                [1.0 if line else 2.0], path.start if line else zero, path.end if line else zero,
-                zero if line else path.center, [0.0 if line else path.radius],
-                zero if line else path.e1, zero if line else path.u, path.s_range, [self.t_f],
-                self.eta2_start, self.eta2_end]).astype(np.float64)
+            packed = np.concatenate(
+                [
+                    [1.0 if line else 2.0],
+                    path.start if line else zero,
+                    path.end if line else zero,
+                    zero if line else path.center,
+                    [0.0 if line else path.radius],
+                    zero if line else path.e1,
+                    zero if line else path.u,
+                    path.s_range,
+                    [self.t_f],
+                    self.eta2_start,
+                    self.eta2_end,
+                ]
+            ).astype(np.float64)
             packed.setflags(write=False)
             object.__setattr__(self, "_c_packed", packed)  # frozen: a cache beside the fields
         return packed
@@ -266,7 +302,7 @@ class Trajectory:
         eta2 = self.eta2_start + np.asarray(sigma)[..., None] * d_eta2
         eta = np.concatenate([p, eta2], axis=-1)
         eta_d = np.concatenate([dp * sd_, np.asarray(sigd)[..., None] * d_eta2], axis=-1)
-        eta_dd = np.concatenate([ddp * sd_ ** 2 + dp * sdd_, np.asarray(sigdd)[..., None] * d_eta2], axis=-1)
+        eta_dd = np.concatenate([ddp * sd_**2 + dp * sdd_, np.asarray(sigdd)[..., None] * d_eta2], axis=-1)
         return eta, eta_d, eta_dd
 
     def times(self, dt: float = 1e-3) -> np.ndarray:

@@ -1,5 +1,6 @@
 """Where a path may go: the arm's reach sphere around the shoulder, the floor z >= FLOOR_Z_M (base
 frame) and a pitch away from +-90 deg. :func:`check_samples` names the first bad time and point."""
+
 from __future__ import annotations
 
 import functools
@@ -36,8 +37,7 @@ def spec_workspace() -> tuple[np.ndarray, float]:
     return shoulder(model), reach_radius(model)
 
 
-def check_samples(t: np.ndarray, eta: np.ndarray, centre: np.ndarray, reach: float,
-                  error=TrajectoryError) -> None:
+def check_samples(t: np.ndarray, eta: np.ndarray, centre: np.ndarray, reach: float, error=TrajectoryError) -> None:
     """Raise ``error`` naming the first time t[k] whose pose eta[k] = [p; eta_2] is not finite, has a
     pitch within PITCH_MARGIN_DEG of +-90 deg, lies below the floor or beyond ``reach`` of ``centre``."""
     p = eta[:, :3]
@@ -55,13 +55,17 @@ def check_samples(t: np.ndarray, eta: np.ndarray, centre: np.ndarray, reach: flo
     if not finite[k]:
         raise error(f"the path is not finite {at}: eta = {eta[k].tolist()}; expected finite points and angles")
     if singular[k]:
-        raise error(f"pitch theta = {np.degrees(eta[k, 4]):.3f} deg {at} is within {PITCH_MARGIN_DEG} deg "
-                    f"of +-90 deg, where the Z-Y-X angles are singular")
+        raise error(
+            f"pitch theta = {np.degrees(eta[k, 4]):.3f} deg {at} is within {PITCH_MARGIN_DEG} deg "
+            f"of +-90 deg, where the Z-Y-X angles are singular"
+        )
     if below[k]:
-        raise error(f"the path goes below the floor {at}: z = {p[k, 2]:.4f} m, expected z >= "
-                    f"{FLOOR_Z_M} m (base frame)")
-    raise error(f"the path leaves the reachable workspace {at} ({dist[k]:.3f} m from the shoulder, "
-                f"reach {reach:.3f} m)")
+        raise error(
+            f"the path goes below the floor {at}: z = {p[k, 2]:.4f} m, expected z >= {FLOOR_Z_M} m (base frame)"
+        )
+    raise error(
+        f"the path leaves the reachable workspace {at} ({dist[k]:.3f} m from the shoulder, reach {reach:.3f} m)"
+    )
 
 
 def check_workspace(model: Model, trajectory, dt: float = 0.01) -> None:

@@ -32,6 +32,7 @@ plant is first used or described (:func:`plant_info`), and one that does not loa
 process (the built-ins included) wins over an entry point of the same name; of two distributions
 declaring one name, the first on ``sys.path`` wins, as for imports.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -54,8 +55,10 @@ MAX_IMAGE_SIZE = 8192
 def check_image_size(name: str, value) -> int:
     """An image side: an int (numpy integers too, not bool) in [1, MAX_IMAGE_SIZE]."""
     if not isinstance(value, numbers.Integral) or isinstance(value, (bool, np.bool_)):
-        raise Cobot7TypeError(f"{name}: expected an int number of pixels in [1, {MAX_IMAGE_SIZE}], "
-                              f"got {short_repr(value)} ({type(value).__name__})")
+        raise Cobot7TypeError(
+            f"{name}: expected an int number of pixels in [1, {MAX_IMAGE_SIZE}], "
+            f"got {short_repr(value)} ({type(value).__name__})"
+        )
     if not 1 <= int(value) <= MAX_IMAGE_SIZE:
         raise Cobot7ValueError(f"{name}: expected a number of pixels in [1, {MAX_IMAGE_SIZE}], got {value!r}")
     return int(value)
@@ -82,6 +85,7 @@ class PlantBase:
     """Defaults for a plant: ``step_many`` as ``n`` calls of ``step``, and a context manager."""
 
     if TYPE_CHECKING:  # what each plant defines (Plant); declared for the type checker only
+
         def step(self, tau) -> None: ...
 
         def close(self) -> None: ...
@@ -132,13 +136,15 @@ class PlantInfo:
         _check_entry("PlantInfo", self.name, self.factory)
         for field in ("label", "description", "note"):
             if not isinstance(getattr(self, field), str):
-                raise Cobot7TypeError(f"PlantInfo: {field} of {self.name!r} must be a str, got "
-                                      f"{getattr(self, field)!r}")
+                raise Cobot7TypeError(
+                    f"PlantInfo: {field} of {self.name!r} must be a str, got {getattr(self, field)!r}"
+                )
         for field in ("extra", "module"):
             value = getattr(self, field)
             if value is not None and not (isinstance(value, str) and value):
-                raise Cobot7TypeError(f"PlantInfo: {field} of {self.name!r} must be None or a non-empty "
-                                      f"str, got {value!r}")
+                raise Cobot7TypeError(
+                    f"PlantInfo: {field} of {self.name!r} must be None or a non-empty str, got {value!r}"
+                )
         if not isinstance(self.bench, bool):
             raise Cobot7TypeError(f"PlantInfo: bench of {self.name!r} must be a bool, got {self.bench!r}")
         object.__setattr__(self, "label", self.label or self.name)
@@ -152,22 +158,39 @@ def _check_entry(where: str, name, factory) -> None:
     if not isinstance(name, str) or not name:
         raise Cobot7TypeError(f"{where}: name must be a non-empty str, got {name!r}")
     if not (callable(factory) or (isinstance(factory, str) and factory.count(":") == 1)):
-        raise Cobot7TypeError(f"{where}: factory for {name!r} must be callable or "
-                              f"'module:attribute', got {factory!r}")
+        raise Cobot7TypeError(f"{where}: factory for {name!r} must be callable or 'module:attribute', got {factory!r}")
 
 
 #: The engines this package ships, in the order help texts list them.
 BUILTIN = (
-    PlantInfo("pybullet", "cobot7_env.plants.pybullet:PyBulletPlant", label="PyBullet",
-              description="PyBullet (the envs' default plant; the shipped configs train on it)"),
-    PlantInfo("mujoco", "cobot7_env.plants.mujoco:MujocoPlant", label="MuJoCo",
-              description="MuJoCo, generated from the same model file (the mujoco extra)", extra="mujoco"),
-    PlantInfo("ideal", "cobot7_env.plants.ideal:IdealPlant",
-              description="the model's own dynamics eq. (20), RK4 in C", note="the model's own RK4"),
+    PlantInfo(
+        "pybullet",
+        "cobot7_env.plants.pybullet:PyBulletPlant",
+        label="PyBullet",
+        description="PyBullet (the envs' default plant; the shipped configs train on it)",
+    ),
+    PlantInfo(
+        "mujoco",
+        "cobot7_env.plants.mujoco:MujocoPlant",
+        label="MuJoCo",
+        description="MuJoCo, generated from the same model file (the mujoco extra)",
+        extra="mujoco",
+    ),
+    PlantInfo(
+        "ideal",
+        "cobot7_env.plants.ideal:IdealPlant",
+        description="the model's own dynamics eq. (20), RK4 in C",
+        note="the model's own RK4",
+    ),
     # Not offered by the bench: each env would build (or find) the FMU with a C compiler.
-    PlantInfo("fmu", "cobot7_env.plants.fmu:FmuPlant", label="FMU",
-              description="the dynamics FMU (Cobot7Dynamics.fmu) co-simulated through FMPy",
-              note="the FMU via FMPy", bench=False),
+    PlantInfo(
+        "fmu",
+        "cobot7_env.plants.fmu:FmuPlant",
+        label="FMU",
+        description="the dynamics FMU (Cobot7Dynamics.fmu) co-simulated through FMPy",
+        note="the FMU via FMPy",
+        bench=False,
+    ),
 )
 #: name -> its record (or, as registered by hand, a bare factory or "module:attribute").
 _REGISTRY: dict[str, PlantInfo | str | Callable[..., Plant]] = {p.name: p for p in BUILTIN}
@@ -177,14 +200,23 @@ _ENTRY_POINTS: dict[str, EntryPoint] | None = None
 _LOADED: dict[str, PlantInfo] = {}
 
 
-def register_plant(name: str, factory: str | Callable[..., Plant], *, label: str = "",
-                   description: str = "", note: str = "", extra: str | None = None,
-                   module: str | None = None, bench: bool = True) -> PlantInfo:
+def register_plant(
+    name: str,
+    factory: str | Callable[..., Plant],
+    *,
+    label: str = "",
+    description: str = "",
+    note: str = "",
+    extra: str | None = None,
+    module: str | None = None,
+    bench: bool = True,
+) -> PlantInfo:
     """Register ``factory(model, *, dt, **opts) -> Plant`` (or its "module:attribute") as ``name``,
     with :class:`PlantInfo`'s other fields; returns the record (a name registered again is replaced)."""
     _check_entry("register_plant", name, factory)
-    info = _REGISTRY[name] = PlantInfo(name, factory, label=label, description=description, note=note,
-                                       extra=extra, module=module, bench=bench)
+    info = _REGISTRY[name] = PlantInfo(
+        name, factory, label=label, description=description, note=note, extra=extra, module=module, bench=bench
+    )
     return info
 
 
@@ -256,8 +288,7 @@ def _load(ep: EntryPoint) -> PlantInfo:
         return obj
     if callable(obj):
         return PlantInfo(ep.name, obj)
-    raise PluginError(f"{_where(ep)} gives {obj!r} ({type(obj).__name__}), neither a PlantInfo nor a "
-                      f"plant factory")
+    raise PluginError(f"{_where(ep)} gives {obj!r} ({type(obj).__name__}), neither a PlantInfo nor a plant factory")
 
 
 def plant_factory(name: str) -> Callable[..., Plant]:

@@ -17,6 +17,7 @@ is read after each step, and when a stop acts the FMU is restarted from the corr
 the current time (``fmi2Reset``, then an initialisation with that state as q0, qd0 and
 ``startTime`` = the step count times dt), so that the FMU itself stays the free arm it is.
 """
+
 from __future__ import annotations
 
 import contextlib
@@ -57,8 +58,13 @@ class FmuPlant(PlantBase):
             model must be that one), applied by this wrapper (the module docstring).
     """
 
-    def __init__(self, model: Model | None = None, fmu_path: str | os.PathLike | None = None,
-                 dt: float = 1e-3, limit_stops: bool = False):
+    def __init__(
+        self,
+        model: Model | None = None,
+        fmu_path: str | os.PathLike | None = None,
+        dt: float = 1e-3,
+        limit_stops: bool = False,
+    ):
         from fmpy import extract, read_model_description
         from fmpy.fmi2 import FMU2Slave
 
@@ -85,9 +91,12 @@ class FmuPlant(PlantBase):
             self.guid = md.guid
             vrs = {v.name: v.valueReference for v in md.modelVariables}
             unzipdir = extract(str(path), unzipdir=str(tmp / "unzipped"))
-            self._fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzipdir,
-                                  modelIdentifier=md.coSimulation.modelIdentifier,
-                                  instanceName="cobot7_plant")
+            self._fmu = FMU2Slave(
+                guid=md.guid,
+                unzipDirectory=unzipdir,
+                modelIdentifier=md.coSimulation.modelIdentifier,
+                instanceName="cobot7_plant",
+            )
         except BaseException:
             shutil.rmtree(tmp, ignore_errors=True)
             raise
@@ -97,8 +106,7 @@ class FmuPlant(PlantBase):
 
         self._vr_tau = arr([f"tau[{i + 1}]" for i in range(_N)])
         self._vr_state = arr([f"q[{i + 1}]" for i in range(_N)] + [f"qd[{i + 1}]" for i in range(_N)])
-        self._vr_start = arr([f"q0[{i + 1}]" for i in range(_N)] + [f"qd0[{i + 1}]" for i in range(_N)]
-                             + ["step_size"])
+        self._vr_start = arr([f"q0[{i + 1}]" for i in range(_N)] + [f"qd0[{i + 1}]" for i in range(_N)] + ["step_size"])
         self._tau = (ctypes.c_double * _N)()
         self._x = (ctypes.c_double * (2 * _N))()
         self._fmu.instantiate()

@@ -1,4 +1,5 @@
 """``IdealPlant``: the model's own forward dynamics, integrated with RK4 (no second engine)."""
+
 from __future__ import annotations
 
 import math
@@ -48,8 +49,9 @@ class IdealPlant(PlantBase):
         if not math.isfinite(sum(tau.tolist())) and not np.isfinite(tau).all():
             dyn.rk4_step(self.model, self.q, self.qd, tau, self.dt)
         stops = self._stops
-        done, contacts = _c7.ideal_run(self._params, self._bounds, tau, self.q, self.qd, self.dt, int(n),
-                                       stops is not None)
+        done, contacts = _c7.ideal_run(
+            self._params, self._bounds, tau, self.q, self.qd, self.dt, int(n), stops is not None
+        )
         if stops is not None and n > 0:
             stops.contacts = contacts
         if done < n:  # tick ``done`` overflowed: dyn.rk4_step raises its PhysicsOverflowError

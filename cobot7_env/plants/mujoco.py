@@ -16,6 +16,7 @@ state from then on, so that the envs end the episode as a non-finite state, unti
 ``reset``. A torque MuJoCo would ignore (NaN, inf, or |tau| >= 1e10 N m: it zeroes such a ``ctrl``)
 is refused before the step, naming ``tau``.
 """
+
 from __future__ import annotations
 
 from typing import Any
@@ -48,8 +49,9 @@ class MujocoPlant(PlantBase):
             the ~500 rad/s that random full torques reach on the light wrist joints.
     """
 
-    def __init__(self, model: Model, dt: float = 1e-3, integrator: str = mjx.DEFAULT_INTEGRATOR,
-                 limit_stops: bool = True):
+    def __init__(
+        self, model: Model, dt: float = 1e-3, integrator: str = mjx.DEFAULT_INTEGRATOR, limit_stops: bool = True
+    ):
         # MjModel and MjData; None once closed. Set first: close() works on a half-built object.
         self._m: Any = None
         self._d: Any = None
@@ -79,13 +81,18 @@ class MujocoPlant(PlantBase):
     def _torque(tau) -> np.ndarray:
         """``tau`` as float64 (7,), finite and below :data:`MAX_VALUE`: the cheap test first (its
         norm, which NaN and inf fail too), :func:`check_q`'s exact one and its message otherwise."""
-        if type(tau) is np.ndarray and tau.dtype is _F64 and tau.shape == _SHAPE and \
-                tau.dot(tau) < MAX_VALUE * MAX_VALUE:
+        if (
+            type(tau) is np.ndarray
+            and tau.dtype is _F64
+            and tau.shape == _SHAPE
+            and tau.dot(tau) < MAX_VALUE * MAX_VALUE
+        ):
             return tau
         tau = check_q(tau, "tau")
         if np.abs(tau).max() >= MAX_VALUE:
-            raise Cobot7ValueError(f"tau: expected |tau| < {MAX_VALUE:g} N m (MuJoCo ignores a larger "
-                                   f"control), got {tau.tolist()}")
+            raise Cobot7ValueError(
+                f"tau: expected |tau| < {MAX_VALUE:g} N m (MuJoCo ignores a larger control), got {tau.tolist()}"
+            )
         return tau
 
     def _check_divergence(self) -> None:
@@ -154,13 +161,24 @@ class MujocoPlant(PlantBase):
     def __getstate__(self) -> dict:
         """The constructor's arguments and the engine's state (None once closed): a copy compiles
         its own model and continues bit for bit (time, ctrl and the solver's warm start too)."""
-        state = {"model": self.model, "dt": self.dt, "integrator": self.integrator,
-                 "limit_stops": self.limit_stops, "engine": None}
+        state = {
+            "model": self.model,
+            "dt": self.dt,
+            "integrator": self.integrator,
+            "limit_stops": self.limit_stops,
+            "engine": None,
+        }
         if self._d is not None:
             d = self._d
-            state["engine"] = {"qpos": d.qpos.copy(), "qvel": d.qvel.copy(), "ctrl": d.ctrl.copy(),
-                               "qacc_warmstart": d.qacc_warmstart.copy(), "time": float(d.time),
-                               "steps": self._steps, "diverged": self._diverged}
+            state["engine"] = {
+                "qpos": d.qpos.copy(),
+                "qvel": d.qvel.copy(),
+                "ctrl": d.ctrl.copy(),
+                "qacc_warmstart": d.qacc_warmstart.copy(),
+                "time": float(d.time),
+                "steps": self._steps,
+                "diverged": self._diverged,
+            }
         return state
 
     def __setstate__(self, state: dict) -> None:

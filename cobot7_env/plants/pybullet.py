@@ -1,6 +1,7 @@
 """The PyBullet plant, the only module that touches PyBullet: one private DIRECT (or GUI) client
 per instance (``PyBulletSim``, with markers and TinyRenderer images), and ``PyBulletPlant``, the
 :class:`~cobot7_env.plants.base.Plant` over it."""
+
 from __future__ import annotations
 
 import contextlib
@@ -45,6 +46,7 @@ def _client_class(bullet_client):
     class Client(bullet_client.BulletClient):
         # BulletClient.__del__ reads _client, which a failed connect never sets (a second GUI).
         _client = -1
+
     return Client
 
 
@@ -73,7 +75,8 @@ class PyBulletSim:
                 client = _client_class(bullet_client)(connection_mode=mode)
         except pybullet.error as exc:  # e.g. a second GUI in one process
             raise EngineConnectionError(
-                f"cannot connect to PyBullet in {'GUI' if gui else 'DIRECT'} mode: {exc}") from None
+                f"cannot connect to PyBullet in {'GUI' if gui else 'DIRECT'} mode: {exc}"
+            ) from None
         self.client = client
         c = self.client
         c.setTimeStep(self.dt)
@@ -92,8 +95,7 @@ class PyBulletSim:
         self.joints = list(REVOLUTE_JOINT_INDEX)
         for link in range(-1, c.getNumJoints(self.body)):
             c.changeDynamics(self.body, link, linearDamping=0.0, angularDamping=0.0, jointDamping=0.0)
-        c.setJointMotorControlArray(self.body, self.joints, pybullet.VELOCITY_CONTROL,
-                                    forces=[0.0] * N_JOINTS)
+        c.setJointMotorControlArray(self.body, self.joints, pybullet.VELOCITY_CONTROL, forces=[0.0] * N_JOINTS)
 
     def reset(self, q, qd=None) -> None:
         qd = np.zeros(N_JOINTS) if qd is None else qd
@@ -101,8 +103,9 @@ class PyBulletSim:
             self.client.resetJointState(self.body, j, float(qi), float(vi))
 
     def step(self, tau: np.ndarray) -> None:
-        self.client.setJointMotorControlArray(self.body, self.joints, self._pb.TORQUE_CONTROL,
-                                              forces=[float(x) for x in tau])
+        self.client.setJointMotorControlArray(
+            self.body, self.joints, self._pb.TORQUE_CONTROL, forces=[float(x) for x in tau]
+        )
         self.client.stepSimulation()
 
     def state(self) -> tuple[np.ndarray, np.ndarray]:
@@ -116,16 +119,25 @@ class PyBulletSim:
     def add_marker(self, position, radius: float = 0.01, rgba=(1.0, 0.2, 0.2, 0.8)) -> int:
         """A visual-only sphere (no collision, no mass), e.g. an obstacle or a path point."""
         shape = self.client.createVisualShape(self._pb.GEOM_SPHERE, radius=radius, rgbaColor=list(rgba))
-        return self.client.createMultiBody(baseMass=0.0, baseVisualShapeIndex=shape,
-                                           basePosition=[float(x) for x in position])
+        return self.client.createMultiBody(
+            baseMass=0.0, baseVisualShapeIndex=shape, basePosition=[float(x) for x in position]
+        )
 
-    def set_camera(self, target=(0.1, -0.15, 0.32), distance: float = 1.2, yaw: float = -30.0,
-                   pitch: float = -20.0) -> None:
+    def set_camera(
+        self, target=(0.1, -0.15, 0.32), distance: float = 1.2, yaw: float = -30.0, pitch: float = -20.0
+    ) -> None:
         """Point the GUI's camera (``render``'s arguments); nothing to see in DIRECT mode."""
         self.client.resetDebugVisualizerCamera(distance, yaw, pitch, [float(x) for x in target])
 
-    def render(self, width: int = 480, height: int = 360, target=(0.1, -0.15, 0.32),
-               distance: float = 1.2, yaw: float = -30.0, pitch: float = -20.0) -> np.ndarray:
+    def render(
+        self,
+        width: int = 480,
+        height: int = 360,
+        target=(0.1, -0.15, 0.32),
+        distance: float = 1.2,
+        yaw: float = -30.0,
+        pitch: float = -20.0,
+    ) -> np.ndarray:
         """An RGB image (height, width, 3) uint8 from PyBullet's TinyRenderer (works in DIRECT);
         ``width`` and ``height`` are ints in [1, MAX_IMAGE_SIZE] (checked: PyBullet would abort)."""
         width, height = check_image_size("width", width), check_image_size("height", height)
@@ -178,8 +190,10 @@ class PyBulletPlant(PlantBase):
 
     def __init__(self, model: Model, dt: float = 1e-3, gui: bool = False, limit_stops: bool = True):
         if not check_limit_stops(limit_stops):
-            raise Cobot7ValueError("limit_stops: PyBullet always holds the URDF's joint limits, expected "
-                                   "True, got False (the ideal plant and the FMU run without stops)")
+            raise Cobot7ValueError(
+                "limit_stops: PyBullet always holds the URDF's joint limits, expected "
+                "True, got False (the ideal plant and the FMU run without stops)"
+            )
         self.model, self.dt, self.gui = model, float(dt), bool(gui)
         self.limit_stops = True
         self.sim = PyBulletSim(model, dt, gui=gui)
@@ -187,8 +201,9 @@ class PyBulletPlant(PlantBase):
         # Bound once: ``BulletClient.__getattr__`` builds a partial on every attribute access
         # (~3 us, against ~30 us per tick of the environments' torque mode).
         client, pb = self.sim.client, self.sim._pb
-        self._set_torque = functools.partial(client.setJointMotorControlArray, self.sim.body,
-                                             self.sim.joints, pb.TORQUE_CONTROL)
+        self._set_torque = functools.partial(
+            client.setJointMotorControlArray, self.sim.body, self.sim.joints, pb.TORQUE_CONTROL
+        )
         self._step_simulation = client.stepSimulation
         self._joint_states = functools.partial(client.getJointStates, self.sim.body, self.sim.joints)
 

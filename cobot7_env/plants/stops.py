@@ -22,6 +22,7 @@ need not have the sign of its velocity). A stiff spring-damper stop was the alte
 stiffness is bounded by the explicit RK4's stability at 1 ms on the lightest joint, and it lets a
 joint hitting its stop at the speeds random torques reach (hundreds of rad/s) travel far past it.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -101,7 +102,7 @@ def _lcp(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     n = len(b)
     active = b > VELOCITY_TOL
     mu = np.zeros(n)
-    for _ in range(2 ** n + n):  # there are 2^n bases
+    for _ in range(2**n + n):  # there are 2^n bases
         mu[:] = 0.0
         idx = np.flatnonzero(active)
         if idx.size:
@@ -113,4 +114,3 @@ def _lcp(a: np.ndarray, b: np.ndarray) -> np.ndarray:
         active[bad[0]] = ~active[bad[0]]
     # Not reached for a positive definite a; if round-off ever cycles, stop each joint alone.
     return np.maximum(b, 0.0) / np.diag(a)
-

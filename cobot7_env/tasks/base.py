@@ -7,6 +7,7 @@ integrated with RK4 at ``knot_dt`` (10 ms) by :func:`cobot7_env.motion.clik.clik
 10 ms instead of 40, and an end-effector error of the interpolated reference below 1e-7 m on the
 paper's paths (tests/envs/test_expert.py checks the tracking end to end).
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -111,14 +112,17 @@ def _restore_reference(state: dict) -> Reference:
 
 # Quintic Hermite basis on s in [0, 1]: rows multiply (y0, h y0', h^2 y0'', y1, h y1', h^2 y1''),
 # columns are the coefficients of s^0 .. s^5.
-_QUINTIC = np.array([
-    [1, 0, 0, -10, 15, -6],
-    [0, 1, 0, -6, 8, -3],
-    [0, 0, 0.5, -1.5, 1.5, -0.5],
-    [0, 0, 0, 10, -15, 6],
-    [0, 0, 0, -4, 7, -3],
-    [0, 0, 0, 0.5, -1, 0.5],
-], dtype=np.float64)
+_QUINTIC = np.array(
+    [
+        [1, 0, 0, -10, 15, -6],
+        [0, 1, 0, -6, 8, -3],
+        [0, 0, 0.5, -1.5, 1.5, -0.5],
+        [0, 0, 0, 10, -15, 6],
+        [0, 0, 0, -4, 7, -3],
+        [0, 0, 0, 0.5, -1, 0.5],
+    ],
+    dtype=np.float64,
+)
 
 
 def hermite(t_knots: np.ndarray, y: np.ndarray, yd: np.ndarray, ydd: np.ndarray, t: np.ndarray):
@@ -128,19 +132,17 @@ def hermite(t_knots: np.ndarray, y: np.ndarray, yd: np.ndarray, ydd: np.ndarray,
     (csrc/c7task.c, the same bits, ~4x faster again) for float64 values of two or more dimensions,
     else by :func:`_hermite_eval` (numpy's einsum sums one dimension in another order)."""
     i = np.clip(np.searchsorted(t_knots, t, side="right") - 1, 0, len(t_knots) - 2)
-    hk = (t_knots[1:] - t_knots[:-1])[:, None]               # (intervals, 1)
-    terms = np.stack([y[:-1], hk * yd[:-1], hk * hk * ydd[:-1], y[1:], hk * yd[1:],
-                      hk * hk * ydd[1:]], axis=1)
+    hk = (t_knots[1:] - t_knots[:-1])[:, None]  # (intervals, 1)
+    terms = np.stack([y[:-1], hk * yd[:-1], hk * hk * ydd[:-1], y[1:], hk * yd[1:], hk * hk * ydd[1:]], axis=1)
     coeff = np.ascontiguousarray(np.einsum("bk,mbj->mkj", _QUINTIC, terms))  # (intervals, 6, dims)
     h = hk[i]
     s = (t - t_knots[i])[:, None] / h
-    pw = s ** np.arange(6)                                   # (m, 6): s^0..s^5
+    pw = s ** np.arange(6)  # (m, 6): s^0..s^5
     m, dims = len(pw), coeff.shape[2]
     if dims < 2 or coeff.dtype != np.float64 or pw.dtype != np.float64 or h.dtype != np.float64:
         return _hermite_eval(pw, coeff[i], h)
     val, d1, d2 = np.empty((m, dims)), np.empty((m, dims)), np.empty((m, dims))
-    _c7.hermite_eval(pw, coeff, i.astype(np.float64), np.ascontiguousarray(h), val, d1, d2, m, dims,
-                     len(coeff))
+    _c7.hermite_eval(pw, coeff, i.astype(np.float64), np.ascontiguousarray(h), val, d1, d2, m, dims, len(coeff))
     return val, d1, d2
 
 
@@ -157,8 +159,9 @@ def _hermite_eval(pw: np.ndarray, coeff: np.ndarray, h: np.ndarray):
     return val, d1, d2
 
 
-def make_reference(model: Model, trajectory, q0: np.ndarray, dt: float = 1e-3,
-                   knot_dt: float = KNOT_DT_S, lazy: bool = False) -> Reference:
+def make_reference(
+    model: Model, trajectory, q0: np.ndarray, dt: float = 1e-3, knot_dt: float = KNOT_DT_S, lazy: bool = False
+) -> Reference:
     """The reference of ``trajectory`` from ``q0`` at every tick. The joint part raises ik.IKError
     if CLIK leaves the joint limits: here, or with ``lazy`` on first use."""
     n = int(round(trajectory.t_f / dt))
@@ -190,9 +193,14 @@ class _JointSolver:
     def __call__(self):
         trajectory = self.trajectory
         n_knots = max(int(round(trajectory.t_f / self.knot_dt)), 1)
-        res = ik.clik(self.model, _Retimed(trajectory, trajectory.t_f / n_knots), self.q0,
-                      dt=trajectory.t_f / n_knots,
-                      position_tol=KNOT_POSITION_TOL_M, orientation_tol=KNOT_ORIENTATION_TOL_RAD)
+        res = ik.clik(
+            self.model,
+            _Retimed(trajectory, trajectory.t_f / n_knots),
+            self.q0,
+            dt=trajectory.t_f / n_knots,
+            position_tol=KNOT_POSITION_TOL_M,
+            orientation_tol=KNOT_ORIENTATION_TOL_RAD,
+        )
         return _frozen(hermite(res.t, res.q, res.qd, res.qdd, self.t))
 
 
@@ -246,8 +254,9 @@ LIMIT_CONTACT_TOL_RAD = 1e-6
 def check_joint_limits(value) -> str:
     """``joint_limits``: one of :data:`JOINT_LIMITS`."""
     if not isinstance(value, str):
-        raise Cobot7TypeError(f"joint_limits: expected one of {JOINT_LIMITS} (a str), got {value!r} "
-                              f"({type(value).__name__})")
+        raise Cobot7TypeError(
+            f"joint_limits: expected one of {JOINT_LIMITS} (a str), got {value!r} ({type(value).__name__})"
+        )
     return require_one_of("joint_limits", value, JOINT_LIMITS)
 
 
@@ -326,8 +335,10 @@ JOINT_VELOCITIES = slice(N_JOINTS, 2 * N_JOINTS)
 
 def joint_state_from_obs(model: Model, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(q, qd), rad and rad/s, of an observation vector: the inverse of Features.q_norm, .qd_norm."""
-    return (model.q_mid + 0.5 * obs[JOINT_POSITIONS] * (model.q_max - model.q_min),
-            obs[JOINT_VELOCITIES] * model.qd_max)
+    return (
+        model.q_mid + 0.5 * obs[JOINT_POSITIONS] * (model.q_max - model.q_min),
+        obs[JOINT_VELOCITIES] * model.qd_max,
+    )
 
 
 def features(model: Model, q: np.ndarray, qd: np.ndarray, reference: Reference, tick: int) -> Features:
@@ -354,10 +365,19 @@ def features(model: Model, q: np.ndarray, qd: np.ndarray, reference: Reference, 
     chord = np.sqrt(np.add.reduce(d * d, axis=(-2, -1))) / _TWO_SQRT2
     wrap = _c7.wrap_angle  # wrap(eta2_d - eta2) of three floats: kin.wrap_angle's bits
     orientation_error = np.array([wrap(a - b) for a, b in zip(eta_d[3:].tolist(), eta2.tolist())])
-    return Features(out[_Q_NORM], out[_QD_NORM], out[_P], eta2, out[_POS_ERROR], orientation_error,
-                    float(2.0 * np.arcsin(min(max(chord, 0.0), 1.0))),  # angle; np.clip without its wrapper
-                    out[_MARGIN], min(tick * reference.dt / reference.t_f, 1.0),  # margin, phase
-                    reference.eta_dot[i] if tick < reference.n else np.zeros(6), J[:3] @ qd)  # eta_d_dot, v
+    return Features(
+        out[_Q_NORM],
+        out[_QD_NORM],
+        out[_P],
+        eta2,
+        out[_POS_ERROR],
+        orientation_error,
+        float(2.0 * np.arcsin(min(max(chord, 0.0), 1.0))),  # angle; np.clip without its wrapper
+        out[_MARGIN],
+        min(tick * reference.dt / reference.t_f, 1.0),  # margin, phase
+        reference.eta_dot[i] if tick < reference.n else np.zeros(6),
+        J[:3] @ qd,
+    )  # eta_d_dot, v
 
 
 def _features_ref(model: Model, q: np.ndarray, qd: np.ndarray, reference: Reference, tick: int) -> Features:
@@ -381,7 +401,8 @@ def _features_ref(model: Model, q: np.ndarray, qd: np.ndarray, reference: Refere
     return Features(
         q_norm=2.0 * (q - c.q_mid) / c.q_range,
         qd_norm=qd / c.qd_max,
-        p=T[:3, 3].copy(), eta2=eta2,
+        p=T[:3, 3].copy(),
+        eta2=eta2,
         position_error=eta_d[:3] - T[:3, 3],
         orientation_error=np.pi - np.mod(np.pi - x, 2 * np.pi),  # kin.wrap_angle
         angle=float(2.0 * np.arcsin(min(max(chord, 0.0), 1.0))),  # np.clip, without its wrapper
@@ -394,6 +415,9 @@ def _features_ref(model: Model, q: np.ndarray, qd: np.ndarray, reference: Refere
 
 #: The fields of c7_task_features' output (csrc/c7task.h).
 _Q_NORM, _QD_NORM, _MARGIN = (slice(k, k + N_JOINTS) for k in (_c7.FEAT_Q_NORM, _c7.FEAT_QD_NORM, _c7.FEAT_MARGIN))
-_POS_ERROR, _P, _R_DIFF = slice(_c7.FEAT_POS_ERROR, _c7.FEAT_POS_ERROR + 3), slice(_c7.FEAT_P, _c7.FEAT_P + 3), \
-    slice(_c7.FEAT_R_DIFF, _c7.FEAT_R_DIFF + 9)
+_POS_ERROR, _P, _R_DIFF = (
+    slice(_c7.FEAT_POS_ERROR, _c7.FEAT_POS_ERROR + 3),
+    slice(_c7.FEAT_P, _c7.FEAT_P + 3),
+    slice(_c7.FEAT_R_DIFF, _c7.FEAT_R_DIFF + 9),
+)
 _TWO_SQRT2 = 2.0 * np.sqrt(2.0)

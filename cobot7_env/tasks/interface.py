@@ -19,6 +19,7 @@ The agents need no more: an ID without a config entry trains with the generic de
 :func:`cobot7_agents.config.resolve` (policy from the observation space, ``is_success`` logged
 where the task has a success test).
 """
+
 from __future__ import annotations
 
 import abc

@@ -5,6 +5,7 @@ solution with a joint-limit margin >= GOAL_MARGIN exists from the start pose's b
 is reachable. The expert's reference is a straight line from the start to the goal, timed by eq. (26)
 over ``duration`` seconds (hidden from the agent). ``compute_reward`` is batched for HER.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -34,12 +35,12 @@ from .track import MAX_ATTEMPTS
 
 #: Box (low, high) goals are drawn from, m, base frame (around the paper's workspace).
 GOAL_REGION = (np.array([0.25, -0.50, 0.18]), np.array([0.45, -0.25, 0.38]))
-GOAL_MIN_DISTANCE_M = 0.05        # a goal is at least this far from the start
-GOAL_MARGIN = 0.10                # joint-limit margin (fraction of range) of the goal's IK solution
+GOAL_MIN_DISTANCE_M = 0.05  # a goal is at least this far from the start
+GOAL_MARGIN = 0.10  # joint-limit margin (fraction of range) of the goal's IK solution
 REWARD_TYPES = ("dense", "sparse")
 DEFAULT_REWARD_TYPE = "dense"
-DISTANCE_THRESHOLD_M = 0.01       # success radius around the goal
-REFERENCE_DURATION_S = 1.5        # the expert's straight-line reference to the goal takes this long
+DISTANCE_THRESHOLD_M = 0.01  # success radius around the goal
+REFERENCE_DURATION_S = 1.5  # the expert's straight-line reference to the goal takes this long
 OBS_SIZE = 31
 _START: dict = {}
 
@@ -48,12 +49,12 @@ _START: dict = {}
 class ReachRewardWeights(RewardWeights):
     """Weights of the Reach reward terms (the defaults of ``cobot7/Reach-v0``'s arguments)."""
 
-    position: float = 1.0        # dense: -w |goal - p|, 1/m
-    orientation: float = 0.1     # dense: -w angle(tool down, R), 1/rad
-    effort: float = 0.01         # dense: -w mean((tau / tau_max)^2)
-    limit: float = 0.1           # dense: -w limit_closeness(margin)
-    termination: float = 200.0   # both types: -w once on a joint-limit violation
-    limit_contact: float = 1.0   # both types, joint_limits="enforce": -w per joint on a stop, per step
+    position: float = 1.0  # dense: -w |goal - p|, 1/m
+    orientation: float = 0.1  # dense: -w angle(tool down, R), 1/rad
+    effort: float = 0.01  # dense: -w mean((tau / tau_max)^2)
+    limit: float = 0.1  # dense: -w limit_closeness(margin)
+    termination: float = 200.0  # both types: -w once on a joint-limit violation
+    limit_contact: float = 1.0  # both types, joint_limits="enforce": -w per joint on a stop, per step
 
 
 class ReachTask(Task):
@@ -70,9 +71,16 @@ class ReachTask(Task):
 
     has_success = True
 
-    def __init__(self, model: Model, dt: float = 1e-3, reward_type: str = DEFAULT_REWARD_TYPE,
-                 distance_threshold: float = DISTANCE_THRESHOLD_M, duration: float = REFERENCE_DURATION_S,
-                 weights: ReachRewardWeights | None = None, joint_limits: str = DEFAULT_JOINT_LIMITS):
+    def __init__(
+        self,
+        model: Model,
+        dt: float = 1e-3,
+        reward_type: str = DEFAULT_REWARD_TYPE,
+        distance_threshold: float = DISTANCE_THRESHOLD_M,
+        duration: float = REFERENCE_DURATION_S,
+        weights: ReachRewardWeights | None = None,
+        joint_limits: str = DEFAULT_JOINT_LIMITS,
+    ):
         require_one_of("reward_type", reward_type, REWARD_TYPES, wording=" must be")
         self.joint_limits = check_joint_limits(joint_limits)
         self._contact = self.joint_limits == "enforce"
@@ -81,9 +89,13 @@ class ReachTask(Task):
         self.model, self.dt, self.reward_type = model, dt, reward_type
         self.weights = ReachRewardWeights() if weights is None else weights
         box = spaces.Box(-np.inf, np.inf, (3,), np.float32)
-        self.observation_space = spaces.Dict({
-            "observation": spaces.Box(-np.inf, np.inf, (OBS_SIZE,), np.float32),
-            "achieved_goal": box, "desired_goal": box})
+        self.observation_space = spaces.Dict(
+            {
+                "observation": spaces.Box(-np.inf, np.inf, (OBS_SIZE,), np.float32),
+                "achieved_goal": box,
+                "desired_goal": box,
+            }
+        )
         self.reference: Reference | None = None
         self.goal: np.ndarray = np.zeros(3)
 
@@ -121,8 +133,11 @@ class ReachTask(Task):
         """Observation from the measured features; achieved_goal is the true position (the
         reward's), desired_goal the goal, m."""
         obs = np.concatenate([f.q_norm, f.qd_norm, f.p, f.orientation_error, f.margin, [f.phase], f.v])
-        return {"observation": obs.astype(np.float32), "achieved_goal": f_true.p.astype(np.float32),
-                "desired_goal": self.goal.astype(np.float32)}
+        return {
+            "observation": obs.astype(np.float32),
+            "achieved_goal": f_true.p.astype(np.float32),
+            "desired_goal": self.goal.astype(np.float32),
+        }
 
     def is_success(self, achieved_goal, desired_goal) -> np.ndarray:
         return _distance(achieved_goal, desired_goal) < self.distance_threshold
@@ -139,10 +154,17 @@ class ReachTask(Task):
         one shape; a bad goal or info raises Cobot7ValueError (Cobot7TypeError for a non-number)
         naming the argument."""
         batch = _check_goals(achieved_goal, desired_goal)
-        if batch and info is not None and not isinstance(info, dict) and hasattr(info, "__len__") \
-                and (len(info),) != batch:
-            raise Cobot7ValueError(f"compute_reward: info has {len(info)} dicts for goals of batch shape {batch} "
-                                   f"(one dict per goal, or one dict for all)")
+        if (
+            batch
+            and info is not None
+            and not isinstance(info, dict)
+            and hasattr(info, "__len__")
+            and (len(info),) != batch
+        ):
+            raise Cobot7ValueError(
+                f"compute_reward: info has {len(info)} dicts for goals of batch shape {batch} "
+                f"(one dict per goal, or one dict for all)"
+            )
         return self._reward(achieved_goal, desired_goal, info)
 
     def _reward(self, achieved_goal, desired_goal, info):
@@ -158,8 +180,12 @@ class ReachTask(Task):
             keys = ("orientation_error_rad", "effort", "limit_closeness", "violation") + contact
             extra = _info_terms(info, keys)
             r = -w.termination * extra["violation"]
-            r = r - (w.position * d + w.orientation * extra["orientation_error_rad"]
-                     + w.effort * extra["effort"] + w.limit * extra["limit_closeness"])
+            r = r - (
+                w.position * d
+                + w.orientation * extra["orientation_error_rad"]
+                + w.effort * extra["effort"]
+                + w.limit * extra["limit_closeness"]
+            )
         if self._contact:
             r = r - w.limit_contact * extra.get("limit_contacts", 0.0)
         return float(r) if np.ndim(r) == 0 else r
@@ -176,7 +202,8 @@ class ReachTask(Task):
                 "reward_orientation": -w.orientation * f.angle,
                 "reward_effort": -w.effort * effort,
                 "reward_limit": -w.limit * info["limit_closeness"],
-                "reward_termination": term}
+                "reward_termination": term,
+            }
         if self._contact:
             reward_info["reward_limit_contact"] = -w.limit_contact * info["limit_contacts"]
         return self._step_reward(d, info), reward_info
@@ -189,8 +216,12 @@ class ReachTask(Task):
             r = -w.termination * float(info["violation"]) - float(d > self.distance_threshold)
         else:
             r = -w.termination * float(info["violation"])
-            r = r - (w.position * d + w.orientation * float(info["orientation_error_rad"])
-                     + w.effort * float(info["effort"]) + w.limit * float(info["limit_closeness"]))
+            r = r - (
+                w.position * d
+                + w.orientation * float(info["orientation_error_rad"])
+                + w.effort * float(info["effort"])
+                + w.limit * float(info["limit_closeness"])
+            )
         if self._contact:
             r = r - w.limit_contact * float(info["limit_contacts"])
         return r
@@ -215,28 +246,31 @@ def _check_goals(achieved_goal, desired_goal) -> tuple:
         except (TypeError, ValueError):  # ragged nesting
             raise Cobot7ValueError(f"compute_reward: {name} must be a (..., 3) array of positions, m") from None
         if a.dtype.kind not in "iuf":
-            raise Cobot7TypeError(f"compute_reward: {name} must hold real numbers (positions, m), got dtype "
-                                  f"{a.dtype}")
+            raise Cobot7TypeError(f"compute_reward: {name} must hold real numbers (positions, m), got dtype {a.dtype}")
         if a.ndim == 0 or a.shape[-1] != 3:
-            raise Cobot7ValueError(f"compute_reward: {name} must be a (..., 3) array of positions, m, "
-                                   f"got shape {a.shape}")
+            raise Cobot7ValueError(
+                f"compute_reward: {name} must be a (..., 3) array of positions, m, got shape {a.shape}"
+            )
         if not np.isfinite(a).all():
             raise Cobot7ValueError(f"compute_reward: {name} has NaN or inf entries")
         shapes.append(a.shape)
     if shapes[0] != shapes[1]:
-        raise Cobot7ValueError(f"compute_reward: achieved_goal and desired_goal must have one shape, got "
-                               f"{shapes[0]} and {shapes[1]}")
+        raise Cobot7ValueError(
+            f"compute_reward: achieved_goal and desired_goal must have one shape, got {shapes[0]} and {shapes[1]}"
+        )
     return shapes[0][:-1]
 
 
 def _info_terms(info, keys) -> dict:
     hint = "; with SB3's HerReplayBuffer pass replay_buffer_kwargs={'copy_info_dict': True}"
     if info is None:
-        raise Cobot7ValueError(f"compute_reward: the dense reward needs the step's info terms "
-                               f"{list(keys)}, got info=None{hint}")
+        raise Cobot7ValueError(
+            f"compute_reward: the dense reward needs the step's info terms {list(keys)}, got info=None{hint}"
+        )
     if not isinstance(info, dict) and (isinstance(info, (str, bytes)) or not hasattr(info, "__iter__")):
-        raise Cobot7TypeError(f"compute_reward: info must be a dict or a sequence of dicts (one per goal), "
-                              f"got {type(info).__name__}")
+        raise Cobot7TypeError(
+            f"compute_reward: info must be a dict or a sequence of dicts (one per goal), got {type(info).__name__}"
+        )
     infos = [info] if isinstance(info, dict) else list(info)
     for i in infos:
         missing = [k for k in keys if not isinstance(i, dict) or k not in i]

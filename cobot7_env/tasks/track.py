@@ -3,6 +3,7 @@
 The task owns the reference (Cartesian and the CLIK joint reference), the observation built from
 it, and the dense reward. Randomness comes only from the ``rng`` passed to :meth:`TrackTask.reset`.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -34,14 +35,14 @@ DEFAULT_PATH = "line"
 #: Box (low, high) every point of a random path lies in, m, base frame: around the paper's paths,
 #: reachable with the tool down by the elbow-up branch of the cases' start configurations.
 RANDOM_REGION = (np.array([0.22, -0.52, 0.18]), np.array([0.45, -0.20, 0.38]))
-RANDOM_DURATION_S = 4.0           # every random path takes this long (the registered time limit)
+RANDOM_DURATION_S = 4.0  # every random path takes this long (the registered time limit)
 RANDOM_LINE_LENGTH_M = (0.10, 0.25)
 RANDOM_ARC_RADIUS_M = (0.05, 0.12)
-RANDOM_YAW_CHANGE_RAD = 0.5       # |psi change| over a random path, at most
-START_MARGIN = 0.10               # smallest joint-limit margin (fraction of range) of a start pose
-PATH_MARGIN = 0.05                # ... and along a random path's joint reference
+RANDOM_YAW_CHANGE_RAD = 0.5  # |psi change| over a random path, at most
+START_MARGIN = 0.10  # smallest joint-limit margin (fraction of range) of a start pose
+PATH_MARGIN = 0.05  # ... and along a random path's joint reference
 OBS_SIZE = 34
-MAX_ATTEMPTS = 1000               # rejection-sampling bound (a few draws suffice in practice)
+MAX_ATTEMPTS = 1000  # rejection-sampling bound (a few draws suffice in practice)
 
 _CACHE: dict = {}
 
@@ -50,11 +51,11 @@ _CACHE: dict = {}
 class TrackRewardWeights(RewardWeights):
     """Weights of the Track reward terms (the defaults of the Track environments' arguments)."""
 
-    position: float = 10.0     # -w |p_d - p|, 1/m
-    orientation: float = 1.0   # -w angle(R_d, R), 1/rad
-    effort: float = 0.1        # -w mean((tau / tau_max)^2)
-    limit: float = 1.0         # -w limit_closeness(margin)
-    alive: float = 1.0         # +w per step while not terminated
+    position: float = 10.0  # -w |p_d - p|, 1/m
+    orientation: float = 1.0  # -w angle(R_d, R), 1/rad
+    effort: float = 0.1  # -w mean((tau / tau_max)^2)
+    limit: float = 1.0  # -w limit_closeness(margin)
+    alive: float = 1.0  # +w per step while not terminated
     limit_contact: float = 1.0  # joint_limits="enforce": -w per joint on a limit stop, per step
 
 
@@ -89,9 +90,13 @@ def random_trajectory(rng: np.random.Generator) -> Trajectory:
         else:
             tilt, azimuth = rng.uniform(0, np.radians(30)), rng.uniform(-np.pi, np.pi)
             normal = np.array([np.sin(tilt) * np.cos(azimuth), np.sin(tilt) * np.sin(azimuth), np.cos(tilt)])
-            path = Arc.from_plane(rng.uniform(lo, hi), rng.uniform(*RANDOM_ARC_RADIUS_M),
-                                  normal * rng.choice([-1.0, 1.0]), rng.uniform(-np.pi, np.pi),
-                                  rng.uniform(np.pi / 2, 1.5 * np.pi))
+            path = Arc.from_plane(
+                rng.uniform(lo, hi),
+                rng.uniform(*RANDOM_ARC_RADIUS_M),
+                normal * rng.choice([-1.0, 1.0]),
+                rng.uniform(-np.pi, np.pi),
+                rng.uniform(np.pi / 2, 1.5 * np.pi),
+            )
         if _inside(path.point(np.linspace(*path.s_range, 41))[0]):
             yaw = rng.uniform(-RANDOM_YAW_CHANGE_RAD, RANDOM_YAW_CHANGE_RAD)
             return Trajectory(path, RANDOM_DURATION_S, TOOL_DOWN.copy(), TOOL_DOWN + [yaw, 0.0, 0.0], "random")
@@ -129,8 +134,14 @@ class TrackTask(Task):
 
     observation_space = spaces.Box(-np.inf, np.inf, (OBS_SIZE,), np.float32)
 
-    def __init__(self, model: Model, path: str = DEFAULT_PATH, dt: float = 1e-3,
-                 weights: TrackRewardWeights | None = None, joint_limits: str = DEFAULT_JOINT_LIMITS):
+    def __init__(
+        self,
+        model: Model,
+        path: str = DEFAULT_PATH,
+        dt: float = 1e-3,
+        weights: TrackRewardWeights | None = None,
+        joint_limits: str = DEFAULT_JOINT_LIMITS,
+    ):
         require_one_of("path", path, PATHS, wording=" must be")
         self.joint_limits = check_joint_limits(joint_limits)
         self.model, self.path, self.dt = model, path, dt
@@ -140,8 +151,9 @@ class TrackTask(Task):
     @property
     def reward_terms(self) -> tuple[str, ...]:
         """The reward's terms, in ``info`` as ``reward_<term>`` (in this order)."""
-        return ("position", "orientation", "effort", "limit", "alive") + \
-            (("limit_contact",) if self.joint_limits == "enforce" else ())
+        return ("position", "orientation", "effort", "limit", "alive") + (
+            ("limit_contact",) if self.joint_limits == "enforce" else ()
+        )
 
     def reset(self, rng: np.random.Generator) -> np.ndarray:
         """Choose this episode's reference; returns the start configuration q0 (7,), rad."""
@@ -153,8 +165,9 @@ class TrackTask(Task):
 
     def get_obs(self, f: Features, f_true: Features) -> np.ndarray:
         """The observation from the measured features (``f_true``: the true ones, unused here)."""
-        return np.concatenate([f.q_norm, f.qd_norm, f.position_error, f.orientation_error,
-                               f.eta_d_dot, f.margin, [f.phase]]).astype(np.float32)
+        return np.concatenate(
+            [f.q_norm, f.qd_norm, f.position_error, f.orientation_error, f.eta_d_dot, f.margin, [f.phase]]
+        ).astype(np.float32)
 
     def _get_rew(self, f: Features, effort: float, terminated: bool, obs, info: dict) -> tuple[float, dict]:
         w = self.weights
@@ -162,8 +175,8 @@ class TrackTask(Task):
             "reward_position": -w.position * math.sqrt(float(np.dot(f.position_error, f.position_error))),
             "reward_orientation": -w.orientation * f.angle,
             "reward_effort": -w.effort * effort,
-            "reward_limit": -w.limit * (info["limit_closeness"] if "limit_closeness" in info
-                                        else limit_closeness(f.margin)),
+            "reward_limit": -w.limit
+            * (info["limit_closeness"] if "limit_closeness" in info else limit_closeness(f.margin)),
             "reward_alive": 0.0 if terminated else w.alive,
         }
         if self.joint_limits == "enforce":
