@@ -1,6 +1,6 @@
-"""The linters as tests: ``ruff check`` and ``mypy`` report nothing on ``cobot7_env/`` and ``agents/``
-(configured in pyproject.toml), and every ``# noqa`` / ``# type: ignore`` there names its code and
-says why. Each tool is in the dev extra; without it the test skips, saying so.
+"""The linters as tests: ``ruff check``, ``ruff format --check`` and ``mypy`` report nothing on
+``cobot7_env/`` and ``agents/`` (configured in pyproject.toml), and every ``# noqa`` /
+``# type: ignore`` there names its code and says why. Each tool is in the dev extra; without it the test skips, saying so.
 
 mypy keeps its cache in ``.mypy_cache/`` (git-ignored): about 30 s of CPU the first time, a few
 seconds after.
@@ -30,6 +30,10 @@ def _run(tool: str, *args: str, timeout: float = 600) -> None:
 
 def test_ruff_check_reports_nothing():
     _run("ruff", "check", "--no-cache", *PACKAGES)
+
+
+def test_ruff_format_would_change_nothing():
+    _run("ruff", "format", "--check", "--no-cache", *PACKAGES)
 
 
 def test_mypy_reports_nothing():
