@@ -7,6 +7,7 @@ policies on the cobot7 environments.
   (:class:`cobot7_env.envs.expert.Expert`) into an SB3 SAC policy, in plain torch.
 - :mod:`cobot7_agents.bench`: ``cobot7 bench``, the expert and every trained agent on the same seeded
   episodes, nominal and mismatched plants.
+- :mod:`cobot7_agents.bench_report`: the bench's tables (markdown, CSV), bench.json and plots.
 - :mod:`cobot7_agents.config`: the rl-zoo3-style hyperparameter files in ``agents/configs/``.
 - :mod:`cobot7_agents.runs`: the run directory (atomic artifacts, metadata, checkpoints, learning curve).
 - :mod:`cobot7_agents.loading`: loading saved models and VecNormalize statistics (model files from

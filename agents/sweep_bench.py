@@ -11,7 +11,7 @@ them, since one expert evaluation could not match both.
 
 Written in ``out`` (the sweep directory by default), each file atomically: ``expert.json``
 (:mod:`cobot7_agents.sweep_stats`' expert format; each expert also records the ``evaluation`` it ran
-and its wall time), then :func:`cobot7_agents.sweep_stats.write_sweep_stats`' ``stats.json``,
+and its wall time), then :func:`cobot7_agents.sweep_report.write_sweep_stats`' ``stats.json``,
 ``stats.md`` and plots. The sweep directory must hold a sweep's ``manifest.json``.
 """
 
@@ -26,7 +26,8 @@ from cobot7_env.errors import Cobot7ValueError
 
 from . import bench, locking, stats
 from .manifest import read_manifest
-from .sweep_stats import EXPERT, RESULT, STATS_MD, load_cells, write_sweep_stats
+from .sweep_report import STATS_MD, write_sweep_stats
+from .sweep_stats import EXPERT, RESULT, load_cells
 
 #: What picks the expert of a cell (the expert.json ``config`` keys).
 EXPERT_KEYS = ("env", "control", "mismatch")
