@@ -1,4 +1,5 @@
-"""What the agents' test modules share: env IDs, the tiny training budgets, and a run's record."""
+"""What the agents' test modules share: env IDs, the tiny training budgets, a run's record, and the
+synthetic sweep cells and experts of test_sweep_stats and test_sweep_report."""
 from __future__ import annotations
 
 import json
@@ -28,3 +29,27 @@ def run_record(run_dir) -> dict:
 
     return {"dir": run_dir, "name": run_dir.name, "cfg": runs.read_yaml(run_dir / "config.yaml"),
             "meta": json.loads((run_dir / "meta.json").read_text())}
+
+
+FAST = {"reps": 300, "band_reps": 100}
+
+
+def _eps(err, success=True, seeds=range(4)):
+    """Episodes with RMS error err * (1 + seed / 10) and final error half that."""
+    return [{"seed": s, "success": success, "pos_err_rms_m": err * (1 + s / 10),
+             "pos_err_final_m": err * (1 + s / 10) / 2, "return": -1.0} for s in seeds]
+
+
+def _cell(root, name, algo, seed, err, env=REACH, mismatch=False, success=True, seeds=range(4),
+          checkpoints=((100, 10.0), (200, 2.0)), **config):
+    cfg = {"algo": algo, "env": env, "control": "task", "mismatch": mismatch, "seed": seed, "steps": 200, **config}
+    res = {"config": cfg, "final": {"episodes": _eps(err, success, seeds)},
+           "checkpoints": [{"steps": st, "episodes": _eps(err * f, success, seeds)} for st, f in checkpoints]}
+    (root / name).mkdir(parents=True)
+    (root / name / "result.json").write_text(json.dumps(res))
+
+
+def _expert(root, *entries):
+    (root / "expert.json").write_text(json.dumps({"experts": [
+        {"config": {"env": env, "control": "task", "mismatch": mm}, "episodes": _eps(err, True, range(6))}
+        for env, mm, err in entries]}))

@@ -1,5 +1,5 @@
-"""cobot7_agents.bench: every column of the table, determinism under the seed, which
-directories count as runs, and the rows of each engine (sim-to-sim)."""
+"""cobot7_agents.bench: determinism under the seed, which directories count as runs, bad input, and
+the rows of each engine (sim-to-sim); the tables' columns: test_bench_report."""
 from __future__ import annotations
 
 import csv
@@ -11,38 +11,9 @@ pytest.importorskip("stable_baselines3")
 
 from cobot7_env.errors import Cobot7ValueError  # noqa: E402
 
-from cobot7_agents import bench  # noqa: E402
+from cobot7_agents import bench, bench_report  # noqa: E402
 
 from .common import LINE, REACH  # noqa: E402
-
-
-@pytest.mark.slow  # the trained runs
-def test_bench_writes_every_column_and_is_deterministic(trained, tmp_path):
-    root, _ = trained
-    kwargs = dict(runs_dir=root, episodes=1, seed=5, max_episode_steps=20, log=lambda *_: None)
-    rows = bench.run_bench(out=tmp_path / "a", **kwargs)
-    # per plant: expert + sac + td3 on Reach, expert + ppo on TrackLine residual
-    assert len(rows) == 2 * (3 + 2)
-    with open(tmp_path / "a" / "bench.csv") as fh:
-        table = list(csv.DictReader(fh))
-    assert tuple(table[0].keys()) == bench.COLUMNS and len(table) == len(rows)
-    for row in table:
-        assert all(row[k] != "" for k in bench.COLUMNS)
-    assert {r["plant"] for r in table} == {"nominal", "mismatch"}
-    assert {r["policy"] for r in table} == {"expert", "sac_tiny", "td3_tiny", "ppo_tiny"}
-    md = (tmp_path / "a" / "bench.md").read_text()
-    assert md.count("\n| ") == len(rows) + 1 and "torque RMS" in md and "train steps" in md
-    short = (tmp_path / "a" / "bench_short.md").read_text().splitlines()[-len(rows) - 2:]
-    assert short[0].count("|") == len(bench.SHORT_COLUMNS) + 1 and "final pos err (m)" in short[0]
-    assert [line.split(" | ")[0] for line in short[2:]] == ["| " + r["policy"] for r in rows]
-    data = json.loads((tmp_path / "a" / "bench.json").read_text())
-    assert all(len(r["series"]["time_s"]) == 20 for r in data["rows"])
-    for name in ("learning_curves.png", "error_vs_time_Reach-v0_task_nominal.png",
-                 "error_vs_time_TrackLine-v0_residual_mismatch.png", "bench_meta.json"):
-        assert (tmp_path / "a" / name).is_file(), name
-    bench.run_bench(out=tmp_path / "b", **kwargs)
-    for name in ("bench.csv", "bench.md", "bench_short.md", "bench.json"):
-        assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes(), name
 
 
 @pytest.mark.parametrize("env_id", (REACH, LINE))
@@ -158,7 +129,7 @@ def test_bench_on_two_engines_names_each_and_keeps_pybullet_rows(trained, tmp_pa
     assert {r["train_engine"] for r in rows if r["policy"] == "expert"} == {engines.NOT_TRAINED}
     with open(tmp_path / "e" / "bench.csv") as fh:
         table = list(csv.DictReader(fh))
-    assert tuple(table[0]) == engines.with_columns(bench.COLUMNS, True) and table[0]["plant"] == "nominal"
+    assert tuple(table[0]) == engines.with_columns(bench_report.COLUMNS, True) and table[0]["plant"] == "nominal"
     assert [(r["policy"], r["engine"]) for r in table] == [(r["policy"], r["engine"]) for r in rows]
     for name in ("bench.md", "bench_short.md"):
         md = (tmp_path / "e" / name).read_text()

@@ -1,37 +1,15 @@
 """cobot7_agents.sweep_stats on synthetic sweep directories (result.json cells and an expert.json
-written here; no training)."""
+written here: tests/agents/common.py; no training), through sweep_report.write_sweep_stats."""
 from __future__ import annotations
 
 import json
 
 import pytest
 
-from cobot7_agents import stats, sweep_stats
+from cobot7_agents import stats, sweep_report, sweep_stats
 from cobot7_env.errors import Cobot7ValueError, MissingPathError
 
-REACH = "cobot7/Reach-v0"
-FAST = {"reps": 300, "band_reps": 100}
-
-
-def _eps(err, success=True, seeds=range(4)):
-    """Episodes with RMS error err * (1 + seed / 10) and final error half that."""
-    return [{"seed": s, "success": success, "pos_err_rms_m": err * (1 + s / 10),
-             "pos_err_final_m": err * (1 + s / 10) / 2, "return": -1.0} for s in seeds]
-
-
-def _cell(root, name, algo, seed, err, env=REACH, mismatch=False, success=True, seeds=range(4),
-          checkpoints=((100, 10.0), (200, 2.0)), **config):
-    cfg = {"algo": algo, "env": env, "control": "task", "mismatch": mismatch, "seed": seed, "steps": 200, **config}
-    res = {"config": cfg, "final": {"episodes": _eps(err, success, seeds)},
-           "checkpoints": [{"steps": st, "episodes": _eps(err * f, success, seeds)} for st, f in checkpoints]}
-    (root / name).mkdir(parents=True)
-    (root / name / "result.json").write_text(json.dumps(res))
-
-
-def _expert(root, *entries):
-    (root / "expert.json").write_text(json.dumps({"experts": [
-        {"config": {"env": env, "control": "task", "mismatch": mm}, "episodes": _eps(err, True, range(6))}
-        for env, mm, err in entries]}))
+from .common import FAST, REACH, _cell, _expert
 
 
 @pytest.fixture
@@ -45,7 +23,7 @@ def sweep(tmp_path):
 
 
 def test_rows_intervals_and_improvement_over_the_expert(sweep):
-    doc = sweep_stats.write_sweep_stats(sweep, **FAST)
+    doc = sweep_report.write_sweep_stats(sweep, **FAST)
     sac, td3 = doc["rows"]
     assert sac["key"] == {"env": REACH, "control": "task", "mismatch": False, "algo": "sac"}
     assert sac["seeds"] == [0, 1, 2] and sac["cells"] == ["cells/sac_0", "cells/sac_1", "cells/sac_2"]
@@ -79,50 +57,16 @@ def test_rows_intervals_and_improvement_over_the_expert(sweep):
 
 
 def test_a_function_of_the_results_and_seed_alone(sweep, tmp_path):
-    first = (sweep_stats.write_sweep_stats(sweep, out=tmp_path / "a", **FAST), (tmp_path / "a" / "stats.json").read_text())
-    again = sweep_stats.write_sweep_stats(sweep, out=tmp_path / "b", **FAST)
+    first = (sweep_report.write_sweep_stats(sweep, out=tmp_path / "a", **FAST), (tmp_path / "a" / "stats.json").read_text())
+    again = sweep_report.write_sweep_stats(sweep, out=tmp_path / "b", **FAST)
     assert (tmp_path / "b" / "stats.json").read_text() == first[1] and not (sweep / "stats.json").exists()
-    assert sweep_stats.write_sweep_stats(sweep, out=tmp_path / "c", reps=300, band_reps=100, seed=1) != again
+    assert sweep_report.write_sweep_stats(sweep, out=tmp_path / "c", reps=300, band_reps=100, seed=1) != again
     # each estimate's stream is named by its row, not its place: sac alone gives the same numbers
     alone = tmp_path / "alone"
     for seed, err in enumerate((1e-3, 2e-3, 1.5e-3)):
         _cell(alone, f"s{seed}", "sac", seed, err)
     _expert(alone, (REACH, False, 0.01))
-    assert sweep_stats.write_sweep_stats(alone, **FAST)["rows"][0]["metrics"] == first[0]["rows"][0]["metrics"]
-
-
-def test_groups_experts_and_skipped_cells(tmp_path):
-    root = tmp_path / "sweep"
-    for seed in (0, 1):
-        _cell(root, f"n{seed}", "sac", seed, 1e-3)
-        _cell(root, f"m{seed}", "sac", seed, 5e-3, mismatch=True, checkpoints=())
-    _expert(root, (REACH, True, 1e-3))  # the mismatch plant's expert only
-    (root / "broken").mkdir()
-    (root / "broken" / "result.json").write_text("{")
-    _cell(root, "unfinished", "sac", 7, 1e-3)
-    res = json.loads((root / "unfinished" / "result.json").read_text())
-    del res["final"]
-    (root / "unfinished" / "result.json").write_text(json.dumps(res))
-    _cell(root, "nan", "sac", 8, float("nan"))
-    doc = sweep_stats.write_sweep_stats(root, **FAST)
-    assert [s["path"] for s in doc["skipped"]] == ["broken", "nan", "unfinished"]
-    assert "JSONDecodeError" in doc["skipped"][0]["reason"] and "finite" in doc["skipped"][1]["reason"]
-    assert doc["skipped"][2]["reason"] == "final: no episodes"
-    mism, nominal = sorted(doc["rows"], key=lambda r: not r["key"]["mismatch"])
-    assert mism["expert"] == {"env": REACH, "control": "task", "mismatch": True}
-    assert mism["metrics"]["pos_err_rms_m"]["poi"] == 0.0 and mism["curve"]["steps"] == []
-    assert nominal["expert"] is None and nominal["metrics"]["pos_err_rms_m"]["poi"] is None
-    assert sorted(doc["plots"]) == ["performance_profile_Reach-v0_task_mismatch.png",
-                                    "performance_profile_Reach-v0_task_nominal.png",
-                                    "sample_efficiency_Reach-v0_task_mismatch.png",
-                                    "sample_efficiency_Reach-v0_task_nominal.png"]
-    md = (root / "stats.md").read_text()
-    assert "Skipped cells:\n\n- `broken`: JSONDecodeError" in md
-    assert "| Reach-v0 | task | nominal | sac | 2 | 1.00 [1.00, 1.00] | - |" in md
-    # an expert may name more config (env_kwargs): it then applies to those rows alone
-    (root / "expert.json").write_text(json.dumps({"experts": [
-        {"config": {"env": REACH, "mismatch": False, "env_kwargs": {"plant": "mujoco"}}, "episodes": _eps(1.0)}]}))
-    assert all(r["expert"] is None for r in sweep_stats.write_sweep_stats(root, **FAST)["rows"])
+    assert sweep_report.write_sweep_stats(alone, **FAST)["rows"][0]["metrics"] == first[0]["rows"][0]["metrics"]
 
 
 def test_a_resolved_run_config_is_read_as_the_row_keys(tmp_path):
@@ -140,7 +84,7 @@ def test_a_resolved_run_config_is_read_as_the_row_keys(tmp_path):
     res = json.loads((root / "old" / "result.json").read_text())
     del res["config"]["mismatch"]
     (root / "old" / "result.json").write_text(json.dumps(res))
-    doc = sweep_stats.write_sweep_stats(root, **FAST)
+    doc = sweep_report.write_sweep_stats(root, **FAST)
     (row,) = doc["rows"]
     assert row["key"] == {"env": REACH, "control": "task", "mismatch": False, "algo": "sac"} and row["seeds"] == [0, 1]
     assert "command" not in row["config"] and row["config"]["env_kwargs"]["reward_type"] == "dense"
@@ -149,10 +93,10 @@ def test_a_resolved_run_config_is_read_as_the_row_keys(tmp_path):
 
 def test_rows_that_cannot_be_compared_are_errors(tmp_path):
     with pytest.raises(MissingPathError, match="--sweep"):
-        sweep_stats.write_sweep_stats(tmp_path / "none")
+        sweep_report.write_sweep_stats(tmp_path / "none")
     (tmp_path / "empty").mkdir()
     with pytest.raises(Cobot7ValueError, match="no finished cell"):
-        sweep_stats.write_sweep_stats(tmp_path / "empty")
+        sweep_report.write_sweep_stats(tmp_path / "empty")
     assert list((tmp_path / "empty").iterdir()) == []
 
     def sweep(name, *cells, expert=((REACH, False, 0.01),)):
@@ -164,24 +108,24 @@ def test_rows_that_cannot_be_compared_are_errors(tmp_path):
 
     steps = sweep("steps", (0, {}), (1, {"steps": 400}))
     with pytest.raises(Cobot7ValueError, match="differ in config key 'steps'"):
-        sweep_stats.write_sweep_stats(steps, **FAST)
-    split = sweep_stats.write_sweep_stats(steps, out=tmp_path / "split", row_keys=(*sweep_stats.ROW_KEYS, "steps"),
+        sweep_report.write_sweep_stats(steps, **FAST)
+    split = sweep_report.write_sweep_stats(steps, out=tmp_path / "split", row_keys=(*sweep_stats.ROW_KEYS, "steps"),
                                          **FAST)
     assert [r["key"]["steps"] for r in split["rows"]] == [200, 400]
     assert split["plots"][0] == "sample_efficiency_Reach-v0_task_nominal_200.png"
     with pytest.raises(Cobot7ValueError, match="seed appears twice"):
-        sweep_stats.write_sweep_stats(sweep("dup", (0, {}), (0, {})), **FAST)
+        sweep_report.write_sweep_stats(sweep("dup", (0, {}), (0, {})), **FAST)
     with pytest.raises(Cobot7ValueError, match="different reset seeds"):
-        sweep_stats.write_sweep_stats(sweep("eps", (0, {}), (1, {"seeds": range(1, 5)})), **FAST)
+        sweep_report.write_sweep_stats(sweep("eps", (0, {}), (1, {"seeds": range(1, 5)})), **FAST)
     with pytest.raises(Cobot7ValueError, match=r"no episode with reset seed \[6, 7\]"):
-        sweep_stats.write_sweep_stats(sweep("lack", (0, {"seeds": range(8)})), **FAST)
+        sweep_report.write_sweep_stats(sweep("lack", (0, {"seeds": range(8)})), **FAST)
     with pytest.raises(Cobot7ValueError, match="2 experts apply"):
-        sweep_stats.write_sweep_stats(sweep("two", (0, {}), expert=[(REACH, False, 1.0)] * 2), **FAST)
+        sweep_report.write_sweep_stats(sweep("two", (0, {}), expert=[(REACH, False, 1.0)] * 2), **FAST)
     with pytest.raises(MissingPathError, match="--expert"):
-        sweep_stats.write_sweep_stats(steps, expert=tmp_path / "no.json")
+        sweep_report.write_sweep_stats(steps, expert=tmp_path / "no.json")
     (steps / "expert.json").write_text(json.dumps({"experts": [{"config": {}, "episodes": [{"seed": 0}]}]}))
     with pytest.raises(Cobot7ValueError, match="lacks or has a bad 'success'"):
-        sweep_stats.write_sweep_stats(steps, row_keys=(*sweep_stats.ROW_KEYS, "steps"), **FAST)
+        sweep_report.write_sweep_stats(steps, row_keys=(*sweep_stats.ROW_KEYS, "steps"), **FAST)
     assert not (steps / "stats.json").exists()
 
 
@@ -195,7 +139,7 @@ def test_a_late_checkpoint_is_filed_under_its_multiple_of_checkpoint_freq(tmp_pa
     _cell(root, "cells/sac_2", "sac", 2, 1e-3, checkpoint_freq=100,
           checkpoints=((60, 50.0), (100, 10.0), (200, 2.0), (250, 1.5)))
     _expert(root, (REACH, False, 0.01))
-    (row,) = sweep_stats.write_sweep_stats(root, **FAST)["rows"]
+    (row,) = sweep_report.write_sweep_stats(root, **FAST)["rows"]
     rms = row["metrics"]["pos_err_rms_m"]
     assert row["curve"]["steps"] == [100, 200] and row["curve"]["runs"] == [3, 3]
     assert row["curve"]["pos_err_rms_m"]["iqm"] == pytest.approx([10 * rms["iqm"], 2 * rms["iqm"]])
@@ -209,5 +153,5 @@ def test_a_config_file_reads_relative_to_the_sweep_in_either_form(tmp_path):
     config = tmp_path / "configs" / "sac_reach.yaml"
     _cell(root, "cells/old", "sac", 0, 1e-3, config_file=str(config))
     _cell(root, "cells/new", "sac", 1, 1e-3, config_file="../configs/sac_reach.yaml")
-    (row,) = sweep_stats.write_sweep_stats(root, **FAST)["rows"]
+    (row,) = sweep_report.write_sweep_stats(root, **FAST)["rows"]
     assert row["seeds"] == [0, 1] and row["config"]["config_file"] == "../configs/sac_reach.yaml"
