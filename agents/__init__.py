@@ -8,6 +8,8 @@ policies on the cobot7 environments.
 - :mod:`cobot7_agents.bench`: ``cobot7 bench``, the expert and every trained agent on the same seeded
   episodes, nominal and mismatched plants.
 - :mod:`cobot7_agents.config`: the rl-zoo3-style hyperparameter files in ``agents/configs/``.
+- :mod:`cobot7_agents.rundir`: ``cobot7 train``'s options, a new run's resolved config, and the run
+  directory it trains into (made and locked, or a resumed run's own config).
 - :mod:`cobot7_agents.runs`: the run directory (atomic artifacts, metadata, checkpoints, learning curve).
 - :mod:`cobot7_agents.loading`: loading saved models and VecNormalize statistics (model files from
   before the rename, which name ``agents.extractors``, included).

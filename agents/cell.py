@@ -238,7 +238,8 @@ def _wait_for_lock(cell_dir: Path, report: Reporter) -> None:
 def train_and_evaluate(spec: dict, report: Reporter, log) -> dict:
     """Train (or resume) the cell of ``spec`` (what the sweep sends), evaluate it, write result.json."""
     from .grid import cell_hash
-    from .train import TrainOptions, new_config, run_training
+    from .rundir import TrainOptions, new_config
+    from .train import run_training
 
     t0 = time.time()
     cell_dir, evaluation = Path(spec["dir"]), spec["evaluation"]

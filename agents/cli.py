@@ -16,7 +16,8 @@ def _cmd_train(args: argparse.Namespace) -> int:
     import sys
 
     from .config import parse_pairs
-    from .train import TrainingInterrupted, TrainOptions, run_training
+    from .rundir import TrainOptions
+    from .train import TrainingInterrupted, run_training
 
     try:
         run_training(

@@ -7,7 +7,7 @@ in ``--hyperparams``). ``exclude`` lists partial combinations to drop (a value m
 of them), ``eval`` sets the evaluation of every cell (:data:`EVAL_DEFAULTS`). ``config`` is a
 hyperparameter YAML, relative to the grid file's folder (default: the shipped one).
 
-Every cell is resolved as ``cobot7 train`` resolves a run (:func:`cobot7_agents.train.new_config`),
+Every cell is resolved as ``cobot7 train`` resolves a run (:func:`cobot7_agents.rundir.new_config`),
 which checks every hyperparameter and env kwarg, so a bad grid is one error (naming the key and
 the value, or the cell and what is wrong with it) before anything is trained. A cell is keyed by
 :func:`cell_hash`: the SHA-256 of its resolved config (without the command line and the config
@@ -244,7 +244,7 @@ def combinations(grid: Grid) -> list[dict]:
 
 
 def train_options(params: dict) -> dict:
-    """The :class:`cobot7_agents.train.TrainOptions` fields of a cell's grid values."""
+    """The :class:`cobot7_agents.rundir.TrainOptions` fields of a cell's grid values."""
     opts = {("env_id" if k == "env" else k): v for k, v in params.items()}
     opts.setdefault("seed", 0)
     return opts
@@ -268,7 +268,7 @@ def cell_hash(cfg: dict, evaluation: dict) -> tuple[str, dict]:
 
 def resolve_cell(grid: Grid, params: dict) -> Cell:
     """The cell of one combination, resolved and checked as ``cobot7 train`` would."""
-    from .train import TrainOptions, new_config
+    from .rundir import TrainOptions, new_config
 
     options = train_options(params)
     try:

@@ -1,14 +1,15 @@
 """``cobot7 train``: SAC, TD3 or PPO (stable-baselines3) on a cobot7 environment, into a run directory.
 
 The hyperparameters come from ``agents/configs/<algo>_<task>.yaml`` (:mod:`cobot7_agents.config`);
-the run directory's layout is described in :mod:`cobot7_agents.runs`. Checkpoints after every
-``checkpoint_freq`` env steps (:mod:`cobot7_agents.checkpoints`; on the first episode boundary
-after each interval for SAC and TD3) hold the model, the replay buffer (off-policy), the
-VecNormalize statistics and the random states, so ``resume=True`` continues from the newest one
-with the step counter, the optimiser state, the entropy coefficient, the replay buffer, the
-normalisation and the random streams intact: a SAC or TD3 run resumed from a checkpoint equals the
-uninterrupted run with the same seed. The monitor files are cut back to the checkpoint's step, so
-the learning curve has no duplicated stretch.
+the options, the resolved config and the run directory's preparation are in
+:mod:`cobot7_agents.rundir`; the run directory's layout is described in :mod:`cobot7_agents.runs`.
+Checkpoints after every ``checkpoint_freq`` env steps (:mod:`cobot7_agents.checkpoints`; on the
+first episode boundary after each interval for SAC and TD3) hold the model, the replay buffer
+(off-policy), the VecNormalize statistics and the random states, so ``resume=True`` continues from
+the newest one with the step counter, the optimiser state, the entropy coefficient, the replay
+buffer, the normalisation and the random streams intact: a SAC or TD3 run resumed from a checkpoint
+equals the uninterrupted run with the same seed. The monitor files are cut back to the checkpoint's
+step, so the learning curve has no duplicated stretch.
 
 Ctrl-C finishes the current episode, takes a checkpoint and stops (``cobot7 train`` prints one line
 naming it and the ``--resume`` command, exit 130); a second Ctrl-C stops at once. One process at a
@@ -22,76 +23,17 @@ was made on has two cores, and the env steps are cheap next to the gradient upda
 from __future__ import annotations
 
 import contextlib
-import dataclasses
-import shutil
-import sys
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from pathlib import Path
-from typing import Any, NamedTuple
 
 from cobot7_env.errors import Cobot7ValueError
 
-from . import ALGOS, curves, locking, runs
 from . import config as cfgmod
-from .envids import check_env
+from . import curves, locking, runs
 from .loading import legacy_module_names, load_model, load_vecnormalize
+from .rundir import OFF_POLICY, PreparedRun, TrainOptions, discard_unstarted, prepare_run_dir, resume_command
 from .vecenv import build_vec_env, normalize_kwargs
-
-OFF_POLICY = ("sac", "td3")
-
-
-@dataclasses.dataclass
-class TrainOptions:
-    """One training request (the options of ``cobot7 train``).
-
-    Attributes:
-        algo: "sac", "td3" or "ppo".  env_id: a cobot7 ID.  control: overrides the config's mode.
-        steps: total env steps (default: the config's ``n_timesteps``); on resume, the new total.
-        seed: the run's seed.  out: run directory (default :func:`cobot7_agents.runs.default_run_dir`).
-        resume: continue from the newest checkpoint in ``out`` (its config.yaml wins).
-        tensorboard: log to ``<out>/tb``.  config: a hyperparameter YAML (default: the shipped one).
-        hyperparams, env_kwargs: merged over the config entry.  mismatch: train on config.MISMATCH.
-        progress_bar: SB3's progress bar.  checkpoint_freq: env steps between checkpoints
-        (default: the config's).  init_actor: a model.zip (e.g. ``cobot7 bc``'s) whose actor
-        weights start this run's actor.  callbacks: extra SB3 callbacks (the tests use one to
-        interrupt a run).  log: where the progress lines go.  stop: an object with ``is_set()``
-        (a ``threading.Event``); once set, the run stops as on Ctrl-C (a checkpoint first).
-    """
-
-    algo: str
-    env_id: str
-    control: str | None = None
-    steps: int | None = None
-    seed: int = 0
-    out: str | Path | None = None
-    resume: bool = False
-    tensorboard: bool = False
-    config: str | Path | None = None
-    hyperparams: dict | None = None
-    env_kwargs: dict | None = None
-    mismatch: bool = False
-    progress_bar: bool = True
-    checkpoint_freq: int | None = None
-    init_actor: str | Path | None = None
-    callbacks: list | None = None
-    log: Callable = print
-    stop: Any = None
-
-    def check(self) -> None:
-        """Raise the user error of a bad option before anything is built or written."""
-        cfgmod.check_algo(self.algo, ALGOS)
-        check_env(self.env_id)
-        for name in ("steps", "checkpoint_freq"):
-            value = getattr(self, name)
-            if value is not None and not int(value) > 0:
-                raise Cobot7ValueError(f"--{name.replace('_', '-')}: expected a number of env steps > 0, got {value!r}")
-        if self.init_actor and self.algo not in OFF_POLICY:
-            raise Cobot7ValueError(
-                f"--init-actor: expected --algo {' or '.join(OFF_POLICY)} (an actor to start), got {self.algo!r}"
-            )
-        if self.init_actor and not Path(self.init_actor).is_file():
-            raise runs.missing_path("--init-actor", self.init_actor, "no such model file (a run's model.zip)")
 
 
 def train(algo: str, env_id: str, **options) -> Path:
@@ -111,18 +53,6 @@ class TrainingInterrupted(KeyboardInterrupt):
 
     def __str__(self) -> str:
         return self.message
-
-
-class PreparedRun(NamedTuple):
-    """What :func:`prepare_run_dir` returns: the resolved config, the run directory, the topmost
-    directory this call made (or None), the run's lock (held), and whether this call wrote the
-    run's config.yaml and meta.json (a new run, which a failure before its first checkpoint removes)."""
-
-    cfg: dict
-    run_dir: Path
-    fresh_dir: Path | None
-    lock: locking.RunLock
-    created: bool
 
 
 def run_training(opts: TrainOptions) -> Path:
@@ -203,7 +133,7 @@ def _run_locked(opts: TrainOptions, prepared: PreparedRun) -> Path:
         if created and runs.latest_checkpoint(run_dir) is None:
             model.get_env().close()
             prepared.lock.release()
-            _discard_unstarted(run_dir, prepared.fresh_dir)
+            discard_unstarted(run_dir, prepared.fresh_dir)
             status = None
         raise
     finally:
@@ -242,15 +172,6 @@ def _ctrl_c_stops(ckpt) -> Iterator[None]:
         signal.signal(signal.SIGINT, previous)
 
 
-def resume_command(cfg: dict, run_dir: Path, target: int) -> str:
-    """The ``cobot7 train`` command line that continues the run in ``run_dir`` to ``target`` steps."""
-    import shlex
-
-    cmd = f"cobot7 train --algo {cfg['algo']} --env {cfg['env_id']} --out {shlex.quote(str(run_dir))} --resume"
-    saved = runs.read_yaml(run_dir / runs.CONFIG).get("n_timesteps")
-    return cmd + ("" if saved is not None and int(saved) == int(target) else f" --steps {int(target)}")
-
-
 def _interrupted(opts: TrainOptions, cfg: dict, run_dir: Path, prepared: PreparedRun) -> TrainingInterrupted:
     ck = runs.latest_checkpoint(run_dir)
     if ck is None and prepared.created:
@@ -265,84 +186,6 @@ def _interrupted(opts: TrainOptions, cfg: dict, run_dir: Path, prepared: Prepare
     return TrainingInterrupted(
         f"interrupted; checkpoint at {ck['steps']} steps: {ck['model']}; continue with: {cmd}", run_dir, ck
     )
-
-
-def prepare_run_dir(opts: TrainOptions) -> PreparedRun:
-    """The resolved config and the locked run directory (:class:`PreparedRun`): a resumed run's own
-    config.yaml, or a new run's, checked and written with a fresh meta.json."""
-    cfg: dict | None = None
-    if opts.out:
-        run_dir = Path(opts.out)
-    else:
-        cfg = new_config(opts)
-        run_dir = runs.default_run_dir(opts.algo, opts.env_id, cfg["env_kwargs"]["control"], opts.seed, opts.mismatch)
-    if opts.resume and (run_dir / runs.CONFIG).exists():
-        locking.check_writable("--out", run_dir)
-        lock = locking.RunLock(run_dir)
-        try:
-            return PreparedRun(_resumed_config(opts, run_dir), run_dir, None, lock, False)
-        except BaseException:
-            lock.release()
-            raise
-    cfg = cfg or new_config(opts)
-    if (run_dir / runs.CONFIG).exists():
-        raise runs.occupied_path("--out", run_dir, "already holds a run: pass --resume to continue it or another --out")
-    fresh_dir = next((d for d in reversed([run_dir, *run_dir.parents]) if not d.exists()), None)
-    locking.check_writable("--out", run_dir)
-    lock = locking.RunLock(run_dir)
-    if (run_dir / runs.CONFIG).exists():  # another process made it meanwhile
-        lock.release()
-        raise runs.occupied_path("--out", run_dir, "already holds a run: pass --resume to continue it or another --out")
-    if opts.resume:
-        opts.log(f"--resume: {run_dir} holds no run yet; starting a new one")
-    runs.write_yaml(run_dir / runs.CONFIG, cfg)
-    runs.write_json(
-        run_dir / runs.META,
-        {
-            **runs.provenance(),
-            "algo": opts.algo,
-            "env_id": opts.env_id,
-            "steps": 0,
-            "target_steps": cfg["n_timesteps"],
-            "wall_time_s": 0.0,
-            "finished": False,
-            "machine": runs.machine(),
-            "created": runs.now(),
-            "segments": [],
-        },
-    )
-    return PreparedRun(cfg, run_dir, fresh_dir, lock, True)
-
-
-def new_config(opts: TrainOptions) -> dict:
-    """The resolved and checked config of a new run (what its config.yaml holds)."""
-    extra_env = dict(cfgmod.MISMATCH) if opts.mismatch else {}
-    extra_env.update(opts.env_kwargs or {})
-    cfg = cfgmod.resolve(opts.algo, opts.env_id, opts.control, opts.config, opts.hyperparams, extra_env)
-    if opts.steps is not None:
-        cfg["n_timesteps"] = int(opts.steps)
-    if opts.checkpoint_freq is not None:
-        cfg["checkpoint_freq"] = int(opts.checkpoint_freq)
-    cfgmod.require(cfg, ("n_timesteps",), "; pass --steps")
-    cfgmod.algo_kwargs(cfg, None)  # every key and name checked, before the run directory is made
-    cfg["seed"] = int(opts.seed)
-    cfg["mismatch"] = bool(opts.mismatch)
-    cfg["command"] = " ".join(sys.argv)
-    if opts.init_actor:
-        cfg["init_actor"] = str(opts.init_actor)
-    return cfg
-
-
-def _resumed_config(opts: TrainOptions, run_dir: Path) -> dict:
-    cfg = runs.read_run_config(run_dir)
-    if cfg["algo"] != opts.algo or cfg["env_id"] != opts.env_id:
-        raise Cobot7ValueError(
-            f"--resume --out {run_dir}: expected a {opts.algo} run on {opts.env_id}, "
-            f"found a {cfg['algo']} run on {cfg['env_id']}"
-        )
-    if opts.steps is not None:
-        cfg["n_timesteps"] = int(opts.steps)
-    return cfg
 
 
 def _tensorboard_dir(run_dir: Path, opts: TrainOptions) -> str | None:
@@ -375,7 +218,7 @@ def _new_model(cfg: dict, run_dir: Path, fresh_dir: Path | None, opts: TrainOpti
         if env is not None:
             env.close()
         if discard:
-            _discard_unstarted(run_dir, fresh_dir)
+            discard_unstarted(run_dir, fresh_dir)
         raise
     opts.log(f"training {opts.algo} on {opts.env_id} ({cfg['env_kwargs']}) for {cfg['n_timesteps']} steps -> {run_dir}")
     return model
@@ -418,19 +261,6 @@ def _finish(model, run_dir: Path, wall: float, log) -> None:
     runs.update_meta(run_dir, steps=int(model.num_timesteps), wall_time_s=wall, finished=True, finished_at=runs.now())
     curves.plot_learning_curve(run_dir)
     log(f"done: {model.num_timesteps} steps in {wall:.0f} s; " + curves.summary_line(run_dir))
-
-
-def _discard_unstarted(run_dir: Path, fresh_dir: Path | None) -> None:
-    """A run that failed before its first step leaves nothing behind (so the same --out works
-    again): the directories this call made (``fresh_dir``, the topmost), else only the files it
-    wrote in ``run_dir``."""
-    if fresh_dir is not None:
-        shutil.rmtree(fresh_dir, ignore_errors=True)
-        return
-    for name in (runs.MONITOR_DIR, runs.CHECKPOINTS, "tb"):
-        shutil.rmtree(run_dir / name, ignore_errors=True)
-    for name in (runs.CONFIG, runs.META, locking.LOCK, runs.LEARNING_CURVE, runs.MODEL, runs.VECNORMALIZE):
-        (run_dir / name).unlink(missing_ok=True)
 
 
 def _init_actor(model, path: Path, env) -> None:

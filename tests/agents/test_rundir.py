@@ -1,0 +1,62 @@
+"""cobot7_agents.rundir: the options checked before anything is written, and the run directory a
+new or resumed run gets (its config.yaml and meta.json, locked)."""
+from __future__ import annotations
+
+import pytest
+
+pytest.importorskip("stable_baselines3")
+
+from cobot7_env.errors import Cobot7ValueError  # noqa: E402
+
+from cobot7_agents import locking, runs  # noqa: E402
+from cobot7_agents.rundir import TrainOptions, prepare_run_dir  # noqa: E402
+from cobot7_agents.train import train  # noqa: E402
+
+from .common import LINE, REACH  # noqa: E402
+
+
+@pytest.mark.parametrize("options, match", [
+    ({"algo": "bc"}, "--algo: expected one of sac, td3, ppo, got 'bc'"),
+    ({"env_id": "cobot7/Nope-v0"}, "--env: expected a cobot7 env ID"),
+    ({"steps": 0}, "--steps: expected a number of env steps > 0, got 0"),
+    ({"checkpoint_freq": -1}, "--checkpoint-freq: expected"),
+    ({"algo": "ppo", "init_actor": "x.zip"}, "--init-actor: expected --algo sac or td3"),
+    ({"hyperparams": {"gama": 0.9}}, "'gama': not a sac hyperparameter"),
+    ({"env_kwargs": {"foo": 1}}, "'foo': not an env kwarg of cobot7/TrackLine-v0"),
+])
+def test_train_rejects_bad_options_before_writing(tmp_path, options, match):
+    out = tmp_path / "a" / "run"
+    with pytest.raises(Cobot7ValueError, match=match):
+        train(**{"algo": "sac", "env_id": LINE, "steps": 10, "out": out, "log": lambda *_: None, **options})
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_train_missing_init_actor_names_the_file(tmp_path):
+    missing = tmp_path / "nope" / "model.zip"
+    with pytest.raises(FileNotFoundError) as err:
+        train("sac", LINE, steps=10, out=tmp_path / "run", init_actor=missing)
+    assert err.value.filename == str(missing) and str(err.value).startswith(f"--init-actor {missing}: ")
+    assert not (tmp_path / "run").exists()
+
+
+def test_prepare_run_dir_writes_config_and_meta_of_the_options(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # the default run directory is relative: runs/<algo>_<task>_...
+    opts = TrainOptions("td3", REACH, steps=77, seed=3, mismatch=True, hyperparams={"gamma": 0.9})
+    cfg, run_dir, fresh, lock, created = prepare_run_dir(opts)
+    assert created and locking.is_locked(run_dir)
+    lock.release()
+    assert not locking.is_locked(run_dir)
+    assert run_dir == runs.default_run_dir("td3", REACH, "task", 3, True) == tmp_path.joinpath(
+        "runs", "td3_reach_task_mismatch_s3").relative_to(tmp_path)
+    assert fresh == run_dir.parent  # the topmost directory it made: runs/
+    assert runs.read_yaml(run_dir / "config.yaml") == cfg
+    assert cfg["n_timesteps"] == 77 and cfg["gamma"] == 0.9 and cfg["seed"] == 3
+    assert cfg["env_kwargs"]["payload_mass"] == 2.0
+    meta = runs.read_meta(run_dir)
+    assert meta["target_steps"] == 77 and meta["steps"] == 0 and not meta["finished"] and meta["segments"] == []
+    # --resume without --out finds the same default directory, and its config.yaml wins
+    cfg2, run_dir2, fresh2, lock2, created2 = prepare_run_dir(TrainOptions("td3", REACH, seed=3, mismatch=True,
+                                                                            resume=True))
+    lock2.release()
+    assert not created2
+    assert run_dir2 == run_dir and fresh2 is None and cfg2["gamma"] == 0.9 and cfg2["n_timesteps"] == 77
