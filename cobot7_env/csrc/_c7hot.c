@@ -2,9 +2,9 @@
  * _c7hot.c - the bindings of cobot7_env._c7 for the hot paths that were Python loops over C calls
  * or many small numpy operations (issue 16 item 5): CLIK's knot loop (c7clik.c, motion/clik.py
  * _integrate_compiled), the timed path at many times (c7ctrl.c c7_path_sample, motion/trajectory.py
- * Trajectory.sample), and the tasks layer's (c7task.c, tasks/base.py): the quintic Hermite
- * evaluation of the joint reference (hermite) and the per-step numbers of features. Each is the
- * same operations as its Python form (the same bits). Conventions and errors as in _c7module.c.
+ * Trajectory.sample), and the tasks layer's (c7task.c, tasks/base.py, features.py): the quintic
+ * Hermite evaluation of the joint reference (hermite) and the per-step numbers of features. Each is
+ * the same operations as its Python form (the same bits). Conventions and errors as in _c7module.c.
  */
 #include "_c7args.h"
 #include "c7clik.h"
@@ -162,7 +162,7 @@ PyObject *py_path_sample(PyObject *self, PyObject *const *args, Py_ssize_t nargs
 /* A non-finite pose or Jacobian returns False, not an error: the caller's checked path then
  * raises the C core's NonFiniteResultError, naming fk or jacobian as it always has. */
 const char features_doc[] = "features(params, consts, q, qd, eta_d, R_d, T, J, out) -> bool\n\n"
-    "tasks/base.features' numbers (c7_task_features): T (4x4) and J (6x7) of q, and out\n"
+    "tasks/features.features' numbers (c7_task_features): T (4x4) and J (6x7) of q, and out\n"
     "(C7_FEAT_N: q_norm, qd_norm, margin, position error, p, R - R_d); consts: q_mid, q_max - q_min,\n"
     "qd_max, q_min, q_max. False if T or J is not finite (outputs unspecified).";
 PyObject *py_features(PyObject *self, PyObject *const *args, Py_ssize_t nargs)

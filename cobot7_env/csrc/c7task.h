@@ -1,5 +1,6 @@
-/* c7task: the tasks layer's compiled twins (cobot7_env/tasks/base.py), each the same operations in
- * the same order as its numpy home, so the same bits (tests/tasks/test_base.py compares them):
+/* c7task: the tasks layer's compiled twins (cobot7_env/tasks/base.py, features.py), each the same
+ * operations in the same order as its numpy home, so the same bits (tests/tasks/test_base.py,
+ * test_features.py compare them):
  * the per-time evaluation of hermite (the quintic Hermite interpolation of the joint reference
  * between its CLIK knots) and the numbers of features that need no numpy-specific function. */
 #ifndef C7TASK_H
@@ -25,7 +26,7 @@ void c7_hermite_eval(long m, long dims, const double *pw, const double *coeff, c
 #define C7_FEAT_R_DIFF     27   /* R - R_d [3x3], row-major */
 #define C7_FEAT_N          36
 
-/* Offsets into its joint constants (tasks/base.py _Consts), doubles. */
+/* Offsets into its joint constants (tasks/features.py _Consts), doubles. */
 #define C7_FEAT_C_MID      0    /* q_mid [7] */
 #define C7_FEAT_C_RANGE    7    /* q_max - q_min [7] */
 #define C7_FEAT_C_QD_MAX   14   /* qd_max [7] */

@@ -12,7 +12,7 @@ from ..model.params import Model
 from ..motion.cases import CASE_DURATION_S, CASE_POINTS, paper_case
 from ..motion.clik import ClikConfig
 from ..motion.trajectory import Arc
-from ..tasks.base import LIMIT_CONTACT_TOL_RAD
+from ..tasks.features import LIMIT_CONTACT_TOL_RAD
 from . import _SPECS
 
 
@@ -77,7 +77,7 @@ ACTION_SPACE = f"""## Action Space
 
     In every mode the motor torque is saturated at tau_max (``info["torque_saturated"]``)."""  # noqa: E501  (Markdown table rows cannot wrap)
 
-#: The rows of the joint state every task's observation starts with (tasks.base.JOINT_POSITIONS, ...).
+#: The rows of the joint state every task's observation starts with (tasks.features.JOINT_POSITIONS, ...).
 JOINT_ROWS = f"""| 0-6 | joint positions, 2 (q - q_mid) / (q_max - q_min) | [-1, 1] inside the limits | - |
     | 7-13 | joint velocities qd / qd_max (qd_max = {QD_MAX} rad/s) | unbounded | - |"""
 

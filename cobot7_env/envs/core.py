@@ -23,7 +23,8 @@ import gymnasium as gym
 import numpy as np
 
 from ..errors import Cobot7Error, Cobot7TypeError, Cobot7ValueError
-from ..tasks.base import Features, Reference, features, limit_closeness, limit_contacts
+from ..tasks.base import Reference
+from ..tasks.features import Features, features, limit_closeness, limit_contacts
 from ..tasks.interface import Task
 from . import _checks
 from .arm import Arm

@@ -9,7 +9,7 @@ stable-baselines3's policy signature, so ``evaluate_policy`` and imitation tools
 - ``task``: the reference pose rate at the step's end plus feedback ``feedback_gain`` (1/s) on the
   current commanded-pose error, divided by the task-mode scales.
 
-What it reads: the joint state from the observation (``tasks.base.joint_state_from_obs`` of the
+What it reads: the joint state from the observation (``tasks.features.joint_state_from_obs`` of the
 Track observation or of Reach's ``observation``), so observation noise reaches the expert as it
 reaches an agent; and from ``env.unwrapped`` only what is not observable: the task's reference, the
 time ``robot.tick`` and, in task mode, the commanded pose of the env's CLIK (``robot.mode.eta_c``).
@@ -31,7 +31,7 @@ import numpy as np
 
 from ..atomic import atomic_path
 from ..errors import Cobot7TypeError, Cobot7ValueError
-from ..tasks.base import joint_state_from_obs
+from ..tasks.features import joint_state_from_obs
 from .core import Cobot7Env
 from .modes import FEEDBACK_GAIN
 

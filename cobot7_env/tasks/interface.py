@@ -3,7 +3,7 @@
 The env owns the arm (plant, control mode, mismatch) and the episode's bookkeeping; the task owns
 what the arm is asked to do: the start pose, the reference the control modes track, the
 observation, the reward and, where there is one, the goal and the success test. Every step the env
-measures :class:`~cobot7_env.tasks.base.Features` of the arm's state against ``task.reference``
+measures :class:`~cobot7_env.tasks.features.Features` of the arm's state against ``task.reference``
 and hands them to the task.
 
 A new task on the existing arm is three pieces (``tests/envs/test_custom_task.py`` builds one
@@ -28,7 +28,8 @@ import numpy as np
 from gymnasium import spaces
 
 from ..model.params import Model
-from .base import DEFAULT_JOINT_LIMITS, Features, Reference
+from .base import DEFAULT_JOINT_LIMITS, Reference
+from .features import Features
 
 
 class Task(abc.ABC):

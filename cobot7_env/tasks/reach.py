@@ -22,7 +22,6 @@ from ..motion.cases import CASE_POINTS, start_configuration
 from ..motion.trajectory import TOOL_DOWN, Line, Trajectory
 from .base import (
     DEFAULT_JOINT_LIMITS,
-    Features,
     Reference,
     RewardWeights,
     check_joint_limits,
@@ -30,6 +29,7 @@ from .base import (
     make_reference,
     model_key,
 )
+from .features import Features
 from .interface import Task
 from .track import MAX_ATTEMPTS
 

@@ -20,14 +20,13 @@ from ..motion.cases import SPEC_START_Q_DEG, paper_case, start_configuration
 from ..motion.trajectory import TOOL_DOWN, Arc, Line, Trajectory
 from .base import (
     DEFAULT_JOINT_LIMITS,
-    Features,
     Reference,
     RewardWeights,
     check_joint_limits,
-    limit_closeness,
     make_reference,
     model_key,
 )
+from .features import Features, limit_closeness
 from .interface import Task
 
 PATHS = ("circle", "line", "random")

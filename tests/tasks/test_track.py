@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from cobot7_env.model import kinematics as kin
-from cobot7_env.tasks.base import features
+from cobot7_env.tasks.features import features
 from cobot7_env.tasks.track import (PATH_MARGIN, RANDOM_REGION, START_MARGIN, TrackRewardWeights, TrackTask,
                                     random_reference, random_trajectory)
 
