@@ -9,6 +9,8 @@ policies on the cobot7 environments.
   episodes, nominal and mismatched plants.
 - :mod:`cobot7_agents.bench_report`: the bench's tables (markdown, CSV), bench.json and plots.
 - :mod:`cobot7_agents.config`: the rl-zoo3-style hyperparameter files in ``agents/configs/``.
+- :mod:`cobot7_agents.rundir`: ``cobot7 train``'s options, a new run's resolved config, and the run
+  directory it trains into (made and locked, or a resumed run's own config).
 - :mod:`cobot7_agents.runs`: the run directory (atomic artifacts, metadata, checkpoints, learning curve).
 - :mod:`cobot7_agents.loading`: loading saved models and VecNormalize statistics (model files from
   before the rename, which name ``agents.extractors``, included).
