@@ -13,7 +13,7 @@ What it reads
 
     EPISODE = {"seed": 1000, "success": true, "pos_err_rms_m": 0.0012, "pos_err_final_m": 0.0008}
 
-``config`` may also be the run's resolved config (its config.yaml, ``cobot7_agents.train.new_config``):
+``config`` may also be the run's resolved config (its config.yaml, ``cobot7_agents.rundir.new_config``):
 where ``env`` is missing, ``env_id`` is read as ``env``, and ``env_kwargs["control"]`` as ``control``.
 The episode fields are ``cobot7 bench``'s column names; ``seed`` is the episode's reset seed; other
 keys are ignored (also elsewhere in the file); ``checkpoints`` may be absent or ``[]`` (no curve).
