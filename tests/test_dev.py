@@ -76,7 +76,7 @@ def _collect(*args: str) -> list[str]:
 
 #: The modules all of whose tests are slow: the wheel's, and those that train in every test.
 ALL_SLOW = {"tests/test_wheel.py", "tests/agents/test_resume.py", "tests/agents/test_sweep_bench.py",
-            "tests/agents/test_cell.py"}
+            "tests/agents/test_cell.py", "tests/agents/test_train.py"}  # train.py's option checks: test_rundir
 
 
 @pytest.mark.slow  # collects the whole suite twice
