@@ -58,6 +58,10 @@ TRAINED = "trained"  # the group of tests/agents/conftest.py's `trained` users
 #: matters: refresh it from `--junitxml` or `--durations=0` when a group moves far.
 GROUP_SECONDS: dict[str, float] = {
     "tests/agents/test_sweep_ray.py": 380,
+    # Wine's first start (the Windows DLL, 97 s of setup) and every platform's build: these two
+    # ran skipped when the loaded runs above were timed (quiet, complete run of the final tree)
+    "tests/export/test_fmu_binaries.py": 130,
+    "tests/cli/test_commands.py": 110,
     "tests/test_wheel.py": 105,
     TRAINED: 90,
     "tests/agents/test_sweep.py": 67,
@@ -65,11 +69,9 @@ GROUP_SECONDS: dict[str, float] = {
     "tests/experiments/test_reproduce.py": 39,
     "tests/test_tooling.py": 30,  # mypy without its cache (issue 22 item 7)
     "tests/envs/test_core.py": 28,
-    "tests/cli/test_commands.py": 26,
     "tests/agents/test_zoo.py": 24,
     "tests/test_dev.py": 20,
     "tests/agents/test_resume.py": 20,
-    "tests/export/test_fmu_binaries.py": 19,
     "tests/export/test_fmu.py": 19,
     "tests/export/test_fmu_controller.py": 16,
     "tests/agents/test_train.py": 12,
