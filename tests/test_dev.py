@@ -4,6 +4,7 @@ pytest's own arguments come last (so they win); the fast lane keeps unit tests o
 from __future__ import annotations
 
 import importlib.util
+import json
 import os
 import subprocess
 import sys
@@ -67,11 +68,28 @@ def test_a_group_of_no_module_is_a_usage_error(monkeypatch):
         conftest.pytest_collection_modifyitems(_Config(), [])
 
 
-def _collect(*args: str) -> list[str]:
-    proc = subprocess.run([sys.executable, "-m", "pytest", "--collect-only", "-q", "-p", "no:cacheprovider", *args],
-                          cwd=ROOT, capture_output=True, text=True, timeout=600, check=False)
+#: A plugin for the one collection: every item's node id and whether it is marked slow (what
+#: `-m "not slow"` deselects), so the suite is collected once, not once per marker expression.
+DUMP_PLUGIN = """
+import json, os
+
+def pytest_collection_finish(session):
+    rows = [(i.nodeid, i.get_closest_marker("slow") is not None) for i in session.items]
+    with open(os.environ["COBOT7_COLLECTED"], "w") as f:
+        json.dump(rows, f)
+"""
+
+
+def _collect(tmp_path: Path) -> list[tuple[str, bool]]:
+    (tmp_path / "cobot7_collected.py").write_text(DUMP_PLUGIN)
+    out = tmp_path / "collected.json"
+    env = {**os.environ, "COBOT7_COLLECTED": str(out),
+           "PYTHONPATH": os.pathsep.join(filter(None, [str(tmp_path), os.environ.get("PYTHONPATH")]))}
+    proc = subprocess.run([sys.executable, "-m", "pytest", "--collect-only", "-q", "-p", "no:cacheprovider",
+                           "-p", "cobot7_collected"], cwd=ROOT, env=env, capture_output=True, text=True,
+                          timeout=600, check=False)
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
-    return [line for line in proc.stdout.splitlines() if "::" in line]
+    return [tuple(row) for row in json.loads(out.read_text())]
 
 
 #: The modules all of whose tests are slow: the wheel's, and those that train in every test.
@@ -79,9 +97,10 @@ ALL_SLOW = {"tests/test_wheel.py", "tests/agents/test_resume.py", "tests/agents/
             "tests/agents/test_cell.py", "tests/agents/test_train.py"}  # train.py's option checks: test_rundir
 
 
-@pytest.mark.slow  # collects the whole suite twice
-def test_the_real_suite_starts_with_the_slowest_group_and_the_fast_lane_keeps_every_module():
-    every, fast = _collect(), _collect("-m", "not slow")
+@pytest.mark.slow  # collects the whole suite
+def test_the_real_suite_starts_with_the_slowest_group_and_the_fast_lane_keeps_every_module(tmp_path):
+    collected = _collect(tmp_path)
+    every, fast = [n for n, _ in collected], [n for n, slow in collected if not slow]
     slowest = max(conftest.GROUP_SECONDS, key=conftest.GROUP_SECONDS.get)
     assert every[0].startswith(slowest + "::")
     modules = {n.split("::")[0] for n in every}

@@ -93,7 +93,8 @@ def installed(tmp_path_factory):
     (wheel,) = dist.glob("cobot7_env-*.whl")
     _run([sys.executable, "-m", "venv", base / "venv"])
     inst = Installed(base)
-    pip = [inst.bin / "python", "-m", "pip", "install", "-q", "--disable-pip-version-check"]
+    # --no-compile: the imports compile what they use (pip would byte-compile all of torch, 20 s)
+    pip = [inst.bin / "python", "-m", "pip", "install", "-q", "--disable-pip-version-check", "--no-compile"]
     _run([*pip, TORCH], env=inst.env)
     _run([*pip, "-c", ROOT / "constraints.txt", f"{wheel}[rl]"], env=inst.env)
     inst.before = _listing(inst.site)

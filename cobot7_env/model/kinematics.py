@@ -159,11 +159,21 @@ def point_jacobian(T: np.ndarray, point: np.ndarray, upto: int = N_JOINTS) -> np
     Column i (1-based) is [z_{i-1} x (p - r_{O_{i-1}}); z_{i-1}] for i <= upto, zero after.
     ``T`` are the frames (8, 4, 4) of one configuration.
     """
-    J = np.zeros((6, N_JOINTS))
-    z = T[:upto, :3, 2]
-    o = T[:upto, :3, 3]
-    J[:3, :upto] = np.cross(z, point - o).T
-    J[3:, :upto] = z.T
+    return point_jacobians(T, np.asarray(point)[None, :], np.array([upto]))[0]
+
+
+def point_jacobians(T: np.ndarray, points: np.ndarray, upto: np.ndarray) -> np.ndarray:
+    """``point_jacobian`` of n points (n, 3) at once, point k attached to link ``upto[k]``: (n, 6, 7)."""
+    z = T[:N_JOINTS, :3, 2]  # (7, 3)
+    r = points[:, None, :] - T[None, :N_JOINTS, :3, 3]  # (n, 7, 3)
+    on = np.arange(N_JOINTS)[None, :] < np.asarray(upto)[:, None]  # (n, 7): the columns up to the link
+    J = np.zeros((len(points), 6, N_JOINTS))
+    # z x r spelled out as np.cross computes it (the same products and differences, so the same
+    # bits), without its axis handling, which took 9/10 of the obstacle objective's time
+    J[:, 0] = np.where(on, z[:, 1] * r[..., 2] - z[:, 2] * r[..., 1], 0.0)
+    J[:, 1] = np.where(on, z[:, 2] * r[..., 0] - z[:, 0] * r[..., 2], 0.0)
+    J[:, 2] = np.where(on, z[:, 0] * r[..., 1] - z[:, 1] * r[..., 0], 0.0)
+    J[:, 3:] = np.where(on[:, None, :], z.T[None], 0.0)
     return J
 
 

@@ -121,9 +121,9 @@ class ObstacleDistance:
             value = float(-(x_max + np.log(e.sum())) / self.beta)
             weights = e / e.sum()  # d softmin / d dist
         grad = np.zeros(N_JOINTS)
+        Jp = kin.point_jacobians(T, pts, owner)[:, :3]
         for i, j in zip(*np.nonzero(weights > 1e-12)):
-            Jp = kin.point_jacobian(T, pts[i], upto=int(owner[i]))[:3]
-            grad += weights[i, j] * (diff[i, j] / max(norm[i, j], 1e-12)) @ Jp
+            grad += weights[i, j] * (diff[i, j] / max(norm[i, j], 1e-12)) @ Jp[i]
         return value, grad
 
     def min_distance(self, model: Model, q: np.ndarray) -> float:

@@ -81,15 +81,16 @@ def _loopback(addr: str) -> bool:
 
 
 def _stop(home: Path) -> None:
-    for sig in (signal.SIGTERM, signal.SIGKILL):
+    # a raylet outlives its SIGTERM by seconds (it drains its workers): 2 s of grace, then SIGKILL
+    for sig, grace in ((signal.SIGTERM, 2), (signal.SIGKILL, 10)):
         for pid in _pids_with_home(home):
             try:
                 os.kill(pid, sig)
             except ProcessLookupError:
                 pass
         t0 = time.time()
-        while _pids_with_home(home) and time.time() - t0 < 10:
-            time.sleep(0.2)
+        while _pids_with_home(home) and time.time() - t0 < grace:
+            time.sleep(0.1)
 
 
 def _env(home: Path) -> dict:
