@@ -41,7 +41,7 @@ from cobot7_env.errors import Cobot7ValueError, require_one_of
 
 from . import ALGOS
 from .envids import check_env, check_env_kwargs, default_policy, env_traits
-from .runs import missing_path, read_yaml
+from .runs import missing_path, read_yaml, write_text
 
 CONFIG_DIR = Path(__file__).resolve().parent / "configs"
 #: rl-zoo3's own hyperparameter files (``-conf``), written from ``CONFIG_DIR`` by :func:`write_zoo_files`.
@@ -404,8 +404,7 @@ def write_zoo_files(recipes: tuple = ZOO_RECIPES) -> list[Path]:
     out = []
     for algo, env_id in recipes:
         path = zoo_path(algo, env_id)
-        path.parent.mkdir(exist_ok=True)
-        path.write_text(zoo_yaml(algo, env_id))
+        write_text(path, zoo_yaml(algo, env_id))
         out.append(path)
     return out
 

@@ -89,3 +89,34 @@ def load_vecnormalize(path: str | Path, venv, training: bool = False):
         vecnorm = VecNormalize.load(str(path), venv)
     vecnorm.training = training
     return vecnorm
+
+
+#: The members of SB3's model.zip that loading a model reads first (``data``: JSON of its
+#: constructor arguments; ``policy.pth``: the network's weights).
+MODEL_MEMBERS = ("data", "policy.pth")
+
+
+def check_model_zip(arg: str, path: str | Path) -> Path:
+    """``path`` if it reads as an SB3 model.zip (a zip whose members pass their CRC check, with
+    :data:`MODEL_MEMBERS` and JSON ``data``); else a Cobot7ValueError naming ``arg``, the file and
+    what is wrong (truncated, garbled, another zip), before any work starts."""
+    import json
+    import zipfile
+    import zlib
+
+    from cobot7_env.errors import Cobot7ValueError
+
+    try:
+        with zipfile.ZipFile(path) as zf:
+            missing = [m for m in MODEL_MEMBERS if m not in zf.namelist()]
+            bad = None if missing else zf.testzip()
+            if not missing and bad is None:
+                json.loads(zf.read("data"))
+    except (zipfile.BadZipFile, zlib.error, EOFError, ValueError) as exc:
+        raise Cobot7ValueError(
+            f"{arg} {path}: not a readable model.zip ({type(exc).__name__}: {' '.join(str(exc).split())})"
+        ) from None
+    if missing or bad is not None:
+        what = f"no {', '.join(missing)} in it" if missing else f"member {bad} fails its CRC check"
+        raise Cobot7ValueError(f"{arg} {path}: not a model.zip of stable-baselines3 ({what})")
+    return Path(path)

@@ -36,7 +36,37 @@ def read_manifest(out: str | Path, arg: str = "--status") -> dict:
     path = Path(out) / MANIFEST
     if not path.is_file():
         raise runs.missing_path(arg, out, f"no {MANIFEST} there (not a cobot7 sweep directory)")
-    return json.loads(path.read_text())
+    try:
+        manifest = json.loads(path.read_bytes())
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:  # truncated, garbled
+        raise _bad(path, f"expected JSON, got {type(exc).__name__}: {exc}") from None
+    _check_manifest(path, manifest)
+    return manifest
+
+
+#: The keys of a manifest's cell that reading it relies on (the sweep and --status), their types.
+CELL_KEYS = {"name": str, "hash": str, "state": str, "target": int, "params": dict}
+
+
+def _bad(path: Path, what: str):
+    from cobot7_env.errors import Cobot7ValueError
+
+    return Cobot7ValueError(f"{path}: not a sweep manifest ({' '.join(what.split())})")
+
+
+def _check_manifest(path: Path, manifest) -> None:
+    """A Cobot7ValueError naming ``path`` and the first key missing or of the wrong type."""
+    if not isinstance(manifest, dict) or not isinstance(manifest.get("cells"), list):
+        got = sorted(manifest) if isinstance(manifest, dict) else type(manifest).__name__
+        raise _bad(path, f"expected an object with a list of cells, got {got}")
+    for k, cell in enumerate(manifest["cells"]):
+        if not isinstance(cell, dict):
+            raise _bad(path, f"cells[{k}]: expected an object, got {type(cell).__name__}")
+        for key, kind in CELL_KEYS.items():
+            if not isinstance(cell.get(key), kind) or isinstance(cell.get(key), bool):
+                raise _bad(path, f"cells[{k}].{key}: expected {kind.__name__}, got {cell.get(key)!r}")
+        if cell["state"] not in STATES:
+            raise _bad(path, f"cells[{k}].state: expected one of {', '.join(STATES)}, got {cell['state']!r}")
 
 
 def counts(cells: list[dict]) -> dict:

@@ -22,6 +22,7 @@ from cobot7_env.errors import Cobot7ValueError
 from . import ALGOS, locking, runs
 from . import config as cfgmod
 from .envids import check_env
+from .loading import check_model_zip
 
 OFF_POLICY = ("sac", "td3")
 
@@ -77,6 +78,8 @@ class TrainOptions:
             )
         if self.init_actor and not Path(self.init_actor).is_file():
             raise runs.missing_path("--init-actor", self.init_actor, "no such model file (a run's model.zip)")
+        if self.init_actor:
+            check_model_zip("--init-actor", self.init_actor)  # a truncated or garbled zip: now, not after setup
 
 
 class PreparedRun(NamedTuple):

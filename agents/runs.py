@@ -36,6 +36,8 @@ import yaml
 from cobot7_env.atomic import atomic_path, write_text  # noqa: F401  (write_text: the agents' text writer)
 from cobot7_env.errors import missing_path, occupied_path  # noqa: F401  (the agents raise them from here)
 
+from . import yamlfile
+
 CHECKPOINTS = "checkpoints"
 LATEST = "latest.json"
 CHECKPOINT_PREFIX = "step_"
@@ -56,8 +58,7 @@ def write_yaml(path: str | os.PathLike, obj) -> None:
 
 
 def read_yaml(path: str | os.PathLike) -> dict:
-    with open(path) as fh:
-        return yaml.safe_load(fh) or {}
+    return yamlfile.load(path)  # strict: no duplicate keys, NaN, recursive aliases or non-UTF-8 bytes
 
 
 def _jsonable(x):
@@ -187,7 +188,12 @@ def update_meta(run_dir: str | os.PathLike, **fields) -> dict:
 def read_run_config(run_dir: str | os.PathLike, arg: str = "--out") -> dict:
     """A run directory's ``config.yaml``, checked to be a run's (``algo`` and ``env_id``)."""
     path = Path(run_dir) / CONFIG
-    cfg = read_yaml(path)
+    try:
+        cfg = read_yaml(path)
+    except yaml.YAMLError as exc:  # truncated, garbled: one line naming the file, not a traceback
+        from cobot7_env.errors import Cobot7ValueError
+
+        raise Cobot7ValueError(f"{arg} {run_dir}: {CONFIG}: expected YAML, got {' '.join(str(exc).split())}") from None
     if not isinstance(cfg, dict) or not {"algo", "env_id"} <= set(cfg):
         from cobot7_env.errors import Cobot7ValueError
 

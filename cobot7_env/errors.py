@@ -152,6 +152,18 @@ def unwritable_path(path: str | os.PathLike, exc: OSError, arg: str | None = Non
     )
 
 
+def not_a_regular_file(
+    path: str | os.PathLike, kind: str, arg: str | None = None, target: str | os.PathLike | None = None
+) -> UnwritablePathError:
+    """The error (to raise) of a write to ``path`` (option ``arg``) that would replace ``kind``
+    (``"a FIFO (named pipe)"``), or a symlink to it at ``target``: ``"[<arg> ]<path>: [links to
+    <target>, ]a FIFO (named pipe), not a regular file (nothing written)"``."""
+    where = f"{arg} {path}" if arg else f"{path}"
+    link = f"links to {target}, " if target is not None else ""
+    code = errno.EISDIR if kind == "a directory" else errno.EINVAL
+    return UnwritablePathError(code, f"{where}: {link}{kind}, not a regular file (nothing written)", str(path))
+
+
 def missing_path(arg: str, path: str | os.PathLike, what: str) -> MissingPathError:
     """The error (to raise) of a path given as ``arg`` that does not exist: ``"<arg> <path>: <what>"``."""
     return MissingPathError(errno.ENOENT, f"{arg} {path}: {what}", str(path))

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import copy
+import errno
 import os
 import sys
 from importlib.metadata import entry_points
@@ -83,7 +84,16 @@ def is_user_error(exc: BaseException) -> bool:
     to a bug."""
     if isinstance(exc, Cobot7Error) or as_missing_extra(exc) is not None:
         return True
-    return isinstance(exc, OSError) and getattr(exc, "filename", None) is not None
+    if not isinstance(exc, OSError):
+        return False
+    return getattr(exc, "filename", None) is not None or exc.errno in ENVIRONMENT_ERRNOS
+
+
+#: OS errors that are the machine's state, never a bug, even where the OS names no file (a full
+#: disk on ``write``): one line too. Writes under cobot7_env.atomic name their file.
+ENVIRONMENT_ERRNOS = frozenset(
+    getattr(errno, name) for name in ("ENOSPC", "EDQUOT", "EROFS", "EFBIG") if hasattr(errno, name)
+)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -7,7 +7,7 @@ import os
 import time
 from pathlib import Path
 
-from ..atomic import ensure_dir, write_text
+from ..atomic import check_out_dir, write_text
 from ..errors import missing_path, require_one_of
 from ..model.params import Model
 from ..motion.cases import CASES
@@ -42,8 +42,12 @@ def run_cosim(
             fmu_path,
             "no such FMU file (build one with `cobot7 fmu build --out PATH`, or leave --fmu out to use the cached one)",
         )
+    if fmu_path is not None:
+        from ..export.fmu import check_fmu_file
+
+        check_fmu_file("--fmu", fmu_path)  # the controller's or an FMI 3.0 FMU: say which one is needed
     out = Path(out_dir) if out_dir is not None else Path("results") / f"cosim_{case}"
-    ensure_dir(out)
+    check_out_dir(out)  # an unwritable folder fails now, not after the work
     model = Model.default()
     summary: dict = {"meta": {**run_meta(), "plant": "fmu"}, case: {}}
     t_start = time.perf_counter()

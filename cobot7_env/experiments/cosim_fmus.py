@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..atomic import ensure_dir, write_text
+from ..atomic import check_out_dir, write_text
 from ..errors import missing_path, require_one_of
 from ..model.params import N_JOINTS, Model
 from ..model.spec import SPEC
@@ -126,14 +126,16 @@ def run_cosim_fmus(
     ``summary.json`` (``<case>.dynamic`` with the keys of ``cobot7 cosim``) into ``out_dir``
     (default ``results/cosim_fmus_<case>``). Both FMUs default to the model file's, built into
     the user's cache when missing."""
-    from ..export.fmu import ensure_fmu
+    from ..export.fmu import check_fmu_file, ensure_fmu
 
     require_one_of("case", case, CASES, wording=": must be")
     for flag, path in (("--controller-fmu", controller_fmu), ("--fmu", fmu_path)):
         if path is not None and not Path(path).is_file():
             raise missing_path(flag, path, "no such FMU file")
+        if path is not None:  # the other FMU, or an FMI 3.0 one: say which one is needed
+            check_fmu_file(flag, path, "controller" if flag == "--controller-fmu" else "dynamics")
     out = Path(out_dir) if out_dir is not None else Path("results") / f"cosim_fmus_{case}"
-    ensure_dir(out)
+    check_out_dir(out)  # an unwritable folder fails now, not after the work
     model = Model.default()
     controller_fmu = Path(controller_fmu) if controller_fmu else ensure_fmu(spec="controller")
     fmu_path = Path(fmu_path) if fmu_path else ensure_fmu()

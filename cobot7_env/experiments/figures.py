@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..atomic import atomic_path
 from ..model import kinematics as kin
 from ..model.params import Model
 from ..plants.pybullet import PyBulletSim
@@ -40,7 +41,8 @@ def _panel(ax, t, y, labels, title, ylabel, log=False):
 def _save(fig, path: Path) -> None:
     if fig.get_layout_engine() is None:
         fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    with atomic_path(path) as tmp:  # never over a FIFO or through a symlink's name (issue 23)
+        fig.savefig(tmp, dpi=110, format=Path(path).suffix[1:])
     _plt().close(fig)
 
 
@@ -217,9 +219,11 @@ def arm_pictures(model: Model, case: str, kinematic: dict, out: Path, frames: in
     info.add_text("frame_times_s", " ".join(f"{times[k]:.3f}" for k in chosen))
     info.add_text("frame_labels", " | ".join(frame_label(times[k]) for k in chosen))
     strip_path = out / f"arm_{case}_pybullet.png"
-    strip.save(strip_path, pnginfo=info)
+    with atomic_path(strip_path) as tmp:
+        strip.save(tmp, format="PNG", pnginfo=info)
     gif_path = out / f"arm_{case}.gif"
-    images[0].save(gif_path, save_all=True, append_images=images[1:], duration=120, loop=0)
+    with atomic_path(gif_path) as tmp:
+        images[0].save(tmp, format="GIF", save_all=True, append_images=images[1:], duration=120, loop=0)
     return [path3d, strip_path, gif_path]
 
 

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..atomic import ensure_dir, write_text
+from ..atomic import check_out_dir, write_text
 from ..errors import Cobot7ValueError
 from ..model import dynamics as dyn
 from ..model import kinematics as kin
@@ -237,7 +237,7 @@ def reproduce(
     # Cobot7ValueError naming the registered ones.
     label = plant_info(plant).label
     out = Path(out_dir)
-    ensure_dir(out)
+    check_out_dir(out)  # an unwritable folder fails now, not after the work
     model = Model.default()
     # Built first: a missing extra (mujoco) or compiler (fmu) fails before any work.
     dynamic_plant = make_plant(plant, model, dt=SPEC.dt)

@@ -34,10 +34,11 @@ import os
 import tempfile
 import uuid
 import zipfile
+import zlib
 from collections.abc import Sequence
 from pathlib import Path
 
-from ..atomic import atomic_path, write_text
+from ..atomic import atomic_path, check_out_dir, check_out_file, write_target, write_text
 from ..errors import Cobot7ValueError, FmuBuildError
 from ..model.params import Model
 from .fmu_binaries import (
@@ -207,10 +208,11 @@ def write_generated(
     out_dir: str | os.PathLike, model: Model | None = None, fmi_version: int = 2, spec: str | FmuSpec = DYNAMICS
 ) -> list[Path]:
     """Write config.h and modelDescription.xml into ``out_dir`` (for inspection)."""
-    out_dir = Path(out_dir)
-    return [
-        write_text(out_dir / name, text, encoding="ascii") for name, text in generate(model, fmi_version, spec).items()
-    ]
+    generated = generate(model, fmi_version, spec)
+    out_dir = check_out_dir(out_dir)
+    for name in generated:  # refuse a FIFO or folder in the way before either file is written
+        write_target(out_dir / name)
+    return [write_text(out_dir / name, text, encoding="ascii") for name, text in generated.items()]
 
 
 # --- building --------------------------------------------------------------------------------
@@ -278,6 +280,7 @@ def build_fmu(
     cc = find_c_compiler() if chosen == ("native",) else None
     if cc is None:
         zig_command()  # a missing extra is reported before anything is generated
+    check_out_file(out)  # an unwritable or non-file --out fails before the build
     with tempfile.TemporaryDirectory(prefix="cobot7_fmu_") as tmp:
         root = Path(tmp) / "fmu"
         generated = write_sources(root / "sources", model, fmi_version, spec)
@@ -286,6 +289,26 @@ def build_fmu(
         with atomic_path(out) as tmp_zip:
             _zip_dir(root, tmp_zip)
     return out
+
+
+def check_fmu_file(arg: str, path: str | os.PathLike, spec: str | FmuSpec = DYNAMICS, fmi_version: int = 2) -> Path:
+    """``path`` if it is an FMI ``fmi_version`` FMU of ``spec`` (its modelDescription.xml's
+    ``fmiVersion`` and ``modelName``, read without FMPy and before anything is instantiated); else
+    a Cobot7ValueError naming ``arg``, the file, what it is and which FMU is needed."""
+    from xml.etree import ElementTree
+
+    spec = spec_of(spec)
+    model = " --model controller" if spec is CONTROLLER else ""
+    need = f"expected {spec.file_name}, the FMI {fmi_version}.0 FMU of {spec.identifier} (`cobot7 fmu build{model}`)"
+    try:
+        with zipfile.ZipFile(path) as zf:
+            root = ElementTree.fromstring(zf.read("modelDescription.xml"))
+    except (zipfile.BadZipFile, KeyError, ElementTree.ParseError, zlib.error) as exc:
+        raise Cobot7ValueError(f"{arg} {path}: not a readable FMU ({type(exc).__name__}: {exc}); {need}") from None
+    version, name = root.get("fmiVersion") or "?", root.get("modelName") or "?"
+    if not version.startswith(f"{fmi_version}.") or name != spec.identifier:
+        raise Cobot7ValueError(f"{arg} {path}: the FMI {version} FMU of {name}; {need}")
+    return Path(path)
 
 
 def fmu_guid(path: str | os.PathLike) -> str:

@@ -23,7 +23,7 @@ import zipfile
 from pathlib import Path
 
 from .._version import __version__
-from ..atomic import atomic_path
+from ..atomic import atomic_path, check_out_file
 from ..errors import Cobot7ValueError
 from ..model.params import N_JOINTS, Model
 from ..motion.cases import CASE_DURATION_S, CASES, start_configuration
@@ -133,7 +133,7 @@ def build_ssp(out: str | os.PathLike = SSP_NAME, case: str = "line", model: Mode
     """Write the SSP of ``case`` to ``out`` (atomically): both FMUs (built here for this
     machine), the SSD and the SSV."""
     ssv = parameter_values(case, model)  # checks the case before anything is built
-    out = Path(out)
+    out = check_out_file(out)  # before the FMUs are built
     with tempfile.TemporaryDirectory(prefix="cobot7_ssp_") as tmp:
         fmus = {spec.file_name: build_fmu(Path(tmp) / spec.file_name, model, spec=spec) for spec in COMPONENTS.values()}
         with atomic_path(out) as tmp_zip, zipfile.ZipFile(tmp_zip, "w", compression=zipfile.ZIP_DEFLATED) as zf:

@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..atomic import write_text
+from ..atomic import check_out_file, write_text
 from ..model.kinematics import rpy_from_rotation
 from ..model.params import N_JOINTS, Model
 
@@ -202,4 +202,4 @@ def urdf_string(model: Model) -> str:
 
 def write_urdf(model: Model, path: str | os.PathLike) -> Path:
     """Write atomically (a temp file renamed over the target), so a reader never sees half a file."""
-    return write_text(path, urdf_string(model))
+    return write_text(check_out_file(path), urdf_string(model))
