@@ -105,10 +105,15 @@ class RunLock:
                 run_dir,
                 f"is being trained by another process (pid {holder}); wait for it to end or stop it (Ctrl-C) first",
             )
-        self.fh.seek(0)
-        self.fh.truncate()
-        self.fh.write(f"{os.getpid()}\n")
-        self.fh.flush()
+        try:
+            self.fh.seek(0)
+            self.fh.truncate()
+            self.fh.write(f"{os.getpid()}\n")
+            self.fh.flush()
+        except OSError as exc:  # a full disk: one line naming the file, and no half-written pid left
+            self.release()
+            self.path.unlink(missing_ok=True)
+            raise unwritable_path(self.path, exc, arg) from exc
 
     def release(self) -> None:
         if not self.fh.closed:

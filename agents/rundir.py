@@ -122,22 +122,27 @@ def prepare_run_dir(opts: TrainOptions) -> PreparedRun:
         raise runs.occupied_path("--out", run_dir, "already holds a run: pass --resume to continue it or another --out")
     if opts.resume:
         opts.log(f"--resume: {run_dir} holds no run yet; starting a new one")
-    runs.write_yaml(run_dir / runs.CONFIG, cfg)
-    runs.write_json(
-        run_dir / runs.META,
-        {
-            **runs.provenance(),
-            "algo": opts.algo,
-            "env_id": opts.env_id,
-            "steps": 0,
-            "target_steps": cfg["n_timesteps"],
-            "wall_time_s": 0.0,
-            "finished": False,
-            "machine": runs.machine(),
-            "created": runs.now(),
-            "segments": [],
-        },
-    )
+    try:
+        runs.write_yaml(run_dir / runs.CONFIG, cfg)
+        runs.write_json(
+            run_dir / runs.META,
+            {
+                **runs.provenance(),
+                "algo": opts.algo,
+                "env_id": opts.env_id,
+                "steps": 0,
+                "target_steps": cfg["n_timesteps"],
+                "wall_time_s": 0.0,
+                "finished": False,
+                "machine": runs.machine(),
+                "created": runs.now(),
+                "segments": [],
+            },
+        )
+    except BaseException:  # a full disk while writing them: nothing of the run stays
+        lock.release()
+        discard_unstarted(run_dir, fresh_dir)
+        raise
     return PreparedRun(cfg, run_dir, fresh_dir, lock, True)
 
 

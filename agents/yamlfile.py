@@ -79,9 +79,12 @@ def _check_acyclic(value) -> None:
 
 def load(path: str | os.PathLike):
     """The YAML document in ``path`` (``{}`` if empty). Raises ``yaml.YAMLError`` (with the
-    line) on a syntax error, bytes that are not UTF-8, a duplicate key, a NaN or a recursive
-    alias; an OSError naming ``path`` if it cannot be read."""
+    line) on a syntax error, bytes that are not UTF-8, a duplicate key, a NaN, a recursive alias
+    or nesting too deep to compose; an OSError naming ``path`` if it cannot be read."""
     with open(path, "rb") as fh:
-        data = yaml.load(fh, Loader=StrictLoader)  # a SafeLoader: no arbitrary objects
+        try:
+            data = yaml.load(fh, Loader=StrictLoader)  # a SafeLoader: no arbitrary objects
+        except RecursionError:  # PyYAML composes recursively: thousands of nested [ or {
+            raise yaml.YAMLError("nested more deeply than Python's recursion limit") from None
     _check_acyclic(data)
     return data or {}

@@ -171,3 +171,188 @@ for argv in (["train", "--algo", "sac", "--env", "{LINE}", "--steps", "10", "--o
         f"cobot7 bc: error: --out {ro}/bc: cannot write there (Read-only file system)", "rc 2",
         f"cobot7 bench: error: --out {ro}/bench: cannot write there (Read-only file system)", "rc 2"], proc.stderr
     assert sorted(p.name for p in ro.iterdir()) == ["old"]
+
+
+# --- issue 23, item 2: OS errors and corrupt input files are one line, exit 2 --------------------
+
+def _zip(path, members: dict, cut: float = 1.0):
+    import zipfile
+
+    with zipfile.ZipFile(path, "w", compression=zipfile.ZIP_DEFLATED) as zf:
+        for name, data in members.items():
+            zf.writestr(name, data)
+    data = path.read_bytes()
+    path.write_bytes(data[: int(len(data) * cut)])
+    return path
+
+
+def _grid(tmp_path, text: bytes):
+    path = tmp_path / "grid.yaml"
+    path.write_bytes(b"algo: sac\nenv: " + REACH.encode() + b"\ncontrol: task\nsteps: 30\n" + text)
+    return path
+
+
+#: The agents' commands that write, their --out (OUT: the faulty folder) and the file a full disk
+#: names first (None: it writes first after a benchmark's episodes, which benchmarks/fuzz_edges.py runs).
+AGENT_WRITERS = {
+    "train": (["train", "--algo", "sac", "--env", LINE, "--steps", "10", "--out", "OUT/run", "--no-progress"],
+              "--out OUT/run", "--out OUT/run/.lock"),
+    "bc": (["bc", "--env", LINE, "--episodes", "1", "--out", "OUT/bc"], "--out OUT/bc", "OUT/bc/config.yaml"),
+    "bench": (["bench", "--runs", "RUNS", "--episodes", "1", "--plants", "nominal", "--expert-env", LINE, "--out",
+               "OUT/b"], "--out OUT/b", None),
+    "sweep": (["sweep", "GRID", "--out", "OUT/sw"], "--out OUT/sw", "--out OUT/sw/.lock"),
+}
+
+
+@pytest.mark.parametrize("fault", ["ENOSPC", "EROFS", "EACCES"])
+@pytest.mark.parametrize("command", list(AGENT_WRITERS))
+def test_cli_an_os_error_is_one_line_naming_the_file(tmp_path, capsys, monkeypatch, command, fault):
+    pytest.importorskip("stable_baselines3")
+    from cobot7_env.cli import main
+
+    from ..faults import FAULTS, inject, leftovers, reason
+
+    argv, named, named_when_full = AGENT_WRITERS[command]
+    named = named_when_full if fault == "ENOSPC" else named
+    if named is None:
+        pytest.skip("a full disk shows after the benchmark's episodes: benchmarks/fuzz_edges.py runs it")
+    monkeypatch.delenv("COBOT7_TRACEBACK", raising=False)
+    out = tmp_path / "out"
+    out.mkdir()
+    (tmp_path / "runs").mkdir()
+    given = {"GRID": str(_grid(tmp_path, b"seed: 0\n")), "RUNS": str(tmp_path / "runs")}
+    inject(monkeypatch, out, FAULTS[fault])
+    assert main([given.get(a, a.replace("OUT", str(out))) for a in argv]) == 2
+    monkeypatch.undo()
+    err = capsys.readouterr().err
+    assert err == f"cobot7 {command}: error: {named.replace('OUT', str(out))}: cannot write there ({reason(FAULTS[fault])})\n"
+    assert leftovers(out) == []  # nothing half-written (an empty folder a probe made may stay)
+
+
+@pytest.mark.parametrize("command", list(AGENT_WRITERS))
+def test_cli_a_fifo_as_out_is_refused_and_kept(tmp_path, capsys, monkeypatch, command):
+    pytest.importorskip("stable_baselines3")
+    import stat
+
+    from cobot7_env.cli import main
+
+    monkeypatch.delenv("COBOT7_TRACEBACK", raising=False)
+    argv = AGENT_WRITERS[command][0]
+    os.mkfifo(tmp_path / "fifo")
+    (tmp_path / "runs").mkdir()
+    given = {"GRID": str(_grid(tmp_path, b"seed: 0\n")), "RUNS": str(tmp_path / "runs")}
+    argv = [given.get(a, a) for a in argv]
+    argv[argv.index("--out") + 1] = str(tmp_path / "fifo")
+    assert main(argv) == 2
+    assert capsys.readouterr().err == f"cobot7 {command}: error: --out {tmp_path / 'fifo'}: cannot write there (File exists)\n"
+    assert stat.S_ISFIFO(os.lstat(tmp_path / "fifo").st_mode)
+
+
+_MODEL = {"data": "{}", "policy.pth": b"\0" * 2048}
+
+
+@pytest.mark.parametrize("make, what", [
+    (lambda p: p.write_bytes(b"not a zip at all"), "not a readable model.zip (BadZipFile: File is not a zip file)"),
+    (lambda p: _zip(p, _MODEL, cut=0.6), "not a readable model.zip (BadZipFile: File is not a zip file)"),
+    (lambda p: _zip(p, {"modelDescription.xml": "<x/>"}), "not a model.zip of stable-baselines3 (no data, policy.pth in it)"),
+    (lambda p: _zip(p, {**_MODEL, "data": "{trunc"}), "not a readable model.zip (JSONDecodeError: Expecting property name"),
+    (lambda p: p.write_bytes(b""), "not a readable model.zip (BadZipFile: File is not a zip file)"),
+])
+def test_cli_a_corrupt_init_actor_is_one_line_before_any_work(tmp_path, capsys, monkeypatch, make, what):
+    pytest.importorskip("stable_baselines3")
+    from cobot7_env.cli import main
+
+    monkeypatch.delenv("COBOT7_TRACEBACK", raising=False)
+    bad = tmp_path / "model.zip"
+    make(bad)
+    assert main(["train", "--algo", "sac", "--env", LINE, "--steps", "10", "--out", str(tmp_path / "run"),
+                 "--init-actor", str(bad), "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"cobot7 train: error: --init-actor {bad}: {what}") and err.count("\n") == 1, err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["model.zip"]  # no run directory
+
+
+def _npz(path, cut: float = 1.0, **arrays):
+    import numpy as np
+
+    with open(path, "wb") as fh:
+        np.savez_compressed(fh, **arrays)
+    data = path.read_bytes()
+    path.write_bytes(data[: int(len(data) * cut)])
+
+
+@pytest.mark.parametrize("make, what", [
+    (lambda p: p.write_bytes(b"garbage"), "not a readable .npz (ValueError: "),
+    (lambda p: _npz(p, 0.5, observations=[[1.0] * 8] * 50, actions=[[0.0] * 7] * 50, episode_starts=[True] * 50),
+     "not a readable .npz (BadZipFile: "),
+    (lambda p: _npz(p, observations=[[1.0]], actions=[[0.0]], episode_starts=[object()]), "not a readable .npz (ValueError: "),
+    (lambda p: _npz(p, observations=[[1.0]]), "expected an expert recording (record_expert_episodes); missing actions"),
+])
+def test_cli_a_corrupt_data_file_is_one_line(tmp_path, capsys, monkeypatch, make, what):
+    pytest.importorskip("stable_baselines3")
+    from cobot7_env.cli import main
+
+    monkeypatch.delenv("COBOT7_TRACEBACK", raising=False)
+    bad = tmp_path / "data.npz"
+    make(bad)
+    assert main(["bc", "--env", LINE, "--data", str(bad), "--out", str(tmp_path / "bc")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"cobot7 bc: error: --data {bad}: {what}") and err.count("\n") == 1, err
+
+
+@pytest.mark.parametrize("text, what", [
+    (b"seed: &s [0, *s]\n", "found a recursive alias"),
+    (b"seed: [0, 1]\nname: \xc3\x28\n", "invalid continuation byte"),
+    (b"seed: 0\nsteps: 40\n", "found key 'steps' twice"),
+    (b"seed: 0\nhyperparams: {gamma: .nan}\n", "found '.nan' (NaN): expected a number"),
+])
+def test_cli_a_corrupt_grid_is_one_line_naming_it(tmp_path, capsys, monkeypatch, text, what):
+    pytest.importorskip("stable_baselines3")
+    from cobot7_env.cli import main
+
+    monkeypatch.delenv("COBOT7_TRACEBACK", raising=False)
+    grid = _grid(tmp_path, text)
+    assert main(["sweep", str(grid), "--out", str(tmp_path / "sw")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"cobot7 sweep: error: {grid}: expected YAML") and what in err and err.count("\n") == 1, err
+    assert not (tmp_path / "sw").exists()
+
+
+@pytest.mark.parametrize("text, what", [
+    (b'{"cells": [{"name": "a"', "expected JSON, got JSONDecodeError"),
+    (b"\xff\xfe{}", "expected JSON, got JSONDecodeError"),
+    (b"[]", "expected an object with a list of cells, got list"),
+    (b'{"grid": "g.yaml"}', "expected an object with a list of cells, got ['grid']"),
+    (b'{"cells": [{"name": "a", "hash": "h", "state": "done", "params": {}}]}', "cells[0].target: expected int, got None"),
+    (b'{"cells": [{"name": "a", "hash": "h", "state": "lost", "target": 1, "params": {}}]}',
+     "cells[0].state: expected one of pending, running, done, failed, got 'lost'"),
+])
+def test_cli_a_corrupt_manifest_is_one_line_naming_it(tmp_path, capsys, monkeypatch, text, what):
+    pytest.importorskip("stable_baselines3")
+    from cobot7_env.cli import main
+
+    monkeypatch.delenv("COBOT7_TRACEBACK", raising=False)
+    (tmp_path / "manifest.json").write_bytes(text)
+    assert main(["sweep", "--status", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"cobot7 sweep: error: {tmp_path / 'manifest.json'}: not a sweep manifest ({what}"), err
+    assert err.count("\n") == 1
+
+
+@pytest.mark.parametrize("text, what", [
+    (b"algo: sac\nenv_id: [cobot7/Reach", "config.yaml: expected YAML, got while parsing a flow sequence"),
+    (b"\x89PNG\r\n\x1a\n\0\0", "config.yaml: expected YAML, got unacceptable character"),
+    (b"algo: sac\nenv_id: x\nalgo: td3\n", "config.yaml: expected YAML, got while constructing a mapping"),
+])
+def test_cli_a_corrupt_run_config_is_one_line_naming_it(tmp_path, capsys, monkeypatch, text, what):
+    pytest.importorskip("stable_baselines3")
+    from cobot7_env.cli import main
+
+    monkeypatch.delenv("COBOT7_TRACEBACK", raising=False)
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "config.yaml").write_bytes(text)
+    assert main(["train", "--algo", "sac", "--env", LINE, "--out", str(run), "--resume", "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"cobot7 train: error: --out {run}: {what}") and err.count("\n") == 1, err
+    assert (run / "config.yaml").read_bytes() == text

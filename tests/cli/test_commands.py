@@ -156,3 +156,131 @@ def test_reproduce_offers_every_registered_plant_with_its_note(monkeypatch, caps
     assert ("the plant of the dynamic stage: pybullet, mujoco (the mujoco extra), ideal (the model's own RK4), "
             "fmu (the FMU via FMPy) or toy (a test's); the dynamic_ideal stage always runs on the ideal plant "
             "(default: pybullet)") in text
+
+
+# --- issue 23: writing never replaces what it does not own; OS errors are one line ----------------
+
+import errno  # noqa: E402
+import socket  # noqa: E402
+import stat  # noqa: E402
+import zipfile  # noqa: E402
+
+from ..faults import FAULTS, inject, leftovers, reason, snapshot  # noqa: E402
+
+
+def _no_build(*args, **kwargs):
+    raise AssertionError("the FMU was compiled although its --out is refused")
+
+
+def _fake_binaries(sources_dir, sources, binaries_dir, platforms, library_name, cc=None, fmi_version=2):
+    """The compiler's part of `fmu build`, without compiling: the test is about the archive's write."""
+    (binaries_dir / "linux64").mkdir(parents=True)
+    (binaries_dir / "linux64" / f"{library_name}.so").write_bytes(b"\x7fELF" + b"\0" * 4096)
+
+
+def _node(kind: str, path):
+    if kind == "fifo":
+        os.mkfifo(path)
+    elif kind == "socket":
+        s = socket.socket(socket.AF_UNIX)
+        s.bind(str(path))
+        s.close()
+    elif kind == "folder":
+        path.mkdir()
+    elif kind == "device":
+        try:
+            os.mknod(path, 0o600 | stat.S_IFCHR, os.makedev(1, 3))
+        except PermissionError:
+            pytest.skip("os.mknod of a character device needs root (CAP_MKNOD)")
+    return {"fifo": "a FIFO (named pipe)", "socket": "a socket", "folder": "a directory",
+            "device": "a character device"}[kind]
+
+
+@pytest.mark.parametrize("kind", ["fifo", "socket", "folder", "device"])
+@pytest.mark.parametrize("argv", [["urdf"], ["fmu", "build"], ["fmu", "build", "--model", "controller"],
+                                  ["fmu", "ssp"]], ids=" ".join)
+def test_a_node_given_as_out_file_is_refused_before_any_work(tmp_path, capsys, monkeypatch, argv, kind):
+    from cobot7_env.export import fmu
+
+    monkeypatch.setattr(fmu, "build_binaries", _no_build)
+    node = tmp_path / "node"
+    what = _node(kind, node)
+    link = tmp_path / "link"
+    link.symlink_to(node)
+    for given, shown in ((node, ""), (link, f"links to {node}, ")):
+        assert main([*argv, "--out", str(given)]) == 2
+        err = capsys.readouterr().err
+        assert err == f"cobot7 {argv[0]}: error: {given}: {shown}{what}, not a regular file (nothing written)\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["link", "node"] and os.readlink(link) == str(node)
+
+
+@pytest.mark.parametrize("argv", [["fmu", "generate"], ["reproduce", "--no-figures"], ["cosim", "--case", "line"]],
+                         ids=" ".join)
+def test_a_fifo_given_as_out_folder_is_refused_before_any_work(tmp_path, capsys, argv):
+    os.mkfifo(tmp_path / "fifo")
+    assert main([*argv, "--out", str(tmp_path / "fifo")]) == 2
+    assert capsys.readouterr().err == f"cobot7 {argv[0]}: error: {tmp_path / 'fifo'}: cannot write there (File exists)\n"
+    assert stat.S_ISFIFO(os.lstat(tmp_path / "fifo").st_mode) and [p.name for p in tmp_path.iterdir()] == ["fifo"]
+
+
+def test_fmu_generate_refuses_a_fifo_inside_before_writing_either_file(tmp_path, capsys):
+    os.mkfifo(tmp_path / "config.h")
+    assert main(["fmu", "generate", "--out", str(tmp_path)]) == 2
+    assert "config.h: a FIFO (named pipe), not a regular file" in capsys.readouterr().err
+    assert [p.name for p in tmp_path.iterdir()] == ["config.h"]  # modelDescription.xml not written either
+
+
+def test_urdf_through_a_symlink_writes_its_target(tmp_path, capsys):
+    (tmp_path / "real.urdf").write_text("old")
+    (tmp_path / "link.urdf").symlink_to("real.urdf")
+    assert main(["urdf", "--out", str(tmp_path / "link.urdf")]) == 0
+    assert (tmp_path / "link.urdf").is_symlink() and (tmp_path / "real.urdf").read_text() == urdf_string(Model.default())
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["link.urdf", "real.urdf"]
+
+
+def _fake_fmu(path, name="Cobot7Dynamics", version="2.0"):
+    with zipfile.ZipFile(path, "w") as zf:
+        zf.writestr("modelDescription.xml", f'<fmiModelDescription fmiVersion="{version}" modelName="{name}"/>')
+    return path
+
+
+#: Every package command that writes, with its output (OUT: the faulty folder), the path its error
+#: names, and the one a full disk names (None: its first write comes after the whole run).
+WRITERS = {
+    "urdf": (["urdf", "--out", "OUT/arm.urdf"], "OUT/arm.urdf", "OUT/arm.urdf"),
+    "fmu build": (["fmu", "build", "--out", "OUT/x.fmu"], "OUT/x.fmu", "OUT/x.fmu"),
+    "fmu generate": (["fmu", "generate", "--out", "OUT/gen"], "OUT/gen", "OUT/gen/config.h"),
+    "fmu ssp": (["fmu", "ssp", "--out", "OUT/loop.ssp"], "OUT/loop.ssp", "OUT/loop.ssp"),
+    "reproduce": (["reproduce", "--no-figures", "--out", "OUT/res"], "OUT/res", None),
+    "cosim": (["cosim", "--case", "line", "--fmu", "FMU", "--out", "OUT/cs"], "OUT/cs", None),
+    "cosim --fmus": (["cosim", "--fmus", "--case", "line", "--fmu", "FMU", "--controller-fmu", "CTL", "--out", "OUT/cs"],
+                     "OUT/cs", None),
+}
+
+
+@pytest.mark.parametrize("fault", list(FAULTS))
+@pytest.mark.parametrize("command", list(WRITERS))
+def test_an_os_error_is_one_line_naming_the_file_for_every_writing_command(tmp_path, capsys, monkeypatch, command,
+                                                                            fault):
+    from cobot7_env.export import fmu, ssp
+
+    argv, named, named_when_full = WRITERS[command]
+    if fault == "ENOSPC":
+        named = named_when_full
+    if named is None:
+        pytest.skip("a full disk shows at the first write, after the whole run: benchmarks/fuzz_edges.py runs it")
+    monkeypatch.delenv("COBOT7_TRACEBACK", raising=False)
+    monkeypatch.setattr(fmu, "build_binaries", _fake_binaries)
+    monkeypatch.setattr(ssp, "build_fmu", lambda out, model=None, spec=None: _fake_fmu(out))
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "keep.txt").write_text("the user's")
+    before = snapshot(out)
+    fmus = {"FMU": str(_fake_fmu(tmp_path / "d.fmu")), "CTL": str(_fake_fmu(tmp_path / "c.fmu", "Cobot7Controller"))}
+    argv = [fmus.get(a, a.replace("OUT", str(out))) for a in argv]
+    inject(monkeypatch, out, FAULTS[fault])
+    assert main(argv) == 2
+    monkeypatch.undo()
+    err = capsys.readouterr().err
+    assert err == f"cobot7 {argv[0]}: error: {named.replace('OUT', str(out))}: cannot write there ({reason(FAULTS[fault])})\n"
+    assert leftovers(out, before) == []  # nothing half-written, no temporary file
