@@ -20,6 +20,8 @@ from __future__ import annotations
 
 import sys
 import time
+import zipfile
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -82,14 +84,11 @@ def collect(env_id: str, env_kwargs: dict, episodes: int, seed: int = 0, noise_s
 def load_npz(path: str | Path) -> dict:
     """Observations and actions from an ``.npz`` of ``record_expert_episodes`` (or of ``save_data``);
     a Cobot7ValueError naming ``--data`` if the file is not one (truncated, garbled, pickled)."""
-    import zipfile
-    import zlib
-
     try:
         return _load_npz(path)
-    except Cobot7ValueError:
-        raise
     except (ValueError, EOFError, KeyError, zipfile.BadZipFile, zlib.error) as exc:
+        if isinstance(exc, Cobot7ValueError):
+            raise
         raise Cobot7ValueError(f"--data {path}: not a readable .npz ({type(exc).__name__}: {exc})") from None
 
 

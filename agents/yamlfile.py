@@ -26,7 +26,7 @@ class StrictLoader(yaml.SafeLoader):
 
     def construct_mapping(self, node, deep=False):
         if isinstance(node, yaml.MappingNode):
-            seen: set = set()
+            seen = set()
             for key_node, _ in node.value:
                 if key_node.tag == _MERGE:
                     continue
