@@ -20,8 +20,6 @@ from __future__ import annotations
 
 import sys
 import time
-import zipfile
-import zlib
 from pathlib import Path
 
 import numpy as np
@@ -30,6 +28,7 @@ from cobot7_env.errors import Cobot7ValueError
 
 from . import config as cfgmod
 from . import locking, runs
+from .bcdata import check_fits, load_npz, save_data
 
 
 def collect(env_id: str, env_kwargs: dict, episodes: int, seed: int = 0, noise_std: float = 0.0, log=print) -> dict:
@@ -79,49 +78,6 @@ def collect(env_id: str, env_kwargs: dict, episodes: int, seed: int = 0, noise_s
         "noise_std": np.asarray(sigmas),
         "max_position_error_m": np.asarray(max_err),
     }
-
-
-def load_npz(path: str | Path) -> dict:
-    """Observations and actions from an ``.npz`` of ``record_expert_episodes`` (or of ``save_data``);
-    a Cobot7ValueError naming ``--data`` if the file is not one (truncated, garbled, pickled)."""
-    try:
-        return _load_npz(path)
-    except (ValueError, EOFError, KeyError, zipfile.BadZipFile, zlib.error) as exc:
-        if isinstance(exc, Cobot7ValueError):
-            raise
-        raise Cobot7ValueError(f"--data {path}: not a readable .npz ({type(exc).__name__}: {exc})") from None
-
-
-def _load_npz(path: str | Path) -> dict:
-    with np.load(path, allow_pickle=False) as z:
-        keys = list(z.keys())
-        if "observations" in keys:
-            observations = z["observations"].astype(np.float32)
-        else:
-            observations = {k.split(".", 1)[1]: z[k].astype(np.float32) for k in keys if k.startswith("observations.")}
-        missing = [k for k in ("actions", "episode_starts") if k not in keys] + (
-            [] if len(observations) else ["observations"]
-        )
-        if missing:
-            raise Cobot7ValueError(
-                f"--data {path}: expected an expert recording (record_expert_episodes); "
-                f"missing {', '.join(missing)} (has {', '.join(keys)})"
-            )
-        return {
-            "observations": observations,
-            "actions": z["actions"].astype(np.float32),
-            "episode_starts": z["episode_starts"].astype(bool),
-        }
-
-
-def save_data(path: Path, data: dict) -> None:
-    arrays = {k: v for k, v in data.items() if k != "observations"}
-    if isinstance(data["observations"], dict):
-        arrays.update({f"observations.{k}": v for k, v in data["observations"].items()})
-    else:
-        arrays["observations"] = data["observations"]
-    with runs.atomic_path(path) as tmp, open(tmp, "wb") as fh:
-        np.savez_compressed(fh, **arrays)
 
 
 def _n(observations) -> int:
@@ -226,16 +182,23 @@ def train_bc(
     run_dir = Path(out) if out else runs.default_run_dir("bc", env_id, cfg["env_kwargs"]["control"], seed, mismatch)
     if (run_dir / runs.MODEL).exists():
         raise runs.occupied_path("--out", run_dir, "already holds a model; pass another --out")
+    dataset = load_npz(data) if data else None  # a corrupt --data fails before anything is written
     locking.check_writable("--out", run_dir)
     runs.write_yaml(run_dir / runs.CONFIG, cfg)
     t0 = time.time()
-    if data:
-        dataset = load_npz(data)
+    if dataset is not None:
         log(f"loaded {_n(dataset['observations'])} expert steps from {data}")
     else:
         dataset = collect(env_id, cfg["env_kwargs"], int(cfg["episodes"]), seed, float(cfg["noise_std"]), log)
         save_data(run_dir / "expert_data.npz", dataset)
-    vecnorm = _dataset_vecnormalize(make_env(env_id, cfg["env_kwargs"]), dataset["observations"])
+    env = make_env(env_id, cfg["env_kwargs"])
+    if data:
+        try:
+            check_fits(data, dataset, env)
+        except Cobot7ValueError:
+            env.close()
+            raise
+    vecnorm = _dataset_vecnormalize(env, dataset["observations"])
     model = SAC(
         cfg["policy"],
         vecnorm,

@@ -216,7 +216,7 @@ def _npz(path: Path, cut: float = 1.0, **arrays) -> Path:
 
 def corrupt(tmp: Path, rows: list, fmus: dict) -> None:
     model = {"data": "{}", "policy.pth": b"\0" * 4096}
-    obs = {"observations": [[1.0] * 8] * 64, "actions": [[0.0] * 7] * 64, "episode_starts": [True] * 64}
+    obs = {"observations": [[1.0] * 34] * 64, "actions": [[0.0] * 7] * 64, "episode_starts": [True] * 64}
     cases = []  # (case, argv, the path the line must name)
     for case, text in [
         ("recursive alias", b"seed: &s [0, *s]\n"),
@@ -236,7 +236,7 @@ def corrupt(tmp: Path, rows: list, fmus: dict) -> None:
     for case, text in [
         ("truncated JSON", b'{"cells": [{"name": "a"'),
         ("empty", b""),
-        ("UTF-16 bytes", '{"cells": []}'.encode("utf-16")),
+        ("bytes not UTF-8", b'{"cells": "\xff"}'),
         ("a list", b"[]"),
         ("no cells", b'{"grid": "g.yaml"}'),
         ("a cell without target", b'{"cells": [{"name": "a", "hash": "h", "state": "done", "params": {}}]}'),
@@ -302,11 +302,16 @@ def corrupt(tmp: Path, rows: list, fmus: dict) -> None:
         ("pickled objects", lambda p: _npz(p, observations=[[1.0]], actions=[[0.0]], episode_starts=[object()])),
         ("missing actions", lambda p: _npz(p, observations=[[1.0]])),
         ("one byte flipped", lambda p: p.write_bytes(_flip(_npz(p, **obs).read_bytes()))),
+        ("another env's recording (8 observations)", lambda p: _npz(p, **{**obs, "observations": [[1.0] * 8] * 64})),
     ]:
         p = tmp / f"data_{len(cases)}.npz"
         make(p)
         cases.append(
-            (f"--data: {case}", ["bc", "--env", LINE, "--data", str(p), "--out", str(tmp / f"bc_{len(cases)}")], str(p))
+            (
+                f"--data: {case}",
+                ["bc", "--env", LINE, "--data", str(p), "--epochs", "1", "--out", str(tmp / f"bc_{len(cases)}")],
+                str(p),
+            )
         )
     cases += [
         (
