@@ -44,8 +44,13 @@ def read_manifest(out: str | Path, arg: str = "--status") -> dict:
     return manifest
 
 
-#: The keys of a manifest's cell that reading it relies on (the sweep and --status), their types.
-CELL_KEYS = {"name": str, "hash": str, "state": str, "target": int, "params": dict}
+#: The keys of a manifest's cell that reading it relies on (the sweep and --status), their types;
+#: the optional ones may also be null (absent). A done cell's summary has SUMMARY_KEYS, numbers.
+CELL_KEYS = {"name": (str,), "hash": (str,), "state": (str,), "target": (int,), "params": (dict,)}
+OPTIONAL_CELL_KEYS = {"steps": (int,), "rate": (int, float), "phase": (str,), "error": (str,), "summary": (dict,)}
+SUMMARY_KEYS = ("success", "pos_err_rms_m", "pos_err_final_m")
+#: The manifest's own optional keys that --status reads.
+OPTIONAL_KEYS = {"grid": (str,), "axes": (list,), "outside_grid": (list,)}
 
 
 def _bad(path: Path, what: str):
@@ -54,19 +59,33 @@ def _bad(path: Path, what: str):
     return Cobot7ValueError(f"{path}: not a sweep manifest ({' '.join(what.split())})")
 
 
+def _check_types(path: Path, where: str, mapping: dict, kinds: dict, optional: bool) -> None:
+    for key, types in kinds.items():
+        value = mapping.get(key)
+        if (value is None and optional) or (isinstance(value, types) and not isinstance(value, bool)):
+            continue
+        raise _bad(path, f"{where}{key}: expected {' or '.join(t.__name__ for t in types)}, got {value!r}")
+
+
 def _check_manifest(path: Path, manifest) -> None:
     """A Cobot7ValueError naming ``path`` and the first key missing or of the wrong type."""
     if not isinstance(manifest, dict) or not isinstance(manifest.get("cells"), list):
         got = sorted(manifest) if isinstance(manifest, dict) else type(manifest).__name__
         raise _bad(path, f"expected an object with a list of cells, got {got}")
+    _check_types(path, "", manifest, OPTIONAL_KEYS, True)
+    for key in ("axes", "outside_grid"):
+        if not all(isinstance(v, str) for v in manifest.get(key) or []):
+            raise _bad(path, f"{key}: expected a list of names, got {manifest[key]!r}")
     for k, cell in enumerate(manifest["cells"]):
         if not isinstance(cell, dict):
             raise _bad(path, f"cells[{k}]: expected an object, got {type(cell).__name__}")
-        for key, kind in CELL_KEYS.items():
-            if not isinstance(cell.get(key), kind) or isinstance(cell.get(key), bool):
-                raise _bad(path, f"cells[{k}].{key}: expected {kind.__name__}, got {cell.get(key)!r}")
+        _check_types(path, f"cells[{k}].", cell, CELL_KEYS, False)
+        _check_types(path, f"cells[{k}].", cell, OPTIONAL_CELL_KEYS, True)
         if cell["state"] not in STATES:
             raise _bad(path, f"cells[{k}].state: expected one of {', '.join(STATES)}, got {cell['state']!r}")
+        if cell.get("summary"):
+            number = (int, float)
+            _check_types(path, f"cells[{k}].summary.", cell["summary"], dict.fromkeys(SUMMARY_KEYS, number), False)
 
 
 def counts(cells: list[dict]) -> dict:
@@ -126,7 +145,7 @@ def status_text(out: str | Path) -> str:
                 cell_dir = Path(out) / CELLS / c["name"]
                 ck = runs.latest_checkpoint(cell_dir) if cell_dir.is_dir() else None
                 c["steps"], c["rate"] = (ck["steps"] if ck else 0), None
-    axes = manifest.get("axes", [])
+    axes = manifest.get("axes") or []
     who = f"a sweep is running it (pid {manifest.get('pid')})" if alive else "no sweep is running it"
     grid = runs.resolve_path(manifest["grid"], out) if manifest.get("grid") else None
     lines = [(f"{out}: {len(manifest['cells'])} cells of {grid}; {who}; updated {manifest.get('updated')}")]

@@ -272,3 +272,20 @@ def test_an_os_error_of_a_file_the_block_reads_is_left_as_it_is(tmp_path):
         with atomic.atomic_path(tmp_path / "x.zip") as tmp:
             tmp.write_bytes((tmp_path / "missing").read_bytes())
     assert not isinstance(info.value, UnwritablePathError) and list(tmp_path.iterdir()) == []
+
+
+def test_a_real_permission_denied_is_one_error(tmp_path):
+    """The real EACCES of chmod (root ignores permission bits: there the fault is injected above)."""
+    if os.geteuid() == 0:
+        pytest.skip("root ignores permission bits (test_an_os_error_names_the_path_and_keeps_the_old_file injects EACCES)")
+    folder = tmp_path / "ro"
+    folder.mkdir()
+    folder.chmod(0o500)
+    try:
+        with pytest.raises(UnwritablePathError, match=r"ro/x\.txt: cannot write there \(Permission denied\)"):
+            atomic.check_out_file(folder / "x.txt")
+        with pytest.raises(UnwritablePathError, match=r"ro/x\.txt: cannot write there \(Permission denied\)"):
+            atomic.write_text(folder / "x.txt", "x")
+    finally:
+        folder.chmod(0o700)
+    assert list(folder.iterdir()) == []

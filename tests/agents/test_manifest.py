@@ -69,3 +69,41 @@ def test_status_names_the_grid_from_its_path_relative_to_the_sweep(tmp_path):
     out = tmp_path / "runs" / "sweep"
     manifest.write_manifest(out, {"grid": "../../grid.yaml", "pid": None, "axes": [], "cells": []})
     assert manifest.status_text(out).splitlines()[0].startswith(f"{out}: 0 cells of {tmp_path / 'grid.yaml'};")
+
+
+# --- a manifest that is not one: one error naming the file (issue 23, item 2) --------------------
+
+import pytest  # noqa: E402
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+from cobot7_env.errors import Cobot7ValueError  # noqa: E402
+
+_JSON = st.recursive(st.none() | st.booleans() | st.integers() | st.floats(allow_nan=False) | st.text(max_size=5),
+                     lambda inner: st.lists(inner, max_size=3) | st.dictionaries(st.text(max_size=5), inner, max_size=3),
+                     max_leaves=6)
+_CELL = st.fixed_dictionaries(
+    {"name": st.text("ab", min_size=1, max_size=3), "hash": st.just("h"), "state": st.sampled_from(manifest.STATES),
+     "target": st.integers(1, 100), "params": st.just({"seed": 0})},
+    optional={"steps": _JSON, "rate": _JSON, "phase": _JSON, "error": _JSON,
+              "summary": _JSON | st.fixed_dictionaries({k: _JSON | st.floats(0, 1) for k in manifest.SUMMARY_KEYS})})
+
+
+@pytest.fixture(scope="module")
+def sweep_dir(tmp_path_factory):
+    return tmp_path_factory.mktemp("sweep")
+
+
+@settings(max_examples=25, deadline=None)
+@given(doc=st.fixed_dictionaries({"cells": st.lists(_CELL, max_size=3)},
+                                 optional={"axes": _JSON | st.just(["seed"]), "grid": _JSON, "outside_grid": _JSON})
+       | _JSON)
+def test_property_any_json_is_a_status_or_one_error(sweep_dir, doc):
+    """Whatever JSON the manifest holds (valid cells with odd optional values, or anything at all),
+    --status prints it or raises a Cobot7ValueError naming the file: never a KeyError or a TypeError."""
+    out = sweep_dir
+    (out / manifest.MANIFEST).write_text(json.dumps(doc))
+    try:
+        assert isinstance(manifest.status_text(out), str)
+    except Cobot7ValueError as exc:
+        assert str(exc).startswith(f"{out / manifest.MANIFEST}: not a sweep manifest (")
