@@ -231,7 +231,7 @@ def corrupt(tmp: Path, rows: list, fmus: dict) -> None:
         ("1000 nested lists", b"seed: " + b"[" * 1000 + b"]" * 1000),
     ]:
         g = tmp / f"grid_{len(cases)}.yaml"
-        g.write_bytes(GRID.replace("seed: 0\n", "").encode() + text)
+        g.write_bytes(f"algo: sac\nenv: {REACH}\ncontrol: task\nsteps: 30\n".encode() + text)  # no seed, no hyperparams
         cases.append((f"grid: {case}", ["sweep", str(g), "--out", str(tmp / f"sw_{len(cases)}")], str(g)))
     for case, text in [
         ("truncated JSON", b'{"cells": [{"name": "a"'),
@@ -381,7 +381,7 @@ def main() -> int:
     out = ["| class | case | expected | exit | stderr (the line) | verdict | s |", "|---|---|---|---|---|---|---|"]
     for cls, case, expect, rc, err, ok, secs in rows:
         line = err.replace(t, "$TMP").replace("|", "\\|").replace("\n", " / ")
-        out.append(f"| {cls} | {case} | {expect} | {rc} | `{line[:160]}` | {ok} | {secs:.1f} |")
+        out.append(f"| {cls} | {case} | {expect} | {rc} | `{line[:200]}` | {ok} | {secs:.1f} |")
     fails = sum(r[5] != "ok" for r in rows)
     out.append(f"\n{len(rows)} cases, {len(rows) - fails} ok, {fails} failed")
     text = "\n".join(out) + "\n"

@@ -284,3 +284,28 @@ def test_an_os_error_is_one_line_naming_the_file_for_every_writing_command(tmp_p
     err = capsys.readouterr().err
     assert err == f"cobot7 {argv[0]}: error: {named.replace('OUT', str(out))}: cannot write there ({reason(FAULTS[fault])})\n"
     assert leftovers(out, before) == []  # nothing half-written, no temporary file
+
+
+@pytest.mark.parametrize("argv, fmu, what", [
+    (["cosim", "--case", "line", "--fmu", "FMU"], ("Cobot7Controller", "2.0"),
+     "--fmu FMU: the FMI 2.0 FMU of Cobot7Controller; expected Cobot7Dynamics.fmu, the FMI 2.0 FMU of Cobot7Dynamics "
+     "(`cobot7 fmu build`)"),
+    (["cosim", "--case", "line", "--fmu", "FMU"], ("Cobot7Dynamics", "3.0"),
+     "--fmu FMU: the FMI 3.0 FMU of Cobot7Dynamics; expected Cobot7Dynamics.fmu"),
+    (["cosim", "--fmus", "--case", "line", "--controller-fmu", "FMU"], ("Cobot7Dynamics", "2.0"),
+     "--controller-fmu FMU: the FMI 2.0 FMU of Cobot7Dynamics; expected Cobot7Controller.fmu, the FMI 2.0 FMU of "
+     "Cobot7Controller (`cobot7 fmu build --model controller`)"),
+    (["cosim", "--fmus", "--case", "line", "--fmu", "FMU"], None,
+     "--fmu FMU: not a readable FMU (BadZipFile: File is not a zip file); expected Cobot7Dynamics.fmu"),
+], ids=["controller-as-fmu", "fmi3-as-fmu", "dynamics-as-controller", "not-a-zip"])
+def test_cosim_says_which_fmu_it_needs_before_loading_one(tmp_path, capsys, monkeypatch, argv, fmu, what):
+    monkeypatch.chdir(tmp_path)
+    path = tmp_path / "given.fmu"
+    if fmu is None:
+        path.write_text("not a zip")
+    else:
+        _fake_fmu(path, *fmu)
+    assert main([str(path) if a == "FMU" else a for a in argv]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"cobot7 cosim: error: {what.replace('FMU', str(path), 1)}") and err.count("\n") == 1, err
+    assert [p.name for p in tmp_path.iterdir()] == ["given.fmu"]  # no results/ either
