@@ -210,6 +210,28 @@ def evaluate(
     }
 
 
+def episode_records(
+    env_id: str, env_kwargs: dict, make_predict, episodes: int, seed: int, max_episode_steps: int | None = None
+) -> list[dict]:
+    """One record per episode (reset seeds seed, seed + 1, ...), each its own :func:`evaluate`:
+    the per-episode scores a sweep cell's evaluation and the expert's share."""
+    records = []
+    for i in range(int(episodes)):
+        m = evaluate(env_id, env_kwargs, make_predict, 1, int(seed) + i, max_episode_steps)
+        records.append(
+            {
+                "seed": int(seed) + i,
+                "success": bool(m["success_rate"]),
+                "return": m["return_mean"],
+                "pos_err_rms_m": m["pos_err_rms_m"],
+                "pos_err_final_m": m["pos_err_final_m"],
+                "pos_err_max_m": m["pos_err_max_m"],
+                "terminated": bool(m["terminated"]),
+            }
+        )
+    return records
+
+
 def expert_predict(env):
     from cobot7_env.envs.expert import Expert
 

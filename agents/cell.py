@@ -115,23 +115,14 @@ def evaluate_model(cfg: dict, evaluation: dict, model_path: Path, vecnorm_path: 
     """``{"episodes": [per-episode scores], "mean": {...}, "eval_s"}`` of one saved model."""
     t0 = time.time()
     predict = _predictor(cfg, Path(model_path), vecnorm_path)
-    episodes = []
-    for i in range(int(evaluation["episodes"])):
-        seed = int(evaluation["seed"]) + i
-        m = bench.evaluate(
-            cfg["env_id"], eval_env_kwargs(cfg), lambda env: predict, 1, seed, evaluation.get("max_episode_steps")
-        )
-        episodes.append(
-            {
-                "seed": seed,
-                "success": bool(m["success_rate"]),
-                "return": m["return_mean"],
-                "pos_err_rms_m": m["pos_err_rms_m"],
-                "pos_err_final_m": m["pos_err_final_m"],
-                "pos_err_max_m": m["pos_err_max_m"],
-                "terminated": bool(m["terminated"]),
-            }
-        )
+    episodes = bench.episode_records(
+        cfg["env_id"],
+        eval_env_kwargs(cfg),
+        lambda env: predict,
+        evaluation["episodes"],
+        evaluation["seed"],
+        evaluation.get("max_episode_steps"),
+    )
     keys = [k for k in episodes[0] if k != "seed"]
     mean = {k: float(sum(float(e[k]) for e in episodes) / len(episodes)) for k in keys}
     return {"episodes": episodes, "mean": mean, "eval_s": time.time() - t0}

@@ -82,24 +82,14 @@ def expert_groups(sweep_dir: str | Path, cells: list[dict]) -> list[tuple[dict, 
 
 def evaluate_expert(settings: dict) -> list[dict]:
     """The expert's episodes (as a cell's: :func:`cobot7_agents.cell.evaluate_model`) on ``settings``."""
-    episodes = []
-    for i in range(int(settings["episodes"])):
-        seed = int(settings["seed"]) + i
-        m = bench.evaluate(
-            settings["env_id"], settings["env_kwargs"], bench.expert_predict, 1, seed, settings["max_episode_steps"]
-        )
-        episodes.append(
-            {
-                "seed": seed,
-                "success": bool(m["success_rate"]),
-                "return": m["return_mean"],
-                "pos_err_rms_m": m["pos_err_rms_m"],
-                "pos_err_final_m": m["pos_err_final_m"],
-                "pos_err_max_m": m["pos_err_max_m"],
-                "terminated": bool(m["terminated"]),
-            }
-        )
-    return episodes
+    return bench.episode_records(
+        settings["env_id"],
+        settings["env_kwargs"],
+        bench.expert_predict,
+        settings["episodes"],
+        settings["seed"],
+        settings["max_episode_steps"],
+    )
 
 
 def bench_sweep(
