@@ -127,19 +127,11 @@ def one_of_error(
     return error(f"{name}{wording} one of {shown}, got {value!r}")
 
 
-def require_one_of(
-    name: str,
-    value,
-    choices,
-    *,
-    joined: bool = False,
-    wording: str = ": expected",
-    error: type[Cobot7Error] = Cobot7ValueError,
-):
-    """``value`` if it is in ``choices``, else raise :func:`one_of_error`'s error: the one check of
-    an argument that must be one of a few names."""
+def require_one_of(name: str, value, choices, **how):
+    """``value`` if it is in ``choices``, else raise :func:`one_of_error`'s error (``how``: its
+    keywords): the one check of an argument that must be one of a few names."""
     if value not in choices:
-        raise one_of_error(name, value, choices, joined=joined, wording=wording, error=error)
+        raise one_of_error(name, value, choices, **how)
     return value
 
 
