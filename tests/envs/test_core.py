@@ -473,6 +473,7 @@ def xvfb_display():
         proc.wait(10)
 
 
+@pytest.mark.slow  # starts an X server
 def test_render_human_under_xvfb(xvfb_display):
     import json
     import subprocess

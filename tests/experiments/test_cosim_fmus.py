@@ -20,6 +20,7 @@ from ..export.test_fmu_controller import controller_fmu  # noqa: E402, F401 (a f
 
 
 @pytest.mark.parametrize("case", ["line", "circle"])
+@pytest.mark.slow  # a paper case co-simulated whole
 def test_two_fmus_track_as_the_python_controller_does(fmu_path, controller_fmu, case, tmp_path):
     fmus = run_cosim_fmus(case, tmp_path / "fmus", controller_fmu=controller_fmu,
                           fmu_path=fmu_path, log=lambda *a: None)

@@ -219,6 +219,7 @@ def test_deserialised_state_with_an_impossible_parameter_is_refused(controller_f
     assert "model data is invalid: shape (0: line, 1: half circle)" in capfd.readouterr().out
 
 
+@pytest.mark.slow  # two whole loops, FMI 2 and FMI 3
 def test_fmi3_loop_equals_the_fmi2_loop_to_the_bit(controller_fmu, tmp_path, model):
     """Both FMUs as FMI 3.0 (arrays) through FMPy's FMU3Slave, the same master as run_loop:
     the same joints, torques and errors as the two FMI 2.0 FMUs."""

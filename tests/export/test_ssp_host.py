@@ -97,6 +97,7 @@ def final_q(values: dict[str, str]) -> np.ndarray:
 # --- the loop ------------------------------------------------------------------------------
 
 @pytest.mark.parametrize("case", CASES)
+@pytest.mark.slow  # both paper cases co-simulated whole
 def test_host_tracks_the_paper_cases_within_the_bound(host_runs, case):
     v = host_runs[case]
     n = int(round(CASE_DURATION_S[case] / SPEC.dt)) + 1
@@ -112,6 +113,7 @@ def test_host_tracks_the_paper_cases_within_the_bound(host_runs, case):
 
 
 @pytest.mark.parametrize("case", CASES)
+@pytest.mark.slow  # both paper cases co-simulated whole, by the host and by FMPy
 def test_host_gives_run_loops_results(host_runs, fmpy_runs, case):
     v, run = host_runs[case], fmpy_runs[case]
     error = np.linalg.norm(run["eta"][:, :3] - run["eta_d"][:, :3], axis=1)
