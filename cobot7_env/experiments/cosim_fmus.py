@@ -21,6 +21,7 @@ from ..errors import missing_path, require_one_of
 from ..model.params import N_JOINTS, Model
 from ..model.spec import SPEC
 from ..motion.cases import CASE_DURATION_S, CASES, start_configuration
+from ..plants.quiet import same_cwd
 from .reproduce import pose_of, record_stage, run_meta
 
 
@@ -35,9 +36,13 @@ class Slave:
         self.guid = md.guid
         self.vr = {v.name: v.valueReference for v in md.modelVariables}
         self._dir = extract(str(path))
-        self.fmu = FMU2Slave(
-            guid=md.guid, unzipDirectory=self._dir, modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name
-        )
+        with same_cwd():  # FMPy changes the directory to load the library (plants/quiet.py)
+            self.fmu = FMU2Slave(
+                guid=md.guid,
+                unzipDirectory=self._dir,
+                modelIdentifier=md.coSimulation.modelIdentifier,
+                instanceName=name,
+            )
         self.fmu.instantiate()
 
     def refs(self, *names: str) -> list[int]:

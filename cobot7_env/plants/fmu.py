@@ -34,6 +34,7 @@ from ..errors import Cobot7ValueError, PlantClosedError, PlantNotResetError
 from ..model.kinematics import check_q
 from ..model.params import N_JOINTS, Model
 from .base import PlantBase
+from .quiet import same_cwd
 from .stops import LimitStops, check_limit_stops
 
 if TYPE_CHECKING:
@@ -91,12 +92,13 @@ class FmuPlant(PlantBase):
             self.guid = md.guid
             vrs = {v.name: v.valueReference for v in md.modelVariables}
             unzipdir = extract(str(path), unzipdir=str(tmp / "unzipped"))
-            self._fmu = FMU2Slave(
-                guid=md.guid,
-                unzipDirectory=unzipdir,
-                modelIdentifier=md.coSimulation.modelIdentifier,
-                instanceName="cobot7_plant",
-            )
+            with same_cwd():  # FMPy changes the directory to load the library (quiet.py)
+                self._fmu = FMU2Slave(
+                    guid=md.guid,
+                    unzipDirectory=unzipdir,
+                    modelIdentifier=md.coSimulation.modelIdentifier,
+                    instanceName="cobot7_plant",
+                )
         except BaseException:
             shutil.rmtree(tmp, ignore_errors=True)
             raise

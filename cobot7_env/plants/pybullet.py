@@ -7,7 +7,6 @@ from __future__ import annotations
 import contextlib
 import functools
 import os
-import sys
 import tempfile
 from pathlib import Path
 from typing import Any
@@ -19,26 +18,8 @@ from ..export.urdf import REPO_URDF, REVOLUTE_JOINT_INDEX, urdf_string
 from ..model.kinematics import check_q
 from ..model.params import N_JOINTS, Model
 from .base import MAX_IMAGE_SIZE, PlantBase, check_image_size  # noqa: F401  (MAX_IMAGE_SIZE: render()'s limit)
+from .quiet import quiet_fds
 from .stops import check_limit_stops
-
-
-@contextlib.contextmanager
-def _quiet_stdout():
-    """Silence the C-level stdout for a moment: PyBullet prints "argv[0]=" on every connect."""
-    try:
-        sys.stdout.flush()
-        saved = os.dup(1)
-    except (OSError, ValueError):  # no real fd 1 (embedded interpreters): leave it alone
-        yield
-        return
-    devnull = os.open(os.devnull, os.O_WRONLY)
-    try:
-        os.dup2(devnull, 1)
-        yield
-    finally:
-        os.dup2(saved, 1)
-        os.close(saved)
-        os.close(devnull)
 
 
 @functools.cache
@@ -71,7 +52,7 @@ class PyBulletSim:
         self.model, self.dt, self.gui = model, float(dt), bool(gui)
         mode = pybullet.GUI if gui else pybullet.DIRECT
         try:
-            with _quiet_stdout():
+            with quiet_fds(1):  # PyBullet prints "argv[0]=" on every connect
                 client = _client_class(bullet_client)(connection_mode=mode)
         except pybullet.error as exc:  # e.g. a second GUI in one process
             raise EngineConnectionError(

@@ -99,3 +99,27 @@ def test_limit_stops_in_the_wrapper_equal_the_ideal_plants(fmu_path):
                 assert np.all(q >= model.q_min) and np.all(q <= model.q_max)
                 hits += int(np.any((q == model.q_min) | (q == model.q_max)))
         assert hits > 0 and fmu.time == pytest.approx(1.5, abs=1e-12)
+
+
+def test_fmu_plants_in_threads_equal_a_serial_run(fmu_path):
+    """FMPy changes the working directory to load the library: plants made in 4 threads at once
+    leave it, and stdout and stderr, where they were (plants/quiet.py), with the serial numbers."""
+    import os
+    from concurrent.futures import ThreadPoolExecutor
+
+    from cobot7_env.plants.fmu import FmuPlant
+
+    where = [os.getcwd(), os.fstat(1).st_ino, os.fstat(2).st_ino]
+    tau = np.linspace(-1.0, 1.0, 7)
+
+    def run(_) -> np.ndarray:
+        with FmuPlant(fmu_path=fmu_path) as plant:
+            plant.reset(Q0)
+            plant.step_many(tau, 20)
+            return np.concatenate(plant.state())
+
+    serial = run(None)
+    with ThreadPoolExecutor(4) as ex:
+        for x in ex.map(run, range(4)):
+            np.testing.assert_array_equal(x, serial, strict=True)
+    assert [os.getcwd(), os.fstat(1).st_ino, os.fstat(2).st_ino] == where
