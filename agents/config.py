@@ -39,7 +39,7 @@ from pathlib import Path
 
 from cobot7_env.errors import Cobot7ValueError, require_one_of
 
-from . import ALGOS
+from . import ALGOS, bounds
 from .envids import check_env, check_env_kwargs, default_policy, env_traits
 from .runs import missing_path, read_yaml, write_text
 
@@ -201,6 +201,7 @@ def algo_kwargs(cfg: dict, env) -> dict:
     """The SB3 constructor arguments of a resolved config (schedules, noise, HER, activation and
     features extractor resolved), after checking every key against the algorithm and its policy.
     With ``env`` None it only checks (no action noise is built)."""
+    bounds.check_config(cfg)
     kwargs = {k: copy.deepcopy(v) for k, v in cfg.items() if k not in META_KEYS + NON_ALGO_KEYS}
     cls = algo_class(cfg["algo"])
     _check_params(kwargs, cls, f"a {cfg['algo']} hyperparameter", cfg)

@@ -25,7 +25,7 @@ from pathlib import Path
 
 from cobot7_env.errors import Cobot7ValueError
 
-from . import ALGOS, runs
+from . import ALGOS, bounds, runs
 
 #: ``cobot7 train``'s options a grid may set (``env`` is ``--env``), in the order cells are named.
 TRAIN_KEYS = (
@@ -130,7 +130,7 @@ def check_value(path, key: str, value, folder: Path):
         if not isinstance(value, bool):
             raise _err(path, key, value, "true or false")
     elif key == "seed":
-        return _int(path, key, value, 0, "a seed")
+        return bounds.check_seed(f"{path}: {key}", _int(path, key, value, 0, "a seed"))
     elif key in ("steps", "checkpoint_freq"):
         return _int(path, key, value, 1, "a number of env steps", none_ok=True)
     elif key in MAPPING_KEYS:

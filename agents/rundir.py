@@ -19,9 +19,9 @@ from typing import Any, NamedTuple
 
 from cobot7_env.errors import Cobot7ValueError
 
-from . import ALGOS, locking, runs
+from . import ALGOS, bounds, locking, runs
 from . import config as cfgmod
-from .envids import check_env
+from .envids import check_env, env_traits
 from .loading import check_model_zip
 
 OFF_POLICY = ("sac", "td3")
@@ -68,6 +68,7 @@ class TrainOptions:
         """Raise the user error of a bad option before anything is built or written."""
         cfgmod.check_algo(self.algo, ALGOS)
         check_env(self.env_id)
+        bounds.check_seed("--seed", self.seed)
         for name in ("steps", "checkpoint_freq"):
             value = getattr(self, name)
             if value is not None and not int(value) > 0:
@@ -157,6 +158,7 @@ def new_config(opts: TrainOptions) -> dict:
         cfg["checkpoint_freq"] = int(opts.checkpoint_freq)
     cfgmod.require(cfg, ("n_timesteps",), "; pass --steps")
     cfgmod.algo_kwargs(cfg, None)  # every key and name checked, before the run directory is made
+    env_traits(opts.env_id, cfg["env_kwargs"])  # every env kwarg's value too: the env is made (not reset)
     cfg["seed"] = int(opts.seed)
     cfg["mismatch"] = bool(opts.mismatch)
     cfg["command"] = " ".join(sys.argv)

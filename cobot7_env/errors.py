@@ -110,6 +110,18 @@ def short_repr(value, limit: int = 120) -> str:
     return text if len(text) <= limit else text[:limit] + "..."
 
 
+def order_of(n: float) -> str:
+    """A count or size as its power of ten, for a message that says what a value costs:
+    ``order_of(1e9) == "10^9"``, ``order_of(3e8) == "~3x10^8"``, ``order_of(420) == "420"``."""
+    import math
+
+    if not math.isfinite(n) or abs(n) < 1000:
+        return f"{n:g}"
+    exp = math.floor(math.log10(abs(n)))
+    lead = n / 10**exp
+    return f"10^{exp}" if abs(lead - 1) < 1e-9 else f"~{lead:.2g}x10^{exp}"
+
+
 def one_of_error(
     name: str,
     value,

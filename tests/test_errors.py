@@ -86,3 +86,9 @@ def test_a_task_that_finds_no_sample_raises_sampling_error(monkeypatch):
     monkeypatch.setattr(track, "_inside", lambda points: False)  # no path is ever inside the region
     with pytest.raises(errors.SamplingError, match=f"after {track.MAX_ATTEMPTS} draws"):
         track.random_trajectory(np.random.default_rng(0))
+
+
+@pytest.mark.parametrize("n, text", [(1e9, "10^9"), (3e8, "~3x10^8"), (420, "420"), (2.5e14, "~2.5x10^14"),
+                                     (float("inf"), "inf")])
+def test_order_of_says_a_cost_as_a_power_of_ten(n, text):
+    assert errors.order_of(n) == text

@@ -27,6 +27,7 @@ from typing import Any
 from ..errors import Cobot7TypeError, Cobot7ValueError
 from ..model.params import Model
 from ..plants.base import BUILTIN, listing, plant_factory
+from ..tasks.base import check_weight
 from . import _checks
 from .arm import DEFAULT_PLANT, Arm, ArmConfig, check_plant
 from .core import DEFAULT_HEIGHT, DEFAULT_WIDTH, check_display
@@ -191,10 +192,10 @@ def reward_weights(cls: type, meanings: Mapping[str, str]) -> dict[str, Argument
 
 def weights_of(cls: type, values: Mapping):
     """The reward-weights dataclass ``cls`` from the values of its ``reward_<term>_weight``
-    arguments (finite real numbers, each named in its error)."""
+    arguments (finite real numbers of at most MAX_REWARD_WEIGHT in size, each named in its error)."""
     return cls(
         **{
-            f.name: _checks.real(f"reward_{f.name}_weight", values[f"reward_{f.name}_weight"])
+            f.name: check_weight(f"reward_{f.name}_weight", values[f"reward_{f.name}_weight"])
             for f in dataclasses.fields(cls)
         }
     )

@@ -24,10 +24,10 @@ from typing import cast
 
 import numpy as np
 
-from ..errors import Cobot7TypeError, Cobot7ValueError, require_one_of
+from ..errors import Cobot7TypeError, Cobot7ValueError, order_of, require_one_of
 from ..model.params import N_JOINTS, Model
 from ..motion.control import ComputedTorqueController
-from ..plants.base import Plant, make_plant, plant_factory, plant_names
+from ..plants.base import Plant, make_plant, plant_factory, plant_names, runaway
 from ..tasks.base import DEFAULT_JOINT_LIMITS, check_joint_limits
 from ._checks import REAL_KINDS, short_repr
 from .mismatch import PlantMismatch
@@ -36,6 +36,11 @@ from .modes import CONTROL_MODES, MODES
 _FLOATS = (np.dtype(np.float32), np.dtype(np.float64))
 #: The engine of the environments unless ``plant=`` says otherwise.
 DEFAULT_PLANT = "pybullet"
+#: Most physics ticks in one env step (physics_hz / action_rate_hz): 10 s of simulated time per
+#: action at 1 kHz, ~0.3 s of computing per step (a tick costs ~30 us).
+MAX_TICKS_PER_STEP = 10_000
+#: Fastest physics rate, Hz (a 10 us tick): the references hold one sample per tick.
+MAX_PHYSICS_HZ = 100_000.0
 
 
 def check_plant(plant) -> str:
@@ -80,11 +85,22 @@ class ArmConfig:
             if isinstance(x, bool) or not isinstance(x, (int, float, np.integer, np.floating)):
                 raise Cobot7TypeError(f"{name}: expected a number, got {x!r} ({type(x).__name__})")
         require_one_of("control", self.control, CONTROL_MODES, wording=" must be")
+        if not 0 < self.physics_hz <= MAX_PHYSICS_HZ:
+            raise Cobot7ValueError(
+                f"physics_hz: expected a rate in (0, {MAX_PHYSICS_HZ:g}] Hz (one reference sample per tick), "
+                f"got {self.physics_hz!r} ({order_of(self.physics_hz)} ticks per simulated second)"
+            )
         ticks = self.physics_hz / self.action_rate_hz if self.action_rate_hz > 0 else np.nan
         if not (np.isfinite(ticks) and ticks >= 1 and abs(ticks - round(ticks)) < 1e-9):
             raise Cobot7ValueError(
                 f"action_rate_hz must divide physics_hz = {self.physics_hz:g} Hz into a "
                 f"whole number of ticks, got {self.action_rate_hz!r}"
+            )
+        if ticks > MAX_TICKS_PER_STEP:
+            raise Cobot7ValueError(
+                f"action_rate_hz = {self.action_rate_hz!r} Hz: {order_of(round(ticks))} physics ticks per step at "
+                f"physics_hz = {self.physics_hz:g} Hz; expected at most {MAX_TICKS_PER_STEP} ticks per step "
+                f"(action_rate_hz >= {self.physics_hz / MAX_TICKS_PER_STEP:g} Hz)"
             )
         for name in ("residual_fraction", "max_linear_speed", "max_angular_speed"):
             x = getattr(self, name)
@@ -125,6 +141,7 @@ class Arm:
         plant_options = _plant_options(plant, plant_options, config.joint_limits)
         self.model, self.config = model, config
         self.mismatch = mismatch or PlantMismatch()
+        self.mismatch.check_model(model)  # a payload the plant's model refuses: now, not at a reset
         self.plant_name, self.plant_options = plant, plant_options
         self.joint_limits = config.joint_limits
         self.control, self.dt, self.n_ticks = self.config.control, self.config.dt, self.config.n_ticks
@@ -212,6 +229,8 @@ class Arm:
             sat, effort = self._run_ticks(a)
         self.saturated, self.effort = sat, effort
         self.q, self.qd = plant.state()
+        if runaway(self.q, self.qd):  # every engine's diverged state alike: the env ends the episode
+            self.q, self.qd = np.full(N_JOINTS, np.nan), np.full(N_JOINTS, np.nan)
 
     def _run_ticks(self, a: np.ndarray) -> tuple[bool, float]:
         """The step tick by tick: the mode's torque on the measured state, noise, saturation, friction."""
@@ -224,6 +243,8 @@ class Arm:
         for k in range(n):
             if k:
                 q, qd = state()
+                if runaway(qd):  # stop here: a diverged state would drive the next tick's torque
+                    break
             u = mode.torque(self.tick, k, q, qd)
             if noise is not None:
                 u = u + noise[k]

@@ -11,8 +11,9 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from ..errors import Cobot7TypeError, Cobot7ValueError
-from ..model.params import N_JOINTS
+from ..errors import Cobot7TypeError, Cobot7ValueError, ModelError, short_repr
+from ..model.modelfile import RANGES
+from ..model.params import N_JOINTS, Model
 from ._checks import real_array
 
 #: The keys ``randomize`` accepts, each with a (low, high) range sampled uniformly at every reset.
@@ -34,9 +35,24 @@ _WHAT = {
 }
 
 
+#: Upper bounds of the values the plant's model does not check (the payload is the model's:
+#: :meth:`PlantMismatch.check_model`), with why: beyond them the products of a step (b qd, the
+#: noise through the Jacobian into the features and the reward) leave float64's range or mean
+#: nothing. The friction's is the model file's plausible damping (model/modelfile.py RANGES).
+_HIGH = {
+    "joint_friction": (next(r.hi for r in RANGES if r.name == "damping[i]"), "the model's plausible damping"),
+    "torque_noise_std": (10.0, "ten times tau_max; the torque is saturated at tau_max"),
+    "obs_noise_std": (10.0, "beyond a joint's whole range; larger noise overflows the observed features"),
+}
+
+
 def check_value(name: str, key: str, value) -> np.ndarray:
     """``value`` of the RANDOMIZABLE ``key`` (given as ``name``) as an array; a clear error if bad."""
-    return real_array(name, value, _SHAPES[key], _WHAT[key], nonnegative=key != "payload_offset")
+    a = real_array(name, value, _SHAPES[key], _WHAT[key], nonnegative=key != "payload_offset")
+    if key in _HIGH and (a > _HIGH[key][0]).any():
+        high, why = _HIGH[key]
+        raise Cobot7ValueError(f"{name}: expected {_WHAT[key]}, at most {high:g} ({why}), got {short_repr(value)}")
+    return a
 
 
 def check_randomize(randomize) -> None:
@@ -85,6 +101,23 @@ class PlantMismatch:
         for key in RANDOMIZABLE:
             check_value(key, key, getattr(self, key))
         check_randomize(self.randomize)
+
+    def check_model(self, model: Model) -> None:
+        """Refuse a payload the plant's model (``model.replace``) would refuse at a reset: the fixed
+        one and each end of a ``randomize`` range, each named (its ModelError's message after it).
+        The model's payload rows are independent ranges, so each value is tried alone."""
+        fixed = self.values()
+        for key in ("payload_mass", "payload_offset"):
+            candidates = [(key, fixed[key])]
+            if self.randomize and key in self.randomize:
+                candidates += [(f"randomize[{key!r}] {end}", x) for end, x in zip(("low", "high"), self.randomize[key])]
+            for name, value in candidates:
+                change = {"payload_mass": 0.0, "payload_offset": np.zeros(3), key: value}
+                change["payload_offset"] = np.broadcast_to(np.asarray(change["payload_offset"], float), (3,))
+                try:
+                    model.replace(**change)
+                except ModelError as exc:
+                    raise ModelError(f"{name}: {exc}") from None
 
     def values(self) -> dict:
         """The fixed values as arrays (payload_offset (3,), joint_friction (7,))."""

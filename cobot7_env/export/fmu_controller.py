@@ -23,8 +23,9 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import Cobot7ValueError, order_of
 from ..model.params import N_JOINTS, Model
-from ..model.spec import SPEC
+from ..model.spec import MAX_CASE_DURATION_S, SPEC
 from ..motion import clik
 from ..motion.cases import CASE_DURATION_S, CASE_POINTS, CASES, SPEC_START_Q_DEG
 from ..motion.ik import solve_ik
@@ -37,11 +38,24 @@ CONTROLLER_IDENTIFIER = "Cobot7Controller"
 SHAPES = {"line": 0.0, "circle": 1.0}
 
 
+def check_t_f(t_f: float, step_size: float = DEFAULT_STEP_SIZE) -> float:
+    """The controller's final time ``t_f``, s: in [1e-6, MAX_CASE_DURATION_S] (its reference holds
+    t_f / step_size samples of 21 float64, computed at initialisation), else what it would cost."""
+    t_f = float(t_f)
+    if not 1e-6 <= t_f <= MAX_CASE_DURATION_S:
+        samples = t_f / step_size
+        raise Cobot7ValueError(
+            f"t_f = {t_f!r} s: the controller's reference would hold {order_of(samples)} samples at step_size = "
+            f"{step_size:g} s ({order_of(samples * 21 * 8)} bytes); expected 1e-06 .. {MAX_CASE_DURATION_S:g} s"
+        )
+    return t_f
+
+
 def case_parameters(case: str) -> dict[str, float]:
     """The parameter values (scalar names) that make the controller run a paper case."""
     A, B = CASE_POINTS[case]
     seed = np.radians(SPEC_START_Q_DEG[case])
-    values = {"shape": SHAPES[case], "t_f": float(CASE_DURATION_S[case])}
+    values = {"shape": SHAPES[case], "t_f": check_t_f(CASE_DURATION_S[case])}
     values.update({f"A[{k + 1}]": float(A[k]) for k in range(3)})
     values.update({f"B[{k + 1}]": float(B[k]) for k in range(3)})
     values.update({f"q_seed[{i + 1}]": float(seed[i]) for i in range(N_JOINTS)})
@@ -185,6 +199,7 @@ def _rows(model: Model) -> list[dict]:
             unit="s",
             start=line["t_f"],
             min=1e-6,
+            max=MAX_CASE_DURATION_S,  # the reference holds a sample per step_size: 6 x 10^5 at 1 ms
             group="t_f",
             description="path duration (eq. 26 timing law)",
             **par,

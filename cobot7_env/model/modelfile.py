@@ -142,6 +142,8 @@ class _RangeViolation(NamedTuple):
         unit = "deg" if deg else self.row.unit
         what = "a plausible value" if self.plausible else "a value"
         hint = "; check_ranges=False lifts this bound" if self.plausible else ""
+        if 0 < self.value < _TINY:
+            hint = f" (a subnormal number, below {_TINY:.3g}: its inverse overflows)"
         return (
             f"{_label(self.row, self.idx, file_key)} = {_num(self.value, deg)} {unit}: expected "
             f"{what} {_bounds(self.row, self.plausible, deg)} {unit}{hint}"
@@ -194,12 +196,17 @@ def _numbers(x: Any, shape: tuple[int, ...], name: str, base: int = 0) -> np.nda
     return arr
 
 
+#: The smallest normal float64: a quantity that must be > 0 (a mass, a moment of inertia, a limit)
+#: must be at least this, since the dynamics divide by it (1 / 5e-324 is inf).
+_TINY = float(np.finfo(np.float64).tiny)
+
+
 def _check_ranges(model: _Model) -> _RangeViolation | None:
     """The first value of ``model`` outside :data:`RANGES`, or None."""
     for row in RANGES:
         getter = _DERIVED.get(row.name)
         values = np.asarray(getter(model) if getter else getattr(model, row.name.split("[")[0]))
-        low_ok = values > row.low if row.open_low else values >= row.low
+        low_ok = (values >= _TINY if row.low == 0 else values > row.low) if row.open_low else values >= row.low
         checks = [(False, ~low_ok)]
         if model.check_ranges:
             checks.append((True, (values < row.lo) | (values > row.hi)))

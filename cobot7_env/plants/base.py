@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import dataclasses
 import importlib
+import math
 import numbers
 from collections.abc import Callable
 from importlib.metadata import EntryPoint, entry_points
@@ -45,6 +46,7 @@ from typing import TYPE_CHECKING, Protocol, runtime_checkable
 import numpy as np
 
 from ..errors import Cobot7TypeError, Cobot7ValueError, PluginError, short_repr
+from ..export.fmu_variables import RUNAWAY_Q, RUNAWAY_QD
 
 #: Largest image side a plant's renderer draws (and an env's rgb_array frame), pixels: PyBullet's
 #: TinyRenderer aborts the whole process (``std::bad_alloc``, exit 134) on a non-positive size or
@@ -62,6 +64,21 @@ def check_image_size(name: str, value) -> int:
     if not 1 <= int(value) <= MAX_IMAGE_SIZE:
         raise Cobot7ValueError(f"{name}: expected a number of pixels in [1, {MAX_IMAGE_SIZE}], got {value!r}")
     return int(value)
+
+
+def runaway(q: np.ndarray, qd: np.ndarray | None = None) -> bool:
+    """Whether a plant's state has diverged: a NaN or inf, or a joint beyond the runaway bounds
+    ``RUNAWAY_Q`` rad, ``RUNAWAY_QD`` rad/s (the FMU's, export/fmu_variables.py: no motion of the
+    arm comes near them). The one test of every engine's state: the envs end the episode on it
+    (``termination_reason`` "non_finite_state"), whichever plant ran. ``q`` alone when ``qd`` is
+    None (a speed runs away first: the per-tick test)."""
+    for x, bound in ((q, RUNAWAY_QD if qd is None else RUNAWAY_Q), (qd, RUNAWAY_QD)):
+        if x is None:
+            continue
+        v = x.tolist()  # lists: ~4x cheaper than numpy's reductions on 7 numbers, and no warnings
+        if not (max(v) < bound and min(v) > -bound and math.isfinite(sum(v))):  # NaN fails the sum
+            return True
+    return False
 
 
 @runtime_checkable

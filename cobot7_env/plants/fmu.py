@@ -16,6 +16,10 @@ adds them here, in the wrapper, as :class:`~cobot7_env.plants.ideal.IdealPlant` 
 is read after each step, and when a stop acts the FMU is restarted from the corrected state at
 the current time (``fmi2Reset``, then an initialisation with that state as q0, qd0 and
 ``startTime`` = the step count times dt), so that the FMU itself stays the free arm it is.
+
+Divergence. The FMU ends a step whose solution leaves its runaway bounds with fmi2Error; the plant
+then reports a NaN state until the next ``reset``, as :class:`~cobot7_env.plants.mujoco.MujocoPlant`
+does, so that the envs end the episode as a non-finite state (:func:`~.base.runaway`).
 """
 
 from __future__ import annotations
@@ -67,6 +71,7 @@ class FmuPlant(PlantBase):
         limit_stops: bool = False,
     ):
         from fmpy import extract, read_model_description
+        from fmpy.fmi1 import FMICallException
         from fmpy.fmi2 import FMU2Slave
 
         from ..export import fmu as fmu_tools
@@ -114,13 +119,15 @@ class FmuPlant(PlantBase):
         self._fmu.instantiate()
         self._initialized = False
         self._steps = 0
+        self._call_error = FMICallException
+        self._diverged = False  # the FMU refused a step (its runaway bounds): NaN until a reset
 
     def reset(self, q0, qd0=None) -> None:
         """Start again at rest (or at ``qd0``) in ``q0`` (size 7, rad; rad/s), time 0."""
         q0 = check_q(q0, "q0")
         qd0 = np.zeros(_N) if qd0 is None else check_q(qd0, "qd0")
         self._require()
-        self._steps = 0
+        self._steps, self._diverged = 0, False
         self._start(q0, qd0)
 
     def _start(self, q0, qd0) -> None:
@@ -144,10 +151,16 @@ class FmuPlant(PlantBase):
         if not np.all(np.isfinite(tau)):
             raise Cobot7ValueError(f"tau: contains NaN or inf: {tau.tolist()}")
         fmu = self._require(initialized=True)
+        if self._diverged:
+            return
         self._tau[:] = tau.tolist()
         fmu.fmi2SetReal(fmu.component, self._vr_tau, _N, self._tau)
-        # The communication point from the step count, like the FMU's own time: no drift.
-        fmu.fmi2DoStep(fmu.component, self._steps * self.dt, self.dt, 1)
+        try:
+            # The communication point from the step count, like the FMU's own time: no drift.
+            fmu.fmi2DoStep(fmu.component, self._steps * self.dt, self.dt, 1)
+        except self._call_error:  # the step's only error in this sequence: the solution diverged
+            self._diverged = True  # reported as MuJoCo's is: a NaN state until the next reset
+            return
         self._steps += 1
         if self._stops is not None:
             q, qd = self.state()
@@ -157,6 +170,8 @@ class FmuPlant(PlantBase):
     def state(self) -> tuple[np.ndarray, np.ndarray]:
         """(q, qd), copies, rad and rad/s."""
         fmu = self._require(initialized=True)
+        if self._diverged:
+            return np.full(_N, np.nan), np.full(_N, np.nan)
         fmu.fmi2GetReal(fmu.component, self._vr_state, 2 * _N, self._x)
         x = np.frombuffer(self._x, dtype=np.float64).copy()  # type: ignore[call-overload]  # a ctypes array is a buffer
         return x[:_N], x[_N:]

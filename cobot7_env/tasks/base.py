@@ -18,7 +18,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ..errors import Cobot7TypeError, require_one_of
+from ..errors import Cobot7TypeError, Cobot7ValueError, order_of, require_one_of
 from ..model import kinematics as kin
 from ..model._core import _c7
 from ..model.params import N_JOINTS, Model
@@ -29,6 +29,23 @@ KNOT_DT_S = 0.01
 #: The knot CLIK's tracking bounds: at 10 ms knots the paper's law reaches ~1.2e-6 m on the tasks'
 #: paths (measured over 400 random paths and Reach lines), above clik()'s 1 ms defaults.
 KNOT_POSITION_TOL_M, KNOT_ORIENTATION_TOL_RAD = 1e-4, 1e-3
+#: Most ticks in one reference: it holds 43 float64 per tick (pose, rate, rotation, q, qd, qdd,
+#: time), so 10^6 ticks (1000 s at 1 kHz) are ~350 MB.
+MAX_REFERENCE_TICKS = 1_000_000
+_REFERENCE_BYTES_PER_TICK = 43 * 8
+
+
+def check_reference_ticks(name: str, t_f: float, dt: float) -> int:
+    """The number of ticks of a reference of ``t_f`` s at ``dt`` s (given as ``name``), refused
+    beyond :data:`MAX_REFERENCE_TICKS` with what it would cost."""
+    ticks = t_f / dt
+    if not ticks <= MAX_REFERENCE_TICKS:
+        raise Cobot7ValueError(
+            f"{name} = {t_f!r} s: {order_of(ticks)} ticks of reference at dt = {dt:g} s "
+            f"({order_of(ticks * _REFERENCE_BYTES_PER_TICK)} bytes); expected at most {order_of(MAX_REFERENCE_TICKS)} "
+            f"ticks ({MAX_REFERENCE_TICKS * dt:g} s at this dt)"
+        )
+    return int(round(ticks))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -166,7 +183,7 @@ def make_reference(
 ) -> Reference:
     """The reference of ``trajectory`` from ``q0`` at every tick. The joint part raises ik.IKError
     if CLIK leaves the joint limits: here, or with ``lazy`` on first use."""
-    n = int(round(trajectory.t_f / dt))
+    n = check_reference_ticks("trajectory.t_f", trajectory.t_f, dt)
     t = np.arange(n + 1) * dt
     q0 = np.array(q0, dtype=np.float64)
 
@@ -228,12 +245,26 @@ def model_key(model: Model) -> bytes:
 @dataclasses.dataclass(frozen=True)
 class RewardWeights:
     """Base of a task's reward weights (one field per reward term, the task's defaults); the
-    fields become floats and must be finite real numbers (of either sign; not bool or str)."""
+    fields become floats and must be finite real numbers (of either sign; not bool or str) of at
+    most MAX_REWARD_WEIGHT in size."""
 
     def __post_init__(self):
         for field in dataclasses.fields(self):
-            x = check_real(f"{type(self).__name__}.{field.name}", getattr(self, field.name))
+            x = check_weight(f"{type(self).__name__}.{field.name}", getattr(self, field.name))
             object.__setattr__(self, field.name, x)
+
+
+#: Largest reward weight, either sign: a term is at most ~10^13 on a state within the plants'
+#: runaway bounds (plants/base.py), so a weighted sum stays far inside float64 (a weight of 1e308
+#: times a term of 2 is inf).
+MAX_REWARD_WEIGHT = 1e6
+
+
+def check_weight(name: str, value) -> float:
+    """A reward weight: a finite real number in [-MAX_REWARD_WEIGHT, MAX_REWARD_WEIGHT]."""
+    bound = f"{MAX_REWARD_WEIGHT:g}"
+    what = f"a finite real number in [-{bound}, {bound}] (a larger weight overflows the reward)"
+    return checks.real(name, value, what, low=-MAX_REWARD_WEIGHT, high=MAX_REWARD_WEIGHT)
 
 
 def check_real(name: str, value, positive: bool = False) -> float:

@@ -17,6 +17,7 @@ from gymnasium import spaces
 from ..errors import Cobot7TypeError, Cobot7ValueError, SamplingError, require_one_of
 from ..model import kinematics as kin
 from ..model.params import Model
+from ..motion import checks as motion_checks
 from ..motion import ik
 from ..motion.cases import CASE_POINTS, start_configuration
 from ..motion.trajectory import TOOL_DOWN, Line, Trajectory
@@ -26,6 +27,7 @@ from .base import (
     RewardWeights,
     check_joint_limits,
     check_real,
+    check_reference_ticks,
     make_reference,
     model_key,
 )
@@ -86,6 +88,8 @@ class ReachTask(Task):
         self._contact = self.joint_limits == "enforce"
         self.distance_threshold = check_real("distance_threshold (m)", distance_threshold, positive=True)
         self.duration = check_real("duration (s)", duration, positive=True)
+        motion_checks.duration("duration (s)", self.duration)  # the Trajectory's own bound, here at make
+        check_reference_ticks("duration", self.duration, dt)
         self.model, self.dt, self.reward_type = model, dt, reward_type
         self.weights = ReachRewardWeights() if weights is None else weights
         box = spaces.Box(-np.inf, np.inf, (3,), np.float32)

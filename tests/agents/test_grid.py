@@ -103,6 +103,17 @@ def test_the_hash_follows_the_config_files_contents_not_its_path(tmp_path):
     ("algo: [sac, td3]\n" + BASE + "hyperparams: {bogus: 1}\n", "cell algo=sac: 'bogus': not a sac hyperparameter"),
     ("algo: sac\n" + BASE + "env_kwargs: {foo: 1}\n",
      "cell (the only one): 'foo': not an env kwarg of cobot7/Reach-v0"),
+    # sizes and rates that multiply work or memory, and env values the env refuses at make
+    ("algo: sac\n" + BASE + "seed: [0, 4294967296]\n", "seed: expected an integer seed in 0 .. 2^32 - 1"),
+    ("algo: [sac, td3]\n" + BASE + "hyperparams: {gamma: 1.5}\n", "cell algo=sac: gamma: expected a discount in (0, 1]"),
+    ("algo: sac\n" + BASE + "hyperparams: {batch_size: 0}\n", "batch_size: expected an integer >= 1"),
+    ("algo: sac\n" + BASE + "hyperparams: {buffer_size: 1000000000}\n",
+     "buffer_size: 1000000000 is 10^9 transitions held in memory; expected at most 10^7"),
+    ("algo: sac\n" + BASE + "hyperparams: {policy_kwargs.net_arch: [100000]}\n",
+     "policy_kwargs.net_arch: expected layer sizes in 1 .. 4096 (a layer holds units^2 weights: 10^10 here)"),
+    ("algo: sac\n" + BASE + "env_kwargs: {payload_mass: 5000}\n",
+     "cell (the only one): payload_mass: payload_mass = 5000 kg: expected a plausible value <= 1000 kg"),
+    ("algo: sac\n" + BASE + "env_kwargs: {action_rate_hz: 0.000001}\n", "10^9 physics ticks per step"),
     ("- algo\n", "expected a mapping of cobot7 train options, got a list"),
     ("algo: [sac\n", "expected YAML, got a syntax error"),
 ])

@@ -105,3 +105,57 @@ def test_a_non_number_is_named_before_anything_is_built(name, value):
 
     with pytest.raises(Cobot7TypeError, match=f"{name}: expected a number, got {value!r}"):
         ArmConfig(**{name: value})
+
+
+# --- sizes and divergence (issue 23 items 6 and 7) -----------------------------------------------
+@pytest.mark.parametrize("kwargs, message", [
+    ({"action_rate_hz": 1e-6}, "action_rate_hz = 1e-06 Hz: 10^9 physics ticks per step at physics_hz = 1000 Hz; "
+                                "expected at most 10000 ticks per step (action_rate_hz >= 0.1 Hz)"),
+    ({"physics_hz": 1e9, "action_rate_hz": 1e7}, "physics_hz: expected a rate in (0, 100000] Hz"),
+])
+def test_ticks_per_step_and_the_physics_rate_are_bounded_with_their_cost(kwargs, message):
+    with pytest.raises(ValueError) as err:
+        ArmConfig(**kwargs)
+    assert message in str(err.value)
+    assert ArmConfig(action_rate_hz=0.1).n_ticks == 10_000  # the bound itself is accepted
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"payload_mass": 5000.0}, "payload_mass: payload_mass = 5000 kg: expected a plausible value <= 1000 kg"),
+    ({"payload_offset": (50.0, 0.0, 0.0)}, "payload_offset: payload_offset[0] = 50 m: expected a plausible value"),
+    ({"randomize": {"payload_mass": (0.0, 5000.0)}}, "randomize['payload_mass'] high: payload_mass = 5000 kg"),
+    ({"randomize": {"payload_offset": (-50.0, 0.0)}}, "randomize['payload_offset'] low: payload_offset[0] = -50 m"),
+])
+def test_a_payload_the_model_refuses_is_refused_at_make_not_at_a_reset(kwargs, message):
+    from cobot7_env.errors import ModelError
+
+    with pytest.raises(ModelError) as err:
+        make("cobot7/Reach-v0", plant="ideal", **kwargs)
+    assert message in str(err.value)
+
+
+@pytest.mark.parametrize("plant", ["ideal", "mujoco"])
+def test_a_diverging_plant_ends_the_episode_as_every_plant_does(plant):
+    """Friction far beyond what an explicit tick damps: the state runs away; every engine's is
+    reported by the one test (plants.base.runaway) as a non-finite state, not an engine's error."""
+    if plant == "mujoco":
+        pytest.importorskip("mujoco")
+    env = make("cobot7/TrackLine-v0", plant=plant, control="residual", joint_friction=1e4)
+    env.reset(seed=0)
+    obs, reward, terminated, _, info = env.step(np.zeros(7, np.float32))
+    assert terminated and info["termination_reason"] == "non_finite_state"
+    assert np.isfinite(obs).all() and np.isfinite(reward)
+    env.close()
+
+
+def test_pybullet_holds_its_joint_speeds_so_its_state_stays_finite():
+    """PyBullet caps joint speeds at 100 rad/s, below the runaway bounds: the same friction runs
+    on, bounded, with finite observations and rewards."""
+    env = make("cobot7/TrackLine-v0", plant="pybullet", control="residual", joint_friction=1e4,
+               joint_limits="enforce")
+    env.reset(seed=0)
+    for _ in range(5):
+        obs, reward, terminated, _, _ = env.step(np.zeros(7, np.float32))
+        assert np.isfinite(obs).all() and np.isfinite(reward) and not terminated
+    assert np.abs(env.unwrapped.robot.qd).max() <= 100.0 + 1e-9
+    env.close()

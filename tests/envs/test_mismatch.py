@@ -41,3 +41,25 @@ def test_values_broadcast():
     v = PlantMismatch(joint_friction=0.2).values()
     assert v["joint_friction"].shape == (7,) and v["payload_offset"].shape == (3,)
     np.testing.assert_array_equal(v["joint_friction"], 0.2)
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"joint_friction": 1e300}, "joint_friction: expected one number >= 0 or 7 (one per joint), N m s/rad, at most 10000"),
+    ({"torque_noise_std": 1e5}, "torque_noise_std: expected one number >= 0, a fraction of tau_max, at most 10"),
+    ({"obs_noise_std": 1e300}, "obs_noise_std: expected one number >= 0, rad and rad/s, at most 10"),
+    ({"randomize": {"obs_noise_std": (0.0, 1e300)}}, "randomize['obs_noise_std'] high: expected one number"),
+])
+def test_values_whose_products_overflow_are_refused_where_given(kwargs, message):
+    with pytest.raises(ValueError) as err:
+        PlantMismatch(**kwargs)
+    assert message in str(err.value)
+    PlantMismatch(joint_friction=1e4, torque_noise_std=10.0, obs_noise_std=10.0)  # the bounds themselves
+
+
+def test_the_largest_observation_noise_still_observes_finite_numbers():
+    env = make("cobot7/Reach-v0", plant="ideal", obs_noise_std=10.0, control="task")
+    obs, _ = env.reset(seed=0)
+    for _ in range(3):
+        obs, reward, *_ = env.step(env.action_space.sample())
+        assert all(np.isfinite(v).all() for v in obs.values()) and np.isfinite(reward)
+    env.close()

@@ -268,3 +268,16 @@ def test_fmi3_loop_equals_the_fmi2_loop_to_the_bit(controller_fmu, tmp_path, mod
     np.testing.assert_array_equal(q3, run["q"][-1])
     err2 = np.linalg.norm(run["eta"][:, :3] - run["eta_d"][:, :3], axis=1).max()
     assert max(errors) == pytest.approx(err2, abs=1e-15)
+
+
+def test_the_final_time_is_bounded_where_python_gives_it():
+    from cobot7_env.errors import Cobot7ValueError
+    from cobot7_env.export.fmu_controller import CONTROLLER, case_parameters, check_t_f
+    from cobot7_env.model.spec import MAX_CASE_DURATION_S
+
+    assert check_t_f(MAX_CASE_DURATION_S) == MAX_CASE_DURATION_S and case_parameters("line")["t_f"] == 3.0
+    with pytest.raises(Cobot7ValueError, match=r"t_f = 1000000000.0 s: the controller's reference would hold "
+                                               r"10\^12 samples at step_size = 0.001 s"):
+        check_t_f(1e9)
+    (t_f,) = [v for v in CONTROLLER.variables() if v.name == "t_f"]
+    assert (t_f.min, t_f.max) == (1e-6, MAX_CASE_DURATION_S)  # the modelDescription's range

@@ -278,3 +278,17 @@ def test_an_installed_plant_reaches_gym_make_and_the_cli(tmp_path):
     assert f"--plant {{{','.join([p.name for p in BUILTIN] + installed)}}}" in run.stdout
     assert (f"the plant of the dynamic stage: pybullet, mujoco (the mujoco extra), ideal (the model's own RK4), "
             f"fmu (the FMU via FMPy), {', '.join(installed[:-1])} or {installed[-1]};") in run.stdout
+
+
+def test_runaway_is_the_one_test_of_a_diverged_state():
+    from cobot7_env.export.fmu_variables import RUNAWAY_Q, RUNAWAY_QD
+    from cobot7_env.plants.base import runaway
+
+    q, qd = np.zeros(7), np.zeros(7)
+    assert not runaway(q, qd) and not runaway(qd)
+    for bad_q, bad_qd in [(np.r_[np.nan, np.zeros(6)], qd), (q, np.r_[np.zeros(6), -np.inf]),
+                          (np.full(7, 1.01 * RUNAWAY_Q), qd), (q, np.r_[np.zeros(3), 1.01 * RUNAWAY_QD, np.zeros(3)]),
+                          (np.r_[1e308, -1e308, np.zeros(5)], qd)]:
+        assert runaway(bad_q, bad_qd)
+    assert not runaway(np.full(7, 0.99 * RUNAWAY_Q), np.full(7, -0.99 * RUNAWAY_QD))
+    assert runaway(np.r_[np.zeros(6), 2 * RUNAWAY_QD])  # the per-tick test of a speed alone

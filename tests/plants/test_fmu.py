@@ -123,3 +123,20 @@ def test_fmu_plants_in_threads_equal_a_serial_run(fmu_path):
         for x in ex.map(run, range(4)):
             np.testing.assert_array_equal(x, serial, strict=True)
     assert [os.getcwd(), os.fstat(1).st_ino, os.fstat(2).st_ino] == where
+
+
+def test_a_diverging_step_is_a_nan_state_until_the_next_reset(fmu_path):
+    """The FMU refuses a step whose solution runs away (fmi2Error); the plant reports it as MuJoCo's
+    does, a NaN state until reset, which the envs end as a non-finite state."""
+    from cobot7_env.plants.fmu import FmuPlant
+
+    with FmuPlant(fmu_path=fmu_path) as plant:
+        plant.reset(Q0)
+        plant.step(np.full(7, 1e7))
+        assert all(np.isnan(x).all() for x in plant.state())
+        plant.step(np.zeros(7))  # no-op while diverged
+        assert np.isnan(plant.state()[0]).all()
+        plant.reset(Q0)
+        np.testing.assert_array_equal(plant.state()[0], Q0)
+        plant.step(np.zeros(7))
+        assert np.isfinite(plant.state()[0]).all()

@@ -123,3 +123,25 @@ def test_the_compiled_hermite_evaluation_equals_numpys_to_the_bit():
     with pytest.raises(ValueError, match="coeff must hold 60 float64 values"):
         _c7.hermite_eval(np.zeros(6), np.zeros(6), np.zeros(1), np.ones(1), np.empty(2), np.empty(2),
                          np.empty(2), 1, 2, 5)
+
+
+def test_reward_weights_are_bounded_where_a_product_would_overflow():
+    from cobot7_env.tasks.base import MAX_REWARD_WEIGHT
+    from cobot7_env.tasks.reach import ReachRewardWeights
+
+    assert ReachRewardWeights(position=-MAX_REWARD_WEIGHT).position == -MAX_REWARD_WEIGHT
+    with pytest.raises(ValueError, match=r"ReachRewardWeights.position: expected a finite real number in "
+                                         r"\[-1e\+06, 1e\+06\] \(a larger weight overflows the reward\), got 1e\+308"):
+        ReachRewardWeights(position=1e308)
+    import gymnasium as gym
+
+    with pytest.raises(ValueError, match="reward_effort_weight: expected a finite real number in"):
+        gym.make("cobot7/TrackLine-v0", reward_effort_weight=-2e6)
+
+
+def test_a_reference_longer_than_the_bound_is_refused_before_it_is_allocated(model):
+    from cobot7_env.motion.cases import paper_case
+    from cobot7_env.tasks.base import make_reference
+
+    with pytest.raises(ValueError, match=r"trajectory.t_f = 3.0 s: ~3x10\^9 ticks of reference at dt = 1e-09 s"):
+        make_reference(model, paper_case("line"), model.q_mid, dt=1e-9)

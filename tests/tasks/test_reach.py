@@ -52,3 +52,14 @@ def test_bad_arguments(model):
         ReachTask(model, reward_type="shaped")
     with pytest.raises(ValueError, match="distance_threshold"):
         ReachTask(model, distance_threshold=0.0)
+
+
+@pytest.mark.parametrize("duration, message", [
+    (1e9, "duration = 1000000000.0 s: 10^12 ticks of reference at dt = 0.001 s (~3.4x10^14 bytes); "
+          "expected at most 10^6 ticks (1000 s at this dt)"),
+    (1e-9, "duration (s): expected a finite duration > 0 s (at least 1e-06 s)"),
+])
+def test_a_duration_that_costs_too_much_is_refused_at_construction(model, duration, message):
+    with pytest.raises(ValueError) as err:
+        ReachTask(model, duration=duration)
+    assert message in str(err.value)
