@@ -56,7 +56,7 @@ def _check_int(key: str, value) -> None:
     if not _is_int(value) or value < low:
         raise Cobot7ValueError(f"{key}: expected an integer >= {low} ({what}), got {value!r}")
     if value > high:
-        raise Cobot7ValueError(f"{key}: {value!r} is {order_of(value)} {what}; expected at most {order_of(high)}")
+        raise Cobot7ValueError(f"{key} = {value!r}: {order_of(value)} {what}; expected at most {order_of(high)}")
 
 
 def _check_net_arch(value, where: str = "policy_kwargs.net_arch") -> None:
@@ -85,13 +85,12 @@ def check_config(cfg: dict) -> None:
         raise Cobot7ValueError(f"gamma: expected a discount in (0, 1], got {gamma!r}")
     rate = cfg.get("learning_rate")
     value = rate[4:] if isinstance(rate, str) and rate.startswith("lin_") else rate
-    if value is not None:
-        try:
-            x = float(value) if not isinstance(value, bool) else math.nan
-        except (TypeError, ValueError):
-            x = math.nan
-        if not (math.isfinite(x) and x > 0):
-            raise Cobot7ValueError(f"learning_rate: expected a finite number > 0 (or lin_<number>), got {rate!r}")
+    try:
+        x = None if value is None or isinstance(value, bool) else float(value)
+    except (TypeError, ValueError):  # not a number: config.algo_kwargs names it
+        x = None
+    if x is not None and not (math.isfinite(x) and x > 0):
+        raise Cobot7ValueError(f"learning_rate: expected a finite number > 0 (or lin_<number>), got {rate!r}")
     for key in INT_RANGES:
         if cfg.get(key) is not None:
             _check_int(key, cfg[key])

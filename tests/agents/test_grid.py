@@ -108,7 +108,7 @@ def test_the_hash_follows_the_config_files_contents_not_its_path(tmp_path):
     ("algo: [sac, td3]\n" + BASE + "hyperparams: {gamma: 1.5}\n", "cell algo=sac: gamma: expected a discount in (0, 1]"),
     ("algo: sac\n" + BASE + "hyperparams: {batch_size: 0}\n", "batch_size: expected an integer >= 1"),
     ("algo: sac\n" + BASE + "hyperparams: {buffer_size: 1000000000}\n",
-     "buffer_size: 1000000000 is 10^9 transitions held in memory; expected at most 10^7"),
+     "buffer_size = 1000000000: 10^9 transitions held in memory; expected at most 10^7"),
     ("algo: sac\n" + BASE + "hyperparams: {policy_kwargs.net_arch: [100000]}\n",
      "policy_kwargs.net_arch: expected layer sizes in 1 .. 4096 (a layer holds units^2 weights: 10^10 here)"),
     ("algo: sac\n" + BASE + "env_kwargs: {payload_mass: 5000}\n",
