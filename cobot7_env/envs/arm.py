@@ -24,7 +24,7 @@ from typing import cast
 
 import numpy as np
 
-from ..errors import Cobot7TypeError, Cobot7ValueError, order_of, require_one_of
+from ..errors import Cobot7TypeError, Cobot7ValueError, PhysicsOverflowError, order_of, require_one_of
 from ..model.params import N_JOINTS, Model
 from ..motion.control import ComputedTorqueController
 from ..plants.base import Plant, make_plant, plant_factory, plant_names, runaway
@@ -217,19 +217,23 @@ class Arm:
         clipped = max(values) > 1.0 or min(values) < -1.0
         a = np.clip(a64, -1.0, 1.0) if clipped else a64.copy()  # a copy is clip's result in range
         mode, n, plant = self.mode, self.n_ticks, cast(Plant, self.plant)  # None only before reset()
-        if mode.constant and self.torque_noise is None and self.friction is None:
-            # Nothing changes within the step: one call, which the plant may run faster.
-            mode.begin(a)
-            plant.step_many(mode.torque(self.tick, 0, self.q, self.qd), n)
-            # Saturated here means the action was clipped (the torque itself is within tau_max);
-            # the effort is np.mean(a * a), without its wrapper.
-            sat, effort = clipped, float(np.add.reduce(a * a) / a.size)
-            self.tick += n
-        else:
-            sat, effort = self._run_ticks(a)
+        overflowed = False
+        try:
+            if mode.constant and self.torque_noise is None and self.friction is None:
+                # Nothing changes within the step: one call, which the plant may run faster.
+                mode.begin(a)
+                plant.step_many(mode.torque(self.tick, 0, self.q, self.qd), n)
+                # Saturated here means the action was clipped (the torque itself is within tau_max);
+                # the effort is np.mean(a * a), without its wrapper.
+                sat, effort = clipped, float(np.add.reduce(a * a) / a.size)
+                self.tick += n
+            else:
+                sat, effort = self._run_ticks(a)
+        except PhysicsOverflowError:  # an engine's RK4 overflowed (the ideal plant's): the torque is
+            sat, effort, overflowed = clipped, 0.0, True  # within tau_max, so it is the state's runaway
         self.saturated, self.effort = sat, effort
         self.q, self.qd = plant.state()
-        if runaway(self.q, self.qd):  # every engine's diverged state alike: the env ends the episode
+        if overflowed or runaway(self.q, self.qd):  # every engine's diverged state alike: the env ends the episode
             self.q, self.qd = np.full(N_JOINTS, np.nan), np.full(N_JOINTS, np.nan)
 
     def _run_ticks(self, a: np.ndarray) -> tuple[bool, float]:

@@ -64,7 +64,8 @@ class Spec:
             entry = f"{table.split('.')[0]}.*" if table.startswith("cases.") else table
             row = _SPEC_RANGES[f"{entry}.{key}"]
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-                raise ModelError(f"{source}: {table}.{key} = {value!r}: expected a finite number ({row.unit})")
+                unit = f" ({row.unit})" if row.unit else ""
+                raise ModelError(f"{source}: {table}.{key} = {value!r}: expected a finite number{unit}")
             _check_row(source, f"{table}.{key}", row, np.array([float(value)]), check_ranges)
             return float(value)
 

@@ -159,3 +159,17 @@ def test_pybullet_holds_its_joint_speeds_so_its_state_stays_finite():
         assert np.isfinite(obs).all() and np.isfinite(reward) and not terminated
     assert np.abs(env.unwrapped.robot.qd).max() <= 100.0 + 1e-9
     env.close()
+
+
+@pytest.mark.parametrize("control", ["torque", "residual"])
+def test_an_engine_s_overflow_ends_the_episode_too(control):
+    """The model's plausible damping of 1e4 N m s/rad is far beyond what the ideal plant's explicit
+    RK4 at 1 ms damps: its RK4 overflows within the step (PhysicsOverflowError inside the plant);
+    the env ends the episode as for any runaway state, with finite numbers."""
+    model = Model.default().replace(damping=np.full(7, 1e4))
+    env = make("cobot7/TrackLine-v0", plant="ideal", model=model, control=control)
+    env.reset(seed=0)
+    obs, reward, terminated, _, info = env.step(np.zeros(7, np.float32))
+    assert terminated and info["termination_reason"] == "non_finite_state"
+    assert np.isfinite(obs).all() and np.isfinite(reward)
+    env.close()
