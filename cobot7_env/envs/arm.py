@@ -243,19 +243,23 @@ class Arm:
         noise = rng.normal(0.0, 1.0, (n, N_JOINTS)) * self.torque_noise if self.torque_noise is not None else None
         sat, effort = False, 0.0
         mode.begin(a)
-        q, qd = self.q, self.qd
+        q, qd, friction = self.q, self.qd, self.friction
         for k in range(n):
             if k:
                 q, qd = state()
-                if runaway(qd):  # stop here: a diverged state would drive the next tick's torque
+                # with friction, -b qd is applied: a runaway speed would reach the engine as torque
+                if friction is not None and runaway(qd):
                     break
             u = mode.torque(self.tick, k, q, qd)
             if noise is not None:
                 u = u + noise[k]
             if np.any(np.abs(u) > tau_max):
                 sat, u = True, np.clip(u, -tau_max, tau_max)
-            effort += float(np.mean((u / tau_max) ** 2))
-            step(u if self.friction is None else u - self.friction * qd)
+            e = float(np.mean((u / tau_max) ** 2))
+            if not math.isfinite(e):  # a non-finite state (an engine's diverged one) made the torque so
+                break
+            effort += e
+            step(u if friction is None else u - friction * qd)
             self.tick += 1
         mode.end()
         return sat, effort / n
