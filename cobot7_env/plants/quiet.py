@@ -33,8 +33,9 @@ _CWD_LOCK = threading.RLock()
 
 def _flush(fd: int) -> None:
     stream = getattr(sys, _STREAMS.get(fd, ""), None)
-    with contextlib.suppress(Exception):  # a closed or replaced stream: nothing to flush
-        stream.flush()  # type: ignore[union-attr]
+    if stream is not None:
+        with contextlib.suppress(Exception):  # a closed or replaced stream: nothing to flush
+            stream.flush()
 
 
 def _enter(fd: int) -> bool:
