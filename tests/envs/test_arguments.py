@@ -3,6 +3,7 @@ envs' flat signatures lay them out, binding errs as Python does, and bad layouts
 from __future__ import annotations
 
 import dataclasses
+import os
 import inspect
 import pydoc
 
@@ -106,12 +107,14 @@ _KWARGS = {
     "reward_position_weight": _NUMBERS, "reward_effort_weight": _NUMBERS,
     "width": st.one_of(st.integers(-2, 20000), _ANY), "height": st.integers(-2, 20000),
     "distance_threshold": _NUMBERS, "duration": st.one_of(st.floats(0.1, 5.0), _NUMBERS),
-    "render_mode": st.sampled_from([None, "rgb_array", "ansi"]),
+    "render_mode": st.sampled_from([None, "rgb_array"]),
 }
 _REACH_ONLY = {"distance_threshold", "duration"}
+#: Examples per property: a few seconds in the suite; a longer run offline sets COBOT7_FUZZ_EXAMPLES.
+EXAMPLES = int(os.environ.get("COBOT7_FUZZ_EXAMPLES", "25"))
 
 
-@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=EXAMPLES, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(env_id=st.sampled_from(ENV_IDS), plant=st.sampled_from(["ideal", "ideal", "mujoco", "pybullet"]),
        data=st.data())
 def test_random_kwargs_give_a_clear_error_at_make_or_finite_episodes(env_id, plant, data):

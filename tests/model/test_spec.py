@@ -5,6 +5,7 @@ shipped file: Model.load and Spec.load give a valid model and spec or one ModelE
 from __future__ import annotations
 
 import copy
+import os
 import math
 
 import numpy as np
@@ -19,6 +20,8 @@ from cobot7_env.model.spec import MAX_CASE_DURATION_S, SPEC, Spec
 from .test_params import to_toml
 
 RAW = tomllib.loads(DATA_FILE.read_text())
+#: Examples per property: a few seconds in the suite; a longer run offline sets COBOT7_FUZZ_EXAMPLES.
+EXAMPLES = int(os.environ.get("COBOT7_FUZZ_EXAMPLES", "25"))
 
 
 def _edited(**edits) -> dict:
@@ -152,7 +155,7 @@ def _finite(obj) -> bool:
     return all(np.isfinite(a).all() for a in arrays)
 
 
-@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=EXAMPLES, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(st.lists(EDITS, min_size=1, max_size=3))
 def test_random_edits_load_a_valid_model_and_spec_or_raise_one_model_error(tmp_path, edits):
     raw = copy.deepcopy(RAW)
