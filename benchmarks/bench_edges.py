@@ -11,7 +11,8 @@ after 10 and after all.
 
 ``steps``: the median time of ``env.step`` (us) per plant and control mode, in child processes
 run alternately with this checkout's interpreter and ``--against``'s (its own checkout's
-package), ``--repeats`` times each; prints both medians of medians and their ratio (new / old).
+package), ``--repeats`` times each; prints the least and the median of the repeats' medians and the ratio
+of the least (load on a shared machine only adds time).
 """
 
 from __future__ import annotations
@@ -102,11 +103,15 @@ def steps(against: str, plants, repeats: int, n: int) -> None:
             text = subprocess.run(cmd, capture_output=True, text=True, check=True, cwd="/tmp").stdout
             for key, us in json.loads(text.strip().splitlines()[-1]).items():
                 runs[label].setdefault(key, []).append(us)
-    print("| plant, mode | old us/step | new us/step | new / old |")
+    # The least of the repeats' medians: on a shared machine, load only ever adds time.
+    print("| plant, mode | old us/step (least / median of repeats) | new us/step | new / old (least) |")
     print("|---|---:|---:|---:|")
     for key in runs["new"]:
-        old, new = statistics.median(runs["old"][key]), statistics.median(runs["new"][key])
-        print(f"| {key} | {old:.1f} | {new:.1f} | {new / old:.3f} |")
+        old, new = runs["old"][key], runs["new"][key]
+        print(
+            f"| {key} | {min(old):.1f} / {statistics.median(old):.1f} | {min(new):.1f} / {statistics.median(new):.1f} "
+            f"| {min(new) / min(old):.3f} |"
+        )
 
 
 def main() -> None:
