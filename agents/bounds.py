@@ -5,19 +5,21 @@
 way before the first cell starts; :func:`check_seed` is the seed's, for both. Each message names
 the key, the value, the range and, where the value sets a size, what it would cost.
 
-==================== =================================== ===============================================
-key                  range                               why
-==================== =================================== ===============================================
-seed                 0 .. 2^32 - 1                       numpy's and SB3's seeds are 32-bit
-gamma                (0, 1]                              a discount
-learning_rate        > 0 (or ``lin_<x>``, x > 0)         a step size
-batch_size           1 .. 65536                          one gradient step's samples
-buffer_size          1 .. 10^7                           a replay buffer holds this many transitions
-n_steps              1 .. 10^6 (times n_envs <= 10^7)    the rollout buffer holds n_steps x n_envs
-n_envs               1 .. 256                            one env (and its engine) per entry
-n_timesteps          1 .. 10^10                          the run's length
-net_arch             <= 16 layers of 1 .. 4096 units     each layer's weights are units^2 float32
-==================== =================================== ===============================================
+====================== ================================ ===========================================
+key                    range                            why
+====================== ================================ ===========================================
+seed                   0 .. 2^32 - 1                    numpy's and SB3's seeds are 32-bit
+gamma                  (0, 1]                           a discount
+learning_rate          > 0 (or ``lin_<x>``, x > 0)      a step size
+batch_size             1 .. 65536                       one gradient step's samples
+buffer_size            1 .. 10^7                        a replay buffer holds this many transitions
+n_steps                1 .. 10^6 (times n_envs <= 10^7) the rollout buffer holds n_steps x n_envs
+n_envs                 1 .. 256                         one env (and its engine) per entry
+n_timesteps            1 .. 10^10                       the run's length
+net_arch               <= 16 layers of 1 .. 4096 units  each layer's weights are units^2 float32
+eval.episodes          1 .. 10^4                        a sweep evaluates every cell and checkpoint
+eval.max_episode_steps 1 .. 10^6                        the length of each evaluation episode
+====================== ================================ ===========================================
 """
 
 from __future__ import annotations
@@ -37,6 +39,8 @@ INT_RANGES = {
     "n_timesteps": (1, 10**10, "env steps"),
 }
 ROLLOUT_MAX = 10**7  # n_steps x n_envs
+#: A sweep's evaluation of every cell and each of its checkpoints: episodes and their length.
+MAX_EVAL_EPISODES, MAX_EPISODE_STEPS = 10_000, 1_000_000
 MAX_LAYERS, MAX_UNITS = 16, 4096
 
 

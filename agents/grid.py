@@ -202,6 +202,9 @@ def _check_eval(path, value) -> dict:
     _int(path, "eval.episodes", out["episodes"], 1, "a number of episodes")
     _int(path, "eval.seed", out["seed"], 0, "a reset seed")
     _int(path, "eval.max_episode_steps", out["max_episode_steps"], 1, "a number of steps", none_ok=True)
+    for key, high in (("episodes", bounds.MAX_EVAL_EPISODES), ("max_episode_steps", bounds.MAX_EPISODE_STEPS)):
+        if (out[key] or 0) > high:  # each cell and checkpoint runs them all
+            raise _err(path, f"eval.{key}", out[key], f"at most {high} (a loop of every cell and checkpoint)")
     if not isinstance(out["checkpoints"], bool):
         raise _err(path, "eval.checkpoints", out["checkpoints"], "true or false (evaluate each checkpoint)")
     return out

@@ -114,6 +114,7 @@ def test_the_hash_follows_the_config_files_contents_not_its_path(tmp_path):
     ("algo: sac\n" + BASE + "env_kwargs: {payload_mass: 5000}\n",
      "cell (the only one): payload_mass: payload_mass = 5000 kg: expected a plausible value <= 1000 kg"),
     ("algo: sac\n" + BASE + "env_kwargs: {action_rate_hz: 0.000001}\n", "10^9 physics ticks per step"),
+    ("algo: sac\n" + BASE + "eval: {episodes: 1000000000}\n", "eval.episodes: expected at most 10000 (a loop"),
     ("- algo\n", "expected a mapping of cobot7 train options, got a list"),
     ("algo: [sac\n", "expected YAML, got a syntax error"),
 ])
