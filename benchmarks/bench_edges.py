@@ -2,7 +2,7 @@
 cost of a step against another checkout (before/after a change).
 
     python benchmarks/bench_edges.py cycles [--cycles 1000] [--fmu-cycles 100] [--plants ...]
-    python benchmarks/bench_edges.py steps --against /work/main/.venv/bin/python [--repeats 7]
+    python benchmarks/bench_edges.py steps --against OTHER_CHECKOUT/.venv/bin/python [--repeats 7]
 
 ``cycles``: per plant, ``gym.make`` + ``reset`` + one step + ``close`` of cobot7/TrackLine-v0,
 ``--cycles`` times (``--fmu-cycles`` on the FMU plant, which builds its FMU per env); prints a
