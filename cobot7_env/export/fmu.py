@@ -41,6 +41,7 @@ from pathlib import Path
 from ..atomic import atomic_path, check_out_dir, check_out_file, write_target, write_text
 from ..errors import Cobot7ValueError, FmuBuildError
 from ..model.params import Model
+from .build_cache import cache_dir
 from .fmu_binaries import (
     PLATFORMS,
     build_binaries,
@@ -329,14 +330,6 @@ def fmu_guid(path: str | os.PathLike) -> str:
     if not guid:
         raise FmuBuildError(f"{path}: no guid in modelDescription.xml")
     return guid
-
-
-def cache_dir() -> Path:
-    """cobot7's folder in the user's cache: ``$XDG_CACHE_HOME/cobot7``, else ``~/.cache/cobot7``
-    (a relative XDG_CACHE_HOME is ignored, as the XDG spec says)."""
-    xdg = os.environ.get("XDG_CACHE_HOME", "")
-    base = Path(xdg) if xdg and os.path.isabs(xdg) else Path.home() / ".cache"
-    return base / "cobot7"
 
 
 def cached_fmu_path(model: Model | None = None, spec: str | FmuSpec = DYNAMICS) -> Path:

@@ -41,6 +41,7 @@ from pathlib import Path
 from typing import cast
 
 from ..errors import Cobot7ValueError, FmuBuildError, require
+from .build_cache import cached_compile
 
 __all__ = [
     "C_FLAGS",
@@ -218,7 +219,8 @@ def compile_native(sources_dir: Path, sources: Sequence[str], out_lib: Path, cc:
     ]
     if sys.platform.startswith("linux"):
         cmd.insert(-3, "-Wl,--no-undefined")
-    _run(cmd, "C compilation")
+    # once per distinct compiler and sources: the suite and the FMU plant build the same FMUs often
+    cached_compile(cmd, sources_dir, [fmi_headers_dir()], out_lib, lambda: _run(cmd, "C compilation"))
 
 
 def zig_compile(target: str, sources_dir: Path, sources: Sequence[str], out_lib: Path) -> None:
