@@ -92,7 +92,10 @@ def _check_run(run_dir: Path) -> tuple[str | None, dict | None]:
         check_algo(cfg["algo"])
     except (Cobot7ValueError, yaml.YAMLError, OSError) as exc:
         return f"bad config.yaml: {' '.join(str(exc).split())}", None
-    meta = runs.read_meta(run_dir) if (run_dir / runs.META).exists() else {}
+    try:
+        meta = runs.read_meta(run_dir)
+    except (Cobot7ValueError, OSError) as exc:
+        return f"bad meta.json: {' '.join(str(exc).split())}", None
     if not (run_dir / runs.MODEL).exists():
         return f"unfinished: no {runs.MODEL} (steps {meta.get('steps', '?')} of {meta.get('target_steps', '?')})", None
     if meta and not meta.get("finished", True):
@@ -103,17 +106,39 @@ def _check_run(run_dir: Path) -> tuple[str | None, dict | None]:
     run = {"dir": run_dir, "name": run_dir.name, "cfg": cfg, "meta": meta}
     env = None
     try:
-        if (run_dir / runs.VECNORMALIZE).exists():
-            from .vecenv import make_env
+        from .vecenv import make_env
 
-            env = make_env(cfg["env_id"], interface_kwargs(cfg.get("env_kwargs", {})))
-        load_agent(run, env)
+        env = make_env(cfg["env_id"], interface_kwargs(cfg.get("env_kwargs", {})))
+        model = load_agent(run, env).model  # type: ignore[attr-defined]  # load_agent's predict has it
+        why = _mismatch(cfg, model, env)
     except Exception as exc:  # noqa: BLE001  (a truncated or foreign file: any error of the unpickling is possible)
         return f"cannot load its model: {type(exc).__name__}: {' '.join(str(exc).split())[:200]}", None
     finally:
         if env is not None:
             env.close()
-    return None, run
+    return why, None if why else run
+
+
+def _shapes(space):
+    """A space's kind and shape, per key of a Dict space: what a policy's input and output need."""
+    subspaces = getattr(space, "spaces", None)
+    if isinstance(subspaces, dict):
+        return {k: _shapes(v) for k, v in subspaces.items()}
+    return f"{type(space).__name__}{tuple(space.shape or ())}"
+
+
+def _mismatch(cfg: dict, model, env) -> str | None:
+    """Why ``model`` cannot act in ``env`` (its config's env), or None: the model's spaces are not
+    the env's (a model.zip of another run, e.g. task mode where config.yaml says torque)."""
+    for what in ("observation_space", "action_space"):
+        mine, theirs = _shapes(getattr(model, what)), _shapes(getattr(env, what))
+        if mine != theirs:
+            control = cfg.get("env_kwargs", {}).get("control", "torque")
+            return (
+                f"its model.zip does not fit its config.yaml ({cfg['env_id']}, control {control}): "
+                f"{what} {mine} in the model, {theirs} in the env"
+            )
+    return None
 
 
 def find_runs(runs_dir: str | Path) -> list[dict]:
@@ -147,6 +172,7 @@ def load_agent(run: dict, env=None):
         action, _ = model.predict(obs, deterministic=True)
         return action
 
+    predict.model = model  # type: ignore[attr-defined]  # what scan_runs checks against the env
     return predict
 
 

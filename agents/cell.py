@@ -27,6 +27,7 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import signal
 import sys
 import threading
 import time
@@ -205,6 +206,7 @@ class Reporter:
 
     def __init__(self, conn):
         self.conn, self.ppid, self.broken = conn, os.getppid(), False
+        self.terminate = threading.Event()  # set by the worker's SIGTERM (run_cell)
 
     def send(self, kind: str, data=None) -> None:
         if self.conn is None or self.broken:
@@ -215,7 +217,8 @@ class Reporter:
             self.broken = True
 
     def parent_gone(self) -> bool:
-        return self.conn is not None and (self.broken or os.getppid() != self.ppid)
+        """True once the sweep is gone, or this worker got a SIGTERM: the cell then stops."""
+        return self.terminate.is_set() or (self.conn is not None and (self.broken or os.getppid() != self.ppid))
 
 
 def _wait_for_lock(cell_dir: Path, report: Reporter) -> None:
@@ -258,6 +261,7 @@ def train_and_evaluate(spec: dict, report: Reporter, log) -> dict:
                 log=log,
                 callbacks=[_callback(report, evals, target, stop)],
                 stop=stop,
+                signals=(signal.SIGINT,),  # the sweep's stops; a SIGTERM only sets stop (run_cell)
             )
         )
     finally:
@@ -340,6 +344,10 @@ def run_cell(spec: dict, conn) -> None:
     sweep, then exit (0 done or interrupted, 1 failed)."""
     with contextlib.suppress(OSError):
         os.setpgid(0, 0)  # out of the terminal's process group: the sweep passes Ctrl-C on, once
+    report = Reporter(conn)
+    # a SIGTERM to this worker itself (systemctl stop's, to every process of the service): a
+    # checkpoint at the next boundary, as the sweep's first SIGINT asks; never a stop at once
+    signal.signal(signal.SIGTERM, lambda signum, frame: report.terminate.set())
     import torch
 
     torch.set_num_threads(1)
@@ -348,7 +356,6 @@ def run_cell(spec: dict, conn) -> None:
     sys.stderr.flush()
     os.dup2(logfile.fileno(), 1)
     os.dup2(logfile.fileno(), 2)
-    report = Reporter(conn)
     code, outcome = run_logged(spec, report, logfile)
     report.send(*outcome)
     sys.exit(code)

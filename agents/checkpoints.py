@@ -22,8 +22,12 @@ envs' episode counters; the action noise object itself is in the model file. Sav
 those states afterwards, so taking a checkpoint (on Ctrl-C too) never changes the run: a run
 resumed from any of its checkpoints equals the uninterrupted run with the same seed.
 
-Ctrl-C (:meth:`RunCheckpointCallback.request_stop`): the current episode (off-policy) or rollout
-(PPO) is finished, a checkpoint taken, and training stops.
+Ctrl-C or SIGTERM (:meth:`RunCheckpointCallback.request_stop`): the current episode (off-policy) or
+rollout (PPO) is finished, a checkpoint taken, and training stops.
+
+Each checkpoint's record (``step_<n>.json``: the sha256 of each of its files) is written after its
+files and before ``latest.json``, so a resume can tell a complete checkpoint from a damaged one
+(:mod:`cobot7_agents.integrity`).
 """
 
 from __future__ import annotations
@@ -39,7 +43,7 @@ import gymnasium as gym
 import numpy as np
 from stable_baselines3.common.callbacks import CheckpointCallback
 
-from . import curves, runs
+from . import curves, integrity, runs
 
 
 class SeededResets(gym.Wrapper):
@@ -165,7 +169,7 @@ class RunCheckpointCallback(CheckpointCallback):
         self.next_at = 0  # set in _on_training_start
         self.episodic = False  # checkpoints only on episode boundaries (set in _on_training_start)
         self._episode_ended = False
-        self.stop_requested = False
+        self.stop_requested, self.why = False, "Ctrl-C"
         self._announced = False
         self.stopped: dict | None = None  # the record of the checkpoint a requested stop took
 
@@ -179,9 +183,10 @@ class RunCheckpointCallback(CheckpointCallback):
         """Training wall time of the run so far (earlier segments included), s."""
         return self.wall_before + time.time() - self.t0
 
-    def request_stop(self) -> None:
-        """Take a checkpoint at the next boundary (module docstring) and stop training there."""
-        self.stop_requested = True
+    def request_stop(self, why: str = "Ctrl-C") -> None:
+        """Take a checkpoint at the next boundary (module docstring) and stop training there;
+        ``why`` (what asked: "Ctrl-C", "SIGTERM") is what the one line announcing it names."""
+        self.stop_requested, self.why = True, why
 
     def _on_training_start(self) -> None:
         from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
@@ -198,8 +203,8 @@ class RunCheckpointCallback(CheckpointCallback):
         if self.stop_requested and not self._announced:
             self._announced = True
             self.log(
-                f"Ctrl-C: finishing the current {'episode' if self.episodic else 'rollout'} to save a "
-                "checkpoint (Ctrl-C again stops at once)"
+                f"{self.why}: finishing the current {'episode' if self.episodic else 'rollout'} to save a "
+                f"checkpoint ({self.why} again stops at once)"
             )
         if self.episodic:
             self._episode_ended = bool(np.all(self.locals["dones"]))
@@ -249,6 +254,8 @@ class RunCheckpointCallback(CheckpointCallback):
         with runs.atomic_path(rng_path) as tmp:
             tmp.write_bytes(pickle.dumps(state))
         record["rng"] = rng_path.name
+        record = integrity.stored_record(record, rng_path.parent)  # its record, then latest.json: integrity
+        runs.write_json(runs.record_path(self.run_dir, steps), record)
         runs.write_json(self.run_dir / runs.CHECKPOINTS / runs.LATEST, record)
         runs.prune_checkpoints(self.run_dir, self.keep)
         meta = {"steps": steps, "wall_time_s": record["wall_time_s"]}

@@ -39,9 +39,9 @@ def _cmd_train(args: argparse.Namespace) -> int:
                 init_actor=args.init_actor,
             )
         )
-    except TrainingInterrupted as stop:  # Ctrl-C: the checkpoint and the command that continues
+    except TrainingInterrupted as stop:  # Ctrl-C, SIGTERM: the checkpoint and the command that continues
         print(f"cobot7 train: {stop}", file=sys.stderr)
-        return 130
+        return stop.exit_code  # 128 + the signal: 130, 143
     return 0
 
 
@@ -135,7 +135,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     except KeyboardInterrupt as stop:  # Ctrl-C: the cells saved checkpoints; the command that continues
         why = stop if isinstance(stop, SweepInterrupted) else "interrupted before any cell started"
         print(f"cobot7 sweep: {why}", file=sys.stderr)
-        return 130
+        return getattr(stop, "exit_code", 130)  # 128 + the signal: 130, 143
 
 
 class DefaultsHelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
@@ -156,8 +156,8 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "train",
         help="train an SB3 agent (SAC, TD3, PPO) on a cobot7 env into a run directory",
-        description="Train an SB3 agent into a run directory. Ctrl-C finishes the current "
-        "episode, saves a checkpoint and exits 130 (a second Ctrl-C stops at once); "
+        description="Train an SB3 agent into a run directory. Ctrl-C (SIGTERM) finishes the current "
+        "episode, saves a checkpoint and exits 130 (143); a second one stops at once; "
         "--resume continues exactly from the newest checkpoint.",
         **fmt,
     )
@@ -263,8 +263,8 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
         description="Train and evaluate every cell of GRID.yaml (cobot7 train's options; a list "
         "is an axis) into DIR/cells/, on a pool of local worker processes or as Ray tasks. A rerun "
         "skips done "
-        "cells and resumes interrupted ones from their checkpoints; Ctrl-C stops every cell at "
-        "a checkpoint (exit 130). See docs/AGENTS.md.",
+        "cells and resumes interrupted ones from their checkpoints; Ctrl-C (SIGTERM) stops every cell at "
+        "a checkpoint (exit 130, 143). See docs/AGENTS.md.",
         **fmt,
     )
     p.add_argument("grid", nargs="?", metavar="GRID.yaml", help="the grid file")

@@ -5,12 +5,15 @@ however the process ends), the removal of a killed run's temporary files, and th
 from __future__ import annotations
 
 import os
+import re
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 from cobot7_env.errors import Cobot7Error, occupied_path, unwritable_path
 
-from .runs import CHECKPOINT_PREFIX, CHECKPOINTS, MONITOR_DIR, checkpoint_steps, latest_checkpoint
+from . import integrity
+from .integrity import Scan
+from .runs import CHECKPOINT_PREFIX, CHECKPOINTS, MONITOR_DIR
 
 # The OS lock: flock where there is fcntl (POSIX), else msvcrt's byte-range lock (Windows). Both
 # bind the lock to the open file, so the OS drops it when the process ends, however it ends.
@@ -140,25 +143,33 @@ def is_locked(run_dir: str | os.PathLike) -> bool:
     return False
 
 
-def _is_temporary(p: Path) -> bool:
-    """A file of :func:`cobot7_env.atomic.atomic_path` (``.<name>.<random>.tmp<suffix>``)."""
-    return p.is_file() and p.name.startswith(".") and ".tmp" in p.name
+#: The temporary names this program writes: :func:`cobot7_env.atomic.atomic_path`'s
+#: ``.<name>.<random>.tmp<name's suffix>`` and :func:`check_writable`'s probe.
+_ATOMIC_TEMP = re.compile(r"\.(?P<name>.+)\.[0-9A-Za-z]{1,16}\.tmp(?P<suffix>(\.[^.]*)?)")
+_PROBE_TEMP = re.compile(r"\.write-test\.[0-9a-z_]{1,16}\.tmp")
 
 
-def remove_stale_files(run_dir: str | os.PathLike) -> list[Path]:
+def is_temporary(p: Path) -> bool:
+    """A file of an interrupted atomic write or writability check (the names above, where the
+    temporary one's suffix is its target's), not a user's ``.notes.tmp.txt``."""
+    m = _ATOMIC_TEMP.fullmatch(p.name)
+    ours = bool(m and Path(m["name"]).suffix == m["suffix"]) or bool(_PROBE_TEMP.fullmatch(p.name))
+    return ours and p.is_file() and not p.is_symlink()
+
+
+def remove_stale_files(run_dir: str | os.PathLike, found: Scan | None = None) -> list[Path]:
     """What a killed process left (call with the run's lock held): temporary files of interrupted
-    atomic writes, and checkpoint files newer than ``latest.json`` (a checkpoint not completed).
-    Returns the removed paths."""
+    atomic writes, and the files of the checkpoints whose writing a kill cut short
+    (:attr:`cobot7_agents.integrity.Scan.cut_short`; ``found``: the run's scan, made here if not
+    given). Nothing else: a complete checkpoint stays, whatever latest.json says. Returns the
+    removed paths."""
     run_dir = Path(run_dir)
     removed = []
     for folder in (run_dir, run_dir / CHECKPOINTS, run_dir / MONITOR_DIR):
         if folder.is_dir():
-            removed += [p for p in folder.iterdir() if _is_temporary(p)]
-    latest = latest_checkpoint(run_dir)
-    newest = latest["steps"] if latest else -1
-    for steps in checkpoint_steps(run_dir):
-        if steps > newest:
-            removed += list((run_dir / CHECKPOINTS).glob(f"{CHECKPOINT_PREFIX}{steps}.*"))
+            removed += [p for p in folder.iterdir() if is_temporary(p)]
+    for steps in (found or integrity.scan(run_dir)).cut_short:
+        removed += [p for p in (run_dir / CHECKPOINTS).glob(f"{CHECKPOINT_PREFIX}{steps}.*") if p.is_file()]
     for p in removed:
         p.unlink(missing_ok=True)
     return removed

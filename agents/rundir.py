@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import shutil
+import signal
 import sys
 from collections.abc import Callable
 from pathlib import Path
@@ -43,6 +44,8 @@ class TrainOptions:
         weights start this run's actor.  callbacks: extra SB3 callbacks (the tests use one to
         interrupt a run).  log: where the progress lines go.  stop: an object with ``is_set()``
         (a ``threading.Event``); once set, the run stops as on Ctrl-C (a checkpoint first).
+        signals: the signals that stop the run as Ctrl-C does, in the main thread (a sweep's worker
+        takes only SIGINT, the sweep's: :mod:`cobot7_agents.cell`).
     """
 
     algo: str
@@ -63,6 +66,7 @@ class TrainOptions:
     callbacks: list | None = None
     log: Callable = print
     stop: Any = None
+    signals: tuple = (signal.SIGINT, signal.SIGTERM)
 
     def check(self) -> None:
         """Raise the user error of a bad option before anything is built or written."""

@@ -173,8 +173,32 @@ def default_run_dir(algo: str, env_id: str, control: str, seed: int, mismatch: b
 
 
 def read_meta(run_dir: str | os.PathLike) -> dict:
+    """``meta.json`` ({} where there is none); a truncated or garbled one is a Cobot7ValueError
+    naming the file (the CLI's one error line), never a JSON traceback."""
     path = Path(run_dir) / META
-    return json.loads(path.read_text()) if path.exists() else {}
+    if not path.exists():
+        return {}
+    from cobot7_env.errors import Cobot7ValueError
+
+    try:
+        meta = json.loads(path.read_bytes())
+        why = "" if isinstance(meta, dict) else f"a JSON {type(meta).__name__}"
+    except ValueError as exc:  # JSONDecodeError, UnicodeDecodeError
+        why = f"{type(exc).__name__}: {' '.join(str(exc).split())[:120]}: truncated or garbled"
+    if why:
+        raise Cobot7ValueError(
+            f"{path}: expected a run's meta.json (a JSON object), got {why}; restore it, or move it "
+            "away to resume without the run's history"
+        )
+    return meta
+
+
+def _read_json(path: Path):
+    """The JSON in ``path``, or None where it cannot be read or parsed."""
+    try:
+        return json.loads(path.read_bytes())
+    except (OSError, ValueError):
+        return None
 
 
 def update_meta(run_dir: str | os.PathLike, **fields) -> dict:
@@ -205,6 +229,10 @@ def read_run_config(run_dir: str | os.PathLike, arg: str = "--out") -> dict:
 
 
 # --- checkpoints ---------------------------------------------------------------------------------
+#: The files of a checkpoint, in the order they are written (its record, ``step_<n>.json``, last).
+CHECKPOINT_KINDS = ("model", "replay_buffer", "vecnormalize", "rng")
+
+
 def checkpoint_files(run_dir: Path, steps: int) -> dict:
     """The files of the checkpoint at ``steps``: ``{"model", "replay_buffer", "vecnormalize", "rng"}``
     (``rng``: the random states, :mod:`cobot7_agents.checkpoints`)."""
@@ -217,10 +245,20 @@ def checkpoint_files(run_dir: Path, steps: int) -> dict:
     }
 
 
-def checkpoint_steps(run_dir: str | os.PathLike) -> list[int]:
-    """The steps of the checkpoints in ``run_dir`` (by their model files), ascending."""
-    models = (Path(run_dir) / CHECKPOINTS).glob(f"{CHECKPOINT_PREFIX}*.zip")
-    return sorted({int(p.name[len(CHECKPOINT_PREFIX) :].split(".")[0]) for p in models})
+def record_path(run_dir: str | os.PathLike, steps: int) -> Path:
+    """A checkpoint's own record: what ``latest.json`` holds for it, with the sha256 of each file."""
+    return Path(run_dir) / CHECKPOINTS / f"{CHECKPOINT_PREFIX}{steps}.json"
+
+
+def checkpoint_steps(run_dir: str | os.PathLike, suffix: str = ".zip") -> list[int]:
+    """The steps of the checkpoints in ``run_dir`` (by their model files; ``suffix=".json"``: by
+    their records), ascending."""
+    steps = set()
+    for p in (Path(run_dir) / CHECKPOINTS).glob(f"{CHECKPOINT_PREFIX}*{suffix}"):
+        head, _, rest = p.name[len(CHECKPOINT_PREFIX) :].partition(".")
+        if head.isdigit() and "." + rest == suffix:
+            steps.add(int(head))
+    return sorted(steps)
 
 
 def prune_checkpoints(run_dir: str | os.PathLike, keep: int) -> None:
@@ -231,20 +269,33 @@ def prune_checkpoints(run_dir: str | os.PathLike, keep: int) -> None:
 
 
 def latest_checkpoint(run_dir: str | os.PathLike) -> dict | None:
-    """The record of the newest complete checkpoint ({"steps", "model", ...} as paths), or None."""
+    """What ``latest.json`` names ({"steps", "model", ...} as paths; ``sha256`` where it has one),
+    or None: none, or unreadable (resuming picks the newest checkpoint that verifies instead:
+    :mod:`cobot7_agents.ckscan`)."""
     path = Path(run_dir) / CHECKPOINTS / LATEST
-    if not path.exists():
+    return checkpoint_record(run_dir, _read_json(path)) if path.exists() else None
+
+
+def checkpoint_record(run_dir: str | os.PathLike, rec) -> dict | None:
+    """A stored checkpoint record (``latest.json``'s, a checkpoint's own) with its files as paths,
+    or None where it is not one (garbled, a key missing, a file name outside ``checkpoints/``)."""
+    folder = Path(run_dir) / CHECKPOINTS
+    try:
+        out = {
+            "steps": int(rec["steps"]),
+            "wall_time_s": float(rec.get("wall_time_s", 0.0)),
+            "exact": bool(rec.get("exact", False)),
+        }
+        for key in CHECKPOINT_KINDS:
+            if rec.get(key):
+                if Path(rec[key]).name != rec[key]:
+                    return None
+                out[key] = folder / rec[key]
+        if "sha256" in rec:
+            out["sha256"] = {str(k): str(v) for k, v in dict(rec["sha256"]).items()}
+    except (TypeError, KeyError, ValueError, AttributeError):
         return None
-    rec = json.loads(path.read_text())
-    out = {
-        "steps": int(rec["steps"]),
-        "wall_time_s": float(rec.get("wall_time_s", 0.0)),
-        "exact": bool(rec.get("exact", False)),
-    }
-    for key in ("model", "replay_buffer", "vecnormalize", "rng"):
-        if rec.get(key):
-            out[key] = Path(run_dir) / CHECKPOINTS / rec[key]
-    return out
+    return out if "model" in out else None
 
 
 # --- segments of a run's meta.json ----------------------------------------------------------------

@@ -18,10 +18,11 @@ The loop (:class:`Sweep`) is the same for every backend; a pool runs the cells. 
 multiprocessing forkserver that imported torch and stable-baselines3 once (no per-cell import
 cost, no state shared between cells); each uses one torch thread. A worker that dies (``kill
 -9``, out of memory) marks its cell failed with how it ended; the next sweep retries it from its
-checkpoint. Ctrl-C (SIGINT or SIGTERM) is passed to every running worker once: each finishes its
-episode, saves a checkpoint and stops, no new cell starts, and the sweep exits 130 (a second
-Ctrl-C makes the workers stop at once, after their newest checkpoint). If the sweep process itself
-is killed, its workers notice, save a checkpoint at their next episode boundary and exit.
+checkpoint. Ctrl-C (SIGINT or SIGTERM, to the sweep or its process group) is passed to every running
+worker once: each finishes its episode, saves a checkpoint and stops, no new cell starts, the sweep
+waits for them and exits 130 (143; a second one makes the workers stop at once, after their newest
+checkpoint). If the sweep process itself is killed, its workers notice, save a checkpoint at their
+next episode boundary and exit.
 ``ray`` (:class:`cobot7_agents.sweep_ray.RayPool`): one Ray task per cell, retried when its
 worker dies.
 """
@@ -47,6 +48,8 @@ from .manifest import CELLS, Display, cell_line, read_manifest, summary_line, wr
 BACKENDS = ("local", "ray")
 #: Seconds between the manifest writes that only update the running cells' steps.
 MANIFEST_EVERY_S = 2.0
+#: The exit status multiprocessing reads when the forkserver died, not the worker.
+FORKSERVER_GONE = 255
 #: What the forkserver imports once, so that a worker starts training at once (torch._dynamo: what
 #: the first torch optimiser imports, ~1.3 s here; matplotlib.pyplot: the learning-curve plots').
 PRELOAD = [
@@ -62,7 +65,12 @@ PRELOAD = [
 
 
 class SweepInterrupted(KeyboardInterrupt):
-    """Ctrl-C stopped a sweep; ``str()`` is the line ``cobot7 sweep`` prints (how to continue)."""
+    """Ctrl-C (or SIGTERM) stopped a sweep; ``str()`` is the line ``cobot7 sweep`` prints (how to
+    continue); ``exit_code``: 128 + the first signal (130, 143)."""
+
+    def __init__(self, message: str, signum: int = signal.SIGINT):
+        super().__init__(message)
+        self.exit_code = 128 + int(signum)
 
 
 def check_options(workers, backend: str, address: str | None = None) -> None:
@@ -148,14 +156,17 @@ class LocalPool:
             w.eof = True
 
     def poll(self, running: list[_Worker], timeout: float) -> tuple[list[_Worker], list[str]]:
-        """Wait up to ``timeout`` s; take the workers' progress; (the workers that ended, events)."""
+        """Wait up to ``timeout`` s; take the workers' progress; (the workers that ended, events).
+        An exit status of 255 is what a dead forkserver (a SIGTERM to the sweep's process group)
+        reads for every worker, running or not: such a worker has ended once its pipe closes."""
         from multiprocessing.connection import wait
 
-        wait([w.conn for w in running if not w.eof] + [w.proc.sentinel for w in running], timeout)
+        sentinels = [w.proc.sentinel for w in running if w.proc.returncode is None]
+        wait([w.conn for w in running if not w.eof] + sentinels, timeout)
         ended = []
         for w in running:
             self._drain(w)
-            if w.proc.exitcode is not None:
+            if w.proc.exitcode is not None and (w.eof or w.proc.exitcode != FORKSERVER_GONE):
                 self._drain(w)
                 w.conn.close()
                 ended.append(w)
@@ -200,6 +211,7 @@ class Sweep:
         self.entries: list[dict] = []
         self.manifest: dict = {}
         self.stops, self.t0, self.last_write = 0, time.time(), 0.0
+        self.signum = 0  # the first stop's signal
 
     # --- the plan -------------------------------------------------------------------------------
     def _plan(self) -> None:
@@ -298,6 +310,7 @@ class Sweep:
 
     def _on_signal(self, signum, frame) -> None:
         self.stops += 1  # the loop says so; here only flags and the signals passed on
+        self.signum = self.signum or int(signum)
         self._forward()
 
     def _forward(self) -> None:
@@ -373,8 +386,9 @@ class Sweep:
         left = sum(e["state"] == "pending" for e in self.entries)
         if self.stops and left:
             raise SweepInterrupted(
-                f"interrupted; {left} cell(s) to finish (each resumes from its newest "
-                f"checkpoint); continue with: {self.continue_command()}"
+                f"{'terminated' if self.signum == signal.SIGTERM else 'interrupted'}; {left} cell(s) to "
+                f"finish (each resumes from its newest checkpoint); continue with: {self.continue_command()}",
+                self.signum or signal.SIGINT,
             )
         if n_failed:
             self.display.event(

@@ -23,6 +23,8 @@ was made on has two cores, and the env steps are cheap next to the gradient upda
 from __future__ import annotations
 
 import contextlib
+import signal
+import sys
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -30,7 +32,7 @@ from pathlib import Path
 from cobot7_env.errors import Cobot7ValueError
 
 from . import config as cfgmod
-from . import curves, locking, runs
+from . import curves, integrity, locking, runs
 from .loading import legacy_module_names, load_model, load_vecnormalize
 from .rundir import OFF_POLICY, PreparedRun, TrainOptions, discard_unstarted, prepare_run_dir, resume_command
 from .vecenv import build_vec_env, normalize_kwargs
@@ -42,14 +44,16 @@ def train(algo: str, env_id: str, **options) -> Path:
 
 
 class TrainingInterrupted(KeyboardInterrupt):
-    """Ctrl-C stopped a run (a KeyboardInterrupt, so callers that do not catch it stop as on any
-    Ctrl-C). ``str()`` is the one line ``cobot7 train`` prints: the checkpoint and the command that
-    continues from it. ``run_dir``; ``checkpoint``: its :func:`cobot7_agents.runs.latest_checkpoint`
-    record, or None when the run had none (a new run is then removed)."""
+    """Ctrl-C (or SIGTERM) stopped a run (a KeyboardInterrupt, so callers that do not catch it stop
+    as on any Ctrl-C). ``str()`` is the one line ``cobot7 train`` prints: the checkpoint and the
+    command that continues from it. ``run_dir``; ``checkpoint``: its
+    :func:`cobot7_agents.runs.latest_checkpoint` record, or None when the run had none (a new run is
+    then removed); ``signum``: the signal that asked first; ``exit_code``: 128 + it (130, 143)."""
 
-    def __init__(self, message: str, run_dir: Path, checkpoint: dict | None):
+    def __init__(self, message: str, run_dir: Path | None, checkpoint: dict | None, signum: int = signal.SIGINT):
         super().__init__(message)
-        self.message, self.run_dir, self.checkpoint = message, run_dir, checkpoint
+        self.message, self.run_dir, self.checkpoint, self.signum = message, run_dir, checkpoint, int(signum)
+        self.exit_code = 128 + self.signum
 
     def __str__(self) -> str:
         return self.message
@@ -67,24 +71,26 @@ def run_training(opts: TrainOptions) -> Path:
 
     torch.set_num_threads(1)
     opts.check()
-    prepared = prepare_run_dir(opts)
-    try:
-        return _run_locked(opts, prepared)
-    finally:
-        prepared.lock.release()
+    with _signals_stop(opts.signals) as stopper:
+        prepared = prepare_run_dir(opts)
+        try:
+            return _run_locked(opts, prepared, stopper)
+        finally:
+            prepared.lock.release()
 
 
-def _run_locked(opts: TrainOptions, prepared: PreparedRun) -> Path:
+def _run_locked(opts: TrainOptions, prepared: PreparedRun, stopper: _Stopper) -> Path:
     from stable_baselines3.common.callbacks import CallbackList
 
     from .checkpoints import RunCheckpointCallback
 
     cfg, run_dir, created = prepared.cfg, prepared.run_dir, prepared.created
-    removed = locking.remove_stale_files(run_dir)
+    found = _resume_point(run_dir) if opts.resume and not created else integrity.Scan()
+    ck = found.chosen
+    removed = locking.remove_stale_files(run_dir, found)
     if removed:
         opts.log(f"removed {len(removed)} file(s) an interrupted process left in {run_dir}")
     target = int(cfg["n_timesteps"])
-    ck = runs.latest_checkpoint(run_dir) if opts.resume else None
     if ck is not None and ck["steps"] >= target and (run_dir / runs.MODEL).exists():
         opts.log(f"{run_dir} already has {ck['steps']} >= {target} steps; nothing to do")
         return run_dir
@@ -106,25 +112,27 @@ def _run_locked(opts: TrainOptions, prepared: PreparedRun) -> Path:
         segment=segment,
         stop=opts.stop,
     )
+    stopper.ckpt = ckpt
     status: str | None = "failed"
     t0 = time.time()
     try:  # the env's simulators are freed however the run ends (Ctrl-C included)
         try:
-            with _ctrl_c_stops(ckpt):
-                if target > start:
-                    model.learn(
-                        total_timesteps=target - start,
-                        reset_num_timesteps=False,
-                        tb_log_name="run",
-                        callback=CallbackList([ckpt] + list(opts.callbacks or [])),
-                        progress_bar=opts.progress_bar,
-                    )
+            if stopper.signum:  # a signal while the run was being set up: stop before training
+                ckpt.stopped = ck or {}
+            elif target > start:
+                model.learn(
+                    total_timesteps=target - start,
+                    reset_num_timesteps=False,
+                    tb_log_name="run",
+                    callback=CallbackList([ckpt] + list(opts.callbacks or [])),
+                    progress_bar=opts.progress_bar,
+                )
         except KeyboardInterrupt:  # a second Ctrl-C (or one outside the main thread's handler)
-            status = "interrupted"
-            raise _interrupted(opts, cfg, run_dir, prepared) from None
+            status = stopper.status
+            raise _interrupted(opts, cfg, run_dir, prepared, stopper.signum or signal.SIGINT) from None
         if ckpt.stopped is not None:
-            status = "interrupted"
-            raise _interrupted(opts, cfg, run_dir, prepared)
+            status = stopper.status
+            raise _interrupted(opts, cfg, run_dir, prepared, stopper.signum or signal.SIGINT)
         if model.num_timesteps > (ck["steps"] if ck else 0):
             ckpt.save()  # so that a later --resume --steps M extends the run
         _finish(model, run_dir, ckpt.wall(), opts.log)
@@ -150,41 +158,84 @@ def _run_locked(opts: TrainOptions, prepared: PreparedRun) -> Path:
     return run_dir
 
 
+class _Stopper:
+    """What the signals of :func:`_signals_stop` set: the first one's number, and the checkpoint
+    callback it asks for a stop (once there is one)."""
+
+    def __init__(self, handled: list):
+        self.handled, self.signum, self.ckpt = handled, 0, None
+
+    @property
+    def status(self) -> str:
+        """The segment's status: ``terminated`` by SIGTERM, else ``interrupted``."""
+        return "terminated" if self.signum == signal.SIGTERM else "interrupted"
+
+    def first(self, signum, frame) -> None:  # nothing but flags here: printing can hit a reentrant write
+        self.signum = self.signum or int(signum)
+        if self.ckpt is not None:
+            self.ckpt.request_stop(signal.Signals(signum).name if signum != signal.SIGINT else "Ctrl-C")
+        for sig in self.handled:
+            signal.signal(sig, self.again)
+
+    def again(self, signum, frame) -> None:
+        raise KeyboardInterrupt
+
+
 @contextlib.contextmanager
-def _ctrl_c_stops(ckpt) -> Iterator[None]:
-    """While the block runs (main thread only): the first SIGINT asks ``ckpt`` for a checkpoint
-    and a stop at the next boundary; a second raises KeyboardInterrupt."""
-    import signal
+def _signals_stop(signals) -> Iterator[_Stopper]:
+    """While the block runs (main thread only): the first of ``signals`` (SIGINT, SIGTERM) asks
+    for a checkpoint and a stop at the next boundary (before training starts: no training), a
+    second raises KeyboardInterrupt."""
     import threading
 
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-
-    def first(signum, frame):  # nothing but flags here: printing in a handler can hit a reentrant write
-        ckpt.request_stop()
-        signal.signal(signal.SIGINT, signal.default_int_handler)
-
-    previous = signal.signal(signal.SIGINT, first)
+    main = threading.current_thread() is threading.main_thread()
+    stopper = _Stopper([signal.Signals(s) for s in signals] if main else [])
+    previous = {sig: signal.signal(sig, stopper.first) for sig in stopper.handled}
     try:
-        yield
+        yield stopper
     finally:
-        signal.signal(signal.SIGINT, previous)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
-def _interrupted(opts: TrainOptions, cfg: dict, run_dir: Path, prepared: PreparedRun) -> TrainingInterrupted:
+def _resume_point(run_dir: Path) -> integrity.Scan:
+    """The scan of ``run_dir``'s checkpoints (``chosen``: the newest that verifies, or None where
+    it has none: :mod:`cobot7_agents.integrity`); one line on stderr when that is not what
+    latest.json named, and latest.json rewritten to name it. Where checkpoints exist and none
+    verifies, a Cobot7ValueError (and nothing changed)."""
+    found = integrity.scan(run_dir)
+    line = integrity.describe(run_dir, found)
+    if found.verified_none:
+        raise Cobot7ValueError(
+            f"{line}; nothing was changed: restore the checkpoints, or move {run_dir / runs.CHECKPOINTS} "
+            "away to train from step 0"
+        )
+    if line:
+        print(line, file=sys.stderr)
+    if found.chosen is not None and found.latest is not None:
+        runs.write_json(run_dir / runs.CHECKPOINTS / runs.LATEST, found.stored)
+    return found
+
+
+def _interrupted(
+    opts: TrainOptions, cfg: dict, run_dir: Path, prepared: PreparedRun, signum: int
+) -> TrainingInterrupted:
     ck = runs.latest_checkpoint(run_dir)
+    what = "terminated" if signum == signal.SIGTERM else "interrupted"
     if ck is None and prepared.created:
         return TrainingInterrupted(
-            "interrupted before the first checkpoint; the new run was removed (nothing to resume)", run_dir, None
+            f"{what} before the first checkpoint; the new run was removed (nothing to resume)", run_dir, None, signum
         )
     cmd = resume_command(cfg, run_dir, int(cfg["n_timesteps"]))
     if ck is None:
         return TrainingInterrupted(
-            f"interrupted before the first checkpoint of {run_dir}; continue (from step 0) with: {cmd}", run_dir, None
+            f"{what} before the first checkpoint of {run_dir}; continue (from step 0) with: {cmd}",
+            run_dir,
+            None,
+            signum,
         )
     return TrainingInterrupted(
-        f"interrupted; checkpoint at {ck['steps']} steps: {ck['model']}; continue with: {cmd}", run_dir, ck
+        f"{what}; checkpoint at {ck['steps']} steps: {ck['model']}; continue with: {cmd}", run_dir, ck, signum
     )
 
 

@@ -175,3 +175,37 @@ def test_ctrl_c_kill_9_and_the_lock_in_real_processes(tmp_path):
     assert [(s["start_step"], s["status"]) for s in meta["segments"]] == [
         (0, "interrupted"), (interrupted_at, "killed"), (killed_at, "finished")]
     assert meta["segments"][1]["end_step"] == killed_at  # updated as its checkpoints landed
+
+
+def test_sigterm_checkpoints_and_a_resume_skips_a_damaged_newest_checkpoint(tmp_path):
+    """SIGTERM is a Ctrl-C (a checkpoint at the episode's end, segment ``terminated``, exit 143);
+    the resume, with latest.json gone and that checkpoint truncated, starts from the one before,
+    says so in one line and leaves the user's files."""
+    out = tmp_path / "run"
+    first = _cobot7(*TRAIN, "--steps", "100000", "--out", str(out))
+    _wait_for(lambda: _steps(out) >= 200, first)
+    first.send_signal(signal.SIGTERM)
+    _, err = first.communicate(timeout=120)
+    assert first.returncode == 143, err
+    ck = runs.latest_checkpoint(out)
+    assert err.splitlines()[-1].startswith(f"cobot7 train: terminated; checkpoint at {ck['steps']} steps: ")
+    assert "Traceback" not in err and ck["exact"] and runs.read_meta(out)["segments"][0]["status"] == "terminated"
+    older = max(s for s in runs.checkpoint_steps(out) if s < ck["steps"])
+    (out / "checkpoints" / "latest.json").unlink()
+    data = ck["model"].read_bytes()
+    ck["model"].write_bytes(data[: len(data) - 100])
+    users = [out / ".notes.tmp.txt", out / "checkpoints" / ".keep.tmp"]
+    for p in users:
+        p.write_text("mine")
+    second = _cobot7(*TRAIN, "--out", str(out), "--resume", "--steps", str(older + 40))
+    stdout, err = second.communicate(timeout=120)
+    assert second.returncode == 0, err
+    assert [line for line in err.splitlines() if "resum" in line] == [  # (pybullet prints its build time there)
+        f"--resume {out}: resuming from step_{older} (sha256 verified); skipped step_{ck['steps']} "
+        f"(step_{ck['steps']}.zip: sha256 differs from its record (corrupt or truncated)); latest.json missing; "
+        "rewritten"]
+    assert f"resuming {out} from checkpoint at {older} steps" in stdout
+    assert all(p.read_text() == "mine" for p in users)
+    meta = runs.read_meta(out)
+    assert meta["finished"] and meta["steps"] == older + 40
+    assert [(s["start_step"], s["status"]) for s in meta["segments"]] == [(0, "terminated"), (older, "finished")]
