@@ -161,7 +161,7 @@ class LocalPool:
         reads for every worker, running or not: such a worker has ended once its pipe closes."""
         from multiprocessing.connection import wait
 
-        sentinels = [w.proc.sentinel for w in running if w.proc.returncode is None]
+        sentinels = [w.proc.sentinel for w in running if w.proc.exitcode is None]
         wait([w.conn for w in running if not w.eof] + sentinels, timeout)
         ended = []
         for w in running:

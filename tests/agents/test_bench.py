@@ -146,3 +146,28 @@ def test_bench_on_two_engines_names_each_and_keeps_pybullet_rows(trained, tmp_pa
     strip = [{k: v for k, v in r.items() if k not in engines.COLUMNS} for r in rows if r["engine"] == "pybullet"]
     assert strip == default and not any("engine" in r for r in default)
     assert "evaluated on" not in (tmp_path / "d" / "bench.md").read_text()
+
+
+@pytest.mark.slow  # the trained runs
+def test_a_mismatched_or_garbled_run_is_skipped_with_one_line_and_the_others_benched(trained, tmp_path):
+    """A config.yaml that says torque over a task-mode model.zip, or a truncated meta.json: skipped,
+    named in one line each, and the table of the others is written."""
+    _, dirs = trained
+    root = tmp_path / "runs"
+    _copy_run(dirs["sac"], root / "good")
+    torque = _copy_run(dirs["sac"], root / "torque")
+    (torque / "config.yaml").write_text((torque / "config.yaml").read_text().replace("control: task", "control: torque"))
+    garbled = _copy_run(dirs["td3"], root / "garbled")
+    (garbled / "meta.json").write_text((garbled / "meta.json").read_text()[:40])
+    log = []
+    rows = bench.run_bench(runs_dir=root, out=tmp_path / "out", episodes=1, seed=5, max_episode_steps=5,
+                           plants=("nominal",), log=log.append)
+    assert [r["policy"] for r in rows] == ["expert", "good"]
+    skipped = [line for line in log if line.startswith("skipped ")]
+    assert skipped == [
+        f"skipped {garbled}: bad meta.json: {garbled / 'meta.json'}: expected a run's meta.json (a JSON object), got "
+        + skipped[0].split(", got ", 1)[1],
+        f"skipped {torque}: its model.zip does not fit its config.yaml ({REACH}, control torque): action_space "
+        + skipped[1].split(": action_space ", 1)[1]]
+    assert "truncated or garbled" in skipped[0] and "Box(7,) in the env" in skipped[1]
+    assert "| good |" in (tmp_path / "out" / "bench.md").read_text()

@@ -126,12 +126,12 @@ def test_a_grown_grid_trains_only_the_new_cells(finished):
 
 
 # --- separate processes: Ctrl-C, kill -9 of a worker, kill -9 of the sweep ---------------------------
-def _cobot7(*args, env=None):
+def _cobot7(*args, env=None, **popen):
     """``cobot7 ARGS`` in a subprocess, in ``env`` (default this one's), unbuffered, without COBOT7_TRACEBACK."""
     cmd = [sys.executable, "-c", "import sys; from cobot7_env.cli import main; sys.exit(main())", *args]
     env = {**(os.environ if env is None else env), "PYTHONUNBUFFERED": "1"}
     env.pop("COBOT7_TRACEBACK", None)
-    return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, **popen)
 
 
 def _wait_for(predicate, proc=None, timeout=120.0):
@@ -227,6 +227,30 @@ def test_kill_9_of_a_worker_and_of_the_sweep_lose_nothing(interrupted, tmp_path)
         common = {c["steps"] for c in mine["checkpoints"]} & {c["steps"] for c in theirs["checkpoints"]}
         assert common and all(a == b for a in mine["checkpoints"] for b in theirs["checkpoints"]
                               if a["steps"] == b["steps"])
+
+
+@pytest.mark.slow  # trains a sweep
+def test_sigterm_to_the_sweeps_process_group_ends_every_worker_and_loses_nothing(interrupted, tmp_path):
+    """What a batch scheduler or ``systemctl stop`` sends: SIGTERM to the whole process group (the
+    sweep and its forkserver). Every worker stops at a checkpoint before the sweep exits 143, the
+    manifest names the steps on disk, and the resumed cells equal those of the SIGINT sweep."""
+    out = tmp_path / "out"
+    proc = _cobot7("sweep", str(interrupted["grid"]), "--out", str(out), "--workers", "2", start_new_session=True)
+    _wait_for(lambda: len(_cell_dirs(out)) == 2 and all(_ck(d) >= 200 for d in _cell_dirs(out)), proc)
+    os.killpg(proc.pid, signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 143, err
+    assert err.splitlines()[-1].startswith("cobot7 sweep: terminated; 2 cell(s) to finish") and "Traceback" not in err
+    cells = _cell_dirs(out)
+    assert not any(locking.is_locked(d) for d in cells) and not locking.is_locked(out)  # no worker left
+    stopped = _manifest(out)
+    assert stopped["state"] == "interrupted" and [c["state"] for c in stopped["cells"]] == ["pending", "pending"]
+    assert [c["steps"] for c in stopped["cells"]] == [_ck(d) for d in cells] and all(_ck(d) < 1000 for d in cells)
+    assert [_segments(d) for d in cells] == [[(0, "interrupted")]] * 2
+    assert _sweep(interrupted["grid"], out)[0] == 0
+    for d in cells:
+        mine, theirs = (cellmod.read_result(o / CELLS / d.name) for o in (out, interrupted["out"]))
+        assert mine["final"] == theirs["final"] and mine["hash"] == theirs["hash"]
 
 
 # --- bad input ------------------------------------------------------------------------------------
