@@ -109,7 +109,7 @@ def _check_run(run_dir: Path) -> tuple[str | None, dict | None]:
         from .vecenv import make_env
 
         env = make_env(cfg["env_id"], interface_kwargs(cfg.get("env_kwargs", {})))
-        model = load_agent(run, env).model  # type: ignore[attr-defined]  # load_agent's predict has it
+        model = load_agent(run, env).model  # load_agent's predict carries its model
         why = _mismatch(cfg, model, env)
     except Exception as exc:  # noqa: BLE001  (a truncated or foreign file: any error of the unpickling is possible)
         return f"cannot load its model: {type(exc).__name__}: {' '.join(str(exc).split())[:200]}", None

@@ -8,18 +8,20 @@ A run directory holds::
     vecnormalize.pkl      VecNormalize statistics, when the config normalises
     monitor/*.monitor.csv one Monitor file per training env (the learning curve's data)
     learning_curve.png    episode return (and success rate) against environment steps
-    checkpoints/          step_<n>.zip (+ .replay.pkl, .vecnormalize.pkl, .rng.pkl) and latest.json
+    checkpoints/          step_<n>.zip (+ .replay.pkl, .vecnormalize.pkl, .rng.pkl, .json) and latest.json
     tb/                   TensorBoard logs, with --tensorboard
     .lock                 the OS lock a training process holds (:class:`RunLock`)
 
 Every file that a later step reads is written to a temporary name in the same directory and then
 renamed (``os.replace`` is atomic on POSIX), so an interrupted run never leaves a half-written
-model, checkpoint or config behind. ``checkpoints/latest.json`` is written after all files of a
-checkpoint, so it only ever names a complete one. What a killed process leaves (temporary files,
-a checkpoint newer than ``latest.json``) is removed by the next one (:func:`remove_stale_files`).
+model, checkpoint or config behind. A checkpoint's record (``step_<n>.json``, the sha256 of its
+files) and then ``checkpoints/latest.json`` are written after all its files; a resume starts from
+the newest checkpoint that verifies (:mod:`cobot7_agents.integrity`). What a killed process leaves
+(temporary files, a checkpoint cut short) is removed by the next one
+(:func:`cobot7_agents.locking.remove_stale_files`).
 ``meta.json`` lists every training segment (``start_step``, ``end_step``, ``status``: running,
-finished, interrupted, failed, or killed for one whose process died without a word), written when
-the segment starts and updated at each checkpoint.
+finished, interrupted (Ctrl-C), terminated (SIGTERM), failed, or killed for one whose process died
+without a word), written when the segment starts and updated at each checkpoint.
 """
 
 from __future__ import annotations
@@ -30,6 +32,7 @@ import platform
 import subprocess
 import time
 from pathlib import Path
+from typing import Any
 
 import yaml
 
@@ -281,7 +284,7 @@ def checkpoint_record(run_dir: str | os.PathLike, rec) -> dict | None:
     or None where it is not one (garbled, a key missing, a file name outside ``checkpoints/``)."""
     folder = Path(run_dir) / CHECKPOINTS
     try:
-        out = {
+        out: dict[str, Any] = {
             "steps": int(rec["steps"]),
             "wall_time_s": float(rec.get("wall_time_s", 0.0)),
             "exact": bool(rec.get("exact", False)),

@@ -12,7 +12,9 @@ equals the uninterrupted run with the same seed. The monitor files are cut back 
 step, so the learning curve has no duplicated stretch.
 
 Ctrl-C finishes the current episode, takes a checkpoint and stops (``cobot7 train`` prints one line
-naming it and the ``--resume`` command, exit 130); a second Ctrl-C stops at once. One process at a
+naming it and the ``--resume`` command, exit 130); a second Ctrl-C stops at once. SIGTERM does the
+same (segment ``terminated``, exit 143). ``--resume`` starts from the newest checkpoint that
+verifies (:mod:`cobot7_agents.integrity`), and says so on stderr when that is not latest.json's. One process at a
 time trains a run directory (an OS file lock, released however the process ends); what a killed
 process left is cleaned up by the next start, and ``meta.json`` keeps every segment.
 
@@ -28,6 +30,7 @@ import sys
 import time
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 from cobot7_env.errors import Cobot7ValueError
 
@@ -163,7 +166,8 @@ class _Stopper:
     callback it asks for a stop (once there is one)."""
 
     def __init__(self, handled: list):
-        self.handled, self.signum, self.ckpt = handled, 0, None
+        self.handled, self.signum = handled, 0
+        self.ckpt: Any = None  # the RunCheckpointCallback, once made
 
     @property
     def status(self) -> str:
