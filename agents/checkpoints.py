@@ -25,9 +25,9 @@ resumed from any of its checkpoints equals the uninterrupted run with the same s
 Ctrl-C or SIGTERM (:meth:`RunCheckpointCallback.request_stop`): the current episode (off-policy) or
 rollout (PPO) is finished, a checkpoint taken, and training stops.
 
-Each checkpoint's record (``step_<n>.json``: the sha256 of each of its files) is written after its
-files and before ``latest.json``, so a resume can tell a complete checkpoint from a damaged one
-(:mod:`cobot7_agents.integrity`).
+A checkpoint's ``.rng.pkl``, written after its other files, also holds their sha256 (and
+``latest.json`` the sha256 of all of them), so a resume tells a complete checkpoint from a damaged
+one (:mod:`cobot7_agents.integrity`).
 """
 
 from __future__ import annotations
@@ -251,11 +251,10 @@ class RunCheckpointCallback(CheckpointCallback):
         if self.save_vecnormalize and vecnorm is not None:
             record["vecnormalize"] = self._write("vecnormalize_", "pkl", vecnorm.save)
         rng_path = runs.checkpoint_files(self.run_dir, steps)["rng"]
-        with runs.atomic_path(rng_path) as tmp:
-            tmp.write_bytes(pickle.dumps(state))
+        with runs.atomic_path(rng_path) as tmp:  # written last, with the sha256 of the others: integrity
+            tmp.write_bytes(pickle.dumps({**state, "record": integrity.stored_record(record, rng_path.parent)}))
         record["rng"] = rng_path.name
-        record = integrity.stored_record(record, rng_path.parent)  # its record, then latest.json: integrity
-        runs.write_json(runs.record_path(self.run_dir, steps), record)
+        record = integrity.stored_record(record, rng_path.parent)
         runs.write_json(self.run_dir / runs.CHECKPOINTS / runs.LATEST, record)
         runs.prune_checkpoints(self.run_dir, self.keep)
         meta = {"steps": steps, "wall_time_s": record["wall_time_s"]}

@@ -8,14 +8,14 @@ A run directory holds::
     vecnormalize.pkl      VecNormalize statistics, when the config normalises
     monitor/*.monitor.csv one Monitor file per training env (the learning curve's data)
     learning_curve.png    episode return (and success rate) against environment steps
-    checkpoints/          step_<n>.zip (+ .replay.pkl, .vecnormalize.pkl, .rng.pkl, .json) and latest.json
+    checkpoints/          step_<n>.zip (+ .replay.pkl, .vecnormalize.pkl, .rng.pkl) and latest.json
     tb/                   TensorBoard logs, with --tensorboard
     .lock                 the OS lock a training process holds (:class:`RunLock`)
 
 Every file that a later step reads is written to a temporary name in the same directory and then
 renamed (``os.replace`` is atomic on POSIX), so an interrupted run never leaves a half-written
-model, checkpoint or config behind. A checkpoint's record (``step_<n>.json``, the sha256 of its
-files) and then ``checkpoints/latest.json`` are written after all its files; a resume starts from
+model, checkpoint or config behind. ``checkpoints/latest.json`` is written after all files of a
+checkpoint (the sha256 of each: in it and in the checkpoint's ``.rng.pkl``); a resume starts from
 the newest checkpoint that verifies (:mod:`cobot7_agents.integrity`). What a killed process leaves
 (temporary files, a checkpoint cut short) is removed by the next one
 (:func:`cobot7_agents.locking.remove_stale_files`).
@@ -232,7 +232,8 @@ def read_run_config(run_dir: str | os.PathLike, arg: str = "--out") -> dict:
 
 
 # --- checkpoints ---------------------------------------------------------------------------------
-#: The files of a checkpoint, in the order they are written (its record, ``step_<n>.json``, last).
+#: The files of a checkpoint, in the order they are written (the random states, which also hold
+#: the sha256 of the others, last: :mod:`cobot7_agents.integrity`).
 CHECKPOINT_KINDS = ("model", "replay_buffer", "vecnormalize", "rng")
 
 
@@ -248,14 +249,9 @@ def checkpoint_files(run_dir: Path, steps: int) -> dict:
     }
 
 
-def record_path(run_dir: str | os.PathLike, steps: int) -> Path:
-    """A checkpoint's own record: what ``latest.json`` holds for it, with the sha256 of each file."""
-    return Path(run_dir) / CHECKPOINTS / f"{CHECKPOINT_PREFIX}{steps}.json"
-
-
 def checkpoint_steps(run_dir: str | os.PathLike, suffix: str = ".zip") -> list[int]:
-    """The steps of the checkpoints in ``run_dir`` (by their model files; ``suffix=".json"``: by
-    their records), ascending."""
+    """The steps of the checkpoints in ``run_dir`` (by their model files; ``suffix=".rng.pkl"``: by
+    their random states), ascending."""
     steps = set()
     for p in (Path(run_dir) / CHECKPOINTS).glob(f"{CHECKPOINT_PREFIX}*{suffix}"):
         head, _, rest = p.name[len(CHECKPOINT_PREFIX) :].partition(".")

@@ -13,19 +13,23 @@ from cobot7_agents import integrity, locking, runs
 
 
 def _checkpoint(run_dir, steps, record=True, kinds=("model", "replay_buffer", "rng")):
-    """The files of a checkpoint (a real zip, real pickles), with its record unless not ``record``;
-    returns its stored record, as latest.json holds it."""
+    """The files of a checkpoint as RunCheckpointCallback writes them (a real zip, real pickles, the
+    .rng.pkl last with the record of the others unless not ``record``: an old run's); returns the
+    record latest.json would hold."""
     files = runs.checkpoint_files(run_dir, steps)
     files["model"].parent.mkdir(parents=True, exist_ok=True)
     with zipfile.ZipFile(files["model"], "w") as zf:
         zf.writestr("data", json.dumps({"steps": steps}) * 50)
+    rec = {"steps": steps, "wall_time_s": steps / 10, "exact": True, "model": files["model"].name}
     for kind in kinds[1:]:
-        files[kind].write_bytes(pickle.dumps({"steps": steps, "x": list(range(300))}))
-    rec = {"steps": steps, "wall_time_s": steps / 10, "exact": True} | {k: files[k].name for k in kinds}
-    if record:
-        rec = integrity.stored_record(rec, files["model"].parent)
-        runs.write_json(runs.record_path(run_dir, steps), rec)
-    return rec
+        if kind != "rng":
+            files[kind].write_bytes(pickle.dumps({"steps": steps, "x": list(range(300))}))
+            rec[kind] = files[kind].name
+    if "rng" in kinds:
+        stored = integrity.stored_record(rec, files["model"].parent) if record else None
+        files["rng"].write_bytes(pickle.dumps({"boundary": True, "x": list(range(50)), "record": stored}))
+        rec["rng"] = files["rng"].name
+    return integrity.stored_record(rec, files["model"].parent) if record else rec
 
 
 def _truncate(path):
@@ -68,20 +72,26 @@ def test_a_broken_latest_json_resumes_from_the_newest_verified_checkpoint(tmp_pa
     ("truncate model", "step_300.zip: sha256 differs from its record (corrupt or truncated)"),
     ("flip a bit of the replay buffer", "step_300.replay.pkl: sha256 differs from its record"),
     ("delete the rng", "step_300.rng.pkl missing"),
-    ("truncate the record", "step_300.json is truncated or garbled"),
+    ("truncate the rng", "step_300.rng.pkl: sha256 differs from its record"),
     ("empty model", "step_300.zip: sha256 differs"),
+    ("no latest.json, truncate the rng", "step_300.rng.pkl: truncated or garbled (UnpicklingError)"),
+    ("no latest.json, flip a bit of the model", "step_300.zip: sha256 differs from its record"),
 ])
 def test_a_damaged_newest_checkpoint_is_skipped_and_kept(tmp_path, damage, why):
     _checkpoint(tmp_path, 200)
     runs.write_json(tmp_path / "checkpoints" / "latest.json", _checkpoint(tmp_path, 300))
     files = runs.checkpoint_files(tmp_path, 300)
+    if damage.startswith("no latest.json"):
+        (tmp_path / "checkpoints" / "latest.json").unlink()
     {"truncate model": lambda: _truncate(files["model"]), "flip a bit of the replay buffer":
      lambda: _flip(files["replay_buffer"]), "delete the rng": files["rng"].unlink,
-     "truncate the record": lambda: _truncate(runs.record_path(tmp_path, 300)),
-     "empty model": lambda: files["model"].write_bytes(b"")}[damage]()
+     "truncate the rng": lambda: _truncate(files["rng"]), "empty model": lambda: files["model"].write_bytes(b""),
+     "no latest.json, truncate the rng": lambda: _truncate(files["rng"]),
+     "no latest.json, flip a bit of the model": lambda: _flip(files["model"])}[damage]()
     found = integrity.scan(tmp_path)
     assert found.chosen["steps"] == 200 and [s for s, _ in found.skipped] == [300]
-    assert found.skipped[0][1].startswith(why) and found.latest == "names step_300"
+    assert found.skipped[0][1].startswith(why)
+    assert found.latest == ("missing" if damage.startswith("no latest.json") else "names step_300")
     assert locking.remove_stale_files(tmp_path, found) == [] and files["model"].exists()  # recorded: kept
 
 
@@ -120,7 +130,7 @@ def test_only_a_checkpoint_cut_short_and_our_temporary_files_are_removed(tmp_pat
     (tmp_path / ".dir.zip.ab.tmp.zip").mkdir()  # a directory is never a temporary file
     found = integrity.scan(tmp_path)
     assert found.chosen["steps"] == 200 and found.cut_short == [300]
-    assert "step_300 (no record and no step_300.rng.pkl (its writing was cut short); removed)" in \
+    assert "step_300 (no step_300.rng.pkl (its writing was cut short); removed)" in \
         integrity.describe(tmp_path, found)
     removed = locking.remove_stale_files(tmp_path, found)
     assert sorted(removed) == sorted(ours + [runs.checkpoint_files(tmp_path, 300)[k] for k in ("model", "replay_buffer")])

@@ -126,7 +126,10 @@ def test_resume_without_a_checkpoint_says_so(tmp_path):
     log = []
     train("sac", LINE, resume=True, log=log.append, **kwargs)  # nothing there yet: a new run, said so
     assert log[0] == f"--resume: {out} holds no run yet; starting a new one"
-    (out / "checkpoints" / "latest.json").unlink()  # as if killed before its first checkpoint
+    # as if killed before its first checkpoint (with latest.json alone gone, the resume is from the
+    # checkpoint, complete by its record: issue 23)
+    for p in (out / "checkpoints").iterdir():
+        p.unlink()
     (out / "model.zip").unlink()
     log.clear()
     train("sac", LINE, resume=True, log=log.append, **kwargs)
