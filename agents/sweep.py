@@ -14,7 +14,7 @@ run that lacks its evaluation is only evaluated. A grid that grows adds cells (n
 trains only those; cells the grid no longer has stay on disk and are named in the manifest.
 
 The loop (:class:`Sweep`) is the same for every backend; a pool runs the cells. ``local``
-(:class:`LocalPool`): at most ``workers`` processes at a time, one per cell, forked from a
+(:class:`cobot7_agents.sweep_local.LocalPool`): at most ``workers`` processes at a time, one per cell, forked from a
 multiprocessing forkserver that imported torch and stable-baselines3 once (no per-cell import
 cost, no state shared between cells); each uses one torch thread. A worker that dies (``kill
 -9``, out of memory) marks its cell failed with how it ended; the next sweep retries it from its
@@ -29,7 +29,6 @@ worker dies.
 
 from __future__ import annotations
 
-import contextlib
 import os
 import signal
 import sys
@@ -44,24 +43,11 @@ from . import cell as cellmod
 from . import grid as gridmod
 from . import locking, runs
 from .manifest import CELLS, Display, cell_line, read_manifest, summary_line, write_manifest
+from .sweep_local import LocalPool, Worker
 
 BACKENDS = ("local", "ray")
 #: Seconds between the manifest writes that only update the running cells' steps.
 MANIFEST_EVERY_S = 2.0
-#: The exit status multiprocessing reads when the forkserver died, not the worker.
-FORKSERVER_GONE = 255
-#: What the forkserver imports once, so that a worker starts training at once (torch._dynamo: what
-#: the first torch optimiser imports, ~1.3 s here; matplotlib.pyplot: the learning-curve plots').
-PRELOAD = [
-    "cobot7_agents.cell",
-    "cobot7_agents.train",
-    "cobot7_agents.checkpoints",
-    "stable_baselines3",
-    "torch",
-    "torch._dynamo",
-    "matplotlib.pyplot",
-    "cobot7_env.envs",
-]
 
 
 class SweepInterrupted(KeyboardInterrupt):
@@ -81,109 +67,9 @@ def check_options(workers, backend: str, address: str | None = None) -> None:
         raise Cobot7ValueError(f"--address {address}: only with --backend ray (the address of a Ray cluster)")
 
 
-def _context():
-    import multiprocessing as mp
-
-    if "forkserver" not in mp.get_all_start_methods():  # Windows: spawn, each cell imports anew
-        return mp.get_context("spawn")
-    ctx = mp.get_context("forkserver")
-    ctx.set_forkserver_preload(PRELOAD)
-    return ctx
-
-
 def _disk_steps(cell_dir: Path) -> int:
     ck = runs.latest_checkpoint(cell_dir) if (cell_dir / runs.CHECKPOINTS).is_dir() else None
     return ck["steps"] if ck else 0
-
-
-def _how_it_ended(code: int | None) -> str:
-    if code is not None and code < 0:
-        try:
-            return f"killed by signal {signal.Signals(-code).name}"
-        except ValueError:
-            return f"killed by signal {-code}"
-    return f"exit code {code}"
-
-
-class _Worker:
-    """A running cell: its manifest entry, its spec and what its pool keeps of it."""
-
-    def __init__(self, entry: dict, spec: dict):
-        self.entry, self.spec = entry, spec
-        self.outcome: Any = None  # ("done" | "failed" | "interrupted", data)
-        self.signals = 0  # the stops passed on to it
-        self.proc: Any = None  # LocalPool's: the process and its pipe
-        self.conn: Any = None
-        self.eof = False  # the local worker closed its end (it is exiting)
-        self.ref: Any = None  # RayPool's: the task, its workers' pids, why it died
-        self.pids: list[int] = []
-        self.error: str | None = None
-
-
-class LocalPool:
-    """The local backend: one forkserver process per cell, a pipe for its progress and outcome."""
-
-    name, address = "local", None
-
-    def __init__(self, workers: int | None):
-        self.workers = workers or 1
-        self.ctx: Any = None  # the multiprocessing context, once open()
-
-    def open(self) -> int:
-        """Ready the pool; the number of cells it runs at a time."""
-        return self.workers
-
-    def start(self, w: _Worker) -> int:
-        if self.ctx is None:
-            self.ctx = _context()
-        r, wr = self.ctx.Pipe(duplex=False)
-        w.proc = self.ctx.Process(target=cellmod.run_cell, args=(w.spec, wr), name=f"cobot7-sweep {w.entry['name']}")
-        w.proc.start()
-        wr.close()
-        w.conn = r
-        return w.proc.pid
-
-    @staticmethod
-    def _drain(w: _Worker) -> None:
-        try:
-            while w.conn.poll():
-                kind, data = w.conn.recv()
-                if kind == "progress":
-                    cellmod.take_progress(w.entry, data)
-                else:
-                    w.outcome = (kind, data)
-        except (EOFError, OSError):
-            w.eof = True
-
-    def poll(self, running: list[_Worker], timeout: float) -> tuple[list[_Worker], list[str]]:
-        """Wait up to ``timeout`` s; take the workers' progress; (the workers that ended, events).
-        An exit status of 255 is what a dead forkserver (a SIGTERM to the sweep's process group)
-        reads for every worker, running or not: such a worker has ended once its pipe closes."""
-        from multiprocessing.connection import wait
-
-        sentinels = [w.proc.sentinel for w in running if w.proc.exitcode is None]
-        wait([w.conn for w in running if not w.eof] + sentinels, timeout)
-        ended = []
-        for w in running:
-            self._drain(w)
-            if w.proc.exitcode is not None and (w.eof or w.proc.exitcode != FORKSERVER_GONE):
-                self._drain(w)
-                w.conn.close()
-                ended.append(w)
-        return ended, []
-
-    def interrupt(self, w: _Worker, stops: int) -> None:
-        while w.signals < stops:
-            w.signals += 1
-            with contextlib.suppress(ProcessLookupError):
-                os.kill(w.proc.pid, signal.SIGINT)
-
-    def died(self, w: _Worker) -> str:
-        return f"worker died ({_how_it_ended(w.proc.exitcode)}; its output is in {Path(w.spec['dir']) / cellmod.LOG})"
-
-    def close(self, running: list[_Worker]) -> None:
-        for w in running:
-            w.proc.join()
 
 
 class Sweep:
@@ -207,7 +93,7 @@ class Sweep:
         self.pool = _pool(backend, workers, address)  # a missing extra or a dead address: before any write
         self.workers = self.pool.workers
         self.display = Display(stream or sys.stderr, live, every_s)
-        self.running: dict[str, _Worker] = {}
+        self.running: dict[str, Worker] = {}
         self.entries: list[dict] = []
         self.manifest: dict = {}
         self.stops, self.t0, self.last_write = 0, time.time(), 0.0
@@ -275,7 +161,7 @@ class Sweep:
 
     # --- workers --------------------------------------------------------------------------------
     def _start(self, entry: dict) -> None:
-        w = _Worker(entry, self.specs[entry["hash"]])
+        w = Worker(entry, self.specs[entry["hash"]])
         pid = self.pool.start(w)
         entry.update(
             state="running", pid=pid, phase="starting" if pid else "queued", rate=None, started=runs.now(), error=None
@@ -286,7 +172,7 @@ class Sweep:
         self.display.event(f"started {entry['name']}{resumes}")
         self._write()
 
-    def _ended(self, w: _Worker) -> None:
+    def _ended(self, w: Worker) -> None:
         e, d = w.entry, Path(w.spec["dir"])
         data: Any
         kind, data = w.outcome or (None, None)

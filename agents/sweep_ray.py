@@ -136,7 +136,7 @@ def cell_task(spec: dict, progress) -> tuple:
 
 
 class RayPool:
-    """The ray backend's pool (the interface of :class:`cobot7_agents.sweep.LocalPool`)."""
+    """The ray backend's pool (the interface of :class:`cobot7_agents.sweep_local.LocalPool`)."""
 
     name = "ray"
 

@@ -286,12 +286,3 @@ def test_bad_input_is_one_error_line_and_writes_nothing(tmp_path, capsys, monkey
     assert err.count("\n") == 1 and "Traceback" not in err
     assert not paths["out"].exists() and sorted(p.name for p in paths["locked"].iterdir()) == [".lock"]
 
-
-def test_local_pool_spawns_where_there_is_no_forkserver(monkeypatch):
-    import multiprocessing as mp
-
-    from cobot7_agents import sweep
-
-    assert sweep._context().get_start_method() == "forkserver"  # Linux
-    monkeypatch.setattr(mp, "get_all_start_methods", lambda: ["spawn"])  # Windows' only one
-    assert sweep._context().get_start_method() == "spawn"
