@@ -3,8 +3,9 @@
  * the Reference-FMUs' BEGIN_FUNCTION / CALL / END_FUNCTION.
  *
  * Every API function takes its instance as `c`, opens with BEGIN_FUNCTION(<its name>) (refused
- * with Error, the instance unchanged, when the instance is NULL or the call is not allowed in
- * its state: MASK_<name>) and closes with END_FUNCTION(). CALL runs a model call: an Error
+ * with Error, the instance unchanged, when the instance is NULL, is not a live instance of
+ * instance.c's registry (freed: then nothing of it is read) or the call is not allowed in its
+ * state: MASK_<name>) and closes with END_FUNCTION(). CALL runs a model call: an Error
  * terminates the instance, a Fatal ends it. FAIL logs and terminates. The includer defines
  * API_STATUS, its FMI status type (fmi2Status, fmi3Status: the same values as Status).
  */
@@ -17,10 +18,14 @@
 #error "define API_STATUS (the FMI status type) before including api.h"
 #endif
 
-#define BEGIN_FUNCTION(F) \
+#define BEGIN_FUNCTION(F) BEGIN_FUNCTION_NAMED(F, #F)
+
+/* BEGIN_FUNCTION of a helper shared by several API functions: NAME, the API function's name,
+ * goes into the message of a call after free. */
+#define BEGIN_FUNCTION_NAMED(F, NAME) \
     Status status = OK; \
     ModelInstance *S = (ModelInstance *)c; \
-    if (!S) { \
+    if (!S || !isLiveInstance(S, NAME)) { \
         return (API_STATUS)Error; \
     } \
     if (!allowedState(S, MASK_##F, #F)) { \

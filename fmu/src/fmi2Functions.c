@@ -145,7 +145,7 @@ void fmi2FreeInstance(fmi2Component c)
     /* Allowed in every state; a pointer that is not a live instance (a second free) is only
      * logged, through the registry of instance.c, which never dereferences it. */
     if (c) {
-        (void)freeLiveInstance(c);
+        (void)freeLiveInstance(c, "fmi2FreeInstance");
     }
 }
 
@@ -307,7 +307,7 @@ fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate)
 fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
 {
     BEGIN_FUNCTION(fmi2FreeFMUstate)
-    freeState((void **)FMUstate);
+    CALL(freeState(S, (void **)FMUstate, "fmi2FreeFMUstate"));
     END_FUNCTION()
 }
 

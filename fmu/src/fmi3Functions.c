@@ -173,7 +173,7 @@ void fmi3FreeInstance(fmi3Instance c)
 {
     /* Allowed in every state; a pointer that is not a live instance is only logged. */
     if (c) {
-        (void)freeLiveInstance(c);
+        (void)freeLiveInstance(c, "fmi3FreeInstance");
     }
 }
 
@@ -307,7 +307,7 @@ fmi3Status fmi3SetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t 
 static fmi3Status otherType(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr,
                             const char *function)
 {
-    BEGIN_FUNCTION(fmi3OtherType)
+    BEGIN_FUNCTION_NAMED(fmi3OtherType, function)
     if (nvr > 0) {
         FAIL("%s: unknown value reference %u (the model has only Float64 variables).", function,
              vr ? (unsigned)vr[0] : 0u);
@@ -375,7 +375,7 @@ fmi3Status fmi3SetClock(fmi3Instance c, const fmi3ValueReference vr[], size_t nv
  * names the function, as every other Error terminating the instance. */
 static fmi3Status unsupported(fmi3Instance c, const char *function, const char *why)
 {
-    BEGIN_FUNCTION(fmi3Unsupported)
+    BEGIN_FUNCTION_NAMED(fmi3Unsupported, function)
     FAIL("%s: not supported (%s).", function, why);
     END_FUNCTION()
 }
@@ -420,7 +420,7 @@ fmi3Status fmi3SetFMUState(fmi3Instance c, fmi3FMUState FMUState)
 fmi3Status fmi3FreeFMUState(fmi3Instance c, fmi3FMUState *FMUState)
 {
     BEGIN_FUNCTION(fmi3FreeFMUState)
-    freeState((void **)FMUState);
+    CALL(freeState(S, (void **)FMUState, "fmi3FreeFMUState"));
     END_FUNCTION()
 }
 

@@ -27,13 +27,17 @@ int isFiniteReal(double x)
 }
 
 /* --- registry of live instances ------------------------------------------------------------
- * A linked list through ModelInstance.next, under a spin lock (instances may live in several
- * threads; instantiate and free are rare, so the lock is never contended in practice and the
- * stepping functions never take it). It makes fmi2FreeInstance of a pointer that is not live a
- * no-op, instead of a double free. The last RECENTLY_FREED instances keep their logger, so that
- * the second free can be logged to the importer. */
+ * A hash table of linked lists through ModelInstance.next, under a spin lock (instances may
+ * live in several threads; the lock is held for a few pointer comparisons, so it is never
+ * contended for long). Every API call looks its instance up in it first (isLiveInstance), so a
+ * call with a freed or foreign pointer is refused without reading that memory: only live
+ * instances' next pointers are read. The last RECENTLY_FREED instances keep a copy of their
+ * logger (in this file's static memory, never in the freed instance), so that a call after the
+ * free can be logged to the importer, which gave that logger for the instance's lifetime and
+ * is still calling with its pointer. */
 
 #define RECENTLY_FREED 16
+#define REGISTRY_BUCKETS 64
 
 typedef struct {
     const void *pointer;
@@ -43,9 +47,15 @@ typedef struct {
     char instanceName[64];
 } FreedInstance;
 
-static ModelInstance *liveInstances = NULL;
+static ModelInstance *liveInstances[REGISTRY_BUCKETS];
 static FreedInstance recentlyFreed[RECENTLY_FREED];
 static unsigned nFreed = 0;
+
+/* The bucket of a pointer: its address bits above malloc's alignment. */
+static ModelInstance **bucketOf(const void *pointer)
+{
+    return &liveInstances[((uintptr_t)pointer >> 4) % REGISTRY_BUCKETS];
+}
 
 /* The lock's one atomic exchange, from what the compiler has: ISO C99 has no atomics, so each
  * compiler's own is behind its #if (C11 <stdatomic.h>, MSVC's Interlocked intrinsics, the
@@ -90,23 +100,30 @@ static void unlockRegistry(void)
 
 static void registerInstance(ModelInstance *comp)
 {
+    ModelInstance **bucket = bucketOf(comp);
     lockRegistry();
-    comp->next = liveInstances;
-    liveInstances = comp;
+    comp->next = *bucket;
+    *bucket = comp;
     unlockRegistry();
 }
 
-/* Remove comp from the live list; 1 if it was live. Only pointers are compared: comp itself is
- * dereferenced only once it is known to be live. */
+/* Remove comp from the live instances; 1 if it was live. Only pointers are compared: comp
+ * itself is dereferenced only once it is known to be live. */
 static int unregisterInstance(ModelInstance *comp)
 {
     ModelInstance **link;
+    unsigned i;
     int found = 0;
     lockRegistry();
-    for (link = &liveInstances; *link; link = &(*link)->next) {
+    for (link = bucketOf(comp); *link; link = &(*link)->next) {
         if (*link == comp) {
             FreedInstance *f = &recentlyFreed[nFreed++ % RECENTLY_FREED];
             *link = comp->next;
+            for (i = 0; i < RECENTLY_FREED; ++i) {  /* an address freed again: one record */
+                if (recentlyFreed[i].pointer == comp) {
+                    recentlyFreed[i].pointer = NULL;
+                }
+            }
             f->pointer = comp;
             f->logger = comp->logger;
             f->logMessage3 = comp->logMessage3;
@@ -120,14 +137,13 @@ static int unregisterInstance(ModelInstance *comp)
     return found;
 }
 
-int freeLiveInstance(void *pointer)
+/* Log "<function>: <what>" through the logger of a recently freed instance at pointer, if
+ * there is one (no '%' in what: an FMI 2.0 logger formats its message). */
+static void logFreed(const void *pointer, const char *function, const char *what)
 {
     FreedInstance f;
+    char text[256];
     unsigned i;
-    if (unregisterInstance((ModelInstance *)pointer)) {
-        freeModelInstance((ModelInstance *)pointer);
-        return 1;
-    }
     memset(&f, 0, sizeof(f));
     lockRegistry();
     for (i = 0; i < RECENTLY_FREED; ++i) {
@@ -136,13 +152,38 @@ int freeLiveInstance(void *pointer)
         }
     }
     unlockRegistry();
-    if (f.logger) {
-        f.logger(f.componentEnvironment, f.instanceName, (int)Error, "logStatusError",
-                 "fmi2FreeInstance: the instance was already freed; the call is ignored.");
-    } else if (f.logMessage3) {
-        f.logMessage3(f.componentEnvironment, (int)Error, "logStatusError",
-                      "fmi3FreeInstance: the instance was already freed; the call is ignored.");
+    if (!f.logger && !f.logMessage3) {
+        return;
     }
+    snprintf(text, sizeof(text), "%s: %s", function, what);
+    if (f.logger) {
+        f.logger(f.componentEnvironment, f.instanceName, (int)Error, "logStatusError", text);
+    } else {
+        f.logMessage3(f.componentEnvironment, (int)Error, "logStatusError", text);
+    }
+}
+
+int isLiveInstance(const void *pointer, const char *function)
+{
+    const ModelInstance *comp;
+    lockRegistry();
+    for (comp = *bucketOf(pointer); comp && comp != pointer; comp = comp->next) {
+    }
+    unlockRegistry();
+    if (comp) {
+        return 1;
+    }
+    logFreed(pointer, function, "the instance was freed; the call is refused.");
+    return 0;
+}
+
+int freeLiveInstance(void *pointer, const char *function)
+{
+    if (unregisterInstance((ModelInstance *)pointer)) {
+        freeModelInstance((ModelInstance *)pointer);
+        return 1;
+    }
+    logFreed(pointer, function, "the instance was already freed; the call is ignored.");
     return 0;
 }
 
@@ -258,6 +299,8 @@ Status setupExperiment(ModelInstance *comp, double startTime, int stopTimeDefine
                  startTime);
         return Error;
     }
+    comp->stopTimeDefined = stopTimeDefined ? 1 : 0;
+    comp->stopTime = stopTimeDefined ? stopTime : 0.0;
     comp->s.startTime = startTime;
     comp->s.time = startTime;
     comp->s.anchorTime = startTime;
@@ -395,6 +438,8 @@ void resetModelInstance(ModelInstance *comp)
     comp->s.startTime = 0.0;
     comp->s.anchorTime = 0.0;
     comp->s.nSteps = 0;
+    comp->stopTimeDefined = 0;  /* the next SetupExperiment sets it again */
+    comp->stopTime = 0.0;
     setStartValues(comp);
     comp->s.isDirtyValues = 1;
 }
@@ -405,6 +450,7 @@ void freeModelInstance(ModelInstance *comp)
         return;
     }
     freeModelCache(comp);
+    freeAllStates(comp);
     free(comp->instanceName);
     free(comp);
 }

@@ -86,6 +86,10 @@ typedef struct ModelInstance {
     InstanceState s;
     struct ModelCache *cache;  /* model.c's derived values that are no part of the FMU state
                                   (e.g. partial derivatives); NULL until model.c makes it */
+    struct Snapshot *snapshots;  /* the FMU states of this instance (state.c), freed with it */
+    int stopTimeDefined;  /* the experiment's stopTime (SetupExperiment / FMI 3.0's           */
+    double stopTime;      /* EnterInitializationMode), s: no doStep may end after it; not part
+                             of an FMU state (the master's setting, as the step size is) */
 } ModelInstance;
 
 /* The name of an API function as the instance's FMI version spells it, for messages of the
@@ -160,9 +164,15 @@ ModelInstance *createModelInstance(const char *instanceName, InterfaceType type,
 void freeModelInstance(ModelInstance *comp);
 void resetModelInstance(ModelInstance *comp);
 
-/* fmi2FreeInstance: free pointer if it is a live instance (1); otherwise do nothing, and log
- * "already freed" through the logger of a recently freed instance at that address (0). */
-int freeLiveInstance(void *pointer);
+/* FreeInstance (function: its name): free pointer if it is a live instance (1); otherwise do
+ * nothing, and log "already freed" through the logger of a recently freed instance at that
+ * address (0). */
+int freeLiveInstance(void *pointer, const char *function);
+
+/* 1 if pointer is a live instance (it is then safe to read); otherwise 0, and "<function>: the
+ * instance was freed" is logged through the logger of a recently freed instance at that address,
+ * if any. pointer itself is never dereferenced. */
+int isLiveInstance(const void *pointer, const char *function);
 
 /* calculateValues if the outputs are out of date (isDirtyValues). */
 Status ensureValues(ModelInstance *comp);
@@ -202,7 +212,9 @@ int isFiniteReal(double x);
  * deserialised. function names the API call in messages. */
 Status getState(ModelInstance *comp, void **FMUstate, const char *function);
 Status setState(ModelInstance *comp, const void *FMUstate, const char *function);
-void freeState(void **FMUstate);
+Status freeState(ModelInstance *comp, void **FMUstate, const char *function);
+/* Free every FMU state of comp (freeModelInstance). */
+void freeAllStates(ModelInstance *comp);
 size_t serializedStateSize(void);
 Status serializeState(ModelInstance *comp, const void *FMUstate, unsigned char serialized[],
                       size_t size, const char *function);

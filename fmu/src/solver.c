@@ -110,6 +110,17 @@ static Status checkStep(ModelInstance *comp, double currentCommunicationPoint,
                  currentCommunicationPoint, comp->s.time);
         return Error;
     }
+    /* FMI 2.0.4 section 4.2.1 / FMI 3.0 section 3.2.1: a master that defined stopTime does not
+     * step past it, and the FMU may refuse it (as a communication point, stopTime is equal
+     * within tol) */
+    if (comp->stopTimeDefined &&
+        currentCommunicationPoint + communicationStepSize > comp->stopTime + tol) {
+        logError(comp, "%s: the step from %.17g s by %.17g s ends after stopTime = %.17g s "
+                 "(defined in %s).", DO_STEP(comp), currentCommunicationPoint,
+                 communicationStepSize, comp->stopTime,
+                 API_NAME(comp, "fmi2SetupExperiment", "fmi3EnterInitializationMode"));
+        return Error;
+    }
     /* A bounded step: refuse up front what would take more than MAX_SUBSTEPS RK4 steps, and
      * count them too (at a time so large that t + h == t, the loop would never end). */
     if (communicationStepSize / h > (double)MAX_SUBSTEPS) {
@@ -137,6 +148,13 @@ Status doCommunicationStep(ModelInstance *comp, double currentCommunicationPoint
         return status;
     }
     endTime = currentCommunicationPoint + communicationStepSize;
+    /* Where a double's resolution is coarser than h, the step grid stands still: refuse that up
+     * front rather than after MAX_SUBSTEPS steps that advance nothing (found by fuzz/) */
+    if (!(comp->s.anchorTime + (double)(comp->s.nSteps + 1) * h > comp->s.time)) {
+        logError(comp, "%s: at t = %.17g s the time no longer advances by step_size = %g s (a "
+                 "double's resolution is coarser there).", DO_STEP(comp), comp->s.time, h);
+        return Error;
+    }
     while (comp->s.anchorTime + (double)(comp->s.nSteps + 1) * h <= endTime + tol) {
         if (++substeps > MAX_SUBSTEPS) {
             logError(comp, "%s: more than MAX_SUBSTEPS = %d RK4 steps from t = %.17g s "

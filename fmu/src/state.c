@@ -7,12 +7,22 @@
  * or interface, and any corrupted byte, are refused. A body that passes is then checked field
  * by field (checkSnapshot here, checkModelData of model.c), so that a state the setters could
  * not have produced never reaches the solver.
+ *
+ * An FMU state belongs to the instance that made it (GetFMUstate, DeSerializeFMUstate): it is a
+ * Snapshot in that instance's list, every call that takes one first finds it there (a freed or
+ * foreign pointer is refused without being read), and freeModelInstance frees those the
+ * importer did not.
  */
 #include <stddef.h>
 #include <stdlib.h>
 #include <string.h>
 
 #include "model.h"
+
+struct Snapshot {
+    struct Snapshot *next;  /* the instance's list (ModelInstance.snapshots) */
+    InstanceState s;
+};
 
 typedef struct {
     char magic[8];        /* "FMI2SNP2" / "FMI3SNP2" */
@@ -78,20 +88,40 @@ static Status checkSnapshot(ModelInstance *S, const InstanceState *x, const char
     return OK;
 }
 
-/* *FMUstate = a copy of source (a non-NULL *FMUstate is overwritten, as FMI says). */
+/* The snapshot FMUstate of S, or NULL (logged) if it is none of S's. Only pointers are
+ * compared until it is found. */
+static struct Snapshot *findSnapshot(ModelInstance *S, const void *FMUstate, const char *function)
+{
+    struct Snapshot *snap;
+    for (snap = S->snapshots; snap && snap != FMUstate; snap = snap->next) {
+    }
+    if (!snap) {
+        logError(S, "%s: the FMU state is not one of this instance (freed, or of another "
+                 "instance).", function);
+    }
+    return snap;
+}
+
+/* *FMUstate = a copy of source (a non-NULL *FMUstate, one of S's, is overwritten, as FMI says). */
 static Status copyInto(ModelInstance *S, const InstanceState *source, void **FMUstate,
                        const char *function)
 {
-    InstanceState *snapshot = (InstanceState *)*FMUstate;
-    if (!snapshot) {
-        snapshot = (InstanceState *)calloc(1, sizeof(InstanceState));
-        if (!snapshot) {
+    struct Snapshot *snap;
+    if (*FMUstate) {
+        if (!(snap = findSnapshot(S, *FMUstate, function))) {
+            return Error;
+        }
+    } else {
+        snap = (struct Snapshot *)calloc(1, sizeof(*snap));
+        if (!snap) {
             logError(S, "%s: out of memory.", function);
             return Error;
         }
+        snap->next = S->snapshots;
+        S->snapshots = snap;
     }
-    memcpy(snapshot, source, sizeof(InstanceState));
-    *FMUstate = snapshot;
+    memcpy(&snap->s, source, sizeof(InstanceState));
+    *FMUstate = snap;
     return OK;
 }
 
@@ -106,28 +136,51 @@ Status getState(ModelInstance *S, void **FMUstate, const char *function)
 
 Status setState(ModelInstance *S, const void *FMUstate, const char *function)
 {
-    const InstanceState *snapshot = (const InstanceState *)FMUstate;
+    const struct Snapshot *snap;
     const int me = EventMode | ContinuousTimeMode;
     const int cs = StepComplete | StepInProgress | StepFailed | StepCanceled;
-    if (!snapshot) {
+    if (!FMUstate) {
         logError(S, "%s: FMUstate is NULL.", function);
         return Error;
     }
+    if (!(snap = findSnapshot(S, FMUstate, function))) {
+        return Error;
+    }
     /* A snapshot taken in one interface (e.g. a CS step) cannot be set into the other. */
-    if (((int)snapshot->state & (S->type == ModelExchange ? cs : me)) != 0) {
+    if (((int)snap->s.state & (S->type == ModelExchange ? cs : me)) != 0) {
         logError(S, "%s: the state was taken from an instance of the other interface (Model "
                  "Exchange / Co-Simulation).", function);
         return Error;
     }
-    memcpy(&S->s, snapshot, sizeof(InstanceState));
+    memcpy(&S->s, &snap->s, sizeof(InstanceState));
     return OK;
 }
 
-void freeState(void **FMUstate)
+Status freeState(ModelInstance *S, void **FMUstate, const char *function)
 {
-    if (FMUstate) {
-        free(*FMUstate);
-        *FMUstate = NULL;
+    struct Snapshot **link;
+    if (!FMUstate || !*FMUstate) {
+        return OK;  /* nothing to free */
+    }
+    for (link = &S->snapshots; *link; link = &(*link)->next) {
+        if (*link == *FMUstate) {
+            struct Snapshot *snap = *link;
+            *link = snap->next;
+            free(snap);
+            *FMUstate = NULL;
+            return OK;
+        }
+    }
+    (void)findSnapshot(S, *FMUstate, function);  /* logs */
+    return Error;
+}
+
+void freeAllStates(ModelInstance *S)
+{
+    while (S->snapshots) {
+        struct Snapshot *snap = S->snapshots;
+        S->snapshots = snap->next;
+        free(snap);
     }
 }
 
@@ -140,8 +193,12 @@ Status serializeState(ModelInstance *S, const void *FMUstate, unsigned char seri
                       size_t size, const char *function)
 {
     SerialHeader header;
+    const struct Snapshot *snap;
     if (!FMUstate || !serialized) {
         logError(S, "%s: FMUstate or serializedState is NULL.", function);
+        return Error;
+    }
+    if (!(snap = findSnapshot(S, FMUstate, function))) {
         return Error;
     }
     if (size != serializedStateSize()) {
@@ -149,9 +206,9 @@ Status serializeState(ModelInstance *S, const void *FMUstate, unsigned char seri
                  (unsigned)size, (unsigned)serializedStateSize());
         return Error;
     }
-    makeHeader(S, FMUstate, &header);
+    makeHeader(S, &snap->s, &header);
     memcpy(serialized, &header, sizeof(header));
-    memcpy(serialized + sizeof(header), FMUstate, sizeof(InstanceState));
+    memcpy(serialized + sizeof(header), &snap->s, sizeof(InstanceState));
     return OK;
 }
 
