@@ -110,9 +110,9 @@ static Status checkStep(ModelInstance *comp, double currentCommunicationPoint,
                  currentCommunicationPoint, comp->s.time);
         return Error;
     }
-    /* FMI 2.0.4 section 4.2.1 / FMI 3.0 section 3.2.1: a master that defined stopTime does not
-     * step past it, and the FMU may refuse it (as a communication point, stopTime is equal
-     * within tol) */
+    /* "if the environment tries to compute past stopTime the FMU has to return fmi2Error" (FMI
+     * 2.0.4 section 2.1.6, fmi2SetupExperiment; FMI 3.0 the same of fmi3EnterInitializationMode);
+     * a communication point within tol of stopTime is stopTime */
     if (comp->stopTimeDefined &&
         currentCommunicationPoint + communicationStepSize > comp->stopTime + tol) {
         logError(comp, "%s: the step from %.17g s by %.17g s ends after stopTime = %.17g s "
