@@ -18,6 +18,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 FUZZ = ROOT / "fuzz"
 SECONDS = 10
+pytestmark = pytest.mark.slow  # three sanitizer builds with clang
 
 
 def _build_module():
