@@ -66,6 +66,7 @@ GROUP_SECONDS: dict[str, float] = {
     TRAINED: 90,
     "tests/agents/test_sweep.py": 67,
     "tests/export/test_fmu_portability.py": 56,
+    "tests/test_fuzz.py": 55,  # three clang sanitizer builds in parallel, 10 s of fuzzing each (issue 23)
     "tests/experiments/test_reproduce.py": 39,
     "tests/test_tooling.py": 30,  # mypy without its cache (issue 22 item 7)
     "tests/envs/test_core.py": 28,
@@ -74,6 +75,7 @@ GROUP_SECONDS: dict[str, float] = {
     "tests/agents/test_resume.py": 20,
     "tests/export/test_fmu.py": 19,
     "tests/export/test_fmu_controller.py": 16,
+    "tests/export/test_fmu_lifetime.py": 11,  # two AddressSanitizer builds
     "tests/agents/test_train.py": 12,
     "tests/agents/test_sweep_stats.py": 12,
     "tests/envs/test_expert.py": 12,
