@@ -81,16 +81,28 @@ def sources(target: str, work: Path) -> tuple[list[Path], list[Path]]:
 
 
 def build(target: str, out_dir: Path, cc: str, extra: tuple[str, ...] = ()) -> Path:
-    """Compile ``target`` into ``out_dir / target``; returns its path."""
+    """Compile ``target`` into ``out_dir / target``; returns its path. The build is cached as the
+    FMUs' native builds are (:mod:`cobot7_env.export.build_cache`: the same compiler, flags and
+    source bytes give the kept executable; ``COBOT7_BUILD_CACHE=0`` turns it off)."""
+    from cobot7_env.export.build_cache import cached_compile
+
     out_dir.mkdir(parents=True, exist_ok=True)
-    files, includes = sources(target, out_dir / f"{target}.src")
+    work = out_dir / f"{target}.src"
+    files, includes = sources(target, work)
+    harness = shutil.copy(files[0], work / files[0].name)  # into the hashed folder: the key covers it
+    files = [Path(harness), *files[1:]]
     exe = out_dir / target
     if target == "fuzz_controller":
         extra = ("-DFUZZ_CONTROLLER", *extra)
     cmd = [cc, *FLAGS, *extra, *[f"-I{d}" for d in includes], *map(str, files), "-o", str(exe), "-lm"]
-    proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
-    if proc.returncode != 0:
-        raise RuntimeError(f"building {target} failed:\n{' '.join(cmd)}\n{proc.stderr}")
+
+    def compile_it() -> None:
+        proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
+        if proc.returncode != 0:
+            raise RuntimeError(f"building {target} failed:\n{' '.join(cmd)}\n{proc.stderr}")
+
+    cached_compile(cmd, work, [d for d in includes if d != work], exe, compile_it)
+    exe.chmod(0o755)  # a copy from the cache has a file's mode
     return exe
 
 

@@ -1,7 +1,7 @@
 """The libFuzzer targets of fuzz/ (issue 23, item 10): each builds (fuzz/build.py, clang with
-``-fsanitize=fuzzer,address,undefined``) and runs for at most 10 s from its committed corpus with no
+``-fsanitize=fuzzer,address,undefined``) and runs its committed corpus and fuzzes on for 3 s (at most 10 s, the issue says) with no
 crash, hang or sanitizer report, so the suite keeps the campaigns' findings as regressions. The
-three builds and runs go in parallel (about 30 s on the 2-core VM). Skipped, with the reason, where
+three builds and runs go in parallel (about 20 s on the 2-core VM). Skipped, with the reason, where
 clang's libFuzzer is missing; CI installs clang (.ci/run).
 """
 
@@ -17,8 +17,9 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 FUZZ = ROOT / "fuzz"
-SECONDS = 10
-pytestmark = pytest.mark.slow  # three sanitizer builds with clang
+#: Fuzzing after the corpus: the issue allows 10 s a target; 3 keeps the corpus run (the regressions)
+#: and a little search, at a third of the CPU.
+SECONDS = 3
 
 
 def _build_module():
@@ -39,16 +40,18 @@ def runs(tmp_path_factory) -> dict[str, subprocess.CompletedProcess]:
         pytest.skip("clang with libFuzzer (-fsanitize=fuzzer) is not installed (CI installs clang: .ci/run)")
     out = tmp_path_factory.mktemp("fuzz")
 
-    def run(target: str) -> subprocess.CompletedProcess:
-        exe = build.build(target, out, cc)
+    def run(target: str, exe: Path) -> subprocess.CompletedProcess:
         scratch = out / f"{target}.new"
         scratch.mkdir()
         cmd = [str(exe), str(scratch), str(FUZZ / "corpus" / target), f"-max_total_time={SECONDS}",
                "-timeout=30", "-print_final_stats=1", f"-artifact_prefix={out}/{target}-"]
         return subprocess.run(cmd, capture_output=True, text=True, timeout=600, check=False)
 
+    # every build first: a thread that forks while another still writes an executable would make its
+    # exec fail with ETXTBSY (the child holds the written file open until its own exec)
     with ThreadPoolExecutor(len(build.TARGETS)) as pool:
-        return dict(zip(build.TARGETS, pool.map(run, build.TARGETS)))
+        exes = list(pool.map(lambda t: build.build(t, out, cc), build.TARGETS))
+        return dict(zip(build.TARGETS, pool.map(run, build.TARGETS, exes)))
 
 
 def test_every_target_has_a_corpus():
@@ -57,6 +60,7 @@ def test_every_target_has_a_corpus():
 
 
 @pytest.mark.parametrize("target", build.TARGETS)
+@pytest.mark.slow  # three sanitizer builds with clang
 def test_target_runs_its_corpus_clean(runs, target):
     proc = runs[target]
     assert proc.returncode == 0, proc.stderr[-6000:]
