@@ -53,36 +53,30 @@ def c_compiler() -> str:
 TRAINED = "trained"  # the group of tests/agents/conftest.py's `trained` users
 
 #: Seconds each of the slowest groups took on one worker in a full `python3 dev.py test` on the
-#: 2-core VM (2026-12-24, five other sessions on it, load average about 4: junit times, about 1.5x a
-#: quiet machine's); the other groups take under 10 s and follow in collection order. Only the order
+#: 2-core VM (2026-12-24, quiet, junit times of the complete run, nothing skipped but rliable's
+#: cross-check); the other groups take under 10 s and follow in collection order. Only the order
 #: matters: refresh it from `--junitxml` or `--durations=0` when a group moves far.
 GROUP_SECONDS: dict[str, float] = {
-    "tests/agents/test_sweep_ray.py": 380,
-    # Wine's first start (the Windows DLL, 97 s of setup) and every platform's build: these two
-    # ran skipped when the loaded runs above were timed (quiet, complete run of the final tree)
-    "tests/export/test_fmu_binaries.py": 130,
-    "tests/cli/test_commands.py": 110,
-    "tests/test_wheel.py": 105,
-    TRAINED: 90,
-    "tests/agents/test_sweep.py": 67,
-    "tests/export/test_fmu_portability.py": 56,
-    "tests/test_fuzz.py": 55,  # three clang sanitizer builds in parallel, 10 s of fuzzing each (issue 23)
+    "tests/agents/test_sweep_ray.py": 254,
+    "tests/agents/test_sweep.py": 123,
+    "tests/test_wheel.py": 100,
+    "tests/agents/test_resume.py": 95,
+    "tests/export/test_fmu_portability.py": 86,
+    TRAINED: 60,  # the session fixture's three runs (33 s) and the tests that use them
+    "tests/envs/test_core.py": 48,
+    "tests/export/test_fmu_binaries.py": 41,
+    "tests/test_fuzz.py": 40,  # three clang sanitizer builds (cached after the first run), the corpora
     "tests/experiments/test_reproduce.py": 39,
+    "tests/agents/test_zoo.py": 35,
     "tests/test_tooling.py": 30,  # mypy without its cache (issue 22 item 7)
-    "tests/envs/test_core.py": 28,
-    "tests/agents/test_zoo.py": 24,
-    "tests/test_dev.py": 20,
-    "tests/agents/test_resume.py": 20,
-    "tests/export/test_fmu.py": 19,
-    "tests/export/test_fmu_controller.py": 16,
-    "tests/export/test_fmu_lifetime.py": 11,  # two AddressSanitizer builds
-    "tests/agents/test_train.py": 12,
+    "tests/export/test_fmu.py": 20,
+    "tests/cli/test_commands.py": 19,
+    "tests/test_dev.py": 16,
+    "tests/envs/test_expert.py": 15,
+    "tests/export/test_fmu_controller.py": 15,
+    "tests/envs/test_custom_task.py": 15,
     "tests/agents/test_sweep_stats.py": 12,
-    "tests/envs/test_expert.py": 12,
-    "tests/agents/test_sweep_bench.py": 12,
-    "tests/export/test_ssp.py": 10,
-    "tests/export/test_ssp_host.py": 10,
-    "tests/envs/test_custom_task.py": 10,
+    "tests/export/test_fmu_lifetime.py": 10,  # two AddressSanitizer builds
 }
 
 
