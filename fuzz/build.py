@@ -90,6 +90,7 @@ def build(target: str, out_dir: Path, cc: str, extra: tuple[str, ...] = ()) -> P
     work = out_dir / f"{target}.src"
     files, includes = sources(target, work)
     harness = shutil.copy(files[0], work / files[0].name)  # into the hashed folder: the key covers it
+    shutil.copy(FUZZ_DIR / "input.h", work / "input.h")  # beside the harness, which includes it
     files = [Path(harness), *files[1:]]
     exe = out_dir / target
     if target == "fuzz_controller":

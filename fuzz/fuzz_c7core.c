@@ -21,40 +21,12 @@
 #include "c7plant.h"
 #include "c7task.h"
 #include "c7defaults.h"
+#include "input.h"
 
 #define MAX_TICKS 8
 #define MAX_KNOTS 6
 #define MAX_SAMPLES 64
 #define MAX_IK_ITER 20
-
-typedef struct {
-    const uint8_t *data;
-    size_t size;
-} Input;
-
-static uint8_t takeByte(Input *in)
-{
-    uint8_t b = 0;
-    if (in->size > 0) {
-        b = in->data[0];
-        in->data++;
-        in->size--;
-    }
-    return b;
-}
-
-static double takeDouble(Input *in)
-{
-    double x = 0.0;
-    if (in->size >= sizeof(x)) {
-        memcpy(&x, in->data, sizeof(x));
-        in->data += sizeof(x);
-        in->size -= sizeof(x);
-    } else {
-        in->size = 0;
-    }
-    return x;
-}
 
 static void takeDoubles(Input *in, double *x, size_t n)
 {

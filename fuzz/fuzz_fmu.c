@@ -30,6 +30,7 @@
 #include "fmi2Functions.h"
 #include "fmi3Functions.h"
 #include "model.h"
+#include "input.h"
 
 #define MAX_OPS 48
 #define MAX_STEPS 4
@@ -40,39 +41,10 @@
 #define SHORT_T_F 0.005
 #define NX_ARRAY ((NX) > 0 ? (NX) : 1)
 
-typedef struct {
-    const uint8_t *data;
-    size_t size;
-} Input;
-
-static uint8_t takeByte(Input *in)
-{
-    uint8_t b = 0;
-    if (in->size > 0) {
-        b = in->data[0];
-        in->data++;
-        in->size--;
-    }
-    return b;
-}
-
 static unsigned takeU16(Input *in)
 {
     unsigned lo = takeByte(in);
     return lo | ((unsigned)takeByte(in) << 8);
-}
-
-static double takeDouble(Input *in)
-{
-    double x = 0.0;
-    if (in->size >= sizeof(x)) {
-        memcpy(&x, in->data, sizeof(x));
-        in->data += sizeof(x);
-        in->size -= sizeof(x);
-    } else {
-        in->size = 0;
-    }
-    return x;
 }
 
 /* The loggers format the message as an importer would: an FMI 2.0 message is a printf format
