@@ -100,6 +100,8 @@ struct ModelCache {
     double opts[N_CLIK_OPTS];
     long n;
     double *Q, *QD, *QDD;  /* n x 7 each */
+    int rc;                /* C7_OK, or the failure these parameters give (kept: not recomputed) */
+    const char *what;      /* the step that failed */
 };
 
 void freeModelCache(ModelInstance *comp)
@@ -175,7 +177,23 @@ static Status failed(ModelInstance *comp, const char *what, int rc)
     return Error;
 }
 
-/* The reference of the current parameters, computed unless the cache already holds it. */
+/* The step `what` failed with c7 code rc: kept with the key, so that an importer that calls again
+ * with the same parameters gets the same error at once, not another IK of IK_MAX_ITER iterations. */
+static Status keepFailure(ModelInstance *comp, const char *what, int rc)
+{
+    struct ModelCache *c = comp->cache;
+    free(c->Q);
+    free(c->QD);
+    free(c->QDD);
+    c->Q = c->QD = c->QDD = NULL;
+    c->n = 0;
+    c->rc = rc;
+    c->what = what;
+    return failed(comp, what, rc);
+}
+
+/* The reference of the current parameters, computed unless the cache already holds it (or the
+ * failure they give). */
 static Status updateReference(ModelInstance *comp)
 {
     double key[N_KEY], q0[C7_NJ];
@@ -184,7 +202,7 @@ static Status updateReference(ModelInstance *comp)
     int rc;
     cacheKey(comp, key);
     if (comp->cache && memcmp(comp->cache->key, key, sizeof(key)) == 0) {
-        return OK;
+        return comp->cache->rc == C7_OK ? OK : failed(comp, comp->cache->what, comp->cache->rc);
     }
     freeModelCache(comp);
     if (!(c = (struct ModelCache *)calloc(1, sizeof(*c)))) {
@@ -192,6 +210,7 @@ static Status updateReference(ModelInstance *comp)
         return Error;
     }
     comp->cache = c;
+    memcpy(c->key, key, sizeof(key));
     makePath(comp, &c->path);
     memcpy(c->opts, CLIK_OPTS, sizeof(c->opts));
     for (rc = 0; rc < 6; ++rc) {
@@ -200,29 +219,25 @@ static Status updateReference(ModelInstance *comp)
     c->opts[C7_CLIK_ALPHA] = M(alpha);
     c->opts[C7_CLIK_NULL] = M(null_space);
     if ((rc = c7_reference_length(&c->path, M(step_size), &n)) != C7_OK) {
-        freeModelCache(comp);
-        return failed(comp, "the number of samples", rc);
+        return keepFailure(comp, "the number of samples", rc);
     }
     c->Q = (double *)malloc((size_t)n * C7_NJ * sizeof(double));
     c->QD = (double *)malloc((size_t)n * C7_NJ * sizeof(double));
     c->QDD = (double *)malloc((size_t)n * C7_NJ * sizeof(double));
     if (!c->Q || !c->QD || !c->QDD) {
-        freeModelCache(comp);
+        freeModelCache(comp);  /* not kept: memory may be free on the next call */
         logError(comp, "the controller's reference: out of memory (%ld samples).", n);
         return Error;
     }
     if ((rc = c7_solve_ik(LINK_PARAMS, c->opts, M(A), M(eta2), M(q_seed), IK_TOL, IK_MAX_ITER,
                           IK_MARGIN, q0)) != C7_OK) {
-        freeModelCache(comp);
-        return failed(comp, "the start configuration (IK)", rc);
+        return keepFailure(comp, "the start configuration (IK)", rc);
     }
     if ((rc = c7_reference(LINK_PARAMS, c->opts, &c->path, q0, M(step_size), n, c->Q, c->QD,
                            c->QDD)) != C7_OK) {
-        freeModelCache(comp);
-        return failed(comp, "the CLIK path", rc);
+        return keepFailure(comp, "the CLIK path", rc);
     }
     c->n = n;
-    memcpy(c->key, key, sizeof(key));
     return OK;
 }
 

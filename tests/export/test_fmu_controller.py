@@ -152,6 +152,27 @@ def test_unreachable_path_fails_at_initialisation_with_the_reason(controller_fmu
     assert "no in-limit IK solution" in capfd.readouterr().out
 
 
+
+def test_a_failed_path_fails_again_after_reset_and_corrected_parameters_track(controller_fmu, capfd):
+    """The failure is kept with its parameters (an importer retrying the same ones gets the same
+    error without another IK), and does not outlive them: corrected parameters plan anew."""
+    good = case_parameters("line")
+    c = Controller(controller_fmu, "line", **{"A[1]": 3.0})
+    fresh = Controller(controller_fmu, "line").start()
+    try:
+        for _ in range(2):
+            with pytest.raises(FMICallException):
+                c.start()
+            c.s.fmu.reset()
+        assert capfd.readouterr().out.count("start configuration (IK) failed (c7 error 34: no in-limit IK") == 2
+        c.params["A[1]"] = good["A[1]"]
+        c.start()
+        names = vec("q_d") + ["position_error"]
+        assert np.array_equal(c.get(*names), fresh.get(*names))
+    finally:
+        c.close()
+        fresh.close()
+
 def test_fmu_state_restores_the_outputs_bit_for_bit(controller_fmu):
     c = Controller(controller_fmu).start()
     try:
