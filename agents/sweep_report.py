@@ -19,8 +19,7 @@ from pathlib import Path
 from cobot7_env.atomic import atomic_path, write_text
 from cobot7_env.errors import Cobot7ValueError
 
-from . import stats
-from .sweep_stats import IGNORE_KEYS, METRICS, RESULT, ROW_KEYS, compute, load_cells, load_experts, row_groups, slug
+from .sweep_stats import METRICS, RESULT, StatsOptions, compute, load_cells, load_experts, row_groups, slug
 
 STATS_JSON, STATS_MD = "stats.json", "stats.md"
 #: metric name -> its short name in the headers of stats.md's P(... expert) columns.
@@ -125,18 +124,12 @@ def plot(doc: dict, out: Path) -> list[str]:
 
 
 def write_sweep_stats(
-    sweep_dir: str | Path,
-    out: str | Path | None = None,
-    expert: str | Path | None = None,
-    reps: int = stats.DEFAULT_REPS,
-    band_reps: int = stats.PROFILE_REPS,
-    seed: int = 0,
-    alpha: float = 0.05,
-    row_keys: tuple = ROW_KEYS,
-    ignore_keys: tuple = IGNORE_KEYS,
+    sweep_dir: str | Path, out: str | Path | None = None, expert: str | Path | None = None, **options
 ) -> dict:
     """Read the sweep, write stats.json, stats.md and the plots in ``out`` (default: the sweep
-    directory) and return stats.json's content. No finished cell: an error, nothing written."""
+    directory) and return stats.json's content; ``options`` are :class:`StatsOptions`' fields.
+    No finished cell: an error, nothing written."""
+    opts = StatsOptions(**options)
     cells, skipped = load_cells(sweep_dir)
     if not cells:
         raise Cobot7ValueError(
@@ -144,15 +137,15 @@ def write_sweep_stats(
             + (f"; skipped: {skipped[0]['path']}: {skipped[0]['reason']}" if skipped else "")
         )
     experts = load_experts(expert, sweep_dir)
-    rows = compute(cells, experts, reps, band_reps, seed, alpha, row_keys, ignore_keys)
+    rows = compute(cells, experts, opts)
     out = Path(out) if out is not None else Path(sweep_dir)
     doc = {
         "format": 1,
-        "alpha": alpha,
-        "reps": reps,
-        "band_reps": band_reps,
-        "seed": seed,
-        "row_keys": list(row_keys),
+        "alpha": opts.alpha,
+        "reps": opts.reps,
+        "band_reps": opts.band_reps,
+        "seed": opts.seed,
+        "row_keys": list(opts.row_keys),
         "metrics": {n: {"field": f, "higher_is_better": h} for n, (f, h, _) in METRICS.items()},
         "rows": rows,
         "skipped": skipped,

@@ -65,6 +65,7 @@ import math
 import os
 import re
 import zlib
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -218,19 +219,25 @@ def _taus(values: list[float], higher: bool) -> np.ndarray:
     return np.linspace(0.0, (hi or 1.0) * 1.05, N_TAUS)
 
 
-def compute(
-    cells: list[dict],
-    experts: list[dict],
-    reps: int = stats.DEFAULT_REPS,
-    band_reps: int = stats.PROFILE_REPS,
-    seed: int = 0,
-    alpha: float = 0.05,
-    row_keys: tuple = ROW_KEYS,
-    ignore_keys: tuple = IGNORE_KEYS,
-) -> list[dict]:
+@dataclass(frozen=True)
+class StatsOptions:
+    """How :func:`compute` estimates: bootstrap resamples of the intervals and of the curves'
+    bands, the seed of every resample, the level ``1 - alpha``, and the row keys."""
+
+    reps: int = stats.DEFAULT_REPS
+    band_reps: int = stats.PROFILE_REPS
+    seed: int = 0
+    alpha: float = 0.05
+    row_keys: tuple = ROW_KEYS
+    ignore_keys: tuple = IGNORE_KEYS
+
+
+def compute(cells: list[dict], experts: list[dict], options: StatsOptions = StatsOptions()) -> list[dict]:
     """The ROWs of stats.json (without plots) of :func:`load_cells`' cells."""
+    reps, band_reps, seed, alpha = options.reps, options.band_reps, options.seed, options.alpha
+    row_keys, ignore_keys = tuple(options.row_keys), tuple(options.ignore_keys)
     out = []
-    for row in _rows(cells, tuple(row_keys), tuple(ignore_keys)):
+    for row in _rows(cells, row_keys, ignore_keys):
         cfg = {k: v for k, v in row[0]["config"].items() if k not in ignore_keys}
         key = {k: cfg[k] for k in row_keys}
         ep_seeds = sorted(row[0]["final"])

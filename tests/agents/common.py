@@ -6,10 +6,13 @@ import json
 
 REACH, LINE = "cobot7/Reach-v0", "cobot7/TrackLine-v0"
 SHORT = 50  # max_episode_steps of the tiny training envs
+#: The off-policy runs' small networks and batches: the tests need trained runs, not good ones.
+SMALL = {"learning_starts": 200, "buffer_size": 2000, "batch_size": 64, "train_freq": 2,
+         "policy_kwargs": {"net_arch": [32, 32]}}
 # Tiny budgets per algorithm: (env, control, steps, hyperparameter overrides).
 TINY = {
-    "sac": (REACH, "task", 1000, {"learning_starts": 200, "buffer_size": 2000}),
-    "td3": (REACH, "task", 1000, {"learning_starts": 200, "buffer_size": 2000}),
+    "sac": (REACH, "task", 1000, SMALL),
+    "td3": (REACH, "task", 1000, SMALL),
     "ppo": (LINE, "residual", 1024, {"n_steps": 256, "n_envs": 2, "batch_size": 128, "n_epochs": 2}),
 }
 

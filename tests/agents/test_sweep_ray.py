@@ -29,6 +29,8 @@ from cobot7_agents.sweep_ray import LOOPBACK_ENV  # noqa: E402
 from .test_sweep import LONG, TINY, _cell_dirs, _ck, _cobot7, _manifest, _segments, _sweep, _wait_for  # noqa: E402
 
 RAY = str(Path(sys.executable).with_name("ray"))
+#: One cell per algorithm: both algorithms' results through Ray, at a cell's start-up cost each.
+PAIR = TINY.replace("seed: [0, 1]", "seed: 0")
 
 
 def _free_port() -> int:
@@ -141,15 +143,15 @@ def test_the_head_listens_on_loopback_only(head):
 @pytest.mark.slow  # a Ray cluster
 def test_a_tiny_grid_through_the_head_gives_the_local_results(head, tmp_path):
     grid = tmp_path / "grid.yaml"
-    grid.write_text(TINY)
+    grid.write_text(PAIR)
     proc = _cobot7("sweep", str(grid), "--out", str(tmp_path / "ray"), "--backend", "ray",
                    "--address", head["address"], env=head["env"])
     _, err = proc.communicate(timeout=600)
     assert proc.returncode == 0, err
-    assert f"4 cells, 0 done, 4 to run (0 resume from a checkpoint); 2 worker(s) on the Ray cluster at " \
+    assert f"2 cells, 0 done, 2 to run (0 resume from a checkpoint); 2 worker(s) on the Ray cluster at " \
            f"{head['address']}" in err
     m = _manifest(tmp_path / "ray")
-    assert m["backend"] == "ray" and m["counts"]["done"] == 4 and m["workers"] == 2  # the head's CPUs
+    assert m["backend"] == "ray" and m["counts"]["done"] == 2 and m["workers"] == 2  # the head's CPUs
     assert m["invocations"][-1]["address"] == head["address"]
     rc, _ = _sweep(grid, tmp_path / "local")
     assert rc == 0
@@ -159,7 +161,7 @@ def test_a_tiny_grid_through_the_head_gives_the_local_results(head, tmp_path):
     proc = _cobot7("sweep", str(grid), "--out", str(tmp_path / "ray"), "--backend", "ray",
                    "--address", head["address"], env=head["env"])
     _, err = proc.communicate(timeout=120)
-    assert proc.returncode == 0 and "4 cells, 4 done, 0 to run" in err and "started" not in err
+    assert proc.returncode == 0 and "2 cells, 2 done, 0 to run" in err and "started" not in err
     assert _manifest(tmp_path / "ray")["invocations"][-1]["trained"] == []
 
 
