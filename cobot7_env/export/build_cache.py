@@ -22,8 +22,9 @@ from pathlib import Path
 
 from ..atomic import atomic_path
 
-#: How many compiled libraries the cache keeps (the newest; about 100 kB each).
-KEEP = 64
+#: How many compiled libraries the cache keeps (the newest; about 100 kB each): more than the
+#: suite builds (about 50).
+KEEP = 128
 #: The environment variable that turns the cache off (``0``).
 SWITCH = "COBOT7_BUILD_CACHE"
 

@@ -15,6 +15,7 @@ import ctypes
 import re
 import shutil
 import subprocess
+import sys
 import xml.etree.ElementTree as ET
 import zipfile
 from pathlib import Path
@@ -23,6 +24,7 @@ import pytest
 
 from cobot7_env.errors import MissingExtraError
 from cobot7_env.export import fmu as fmu_tools
+from cobot7_env.export.build_cache import cached_compile
 from cobot7_env.export.fmu_binaries import C_FLAGS, fmi_headers_dir, zig_command
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -96,10 +98,16 @@ def shipped_sources(unzipped: Path) -> list[str]:
 
 
 def build(case: str, sources_dir: Path, names: list[str], out: Path) -> Path:
+    """The library ``case`` compiles; kept in the build cache as ccache would (a hit is the library
+    of a compile of these bytes, by this compiler, with these flags, that passed ``-Werror``), but
+    for zig, whose key would not hold zig's own version."""
     cmd = [*compiler(case), *COMPILERS[case][1], "-shared", "-fPIC", "-I", str(sources_dir),
            "-I", str(fmi_headers_dir()), *[str(sources_dir / n) for n in names], "-o", str(out),
            "-lm"]
-    run(cmd, cwd=out.parent)
+    if cmd[0] == sys.executable:  # python -m ziglang
+        run(cmd, cwd=out.parent)
+    else:
+        cached_compile(cmd, sources_dir, [fmi_headers_dir()], out, lambda: run(cmd, cwd=out.parent))
     return out
 
 
@@ -160,12 +168,10 @@ def run_fmu_host(tmp_path_factory) -> Path:
 @pytest.mark.slow  # compiles with every compiler
 def test_core_sources_compile_strictly(tmp_path, case):
     """Every C file of the core (also those only the Python extension builds), but the two that
-    include Python.h."""
-    files = sorted(p for p in CSRC.glob("c7*.c"))
-    assert {p.name for p in files} >= {"c7dyn.c", "c7deriv.c", "c7clik.c", "c7ctrl.c"}
-    for path in files:
-        run([*compiler(case), *COMPILERS[case][1], "-c", str(path), "-o",
-             str(tmp_path / f"{path.stem}.o")])
+    include Python.h: one library of them all, as the FMUs' sources are built."""
+    files = sorted(p.name for p in CSRC.glob("c7*.c"))
+    assert set(files) >= {"c7dyn.c", "c7deriv.c", "c7clik.c", "c7ctrl.c"}
+    assert build(case, CSRC, files, tmp_path / "core.so").stat().st_size > 0
 
 
 # --- no unguarded builtin ---------------------------------------------------------------------
