@@ -7,7 +7,6 @@ tasks and a rerun resumes them; Ctrl-C stops every cell at a checkpoint and a re
 input is one error line."""
 from __future__ import annotations
 
-import json
 import os
 import signal
 import socket
@@ -166,57 +165,58 @@ def test_a_tiny_grid_through_the_head_gives_the_local_results(head, tmp_path):
 
 
 @pytest.mark.slow  # a Ray cluster
-def test_a_killed_worker_is_retried_and_its_cell_loses_nothing(head, long_reference, tmp_path):
+def test_a_killed_worker_is_retried_and_kill_9_of_the_sweep_ends_its_tasks_and_a_rerun_resumes(
+        head, long_reference, tmp_path):
+    """One sweep of LONG through the head, interrupted twice. A worker killed mid-cell is retried by
+    Ray from its checkpoint (said in one line, recorded in the manifest). Then kill -9 of the sweep
+    while that retry trains: the driver's death ends its job, Ray stops the cells' workers (their
+    newest checkpoints stay), nothing is left running or locked, and the next sweep resumes every
+    unfinished cell. Every cell ends as the cells never interrupted."""
     grid, out = tmp_path / "grid.yaml", tmp_path / "ray"
     grid.write_text(LONG)
-    proc = _cobot7("sweep", str(grid), "--out", str(out), "--backend", "ray",
-                   "--address", head["address"], env=head["env"])
+    args = ("sweep", str(grid), "--out", str(out), "--backend", "ray", "--address", head["address"])
+    proc = _cobot7(*args, env=head["env"])
 
     def mid_cell():
         dirs = _cell_dirs(out)
         return dirs and _ck(dirs[0]) >= 200 and _manifest(out)["cells"][0].get("pid")
 
     _wait_for(mid_cell, proc, timeout=300)
-    victim = _manifest(out)["cells"][0]["pid"]
+    victim, killed_at = _manifest(out)["cells"][0]["pid"], _ck(_cell_dirs(out)[0])
     os.kill(victim, signal.SIGKILL)
-    _, err = proc.communicate(timeout=600)
-    assert proc.returncode == 0, err
+    first = _cell_dirs(out)[0]
+
+    def retry_trains():  # the retry's own first checkpoint, recorded in the manifest
+        cell = _manifest(out)["cells"][0]
+        return cell.get("retried") == [victim] and _ck(first) > killed_at and \
+            runs.read_meta(first)["segments"][-1]["end_step"] == _ck(first)
+
+    _wait_for(retry_trains, proc, timeout=300)
+    running = [d for d in _cell_dirs(out) if not (d / cellmod.RESULT).exists()]
+    proc.send_signal(signal.SIGKILL)
+    _, err = proc.communicate(timeout=60)
     m = _manifest(out)
-    assert m["counts"]["done"] == 2 and m["cells"][0]["retried"] == [victim] and "retried" not in m["cells"][1]
+    assert m["cells"][0]["retried"] == [victim] and "retried" not in m["cells"][1]
     assert f"retrying {m['cells'][0]['name']}: its worker (pid {victim}) died; attempt 2 of 4 resumes from " \
            "its checkpoint" in err
-    first = out / CELLS / m["cells"][0]["name"]
-    assert [status for _, status in _segments(first)] == ["killed", "finished"] and _segments(first)[1][0] >= 200
-    assert runs.read_meta(first)["steps"] == 1000
+    _wait_for(lambda: not any(locking.is_locked(d) for d in _cell_dirs(out)), timeout=60)
+    assert first in running
+    steps = {d: _ck(d) for d in running}
+    assert all(200 <= s < 1000 for s in steps.values()), steps
+    proc = _cobot7(*args, env=head["env"])
+    _, err = proc.communicate(timeout=600)
+    assert proc.returncode == 0 and f"{len(running)} to run ({len(running)} resume from a checkpoint)" in err, err
+    # the first segment "killed" (SIGKILL) or "failed" (Ray's SIGTERM), then the retry's, then the rerun's
+    (s0, e0), (s1, e1), (s2, e2) = _segments(first)
+    assert (s0, e0, e2) == (0, "killed", "finished") and s1 >= 200 and e1 in ("killed", "failed") and s2 == steps[first]
+    for d in running[1:]:
+        (start, ended), resumed = _segments(d)
+        assert start == 0 and ended in ("killed", "failed") and resumed == (steps[d], "finished")
+    assert all(runs.read_meta(d)["steps"] == 1000 for d in _cell_dirs(out))
     mine = _results(out)  # the same as the cells never interrupted
     assert list(mine) == list(long_reference)
     assert all(mine[k]["final"] == long_reference[k]["final"] and mine[k]["hash"] == long_reference[k]["hash"]
                for k in mine)
-
-
-@pytest.mark.slow  # a Ray cluster
-def test_kill_9_of_the_sweep_ends_its_tasks_and_a_rerun_resumes(head, long_reference, tmp_path):
-    """The driver's death ends its job: Ray stops the cells' workers (their newest checkpoints
-    stay), so nothing is left running or locked, and the next sweep resumes every cell."""
-    grid, out = tmp_path / "grid.yaml", tmp_path / "ray"
-    grid.write_text(LONG)
-    args = ("sweep", str(grid), "--out", str(out), "--backend", "ray", "--address", head["address"])
-    proc = _cobot7(*args, env=head["env"])
-    _wait_for(lambda: len(_cell_dirs(out)) == 2 and all(_ck(d) >= 200 for d in _cell_dirs(out)), proc,
-              timeout=300)
-    proc.send_signal(signal.SIGKILL)
-    proc.communicate(timeout=60)
-    _wait_for(lambda: not any(locking.is_locked(d) for d in _cell_dirs(out)), timeout=60)
-    steps = [_ck(d) for d in _cell_dirs(out)]
-    assert all(200 <= s < 1000 for s in steps) and not any((d / cellmod.RESULT).exists() for d in _cell_dirs(out))
-    proc = _cobot7(*args, env=head["env"])
-    _, err = proc.communicate(timeout=600)
-    assert proc.returncode == 0 and "2 to run (2 resume from a checkpoint)" in err, err
-    for d, s in zip(_cell_dirs(out), steps):  # the first segment "killed" (SIGKILL) or "failed" (Ray's SIGTERM)
-        (start, ended), resumed = _segments(d)
-        assert start == 0 and ended in ("killed", "failed") and resumed == (s, "finished")
-    mine = _results(out)
-    assert all(mine[k]["final"] == long_reference[k]["final"] for k in mine) and list(mine) == list(long_reference)
 
 
 @pytest.mark.slow  # a Ray cluster

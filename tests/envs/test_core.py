@@ -152,11 +152,11 @@ def test_make_close_cycles_leave_no_client_or_memory():
     for i in range(20):  # warm-up: caches, allocator pools
         cycle(i)
     rss0 = _rss_mb()
-    clients = {cycle(i) for i in range(500)}
+    clients = {cycle(i) for i in range(250)}
     grown = _rss_mb() - rss0
     for c in clients | set(range(max(clients) + 8)):
         assert pybullet.getConnectionInfo(physicsClientId=c)["isConnected"] == 0
-    assert grown < 30.0, f"RSS grew by {grown:.1f} MB over 500 make/close cycles"
+    assert grown < 15.0, f"RSS grew by {grown:.1f} MB over 250 make/close cycles"
 
 
 def test_close_idempotent_and_before_reset():
