@@ -1,7 +1,7 @@
 """The libFuzzer targets of fuzz/ (issue 23, item 10): each builds (fuzz/build.py, clang with
 ``-fsanitize=fuzzer,address,undefined``) and runs its committed corpus and fuzzes on for 3 s (at most 10 s, the issue says) with no
 crash, hang or sanitizer report, so the suite keeps the campaigns' findings as regressions. The
-three builds and runs go in parallel (about 20 s on the 2-core VM). Skipped, with the reason, where
+three builds and runs go in parallel (about 7 s on the 2-core VM, the builds cached). Skipped, with the reason, where
 clang's libFuzzer is missing; CI installs clang (.ci/run).
 """
 
