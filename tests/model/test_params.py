@@ -10,6 +10,7 @@ import dataclasses
 import hashlib
 import json
 import math
+import os
 
 import numpy as np
 import pytest
@@ -410,7 +411,11 @@ REPLACEMENT = st.one_of(
 )
 
 
-@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+#: Examples of the property: a few seconds in the suite; a campaign sets COBOT7_FUZZ_EXAMPLES (fuzz/README.md).
+EXAMPLES = int(os.environ.get("COBOT7_FUZZ_EXAMPLES", "150"))
+
+
+@settings(max_examples=EXAMPLES, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(st.lists(st.tuples(st.sampled_from(PATHS), REPLACEMENT), min_size=1, max_size=3),
        st.sampled_from(["default", "paper"]), st.booleans())
 def test_perturbed_numbers_load_exactly_or_raise_model_error(tmp_path, edits, variant, check_ranges):
