@@ -432,6 +432,87 @@ static PyObject *py_ideal_run(PyObject *self, PyObject *const *args, Py_ssize_t 
     }
     return Py_BuildValue("(li)", done, contacts);
 }
+PyDoc_STRVAR(damp_exact_doc, "damp_exact(params, q, b, h, qd) -> qd\n\n"
+             "qd <- expm(-M(q)^-1 diag(b) h) qd in place: viscous damping b over h, exactly (M frozen).");
+static PyObject *py_damp_exact(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    static const argspec spec[] = {{"params", C7_NPARAMS, ARG_PARAMS}, {"q", C7_NJ, ARG_IN},
+                                   {"b", C7_NJ, ARG_IN}};
+    static const argspec out[] = {{"qd", C7_NJ, ARG_OUT}};
+    Py_buffer views[4];
+    double h, M[C7_NJ * C7_NJ];
+    int rc;
+    (void)self;
+    if (nargs != 5) {
+        PyErr_Format(PyExc_TypeError, "damp_exact() takes exactly 5 arguments (%zd given)", nargs);
+        return NULL;
+    }
+    if (parse_finite("damp_exact", "h", args[3], &h) < 0 || acquire("damp_exact", args, 3, spec, 3, views) < 0) {
+        return NULL;
+    }
+    if (acquire("damp_exact", args + 4, 1, out, 1, views + 3) < 0) {
+        release_all(views, 3);
+        return NULL;
+    }
+    rc = c7_mass_matrix(P(0), P(1), M);
+    if (rc == C7_OK) {
+        rc = c7_damp_exact(M, P(2), h, W(3));
+    }
+    release_all(views, 4);
+    if (check_rc("damp_exact", rc) < 0) {
+        return NULL;
+    }
+    Py_INCREF(args[4]);
+    return args[4];
+}
+PyDoc_STRVAR(damping_torque_doc, "damping_torque(params, q, qd, b, h, out) -> out\n\n"
+             "out = M(q) (expm(-M^-1 diag(b) h) qd - qd) / h: the torque that, held over h by a\n"
+             "semi-implicit Euler step (v += h M^-1 tau), applies viscous damping b exactly.");
+static PyObject *py_damping_torque(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    static const argspec spec[] = {{"params", C7_NPARAMS, ARG_PARAMS}, {"q", C7_NJ, ARG_IN},
+                                   {"qd", C7_NJ, ARG_IN}, {"b", C7_NJ, ARG_IN}};
+    static const argspec out[] = {{"out", C7_NJ, ARG_OUT}};
+    Py_buffer views[5];
+    double h, M[C7_NJ * C7_NJ], v[C7_NJ];
+    int rc, i, k;
+    (void)self;
+    if (nargs != 6) {
+        PyErr_Format(PyExc_TypeError, "damping_torque() takes exactly 6 arguments (%zd given)", nargs);
+        return NULL;
+    }
+    if (parse_finite("damping_torque", "h", args[4], &h) < 0) {
+        return NULL;
+    }
+    if (!(h > 0.0)) {
+        PyErr_Format(PyExc_ValueError, "damping_torque(): h must be > 0, got %g", h);
+        return NULL;
+    }
+    if (acquire("damping_torque", args, 4, spec, 4, views) < 0) {
+        return NULL;
+    }
+    if (acquire("damping_torque", args + 5, 1, out, 1, views + 4) < 0) {
+        release_all(views, 4);
+        return NULL;
+    }
+    rc = c7_mass_matrix(P(0), P(1), M);
+    memcpy(v, P(2), sizeof v);
+    if (rc == C7_OK && (rc = c7_damp_exact(M, P(3), h, v)) == C7_OK) {
+        for (i = 0; i < C7_NJ; ++i) {
+            double t = 0.0;
+            for (k = 0; k < C7_NJ; ++k) {
+                t += M[C7_NJ * i + k] * (v[k] - P(2)[k]);
+            }
+            W(4)[i] = t / h;
+        }
+    }
+    release_all(views, 5);
+    if (check_rc("damping_torque", rc) < 0) {
+        return NULL;
+    }
+    Py_INCREF(args[5]);
+    return args[5];
+}
 PyDoc_STRVAR(limit_stops_doc, "limit_stops(params, bounds, q, qd) -> (changed, contacts)\n\n"
              "plants/stops.LimitStops.apply on q, qd in place (bounds: q_min, q_max).");
 static PyObject *py_limit_stops(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
@@ -475,6 +556,8 @@ static PyMethodDef c7_methods[] = {
     METHOD(wrap_angle),
     METHOD(merge_payload),
     METHOD(ideal_run),
+    METHOD(damp_exact),
+    METHOD(damping_torque),
     METHOD(limit_stops),
     {NULL, NULL, 0, NULL}};
 

@@ -639,6 +639,141 @@ int c7_rk4_step(const double *p, const double *q, const double *qd, const double
     return c7_rk4_step_checked(p, q, qd, tau, dt, q_out, qd_out, NULL);
 }
 
+/* Cyclic Jacobi: A (n x n symmetric, row-major, destroyed) = V diag(w) V^T, V's columns the
+ * eigenvectors. Rotations until the off-diagonal part is below the rounding of the diagonal. */
+static void jacobi_eig(double *A, int n, double *w, double *V)
+{
+    int i, j, k, sweep;
+    for (i = 0; i < n * n; ++i) {
+        V[i] = 0.0;
+    }
+    for (i = 0; i < n; ++i) {
+        V[n * i + i] = 1.0;
+    }
+    for (sweep = 0; sweep < 64; ++sweep) {
+        double off = 0.0, diag = 0.0;
+        for (i = 0; i < n; ++i) {
+            diag += A[n * i + i] * A[n * i + i];
+            for (j = i + 1; j < n; ++j) {
+                off += A[n * i + j] * A[n * i + j];
+            }
+        }
+        if (!(off > 1e-36 * diag)) {  /* also: diag == 0 (b = 0), or a NaN (then w is NaN) */
+            break;
+        }
+        for (i = 0; i < n; ++i) {
+            for (j = i + 1; j < n; ++j) {
+                double aij = A[n * i + j], theta, t, c, sn;
+                if (aij == 0.0) {
+                    continue;
+                }
+                theta = (A[n * j + j] - A[n * i + i]) / (2.0 * aij);
+                t = (theta >= 0.0 ? 1.0 : -1.0) / (fabs(theta) + sqrt(theta * theta + 1.0));
+                c = 1.0 / sqrt(t * t + 1.0);
+                sn = t * c;
+                for (k = 0; k < n; ++k) {  /* A <- A J (columns i, j) */
+                    double aki = A[n * k + i], akj = A[n * k + j];
+                    A[n * k + i] = c * aki - sn * akj;
+                    A[n * k + j] = sn * aki + c * akj;
+                }
+                for (k = 0; k < n; ++k) {  /* A <- J^T A (rows i, j) */
+                    double aik = A[n * i + k], ajk = A[n * j + k];
+                    A[n * i + k] = c * aik - sn * ajk;
+                    A[n * j + k] = sn * aik + c * ajk;
+                }
+                for (k = 0; k < n; ++k) {  /* V <- V J */
+                    double vki = V[n * k + i], vkj = V[n * k + j];
+                    V[n * k + i] = c * vki - sn * vkj;
+                    V[n * k + j] = sn * vki + c * vkj;
+                }
+            }
+        }
+    }
+    for (i = 0; i < n; ++i) {
+        w[i] = A[n * i + i];
+    }
+}
+
+int c7_damp_exact(const double *M, const double *b, double h, double *qd)
+{
+    double L[C7_NJ * C7_NJ], G[C7_NJ * C7_NJ], S[C7_NJ * C7_NJ], V[C7_NJ * C7_NJ];
+    double w[C7_NJ], y[C7_NJ], z[C7_NJ];
+    int i, j, k;
+    if (!M || !b || !qd) {
+        return C7_ERR_NULL;
+    }
+    memset(L, 0, sizeof L);
+    if (!c7_cholesky(M, C7_NJ, L)) {
+        return C7_ERR_NOT_PD;
+    }
+    /* G = L^-1 diag(sqrt(b)) (forward substitution, column by column), so S = G G^T */
+    for (j = 0; j < C7_NJ; ++j) {
+        for (i = 0; i < C7_NJ; ++i) {
+            double t = i == j ? sqrt(b[j]) : 0.0;
+            for (k = 0; k < i; ++k) {
+                t -= L[C7_NJ * i + k] * G[C7_NJ * k + j];
+            }
+            G[C7_NJ * i + j] = t / L[C7_NJ * i + i];
+        }
+    }
+    for (i = 0; i < C7_NJ; ++i) {
+        for (j = 0; j < C7_NJ; ++j) {
+            double t = 0.0;
+            for (k = 0; k < C7_NJ; ++k) {
+                t += G[C7_NJ * i + k] * G[C7_NJ * j + k];
+            }
+            S[C7_NJ * i + j] = t;
+        }
+    }
+    jacobi_eig(S, C7_NJ, w, V);
+    for (i = 0; i < C7_NJ; ++i) {  /* y = L^T qd */
+        double t = 0.0;
+        for (k = i; k < C7_NJ; ++k) {
+            t += L[C7_NJ * k + i] * qd[k];
+        }
+        y[i] = t;
+    }
+    for (i = 0; i < C7_NJ; ++i) {  /* z = exp(-w h) V^T y */
+        double t = 0.0;
+        for (k = 0; k < C7_NJ; ++k) {
+            t += V[C7_NJ * k + i] * y[k];
+        }
+        z[i] = t * exp(-(w[i] > 0.0 ? w[i] : 0.0) * h);  /* w >= 0 but for rounding */
+    }
+    for (i = 0; i < C7_NJ; ++i) {  /* y = V z */
+        double t = 0.0;
+        for (k = 0; k < C7_NJ; ++k) {
+            t += V[C7_NJ * i + k] * z[k];
+        }
+        y[i] = t;
+    }
+    for (i = C7_NJ - 1; i >= 0; --i) {  /* qd = L^-T y (back substitution) */
+        double t = y[i];
+        for (k = i + 1; k < C7_NJ; ++k) {
+            t -= L[C7_NJ * k + i] * qd[k];
+        }
+        qd[i] = t / L[C7_NJ * i + i];
+    }
+    return C7_OK;
+}
+
+int c7_split_damping(const double *p, double *p0, double *b)
+{
+    int i, any = 0;
+    for (i = 0; i < C7_NJ; ++i) {
+        any |= p[C7_P_DAMPING + i] != 0.0;
+    }
+    if (!any) {
+        return 0;
+    }
+    memcpy(p0, p, C7_NPARAMS * sizeof(double));
+    for (i = 0; i < C7_NJ; ++i) {
+        b[i] = p[C7_P_DAMPING + i];
+        p0[C7_P_DAMPING + i] = 0.0;
+    }
+    return 1;
+}
+
 int c7_merge_payload(double *p, double mass, const double *offset)
 {
     double *m7 = p + C7_P_MASS + 6, *c7 = p + C7_P_COM + 18, *I7 = p + C7_P_INERTIA + 54;

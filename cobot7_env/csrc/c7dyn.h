@@ -139,6 +139,16 @@ int c7_prepare(const double *p, const double *q, c7_at_q *at);
 int c7_rk4_step_at(const double *p, const c7_at_q *at, const double *q, const double *qd,
                    const double *tau, double dt, double *q_out, double *qd_out, int *where);
 
+/* qd <- expm(-M^-1 B h) qd, B = diag(b) (b >= 0, N m s/rad), M = at->M: the exact solution over h
+ * of the viscous damping M qdd = -B qd with M frozen at q. With M = L L^T and S = L^-1 B L^-T
+ * (symmetric, >= 0) = V diag(w) V^T: qd <- L^-T V exp(-w h) V^T L^T qd, so the kinetic energy
+ * 1/2 qd^T M qd never grows and no velocity mode changes sign, whatever b h / M (an explicit
+ * -b qd held over a tick diverges beyond b h / I = 2). Returns C7_OK or C7_ERR_NOT_PD. */
+int c7_damp_exact(const double *M, const double *b, double h, double *qd);
+
+/* Whether p holds a damping b > 0 on some joint; if so, p0 = p with it zeroed and b its copy. */
+int c7_split_damping(const double *p, double *p0, double *b);
+
 /* Merge a payload point mass (kg, >= 0) at offset (3, m, in DH frame 7) into link 7 of p, in
  * place, by the parallel-axis theorem: mass, centre of mass and inertia about the new centre of
  * mass (Model.body_inertials() in Python; tests/model/test_core.py compares). A mass <= 0 leaves

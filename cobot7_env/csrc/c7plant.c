@@ -192,22 +192,47 @@ int c7_stops_apply(const double *p, const double *bounds, double *q, double *qd,
 int c7_ideal_run(const double *p, const double *bounds, int stops, const double *tau, double dt,
                  long n, double *q, double *qd, long *done, int *contacts)
 {
-    double qn[NJ], qdn[NJ];
+    double qn[NJ], qdn[NJ], qdh[NJ], p0[C7_NPARAMS], b[NJ];
     c7_at_q at;   /* a stop's kinematics and M of q: the next tick's first stage reuses them */
     int where, changed, prepared = 0, rc;
+    /* Damping b > 0: Strang splitting, the exact damping (c7_damp_exact) half a tick on either
+     * side of the undamped RK4 step, so that no b is too stiff for the tick; b = 0: the RK4 alone */
+    const int damped = c7_split_damping(p, p0, b);
+    const double *pu = damped ? p0 : p;
     long k;
     *done = 0;
     *contacts = 0;
     for (k = 0; k < n; ++k) {
-        rc = c7_rk4_step_at(p, prepared ? &at : NULL, q, qd, tau, dt, qn, qdn, &where);
+        memcpy(qdh, qd, sizeof qdh);
+        if (damped) {
+            if (!prepared && (rc = c7_prepare(pu, q, &at)) != C7_OK) {
+                return rc;
+            }
+            prepared = 1;
+            if ((rc = c7_damp_exact(at.M, b, 0.5 * dt, qdh)) != C7_OK) {
+                return rc;
+            }
+        }
+        rc = c7_rk4_step_at(pu, prepared ? &at : NULL, q, qdh, tau, dt, qn, qdn, &where);
         if (rc != C7_OK) {
             return rc;
         }
+        prepared = 0;
+        if (damped) {
+            if ((rc = c7_prepare(pu, qn, &at)) != C7_OK ||
+                (rc = c7_damp_exact(at.M, b, 0.5 * dt, qdn)) != C7_OK) {
+                return rc;
+            }
+            prepared = 1;
+        }
         memcpy(q, qn, sizeof qn);
         memcpy(qd, qdn, sizeof qdn);
-        prepared = 0;
-        if (stops && (rc = stops_apply(p, bounds, q, qd, &changed, contacts, &at, &prepared)) != C7_OK) {
-            return rc;
+        if (stops) {
+            int stop_prepared;
+            if ((rc = stops_apply(pu, bounds, q, qd, &changed, contacts, &at, &stop_prepared)) != C7_OK) {
+                return rc;
+            }
+            prepared = stop_prepared || (prepared && !changed);
         }
         *done = k + 1;
     }

@@ -3,7 +3,10 @@
 Actions are ``Box(-1, 1, (7,), float32)``, in task mode ``(6,)``; values outside [-1, 1] are
 clipped. What an action means is the mode's (:mod:`cobot7_env.envs.modes`). In every mode the motor
 torque is saturated at tau_max; plant friction and torque noise (:class:`PlantMismatch`) act after
-the controller, which never sees them. The plant is any registered engine
+the controller, which never sees them. The friction is viscous damping added to the model's inside
+the plant's physics (``plant.set_damping``: each engine integrates it stably, see its class); a
+plant without ``set_damping`` gets it as the torque ``-b qd`` of each tick's start velocity, which
+oscillates and diverges once ``b dt / I`` passes 2 (b = 1 N m s/rad on joint 7 at 1 kHz is 1.9). The plant is any registered engine
 (:func:`cobot7_env.plants.base.make_plant`, PyBullet by default), driven through the plant protocol.
 
 Joint limits (``ArmConfig.joint_limits``): with "terminate" (the default) the plant is built with
@@ -154,6 +157,7 @@ class Arm:
         self.reference = None
         self.plant_values: dict | None = None
         self.friction, self.torque_noise, self.obs_noise = None, None, 0.0
+        self._explicit_friction: np.ndarray | None = None  # the friction a plant without set_damping gets
         self.q, self.qd = np.zeros(N_JOINTS), np.zeros(N_JOINTS)
         self.tick, self.saturated, self.effort = 0, False, 0.0
 
@@ -173,6 +177,13 @@ class Arm:
             self.plant = make_plant(self.plant_name, model, dt=self.dt, **self.plant_options)
             self._plant_key = key
         self.friction = v["joint_friction"] if v["joint_friction"].any() else None
+        # A plant that takes its damping integrates the friction inside its physics, stably for any
+        # b; another plant gets it as the torque -b qd of each tick's start, as before.
+        if hasattr(self.plant, "set_damping"):
+            self.plant.set_damping(self.model.damping if self.friction is None else self.model.damping + self.friction)
+            self._explicit_friction = None
+        else:
+            self._explicit_friction = self.friction
         self.torque_noise = v["torque_noise_std"] * self.model.tau_max if v["torque_noise_std"] > 0 else None
         self.obs_noise = v["obs_noise_std"]
         self.plant_values = v
@@ -219,7 +230,7 @@ class Arm:
         mode, n, plant = self.mode, self.n_ticks, cast(Plant, self.plant)  # None only before reset()
         overflowed = False
         try:
-            if mode.constant and self.torque_noise is None and self.friction is None:
+            if mode.constant and self.torque_noise is None and self._explicit_friction is None:
                 # Nothing changes within the step: one call, which the plant may run faster.
                 mode.begin(a)
                 plant.step_many(mode.torque(self.tick, 0, self.q, self.qd), n)
@@ -243,12 +254,12 @@ class Arm:
         noise = rng.normal(0.0, 1.0, (n, N_JOINTS)) * self.torque_noise if self.torque_noise is not None else None
         sat, effort = False, 0.0
         mode.begin(a)
-        q, qd, friction = self.q, self.qd, self.friction
+        q, qd, friction = self.q, self.qd, self._explicit_friction
         for k in range(n):
             if k:
                 q, qd = state()
-                # with friction, -b qd is applied: a runaway speed would reach the engine as torque
-                if friction is not None and runaway(qd):
+                # a runaway (or an engine's NaN) state would reach the controller and the engine
+                if runaway(qd):
                     break
             u = mode.torque(self.tick, k, q, qd)
             if noise is not None:

@@ -9,6 +9,10 @@ A plant is the simulated arm a controller drives at a fixed tick ``dt``::
     plant.state() -> (q, qd)      # fresh arrays (7,), rad and rad/s
     plant.close()                 # idempotent
 
+and optionally ``plant.set_damping(b)``: the joints' viscous damping b (7,), N m s/rad, from the
+next tick on, integrated inside the engine's physics (the envs pass the model's damping plus the
+mismatch's friction at every reset; a plant without it gets that friction as an explicit torque).
+
 ``make_plant(name, model, dt=..., **opts)`` builds a registered one. The registry is the one list
 of plants: each is a :class:`PlantInfo` (its factory, and the words help texts, logs and the bench
 name it by), which the envs' ``plant=``, the CLI's choices, ``cobot7 bench --engines``,
@@ -47,6 +51,7 @@ import numpy as np
 
 from ..errors import Cobot7TypeError, Cobot7ValueError, PluginError, short_repr
 from ..export.fmu_variables import RUNAWAY_Q, RUNAWAY_QD
+from ..model.modelfile import RANGES
 
 #: Largest image side a plant's renderer draws (and an env's rgb_array frame), pixels: PyBullet's
 #: TinyRenderer aborts the whole process (``std::bad_alloc``, exit 134) on a non-positive size or
@@ -79,6 +84,23 @@ def runaway(q: np.ndarray, qd: np.ndarray | None = None) -> bool:
         if not (max(v) < bound and min(v) > -bound and math.isfinite(sum(v))):  # NaN fails the sum
             return True
     return False
+
+
+#: The largest joint damping a plant takes, N m s/rad: the model file's range of damping.b.
+MAX_DAMPING = next(r.hi for r in RANGES if r.name == "damping[i]")
+
+
+def check_damping(b) -> np.ndarray:
+    """A joint damping ``b``: 7 real numbers in [0, MAX_DAMPING] N m s/rad, as a new float64 array."""
+    try:
+        arr = np.array(b, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise Cobot7TypeError(f"damping: expected 7 numbers, N m s/rad, got {short_repr(b)}") from None
+    if arr.shape != (7,) or np.asarray(b).dtype.kind not in "iuf":
+        raise Cobot7ValueError(f"damping: expected 7 real numbers (N m s/rad), got {short_repr(b)}")
+    if not (np.isfinite(arr).all() and (arr >= 0).all() and (arr <= MAX_DAMPING).all()):
+        raise Cobot7ValueError(f"damping: expected values in [0, {MAX_DAMPING:g}] N m s/rad, got {arr.tolist()}")
+    return arr
 
 
 @runtime_checkable

@@ -37,7 +37,7 @@ import numpy as np
 from ..errors import Cobot7ValueError, PlantClosedError, PlantNotResetError
 from ..model.kinematics import check_q
 from ..model.params import N_JOINTS, Model
-from .base import PlantBase
+from .base import PlantBase, check_damping
 from .quiet import same_cwd
 from .stops import LimitStops, check_limit_stops
 
@@ -114,6 +114,8 @@ class FmuPlant(PlantBase):
         self._vr_tau = arr([f"tau[{i + 1}]" for i in range(_N)])
         self._vr_state = arr([f"q[{i + 1}]" for i in range(_N)] + [f"qd[{i + 1}]" for i in range(_N)])
         self._vr_start = arr([f"q0[{i + 1}]" for i in range(_N)] + [f"qd0[{i + 1}]" for i in range(_N)] + ["step_size"])
+        self._vr_damping = arr([f"damping[{i + 1}]" for i in range(_N)])
+        self.damping: np.ndarray | None = None  # None: the FMU's own damping parameters
         self._tau = (ctypes.c_double * _N)()
         self._x = (ctypes.c_double * (2 * _N))()
         self._fmu.instantiate()
@@ -139,9 +141,21 @@ class FmuPlant(PlantBase):
         fmu.setupExperiment(startTime=self._steps * self.dt)
         start = (ctypes.c_double * (2 * _N + 1))(*q0, *qd0, self.dt)
         fmu.fmi2SetReal(fmu.component, self._vr_start, len(start), start)
+        if self.damping is not None:
+            b = (ctypes.c_double * _N)(*self.damping.tolist())
+            fmu.fmi2SetReal(fmu.component, self._vr_damping, _N, b)
         fmu.enterInitializationMode()
         fmu.exitInitializationMode()
         self._initialized = True
+
+    def set_damping(self, b) -> None:
+        """The joints' viscous damping b (7,), N m s/rad (>= 0): the FMU's ``damping`` parameters,
+        from the next tick on (an initialised FMU restarts at its state, as at a stop). Its
+        Co-Simulation step integrates the damping exactly, half a step on either side of the RK4
+        step (fmu/src/solver.c), as the ideal plant does: the same bits."""
+        self.damping = check_damping(b)
+        if self._initialized and not self._diverged:
+            self._start(*self.state())
 
     def step(self, tau) -> None:
         """Advance one ``dt`` with ``tau`` (size 7, N m) held."""
@@ -186,7 +200,7 @@ class FmuPlant(PlantBase):
         fmu, self._fmu = getattr(self, "_fmu", None), None
         if fmu is not None:
             with contextlib.suppress(Exception):  # an instance that an error terminated already
-                if self._initialized:
+                if self._initialized and not self._diverged:  # a diverged step terminated it
                     fmu.terminate()
             fmu.freeInstance()
         tmp = getattr(self, "_tmp", None)

@@ -6,17 +6,21 @@ import math
 
 import numpy as np
 
+from ..errors import PhysicsOverflowError
 from ..model import dynamics as dyn
 from ..model._core import _c7
 from ..model.kinematics import check_q
 from ..model.params import N_JOINTS, Model
-from .base import PlantBase
+from .base import PlantBase, check_damping
 from .stops import LimitStops, check_limit_stops
 
 
 class IdealPlant(PlantBase):
-    """The model's dynamics eq. (20) (with its damping), RK4 at ``dt`` with the torque held
-    (the :class:`~.base.Plant` protocol).
+    """The model's dynamics eq. (20), RK4 at ``dt`` with the torque held (the
+    :class:`~.base.Plant` protocol). Viscous damping (the model's, or :meth:`set_damping`'s) is
+    integrated exactly (``c7_damp_exact``: M frozen over half a tick) half a tick before and half
+    a tick after the undamped RK4 step (Strang splitting), so that it is stable for any damping;
+    without damping the RK4 step alone.
 
     Args:
         model: the plant's model. dt: the tick, s.
@@ -29,13 +33,19 @@ class IdealPlant(PlantBase):
         self.limit_stops = check_limit_stops(limit_stops)
         self.model, self.dt = model, float(dt)
         self._stops = LimitStops(model) if self.limit_stops else None
-        self._params = model.c_params()
+        self._params = model.c_params().copy()  # set_damping writes its damping
+        self.damping = np.array(model.damping, dtype=np.float64)
         self._bounds = np.concatenate([model.q_min, model.q_max]).astype(np.float64)
         self.q, self.qd = np.zeros(N_JOINTS), np.zeros(N_JOINTS)
 
     def reset(self, q0, qd0=None) -> None:
         self.q = check_q(q0, "q0").copy()
         self.qd = np.zeros(N_JOINTS) if qd0 is None else check_q(qd0, "qd0").copy()
+
+    def set_damping(self, b) -> None:
+        """The joints' viscous damping b (7,), N m s/rad (>= 0), from the next tick on."""
+        self.damping = check_damping(b)
+        self._params[_c7.P_DAMPING : _c7.P_DAMPING + N_JOINTS] = self.damping
 
     def step(self, tau) -> None:
         self.step_many(tau, 1)
@@ -55,7 +65,11 @@ class IdealPlant(PlantBase):
         if stops is not None and n > 0:
             stops.contacts = contacts
         if done < n:  # tick ``done`` overflowed: dyn.rk4_step raises its PhysicsOverflowError
-            dyn.rk4_step(self.model, self.q, self.qd, tau, self.dt)
+            dyn.rk4_step(self.model.replace(damping=self.damping), self.q, self.qd, tau, self.dt)
+            raise PhysicsOverflowError(  # the split step overflowed where the plain one does not
+                f"the ideal plant's tick from q = {self.q.tolist()}, qd = {self.qd.tolist()} under "
+                f"tau = {tau.tolist()} overflowed float64 (damping {self.damping.tolist()})"
+            )
 
     def state(self) -> tuple[np.ndarray, np.ndarray]:
         return self.q.copy(), self.qd.copy()

@@ -27,7 +27,7 @@ from ..errors import Cobot7TypeError, Cobot7ValueError, PlantClosedError
 from ..export import mujoco as mjx
 from ..model.kinematics import check_q
 from ..model.params import N_JOINTS, Model
-from .base import PlantBase
+from .base import PlantBase, check_damping
 
 _F64, _SHAPE = np.dtype(np.float64), (N_JOINTS,)
 #: MuJoCo's mjMAXVAL: a larger ctrl, position, velocity or acceleration counts as diverged.
@@ -67,6 +67,7 @@ class MujocoPlant(PlantBase):
         self._warnings = self._d.warning.number
         self._bad = tuple(int(w) for w in (warn.mjWARN_BADQPOS, warn.mjWARN_BADQVEL, warn.mjWARN_BADQACC))
         self._steps, self._diverged = 0, False
+        self.damping = np.array(model.damping, dtype=np.float64)
 
     def reset(self, q0, qd0=None) -> None:
         q0 = check_q(q0, "q0")
@@ -149,6 +150,14 @@ class MujocoPlant(PlantBase):
         """The ``mujoco.MjData`` the plant steps."""
         return self._require()[1]
 
+    def set_damping(self, b) -> None:
+        """The joints' viscous damping b (7,), N m s/rad (>= 0), from the next tick on: MuJoCo's
+        joint damping, which implicitfast integrates implicitly (stable for any b; RK4 does not)."""
+        b = check_damping(b)
+        m, _ = self._require()
+        m.dof_damping[:] = b
+        self.damping = b
+
     def close(self) -> None:
         self._m = self._d = self._ctrl = self._qpos = self._qvel = self._warnings = None
 
@@ -166,6 +175,7 @@ class MujocoPlant(PlantBase):
             "dt": self.dt,
             "integrator": self.integrator,
             "limit_stops": self.limit_stops,
+            "damping": self.damping,
             "engine": None,
         }
         if self._d is not None:
@@ -186,7 +196,9 @@ class MujocoPlant(PlantBase):
         engine = state["engine"]
         if engine is None:
             self.close()
+            self.damping = state["damping"]
             return
+        self.set_damping(state["damping"])
         d = self._d
         d.qpos[:], d.qvel[:], d.ctrl[:] = engine["qpos"], engine["qvel"], engine["ctrl"]
         d.qacc_warmstart[:], d.time = engine["qacc_warmstart"], engine["time"]

@@ -15,9 +15,10 @@ import numpy as np
 
 from ..errors import Cobot7ValueError, EngineConnectionError
 from ..export.urdf import REPO_URDF, REVOLUTE_JOINT_INDEX, urdf_string
+from ..model._core import _c7
 from ..model.kinematics import check_q
 from ..model.params import N_JOINTS, Model
-from .base import MAX_IMAGE_SIZE, PlantBase, check_image_size  # noqa: F401  (MAX_IMAGE_SIZE: render()'s limit)
+from .base import MAX_IMAGE_SIZE, PlantBase, check_damping, check_image_size  # noqa: F401  (MAX_IMAGE_SIZE: render()'s limit)
 from .quiet import quiet_fds
 from .stops import check_limit_stops
 
@@ -141,7 +142,7 @@ class PyBulletSim:
     # --- pickling: a copy gets its own client, built anew, at the same joint state ------------
     def __getstate__(self) -> dict:
         q, qd = self.state() if self.client is not None else (None, None)
-        return {"model": self.model, "dt": self.dt, "gui": self.gui, "q": q, "qd": qd}
+        return {"model": self.model, "dt": self.dt, "gui": self.gui, "q": q, "qd": qd, "damping": self.damping}
 
     def __setstate__(self, state: dict) -> None:
         # A closed sim copies as closed; markers and other bodies added later are not carried.
@@ -153,9 +154,15 @@ class PyBulletSim:
 
 
 class PyBulletPlant(PlantBase):
-    """The generated URDF in PyBullet, torque-driven every tick (the :class:`~.base.Plant` protocol);
-    viscous damping -b qd of the plant's model is added to the applied torque explicitly
-    (PyBullet's joint damping is off).
+    """The generated URDF in PyBullet, torque-driven every tick (the :class:`~.base.Plant` protocol).
+
+    Viscous damping b (the model's, or :meth:`set_damping`'s; PyBullet's own joint damping is off)
+    is applied as the torque ``M (expm(-M^-1 B dt) qd - qd) / dt`` (``_c7.damping_torque``, M from
+    the model the URDF is generated from): PyBullet's semi-implicit Euler step adds ``dt M^-1 tau``
+    to the velocities, so the linear damping is integrated exactly over the tick and is stable for
+    any b (PyBullet's joint damping, like an explicit ``-b qd``, is applied from the tick's start
+    velocity and oscillates, then diverges, once ``b dt / I`` passes 2). Its cost: one
+    ``getJointStates`` and one C call (M, a Cholesky, a 7x7 eigensolve) a tick, only while b > 0.
 
     Joint limits: PyBullet holds the URDF's revolute limits [q_min, q_max] with its own limit
     constraint, always (``limit_stops`` is True and only True: the URDF is the export layer's).
@@ -178,7 +185,10 @@ class PyBulletPlant(PlantBase):
         self.model, self.dt, self.gui = model, float(dt), bool(gui)
         self.limit_stops = True
         self.sim = PyBulletSim(model, dt, gui=gui)
-        self._b = np.array(model.damping) if np.any(model.damping) else None
+        self._params = model.c_params()
+        self.damping = np.array(model.damping, dtype=np.float64)
+        self._b = self.damping if self.damping.any() else None
+        self._tau_f = np.empty(N_JOINTS)
         # Bound once: ``BulletClient.__getattr__`` builds a partial on every attribute access
         # (~3 us, against ~30 us per tick of the environments' torque mode).
         client, pb = self.sim.client, self.sim._pb
@@ -196,9 +206,15 @@ class PyBulletPlant(PlantBase):
     def reset(self, q0, qd0=None) -> None:
         self.sim.reset(check_q(q0, "q0"), None if qd0 is None else check_q(qd0, "qd0"))
 
+    def set_damping(self, b) -> None:
+        """The joints' viscous damping b (7,), N m s/rad (>= 0), from the next tick on."""
+        self.damping = check_damping(b)
+        self._b = self.damping if self.damping.any() else None
+
     def step(self, tau) -> None:
         if self._b is not None:
-            tau = np.asarray(tau, dtype=np.float64) - self._b * self.state()[1]
+            q, qd = self.state()
+            tau = np.asarray(tau, dtype=np.float64) + _c7.damping_torque(self._params, q, qd, self._b, self.dt, self._tau_f)
         # PyBullet clears the motor torques after every stepSimulation: set them at each tick.
         self._set_torque(forces=tau if isinstance(tau, list) else np.asarray(tau, dtype=np.float64).tolist())
         self._step_simulation()
@@ -225,13 +241,15 @@ class PyBulletPlant(PlantBase):
         The copy opens its own client (a GUI one if this one is: PyBullet allows one per process)."""
         closed = self.sim.client is None
         q, qd = (None, None) if closed else self.state()
-        return {"model": self.model, "dt": self.dt, "gui": self.gui, "q": q, "qd": qd}
+        return {"model": self.model, "dt": self.dt, "gui": self.gui, "q": q, "qd": qd, "damping": self.damping}
 
     def __setstate__(self, state: dict) -> None:
         if state["q"] is None:  # a closed plant copies as closed: no client to open
             self.model, self.dt, self.gui = state["model"], state["dt"], state["gui"]
+            self.damping = state["damping"]
             self.sim = PyBulletSim.__new__(PyBulletSim)
             self.sim.__setstate__(state)
             return
         self.__init__(state["model"], state["dt"], gui=state["gui"])  # type: ignore[misc]  # how the copy rebuilds its engine
+        self.set_damping(state["damping"])
         self.sim.reset(state["q"], state["qd"])

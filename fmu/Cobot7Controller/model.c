@@ -381,6 +381,25 @@ Status getDerivatives(ModelInstance *comp, double dx[], size_t nx)
     return OK;
 }
 
+int hasSplitPart(ModelInstance *comp)
+{
+    (void)comp;
+    return 0;  /* no continuous states */
+}
+
+void leaveOutSplitPart(ModelInstance *comp, int on)
+{
+    (void)comp;
+    (void)on;
+}
+
+Status applySplitPart(ModelInstance *comp, double h)
+{
+    (void)comp;
+    (void)h;
+    return OK;
+}
+
 Status eventUpdate(ModelInstance *comp)
 {
     comp->s.isDirtyValues = 1;  /* a new sample: the outputs follow the time */

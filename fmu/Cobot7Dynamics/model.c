@@ -176,7 +176,13 @@ static Status updateDerivatives(ModelInstance *comp)
     if (M(derivativesValid)) {
         return OK;
     }
-    rc = c7_forward_dynamics(M(p), M(q), M(qd), M(tau), M(qdd));
+    if (comp->splitOut) {  /* rk4Step's RK4 between the exact damping flows: without damping */
+        double p0[C7_NPARAMS], b[C7_NJ];
+        rc = c7_split_damping(M(p), p0, b) ? c7_forward_dynamics(p0, M(q), M(qd), M(tau), M(qdd))
+                                          : c7_forward_dynamics(M(p), M(q), M(qd), M(tau), M(qdd));
+    } else {
+        rc = c7_forward_dynamics(M(p), M(q), M(qd), M(tau), M(qdd));
+    }
     if (rc == C7_ERR_OVERFLOW) {
         logError(comp, "forward dynamics overflowed at t = %.9g s (c7 error %d: the inputs or "
                  "states are too large for a finite acceleration).", comp->s.time, rc);
@@ -359,6 +365,41 @@ Status getDerivatives(ModelInstance *comp, double dx[], size_t nx)
     }
     memcpy(dx, M(qd), sizeof(M(qd)));
     memcpy(dx + C7_NJ, M(qdd), sizeof(M(qdd)));
+    return OK;
+}
+
+int hasSplitPart(ModelInstance *comp)
+{
+    int i;
+    for (i = 0; i < C7_NJ; ++i) {
+        if (M(damping)[i] != 0.0) {
+            return 1;
+        }
+    }
+    return 0;
+}
+
+void leaveOutSplitPart(ModelInstance *comp, int on)
+{
+    comp->splitOut = on;
+    M(derivativesValid) = 0;
+}
+
+/* qd <- expm(-M(q)^-1 B h) qd, B = diag(damping): the damping's exact flow (c7_damp_exact), as
+ * the ideal plant's c7_ideal_run applies it, so that both give the same bits. */
+Status applySplitPart(ModelInstance *comp, double h)
+{
+    double Mq[C7_NJ * C7_NJ];
+    int rc = c7_mass_matrix(M(p), M(q), Mq);
+    if (rc == C7_OK) {
+        rc = c7_damp_exact(Mq, M(damping), h, M(qd));
+    }
+    M(derivativesValid) = 0;
+    if (rc != C7_OK) {
+        logError(comp, "the damping step failed at t = %.9g s (c7 error %d: the mass matrix is "
+                 "not positive definite; check the mass and inertia parameters).", comp->s.time, rc);
+        return Error;
+    }
     return OK;
 }
 

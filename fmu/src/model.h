@@ -90,6 +90,8 @@ typedef struct ModelInstance {
     int stopTimeDefined;  /* the experiment's stopTime (SetupExperiment / FMI 3.0's           */
     double stopTime;      /* EnterInitializationMode), s: no doStep may end after it; not part
                              of an FMU state (the master's setting, as the step size is) */
+    int splitOut;         /* solver.c's rk4Step: getDerivatives leaves the model's split part out
+                             (leaveOutSplitPart); not part of an FMU state (0 between calls) */
 } ModelInstance;
 
 /* The name of an API function as the instance's FMI version spells it, for messages of the
@@ -150,6 +152,15 @@ Status checkModelData(ModelInstance *comp, const ModelData *md, const char *func
  * references of config.h). Other pairs return Error (and log it). */
 Status getPartialDerivative(ModelInstance *comp, ValueReference unknown, ValueReference known,
                             double *partialDerivative);
+
+/* Co-Simulation's splitting of a stiff linear part of the derivatives (solver.c's rk4Step:
+ * Strang splitting, the part's exact flow half a solver step on either side of an RK4 step of the
+ * rest). hasSplitPart: whether the current parameters give one (none: plain RK4, bit for bit as
+ * before). leaveOutSplitPart: getDerivatives without (on = 1) or with (0) it, the derivatives
+ * recomputed. applySplitPart: the part's exact flow over h on the continuous states. */
+int hasSplitPart(ModelInstance *comp);
+void leaveOutSplitPart(ModelInstance *comp, int on);
+Status applySplitPart(ModelInstance *comp, double h);
 
 /* Release comp->cache (freeModelInstance calls it). */
 void freeModelCache(ModelInstance *comp);

@@ -52,7 +52,7 @@ static Status stage(ModelInstance *comp, const double x[], const double k[], dou
     return OK;
 }
 
-Status rk4Step(ModelInstance *comp, double h)
+static Status rk4Plain(ModelInstance *comp, double h)
 {
     double x[NX_ALLOC], xs[NX_ALLOC], k1[NX_ALLOC], k2[NX_ALLOC], k3[NX_ALLOC], k4[NX_ALLOC];
     const double half = 0.5 * h;
@@ -86,6 +86,26 @@ Status rk4Step(ModelInstance *comp, double h)
         return status;
     }
     return setContinuousStates(comp, xs, nx);
+}
+
+/* One solver step: RK4, or with a split part (a stiff damping), its exact flow for h / 2, RK4 of
+ * the rest, its exact flow for h / 2 (Strang splitting: second order, stable for any damping). */
+Status rk4Step(ModelInstance *comp, double h)
+{
+    Status status;
+    if (getNumberOfContinuousStates(comp) == 0 || !hasSplitPart(comp)) {
+        return rk4Plain(comp, h);
+    }
+    if ((status = applySplitPart(comp, 0.5 * h)) > Warning) {
+        return status;
+    }
+    leaveOutSplitPart(comp, 1);
+    status = rk4Plain(comp, h);
+    leaveOutSplitPart(comp, 0);
+    if (status > Warning) {
+        return status;
+    }
+    return applySplitPart(comp, 0.5 * h);
 }
 
 /* The arguments of fmi2DoStep: finite, a step > 0 that needs at most MAX_SUBSTEPS RK4 steps

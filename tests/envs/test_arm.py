@@ -134,15 +134,28 @@ def test_a_payload_the_model_refuses_is_refused_at_make_not_at_a_reset(kwargs, m
     assert message in str(err.value)
 
 
-@pytest.mark.parametrize("plant", ["ideal", "mujoco"])
-def test_a_diverging_plant_ends_the_episode_as_every_plant_does(plant):
-    """Friction far beyond what an explicit tick damps: the state runs away; every engine's is
-    reported by the one test (plants.base.runaway) as a non-finite state, not an engine's error."""
+def _feather_wrist() -> Model:
+    """The model with link 7 1e5 times lighter (mass and inertia): full torque drives the wrist
+    past the runaway speed within a tick (the plants damp any friction stably now, so friction no
+    longer makes a plant diverge)."""
+    m = Model.default()
+    inertia, mass = m.inertia.copy(), m.mass.copy()
+    inertia[6] *= 1e-5
+    mass[6] *= 1e-5
+    return m.replace(inertia=inertia, mass=mass)
+
+
+@pytest.mark.parametrize("control", ["torque", "residual"])
+@pytest.mark.parametrize("plant", ["ideal", "mujoco", "fmu"])
+def test_a_diverging_plant_ends_the_episode_as_every_plant_does(plant, control):
+    """The state runs away (the ideal plant's RK4 overflows or leaves the runaway bounds, MuJoCo's
+    and the FMU's solvers refuse it): every engine's is reported by the one test
+    (plants.base.runaway) as a non-finite state, with finite numbers, not an engine's error."""
     if plant == "mujoco":
         pytest.importorskip("mujoco")
-    env = make("cobot7/TrackLine-v0", plant=plant, control="residual", joint_friction=1e4)
+    env = make("cobot7/TrackLine-v0", plant=plant, model=_feather_wrist(), control=control)
     env.reset(seed=0)
-    obs, reward, terminated, _, info = env.step(np.zeros(7, np.float32))
+    obs, reward, terminated, _, info = env.step(np.ones(7, np.float32))
     assert terminated and info["termination_reason"] == "non_finite_state"
     assert np.isfinite(obs).all() and np.isfinite(reward)
     env.close()
@@ -161,15 +174,74 @@ def test_pybullet_holds_its_joint_speeds_so_its_state_stays_finite():
     env.close()
 
 
-@pytest.mark.parametrize("control", ["torque", "residual"])
-def test_an_engine_s_overflow_ends_the_episode_too(control):
-    """The model's plausible damping of 1e4 N m s/rad is far beyond what the ideal plant's explicit
-    RK4 at 1 ms damps: its RK4 overflows within the step (PhysicsOverflowError inside the plant);
-    the env ends the episode as for any runaway state, with finite numbers."""
-    model = Model.default().replace(damping=np.full(7, 1e4))
-    env = make("cobot7/TrackLine-v0", plant="ideal", model=model, control=control)
+
+
+class _NoDampingPlant:
+    """The ideal plant without ``set_damping``: what a third-party plant may be."""
+
+    def __init__(self, model, dt=1e-3, **opts):
+        from cobot7_env.plants.ideal import IdealPlant
+
+        self._p = IdealPlant(model, dt, **opts)
+        self.dt = self._p.dt
+
+    def reset(self, q0, qd0=None):
+        self._p.reset(q0, qd0)
+
+    def step(self, tau):
+        self._p.step(tau)
+
+    def step_many(self, tau, n):
+        self._p.step_many(tau, n)
+
+    def state(self):
+        return self._p.state()
+
+    def close(self):
+        self._p.close()
+
+
+def _pulse(plant: str, b: float) -> np.ndarray:
+    """Joint 7's velocity over the 10 ticks after a one-tick full residual pulse on it, at one tick
+    a step (action_rate_hz = physics_hz), under the mismatch's joint friction b."""
+    env = make("cobot7/TrackLine-v0", plant=plant, control="residual", action_rate_hz=1000, joint_friction=b)
     env.reset(seed=0)
-    obs, reward, terminated, _, info = env.step(np.zeros(7, np.float32))
-    assert terminated and info["termination_reason"] == "non_finite_state"
-    assert np.isfinite(obs).all() and np.isfinite(reward)
+    pulse = np.zeros(7, np.float32)
+    pulse[6] = 1.0
+    env.step(pulse)
+    out = []
+    for _ in range(10):
+        env.step(np.zeros(7, np.float32))
+        out.append(env.unwrapped.robot.qd[6])
     env.close()
+    return np.array(out)
+
+
+@pytest.mark.parametrize("b", [1.0, 3.0])
+@pytest.mark.parametrize("plant", ["pybullet", "mujoco", "ideal", "fmu"])
+def test_the_mismatch_friction_damps_a_pulse_on_every_plant(plant, b):
+    """Issue 24's case: the friction inside each plant's physics lets the pulse die out (explicit, it
+    flipped joint 7's velocity every tick, -1.87, 1.82, -1.76 rad/s at b = 1, and b = 3 diverged):
+    above the path's own joint speed (~1e-3 rad/s), at most one sign change (the expert's own
+    correction), and back below 0.01 rad/s within 10 ticks."""
+    if plant == "mujoco":
+        pytest.importorskip("mujoco")
+    v = _pulse(plant, b)
+    fast = v[np.abs(v) >= 0.01]
+    assert np.sum(np.diff(np.sign(fast)) != 0) <= 1, v
+    assert np.abs(v[-1]) <= 0.01, v
+
+
+def test_a_plant_without_set_damping_gets_the_friction_as_an_explicit_torque():
+    """The fallback (a plant that takes no damping): -b qd of each tick's start velocity, with its
+    explicit instability, which the same physics with set_damping does not have."""
+    from cobot7_env.plants import base
+
+    base.register_plant("ideal_no_damping", _NoDampingPlant)
+    try:
+        explicit = _pulse("ideal_no_damping", 1.0)
+    finally:
+        del base._REGISTRY["ideal_no_damping"]
+    assert np.all(np.diff(np.sign(explicit)) != 0) and np.abs(explicit[0]) > 1.0, explicit  # flips every tick
+    inside = _pulse("ideal", 1.0)
+    assert np.abs(inside[0]) < 0.2 and np.abs(inside[-1]) < 1e-3, inside

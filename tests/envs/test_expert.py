@@ -57,26 +57,30 @@ def test_expert_with_sb3_evaluate_policy():
     assert mean_reward > 0.99 * 300  # alive bonus 1 per step minus tiny error/effort terms
 
 
-def _line_on(plant: str, **mismatch) -> gym.Env:
+def _line_on(plant: str, physics_hz: float = 1000.0, **mismatch) -> gym.Env:
     model = Model.default()
-    arm = Arm(model, ArmConfig(control="residual"), PlantMismatch(**mismatch), plant=plant)
+    arm = Arm(model, ArmConfig(control="residual", physics_hz=physics_hz), PlantMismatch(**mismatch), plant=plant)
     return gym.wrappers.TimeLimit(Cobot7Env(arm, TrackTask(model, "line", arm.dt)), 300)
 
 
 def test_expert_residual_with_payload_mismatch_degrades_but_holds():
     # The same closed loop on two engines that integrate the same rigid-body model: PyBullet
-    # (semi-implicit Euler) and the model's RK4. What they may disagree by is their integration
-    # error, and on the nominal plant that is below the nominal tracking error itself (both track
-    # to a few um); so the mismatched worst error must agree across engines to twice that, while
-    # the unknown 2 kg payload and friction raise it far above the nominal one.
+    # (semi-implicit Euler) and the model's RK4 (the friction split off and integrated exactly in
+    # both). What they may disagree by is their integration error: on the nominal plant below the
+    # nominal tracking error itself (both track to a few um); under the friction PyBullet's first-
+    # order error grows to ~3e-5 m, which its own 10 kHz run measures (the ideal plant's is 4e-7).
+    # So the mismatched worst error must agree across engines to twice the nominal error plus
+    # that, while the unknown 2 kg payload and friction raise it far above the nominal one.
     kwargs = dict(payload_mass=2.0, joint_friction=0.5)
     env = make("cobot7/TrackLine-v0", control="residual", **kwargs)
     worst, terminated, _ = expert_episode(env, 0)
     env.close()
     nominal = [expert_episode(_line_on(p), 0)[0] for p in ("pybullet", "ideal")]
     ideal, ideal_terminated, _ = expert_episode(_line_on("ideal", **kwargs), 0)
+    fine, _, _ = expert_episode(_line_on("pybullet", 10_000.0, **kwargs), 0)
     assert not terminated and not ideal_terminated
-    assert abs(worst - ideal) <= 2 * max(nominal), (worst, ideal, nominal)
+    assert abs(worst - ideal) <= 2 * max(nominal) + abs(worst - fine), (worst, ideal, fine, nominal)
+    assert abs(fine - ideal) <= 2 * max(nominal), (fine, ideal)  # PyBullet converges to the RK4's
     assert worst > 100 * max(nominal), (worst, nominal)  # the mismatch shows (~1.8 cm vs ~5 um)
 
 

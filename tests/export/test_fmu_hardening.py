@@ -247,8 +247,10 @@ def test_out_of_order_call_leaves_the_instance_as_it_was(cs, vr):
 
 # --- 4. divergence is reported by the step ---------------------------------------------------
 
-@pytest.mark.parametrize("start", [{"tau[2]": 1e308}, {"damping[7]": 3.0}],
-                         ids=["tau 1e308", "damping 3"])
+# an overflow, and a finite torque that drives the wrist past the runaway speed (a damping of 3 on
+# joint 7 diverged here too while the solver took the damping explicitly: it is split off now)
+@pytest.mark.parametrize("start", [{"tau[2]": 1e308}, {"tau[7]": 1e4}],
+                         ids=["tau 1e308", "tau 1e4 on the wrist"])
 def test_divergence_is_an_error_of_the_step(cs, vr, start):
     inputs = {k: v for k, v in start.items() if k.startswith("tau")}
     cs.init(vr, {k: v for k, v in start.items() if not k.startswith("tau")})

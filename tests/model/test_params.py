@@ -440,8 +440,11 @@ def test_perturbed_numbers_load_exactly_or_raise_model_error(tmp_path, edits, va
     event("loaded")
     dh, lim, links = raw["dh"], raw["limits"], raw["link"]
     key = "inertia" if variant == "default" else "inertia_paper"
-    for got, want in [(m.d, dh["d"]), (m.a, dh["a"]), (m.alpha, np.deg2rad(dh["alpha_deg"])),
-                      (m.q_min, np.deg2rad(lim["q_min_deg"])), (m.q_max, np.deg2rad(lim["q_max_deg"])),
+    def rad(degrees):  # as floats first: an int beyond int64 (which the file may hold) has no deg2rad
+        return np.deg2rad(np.asarray(degrees, dtype=float))
+
+    for got, want in [(m.d, dh["d"]), (m.a, dh["a"]), (m.alpha, rad(dh["alpha_deg"])),
+                      (m.q_min, rad(lim["q_min_deg"])), (m.q_max, rad(lim["q_max_deg"])),
                       (m.tau_max, lim["tau_max"]), (m.qd_max, lim["qd_max"]),
                       (m.mass, [ln["mass"] for ln in links]), (m.com, [ln["com"] for ln in links]),
                       (m.inertia, [np.diag(ln[key]) for ln in links]), (m.gravity, raw["gravity"]["g"]),

@@ -87,19 +87,24 @@ def test_pybullet_plant_free_fall_matches_model(model):
 
 
 def test_pybullet_plant_damping_applied(model):
+    """Gravity compensated, one tick: PyBullet's velocities are the damping's exact flow over the
+    tick (scipy's expm of -M^-1 B dt) plus the tick's undamped acceleration (Coriolis)."""
+    linalg = pytest.importorskip("scipy.linalg")
     damped = model.replace(damping=np.full(7, 2.0))
     q0 = random_q(model, 1, seed=46, margin=0.5)[0]
+    qd0 = np.full(7, 0.5)
     g = dyn.compute_gravity(model, q0)
     plant = PyBulletPlant(damped)
     try:
-        plant.reset(q0, np.full(7, 0.5))
+        plant.reset(q0, qd0)
         plant.step(g)
         qd = plant.state()[1]
     finally:
         plant.close()
-    # gravity compensated: the damping torque -b qd decelerates every joint
-    qdd = dyn.forward_dynamics(model, q0, np.full(7, 0.5), g - 2.0 * 0.5)
-    np.testing.assert_allclose((qd - 0.5) / 1e-3, qdd, rtol=0.05, atol=0.05)
+    flow = linalg.expm(-np.linalg.solve(dyn.mass_matrix(model, q0), np.diag(damped.damping)) * 1e-3) @ qd0
+    rest = dyn.forward_dynamics(model, q0, qd0, g)  # undamped: the Coriolis acceleration
+    np.testing.assert_allclose(qd, flow + 1e-3 * rest, rtol=1e-3, atol=1e-4)
+    assert np.all(qd < qd0)  # and it did decelerate every joint
 
 
 def test_plant_rejects_bad_state(model):

@@ -12,7 +12,7 @@ import textwrap
 import numpy as np
 import pytest
 
-from cobot7_env.errors import Cobot7TypeError, PluginError
+from cobot7_env.errors import Cobot7TypeError, Cobot7ValueError, PluginError
 from cobot7_env.plants import base
 from cobot7_env.plants.base import (BUILTIN, Plant, PlantInfo, listing, make_plant, plant_factory, plant_info,
                                     plant_names, register_plant)
@@ -292,3 +292,121 @@ def test_runaway_is_the_one_test_of_a_diverged_state():
         assert runaway(bad_q, bad_qd)
     assert not runaway(np.full(7, 0.99 * RUNAWAY_Q), np.full(7, -0.99 * RUNAWAY_QD))
     assert runaway(np.r_[np.zeros(6), 2 * RUNAWAY_QD])  # the per-tick test of a speed alone
+
+
+# --- viscous damping inside the physics (set_damping; issue 24, item 1) ------------------------
+ENGINES = ("pybullet", "mujoco", "ideal", "fmu")
+#: The engines that claim the exact update of the linear damping over a tick (their classes say how).
+EXACT = ("pybullet", "ideal", "fmu")
+DAMPINGS = (0.01, 0.1, 1.0, 3.0, 10.0)
+Q_MID = np.radians([0.0, 180.0, 0.0, 180.0, 0.0, 180.0, 0.0])  # far from every joint limit
+
+
+@pytest.fixture(scope="module")
+def weightless(model_module):
+    """The model without gravity, and one plant of it per engine (the FMU built once)."""
+    m = model_module.replace(gravity=np.zeros(3))
+    plants = {name: make_plant(name, m) for name in ENGINES}
+    yield m, plants
+    for p in plants.values():
+        p.close()
+
+
+@pytest.fixture(scope="module")
+def model_module():
+    from cobot7_env.model import Model
+
+    return Model.default()
+
+
+def _released(plant, joint: int, b, ticks: int) -> np.ndarray:
+    """The velocity of ``joint`` after each of ``ticks`` torque-free ticks, released at 1 rad/s
+    from Q_MID with every other joint at rest, under damping b."""
+    plant.set_damping(b)
+    qd0 = np.zeros(7)
+    qd0[joint] = 1.0
+    plant.reset(Q_MID, qd0)
+    out = []
+    for _ in range(ticks):
+        plant.step(np.zeros(7))
+        out.append(plant.state()[1][joint])
+    return np.array(out)
+
+
+@pytest.mark.parametrize("name", ENGINES)
+def test_damping_never_reverses_a_released_joint(weightless, name):
+    """Every joint, released alone at 1 rad/s without gravity, under b = 0.01-10 N m s/rad on every
+    joint: its velocity never changes sign over 0.3 s (an explicit -b qd held over the 1 ms tick
+    alternates from b dt / I = 2 on, b = 1 on joint 7)."""
+    _, plants = weightless
+    for joint in range(7):
+        for b in DAMPINGS:
+            v = _released(plants[name], joint, np.full(7, b), 300)
+            assert np.all(v > 0), (joint, b, v[v <= 0][:5])
+
+
+@pytest.mark.parametrize("name", EXACT)
+def test_exact_damping_decays_as_exp_of_the_joints_inertia(weightless, name):
+    """b on the released joint only: over the first 5 ticks its velocity is exp(-b t / I) within 2 %,
+    I = 1 / (M^-1)_jj (the inertia it sees with the other joints free), to b dt / I = 20 (joint 7,
+    b = 10; an explicit update's factor 1 - b dt / I would be -19 there). Where the exponential is
+    below 1e-3, the other joints' motion (which the damping's impulse starts) feeds back into the
+    joint by ~3e-6 rad/s (~1e-5 on PyBullet, whose inertias are its reading of the URDF's): 3e-5
+    rad/s of the 1 rad/s start is allowed on top."""
+    from cobot7_env.model import dynamics as dyn
+
+    m, plants = weightless
+    minv = np.linalg.inv(dyn.mass_matrix(m, Q_MID))
+    for joint in range(7):
+        for b in DAMPINGS:
+            bb = np.zeros(7)
+            bb[joint] = b
+            v = _released(plants[name], joint, bb, 5)
+            ref = np.exp(-b * minv[joint, joint] * 1e-3 * np.arange(1, 6))
+            np.testing.assert_allclose(v, ref, rtol=0.02, atol=3e-5, err_msg=f"joint {joint + 1}, b = {b}")
+
+
+@pytest.mark.parametrize("name", ("ideal", "fmu"))
+def test_damped_free_motion_never_gains_kinetic_energy(weightless, name):
+    """Without gravity or torque the kinetic energy 1/2 qd^T M qd of a damped arm can only fall
+    (the undamped RK4 step keeps it to ~1e-12): every tick, from random velocities."""
+    from cobot7_env.model import dynamics as dyn
+
+    m, plants = weightless
+    rng = np.random.default_rng(7)
+    for b in DAMPINGS:
+        plant = plants[name]
+        plant.set_damping(np.full(7, b))
+        plant.reset(Q_MID, rng.normal(0.0, 1.0, 7))
+        energies = []
+        for _ in range(100):
+            plant.step(np.zeros(7))
+            q, qd = plant.state()
+            energies.append(0.5 * qd @ dyn.mass_matrix(m, q) @ qd)
+        assert np.all(np.diff(energies) <= 1e-12 * energies[0]), b
+
+
+def test_the_fmu_and_the_ideal_plant_agree_to_the_bit_under_damping(weightless):
+    """Both split the damping the same way (csrc/c7plant.c, fmu/src/solver.c): the same bits."""
+    _, plants = weightless
+    b = np.array([0.5, 2.0, 0.0, 1.0, 3.0, 0.2, 1.0])
+    for name in ("ideal", "fmu"):
+        plants[name].set_damping(b)
+        plants[name].reset(Q0, QD0)
+        for k in range(200):
+            plants[name].step(np.full(7, 0.5 * np.sin(k / 20)))
+    np.testing.assert_array_equal(plants["ideal"].state()[0], plants["fmu"].state()[0])
+    np.testing.assert_array_equal(plants["ideal"].state()[1], plants["fmu"].state()[1])
+
+
+@pytest.mark.parametrize("bad, kind, words", [
+    (np.full(6, 1.0), Cobot7ValueError, "expected 7 real numbers"),
+    (np.full(7, -0.1), Cobot7ValueError, "expected values in [0, 10000]"),
+    (np.full(7, np.nan), Cobot7ValueError, "expected values in [0, 10000]"),
+    (np.full(7, 2e4), Cobot7ValueError, "expected values in [0, 10000]"),
+    (["a"] * 7, Cobot7TypeError, "expected 7 numbers"),
+])
+def test_bad_damping_is_refused_naming_it(bad, kind, words):
+    with pytest.raises(kind, match=r"^damping: ") as exc:
+        base.check_damping(bad)
+    assert words in str(exc.value)

@@ -63,16 +63,24 @@ def test_each_instance_has_its_own_engine(model):
     np.testing.assert_array_equal(b.state()[0], Q0)
 
 
-@pytest.mark.parametrize("damping", [0.0, 0.3])
-def test_free_fall_under_rk4_is_the_models_rk4(model, damping):
-    """1 s at 1 ms: MuJoCo's RK4 and the model's RK4 (IdealPlant) integrate the same dynamics the
-    same way. The fall leaves the joint limits (every random start tried does within 1 s), which
-    only the ideal plant ignores: the stops are off here."""
-    m = model.replace(damping=np.full(7, damping))
-    q_mj = _fall(MujocoPlant(m, integrator="RK4", limit_stops=False), 1.0)
-    q_rk = _fall(IdealPlant(m), 1.0)
+def test_free_fall_under_rk4_is_the_models_rk4(model):
+    """1 s at 1 ms, undamped: MuJoCo's RK4 and the model's RK4 (IdealPlant) integrate the same
+    dynamics the same way. The fall leaves the joint limits (every random start tried does within
+    1 s), which only the ideal plant ignores: the stops are off here."""
+    q_mj = _fall(MujocoPlant(model, integrator="RK4", limit_stops=False), 1.0)
+    q_rk = _fall(IdealPlant(model), 1.0)
     assert np.abs(q_mj - q_rk).max() <= 1e-6
     assert np.abs(q_rk[-1] - Q0).max() > 1.0  # and it did fall
+
+
+def test_a_damped_fall_under_both_schemes_is_within_their_error_of_a_fine_step(model):
+    """Damped (b = 0.3 N m s/rad), 0.2 s: MuJoCo's RK4 takes the damping explicitly, the ideal
+    plant splits it off (its exact flow either side of the RK4 step); both end within their
+    integration error of the ideal plant at a 100x finer tick (measured: 4e-7 and 7.2e-5 rad)."""
+    m = model.replace(damping=np.full(7, 0.3))
+    fine = _fall(IdealPlant(m, dt=1e-5), 0.2)[99::100]
+    assert np.abs(_fall(MujocoPlant(m, integrator="RK4", limit_stops=False), 0.2) - fine).max() <= 2e-6
+    assert np.abs(_fall(IdealPlant(m), 0.2) - fine).max() <= 1.5e-4
 
 
 def test_the_integrators_differ_by_their_integration_error(model):
