@@ -6,8 +6,9 @@ torque is saturated at tau_max; plant friction and torque noise (:class:`PlantMi
 the controller, which never sees them. The friction is viscous damping added to the model's inside
 the plant's physics (``plant.set_damping``: each engine integrates it stably, see its class); a
 plant without ``set_damping`` gets it as the torque ``-b qd`` of each tick's start velocity, which
-oscillates and diverges once ``b dt / I`` passes 2 (b = 1 N m s/rad on joint 7 at 1 kHz is 1.9). The plant is any registered engine
-(:func:`cobot7_env.plants.base.make_plant`, PyBullet by default), driven through the plant protocol.
+oscillates and diverges once ``b dt / I`` passes 2 (b = 1 N m s/rad on joint 7 at 1 kHz is 1.9).
+The plant is any registered engine (:func:`cobot7_env.plants.base.make_plant`, PyBullet by
+default), driven through the plant protocol.
 
 Joint limits (``ArmConfig.joint_limits``): with "terminate" (the default) the plant is built with
 its factory's own defaults (PyBullet and MuJoCo hold the limits with their stops, the ideal plant

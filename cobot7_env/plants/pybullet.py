@@ -142,7 +142,7 @@ class PyBulletSim:
     # --- pickling: a copy gets its own client, built anew, at the same joint state ------------
     def __getstate__(self) -> dict:
         q, qd = self.state() if self.client is not None else (None, None)
-        return {"model": self.model, "dt": self.dt, "gui": self.gui, "q": q, "qd": qd, "damping": self.damping}
+        return {"model": self.model, "dt": self.dt, "gui": self.gui, "q": q, "qd": qd}
 
     def __setstate__(self, state: dict) -> None:
         # A closed sim copies as closed; markers and other bodies added later are not carried.
@@ -214,7 +214,8 @@ class PyBulletPlant(PlantBase):
     def step(self, tau) -> None:
         if self._b is not None:
             q, qd = self.state()
-            tau = np.asarray(tau, dtype=np.float64) + _c7.damping_torque(self._params, q, qd, self._b, self.dt, self._tau_f)
+            tau_f = _c7.damping_torque(self._params, q, qd, self._b, self.dt, self._tau_f)
+            tau = np.asarray(tau, dtype=np.float64) + tau_f
         # PyBullet clears the motor torques after every stepSimulation: set them at each tick.
         self._set_torque(forces=tau if isinstance(tau, list) else np.asarray(tau, dtype=np.float64).tolist())
         self._step_simulation()

@@ -410,3 +410,22 @@ def test_bad_damping_is_refused_naming_it(bad, kind, words):
     with pytest.raises(kind, match=r"^damping: ") as exc:
         base.check_damping(bad)
     assert words in str(exc.value)
+
+
+@pytest.mark.parametrize("name", ("pybullet", "mujoco", "ideal"))
+def test_a_copy_keeps_its_damping_and_steps_to_the_same_bits(weightless, name):
+    import copy
+
+    m, _ = weightless
+    with make_plant(name, m) as plant:
+        plant.set_damping(np.full(7, 2.0))
+        plant.reset(Q0, QD0)
+        plant.step(np.zeros(7))
+        twin = copy.deepcopy(plant)
+        try:
+            np.testing.assert_array_equal(twin.damping, np.full(7, 2.0))
+            for p in (plant, twin):
+                p.step_many(np.full(7, 0.3), 20)
+            np.testing.assert_array_equal(plant.state()[1], twin.state()[1])
+        finally:
+            twin.close()
