@@ -432,39 +432,6 @@ static PyObject *py_ideal_run(PyObject *self, PyObject *const *args, Py_ssize_t 
     }
     return Py_BuildValue("(li)", done, contacts);
 }
-PyDoc_STRVAR(damp_exact_doc, "damp_exact(params, q, b, h, qd) -> qd\n\n"
-             "qd <- expm(-M(q)^-1 diag(b) h) qd in place: viscous damping b over h, exactly (M frozen).");
-static PyObject *py_damp_exact(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
-{
-    static const argspec spec[] = {{"params", C7_NPARAMS, ARG_PARAMS}, {"q", C7_NJ, ARG_IN},
-                                   {"b", C7_NJ, ARG_IN}};
-    static const argspec out[] = {{"qd", C7_NJ, ARG_OUT}};
-    Py_buffer views[4];
-    double h, M[C7_NJ * C7_NJ];
-    int rc;
-    (void)self;
-    if (nargs != 5) {
-        PyErr_Format(PyExc_TypeError, "damp_exact() takes exactly 5 arguments (%zd given)", nargs);
-        return NULL;
-    }
-    if (parse_finite("damp_exact", "h", args[3], &h) < 0 || acquire("damp_exact", args, 3, spec, 3, views) < 0) {
-        return NULL;
-    }
-    if (acquire("damp_exact", args + 4, 1, out, 1, views + 3) < 0) {
-        release_all(views, 3);
-        return NULL;
-    }
-    rc = c7_mass_matrix(P(0), P(1), M);
-    if (rc == C7_OK) {
-        rc = c7_damp_exact(M, P(2), h, W(3));
-    }
-    release_all(views, 4);
-    if (check_rc("damp_exact", rc) < 0) {
-        return NULL;
-    }
-    Py_INCREF(args[4]);
-    return args[4];
-}
 PyDoc_STRVAR(damping_torque_doc, "damping_torque(params, q, qd, b, h, out) -> out\n\n"
              "out = M(q) (expm(-M^-1 diag(b) h) qd - qd) / h: the torque that, held over h by a\n"
              "semi-implicit Euler step (v += h M^-1 tau), applies viscous damping b exactly.");
@@ -556,7 +523,6 @@ static PyMethodDef c7_methods[] = {
     METHOD(wrap_angle),
     METHOD(merge_payload),
     METHOD(ideal_run),
-    METHOD(damp_exact),
     METHOD(damping_torque),
     METHOD(limit_stops),
     {NULL, NULL, 0, NULL}};
