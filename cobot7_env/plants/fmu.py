@@ -153,7 +153,10 @@ class FmuPlant(PlantBase):
         from the next tick on (an initialised FMU restarts at its state, as at a stop). Its
         Co-Simulation step integrates the damping exactly, half a step on either side of the RK4
         step (fmu/src/solver.c), as the ideal plant does: the same bits."""
-        self.damping = check_damping(b)
+        b = check_damping(b)
+        if self.damping is not None and np.array_equal(b, self.damping):
+            return  # as it is: no restart (the envs set it at every reset)
+        self.damping = b
         if self._initialized and not self._diverged:
             self._start(*self.state())
 
