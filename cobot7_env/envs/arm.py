@@ -259,10 +259,15 @@ class Arm:
         for k in range(n):
             if k:
                 q, qd = state()
-                # a runaway (or an engine's NaN) state would reach the controller and the engine
-                if runaway(qd):
+                # with friction, -b qd is applied: a runaway speed would reach the engine as torque
+                if friction is not None and runaway(qd):
                     break
-            u = mode.torque(self.tick, k, q, qd)
+            try:
+                u = mode.torque(self.tick, k, q, qd)
+            except Cobot7ValueError:  # an engine's diverged (NaN) state reached the controller
+                if runaway(q, qd):
+                    break
+                raise
             if noise is not None:
                 u = u + noise[k]
             if np.any(np.abs(u) > tau_max):
