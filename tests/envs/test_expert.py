@@ -63,6 +63,7 @@ def _line_on(plant: str, physics_hz: float = 1000.0, **mismatch) -> gym.Env:
     return gym.wrappers.TimeLimit(Cobot7Env(arm, TrackTask(model, "line", arm.dt)), 300)
 
 
+@pytest.mark.slow  # five whole episodes, one of them at 10 kHz
 def test_expert_residual_with_payload_mismatch_degrades_but_holds():
     # The same closed loop on two engines that integrate the same rigid-body model: PyBullet
     # (semi-implicit Euler) and the model's RK4 (the friction split off and integrated exactly in
