@@ -32,7 +32,7 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-from cobot7_env.errors import Cobot7ValueError
+from cobot7_env.errors import ENVIRONMENT_ERRNOS, Cobot7ValueError, unwritable_path
 
 from . import config as cfgmod
 from . import curves, integrity, locking, runs
@@ -133,6 +133,10 @@ def _run_locked(opts: TrainOptions, prepared: PreparedRun, stopper: _Stopper) ->
         except KeyboardInterrupt:  # a second Ctrl-C (or one outside the main thread's handler)
             status = stopper.status
             raise _interrupted(opts, cfg, run_dir, prepared, stopper.signum or signal.SIGINT) from None
+        except OSError as exc:  # a full disk under SB3's own writers (monitor, progress): no file named
+            if exc.filename is None and exc.errno in ENVIRONMENT_ERRNOS:
+                raise unwritable_path(run_dir, exc, "--out") from exc
+            raise
         if ckpt.stopped is not None:
             status = stopper.status
             raise _interrupted(opts, cfg, run_dir, prepared, stopper.signum or signal.SIGINT)

@@ -147,6 +147,14 @@ def require_one_of(name: str, value, choices, **how):
     return value
 
 
+#: OS errors that are the machine's state, never a bug, even where the OS names no file (a full
+#: disk on ``write``): one line in the CLI. Writes under cobot7_env.atomic name their file; a run's
+#: own writers (SB3's monitor and progress files) are named by their run directory.
+ENVIRONMENT_ERRNOS = frozenset(
+    getattr(errno, name) for name in ("ENOSPC", "EDQUOT", "EROFS", "EFBIG") if hasattr(errno, name)
+)
+
+
 def unwritable_path(path: str | os.PathLike, exc: OSError, arg: str | None = None) -> UnwritablePathError:
     """The error (to raise) of writing ``path`` (given as option ``arg``, if any) that failed with
     ``exc``: ``"[<arg> ]<path>: cannot write there (<reason>)"``; ``errno`` is the OS's."""

@@ -20,12 +20,11 @@ from __future__ import annotations
 
 import argparse
 import copy
-import errno
 import os
 import sys
 from importlib.metadata import entry_points
 
-from ..errors import Cobot7Error, as_missing_extra
+from ..errors import ENVIRONMENT_ERRNOS, Cobot7Error, as_missing_extra
 from . import commands
 
 ENTRY_POINT_GROUP = "cobot7.commands"
@@ -87,13 +86,6 @@ def is_user_error(exc: BaseException) -> bool:
     if not isinstance(exc, OSError):
         return False
     return getattr(exc, "filename", None) is not None or exc.errno in ENVIRONMENT_ERRNOS
-
-
-#: OS errors that are the machine's state, never a bug, even where the OS names no file (a full
-#: disk on ``write``): one line too. Writes under cobot7_env.atomic name their file.
-ENVIRONMENT_ERRNOS = frozenset(
-    getattr(errno, name) for name in ("ENOSPC", "EDQUOT", "EROFS", "EFBIG") if hasattr(errno, name)
-)
 
 
 def main(argv: list[str] | None = None) -> int:

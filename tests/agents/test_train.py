@@ -135,3 +135,30 @@ def test_resume_without_a_checkpoint_says_so(tmp_path):
     train("sac", LINE, resume=True, log=log.append, **kwargs)
     assert f"--resume: {out} has no checkpoint yet; training from step 0" in log
     assert [s["status"] for s in runs.read_meta(out)["segments"]] == ["finished", "finished"]
+
+
+@pytest.mark.slow  # trains
+def test_a_full_disk_under_sb3s_own_writers_names_the_run_directory(tmp_path):
+    """A write of SB3's own (the monitor's CSV, the progress logger) that fails with ENOSPC names no
+    file: the error names the run directory and what is wrong, and the run keeps its checkpoint."""
+    import errno
+
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    from cobot7_env.errors import UnwritablePathError
+
+    class FullDisk(BaseCallback):
+        def _on_step(self) -> bool:
+            if self.num_timesteps >= 250:
+                raise OSError(errno.ENOSPC, "No space left on device")  # as a write() raises it
+            return True
+
+    out = tmp_path / "run"
+    with pytest.raises(UnwritablePathError) as exc:
+        train("td3", LINE, control="residual", steps=1000, seed=0, out=out, progress_bar=False,
+              hyperparams={"learning_starts": 50, "buffer_size": 2000, "batch_size": 32,
+                           "policy_kwargs": {"net_arch": [16]}},
+              env_kwargs={"max_episode_steps": SHORT}, checkpoint_freq=100, log=lambda *_: None,
+              callbacks=[FullDisk()])
+    assert str(exc.value) == f"--out {out}: cannot write there (No space left on device)"
+    assert exc.value.errno == errno.ENOSPC and runs.latest_checkpoint(out)["steps"] >= 200
