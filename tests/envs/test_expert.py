@@ -33,6 +33,7 @@ def test_expert_tracks_other_modes(env_id, mode, tol):
     assert not terminated and worst <= tol, worst
 
 
+@pytest.mark.slow  # 100 whole episodes (test_expert_reach_other_modes runs 5 a mode in the fast lane)
 def test_expert_reach_success_rate():
     env = make("cobot7/Reach-v0")
     successes = sum(expert_episode(env, seed)[2]["is_success"] for seed in range(100))
