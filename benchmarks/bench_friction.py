@@ -2,7 +2,8 @@
 
     python benchmarks/bench_friction.py [--steps N] [--repeats R] [--plants ...] [--other-tree DIR]
 
-TrackLine-v0 at 100 Hz, uniform random actions (seed 0), resets at episode ends included: env
+TrackLine-v0 at 100 Hz, uniform random actions (seed 0), the ``step`` calls timed alone (random
+torques end episodes at other rates with and without friction, so resets are left out): env
 steps per second without friction and with ``joint_friction=1.0``, the median of ``--repeats``
 interleaved runs. With ``--other-tree DIR`` (a checkout with its own built extension, e.g. a
 ``git worktree`` of an older commit) each run alternates between DIR and this checkout in fresh
@@ -33,12 +34,14 @@ env = gym.make("cobot7/TrackLine-v0", plant=plant, control=mode, joint_friction=
 rng = np.random.default_rng(0)
 actions = rng.uniform(-1, 1, (steps, env.action_space.shape[0])).astype(np.float32)
 env.reset(seed=0)
-t0 = time.perf_counter()
+spent = 0.0  # the steps' time only: random torques end episodes at different rates with and without friction
 for a in actions:
+    t0 = time.perf_counter()
     _, _, terminated, truncated, _ = env.step(a)
+    spent += time.perf_counter() - t0
     if terminated or truncated:
         env.reset()
-print(json.dumps(steps / (time.perf_counter() - t0)))
+print(json.dumps(steps / spent))
 env.close()
 """
 
