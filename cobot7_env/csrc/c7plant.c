@@ -203,17 +203,19 @@ int c7_ideal_run(const double *p, const double *bounds, int stops, const double 
     *done = 0;
     *contacts = 0;
     for (k = 0; k < n; ++k) {
-        memcpy(qdh, qd, sizeof qdh);
+        const double *qd_start = qd;  /* the tick's start velocity, after the first half flow */
         if (damped) {
             if (!prepared && (rc = c7_prepare(pu, q, &at)) != C7_OK) {
                 return rc;
             }
             prepared = 1;
+            memcpy(qdh, qd, sizeof qdh);  /* (q, qd) stay the tick's start if it overflows */
             if ((rc = c7_damp_exact(at.M, b, 0.5 * dt, qdh)) != C7_OK) {
                 return rc;
             }
+            qd_start = qdh;
         }
-        rc = c7_rk4_step_at(pu, prepared ? &at : NULL, q, qdh, tau, dt, qn, qdn, &where);
+        rc = c7_rk4_step_at(pu, prepared ? &at : NULL, q, qd_start, tau, dt, qn, qdn, &where);
         if (rc != C7_OK) {
             return rc;
         }

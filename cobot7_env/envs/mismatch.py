@@ -12,8 +12,8 @@ from collections.abc import Mapping
 import numpy as np
 
 from ..errors import Cobot7TypeError, Cobot7ValueError, ModelError, short_repr
-from ..model.modelfile import RANGES
 from ..model.params import N_JOINTS, Model
+from ..plants.base import MAX_DAMPING
 from ._checks import real_array
 
 #: The keys ``randomize`` accepts, each with a (low, high) range sampled uniformly at every reset.
@@ -38,9 +38,9 @@ _WHAT = {
 #: Upper bounds of the values the plant's model does not check (the payload is the model's:
 #: :meth:`PlantMismatch.check_model`), with why: beyond them the products of a step (b qd, the
 #: noise through the Jacobian into the features and the reward) leave float64's range or mean
-#: nothing. The friction's is the model file's plausible damping (model/modelfile.py RANGES).
+#: nothing. The friction's is the model file's plausible damping (plants/base.py MAX_DAMPING).
 _HIGH = {
-    "joint_friction": (next(r.hi for r in RANGES if r.name == "damping[i]"), "the model's plausible damping"),
+    "joint_friction": (MAX_DAMPING, "the model's plausible damping"),
     "torque_noise_std": (10.0, "ten times tau_max; the torque is saturated at tau_max"),
     "obs_noise_std": (10.0, "beyond a joint's whole range; larger noise overflows the observed features"),
 }

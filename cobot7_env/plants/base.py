@@ -51,6 +51,7 @@ import numpy as np
 
 from ..errors import Cobot7TypeError, Cobot7ValueError, PluginError, short_repr
 from ..export.fmu_variables import RUNAWAY_Q, RUNAWAY_QD
+from ..model.kinematics import as_real_array
 from ..model.modelfile import RANGES
 
 #: Largest image side a plant's renderer draws (and an env's rgb_array frame), pixels: PyBullet's
@@ -92,13 +93,8 @@ MAX_DAMPING = next(r.hi for r in RANGES if r.name == "damping[i]")
 
 def check_damping(b) -> np.ndarray:
     """A joint damping ``b``: 7 real numbers in [0, MAX_DAMPING] N m s/rad, as a new float64 array."""
-    try:
-        arr = np.array(b, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise Cobot7TypeError(f"damping: expected 7 numbers, N m s/rad, got {short_repr(b)}") from None
-    if arr.shape != (7,) or np.asarray(b).dtype.kind not in "iuf":
-        raise Cobot7ValueError(f"damping: expected 7 real numbers (N m s/rad), got {short_repr(b)}")
-    if not (np.isfinite(arr).all() and (arr >= 0).all() and (arr <= MAX_DAMPING).all()):
+    arr = as_real_array(b, "damping").copy()
+    if not ((arr >= 0).all() and (arr <= MAX_DAMPING).all()):
         raise Cobot7ValueError(f"damping: expected values in [0, {MAX_DAMPING:g}] N m s/rad, got {arr.tolist()}")
     return arr
 

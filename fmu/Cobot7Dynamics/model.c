@@ -172,17 +172,14 @@ static void followStartParameters(ModelInstance *comp)
 
 static Status updateDerivatives(ModelInstance *comp)
 {
+    double p0[C7_NPARAMS], b[C7_NJ];
     int rc;
     if (M(derivativesValid)) {
         return OK;
     }
-    if (comp->splitOut) {  /* rk4Step's RK4 between the exact damping flows: without damping */
-        double p0[C7_NPARAMS], b[C7_NJ];
-        rc = c7_split_damping(M(p), p0, b) ? c7_forward_dynamics(p0, M(q), M(qd), M(tau), M(qdd))
-                                          : c7_forward_dynamics(M(p), M(q), M(qd), M(tau), M(qdd));
-    } else {
-        rc = c7_forward_dynamics(M(p), M(q), M(qd), M(tau), M(qdd));
-    }
+    /* rk4Step's RK4 between the exact damping flows (splitOut): the dynamics without damping */
+    rc = c7_forward_dynamics(comp->splitOut && c7_split_damping(M(p), p0, b) ? p0 : M(p), M(q), M(qd),
+                             M(tau), M(qdd));
     if (rc == C7_ERR_OVERFLOW) {
         logError(comp, "forward dynamics overflowed at t = %.9g s (c7 error %d: the inputs or "
                  "states are too large for a finite acceleration).", comp->s.time, rc);

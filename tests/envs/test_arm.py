@@ -147,12 +147,13 @@ def _feather_wrist() -> Model:
 
 @pytest.mark.parametrize("control", ["torque", "residual"])
 @pytest.mark.parametrize("plant", ["ideal", "mujoco", "fmu"])
-def test_a_diverging_plant_ends_the_episode_as_every_plant_does(plant, control):
+def test_a_diverging_plant_ends_the_episode_as_every_plant_does(plant, control, tmp_path, monkeypatch):
     """The state runs away (the ideal plant's RK4 overflows or leaves the runaway bounds, MuJoCo's
     and the FMU's solvers refuse it): every engine's is reported by the one test
     (plants.base.runaway) as a non-finite state, with finite numbers, not an engine's error."""
     if plant == "mujoco":
         pytest.importorskip("mujoco")
+    monkeypatch.chdir(tmp_path)  # MuJoCo logs its warning to ./MUJOCO_LOG.TXT
     env = make("cobot7/TrackLine-v0", plant=plant, model=_feather_wrist(), control=control)
     env.reset(seed=0)
     obs, reward, terminated, _, info = env.step(np.ones(7, np.float32))

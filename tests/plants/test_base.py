@@ -400,11 +400,12 @@ def test_the_fmu_and_the_ideal_plant_agree_to_the_bit_under_damping(weightless):
 
 
 @pytest.mark.parametrize("bad, kind, words", [
-    (np.full(6, 1.0), Cobot7ValueError, "expected 7 real numbers"),
+    (np.full(6, 1.0), Cobot7ValueError, "expected shape (7,), got (6,)"),
     (np.full(7, -0.1), Cobot7ValueError, "expected values in [0, 10000]"),
-    (np.full(7, np.nan), Cobot7ValueError, "expected values in [0, 10000]"),
+    (np.full(7, np.nan), Cobot7ValueError, "expected finite values, got nan"),
     (np.full(7, 2e4), Cobot7ValueError, "expected values in [0, 10000]"),
-    (["a"] * 7, Cobot7TypeError, "expected 7 numbers"),
+    (["a"] * 7, Cobot7TypeError, "expected real numbers"),
+    ([True] * 7, Cobot7TypeError, "expected real numbers"),
 ])
 def test_bad_damping_is_refused_naming_it(bad, kind, words):
     with pytest.raises(kind, match=r"^damping: ") as exc:
