@@ -84,6 +84,7 @@ def run_training(opts: TrainOptions) -> Path:
 
 def _run_locked(opts: TrainOptions, prepared: PreparedRun, stopper: _Stopper) -> Path:
     from stable_baselines3.common.callbacks import CallbackList
+    from stable_baselines3.common.logger import Logger
 
     from .checkpoints import RunCheckpointCallback
 
@@ -123,6 +124,8 @@ def _run_locked(opts: TrainOptions, prepared: PreparedRun, stopper: _Stopper) ->
             if stopper.signum:  # a signal while the run was being set up: stop before training
                 ckpt.stopped = ck or {}
             elif target > start:
+                if not opts.tensorboard:  # SB3 would make an empty /tmp/SB3-<time> for its logger
+                    model.set_logger(Logger(folder=None, output_formats=[]))
                 model.learn(
                     total_timesteps=target - start,
                     reset_num_timesteps=False,

@@ -80,7 +80,19 @@ def pytest_collection_finish(session):
 """
 
 
-def _collect(tmp_path: Path) -> list[tuple[str, bool]]:
+def _rows(items) -> list[tuple[str, bool]]:
+    return [(i.nodeid, i.get_closest_marker("slow") is not None) for i in items]
+
+
+def _collect(tmp_path: Path, session: pytest.Session) -> list[tuple[str, bool]]:
+    """The whole suite's items in conftest's order: this session's own when it collected every
+    test module and deselected nothing (`python3 dev.py test`: each xdist worker collects all),
+    else a collection in a subprocess."""
+    files = {p.relative_to(ROOT).as_posix() for p in (ROOT / "tests").rglob("test_*.py")}
+    opt = session.config.option
+    if not (opt.keyword or opt.markexpr or session.config.getoption("deselect", None)) and \
+            {i.nodeid.split("::")[0] for i in session.items} == files:
+        return _rows(session.items)
     (tmp_path / "cobot7_collected.py").write_text(DUMP_PLUGIN)
     out = tmp_path / "collected.json"
     env = {**os.environ, "COBOT7_COLLECTED": str(out),
@@ -98,8 +110,8 @@ ALL_SLOW = {"tests/test_wheel.py", "tests/agents/test_resume.py", "tests/agents/
 
 
 @pytest.mark.slow  # collects the whole suite
-def test_the_real_suite_starts_with_the_slowest_group_and_the_fast_lane_keeps_every_module(tmp_path):
-    collected = _collect(tmp_path)
+def test_the_real_suite_starts_with_the_slowest_group_and_the_fast_lane_keeps_every_module(tmp_path, request):
+    collected = _collect(tmp_path, request.session)
     every, fast = [n for n, _ in collected], [n for n, slow in collected if not slow]
     slowest = max(conftest.GROUP_SECONDS, key=conftest.GROUP_SECONDS.get)
     assert every[0].startswith(slowest + "::")

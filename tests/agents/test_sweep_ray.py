@@ -1,10 +1,10 @@
 """``cobot7 sweep --backend ray`` against real Ray clusters (a head started with ``ray start`` in a
 subprocess, and the local cluster the sweep starts itself), each with a temporary HOME (Ray's
 token file) and nothing else of this machine: every listening socket of the cluster is on
-127.0.0.1; the tiny grid gives the local backend's results bit for bit; a worker killed mid-cell
-is retried by Ray and its cell ends exactly as an uninterrupted one; kill -9 of the sweep ends its
-tasks and a rerun resumes them; Ctrl-C stops every cell at a checkpoint and a rerun resumes; bad
-input is one error line."""
+127.0.0.1; a grid of both algorithms through the head gives the local backend's results bit for
+bit, though a worker killed mid-cell is retried by Ray and kill -9 of the sweep ends its tasks
+before a rerun resumes them; a rerun of the finished grid trains nothing; Ctrl-C stops every cell
+at a checkpoint and a rerun resumes; bad input is one error line."""
 from __future__ import annotations
 
 import os
@@ -28,8 +28,9 @@ from cobot7_agents.sweep_ray import LOOPBACK_ENV  # noqa: E402
 from .test_sweep import LONG, TINY, _cell_dirs, _ck, _cobot7, _manifest, _segments, _sweep, _wait_for  # noqa: E402
 
 RAY = str(Path(sys.executable).with_name("ray"))
-#: One cell per algorithm: both algorithms' results through Ray, at a cell's start-up cost each.
-PAIR = TINY.replace("seed: [0, 1]", "seed: 0")
+#: One cell per algorithm (both algorithms' results through Ray), long enough to be interrupted.
+PAIR = LONG.replace("algo: td3\nseed: [0, 1]", "algo: [td3, sac]\nseed: 0")
+assert PAIR != LONG
 
 
 def _free_port() -> int:
@@ -114,10 +115,10 @@ def head(tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
-def long_reference(tmp_path_factory):
-    """The results of LONG's cells on the local backend, never interrupted."""
-    root = tmp_path_factory.mktemp("long")
-    (root / "grid.yaml").write_text(LONG)
+def pair_reference(tmp_path_factory):
+    """The results of PAIR's cells on the local backend, never interrupted."""
+    root = tmp_path_factory.mktemp("pair")
+    (root / "grid.yaml").write_text(PAIR)
     rc, _ = _sweep(root / "grid.yaml", root / "out")
     assert rc == 0
     return _results(root / "out")
@@ -128,7 +129,12 @@ def _results(out) -> dict:
 
 
 def _same(a: dict, b: dict) -> bool:
-    return a["hash"] == b["hash"] and a["final"] == b["final"] and a["checkpoints"] == b["checkpoints"]
+    """The same final model and evaluation, and the same evaluation at every checkpoint both have
+    (an interrupted cell has more: those of its interruptions)."""
+    theirs = {c["steps"]: c for c in b["checkpoints"]}
+    common = [c for c in a["checkpoints"] if c["steps"] in theirs]
+    return a["hash"] == b["hash"] and a["final"] == b["final"] and bool(common) and \
+        all(c == theirs[c["steps"]] for c in common)
 
 
 @pytest.mark.slow  # a Ray cluster
@@ -140,40 +146,16 @@ def test_the_head_listens_on_loopback_only(head):
 
 
 @pytest.mark.slow  # a Ray cluster
-def test_a_tiny_grid_through_the_head_gives_the_local_results(head, tmp_path):
-    grid = tmp_path / "grid.yaml"
-    grid.write_text(PAIR)
-    proc = _cobot7("sweep", str(grid), "--out", str(tmp_path / "ray"), "--backend", "ray",
-                   "--address", head["address"], env=head["env"])
-    _, err = proc.communicate(timeout=600)
-    assert proc.returncode == 0, err
-    assert f"2 cells, 0 done, 2 to run (0 resume from a checkpoint); 2 worker(s) on the Ray cluster at " \
-           f"{head['address']}" in err
-    m = _manifest(tmp_path / "ray")
-    assert m["backend"] == "ray" and m["counts"]["done"] == 2 and m["workers"] == 2  # the head's CPUs
-    assert m["invocations"][-1]["address"] == head["address"]
-    rc, _ = _sweep(grid, tmp_path / "local")
-    assert rc == 0
-    mine, local = _results(tmp_path / "ray"), _results(tmp_path / "local")
-    assert list(mine) == list(local) and all(_same(mine[k], local[k]) for k in mine)
-    # a rerun trains nothing (and joins no cluster: nothing to run)
-    proc = _cobot7("sweep", str(grid), "--out", str(tmp_path / "ray"), "--backend", "ray",
-                   "--address", head["address"], env=head["env"])
-    _, err = proc.communicate(timeout=120)
-    assert proc.returncode == 0 and "2 cells, 2 done, 0 to run" in err and "started" not in err
-    assert _manifest(tmp_path / "ray")["invocations"][-1]["trained"] == []
-
-
-@pytest.mark.slow  # a Ray cluster
-def test_a_killed_worker_is_retried_and_kill_9_of_the_sweep_ends_its_tasks_and_a_rerun_resumes(
-        head, long_reference, tmp_path):
-    """One sweep of LONG through the head, interrupted twice. A worker killed mid-cell is retried by
+def test_through_the_head_a_killed_worker_is_retried_kill_9_ends_the_tasks_and_the_results_are_the_local_ones(
+        head, pair_reference, tmp_path):
+    """One sweep of PAIR through the head, interrupted twice. A worker killed mid-cell is retried by
     Ray from its checkpoint (said in one line, recorded in the manifest). Then kill -9 of the sweep
     while that retry trains: the driver's death ends its job, Ray stops the cells' workers (their
     newest checkpoints stay), nothing is left running or locked, and the next sweep resumes every
-    unfinished cell. Every cell ends as the cells never interrupted."""
+    unfinished cell. Every cell ends as the local backend's cells never interrupted, and a rerun
+    trains nothing (and joins no cluster: nothing to run)."""
     grid, out = tmp_path / "grid.yaml", tmp_path / "ray"
-    grid.write_text(LONG)
+    grid.write_text(PAIR)
     args = ("sweep", str(grid), "--out", str(out), "--backend", "ray", "--address", head["address"])
     proc = _cobot7(*args, env=head["env"])
 
@@ -182,6 +164,8 @@ def test_a_killed_worker_is_retried_and_kill_9_of_the_sweep_ends_its_tasks_and_a
         return dirs and _ck(dirs[0]) >= 200 and _manifest(out)["cells"][0].get("pid")
 
     _wait_for(mid_cell, proc, timeout=300)
+    m = _manifest(out)
+    assert m["backend"] == "ray" and m["workers"] == 2 and m["invocations"][-1]["address"] == head["address"]
     victim, killed_at = _manifest(out)["cells"][0]["pid"], _ck(_cell_dirs(out)[0])
     os.kill(victim, signal.SIGKILL)
     first = _cell_dirs(out)[0]
@@ -195,6 +179,8 @@ def test_a_killed_worker_is_retried_and_kill_9_of_the_sweep_ends_its_tasks_and_a
     running = [d for d in _cell_dirs(out) if not (d / cellmod.RESULT).exists()]
     proc.send_signal(signal.SIGKILL)
     _, err = proc.communicate(timeout=60)
+    assert f"2 cells, 0 done, 2 to run (0 resume from a checkpoint); 2 worker(s) on the Ray cluster at " \
+           f"{head['address']}" in err
     m = _manifest(out)
     assert m["cells"][0]["retried"] == [victim] and "retried" not in m["cells"][1]
     assert f"retrying {m['cells'][0]['name']}: its worker (pid {victim}) died; attempt 2 of 4 resumes from " \
@@ -213,10 +199,13 @@ def test_a_killed_worker_is_retried_and_kill_9_of_the_sweep_ends_its_tasks_and_a
         (start, ended), resumed = _segments(d)
         assert start == 0 and ended in ("killed", "failed") and resumed == (steps[d], "finished")
     assert all(runs.read_meta(d)["steps"] == 1000 for d in _cell_dirs(out))
-    mine = _results(out)  # the same as the cells never interrupted
-    assert list(mine) == list(long_reference)
-    assert all(mine[k]["final"] == long_reference[k]["final"] and mine[k]["hash"] == long_reference[k]["hash"]
-               for k in mine)
+    mine = _results(out)  # the same as the local backend's cells, never interrupted
+    assert list(mine) == list(pair_reference) and all(_same(mine[k], pair_reference[k]) for k in mine)
+    assert [c["params"]["algo"] for c in _manifest(out)["cells"]] == ["td3", "sac"]  # both algorithms
+    proc = _cobot7(*args, env=head["env"])
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 0 and "2 cells, 2 done, 0 to run" in err and "started" not in err
+    assert _manifest(out)["invocations"][-1]["trained"] == []
 
 
 @pytest.mark.slow  # a Ray cluster

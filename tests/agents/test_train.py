@@ -162,3 +162,19 @@ def test_a_full_disk_under_sb3s_own_writers_names_the_run_directory(tmp_path):
               callbacks=[FullDisk()])
     assert str(exc.value) == f"--out {out}: cannot write there (No space left on device)"
     assert exc.value.errno == errno.ENOSPC and runs.latest_checkpoint(out)["steps"] >= 200
+
+
+@pytest.mark.slow  # trains
+def test_a_run_leaves_no_logger_folder_in_the_temporary_directory(tmp_path, monkeypatch):
+    """SB3 gives a learn() without tensorboard a logger whose folder it makes in the temporary
+    directory (``SB3-<time>``, empty): one left behind per run, unless train sets its own. (torch
+    keeps one cache folder there per user, ``torchinductor_<user>``: not ours.)"""
+    import tempfile
+
+    scratch = tmp_path / "tmp"
+    scratch.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(scratch))
+    train("td3", LINE, control="residual", steps=40, seed=0, out=tmp_path / "run", progress_bar=False,
+          hyperparams={"learning_starts": 1000, "buffer_size": 100}, env_kwargs={"max_episode_steps": 20},
+          log=lambda *_: None)
+    assert [p.name for p in scratch.iterdir() if not p.name.startswith("torchinductor_")] == []
