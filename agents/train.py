@@ -124,7 +124,7 @@ def _run_locked(opts: TrainOptions, prepared: PreparedRun, stopper: _Stopper) ->
             if stopper.signum:  # a signal while the run was being set up: stop before training
                 ckpt.stopped = ck or {}
             elif target > start:
-                if not opts.tensorboard:  # SB3 would make an empty /tmp/SB3-<time> for its logger
+                if not opts.tensorboard:  # else SB3 makes an empty SB3-<time> folder in the temp dir
                     model.set_logger(Logger(folder=None, output_formats=[]))
                 model.learn(
                     total_timesteps=target - start,

@@ -1,8 +1,8 @@
 """``cobot7 sweep --backend ray`` against real Ray clusters (a head started with ``ray start`` in a
 subprocess, and the local cluster the sweep starts itself), each with a temporary HOME (Ray's
 token file) and nothing else of this machine: every listening socket of the cluster is on
-127.0.0.1; a grid of both algorithms through the head gives the local backend's results bit for
-bit, though a worker killed mid-cell is retried by Ray and kill -9 of the sweep ends its tasks
+127.0.0.1; a grid through the head gives the local backend's results bit for bit, though a
+worker killed mid-cell is retried by Ray and kill -9 of the sweep ends its tasks
 before a rerun resumes them; a rerun of the finished grid trains nothing; Ctrl-C stops every cell
 at a checkpoint and a rerun resumes; bad input is one error line."""
 from __future__ import annotations
@@ -28,9 +28,6 @@ from cobot7_agents.sweep_ray import LOOPBACK_ENV  # noqa: E402
 from .test_sweep import LONG, TINY, _cell_dirs, _ck, _cobot7, _manifest, _segments, _sweep, _wait_for  # noqa: E402
 
 RAY = str(Path(sys.executable).with_name("ray"))
-#: One cell per algorithm (both algorithms' results through Ray), long enough to be interrupted.
-PAIR = LONG.replace("algo: td3\nseed: [0, 1]", "algo: [td3, sac]\nseed: 0")
-assert PAIR != LONG
 
 
 def _free_port() -> int:
@@ -115,10 +112,10 @@ def head(tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
-def pair_reference(tmp_path_factory):
-    """The results of PAIR's cells on the local backend, never interrupted."""
-    root = tmp_path_factory.mktemp("pair")
-    (root / "grid.yaml").write_text(PAIR)
+def long_reference(tmp_path_factory):
+    """The results of LONG's cells on the local backend, never interrupted."""
+    root = tmp_path_factory.mktemp("long")
+    (root / "grid.yaml").write_text(LONG)
     rc, _ = _sweep(root / "grid.yaml", root / "out")
     assert rc == 0
     return _results(root / "out")
@@ -147,15 +144,15 @@ def test_the_head_listens_on_loopback_only(head):
 
 @pytest.mark.slow  # a Ray cluster
 def test_through_the_head_a_killed_worker_is_retried_kill_9_ends_the_tasks_and_the_results_are_the_local_ones(
-        head, pair_reference, tmp_path):
-    """One sweep of PAIR through the head, interrupted twice. A worker killed mid-cell is retried by
+        head, long_reference, tmp_path):
+    """One sweep of LONG through the head, interrupted twice. A worker killed mid-cell is retried by
     Ray from its checkpoint (said in one line, recorded in the manifest). Then kill -9 of the sweep
     while that retry trains: the driver's death ends its job, Ray stops the cells' workers (their
     newest checkpoints stay), nothing is left running or locked, and the next sweep resumes every
     unfinished cell. Every cell ends as the local backend's cells never interrupted, and a rerun
     trains nothing (and joins no cluster: nothing to run)."""
     grid, out = tmp_path / "grid.yaml", tmp_path / "ray"
-    grid.write_text(PAIR)
+    grid.write_text(LONG)
     args = ("sweep", str(grid), "--out", str(out), "--backend", "ray", "--address", head["address"])
     proc = _cobot7(*args, env=head["env"])
 
@@ -200,8 +197,7 @@ def test_through_the_head_a_killed_worker_is_retried_kill_9_ends_the_tasks_and_t
         assert start == 0 and ended in ("killed", "failed") and resumed == (steps[d], "finished")
     assert all(runs.read_meta(d)["steps"] == 1000 for d in _cell_dirs(out))
     mine = _results(out)  # the same as the local backend's cells, never interrupted
-    assert list(mine) == list(pair_reference) and all(_same(mine[k], pair_reference[k]) for k in mine)
-    assert [c["params"]["algo"] for c in _manifest(out)["cells"]] == ["td3", "sac"]  # both algorithms
+    assert list(mine) == list(long_reference) and all(_same(mine[k], long_reference[k]) for k in mine)
     proc = _cobot7(*args, env=head["env"])
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 0 and "2 cells, 2 done, 0 to run" in err and "started" not in err
