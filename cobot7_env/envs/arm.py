@@ -153,7 +153,8 @@ class Arm:
         self.mode = MODES[self.control](model, self.controller, self.config)
         self.action_size, self.action_space = self.mode.action_size, self.mode.action_space
         self.plant: Plant | None = None  # made by reset()
-        self._plant_key: tuple | None = None
+        self._plant_key: tuple | None = None  # the payload in the plant
+        self._payload_settable = hasattr(plant_factory(plant), "set_payload")
         self.rng: np.random.Generator | None = None
         self.reference = None
         self.plant_values: dict | None = None
@@ -172,10 +173,20 @@ class Arm:
         """Start at rest at ``q0`` with the task's joint ``reference``; draw this episode's plant."""
         v = self.mismatch.sample(rng)
         key = (v["payload_mass"], tuple(v["payload_offset"]))
-        if self.plant is None or key != self._plant_key:  # the payload is in the plant's model: rebuild
+        # A plant that takes its payload as a parameter (the FMU's) is built once, for the model;
+        # in any other the payload is in the plant's model: a new payload is a new plant.
+        settable = self._payload_settable
+        if self.plant is None or (key != self._plant_key and not settable):
             self.close()
-            model = self.model.replace(payload_mass=v["payload_mass"], payload_offset=v["payload_offset"])
+            model = (
+                self.model
+                if settable
+                else self.model.replace(payload_mass=v["payload_mass"], payload_offset=v["payload_offset"])
+            )
             self.plant = make_plant(self.plant_name, model, dt=self.dt, **self.plant_options)
+            self._plant_key = (model.payload_mass, tuple(model.payload_offset))
+        if key != self._plant_key:
+            self.plant.set_payload(v["payload_mass"], v["payload_offset"])  # type: ignore[attr-defined]
             self._plant_key = key
         self.friction = v["joint_friction"] if v["joint_friction"].any() else None
         # A plant that takes its damping integrates the friction inside its physics, stably for any

@@ -51,11 +51,13 @@ class FmuPlant(PlantBase):
     """``Cobot7Dynamics.fmu`` driven through FMPy as a Co-Simulation slave.
 
     Args:
-        model: the plant's model. ``None`` uses the model file's FMU from the user's cache
-            (``$XDG_CACHE_HOME/cobot7``, else ``~/.cache/cobot7``: ``fmu/<guid>/Cobot7Dynamics.fmu``,
-            built atomically when missing; see :func:`cobot7_env.export.fmu.ensure_fmu`). A given
-            model gets its own FMU, built into a temporary directory, so its numbers (including
-            the link parameters) are compiled in.
+        model: the plant's model (``None``: the model file's). Its FMU comes from the user's
+            cache (``$XDG_CACHE_HOME/cobot7``, else ``~/.cache/cobot7``:
+            ``fmu/<guid>/Cobot7Dynamics.fmu``, the GUID a hash of the model and the C sources),
+            built there once, atomically, when missing (:func:`cobot7_env.export.fmu.ensure_fmu`):
+            every later plant of that model, in any process, loads it. The payload and the
+            damping are the FMU's parameters: :meth:`set_payload` and :meth:`set_damping` change
+            them at a reset without a new FMU.
         fmu_path: an existing FMU to load instead (its start values are used as they are).
         dt: the communication step and the FMU's RK4 step ``step_size``, s.
         limit_stops: False (default): the FMU's free joints; True: rigid, inelastic stops at the
@@ -85,12 +87,7 @@ class FmuPlant(PlantBase):
         tmp = Path(tempfile.mkdtemp(prefix="cobot7_fmu_plant_"))
         self._tmp: Path | None = tmp  # None once closed
         try:
-            if fmu_path is not None:
-                path = Path(fmu_path)
-            elif model is None:
-                path = fmu_tools.ensure_fmu()
-            else:
-                path = fmu_tools.build_fmu(tmp / f"{fmu_tools.MODEL_IDENTIFIER}.fmu", model)
+            path = Path(fmu_path) if fmu_path is not None else fmu_tools.ensure_fmu(model=model)
             self.fmu_path = path
             fmu_tools.fmu_guid(path)  # an unreadable archive: FmuBuildError naming the file
             md = read_model_description(str(path))
@@ -115,7 +112,10 @@ class FmuPlant(PlantBase):
         self._vr_state = arr([f"q[{i + 1}]" for i in range(_N)] + [f"qd[{i + 1}]" for i in range(_N)])
         self._vr_start = arr([f"q0[{i + 1}]" for i in range(_N)] + [f"qd0[{i + 1}]" for i in range(_N)] + ["step_size"])
         self._vr_damping = arr([f"damping[{i + 1}]" for i in range(_N)])
+        self._vr_payload = arr(["payload_mass"] + [f"payload_offset[{k + 1}]" for k in range(3)])
         self.damping: np.ndarray | None = None  # None: the FMU's own damping parameters
+        self.payload: tuple[float, np.ndarray] | None = None  # None: the FMU's own payload parameters
+        self._model = model if model is not None else Model.default()  # set_payload's checks
         self._tau = (ctypes.c_double * _N)()
         self._x = (ctypes.c_double * (2 * _N))()
         self._fmu.instantiate()
@@ -144,6 +144,10 @@ class FmuPlant(PlantBase):
         if self.damping is not None:
             b = (ctypes.c_double * _N)(*self.damping.tolist())
             fmu.fmi2SetReal(fmu.component, self._vr_damping, _N, b)
+        if self.payload is not None:
+            mass, offset = self.payload
+            load = (ctypes.c_double * 4)(mass, *offset.tolist())
+            fmu.fmi2SetReal(fmu.component, self._vr_payload, 4, load)
         fmu.enterInitializationMode()
         fmu.exitInitializationMode()
         self._initialized = True
@@ -157,6 +161,19 @@ class FmuPlant(PlantBase):
         if self.damping is not None and np.array_equal(b, self.damping):
             return  # as it is: no restart (the envs set it at every reset)
         self.damping = b
+        if self._initialized and not self._diverged:
+            self._start(*self.state())
+
+    def set_payload(self, mass, offset) -> None:
+        """The payload point mass (kg, >= 0) at ``offset`` (3,) in frame 7, m: the FMU's
+        ``payload_mass`` and ``payload_offset`` parameters, checked as the model checks them
+        (``Model.replace``), from the next tick on (an initialised FMU restarts at its state, as
+        at a stop); the dynamics are those of an FMU built for the model with that payload."""
+        checked = self._model.replace(payload_mass=mass, payload_offset=offset)
+        payload = (float(checked.payload_mass), np.array(checked.payload_offset, dtype=np.float64))
+        if self.payload is not None and payload[0] == self.payload[0] and np.array_equal(payload[1], self.payload[1]):
+            return  # as it is: no restart (the envs set it at every reset)
+        self.payload = payload
         if self._initialized and not self._diverged:
             self._start(*self.state())
 

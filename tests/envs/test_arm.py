@@ -246,3 +246,24 @@ def test_a_plant_without_set_damping_gets_the_friction_as_an_explicit_torque():
     assert np.all(np.diff(np.sign(explicit)) != 0) and np.abs(explicit[0]) > 1.0, explicit  # flips every tick
     inside = _pulse("ideal", 1.0)
     assert np.abs(inside[0]) < 0.2 and np.abs(inside[-1]) < 1e-3, inside
+
+
+def test_a_randomised_payload_on_the_fmu_plant_keeps_its_fmu_and_gives_the_ideal_plants_motion():
+    """The FMU plant takes each episode's payload as its parameters (one FMU, one plant, for the
+    env's life); its episodes are those of the ideal plant, which builds the payload in."""
+    pytest.importorskip("fmpy")
+    kwargs = dict(control="residual", randomize={"payload_mass": (0.0, 3.0), "payload_offset": (-0.05, 0.05)})
+    fmu, ideal = (make("cobot7/TrackLine-v0", plant=p, **kwargs) for p in ("fmu", "ideal"))
+    plants = []
+    try:
+        for seed in (0, 1, 2):
+            obs = [env.reset(seed=seed)[0] for env in (fmu, ideal)]
+            plants.append(fmu.unwrapped.robot.plant)
+            assert fmu.unwrapped.robot.plant.payload[0] == ideal.unwrapped.robot.plant.model.payload_mass > 0
+            for _ in range(3):
+                obs = [env.step(np.full(7, 0.2, np.float32))[0] for env in (fmu, ideal)]
+            np.testing.assert_array_equal(*obs)
+        assert all(p is plants[0] for p in plants)
+    finally:
+        fmu.close()
+        ideal.close()

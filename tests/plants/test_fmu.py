@@ -140,3 +140,39 @@ def test_a_diverging_step_is_a_nan_state_until_the_next_reset(fmu_path):
         np.testing.assert_array_equal(plant.state()[0], Q0)
         plant.step(np.zeros(7))
         assert np.isfinite(plant.state()[0]).all()
+
+
+def test_a_models_fmu_is_built_once_into_the_cache_and_takes_its_payload_at_reset(tmp_path, monkeypatch, c_compiler):
+    """FmuPlant(model) builds the model's FMU into the user's cache once (later plants load it),
+    and set_payload gives the dynamics of the model with that payload (the ideal plant's, built
+    for it) without a new FMU; a payload the model refuses changes nothing."""
+    from cobot7_env.errors import ModelError
+    from cobot7_env.export import fmu as fmu_tools
+    from cobot7_env.plants.fmu import FmuPlant
+    from cobot7_env.plants.ideal import IdealPlant
+
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    builds = []
+    build = fmu_tools.build_fmu
+    monkeypatch.setattr(fmu_tools, "build_fmu", lambda *a, **k: builds.append(a) or build(*a, **k))
+    model = Model.default()
+    with FmuPlant(model):
+        pass
+    assert len(builds) == 1
+    offset = np.array([0.01, -0.02, 0.05])
+    tau = dyn.compute_gravity(model, Q0) + 0.3
+    with FmuPlant(model) as plant:
+        assert len(builds) == 1 and plant.fmu_path == fmu_tools.cached_fmu_path(model)
+        assert plant.fmu_path.is_relative_to(tmp_path)
+        for mass in (1.5, 0.0, 1.5):
+            plant.set_payload(mass, offset)
+            with IdealPlant(model.replace(payload_mass=mass, payload_offset=offset)) as ideal:
+                for p in (plant, ideal):
+                    p.reset(Q0)
+                    for _ in range(20):
+                        p.step(tau)
+                np.testing.assert_array_equal(np.concatenate(plant.state()), np.concatenate(ideal.state()))
+        before = plant.state()
+        with pytest.raises(ModelError, match="payload_mass"):
+            plant.set_payload(-1.0, offset)
+        assert plant.payload[0] == 1.5 and all(np.array_equal(a, b) for a, b in zip(plant.state(), before))
