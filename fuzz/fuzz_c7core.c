@@ -133,7 +133,8 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     case 13:
         takeDoubles(&in, tau, 7);
         x = takeDouble(&in);
-        (void)c7_ideal_run(p, bounds, flags & 8, tau, x, count(&in, MAX_TICKS), q, qd, &done, &i1);
+        takeDoubles(&in, qdd, 7);  /* the speed limits: any doubles (inf, NaN, < 0 too) */
+        (void)c7_ideal_run(p, bounds, qdd, flags & 8, tau, x, count(&in, MAX_TICKS), q, qd, &done, &i1);
         break;
     case 14:
         takeDoubles(&in, e6, 6);

@@ -406,79 +406,94 @@ static PyObject *py_merge_payload(PyObject *self, PyObject *const *args, Py_ssiz
 }
 
 /* --- plants (c7plant.c) --------------------------------------------------------------- */
-static const argspec SPEC_STOPS[] = {{"params", C7_NPARAMS, ARG_PARAMS}, {"bounds", 2 * C7_NJ, ARG_PARAMS},
-                                     {"tau", C7_NJ, ARG_IN}, {"q", C7_NJ, ARG_OUT}, {"qd", C7_NJ, ARG_OUT}};
-PyDoc_STRVAR(ideal_run_doc, "ideal_run(params, bounds, tau, q, qd, dt, n, stops) -> (done, contacts)\n\n"
-             "n RK4 ticks (then the limit stops if stops) on q, qd in place; done < n: tick done overflowed.");
+static const argspec SPEC_IDEAL[] = {{"params", C7_NPARAMS, ARG_PARAMS}, {"bounds", 2 * C7_NJ, ARG_PARAMS},
+                                     {"qd_limit", C7_NJ, ARG_PARAMS}, {"tau", C7_NJ, ARG_IN},
+                                     {"q", C7_NJ, ARG_OUT}, {"qd", C7_NJ, ARG_OUT}};
+PyDoc_STRVAR(ideal_run_doc, "ideal_run(params, bounds, qd_limit, tau, q, qd, dt, n, stops) -> (done, contacts)\n\n"
+             "n RK4 ticks (each then the limit stops if stops, then its speeds clipped to qd_limit) on\n"
+             "q, qd in place; done < n: tick done overflowed.");
 static PyObject *py_ideal_run(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
-    Py_buffer views[5];
+    Py_buffer views[6];
     double dt;
     long n, done = 0;
     int stops, contacts = 0, rc;
-    if (nargs != 8) {
-        PyErr_Format(PyExc_TypeError, "ideal_run() takes exactly 8 arguments (%zd given)", nargs);
+    if (nargs != 9) {
+        PyErr_Format(PyExc_TypeError, "ideal_run() takes exactly 9 arguments (%zd given)", nargs);
         return NULL;
     }
-    if (parse_finite("ideal_run", "dt", args[5], &dt) < 0 || ((n = PyLong_AsLong(args[6])) == -1 &&
-        PyErr_Occurred()) || (stops = PyObject_IsTrue(args[7])) < 0 || acquire("ideal_run", args, 5,
-        SPEC_STOPS, 5, views) < 0) {
+    if (parse_finite("ideal_run", "dt", args[6], &dt) < 0 || ((n = PyLong_AsLong(args[7])) == -1 &&
+        PyErr_Occurred()) || (stops = PyObject_IsTrue(args[8])) < 0 || acquire("ideal_run", args, 6,
+        SPEC_IDEAL, 6, views) < 0) {
         return NULL;
     }
-    rc = c7_ideal_run(P(0), P(1), stops, P(2), dt, n, W(3), W(4), &done, &contacts);
-    release_all(views, 5);
+    rc = c7_ideal_run(P(0), P(1), P(2), stops, P(3), dt, n, W(4), W(5), &done, &contacts);
+    release_all(views, 6);
     if (rc != C7_OK && rc != C7_ERR_OVERFLOW && check_rc("ideal_run", rc) < 0) {
         return NULL;
     }
     return Py_BuildValue("(li)", done, contacts);
 }
-PyDoc_STRVAR(damping_torque_doc, "damping_torque(params, q, qd, b, h, out) -> out\n\n"
-             "out = M(q) (expm(-M^-1 diag(b) h) qd - qd) / h: the torque that, held over h by a\n"
-             "semi-implicit Euler step (v += h M^-1 tau), applies viscous damping b exactly.");
+PyDoc_STRVAR(damping_torque_doc, "damping_torque(params, q, qd, tau, b, h, out) -> out\n\n"
+             "The torque to add to tau so that a semi-implicit Euler step of h (v += h M^-1 (tau - c),\n"
+             "c = C(q, qd) qd + g(q) of params without their damping) ends at the exact velocity of\n"
+             "M qdd = tau - c - diag(b) qd with M and c frozen over h (c7_damp_flow):\n"
+             "out = M (v+ - qd) / h + c - tau.");
 static PyObject *py_damping_torque(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
     static const argspec spec[] = {{"params", C7_NPARAMS, ARG_PARAMS}, {"q", C7_NJ, ARG_IN},
-                                   {"qd", C7_NJ, ARG_IN}, {"b", C7_NJ, ARG_IN}};
+                                   {"qd", C7_NJ, ARG_IN}, {"tau", C7_NJ, ARG_IN}, {"b", C7_NJ, ARG_IN}};
     static const argspec out[] = {{"out", C7_NJ, ARG_OUT}};
-    Py_buffer views[5];
-    double h, M[C7_NJ * C7_NJ], v[C7_NJ];
+    static const double zero[C7_NJ] = {0.0};
+    Py_buffer views[6];
+    double h, M[C7_NJ * C7_NJ], v[C7_NJ], c[C7_NJ] = {0.0}, f[C7_NJ], p0[C7_NPARAMS];
     int rc, i, k;
     (void)self;
-    if (nargs != 6) {
-        PyErr_Format(PyExc_TypeError, "damping_torque() takes exactly 6 arguments (%zd given)", nargs);
+    if (nargs != 7) {
+        PyErr_Format(PyExc_TypeError, "damping_torque() takes exactly 7 arguments (%zd given)", nargs);
         return NULL;
     }
-    if (parse_finite("damping_torque", "h", args[4], &h) < 0) {
+    if (parse_finite("damping_torque", "h", args[5], &h) < 0) {
         return NULL;
     }
     if (!(h > 0.0)) {
         PyErr_Format(PyExc_ValueError, "damping_torque(): h must be > 0, got %g", h);
         return NULL;
     }
-    if (acquire("damping_torque", args, 4, spec, 4, views) < 0) {
+    if (acquire("damping_torque", args, 5, spec, 5, views) < 0) {
         return NULL;
     }
-    if (acquire("damping_torque", args + 5, 1, out, 1, views + 4) < 0) {
-        release_all(views, 4);
+    if (acquire("damping_torque", args + 6, 1, out, 1, views + 5) < 0) {
+        release_all(views, 5);
         return NULL;
     }
-    rc = c7_mass_matrix(P(0), P(1), M);
+    memcpy(p0, P(0), sizeof p0);
+    for (i = 0; i < C7_NJ; ++i) {
+        p0[C7_P_DAMPING + i] = 0.0;
+    }
+    rc = c7_mass_matrix(p0, P(1), M);
+    if (rc == C7_OK) {
+        rc = c7_rnea(p0, P(1), P(2), zero, c);
+    }
+    for (i = 0; i < C7_NJ; ++i) {
+        f[i] = P(3)[i] - c[i];
+    }
     memcpy(v, P(2), sizeof v);
-    if (rc == C7_OK && (rc = c7_damp_exact(M, P(3), h, v)) == C7_OK) {
+    if (rc == C7_OK && (rc = c7_damp_flow(M, P(4), h, f, v)) == C7_OK) {
         for (i = 0; i < C7_NJ; ++i) {
             double t = 0.0;
             for (k = 0; k < C7_NJ; ++k) {
                 t += M[C7_NJ * i + k] * (v[k] - P(2)[k]);
             }
-            W(4)[i] = t / h;
+            W(5)[i] = t / h + c[i] - P(3)[i];
         }
     }
-    release_all(views, 5);
+    release_all(views, 6);
     if (check_rc("damping_torque", rc) < 0) {
         return NULL;
     }
-    Py_INCREF(args[5]);
-    return args[5];
+    Py_INCREF(args[6]);
+    return args[6];
 }
 PyDoc_STRVAR(limit_stops_doc, "limit_stops(params, bounds, q, qd) -> (changed, contacts)\n\n"
              "plants/stops.LimitStops.apply on q, qd in place (bounds: q_min, q_max).");

@@ -696,8 +696,13 @@ static void jacobi_eig(double *A, int n, double *w, double *V)
 
 int c7_damp_exact(const double *M, const double *b, double h, double *qd)
 {
+    return c7_damp_flow(M, b, h, NULL, qd);
+}
+
+int c7_damp_flow(const double *M, const double *b, double h, const double *f, double *qd)
+{
     double L[C7_NJ * C7_NJ], G[C7_NJ * C7_NJ], S[C7_NJ * C7_NJ], V[C7_NJ * C7_NJ];
-    double w[C7_NJ], y[C7_NJ], z[C7_NJ];
+    double w[C7_NJ], y[C7_NJ], z[C7_NJ], u[C7_NJ];
     int i, j, k;
     if (!M || !b || !qd) {
         return C7_ERR_NULL;
@@ -739,6 +744,23 @@ int c7_damp_exact(const double *M, const double *b, double h, double *qd)
             t += V[C7_NJ * k + i] * y[k];
         }
         z[i] = t * exp(-(w[i] > 0.0 ? w[i] : 0.0) * h);  /* w >= 0 but for rounding */
+    }
+    if (f) {  /* z += phi(w) V^T L^-1 f, phi(w) = (1 - exp(-w h)) / w (h at w = 0) */
+        for (i = 0; i < C7_NJ; ++i) {  /* u = L^-1 f (forward substitution) */
+            double t = f[i];
+            for (k = 0; k < i; ++k) {
+                t -= L[C7_NJ * i + k] * u[k];
+            }
+            u[i] = t / L[C7_NJ * i + i];
+        }
+        for (i = 0; i < C7_NJ; ++i) {
+            const double wi = w[i] > 0.0 ? w[i] : 0.0;
+            double t = 0.0;
+            for (k = 0; k < C7_NJ; ++k) {
+                t += V[C7_NJ * k + i] * u[k];
+            }
+            z[i] += t * (wi > 0.0 ? -expm1(-wi * h) / wi : h);
+        }
     }
     for (i = 0; i < C7_NJ; ++i) {  /* y = V z */
         double t = 0.0;

@@ -146,6 +146,11 @@ int c7_rk4_step_at(const double *p, const c7_at_q *at, const double *q, const do
  * -b qd held over a tick diverges beyond b h / I = 2). Returns C7_OK or C7_ERR_NOT_PD. */
 int c7_damp_exact(const double *M, const double *b, double h, double *qd);
 
+/* c7_damp_exact with a force f (7, N m; NULL: none) held over h: the exact solution of
+ * M qdd = f - B qd with M frozen, qd <- expm(-A h) qd + A^-1 (I - expm(-A h)) M^-1 f, A = M^-1 B
+ * (h M^-1 f where b = 0). f = NULL gives c7_damp_exact's bits. Returns C7_OK or C7_ERR_NOT_PD. */
+int c7_damp_flow(const double *M, const double *b, double h, const double *f, double *qd);
+
 /* Whether p holds a damping b > 0 on some joint; if so, p0 = p with it zeroed and b its copy. */
 int c7_split_damping(const double *p, double *p0, double *b);
 

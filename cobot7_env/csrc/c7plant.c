@@ -189,10 +189,31 @@ int c7_stops_apply(const double *p, const double *bounds, double *q, double *qd,
     return stops_apply(p, bounds, q, qd, changed, contacts, &at, &prepared);
 }
 
-int c7_ideal_run(const double *p, const double *bounds, int stops, const double *tau, double dt,
+int c7_hold_speed_limit(const double *qd_limit, double dt, const double *q_start, double *q, double *qd)
+{
+    int j, moved = 0;
+    for (j = 0; j < NJ; ++j) {
+        const double lim = qd_limit[j], step = qd_limit[j] * dt, d = q[j] - q_start[j];
+        if (qd[j] > lim) {
+            qd[j] = lim;
+        } else if (qd[j] < -lim) {
+            qd[j] = -lim;
+        }
+        if (d > step) {
+            q[j] = q_start[j] + step;
+            moved = 1;
+        } else if (d < -step) {
+            q[j] = q_start[j] - step;
+            moved = 1;
+        }
+    }
+    return moved;
+}
+
+int c7_ideal_run(const double *p, const double *bounds, const double *qd_limit, int stops, const double *tau, double dt,
                  long n, double *q, double *qd, long *done, int *contacts)
 {
-    double qn[NJ], qdn[NJ], qdh[NJ], p0[C7_NPARAMS], b[NJ];
+    double qn[NJ], qdn[NJ], qdh[NJ], qs[NJ], p0[C7_NPARAMS], b[NJ];
     c7_at_q at;   /* a stop's kinematics and M of q: the next tick's first stage reuses them */
     int where, changed, prepared = 0, rc;
     /* Damping b > 0: Strang splitting, the exact damping (c7_damp_exact) half a tick on either
@@ -227,6 +248,7 @@ int c7_ideal_run(const double *p, const double *bounds, int stops, const double 
             }
             prepared = 1;
         }
+        memcpy(qs, q, sizeof qs);
         memcpy(q, qn, sizeof qn);
         memcpy(qd, qdn, sizeof qdn);
         if (stops) {
@@ -235,6 +257,11 @@ int c7_ideal_run(const double *p, const double *bounds, int stops, const double 
                 return rc;
             }
             prepared = stop_prepared || (prepared && !changed);
+        }
+        /* after the stops (their impulses move the other joints too): a clip only slows a joint
+         * or pulls it back towards its start, so a stopped one stays stopped and inside */
+        if (c7_hold_speed_limit(qd_limit, dt, qs, q, qd)) {
+            prepared = 0;  /* M(q) of another q */
         }
         *done = k + 1;
     }

@@ -17,10 +17,17 @@ extern "C" {
 int c7_stops_apply(const double *p, const double *bounds, double *q, double *qd, int *changed,
                    int *contacts);
 
-/* n ideal-plant ticks: c7_rk4_step_checked with tau held, then (stops != 0) c7_stops_apply,
- * on (q, qd) in place. *done: the ticks completed; on C7_ERR_OVERFLOW tick *done overflowed and
- * (q, qd) are its start state. *contacts: c7_stops_apply's of the last tick (0 without stops). */
-int c7_ideal_run(const double *p, const double *bounds, int stops, const double *tau, double dt,
+/* Model.qd_limit held over a tick of dt from q_start: each joint's speed clipped to
+ * [-qd_limit, qd_limit] and its displacement q - q_start to [-qd_limit dt, qd_limit dt], so that
+ * no joint outruns the limit inside the tick either (inf: none), in place. Returns whether q
+ * changed. */
+int c7_hold_speed_limit(const double *qd_limit, double dt, const double *q_start, double *q, double *qd);
+
+/* n ideal-plant ticks: c7_rk4_step_checked with tau held, then (stops != 0) c7_stops_apply, then
+ * c7_hold_speed_limit, on (q, qd) in place. *done: the ticks completed; on C7_ERR_OVERFLOW tick *done
+ * overflowed and (q, qd) are its start state. *contacts: c7_stops_apply's of the last tick (0
+ * without stops). */
+int c7_ideal_run(const double *p, const double *bounds, const double *qd_limit, int stops, const double *tau, double dt,
                  long n, double *q, double *qd, long *done, int *contacts);
 
 #ifdef __cplusplus

@@ -110,6 +110,7 @@ JOINT_LIMITS = f"""### Joint limits
     {LIMIT_CONTACT_TOL_RAD:g} rad of a limit or past it is on its stop (``info["limit_contacts"]``
     counts them), and only a non-finite state ends the episode. On the ideal plant and the FMU a
     joint never ends a tick outside its limits; the other engines' stops let a joint that hits them
-    pass by about its speed times their reaction time: under random full torques, up to 0.1 rad on
-    PyBullet (one 1 ms tick at its joint-speed cap of 100 rad/s) and ~1 rad on MuJoCo (its 5 ms soft
-    stop against the ~550 rad/s the wrist joints reach)."""
+    pass by about its speed times their reaction time: under random full torques, up to ~0.4 rad on
+    PyBullet (one 1 ms tick at the ~400 rad/s the wrist joints reach) and ~0.3 rad on MuJoCo (its
+    2 ms soft stop); with the model's joint-speed limit ``qd_limit``, by at most one tick of travel
+    at that speed on every plant."""

@@ -186,7 +186,7 @@ class Arm:
             self.plant = make_plant(self.plant_name, model, dt=self.dt, **self.plant_options)
             self._plant_key = (model.payload_mass, tuple(model.payload_offset))
         if key != self._plant_key:
-            self.plant.set_payload(v["payload_mass"], v["payload_offset"])  # type: ignore[attr-defined]
+            self.plant.set_payload(v["payload_mass"], v["payload_offset"])  # type: ignore[attr-defined]  # settable: checked at __init__
             self._plant_key = key
         self.friction = v["joint_friction"] if v["joint_friction"].any() else None
         # A plant that takes its damping integrates the friction inside its physics, stably for any

@@ -28,9 +28,9 @@ What is carried over from the model (``Model``), and the choices made here:
   model's own RK4 (``IdealPlant``, the FMU) does and agrees with it to ~1e-9 rad after a 1 s
   fall (``tests/plants/test_mujoco.py``);
 * joint limits: with ``limit_stops`` (default) each hinge is limited to [q_min, q_max] by MuJoCo's
-  soft limit constraint, time constant :data:`LIMIT_SOLREF` (5 ms, critically damped), as
-  PyBullet holds the URDF's limits (it overshoots a limit by ~0.5 mm at 1 rad/s and relaxes back
-  in ~5 ms); a joint still gets past its limit, so the envs' v0 termination on q outside the
+  soft limit constraint, time constant :data:`LIMIT_SOLREF` (2 ms, critically damped), as
+  PyBullet holds the URDF's limits (it overshoots a limit by ~1 mrad at 1 rad/s and relaxes back
+  in a few ms); a joint still gets past its limit, so the envs' v0 termination on q outside the
   limits is the same on both engines. ``limit_stops=False`` frees the joints (the ideal plant and
   the FMU have no limits);
 * collisions: none. The geoms (the URDF's cylinders, :data:`LINK_RADIUS`) are visual only
@@ -56,8 +56,11 @@ from .urdf import COLORS, LINK_RADIUS
 #: The integrators offered, MJCF names; the first is the default (see the module docstring).
 INTEGRATORS = ("implicitfast", "RK4")
 DEFAULT_INTEGRATOR = INTEGRATORS[0]
-#: MuJoCo's solref of the joint-limit constraint: (time constant s, damping ratio).
-LIMIT_SOLREF = (0.005, 1.0)
+#: MuJoCo's solref of the joint-limit constraint: (time constant s, damping ratio). 2 ms: two
+#: ticks at 1 ms, the stiffest stop MuJoCo integrates stably (its "refsafe" floor of 2 time steps
+#: raises it at a larger dt); with it a joint at a speed limit passes its stop by at most one tick
+#: of travel (tests/envs/test_arm.py), as on PyBullet.
+LIMIT_SOLREF = (0.002, 1.0)
 #: Names in the generated model: joint i (1..7) ``joint{i}``, its actuator ``motor{i}``, body ``link{i}``.
 JOINT_NAMES = tuple(f"joint{i + 1}" for i in range(N_JOINTS))
 ACTUATOR_NAMES = tuple(f"motor{i + 1}" for i in range(N_JOINTS))

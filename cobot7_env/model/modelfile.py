@@ -48,6 +48,7 @@ RANGES = (
     Range("q_max[i] - q_min[i]", "limits.q_max_deg[i] - q_min_deg[i]", "rad", 0, True, hi=_2PI),
     Range("tau_max[i]", "limits.tau_max[i]", "N m", 0, True),
     Range("qd_max[i]", "limits.qd_max[i]", "rad/s", 0, True),
+    Range("qd_limit[i]", "limits.qd_limit[i]", "rad/s", 0, True),
     Range("mass[i]", "link[i].mass", "kg", 0, True, hi=1000),
     Range("com[i][k]", "link[i].com[k]", "m", lo=-10, hi=10),
     Range("inertia[i] moment", "link[i].inertia moment", "kg m^2", 0, True, hi=1000),
@@ -84,6 +85,7 @@ _SHAPES = {
     "q_max": (7,),
     "tau_max": (7,),
     "qd_max": (7,),
+    "qd_limit": (7,),
     "mass": (7,),
     "com": (7, 3),
     "inertia": (7, 3, 3),
@@ -172,9 +174,9 @@ def _short(x: Any) -> str:
     return text if len(text) <= 80 else text[:77] + "..."
 
 
-def _numbers(x: Any, shape: tuple[int, ...], name: str, base: int = 0) -> np.ndarray:
+def _numbers(x: Any, shape: tuple[int, ...], name: str, base: int = 0, inf: bool = False) -> np.ndarray:
     """``x`` as a read-only float64 array of ``shape``, or a ModelError naming ``name`` (indices
-    from ``base``), the value and what was expected."""
+    from ``base``), the value and what was expected; finite, or with ``inf`` finite or +inf."""
     want = "a number" if not shape else " x ".join(map(str, shape)) + " numbers"
     bad = _non_number(x)
     if bad is not None:
@@ -188,10 +190,11 @@ def _numbers(x: Any, shape: tuple[int, ...], name: str, base: int = 0) -> np.nda
         raise ModelError(f"{name} = {_short(x)}: expected {want} ({exc})") from None
     if arr.shape != shape:
         raise ModelError(f"{name} = {_short(x)}: expected {want}, got shape {arr.shape}")
-    if not np.isfinite(arr).all():
-        idx = tuple(int(j) for j in np.argwhere(~np.isfinite(arr))[0])
+    nonfinite = ~(np.isfinite(arr) | (arr == math.inf)) if inf else ~np.isfinite(arr)
+    if nonfinite.any():
+        idx = tuple(int(j) for j in np.argwhere(nonfinite)[0])
         where = name + "".join(f"[{j + base}]" for j in idx)
-        raise ModelError(f"{where} = {arr[idx]}: expected a finite number")
+        raise ModelError(f"{where} = {arr[idx]}: expected a finite number{' or inf (none)' if inf else ''}")
     arr.setflags(write=False)
     return arr
 
@@ -227,6 +230,7 @@ _FILE = {
     "q_max": ("limits", "q_max_deg"),
     "tau_max": ("limits", "tau_max"),
     "qd_max": ("limits", "qd_max"),
+    "qd_limit": ("limits", "qd_limit"),
     "gravity": ("gravity", "g"),
     "payload_mass": ("payload", "mass"),
     "payload_offset": ("payload", "offset"),
@@ -237,6 +241,10 @@ _DEFAULTS: dict[str, dict[str, Any]] = {
     "payload": {"mass": 0.0, "offset": [0.0] * 3},
     "damping": {"b": [0.0] * N_JOINTS},
 }
+#: Keys a table may leave out, with their values (the table itself is required).
+_OPTIONAL: dict[str, dict[str, Any]] = {"limits": {"qd_limit": [math.inf] * N_JOINTS}}
+#: Fields whose entries may be +inf (none): every other number must be finite.
+UNBOUNDED = ("qd_limit",)
 _TOP_KEYS = ("name", "version", "link", *_TABLES, "control", "clik", "cases")  # last 3: spec.py's
 _LINK_KEYS = ("mass", "com", "inertia", "inertia_paper")
 
@@ -290,11 +298,11 @@ def _read(raw: Any, inertia_key: str) -> dict[str, Any]:
                 f"missing table [{t}]" if table is None else f"{t} = {_short(table)}: expected a [{t}] table"
             )
         _known(table, keys, f"{t}.")
-        tables[t] = {**_DEFAULTS.get(t, {}), **table}
+        tables[t] = {**_DEFAULTS.get(t, {}), **_OPTIONAL.get(t, {}), **table}
     fields: dict[str, Any] = {"name": name, **_links(raw, inertia_key)}
     for field, (t, key) in _FILE.items():
         if key not in tables[t]:
             raise ModelError(f"missing key '{t}.{key}'")
-        value = _numbers(tables[t][key], _SHAPES[field], f"{t}.{key}", base=1)
+        value = _numbers(tables[t][key], _SHAPES[field], f"{t}.{key}", base=1, inf=field in UNBOUNDED)
         fields[field] = np.deg2rad(value) if key.endswith("_deg") else value
     return fields

@@ -25,6 +25,7 @@ the Model's units (rad where the file has degrees). "required" is physics and al
     q_max[i] - q_min[i] limits.q_max_deg[i] - q_min_deg[i] rad       > 0      <= 2 pi
     tau_max[i]          limits.tau_max[i]                  N m       > 0
     qd_max[i]           limits.qd_max[i]                   rad/s     > 0
+    qd_limit[i]         limits.qd_limit[i]                 rad/s     > 0
     mass[i]             link[i].mass                       kg        > 0      <= 1000
     com[i][k]           link[i].com[k]                     m                  -10 .. 10
     inertia[i] moment   link[i].inertia moment             kg m^2    > 0      <= 1000
@@ -35,10 +36,11 @@ the Model's units (rad where the file has degrees). "required" is physics and al
     damping[i]          damping.b[i]                       N m s/rad >= 0     <= 10000
     =================== ================================== ========= ======== =============
 
-Every number is also finite and each inertia symmetric. "moment": its principal moments (the
-file gives them as the diagonal); "triangle": the two smaller moments' sum less the largest, which
-no real body has negative (PyBullet zeroes such an inertia); Table 3 as printed breaks it on
-links 2 and 3 (docs/model.md#robot), so the ``paper`` variant is exempt from that row.
+Every number is also finite (``qd_limit`` may be inf: no limit) and each inertia symmetric.
+"moment": its principal moments (the file gives them as the diagonal); "triangle": the two smaller
+moments' sum less the largest, which no real body has negative (PyBullet zeroes such an inertia);
+Table 3 as printed breaks it on links 2 and 3 (docs/model.md#robot), so the ``paper`` variant is
+exempt from that row.
 """
 
 from __future__ import annotations
@@ -58,7 +60,7 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover - Python 3.10: the backport
     import tomli as tomllib
 
-from .modelfile import _SHAPES, DATA_FILE, N_JOINTS, RANGES, VARIANTS, _check_ranges, _numbers, _read, _short  # noqa: F401  (RANGES: the table this docstring cites)
+from .modelfile import _SHAPES, DATA_FILE, N_JOINTS, RANGES, UNBOUNDED, VARIANTS, _check_ranges, _numbers, _read, _short  # noqa: F401  (RANGES: the table this docstring cites)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -68,7 +70,11 @@ class Model:
     Attributes:
         d, a, alpha: DH parameters (size 7), m, m, rad; theta_i = q_i (eq. 1).
         q_min, q_max: joint limits (size 7), rad.
-        tau_max: torque limits (size 7), N m.  qd_max: velocity limits (size 7), rad/s.
+        tau_max: torque limits (size 7), N m.  qd_max: the joint speeds' scale in the
+            observation (size 7), rad/s, not a limit.
+        qd_limit: the hard joint-speed limit every plant holds (size 7), rad/s: each joint's
+            speed is clipped to [-qd_limit, qd_limit] at the end of every tick; inf (the
+            default): none.
         mass: link masses (size 7), kg.  com: centres of mass (7, 3), m, in DH frame i.
         inertia: inertia tensors about the centre of mass (7, 3, 3), kg m^2, DH frame i axes.
         gravity: (3,), m/s^2, base frame.
@@ -92,6 +98,7 @@ class Model:
     com: np.ndarray
     inertia: np.ndarray
     gravity: np.ndarray
+    qd_limit: np.ndarray = dataclasses.field(default_factory=lambda: np.full(N_JOINTS, np.inf))
     payload_mass: float = 0.0
     payload_offset: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3))
     damping: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(N_JOINTS))
@@ -105,7 +112,7 @@ class Model:
         if not isinstance(self.check_ranges, bool):
             raise ModelError(f"check_ranges = {_short(self.check_ranges)}: expected True or False")
         for field, shape in _SHAPES.items():
-            arr = _numbers(getattr(self, field), shape, field)
+            arr = _numbers(getattr(self, field), shape, field, inf=field in UNBOUNDED)
             object.__setattr__(self, field, float(arr) if field == "payload_mass" else arr)
         asymmetric = np.abs(self.inertia - self.inertia.transpose(0, 2, 1)).max(axis=(1, 2)) > 1e-15
         if asymmetric.any():

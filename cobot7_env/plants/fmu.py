@@ -10,6 +10,10 @@ so that :func:`cobot7_env.experiments.reproduce.run_dynamic` closes the paper's 
 like Simulink's, the torque held over each 1 ms step. The FMU is instantiated once; ``reset`` is
 ``fmi2Reset`` followed by a new initialisation with q0, qd0 as its start parameters.
 
+The model's hard joint-speed limit ``qd_limit`` (none by default) is held here too, as on every
+plant (:func:`~cobot7_env.plants.base.hold_speed_limit`): after a step that outran it the state
+is corrected and the FMU restarts from it.
+
 The FMU models no joint-limit stops (its joints are free, as the model's). ``limit_stops=True``
 adds them here, in the wrapper, as :class:`~cobot7_env.plants.ideal.IdealPlant` does
 (:class:`~cobot7_env.plants.stops.LimitStops`, rigid and inelastic, after every step): the state
@@ -37,7 +41,7 @@ import numpy as np
 from ..errors import Cobot7ValueError, PlantClosedError, PlantNotResetError
 from ..model.kinematics import check_q
 from ..model.params import N_JOINTS, Model
-from .base import PlantBase, check_damping
+from .base import PlantBase, check_damping, hold_speed_limit, speed_limit
 from .quiet import same_cwd
 from .stops import LimitStops, check_limit_stops
 
@@ -116,6 +120,7 @@ class FmuPlant(PlantBase):
         self.damping: np.ndarray | None = None  # None: the FMU's own damping parameters
         self.payload: tuple[float, np.ndarray] | None = None  # None: the FMU's own payload parameters
         self._model = model if model is not None else Model.default()  # set_payload's checks
+        self._qd_limit = speed_limit(self._model)  # held here, as the stops: the FMU is the free arm
         self._tau = (ctypes.c_double * _N)()
         self._x = (ctypes.c_double * (2 * _N))()
         self._fmu.instantiate()
@@ -187,6 +192,7 @@ class FmuPlant(PlantBase):
         fmu = self._require(initialized=True)
         if self._diverged:
             return
+        start = self.state()[0] if self._qd_limit is not None else None
         self._tau[:] = tau.tolist()
         fmu.fmi2SetReal(fmu.component, self._vr_tau, _N, self._tau)
         try:
@@ -196,9 +202,13 @@ class FmuPlant(PlantBase):
             self._diverged = True  # reported as MuJoCo's is: a NaN state until the next reset
             return
         self._steps += 1
-        if self._stops is not None:
+        if self._stops is not None or self._qd_limit is not None:
             q, qd = self.state()
-            if self._stops.apply(q, qd):
+            stopped = self._stops is not None and self._stops.apply(q, qd)
+            # after the stops, as the ideal plant (their impulses move the other joints too)
+            limit = self._qd_limit
+            limited = start is not None and limit is not None and hold_speed_limit(limit, self.dt, start, q, qd)
+            if stopped or limited:
                 self._start(q, qd)
 
     def state(self) -> tuple[np.ndarray, np.ndarray]:

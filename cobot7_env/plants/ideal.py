@@ -20,7 +20,8 @@ class IdealPlant(PlantBase):
     :class:`~.base.Plant` protocol). Viscous damping (the model's, or :meth:`set_damping`'s) is
     integrated exactly (``c7_damp_exact``: M frozen over half a tick) half a tick before and half
     a tick after the undamped RK4 step (Strang splitting), so that it is stable for any damping;
-    without damping the RK4 step alone.
+    without damping the RK4 step alone. Each tick ends with the model's ``qd_limit`` (none by
+    default) held, as on every plant (:func:`~.base.hold_speed_limit`).
 
     Args:
         model: the plant's model. dt: the tick, s.
@@ -36,6 +37,7 @@ class IdealPlant(PlantBase):
         self._params = model.c_params().copy()  # set_damping writes its damping
         self.damping = np.array(model.damping, dtype=np.float64)
         self._bounds = np.concatenate([model.q_min, model.q_max]).astype(np.float64)
+        self._qd_limit = np.array(model.qd_limit, dtype=np.float64)
         self.q, self.qd = np.zeros(N_JOINTS), np.zeros(N_JOINTS)
 
     def reset(self, q0, qd0=None) -> None:
@@ -60,7 +62,7 @@ class IdealPlant(PlantBase):
             dyn.rk4_step(self.model, self.q, self.qd, tau, self.dt)
         stops = self._stops
         done, contacts = _c7.ideal_run(
-            self._params, self._bounds, tau, self.q, self.qd, self.dt, int(n), stops is not None
+            self._params, self._bounds, self._qd_limit, tau, self.q, self.qd, self.dt, int(n), stops is not None
         )
         if stops is not None and n > 0:
             stops.contacts = contacts

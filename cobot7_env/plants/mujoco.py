@@ -6,7 +6,9 @@ naming that command.
 Each instance compiles its own ``MjModel`` and owns its ``MjData`` (no global state; ~1 ms to
 build). The joint torque goes to the actuators' ``ctrl`` (motors, gear 1, not clamped) and is held
 over the tick; damping, gravity, the payload, the integrator and the limit stops are the generated
-model's (see :mod:`cobot7_env.export.mujoco`).
+model's (see :mod:`cobot7_env.export.mujoco`). The model's hard joint-speed limit ``qd_limit``
+(none by default; MuJoCo has no such limit of its own) is held after every tick, as every plant
+holds it (:func:`~cobot7_env.plants.base.hold_speed_limit` on MuJoCo's qpos and qvel).
 
 Divergence. MuJoCo resets its data to q = 0 (and prints a warning, which its default handler
 also appends to ``./MUJOCO_LOG.TXT``) when a position, velocity or
@@ -27,7 +29,7 @@ from ..errors import Cobot7TypeError, Cobot7ValueError, PlantClosedError
 from ..export import mujoco as mjx
 from ..model.kinematics import check_q
 from ..model.params import N_JOINTS, Model
-from .base import PlantBase, check_damping
+from .base import PlantBase, check_damping, hold_speed_limit, speed_limit
 
 _F64, _SHAPE = np.dtype(np.float64), (N_JOINTS,)
 #: MuJoCo's mjMAXVAL: a larger ctrl, position, velocity or acceleration counts as diverged.
@@ -45,8 +47,8 @@ class MujocoPlant(PlantBase):
         limit_stops: hold the joints at their limits with MuJoCo's soft limit constraint, as
             PyBullet holds the URDF's (default); False leaves them free, as the ideal plant
             and the FMU are by default. The soft stop lets a joint past its limit by about its
-            speed times the stop's 5 ms time constant: ~2-8 mrad at 1 rad/s, up to ~1 rad at
-            the ~500 rad/s that random full torques reach on the light wrist joints.
+            speed times the stop's 2 ms time constant: ~1 mrad at 1 rad/s, up to ~0.3 rad at
+            the ~400 rad/s that random full torques reach on the light wrist joints.
     """
 
     def __init__(
@@ -68,6 +70,7 @@ class MujocoPlant(PlantBase):
         self._bad = tuple(int(w) for w in (warn.mjWARN_BADQPOS, warn.mjWARN_BADQVEL, warn.mjWARN_BADQACC))
         self._steps, self._diverged = 0, False
         self.damping = np.array(model.damping, dtype=np.float64)
+        self._qd_limit = speed_limit(model)  # clipped after each mj_step: MuJoCo has no such limit
 
     def reset(self, q0, qd0=None) -> None:
         q0 = check_q(q0, "q0")
@@ -109,7 +112,10 @@ class MujocoPlant(PlantBase):
         if self._diverged:
             return
         self._ctrl[:] = tau
-        self._step(self._m, d)
+        if self._qd_limit is None:
+            self._step(self._m, d)
+        else:
+            self._limited_step()
         self._steps += 1
         self._check_divergence()
 
@@ -124,9 +130,20 @@ class MujocoPlant(PlantBase):
         if self._diverged or n == 0:
             return
         self._ctrl[:] = tau
-        self._step(self._m, self._d, int(n))
+        if self._qd_limit is None:
+            self._step(self._m, self._d, int(n))
+        else:
+            for _ in range(int(n)):
+                self._limited_step()
         self._steps += int(n)
         self._check_divergence()
+
+    def _limited_step(self) -> None:
+        """One mj_step, then the speed limit held (on MuJoCo's qpos and qvel: it has no such limit)."""
+        start, limit = self._qpos.copy(), self._qd_limit
+        self._step(self._m, self._d)
+        if limit is not None:
+            hold_speed_limit(limit, self.dt, start, self._qpos, self._qvel)
 
     def state(self) -> tuple[np.ndarray, np.ndarray]:
         if self._d is None:

@@ -14,13 +14,19 @@ from typing import Any
 import numpy as np
 
 from ..errors import Cobot7ValueError, EngineConnectionError
+from ..export.fmu_variables import RUNAWAY_QD
 from ..export.urdf import REPO_URDF, REVOLUTE_JOINT_INDEX, urdf_string
 from ..model._core import _c7
 from ..model.kinematics import check_q
 from ..model.params import N_JOINTS, Model
-from .base import MAX_IMAGE_SIZE, PlantBase, check_damping, check_image_size  # noqa: F401  (MAX_IMAGE_SIZE: render()'s limit)
+from .base import MAX_IMAGE_SIZE, PlantBase, check_damping, check_image_size, hold_speed_limit, speed_limit  # noqa: F401  (MAX_IMAGE_SIZE: render()'s limit)
 from .quiet import quiet_fds
 from .stops import check_limit_stops
+
+#: PyBullet's own joint-speed cap (btMultiBody's maxCoordinateVelocity, 100 rad/s by default),
+#: lifted above the runaway bound (plants.base.runaway): the model's ``qd_limit`` is the one limit,
+#: and a diverging PyBullet state is seen as every other engine's.
+LIFTED_SPEED_CAP = 10 * RUNAWAY_QD
 
 
 @functools.cache
@@ -77,6 +83,7 @@ class PyBulletSim:
         self.joints = list(REVOLUTE_JOINT_INDEX)
         for link in range(-1, c.getNumJoints(self.body)):
             c.changeDynamics(self.body, link, linearDamping=0.0, angularDamping=0.0, jointDamping=0.0)
+        c.changeDynamics(self.body, -1, maxJointVelocity=LIFTED_SPEED_CAP)  # one cap for the whole body
         c.setJointMotorControlArray(self.body, self.joints, pybullet.VELOCITY_CONTROL, forces=[0.0] * N_JOINTS)
 
     def reset(self, q, qd=None) -> None:
@@ -157,18 +164,26 @@ class PyBulletPlant(PlantBase):
     """The generated URDF in PyBullet, torque-driven every tick (the :class:`~.base.Plant` protocol).
 
     Viscous damping b (the model's, or :meth:`set_damping`'s; PyBullet's own joint damping is off)
-    is applied as the torque ``M (expm(-M^-1 B dt) qd - qd) / dt`` (``_c7.damping_torque``, M from
-    the model the URDF is generated from): PyBullet's semi-implicit Euler step adds ``dt M^-1 tau``
-    to the velocities, so the linear damping is integrated exactly over the tick and is stable for
-    any b (PyBullet's joint damping, like an explicit ``-b qd``, is applied from the tick's start
-    velocity and oscillates, then diverges, once ``b dt / I`` passes 2). Its cost: one
-    ``getJointStates`` and one C call (M, a Cholesky, a 7x7 eigensolve) a tick, only while b > 0.
+    is applied as an extra torque (``_c7.damping_torque``, M and the bias c = C qd + g from the
+    model the URDF is generated from): PyBullet's semi-implicit Euler step adds ``dt M^-1 (tau -
+    c)`` to the velocities, and the extra torque makes that the exact solution over the tick of
+    ``M qdd = tau - c - B qd`` with M and c frozen, ``expm(-A dt) qd + A^-1 (I - expm(-A dt))
+    M^-1 (tau - c)``, A = M^-1 B: stable for any b (PyBullet's joint damping, like an explicit
+    ``-b qd``, is applied from the tick's start velocity and oscillates, then diverges, once
+    ``b dt / I`` passes 2), and the torque's own increment is damped within the tick too (a flow
+    of the start velocity alone leaves it undamped: joint 7 under b = 1 then settles at 2.2x the
+    speed tau / b). Its cost: one ``getJointStates`` and one C call (M, c, a Cholesky, a 7x7
+    eigensolve) a tick, only while b > 0.
 
     Joint limits: PyBullet holds the URDF's revolute limits [q_min, q_max] with its own limit
     constraint, always (``limit_stops`` is True and only True: the URDF is the export layer's).
     A joint driven into a limit passes it by about one tick of its travel and is pushed back
-    onto it (~0.5 mrad at 1 rad/s; under random full torques, where PyBullet's joint-speed cap of
-    100 rad/s is reached, up to ~0.1 rad), then rests on it while pushed.
+    onto it (~0.5 mrad at 1 rad/s), then rests on it while pushed.
+
+    Joint speeds: PyBullet's own cap (100 rad/s by default, for the whole body) is lifted
+    (:data:`LIFTED_SPEED_CAP`); the model's ``qd_limit`` (none by default) is held as on every
+    plant (:func:`~.base.hold_speed_limit` after every tick: ``getJointStates`` before and after
+    it, and ``resetJointState`` for a joint that outran it; a cost only where a limit is set).
 
     Args:
         model: the plant's model (payload included). dt: the tick, s.
@@ -189,6 +204,7 @@ class PyBulletPlant(PlantBase):
         self.damping = np.array(model.damping, dtype=np.float64)
         self._b = self.damping if self.damping.any() else None
         self._tau_f = np.empty(N_JOINTS)
+        self._qd_limit = speed_limit(model)
         # Bound once: ``BulletClient.__getattr__`` builds a partial on every attribute access
         # (~3 us, against ~30 us per tick of the environments' torque mode).
         client, pb = self.sim.client, self.sim._pb
@@ -212,16 +228,31 @@ class PyBulletPlant(PlantBase):
         self._b = self.damping if self.damping.any() else None
 
     def step(self, tau) -> None:
-        if self._b is not None:
-            q, qd = self.state()
-            tau_f = _c7.damping_torque(self._params, q, qd, self._b, self.dt, self._tau_f)
-            tau = np.asarray(tau, dtype=np.float64) + tau_f
-        # PyBullet clears the motor torques after every stepSimulation: set them at each tick.
-        self._set_torque(forces=tau if isinstance(tau, list) else np.asarray(tau, dtype=np.float64).tolist())
+        b, limit = self._b, self._qd_limit
+        if b is None and limit is None:
+            self._set_torque(forces=tau if isinstance(tau, list) else np.asarray(tau, dtype=np.float64).tolist())
+            self._step_simulation()  # PyBullet clears the motor torques after every step: set at each tick
+            return
+        start, qd = self.state()
+        tau = np.asarray(tau, dtype=np.float64)
+        if b is not None:
+            tau = tau + _c7.damping_torque(self._params, start, qd, tau, b, self.dt, self._tau_f)
+        self._set_torque(forces=tau.tolist())
         self._step_simulation()
+        if limit is not None:
+            self._hold_speed_limit(limit, start)
+
+    def _hold_speed_limit(self, limit: np.ndarray, start: np.ndarray) -> None:
+        """The joints that outran ``limit`` over the tick set back (``hold_speed_limit``)."""
+        q, qd = self.state()
+        q_was, qd_was = q.copy(), qd.copy()
+        if hold_speed_limit(limit, self.dt, start, q, qd):
+            reset = self.sim.client.resetJointState
+            for i in np.flatnonzero((q != q_was) | (qd != qd_was)):
+                reset(self.sim.body, self.sim.joints[i], float(q[i]), float(qd[i]))
 
     def step_many(self, tau, n: int) -> None:
-        if self._b is not None:
+        if self._b is not None or self._qd_limit is not None:
             return super().step_many(tau, n)
         forces = tau if isinstance(tau, list) else np.asarray(tau, dtype=np.float64).tolist()
         set_torque, step_simulation = self._set_torque, self._step_simulation

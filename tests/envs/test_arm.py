@@ -155,6 +155,8 @@ def test_a_diverging_plant_ends_the_episode_as_every_plant_does(plant, control, 
         pytest.importorskip("mujoco")
     monkeypatch.chdir(tmp_path)  # MuJoCo logs its warning to ./MUJOCO_LOG.TXT
     env = make("cobot7/TrackLine-v0", plant=plant, model=_feather_wrist(), control=control)
+    if plant == "mujoco":  # without its limit stops, as the ideal plant and the FMU (its stop holds the wrist)
+        env.unwrapped.robot.plant_options["limit_stops"] = False
     env.reset(seed=0)
     obs, reward, terminated, _, info = env.step(np.ones(7, np.float32))
     assert terminated and info["termination_reason"] == "non_finite_state"
@@ -162,19 +164,18 @@ def test_a_diverging_plant_ends_the_episode_as_every_plant_does(plant, control, 
     env.close()
 
 
-def test_pybullet_holds_its_joint_speeds_so_its_state_stays_finite():
-    """PyBullet caps joint speeds at 100 rad/s, below the runaway bounds: the same friction runs
-    on, bounded, with finite observations and rewards."""
+def test_pybullet_under_the_largest_friction_stays_finite():
+    """The largest friction the mismatch takes (1e4 N m s/rad, b dt / I ~ 2e4 on joint 7) runs on
+    PyBullet with finite observations and rewards and at rest (the exact damping flow; PyBullet has
+    no hidden speed cap to hold it now)."""
     env = make("cobot7/TrackLine-v0", plant="pybullet", control="residual", joint_friction=1e4,
                joint_limits="enforce")
     env.reset(seed=0)
     for _ in range(5):
-        obs, reward, terminated, _, _ = env.step(np.zeros(7, np.float32))
+        obs, reward, terminated, _, _ = env.step(np.ones(7, np.float32))
         assert np.isfinite(obs).all() and np.isfinite(reward) and not terminated
-    assert np.abs(env.unwrapped.robot.qd).max() <= 100.0 + 1e-9
+    assert np.abs(env.unwrapped.robot.qd).max() < 1.0
     env.close()
-
-
 
 
 class _NoDampingPlant:
@@ -267,3 +268,36 @@ def test_a_randomised_payload_on_the_fmu_plant_keeps_its_fmu_and_gives_the_ideal
     finally:
         fmu.close()
         ideal.close()
+
+
+@pytest.mark.parametrize("plant", ["pybullet", "mujoco", "ideal", "fmu"])
+def test_under_random_full_torques_no_plant_lets_a_joint_past_its_limit_by_more_than_a_tick(plant, tmp_path,
+                                                                                            monkeypatch):
+    """joint_limits="enforce" with a joint-speed limit of 10 rad/s: random full torques (1 kHz
+    actions, a new direction every 0.1 s, 1.5 s) drive the joints onto their stops again and again,
+    and no tick ends with a joint beyond a limit by more than one tick's travel at that speed
+    (10 mrad)."""
+    if plant == "mujoco":
+        pytest.importorskip("mujoco")
+    monkeypatch.chdir(tmp_path)  # MuJoCo logs a divergence to ./MUJOCO_LOG.TXT
+    limit, dt = 10.0, 1e-3
+    model = Model.default().replace(qd_limit=np.full(7, limit))
+    env = make("cobot7/Reach-v0", plant=plant, model=model, control="torque", joint_limits="enforce",
+               action_rate_hz=1000.0, max_episode_steps=500)
+    rng = np.random.default_rng(5)
+    env.reset(seed=5)
+    worst, speed, contacts = -np.inf, 0.0, 0
+    for k in range(1500):
+        if k % 100 == 0:  # a new full-torque direction every 0.1 s: the joints run onto their stops
+            action = rng.choice([-1.0, 1.0], 7).astype(np.float32)
+        _, _, terminated, truncated, info = env.step(action)
+        contacts += info["limit_contacts"]
+        q, qd = env.unwrapped.robot.q, env.unwrapped.robot.qd
+        worst = max(worst, float(np.max(np.maximum(model.q_min - q, q - model.q_max))))
+        speed = max(speed, float(np.abs(qd).max()))
+        assert not terminated
+        if truncated:
+            env.reset()
+    env.close()
+    assert speed == pytest.approx(limit) and contacts > 100  # the speed limit reached, the stops hit
+    assert worst <= limit * dt, worst

@@ -19,12 +19,12 @@ from cobot7_env.tasks.track import TrackRewardWeights
 
 from ._util import make
 
-#: How far past a limit a joint may be at the end of a step under random full torques, rad: the
-#: ideal plant and the FMU put it back on the limit (0); PyBullet's stop acts from the tick after
-#: contact, so a joint passes it by up to one tick of travel at PyBullet's joint-speed cap of
-#: 100 rad/s (0.1 rad); MuJoCo's soft stop (time constant 5 ms) lets it in by about speed x 5 ms / e,
-#: ~0.9 rad at the ~550 rad/s the light wrist joints reach.
-TOLERANCE_RAD = {"ideal": 0.0, "fmu": 0.0, "pybullet": 0.1, "mujoco": 1.0}
+#: How far past a limit a joint may be at the end of a step under random full torques (no speed
+#: limit), rad: the ideal plant and the FMU put it back on the limit (0); PyBullet's stop acts from
+#: the tick after contact, so a joint passes it by up to one tick of travel at the ~400 rad/s the
+#: light wrist joints reach (0.40 rad measured); MuJoCo's soft stop (time constant 2 ms) lets it in
+#: by about speed x 2 ms / e (0.28 rad measured).
+TOLERANCE_RAD = {"ideal": 0.0, "fmu": 0.0, "pybullet": 0.5, "mujoco": 0.4}
 EPISODES = 2
 
 

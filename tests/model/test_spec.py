@@ -151,8 +151,12 @@ def _apply(raw: dict, how: str, path: tuple, value) -> None:
 
 
 def _finite(obj) -> bool:
-    arrays = [v for v in vars(obj).values() if isinstance(v, np.ndarray)]
-    return all(np.isfinite(a).all() for a in arrays)
+    """Every array of ``obj`` finite, but a field that may be +inf (none: modelfile.UNBOUNDED)."""
+    from cobot7_env.model.modelfile import UNBOUNDED
+
+    arrays = [(k, v) for k, v in vars(obj).items() if isinstance(v, np.ndarray)]
+    return all(np.isfinite(a).all() or (k in UNBOUNDED and not np.isnan(a).any() and (a > 0).all())
+               for k, a in arrays)
 
 
 @settings(max_examples=EXAMPLES, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])

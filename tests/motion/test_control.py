@@ -87,8 +87,9 @@ def test_pybullet_plant_free_fall_matches_model(model):
 
 
 def test_pybullet_plant_damping_applied(model):
-    """Gravity compensated, one tick: PyBullet's velocities are the damping's exact flow over the
-    tick (scipy's expm of -M^-1 B dt) plus the tick's undamped acceleration (Coriolis)."""
+    """Gravity compensated, one tick: PyBullet's velocities are the exact solution over the tick of
+    M qdd = f - B qd with M and the undamped force f frozen (scipy's expm of -A dt, A = M^-1 B):
+    expm(-A dt) qd0 + A^-1 (I - expm(-A dt)) M^-1 f, M^-1 f the undamped acceleration (Coriolis)."""
     linalg = pytest.importorskip("scipy.linalg")
     damped = model.replace(damping=np.full(7, 2.0))
     q0 = random_q(model, 1, seed=46, margin=0.5)[0]
@@ -101,10 +102,29 @@ def test_pybullet_plant_damping_applied(model):
         qd = plant.state()[1]
     finally:
         plant.close()
-    flow = linalg.expm(-np.linalg.solve(dyn.mass_matrix(model, q0), np.diag(damped.damping)) * 1e-3) @ qd0
+    a = np.linalg.solve(dyn.mass_matrix(model, q0), np.diag(damped.damping))
+    decay = linalg.expm(-a * 1e-3)
     rest = dyn.forward_dynamics(model, q0, qd0, g)  # undamped: the Coriolis acceleration
-    np.testing.assert_allclose(qd, flow + 1e-3 * rest, rtol=1e-3, atol=1e-4)
+    np.testing.assert_allclose(qd, decay @ qd0 + np.linalg.solve(a, np.eye(7) - decay) @ rest, rtol=1e-3, atol=1e-4)
     assert np.all(qd < qd0)  # and it did decelerate every joint
+
+
+def test_pybullet_under_stiff_damping_reaches_the_steady_speed_of_the_torque(model):
+    """A constant torque on joint 7 under b = 1 N m s/rad on every joint (b dt / I = 1.9 there),
+    no gravity: the speed settles at tau / b, as the continuous dynamics say (an exact flow of the
+    start velocity alone, the torque's increment of each tick left undamped, settles 2.2x higher)."""
+    weightless = model.replace(gravity=np.zeros(3), damping=np.full(7, 1.0))
+    tau = np.zeros(7)
+    tau[6] = 0.01
+    plant = PyBulletPlant(weightless)
+    try:
+        plant.reset(np.radians([0.0, 180.0, 0.0, 180.0, 0.0, 180.0, 0.0]))
+        plant.step_many(tau, 300)
+        qd = plant.state()[1]
+    finally:
+        plant.close()
+    assert qd[6] == pytest.approx(0.01, rel=0.01)
+    assert np.abs(qd[:6]).max() < 1e-4
 
 
 def test_plant_rejects_bad_state(model):
