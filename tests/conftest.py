@@ -46,19 +46,22 @@ def c_compiler() -> str:
 # `python3 dev.py test` runs pytest -n <cores> --dist loadgroup --no-loadscope-reorder: xdist hands
 # each group below to one worker, whole, in the order of the items. Each test is grouped with its
 # module (its module-scoped fixtures are then built once, as under --dist loadscope), the users of
-# the agents' session fixture `trained` with each other (it trains three runs), and the groups that
+# the agents' session fixture `trained` with each other (it trains three runs), the two sweep
+# modules with each other (their session fixture `long_reference` sweeps once), and the groups that
 # take longest go first (longest processing time first), so no worker is left alone with one at the
 # end. The fast lane, `python3 dev.py test --fast`, is `-m "not slow"`.
 
 TRAINED = "trained"  # the group of tests/agents/conftest.py's `trained` users
+#: The two sweep modules, one group: they share tests/agents/conftest.py's `long_reference`.
+SWEEPS = "sweeps"
+SWEEP_MODULES = ("tests/agents/test_sweep.py", "tests/agents/test_sweep_ray.py")
 
 #: Seconds each of the slowest groups took on one worker in a full `python3 dev.py test` on the
 #: 2-core VM (2026-12-24, quiet, junit times of the complete run, nothing skipped but rliable's
 #: cross-check); the other groups take under 10 s and follow in collection order. Only the order
 #: matters: refresh it from `--junitxml` or `--durations=0` when a group moves far.
 GROUP_SECONDS: dict[str, float] = {
-    "tests/agents/test_sweep_ray.py": 254,
-    "tests/agents/test_sweep.py": 123,
+    SWEEPS: 265,  # test_sweep_ray.py 160, test_sweep.py 105
     "tests/test_wheel.py": 100,
     "tests/agents/test_resume.py": 95,
     "tests/export/test_fmu_portability.py": 86,
@@ -81,11 +84,14 @@ GROUP_SECONDS: dict[str, float] = {
 
 
 def _group(item: pytest.Item) -> str:
-    return TRAINED if TRAINED in getattr(item, "fixturenames", ()) else item.nodeid.split("::")[0]
+    if TRAINED in getattr(item, "fixturenames", ()):
+        return TRAINED
+    module = item.nodeid.split("::")[0]
+    return SWEEPS if module in SWEEP_MODULES else module
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
-    stale = [g for g in GROUP_SECONDS if g != TRAINED and not (config.rootpath / g).is_file()]
+    stale = [g for g in GROUP_SECONDS if g not in (TRAINED, SWEEPS) and not (config.rootpath / g).is_file()]
     if stale:
         raise pytest.UsageError(f"tests/conftest.py GROUP_SECONDS names no test module: {stale}")
     for item in items:

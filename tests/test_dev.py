@@ -49,16 +49,16 @@ class _Config:
 
 
 def test_groups_go_slowest_first_whole_and_the_rest_keep_their_order(monkeypatch):
-    monkeypatch.setattr(conftest, "GROUP_SECONDS", {"tests/agents/test_sweep_ray.py": 300.0,
-                                                    conftest.TRAINED: 90.0, "tests/agents/test_sweep.py": 60.0})
+    monkeypatch.setattr(conftest, "GROUP_SECONDS", {"tests/agents/test_resume.py": 300.0,
+                                                    conftest.TRAINED: 90.0, conftest.SWEEPS: 60.0})
     items = [_Item("tests/model/test_core.py::test_a"), _Item("tests/agents/test_bench.py::test_b", "trained"),
              _Item("tests/agents/test_sweep.py::test_c"), _Item("tests/model/test_core.py::test_d"),
              _Item("tests/agents/test_train.py::test_e", "tmp_path", "trained"),
-             _Item("tests/agents/test_sweep_ray.py::test_f"), _Item("tests/agents/test_sweep.py::test_g")]
+             _Item("tests/agents/test_resume.py::test_f"), _Item("tests/agents/test_sweep_ray.py::test_g")]
     conftest.pytest_collection_modifyitems(_Config(), items)
     assert [(i.nodeid.rsplit("_", 1)[1], i.groups) for i in items] == [
-        ("f", ["tests/agents/test_sweep_ray.py"]), ("b", ["trained"]), ("e", ["trained"]),
-        ("c", ["tests/agents/test_sweep.py"]), ("g", ["tests/agents/test_sweep.py"]),
+        ("f", ["tests/agents/test_resume.py"]), ("b", ["trained"]), ("e", ["trained"]),
+        ("c", ["sweeps"]), ("g", ["sweeps"]),  # the two sweep modules: one group
         ("a", ["tests/model/test_core.py"]), ("d", ["tests/model/test_core.py"])]
 
 
@@ -114,7 +114,8 @@ def test_the_real_suite_starts_with_the_slowest_group_and_the_fast_lane_keeps_ev
     collected = _collect(tmp_path, request.session)
     every, fast = [n for n, _ in collected], [n for n, slow in collected if not slow]
     slowest = max(conftest.GROUP_SECONDS, key=conftest.GROUP_SECONDS.get)
-    assert every[0].startswith(slowest + "::")
+    modules = conftest.SWEEP_MODULES if slowest == conftest.SWEEPS else (slowest,)
+    assert every[0].split("::")[0] in modules
     modules = {n.split("::")[0] for n in every}
     assert 0 < len(fast) < len(every) and set(fast) < set(every)
     assert modules - {n.split("::")[0] for n in fast} == ALL_SLOW

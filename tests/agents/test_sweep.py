@@ -181,7 +181,7 @@ def interrupted(tmp_path_factory):
 
 
 @pytest.mark.slow  # trains a sweep
-def test_sigint_stops_every_cell_at_a_checkpoint_and_a_rerun_resumes(interrupted):
+def test_sigint_stops_every_cell_at_a_checkpoint_and_a_rerun_resumes(interrupted, long_reference):
     grid, out = interrupted["grid"], interrupted["out"]
     assert interrupted["rc"] == 130, interrupted["err"]
     assert interrupted["err"].splitlines()[-1] == (
@@ -197,6 +197,8 @@ def test_sigint_stops_every_cell_at_a_checkpoint_and_a_rerun_resumes(interrupted
     for d, steps in zip(_cell_dirs(out), interrupted["steps"]):
         assert _segments(d) == [(0, "interrupted"), (steps, "finished")]
         assert runs.read_meta(d)["steps"] == 1000
+        mine, theirs = cellmod.read_result(d), long_reference[d.name]  # as the sweep never interrupted
+        assert mine["final"] == theirs["final"] and mine["hash"] == theirs["hash"]
 
 
 @pytest.mark.slow  # trains a sweep

@@ -111,16 +111,6 @@ def head(tmp_path_factory):
         _stop(home)
 
 
-@pytest.fixture(scope="module")
-def long_reference(tmp_path_factory):
-    """The results of LONG's cells on the local backend, never interrupted."""
-    root = tmp_path_factory.mktemp("long")
-    (root / "grid.yaml").write_text(LONG)
-    rc, _ = _sweep(root / "grid.yaml", root / "out")
-    assert rc == 0
-    return _results(root / "out")
-
-
 def _results(out) -> dict:
     return {d.name: cellmod.read_result(d) for d in sorted((out / CELLS).iterdir())}
 
