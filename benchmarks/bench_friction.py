@@ -25,16 +25,14 @@ ROOT = Path(__file__).resolve().parents[1]
 MODES = ("torque", "residual")
 FRICTIONS = (0.0, 1.0)
 
-_CHILD = r"""
-import json, sys, time
-import numpy as np, gymnasium as gym
-import cobot7_env.envs  # registers the IDs
-plant, mode, friction, steps = sys.argv[1], sys.argv[2], float(sys.argv[3]), int(sys.argv[4])
-env = gym.make("cobot7/TrackLine-v0", plant=plant, control=mode, joint_friction=friction)
+#: A child's timing of ``steps`` env steps of ``env`` (made before it) under uniform random actions,
+#: the ``step`` calls alone (random torques end episodes at different rates from one setting to the
+#: next, so resets are left out): it prints the steps per second.
+TIMED_STEPS = r"""
 rng = np.random.default_rng(0)
 actions = rng.uniform(-1, 1, (steps, env.action_space.shape[0])).astype(np.float32)
 env.reset(seed=0)
-spent = 0.0  # the steps' time only: random torques end episodes at different rates with and without friction
+spent = 0.0
 for a in actions:
     t0 = time.perf_counter()
     _, _, terminated, truncated, _ = env.step(a)
@@ -44,6 +42,14 @@ for a in actions:
 print(json.dumps(steps / spent))
 env.close()
 """
+
+_CHILD = r"""
+import json, sys, time
+import numpy as np, gymnasium as gym
+import cobot7_env.envs  # registers the IDs
+plant, mode, friction, steps = sys.argv[1], sys.argv[2], float(sys.argv[3]), int(sys.argv[4])
+env = gym.make("cobot7/TrackLine-v0", plant=plant, control=mode, joint_friction=friction)
+""" + TIMED_STEPS
 
 
 def _rate(tree: Path, python: str, plant: str, mode: str, friction: float, steps: int) -> float:

@@ -19,6 +19,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+from bench_friction import TIMED_STEPS  # the same timing loop (the script runs from benchmarks/)
+
 ROOT = Path(__file__).resolve().parents[1]
 
 _CHILD = r"""
@@ -29,19 +31,7 @@ from cobot7_env.model import Model
 plant, limit, steps = sys.argv[1], float(sys.argv[2]), int(sys.argv[3])
 model = Model.default().replace(qd_limit=np.full(7, limit))
 env = gym.make("cobot7/TrackLine-v0", plant=plant, model=model, control="torque")
-rng = np.random.default_rng(0)
-actions = rng.uniform(-1, 1, (steps, env.action_space.shape[0])).astype(np.float32)
-env.reset(seed=0)
-spent = 0.0
-for a in actions:
-    t0 = time.perf_counter()
-    _, _, terminated, truncated, _ = env.step(a)
-    spent += time.perf_counter() - t0
-    if terminated or truncated:
-        env.reset()
-print(json.dumps(steps / spent))
-env.close()
-"""
+""" + TIMED_STEPS
 
 
 def main(argv: list[str] | None = None) -> int:
