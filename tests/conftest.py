@@ -61,7 +61,7 @@ SWEEP_MODULES = ("tests/agents/test_sweep.py", "tests/agents/test_sweep_ray.py")
 #: cross-check); the other groups take under 10 s and follow in collection order. Only the order
 #: matters: refresh it from `--junitxml` or `--durations=0` when a group moves far.
 GROUP_SECONDS: dict[str, float] = {
-    SWEEPS: 265,  # test_sweep_ray.py 160, test_sweep.py 105
+    SWEEPS: 230,  # test_sweep_ray.py 117-121, test_sweep.py 103-113
     "tests/test_wheel.py": 100,
     "tests/agents/test_resume.py": 95,
     "tests/export/test_fmu_portability.py": 86,

@@ -171,7 +171,7 @@ class PyBulletPlant(PlantBase):
     M^-1 (tau - c)``, A = M^-1 B: stable for any b (PyBullet's joint damping, like an explicit
     ``-b qd``, is applied from the tick's start velocity and oscillates, then diverges, once
     ``b dt / I`` passes 2), and the torque's own increment is damped within the tick too (a flow
-    of the start velocity alone leaves it undamped: joint 7 under b = 1 then settles at 2.2x the
+    of the start velocity alone leaves it undamped: joint 7 under b = 1 then settles at 2.35x the
     speed tau / b). Its cost: one ``getJointStates`` and one C call (M, c, a Cholesky, a 7x7
     eigensolve) a tick, only while b > 0.
 
