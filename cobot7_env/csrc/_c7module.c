@@ -446,7 +446,8 @@ static PyObject *py_damping_torque(PyObject *self, PyObject *const *args, Py_ssi
     static const argspec out[] = {{"out", C7_NJ, ARG_OUT}};
     static const double zero[C7_NJ] = {0.0};
     Py_buffer views[6];
-    double h, M[C7_NJ * C7_NJ], v[C7_NJ], c[C7_NJ] = {0.0}, f[C7_NJ], p0[C7_NPARAMS];
+    double h, M[C7_NJ * C7_NJ], v[C7_NJ], c[C7_NJ] = {0.0}, f[C7_NJ], p0[C7_NPARAMS], b0[C7_NJ];
+    const double *pu;
     int rc, i, k;
     (void)self;
     if (nargs != 7) {
@@ -467,13 +468,10 @@ static PyObject *py_damping_torque(PyObject *self, PyObject *const *args, Py_ssi
         release_all(views, 5);
         return NULL;
     }
-    memcpy(p0, P(0), sizeof p0);
-    for (i = 0; i < C7_NJ; ++i) {
-        p0[C7_P_DAMPING + i] = 0.0;
-    }
-    rc = c7_mass_matrix(p0, P(1), M);
+    pu = c7_split_damping(P(0), p0, b0) ? p0 : P(0);  /* c without the params' own damping */
+    rc = c7_mass_matrix(pu, P(1), M);
     if (rc == C7_OK) {
-        rc = c7_rnea(p0, P(1), P(2), zero, c);
+        rc = c7_rnea(pu, P(1), P(2), zero, c);
     }
     for (i = 0; i < C7_NJ; ++i) {
         f[i] = P(3)[i] - c[i];

@@ -72,9 +72,9 @@ class Model:
         q_min, q_max: joint limits (size 7), rad.
         tau_max: torque limits (size 7), N m.  qd_max: the joint speeds' scale in the
             observation (size 7), rad/s, not a limit.
-        qd_limit: the hard joint-speed limit every plant holds (size 7), rad/s: each joint's
-            speed is clipped to [-qd_limit, qd_limit] at the end of every tick; inf (the
-            default): none.
+        qd_limit: the hard joint-speed limit every plant holds (size 7), rad/s: at the end of
+            every tick each joint's speed is clipped to [-qd_limit, qd_limit] and its travel over
+            the tick to qd_limit dt; inf (the default): none.
         mass: link masses (size 7), kg.  com: centres of mass (7, 3), m, in DH frame i.
         inertia: inertia tensors about the centre of mass (7, 3, 3), kg m^2, DH frame i axes.
         gravity: (3,), m/s^2, base frame.

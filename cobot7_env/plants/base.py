@@ -94,19 +94,19 @@ def speed_limit(model) -> np.ndarray | None:
     return limit.copy() if np.isfinite(limit).any() else None
 
 
-def hold_speed_limit(qd_limit: np.ndarray, dt: float, q_start: np.ndarray, q: np.ndarray, qd: np.ndarray) -> bool:
+def hold_speed_limit(qd_limit: np.ndarray, dt: float, q_start: np.ndarray, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
     """The speed limit held over a tick of ``dt`` from ``q_start`` (csrc/c7plant.c's
     c7_hold_speed_limit, for the plants outside C), in place: each joint's speed clipped to
     [-qd_limit, qd_limit] and its displacement ``q - q_start`` to [-qd_limit dt, qd_limit dt] (an
     engine integrates the position with the speeds inside the tick, which full torques take past
-    the limit: a wrist joint gains 20 rad/s in a 1 ms tick). Whether any joint changed."""
+    the limit: a wrist joint gains 20 rad/s in a 1 ms tick). Returns the joints it changed (7,)
+    bool."""
     step = qd_limit * dt
     over = (np.abs(qd) > qd_limit) | (np.abs(q - q_start) > step)
-    if not over.any():
-        return False
-    np.clip(qd, -qd_limit, qd_limit, out=qd)
-    np.clip(q, q_start - step, q_start + step, out=q)
-    return True
+    if over.any():
+        np.clip(qd, -qd_limit, qd_limit, out=qd)
+        np.clip(q, q_start - step, q_start + step, out=q)
+    return over
 
 
 #: The largest joint damping a plant takes, N m s/rad: the model file's range of damping.b.

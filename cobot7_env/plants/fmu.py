@@ -87,7 +87,8 @@ class FmuPlant(PlantBase):
             raise Cobot7ValueError(f"dt: must be finite and > 0 s, got {dt}")
         self.limit_stops = check_limit_stops(limit_stops)
         self.dt = dt
-        self._stops = LimitStops(model if model is not None else Model.default()) if self.limit_stops else None
+        self._model = model if model is not None else Model.default()  # the stops', set_payload's and the limit's
+        self._stops = LimitStops(self._model) if self.limit_stops else None
         tmp = Path(tempfile.mkdtemp(prefix="cobot7_fmu_plant_"))
         self._tmp: Path | None = tmp  # None once closed
         try:
@@ -119,7 +120,6 @@ class FmuPlant(PlantBase):
         self._vr_payload = arr(["payload_mass"] + [f"payload_offset[{k + 1}]" for k in range(3)])
         self.damping: np.ndarray | None = None  # None: the FMU's own damping parameters
         self.payload: tuple[float, np.ndarray] | None = None  # None: the FMU's own payload parameters
-        self._model = model if model is not None else Model.default()  # set_payload's checks
         self._qd_limit = speed_limit(self._model)  # held here, as the stops: the FMU is the free arm
         self._tau = (ctypes.c_double * _N)()
         self._x = (ctypes.c_double * (2 * _N))()
@@ -207,7 +207,7 @@ class FmuPlant(PlantBase):
             stopped = self._stops is not None and self._stops.apply(q, qd)
             # after the stops, as the ideal plant (their impulses move the other joints too)
             limit = self._qd_limit
-            limited = start is not None and limit is not None and hold_speed_limit(limit, self.dt, start, q, qd)
+            limited = start is not None and limit is not None and hold_speed_limit(limit, self.dt, start, q, qd).any()
             if stopped or limited:
                 self._start(q, qd)
 

@@ -70,7 +70,7 @@ class MujocoPlant(PlantBase):
         self._bad = tuple(int(w) for w in (warn.mjWARN_BADQPOS, warn.mjWARN_BADQVEL, warn.mjWARN_BADQACC))
         self._steps, self._diverged = 0, False
         self.damping = np.array(model.damping, dtype=np.float64)
-        self._qd_limit = speed_limit(model)  # clipped after each mj_step: MuJoCo has no such limit
+        self._qd_limit = speed_limit(model)  # held after each mj_step: MuJoCo has no such limit
 
     def reset(self, q0, qd0=None) -> None:
         q0 = check_q(q0, "q0")
@@ -112,10 +112,11 @@ class MujocoPlant(PlantBase):
         if self._diverged:
             return
         self._ctrl[:] = tau
-        if self._qd_limit is None:
+        limit = self._qd_limit
+        if limit is None:
             self._step(self._m, d)
         else:
-            self._limited_step()
+            self._limited_step(limit)
         self._steps += 1
         self._check_divergence()
 
@@ -130,20 +131,20 @@ class MujocoPlant(PlantBase):
         if self._diverged or n == 0:
             return
         self._ctrl[:] = tau
-        if self._qd_limit is None:
+        limit = self._qd_limit
+        if limit is None:
             self._step(self._m, self._d, int(n))
         else:
             for _ in range(int(n)):
-                self._limited_step()
+                self._limited_step(limit)
         self._steps += int(n)
         self._check_divergence()
 
-    def _limited_step(self) -> None:
+    def _limited_step(self, limit: np.ndarray) -> None:
         """One mj_step, then the speed limit held (on MuJoCo's qpos and qvel: it has no such limit)."""
-        start, limit = self._qpos.copy(), self._qd_limit
+        start = self._qpos.copy()
         self._step(self._m, self._d)
-        if limit is not None:
-            hold_speed_limit(limit, self.dt, start, self._qpos, self._qvel)
+        hold_speed_limit(limit, self.dt, start, self._qpos, self._qvel)
 
     def state(self) -> tuple[np.ndarray, np.ndarray]:
         if self._d is None:

@@ -245,11 +245,8 @@ class PyBulletPlant(PlantBase):
     def _hold_speed_limit(self, limit: np.ndarray, start: np.ndarray) -> None:
         """The joints that outran ``limit`` over the tick set back (``hold_speed_limit``)."""
         q, qd = self.state()
-        q_was, qd_was = q.copy(), qd.copy()
-        if hold_speed_limit(limit, self.dt, start, q, qd):
-            reset = self.sim.client.resetJointState
-            for i in np.flatnonzero((q != q_was) | (qd != qd_was)):
-                reset(self.sim.body, self.sim.joints[i], float(q[i]), float(qd[i]))
+        for i in np.flatnonzero(hold_speed_limit(limit, self.dt, start, q, qd)):
+            self.sim.client.resetJointState(self.sim.body, self.sim.joints[i], float(q[i]), float(qd[i]))
 
     def step_many(self, tau, n: int) -> None:
         if self._b is not None or self._qd_limit is not None:

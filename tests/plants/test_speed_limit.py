@@ -11,8 +11,8 @@ from cobot7_env.model import Model
 from cobot7_env.model import dynamics as dyn
 from cobot7_env.plants.base import make_plant
 
-ENGINES = ("pybullet", "mujoco", "ideal", "fmu")
-Q_MID = np.radians([0.0, 180.0, 0.0, 180.0, 0.0, 180.0, 0.0])  # far from every joint limit
+from .test_base import ENGINES, Q_MID  # Q_MID: far from every joint limit
+
 LIMIT = np.array([2.0, 2.0, 3.0, 3.0, 4.0, 4.0, 5.0])  # rad/s
 
 
