@@ -25,6 +25,10 @@ resumed from any of its checkpoints equals the uninterrupted run with the same s
 Ctrl-C or SIGTERM (:meth:`RunCheckpointCallback.request_stop`): the current episode (off-policy) or
 rollout (PPO) is finished, a checkpoint taken, and training stops.
 
+The learning curve (``learning_curve.png``) is redrawn at a checkpoint once CURVE_REFRESH_S have
+passed since it was last drawn (drawing costs about half a second, which would dominate short runs'
+checkpoints), at a Ctrl-C or SIGTERM checkpoint, and when the run ends (``train._finish``).
+
 A checkpoint's ``.rng.pkl``, written after its other files, also holds their sha256 (and
 ``latest.json`` the sha256 of all of them), so a resume tells a complete checkpoint from a damaged
 one (:mod:`cobot7_agents.integrity`).
@@ -44,6 +48,9 @@ import numpy as np
 from stable_baselines3.common.callbacks import CheckpointCallback
 
 from . import curves, integrity, runs
+
+#: Least wall time between two redraws of the learning curve at periodic checkpoints, s.
+CURVE_REFRESH_S = 60.0
 
 
 class SeededResets(gym.Wrapper):
@@ -131,7 +138,7 @@ def restore_env(model, state: dict) -> None:
 class RunCheckpointCallback(CheckpointCallback):
     """Checkpoints (model, replay buffer of an off-policy model, VecNormalize statistics, random
     states) into ``<run_dir>/checkpoints``, then ``latest.json``, ``meta.json`` (the run's steps and
-    the current segment's end) and the learning curve.
+    the current segment's end) and, at most every CURVE_REFRESH_S and at a stop, the learning curve.
 
     Args:
         run_dir: the run directory.  freq: env steps between checkpoints.
@@ -165,6 +172,7 @@ class RunCheckpointCallback(CheckpointCallback):
         self.run_dir, self.wall_before, self.log, self.keep = Path(run_dir), float(wall_before), log, int(keep)
         self.segment, self.stop = segment, stop
         self.t0 = time.time()
+        self.curve_drawn_at = self.t0  # the first periodic redraw comes CURVE_REFRESH_S after the start
         self.start_steps = 0
         self.next_at = 0  # set in _on_training_start
         self.episodic = False  # checkpoints only on episode boundaries (set in _on_training_start)
@@ -191,7 +199,7 @@ class RunCheckpointCallback(CheckpointCallback):
     def _on_training_start(self) -> None:
         from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 
-        self.t0 = time.time()
+        self.t0 = self.curve_drawn_at = time.time()
         self.start_steps = self.model.num_timesteps
         self.next_at = self._next_checkpoint(self.model.num_timesteps)
         self.episodic = isinstance(self.model, OffPolicyAlgorithm) and self.model.get_env().num_envs == 1  # type: ignore[union-attr]  # a model being trained has its env
@@ -214,7 +222,7 @@ class RunCheckpointCallback(CheckpointCallback):
         if self.model.num_timesteps <= self.start_steps or (self.episodic and not self._episode_ended):
             return  # not a boundary
         if self.stop_requested:
-            self.stopped = self.save()
+            self.stopped = self.save(draw_curve=True)
             self.log(
                 f"checkpoint at {self.model.num_timesteps} steps (interrupted) " + curves.summary_line(self.run_dir)
             )
@@ -227,17 +235,26 @@ class RunCheckpointCallback(CheckpointCallback):
                 + curves.summary_line(self.run_dir)
             )
 
-    def save(self, boundary: bool | None = None) -> dict:
+    def save(self, boundary: bool | None = None, draw_curve: bool | None = None) -> dict:
         """Write the checkpoint at the model's step now; returns its ``latest.json`` record.
         ``boundary``: whether the envs are between episodes (default: whether this callback's
-        rule says so); the random states are put back afterwards, so saving changes nothing."""
+        rule says so); the random states are put back afterwards, so saving changes nothing.
+        ``draw_curve``: redraw the learning curve (default: if CURVE_REFRESH_S have passed)."""
         if boundary is None:
             boundary = self.episodic and self._episode_ended
+        if draw_curve is None:
+            draw_curve = time.time() - self.curve_drawn_at >= CURVE_REFRESH_S
         state = rng_state(self.model, boundary)
         try:
             record = self._save_files(state)
         finally:
             set_rng_state(self.model, state)
+        if draw_curve:
+            self.curve_drawn_at = time.time()
+            try:
+                curves.plot_learning_curve(self.run_dir)
+            except Exception as exc:  # noqa: BLE001  (a plot must never stop training)
+                print(f"learning curve not plotted: {exc}", file=sys.stderr)
         return record
 
     def _save_files(self, state: dict) -> dict:
@@ -269,10 +286,6 @@ class RunCheckpointCallback(CheckpointCallback):
             )
         else:
             runs.update_meta(self.run_dir, **meta)
-        try:
-            curves.plot_learning_curve(self.run_dir)
-        except Exception as exc:  # noqa: BLE001  (a plot must never stop training)
-            print(f"learning curve not plotted: {exc}", file=sys.stderr)
         return record
 
     def _write(self, checkpoint_type: str, extension: str, save) -> str:

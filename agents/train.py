@@ -144,7 +144,7 @@ def _run_locked(opts: TrainOptions, prepared: PreparedRun, stopper: _Stopper) ->
             status = stopper.status
             raise _interrupted(opts, cfg, run_dir, prepared, stopper.signum or signal.SIGINT)
         if model.num_timesteps > (ck["steps"] if ck else 0):
-            ckpt.save()  # so that a later --resume --steps M extends the run
+            ckpt.save(draw_curve=False)  # so that a later --resume --steps M extends the run; _finish draws
         _finish(model, run_dir, ckpt.wall(), opts.log)
         status = "finished"
     except BaseException:

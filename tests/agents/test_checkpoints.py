@@ -28,12 +28,18 @@ def test_checkpoint_callback_is_sb3s_with_the_run_directory_names(tmp_path):
 
 
 @pytest.mark.slow  # trains
-def test_checkpoints_between_rollouts_with_every_file(tmp_path):
-    """PPO with VecNormalize: a checkpoint at each rollout boundary past a multiple of the frequency."""
+def test_checkpoints_between_rollouts_with_every_file(tmp_path, monkeypatch):
+    """PPO with VecNormalize: a checkpoint at each rollout boundary past a multiple of the frequency;
+    the learning curve is redrawn at a stop's checkpoint, and at others once CURVE_REFRESH_S passed."""
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecNormalize
 
+    from cobot7_agents import checkpoints, curves
     from cobot7_agents.vecenv import build_vec_env
+
+    drawn = []  # the newest checkpoint's steps at each drawing
+    monkeypatch.setattr(curves, "plot_learning_curve",
+                        lambda run_dir: drawn.append(runs.latest_checkpoint(run_dir)["steps"]))
 
     cfg = {"env_id": LINE, "n_envs": 1, "env_kwargs": {"control": "residual", "max_episode_steps": 20}}
     env = VecNormalize(build_vec_env(cfg, tmp_path))
@@ -50,8 +56,14 @@ def test_checkpoints_between_rollouts_with_every_file(tmp_path):
     assert "replay_buffer" not in record  # on-policy: no buffer
     assert len(lines) == 1 and lines[0].startswith("checkpoint at 128 steps")
     assert runs.read_meta(tmp_path)["steps"] == 128
+    assert drawn == []  # the run took less than CURVE_REFRESH_S
     cb.save()  # the end-of-run checkpoint; the newest two are kept
     assert runs.checkpoint_steps(tmp_path) == [128, 256]
     assert runs.latest_checkpoint(tmp_path)["steps"] == 256
+    assert drawn == []
+    cb.save(draw_curve=True)  # as a Ctrl-C's checkpoint: drawn after the checkpoint's files
+    monkeypatch.setattr(checkpoints, "CURVE_REFRESH_S", 0.0)
+    cb.save()
+    assert drawn == [256, 256] and cb.curve_drawn_at >= cb.t0
     assert not [p for p in (tmp_path / "checkpoints").iterdir() if ".tmp" in p.name]  # no temporary left
     env.close()

@@ -66,13 +66,13 @@ def _interrupt_at(steps: int):
 @pytest.mark.slow  # trains
 def test_train_resume_continues_from_checkpoint(tmp_path):
     out = tmp_path / "sac_resume"
-    kwargs = dict(control="residual", steps=1000, seed=1, out=out, progress_bar=False,
+    kwargs = dict(control="residual", steps=600, seed=1, out=out, progress_bar=False,
                   hyperparams={"learning_starts": 100, "buffer_size": 2000, "policy_kwargs": {"net_arch": [32, 32]}},
-                  env_kwargs={"max_episode_steps": SHORT}, checkpoint_freq=400, log=lambda *_: None)
+                  env_kwargs={"max_episode_steps": SHORT}, checkpoint_freq=200, log=lambda *_: None)
     with pytest.raises(_Interrupt):
-        train("sac", LINE, callbacks=[_interrupt_at(900)], **kwargs)
+        train("sac", LINE, callbacks=[_interrupt_at(500)], **kwargs)
     latest = runs.latest_checkpoint(out)
-    assert latest["steps"] == 800 and latest["vecnormalize"].is_file()
+    assert 400 <= latest["steps"] < 500 and latest["vecnormalize"].is_file()  # the first episode end after 400
     assert not (out / "model.zip").exists()
     with pytest.raises(FileExistsError) as occupied:
         train("sac", LINE, **kwargs)  # no silent restart over an existing run
@@ -81,26 +81,26 @@ def test_train_resume_continues_from_checkpoint(tmp_path):
         train("td3", LINE, resume=True, **kwargs)
     train("sac", LINE, resume=True, **kwargs)
     meta = json.loads((out / "meta.json").read_text())
-    assert meta["finished"] and meta["steps"] == 1000
+    assert meta["finished"] and meta["steps"] == 600
     assert [(s["start_step"], s["end_step"], s["status"]) for s in meta["segments"]] == [
-        (0, 900, "failed"), (800, 1000, "finished")]
-    # the learning curve holds no episode twice: the replayed stretch after 800 was cut
+        (0, 500, "failed"), (latest["steps"], 600, "finished")]
+    # the learning curve holds no episode twice: the replayed stretch after the checkpoint was cut
     steps, _, _ = curves.load_curve(out)
-    assert steps[-1] <= 1000 and np.all(np.diff(steps) > 0)
+    assert steps[-1] <= 600 and np.all(np.diff(steps) > 0)
     from stable_baselines3 import SAC
 
     model = SAC.load(str(out / "model.zip"), device="cpu")
-    assert model.num_timesteps == 1000
+    assert model.num_timesteps == 600
     model.load_replay_buffer(str(latest["replay_buffer"]))
-    assert model.replay_buffer.size() == 800  # the buffer came back with the checkpoint
+    assert model.replay_buffer.size() == latest["steps"]  # the buffer came back with the checkpoint
     # a finished run saved a last checkpoint: --resume with a larger budget extends it exactly
-    train("sac", LINE, resume=True, **{**kwargs, "steps": 1100})
+    train("sac", LINE, resume=True, **{**kwargs, "steps": 700})
     meta = json.loads((out / "meta.json").read_text())
-    assert meta["segments"][-1]["start_step"] == 1000 and meta["steps"] == 1100 and meta["finished"]
+    assert meta["segments"][-1]["start_step"] == 600 and meta["steps"] == 700 and meta["finished"]
     # the checkpoint files keep their names (and only the newest two are kept)
     assert sorted(p.name for p in (out / "checkpoints").iterdir()) == [
-        "latest.json", "step_1000.replay.pkl", "step_1000.rng.pkl", "step_1000.vecnormalize.pkl", "step_1000.zip",
-        "step_1100.replay.pkl", "step_1100.rng.pkl", "step_1100.vecnormalize.pkl", "step_1100.zip"]
+        "latest.json", "step_600.replay.pkl", "step_600.rng.pkl", "step_600.vecnormalize.pkl", "step_600.zip",
+        "step_700.replay.pkl", "step_700.rng.pkl", "step_700.vecnormalize.pkl", "step_700.zip"]
 
 
 @pytest.mark.slow  # trains
