@@ -62,7 +62,7 @@ SWEEP_MODULES = ("tests/agents/test_sweep.py", "tests/agents/test_sweep_ray.py")
 #: matters: refresh it from `--junitxml` or `--durations=0` when a group moves far.
 GROUP_SECONDS: dict[str, float] = {
     SWEEPS: 230,  # test_sweep_ray.py 117-121, test_sweep.py 103-113
-    "tests/test_wheel.py": 100,
+    "tests/test_wheel.py": 100,  # 45 once its dependency layer is in the cache (the first run makes it)
     "tests/agents/test_resume.py": 95,
     "tests/export/test_fmu_portability.py": 86,
     TRAINED: 60,  # the session fixture's three runs (33 s) and the tests that use them

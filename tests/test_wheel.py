@@ -1,16 +1,20 @@
 """The wheel carries everything (issue 12, item 1): built from a copy of the checkout, installed
-with the pinned versions (``-c constraints.txt``, torch's CPU build first, the ``rl`` extra) into a
-fresh virtual environment, and run from a folder outside the checkout: every env resets and steps,
-``cobot7 urdf``, ``fmu build``, ``cosim`` and a 300-step ``train`` work, each writes where it is
-told, into the current directory or the user's cache (``XDG_CACHE_HOME``), and none writes into
+into a fresh virtual environment, and run from a folder outside the checkout: every env resets and
+steps, ``cobot7 urdf``, ``fmu build``, ``cosim`` and a 300-step ``train`` work, each writes where it
+is told, into the current directory or the user's cache (``XDG_CACHE_HOME``), and none writes into
 site-packages.
 
-One venv per session (a module-scoped fixture, about a minute, mostly installing torch); pip's cache
-is used. Marked ``wheel``: the suite runs it (``python3 dev.py test``); ``-m 'not wheel'``
-deselects it.
+The wheel's dependencies (torch's CPU build first, then the ``rl`` extra, with the pinned versions
+of ``-c constraints.txt``, as the README installs them) are installed once per version of
+constraints.txt and pyproject.toml into a dependency layer in the user's cache
+(``cobot7-tests/wheel-deps-<hash>``, about a minute the first time, mostly torch); each session's
+fresh venv sees that layer through a ``.pth`` file and pip installs the wheel with its ``rl``
+extra from no index, so pip itself checks that the layer satisfies the wheel's requirements.
+Marked ``wheel``: the suite runs it (``python3 dev.py test``); ``-m 'not wheel'`` deselects it.
 """
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import shutil
@@ -29,6 +33,10 @@ TORCH = "torch==2.13.0"  # as dev.py: first, so that SB3 does not pull a CUDA bu
 IGNORE = shutil.ignore_patterns(".git", ".venv", "build", "dist", "results", "runs", "runs_archive",
                                 "*.egg-info", "__pycache__", "*.so", "*.fmu", ".pytest_cache",
                                 ".benchmarks")
+
+
+#: Dependency layers kept in the cache (the newest): another constraints.txt makes another.
+KEEP_LAYERS = 2
 
 
 def _run(cmd, timeout=600, **kwargs) -> subprocess.CompletedProcess:
@@ -82,6 +90,43 @@ class Installed:
                                           f"changed or removed {changed[:20]}"
 
 
+def _cache_root() -> Path:
+    return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "cobot7-tests"
+
+
+def _dependency_layer(wheel: Path) -> Path:
+    """The site-packages of a venv holding the wheel's dependencies (torch first, then its ``rl``
+    extra, pinned by constraints.txt) but not the wheel: made once per constraints.txt,
+    pyproject.toml and Python version, atomically (a rename), the older layers pruned."""
+    key = hashlib.sha256()
+    for part in ((ROOT / "constraints.txt").read_bytes(), (ROOT / "pyproject.toml").read_bytes(),
+                 TORCH.encode(), sys.version.encode()):
+        key.update(part + b"\0")
+    root = _cache_root()
+    layer = root / f"wheel-deps-{key.hexdigest()[:16]}"
+    site = layer / "lib" / f"python{sys.version_info[0]}.{sys.version_info[1]}" / "site-packages"
+    if not site.is_dir():
+        root.mkdir(parents=True, exist_ok=True)
+        tmp = root / f".{layer.name}.{os.getpid()}.tmp"
+        shutil.rmtree(tmp, ignore_errors=True)
+        _run([sys.executable, "-m", "venv", "--without-pip", tmp])
+        # --no-compile: the imports compile what they use (pip would byte-compile all of torch, 20 s)
+        pip = [sys.executable, "-m", "pip", "--python", tmp / "bin" / "python", "install", "-q",
+               "--disable-pip-version-check", "--no-compile"]
+        _run([*pip, TORCH])
+        _run([*pip, "-c", ROOT / "constraints.txt", f"{wheel}[rl]"])
+        _run([sys.executable, "-m", "pip", "--python", tmp / "bin" / "python", "uninstall", "-q", "-y", "cobot7-env"])
+        try:
+            os.rename(tmp, layer)
+        except OSError:  # another session made it first
+            shutil.rmtree(tmp, ignore_errors=True)
+    others = sorted((p for p in root.glob("wheel-deps-*") if p != layer), key=lambda p: p.stat().st_mtime)
+    for old in others[: max(0, len(others) - (KEEP_LAYERS - 1))]:
+        shutil.rmtree(old, ignore_errors=True)
+    os.utime(layer)
+    return site
+
+
 @pytest.fixture(scope="module")
 def installed(tmp_path_factory):
     base = tmp_path_factory.mktemp("wheel")
@@ -91,16 +136,22 @@ def installed(tmp_path_factory):
     _run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q",
           "-w", dist, src])
     (wheel,) = dist.glob("cobot7_env-*.whl")
-    _run([sys.executable, "-m", "venv", base / "venv"])
+    layer = _dependency_layer(wheel)
+    _run([sys.executable, "-m", "venv", "--without-pip", base / "venv"])
     inst = Installed(base)
-    # --no-compile: the imports compile what they use (pip would byte-compile all of torch, 20 s)
-    pip = [inst.bin / "python", "-m", "pip", "install", "-q", "--disable-pip-version-check", "--no-compile"]
-    _run([*pip, TORCH], env=inst.env)
-    _run([*pip, "-c", ROOT / "constraints.txt", f"{wheel}[rl]"], env=inst.env)
+    # the layer's own .pth files run too (addsitedir), as in the venv it was installed into
+    (inst.site / "cobot7_wheel_deps.pth").write_text(f"import site; site.addsitedir({str(layer)!r})\n")
+    # from no index and no configured folder of wheels (PIP_CONFIG_FILE=os.devnull: no pip.conf):
+    # pip must find every requirement of the wheel and its rl extra in the layer
+    quiet = {k: v for k, v in inst.env.items() if not k.startswith("PIP_")}
+    _run([sys.executable, "-m", "pip", "--python", inst.bin / "python", "install", "-q", "--no-index",
+          "--disable-pip-version-check", "--no-compile", "-c", ROOT / "constraints.txt", f"{wheel}[rl]"],
+         env={**quiet, "PIP_CONFIG_FILE": os.devnull})
     inst.before = _listing(inst.site)
     assert (inst.site / "cobot7_env" / "_fmu" / "Cobot7Dynamics" / "model.c").is_file()
+    assert not (layer / "cobot7_env").exists() and "cobot7_env" not in os.listdir(layer)
     yield inst
-    shutil.rmtree(base, ignore_errors=True)  # about 1 GB (torch): pytest would keep three
+    shutil.rmtree(base, ignore_errors=True)
 
 
 def test_the_wheel_holds_the_fmu_sources_and_the_data(installed):
