@@ -6,6 +6,9 @@
                                 # parallel: one pytest-xdist worker per core, the slow tests first
     python3 dev.py test --fast  # the fast lane: every module's unit tests, no training, wheel, Ray
                                 # or signal tests (pytest -m "not slow")
+    python3 dev.py docs         # venv + install (the docs extra comes with dev), then the site:
+                                # sphinx-build -W into build/docs/ (not committed)
+    python3 dev.py docs --test  # the site, then its browser tests (pytest -m docs, headless Chromium)
 
 Arguments after `test` (and `--fast`) go to pytest, after these: `-n 1` runs on one worker,
 `-n 0` serially in one process, `-m EXPR` replaces the fast lane's marker expression.
@@ -27,6 +30,7 @@ VENV = Path(os.environ.get("COBOT7_VENV", ROOT / ".venv"))
 BIN = VENV / ("Scripts" if os.name == "nt" else "bin")
 PY = BIN / "python"
 TORCH = "torch==2.13.0"
+DOCS_OUT = ROOT / "build" / "docs"
 
 
 def run(*cmd: str | os.PathLike) -> None:
@@ -72,8 +76,22 @@ def pytest_args(argv: list[str]) -> list[str]:
     return args + (["-m", "not slow"] if fast else []) + [a for a in argv if a != "--fast"]
 
 
+def sphinx_args(argv: list[str]) -> list[str]:
+    """sphinx-build's arguments for `dev.py docs [--test] [ARGS]`: HTML into build/docs/, every
+    warning an error (all of them reported, not only the first); ARGS go to sphinx-build."""
+    return ["-W", "--keep-going", "-q", "-b", "html", "docs", str(DOCS_OUT)] + [a for a in argv if a != "--test"]
+
+
+def docs(argv: list[str]) -> None:
+    run(PY, "-m", "sphinx", *sphinx_args(argv))
+    print(f"the site: {DOCS_OUT / 'index.html'}", flush=True)
+    if "--test" in argv:  # the browser tests read the site this build wrote
+        os.environ["COBOT7_DOCS_SITE"] = str(DOCS_OUT)
+        run(PY, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-m", "docs", "tests/test_docs_site.py")
+
+
 def main(argv: list[str]) -> int:
-    if not argv or argv[0] not in ("demo", "test", "setup"):
+    if not argv or argv[0] not in ("demo", "test", "setup", "docs"):
         print(__doc__)
         return 2
     setup()
@@ -81,6 +99,8 @@ def main(argv: list[str]) -> int:
         run(BIN / "cobot7", "reproduce", "--out", "results", *argv[1:])
     elif argv[0] == "test":
         run(PY, "-m", "pytest", *pytest_args(argv[1:]))
+    elif argv[0] == "docs":
+        docs(argv[1:])
     return 0
 
 

@@ -18,6 +18,8 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
+__all__ = ["load_model", "load_vecnormalize", "legacy_module_names", "check_model_zip"]
+
 #: Module names older model files pickle -> the modules they are now.
 LEGACY_MODULES = {"agents": "cobot7_agents", "agents.extractors": "cobot7_agents.extractors"}
 #: ``custom_objects`` for a model loaded to act, not to train: a one-transition replay buffer of

@@ -12,6 +12,42 @@ from __future__ import annotations
 import errno
 import os
 
+__all__ = [
+    "Cobot7Error",
+    "Cobot7ValueError",
+    "Cobot7TypeError",
+    "ModelError",
+    "SingularOrientationError",
+    "PhysicsOverflowError",
+    "TrajectoryError",
+    "IKError",
+    "FmuBuildError",
+    "PlantError",
+    "PlantClosedError",
+    "PlantNotResetError",
+    "EngineConnectionError",
+    "SamplingError",
+    "MissingExtraError",
+    "PluginError",
+    "MissingPathError",
+    "OccupiedPathError",
+    "UnwritablePathError",
+    "short_repr",
+    "order_of",
+    "one_of_error",
+    "require_one_of",
+    "ENVIRONMENT_ERRNOS",
+    "unwritable_path",
+    "not_a_regular_file",
+    "missing_path",
+    "occupied_path",
+    "OPTIONAL_MODULES",
+    "pip_install_extra",
+    "missing_extra",
+    "require",
+    "as_missing_extra",
+]
+
 
 class Cobot7Error(Exception):
     """Base of every exception cobot7 raises on purpose."""

@@ -15,6 +15,8 @@ from __future__ import annotations
 
 from gymnasium.envs.registration import register, registry
 
+__all__ = ["ENV_IDS"]
+
 ENV_IDS = ("cobot7/TrackCircle-v0", "cobot7/TrackLine-v0", "cobot7/TrackRandom-v0", "cobot7/Reach-v0")
 
 _SPECS = {

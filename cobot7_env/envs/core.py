@@ -29,6 +29,8 @@ from ..tasks.interface import Task
 from . import _checks
 from .arm import Arm
 
+__all__ = ["Cobot7Env", "ResetNeeded", "DisplayError", "check_display"]
+
 N_PATH_MARKERS = 30
 DEFAULT_WIDTH, DEFAULT_HEIGHT = 480, 360  # rgb_array frame, pixels
 

@@ -35,6 +35,8 @@ from ..tasks.features import joint_state_from_obs
 from .core import Cobot7Env
 from .modes import FEEDBACK_GAIN
 
+__all__ = ["Expert", "record_expert_episodes"]
+
 
 class Expert:
     """The paper's controller (CLIK + computed torque, nominal model) acting through ``env``.

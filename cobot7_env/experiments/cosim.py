@@ -15,6 +15,8 @@ from ..plants.fmu import FmuPlant
 from . import figures as figs
 from .reproduce import record_stage, run_dynamic, run_kinematic, run_meta
 
+__all__ = ["run_cosim"]
+
 
 def run_cosim(
     case: str,

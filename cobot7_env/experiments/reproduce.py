@@ -31,6 +31,21 @@ from ..plants.base import make_plant, plant_info
 from ..plants.ideal import IdealPlant
 from . import figures as figs
 
+__all__ = [
+    "DEFAULT_PLANT",
+    "reproduce",
+    "run_kinematic",
+    "run_dynamic",
+    "null_space_experiment",
+    "obstacle_experiment",
+    "poorly_centred_start",
+    "metrics",
+    "orientation_error",
+    "pose_of",
+    "run_meta",
+    "record_stage",
+]
+
 DEFAULT_PLANT = "pybullet"
 # The documented poorly centred start of the null-space experiment: Case 2's start moved along its
 # self-motion (the pose at A held) until joint 3 reaches -155 deg; see poorly_centred_start().

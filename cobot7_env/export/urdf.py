@@ -30,6 +30,8 @@ from ..atomic import check_out_file, write_text
 from ..model.kinematics import rpy_from_rotation
 from ..model.params import N_JOINTS, Model
 
+__all__ = ["DEFAULT_OUT", "REPO_URDF", "urdf_tree", "urdf_string", "write_urdf"]
+
 #: The checkout's committed URDF (read only; in a wheel install this path does not exist).
 REPO_URDF = Path(__file__).resolve().parents[2] / "urdf" / "cobot7.urdf"
 #: Where ``cobot7 urdf`` writes without ``--out`` (relative: the current directory).

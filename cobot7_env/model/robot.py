@@ -13,6 +13,8 @@ from . import dynamics as dyn
 from . import kinematics as kin
 from .params import Model
 
+__all__ = ["Robot"]
+
 
 class Robot:
     """The default robot (or any checked model). All arrays are float64, radians, metres, base frame.

@@ -11,6 +11,17 @@ from . import checks
 from .ik import solve_ik
 from .trajectory import TOOL_DOWN, Arc, Line, Trajectory
 
+__all__ = [
+    "SPEC",
+    "TOOL_DOWN",
+    "CASE_POINTS",
+    "CASE_DURATION_S",
+    "SPEC_START_Q_DEG",
+    "CASES",
+    "paper_case",
+    "start_configuration",
+]
+
 # docs/model.md#cases (data/cobot7.toml [cases.*]): points A, B (m), durations (s), IK seeds (deg).
 CASE_POINTS = {name: (c.A, c.B) for name, c in SPEC.cases.items()}
 CASE_DURATION_S = {name: c.duration_s for name, c in SPEC.cases.items()}

@@ -54,6 +54,26 @@ from ..export.fmu_variables import RUNAWAY_Q, RUNAWAY_QD
 from ..model.kinematics import as_real_array
 from ..model.modelfile import RANGES
 
+__all__ = [
+    "Plant",
+    "PlantBase",
+    "PlantInfo",
+    "ENTRY_POINT_GROUP",
+    "BUILTIN",
+    "register_plant",
+    "plant_names",
+    "plant_info",
+    "plant_factory",
+    "make_plant",
+    "MAX_IMAGE_SIZE",
+    "MAX_DAMPING",
+    "check_image_size",
+    "check_damping",
+    "runaway",
+    "speed_limit",
+    "hold_speed_limit",
+]
+
 #: Largest image side a plant's renderer draws (and an env's rgb_array frame), pixels: PyBullet's
 #: TinyRenderer aborts the whole process (``std::bad_alloc``, exit 134) on a non-positive size or
 #: one it cannot allocate.
