@@ -24,7 +24,7 @@ release = version = __version__
 extensions = ["myst_parser", "sphinx.ext.autodoc", "sphinx.ext.napoleon", "cobot7_docs"]
 source_suffix = {".md": "markdown"}
 root_doc = "index"
-exclude_patterns = ["_build", "_ext", "results/**", "AGENTS.md.orig"]
+exclude_patterns = ["_ext", "results/**", "generated/reproduce/**"]
 myst_enable_extensions = ["colon_fence", "deflist"]
 myst_heading_anchors = 4
 # The docs name repository files (`cobot7_env/data/cobot7.toml`) in code spans, not links; a link
