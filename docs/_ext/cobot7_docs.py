@@ -280,7 +280,7 @@ def generate(media: bool = True, out: Path = OUT) -> None:
 
 
 def _on_builder_inited(app) -> None:
-    generate(media=app.config.cobot7_media)
+    generate(media=app.config.cobot7_media, out=Path(app.srcdir) / "generated")
 
 
 def setup(app):
