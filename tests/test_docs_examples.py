@@ -50,7 +50,7 @@ def _marker(body: str) -> str | None:
     return None
 
 
-def blocks(path: Path) -> list[Block]:
+def blocks(path: Path, root: Path = ROOT) -> list[Block]:
     """The page's examples in order, each with the output block that follows it, if any."""
     text = path.read_text(encoding="utf-8")
     found: list[Block] = []
@@ -62,7 +62,7 @@ def blocks(path: Path) -> list[Block]:
             last.output = m["body"]
             last = None
         elif lang in PYTHON | SHELL:
-            last = Block(path.relative_to(ROOT).as_posix(), line, "python" if lang in PYTHON else "shell",
+            last = Block(path.relative_to(root).as_posix(), line, "python" if lang in PYTHON else "shell",
                          m["body"], _marker(m["body"]))
             found.append(last)
         else:
@@ -97,7 +97,7 @@ def _run_shell(block: Block) -> str:
 def _run_python(block: Block, namespace: dict) -> str:
     out = io.StringIO()
     with contextlib.redirect_stdout(out):
-        exec(compile(block.body, block.where, "exec"), namespace)  # noqa: S102  (the docs' own examples)
+        exec(compile(block.body, block.where, "exec"), namespace)
     return out.getvalue()
 
 
@@ -156,13 +156,24 @@ def test_the_block_parser_pairs_outputs_and_reads_markers(tmp_path):
     page = tmp_path / "page.md"
     page.write_text("```python\nprint(1)\n```\n\n```text\n1\n```\n\n```bash\n# slow: trains\ncobot7 train \\\n"
                     "  --steps 5  # five\n```\nprose\n\n```text\nnot an output\n```\n", encoding="utf-8")
-    global ROOT
-    root, ROOT = ROOT, tmp_path
-    try:
-        first, second = blocks(page)
-    finally:
-        ROOT = root
+    first, second = blocks(page, root=tmp_path)
     assert (first.lang, first.output, first.marker) == ("python", "1\n", None)
     assert (second.lang, second.output, second.marker) == ("shell", None, "slow")
     assert shell_commands(second) == [["cobot7", "train", "--steps", "5"]]
     assert _same_output("1  \n\n", "1\n") and not _same_output("1\n2\n", "1\n")
+
+
+def test_every_cobot7_line_even_a_slow_one_parses_with_the_real_parser():
+    """A slow block runs only under its marker; its arguments are checked here every time."""
+    from cobot7_env.cli.app import build_parser
+
+    parser, checked = build_parser(), 0
+    for block in (b for p in PAGES for b in blocks(p) if b.lang == "shell" and b.marker in (None, "slow")):
+        for words in shell_commands(block):
+            if words[0] == "cobot7":
+                try:
+                    parser.parse_args(words[1:])
+                except SystemExit as exc:
+                    pytest.fail(f"{block.where}: `{' '.join(words)}` does not parse (exit {exc.code})")
+                checked += 1
+    assert checked >= 8

@@ -103,8 +103,8 @@ def test_search_finds_residual(browser, site_url, tmp_path):
     _open(browser, site_url + "search.html?q=residual")
     WebDriverWait(browser, 30).until(
         lambda d: d.execute_script("return document.querySelectorAll('#search-results ul.search li').length") > 0)
-    hits = browser.execute_script(
-        "return Array.from(document.querySelectorAll('#search-results ul.search li a')).map(a => a.getAttribute('href'))")
+    hits = browser.execute_script("return Array.from(document.querySelectorAll('#search-results ul.search li a'))"
+                                  ".map(a => a.getAttribute('href'))")
     assert any("envs.html" in h or "control.html" in h for h in hits), hits
     assert not _js_errors(browser)
     browser.save_screenshot(str(tmp_path / "search.png"))

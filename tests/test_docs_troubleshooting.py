@@ -20,7 +20,8 @@ ENTRIES = re.findall(r"^### `(\w+)`$", TEXT, re.M)
 def error_classes() -> frozenset[str]:
     """Every public class of the Cobot7Error hierarchy defined in either package (an env's or an
     agent's own error counts too), read from the sources: a class whose base is one of them."""
-    trees = [ast.parse(p.read_text(encoding="utf-8")) for d in ("cobot7_env", "agents") for p in (ROOT / d).rglob("*.py")]
+    sources = [p for d in ("cobot7_env", "agents") for p in (ROOT / d).rglob("*.py")]
+    trees = [ast.parse(p.read_text(encoding="utf-8")) for p in sources]
     classes = [node for tree in trees for node in ast.walk(tree) if isinstance(node, ast.ClassDef)]
     found = {"Cobot7Error"}
     while True:
@@ -32,9 +33,8 @@ def error_classes() -> frozenset[str]:
 
 
 def test_every_error_class_the_cli_prints_as_one_line_has_its_entry():
-    from cobot7_env.cli.app import is_user_error
-
     from cobot7_env import errors
+    from cobot7_env.cli.app import is_user_error
     from cobot7_env.envs import core
 
     classes = error_classes()

@@ -20,7 +20,6 @@ import importlib
 import inspect
 import os
 import re
-import sys
 from pathlib import Path
 
 DOCS = Path(__file__).resolve().parents[1]
@@ -76,7 +75,10 @@ def env_page(env_id: str) -> str:
     module_name, class_name = spec.entry_point.split(":")
     cls = getattr(importlib.import_module(module_name), class_name)
     kwargs = ", ".join(f"{k}={v!r}" for k, v in spec.kwargs.items())
-    signature = str(inspect.signature(cls))
+    try:  # the annotations as types, not as the strings `from __future__ import annotations` leaves
+        signature = str(inspect.signature(cls, eval_str=True))
+    except (NameError, TypeError):
+        signature = str(inspect.signature(cls))
     doc = inspect.cleandoc(cls.__doc__ or "")
     lines = [
         f"# {env_id}",
@@ -88,8 +90,8 @@ def env_page(env_id: str) -> str:
         f"| make | `gym.make(\"{env_id}\")` |",
         f"| entry point | `{spec.entry_point}`{f' ({kwargs})' if kwargs else ''} |",
         f"| max_episode_steps | {spec.max_episode_steps} |",
-        f"| animation | the expert (`cobot7_env.Expert`), `control=\"{ANIMATION_CONTROL.get(env_id, 'residual')}\"`, "
-        f"seed 0, every {max(1, spec.max_episode_steps // GIF_FRAMES)}th step |",
+        (f"| animation | the expert (`cobot7_env.Expert`), `control=\"{ANIMATION_CONTROL.get(env_id, 'residual')}\"`, "
+         f"seed 0, every {max(1, spec.max_episode_steps // GIF_FRAMES)}th step |"),
         "",
         "```{py:class} " + f"{module_name}.{class_name}{signature}",
         ":no-index:" if env_id != _first_id_of(spec.entry_point) else ":canonical: " + f"{module_name}.{class_name}",
@@ -161,9 +163,9 @@ def cli_page() -> str:
     os.environ["COLUMNS"] = "100"  # argparse wraps --help at the terminal's width
     parser = build_parser()
     lines = ["# CLI reference", "",
-             "Every `cobot7` subcommand's `--help`, generated from its parser. An error of the user's "
-             "(bad value, path, missing extra) prints one line `cobot7 <cmd>: error: ...` and exits 2: "
-             "see [Troubleshooting](../troubleshooting.md).", "",
+             ("Every `cobot7` subcommand's `--help`, generated from its parser. An error of the user's "
+              "(bad value, path, missing extra) prints one line `cobot7 <cmd>: error: ...` and exits 2: "
+              "see [Troubleshooting](../troubleshooting.md)."), "",
              "```text", parser.format_help().rstrip(), "```", ""]
 
     def walk(prefix: str, sub) -> None:
@@ -217,8 +219,8 @@ def _entry(module: str, name: str, obj, homes: dict[int, str]) -> str:
 
 def api_page() -> str:
     lines = ["# API reference", "",
-             "The public modules and every name in their `__all__`, from their docstrings. The env classes "
-             "have their own pages (the docstrings there are the envs' documentation).", ""]
+             ("The public modules and every name in their `__all__`, from their docstrings. The env classes "
+              "have their own pages (the docstrings there are the envs' documentation)."), ""]
     homes = _homes()
     for module in PUBLIC_MODULES:
         mod = importlib.import_module(module)
