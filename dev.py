@@ -23,6 +23,7 @@ import hashlib
 import os
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent
@@ -83,8 +84,10 @@ def sphinx_args(argv: list[str]) -> list[str]:
 
 
 def docs(argv: list[str]) -> None:
+    start = time.monotonic()
     run(PY, "-m", "sphinx", *sphinx_args(argv))
-    print(f"the site: {DOCS_OUT / 'index.html'}", flush=True)
+    # issue 27's budget for the build is 2 minutes on the project's 2-core VM
+    print(f"the site: {DOCS_OUT / 'index.html'} ({time.monotonic() - start:.0f} s)", flush=True)
     if "--test" in argv:  # the browser tests read the site this build wrote
         os.environ["COBOT7_DOCS_SITE"] = str(DOCS_OUT)
         run(PY, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-m", "docs", "tests/test_docs_site.py")
