@@ -80,6 +80,8 @@ GROUP_SECONDS: dict[str, float] = {
     "tests/envs/test_custom_task.py": 15,
     "tests/agents/test_sweep_stats.py": 12,
     "tests/export/test_fmu_lifetime.py": 10,  # two AddressSanitizer builds
+    "tests/test_docs_build.py": 10,  # a dummy-builder Sphinx build of docs/
+    "tests/test_docs_examples.py": 10,  # the FMU page's examples build two FMUs
 }
 
 
