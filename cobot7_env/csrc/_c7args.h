@@ -120,5 +120,12 @@ PyObject *py_hermite_eval(PyObject *self, PyObject *const *args, Py_ssize_t narg
 PyObject *py_path_sample(PyObject *self, PyObject *const *args, Py_ssize_t nargs);
 PyObject *py_features(PyObject *self, PyObject *const *args, Py_ssize_t nargs);
 extern const char clik_run_doc[], hermite_eval_doc[], path_sample_doc[], features_doc[];
+/* The bindings of _c7mode.c, and its constants (added at module init). */
+PyObject *py_mode_begin(PyObject *self, PyObject *const *args, Py_ssize_t nargs);
+PyObject *py_mode_tick(PyObject *self, PyObject *const *args, Py_ssize_t nargs);
+PyObject *py_mode_end(PyObject *self, PyObject *const *args, Py_ssize_t nargs);
+PyObject *py_mode_ideal_step(PyObject *self, PyObject *const *args, Py_ssize_t nargs);
+extern const char mode_begin_doc[], mode_tick_doc[], mode_end_doc[], mode_ideal_step_doc[];
+int add_mode_constants(PyObject *m);
 
 #endif /* C7ARGS_H */

@@ -538,6 +538,10 @@ static PyMethodDef c7_methods[] = {
     METHOD(ideal_run),
     METHOD(damping_torque),
     METHOD(limit_stops),
+    METHOD(mode_begin),
+    METHOD(mode_tick),
+    METHOD(mode_end),
+    METHOD(mode_ideal_step),
     {NULL, NULL, 0, NULL}};
 
 PyDoc_STRVAR(module_doc,
@@ -620,7 +624,7 @@ PyMODINIT_FUNC PyInit__c7(void)
         PyModule_AddIntConstant(m, "FEAT_P", C7_FEAT_P) < 0 ||
         PyModule_AddIntConstant(m, "FEAT_R_DIFF", C7_FEAT_R_DIFF) < 0 ||
         PyModule_AddIntConstant(m, "FEAT_N", C7_FEAT_N) < 0 ||
-        PyModule_AddIntConstant(m, "FEAT_NC", C7_FEAT_NC) < 0) {
+        PyModule_AddIntConstant(m, "FEAT_NC", C7_FEAT_NC) < 0 || add_mode_constants(m) < 0) {
         Py_DECREF(m);
         return NULL;
     }

@@ -10,6 +10,11 @@ oscillates and diverges once ``b dt / I`` passes 2 (b = 1 N m s/rad on joint 7 a
 The plant is any registered engine (:func:`cobot7_env.plants.base.make_plant`, PyBullet by
 default), driven through the plant protocol.
 
+The tick loop's work (the mode's torque, noise, saturation, effort) runs in C, one call a tick
+(csrc/c7mode.c: the same bits as the numpy code of the modes, which runs a tick C declines and,
+with ``Arm.compiled = False``, every tick); a plant with ``step_mode`` (the ideal plant) runs the
+whole step, the plant's ticks included, in one C call.
+
 Joint limits (``ArmConfig.joint_limits``): with "terminate" (the default) the plant is built with
 its factory's own defaults (PyBullet and MuJoCo hold the limits with their stops, the ideal plant
 and the FMU leave the joints free) and the env ends the episode on a joint beyond its limit. With
@@ -29,6 +34,7 @@ from typing import cast
 import numpy as np
 
 from ..errors import Cobot7TypeError, Cobot7ValueError, PhysicsOverflowError, order_of, require_one_of
+from ..model._core import _c7
 from ..model.params import N_JOINTS, Model
 from ..motion.control import ComputedTorqueController
 from ..plants.base import Plant, make_plant, plant_factory, plant_names, runaway
@@ -131,6 +137,9 @@ class Arm:
         plant_options: keyword arguments of that plant's factory (e.g. ``{"gui": True}``); with
             ``config.joint_limits="enforce"`` the Arm adds ``limit_stops=True``.
     """
+
+    #: False: the modes' numpy code for every tick (the oracle of the C path; tests).
+    compiled = True
 
     def __init__(
         self,
@@ -260,36 +269,57 @@ class Arm:
             self.q, self.qd = np.full(N_JOINTS, np.nan), np.full(N_JOINTS, np.nan)
 
     def _run_ticks(self, a: np.ndarray) -> tuple[bool, float]:
-        """The step tick by tick: the mode's torque on the measured state, noise, saturation, friction."""
+        """The step tick by tick: the mode's torque on the measured state, noise, saturation, friction.
+        Compiled, each tick is one ``_c7.mode_tick`` (its saturation and effort summed in the mode's
+        state), or the ideal plant's ``step_mode`` runs them all; a tick C declines runs here."""
         plant, rng = cast(Plant, self.plant), cast(np.random.Generator, self.rng)  # None only before reset()
         mode, n, tau_max, step, state = self.mode, self.n_ticks, self.model.tau_max, plant.step, plant.state
         noise = rng.normal(0.0, 1.0, (n, N_JOINTS)) * self.torque_noise if self.torque_noise is not None else None
         sat, effort = False, 0.0
-        mode.begin(a)
         q, qd, friction = self.q, self.qd, self._explicit_friction
-        for k in range(n):
+        cfg, st, k0 = mode.cfg, mode.state, 0
+        ref = mode.compiled_reference() if self.compiled and cfg is not None else False
+        compiled = ref is not False
+        if compiled:
+            _c7.mode_begin(cfg, st, a)
+            step_mode = getattr(plant, "step_mode", None)
+            if step_mode is not None and friction is None:
+                k0 = step_mode(cfg, st, ref, self.tick, noise)
+                self.tick += k0
+        else:
+            mode.begin(a)
+        for k in range(k0, n):
             if k:
                 q, qd = state()
                 # with friction, -b qd is applied: a runaway speed would reach the engine as torque
                 if friction is not None and runaway(qd):
                     break
-            try:
-                u = mode.torque(self.tick, k, q, qd)
-            except Cobot7ValueError:  # an engine's diverged (NaN) state reached the controller
-                if runaway(q, qd):
+            u = np.empty(N_JOINTS)
+            if not (compiled and _c7.mode_tick(cfg, st, ref, self.tick, k, q, qd, noise, u)):
+                try:
+                    u = mode.torque(self.tick, k, q, qd)
+                except Cobot7ValueError:  # an engine's diverged (NaN) state reached the controller
+                    if runaway(q, qd):
+                        break
+                    raise
+                if noise is not None:
+                    u = u + noise[k]
+                clip = bool(np.any(np.abs(u) > tau_max))
+                if clip:
+                    u = np.clip(u, -tau_max, tau_max)
+                e = float(np.mean((u / tau_max) ** 2))
+                if not math.isfinite(e):  # a non-finite state (an engine's diverged one) made the torque so
                     break
-                raise
-            if noise is not None:
-                u = u + noise[k]
-            if np.any(np.abs(u) > tau_max):
-                sat, u = True, np.clip(u, -tau_max, tau_max)
-            e = float(np.mean((u / tau_max) ** 2))
-            if not math.isfinite(e):  # a non-finite state (an engine's diverged one) made the torque so
-                break
-            effort += e
+                if compiled:  # C's accumulators, in tick order
+                    st[_c7.MODE_SAT] = 1.0 if clip else st[_c7.MODE_SAT]
+                    st[_c7.MODE_EFFORT] += e
+                else:
+                    sat, effort = sat or clip, effort + e
             step(u if friction is None else u - friction * qd)
             self.tick += 1
         mode.end()
+        if compiled:
+            sat, effort = bool(st[_c7.MODE_SAT]), float(st[_c7.MODE_EFFORT])
         return sat, effort / n
 
     # --- measurements ----------------------------------------------------------------------

@@ -15,14 +15,23 @@ per-episode state, and the expert's action (what :class:`~cobot7_env.envs.expert
   saturated command cannot wind the reference up into the joint limits.
 
 The computed-torque controller (its gains) is one object per arm, shared by the modes and the expert.
+
+Each mode's per-tick work also runs in C (csrc/c7mode.c, the same bits): a mode packs its constants
+into ``cfg`` at construction (the controller's gains as they are then) and keeps its per-episode
+state in ``state`` (the task mode's q_r, qd_r, eta_c and commands are views of it), which the C tick
+(``_c7.mode_tick``) and the numpy methods here (the oracle, and the path of a tick C declines)
+both read and write; :class:`~cobot7_env.envs.arm.Arm` picks the path.
 """
 
 from __future__ import annotations
+
+from typing import cast
 
 import numpy as np
 from gymnasium import spaces
 
 from ..model import kinematics as kin
+from ..model._core import _c7
 from ..model.params import N_JOINTS, Model
 from ..motion import clik as ik
 from ..motion.clik import pose_error
@@ -45,6 +54,19 @@ TASK_BOX = (
 FEEDBACK_GAIN = 10.0
 
 
+def _slot(offset: int, size: int, doc: str) -> property:
+    """An attribute that is the view ``state[offset:offset + size]`` (assigning writes into it), so
+    that it stays the C state's across copies and pickles of the mode."""
+
+    def get(self) -> np.ndarray:
+        return self.state[offset : offset + size]
+
+    def put(self, value) -> None:
+        self.state[offset : offset + size] = value
+
+    return property(get, put, doc=doc)
+
+
 def _tracking_torque(ctrl: ComputedTorqueController, q, qd, goal) -> np.ndarray:
     # eq. (25) with the shared controller's gains, unsaturated (the arm adds noise, then saturates);
     # set_goal()/run_controller() would copy the goal at every tick.
@@ -60,16 +82,42 @@ class ControlMode:
     action_size = N_JOINTS
     #: True if the torque is constant over the step (the arm may then use ``plant.step_many``).
     constant = False
+    #: c7mode.h's C7_MODE_* number of the mode.
+    kind = _c7.MODE_TORQUE
+    action = _slot(_c7.MODE_ACTION, N_JOINTS, "the step's (clipped) action")
 
     def __init__(self, model: Model, controller: ComputedTorqueController, config):
         # config: an ArmConfig (envs.arm): the tick, ticks per step and this mode's scales.
         self.model, self.controller, self.dt, self.n_ticks = model, controller, config.dt, config.n_ticks
         self.action_space = spaces.Box(-1.0, 1.0, (self.action_size,), np.float32)
         self.reference: Reference | None = None
-        self.action = np.zeros(self.action_size)
+        self.state = np.zeros(_c7.MODE_NST)  # c7mode.h's st: this mode's state for C and numpy
+        self._rows: tuple | None = None  # the reference's joint rows for C (residual mode)
+
+    def pack(self, scale, box=(np.zeros(3), np.zeros(3)), opts=None) -> np.ndarray:
+        """c7mode.h's cfg of this mode: the tick, the controller's gains, tau_max, the action's
+        ``scale``, the task mode's ``box`` and CLIK ``opts``, the nominal model's parameters."""
+        cfg, ctrl = np.zeros(_c7.MODE_NCFG), self.controller
+        cfg[_c7.MODE_KIND], cfg[_c7.MODE_DT], cfg[_c7.MODE_NTICKS] = self.kind, self.dt, self.n_ticks
+        cfg[_c7.MODE_PITCH] = PITCH_LIMIT_RAD
+        for at, value in ((_c7.MODE_KP, ctrl.kp), (_c7.MODE_KD, ctrl.kd), (_c7.MODE_TAU_MAX, self.model.tau_max),
+                          (_c7.MODE_SCALE, scale), (_c7.MODE_BOX, np.concatenate(box)),
+                          (_c7.MODE_PARAMS, self.model.c_params()), (_c7.MODE_OPTS, opts)):
+            if value is not None:
+                cfg[at : at + len(value)] = value
+        return cfg
+
+    @property
+    def cfg(self) -> np.ndarray:
+        return self._cfg
+
+    def compiled_reference(self):
+        """The joint reference as ``_c7.mode_tick`` takes it: None where the mode reads none, the
+        rows (q, qd, qdd) in the residual mode, or False where C cannot read them (numpy then)."""
+        return None
 
     def reset(self, q0: np.ndarray, reference: Reference) -> None:
-        self.reference = reference
+        self.reference, self._rows = reference, None
 
     def begin(self, a: np.ndarray) -> None:
         self.action = a
@@ -88,6 +136,10 @@ class ControlMode:
 class TorqueMode(ControlMode):
     name, constant = "torque", True
 
+    def __init__(self, model, controller, config):
+        super().__init__(model, controller, config)
+        self._cfg = self.pack(model.tau_max)
+
     def torque(self, tick, k, q, qd):
         return self.action * self.model.tau_max
 
@@ -98,11 +150,21 @@ class TorqueMode(ControlMode):
 
 
 class ResidualMode(ControlMode):
-    name = "residual"
+    name, kind = "residual", _c7.MODE_RESIDUAL
 
     def __init__(self, model, controller, config):
         super().__init__(model, controller, config)
         self.residual_scale = config.residual_fraction * model.tau_max
+        self._cfg = self.pack(self.residual_scale)
+
+    def compiled_reference(self):
+        if self._rows is None:  # on first use, as Reference.joint solves its CLIK
+            ref = cast(Reference, self.reference)
+            rows = (ref.q, ref.qd, ref.qdd)
+            ok = all(type(x) is np.ndarray and x.dtype == np.float64 and x.flags.c_contiguous
+                     and x.shape == (ref.n + 1, N_JOINTS) for x in rows)
+            self._rows = rows if ok else False
+        return self._rows
 
     def torque(self, tick, k, q, qd):
         u = _tracking_torque(self.controller, q, qd, self.reference.joint(tick))
@@ -113,15 +175,21 @@ class ResidualMode(ControlMode):
 
 
 class TaskMode(ControlMode):
-    name, action_size = "task", 6
+    name, action_size, kind = "task", 6, _c7.MODE_TASK
+    action = _slot(_c7.MODE_ACTION, 6, "the step's (clipped) action")
+    q_r = _slot(_c7.MODE_Q_R, N_JOINTS, "the CLIK joint reference, rad")
+    qd_r = _slot(_c7.MODE_QD_R, N_JOINTS, "its rate, rad/s")
+    eta_c = _slot(_c7.MODE_ETA_C, 6, "the commanded pose")
+    v_prev = _slot(_c7.MODE_V_PREV, 6, "the previous step's command")
+    v_new = _slot(_c7.MODE_V_NEW, 6, "this step's command")
+    dv = _slot(_c7.MODE_DV, 6, "its ramp per tick")
 
     def __init__(self, model, controller, config):
         super().__init__(model, controller, config)
         self.twist_scale = np.array([config.max_linear_speed] * 3 + [config.max_angular_speed] * 3)
         self.clik_config = ik.ClikConfig()
-        self.q_r, self.qd_r = np.zeros(N_JOINTS), np.zeros(N_JOINTS)  # the CLIK joint reference
-        self.eta_c = np.zeros(6)  # the commanded pose
-        self.v_prev, self.v_new, self.dv = np.zeros(6), np.zeros(6), np.zeros(6)
+        opts = ik._fast_opts(model, self.clik_config)  # the compiled CLIK's, as clik_rate packs them
+        self._cfg = self.pack(self.twist_scale, TASK_BOX, opts) if opts is not None else None
 
     def reset(self, q0, reference):
         super().reset(q0, reference)
@@ -143,7 +211,7 @@ class TaskMode(ControlMode):
 
     def _advance(self, v: np.ndarray):
         """Advance the commanded pose and the CLIK joint reference by one tick: (q_r, qd_r, qdd_r)."""
-        dt, q_r = self.dt, self.q_r
+        dt, q_r = self.dt, self.q_r.copy()  # the state's view is written below
         # Bound the command first (TASK_BOX, pitch), so that v is the rate eta_c really moves at.
         nxt = self.eta_c + v * dt
         nxt[:3] = np.clip(nxt[:3], *TASK_BOX)

@@ -73,6 +73,21 @@ class IdealPlant(PlantBase):
                 f"tau = {tau.tolist()} overflowed float64 (damping {self.damping.tolist()})"
             )
 
+    def step_mode(self, cfg: np.ndarray, st: np.ndarray, ref, tick: int, noise: np.ndarray | None) -> int:
+        """An env step's ticks under a control mode in one C call (``_c7.mode_ideal_step``, the
+        envs' :class:`~cobot7_env.envs.arm.Arm`): each tick the mode's torque (c7mode.h's ``cfg``,
+        its state ``st``, the joint reference rows ``ref``, from reference tick ``tick``), plus that
+        tick's row of ``noise``, saturated, then :meth:`step`'s tick on it. Returns the ticks done:
+        fewer than the step's where a tick needs the Python path (its errors, an overflow); that
+        tick and the state are left at its start."""
+        stops = self._stops
+        done, contacts = _c7.mode_ideal_step(
+            cfg, st, ref, tick, 0, noise, self._params, self._bounds, self._qd_limit, stops is not None, self.q, self.qd
+        )
+        if stops is not None and done > 0:
+            stops.contacts = contacts
+        return done
+
     def state(self) -> tuple[np.ndarray, np.ndarray]:
         return self.q.copy(), self.qd.copy()
 
