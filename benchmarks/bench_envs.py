@@ -3,6 +3,7 @@
     python benchmarks/bench_envs.py [--steps N] [--seed S] [--joint-limits terminate|enforce]
                                     [--plants pybullet mujoco ideal] [--modes torque residual task]
                                     [--resets N] [--no-peer]
+    python benchmarks/bench_envs.py --before OLD_PYTHON [--repeats R] [--steps N]
 
 For each ID (``cobot7/TrackLine-v0``, ``cobot7/Reach-v0``), control mode and plant, and panda-gym's
 ``PandaReach-v3`` when panda-gym is installed (the ``bench`` extra; its row is skipped otherwise),
@@ -16,13 +17,24 @@ Targets (issue 16 item 5, ratios in one run): torque mode with joint_limits="enf
 TrackLine-v0 >= 5x and Reach-v0 >= 4x PandaReach-v3, the env's overhead <= 50 % of the step; the
 same on MuJoCo >= 1.5x and on the ideal plant >= 2x the PyBullet plant; task and residual modes
 >= 2x PandaReach-v3; TrackRandom-v0.reset() <= 5 ms median, the other IDs' <= 1 ms.
+
+``--before OLD_PYTHON`` (issue 24 item 3, the modes in C): before against after, interleaved. Each of
+``--repeats`` rounds times, each in a fresh process, PandaReach-v3, then every row of
+:data:`COMPARE` under OLD_PYTHON (an interpreter whose ``cobot7_env`` is the code before, e.g. a
+worktree of main with its own venv) and under this one; the table has the medians, after / before,
+the ratio to PandaReach-v3 and to the PyBullet row of the same ID and mode. Targets: Reach-v0 task
+mode >= 2.5x and TrackLine-v0 residual >= 3x PandaReach-v3 on PyBullet, every mode on the ideal
+plant >= 2x PyBullet, torque mode no slower than before.
 """
 from __future__ import annotations
 
 import argparse
 import functools
+import json
 import platform
 import statistics
+import subprocess
+import sys
 import time
 
 import gymnasium as gym
@@ -40,6 +52,15 @@ PLANT_TARGETS = {"mujoco": 1.5, "ideal": 2.0}
 OVERHEAD_TARGET = 0.5
 RESET_TARGETS_MS = {"cobot7/TrackRandom-v0": 5.0}
 RESET_TARGET_MS = 1.0
+#: --before's rows (ID, mode, plant), and its targets: (ID, mode) -> least ratio to PandaReach-v3 on
+#: PyBullet; the ideal plant's least ratio to PyBullet; torque mode's least after / before.
+COMPARE = tuple((env_id, mode, plant) for env_id, mode in (("cobot7/Reach-v0", "task"), ("cobot7/TrackLine-v0", "task"),
+                                                           ("cobot7/TrackLine-v0", "residual"),
+                                                           ("cobot7/TrackLine-v0", "torque"))
+                for plant in ("pybullet", "ideal"))
+COMPARE_PEER_TARGETS = {("cobot7/Reach-v0", "task"): 2.5, ("cobot7/TrackLine-v0", "residual"): 3.0}
+COMPARE_IDEAL_TARGET = 2.0
+COMPARE_TORQUE_TARGET = 1.0
 
 
 class _EngineTimer:
@@ -127,6 +148,44 @@ def reset_times(env_id: str, n: int, seed: int, **kwargs) -> float:
     return statistics.median(times) * 1e3
 
 
+def _one(python: str, steps: int, seed: int, row: tuple | None, joint_limits: str) -> float:
+    """Steps/s of one row (None: the peer) in a fresh process of ``python`` running this file."""
+    cmd = [python, __file__, "--one", json.dumps(row), "--steps", str(steps), "--seed", str(seed),
+           "--joint-limits", joint_limits]
+    out = subprocess.run(cmd, check=True, capture_output=True, text=True, cwd="/").stdout
+    return float(out.split()[-1])
+
+
+def compare(before: str, repeats: int, steps: int, seed: int, joint_limits: str) -> None:
+    """The --before table (see the module docstring)."""
+    peer, times = [], {(side, row): [] for side in ("before", "after") for row in COMPARE}
+    for _ in range(repeats):
+        peer.append(_one(sys.executable, steps, seed, None, joint_limits))
+        for row in COMPARE:
+            for side, python in (("before", before), ("after", sys.executable)):
+                times[side, row].append(_one(python, steps, seed, row, joint_limits))
+    med = {key: statistics.median(v) for key, v in times.items()}
+    p = statistics.median(peer)
+    print(f"Python {platform.python_version()}, {steps} steps per run, {repeats} rounds interleaved (medians), "
+          f"random actions, resets included, joint_limits={joint_limits!r}; {PEER}: {p:.0f} steps/s\n")
+    print("| env | control | plant | before (steps/s) | after (steps/s) | after / before | x PandaReach | x PyBullet | targets |")
+    print("|---|---|---|---:|---:|---:|---:|---:|---|")
+    for env_id, mode, plant in COMPARE:
+        b, a = med["before", (env_id, mode, plant)], med["after", (env_id, mode, plant)]
+        pb = med["after", (env_id, mode, "pybullet")]
+        notes = []
+        goal = COMPARE_PEER_TARGETS.get((env_id, mode))
+        if goal and plant == "pybullet":
+            notes.append(f">= {goal:g}x peer ({'met' if a / p >= goal else 'MISSED'})")
+        if plant == "ideal":
+            notes.append(f">= {COMPARE_IDEAL_TARGET:g}x PyBullet ({'met' if a / pb >= COMPARE_IDEAL_TARGET else 'MISSED'})")
+        if mode == "torque":
+            notes.append(f"no slower ({'met' if a / b >= COMPARE_TORQUE_TARGET else 'MISSED'})")
+        x_pb = "-" if plant == "pybullet" else f"{a / pb:.2f}"
+        print(f"| {env_id} | {mode} | {plant} | {b:.0f} | {a:.0f} | {a / b:.2f} | {a / p:.2f} | {x_pb} | "
+              f"{'; '.join(notes)} |")
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=3000)
@@ -137,7 +196,23 @@ def main(argv=None) -> None:
     ap.add_argument("--modes", nargs="+", default=["torque", "residual", "task"])
     ap.add_argument("--resets", type=int, default=200, help="resets timed per ID and plant (0: none)")
     ap.add_argument("--no-peer", action="store_true", help="skip PandaReach-v3")
+    ap.add_argument("--before", metavar="PYTHON", help="compare with the code that interpreter imports")
+    ap.add_argument("--repeats", type=int, default=3, help="--before's rounds")
+    ap.add_argument("--one", help=argparse.SUPPRESS)  # --before's child: one row's steps/s (JSON; null: the peer)
     args = ap.parse_args(argv)
+    if args.one is not None:
+        row = json.loads(args.one)
+        if row is None:
+            import panda_gym  # noqa: F401
+            print(measure(PEER, args.steps, args.seed)["sps"])
+        else:
+            wall, _, _ = _run(row[0], args.steps, args.seed, control=row[1], plant=row[2],
+                              joint_limits=args.joint_limits)
+            print(args.steps / wall)
+        return
+    if args.before:
+        compare(args.before, args.repeats, args.steps, args.seed, args.joint_limits)
+        return
     peer = None
     if not args.no_peer:
         try:

@@ -92,32 +92,42 @@ class ControlMode:
         self.action_space = spaces.Box(-1.0, 1.0, (self.action_size,), np.float32)
         self.reference: Reference | None = None
         self.state = np.zeros(_c7.MODE_NST)  # c7mode.h's st: this mode's state for C and numpy
-        self._rows: tuple | None = None  # the reference's joint rows for C (residual mode)
+        self._rows: tuple | bool | None = None  # the reference's joint rows for C (residual mode)
+        self._cfg: np.ndarray | None = None  # c7mode.h's cfg (None: this mode runs in numpy only)
 
-    def pack(self, scale, box=(np.zeros(3), np.zeros(3)), opts=None) -> np.ndarray:
+    def pack(self, scale, box=None, opts=None) -> np.ndarray:
         """c7mode.h's cfg of this mode: the tick, the controller's gains, tau_max, the action's
         ``scale``, the task mode's ``box`` and CLIK ``opts``, the nominal model's parameters."""
         cfg, ctrl = np.zeros(_c7.MODE_NCFG), self.controller
         cfg[_c7.MODE_KIND], cfg[_c7.MODE_DT], cfg[_c7.MODE_NTICKS] = self.kind, self.dt, self.n_ticks
         cfg[_c7.MODE_PITCH] = PITCH_LIMIT_RAD
-        for at, value in ((_c7.MODE_KP, ctrl.kp), (_c7.MODE_KD, ctrl.kd), (_c7.MODE_TAU_MAX, self.model.tau_max),
-                          (_c7.MODE_SCALE, scale), (_c7.MODE_BOX, np.concatenate(box)),
-                          (_c7.MODE_PARAMS, self.model.c_params()), (_c7.MODE_OPTS, opts)):
+        for at, value in (
+            (_c7.MODE_KP, ctrl.kp),
+            (_c7.MODE_KD, ctrl.kd),
+            (_c7.MODE_TAU_MAX, self.model.tau_max),
+            (_c7.MODE_SCALE, scale),
+            (_c7.MODE_BOX, None if box is None else np.concatenate(box)),
+            (_c7.MODE_PARAMS, self.model.c_params()),
+            (_c7.MODE_OPTS, opts),
+        ):
             if value is not None:
                 cfg[at : at + len(value)] = value
         return cfg
 
     @property
-    def cfg(self) -> np.ndarray:
+    def cfg(self) -> np.ndarray | None:
         return self._cfg
 
-    def compiled_reference(self):
+    def compiled_reference(self) -> tuple | bool | None:
         """The joint reference as ``_c7.mode_tick`` takes it: None where the mode reads none, the
         rows (q, qd, qdd) in the residual mode, or False where C cannot read them (numpy then)."""
-        return None
+        return self._rows
 
     def reset(self, q0: np.ndarray, reference: Reference) -> None:
         self.reference, self._rows = reference, None
+
+    def __getstate__(self) -> dict:
+        return {**self.__dict__, "_rows": None}  # the reference's arrays: its own pickle carries them
 
     def begin(self, a: np.ndarray) -> None:
         self.action = a
@@ -161,8 +171,13 @@ class ResidualMode(ControlMode):
         if self._rows is None:  # on first use, as Reference.joint solves its CLIK
             ref = cast(Reference, self.reference)
             rows = (ref.q, ref.qd, ref.qdd)
-            ok = all(type(x) is np.ndarray and x.dtype == np.float64 and x.flags.c_contiguous
-                     and x.shape == (ref.n + 1, N_JOINTS) for x in rows)
+            ok = all(
+                type(x) is np.ndarray
+                and x.dtype == np.float64
+                and x.flags.c_contiguous
+                and x.shape == (ref.n + 1, N_JOINTS)
+                for x in rows
+            )
             self._rows = rows if ok else False
         return self._rows
 

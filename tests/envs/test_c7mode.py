@@ -3,6 +3,7 @@ numpy modes (``Arm.compiled = False``, the oracle): the same bytes of the state,
 rewards and infos over whole episodes, and clear errors from the bindings."""
 from __future__ import annotations
 
+import copy
 import pickle
 
 import numpy as np
@@ -13,6 +14,9 @@ from cobot7_env.envs.modes import TaskMode
 from cobot7_env.model import Model
 from cobot7_env.model import kinematics as kin
 from cobot7_env.model._core import _c7
+from cobot7_env.plants import base as plants_base
+from cobot7_env.plants.base import PlantBase, PlantInfo
+from cobot7_env.plants.ideal import IdealPlant
 from cobot7_env.tasks.track import TrackTask
 
 from ._util import MODES, make
@@ -174,7 +178,8 @@ def _residual():
         (lambda a: a.update(ref=None), ValueError, r"ref must be the joint reference .* residual mode, got None"),
         (lambda a: a.update(ref=[1, 2, 3]), TypeError, r"ref must be None or a tuple"),
         (lambda a: a.update(ref=(np.zeros(5), np.zeros(5), np.zeros(5))), ValueError, r"ref\[0\] \(q\) must hold"),
-        (lambda a: a.update(ref=(np.zeros(14), np.zeros(7), np.zeros(14))), ValueError, r"ref\[1\] \(qd\) must hold 14"),
+        (lambda a: a.update(ref=(np.zeros(14), np.zeros(7), np.zeros(14))), ValueError,
+         r"ref\[1\] \(qd\) must hold 14"),
         (lambda a: a.update(tick=-1), ValueError, r"tick must be in \[0, \d+\], got -1"),
         (lambda a: a.update(k=10), ValueError, r"k must be in \[0, 9\], got 10"),
         (lambda a: a.update(noise=np.zeros(7)), ValueError, r"noise must hold 70 float64 values, got 7"),
@@ -214,3 +219,44 @@ def test_the_other_bindings_refuse_bad_input():
         with pytest.raises((TypeError, ValueError), match=match):
             _c7.mode_ideal_step(*args)
     assert _c7.mode_ideal_step(*good) == (10, 0)  # the good arguments run the step
+
+
+class _Undamped(PlantBase):
+    """The ideal plant without set_damping or step_mode: the arm applies the mismatch's friction as
+    the explicit torque -b qd, tick by tick."""
+
+    def __init__(self, model, dt=1e-3):
+        self._plant, self.dt = IdealPlant(model, dt=dt), dt
+
+    def reset(self, q0, qd0=None):
+        self._plant.reset(q0, qd0)
+
+    def step(self, tau):
+        self._plant.step(tau)
+
+    def state(self):
+        return self._plant.state()
+
+    def close(self):
+        pass
+
+
+@pytest.mark.parametrize("control", MODES)
+def test_explicit_friction_is_the_oracles(control, monkeypatch):
+    monkeypatch.setitem(plants_base._REGISTRY, "undamped", PlantInfo("undamped", _Undamped))
+    _same("cobot7/TrackLine-v0", 30, plant="undamped", control=control, **MISMATCH)
+
+
+def test_a_copy_keeps_its_own_state():
+    """A deep copy of a task-mode env mid-episode: its mode's views are of its own state, and the
+    copy and the original go on alike."""
+    env = make("cobot7/Reach-v0", plant="ideal", control="task")
+    env.reset(seed=3)
+    a = np.full(6, 0.4, np.float32)
+    env.step(a)
+    twin = copy.deepcopy(env)
+    mode, twin_mode = env.unwrapped.robot.mode, twin.unwrapped.robot.mode
+    assert np.shares_memory(twin_mode.eta_c, twin_mode.state) and not np.shares_memory(twin_mode.state, mode.state)
+    for _ in range(3):
+        assert pickle.dumps(env.step(a)) == pickle.dumps(twin.step(a))
+    assert twin_mode.state.tobytes() == mode.state.tobytes()
