@@ -21,7 +21,7 @@ same on MuJoCo >= 1.5x and on the ideal plant >= 2x the PyBullet plant; task and
 ``--before OLD_PYTHON`` (issue 24 item 3, the modes in C): before against after, interleaved. Each of
 ``--repeats`` rounds times, each in a fresh process, PandaReach-v3, then every row of
 :data:`COMPARE` under OLD_PYTHON (an interpreter whose ``cobot7_env`` is the code before, e.g. a
-worktree of main with its own venv) and under this one; the table has the medians, after / before,
+worktree of main with its own venv) and under this one (in turn first); the table has the medians, after / before,
 the ratio to PandaReach-v3 and to the PyBullet row of the same ID and mode. Targets: Reach-v0 task
 mode >= 2.5x and TrackLine-v0 residual >= 3x PandaReach-v3 on PyBullet, every mode on the ideal
 plant >= 2x PyBullet, torque mode no slower than before.
@@ -159,10 +159,11 @@ def _one(python: str, steps: int, seed: int, row: tuple | None, joint_limits: st
 def compare(before: str, repeats: int, steps: int, seed: int, joint_limits: str) -> None:
     """The --before table (see the module docstring)."""
     peer, times = [], {(side, row): [] for side in ("before", "after") for row in COMPARE}
-    for _ in range(repeats):
+    sides = (("before", before), ("after", sys.executable))
+    for r in range(repeats):
         peer.append(_one(sys.executable, steps, seed, None, joint_limits))
         for row in COMPARE:
-            for side, python in (("before", before), ("after", sys.executable)):
+            for side, python in sides if r % 2 == 0 else sides[::-1]:  # each side first every other round
                 times[side, row].append(_one(python, steps, seed, row, joint_limits))
     med = {key: statistics.median(v) for key, v in times.items()}
     p = statistics.median(peer)

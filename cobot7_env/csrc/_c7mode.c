@@ -252,9 +252,11 @@ PyObject *py_mode_ideal_step(PyObject *self, PyObject *const *args, Py_ssize_t n
         release_all(pv, 3), release_opt(&nv, 1), release_opt(rv, 3), release_all(views, 2);
         return NULL;
     }
+    Py_BEGIN_ALLOW_THREADS /* plain C on the acquired buffers: other threads may run meanwhile */
     c7_mode_ideal_step(P(0), W(1), &ref, tick, k0, n_ticks, (const double *)nv.buf,
                        (const double *)pv[0].buf, (const double *)pv[1].buf, (const double *)pv[2].buf,
                        stops, (double *)sv[0].buf, (double *)sv[1].buf, &done, &contacts);
+    Py_END_ALLOW_THREADS
     release_all(sv, 2), release_all(pv, 3), release_opt(&nv, 1), release_opt(rv, 3), release_all(views, 2);
     return Py_BuildValue("(li)", done, contacts);
 }
