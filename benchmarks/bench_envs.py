@@ -22,7 +22,9 @@ same on MuJoCo >= 1.5x and on the ideal plant >= 2x the PyBullet plant; task and
 ``--repeats`` rounds times, each in a fresh process, PandaReach-v3, then every row of
 :data:`COMPARE` under OLD_PYTHON (an interpreter whose ``cobot7_env`` is the code before, e.g. a
 worktree of main with its own venv) and under this one (in turn first); the table has the medians, after / before,
-the ratio to PandaReach-v3 and to the PyBullet row of the same ID and mode. Targets: Reach-v0 task
+the ratio to PandaReach-v3 and to the PyBullet row of the same ID and mode. Each run is timed by its
+process's CPU time (``time.process_time``), not the wall clock: on a shared machine the wall time of
+one run varies by +-30 %, the CPU time much less (the engines run in the process's one thread). Targets: Reach-v0 task
 mode >= 2.5x and TrackLine-v0 residual >= 3x PandaReach-v3 on PyBullet, every mode on the ideal
 plant >= 2x PyBullet, torque mode no slower than before.
 """
@@ -98,8 +100,9 @@ class _EngineTimer:
                 setattr(self.cls, name, original)
 
 
-def _run(env_id: str, steps: int, seed: int, timer_cls=None, **kwargs) -> tuple[float, float, float]:
-    """(wall seconds, engine seconds or nan, simulated seconds per step)."""
+def _run(env_id: str, steps: int, seed: int, timer_cls=None, clock=time.perf_counter,
+         **kwargs) -> tuple[float, float, float]:
+    """(wall seconds, or ``clock``'s, engine seconds or nan, simulated seconds per step)."""
     env = gym.make(env_id, **kwargs)
     env.action_space.seed(seed)
     env.reset(seed=seed)
@@ -110,12 +113,12 @@ def _run(env_id: str, steps: int, seed: int, timer_cls=None, **kwargs) -> tuple[
     if timer is not None:
         timer.__enter__()
     try:
-        t0 = time.perf_counter()
+        t0 = clock()
         for a in actions:
             _, _, terminated, truncated, _ = env.step(a)
             if terminated or truncated:
                 env.reset()
-        wall = time.perf_counter() - t0
+        wall = clock() - t0
     finally:
         if timer is not None:
             timer.__exit__()
@@ -123,10 +126,11 @@ def _run(env_id: str, steps: int, seed: int, timer_cls=None, **kwargs) -> tuple[
     return wall, (timer.seconds if timer is not None else float("nan")), dt
 
 
-def measure(env_id: str, steps: int, seed: int, plant: str | None = None, **kwargs) -> dict:
+def measure(env_id: str, steps: int, seed: int, plant: str | None = None, clock=time.perf_counter,
+            **kwargs) -> dict:
     """Steps/s and simulated s per wall s; with ``plant``, also the engine's share of the step."""
     if plant is None:
-        wall, _, dt = _run(env_id, steps, seed, **kwargs)
+        wall, _, dt = _run(env_id, steps, seed, clock=clock, **kwargs)
         return {"sps": steps / wall, "rt": steps * dt / wall, "engine": None}
     wall, _, dt = _run(env_id, steps, seed, plant=plant, **kwargs)
     _, engine, _ = _run(env_id, steps, seed, timer_cls=plant_factory(plant), plant=plant, **kwargs)
@@ -167,7 +171,7 @@ def compare(before: str, repeats: int, steps: int, seed: int, joint_limits: str)
                 times[side, row].append(_one(python, steps, seed, row, joint_limits))
     med = {key: statistics.median(v) for key, v in times.items()}
     p = statistics.median(peer)
-    print(f"Python {platform.python_version()}, {steps} steps per run, {repeats} rounds interleaved (medians), "
+    print(f"Python {platform.python_version()}, {steps} steps per run (CPU time), {repeats} rounds interleaved (medians), "
           f"random actions, resets included, joint_limits={joint_limits!r}; {PEER}: {p:.0f} steps/s\n")
     print("| env | control | plant | before (steps/s) | after (steps/s) | after / before | x PandaReach | x PyBullet | targets |")
     print("|---|---|---|---:|---:|---:|---:|---:|---|")
@@ -205,10 +209,10 @@ def main(argv=None) -> None:
         row = json.loads(args.one)
         if row is None:
             import panda_gym  # noqa: F401
-            print(measure(PEER, args.steps, args.seed)["sps"])
+            print(measure(PEER, args.steps, args.seed, clock=time.process_time)["sps"])
         else:
-            wall, _, _ = _run(row[0], args.steps, args.seed, control=row[1], plant=row[2],
-                              joint_limits=args.joint_limits)
+            wall, _, _ = _run(row[0], args.steps, args.seed, clock=time.process_time, control=row[1],
+                              plant=row[2], joint_limits=args.joint_limits)
             print(args.steps / wall)
         return
     if args.before:
