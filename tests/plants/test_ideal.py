@@ -128,3 +128,37 @@ def test_step_many_reports_an_overflow_as_rk4_step_does():
     plant.reset(0.5 * (model.q_min + model.q_max))
     with pytest.raises(PhysicsOverflowError):
         plant.step_many(np.full(7, 1e300), 5)
+
+
+def test_step_mode_is_the_modes_torque_then_step(model):
+    """step_mode (an env step's ticks in one C call): torque mode's a * tau_max plus noise,
+    saturated, then step(), against the stops with friction: the same bits and contacts as the ticks
+    one by one, and the effort summed as the arm sums it."""
+    from cobot7_env.envs.arm import ArmConfig
+    from cobot7_env.envs.modes import TorqueMode
+    from cobot7_env.model._core import _c7
+    from cobot7_env.motion.control import ComputedTorqueController
+
+    mode = TorqueMode(model, ComputedTorqueController(model, saturate=False), ArmConfig())
+    a, noise = np.array([1.0, -1.0, 1.0, -1.0, 1.0, -1.0, 1.0]), np.random.default_rng(0).normal(0, 5.0, (10, 7))
+    fast, slow = IdealPlant(model, limit_stops=True), IdealPlant(model, limit_stops=True)
+    start = np.where(a > 0, model.q_max - 0.01, model.q_min + 0.01)  # 10 mrad from the limits a pushes to
+    for p in (fast, slow):
+        p.reset(start, np.full(7, 2.0))
+        p.set_damping(np.full(7, 0.5))
+    effort, contacts = 0.0, []
+    for _ in range(5):
+        _c7.mode_begin(mode.cfg, mode.state, a)
+        assert fast.step_mode(mode.cfg, mode.state, None, 0, noise) == 10
+        for k in range(10):
+            u = a * model.tau_max + noise[k]
+            u = np.clip(u, -model.tau_max, model.tau_max) if np.any(np.abs(u) > model.tau_max) else u
+            effort += float(np.mean((u / model.tau_max) ** 2))
+            slow.step(u)
+        assert fast.state()[0].tobytes() == slow.state()[0].tobytes()
+        assert fast.state()[1].tobytes() == slow.state()[1].tobytes()
+        assert fast._stops.contacts == slow._stops.contacts
+        contacts.append(slow._stops.contacts)
+        assert mode.state[_c7.MODE_EFFORT] == effort and mode.state[_c7.MODE_SAT] == 1.0
+        effort = 0.0
+    assert max(contacts) > 0  # the stops were hit
