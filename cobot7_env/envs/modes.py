@@ -126,8 +126,21 @@ class ControlMode:
     def reset(self, q0: np.ndarray, reference: Reference) -> None:
         self.reference, self._rows = reference, None
 
+    def _pack(self) -> np.ndarray | None:
+        """This mode's cfg (:meth:`pack` with its scales), or None where C does not apply."""
+        raise NotImplementedError
+
     def __getstate__(self) -> dict:
         return {**self.__dict__, "_rows": None}  # the reference's arrays: its own pickle carries them
+
+    def __setstate__(self, state: dict) -> None:
+        # A mode pickled before its state vector: its state was attributes of their own.
+        old = {k: state.pop(k) for k in _STATE_NAMES if "state" not in state and k in state}
+        self.__dict__.update({"state": np.zeros(_c7.MODE_NST), "_rows": None, **state})
+        for name, value in old.items():
+            setattr(self, name, value)
+        if "_cfg" not in state:
+            self._cfg = self._pack()
 
     def begin(self, a: np.ndarray) -> None:
         self.action = a
@@ -148,7 +161,10 @@ class TorqueMode(ControlMode):
 
     def __init__(self, model, controller, config):
         super().__init__(model, controller, config)
-        self._cfg = self.pack(model.tau_max)
+        self._cfg = self._pack()
+
+    def _pack(self):
+        return self.pack(self.model.tau_max)
 
     def torque(self, tick, k, q, qd):
         return self.action * self.model.tau_max
@@ -165,7 +181,10 @@ class ResidualMode(ControlMode):
     def __init__(self, model, controller, config):
         super().__init__(model, controller, config)
         self.residual_scale = config.residual_fraction * model.tau_max
-        self._cfg = self.pack(self.residual_scale)
+        self._cfg = self._pack()
+
+    def _pack(self):
+        return self.pack(self.residual_scale)
 
     def compiled_reference(self):
         if self._rows is None:  # on first use, as Reference.joint solves its CLIK
@@ -203,8 +222,11 @@ class TaskMode(ControlMode):
         super().__init__(model, controller, config)
         self.twist_scale = np.array([config.max_linear_speed] * 3 + [config.max_angular_speed] * 3)
         self.clik_config = ik.ClikConfig()
-        opts = ik._fast_opts(model, self.clik_config)  # the compiled CLIK's, as clik_rate packs them
-        self._cfg = self.pack(self.twist_scale, TASK_BOX, opts) if opts is not None else None
+        self._cfg = self._pack()
+
+    def _pack(self):
+        opts = ik._fast_opts(self.model, self.clik_config)  # the compiled CLIK's, as clik_rate packs them
+        return self.pack(self.twist_scale, TASK_BOX, opts) if opts is not None else None
 
     def reset(self, q0, reference):
         super().reset(q0, reference)
@@ -254,5 +276,7 @@ class TaskMode(ControlMode):
         return np.clip(v / self.twist_scale, -1.0, 1.0).astype(np.float32)
 
 
+#: The attributes that are views of a mode's state (what a mode pickled before it kept them).
+_STATE_NAMES = ("action", "q_r", "qd_r", "eta_c", "v_prev", "v_new", "dv")
 MODES = {"torque": TorqueMode, "residual": ResidualMode, "task": TaskMode}
 CONTROL_MODES = tuple(MODES)

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from ..errors import PhysicsOverflowError
+from ..errors import Cobot7ValueError, PhysicsOverflowError
 from ..model import dynamics as dyn
 from ..model._core import _c7
 from ..model.kinematics import check_q
@@ -80,6 +80,10 @@ class IdealPlant(PlantBase):
         tick's row of ``noise``, saturated, then :meth:`step`'s tick on it. Returns the ticks done:
         fewer than the step's where a tick needs the Python path (its errors, an overflow); that
         tick and the state are left at its start."""
+        if cfg[_c7.MODE_DT] != self.dt:
+            raise Cobot7ValueError(
+                f"cfg: its tick {float(cfg[_c7.MODE_DT])!r} s is not this plant's dt = {self.dt!r} s"
+            )
         stops = self._stops
         done, contacts = _c7.mode_ideal_step(
             cfg, st, ref, tick, 0, noise, self._params, self._bounds, self._qd_limit, stops is not None, self.q, self.qd

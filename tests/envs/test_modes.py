@@ -77,3 +77,23 @@ def test_residual_and_torque_expert_actions(parts):
     u = dyn.rnea(model, ref.q[5], ref.qd[5], ref.qdd[5])
     np.testing.assert_allclose(a, np.clip(u / model.tau_max, -1, 1), atol=1e-6)
     assert a.dtype == np.float32
+
+
+def test_a_mode_pickled_before_its_state_vector_loads(parts):
+    """A TaskMode pickled when q_r, eta_c and the commands were arrays of their own (before
+    ``state``): its __setstate__ puts them in the state vector and packs the C configuration."""
+    from cobot7_env.envs.modes import _STATE_NAMES
+
+    model, ctrl = parts
+    mode = TaskMode(model, ctrl, ArmConfig(control="task"))
+    task = TrackTask(model)
+    mode.reset(task.reset(np.random.default_rng(0)), task.reference)
+    mode.begin(np.array([0.3, -0.2, 0.1, 0.0, 0.2, -0.1]))
+    for k in range(3):
+        mode.torque(k, k, mode.q_r.copy(), np.zeros(7))
+    old = {k: v for k, v in mode.__dict__.items() if k not in ("state", "_rows", "_cfg")}
+    old.update({name: getattr(mode, name).copy() for name in _STATE_NAMES})
+    twin = TaskMode.__new__(TaskMode)
+    twin.__setstate__(old)
+    assert twin.state.tobytes() == mode.state.tobytes() and twin.state.any()
+    assert twin.cfg.tobytes() == mode.cfg.tobytes()

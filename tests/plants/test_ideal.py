@@ -162,3 +162,16 @@ def test_step_mode_is_the_modes_torque_then_step(model):
         assert mode.state[_c7.MODE_EFFORT] == effort and mode.state[_c7.MODE_SAT] == 1.0
         effort = 0.0
     assert max(contacts) > 0  # the stops were hit
+
+
+def test_step_mode_refuses_another_tick(model):
+    from cobot7_env.envs.arm import ArmConfig
+    from cobot7_env.envs.modes import TorqueMode
+    from cobot7_env.errors import Cobot7ValueError
+    from cobot7_env.motion.control import ComputedTorqueController
+
+    mode = TorqueMode(model, ComputedTorqueController(model, saturate=False), ArmConfig())
+    plant = IdealPlant(model, dt=2e-3)
+    plant.reset(Q0)
+    with pytest.raises(Cobot7ValueError, match=r"cfg: its tick 0.001 s is not this plant's dt = 0.002 s"):
+        plant.step_mode(mode.cfg, mode.state, None, 0, None)
