@@ -91,8 +91,12 @@ def prepare(cell, cell_dir: str | Path, argv: list[str]) -> dict:
 
 
 def eval_env_kwargs(cfg: dict) -> dict:
-    """The env kwargs a cell is evaluated with: its interface and its plant (not its reward)."""
-    return {k: v for k, v in cfg.get("env_kwargs", {}).items() if k in bench.INTERFACE_KEYS + PLANT_KEYS}
+    """The env kwargs a cell is evaluated with: its interface and its plant (not its reward); a
+    cell trained across engines is evaluated on the first."""
+    out = {k: v for k, v in cfg.get("env_kwargs", {}).items() if k in bench.INTERFACE_KEYS + PLANT_KEYS}
+    if cfg.get("engines"):
+        out["plant"] = cfg["engines"][0]
+    return out
 
 
 def _predictor(cfg: dict, model_path: Path, vecnorm_path: Path | None):

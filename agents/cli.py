@@ -37,6 +37,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
                 progress_bar=not args.no_progress,
                 checkpoint_freq=args.checkpoint_freq,
                 init_actor=args.init_actor,
+                engines=tuple(args.engines) if args.engines else None,
             )
         )
     except TrainingInterrupted as stop:  # Ctrl-C, SIGTERM: the checkpoint and the command that continues
@@ -190,6 +191,13 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--env-kwargs", nargs="*", metavar="KEY=VALUE", help="extra gym.make kwargs")
     p.add_argument("--checkpoint-freq", type=int, help="env steps between checkpoints (default: the config's)")
     p.add_argument("--init-actor", help="model.zip whose actor starts this run's (e.g. a `cobot7 bc` run's)")
+    p.add_argument(
+        "--engines",
+        nargs="+",
+        metavar="ENGINE",
+        help="train on these engines at once, one env each (rank r on engine r %% k; n_envs and "
+        "gradient_steps scaled: cobot7_agents.engines), e.g. pybullet mujoco ideal fmu",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_train)
 

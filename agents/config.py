@@ -60,7 +60,7 @@ META_KEYS = ZOO_KEYS + PROJECT_KEYS
 #: joint friction, neither known to the nominal-model controller (``--mismatch``, the benchmark).
 MISMATCH = {"payload_mass": 2.0, "joint_friction": 1.0}
 #: Keys train() adds to a resolved config (provenance), not constructor arguments either.
-NON_ALGO_KEYS = ("algo", "env_id", "config_file", "seed", "mismatch", "command", "init_actor")
+NON_ALGO_KEYS = ("algo", "env_id", "config_file", "seed", "mismatch", "command", "init_actor", "engines")
 #: Every algorithm name a config or a run directory may carry (a ``bc`` run saves a SAC model).
 CONFIG_ALGOS = ALGOS + ("bc",)
 #: The action noises of ``noise_type``.

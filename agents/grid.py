@@ -3,7 +3,8 @@
 A grid is a YAML mapping whose keys are ``cobot7 train``'s options by name (:data:`TRAIN_KEYS`).
 A list is an axis and a scalar is shared by every cell; ``hyperparams`` and ``env_kwargs`` take a
 mapping, so for them a mapping is shared and a *list of mappings* is an axis (dotted keys nest, as
-in ``--hyperparams``). ``exclude`` lists partial combinations to drop (a value may be a list: any
+in ``--hyperparams``); ``engines`` takes a list of engines (trained on at once), so a *list of
+lists* is its axis. ``exclude`` lists partial combinations to drop (a value may be a list: any
 of them), ``eval`` sets the evaluation of every cell (:data:`EVAL_DEFAULTS`). ``config`` is a
 hyperparameter YAML, relative to the grid file's folder (default: the shipped one).
 
@@ -39,9 +40,12 @@ TRAIN_KEYS = (
     "env_kwargs",
     "config",
     "checkpoint_freq",
+    "engines",
 )
 #: Options whose value is a mapping: a list of mappings is their axis.
 MAPPING_KEYS = ("hyperparams", "env_kwargs")
+#: Options whose value is a list (``engines``: a name or a list of names): a list of lists is their axis.
+LIST_KEYS = ("engines",)
 #: The keys that are not training options.
 SWEEP_KEYS = ("exclude", "eval")
 #: The evaluation of every cell (final model and each checkpoint): deterministic episodes with
@@ -113,6 +117,18 @@ def _nest(path, key: str, mapping) -> dict:
     return out
 
 
+def _is_axis(key: str, value) -> bool:
+    """A list is an axis, but for a key whose value is a mapping (then a list of mappings) or a
+    list (then a list of lists)."""
+    if not isinstance(value, list):
+        return False
+    if key in MAPPING_KEYS:
+        return all(isinstance(v, dict) for v in value)
+    if key in LIST_KEYS:
+        return bool(value) and all(isinstance(v, list) for v in value)
+    return True
+
+
 def check_value(path, key: str, value, folder: Path):
     """One value of ``key`` (not an axis), normalised; a Cobot7ValueError naming both if bad."""
     if key == "algo":
@@ -135,6 +151,10 @@ def check_value(path, key: str, value, folder: Path):
         return _int(path, key, value, 1, "a number of env steps", none_ok=True)
     elif key in MAPPING_KEYS:
         return _nest(path, key, {} if value is None else value)
+    elif key == "engines":
+        from .engines import check_train_engines
+
+        return None if value is None else list(check_train_engines(value, f"{path}: {key}"))
     elif key == "config":
         if value is None:
             return None
@@ -171,7 +191,7 @@ def load_grid(path: str | Path) -> Grid:
         if key not in data:
             continue
         value = data[key]
-        if isinstance(value, list) and (key not in MAPPING_KEYS or all(isinstance(v, dict) for v in value)):
+        if _is_axis(key, value):
             if not value:
                 raise _err(path, key, value, "a value or a non-empty list of values (an axis)")
             items = [check_value(path, key, v, path.parent) for v in value]
@@ -222,7 +242,7 @@ def _check_exclude(path, value, grid: Grid) -> list:
             where = f"exclude[{i}].{key}"
             if key not in grid.axes:
                 raise _err(path, where, v, f"an axis of the grid ({', '.join(grid.axes) or 'none'})")
-            many = isinstance(v, list) and (key not in MAPPING_KEYS or all(isinstance(x, dict) for x in v))
+            many = _is_axis(key, v)
             items = [check_value(path, where, x, path.parent) for x in (v if many else [v])]
             missing = [x for x in items if x not in grid.values[key]]
             if missing:

@@ -22,6 +22,7 @@ from cobot7_env.errors import Cobot7ValueError
 
 from . import ALGOS, bounds, locking, runs
 from . import config as cfgmod
+from . import engines as engmod
 from .envids import check_env, env_traits
 from .loading import check_model_zip
 
@@ -46,6 +47,7 @@ class TrainOptions:
         (a ``threading.Event``); once set, the run stops as on Ctrl-C (a checkpoint first).
         signals: the signals that stop the run as Ctrl-C does, in the main thread (a sweep's worker
         takes only SIGINT, the sweep's: :mod:`cobot7_agents.cell`).
+        engines: train on these engines at once, one env each (:mod:`cobot7_agents.engines`).
     """
 
     algo: str
@@ -67,11 +69,14 @@ class TrainOptions:
     log: Callable = print
     stop: Any = None
     signals: tuple = (signal.SIGINT, signal.SIGTERM)
+    engines: tuple | None = None
 
     def check(self) -> None:
         """Raise the user error of a bad option before anything is built or written."""
         cfgmod.check_algo(self.algo, ALGOS)
         check_env(self.env_id)
+        if self.engines is not None:
+            self.engines = engmod.check_train_engines(self.engines)
         bounds.check_seed("--seed", self.seed)
         for name in ("steps", "checkpoint_freq"):
             value = getattr(self, name)
@@ -107,7 +112,9 @@ def prepare_run_dir(opts: TrainOptions) -> PreparedRun:
         run_dir = Path(opts.out)
     else:
         cfg = new_config(opts)
-        run_dir = runs.default_run_dir(opts.algo, opts.env_id, cfg["env_kwargs"]["control"], opts.seed, opts.mismatch)
+        run_dir = runs.default_run_dir(
+            opts.algo, opts.env_id, cfg["env_kwargs"]["control"], opts.seed, opts.mismatch, engines=opts.engines
+        )
     if opts.resume and (run_dir / runs.CONFIG).exists():
         locking.check_writable("--out", run_dir)
         lock = locking.RunLock(run_dir)
@@ -160,6 +167,8 @@ def new_config(opts: TrainOptions) -> dict:
         cfg["n_timesteps"] = int(opts.steps)
     if opts.checkpoint_freq is not None:
         cfg["checkpoint_freq"] = int(opts.checkpoint_freq)
+    if opts.engines is not None:
+        engmod.apply_train_engines(cfg, engmod.check_train_engines(opts.engines), opts.hyperparams)
     cfgmod.require(cfg, ("n_timesteps",), "; pass --steps")
     cfgmod.algo_kwargs(cfg, None)  # every key and name checked, before the run directory is made
     env_traits(opts.env_id, cfg["env_kwargs"])  # every env kwarg's value too: the env is made (not reset)
@@ -177,6 +186,12 @@ def _resumed_config(opts: TrainOptions, run_dir: Path) -> dict:
         raise Cobot7ValueError(
             f"--resume --out {run_dir}: expected a {opts.algo} run on {opts.env_id}, "
             f"found a {cfg['algo']} run on {cfg['env_id']}"
+        )
+    if opts.engines is not None and list(opts.engines) != cfg.get("engines"):
+        raise Cobot7ValueError(
+            f"--resume --out {run_dir} --engines {' '.join(opts.engines)}: the run trains on "
+            f"{' '.join(cfg.get('engines') or [cfg['env_kwargs'].get('plant', engmod.DEFAULT_ENGINE)])}; "
+            "expected its own engines (or no --engines)"
         )
     if opts.steps is not None:
         cfg["n_timesteps"] = int(opts.steps)

@@ -169,10 +169,14 @@ def now() -> str:
     return time.strftime("%Y-%m-%dT%H:%M:%S%z")
 
 
-def default_run_dir(algo: str, env_id: str, control: str, seed: int, mismatch: bool, root: str | Path = "runs") -> Path:
-    """``runs/<algo>_<task>_<control>[_mismatch]_s<seed>``."""
+def default_run_dir(
+    algo: str, env_id: str, control: str, seed: int, mismatch: bool, root: str | Path = "runs", engines=None
+) -> Path:
+    """``runs/<algo>_<task>_<control>[_mismatch][_<engine>-<engine>...]_s<seed>`` (the engines of a
+    run trained on several)."""
     name = env_id.rpartition(":")[2].split("/")[-1].split("-v")[0].lower()  # module:ID names the ID
-    return Path(root) / f"{algo}_{name}_{control}{'_mismatch' if mismatch else ''}_s{seed}"
+    across = "_" + "-".join(engines) if engines else ""
+    return Path(root) / f"{algo}_{name}_{control}{'_mismatch' if mismatch else ''}{across}_s{seed}"
 
 
 def read_meta(run_dir: str | os.PathLike) -> dict:

@@ -1,6 +1,7 @@
-"""The envs of a run: one monitored gymnasium env per rank, every reset seeded from (seed, rank,
-episode) so that a resumed run replays the same episodes, in a DummyVecEnv (and the VecNormalize
-settings of a config)."""
+"""The envs of a run: one monitored gymnasium env per rank (for a run across engines, rank r on
+engine r % k: :mod:`cobot7_agents.engines`), every reset seeded from (seed, rank, episode) so that
+a resumed run replays the same episodes, in a DummyVecEnv (and the VecNormalize settings of a
+config)."""
 
 from __future__ import annotations
 
@@ -39,9 +40,11 @@ def build_vec_env(cfg: dict, run_dir: Path | None, resume_steps: int | None = No
 
     from .checkpoints import SeededResets
 
-    n_envs = int(cfg["n_envs"])
+    n_envs, engines = int(cfg["n_envs"]), cfg.get("engines")
     fns: list = []  # env factories, called with no argument
     for rank in range(n_envs):
+        # a run across engines: rank r on engine r % k (cobot7_agents.engines)
+        kwargs = cfg["env_kwargs"] if not engines else {**cfg["env_kwargs"], "plant": engines[rank % len(engines)]}
         monitor = None
         if run_dir is not None:
             monitor = run_dir / runs.MONITOR_DIR / f"{rank}"
@@ -51,11 +54,9 @@ def build_vec_env(cfg: dict, run_dir: Path | None, resume_steps: int | None = No
                 curves.truncate_monitor(path, resume_steps // n_envs)
         append = resume_steps is not None and monitor is not None and Path(f"{monitor}.monitor.csv").exists()
 
-        def fn(m=monitor, a=append, r=rank) -> SeededResets:  # the defaults bind this rank's values
+        def fn(m=monitor, a=append, r=rank, kw=kwargs) -> SeededResets:  # the defaults bind this rank's values
             return SeededResets(
-                make_env(
-                    cfg["env_id"], cfg["env_kwargs"], None if m is None else str(m), None, override_existing=not a
-                ),
+                make_env(cfg["env_id"], kw, None if m is None else str(m), None, override_existing=not a),
                 int(cfg.get("seed", 0)),
                 r,
             )

@@ -1,4 +1,5 @@
-"""cobot7_agents.engines: the engines of ``cobot7 bench --engines``, their checks and columns."""
+"""cobot7_agents.engines: the engines of ``cobot7 bench --engines``, their checks and columns; a run
+trained across engines (``cobot7 train --engines``): its config, its envs, its training."""
 from __future__ import annotations
 
 import argparse
@@ -10,7 +11,7 @@ from cobot7_env.errors import Cobot7ValueError, MissingExtraError
 
 from cobot7_agents import engines
 
-from .common import REACH
+from .common import LINE, REACH
 
 
 def test_check_engines_keeps_order_drops_duplicates_and_names_bad_values():
@@ -84,3 +85,80 @@ def test_the_engines_are_the_plant_registry_s_that_offer_the_bench(monkeypatch):
     assert ", slow (a copy of ideal), needs_ray (the ray extra); beyond pybullet" in engines.HELP
     with pytest.raises(MissingExtraError, match=r"^needs the ray extra \(no_such_ray is not installed\)"):
         engines.check_engines(("needs_ray",))  # its record's extra, checked as mujoco's is
+
+
+# --- training across engines --------------------------------------------------------------------
+def _config(algo="sac", env=LINE, engines=("pybullet", "ideal"), **options):
+    pytest.importorskip("stable_baselines3")
+    from cobot7_agents.rundir import TrainOptions, new_config
+
+    return new_config(TrainOptions(algo, env, steps=300, engines=engines, **options))
+
+
+def test_across_engines_one_env_each_and_the_update_to_data_ratio_kept():
+    cfg = _config()
+    assert cfg["engines"] == ["pybullet", "ideal"] and cfg["n_envs"] == 2
+    assert cfg["gradient_steps"] == 2  # the config's 1 per env step of 1 env: 1 per transition still
+    assert _config(hyperparams={"gradient_steps": 1})["gradient_steps"] == 1  # the user's value stays
+    assert _config(hyperparams={"gradient_steps": -1})["gradient_steps"] == -1
+    ppo = _config("ppo", engines=("pybullet", "ideal", "mujoco", "fmu"))  # its config's n_envs: 4
+    assert ppo["n_envs"] == 4 and ppo["n_steps"] == _config("ppo", engines=None)["n_steps"]
+    assert "engines" not in _config(engines=None)
+
+
+@pytest.mark.parametrize("engines, options, message", [
+    (("pybullet", "moon"), {}, "--engines: expected engines of pybullet, mujoco, ideal, fmu, got 'moon'"),
+    (("ideal", "ideal"), {}, "--engines: 'ideal' twice in ['ideal', 'ideal']; expected each engine once"),
+    ((), {}, "--engines: expected one or more engines"),
+    (("pybullet", "ideal", "mujoco"), {"algo": "ppo"},
+     "n_envs = 4 is not a multiple of the 3 engines; expected n_envs = 3, 6, ... (or 1: one env per engine)"),
+    (("pybullet", "ideal"), {"env_kwargs": {"plant": "mujoco"}},
+     "the env kwarg plant='mujoco' would run every env on one engine"),
+])
+def test_bad_engines_are_one_error_naming_the_value(engines, options, message):
+    with pytest.raises(Cobot7ValueError) as err:
+        _config(engines=engines, **options)
+    assert message in str(err.value) and "\n" not in str(err.value)
+
+
+def test_each_rank_runs_its_engine_and_the_run_dir_names_them(tmp_path):
+    from cobot7_agents import runs
+    from cobot7_agents.vecenv import build_vec_env
+
+    cfg = _config(engines=("ideal", "mujoco"))
+    cfg["n_envs"] = 4  # two envs per engine
+    venv = build_vec_env(cfg, tmp_path)
+    try:
+        assert [e.unwrapped.robot.plant_name for e in venv.envs] == ["ideal", "mujoco", "ideal", "mujoco"]
+    finally:
+        venv.close()
+    assert sorted(p.name for p in (tmp_path / runs.MONITOR_DIR).iterdir()) == [f"{r}.monitor.csv" for r in range(4)]
+    assert runs.default_run_dir("sac", LINE, "residual", 0, True, engines=("ideal", "mujoco")).name == \
+        "sac_trackline_residual_mismatch_ideal-mujoco_s0"
+    assert engines.train_engine({"cfg": cfg}) == "ideal+mujoco"
+
+
+@pytest.mark.slow  # trains
+def test_a_run_across_engines_trains_resumes_and_says_its_engines(tmp_path, capsys, monkeypatch):
+    pytest.importorskip("stable_baselines3")
+    from cobot7_env.cli import main
+
+    from cobot7_agents import runs
+
+    monkeypatch.chdir(tmp_path)  # the default run directory
+    args = ["train", "--algo", "sac", "--env", LINE, "--control", "residual", "--engines", "ideal", "mujoco",
+            "--no-progress", "--checkpoint-freq", "100", "--env-kwargs", "max_episode_steps=20",
+            "--hyperparams", "learning_starts=40", "buffer_size=1000", "batch_size=16", "policy_kwargs.net_arch=[8]"]
+    assert main([*args, "--steps", "200"]) == 0
+    run = tmp_path / "runs" / "sac_trackline_residual_ideal-mujoco_s0"
+    cfg = runs.read_yaml(run / runs.CONFIG)
+    assert cfg["engines"] == ["ideal", "mujoco"] and cfg["n_envs"] == 2 and cfg["gradient_steps"] == 2
+    assert runs.read_meta(run)["steps"] == 200 and (run / "model.zip").is_file()
+    assert all((run / runs.MONITOR_DIR / f"{r}.monitor.csv").stat().st_size > 0 for r in range(2))
+    assert main([*args, "--steps", "300", "--resume", "--out", str(run)]) == 0
+    assert runs.read_meta(run)["steps"] == 300
+    monkeypatch.delenv("COBOT7_TRACEBACK", raising=False)
+    capsys.readouterr()
+    assert main(["train", "--algo", "sac", "--env", LINE, "--out", str(run), "--resume", "--engines", "ideal"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"cobot7 train: error: --resume --out {run} --engines ideal: the run trains on ideal mujoco")

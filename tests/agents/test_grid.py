@@ -14,7 +14,7 @@ from cobot7_env.errors import Cobot7Error, Cobot7ValueError  # noqa: E402
 from cobot7_agents import config as cfgmod  # noqa: E402
 from cobot7_agents import grid as gridmod  # noqa: E402
 
-from .common import REACH  # noqa: E402
+from .common import LINE, REACH  # noqa: E402
 
 BASE = f"env: {REACH}\ncontrol: task\nsteps: 300\n"
 
@@ -40,6 +40,22 @@ def test_axes_shared_values_and_exclude(tmp_path):
     assert cells[0].name == f"sac_reach_task_s0-{cells[0].hash[:12]}" and cells[0].target == 300
     assert cells[0].cfg["gamma"] == 0.9 and cells[0].cfg["env_kwargs"]["max_episode_steps"] == 50
     assert grid.evaluation == gridmod.EVAL_DEFAULTS
+
+
+def test_engines_take_a_list_and_a_list_of_lists_is_their_axis(tmp_path):
+    grid = gridmod.load_grid(_grid(tmp_path, f"algo: sac\nenv: {LINE}\ncontrol: residual\nsteps: 300\n"
+                                   "engines: [[pybullet], [pybullet, ideal]]\n"))
+    assert grid.axes == ("engines",)
+    one, both = gridmod.cells(grid)
+    assert one.cfg["engines"] == ["pybullet"] and one.cfg["n_envs"] == 1 and one.cfg["gradient_steps"] == 1
+    assert both.cfg["engines"] == ["pybullet", "ideal"] and both.cfg["n_envs"] == 2 and both.cfg["gradient_steps"] == 2
+    shared = gridmod.load_grid(_grid(tmp_path, f"algo: [sac, td3]\nenv: {LINE}\nsteps: 300\nengines: [ideal, mujoco]\n"))
+    assert shared.axes == ("algo",) and all(c.cfg["engines"] == ["ideal", "mujoco"] for c in gridmod.cells(shared))
+    # a grid without engines resolves as before: no key, the same hash
+    plain = gridmod.cells(gridmod.load_grid(_grid(tmp_path, f"algo: sac\nenv: {LINE}\nsteps: 300\n")))[0]
+    assert "engines" not in plain.cfg
+    with pytest.raises(Cobot7ValueError, match=r"engines: expected engines of pybullet, mujoco, ideal, fmu, got 'moon'"):
+        gridmod.load_grid(_grid(tmp_path, f"algo: sac\nenv: {LINE}\nengines: [[moon]]\n"))
 
 
 def test_dotted_keys_nest_and_alike_combinations_are_one_cell(tmp_path):
