@@ -108,7 +108,7 @@ TAIL: tuple[Argument, ...] = (
         "randomize",
         "dict | None",
         "{key: (low, high)} drawn uniformly per reset for any of payload_mass, payload_offset, "
-        "joint_friction, torque_noise_std, obs_noise_std",
+        "joint_friction, torque_noise_std, obs_noise_std, torque_delay_ticks (a whole number)",
     ),
     Argument("width", DEFAULT_WIDTH, "rgb_array frame width, pixels", "int"),
     Argument("height", DEFAULT_HEIGHT, "rgb_array frame height, pixels", "int"),
@@ -129,20 +129,33 @@ TAIL: tuple[Argument, ...] = (
     ),
 )
 
-SHARED = HEAD + TAIL
+#: The shared arguments added after the task's newest ones (:class:`Arguments` appends them), so
+#: that every argument before them keeps its position, a task written before them included.
+NEWEST: tuple[Argument, ...] = (
+    _mismatch(
+        "torque_delay_ticks",
+        "int",
+        "the motor torque reaches the joints this many physics ticks late (0 .. 10; randomizable)",
+    ),
+)
+
+#: Every shared argument; an env's Arguments must hold those of HEAD and TAIL (NEWEST's are appended).
+SHARED = HEAD + TAIL + NEWEST
 
 
 class Arguments:
     """An env's arguments in signature order: ``Arguments(task_lead, HEAD, task_own, TAIL,
     task_newest)``, each group a sequence of :class:`Argument` (every shared one included, each
-    name once). ``signature`` is its ``__init__``'s (``self`` first)."""
+    name once), then those of :data:`NEWEST` it lacks. ``signature`` is its ``__init__``'s
+    (``self`` first)."""
 
     def __init__(self, *groups: Sequence[Argument]):
-        self.arguments = tuple(a for group in groups for a in group)
+        given = tuple(a for group in groups for a in group)
+        self.arguments = given + tuple(a for a in NEWEST if a.name not in {g.name for g in given})
         names = [a.name for a in self.arguments]
         if dup := sorted({n for n in names if names.count(n) > 1}):
             raise Cobot7ValueError(f"Arguments: {dup} given more than once")
-        if missing := [a.name for a in SHARED if a not in self.arguments]:
+        if missing := [a.name for a in HEAD + TAIL if a not in self.arguments]:
             raise Cobot7ValueError(f"Arguments: missing the shared arguments {missing} (arguments.HEAD, .TAIL)")
         self.signature = inspect.Signature(
             [inspect.Parameter("self", inspect.Parameter.POSITIONAL_OR_KEYWORD)]

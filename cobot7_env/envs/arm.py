@@ -28,6 +28,7 @@ from __future__ import annotations
 import dataclasses
 import inspect
 import math
+from collections import deque
 from collections.abc import Iterable
 from typing import cast
 
@@ -169,6 +170,8 @@ class Arm:
         self.plant_values: dict | None = None
         self.friction, self.torque_noise, self.obs_noise = None, None, 0.0
         self._explicit_friction: np.ndarray | None = None  # the friction a plant without set_damping gets
+        self.torque_delay = 0  # ticks (the mismatch's torque_delay_ticks)
+        self._delay_line: deque | None = None  # the torques on their way to the joints (None: no delay)
         self.q, self.qd = np.zeros(N_JOINTS), np.zeros(N_JOINTS)
         self.tick, self.saturated, self.effort = 0, False, 0.0
 
@@ -207,6 +210,8 @@ class Arm:
             self._explicit_friction = self.friction
         self.torque_noise = v["torque_noise_std"] * self.model.tau_max if v["torque_noise_std"] > 0 else None
         self.obs_noise = v["obs_noise_std"]
+        self.torque_delay = v["torque_delay_ticks"]
+        self._delay_line = deque() if self.torque_delay else None  # filled by the episode's first torque
         self.plant_values = v
         self.rng, self.reference, self.tick = rng, reference, 0
         self.plant.reset(q0)
@@ -251,7 +256,12 @@ class Arm:
         mode, n, plant = self.mode, self.n_ticks, cast(Plant, self.plant)  # None only before reset()
         overflowed = False
         try:
-            if mode.constant and self.torque_noise is None and self._explicit_friction is None:
+            if (
+                mode.constant
+                and self.torque_noise is None
+                and self._explicit_friction is None
+                and not self.torque_delay
+            ):
                 # Nothing changes within the step: one call, which the plant may run faster.
                 mode.begin(a)
                 plant.step_many(mode.torque(self.tick, 0, self.q, self.qd), n)
@@ -276,14 +286,14 @@ class Arm:
         mode, n, tau_max, step, state = self.mode, self.n_ticks, self.model.tau_max, plant.step, plant.state
         noise = rng.normal(0.0, 1.0, (n, N_JOINTS)) * self.torque_noise if self.torque_noise is not None else None
         sat, effort = False, 0.0
-        q, qd, friction = self.q, self.qd, self._explicit_friction
+        q, qd, friction, delay = self.q, self.qd, self._explicit_friction, self._delay_line
         cfg, st, k0 = mode.cfg, mode.state, 0
         ref = mode.compiled_reference() if self.compiled and cfg is not None else False
         compiled = ref is not False
         if compiled:
             _c7.mode_begin(cfg, st, a)
             step_mode = getattr(plant, "step_mode", None)
-            if step_mode is not None and friction is None:
+            if step_mode is not None and friction is None and delay is None:
                 k0 = step_mode(cfg, st, ref, self.tick, noise)
                 self.tick += k0
         else:
@@ -315,6 +325,11 @@ class Arm:
                     st[_c7.MODE_EFFORT] += e
                 else:
                     sat, effort = sat or clip, effort + e
+            if delay is not None:  # the torque reaches the joints torque_delay ticks late
+                if not delay:
+                    delay.extend([u] * self.torque_delay)
+                delay.append(u)
+                u = delay.popleft()
             step(u if friction is None else u - friction * qd)
             self.tick += 1
         mode.end()

@@ -1,4 +1,5 @@
-"""A plant the controller does not know: payload, joint friction, torque and observation noise.
+"""A plant the controller does not know: payload, joint friction, torque and observation noise, a
+torque delay.
 
 The expert and the inner controllers of the ``residual`` and ``task`` modes always use the nominal
 model; only the simulated plant (and what the agent observes) changes.
@@ -16,8 +17,19 @@ from ..model.params import N_JOINTS, Model
 from ..plants.base import MAX_DAMPING
 from ._checks import real_array
 
-#: The keys ``randomize`` accepts, each with a (low, high) range sampled uniformly at every reset.
-RANDOMIZABLE = ("payload_mass", "payload_offset", "joint_friction", "torque_noise_std", "obs_noise_std")
+#: The keys ``randomize`` accepts, each with a (low, high) range sampled uniformly at every reset
+#: (the torque delay uniformly among the whole numbers of its range). Drawn in this order, so a key
+#: added at the end leaves every earlier draw of a seed as it was.
+RANDOMIZABLE = (
+    "payload_mass",
+    "payload_offset",
+    "joint_friction",
+    "torque_noise_std",
+    "obs_noise_std",
+    "torque_delay_ticks",
+)
+#: The longest torque delay, physics ticks (10 ms at the default 1 kHz: beyond a motor driver's).
+MAX_TORQUE_DELAY_TICKS = 10
 #: Each value's accepted shapes and what it is (for the errors); all but the offset are >= 0.
 _SHAPES = {
     "payload_mass": ((),),
@@ -25,6 +37,7 @@ _SHAPES = {
     "joint_friction": ((), (N_JOINTS,)),
     "torque_noise_std": ((),),
     "obs_noise_std": ((),),
+    "torque_delay_ticks": ((),),
 }
 _WHAT = {
     "payload_mass": "one number >= 0, kg",
@@ -32,6 +45,7 @@ _WHAT = {
     "joint_friction": f"one number >= 0 or {N_JOINTS} (one per joint), N m s/rad",
     "torque_noise_std": "one number >= 0, a fraction of tau_max",
     "obs_noise_std": "one number >= 0, rad and rad/s",
+    "torque_delay_ticks": f"a whole number of physics ticks, 0 .. {MAX_TORQUE_DELAY_TICKS}",
 }
 
 
@@ -43,6 +57,7 @@ _HIGH = {
     "joint_friction": (MAX_DAMPING, "the model's plausible damping"),
     "torque_noise_std": (10.0, "ten times tau_max; the torque is saturated at tau_max"),
     "obs_noise_std": (10.0, "beyond a joint's whole range; larger noise overflows the observed features"),
+    "torque_delay_ticks": (MAX_TORQUE_DELAY_TICKS, "MAX_TORQUE_DELAY_TICKS"),
 }
 
 
@@ -52,6 +67,8 @@ def check_value(name: str, key: str, value) -> np.ndarray:
     if key in _HIGH and (a > _HIGH[key][0]).any():
         high, why = _HIGH[key]
         raise Cobot7ValueError(f"{name}: expected {_WHAT[key]}, at most {high:g} ({why}), got {short_repr(value)}")
+    if key == "torque_delay_ticks" and (isinstance(value, bool) or a != np.round(a)):
+        raise Cobot7ValueError(f"{name}: expected {_WHAT[key]}, got {short_repr(value)}")
     return a
 
 
@@ -86,6 +103,8 @@ class PlantMismatch:
             fraction of tau_max.
         obs_noise_std: std of Gaussian noise added to the joint positions (rad) and velocities
             (rad/s) the agent observes; the end-effector features are computed from them.
+        torque_delay_ticks: the motor torque reaches the joints this many physics ticks after the
+            controller computed it (a transport delay; the first torque of an episode fills it).
         randomize: ``{key: (low, high)}`` for keys in ``RANDOMIZABLE``; at every reset the value is
             drawn uniformly from the range (per element for vectors) and replaces the fixed one.
     """
@@ -96,6 +115,7 @@ class PlantMismatch:
     torque_noise_std: float = 0.0
     obs_noise_std: float = 0.0
     randomize: Mapping | None = None
+    torque_delay_ticks: int = 0
 
     def __post_init__(self):
         for key in RANDOMIZABLE:
@@ -127,6 +147,7 @@ class PlantMismatch:
             "joint_friction": np.broadcast_to(np.asarray(self.joint_friction, float), (N_JOINTS,)).copy(),
             "torque_noise_std": float(self.torque_noise_std),
             "obs_noise_std": float(self.obs_noise_std),
+            "torque_delay_ticks": int(round(float(self.torque_delay_ticks))),
         }
 
     def sample(self, rng: np.random.Generator) -> dict:
@@ -135,6 +156,9 @@ class PlantMismatch:
         for key in RANDOMIZABLE:  # fixed order: the same seed gives the same plant
             if self.randomize and key in self.randomize:
                 lo, hi = (np.asarray(x, float) for x in self.randomize[key])
+                if key == "torque_delay_ticks":  # a whole number of ticks, each equally likely
+                    values[key] = int(rng.integers(int(round(float(lo))), int(round(float(hi))) + 1))
+                    continue
                 shape = np.shape(values[key])
                 draw = rng.uniform(np.broadcast_to(lo, shape), np.broadcast_to(hi, shape))
                 values[key] = float(draw) if shape == () else draw

@@ -26,7 +26,8 @@ from cobot7_env.tasks.track import TrackRewardWeights
 ARM = {"control": "task", "action_rate_hz": 50.0, "residual_fraction": 0.2, "max_linear_speed": 0.3,
        "max_angular_speed": 0.7, "joint_limits": "enforce"}
 MISMATCH = {"payload_mass": 1.0, "payload_offset": (0.0, 0.0, 0.1), "joint_friction": 0.5,
-            "torque_noise_std": 0.01, "obs_noise_std": 0.001, "randomize": {"payload_mass": (0.0, 1.0)}}
+            "torque_noise_std": 0.01, "obs_noise_std": 0.001, "randomize": {"payload_mass": (0.0, 1.0)},
+            "torque_delay_ticks": 2}
 
 
 def test_every_field_has_one_shared_argument_with_its_default():
@@ -49,10 +50,11 @@ def test_the_arguments_reach_their_dataclasses(env_id):
 @pytest.mark.parametrize("cls", (TrackEnv, ReachEnv))
 def test_the_signatures_hold_the_shared_arguments_in_their_runs(cls):
     names = list(inspect.signature(cls).parameters)
-    for run in (arguments.HEAD, arguments.TAIL):
+    for run in (arguments.HEAD, arguments.TAIL, arguments.NEWEST):
         start = names.index(run[0].name)
         assert names[start:start + len(run)] == [a.name for a in run]
-    assert names[-1] == "reward_limit_contact_weight"  # the v0-later weight stays last
+    newest = len(arguments.NEWEST)  # appended after the task's: the v0-later weight keeps its place
+    assert names[-newest - 1] == "reward_limit_contact_weight" and names[-newest:] == [a.name for a in arguments.NEWEST]
     text = pydoc.render_doc(cls, renderer=pydoc.plaintext)
     assert f"__init__(self, {str(inspect.signature(cls))[1:]}" in text  # help() shows the flat keywords
 

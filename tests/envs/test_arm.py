@@ -301,3 +301,82 @@ def test_under_random_full_torques_no_plant_lets_a_joint_past_its_limit_by_more_
     env.close()
     assert speed == pytest.approx(limit) and contacts > 100  # the speed limit reached, the stops hit
     assert worst <= limit * dt, worst
+
+
+def _applied_torques(delay: int, plant: str = "ideal", control: str = "torque"):
+    """The torques each tick hands the plant over five steps of seeded actions, and the end state."""
+    model = Model.default()
+    arm = Arm(model, ArmConfig(control=control), PlantMismatch(torque_delay_ticks=delay), plant=plant)
+    task = TrackTask(model)
+    rng = np.random.default_rng(1)
+    arm.reset(task.reset(rng), task.reference, rng)
+    sent, step_many = [], arm.plant.step_many
+
+    def record(tau):  # the per-tick path (the ideal plant's step is its step_many of one tick)
+        sent.append(np.array(tau, copy=True))
+        step_many(tau, 1)
+
+    def record_many(tau, n):  # the undelayed torque mode's fast path: one torque for the whole step
+        sent.extend(np.array(tau, copy=True) for _ in range(n))
+        step_many(tau, n)
+
+    arm.plant.step, arm.plant.step_many = record, record_many
+    for a in np.random.default_rng(2).uniform(-0.3, 0.3, (5, 7)):
+        arm.set_action(a)
+    out = np.array(sent), arm.q.copy(), arm.qd.copy()
+    arm.close()
+    return out
+
+
+@pytest.mark.parametrize("delay", [1, 2, 7])
+def test_a_torque_delay_hands_the_plant_each_ticks_torque_that_many_ticks_late(delay):
+    # Torque mode commands a torque that does not depend on the state, so the delayed run's torques
+    # are the undelayed run's shifted by `delay` ticks, the first one repeated to fill the line.
+    on_time, _, _ = _applied_torques(0)
+    late, q, qd = _applied_torques(delay)
+    assert len(late) == len(on_time) == 50
+    np.testing.assert_array_equal(late[:delay], np.repeat(on_time[:1], delay, axis=0))
+    np.testing.assert_array_equal(late[delay:], on_time[:-delay])
+    # The oracle: an undelayed arm's own plant, reset alike and stepped by hand with the shifted
+    # torques, ends in the same state.
+    model = Model.default()
+    arm = Arm(model, ArmConfig(control="torque"), plant="ideal")
+    rng = np.random.default_rng(1)
+    task = TrackTask(model)
+    arm.reset(task.reset(rng), task.reference, rng)
+    for tau in late:
+        arm.plant.step(tau)
+    state = arm.plant.state()
+    arm.close()
+    np.testing.assert_array_equal(state[0], q)
+    np.testing.assert_array_equal(state[1], qd)
+
+
+def test_a_torque_delay_holds_across_steps_in_the_residual_mode_too():
+    # The expert's torque depends on the state: what is checked is that nothing is lost or repeated
+    # but the first torque (the line is one queue through the episode, not refilled per step).
+    late, _, _ = _applied_torques(2, control="residual")
+    assert len(late) == 50 and np.isfinite(late).all()
+    np.testing.assert_array_equal(late[0], late[1])  # ticks 0, 1 and 2 all get tick 0's torque
+    np.testing.assert_array_equal(late[1], late[2])
+    assert not np.array_equal(late[2], late[3])
+
+
+@pytest.mark.parametrize("value, word", [(1.5, "whole number"), (-1, "whole number"), (11, "at most 10"),
+                                         (True, "real numbers")])
+def test_a_torque_delay_that_is_not_a_tick_count_is_refused(value, word):
+    with pytest.raises((ValueError, TypeError), match=word):
+        PlantMismatch(torque_delay_ticks=value)
+    with pytest.raises((ValueError, TypeError), match="torque_delay_ticks"):
+        make("cobot7/TrackLine-v0", randomize={"torque_delay_ticks": (0, value if value != -1 else -2)})
+
+
+def test_a_randomised_torque_delay_draws_whole_ticks_in_its_range_per_reset():
+    env = make("cobot7/TrackLine-v0", plant="ideal", randomize={"torque_delay_ticks": (0, 2)})
+    robot, seen = env.unwrapped.robot, set()
+    env.reset(seed=0)
+    for _ in range(30):
+        seen.add(robot.torque_delay)
+        env.reset()
+    env.close()
+    assert seen == {0, 1, 2}

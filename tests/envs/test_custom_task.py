@@ -118,7 +118,8 @@ def test_the_arguments_are_the_shared_ones_and_its_own():
     import inspect
 
     params = list(inspect.signature(HoldEnv).parameters)
-    assert params == [a.name for a in arguments.HEAD] + ["tolerance"] + [a.name for a in arguments.TAIL]
+    assert params == [a.name for a in arguments.HEAD] + ["tolerance"] + [a.name for a in arguments.TAIL] + [
+        a.name for a in arguments.NEWEST]  # appended, the shared arguments added since
     env = gym.make(HOLD_ID, control="residual", residual_fraction=0.3, payload_mass=1.5, tolerance=0.2)
     robot = env.unwrapped.robot
     assert (robot.config.control, robot.config.residual_fraction, robot.mismatch.payload_mass) == ("residual", 0.3, 1.5)
