@@ -116,13 +116,35 @@ def _predictor(cfg: dict, model_path: Path, vecnorm_path: Path | None):
     return predict
 
 
-def evaluate_model(cfg: dict, evaluation: dict, model_path: Path, vecnorm_path: Path | None = None) -> dict:
-    """``{"episodes": [per-episode scores], "mean": {...}, "eval_s"}`` of one saved model."""
+def engine_env_kwargs(cfg: dict, engine: str, plant: str) -> dict:
+    """The env kwargs of a cell's evaluation on ``engine`` and ``plant`` ("nominal": no mismatch;
+    "mismatch": :data:`~cobot7_agents.config.MISMATCH`), its interface kept."""
+    out = {k: v for k, v in eval_env_kwargs(cfg).items() if k not in PLANT_KEYS}
+    return {**out, "plant": engine, **(MISMATCH if plant == "mismatch" else {})}
+
+
+def evaluate_engines(cfg: dict, evaluation: dict, model_path: Path, vecnorm_path: Path | None = None) -> list:
+    """The final model on each engine of ``evaluation["engines"]`` and each of its ``plants`` (the
+    cell's own by default): ``[{"engine", "plant", "episodes", "mean", "eval_s"}, ...]``."""
+    own = "mismatch" if cfg.get("mismatch") else "nominal"
+    out = []
+    for engine in evaluation.get("engines") or []:
+        for plant in evaluation.get("plants") or [own]:
+            rec = evaluate_model(cfg, evaluation, model_path, vecnorm_path, engine_env_kwargs(cfg, engine, plant))
+            out.append({"engine": engine, "plant": plant, **rec})
+    return out
+
+
+def evaluate_model(
+    cfg: dict, evaluation: dict, model_path: Path, vecnorm_path: Path | None = None, env_kwargs: dict | None = None
+) -> dict:
+    """``{"episodes": [per-episode scores], "mean": {...}, "eval_s"}`` of one saved model (on the
+    cell's own plant, or with ``env_kwargs``)."""
     t0 = time.time()
     predict = _predictor(cfg, Path(model_path), vecnorm_path)
     episodes = bench.episode_records(
         cfg["env_id"],
-        eval_env_kwargs(cfg),
+        eval_env_kwargs(cfg) if env_kwargs is None else env_kwargs,
         lambda env: predict,
         evaluation["episodes"],
         evaluation["seed"],
@@ -275,6 +297,8 @@ def train_and_evaluate(spec: dict, report: Reporter, log) -> dict:
     report.send("progress", {"steps": steps, "target": target, "rate": 0.0, "phase": "evaluating"})
     evals.evaluate_pending(below=steps)
     final = evaluate_model(cfg, evaluation, cell_dir / runs.MODEL, cell_dir / runs.VECNORMALIZE)
+    report.send("progress", {"phase": "evaluating on every engine"})
+    engines = evaluate_engines(cfg, evaluation, cell_dir / runs.MODEL, cell_dir / runs.VECNORMALIZE)
     in_training = sum(r["eval_s"] for r in evals.records if r.get("during_training"))
     wall = float(meta.get("wall_time_s", 0.0))
     config = runs._plain({k: v for k, v in cfg.items() if k != "command"})  # the resolved config
@@ -288,6 +312,11 @@ def train_and_evaluate(spec: dict, report: Reporter, log) -> dict:
         "evaluation": {**evaluation, "env_id": cfg["env_id"], "env_kwargs": eval_env_kwargs(cfg)},
         "final": {"steps": steps, "episodes": final["episodes"], "mean": final["mean"]},
         "checkpoints": [{"steps": r["steps"], "episodes": r["episodes"], "mean": r["mean"]} for r in evals.records],
+        **(
+            {"engines": [{k: r[k] for k in ("engine", "plant", "episodes", "mean")} for r in engines]}
+            if engines
+            else {}
+        ),
         "train": {
             "steps": steps,
             "wall_time_s": wall,
@@ -295,7 +324,7 @@ def train_and_evaluate(spec: dict, report: Reporter, log) -> dict:
         },
         "time": {
             "train_s": wall - in_training,
-            "eval_s": final["eval_s"] + sum(r["eval_s"] for r in evals.records),
+            "eval_s": final["eval_s"] + sum(r["eval_s"] for r in evals.records + engines),
             "worker_s": time.time() - t0,
         },
         "finished": runs.now(),

@@ -34,6 +34,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
                 hyperparams=parse_pairs(args.hyperparams, "--hyperparams"),
                 env_kwargs=parse_pairs(args.env_kwargs, "--env-kwargs"),
                 mismatch=args.mismatch,
+                randomize=args.randomize,
                 progress_bar=not args.no_progress,
                 checkpoint_freq=args.checkpoint_freq,
                 init_actor=args.init_actor,
@@ -172,7 +173,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--control", choices=("torque", "residual", "task"), help="control mode (default: the config's)")
     p.add_argument("--steps", type=int, help="total env steps (default: the config's n_timesteps)")
     p.add_argument("--seed", type=int, default=0, help="the run's seed (networks, exploration, env resets)")
-    p.add_argument("--out", help="run directory (default runs/<algo>_<task>_<control>[_mismatch]_s<seed>)")
+    p.add_argument("--out", help="run directory (default runs/<algo>_<task>_<control>[_mismatch][_rand]_s<seed>)")
     p.add_argument("--resume", action="store_true", help="continue the run in --out from its newest checkpoint")
     p.add_argument("--tensorboard", action="store_true", help="log to <out>/tb")
     p.add_argument("--config", help="hyperparameter YAML (default agents/configs/<algo>_<task>.yaml)")
@@ -180,6 +181,12 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
         "--mismatch",
         action="store_true",
         help="train on the mismatched plant (cobot7_agents.config.MISMATCH: +2 kg payload, joint friction)",
+    )
+    p.add_argument(
+        "--randomize",
+        action="store_true",
+        help="draw the plant per reset (cobot7_agents.config.RANDOMIZE: payload, friction, torque noise, "
+        "a 0-2 tick torque delay, a joint-speed limit)",
     )
     p.add_argument(
         "--hyperparams",

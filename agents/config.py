@@ -38,6 +38,7 @@ import inspect
 from pathlib import Path
 
 from cobot7_env.errors import Cobot7ValueError, require_one_of
+from cobot7_env.errors import require as require_module
 
 from . import ALGOS, bounds
 from .envids import check_env, check_env_kwargs, default_policy, env_traits
@@ -59,8 +60,22 @@ META_KEYS = ZOO_KEYS + PROJECT_KEYS
 #: The plant of the mismatch experiments: an unknown 2 kg payload at the end effector and viscous
 #: joint friction, neither known to the nominal-model controller (``--mismatch``, the benchmark).
 MISMATCH = {"payload_mass": 2.0, "joint_friction": 1.0}
+#: ``--randomize`` (a grid's ``randomize: true``): the physics the policy cannot observe, drawn anew
+#: at every reset (the env's ``randomize``, uniform in each range; issue 25). The ranges hold both
+#: plants the benchmark scores on, the nominal one and :data:`MISMATCH`: a payload up to 3 kg,
+#: viscous friction up to 1.5 N m s/rad per joint, motor-torque noise up to 1 % of tau_max, a torque
+#: delay of 0 to 2 physics ticks (a motor driver's), and a hard joint-speed limit of 1.5 to 3 rad/s
+#: per joint (a cobot's, the PyBullet clamp's kind of bound). With ``--mismatch`` the ranges replace
+#: the fixed payload and friction.
+RANDOMIZE = {
+    "payload_mass": (0.0, 3.0),
+    "joint_friction": (0.0, 1.5),
+    "torque_noise_std": (0.0, 0.01),
+    "torque_delay_ticks": (0, 2),
+    "joint_speed_limit": (1.5, 3.0),
+}
 #: Keys train() adds to a resolved config (provenance), not constructor arguments either.
-NON_ALGO_KEYS = ("algo", "env_id", "config_file", "seed", "mismatch", "command", "init_actor", "engines")
+NON_ALGO_KEYS = ("algo", "env_id", "config_file", "seed", "mismatch", "command", "init_actor", "engines", "randomize")
 #: Every algorithm name a config or a run directory may carry (a ``bc`` run saves a SAC model).
 CONFIG_ALGOS = ALGOS + ("bc",)
 #: The action noises of ``noise_type``.
@@ -72,10 +87,12 @@ def check_algo(algo: str, allowed: tuple = CONFIG_ALGOS) -> str:
 
 
 def algo_class(algo: str):
-    """The stable-baselines3 class of ``algo`` (``bc`` runs are SAC models)."""
+    """The stable-baselines3 (sb3-contrib for TQC) class of ``algo`` (``bc`` runs are SAC models)."""
     import stable_baselines3 as sb3
 
     check_algo(algo)
+    if algo == "tqc":
+        return require_module("sb3_contrib", "rl").TQC
     return {"sac": sb3.SAC, "td3": sb3.TD3, "ppo": sb3.PPO, "bc": sb3.SAC}[algo]
 
 

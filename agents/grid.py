@@ -34,6 +34,7 @@ TRAIN_KEYS = (
     "env",
     "control",
     "mismatch",
+    "randomize",
     "seed",
     "steps",
     "hyperparams",
@@ -51,6 +52,10 @@ SWEEP_KEYS = ("exclude", "eval")
 #: The evaluation of every cell (final model and each checkpoint): deterministic episodes with
 #: reset seeds seed, seed + 1, ... on the cell's plant; max_episode_steps None is the env's own.
 EVAL_DEFAULTS = {"episodes": 10, "seed": 1000, "max_episode_steps": None, "checkpoints": True}
+#: Optional eval keys (a grid without them hashes as before): ``engines``, the engines the final
+#: model is also evaluated on, each on ``plants`` ("nominal", "mismatch"; default: the cell's own).
+EVAL_OPTIONAL = ("engines", "plants")
+PLANTS = ("nominal", "mismatch")
 CONTROLS = ("torque", "residual", "task")
 #: Bumped when the hash input changes meaning (every cell is then new).
 HASH_VERSION = 1
@@ -142,7 +147,7 @@ def check_value(path, key: str, value, folder: Path):
     elif key == "control":
         if value is not None and value not in CONTROLS:
             raise _err(path, key, value, f"one of {', '.join(CONTROLS)} (or null: the config's)")
-    elif key == "mismatch":
+    elif key in ("mismatch", "randomize"):
         if not isinstance(value, bool):
             raise _err(path, key, value, "true or false")
     elif key == "seed":
@@ -213,12 +218,24 @@ def _check_eval(path, value) -> dict:
         return dict(EVAL_DEFAULTS)
     if not isinstance(value, dict):
         raise _err(path, "eval", value, f"a mapping with some of {', '.join(EVAL_DEFAULTS)}")
-    bad = sorted(set(value) - set(EVAL_DEFAULTS))
+    keys = tuple(EVAL_DEFAULTS) + EVAL_OPTIONAL
+    bad = sorted(set(value) - set(keys))
     if bad:
         raise Cobot7ValueError(
-            f"{path}: eval.{bad[0]} (= {value[bad[0]]!r}): not an eval key; expected one of {', '.join(EVAL_DEFAULTS)}"
+            f"{path}: eval.{bad[0]} (= {value[bad[0]]!r}): not an eval key; expected one of {', '.join(keys)}"
         )
     out = {**EVAL_DEFAULTS, **value}
+    if "engines" in out:
+        from .engines import check_train_engines  # any registered plant, the FMU's too
+
+        out["engines"] = list(check_train_engines(out["engines"], f"{path}: eval.engines"))
+    if "plants" in out:
+        plants = out["plants"]
+        if "engines" not in out:
+            raise _err(path, "eval.plants", plants, "eval.engines beside it (the plants each engine runs)")
+        if not isinstance(plants, list) or not plants or any(p not in PLANTS for p in plants):
+            raise _err(path, "eval.plants", plants, f"a list of some of {', '.join(PLANTS)}")
+        out["plants"] = list(dict.fromkeys(plants))
     _int(path, "eval.episodes", out["episodes"], 1, "a number of episodes")
     _int(path, "eval.seed", out["seed"], 0, "a reset seed")
     _int(path, "eval.max_episode_steps", out["max_episode_steps"], 1, "a number of steps", none_ok=True)
@@ -301,7 +318,14 @@ def resolve_cell(grid: Grid, params: dict) -> Cell:
         raise Cobot7ValueError(f"{grid.path}: cell {label or '(the only one)'}: {exc}") from None
     digest, _ = cell_hash(cfg, grid.evaluation)
     base = runs.default_run_dir(
-        cfg["algo"], cfg["env_id"], cfg["env_kwargs"]["control"], cfg["seed"], cfg["mismatch"], root="."
+        cfg["algo"],
+        cfg["env_id"],
+        cfg["env_kwargs"]["control"],
+        cfg["seed"],
+        cfg["mismatch"],
+        root=".",
+        engines=cfg.get("engines"),
+        randomize=cfg.get("randomize", False),
     ).name
     return Cell(params, options, cfg, digest, f"{base}-{digest[:12]}", grid.evaluation)
 

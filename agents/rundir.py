@@ -26,7 +26,7 @@ from . import engines as engmod
 from .envids import check_env, env_traits
 from .loading import check_model_zip
 
-OFF_POLICY = ("sac", "td3")
+OFF_POLICY = ("sac", "td3", "tqc")
 
 
 @dataclasses.dataclass
@@ -40,6 +40,7 @@ class TrainOptions:
         resume: continue from the newest checkpoint in ``out`` (its config.yaml wins).
         tensorboard: log to ``<out>/tb``.  config: a hyperparameter YAML (default: the shipped one).
         hyperparams, env_kwargs: merged over the config entry.  mismatch: train on config.MISMATCH.
+        randomize: draw the plant per reset from config.RANDOMIZE's ranges (env_kwargs' own wins).
         progress_bar: SB3's progress bar.  checkpoint_freq: env steps between checkpoints
         (default: the config's).  init_actor: a model.zip (e.g. ``cobot7 bc``'s) whose actor
         weights start this run's actor.  callbacks: extra SB3 callbacks (the tests use one to
@@ -62,6 +63,7 @@ class TrainOptions:
     hyperparams: dict | None = None
     env_kwargs: dict | None = None
     mismatch: bool = False
+    randomize: bool = False
     progress_bar: bool = True
     checkpoint_freq: int | None = None
     init_actor: str | Path | None = None
@@ -113,7 +115,13 @@ def prepare_run_dir(opts: TrainOptions) -> PreparedRun:
     else:
         cfg = new_config(opts)
         run_dir = runs.default_run_dir(
-            opts.algo, opts.env_id, cfg["env_kwargs"]["control"], opts.seed, opts.mismatch, engines=opts.engines
+            opts.algo,
+            opts.env_id,
+            cfg["env_kwargs"]["control"],
+            opts.seed,
+            opts.mismatch,
+            engines=opts.engines,
+            randomize=opts.randomize,
         )
     if opts.resume and (run_dir / runs.CONFIG).exists():
         locking.check_writable("--out", run_dir)
@@ -160,7 +168,9 @@ def prepare_run_dir(opts: TrainOptions) -> PreparedRun:
 
 def new_config(opts: TrainOptions) -> dict:
     """The resolved and checked config of a new run (what its config.yaml holds)."""
-    extra_env = dict(cfgmod.MISMATCH) if opts.mismatch else {}
+    extra_env: dict = dict(cfgmod.MISMATCH) if opts.mismatch else {}
+    if opts.randomize:
+        extra_env["randomize"] = {k: list(v) for k, v in cfgmod.RANDOMIZE.items()}
     extra_env.update(opts.env_kwargs or {})
     cfg = cfgmod.resolve(opts.algo, opts.env_id, opts.control, opts.config, opts.hyperparams, extra_env)
     if opts.steps is not None:
@@ -174,6 +184,8 @@ def new_config(opts: TrainOptions) -> dict:
     env_traits(opts.env_id, cfg["env_kwargs"])  # every env kwarg's value too: the env is made (not reset)
     cfg["seed"] = int(opts.seed)
     cfg["mismatch"] = bool(opts.mismatch)
+    if opts.randomize:  # only when on: the configs (and sweep cell hashes) without it are as before
+        cfg["randomize"] = True
     cfg["command"] = " ".join(sys.argv)
     if opts.init_actor:
         cfg["init_actor"] = str(opts.init_actor)
@@ -192,6 +204,10 @@ def _resumed_config(opts: TrainOptions, run_dir: Path) -> dict:
             f"--resume --out {run_dir} --engines {' '.join(opts.engines)}: the run trains on "
             f"{' '.join(cfg.get('engines') or [cfg['env_kwargs'].get('plant', engmod.DEFAULT_ENGINE)])}; "
             "expected its own engines (or no --engines)"
+        )
+    if opts.randomize and not cfg.get("randomize"):
+        raise Cobot7ValueError(
+            f"--resume --out {run_dir} --randomize: the run trains on a fixed plant; expected no --randomize"
         )
     if opts.steps is not None:
         cfg["n_timesteps"] = int(opts.steps)

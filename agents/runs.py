@@ -170,13 +170,21 @@ def now() -> str:
 
 
 def default_run_dir(
-    algo: str, env_id: str, control: str, seed: int, mismatch: bool, root: str | Path = "runs", engines=None
+    algo: str,
+    env_id: str,
+    control: str,
+    seed: int,
+    mismatch: bool,
+    root: str | Path = "runs",
+    engines=None,
+    randomize: bool = False,
 ) -> Path:
-    """``runs/<algo>_<task>_<control>[_mismatch][_<engine>-<engine>...]_s<seed>`` (the engines of a
-    run trained on several)."""
+    """``runs/<algo>_<task>_<control>[_mismatch][_rand][_<engine>-<engine>...]_s<seed>`` (``_rand``: the
+    plant randomised per reset; the engines of a run trained on several)."""
     name = env_id.rpartition(":")[2].split("/")[-1].split("-v")[0].lower()  # module:ID names the ID
     across = "_" + "-".join(engines) if engines else ""
-    return Path(root) / f"{algo}_{name}_{control}{'_mismatch' if mismatch else ''}{across}_s{seed}"
+    plant = ("_mismatch" if mismatch else "") + ("_rand" if randomize else "")
+    return Path(root) / f"{algo}_{name}_{control}{plant}{across}_s{seed}"
 
 
 def read_meta(run_dir: str | os.PathLike) -> dict:

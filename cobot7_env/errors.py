@@ -229,6 +229,7 @@ def occupied_path(arg: str, path: str | os.PathLike, what: str) -> OccupiedPathE
 #: :func:`missing_extra`'s one line; tests/cli/test_app.py checks the table against pyproject.
 OPTIONAL_MODULES = {
     "stable_baselines3": "rl",
+    "sb3_contrib": "rl",
     "torch": "rl",
     "yaml": "rl",
     "tensorboard": "rl",

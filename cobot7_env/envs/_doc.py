@@ -83,7 +83,8 @@ JOINT_ROWS = f"""| 0-6 | joint positions, 2 (q - q_mid) / (q_max - q_min) | [-1,
 
 MISMATCH = """The plant may differ from the nominal model the controllers and the expert use: ``payload_mass``
     at ``payload_offset``, ``joint_friction``, ``torque_noise_std``, ``obs_noise_std`` and
-    ``torque_delay_ticks`` (the torque reaches the joints that many physics ticks late), each fixed
+    ``torque_delay_ticks`` (the torque reaches the joints that many physics ticks late) and
+    ``joint_speed_limit`` (a hard speed limit of the plant, rad/s, as the model's ``qd_limit``), each fixed
     or drawn per reset from ``randomize`` ranges (with ``np_random``, so a seed fixes them)."""
 
 INFO = """``info`` always has ``position_error_m`` (m), ``orientation_error_rad`` (geodesic, rad),

@@ -108,7 +108,8 @@ TAIL: tuple[Argument, ...] = (
         "randomize",
         "dict | None",
         "{key: (low, high)} drawn uniformly per reset for any of payload_mass, payload_offset, "
-        "joint_friction, torque_noise_std, obs_noise_std, torque_delay_ticks (a whole number)",
+        "joint_friction, torque_noise_std, obs_noise_std, torque_delay_ticks (a whole number), "
+        "joint_speed_limit",
     ),
     Argument("width", DEFAULT_WIDTH, "rgb_array frame width, pixels", "int"),
     Argument("height", DEFAULT_HEIGHT, "rgb_array frame height, pixels", "int"),
@@ -136,6 +137,11 @@ NEWEST: tuple[Argument, ...] = (
         "torque_delay_ticks",
         "int",
         "the motor torque reaches the joints this many physics ticks late (0 .. 10; randomizable)",
+    ),
+    _mismatch(
+        "joint_speed_limit",
+        "float | tuple",
+        "the plant's hard joint-speed limit, rad/s, scalar or 7 values (inf: none; randomizable)",
     ),
 )
 

@@ -184,19 +184,22 @@ class Arm:
     def reset(self, q0: np.ndarray, reference, rng: np.random.Generator) -> None:
         """Start at rest at ``q0`` with the task's joint ``reference``; draw this episode's plant."""
         v = self.mismatch.sample(rng)
-        key = (v["payload_mass"], tuple(v["payload_offset"]))
-        # A plant that takes its payload as a parameter (the FMU's) is built once, for the model;
-        # in any other the payload is in the plant's model: a new payload is a new plant.
-        settable = self._payload_settable
-        if self.plant is None or (key != self._plant_key and not settable):
+        limit = np.minimum(self.model.qd_limit, v["joint_speed_limit"])  # the smaller limit holds
+        key = (v["payload_mass"], tuple(v["payload_offset"]), tuple(limit))
+        # A plant that takes its payload as a parameter (the FMU's) is built once per speed limit,
+        # for the model; in any other the payload is in the plant's model: a new payload is a new plant.
+        settable, built = self._payload_settable, self._plant_key
+        if self.plant is None or built is None or (key != built and (not settable or key[2] != built[2])):
             self.close()
+            payload = {} if settable else {"payload_mass": v["payload_mass"], "payload_offset": v["payload_offset"]}
+            same_limit = np.array_equal(limit, self.model.qd_limit)
             model = (
-                self.model
-                if settable
-                else self.model.replace(payload_mass=v["payload_mass"], payload_offset=v["payload_offset"])
+                self.model.replace(**payload, **({} if same_limit else {"qd_limit": limit}))
+                if payload or not same_limit
+                else self.model
             )
             self.plant = make_plant(self.plant_name, model, dt=self.dt, **self.plant_options)
-            self._plant_key = (model.payload_mass, tuple(model.payload_offset))
+            self._plant_key = (model.payload_mass, tuple(model.payload_offset), tuple(model.qd_limit))
         if key != self._plant_key:
             self.plant.set_payload(v["payload_mass"], v["payload_offset"])  # type: ignore[attr-defined]  # settable: checked at __init__
             self._plant_key = key

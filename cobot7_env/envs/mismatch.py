@@ -1,5 +1,5 @@
 """A plant the controller does not know: payload, joint friction, torque and observation noise, a
-torque delay.
+torque delay, a joint-speed limit.
 
 The expert and the inner controllers of the ``residual`` and ``task`` modes always use the nominal
 model; only the simulated plant (and what the agent observes) changes.
@@ -8,6 +8,7 @@ model; only the simulated plant (and what the agent observes) changes.
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Mapping
 
 import numpy as np
@@ -27,6 +28,7 @@ RANDOMIZABLE = (
     "torque_noise_std",
     "obs_noise_std",
     "torque_delay_ticks",
+    "joint_speed_limit",
 )
 #: The longest torque delay, physics ticks (10 ms at the default 1 kHz: beyond a motor driver's).
 MAX_TORQUE_DELAY_TICKS = 10
@@ -38,6 +40,7 @@ _SHAPES = {
     "torque_noise_std": ((),),
     "obs_noise_std": ((),),
     "torque_delay_ticks": ((),),
+    "joint_speed_limit": ((), (N_JOINTS,)),
 }
 _WHAT = {
     "payload_mass": "one number >= 0, kg",
@@ -46,6 +49,7 @@ _WHAT = {
     "torque_noise_std": "one number >= 0, a fraction of tau_max",
     "obs_noise_std": "one number >= 0, rad and rad/s",
     "torque_delay_ticks": f"a whole number of physics ticks, 0 .. {MAX_TORQUE_DELAY_TICKS}",
+    "joint_speed_limit": f"one number > 0 or {N_JOINTS} (one per joint), rad/s; inf: none",
 }
 
 
@@ -63,12 +67,30 @@ _HIGH = {
 
 def check_value(name: str, key: str, value) -> np.ndarray:
     """``value`` of the RANDOMIZABLE ``key`` (given as ``name``) as an array; a clear error if bad."""
+    if key == "joint_speed_limit":
+        return _speed_limit(name, value)
     a = real_array(name, value, _SHAPES[key], _WHAT[key], nonnegative=key != "payload_offset")
     if key in _HIGH and (a > _HIGH[key][0]).any():
         high, why = _HIGH[key]
         raise Cobot7ValueError(f"{name}: expected {_WHAT[key]}, at most {high:g} ({why}), got {short_repr(value)}")
     if key == "torque_delay_ticks" and (isinstance(value, bool) or a != np.round(a)):
         raise Cobot7ValueError(f"{name}: expected {_WHAT[key]}, got {short_repr(value)}")
+    return a
+
+
+def _speed_limit(name: str, value) -> np.ndarray:
+    """A joint-speed limit: > 0 per joint, +inf (no limit) allowed, as the model file's qd_limit."""
+    raw = np.asarray(value) if not isinstance(value, (str, bytes)) else np.asarray(value, object)
+    unlimited = (raw == np.inf) if raw.dtype.kind == "f" else np.zeros(raw.shape, bool)
+    a = real_array(
+        name,
+        np.where(unlimited, 1.0, raw) if unlimited.any() else value,
+        _SHAPES["joint_speed_limit"],
+        _WHAT["joint_speed_limit"],
+    )
+    if (a <= 0).any():
+        raise Cobot7ValueError(f"{name}: expected {_WHAT['joint_speed_limit']}, got {short_repr(value)}")
+    a[unlimited] = np.inf
     return a
 
 
@@ -87,7 +109,7 @@ def check_randomize(randomize) -> None:
         if isinstance(pair, (str, bytes, Mapping)) or not hasattr(pair, "__len__") or len(pair) != 2:
             raise Cobot7ValueError(f"randomize[{key!r}]: expected a pair (low, high), got {pair!r}")
         lo, hi = (check_value(f"randomize[{key!r}] {end}", key, x) for end, x in zip(("low", "high"), pair))
-        if not (lo <= hi).all():
+        if not (np.isfinite(lo).all() and np.isfinite(hi).all() and (lo <= hi).all()):
             raise Cobot7ValueError(f"randomize[{key!r}]: need finite low <= high, got {pair!r}")
 
 
@@ -103,6 +125,8 @@ class PlantMismatch:
             fraction of tau_max.
         obs_noise_std: std of Gaussian noise added to the joint positions (rad) and velocities
             (rad/s) the agent observes; the end-effector features are computed from them.
+        joint_speed_limit: a hard joint-speed limit of the plant, rad/s (one or one per joint; inf,
+            the default: none), as the model file's ``qd_limit`` (the smaller of the two holds).
         torque_delay_ticks: the motor torque reaches the joints this many physics ticks after the
             controller computed it (a transport delay; the first torque of an episode fills it).
         randomize: ``{key: (low, high)}`` for keys in ``RANDOMIZABLE``; at every reset the value is
@@ -116,6 +140,7 @@ class PlantMismatch:
     obs_noise_std: float = 0.0
     randomize: Mapping | None = None
     torque_delay_ticks: int = 0
+    joint_speed_limit: float | tuple = math.inf
 
     def __post_init__(self):
         for key in RANDOMIZABLE:
@@ -148,6 +173,9 @@ class PlantMismatch:
             "torque_noise_std": float(self.torque_noise_std),
             "obs_noise_std": float(self.obs_noise_std),
             "torque_delay_ticks": int(round(float(self.torque_delay_ticks))),
+            "joint_speed_limit": np.broadcast_to(
+                _speed_limit("joint_speed_limit", self.joint_speed_limit), (N_JOINTS,)
+            ).copy(),
         }
 
     def sample(self, rng: np.random.Generator) -> dict:

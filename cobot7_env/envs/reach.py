@@ -113,7 +113,8 @@ class ReachEnv(Cobot7Env):
       version; ``"enforce"``: the plant's limit stops hold the joints, no termination at a limit,
       the ``reward_limit_contact`` term and its ``reward_limit_contact_weight``).
     * v0, later: the ``torque_delay_ticks`` argument and ``randomize`` key (default 0: the behaviour of
-      the initial version; n: the motor torque reaches the joints n physics ticks late).
+      the initial version; n: the motor torque reaches the joints n physics ticks late), and the
+      ``joint_speed_limit`` argument and key (default inf: no limit, as before).
     """  # noqa: E501  (Markdown rows and a Dict space cannot wrap)
 
     @arguments.takes(ARGUMENTS)

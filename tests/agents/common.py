@@ -13,6 +13,7 @@ SMALL = {"learning_starts": 200, "buffer_size": 2000, "batch_size": 64, "train_f
 TINY = {
     "sac": (REACH, "task", 1000, SMALL),
     "td3": (REACH, "task", 1000, SMALL),
+    "tqc": (REACH, "task", 1000, SMALL),
     "ppo": (LINE, "residual", 1024, {"n_steps": 256, "n_envs": 2, "batch_size": 128, "n_epochs": 2}),
 }
 

@@ -81,3 +81,20 @@ def test_result_and_checkpoint_evaluations_leave_the_run_unchanged(tmp_path):
     segments = runs.read_meta(cell_dir)["segments"]
     again, report = _run(spec)
     assert again == result and report.sent == [] and runs.read_meta(cell_dir)["segments"] == segments
+
+
+def test_the_final_model_is_evaluated_on_every_engine_and_plant_of_the_grid(tmp_path):
+    # The cell's own plant (pybullet, nominal) among them gives the final evaluation's episodes to the
+    # bit: the same model on the same seeded episodes. The mismatch moves the arm (another error).
+    spec = _spec(tmp_path, "e", "eval: {episodes: 2, seed: 7, max_episode_steps: 20, checkpoints: false, "
+                                "engines: [pybullet, ideal], plants: [nominal, mismatch]}\n")
+    result, report = _run(spec)
+    pairs = [(r["engine"], r["plant"]) for r in result["engines"]]
+    assert pairs == [("pybullet", "nominal"), ("pybullet", "mismatch"), ("ideal", "nominal"), ("ideal", "mismatch")]
+    by = {(r["engine"], r["plant"]): r for r in result["engines"]}
+    assert by["pybullet", "nominal"]["episodes"] == result["final"]["episodes"]
+    assert by["ideal", "mismatch"]["episodes"] != by["ideal", "nominal"]["episodes"]
+    assert all([e["seed"] for e in r["episodes"]] == [7, 8] for r in result["engines"])
+    assert ("progress", {"phase": "evaluating on every engine"}) in report.sent
+    assert cellmod.engine_env_kwargs(result["config"], "fmu", "mismatch") == {
+        "control": "task", "max_angular_speed": 0.1, "plant": "fmu", "payload_mass": 2.0, "joint_friction": 1.0}

@@ -80,7 +80,7 @@ def test_algo_kwargs_rejects_bad_keys_and_names(algo, env_id, hyperparams, match
 
 
 def test_resolve_rejects_bad_algo_env_file_and_env_kwargs(tmp_path):
-    with pytest.raises(Cobot7ValueError, match="--algo: expected one of sac, td3, ppo, bc, got 'a2c'"):
+    with pytest.raises(Cobot7ValueError, match="--algo: expected one of sac, td3, ppo, tqc, bc, got 'a2c'"):
         config.resolve("a2c", LINE)
     with pytest.raises(Cobot7ValueError, match="--env: expected a cobot7 env ID .* got 'cobot7/Nope-v0'"):
         config.resolve("sac", "cobot7/Nope-v0")
@@ -138,7 +138,7 @@ def test_zoo_entry_keeps_the_project_keys_out_and_names_classes_by_import_path()
         "dict(activation_fn=nn.Tanh, net_arch=dict(pi=[8], vf=(8,)))"
     td3 = config.zoo_entry("td3", REACH, path=None)
     assert (td3["noise_type"], td3["noise_std"]) == ("normal", 0.1)
-    with pytest.raises(Cobot7ValueError, match="--algo: expected one of sac, td3, ppo, got 'bc'"):
+    with pytest.raises(Cobot7ValueError, match="--algo: expected one of sac, td3, ppo, tqc, got 'bc'"):
         config.zoo_entry("bc", REACH)
 
 
@@ -161,3 +161,35 @@ def test_the_config_file_is_the_one_with_an_entry_and_the_policy_reads_the_space
     assert config.config_path("sac", "cobot7_env.envs:" + REACH).name == "sac_reach.yaml"  # module:ID
     assert config.resolve("bc", REACH)["policy"] == "MultiInputPolicy"  # bc_reach.yaml names none
     assert config.resolve("bc", LINE)["policy"] == "MlpPolicy"
+
+
+def test_the_randomisation_holds_both_scored_plants_and_each_reset_draws_in_its_ranges():
+    import gymnasium as gym
+    import numpy as np
+
+    for key, value in {**config.MISMATCH, "payload_mass": 0.0, "joint_friction": 0.0}.items():
+        lo, hi = config.RANDOMIZE[key]
+        assert lo <= value <= hi, key  # the nominal plant and the mismatch are both inside
+    lo, hi = config.RANDOMIZE["torque_delay_ticks"]
+    assert (lo, hi) == (0, 2)  # issue 25: a delay of 0-2 ticks
+    env = gym.make(LINE, plant="ideal", randomize=config.RANDOMIZE)
+    robot, draws = env.unwrapped.robot, []
+    env.reset(seed=0)
+    for _ in range(20):
+        draws.append(robot.plant_values)
+        env.reset()
+    env.close()
+    for key, (lo, hi) in config.RANDOMIZE.items():
+        values = np.array([d[key] for d in draws], float)
+        assert (lo <= values).all() and (values <= hi).all() and values.std() > 0, key
+
+
+def test_tqc_is_sb3_contribs_and_a_missing_contrib_names_the_extra(monkeypatch):
+    import sys
+
+    from sb3_contrib import TQC
+
+    assert config.algo_class("tqc") is TQC
+    monkeypatch.setitem(sys.modules, "sb3_contrib", None)  # as if not installed
+    with pytest.raises(ImportError, match=r"needs the rl extra \(sb3_contrib is not installed\): pip install"):
+        config.algo_class("tqc")

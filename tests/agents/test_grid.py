@@ -95,7 +95,7 @@ def test_the_hash_follows_the_config_files_contents_not_its_path(tmp_path):
 @pytest.mark.parametrize("text, message", [
     ("algos: [sac]\n", "'algos' (= ['sac']): not a grid key; expected one of algo, env,"),
     (f"env: {REACH}\n", "algo: missing"),
-    ("algo: [sac, dqn]\n" + BASE, "algo: expected one of sac, td3, ppo, got 'dqn'"),
+    ("algo: [sac, dqn]\n" + BASE, "algo: expected one of sac, td3, ppo, tqc, got 'dqn'"),
     ("algo: sac\nenv: cobot7/Nope-v0\n", "env: expected a cobot7 env ID"),
     ("algo: sac\n" + BASE + "seed: [0, -1]\n", "seed: expected a seed (an integer >= 0), got -1"),
     ("algo: sac\n" + BASE + "seed: true\n", "seed: expected a seed (an integer >= 0), got True"),
@@ -105,6 +105,11 @@ def test_the_hash_follows_the_config_files_contents_not_its_path(tmp_path):
     ("algo: [sac, sac]\n" + BASE, "algo: expected an axis without repeated values ('sac' twice)"),
     ("algo: sac\n" + BASE.replace("task", "joint"), "control: expected one of torque, residual, task"),
     ("algo: sac\n" + BASE + "mismatch: 1\n", "mismatch: expected true or false, got 1"),
+    ("algo: sac\n" + BASE + "randomize: yes please\n", "randomize: expected true or false, got 'yes please'"),
+    ("algo: sac\n" + BASE + "eval: {engines: [moon]}\n", "eval.engines: expected engines of pybullet, mujoco, ideal, fmu"),
+    ("algo: sac\n" + BASE + "eval: {plants: [nominal]}\n", "eval.plants: expected eval.engines beside it"),
+    ("algo: sac\n" + BASE + "eval: {engines: [ideal], plants: [moon]}\n",
+     "eval.plants: expected a list of some of nominal, mismatch, got ['moon']"),
     ("algo: sac\n" + BASE + "hyperparams: 3\n",
      "hyperparams: expected a mapping (or a list of mappings: an axis), got 3"),
     ("algo: sac\n" + BASE + "config: none.yaml\n", "config: expected a hyperparameter YAML"),
@@ -165,3 +170,40 @@ def test_the_shipped_readme_grid_is_the_readme_table_s_15_cells():
     assert sorted({Path(c.cfg["config_file"]).name for c in cells}) == ["sac_reach.yaml", "sac_track.yaml",
                                                                          "td3_reach.yaml"]  # the shipped recipes
     assert all(c.evaluation == {**gridmod.EVAL_DEFAULTS, "episodes": 20, "seed": 1000} for c in cells)
+
+
+def test_randomize_and_the_engines_evaluation_are_options_a_grid_without_them_lacks(tmp_path):
+    grid = gridmod.load_grid(_grid(tmp_path, f"algo: sac\nenv: {LINE}\ncontrol: residual\nsteps: 300\n"
+                                   "mismatch: true\nrandomize: [false, true]\n"
+                                   "eval: {engines: [ideal, fmu], plants: [nominal, mismatch]}\n"))
+    fixed, drawn = gridmod.cells(grid)
+    assert "randomize" not in fixed.cfg and "randomize" not in fixed.cfg["env_kwargs"]  # as before the option
+    assert drawn.cfg["randomize"] is True and drawn.name.startswith("sac_trackline_residual_mismatch_rand_s0-")
+    assert drawn.cfg["env_kwargs"]["randomize"] == {k: list(v) for k, v in cfgmod.RANDOMIZE.items()}
+    assert grid.evaluation["engines"] == ["ideal", "fmu"] and grid.evaluation["plants"] == ["nominal", "mismatch"]
+    plain = gridmod.load_grid(_grid(tmp_path, "algo: sac\n" + BASE, "plain.yaml"))
+    assert plain.evaluation == gridmod.EVAL_DEFAULTS  # no engines key: the cells hash as before
+
+
+def test_the_shipped_transfer_grid_is_issue_25s_rows():
+    from importlib.resources import files
+
+    cells = gridmod.cells(gridmod.load_grid(Path(str(files("cobot7_agents") / "grids" / "transfer.yaml"))))
+    rows = {}
+    for c in cells:
+        key = (c.cfg["algo"], c.cfg["env_id"], c.cfg["env_kwargs"]["control"], c.cfg["mismatch"],
+               c.cfg.get("randomize", False), tuple(c.cfg["engines"]), c.target)
+        rows.setdefault(key, []).append(c.cfg["seed"])
+    assert all(sorted(seeds) == list(range(5)) for seeds in rows.values())
+    assert sorted(rows) == sorted([
+        ("sac", REACH, "task", False, False, ("pybullet",), 10000),
+        ("td3", REACH, "task", False, False, ("pybullet",), 10000),
+        ("tqc", REACH, "task", False, False, ("pybullet",), 10000),
+        ("td3", REACH, "torque", False, False, ("pybullet",), 30000),
+        ("sac", LINE, "residual", True, True, ("pybullet",), 50000),
+        ("sac", LINE, "residual", True, True, ("pybullet", "mujoco", "ideal", "fmu"), 50000)])
+    torque = [c for c in cells if c.cfg["env_kwargs"]["control"] == "torque"]
+    assert all(c.cfg["env_kwargs"]["joint_limits"] == "enforce" for c in torque)  # from scratch, stops held
+    assert {c.cfg["checkpoint_freq"] for c in cells if c.cfg["env_id"] == REACH} == {1000}  # steps to 95 %
+    assert all(c.evaluation["engines"] == ["pybullet", "mujoco", "ideal", "fmu"] and c.evaluation["episodes"] == 20
+               for c in cells)

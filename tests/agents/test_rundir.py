@@ -16,7 +16,7 @@ from .common import LINE, REACH  # noqa: E402
 
 
 @pytest.mark.parametrize("options, match", [
-    ({"algo": "bc"}, "--algo: expected one of sac, td3, ppo, got 'bc'"),
+    ({"algo": "bc"}, "--algo: expected one of sac, td3, ppo, tqc, got 'bc'"),
     ({"env_id": "cobot7/Nope-v0"}, "--env: expected a cobot7 env ID"),
     ({"steps": 0}, "--steps: expected a number of env steps > 0, got 0"),
     ({"checkpoint_freq": -1}, "--checkpoint-freq: expected"),
@@ -60,3 +60,24 @@ def test_prepare_run_dir_writes_config_and_meta_of_the_options(tmp_path, monkeyp
     lock2.release()
     assert not created2
     assert run_dir2 == run_dir and fresh2 is None and cfg2["gamma"] == 0.9 and cfg2["n_timesteps"] == 77
+
+
+def test_randomize_draws_the_plant_per_reset_is_named_and_kept_on_resume(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    opts = TrainOptions("sac", LINE, control="residual", steps=50, mismatch=True, randomize=True)
+    cfg, run_dir, _, lock, _ = prepare_run_dir(opts)
+    lock.release()
+    assert run_dir.name == "sac_trackline_residual_mismatch_rand_s0" and cfg["randomize"] is True
+    assert cfg["env_kwargs"]["randomize"]["torque_delay_ticks"] == [0, 2]
+    fixed = TrainOptions("sac", LINE, control="residual", steps=50, out=str(tmp_path / "fixed"))
+    cfg2, fixed_dir, _, lock2, _ = prepare_run_dir(fixed)
+    lock2.release()
+    assert "randomize" not in cfg2 and "randomize" not in cfg2["env_kwargs"]
+    with pytest.raises(Cobot7ValueError, match="--randomize: the run trains on a fixed plant"):
+        prepare_run_dir(TrainOptions("sac", LINE, out=str(fixed_dir), resume=True, randomize=True))
+    # the user's own ranges win over the preset's
+    own = TrainOptions("sac", LINE, steps=50, randomize=True, out=str(tmp_path / "own"),
+                       env_kwargs={"randomize": {"payload_mass": [0.0, 1.0]}})
+    cfg3, _, _, lock3, _ = prepare_run_dir(own)
+    lock3.release()
+    assert cfg3["env_kwargs"]["randomize"] == {"payload_mass": [0.0, 1.0]}

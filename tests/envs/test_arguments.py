@@ -27,7 +27,7 @@ ARM = {"control": "task", "action_rate_hz": 50.0, "residual_fraction": 0.2, "max
        "max_angular_speed": 0.7, "joint_limits": "enforce"}
 MISMATCH = {"payload_mass": 1.0, "payload_offset": (0.0, 0.0, 0.1), "joint_friction": 0.5,
             "torque_noise_std": 0.01, "obs_noise_std": 0.001, "randomize": {"payload_mass": (0.0, 1.0)},
-            "torque_delay_ticks": 2}
+            "torque_delay_ticks": 2, "joint_speed_limit": 3.0}
 
 
 def test_every_field_has_one_shared_argument_with_its_default():

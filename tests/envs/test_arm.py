@@ -380,3 +380,59 @@ def test_a_randomised_torque_delay_draws_whole_ticks_in_its_range_per_reset():
         env.reset()
     env.close()
     assert seen == {0, 1, 2}
+
+
+def _full_torque_speeds(plant: str, **kwargs) -> np.ndarray:
+    """The joint speeds after each of 20 steps of full torque in torque mode."""
+    env = make("cobot7/TrackLine-v0", plant=plant, control="torque", joint_limits="enforce", **kwargs)
+    env.reset(seed=3)
+    speeds = []
+    for _ in range(20):
+        env.step(np.ones(7))
+        speeds.append(env.unwrapped.robot.qd.copy())
+    env.close()
+    return np.array(speeds)
+
+
+@pytest.mark.parametrize("plant", ["ideal", "pybullet", "mujoco", "fmu"])
+def test_a_mismatch_speed_limit_is_the_models_qd_limit_on_every_plant(plant, monkeypatch):
+    # The oracle: the same plant built from a model whose qd_limit is the limit (the model file's
+    # way, held by every plant); the mismatch's limit must give the same motion to the bit.
+    if plant == "mujoco":
+        pytest.importorskip("mujoco")
+    free = _full_torque_speeds(plant)
+    assert np.abs(free).max() > 1.5  # full torque outruns the limit below
+    limited = _full_torque_speeds(plant, joint_speed_limit=1.5)
+    assert np.abs(limited).max() <= 1.5
+    model = Model.default().replace(qd_limit=np.full(7, 1.5))
+    np.testing.assert_array_equal(limited, _full_torque_speeds(plant, model=model))
+
+
+def test_the_smaller_of_the_models_and_the_mismatchs_speed_limits_holds():
+    model = Model.default().replace(qd_limit=np.full(7, 1.0))
+    np.testing.assert_array_equal(_full_torque_speeds("ideal", model=model, joint_speed_limit=2.0),
+                                  _full_torque_speeds("ideal", model=model))
+
+
+def test_a_randomised_speed_limit_is_drawn_per_reset_and_rebuilds_even_the_fmu_plant():
+    env = make("cobot7/TrackLine-v0", plant="fmu", randomize={"joint_speed_limit": (1.0, 3.0)})
+    robot = env.unwrapped.robot
+    env.reset(seed=0)
+    first, plant = robot.plant_values["joint_speed_limit"], robot.plant
+    env.reset()
+    second = robot.plant_values["joint_speed_limit"]
+    env.close()
+    assert first.shape == (7,) and ((1.0 <= first) & (first <= 3.0)).all() and not np.array_equal(first, second)
+    assert robot.plant is not plant  # the FMU takes its payload as a parameter, not its speed limit
+
+
+@pytest.mark.parametrize("value", [0.0, -1.0, np.nan, "fast", (1.0, 2.0)])
+def test_a_speed_limit_that_is_not_positive_is_refused(value):
+    with pytest.raises((ValueError, TypeError), match="joint_speed_limit"):
+        PlantMismatch(joint_speed_limit=value)
+
+
+def test_a_randomised_speed_limit_needs_finite_ends():
+    with pytest.raises(ValueError, match="joint_speed_limit"):
+        PlantMismatch(randomize={"joint_speed_limit": (1.0, np.inf)})
+    assert PlantMismatch(joint_speed_limit=np.inf).values()["joint_speed_limit"].tolist() == [np.inf] * 7

@@ -1,0 +1,46 @@
+# The grid behind issue 25's benchmark (the README's agents table, docs/AGENTS.md): 30 cells, 5
+# training seeds a row, every cell's final model evaluated on every engine, nominal and mismatched:
+# - Reach-v0 in task mode, the nominal plant, 10k steps: SAC, TD3 and TQC (HER, the goal-error
+#   extractor); a checkpoint every 1k steps gives the steps to 95 % success;
+# - Reach-v0 in torque mode from scratch (joint_limits enforce, no expert inside the action), TD3,
+#   30k steps: what the paper's structure (task mode's CLIK and computed torque) buys;
+# - TrackLine-v0, residual SAC under the mismatch with the plant randomised per reset
+#   (cobot7_agents.config.RANDOMIZE), 50k steps, trained on PyBullet only or on all four engines.
+# Run:    cobot7 sweep agents/grids/transfer.yaml --out runs/sweep_transfer --workers 2
+# Report: cobot7 bench --sweep runs/sweep_transfer --out docs/results/sweep_transfer
+# A grid is one product of its axes; the rows differ in several keys, so the combinations that mix
+# them are excluded below. Reach first (short cells); seeds before engines, so the two TrackLine
+# rows of a seed run side by side.
+env: [cobot7/Reach-v0, cobot7/TrackLine-v0]
+algo: [sac, td3, tqc]
+control: [task, torque, residual]
+mismatch: [false, true]
+randomize: [false, true]
+steps: [10000, 30000, 50000]
+env_kwargs: [{}, {joint_limits: enforce}]
+seed: [0, 1, 2, 3, 4]
+engines: [[pybullet], [pybullet, mujoco, ideal, fmu]]
+# A checkpoint (and its evaluation: a point of the curves) every 1k steps on Reach, 5k on TrackLine.
+checkpoint_freq: [1000, 5000]
+exclude:
+  - {env: cobot7/Reach-v0, control: residual}
+  - {env: cobot7/Reach-v0, mismatch: true}
+  - {env: cobot7/Reach-v0, randomize: true}
+  - {env: cobot7/Reach-v0, engines: [pybullet, mujoco, ideal, fmu]}
+  - {env: cobot7/Reach-v0, steps: 50000}
+  - {env: cobot7/Reach-v0, checkpoint_freq: 5000}
+  - {env: cobot7/Reach-v0, control: task, steps: 30000}
+  - {env: cobot7/Reach-v0, control: task, env_kwargs: {joint_limits: enforce}}
+  - {env: cobot7/Reach-v0, control: torque, algo: [sac, tqc]}
+  - {env: cobot7/Reach-v0, control: torque, steps: 10000}
+  - {env: cobot7/Reach-v0, control: torque, env_kwargs: {}}
+  - {env: cobot7/TrackLine-v0, control: [task, torque]}
+  - {env: cobot7/TrackLine-v0, algo: [td3, tqc]}
+  - {env: cobot7/TrackLine-v0, mismatch: false}
+  - {env: cobot7/TrackLine-v0, randomize: false}
+  - {env: cobot7/TrackLine-v0, steps: [10000, 30000]}
+  - {env: cobot7/TrackLine-v0, env_kwargs: {joint_limits: enforce}}
+  - {env: cobot7/TrackLine-v0, checkpoint_freq: 1000}
+# 20 episodes per cell and checkpoint (reset seeds 1000..1019), on the cell's own plant; the final
+# model also on each engine, nominal and mismatched.
+eval: {episodes: 20, seed: 1000, engines: [pybullet, mujoco, ideal, fmu], plants: [nominal, mismatch]}
