@@ -1,5 +1,5 @@
-"""The ``cobot7 train``, ``cobot7 bc``, ``cobot7 bench`` (``--sweep``: :mod:`.sweep_bench`) and ``cobot7 sweep``
-subcommands, registered through the ``cobot7.commands`` entry point (``cobot7_agents.cli:add_commands``); each
+"""The ``cobot7 train``, ``cobot7 bc``, ``cobot7 bench`` (``--sweep``: :mod:`.sweep_bench`), ``cobot7 sweep``
+and ``cobot7 export onnx`` (:mod:`.onnx_export`) subcommands, registered through the ``cobot7.commands`` entry point (``cobot7_agents.cli:add_commands``); each
 imports its module (and stable-baselines3) only when it runs. Bad input raises a :mod:`cobot7_env.errors` class (or an
 OSError naming the path), which ``cobot7`` prints as one ``cobot7 <command>: error:`` line."""
 
@@ -137,6 +137,25 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         why = stop if isinstance(stop, SweepInterrupted) else "interrupted before any cell started"
         print(f"cobot7 sweep: {why}", file=sys.stderr)
         return getattr(stop, "exit_code", 130)  # 128 + the signal: 130, 143
+
+
+def _cmd_export_onnx(args: argparse.Namespace) -> int:
+    from .onnx_export import TOLERANCE, check, export_run
+
+    if args.check < 0:
+        from cobot7_env.errors import Cobot7ValueError
+
+        raise Cobot7ValueError(f"--check {args.check}: expected a number of observations >= 0 (0: no check)")
+    path = export_run(args.run, args.out)
+    print(path)
+    if args.check:
+        worst = check(args.run, path, args.check, seed=args.seed)
+        print(f"onnxruntime vs SB3 predict on {args.check} observations of the run's env: max |diff| {worst:.3g}")
+        if not worst <= TOLERANCE:
+            from cobot7_env.errors import Cobot7ValueError
+
+            raise Cobot7ValueError(f"--run {args.run}: the ONNX actions differ from SB3's by {worst:.3g} > {TOLERANCE}")
+    return 0
 
 
 class DefaultsHelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
@@ -296,3 +315,26 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--status", metavar="DIR", help="print the manifest of the sweep in DIR and exit")
     p.set_defaults(func=_cmd_sweep)
+
+    p = sub.add_parser("export", help="export a trained policy (onnx: one ONNX file)", **fmt)
+    esub = p.add_subparsers(dest="format", required=True)
+    e = esub.add_parser(
+        "onnx",
+        help="the run's deterministic policy as ONNX, VecNormalize and extractor inside (the onnx extra)",
+        description="Write the run's deterministic policy (SAC, TD3: the actor's action; PPO: the mean) "
+        "as ONNX, with its VecNormalize statistics, features extractor and action scaling inside the "
+        "graph and the run's env, control mode and config hash in its metadata, then check it with "
+        "onnxruntime against SB3's predict. See docs/AGENTS.md.",
+        **fmt,
+    )
+    e.add_argument("--run", required=True, metavar="RUN", help="a finished run directory (cobot7 train's --out)")
+    e.add_argument("--out", metavar="PATH", help="the ONNX file (default: RUN/policy.onnx)")
+    e.add_argument(
+        "--check",
+        type=int,
+        default=1000,
+        metavar="N",
+        help="compare with SB3's predict on N observations of episodes of the run's env (0: no check)",
+    )
+    e.add_argument("--seed", type=int, default=0, help="reset seed of the check's first episode")
+    e.set_defaults(func=_cmd_export_onnx)

@@ -241,6 +241,8 @@ OPTIONAL_MODULES = {
     "ziglang": "cross",
     "mujoco": "mujoco",
     "ray": "ray",
+    "onnx": "onnx",
+    "onnxruntime": "onnx",
 }
 
 
