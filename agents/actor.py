@@ -42,8 +42,15 @@ SUPPORTED = {
     "layers": ("Linear", "ReLU", "Tanh", "BatchRenorm1d"),
 }
 #: The classes those policy names are (SB3's ``MlpPolicy`` is an alias of each algorithm's own).
-POLICY_CLASSES = ("SACPolicy", "TD3Policy", "ActorCriticPolicy", "TQCPolicy", "CrossQPolicy", "MultiInputPolicy",
-                  "MultiInputActorCriticPolicy")
+POLICY_CLASSES = (
+    "SACPolicy",
+    "TD3Policy",
+    "ActorCriticPolicy",
+    "TQCPolicy",
+    "CrossQPolicy",
+    "MultiInputPolicy",
+    "MultiInputActorCriticPolicy",
+)
 
 
 @dataclasses.dataclass
@@ -75,8 +82,9 @@ class Actor:
             x = np.minimum(np.maximum((x.astype(np.float64) - n["mean"]) / n["std"], -n["clip"]), n["clip"])
             x = x.astype(np.float32)
         if self.goal_error is not None:
-            (a0, na), (d0, nd), scale = self.goal_error["achieved"], self.goal_error["desired"], self.goal_error["scale"]
-            err = (x[:, d0 : d0 + nd] - x[:, a0 : a0 + na]) / np.float32(scale)
+            g = self.goal_error
+            (a0, na), (d0, nd) = g["achieved"], g["desired"]
+            err = (x[:, d0 : d0 + nd] - x[:, a0 : a0 + na]) / np.float32(g["scale"])
             x = np.concatenate([x, err], axis=1)
         for layer in self.layers:
             if layer[0] == "linear":
@@ -114,16 +122,17 @@ def _layers(modules) -> list[tuple]:
         if isinstance(m, nn.Sequential):
             out += _layers(m)
         elif isinstance(m, nn.Linear):
-            out.append(("linear", _f32(m.weight), _f32(m.bias) if m.bias is not None else np.zeros(m.out_features, np.float32)))
+            bias = _f32(m.bias) if m.bias is not None else np.zeros(m.out_features, np.float32)
+            out.append(("linear", _f32(m.weight), bias))
         elif isinstance(m, nn.ReLU):
             out.append(("relu",))
         elif isinstance(m, nn.Tanh):
             out.append(("tanh",))
         elif name == "BatchRenorm1d":  # sb3_contrib's (CrossQ), in evaluation mode: running statistics
             std = (m.ra_var + m.eps).sqrt()
-            n = m.num_features
-            scale, bias = (_f32(m.scale), _f32(m.bias)) if m.affine else (np.ones(n, np.float32), np.zeros(n, np.float32))
-            out.append(("affine", _f32(m.ra_mean), _f32(std), scale, bias))
+            ones, zeros = np.ones(m.num_features, np.float32), np.zeros(m.num_features, np.float32)
+            scale, shift = (_f32(m.scale), _f32(m.bias)) if m.affine else (ones, zeros)
+            out.append(("affine", _f32(m.ra_mean), _f32(std), scale, shift))
         elif not isinstance(m, (nn.Identity, nn.Flatten)):
             raise _unsupported("layer", name)
     return out
@@ -164,7 +173,8 @@ def _goal_error(extractor, layout: list[dict]) -> dict | None:
     name = type(extractor).__name__
     keys = [e["key"] for e in layout]
     if name == "FlattenExtractor" or (name == "CombinedExtractor" and list(extractor.extractors) == keys):
-        if name == "CombinedExtractor" and not all(type(m).__name__ == "Flatten" for m in extractor.extractors.values()):
+        parts = extractor.extractors.values() if name == "CombinedExtractor" else ()
+        if not all(type(m).__name__ == "Flatten" for m in parts):
             raise _unsupported("features extractor", "CombinedExtractor with image entries")
         return None
     if name != "GoalErrorExtractor" or list(extractor.KEYS) != keys:
@@ -196,10 +206,8 @@ def describe(model, vecnorm=None) -> Actor:
     else:
         actor = policy.actor
         extractor, output = actor.features_extractor, "unscale"
-        if algo == "TD3":
-            layers = _layers([actor.mu])  # ends in its Tanh
-        else:  # SAC, TQC, CrossQ: the squashed Gaussian's mode, tanh(mean)
-            layers = _layers([actor.latent_pi, actor.mu]) + [("tanh",)]
+        # TD3's mu ends in its Tanh; SAC, TQC, CrossQ: the squashed Gaussian's mode, tanh(mean)
+        layers = _layers([actor.mu]) if algo == "TD3" else _layers([actor.latent_pi, actor.mu]) + [("tanh",)]
     if output == "unscale" and not policy.squash_output:
         raise _unsupported("policy", f"{type(policy).__name__} without squash_output")
     return Actor(

@@ -1,7 +1,8 @@
 """The ``cobot7 train``, ``cobot7 bc``, ``cobot7 bench`` (``--sweep``: :mod:`.sweep_bench`), ``cobot7 sweep``
-and ``cobot7 export onnx`` (:mod:`.onnx_export`) subcommands, registered through the ``cobot7.commands`` entry point (``cobot7_agents.cli:add_commands``); each
-imports its module (and stable-baselines3) only when it runs. Bad input raises a :mod:`cobot7_env.errors` class (or an
-OSError naming the path), which ``cobot7`` prints as one ``cobot7 <command>: error:`` line."""
+and ``cobot7 export onnx`` (:mod:`.onnx_export`) subcommands, registered through the ``cobot7.commands`` entry
+point (``cobot7_agents.cli:add_commands``); each imports its module (and stable-baselines3) only when it runs.
+Bad input raises a :mod:`cobot7_env.errors` class (or an OSError naming the path), which ``cobot7`` prints as
+one ``cobot7 <command>: error:`` line."""
 
 from __future__ import annotations
 

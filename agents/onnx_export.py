@@ -41,7 +41,7 @@ METADATA_KEYS = (
     "cobot7.env_kwargs",  # JSON: the run's gym.make kwargs (control mode among them)
     "cobot7.control",
     "cobot7.obs_layout",  # JSON: [{"key", "start", "size"}], key null for a Box observation
-    "cobot7.action_scaling",  # JSON: {"output": "unscale" | "clip", "low", "high"}
+    "cobot7.action_scaling",  # JSON: {"output": "unscale" | "clip", "low", "high", "arm", "tau_max"}
     "cobot7.vecnormalize",  # JSON: {"clip_obs", "epsilon", "keys"} or null
     "cobot7.config_sha256",  # SHA-256 of the run's config.yaml, as `sha256sum` prints it
     "cobot7.cell_hash",  # a sweep cell's hash (cell.json), or ""
@@ -57,7 +57,8 @@ def run_config(run_dir: str | Path, arg: str = "--run") -> dict:
         raise runs.missing_path(arg, run_dir, "not a run directory: no config.yaml in it")
     cfg = runs.read_run_config(run_dir, arg)
     if not (run_dir / runs.MODEL).is_file():
-        raise runs.missing_path(arg, run_dir / runs.MODEL, "no model.zip: the run has not finished (cobot7 train --resume)")
+        why = "no model.zip: the run has not finished (cobot7 train --resume)"
+        raise runs.missing_path(arg, run_dir / runs.MODEL, why)
     return cfg
 
 
@@ -77,6 +78,21 @@ def load_run(run_dir: str | Path, arg: str = "--run"):
     return cfg, model, vecnorm
 
 
+def env_scaling(cfg: dict) -> dict:
+    """What the env does with the action: its ArmConfig (control mode, action rate, the mode's
+    scales) and tau_max (torque mode: tau = a tau_max; residual: residual_fraction a tau_max)."""
+    import dataclasses
+
+    from .vecenv import make_env
+
+    env = make_env(cfg["env_id"], cfg.get("env_kwargs", {}))
+    try:
+        robot = env.unwrapped.robot
+        return {"arm": dataclasses.asdict(robot.config), "tau_max": robot.model.tau_max.tolist()}
+    finally:
+        env.close()
+
+
 def metadata(run_dir: Path, cfg: dict, actor: Actor, vecnorm) -> dict[str, str]:
     import cobot7_env
 
@@ -85,7 +101,7 @@ def metadata(run_dir: Path, cfg: dict, actor: Actor, vecnorm) -> dict[str, str]:
     if vecnorm is not None and vecnorm.norm_obs:
         norm = {"clip_obs": vecnorm.clip_obs, "epsilon": vecnorm.epsilon, "keys": vecnorm.norm_obs_keys}
     env_kwargs = cfg.get("env_kwargs", {})
-    scaling = {"output": actor.output, "low": actor.low.tolist(), "high": actor.high.tolist()}
+    scaling = {"output": actor.output, "low": actor.low.tolist(), "high": actor.high.tolist(), **env_scaling(cfg)}
     values = (
         cobot7_env.__version__,
         actor.algo,
@@ -106,7 +122,8 @@ def build_model(actor: Actor, props: dict[str, str] | None = None):
     onnx = require("onnx", "onnx")
     from onnx import TensorProto, helper, numpy_helper
 
-    inits, nodes = [], []
+    inits: list = []  # TensorProtos
+    nodes: list = []  # NodeProtos
 
     def const(name: str, value, dtype=np.float32) -> str:
         inits.append(numpy_helper.from_array(np.asarray(value, dtype=dtype), name))
@@ -121,19 +138,21 @@ def build_model(actor: Actor, props: dict[str, str] | None = None):
     if actor.norm is not None:  # VecNormalize.normalize_obs: float64, then the policy's float32
         n = actor.norm
         x = op("Cast", [x], to=TensorProto.DOUBLE)
-        x = op("Div", [op("Sub", [x, const("norm_mean", n["mean"], np.float64)]), const("norm_std", n["std"], np.float64)])
-        x = op("Min", [op("Max", [x, const("norm_low", -n["clip"], np.float64)]), const("norm_high", n["clip"], np.float64)])
+        mean, std = const("norm_mean", n["mean"], np.float64), const("norm_std", n["std"], np.float64)
+        lo, hi = const("norm_low", -n["clip"], np.float64), const("norm_high", n["clip"], np.float64)
+        x = op("Min", [op("Max", [op("Div", [op("Sub", [x, mean]), std]), lo]), hi])
         x = op("Cast", [x], to=TensorProto.FLOAT)
     if actor.goal_error is not None:  # GoalErrorExtractor: (desired - achieved) / error_scale appended
         g = actor.goal_error
         axes = const("axis_1", [1], np.int64)
 
-        def part(name, start_size):
-            s, k = start_size
-            return op("Slice", [x, const(f"{name}_start", [s], np.int64), const(f"{name}_end", [s + k], np.int64), axes])
+        def part(name: str) -> str:
+            s, k = g[name]
+            return op(
+                "Slice", [x, const(f"{name}_start", [s], np.int64), const(f"{name}_end", [s + k], np.int64), axes]
+            )
 
-        err = op("Div", [op("Sub", [part("desired", g["desired"]), part("achieved", g["achieved"])]),
-                         const("error_scale", g["scale"])])
+        err = op("Div", [op("Sub", [part("desired"), part("achieved")]), const("error_scale", g["scale"])])
         x = op("Concat", [x, err], axis=1)
     for i, layer in enumerate(actor.layers):
         if layer[0] == "linear":
@@ -145,9 +164,8 @@ def build_model(actor: Actor, props: dict[str, str] | None = None):
             x = op("Add", [op("Mul", [x, const(f"scale{i}", layer[3])]), const(f"bias{i}", layer[4])])
     low, high = const("action_low", actor.low), const("action_high", actor.high)
     if actor.output == "unscale":  # SB3's unscale_action: low + 0.5 * (a + 1) * (high - low)
-        x = op("Mul", [op("Mul", [const("half", 0.5), op("Add", [x, const("one", 1.0)])]),
-                       const("action_range", actor.high - actor.low)])
-        x = op("Add", [low, x])
+        half = op("Mul", [const("half", 0.5), op("Add", [x, const("one", 1.0)])])
+        x = op("Add", [low, op("Mul", [half, const("action_range", actor.high - actor.low)])])
     else:  # np.clip(a, low, high)
         x = op("Min", [op("Max", [x, low]), high])
     nodes.append(helper.make_node("Identity", [x], ["action"]))
@@ -159,8 +177,9 @@ def build_model(actor: Actor, props: dict[str, str] | None = None):
         inits,
         doc_string=f"obs layout {json.dumps(actor.layout)}; action {actor.output} to [low, high]",
     )
-    model = helper.make_model(graph, producer_name="cobot7", opset_imports=[helper.make_opsetid("", OPSET)],
-                              ir_version=IR_VERSION)
+    opset = [helper.make_opsetid("", OPSET)]
+    model = helper.make_model(graph, producer_name="cobot7", opset_imports=opset, ir_version=IR_VERSION)
+    model.producer_version = dict(props or {}).get("cobot7.version", "")
     helper.set_model_props(model, dict(props or {}))
     onnx.checker.check_model(model, full_check=True)
     return model
@@ -238,6 +257,7 @@ def check(run_dir: str | Path, onnx_path: str | Path, n: int = 10_000, seed: int
         raise Cobot7ValueError(f"--check {n}: expected a number of observations >= 1")
     cfg, model, vecnorm = load_run(run_dir)
     observations = collect_observations(cfg["env_id"], cfg.get("env_kwargs", {}), n, seed)
-    layout = json.loads(session(onnx_path).get_modelmeta().custom_metadata_map["cobot7.obs_layout"])
-    ours = session(onnx_path).run(["action"], {"obs": flatten(layout, observations)})[0]
+    sess = session(onnx_path)
+    layout = json.loads(sess.get_modelmeta().custom_metadata_map["cobot7.obs_layout"])
+    ours = sess.run(["action"], {"obs": flatten(layout, observations)})[0]
     return float(np.max(np.abs(ours - sb3_actions(model, vecnorm, observations))))

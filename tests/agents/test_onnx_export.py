@@ -13,9 +13,9 @@ import pytest
 pytest.importorskip("stable_baselines3")
 pytest.importorskip("onnxruntime")
 
-from cobot7_env.errors import Cobot7ValueError  # noqa: E402
+from cobot7_env.errors import Cobot7ValueError
 
-from .common import LINE, REACH, SHORT  # noqa: E402
+from .common import LINE, REACH, SHORT
 
 REACH_KW = {"control": "task", "max_episode_steps": SHORT}
 LINE_KW = {"control": "residual", "max_episode_steps": SHORT}
@@ -150,12 +150,19 @@ def test_export_of_a_trained_run_equals_predict_and_carries_its_metadata(trained
     assert (meta["cobot7.algo"], meta["cobot7.env_id"]) == (algo, cfg["env_id"])
     assert json.loads(meta["cobot7.env_kwargs"]) == cfg["env_kwargs"]
     assert meta["cobot7.control"] == cfg["env_kwargs"]["control"]
+    scaling = json.loads(meta["cobot7.action_scaling"])
+    assert scaling["output"] == ("clip" if algo == "ppo" else "unscale")
+    assert scaling["arm"]["control"] == cfg["env_kwargs"]["control"] and scaling["low"] == [-1.0] * len(scaling["high"])
+    from cobot7_env.model import Model
+
+    assert scaling["tau_max"] == Model.default().tau_max.tolist()
     assert (json.loads(meta["cobot7.vecnormalize"]) is None) == (not (run / "vecnormalize.pkl").exists())
     layout = json.loads(meta["cobot7.obs_layout"])
     if algo != "ppo":  # Reach: the Dict's keys in gymnasium's flatten order
-        assert [(e["key"], e["size"]) for e in layout] == [("achieved_goal", 3), ("desired_goal", 3), ("observation", 31)]
+        keys = [(e["key"], e["size"]) for e in layout]
+        assert keys == [("achieved_goal", 3), ("desired_goal", 3), ("observation", 31)]
     # independently of --check: a fresh episode set (another seed), SB3 as cobot7 bench calls it
-    cfg_, model, vecnorm = ox.load_run(run)
+    _, model, vecnorm = ox.load_run(run)
     obs = ox.collect_observations(cfg["env_id"], cfg["env_kwargs"], 500, seed=77)
     got = ox.session(out).run(["action"], {"obs": ox.flatten(layout, obs)})[0]
     np.testing.assert_allclose(got, ox.sb3_actions(model, vecnorm, obs), atol=1e-6, rtol=0)
@@ -201,7 +208,8 @@ sys.meta_path.insert(0, Blocker())
 from cobot7_env.cli import main
 sys.exit(main(["export", "onnx", "--run", "somewhere"]))
 """
-    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path, timeout=120)
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path,
+                          timeout=120, check=False)
     assert proc.returncode == 2
     assert proc.stderr == ("cobot7 export: error: needs the onnx extra (onnx is not installed): "
                            "pip install 'cobot7-env[onnx]'\n")
