@@ -162,12 +162,12 @@ def build_model(actor: Actor, props: dict[str, str] | None = None):
         else:  # affine: BatchRenorm in evaluation mode, in its own order of operations
             x = op("Div", [op("Sub", [x, const(f"mean{i}", layer[1])]), const(f"std{i}", layer[2])])
             x = op("Add", [op("Mul", [x, const(f"scale{i}", layer[3])]), const(f"bias{i}", layer[4])])
-    low, high = const("action_low", actor.low), const("action_high", actor.high)
+    low = const("action_low", actor.low)
     if actor.output == "unscale":  # SB3's unscale_action: low + 0.5 * (a + 1) * (high - low)
         half = op("Mul", [const("half", 0.5), op("Add", [x, const("one", 1.0)])])
         x = op("Add", [low, op("Mul", [half, const("action_range", actor.high - actor.low)])])
     else:  # np.clip(a, low, high)
-        x = op("Min", [op("Max", [x, low]), high])
+        x = op("Min", [op("Max", [x, low]), const("action_high", actor.high)])
     nodes.append(helper.make_node("Identity", [x], ["action"]))
     graph = helper.make_graph(
         nodes,
