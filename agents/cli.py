@@ -150,12 +150,19 @@ def _cmd_export_onnx(args: argparse.Namespace) -> int:
     path = export_run(args.run, args.out)
     print(path)
     if args.check:
-        worst = check(args.run, path, args.check, seed=args.seed)
-        print(f"onnxruntime vs SB3 predict on {args.check} observations of the run's env: max |diff| {worst:.3g}")
-        if not worst <= TOLERANCE:
+        got = check(args.run, path, args.check, seed=args.seed)
+        print(
+            f"onnxruntime vs SB3 predict on {args.check} observations of the run's env: max |diff| "
+            f"{got['max_diff']:.2g} (one batch; one at a time: {got['max_diff_single']:.2g}; SB3 one at a time "
+            f"vs batched: {got['sb3_spread']:.2g})"
+        )
+        if not got["max_diff"] <= TOLERANCE:
             from cobot7_env.errors import Cobot7ValueError
 
-            raise Cobot7ValueError(f"--run {args.run}: the ONNX actions differ from SB3's by {worst:.3g} > {TOLERANCE}")
+            raise Cobot7ValueError(
+                f"--run {args.run}: the ONNX actions differ from SB3's by {got['max_diff']:.3g} > {TOLERANCE} "
+                f"(SB3's own float32 spread between batch sizes: {got['sb3_spread']:.3g}); {path} is written"
+            )
     return 0
 
 

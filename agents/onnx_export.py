@@ -33,6 +33,8 @@ OPSET = 17
 IR_VERSION = 8
 #: The actions must equal SB3's to this (float32 networks summed in another order).
 TOLERANCE = 1e-6
+#: Observations :func:`check` also compares one at a time.
+SINGLE = 200
 DEFAULT_NAME = "policy.onnx"
 METADATA_KEYS = (
     "cobot7.version",  # cobot7_env.__version__ that exported it
@@ -251,13 +253,26 @@ def session(model: str | Path | bytes):
     return ort.InferenceSession(model if isinstance(model, bytes) else str(model), providers=["CPUExecutionProvider"])
 
 
-def check(run_dir: str | Path, onnx_path: str | Path, n: int = 10_000, seed: int = 0) -> float:
-    """The largest |ONNX action - SB3 action| over ``n`` observations of episodes of the run's env."""
+def check(run_dir: str | Path, onnx_path: str | Path, n: int = 10_000, seed: int = 0) -> dict:
+    """onnxruntime against SB3 on ``n`` observations of episodes of the run's env: ``max_diff``, the
+    largest |ONNX - SB3| action difference with all of them in one batch on both sides (the
+    :data:`TOLERANCE` check); on the first :data:`SINGLE` of them one at a time, ``max_diff_single``
+    (ONNX vs SB3) and ``sb3_spread`` (SB3 one at a time vs SB3 batched: float32's own noise, which
+    changes with the batch size)."""
     if n < 1:
         raise Cobot7ValueError(f"--check {n}: expected a number of observations >= 1")
     cfg, model, vecnorm = load_run(run_dir)
     observations = collect_observations(cfg["env_id"], cfg.get("env_kwargs", {}), n, seed)
     sess = session(onnx_path)
     layout = json.loads(sess.get_modelmeta().custom_metadata_map["cobot7.obs_layout"])
-    ours = sess.run(["action"], {"obs": flatten(layout, observations)})[0]
-    return float(np.max(np.abs(ours - sb3_actions(model, vecnorm, observations))))
+    flat = flatten(layout, observations)
+    theirs = sb3_actions(model, vecnorm, observations)
+    k = min(n, SINGLE)
+    ours_1 = np.concatenate([sess.run(["action"], {"obs": flat[i : i + 1]})[0] for i in range(k)])
+    theirs_1 = np.concatenate([sb3_actions(model, vecnorm, observations[i : i + 1]) for i in range(k)])
+    return {
+        "observations": n,
+        "max_diff": float(np.max(np.abs(sess.run(["action"], {"obs": flat})[0] - theirs))),
+        "max_diff_single": float(np.max(np.abs(ours_1 - theirs_1))),
+        "sb3_spread": float(np.max(np.abs(theirs_1 - theirs[:k]))),
+    }

@@ -51,7 +51,7 @@ def bench_run(run: Path, tmp: Path, n_obs: int, calls: int) -> dict:
     from cobot7_agents import onnx_export as ox
 
     path = ox.export_run(run, tmp / f"{run.name}.onnx")
-    worst = ox.check(run, path, n_obs)
+    got = ox.check(run, path, n_obs)
     cfg, model, vecnorm = ox.load_run(run)
     opts = ort.SessionOptions()
     opts.intra_op_num_threads = opts.inter_op_num_threads = 1
@@ -67,7 +67,7 @@ def bench_run(run: Path, tmp: Path, n_obs: int, calls: int) -> dict:
         return lambda: sess.run(["action"], {"obs": ox.flatten(layout, batch)})
 
     row = {"run": run.name, "algo": cfg["algo"], "env": cfg["env_id"], "control": cfg["env_kwargs"]["control"],
-           "n_obs": n_obs, "max_diff": worst, "vecnorm": vecnorm is not None}
+           "vecnorm": vecnorm is not None, **got}
     for name, fn in (("sb3", sb3), ("onnx", onnx)):
         fn(many)()  # warm up
         row[f"{name}_1_us"] = median_ns(fn(one), calls) / 1e3
@@ -91,15 +91,16 @@ def main() -> None:
     info = machine()
     print(f"machine: {info['cpu']}, {os.cpu_count()} cores, python {info['python']}, torch {info.get('torch')}, "
           f"SB3 {info.get('sb3')}, onnxruntime {onnxruntime.__version__}; one thread each\n")
-    print("| run | env | control | VecNormalize | max abs diff (obs) | SB3 batch 1 (us) | ONNX batch 1 (us) | "
-          "SB3 batch 1000 (us/obs) | ONNX batch 1000 (us/obs) |\n|---|---|---|---|---:|---:|---:|---:|---:|")
+    print("| run | env | control | VecNormalize | max abs diff, one batch (obs) | one at a time | SB3 batch 1 vs N | "
+          "SB3 batch 1 (us) | ONNX batch 1 (us) | "
+          "SB3 batch 1000 (us/obs) | ONNX batch 1000 (us/obs) |\n|---|---|---|---|---:|---:|---:|---:|---:|---:|---:|")
     with tempfile.TemporaryDirectory() as tmp:
         runs = (sorted(p.parent for p in Path(args.runs).rglob("model.zip") if "checkpoints" not in p.parts)
                 if args.runs else train_runs(Path(tmp) / "runs", args.steps))
         for run in runs:
             r = bench_run(run, Path(tmp), args.observations, args.calls)
             print(f"| {r['algo']} ({r['run']}) | {r['env']} | {r['control']} | {'yes' if r['vecnorm'] else 'no'} | "
-                  f"{r['max_diff']:.2g} ({r['n_obs']}) | {r['sb3_1_us']:.0f} | {r['onnx_1_us']:.1f} | "
+                  f"{r['max_diff']:.2g} ({r['observations']}) | {r['max_diff_single']:.2g} | {r['sb3_spread']:.2g} | {r['sb3_1_us']:.0f} | {r['onnx_1_us']:.1f} | "
                   f"{r['sb3_1000_us']:.2f} | {r['onnx_1000_us']:.3f} |", flush=True)
 
 

@@ -44,6 +44,8 @@ PUBLIC_MODULES = (
     "cobot7_env.experiments.cosim",
     "cobot7_env.cli",
     "cobot7_agents.loading",
+    "cobot7_agents.actor",
+    "cobot7_agents.onnx_export",
 )
 
 #: The expert's control mode per env ID for its animation (the modes the README's results use).

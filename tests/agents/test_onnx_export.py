@@ -142,7 +142,9 @@ def test_export_of_a_trained_run_equals_predict_and_carries_its_metadata(trained
     rc, out = _export(run, tmp_path, "--check", "1500")
     assert rc == 0
     printed = capsys.readouterr().out
-    assert printed.startswith(f"{out}\n") and "on 1500 observations" in printed
+    head = f"{out}\nonnxruntime vs SB3 predict on 1500 observations of the run's env: max |diff| "
+    assert printed.startswith(head)
+    assert float(printed[len(head):].split()[0]) <= 1e-6  # the one-batch difference, the check's bound
     meta = ox.session(out).get_modelmeta().custom_metadata_map
     assert set(meta) == set(ox.METADATA_KEYS)
     cfg = json.loads(json.dumps(__import__("yaml").safe_load((run / "config.yaml").read_text())))
