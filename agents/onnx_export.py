@@ -106,7 +106,7 @@ def metadata(run_dir: Path, cfg: dict, actor: Actor, vecnorm) -> dict[str, str]:
     scaling = {"output": actor.output, "low": actor.low.tolist(), "high": actor.high.tolist(), **env_scaling(cfg)}
     values = (
         cobot7_env.__version__,
-        actor.algo,
+        str(cfg["algo"]),  # a bc run's is "bc": its model is SAC's
         cfg["env_id"],
         json.dumps(env_kwargs, sort_keys=True, default=runs._jsonable),
         str(env_kwargs.get("control", "torque")),
