@@ -255,7 +255,7 @@ def session(model: str | Path | bytes):
 
 def check(run_dir: str | Path, onnx_path: str | Path, n: int = 10_000, seed: int = 0) -> dict:
     """onnxruntime against SB3 on ``n`` observations of episodes of the run's env: ``max_diff``, the
-    largest |ONNX - SB3| action difference with all of them in one batch on both sides (the
+    largest absolute difference of the ONNX and SB3 actions with all of them in one batch on both sides (the
     :data:`TOLERANCE` check); on the first :data:`SINGLE` of them one at a time, ``max_diff_single``
     (ONNX vs SB3) and ``sb3_spread`` (SB3 one at a time vs SB3 batched: float32's own noise, which
     changes with the batch size)."""
