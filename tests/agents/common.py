@@ -1,5 +1,6 @@
-"""What the agents' test modules share: env IDs, the tiny training budgets, a run's record, and the
-synthetic sweep cells and experts of test_sweep_stats and test_sweep_report."""
+"""What the agents' test modules share: env IDs, the tiny training budgets, a run's record, the
+synthetic sweep cells and experts of test_sweep_stats and test_sweep_report, and the untrained
+models of test_actor and test_onnx_export."""
 from __future__ import annotations
 
 import json
@@ -56,3 +57,77 @@ def _expert(root, *entries):
     (root / "expert.json").write_text(json.dumps({"experts": [
         {"config": {"env": env, "control": "task", "mismatch": mm}, "episodes": _eps(err, True, range(6))}
         for env, mm, err in entries]}))
+
+
+# --- untrained models for test_actor and test_onnx_export (no training: made-up weights) ----------
+REACH_KW = {"control": "task", "max_episode_steps": SHORT}
+LINE_KW = {"control": "residual", "max_episode_steps": SHORT}
+#: The exported cases: every algorithm, extractor, normalisation and output stage the export has.
+ACTOR_CASES = ("SAC", "TD3", "TQC", "PPO", "CrossQ")
+
+
+def made_up_vecnorm(env_id, kwargs, seed, clip_obs=2.0):
+    """A frozen VecNormalize with made-up statistics (clip_obs small, so that clipping happens)."""
+    import gymnasium as gym
+    import numpy as np
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    import cobot7_env.envs  # noqa: F401
+
+    vn = VecNormalize(DummyVecEnv([lambda: gym.make(env_id, **kwargs)]), clip_obs=clip_obs, norm_reward=False)
+    rng = np.random.default_rng(seed)
+    for rms in (vn.obs_rms.values() if isinstance(vn.obs_rms, dict) else [vn.obs_rms]):
+        rms.mean = rng.normal(0, 0.3, rms.mean.shape)
+        rms.var = rng.uniform(0.01, 2.0, rms.var.shape)
+    vn.training = False
+    return vn
+
+
+def untrained(algo, env_id, kwargs, bounds=None, **policy_kwargs):
+    """An SB3 (or sb3-contrib) model of ``algo`` (its class name) on the env, seed 3, not trained;
+    ``bounds`` (low, high): its actions rescaled to them (gymnasium's RescaleAction)."""
+    import gymnasium as gym
+    import numpy as np
+    import sb3_contrib
+    import stable_baselines3 as sb3
+
+    import cobot7_env.envs  # noqa: F401
+
+    cls = getattr(sb3, algo, None) or getattr(sb3_contrib, algo)
+    env = gym.make(env_id, **kwargs)
+    if bounds is not None:
+        env = gym.wrappers.RescaleAction(env, *(np.asarray(b, np.float32) for b in bounds))
+    policy = "MultiInputPolicy" if isinstance(env.observation_space, gym.spaces.Dict) else "MlpPolicy"
+    extra = {"learning_starts": 0} if algo != "PPO" else {}
+    return cls(policy, env, seed=3, device="cpu", policy_kwargs=policy_kwargs or None, **extra)
+
+
+def actor_case(name):
+    """(model, VecNormalize or None, env ID, env kwargs) of one of :data:`ACTOR_CASES`: SAC, TD3 and
+    TQC on Reach with the goal-error extractor and a Dict VecNormalize (TD3's actions rescaled to
+    bounds other than [-1, 1]); PPO on TrackLine with a Box
+    VecNormalize and a last layer large enough that some means are clipped; CrossQ on TrackLine
+    with BatchRenorm statistics other than the initial 0 and 1."""
+    import torch
+
+    if name in ("SAC", "TD3", "TQC"):
+        from cobot7_agents.extractors import GoalErrorExtractor
+
+        bounds = ([-2.0, -1, 0, -1, -1, 0.5], [0.5, 1, 3, 1, 1, 0.75]) if name == "TD3" else None  # not [-1, 1]
+        model = untrained(name, REACH, REACH_KW, bounds, net_arch=[32, 32], features_extractor_class=GoalErrorExtractor,
+                          features_extractor_kwargs={"error_scale": 0.02})
+        return model, made_up_vecnorm(REACH, REACH_KW, 1), REACH, REACH_KW
+    gen = torch.Generator().manual_seed(1)
+    if name == "PPO":
+        model = untrained("PPO", LINE, LINE_KW, net_arch=[32, 32], log_std_init=-1.0)
+        with torch.no_grad():
+            model.policy.action_net.weight.normal_(0.0, 0.1, generator=gen)
+        return model, made_up_vecnorm(LINE, LINE_KW, 2), LINE, LINE_KW
+    model = untrained("CrossQ", LINE, LINE_KW, net_arch=[32, 32])  # CrossQ has no MultiInputPolicy
+    for m in model.policy.actor.modules():
+        if type(m).__name__ == "BatchRenorm1d":
+            m.ra_mean.copy_(torch.randn(m.num_features, generator=gen) * 0.5)
+            m.ra_var.copy_(torch.rand(m.num_features, generator=gen) + 0.2)
+            m.scale.data.copy_(torch.rand(m.num_features, generator=gen) + 0.5)
+    model.policy.set_training_mode(False)
+    return model, None, LINE, LINE_KW

@@ -1,5 +1,6 @@
-"""`cobot7 export onnx` and cobot7_agents.actor: the ONNX graph (run with onnxruntime) and the
-plain description's numpy evaluation equal SB3's predict(deterministic=True), VecNormalize first."""
+"""`cobot7 export onnx` (cobot7_agents.onnx_export): the ONNX graph, run with onnxruntime, equals
+SB3's predict(deterministic=True) after VecNormalize; the file carries its run's metadata; the CLI's
+errors are one line."""
 from __future__ import annotations
 
 import hashlib
@@ -13,117 +14,38 @@ import pytest
 pytest.importorskip("stable_baselines3")
 pytest.importorskip("onnxruntime")
 
-from cobot7_env.errors import Cobot7ValueError
 
-from .common import LINE, REACH, SHORT
+from .common import ACTOR_CASES, REACH, actor_case
 
-REACH_KW = {"control": "task", "max_episode_steps": SHORT}
-LINE_KW = {"control": "residual", "max_episode_steps": SHORT}
-N_FAST = 400  # observations per untrained model (about 0.5 s of env steps)
+N_OBS = 400  # observations per untrained model (about 0.5 s of env steps)
 
 
-def _vecnorm(env_id, kwargs, seed, clip_obs=2.0):
-    """A VecNormalize with made-up statistics (clip_obs small, so that clipping happens)."""
-    import gymnasium as gym
-    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
-
-    import cobot7_env.envs  # noqa: F401
-
-    vn = VecNormalize(DummyVecEnv([lambda: gym.make(env_id, **kwargs)]), clip_obs=clip_obs, norm_reward=False)
-    rng = np.random.default_rng(seed)
-    for rms in (vn.obs_rms.values() if isinstance(vn.obs_rms, dict) else [vn.obs_rms]):
-        rms.mean = rng.normal(0, 0.3, rms.mean.shape)
-        rms.var = rng.uniform(0.01, 2.0, rms.var.shape)
-    vn.training = False
-    return vn
-
-
-def _model(algo, env_id, kwargs, **policy_kwargs):
-    import gymnasium as gym
-    import sb3_contrib
-    import stable_baselines3 as sb3
-
-    import cobot7_env.envs  # noqa: F401
-
-    cls = getattr(sb3, algo, None) or getattr(sb3_contrib, algo)
-    env = gym.make(env_id, **kwargs)
-    policy = "MultiInputPolicy" if isinstance(env.observation_space, gym.spaces.Dict) else "MlpPolicy"
-    extra = {"learning_starts": 0} if algo != "PPO" else {}
-    return cls(policy, env, seed=3, device="cpu", policy_kwargs=policy_kwargs or None, **extra)
-
-
-def _compare(model, vecnorm, env_id, kwargs, n=N_FAST):
-    """(ONNX vs SB3, numpy description vs SB3) largest differences on n observations."""
+@pytest.mark.parametrize("name", ACTOR_CASES)
+def test_the_graph_in_onnxruntime_equals_predict(name):
     from cobot7_agents import onnx_export as ox
     from cobot7_agents.actor import describe
 
-    actor = describe(model, vecnorm)
-    obs = ox.collect_observations(env_id, kwargs, n, seed=5)
-    flat = ox.flatten(actor.layout, obs)
+    model, vecnorm, env_id, kwargs = actor_case(name)
+    proto = ox.build_model(describe(model, vecnorm), {"cobot7.algo": name})
+    assert [o.domain for o in proto.opset_import] == [""] and proto.opset_import[0].version == ox.OPSET
+    assert {p.key: p.value for p in proto.metadata_props} == {"cobot7.algo": name}
+    sess = ox.session(proto.SerializeToString())
+    assert [(i.name, i.type, i.shape) for i in sess.get_inputs()] == [
+        ("obs", "tensor(float)", ["batch", int(sum(np.prod(s.shape) for s in _boxes(model.observation_space)))])]
+    obs = ox.collect_observations(env_id, kwargs, N_OBS, seed=5)
+    flat = ox.flatten(describe(model, vecnorm).layout, obs)
     want = ox.sb3_actions(model, vecnorm, obs)
-    sess = ox.session(ox.build_model(actor).SerializeToString())
-    got = sess.run(["action"], {"obs": flat})[0]
-    single = sess.run(["action"], {"obs": flat[:1]})[0]  # batch 1 too
-    assert got.shape == want.shape == (n, actor.action_size) and got.dtype == np.float32
     assert np.median(np.ptp(want, axis=0)) > 1e-3  # the actions vary: the comparison means something
-    np.testing.assert_allclose(single, ox.sb3_actions(model, vecnorm, obs[:1]), atol=1e-6, rtol=0)
-    return float(np.max(np.abs(got - want))), float(np.max(np.abs(actor(flat) - want)))
+    got = sess.run(["action"], {"obs": flat})[0]
+    assert got.shape == want.shape and got.dtype == np.float32
+    np.testing.assert_allclose(got, want, atol=1e-6, rtol=0)
+    single = np.concatenate([sess.run(["action"], {"obs": flat[i : i + 1]})[0] for i in range(20)])
+    np.testing.assert_allclose(single, np.concatenate([ox.sb3_actions(model, vecnorm, [o]) for o in obs[:20]]),
+                               atol=1e-6, rtol=0)  # batch 1, as a controller calls it
 
 
-@pytest.mark.parametrize("algo", ["SAC", "TD3", "TQC"])
-def test_off_policy_actors_with_the_goal_error_extractor_and_dict_vecnormalize(algo):
-    from cobot7_agents.extractors import GoalErrorExtractor
-
-    model = _model(algo, REACH, REACH_KW, net_arch=[32, 32], features_extractor_class=GoalErrorExtractor,
-                   features_extractor_kwargs={"error_scale": 0.02})
-    onnx_err, numpy_err = _compare(model, _vecnorm(REACH, REACH_KW, 1), REACH, REACH_KW)
-    assert onnx_err <= 1e-6 and numpy_err <= 1e-6
-
-
-def test_ppo_mean_with_box_vecnormalize_and_clipping():
-    model = _model("PPO", LINE, LINE_KW, net_arch=[32, 32], log_std_init=-1.0)
-    import torch
-
-    with torch.no_grad():  # a large last layer: some means leave [-1, 1] and are clipped
-        model.policy.action_net.weight.normal_(0.0, 0.1, generator=torch.Generator().manual_seed(1))
-    vn = _vecnorm(LINE, LINE_KW, 2)
-    onnx_err, numpy_err = _compare(model, vn, LINE, LINE_KW)
-    assert onnx_err <= 1e-6 and numpy_err <= 1e-6
-    from cobot7_agents import onnx_export as ox
-
-    acts = ox.sb3_actions(model, vn, ox.collect_observations(LINE, LINE_KW, 100, seed=5))
-    assert (np.abs(acts) == 1.0).any()  # the clip stage was exercised
-
-
-def test_crossq_batch_renorm_in_evaluation_mode():
-    import torch
-
-    model = _model("CrossQ", LINE, LINE_KW, net_arch=[32, 32])  # CrossQ has no MultiInputPolicy
-    rng = torch.Generator().manual_seed(0)
-    for m in model.policy.actor.modules():  # running statistics other than the initial 0 and 1
-        if type(m).__name__ == "BatchRenorm1d":
-            m.ra_mean.copy_(torch.randn(m.num_features, generator=rng) * 0.5)
-            m.ra_var.copy_(torch.rand(m.num_features, generator=rng) + 0.2)
-            m.scale.data.copy_(torch.rand(m.num_features, generator=rng) + 0.5)
-    model.policy.set_training_mode(False)
-    onnx_err, numpy_err = _compare(model, None, LINE, LINE_KW)
-    assert onnx_err <= 1e-6 and numpy_err <= 1e-6
-
-
-def test_unsupported_policies_are_one_line_errors_naming_what_is():
-    import gymnasium as gym
-    import stable_baselines3 as sb3
-    import torch.nn as nn
-
-    from cobot7_agents.actor import describe
-
-    with pytest.raises(Cobot7ValueError, match=r"^layer LeakyReLU: not exportable; supported: feed-forward \(MLP\) "
-                       r"policies of SAC, TD3, PPO, TQC, CrossQ .*layers Linear, ReLU, Tanh, BatchRenorm1d\)$"):
-        describe(_model("SAC", REACH, REACH_KW, activation_fn=nn.LeakyReLU))
-    with pytest.raises(Cobot7ValueError, match=r"^algorithm A2C: not exportable"):
-        describe(sb3.A2C("MlpPolicy", gym.make(LINE, **LINE_KW), device="cpu"))
-    with pytest.raises(Cobot7ValueError, match=r"^policy SACPolicy with use_sde"):
-        describe(sb3.SAC("MlpPolicy", gym.make(LINE, **LINE_KW), use_sde=True, device="cpu"))
+def _boxes(space):
+    return list(space.spaces.values()) if hasattr(space, "spaces") else [space]
 
 
 def _export(run, tmp_path, *extra):
