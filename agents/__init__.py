@@ -15,6 +15,9 @@ policies on the cobot7 environments.
 - :mod:`cobot7_agents.loading`: loading saved models and VecNormalize statistics (model files from
   before the rename, which name ``agents.extractors``, included).
 - :mod:`cobot7_agents.extractors`: the goal-error features extractor of the Reach configs.
+- :mod:`cobot7_agents.actor`: a trained policy's deterministic actor as a plain numpy description.
+- :mod:`cobot7_agents.onnx_export`: ``cobot7 export onnx``, that description as an ONNX graph (the
+  ``onnx`` extra), checked with onnxruntime.
 
 Nothing here is imported by ``cobot7_env``; it needs the ``rl`` extra (stable-baselines3, torch).
 Bad input raises a :mod:`cobot7_env.errors` class (or an OSError with the path as ``filename``).
