@@ -242,6 +242,8 @@ OPTIONAL_MODULES = {
     "ziglang": "cross",
     "mujoco": "mujoco",
     "ray": "ray",
+    "onnx": "onnx",
+    "onnxruntime": "onnx",
 }
 
 
