@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import dataclasses
 import inspect
+import os
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -112,7 +113,11 @@ TAIL: tuple[Argument, ...] = (
     ),
     Argument("width", DEFAULT_WIDTH, "rgb_array frame width, pixels", "int"),
     Argument("height", DEFAULT_HEIGHT, "rgb_array frame height, pixels", "int"),
-    Argument("model", None, "nominal cobot7_env.Model (None: the default robot)"),
+    Argument(
+        "model",
+        None,
+        "nominal cobot7_env.Model, or a model file's path (Model.load; JSON-able, as env specs need); None: the default robot",
+    ),
     Argument(
         "plant",
         DEFAULT_PLANT,
@@ -202,13 +207,16 @@ def weights_of(cls: type, values: Mapping):
 
 
 def model(values: Mapping) -> Model:
-    """``model``: None (the paper's, ``Model.default()``) or a :class:`~cobot7_env.model.params.Model`."""
+    """``model``: None (the paper's, ``Model.default()``), a :class:`~cobot7_env.model.params.Model`
+    or a model file's path (``Model.load``: a string keeps an env spec JSON-able)."""
     value = values["model"]
     if value is None:
         return Model.default()
+    if isinstance(value, (str, os.PathLike)):
+        return Model.load(value)
     if not isinstance(value, Model):
         raise Cobot7TypeError(
-            f"model: expected None or a cobot7_env.model.Model (e.g. Model.default()), "
+            f"model: expected None, a cobot7_env.model.Model (e.g. Model.default()) or a model file's path, "
             f"got {_checks.short_repr(value)} ({type(value).__name__})"
         )
     return value
