@@ -1,4 +1,5 @@
-"""The ``cobot7 train``, ``cobot7 bc``, ``cobot7 bench`` (``--sweep``: :mod:`.sweep_bench`) and ``cobot7 sweep``
+"""The ``cobot7 train``, ``cobot7 bc``, ``cobot7 dataset`` (:mod:`.dataset_cli`), ``cobot7 bench``
+(``--sweep``: :mod:`.sweep_bench`) and ``cobot7 sweep``
 subcommands, registered through the ``cobot7.commands`` entry point (``cobot7_agents.cli:add_commands``); each
 imports its module (and stable-baselines3) only when it runs. Bad input raises a :mod:`cobot7_env.errors` class (or an
 OSError naming the path), which ``cobot7`` prints as one ``cobot7 <command>: error:`` line."""
@@ -56,6 +57,7 @@ def _cmd_bc(args: argparse.Namespace) -> int:
         seed=args.seed,
         out=args.out,
         data=args.data,
+        dataset=args.dataset,
         episodes=args.episodes,
         epochs=args.epochs,
         noise_std=args.noise_std,
@@ -65,6 +67,12 @@ def _cmd_bc(args: argparse.Namespace) -> int:
         mismatch=args.mismatch,
     )
     return 0
+
+
+def _cmd_dataset(args: argparse.Namespace) -> int:
+    from .dataset_cli import run_dataset
+
+    return run_dataset(args)
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
@@ -207,6 +215,9 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of the recording and the training")
     p.add_argument("--out", help="run directory (default runs/bc_<task>_<control>[_mismatch]_s<seed>)")
     p.add_argument("--data", help="an .npz of cobot7_env.envs.expert.record_expert_episodes (default: record here)")
+    p.add_argument(
+        "--dataset", metavar="ID", help="train on a local Minari dataset (cobot7 dataset create; the datasets extra)"
+    )
     p.add_argument("--episodes", type=int, help="expert episodes to record (default: the config's)")
     p.add_argument("--epochs", type=int, help="training epochs (default: the config's)")
     p.add_argument("--noise-std", type=float, help="DART noise on the executed action (default: the config's)")
@@ -215,6 +226,10 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--hyperparams", "-params", nargs="*", metavar="KEY=VALUE")
     p.add_argument("--env-kwargs", nargs="*", metavar="KEY=VALUE")
     p.set_defaults(func=_cmd_bc)
+
+    from .dataset_cli import add_dataset_command
+
+    add_dataset_command(sub, fmt, _cmd_dataset)
 
     p = sub.add_parser(
         "bench",

@@ -202,7 +202,9 @@ def create(
         control = env.unwrapped.robot.control
         dataset_id = check_id(dataset_id) if dataset_id is not None else default_id(env_id, control, label, mismatch)
         if exists(dataset_id) and not force:
-            raise Cobot7ValueError(f"--id {dataset_id}: the dataset exists; pass --force to replace it, or another --id")
+            raise Cobot7ValueError(
+                f"--id {dataset_id}: the dataset exists; pass --force to replace it, or another --id"
+            )
         spec = env.spec
         spec.to_json()  # a kwarg that is not JSON-able fails here, before anything is written
     except BaseException:
@@ -318,3 +320,24 @@ def bc_data(dataset) -> dict:
     else:
         observations = np.concatenate(obs).astype(np.float32)
     return {"observations": observations, "actions": np.concatenate(actions), "episode_starts": np.concatenate(starts)}
+
+
+def replay(dataset, index: int = 0) -> tuple:
+    """(observations, rewards) of episode ``index`` replayed on ``dataset.recover_environment()``
+    from its recorded reset seed with its recorded actions, stacked as the dataset stores them (a
+    Dict space's as {key: array}): equal, bit for bit, to the episode's on a deterministic plant."""
+    ep = next(iter(dataset.iterate_episodes([index])))
+    seed = next(iter(dataset.storage.get_episode_metadata([index])))["seed"]
+    env = dataset.recover_environment()
+    try:
+        obs, _ = env.reset(seed=int(seed))
+        observations, rewards = [obs], []
+        for action in ep.actions:
+            obs, reward, *_ = env.step(action)
+            observations.append(obs)
+            rewards.append(reward)
+    finally:
+        env.close()
+    if isinstance(obs, dict):
+        return {k: np.stack([o[k] for o in observations]) for k in obs}, np.asarray(rewards)
+    return np.stack(observations), np.asarray(rewards)

@@ -150,7 +150,7 @@ def fit(
 
 
 #: The keys of a BC config entry besides the shared ones (config.META_KEYS, config.NON_ALGO_KEYS).
-BC_KEYS = ("episodes", "epochs", "noise_std", "batch_size", "learning_rate", "policy_kwargs", "data")
+BC_KEYS = ("episodes", "epochs", "noise_std", "batch_size", "learning_rate", "policy_kwargs", "data", "dataset")
 
 
 def train_bc(
@@ -166,6 +166,7 @@ def train_bc(
     hyperparams: dict | None = None,
     env_kwargs: dict | None = None,
     mismatch: bool = False,
+    dataset: str | None = None,
     log=print,
 ) -> Path:
     """Clone the expert on ``env_id`` into a run directory (config.yaml, meta.json, model.zip,
@@ -178,16 +179,26 @@ def train_bc(
     torch.set_num_threads(1)
     if data and not Path(data).is_file():
         raise runs.missing_path("--data", data, "no such file (an .npz of record_expert_episodes)")
-    cfg = bc_config(env_id, control, seed, data, episodes, epochs, noise_std, config, hyperparams, env_kwargs, mismatch)
+    if data and dataset:
+        raise Cobot7ValueError(f"--dataset {dataset}: expected --data or --dataset, not both (--data {data})")
+    minari_data = None
+    if dataset:
+        minari_data, control, mismatch = _from_dataset(dataset, env_id, control, mismatch)
+    cfg = bc_config(
+        env_id, control, seed, data or dataset, episodes, epochs, noise_std, config, hyperparams, env_kwargs, mismatch
+    )
+    if dataset:
+        cfg.update(data=None, dataset=dataset)
     run_dir = Path(out) if out else runs.default_run_dir("bc", env_id, cfg["env_kwargs"]["control"], seed, mismatch)
     if (run_dir / runs.MODEL).exists():
         raise runs.occupied_path("--out", run_dir, "already holds a model; pass another --out")
-    dataset = load_npz(data) if data else None  # a corrupt --data fails before anything is written
+    # a corrupt --data fails before anything is written
+    dataset = load_npz(data) if data else minari_data
     locking.check_writable("--out", run_dir)
     runs.write_yaml(run_dir / runs.CONFIG, cfg)
     t0 = time.time()
     if dataset is not None:
-        log(f"loaded {_n(dataset['observations'])} expert steps from {data}")
+        log(f"loaded {_n(dataset['observations'])} expert steps from {data or cfg['dataset']}")
     else:
         dataset = collect(env_id, cfg["env_kwargs"], int(cfg["episodes"]), seed, float(cfg["noise_std"]), log)
         save_data(run_dir / "expert_data.npz", dataset)
@@ -224,6 +235,22 @@ def train_bc(
     vecnorm.close()
     log(f"done: BC on {n} expert steps in {wall:.0f} s -> {run_dir}")
     return run_dir
+
+
+def _from_dataset(dataset_id: str, env_id: str, control: str | None, mismatch: bool):
+    """(data, control, mismatch) of a Minari dataset of ``cobot7 dataset create``: refused unless it
+    was collected on ``env_id`` (and in ``control`` mode where given)."""
+    from .datasets import bc_data, load
+
+    ds = load(dataset_id)
+    meta = ds.storage.metadata.get("cobot7", {})
+    got = ds.env_spec.id if ds.env_spec else None
+    if got != env_id:
+        raise Cobot7ValueError(f"--dataset {dataset_id}: collected on {got}, expected --env {env_id}")
+    own = meta.get("control") or (ds.env_spec.kwargs.get("control") if ds.env_spec else None)
+    if control is not None and own is not None and control != own:
+        raise Cobot7ValueError(f"--dataset {dataset_id}: collected in {own!r} mode, expected --control {control}")
+    return bc_data(ds), control or own, bool(mismatch or meta.get("mismatch", False))
 
 
 def bc_config(
