@@ -57,7 +57,7 @@ def _cmd_bc(args: argparse.Namespace) -> int:
         seed=args.seed,
         out=args.out,
         data=args.data,
-        dataset=args.dataset,
+        dataset_id=args.dataset,
         episodes=args.episodes,
         epochs=args.epochs,
         noise_std=args.noise_std,

@@ -112,7 +112,7 @@ class TickData(StepDataCallback):
 
 
 def env_kwargs(control: str | None, mismatch: bool, extra: dict | None = None) -> dict:
-    kwargs = dict(MISMATCH) if mismatch else {}
+    kwargs: dict = dict(MISMATCH) if mismatch else {}
     if control is not None:
         kwargs["control"] = control
     kwargs.update(extra or {})
@@ -198,14 +198,16 @@ def create(
     kwargs = env_kwargs(control, mismatch, extra_env_kwargs)
     check_env_kwargs(env_id, kwargs)
     env = gym.make(env_id, **kwargs)
+    robot = env.unwrapped.robot  # type: ignore[attr-defined]  # a Cobot7Env: check_env
     try:
-        control = env.unwrapped.robot.control
+        control = robot.control
         dataset_id = check_id(dataset_id) if dataset_id is not None else default_id(env_id, control, label, mismatch)
         if exists(dataset_id) and not force:
             raise Cobot7ValueError(
                 f"--id {dataset_id}: the dataset exists; pass --force to replace it, or another --id"
             )
         spec = env.spec
+        assert spec is not None  # gym.make's env has its spec
         spec.to_json()  # a kwarg that is not JSON-able fails here, before anything is written
     except BaseException:
         env.close()
@@ -245,7 +247,7 @@ def create(
                     f"{spec.kwargs.get('plant', 'pybullet')}), {episodes} episodes from reset seed {seed}; infos: "
                     "the env's numeric entries and ticks (q, qd, tau per physics tick)"
                 ),
-                requirements=_requirements(env.unwrapped.robot.plant_name),
+                requirements=_requirements(robot.plant_name),
             )
         dataset.storage.update_metadata(
             {
@@ -253,12 +255,12 @@ def create(
                     "version": __version__,
                     "env_id": env_id,
                     "control": control,
-                    "plant": env.unwrapped.robot.plant_name,
+                    "plant": robot.plant_name,
                     "mismatch": bool(mismatch),
                     "policy": "expert" if run is None else str(policy),
                     "seed": int(seed),
                     "ref_seed": REF_SEED,
-                    "physics_hz": float(1.0 / env.unwrapped.robot.dt),
+                    "physics_hz": float(1.0 / robot.dt),
                     "created_s": time.time() - t0,
                 }
             }
@@ -308,13 +310,15 @@ def summary(dataset) -> dict:
 
 def bc_data(dataset) -> dict:
     """``observations``, ``actions``, ``episode_starts`` of every step (the ``cobot7 bc`` data layout)."""
-    obs, actions, starts = [], [], []
+    obs: list = []
+    actions, starts = [], []
     for ep in dataset.iterate_episodes():
         n = len(ep.actions)
         o = ep.observations
         obs.append({k: np.asarray(v[:n], np.float32) for k, v in o.items()} if isinstance(o, dict) else o[:n])
         actions.append(np.asarray(ep.actions, np.float32))
         starts.append(np.arange(n) == 0)
+    observations: dict | np.ndarray
     if isinstance(obs[0], dict):
         observations = {k: np.concatenate([o[k] for o in obs]) for k in obs[0]}
     else:

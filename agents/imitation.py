@@ -166,7 +166,7 @@ def train_bc(
     hyperparams: dict | None = None,
     env_kwargs: dict | None = None,
     mismatch: bool = False,
-    dataset: str | None = None,
+    dataset_id: str | None = None,
     log=print,
 ) -> Path:
     """Clone the expert on ``env_id`` into a run directory (config.yaml, meta.json, model.zip,
@@ -179,16 +179,17 @@ def train_bc(
     torch.set_num_threads(1)
     if data and not Path(data).is_file():
         raise runs.missing_path("--data", data, "no such file (an .npz of record_expert_episodes)")
-    if data and dataset:
-        raise Cobot7ValueError(f"--dataset {dataset}: expected --data or --dataset, not both (--data {data})")
+    if data and dataset_id:
+        raise Cobot7ValueError(f"--dataset {dataset_id}: expected --data or --dataset, not both (--data {data})")
     minari_data = None
-    if dataset:
-        minari_data, control, mismatch = _from_dataset(dataset, env_id, control, mismatch)
+    if dataset_id:  # a Minari dataset of cobot7 dataset create (the datasets extra)
+        minari_data, control, mismatch = _from_dataset(dataset_id, env_id, control, mismatch)
+    source = data or dataset_id
     cfg = bc_config(
-        env_id, control, seed, data or dataset, episodes, epochs, noise_std, config, hyperparams, env_kwargs, mismatch
+        env_id, control, seed, source, episodes, epochs, noise_std, config, hyperparams, env_kwargs, mismatch
     )
-    if dataset:
-        cfg.update(data=None, dataset=dataset)
+    if dataset_id:
+        cfg.update(data=None, dataset=dataset_id)
     run_dir = Path(out) if out else runs.default_run_dir("bc", env_id, cfg["env_kwargs"]["control"], seed, mismatch)
     if (run_dir / runs.MODEL).exists():
         raise runs.occupied_path("--out", run_dir, "already holds a model; pass another --out")

@@ -116,7 +116,7 @@ TAIL: tuple[Argument, ...] = (
     Argument(
         "model",
         None,
-        "nominal cobot7_env.Model, or a model file's path (Model.load; JSON-able, as env specs need); None: the default robot",
+        "nominal cobot7_env.Model or a model file's path (Model.load; JSON-able); None: the default robot",
     ),
     Argument(
         "plant",
@@ -212,11 +212,13 @@ def model(values: Mapping) -> Model:
     value = values["model"]
     if value is None:
         return Model.default()
-    if isinstance(value, (str, os.PathLike)):
-        return Model.load(value)
+    path = isinstance(value, (str, os.PathLike))
+    if path and os.path.isfile(value):
+        return Model.load(os.fspath(value))
     if not isinstance(value, Model):
         raise Cobot7TypeError(
-            f"model: expected None, a cobot7_env.model.Model (e.g. Model.default()) or a model file's path, "
+            f"model: expected None, a cobot7_env.model.Model (e.g. Model.default()) or a model file's path"
+            f"{' (no such file)' if path else ''}, "
             f"got {_checks.short_repr(value)} ({type(value).__name__})"
         )
     return value

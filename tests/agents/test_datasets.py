@@ -120,6 +120,12 @@ def test_json_env_kwargs_randomize_and_a_model_path():
     assert spec.kwargs["randomize"] == {"payload_mass": [0.0, 1.0]} and spec.kwargs["model"] == str(DEFAULT_MODEL_PATH)
     obs, rewards = datasets.replay(ds, 1)
     assert _same(obs, next(iter(ds.iterate_episodes([1]))).observations)
+    import gymnasium as gym
+
+    from cobot7_env.errors import Cobot7TypeError
+
+    with pytest.raises(Cobot7TypeError, match=r"model: expected .* a model file's path \(no such file\), got 'no.toml'"):
+        gym.make("cobot7/Reach-v0", model="no.toml")
 
 
 def _cli(*argv):
@@ -196,10 +202,10 @@ def test_bc_trains_from_a_minari_dataset(tmp_path):
 
     ds = _make("cobot7/Reach-v0", "task", plant="pybullet", episodes=3, extra={"max_episode_steps": 20})
     log = []
-    out = imitation.train_bc("cobot7/Reach-v0", out=tmp_path / "bc", dataset=ds.spec.dataset_id, epochs=3,
+    out = imitation.train_bc("cobot7/Reach-v0", out=tmp_path / "bc", dataset_id=ds.spec.dataset_id, epochs=3,
                              hyperparams={"policy_kwargs": {"net_arch": [16]}}, log=log.append)
     assert log[0] == "loaded 60 expert steps from cobot7/reach-task-expert-v0"
     assert (out / "model.zip").is_file()
     with pytest.raises(Cobot7ValueError, match="collected on cobot7/Reach-v0, expected --env cobot7/TrackLine-v0"):
-        imitation.train_bc("cobot7/TrackLine-v0", out=tmp_path / "bc2", dataset=ds.spec.dataset_id, epochs=1)
+        imitation.train_bc("cobot7/TrackLine-v0", out=tmp_path / "bc2", dataset_id=ds.spec.dataset_id, epochs=1)
     assert not (tmp_path / "bc2").exists()
