@@ -209,3 +209,17 @@ def test_bc_trains_from_a_minari_dataset(tmp_path):
     with pytest.raises(Cobot7ValueError, match="collected on cobot7/Reach-v0, expected --env cobot7/TrackLine-v0"):
         imitation.train_bc("cobot7/TrackLine-v0", out=tmp_path / "bc2", dataset_id=ds.spec.dataset_id, epochs=1)
     assert not (tmp_path / "bc2").exists()
+
+
+def test_without_the_extra_it_is_one_line_naming_the_pip_command(monkeypatch, capsys):
+    import sys
+
+    import cobot7_agents
+
+    monkeypatch.delitem(sys.modules, "cobot7_agents.datasets")
+    monkeypatch.delattr(cobot7_agents, "datasets")  # else `from . import datasets` finds it
+    monkeypatch.setitem(sys.modules, "minari", None)  # as if not installed: its import fails
+    assert _cli("list") == 2
+    assert capsys.readouterr().err == (
+        "cobot7 dataset: error: needs the datasets extra (minari is not installed): pip install 'cobot7-env[datasets]'\n"
+    )
