@@ -150,6 +150,19 @@ def mean_return(env, act, episodes: int, seed: int) -> float:
     return total / episodes
 
 
+def _check_json(kwargs: dict) -> None:
+    import json
+
+    for key, value in kwargs.items():
+        try:
+            json.dumps(value)
+        except (TypeError, ValueError):
+            raise Cobot7ValueError(
+                f"env kwarg {key}={value!r}: not JSON-able, so no env spec of a dataset can hold it; expected "
+                "numbers, strings, lists and dicts (model=: a model file's path)"
+            ) from None
+
+
 def _requirements(plant: str) -> list[str]:
     names = ["cobot7-env", "gymnasium", "minari"] + ([ENGINES[plant]] if plant in ENGINES else [])
     out = []
@@ -197,6 +210,7 @@ def create(
         algorithm = f"{run['cfg']['algo']} ({Path(policy).name})"
     kwargs = env_kwargs(control, mismatch, extra_env_kwargs)
     check_env_kwargs(env_id, kwargs)
+    _check_json(kwargs)  # Minari stores the env spec as JSON: a kwarg that is not fails now
     env = gym.make(env_id, **kwargs)
     robot = env.unwrapped.robot  # type: ignore[attr-defined]  # a Cobot7Env: check_env
     try:
@@ -206,12 +220,11 @@ def create(
             raise Cobot7ValueError(
                 f"--id {dataset_id}: the dataset exists; pass --force to replace it, or another --id"
             )
-        spec = env.spec
-        assert spec is not None  # gym.make's env has its spec
-        spec.to_json()  # a kwarg that is not JSON-able fails here, before anything is written
     except BaseException:
         env.close()
         raise
+    spec = env.spec
+    assert spec is not None  # gym.make's env has its spec
     agent_env = None
     t0 = time.time()
     collector = DataCollector(env, step_data_callback=TickData, record_infos=True)

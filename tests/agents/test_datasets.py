@@ -126,6 +126,10 @@ def test_json_env_kwargs_randomize_and_a_model_path():
 
     with pytest.raises(Cobot7TypeError, match=r"model: expected .* a model file's path \(no such file\), got 'no.toml'"):
         gym.make("cobot7/Reach-v0", model="no.toml")
+    from cobot7_env.model.params import Model
+
+    with pytest.raises(Cobot7ValueError, match=r"^env kwarg model=Model\(.*: not JSON-able"):
+        _make("cobot7/Reach-v0", "task", extra={"model": Model.default()})
 
 
 def _cli(*argv):
