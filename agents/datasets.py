@@ -191,7 +191,6 @@ def create(
     import gymnasium as gym
 
     from cobot7_env import __version__
-    from cobot7_env.envs.expert import Expert
 
     from .bench import interface_kwargs, load_agent
     from .envids import check_env, check_env_kwargs
@@ -233,14 +232,12 @@ def create(
             agent_env = gym.make(env_id, **interface_kwargs(kwargs))
             act = load_agent(run, agent_env)
         else:
-            expert = Expert(collector)
-            act = lambda obs: expert.predict(obs)[0]  # noqa: E731
+            act = _expert(collector)
         mean_return(collector, act, episodes, seed)
         ref_env = gym.make(spec)
         try:
             ref_min = mean_return(ref_env, _random(ref_env, seed), ref_episodes, REF_SEED)
-            ref_expert = Expert(ref_env)
-            ref_max = mean_return(ref_env, lambda obs: ref_expert.predict(obs)[0], ref_episodes, REF_SEED)
+            ref_max = mean_return(ref_env, _expert(ref_env), ref_episodes, REF_SEED)
         finally:
             ref_env.close()
         if force and exists(dataset_id):
@@ -284,6 +281,13 @@ def create(
             agent_env.close()
     log(f"created {dataset_id}: {episodes} episodes, {dataset.total_steps} steps in {time.time() - t0:.1f} s")
     return minari.load_dataset(dataset_id)
+
+
+def _expert(env):
+    from cobot7_env.envs.expert import Expert
+
+    expert = Expert(env)  # bound to this env: it reads its reference and tick
+    return lambda obs: expert.predict(obs)[0]
 
 
 def _random(env, seed: int):
