@@ -48,7 +48,13 @@ ENGINES = {"pybullet": "pybullet", "mujoco": "mujoco"}  # plant -> the distribut
 
 
 def check_id(dataset_id, arg: str = "--id") -> str:
-    if not isinstance(dataset_id, str) or not ID_RE.match(dataset_id):
+    from minari.dataset.minari_dataset import parse_dataset_id
+
+    try:  # Minari's own rule (e.g. a namespace of two characters or more), and ours: -vN given
+        ok = isinstance(dataset_id, str) and bool(ID_RE.match(dataset_id)) and bool(parse_dataset_id(dataset_id))
+    except ValueError:
+        ok = False
+    if not ok:
         raise Cobot7ValueError(f"{arg} {dataset_id!r}: not a Minari dataset ID; expected {ID_FORM}")
     return dataset_id
 

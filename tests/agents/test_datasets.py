@@ -149,6 +149,8 @@ def test_cli_create_list_show_delete_and_bad_input(capsys, _store):
     for argv, message in (
         (("create", "--env", line, "--id", "me/line-v2"), "--id me/line-v2: the dataset exists; pass --force"),
         (("create", "--env", line, "--id", "line"), "--id 'line': not a Minari dataset ID; expected namespace/name-vN"),
+        (("create", "--env", line, "--id", "a/line-v0"), "--id 'a/line-v0': not a Minari dataset ID"),  # Minari's rule
+        (("create", "--env", line, "--id", "me/line"), "--id 'me/line': not a Minari dataset ID"),
         (("create", "--env", "cobot7/Nope-v0"), "--env: expected a cobot7 env ID"),
         (("create", "--env", line, "--episodes", "0"), "--episodes: expected a number of episodes >= 1"),
         (("show", "me/other-v0"), "ID me/other-v0: no such local dataset; expected one of: me/line-v2"),
