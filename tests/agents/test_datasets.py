@@ -138,7 +138,7 @@ def _cli(*argv):
     return main(["dataset", *argv])
 
 
-def test_cli_create_list_show_delete_and_bad_input(capsys, _store):
+def test_cli_create_list_show_delete_and_bad_input(capsys, _store, tmp_path, monkeypatch):
     line = "cobot7/TrackLine-v0"
     assert _cli("create", "--env", line, "--episodes", "1", "--ref-episodes", "1", "--id", "me/line-v2") == 0
     capsys.readouterr()
@@ -160,6 +160,14 @@ def test_cli_create_list_show_delete_and_bad_input(capsys, _store):
         err = capsys.readouterr().err
         assert err.startswith(f"cobot7 dataset: error: {message}") and err.count("\n") == 1, err
     assert sorted(p.name for p in _store.rglob("*")) == before  # nothing written
+    from cobot7_env.cli.app import main
+
+    monkeypatch.chdir(tmp_path)  # where `cobot7 bc` would write runs/
+    assert main(["bc", "--env", "cobot7/Reach-v0", "--dataset", "me/line-v2"]) == 2
+    assert capsys.readouterr().err == (
+        "cobot7 bc: error: --dataset me/line-v2: collected on cobot7/TrackLine-v0, expected --env cobot7/Reach-v0\n"
+    )
+    assert not (tmp_path / "runs").exists()
     assert _cli("delete", "me/line-v2") == 0 and datasets.minari.list_local_datasets() == {}
 
 
