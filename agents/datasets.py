@@ -9,7 +9,9 @@ out) and ``ticks``: the joint state after each physics tick of the step (``q``, 
 torque the plant was given at it (``tau``: after saturation, torque noise and explicit friction),
 arrays (n_ticks, 7); NaN at the reset and after an episode's runaway. The ticks are read by
 wrapping the plant's ``step`` and ``step_many`` for the collection only: a ``step_many(tau, n)``
-becomes n ``step(tau)`` calls, which every plant documents as the same bits (the replay test checks).
+becomes n ``step(tau)`` calls, and the ideal plant's ``step_mode`` (a whole step in C) is turned
+off, so the Arm runs the ticks one by one: the same bits, as the plants and the Arm document and
+the replay test checks (the recovered env runs them the fast way).
 
 The metadata: the env spec (its kwargs JSON: ``randomize`` and a ``model`` file path are), the eval
 env (the same plant, the mismatched one where one was used), ``ref_min_score`` (a seeded random
@@ -114,6 +116,8 @@ class TickData(StepDataCallback):
                 tick(tau)
 
         plant.step, plant.step_many = tick, many  # instance attributes: this plant only
+        if hasattr(plant, "step_mode"):  # the ideal plant's whole step in C: the Arm then goes tick by tick
+            plant.step_mode = None
         self.plant = plant
 
 

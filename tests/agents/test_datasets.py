@@ -84,6 +84,9 @@ def test_ticks_are_the_plants_state_and_torque_at_1_khz():
         assert np.allclose(np.diff(q, axis=0), 1e-3 * (qd[1:] + qd[:-1]) / 2, rtol=0, atol=1e-7)
     env.close()
     assert set(ep.infos) >= {"position_error_m", "reward_position", "ticks"} and "termination_reason" not in ep.infos
+    # the ideal plant's residual mode runs a whole step in C (step_mode): recorded, it goes tick by tick
+    ticks = next(iter(_make("cobot7/TrackLine-v0", "residual", episodes=1).iterate_episodes())).infos["ticks"]
+    assert not any(np.isnan(ticks[k][1:]).any() for k in ("q", "qd", "tau"))
 
 
 def test_metadata_env_specs_and_reference_scores():
