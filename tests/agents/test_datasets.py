@@ -47,13 +47,15 @@ def _plants():
         out.append(pytest.param("mujoco", marks=pytest.mark.slow))  # the fast lane: two plants suffice
     except ImportError:
         pass
-    return out
+    return [*out, pytest.param("fmu", marks=pytest.mark.slow)]  # its FMU is built once, cached
 
 
 @pytest.mark.parametrize("plant", _plants())
 @pytest.mark.parametrize("control", ["torque", "residual", "task"])
 @pytest.mark.parametrize("env_id", ENV_IDS)
-def test_replay_on_the_recovered_env_is_bit_for_bit(env_id, control, plant):
+def test_replay_on_the_recovered_env_is_bit_for_bit(env_id, control, plant, request):
+    if plant == "fmu":
+        request.getfixturevalue("c_compiler")  # skips where there is none
     ds = _make(env_id, control, plant, seed=3)
     assert ds.total_episodes == 2 and ds.total_steps == 8
     assert [m["seed"] for m in ds.storage.get_episode_metadata([0, 1])] == [3, 4]
