@@ -56,7 +56,7 @@ def _export(run, tmp_path, *extra):
 
 
 @pytest.mark.slow  # the trained runs
-@pytest.mark.parametrize("algo", ["sac", "td3", "ppo"])
+@pytest.mark.parametrize("algo", ["sac", "td3", "ppo", "tqc"])
 def test_export_of_a_trained_run_equals_predict_and_carries_its_metadata(trained, tmp_path, capsys, algo):
     from cobot7_agents import onnx_export as ox
 
