@@ -88,7 +88,14 @@ class TickData(StepDataCallback):
         for k, row in enumerate(self.log[: self.n_ticks]):
             ticks[:, k] = row
         self.log = []
-        keep = {k: v for k, v in info.items() if isinstance(v, (bool, int, float, np.bool_, np.floating))}
+        # Not "TimeLimit.truncated": rl-zoo3's gym_patches (once rl_zoo3 is imported anywhere in the
+        # process) make gymnasium's TimeLimit add it at an episode's last step only, and Minari
+        # needs one set of info keys for every step.
+        keep = {
+            k: v
+            for k, v in info.items()
+            if isinstance(v, (bool, int, float, np.bool_, np.floating)) and k != "TimeLimit.truncated"
+        }
         data["info"] = {**keep, "ticks": {"q": ticks[0], "qd": ticks[1], "tau": ticks[2]}}
         return data
 

@@ -242,3 +242,23 @@ def test_without_the_extra_it_is_one_line_naming_the_pip_command(monkeypatch, ca
     assert capsys.readouterr().err == (
         "cobot7 dataset: error: needs the datasets extra (minari is not installed): pip install 'cobot7-env[datasets]'\n"
     )
+
+
+def test_a_dataset_is_recorded_alike_after_rl_zoo3_patched_gymnasiums_time_limit():
+    # rl_zoo3.gym_patches replaces gymnasium's TimeLimit with one that adds "TimeLimit.truncated"
+    # to the last step's info; the recording must keep one set of info keys (and not fail).
+    pytest.importorskip("rl_zoo3")
+    import gymnasium as gym
+
+    homes = (gym.wrappers, gym.wrappers.common, gym.envs.registration)
+    originals = [home.TimeLimit for home in homes]
+    import rl_zoo3.gym_patches  # noqa: F401  (the patch, process-wide, as any rl_zoo3 import does)
+
+    try:
+        assert gym.envs.registration.TimeLimit.__name__ == "PatchedTimeLimit"
+        ds = _make("cobot7/Reach-v0", "task", episodes=1)
+        (episode,) = list(ds.iterate_episodes())
+        assert "TimeLimit.truncated" not in episode.infos and len(episode.actions) == SHORT["max_episode_steps"]
+    finally:
+        for home, original in zip(homes, originals):
+            home.TimeLimit = original

@@ -175,14 +175,16 @@ def test_through_the_head_a_killed_worker_is_retried_kill_9_ends_the_tasks_and_t
     _wait_for(lambda: not any(locking.is_locked(d) for d in _cell_dirs(out)), timeout=60)
     assert first in running
     steps = {d: _ck(d) for d in running}
-    assert all(200 <= s < 1000 for s in steps.values()), steps
+    # the other cell may have trained to its end (not yet evaluated) while the retry started: on a
+    # quiet machine its 1000 steps take about as long as Ray's restart of the killed worker
+    assert 200 <= steps[first] < 1000 and all(200 <= s <= 1000 for s in steps.values()), steps
     proc = _cobot7(*args, env=head["env"])
     _, err = proc.communicate(timeout=600)
     assert proc.returncode == 0 and f"{len(running)} to run ({len(running)} resume from a checkpoint)" in err, err
     # the first segment "killed" (SIGKILL) or "failed" (Ray's SIGTERM), then the retry's, then the rerun's
     (s0, e0), (s1, e1), (s2, e2) = _segments(first)
     assert (s0, e0, e2) == (0, "killed", "finished") and s1 >= 200 and e1 in ("killed", "failed") and s2 == steps[first]
-    for d in running[1:]:
+    for d in (d for d in running[1:] if steps[d] < 1000):
         (start, ended), resumed = _segments(d)
         assert start == 0 and ended in ("killed", "failed") and resumed == (steps[d], "finished")
     assert all(runs.read_meta(d)["steps"] == 1000 for d in _cell_dirs(out))
