@@ -107,9 +107,11 @@ def _bench_sweep(args: argparse.Namespace) -> int:
     from .sweep_bench import bench_sweep
 
     doc = bench_sweep(args.sweep, args.out if "--out" in given else None, log=lambda *a: print(*a, file=sys.stderr))
-    print(doc["table"])
-    print()
-    print(Path(doc["table"]).read_text(encoding="utf-8"), end="")
+    for table in (doc["table"], doc.get("engines_table")):
+        if table:
+            print(table)
+            print()
+            print(Path(table).read_text(encoding="utf-8"), end="")
     return 0
 
 

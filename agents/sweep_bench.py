@@ -12,13 +12,14 @@ them, since one expert evaluation could not match both.
 Written in ``out`` (the sweep directory by default), each file atomically: ``expert.json``
 (:mod:`cobot7_agents.sweep_stats`' expert format; each expert also records the ``evaluation`` it ran
 and its wall time), then :func:`cobot7_agents.sweep_report.write_sweep_stats`' ``stats.json``,
-``stats.md`` and plots. The sweep directory must hold a sweep's ``manifest.json``.
+``stats.md`` and plots, and, for cells evaluated on every engine (a grid's ``eval.engines``),
+:func:`cobot7_agents.sweep_engines.write_engine_stats`' expert per engine and plant and its
+``stats_engines.json`` and ``stats_engines.md``. The sweep directory must hold a sweep's ``manifest.json``.
 """
 
 from __future__ import annotations
 
 import json
-import time
 from pathlib import Path
 
 from cobot7_env.atomic import write_text
@@ -26,6 +27,7 @@ from cobot7_env.errors import Cobot7ValueError
 
 from . import bench, locking, stats
 from .manifest import read_manifest
+from .sweep_engines import STATS_ENGINES_MD, evaluate_experts, write_engine_stats
 from .sweep_report import STATS_MD, write_sweep_stats
 from .sweep_stats import EXPERT, RESULT, load_cells
 
@@ -109,26 +111,24 @@ def bench_sweep(
         raise Cobot7ValueError(f"--sweep {sweep_dir}: no finished cell (a {RESULT} with final episodes){why}")
     groups = expert_groups(sweep_dir, cells)
     out = locking.check_writable("--out", out if out is not None else sweep_dir)
-    experts = []
-    for cfg, ev, paths in groups:
-        t0 = time.time()
-        episodes = evaluate_expert(ev)
-        experts.append(
-            {
-                "config": cfg,
-                "evaluation": ev,
-                "episodes": episodes,
-                "cells": paths,
-                "eval_s": round(time.time() - t0, 3),
-            }
-        )
+
+    def describe(cfg, ev, paths, episodes):
         n = len(episodes)
-        log(
+        return (
             f"expert on {cfg['env']} {cfg['control']} {'mismatch' if cfg['mismatch'] else 'nominal'}: {n} "
             f"episodes (reset seeds {ev['seed']}..{ev['seed'] + n - 1}), success "
             f"{sum(e['success'] for e in episodes) / n:.2f}, pos RMS "
             f"{sum(e['pos_err_rms_m'] for e in episodes) / n:.2e} m ({len(paths)} cells)"
         )
+
+    experts = evaluate_experts(groups, evaluate_expert, log, describe)
     write_text(out / EXPERT, json.dumps({"experts": experts}, indent=1) + "\n")
     doc = write_sweep_stats(sweep_dir, out, expert=out / EXPERT, reps=reps, band_reps=band_reps)
-    return {**doc, "table": str(out / STATS_MD)}
+    on_engines = write_engine_stats(
+        sweep_dir, out, cells, _settings, evaluate_expert, log, reps=reps, band_reps=band_reps
+    )
+    return {
+        **doc,
+        "table": str(out / STATS_MD),
+        **({"engines_table": str(out / STATS_ENGINES_MD)} if on_engines is not None else {}),
+    }

@@ -19,11 +19,42 @@ from pathlib import Path
 from cobot7_env.atomic import atomic_path, write_text
 from cobot7_env.errors import Cobot7ValueError
 
-from .sweep_stats import METRICS, RESULT, StatsOptions, compute, load_cells, load_experts, row_groups, slug
+from .sweep_stats import (
+    METRICS,
+    RESULT,
+    StatsOptions,
+    compute,
+    load_cells,
+    load_experts,
+    row_groups,
+    row_keys_of,
+    slug,
+)
 
 STATS_JSON, STATS_MD = "stats.json", "stats.md"
 #: metric name -> its short name in the headers of stats.md's P(... expert) columns.
 SHORT = {"success_rate": "success", "pos_err_rms_m": "RMS", "pos_err_final_m": "final"}
+
+
+#: A row key's column header in the tables.
+HEADERS = {
+    "mismatch": "plant",
+    "randomize": "plant per reset",
+    "engines": "trained on",
+    "eval_plant": "evaluated plant",
+    "eval_engine": "evaluated on",
+}
+
+
+def key_text(key: str, value) -> str:
+    """A row key's value as the tables show it."""
+    if key in ("mismatch", "env"):
+        return slug(key, value)
+    if key == "engines":
+        return "+".join(value)
+    if key == "randomize":
+        return "randomised" if value else "fixed"
+    return str(value)
 
 
 def _fmt(name: str, v: float | None, ci=None) -> str:
@@ -36,13 +67,13 @@ def _fmt(name: str, v: float | None, ci=None) -> str:
 def markdown_table(doc: dict) -> str:
     """stats.md: a note, the table (each group's expert first) and the skipped cells."""
     keys = [k for k in doc["row_keys"] if k != "algo"]
-    head = [{"mismatch": "plant"}.get(k, k) for k in keys] + ["policy", "seeds"]
+    head = [HEADERS.get(k, k) for k in keys] + ["policy", "seeds"]
     for name in METRICS:
         better = ">" if METRICS[name][1] else "<"
         head += [f"{METRICS[name][2]} IQM [95% CI]", f"P({SHORT[name]} {better} expert)"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for group in row_groups(doc["rows"], doc["row_keys"]).values():
-        lead = [slug(k, group[0]["key"][k]) if k in ("mismatch", "env") else str(group[0]["key"][k]) for k in keys]
+        lead = [key_text(k, group[0]["key"][k]) for k in keys]
         ex = next((r for r in group if r["expert"] is not None), None)
         if ex:
             cells = [_fmt(n, ex["metrics"][n]["expert"]) for n in METRICS]
@@ -145,7 +176,7 @@ def write_sweep_stats(
         "reps": opts.reps,
         "band_reps": opts.band_reps,
         "seed": opts.seed,
-        "row_keys": list(opts.row_keys),
+        "row_keys": list(opts.row_keys if opts.row_keys is not None else row_keys_of(cells)),
         "metrics": {n: {"field": f, "higher_is_better": h} for n, (f, h, _) in METRICS.items()},
         "rows": rows,
         "skipped": skipped,

@@ -74,9 +74,12 @@ import numpy as np
 from cobot7_env.errors import Cobot7ValueError, missing_path
 
 from . import runs, stats
+from .engines import DEFAULT_ENGINE
 
 RESULT, EXPERT = "result.json", "expert.json"
 ROW_KEYS = ("env", "control", "mismatch", "algo")
+#: Keys that split rows too where the cells differ in them (a grid's ``randomize`` or ``engines`` axis).
+OPTIONAL_ROW_KEYS = ("randomize", "engines")
 #: metric name -> (episode field, higher is better, label).
 METRICS = {
     "success_rate": ("success", True, "success rate"),
@@ -108,7 +111,9 @@ def _episodes(eps, where: str) -> dict[int, dict]:
 
 def load_cells(sweep_dir: str | Path) -> tuple[list[dict], list[dict]]:
     """(cells, skipped) under ``sweep_dir``: a cell is ``{"path", "config", "final": {seed: values},
-    "checkpoints": {step: {seed: values}}}``; skipped are ``{"path", "reason"}``. Sorted by path."""
+    "checkpoints": {step: {seed: values}}, "engines": [{"engine", "plant", "final"}]}`` (``engines``:
+    the final model on each engine and plant of a grid's ``eval.engines``, else ``[]``); skipped are
+    ``{"path", "reason"}``. Sorted by path."""
     root = Path(sweep_dir)
     if not root.is_dir():
         raise missing_path("--sweep", root, "no such directory (where cobot7 sweep put its cells)")
@@ -123,6 +128,10 @@ def load_cells(sweep_dir: str | Path) -> tuple[list[dict], list[dict]]:
             if missing := [k for k in (*ROW_KEYS, "seed") if k not in cfg]:
                 raise Cobot7ValueError(f"config lacks {', '.join(missing)}")
             final = _episodes((res.get("final") or {}).get("episodes"), "final")
+            on_engines = [
+                {"engine": str(r["engine"]), "plant": str(r["plant"]), "final": _episodes(r.get("episodes"), where)}
+                for r, where in ((r, f"engines[{i}]") for i, r in enumerate(res.get("engines") or []))
+            ]
             cks = {}
             for ck in sorted(res.get("checkpoints") or [], key=lambda ck: int(ck["steps"])):
                 at = checkpoint_step(int(ck["steps"]), cfg.get("checkpoint_freq"))
@@ -136,7 +145,7 @@ def load_cells(sweep_dir: str | Path) -> tuple[list[dict], list[dict]]:
                 }
             )
             continue
-        cells.append({"path": rel, "config": cfg, "final": final, "checkpoints": cks})
+        cells.append({"path": rel, "config": cfg, "final": final, "checkpoints": cks, "engines": on_engines})
     return cells, skipped
 
 
@@ -157,7 +166,18 @@ def _normalized(config: dict, sweep_dir: Path) -> dict:
         cfg["env"] = cfg.pop("env_id")
     if "control" not in cfg and isinstance(cfg.get("env_kwargs"), dict) and "control" in cfg["env_kwargs"]:
         cfg["control"] = cfg["env_kwargs"]["control"]
+    # the options added since (issue 25), as a cell without them trained: a fixed plant, one engine
+    cfg.setdefault("randomize", False)
+    if "engines" not in cfg:
+        kwargs = cfg.get("env_kwargs")
+        cfg["engines"] = [kwargs.get("plant", DEFAULT_ENGINE) if isinstance(kwargs, dict) else DEFAULT_ENGINE]
     return cfg
+
+
+def row_keys_of(cells: list[dict], base: tuple = ROW_KEYS) -> tuple:
+    """``base`` and each of :data:`OPTIONAL_ROW_KEYS` in which the cells differ (an axis of the grid)."""
+    varying = [k for k in OPTIONAL_ROW_KEYS if len({json.dumps(c["config"].get(k)) for c in cells}) > 1]
+    return tuple(base[:-1]) + tuple(varying) + tuple(base[-1:])  # the algorithm last, as ROW_KEYS
 
 
 def load_experts(path: str | Path | None, sweep_dir: str | Path) -> list[dict]:
@@ -228,14 +248,15 @@ class StatsOptions:
     band_reps: int = stats.PROFILE_REPS
     seed: int = 0
     alpha: float = 0.05
-    row_keys: tuple = ROW_KEYS
+    row_keys: tuple | None = None  # None: ROW_KEYS and the optional keys the cells differ in
     ignore_keys: tuple = IGNORE_KEYS
 
 
 def compute(cells: list[dict], experts: list[dict], options: StatsOptions = StatsOptions()) -> list[dict]:
     """The ROWs of stats.json (without plots) of :func:`load_cells`' cells."""
     reps, band_reps, seed, alpha = options.reps, options.band_reps, options.seed, options.alpha
-    row_keys, ignore_keys = tuple(options.row_keys), tuple(options.ignore_keys)
+    row_keys = tuple(options.row_keys) if options.row_keys is not None else row_keys_of(cells)
+    ignore_keys = tuple(options.ignore_keys)
     out = []
     for row in _rows(cells, row_keys, ignore_keys):
         cfg = {k: v for k, v in row[0]["config"].items() if k not in ignore_keys}
