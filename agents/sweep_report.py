@@ -19,6 +19,7 @@ from pathlib import Path
 from cobot7_env.atomic import atomic_path, write_text
 from cobot7_env.errors import Cobot7ValueError
 
+from . import sweep_speed
 from .sweep_stats import (
     METRICS,
     RESULT,
@@ -92,7 +93,8 @@ def markdown_table(doc: dict) -> str:
         "better. The expert's row: its mean on the same reset seeds.\n\n"
     )
     tail = "".join(f"- `{s['path']}`: {s['reason']}\n" for s in doc["skipped"])
-    return note + "\n".join(lines) + "\n" + ("\nSkipped cells:\n\n" + tail if tail else "")
+    speed = sweep_speed.markdown(doc["rows"], keys, key_text)
+    return note + "\n".join(lines) + "\n" + speed + ("\nSkipped cells:\n\n" + tail if tail else "")
 
 
 def plot(doc: dict, out: Path) -> list[str]:

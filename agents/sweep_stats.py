@@ -52,7 +52,8 @@ What it returns
 ``ROW = {"key": {row key: value}, "config", "seeds", "cells" (paths relative to the sweep),
 "episode_seeds", "expert" (its config or null), "metrics": {name: {"per_seed", "iqm", "ci": [lo, hi],
 "expert" (its mean or null), "poi" (or null), "poi_ci" (or null)}}, "curve": {"steps", "runs",
-name: {"iqm", "low", "high"}}, "profile": {name: {"taus", "fraction", "low", "high"}}}``;
+name: {"iqm", "low", "high"}}, "to_success" (steps and wall seconds to 95 % success:
+:mod:`cobot7_agents.sweep_speed`, or null), "profile": {name: {"taus", "fraction", "low", "high"}}}``;
 :func:`row_groups` sorts rows into the groups of a plot. :mod:`cobot7_agents.sweep_report` writes
 them (``stats.json``, ``stats.md``, the plots). Everything is a function of the result files and
 the arguments only.
@@ -75,6 +76,7 @@ from cobot7_env.errors import Cobot7ValueError, missing_path
 
 from . import runs, stats
 from .engines import DEFAULT_ENGINE
+from .sweep_speed import time_to_success
 
 RESULT, EXPERT = "result.json", "expert.json"
 ROW_KEYS = ("env", "control", "mismatch", "algo")
@@ -145,8 +147,26 @@ def load_cells(sweep_dir: str | Path) -> tuple[list[dict], list[dict]]:
                 }
             )
             continue
-        cells.append({"path": rel, "config": cfg, "final": final, "checkpoints": cks, "engines": on_engines})
+        cells.append(
+            {
+                "path": rel,
+                "config": cfg,
+                "final": final,
+                "checkpoints": cks,
+                "engines": on_engines,
+                "seconds_per_step": _seconds_per_step(res),
+            }
+        )
     return cells, skipped
+
+
+def _seconds_per_step(res: dict) -> float | None:
+    """A cell's training seconds per step (``time.train_s`` over ``train.steps``), or None."""
+    try:
+        secs, steps = float(res["time"]["train_s"]), int(res["train"]["steps"])
+    except (KeyError, TypeError, ValueError):
+        return None
+    return secs / steps if steps > 0 and math.isfinite(secs) and secs >= 0 else None
 
 
 def checkpoint_step(steps: int, freq) -> int:
@@ -310,6 +330,7 @@ def compute(cells: list[dict], experts: list[dict], options: StatsOptions = Stat
                 "expert": expert["config"] if expert else None,
                 "metrics": metrics,
                 "curve": curve,
+                "to_success": time_to_success(curve, row),
             }
         )
     for group in row_groups(out, row_keys).values():
