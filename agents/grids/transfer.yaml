@@ -9,9 +9,10 @@
 # Run:    cobot7 sweep agents/grids/transfer.yaml --out runs/sweep_transfer --workers 2
 # Report: cobot7 bench --sweep runs/sweep_transfer --out docs/results/sweep_transfer
 # A grid is one product of its axes; the rows differ in several keys, so the combinations that mix
-# them are excluded below. Reach first (short cells); seeds before engines, so the two TrackLine
-# rows of a seed run side by side.
-env: [cobot7/Reach-v0, cobot7/TrackLine-v0]
+# them are excluded below. TrackLine first (the transfer result; the sweep runs in parts over
+# sessions), seeds before engines, so the two TrackLine rows of a seed run side by side; the order
+# is not in a cell's hash, so reordering keeps every cell done.
+env: [cobot7/TrackLine-v0, cobot7/Reach-v0]
 algo: [sac, td3, tqc]
 control: [task, torque, residual]
 mismatch: [false, true]
