@@ -37,7 +37,8 @@ def runs(tmp_path_factory) -> dict[str, subprocess.CompletedProcess]:
     """Each target built and run for SECONDS from its corpus (new inputs go to a scratch folder)."""
     cc = build.clang()
     if cc is None:
-        pytest.skip("clang with libFuzzer (-fsanitize=fuzzer) is not installed (CI installs clang: .ci/run)")
+        pytest.skip("clang with libFuzzer (-fsanitize=fuzzer) is not installed "
+                    "(CI installs clang and libclang-rt-dev: .ci/run)")
     out = tmp_path_factory.mktemp("fuzz")
 
     def run(target: str, exe: Path) -> subprocess.CompletedProcess:
