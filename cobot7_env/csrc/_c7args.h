@@ -125,7 +125,9 @@ PyObject *py_mode_begin(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 PyObject *py_mode_tick(PyObject *self, PyObject *const *args, Py_ssize_t nargs);
 PyObject *py_mode_end(PyObject *self, PyObject *const *args, Py_ssize_t nargs);
 PyObject *py_mode_ideal_step(PyObject *self, PyObject *const *args, Py_ssize_t nargs);
-extern const char mode_begin_doc[], mode_tick_doc[], mode_end_doc[], mode_ideal_step_doc[];
+PyObject *py_mode_ideal_step_many(PyObject *self, PyObject *const *args, Py_ssize_t nargs);
+extern const char mode_begin_doc[], mode_tick_doc[], mode_end_doc[], mode_ideal_step_doc[],
+    mode_ideal_step_many_doc[];
 int add_mode_constants(PyObject *m);
 
 #endif /* C7ARGS_H */

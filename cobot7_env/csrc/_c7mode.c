@@ -1,12 +1,14 @@
 /*
  * _c7mode.c - the bindings of cobot7_env._c7 for the control modes' per-tick work (c7mode.c,
- * envs/modes.py and envs/arm.py): mode_begin, mode_tick, mode_end, and mode_ideal_step (an
- * ideal-plant env step in one call). Conventions and errors as in _c7module.c; a tick that C does
+ * envs/modes.py and envs/arm.py): mode_begin, mode_tick, mode_end, mode_ideal_step (an
+ * ideal-plant env step in one call) and mode_ideal_step_many (many arms' steps in one call, over
+ * c7pool.c's threads: envs/vector.py). Conventions and errors as in _c7module.c; a tick that C does
  * not complete is not an error here: mode_tick returns False and mode_ideal_step the ticks done,
  * and the caller runs that tick the Python way (which raises or ends the step as it always did).
  */
 #include "_c7args.h"
 #include "c7mode.h"
+#include "c7pool.h"
 
 static const argspec SPEC_CFG_ST[] = {{"cfg", C7_MODE_NCFG, ARG_PARAMS}, {"st", C7_MODE_NST, ARG_OUT}};
 
@@ -212,58 +214,207 @@ const char mode_ideal_step_doc[] = "mode_ideal_step(cfg, st, ref, tick, k0, nois
     "Ticks k0..n_ticks-1 of an ideal-plant env step from reference tick `tick` (c7_mode_ideal_step): each\n"
     "mode_tick, then ideal_run's tick (params, bounds, qd_limit, stops) on q, qd in place. done < n_ticks:\n"
     "tick done was not done (st, q, qd are its start); contacts: the stops' of the last tick done.";
-PyObject *py_mode_ideal_step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+/* One ideal-plant env step's arguments, acquired (mode_ideal_step and mode_ideal_step_many). */
+typedef struct {
+    Py_buffer views[2], rv[3], pv[3], sv[2], nv;
+    c7_mode_ref ref;
+    long tick, k0, n_ticks, done;
+    int stops, contacts;
+} ideal_job;
+
+/* Parse and acquire the 12 arguments of mode_ideal_step into job; -1 with an exception and
+ * nothing held. */
+static int job_acquire(const char *fname, PyObject *const *args, ideal_job *job)
 {
     static const argspec plant[] = {{"params", C7_NPARAMS, ARG_PARAMS}, {"bounds", 2 * C7_NJ, ARG_PARAMS},
                                     {"qd_limit", C7_NJ, ARG_PARAMS}};
     static const argspec state[] = {{"q", C7_NJ, ARG_OUT}, {"qd", C7_NJ, ARG_OUT}};
-    Py_buffer views[2], rv[3], pv[3], sv[2], nv;
-    c7_mode_ref ref;
-    long tick, k0, n_ticks, done = 0;
-    int kind, stops, contacts = 0;
+    Py_buffer *views = job->views;
+    int kind;
+    job->done = 0, job->contacts = 0;
+    if (acquire(fname, args, 2, SPEC_CFG_ST, 2, views) < 0) {
+        return -1;
+    }
+    if (check_cfg(fname, P(0), &kind, &job->n_ticks) < 0 ||
+        parse_tick(fname, "tick", args[3], 2147483647L, &job->tick) < 0 ||
+        parse_tick(fname, "k0", args[4], job->n_ticks, &job->k0) < 0 ||
+        (job->stops = PyObject_IsTrue(args[9])) < 0) {
+        release_all(views, 2);
+        return -1;
+    }
+    if (reference(fname, args[2], kind, job->rv, &job->ref) < 0) {
+        release_all(views, 2);
+        return -1;
+    }
+    if (optional(fname, "noise", args[5], C7_NJ * (Py_ssize_t)job->n_ticks, &job->nv) < 0) {
+        release_opt(job->rv, 3), release_all(views, 2);
+        return -1;
+    }
+    if (acquire(fname, args + 6, 3, plant, 3, job->pv) < 0) {
+        release_opt(&job->nv, 1), release_opt(job->rv, 3), release_all(views, 2);
+        return -1;
+    }
+    if (acquire(fname, args + 10, 2, state, 2, job->sv) < 0) {
+        release_all(job->pv, 3), release_opt(&job->nv, 1), release_opt(job->rv, 3), release_all(views, 2);
+        return -1;
+    }
+    return 0;
+}
+
+/* The step: plain C on the acquired buffers (no interpreter call; any thread). */
+static void job_run(ideal_job *job)
+{
+    Py_buffer *views = job->views;
+    c7_mode_ideal_step(P(0), W(1), &job->ref, job->tick, job->k0, job->n_ticks, (const double *)job->nv.buf,
+                       (const double *)job->pv[0].buf, (const double *)job->pv[1].buf,
+                       (const double *)job->pv[2].buf, job->stops, (double *)job->sv[0].buf,
+                       (double *)job->sv[1].buf, &job->done, &job->contacts);
+}
+
+static void job_release(ideal_job *job)
+{
+    release_all(job->sv, 2), release_all(job->pv, 3), release_opt(&job->nv, 1), release_opt(job->rv, 3);
+    release_all(job->views, 2);
+}
+
+PyObject *py_mode_ideal_step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    ideal_job job;
     (void)self;
     if (nargs != 12) {
         PyErr_Format(PyExc_TypeError, "mode_ideal_step() takes exactly 12 arguments (%zd given)", nargs);
         return NULL;
     }
-    if (acquire("mode_ideal_step", args, 2, SPEC_CFG_ST, 2, views) < 0) {
-        return NULL;
-    }
-    if (check_cfg("mode_ideal_step", P(0), &kind, &n_ticks) < 0 ||
-        parse_tick("mode_ideal_step", "tick", args[3], 2147483647L, &tick) < 0 ||
-        parse_tick("mode_ideal_step", "k0", args[4], n_ticks, &k0) < 0 ||
-        (stops = PyObject_IsTrue(args[9])) < 0) {
-        release_all(views, 2);
-        return NULL;
-    }
-    if (reference("mode_ideal_step", args[2], kind, rv, &ref) < 0) {
-        release_all(views, 2);
-        return NULL;
-    }
-    if (optional("mode_ideal_step", "noise", args[5], C7_NJ * (Py_ssize_t)n_ticks, &nv) < 0) {
-        release_opt(rv, 3), release_all(views, 2);
-        return NULL;
-    }
-    if (acquire("mode_ideal_step", args + 6, 3, plant, 3, pv) < 0) {
-        release_opt(&nv, 1), release_opt(rv, 3), release_all(views, 2);
-        return NULL;
-    }
-    if (acquire("mode_ideal_step", args + 10, 2, state, 2, sv) < 0) {
-        release_all(pv, 3), release_opt(&nv, 1), release_opt(rv, 3), release_all(views, 2);
+    if (job_acquire("mode_ideal_step", args, &job) < 0) {
         return NULL;
     }
     Py_BEGIN_ALLOW_THREADS /* plain C on the acquired buffers: other threads may run meanwhile */
-    c7_mode_ideal_step(P(0), W(1), &ref, tick, k0, n_ticks, (const double *)nv.buf,
-                       (const double *)pv[0].buf, (const double *)pv[1].buf, (const double *)pv[2].buf,
-                       stops, (double *)sv[0].buf, (double *)sv[1].buf, &done, &contacts);
+    job_run(&job);
     Py_END_ALLOW_THREADS
-    release_all(sv, 2), release_all(pv, 3), release_opt(&nv, 1), release_opt(rv, 3), release_all(views, 2);
-    return Py_BuildValue("(li)", done, contacts);
+    job_release(&job);
+    return Py_BuildValue("(li)", job.done, job.contacts);
+}
+
+static void run_item(void *ctx, long i)
+{
+    job_run((ideal_job *)ctx + i);
+}
+
+/* A written buffer (st, q, qd) of one job, for the overlap check. */
+typedef struct {
+    const char *lo, *hi;
+    Py_ssize_t job;
+} span;
+
+static int span_cmp(const void *a, const void *b)
+{
+    const char *x = ((const span *)a)->lo, *y = ((const span *)b)->lo;
+    return x < y ? -1 : x > y;
+}
+
+/* -1 with an exception if two jobs write overlapping memory (their threads would race). */
+static int check_disjoint(const ideal_job *jobs, Py_ssize_t n)
+{
+    span *spans = PyMem_Malloc((size_t)(3 * n + 1) * sizeof(span));
+    Py_ssize_t i, m = 0;
+    if (!spans) {
+        PyErr_NoMemory();
+        return -1;
+    }
+    for (i = 0; i < n; ++i) {
+        const Py_buffer *w[3] = {&jobs[i].views[1], &jobs[i].sv[0], &jobs[i].sv[1]};
+        int k;
+        for (k = 0; k < 3; ++k, ++m) {
+            spans[m].lo = (const char *)w[k]->buf, spans[m].hi = (const char *)w[k]->buf + w[k]->len;
+            spans[m].job = i;
+        }
+    }
+    qsort(spans, (size_t)m, sizeof(span), span_cmp);
+    for (i = 1; i < m; ++i) {
+        if (spans[i].lo < spans[i - 1].hi && spans[i].job != spans[i - 1].job) {
+            PyErr_Format(PyExc_ValueError, "mode_ideal_step_many(): jobs %zd and %zd write the same memory "
+                         "(st, q or qd); expected each job its own arm's buffers",
+                         spans[i - 1].job, spans[i].job);
+            PyMem_Free(spans);
+            return -1;
+        }
+    }
+    PyMem_Free(spans);
+    return 0;
+}
+
+const char mode_ideal_step_many_doc[] = "mode_ideal_step_many(jobs, num_threads) -> list[(done, contacts)]\n\n"
+    "mode_ideal_step for each job (a tuple of its 12 arguments; the jobs writing disjoint st, q, qd)\n"
+    "in one call, the interpreter lock released, over at most num_threads >= 1 threads (c7pool.c:\n"
+    "serial where the build has none). The results, in the jobs' order, are mode_ideal_step's.";
+PyObject *py_mode_ideal_step_many(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    PyObject *seq, *out = NULL;
+    ideal_job *jobs;
+    Py_ssize_t n, i, held = 0;
+    long n_threads;
+    (void)self;
+    if (nargs != 2) {
+        PyErr_Format(PyExc_TypeError, "mode_ideal_step_many() takes exactly 2 arguments (%zd given)", nargs);
+        return NULL;
+    }
+    n_threads = PyLong_AsLong(args[1]);
+    if (n_threads == -1 && PyErr_Occurred()) {
+        return NULL;
+    }
+    if (n_threads < 1) {
+        PyErr_Format(PyExc_ValueError, "mode_ideal_step_many(): num_threads must be an int >= 1, got %ld", n_threads);
+        return NULL;
+    }
+    if (!(seq = PySequence_Fast(args[0], "mode_ideal_step_many(): jobs must be a sequence of argument tuples"))) {
+        return NULL;
+    }
+    n = PySequence_Fast_GET_SIZE(seq);
+    if (!(jobs = PyMem_Malloc((size_t)(n + 1) * sizeof(ideal_job)))) {
+        Py_DECREF(seq);
+        return PyErr_NoMemory();
+    }
+    for (; held < n; ++held) {
+        PyObject *job = PySequence_Fast_GET_ITEM(seq, held);
+        if (!PyTuple_Check(job) || PyTuple_GET_SIZE(job) != 12) {
+            PyErr_Format(PyExc_TypeError, "mode_ideal_step_many(): jobs[%zd] must be a tuple of "
+                         "mode_ideal_step's 12 arguments, got %.100s", held, Py_TYPE(job)->tp_name);
+            goto done;
+        }
+        if (job_acquire("mode_ideal_step_many", &PyTuple_GET_ITEM(job, 0), &jobs[held]) < 0) {
+            goto done;
+        }
+    }
+    if (check_disjoint(jobs, n) < 0) {
+        goto done;
+    }
+    Py_BEGIN_ALLOW_THREADS
+    c7_parallel_for((long)n, n_threads > 256 ? 256 : (int)n_threads, run_item, jobs);
+    Py_END_ALLOW_THREADS
+    if (!(out = PyList_New(n))) {
+        goto done;
+    }
+    for (i = 0; i < n; ++i) {
+        PyObject *r = Py_BuildValue("(li)", jobs[i].done, jobs[i].contacts);
+        if (!r) {
+            Py_CLEAR(out);
+            goto done;
+        }
+        PyList_SET_ITEM(out, i, r);
+    }
+done:
+    for (i = 0; i < held; ++i) {
+        job_release(&jobs[i]);
+    }
+    PyMem_Free(jobs);
+    Py_DECREF(seq);
+    return out;
 }
 
 int add_mode_constants(PyObject *m)
 {
     return (PyModule_AddIntConstant(m, "MODE_NCFG", C7_MODE_NCFG) < 0 ||
+            PyModule_AddIntConstant(m, "POOL_THREADED", c7_pool_threaded()) < 0 ||
             PyModule_AddIntConstant(m, "MODE_TORQUE", C7_MODE_TORQUE) < 0 ||
             PyModule_AddIntConstant(m, "MODE_RESIDUAL", C7_MODE_RESIDUAL) < 0 ||
             PyModule_AddIntConstant(m, "MODE_TASK", C7_MODE_TASK) < 0 ||

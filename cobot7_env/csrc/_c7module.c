@@ -542,6 +542,7 @@ static PyMethodDef c7_methods[] = {
     METHOD(mode_tick),
     METHOD(mode_end),
     METHOD(mode_ideal_step),
+    METHOD(mode_ideal_step_many),
     {NULL, NULL, 0, NULL}};
 
 PyDoc_STRVAR(module_doc,

@@ -8,7 +8,9 @@
 | `cobot7/Reach-v0` | `cobot7_env.envs.reach:ReachEnv` | 200 (2 s) |
 
 Step counts are at the default 100 Hz action rate. Entry points are lazy strings: registering
-imports neither PyBullet nor the environments.
+imports neither PyBullet nor the environments. Each ID's ``vector_entry_point`` is
+:mod:`cobot7_env.envs.vector`'s native vector env (``gym.make_vec(ID, N,
+vectorization_mode="vector_entry_point")``).
 """
 
 from __future__ import annotations
@@ -28,4 +30,5 @@ _SPECS = {
 
 for _id, (_entry, _steps, _kwargs) in _SPECS.items():
     if _id not in registry:  # re-import (e.g. importlib.reload) must not warn about re-registering
-        register(id=_id, entry_point=_entry, max_episode_steps=_steps, kwargs=_kwargs)
+        _vector = "cobot7_env.envs.vector:make_" + _id.split("/")[1].split("-")[0].lower()
+        register(id=_id, entry_point=_entry, max_episode_steps=_steps, kwargs=_kwargs, vector_entry_point=_vector)

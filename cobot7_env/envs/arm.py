@@ -141,6 +141,8 @@ class Arm:
 
     #: False: the modes' numpy code for every tick (the oracle of the C path; tests).
     compiled = True
+    #: stage()'s step, begun: (a64, a, clipped, ticks done, noise[, the mode's kept accumulators])
+    _plan: tuple | None = None
 
     def __init__(
         self,
@@ -250,12 +252,54 @@ class Arm:
             raise Cobot7ValueError(f"action has non-finite entries (NaN or inf) at indices {bad}: {a.tolist()}")
         return a
 
-    def set_action(self, action) -> None:
-        """Check the action and run ``n_ticks`` physics ticks under it."""
+    def stage(self, action) -> tuple | None:
+        """:meth:`set_action` in two halves, for a vector env that runs many arms' physics in one C
+        call (:mod:`cobot7_env.envs.vector`): check the action and begin the step; returns the
+        arguments of its ideal-plant call (``_c7.mode_ideal_step``'s) where it has one, else None.
+        The caller runs that call, passes its result to :meth:`staged`, then calls
+        ``set_action(action)`` (through the env's ``step``) with the same action, which ends the step."""
+        self._plan = None
+        plan = self._begin(action)
+        mode, plant = self.mode, self.plant
+        args = None
+        if self.compiled and self._explicit_friction is None and hasattr(plant, "mode_args"):
+            ref = mode.compiled_reference() if mode.cfg is not None else False
+            if ref is not False:
+                cfg, st = cast(np.ndarray, mode.cfg), mode.state
+                kept = st[_c7.MODE_SAT], st[_c7.MODE_EFFORT]  # the constant path keeps its own
+                _c7.mode_begin(cfg, st, plan[1])
+                args = plant.mode_args(cfg, st, ref, self.tick, plan[4])  # type: ignore[union-attr]
+                plan = (*plan, kept)
+        self._plan = plan
+        return args
+
+    def staged(self, done: int, contacts: int) -> None:
+        """The result of :meth:`stage`'s call (the ticks done, the stops' contacts)."""
+        cast(Plant, self.plant).mode_done(done, contacts)  # type: ignore[attr-defined]  # stage() checked it
+        self._plan = (*self._plan[:3], done, *self._plan[4:])
+
+    def _begin(self, action) -> tuple:
+        """(a64, a, clipped, None, noise): the checked action, clipped, and the step's torque noise
+        (drawn here, where it was always drawn: before the step's physics)."""
         a64 = self._checked(action)
         values = a64.tolist()  # finite: their max and min are the array's
         clipped = max(values) > 1.0 or min(values) < -1.0
         a = np.clip(a64, -1.0, 1.0) if clipped else a64.copy()  # a copy is clip's result in range
+        n, rng = self.n_ticks, cast(np.random.Generator, self.rng)
+        constant = self.mode.constant and self.torque_noise is None and self._explicit_friction is None
+        noise = None
+        if not constant and self.torque_noise is not None:
+            noise = rng.normal(0.0, 1.0, (n, N_JOINTS)) * self.torque_noise
+        return a64, a, clipped, None, noise
+
+    def set_action(self, action) -> None:
+        """Check the action and run ``n_ticks`` physics ticks under it."""
+        plan, self._plan = self._plan, None
+        if plan is None:
+            plan = self._begin(action)
+        elif not np.array_equal(self._checked(action), plan[0]):
+            raise Cobot7ValueError("action: not the action of this step's stage(); expected the same values")
+        _, a, clipped, done, noise = plan[:5]
         mode, n, plant = self.mode, self.n_ticks, cast(Plant, self.plant)  # None only before reset()
         overflowed = False
         try:
@@ -267,13 +311,19 @@ class Arm:
             ):
                 # Nothing changes within the step: one call, which the plant may run faster.
                 mode.begin(a)
-                plant.step_many(mode.torque(self.tick, 0, self.q, self.qd), n)
+                tau = mode.torque(self.tick, 0, self.q, self.qd)
+                if done is None:
+                    plant.step_many(tau, n)
+                else:  # staged: the ticks ran in stage()'s call; the mode's accumulators as they were
+                    mode.state[_c7.MODE_SAT], mode.state[_c7.MODE_EFFORT] = plan[5]
+                    if done < n:  # an overflow: step_many raises it as it would have
+                        plant.step_many(tau, n - done)
                 # Saturated here means the action was clipped (the torque itself is within tau_max);
                 # the effort is np.mean(a * a), without its wrapper.
                 sat, effort = clipped, float(np.add.reduce(a * a) / a.size)
                 self.tick += n
             else:
-                sat, effort = self._run_ticks(a)
+                sat, effort = self._run_ticks(a, noise, done)
         except PhysicsOverflowError:  # an engine's RK4 overflowed (the ideal plant's): the torque is
             sat, effort, overflowed = clipped, 0.0, True  # within tau_max, so it is the state's runaway
         self.saturated, self.effort = sat, effort
@@ -281,19 +331,22 @@ class Arm:
         if overflowed or runaway(self.q, self.qd):  # every engine's diverged state alike: the env ends the episode
             self.q, self.qd = np.full(N_JOINTS, np.nan), np.full(N_JOINTS, np.nan)
 
-    def _run_ticks(self, a: np.ndarray) -> tuple[bool, float]:
+    def _run_ticks(self, a: np.ndarray, noise: np.ndarray | None, done: int | None = None) -> tuple[bool, float]:
         """The step tick by tick: the mode's torque on the measured state, noise, saturation, friction.
         Compiled, each tick is one ``_c7.mode_tick`` (its saturation and effort summed in the mode's
-        state), or the ideal plant's ``step_mode`` runs them all; a tick C declines runs here."""
-        plant, rng = cast(Plant, self.plant), cast(np.random.Generator, self.rng)  # None only before reset()
+        state), or the ideal plant's ``step_mode`` runs them all (``done``: the ticks :meth:`stage`'s
+        call ran); a tick C declines runs here."""
+        plant = cast(Plant, self.plant)  # None only before reset()
         mode, n, tau_max, step, state = self.mode, self.n_ticks, self.model.tau_max, plant.step, plant.state
-        noise = rng.normal(0.0, 1.0, (n, N_JOINTS)) * self.torque_noise if self.torque_noise is not None else None
         sat, effort = False, 0.0
         q, qd, friction, delay = self.q, self.qd, self._explicit_friction, self._delay_line
         cfg, st, k0 = mode.cfg, mode.state, 0
         ref = mode.compiled_reference() if self.compiled and cfg is not None else False
         compiled = ref is not False
-        if compiled:
+        if done is not None:  # stage() began the step and ran its ideal-plant call
+            k0 = done
+            self.tick += k0
+        elif compiled:
             _c7.mode_begin(cfg, st, a)
             step_mode = getattr(plant, "step_mode", None)
             if step_mode is not None and friction is None and delay is None:

@@ -80,17 +80,24 @@ class IdealPlant(PlantBase):
         tick's row of ``noise``, saturated, then :meth:`step`'s tick on it. Returns the ticks done:
         fewer than the step's where a tick needs the Python path (its errors, an overflow); that
         tick and the state are left at its start."""
+        done, contacts = _c7.mode_ideal_step(*self.mode_args(cfg, st, ref, tick, noise))
+        self.mode_done(done, contacts)
+        return done
+
+    def mode_args(self, cfg: np.ndarray, st: np.ndarray, ref, tick: int, noise: np.ndarray | None) -> tuple:
+        """:meth:`step_mode`'s call in two halves, for a caller that runs many arms' steps in one
+        C call (``_c7.mode_ideal_step_many``, :mod:`cobot7_env.envs.vector`): the arguments of
+        ``_c7.mode_ideal_step``, then :meth:`mode_done` with its result."""
         if cfg[_c7.MODE_DT] != self.dt:
             raise Cobot7ValueError(
                 f"cfg: its tick {float(cfg[_c7.MODE_DT])!r} s is not this plant's dt = {self.dt!r} s"
             )
-        stops = self._stops
-        done, contacts = _c7.mode_ideal_step(
-            cfg, st, ref, tick, 0, noise, self._params, self._bounds, self._qd_limit, stops is not None, self.q, self.qd
-        )
-        if stops is not None and done > 0:
-            stops.contacts = contacts
-        return done
+        stops = self._stops is not None
+        return (cfg, st, ref, tick, 0, noise, self._params, self._bounds, self._qd_limit, stops, self.q, self.qd)
+
+    def mode_done(self, done: int, contacts: int) -> None:
+        if self._stops is not None and done > 0:
+            self._stops.contacts = contacts
 
     def state(self) -> tuple[np.ndarray, np.ndarray]:
         return self.q.copy(), self.qd.copy()
