@@ -40,6 +40,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
                 checkpoint_freq=args.checkpoint_freq,
                 init_actor=args.init_actor,
                 engines=tuple(args.engines) if args.engines else None,
+                vec=args.vec,
             )
         )
     except TrainingInterrupted as stop:  # Ctrl-C, SIGTERM: the checkpoint and the command that continues
@@ -240,6 +241,12 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
         "gradient_steps scaled: cobot7_agents.engines), e.g. pybullet mujoco ideal fmu",
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--vec",
+        default="dummy",
+        help="the vector env: dummy (SB3's DummyVecEnv) or native (the ideal-plant arms' physics in "
+        "one C call over every core; the same bits, so a run may resume on either)",
+    )
     p.set_defaults(func=_cmd_train)
 
     p = sub.add_parser("bc", help="behaviour cloning of the expert into an SB3 (SAC) policy", **fmt)

@@ -25,6 +25,7 @@ from . import config as cfgmod
 from . import engines as engmod
 from .envids import check_env, env_traits
 from .loading import check_model_zip
+from .vecenv import check_vec
 
 OFF_POLICY = ("sac", "td3", "tqc")
 
@@ -49,6 +50,8 @@ class TrainOptions:
         signals: the signals that stop the run as Ctrl-C does, in the main thread (a sweep's worker
         takes only SIGINT, the sweep's: :mod:`cobot7_agents.cell`).
         engines: train on these engines at once, one env each (:mod:`cobot7_agents.engines`).
+        vec: the vector env, "dummy" (SB3's DummyVecEnv) or "native"
+        (:class:`cobot7_agents.nativevec.NativeVecEnv`, the same bits: a run may resume on either).
     """
 
     algo: str
@@ -72,10 +75,12 @@ class TrainOptions:
     stop: Any = None
     signals: tuple = (signal.SIGINT, signal.SIGTERM)
     engines: tuple | None = None
+    vec: str = "dummy"
 
     def check(self) -> None:
         """Raise the user error of a bad option before anything is built or written."""
         cfgmod.check_algo(self.algo, ALGOS)
+        check_vec(self.vec)
         check_env(self.env_id)
         if self.engines is not None:
             self.engines = engmod.check_train_engines(self.engines)

@@ -1,14 +1,27 @@
 """The envs of a run: one monitored gymnasium env per rank (for a run across engines, rank r on
 engine r % k: :mod:`cobot7_agents.engines`), every reset seeded from (seed, rank, episode) so that
-a resumed run replays the same episodes, in a DummyVecEnv (and the VecNormalize settings of a
-config)."""
+a resumed run replays the same episodes, in a DummyVecEnv or, with ``vec="native"`` (``cobot7 train
+--vec native``), in :class:`~cobot7_agents.nativevec.NativeVecEnv`, which runs the ideal-plant arms'
+physics in one C call (:mod:`cobot7_env.envs.vector`) and is the same bits (and the VecNormalize
+settings of a config)."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
+from cobot7_env.errors import require_one_of
+
 from . import curves, runs
 from .envids import has_success
+
+#: ``--vec``: SB3's DummyVecEnv (the default) or :class:`NativeVecEnv`.
+VEC_KINDS = ("dummy", "native")
+
+
+def check_vec(vec) -> str:
+    """``--vec``: one of VEC_KINDS."""
+    require_one_of("--vec", vec, VEC_KINDS)
+    return vec
 
 
 def make_env(
@@ -33,9 +46,10 @@ def make_env(
     return env
 
 
-def build_vec_env(cfg: dict, run_dir: Path | None, resume_steps: int | None = None):
-    """The DummyVecEnv of a resolved config, with one monitor file per env under ``run_dir`` and
-    every reset seeded from (seed, rank, episode) (:class:`cobot7_agents.checkpoints.SeededResets`)."""
+def build_vec_env(cfg: dict, run_dir: Path | None, resume_steps: int | None = None, vec: str = "dummy"):
+    """The DummyVecEnv (``vec="native"``: :class:`~cobot7_agents.nativevec.NativeVecEnv`) of a resolved config, with one
+    monitor file per env under ``run_dir`` and every reset seeded from (seed, rank, episode)
+    (:class:`cobot7_agents.checkpoints.SeededResets`)."""
     from stable_baselines3.common.vec_env import DummyVecEnv
 
     from .checkpoints import SeededResets
@@ -62,6 +76,10 @@ def build_vec_env(cfg: dict, run_dir: Path | None, resume_steps: int | None = No
             )
 
         fns.append(fn)
+    if check_vec(vec) == "native":
+        from .nativevec import NativeVecEnv
+
+        return NativeVecEnv(fns)
     return DummyVecEnv(fns)
 
 

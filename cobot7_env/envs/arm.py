@@ -278,6 +278,10 @@ class Arm:
         cast(Plant, self.plant).mode_done(done, contacts)  # type: ignore[attr-defined]  # stage() checked it
         self._plan = (*self._plan[:3], done, *self._plan[4:])
 
+    def unstage(self) -> None:
+        """Drop :meth:`stage`'s step (a vector step that raised before this arm's env stepped)."""
+        self._plan = None
+
     def _begin(self, action) -> tuple:
         """(a64, a, clipped, None, noise): the checked action, clipped, and the step's torque noise
         (drawn here, where it was always drawn: before the step's physics)."""

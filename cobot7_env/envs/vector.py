@@ -31,7 +31,7 @@ from gymnasium.vector.utils import iterate
 from ..errors import Cobot7TypeError, Cobot7ValueError
 from ..model._core import _c7
 
-__all__ = ["NativeVectorEnv", "default_threads", "step_arms"]
+__all__ = ["NativeVectorEnv", "check_threads", "clear_stages", "default_threads", "step_arms"]
 
 #: Most threads one call splits the arms over (c7pool.c's C7_POOL_MAX).
 MAX_THREADS = 256
@@ -80,6 +80,14 @@ def step_arms(envs: Sequence[gym.Env], actions: Sequence, num_threads: int) -> i
     return len(jobs)
 
 
+def clear_stages(envs: Sequence[gym.Env]) -> None:
+    """Drop any arm's begun step (after a step that raised midway, e.g. on one env's error)."""
+    for env in envs:
+        robot = getattr(env.unwrapped, "robot", None)
+        if robot is not None:
+            robot.unstage()
+
+
 class NativeVectorEnv(SyncVectorEnv):
     """N envs of ``env_id`` (``gym.make(env_id, **env_kwargs)`` each) stepped as SyncVectorEnv
     steps them, their ideal-plant physics in one C call (the module docstring).
@@ -120,10 +128,7 @@ class NativeVectorEnv(SyncVectorEnv):
             step_arms(envs, acts, self.num_threads)
             return super().step(actions)
         finally:
-            for env in self.envs:  # a step that raised midway leaves no arm's stage behind
-                robot = getattr(env.unwrapped, "robot", None)
-                if robot is not None:
-                    robot._plan = None
+            clear_stages(self.envs)
 
 
 def _entry(env_id: str):

@@ -1,0 +1,83 @@
+"""``cobot7 train --vec native``: the SB3 adapter on the native vector env trains the same bits as
+SB3's DummyVecEnv (the default): the same monitor files and final parameters, from a fresh start
+and resumed from a checkpoint (on either vec), on the ideal plant with two envs."""
+from __future__ import annotations
+
+import threading
+
+import pytest
+
+pytest.importorskip("stable_baselines3")
+
+from cobot7_agents import runs  # noqa: E402
+from cobot7_agents.train import TrainingInterrupted, train  # noqa: E402
+from cobot7_env.errors import Cobot7ValueError  # noqa: E402
+
+from .common import LINE  # noqa: E402
+
+#: PPO on two ideal-plant envs, 32-step episodes: 6 rollouts of 2 x 64 steps, episode ends inside.
+HP = {"n_steps": 64, "n_envs": 2, "batch_size": 64, "n_epochs": 1, "policy_kwargs": {"net_arch": [16]}}
+STEPS = 768
+
+
+def _train(out, vec, **kwargs):
+    return train("ppo", LINE, control="residual", steps=STEPS, seed=3, out=out, progress_bar=False,
+                 hyperparams=HP, env_kwargs={"max_episode_steps": 32, "plant": "ideal"},
+                 checkpoint_freq=256, log=lambda *_: None, vec=vec, **kwargs)
+
+
+def _monitors(run_dir) -> list[str]:
+    """Every monitor file's rows (return, length, time stripped), rank by rank."""
+    from cobot7_agents import curves
+
+    return [",".join(line.split(",")[:2]) for f in curves.monitor_files(run_dir)
+            for line in f.read_text().splitlines()[2:]]
+
+
+def _params(run_dir):
+    from cobot7_agents.loading import load_model
+
+    return load_model(run_dir / "model.zip", "ppo", inference=True).policy.state_dict()
+
+
+def _equal(a, b) -> bool:
+    import torch
+
+    return a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
+
+
+def _stop_at(at: int, event: threading.Event):
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class At(BaseCallback):
+        def _on_step(self) -> bool:
+            if self.num_timesteps == at:
+                event.set()  # TrainOptions.stop: the run stops as on Ctrl-C, a checkpoint first
+            return True
+
+    return At()
+
+
+@pytest.mark.slow  # four tiny PPO runs (~20 s)
+def test_native_vec_trains_and_resumes_as_dummy_to_the_bit(tmp_path):
+    dummy = _train(tmp_path / "dummy", "dummy")
+    native = _train(tmp_path / "native", "native")
+    rows = _monitors(dummy)
+    assert len(rows) >= 15 and len(set(rows)) > 10  # episodes ended in both ranks, with returns that differ
+    assert _monitors(native) == rows
+    assert _equal(_params(native), _params(dummy))
+    # stopped on native after 300 steps, resumed once on native and once on dummy: the same run
+    for second in ("native", "dummy"):
+        out, event = tmp_path / f"resumed_{second}", threading.Event()
+        with pytest.raises(TrainingInterrupted):
+            _train(out, "native", callbacks=[_stop_at(300, event)], stop=event)
+        assert 0 < runs.latest_checkpoint(out)["steps"] < STEPS
+        _train(out, second, resume=True)
+        assert _monitors(out) == rows
+        assert _equal(_params(out), _params(dummy))
+
+
+def test_a_bad_vec_is_refused_naming_it(tmp_path):
+    with pytest.raises(Cobot7ValueError, match=r"--vec: expected one of \('dummy', 'native'\), got 'numpy'"):
+        _train(tmp_path / "bad", "numpy")
+    assert not (tmp_path / "bad").exists()
