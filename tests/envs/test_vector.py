@@ -1,0 +1,174 @@
+"""The native vector env (envs/vector.py): the same bits as Gymnasium's SyncVectorEnv of the same envs
+(observations, rewards, terminations, truncations, infos with their masks and dtypes) under the same
+seeds and actions, for every ID and mode, the mismatch on and off, with episode ends inside; the
+ideal-plant physics in one C call (counted), other plants stepped as SyncVectorEnv steps them; the
+binding's threads give the same bits as one thread; bad input refused naming it."""
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.vector import AutoresetMode
+from gymnasium.vector.utils import batch_space
+
+import cobot7_env.envs  # noqa: F401  (registers the IDs)
+from cobot7_env.envs import ENV_IDS, vector
+from cobot7_env.errors import Cobot7TypeError, Cobot7ValueError
+from cobot7_env.model._core import _c7
+
+#: The mismatch "on": payload, friction, torque and observation noise, randomised per reset.
+MISMATCH = {"payload_mass": 1.0, "joint_friction": 0.5, "torque_noise_std": 0.02, "obs_noise_std": 0.001,
+            "randomize": {"payload_mass": (0.0, 2.0)}}
+
+
+@pytest.fixture
+def calls(monkeypatch):
+    """The arms each mode_ideal_step_many call ran, call by call."""
+    seen: list[int] = []
+    real = _c7.mode_ideal_step_many
+
+    def spy(jobs, num_threads):
+        seen.append(len(jobs))
+        return real(jobs, num_threads)
+
+    monkeypatch.setattr(_c7, "mode_ideal_step_many", spy)
+    return seen
+
+
+def _pair(env_id, n, autoreset_mode=AutoresetMode.NEXT_STEP, **kwargs):
+    native = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point",
+                          autoreset_mode=autoreset_mode, num_threads=2, **kwargs)
+    sync = gym.make_vec(env_id, num_envs=n, vectorization_mode="sync",
+                        vector_kwargs={"autoreset_mode": autoreset_mode}, **kwargs)
+    return native, sync
+
+
+def _same(x, y, where):
+    """Equal to the bit: arrays by dtype, shape and bytes; dicts key by key (infos, their masks)."""
+    if isinstance(x, tuple):  # reset's (obs, info), step's five
+        assert isinstance(y, tuple) and len(x) == len(y), where
+        for i, (a, b) in enumerate(zip(x, y)):
+            _same(a, b, f"{where}[{i}]")
+    elif isinstance(x, dict):
+        assert isinstance(y, dict) and list(x) == list(y), where
+        for k in x:
+            _same(x[k], y[k], f"{where}[{k!r}]")
+    elif isinstance(x, np.ndarray):
+        assert isinstance(y, np.ndarray) and x.dtype == y.dtype and x.shape == y.shape, where
+        if x.dtype == object:  # SAME_STEP's final_obs and final_info: arrays and dicts, or None
+            for i, (a, b) in enumerate(zip(x, y)):
+                _same(a, b, f"{where}[{i}]")
+        else:
+            assert x.tobytes() == y.tobytes(), where
+    else:
+        assert type(x) is type(y) and x == y, where
+
+
+def _run(native, sync, steps, seed=7, scale=1.3):
+    """Step both under the same random actions (some beyond [-1, 1]); returns the episode ends seen
+    and the env steps that were steps (NEXT_STEP: not an autoreset)."""
+    _same(native.reset(seed=seed), sync.reset(seed=seed), "reset")
+    rng, ends, stepped = np.random.default_rng(seed), 0, 0
+    done = np.zeros(native.num_envs, bool)
+    for t in range(steps):
+        a = rng.uniform(-scale, scale, native.action_space.shape).astype(np.float32)
+        out = native.step(a)
+        _same(out, sync.step(a), f"step {t}")
+        stepped += int(np.sum(~done))
+        done = out[2] | out[3]
+        ends += int(np.sum(done))
+    return ends, stepped
+
+
+@pytest.mark.parametrize("control", ["torque", "residual", "task"])
+@pytest.mark.parametrize("mismatch", [False, True], ids=["nominal", "mismatch"])
+def test_native_equals_sync_to_the_bit(calls, control, mismatch):
+    native, sync = _pair("cobot7/TrackLine-v0", 3, plant="ideal", control=control, max_episode_steps=25,
+                         **(MISMATCH if mismatch else {}))
+    ends, stepped = _run(native, sync, 120)
+    assert ends >= 12  # every env's episodes ended inside, autoreset after
+    assert sum(calls) == stepped and len(calls) <= 120 and calls[0] == 3  # one C call a step, every arm stepped
+    assert native.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
+
+
+@pytest.mark.slow  # every ID x mode x mismatch: 24 pairs, 200 steps each
+@pytest.mark.parametrize("env_id", ENV_IDS)
+@pytest.mark.parametrize("control", ["torque", "residual", "task"])
+@pytest.mark.parametrize("mismatch", [False, True], ids=["nominal", "mismatch"])
+def test_every_id_and_mode(env_id, control, mismatch):
+    native, sync = _pair(env_id, 2, plant="ideal", control=control, max_episode_steps=60,
+                         **(MISMATCH if mismatch else {}))
+    assert _run(native, sync, 200, seed=11, scale=3.0)[0] >= 4
+
+
+def test_terminations_and_the_other_autoreset_modes(calls):
+    """Full-scale torques end episodes on a joint limit (terminated) or a stop (enforce) early;
+    SAME_STEP (final_obs, final_info) and NEXT_STEP alike."""
+    for mode in (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP):
+        native, sync = _pair("cobot7/Reach-v0", 2, mode, plant="ideal", control="torque", max_episode_steps=80)
+        assert native.metadata["autoreset_mode"] == mode
+        _run(native, sync, 60, seed=2, scale=5.0)
+    native, sync = _pair("cobot7/Reach-v0", 2, plant="ideal", control="torque", joint_limits="enforce")
+    _run(native, sync, 40, seed=3, scale=5.0)
+
+
+def test_spaces_seeding_and_threads_match():
+    native, sync = _pair("cobot7/Reach-v0", 4, plant="ideal", control="task")
+    assert native.single_observation_space == sync.single_observation_space
+    assert native.observation_space == batch_space(native.single_observation_space, 4) == sync.observation_space
+    assert native.action_space == sync.action_space and native.num_envs == 4
+    assert native.num_threads == 2 and vector.default_threads() >= 1
+    # env i is seeded s + i: the native env's env 2 starts where a single env seeded 9 + 2 does
+    obs, _ = native.reset(seed=9)
+    single, _ = gym.make("cobot7/Reach-v0", plant="ideal", control="task").reset(seed=11)
+    assert set(obs) == set(single) and all(obs[k][2].tobytes() == single[k].tobytes() for k in single)
+    # one thread and eight: the same bits
+    one = gym.make_vec("cobot7/TrackLine-v0", 5, vectorization_mode="vector_entry_point", plant="ideal",
+                       control="residual", num_threads=1)
+    many = gym.make_vec("cobot7/TrackLine-v0", 5, vectorization_mode="vector_entry_point", plant="ideal",
+                        control="residual", num_threads=8)
+    _run(one, many, 30)
+
+
+def test_another_plant_steps_as_sync_does(calls):
+    pytest.importorskip("pybullet")
+    native, sync = _pair("cobot7/TrackLine-v0", 2, plant="pybullet", control="residual", max_episode_steps=10)
+    _run(native, sync, 15)
+    assert calls == []  # no arm on the ideal plant: no C call
+
+
+def test_bad_input_is_refused_naming_it():
+    with pytest.raises(Cobot7ValueError, match=r"num_threads: expected None or an int in \[1, 256\], got 0"):
+        gym.make_vec("cobot7/Reach-v0", 2, vectorization_mode="vector_entry_point", num_threads=0)
+    with pytest.raises(Cobot7TypeError, match=r"num_threads: .*got 2.0 \(float\)"):
+        gym.make_vec("cobot7/Reach-v0", 2, vectorization_mode="vector_entry_point", num_threads=2.0)
+    with pytest.raises(Cobot7ValueError, match=r"num_envs: expected an int >= 1, got 0"):
+        vector.NativeVectorEnv("cobot7/Reach-v0", 0)
+    # a bad action of one env: refused before any arm moves, so the run goes on as sync's
+    native, sync = _pair("cobot7/TrackLine-v0", 2, plant="ideal", control="residual")
+    _same(native.reset(seed=1), sync.reset(seed=1), "reset")
+    bad = np.zeros((2, 7), np.float32)
+    bad[1, 3] = np.nan
+    with pytest.raises(Cobot7ValueError, match=r"action has non-finite entries \(NaN or inf\) at indices \[3\]"):
+        native.step(bad)
+    a = np.full((2, 7), 0.3, np.float32)
+    _same(native.step(a), sync.step(a), "after the refused step")
+
+
+def test_the_binding_refuses_shared_buffers_and_bad_jobs():
+    env = gym.make("cobot7/TrackLine-v0", plant="ideal", control="residual")
+    env.reset(seed=0)
+    arm = env.unwrapped.robot
+    args = arm.stage(np.zeros(7))
+    with pytest.raises(ValueError, match=r"jobs 0 and 1 write the same memory"):
+        _c7.mode_ideal_step_many([args, args], 2)
+    with pytest.raises(TypeError, match=r"jobs\[0\] must be a tuple of mode_ideal_step's 12 arguments, got list"):
+        _c7.mode_ideal_step_many([list(args)], 1)
+    with pytest.raises(ValueError, match=r"num_threads must be an int >= 1, got 0"):
+        _c7.mode_ideal_step_many([args], 0)
+    # the call itself: mode_ideal_step's result
+    (done, _), = _c7.mode_ideal_step_many([args], 1)
+    assert done == arm.n_ticks
+    arm.staged(done, 0)
+    with pytest.raises(Cobot7ValueError, match=r"action: not the action of this step's stage\(\)"):
+        env.step(np.ones(7, np.float32))
