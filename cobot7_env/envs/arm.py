@@ -268,7 +268,7 @@ class Arm:
                 cfg, st = cast(np.ndarray, mode.cfg), mode.state
                 kept = st[_c7.MODE_SAT], st[_c7.MODE_EFFORT]  # the constant path keeps its own
                 _c7.mode_begin(cfg, st, plan[1])
-                args = plant.mode_args(cfg, st, ref, self.tick, plan[4])  # type: ignore[union-attr]
+                args = plant.mode_args(cfg, st, ref, self.tick, plan[4])  # type: ignore[union-attr]  # hasattr above
                 plan = (*plan, kept)
         self._plan = plan
         return args
@@ -276,7 +276,8 @@ class Arm:
     def staged(self, done: int, contacts: int) -> None:
         """The result of :meth:`stage`'s call (the ticks done, the stops' contacts)."""
         cast(Plant, self.plant).mode_done(done, contacts)  # type: ignore[attr-defined]  # stage() checked it
-        self._plan = (*self._plan[:3], done, *self._plan[4:])
+        plan = cast(tuple, self._plan)  # stage()'s
+        self._plan = (*plan[:3], done, *plan[4:])
 
     def unstage(self) -> None:
         """Drop :meth:`stage`'s step (a vector step that raised before this arm's env stepped)."""

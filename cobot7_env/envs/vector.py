@@ -30,6 +30,7 @@ from gymnasium.vector.utils import iterate
 
 from ..errors import Cobot7TypeError, Cobot7ValueError
 from ..model._core import _c7
+from .core import Cobot7Env
 
 __all__ = ["NativeVectorEnv", "check_threads", "clear_stages", "default_threads", "step_arms"]
 
@@ -65,9 +66,9 @@ def step_arms(envs: Sequence[gym.Env], actions: Sequence, num_threads: int) -> i
     arms = []
     for env, action in zip(envs, actions, strict=True):
         base = env.unwrapped
-        if getattr(base, "_ended", "") is None:  # a running Cobot7Env: its step reaches set_action
-            base.robot._checked(action)  # type: ignore[attr-defined]
-            arms.append((base.robot, action))  # type: ignore[attr-defined]
+        if isinstance(base, Cobot7Env) and base._ended is None:  # running: its step reaches set_action
+            base.robot._checked(action)
+            arms.append((base.robot, action))
     jobs, staged = [], []
     for arm, action in arms:
         args = arm.stage(action)
@@ -83,9 +84,9 @@ def step_arms(envs: Sequence[gym.Env], actions: Sequence, num_threads: int) -> i
 def clear_stages(envs: Sequence[gym.Env]) -> None:
     """Drop any arm's begun step (after a step that raised midway, e.g. on one env's error)."""
     for env in envs:
-        robot = getattr(env.unwrapped, "robot", None)
-        if robot is not None:
-            robot.unstage()
+        base = env.unwrapped
+        if isinstance(base, Cobot7Env):
+            base.robot.unstage()
 
 
 class NativeVectorEnv(SyncVectorEnv):

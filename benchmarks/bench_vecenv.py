@@ -1,0 +1,102 @@
+"""The native vector env against Gymnasium's SyncVectorEnv of the same envs (issue 24, item 5).
+
+    python benchmarks/bench_vecenv.py [--envs 16] [--steps 300] [--rounds 5] [--ppo-steps 8192]
+
+TrackLine-v0 on the ideal plant, ``--envs`` arms, torque and residual modes, uniform random actions
+(seed 0): vector steps x envs per second, wall time (the native env's C call runs on several threads,
+so CPU time would count them all), resets included (the autoresets), the two envs interleaved round
+by round (each first every other round), medians. Then PPO's training steps per second on the same
+envs (``cobot7 train --vec native`` against ``--vec dummy``, ``n_envs`` = ``--envs``), interleaved
+too. Prints one JSON line per figure and a Markdown table; names the CPU and its cores.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import subprocess
+import tempfile
+import time
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+
+import cobot7_env.envs  # noqa: F401  (registers the IDs)
+
+ENV_ID = "cobot7/TrackLine-v0"
+MODES = ("torque", "residual")
+KINDS = {"native": "vector_entry_point", "sync": "sync"}
+
+
+def cpu_name() -> str:
+    try:
+        out = subprocess.run(["lscpu"], capture_output=True, text=True, check=True).stdout
+        name = next(line.split(":", 1)[1].strip() for line in out.splitlines() if line.startswith("Model name"))
+    except (OSError, subprocess.CalledProcessError, StopIteration):
+        name = platform.processor() or platform.machine()
+    return f"{name}, {os.cpu_count()} cores"
+
+
+def env_rate(env, steps: int) -> float:
+    """Env steps per second (vector steps x envs) of ``steps`` vector steps, wall time."""
+    actions = np.random.default_rng(0).uniform(-1, 1, (steps, *env.action_space.shape)).astype(np.float32)
+    env.reset(seed=0)
+    t0 = time.perf_counter()
+    for a in actions:
+        env.step(a)
+    return steps * env.num_envs / (time.perf_counter() - t0)
+
+
+def ppo_rate(vec: str, n_envs: int, steps: int) -> float:
+    """PPO's training env steps per second (the whole ``train`` call, setup included)."""
+    from cobot7_agents.train import train
+
+    hp = {"n_steps": max(64, 2048 // n_envs), "n_envs": n_envs, "batch_size": 256, "n_epochs": 2}
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        train("ppo", ENV_ID, control="residual", steps=steps, seed=0, out=Path(tmp) / "run", progress_bar=False,
+              hyperparams=hp, env_kwargs={"plant": "ideal"}, log=lambda *_: None, vec=vec)
+        return steps / (time.perf_counter() - t0)
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--envs", type=int, default=16)
+    ap.add_argument("--steps", type=int, default=300, help="vector steps per timed run")
+    ap.add_argument("--rounds", type=int, default=5)
+    ap.add_argument("--ppo-steps", type=int, default=8192, help="PPO's env steps per run (0: no PPO)")
+    args = ap.parse_args(argv)
+    print(json.dumps({"cpu": cpu_name(), "envs": args.envs, "joint_limits": "terminate"}))
+    rows = []
+    for mode in MODES:
+        envs = {k: gym.make_vec(ENV_ID, args.envs, vectorization_mode=v, plant="ideal", control=mode)
+                for k, v in KINDS.items()}
+        rates: dict[str, list[float]] = {k: [] for k in envs}
+        for r in range(args.rounds):
+            for k in list(envs) if r % 2 == 0 else list(envs)[::-1]:
+                rates[k].append(env_rate(envs[k], args.steps))
+        med = {k: statistics.median(v) for k, v in rates.items()}
+        print(json.dumps({"mode": mode, **{k: [round(x) for x in v] for k, v in rates.items()}}))
+        rows.append((f"{mode} (env steps/s)", med["native"], med["sync"]))
+        for e in envs.values():
+            e.close()
+    if args.ppo_steps:
+        ppo: dict[str, list[float]] = {"native": [], "dummy": []}
+        for r in range(max(2, args.rounds // 2)):
+            for k in ("native", "dummy") if r % 2 == 0 else ("dummy", "native"):
+                ppo[k].append(ppo_rate(k, args.envs, args.ppo_steps))
+        print(json.dumps({"ppo": {k: [round(x) for x in v] for k, v in ppo.items()}}))
+        rows.append(("PPO residual (training steps/s)", statistics.median(ppo["native"]),
+                     statistics.median(ppo["dummy"])))
+    print(f"\n{args.envs} ideal-plant arms, {ENV_ID}; {cpu_name()}\n")
+    print("| what | native | SyncVectorEnv / DummyVecEnv | native / sync |\n|---|---:|---:|---:|")
+    for what, a, b in rows:
+        print(f"| {what} | {a:,.0f} | {b:,.0f} | {a / b:.2f} |")
+
+
+if __name__ == "__main__":
+    main()
