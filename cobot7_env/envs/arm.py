@@ -253,11 +253,9 @@ class Arm:
         return a
 
     def stage(self, action) -> tuple | None:
-        """:meth:`set_action` in two halves, for a vector env that runs many arms' physics in one C
-        call (:mod:`cobot7_env.envs.vector`): check the action and begin the step; returns the
-        arguments of its ideal-plant call (``_c7.mode_ideal_step``'s) where it has one, else None.
-        The caller runs that call, passes its result to :meth:`staged`, then calls
-        ``set_action(action)`` (through the env's ``step``) with the same action, which ends the step."""
+        """:meth:`set_action`'s first half (:mod:`cobot7_env.envs.vector`): check the action, begin
+        the step; returns its ideal-plant call's arguments (``_c7.mode_ideal_step``'s), or None. The
+        caller runs the call, gives :meth:`staged` its result, then steps the env with the same action."""
         self._plan = None
         plan = self._begin(action)
         mode, plant = self.mode, self.plant
@@ -279,8 +277,7 @@ class Arm:
         plan = cast(tuple, self._plan)  # stage()'s
         self._plan = (*plan[:3], done, *plan[4:])
 
-    def unstage(self) -> None:
-        """Drop :meth:`stage`'s step (a vector step that raised before this arm's env stepped)."""
+    def unstage(self) -> None:  # a vector step that raised before this arm's env stepped
         self._plan = None
 
     def _begin(self, action) -> tuple:
@@ -290,11 +287,8 @@ class Arm:
         values = a64.tolist()  # finite: their max and min are the array's
         clipped = max(values) > 1.0 or min(values) < -1.0
         a = np.clip(a64, -1.0, 1.0) if clipped else a64.copy()  # a copy is clip's result in range
-        n, rng = self.n_ticks, cast(np.random.Generator, self.rng)
-        constant = self.mode.constant and self.torque_noise is None and self._explicit_friction is None
-        noise = None
-        if not constant and self.torque_noise is not None:
-            noise = rng.normal(0.0, 1.0, (n, N_JOINTS)) * self.torque_noise
+        rng, std = cast(np.random.Generator, self.rng), self.torque_noise  # None only before reset()
+        noise = rng.normal(0.0, 1.0, (self.n_ticks, N_JOINTS)) * std if std is not None else None
         return a64, a, clipped, None, noise
 
     def set_action(self, action) -> None:

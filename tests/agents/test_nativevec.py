@@ -77,7 +77,16 @@ def test_native_vec_trains_and_resumes_as_dummy_to_the_bit(tmp_path):
         assert _equal(_params(out), _params(dummy))
 
 
-def test_a_bad_vec_is_refused_naming_it(tmp_path):
+def test_a_bad_vec_is_refused_naming_it(tmp_path, capsys, monkeypatch):
+    from cobot7_env.cli import main
+
     with pytest.raises(Cobot7ValueError, match=r"--vec: expected one of \('dummy', 'native'\), got 'numpy'"):
         _train(tmp_path / "bad", "numpy")
     assert not (tmp_path / "bad").exists()
+    # the CLI: one error line, exit 2, nothing written
+    monkeypatch.delenv("COBOT7_TRACEBACK", raising=False)
+    monkeypatch.chdir(tmp_path)
+    assert main(["train", "--algo", "ppo", "--env", LINE, "--vec", "numpy", "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert err == "cobot7 train: error: --vec: expected one of ('dummy', 'native'), got 'numpy'\n"
+    assert list(tmp_path.iterdir()) == []
