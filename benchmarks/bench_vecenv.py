@@ -3,11 +3,12 @@
     python benchmarks/bench_vecenv.py [--envs 16] [--steps 300] [--rounds 5] [--ppo-steps 8192]
 
 TrackLine-v0 on the ideal plant, ``--envs`` arms, torque and residual modes, uniform random actions
-(seed 0): vector steps x envs per second, wall time (the native env's C call runs on several threads,
-so CPU time would count them all), resets included (the autoresets), the two envs interleaved round
-by round (each first every other round), medians. Then PPO's training steps per second on the same
+(seed 0): vector steps x envs per second of the native env (on every core, and on one thread) and
+of SyncVectorEnv, wall time (the C call's threads would all count in CPU time), resets included
+(the autoresets), interleaved round by round (the order reversed every other round), medians. Then PPO's training steps per second on the same
 envs (``cobot7 train --vec native`` against ``--vec dummy``, ``n_envs`` = ``--envs``), interleaved
-too. Prints one JSON line per figure and a Markdown table; names the CPU and its cores.
+too. And the one C call's own time per step on one thread and on every core. Prints one JSON line
+per figure and a Markdown table; names the CPU and its cores.
 """
 
 from __future__ import annotations
@@ -29,7 +30,8 @@ import cobot7_env.envs  # noqa: F401  (registers the IDs)
 
 ENV_ID = "cobot7/TrackLine-v0"
 MODES = ("torque", "residual")
-KINDS = {"native": "vector_entry_point", "sync": "sync"}
+#: name -> (vectorization_mode, the native env's num_threads): every core, and one thread
+KINDS = {"native": ("vector_entry_point", None), "native-1": ("vector_entry_point", 1), "sync": ("sync", None)}
 
 
 def cpu_name() -> str:
@@ -39,6 +41,11 @@ def cpu_name() -> str:
     except (OSError, subprocess.CalledProcessError, StopIteration):
         name = platform.processor() or platform.machine()
     return f"{name}, {os.cpu_count()} cores"
+
+
+def _make(vectorization_mode: str, num_threads: int | None, n_envs: int, mode: str):
+    extra = {} if num_threads is None else {"num_threads": num_threads}
+    return gym.make_vec(ENV_ID, n_envs, vectorization_mode=vectorization_mode, plant="ideal", control=mode, **extra)
 
 
 def env_rate(env, steps: int) -> float:
@@ -51,6 +58,35 @@ def env_rate(env, steps: int) -> float:
     return steps * env.num_envs / (time.perf_counter() - t0)
 
 
+def c_call_times(mode: str, n_envs: int, steps: int, rounds: int) -> dict[int, float]:
+    """The one C call's own wall time per vector step, ms (median of rounds), on 1 thread and on
+    ``os.cpu_count()``: what the threads gain where the call is all there is."""
+    from cobot7_env.model._core import _c7
+
+    real, spent = _c7.mode_ideal_step_many, [0.0]
+
+    def timed(jobs, num_threads):
+        t0 = time.perf_counter()
+        try:
+            return real(jobs, num_threads)
+        finally:
+            spent[0] += time.perf_counter() - t0
+
+    threads = sorted({1, os.cpu_count() or 1})
+    envs = {t: _make("vector_entry_point", t, n_envs, mode) for t in threads}
+    out: dict[int, list[float]] = {t: [] for t in threads}
+    _c7.mode_ideal_step_many = timed
+    try:
+        for r in range(rounds):
+            for t in threads if r % 2 == 0 else threads[::-1]:
+                spent[0] = 0.0
+                env_rate(envs[t], steps)
+                out[t].append(1e3 * spent[0] / steps)
+    finally:
+        _c7.mode_ideal_step_many = real
+    return {t: statistics.median(v) for t, v in out.items()}
+
+
 def ppo_rate(vec: str, n_envs: int, steps: int) -> float:
     """PPO's training env steps per second (the whole ``train`` call, setup included)."""
     from cobot7_agents.train import train
@@ -58,8 +94,19 @@ def ppo_rate(vec: str, n_envs: int, steps: int) -> float:
     hp = {"n_steps": max(64, 2048 // n_envs), "n_envs": n_envs, "batch_size": 256, "n_epochs": 2}
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
-        train("ppo", ENV_ID, control="residual", steps=steps, seed=0, out=Path(tmp) / "run", progress_bar=False,
-              hyperparams=hp, env_kwargs={"plant": "ideal"}, log=lambda *_: None, vec=vec)
+        train(
+            "ppo",
+            ENV_ID,
+            control="residual",
+            steps=steps,
+            seed=0,
+            out=Path(tmp) / "run",
+            progress_bar=False,
+            hyperparams=hp,
+            env_kwargs={"plant": "ideal"},
+            log=lambda *_: None,
+            vec=vec,
+        )
         return steps / (time.perf_counter() - t0)
 
 
@@ -73,8 +120,7 @@ def main(argv=None) -> None:
     print(json.dumps({"cpu": cpu_name(), "envs": args.envs, "joint_limits": "terminate"}))
     rows = []
     for mode in MODES:
-        envs = {k: gym.make_vec(ENV_ID, args.envs, vectorization_mode=v, plant="ideal", control=mode)
-                for k, v in KINDS.items()}
+        envs = {k: _make(v, t, args.envs, mode) for k, (v, t) in KINDS.items()}
         rates: dict[str, list[float]] = {k: [] for k in envs}
         for r in range(args.rounds):
             for k in list(envs) if r % 2 == 0 else list(envs)[::-1]:
@@ -82,20 +128,26 @@ def main(argv=None) -> None:
         med = {k: statistics.median(v) for k, v in rates.items()}
         print(json.dumps({"mode": mode, **{k: [round(x) for x in v] for k, v in rates.items()}}))
         rows.append((f"{mode} (env steps/s)", med["native"], med["sync"]))
+        rows.append((f"{mode}, native on 1 thread (env steps/s)", med["native-1"], med["sync"]))
         for e in envs.values():
             e.close()
+    calls = {mode: c_call_times(mode, args.envs, args.steps, args.rounds) for mode in MODES}
+    print(json.dumps({"c_call_ms": calls}))
     if args.ppo_steps:
         ppo: dict[str, list[float]] = {"native": [], "dummy": []}
         for r in range(max(2, args.rounds // 2)):
             for k in ("native", "dummy") if r % 2 == 0 else ("dummy", "native"):
                 ppo[k].append(ppo_rate(k, args.envs, args.ppo_steps))
         print(json.dumps({"ppo": {k: [round(x) for x in v] for k, v in ppo.items()}}))
-        rows.append(("PPO residual (training steps/s)", statistics.median(ppo["native"]),
-                     statistics.median(ppo["dummy"])))
+        rows.append(
+            ("PPO residual (training steps/s)", statistics.median(ppo["native"]), statistics.median(ppo["dummy"]))
+        )
     print(f"\n{args.envs} ideal-plant arms, {ENV_ID}; {cpu_name()}\n")
     print("| what | native | SyncVectorEnv / DummyVecEnv | native / sync |\n|---|---:|---:|---:|")
     for what, a, b in rows:
         print(f"| {what} | {a:,.0f} | {b:,.0f} | {a / b:.2f} |")
+    for mode, ms in calls.items():
+        print(f"\nthe C call alone, {mode}: " + ", ".join(f"{t} thread(s) {v:.3f} ms" for t, v in ms.items()))
 
 
 if __name__ == "__main__":

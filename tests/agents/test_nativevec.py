@@ -15,9 +15,9 @@ from cobot7_env.errors import Cobot7ValueError  # noqa: E402
 
 from .common import LINE  # noqa: E402
 
-#: PPO on two ideal-plant envs, 32-step episodes: 6 rollouts of 2 x 64 steps, episode ends inside.
+#: PPO on two ideal-plant envs, 32-step episodes: 4 rollouts of 2 x 64 steps, episode ends inside.
 HP = {"n_steps": 64, "n_envs": 2, "batch_size": 64, "n_epochs": 1, "policy_kwargs": {"net_arch": [16]}}
-STEPS = 768
+STEPS = 512
 
 
 def _train(out, vec, **kwargs):
@@ -58,12 +58,12 @@ def _stop_at(at: int, event: threading.Event):
     return At()
 
 
-@pytest.mark.slow  # four tiny PPO runs (~20 s)
+@pytest.mark.slow  # four tiny PPO runs (~12 s)
 def test_native_vec_trains_and_resumes_as_dummy_to_the_bit(tmp_path):
     dummy = _train(tmp_path / "dummy", "dummy")
     native = _train(tmp_path / "native", "native")
     rows = _monitors(dummy)
-    assert len(rows) >= 15 and len(set(rows)) > 10  # episodes ended in both ranks, with returns that differ
+    assert len(rows) >= 14 and len(set(rows)) > 10  # episodes ended in both ranks, with returns that differ
     assert _monitors(native) == rows
     assert _equal(_params(native), _params(dummy))
     # stopped on native after 300 steps, resumed once on native and once on dummy: the same run

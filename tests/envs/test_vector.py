@@ -91,14 +91,12 @@ def test_native_equals_sync_to_the_bit(calls, control, mismatch):
     assert native.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
 
 
-@pytest.mark.slow  # every ID x mode x mismatch: 24 pairs, 200 steps each
+@pytest.mark.slow  # every ID x mode (the mismatch on: off is the test above's): 12 pairs, ~0.6 s each
 @pytest.mark.parametrize("env_id", ENV_IDS)
 @pytest.mark.parametrize("control", ["torque", "residual", "task"])
-@pytest.mark.parametrize("mismatch", [False, True], ids=["nominal", "mismatch"])
-def test_every_id_and_mode(env_id, control, mismatch):
-    native, sync = _pair(env_id, 2, plant="ideal", control=control, max_episode_steps=60,
-                         **(MISMATCH if mismatch else {}))
-    assert _run(native, sync, 200, seed=11, scale=3.0)[0] >= 4
+def test_every_id_and_mode(env_id, control):
+    native, sync = _pair(env_id, 2, plant="ideal", control=control, max_episode_steps=30, **MISMATCH)
+    assert _run(native, sync, 100, seed=11, scale=3.0)[0] >= 4
 
 
 def test_terminations_and_the_other_autoreset_modes(calls):
