@@ -11,9 +11,10 @@
 extern "C" {
 #endif
 
-/* fn(ctx, i) for i in 0..n-1, over at most n_threads threads (the calling thread is one): thread
- * t runs items t, t + T, t + 2T, ... (T threads), so that uneven items spread. Each item must
- * touch only its own memory. Returns the threads used (1: serial). */
+/* fn(ctx, i) for i in 0..n-1, over at most n_threads threads (the calling thread and helpers it
+ * starts), each claiming the next item as it becomes free; returns when every item is done. Each
+ * item must touch only its own memory. Returns the threads started (the caller's included; 1:
+ * serial), not how many ran items. */
 int c7_parallel_for(long n, int n_threads, void (*fn)(void *ctx, long i), void *ctx);
 
 /* Whether this build has threads (C7_THREADS and a thread API): 1, else 0. */
