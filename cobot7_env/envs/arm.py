@@ -296,7 +296,7 @@ class Arm:
         plan, self._plan = self._plan, None
         if plan is None:
             plan = self._begin(action)
-        elif not np.array_equal(self._checked(action), plan[0]):
+        elif self._checked(action).tolist() != plan[0].tolist():
             raise Cobot7ValueError("action: not the action of this step's stage(); expected the same values")
         _, a, clipped, done, noise = plan[:5]
         mode, n, plant = self.mode, self.n_ticks, cast(Plant, self.plant)  # None only before reset()

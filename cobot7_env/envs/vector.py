@@ -57,17 +57,21 @@ def check_threads(num_threads) -> int:
     return int(num_threads)
 
 
-def step_arms(envs: Sequence[gym.Env], actions: Sequence, num_threads: int) -> int:
+def step_arms(envs: Sequence[gym.Env], actions: np.ndarray | Sequence, num_threads: int) -> int:
     """Begin the step of each env under its action and run the ideal-plant physics of all of them
     in one C call; each env's own ``step(action)``, with the same action, must follow (it ends its
     arm's step, as if it had run it all). Every action is checked first (nothing changes on a bad
     one: the error is the env's own, naming the action). An env whose episode has ended is left out
     (its step raises as it always does). Returns the arms whose physics ran in the call."""
     arms = []
+    # one finiteness test of a float batch (the hot path); else each action's own check, which
+    # names what is wrong
+    checked = type(actions) is np.ndarray and actions.dtype.kind == "f" and bool(np.isfinite(actions).all())
     for env, action in zip(envs, actions, strict=True):
         base = env.unwrapped
         if isinstance(base, Cobot7Env) and base._ended is None:  # running: its step reaches set_action
-            base.robot._checked(action)
+            if not checked:
+                base.robot._checked(action)
             arms.append((base.robot, action))
     jobs, staged = [], []
     for arm, action in arms:
@@ -120,11 +124,11 @@ class NativeVectorEnv(SyncVectorEnv):
 
     def step(self, actions):
         envs = self.envs
-        if self.autoreset_mode == AutoresetMode.NEXT_STEP:  # an env due to reset is reset, not stepped
-            envs = [env for env, reset in zip(self.envs, self._autoreset_envs) if not reset]
-            acts = [a for a, reset in zip(iterate(self.action_space, actions), self._autoreset_envs) if not reset]
-        else:
-            acts = list(iterate(self.action_space, actions))
+        acts = actions if isinstance(actions, np.ndarray) else list(iterate(self.action_space, actions))
+        if self.autoreset_mode == AutoresetMode.NEXT_STEP and self._autoreset_envs.any():
+            keep = ~self._autoreset_envs  # an env due to reset is reset, not stepped
+            envs = [env for env, k in zip(self.envs, keep) if k]
+            acts = acts[keep] if isinstance(acts, np.ndarray) else [a for a, k in zip(acts, keep) if k]
         try:
             step_arms(envs, acts, self.num_threads)
             return super().step(actions)
