@@ -80,10 +80,10 @@ class TrainOptions:
     def check(self) -> None:
         """Raise the user error of a bad option before anything is built or written."""
         cfgmod.check_algo(self.algo, ALGOS)
-        check_vec(self.vec)
         check_env(self.env_id)
         if self.engines is not None:
             self.engines = engmod.check_train_engines(self.engines)
+        check_vec(self.vec, self.engines)
         bounds.check_seed("--seed", self.seed)
         for name in ("steps", "checkpoint_freq"):
             value = getattr(self, name)

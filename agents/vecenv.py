@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from cobot7_env.errors import require_one_of
+from cobot7_env.errors import Cobot7ValueError, require_one_of
 
 from . import curves, runs
 from .envids import has_success
@@ -18,9 +18,16 @@ from .envids import has_success
 VEC_KINDS = ("dummy", "native")
 
 
-def check_vec(vec) -> str:
-    """``--vec``: one of VEC_KINDS."""
+def check_vec(vec, engines=None) -> str:
+    """``--vec``: one of VEC_KINDS; "native" with ``engines`` (a run across engines) only where every
+    engine is the ideal plant, the only one whose arms the native env steps in its C call."""
     require_one_of("--vec", vec, VEC_KINDS)
+    others = [e for e in engines or () if e != "ideal"]
+    if vec == "native" and others:
+        raise Cobot7ValueError(
+            f"--vec native: expected every engine to be ideal (its physics in one C call), got --engines "
+            f"{' '.join(engines)}; use --vec dummy"
+        )
     return vec
 
 
@@ -55,6 +62,7 @@ def build_vec_env(cfg: dict, run_dir: Path | None, resume_steps: int | None = No
     from .checkpoints import SeededResets
 
     n_envs, engines = int(cfg["n_envs"]), cfg.get("engines")
+    check_vec(vec, engines)  # a resumed run's engines are its config's: before a monitor file is cut
     fns: list = []  # env factories, called with no argument
     for rank in range(n_envs):
         # a run across engines: rank r on engine r % k (cobot7_agents.engines)
@@ -76,7 +84,7 @@ def build_vec_env(cfg: dict, run_dir: Path | None, resume_steps: int | None = No
             )
 
         fns.append(fn)
-    if check_vec(vec) == "native":
+    if vec == "native":
         from .nativevec import NativeVecEnv
 
         return NativeVecEnv(fns)

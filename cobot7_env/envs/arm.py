@@ -260,7 +260,13 @@ class Arm:
         plan = self._begin(action)
         mode, plant = self.mode, self.plant
         args = None
-        if self.compiled and self._explicit_friction is None and hasattr(plant, "mode_args"):
+        # as _run_ticks's step_mode: a delay line or explicit friction needs the ticks in Python
+        if (
+            self.compiled
+            and self._explicit_friction is None
+            and self._delay_line is None
+            and hasattr(plant, "mode_args")
+        ):
             ref = mode.compiled_reference() if mode.cfg is not None else False
             if ref is not False:
                 cfg, st = cast(np.ndarray, mode.cfg), mode.state

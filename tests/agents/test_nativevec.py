@@ -90,3 +90,32 @@ def test_a_bad_vec_is_refused_naming_it(tmp_path, capsys, monkeypatch):
     err = capsys.readouterr().err
     assert err == "cobot7 train: error: --vec: expected one of ('dummy', 'native'), got 'numpy'\n"
     assert list(tmp_path.iterdir()) == []
+
+
+def test_native_vec_across_engines_is_refused_unless_every_engine_is_ideal(tmp_path, capsys, monkeypatch):
+    """The native env steps only ideal-plant arms in its C call: --engines with another plant is one
+    error line, nothing written, and a resumed run's engines (its config's) are refused before a
+    monitor file is cut back."""
+    pytest.importorskip("pybullet")
+    from cobot7_agents.vecenv import build_vec_env, check_vec
+    from cobot7_env.cli import main
+
+    assert check_vec("native", ("ideal",)) == "native" and check_vec("dummy", ("ideal", "pybullet")) == "dummy"
+    monkeypatch.delenv("COBOT7_TRACEBACK", raising=False)
+    monkeypatch.chdir(tmp_path)
+    argv = ["train", "--algo", "ppo", "--env", LINE, "--vec", "native", "--engines", "ideal", "pybullet"]
+    assert main([*argv, "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert err == (
+        "cobot7 train: error: --vec native: expected every engine to be ideal (its physics in one C call), "
+        "got --engines ideal pybullet; use --vec dummy\n"
+    )
+    assert list(tmp_path.iterdir()) == []
+    # a resume: the config's engines, the monitor file as it was
+    monitor = tmp_path / "run" / runs.MONITOR_DIR / "0.monitor.csv"
+    monitor.parent.mkdir(parents=True)
+    monitor.write_text("#{}\nr,l,t\n1.0,32,0.1\n2.0,32,0.2\n")
+    cfg = {"n_envs": 2, "engines": ["pybullet", "ideal"], "env_id": LINE, "env_kwargs": {}, "seed": 0}
+    with pytest.raises(Cobot7ValueError, match=r"--vec native: .*got --engines pybullet ideal"):
+        build_vec_env(cfg, tmp_path / "run", resume_steps=32, vec="native")
+    assert monitor.read_text() == "#{}\nr,l,t\n1.0,32,0.1\n2.0,32,0.2\n"

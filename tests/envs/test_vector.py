@@ -91,6 +91,29 @@ def test_native_equals_sync_to_the_bit(calls, control, mismatch):
     assert native.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
 
 
+@pytest.mark.parametrize("control", ["torque", "residual"])
+def test_a_torque_delay_and_a_speed_limit_step_as_sync_does(calls, control):
+    """A delay line needs the ticks in Python: an arm with a delay is left out of the C call and
+    steps as in SyncVectorEnv, the others in it; the delay drawn per reset (0, 1 or 2 ticks) mixes
+    both within a step, and the joint-speed limit (the plant's qd_limit) holds in either."""
+    native, sync = _pair("cobot7/TrackLine-v0", 3, plant="ideal", control=control, max_episode_steps=15,
+                         joint_speed_limit=2.0, randomize={"torque_delay_ticks": (0, 2)})
+    _same(native.reset(seed=5), sync.reset(seed=5), "reset")
+    rng, stepped, mixed = np.random.default_rng(5), 0, 0
+    for t in range(60):
+        delays = [env.unwrapped.robot.torque_delay for env in native.envs]
+        assert delays == [env.unwrapped.robot.torque_delay for env in sync.envs]
+        due = native._autoreset_envs.copy()
+        a = rng.uniform(-1.5, 1.5, native.action_space.shape).astype(np.float32)
+        before = len(calls)
+        _same(native.step(a), sync.step(a), f"step {t}")
+        undelayed = sum(1 for d, r in zip(delays, due) if not r and d == 0)
+        assert sum(calls[before:]) == undelayed  # the delayed arms were not in the call
+        stepped += int(np.sum(~due))
+        mixed += 0 < undelayed < int(np.sum(~due))
+    assert mixed >= 5 and 0 < sum(calls) < stepped
+
+
 @pytest.mark.slow  # every ID x mode (the mismatch on: off is the test above's): 12 pairs, ~0.6 s each
 @pytest.mark.parametrize("env_id", ENV_IDS)
 @pytest.mark.parametrize("control", ["torque", "residual", "task"])
