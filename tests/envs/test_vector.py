@@ -19,6 +19,10 @@ from cobot7_env.model._core import _c7
 #: The mismatch "on": payload, friction, torque and observation noise, randomised per reset.
 MISMATCH = {"payload_mass": 1.0, "joint_friction": 0.5, "torque_noise_std": 0.02, "obs_noise_std": 0.001,
             "randomize": {"payload_mass": (0.0, 2.0)}}
+#: All of it as ``cobot7 train --randomize`` draws it per reset (agents/config.py's RANDOMIZE): a torque
+#: delay of 0-2 ticks (its arms out of the C call) and a joint-speed limit (the plant rebuilt for it).
+MISMATCH_ALL = {**MISMATCH, "randomize": {"payload_mass": (0.0, 3.0), "joint_friction": (0.0, 1.5),
+                                          "torque_delay_ticks": (0, 2), "joint_speed_limit": (1.5, 3.0)}}
 
 
 @pytest.fixture
@@ -91,7 +95,7 @@ def test_native_equals_sync_to_the_bit(calls, control, mismatch):
     assert native.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
 
 
-@pytest.mark.parametrize("control", ["torque", "residual"])
+@pytest.mark.parametrize("control", ["torque", "residual", "task"])
 def test_a_torque_delay_and_a_speed_limit_step_as_sync_does(calls, control):
     """A delay line needs the ticks in Python: an arm with a delay is left out of the C call and
     steps as in SyncVectorEnv, the others in it; the delay drawn per reset (0, 1 or 2 ticks) mixes
@@ -114,12 +118,15 @@ def test_a_torque_delay_and_a_speed_limit_step_as_sync_does(calls, control):
     assert mixed >= 5 and 0 < sum(calls) < stepped
 
 
-@pytest.mark.slow  # every ID x mode (the mismatch on: off is the test above's): 12 pairs, ~0.6 s each
+@pytest.mark.slow  # every ID x mode (the mismatch on: off is the test above's): 12 pairs, ~1 s each
 @pytest.mark.parametrize("env_id", ENV_IDS)
 @pytest.mark.parametrize("control", ["torque", "residual", "task"])
-def test_every_id_and_mode(env_id, control):
-    native, sync = _pair(env_id, 2, plant="ideal", control=control, max_episode_steps=30, **MISMATCH)
-    assert _run(native, sync, 100, seed=11, scale=3.0)[0] >= 4
+def test_every_id_and_mode(calls, env_id, control):
+    """The whole randomised mismatch, delay and speed limit included: some arms' steps in the C call,
+    the delayed ones' in Python, the same bits."""
+    native, sync = _pair(env_id, 3, plant="ideal", control=control, max_episode_steps=30, **MISMATCH_ALL)
+    ends, stepped = _run(native, sync, 100, seed=11, scale=3.0)
+    assert ends >= 6 and 0 < sum(calls) < stepped
 
 
 def test_terminations_and_the_other_autoreset_modes(calls):
