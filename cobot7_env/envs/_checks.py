@@ -3,6 +3,7 @@ raises from the project's hierarchy (:mod:`cobot7_env.errors`) before any state 
 
 from __future__ import annotations
 
+import math
 import numbers
 from collections.abc import Mapping
 
@@ -15,6 +16,7 @@ from ..tasks.base import check_real as real  # noqa: F401  (a finite real number
 
 #: The numpy dtype kinds read as real numbers (signed, unsigned, floating); not bool, complex, str.
 REAL_KINDS = "iuf"
+_FLOATS = (np.dtype(np.float32), np.dtype(np.float64))
 
 
 def is_integer(value) -> bool:
@@ -68,3 +70,28 @@ def reset_options(value) -> None:
             f"reset(options=...): the cobot7 envs take no reset options (None or {{}}), "
             f"got unknown keys {sorted(map(str, value))}"
         )
+
+
+def check_action(action, size: int, control: str) -> np.ndarray:
+    """An env's action as float64 before the clip to [-1, 1]: Cobot7TypeError names a non-real dtype
+    (str, complex, bool, object), Cobot7ValueError a bad shape (``(size,)`` expected in ``control``
+    mode) or a NaN or inf."""
+    if type(action) is np.ndarray and action.dtype in _FLOATS and action.shape == (size,):
+        a = action.astype(np.float64, copy=False)  # the hot path: an array from a policy
+        if math.isfinite(sum(a.tolist())):  # else the exact check below names the entries
+            return a
+    try:
+        a = np.asarray(action)
+    except (TypeError, ValueError) as exc:  # ragged nesting
+        raise Cobot7ValueError(f"action: expected real numbers, shape ({size},), in {control!r} mode: {exc}") from None
+    if a.dtype.kind not in REAL_KINDS:
+        raise Cobot7TypeError(
+            f"action: expected real numbers (int or float), shape ({size},), got dtype {a.dtype} ({short_repr(action)})"
+        )
+    if a.shape != (size,):
+        raise Cobot7ValueError(f"action must have shape ({size},) in {control!r} mode, got {a.shape}")
+    a = a.astype(np.float64, copy=False)
+    if not np.isfinite(a).all():
+        bad = [int(i) for i in np.flatnonzero(~np.isfinite(a))]
+        raise Cobot7ValueError(f"action has non-finite entries (NaN or inf) at indices {bad}: {a.tolist()}")
+    return a

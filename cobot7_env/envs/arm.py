@@ -40,11 +40,10 @@ from ..model.params import N_JOINTS, Model
 from ..motion.control import ComputedTorqueController
 from ..plants.base import Plant, make_plant, plant_factory, plant_names, runaway
 from ..tasks.base import DEFAULT_JOINT_LIMITS, check_joint_limits
-from ._checks import REAL_KINDS, short_repr
+from ._checks import check_action, short_repr
 from .mismatch import PlantMismatch
 from .modes import CONTROL_MODES, MODES
 
-_FLOATS = (np.dtype(np.float32), np.dtype(np.float64))
 #: The engine of the environments unless ``plant=`` says otherwise.
 DEFAULT_PLANT = "pybullet"
 #: Most physics ticks in one env step (physics_hz / action_rate_hz): 10 s of simulated time per
@@ -225,32 +224,8 @@ class Arm:
         self.mode.reset(self.q, reference)
 
     def _checked(self, action) -> np.ndarray:
-        """The action as float64 before the clip to [-1, 1]: Cobot7TypeError names a non-real dtype
-        (str, complex, bool, object), Cobot7ValueError a bad shape or a NaN or inf."""
-        if type(action) is np.ndarray and action.dtype in _FLOATS and action.shape == (self.action_size,):
-            a = action.astype(np.float64, copy=False)  # the hot path: an array from a policy
-            if math.isfinite(sum(a.tolist())):  # else the exact check below names the entries
-                return a
-        try:
-            a = np.asarray(action)
-        except (TypeError, ValueError) as exc:  # ragged nesting
-            raise Cobot7ValueError(
-                f"action: expected real numbers, shape ({self.action_size},), in {self.control!r} mode: {exc}"
-            ) from None
-        if a.dtype.kind not in REAL_KINDS:
-            raise Cobot7TypeError(
-                f"action: expected real numbers (int or float), shape ({self.action_size},), "
-                f"got dtype {a.dtype} ({short_repr(action)})"
-            )
-        if a.shape != (self.action_size,):
-            raise Cobot7ValueError(
-                f"action must have shape ({self.action_size},) in {self.control!r} mode, got {a.shape}"
-            )
-        a = a.astype(np.float64, copy=False)
-        if not np.isfinite(a).all():
-            bad = [int(i) for i in np.flatnonzero(~np.isfinite(a))]
-            raise Cobot7ValueError(f"action has non-finite entries (NaN or inf) at indices {bad}: {a.tolist()}")
-        return a
+        """The action as float64 before the clip to [-1, 1] (:func:`._checks.check_action`)."""
+        return check_action(action, self.action_size, self.control)
 
     def stage(self, action) -> tuple | None:
         """:meth:`set_action`'s first half (:mod:`cobot7_env.envs.vector`): check the action, begin
