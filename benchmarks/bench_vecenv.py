@@ -5,10 +5,11 @@
 TrackLine-v0 on the ideal plant, ``--envs`` arms, torque and residual modes, uniform random actions
 (seed 0): vector steps x envs per second of the native env (on every core, and on one thread) and
 of SyncVectorEnv, wall time (the C call's threads would all count in CPU time), resets included
-(the autoresets), interleaved round by round (the order reversed every other round), medians. Then PPO's training steps per second on the same
-envs (``cobot7 train --vec native`` against ``--vec dummy``, ``n_envs`` = ``--envs``), interleaved
-too. And the one C call's own time per step on one thread and on every core. Prints one JSON line
-per figure and a Markdown table; names the CPU and its cores.
+(the autoresets), interleaved round by round (the order reversed every other round), medians. Then
+PPO's training steps per second on the same envs (``cobot7 train --vec native`` against ``--vec
+dummy``, ``n_envs`` = ``--envs``), interleaved too. And the one C call's own time per step on one
+thread and on every core, and its share of the step (the bound on what threads can gain). Prints
+one JSON line per figure and a Markdown table; names the CPU and its cores.
 """
 
 from __future__ import annotations
@@ -58,9 +59,11 @@ def env_rate(env, steps: int) -> float:
     return steps * env.num_envs / (time.perf_counter() - t0)
 
 
-def c_call_times(mode: str, n_envs: int, steps: int, rounds: int) -> dict[int, float]:
-    """The one C call's own wall time per vector step, ms (median of rounds), on 1 thread and on
-    ``os.cpu_count()``: what the threads gain where the call is all there is."""
+def c_call_times(mode: str, n_envs: int, steps: int, rounds: int) -> dict[int, dict[str, float]]:
+    """The one C call's own wall time per vector step and the whole vector step's, ms (medians of
+    rounds), on 1 thread and on ``os.cpu_count()``: what the threads gain where the call is all there
+    is, and the call's share of a step (on 1 thread: what any number of threads could at most take
+    off the step, Amdahl's bound 1 / (1 - share))."""
     from cobot7_env.model._core import _c7
 
     real, spent = _c7.mode_ideal_step_many, [0.0]
@@ -74,17 +77,25 @@ def c_call_times(mode: str, n_envs: int, steps: int, rounds: int) -> dict[int, f
 
     threads = sorted({1, os.cpu_count() or 1})
     envs = {t: _make("vector_entry_point", t, n_envs, mode) for t in threads}
-    out: dict[int, list[float]] = {t: [] for t in threads}
+    call: dict[int, list[float]] = {t: [] for t in threads}
+    step: dict[int, list[float]] = {t: [] for t in threads}
     _c7.mode_ideal_step_many = timed
     try:
         for r in range(rounds):
             for t in threads if r % 2 == 0 else threads[::-1]:
                 spent[0] = 0.0
-                env_rate(envs[t], steps)
-                out[t].append(1e3 * spent[0] / steps)
+                step[t].append(1e3 * n_envs / env_rate(envs[t], steps))
+                call[t].append(1e3 * spent[0] / steps)
     finally:
         _c7.mode_ideal_step_many = real
-    return {t: statistics.median(v) for t, v in out.items()}
+    return {
+        t: {
+            "call_ms": statistics.median(call[t]),
+            "step_ms": statistics.median(step[t]),
+            "share": statistics.median(c / s for c, s in zip(call[t], step[t])),
+        }
+        for t in threads
+    }
 
 
 def ppo_rate(vec: str, n_envs: int, steps: int) -> float:
@@ -146,8 +157,15 @@ def main(argv=None) -> None:
     print("| what | native | SyncVectorEnv / DummyVecEnv | native / sync |\n|---|---:|---:|---:|")
     for what, a, b in rows:
         print(f"| {what} | {a:,.0f} | {b:,.0f} | {a / b:.2f} |")
-    for mode, ms in calls.items():
-        print(f"\nthe C call alone, {mode}: " + ", ".join(f"{t} thread(s) {v:.3f} ms" for t, v in ms.items()))
+    for mode, by in calls.items():
+        print(
+            f"\nthe C call alone, {mode}: "
+            + ", ".join(
+                f"{t} thread(s) {v['call_ms']:.3f} ms of a {v['step_ms']:.3f} ms step ({100 * v['share']:.0f} %)"
+                for t, v in by.items()
+            )
+            + f"; Amdahl's bound on 1 thread's share: {1 / (1 - by[1]['share']):.2f}x"
+        )
 
 
 if __name__ == "__main__":
