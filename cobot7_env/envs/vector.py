@@ -100,7 +100,8 @@ class NativeVectorEnv(SyncVectorEnv):
     Args:
         env_id: a registered cobot7 ID. num_envs: the number of envs, >= 1.
         num_threads: the threads the C call splits the arms over (None: ``os.cpu_count()``).
-        autoreset_mode: Gymnasium's (``AutoresetMode`` or its value), NEXT_STEP by default.
+        autoreset_mode: Gymnasium's (``AutoresetMode`` or its value), NEXT_STEP by default; with
+            DISABLED an ended env steps again after ``reset(options={"reset_mask": ...})``.
         copy: SyncVectorEnv's (return copies of the batched observations).
         env_kwargs: the envs' keyword arguments (``max_episode_steps`` included).
     """
@@ -117,6 +118,11 @@ class NativeVectorEnv(SyncVectorEnv):
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise Cobot7ValueError(f"num_envs: expected an int >= 1, got {num_envs!r}")
         self.num_threads = check_threads(num_threads)
+        names = tuple(m.value for m in AutoresetMode)
+        if not isinstance(autoreset_mode, AutoresetMode) and autoreset_mode not in names:  # before any env
+            raise Cobot7ValueError(
+                f"autoreset_mode: expected an AutoresetMode or one of {names}, got {autoreset_mode!r}"
+            )
         self.env_id = env_id
         fns = [lambda: gym.make(env_id, **env_kwargs) for _ in range(int(num_envs))]
         super().__init__(fns, copy=copy, autoreset_mode=autoreset_mode)

@@ -140,6 +140,27 @@ def test_terminations_and_the_other_autoreset_modes(calls):
     _run(native, sync, 40, seed=3, scale=5.0)
 
 
+def test_the_disabled_autoreset_mode_with_a_reset_mask(calls):
+    """DISABLED: the caller resets the ended envs (reset_mask); the others go on in the C call."""
+    native, sync = _pair("cobot7/TrackLine-v0", 3, AutoresetMode.DISABLED, plant="ideal", control="residual",
+                         max_episode_steps=7)
+    _same(native.reset(seed=4), sync.reset(seed=4), "reset")
+    rng, masked = np.random.default_rng(4), 0
+    for t in range(40):
+        a = rng.uniform(-1, 1, native.action_space.shape).astype(np.float32)
+        out = native.step(a)
+        _same(out, sync.step(a), f"step {t}")
+        done = out[2] | out[3]
+        if t == 2:  # env 0 started over early: from here the envs' episodes end at different steps
+            done = np.array([True, False, False])
+        if done.any():
+            masked += int(0 < done.sum() < 3)
+            # each its own options: SyncVectorEnv.reset pops reset_mask out of the dict
+            _same(native.reset(seed=t, options={"reset_mask": done}),
+                  sync.reset(seed=t, options={"reset_mask": done}), f"reset {t}")
+    assert masked >= 5 and sum(calls) == 3 * 40 and native.metadata["autoreset_mode"] == AutoresetMode.DISABLED
+
+
 def test_spaces_seeding_and_threads_match():
     native, sync = _pair("cobot7/Reach-v0", 4, plant="ideal", control="task")
     assert native.single_observation_space == sync.single_observation_space
@@ -172,6 +193,11 @@ def test_bad_input_is_refused_naming_it():
         gym.make_vec("cobot7/Reach-v0", 2, vectorization_mode="vector_entry_point", num_threads=2.0)
     with pytest.raises(Cobot7ValueError, match=r"num_envs: expected an int >= 1, got 0"):
         vector.NativeVectorEnv("cobot7/Reach-v0", 0)
+    with pytest.raises(Cobot7ValueError, match=r"autoreset_mode: expected an AutoresetMode or one of "
+                                               r"\('NextStep', 'SameStep', 'Disabled'\), got 'bogus'"):
+        gym.make_vec("cobot7/Reach-v0", 2, vectorization_mode="vector_entry_point", autoreset_mode="bogus")
+    assert gym.make_vec("cobot7/Reach-v0", 1, vectorization_mode="vector_entry_point",
+                        autoreset_mode="SameStep").autoreset_mode == AutoresetMode.SAME_STEP
     # a bad action of one env: refused before any arm moves, so the run goes on as sync's
     native, sync = _pair("cobot7/TrackLine-v0", 2, plant="ideal", control="residual")
     _same(native.reset(seed=1), sync.reset(seed=1), "reset")
