@@ -40,11 +40,10 @@ from ..model.params import N_JOINTS, Model
 from ..motion.control import ComputedTorqueController
 from ..plants.base import Plant, make_plant, plant_factory, plant_names, runaway
 from ..tasks.base import DEFAULT_JOINT_LIMITS, check_joint_limits
-from ._checks import REAL_KINDS, short_repr
+from ._checks import check_action, short_repr
 from .mismatch import PlantMismatch
 from .modes import CONTROL_MODES, MODES
 
-_FLOATS = (np.dtype(np.float32), np.dtype(np.float64))
 #: The engine of the environments unless ``plant=`` says otherwise.
 DEFAULT_PLANT = "pybullet"
 #: Most physics ticks in one env step (physics_hz / action_rate_hz): 10 s of simulated time per
@@ -141,6 +140,8 @@ class Arm:
 
     #: False: the modes' numpy code for every tick (the oracle of the C path; tests).
     compiled = True
+    #: stage()'s step, begun: (a64, a, clipped, ticks done, noise[, the mode's kept accumulators])
+    _plan: tuple | None = None
 
     def __init__(
         self,
@@ -223,39 +224,62 @@ class Arm:
         self.mode.reset(self.q, reference)
 
     def _checked(self, action) -> np.ndarray:
-        """The action as float64 before the clip to [-1, 1]: Cobot7TypeError names a non-real dtype
-        (str, complex, bool, object), Cobot7ValueError a bad shape or a NaN or inf."""
-        if type(action) is np.ndarray and action.dtype in _FLOATS and action.shape == (self.action_size,):
-            a = action.astype(np.float64, copy=False)  # the hot path: an array from a policy
-            if math.isfinite(sum(a.tolist())):  # else the exact check below names the entries
-                return a
-        try:
-            a = np.asarray(action)
-        except (TypeError, ValueError) as exc:  # ragged nesting
-            raise Cobot7ValueError(
-                f"action: expected real numbers, shape ({self.action_size},), in {self.control!r} mode: {exc}"
-            ) from None
-        if a.dtype.kind not in REAL_KINDS:
-            raise Cobot7TypeError(
-                f"action: expected real numbers (int or float), shape ({self.action_size},), "
-                f"got dtype {a.dtype} ({short_repr(action)})"
-            )
-        if a.shape != (self.action_size,):
-            raise Cobot7ValueError(
-                f"action must have shape ({self.action_size},) in {self.control!r} mode, got {a.shape}"
-            )
-        a = a.astype(np.float64, copy=False)
-        if not np.isfinite(a).all():
-            bad = [int(i) for i in np.flatnonzero(~np.isfinite(a))]
-            raise Cobot7ValueError(f"action has non-finite entries (NaN or inf) at indices {bad}: {a.tolist()}")
-        return a
+        """The action as float64 before the clip to [-1, 1] (:func:`._checks.check_action`)."""
+        return check_action(action, self.action_size, self.control)
 
-    def set_action(self, action) -> None:
-        """Check the action and run ``n_ticks`` physics ticks under it."""
+    def stage(self, action) -> tuple | None:
+        """:meth:`set_action`'s first half (:mod:`cobot7_env.envs.vector`): check the action, begin
+        the step; returns its ideal-plant call's arguments (``_c7.mode_ideal_step``'s), or None. The
+        caller runs the call, gives :meth:`staged` its result, then steps the env with the same action."""
+        self._plan = None
+        plan = self._begin(action)
+        mode, plant = self.mode, self.plant
+        args = None
+        # as _run_ticks's step_mode: a delay line or explicit friction needs the ticks in Python
+        if (
+            self.compiled
+            and self._explicit_friction is None
+            and self._delay_line is None
+            and hasattr(plant, "mode_args")
+        ):
+            ref = mode.compiled_reference() if mode.cfg is not None else False
+            if ref is not False:
+                cfg, st = cast(np.ndarray, mode.cfg), mode.state
+                kept = st[_c7.MODE_SAT], st[_c7.MODE_EFFORT]  # the constant path keeps its own
+                _c7.mode_begin(cfg, st, plan[1])
+                args = plant.mode_args(cfg, st, ref, self.tick, plan[4])  # type: ignore[union-attr]  # hasattr above
+                plan = (*plan, kept)
+        self._plan = plan
+        return args
+
+    def staged(self, done: int, contacts: int) -> None:
+        """The result of :meth:`stage`'s call (the ticks done, the stops' contacts)."""
+        cast(Plant, self.plant).mode_done(done, contacts)  # type: ignore[attr-defined]  # stage() checked it
+        plan = cast(tuple, self._plan)  # stage()'s
+        self._plan = (*plan[:3], done, *plan[4:])
+
+    def unstage(self) -> None:  # a vector step that raised before this arm's env stepped
+        self._plan = None
+
+    def _begin(self, action) -> tuple:
+        """(a64, a, clipped, None, noise): the checked action, clipped, and the step's torque noise
+        (drawn here, where it was always drawn: before the step's physics)."""
         a64 = self._checked(action)
         values = a64.tolist()  # finite: their max and min are the array's
         clipped = max(values) > 1.0 or min(values) < -1.0
         a = np.clip(a64, -1.0, 1.0) if clipped else a64.copy()  # a copy is clip's result in range
+        rng, std = cast(np.random.Generator, self.rng), self.torque_noise  # None only before reset()
+        noise = rng.normal(0.0, 1.0, (self.n_ticks, N_JOINTS)) * std if std is not None else None
+        return a64, a, clipped, None, noise
+
+    def set_action(self, action) -> None:
+        """Check the action and run ``n_ticks`` physics ticks under it."""
+        plan, self._plan = self._plan, None
+        if plan is None:
+            plan = self._begin(action)
+        elif self._checked(action).tolist() != plan[0].tolist():
+            raise Cobot7ValueError("action: not the action of this step's stage(); expected the same values")
+        _, a, clipped, done, noise = plan[:5]
         mode, n, plant = self.mode, self.n_ticks, cast(Plant, self.plant)  # None only before reset()
         overflowed = False
         try:
@@ -267,13 +291,19 @@ class Arm:
             ):
                 # Nothing changes within the step: one call, which the plant may run faster.
                 mode.begin(a)
-                plant.step_many(mode.torque(self.tick, 0, self.q, self.qd), n)
+                tau = mode.torque(self.tick, 0, self.q, self.qd)
+                if done is None:
+                    plant.step_many(tau, n)
+                else:  # staged: the ticks ran in stage()'s call; the mode's accumulators as they were
+                    mode.state[_c7.MODE_SAT], mode.state[_c7.MODE_EFFORT] = plan[5]
+                    if done < n:  # an overflow: step_many raises it as it would have
+                        plant.step_many(tau, n - done)
                 # Saturated here means the action was clipped (the torque itself is within tau_max);
                 # the effort is np.mean(a * a), without its wrapper.
                 sat, effort = clipped, float(np.add.reduce(a * a) / a.size)
                 self.tick += n
             else:
-                sat, effort = self._run_ticks(a)
+                sat, effort = self._run_ticks(a, noise, done)
         except PhysicsOverflowError:  # an engine's RK4 overflowed (the ideal plant's): the torque is
             sat, effort, overflowed = clipped, 0.0, True  # within tau_max, so it is the state's runaway
         self.saturated, self.effort = sat, effort
@@ -281,19 +311,22 @@ class Arm:
         if overflowed or runaway(self.q, self.qd):  # every engine's diverged state alike: the env ends the episode
             self.q, self.qd = np.full(N_JOINTS, np.nan), np.full(N_JOINTS, np.nan)
 
-    def _run_ticks(self, a: np.ndarray) -> tuple[bool, float]:
+    def _run_ticks(self, a: np.ndarray, noise: np.ndarray | None, done: int | None = None) -> tuple[bool, float]:
         """The step tick by tick: the mode's torque on the measured state, noise, saturation, friction.
         Compiled, each tick is one ``_c7.mode_tick`` (its saturation and effort summed in the mode's
-        state), or the ideal plant's ``step_mode`` runs them all; a tick C declines runs here."""
-        plant, rng = cast(Plant, self.plant), cast(np.random.Generator, self.rng)  # None only before reset()
+        state), or the ideal plant's ``step_mode`` runs them all (``done``: the ticks :meth:`stage`'s
+        call ran); a tick C declines runs here."""
+        plant = cast(Plant, self.plant)  # None only before reset()
         mode, n, tau_max, step, state = self.mode, self.n_ticks, self.model.tau_max, plant.step, plant.state
-        noise = rng.normal(0.0, 1.0, (n, N_JOINTS)) * self.torque_noise if self.torque_noise is not None else None
         sat, effort = False, 0.0
         q, qd, friction, delay = self.q, self.qd, self._explicit_friction, self._delay_line
         cfg, st, k0 = mode.cfg, mode.state, 0
         ref = mode.compiled_reference() if self.compiled and cfg is not None else False
         compiled = ref is not False
-        if compiled:
+        if done is not None:  # stage() began the step and ran its ideal-plant call
+            k0 = done
+            self.tick += k0
+        elif compiled:
             _c7.mode_begin(cfg, st, a)
             step_mode = getattr(plant, "step_mode", None)
             if step_mode is not None and friction is None and delay is None:
