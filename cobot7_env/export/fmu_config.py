@@ -48,7 +48,7 @@ def _defines(spec: FmuSpec, guid: str, n_params: int) -> list[str]:
         *(["#define MODEL_EXCHANGE"] if spec.model_exchange else []),
         "",
         f"#define NX {spec.nx}   /* continuous states */",
-        "#define NZ 0    /* event indicators */",
+        f"#define NZ {spec.nz}    /* event indicators */",
         f"#define DEFAULT_STEP_SIZE {fmt_num(DEFAULT_STEP_SIZE)}",
         f"#define STEP_SIZE_MIN {fmt_num(STEP_SIZE_MIN)}   /* s, range of step_size */",
         f"#define STEP_SIZE_MAX {fmt_num(STEP_SIZE_MAX)}",

@@ -35,6 +35,7 @@ class FmuSpec:
     config_lines: Callable[[Model], list[str]]
     stop_time: float
     nx: int
+    nz: int = 0  # event indicators
     model_exchange: bool = True
     directional_derivatives: bool = True
     fmi_versions: tuple[int, ...] = (2, 3)

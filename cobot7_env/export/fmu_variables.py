@@ -14,6 +14,7 @@ import numpy as np
 from ..errors import FmuBuildError
 from ..model.params import N_JOINTS, Model
 from .fmu_spec import FmuSpec
+from .fmu_stop_rows import stop_indicator_rows, stop_parameter_rows
 
 MODEL_IDENTIFIER = "Cobot7Dynamics"
 #: Co-Simulation RK4 step, s (docs/model.md#gains: RK4 at dt = 1 ms). A parameter of the FMU.
@@ -47,6 +48,7 @@ UNITS = {
     "m/s2": {"m": 1, "s": -2},
     "1/s": {"s": -1},
     "1/s2": {"s": -2},
+    "1": {},  # a switch, an event indicator (rad or N.m, by the joint's phase)
 }
 
 
@@ -72,6 +74,7 @@ class Variable:
     derivative_of: str | None = None  # name of the state this is the derivative of
     state: bool = False
     group: str = ""  # ModelData field
+    event_indicator: bool = False  # one of the FMU's event indicators (FMI 3.0 EventIndicator)
 
 
 def fmt_num(x: float) -> str:
@@ -208,7 +211,8 @@ def _parameter_rows(model: Model, q0: np.ndarray, n: int) -> list[dict]:
             c_name=f"q0_{_idx(i)}",
             unit="rad",
             start=float(q0[i]),
-            description=f"initial joint {i + 1} angle (default: Case 2 start seed); no joint-limit stops are modelled",
+            description=f"initial joint {i + 1} angle (default: Case 2 start seed); within q_min, q_max "
+            "when limit_stops = 1",
             group="q0",
             **par,
         )
@@ -301,6 +305,7 @@ def variables(model: Model | None = None) -> list[Variable]:
     model = model if model is not None else Model.default()
     q0 = np.radians(SPEC_START_Q_DEG["line"])
     rows = _state_rows(N_JOINTS) + _input_output_rows(N_JOINTS) + _parameter_rows(model, q0, N_JOINTS)
+    rows += stop_parameter_rows(model, N_JOINTS) + stop_indicator_rows(N_JOINTS)
     return [Variable(vr=k, **row) for k, row in enumerate(rows)]
 
 
@@ -397,14 +402,17 @@ DYNAMICS = FmuSpec(
     description="Rigid-body dynamics of the cobot7 7-DOF arm: M(q) qdd + C(q, qd) qd + g(q) + b qd "
     "= tau (RK4 at step_size in Co-Simulation)",
     variables=variables,
-    sources=("model.c", "c7dyn.c", "c7deriv.c"),
-    headers=("c7dyn.h", "c7deriv.h", "c7geom.h"),
+    sources=("model.c", "stops.c", "c7dyn.c", "c7deriv.c"),
+    headers=("stops.h", "c7dyn.h", "c7deriv.h", "c7geom.h"),
     depends=_dynamics_depends,
     config_lines=lambda model: [],
     stop_time=DEFAULT_STOP_TIME,
     nx=2 * N_JOINTS,
+    nz=2 * N_JOINTS,
     model_data_fields=(
         ("double p[N_C7_PARAMS];   /* derived: c7dyn.h parameter vector with gravity, damping and payload applied */"),
         "int derivativesValid;    /* qdd belongs to the current q, qd, tau, p */",
+        f"int held[{N_JOINTS}];    /* limit_stops: joint i rests on its stop (1 upper, -1 lower, 0 free) */",
+        f"double lambda[{N_JOINTS}];    /* derived with qdd: the stops' torques on the held joints, N.m */",
     ),
 )

@@ -153,7 +153,7 @@ def model_description(spec: FmuSpec, model: Model, guid: str, sources: tuple[str
         generationTool=f"cobot7_env.export.fmu {__version__}",
         version="1",
         variableNamingConvention="structured",
-        numberOfEventIndicators="0",
+        numberOfEventIndicators=str(spec.nz),
     )
     _interfaces(root, spec, sources)
     units_categories_experiment(root, spec, vs)

@@ -113,6 +113,9 @@ def _model_structure(root: ET.Element, spec: FmuSpec, arrays: list[ArrayVariable
     for a in arrays:  # no dependencies listed: each may depend on every start value
         if a.first.initial == "calculated":
             ET.SubElement(structure, "InitialUnknown", valueReference=str(a.vr))
+    for a in arrays:  # no dependencies listed: each may depend on every known
+        if a.first.event_indicator:
+            ET.SubElement(structure, "EventIndicator", valueReference=str(a.vr))
 
 
 def model_description(spec: FmuSpec, model: Model, token: str) -> str:

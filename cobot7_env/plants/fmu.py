@@ -14,12 +14,13 @@ The model's hard joint-speed limit ``qd_limit`` (none by default) is held here t
 plant (:func:`~cobot7_env.plants.base.hold_speed_limit`): after a step that outran it the state
 is corrected and the FMU restarts from it.
 
-The FMU models no joint-limit stops (its joints are free, as the model's). ``limit_stops=True``
-adds them here, in the wrapper, as :class:`~cobot7_env.plants.ideal.IdealPlant` does
-(:class:`~cobot7_env.plants.stops.LimitStops`, rigid and inelastic, after every step): the state
-is read after each step, and when a stop acts the FMU is restarted from the corrected state at
-the current time (``fmi2Reset``, then an initialisation with that state as q0, qd0 and
-``startTime`` = the step count times dt), so that the FMU itself stays the free arm it is.
+``limit_stops=True`` switches on the FMU's own joint-limit stops (its parameter ``limit_stops = 1``
+with the limits of ``model`` as ``q_min``, ``q_max``; docs/fmu.md#joint-stops): rigid and
+inelastic, with the impulse of :class:`~cobot7_env.plants.stops.LimitStops`, but as state events
+located inside each RK4 step, the joint held on its limit while pushed outward and released when
+the push reverses. The wrapper no longer corrects the state after a step (the ideal plant's
+stops act at the tick's end instead: the two agree up to the first contact, to the bit, and differ
+after it by the event's location within the tick; tests/plants/test_fmu.py).
 
 Divergence. The FMU ends a step whose solution leaves its runaway bounds with fmi2Error; the plant
 then reports a NaN state until the next ``reset``, as :class:`~cobot7_env.plants.mujoco.MujocoPlant`
@@ -43,7 +44,7 @@ from ..model.kinematics import check_q
 from ..model.params import N_JOINTS, Model
 from .base import PlantBase, check_damping, hold_speed_limit, speed_limit
 from .quiet import same_cwd
-from .stops import LimitStops, check_limit_stops
+from .stops import check_limit_stops
 
 if TYPE_CHECKING:
     from typing_extensions import Self  # typing.Self from Python 3.11
@@ -64,9 +65,9 @@ class FmuPlant(PlantBase):
             them at a reset without a new FMU.
         fmu_path: an existing FMU to load instead (its start values are used as they are).
         dt: the communication step and the FMU's RK4 step ``step_size``, s.
-        limit_stops: False (default): the FMU's free joints; True: rigid, inelastic stops at the
-            joint limits of ``model`` (the model file's if None; with ``fmu_path``, the FMU's
-            model must be that one), applied by this wrapper (the module docstring).
+        limit_stops: False (default): the FMU's free joints; True: the FMU's rigid, inelastic stops
+            at the joint limits of ``model`` (the model file's if None), its parameters (the
+            module docstring).
     """
 
     def __init__(
@@ -88,7 +89,6 @@ class FmuPlant(PlantBase):
         self.limit_stops = check_limit_stops(limit_stops)
         self.dt = dt
         self._model = model if model is not None else Model.default()  # the stops', set_payload's and the limit's
-        self._stops = LimitStops(self._model) if self.limit_stops else None
         tmp = Path(tempfile.mkdtemp(prefix="cobot7_fmu_plant_"))
         self._tmp: Path | None = tmp  # None once closed
         try:
@@ -118,6 +118,14 @@ class FmuPlant(PlantBase):
         self._vr_start = arr([f"q0[{i + 1}]" for i in range(_N)] + [f"qd0[{i + 1}]" for i in range(_N)] + ["step_size"])
         self._vr_damping = arr([f"damping[{i + 1}]" for i in range(_N)])
         self._vr_payload = arr(["payload_mass"] + [f"payload_offset[{k + 1}]" for k in range(3)])
+        if self.limit_stops and "limit_stops" not in vrs:
+            shutil.rmtree(tmp, ignore_errors=True)
+            raise Cobot7ValueError(
+                f"fmu_path: {path} has no limit_stops parameter (an FMU built before the FMU's own "
+                "stops); rebuild it with `cobot7 fmu build`"
+            )
+        stops = ["limit_stops"] + [f"q_{s}[{i + 1}]" for s in ("min", "max") for i in range(_N)]
+        self._vr_stops = arr(stops) if self.limit_stops else None
         self.damping: np.ndarray | None = None  # None: the FMU's own damping parameters
         self.payload: tuple[float, np.ndarray] | None = None  # None: the FMU's own payload parameters
         self._qd_limit = speed_limit(self._model)  # held here, as the stops: the FMU is the free arm
@@ -149,6 +157,9 @@ class FmuPlant(PlantBase):
         if self.damping is not None:
             b = (ctypes.c_double * _N)(*self.damping.tolist())
             fmu.fmi2SetReal(fmu.component, self._vr_damping, _N, b)
+        if self._vr_stops is not None:
+            stops = (ctypes.c_double * (2 * _N + 1))(1.0, *self._model.q_min, *self._model.q_max)
+            fmu.fmi2SetReal(fmu.component, self._vr_stops, 2 * _N + 1, stops)
         if self.payload is not None:
             mass, offset = self.payload
             load = (ctypes.c_double * 4)(mass, *offset.tolist())
@@ -202,13 +213,9 @@ class FmuPlant(PlantBase):
             self._diverged = True  # reported as MuJoCo's is: a NaN state until the next reset
             return
         self._steps += 1
-        if self._stops is not None or self._qd_limit is not None:
+        if self._qd_limit is not None and start is not None:
             q, qd = self.state()
-            stopped = self._stops is not None and self._stops.apply(q, qd)
-            # after the stops, as the ideal plant (their impulses move the other joints too)
-            limit = self._qd_limit
-            limited = start is not None and limit is not None and hold_speed_limit(limit, self.dt, start, q, qd).any()
-            if stopped or limited:
+            if hold_speed_limit(self._qd_limit, self.dt, start, q, qd).any():
                 self._start(q, qd)
 
     def state(self) -> tuple[np.ndarray, np.ndarray]:

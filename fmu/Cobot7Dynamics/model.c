@@ -24,6 +24,7 @@
 #include "c7dyn.h"
 #include "c7geom.h"
 #include "model.h"
+#include "stops.h"
 
 #define STATIC_CHECK(name, condition) typedef char static_check_##name[(condition) ? 1 : -1]
 STATIC_CHECK(n_params, N_C7_PARAMS == C7_NPARAMS);
@@ -39,8 +40,16 @@ STATIC_CHECK(qd0, vr_qd0_7 - vr_qd0_1 == C7_NJ - 1);
 STATIC_CHECK(payload_offset, vr_payload_offset3 - vr_payload_offset1 == 2);
 STATIC_CHECK(damping, vr_damping7 - vr_damping1 == C7_NJ - 1);
 STATIC_CHECK(gravity, vr_gravity3 - vr_gravity1 == 2);
-/* the parameters are the last block: q0_1 .. step_size */
-STATIC_CHECK(parameters, vr_q0_1 > vr_ee_phi && vr_step_size == N_VALUE_REFERENCES - 1);
+STATIC_CHECK(q_min, vr_q_min7 - vr_q_min1 == C7_NJ - 1);
+STATIC_CHECK(q_max, vr_q_max7 - vr_q_max1 == C7_NJ - 1);
+STATIC_CHECK(stop_indicator, vr_stop_indicator14 - vr_stop_indicator1 == NZ - 1);
+/* the parameters are one block, q0_1 .. step_size, then the stops' limit_stops .. q_max7, and the
+ * event indicators are the last value references */
+STATIC_CHECK(parameters, vr_q0_1 > vr_ee_phi && vr_limit_stops == vr_step_size + 1 &&
+                         vr_q_min1 == vr_limit_stops + 1 && vr_q_max1 == vr_q_min7 + 1 &&
+                         vr_stop_indicator1 == vr_q_max7 + 1 &&
+                         vr_stop_indicator14 == N_VALUE_REFERENCES - 1);
+STATIC_CHECK(nz, NZ == 2 * C7_NJ);
 
 #define M(v) (comp->s.modelData.v)
 #define IN_RANGE(vr, first, last) ((vr) >= (first) && (vr) <= (last))
@@ -57,7 +66,7 @@ static const char *variableName(ValueReference vr)
 
 static int isParameter(ValueReference vr)
 {
-    return vr >= vr_q0_1 && vr <= vr_step_size;
+    return vr >= vr_q0_1 && vr <= vr_q_max7;
 }
 
 /* The storage of a variable, or NULL (time, unknown value references). */
@@ -77,6 +86,11 @@ static double *variable(ModelData *md, ValueReference vr)
     if (IN_RANGE(vr, vr_damping1, vr_damping7)) return &md->damping[vr - vr_damping1];
     if (IN_RANGE(vr, vr_gravity1, vr_gravity3)) return &md->gravity[vr - vr_gravity1];
     if (vr == vr_step_size) return &md->step_size;
+    if (vr == vr_limit_stops) return &md->limit_stops;
+    if (IN_RANGE(vr, vr_q_min1, vr_q_min7)) return &md->q_min[vr - vr_q_min1];
+    if (IN_RANGE(vr, vr_q_max1, vr_q_max7)) return &md->q_max[vr - vr_q_max1];
+    if (IN_RANGE(vr, vr_stop_indicator1, vr_stop_indicator14))
+        return &md->stop_indicator[vr - vr_stop_indicator1];
     return NULL;
 }
 
@@ -93,6 +107,12 @@ static int parameterRange(ValueReference vr, double *lo, double *hi, const char 
         *unit = vr == vr_payload_mass ? "kg" : "N.m.s/rad";
         return 1;
     }
+    if (vr == vr_limit_stops) {
+        *lo = 0.0;
+        *hi = 1.0;
+        *unit = "";
+        return 1;
+    }
     if (vr == vr_step_size) {
         *lo = STEP_SIZE_MIN;
         *hi = STEP_SIZE_MAX;
@@ -107,6 +127,9 @@ static int parameterValid(ValueReference vr, double value)
 {
     double lo, hi;
     const char *unit;
+    if (vr == vr_limit_stops) {
+        return value == 0.0 || value == 1.0;  /* a switch: off or on */
+    }
     return isFiniteReal(value) &&
            (!parameterRange(vr, &lo, &hi, &unit) || (value >= lo && value <= hi));
 }
@@ -120,6 +143,9 @@ static Status refuseParameter(ModelInstance *comp, const char *where, ValueRefer
     if (!isFiniteReal(value)) {
         logError(comp, "%s: %s = %g is not finite (value reference %u).", where, name, value,
                  (unsigned)vr);
+    } else if (vr == vr_limit_stops) {
+        logError(comp, "%s: %s = %g must be 0 (free joints) or 1 (joint-limit stops).", where,
+                 name, value);
     } else if (parameterRange(vr, &lo, &hi, &unit) && hi == HUGE_VAL) {
         logError(comp, "%s: %s = %g %s must be >= %g.", where, name, value, unit, lo);
     } else {
@@ -177,6 +203,19 @@ static Status updateDerivatives(ModelInstance *comp)
     if (M(derivativesValid)) {
         return OK;
     }
+    if (stopsOn(&comp->s.modelData) && anyHeld(&comp->s.modelData)) {
+        /* a joint on its stop: its acceleration zero, the stop's torque lambda (stops.c); no
+         * split part then (hasSplitPart) */
+        rc = constrainedDynamics(M(p), &comp->s.modelData, M(qdd), M(lambda));
+        if (rc != C7_OK) {
+            logError(comp, "the dynamics on the joint stops failed at t = %.9g s (c7 error %d: "
+                     "the mass matrix is not positive definite).", comp->s.time, rc);
+            return Error;
+        }
+        M(derivativesValid) = 1;
+        return OK;
+    }
+    memset(M(lambda), 0, sizeof(M(lambda)));
     /* rk4Step's RK4 between the exact damping flows (splitOut): the dynamics without damping */
     rc = c7_forward_dynamics(comp->splitOut && c7_split_damping(M(p), p0, b) ? p0 : M(p), M(q), M(qd),
                              M(tau), M(qdd));
@@ -236,12 +275,14 @@ Status getFloat64(ModelInstance *comp, ValueReference vr, double *value)
         *value = comp->s.time;
         return OK;
     }
-    if (IN_RANGE(vr, vr_der_qd1, vr_der_qd7)) {
+    if (IN_RANGE(vr, vr_der_qd1, vr_der_qd7) ||
+        IN_RANGE(vr, vr_stop_indicator1, vr_stop_indicator14)) {
         Status status;
         followStartParameters(comp);
         if ((status = updateDerivatives(comp)) > Warning) {
             return status;
         }
+        stopIndicators(&comp->s.modelData, M(stop_indicator));
     }
     slot = variable(&comp->s.modelData, vr);
     if (!slot) {
@@ -301,6 +342,13 @@ Status checkParameters(ModelInstance *comp)
     if (vr >= 0) {
         return refuseParameter(comp, "invalid parameters", (ValueReference)vr,
                                *variable(&comp->s.modelData, (ValueReference)vr));
+    }
+    if (stopsOn(&comp->s.modelData) && (vr = firstStartOutsideLimits(&comp->s.modelData)) >= 0) {
+        logError(comp, "invalid parameters: limit_stops = 1 but q0[%d] = %.17g rad is not within "
+                 "[q_min[%d], q_max[%d]] = [%.17g, %.17g] rad (the start state must lie within "
+                 "the limits, q_min < q_max).", vr + 1, M(q0)[vr], vr + 1, vr + 1, M(q_min)[vr],
+                 M(q_max)[vr]);
+        return Error;
     }
     rc = c7_forward_dynamics(M(p), M(q0), M(qd0), M(tau), qdd);
     if (rc != C7_OK) {
@@ -362,12 +410,23 @@ Status getDerivatives(ModelInstance *comp, double dx[], size_t nx)
     }
     memcpy(dx, M(qd), sizeof(M(qd)));
     memcpy(dx + C7_NJ, M(qdd), sizeof(M(qdd)));
+    if (stopsOn(&comp->s.modelData)) {
+        size_t j;
+        for (j = 0; j < C7_NJ; ++j) {
+            if (M(held)[j]) {
+                dx[j] = 0.0;  /* at rest on the stop, whatever round-off gave qd */
+            }
+        }
+    }
     return OK;
 }
 
 int hasSplitPart(ModelInstance *comp)
 {
     int i;
+    if (anyHeld(&comp->s.modelData)) {
+        return 0;  /* the damping's exact flow would move the held joints: plain RK4 */
+    }
     for (i = 0; i < C7_NJ; ++i) {
         if (M(damping)[i] != 0.0) {
             return 1;
@@ -402,7 +461,38 @@ Status applySplitPart(ModelInstance *comp, double h)
 
 Status eventUpdate(ModelInstance *comp)
 {
-    (void)comp;  /* no discrete states, no events */
+    int changed = 0, rc;
+    if (!stopsOn(&comp->s.modelData)) {
+        return OK;  /* no discrete states, no events */
+    }
+    followStartParameters(comp);
+    rc = stopsEventUpdate(&comp->s.modelData, &changed);
+    if (rc != C7_OK) {
+        logError(comp, "the joint stops' event failed at t = %.9g s (c7 error %d: the mass matrix "
+                 "is not positive definite).", comp->s.time, rc);
+        return Error;
+    }
+    if (changed) {
+        comp->valuesChanged = 1;
+        logEvent(comp, "t = %.17g s: a joint reached its stop (q, qd set on it).", comp->s.time);
+    }
+    return OK;
+}
+
+int eventsActive(ModelInstance *comp)
+{
+    return stopsOn(&comp->s.modelData);
+}
+
+Status getEventIndicators(ModelInstance *comp, double z[], size_t nz)
+{
+    Status status;
+    (void)nz;
+    followStartParameters(comp);
+    if ((status = updateDerivatives(comp)) > Warning) {
+        return status;
+    }
+    stopIndicators(&comp->s.modelData, z);
     return OK;
 }
 
@@ -601,6 +691,16 @@ static const char *invalidModelDataField(ModelInstance *comp, const ModelData *m
     if (!allFinite(md->qdd, C7_NJ) || !allFinite(md->ee, 6)) return "qdd, ee (not finite)";
     if ((*parameter = firstInvalidParameter(md)) >= 0) return NULL;
     if (md->derivativesValid != 0 && md->derivativesValid != 1) return "derivativesValid";
+    if (!allFinite(md->lambda, C7_NJ) || !allFinite(md->stop_indicator, NZ)) return "lambda";
+    {
+        int j;
+        for (j = 0; j < C7_NJ; ++j) {
+            if (md->held[j] < -1 || md->held[j] > 1) return "held";
+            if (md->held[j] != 0 && (md->limit_stops == 0.0 ||
+                                     md->q[j] != (md->held[j] == 1 ? md->q_max[j] : md->q_min[j])))
+                return "held (a joint held off its stop, or with limit_stops = 0)";
+        }
+    }
     derived = *md;  /* p is derived from the parameters: it must be what they give */
     updateParameters(&derived);
     if (memcmp(derived.p, md->p, sizeof(md->p)) != 0) return "p (not the parameters' value)";

@@ -370,11 +370,15 @@ fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *eventInfo)
     if (!eventInfo) {
         FAIL("fmi2NewDiscreteStates: eventInfo is NULL.");
     }
+    S->valuesChanged = 0;
     CALL(eventUpdate(S));
-    eventInfo->newDiscreteStatesNeeded = fmi2False;
+    if (S->valuesChanged) {
+        S->s.isDirtyValues = 1;
+    }
+    eventInfo->newDiscreteStatesNeeded = fmi2False;  /* eventUpdate iterates to consistency */
     eventInfo->terminateSimulation = fmi2False;
     eventInfo->nominalsOfContinuousStatesChanged = fmi2False;
-    eventInfo->valuesOfContinuousStatesChanged = fmi2False;
+    eventInfo->valuesOfContinuousStatesChanged = S->valuesChanged ? fmi2True : fmi2False;
     eventInfo->nextEventTimeDefined = fmi2False;
     eventInfo->nextEventTime = 0.0;
     END_FUNCTION()
@@ -438,10 +442,18 @@ fmi2Status fmi2GetDerivatives(fmi2Component c, fmi2Real derivatives[], size_t nx
 fmi2Status fmi2GetEventIndicators(fmi2Component c, fmi2Real eventIndicators[], size_t ni)
 {
     BEGIN_FUNCTION(fmi2GetEventIndicators)
-    (void)eventIndicators;
-    if (ni != 0) {
-        FAIL("fmi2GetEventIndicators: ni = %u, the model has no event indicators.", (unsigned)ni);
+    if (ni != NZ) {
+        FAIL("fmi2GetEventIndicators: ni = %u, the model has %u event indicators.", (unsigned)ni,
+             (unsigned)NZ);
     }
+#if NZ > 0
+    if (!eventIndicators) {
+        FAIL("fmi2GetEventIndicators: eventIndicators is NULL.");
+    }
+    CALL(getEventIndicators(S, eventIndicators, ni));
+#else
+    (void)eventIndicators;
+#endif
     END_FUNCTION()
 }
 

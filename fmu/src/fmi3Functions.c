@@ -600,12 +600,18 @@ fmi3Status fmi3UpdateDiscreteStates(fmi3Instance c, fmi3Boolean *discreteStatesN
                                     fmi3Float64 *nextEventTime)
 {
     BEGIN_FUNCTION(fmi3UpdateDiscreteStates)
+    S->valuesChanged = 0;
     CALL(eventUpdate(S));
+    if (S->valuesChanged) {
+        S->s.isDirtyValues = 1;
+    }
     /* every output argument may be NULL (FMI 3.0: the importer is not interested) */
     if (discreteStatesNeedUpdate) *discreteStatesNeedUpdate = fmi3False;
     if (terminateSimulation) *terminateSimulation = fmi3False;
     if (nominalsOfContinuousStatesChanged) *nominalsOfContinuousStatesChanged = fmi3False;
-    if (valuesOfContinuousStatesChanged) *valuesOfContinuousStatesChanged = fmi3False;
+    if (valuesOfContinuousStatesChanged) {
+        *valuesOfContinuousStatesChanged = S->valuesChanged ? fmi3True : fmi3False;
+    }
     if (nextEventTimeDefined) *nextEventTimeDefined = fmi3False;
     if (nextEventTime) *nextEventTime = 0.0;
     END_FUNCTION()
@@ -671,10 +677,18 @@ fmi3Status fmi3GetContinuousStateDerivatives(fmi3Instance c, fmi3Float64 derivat
 fmi3Status fmi3GetEventIndicators(fmi3Instance c, fmi3Float64 eventIndicators[], size_t ni)
 {
     BEGIN_FUNCTION(fmi3GetEventIndicators)
-    (void)eventIndicators;
-    if (ni != 0) {
-        FAIL("fmi3GetEventIndicators: nEventIndicators = %u, the model has none.", (unsigned)ni);
+    if (ni != NZ) {
+        FAIL("fmi3GetEventIndicators: nEventIndicators = %u, the model has %u.", (unsigned)ni,
+             (unsigned)NZ);
     }
+#if NZ > 0
+    if (!eventIndicators) {
+        FAIL("fmi3GetEventIndicators: eventIndicators is NULL.");
+    }
+    CALL(getEventIndicators(S, eventIndicators, ni));
+#else
+    (void)eventIndicators;
+#endif
     END_FUNCTION()
 }
 

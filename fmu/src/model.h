@@ -92,6 +92,8 @@ typedef struct ModelInstance {
                              of an FMU state (the master's setting, as the step size is) */
     int splitOut;         /* solver.c's rk4Step: getDerivatives leaves the model's split part out
                              (leaveOutSplitPart); not part of an FMU state (0 between calls) */
+    int valuesChanged;    /* set by eventUpdate when it changed the continuous states (the
+                             wrapper clears it before the call); not part of an FMU state */
 } ModelInstance;
 
 /* The name of an API function as the instance's FMI version spells it, for messages of the
@@ -130,6 +132,15 @@ Status getDerivatives(ModelInstance *comp, double dx[], size_t nx);
 
 /* Discrete-state update at an event (Model Exchange) and after each solver step. */
 Status eventUpdate(ModelInstance *comp);
+
+#if NZ > 0
+/* A model with event indicators (NZ > 0) also provides: whether its indicators can change sign
+ * under the current parameters (0: they are constant, and Co-Simulation steps exactly as a model
+ * without events), and the NZ indicators at the current values (a state event where one changes
+ * sign; eventUpdate handles it). */
+int eventsActive(ModelInstance *comp);
+Status getEventIndicators(ModelInstance *comp, double z[], size_t nz);
+#endif
 
 /* The fixed solver step of Co-Simulation, s (a parameter of the model, in
  * [STEP_SIZE_MIN, STEP_SIZE_MAX]). */

@@ -108,6 +108,91 @@ Status rk4Step(ModelInstance *comp, double h)
     return applySplitPart(comp, 0.5 * h);
 }
 
+#if NZ > 0
+/* Event location: an event is placed within this fraction of the solver step (1 ps at 1 ms);
+ * each step may hold at most MAX_EVENTS_PER_STEP events (more is chattering, refused). */
+#define EVENT_TIME_TOL 1e-9
+#define MAX_EVENTS_PER_STEP 64
+
+/* Whether an indicator changed sign from z0 to z1 (from zero: not yet; it must leave zero). */
+static int crossed(const double z0[], const double z1[])
+{
+    int i;
+    for (i = 0; i < NZ; ++i) {
+        if ((z0[i] > 0.0 && z1[i] <= 0.0) || (z0[i] < 0.0 && z1[i] >= 0.0)) {
+            return 1;
+        }
+    }
+    return 0;
+}
+
+/* One solver step of length h with state events: an RK4 step; if an indicator changed sign in
+ * it, the event time is found by bisection on the step length (each trial one RK4 step from the
+ * step's start, to EVENT_TIME_TOL * h), the state is taken just past it, eventUpdate handles the
+ * event, and the rest of the step follows from there. */
+static Status eventStep(ModelInstance *comp, double h)
+{
+    double x0[NX_ALLOC], z0[NZ], z1[NZ];
+    const size_t nx = getNumberOfContinuousStates(comp);
+    const double tol = EVENT_TIME_TOL * h;
+    double rest = h;
+    int events = 0;
+    Status status;
+    while (rest > 0.0) {
+        double lo = 0.0, hi = rest;
+        if ((status = getContinuousStates(comp, x0, nx)) > Warning ||
+            (status = getEventIndicators(comp, z0, NZ)) > Warning ||
+            (status = rk4Step(comp, rest)) > Warning ||
+            (status = getEventIndicators(comp, z1, NZ)) > Warning) {
+            return status;
+        }
+        if (!crossed(z0, z1)) {
+            return OK;
+        }
+        while (hi - lo > tol) {
+            const double mid = 0.5 * (lo + hi);
+            if ((status = setContinuousStates(comp, x0, nx)) > Warning ||
+                (status = rk4Step(comp, mid)) > Warning ||
+                (status = getEventIndicators(comp, z1, NZ)) > Warning) {
+                return status;
+            }
+            if (crossed(z0, z1)) {
+                hi = mid;
+            } else {
+                lo = mid;
+            }
+        }
+        if ((status = setContinuousStates(comp, x0, nx)) > Warning ||
+            (status = rk4Step(comp, hi)) > Warning) {
+            return status;
+        }
+        logEvent(comp, "%s: state event at t = %.17g s (within %.3g s).", DO_STEP(comp),
+                 comp->s.time + (h - rest) + hi, tol);
+        if ((status = eventUpdate(comp)) > Warning) {
+            return status;
+        }
+        if (++events > MAX_EVENTS_PER_STEP) {
+            logError(comp, "%s: more than %d state events in the solver step from t = %.17g s "
+                     "(chattering).", DO_STEP(comp), MAX_EVENTS_PER_STEP, comp->s.time);
+            return Error;
+        }
+        rest -= hi;
+    }
+    return OK;
+}
+#endif
+
+/* One solver step of length h: with state events where the model has active ones. */
+static Status solverStep(ModelInstance *comp, double h)
+{
+#if NZ > 0
+    if (eventsActive(comp)) {
+        return eventStep(comp, h);
+    }
+#endif
+    return rk4Step(comp, h);
+}
+
 /* The arguments of fmi2DoStep: finite, a step > 0 that needs at most MAX_SUBSTEPS RK4 steps
  * of h, from the FMU's own time (within tol). */
 static Status checkStep(ModelInstance *comp, double currentCommunicationPoint,
@@ -168,6 +253,13 @@ Status doCommunicationStep(ModelInstance *comp, double currentCommunicationPoint
         return status;
     }
     endTime = currentCommunicationPoint + communicationStepSize;
+#if NZ > 0
+    /* the inputs set since the last step may engage or release a stop: an event at the
+     * communication point, before the step */
+    if (eventsActive(comp) && (status = eventUpdate(comp)) > Warning) {
+        return status;
+    }
+#endif
     /* Where a double's resolution is coarser than h, the step grid stands still: refuse that up
      * front rather than after MAX_SUBSTEPS steps that advance nothing (found by fuzz/) */
     if (!(comp->s.anchorTime + (double)(comp->s.nSteps + 1) * h > comp->s.time)) {
@@ -182,7 +274,7 @@ Status doCommunicationStep(ModelInstance *comp, double currentCommunicationPoint
                      MAX_SUBSTEPS, currentCommunicationPoint, h);
             return Error;
         }
-        if ((status = rk4Step(comp, h)) > Warning) {
+        if ((status = solverStep(comp, h)) > Warning) {
             return status;
         }
         comp->s.nSteps += 1;
@@ -198,7 +290,7 @@ Status doCommunicationStep(ModelInstance *comp, double currentCommunicationPoint
         logEvent(comp, "%s: communicationStepSize = %.17g s is not a multiple of the "
                  "solver step %.17g s: last substep shortened to %.17g s.", DO_STEP(comp),
                  communicationStepSize, h, rest);
-        if ((status = rk4Step(comp, rest)) > Warning) {
+        if ((status = solverStep(comp, rest)) > Warning) {
             return status;
         }
         comp->s.anchorTime = endTime;

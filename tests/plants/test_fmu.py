@@ -75,10 +75,13 @@ def test_without_a_path_the_plant_loads_the_cached_fmu(fmu_path, tmp_path, monke
     assert cached.stat().st_mtime_ns == stamp
 
 
-def test_limit_stops_in_the_wrapper_equal_the_ideal_plants(fmu_path):
-    """limit_stops=True: the wrapper applies the ideal plant's stops and restarts the FMU from the
-    corrected state at the current time: under random full torques the two agree to the bit, every
-    tick inside the limits, and the FMU's time runs on."""
+def test_limit_stops_are_the_fmus_own_and_equal_the_ideal_plants_until_a_contact(fmu_path):
+    """limit_stops=True: the FMU's own stops (its parameter limit_stops = 1; no restart from a
+    corrected state). Under random full torques: to the bit the ideal plant's trajectory up to the
+    tick before the first contact (the same RK4; after it the ideal plant's stops act at the
+    tick's end, the FMU's at the located event, tests/export/test_fmu_stops.py), every tick inside
+    the limits (tolerance 0, as before: the event puts the joint on its limit), a joint on a limit
+    at rest on it, contacts found, and the FMU's time runs on."""
     from cobot7_env.plants.fmu import FmuPlant
     from cobot7_env.plants.ideal import IdealPlant
 
@@ -87,17 +90,21 @@ def test_limit_stops_in_the_wrapper_equal_the_ideal_plants(fmu_path):
     with fmu:
         for p in (fmu, ideal):
             p.reset(Q0)
-        hits = 0
+        hits, contact = 0, False
         for _ in range(150):
             tau = rng.uniform(-1.0, 1.0, 7) * model.tau_max
             for _ in range(10):
                 fmu.step(tau)
                 ideal.step(tau)
                 (q, qd), (qi, qdi) = fmu.state(), ideal.state()
-                np.testing.assert_array_equal(q, qi)
-                np.testing.assert_array_equal(qd, qdi)
+                on = (q == model.q_min) | (q == model.q_max)
+                contact = contact or bool(on.any() or np.any((qi == model.q_min) | (qi == model.q_max)))
+                if not contact:
+                    np.testing.assert_array_equal(q, qi)
+                    np.testing.assert_array_equal(qd, qdi)
                 assert np.all(q >= model.q_min) and np.all(q <= model.q_max)
-                hits += int(np.any((q == model.q_min) | (q == model.q_max)))
+                assert np.all(qd[on] == 0.0)
+                hits += int(on.any())
         assert hits > 0 and fmu.time == pytest.approx(1.5, abs=1e-12)
 
 

@@ -1,0 +1,279 @@
+/*
+ * stops.c - the joint-limit stops of Cobot7Dynamics (stops.h): the constrained dynamics of the
+ * held joints, the event indicators and the event update (impulse and hold set).
+ */
+#include <math.h>
+#include <string.h>
+
+#include "c7dyn.h"
+#include "stops.h"
+
+#define NJ C7_NJ
+/* Velocities and torques within this of zero count as zero (round-off of the solves below). */
+#define STOP_TOL 1e-12
+
+int stopsOn(const ModelData *md)
+{
+    return md->limit_stops != 0.0;
+}
+
+int anyHeld(const ModelData *md)
+{
+    int j;
+    for (j = 0; j < NJ; ++j) {
+        if (md->held[j]) {
+            return 1;
+        }
+    }
+    return 0;
+}
+
+/* Cholesky A = L L^T of the n x n block of M (row stride NJ) on the joints idx[0..n-1]; -1 if
+ * not positive definite. */
+static int cholesky(const double *M, const int *idx, int n, double *L)
+{
+    int i, j, k;
+    for (i = 0; i < n; ++i) {
+        for (j = 0; j <= i; ++j) {
+            double s = M[idx[i] * NJ + idx[j]];
+            for (k = 0; k < j; ++k) {
+                s -= L[i * NJ + k] * L[j * NJ + k];
+            }
+            if (i == j) {
+                if (!(s > 0.0)) {
+                    return -1;
+                }
+                L[i * NJ + i] = sqrt(s);
+            } else {
+                L[i * NJ + j] = s / L[j * NJ + j];
+            }
+        }
+    }
+    return 0;
+}
+
+/* x = A^-1 b for A = L L^T (n x n, row stride NJ); x may alias b. */
+static void choleskySolve(const double *L, int n, const double *b, double *x)
+{
+    int i, k;
+    for (i = 0; i < n; ++i) {
+        double s = b[i];
+        for (k = 0; k < i; ++k) {
+            s -= L[i * NJ + k] * x[k];
+        }
+        x[i] = s / L[i * NJ + i];
+    }
+    for (i = n - 1; i >= 0; --i) {
+        double s = x[i];
+        for (k = i + 1; k < n; ++k) {
+            s -= L[k * NJ + i] * x[k];
+        }
+        x[i] = s / L[i * NJ + i];
+    }
+}
+
+/* qdd_F = M_FF^-1 r_F on the free joints F, qdd_S = 0 on the held ones S, and the stops'
+ * torques lambda_S = M_SF qdd_F - r_S (M qdd = r + lambda), r = tau - bias. */
+static int solveHeld(const double *M, const double *r, const int *held, double *qdd,
+                     double *lambda)
+{
+    int freeIdx[NJ], nf = 0, i, j;
+    double L[NJ * NJ], x[NJ];
+    for (j = 0; j < NJ; ++j) {
+        if (!held[j]) {
+            x[nf] = r[j];
+            freeIdx[nf++] = j;
+        }
+    }
+    if (nf > 0 && cholesky(M, freeIdx, nf, L) != 0) {
+        return C7_ERR_NOT_PD;
+    }
+    if (nf > 0) {
+        choleskySolve(L, nf, x, x);
+    }
+    memset(qdd, 0, NJ * sizeof(double));
+    for (i = 0; i < nf; ++i) {
+        qdd[freeIdx[i]] = x[i];
+    }
+    for (j = 0; j < NJ; ++j) {
+        lambda[j] = 0.0;
+        if (held[j]) {
+            double s = -r[j];
+            for (i = 0; i < NJ; ++i) {
+                s += M[j * NJ + i] * qdd[i];
+            }
+            lambda[j] = s;
+        }
+    }
+    return C7_OK;
+}
+
+/* r = tau - (C qd + g + b qd): the inverse dynamics at qdd = 0 (eq. 19), and M(q) (eq. 21). */
+static int massAndForce(const double *p, const ModelData *md, double *M, double *r)
+{
+    const double zero[NJ] = {0.0};
+    double bias[NJ];
+    int rc, j;
+    if ((rc = c7_mass_matrix(p, md->q, M)) != C7_OK ||
+        (rc = c7_rnea(p, md->q, md->qd, zero, bias)) != C7_OK) {
+        return rc;
+    }
+    for (j = 0; j < NJ; ++j) {
+        r[j] = md->tau[j] - bias[j];
+    }
+    return C7_OK;
+}
+
+int constrainedDynamics(const double *p, const ModelData *md, double *qdd, double *lambda)
+{
+    double M[NJ * NJ], r[NJ];
+    int rc = massAndForce(p, md, M, r);
+    return rc != C7_OK ? rc : solveHeld(M, r, md->held, qdd, lambda);
+}
+
+void stopIndicators(const ModelData *md, double *z)
+{
+    int j;
+    for (j = 0; j < NJ; ++j) {
+        if (!stopsOn(md)) {
+            z[2 * j] = z[2 * j + 1] = 1.0;  /* no stops: never a sign change */
+            continue;
+        }
+        /* free: the distance to each limit; held on a limit: that stop's inward torque
+         * (-side * lambda, >= 0 while it pushes), which turns negative at the release */
+        z[2 * j] = md->held[j] == -1 ? md->lambda[j] : md->q[j] - md->q_min[j];
+        z[2 * j + 1] = md->held[j] == 1 ? -md->lambda[j] : md->q_max[j] - md->q[j];
+    }
+}
+
+/* The joints' velocities to zero on the set side[j] != 0 by impulses of their stops, each
+ * pushing inward; a joint whose impulse would have to pull leaves the set (it moves inward
+ * afterwards) and the rest are solved again, until every impulse pushes (an active-set solve
+ * of the impact's complementarity problem; one joint: exact). */
+static int impact(const double *M, double *qd, int *side)
+{
+    int on[NJ], n, i, j, k, iter, all[NJ];
+    double L[NJ * NJ], Minv[NJ][NJ], W[NJ * NJ], LW[NJ * NJ], mu[NJ], e[NJ];
+    for (j = 0; j < NJ; ++j) {
+        all[j] = j;
+    }
+    if (cholesky(M, all, NJ, L) != 0) {
+        return C7_ERR_NOT_PD;
+    }
+    for (j = 0; j < NJ; ++j) { /* column j of M^-1 */
+        memset(e, 0, sizeof e);
+        e[j] = 1.0;
+        choleskySolve(L, NJ, e, Minv[j]);
+    }
+    for (iter = 0; iter <= NJ; ++iter) {
+        int bad = -1;
+        for (n = 0, j = 0; j < NJ; ++j) {
+            if (side[j]) {
+                on[n++] = j;
+            }
+        }
+        if (n == 0) {
+            return C7_OK;
+        }
+        for (i = 0; i < n; ++i) { /* W = (M^-1)_SS: row stride NJ, as cholesky reads it */
+            for (k = 0; k < n; ++k) {
+                W[on[i] * NJ + on[k]] = Minv[on[k]][on[i]];
+            }
+            mu[i] = qd[on[i]];
+        }
+        if (cholesky(W, on, n, LW) != 0) {
+            return C7_ERR_NOT_PD;
+        }
+        choleskySolve(LW, n, mu, mu); /* qd+ = qd - M^-1 E mu: zero on the set */
+        for (i = 0; i < n && bad < 0; ++i) {
+            /* the impulse -mu_i acts inward: side * mu >= 0 */
+            if (side[on[i]] * mu[i] < -STOP_TOL) {
+                bad = on[i];
+            }
+        }
+        if (bad >= 0) {
+            side[bad] = 0;
+            continue;
+        }
+        for (j = 0; j < NJ; ++j) {
+            for (i = 0; i < n; ++i) {
+                qd[j] -= Minv[on[i]][j] * mu[i];
+            }
+        }
+        for (i = 0; i < n; ++i) {
+            qd[on[i]] = 0.0;  /* exactly at rest on the stop */
+        }
+        return C7_OK;
+    }
+    return C7_OK;
+}
+
+int stopsEventUpdate(ModelData *md, int *changed)
+{
+    double M[NJ * NJ], r[NJ], qdd[NJ];
+    int side[NJ], j, rc, iter, moving = 0;
+    *changed = 0;
+    if (!stopsOn(md)) {
+        return C7_OK;
+    }
+    for (j = 0; j < NJ; ++j) { /* the joints on a stop and not leaving it */
+        const int hi = md->q[j] >= md->q_max[j], lo = md->q[j] <= md->q_min[j];
+        side[j] = md->held[j];
+        if (side[j] || !(hi || lo)) {
+            continue;
+        }
+        side[j] = hi ? 1 : -1;
+        if ((hi && md->q[j] > md->q_max[j]) || (lo && md->q[j] < md->q_min[j])) {
+            md->q[j] = hi ? md->q_max[j] : md->q_min[j];
+            *changed = 1;
+        }
+        if (side[j] * md->qd[j] < -STOP_TOL) {
+            side[j] = 0;  /* on the limit but moving inward: free */
+        } else if (md->qd[j] != 0.0) {
+            moving = 1;
+        }
+    }
+    if ((rc = massAndForce(md->p, md, M, r)) != C7_OK) {
+        return rc;
+    }
+    if (moving) {
+        if ((rc = impact(M, md->qd, side)) != C7_OK) {
+            return rc;
+        }
+        *changed = 1;
+        if ((rc = massAndForce(md->p, md, M, r)) != C7_OK) {  /* the bias of the new qd */
+            return rc;
+        }
+    }
+    for (iter = 0; iter <= NJ; ++iter) { /* the hold set: release the first joint pulled */
+        int release = -1;
+        if ((rc = solveHeld(M, r, side, qdd, md->lambda)) != C7_OK) {
+            return rc;
+        }
+        for (j = 0; j < NJ && release < 0; ++j) {
+            if (side[j] && side[j] * md->lambda[j] > 0.0) {
+                release = j;
+            }
+        }
+        if (release < 0) {
+            break;
+        }
+        side[release] = 0;
+    }
+    for (j = 0; j < NJ; ++j) {
+        md->held[j] = side[j];
+    }
+    md->derivativesValid = 0;
+    return C7_OK;
+}
+
+int firstStartOutsideLimits(const ModelData *md)
+{
+    int j;
+    for (j = 0; j < NJ; ++j) {
+        if (!(md->q_min[j] < md->q_max[j]) || md->q0[j] < md->q_min[j] || md->q0[j] > md->q_max[j]) {
+            return j;
+        }
+    }
+    return -1;
+}

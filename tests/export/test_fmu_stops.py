@@ -1,0 +1,220 @@
+"""The dynamics FMU's joint-limit stops (issue 29 item 1; fmu/Cobot7Dynamics/stops.c): with the
+parameter ``limit_stops = 1`` a joint driven into its stop by a constant torque is stopped there,
+held while pushed outward and released when the torque reverses, as a state event in Model
+Exchange (FMPy's CVode, FMI 2.0 and 3.0) and inside doStep in Co-Simulation; both agree with each
+other and, where its time-stepping stop is exact, with the ideal plant's ``enforce`` stops.
+
+The scenario: the Case 2 start at rest, gravity off, joint 1's upper limit 0.05 rad above its
+start, tau_1 = +5 N m until T_REVERSE, then -5 N m (an input step: an event of the importer).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+fmpy = pytest.importorskip("fmpy")
+from fmpy import read_model_description, simulate_fmu  # noqa: E402
+from fmpy.fmi1 import FMICallException  # noqa: E402
+
+from cobot7_env.export import fmu as fmu_tools  # noqa: E402
+from cobot7_env.model import Model  # noqa: E402
+from cobot7_env.motion.cases import SPEC_START_Q_DEG  # noqa: E402
+
+from .test_fmu import Instance  # noqa: E402
+
+Q0 = np.radians(SPEC_START_Q_DEG["line"])
+Q_MAX1 = float(Q0[0]) + 0.05
+TAU, T_REVERSE, T_END = 5.0, 0.3, 0.4
+Q = [f"q[{i}]" for i in range(1, 8)]
+START = {"limit_stops": 1.0, "q_max[1]": Q_MAX1, "gravity[3]": 0.0}
+OUTPUTS = Q + ["qd[1]", "der(qd[1])"]
+
+
+@pytest.fixture(scope="module")
+def builds(tmp_path_factory, c_compiler) -> dict[int, str]:
+    tmp = tmp_path_factory.mktemp("stops")
+    return {v: str(fmu_tools.build_fmu(tmp / f"fmi{v}" / "Cobot7Dynamics.fmu", fmi_version=v)) for v in (2, 3)}
+
+
+def _torque(version: int) -> np.ndarray:
+    """tau_1 = TAU, reversed at T_REVERSE (the repeated time: a step, an input event)."""
+    times, values = [0.0, T_REVERSE, T_REVERSE, T_END], [TAU, TAU, -TAU, -TAU]
+    if version == 2:
+        return np.array(list(zip(times, values)), dtype=[("time", np.float64), ("tau[1]", np.float64)])
+    signal = np.zeros(4, dtype=[("time", np.float64), ("tau", np.float64, (7,))])
+    signal["time"], signal["tau"][:, 0] = times, values
+    return signal
+
+
+def _simulate(path: str, version: int, fmi_type: str) -> dict[str, np.ndarray]:
+    """FMPy's run of the scenario, as scalars by FMI 2.0 name ("q[1]", ...)."""
+    extra = dict(solver="CVode", relative_tolerance=1e-10) if fmi_type == "ModelExchange" else {}
+    if version == 2:
+        start, outputs = START, OUTPUTS
+    else:  # FMI 3.0: arrays
+        q_max = np.array(Model.default().q_max, dtype=np.float64)
+        q_max[0] = Q_MAX1
+        start, outputs = {"limit_stops": 1.0, "q_max": list(q_max), "gravity": [0.0] * 3}, ["q", "qd", "der(qd)"]
+    r = simulate_fmu(path, fmi_type=fmi_type, start_values=start, input=_torque(version), output=outputs,
+                     stop_time=T_END, output_interval=1e-3, **extra)
+    if version == 2:
+        return {name: r[name] for name in r.dtype.names}
+    out = {"time": r["time"], "qd[1]": r["qd"][:, 0], "der(qd[1])": r["der(qd)"][:, 0]}
+    return out | {f"q[{i + 1}]": r["q"][:, i] for i in range(7)}
+
+
+@pytest.fixture(scope="module")
+def runs(builds) -> dict[str, dict[str, np.ndarray]]:
+    return {
+        "me2": _simulate(builds[2], 2, "ModelExchange"),
+        "me3": _simulate(builds[3], 3, "ModelExchange"),
+        "cs2": _simulate(builds[2], 2, "CoSimulation"),
+    }
+
+
+def test_both_versions_declare_the_indicators_and_pass_the_validators(builds):
+    from fmpy.validation import validate_fmu
+
+    for version, path in builds.items():
+        md = read_model_description(path)
+        assert md.numberOfEventIndicators == 14, version
+        assert validate_fmu(path) == [], version
+    names = {v.name: v for v in read_model_description(builds[2]).modelVariables}
+    assert names["limit_stops"].start == "0.0" and names["q_max[3]"].start == repr(float(Model.default().q_max[2]))
+
+
+@pytest.mark.parametrize("run", ["me2", "me3"])
+def test_model_exchange_holds_the_joint_on_its_stop_and_releases_it_at_the_reversal(runs, run):
+    """CVode's root finding places the contact; the event puts the joint on the limit at rest and
+    holds it (its acceleration zero) within 1e-9 rad; the input step at T_REVERSE releases it in
+    that event's iteration: the last held sample and the first free one are both at T_REVERSE."""
+    r = runs[run]
+    t, q1, qdd1 = r["time"], r["q[1]"], r["der(qd[1])"]
+    assert q1.max() <= Q_MAX1 + 1e-9
+    held = (np.abs(q1 - Q_MAX1) <= 1e-9) & (qdd1 == 0.0)
+    contact = t[held][0]
+    assert 0.05 < contact < T_REVERSE  # it got there under the torque
+    during = (t > contact) & (t < T_REVERSE)
+    assert np.all(r["qd[1]"][during] == 0.0)
+    first = int(np.flatnonzero(held)[0])
+    release = first + int(np.flatnonzero(~held[first:])[0])  # the first free record after it
+    assert np.all(held[first:release]) and abs(t[release - 1] - T_REVERSE) <= 1e-6
+    assert abs(t[release] - T_REVERSE) <= 1e-6 and not held[release:].any()
+    assert qdd1[release] < 0.0 and q1[-1] < Q_MAX1 - 0.01  # moving back inward
+
+
+def test_co_simulation_agrees_with_model_exchange(runs):
+    """The event located inside the RK4 step (bisection on the step length, 1e-12 s): every joint
+    within 1e-6 rad of CVode's solution at every communication point; FMI 3.0's event mode gives
+    FMI 2.0's Model Exchange result."""
+    cs, me = runs["cs2"], runs["me2"]
+    rows = [np.flatnonzero(np.abs(me["time"] - t) < 1e-9)[-1] for t in cs["time"]]  # after any event
+    for name in Q:
+        assert np.abs(cs[name] - me[name][rows]).max() <= 1e-6, name
+    for name in Q:
+        np.testing.assert_allclose(runs["me3"][name][-1], me[name][-1], atol=1e-8)
+
+
+def test_co_simulation_agrees_with_the_ideal_plants_stops_where_they_are_exact(runs):
+    """The ideal plant's stop acts at the end of each tick (plants/stops.py): before the contact
+    the two are the same RK4, bit for bit; both hold joint 1 exactly on its limit, from the same
+    tick, and both release it at the reversal. They differ after the contact elsewhere, by the
+    time-stepping's O(dt): the ideal tick first moves every joint with the free acceleration and
+    then undoes joint 1's velocity by the impulse, so the other joints drift by the coupling
+    M^-1 e_1 within each held tick, and the contact itself lands on the tick's end, not inside it
+    (1e-3 rad here after the release)."""
+    from cobot7_env.plants.ideal import IdealPlant
+
+    model = Model.default()
+    q_max = np.array(model.q_max, dtype=np.float64)
+    q_max[0] = Q_MAX1
+    plant = IdealPlant(model.replace(q_max=q_max, gravity=np.zeros(3)), limit_stops=True)
+    plant.reset(Q0)
+    qs = [Q0.copy()]
+    for k in range(round(T_END / 1e-3)):
+        plant.step(np.array([TAU if k < round(T_REVERSE / 1e-3) else -TAU] + [0.0] * 6))
+        qs.append(plant.state()[0])
+    ideal, cs = np.array(qs), np.stack([runs["cs2"][n] for n in Q], axis=1)
+    held_ideal, held_cs = ideal[:, 0] == Q_MAX1, cs[:, 0] == Q_MAX1
+    first = int(np.flatnonzero(held_cs)[0])
+    np.testing.assert_array_equal(cs[:first], ideal[:first])
+    np.testing.assert_array_equal(held_ideal, held_cs)
+    assert np.flatnonzero(held_cs)[-1] == round(T_REVERSE / 1e-3)
+    assert 0.0 < np.abs(cs - ideal).max() < 5e-3
+
+
+def _instance(path: str, tmp) -> tuple[Instance, dict[str, int]]:
+    from fmpy import extract
+
+    md = read_model_description(path)
+    return Instance(Path(extract(path, unzipdir=str(tmp))), md), {v.name: v.valueReference for v in md.modelVariables}
+
+
+def test_a_start_outside_the_limits_is_refused_naming_the_value(builds, tmp_path):
+    inst, vr = _instance(builds[2], tmp_path)
+    fmu = inst.fmu
+    fmu.setupExperiment(startTime=0.0)
+    with pytest.raises(FMICallException):
+        fmu.setReal([vr["limit_stops"]], [0.5])
+    assert any("limit_stops = 0.5 must be 0 (free joints) or 1" in m for m in inst.messages), inst.messages
+    inst.close()
+    inst, vr = _instance(builds[2], tmp_path / "again")
+    fmu = inst.fmu
+    fmu.setupExperiment(startTime=0.0)
+    fmu.setReal([vr["limit_stops"], vr["q_max[2]"]], [1.0, float(Q0[1]) - 0.1])
+    fmu.enterInitializationMode()
+    with pytest.raises(FMICallException):
+        fmu.exitInitializationMode()
+    assert any("q0[2] = " in m and "is not within [q_min[2], q_max[2]]" in m for m in inst.messages), inst.messages
+    inst.close()
+
+
+def test_an_fmu_state_keeps_the_hold(builds, tmp_path):
+    """The hold is part of the FMU state: a state saved on the stop and set again (also through
+    its serialisation) goes on as the run that kept it, to the bit."""
+    from fmpy import extract
+    from fmpy.fmi2 import FMU2Slave
+
+    md = read_model_description(builds[2])
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(builds[2], unzipdir=str(tmp_path)),
+                    modelIdentifier=md.coSimulation.modelIdentifier, instanceName="state")
+    fmu.instantiate()
+    fmu.setupExperiment(startTime=0.0)
+    fmu.setReal([vr[k] for k in START], list(START.values()))
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    fmu.setReal([vr["tau[1]"]], [TAU])
+    t = 0.0
+    for _ in range(200):
+        fmu.doStep(t, 1e-3)
+        t += 1e-3
+    assert fmu.getReal([vr["q[1]"]])[0] == Q_MAX1
+    saved = fmu.deSerializeFMUstate(fmu.serializeFMUstate(fmu.getFMUstate()))
+
+    def run(t):
+        for k in range(150):
+            fmu.setReal([vr["tau[1]"]], [TAU if k < 50 else -TAU])
+            fmu.doStep(t, 1e-3)
+            t += 1e-3
+        return fmu.getReal([vr[n] for n in Q])
+
+    first = run(t)
+    fmu.setFMUstate(saved)
+    np.testing.assert_array_equal(run(t), first)
+    assert first[0] < Q_MAX1
+    fmu.terminate()
+    fmu.freeInstance()
+
+
+def test_without_limit_stops_the_indicators_are_constant(builds, tmp_path):
+    """limit_stops = 0 (the default): every indicator is 1 at any state, so no importer finds an
+    event, and the joints pass their limits as before."""
+    r = simulate_fmu(builds[2], fmi_type="ModelExchange", start_values={"q_max[1]": Q_MAX1, "gravity[3]": 0.0},
+                     input=_torque(2), output=["q[1]"] + [f"stop_indicator[{i}]" for i in range(1, 15)],
+                     stop_time=0.2, output_interval=1e-2)
+    z = np.stack([r[f"stop_indicator[{i}]"] for i in range(1, 15)])
+    assert np.all(z == 1.0) and r["q[1]"].max() > Q_MAX1
