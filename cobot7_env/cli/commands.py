@@ -71,6 +71,15 @@ def _cmd_fmu_ssp(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_fmu_crosscheck(args: argparse.Namespace) -> int:
+    from ..export.crosscheck import crosscheck
+
+    problems = crosscheck(args.out)
+    for folder, problem in problems.items():
+        print(f"{'passed' if problem is None else 'FAILED: ' + problem}  {folder}")
+    return 0 if all(p is None for p in problems.values()) else 1
+
+
 def _cmd_cosim(args: argparse.Namespace) -> int:
     if args.fmus:
         from ..experiments.cosim_fmus import run_cosim_fmus
@@ -158,6 +167,13 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     s_.add_argument("--out", default=SSP_NAME, help="output path")
     s_.add_argument("--case", choices=CASES, default="line", help="the paper case")
     s_.set_defaults(func=_cmd_fmu_ssp)
+    x = fsub.add_parser(
+        "crosscheck",
+        help="write the dynamics FMU (FMI 2.0 and 3.0, CS and ME, this platform) in the FMI "
+        "cross-check layout with its numpy reference and FMPy's results",
+    )
+    x.add_argument("--out", required=True, help="output directory (the cross-check repository's root)")
+    x.set_defaults(func=_cmd_fmu_crosscheck)
     c = sub.add_parser("cosim", help="the paper's controller closed around the FMU (FMPy, 1 kHz)")
     c.add_argument("--case", choices=CASES, required=True)
     c.add_argument(
