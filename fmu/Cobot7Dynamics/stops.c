@@ -11,6 +11,8 @@
 #define NJ C7_NJ
 /* Velocities and torques within this of zero count as zero (round-off of the solves below). */
 #define STOP_TOL 1e-12
+/* Slower than this on its limit, a joint leaving it is at rest there (rad/s; the Zeno cut below). */
+#define V_REST 1e-6
 
 int stopsOn(const ModelData *md)
 {
@@ -146,16 +148,18 @@ void stopIndicators(const ModelData *md, double *z)
     }
 }
 
-/* The joints' velocities to zero on the set side[j] != 0 by impulses of their stops, each
- * pushing inward; a joint whose impulse would have to pull leaves the set (it moves inward
- * afterwards) and the rest are solved again, until every impulse pushes (an active-set solve
- * of the impact's complementarity problem; one joint: exact). */
+/* The impact: the velocities of a set A of the joints on a stop (side[j] != 0) to zero by
+ * impulses of their stops, each pushing inward (side * mu >= 0, the impulse -mu), every other
+ * joint on a stop left moving inward (side * qd <= 0): the impact's complementarity problem,
+ * solved by Murty's least-index principal pivoting from A = all (plants/stops.py solves the same
+ * one). On return side[j] != 0 only on A. */
 static int impact(const double *M, double *qd, int *side)
 {
-    int on[NJ], n, i, j, k, iter, all[NJ];
-    double L[NJ * NJ], Minv[NJ][NJ], W[NJ * NJ], LW[NJ * NJ], mu[NJ], e[NJ];
+    int on[NJ], cand[NJ], n, i, j, k, iter, all[NJ];
+    double L[NJ * NJ], Minv[NJ][NJ], W[NJ * NJ], LW[NJ * NJ], mu[NJ], e[NJ], v[NJ];
     for (j = 0; j < NJ; ++j) {
         all[j] = j;
+        cand[j] = side[j];
     }
     if (cholesky(M, all, NJ, L) != 0) {
         return C7_ERR_NOT_PD;
@@ -165,53 +169,54 @@ static int impact(const double *M, double *qd, int *side)
         e[j] = 1.0;
         choleskySolve(L, NJ, e, Minv[j]);
     }
-    for (iter = 0; iter <= NJ; ++iter) {
-        int bad = -1;
+    for (iter = 0; iter < (1 << NJ) + NJ; ++iter) {
+        int flip = -1;
         for (n = 0, j = 0; j < NJ; ++j) {
             if (side[j]) {
                 on[n++] = j;
             }
         }
-        if (n == 0) {
-            return C7_OK;
-        }
-        for (i = 0; i < n; ++i) { /* W = (M^-1)_SS: row stride NJ, as cholesky reads it */
+        for (i = 0; i < n; ++i) { /* W = (M^-1)_AA: row stride NJ, as cholesky reads it */
             for (k = 0; k < n; ++k) {
                 W[on[i] * NJ + on[k]] = Minv[on[k]][on[i]];
             }
             mu[i] = qd[on[i]];
         }
-        if (cholesky(W, on, n, LW) != 0) {
+        if (n > 0 && cholesky(W, on, n, LW) != 0) {
             return C7_ERR_NOT_PD;
         }
-        choleskySolve(LW, n, mu, mu); /* qd+ = qd - M^-1 E mu: zero on the set */
-        for (i = 0; i < n && bad < 0; ++i) {
-            /* the impulse -mu_i acts inward: side * mu >= 0 */
-            if (side[on[i]] * mu[i] < -STOP_TOL) {
-                bad = on[i];
-            }
-        }
-        if (bad >= 0) {
-            side[bad] = 0;
-            continue;
+        if (n > 0) {
+            choleskySolve(LW, n, mu, mu); /* qd+ = qd - M^-1 E mu: zero on A */
         }
         for (j = 0; j < NJ; ++j) {
+            v[j] = qd[j];
             for (i = 0; i < n; ++i) {
-                qd[j] -= Minv[on[i]][j] * mu[i];
+                v[j] -= Minv[on[i]][j] * mu[i];
             }
         }
         for (i = 0; i < n; ++i) {
-            qd[on[i]] = 0.0;  /* exactly at rest on the stop */
+            v[on[i]] = 0.0;  /* exactly at rest on the stop */
         }
-        return C7_OK;
+        for (j = 0, i = 0; j < NJ && flip < 0; ++j) {
+            if (side[j]) {
+                flip = side[j] * mu[i++] < -STOP_TOL ? j : -1;
+            } else if (cand[j] && cand[j] * v[j] > STOP_TOL) {
+                flip = j;
+            }
+        }
+        if (flip < 0) {
+            memcpy(qd, v, sizeof v);
+            return C7_OK;
+        }
+        side[flip] = side[flip] ? 0 : cand[flip];
     }
-    return C7_OK;
+    return C7_ERR_NOT_PD;  /* not reached for a positive definite M */
 }
 
 int stopsEventUpdate(ModelData *md, int *changed)
 {
     double M[NJ * NJ], r[NJ], qdd[NJ];
-    int side[NJ], j, rc, iter, moving = 0;
+    int side[NJ], cand[NJ], j, rc, iter, moving = 0;
     *changed = 0;
     if (!stopsOn(md)) {
         return C7_OK;
@@ -245,20 +250,42 @@ int stopsEventUpdate(ModelData *md, int *changed)
             return rc;
         }
     }
-    for (iter = 0; iter <= NJ; ++iter) { /* the hold set: release the first joint pulled */
-        int release = -1;
+    /* A joint on its limit leaving slower than V_REST comes to rest on it: coupled joints pushed
+     * onto their stops would otherwise trade ever smaller impacts (a Zeno sequence, which the
+     * event location's tolerance keeps from converging); the cut changes a velocity by at most
+     * V_REST, and the hold set below decides whether the joint stays. */
+    for (j = 0; j < NJ; ++j) {
+        const int at = md->q[j] == md->q_max[j] ? 1 : md->q[j] == md->q_min[j] ? -1 : 0;
+        if (!side[j] && at && at * md->qd[j] < 0.0 && at * md->qd[j] >= -V_REST) {
+            md->qd[j] = 0.0;
+            side[j] = at;
+            *changed = 1;
+            if ((rc = massAndForce(md->p, md, M, r)) != C7_OK) {
+                return rc;
+            }
+        }
+    }
+    /* The hold set among the joints at rest on a stop (cand): each held one pushed outward (its
+     * stop's torque inward, side * lambda <= 0), each other one not accelerating outward (side *
+     * qdd <= 0): a complementarity problem, solved by Murty's least-index principal pivoting (as
+     * plants/stops.py's impulses), which ends for the positive definite M from any start; it
+     * starts from holding them all. */
+    memcpy(cand, side, sizeof cand);
+    for (iter = 0; iter < (1 << NJ) + NJ; ++iter) {
+        int flip = -1;
         if ((rc = solveHeld(M, r, side, qdd, md->lambda)) != C7_OK) {
             return rc;
         }
-        for (j = 0; j < NJ && release < 0; ++j) {
-            if (side[j] && side[j] * md->lambda[j] > 0.0) {
-                release = j;
+        for (j = 0; j < NJ && flip < 0; ++j) {
+            if ((side[j] && side[j] * md->lambda[j] > 0.0) ||
+                (!side[j] && cand[j] && cand[j] * qdd[j] > STOP_TOL)) {
+                flip = j;
             }
         }
-        if (release < 0) {
+        if (flip < 0) {
             break;
         }
-        side[release] = 0;
+        side[flip] = side[flip] ? 0 : cand[flip];
     }
     for (j = 0; j < NJ; ++j) {
         md->held[j] = side[j];

@@ -114,12 +114,13 @@ Status rk4Step(ModelInstance *comp, double h)
 #define EVENT_TIME_TOL 1e-9
 #define MAX_EVENTS_PER_STEP 64
 
-/* Whether an indicator changed sign from z0 to z1 (from zero: not yet; it must leave zero). */
+/* Whether an indicator changed sign from z0 to z1; zero counts as positive (after an event an
+ * indicator starts at zero, e.g. a joint released on its limit: it must not leave unseen). */
 static int crossed(const double z0[], const double z1[])
 {
     int i;
     for (i = 0; i < NZ; ++i) {
-        if ((z0[i] > 0.0 && z1[i] <= 0.0) || (z0[i] < 0.0 && z1[i] >= 0.0)) {
+        if ((z0[i] >= 0.0 && z1[i] < 0.0) || (z0[i] < 0.0 && z1[i] >= 0.0)) {
             return 1;
         }
     }
