@@ -2,7 +2,8 @@
  * host.h - what the C hosts of fmu/tests_c (run_fmu.c, run_loop.c) share: loading an FMU's
  * binary of this platform (dlopen / LoadLibrary) and its fmi2* functions, the FMI 2.0 logger, a
  * monotonic clock.
- * Header-only (static functions); include it after fmi2Functions.h.
+ * Header-only (static inline functions: a host uses what it needs); include it after
+ * fmi2Functions.h.
  *
  * BINARY_DIR and BINARY_EXT name the binary of the platform the host is built for, as an
  * importer picks it: binaries/win64/<id>.dll on Windows, binaries/aarch64-linux/<id>.so on Linux
@@ -13,6 +14,8 @@
 
 #include <stdarg.h>
 #include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
 #include <time.h>
 
 #ifdef _WIN32
@@ -20,13 +23,13 @@
 #define BINARY_DIR "binaries/win64/"
 #define BINARY_EXT ".dll"
 typedef HMODULE Library;
-static Library openLibrary(const char *path) { return LoadLibraryA(path); }
-static void *librarySymbol(Library lib, const char *name)
+static inline Library openLibrary(const char *path) { return LoadLibraryA(path); }
+static inline void *librarySymbol(Library lib, const char *name)
 {
     return (void *)GetProcAddress(lib, name);
 }
-static const char *libraryError(void) { return "Windows error (GetLastError)"; }
-static void closeLibrary(Library lib) { FreeLibrary(lib); }
+static inline const char *libraryError(void) { return "Windows error (GetLastError)"; }
+static inline void closeLibrary(Library lib) { FreeLibrary(lib); }
 #else
 #include <dlfcn.h>
 #if defined(__aarch64__) && defined(__linux__)
@@ -36,20 +39,20 @@ static void closeLibrary(Library lib) { FreeLibrary(lib); }
 #endif
 #define BINARY_EXT ".so"
 typedef void *Library;
-static Library openLibrary(const char *path) { return dlopen(path, RTLD_NOW | RTLD_LOCAL); }
-static void *librarySymbol(Library lib, const char *name) { return dlsym(lib, name); }
-static const char *libraryError(void)
+static inline Library openLibrary(const char *path) { return dlopen(path, RTLD_NOW | RTLD_LOCAL); }
+static inline void *librarySymbol(Library lib, const char *name) { return dlsym(lib, name); }
+static inline const char *libraryError(void)
 {
     const char *e = dlerror();
     return e ? e : "unknown error";
 }
-static void closeLibrary(Library lib) { dlclose(lib); }
+static inline void closeLibrary(Library lib) { dlclose(lib); }
 #endif
 
 
 /* --- small helpers ------------------------------------------------------------------------ */
 
-static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status,
+static inline void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status,
                    fmi2String category, fmi2String message, ...)
 {
     va_list args;
@@ -61,7 +64,7 @@ static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status sta
     fputc('\n', stderr);
 }
 
-static double now(void)
+static inline double now(void)
 {
 #ifdef _WIN32
     LARGE_INTEGER count, frequency;
@@ -75,7 +78,7 @@ static double now(void)
 #endif
 }
 
-static int compareDoubles(const void *a, const void *b)
+static inline int compareDoubles(const void *a, const void *b)
 {
     double x = *(const double *)a, y = *(const double *)b;
     return (x > y) - (x < y);
@@ -103,7 +106,7 @@ typedef struct {
     } while (0)
 
 /* Fill api from lib: NULL, or the name of the first function the binary does not export. */
-static const char *loadApi(Library lib, Api *api)
+static inline const char *loadApi(Library lib, Api *api)
 {
     LOAD_SYMBOL(instantiate, "fmi2Instantiate");
     LOAD_SYMBOL(freeInstance, "fmi2FreeInstance");
@@ -115,6 +118,42 @@ static const char *loadApi(Library lib, Api *api)
     LOAD_SYMBOL(getReal, "fmi2GetReal");
     LOAD_SYMBOL(doStep, "fmi2DoStep");
     return NULL;
+}
+
+/* The value of attribute key="..." in modelDescription.xml (the first one), as
+ * "guid" or "instantiationToken". */
+static inline int readAttribute(const char *dir, const char *key, char *value, size_t n)
+{
+    char path[4096], pattern[64], *text, *start, *end;
+    long size;
+    FILE *f;
+    snprintf(path, sizeof(path), "%s/modelDescription.xml", dir);
+    snprintf(pattern, sizeof(pattern), " %s=\"", key);
+    f = fopen(path, "rb");
+    if (!f) {
+        return 0;
+    }
+    fseek(f, 0, SEEK_END);
+    size = ftell(f);
+    fseek(f, 0, SEEK_SET);
+    text = (char *)calloc((size_t)size + 1, 1);
+    if (!text || fread(text, 1, (size_t)size, f) != (size_t)size) {
+        fclose(f);
+        free(text);
+        return 0;
+    }
+    fclose(f);
+    start = strstr(text, pattern);
+    end = start ? strchr(start + strlen(pattern), '"') : NULL;
+    if (!start || !end || (size_t)(end - start - strlen(pattern)) >= n) {
+        free(text);
+        return 0;
+    }
+    start += strlen(pattern);
+    memcpy(value, start, (size_t)(end - start));
+    value[end - start] = '\0';
+    free(text);
+    return 1;
 }
 
 #endif /* HOST_H */

@@ -40,39 +40,6 @@
 #define NJ 7
 #define MAX_REPEATS 101
 
-/* The GUID from modelDescription.xml (the first guid="..." attribute). */
-static int readGuid(const char *dir, char *guid, size_t n)
-{
-    char path[4096], *text, *start, *end;
-    long size;
-    FILE *f;
-    snprintf(path, sizeof(path), "%s/modelDescription.xml", dir);
-    f = fopen(path, "rb");
-    if (!f) {
-        return 0;
-    }
-    fseek(f, 0, SEEK_END);
-    size = ftell(f);
-    fseek(f, 0, SEEK_SET);
-    text = (char *)calloc((size_t)size + 1, 1);
-    if (!text || fread(text, 1, (size_t)size, f) != (size_t)size) {
-        fclose(f);
-        free(text);
-        return 0;
-    }
-    fclose(f);
-    start = strstr(text, "guid=\"");
-    end = start ? strchr(start + 6, '"') : NULL;
-    if (!start || !end || (size_t)(end - start - 6) >= n) {
-        free(text);
-        return 0;
-    }
-    memcpy(guid, start + 6, (size_t)(end - start - 6));
-    guid[end - start - 6] = '\0';
-    free(text);
-    return 1;
-}
-
 #define CHECK(call) \
     do { \
         fmi2Status s_ = (call); \
@@ -240,7 +207,7 @@ int main(int argc, char **argv)
         fprintf(stderr, "run_fmu: steps >= 1 and 1 <= repeats <= %d\n", MAX_REPEATS);
         return 2;
     }
-    if (!readGuid(argv[1], guid, sizeof(guid))) {
+    if (!readAttribute(argv[1], "guid", guid, sizeof(guid))) {
         fprintf(stderr, "run_fmu: no guid in %s/modelDescription.xml\n", argv[1]);
         return 1;
     }
