@@ -74,7 +74,7 @@ def _cmd_fmu_ssp(args: argparse.Namespace) -> int:
 def _cmd_fmu_crosscheck(args: argparse.Namespace) -> int:
     from ..export.crosscheck import crosscheck
 
-    problems = crosscheck(args.out)
+    problems = crosscheck(args.out, platforms=args.platforms)
     for folder, problem in problems.items():
         print(f"{'passed' if problem is None else 'FAILED: ' + problem}  {folder}")
     return 0 if all(p is None for p in problems.values()) else 1
@@ -169,10 +169,18 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     s_.set_defaults(func=_cmd_fmu_ssp)
     x = fsub.add_parser(
         "crosscheck",
-        help="write the dynamics FMU (FMI 2.0 and 3.0, CS and ME, this platform) in the FMI "
-        "cross-check layout with its numpy reference and FMPy's results",
+        help="write the dynamics and controller FMUs (FMI 2.0 and 3.0, CS and ME where provided) in "
+        "the FMI cross-check layout with their numpy references and FMPy's results of this platform",
     )
     x.add_argument("--out", required=True, help="output directory (the cross-check repository's root)")
+    x.add_argument(
+        "--platforms",
+        nargs="+",
+        default="native",
+        metavar="PLATFORM",
+        help="binaries to build and file, as for `cobot7 fmu build` (default: native); FMPy simulates "
+        "this machine's platform only",
+    )
     x.set_defaults(func=_cmd_fmu_crosscheck)
     c = sub.add_parser("cosim", help="the paper's controller closed around the FMU (FMPy, 1 kHz)")
     c.add_argument("--case", choices=CASES, required=True)

@@ -1,133 +1,158 @@
-"""``cobot7 fmu crosscheck --out DIR``: the dynamics FMU in the layout of the FMI cross-check
-repository (https://github.com/modelica/fmi-cross-check), as an exporting tool publishes it, with
-the importer-side results of FMPy (issue 29 item 3, in part: the dynamics FMU on this machine's
-platform; docs/fmu.md#cross-check)::
+"""``cobot7 fmu crosscheck --out DIR [--platforms native|all|NAME...]``: the FMUs of cobot7 in the
+layout of the FMI cross-check repository (https://github.com/modelica/fmi-cross-check), as an
+exporting tool publishes them, with the importer-side results of FMPy (issue 29 item 3;
+docs/modelica.md)::
 
-    DIR/fmus/<2.0|3.0>/<cs|me>/<platform>/cobot7_env/<version>/Cobot7Dynamics/
-        Cobot7Dynamics.fmu, _in.csv, _ref.csv, _ref.opt, ReadMe.txt
-    DIR/results/<2.0|3.0>/<cs|me>/<platform>/FMPy/<version>/cobot7_env/<version>/Cobot7Dynamics/
-        Cobot7Dynamics_out.csv, ReadMe.txt, passed (only when the result is within the reference's
+    DIR/fmus/<2.0|3.0>/<cs|me>/<platform>/cobot7_env/<version>/<model>/
+        <model>.fmu, _in.csv, _ref.csv, _ref.opt, ReadMe.txt
+    DIR/results/<2.0|3.0>/<cs|me>/<platform>/FMPy/<fmpy version>/cobot7_env/<version>/<model>/
+        <model>_out.csv, ReadMe.txt, passed (only when the result is within the reference's
         band: FMPy's ``validate_result``)
 
-The reference results do not come from the FMU: they are the numpy reference dynamics
-(:func:`cobot7_env.model.dynamics.rk4_step`, the model file's Python path) under the torques of
-``_in.csv``, the Case 2 start's gravity compensation plus a constant offset per joint (constant, so
-that a Co-Simulation's held input and a Model Exchange importer's interpolated one are the same
-signal).
+``<model>`` is Cobot7Dynamics (Co-Simulation and Model Exchange) and Cobot7Controller
+(Co-Simulation only: it is a sampled controller), each in FMI 2.0 and 3.0. ``<platform>`` is the
+version's own name of it: FMI 2.0's binaries folder (linux64, win64, darwin64, aarch64-linux), FMI
+3.0's (x86_64-linux, x86_64-windows, x86_64-darwin and aarch64-darwin for the two slices of the
+universal macOS binary, aarch64-linux). Every built platform gets its folders, each with the one
+FMU that holds all of them; FMPy simulates this machine's platform only (the others:
+tests/export/test_crosscheck_platforms.py, through Wine and qemu; macOS is not run here). Each
+FMU's ``documentation/`` holds the same _in.csv, _ref.csv, _ref.opt, a ReadMe and an index.html,
+as the FMI project's reference FMUs ship theirs.
+
+The reference results do not come from the FMU nor from the C core it is compiled from: they
+are the numpy reference model of :mod:`cobot7_env.model.dynamics` (``mass_matrix_ref``,
+``rnea_ref``, ``gravity_ref``: the paper's eqs. 21-23 written literally) under the inputs of
+``_in.csv`` (see :mod:`.crosscheck_models`). Every input is constant, so that a Co-Simulation's
+held input and a Model Exchange importer's interpolated one are the same signal.
 """
 
 from __future__ import annotations
 
 import shutil
+import tempfile
+from collections.abc import Iterable
 from pathlib import Path
 
 import numpy as np
 
 from .._version import __version__
+from ..atomic import write_text
 from ..errors import Cobot7ValueError
-from ..model import dynamics as dyn
-from ..model.params import N_JOINTS, Model
+from ..model.params import Model
+from .crosscheck_models import MODELS, OUTPUT_INTERVAL, REL_TOL, STEP_SIZE, CrossModel, fmi3_names
+
+__all__ = ["TOOL", "reference_files", "platform_folders", "write_fmus", "simulate", "write_results", "crosscheck"]
 
 TOOL = "cobot7_env"
-MODEL_NAME = "Cobot7Dynamics"
-#: The scenario: its length, the reference's RK4 step and the output grid, s.
-STOP_TIME = 1.0
-STEP_SIZE = 1e-3
-OUTPUT_INTERVAL = 1e-2
-#: The relative tolerance of _ref.opt (an importer's solver setting, as the cross-check rules ask).
-REL_TOL = 1e-6
-#: The torque offset on top of the gravity compensation at the start, a fraction of tau_max per
-#: joint, chosen so that each joint moves 0.16 to 0.74 rad within STOP_TIME and stays inside its
-#: limits (the distal joints are light: their fractions are small).
-OFFSET_FRACTION = np.array([0.01, -0.002, 0.02, -0.002, 0.005, -0.001, 0.00003])
-Q = [f"q[{i + 1}]" for i in range(N_JOINTS)]
-TAU = [f"tau[{i + 1}]" for i in range(N_JOINTS)]
 
 
-def scenario(model: Model) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(q0, tau, reference): the Case 2 start, the constant torque, and the numpy reference's
-    q on the output grid (rows: time 0, OUTPUT_INTERVAL, ..., STOP_TIME)."""
-    from ..motion.cases import SPEC_START_Q_DEG
-
-    q0 = np.radians(SPEC_START_Q_DEG["line"])
-    tau = dyn.compute_gravity(model, q0) + OFFSET_FRACTION * np.asarray(model.tau_max)
-    per_output = round(OUTPUT_INTERVAL / STEP_SIZE)
-    q, qd, rows = q0.copy(), np.zeros(N_JOINTS), [q0.copy()]
-    for _ in range(round(STOP_TIME / OUTPUT_INTERVAL)):
-        for _ in range(per_output):
-            q, qd = dyn.rk4_step(model, q, qd, tau, STEP_SIZE)
-        rows.append(np.array(q))
-    return q0, tau, np.array(rows)
-
-
-def _csv(path: Path, names: list[str], rows: np.ndarray) -> None:
+def _csv(names: Iterable[str], rows: np.ndarray) -> str:
     """A cross-check CSV: a header of quoted names, time first, one row per sample."""
     header = ",".join(f'"{n}"' for n in ["time", *names])
-    lines = [",".join(repr(float(x)) for x in row) for row in rows]
-    path.write_text("\n".join([header, *lines]) + "\n", encoding="utf-8")
+    return "\n".join([header, *(",".join(repr(float(x)) for x in row) for row in rows)]) + "\n"
 
 
-def _times() -> np.ndarray:
-    return np.linspace(0.0, STOP_TIME, round(STOP_TIME / OUTPUT_INTERVAL) + 1)
-
-
-def _readme(kind: str, version: str) -> str:
+def _readme(cm: CrossModel, interfaces: str) -> str:
     return (
-        f"{MODEL_NAME} (FMI {version}, {'Co-Simulation' if kind == 'cs' else 'Model Exchange'}): the "
-        "rigid-body dynamics of the cobot7 7-DOF arm, exported by cobot7_env "
-        f"{__version__} (`cobot7 fmu crosscheck`).\n"
-        "Inputs: tau[1..7] (N.m), constant: gravity compensation at the Case 2 start plus an "
-        "offset. Outputs compared: q[1..7] (rad).\n"
-        "The reference is the project's numpy dynamics (cobot7_env.model.dynamics.rk4_step, "
-        f"RK4 at {STEP_SIZE:g} s), not the FMU.\n"
+        f"{cm.name} ({interfaces}): {cm.what}, exported by cobot7_env {__version__} "
+        "(`cobot7 fmu crosscheck`).\n"
+        f"Inputs (constant): {cm.inputs_text}. Outputs compared: {cm.outputs_text}.\n"
+        f"The reference is {cm.reference_text}, not the FMU.\n"
     )
 
 
-def write_fmus(out: Path, fmus: dict[str, Path], platform: str, model: Model | None = None) -> list[Path]:
-    """Write the fmus/ tree for ``fmus`` ({"2.0": path, "3.0": path}, each a CS + ME FMU of the
-    model); returns the model folders written."""
-    model = model if model is not None else Model.default()
-    _, tau, reference = scenario(model)
+def _index_html(cm: CrossModel, files: list[str]) -> str:
+    links = "".join(f'<li><a href="{f}">{f}</a></li>' for f in files)
+    return (
+        f'<!DOCTYPE html>\n<html><head><meta charset="utf-8"><title>{cm.name}</title></head><body>'
+        f"<h1>{cm.name}</h1><p>{cm.what}, exported by cobot7_env {__version__}.</p>"
+        f"<p>Cross-check files (the fmi-cross-check layout):</p><ul>{links}</ul></body></html>\n"
+    )
+
+
+def reference_files(cm: CrossModel, model: Model) -> dict[str, str]:
+    """The cross-check files of ``cm`` for ``model`` by name: _in.csv, _ref.csv, _ref.opt and a
+    ReadMe.txt of every interface it provides (an FMU's documentation/ also gets index.html)."""
+    inputs, reference = cm.scenario(model)
+    stop = float(reference[-1, 0])
+    interfaces = " and ".join("Co-Simulation" if k == "cs" else "Model Exchange" for k in cm.kinds)
+    return {
+        f"{cm.name}_in.csv": _csv(cm.inputs, np.column_stack([[0.0, stop], np.tile(inputs, (2, 1))])),
+        f"{cm.name}_ref.csv": _csv(cm.outputs, reference),
+        f"{cm.name}_ref.opt": f"StartTime,0.0\nStopTime,{stop!r}\nStepSize,{STEP_SIZE!r}\nRelTol,{REL_TOL!r}\n",
+        "ReadMe.txt": _readme(cm, interfaces),
+    }
+
+
+def documentation(cm: CrossModel, files: dict[str, str]) -> dict[str, str]:
+    """The files of the FMU's documentation/: ``files`` (:func:`reference_files`) and an
+    index.html (FMI's entry point of that folder) linking them."""
+    return files | {"index.html": _index_html(cm, sorted(files))}
+
+
+def platform_folders(version: str, platforms: tuple[str, ...]) -> list[str]:
+    """The cross-check platform folders of built ``platforms`` (:func:`.fmu_binaries.resolve_platforms`'s
+    answer) in FMI ``version``'s naming."""
+    from .fmu_binaries import PLATFORMS, native_fmi3_folder, native_platform
+
+    if platforms == ("native",):
+        return [native_platform().name if version == "2.0" else native_fmi3_folder()]
+    return [f for p in platforms for f in ((p,) if version == "2.0" else PLATFORMS[p].fmi3)]
+
+
+def write_fmus(
+    out: Path, cm: CrossModel, fmus: dict[str, Path], platforms: tuple[str, ...], files: dict[str, str]
+) -> list[Path]:
+    """Write the fmus/ tree of ``cm`` for ``fmus`` ({"2.0": path, "3.0": path}, each an FMU of
+    every interface of ``cm`` with the binaries of ``platforms``) and its ``files``
+    (:func:`reference_files`); returns the model folders."""
     written = []
     for version, fmu in fmus.items():
-        for kind in ("cs", "me"):
-            folder = out / "fmus" / version / kind / platform / TOOL / __version__ / MODEL_NAME
-            folder.mkdir(parents=True, exist_ok=True)
-            shutil.copy(fmu, folder / f"{MODEL_NAME}.fmu")
-            times = np.array([0.0, STOP_TIME])
-            _csv(folder / f"{MODEL_NAME}_in.csv", TAU, np.column_stack([times, np.tile(tau, (2, 1))]))
-            _csv(folder / f"{MODEL_NAME}_ref.csv", Q, np.column_stack([_times(), reference]))
-            (folder / f"{MODEL_NAME}_ref.opt").write_text(
-                f"StartTime,0.0\nStopTime,{STOP_TIME!r}\nStepSize,{STEP_SIZE!r}\nRelTol,{REL_TOL!r}\n",
-                encoding="utf-8",
-            )
-            (folder / "ReadMe.txt").write_text(_readme(kind, version), encoding="utf-8")
-            written.append(folder)
+        for kind in cm.kinds:
+            interface = "Co-Simulation" if kind == "cs" else "Model Exchange"
+            for platform in platform_folders(version, platforms):
+                folder = out / "fmus" / version / kind / platform / TOOL / __version__ / cm.name
+                folder.mkdir(parents=True, exist_ok=True)
+                shutil.copyfile(fmu, folder / f"{cm.name}.fmu")
+                for name, text in (files | {"ReadMe.txt": _readme(cm, f"FMI {version}, {interface}")}).items():
+                    write_text(folder / name, text)
+                written.append(folder)
     return written
+
+
+def _model_of(folder: Path) -> CrossModel:
+    version, kind, name = folder.parts[-6], folder.parts[-5], folder.name
+    cm = MODELS.get(name)
+    if version not in ("2.0", "3.0") or cm is None or kind not in cm.kinds:
+        raise Cobot7ValueError(
+            f"folder: {folder} is not a cross-check model folder (fmus/<2.0|3.0>/<cs|me>/<platform>/"
+            f"{TOOL}/<version>/<{'|'.join(MODELS)}>)"
+        )
+    return cm
 
 
 def simulate(folder: Path) -> np.ndarray:
     """FMPy's result of the FMU in a fmus/ model folder under its _in.csv and _ref.opt: time and
-    q[1..7] on the output grid (FMI 3.0: its arrays as those scalars)."""
-    from fmpy import read_model_description, simulate_fmu
+    the outputs of _ref.csv on the output grid (FMI 3.0: its arrays as those scalars)."""
+    from fmpy import simulate_fmu
     from fmpy.util import read_csv, read_ref_opt_file
 
+    cm = _model_of(folder)
     version, kind = folder.parts[-6], folder.parts[-5]
-    if version not in ("2.0", "3.0") or kind not in ("cs", "me"):
-        raise Cobot7ValueError(f"folder: {folder} is not a cross-check model folder (fmus/<2.0|3.0>/<cs|me>/...)")
-    fmu = folder / f"{MODEL_NAME}.fmu"
-    opt = read_ref_opt_file(str(folder / f"{MODEL_NAME}_ref.opt"))
-    signals = read_csv(str(folder / f"{MODEL_NAME}_in.csv"))
-    if read_model_description(str(fmu)).fmiVersion == "3.0":  # FMI 3.0: tau is one array
-        array = np.zeros(signals.size, dtype=[("time", np.float64), ("tau", np.float64, (N_JOINTS,))])
-        array["time"] = signals["time"]
-        array["tau"] = np.column_stack([signals[n] for n in TAU])
-        signals, outputs = array, ["q"]
-    else:
-        outputs = Q
+    opt = read_ref_opt_file(str(folder / f"{cm.name}_ref.opt"))
+    signals = read_csv(str(folder / f"{cm.name}_in.csv"))
+    outputs = list(cm.outputs)
+    if version == "3.0":  # FMI 3.0: arrays in place of the indexed scalars
+        arrays = fmi3_names(cm.inputs)
+        dtype = [("time", np.float64)] + [(a, np.float64, (n,)) for a, n in arrays.items()]
+        signals_3 = np.zeros(signals.size, dtype=dtype)
+        signals_3["time"] = signals["time"]
+        for a, n in arrays.items():
+            signals_3[a] = np.column_stack([signals[f"{a}[{i + 1}]"] for i in range(n)])
+        signals, outputs = signals_3, list(fmi3_names(cm.outputs))
     extra = dict(solver="CVode", relative_tolerance=opt["RelTol"]) if kind == "me" else {}
     result = simulate_fmu(
-        str(fmu),
+        str(folder / f"{cm.name}.fmu"),
         fmi_type="CoSimulation" if kind == "cs" else "ModelExchange",
         start_time=opt["StartTime"],
         stop_time=opt["StopTime"],
@@ -138,8 +163,8 @@ def simulate(folder: Path) -> np.ndarray:
         output=outputs,
         **extra,
     )
-    q = result["q"] if "q" in (result.dtype.names or ()) else np.column_stack([result[n] for n in Q])
-    return np.column_stack([result["time"], q])
+    columns = [result[n].reshape(len(result), -1) for n in outputs]
+    return np.column_stack([result["time"], *columns])
 
 
 def write_results(out: Path, folders: list[Path]) -> dict[Path, str | None]:
@@ -151,42 +176,64 @@ def write_results(out: Path, folders: list[Path]) -> dict[Path, str | None]:
 
     problems: dict[Path, str | None] = {}
     for folder in folders:
+        cm = _model_of(folder)
         version, kind, platform = folder.parts[-6], folder.parts[-5], folder.parts[-4]
         target = out / "results" / version / kind / platform / "FMPy" / fmpy.__version__ / TOOL / __version__
-        target = target / MODEL_NAME
+        target = target / cm.name
         target.mkdir(parents=True, exist_ok=True)
-        res = target / f"{MODEL_NAME}_out.csv"
-        _csv(res, Q, simulate(folder))
+        res = write_text(target / f"{cm.name}_out.csv", _csv(cm.outputs, simulate(folder)))
+        reference = read_csv(str(folder / f"{cm.name}_ref.csv"))
         problem = validate_result(
-            result=read_csv(str(res)),
-            reference=read_csv(str(folder / f"{MODEL_NAME}_ref.csv")),
-            t_start=0.0,
-            t_stop=STOP_TIME,
+            result=read_csv(str(res)), reference=reference, t_start=0.0, t_stop=float(reference["time"][-1])
         )
-        (target / "ReadMe.txt").write_text(
+        write_text(
+            target / "ReadMe.txt",
             f"Simulated with FMPy {fmpy.__version__} ({'CVode' if kind == 'me' else 'the FMU'}'s solver) "
             "by `cobot7 fmu crosscheck`.\n",
-            encoding="utf-8",
         )
         if problem is None:
-            (target / "passed").write_text("", encoding="utf-8")
+            write_text(target / "passed", "")
         problems[target] = problem
     return problems
 
 
-def crosscheck(out: str | Path, model: Model | None = None) -> dict[Path, str | None]:
-    """Build the dynamics FMU (FMI 2.0 and 3.0, this platform's binary) and write ``out`` in the
-    cross-check layout with FMPy's results; returns each result's problem (None: passed)."""
-    import tempfile
+def native_folders(folders: list[Path]) -> list[Path]:
+    """The folders of ``folders`` of this machine's platform (the ones FMPy can simulate here)."""
+    from .fmu_binaries import native_fmi3_folder, native_platform
 
+    return [f for f in folders if f.parts[-4] in (native_platform().name, native_fmi3_folder())]
+
+
+def crosscheck(
+    out: str | Path, model: Model | None = None, platforms: str | Iterable[str] = "native"
+) -> dict[Path, str | None]:
+    """Build every FMU of :data:`MODELS` (FMI 2.0 and 3.0, the binaries of ``platforms``, the
+    cross-check files in documentation/) and write ``out`` in the cross-check layout with FMPy's
+    results of this machine's platform; returns each result's problem (None: passed).
+
+    Raises:
+        Cobot7ValueError: ``platforms`` names no known platform (before anything is built).
+    """
     from . import fmu as fmu_tools
-    from .fmu_binaries import native_platform
+    from .fmu_binaries import resolve_platforms
 
+    chosen = resolve_platforms(platforms)
+    model = model if model is not None else Model.default()
     out = Path(out)
+    folders: list[Path] = []
     with tempfile.TemporaryDirectory(prefix="cobot7_crosscheck_") as tmp:
-        fmus = {
-            f"{v}.0": fmu_tools.build_fmu(Path(tmp) / f"fmi{v}" / f"{MODEL_NAME}.fmu", model=model, fmi_version=v)
-            for v in (2, 3)
-        }
-        folders = write_fmus(out, fmus, native_platform().name, model)
-    return write_results(out, folders)
+        for cm in MODELS.values():
+            files = reference_files(cm, model)
+            fmus = {
+                f"{v}.0": fmu_tools.build_fmu(
+                    Path(tmp) / cm.name / f"fmi{v}" / f"{cm.name}.fmu",
+                    model=model,
+                    platforms=chosen,
+                    fmi_version=v,
+                    spec=cm.spec,
+                    documentation=documentation(cm, files),
+                )
+                for v in (2, 3)
+            }
+            folders += write_fmus(out, cm, fmus, chosen, files)
+    return write_results(out, native_folders(folders))

@@ -257,6 +257,7 @@ def build_fmu(
     platforms: str | Sequence[str] = "native",
     fmi_version: int = 2,
     spec: str | FmuSpec = DYNAMICS,
+    documentation: dict[str, str] | None = None,
 ) -> Path:
     """Generate, compile and zip the FMU; returns its path (default :func:`cached_fmu_path`).
 
@@ -267,6 +268,8 @@ def build_fmu(
     :mod:`.fmu_binaries`). ``fmi_version`` 3 builds the FMI 3.0 FMU of the same model (arrays,
     directional and adjoint derivatives; FMI 3.0's binaries folders). It is written to a
     temporary file beside ``out`` and renamed, so a reader never sees a half-written FMU.
+    ``documentation`` (file name -> text) becomes the archive's ``documentation/`` folder (the
+    cross-check files of :mod:`.crosscheck`).
 
     Raises:
         Cobot7ValueError: ``platforms`` names no known platform (before anything is built).
@@ -287,6 +290,9 @@ def build_fmu(
         generated = write_sources(root / "sources", model, fmi_version, spec)
         (root / "modelDescription.xml").write_text(generated["modelDescription.xml"], encoding="ascii")
         build_binaries(root / "sources", sources, root / "binaries", chosen, spec.identifier, cc, fmi_version)
+        for name, text in (documentation or {}).items():
+            (root / "documentation").mkdir(exist_ok=True)
+            (root / "documentation" / name).write_text(text, encoding="utf-8")
         with atomic_path(out) as tmp_zip:
             _zip_dir(root, tmp_zip)
     return out
