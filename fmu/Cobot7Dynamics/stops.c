@@ -6,6 +6,7 @@
 #include <string.h>
 
 #include "c7dyn.h"
+#include "c7geom.h"
 #include "stops.h"
 
 #define NJ C7_NJ
@@ -30,48 +31,19 @@ int anyHeld(const ModelData *md)
     return 0;
 }
 
-/* Cholesky A = L L^T of the n x n block of M (row stride NJ) on the joints idx[0..n-1]; -1 if
- * not positive definite. */
+/* Cholesky L L^T of the n x n block of M (row stride NJ) on the joints idx[0..n-1], by
+ * c7geom.h's one copy (L packed, row stride n, as c7_cholesky_solve reads it); -1 if not
+ * positive definite. */
 static int cholesky(const double *M, const int *idx, int n, double *L)
 {
-    int i, j, k;
+    double A[NJ * NJ];
+    int i, j;
     for (i = 0; i < n; ++i) {
-        for (j = 0; j <= i; ++j) {
-            double s = M[idx[i] * NJ + idx[j]];
-            for (k = 0; k < j; ++k) {
-                s -= L[i * NJ + k] * L[j * NJ + k];
-            }
-            if (i == j) {
-                if (!(s > 0.0)) {
-                    return -1;
-                }
-                L[i * NJ + i] = sqrt(s);
-            } else {
-                L[i * NJ + j] = s / L[j * NJ + j];
-            }
+        for (j = 0; j < n; ++j) {
+            A[n * i + j] = M[idx[i] * NJ + idx[j]];
         }
     }
-    return 0;
-}
-
-/* x = A^-1 b for A = L L^T (n x n, row stride NJ); x may alias b. */
-static void choleskySolve(const double *L, int n, const double *b, double *x)
-{
-    int i, k;
-    for (i = 0; i < n; ++i) {
-        double s = b[i];
-        for (k = 0; k < i; ++k) {
-            s -= L[i * NJ + k] * x[k];
-        }
-        x[i] = s / L[i * NJ + i];
-    }
-    for (i = n - 1; i >= 0; --i) {
-        double s = x[i];
-        for (k = i + 1; k < n; ++k) {
-            s -= L[k * NJ + i] * x[k];
-        }
-        x[i] = s / L[i * NJ + i];
-    }
+    return c7_cholesky(A, n, L) ? 0 : -1;
 }
 
 /* qdd_F = M_FF^-1 r_F on the free joints F, qdd_S = 0 on the held ones S, and the stops'
@@ -91,7 +63,7 @@ static int solveHeld(const double *M, const double *r, const int *held, double *
         return C7_ERR_NOT_PD;
     }
     if (nf > 0) {
-        choleskySolve(L, nf, x, x);
+        c7_cholesky_solve(L, nf, x, x);
     }
     memset(qdd, 0, NJ * sizeof(double));
     for (i = 0; i < nf; ++i) {
@@ -167,7 +139,7 @@ static int impact(const double *M, double *qd, int *side)
     for (j = 0; j < NJ; ++j) { /* column j of M^-1 */
         memset(e, 0, sizeof e);
         e[j] = 1.0;
-        choleskySolve(L, NJ, e, Minv[j]);
+        c7_cholesky_solve(L, NJ, e, Minv[j]);
     }
     for (iter = 0; iter < (1 << NJ) + NJ; ++iter) {
         int flip = -1;
@@ -186,7 +158,7 @@ static int impact(const double *M, double *qd, int *side)
             return C7_ERR_NOT_PD;
         }
         if (n > 0) {
-            choleskySolve(LW, n, mu, mu); /* qd+ = qd - M^-1 E mu: zero on A */
+            c7_cholesky_solve(LW, n, mu, mu); /* qd+ = qd - M^-1 E mu: zero on A */
         }
         for (j = 0; j < NJ; ++j) {
             v[j] = qd[j];

@@ -218,3 +218,72 @@ def test_without_limit_stops_the_indicators_are_constant(builds, tmp_path):
                      stop_time=0.2, output_interval=1e-2)
     z = np.stack([r[f"stop_indicator[{i}]"] for i in range(1, 15)])
     assert np.all(z == 1.0) and r["q[1]"].max() > Q_MAX1
+
+
+def test_both_versions_pass_fmutool(builds):
+    """The second validator (fmu-manipulation-toolbox's fmutool -check, as tests/export/test_fmu.py
+    and test_fmu3.py run it) on the FMUs with the 14 event indicators."""
+    import shutil
+    import subprocess
+    import sys
+
+    exe = shutil.which("fmutool", path=str(Path(sys.executable).parent)) or "fmutool"
+    for version, path in builds.items():
+        proc = subprocess.run([exe, "-input", path, "-check"], capture_output=True, text=True, timeout=120,
+                              check=False)
+        log = proc.stdout + proc.stderr
+        assert f"compliant with FMI-{version}.0" in log and "No semantic error" in log, log
+
+
+def _exit_initialisation_refused(path: str, version: int, fmi_type: str, start: dict, tmp) -> list[str]:
+    """Instantiate ``path`` as ``fmi_type``, set ``start`` and return the log messages of an
+    ExitInitializationMode that must fail with an error status; the instance is freed."""
+    from fmpy import extract
+    from fmpy.fmi3 import FMU3Model, FMU3Slave
+
+    md = read_model_description(path)
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    if version == 2:
+        inst = Instance(Path(extract(path, unzipdir=str(tmp))), md, kind="cs" if fmi_type == "CoSimulation" else "me")
+        inst.fmu.setupExperiment(startTime=0.0)
+        for name, value in start.items():
+            inst.fmu.setReal([vr[name]], [value])
+        inst.fmu.enterInitializationMode()
+        with pytest.raises(FMICallException, match="status 3"):
+            inst.fmu.exitInitializationMode()
+        inst.close()
+        return inst.messages
+    messages: list[str] = []
+    cls, interface = (FMU3Slave, md.coSimulation) if fmi_type == "CoSimulation" else (FMU3Model, md.modelExchange)
+    fmu = cls(guid=md.guid, unzipDirectory=extract(path, unzipdir=str(tmp)),
+              modelIdentifier=interface.modelIdentifier, instanceName="refused")
+    fmu.instantiate(logMessage=lambda env, status, category, message: messages.append(message.decode()))
+    for name, value in start.items():
+        fmu.setFloat64([vr[name]], value if isinstance(value, list) else [value])
+    fmu.enterInitializationMode()
+    with pytest.raises(FMICallException, match="status 3"):
+        fmu.exitInitializationMode()
+    fmu.freeInstance()
+    return messages
+
+
+@pytest.mark.parametrize("version", [2, 3])
+@pytest.mark.parametrize("fmi_type", ["ModelExchange", "CoSimulation"])
+@pytest.mark.parametrize("bound, offset", [("q_min", 0.5), ("q_max", -0.5)])
+def test_limits_excluding_the_start_are_an_error_naming_the_value(builds, tmp_path, version, fmi_type, bound,
+                                                                  offset):
+    """limit_stops = 1 with joint 2's lower limit above its start, or its upper one below it: every
+    version and interface fails at initialisation with an error status (fmi2Error, fmi3Error) and
+    one message naming the start value and both limits, as numbers that read back exactly."""
+    import re
+
+    limits = np.array(getattr(Model.default(), bound), dtype=np.float64)
+    limits[1] = Q0[1] + offset
+    start = ({"limit_stops": 1.0, f"{bound}[2]": float(limits[1])} if version == 2
+             else {"limit_stops": 1.0, bound: [float(x) for x in limits]})
+    messages = _exit_initialisation_refused(builds[version], version, fmi_type, start, tmp_path)
+    pattern = r"q0\[2\] = (\S+) rad is not within \[q_min\[2\], q_max\[2\]\] = \[(\S+), (\S+)\] rad"
+    found = [re.search(pattern, m) for m in messages]
+    assert [f is not None for f in found] == [True], messages
+    q0, lo, hi = (float(x) for x in found[0].groups())
+    assert q0 == Q0[1] and (lo if bound == "q_min" else hi) == limits[1], messages
