@@ -36,7 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from .._version import __version__
-from ..atomic import write_text
+from ..atomic import check_out_dir, write_text
 from ..errors import Cobot7ValueError
 from ..model.params import Model
 from .crosscheck_models import MODELS, OUTPUT_INTERVAL, REL_TOL, STEP_SIZE, CrossModel, fmi3_names
@@ -213,13 +213,14 @@ def crosscheck(
 
     Raises:
         Cobot7ValueError: ``platforms`` names no known platform (before anything is built).
+        UnwritablePathError: ``out`` cannot be made or written (before anything is built).
     """
     from . import fmu as fmu_tools
     from .fmu_binaries import resolve_platforms
 
     chosen = resolve_platforms(platforms)
     model = model if model is not None else Model.default()
-    out = Path(out)
+    out = check_out_dir(out, "--out")  # a file in the way or a read-only folder fails before the builds
     folders: list[Path] = []
     with tempfile.TemporaryDirectory(prefix="cobot7_crosscheck_") as tmp:
         for cm in MODELS.values():

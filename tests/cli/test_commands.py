@@ -68,6 +68,20 @@ def test_fmu_build_unknown_platform_is_one_line_exit_2(tmp_path, capsys):
     assert len(err) == 1 and err[0].startswith("cobot7 fmu: error: platforms = ['win32']"), err
 
 
+def test_fmu_crosscheck_unknown_platform_is_one_line_exit_2(tmp_path, capsys):
+    assert main(["fmu", "crosscheck", "--platforms", "win32", "--out", str(tmp_path / "xc")]) == 2
+    assert not (tmp_path / "xc").exists()
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("cobot7 fmu: error: platforms = ['win32']"), err
+
+
+def test_fmu_crosscheck_out_on_a_file_is_one_line_exit_2(tmp_path, capsys):
+    (tmp_path / "file").write_text("")
+    assert main(["fmu", "crosscheck", "--out", str(tmp_path / "file" / "xc")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("cobot7 fmu: error: ") and "--out" in err[0], err
+
+
 def test_fmu_build_fmi3_writes_an_fmi3_archive(tmp_path, capsys):
     from fmpy import read_model_description
 
