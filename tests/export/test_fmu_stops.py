@@ -118,14 +118,9 @@ def test_co_simulation_agrees_with_model_exchange(runs):
         np.testing.assert_allclose(runs["me3"][name][-1], me[name][-1], atol=1e-8)
 
 
-def test_co_simulation_agrees_with_the_ideal_plants_stops_where_they_are_exact(runs):
-    """The ideal plant's stop acts at the end of each tick (plants/stops.py): before the contact
-    the two are the same RK4, bit for bit; both hold joint 1 exactly on its limit, from the same
-    tick, and both release it at the reversal. They differ after the contact elsewhere, by the
-    time-stepping's O(dt): the ideal tick first moves every joint with the free acceleration and
-    then undoes joint 1's velocity by the impulse, so the other joints drift by the coupling
-    M^-1 e_1 within each held tick, and the contact itself lands on the tick's end, not inside it
-    (1e-3 rad here after the release)."""
+@pytest.fixture(scope="module")
+def ideal() -> np.ndarray:
+    """The ideal plant's q under the scenario's torque, one row per 1 ms tick (time 0 first)."""
     from cobot7_env.plants.ideal import IdealPlant
 
     model = Model.default()
@@ -137,13 +132,40 @@ def test_co_simulation_agrees_with_the_ideal_plants_stops_where_they_are_exact(r
     for k in range(round(T_END / 1e-3)):
         plant.step(np.array([TAU if k < round(T_REVERSE / 1e-3) else -TAU] + [0.0] * 6))
         qs.append(plant.state()[0])
-    ideal, cs = np.array(qs), np.stack([runs["cs2"][n] for n in Q], axis=1)
+    return np.array(qs)
+
+
+def test_co_simulation_agrees_with_the_ideal_plants_stops_where_they_are_exact(runs, ideal):
+    """The ideal plant's stop acts at the end of each tick (plants/stops.py): before the contact
+    the two are the same RK4, bit for bit; both hold joint 1 exactly on its limit, from the same
+    tick, and both release it at the reversal. They differ after the contact elsewhere, by the
+    time-stepping's O(dt): the ideal tick first moves every joint with the free acceleration and
+    then undoes joint 1's velocity by the impulse, so the other joints drift by the coupling
+    M^-1 e_1 within each held tick, and the contact itself lands on the tick's end, not inside it
+    (1e-3 rad here after the release)."""
+    cs = np.stack([runs["cs2"][n] for n in Q], axis=1)
     held_ideal, held_cs = ideal[:, 0] == Q_MAX1, cs[:, 0] == Q_MAX1
     first = int(np.flatnonzero(held_cs)[0])
     np.testing.assert_array_equal(cs[:first], ideal[:first])
     np.testing.assert_array_equal(held_ideal, held_cs)
     assert np.flatnonzero(held_cs)[-1] == round(T_REVERSE / 1e-3)
     assert 0.0 < np.abs(cs - ideal).max() < 5e-3
+
+
+@pytest.mark.parametrize("run", ["me2", "me3"])
+def test_model_exchange_agrees_with_the_ideal_plants_stops_where_they_are_exact(runs, ideal, run):
+    """Model Exchange (CVode, relative tolerance 1e-10) on the 1 ms grid against the ideal plant:
+    before the contact within 1e-8 rad (CVode against the ideal plant's RK4 at 1 ms: 1.0e-9 rad
+    measured); joint 1 held on its limit from the same tick and released at the reversal in both;
+    after the contact within the same O(dt) as Co-Simulation (3.3e-3 rad measured)."""
+    r = runs[run]
+    rows = [np.flatnonzero(np.abs(r["time"] - k * 1e-3) < 1e-9)[-1] for k in range(len(ideal))]  # after any event
+    me = np.stack([r[n][rows] for n in Q], axis=1)
+    held_me, held_ideal = np.abs(me[:, 0] - Q_MAX1) <= 1e-9, ideal[:, 0] == Q_MAX1
+    first = int(np.flatnonzero(held_ideal)[0])
+    assert np.abs(me[:first] - ideal[:first]).max() <= 1e-8
+    np.testing.assert_array_equal(held_me, held_ideal)
+    assert np.abs(me - ideal).max() < 5e-3
 
 
 def _instance(path: str, tmp) -> tuple[Instance, dict[str, int]]:
