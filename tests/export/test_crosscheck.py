@@ -135,6 +135,33 @@ def test_each_fmu_documents_its_cross_check_files(repo):
         assert b"Co-Simulation" in docs["ReadMe.txt"]
 
 
+def test_the_fmus_with_their_documentation_pass_both_validators(repo):
+    """FMPy's validate_fmu and fmutool -check on each filed FMU (documentation/ added), one per
+    model and version (the CS and ME folders hold the same archive)."""
+    import shutil
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from fmpy.validation import validate_fmu
+
+    out, _ = repo
+    exe = shutil.which("fmutool", path=str(Path(sys.executable).parent)) or "fmutool"
+    checked = set()
+    for folder in folders(out):
+        version = folder.parts[-6]
+        if (folder.name, version) in checked:
+            continue
+        fmu = folder / f"{folder.name}.fmu"
+        assert validate_fmu(str(fmu)) == [], fmu
+        proc = subprocess.run([exe, "-input", str(fmu), "-check"], capture_output=True, text=True, timeout=120,
+                              check=False)
+        log = proc.stdout + proc.stderr
+        assert f"compliant with FMI-{version}" in log and "No semantic error" in log, log
+        checked.add((folder.name, version))
+    assert len(checked) == 4
+
+
 def test_a_folder_outside_the_layout_is_refused(tmp_path):
     with pytest.raises(Cobot7ValueError, match="is not a cross-check model folder"):
         xc.simulate(tmp_path / "a" / "b" / "c" / "d" / "e" / "f" / "g")
