@@ -8,8 +8,8 @@ C core ``csrc/c7dyn.c`` that the FMUs are compiled from).
   qdd = M^-1 (tau - C qd - g - b qd) (eqs. 20-23) with the classic RK4 at ``STEP_SIZE``, as the
   FMU's Co-Simulation does.
 * Cobot7Controller (CS): the measured state held at the path's start configuration, at rest, while
-  the CLIK reference of Case 2 runs on (eq. 19, the Python path of
-  :func:`cobot7_env.experiments.reproduce.run_kinematic`); the reference torque is eq. (25),
+  the CLIK reference of Case 2 runs on (eq. 19, as
+  :func:`cobot7_env.experiments.reproduce.run_kinematic` computes it); the reference torque is eq. (25),
   u = M(q) (qdd_d + Kd qd_d + Kp (q_d - q)) + g(q) at qd = 0, from the numpy M and g, saturated at
   tau_max. Its inputs are constant, so its error grows with the path and the torque changes at
   every sample.
@@ -108,10 +108,13 @@ def dynamics_scenario(model: Model) -> tuple[np.ndarray, np.ndarray]:
 def controller_scenario(model: Model) -> tuple[np.ndarray, np.ndarray]:
     """The measured state held at the start (q0, 0) and eq. (25)'s torque, from the numpy M and g,
     toward the CLIK reference's sample at each output time."""
-    from ..experiments.reproduce import run_kinematic
     from ..model.spec import SPEC
+    from ..motion import clik
+    from ..motion.cases import paper_case, start_configuration
 
-    kin = run_kinematic(model, "line")
+    # the CLIK reference of Case 2 as run_kinematic computes it (experiments/, a layer above)
+    res = clik.clik(model, paper_case("line"), start_configuration(model, "line"), clik.ClikConfig(null_space=True))
+    kin = {"t": res.t, "q": res.q, "qd": res.qd, "qdd": res.qdd}
     q0 = kin["q"][0]
     M, g = dyn.mass_matrix_ref(model, q0), dyn.gravity_ref(model, q0)
     times = _grid(float(kin["t"][-1]))
