@@ -36,7 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from .._version import __version__
-from ..atomic import check_out_dir, write_text
+from ..atomic import atomic_path, check_out_dir, write_text
 from ..errors import Cobot7ValueError
 from ..model.params import Model
 from .crosscheck_models import MODELS, OUTPUT_INTERVAL, REL_TOL, STEP_SIZE, CrossModel, fmi3_names
@@ -113,7 +113,8 @@ def write_fmus(
             for platform in platform_folders(version, platforms):
                 folder = out / "fmus" / version / kind / platform / TOOL / __version__ / cm.name
                 folder.mkdir(parents=True, exist_ok=True)
-                shutil.copyfile(fmu, folder / f"{cm.name}.fmu")
+                with atomic_path(folder / f"{cm.name}.fmu") as tmp:
+                    shutil.copyfile(fmu, tmp)
                 for name, text in (files | {"ReadMe.txt": _readme(cm, f"FMI {version}, {interface}")}).items():
                     write_text(folder / name, text)
                 written.append(folder)

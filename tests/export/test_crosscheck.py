@@ -10,6 +10,7 @@ slow part, 4000 evaluations of the analytic dM/dq).
 
 from __future__ import annotations
 
+import os
 import zipfile
 
 import numpy as np
@@ -50,8 +51,11 @@ def test_validate_repo_finds_no_problem_and_every_result_passed(repo):
     assert [(f.name, *f.parts[-6:-4]) for f in folders(out)] == [
         ("Cobot7Controller", "2.0", "cs"), ("Cobot7Dynamics", "2.0", "cs"), ("Cobot7Dynamics", "2.0", "me"),
         ("Cobot7Controller", "3.0", "cs"), ("Cobot7Dynamics", "3.0", "cs"), ("Cobot7Dynamics", "3.0", "me")]
+    umask = os.umask(0)
+    os.umask(umask)
     for f in folders(out):
         assert {p.name for p in f.iterdir()} == {n.format(m=f.name) for n in FILES}
+        assert {p.stat().st_mode & 0o777 for p in f.iterdir()} == {0o666 & ~umask}  # written as open() would
 
 
 def test_the_dynamics_reference_is_the_numpy_model(repo, monkeypatch):
