@@ -55,6 +55,10 @@ TRAINED = "trained"  # the group of tests/agents/conftest.py's `trained` users
 #: The two sweep modules, one group: they share tests/agents/conftest.py's `long_reference`.
 SWEEPS = "sweeps"
 SWEEP_MODULES = ("tests/agents/test_sweep.py", "tests/agents/test_sweep_ray.py")
+#: The two cross-check modules, one group: on one worker, the numpy references (crosscheck_models.
+#: reference, computed once per process) are computed once for both.
+CROSSCHECK = "crosscheck"
+CROSSCHECK_MODULES = ("tests/export/test_crosscheck.py", "tests/export/test_crosscheck_platforms.py")
 
 #: Seconds each of the slowest groups took on one worker in a full `python3 dev.py test` on the
 #: 2-core VM (2026-12-24, quiet, junit times of the complete run, nothing skipped but rliable's
@@ -64,6 +68,7 @@ GROUP_SECONDS: dict[str, float] = {
     SWEEPS: 230,  # test_sweep_ray.py 117-121, test_sweep.py 103-113
     "tests/test_wheel.py": 100,  # 45 once its dependency layer is in the cache (the first run makes it)
     "tests/agents/test_resume.py": 95,
+    CROSSCHECK: 90,  # one numpy reference of the dynamics (~45 s), both FMUs for every platform, Wine, qemu
     "tests/export/test_fmu_portability.py": 86,
     TRAINED: 60,  # the session fixture's three runs (33 s) and the tests that use them
     "tests/envs/test_core.py": 48,
@@ -89,11 +94,13 @@ def _group(item: pytest.Item) -> str:
     if TRAINED in getattr(item, "fixturenames", ()):
         return TRAINED
     module = item.nodeid.split("::")[0]
+    if module in CROSSCHECK_MODULES:
+        return CROSSCHECK
     return SWEEPS if module in SWEEP_MODULES else module
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
-    stale = [g for g in GROUP_SECONDS if g not in (TRAINED, SWEEPS) and not (config.rootpath / g).is_file()]
+    stale = [g for g in GROUP_SECONDS if g not in (TRAINED, SWEEPS, CROSSCHECK) and not (config.rootpath / g).is_file()]
     if stale:
         raise pytest.UsageError(f"tests/conftest.py GROUP_SECONDS names no test module: {stale}")
     for item in items:

@@ -40,6 +40,7 @@ from ..atomic import atomic_path, check_out_dir, write_text
 from ..errors import Cobot7ValueError
 from ..model.params import Model
 from .crosscheck_models import MODELS, OUTPUT_INTERVAL, REL_TOL, STEP_SIZE, CrossModel, fmi3_names
+from .crosscheck_models import reference as cached_reference
 
 __all__ = ["TOOL", "reference_files", "platform_folders", "write_fmus", "simulate", "write_results", "crosscheck"]
 
@@ -73,7 +74,7 @@ def _index_html(cm: CrossModel, files: list[str]) -> str:
 def reference_files(cm: CrossModel, model: Model) -> dict[str, str]:
     """The cross-check files of ``cm`` for ``model`` by name: _in.csv, _ref.csv, _ref.opt and a
     ReadMe.txt of every interface it provides (an FMU's documentation/ also gets index.html)."""
-    inputs, reference = cm.scenario(model)
+    inputs, reference = cached_reference(cm, model)
     stop = float(reference[-1, 0])
     interfaces = " and ".join("Co-Simulation" if k == "cs" else "Model Exchange" for k in cm.kinds)
     return {

@@ -17,6 +17,7 @@ C core ``csrc/c7dyn.c`` that the FMUs are compiled from).
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
@@ -25,7 +26,7 @@ import numpy as np
 from ..model import dynamics as dyn
 from ..model.params import N_JOINTS, Model
 
-__all__ = ["STEP_SIZE", "OUTPUT_INTERVAL", "REL_TOL", "CrossModel", "MODELS", "fmi3_names"]
+__all__ = ["STEP_SIZE", "OUTPUT_INTERVAL", "REL_TOL", "CrossModel", "MODELS", "fmi3_names", "reference"]
 
 #: The reference's step (the RK4 step of the dynamics, the controller's sample time), s; the
 #: output grid, s; the relative tolerance of _ref.opt (an importer's solver setting, as the
@@ -124,6 +125,29 @@ def controller_scenario(model: Model) -> tuple[np.ndarray, np.ndarray]:
         y = kin["qdd"][k] + SPEC.kd * kin["qd"][k] + SPEC.kp * (kin["q"][k] - q0)  # eq. (25) at qd = 0
         rows.append(np.clip(M @ y + g, -np.asarray(model.tau_max), np.asarray(model.tau_max)))
     return np.concatenate([q0, np.zeros(N_JOINTS)]), np.column_stack([times, np.array(rows)])
+
+
+_REFERENCES: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
+
+
+def _model_key(model: Model) -> tuple:
+    """Every field of ``model`` as bytes: equal models, equal keys (Model compares by identity)."""
+    return tuple(
+        v if isinstance(v, (str, bool)) else np.asarray(v, np.float64).tobytes()
+        for v in (getattr(model, f.name) for f in dataclasses.fields(model))
+    )
+
+
+def reference(cm: CrossModel, model: Model) -> tuple[np.ndarray, np.ndarray]:
+    """``cm.scenario(model)``, computed once per model's content in a process (the dynamics' numpy
+    reference takes tens of seconds); read-only arrays."""
+    key = (cm.name, _model_key(model))
+    if key not in _REFERENCES:
+        arrays = tuple(np.array(a, np.float64) for a in cm.scenario(model))
+        for a in arrays:
+            a.setflags(write=False)
+        _REFERENCES[key] = (arrays[0], arrays[1])
+    return _REFERENCES[key]
 
 
 MODELS = {

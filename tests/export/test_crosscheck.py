@@ -177,3 +177,23 @@ def test_unknown_platforms_are_refused_before_anything_is_written(tmp_path):
     with pytest.raises(Cobot7ValueError, match="platforms = \\['solaris'\\]"):
         xc.crosscheck(tmp_path / "out", platforms=["solaris"])
     assert not (tmp_path / "out").exists()
+
+
+def test_a_reference_is_computed_once_per_model_content():
+    """crosscheck_models.reference: equal models (Model compares by identity) share one computation;
+    another payload is another reference; the arrays handed back are read-only."""
+    import dataclasses
+
+    calls = []
+
+    def scenario(model):
+        calls.append(model)
+        return np.zeros(7), np.full((2, 8), model.payload_mass)
+
+    cm = dataclasses.replace(xm.MODELS["Cobot7Dynamics"], name="Counted", scenario=scenario)
+    first = xm.reference(cm, Model.default())
+    assert xm.reference(cm, Model.default()) is first and len(calls) == 1
+    heavy = xm.reference(cm, Model.default().replace(payload_mass=2.0))
+    assert len(calls) == 2 and heavy[1][0, 0] == 2.0 and first[1][0, 0] == 0.0
+    with pytest.raises(ValueError):
+        first[1][0, 0] = 1.0
