@@ -74,30 +74,36 @@ class Actor:
     def action_size(self) -> int:
         return int(self.low.size)
 
-    def __call__(self, obs: np.ndarray) -> np.ndarray:
-        """The actions of a batch of flat observations (N x obs_size), in numpy."""
+    def __call__(self, obs: np.ndarray, dtype=np.float32) -> np.ndarray:
+        """The actions of a batch of flat observations (N x obs_size), in numpy. ``dtype``
+        np.float64: every stage after the float32 observation in float64 (the weights are float32
+        numbers, exact in float64), as the generated C network (:mod:`cobot7_agents.policy_c`)
+        evaluates it."""
+        f = np.dtype(dtype).type
         x = np.asarray(obs, dtype=np.float32)
         if self.norm is not None:
             n = self.norm
             x = np.minimum(np.maximum((x.astype(np.float64) - n["mean"]) / n["std"], -n["clip"]), n["clip"])
-            x = x.astype(np.float32)
+        x = x.astype(f)
         if self.goal_error is not None:
             g = self.goal_error
             (a0, na), (d0, nd) = g["achieved"], g["desired"]
-            err = (x[:, d0 : d0 + nd] - x[:, a0 : a0 + na]) / np.float32(g["scale"])
+            err = (x[:, d0 : d0 + nd] - x[:, a0 : a0 + na]) / f(g["scale"])
             x = np.concatenate([x, err], axis=1)
         for layer in self.layers:
+            p = [np.asarray(v, f) for v in layer[1:]]
             if layer[0] == "linear":
-                x = x @ layer[1].T + layer[2]
+                x = x @ p[0].T + p[1]
             elif layer[0] == "relu":
-                x = np.maximum(x, np.float32(0))
+                x = np.maximum(x, f(0))
             elif layer[0] == "tanh":
                 x = np.tanh(x)
             else:  # affine
-                x = (x - layer[1]) / layer[2] * layer[3] + layer[4]
+                x = (x - p[0]) / p[1] * p[2] + p[3]
+        low, high = self.low.astype(f), self.high.astype(f)
         if self.output == "unscale":
-            return self.low + np.float32(0.5) * (x + np.float32(1)) * (self.high - self.low)
-        return np.minimum(np.maximum(x, self.low), self.high)
+            return low + f(0.5) * (x + f(1)) * (high - low)
+        return np.minimum(np.maximum(x, low), high)
 
 
 def _unsupported(what: str, got: str) -> Cobot7ValueError:
