@@ -185,8 +185,18 @@ class DefaultsHelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
         return super()._get_help_string(action)
 
 
+def _build_policy_fmu(run, out, fmi_version, platforms):
+    from .policy_fmu import build_policy_fmu
+
+    return build_policy_fmu(run, out, fmi_version, platforms)
+
+
 def add_commands(sub: argparse._SubParsersAction) -> None:
+    from cobot7_env.cli import commands
+
     from .engines import HELP as ENGINES_HELP  # from the plant registry: names only, no engine imported
+
+    commands.POLICY_FMU_BUILDER = _build_policy_fmu  # `cobot7 fmu build --model policy`, `cosim --policy`
 
     fmt: dict[str, Any] = {"formatter_class": DefaultsHelpFormatter}
     p = sub.add_parser(

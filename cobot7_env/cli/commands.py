@@ -10,6 +10,7 @@ None of them needs an extra (fmpy and matplotlib are core dependencies)."""
 from __future__ import annotations
 
 import argparse
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -48,9 +49,31 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
+#: The builder of ``--model policy`` FMUs, ``(run, out, fmi_version, platforms) -> Path``: set by
+#: the agents package when it registers its commands (cobot7_agents.cli), None without it (this
+#: package never imports it).
+POLICY_FMU_BUILDER: Callable[..., Path] | None = None
+
+
+def _policy_builder(flag: str) -> Callable[..., Path]:
+    if POLICY_FMU_BUILDER is None:
+        raise Cobot7ValueError(
+            f"{flag}: needs the agents package (cobot7_agents, the rl extra): pip install 'cobot7-env[rl]'"
+        )
+    return POLICY_FMU_BUILDER
+
+
 def _cmd_fmu_build(args: argparse.Namespace) -> int:
     from ..export.fmu import build_fmu, spec_of
 
+    if (args.model == "policy") != (args.run is not None):
+        raise Cobot7ValueError(
+            "--run: goes with --model policy (the trained run whose policy the FMU is), and only there"
+        )
+    if args.model == "policy":
+        built = _policy_builder("--model policy")(args.run, args.out, args.fmi, args.platforms)
+        print(f"wrote {built}")
+        return 0
     out = args.out or spec_of(args.model).file_name
     print(f"wrote {build_fmu(out, platforms=args.platforms, fmi_version=args.fmi, spec=args.model)}")
     return 0
@@ -72,7 +95,18 @@ def _cmd_fmu_ssp(args: argparse.Namespace) -> int:
 
 
 def _cmd_cosim(args: argparse.Namespace) -> int:
-    if args.fmus:
+    if args.policy is not None:
+        if not args.fmus or args.controller_fmu:
+            raise Cobot7ValueError("--policy: needs --fmus and no --controller-fmu (the policy FMU is the controller)")
+        import tempfile
+
+        from ..experiments.cosim_policy import run_cosim_policy
+
+        build = _policy_builder("--policy")
+        with tempfile.TemporaryDirectory(prefix="cobot7_policy_fmu_") as tmp:
+            fmu = build(args.policy, Path(tmp) / "Cobot7Policy.fmu", 2, "native")
+            summary = run_cosim_policy(args.case, fmu, args.out, fmu_path=args.fmu, run=str(args.policy))
+    elif args.fmus:
         from ..experiments.cosim_fmus import run_cosim_fmus
 
         summary = run_cosim_fmus(args.case, args.out, controller_fmu=args.controller_fmu, fmu_path=args.fmu)
@@ -148,10 +182,17 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
         )
         parser.add_argument(
             "--model",
-            choices=tuple(SPECS),
+            choices=(*SPECS, "policy") if parser is b else tuple(SPECS),
             default="dynamics",
-            help="which FMU: the arm's dynamics or the paper's controller",
+            help="which FMU: the arm's dynamics, the paper's controller"
+            + (" or a trained policy (--run)" if parser is b else ""),
         )
+    b.add_argument(
+        "--run",
+        metavar="RUN",
+        help="with --model policy: the run directory (cobot7 train) whose policy becomes Cobot7Policy.fmu "
+        "(default --out: ./Cobot7Policy.fmu)",
+    )
     s_ = fsub.add_parser(
         "ssp", help="write Cobot7Loop.ssp: both FMUs wired as a closed loop, with a paper case's parameters"
     )
@@ -176,5 +217,11 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     )
     c.add_argument(
         "--controller-fmu", help="with --fmus: the controller FMU to use (default: the model's, in the user's cache)"
+    )
+    c.add_argument(
+        "--policy",
+        metavar="RUN",
+        help="with --fmus: a trained run's policy as the controller (its Cobot7Policy.fmu, built from the run; "
+        "summary in results/cosim_policy_<case> by default)",
     )
     c.set_defaults(func=_cmd_cosim)

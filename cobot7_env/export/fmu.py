@@ -149,7 +149,7 @@ def _source_files(fmi_version: int = 2, spec: FmuSpec = DYNAMICS) -> list[Path]:
     files, problems = [], []
     model_dir = FMU_DIR / spec.identifier
     for name in c_sources(fmi_version, spec) + spec.c_headers:
-        if name == "config.h":
+        if name == "config.h" or name in dict(spec.generated_sources):
             continue  # generated
         found = [d / name for d in (SRC_DIR, model_dir, CORE_DIR) if (d / name).is_file()]
         if len(found) != 1:
@@ -166,6 +166,9 @@ def _source_digest(fmi_version: int = 2, spec: FmuSpec = DYNAMICS) -> str:
     for path in _source_files(fmi_version, spec):
         h.update(path.name.encode())
         h.update(path.read_bytes())
+    for name, text in spec.generated_sources:  # a policy FMU's network and references
+        h.update(name.encode())
+        h.update(text.encode())
     return h.hexdigest()
 
 
@@ -237,6 +240,8 @@ def write_sources(
         text = path.read_text(encoding="ascii")
         (dest / path.name).write_text(text, encoding="ascii")
     (dest / "config.h").write_text(generated["config.h"], encoding="ascii")
+    for name, text in spec.generated_sources:
+        (dest / name).write_text(text, encoding="ascii")
     (dest / "buildDescription.xml").write_text(build_description_xml(fmi_version, spec), encoding="ascii")
     return generated
 

@@ -31,7 +31,7 @@ from ..motion.cases import CASE_DURATION_S, CASE_POINTS, CASES, SPEC_START_Q_DEG
 from ..motion.ik import solve_ik
 from ..motion.trajectory import TOOL_DOWN
 from .fmu_spec import FmuSpec
-from .fmu_variables import DEFAULT_STEP_SIZE, STEP_SIZE_MAX, STEP_SIZE_MIN, Variable, fmt_num
+from .fmu_variables import DEFAULT_STEP_SIZE, STEP_SIZE_MAX, STEP_SIZE_MIN, Variable, fmt_num, time_row
 
 CONTROLLER_IDENTIFIER = "Cobot7Controller"
 #: shape: 0 = the straight line from A to B (Case 2), 1 = the half circle with diameter AB (Case 1).
@@ -80,36 +80,46 @@ def _vector(name, c_name, n, causality, unit, what, group=None, starts=None, **k
     return rows
 
 
+def measured_rows(q_starts, note: str = "") -> list[dict]:
+    """The inputs of a controller of the arm: the measured angles ``q_meas`` (start values
+    ``q_starts``; ``note`` appended to their description) and velocities ``qd_meas`` (start 0)."""
+    inp: dict[str, Any] = dict(variability="continuous", initial=None)
+    return [
+        *_vector(
+            "q_meas", "q_meas", N_JOINTS, "input", "rad", "measured joint {i} angle" + note, starts=q_starts, **inp
+        ),
+        *_vector(
+            "qd_meas",
+            "qd_meas",
+            N_JOINTS,
+            "input",
+            "rad/s",
+            "measured joint {i} velocity",
+            starts=np.zeros(N_JOINTS),
+            **inp,
+        ),
+    ]
+
+
+def position_error_row() -> dict:
+    """The output ``position_error`` of a controller: |p_d - p(q_meas)|, m."""
+    return dict(
+        name="position_error",
+        c_name="position_error",
+        causality="output",
+        variability="continuous",
+        initial="calculated",
+        unit="m",
+        group="position_error",
+        description="the end-effector position error at the measured joints, norm of p_d - p(q_meas)",
+    )
+
+
 def _rows(model: Model) -> list[dict]:
     out: dict[str, Any] = dict(variability="continuous", initial="calculated")
-    inp: dict[str, Any] = dict(variability="continuous", initial=None)
     par: dict[str, Any] = dict(variability="fixed", initial="exact")
     line = case_parameters("line")
-    rows: list[dict[str, Any]] = [
-        dict(
-            name="time",
-            c_name="time",
-            causality="independent",
-            variability="continuous",
-            initial=None,
-            unit="s",
-            description="simulation time",
-            group="",
-        )
-    ]
-    rows += _vector(
-        "q_meas", "q_meas", N_JOINTS, "input", "rad", "measured joint {i} angle", starts=np.zeros(N_JOINTS), **inp
-    )
-    rows += _vector(
-        "qd_meas",
-        "qd_meas",
-        N_JOINTS,
-        "input",
-        "rad/s",
-        "measured joint {i} velocity",
-        starts=np.zeros(N_JOINTS),
-        **inp,
-    )
+    rows: list[dict[str, Any]] = [time_row(), *measured_rows(np.zeros(N_JOINTS))]
     rows += _vector(
         "tau",
         "tau",
@@ -133,17 +143,7 @@ def _rows(model: Model) -> list[dict]:
         )
         for k in range(6)
     ]
-    rows.append(
-        dict(
-            name="position_error",
-            c_name="position_error",
-            causality="output",
-            unit="m",
-            group="position_error",
-            description="the end-effector position error at the measured joints, norm of p_d - p(q_meas)",
-            **out,
-        )
-    )
+    rows.append(position_error_row())
     rows.append(
         dict(
             name="saturated",
@@ -307,7 +307,7 @@ CONTROLLER = FmuSpec(
     "space) of a timed path (eq. 26), computed torque (eq. 25) on the nominal model",
     variables=controller_variables,
     sources=("model.c", "c7ctrl.c", "c7clik.c", "c7dyn.c"),
-    headers=("c7ctrl.h", "c7clik.h", "c7dyn.h", "c7geom.h"),
+    headers=("discrete.h", "c7ctrl.h", "c7clik.h", "c7dyn.h", "c7geom.h"),
     depends=_depends,
     config_lines=_config_lines,
     stop_time=float(CASE_DURATION_S["line"]),

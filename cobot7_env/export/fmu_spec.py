@@ -3,7 +3,8 @@ its C files beside the shared FMI wrappers, its interfaces and the dependencies 
 The exporter (:mod:`.fmu`) and the XML writers (:mod:`.fmu_xml`, :mod:`.fmu_xml3`) read nothing
 else of a model, so a new FMU is a spec plus its ``model.c`` (the Reference-FMUs' layout).
 The specs: ``DYNAMICS`` (:mod:`.fmu_variables`, the arm) and ``CONTROLLER``
-(:mod:`.fmu_controller`, the paper's controller).
+(:mod:`.fmu_controller`, the paper's controller); a trained policy's spec is made per run
+(:func:`.fmu_policy.policy_spec`), its network and references among its generated sources.
 """
 
 from __future__ import annotations
@@ -39,6 +40,9 @@ class FmuSpec:
     directional_derivatives: bool = True
     fmi_versions: tuple[int, ...] = (2, 3)
     model_data_fields: tuple[str, ...] = ()  # C declarations of derived ModelData fields
+    #: (name, text) of C files generated for this one FMU besides config.h (the policy FMU's network
+    #: and references): written into sources/, compiled in ``sources``' order, hashed into the GUID.
+    generated_sources: tuple[tuple[str, str], ...] = ()
 
     def c_sources(self, fmi_version: int) -> tuple[str, ...]:
         """The C files of sources/ in compile order."""

@@ -86,20 +86,23 @@ def _idx(i: int) -> str:
     return str(i + 1)
 
 
+def time_row() -> dict:
+    """The independent variable every FMU's table starts with (value reference 0)."""
+    return dict(
+        name="time",
+        c_name="time",
+        causality="independent",
+        variability="continuous",
+        initial=None,
+        unit="s",
+        description="simulation time",
+        group="",
+    )
+
+
 def _state_rows(n: int) -> list[dict]:
     """time, the states q, qd and their derivatives."""
-    rows: list[dict] = [
-        dict(
-            name="time",
-            c_name="time",
-            causality="independent",
-            variability="continuous",
-            initial=None,
-            unit="s",
-            description="simulation time",
-            group="",
-        )
-    ]
+    rows: list[dict] = [time_row()]
     for i in range(n):
         rows.append(
             dict(

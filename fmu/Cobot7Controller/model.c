@@ -40,14 +40,6 @@ STATIC_CHECK(all_doubles, sizeof(ModelData) % sizeof(double) == 0);  /* checkMod
 static const double LINK_PARAMS[N_C7_PARAMS] = START_LINK_PARAMS;
 static const double CLIK_OPTS[N_CLIK_OPTS] = START_CLIK_OPTS;
 static const double TAU_LIMITS[C7_NJ] = TAU_MAX;
-static const double START_VALUES[N_VALUE_REFERENCES] = START_VALUES_BY_VR;
-static const char *const VARIABLE_NAMES[N_VALUE_REFERENCES] = VARIABLE_NAMES_BY_VR;
-
-static const char *variableName(ValueReference vr)
-{
-    return (unsigned)vr < (unsigned)N_VALUE_REFERENCES ? VARIABLE_NAMES[vr] : "(unknown)";
-}
-
 /* The storage of a variable, or NULL (time, unknown value references). */
 static double *variable(ModelData *md, ValueReference vr)
 {
@@ -243,17 +235,13 @@ static Status updateReference(ModelInstance *comp)
 
 /* --- the model contract -------------------------------------------------------------------- */
 
+#define MODEL_ROLE "controller"
+#include "discrete.h"  /* the Float64 access and the contract of no continuous states */
+
 void setStartValues(ModelInstance *comp)
 {
     ModelData *md = &comp->s.modelData;
-    int vr;
-    memset(md, 0, sizeof(*md));
-    for (vr = 0; vr < N_VALUE_REFERENCES; ++vr) {
-        double *slot = variable(md, (ValueReference)vr);
-        if (slot) {
-            *slot = START_VALUES[vr];
-        }
-    }
+    startValues(md);
 }
 
 Status calculateValues(ModelInstance *comp)
@@ -293,54 +281,6 @@ Status calculateValues(ModelInstance *comp)
     return OK;
 }
 
-Status getFloat64(ModelInstance *comp, ValueReference vr, double *value)
-{
-    double *slot;
-    if (vr == vr_time) {
-        *value = comp->s.time;
-        return OK;
-    }
-    if (!(slot = variable(&comp->s.modelData, vr))) {
-        logError(comp, "%s: unknown value reference %u.", GET_REAL(comp), (unsigned)vr);
-        return Error;
-    }
-    *value = *slot;
-    return OK;
-}
-
-Status setFloat64(ModelInstance *comp, ValueReference vr, double value)
-{
-    double *slot = variable(&comp->s.modelData, vr);
-    ModelData trial;
-    const char *bad;
-    if (!slot || vr == vr_time || !(isInput(vr) || isParameter(vr))) {
-        logError(comp, "%s: %s (value reference %u) is not an input or a parameter and cannot be "
-                 "set.", SET_REAL(comp), variableName(vr), (unsigned)vr);
-        return Error;
-    }
-    if (!isFiniteReal(value)) {
-        logError(comp, "%s: %s = %g is not finite (value reference %u).", SET_REAL(comp),
-                 variableName(vr), value, (unsigned)vr);
-        return Error;
-    }
-    if (isParameter(vr)) {
-        if (!(comp->s.state & (Instantiated | InitializationMode))) {
-            logError(comp, "%s: %s is a fixed parameter: set it before initialization mode is "
-                     "left.", SET_REAL(comp), variableName(vr));
-            return Error;
-        }
-        trial = comp->s.modelData;
-        *variable(&trial, vr) = value;
-        if ((bad = invalidParameter(&trial)) != NULL) {
-            logError(comp, "%s: %s = %g refused: %s.", SET_REAL(comp), variableName(vr), value,
-                     bad);
-            return Error;
-        }
-    }
-    *slot = value;
-    return OK;
-}
-
 Status checkParameters(ModelInstance *comp)
 {
     const char *bad = invalidParameter(&comp->s.modelData);
@@ -351,85 +291,10 @@ Status checkParameters(ModelInstance *comp)
     return updateReference(comp);  /* a path that cannot be tracked fails here, not later */
 }
 
-size_t getNumberOfContinuousStates(ModelInstance *comp)
-{
-    (void)comp;
-    return NX;
-}
-
-Status getContinuousStates(ModelInstance *comp, double x[], size_t nx)
-{
-    (void)comp; (void)x; (void)nx;
-    return OK;
-}
-
-Status setContinuousStates(ModelInstance *comp, const double x[], size_t nx)
-{
-    (void)comp; (void)x; (void)nx;
-    return OK;
-}
-
-Status getNominalsOfContinuousStates(ModelInstance *comp, double x_nominal[], size_t nx)
-{
-    (void)comp; (void)x_nominal; (void)nx;
-    return OK;
-}
-
-Status getDerivatives(ModelInstance *comp, double dx[], size_t nx)
-{
-    (void)comp; (void)dx; (void)nx;
-    return OK;
-}
-
-int hasSplitPart(ModelInstance *comp)
-{
-    (void)comp;
-    return 0;  /* no continuous states */
-}
-
-void leaveOutSplitPart(ModelInstance *comp, int on)
-{
-    (void)comp;
-    (void)on;
-}
-
-Status applySplitPart(ModelInstance *comp, double h)
-{
-    (void)comp;
-    (void)h;
-    return OK;
-}
-
 Status eventUpdate(ModelInstance *comp)
 {
     comp->s.isDirtyValues = 1;  /* a new sample: the outputs follow the time */
     return OK;
-}
-
-double getFixedStepSize(ModelInstance *comp)
-{
-    return M(step_size);
-}
-
-int firstDivergedState(ModelInstance *comp, const double x[], size_t nx, double *bound)
-{
-    (void)comp; (void)x; (void)nx; (void)bound;
-    return -1;
-}
-
-const char *getStateName(ModelInstance *comp, size_t i)
-{
-    (void)comp; (void)i;
-    return "(none)";
-}
-
-Status getPartialDerivative(ModelInstance *comp, ValueReference unknown, ValueReference known,
-                            double *partialDerivative)
-{
-    (void)unknown; (void)known; (void)partialDerivative;
-    logError(comp, "partial derivatives: not provided by the controller "
-             "(providesDirectionalDerivative=\"false\").");
-    return Error;
 }
 
 Status checkModelData(ModelInstance *comp, const ModelData *md, const char *function)

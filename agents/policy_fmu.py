@@ -1,0 +1,79 @@
+"""``cobot7 fmu build --model policy --run RUN``: a trained run's policy as ``Cobot7Policy.fmu``
+(:mod:`cobot7_env.export.fmu_policy`), its network the generated C of
+:mod:`cobot7_agents.policy_c` and its env the run's own (env ID and kwargs of its config).
+
+:func:`build_policy_fmu` is the command; :func:`policy_fmu_spec` the spec it builds (tests compile
+and run it without zipping).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+__all__ = ["build_policy_fmu", "policy_fmu_spec", "read_env", "DEFAULT_NAME"]
+
+DEFAULT_NAME = "Cobot7Policy.fmu"
+
+
+def read_env(env_id: str, env_kwargs: dict):
+    """The :class:`cobot7_env.export.fmu_policy.PolicyEnv` of the env ``gym.make(env_id,
+    **env_kwargs)``: its mode's packed constants, the features' constants, the references of both
+    cases by the env's own ``paper_reference``; an unsupported env is refused in one line."""
+    import gymnasium as gym
+    import numpy as np
+
+    import cobot7_env.envs  # noqa: F401  (registers the IDs)
+    from cobot7_env.export.fmu_policy import POLICY_CASES, PolicyEnv, unsupported
+    from cobot7_env.tasks.features import _consts
+    from cobot7_env.tasks.track import TrackTask, paper_reference
+
+    env = gym.make(env_id, **env_kwargs)
+    try:
+        base = env.unwrapped
+        task, robot = getattr(base, "task", None), getattr(base, "robot", None)
+        if not isinstance(task, TrackTask) or robot is None or task.path not in POLICY_CASES:
+            path = f" (path {task.path!r})" if isinstance(task, TrackTask) else ""
+            raise unsupported(f"env {env_id}{path}")
+        if robot.mode.cfg is None:
+            raise unsupported(f"env {env_id} in the {robot.control!r} mode with a CLIK configuration C declines")
+        return PolicyEnv(
+            env_id=env_id,
+            control=robot.control,
+            default_case=task.path,
+            dt=float(robot.dt),
+            n_ticks=int(robot.n_ticks),
+            obs_size=int(np.prod(base.observation_space.shape or (0,))),
+            action_size=int(robot.action_size),
+            cfg=np.array(robot.mode.cfg, dtype=np.float64),
+            consts=np.array(_consts(task.model).packed, dtype=np.float64),
+            references={case: paper_reference(task.model, case, task.dt) for case in POLICY_CASES},
+        )
+    finally:
+        env.close()
+
+
+def policy_fmu_spec(run_dir: str | Path, arg: str = "--run"):
+    """(spec, actor, config) of the policy FMU of the run at ``run_dir``: the actor as
+    :func:`cobot7_agents.actor.describe` reads it (a non-MLP policy: its one-line error)."""
+    from cobot7_env.export.fmu_policy import policy_spec
+
+    from .actor import describe
+    from .bench import interface_kwargs
+    from .onnx_export import load_run
+    from .policy_c import generate
+
+    cfg, model, vecnorm = load_run(run_dir, arg)
+    actor = describe(model, vecnorm)
+    env = read_env(cfg["env_id"], interface_kwargs(cfg.get("env_kwargs", {})))
+    network = generate(actor, f"Run {Path(run_dir).name}: {cfg['algo']} on {cfg['env_id']}.")
+    return policy_spec(env, network, actor.obs_size, actor.action_size), actor, cfg
+
+
+def build_policy_fmu(
+    run_dir: str | Path, out: str | Path | None = None, fmi_version: int = 2, platforms="native"
+) -> Path:
+    """Build the run's policy FMU at ``out`` (default ``./Cobot7Policy.fmu``); returns its path."""
+    from cobot7_env.export.fmu import build_fmu
+
+    spec, _, _ = policy_fmu_spec(run_dir)
+    return build_fmu(out if out is not None else DEFAULT_NAME, platforms=platforms, fmi_version=fmi_version, spec=spec)

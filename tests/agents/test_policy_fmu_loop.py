@@ -1,0 +1,227 @@
+"""The policy FMU (issue 26 items 2 and 3): ``Cobot7Policy.fmu`` of tiny trained runs, in each
+control mode, closed around the dynamics FMU (cobot7_env.experiments.cosim_policy, FMPy as the
+master), against the Python env's episode on plant="fmu" from the same start: the env's own
+torques tick by tick (recorded at its plant) and states, with the network in float64 on both
+sides (the env fed ``Actor(obs, np.float64)``) and with SB3's float32 ``predict``; both
+validators; the FMU's refusals; the CLI."""
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+pytest.importorskip("fmpy")
+
+from cobot7_env.errors import Cobot7ValueError
+
+from .common import LINE
+
+#: Tiny runs on TrackLine, one per control mode (they need to act, not to be good).
+PPO = {"n_steps": 64, "n_envs": 1, "batch_size": 64, "n_epochs": 1}
+SAC = {"learning_starts": 50, "buffer_size": 500, "batch_size": 32, "train_freq": 4,
+       "policy_kwargs": {"net_arch": [16, 16]}}
+RUNS = {"residual": ("ppo", PPO), "task": ("ppo", PPO), "torque": ("sac", SAC)}
+
+
+@pytest.fixture(scope="module")
+def policy_fmus(tmp_path_factory, c_compiler):
+    """{mode: (run dir, its Cobot7Policy.fmu)}."""
+    from cobot7_agents.policy_fmu import build_policy_fmu
+    from cobot7_agents.train import train
+
+    root = tmp_path_factory.mktemp("policy_fmu")
+    out = {}
+    for mode, (algo, hp) in RUNS.items():
+        run = train(algo, LINE, control=mode, steps=128, seed=0, out=root / f"{algo}_{mode}", progress_bar=False,
+                    hyperparams=hp, env_kwargs={"max_episode_steps": 50}, checkpoint_freq=10**6,
+                    log=lambda *_: None)
+        out[mode] = (run, build_policy_fmu(run, root / f"{mode}.fmu"))
+    return out
+
+
+def env_episode(run, case: str, float64: bool, ticks: int):
+    """The env's episode on plant="fmu" under the run's policy: per tick the torques its plant
+    got; per step the joint state, the observation, the action and info's position error; until
+    ``ticks`` or the episode's end."""
+    import gymnasium as gym
+
+    from cobot7_agents import onnx_export as ox
+    from cobot7_agents.actor import describe
+    from cobot7_agents.bench import interface_kwargs
+
+    cfg, model, vecnorm = ox.load_run(run)
+    actor = describe(model, vecnorm)
+    env_id = {"line": "cobot7/TrackLine-v0", "circle": "cobot7/TrackCircle-v0"}[case]
+    env = gym.make(env_id, **interface_kwargs(cfg["env_kwargs"]), plant="fmu")
+    try:
+        obs, info = env.reset(seed=0)
+        robot = env.unwrapped.robot
+        taus: list = []
+        step = robot.plant.step
+        robot.plant.step = lambda tau: (taus.append(np.array(tau, dtype=np.float64)), step(tau))[-1]
+        q, observations, actions = [np.concatenate(robot.get_obs())], [obs], []
+        errors = [info["position_error_m"]]
+        while len(taus) < ticks:
+            a = actor(obs[None], np.float64)[0] if float64 else ox.sb3_actions(model, vecnorm, [obs])[0]
+            obs, _, terminated, _, info = env.step(a)
+            errors.append(info["position_error_m"])
+            q.append(np.concatenate([robot.q, robot.qd]))
+            observations.append(obs)
+            actions.append(np.clip(a, -1, 1))
+            if terminated:
+                break
+        arrays = (taus, q, observations, actions, errors)
+        return dict(zip(("tau", "x", "obs", "action", "error"), map(np.array, arrays)), n=robot.n_ticks)
+    finally:
+        env.close()
+
+
+def _compare(run, fmu, case, float64):
+    """The largest differences of the FMU loop and the env's episode: torques per tick; states,
+    observations, actions and position errors per step."""
+    from cobot7_env.experiments.cosim_policy import run_policy_loop
+    from cobot7_env.export.fmu import ensure_fmu
+
+    loop = run_policy_loop(case, fmu, ensure_fmu())
+    env = env_episode(run, case, float64, len(loop["tau"]) - 1)
+    n, ticks = env["n"], min(len(env["tau"]), len(loop["tau"]) - 1)
+    assert ticks >= 4 * n  # at least four steps
+    steps = ticks // n + 1
+    at_steps = slice(0, ticks + 1, n)
+    assert np.ptp(env["action"], axis=0).max() > 1e-6  # the policy acts (the actions change)
+    x = np.concatenate([loop["q"], loop["qd"]], axis=1)[at_steps]
+    return loop, {
+        "tau": np.abs(env["tau"][:ticks] - loop["tau"][:ticks]).max(),
+        "x": np.abs(env["x"][:steps] - x).max(),
+        "obs": np.abs(env["obs"][:steps] - loop["observation"][at_steps]).max(),
+        "action": np.abs(env["action"][: steps - 1] - loop["action"][at_steps][: steps - 1]).max(),
+        "error": np.abs(env["error"][:steps] - loop["position_error"][at_steps]).max(),
+    }
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("mode, case", [("residual", "line"), ("residual", "circle"), ("task", "line"),
+                                        ("torque", "line")])
+def test_the_fmu_loop_equals_the_env_with_a_float64_network(policy_fmus, mode, case):
+    """The network in float64 on both sides: the same observations to the bit, the same actions and
+    torques to round-off (C's sums in another order than numpy's BLAS), within 1e-9 N m."""
+    _, d = _compare(*policy_fmus[mode], case, float64=True)
+    assert d["obs"] == 0.0, d
+    assert d["action"] < 1e-12 and d["tau"] < 1e-9 and d["x"] < 1e-9 and d["error"] < 1e-12, d
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("mode", ["residual", "task"])
+def test_the_fmu_loop_equals_the_env_under_sb3_predict(policy_fmus, mode):
+    """The env under SB3's float32 predict: torques within 1e-4 N m a tick, the position error
+    within 1e-6 m at every step; the summary is the loop's errors."""
+    from cobot7_env.experiments.cosim_policy import summarize
+
+    loop, d = _compare(*policy_fmus[mode], "line", float64=False)
+    assert 0 < d["action"] < 1e-5 and d["tau"] < 1e-4 and d["error"] < 1e-6, d
+    summary = summarize(loop)
+    assert summary["max_position_error_m"] == loop["position_error"].max() > 0
+    assert summary["ticks"] == 3000 and summary["stopped"] is None
+
+
+@pytest.mark.slow
+def test_the_validators_are_clean(policy_fmus, tmp_path):
+    from fmpy.validation import validate_fmu
+
+    from cobot7_agents.policy_fmu import build_policy_fmu
+
+    fmu3 = build_policy_fmu(policy_fmus["residual"][0], tmp_path / "Cobot7Policy3.fmu", fmi_version=3)
+    for path in (policy_fmus["residual"][1], fmu3):
+        assert validate_fmu(str(path)) == []
+        exe = shutil.which("fmutool", path=str(Path(sys.executable).parent)) or "fmutool"
+        proc = subprocess.run([exe, "-input", str(path), "-check"], capture_output=True, text=True, timeout=120,
+                              check=False)  # the log says what failed
+        log = proc.stdout + proc.stderr
+        assert "No semantic error" in log, log
+
+
+@pytest.mark.slow
+def test_the_fmu_refuses_what_the_policy_was_not_trained_for(policy_fmus):
+    from fmpy.fmi1 import FMICallException
+
+    from cobot7_env.experiments.cosim_fmus import Slave
+
+    fmu = policy_fmus["residual"][1]
+    for name, value in (("case", 2.0), ("case", 0.5), ("step_size", 2e-3)):
+        s = Slave(fmu, "policy")
+        try:
+            with pytest.raises(FMICallException):
+                s.fmu.setReal(s.refs(name), [value])
+        finally:
+            s.close()
+    s = Slave(fmu, "policy")
+    try:
+        s.start({})
+        with pytest.raises(FMICallException):
+            s.fmu.doStep(0.0, 1.5e-3)  # not a whole number of ticks
+    finally:
+        s.close()
+
+
+@pytest.mark.parametrize("env_id", ["cobot7/Reach-v0", "cobot7/TrackRandom-v0"])
+def test_an_unsupported_env_is_refused_in_one_line(env_id):
+    from cobot7_agents.policy_fmu import read_env
+
+    with pytest.raises(Cobot7ValueError, match=r"^policy FMU: env cobot7/\w+-v0.*: not supported; supported: the envs "
+                       r"cobot7/TrackLine-v0, cobot7/TrackCircle-v0") as info:
+        read_env(env_id, {})
+    assert "\n" not in str(info.value)
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["fmu", "build", "--run", "x"], "cobot7 fmu: error: --run: goes with --model policy"),
+    (["fmu", "build", "--model", "policy"], "cobot7 fmu: error: --run: goes with --model policy"),
+    (["cosim", "--case", "line", "--policy", "x"], "cobot7 cosim: error: --policy: needs --fmus"),
+])
+def test_the_cli_refuses_a_policy_flag_out_of_place(argv, message, capsys):
+    from cobot7_env.cli import main
+
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(message) and err.count("\n") == 1, err
+
+
+@pytest.mark.slow
+def test_an_fmu_state_restored_gives_the_same_ticks(policy_fmus):
+    """The mode's state (the held action, the task mode's CLIK reference) is part of the FMU state:
+    after a snapshot mid-step, the ticks that follow are the same bits the second time."""
+    from cobot7_env.experiments.cosim_fmus import Slave, _vector
+    from cobot7_env.model.params import Model
+    from cobot7_env.motion.cases import start_configuration
+
+    s = Slave(policy_fmus["task"][1], "policy")
+    try:
+        s.start({})
+        u, out = s.refs(*_vector("q_meas"), *_vector("qd_meas")), s.refs(*_vector("tau"), *_vector("action", 6))
+        x = np.concatenate([start_configuration(Model.default(), "line"), np.zeros(7)])
+        rng = np.random.default_rng(0)
+
+        def ticks(k0, n):
+            got = []
+            for k in range(k0, k0 + n):
+                s.fmu.setReal(u, list(x + 1e-3 * np.sin(k + np.arange(14))))
+                got.append(s.fmu.getReal(out))
+                s.fmu.doStep(k * 1e-3, 1e-3)
+            return np.array(got)
+
+        ticks(0, 15 + int(rng.integers(0, 5)))
+        k0 = int(round(s.fmu.getReal(s.refs("time"))[0] / 1e-3))
+        state = s.fmu.getFMUstate()
+        first = ticks(k0, 25)
+        s.fmu.setFMUstate(state)
+        again = ticks(k0, 25)
+        s.fmu.freeFMUstate(state)
+    finally:
+        s.close()
+    assert np.ptp(first[:, 7:], axis=0).max() > 0  # a new action within the ticks
+    assert np.array_equal(first, again)
