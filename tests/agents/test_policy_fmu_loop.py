@@ -225,3 +225,21 @@ def test_an_fmu_state_restored_gives_the_same_ticks(policy_fmus):
         s.close()
     assert np.ptp(first[:, 7:], axis=0).max() > 0  # a new action within the ticks
     assert np.array_equal(first, again)
+
+
+@pytest.mark.slow
+def test_cosim_policy_cli_writes_the_loop_summary(policy_fmus, tmp_path, capsys):
+    """`cobot7 cosim --fmus --policy RUN`: builds the run's FMU, runs the loop, and its summary.json
+    is the loop's of the FMU built by hand (the same run: the same GUID)."""
+    import json
+
+    from cobot7_env.cli import main
+    from cobot7_env.experiments.cosim_policy import run_policy_loop, summarize
+    from cobot7_env.export.fmu import ensure_fmu, fmu_guid
+
+    run, fmu = policy_fmus["residual"]
+    assert main(["cosim", "--fmus", "--policy", str(run), "--case", "circle", "--out", str(tmp_path)]) == 0
+    assert "max_position_error_m" in capsys.readouterr().out
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["meta"]["guids"]["policy"] == fmu_guid(fmu)
+    assert summary["circle"] == summarize(run_policy_loop("circle", fmu, ensure_fmu()))
