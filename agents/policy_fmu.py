@@ -9,6 +9,7 @@ and run it without zipping).
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 __all__ = ["build_policy_fmu", "policy_fmu_spec", "read_env", "DEFAULT_NAME"]
 
@@ -23,30 +24,46 @@ def read_env(env_id: str, env_kwargs: dict):
     import numpy as np
 
     import cobot7_env.envs  # noqa: F401  (registers the IDs)
-    from cobot7_env.export.fmu_policy import POLICY_CASES, PolicyEnv, unsupported
+    from cobot7_env.export.fmu_policy import POLICY_CASES, REACH_ENV, PolicyEnv, unsupported
+    from cobot7_env.motion.cases import start_configuration
+    from cobot7_env.motion.trajectory import TOOL_DOWN
     from cobot7_env.tasks.features import _consts
+    from cobot7_env.tasks.reach import GOAL_REGION, ReachTask
     from cobot7_env.tasks.track import TrackTask, paper_reference
 
     env = gym.make(env_id, **env_kwargs)
     try:
         base = env.unwrapped
-        task, robot = getattr(base, "task", None), getattr(base, "robot", None)
-        if not isinstance(task, TrackTask) or robot is None or task.path not in POLICY_CASES:
+        task: Any = getattr(base, "task", None)  # a TrackTask or a ReachTask, checked below
+        robot: Any = getattr(base, "robot", None)
+        reach = isinstance(task, ReachTask) and env_id == REACH_ENV
+        if robot is None or not (reach or (isinstance(task, TrackTask) and task.path in POLICY_CASES)):
             path = f" (path {task.path!r})" if isinstance(task, TrackTask) else ""
             raise unsupported(f"env {env_id}{path}")
-        if robot.mode.cfg is None:
-            raise unsupported(f"env {env_id} in the {robot.control!r} mode with a CLIK configuration C declines")
+        if robot.mode.cfg is None or (reach and robot.control == "residual"):
+            raise unsupported(f"env {env_id} in the {robot.control!r} mode")
+        steps = env.spec.max_episode_steps if env.spec is not None else None
+        if reach:  # its reference is the tool down all along: ReachTask.reset's Trajectory
+            start = start_configuration(task.model, "line")
+            extra = {"goal": (GOAL_REGION[0] + GOAL_REGION[1]) / 2, "t_f": task.duration, "eta2": TOOL_DOWN.copy()}
+            episode = steps * robot.dt * robot.n_ticks if steps else task.duration
+        else:
+            start, ref = paper_reference(task.model, task.path, task.dt)
+            extra, episode = None, ref.t_f
         return PolicyEnv(
             env_id=env_id,
             control=robot.control,
-            default_case=task.path,
+            default_case="" if reach else task.path,
             dt=float(robot.dt),
             n_ticks=int(robot.n_ticks),
-            obs_size=int(np.prod(base.observation_space.shape or (0,))),
+            obs_size=int(gym.spaces.flatdim(base.observation_space)),  # a Dict's flattened
             action_size=int(robot.action_size),
             cfg=np.array(robot.mode.cfg, dtype=np.float64),
             consts=np.array(_consts(task.model).packed, dtype=np.float64),
-            references={case: paper_reference(task.model, case, task.dt) for case in POLICY_CASES},
+            references={} if reach else {case: paper_reference(task.model, case, task.dt) for case in POLICY_CASES},
+            start_q=np.array(start, dtype=np.float64),
+            episode_s=float(episode),
+            reach=extra,
         )
     finally:
         env.close()

@@ -16,15 +16,17 @@ from pathlib import Path
 import numpy as np
 
 from ..atomic import check_out_dir, write_text
-from ..errors import missing_path, require_one_of
+from ..errors import Cobot7ValueError, missing_path, require_one_of
 from ..model.params import N_JOINTS, Model
 from ..motion.cases import CASE_DURATION_S, CASES, start_configuration
 from .cosim_fmus import Slave, _vector
 from .reproduce import pose_of, run_meta
 
 
-def run_policy_loop(case: str, policy_fmu: Path, plant_fmu: Path, model: Model | None = None) -> dict:
-    """One episode of the policy FMU around the dynamics FMU on ``case``: per tick k = 0..n the
+def run_policy_loop(case: str | None, policy_fmu: Path, plant_fmu: Path, model: Model | None = None, goal=None) -> dict:
+    """One episode of the policy FMU around the dynamics FMU on ``case`` (a Track policy; the
+    case's start configuration and duration) or to ``goal`` (a Reach policy, case None: the
+    env's start and episode, the FMU's start values and stop time): per tick k = 0..n the
     arm's ``q``, ``qd``, the policy's ``tau`` and ``position_error`` (the torques of tick n are
     what the policy would apply next), the held ``action`` and the ``observation`` per tick, and
     ``loop_wall_s``; ``stopped``: None, or why the loop ended before the episode's end (the arm
@@ -35,17 +37,28 @@ def run_policy_loop(case: str, policy_fmu: Path, plant_fmu: Path, model: Model |
     from ..export.fmu_policy import POLICY_CASES
 
     model = model if model is not None else Model.default()
-    starts = {v.name: v.start for v in read_model_description(str(policy_fmu)).modelVariables}
+    md = read_model_description(str(policy_fmu))
+    starts = {v.name: v.start for v in md.modelVariables}
     dt = float(starts["step_size"])  # the env's tick
-    n = int(round(CASE_DURATION_S[case] / dt))
+    if (case is None) != ("goal[1]" in starts) or (goal is None) != (case is not None):
+        raise Cobot7ValueError(
+            f"case = {case!r}, goal = {goal!r}: a Track policy FMU takes a case (no goal), a Reach one a goal "
+            f"(no case); {policy_fmu} is a {'Reach' if 'goal[1]' in starts else 'Track'} policy's"
+        )
+    if case is not None:
+        n, q0 = int(round(CASE_DURATION_S[case] / dt)), start_configuration(model, case)
+        params = {"case": float(POLICY_CASES.index(case))}
+    else:
+        n = int(round(float(md.defaultExperiment.stopTime) / dt))  # the env's episode
+        q0 = np.array([float(starts[v]) for v in _vector("q_meas")])  # the env's start
+        params = dict(zip(_vector("goal", 3), (float(x) for x in goal)))
     actions, observation = (
         sorted((v for v in starts if v.startswith(f"{key}[")), key=lambda s: int(s[len(key) + 1 : -1]))
         for key in ("action", "observation")
     )
     pol, arm = Slave(policy_fmu, "policy"), Slave(plant_fmu, "arm")
     try:
-        pol.start({"case": float(POLICY_CASES.index(case))})
-        q0 = start_configuration(model, case)
+        pol.start(params)
         arm.start({**dict(zip(_vector("q0"), q0)), "step_size": dt})
         y = arm.refs(*_vector("q"), *_vector("qd"))
         u = pol.refs(*_vector("q_meas"), *_vector("qd_meas"))

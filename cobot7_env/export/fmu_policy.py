@@ -6,9 +6,11 @@ control modes (csrc/c7mode.c, with c7ctrl.c, c7clik.c, c7plant.c, c7dyn.c) and t
 (csrc/c7task.c, c7geom.h).
 
 Inputs the measured ``q_meas``, ``qd_meas``; outputs the joint torques ``tau`` at every tick, the
-held ``action`` and ``position_error``; parameters ``case`` (0: line, 1: circle) and ``step_size``
-(the env's tick, fixed). Supported: the Track envs of the paper's two cases (TrackLine,
-TrackCircle), in every control mode. The references of both cases are computed here by the env's
+held ``action``, the ``observation`` and ``position_error``; parameters ``case`` (0: line, 1:
+circle; Track) or ``goal`` (Reach), and ``step_size`` (the env's tick, fixed). Supported: the
+Track envs of the paper's two cases (TrackLine, TrackCircle) in every control mode, and Reach in
+the torque and task modes (its residual mode tracks a CLIK reference to each goal, which the FMU
+does not compute). The references of both cases are computed here by the env's
 own pipeline (``tasks.track.paper_reference``: knot CLIK and quintic Hermite) and stored in the
 FMU as constant arrays of the env's float64 numbers (``c7policy_ref.c``): the FMU's reference is
 the env's to the bit, at the cost of ~2.4 MB of C for both cases. The FMU adds no noise: the
@@ -31,8 +33,9 @@ from .fmu_variables import Variable, fmt_num, time_row
 POLICY_IDENTIFIER = "Cobot7Policy"
 #: The parameter ``case``'s values: the paper's cases the references are stored for.
 POLICY_CASES = ("line", "circle")
-#: The envs the policy FMU supports (their task builds the observation model.c builds).
+#: The envs the policy FMU supports (their task builds the observation model.c builds), and Reach.
 SUPPORTED_ENVS = ("cobot7/TrackLine-v0", "cobot7/TrackCircle-v0")
+REACH_ENV = "cobot7/Reach-v0"
 PER_LINE = 6
 
 
@@ -53,7 +56,8 @@ def unsupported(what: str) -> Cobot7ValueError:
     """The one-line refusal of an env (or mode) the policy FMU does not support."""
     return Cobot7ValueError(
         f"policy FMU: {what}: not supported; supported: the envs {', '.join(SUPPORTED_ENVS)} "
-        f"(the Track task on the paper's line and circle) in the torque, residual and task modes"
+        f"(the Track task on the paper's line and circle) in the torque, residual and task modes, "
+        f"and {REACH_ENV} in the torque and task modes"
     )
 
 
@@ -75,7 +79,10 @@ class PolicyEnv:
     action_size: int
     cfg: np.ndarray
     consts: np.ndarray
-    references: dict[str, tuple[np.ndarray, Any]]
+    references: dict[str, tuple[np.ndarray, Any]]  # Track; empty for Reach
+    start_q: np.ndarray  # the env's start configuration (the default case's), rad
+    episode_s: float  # the env's episode (the stop time), s
+    reach: dict | None = None  # Reach: {"goal" (the default), "t_f" (its reference's), "eta2" (tool down)}
 
     def reference_source(self) -> str:
         """c7policy_ref.c: the cases' references as constant arrays, the case table last."""
@@ -108,10 +115,7 @@ class PolicyEnv:
 def _rows(env: PolicyEnv) -> list[dict]:
     out: dict[str, Any] = dict(variability="continuous", initial="calculated")
     par: dict[str, Any] = dict(variability="fixed", initial="exact")
-    rows: list[dict[str, Any]] = [
-        time_row(),
-        *measured_rows(env.references[env.default_case][0], " (start: the default case's start configuration)"),
-    ]
+    rows: list[dict[str, Any]] = [time_row(), *measured_rows(env.start_q, " (start: the env's start configuration)")]
     rows += _vector(
         "tau",
         "tau",
@@ -142,20 +146,35 @@ def _rows(env: PolicyEnv) -> list[dict]:
         "ticks)",
         **out,
     )
-    cases = ", ".join(f"{k}: {c}" for k, c in enumerate(POLICY_CASES))
-    rows.append(
-        dict(
-            name="case",
-            c_name="path_case",
-            causality="parameter",
-            unit="",
-            start=float(POLICY_CASES.index(env.default_case)),
-            min=0.0,
-            max=float(len(POLICY_CASES) - 1),
-            group="path_case",
-            description=f"the reference ({cases}: the paper's cases)",
+    if env.reach is not None:
+        rows += _vector(
+            "goal",
+            "goal",
+            3,
+            "parameter",
+            "m",
+            "the goal position (x, y, z), base frame (the env draws it inside GOAL_REGION)",
+            starts=env.reach["goal"],
             **par,
         )
+    cases = ", ".join(f"{k}: {c}" for k, c in enumerate(POLICY_CASES))
+    rows += (
+        []
+        if env.reach is not None
+        else [
+            dict(
+                name="case",
+                c_name="path_case",
+                causality="parameter",
+                unit="",
+                start=float(POLICY_CASES.index(env.default_case)),
+                min=0.0,
+                max=float(len(POLICY_CASES) - 1),
+                group="path_case",
+                description=f"the reference ({cases}: the paper's cases)",
+                **par,
+            )
+        ]
     )
     rows.append(
         dict(
@@ -211,8 +230,22 @@ def policy_spec(env: PolicyEnv, network_c: str, obs_size: int, action_size: int)
             *_macro("POLICY_MODE_CFG", env.cfg),
             "/* tasks/features.py _Consts.packed: the features' joint constants (c7task.h). */",
             *_macro("POLICY_FEAT_CONSTS", env.consts),
+            f"#define POLICY_REACH {int(env.reach is not None)}",
+            *(
+                [
+                    "/* Reach: its reference's duration (the phase) and orientation (the tool down). */",
+                    f"#define POLICY_REACH_T_F {fmt_num(env.reach['t_f'])}",
+                    "#define POLICY_TOOL_DOWN {" + ", ".join(fmt_num(x) for x in env.reach["eta2"]) + "}",
+                ]
+                if env.reach is not None
+                else []
+            ),
             "",
         ]
+
+    generated = [("c7policy_net.c", network_c)]
+    if env.reach is None:
+        generated.append(("c7policy_ref.c", env.reference_source()))
 
     return FmuSpec(
         identifier=POLICY_IDENTIFIER,
@@ -221,8 +254,7 @@ def policy_spec(env: PolicyEnv, network_c: str, obs_size: int, action_size: int)
         variables=lambda model: [Variable(vr=k, **row) for k, row in enumerate(rows)],
         sources=(
             "model.c",
-            "c7policy_net.c",
-            "c7policy_ref.c",
+            *(name for name, _ in generated),
             "c7mode.c",
             "c7task.c",
             "c7ctrl.c",
@@ -243,14 +275,22 @@ def policy_spec(env: PolicyEnv, network_c: str, obs_size: int, action_size: int)
         ),
         depends=_depends,
         config_lines=config_lines,
-        stop_time=float(env.references[env.default_case][1].t_f),
+        stop_time=float(env.episode_s),
         nx=0,
         model_exchange=False,
         directional_derivatives=False,
         fmi_versions=(2, 3),
         model_data_fields=(f"double st[{MODE_NST}];", f"double next[{MODE_NST}];", "double next_tick;"),
-        generated_sources=(("c7policy_net.c", network_c), ("c7policy_ref.c", env.reference_source())),
+        generated_sources=tuple(generated),
     )
 
 
-__all__ = ["POLICY_IDENTIFIER", "POLICY_CASES", "SUPPORTED_ENVS", "PolicyEnv", "policy_spec", "unsupported"]
+__all__ = [
+    "POLICY_IDENTIFIER",
+    "POLICY_CASES",
+    "SUPPORTED_ENVS",
+    "REACH_ENV",
+    "PolicyEnv",
+    "policy_spec",
+    "unsupported",
+]

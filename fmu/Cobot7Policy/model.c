@@ -1,13 +1,14 @@
 /*
- * model.c - Cobot7Policy: a trained policy of a Track env closed around the arm, behind the model
- * contract of fmu/src/model.h (Co-Simulation, no continuous states). What the env does in a step
- * (envs/core.py, envs/arm.py), tick by tick:
+ * model.c - Cobot7Policy: a trained policy of a Track or Reach env closed around the arm, behind
+ * the model contract of fmu/src/model.h (Co-Simulation, no continuous states). What the env does
+ * in a step (envs/core.py, envs/arm.py), tick by tick:
  *
  *   - at every action tick k (k a multiple of POLICY_N_TICKS, the env's physics_hz /
- *     action_rate_hz): the observation of the measured q_meas, qd_meas against the case's
- *     reference at k, as the Track task builds it (tasks/track.py get_obs over tasks/features.py:
- *     c7_task_features, the Z-Y-X angles of c7geom.h, the reference rate, the phase), rounded to
- *     float32; the network's action (c7policy_net.c), clipped to [-1, 1] as Arm.set_action does;
+ *     action_rate_hz): the observation of the measured q_meas, qd_meas, as the task builds it
+ *     (tasks/track.py or tasks/reach.py get_obs over tasks/features.py: c7_task_features, the
+ *     Z-Y-X angles of c7geom.h; Track: against the case's reference at k, its rate, the phase;
+ *     Reach, POLICY_REACH: the goal, the tool-down orientation, the phase, the tip's velocity),
+ *     rounded to float32; the network's action (c7policy_net.c), clipped to [-1, 1] as Arm.set_action does;
  *     the control mode's ControlMode.end() of the previous step and begin(a) (c7_mode_begin);
  *   - at every tick: the mode's torque (c7_mode_tick, the C the env itself runs: torque, residual
  *     or task), saturated at tau_max, from the measured state of that tick.
@@ -44,9 +45,15 @@ STATIC_CHECK(inputs, vr_qd_meas7 - vr_q_meas1 == 2 * C7_NJ - 1 && vr_tau1 == vr_
 STATIC_CHECK(outputs, vr_action1 == vr_tau7 + 1 &&
              vr_position_error == vr_action1 + POLICY_ACTION_SIZE);
 STATIC_CHECK(observation, vr_observation1 == vr_position_error + 1);
+#if POLICY_REACH
+STATIC_CHECK(parameters, vr_goal1 == vr_observation1 + POLICY_OBS_SIZE && vr_goal3 == vr_goal1 + 2 &&
+             vr_step_size == N_VALUE_REFERENCES - 1);
+STATIC_CHECK(reach_obs, POLICY_OBS_SIZE == 3 + 3 + 31);  /* flattened: goals, tasks/reach.py OBS_SIZE */
+#else
 STATIC_CHECK(parameters, vr_path_case == vr_observation1 + POLICY_OBS_SIZE &&
              vr_step_size == N_VALUE_REFERENCES - 1);
 STATIC_CHECK(track_obs, POLICY_OBS_SIZE == 34);  /* tasks/track.py OBS_SIZE */
+#endif
 STATIC_CHECK(all_doubles, sizeof(ModelData) % sizeof(double) == 0);  /* checkModelData */
 
 #define M(v) (comp->s.modelData.v)
@@ -66,20 +73,30 @@ static double *variable(ModelData *md, ValueReference vr)
     if (vr == vr_position_error) return &md->position_error;
     if (IN_RANGE(vr, vr_observation1, vr_observation1 + POLICY_OBS_SIZE - 1))
         return &md->observation[vr - vr_observation1];
+#if POLICY_REACH
+    if (IN_RANGE(vr, vr_goal1, vr_goal3)) return &md->goal[vr - vr_goal1];
+#else
     if (vr == vr_path_case) return &md->path_case;
+#endif
     if (vr == vr_step_size) return &md->step_size;
     return NULL;
 }
 
+#if POLICY_REACH
+static int isParameter(ValueReference vr) { return IN_RANGE(vr, vr_goal1, vr_goal3) || vr == vr_step_size; }
+#else
 static int isParameter(ValueReference vr) { return vr == vr_path_case || vr == vr_step_size; }
+#endif
 static int isInput(ValueReference vr) { return IN_RANGE(vr, vr_q_meas1, vr_qd_meas7); }
 
 /* The first parameter the policy does not accept, or NULL. */
 static const char *invalidParameter(const ModelData *md)
 {
+#if !POLICY_REACH
     if (!(md->path_case >= 0.0 && md->path_case <= (double)(POLICY_N_CASES - 1) &&
           md->path_case == floor(md->path_case)))
         return POLICY_CASES_TEXT;
+#endif
     if (md->step_size != POLICY_DT)
         return "step_size (the env's physics tick, the only step the policy was trained at)";
     return NULL;
@@ -96,6 +113,53 @@ static double toFloat32(double x)
     return (double)y;
 }
 
+#if POLICY_REACH
+/* The Reach observation at tick k (tasks/reach.py get_obs, flattened as gymnasium's flatten: the
+ * keys sorted, achieved_goal, desired_goal, observation), float32 numbers as doubles, and the
+ * end-effector position p (3). The reference's orientation is the tool down all along
+ * (POLICY_TOOL_DOWN; checked at build time) and its phase ends at POLICY_REACH_T_F. */
+static int reachObservation(const double *q, const double *qd, const double *goal, long k,
+                            double *obs, double *p)
+{
+    static const double NO_R[9] = {0.0};  /* R_d feeds only the reward's angle, not the obs */
+    static const double TOOL_DOWN[3] = POLICY_TOOL_DOWN;
+    double T[16], J[6 * NJ], f[C7_FEAT_N], eta_d[6], eta2[3], phase;
+    double *o = obs + 6;  /* "observation" after the two goals */
+    int i, j;
+    for (i = 0; i < 3; ++i) {
+        eta_d[i] = goal[i];
+        eta_d[3 + i] = TOOL_DOWN[i];
+    }
+    if (c7_task_features(MODE_CFG + C7_MODE_PARAMS, FEAT_CONSTS, q, qd, eta_d, NO_R, T, J, f) != 0) {
+        return -1;
+    }
+    c7_rpy_from_rotation(T, 4, eta2);
+    for (j = 0; j < NJ; ++j) {
+        o[j] = f[C7_FEAT_Q_NORM + j];
+        o[7 + j] = f[C7_FEAT_QD_NORM + j];
+        o[20 + j] = f[C7_FEAT_MARGIN + j];
+    }
+    for (i = 0; i < 3; ++i) {
+        double v = 0.0;
+        p[i] = f[C7_FEAT_P + i];
+        obs[i] = p[i];         /* achieved_goal: the true position (no noise here) */
+        obs[3 + i] = goal[i];  /* desired_goal */
+        o[14 + i] = p[i];
+        o[17 + i] = c7_wrap_angle(TOOL_DOWN[i] - eta2[i]);
+        for (j = 0; j < NJ; ++j) {  /* v = J[:3] @ qd */
+            v += J[NJ * i + j] * qd[j];
+        }
+        o[28 + i] = v;
+    }
+    phase = (double)k * POLICY_DT / POLICY_REACH_T_F;
+    o[27] = phase > 1.0 ? 1.0 : phase;  /* min(tick dt / t_f, 1.0) */
+    for (j = 0; j < POLICY_OBS_SIZE; ++j) {
+        obs[j] = toFloat32(obs[j]);  /* .astype(np.float32) */
+    }
+    return 0;
+}
+
+#else
 /* The Track observation at tick k (tasks/track.py get_obs), float32 numbers as doubles, and the
  * end-effector position p (3). 0, or -1 where the measured state gives no finite pose. */
 static int trackObservation(const double *q, const double *qd, const c7_policy_case *c, long k,
@@ -131,6 +195,8 @@ static int trackObservation(const double *q, const double *qd, const c7_policy_c
     return 0;
 }
 
+#endif
+
 /* TaskMode.reset(q0): q_r = q0, qd_r = 0, eta_c = pose_vector(fk(q_r)), v_prev = 0. */
 static int resetMode(const double *q, double *st)
 {
@@ -157,18 +223,30 @@ static int resetMode(const double *q, double *st)
  * into M(next); M(st) is not changed. */
 static Status tickValues(ModelInstance *comp, long k)
 {
-    const c7_policy_case *c = &C7_POLICY_CASES[(int)M(path_case)];
     const long j = k % POLICY_N_TICKS;
-    c7_mode_ref ref;
+    c7_mode_ref ref = {NULL, NULL, NULL, 0};  /* Reach: task and torque modes read none */
     double *next = M(next), obs[POLICY_OBS_SIZE], a[POLICY_ACTION_SIZE], p[3], e2 = 0.0;
+    const double *p_d;  /* where the position error is measured to */
     int rc = C7_OK, i;
+#if POLICY_REACH
+    const int bad = reachObservation(M(q_meas), M(qd_meas), M(goal), k, obs, p);
+    p_d = M(goal);
+#else
+    const c7_policy_case *c = &C7_POLICY_CASES[(int)M(path_case)];
+    const int bad = trackObservation(M(q_meas), M(qd_meas), c, k, obs, p);
+    p_d = c->eta + 6 * (k < c->n ? k : c->n);
+    ref.q = c->q;
+    ref.qd = c->qd;
+    ref.qdd = c->qdd;
+    ref.n = c->n;
+#endif
     memcpy(next, M(st), sizeof(M(st)));
     if (k == 0 && (rc = resetMode(M(q_meas), next)) != C7_OK) {
         logError(comp, "the policy's start at t = %.9g s failed (c7 error %d: the measured start "
                  "pose is at the Z-Y-X singularity or not finite).", comp->s.time, rc);
         return Error;
     }
-    if (trackObservation(M(q_meas), M(qd_meas), c, k, obs, p) != 0) {
+    if (bad) {
         logError(comp, "the policy's observation at t = %.9g s failed: the measured state gives "
                  "no finite pose.", comp->s.time);
         return Error;
@@ -183,10 +261,6 @@ static Status tickValues(ModelInstance *comp, long k)
         c7_mode_end(MODE_CFG, next);
         rc = c7_mode_begin(MODE_CFG, next, a);
     }
-    ref.q = c->q;
-    ref.qd = c->qd;
-    ref.qdd = c->qdd;
-    ref.n = c->n;
     if (rc != C7_OK || (rc = c7_mode_tick(MODE_CFG, next, &ref, k, j, M(q_meas), M(qd_meas), NULL,
                                           M(tau))) != C7_OK) {
         logError(comp, "the policy's torque at t = %.9g s failed (c7 error %d: the measured state "
@@ -195,7 +269,7 @@ static Status tickValues(ModelInstance *comp, long k)
     }
     memcpy(M(action), next + C7_MODE_ACTION, sizeof(M(action)));
     for (i = 0; i < 3; ++i) {
-        const double d = c->eta[6 * (k < c->n ? k : c->n) + i] - p[i];
+        const double d = p_d[i] - p[i];
         e2 += d * d;
     }
     M(position_error) = sqrt(e2);

@@ -19,13 +19,13 @@ pytest.importorskip("fmpy")
 
 from cobot7_env.errors import Cobot7ValueError
 
-from .common import LINE
+from .common import LINE, REACH
 
 #: Tiny runs on TrackLine, one per control mode (they need to act, not to be good).
 PPO = {"n_steps": 64, "n_envs": 1, "batch_size": 64, "n_epochs": 1}
 SAC = {"learning_starts": 50, "buffer_size": 500, "batch_size": 32, "train_freq": 4,
        "policy_kwargs": {"net_arch": [16, 16]}}
-RUNS = {"residual": ("ppo", PPO), "task": ("ppo", PPO), "torque": ("sac", SAC)}
+RUNS = {"residual": ("ppo", PPO), "task": ("ppo", PPO), "torque": ("sac", SAC), "reach": ("sac", SAC)}
 
 
 @pytest.fixture(scope="module")
@@ -37,7 +37,8 @@ def policy_fmus(tmp_path_factory, c_compiler):
     root = tmp_path_factory.mktemp("policy_fmu")
     out = {}
     for mode, (algo, hp) in RUNS.items():
-        run = train(algo, LINE, control=mode, steps=128, seed=0, out=root / f"{algo}_{mode}", progress_bar=False,
+        env_id, control = (REACH, "task") if mode == "reach" else (LINE, mode)
+        run = train(algo, env_id, control=control, steps=128, seed=0, out=root / f"{algo}_{mode}", progress_bar=False,
                     hyperparams=hp, env_kwargs={"max_episode_steps": 50}, checkpoint_freq=10**6,
                     log=lambda *_: None)
         out[mode] = (run, build_policy_fmu(run, root / f"{mode}.fmu"))
@@ -99,6 +100,7 @@ def _compare(run, fmu, case, float64):
         "tau": np.abs(env["tau"][:ticks] - loop["tau"][:ticks]).max(),
         "x": np.abs(env["x"][:steps] - x).max(),
         "obs": np.abs(env["obs"][:steps] - loop["observation"][at_steps]).max(),
+        "obs0": np.abs(env["obs"][0] - loop["observation"][0]).max(),
         "action": np.abs(env["action"][: steps - 1] - loop["action"][at_steps][: steps - 1]).max(),
         "error": np.abs(env["error"][:steps] - loop["position_error"][at_steps]).max(),
     }
@@ -108,10 +110,12 @@ def _compare(run, fmu, case, float64):
 @pytest.mark.parametrize("mode, case", [("residual", "line"), ("residual", "circle"), ("task", "line"),
                                         ("torque", "line")])
 def test_the_fmu_loop_equals_the_env_with_a_float64_network(policy_fmus, mode, case):
-    """The network in float64 on both sides: the same observations to the bit, the same actions and
-    torques to round-off (C's sums in another order than numpy's BLAS), within 1e-9 N m."""
+    """The network in float64 on both sides: the same first observation to the bit, the same
+    actions, torques and states to round-off (C's sums in another order than numpy's BLAS), the
+    torques within 1e-9 N m; the later observations within 1e-12 (float32 numbers near zero
+    resolve the states' round-off)."""
     _, d = _compare(*policy_fmus[mode], case, float64=True)
-    assert d["obs"] == 0.0, d
+    assert d["obs"] < 1e-12 and d["obs0"] == 0.0, d
     assert d["action"] < 1e-12 and d["tau"] < 1e-9 and d["x"] < 1e-9 and d["error"] < 1e-12, d
 
 
@@ -168,13 +172,15 @@ def test_the_fmu_refuses_what_the_policy_was_not_trained_for(policy_fmus):
         s.close()
 
 
-@pytest.mark.parametrize("env_id", ["cobot7/Reach-v0", "cobot7/TrackRandom-v0"])
-def test_an_unsupported_env_is_refused_in_one_line(env_id):
+@pytest.mark.parametrize("env_id, kwargs", [("cobot7/Reach-v0", {"control": "residual"}),
+                                            ("cobot7/TrackRandom-v0", {})])
+def test_an_unsupported_env_is_refused_in_one_line(env_id, kwargs):
     from cobot7_agents.policy_fmu import read_env
 
     with pytest.raises(Cobot7ValueError, match=r"^policy FMU: env cobot7/\w+-v0.*: not supported; supported: the envs "
-                       r"cobot7/TrackLine-v0, cobot7/TrackCircle-v0") as info:
-        read_env(env_id, {})
+                       r"cobot7/TrackLine-v0, cobot7/TrackCircle-v0 .* and cobot7/Reach-v0 in the torque and task "
+                       r"modes$") as info:
+        read_env(env_id, kwargs)
     assert "\n" not in str(info.value)
 
 
@@ -243,3 +249,46 @@ def test_cosim_policy_cli_writes_the_loop_summary(policy_fmus, tmp_path, capsys)
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["meta"]["guids"]["policy"] == fmu_guid(fmu)
     assert summary["circle"] == summarize(run_policy_loop("circle", fmu, ensure_fmu()))
+
+
+@pytest.mark.slow
+def test_reach_the_final_error_of_20_goals_equals_the_envs(policy_fmus):
+    """Reach (task mode), the FMU's goal parameter set to each of 20 goals the env draws: the final
+    position error to the goal equals the env's episode on plant="fmu" under SB3's predict within
+    1e-6 m; with the network in float64 on both sides the first observations are the same bits,
+    the later ones within 1e-12 (the two sides' sums of the network and of the tip velocity
+    J[:3] qd, BLAS against C, differ in order: the states differ by round-off, which a float32
+    observation near zero resolves)."""
+    import gymnasium as gym
+
+    from cobot7_agents import onnx_export as ox
+    from cobot7_agents.actor import describe
+    from cobot7_agents.bench import interface_kwargs
+    from cobot7_env.experiments.cosim_policy import run_policy_loop
+    from cobot7_env.export.fmu import ensure_fmu
+
+    run, fmu = policy_fmus["reach"]
+    cfg, model, vecnorm = ox.load_run(run)
+    actor = describe(model, vecnorm)
+    env = gym.make(REACH, **interface_kwargs(cfg["env_kwargs"]), plant="fmu")
+    finals, n = [], env.unwrapped.robot.n_ticks
+    try:
+        for seed in range(20):
+            obs, _ = env.reset(seed=seed)
+            loop = run_policy_loop(None, fmu, ensure_fmu(), goal=env.unwrapped.task.goal)
+            float64, steps, done, info = seed < 2, 0, False, {}
+            while not done:
+                flat = ox.flatten(actor.layout, [obs])
+                if float64:  # the same bits at the start; then the states' round-off (below)
+                    got = loop["observation"][steps * n]
+                    assert np.array_equal(flat[0], got) if steps == 0 else np.abs(flat[0] - got).max() < 1e-12
+                a = actor(flat, np.float64)[0] if float64 else ox.sb3_actions(model, vecnorm, [obs])[0]
+                obs, _, terminated, truncated, info = env.step(a)
+                steps, done = steps + 1, terminated or truncated
+            assert truncated and steps * n == len(loop["tau"]) - 1  # the whole episode, both sides
+            finals.append((info["position_error_m"], loop["position_error"][-1]))
+    finally:
+        env.close()
+    env_err, fmu_err = np.array(finals).T
+    assert np.ptp(env_err) > 1e-3  # 20 different goals, 20 different final errors
+    np.testing.assert_allclose(fmu_err, env_err, atol=1e-6, rtol=0)
