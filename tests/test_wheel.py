@@ -157,7 +157,8 @@ def installed(tmp_path_factory):
 def test_the_wheel_holds_the_fmu_sources_and_the_data(installed):
     pkg = installed.site / "cobot7_env"
     for rel in ("_fmu/src/fmi2Functions.c", "_fmu/src/instance.c", "_fmu/src/solver.c",
-                "_fmu/src/model.h", "_fmu/Cobot7Dynamics/model.c", "csrc/c7dyn.c", "csrc/c7dyn.h",
+                "_fmu/src/model.h", "_fmu/src/discrete.h", "_fmu/Cobot7Dynamics/model.c",
+                "_fmu/Cobot7Policy/model.c", "_fmu/Cobot7Policy/c7policy.h", "csrc/c7dyn.c", "csrc/c7dyn.h",
                 "csrc/c7geom.h", "data/cobot7.toml"):
         assert (pkg / rel).read_bytes() == (ROOT / ("fmu" + rel[4:] if rel.startswith("_fmu")
                                                     else f"cobot7_env/{rel}")).read_bytes(), rel
