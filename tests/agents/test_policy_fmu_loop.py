@@ -133,14 +133,20 @@ def test_the_fmu_loop_equals_the_env_under_sb3_predict(policy_fmus, mode):
     assert summary["ticks"] == 3000 and summary["stopped"] is None
 
 
-@pytest.mark.slow
-def test_the_validators_are_clean(policy_fmus, tmp_path):
-    from fmpy.validation import validate_fmu
-
+@pytest.fixture(scope="module")
+def policy_fmu3(policy_fmus, tmp_path_factory):
+    """The residual run's policy FMU as FMI 3.0."""
     from cobot7_agents.policy_fmu import build_policy_fmu
 
-    fmu3 = build_policy_fmu(policy_fmus["residual"][0], tmp_path / "Cobot7Policy3.fmu", fmi_version=3)
-    for path in (policy_fmus["residual"][1], fmu3):
+    return build_policy_fmu(policy_fmus["residual"][0], tmp_path_factory.mktemp("fmi3") / "Cobot7Policy.fmu",
+                            fmi_version=3)
+
+
+@pytest.mark.slow
+def test_the_validators_are_clean(policy_fmus, policy_fmu3):
+    from fmpy.validation import validate_fmu
+
+    for path in (policy_fmus["residual"][1], policy_fmu3):
         assert validate_fmu(str(path)) == []
         exe = shutil.which("fmutool", path=str(Path(sys.executable).parent)) or "fmutool"
         proc = subprocess.run([exe, "-input", str(path), "-check"], capture_output=True, text=True, timeout=120,
@@ -292,3 +298,44 @@ def test_reach_the_final_error_of_20_goals_equals_the_envs(policy_fmus):
     env_err, fmu_err = np.array(finals).T
     assert np.ptp(env_err) > 1e-3  # 20 different goals, 20 different final errors
     np.testing.assert_allclose(fmu_err, env_err, atol=1e-6, rtol=0)
+
+
+@pytest.mark.slow
+def test_the_fmi3_policy_fmu_gives_the_fmi2_ones_torques(policy_fmus, policy_fmu3):
+    """The FMI 3.0 build (FMPy's FMU3Slave, arrays) around the FMI 2.0 dynamics FMU: the FMI 2.0
+    policy FMU's loop to the bit (one model.c behind both wrappers)."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi3 import FMU3Slave
+
+    from cobot7_env.experiments.cosim_fmus import Slave, _vector
+    from cobot7_env.experiments.cosim_policy import run_policy_loop
+    from cobot7_env.export.fmu import ensure_fmu
+    from cobot7_env.model.params import Model
+    from cobot7_env.motion.cases import start_configuration
+
+    want = run_policy_loop("line", policy_fmus["residual"][1], ensure_fmu())
+    md = read_model_description(str(policy_fmu3))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    pol = FMU3Slave(guid=md.guid, unzipDirectory=extract(str(policy_fmu3)),
+                    modelIdentifier=md.coSimulation.modelIdentifier, instanceName="policy")
+    pol.instantiate()
+    arm = Slave(ensure_fmu(), "arm")
+    try:
+        pol.setFloat64([vr["case"]], [0.0])
+        pol.enterInitializationMode(startTime=0.0)
+        pol.exitInitializationMode()
+        arm.start({**dict(zip(_vector("q0"), start_configuration(Model.default(), "line"))), "step_size": 1e-3})
+        y, tau_in = arm.refs(*_vector("q"), *_vector("qd")), arm.refs(*_vector("tau"))
+        taus = []
+        for k in range(len(want["tau"])):
+            pol.setFloat64([vr["q_meas"], vr["qd_meas"]], arm.fmu.getReal(y))
+            taus.append(pol.getFloat64([vr["tau"]], 7))
+            if k < len(want["tau"]) - 1:
+                arm.fmu.setReal(tau_in, taus[-1])
+                arm.fmu.doStep(k * 1e-3, 1e-3)
+                pol.doStep(k * 1e-3, 1e-3)
+    finally:
+        pol.terminate()
+        pol.freeInstance()
+        arm.close()
+    assert np.array_equal(np.array(taus), want["tau"])
