@@ -339,3 +339,39 @@ def test_the_fmi3_policy_fmu_gives_the_fmi2_ones_torques(policy_fmus, policy_fmu
         pol.freeInstance()
         arm.close()
     assert np.array_equal(np.array(taus), want["tau"])
+
+
+@pytest.mark.slow
+def test_the_policy_fmus_lifetime_rules_are_the_other_fmus(policy_fmus, tmp_path):
+    """tests/export/test_fmu_lifetime.py's driver (fmu/tests_c/lifetime.c) on the policy FMU's
+    sources, under AddressSanitizer: every entry point after FreeInstance is an Error that reads no
+    freed memory and tells the logger; the FMU states left to an instance are freed with it."""
+    import re
+    import subprocess
+
+    from cobot7_agents.policy_fmu import policy_fmu_spec
+    from cobot7_env.export import fmu as fmu_tools
+
+    from ..export.test_fmu_lifetime import DRIVER, NO_INSTANCE, _asan_compiler, lines, run
+
+    spec, _, _ = policy_fmu_spec(policy_fmus["task"][0])
+    src = tmp_path / "sources"
+    fmu_tools.write_sources(src, fmi_version=2, spec=spec)
+    shutil.copy(fmu_tools.SRC_DIR / "fmi3Functions.c", src / "fmi3Functions.c")  # one config.h serves both
+    exe = tmp_path / "lifetime"
+    cmd = [_asan_compiler(), "-std=c99", "-g", "-O1", "-fsanitize=address", "-fno-omit-frame-pointer", "-Wall",
+           "-Wextra", "-Werror", "-I", str(src), "-I", str(fmu_tools.fmi_headers_dir()), str(DRIVER),
+           *map(str, sorted(src.glob("*.c"))), "-o", str(exe), "-lm"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, check=False)  # the code is read below
+    assert proc.returncode == 0, proc.stderr
+    out = lines(run(exe, "after-free"))
+    calls = [(call.split("(")[0], status) for call, status in out if call.startswith("fmi")]
+    for v in (2, 3):
+        header = (fmu_tools.fmi_headers_dir() / f"fmi{v}Functions.h").read_text(encoding="ascii")
+        declared = set(re.findall(rf"FMI{v}_Export\s+fmi{v}\w+TYPE\s+(fmi{v}\w+)\s*;", header))
+        assert {call for call, _ in calls if call.startswith(f"fmi{v}")} == declared - NO_INSTANCE - {
+            f"fmi{v}FreeInstance"}
+    assert {status for _, status in calls} == {3}
+    assert dict(out)["freed_messages"] == len(calls) + 2 and dict(out)["failures"] == 0  # one interface
+    cycles = dict(lines(run(exe, "cycles", "20")))
+    assert cycles["cycles"] == 20 and cycles["fds_after"] == cycles["fds_before"]
