@@ -14,6 +14,8 @@ from typing import Any
 __all__ = ["build_policy_fmu", "policy_fmu_spec", "read_env", "DEFAULT_NAME"]
 
 DEFAULT_NAME = "Cobot7Policy.fmu"
+#: A run's env kwargs the FMU does not take (the env's episode length is the registered one).
+NOT_THE_POLICY = ("max_episode_steps", "plant", "plant_options", "render_mode")
 
 
 def read_env(env_id: str, env_kwargs: dict):
@@ -75,13 +77,15 @@ def policy_fmu_spec(run_dir: str | Path, arg: str = "--run"):
     from cobot7_env.export.fmu_policy import policy_spec
 
     from .actor import describe
-    from .bench import interface_kwargs
     from .onnx_export import load_run
     from .policy_c import generate
 
     cfg, model, vecnorm = load_run(run_dir, arg)
     actor = describe(model, vecnorm)
-    env = read_env(cfg["env_id"], interface_kwargs(cfg.get("env_kwargs", {})))
+    # The run's env as it was made (its model, physics rate, control interface), less what is no
+    # part of the policy: the episode's length, the plant and its engine, the rendering.
+    kwargs = {k: v for k, v in cfg.get("env_kwargs", {}).items() if k not in NOT_THE_POLICY}
+    env = read_env(cfg["env_id"], kwargs)
     network = generate(actor, f"Run {Path(run_dir).name}: {cfg['algo']} on {cfg['env_id']}.")
     return policy_spec(env, network, actor.obs_size, actor.action_size), actor, cfg
 
