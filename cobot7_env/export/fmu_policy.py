@@ -10,11 +10,12 @@ held ``action``, the ``observation`` and ``position_error``; parameters ``case``
 circle; Track) or ``goal`` (Reach), and ``step_size`` (the env's tick, fixed). Supported: the
 Track envs of the paper's two cases (TrackLine, TrackCircle) in every control mode, and Reach in
 the torque and task modes (its residual mode tracks a CLIK reference to each goal, which the FMU
-does not compute). The references of both cases are computed here by the env's
-own pipeline (``tasks.track.paper_reference``: knot CLIK and quintic Hermite) and stored in the
-FMU as constant arrays of the env's float64 numbers (``c7policy_ref.c``): the FMU's reference is
-the env's to the bit, at the cost of ~2.4 MB of C for both cases. The FMU adds no noise: the
-run's mismatch (payload, friction, noise, delay) is the plant's business, not the policy's.
+does not compute). The references of both cases are computed at build time by the env's own
+pipeline (``tasks.track.paper_reference``: knot CLIK and quintic Hermite, read by
+:func:`cobot7_agents.policy_fmu.read_env`) and stored in the FMU as constant arrays of the env's
+float64 numbers (``c7policy_ref.c``): the FMU's reference is the env's to the bit, at the cost of
+~5 MB of C for both cases (~2.4 MB in the binary). The FMU adds no noise: the run's mismatch
+(payload, friction, noise, delay) is the plant's business, not the policy's.
 """
 
 from __future__ import annotations

@@ -26,8 +26,6 @@
  * features' joint constants and the sizes.
  */
 #include <math.h>
-#include <stdint.h>
-#include <stdlib.h>
 #include <string.h>
 
 #include "c7geom.h"
