@@ -1,0 +1,100 @@
+"""``cobot7 fmu build --model policy --run RUN``: a trained run's policy as ``Cobot7Policy.fmu``
+(:mod:`cobot7_env.export.fmu_policy`), its network the generated C of
+:mod:`cobot7_agents.policy_c` and its env the run's own (env ID and kwargs of its config).
+
+:func:`build_policy_fmu` is the command; :func:`policy_fmu_spec` the spec it builds (tests compile
+and run it without zipping).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+__all__ = ["build_policy_fmu", "policy_fmu_spec", "read_env", "DEFAULT_NAME"]
+
+DEFAULT_NAME = "Cobot7Policy.fmu"
+#: A run's env kwargs the FMU does not take (the env's episode length is the registered one).
+NOT_THE_POLICY = ("max_episode_steps", "plant", "plant_options", "render_mode")
+
+
+def read_env(env_id: str, env_kwargs: dict):
+    """The :class:`cobot7_env.export.fmu_policy.PolicyEnv` of the env ``gym.make(env_id,
+    **env_kwargs)``: its mode's packed constants, the features' constants, the references of both
+    cases by the env's own ``paper_reference``; an unsupported env is refused in one line."""
+    import gymnasium as gym
+    import numpy as np
+
+    import cobot7_env.envs  # noqa: F401  (registers the IDs)
+    from cobot7_env.export.fmu_policy import POLICY_CASES, REACH_ENV, PolicyEnv, unsupported
+    from cobot7_env.motion.cases import start_configuration
+    from cobot7_env.motion.trajectory import TOOL_DOWN
+    from cobot7_env.tasks.features import _consts
+    from cobot7_env.tasks.reach import GOAL_REGION, ReachTask
+    from cobot7_env.tasks.track import TrackTask, paper_reference
+
+    env = gym.make(env_id, **env_kwargs)
+    try:
+        base = env.unwrapped
+        task: Any = getattr(base, "task", None)  # a TrackTask or a ReachTask, checked below
+        robot: Any = getattr(base, "robot", None)
+        reach = isinstance(task, ReachTask) and env_id == REACH_ENV
+        if robot is None or not (reach or (isinstance(task, TrackTask) and task.path in POLICY_CASES)):
+            path = f" (path {task.path!r})" if isinstance(task, TrackTask) else ""
+            raise unsupported(f"env {env_id}{path}")
+        if robot.mode.cfg is None or (reach and robot.control == "residual"):
+            raise unsupported(f"env {env_id} in the {robot.control!r} mode")
+        steps = env.spec.max_episode_steps if env.spec is not None else None
+        if reach:  # its reference is the tool down all along: ReachTask.reset's Trajectory
+            start = start_configuration(task.model, "line")
+            extra = {"goal": (GOAL_REGION[0] + GOAL_REGION[1]) / 2, "t_f": task.duration, "eta2": TOOL_DOWN.copy()}
+            episode = steps * robot.dt * robot.n_ticks if steps else task.duration
+        else:
+            start, ref = paper_reference(task.model, task.path, task.dt)
+            extra, episode = None, ref.t_f
+        return PolicyEnv(
+            env_id=env_id,
+            control=robot.control,
+            default_case="" if reach else task.path,
+            dt=float(robot.dt),
+            n_ticks=int(robot.n_ticks),
+            obs_size=int(gym.spaces.flatdim(base.observation_space)),  # a Dict's flattened
+            action_size=int(robot.action_size),
+            cfg=np.array(robot.mode.cfg, dtype=np.float64),
+            consts=np.array(_consts(task.model).packed, dtype=np.float64),
+            references={} if reach else {case: paper_reference(task.model, case, task.dt) for case in POLICY_CASES},
+            start_q=np.array(start, dtype=np.float64),
+            episode_s=float(episode),
+            reach=extra,
+        )
+    finally:
+        env.close()
+
+
+def policy_fmu_spec(run_dir: str | Path, arg: str = "--run"):
+    """(spec, actor, config) of the policy FMU of the run at ``run_dir``: the actor as
+    :func:`cobot7_agents.actor.describe` reads it (a non-MLP policy: its one-line error)."""
+    from cobot7_env.export.fmu_policy import policy_spec
+
+    from .actor import describe
+    from .onnx_export import load_run
+    from .policy_c import generate
+
+    cfg, model, vecnorm = load_run(run_dir, arg)
+    actor = describe(model, vecnorm)
+    # The run's env as it was made (its model, physics rate, control interface), less what is no
+    # part of the policy: the episode's length, the plant and its engine, the rendering.
+    kwargs = {k: v for k, v in cfg.get("env_kwargs", {}).items() if k not in NOT_THE_POLICY}
+    env = read_env(cfg["env_id"], kwargs)
+    network = generate(actor, f"Run {Path(run_dir).name}: {cfg['algo']} on {cfg['env_id']}.")
+    return policy_spec(env, network, actor.obs_size, actor.action_size), actor, cfg
+
+
+def build_policy_fmu(
+    run_dir: str | Path, out: str | Path | None = None, fmi_version: int = 2, platforms="native"
+) -> Path:
+    """Build the run's policy FMU at ``out`` (default ``./Cobot7Policy.fmu``); returns its path."""
+    from cobot7_env.export.fmu import build_fmu
+
+    spec, _, _ = policy_fmu_spec(run_dir)
+    return build_fmu(out if out is not None else DEFAULT_NAME, platforms=platforms, fmi_version=fmi_version, spec=spec)
