@@ -38,6 +38,9 @@ static int cholesky(const double *M, const int *idx, int n, double *L)
 {
     double A[NJ * NJ];
     int i, j;
+    if (n < 1 || n > NJ) { /* never here; tells the compiler the bound of A and L */
+        return -1;
+    }
     for (i = 0; i < n; ++i) {
         for (j = 0; j < n; ++j) {
             A[n * i + j] = M[idx[i] * NJ + idx[j]];
@@ -62,7 +65,7 @@ static int solveHeld(const double *M, const double *r, const int *held, double *
     if (nf > 0 && cholesky(M, freeIdx, nf, L) != 0) {
         return C7_ERR_NOT_PD;
     }
-    if (nf > 0) {
+    if (nf > 0 && nf <= NJ) { /* nf <= NJ always; said so that gcc -O3 bounds the unrolled loops */
         c7_cholesky_solve(L, nf, x, x);
     }
     memset(qdd, 0, NJ * sizeof(double));
