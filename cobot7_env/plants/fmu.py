@@ -52,6 +52,34 @@ if TYPE_CHECKING:
 _N = N_JOINTS
 
 
+def _print_log(component, instance_name, status, category, message) -> None:
+    """FMPy's printLogMessage for this project's FMUs, which format their messages themselves and
+    double each '%' (instance.c) for a logger that would format again."""
+    labels = ("OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING")
+    label = labels[status] if 0 <= status < len(labels) else str(status)
+    print(f"[{label}] {message.decode('utf-8', 'replace').replace('%%', '%')}")
+
+
+def _own_callbacks():
+    """The instance's own FMI 2.0 callbacks. FMPy's default ones log through its logging library's
+    proxy, which calls one process-wide logger that every ``fmpy.simulate_fmu(logger=...)`` replaces
+    with its own, freed when that call returns: the plant's next log message then called freed
+    memory (a segfault). These call no proxy."""
+    from fmpy import calloc, free
+    from fmpy.fmi2 import (
+        fmi2CallbackAllocateMemoryTYPE,
+        fmi2CallbackFreeMemoryTYPE,
+        fmi2CallbackFunctions,
+        fmi2CallbackLoggerTYPE,
+    )
+
+    callbacks = fmi2CallbackFunctions()
+    callbacks.logger = fmi2CallbackLoggerTYPE(_print_log)
+    callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+    callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+    return callbacks
+
+
 class FmuPlant(PlantBase):
     """``Cobot7Dynamics.fmu`` driven through FMPy as a Co-Simulation slave.
 
@@ -131,7 +159,8 @@ class FmuPlant(PlantBase):
         self._qd_limit = speed_limit(self._model)  # held here, as the stops: the FMU is the free arm
         self._tau = (ctypes.c_double * _N)()
         self._x = (ctypes.c_double * (2 * _N))()
-        self._fmu.instantiate()
+        self._callbacks = _own_callbacks()  # kept alive as long as the instance
+        self._fmu.instantiate(callbacks=self._callbacks)
         self._initialized = False
         self._steps = 0
         self._call_error = FMICallException

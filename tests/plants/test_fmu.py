@@ -183,3 +183,32 @@ def test_a_models_fmu_is_built_once_into_the_cache_and_takes_its_payload_at_rese
         with pytest.raises(ModelError, match="payload_mass"):
             plant.set_payload(-1.0, offset)
         assert plant.payload[0] == 1.5 and all(np.array_equal(a, b) for a, b in zip(plant.state(), before))
+
+
+DEAD_LOGGER = """
+import sys
+import numpy as np
+import fmpy
+from cobot7_env.model import Model
+from cobot7_env.plants.fmu import FmuPlant
+
+fmpy.simulate_fmu(sys.argv[1], stop_time=0.01, logger=lambda *args: None)  # FMPy's proxy now calls it
+plant = FmuPlant(Model.default(), fmu_path=sys.argv[1])
+plant.reset(np.zeros(7))
+plant.step(np.full(7, 1e9))  # diverges: the FMU logs an error
+print("nan state:", bool(np.isnan(plant.state()[0]).all()))
+plant.close()
+"""
+
+
+def test_a_log_message_after_fmpys_simulate_fmu_with_a_logger_does_not_crash(fmu_path):
+    """fmpy.simulate_fmu(logger=f) points FMPy's process-wide logger proxy at f, freed when it
+    returns; the plant's instance has its own callbacks, so its next log message (a diverged step)
+    prints instead of calling freed memory (it was a segfault, rc -11)."""
+    import subprocess
+    import sys
+
+    proc = subprocess.run([sys.executable, "-c", DEAD_LOGGER, str(fmu_path)], capture_output=True, text=True,
+                          timeout=300, check=False)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "[ERROR] fmi2DoStep: the solution diverged" in proc.stdout and "nan state: True" in proc.stdout
