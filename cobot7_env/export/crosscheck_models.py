@@ -141,7 +141,7 @@ def _model_key(model: Model) -> tuple:
 def reference(cm: CrossModel, model: Model) -> tuple[np.ndarray, np.ndarray]:
     """``cm.scenario(model)``, computed once per model's content in a process (the dynamics' numpy
     reference takes tens of seconds); read-only arrays."""
-    key = (cm.name, _model_key(model))
+    key = (cm.name, _model_key(model), DYNAMICS_STOP_TIME)
     if key not in _REFERENCES:
         arrays = tuple(np.array(a, np.float64) for a in cm.scenario(model))
         for a in arrays:

@@ -31,10 +31,17 @@ pytestmark = pytest.mark.slow  # the module's repository: ~45 s
 FILES = ("{m}.fmu", "{m}_in.csv", "{m}_ref.csv", "{m}_ref.opt", "ReadMe.txt")
 
 
+#: The dynamics scenario's length in these tests: a quarter of the shipped 1 s (the numpy reference's
+#: RK4 is most of the module's time); the same code writes the same files, shorter.
+STOP_TIME = 0.25
+
+
 @pytest.fixture(scope="module")
 def repo(tmp_path_factory, c_compiler):
     out = tmp_path_factory.mktemp("xc")
-    return out, xc.crosscheck(out)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(xm, "DYNAMICS_STOP_TIME", STOP_TIME)
+        return out, xc.crosscheck(out)
 
 
 def folders(out, name="*"):
@@ -83,7 +90,7 @@ def test_the_dynamics_reference_is_the_numpy_model(repo, monkeypatch):
     tau_again, rows = xm.dynamics_scenario(model)
     np.testing.assert_array_equal(tau_again, tau)
     np.testing.assert_array_equal(rows, expected)
-    assert min(np.ptp(ref[n]) for n in q_names) > 0.1  # every joint moves
+    assert ref["time"][-1] == STOP_TIME and min(np.ptp(ref[n]) for n in q_names) > 1e-3  # every joint moves
 
 
 def test_the_controller_reference_is_the_python_controller(repo):

@@ -29,6 +29,7 @@ from cobot7_env.export import crosscheck as xc  # noqa: E402
 from cobot7_env.export import crosscheck_models as xm  # noqa: E402
 from cobot7_env.export import fmu_binaries as fb  # noqa: E402
 
+from .test_crosscheck import STOP_TIME  # noqa: E402
 from .test_fmu_binaries import tool  # noqa: E402
 
 pytestmark = pytest.mark.slow  # cross-compiles both FMUs for every platform, runs Wine and qemu
@@ -43,7 +44,9 @@ FOLDERS = {
 @pytest.fixture(scope="module")
 def repo(tmp_path_factory) -> tuple[Path, dict]:
     out = tmp_path_factory.mktemp("xc_all")
-    return out, xc.crosscheck(out, platforms="all")
+    with pytest.MonkeyPatch.context() as mp:  # test_crosscheck.py's shorter dynamics scenario (one reference)
+        mp.setattr(xm, "DYNAMICS_STOP_TIME", STOP_TIME)
+        return out, xc.crosscheck(out, platforms="all")
 
 
 def _host(target: str | None, out: Path) -> Path:
