@@ -103,6 +103,15 @@ INFO = """``info`` always has ``position_error_m`` (m), ``orientation_error_rad`
     exist: an unknown key raises). Every bad argument, action, size or goal raises an error of
     ``cobot7_env.errors`` (a ``ValueError`` or ``TypeError``) naming it, before anything changes."""
 
+#: The Observation Space's closing paragraph and the Version History line of the camera arguments.
+CAMERAS = """With ``obs_mode`` "rgb" or "rgbd" the observation is instead a Dict of the cameras'
+    images (``cameras``: "scene", "wrist"; ``Box(0, 255, (H, W, 3 or 4), uint8)``, ``image_size``
+    H x W, depth the fourth channel), with "state+rgb" the images beside the state (a Box state as
+    key ``state``); a goal-conditioned env keeps ``achieved_goal`` and ``desired_goal`` in every mode
+    (docs/cameras.md)."""
+CAMERAS_VERSION = """* v0, later: the ``obs_mode``, ``cameras`` and ``image_size`` arguments (default ``"state"``:
+      the observation of the initial version)."""
+
 JOINT_LIMITS = f"""### Joint limits
     ``joint_limits="terminate"`` (default, the behaviour of the initial version): a joint beyond its
     limit after a step ends the episode (``termination_reason`` "joint_limit"). ``"enforce"``: the

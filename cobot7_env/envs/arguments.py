@@ -28,6 +28,7 @@ from typing import Any
 from ..errors import Cobot7TypeError, Cobot7ValueError
 from ..model.params import Model
 from ..plants.base import BUILTIN, listing, plant_factory
+from ..plants.cameras import CAMERAS, DEFAULT_CAMERAS, DEFAULT_IMAGE_SIZE, DEFAULT_OBS_MODE
 from ..tasks.base import check_weight
 from . import _checks
 from .arm import DEFAULT_PLANT, Arm, ArmConfig, check_plant
@@ -84,7 +85,8 @@ HEAD: tuple[Argument, ...] = (
     Argument(
         "render_mode",
         None,
-        'None, "rgb_array" (TinyRenderer, headless) or "human" (PyBullet GUI, needs a display)',
+        'None, "rgb_array" (headless: the plant\'s renderer, or a render-only PyBullet scene) or "human" '
+        "(PyBullet GUI, needs a display and the pybullet plant)",
         "str | None",
     ),
 )
@@ -123,7 +125,7 @@ TAIL: tuple[Argument, ...] = (
         "plant",
         DEFAULT_PLANT,
         f"physics engine: {listing([p.name for p in BUILTIN], quote=True)}, any name of "
-        'cobot7_env.plants.base.plant_names(); rendering needs "pybullet"',
+        'cobot7_env.plants.base.plant_names(); render_mode="human" needs "pybullet"',
         "str",
     ),
     _arm(
@@ -148,6 +150,20 @@ NEWEST: tuple[Argument, ...] = (
         "float | tuple",
         "the plant's hard joint-speed limit, rad/s, scalar or 7 values (inf: none; randomizable)",
     ),
+    Argument(
+        "obs_mode",
+        DEFAULT_OBS_MODE,
+        '"state" (the joint-state observation), "rgb", "rgbd" (camera images, depth as a 4th uint8 '
+        'channel) or "state+rgb" (both): see Observation Space and docs/cameras.md',
+        "str",
+    ),
+    Argument(
+        "cameras",
+        DEFAULT_CAMERAS,
+        f"the cameras of an image obs_mode, by name: any of {list(CAMERAS)}, one observation key each",
+        "tuple",
+    ),
+    Argument("image_size", DEFAULT_IMAGE_SIZE, "camera image side, pixels, or (height, width)", "int | tuple"),
 )
 
 #: Every shared argument; an env's Arguments must hold those of HEAD and TAIL (NEWEST's are appended).
@@ -245,16 +261,17 @@ def model(values: Mapping) -> Model:
 
 def arm(model: Model, values: Mapping) -> Arm:
     """The arm the shared arguments describe: ArmConfig and PlantMismatch from the arguments whose
-    home they are, ``plant`` the engine. A ``render_mode`` needs a plant that renders
-    (``renderer``: PyBullet's), checked here."""
+    home they are, ``plant`` the engine. ``render_mode="human"`` needs a plant with a GUI (a
+    factory taking ``gui``: PyBullet's), checked here; every plant draws rgb_array frames."""
 
     def home(cls) -> dict:
         return {a.name: values[a.name] for a in SHARED if a.home is cls}
 
     plant, render_mode = check_plant(values["plant"]), values["render_mode"]
-    if render_mode is not None and not hasattr(plant_factory(plant), "renderer"):
+    if render_mode == "human" and not _takes_gui(plant):
         raise Cobot7ValueError(
-            f"render_mode={render_mode!r} needs a plant that renders (e.g. 'pybullet'), got plant {plant!r}"
+            f"render_mode='human' needs a plant with a GUI (e.g. 'pybullet'), got plant {plant!r}; "
+            f"expected render_mode None or 'rgb_array' (every plant draws those)"
         )
     return Arm(
         model,
@@ -265,6 +282,14 @@ def arm(model: Model, values: Mapping) -> Arm:
     )
 
 
+def _takes_gui(plant: str) -> bool:
+    try:
+        return "gui" in inspect.signature(plant_factory(plant)).parameters
+    except (TypeError, ValueError):  # no signature to read: let the factory decide
+        return True
+
+
 def render(values: Mapping) -> dict:
-    """The render arguments of ``Cobot7Env.__init__``: ``render_mode``, ``width``, ``height``."""
-    return {name: values[name] for name in ("render_mode", "width", "height")}
+    """The render and observation arguments of ``Cobot7Env.__init__``: ``render_mode``,
+    ``width``, ``height``, ``obs_mode``, ``cameras``, ``image_size``."""
+    return {name: values[name] for name in ("render_mode", "width", "height", "obs_mode", "cameras", "image_size")}

@@ -23,11 +23,13 @@ import gymnasium as gym
 import numpy as np
 
 from ..errors import Cobot7Error, Cobot7TypeError, Cobot7ValueError
+from ..plants.cameras import DEFAULT_CAMERAS, DEFAULT_IMAGE_SIZE, DEFAULT_OBS_MODE
 from ..tasks.base import Reference
 from ..tasks.features import Features, features, limit_closeness, limit_contacts
 from ..tasks.interface import Task
 from . import _checks
 from .arm import Arm
+from .pixels import Drawing, PixelObservation
 
 __all__ = ["Cobot7Env", "ResetNeeded", "DisplayError", "check_display"]
 
@@ -52,6 +54,8 @@ class Cobot7Env(gym.Env):
             nominal model and with the same ``joint_limits``.
         render_mode: None, "rgb_array" (TinyRenderer, works headless) or "human" (PyBullet GUI).
         width, height: rgb_array frame size, pixels (ints in [1, ``MAX_FRAME_SIZE``]).
+        obs_mode, cameras, image_size: the observation: the task's ("state"), or camera images
+            (:mod:`cobot7_env.envs.pixels`).
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 100}  # noqa: RUF012  (gymnasium.Env declares it a plain dict)
@@ -63,6 +67,9 @@ class Cobot7Env(gym.Env):
         render_mode: str | None = None,
         width: int = DEFAULT_WIDTH,
         height: int = DEFAULT_HEIGHT,
+        obs_mode: str = DEFAULT_OBS_MODE,
+        cameras=DEFAULT_CAMERAS,
+        image_size=DEFAULT_IMAGE_SIZE,
     ):
         if not isinstance(task, Task):
             raise Cobot7TypeError(
@@ -84,9 +91,18 @@ class Cobot7Env(gym.Env):
         self._enforce = robot.joint_limits == "enforce"  # limits held by the plant: no termination
         self._has_success = task.has_success
         width, height = _checks.frame_size("width", width), _checks.frame_size("height", height)
+        self._pixels = PixelObservation(task.observation_space, obs_mode, cameras, image_size)
+        if self._pixels.depth and not Drawing.renders_depth(robot.plant_name):
+            raise Cobot7ValueError(
+                f"obs_mode='rgbd' needs a renderer with depth, but plant {robot.plant_name!r}'s has none; "
+                f"expected obs_mode 'rgb' or 'state+rgb'"
+            )
         self.render_mode, self.width, self.height = render_mode, width, height
+        self.obs_mode, self.cameras, self.image_size = obs_mode, self._pixels.cameras, self._pixels.shape
+        self._draws = render_mode is not None or self._pixels.pixels  # markers in the scene
+        self._drawing = Drawing(robot)
         self.action_space = robot.action_space
-        self.observation_space = task.observation_space
+        self.observation_space = self._pixels.space
         # An instance copy: the class-level metadata, shared by every instance, stays untouched.
         self.metadata = {**type(self).metadata, "render_fps": int(round(1.0 / (robot.dt * robot.n_ticks)))}
         self._markers: list[int] = []  # the marker bodies drawn in _marker_sim
@@ -107,11 +123,11 @@ class Cobot7Env(gym.Env):
     def reset_model(self):
         q0 = self.task.reset(self.np_random)
         self.robot.reset(q0, self.task.reference, self.np_random)
-        if self.render_mode is not None:
+        if self._draws:
             self._place_markers()
         obs, self._info = self._observe(False, "")
         del self._info["_features"]
-        return obs
+        return self._with_images(obs)
 
     def _get_reset_info(self) -> dict:
         # The keys of a step's info: the reward terms are 0.0 (no reward is paid at reset).
@@ -147,7 +163,7 @@ class Cobot7Env(gym.Env):
         self._info = info
         if self.render_mode == "human":
             self.render()
-        return obs, reward, terminated, False, info
+        return self._with_images(obs), reward, terminated, False, info
 
     def _get_rew(self, f: Features, obs, info: dict, terminated: bool) -> tuple[float, dict]:
         """(reward, reward_info): the task's reward and each of its terms (their sum is the reward)."""
@@ -163,7 +179,7 @@ class Cobot7Env(gym.Env):
         f_true = features(self.model, q, qd, ref, robot.tick)
         qm, qdm = robot.get_obs()
         f = f_true if (qm is robot.q or reason) else features(self.model, qm, qdm, ref, robot.tick)
-        obs = self.task.get_obs(f, f_true)
+        obs = self.task.get_obs(f, f_true)  # the task's; the env's (with images) is returned
         info = {
             "position_error_m": math.sqrt(float(np.dot(f_true.position_error, f_true.position_error))),
             "orientation_error_rad": f_true.angle,
@@ -183,6 +199,13 @@ class Cobot7Env(gym.Env):
         info["_features"] = f_true
         return obs, info
 
+    def _with_images(self, obs):
+        """The env's observation from the task's: the cameras' images added (obs_mode)."""
+        pix = self._pixels
+        if not pix.pixels:
+            return obs
+        return pix.observation(obs, self._drawing.images(pix.cameras, pix.shape, pix.depth))
+
     def _reference(self) -> Reference:
         """This episode's reference, which the task's reset() sets."""
         ref = self.task.reference
@@ -197,12 +220,7 @@ class Cobot7Env(gym.Env):
     def _place_markers(self) -> None:
         """Spheres along the reference path (and at the goal), which TinyRenderer draws; the
         camera looks at the middle of the arm's base and the path."""
-        sim = self.robot.renderer
-        if sim is None:
-            raise Cobot7ValueError(
-                f"render_mode={self.render_mode!r} needs a plant that renders (e.g. "
-                f"'pybullet'), got plant {self.robot.plant_name!r}"
-            )
+        sim = self._drawing.renderer  # the plant's, or the render-only scene of one that has none
         ref = self._reference()
         pts = ref.eta[np.linspace(0, ref.n, N_PATH_MARKERS).round().astype(int), :3]
         goal = self.task.goal
@@ -227,11 +245,12 @@ class Cobot7Env(gym.Env):
         if self.render_mode == "rgb_array":
             if self.robot.plant is None:
                 raise ResetNeeded("render() before the first reset() or after close(): call reset() first")
-            return self.robot.render(self.width, self.height, **self._camera)
+            return self._drawing.render(self.width, self.height, **self._camera)
         return None  # "human": the GUI draws itself; None: nothing to render
 
     def close(self) -> None:
         self.robot.close()
+        self._drawing.close()
         self._marker_sim = None
         self._ended = "after close()"
 
@@ -246,8 +265,13 @@ class Cobot7Env(gym.Env):
     def __setstate__(self, state: dict) -> None:
         state.setdefault("_ended", None if state["robot"].plant is not None else "before the first reset()")
         state.setdefault("_has_success", state["task"].has_success)  # pickled before it was kept
+        if "_pixels" not in state:  # pickled before obs_mode: the state observation
+            state["_pixels"] = PixelObservation(state["task"].observation_space, "state", DEFAULT_CAMERAS, 84)
+            state.update(obs_mode="state", cameras=DEFAULT_CAMERAS, image_size=(84, 84))
+            state["_draws"] = state["render_mode"] is not None
+            state["_drawing"] = Drawing(state["robot"])
         self.__dict__.update(state)
-        if self.render_mode is not None and self.robot.plant is not None and self.task.reference is not None:
+        if self._draws and self.robot.plant is not None and self.task.reference is not None:
             self._place_markers()
 
 

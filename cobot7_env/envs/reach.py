@@ -76,6 +76,8 @@ class ReachEnv(Cobot7Env):
     | 27 | phase t / duration, capped at 1 | [0, 1] | - |
     | 28-30 | end-effector linear velocity J_T(q) qd, base frame | unbounded | m/s |
 
+    {_doc.CAMERAS}
+
     ## Rewards
     ``reward_type="dense"`` (default): ``reward_position = -reward_position_weight * |goal - p|``,
     ``reward_orientation = -reward_orientation_weight * angle(tool down, R)``,
@@ -115,6 +117,7 @@ class ReachEnv(Cobot7Env):
     * v0, later: the ``torque_delay_ticks`` argument and ``randomize`` key (default 0: the behaviour of
       the initial version; n: the motor torque reaches the joints n physics ticks late), and the
       ``joint_speed_limit`` argument and key (default inf: no limit, as before).
+    {_doc.CAMERAS_VERSION}
     """  # noqa: E501  (Markdown rows and a Dict space cannot wrap)
 
     @arguments.takes(ARGUMENTS)

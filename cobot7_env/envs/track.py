@@ -73,6 +73,8 @@ class TrackEnv(Cobot7Env):
     | 26-32 | joint-limit margins min(q - q_min, q_max - q) / (q_max - q_min) | [0, 0.5] inside | - |
     | 33 | path phase t / t_f | [0, 1] | - |
 
+    {_doc.CAMERAS}
+
     ## Rewards
     Dense, the sum of the terms (each in ``info`` as ``reward_<term>``; weights are arguments):
     ``reward_position = -reward_position_weight * |p_d - p|``,
@@ -111,6 +113,7 @@ class TrackEnv(Cobot7Env):
     * v0, later: the ``torque_delay_ticks`` argument and ``randomize`` key (default 0: the behaviour of
       the initial version; n: the motor torque reaches the joints n physics ticks late), and the
       ``joint_speed_limit`` argument and key (default inf: no limit, as before).
+    {_doc.CAMERAS_VERSION}
     """  # noqa: E501  (Markdown table rows cannot wrap)
 
     @arguments.takes(ARGUMENTS)

@@ -45,7 +45,10 @@ limit moves by up to ~4e-6 rad); the plant compiles the spec itself, at full pre
 
 from __future__ import annotations
 
+import ctypes.util
 import numbers
+import os
+import sys
 
 import numpy as np
 
@@ -68,8 +71,30 @@ BODY_NAMES = tuple(f"link{i + 1}" for i in range(N_JOINTS))
 
 
 def import_mujoco():
-    """The ``mujoco`` module, or MissingExtraError naming ``pip install 'cobot7-env[mujoco]'``."""
+    """The ``mujoco`` module, or MissingExtraError naming ``pip install 'cobot7-env[mujoco]'``
+    (on a headless Linux machine with ``MUJOCO_GL`` unset, :func:`headless_gl` first)."""
+    headless_gl()
     return require("mujoco", "mujoco")
+
+
+def headless_gl() -> str | None:
+    """``MUJOCO_GL`` for MuJoCo's renderer on Linux without a display, if unset and before
+    ``mujoco`` is first imported (it reads the variable then): ``egl`` where libEGL is installed,
+    else ``osmesa`` where libOSMesa is (mujoco's default, GLFW, needs a display). Returns what it
+    set, or None."""
+    if (
+        not sys.platform.startswith("linux")
+        or "mujoco" in sys.modules
+        or os.environ.get("MUJOCO_GL")
+        or os.environ.get("DISPLAY")
+        or os.environ.get("WAYLAND_DISPLAY")
+    ):
+        return None
+    for value, library in (("egl", "EGL"), ("osmesa", "OSMesa")):
+        if ctypes.util.find_library(library):
+            os.environ["MUJOCO_GL"] = value
+            return value
+    return None
 
 
 def _rgba(name: str) -> list[float]:

@@ -57,6 +57,7 @@ class MujocoPlant(PlantBase):
         # MjModel and MjData; None once closed. Set first: close() works on a half-built object.
         self._m: Any = None
         self._d: Any = None
+        self._scene: Any = None  # the renderer, built on first use
         self.model, self.dt = model, mjx.check_dt(dt)
         self.integrator, self.limit_stops = integrator, limit_stops
         self._mj = mjx.import_mujoco()
@@ -168,6 +169,20 @@ class MujocoPlant(PlantBase):
         """The ``mujoco.MjData`` the plant steps."""
         return self._require()[1]
 
+    #: MuJoCo's renderer draws depth (:mod:`cobot7_env.plants.mujoco_render`).
+    renders_depth = True
+
+    @property
+    def renderer(self):
+        """MuJoCo's own renderer of this plant's arm (markers, cameras; headless through EGL or
+        OSMesa: :mod:`cobot7_env.plants.mujoco_render`)."""
+        if self._scene is None:
+            from .mujoco_render import MujocoScene
+
+            self._require()
+            self._scene = MujocoScene(self)
+        return self._scene
+
     def set_damping(self, b) -> None:
         """The joints' viscous damping b (7,), N m s/rad (>= 0), from the next tick on: MuJoCo's
         joint damping, which implicitfast integrates implicitly (stable for any b; RK4 does not)."""
@@ -177,6 +192,9 @@ class MujocoPlant(PlantBase):
         self.damping = b
 
     def close(self) -> None:
+        scene, self._scene = getattr(self, "_scene", None), None
+        if scene is not None:
+            scene.close()
         self._m = self._d = self._ctrl = self._qpos = self._qvel = self._warnings = None
 
     def _require(self):

@@ -131,10 +131,45 @@ class PyBulletSim:
         ``width`` and ``height`` are ints in [1, MAX_IMAGE_SIZE] (checked: PyBullet would abort)."""
         width, height = check_image_size("width", width), check_image_size("height", height)
         c = self.client
+        self._add_floor()
         view = c.computeViewMatrixFromYawPitchRoll(list(target), distance, yaw, pitch, 0.0, 2)
         proj = c.computeProjectionMatrixFOV(45.0, width / height, 0.05, 10.0)
         _, _, rgba, _, _ = c.getCameraImage(width, height, view, proj, renderer=self._pb.ER_TINY_RENDERER)
         return np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[..., :3]
+
+    #: TinyRenderer gives a depth buffer with every picture.
+    renders_depth = True
+    _floor: int | None = None
+
+    def _add_floor(self) -> None:
+        """The cameras' floor (:data:`~cobot7_env.plants.cameras.FLOOR_HALF_EXTENTS`), visual only,
+        added before the first picture (a copy adds its own)."""
+        if self._floor is None:
+            from .cameras import FLOOR_HALF_EXTENTS, FLOOR_RGBA
+
+            half = FLOOR_HALF_EXTENTS
+            shape = self.client.createVisualShape(self._pb.GEOM_BOX, halfExtents=list(half), rgbaColor=list(FLOOR_RGBA))
+            self._floor = self.client.createMultiBody(
+                baseMass=0.0, baseVisualShapeIndex=shape, basePosition=[0, 0, -half[2]]
+            )
+
+    def camera_image(self, view, width: int, height: int, depth: bool = False):
+        """(rgb (height, width, 3) uint8, depth (height, width) float32 m or None) of ``view`` (a
+        :class:`~cobot7_env.plants.cameras.View`) from TinyRenderer (works in DIRECT)."""
+        c = self.client
+        self._add_floor()
+        matrix = c.computeViewMatrix(
+            [float(x) for x in view.eye], [float(x) for x in view.target], [float(x) for x in view.up]
+        )
+        proj = c.computeProjectionMatrixFOV(float(view.fovy), width / height, float(view.near), float(view.far))
+        _, _, rgba, zbuf, _ = c.getCameraImage(width, height, matrix, proj, renderer=self._pb.ER_TINY_RENDERER)
+        rgb = np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[..., :3]
+        if not depth:
+            return rgb, None
+        # OpenGL's depth buffer z in [0, 1] back to the distance along the view axis, m
+        z = np.asarray(zbuf, dtype=np.float32).reshape(height, width)
+        near, far = float(view.near), float(view.far)
+        return rgb, (far * near / (far - (far - near) * z)).astype(np.float32)
 
     def close(self) -> None:
         client = getattr(self, "client", None)  # None too on an object __init__ did not finish
@@ -158,6 +193,12 @@ class PyBulletSim:
             return
         self.__init__(state["model"], state["dt"], gui=state["gui"])  # type: ignore[misc]  # how the copy rebuilds its engine
         self.reset(state["q"], state["qd"])
+
+
+def render_scene(model: Model) -> PyBulletSim:
+    """A DIRECT client kept only for drawing the arm of a plant that cannot draw itself (the ideal
+    plant, the FMU): posed with ``reset(q)`` before each picture, never stepped."""
+    return PyBulletSim(model)
 
 
 class PyBulletPlant(PlantBase):
@@ -213,6 +254,8 @@ class PyBulletPlant(PlantBase):
         )
         self._step_simulation = client.stepSimulation
         self._joint_states = functools.partial(client.getJointStates, self.sim.body, self.sim.joints)
+
+    renders_depth = True  # TinyRenderer's depth buffer
 
     @property
     def renderer(self) -> PyBulletSim:

@@ -217,8 +217,19 @@ def test_env_runs_on_the_ideal_plant_without_renderer():
         _, _, terminated, _, info = env.step(np.zeros(7))
     assert not terminated and info["position_error_m"] < 1e-4 and arm.renderer is None
     env.close()
-    with pytest.raises(ValueError, match="renders"):
-        Cobot7Env(Arm(model, plant="ideal"), TrackTask(model), render_mode="rgb_array").reset(seed=0)
+
+
+def test_render_rgb_array_on_the_ideal_plant_is_pybullets_frame_of_its_state():
+    # the ideal plant draws through a render-only PyBullet scene posed at its state: at the same
+    # joint state (the reset pose) its frame is the PyBullet plant's, to the byte
+    frames = []
+    for plant in ("ideal", "pybullet"):
+        env = make("cobot7/TrackLine-v0", plant=plant, render_mode="rgb_array", width=80, height=60)
+        env.reset(seed=4)
+        frames.append(env.render())
+        env.close()
+    assert frames[0].shape == (60, 80, 3) and frames[0].std() > 5
+    np.testing.assert_array_equal(frames[0], frames[1])
 
 
 @pytest.mark.parametrize("env_id", ["cobot7/TrackRandom-v0", "cobot7/Reach-v0"])

@@ -229,8 +229,8 @@ def test_env_plant_argument_is_checked_and_copies_continue():
     with pytest.raises(Cobot7TypeError, match=r"plant: expected a plant name \(str\)"):
         make("cobot7/TrackCircle-v0", plant=MujocoPlant)
     with pytest.raises(Cobot7ValueError,
-                       match=r"render_mode='rgb_array' needs a plant that renders .* got plant 'mujoco'"):
-        make("cobot7/TrackRandom-v0", plant="mujoco", render_mode="rgb_array")
+                       match=r"render_mode='human' needs a plant with a GUI .* got plant 'mujoco'"):
+        make("cobot7/TrackRandom-v0", plant="mujoco", render_mode="human")
     env = make("cobot7/TrackRandom-v0", control="residual", plant="mujoco")
     env.reset(seed=3)
     for _ in range(3):
