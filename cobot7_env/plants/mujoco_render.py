@@ -95,7 +95,11 @@ class MujocoScene:
         geoms += [(mj.mjtGeom.mjGEOM_SPHERE, np.array([r, 0.0, 0.0]), p, rgba) for p, r, rgba in self._markers]
         for kind, size, position, rgba in geoms:
             if scene.ngeom < scene.maxgeom:
-                mj.mjv_initGeom(scene.geoms[scene.ngeom], kind, size, position, np.eye(3).ravel(), rgba)
+                geom = scene.geoms[scene.ngeom]
+                mj.mjv_initGeom(geom, kind, size, position, np.eye(3).ravel(), rgba)
+                # mjv_initGeom leaves segid as the buffer had it; the depth pass (segmented
+                # rendering) reads it: a stale one dropped the floor from depth in some frames
+                geom.segid = scene.ngeom
                 scene.ngeom += 1
         rgb = renderer.render().copy()
         if not depth:
