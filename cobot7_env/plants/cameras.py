@@ -106,9 +106,11 @@ CAMERAS: dict[str, Camera] = {
 
 
 #: The floor every renderer draws (visual only: no engine collides with it): a slab with its top
-#: at z = 0, the base's plane; half sizes (x, y, z), m, and its colour. Without it the wrist camera,
-#: looking down, sees nothing but the goal.
-FLOOR_HALF_EXTENTS = (1.5, 1.5, 0.005)
+#: at z = 0, the base's plane, under the base and the workspace (x -0.2 to 0.7, y -0.75 to 0.25 m);
+#: its centre and half sizes (x, y, z), m, and its colour. Without it the wrist camera, looking
+#: down, sees nothing but the goal; no larger, as TinyRenderer's time grows with the pixels it fills.
+FLOOR_CENTRE = (0.25, -0.25, -0.005)
+FLOOR_HALF_EXTENTS = (0.45, 0.5, 0.005)
 FLOOR_RGBA = (0.55, 0.6, 0.65, 1.0)
 
 

@@ -15,14 +15,13 @@ OpenGL camera's position, forward and up set to the view's (MuJoCo's free camera
 
 from __future__ import annotations
 
-import contextlib
 from typing import Any
 
 import numpy as np
 
 from ..errors import EngineConnectionError
 from .base import check_image_size
-from .cameras import FLOOR_HALF_EXTENTS, FLOOR_RGBA, View, orbit_view
+from .cameras import FLOOR_CENTRE, FLOOR_HALF_EXTENTS, FLOOR_RGBA, View, orbit_view
 
 #: MuJoCo's scene: room for the arm's geoms and the markers.
 MAX_GEOMS = 1000
@@ -91,7 +90,7 @@ class MujocoScene:
         for cam in scene.camera:  # both eyes of MuJoCo's stereo pair: one mono picture
             cam.pos[:], cam.forward[:], cam.up[:] = view.eye, forward, up
         half = np.array(FLOOR_HALF_EXTENTS)
-        geoms = [(mj.mjtGeom.mjGEOM_BOX, half, np.array([0.0, 0.0, -half[2]]), np.array(FLOOR_RGBA, np.float32))]
+        geoms = [(mj.mjtGeom.mjGEOM_BOX, half, np.array(FLOOR_CENTRE), np.array(FLOOR_RGBA, np.float32))]
         geoms += [(mj.mjtGeom.mjGEOM_SPHERE, np.array([r, 0.0, 0.0]), p, rgba) for p, r, rgba in self._markers]
         for kind, size, position, rgba in geoms:
             if scene.ngeom < scene.maxgeom:
@@ -123,5 +122,7 @@ class MujocoScene:
             renderer.close()
 
     def __del__(self):
-        with contextlib.suppress(Exception):  # at interpreter exit the GL module may be gone already
+        try:  # noqa: SIM105  (not contextlib.suppress: at interpreter exit it may be gone already)
             self.close()
+        except Exception:  # noqa: BLE001  (the GL context's own teardown, at exit)
+            pass

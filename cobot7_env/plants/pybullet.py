@@ -145,12 +145,12 @@ class PyBulletSim:
         """The cameras' floor (:data:`~cobot7_env.plants.cameras.FLOOR_HALF_EXTENTS`), visual only,
         added before the first picture (a copy adds its own)."""
         if self._floor is None:
-            from .cameras import FLOOR_HALF_EXTENTS, FLOOR_RGBA
+            from .cameras import FLOOR_CENTRE, FLOOR_HALF_EXTENTS, FLOOR_RGBA
 
             half = FLOOR_HALF_EXTENTS
             shape = self.client.createVisualShape(self._pb.GEOM_BOX, halfExtents=list(half), rgbaColor=list(FLOOR_RGBA))
             self._floor = self.client.createMultiBody(
-                baseMass=0.0, baseVisualShapeIndex=shape, basePosition=[0, 0, -half[2]]
+                baseMass=0.0, baseVisualShapeIndex=shape, basePosition=list(FLOOR_CENTRE)
             )
 
     def camera_image(self, view, width: int, height: int, depth: bool = False):

@@ -101,8 +101,10 @@ def test_depth_is_the_metric_distance_to_the_floor(kind):
     model = Model.default()
     renderer, close = _renderer(kind, model)
     try:
-        # straight down at the floor (top at z = 0) from 0.9 m, away from the arm
-        view = View(np.array([0.0, 1.0, 0.9]), np.array([0.0, 1.0, 0.0]), np.array([1.0, 0.0, 0.0]), 40.0, 0.05, 3.0)
+        # straight down at the floor (top at z = 0) from 0.9 m, inside its edges, the arm (at Q,
+        # behind the base) out of sight
+        view = View(np.array([0.45, -0.45, 0.9]), np.array([0.45, -0.45, 0.0]), np.array([1.0, 0.0, 0.0]),
+                    20.0, 0.05, 3.0)  # fmt: skip
         rgb, depth = renderer.camera_image(view, 64, 48, True)
         assert depth.shape == (48, 64) and depth.dtype == np.float32
         # a plane at distance h along the view axis: depth (not the ray's length) is h everywhere
