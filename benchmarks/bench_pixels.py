@@ -8,8 +8,8 @@ panda-gym's PandaReach-v3 under Gymnasium's ``AddRenderObservation`` (its rgb_ar
 observation) at the same sizes, where panda-gym is installed. Uniform random actions (seed 0),
 resets included, wall time; every configuration runs ``--steps`` steps per round, in one order
 that is reversed every other round, for ``--rounds`` rounds: medians. Then where the time of
-Reach's torque step on PyBullet at 84x84 goes: the state step, the picture (TinyRenderer), the
-rest. Prints one JSON line per figure and a Markdown table; names the CPU.
+Reach's torque step on PyBullet at 84x84 goes: the state step, the picture (TinyRenderer, timed
+inside the same steps), the rest. Prints one JSON line per figure and a Markdown table; names the CPU.
 """
 
 from __future__ import annotations
@@ -21,12 +21,9 @@ import statistics
 import time
 
 import gymnasium as gym
-import numpy as np
+from bench_vecenv import cpu_name  # run as a script: benchmarks/ is on the path
 
 import cobot7_env.envs  # noqa: F401  (registers the IDs)
-from cobot7_env.plants.cameras import CAMERAS
-
-from bench_vecenv import cpu_name  # run as a script: benchmarks/ is on the path
 
 ENV_ID = "cobot7/Reach-v0"
 MODES = ("state", "rgb", "rgbd", "state+rgb")
@@ -74,20 +71,38 @@ def rate(env: gym.Env, steps: int, seed: int) -> float:
     return steps / (time.perf_counter() - t0)
 
 
-def picture_ms(size: int, frames: int = 200) -> float:
-    """One scene-camera picture on the PyBullet plant's client (TinyRenderer), ms, median of 5."""
-    env = gym.make(ENV_ID, obs_mode="rgb", image_size=size)
-    env.reset(seed=0)
-    u = env.unwrapped
-    renderer, view = u._drawing.renderer, CAMERAS["scene"].view(u.model, u.robot.q)
-    times = []
-    for _ in range(5):
+def split(steps: int, rounds: int) -> dict:
+    """Where Reach's torque step on PyBullet at 84x84 goes, ms a step, medians of ``rounds``
+    interleaved rounds: the whole step, the state mode's step (physics, task, observation), and
+    the picture (the renderer's ``camera_image``, timed inside the same steps)."""
+    pixels = gym.make(ENV_ID, obs_mode="rgb", image_size=84)
+    state = gym.make(ENV_ID)
+    pixels.reset(seed=0)
+    drawing = pixels.unwrapped._drawing
+    renderer = drawing.renderer
+    spent = [0.0]
+    draw = renderer.camera_image
+
+    def timed(*args, **kwargs):
         t0 = time.perf_counter()
-        for _ in range(frames // 5):
-            renderer.camera_image(view, size, size, False)
-        times.append((time.perf_counter() - t0) / (frames // 5) * 1e3)
-    env.close()
-    return statistics.median(times)
+        try:
+            return draw(*args, **kwargs)
+        finally:
+            spent[0] += time.perf_counter() - t0
+
+    renderer.camera_image = timed  # this env's renderer only
+    step, state_step, picture = [], [], []
+    for r in range(rounds):
+        spent[0] = 0.0
+        step.append(1e3 / rate(pixels, steps, r))
+        picture.append(spent[0] / steps * 1e3)  # reset's pictures included, as in the step rate
+        state_step.append(1e3 / rate(state, steps, r))
+    pixels.close()
+    state.close()
+    out = {"step_ms": statistics.median(step), "state_step_ms": statistics.median(state_step),
+           "picture_ms": statistics.median(picture)}  # fmt: skip
+    out["rest_ms"] = out["step_ms"] - out["state_step_ms"] - out["picture_ms"]
+    return {k: round(v, 3) for k, v in out.items()}
 
 
 def main() -> None:
@@ -116,12 +131,9 @@ def main() -> None:
     for label, value in median.items():
         ratio = f"{value / panda:.1f}" if panda else "-"
         print(f"| {label} | {value:.0f} | {ratio} |")
-    # where the torque step at 84x84 goes: the state step, one picture, the rest
-    state, pixels = 1e3 / median["pybullet torque state"], 1e3 / median["pybullet torque rgb 84"]
-    picture = picture_ms(84)
-    split = {"step_ms": round(pixels, 3), "state_step_ms": round(state, 3), "picture_ms": round(picture, 3),
-             "rest_ms": round(pixels - state - picture, 3)}  # fmt: skip
-    print("\n" + json.dumps({"config": "pybullet torque rgb 84: where the time goes", **split}))
+    # where the torque step at 84x84 goes: the state step, the picture, the rest
+    parts = split(args.steps, args.rounds)
+    print("\n" + json.dumps({"config": "pybullet torque rgb 84: where the time goes", **parts}))
 
 
 if __name__ == "__main__":

@@ -62,6 +62,9 @@ class MujocoScene:
         if renderer is None:
             g = self._m.vis.global_
             g.offwidth, g.offheight = max(g.offwidth, width), max(g.offheight, height)
+            # No multisampling (MuJoCo's default is 4 samples a pixel), as TinyRenderer has none:
+            # a third of the time of an 84 x 84 picture in Mesa's software rasteriser
+            self._m.vis.quality.offsamples = 0
             try:
                 renderer = self._mj.Renderer(self._m, height, width, max_geom=MAX_GEOMS)
             except Exception as exc:  # no OpenGL context: the machine lacks the GL libraries
@@ -71,6 +74,8 @@ class MujocoScene:
                     f"headless it needs MUJOCO_GL=egl (Debian: libegl1 libegl-mesa0) or MUJOCO_GL=osmesa "
                     f"(libosmesa6), set before mujoco is imported"
                 ) from exc
+            flags = renderer.scene.flags
+            flags[self._mj.mjtRndFlag.mjRND_SHADOW] = flags[self._mj.mjtRndFlag.mjRND_REFLECTION] = 0  # nor shadows
             self._renderers[key] = renderer
         return renderer
 
