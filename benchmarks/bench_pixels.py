@@ -113,6 +113,8 @@ def main() -> None:
     args = parser.parse_args()
     rows = configs(args.plants)
     envs = {label: make(how) for label, how in rows}
+    for env in envs.values():  # a renderer (MuJoCo's GL context) is built at the first reset: not timed
+        env.reset(seed=0)
     rates: dict[str, list[float]] = {label: [] for label, _ in rows}
     for r in range(args.rounds):
         order = rows if r % 2 == 0 else rows[::-1]
