@@ -17,7 +17,7 @@ from cobot7_env.plants.base import MAX_IMAGE_SIZE, PlantInfo
 from ._util import flat, make
 
 PIXEL_MODES = ("rgb", "rgbd", "state+rgb")
-PLANTS = ("pybullet", "ideal", "mujoco")
+PLANTS = ("pybullet", "ideal", "mujoco", "fmu")
 
 
 def _steps(env, seed: int, n: int) -> list:
@@ -105,10 +105,11 @@ def test_default_observation_is_v0s():
         np.testing.assert_array_equal(flat(a), flat(b))
 
 
-def test_the_ideal_plants_images_are_the_pybullet_plants_at_the_same_state():
+@pytest.mark.parametrize("plant", ["ideal", "fmu"])
+def test_a_plant_without_a_renderer_gives_the_pybullet_plants_images_at_the_same_state(plant):
     # at reset both arms are at the same pose: the render-only scene draws what PyBullet's plant does
     obs = [make("cobot7/TrackCircle-v0", obs_mode="rgbd", cameras=("scene", "wrist"), image_size=48, plant=p)
-           .reset(seed=2)[0] for p in ("ideal", "pybullet")]
+           .reset(seed=2)[0] for p in (plant, "pybullet")]
     for camera in ("scene", "wrist"):
         np.testing.assert_array_equal(obs[0][camera], obs[1][camera])
 
