@@ -34,6 +34,7 @@ PUBLIC_MODULES = (
     "cobot7_env.model.robot",
     "cobot7_env.motion.cases",
     "cobot7_env.plants.base",
+    "cobot7_env.plants.cameras",
     "cobot7_env.envs",
     "cobot7_env.envs.core",
     "cobot7_env.envs.expert",
