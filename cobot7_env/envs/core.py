@@ -224,13 +224,16 @@ class Cobot7Env(gym.Env):
         ref = self._reference()
         pts = ref.eta[np.linspace(0, ref.n, N_PATH_MARKERS).round().astype(int), :3]
         goal = self.task.goal
+        # A goal task's path is the expert's hidden reference (Reach): not in a camera observation,
+        # whose agent sees only the goal, as the state observation does
+        drawn = pts if goal is None or not self._pixels.pixels else pts[:0]
         if self._marker_sim is not sim:
-            self._markers = [sim.add_marker(p, 0.006, (1.0, 0.5, 0.0, 1.0)) for p in pts]
+            self._markers = [sim.add_marker(p, 0.006, (1.0, 0.5, 0.0, 1.0)) for p in drawn]
             if goal is not None:
                 self._markers.append(sim.add_marker(goal, 0.015, (0.1, 0.8, 0.2, 1.0)))
             self._marker_sim = sim
         else:  # move the existing ones (the sim has no remove; bodies would pile up)
-            for body, p in zip(self._markers, list(pts) + ([goal] if goal is not None else [])):
+            for body, p in zip(self._markers, list(drawn) + ([goal] if goal is not None else [])):
                 sim.move_body(body, p)
         centre = 0.5 * (pts.min(axis=0) + pts.max(axis=0))
         target = (0.5 * centre[0], 0.5 * centre[1], 0.35)

@@ -10,6 +10,7 @@ import pytest
 from gymnasium import spaces
 
 from cobot7_env.envs import ENV_IDS
+from cobot7_env.envs.core import N_PATH_MARKERS
 from cobot7_env.errors import Cobot7TypeError, Cobot7ValueError
 from cobot7_env.plants import base
 from cobot7_env.plants.base import MAX_IMAGE_SIZE, PlantInfo
@@ -173,3 +174,18 @@ def test_an_ended_episodes_images_are_black_and_in_the_space():
     images = env._drawing.images(env.cameras, env.image_size, False)
     assert images["scene"].shape == (32, 32, 3) and not images["scene"].any()
     env.close()
+
+
+def test_reachs_hidden_reference_is_not_drawn_only_its_goal():
+    # the state observation hides the expert's straight-line reference: so do the pictures
+    env = make("cobot7/Reach-v0", obs_mode="rgb", image_size=32).unwrapped
+    env.reset(seed=0)
+    assert len(env._markers) == 1  # the goal
+    track = make("cobot7/TrackLine-v0", obs_mode="rgb", image_size=32).unwrapped
+    track.reset(seed=0)
+    assert len(track._markers) == N_PATH_MARKERS  # the path, which the state observation gives
+    state = make("cobot7/Reach-v0", render_mode="rgb_array").unwrapped
+    state.reset(seed=0)
+    assert len(state._markers) == N_PATH_MARKERS + 1  # a state env's frames still show the reference
+    for e in (env, track, state):
+        e.close()
