@@ -64,7 +64,7 @@ GROUP_SECONDS: dict[str, float] = {
     SWEEPS: 230,  # test_sweep_ray.py 117-121, test_sweep.py 103-113
     "tests/test_wheel.py": 100,  # 45 once its dependency layer is in the cache (the first run makes it)
     "tests/agents/test_resume.py": 95,
-    "tests/agents/test_pixels_train.py": 60,  # SAC's CNN on 200 pixel steps (110 s on the loaded VM)
+    "tests/agents/test_pixels_train.py": 30,  # SAC's CNN on 200 pixel steps: 29 s quiet, 110 s loaded
     "tests/export/test_fmu_portability.py": 86,
     TRAINED: 60,  # the session fixture's three runs (33 s) and the tests that use them
     "tests/envs/test_core.py": 48,
