@@ -27,7 +27,7 @@ from cobot7_env.model import Model  # noqa: E402
 from cobot7_env.model import dynamics as dyn  # noqa: E402
 from cobot7_env.motion.control import ComputedTorqueController  # noqa: E402
 
-pytestmark = pytest.mark.slow  # the module's repository: ~45 s
+SLOW = pytest.mark.slow  # the tests of the module's repository (its FMUs built, FMPy's results)
 FILES = ("{m}.fmu", "{m}_in.csv", "{m}_ref.csv", "{m}_ref.opt", "ReadMe.txt")
 
 
@@ -48,6 +48,7 @@ def folders(out, name="*"):
     return sorted(out.glob(f"fmus/*/*/*/cobot7_env/*/{name}"))
 
 
+@SLOW
 def test_validate_repo_finds_no_problem_and_every_result_passed(repo):
     from fmpy.cross_check.validate_vendor_repo import validate_repo
 
@@ -65,6 +66,7 @@ def test_validate_repo_finds_no_problem_and_every_result_passed(repo):
         assert {p.stat().st_mode & 0o777 for p in f.iterdir()} == {0o666 & ~umask}  # written as open() would
 
 
+@SLOW
 def test_the_dynamics_reference_is_the_numpy_model(repo, monkeypatch):
     """_ref.csv's first rows again with every C function of the dynamics made to fail (so the
     reference cannot come from the C core the FMU is compiled from): the same numbers; and the C
@@ -93,6 +95,7 @@ def test_the_dynamics_reference_is_the_numpy_model(repo, monkeypatch):
     assert ref["time"][-1] == STOP_TIME and min(np.ptp(ref[n]) for n in q_names) > 1e-3  # every joint moves
 
 
+@SLOW
 def test_the_controller_reference_is_the_python_controller(repo):
     """_ref.csv of the controller at every output time against ComputedTorqueController (the
     package's own controller, on the fast dynamics) toward run_kinematic's sample there; the
@@ -116,6 +119,7 @@ def test_the_controller_reference_is_the_python_controller(repo):
     assert min(np.ptp(ref[f"tau[{i}]"]) for i in range(1, 7)) > 1e-3
 
 
+@SLOW
 def test_every_fmu_resimulated_is_within_the_reference_tolerance(repo):
     """The project's own check of what validate_repo skips (FMI 3.0): each FMU simulated again
     from its folder; Co-Simulation is the reference's RK4 and eq. (25) (to rounding), Model
@@ -132,6 +136,7 @@ def test_every_fmu_resimulated_is_within_the_reference_tolerance(repo):
         assert err <= bound, (folder, err)
 
 
+@SLOW
 def test_each_fmu_documents_its_cross_check_files(repo):
     """documentation/ of each FMU: the folder's _in.csv, _ref.csv and _ref.opt byte for byte, a
     ReadMe of its interfaces and an index.html that links every file."""
@@ -146,6 +151,7 @@ def test_each_fmu_documents_its_cross_check_files(repo):
         assert b"Co-Simulation" in docs["ReadMe.txt"]
 
 
+@SLOW
 def test_the_fmus_with_their_documentation_pass_both_validators(repo):
     """FMPy's validate_fmu and fmutool -check on each filed FMU (documentation/ added), one per
     model and version (the CS and ME folders hold the same archive)."""
