@@ -56,6 +56,7 @@ def test_rows_intervals_and_improvement_over_the_expert(sweep):
     assert "300 resamples, seed 0" in md and "Skipped" not in md
 
 
+@pytest.mark.slow  # a few seconds: out of the fast lane (issue 22 item 9)
 def test_a_function_of_the_results_and_seed_alone(sweep, tmp_path):
     first = (sweep_report.write_sweep_stats(sweep, out=tmp_path / "a", **FAST), (tmp_path / "a" / "stats.json").read_text())
     again = sweep_report.write_sweep_stats(sweep, out=tmp_path / "b", **FAST)

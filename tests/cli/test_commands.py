@@ -51,6 +51,7 @@ def test_fmu_generate_writes_both_files(tmp_path, capsys):
     assert sorted(p.name for p in (tmp_path / "gen").iterdir()) == ["config.h", "modelDescription.xml"]
 
 
+@pytest.mark.slow  # a few seconds: out of the fast lane (issue 22 item 9)
 def test_fmu_build_platforms_writes_those_binaries(tmp_path, capsys):
     pytest.importorskip("ziglang")
     import zipfile

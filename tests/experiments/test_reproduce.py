@@ -66,6 +66,7 @@ def test_null_space_raises_margin_from_poor_start(model):
     assert out["max_position_error_m_with"] <= 1e-9
 
 
+@pytest.mark.slow  # a few seconds: out of the fast lane (issue 22 item 9)
 def test_obstacle_objective_increases_clearance(model):
     out = obstacle_experiment(model)
     assert out["min_clearance_with_m"] > out["min_clearance_without_m"] + 0.005

@@ -36,6 +36,7 @@ def _binary(path: Path) -> bytes:
         return zf.read(name)
 
 
+@pytest.mark.slow  # a few seconds: out of the fast lane (issue 22 item 9)
 def test_the_second_build_runs_no_compiler_and_gives_the_uncached_bytes(counted, tmp_path, monkeypatch):
     first = fmu_tools.build_fmu(tmp_path / "a.fmu")
     assert counted() == 1

@@ -712,6 +712,7 @@ def test_implicit_fmu_is_built_into_the_cache_with_the_umasks_mode(fmu_path, mon
     assert out.stat().st_mode & 0o777 == 0o644
 
 
+@pytest.mark.slow  # a few seconds: out of the fast lane (issue 22 item 9)
 def test_two_builders_at_once_leave_one_whole_fmu(fmu_path, monkeypatch, tmp_path):
     """Two processes building the cached FMU at the same moment (here: threads, each with its own
     compile): each renames a whole archive over the path, so a reader sees one or the other,
