@@ -229,6 +229,7 @@ def test_c_sources_ascii_without_tabs(path):
     assert b"\t" not in data, path
 
 
+@pytest.mark.slow  # a few seconds: out of the fast lane (issue 22 item 9)
 def test_fmpy_compile_rebuilds_from_sources(unzipped, md, tmp_path, monkeypatch):
     """`fmpy compile` (CMake) rebuilds the binary from sources/ alone; the result simulates."""
     monkeypatch.setenv("PATH", f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}")
@@ -688,6 +689,7 @@ def test_the_sources_are_found_in_the_checkout_or_the_wheel():
     assert fmu_tools._source_files()
 
 
+@pytest.mark.slow  # a few seconds: out of the fast lane (issue 22 item 9)
 def test_implicit_fmu_is_built_into_the_cache_with_the_umasks_mode(fmu_path, monkeypatch, tmp_path):
     """ensure_fmu() without a path (cosim without --fmu, FmuPlant()) builds into the cache, once;
     every FMU (as every written file) has the umask's mode: 0600 under 077, 0644 under 022."""

@@ -265,6 +265,7 @@ def _fields(d: dict, prefix: str = "") -> set:
     return out
 
 
+@pytest.mark.slow  # a few seconds: out of the fast lane (issue 22 item 9)
 def test_reproduce_on_mujoco_writes_the_default_summary_fields(tmp_path, monkeypatch):
     from cobot7_env.cli import main
     from cobot7_env.experiments import reproduce
