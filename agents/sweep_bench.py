@@ -35,10 +35,13 @@ from .sweep_stats import EXPERT, RESULT, load_cells
 EXPERT_KEYS = ("env", "control", "mismatch")
 #: The evaluation settings a cell's final episodes depend on (``checkpoints`` does not matter).
 SETTINGS = ("env_id", "env_kwargs", "episodes", "seed", "max_episode_steps")
+#: Env kwargs the expert's episodes do not depend on: its residual is zero, whatever its scale.
+EXPERT_FREE_KWARGS = ("residual_fraction",)
 
 
 def _settings(sweep_dir: Path, cell: dict) -> dict:
-    """The evaluation settings recorded in a cell's result.json (checked against its episodes)."""
+    """The evaluation settings recorded in a cell's result.json (checked against its episodes), for
+    the expert: without :data:`EXPERT_FREE_KWARGS`."""
     where = f"{sweep_dir / cell['path'] / RESULT}"
     ev = json.loads((sweep_dir / cell["path"] / RESULT).read_text(encoding="utf-8")).get("evaluation")
     lack = [k for k in SETTINGS if k != "max_episode_steps" and k not in ev] if isinstance(ev, dict) else ["evaluation"]
@@ -48,6 +51,8 @@ def _settings(sweep_dir: Path, cell: dict) -> dict:
             "this version's cobot7 sweep; rerun the sweep"
         )
     ev = {k: ev.get(k) for k in SETTINGS}
+    if isinstance(ev["env_kwargs"], dict):  # so that cells differing only there share one expert
+        ev["env_kwargs"] = {k: v for k, v in ev["env_kwargs"].items() if k not in EXPERT_FREE_KWARGS}
     seeds = list(range(int(ev["seed"]), int(ev["seed"]) + int(ev["episodes"])))
     if sorted(cell["final"]) != seeds:
         raise Cobot7ValueError(

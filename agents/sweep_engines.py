@@ -90,7 +90,13 @@ def markdown(doc: dict) -> str:
     return note + "\n".join(lines) + "\n"
 
 
-HEAD = {"mismatch": "trained plant", "randomize": "plant per reset", "engines": "trained on", "algo": "policy"}
+HEAD = {
+    "mismatch": "trained plant",
+    "randomize": "plant per reset",
+    "engines": "trained on",
+    "residual_fraction": "residual (of tau_max)",
+    "algo": "policy",
+}
 
 
 def evaluate_experts(groups, evaluate, log, describe) -> list[dict]:

@@ -27,6 +27,7 @@ from .sweep_stats import (
     compute,
     load_cells,
     load_experts,
+    residual_text,
     row_groups,
     row_keys_of,
     slug,
@@ -42,6 +43,7 @@ HEADERS = {
     "mismatch": "plant",
     "randomize": "plant per reset",
     "engines": "trained on",
+    "residual_fraction": "residual (of tau_max)",
     "eval_plant": "evaluated plant",
     "eval_engine": "evaluated on",
 }
@@ -55,6 +57,8 @@ def key_text(key: str, value) -> str:
         return "+".join(value)
     if key == "randomize":
         return "randomised" if value else "fixed"
+    if key == "residual_fraction":  # one number, or per joint: "0.25, 0 on joint 7"
+        return residual_text(value)
     return str(value)
 
 

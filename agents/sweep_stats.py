@@ -68,7 +68,7 @@ import re
 import zlib
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -80,8 +80,9 @@ from .sweep_speed import time_to_success
 
 RESULT, EXPERT = "result.json", "expert.json"
 ROW_KEYS = ("env", "control", "mismatch", "algo")
-#: Keys that split rows too where the cells differ in them (a grid's ``randomize`` or ``engines`` axis).
-OPTIONAL_ROW_KEYS = ("randomize", "engines")
+#: Keys that split rows too where the cells differ in them (a grid's ``randomize`` or ``engines``
+#: axis, or a residual cell's ``env_kwargs["residual_fraction"]``, read into the config as that key).
+OPTIONAL_ROW_KEYS = ("randomize", "engines", "residual_fraction")
 #: metric name -> (episode field, higher is better, label).
 METRICS = {
     "success_rate": ("success", True, "success rate"),
@@ -188,8 +189,11 @@ def _normalized(config: dict, sweep_dir: Path) -> dict:
         cfg["control"] = cfg["env_kwargs"]["control"]
     # the options added since (issue 25), as a cell without them trained: a fixed plant, one engine
     cfg.setdefault("randomize", False)
+    kwargs = cfg.get("env_kwargs")
+    if "residual_fraction" not in cfg:  # the residual mode's scale, one or per joint (None: another mode)
+        residual = cfg.get("control") == "residual" and isinstance(kwargs, dict)
+        cfg["residual_fraction"] = cast(dict, kwargs).get("residual_fraction") if residual else None
     if "engines" not in cfg:
-        kwargs = cfg.get("env_kwargs")
         cfg["engines"] = [kwargs.get("plant", DEFAULT_ENGINE) if isinstance(kwargs, dict) else DEFAULT_ENGINE]
     return cfg
 
@@ -371,8 +375,22 @@ def row_groups(rows: list[dict], row_keys: tuple) -> dict[str, list[dict]]:
     return named
 
 
+def residual_text(value) -> str:
+    """A residual fraction as the tables show it: ``-`` (not a residual cell), ``0.25``, or per joint
+    ``0.25, 0 on joint 7`` (the most common value, then the joints that differ)."""
+    if value is None:
+        return "-"
+    if not isinstance(value, list):
+        return f"{value:g}"
+    common = max(set(value), key=value.count)
+    other = [f"{x:g} on joint {j + 1}" for j, x in enumerate(value) if x != common]
+    return ", ".join([f"{common:g}"] + other)
+
+
 def slug(key: str, value) -> str:
     """A row key's value as a plot-name part (and as stats.md shows env and plant)."""
+    if key == "residual_fraction":
+        value = residual_text(value)
     if key == "mismatch":
         return "mismatch" if value else "nominal"
     if key == "env" and isinstance(value, str):

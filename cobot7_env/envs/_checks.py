@@ -10,6 +10,7 @@ from collections.abc import Mapping
 import numpy as np
 
 from ..errors import Cobot7TypeError, Cobot7ValueError, short_repr
+from ..model.params import N_JOINTS
 from ..plants.base import MAX_IMAGE_SIZE as MAX_FRAME_SIZE  # noqa: F401  (the rgb_array frame's limit)
 from ..plants.base import check_image_size as frame_size  # noqa: F401  (an rgb_array frame side)
 from ..tasks.base import check_real as real  # noqa: F401  (a finite real number, named)
@@ -95,3 +96,18 @@ def check_action(action, size: int, control: str) -> np.ndarray:
         bad = [int(i) for i in np.flatnonzero(~np.isfinite(a))]
         raise Cobot7ValueError(f"action has non-finite entries (NaN or inf) at indices {bad}: {a.tolist()}")
     return a
+
+
+def per_joint_fraction(value) -> tuple[float, ...]:
+    """``residual_fraction`` given per joint: N_JOINTS finite numbers >= 0, one at least > 0."""
+    what = f"one number > 0 or {N_JOINTS} numbers >= 0 (one per joint), at least one > 0"
+    a = np.asarray(value, dtype=object)
+    ok = a.shape == (N_JOINTS,) and all(
+        not isinstance(x, bool) and isinstance(x, (int, float, np.integer, np.floating)) for x in a
+    )
+    if not ok:
+        raise Cobot7ValueError(f"residual_fraction: expected {what}, got {short_repr(value)}")
+    f = a.astype(float)
+    if not (np.isfinite(f).all() and (f >= 0).all() and (f > 0).any()):
+        raise Cobot7ValueError(f"residual_fraction: expected {what}, got {short_repr(value)}")
+    return tuple(float(x) for x in f)

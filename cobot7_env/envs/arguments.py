@@ -93,7 +93,11 @@ HEAD: tuple[Argument, ...] = (
 
 #: The shared arguments after the task's own (the task's newest ones may follow them).
 TAIL: tuple[Argument, ...] = (
-    _arm("residual_fraction", "float", "residual mode: action 1 adds this fraction of tau_max"),
+    _arm(
+        "residual_fraction",
+        "float | tuple[float, ...]",
+        "residual mode: action 1 adds this fraction of tau_max (one number, or 7: one per joint, 0 for none)",
+    ),
     _arm("max_linear_speed", "float", "task mode: action 1 commands this end-effector speed per axis, m/s"),
     _arm("max_angular_speed", "float", "task mode: action 1 commands this Z-Y-X angle rate, rad/s"),
     _mismatch(

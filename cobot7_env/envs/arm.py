@@ -40,7 +40,7 @@ from ..model.params import N_JOINTS, Model
 from ..motion.control import ComputedTorqueController
 from ..plants.base import Plant, make_plant, plant_factory, plant_names, runaway
 from ..tasks.base import DEFAULT_JOINT_LIMITS, check_joint_limits
-from ._checks import check_action, short_repr
+from ._checks import check_action, per_joint_fraction, short_repr
 from .mismatch import PlantMismatch
 from .modes import CONTROL_MODES, MODES
 
@@ -73,7 +73,8 @@ class ArmConfig:
     Attributes:
         control: "torque", "residual" or "task".
         action_rate_hz: env steps per second; ``physics_hz / action_rate_hz`` must be whole.
-        residual_fraction: residual action scale, fraction of tau_max.
+        residual_fraction: residual action scale, fraction of tau_max: one number > 0, or one per
+            joint (>= 0, one at least > 0; 0 leaves that joint to the computed torque alone).
         max_linear_speed, max_angular_speed: task-mode scales, m/s and rad/s.
         physics_hz: physics rate, Hz (docs/model.md#gains: 1 kHz).
         joint_limits: "terminate" (a joint beyond its limit ends the episode) or "enforce" (the
@@ -82,7 +83,7 @@ class ArmConfig:
 
     control: str = "torque"
     action_rate_hz: float = 100.0
-    residual_fraction: float = 0.1
+    residual_fraction: float | tuple[float, ...] = 0.1
     max_linear_speed: float = 0.5
     max_angular_speed: float = 1.0
     physics_hz: float = 1000.0
@@ -90,7 +91,11 @@ class ArmConfig:
 
     def __post_init__(self):
         check_joint_limits(self.joint_limits)
+        if isinstance(self.residual_fraction, (list, tuple, np.ndarray)):
+            object.__setattr__(self, "residual_fraction", per_joint_fraction(self.residual_fraction))
         for name in ("action_rate_hz", "residual_fraction", "max_linear_speed", "max_angular_speed", "physics_hz"):
+            if name == "residual_fraction" and isinstance(self.residual_fraction, tuple):
+                continue
             x = getattr(self, name)
             if isinstance(x, bool) or not isinstance(x, (int, float, np.integer, np.floating)):
                 raise Cobot7TypeError(f"{name}: expected a number, got {x!r} ({type(x).__name__})")
@@ -114,6 +119,8 @@ class ArmConfig:
             )
         for name in ("residual_fraction", "max_linear_speed", "max_angular_speed"):
             x = getattr(self, name)
+            if isinstance(x, tuple):  # per joint, checked by per_joint_fraction
+                continue
             if not (np.isfinite(x) and x > 0):
                 raise Cobot7ValueError(f"{name} must be finite and > 0, got {x!r}")
 

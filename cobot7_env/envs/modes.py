@@ -180,7 +180,7 @@ class ResidualMode(ControlMode):
 
     def __init__(self, model, controller, config):
         super().__init__(model, controller, config)
-        self.residual_scale = config.residual_fraction * model.tau_max
+        self.residual_scale = np.asarray(config.residual_fraction, float) * model.tau_max  # one or per joint
         self._cfg = self._pack()
 
     def _pack(self):

@@ -117,6 +117,7 @@ class ReachEnv(Cobot7Env):
     * v0, later: the ``torque_delay_ticks`` argument and ``randomize`` key (default 0: the behaviour of
       the initial version; n: the motor torque reaches the joints n physics ticks late), and the
       ``joint_speed_limit`` argument and key (default inf: no limit, as before).
+    * v0, later: ``residual_fraction`` also takes one value per joint (a number, the default, as before).
     {_doc.CAMERAS_VERSION}
     """  # noqa: E501  (Markdown rows and a Dict space cannot wrap)
 

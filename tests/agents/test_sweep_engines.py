@@ -109,3 +109,36 @@ def test_the_main_table_splits_rows_by_the_engines_trained_on(sweep):
     md = (sweep / "stats.md").read_text()
     assert "| env | control | plant | trained on | policy | seeds |" in md
     assert "| pybullet+mujoco+ideal+fmu | sac | 3 |" in md
+
+
+def test_cells_that_differ_only_in_the_residual_fraction_share_one_expert_and_are_two_rows(tmp_path):
+    """The expert's residual is zero, so its episodes do not depend on residual_fraction: one expert
+    evaluation (sweep_bench.expert_groups, from the cells' own settings, without that key) and per
+    engine; the statistics split the rows by it."""
+    from cobot7_agents import sweep_bench
+
+    root = tmp_path / "sweep"
+    per = [0.25] * 6 + [0.0]
+    for seed in range(2):
+        for name, frac in (("one", 0.25), ("per", per)):
+            _cell(root, f"cells/{name}_{seed}", seed, ("pybullet",))
+            path = root / "cells" / f"{name}_{seed}" / "result.json"
+            res = json.loads(path.read_text())
+            res["config"]["env_kwargs"]["residual_fraction"] = frac
+            res["evaluation"]["env_kwargs"]["residual_fraction"] = frac
+            path.write_text(json.dumps(res))
+    cells, _ = sweep_stats.load_cells(root)
+    groups = sweep_bench.expert_groups(root, cells)
+    assert len(groups) == 1 and len(groups[0][2]) == 4
+    assert "residual_fraction" not in groups[0][1]["env_kwargs"]
+    seen = []
+
+    def expert(settings):
+        seen.append(settings)
+        return _eps(EXPERT_ERR["mismatch" if "payload_mass" in settings["env_kwargs"] else "nominal"])
+
+    doc = sweep_engines.write_engine_stats(root, root, cells, sweep_bench._settings, expert, lambda *_: None, **FAST)
+    assert len(seen) == len(ENGINES) * 2 and all("residual_fraction" not in s["env_kwargs"] for s in seen)
+    assert sorted({json.dumps(r["key"]["residual_fraction"]) for r in doc["rows"]}) == sorted(["0.25", json.dumps(per)])
+    md = (root / "stats_engines.md").read_text()
+    assert "| residual (of tau_max) |" in md and "| 0.25, 0 on joint 7 |" in md

@@ -9,7 +9,7 @@ import pytest
 from cobot7_agents import stats, sweep_report, sweep_stats
 from cobot7_env.errors import Cobot7ValueError, MissingPathError
 
-from .common import FAST, REACH, _cell, _expert
+from .common import FAST, LINE, REACH, _cell, _expert
 
 
 @pytest.fixture
@@ -90,6 +90,28 @@ def test_a_resolved_run_config_is_read_as_the_row_keys(tmp_path):
     assert row["key"] == {"env": REACH, "control": "task", "mismatch": False, "algo": "sac"} and row["seeds"] == [0, 1]
     assert "command" not in row["config"] and row["config"]["env_kwargs"]["reward_type"] == "dense"
     assert doc["skipped"] == [{"path": "old", "reason": "config lacks mismatch"}]
+
+
+def test_residual_cells_of_another_residual_fraction_are_another_row(tmp_path):
+    """env_kwargs' residual_fraction splits rows (a column and a plot-name part), per joint or not;
+    cells of another control mode show "-" there."""
+    root = tmp_path / "sweep"
+    per = [0.25] * 6 + [0.0]
+    for seed in (0, 1):
+        for name, frac, err in (("one", 0.25, 1e-3), ("per", per, 2e-3)):
+            _cell(root, f"{name}{seed}", "sac", seed, err, env=LINE, control="residual",
+                  env_kwargs={"control": "residual", "residual_fraction": frac})
+        _cell(root, f"task{seed}", "sac", seed, 3e-3)
+    doc = sweep_report.write_sweep_stats(root, **FAST)
+    assert "residual_fraction" in doc["row_keys"]
+    rows = {json.dumps(r["key"]["residual_fraction"]): r for r in doc["rows"]}
+    assert set(rows) == {"0.25", json.dumps(per), "null"}
+    assert rows["0.25"]["cells"] == ["one0", "one1"] and rows[json.dumps(per)]["cells"] == ["per0", "per1"]
+    assert rows[json.dumps(per)]["metrics"]["pos_err_rms_m"]["per_seed"] == pytest.approx([2.3e-3, 2.3e-3])
+    md = (root / "stats.md").read_text()
+    assert "| residual (of tau_max) |" in md and "| 0.25, 0 on joint 7 |" in md and "| 0.25 |" in md
+    assert any("0.25-0-on-joint-7" in name for name in doc["plots"])
+    assert sweep_stats.residual_text([0.1, 0.2, 0.1, 0.1, 0.1, 0.1, 0.0]) == "0.1, 0.2 on joint 2, 0 on joint 7"
 
 
 def test_rows_that_cannot_be_compared_are_errors(tmp_path):

@@ -101,7 +101,7 @@ _RANDOMIZE = st.dictionaries(st.sampled_from(["payload_mass", "payload_offset", 
 _KWARGS = {
     "control": st.sampled_from(["torque", "residual", "task", "joint", 3]),
     "action_rate_hz": st.one_of(st.sampled_from([100.0, 50, 1000.0, 0.1, 1e-6, 3.0, 250.0]), _NUMBERS),
-    "residual_fraction": _NUMBERS, "max_linear_speed": _NUMBERS, "max_angular_speed": _NUMBERS,
+    "residual_fraction": st.one_of(_NUMBERS, st.lists(_NUMBERS, min_size=6, max_size=8)), "max_linear_speed": _NUMBERS, "max_angular_speed": _NUMBERS,
     "payload_mass": st.one_of(st.floats(0, 5.0), _ANY), "payload_offset": st.one_of(st.floats(-0.1, 0.1), _ANY),
     "joint_friction": st.one_of(st.floats(0, 0.5), _ANY), "torque_noise_std": st.one_of(st.floats(0, 0.2), _ANY),
     "obs_noise_std": st.one_of(st.floats(0, 0.1), _ANY), "randomize": st.one_of(st.none(), _RANDOMIZE),

@@ -54,6 +54,37 @@ def test_arm_config_rejects_bad_values(kwargs, word):
         make("cobot7/TrackLine-v0", **kwargs)
 
 
+@pytest.mark.parametrize("bad", [[0.1] * 6, [0.0] * 7, [0.1] * 6 + [-0.1], [0.1] * 6 + [np.nan],
+                                 [0.1] * 6 + [True], [0.1] * 6 + ["a"], [[0.1] * 7]])
+def test_a_per_joint_residual_fraction_rejects_bad_values(bad):
+    with pytest.raises(ValueError, match=r"residual_fraction: expected one number > 0 or 7 numbers >= 0"):
+        ArmConfig(control="residual", residual_fraction=bad)
+
+
+@pytest.mark.parametrize("plant", ["ideal", "pybullet"])
+def test_a_per_joint_residual_fraction_scales_each_joint_and_zero_leaves_it_to_the_computed_torque(plant):
+    """Seven equal fractions step to the scalar's bits; a zero fraction makes that joint's action
+    count for nothing (the other joints' residuals still act: the trajectories differ from the expert's)."""
+    rng = np.random.default_rng(0)
+    actions = rng.uniform(-0.2, 0.2, (10, 7))  # small: no joint reaches its limit
+    per = [0.2, 0.2, 0.1, 0.1, 0.05, 0.05, 0.0]
+
+    def states(fraction, acts):
+        env = make("cobot7/TrackLine-v0", plant=plant, control="residual", residual_fraction=fraction)
+        env.reset(seed=0)
+        out = [env.step(a)[0] for a in acts]
+        env.close()
+        return np.array(out)
+
+    np.testing.assert_array_equal(states(0.2, actions), states([0.2] * 7, actions))
+    flipped = actions.copy()
+    flipped[:, 6] = -flipped[:, 6]
+    a, b = states(per, actions), states(per, flipped)
+    np.testing.assert_array_equal(a, b)  # joint 7's action reaches nothing
+    assert not np.array_equal(a, states(per, np.zeros_like(actions)))  # the others' do
+    assert not np.array_equal(states(0.2, actions), states(0.2, flipped))  # with a scalar fraction it counts
+
+
 def test_arm_config_ticks():
     assert (ArmConfig().n_ticks, ArmConfig().dt) == (10, 1e-3)
     assert ArmConfig(action_rate_hz=50.0).n_ticks == 20
