@@ -12,16 +12,16 @@
 # Run:    cobot7 sweep agents/grids/transfer.yaml --out runs/sweep_transfer --workers 2
 # Report: cobot7 bench --sweep runs/sweep_transfer --out docs/results/sweep_transfer
 # A grid is one product of its axes; the rows differ in several keys, so the combinations that mix
-# them are excluded below. TrackLine first (the transfer result; the sweep runs in parts over
-# sessions), seeds before the env kwargs and engines, so the TrackLine rows of a seed run side by
-# side; the order is not in a cell's hash, so reordering keeps every cell done.
+# them are excluded below. Seed by seed, every row's cell of a seed before the next seed's (the
+# sweep runs in parts over sessions, so every row has about as many seeds whenever it stops),
+# TrackLine first in a seed; the order is not in a cell's hash, so reordering keeps every cell done.
+seed: [0, 1, 2, 3, 4]
 env: [cobot7/TrackLine-v0, cobot7/Reach-v0]
 algo: [sac, td3, tqc]
 control: [task, torque, residual]
 mismatch: [false, true]
 randomize: [false, true]
 steps: [10000, 30000, 50000]
-seed: [0, 1, 2, 3, 4]
 env_kwargs: [{}, {joint_limits: enforce}, {residual_fraction: [0.25, 0.25, 0.25, 0.25, 0.25, 0.25, 0.0]}]
 engines: [[pybullet], [pybullet, mujoco, ideal, fmu]]
 # A checkpoint (and its evaluation: a point of the curves) every 1k steps on Reach, 5k on TrackLine.
