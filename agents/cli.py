@@ -200,6 +200,9 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     from .engines import HELP as ENGINES_HELP  # from the plant registry: names only, no engine imported
 
     commands.POLICY_FMU_BUILDER = _build_policy_fmu  # `cobot7 fmu build --model policy`, `cosim --policy`
+    from .config import MISMATCH  # light: config imports no SB3
+
+    commands.MISMATCH = dict(MISMATCH)  # `cobot7 cosim --fmus --mismatch`
 
     fmt: dict[str, Any] = {"formatter_class": DefaultsHelpFormatter}
     p = sub.add_parser(

@@ -55,6 +55,12 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 POLICY_FMU_BUILDER: Callable[..., Path] | None = None
 
 
+#: ``cobot7 cosim --mismatch``'s plant, ``{payload_mass, joint_friction}``: the agents package's
+#: ``cobot7_agents.config.MISMATCH`` (the mismatch its runs train and are benchmarked under),
+#: set when it registers its commands; None without it (the numbers live there once).
+MISMATCH: dict | None = None
+
+
 def _policy_builder(flag: str) -> Callable[..., Path]:
     if POLICY_FMU_BUILDER is None:
         raise Cobot7ValueError(
@@ -103,22 +109,54 @@ def _cmd_fmu_crosscheck(args: argparse.Namespace) -> int:
     return 0 if all(p is None for p in problems.values()) else 1
 
 
-def _cmd_cosim(args: argparse.Namespace) -> int:
-    if args.policy is not None:
-        if not args.fmus or args.controller_fmu:
-            raise Cobot7ValueError("--policy: needs --fmus and no --controller-fmu (the policy FMU is the controller)")
-        import tempfile
+def _cosim_mismatch(args: argparse.Namespace) -> dict | None:
+    if not args.mismatch:
+        return None
+    if not args.fmus:
+        raise Cobot7ValueError("--mismatch: needs --fmus (the payload and friction are the dynamics FMU's parameters)")
+    if MISMATCH is None:
+        raise Cobot7ValueError(
+            "--mismatch: needs the agents package (cobot7_agents.config.MISMATCH, the rl extra): "
+            "pip install 'cobot7-env[rl]'"
+        )
+    return dict(MISMATCH)
 
-        from ..experiments.cosim_policy import run_cosim_policy
+
+def _cmd_cosim(args: argparse.Namespace) -> int:
+    if args.compare and args.policy is None:
+        raise Cobot7ValueError(
+            "--compare: needs --fmus and --policy RUN (the policy to set beside the paper's controller)"
+        )
+    mismatch = _cosim_mismatch(args)
+    if args.policy is not None:
+        if not args.fmus or (args.controller_fmu and not args.compare):
+            raise Cobot7ValueError(
+                "--policy: needs --fmus and no --controller-fmu (the policy FMU is the controller) unless --compare"
+            )
+        import tempfile
 
         build = _policy_builder("--policy")
         with tempfile.TemporaryDirectory(prefix="cobot7_policy_fmu_") as tmp:
             fmu = build(args.policy, Path(tmp) / "Cobot7Policy.fmu", 2, "native")
-            summary = run_cosim_policy(args.case, fmu, args.out, fmu_path=args.fmu, run=str(args.policy))
+            if args.compare:
+                from ..experiments.cosim_compare import run_cosim_compare
+
+                rows = run_cosim_compare(
+                    args.case, fmu, args.out, args.controller_fmu, args.fmu, mismatch, str(args.policy)
+                )
+                summary = {"out": rows["out"]}
+            else:
+                from ..experiments.cosim_policy import run_cosim_policy
+
+                summary = run_cosim_policy(
+                    args.case, fmu, args.out, fmu_path=args.fmu, run=str(args.policy), mismatch=mismatch
+                )
     elif args.fmus:
         from ..experiments.cosim_fmus import run_cosim_fmus
 
-        summary = run_cosim_fmus(args.case, args.out, controller_fmu=args.controller_fmu, fmu_path=args.fmu)
+        summary = run_cosim_fmus(
+            args.case, args.out, controller_fmu=args.controller_fmu, fmu_path=args.fmu, mismatch=mismatch
+        )
     else:
         if args.controller_fmu:
             raise Cobot7ValueError("--controller-fmu: needs --fmus (without it the controller is Python)")
@@ -247,5 +285,18 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
         metavar="RUN",
         help="with --fmus: a trained run's policy as the controller (its Cobot7Policy.fmu, built from the run; "
         "summary in results/cosim_policy_<case> by default)",
+    )
+    c.add_argument(
+        "--compare",
+        action="store_true",
+        help="with --fmus --policy RUN: the paper's controller FMU and the policy FMU each around the same "
+        "dynamics FMU; one table (comparison.md, comparison.json) and figure (comparison.png) in "
+        "results/cosim_compare_<case> by default",
+    )
+    c.add_argument(
+        "--mismatch",
+        action="store_true",
+        help="with --fmus: the dynamics FMU with the agents' mismatch (cobot7_agents.config.MISMATCH: "
+        "a payload and joint friction the controllers do not know) as its parameters",
     )
     c.set_defaults(func=_cmd_cosim)

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from ..atomic import check_out_dir, write_text
-from ..errors import missing_path, require_one_of
+from ..errors import Cobot7ValueError, missing_path, require_one_of
 from ..model.params import N_JOINTS, Model
 from ..model.spec import SPEC
 from ..motion.cases import CASE_DURATION_S, CASES, start_configuration
@@ -71,12 +71,50 @@ def _vector(prefix: str, n: int = N_JOINTS) -> list[str]:
     return [f"{prefix}[{i}]" for i in range(1, n + 1)]
 
 
+#: The mismatch keys the dynamics FMU has parameters for (the others, noise and delay, are the
+#: env's, outside the plant).
+FMU_MISMATCH = ("payload_mass", "payload_offset", "joint_friction")
+
+
+def arm_parameters(mismatch: dict | None, model: Model) -> dict[str, float]:
+    """The dynamics FMU's start values of a plant mismatch (the env's ``payload_mass``,
+    ``payload_offset``, ``joint_friction``, checked as the env checks them): ``payload_mass``,
+    ``payload_offset[1..3]`` and ``damping[1..7]`` = the model's damping plus the friction, the
+    values the env's FMU plant sets (``set_payload``, ``set_damping``). None or {}: none (the
+    FMU's own, the model's)."""
+    from ..envs.mismatch import PlantMismatch
+
+    if not mismatch:
+        return {}
+    if not isinstance(mismatch, dict):
+        raise Cobot7ValueError(f"mismatch: expected None or a dict with keys among {FMU_MISMATCH}, got {mismatch!r}")
+    unknown = sorted(set(mismatch) - set(FMU_MISMATCH))
+    if unknown:
+        raise Cobot7ValueError(
+            f"mismatch: {unknown[0]!r} is no parameter of the dynamics FMU; expected keys among {FMU_MISMATCH}"
+        )
+    plant = PlantMismatch(**mismatch)  # each value checked, named
+    plant.check_model(model)
+    v = plant.values()
+    return {
+        "payload_mass": v["payload_mass"],
+        **dict(zip(_vector("payload_offset", 3), map(float, v["payload_offset"]))),
+        **dict(zip(_vector("damping"), map(float, np.asarray(model.damping) + v["joint_friction"]))),
+    }
+
+
 def run_loop(
-    case: str, controller_fmu: Path, plant_fmu: Path, null_space: bool = True, model: Model | None = None
+    case: str,
+    controller_fmu: Path,
+    plant_fmu: Path,
+    null_space: bool = True,
+    model: Model | None = None,
+    arm_params: dict[str, float] | None = None,
 ) -> dict:
     """One run of the two-FMU loop for ``case`` (the paper's path, the arm starting at rest on
     the IK start of the path); the arrays ``record_stage`` reads, and ``loop_wall_s``, the wall
-    time of the loop alone (without loading and initialising the FMUs)."""
+    time of the loop alone (without loading and initialising the FMUs). ``arm_params``: more
+    start values of the dynamics FMU (a plant mismatch: :func:`.cosim_compare.arm_parameters`)."""
     from ..export.fmu_controller import case_parameters
 
     model = model if model is not None else Model.default()
@@ -86,7 +124,7 @@ def run_loop(
     try:
         ctl.start({**case_parameters(case), "null_space": 1.0 if null_space else 0.0, "step_size": dt})
         q0 = start_configuration(model, case)
-        arm.start({**dict(zip(_vector("q0"), q0)), "step_size": dt})
+        arm.start({**dict(zip(_vector("q0"), q0)), "step_size": dt, **(arm_params or {})})
         y = arm.refs(*_vector("q"), *_vector("qd"))
         u = ctl.refs(*_vector("q_meas"), *_vector("qd_meas"))
         out = ctl.refs(*_vector("tau"), *_vector("eta_d", 6), "saturated")
@@ -126,11 +164,13 @@ def run_cosim_fmus(
     controller_fmu: str | os.PathLike | None = None,
     fmu_path: str | os.PathLike | None = None,
     log=print,
+    mismatch: dict | None = None,
 ) -> dict:
     """``cobot7 cosim --fmus``: :func:`run_loop` with and without the null-space term; writes
     ``summary.json`` (``<case>.dynamic`` with the keys of ``cobot7 cosim``) into ``out_dir``
     (default ``results/cosim_fmus_<case>``). Both FMUs default to the model file's, built into
-    the user's cache when missing."""
+    the user's cache when missing. ``mismatch``: the plant the controller does not know, as the
+    dynamics FMU's parameters (:func:`arm_parameters`)."""
     from ..export.fmu import check_fmu_file, ensure_fmu
 
     require_one_of("case", case, CASES, wording=": must be")
@@ -142,6 +182,7 @@ def run_cosim_fmus(
     out = Path(out_dir) if out_dir is not None else Path("results") / f"cosim_fmus_{case}"
     check_out_dir(out)  # an unwritable folder fails now, not after the work
     model = Model.default()
+    arm = arm_parameters(mismatch, model)
     controller_fmu = Path(controller_fmu) if controller_fmu else ensure_fmu(spec="controller")
     fmu_path = Path(fmu_path) if fmu_path else ensure_fmu()
     summary: dict = {
@@ -151,12 +192,13 @@ def run_cosim_fmus(
             "controller": "fmu",
             "controller_fmu": str(controller_fmu),
             "fmu": str(fmu_path),
+            "mismatch": mismatch or None,
         },
         case: {},
     }
     for ns in (True, False):
         t0 = time.perf_counter()
-        run = run_loop(case, controller_fmu, fmu_path, ns, model)
+        run = run_loop(case, controller_fmu, fmu_path, ns, model, arm)
         wall = time.perf_counter() - t0
         record_stage(summary[case], model, "dynamic", run, ns)
         if ns:

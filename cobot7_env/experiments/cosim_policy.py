@@ -19,18 +19,26 @@ from ..atomic import check_out_dir, write_text
 from ..errors import Cobot7ValueError, missing_path, require_one_of
 from ..model.params import N_JOINTS, Model
 from ..motion.cases import CASE_DURATION_S, CASES, start_configuration
-from .cosim_fmus import Slave, _vector
+from .cosim_fmus import Slave, _vector, arm_parameters
 from .reproduce import pose_of, run_meta
 
 
-def run_policy_loop(case: str | None, policy_fmu: Path, plant_fmu: Path, model: Model | None = None, goal=None) -> dict:
+def run_policy_loop(
+    case: str | None,
+    policy_fmu: Path,
+    plant_fmu: Path,
+    model: Model | None = None,
+    goal=None,
+    arm_params: dict[str, float] | None = None,
+) -> dict:
     """One episode of the policy FMU around the dynamics FMU on ``case`` (a Track policy; the
     case's start configuration and duration) or to ``goal`` (a Reach policy, case None: the
     env's start and episode, the FMU's start values and stop time): per tick k = 0..n the
     arm's ``q``, ``qd``, the policy's ``tau`` and ``position_error`` (the torques of tick n are
     what the policy would apply next), the held ``action`` and the ``observation`` per tick, and
     ``loop_wall_s``; ``stopped``: None, or why the loop ended before the episode's end (the arm
-    ran away: the env's episode ends earlier, at a joint limit)."""
+    ran away: the env's episode ends earlier, at a joint limit). ``arm_params``: more start
+    values of the dynamics FMU (a plant mismatch: :func:`.cosim_compare.arm_parameters`)."""
     from fmpy import read_model_description
     from fmpy.fmi1 import FMICallException
 
@@ -59,7 +67,7 @@ def run_policy_loop(case: str | None, policy_fmu: Path, plant_fmu: Path, model: 
     pol, arm = Slave(policy_fmu, "policy"), Slave(plant_fmu, "arm")
     try:
         pol.start(params)
-        arm.start({**dict(zip(_vector("q0"), q0)), "step_size": dt})
+        arm.start({**dict(zip(_vector("q0"), q0)), "step_size": dt, **(arm_params or {})})
         y = arm.refs(*_vector("q"), *_vector("qd"))
         u = pol.refs(*_vector("q_meas"), *_vector("qd_meas"))
         out = pol.refs(*_vector("tau"), "position_error", *actions, *observation)
@@ -118,9 +126,11 @@ def run_cosim_policy(
     fmu_path: str | os.PathLike | None = None,
     run: str | None = None,
     log=print,
+    mismatch: dict | None = None,
 ) -> dict:
     """``cobot7 cosim --fmus --policy RUN``: :func:`run_policy_loop`; writes ``summary.json`` into
-    ``out_dir`` (default ``results/cosim_policy_<case>``)."""
+    ``out_dir`` (default ``results/cosim_policy_<case>``). ``mismatch``: the plant, as the
+    dynamics FMU's parameters (:func:`.cosim_fmus.arm_parameters`)."""
     from ..export.fmu import check_fmu_file, ensure_fmu
 
     require_one_of("case", case, CASES, wording=": must be")
@@ -131,9 +141,10 @@ def run_cosim_policy(
     out = Path(out_dir) if out_dir is not None else Path("results") / f"cosim_policy_{case}"
     check_out_dir(out)
     model = Model.default()
+    arm = arm_parameters(mismatch, model)
     fmu_path = Path(fmu_path) if fmu_path else ensure_fmu()
     t0 = time.perf_counter()
-    loop = run_policy_loop(case, Path(policy_fmu), fmu_path, model)
+    loop = run_policy_loop(case, Path(policy_fmu), fmu_path, model, arm_params=arm)
     wall = time.perf_counter() - t0
     summary = {
         "meta": {
@@ -142,6 +153,7 @@ def run_cosim_policy(
             "controller": "policy_fmu",
             "run": run,
             "fmu": str(fmu_path),
+            "mismatch": mismatch or None,
             "guids": loop["guids"],
             "loop_wall_time_s": round(wall, 3),
         },

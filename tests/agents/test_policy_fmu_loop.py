@@ -45,10 +45,10 @@ def policy_fmus(tmp_path_factory, c_compiler):
     return out
 
 
-def env_episode(run, case: str, float64: bool, ticks: int):
-    """The env's episode on plant="fmu" under the run's policy: per tick the torques its plant
-    got; per step the joint state, the observation, the action and info's position error; until
-    ``ticks`` or the episode's end."""
+def env_episode(run, case: str, float64: bool, ticks: int, plant_kwargs: dict | None = None):
+    """The env's episode on plant="fmu" (with the env's mismatch arguments ``plant_kwargs``) under
+    the run's policy: per tick the torques its plant got; per step the joint state, the
+    observation, the action and info's position error; until ``ticks`` or the episode's end."""
     import gymnasium as gym
 
     from cobot7_agents import onnx_export as ox
@@ -58,7 +58,7 @@ def env_episode(run, case: str, float64: bool, ticks: int):
     cfg, model, vecnorm = ox.load_run(run)
     actor = describe(model, vecnorm)
     env_id = {"line": "cobot7/TrackLine-v0", "circle": "cobot7/TrackCircle-v0"}[case]
-    env = gym.make(env_id, **interface_kwargs(cfg["env_kwargs"]), plant="fmu")
+    env = gym.make(env_id, **interface_kwargs(cfg["env_kwargs"]), plant="fmu", **(plant_kwargs or {}))
     try:
         obs, info = env.reset(seed=0)
         robot = env.unwrapped.robot
