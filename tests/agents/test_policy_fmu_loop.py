@@ -143,6 +143,33 @@ def policy_fmu3(policy_fmus, tmp_path_factory):
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("ticks", [1, 57])  # the first tick alone; into an action step's hold
+def test_the_c_timing_host_replays_the_loop(policy_fmus, c_compiler, tmp_path, ticks):
+    """fmu/tests_c/time_policy.c (benchmarks/bench_policy.py's C host), fed the FMPy loop's joint
+    states, times every tick and ends on the loop's torques of its last tick, to the bit."""
+    from fmpy import extract, read_model_description
+
+    from cobot7_env.experiments.cosim_policy import run_policy_loop
+    from cobot7_env.export import fmu as fmu_tools
+
+    fmu = policy_fmus["residual"][1]
+    loop = run_policy_loop("line", fmu, fmu_tools.ensure_fmu())
+    np.concatenate([loop["q"], loop["qd"]], axis=1)[:ticks].tofile(tmp_path / "x.bin")
+    exe = tmp_path / "time_policy"
+    subprocess.run([c_compiler, "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-I",
+                    str(fmu_tools.fmi_headers_dir()), str(fmu_tools.FMU_DIR / "tests_c" / "time_policy.c"),
+                    "-o", str(exe), "-ldl"], check=True)
+    vr = {v.name: v.valueReference for v in read_model_description(str(fmu)).modelVariables}
+    unzipped = extract(str(fmu), unzipdir=str(tmp_path / "unzipped"))
+    out = subprocess.run([str(exe), unzipped, str(tmp_path / "x.bin"), str(ticks), str(vr["q_meas[1]"]),
+                          str(vr["tau[1]"]), f"{vr['case']}=0"], capture_output=True, text=True, timeout=60,
+                         check=True).stdout.splitlines()
+    assert [line.split()[:2] for line in out[:-1]] == [["tick", str(k)] for k in range(ticks)]
+    assert all(float(line.split()[2]) >= 0 for line in out[:-1])
+    assert [float(x) for x in out[-1].split()[1:]] == loop["tau"][ticks - 1].tolist()
+
+
+@pytest.mark.slow
 def test_the_validators_are_clean(policy_fmus, policy_fmu3):
     from fmpy.validation import validate_fmu
 
