@@ -194,15 +194,19 @@ def _build_policy_fmu(run, out, fmi_version, platforms):
     return build_policy_fmu(run, out, fmi_version, platforms)
 
 
+def _mismatch() -> dict:
+    from .config import MISMATCH  # when called: config needs yaml (the rl extra), --help does not
+
+    return dict(MISMATCH)
+
+
 def add_commands(sub: argparse._SubParsersAction) -> None:
     from cobot7_env.cli import commands
 
     from .engines import HELP as ENGINES_HELP  # from the plant registry: names only, no engine imported
 
     commands.POLICY_FMU_BUILDER = _build_policy_fmu  # `cobot7 fmu build --model policy`, `cosim --policy`
-    from .config import MISMATCH  # light: config imports no SB3
-
-    commands.MISMATCH = dict(MISMATCH)  # `cobot7 cosim --fmus --mismatch`
+    commands.MISMATCH = _mismatch  # `cobot7 cosim --fmus --mismatch`
 
     fmt: dict[str, Any] = {"formatter_class": DefaultsHelpFormatter}
     p = sub.add_parser(

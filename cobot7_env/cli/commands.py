@@ -55,10 +55,10 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 POLICY_FMU_BUILDER: Callable[..., Path] | None = None
 
 
-#: ``cobot7 cosim --mismatch``'s plant, ``{payload_mass, joint_friction}``: the agents package's
-#: ``cobot7_agents.config.MISMATCH`` (the mismatch its runs train and are benchmarked under),
-#: set when it registers its commands; None without it (the numbers live there once).
-MISMATCH: dict | None = None
+#: ``cobot7 cosim --mismatch``'s plant, ``() -> {payload_mass, joint_friction}``: the agents
+#: package's ``cobot7_agents.config.MISMATCH`` (the mismatch its runs train and are benchmarked
+#: under), set when it registers its commands; None without it (the numbers live there once).
+MISMATCH: Callable[[], dict] | None = None
 
 
 def _policy_builder(flag: str) -> Callable[..., Path]:
@@ -119,7 +119,7 @@ def _cosim_mismatch(args: argparse.Namespace) -> dict | None:
             "--mismatch: needs the agents package (cobot7_agents.config.MISMATCH, the rl extra): "
             "pip install 'cobot7-env[rl]'"
         )
-    return dict(MISMATCH)
+    return MISMATCH()
 
 
 def _cmd_cosim(args: argparse.Namespace) -> int:
