@@ -94,9 +94,30 @@ def _cmd_fmu_generate(args: argparse.Namespace) -> int:
 
 
 def _cmd_fmu_ssp(args: argparse.Namespace) -> int:
-    from ..export.ssp import build_ssp
+    from ..export.ssp import POLICY_SSP_NAME, SSP_NAME, Controller, build_ssp
 
-    print(f"wrote {build_ssp(args.out, args.case)}")
+    arm = None
+    if args.mismatch:
+        from ..experiments.cosim_fmus import arm_parameters
+        from ..model.params import Model
+
+        arm = arm_parameters(_mismatch_of("--mismatch"), Model.default())
+    if args.policy is None:
+        print(f"wrote {build_ssp(args.out or SSP_NAME, args.case, arm=arm)}")
+        return 0
+    import tempfile
+
+    from ..export.fmu_policy import POLICY_CASES
+
+    build = _policy_builder("--policy")
+    with tempfile.TemporaryDirectory(prefix="cobot7_policy_fmu_") as tmp:
+        fmu = build(args.policy, Path(tmp) / "Cobot7Policy.fmu", 2, "native")
+        policy = Controller(
+            fmu,
+            {"case": POLICY_CASES.index(args.case)},
+            f"The policy of run {Path(args.policy).name} closed around the arm",
+        )
+        print(f"wrote {build_ssp(args.out or POLICY_SSP_NAME, args.case, controller=policy, arm=arm)}")
     return 0
 
 
@@ -109,17 +130,21 @@ def _cmd_fmu_crosscheck(args: argparse.Namespace) -> int:
     return 0 if all(p is None for p in problems.values()) else 1
 
 
+def _mismatch_of(flag: str) -> dict:
+    if MISMATCH is None:
+        raise Cobot7ValueError(
+            f"{flag}: needs the agents package (cobot7_agents.config.MISMATCH, the rl extra): "
+            "pip install 'cobot7-env[rl]'"
+        )
+    return MISMATCH()
+
+
 def _cosim_mismatch(args: argparse.Namespace) -> dict | None:
     if not args.mismatch:
         return None
     if not args.fmus:
         raise Cobot7ValueError("--mismatch: needs --fmus (the payload and friction are the dynamics FMU's parameters)")
-    if MISMATCH is None:
-        raise Cobot7ValueError(
-            "--mismatch: needs the agents package (cobot7_agents.config.MISMATCH, the rl extra): "
-            "pip install 'cobot7-env[rl]'"
-        )
-    return MISMATCH()
+    return _mismatch_of("--mismatch")
 
 
 def _cmd_cosim(args: argparse.Namespace) -> int:
@@ -170,7 +195,7 @@ def _cmd_cosim(args: argparse.Namespace) -> int:
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
     from ..export.fmu import FMI_VERSIONS, PLATFORMS, SPECS
-    from ..export.ssp import SSP_NAME
+    from ..export.ssp import POLICY_SSP_NAME, SSP_NAME
     from ..export.urdf import DEFAULT_OUT as URDF_OUT
     from ..motion.cases import CASES
 
@@ -243,8 +268,18 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     s_ = fsub.add_parser(
         "ssp", help="write Cobot7Loop.ssp: both FMUs wired as a closed loop, with a paper case's parameters"
     )
-    s_.add_argument("--out", default=SSP_NAME, help="output path")
+    s_.add_argument("--out", help=f"output path (default: ./{SSP_NAME}, ./{POLICY_SSP_NAME} with --policy)")
     s_.add_argument("--case", choices=CASES, default="line", help="the paper case")
+    s_.add_argument(
+        "--policy",
+        metavar="RUN",
+        help="a trained run's policy FMU (Cobot7Policy.fmu, built from the run) as the loop's controller",
+    )
+    s_.add_argument(
+        "--mismatch",
+        action="store_true",
+        help="the arm's parameters in the SSV with the agents' mismatch (cobot7_agents.config.MISMATCH)",
+    )
     s_.set_defaults(func=_cmd_fmu_ssp)
     x = fsub.add_parser(
         "crosscheck",

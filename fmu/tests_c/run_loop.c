@@ -35,7 +35,8 @@
  * Prints "key value" lines: status ok, parameter_set (the SSV's name), parameters (how many were
  * set), start_time, stop_time, step_size, samples (n), steps (n - 1 communication steps),
  * max_position_error (the max over the n samples of the controller's position_error output, m),
- * saturated_ticks, q1..q7 and qd1..qd7 of the last sample (%.17g), us_per_tick (median over the
+ * saturated_ticks ("none" for a controller without a saturated output: a policy FMU of
+ * Cobot7PolicyLoop.ssp, `cobot7 fmu ssp --policy RUN`), q1..q7 and qd1..qd7 of the last sample (%.17g), us_per_tick (median over the
  * repeats of the loop's wall time / steps; instantiation and initialisation, where the
  * controller computes its reference, are not timed), realtime_factor, and repeats_identical (yes
  * if every repeat gave bit-identical results).
@@ -620,6 +621,7 @@ typedef struct {
     fmi2ValueReference armQ[2 * NJ], armTau[NJ]; /* q[1..7], qd[1..7]; tau[1..7] */
     fmi2ValueReference ctlIn[2 * NJ];             /* q_meas[1..7], qd_meas[1..7] */
     fmi2ValueReference ctlOut[NJ + 2];            /* tau[1..7], position_error, saturated */
+    size_t nOut; /* NJ + 2; NJ + 1 for a controller without saturated (a policy FMU) */
 } Wiring;
 
 typedef struct {
@@ -705,12 +707,12 @@ static int runOnce(Fmu *ctl, Fmu *arm, const ParameterSet *set, const Wiring *w,
         CALL(arm, getReal(arm->c, w->armQ, 2 * NJ, x), "fmi2GetReal(q, qd) at t = %.17g", t);
         CALL(ctl, setReal(ctl->c, w->ctlIn, 2 * NJ, x), "fmi2SetReal(q_meas, qd_meas) at t = "
              "%.17g", t);
-        CALL(ctl, getReal(ctl->c, w->ctlOut, NJ + 2, out), "fmi2GetReal(tau, position_error, "
-             "saturated) at t = %.17g", t);
+        CALL(ctl, getReal(ctl->c, w->ctlOut, w->nOut, out), "fmi2GetReal(tau, position_error%s) "
+             "at t = %.17g", w->nOut == NJ + 2 ? ", saturated" : "", t);
         if (out[NJ] > r->maxError || out[NJ] != out[NJ]) {
             r->maxError = out[NJ];
         }
-        r->saturated += out[NJ + 1] != 0.0;
+        r->saturated += w->nOut == NJ + 2 && out[NJ + 1] != 0.0;
         if (k < n - 1) {
             CALL(arm, setReal(arm->c, w->armTau, NJ, out), "fmi2SetReal(tau) at t = %.17g", t);
             CALL(arm, doStep(arm->c, t, h, fmi2True), "fmi2DoStep(%.17g, %.17g)", t, h);
@@ -718,6 +720,9 @@ static int runOnce(Fmu *ctl, Fmu *arm, const ParameterSet *set, const Wiring *w,
         }
     }
     r->seconds = now() - t0;
+    if (w->nOut == NJ + 1) {
+        r->saturated = -1; /* printed as "none" */
+    }
     memcpy(r->x, x, sizeof(x));
     for (i = 0; i < 2; ++i) {
         CALL(both[i], terminate(both[i]->c), "fmi2Terminate");
@@ -773,7 +778,12 @@ static int resolve(ParameterSet *set, Fmu *ctl, Fmu *arm, Wiring *w, double *h)
         !vectorReferences(ctl, "q_meas", NJ, w->ctlIn) ||
         !vectorReferences(ctl, "qd_meas", NJ, w->ctlIn + NJ) ||
         !vectorReferences(ctl, "tau", NJ, w->ctlOut) ||
-        !realReference(ctl, "position_error", &w->ctlOut[NJ], "an output the loop reads") ||
+        !realReference(ctl, "position_error", &w->ctlOut[NJ], "an output the loop reads")) {
+        return 0;
+    }
+    /* saturated: the paper's controller's; a policy FMU (Cobot7Policy) has none */
+    w->nOut = findVariable(ctl, "saturated") ? NJ + 2 : NJ + 1;
+    if (w->nOut == NJ + 2 &&
         !realReference(ctl, "saturated", &w->ctlOut[NJ + 1], "an output the loop reads")) {
         return 0;
     }
@@ -905,7 +915,11 @@ int main(int argc, char **argv)
     printf("samples %ld\n", n);
     printf("steps %ld\n", n - 1);
     printf("max_position_error %.17g\n", result.maxError);
-    printf("saturated_ticks %ld\n", result.saturated);
+    if (result.saturated < 0) {
+        printf("saturated_ticks none\n");
+    } else {
+        printf("saturated_ticks %ld\n", result.saturated);
+    }
     for (i = 0; i < NJ; ++i) {
         printf("q%d %.17g\n", i + 1, result.x[i]);
     }
