@@ -71,6 +71,7 @@ GROUP_SECONDS: dict[str, float] = {
     CROSSCHECK: 60,  # both FMUs for every platform (cached), Wine, qemu; one numpy reference (0.25 s scenario)
     "tests/agents/test_pixels_train.py": 30,  # SAC's CNN on 200 pixel steps: 29 s quiet, 110 s loaded
     "tests/export/test_fmu_portability.py": 86,
+    "tests/agents/test_policy_fmu_platforms.py": 90,  # the policy FMU for every platform, Wine, qemu (loaded)
     TRAINED: 60,  # the session fixture's three runs (33 s) and the tests that use them
     "tests/envs/test_core.py": 48,
     "tests/export/test_fmu_binaries.py": 41,

@@ -108,7 +108,8 @@ def _collect(tmp_path: Path, session: pytest.Session) -> list[tuple[str, bool]]:
 ALL_SLOW = {"tests/test_wheel.py", "tests/agents/test_resume.py", "tests/agents/test_sweep_bench.py",
             "tests/agents/test_cell.py", "tests/agents/test_train.py",  # train.py's option checks: test_rundir
             "tests/agents/test_pixels_train.py",  # SAC on pixels: the pixel envs' unit tests are test_pixels.py
-            "tests/export/test_crosscheck_platforms.py"}  # every platform's FMUs: the checks in test_crosscheck.py
+            "tests/export/test_crosscheck_platforms.py",  # every platform's FMUs: the checks in test_crosscheck.py
+            "tests/agents/test_policy_fmu_platforms.py"}  # the policy FMU's: test_policy_fmu_loop.py's fast checks
 
 
 @pytest.mark.slow  # collects the whole suite
