@@ -273,7 +273,8 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     s_.add_argument(
         "--policy",
         metavar="RUN",
-        help="a trained run's policy FMU (Cobot7Policy.fmu, built from the run) as the loop's controller",
+        help="a trained run's policy FMU (Cobot7Policy.fmu, built from the run) as the loop's controller "
+        "(default: the paper's controller, Cobot7Controller.fmu)",
     )
     s_.add_argument(
         "--mismatch",
