@@ -163,3 +163,15 @@ def test_the_cli_compares_under_the_agents_mismatch(residual_run, fmus, tmp_path
     assert meta["mismatch"] == AGENTS == MISMATCH and meta["run"] == str(residual_run[0])
     assert {p.name for p in out.iterdir()} == {"comparison.json", "comparison.md", "comparison.png"}
     assert f"out: {out}" in capsys.readouterr().out
+
+
+def test_mismatch_without_the_rl_extra_is_one_line(tmp_path):
+    """--mismatch reads the agents' config only when it runs: with the rl extra's modules hidden,
+    one line naming the extra, exit 2, before any FMU is built."""
+    from ..cli.test_app import _run_hidden
+
+    proc = _run_hidden("sys.exit(main(['cosim', '--case', 'line', '--fmus', '--mismatch', '--out', 'o']))", tmp_path)
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stderr == ("cobot7 cosim: error: needs the rl extra (yaml is not installed): "
+                           "pip install 'cobot7-env[rl]'\n")
+    assert not (tmp_path / "o").exists()
