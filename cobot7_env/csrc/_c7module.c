@@ -607,6 +607,9 @@ PyMODINIT_FUNC PyInit__c7(void)
         PyModule_AddIntConstant(m, "P_INERTIA", C7_P_INERTIA) < 0 ||
         PyModule_AddIntConstant(m, "P_GRAVITY", C7_P_GRAVITY) < 0 ||
         PyModule_AddIntConstant(m, "P_DAMPING", C7_P_DAMPING) < 0 ||
+        PyModule_AddIntConstant(m, "P_ARMATURE", C7_P_ARMATURE) < 0 ||
+        PyModule_AddIntConstant(m, "P_COULOMB", C7_P_COULOMB) < 0 ||
+        PyModule_AddIntConstant(m, "P_VEPS", C7_P_VEPS) < 0 ||
         PyModule_AddIntConstant(m, "CLIK_NOPTS", C7_CLIK_NOPTS) < 0 ||
         PyModule_AddIntConstant(m, "CLIK_K", C7_CLIK_K) < 0 ||
         PyModule_AddIntConstant(m, "CLIK_ALPHA", C7_CLIK_ALPHA) < 0 ||

@@ -130,7 +130,8 @@ static void rnea_tangent(const double *p, const c7_nek *K, const double *qd, con
             dN[l][i] += t[i];
         }
     }
-    /* backward: nl = N + r x F + nn + d x fc, r = pc - o_{f-1}; tau = z . nl + b qd */
+    /* backward: nl = N + r x F + nn + d x fc, r = pc - o_{f-1}; tau = z . nl + b qd (+ the
+     * drives' a qdd + tau_c tanh(qd / v_eps)) */
     for (l = NJ - 1; l >= 0; --l) {
         double r[3], dr[3], d[3], dd[3], t[3], t2[3];
         f = l + 1;
@@ -146,6 +147,11 @@ static void rnea_tangent(const double *p, const c7_nek *K, const double *qd, con
         }
         dtau[l] = c7_dot3(dZ[l], K->t.nl[l]) + c7_dot3(K->k.z[l], dnn)
                   + ((!isq && l == j) ? p[C7_P_DAMPING + l] : 0.0);
+        if (!isq && l == j && p[C7_P_COULOMB + l] != 0.0) {
+            /* d/dqd of tau_c tanh(qd / v_eps); the armature term a qdd has none in q or qd */
+            double th = tanh(qd[l] / p[C7_P_VEPS]);
+            dtau[l] += p[C7_P_COULOMB + l] / p[C7_P_VEPS] * (1.0 - th * th);
+        }
     }
 }
 

@@ -197,6 +197,8 @@ static void crba_k(const double *p, const c7_kin *K, double *M)
             M[C7_NJ * i + j] = c7_dot3(K->z[i], n);
             M[C7_NJ * j + i] = M[C7_NJ * i + j];
         }
+        /* the reflected rotor inertia (0 without drives: M_jj + 0 is M_jj, bit for bit) */
+        M[C7_NJ * j + j] += p[C7_P_ARMATURE + j];
     }
 }
 
@@ -278,6 +280,14 @@ C7_ALWAYS_INLINE void rnea_k(const double *p, const c7_kin *K, const double *qd,
             memcpy(tr->nl[l], nl, sizeof nl);
         }
         tau[l] = c7_dot3(K->z[f - 1], nl) + p[C7_P_DAMPING + l] * qd[l];
+        /* the rotor's inertia and the gear's Coulomb friction, smoothed (docs/model.md#drives);
+         * skipped where zero, so that a model without drives keeps its bits and its speed */
+        if (p[C7_P_ARMATURE + l] != 0.0) {
+            tau[l] += p[C7_P_ARMATURE + l] * qdd[l];
+        }
+        if (p[C7_P_COULOMB + l] != 0.0) {
+            tau[l] += p[C7_P_COULOMB + l] * tanh(qd[l] / p[C7_P_VEPS]);
+        }
     }
 }
 

@@ -12,11 +12,13 @@
  *     z_{i-1} through the origin O_{i-1};
  *   - centres of mass and inertias are given in DH frame i, inertias about the centre of mass;
  *   - the equation of motion is
- *         M(q) qdd + C(q, qd) qd + g(q) + b .* qd = tau,
- *     with b the viscous joint damping (p[C7_P_DAMPING..]). M is eq. (21), g is eq. (22) and
- *     C is the Christoffel matrix of eq. (23). The damping term is NOT part of C or g; it
- *     appears only in c7_rnea (inverse dynamics: the joint torque needed), and hence in
- *     c7_forward_dynamics and c7_rk4_step.
+ *         (M(q) + diag(a)) qdd + C(q, qd) qd + g(q) + b .* qd + tau_c .* tanh(qd / v_eps) = tau,
+ *     with b the viscous joint damping (p[C7_P_DAMPING..]), a the drives' armature and tau_c
+ *     their Coulomb friction (zero without drives). M is eq. (21) (c7_mass_matrix returns
+ *     M + diag(a)), g is eq. (22) and C is the Christoffel matrix of eq. (23) (a is constant:
+ *     no Coriolis term). The friction terms are NOT part of C or g; they appear only in c7_rnea
+ *     (inverse dynamics: the joint torque needed), and hence in c7_forward_dynamics and
+ *     c7_rk4_step.
  *
  * The parameter layout is the one Model.c_params() (cobot7_env/model/params.py) produces.
  */
@@ -37,8 +39,11 @@ extern "C" {
 #define C7_P_COM      28        /* com[7][3], m, in DH frame i */
 #define C7_P_INERTIA  49        /* inertia[7][3][3], kg m^2, about the COM, DH frame i axes */
 #define C7_P_GRAVITY  112       /* gravity[3], m/s^2, base frame */
-#define C7_P_DAMPING  115       /* damping[7], N m s/rad (viscous, tau_f = -b qd) */
-#define C7_NPARAMS    122       /* total length of p */
+#define C7_P_DAMPING  115       /* damping[7], N m s/rad (viscous, tau_f = -b qd; joint + gear) */
+#define C7_P_ARMATURE 122       /* armature[7], kg m^2: reflected rotor inertia, added to M's diagonal */
+#define C7_P_COULOMB  129       /* coulomb[7], N m: gear Coulomb friction tau_c tanh(qd / v_eps) */
+#define C7_P_VEPS     136       /* v_eps, rad/s (> 0): the Coulomb law's smoothing speed */
+#define C7_NPARAMS    137       /* total length of p */
 
 /* Return codes. */
 #define C7_OK          0
@@ -101,7 +106,8 @@ int c7_jacobian(const double *p, const double *q, double *J);
 /* c7_fk and c7_jacobian from one evaluation of the frames (the same bits as the two calls). */
 int c7_fk_jacobian(const double *p, const double *q, double *T7, double *J);
 
-/* M: 7x7 joint-space mass matrix, eq. (21) (computed by the composite-rigid-body algorithm). */
+/* M: 7x7 joint-space mass matrix, eq. (21) (computed by the composite-rigid-body algorithm),
+ * with the armature p[C7_P_ARMATURE..] on its diagonal. */
 int c7_mass_matrix(const double *p, const double *q, double *M);
 
 /* g: 7 gravity torques, eq. (22): g = -sum_i m_i J_Ti^T g0. */
@@ -111,8 +117,8 @@ int c7_gravity(const double *p, const double *q, double *g);
  * by the Christoffel-consistent factorisation of Echeandia & Wensing (2021). No damping. */
 int c7_coriolis(const double *p, const double *q, const double *qd, double *C);
 
-/* tau: 7, recursive Newton-Euler inverse dynamics including viscous damping:
- * tau = M qdd + C qd + g + b .* qd. */
+/* tau: 7, recursive Newton-Euler inverse dynamics including the armature and the friction:
+ * tau = (M + diag(a)) qdd + C qd + g + b .* qd + tau_c .* tanh(qd / v_eps). */
 int c7_rnea(const double *p, const double *q, const double *qd, const double *qdd, double *tau);
 
 /* qdd: 7, forward dynamics qdd = M^{-1} (tau - C qd - g - b .* qd) by Cholesky.
@@ -151,7 +157,8 @@ int c7_damp_exact(const double *M, const double *b, double h, double *qd);
  * (h M^-1 f where b = 0). f = NULL gives c7_damp_exact's bits. Returns C7_OK or C7_ERR_NOT_PD. */
 int c7_damp_flow(const double *M, const double *b, double h, const double *f, double *qd);
 
-/* Whether p holds a damping b > 0 on some joint; if so, p0 = p with it zeroed and b its copy. */
+/* Whether p holds a damping b > 0 on some joint; if so, p0 = p with it zeroed and b its copy
+ * (the Coulomb friction stays in p0: smooth and bounded, the RK4 stages integrate it). */
 int c7_split_damping(const double *p, double *p0, double *b);
 
 /* Merge a payload point mass (kg, >= 0) at offset (3, m, in DH frame 7) into link 7 of p, in

@@ -215,7 +215,7 @@ class Arm:
         # A plant that takes its damping integrates the friction inside its physics, stably for any
         # b; another plant gets it as the torque -b qd of each tick's start, as before.
         if hasattr(self.plant, "set_damping"):
-            self.plant.set_damping(self.model.damping + v["joint_friction"])
+            self.plant.set_damping(self.model.joint_damping + v["joint_friction"])
             self._explicit_friction = None
         else:
             self._explicit_friction = self.friction

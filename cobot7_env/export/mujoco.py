@@ -15,8 +15,12 @@ What is carried over from the model (``Model``), and the choices made here:
 * inertials: ``model.body_inertials()`` (mass, COM and inertia about the COM in DH frame i, the
   payload point mass merged into link 7), given as each body's explicit ``fullinertia``; the
   geoms carry no mass (``inertiafromgeom`` false);
-* gravity ``model.gravity``; viscous damping ``model.damping`` as MuJoCo's joint damping (integrated
-  by the engine: explicitly under RK4, implicitly under implicitfast); no armature, no friction loss;
+* gravity ``model.gravity``; viscous damping ``model.joint_damping`` (the joint's and the gear's)
+  as MuJoCo's joint damping (integrated by the engine: explicitly under RK4, implicitly under
+  implicitfast); the drives' armature ``model.armature`` as MuJoCo's ``armature`` (the same
+  M + diag(a)); their Coulomb friction as ``frictionloss``, MuJoCo's friction-loss constraint,
+  which holds a joint at rest below tau_c where the model's smooth law tau_c tanh(qd / v_eps)
+  creeps (docs/model.md#drives; ``tests/plants/test_mujoco_drives.py`` measures the difference);
 * torque input: one ``motor`` actuator per joint (gear 1, ``ctrl`` = joint torque, N m), with no
   control or force limit, like PyBullet's TORQUE_CONTROL: saturation at tau_max is the
   controller's (the envs' ``Arm``), not the plant's;
@@ -148,9 +152,9 @@ def _arm_body(mj, parent, model: Model, i: int, mass, com, inertia, limit_stops:
         type=mj.mjtJoint.mjJNT_HINGE,
         pos=list(o_prev),
         axis=list(z_prev),
-        damping=float(model.damping[i]),
-        armature=0.0,
-        frictionloss=0.0,
+        damping=float(model.joint_damping[i]),
+        armature=float(model.armature[i]),
+        frictionloss=float(model.gear_coulomb[i]),
     )
     if limit_stops:
         joint.limited = mj.mjtLimited.mjLIMITED_TRUE

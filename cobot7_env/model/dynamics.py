@@ -2,13 +2,14 @@
 
 The equation of motion is
 
-    M(q) qdd + C(q, qd) qd + g(q) + b * qd = tau                                  (eq. 20 + damping)
+    M(q) qdd + C(q, qd) qd + g(q) + b * qd + tau_c * tanh(qd / v_eps) = tau     (eq. 20 + friction)
 
-with M the mass matrix of eq. (21), g the gravity torques of eq. (22), C the Christoffel
-Coriolis matrix of eq. (23) (so that Mdot - 2C is skew-symmetric) and b the viscous joint
-damping ``model.damping`` (zero by default; not in the paper). The damping term belongs to
-neither C nor g: it appears in :func:`rnea` (the joint torque needed for a motion) and hence in
-:func:`forward_dynamics` and :func:`rk4_step`.
+with M the mass matrix of eq. (21) plus the drives' armature on its diagonal, g the gravity
+torques of eq. (22), C the Christoffel Coriolis matrix of eq. (23) (so that Mdot - 2C is
+skew-symmetric), b the viscous joint damping ``model.joint_damping`` (the joints' and the gears')
+and tau_c the gears' Coulomb friction (docs/model.md#drives; all zero by default, not in the
+paper). The friction terms belong to neither C nor g: they appear in :func:`rnea` (the joint
+torque needed for a motion) and hence in :func:`forward_dynamics` and :func:`rk4_step`.
 
 Two implementations, which the tests hold equal to ~1e-10:
 
@@ -127,7 +128,8 @@ def _failure(fname: str, exc: Exception, call, inputs: dict, mention: tuple = ()
 
 
 def mass_matrix(model: Model, q) -> np.ndarray:
-    """M(q) (7, 7), eq. (21), kg m^2 (composite-rigid-body algorithm in C)."""
+    """M(q) (7, 7), eq. (21) with the drives' armature on its diagonal, kg m^2 (composite-rigid-
+    body algorithm in C)."""
     p, out, q = _params(model), np.empty((_N, _N)), _vec(q, "q")
     try:
         _c7.mass_matrix(p, q, out)
@@ -166,10 +168,11 @@ def compute_coriolis_matrix(model: Model, q, qd) -> np.ndarray:
 
 
 def rnea(model: Model, q, qd, qdd) -> np.ndarray:
-    """Inverse dynamics tau = M qdd + C qd + g + b * qd (7,), N m (recursive Newton-Euler).
+    """Inverse dynamics tau = M qdd + C qd + g + b * qd + tau_c * tanh(qd / v_eps) (7,), N m
+    (recursive Newton-Euler).
 
-    Includes the viscous joint damping b = ``model.damping``: tau is the torque the joint
-    actuators must supply.
+    Includes the viscous friction b = ``model.joint_damping`` and the drives' armature (in M) and
+    Coulomb friction tau_c: tau is the torque the joint actuators must supply.
     """
     p, out = _params(model), np.empty(_N)
     q, qd, qdd = _vec(q, "q"), _vec(qd, "qd"), _vec(qdd, "qdd")
@@ -183,7 +186,8 @@ def rnea(model: Model, q, qd, qdd) -> np.ndarray:
 
 
 def forward_dynamics(model: Model, q, qd, tau) -> np.ndarray:
-    """qdd = M^{-1} (tau - C qd - g - b * qd) (7,), rad/s^2 (Cholesky solve in C).
+    """qdd = M^{-1} (tau - C qd - g - b * qd - tau_c * tanh(qd / v_eps)) (7,), rad/s^2 (Cholesky
+    solve in C; M with the drives' armature).
 
     Raises PhysicsOverflowError if qdd is not finite, RuntimeError if M(q) is not positive definite.
     """
@@ -299,7 +303,7 @@ def _com_jacobians(T: np.ndarray, pc: np.ndarray) -> np.ndarray:
 
 
 def mass_matrix_ref(model: Model, q) -> np.ndarray:
-    """Eq. (21): M = sum_i m_i J_Ti^T J_Ti + J_Ri^T R_i I_Ci R_i^T J_Ri."""
+    """Eq. (21): M = sum_i m_i J_Ti^T J_Ti + J_Ri^T R_i I_Ci R_i^T J_Ri, + diag(armature)."""
     q = _vec_ref(q, "q")
     T, mass, pc, Ic = _link_terms(model, q)
     J = _com_jacobians(T, pc)
@@ -307,6 +311,8 @@ def mass_matrix_ref(model: Model, q) -> np.ndarray:
     for i in range(_N):
         JT, JR = J[i, :3], J[i, 3:]
         M += mass[i] * JT.T @ JT + JR.T @ Ic[i] @ JR
+    if model.has_drives:  # the rotors' reflected inertia (docs/model.md#drives)
+        M += np.diag(model.armature)
     return M
 
 
@@ -367,8 +373,13 @@ def coriolis_ref(model: Model, q, qd) -> np.ndarray:
 
 
 def rnea_ref(model: Model, q, qd, qdd) -> np.ndarray:
-    """tau = M qdd + C qd + g + b * qd from the references of eqs. (21)-(23)."""
+    """tau = M qdd + C qd + g + b * qd + tau_c * tanh(qd / v_eps) from the references of eqs.
+    (21)-(23) (M with the armature, b the joints' and the gears' viscous friction)."""
     q, qd, qdd = _vec_ref(q, "q"), _vec_ref(qd, "qd"), _vec_ref(qdd, "qdd")
-    return (
-        mass_matrix_ref(model, q) @ qdd + coriolis_ref(model, q, qd) @ qd + gravity_ref(model, q) + model.damping * qd
+    tau = (
+        mass_matrix_ref(model, q) @ qdd
+        + coriolis_ref(model, q, qd) @ qd
+        + gravity_ref(model, q)
+        + model.joint_damping * qd
     )
+    return tau + model.gear_coulomb * np.tanh(qd / model.coulomb_velocity) if model.has_drives else tau

@@ -20,6 +20,8 @@ _Model = Any
 
 N_JOINTS = 7
 DATA_FILE = Path(__file__).resolve().parents[1] / "data" / "cobot7.toml"
+#: The shipped example with drive trains (docs/model.md#drives): DATA_FILE plus a [drives] table.
+DRIVES_FILE = DATA_FILE.with_name("cobot7_drives.toml")
 VARIANTS = ("default", "paper")
 _INF, _2PI = math.inf, 2 * math.pi
 
@@ -57,6 +59,12 @@ RANGES = (
     Range("payload_mass", "payload.mass", "kg", 0, hi=1000),
     Range("payload_offset[k]", "payload.offset[k]", "m", lo=-10, hi=10),
     Range("damping[i]", "damping.b[i]", "N m s/rad", 0, hi=1e4),
+    Range("gear_ratio[i]", "drives.gear_ratio[i]", "1", 0, True, hi=1e4),
+    Range("rotor_inertia[i]", "drives.rotor_inertia[i]", "kg m^2", 0, hi=1),
+    Range("motor_tau_max[i]", "drives.motor_tau_max[i]", "N m", 0, True),
+    Range("gear_viscous[i]", "drives.viscous[i]", "N m s/rad", 0, hi=1e4),
+    Range("gear_coulomb[i]", "drives.coulomb[i]", "N m", 0, hi=1000),
+    Range("coulomb_velocity", "drives.coulomb_velocity", "rad/s", 0, True, hi=10),
 )
 
 
@@ -93,7 +101,15 @@ _SHAPES = {
     "payload_mass": (),
     "payload_offset": (3,),
     "damping": (7,),
+    "gear_ratio": (7,),
+    "rotor_inertia": (7,),
+    "motor_tau_max": (7,),
+    "gear_viscous": (7,),
+    "gear_coulomb": (7,),
+    "coulomb_velocity": (),
 }
+#: Model fields that are one number, not an array.
+SCALARS = ("payload_mass", "coulomb_velocity")
 
 
 def _num(x: float, deg: bool = False) -> str:
@@ -235,16 +251,37 @@ _FILE = {
     "payload_mass": ("payload", "mass"),
     "payload_offset": ("payload", "offset"),
     "damping": ("damping", "b"),
+    "gear_ratio": ("drives", "gear_ratio"),
+    "rotor_inertia": ("drives", "rotor_inertia"),
+    "motor_tau_max": ("drives", "motor_tau_max"),
+    "gear_viscous": ("drives", "viscous"),
+    "gear_coulomb": ("drives", "coulomb"),
+    "coulomb_velocity": ("drives", "coulomb_velocity"),
 }
 _TABLES = {t: tuple(k for tt, k in _FILE.values() if tt == t) for t, _ in _FILE.values()}
 _DEFAULTS: dict[str, dict[str, Any]] = {
     "payload": {"mass": 0.0, "offset": [0.0] * 3},
     "damping": {"b": [0.0] * N_JOINTS},
+    # No drive trains (the paper's model): direct drives without rotor, limit or friction.
+    "drives": {"gear_ratio": [1.0] * N_JOINTS, "rotor_inertia": [0.0] * N_JOINTS},
 }
-#: Keys a table may leave out, with their values (the table itself is required).
-_OPTIONAL: dict[str, dict[str, Any]] = {"limits": {"qd_limit": [math.inf] * N_JOINTS}}
+#: Keys a table may leave out, with their values (the table itself is required, or in _DEFAULTS).
+#: coulomb_velocity: the smoothing speed v_eps of the Coulomb law tau_c tanh(qd / v_eps)
+#: (docs/model.md#drives): 0.01 rad/s, a hundredth of the paths' joint speeds, so that the law is
+#: within 2 % of tau_c sign(qd) beyond 0.023 rad/s.
+_OPTIONAL: dict[str, dict[str, Any]] = {
+    "limits": {"qd_limit": [math.inf] * N_JOINTS},
+    "drives": {
+        "motor_tau_max": [math.inf] * N_JOINTS,
+        "viscous": [0.0] * N_JOINTS,
+        "coulomb": [0.0] * N_JOINTS,
+        "coulomb_velocity": 0.01,
+    },
+}
+#: Keys a table must give where the file has it (its absence defaults them).
+_GIVEN = {"drives": ("gear_ratio", "rotor_inertia")}
 #: Fields whose entries may be +inf (none): every other number must be finite.
-UNBOUNDED = ("qd_limit",)
+UNBOUNDED = ("qd_limit", "motor_tau_max")
 _TOP_KEYS = ("name", "version", "link", *_TABLES, "control", "clik", "cases")  # last 3: spec.py's
 _LINK_KEYS = ("mass", "com", "inertia", "inertia_paper")
 
@@ -298,6 +335,10 @@ def _read(raw: Any, inertia_key: str) -> dict[str, Any]:
                 f"missing table [{t}]" if table is None else f"{t} = {_short(table)}: expected a [{t}] table"
             )
         _known(table, keys, f"{t}.")
+        if t in raw:
+            for key in _GIVEN.get(t, ()):
+                if key not in table:
+                    raise ModelError(f"missing key '{t}.{key}'")
         tables[t] = {**_DEFAULTS.get(t, {}), **_OPTIONAL.get(t, {}), **table}
     fields: dict[str, Any] = {"name": name, **_links(raw, inertia_key)}
     for field, (t, key) in _FILE.items():

@@ -34,9 +34,15 @@ the Model's units (rad where the file has degrees). "required" is physics and al
     payload_mass        payload.mass                       kg        >= 0     <= 1000
     payload_offset[k]   payload.offset[k]                  m                  -10 .. 10
     damping[i]          damping.b[i]                       N m s/rad >= 0     <= 10000
+    gear_ratio[i]       drives.gear_ratio[i]               1         > 0      <= 10000
+    rotor_inertia[i]    drives.rotor_inertia[i]            kg m^2    >= 0     <= 1
+    motor_tau_max[i]    drives.motor_tau_max[i]            N m       > 0
+    gear_viscous[i]     drives.viscous[i]                  N m s/rad >= 0     <= 10000
+    gear_coulomb[i]     drives.coulomb[i]                  N m       >= 0     <= 1000
+    coulomb_velocity    drives.coulomb_velocity            rad/s     > 0      <= 10
     =================== ================================== ========= ======== =============
 
-Every number is also finite (``qd_limit`` may be inf: no limit) and each inertia symmetric.
+Every number is also finite (``qd_limit`` and ``motor_tau_max`` may be inf: no limit) and each inertia symmetric.
 "moment": its principal moments (the file gives them as the diagonal); "triangle": the two smaller
 moments' sum less the largest, which no real body has negative (PyBullet zeroes such an inertia);
 Table 3 as printed breaks it on links 2 and 3 (docs/model.md#robot), so the ``paper`` variant is
@@ -54,6 +60,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import Cobot7TypeError, ModelError, one_of_error, require_one_of
+from . import modelfile
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -70,7 +77,9 @@ class Model:
     Attributes:
         d, a, alpha: DH parameters (size 7), m, m, rad; theta_i = q_i (eq. 1).
         q_min, q_max: joint limits (size 7), rad.
-        tau_max: torque limits (size 7), N m.  qd_max: the joint speeds' scale in the
+        tau_max: the joint torque limits (size 7), N m: ``limits.tau_max``, and where the model
+            has drives min(limits.tau_max, gear_ratio * motor_tau_max) (the constructor takes
+            the minimum, so ``replace`` keeps it).  qd_max: the joint speeds' scale in the
             observation (size 7), rad/s, not a limit.
         qd_limit: the hard joint-speed limit every plant holds (size 7), rad/s: at the end of
             every tick each joint's speed is clipped to [-qd_limit, qd_limit] and its travel over
@@ -80,6 +89,11 @@ class Model:
         gravity: (3,), m/s^2, base frame.
         payload_mass: kg, a point mass at ``payload_offset`` (3,), m, in frame 7.
         damping: viscous joint damping (size 7), N m s/rad.
+        gear_ratio, rotor_inertia, motor_tau_max, gear_viscous, gear_coulomb: the drive trains
+            (size 7; docs/model.md#drives): gear ratio (joint turns per rotor turn, inverted),
+            rotor inertia kg m^2 (reflected as the armature ratio^2 rotor_inertia), motor torque
+            limit N m (inf: none), viscous N m s/rad and Coulomb N m gear friction at the joint.
+        coulomb_velocity: v_eps of the smoothed Coulomb law tau_c tanh(qd / v_eps), rad/s.
         variant: "default" (realisable inertias) or "paper" (Table 3 as printed).
         check_ranges: whether the "plausible" ranges of :data:`RANGES` are enforced (the
             "required" ones always are); ``replace`` keeps it unless given.
@@ -102,6 +116,12 @@ class Model:
     payload_mass: float = 0.0
     payload_offset: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3))
     damping: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(N_JOINTS))
+    gear_ratio: np.ndarray = dataclasses.field(default_factory=lambda: np.ones(N_JOINTS))
+    rotor_inertia: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(N_JOINTS))
+    motor_tau_max: np.ndarray = dataclasses.field(default_factory=lambda: np.full(N_JOINTS, np.inf))
+    gear_viscous: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(N_JOINTS))
+    gear_coulomb: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(N_JOINTS))
+    coulomb_velocity: float = 0.01
     check_ranges: bool = True
 
     def __post_init__(self) -> None:
@@ -113,7 +133,7 @@ class Model:
             raise ModelError(f"check_ranges = {_short(self.check_ranges)}: expected True or False")
         for field, shape in _SHAPES.items():
             arr = _numbers(getattr(self, field), shape, field, inf=field in UNBOUNDED)
-            object.__setattr__(self, field, float(arr) if field == "payload_mass" else arr)
+            object.__setattr__(self, field, float(arr) if field in modelfile.SCALARS else arr)
         asymmetric = np.abs(self.inertia - self.inertia.transpose(0, 2, 1)).max(axis=(1, 2)) > 1e-15
         if asymmetric.any():
             i = int(np.argmax(asymmetric))
@@ -123,6 +143,10 @@ class Model:
             err = ModelError(violation.message())
             err._violation = violation  # from_dict renames the entry in the file's terms
             raise err
+        if np.isfinite(self.motor_tau_max).any():  # the joint limit the motor allows through its gear
+            limit = np.minimum(self.tau_max, self.gear_ratio * self.motor_tau_max)
+            limit.setflags(write=False)
+            object.__setattr__(self, "tau_max", limit)
 
     # --- construction ---------------------------------------------------------------------
     @classmethod
@@ -173,6 +197,40 @@ class Model:
     def q_mid(self) -> np.ndarray:
         return 0.5 * (self.q_min + self.q_max)
 
+    @property
+    def armature(self) -> np.ndarray:
+        """The rotors' inertia reflected to the joints, gear_ratio^2 rotor_inertia (7,), kg m^2:
+        added to M's diagonal (the rotor's own gyroscopic terms neglected, as MuJoCo's armature)."""
+        return self.gear_ratio**2 * self.rotor_inertia
+
+    @property
+    def joint_damping(self) -> np.ndarray:
+        """The joints' whole viscous friction, damping + gear_viscous (7,), N m s/rad."""
+        return self.damping + self.gear_viscous
+
+    @property
+    def has_drives(self) -> bool:
+        """Whether the drive trains change the dynamics (armature, gear friction) or the torque
+        limit; a [drives] table of gear ratios alone does not."""
+        return bool(
+            self.rotor_inertia.any()
+            or self.gear_viscous.any()
+            or self.gear_coulomb.any()
+            or np.isfinite(self.motor_tau_max).any()
+        )
+
+    def without_drives(self) -> Model:
+        """This model without its drive trains (the paper's model): what a controller that does
+        not know them computes with. Keeps the file's tau_max, the joint limit of this model."""
+        n = N_JOINTS
+        return self.replace(
+            gear_ratio=np.ones(n),
+            rotor_inertia=np.zeros(n),
+            motor_tau_max=np.full(n, np.inf),
+            gear_viscous=np.zeros(n),
+            gear_coulomb=np.zeros(n),
+        )
+
     def body_inertials(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Masses (7,), centres of mass (7, 3) and inertias about them (7, 3, 3), each link in its
         own DH frame, with the payload point mass merged into link 7 (parallel-axis theorem)."""
@@ -196,7 +254,19 @@ class Model:
             mass, com, inertia = self.body_inertials()
             cached = np.ascontiguousarray(
                 np.concatenate(
-                    [self.d, self.a, self.alpha, mass, com.ravel(), inertia.ravel(), self.gravity, self.damping]
+                    [
+                        self.d,
+                        self.a,
+                        self.alpha,
+                        mass,
+                        com.ravel(),
+                        inertia.ravel(),
+                        self.gravity,
+                        self.joint_damping,
+                        self.armature,
+                        self.gear_coulomb,
+                        [self.coulomb_velocity],
+                    ]
                 ),
                 dtype=np.float64,
             )

@@ -35,7 +35,7 @@ class IdealPlant(PlantBase):
         self.model, self.dt = model, float(dt)
         self._stops = LimitStops(model) if self.limit_stops else None
         self._params = model.c_params().copy()  # set_damping writes its damping
-        self.damping = np.array(model.damping, dtype=np.float64)
+        self.damping = np.array(model.joint_damping, dtype=np.float64)  # the joints' and the gears'
         self._bounds = np.concatenate([model.q_min, model.q_max]).astype(np.float64)
         self._qd_limit = np.array(model.qd_limit, dtype=np.float64)
         self.q, self.qd = np.zeros(N_JOINTS), np.zeros(N_JOINTS)
@@ -67,7 +67,8 @@ class IdealPlant(PlantBase):
         if stops is not None and n > 0:
             stops.contacts = contacts
         if done < n:  # tick ``done`` overflowed: dyn.rk4_step raises its PhysicsOverflowError
-            dyn.rk4_step(self.model.replace(damping=self.damping), self.q, self.qd, tau, self.dt)
+            plain = self.model.replace(damping=self.damping, gear_viscous=np.zeros(N_JOINTS))
+            dyn.rk4_step(plain, self.q, self.qd, tau, self.dt)
             raise PhysicsOverflowError(  # the split step overflowed where the plain one does not
                 f"the ideal plant's tick from q = {self.q.tolist()}, qd = {self.qd.tolist()} under "
                 f"tau = {tau.tolist()} overflowed float64 (damping {self.damping.tolist()})"

@@ -70,7 +70,7 @@ class MujocoPlant(PlantBase):
         self._warnings = self._d.warning.number
         self._bad = tuple(int(w) for w in (warn.mjWARN_BADQPOS, warn.mjWARN_BADQVEL, warn.mjWARN_BADQACC))
         self._steps, self._diverged = 0, False
-        self.damping = np.array(model.damping, dtype=np.float64)
+        self.damping = np.array(model.joint_damping, dtype=np.float64)
         self._qd_limit = speed_limit(model)  # held after each mj_step: MuJoCo has no such limit
 
     def reset(self, q0, qd0=None) -> None:

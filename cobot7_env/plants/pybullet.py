@@ -226,8 +226,11 @@ class PyBulletPlant(PlantBase):
     plant (:func:`~.base.hold_speed_limit` after every tick: ``getJointStates`` before and after
     it, and ``resetJointState`` for a joint that outran it; a cost only where a limit is set).
 
+    Drive trains: PyBullet has no armature, so a model with drives (``model.has_drives``) is
+    refused (the other plants represent them).
+
     Args:
-        model: the plant's model (payload included). dt: the tick, s.
+        model: the plant's model (payload included; no drives). dt: the tick, s.
         gui: open the PyBullet GUI instead of DIRECT (needs a display).
         limit_stops: True (the only value): the URDF's joint limits are held.
     """
@@ -237,6 +240,11 @@ class PyBulletPlant(PlantBase):
             raise Cobot7ValueError(
                 "limit_stops: PyBullet always holds the URDF's joint limits, expected "
                 "True, got False (the ideal plant and the FMU run without stops)"
+            )
+        if model.has_drives:  # before any state: no client is connected
+            raise Cobot7ValueError(
+                "model: the pybullet plant cannot represent the model's drive trains ([drives]: PyBullet "
+                'has no armature); use plant="mujoco", "ideal" or "fmu", or a model without [drives]'
             )
         self.model, self.dt, self.gui = model, float(dt), bool(gui)
         self.limit_stops = True

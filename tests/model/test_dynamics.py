@@ -279,7 +279,7 @@ def test_c7_params_layout_matches_header():
     model = MODELS["payload"]
     p = dyn._params(model)
     mass, com, inertia = model.body_inertials()
-    assert p.shape == (_c7.NPARAMS,) == (122,)
+    assert p.shape == (_c7.NPARAMS,) == (137,)
     np.testing.assert_array_equal(p[_c7.P_D:_c7.P_D + 7], model.d)
     np.testing.assert_array_equal(p[_c7.P_A:_c7.P_A + 7], model.a)
     np.testing.assert_array_equal(p[_c7.P_ALPHA:_c7.P_ALPHA + 7], model.alpha)
@@ -386,7 +386,7 @@ def test_c7_buffer_checks():
         _c7.mass_matrix(p, [0.5] * 7, out)
     with pytest.raises(TypeError, match="float64"):
         _c7.mass_matrix(p, q.astype(np.float32), out)
-    with pytest.raises(ValueError, match="params must hold 122"):
+    with pytest.raises(ValueError, match="params must hold 137"):
         _c7.mass_matrix(p[:-1], q, out)
     with pytest.raises(ValueError, match="out must hold 49"):
         _c7.mass_matrix(p, q, np.empty(7))

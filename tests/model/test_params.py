@@ -19,6 +19,7 @@ from hypothesis import strategies as st
 
 from cobot7_env.errors import Cobot7TypeError
 from cobot7_env.model import DATA_FILE, Model, ModelError, modelfile, params, tomllib
+from cobot7_env.model._core import _c7
 
 with open(DATA_FILE, "rb") as _fh:
     RAW = tomllib.load(_fh)
@@ -69,7 +70,11 @@ def test_toml_writer_round_trips_the_shipped_file():
 @pytest.mark.parametrize("variant", ["default", "paper"])
 def test_shipped_numbers_are_bit_identical(variant):
     model = Model.load(variant=variant)
-    assert hashlib.sha256(model.c_params().tobytes()).hexdigest() == C_PARAMS_SHA256[variant]
+    p = model.c_params()
+    # the layout before [drives] (issue 29) is hashed; the drives' tail of a model without them is
+    # no armature, no Coulomb friction and the default v_eps
+    assert hashlib.sha256(p[: _c7.P_ARMATURE].tobytes()).hexdigest() == C_PARAMS_SHA256[variant]
+    assert p[_c7.P_ARMATURE :].tolist() == [0.0] * 14 + [0.01]
     assert model.check_ranges is True
 
 
