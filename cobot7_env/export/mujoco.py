@@ -20,7 +20,7 @@ What is carried over from the model (``Model``), and the choices made here:
   implicitfast); the drives' armature ``model.armature`` as MuJoCo's ``armature`` (the same
   M + diag(a)); their Coulomb friction as ``frictionloss``, MuJoCo's friction-loss constraint,
   which holds a joint at rest below tau_c where the model's smooth law tau_c tanh(qd / v_eps)
-  creeps (docs/model.md#drives; ``tests/plants/test_mujoco_drives.py`` measures the difference);
+  creeps (docs/model.md#drives; ``tests/plants/test_drives.py`` measures the difference);
 * torque input: one ``motor`` actuator per joint (gear 1, ``ctrl`` = joint torque, N m), with no
   control or force limit, like PyBullet's TORQUE_CONTROL: saturation at tau_max is the
   controller's (the envs' ``Arm``), not the plant's;

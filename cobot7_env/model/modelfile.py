@@ -162,9 +162,10 @@ class _RangeViolation(NamedTuple):
         hint = "; check_ranges=False lifts this bound" if self.plausible else ""
         if 0 < self.value < _TINY:
             hint = f" (a subnormal number, below {_TINY:.3g}: its inverse overflows)"
+        unit = "" if unit == "1" else f" {unit}"  # a ratio: no unit to print
         return (
-            f"{_label(self.row, self.idx, file_key)} = {_num(self.value, deg)} {unit}: expected "
-            f"{what} {_bounds(self.row, self.plausible, deg)} {unit}{hint}"
+            f"{_label(self.row, self.idx, file_key)} = {_num(self.value, deg)}{unit}: expected "
+            f"{what} {_bounds(self.row, self.plausible, deg)}{unit}{hint}"
         )
 
 
