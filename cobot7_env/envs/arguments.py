@@ -168,6 +168,12 @@ NEWEST: tuple[Argument, ...] = (
         "tuple",
     ),
     Argument("image_size", DEFAULT_IMAGE_SIZE, "camera image side, pixels, or (height, width)", "int | tuple"),
+    _arm(
+        "nominal_drives",
+        "bool",
+        "whether the controllers' and the expert's nominal model knows the model's drive trains "
+        "([drives], docs/model.md#drives); False: a realistic mismatch, the plant keeps them",
+    ),
 )
 
 #: Every shared argument; an env's Arguments must hold those of HEAD and TAIL (NEWEST's are appended).

@@ -79,6 +79,9 @@ class ArmConfig:
         physics_hz: physics rate, Hz (docs/model.md#gains: 1 kHz).
         joint_limits: "terminate" (a joint beyond its limit ends the episode) or "enforce" (the
             plant's limit stops hold the joints; the episode goes on) (see the module docstring).
+        nominal_drives: whether the nominal model of the controllers and the expert knows the
+            model's drive trains (docs/model.md#drives); False: ``model.without_drives()``, a
+            realistic mismatch (the plant keeps them). No effect on a model without drives.
     """
 
     control: str = "torque"
@@ -88,9 +91,13 @@ class ArmConfig:
     max_angular_speed: float = 1.0
     physics_hz: float = 1000.0
     joint_limits: str = DEFAULT_JOINT_LIMITS
+    nominal_drives: bool = True
 
     def __post_init__(self):
         check_joint_limits(self.joint_limits)
+        if not isinstance(self.nominal_drives, (bool, np.bool_)):
+            got = self.nominal_drives
+            raise Cobot7TypeError(f"nominal_drives: expected True or False, got {got!r} ({type(got).__name__})")
         if isinstance(self.residual_fraction, (list, tuple, np.ndarray)):
             object.__setattr__(self, "residual_fraction", per_joint_fraction(self.residual_fraction))
         for name in ("action_rate_hz", "residual_fraction", "max_linear_speed", "max_angular_speed", "physics_hz"):
@@ -137,7 +144,9 @@ class Arm:
     """The arm, driven at ``config.physics_hz`` by the chosen control mode.
 
     Args:
-        model: the nominal model (the controllers' and the expert's).
+        model: the nominal model (the controllers' and the expert's; with
+            ``config.nominal_drives=False`` its :meth:`~cobot7_env.model.params.Model.without_drives`,
+            ``self.nominal``) and the plant's.
         config: the control mode and its scales (:class:`ArmConfig`).
         mismatch: the plant differences (payload, friction, noise) and their randomisation.
         plant: a registered plant name (:func:`cobot7_env.plants.base.plant_names`).
@@ -167,8 +176,10 @@ class Arm:
         self.plant_name, self.plant_options = plant, plant_options
         self.joint_limits = config.joint_limits
         self.control, self.dt, self.n_ticks = self.config.control, self.config.dt, self.config.n_ticks
-        self.controller = ComputedTorqueController(model, saturate=False)  # the modes' and the expert's
-        self.mode = MODES[self.control](model, self.controller, self.config)
+        # the controllers' and the expert's model: the drives known or not (the plant has them)
+        self.nominal = model if config.nominal_drives or not model.has_drives else model.without_drives()
+        self.controller = ComputedTorqueController(self.nominal, saturate=False)  # the modes' and the expert's
+        self.mode = MODES[self.control](self.nominal, self.controller, self.config)
         self.action_size, self.action_space = self.mode.action_size, self.mode.action_space
         self.plant: Plant | None = None  # made by reset()
         self._plant_key: tuple | None = None  # the payload in the plant

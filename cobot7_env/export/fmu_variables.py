@@ -13,6 +13,7 @@ import numpy as np
 
 from ..errors import FmuBuildError
 from ..model.params import N_JOINTS, Model
+from .fmu_drive_rows import drive_parameter_rows
 from .fmu_spec import FmuSpec
 from .fmu_stop_rows import stop_indicator_rows, stop_parameter_rows
 
@@ -45,6 +46,7 @@ UNITS = {
     "N.m.s/rad": {"kg": 1, "m": 2, "s": -1, "rad": -1},
     "m": {"m": 1},
     "kg": {"kg": 1},
+    "kg.m2": {"kg": 1, "m": 2},
     "m/s2": {"m": 1, "s": -2},
     "1/s": {"s": -1},
     "1/s2": {"s": -2},
@@ -309,6 +311,7 @@ def variables(model: Model | None = None) -> list[Variable]:
     q0 = np.radians(SPEC_START_Q_DEG["line"])
     rows = _state_rows(N_JOINTS) + _input_output_rows(N_JOINTS) + _parameter_rows(model, q0, N_JOINTS)
     rows += stop_parameter_rows(model, N_JOINTS) + stop_indicator_rows(N_JOINTS)
+    rows += drive_parameter_rows(model, N_JOINTS)  # last: every value reference before is as it was
     return [Variable(vr=k, **row) for k, row in enumerate(rows)]
 
 

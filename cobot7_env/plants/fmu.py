@@ -152,6 +152,15 @@ class FmuPlant(PlantBase):
                 f"fmu_path: {path} has no limit_stops parameter (an FMU built before the FMU's own "
                 "stops); rebuild it with `cobot7 fmu build`"
             )
+        drives = "gear_viscous[1]" in vrs  # an FMU built before the drives has none
+        if self._model.has_drives and not drives:
+            shutil.rmtree(tmp, ignore_errors=True)
+            raise Cobot7ValueError(
+                f"fmu_path: {path} has no drive parameters (an FMU built before the drive trains) but "
+                "the model has drives; rebuild it with `cobot7 fmu build`"
+            )
+        # set_damping's b is the joints' whole viscous friction: the gears' share is in it
+        self._vr_gear_viscous = arr([f"gear_viscous[{i + 1}]" for i in range(_N)]) if drives else None
         stops = ["limit_stops"] + [f"q_{s}[{i + 1}]" for s in ("min", "max") for i in range(_N)]
         self._vr_stops = arr(stops) if self.limit_stops else None
         self.damping: np.ndarray | None = None  # None: the FMU's own damping parameters
@@ -186,6 +195,8 @@ class FmuPlant(PlantBase):
         if self.damping is not None:
             b = (ctypes.c_double * _N)(*self.damping.tolist())
             fmu.fmi2SetReal(fmu.component, self._vr_damping, _N, b)
+            if self._vr_gear_viscous is not None:
+                fmu.fmi2SetReal(fmu.component, self._vr_gear_viscous, _N, (ctypes.c_double * _N)())
         if self._vr_stops is not None:
             stops = (ctypes.c_double * (2 * _N + 1))(1.0, *self._model.q_min, *self._model.q_max)
             fmu.fmi2SetReal(fmu.component, self._vr_stops, 2 * _N + 1, stops)
@@ -198,8 +209,9 @@ class FmuPlant(PlantBase):
         self._initialized = True
 
     def set_damping(self, b) -> None:
-        """The joints' viscous damping b (7,), N m s/rad (>= 0): the FMU's ``damping`` parameters,
-        from the next tick on (an initialised FMU restarts at its state, as at a stop). Its
+        """The joints' viscous damping b (7,), N m s/rad (>= 0; with drives the gears' viscous
+        friction included, which the FMU's ``gear_viscous`` then leaves to it): the FMU's
+        ``damping`` parameters, from the next tick on (an initialised FMU restarts at its state, as at a stop). Its
         Co-Simulation step integrates the damping exactly, half a step on either side of the RK4
         step (fmu/src/solver.c), as the ideal plant does: the same bits."""
         b = check_damping(b)

@@ -43,12 +43,18 @@ STATIC_CHECK(gravity, vr_gravity3 - vr_gravity1 == 2);
 STATIC_CHECK(q_min, vr_q_min7 - vr_q_min1 == C7_NJ - 1);
 STATIC_CHECK(q_max, vr_q_max7 - vr_q_max1 == C7_NJ - 1);
 STATIC_CHECK(stop_indicator, vr_stop_indicator14 - vr_stop_indicator1 == NZ - 1);
-/* the parameters are one block, q0_1 .. step_size, then the stops' limit_stops .. q_max7, and the
- * event indicators are the last value references */
+STATIC_CHECK(gear_ratio, vr_gear_ratio7 - vr_gear_ratio1 == C7_NJ - 1);
+STATIC_CHECK(rotor_inertia, vr_rotor_inertia7 - vr_rotor_inertia1 == C7_NJ - 1);
+STATIC_CHECK(gear_viscous, vr_gear_viscous7 - vr_gear_viscous1 == C7_NJ - 1);
+STATIC_CHECK(gear_coulomb, vr_gear_coulomb7 - vr_gear_coulomb1 == C7_NJ - 1);
+/* the parameters are one block, q0_1 .. step_size, then the stops' limit_stops .. q_max7, then
+ * the event indicators, then the drives' parameters gear_ratio1 .. coulomb_velocity, the last
+ * value references (docs/model.md#drives) */
 STATIC_CHECK(parameters, vr_q0_1 > vr_ee_phi && vr_limit_stops == vr_step_size + 1 &&
                          vr_q_min1 == vr_limit_stops + 1 && vr_q_max1 == vr_q_min7 + 1 &&
                          vr_stop_indicator1 == vr_q_max7 + 1 &&
-                         vr_stop_indicator14 == N_VALUE_REFERENCES - 1);
+                         vr_gear_ratio1 == vr_stop_indicator14 + 1 &&
+                         vr_coulomb_velocity == N_VALUE_REFERENCES - 1);
 STATIC_CHECK(nz, NZ == 2 * C7_NJ);
 
 #define M(v) (comp->s.modelData.v)
@@ -66,7 +72,7 @@ static const char *variableName(ValueReference vr)
 
 static int isParameter(ValueReference vr)
 {
-    return vr >= vr_q0_1 && vr <= vr_q_max7;
+    return (vr >= vr_q0_1 && vr <= vr_q_max7) || IN_RANGE(vr, vr_gear_ratio1, vr_coulomb_velocity);
 }
 
 /* The storage of a variable, or NULL (time, unknown value references). */
@@ -91,6 +97,14 @@ static double *variable(ModelData *md, ValueReference vr)
     if (IN_RANGE(vr, vr_q_max1, vr_q_max7)) return &md->q_max[vr - vr_q_max1];
     if (IN_RANGE(vr, vr_stop_indicator1, vr_stop_indicator14))
         return &md->stop_indicator[vr - vr_stop_indicator1];
+    if (IN_RANGE(vr, vr_gear_ratio1, vr_gear_ratio7)) return &md->gear_ratio[vr - vr_gear_ratio1];
+    if (IN_RANGE(vr, vr_rotor_inertia1, vr_rotor_inertia7))
+        return &md->rotor_inertia[vr - vr_rotor_inertia1];
+    if (IN_RANGE(vr, vr_gear_viscous1, vr_gear_viscous7))
+        return &md->gear_viscous[vr - vr_gear_viscous1];
+    if (IN_RANGE(vr, vr_gear_coulomb1, vr_gear_coulomb7))
+        return &md->gear_coulomb[vr - vr_gear_coulomb1];
+    if (vr == vr_coulomb_velocity) return &md->coulomb_velocity;
     return NULL;
 }
 
@@ -101,10 +115,18 @@ static double *variable(ModelData *md, ValueReference vr)
  * 0 for a parameter that only has to be finite. */
 static int parameterRange(ValueReference vr, double *lo, double *hi, const char **unit)
 {
-    if (vr == vr_payload_mass || IN_RANGE(vr, vr_damping1, vr_damping7)) {
+    if (vr == vr_payload_mass || IN_RANGE(vr, vr_damping1, vr_damping7) ||
+        IN_RANGE(vr, vr_gear_viscous1, vr_gear_viscous7)) {
         *lo = 0.0;
         *hi = HUGE_VAL;
         *unit = vr == vr_payload_mass ? "kg" : "N.m.s/rad";
+        return 1;
+    }
+    if (IN_RANGE(vr, vr_rotor_inertia1, vr_rotor_inertia7) ||
+        IN_RANGE(vr, vr_gear_coulomb1, vr_gear_coulomb7)) {
+        *lo = 0.0;
+        *hi = HUGE_VAL;
+        *unit = vr <= vr_rotor_inertia7 ? "kg.m2" : "N.m";
         return 1;
     }
     if (vr == vr_limit_stops) {
@@ -122,6 +144,15 @@ static int parameterRange(ValueReference vr, double *lo, double *hi, const char 
     return 0;
 }
 
+/* The parameters that must be > 0, with their unit, or NULL: a gear ratio (the armature is its
+ * square; a sign would turn the motor against the joint) and the Coulomb law's v_eps (a divisor). */
+static const char *positiveUnit(ValueReference vr)
+{
+    if (IN_RANGE(vr, vr_gear_ratio1, vr_gear_ratio7)) return "";
+    if (vr == vr_coulomb_velocity) return "rad/s";
+    return NULL;
+}
+
 /* 1 if value obeys the rule of parameter vr: finite, and within its range if it has one. */
 static int parameterValid(ValueReference vr, double value)
 {
@@ -129,6 +160,9 @@ static int parameterValid(ValueReference vr, double value)
     const char *unit;
     if (vr == vr_limit_stops) {
         return value == 0.0 || value == 1.0;  /* a switch: off or on */
+    }
+    if (positiveUnit(vr)) {
+        return isFiniteReal(value) && value > 0.0;
     }
     return isFiniteReal(value) &&
            (!parameterRange(vr, &lo, &hi, &unit) || (value >= lo && value <= hi));
@@ -146,6 +180,8 @@ static Status refuseParameter(ModelInstance *comp, const char *where, ValueRefer
     } else if (vr == vr_limit_stops) {
         logError(comp, "%s: %s = %g must be 0 (free joints) or 1 (joint-limit stops).", where,
                  name, value);
+    } else if ((unit = positiveUnit(vr)) != NULL) {
+        logError(comp, "%s: %s = %g%s%s must be > 0.", where, name, value, *unit ? " " : "", unit);
     } else if (parameterRange(vr, &lo, &hi, &unit) && hi == HUGE_VAL) {
         logError(comp, "%s: %s = %g %s must be >= %g.", where, name, value, unit, lo);
     } else {
@@ -169,8 +205,8 @@ static int firstInvalidParameter(const ModelData *md)
     return -1;
 }
 
-/* p = the link parameters with gravity, damping and the payload applied (the payload point mass
- * merged into link 7 by c7_merge_payload, the one C copy of Model.body_inertials()). */
+/* p = the link parameters with gravity, damping, the drives and the payload applied (the payload
+ * point mass merged into link 7 by c7_merge_payload, the one C copy of Model.body_inertials()). */
 static void updateParameters(ModelData *md)
 {
     int i;
@@ -179,8 +215,13 @@ static void updateParameters(ModelData *md)
         md->p[C7_P_GRAVITY + i] = md->gravity[i];
     }
     for (i = 0; i < C7_NJ; ++i) {
-        md->p[C7_P_DAMPING + i] = md->damping[i];
+        /* the drives (docs/model.md#drives), as Model.c_params(): without them (ratio 1, the
+         * rest 0) every number is the one before them, bit for bit */
+        md->p[C7_P_DAMPING + i] = md->damping[i] + md->gear_viscous[i];
+        md->p[C7_P_ARMATURE + i] = md->gear_ratio[i] * md->gear_ratio[i] * md->rotor_inertia[i];
+        md->p[C7_P_COULOMB + i] = md->gear_coulomb[i];
     }
+    md->p[C7_P_VEPS] = md->coulomb_velocity;
     /* cannot fail: both pointers are members of md */
     (void)c7_merge_payload(md->p, md->payload_mass, md->payload_offset);
     md->derivativesValid = 0;
@@ -428,7 +469,7 @@ int hasSplitPart(ModelInstance *comp)
         return 0;  /* the damping's exact flow would move the held joints: plain RK4 */
     }
     for (i = 0; i < C7_NJ; ++i) {
-        if (M(damping)[i] != 0.0) {
+        if (M(p)[C7_P_DAMPING + i] != 0.0) {  /* the joints' damping and the gears' friction */
             return 1;
         }
     }
@@ -441,14 +482,14 @@ void leaveOutSplitPart(ModelInstance *comp, int on)
     M(derivativesValid) = 0;
 }
 
-/* qd <- expm(-M(q)^-1 B h) qd, B = diag(damping): the damping's exact flow (c7_damp_exact), as
+/* qd <- expm(-M(q)^-1 B h) qd, B = diag(damping + gear_viscous): the damping's exact flow (c7_damp_exact), as
  * the ideal plant's c7_ideal_run applies it, so that both give the same bits. */
 Status applySplitPart(ModelInstance *comp, double h)
 {
     double Mq[C7_NJ * C7_NJ];
     int rc = c7_mass_matrix(M(p), M(q), Mq);
     if (rc == C7_OK) {
-        rc = c7_damp_exact(Mq, M(damping), h, M(qd));
+        rc = c7_damp_exact(Mq, M(p) + C7_P_DAMPING, h, M(qd));
     }
     M(derivativesValid) = 0;
     if (rc != C7_OK) {

@@ -24,7 +24,7 @@ from cobot7_env.tasks.track import TrackRewardWeights
 
 # A value other than the default for every field the shared arguments fill.
 ARM = {"control": "task", "action_rate_hz": 50.0, "residual_fraction": 0.2, "max_linear_speed": 0.3,
-       "max_angular_speed": 0.7, "joint_limits": "enforce"}
+       "max_angular_speed": 0.7, "joint_limits": "enforce", "nominal_drives": False}
 MISMATCH = {"payload_mass": 1.0, "payload_offset": (0.0, 0.0, 0.1), "joint_friction": 0.5,
             "torque_noise_std": 0.01, "obs_noise_std": 0.001, "randomize": {"payload_mass": (0.0, 1.0)},
             "torque_delay_ticks": 2, "joint_speed_limit": 3.0}

@@ -173,7 +173,7 @@ def _residual():
 @pytest.mark.parametrize(
     ("change", "error", "match"),
     [
-        (lambda a: a.update(cfg=np.zeros(3)), ValueError, r"cfg must hold 241 float64 values, got 3"),
+        (lambda a: a.update(cfg=np.zeros(3)), ValueError, r"cfg must hold 256 float64 values, got 3"),
         (lambda a: a.update(st=np.zeros(47, np.float32)), TypeError, r"st must have dtype float64"),
         (lambda a: a.update(ref=None), ValueError, r"ref must be the joint reference .* residual mode, got None"),
         (lambda a: a.update(ref=[1, 2, 3]), TypeError, r"ref must be None or a tuple"),

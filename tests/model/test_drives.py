@@ -14,6 +14,7 @@ from cobot7_env.model.modelfile import DRIVES_FILE
 from cobot7_env.motion.control import ComputedTorqueController
 
 from ..conftest import random_q
+from .test_derivatives import lib  # noqa: F401  (the fixture: c7deriv.c and c7dyn.c compiled)
 from .test_params import to_toml
 
 
@@ -213,3 +214,26 @@ def test_without_drives_is_the_paper_model(drives, model):
     assert not nominal.has_drives
     np.testing.assert_array_equal(nominal.c_params()[: _c7.P_ARMATURE], model.c_params()[: _c7.P_ARMATURE])
     np.testing.assert_array_equal(nominal.tau_max, drives.tau_max)  # the limit is the plant's
+
+
+def test_the_c_derivatives_differentiate_the_drives(lib, drives):
+    """c7deriv.c (the FMU's partial derivatives) against central differences of the C core's
+    forward dynamics, with the armature and the Coulomb law (joint speeds near v_eps, where its
+    slope tau_c / v_eps is steepest)."""
+    p = np.ascontiguousarray(drives.c_params())
+    rng = np.random.default_rng(21)
+    for q in random_q(drives, 5, seed=22):
+        qd = rng.uniform(-3.0, 3.0, 7) * drives.coulomb_velocity
+        tau = rng.uniform(-20.0, 20.0, 7)
+        qdd, dq, dqd, _ = lib.fdd(p, q, qd, tau)
+        np.testing.assert_allclose(qdd, dyn.forward_dynamics(drives, q, qd, tau), rtol=0, atol=1e-12)
+        for j in range(7):
+            for x, d, h in ((q, dq, 1e-6), (qd, dqd, 1e-7)):
+                hi, lo = x.copy(), x.copy()
+                hi[j] += h
+                lo[j] -= h
+                args = (hi, qd) if x is q else (q, hi)
+                args_lo = (lo, qd) if x is q else (q, lo)
+                fd = (dyn.forward_dynamics(drives, *args, tau) - dyn.forward_dynamics(drives, *args_lo, tau)) / (2 * h)
+                np.testing.assert_allclose(d[:, j], fd, rtol=1e-5, atol=1e-5)
+        assert np.abs(dqd).max() > 10.0  # the Coulomb slope is in it
