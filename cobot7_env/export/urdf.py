@@ -159,7 +159,10 @@ def _arm_link(robot: ET.Element, model: Model, i: int, parent: str) -> str:
         effort=_f(model.tau_max[i]),
         velocity=_f(model.qd_max[i]),
     )
-    _sub(joint, "dynamics", damping=_f(model.damping[i]), friction="0.0")
+    # URDF has no armature (a model with drives: MuJoCo's export, docs/model.md#drives); the gears'
+    # friction goes with the joint's
+    coulomb = model.gear_coulomb[i]
+    _sub(joint, "dynamics", damping=_f(model.joint_damping[i]), friction=_f(coulomb) if coulomb else "0.0")
     link = _link(robot, name, model.mass[i], model.com[i] - shift, model.inertia[i])
     r = LINK_RADIUS[i]
     # Joint housing along z_{i-1} at O_{i-1}, then the link body from O_{i-1} to O_i.
