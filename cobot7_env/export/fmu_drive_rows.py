@@ -62,14 +62,24 @@ def drive_parameter_rows(model: Model, n: int) -> list[dict]:
             for i in range(n)
         ]
     rows.append(
-        dict(
-            name="coulomb_velocity",
-            c_name="coulomb_velocity",
-            unit="rad/s",
-            start=float(model.coulomb_velocity),
-            description="v_eps of the Coulomb law tau_c tanh(qd / v_eps) (> 0)",
-            group="coulomb_velocity",
-            **par,
+        scalar_parameter(
+            "coulomb_velocity", "rad/s", model.coulomb_velocity, "v_eps of the Coulomb law tau_c tanh(qd / v_eps) (> 0)"
         )
     )
     return rows
+
+
+def scalar_parameter(name: str, unit: str, start: float, description: str, **extra) -> dict:
+    """The row of a fixed parameter that is one number (its own group, its C name its name)."""
+    return dict(
+        name=name,
+        c_name=name,
+        unit=unit,
+        start=float(start),
+        description=description,
+        group=name,
+        causality="parameter",
+        variability="fixed",
+        initial="exact",
+        **extra,
+    )

@@ -13,7 +13,7 @@ import numpy as np
 
 from ..errors import FmuBuildError
 from ..model.params import N_JOINTS, Model
-from .fmu_drive_rows import drive_parameter_rows
+from .fmu_drive_rows import drive_parameter_rows, scalar_parameter
 from .fmu_spec import FmuSpec
 from .fmu_stop_rows import stop_indicator_rows, stop_parameter_rows
 
@@ -236,15 +236,12 @@ def _parameter_rows(model: Model, q0: np.ndarray, n: int) -> list[dict]:
         for i in range(n)
     ]
     rows.append(
-        dict(
-            name="payload_mass",
-            c_name="payload_mass",
-            unit="kg",
+        scalar_parameter(
+            "payload_mass",
+            "kg",
+            model.payload_mass,
+            "payload point mass rigidly fixed in frame 7, merged into link 7 (>= 0)",
             min=0.0,
-            start=float(model.payload_mass),
-            description="payload point mass rigidly fixed in frame 7, merged into link 7 (>= 0)",
-            group="payload_mass",
-            **par,
         )
     )
     rows += [
