@@ -85,10 +85,10 @@ def test_the_default_fmu_starts_without_drives():
 
 def test_a_free_fall_on_the_cs_fmu_is_the_ideal_plants(builds, drives):
     """Zero torque under gravity, 0.5 s from (Q0, QD0): the FMU's Co-Simulation step (RK4 between
-    the exact viscous flows) and the ideal plant's tick are one scheme of one model."""
+    the exact viscous flows) and the ideal plant's tick are one scheme of one model: the same bits."""
     ideal = _fall(IdealPlant(drives), 500)
     fmu = _fall(make_plant("fmu", drives, fmu_path=builds[2][0]), 500)
-    np.testing.assert_allclose(fmu, ideal, rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(fmu, ideal)
     assert np.abs(ideal[-1, :7] - Q0).max() > 0.3  # it did fall
     without = _fall(IdealPlant(drives.without_drives()), 500)
     assert np.abs(without - ideal).max() > 0.1  # and the drives change the fall
@@ -116,13 +116,14 @@ def test_the_fmi3_cs_fall_is_the_fmi2_one(builds, drives):
 
 
 def test_a_free_fall_under_cvode_is_the_ideal_plants(builds, drives):
-    """Model Exchange under CVode (tolerance 1e-10) against the ideal plant at a 0.1 ms tick."""
+    """Model Exchange under CVode (tolerance 1e-10) against the ideal plant at a 0.1 ms tick
+    (measured 2.4e-9 rad after 0.3 s)."""
     start = {**{f"q0[{i + 1}]": Q0[i] for i in range(7)}, **{f"qd0[{i + 1}]": QD0[i] for i in range(7)}}
     res = simulate_fmu(str(builds[2][0]), fmi_type="ModelExchange", solver="CVode", stop_time=0.3,
                        relative_tolerance=1e-10, output_interval=1e-2, output=Q, start_values=start)
     fine = IdealPlant(drives, dt=1e-4)
     q = _fall(fine, 3000)[-1, :7]
-    np.testing.assert_allclose([res[n][-1] for n in Q], q, rtol=0, atol=1e-6)
+    np.testing.assert_allclose([res[n][-1] for n in Q], q, rtol=0, atol=1e-7)
 
 
 def test_set_damping_on_the_fmu_plant_does_not_count_the_gears_twice(builds, drives):
@@ -130,7 +131,7 @@ def test_set_damping_on_the_fmu_plant_does_not_count_the_gears_twice(builds, dri
     mismatch's): the plant leaves the gears' share of the FMU to it."""
     plant = make_plant("fmu", drives, fmu_path=builds[2][0])
     plant.set_damping(drives.joint_damping)
-    np.testing.assert_allclose(_fall(plant, 100), _fall(IdealPlant(drives), 100), rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(_fall(plant, 100), _fall(IdealPlant(drives), 100))
 
 
 @pytest.mark.parametrize("name, value, rule", [

@@ -127,7 +127,7 @@ def test_mujoco_friction_loss_against_the_smooth_coulomb_law(drives):
     (tau_c tanh(qd / v_eps)) against MuJoCo (frictionloss tau_c, its soft friction constraint)
     under RK4: measured 9.8e-3 rad (joint 6), about 3 % of the travel; the two differ most where
     a joint turns (the constraint holds it longer than the smooth law). The bound can fail:
-    MuJoCo without the friction loss ends 0.17 rad away."""
+    MuJoCo without the friction loss gets 0.44 rad away."""
     amp = 3.0 * drives.gear_coulomb
     ideal = _run(IdealPlant(drives), drives, 1.0, amp)
     mj = _run(MujocoPlant(drives, integrator="RK4", limit_stops=False), drives, 1.0, amp)
