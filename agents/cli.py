@@ -41,6 +41,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
                 init_actor=args.init_actor,
                 engines=tuple(args.engines) if args.engines else None,
                 vec=args.vec,
+                vec_threads=args.vec_threads,
             )
         )
     except TrainingInterrupted as stop:  # Ctrl-C, SIGTERM: the checkpoint and the command that continues
@@ -262,9 +263,14 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument(
         "--vec",
-        default="dummy",
-        help="the vector env: dummy (SB3's DummyVecEnv) or native (the ideal-plant arms' physics in "
-        "one C call over every core; the same bits, so a run may resume on either)",
+        help="the vector env: dummy (SB3's DummyVecEnv, a new run's default) or native (the ideal-plant "
+        "arms' physics in one C call; the same bits, so a run may resume on either; default on --resume: "
+        "the run's own)",
+    )
+    p.add_argument(
+        "--vec-threads",
+        metavar="N",
+        help="--vec native: the threads its C call splits the arms over (default: the run's own, else 1)",
     )
     p.set_defaults(func=_cmd_train)
 

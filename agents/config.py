@@ -75,7 +75,10 @@ RANDOMIZE = {
     "joint_speed_limit": (1.5, 3.0),
 }
 #: Keys train() adds to a resolved config (provenance), not constructor arguments either.
-NON_ALGO_KEYS = ("algo", "env_id", "config_file", "seed", "mismatch", "command", "init_actor", "engines", "randomize")
+NON_ALGO_KEYS = (
+    "algo", "env_id", "config_file", "seed", "mismatch", "command", "init_actor", "engines", "randomize",
+    "vec", "vec_threads",
+)  # fmt: skip
 #: Every algorithm name a config or a run directory may carry (a ``bc`` run saves a SAC model).
 CONFIG_ALGOS = ALGOS + ("bc",)
 #: The action noises of ``noise_type``.

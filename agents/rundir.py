@@ -25,7 +25,7 @@ from . import config as cfgmod
 from . import engines as engmod
 from .envids import check_env, env_traits
 from .loading import check_model_zip
-from .vecenv import check_vec
+from .vecenv import apply_vec, check_vec, check_vec_threads
 
 OFF_POLICY = ("sac", "td3", "tqc")
 
@@ -51,7 +51,10 @@ class TrainOptions:
         takes only SIGINT, the sweep's: :mod:`cobot7_agents.cell`).
         engines: train on these engines at once, one env each (:mod:`cobot7_agents.engines`).
         vec: the vector env, "dummy" (SB3's DummyVecEnv) or "native"
-        (:class:`cobot7_agents.nativevec.NativeVecEnv`, the same bits: a run may resume on either).
+        (:class:`cobot7_agents.nativevec.NativeVecEnv`, the same bits: a run may resume on either);
+        None: a resumed run's own (its config.yaml's), a new run's dummy.  vec_threads: the native
+        env's threads (None: the config's, else ``vecenv.DEFAULT_VEC_THREADS``); both recorded in
+        config.yaml (:func:`cobot7_agents.vecenv.apply_vec`).
     """
 
     algo: str
@@ -75,7 +78,8 @@ class TrainOptions:
     stop: Any = None
     signals: tuple = (signal.SIGINT, signal.SIGTERM)
     engines: tuple | None = None
-    vec: str = "dummy"
+    vec: str | None = None
+    vec_threads: int | None = None
 
     def check(self) -> None:
         """Raise the user error of a bad option before anything is built or written."""
@@ -83,7 +87,9 @@ class TrainOptions:
         check_env(self.env_id)
         if self.engines is not None:
             self.engines = engmod.check_train_engines(self.engines)
-        check_vec(self.vec, self.engines)
+        if self.vec is not None:
+            check_vec(self.vec, self.engines)
+        self.vec_threads = check_vec_threads(self.vec_threads)
         bounds.check_seed("--seed", self.seed)
         for name in ("steps", "checkpoint_freq"):
             value = getattr(self, name)
@@ -192,6 +198,7 @@ def new_config(opts: TrainOptions) -> dict:
     if opts.randomize:  # only when on: the configs (and sweep cell hashes) without it are as before
         cfg["randomize"] = True
     cfg["command"] = " ".join(sys.argv)
+    apply_vec(cfg, opts.vec, opts.vec_threads)
     if opts.init_actor:
         cfg["init_actor"] = str(opts.init_actor)
     return cfg
@@ -216,6 +223,7 @@ def _resumed_config(opts: TrainOptions, run_dir: Path) -> dict:
         )
     if opts.steps is not None:
         cfg["n_timesteps"] = int(opts.steps)
+    apply_vec(cfg, opts.vec, opts.vec_threads)  # the run's own unless the command line says otherwise
     return cfg
 
 

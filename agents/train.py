@@ -262,7 +262,7 @@ def _new_model(cfg: dict, run_dir: Path, fresh_dir: Path | None, opts: TrainOpti
     norm = normalize_kwargs(cfg)
     env = None
     try:
-        env = build_vec_env(cfg, run_dir, vec=opts.vec)
+        env = build_vec_env(cfg, run_dir)
         if norm is not None:
             env = VecNormalize(env, gamma=float(cfg.get("gamma", 0.99)), **norm)
         model = cfgmod.algo_class(opts.algo)(
@@ -291,7 +291,7 @@ def _resume_model(cfg: dict, run_dir: Path, ck: dict, opts: TrainOptions):
     monitor files are cut back to its step, reset into the episode the checkpoint's run was at."""
     from .checkpoints import load_rng_state, restore_env, set_rng_state
 
-    env = build_vec_env(cfg, run_dir, resume_steps=ck["steps"], vec=opts.vec)
+    env = build_vec_env(cfg, run_dir, resume_steps=ck["steps"])
     try:
         if normalize_kwargs(cfg) is not None:
             env = load_vecnormalize(ck["vecnormalize"], env, training=True)

@@ -16,6 +16,10 @@ from .envids import has_success
 
 #: ``--vec``: SB3's DummyVecEnv (the default) or :class:`NativeVecEnv`.
 VEC_KINDS = ("dummy", "native")
+#: ``--vec-threads``' default: one thread, as torch trains on one (train.py) and a sweep runs one
+#: process per core; on the 2-core benchmark machine, loaded, 2 threads gained little or lost
+#: (BENCHMARKS.md, "The native vector env").
+DEFAULT_VEC_THREADS = 1
 
 
 def check_vec(vec, engines=None) -> str:
@@ -29,6 +33,43 @@ def check_vec(vec, engines=None) -> str:
             f"{' '.join(engines)}; use --vec dummy"
         )
     return vec
+
+
+def check_vec_threads(threads) -> int | None:
+    """``--vec-threads``: None (the run's config's, else DEFAULT_VEC_THREADS) or an int in [1,
+    MAX_THREADS] (a string of one, as the command line gives it)."""
+    from cobot7_env.envs.vector import MAX_THREADS
+
+    if threads is None:
+        return None
+    value = threads
+    if isinstance(threads, str):
+        try:
+            value = int(threads)
+        except ValueError:
+            value = None
+    if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= MAX_THREADS:
+        raise Cobot7ValueError(f"--vec-threads: expected an int in [1, {MAX_THREADS}], got {threads!r}")
+    return value
+
+
+def apply_vec(cfg: dict, vec: str | None, threads: int | None) -> None:
+    """Record the run's vector env in ``cfg`` (what config.yaml holds, so a resume keeps it): ``vec``
+    (None: the config's, else dummy) and for native its threads (None: the config's, else
+    DEFAULT_VEC_THREADS); a dummy run's config has neither key, as before."""
+    vec = vec or cfg.get("vec", "dummy")
+    require_one_of("--vec", vec, VEC_KINDS)
+    if vec != "native":
+        if threads is not None:
+            raise Cobot7ValueError(
+                f"--vec-threads {threads}: expected --vec native (DummyVecEnv steps its envs one by one), "
+                f"got --vec {vec}"
+            )
+        cfg.pop("vec", None)
+        cfg.pop("vec_threads", None)
+        return
+    cfg["vec"] = "native"
+    cfg["vec_threads"] = threads if threads is not None else cfg.get("vec_threads", DEFAULT_VEC_THREADS)
 
 
 def make_env(
@@ -53,15 +94,17 @@ def make_env(
     return env
 
 
-def build_vec_env(cfg: dict, run_dir: Path | None, resume_steps: int | None = None, vec: str = "dummy"):
-    """The DummyVecEnv (``vec="native"``: :class:`~cobot7_agents.nativevec.NativeVecEnv`) of a resolved config, with one
-    monitor file per env under ``run_dir`` and every reset seeded from (seed, rank, episode)
-    (:class:`cobot7_agents.checkpoints.SeededResets`)."""
+def build_vec_env(cfg: dict, run_dir: Path | None, resume_steps: int | None = None, vec: str | None = None):
+    """The DummyVecEnv (``vec="native"``: :class:`~cobot7_agents.nativevec.NativeVecEnv` on the
+    config's ``vec_threads``) of a resolved config, with one monitor file per env under ``run_dir``
+    and every reset seeded from (seed, rank, episode) (:class:`cobot7_agents.checkpoints.SeededResets`).
+    ``vec`` None: the config's (:func:`apply_vec`), else dummy."""
     from stable_baselines3.common.vec_env import DummyVecEnv
 
     from .checkpoints import SeededResets
 
     n_envs, engines = int(cfg["n_envs"]), cfg.get("engines")
+    vec = vec or cfg.get("vec", "dummy")
     check_vec(vec, engines)  # a resumed run's engines are its config's: before a monitor file is cut
     fns: list = []  # env factories, called with no argument
     for rank in range(n_envs):
@@ -87,7 +130,7 @@ def build_vec_env(cfg: dict, run_dir: Path | None, resume_steps: int | None = No
     if vec == "native":
         from .nativevec import NativeVecEnv
 
-        return NativeVecEnv(fns)
+        return NativeVecEnv(fns, num_threads=cfg.get("vec_threads", DEFAULT_VEC_THREADS))
     return DummyVecEnv(fns)
 
 

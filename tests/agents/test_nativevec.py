@@ -1,6 +1,7 @@
 """``cobot7 train --vec native``: the SB3 adapter on the native vector env trains the same bits as
 SB3's DummyVecEnv (the default): the same monitor files and final parameters, from a fresh start
-and resumed from a checkpoint (on either vec), on the ideal plant with two envs."""
+and resumed from a checkpoint (on either vec), on the ideal plant with two envs; ``--vec-threads``
+recorded in config.yaml and kept by a resume; bad values refused naming them."""
 from __future__ import annotations
 
 import threading
@@ -119,3 +120,51 @@ def test_native_vec_across_engines_is_refused_unless_every_engine_is_ideal(tmp_p
     with pytest.raises(Cobot7ValueError, match=r"--vec native: .*got --engines pybullet ideal"):
         build_vec_env(cfg, tmp_path / "run", resume_steps=32, vec="native")
     assert monitor.read_text() == "#{}\nr,l,t\n1.0,32,0.1\n2.0,32,0.2\n"
+
+
+def test_vec_threads_is_recorded_and_a_resume_keeps_it(tmp_path, monkeypatch):
+    """--vec-threads goes into config.yaml with --vec native; a resume without either keeps both (the
+    native env on the run's threads), one with --vec dummy drops them; a dummy run's config has neither."""
+    from cobot7_agents import nativevec
+
+    seen: list[int] = []
+    real = nativevec.NativeVecEnv.__init__
+
+    def spy(self, env_fns, num_threads=None):
+        real(self, env_fns, num_threads)
+        seen.append(self.num_threads)
+
+    monkeypatch.setattr(nativevec.NativeVecEnv, "__init__", spy)
+    out, event = tmp_path / "run", threading.Event()
+    with pytest.raises(TrainingInterrupted):
+        _train(out, "native", vec_threads=2, callbacks=[_stop_at(128, event)], stop=event)
+    cfg = runs.read_yaml(out / runs.CONFIG)
+    assert (cfg["vec"], cfg["vec_threads"], seen) == ("native", 2, [2])
+    _train(out, None, resume=True)
+    assert seen == [2, 2] and runs.read_yaml(out / runs.CONFIG)["vec_threads"] == 2
+    # the default, 1; a dummy run's config as before; --vec dummy on a native run's resume drops both
+    from cobot7_agents.vecenv import apply_vec
+
+    for vec, before, after in (("native", {}, {"vec": "native", "vec_threads": 1}), ("dummy", {}, {}),
+                               (None, {"vec": "native", "vec_threads": 2}, {"vec": "native", "vec_threads": 2}),
+                               ("dummy", {"vec": "native", "vec_threads": 2}, {})):
+        apply_vec(before, vec, None)
+        assert before == after
+
+
+def test_a_bad_vec_threads_is_refused_naming_it(tmp_path, capsys, monkeypatch):
+    from cobot7_env.cli import main
+
+    with pytest.raises(Cobot7ValueError, match=r"--vec-threads: expected an int in \[1, 256\], got 0"):
+        _train(tmp_path / "bad", "native", vec_threads=0)
+    with pytest.raises(Cobot7ValueError, match=r"--vec-threads 2: expected --vec native .*got --vec dummy"):
+        _train(tmp_path / "bad", "dummy", vec_threads=2)
+    assert not (tmp_path / "bad").exists()
+    monkeypatch.delenv("COBOT7_TRACEBACK", raising=False)
+    monkeypatch.chdir(tmp_path)
+    argv = ["train", "--algo", "ppo", "--env", LINE, "--no-progress", "--vec-threads"]
+    for value, line in (("x", "expected an int in [1, 256], got 'x'"), ("257", "expected an int in [1, 256], got '257'"),
+                        ("2", "2: expected --vec native (DummyVecEnv steps its envs one by one), got --vec dummy")):
+        assert main([*argv, value]) == 2
+        assert capsys.readouterr().err == f"cobot7 train: error: --vec-threads{'' if value == '2' else ':'} {line}\n"
+    assert list(tmp_path.iterdir()) == []
