@@ -97,7 +97,7 @@ def markdown_table(doc: dict) -> str:
         "better. The expert's row: its mean on the same reset seeds.\n\n"
     )
     tail = "".join(f"- `{s['path']}`: {s['reason']}\n" for s in doc["skipped"])
-    speed = sweep_speed.markdown(doc["rows"], keys, key_text)
+    speed = sweep_speed.markdown(doc["rows"], keys, key_text, HEADERS)
     return note + "\n".join(lines) + "\n" + speed + ("\nSkipped cells:\n\n" + tail if tail else "")
 
 

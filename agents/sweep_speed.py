@@ -61,9 +61,10 @@ def time_to_success(curve: dict, cells: list[dict], threshold: float = THRESHOLD
     }
 
 
-def markdown(rows: list[dict], keys: list[str], key_text) -> str:
+def markdown(rows: list[dict], keys: list[str], key_text, headers: dict | None = None) -> str:
     """The table of rows with a curve: keys, policy, seeds, the steps and wall seconds at which the
-    success rate's IQM and its interval's lower end first reach the threshold, each seed's steps."""
+    success rate's IQM and its interval's lower end first reach the threshold, each seed's steps;
+    ``headers``: a key's column header where it is not the key."""
     have = [r for r in rows if r.get("to_success")]
     if not have:
         return ""
@@ -73,7 +74,7 @@ def markdown(rows: list[dict], keys: list[str], key_text) -> str:
         return "never" if v is None else fmt.format(v)
 
     head = [
-        *keys,
+        *((headers or {}).get(k, k) for k in keys),
         "policy",
         "seeds",
         f"steps to IQM >= {pct} %",

@@ -110,6 +110,7 @@ def test_residual_cells_of_another_residual_fraction_are_another_row(tmp_path):
     assert rows[json.dumps(per)]["metrics"]["pos_err_rms_m"]["per_seed"] == pytest.approx([2.3e-3, 2.3e-3])
     md = (root / "stats.md").read_text()
     assert "| residual (of tau_max) |" in md and "| 0.25, 0 on joint 7 |" in md and "| 0.25 |" in md
+    assert "Steps to 95 % success" in md and "residual_fraction" not in md  # both tables' headers
     assert any("0.25-0-on-joint-7" in name for name in doc["plots"])
     assert sweep_stats.residual_text([0.1, 0.2, 0.1, 0.1, 0.1, 0.1, 0.0]) == "0.1, 0.2 on joint 2, 0 on joint 7"
 
