@@ -199,8 +199,12 @@ def _normalized(config: dict, sweep_dir: Path) -> dict:
 
 
 def row_keys_of(cells: list[dict], base: tuple = ROW_KEYS) -> tuple:
-    """``base`` and each of :data:`OPTIONAL_ROW_KEYS` in which the cells differ (an axis of the grid)."""
-    varying = [k for k in OPTIONAL_ROW_KEYS if len({json.dumps(c["config"].get(k)) for c in cells}) > 1]
+    """``base`` and each of :data:`OPTIONAL_ROW_KEYS` in which the cells differ (an axis of the grid);
+    ``residual_fraction`` where the residual cells differ in it (another mode's None: ``control``'s)."""
+    skip = {"residual_fraction": {"null"}}
+    varying = [
+        k for k in OPTIONAL_ROW_KEYS if len({json.dumps(c["config"].get(k)) for c in cells} - skip.get(k, set())) > 1
+    ]
     return tuple(base[:-1]) + tuple(varying) + tuple(base[-1:])  # the algorithm last, as ROW_KEYS
 
 
@@ -368,7 +372,8 @@ def row_groups(rows: list[dict], row_keys: tuple) -> dict[str, list[dict]]:
     named: dict[str, list[dict]] = {}
     seen: dict[str, int] = {}
     for g, members in groups.items():
-        parts = [slug(k, v) for k, v in zip([k for k in row_keys if k != "algo"], json.loads(g))]
+        keyed = zip([k for k in row_keys if k != "algo"], json.loads(g))  # no residual part for another mode
+        parts = [slug(k, v) for k, v in keyed if not (k == "residual_fraction" and v is None)]
         stem = "_".join(parts) or "all"
         seen[stem] = seen.get(stem, 0) + 1
         named[stem + (f"_{seen[stem]}" if seen[stem] > 1 else "")] = members

@@ -112,6 +112,24 @@ def test_residual_cells_of_another_residual_fraction_are_another_row(tmp_path):
     assert "| residual (of tau_max) |" in md and "| 0.25, 0 on joint 7 |" in md and "| 0.25 |" in md
     assert any("0.25-0-on-joint-7" in name for name in doc["plots"])
     assert sweep_stats.residual_text([0.1, 0.2, 0.1, 0.1, 0.1, 0.1, 0.0]) == "0.1, 0.2 on joint 2, 0 on joint 7"
+    assert sorted(doc["plots"]) == sorted(f"{kind}_{stem}.png" for kind in ("sample_efficiency", "performance_profile")
+                                          for stem in ("Reach-v0_task_nominal", "TrackLine-v0_residual_nominal_0.25",
+                                                       "TrackLine-v0_residual_nominal_0.25-0-on-joint-7"))
+
+
+def test_one_residual_fraction_beside_another_mode_is_no_row_key(tmp_path):
+    """The README's grid (Reach in task mode, TrackLine residual at the configs' one fraction): the
+    task cells' None is no second value, so the tables and the plot names are as before the key."""
+    root = tmp_path / "sweep"
+    for seed in (0, 1):
+        _cell(root, f"res{seed}", "sac", seed, 1e-3, env=LINE, control="residual",
+              env_kwargs={"control": "residual", "residual_fraction": 0.25})
+        _cell(root, f"task{seed}", "sac", seed, 3e-3)
+    doc = sweep_report.write_sweep_stats(root, **FAST)
+    assert doc["row_keys"] == ["env", "control", "mismatch", "algo"]
+    assert sorted(doc["plots"]) == sorted(f"{kind}_{stem}.png" for kind in ("sample_efficiency", "performance_profile")
+                                          for stem in ("Reach-v0_task_nominal", "TrackLine-v0_residual_nominal"))
+    assert "residual (of tau_max)" not in (root / "stats.md").read_text()
 
 
 def test_rows_that_cannot_be_compared_are_errors(tmp_path):
