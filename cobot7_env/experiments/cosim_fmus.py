@@ -114,7 +114,7 @@ def run_loop(
     """One run of the two-FMU loop for ``case`` (the paper's path, the arm starting at rest on
     the IK start of the path); the arrays ``record_stage`` reads, and ``loop_wall_s``, the wall
     time of the loop alone (without loading and initialising the FMUs). ``arm_params``: more
-    start values of the dynamics FMU (a plant mismatch: :func:`.cosim_compare.arm_parameters`)."""
+    start values of the dynamics FMU (a plant mismatch: :func:`arm_parameters`)."""
     from ..export.fmu_controller import case_parameters
 
     model = model if model is not None else Model.default()

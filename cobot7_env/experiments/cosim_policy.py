@@ -38,7 +38,7 @@ def run_policy_loop(
     what the policy would apply next), the held ``action`` and the ``observation`` per tick, and
     ``loop_wall_s``; ``stopped``: None, or why the loop ended before the episode's end (the arm
     ran away: the env's episode ends earlier, at a joint limit). ``arm_params``: more start
-    values of the dynamics FMU (a plant mismatch: :func:`.cosim_compare.arm_parameters`)."""
+    values of the dynamics FMU (a plant mismatch: :func:`.cosim_fmus.arm_parameters`)."""
     from fmpy import read_model_description
     from fmpy.fmi1 import FMICallException
 

@@ -221,7 +221,8 @@ class Model:
 
     def without_drives(self) -> Model:
         """This model without its drive trains (the paper's model): what a controller that does
-        not know them computes with. Keeps the file's tau_max, the joint limit of this model."""
+        not know them computes with. Keeps this model's tau_max (the motor limit taken in: the one
+        joint limit every plant and controller holds), not the file's limits.tau_max."""
         n = N_JOINTS
         return self.replace(
             gear_ratio=np.ones(n),
