@@ -46,17 +46,20 @@ from agents import cell as C  # noqa: E402
 from agents.config import MISMATCH  # noqa: E402
 from agents.sweep_stats import residual_text  # noqa: E402
 from cobot7_env.atomic import write_text  # noqa: E402
+from cobot7_env.plants.base import plant_names  # noqa: E402
 
 ENV_ID = "cobot7/TrackLine-v0"
 FRICTIONS = (0.0, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0, 1.5)
 PAYLOADS = (0.0, 2.0)
 N_JOINTS = 7
-#: The joints (0-based) whose residual part 4 zeroes: the last, the last three.
+#: The joints (0-based) whose residual part 3 zeroes: the last, the last three.
 MASKS = ((6,), (4, 5, 6))
 
 
 def cells(sweep: Path) -> list[Path]:
-    out = []
+    out: list[Path] = []
+    if not (sweep / "cells").is_dir():  # not a sweep's directory: main's one-line error
+        return out
     for d in sorted((sweep / "cells").iterdir()):
         cfg = d / "config.yaml"
         if (d / "result.json").exists() and (d / "model.zip").exists() and cfg.exists():
@@ -107,7 +110,7 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--sweep", type=Path, required=True)
     p.add_argument("--out", type=Path, required=True)
-    p.add_argument("--engine", default="ideal")
+    p.add_argument("--engine", default="ideal", choices=plant_names())
     a = p.parse_args(argv)
     found = cells(a.sweep)
     if not found:
