@@ -179,13 +179,15 @@ def _description(spec: FmuSpec, model: Model, token: str, fmi_version: int) -> s
 
 
 def _guid(model: Model, fmi_version: int = 2, spec: str | FmuSpec = DYNAMICS) -> str:
-    """A hash of the XML (without the GUID), the model's link parameters and the C sources: any
-    change to the model, the code or the FMI version gives a new GUID (FMI 3.0: the
-    instantiation token)."""
+    """A hash of the XML and config.h (both without the GUID), the model's link parameters and the
+    C sources: any change to the model, the code or the FMI version gives a new GUID (FMI 3.0: the
+    instantiation token). config.h holds what no parameter shows, such as the controller's
+    tau_max (the drives' motor limit in it): two models differing only there share no cache path."""
     spec = spec_of(spec)
     c_sources(fmi_version, spec)  # checks the version
-    h = hashlib.sha256()
-    h.update(_description(spec, model, "{00000000-0000-0000-0000-000000000000}", fmi_version).encode())
+    h, zero = hashlib.sha256(), "{00000000-0000-0000-0000-000000000000}"
+    h.update(_description(spec, model, zero, fmi_version).encode())
+    h.update(config_h(spec, model, zero).encode())
     h.update(link_params(model).tobytes())
     h.update(_source_digest(fmi_version, spec).encode())
     return "{" + str(uuid.UUID(bytes=h.digest()[:16], version=4)) + "}"

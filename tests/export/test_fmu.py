@@ -31,6 +31,7 @@ from fmpy.fmi2 import (FMU2Model, FMU2Slave, fmi2CallbackAllocateMemoryTYPE,  # 
 from cobot7_env.model import dynamics as dyn  # noqa: E402
 from cobot7_env.export import fmu as fmu_tools  # noqa: E402
 from cobot7_env.model import Model  # noqa: E402
+from cobot7_env.model.modelfile import DRIVES_FILE  # noqa: E402
 from cobot7_env.motion.cases import SPEC_START_Q_DEG  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -679,6 +680,21 @@ def test_cached_fmu_path_is_keyed_by_the_guid(monkeypatch, tmp_path):
     heavier = fmu_tools.cached_fmu_path(model.replace(payload_mass=1.0))
     assert heavier.parent.parent == fmu_tools.cached_fmu_path().parent.parent
     assert heavier != fmu_tools.cached_fmu_path()
+
+
+def test_a_model_differing_only_in_its_torque_limit_has_another_controller_guid():
+    """The controller FMU saturates at tau_max, which only its config.h holds (no parameter, not
+    in the link parameters): a weaker motor (the drives' motor_tau_max) or a lower limit must not
+    find the other model's cached controller FMU."""
+    drives = Model.load(DRIVES_FILE)
+    weak = drives.replace(motor_tau_max=np.full(7, 0.01))
+    assert not np.array_equal(weak.tau_max, drives.tau_max)
+    model = Model.default()
+    for a, b in ((drives, weak), (model, model.replace(tau_max=model.tau_max / 2))):
+        assert fmu_tools.generate(a, 2, "controller")["config.h"] != fmu_tools.generate(b, 2, "controller")["config.h"]
+        assert fmu_tools._guid(a, 2, "controller") != fmu_tools._guid(b, 2, "controller")
+        assert fmu_tools.cached_fmu_path(a, "controller") != fmu_tools.cached_fmu_path(b, "controller")
+    assert fmu_tools._guid(model, 2, "controller") == fmu_tools._guid(Model.default(), 2, "controller")
 
 
 def test_the_sources_are_found_in_the_checkout_or_the_wheel():
