@@ -123,6 +123,8 @@ def run_cosim_compare(
             check_fmu_file(flag, path, role)
     model = Model.default()
     arm = arm_parameters(mismatch, model)  # a bad mismatch fails before any work
+    if not Path(policy_fmu).is_file():  # before the controller's loop: not after its seconds of work
+        raise missing_path("policy_fmu", policy_fmu, "no such FMU file (Cobot7Policy.fmu, built from a run)")
     out = Path(out_dir) if out_dir is not None else Path("results") / f"cosim_compare_{case}"
     check_out_dir(out)
     controller_fmu = Path(controller_fmu) if controller_fmu else ensure_fmu(spec="controller")

@@ -131,6 +131,14 @@ def test_a_bad_mismatch_is_refused_before_any_work(mismatch, message, tmp_path):
     assert not (tmp_path / "out").exists()
 
 
+def test_a_missing_policy_fmu_is_refused_before_any_work(tmp_path):
+    from cobot7_env.errors import MissingPathError
+
+    with pytest.raises(MissingPathError, match=r"policy_fmu .*none\.fmu: no such FMU file"):
+        run_cosim_compare("line", tmp_path / "none.fmu", tmp_path / "out", **QUIET)
+    assert not (tmp_path / "out").exists()
+
+
 def test_the_table_says_the_plant_and_an_early_end():
     row = {"rms_position_error_m": 1e-3, "final_position_error_m": 2e-3, "max_position_error_m": 3e-3,
            "max_abs_torque_nm": 40.0, "ticks": 3000}
