@@ -114,6 +114,8 @@ class TrackEnv(Cobot7Env):
       the initial version; n: the motor torque reaches the joints n physics ticks late), and the
       ``joint_speed_limit`` argument and key (default inf: no limit, as before).
     * v0, later: ``residual_fraction`` also takes one value per joint (a number, the default, as before).
+    * v0, later: the ``nominal_drives`` argument (default True; no effect on a model without
+      ``[drives]``, as every model before them).
     {_doc.CAMERAS_VERSION}
     """  # noqa: E501  (Markdown table rows cannot wrap)
 
