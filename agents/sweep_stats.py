@@ -191,20 +191,22 @@ def _normalized(config: dict, sweep_dir: Path) -> dict:
     cfg.setdefault("randomize", False)
     kwargs = cfg.get("env_kwargs")
     if "residual_fraction" not in cfg:  # the residual mode's scale, one or per joint (None: another mode)
+        from cobot7_env.envs.arm import ArmConfig  # the env's default where the cell gave none
+
         residual = cfg.get("control") == "residual" and isinstance(kwargs, dict)
-        cfg["residual_fraction"] = cast(dict, kwargs).get("residual_fraction") if residual else None
+        frac = cast(dict, kwargs).get("residual_fraction", ArmConfig.residual_fraction) if residual else None
+        cfg["residual_fraction"] = frac
     if "engines" not in cfg:
         cfg["engines"] = [kwargs.get("plant", DEFAULT_ENGINE) if isinstance(kwargs, dict) else DEFAULT_ENGINE]
     return cfg
 
 
 def row_keys_of(cells: list[dict], base: tuple = ROW_KEYS) -> tuple:
-    """``base`` and each of :data:`OPTIONAL_ROW_KEYS` in which the cells differ (an axis of the grid);
-    ``residual_fraction`` where the residual cells differ in it (another mode's None: ``control``'s)."""
-    skip = {"residual_fraction": {"null"}}
-    varying = [
-        k for k in OPTIONAL_ROW_KEYS if len({json.dumps(c["config"].get(k)) for c in cells} - skip.get(k, set())) > 1
-    ]
+    """``base`` and each of :data:`OPTIONAL_ROW_KEYS` in which the cells differ (an axis of the grid;
+    ``residual_fraction``: among the residual cells, the others' None being ``control``'s)."""
+    seen = {k: {json.dumps(c["config"].get(k)) for c in cells} for k in OPTIONAL_ROW_KEYS}
+    seen["residual_fraction"].discard("null")
+    varying = [k for k in OPTIONAL_ROW_KEYS if len(seen[k]) > 1]
     return tuple(base[:-1]) + tuple(varying) + tuple(base[-1:])  # the algorithm last, as ROW_KEYS
 
 

@@ -130,6 +130,13 @@ def test_one_residual_fraction_beside_another_mode_is_no_row_key(tmp_path):
     assert sorted(doc["plots"]) == sorted(f"{kind}_{stem}.png" for kind in ("sample_efficiency", "performance_profile")
                                           for stem in ("Reach-v0_task_nominal", "TrackLine-v0_residual_nominal"))
     assert "residual (of tau_max)" not in (root / "stats.md").read_text()
+    # a residual cell without the key trained at the env's default: another fraction, another row
+    for seed in (0, 1):
+        _cell(root, f"dflt{seed}", "sac", seed, 2e-3, env=LINE, control="residual", env_kwargs={"control": "residual"})
+    doc = sweep_report.write_sweep_stats(root, **FAST)
+    assert "residual_fraction" in doc["row_keys"]
+    rows = {json.dumps(r["key"]["residual_fraction"]): r["cells"] for r in doc["rows"]}
+    assert rows == {"0.25": ["res0", "res1"], "0.1": ["dflt0", "dflt1"], "null": ["task0", "task1"]}
 
 
 def test_rows_that_cannot_be_compared_are_errors(tmp_path):
