@@ -113,6 +113,31 @@ def test_residual_cells_of_another_residual_fraction_are_another_row(tmp_path):
     assert "Steps to 95 % success" in md and "residual_fraction" not in md  # both tables' headers
     assert any("0.25-0-on-joint-7" in name for name in doc["plots"])
     assert sweep_stats.residual_text([0.1, 0.2, 0.1, 0.1, 0.1, 0.1, 0.0]) == "0.1, 0.2 on joint 2, 0 on joint 7"
+    assert sorted(doc["plots"]) == sorted(f"{kind}_{stem}.png" for kind in ("sample_efficiency", "performance_profile")
+                                          for stem in ("Reach-v0_task_nominal", "TrackLine-v0_residual_nominal_0.25",
+                                                       "TrackLine-v0_residual_nominal_0.25-0-on-joint-7"))
+
+
+def test_one_residual_fraction_beside_another_mode_is_no_row_key(tmp_path):
+    """The README's grid (Reach in task mode, TrackLine residual at the configs' one fraction): the
+    task cells' None is no second value, so the tables and the plot names are as before the key."""
+    root = tmp_path / "sweep"
+    for seed in (0, 1):
+        _cell(root, f"res{seed}", "sac", seed, 1e-3, env=LINE, control="residual",
+              env_kwargs={"control": "residual", "residual_fraction": 0.25})
+        _cell(root, f"task{seed}", "sac", seed, 3e-3)
+    doc = sweep_report.write_sweep_stats(root, **FAST)
+    assert doc["row_keys"] == ["env", "control", "mismatch", "algo"]
+    assert sorted(doc["plots"]) == sorted(f"{kind}_{stem}.png" for kind in ("sample_efficiency", "performance_profile")
+                                          for stem in ("Reach-v0_task_nominal", "TrackLine-v0_residual_nominal"))
+    assert "residual (of tau_max)" not in (root / "stats.md").read_text()
+    # a residual cell without the key trained at the env's default: another fraction, another row
+    for seed in (0, 1):
+        _cell(root, f"dflt{seed}", "sac", seed, 2e-3, env=LINE, control="residual", env_kwargs={"control": "residual"})
+    doc = sweep_report.write_sweep_stats(root, **FAST)
+    assert "residual_fraction" in doc["row_keys"]
+    rows = {json.dumps(r["key"]["residual_fraction"]): r["cells"] for r in doc["rows"]}
+    assert rows == {"0.25": ["res0", "res1"], "0.1": ["dflt0", "dflt1"], "null": ["task0", "task1"]}
 
 
 def test_rows_that_cannot_be_compared_are_errors(tmp_path):
