@@ -191,17 +191,21 @@ def test_the_shipped_transfer_grid_is_issue_25s_rows():
     cells = gridmod.cells(gridmod.load_grid(Path(str(files("cobot7_agents") / "grids" / "transfer.yaml"))))
     rows = {}
     for c in cells:
+        fraction = c.cfg["env_kwargs"].get("residual_fraction")
         key = (c.cfg["algo"], c.cfg["env_id"], c.cfg["env_kwargs"]["control"], c.cfg["mismatch"],
-               c.cfg.get("randomize", False), tuple(c.cfg["engines"]), c.target)
+               c.cfg.get("randomize", False), tuple(c.cfg["engines"]), c.target,
+               tuple(fraction) if isinstance(fraction, list) else fraction)
         rows.setdefault(key, []).append(c.cfg["seed"])
     assert all(sorted(seeds) == list(range(5)) for seeds in rows.values())
-    assert sorted(rows) == sorted([
-        ("sac", REACH, "task", False, False, ("pybullet",), 10000),
-        ("td3", REACH, "task", False, False, ("pybullet",), 10000),
-        ("tqc", REACH, "task", False, False, ("pybullet",), 10000),
-        ("td3", REACH, "torque", False, False, ("pybullet",), 30000),
-        ("sac", LINE, "residual", True, True, ("pybullet",), 50000),
-        ("sac", LINE, "residual", True, True, ("pybullet", "mujoco", "ideal", "fmu"), 50000)])
+    all4, no7 = ("pybullet", "mujoco", "ideal", "fmu"), (0.25,) * 6 + (0.0,)
+    assert sorted(rows, key=str) == sorted([
+        ("sac", REACH, "task", False, False, ("pybullet",), 10000, None),
+        ("td3", REACH, "task", False, False, ("pybullet",), 10000, None),
+        ("tqc", REACH, "task", False, False, ("pybullet",), 10000, None),
+        ("td3", REACH, "torque", False, False, ("pybullet",), 30000, None),
+        ("sac", LINE, "residual", True, True, ("pybullet",), 50000, 0.25),
+        ("sac", LINE, "residual", True, True, all4, 50000, 0.25),
+        ("sac", LINE, "residual", True, True, all4, 50000, no7)], key=str)  # the ablation row: no joint-7 residual
     torque = [c for c in cells if c.cfg["env_kwargs"]["control"] == "torque"]
     assert all(c.cfg["env_kwargs"]["joint_limits"] == "enforce" for c in torque)  # from scratch, stops held
     assert {c.cfg["checkpoint_freq"] for c in cells if c.cfg["env_id"] == REACH} == {1000}  # steps to 95 %
