@@ -1,13 +1,15 @@
 """The user's cache, and the compiled native libraries kept in it.
 
-:func:`cache_dir` is cobot7's folder in the user's cache (the FMUs ``cobot7 cosim`` and the FMU
-plant build live there too). :func:`cached_compile` runs a native compile once per distinct input,
-as ccache does: the key hashes the command (with the paths of the sources folder and of the
-output left out, since every build writes into a fresh temporary folder), the compiler (its real path, size and
-modification time: an upgraded compiler is another key), and the bytes of every file in the
-folders the command reads (the sources and the FMI headers). A hit copies the library kept under
-``<cache_dir()>/build/``; a miss compiles and keeps a copy. The newest :data:`KEEP` libraries stay.
-``COBOT7_BUILD_CACHE=0`` turns it off; a cache that cannot be written only costs the copy.
+:func:`cache_dir` is cobot7's
+folder in the user's cache (the FMUs ``cobot7 cosim`` and the FMU plant build live there too).
+:func:`cached_compile` runs a native compile once per distinct input, as ccache does (for the system
+compiler and for zig's cross-compiles alike): the key hashes the command (with the paths of the
+sources folder and of the output left out, since every build writes into a fresh temporary folder),
+the compiler (its real path, size and modification time: an upgraded compiler is another key), and
+the bytes of every file in the folders the command reads (the sources and the FMI headers). A hit
+copies the library kept under ``<cache_dir()>/build/``; a miss compiles and keeps a copy. The newest
+:data:`KEEP` libraries stay. ``COBOT7_BUILD_CACHE=0`` turns it off; a cache that cannot be written
+only costs the copy.
 """
 
 from __future__ import annotations
@@ -22,9 +24,9 @@ from pathlib import Path
 
 from ..atomic import atomic_path
 
-#: How many compiled libraries the cache keeps (the newest; about 100 kB each): more than the
-#: suite builds (about 50).
-KEEP = 128
+#: How many compiled libraries the cache keeps (the newest; 30-400 kB each, about 40 MB at most):
+#: more than the suite builds (about 50 native, 60 cross-compiled).
+KEEP = 256
 #: The environment variable that turns the cache off (``0``).
 SWITCH = "COBOT7_BUILD_CACHE"
 
@@ -43,13 +45,17 @@ def _tree_digest(folder: Path, h) -> None:
         h.update(path.read_bytes())
 
 
-def build_key(cmd: Sequence[str], sources_dir: Path, read_dirs: Sequence[Path], out_lib: Path) -> str | None:
+def build_key(
+    cmd: Sequence[str], sources_dir: Path, read_dirs: Sequence[Path], out_lib: Path, compiler: str | None = None
+) -> str | None:
     """The cache key of compiling ``cmd`` in ``sources_dir`` (reading the folders ``read_dirs``
-    too) into ``out_lib``, or None where the compiler cannot be found (then nothing is cached)."""
-    compiler = shutil.which(cmd[0])
-    if compiler is None:
+    too) into ``out_lib``, or None where the compiler cannot be found (then nothing is cached).
+    ``compiler`` is the executable that compiles, where ``cmd[0]`` only starts it (zig's wheel:
+    ``python -m ziglang``); default ``cmd[0]``."""
+    found = shutil.which(compiler or cmd[0])
+    if found is None:
         return None
-    real = os.path.realpath(compiler)
+    real = os.path.realpath(found)
     st = os.stat(real)
     h = hashlib.sha256()
     out, src = str(out_lib), str(sources_dir)
@@ -68,11 +74,16 @@ def _prune(folder: Path) -> None:
 
 
 def cached_compile(
-    cmd: Sequence[str], sources_dir: Path, read_dirs: Sequence[Path], out_lib: Path, compile: Callable[[], None]
+    cmd: Sequence[str],
+    sources_dir: Path,
+    read_dirs: Sequence[Path],
+    out_lib: Path,
+    compile: Callable[[], None],
+    compiler: str | None = None,
 ) -> bool:
     """Write ``out_lib`` as ``compile()`` (which runs ``cmd``) would, from the cache where it holds
-    the same inputs' library; True on a hit."""
-    key = None if os.environ.get(SWITCH, "1") == "0" else build_key(cmd, sources_dir, read_dirs, out_lib)
+    the same inputs' library; True on a hit. ``compiler``: as :func:`build_key`'s."""
+    key = None if os.environ.get(SWITCH, "1") == "0" else build_key(cmd, sources_dir, read_dirs, out_lib, compiler)
     if key is None:
         compile()
         return False

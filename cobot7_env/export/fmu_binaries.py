@@ -28,6 +28,7 @@ build also leaves ``.lib`` and ``.pdb`` files).
 
 from __future__ import annotations
 
+import importlib.util
 import os
 import platform as _platform_module
 import shutil
@@ -223,6 +224,13 @@ def compile_native(sources_dir: Path, sources: Sequence[str], out_lib: Path, cc:
     cached_compile(cmd, sources_dir, [fmi_headers_dir()], out_lib, lambda: _run(cmd, "C compilation"))
 
 
+def _zig_binary(zig: Sequence[str]) -> str:
+    """The executable that compiles for ``zig`` (the build cache's key): the wheel's own ``zig``
+    behind ``python -m ziglang``, else the command itself."""
+    spec = importlib.util.find_spec("ziglang") if list(zig[1:]) == ["-m", "ziglang"] else None
+    return str(Path(spec.origin).with_name("zig")) if spec is not None and spec.origin else zig[0]
+
+
 def zig_compile(target: str, sources_dir: Path, sources: Sequence[str], out_lib: Path) -> None:
     """Compile ``sources`` for one zig ``target`` into ``out_lib`` (warnings are errors). The
     build happens in a temporary folder, so its by-products (.lib, .pdb) never reach
@@ -235,10 +243,15 @@ def zig_compile(target: str, sources_dir: Path, sources: Sequence[str], out_lib:
         flags += ["-fPIC", "-Wl,--no-undefined"]
     with tempfile.TemporaryDirectory(prefix="cobot7_zig_") as tmp:
         lib = Path(tmp) / out_lib.name
-        _run(
-            [*zig, "cc", "-target", target, *flags, *_inputs(sources_dir, sources), "-o", str(lib), "-lm"],
-            f"zig cc -target {target}",
-            cwd=Path(tmp),
+        cmd = [*zig, "cc", "-target", target, *flags, *_inputs(sources_dir, sources), "-o", str(lib), "-lm"]
+        # once per distinct zig and sources: a cross-compile takes seconds, and `--platforms all` is 5 of them
+        cached_compile(
+            cmd,
+            sources_dir,
+            [fmi_headers_dir()],
+            lib,
+            lambda: _run(cmd, f"zig cc -target {target}", cwd=Path(tmp)),
+            compiler=_zig_binary(zig),
         )
         out_lib.write_bytes(lib.read_bytes())
 

@@ -292,12 +292,18 @@ def com_jacobians(model: Model, q) -> np.ndarray:
     return _com_jacobians(T, pc)
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b of two 3-vectors: np.cross's products and differences (the same bits) without its axis
+    handling, which took 7/8 of the references' time (issue 29's cross-check reference: 22 s)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
 def _com_jacobians(T: np.ndarray, pc: np.ndarray) -> np.ndarray:
     z, o = T[:, :3, 2], T[:, :3, 3]
     J = np.zeros((_N, 6, _N))
     for i in range(_N):  # link i + 1
         for j in range(i + 1):  # joint j + 1: axis z_j through o_j (0-based frames)
-            J[i, :3, j] = np.cross(z[j], pc[i] - o[j])
+            J[i, :3, j] = _cross(z[j], pc[i] - o[j])
             J[i, 3:, j] = z[j]
     return J
 
@@ -347,11 +353,11 @@ def mass_matrix_derivatives_ref(model: Model, q) -> np.ndarray:
             dJR = np.zeros((3, _N))
             for j in range(l + 1):
                 if i < j:
-                    dJR[:, j] = np.cross(z[i], z[j])
+                    dJR[:, j] = _cross(z[i], z[j])
                 if i <= j:
-                    dJT[:, j] = np.cross(z[i], JT[:, j])
+                    dJT[:, j] = _cross(z[i], JT[:, j])
                 else:
-                    dJT[:, j] = np.cross(z[j], np.cross(z[i], pc[l] - o[i]))
+                    dJT[:, j] = _cross(z[j], _cross(z[i], pc[l] - o[i]))
             S = _skew(z[i])
             dIc = S @ Ic[l] - Ic[l] @ S
             dM[i] += mass[l] * (dJT.T @ JT + JT.T @ dJT) + dJR.T @ Ic[l] @ JR + JR.T @ Ic[l] @ dJR + JR.T @ dIc @ JR

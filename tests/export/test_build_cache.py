@@ -91,3 +91,31 @@ def test_an_unwritable_cache_still_compiles(counted, tmp_path, monkeypatch):
         assert not _compile_tiny(tmp_path / f"s{name}", tmp_path / f"{name}.so")
         assert (tmp_path / f"{name}.so").stat().st_size > 0
     assert counted() == 2
+
+
+@pytest.mark.slow  # two zig cross-compiles, a few seconds each
+def test_a_cross_compile_is_cached_as_a_native_one_keyed_by_zigs_own_binary(tmp_path, monkeypatch):
+    """zig_compile through a wrapper that counts its runs: the second build of the same sources for
+    the same target runs no zig and gives the same bytes; another target compiles; the key names
+    the wheel's zig binary, not the Python that starts it."""
+    from cobot7_env.export import fmu_binaries as fb
+
+    real = fb.zig_command()
+    log, wrapper = tmp_path / "runs.txt", tmp_path / "bin" / "zig-counted"
+    wrapper.parent.mkdir()
+    wrapper.write_text(f'#!/bin/sh\necho run >> "{log}"\nexec {" ".join(real)} "$@"\n')
+    wrapper.chmod(0o755)
+    monkeypatch.setattr(fb, "zig_command", lambda: [str(wrapper)])
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    monkeypatch.delenv(build_cache.SWITCH, raising=False)
+    src = tmp_path / "src"
+    src.mkdir()
+    (src / "f.c").write_text("int f(void) { return 7; }\n")
+    out = {name: tmp_path / f"{name}.so" for name in ("a", "b", "c")}
+    fb.zig_compile("aarch64-linux-gnu", src, ["f.c"], out["a"])
+    fb.zig_compile("aarch64-linux-gnu", src, ["f.c"], out["b"])
+    assert len(log.read_text().splitlines()) == 1
+    assert out["a"].read_bytes() == out["b"].read_bytes() and out["a"].read_bytes()[:4] == b"\x7fELF"
+    fb.zig_compile("x86_64-linux-gnu", src, ["f.c"], out["c"])
+    assert len(log.read_text().splitlines()) == 2 and out["c"].read_bytes() != out["a"].read_bytes()
+    assert fb._zig_binary(real) == str(Path(__import__("ziglang").__file__).with_name("zig"))

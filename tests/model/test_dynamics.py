@@ -63,6 +63,14 @@ def test_crba_is_mass_matrix():
     assert dyn.aba is dyn.forward_dynamics
 
 
+def test_the_references_cross_product_is_numpys_to_the_bit():
+    rng = np.random.default_rng(5)
+    pairs = [rng.normal(size=(2, 3)) * 10.0 ** rng.integers(-8, 8) for _ in range(2000)]
+    pairs += [np.array([[1e300, -1e-300, 3.0], [1e10, 7.0, -1e300]]), np.zeros((2, 3))]
+    for a, b in pairs:
+        assert dyn._cross(a, b).tobytes() == np.cross(a, b).tobytes(), (a, b)
+
+
 def test_mass_matrix_derivatives_ref_match_central_differences():
     model, h = MODELS["payload"], 1e-6
     for q in _qs(model, 5, seed=3):
