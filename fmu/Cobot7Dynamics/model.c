@@ -13,6 +13,7 @@
  * Each group of value references (q1..q7, tau1..tau7, ...) is contiguous; the checks below fail
  * to compile otherwise.
  */
+#include <float.h>
 #include <math.h>
 #include <stdint.h>
 #include <string.h>
@@ -23,6 +24,7 @@
 #include "c7deriv.h"
 #include "c7dyn.h"
 #include "c7geom.h"
+#include "drives.h"
 #include "model.h"
 #include "stops.h"
 
@@ -145,7 +147,9 @@ static int parameterRange(ValueReference vr, double *lo, double *hi, const char 
 }
 
 /* The parameters that must be > 0, with their unit, or NULL: a gear ratio (the armature is its
- * square; a sign would turn the motor against the joint) and the Coulomb law's v_eps (a divisor). */
+ * square; a sign would turn the motor against the joint) and the Coulomb law's v_eps (a divisor).
+ * Both must be normal doubles (>= DBL_MIN, as the model file's positive entries), and a gear
+ * ratio's square finite: 1e200 would make the armature inf whatever the rotor inertia. */
 static const char *positiveUnit(ValueReference vr)
 {
     if (IN_RANGE(vr, vr_gear_ratio1, vr_gear_ratio7)) return "";
@@ -162,7 +166,8 @@ static int parameterValid(ValueReference vr, double value)
         return value == 0.0 || value == 1.0;  /* a switch: off or on */
     }
     if (positiveUnit(vr)) {
-        return isFiniteReal(value) && value > 0.0;
+        return isFiniteReal(value) && value >= DBL_MIN &&
+               (!IN_RANGE(vr, vr_gear_ratio1, vr_gear_ratio7) || isFiniteReal(value * value));
     }
     return isFiniteReal(value) &&
            (!parameterRange(vr, &lo, &hi, &unit) || (value >= lo && value <= hi));
@@ -180,8 +185,18 @@ static Status refuseParameter(ModelInstance *comp, const char *where, ValueRefer
     } else if (vr == vr_limit_stops) {
         logError(comp, "%s: %s = %g must be 0 (free joints) or 1 (joint-limit stops).", where,
                  name, value);
-    } else if ((unit = positiveUnit(vr)) != NULL) {
+    } else if ((unit = positiveUnit(vr)) != NULL && value <= 0.0) {
         logError(comp, "%s: %s = %g%s%s must be > 0.", where, name, value, *unit ? " " : "", unit);
+    } else if (unit != NULL && value < DBL_MIN) {
+        logError(comp, "%s: %s = %g%s%s must be a normal positive number, >= %.17g%s%s (a "
+                 "subnormal one: %s overflows).", where, name, value, *unit ? " " : "", unit,
+                 DBL_MIN, *unit ? " " : "", unit,
+                 vr == vr_coulomb_velocity ? "gear_coulomb / coulomb_velocity, the Coulomb law's "
+                                             "slope in the partial derivatives,"
+                                           : "its inverse");
+    } else if (unit != NULL) {
+        logError(comp, "%s: %s = %g must be <= %.17g (its square, the armature's factor "
+                 "gear_ratio^2, must be finite).", where, name, value, sqrt(DBL_MAX));
     } else if (parameterRange(vr, &lo, &hi, &unit) && hi == HUGE_VAL) {
         logError(comp, "%s: %s = %g %s must be >= %g.", where, name, value, unit, lo);
     } else {
@@ -379,10 +394,15 @@ Status setFloat64(ModelInstance *comp, ValueReference vr, double value)
 Status checkParameters(ModelInstance *comp)
 {
     double qdd[C7_NJ];
+    char message[320];
     int rc, vr = firstInvalidParameter(&comp->s.modelData);
     if (vr >= 0) {
         return refuseParameter(comp, "invalid parameters", (ValueReference)vr,
                                *variable(&comp->s.modelData, (ValueReference)vr));
+    }
+    if (firstInvalidDrive(&comp->s.modelData, message, sizeof(message)) >= 0) {
+        logError(comp, "invalid parameters: %s.", message);
+        return Error;
     }
     if (stopsOn(&comp->s.modelData) && (vr = firstStartOutsideLimits(&comp->s.modelData)) >= 0) {
         logError(comp, "invalid parameters: limit_stops = 1 but q0[%d] = %.17g rad is not within "
@@ -731,6 +751,11 @@ static const char *invalidModelDataField(ModelInstance *comp, const ModelData *m
     if (!allFinite(md->tau, C7_NJ)) return "tau";
     if (!allFinite(md->qdd, C7_NJ) || !allFinite(md->ee, 6)) return "qdd, ee (not finite)";
     if ((*parameter = firstInvalidParameter(md)) >= 0) return NULL;
+    {
+        char message[320];
+        if (firstInvalidDrive(md, message, sizeof(message)) >= 0)
+            return "the drives (an armature, damping sum or Coulomb slope not finite)";
+    }
     if (md->derivativesValid != 0 && md->derivativesValid != 1) return "derivativesValid";
     if (!allFinite(md->lambda, C7_NJ) || !allFinite(md->stop_indicator, NZ)) return "lambda";
     {

@@ -182,3 +182,106 @@ def test_the_fmi3_setter_refuses_a_bad_drive_value(builds, drives, name, index, 
         assert any(rule in m for m in messages), messages
     finally:
         f3.freeInstance()
+
+
+# --- the drives' edge cases (issue 29's review): every derived number finite --------------------
+def _setter_refuses(builds, version: int, kind: str, name: str, index: int, value: float) -> list[str]:
+    """Set parameter ``name``'s element ``index`` to ``value`` on a fresh instance of ``kind``
+    (cs or me): the setter must fail with an error status; returns the log."""
+    from fmpy.fmi3 import FMU3Model
+
+    path, unzipped = builds[version]
+    md = read_model_description(str(path))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    if version == 2:
+        inst = Instance(unzipped, md, kind=kind)
+        try:
+            full = name if name == "coulomb_velocity" else f"{name}[{index + 1}]"
+            with pytest.raises(FMICallException, match=r"status 3 \(error\)"):
+                inst.fmu.setReal([vr[full]], [value])
+        finally:
+            inst.close()
+        return inst.messages
+    messages: list[str] = []
+    cls, interface = (FMU3Slave, md.coSimulation) if kind == "cs" else (FMU3Model, md.modelExchange)
+    f3 = cls(guid=md.guid, unzipDirectory=str(unzipped), modelIdentifier=interface.modelIdentifier,
+             instanceName="edge3")
+    f3.instantiate(logMessage=lambda env, status, cat, msg: messages.append(msg.decode()))
+    try:
+        values = _starts(md, name)
+        values[index] = value
+        with pytest.raises(FMICallException, match=r"status 3 \(error\)"):
+            f3.setFloat64([vr[name]], values)
+    finally:
+        f3.freeInstance()
+    return messages
+
+
+def _starts(md, name: str) -> list[float]:
+    v = next(v for v in md.modelVariables if v.name == name)
+    return [float(x) for x in str(v.start).split()]
+
+
+@pytest.mark.parametrize("version", [2, 3])
+@pytest.mark.parametrize("kind", ["cs", "me"])
+@pytest.mark.parametrize("name, index, value, rule", [
+    # 1e200^2 = inf: the armature would be inf (or nan with no rotor) whatever rotor_inertia is
+    ("gear_ratio", 1, 1e200, "gear_ratio[2] = 1e+200 must be <= 1.3407807929942596e+154 (its square"),
+    ("gear_ratio", 2, 1e-310, "gear_ratio[3] = 1e-310 must be a normal positive number, >= 2.2250738585072014e-308"),
+    ("coulomb_velocity", 0, 1e-310, ("coulomb_velocity = 1e-310 rad/s must be a normal positive number, "
+                                     ">= 2.2250738585072014e-308 rad/s (a subnormal one: gear_coulomb / ")),
+], ids=["ratio-square", "ratio-subnormal", "veps-subnormal"])
+def test_the_setter_refuses_an_overflowing_drive_value(builds, version, kind, name, index, value, rule):
+    messages = _setter_refuses(builds, version, kind, name, index, value)
+    assert any(rule in m for m in messages), messages
+
+
+@pytest.mark.parametrize("version", [2, 3])
+@pytest.mark.parametrize("fmi_type", ["ModelExchange", "CoSimulation"])
+@pytest.mark.parametrize("values, rule", [
+    # each value within its own rule, their product or sum not
+    ({"gear_ratio": (0, 1e150), "rotor_inertia": (0, 1e10)},
+     ("invalid parameters: the armature gear_ratio[1]^2 x rotor_inertia[1] = 1e+150^2 x 1e+10 kg.m2 = inf "
+      "is not finite")),
+    ({"damping": (3, 1e308), "gear_viscous": (3, 1e308)},
+     ("invalid parameters: the damping sum damping[4] + gear_viscous[4] = 1e+308 + 1e+308 N.m.s/rad = inf "
+      "is not finite")),
+    ({"gear_coulomb": (4, 1e300), "coulomb_velocity": (None, 1e-10)},
+     ("invalid parameters: the Coulomb slope gear_coulomb[5] / coulomb_velocity = 1e+300 N.m / 1e-10 rad/s = inf "
+      "is not finite (gear_coulomb / coulomb_velocity enters the partial derivatives: it must be finite")),
+], ids=["armature", "damping", "coulomb-slope"])
+def test_initialisation_refuses_a_derived_drive_number_that_overflows(builds, drives, tmp_path, version, fmi_type,
+                                                                      values, rule):
+    from .test_fmu_stops import _exit_initialisation_refused
+
+    start: dict = {}
+    for name, (index, value) in values.items():
+        if index is None:
+            start[name] = value
+        elif version == 2:
+            start[f"{name}[{index + 1}]"] = value
+        else:
+            array = list(map(float, getattr(drives, "damping" if name == "damping" else name)))
+            array[index] = value
+            start[name] = array
+    messages = _exit_initialisation_refused(str(builds[version][0]), version, fmi_type, start, tmp_path)
+    assert [m for m in messages if rule in m], messages
+
+
+def test_the_drive_rules_across_parameters_hold_at_the_end_not_per_call(builds):
+    """The parameters are set one at a time: a combination that overflows on the way (v_eps lowered
+    before the Coulomb friction) is fine if the end values are."""
+    path, unzipped = builds[2]
+    md = read_model_description(str(path))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    inst = Instance(unzipped, md, kind="me")
+    try:
+        inst.fmu.setupExperiment(startTime=0.0)
+        for name, value in (("gear_coulomb[2]", 1e300), ("coulomb_velocity", 1e-10), ("gear_coulomb[2]", 0.0)):
+            inst.fmu.setReal([vr[name]], [value])  # the second call makes the slope inf, the third finite
+        inst.fmu.enterInitializationMode()
+        inst.fmu.exitInitializationMode()
+        assert inst.fmu.getReal([vr["coulomb_velocity"]]) == [1e-10]
+        assert not [m for m in inst.messages if "not finite" in m], inst.messages
+    finally:
+        inst.close()
