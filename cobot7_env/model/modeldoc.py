@@ -18,8 +18,9 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import ModelError
+from . import loading
 from .modelfile import RANGES
-from .params import DATA_FILE, tomllib
+from .params import DATA_FILE
 
 DOC_FILE = Path(__file__).resolve().parents[2] / "docs" / "model.md"
 _BLOCK = re.compile(r"(<!-- model-file: ([\w. ]+?) -->\n)(.*?)(<!-- end model-file -->)", re.S)
@@ -28,6 +29,7 @@ _BLOCK = re.compile(r"(<!-- model-file: ([\w. ]+?) -->\n)(.*?)(<!-- end model-fi
 _UNITS = {
     "name": "-",
     "version": "-",
+    "base": "-",
     "link.inertia_paper": "kg m^2",
     "control.kp": "1/s^2",
     "control.kd": "1/s",
@@ -129,7 +131,8 @@ def render(names: list[str], path: str | Path = DATA_FILE) -> str:
     """The Markdown of the model file's tables ``names`` ('file' for its top-level keys; 'cases'
     for every ``[cases.*]``)."""
     text = Path(path).read_text(encoding="utf-8")
-    raw, sections, unit = tomllib.loads(text), _sections(text), units()
+    # the values through the one reader (a base's included), the comments from this file's text
+    raw, sections, unit = loading.read(path), _sections(text), units()
     out: list[str] = []
     for name in names:
         tables = [t for t in sections if t == ("" if name == "file" else name) or t.startswith(name + ".")]

@@ -43,6 +43,10 @@ the Model's units (rad where the file has degrees). "required" is physics and al
     =================== ================================== ========= ======== =============
 
 Every number is also finite (``qd_limit`` and ``motor_tau_max`` may be inf: no limit) and each inertia symmetric.
+So is every number derived from several entries (``modelfile._DERIVED_NUMBERS``), whatever
+``check_ranges``: the armature gear_ratio^2 rotor_inertia, the joint limit gear_ratio motor_tau_max,
+the damping sum damping + gear_viscous and the Coulomb slope gear_coulomb / coulomb_velocity
+(docs/model.md#drives).
 "moment": its principal moments (the file gives them as the diagonal); "triangle": the two smaller
 moments' sum less the largest, which no real body has negative (PyBullet zeroes such an inertia);
 Table 3 as printed breaks it on links 2 and 3 (docs/model.md#robot), so the ``paper`` variant is
@@ -53,20 +57,14 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
-import sys
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from ..errors import Cobot7TypeError, ModelError, one_of_error, require_one_of
-from . import modelfile
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover - Python 3.10: the backport
-    import tomli as tomllib
-
+from . import loading, modelfile
+from .loading import tomllib  # noqa: F401  (re-exported: cobot7_env.model.tomllib)
 from .modelfile import _SHAPES, DATA_FILE, N_JOINTS, RANGES, UNBOUNDED, VARIANTS, _check_ranges, _numbers, _read, _short  # noqa: F401  (RANGES: the table this docstring cites)
 
 
@@ -77,10 +75,13 @@ class Model:
     Attributes:
         d, a, alpha: DH parameters (size 7), m, m, rad; theta_i = q_i (eq. 1).
         q_min, q_max: joint limits (size 7), rad.
-        tau_max: the joint torque limits (size 7), N m: ``limits.tau_max``, and where the model
-            has drives min(limits.tau_max, gear_ratio * motor_tau_max) (the constructor takes
-            the minimum, so ``replace`` keeps it).  qd_max: the joint speeds' scale in the
-            observation (size 7), rad/s, not a limit.
+        tau_max: the effective joint torque limits (size 7), N m, the one every plant and
+            controller holds: the constructor's ``tau_max`` (the joints' own limits,
+            ``limits.tau_max``), and where the motors have a limit min(that, gear_ratio *
+            motor_tau_max).  joint_tau_max: the joints' own limits, as given (not an argument:
+            ``replace`` passes them on as ``tau_max`` unless given one, so a changed motor limit
+            or gear ratio raises the effective limit as well as lowering it).  qd_max: the joint
+            speeds' scale in the observation (size 7), rad/s, not a limit.
         qd_limit: the hard joint-speed limit every plant holds (size 7), rad/s: at the end of
             every tick each joint's speed is clipped to [-qd_limit, qd_limit] and its travel over
             the tick to qd_limit dt; inf (the default): none.
@@ -123,6 +124,7 @@ class Model:
     gear_coulomb: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(N_JOINTS))
     coulomb_velocity: float = 0.01
     check_ranges: bool = True
+    joint_tau_max: np.ndarray = dataclasses.field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str):
@@ -134,11 +136,12 @@ class Model:
         for field, shape in _SHAPES.items():
             arr = _numbers(getattr(self, field), shape, field, inf=field in UNBOUNDED)
             object.__setattr__(self, field, float(arr) if field in modelfile.SCALARS else arr)
+        object.__setattr__(self, "joint_tau_max", self.tau_max)
         asymmetric = np.abs(self.inertia - self.inertia.transpose(0, 2, 1)).max(axis=(1, 2)) > 1e-15
         if asymmetric.any():
             i = int(np.argmax(asymmetric))
             raise ModelError(f"inertia[{i}] (link {i + 1}) = {_short(self.inertia[i])}: expected a symmetric matrix")
-        violation = _check_ranges(self)
+        violation = _check_ranges(self) or modelfile._check_derived(self)
         if violation is not None:
             err = ModelError(violation.message())
             err._violation = violation  # from_dict renames the entry in the file's terms
@@ -152,17 +155,11 @@ class Model:
     @classmethod
     def load(cls, path: str | Path | None = None, variant: str = "default", *, check_ranges: bool = True) -> Model:
         """Load and check a model file (default: the package's ``data/cobot7.toml``); a bad file
-        is a ModelError naming it and the entry. ``check_ranges=False`` lifts the plausible
+        is a ModelError naming it and the entry; a file with a ``base`` builds on it
+        (:mod:`.loading`). ``check_ranges=False`` lifts the plausible
         ranges of :data:`RANGES`."""
         path = Path(path) if path is not None else DATA_FILE
-        with open(path, "rb") as fh:  # a missing file: FileNotFoundError with its filename
-            data = fh.read()
-        try:
-            raw = tomllib.loads(data.decode("utf-8"))
-        except UnicodeDecodeError as exc:
-            raise ModelError(f"{path}: not UTF-8 TOML ({exc})") from None
-        except tomllib.TOMLDecodeError as exc:
-            raise ModelError(f"{path}: not valid TOML ({exc})") from None
+        raw = loading.read(path)  # a missing file: FileNotFoundError with its filename
         return cls.from_dict(raw, variant=variant, check_ranges=check_ranges, source=str(path))
 
     @classmethod
@@ -184,13 +181,15 @@ class Model:
             raise ModelError(f"{source}: {text}" if source else text) from None
 
     def replace(self, **changes: Any) -> Model:
-        """A checked copy with some fields changed, e.g. ``model.replace(payload_mass=2.0)``."""
+        """A checked copy with some fields changed, e.g. ``model.replace(payload_mass=2.0)``; its
+        ``tau_max`` is the joints' own limit (this model's :attr:`joint_tau_max` unless given),
+        limited by the drives as in the constructor."""
         unknown = [k for k in changes if k not in _FIELDS]
         if unknown:
             near = difflib.get_close_matches(unknown[0], _FIELDS, n=1)
             hint = f"did you mean {near[0]!r}?" if near else f"expected one of {', '.join(_FIELDS)}"
             raise Cobot7TypeError(f"replace: unknown field {unknown[0]!r} ({hint})")
-        return dataclasses.replace(self, **changes)
+        return dataclasses.replace(self, **{"tau_max": self.joint_tau_max, **changes})
 
     # --- derived quantities -----------------------------------------------------------------
     @property
@@ -225,6 +224,7 @@ class Model:
         joint limit every plant and controller holds), not the file's limits.tau_max."""
         n = N_JOINTS
         return self.replace(
+            tau_max=self.tau_max,
             gear_ratio=np.ones(n),
             rotor_inertia=np.zeros(n),
             motor_tau_max=np.full(n, np.inf),
@@ -282,4 +282,4 @@ class Model:
         )
 
 
-_FIELDS = tuple(f.name for f in dataclasses.fields(Model))
+_FIELDS = tuple(f.name for f in dataclasses.fields(Model) if f.init)

@@ -23,8 +23,9 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from ..errors import ModelError
+from . import loading
 from .modelfile import _TINY, _known
-from .params import DATA_FILE, N_JOINTS, tomllib
+from .params import DATA_FILE, N_JOINTS
 
 
 @dataclasses.dataclass(frozen=True)
@@ -53,8 +54,7 @@ class Spec:
     @classmethod
     def load(cls, path: str | Path | None = None, *, check_ranges: bool = True) -> Spec:
         path = Path(path) if path is not None else DATA_FILE
-        with open(path, "rb") as fh:
-            raw = tomllib.load(fh)
+        raw = loading.read(path)  # with its base, as Model.load reads it
         return cls.from_dict(raw, str(path), check_ranges=check_ranges)
 
     @classmethod

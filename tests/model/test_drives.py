@@ -4,13 +4,17 @@ torque limit min(tau_max, ratio x motor limit), the C core against the numpy ref
 
 from __future__ import annotations
 
+import dataclasses
+import pickle
+
 import numpy as np
 import pytest
 
-from cobot7_env.model import DATA_FILE, Model, ModelError, tomllib
+from cobot7_env.model import DATA_FILE, Model, ModelError, loading, tomllib
 from cobot7_env.model import dynamics as dyn
 from cobot7_env.model._core import _c7
 from cobot7_env.model.modelfile import DRIVES_FILE
+from cobot7_env.model.spec import SPEC, Spec
 from cobot7_env.motion.control import ComputedTorqueController
 
 from ..conftest import random_q
@@ -24,8 +28,8 @@ def drives() -> Model:
 
 
 def _raw(path=DRIVES_FILE) -> dict:
-    with open(path, "rb") as fh:
-        return tomllib.load(fh)
+    """The file with its base merged in (a whole model file: it can be written elsewhere)."""
+    return loading.read(path)
 
 
 def _states(model: Model, n: int, seed: int):
@@ -35,10 +39,24 @@ def _states(model: Model, n: int, seed: int):
 
 
 # --- the file -------------------------------------------------------------------------------------
-def test_the_example_is_the_default_model_plus_a_drives_table():
-    example, default = _raw(), _raw(DATA_FILE)
-    assert example.pop("drives") and "drives" not in default
-    assert example == default
+def test_the_example_is_the_default_model_plus_a_drives_table(model, drives):
+    """The example holds only its name, its base and its [drives] (numbers live once): every other
+    number of the two models is the same, bit for bit, and the file's [drives] is its own."""
+    with open(DRIVES_FILE, "rb") as fh:
+        own = tomllib.load(fh)
+    assert set(own) == {"name", "base", "drives"} and own["base"] == DATA_FILE.name
+    assert "drives" not in _raw(DATA_FILE)
+    drive_fields = {"gear_ratio", "rotor_inertia", "motor_tau_max", "gear_viscous", "gear_coulomb", "coulomb_velocity"}
+    for field in dataclasses.fields(Model):
+        if field.name in drive_fields | {"tau_max"}:  # tau_max: the motor limits it (below)
+            continue
+        a, b = getattr(drives, field.name), getattr(model, field.name)
+        assert np.asarray(a).tobytes() == np.asarray(b).tobytes() if isinstance(a, np.ndarray) else a == b, field.name
+    np.testing.assert_array_equal(drives.c_params()[: _c7.P_DAMPING], model.c_params()[: _c7.P_DAMPING])
+    spec = Spec.load(DRIVES_FILE)  # the gains and the cases come from the base too
+    assert (spec.kp, spec.kd, spec.dt, spec.clik_K) == (SPEC.kp, SPEC.kd, SPEC.dt, SPEC.clik_K)
+    for name, case in SPEC.cases.items():
+        assert spec.cases[name].A.tobytes() == case.A.tobytes() and spec.cases[name].duration_s == case.duration_s
 
 
 def test_without_the_table_the_model_has_no_drives(model):
@@ -68,9 +86,10 @@ def test_the_joint_torque_limit_is_the_smaller_of_the_two(drives):
     np.testing.assert_array_equal(drives.tau_max, expected)
     assert (drives.tau_max[:6] < np.asarray(raw["limits"]["tau_max"])[:6]).all()  # the motor limits 1-6
     assert drives.tau_max[6] == raw["limits"]["tau_max"][6]
-    # a larger motor leaves the joint limit; replace() keeps the minimum
+    # a larger motor leaves the joint's own limit (the file's, not the motor-limited one); replace()
+    # takes the minimum again
     strong = drives.replace(motor_tau_max=np.full(7, 10.0))
-    np.testing.assert_array_equal(strong.tau_max, np.minimum(drives.tau_max, 10.0 * drives.gear_ratio))
+    np.testing.assert_array_equal(strong.tau_max, np.minimum(raw["limits"]["tau_max"], 10.0 * drives.gear_ratio))
     np.testing.assert_array_equal(drives.replace(motor_tau_max=np.full(7, 1e-3)).tau_max, 1e-3 * drives.gear_ratio)
 
 
@@ -138,6 +157,124 @@ def test_an_unknown_drives_key_names_the_nearest(tmp_path):
 def test_replace_checks_the_drives_too(drives):
     with pytest.raises(ModelError, match=r"gear_ratio\[2\] \(joint 3\) = 0: expected a value > 0$"):
         drives.replace(gear_ratio=[1.0, 1.0, 0.0, 1.0, 1.0, 1.0, 1.0])
+
+
+# --- derived numbers (issue 29's review: every one finite, also with check_ranges=False) -----------
+def _write(tmp_path, raw: dict):
+    path = tmp_path / "derived.toml"
+    path.write_text(to_toml(raw))
+    return path
+
+
+@pytest.mark.parametrize(
+    "changes, match",
+    [
+        # 1e200^2 overflows whatever the rotor: 1e400 x 1e-4 = inf, 1e400 x 0 = nan
+        ({"gear_ratio": {1: 1e200}}, (r"drives\.gear_ratio\[2\], drives\.rotor_inertia\[2\]: the armature "
+                                      r"gear_ratio\^2 x rotor_inertia = inf kg m\^2: expected a finite number")),
+        ({"gear_ratio": {1: 1e200}, "rotor_inertia": {1: 0.0}}, r"drives\.rotor_inertia\[2\]: the armature .* = nan"),
+        # ratio^2 and the armature finite (1e300 x 1e-5), the motor's joint limit 1e150 x 1e200 not
+        ({"gear_ratio": {6: 1e150}, "motor_tau_max": {6: 1e200}},
+         r"drives\.gear_ratio\[7\], drives\.motor_tau_max\[7\]: the joint limit gear_ratio x motor_tau_max = inf N m"),
+        ({"viscous": {3: 1e308}, "b": {3: 1e308}}, r"damping\.b\[4\], drives\.viscous\[4\]: the damping sum .* = inf"),
+        ({"coulomb": {0: 1e300}, "coulomb_velocity": 1e-10},
+         r"drives\.coulomb\[1\], drives\.coulomb_velocity: the Coulomb slope coulomb / coulomb_velocity = inf"),
+    ],
+    ids=["ratio", "ratio-no-rotor", "motor-limit", "damping", "coulomb-slope"],
+)
+def test_a_derived_number_that_overflows_is_refused_without_the_ranges(tmp_path, changes, match):
+    """Each entry is finite and within its required range, and check_ranges=False lifts the
+    plausible ones: the derived number is what overflows, and the error names its entries."""
+    raw = _raw()
+    for key, value in changes.items():
+        table = raw["damping"] if key == "b" else raw["drives"]
+        if isinstance(value, dict):
+            for i, x in value.items():
+                table[key][i] = x
+        else:
+            table[key] = value
+    path = _write(tmp_path, raw)
+    with pytest.raises(ModelError, match=match) as info:
+        Model.load(path, check_ranges=False)
+    assert str(info.value).startswith(f"{path}: ")
+
+
+def test_a_normal_coulomb_velocity_whose_slope_overflows_is_refused_within_the_ranges(tmp_path, drives):
+    """v_eps = 1e-306 is a normal double inside every range, but coulomb 1000 / 1e-306 overflows: the
+    ME Jacobian's entry tau_c / v_eps would be inf."""
+    raw = _raw()
+    raw["drives"]["coulomb"][0] = 1000.0  # the plausible range's top
+    raw["drives"]["coulomb_velocity"] = 1e-306
+    with pytest.raises(ModelError, match=r"drives\.coulomb\[1\], drives\.coulomb_velocity: the Coulomb slope"):
+        Model.load(_write(tmp_path, raw))
+    # without Coulomb friction the slope is 0: v_eps = 1e-306 is fine
+    assert drives.replace(gear_coulomb=np.zeros(7), coulomb_velocity=1e-306).coulomb_velocity == 1e-306
+    with pytest.raises(ModelError, match=r"gear_coulomb\[0\], coulomb_velocity \(joint 1\): the Coulomb slope"):
+        drives.replace(coulomb_velocity=1e-306, gear_coulomb=np.full(7, 1000.0))
+
+
+@pytest.mark.parametrize("check_ranges", [True, False])
+def test_a_subnormal_coulomb_velocity_is_refused(tmp_path, check_ranges):
+    raw = _raw()
+    raw["drives"]["coulomb"] = [0.0] * 7  # no slope to overflow: the rule is v_eps's own
+    raw["drives"]["coulomb_velocity"] = 5e-324
+    with pytest.raises(ModelError, match=r"drives\.coulomb_velocity = 4\.94065645841e-324 rad/s: expected a value "
+                       r"> 0 rad/s \(a subnormal number"):
+        Model.load(_write(tmp_path, raw), check_ranges=check_ranges)
+
+
+# --- the joint's own torque limit and the effective one ---------------------------------------------
+def test_replace_raises_the_limit_back_to_the_files(drives):
+    """The motor-limited model keeps the file's limits.tau_max (joint_tau_max): an unlimited motor,
+    or a higher gear ratio, gives it back bit for bit, and the way down again is the same model's."""
+    file_limit = np.asarray(_raw()["limits"]["tau_max"], dtype=np.float64)
+    assert (drives.tau_max < file_limit).any()
+    assert drives.joint_tau_max.tobytes() == file_limit.tobytes()
+    free = drives.replace(motor_tau_max=np.full(7, np.inf))
+    assert free.tau_max.tobytes() == file_limit.tobytes()
+    back = free.replace(motor_tau_max=drives.motor_tau_max)
+    assert back.tau_max.tobytes() == drives.tau_max.tobytes()
+    geared = drives.replace(gear_ratio=drives.gear_ratio * 10)  # 10 x the motor's joint torque
+    assert geared.tau_max.tobytes() == file_limit.tobytes()
+    assert geared.replace(gear_ratio=drives.gear_ratio).tau_max.tobytes() == drives.tau_max.tobytes()
+
+
+def test_replace_tau_max_is_the_joints_own_limit_under_the_motor(drives):
+    x = np.full(7, 50.0)
+    limited = drives.replace(tau_max=x)
+    np.testing.assert_array_equal(limited.tau_max, np.minimum(x, drives.gear_ratio * drives.motor_tau_max))
+    np.testing.assert_array_equal(limited.joint_tau_max, x)
+    assert limited.tau_max[6] == 10.0 and limited.tau_max[0] == 50.0  # joint 7's motor (0.1 x 100), joint 1's own
+    with pytest.raises(Exception, match="joint_tau_max"):
+        drives.replace(joint_tau_max=x)  # derived: not an argument
+
+
+def test_the_motor_limit_survives_pickling_and_tells_models_apart(drives):
+    from cobot7_env.export.crosscheck_models import _model_key
+
+    copy = pickle.loads(pickle.dumps(drives))
+    assert copy.tau_max.tobytes() == drives.tau_max.tobytes()
+    assert copy.replace(motor_tau_max=np.full(7, np.inf)).tau_max.tobytes() == drives.joint_tau_max.tobytes()
+    stronger = drives.replace(motor_tau_max=drives.motor_tau_max * 2)
+    assert _model_key(stronger) != _model_key(drives) and _model_key(copy) == _model_key(drives)
+    # the same effective limits from another motor are still another model
+    same = drives.replace(motor_tau_max=np.full(7, 1e6))
+    twin = same.replace(motor_tau_max=np.full(7, 1e7))
+    assert same.tau_max.tobytes() == twin.tau_max.tobytes() and _model_key(same) != _model_key(twin)
+
+
+def test_a_model_without_drives_is_as_before(model):
+    """No [drives]: tau_max is the file's, the very array joint_tau_max holds, and replace() of
+    anything keeps every array bit for bit."""
+    raw = _raw(DATA_FILE)
+    assert model.tau_max.tobytes() == np.asarray(raw["limits"]["tau_max"], dtype=np.float64).tobytes()
+    assert model.joint_tau_max is model.tau_max
+    copy = model.replace(payload_mass=model.payload_mass)
+    for field in dataclasses.fields(Model):
+        a = getattr(model, field.name)
+        if isinstance(a, np.ndarray):
+            assert a.tobytes() == getattr(copy, field.name).tobytes(), field.name
+    assert copy.c_params().tobytes() == model.c_params().tobytes()
 
 
 # --- the dynamics ---------------------------------------------------------------------------------
