@@ -40,6 +40,8 @@ Q_AT, QD_AT = MD_AT, MD_AT + 56
 PAYLOAD_MASS_AT = MD_AT + 8 * (7 * 6 + 6)
 DAMPING_AT = PAYLOAD_MASS_AT + 8 * 4
 STEP_SIZE_AT = DAMPING_AT + 8 * 10
+# then limit_stops, q_min[7], q_max[7], stop_indicator[14], gear_ratio[7], rotor_inertia[7], gear_viscous[7]
+GEAR_COULOMB_AT = STEP_SIZE_AT + 8 * (1 + 1 + 7 + 7 + 14 + 7 * 3)
 
 
 def fnv1a(data: bytes) -> int:
@@ -149,6 +151,8 @@ def _stepped_state(cs, vr):
     (QD_AT, "d", 1e30, "q, qd"),
     (PAYLOAD_MASS_AT, "d", -1.0, "payload_mass"),
     (DAMPING_AT + 8 * 3, "d", -0.5, "damping"),
+    # a finite gear_coulomb[2] whose slope gear_coulomb / coulomb_velocity (0.01) overflows
+    (GEAR_COULOMB_AT + 8, "d", 1e307, r"the drives \(an armature, damping sum or Coulomb slope not finite\)"),
     (STATE_AT, "i", 0, "model state"),
     (STATE_AT, "i", 3, "model state"),
     (STATE_AT, "i", 1 << 3, "other interface"),  # EventMode in a CS instance
