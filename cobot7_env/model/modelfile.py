@@ -20,7 +20,7 @@ _Model = Any
 
 N_JOINTS = 7
 DATA_FILE = Path(__file__).resolve().parents[1] / "data" / "cobot7.toml"
-#: The shipped example with drive trains (docs/model.md#drives): DATA_FILE plus a [drives] table.
+#: The shipped example with drive trains (docs/model.md#drives): a [drives] table on the base DATA_FILE.
 DRIVES_FILE = DATA_FILE.with_name("cobot7_drives.toml")
 VARIANTS = ("default", "paper")
 _INF, _2PI = math.inf, 2 * math.pi
@@ -234,61 +234,6 @@ def _check_ranges(model: _Model) -> _RangeViolation | None:
             if np.any(bad):
                 idx = tuple(int(j) for j in np.argwhere(bad)[0])
                 return _RangeViolation(row, idx, float(values[idx]), plausible)
-    return None
-
-
-class _DerivedViolation(NamedTuple):
-    """A derived number of joint ``idx`` (``what``, computed from ``fields``) that is not finite."""
-
-    what: str
-    fields: tuple[str, ...]
-    idx: int
-    value: float
-    unit: str
-
-    def message(self, file_key: str | None = None) -> str:
-        i, base = self.idx, 0 if file_key is None else 1
-        names = [
-            (f if file_key is None else ".".join(_FILE[f])) + ("" if f in SCALARS else f"[{i + base}]")
-            for f in self.fields
-        ]
-        where = f" (joint {i + 1})" if file_key is None else ""
-        return (
-            f"{', '.join(names)}{where}: {self.what} = {self.value} {self.unit}: expected a finite "
-            "number (every derived number, armature, joint limit, damping sum and Coulomb slope, must be)"
-        )
-
-
-#: The numbers the dynamics derive from several entries (docs/model.md#drives): each must be finite,
-#: whatever the ranges allow (``check_ranges=False`` lifts their upper bounds). The joint limit
-#: gear_ratio x motor_tau_max counts only where the motor has a limit (inf: none).
-_DERIVED_NUMBERS: tuple[tuple[str, tuple[str, ...], str, Callable[[_Model], np.ndarray]], ...] = (
-    ("the armature gear_ratio^2 x rotor_inertia", ("gear_ratio", "rotor_inertia"), "kg m^2", lambda m: m.armature),
-    (
-        "the joint limit gear_ratio x motor_tau_max",
-        ("gear_ratio", "motor_tau_max"),
-        "N m",
-        lambda m: np.where(np.isfinite(m.motor_tau_max), m.gear_ratio * m.motor_tau_max, 0.0),
-    ),
-    ("the damping sum damping + viscous", ("damping", "gear_viscous"), "N m s/rad", lambda m: m.joint_damping),
-    (
-        "the Coulomb slope coulomb / coulomb_velocity",
-        ("gear_coulomb", "coulomb_velocity"),
-        "N m s/rad",
-        lambda m: m.gear_coulomb / m.coulomb_velocity,
-    ),
-)
-
-
-def _check_derived(model: _Model) -> _DerivedViolation | None:
-    """The first derived number of ``model`` that overflows (inf or nan), or None."""
-    for what, fields, unit, value in _DERIVED_NUMBERS:
-        with np.errstate(over="ignore", invalid="ignore"):
-            values = np.asarray(value(model))
-        bad = ~np.isfinite(values)
-        if bad.any():
-            i = int(np.argmax(bad))
-            return _DerivedViolation(what, fields, i, float(values[i]), unit)
     return None
 
 

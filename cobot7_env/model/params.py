@@ -43,7 +43,7 @@ the Model's units (rad where the file has degrees). "required" is physics and al
     =================== ================================== ========= ======== =============
 
 Every number is also finite (``qd_limit`` and ``motor_tau_max`` may be inf: no limit) and each inertia symmetric.
-So is every number derived from several entries (``modelfile._DERIVED_NUMBERS``), whatever
+So is every number derived from several entries (``derived.DERIVED_NUMBERS``), whatever
 ``check_ranges``: the armature gear_ratio^2 rotor_inertia, the joint limit gear_ratio motor_tau_max,
 the damping sum damping + gear_viscous and the Coulomb slope gear_coulomb / coulomb_velocity
 (docs/model.md#drives).
@@ -63,7 +63,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import Cobot7TypeError, ModelError, one_of_error, require_one_of
-from . import loading, modelfile
+from . import derived, loading, modelfile
 from .loading import tomllib  # noqa: F401  (re-exported: cobot7_env.model.tomllib)
 from .modelfile import _SHAPES, DATA_FILE, N_JOINTS, RANGES, UNBOUNDED, VARIANTS, _check_ranges, _numbers, _read, _short  # noqa: F401  (RANGES: the table this docstring cites)
 
@@ -141,7 +141,7 @@ class Model:
         if asymmetric.any():
             i = int(np.argmax(asymmetric))
             raise ModelError(f"inertia[{i}] (link {i + 1}) = {_short(self.inertia[i])}: expected a symmetric matrix")
-        violation = _check_ranges(self) or modelfile._check_derived(self)
+        violation = _check_ranges(self) or derived.check(self)
         if violation is not None:
             err = ModelError(violation.message())
             err._violation = violation  # from_dict renames the entry in the file's terms

@@ -1,7 +1,7 @@
 /*
  * drives.h - the rules of Cobot7Dynamics' drive-train parameters (docs/model.md#drives) that
  * involve more than one of them: every number derived from them must be finite, as the model
- * file requires of cobot7_env.model.params.Model (modelfile._DERIVED_NUMBERS): the armature
+ * file requires of cobot7_env.model.params.Model (cobot7_env/model/derived.py): the armature
  * gear_ratio^2 x rotor_inertia, the damping sum damping + gear_viscous and the Coulomb law's slope
  * at rest gear_coulomb / coulomb_velocity (it enters the partial derivatives). Each parameter's
  * own rule (finite, its range) is model.c's, checked by the setter; these are checked when
