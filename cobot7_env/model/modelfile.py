@@ -20,7 +20,7 @@ _Model = Any
 
 N_JOINTS = 7
 DATA_FILE = Path(__file__).resolve().parents[1] / "data" / "cobot7.toml"
-#: The shipped example with drive trains (docs/model.md#drives): DATA_FILE plus a [drives] table.
+#: The shipped example with drive trains (docs/model.md#drives): a [drives] table on the base DATA_FILE.
 DRIVES_FILE = DATA_FILE.with_name("cobot7_drives.toml")
 VARIANTS = ("default", "paper")
 _INF, _2PI = math.inf, 2 * math.pi
