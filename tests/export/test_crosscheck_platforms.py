@@ -13,7 +13,6 @@ tests that need it skip with its name.
 
 from __future__ import annotations
 
-import os
 import subprocess
 from pathlib import Path
 
@@ -29,8 +28,9 @@ from cobot7_env.export import crosscheck as xc  # noqa: E402
 from cobot7_env.export import crosscheck_models as xm  # noqa: E402
 from cobot7_env.export import fmu_binaries as fb  # noqa: E402
 
+from ..hosts import compile_host, tool, zig_cc  # noqa: E402
+from ..hosts import wine as wine_and_env  # noqa: E402
 from .test_crosscheck import STOP_TIME  # noqa: E402
-from .test_fmu_binaries import tool  # noqa: E402
 
 pytestmark = pytest.mark.slow  # cross-compiles both FMUs for every platform, runs Wine and qemu
 RUN_REF_C = Path(__file__).resolve().parents[2] / "fmu" / "tests_c" / "run_ref.c"
@@ -51,12 +51,10 @@ def repo(tmp_path_factory) -> tuple[Path, dict]:
 
 def _host(target: str | None, out: Path) -> Path:
     """run_ref.c for zig's ``target`` (warnings as errors), or for this machine (None)."""
-    compiler = [fb.find_c_compiler()] if target is None else [*fb.zig_command(), "cc", "-target", target]
+    compiler = [fb.find_c_compiler()] if target is None else zig_cc(target)
     cmd = [*compiler, "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-I", str(fb.fmi_headers_dir()),
            str(RUN_REF_C), "-o", str(out)]
-    subprocess.run(cmd + ([] if target and "windows" in target else ["-ldl"]), check=True, capture_output=True,
-                   cwd=out.parent)
-    return out
+    return compile_host(cmd + ([] if target and "windows" in target else ["-ldl"]), out)
 
 
 @pytest.fixture(scope="module")
@@ -65,9 +63,7 @@ def hosts(tmp_path_factory) -> dict[str, tuple[list[str], dict[str, str] | None]
     tmp = tmp_path_factory.mktemp("hosts")
     found: dict[str, tuple[list[str], dict[str, str] | None]] = {
         "native": ([str(_host(None, tmp / "run_ref"))], None)}
-    wine = tool("wine64", "/usr/lib/wine/wine64", "wine")
-    env = dict(os.environ, WINEPREFIX=str(tmp_path_factory.mktemp("wineprefix")), WINEDEBUG="-all",
-               WINEDLLOVERRIDES="mscoree,mshtml=")
+    wine, env = wine_and_env()
     found["windows"] = ([wine, str(_host("x86_64-windows-gnu", tmp / "run_ref.exe"))], env)
     qemu, sysroot = tool("qemu-aarch64-static"), Path("/usr/aarch64-linux-gnu")
     if not (sysroot / "lib" / "libc.so.6").is_file():

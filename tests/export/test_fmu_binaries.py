@@ -10,7 +10,6 @@ need it skip with its name.
 """
 from __future__ import annotations
 
-import os
 import re
 import shutil
 import subprocess
@@ -29,6 +28,9 @@ from cobot7_env.errors import Cobot7ValueError, FmuBuildError, MissingExtraError
 from cobot7_env.export import fmu as fmu_tools  # noqa: E402
 from cobot7_env.export import fmu_binaries as fb  # noqa: E402
 
+from ..hosts import compile_host, tool, zig_cc  # noqa: E402
+from ..hosts import wine as wine_and_env  # noqa: E402
+
 ROOT = Path(__file__).resolve().parents[2]
 RUN_FMU_C = ROOT / "fmu" / "tests_c" / "run_fmu.c"
 #: The functions an FMI 2.0 binary exports: every FMI2_Export declaration of the standard's header.
@@ -38,14 +40,6 @@ FMI2_FUNCTIONS = frozenset(re.findall(r"FMI2_Export\s+\w+TYPE\s+(fmi2\w+);",
 #: not code; macOS binds symbols per image, two-level namespace, so they clash with nothing).
 MACHO_LINKER_SYMBOLS = frozenset({"__mh_dylib_header", "___dso_handle"})
 JOINT_ATOL = 1e-12  # rad after 1 s of free fall, between any two platforms' binaries
-
-
-def tool(*names: str) -> str:
-    for name in names:
-        found = shutil.which(name) or (name if os.path.isfile(name) else None)
-        if found:
-            return found
-    pytest.skip(f"{names[0]} is not installed (Debian package; .ci/run installs it)")
 
 
 def llvm_lipo() -> str:
@@ -261,11 +255,9 @@ def test_fmi3_binaries_export_exactly_the_fmi3_functions(all_fmu3, tmp_path):
 
 def host_for(target: str, out: Path) -> Path:
     """fmu/tests_c/run_fmu.c cross-compiled for ``target`` with zig (warnings as errors)."""
-    cmd = [*fb.zig_command(), "cc", "-target", target, "-std=c99", "-O2", "-Wall", "-Wextra",
-           "-Werror", "-I", str(fb.fmi_headers_dir()), str(RUN_FMU_C), "-o", str(out)]
-    subprocess.run(cmd + ([] if "windows" in target else ["-ldl"]), check=True,
-                   capture_output=True, cwd=out.parent)
-    return out
+    cmd = [*zig_cc(target), "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-I", str(fb.fmi_headers_dir()),
+           str(RUN_FMU_C), "-o", str(out)]
+    return compile_host(cmd + ([] if "windows" in target else ["-ldl"]), out)
 
 
 def run_host(cmd: list[str], *args: str, env: dict[str, str] | None = None) -> dict[str, str]:
@@ -284,8 +276,8 @@ def joints(out: dict[str, str]) -> np.ndarray:
 @pytest.fixture(scope="module")
 def native_host(tmp_path_factory) -> list[str]:
     exe = tmp_path_factory.mktemp("host") / "run_fmu"
-    subprocess.run([fb.find_c_compiler(), "-std=c99", "-O2", "-I", str(fb.fmi_headers_dir()),
-                    str(RUN_FMU_C), "-o", str(exe), "-ldl"], check=True, capture_output=True)
+    compile_host([fb.find_c_compiler(), "-std=c99", "-O2", "-I", str(fb.fmi_headers_dir()), str(RUN_FMU_C),
+                  "-o", str(exe), "-ldl"], exe)
     return [str(exe)]
 
 
@@ -298,10 +290,8 @@ def native_joints(native_host, native_dir) -> np.ndarray:
 def wine(tmp_path_factory) -> tuple[list[str], dict[str, str]]:
     """The Windows C host under Wine, and Wine's environment (a fresh prefix, no Mono/Gecko
     install dialogs, no debug output)."""
-    exe = tool("wine64", "/usr/lib/wine/wine64", "wine")
+    exe, env = wine_and_env()
     host = host_for("x86_64-windows-gnu", tmp_path_factory.mktemp("winhost") / "run_fmu.exe")
-    env = dict(os.environ, WINEPREFIX=str(tmp_path_factory.mktemp("wineprefix")),
-               WINEDEBUG="-all", WINEDLLOVERRIDES="mscoree,mshtml=")
     return [exe, str(host)], env
 
 
