@@ -119,7 +119,10 @@ PyObject *py_clik_run(PyObject *self, PyObject *const *args, Py_ssize_t nargs);
 PyObject *py_hermite_eval(PyObject *self, PyObject *const *args, Py_ssize_t nargs);
 PyObject *py_path_sample(PyObject *self, PyObject *const *args, Py_ssize_t nargs);
 PyObject *py_features(PyObject *self, PyObject *const *args, Py_ssize_t nargs);
-extern const char clik_run_doc[], hermite_eval_doc[], path_sample_doc[], features_doc[];
+PyObject *py_task_reference(PyObject *self, PyObject *const *args, Py_ssize_t nargs);
+extern const char clik_run_doc[], hermite_eval_doc[], path_sample_doc[], features_doc[],
+    task_reference_doc[];
+int add_ref_constants(PyObject *m);
 /* The bindings of _c7mode.c, and its constants (added at module init). */
 PyObject *py_mode_begin(PyObject *self, PyObject *const *args, Py_ssize_t nargs);
 PyObject *py_mode_tick(PyObject *self, PyObject *const *args, Py_ssize_t nargs);

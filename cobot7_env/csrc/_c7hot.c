@@ -3,12 +3,14 @@
  * or many small numpy operations (issue 16 item 5): CLIK's knot loop (c7clik.c, motion/clik.py
  * _integrate_compiled), the timed path at many times (c7ctrl.c c7_path_sample, motion/trajectory.py
  * Trajectory.sample), and the tasks layer's (c7task.c, tasks/base.py, features.py): the quintic
- * Hermite evaluation of the joint reference (hermite) and the per-step numbers of features. Each is
+ * Hermite evaluation of the joint reference (hermite) and the per-step numbers of features; and a
+ * task's whole joint reference (c7ref.c, tasks/base.py make_reference). Each is
  * the same operations as its Python form (the same bits). Conventions and errors as in _c7module.c.
  */
 #include "_c7args.h"
 #include "c7clik.h"
 #include "c7ctrl.h"
+#include "c7ref.h"
 #include "c7task.h"
 
 /* No error is raised for a failed step: the caller runs that step alone through clik_rk4_step,
@@ -181,4 +183,76 @@ PyObject *py_features(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
     rc = c7_task_features(P(0), P(1), P(2), P(3), P(4), P(5), W(6), W(7), W(8));
     release_all(views, 9);
     return PyBool_FromLong(rc == 0);
+}
+
+/* A reference c7_task_reference refuses returns its code, not an error: the caller then runs the
+ * numpy pipeline, which raises the exception (and message) it always has. */
+const char task_reference_doc[] = "task_reference(params, opts, ropts, path, q0, dt, q, qd, qdd, n) -> rc\n\n"
+    "make_reference's joint part (c7ref.c c7_task_reference): q, qd, qdd (n x 7) at the ticks k dt of\n"
+    "the packed path (Trajectory._c_path) from q0; opts: CLIK's options, ropts: the reference's\n"
+    "(REF_NOPTS). Returns 0, or the code of the first failure (outputs unspecified).";
+PyObject *py_task_reference(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    argspec spec[] = {{"params", C7_NPARAMS, ARG_PARAMS}, {"opts", C7_CLIK_NOPTS, ARG_PARAMS},
+                      {"ropts", C7_REF_NOPTS, ARG_PARAMS}, {"path", PATH_NPACKED, ARG_PARAMS},
+                      {"q0", C7_NJ, ARG_IN}, {"q", 0, ARG_OUT}, {"qd", 0, ARG_OUT},
+                      {"qdd", 0, ARG_OUT}};
+    PyObject *bufs[8];
+    Py_buffer views[8];
+    c7_path path;
+    double dt, step, *work;
+    long n, knots;
+    int rc;
+    (void)self;
+    if (nargs != 10) {
+        PyErr_Format(PyExc_TypeError, "task_reference() takes exactly 10 arguments (%zd given)", nargs);
+        return NULL;
+    }
+    if (parse_finite("task_reference", "dt", args[5], &dt) < 0) {
+        return NULL;
+    }
+    if ((n = PyLong_AsLong(args[9])) == -1 && PyErr_Occurred()) {
+        return NULL;
+    }
+    if (n < 1) {
+        PyErr_Format(PyExc_ValueError, "task_reference(): n must be >= 1, got %ld", n);
+        return NULL;
+    }
+    spec[5].n = spec[6].n = spec[7].n = (Py_ssize_t)n * C7_NJ;
+    memcpy(bufs, args, 5 * sizeof(PyObject *));
+    memcpy(bufs + 5, args + 6, 3 * sizeof(PyObject *));
+    if (acquire("task_reference", bufs, 8, spec, 8, views) < 0) {
+        return NULL;
+    }
+    unpack_path(P(3), &path);
+    rc = c7_ref_knots(&path, P(2), &knots, &step);
+    if (rc == C7_OK) {
+        if (!(work = (double *)PyMem_Malloc((size_t)c7_ref_work(knots) * sizeof(double)))) {
+            release_all(views, 8);
+            return PyErr_NoMemory();
+        }
+        rc = c7_task_reference(P(0), P(1), P(2), &path, P(4), dt, n, work, W(5), W(6), W(7));
+        PyMem_Free(work);
+    }
+    release_all(views, 8);
+    return PyLong_FromLong(rc);
+}
+
+/* The reference options' offsets and the failure codes it returns, as module constants. */
+int add_ref_constants(PyObject *m)
+{
+    return PyModule_AddIntConstant(m, "REF_NOPTS", C7_REF_NOPTS) < 0 ||
+           PyModule_AddIntConstant(m, "REF_KNOT_DT", C7_REF_KNOT_DT) < 0 ||
+           PyModule_AddIntConstant(m, "REF_POS_TOL", C7_REF_POS_TOL) < 0 ||
+           PyModule_AddIntConstant(m, "REF_ORI_TOL", C7_REF_ORI_TOL) < 0 ||
+           PyModule_AddIntConstant(m, "REF_CENTRE", C7_REF_CENTRE) < 0 ||
+           PyModule_AddIntConstant(m, "REF_REACH", C7_REF_REACH) < 0 ||
+           PyModule_AddIntConstant(m, "REF_PITCH_COS", C7_REF_PITCH_COS) < 0 ||
+           PyModule_AddIntConstant(m, "REF_FLOOR_Z", C7_REF_FLOOR_Z) < 0 ||
+           PyModule_AddIntConstant(m, "ERR_WORKSPACE", C7_ERR_WORKSPACE) < 0 ||
+           PyModule_AddIntConstant(m, "ERR_TRACKING", C7_ERR_TRACKING) < 0 ||
+           PyModule_AddIntConstant(m, "ERR_LIMITS", C7_ERR_LIMITS) < 0 ||
+           PyModule_AddIntConstant(m, "ERR_SINGULAR_PITCH", C7_ERR_SINGULAR_PITCH) < 0 ||
+           PyModule_AddIntConstant(m, "ERR_ARG", C7_ERR_ARG) < 0
+               ? -1 : 0;
 }

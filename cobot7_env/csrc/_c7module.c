@@ -532,6 +532,7 @@ static PyMethodDef c7_methods[] = {
     METHOD(hermite_eval),
     METHOD(path_sample),
     METHOD(features),
+    METHOD(task_reference),
     METHOD(rpy_from_rotation),
     METHOD(wrap_angle),
     METHOD(merge_payload),
@@ -628,7 +629,8 @@ PyMODINIT_FUNC PyInit__c7(void)
         PyModule_AddIntConstant(m, "FEAT_P", C7_FEAT_P) < 0 ||
         PyModule_AddIntConstant(m, "FEAT_R_DIFF", C7_FEAT_R_DIFF) < 0 ||
         PyModule_AddIntConstant(m, "FEAT_N", C7_FEAT_N) < 0 ||
-        PyModule_AddIntConstant(m, "FEAT_NC", C7_FEAT_NC) < 0 || add_mode_constants(m) < 0) {
+        PyModule_AddIntConstant(m, "FEAT_NC", C7_FEAT_NC) < 0 || add_mode_constants(m) < 0 ||
+        add_ref_constants(m) < 0) {
         Py_DECREF(m);
         return NULL;
     }

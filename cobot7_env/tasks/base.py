@@ -8,6 +8,12 @@ integrated with RK4 at ``knot_dt`` (10 ms) by :func:`cobot7_env.motion.clik.clik
 1 ms physics tick with quintic Hermite polynomials on (q, qdot, qddot) at the knots: 4 CLIK evaluations per
 10 ms instead of 40, and an end-effector error of the interpolated reference below 1e-7 m on the
 paper's paths (tests/envs/test_expert.py checks the tracking end to end).
+
+That joint part runs in C, csrc/c7ref.c c7_task_reference, the function the policy FMU calls too
+(so that the env's reference and the FMU's are the same bits by construction); the numpy pipeline
+(:func:`joint_reference_numpy`: :func:`cobot7_env.motion.clik.clik`, then :func:`hermite`) is its
+oracle (tests/tasks/test_c7ref.py), and raises the errors: a reference the C refuses is run again
+there, which raises the exception and message it always has.
 """
 
 from __future__ import annotations
@@ -24,6 +30,7 @@ from ..model._core import _c7
 from ..model.params import N_JOINTS, Model
 from ..motion import checks
 from ..motion import clik as ik
+from ..motion.workspace import FLOOR_Z_M, PITCH_COS_MIN, reach_radius, shoulder
 
 KNOT_DT_S = 0.01
 #: The knot CLIK's tracking bounds: at 10 ms knots the paper's law reaches ~1.2e-6 m on the tasks'
@@ -155,14 +162,24 @@ def hermite(t_knots: np.ndarray, y: np.ndarray, yd: np.ndarray, ydd: np.ndarray,
     terms = np.stack([y[:-1], hk * yd[:-1], hk * hk * ydd[:-1], y[1:], hk * yd[1:], hk * hk * ydd[1:]], axis=1)
     coeff = np.ascontiguousarray(np.einsum("bk,mbj->mkj", _QUINTIC, terms))  # (intervals, 6, dims)
     h = hk[i]
-    s = (t - t_knots[i])[:, None] / h
-    pw = s ** np.arange(6)  # (m, 6): s^0..s^5
+    pw = _powers((t - t_knots[i])[:, None] / h)  # (m, 6): s^0..s^5
     m, dims = len(pw), coeff.shape[2]
     if dims < 2 or coeff.dtype != np.float64 or pw.dtype != np.float64 or h.dtype != np.float64:
         return _hermite_eval(pw, coeff[i], h)
     val, d1, d2 = np.empty((m, dims)), np.empty((m, dims)), np.empty((m, dims))
     _c7.hermite_eval(pw, coeff, i.astype(np.float64), np.ascontiguousarray(h), val, d1, d2, m, dims, len(coeff))
     return val, d1, d2
+
+
+def _powers(s: np.ndarray) -> np.ndarray:
+    """s^0..s^5 (m, 6) of s (m, 1) by repeated products, s^k = s^(k-1) * s: IEEE products, so
+    the same bits in numpy and in C (csrc/c7ref.c). Not ``s ** np.arange(6)``: numpy's power
+    calls SVML's pow on AVX-512 machines and libm's elsewhere, which differ in the last bit."""
+    pw = np.empty((len(s), 6))
+    pw[:, 0] = 1.0
+    for k in range(1, 6):
+        pw[:, k] = pw[:, k - 1] * s[:, 0]
+    return pw
 
 
 def _hermite_eval(pw: np.ndarray, coeff: np.ndarray, h: np.ndarray):
@@ -210,17 +227,57 @@ class _JointSolver:
         self.model, self.trajectory, self.q0, self.t, self.knot_dt = model, trajectory, q0, t, knot_dt
 
     def __call__(self):
-        trajectory = self.trajectory
-        n_knots = max(int(round(trajectory.t_f / self.knot_dt)), 1)
-        res = ik.clik(
-            self.model,
-            _Retimed(trajectory, trajectory.t_f / n_knots),
-            self.q0,
-            dt=trajectory.t_f / n_knots,
-            position_tol=KNOT_POSITION_TOL_M,
-            orientation_tol=KNOT_ORIENTATION_TOL_RAD,
-        )
-        return _frozen(hermite(res.t, res.q, res.qd, res.qdd, self.t))
+        model, trajectory, q0, t = self.model, self.trajectory, self.q0, self.t
+        c_path = getattr(trajectory, "_c_path", None)
+        if c_path is not None and q0.shape == (N_JOINTS,) and np.isfinite(q0).all():
+            q, qd, qdd = (np.empty((len(t), N_JOINTS)) for _ in range(3))
+            dt = float(t[1]) if len(t) > 1 else 1.0  # t = k dt (make_reference): t[1] is dt
+            ropts = reference_opts(model, self.knot_dt)
+            rc = _c7.task_reference(
+                model.c_params(), knot_clik_opts(model), ropts, c_path(), q0, dt, q, qd, qdd, len(t)
+            )
+            if rc == 0:
+                return _frozen((q, qd, qdd))
+            joint_reference_numpy(model, trajectory, q0, t, self.knot_dt)  # raises the refusal's error
+            raise RuntimeError(f"c7_task_reference refused (c7 error {rc}) a reference the numpy pipeline accepts")
+        return _frozen(joint_reference_numpy(model, trajectory, q0, t, self.knot_dt))
+
+
+def knot_clik_opts(model: Model) -> np.ndarray:
+    """The knot CLIK's options (csrc/c7clik.h): the default ClikConfig's, packed for ``model``."""
+    opts = ik._pack_opts(model, ik.ClikConfig())
+    assert opts is not None  # the default objectives are JointMidrange: the compiled law applies
+    return opts
+
+
+def reference_opts(model: Model, knot_dt: float = KNOT_DT_S) -> np.ndarray:
+    """The options of csrc/c7ref.h: the knot step, the knot CLIK's tracking bounds and
+    ``model``'s workspace (motion/workspace.py: the reach sphere, the pitch margin, the floor)."""
+    ropts = np.empty(_c7.REF_NOPTS)
+    ropts[_c7.REF_KNOT_DT] = knot_dt
+    ropts[_c7.REF_POS_TOL] = KNOT_POSITION_TOL_M
+    ropts[_c7.REF_ORI_TOL] = KNOT_ORIENTATION_TOL_RAD
+    ropts[_c7.REF_CENTRE : _c7.REF_CENTRE + 3] = shoulder(model)
+    ropts[_c7.REF_REACH] = reach_radius(model)
+    ropts[_c7.REF_PITCH_COS] = PITCH_COS_MIN
+    ropts[_c7.REF_FLOOR_Z] = FLOOR_Z_M
+    return ropts
+
+
+def joint_reference_numpy(model: Model, trajectory, q0: np.ndarray, t: np.ndarray, knot_dt: float = KNOT_DT_S):
+    """The joint reference (q, qd, qdd) at the times ``t`` in numpy (the oracle of csrc/c7ref.c,
+    and where its errors are raised): :func:`cobot7_env.motion.clik.clik` at the knots, then
+    :func:`hermite`."""
+    n_knots = max(int(round(trajectory.t_f / knot_dt)), 1)
+    res = ik.clik(
+        model,
+        _Retimed(trajectory, trajectory.t_f / n_knots),
+        q0,
+        dt=trajectory.t_f / n_knots,
+        position_tol=KNOT_POSITION_TOL_M,
+        orientation_tol=KNOT_ORIENTATION_TOL_RAD,
+    )
+    return hermite(res.t, res.q, res.qd, res.qdd, t)
 
 
 class _Retimed:

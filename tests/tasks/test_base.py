@@ -67,7 +67,7 @@ def _hermite_per_tick(t_knots, y, yd, ydd, t):
     i = np.clip(np.searchsorted(t_knots, t, side="right") - 1, 0, len(t_knots) - 2)
     h = (t_knots[i + 1] - t_knots[i])[:, None]
     s = (t - t_knots[i])[:, None] / h
-    pw = s ** np.arange(6)
+    pw = np.cumprod(np.concatenate([np.ones_like(s), np.repeat(s, 5, axis=1)], axis=1), axis=1)  # s^k by products
     dpw = np.arange(6) * np.concatenate([np.zeros_like(s), pw[:, :5]], axis=1)
     ddpw = np.arange(6) * np.arange(-1, 5) * np.concatenate([np.zeros_like(s), np.zeros_like(s),
                                                              pw[:, :4]], axis=1)
@@ -76,6 +76,19 @@ def _hermite_per_tick(t_knots, y, yd, ydd, t):
     coeff = np.einsum("bk,mbj->mkj", _QUINTIC, terms)
     return (np.einsum("mk,mkj->mj", pw, coeff), np.einsum("mk,mkj->mj", dpw, coeff) / h,
             np.einsum("mk,mkj->mj", ddpw, coeff) / (h * h))
+
+
+def test_the_powers_are_repeated_products_not_pow():
+    # s^k = s^(k-1) * s: IEEE products, the same bits in numpy and C on every machine (numpy's
+    # power calls SVML's pow on AVX-512 and libm's elsewhere)
+    from cobot7_env.tasks.base import _powers
+
+    s = np.random.default_rng(5).uniform(0.0, 1.0, (1000, 1))
+    pw = _powers(s)
+    assert pw[:, 0].tolist() == [1.0] * 1000 and pw[:, 1].tobytes() == s[:, 0].tobytes()
+    for k in range(2, 6):
+        assert pw[:, k].tobytes() == (pw[:, k - 1] * s[:, 0]).tobytes()
+    np.testing.assert_allclose(pw, s ** np.arange(6), rtol=1e-15, atol=0)
 
 
 def test_hermite_per_interval_equals_per_tick_to_the_bit():
@@ -96,7 +109,7 @@ def test_the_compiled_hermite_evaluation_equals_numpys_to_the_bit():
     # _c7.hermite_eval (csrc/c7task.c) against _hermite_eval, the einsum form, on every dimension
     # it takes (two or more; one stays numpy's), signed zeros and times outside the knots included
     from cobot7_env import _c7
-    from cobot7_env.tasks.base import _QUINTIC, _hermite_eval
+    from cobot7_env.tasks.base import _QUINTIC, _hermite_eval, _powers
 
     rng = np.random.default_rng(11)
     for dims in (2, 3, 7, 9):
@@ -110,7 +123,7 @@ def test_the_compiled_hermite_evaluation_equals_numpys_to_the_bit():
         terms = np.stack([y[:-1], hk * yd[:-1], hk * hk * ydd[:-1], y[1:], hk * yd[1:], hk * hk * ydd[1:]], axis=1)
         coeff = np.einsum("bk,mbj->mkj", _QUINTIC, terms)
         h = hk[i]
-        pw = ((t - tk[i])[:, None] / h) ** np.arange(6)
+        pw = _powers((t - tk[i])[:, None] / h)
         got = [np.empty((m, dims)) for _ in range(3)]
         _c7.hermite_eval(pw, coeff, i.astype(np.float64), h, *got, m, dims, n - 1)
         for a, b in zip(got, _hermite_eval(pw, coeff[i], h)):
