@@ -20,15 +20,18 @@ NOT_THE_POLICY = ("max_episode_steps", "plant", "plant_options", "render_mode")
 
 def read_env(env_id: str, env_kwargs: dict):
     """The :class:`cobot7_env.export.fmu_policy.PolicyEnv` of the env ``gym.make(env_id,
-    **env_kwargs)``: its mode's packed constants, the features' constants, the references of both
-    cases by the env's own ``paper_reference``; an unsupported env is refused in one line."""
+    **env_kwargs)``: its mode's packed constants, the features' constants, and what the FMU
+    computes its reference from, the env's own: the cases' paths and start configurations
+    (``paper_reference``'s), or Reach's start point and configuration, the task's model and the
+    knot CLIK's options; an unsupported env is refused in one line."""
     import gymnasium as gym
     import numpy as np
 
     import cobot7_env.envs  # noqa: F401  (registers the IDs)
     from cobot7_env.export.fmu_policy import POLICY_CASES, REACH_ENV, PolicyEnv, unsupported
-    from cobot7_env.motion.cases import start_configuration
+    from cobot7_env.motion.cases import CASE_POINTS, paper_case, start_configuration
     from cobot7_env.motion.trajectory import TOOL_DOWN
+    from cobot7_env.tasks.base import KNOT_DT_S, knot_clik_opts, reference_opts
     from cobot7_env.tasks.features import _consts
     from cobot7_env.tasks.reach import GOAL_REGION, ReachTask
     from cobot7_env.tasks.track import TrackTask, paper_reference
@@ -42,12 +45,17 @@ def read_env(env_id: str, env_kwargs: dict):
         if robot is None or not (reach or (isinstance(task, TrackTask) and task.path in POLICY_CASES)):
             path = f" (path {task.path!r})" if isinstance(task, TrackTask) else ""
             raise unsupported(f"env {env_id}{path}")
-        if robot.mode.cfg is None or (reach and robot.control == "residual"):
+        if robot.mode.cfg is None:
             raise unsupported(f"env {env_id} in the {robot.control!r} mode")
         steps = env.spec.max_episode_steps if env.spec is not None else None
         if reach:  # its reference is the tool down all along: ReachTask.reset's Trajectory
             start = start_configuration(task.model, "line")
-            extra = {"goal": (GOAL_REGION[0] + GOAL_REGION[1]) / 2, "t_f": task.duration, "eta2": TOOL_DOWN.copy()}
+            extra = {
+                "goal": (GOAL_REGION[0] + GOAL_REGION[1]) / 2,
+                "start": np.array(CASE_POINTS["line"][0], dtype=np.float64),
+                "t_f": task.duration,
+                "eta2": TOOL_DOWN.copy(),
+            }
             episode = steps * robot.dt * robot.n_ticks if steps else task.duration
         else:
             start, ref = paper_reference(task.model, task.path, task.dt)
@@ -62,7 +70,15 @@ def read_env(env_id: str, env_kwargs: dict):
             action_size=int(robot.action_size),
             cfg=np.array(robot.mode.cfg, dtype=np.float64),
             consts=np.array(_consts(task.model).packed, dtype=np.float64),
-            references={} if reach else {case: paper_reference(task.model, case, task.dt) for case in POLICY_CASES},
+            ref_params=np.array(task.model.c_params(), dtype=np.float64),
+            ref_clik_opts=np.array(knot_clik_opts(task.model), dtype=np.float64),
+            ref_opts=reference_opts(task.model, KNOT_DT_S),
+            paths={}
+            if reach
+            else {
+                case: (paper_reference(task.model, case, task.dt)[0], paper_case(case)._c_path())
+                for case in POLICY_CASES
+            },
             start_q=np.array(start, dtype=np.float64),
             episode_s=float(episode),
             reach=extra,

@@ -104,25 +104,6 @@ PyObject *py_hermite_eval(PyObject *self, PyObject *const *args, Py_ssize_t narg
     return args[4];
 }
 
-/* The c7_path of a packed vector (motion/trajectory.py Trajectory._c_path): kind, a, b, centre,
- * radius, e1, e2, s0, s1, t_f, eta2_start, eta2_end. */
-#define PATH_NPACKED 26
-static void unpack_path(const double *v, c7_path *path)
-{
-    path->kind = (int)v[0];
-    memcpy(path->a, v + 1, 3 * sizeof(double));
-    memcpy(path->b, v + 4, 3 * sizeof(double));
-    memcpy(path->centre, v + 7, 3 * sizeof(double));
-    path->radius = v[10];
-    memcpy(path->e1, v + 11, 3 * sizeof(double));
-    memcpy(path->e2, v + 14, 3 * sizeof(double));
-    path->s0 = v[17];
-    path->s1 = v[18];
-    path->t_f = v[19];
-    memcpy(path->eta2_start, v + 20, 3 * sizeof(double));
-    memcpy(path->eta2_end, v + 23, 3 * sizeof(double));
-}
-
 /* A path c7_path_sample refuses (its build checks, a non-finite t) returns its code, not an
  * error: the caller then takes the numpy path, which raises or accepts as it always has. */
 const char path_sample_doc[] = "path_sample(path, t, eta, eta_d, eta_dd, n) -> rc\n\n"
@@ -130,7 +111,7 @@ const char path_sample_doc[] = "path_sample(path, t, eta, eta_d, eta_dd, n) -> r
     "packed c7_path (Trajectory._c_path). Returns 0, or c7_path_sample's error code (outputs unset).";
 PyObject *py_path_sample(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
-    argspec spec[] = {{"path", PATH_NPACKED, ARG_PARAMS}, {"t", 0, ARG_PARAMS},
+    argspec spec[] = {{"path", C7_PATH_NPACKED, ARG_PARAMS}, {"t", 0, ARG_PARAMS},
                       {"eta", 0, ARG_OUT}, {"eta_d", 0, ARG_OUT}, {"eta_dd", 0, ARG_OUT}};
     Py_buffer views[5];
     c7_path path;
@@ -153,7 +134,7 @@ PyObject *py_path_sample(PyObject *self, PyObject *const *args, Py_ssize_t nargs
     if (acquire("path_sample", args, 5, spec, 5, views) < 0) {
         return NULL;
     }
-    unpack_path(P(0), &path);
+    c7_path_unpack(P(0), &path);
     for (k = 0; k < n && rc == C7_OK; ++k) {
         rc = c7_path_sample(&path, P(1)[k], W(2) + 6 * k, W(3) + 6 * k, W(4) + 6 * k);
     }
@@ -194,7 +175,7 @@ const char task_reference_doc[] = "task_reference(params, opts, ropts, path, q0,
 PyObject *py_task_reference(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
     argspec spec[] = {{"params", C7_NPARAMS, ARG_PARAMS}, {"opts", C7_CLIK_NOPTS, ARG_PARAMS},
-                      {"ropts", C7_REF_NOPTS, ARG_PARAMS}, {"path", PATH_NPACKED, ARG_PARAMS},
+                      {"ropts", C7_REF_NOPTS, ARG_PARAMS}, {"path", C7_PATH_NPACKED, ARG_PARAMS},
                       {"q0", C7_NJ, ARG_IN}, {"q", 0, ARG_OUT}, {"qd", 0, ARG_OUT},
                       {"qdd", 0, ARG_OUT}};
     PyObject *bufs[8];
@@ -224,7 +205,7 @@ PyObject *py_task_reference(PyObject *self, PyObject *const *args, Py_ssize_t na
     if (acquire("task_reference", bufs, 8, spec, 8, views) < 0) {
         return NULL;
     }
-    unpack_path(P(3), &path);
+    c7_path_unpack(P(3), &path);
     rc = c7_ref_knots(&path, P(2), &knots, &step);
     if (rc == C7_OK) {
         if (!(work = (double *)PyMem_Malloc((size_t)c7_ref_work(knots) * sizeof(double)))) {

@@ -9,6 +9,22 @@
 
 #define NJ C7_NJ
 
+void c7_path_unpack(const double *v, c7_path *path)
+{
+    path->kind = (int)v[0];
+    memcpy(path->a, v + 1, 3 * sizeof(double));
+    memcpy(path->b, v + 4, 3 * sizeof(double));
+    memcpy(path->centre, v + 7, 3 * sizeof(double));
+    path->radius = v[10];
+    memcpy(path->e1, v + 11, 3 * sizeof(double));
+    memcpy(path->e2, v + 14, 3 * sizeof(double));
+    path->s0 = v[17];
+    path->s1 = v[18];
+    path->t_f = v[19];
+    memcpy(path->eta2_start, v + 20, 3 * sizeof(double));
+    memcpy(path->eta2_end, v + 23, 3 * sizeof(double));
+}
+
 int c7_ref_knots(const c7_path *path, const double *ropts, long *knots, double *step)
 {
     double n_knots;

@@ -32,6 +32,11 @@ extern "C" {
                                 the floor or beyond the reach sphere (clik()'s TrajectoryError) */
 #define C7_ERR_TRACKING  41  /* CLIK's pose at a knot is off the path beyond a tolerance (IKError) */
 
+/* A path packed as doubles (motion/trajectory.py Trajectory._c_path): kind, a (3), b (3),
+ * centre (3), radius, e1 (3), e2 (3), s0, s1, t_f, eta2_start (3), eta2_end (3). */
+#define C7_PATH_NPACKED 26
+void c7_path_unpack(const double *v, c7_path *path);
+
 /* The knots of path for the options ropts: *knots samples (round(t_f / step) + 1, at least 3)
  * at the step *step = t_f / max(round(t_f / knot_dt), 1). C7_ERR_ARG where that step exceeds
  * t_f / 2 (clik()'s check), or a c7_path_sample error of the path. */

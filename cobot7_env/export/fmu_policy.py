@@ -8,14 +8,17 @@ control modes (csrc/c7mode.c, with c7ctrl.c, c7clik.c, c7plant.c, c7dyn.c) and t
 Inputs the measured ``q_meas``, ``qd_meas``; outputs the joint torques ``tau`` at every tick, the
 held ``action``, the ``observation`` and ``position_error``; parameters ``case`` (0: line, 1:
 circle; Track) or ``goal`` (Reach), and ``step_size`` (the env's tick, fixed). Supported: the
-Track envs of the paper's two cases (TrackLine, TrackCircle) in every control mode, and Reach in
-the torque and task modes (its residual mode tracks a CLIK reference to each goal, which the FMU
-does not compute). The references of both cases are computed at build time by the env's own
-pipeline (``tasks.track.paper_reference``: knot CLIK and quintic Hermite, read by
-:func:`cobot7_agents.policy_fmu.read_env`) and stored in the FMU as constant arrays of the env's
-float64 numbers (``c7policy_ref.c``): the FMU's reference is the env's to the bit, at the cost of
-~5 MB of C for both cases (~2.4 MB in the binary). The FMU adds no noise: the run's mismatch
-(payload, friction, noise, delay) is the plant's business, not the policy's.
+Track envs of the paper's two cases (TrackLine, TrackCircle) and Reach, in every control mode.
+The FMU computes its reference at initialisation (fmi2ExitInitializationMode; again only if the
+parameters change, e.g. with an FMU state) with the C the env calls: csrc/c7ref.c
+c7_task_reference (tasks/base.py make_reference: the knot CLIK and the quintic Hermite) and
+c7ctrl.c c7_path_sample, from the case's path and start configuration (``tasks.track.paper_reference``'s)
+or the line from the env's start point to the goal (``ReachTask.reset``'s), packed into config.h
+by :func:`cobot7_agents.policy_fmu.read_env`: the FMU's reference is the env's to the bit by
+construction. The joint reference is computed where the mode reads it (residual); a goal whose
+CLIK reference fails (beyond the reach, leaving the joint limits) is an Error of
+fmi2ExitInitializationMode naming the goal. The FMU adds no noise: the run's mismatch (payload,
+friction, noise, delay) is the plant's business, not the policy's.
 """
 
 from __future__ import annotations
@@ -32,18 +35,11 @@ from .fmu_spec import FmuSpec
 from .fmu_variables import Variable, fmt_num, time_row
 
 POLICY_IDENTIFIER = "Cobot7Policy"
-#: The parameter ``case``'s values: the paper's cases the references are stored for.
+#: The parameter ``case``'s values: the paper's cases.
 POLICY_CASES = ("line", "circle")
 #: The envs the policy FMU supports (their task builds the observation model.c builds), and Reach.
 SUPPORTED_ENVS = ("cobot7/TrackLine-v0", "cobot7/TrackCircle-v0")
 REACH_ENV = "cobot7/Reach-v0"
-PER_LINE = 6
-
-
-def _c_array(name: str, values) -> str:
-    flat = [fmt_num(v) for v in np.asarray(values, np.float64).ravel()]
-    rows = [", ".join(flat[i : i + PER_LINE]) for i in range(0, len(flat), PER_LINE)]
-    return f"static const double {name}[{len(flat)}] = {{\n    " + ",\n    ".join(rows) + "\n};\n"
 
 
 def _macro(name: str, values) -> list[str]:
@@ -57,8 +53,8 @@ def unsupported(what: str) -> Cobot7ValueError:
     """The one-line refusal of an env (or mode) the policy FMU does not support."""
     return Cobot7ValueError(
         f"policy FMU: {what}: not supported; supported: the envs {', '.join(SUPPORTED_ENVS)} "
-        f"(the Track task on the paper's line and circle) in the torque, residual and task modes, "
-        f"and {REACH_ENV} in the torque and task modes"
+        f"(the Track task on the paper's line and circle) and {REACH_ENV}, in the torque, residual and "
+        f"task modes"
     )
 
 
@@ -67,9 +63,11 @@ class PolicyEnv:
     """What the FMU takes of the env a policy was trained on (read by
     :func:`cobot7_agents.policy_fmu.read_env`, above the envs' layer): its control mode's packed
     constants (``cfg``, c7mode.h), the features' joint constants (``consts``, c7task.h), its tick
-    and ticks per action, the sizes, and ``references``: ``{case: (q0, reference)}`` of
-    :data:`POLICY_CASES`, each a ``tasks.base.Reference`` (its ``q``, ``qd``, ``qdd``, ``eta``,
-    ``eta_dot``, ``n``, ``t_f`` are read)."""
+    and ticks per action, the sizes, and what its reference is computed from (csrc/c7ref.h):
+    ``ref_params`` (the task's model, c7dyn.h), ``ref_clik_opts`` (the knot CLIK's options,
+    c7clik.h), ``ref_opts`` (c7ref.h's) and ``paths``: ``{case: (q0, packed path)}`` of
+    :data:`POLICY_CASES` (Track; ``Trajectory._c_path``), or Reach's ``reach["start"]`` point with
+    :attr:`start_q`."""
 
     env_id: str
     control: str
@@ -80,37 +78,13 @@ class PolicyEnv:
     action_size: int
     cfg: np.ndarray
     consts: np.ndarray
-    references: dict[str, tuple[np.ndarray, Any]]  # Track; empty for Reach
+    ref_params: np.ndarray
+    ref_clik_opts: np.ndarray
+    ref_opts: np.ndarray
+    paths: dict[str, tuple[np.ndarray, np.ndarray]]  # Track; empty for Reach
     start_q: np.ndarray  # the env's start configuration (the default case's), rad
     episode_s: float  # the env's episode (the stop time), s
-    reach: dict | None = None  # Reach: {"goal" (the default), "t_f" (its reference's), "eta2" (tool down)}
-
-    def reference_source(self) -> str:
-        """c7policy_ref.c: the cases' references as constant arrays, the case table last."""
-        parts = [
-            "/* Generated by cobot7_env/export/fmu_policy.py: do not edit. The references of the env",
-            f" * {self.env_id} (tasks/track.py paper_reference, dt = {self.dt!r} s): the env's float64 numbers. */",
-            '#include "c7policy.h"',
-            "",
-        ]
-        rows = []
-        for case in POLICY_CASES:
-            q0, ref = self.references[case]
-            for key, values in (
-                ("q", ref.q),
-                ("qd", ref.qd),
-                ("qdd", ref.qdd),
-                ("eta", ref.eta),
-                ("eta_dot", ref.eta_dot),
-                ("q0", q0),
-            ):
-                parts.append(_c_array(f"{key}_{case}", values))
-            rows.append(
-                f"    {{{ref.n}, {fmt_num(ref.t_f)}, q_{case}, qd_{case}, qdd_{case}, eta_{case}, "
-                f"eta_dot_{case}, q0_{case}}},  /* {case} */"
-            )
-        parts += [f"const c7_policy_case C7_POLICY_CASES[{len(POLICY_CASES)}] = {{", *rows, "};", ""]
-        return "\n".join(parts)
+    reach: dict | None = None  # Reach: {"goal" (the default), "start", "t_f" (its reference's), "eta2" (tool down)}
 
 
 def _rows(env: PolicyEnv) -> list[dict]:
@@ -232,21 +206,30 @@ def policy_spec(env: PolicyEnv, network_c: str, obs_size: int, action_size: int)
             "/* tasks/features.py _Consts.packed: the features' joint constants (c7task.h). */",
             *_macro("POLICY_FEAT_CONSTS", env.consts),
             f"#define POLICY_REACH {int(env.reach is not None)}",
+            "/* The reference (csrc/c7ref.h): the task's model, the knot CLIK's options, c7ref.h's. */",
+            *_macro("POLICY_REF_PARAMS", env.ref_params),
+            *_macro("POLICY_REF_CLIK_OPTS", env.ref_clik_opts),
+            *_macro("POLICY_REF_OPTS", env.ref_opts),
             *(
                 [
-                    "/* Reach: its reference's duration (the phase) and orientation (the tool down). */",
+                    "/* Reach: its reference's line from the start point, duration (the phase) and",
+                    " * orientation (the tool down), from the env's start configuration. */",
+                    "#define POLICY_REACH_START {" + ", ".join(fmt_num(x) for x in env.reach["start"]) + "}",
                     f"#define POLICY_REACH_T_F {fmt_num(env.reach['t_f'])}",
                     "#define POLICY_TOOL_DOWN {" + ", ".join(fmt_num(x) for x in env.reach["eta2"]) + "}",
+                    "#define POLICY_REACH_Q0 {" + ", ".join(fmt_num(x) for x in env.start_q) + "}",
                 ]
                 if env.reach is not None
-                else []
+                else [
+                    "/* Track: each case's path (Trajectory._c_path) and start configuration. */",
+                    *_macro("POLICY_CASE_PATHS", [env.paths[case][1] for case in POLICY_CASES]),
+                    *_macro("POLICY_CASE_Q0", [env.paths[case][0] for case in POLICY_CASES]),
+                ]
             ),
             "",
         ]
 
     generated = [("c7policy_net.c", network_c)]
-    if env.reach is None:
-        generated.append(("c7policy_ref.c", env.reference_source()))
 
     return FmuSpec(
         identifier=POLICY_IDENTIFIER,
@@ -255,8 +238,10 @@ def policy_spec(env: PolicyEnv, network_c: str, obs_size: int, action_size: int)
         variables=lambda model: [Variable(vr=k, **row) for k, row in enumerate(rows)],
         sources=(
             "model.c",
+            "reference.c",
             *(name for name, _ in generated),
             "c7mode.c",
+            "c7ref.c",
             "c7task.c",
             "c7ctrl.c",
             "c7clik.c",
@@ -266,7 +251,9 @@ def policy_spec(env: PolicyEnv, network_c: str, obs_size: int, action_size: int)
         headers=(
             "discrete.h",
             "c7policy.h",
+            "reference.h",
             "c7mode.h",
+            "c7ref.h",
             "c7task.h",
             "c7ctrl.h",
             "c7clik.h",

@@ -21,9 +21,19 @@
  * point, and FMU-state snapshots, are consistent. The solver step is the env's tick
  * (step_size, fixed); a communication step must be a whole number of ticks.
  *
+ * The reference is computed at initialisation by the C the env calls (csrc/c7ref.c
+ * c7_task_reference, tasks/base.py make_reference: the knot CLIK and the quintic Hermite; and
+ * c7_path_sample for the pose and its rate at each tick), from the parameters: the case's path
+ * (Track) or the line from the env's start point to the goal (Reach). It lives in comp->cache (not
+ * in the FMU state), computed again whenever the parameters differ from the ones it was computed
+ * for (e.g. after fmi2SetFMUstate); a reference that fails (a goal CLIK cannot reach) is an Error
+ * of fmi2ExitInitializationMode naming it. The joint reference is computed only where the mode reads
+ * it (residual); the env's Reach computes it on first use too.
+ *
  * config.h (cobot7_env/export/fmu_policy.py) holds the mode's packed constants (envs/modes.py
  * ControlMode.pack: gains, tau_max, the action's scale, the nominal model, CLIK options), the
- * features' joint constants and the sizes.
+ * features' joint constants, the reference's (the task's model, the knot CLIK's options, the cases'
+ * paths and start configurations, or Reach's start point) and the sizes.
  */
 #include <math.h>
 #include <string.h>
@@ -33,6 +43,7 @@
 #include "c7policy.h"
 #include "c7task.h"
 #include "model.h"
+#include "reference.h"
 
 #define STATIC_CHECK(name, condition) typedef char static_check_##name[(condition) ? 1 : -1]
 STATIC_CHECK(nx, NX == 0);
@@ -160,7 +171,7 @@ static int reachObservation(const double *q, const double *qd, const double *goa
 #else
 /* The Track observation at tick k (tasks/track.py get_obs), float32 numbers as doubles, and the
  * end-effector position p (3). 0, or -1 where the measured state gives no finite pose. */
-static int trackObservation(const double *q, const double *qd, const c7_policy_case *c, long k,
+static int trackObservation(const double *q, const double *qd, const struct ModelCache *c, long k,
                             double *obs, double *p)
 {
     static const double NO_R[9] = {0.0};  /* R_d feeds only the reward's angle, not the obs */
@@ -185,7 +196,7 @@ static int trackObservation(const double *q, const double *qd, const c7_policy_c
     for (j = 0; j < 6; ++j) {  /* reference.eta_dot[i] if tick < reference.n else zeros */
         obs[20 + j] = k < c->n ? c->eta_dot[6 * i + j] : 0.0;
     }
-    phase = (double)k * POLICY_DT / c->t_f;
+    phase = (double)k * POLICY_DT / c->path.t_f;
     obs[33] = phase > 1.0 ? 1.0 : phase;  /* min(tick dt / t_f, 1.0) */
     for (j = 0; j < POLICY_OBS_SIZE; ++j) {
         obs[j] = toFloat32(obs[j]);  /* .astype(np.float32) */
@@ -222,21 +233,26 @@ static int resetMode(const double *q, double *st)
 static Status tickValues(ModelInstance *comp, long k)
 {
     const long j = k % POLICY_N_TICKS;
-    c7_mode_ref ref = {NULL, NULL, NULL, 0};  /* Reach: task and torque modes read none */
+    c7_mode_ref ref = {NULL, NULL, NULL, 0};  /* the task and torque modes read none */
     double *next = M(next), obs[POLICY_OBS_SIZE], a[POLICY_ACTION_SIZE], p[3], e2 = 0.0;
     const double *p_d;  /* where the position error is measured to */
-    int rc = C7_OK, i;
-#if POLICY_REACH
-    const int bad = reachObservation(M(q_meas), M(qd_meas), M(goal), k, obs, p);
-    p_d = M(goal);
-#else
-    const c7_policy_case *c = &C7_POLICY_CASES[(int)M(path_case)];
-    const int bad = trackObservation(M(q_meas), M(qd_meas), c, k, obs, p);
-    p_d = c->eta + 6 * (k < c->n ? k : c->n);
+    const struct ModelCache *c;
+    int rc = C7_OK, i, bad;
+    Status status;
+    if ((status = updateReference(comp, (int)MODE_CFG[C7_MODE_KIND] == C7_MODE_RESIDUAL)) > Warning) {
+        return status;
+    }
+    c = comp->cache;
     ref.q = c->q;
     ref.qd = c->qd;
     ref.qdd = c->qdd;
     ref.n = c->n;
+#if POLICY_REACH
+    bad = reachObservation(M(q_meas), M(qd_meas), M(goal), k, obs, p);
+    p_d = M(goal);
+#else
+    bad = trackObservation(M(q_meas), M(qd_meas), c, k, obs, p);
+    p_d = c->eta + 6 * (k < c->n ? k : c->n);
 #endif
     memcpy(next, M(st), sizeof(M(st)));
     if (k == 0 && (rc = resetMode(M(q_meas), next)) != C7_OK) {
@@ -314,7 +330,8 @@ Status checkParameters(ModelInstance *comp)
         logError(comp, "invalid parameters: %s.", bad);
         return Error;
     }
-    return OK;
+    /* a reference that cannot be computed fails here, not later */
+    return updateReference(comp, (int)MODE_CFG[C7_MODE_KIND] == C7_MODE_RESIDUAL);
 }
 
 /* After each solver step (time advanced by step_size): commit the tick just done, computed from
@@ -360,7 +377,3 @@ Status checkModelData(ModelInstance *comp, const ModelData *md, const char *func
     return OK;
 }
 
-void freeModelCache(ModelInstance *comp)
-{
-    (void)comp;  /* no cache: the references are constant data */
-}

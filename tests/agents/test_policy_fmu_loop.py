@@ -25,7 +25,8 @@ from .common import LINE, REACH
 PPO = {"n_steps": 64, "n_envs": 1, "batch_size": 64, "n_epochs": 1}
 SAC = {"learning_starts": 50, "buffer_size": 500, "batch_size": 32, "train_freq": 4,
        "policy_kwargs": {"net_arch": [16, 16]}}
-RUNS = {"residual": ("ppo", PPO), "task": ("ppo", PPO), "torque": ("sac", SAC), "reach": ("sac", SAC)}
+RUNS = {"residual": ("ppo", PPO), "task": ("ppo", PPO), "torque": ("sac", SAC), "reach": ("sac", SAC),
+        "reach_residual": ("sac", SAC)}
 
 
 @pytest.fixture(scope="module")
@@ -37,7 +38,7 @@ def policy_fmus(tmp_path_factory, c_compiler):
     root = tmp_path_factory.mktemp("policy_fmu")
     out = {}
     for mode, (algo, hp) in RUNS.items():
-        env_id, control = (REACH, "task") if mode == "reach" else (LINE, mode)
+        env_id, control = {"reach": (REACH, "task"), "reach_residual": (REACH, "residual")}.get(mode, (LINE, mode))
         run = train(algo, env_id, control=control, steps=128, seed=0, out=root / f"{algo}_{mode}", progress_bar=False,
                     hyperparams=hp, env_kwargs={"max_episode_steps": 50}, checkpoint_freq=10**6,
                     log=lambda *_: None)
@@ -205,14 +206,14 @@ def test_the_fmu_refuses_what_the_policy_was_not_trained_for(policy_fmus):
         s.close()
 
 
-@pytest.mark.parametrize("env_id, kwargs", [("cobot7/Reach-v0", {"control": "residual"}),
-                                            ("cobot7/TrackRandom-v0", {})])
+@pytest.mark.parametrize("env_id, kwargs", [("cobot7/TrackRandom-v0", {}),
+                                            ("cobot7/TrackRandom-v0", {"control": "task"})])
 def test_an_unsupported_env_is_refused_in_one_line(env_id, kwargs):
     from cobot7_agents.policy_fmu import read_env
 
-    with pytest.raises(Cobot7ValueError, match=r"^policy FMU: env cobot7/\w+-v0.*: not supported; supported: the envs "
-                       r"cobot7/TrackLine-v0, cobot7/TrackCircle-v0 .* and cobot7/Reach-v0 in the torque and task "
-                       r"modes$") as info:
+    with pytest.raises(Cobot7ValueError, match=r"^policy FMU: env cobot7/TrackRandom-v0 \(path 'random'\): not "
+                       r"supported; supported: the envs cobot7/TrackLine-v0, cobot7/TrackCircle-v0 .* and "
+                       r"cobot7/Reach-v0, in the torque, residual and task modes$") as info:
         read_env(env_id, kwargs)
     assert "\n" not in str(info.value)
 
@@ -285,7 +286,8 @@ def test_cosim_policy_cli_writes_the_loop_summary(policy_fmus, tmp_path, capsys)
 
 
 @pytest.mark.slow
-def test_reach_the_final_error_of_20_goals_equals_the_envs(policy_fmus):
+@pytest.mark.parametrize("mode", ["reach", "reach_residual"])
+def test_reach_the_final_error_of_20_goals_equals_the_envs(policy_fmus, mode):
     """Reach (task mode), the FMU's goal parameter set to each of 20 goals the env draws: the final
     position error to the goal equals the env's episode on plant="fmu" under SB3's predict within
     1e-6 m; with the network in float64 on both sides the first observations are the same bits,
@@ -300,7 +302,7 @@ def test_reach_the_final_error_of_20_goals_equals_the_envs(policy_fmus):
     from cobot7_env.experiments.cosim_policy import run_policy_loop
     from cobot7_env.export.fmu import ensure_fmu
 
-    run, fmu = policy_fmus["reach"]
+    run, fmu = policy_fmus[mode]
     cfg, model, vecnorm = ox.load_run(run)
     actor = describe(model, vecnorm)
     env = gym.make(REACH, **interface_kwargs(cfg["env_kwargs"]), plant="fmu")
@@ -325,6 +327,86 @@ def test_reach_the_final_error_of_20_goals_equals_the_envs(policy_fmus):
     env_err, fmu_err = np.array(finals).T
     assert np.ptp(env_err) > 1e-3  # 20 different goals, 20 different final errors
     np.testing.assert_allclose(fmu_err, env_err, atol=1e-6, rtol=0)
+
+
+def _reach_episode(run, seed: int):
+    """The Reach env's episode on plant="fmu" from reset seed ``seed`` under the run's policy in
+    float64: its goal, the torques its plant got per tick and its first observation (flattened)."""
+    import gymnasium as gym
+
+    from cobot7_agents import onnx_export as ox
+    from cobot7_agents.actor import describe
+    from cobot7_agents.bench import interface_kwargs
+
+    cfg, model, vecnorm = ox.load_run(run)
+    actor = describe(model, vecnorm)
+    env = gym.make(REACH, **interface_kwargs(cfg["env_kwargs"]), plant="fmu")
+    try:
+        obs, _ = env.reset(seed=seed)
+        robot, taus = env.unwrapped.robot, []
+        step = robot.plant.step
+        robot.plant.step = lambda tau: (taus.append(np.array(tau, dtype=np.float64)), step(tau))[-1]
+        first, done = ox.flatten(actor.layout, [obs])[0], False
+        while not done:
+            obs, _, terminated, truncated, _ = env.step(actor(ox.flatten(actor.layout, [obs]), np.float64)[0])
+            done = terminated or truncated
+        return env.unwrapped.task.goal.copy(), np.array(taus), first
+    finally:
+        env.close()
+
+
+@pytest.mark.slow
+def test_reach_residual_loop_equals_the_env_with_a_float64_network(policy_fmus):
+    """Reach in the residual mode: the FMU computes the CLIK reference to its goal parameter (csrc/c7ref.c,
+    the env's) and its computed torque follows it; with the network in float64 on both sides the
+    torques of the whole episode equal the env's within 1e-9 N m a tick, for three goals."""
+    from cobot7_env.experiments.cosim_policy import run_policy_loop
+    from cobot7_env.export.fmu import ensure_fmu
+
+    run, fmu = policy_fmus["reach_residual"]
+    for seed in range(3):
+        goal, taus, first = _reach_episode(run, seed)
+        loop = run_policy_loop(None, fmu, ensure_fmu(), goal=goal)
+        assert len(taus) == len(loop["tau"]) - 1 and np.array_equal(loop["observation"][0], first)
+        assert np.abs(taus).max() > 1.0 and np.ptp(loop["action"], axis=0).max() > 1e-6  # it moves, it acts
+        assert np.abs(taus - loop["tau"][:-1]).max() < 1e-9, seed
+
+
+@pytest.mark.slow
+def test_a_goal_clik_cannot_reach_is_an_error_naming_it(policy_fmus):
+    """A Reach residual FMU whose goal's CLIK reference fails (beyond the arm's reach) refuses
+    fmi2ExitInitializationMode with a message naming the goal (the instance in the error state, as
+    after any Error); after fmi2Reset a reachable goal initializes it."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi1 import FMICallException
+    from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+
+    fmu = policy_fmus["reach_residual"][1]
+    md = read_model_description(str(fmu))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    messages: list = []
+    cb = fmi2CallbackFunctions()
+    cb.logger = fmi2CallbackLoggerTYPE(lambda c, n, s, cat, m: messages.append(m.decode()))
+    slave = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(fmu)), modelIdentifier="Cobot7Policy",
+                      instanceName="policy")
+    slave.instantiate(callbacks=cb)
+    goals = [vr[f"goal[{i}]"] for i in (1, 2, 3)]
+    try:
+        slave.setupExperiment(startTime=0.0)
+        slave.setReal(goals, [1.5, -0.3, 0.4])  # 1.6 m from the base: beyond the reach sphere
+        slave.enterInitializationMode()
+        with pytest.raises(FMICallException):
+            slave.exitInitializationMode()
+        assert any("the policy's reference to the goal (1.5, -0.3, 0.4) m failed" in m for m in messages), messages
+        slave.reset()
+        slave.setupExperiment(startTime=0.0)
+        slave.setReal(goals, [0.35, -0.3, 0.3])
+        slave.enterInitializationMode()
+        slave.exitInitializationMode()
+        assert slave.getReal([vr["tau[1]"]])[0] != 0.0
+    finally:
+        slave.terminate()
+        slave.freeInstance()
 
 
 @pytest.mark.slow
