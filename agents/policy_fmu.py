@@ -29,25 +29,30 @@ def read_env(env_id: str, env_kwargs: dict):
 
     import cobot7_env.envs  # noqa: F401  (registers the IDs)
     from cobot7_env.export.fmu_policy import POLICY_CASES, REACH_ENV, PolicyEnv, unsupported
+    from cobot7_env.export.fmu_policy_path import path_parameters
     from cobot7_env.motion.cases import CASE_POINTS, paper_case, start_configuration
     from cobot7_env.motion.trajectory import TOOL_DOWN
     from cobot7_env.tasks.base import KNOT_DT_S, knot_clik_opts, reference_opts
     from cobot7_env.tasks.features import _consts
     from cobot7_env.tasks.reach import GOAL_REGION, ReachTask
-    from cobot7_env.tasks.track import TrackTask, paper_reference
+    from cobot7_env.tasks.track import TrackTask, paper_reference, random_reference
 
     env = gym.make(env_id, **env_kwargs)
     try:
-        base = env.unwrapped
+        base: Any = env.unwrapped  # a cobot7 env (checked below)
         task: Any = getattr(base, "task", None)  # a TrackTask or a ReachTask, checked below
         robot: Any = getattr(base, "robot", None)
         reach = isinstance(task, ReachTask) and env_id == REACH_ENV
-        if robot is None or not (reach or (isinstance(task, TrackTask) and task.path in POLICY_CASES)):
+        random = isinstance(task, TrackTask) and task.path == "random"
+        if robot is None or not (reach or random or (isinstance(task, TrackTask) and task.path in POLICY_CASES)):
             path = f" (path {task.path!r})" if isinstance(task, TrackTask) else ""
             raise unsupported(f"env {env_id}{path}")
+        if getattr(base, "obs_mode", "state") != "state":  # the FMU builds the state observation
+            raise unsupported(f"env {env_id} with obs_mode {base.obs_mode!r}")
         if robot.mode.cfg is None:
             raise unsupported(f"env {env_id} in the {robot.control!r} mode")
         steps = env.spec.max_episode_steps if env.spec is not None else None
+        random_path = None
         if reach:  # its reference is the tool down all along: ReachTask.reset's Trajectory
             start = start_configuration(task.model, "line")
             extra = {
@@ -57,13 +62,23 @@ def read_env(env_id: str, env_kwargs: dict):
                 "eta2": TOOL_DOWN.copy(),
             }
             episode = steps * robot.dt * robot.n_ticks if steps else task.duration
+        elif random:  # the path is the FMU's parameters; their defaults: the env's first reset's (seed 0)
+            start, ref = random_reference(task.model, np.random.default_rng(0), task.dt)
+            solver: Any = ref.joint_solver  # tasks/base.py _JointSolver: its trajectory
+            traj = solver.trajectory
+            extra, episode = None, ref.t_f
+            random_path = {
+                "parameters": path_parameters(traj, start, traj.t_f),
+                "t_f": traj.t_f,
+                "eta2": TOOL_DOWN.copy(),
+            }
         else:
             start, ref = paper_reference(task.model, task.path, task.dt)
             extra, episode = None, ref.t_f
         return PolicyEnv(
             env_id=env_id,
             control=robot.control,
-            default_case="" if reach else task.path,
+            default_case="" if reach or random else task.path,
             dt=float(robot.dt),
             n_ticks=int(robot.n_ticks),
             obs_size=int(gym.spaces.flatdim(base.observation_space)),  # a Dict's flattened
@@ -74,7 +89,7 @@ def read_env(env_id: str, env_kwargs: dict):
             ref_clik_opts=np.array(knot_clik_opts(task.model), dtype=np.float64),
             ref_opts=reference_opts(task.model, KNOT_DT_S),
             paths={}
-            if reach
+            if reach or random
             else {
                 case: (paper_reference(task.model, case, task.dt)[0], paper_case(case)._c_path())
                 for case in POLICY_CASES
@@ -82,6 +97,7 @@ def read_env(env_id: str, env_kwargs: dict):
             start_q=np.array(start, dtype=np.float64),
             episode_s=float(episode),
             reach=extra,
+            random=random_path,
         )
     finally:
         env.close()

@@ -30,10 +30,14 @@ def run_policy_loop(
     model: Model | None = None,
     goal=None,
     arm_params: dict[str, float] | None = None,
+    path: dict[str, float] | None = None,
 ) -> dict:
     """One episode of the policy FMU around the dynamics FMU on ``case`` (a Track policy; the
-    case's start configuration and duration) or to ``goal`` (a Reach policy, case None: the
-    env's start and episode, the FMU's start values and stop time): per tick k = 0..n the
+    case's start configuration and duration), to ``goal`` (a Reach policy, case None: the
+    env's start and episode, the FMU's start values and stop time) or along ``path`` (a
+    TrackRandom policy, case None: the FMU's path parameters, e.g.
+    :func:`cobot7_env.export.fmu_policy_path.path_parameters` of one of the env's references; its
+    start configuration ``q0``, the FMU's stop time): per tick k = 0..n the
     arm's ``q``, ``qd``, the policy's ``tau`` and ``position_error`` (the torques of tick n are
     what the policy would apply next), the held ``action`` and the ``observation`` per tick, and
     ``loop_wall_s``; ``stopped``: None, or why the loop ended before the episode's end (the arm
@@ -48,12 +52,18 @@ def run_policy_loop(
     md = read_model_description(str(policy_fmu))
     starts = {v.name: v.start for v in md.modelVariables}
     dt = float(starts["step_size"])  # the env's tick
-    if (case is None) != ("goal[1]" in starts) or (goal is None) != (case is not None):
+    kind = "Reach" if "goal[1]" in starts else "TrackRandom" if "path_kind" in starts else "Track"
+    given = [name for name, v in (("case", case), ("goal", goal), ("path", path)) if v is not None]
+    if given != [{"Track": "case", "Reach": "goal", "TrackRandom": "path"}[kind]]:
         raise Cobot7ValueError(
-            f"case = {case!r}, goal = {goal!r}: a Track policy FMU takes a case (no goal), a Reach one a goal "
-            f"(no case); {policy_fmu} is a {'Reach' if 'goal[1]' in starts else 'Track'} policy's"
+            f"case = {case!r}, goal = {goal!r}, path = {path!r}: a Track policy FMU takes a case, a Reach one a "
+            f"goal, a TrackRandom one a path (one of the three); {policy_fmu} is a {kind} policy's"
         )
-    if case is not None:
+    if path is not None:
+        n = int(round(float(md.defaultExperiment.stopTime) / dt))  # the env's episode
+        q0 = np.array([float(path[v]) for v in _vector("q0")])
+        params = dict(path)
+    elif case is not None:
         n, q0 = int(round(CASE_DURATION_S[case] / dt)), start_configuration(model, case)
         params = {"case": float(POLICY_CASES.index(case))}
     else:

@@ -80,6 +80,13 @@ def _vector(name, c_name, n, causality, unit, what, group=None, starts=None, **k
     return rows
 
 
+def parameter_row(name: str, unit: str, start, what: str, **kw) -> dict:
+    """The row of the scalar parameter ``name`` (its C name and group the same), start ``start``."""
+    return dict(
+        name=name, c_name=name, causality="parameter", unit=unit, start=float(start), group=name, description=what, **kw
+    )
+
+
 def measured_rows(q_starts, note: str = "") -> list[dict]:
     """The inputs of a controller of the arm: the measured angles ``q_meas`` (start values
     ``q_starts``; ``note`` appended to their description) and velocities ``qd_meas`` (start 0)."""
@@ -233,19 +240,7 @@ def _rows(model: Model) -> list[dict]:
         ("kp", SPEC.kp, "1/s2", "computed-torque position gain Kp (eq. 24)", {"min": 0.0}),
         ("kd", SPEC.kd, "1/s", "computed-torque velocity gain Kd (eq. 24)", {"min": 0.0}),
     ):
-        rows.append(
-            dict(
-                name=name,
-                c_name=name,
-                causality="parameter",
-                unit=unit,
-                start=float(value),
-                group=name,
-                description=what,
-                **extra,
-                **par,
-            )
-        )
+        rows.append(parameter_row(name, unit, value, what, **extra, **par))
     rows.append(
         dict(
             name="step_size",

@@ -7,13 +7,14 @@ control modes (csrc/c7mode.c, with c7ctrl.c, c7clik.c, c7plant.c, c7dyn.c) and t
 
 Inputs the measured ``q_meas``, ``qd_meas``; outputs the joint torques ``tau`` at every tick, the
 held ``action``, the ``observation`` and ``position_error``; parameters ``case`` (0: line, 1:
-circle; Track) or ``goal`` (Reach), and ``step_size`` (the env's tick, fixed). Supported: the
-Track envs of the paper's two cases (TrackLine, TrackCircle) and Reach, in every control mode.
+circle; Track), the path (TrackRandom: :mod:`.fmu_policy_path`) or ``goal`` (Reach), and
+``step_size`` (the env's tick, fixed). Supported: the Track envs of the paper's two cases
+(TrackLine, TrackCircle), TrackRandom and Reach, in every control mode, with the state observation.
 The FMU computes its reference at initialisation (fmi2ExitInitializationMode; again only if the
 parameters change, e.g. with an FMU state) with the C the env calls: csrc/c7ref.c
 c7_task_reference (tasks/base.py make_reference: the knot CLIK and the quintic Hermite) and
-c7ctrl.c c7_path_sample, from the case's path and start configuration (``tasks.track.paper_reference``'s)
-or the line from the env's start point to the goal (``ReachTask.reset``'s), packed into config.h
+c7ctrl.c c7_path_sample, from the case's path and start configuration (``tasks.track.paper_reference``'s), the
+path parameters, or the line from the env's start point to the goal (``ReachTask.reset``'s), packed into config.h
 by :func:`cobot7_agents.policy_fmu.read_env`: the FMU's reference is the env's to the bit by
 construction. The joint reference is computed where the mode reads it (residual); a goal whose
 CLIK reference fails (beyond the reach, leaving the joint limits) is an Error of
@@ -31,6 +32,7 @@ import numpy as np
 from ..errors import Cobot7ValueError
 from ..model.params import N_JOINTS, Model
 from .fmu_controller import _vector, measured_rows, position_error_row
+from .fmu_policy_path import RANDOM_ENV, path_rows
 from .fmu_spec import FmuSpec
 from .fmu_variables import Variable, fmt_num, time_row
 
@@ -53,8 +55,8 @@ def unsupported(what: str) -> Cobot7ValueError:
     """The one-line refusal of an env (or mode) the policy FMU does not support."""
     return Cobot7ValueError(
         f"policy FMU: {what}: not supported; supported: the envs {', '.join(SUPPORTED_ENVS)} "
-        f"(the Track task on the paper's line and circle) and {REACH_ENV}, in the torque, residual and "
-        f"task modes"
+        f"(the Track task on the paper's line and circle), {RANDOM_ENV} (its path as parameters) and "
+        f"{REACH_ENV}, in the torque, residual and task modes"
     )
 
 
@@ -85,6 +87,7 @@ class PolicyEnv:
     start_q: np.ndarray  # the env's start configuration (the default case's), rad
     episode_s: float  # the env's episode (the stop time), s
     reach: dict | None = None  # Reach: {"goal" (the default), "start", "t_f" (its reference's), "eta2" (tool down)}
+    random: dict | None = None  # TrackRandom: {"parameters" (the defaults), "t_f", "eta2" (the tool down)}
 
 
 def _rows(env: PolicyEnv) -> list[dict]:
@@ -132,10 +135,12 @@ def _rows(env: PolicyEnv) -> list[dict]:
             starts=env.reach["goal"],
             **par,
         )
+    if env.random is not None:
+        rows += path_rows(env.random["parameters"], **par)
     cases = ", ".join(f"{k}: {c}" for k, c in enumerate(POLICY_CASES))
     rows += (
         []
-        if env.reach is not None
+        if env.reach is not None or env.random is not None
         else [
             dict(
                 name="case",
@@ -206,6 +211,7 @@ def policy_spec(env: PolicyEnv, network_c: str, obs_size: int, action_size: int)
             "/* tasks/features.py _Consts.packed: the features' joint constants (c7task.h). */",
             *_macro("POLICY_FEAT_CONSTS", env.consts),
             f"#define POLICY_REACH {int(env.reach is not None)}",
+            f"#define POLICY_RANDOM {int(env.random is not None)}",
             "/* The reference (csrc/c7ref.h): the task's model, the knot CLIK's options, c7ref.h's. */",
             *_macro("POLICY_REF_PARAMS", env.ref_params),
             *_macro("POLICY_REF_CLIK_OPTS", env.ref_clik_opts),
@@ -220,6 +226,12 @@ def policy_spec(env: PolicyEnv, network_c: str, obs_size: int, action_size: int)
                     "#define POLICY_REACH_Q0 {" + ", ".join(fmt_num(x) for x in env.start_q) + "}",
                 ]
                 if env.reach is not None
+                else [
+                    "/* TrackRandom: its duration and the tool down (the path is the parameters). */",
+                    f"#define POLICY_RANDOM_T_F {fmt_num(env.random['t_f'])}",
+                    "#define POLICY_TOOL_DOWN {" + ", ".join(fmt_num(x) for x in env.random["eta2"]) + "}",
+                ]
+                if env.random is not None
                 else [
                     "/* Track: each case's path (Trajectory._c_path) and start configuration. */",
                     *_macro("POLICY_CASE_PATHS", [env.paths[case][1] for case in POLICY_CASES]),

@@ -21,14 +21,10 @@
  * point, and FMU-state snapshots, are consistent. The solver step is the env's tick
  * (step_size, fixed); a communication step must be a whole number of ticks.
  *
- * The reference is computed at initialisation by the C the env calls (csrc/c7ref.c
- * c7_task_reference, tasks/base.py make_reference: the knot CLIK and the quintic Hermite; and
- * c7_path_sample for the pose and its rate at each tick), from the parameters: the case's path
- * (Track) or the line from the env's start point to the goal (Reach). It lives in comp->cache (not
- * in the FMU state), computed again whenever the parameters differ from the ones it was computed
- * for (e.g. after fmi2SetFMUstate); a reference that fails (a goal CLIK cannot reach) is an Error
- * of fmi2ExitInitializationMode naming it. The joint reference is computed only where the mode reads
- * it (residual); the env's Reach computes it on first use too.
+ * The reference is computed at initialisation (reference.c) by the C the env calls, from the
+ * parameters: the case's path (Track), the path given as parameters (TrackRandom, POLICY_RANDOM)
+ * or the line to the goal (Reach); a reference that fails is an Error of
+ * fmi2ExitInitializationMode naming it.
  *
  * config.h (cobot7_env/export/fmu_policy.py) holds the mode's packed constants (envs/modes.py
  * ControlMode.pack: gains, tau_max, the action's scale, the nominal model, CLIK options), the
@@ -58,6 +54,10 @@ STATIC_CHECK(observation, vr_observation1 == vr_position_error + 1);
 STATIC_CHECK(parameters, vr_goal1 == vr_observation1 + POLICY_OBS_SIZE && vr_goal3 == vr_goal1 + 2 &&
              vr_step_size == N_VALUE_REFERENCES - 1);
 STATIC_CHECK(reach_obs, POLICY_OBS_SIZE == 3 + 3 + 31);  /* flattened: goals, tasks/reach.py OBS_SIZE */
+#elif POLICY_RANDOM
+STATIC_CHECK(parameters, vr_path_kind == vr_observation1 + POLICY_OBS_SIZE &&
+             vr_q07 == vr_step_size - 1 && vr_step_size == N_VALUE_REFERENCES - 1);
+STATIC_CHECK(track_obs, POLICY_OBS_SIZE == 34);  /* tasks/track.py OBS_SIZE */
 #else
 STATIC_CHECK(parameters, vr_path_case == vr_observation1 + POLICY_OBS_SIZE &&
              vr_step_size == N_VALUE_REFERENCES - 1);
@@ -84,6 +84,18 @@ static double *variable(ModelData *md, ValueReference vr)
         return &md->observation[vr - vr_observation1];
 #if POLICY_REACH
     if (IN_RANGE(vr, vr_goal1, vr_goal3)) return &md->goal[vr - vr_goal1];
+#elif POLICY_RANDOM
+    if (vr == vr_path_kind) return &md->path_kind;
+    if (IN_RANGE(vr, vr_line_start1, vr_line_start3)) return &md->line_start[vr - vr_line_start1];
+    if (IN_RANGE(vr, vr_line_end1, vr_line_end3)) return &md->line_end[vr - vr_line_end1];
+    if (IN_RANGE(vr, vr_arc_center1, vr_arc_center3)) return &md->arc_center[vr - vr_arc_center1];
+    if (vr == vr_arc_radius) return &md->arc_radius;
+    if (IN_RANGE(vr, vr_arc_e11, vr_arc_e13)) return &md->arc_e1[vr - vr_arc_e11];
+    if (IN_RANGE(vr, vr_arc_u1, vr_arc_u3)) return &md->arc_u[vr - vr_arc_u1];
+    if (vr == vr_arc_start_angle) return &md->arc_start_angle;
+    if (vr == vr_arc_sweep) return &md->arc_sweep;
+    if (vr == vr_yaw_change) return &md->yaw_change;
+    if (IN_RANGE(vr, vr_q01, vr_q07)) return &md->q0[vr - vr_q01];
 #else
     if (vr == vr_path_case) return &md->path_case;
 #endif
@@ -93,6 +105,8 @@ static double *variable(ModelData *md, ValueReference vr)
 
 #if POLICY_REACH
 static int isParameter(ValueReference vr) { return IN_RANGE(vr, vr_goal1, vr_goal3) || vr == vr_step_size; }
+#elif POLICY_RANDOM
+static int isParameter(ValueReference vr) { return IN_RANGE(vr, vr_path_kind, vr_step_size); }
 #else
 static int isParameter(ValueReference vr) { return vr == vr_path_case || vr == vr_step_size; }
 #endif
@@ -101,7 +115,10 @@ static int isInput(ValueReference vr) { return IN_RANGE(vr, vr_q_meas1, vr_qd_me
 /* The first parameter the policy does not accept, or NULL. */
 static const char *invalidParameter(const ModelData *md)
 {
-#if !POLICY_REACH
+#if POLICY_RANDOM
+    if (!(md->path_kind == 0.0 || md->path_kind == 1.0))
+        return "path_kind (0: a line, 1: an arc)";
+#elif !POLICY_REACH
     if (!(md->path_case >= 0.0 && md->path_case <= (double)(POLICY_N_CASES - 1) &&
           md->path_case == floor(md->path_case)))
         return POLICY_CASES_TEXT;

@@ -1,6 +1,6 @@
 /*
- * reference.c - the policy FMU's reference (see reference.h): the case's path or Reach's line to
- * the goal, and from it the pose and its rate at each tick (c7ctrl.c c7_path_sample) and the
+ * reference.c - the policy FMU's reference (see reference.h): the case's path, TrackRandom's path
+ * parameters or Reach's line to the goal, and from it the pose and its rate at each tick (c7ctrl.c c7_path_sample) and the
  * joint reference (csrc/c7ref.c c7_task_reference), as tasks/base.py make_reference computes them
  * in the env: the same C, so the same bits.
  */
@@ -17,7 +17,7 @@
 STATIC_CHECK(ref_params, N_POLICY_REF_PARAMS == C7_NPARAMS);
 STATIC_CHECK(ref_clik_opts, N_POLICY_REF_CLIK_OPTS == C7_CLIK_NOPTS);
 STATIC_CHECK(ref_opts, N_POLICY_REF_OPTS == C7_REF_NOPTS);
-#if !POLICY_REACH
+#if !POLICY_REACH && !POLICY_RANDOM
 STATIC_CHECK(case_paths, N_POLICY_CASE_PATHS == POLICY_N_CASES * C7_PATH_NPACKED &&
              N_POLICY_CASE_Q0 == POLICY_N_CASES * C7_NJ);
 #endif
@@ -28,12 +28,18 @@ static const double REF_PARAMS[N_POLICY_REF_PARAMS] = POLICY_REF_PARAMS;
 static const double REF_CLIK_OPTS[N_POLICY_REF_CLIK_OPTS] = POLICY_REF_CLIK_OPTS;
 static const double REF_OPTS[N_POLICY_REF_OPTS] = POLICY_REF_OPTS;
 #if POLICY_REACH
+#define N_KEY 3  /* the goal */
 static const double REACH_START[3] = POLICY_REACH_START;
 static const double REACH_Q0[C7_NJ] = POLICY_REACH_Q0;
+#elif POLICY_RANDOM
+#define N_KEY (1 + 3 + 3 + 3 + 1 + 3 + 3 + 1 + 1 + 1 + C7_NJ)  /* the path parameters */
 #else
+#define N_KEY 1  /* the case */
 static const double CASE_PATHS[N_POLICY_CASE_PATHS] = POLICY_CASE_PATHS;
 static const double CASE_Q0[N_POLICY_CASE_Q0] = POLICY_CASE_Q0;
 #endif
+
+STATIC_CHECK(key, N_KEY <= (int)(sizeof(((struct ModelCache *)0)->key) / sizeof(double)));
 
 void freeModelCache(ModelInstance *comp)
 {
@@ -72,6 +78,61 @@ static void makePath(ModelInstance *comp, c7_path *path, const double **q0)
     memcpy(path->eta2_end, TOOL_DOWN, sizeof(path->eta2_end));
     *q0 = REACH_Q0;
 }
+#elif POLICY_RANDOM
+/* What the reference goes to, for messages. */
+static void referenceName(ModelInstance *comp, char *text, size_t size)
+{
+    snprintf(text, size, "the path parameters' %s", M(path_kind) == 0.0 ? "line" : "arc");
+}
+
+/* The path parameters in value-reference order (the cache's key). */
+static void pathKey(ModelInstance *comp, double *key)
+{
+    double *k = key;
+    *k++ = M(path_kind);
+    memcpy(k, M(line_start), 3 * sizeof(double)); k += 3;
+    memcpy(k, M(line_end), 3 * sizeof(double)); k += 3;
+    memcpy(k, M(arc_center), 3 * sizeof(double)); k += 3;
+    *k++ = M(arc_radius);
+    memcpy(k, M(arc_e1), 3 * sizeof(double)); k += 3;
+    memcpy(k, M(arc_u), 3 * sizeof(double)); k += 3;
+    *k++ = M(arc_start_angle);
+    *k++ = M(arc_sweep);
+    *k++ = M(yaw_change);
+    memcpy(k, M(q0), C7_NJ * sizeof(double));
+}
+
+/* tasks/track.py random_trajectory's Trajectory(path, RANDOM_DURATION_S, TOOL_DOWN, TOOL_DOWN +
+ * [yaw, 0, 0]) of the parameters, packed as Trajectory._c_path packs it: Line(start, end), s from
+ * 0 to 1, or Arc(center, radius, e1, u, start_angle, sweep), s from start_angle to start_angle +
+ * sweep; the start configuration q0. */
+static void makePath(ModelInstance *comp, c7_path *path, const double **q0)
+{
+    static const double TOOL_DOWN[3] = POLICY_TOOL_DOWN;
+    int i;
+    memset(path, 0, sizeof(*path));
+    if (M(path_kind) == 0.0) {
+        path->kind = C7_PATH_LINE;
+        memcpy(path->a, M(line_start), sizeof(path->a));
+        memcpy(path->b, M(line_end), sizeof(path->b));
+        path->s0 = 0.0;
+        path->s1 = 1.0;
+    } else {
+        path->kind = C7_PATH_ARC;
+        memcpy(path->centre, M(arc_center), sizeof(path->centre));
+        path->radius = M(arc_radius);
+        memcpy(path->e1, M(arc_e1), sizeof(path->e1));
+        memcpy(path->e2, M(arc_u), sizeof(path->e2));
+        path->s0 = M(arc_start_angle);
+        path->s1 = M(arc_start_angle) + M(arc_sweep);
+    }
+    path->t_f = POLICY_RANDOM_T_F;
+    for (i = 0; i < 3; ++i) {
+        path->eta2_start[i] = TOOL_DOWN[i];
+        path->eta2_end[i] = TOOL_DOWN[i] + (i == 0 ? M(yaw_change) : 0.0);
+    }
+    *q0 = M(q0);
+}
 #else
 /* What the reference goes to, for messages. */
 static void referenceName(ModelInstance *comp, char *text, size_t size)
@@ -98,6 +159,9 @@ static Status referenceFailed(ModelInstance *comp, int rc)
                                       "the floor) or is not finite" :
              rc == C7_ERR_TRACKING ? "CLIK loses the path" :
              rc == C7_ERR_SINGULAR_PITCH ? "CLIK meets the orientation at pitch +-90 deg" :
+             rc == C7_ERR_ARG || rc == C7_ERR_INPUT ? "a path parameter is outside its domain (an arc's "
+                                                     "radius <= 0, axes not orthonormal, a sweep not in "
+                                                     "0 < |sweep| <= 2 pi)" :
              "CLIK cannot follow it from the start configuration");
     return Error;
 }
@@ -109,13 +173,15 @@ static double *allocRows(long rows, int width)
 
 Status updateReference(ModelInstance *comp, int joint)
 {
-    double key[3] = {0.0, 0.0, 0.0}, step, *work = NULL;
+    double key[N_KEY] = {0.0}, step, *work = NULL;
     const double *q0;
     struct ModelCache *c;
     long k, knots = 0;
     int rc = C7_OK;
 #if POLICY_REACH
     memcpy(key, M(goal), sizeof(key));
+#elif POLICY_RANDOM
+    pathKey(comp, key);
 #else
     key[0] = M(path_case);
 #endif

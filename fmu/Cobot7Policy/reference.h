@@ -9,8 +9,9 @@
 #include "model.h"
 
 struct ModelCache {
-    double key[3];          /* the case (Track) or the goal (Reach) it was computed for */
-    c7_path path;           /* the case's path, or Reach's line to the goal */
+    double key[32];         /* the case, the path parameters (TrackRandom) or the goal (Reach) it
+                               was computed for (the first N_KEY of reference.c) */
+    c7_path path;           /* the case's path, the parameters', or Reach's line to the goal */
     long n;                 /* the last tick of the motion (tasks/base.py Reference.n) */
     double *eta, *eta_dot;  /* Track: the pose and its rate at the ticks, (n + 1) x 6 each */
     double *q, *qd, *qdd;   /* the joint reference, (n + 1) x 7 each; NULL unless `joint` */

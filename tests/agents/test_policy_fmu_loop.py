@@ -21,12 +21,14 @@ from cobot7_env.errors import Cobot7ValueError
 
 from .common import LINE, REACH
 
+RANDOM = "cobot7/TrackRandom-v0"
+
 #: Tiny runs on TrackLine, one per control mode (they need to act, not to be good).
 PPO = {"n_steps": 64, "n_envs": 1, "batch_size": 64, "n_epochs": 1}
 SAC = {"learning_starts": 50, "buffer_size": 500, "batch_size": 32, "train_freq": 4,
        "policy_kwargs": {"net_arch": [16, 16]}}
 RUNS = {"residual": ("ppo", PPO), "task": ("ppo", PPO), "torque": ("sac", SAC), "reach": ("sac", SAC),
-        "reach_residual": ("sac", SAC)}
+        "reach_residual": ("sac", SAC), "random_residual": ("sac", SAC)}
 
 
 @pytest.fixture(scope="module")
@@ -38,7 +40,8 @@ def policy_fmus(tmp_path_factory, c_compiler):
     root = tmp_path_factory.mktemp("policy_fmu")
     out = {}
     for mode, (algo, hp) in RUNS.items():
-        env_id, control = {"reach": (REACH, "task"), "reach_residual": (REACH, "residual")}.get(mode, (LINE, mode))
+        env_id, control = {"reach": (REACH, "task"), "reach_residual": (REACH, "residual"),
+                           "random_residual": (RANDOM, "residual")}.get(mode, (LINE, mode))
         run = train(algo, env_id, control=control, steps=128, seed=0, out=root / f"{algo}_{mode}", progress_bar=False,
                     hyperparams=hp, env_kwargs={"max_episode_steps": 50}, checkpoint_freq=10**6,
                     log=lambda *_: None)
@@ -206,15 +209,15 @@ def test_the_fmu_refuses_what_the_policy_was_not_trained_for(policy_fmus):
         s.close()
 
 
-@pytest.mark.parametrize("env_id, kwargs", [("cobot7/TrackRandom-v0", {}),
-                                            ("cobot7/TrackRandom-v0", {"control": "task"})])
-def test_an_unsupported_env_is_refused_in_one_line(env_id, kwargs):
+@pytest.mark.parametrize("env_id", ["cobot7/TrackLine-v0", "cobot7/Reach-v0"])
+def test_an_unsupported_env_is_refused_in_one_line(env_id):
     from cobot7_agents.policy_fmu import read_env
 
-    with pytest.raises(Cobot7ValueError, match=r"^policy FMU: env cobot7/TrackRandom-v0 \(path 'random'\): not "
-                       r"supported; supported: the envs cobot7/TrackLine-v0, cobot7/TrackCircle-v0 .* and "
-                       r"cobot7/Reach-v0, in the torque, residual and task modes$") as info:
-        read_env(env_id, kwargs)
+    with pytest.raises(Cobot7ValueError, match=r"^policy FMU: env cobot7/\w+-v0 with obs_mode 'rgb': not supported; "
+                       r"supported: the envs cobot7/TrackLine-v0, cobot7/TrackCircle-v0 .*, cobot7/TrackRandom-v0 "
+                       r"\(its path as parameters\) and cobot7/Reach-v0, in the torque, residual and task "
+                       r"modes$") as info:
+        read_env(env_id, {"obs_mode": "rgb", "image_size": 16})
     assert "\n" not in str(info.value)
 
 
@@ -329,9 +332,10 @@ def test_reach_the_final_error_of_20_goals_equals_the_envs(policy_fmus, mode):
     np.testing.assert_allclose(fmu_err, env_err, atol=1e-6, rtol=0)
 
 
-def _reach_episode(run, seed: int):
-    """The Reach env's episode on plant="fmu" from reset seed ``seed`` under the run's policy in
-    float64: its goal, the torques its plant got per tick and its first observation (flattened)."""
+def _drawn_episode(run, seed: int):
+    """The Reach or TrackRandom env's episode on plant="fmu" from reset seed ``seed`` under the
+    run's policy in float64: its task (the goal, or the reference drawn), the torques its plant got
+    per tick and its first observation (flattened)."""
     import gymnasium as gym
 
     from cobot7_agents import onnx_export as ox
@@ -340,7 +344,7 @@ def _reach_episode(run, seed: int):
 
     cfg, model, vecnorm = ox.load_run(run)
     actor = describe(model, vecnorm)
-    env = gym.make(REACH, **interface_kwargs(cfg["env_kwargs"]), plant="fmu")
+    env = gym.make(cfg["env_id"], **interface_kwargs(cfg["env_kwargs"]), plant="fmu")
     try:
         obs, _ = env.reset(seed=seed)
         robot, taus = env.unwrapped.robot, []
@@ -350,7 +354,7 @@ def _reach_episode(run, seed: int):
         while not done:
             obs, _, terminated, truncated, _ = env.step(actor(ox.flatten(actor.layout, [obs]), np.float64)[0])
             done = terminated or truncated
-        return env.unwrapped.task.goal.copy(), np.array(taus), first
+        return env.unwrapped.task, np.array(taus), first
     finally:
         env.close()
 
@@ -365,11 +369,78 @@ def test_reach_residual_loop_equals_the_env_with_a_float64_network(policy_fmus):
 
     run, fmu = policy_fmus["reach_residual"]
     for seed in range(3):
-        goal, taus, first = _reach_episode(run, seed)
-        loop = run_policy_loop(None, fmu, ensure_fmu(), goal=goal)
+        task, taus, first = _drawn_episode(run, seed)
+        loop = run_policy_loop(None, fmu, ensure_fmu(), goal=task.goal)
         assert len(taus) == len(loop["tau"]) - 1 and np.array_equal(loop["observation"][0], first)
         assert np.abs(taus).max() > 1.0 and np.ptp(loop["action"], axis=0).max() > 1e-6  # it moves, it acts
         assert np.abs(taus - loop["tau"][:-1]).max() < 1e-9, seed
+
+
+@pytest.mark.slow
+def test_random_track_loops_equal_the_env_with_a_float64_network(policy_fmus):
+    """TrackRandom in the residual mode: the FMU's path parameters set to the path and start the env
+    draws (path_parameters), three resets (two lines, an arc): the first observation the same bits, the torques of the
+    env's episode within 1e-9 N m a tick (the FMU computes the env's reference from them)."""
+    from cobot7_env.experiments.cosim_policy import run_policy_loop
+    from cobot7_env.export.fmu import ensure_fmu
+    from cobot7_env.export.fmu_policy_path import path_parameters
+    from cobot7_env.tasks.track import RANDOM_DURATION_S
+
+    run, fmu = policy_fmus["random_residual"]
+    kinds = set()
+    for seed in (0, 1, 3):
+        task, taus, first = _drawn_episode(run, seed)
+        solver = task.reference.joint_solver
+        params = path_parameters(solver.trajectory, solver.q0, RANDOM_DURATION_S)
+        kinds.add(params["path_kind"])
+        loop = run_policy_loop(None, fmu, ensure_fmu(), path=params)
+        m = len(taus)  # the env's episode ends early where this untrained policy meets a joint limit
+        assert len(loop["tau"]) == 4001 and 400 <= m <= 4000 and np.array_equal(loop["observation"][0], first)
+        assert np.ptp(loop["action"][:m], axis=0).max() > 1e-6
+        assert np.abs(taus - loop["tau"][:m]).max() < 1e-9, seed
+    assert kinds == {0.0, 1.0}  # a line and an arc among them
+
+
+def _logged_slave(fmu):
+    """An instantiated FMPy slave of ``fmu`` whose log messages go into a list: (slave, value
+    references by name, the messages)."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+
+    md = read_model_description(str(fmu))
+    messages: list = []
+    cb = fmi2CallbackFunctions()
+    cb.logger = fmi2CallbackLoggerTYPE(lambda c, n, s, cat, m: messages.append(m.decode()))
+    slave = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(fmu)), modelIdentifier="Cobot7Policy",
+                      instanceName="policy")
+    slave.instantiate(callbacks=cb)
+    slave.callbacks_kept = cb  # the logger must outlive the instance
+    return slave, {v.name: v.valueReference for v in md.modelVariables}, messages
+
+
+@pytest.mark.slow
+def test_random_track_path_parameters_are_validated(policy_fmus):
+    """path_kind outside {0, 1} is refused by fmi2SetReal; an arc whose axes are not orthonormal by
+    fmi2ExitInitializationMode, naming the path."""
+    from fmpy.fmi1 import FMICallException
+
+    slave, vr, messages = _logged_slave(policy_fmus["random_residual"][1])
+    try:
+        slave.setupExperiment(startTime=0.0)
+        with pytest.raises(FMICallException):
+            slave.setReal([vr["path_kind"]], [2.0])
+        assert any("path_kind (0: a line, 1: an arc)" in m for m in messages), messages
+        slave.reset()  # out of the error state
+        slave.setupExperiment(startTime=0.0)
+        slave.setReal([vr["path_kind"], vr["arc_radius"], vr["arc_e1[1]"], vr["arc_e1[2]"], vr["arc_u[1]"],
+                       vr["arc_u[2]"], vr["arc_sweep"]], [1.0, 0.05, 1.0, 0.0, 1.0, 0.0, 2.0])  # e1 = u
+        slave.enterInitializationMode()
+        with pytest.raises(FMICallException):
+            slave.exitInitializationMode()
+        assert any("the policy's reference to the path parameters' arc failed (c7 error 33" in m for m in messages), \
+            messages
+    finally:
+        slave.freeInstance()  # an instance in the error state is terminated already (the FMI rule)
 
 
 @pytest.mark.slow
@@ -377,19 +448,9 @@ def test_a_goal_clik_cannot_reach_is_an_error_naming_it(policy_fmus):
     """A Reach residual FMU whose goal's CLIK reference fails (beyond the arm's reach) refuses
     fmi2ExitInitializationMode with a message naming the goal (the instance in the error state, as
     after any Error); after fmi2Reset a reachable goal initializes it."""
-    from fmpy import extract, read_model_description
     from fmpy.fmi1 import FMICallException
-    from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 
-    fmu = policy_fmus["reach_residual"][1]
-    md = read_model_description(str(fmu))
-    vr = {v.name: v.valueReference for v in md.modelVariables}
-    messages: list = []
-    cb = fmi2CallbackFunctions()
-    cb.logger = fmi2CallbackLoggerTYPE(lambda c, n, s, cat, m: messages.append(m.decode()))
-    slave = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(fmu)), modelIdentifier="Cobot7Policy",
-                      instanceName="policy")
-    slave.instantiate(callbacks=cb)
+    slave, vr, messages = _logged_slave(policy_fmus["reach_residual"][1])
     goals = [vr[f"goal[{i}]"] for i in (1, 2, 3)]
     try:
         slave.setupExperiment(startTime=0.0)

@@ -33,10 +33,12 @@ TICKS, STEP = 200, 1e-3
 #: Which binary each host family loads (run_ref.c's BINARY_DIR), and the largest torque
 #: difference from the gcc build allowed there, N m. Linux (zig's x86-64 and ARM builds, no
 #: fused multiply-adds: -ffp-contract=off) gives the same bits; Windows' C library rounds sin and
-#: cos differently in the last bits (the dynamics FMU: 1.4e-14 rad; here measured 3.3e-16 N m),
-#: within the issue's float64 bound of 1e-9 N m unless the observation's float32 rounding passes
-#: a last bit on to the network.
-FAMILIES = {"native": ("linux64", 0.0), "arm": ("aarch64-linux", 0.0), "windows": ("win64", 1e-9)}
+#: cos differently in the last bits (the dynamics FMU: 1.4e-14 rad). The FMU computes its reference
+#: at initialisation, so the reference pose (c7_path_sample's sin and cos) differs there too, and a
+#: last bit of it can move an observation's float32 rounding by one float32 step, the network's
+#: action with it: measured 4.1e-9 N m (3.3e-16 N m while the reference was stored from the build
+#: machine's numbers). The bound: a float32 step of an observation through the residual's scale.
+FAMILIES = {"native": ("linux64", 0.0), "arm": ("aarch64-linux", 0.0), "windows": ("win64", 1e-7)}
 
 
 @pytest.fixture(scope="module")
