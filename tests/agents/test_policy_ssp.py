@@ -48,7 +48,7 @@ def policy_ssps(residual_run, tmp_path_factory):  # noqa: F811 (the imported fix
     return out
 
 
-@pytest.mark.slow  # builds two policy FMUs (the references' C)
+@pytest.mark.slow  # builds two policy FMUs
 @pytest.mark.parametrize("case, mismatch", [("line", True), ("circle", False)])
 def test_the_policy_ssp_validates_and_holds_the_case(policy_ssps, case, mismatch):
     system = read_ssd(str(policy_ssps[case, mismatch]["ssp"]), validate=True).system  # the SSP 1.0 schema
