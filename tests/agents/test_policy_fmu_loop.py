@@ -177,7 +177,8 @@ def test_the_c_timing_host_replays_the_loop(policy_fmus, c_compiler, tmp_path, t
 def test_the_validators_are_clean(policy_fmus, policy_fmu3):
     from fmpy.validation import validate_fmu
 
-    for path in (policy_fmus["residual"][1], policy_fmu3):
+    for path in (policy_fmus["residual"][1], policy_fmu3, policy_fmus["reach_residual"][1],
+                 policy_fmus["random_residual"][1]):
         assert validate_fmu(str(path)) == []
         exe = shutil.which("fmutool", path=str(Path(sys.executable).parent)) or "fmutool"
         proc = subprocess.run([exe, "-input", str(path), "-check"], capture_output=True, text=True, timeout=120,
