@@ -3,12 +3,14 @@
  * or many small numpy operations (issue 16 item 5): CLIK's knot loop (c7clik.c, motion/clik.py
  * _integrate_compiled), the timed path at many times (c7ctrl.c c7_path_sample, motion/trajectory.py
  * Trajectory.sample), and the tasks layer's (c7task.c, tasks/base.py, features.py): the quintic
- * Hermite evaluation of the joint reference (hermite) and the per-step numbers of features. Each is
+ * Hermite evaluation of the joint reference (hermite) and the per-step numbers of features; and a
+ * task's whole joint reference (c7ref.c, tasks/base.py make_reference). Each is
  * the same operations as its Python form (the same bits). Conventions and errors as in _c7module.c.
  */
 #include "_c7args.h"
 #include "c7clik.h"
 #include "c7ctrl.h"
+#include "c7ref.h"
 #include "c7task.h"
 
 /* No error is raised for a failed step: the caller runs that step alone through clik_rk4_step,
@@ -102,25 +104,6 @@ PyObject *py_hermite_eval(PyObject *self, PyObject *const *args, Py_ssize_t narg
     return args[4];
 }
 
-/* The c7_path of a packed vector (motion/trajectory.py Trajectory._c_path): kind, a, b, centre,
- * radius, e1, e2, s0, s1, t_f, eta2_start, eta2_end. */
-#define PATH_NPACKED 26
-static void unpack_path(const double *v, c7_path *path)
-{
-    path->kind = (int)v[0];
-    memcpy(path->a, v + 1, 3 * sizeof(double));
-    memcpy(path->b, v + 4, 3 * sizeof(double));
-    memcpy(path->centre, v + 7, 3 * sizeof(double));
-    path->radius = v[10];
-    memcpy(path->e1, v + 11, 3 * sizeof(double));
-    memcpy(path->e2, v + 14, 3 * sizeof(double));
-    path->s0 = v[17];
-    path->s1 = v[18];
-    path->t_f = v[19];
-    memcpy(path->eta2_start, v + 20, 3 * sizeof(double));
-    memcpy(path->eta2_end, v + 23, 3 * sizeof(double));
-}
-
 /* A path c7_path_sample refuses (its build checks, a non-finite t) returns its code, not an
  * error: the caller then takes the numpy path, which raises or accepts as it always has. */
 const char path_sample_doc[] = "path_sample(path, t, eta, eta_d, eta_dd, n) -> rc\n\n"
@@ -128,7 +111,7 @@ const char path_sample_doc[] = "path_sample(path, t, eta, eta_d, eta_dd, n) -> r
     "packed c7_path (Trajectory._c_path). Returns 0, or c7_path_sample's error code (outputs unset).";
 PyObject *py_path_sample(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
-    argspec spec[] = {{"path", PATH_NPACKED, ARG_PARAMS}, {"t", 0, ARG_PARAMS},
+    argspec spec[] = {{"path", C7_PATH_NPACKED, ARG_PARAMS}, {"t", 0, ARG_PARAMS},
                       {"eta", 0, ARG_OUT}, {"eta_d", 0, ARG_OUT}, {"eta_dd", 0, ARG_OUT}};
     Py_buffer views[5];
     c7_path path;
@@ -151,7 +134,7 @@ PyObject *py_path_sample(PyObject *self, PyObject *const *args, Py_ssize_t nargs
     if (acquire("path_sample", args, 5, spec, 5, views) < 0) {
         return NULL;
     }
-    unpack_path(P(0), &path);
+    c7_path_unpack(P(0), &path);
     for (k = 0; k < n && rc == C7_OK; ++k) {
         rc = c7_path_sample(&path, P(1)[k], W(2) + 6 * k, W(3) + 6 * k, W(4) + 6 * k);
     }
@@ -181,4 +164,76 @@ PyObject *py_features(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
     rc = c7_task_features(P(0), P(1), P(2), P(3), P(4), P(5), W(6), W(7), W(8));
     release_all(views, 9);
     return PyBool_FromLong(rc == 0);
+}
+
+/* A reference c7_task_reference refuses returns its code, not an error: the caller then runs the
+ * numpy pipeline, which raises the exception (and message) it always has. */
+const char task_reference_doc[] = "task_reference(params, opts, ropts, path, q0, dt, q, qd, qdd, n) -> rc\n\n"
+    "make_reference's joint part (c7ref.c c7_task_reference): q, qd, qdd (n x 7) at the ticks k dt of\n"
+    "the packed path (Trajectory._c_path) from q0; opts: CLIK's options, ropts: the reference's\n"
+    "(REF_NOPTS). Returns 0, or the code of the first failure (outputs unspecified).";
+PyObject *py_task_reference(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    argspec spec[] = {{"params", C7_NPARAMS, ARG_PARAMS}, {"opts", C7_CLIK_NOPTS, ARG_PARAMS},
+                      {"ropts", C7_REF_NOPTS, ARG_PARAMS}, {"path", C7_PATH_NPACKED, ARG_PARAMS},
+                      {"q0", C7_NJ, ARG_IN}, {"q", 0, ARG_OUT}, {"qd", 0, ARG_OUT},
+                      {"qdd", 0, ARG_OUT}};
+    PyObject *bufs[8];
+    Py_buffer views[8];
+    c7_path path;
+    double dt, step, *work;
+    long n, knots;
+    int rc;
+    (void)self;
+    if (nargs != 10) {
+        PyErr_Format(PyExc_TypeError, "task_reference() takes exactly 10 arguments (%zd given)", nargs);
+        return NULL;
+    }
+    if (parse_finite("task_reference", "dt", args[5], &dt) < 0) {
+        return NULL;
+    }
+    if ((n = PyLong_AsLong(args[9])) == -1 && PyErr_Occurred()) {
+        return NULL;
+    }
+    if (n < 1) {
+        PyErr_Format(PyExc_ValueError, "task_reference(): n must be >= 1, got %ld", n);
+        return NULL;
+    }
+    spec[5].n = spec[6].n = spec[7].n = (Py_ssize_t)n * C7_NJ;
+    memcpy(bufs, args, 5 * sizeof(PyObject *));
+    memcpy(bufs + 5, args + 6, 3 * sizeof(PyObject *));
+    if (acquire("task_reference", bufs, 8, spec, 8, views) < 0) {
+        return NULL;
+    }
+    c7_path_unpack(P(3), &path);
+    rc = c7_ref_knots(&path, P(2), &knots, &step);
+    if (rc == C7_OK) {
+        if (!(work = (double *)PyMem_Malloc((size_t)c7_ref_work(knots) * sizeof(double)))) {
+            release_all(views, 8);
+            return PyErr_NoMemory();
+        }
+        rc = c7_task_reference(P(0), P(1), P(2), &path, P(4), dt, n, work, W(5), W(6), W(7));
+        PyMem_Free(work);
+    }
+    release_all(views, 8);
+    return PyLong_FromLong(rc);
+}
+
+/* The reference options' offsets and the failure codes it returns, as module constants. */
+int add_ref_constants(PyObject *m)
+{
+    return PyModule_AddIntConstant(m, "REF_NOPTS", C7_REF_NOPTS) < 0 ||
+           PyModule_AddIntConstant(m, "REF_KNOT_DT", C7_REF_KNOT_DT) < 0 ||
+           PyModule_AddIntConstant(m, "REF_POS_TOL", C7_REF_POS_TOL) < 0 ||
+           PyModule_AddIntConstant(m, "REF_ORI_TOL", C7_REF_ORI_TOL) < 0 ||
+           PyModule_AddIntConstant(m, "REF_CENTRE", C7_REF_CENTRE) < 0 ||
+           PyModule_AddIntConstant(m, "REF_REACH", C7_REF_REACH) < 0 ||
+           PyModule_AddIntConstant(m, "REF_PITCH_COS", C7_REF_PITCH_COS) < 0 ||
+           PyModule_AddIntConstant(m, "REF_FLOOR_Z", C7_REF_FLOOR_Z) < 0 ||
+           PyModule_AddIntConstant(m, "ERR_WORKSPACE", C7_ERR_WORKSPACE) < 0 ||
+           PyModule_AddIntConstant(m, "ERR_TRACKING", C7_ERR_TRACKING) < 0 ||
+           PyModule_AddIntConstant(m, "ERR_LIMITS", C7_ERR_LIMITS) < 0 ||
+           PyModule_AddIntConstant(m, "ERR_SINGULAR_PITCH", C7_ERR_SINGULAR_PITCH) < 0 ||
+           PyModule_AddIntConstant(m, "ERR_ARG", C7_ERR_ARG) < 0
+               ? -1 : 0;
 }

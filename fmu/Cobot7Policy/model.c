@@ -21,9 +21,15 @@
  * point, and FMU-state snapshots, are consistent. The solver step is the env's tick
  * (step_size, fixed); a communication step must be a whole number of ticks.
  *
+ * The reference is computed at initialisation (reference.c) by the C the env calls, from the
+ * parameters: the case's path (Track), the path given as parameters (TrackRandom, POLICY_RANDOM)
+ * or the line to the goal (Reach); a reference that fails is an Error of
+ * fmi2ExitInitializationMode naming it.
+ *
  * config.h (cobot7_env/export/fmu_policy.py) holds the mode's packed constants (envs/modes.py
  * ControlMode.pack: gains, tau_max, the action's scale, the nominal model, CLIK options), the
- * features' joint constants and the sizes.
+ * features' joint constants, the reference's (the task's model, the knot CLIK's options, the cases'
+ * paths and start configurations, or Reach's start point) and the sizes.
  */
 #include <math.h>
 #include <string.h>
@@ -33,6 +39,7 @@
 #include "c7policy.h"
 #include "c7task.h"
 #include "model.h"
+#include "reference.h"
 
 #define STATIC_CHECK(name, condition) typedef char static_check_##name[(condition) ? 1 : -1]
 STATIC_CHECK(nx, NX == 0);
@@ -47,6 +54,10 @@ STATIC_CHECK(observation, vr_observation1 == vr_position_error + 1);
 STATIC_CHECK(parameters, vr_goal1 == vr_observation1 + POLICY_OBS_SIZE && vr_goal3 == vr_goal1 + 2 &&
              vr_step_size == N_VALUE_REFERENCES - 1);
 STATIC_CHECK(reach_obs, POLICY_OBS_SIZE == 3 + 3 + 31);  /* flattened: goals, tasks/reach.py OBS_SIZE */
+#elif POLICY_RANDOM
+STATIC_CHECK(parameters, vr_path_kind == vr_observation1 + POLICY_OBS_SIZE &&
+             vr_q07 == vr_step_size - 1 && vr_step_size == N_VALUE_REFERENCES - 1);
+STATIC_CHECK(track_obs, POLICY_OBS_SIZE == 34);  /* tasks/track.py OBS_SIZE */
 #else
 STATIC_CHECK(parameters, vr_path_case == vr_observation1 + POLICY_OBS_SIZE &&
              vr_step_size == N_VALUE_REFERENCES - 1);
@@ -73,6 +84,18 @@ static double *variable(ModelData *md, ValueReference vr)
         return &md->observation[vr - vr_observation1];
 #if POLICY_REACH
     if (IN_RANGE(vr, vr_goal1, vr_goal3)) return &md->goal[vr - vr_goal1];
+#elif POLICY_RANDOM
+    if (vr == vr_path_kind) return &md->path_kind;
+    if (IN_RANGE(vr, vr_line_start1, vr_line_start3)) return &md->line_start[vr - vr_line_start1];
+    if (IN_RANGE(vr, vr_line_end1, vr_line_end3)) return &md->line_end[vr - vr_line_end1];
+    if (IN_RANGE(vr, vr_arc_center1, vr_arc_center3)) return &md->arc_center[vr - vr_arc_center1];
+    if (vr == vr_arc_radius) return &md->arc_radius;
+    if (IN_RANGE(vr, vr_arc_e11, vr_arc_e13)) return &md->arc_e1[vr - vr_arc_e11];
+    if (IN_RANGE(vr, vr_arc_u1, vr_arc_u3)) return &md->arc_u[vr - vr_arc_u1];
+    if (vr == vr_arc_start_angle) return &md->arc_start_angle;
+    if (vr == vr_arc_sweep) return &md->arc_sweep;
+    if (vr == vr_yaw_change) return &md->yaw_change;
+    if (IN_RANGE(vr, vr_q01, vr_q07)) return &md->q0[vr - vr_q01];
 #else
     if (vr == vr_path_case) return &md->path_case;
 #endif
@@ -82,6 +105,8 @@ static double *variable(ModelData *md, ValueReference vr)
 
 #if POLICY_REACH
 static int isParameter(ValueReference vr) { return IN_RANGE(vr, vr_goal1, vr_goal3) || vr == vr_step_size; }
+#elif POLICY_RANDOM
+static int isParameter(ValueReference vr) { return IN_RANGE(vr, vr_path_kind, vr_step_size); }
 #else
 static int isParameter(ValueReference vr) { return vr == vr_path_case || vr == vr_step_size; }
 #endif
@@ -90,7 +115,10 @@ static int isInput(ValueReference vr) { return IN_RANGE(vr, vr_q_meas1, vr_qd_me
 /* The first parameter the policy does not accept, or NULL. */
 static const char *invalidParameter(const ModelData *md)
 {
-#if !POLICY_REACH
+#if POLICY_RANDOM
+    if (!(md->path_kind == 0.0 || md->path_kind == 1.0))
+        return "path_kind (0: a line, 1: an arc)";
+#elif !POLICY_REACH
     if (!(md->path_case >= 0.0 && md->path_case <= (double)(POLICY_N_CASES - 1) &&
           md->path_case == floor(md->path_case)))
         return POLICY_CASES_TEXT;
@@ -160,7 +188,7 @@ static int reachObservation(const double *q, const double *qd, const double *goa
 #else
 /* The Track observation at tick k (tasks/track.py get_obs), float32 numbers as doubles, and the
  * end-effector position p (3). 0, or -1 where the measured state gives no finite pose. */
-static int trackObservation(const double *q, const double *qd, const c7_policy_case *c, long k,
+static int trackObservation(const double *q, const double *qd, const struct ModelCache *c, long k,
                             double *obs, double *p)
 {
     static const double NO_R[9] = {0.0};  /* R_d feeds only the reward's angle, not the obs */
@@ -185,7 +213,7 @@ static int trackObservation(const double *q, const double *qd, const c7_policy_c
     for (j = 0; j < 6; ++j) {  /* reference.eta_dot[i] if tick < reference.n else zeros */
         obs[20 + j] = k < c->n ? c->eta_dot[6 * i + j] : 0.0;
     }
-    phase = (double)k * POLICY_DT / c->t_f;
+    phase = (double)k * POLICY_DT / c->path.t_f;
     obs[33] = phase > 1.0 ? 1.0 : phase;  /* min(tick dt / t_f, 1.0) */
     for (j = 0; j < POLICY_OBS_SIZE; ++j) {
         obs[j] = toFloat32(obs[j]);  /* .astype(np.float32) */
@@ -222,21 +250,26 @@ static int resetMode(const double *q, double *st)
 static Status tickValues(ModelInstance *comp, long k)
 {
     const long j = k % POLICY_N_TICKS;
-    c7_mode_ref ref = {NULL, NULL, NULL, 0};  /* Reach: task and torque modes read none */
+    c7_mode_ref ref = {NULL, NULL, NULL, 0};  /* the task and torque modes read none */
     double *next = M(next), obs[POLICY_OBS_SIZE], a[POLICY_ACTION_SIZE], p[3], e2 = 0.0;
     const double *p_d;  /* where the position error is measured to */
-    int rc = C7_OK, i;
-#if POLICY_REACH
-    const int bad = reachObservation(M(q_meas), M(qd_meas), M(goal), k, obs, p);
-    p_d = M(goal);
-#else
-    const c7_policy_case *c = &C7_POLICY_CASES[(int)M(path_case)];
-    const int bad = trackObservation(M(q_meas), M(qd_meas), c, k, obs, p);
-    p_d = c->eta + 6 * (k < c->n ? k : c->n);
+    const struct ModelCache *c;
+    int rc = C7_OK, i, bad;
+    Status status;
+    if ((status = updateReference(comp, (int)MODE_CFG[C7_MODE_KIND] == C7_MODE_RESIDUAL)) > Warning) {
+        return status;
+    }
+    c = comp->cache;
     ref.q = c->q;
     ref.qd = c->qd;
     ref.qdd = c->qdd;
     ref.n = c->n;
+#if POLICY_REACH
+    bad = reachObservation(M(q_meas), M(qd_meas), M(goal), k, obs, p);
+    p_d = M(goal);
+#else
+    bad = trackObservation(M(q_meas), M(qd_meas), c, k, obs, p);
+    p_d = c->eta + 6 * (k < c->n ? k : c->n);
 #endif
     memcpy(next, M(st), sizeof(M(st)));
     if (k == 0 && (rc = resetMode(M(q_meas), next)) != C7_OK) {
@@ -314,7 +347,8 @@ Status checkParameters(ModelInstance *comp)
         logError(comp, "invalid parameters: %s.", bad);
         return Error;
     }
-    return OK;
+    /* a reference that cannot be computed fails here, not later */
+    return updateReference(comp, (int)MODE_CFG[C7_MODE_KIND] == C7_MODE_RESIDUAL);
 }
 
 /* After each solver step (time advanced by step_size): commit the tick just done, computed from
@@ -360,7 +394,3 @@ Status checkModelData(ModelInstance *comp, const ModelData *md, const char *func
     return OK;
 }
 
-void freeModelCache(ModelInstance *comp)
-{
-    (void)comp;  /* no cache: the references are constant data */
-}
