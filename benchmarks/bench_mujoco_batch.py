@@ -29,7 +29,6 @@ the CPU and its cores.
 
 from __future__ import annotations
 
-import argparse
 import cProfile
 import json
 import os
@@ -39,7 +38,7 @@ import time
 
 import gymnasium as gym
 import numpy as np
-from bench_vecenv import cpu_name
+from bench_vecenv import cpu_name, vector_parser
 
 import cobot7_env.envs  # noqa: F401  (registers the IDs)
 
@@ -209,10 +208,7 @@ class Physics:
 
 
 def main(argv=None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--envs", type=int, default=16)
-    ap.add_argument("--steps", type=int, default=200, help="vector steps per timed run of (a)")
-    ap.add_argument("--rounds", type=int, default=5)
+    ap = vector_parser(__doc__, 200)
     ap.add_argument("--reps", type=int, default=200, help="timed action steps of (b) and (c) per way")
     args = ap.parse_args(argv)
     import mujoco

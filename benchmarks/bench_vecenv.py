@@ -121,11 +121,17 @@ def ppo_rate(vec: str, n_envs: int, steps: int) -> float:
         return steps / (time.perf_counter() - t0)
 
 
-def main(argv=None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+def vector_parser(doc: str, steps: int) -> argparse.ArgumentParser:
+    """The vector benchmarks' common options: --envs, --steps (vector steps per timed run), --rounds."""
+    ap = argparse.ArgumentParser(description=doc.split("\n\n")[0])
     ap.add_argument("--envs", type=int, default=16)
-    ap.add_argument("--steps", type=int, default=300, help="vector steps per timed run")
+    ap.add_argument("--steps", type=int, default=steps, help="vector steps per timed run")
     ap.add_argument("--rounds", type=int, default=5)
+    return ap
+
+
+def main(argv=None) -> None:
+    ap = vector_parser(__doc__, 300)
     ap.add_argument("--ppo-steps", type=int, default=8192, help="PPO's env steps per run (0: no PPO)")
     args = ap.parse_args(argv)
     print(json.dumps({"cpu": cpu_name(), "envs": args.envs, "joint_limits": "terminate"}))

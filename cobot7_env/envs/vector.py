@@ -62,7 +62,8 @@ def step_arms(envs: Sequence[gym.Env], actions: np.ndarray | Sequence, num_threa
     in one C call; each env's own ``step(action)``, with the same action, must follow (it ends its
     arm's step, as if it had run it all). Every action is checked first (nothing changes on a bad
     one: the error is the env's own, naming the action). An env whose episode has ended is left out
-    (its step raises as it always does). Returns the arms whose physics ran in the call."""
+    (its step raises as it always does), and so is an arm on a plant without the C step (its own
+    step runs it all, as in SyncVectorEnv). Returns the arms whose physics ran in the call."""
     arms = []
     # one finiteness test of a float batch (the hot path); else each action's own check, which
     # names what is wrong
@@ -72,7 +73,10 @@ def step_arms(envs: Sequence[gym.Env], actions: np.ndarray | Sequence, num_threa
         if isinstance(base, Cobot7Env) and base._ended is None:  # running: its step reaches set_action
             if not checked:
                 base.robot._checked(action)
-            arms.append((base.robot, action))
+            # an arm whose plant has no C step (MuJoCo, PyBullet, the FMU) is not begun here: its
+            # own step runs all of it, as in SyncVectorEnv (begun, it paid the action check twice)
+            if hasattr(base.robot.plant, "mode_args"):
+                arms.append((base.robot, action))
     jobs, staged = [], []
     for arm, action in arms:
         args = arm.stage(action)

@@ -226,3 +226,30 @@ def test_the_binding_refuses_shared_buffers_and_bad_jobs():
     arm.staged(done, 0)
     with pytest.raises(Cobot7ValueError, match=r"action: not the action of this step's stage\(\)"):
         env.step(np.ones(7, np.float32))
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+@pytest.mark.parametrize("control", ["torque", "residual"])
+@pytest.mark.parametrize("mismatch", [False, True], ids=["nominal", "mismatch"])
+def test_mujoco_arms_step_as_sync_does(calls, env_id, control, mismatch):
+    """MuJoCo's arms are not batched (BENCHMARKS.md: its batched stepping measured no gain): the
+    native env steps them as SyncVectorEnv does, the same bits through terminations (full-scale
+    torques reach a joint limit), truncations and NEXT_STEP's autoresets; with the whole mismatch a
+    payload drawn per reset rebuilds the plant, the friction is MuJoCo's joint damping, a torque
+    delay steps its ticks in Python and the joint-speed limit is held after each mj_step."""
+    pytest.importorskip("mujoco")
+    native, sync = _pair(env_id, 3, plant="mujoco", control=control, max_episode_steps=40,
+                         **(MISMATCH_ALL if mismatch else {}))
+    _same(native.reset(seed=13), sync.reset(seed=13), "reset")
+    rng, ended = np.random.default_rng(13), np.zeros(2, int)
+    scale = np.array([[3.0], [0.05], [0.05]])  # env 0's full-scale torques end its episodes early
+    for t in range(150):
+        a = (scale * rng.uniform(-1.0, 1.0, native.action_space.shape)).astype(np.float32)
+        out = native.step(a)
+        _same(out, sync.step(a), f"step {t}")
+        ended += [int(out[2].sum()), int((out[3] & ~out[2]).sum())]
+    assert calls == []  # no arm on the ideal plant: no C call
+    # (terminated, truncated): truncations in every case; terminations on a joint limit too under
+    # the nominal torque mode (the mismatch's joint-speed limit keeps its arms inside their stops)
+    assert ended[1] >= 2 and (control != "torque" or mismatch or ended[0] >= 3), ended
+    assert all(env.unwrapped.robot._plan is None for env in native.envs)  # nothing staged, nothing left
