@@ -12,10 +12,11 @@ serial in a build without them, ``_c7.POOL_THREADED``), then steps the envs as S
 each env's step ends its arm's step (:meth:`Arm.stage <cobot7_env.envs.arm.Arm.stage>`) and builds
 the observation, reward and info in Python, per arm. The results are the same bits as
 SyncVectorEnv's of the same envs under the same seeds and actions. An arm on another plant (or one
-whose step C declines) steps as it would in SyncVectorEnv.
+whose step C declines) steps as it would in SyncVectorEnv (MuJoCo's own batched stepping gives the
+same bits but was measured not to pay: BENCHMARKS.md, "MuJoCo's arms").
 
 :func:`step_arms` is that first half on its own, for any list of envs (SB3's adapter,
-``agents/vecenv.py``, uses it).
+``agents/nativevec.py``, uses it).
 """
 
 from __future__ import annotations

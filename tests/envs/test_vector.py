@@ -232,7 +232,7 @@ def test_the_binding_refuses_shared_buffers_and_bad_jobs():
 @pytest.mark.parametrize("control", ["torque", "residual"])
 @pytest.mark.parametrize("mismatch", [False, True], ids=["nominal", "mismatch"])
 def test_mujoco_arms_step_as_sync_does(calls, env_id, control, mismatch):
-    """MuJoCo's arms are not batched (BENCHMARKS.md: its batched stepping measured no gain): the
+    """MuJoCo's arms are not batched (BENCHMARKS.md: its batched stepping would not pay): the
     native env steps them as SyncVectorEnv does, the same bits through terminations (full-scale
     torques reach a joint limit), truncations and NEXT_STEP's autoresets; with the whole mismatch a
     payload drawn per reset rebuilds the plant, the friction is MuJoCo's joint damping, a torque
