@@ -76,7 +76,7 @@ def mj_step_profiled(env, steps: int) -> tuple[float, float]:
     prof.disable()
     total = time.perf_counter() - t0
     stats = pstats.Stats(prof).stats  # type: ignore[attr-defined]  # pstats' own table
-    inside = sum(v[2] for k, v in stats.items() if k[2] in ("<built-in method mujoco._functions.mj_step>",))
+    inside = sum(v[2] for k, v in stats.items() if k[2] == "<built-in method mujoco._functions.mj_step>")
     return inside / steps, total / steps
 
 
