@@ -35,6 +35,24 @@ static inline void release_all(Py_buffer *views, int n)
     }
 }
 
+/* The most float64 values one buffer can hold: acquire compares sizes in bytes as Py_ssize_t. */
+#define MAX_VALUES (PY_SSIZE_T_MAX / (Py_ssize_t)sizeof(double))
+
+/* A count argument from Python in lo..hi, hi the largest whose buffers' sizes (`what`) fit in
+ * MAX_VALUES: past it, a size computed for acquire wraps (n = 7^-1 mod 2^61 makes n x 7 values
+ * 8 bytes), passes its check, and the C writes past the buffer. Else a ValueError naming the
+ * function, the argument, its value and the range; -1. */
+static inline int check_count(const char *fname, const char *name, long value, long lo,
+                              Py_ssize_t hi, const char *what)
+{
+    if (value < lo || (Py_ssize_t)value > hi) {
+        PyErr_Format(PyExc_ValueError, "%s(): %s = %ld: expected %ld <= %s <= %zd (%s)", fname,
+                     name, value, lo, name, hi, what);
+        return -1;
+    }
+    return 0;
+}
+
 /* Acquire the buffers of args[0..nspec-1]; on failure set an exception, release what was
  * acquired and return -1. */
 static inline int acquire(const char *fname, PyObject *const *args, Py_ssize_t nargs,

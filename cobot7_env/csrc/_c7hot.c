@@ -38,6 +38,10 @@ PyObject *py_clik_run(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
         PyErr_Format(PyExc_ValueError, "clik_run(): n must be >= 0, got %ld", n);
         return NULL;
     }
+    if (check_count("clik_run", "n", n, 0, MAX_VALUES / 18 - 1, "n x 18 float64 values in eta_d and "
+                    "eta_d_dot, (n + 1) x 7 in Q and QD") < 0) {
+        return NULL;
+    }
     spec[3].n = spec[4].n = 18 * (Py_ssize_t)n;
     spec[5].n = spec[6].n = C7_NJ * ((Py_ssize_t)n + 1);
     spec[7].n = (Py_ssize_t)n + 1;
@@ -78,6 +82,15 @@ PyObject *py_hermite_eval(PyObject *self, PyObject *const *args, Py_ssize_t narg
     if (m < 0 || dims < 1 || intervals < 1) {
         PyErr_Format(PyExc_ValueError, "hermite_eval(): expected m >= 0, dims >= 1 and intervals >= "
                      "1, got %ld, %ld, %ld", m, dims, intervals);
+        return NULL;
+    }
+    /* m x max(6, dims) values in pw, val, d1, d2; intervals x 6 x dims in coeff */
+    if (check_count("hermite_eval", "dims", dims, 1, MAX_VALUES / 6, "6 x dims float64 values in "
+                    "each interval of coeff") < 0 ||
+        check_count("hermite_eval", "intervals", intervals, 1, MAX_VALUES / 6 / dims, "intervals x 6 "
+                    "x dims float64 values in coeff") < 0 ||
+        check_count("hermite_eval", "m", m, 0, MAX_VALUES / (dims > 6 ? dims : 6), "m x 6 float64 "
+                    "values in pw, m x dims in val, d1 and d2") < 0) {
         return NULL;
     }
     spec[0].n = 6 * (Py_ssize_t)m;
@@ -197,6 +210,10 @@ PyObject *py_task_reference(PyObject *self, PyObject *const *args, Py_ssize_t na
     }
     if (n < 1) {
         PyErr_Format(PyExc_ValueError, "task_reference(): n must be >= 1, got %ld", n);
+        return NULL;
+    }
+    if (check_count("task_reference", "n", n, 1, MAX_VALUES / C7_NJ, "n x 7 float64 values in q, "
+                    "qd and qdd") < 0) {
         return NULL;
     }
     spec[5].n = spec[6].n = spec[7].n = (Py_ssize_t)n * C7_NJ;

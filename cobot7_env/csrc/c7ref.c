@@ -1,6 +1,7 @@
 /* c7ref.c: a task's joint reference (see c7ref.h), tasks/base.py make_reference in C. */
 #include "c7ref.h"
 
+#include <limits.h>
 #include <math.h>
 #include <string.h>
 
@@ -8,6 +9,10 @@
 #include "c7task.h"
 
 #define NJ C7_NJ
+/* The most knots whose work (c7_ref_work) has a size in bytes that fits a long (and so a size_t):
+ * c7_reference_length allows up to LONG_MAX samples, and 3 x 7 x 8 bytes a knot of a path of
+ * t_f = 2^61 knot steps wrapped to 168 bytes. 2^31 / 168 knots (Windows' long) is 35 h at 10 ms. */
+#define MAX_KNOTS (LONG_MAX / (3 * NJ * (long)sizeof(double)))
 
 void c7_path_unpack(const double *v, c7_path *path)
 {
@@ -28,6 +33,7 @@ void c7_path_unpack(const double *v, c7_path *path)
 int c7_ref_knots(const c7_path *path, const double *ropts, long *knots, double *step)
 {
     double n_knots;
+    int rc;
     if (!path || !ropts || !knots || !step) {
         return C7_ERR_NULL;
     }
@@ -38,7 +44,8 @@ int c7_ref_knots(const c7_path *path, const double *ropts, long *knots, double *
     n_knots = rint(path->t_f / ropts[C7_REF_KNOT_DT]);
     n_knots = n_knots > 1.0 ? n_knots : 1.0;
     *step = path->t_f / n_knots;
-    return c7_reference_length(path, *step, knots);  /* clik(): dt <= t_f / 2, checks the path */
+    rc = c7_reference_length(path, *step, knots);  /* clik(): dt <= t_f / 2, checks the path */
+    return rc == C7_OK && *knots > MAX_KNOTS ? C7_ERR_ARG : rc;
 }
 
 long c7_ref_work(long knots)

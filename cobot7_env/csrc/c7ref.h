@@ -39,7 +39,8 @@ void c7_path_unpack(const double *v, c7_path *path);
 
 /* The knots of path for the options ropts: *knots samples (round(t_f / step) + 1, at least 3)
  * at the step *step = t_f / max(round(t_f / knot_dt), 1). C7_ERR_ARG where that step exceeds
- * t_f / 2 (clik()'s check), or a c7_path_sample error of the path. */
+ * t_f / 2 (clik()'s check) or the knots' work (c7_ref_work) would not fit a long's bytes, or a
+ * c7_path_sample error of the path. */
 int c7_ref_knots(const c7_path *path, const double *ropts, long *knots, double *step);
 
 /* The doubles of work c7_task_reference needs for a path of `knots` knots. */

@@ -133,3 +133,75 @@ def test_the_binding_checks_its_buffers(model):
         _c7.task_reference(*args[:4], np.full(7, np.nan), 1e-3, *(np.empty(21) for _ in range(3)), 3)
     with pytest.raises(ValueError, match="n must be >= 1, got 0"):
         _c7.task_reference(*args, np.empty(0), np.empty(0), np.empty(0), 0)
+
+
+def test_a_tick_count_whose_buffer_size_overflows_is_refused_before_any_write():
+    """n = 7^-1 mod 2^61: n * 7 float64 values wrap to 8 bytes, the size of a 1-value buffer, so a
+    size check done in Py_ssize_t passed and the C wrote n * 7 values into it (a segfault). Run in
+    a child: before the bound, the child died of the write."""
+    import subprocess
+    import sys
+
+    code = """if True:
+        import numpy as np
+        from cobot7_env.model import Model
+        from cobot7_env.model._core import _c7
+        from cobot7_env.motion.cases import paper_case, start_configuration
+        from cobot7_env.tasks import base
+        model = Model.load()
+        n = pow(7, -1, 2**61)
+        out = [np.empty(1) for _ in range(3)]
+        try:
+            _c7.task_reference(model.c_params(), base.knot_clik_opts(model), base.reference_opts(model),
+                               paper_case("line")._c_path(), start_configuration(model, "line"), 1e-3, *out, n)
+        except ValueError as exc:
+            print(exc)
+    """
+    proc = subprocess.run([sys.executable, "-c", code], check=False, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert proc.stdout.strip() == (f"task_reference(): n = {pow(7, -1, 2**61)}: expected 1 <= n <= "
+                                   f"{(2**63 - 1) // 56} (n x 7 float64 values in q, qd and qdd)")
+
+
+def test_a_path_of_more_knots_than_its_work_can_hold_is_refused_at_once(model):
+    """t_f = 2^61 knot steps: c7_ref_work's 3 x 7 x 8 bytes a knot wrapped to 168 bytes (a heap
+    write past them, after 2^61 workspace checks: a hang first). Refused before any knot is checked."""
+    import subprocess
+    import sys
+
+    code = """if True:
+        import numpy as np
+        from cobot7_env.model import Model
+        from cobot7_env.model._core import _c7
+        from cobot7_env.motion.cases import start_configuration
+        from cobot7_env.motion.trajectory import Line, Trajectory
+        from cobot7_env.tasks import base
+        model = Model.load()
+        traj = Trajectory(Line(np.array([0.4, 0.0, 0.4]), np.array([0.4, 0.1, 0.4])), 1.0)
+        path = traj._c_path().copy()
+        path[19] = 2.0**61 * base.KNOT_DT_S  # t_f, Trajectory._c_path's layout
+        out = [np.empty((1, 7)) for _ in range(3)]
+        print(_c7.task_reference(model.c_params(), base.knot_clik_opts(model), base.reference_opts(model),
+                                 path, start_configuration(model, "line"), 1e-3, *out, 1))
+    """
+    proc = subprocess.run([sys.executable, "-c", code], check=False, capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert int(proc.stdout) == _c7.ERR_ARG
+
+
+@pytest.mark.parametrize("call, message", [
+    (lambda e: _c7.clik_run(*[e(k) for k in (_c7.NPARAMS, _c7.CLIK_NOPTS, 7, 0, 0)], 1e-3, 2**60, e(7), e(7), e(1)),
+     f"clik_run(): n = {2**60}: expected 0 <= n <= {(2**63 - 1) // 8 // 18 - 1}"),
+    (lambda e: _c7.hermite_eval(*[e(0)] * 4, *[e(0)] * 3, 0, 2**60, 1),
+     f"hermite_eval(): dims = {2**60}: expected 1 <= dims <= {(2**63 - 1) // 8 // 6}"),
+    (lambda e: _c7.hermite_eval(*[e(0)] * 4, *[e(0)] * 3, 0, 7, 2**59),
+     f"hermite_eval(): intervals = {2**59}: expected 1 <= intervals <= {(2**63 - 1) // 8 // 6 // 7}"),
+    (lambda e: _c7.hermite_eval(*[e(0)] * 4, *[e(0)] * 3, 2**61, 7, 1),
+     f"hermite_eval(): m = {2**61}: expected 0 <= m <= {(2**63 - 1) // 8 // 7}"),
+])
+def test_the_other_counted_bindings_refuse_counts_whose_sizes_overflow(call, message):
+    """The bound of task_reference's n on clik_run's and hermite_eval's counts too (sizes that
+    wrap to a buffer's size passed acquire's check)."""
+    with pytest.raises(ValueError) as info:
+        call(np.zeros)
+    assert str(info.value).startswith(message)
