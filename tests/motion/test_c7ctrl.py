@@ -408,7 +408,11 @@ def test_codes_are_distinct():
     assert {"C7_ERR_INPUT", "C7_ERR_ARG", "C7_ERR_IK", "C7_ERR_LIMITS"} <= set(CODES)
 
 
-def test_compiles_cleanly_with_all_warnings(tmp_path, c_compiler):
+# every C core file (the env's and the FMUs' shared C: c7ref.c is the policy FMU's too), not the
+# Python bindings (_c7*.c, whose Python headers are not -pedantic C99)
+@pytest.mark.parametrize("source", sorted(p.name for p in CSRC.glob("c7*.c")))
+def test_compiles_cleanly_with_all_warnings(tmp_path, c_compiler, source):
     proc = subprocess.run([c_compiler, "-Wall", "-Wextra", "-Werror", "-std=c99", "-pedantic", "-c",
-                           str(CSRC / "c7ctrl.c"), "-o", str(tmp_path / "c7ctrl.o")], capture_output=True, text=True)
+                           str(CSRC / source), "-o", str(tmp_path / "core.o")], check=False, capture_output=True,
+                          text=True)
     assert proc.returncode == 0, proc.stderr
