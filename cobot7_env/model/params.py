@@ -180,6 +180,12 @@ class Model:
             text = violation.message(inertia_key) if violation else str(exc)
             raise ModelError(f"{source}: {text}" if source else text) from None
 
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        # A Model pickled before joint_tau_max was kept (an env's pickle holds its model) lacks it,
+        # and replace() reads it: its tau_max, the limit replace() kept then, stands in for it.
+        state.setdefault("joint_tau_max", state["tau_max"])
+        self.__dict__.update(state)
+
     def replace(self, **changes: Any) -> Model:
         """A checked copy with some fields changed, e.g. ``model.replace(payload_mass=2.0)``; its
         ``tau_max`` is the joints' own limit (this model's :attr:`joint_tau_max` unless given),

@@ -374,3 +374,18 @@ def test_the_c_derivatives_differentiate_the_drives(lib, drives):
                 fd = (dyn.forward_dynamics(drives, *args, tau) - dyn.forward_dynamics(drives, *args_lo, tau)) / (2 * h)
                 np.testing.assert_allclose(d[:, j], fd, rtol=1e-5, atol=1e-5)
         assert np.abs(dqd).max() > 10.0  # the Coulomb slope is in it
+
+
+def test_a_model_pickled_before_joint_tau_max_was_kept_restores_it_as_its_tau_max(monkeypatch):
+    """An env's pickle holds its Model: one written before joint_tau_max existed lacks the field,
+    and replace() read it (AttributeError). Such a pickle is made here by leaving the field out."""
+    model = Model.load(DRIVES_FILE)
+    fields = {k: v for k, v in model.__dict__.items() if k != "joint_tau_max"}
+    monkeypatch.setattr(Model, "__getstate__", lambda self: dict(fields), raising=False)
+    data = pickle.dumps(model)
+    monkeypatch.undo()
+    old = pickle.loads(data)
+    assert np.array_equal(old.joint_tau_max, model.tau_max)  # the joints' own limits are not in it
+    changed = old.replace(payload_mass=1.0)
+    assert np.array_equal(changed.tau_max, model.tau_max) and changed.payload_mass == 1.0
+    assert np.array_equal(pickle.loads(pickle.dumps(model)).joint_tau_max, model.joint_tau_max)  # a new pickle
