@@ -48,10 +48,12 @@ def _array(values) -> str:
 
 
 def core_defaults() -> str:
-    """c7defaults.h: the default model's p, the default ClikConfig's CLIK options and the joint
-    limits, the starting point the core target's inputs edit."""
+    """c7defaults.h: the default model's p, the default ClikConfig's CLIK options, the joint
+    limits and the task reference's options (csrc/c7ref.h), the starting point the core target's
+    inputs edit."""
     from cobot7_env.model.params import Model
     from cobot7_env.motion.clik import ClikConfig, _pack_opts
+    from cobot7_env.tasks.base import reference_opts
 
     model = Model.default()
     opts = _pack_opts(model, ClikConfig())
@@ -60,6 +62,7 @@ def core_defaults() -> str:
         f"#define C7_DEFAULT_P {_array(model.c_params())}\n"
         f"#define C7_DEFAULT_OPTS {_array(opts)}\n"
         f"#define C7_DEFAULT_BOUNDS {_array(np.concatenate([model.q_min, model.q_max]))}\n"
+        f"#define C7_DEFAULT_ROPTS {_array(reference_opts(model))}\n"
     )
 
 

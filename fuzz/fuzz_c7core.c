@@ -4,7 +4,8 @@
  *
  * The first byte picks the function; the second says whether the model parameters p and the
  * CLIK options are edited ((index, double) pairs) from the defaults of the project's model file
- * (c7defaults.h, written by build.py); every other argument is read from the input as doubles
+ * (c7defaults.h, written by build.py; the reference options of c7ref.h too, with flags 16 and 32 of
+ * the path case); every other argument is read from the input as doubles
  * (NaN, inf, subnormals and huge values included), 0.0 once the input is used up. Loop counts
  * (ticks, CLIK knots, IK iterations, reference samples) are capped so that one input runs in
  * milliseconds: the Python layer bounds them before they reach C.
@@ -19,6 +20,7 @@
 #include "c7deriv.h"
 #include "c7dyn.h"
 #include "c7plant.h"
+#include "c7ref.h"
 #include "c7task.h"
 #include "c7defaults.h"
 #include "input.h"
@@ -73,6 +75,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     static const double p0[C7_NPARAMS] = C7_DEFAULT_P;
     static const double opts0[C7_CLIK_NOPTS] = C7_DEFAULT_OPTS;
     static const double bounds0[14] = C7_DEFAULT_BOUNDS;
+    static const double ropts0[C7_REF_NOPTS] = C7_DEFAULT_ROPTS;
     double p[C7_NPARAMS], opts[C7_CLIK_NOPTS], bounds[14];
     double q[7], qd[7], qdd[7], tau[7], a[7], b[7], c[7], k1[7], k2[7];
     double M[49], J[42], T[8 * 16], D1[49], D2[49], D3[49], e6[18], f6[18], x;
@@ -160,6 +163,21 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         (void)c7_path_sample(&pth, x, e6, f6, e6 + 6);
         if (c7_reference_length(&pth, takeDouble(&in), &n) == C7_OK && n <= MAX_SAMPLES) {
             (void)c7_reference(p, opts, &pth, q, pth.t_f / (double)(n - 1), n, Q, QD, QDD);
+        }
+        if (flags & 16) {  /* the task's joint reference (c7ref.c), the reference options edited */
+            static double work[3 * 7 * MAX_SAMPLES];
+            double ropts[C7_REF_NOPTS], step;
+            long knots;
+            memcpy(ropts, ropts0, sizeof(ropts));
+            if (flags & 32) {
+                edit(&in, ropts, C7_REF_NOPTS);
+            }
+            n = 1 + count(&in, MAX_SAMPLES - 1);
+            x = takeDouble(&in);  /* the tick */
+            if (c7_ref_knots(&pth, ropts, &knots, &step) == C7_OK && knots <= MAX_SAMPLES &&
+                c7_ref_work(knots) <= 3 * 7 * MAX_SAMPLES) {
+                (void)c7_task_reference(p, opts, ropts, &pth, q, x, n, work, Q, QD, QDD);
+            }
         }
         break;
     case 18:
