@@ -16,7 +16,9 @@
 
 void c7_path_unpack(const double *v, c7_path *path)
 {
-    path->kind = (int)v[0];
+    /* a kind other than exactly 1 or 2 is 0, which c7_path_sample refuses: (int) of 1.5 was a
+     * line, and of NaN or 1e300 undefined behaviour (the binding passes the packed path as is) */
+    path->kind = v[0] == (double)C7_PATH_LINE ? C7_PATH_LINE : v[0] == (double)C7_PATH_ARC ? C7_PATH_ARC : 0;
     memcpy(path->a, v + 1, 3 * sizeof(double));
     memcpy(path->b, v + 4, 3 * sizeof(double));
     memcpy(path->centre, v + 7, 3 * sizeof(double));

@@ -33,7 +33,8 @@ extern "C" {
 #define C7_ERR_TRACKING  41  /* CLIK's pose at a knot is off the path beyond a tolerance (IKError) */
 
 /* A path packed as doubles (motion/trajectory.py Trajectory._c_path): kind, a (3), b (3),
- * centre (3), radius, e1 (3), e2 (3), s0, s1, t_f, eta2_start (3), eta2_end (3). */
+ * centre (3), radius, e1 (3), e2 (3), s0, s1, t_f, eta2_start (3), eta2_end (3); a kind other
+ * than 1.0 (C7_PATH_LINE) or 2.0 (C7_PATH_ARC) unpacks as 0, which c7_path_sample refuses. */
 #define C7_PATH_NPACKED 26
 void c7_path_unpack(const double *v, c7_path *path);
 

@@ -205,3 +205,14 @@ def test_the_other_counted_bindings_refuse_counts_whose_sizes_overflow(call, mes
     with pytest.raises(ValueError) as info:
         call(np.zeros)
     assert str(info.value).startswith(message)
+
+
+@pytest.mark.parametrize("kind", [1.5, 2.25, np.nan, 1e300, -1e300, np.inf])
+def test_a_packed_path_of_no_kind_is_refused(kind):
+    """The packed path's kind is exactly 1.0 (a line) or 2.0 (an arc): (int) made 1.5 a line and
+    2.25 an arc, and was undefined behaviour for NaN, inf and 1e300 (out of int's range)."""
+    packed = paper_case("line")._c_path().copy()
+    packed[0] = kind
+    out = [np.empty(6) for _ in range(3)]
+    assert _c7.path_sample(packed, np.array([0.5]), *out, 1) == _c7.ERR_ARG  # check_path: no kind
+    assert _c7.path_sample(paper_case("line")._c_path(), np.array([0.5]), *out, 1) == 0
