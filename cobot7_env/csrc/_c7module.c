@@ -8,6 +8,7 @@
  * here (the Python layer in dynamics.py checks shapes). Errors:
  *   TypeError    an argument is not a C-contiguous float64 buffer, or an output is read-only;
  *   ValueError   wrong number of values, or a non-finite q, qd, qdd, tau or dt;
+ *                or a count (ticks, knots, times) whose buffers could not be sized in a Py_ssize_t;
  *   NonFiniteResultError (an OverflowError, _c7.NonFiniteResultError) finite inputs overflowed:
  *                an output of the dynamics or kinematics is not finite, or (rk4_step) an RK4
  *                stage state or acceleration is not finite; the message says which (the Python
