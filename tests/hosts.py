@@ -49,7 +49,9 @@ def compile_host(cmd: list[str], out: Path) -> Path:
         subprocess.run(cmd, check=True, capture_output=True, cwd=out.parent)
 
     cached_compile(cmd, HOSTS_DIR, [fb.fmi_headers_dir()], out, run, compiler=compiler)
-    out.chmod(0o755)
+    umask = os.umask(0)
+    os.umask(umask)
+    out.chmod(0o777 & ~umask)  # an executable, as the compiler writes it (the cache's copy is not)
     return out
 
 

@@ -228,7 +228,8 @@ def _zig_binary(zig: Sequence[str]) -> str:
     """The executable that compiles for ``zig`` (the build cache's key): the wheel's own ``zig``
     behind ``python -m ziglang``, else the command itself."""
     spec = importlib.util.find_spec("ziglang") if list(zig[1:]) == ["-m", "ziglang"] else None
-    return str(Path(spec.origin).with_name("zig")) if spec is not None and spec.origin else zig[0]
+    exe = "zig.exe" if os.name == "nt" else "zig"
+    return str(Path(spec.origin).with_name(exe)) if spec is not None and spec.origin else zig[0]
 
 
 def zig_compile(target: str, sources_dir: Path, sources: Sequence[str], out_lib: Path) -> None:
