@@ -109,7 +109,8 @@ ALL_SLOW = {"tests/test_wheel.py", "tests/agents/test_resume.py", "tests/agents/
             "tests/agents/test_cell.py", "tests/agents/test_train.py",  # train.py's option checks: test_rundir
             "tests/agents/test_pixels_train.py",  # SAC on pixels: the pixel envs' unit tests are test_pixels.py
             "tests/export/test_crosscheck_platforms.py",  # every platform's FMUs: the checks in test_crosscheck.py
-            "tests/agents/test_policy_fmu_platforms.py"}  # the policy FMU's: test_policy_fmu_loop.py's fast checks
+            "tests/agents/test_policy_fmu_platforms.py",  # the policy FMU's: test_policy_fmu_loop.py's fast checks
+            "tests/export/test_fmu_lifetime.py"}  # AddressSanitizer builds: test_fmu_hardening.py's misuse cases (a double free among them) stay fast
 
 
 @pytest.mark.slow  # collects the whole suite

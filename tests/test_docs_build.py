@@ -70,6 +70,7 @@ def test_every_public_module_declares_all_and_every_name_exists():
         assert not missing, f"{module}.__all__ names what it lacks: {missing}"
 
 
+@pytest.mark.slow  # a Sphinx build of docs/ (about 9 s): out of the fast lane
 def test_the_api_reference_documents_every_public_name(quick_build):
     doctree = pickle.loads((quick_build / "doctrees" / "generated" / "api.doctree").read_bytes())
     described = _described(doctree)
@@ -79,6 +80,7 @@ def test_the_api_reference_documents_every_public_name(quick_build):
     assert {"cobot7_env.model.robot.Robot.fk", "cobot7_env.envs.expert.Expert.predict"} <= described
 
 
+@pytest.mark.slow  # a Sphinx build of docs/ (about 9 s): out of the fast lane
 def test_each_env_id_has_its_generated_page(quick_build):
     from cobot7_env.envs import ENV_IDS
 
@@ -93,6 +95,7 @@ def test_each_env_id_has_its_generated_page(quick_build):
         assert any(s.startswith("class cobot7_env.envs.") and "control" in s for s in signatures), signatures
 
 
+@pytest.mark.slow  # a Sphinx build of docs/ (about 9 s): out of the fast lane
 def test_the_cli_reference_has_every_subcommand(quick_build):
     from cobot7_env.cli.app import build_parser
 

@@ -92,6 +92,7 @@ def test_a_resolved_run_config_is_read_as_the_row_keys(tmp_path):
     assert doc["skipped"] == [{"path": "old", "reason": "config lacks mismatch"}]
 
 
+@pytest.mark.slow  # plots each row (a few seconds): out of the fast lane
 def test_residual_cells_of_another_residual_fraction_are_another_row(tmp_path):
     """env_kwargs' residual_fraction splits rows (a column and a plot-name part), per joint or not;
     cells of another control mode show "-" there."""
@@ -118,6 +119,7 @@ def test_residual_cells_of_another_residual_fraction_are_another_row(tmp_path):
                                                        "TrackLine-v0_residual_nominal_0.25-0-on-joint-7"))
 
 
+@pytest.mark.slow  # plots each row (a few seconds): out of the fast lane
 def test_one_residual_fraction_beside_another_mode_is_no_row_key(tmp_path):
     """The README's grid (Reach in task mode, TrackLine residual at the configs' one fraction): the
     task cells' None is no second value, so the tables and the plot names are as before the key."""
@@ -178,6 +180,7 @@ def test_rows_that_cannot_be_compared_are_errors(tmp_path):
     assert not (steps / "stats.json").exists()
 
 
+@pytest.mark.slow  # plots each row (a few seconds): out of the fast lane
 def test_a_late_checkpoint_is_filed_under_its_multiple_of_checkpoint_freq(tmp_path):
     """Checkpoints come at the first episode boundary after each multiple of checkpoint_freq: a
     seed whose episodes ended early takes them later (121, 221), a Ctrl-C adds one (250) or takes

@@ -56,6 +56,7 @@ SIZES = {"fig4_line_kinematic.png": (1650, 825), "fig5_line_dynamic.png": (2200,
          "arm_line_3d.png": (1045, 715), "arm_line_pybullet.png": (1600, 300), "obstacle_line.png": (1430, 605)}
 
 
+@pytest.mark.slow  # writes every figure (a few seconds): out of the fast lane
 def test_every_figure_is_a_png_of_its_size(written):
     out, paths = written
     assert sorted(p.name for p in paths) == sorted(list(SIZES) + ["arm_line.gif"])
@@ -155,6 +156,7 @@ def test_arm_3d_view_shows_poses_apart_and_the_path(model, line):
         plt.close(fig)
 
 
+@pytest.mark.slow  # writes every figure (a few seconds): out of the fast lane
 def test_pybullet_strip_frames_carry_their_time(written, line):
     out, _ = written
     with Image.open(out / "arm_line_pybullet.png") as im:

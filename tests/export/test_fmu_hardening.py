@@ -301,6 +301,7 @@ def fast_math_dir(unzipped, tmp_path_factory):  # noqa: F811
     return out
 
 
+@pytest.mark.slow  # its own -ffast-math build (about 4 s): out of the fast lane
 @pytest.mark.parametrize("name, value", [("tau[3]", float("nan")), ("tau[1]", float("inf")),
                                          ("gravity[3]", float("nan"))])
 def test_fast_math_build_still_refuses_nan(fast_math_dir, md, vr, name, value):  # noqa: F811

@@ -18,6 +18,7 @@ import pytest
 
 from cobot7_env.export import fmu as fmu_tools
 
+pytestmark = pytest.mark.slow  # two AddressSanitizer builds (about 10 s): out of the fast lane
 ROOT = Path(__file__).resolve().parents[2]
 DRIVER = ROOT / "fmu" / "tests_c" / "lifetime.c"
 #: The FMI functions that take no instance (every other one is called after free, FreeInstance twice).

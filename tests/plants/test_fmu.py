@@ -149,6 +149,7 @@ def test_a_diverging_step_is_a_nan_state_until_the_next_reset(fmu_path):
         assert np.isfinite(plant.state()[0]).all()
 
 
+@pytest.mark.slow  # builds an FMU twice (issue 22 item 9: the fast lane within 2 min)
 def test_a_models_fmu_is_built_once_into_the_cache_and_takes_its_payload_at_reset(tmp_path, monkeypatch, c_compiler):
     """FmuPlant(model) builds the model's FMU into the user's cache once (later plants load it),
     and set_payload gives the dynamics of the model with that payload (the ideal plant's, built
