@@ -30,11 +30,11 @@ def read_env(env_id: str, env_kwargs: dict):
     import cobot7_env.envs  # noqa: F401  (registers the IDs)
     from cobot7_env.export.fmu_policy import POLICY_CASES, REACH_ENV, PolicyEnv, unsupported
     from cobot7_env.export.fmu_policy_path import path_parameters
-    from cobot7_env.motion.cases import CASE_POINTS, paper_case, start_configuration
+    from cobot7_env.motion.cases import paper_case, start_configuration
     from cobot7_env.motion.trajectory import TOOL_DOWN
     from cobot7_env.tasks.base import KNOT_DT_S, knot_clik_opts, reference_opts
     from cobot7_env.tasks.features import _consts
-    from cobot7_env.tasks.reach import GOAL_REGION, ReachTask
+    from cobot7_env.tasks.reach import GOAL_REGION, START_POINT, ReachTask
     from cobot7_env.tasks.track import TrackTask, paper_reference, random_reference
 
     env = gym.make(env_id, **env_kwargs)
@@ -57,7 +57,7 @@ def read_env(env_id: str, env_kwargs: dict):
             start = start_configuration(task.model, "line")
             extra = {
                 "goal": (GOAL_REGION[0] + GOAL_REGION[1]) / 2,
-                "start": np.array(CASE_POINTS["line"][0], dtype=np.float64),
+                "start": np.array(START_POINT, dtype=np.float64),
                 "t_f": task.duration,
                 "eta2": TOOL_DOWN.copy(),
             }

@@ -38,6 +38,8 @@ from .track import MAX_ATTEMPTS
 #: Box (low, high) goals are drawn from, m, base frame (around the paper's workspace).
 GOAL_REGION = (np.array([0.25, -0.50, 0.18]), np.array([0.45, -0.25, 0.38]))
 GOAL_MIN_DISTANCE_M = 0.05  # a goal is at least this far from the start
+#: Where every Reach episode starts, m, base frame: the paper's line case's start point A.
+START_POINT = CASE_POINTS["line"][0]
 GOAL_MARGIN = 0.10  # joint-limit margin (fraction of range) of the goal's IK solution
 REWARD_TYPES = ("dense", "sparse")
 DEFAULT_REWARD_TYPE = "dense"
@@ -108,7 +110,7 @@ class ReachTask(Task):
         key = model_key(self.model)
         if key not in _START:
             _START[key] = start_configuration(self.model, "line")
-        q0, start = _START[key], CASE_POINTS["line"][0]
+        q0, start = _START[key], START_POINT
         for _ in range(MAX_ATTEMPTS):
             goal = rng.uniform(*GOAL_REGION)
             if np.linalg.norm(goal - start) < GOAL_MIN_DISTANCE_M:
