@@ -34,6 +34,8 @@ from cobot7_env.model import Model  # noqa: E402
 from cobot7_env.model.modelfile import DRIVES_FILE  # noqa: E402
 from cobot7_env.motion.cases import SPEC_START_Q_DEG  # noqa: E402
 
+from ..hosts import HOSTS_DIR, compile_host  # noqa: E402
+
 ROOT = Path(__file__).resolve().parents[2]
 Q0 = np.radians(SPEC_START_Q_DEG["line"])
 DT = 1e-3
@@ -255,12 +257,9 @@ def test_fmpy_compile_rebuilds_from_sources(unzipped, md, tmp_path, monkeypatch)
 
 @pytest.fixture(scope="module")
 def run_fmu_exe(tmp_path_factory) -> Path:
-    cc = fmu_tools.find_c_compiler()
     exe = tmp_path_factory.mktemp("run_fmu") / "run_fmu"
-    subprocess.run([cc, "-std=c99", "-O2", "-I", str(fmu_tools.fmi_headers_dir()),
-                    str(ROOT / "fmu" / "tests_c" / "run_fmu.c"), "-o", str(exe), "-ldl"],
-                   check=True, capture_output=True)
-    return exe
+    return compile_host([fmu_tools.find_c_compiler(), "-std=c99", "-O2", "-I", str(fmu_tools.fmi_headers_dir()),
+                         str(HOSTS_DIR / "run_fmu.c"), "-o", str(exe), "-ldl"], exe)
 
 
 def test_run_fmu_c_program_dlopen_1000_steps(run_fmu_exe, unzipped, vr):
