@@ -53,7 +53,9 @@ DEFAULT_IMAGE_SIZE = 84
 @dataclasses.dataclass(frozen=True)
 class View:
     """One picture's camera: ``eye``, ``target``, ``up`` (3,) in the base frame, m; ``fovy`` the
-    vertical field of view, deg; ``near``, ``far`` the clip planes, m (also depth's range)."""
+    vertical field of view, deg; ``near``, ``far`` the clip planes, m (also depth's range);
+    ``fixed``: the camera stays where it is from picture to picture (a renderer may then keep what
+    it draws of the unmoving floor: TinyRenderer's does, docs/cameras.md#speed)."""
 
     eye: np.ndarray
     target: np.ndarray
@@ -61,6 +63,7 @@ class View:
     fovy: float
     near: float
     far: float
+    fixed: bool = False
 
 
 @dataclasses.dataclass(frozen=True)
@@ -88,7 +91,7 @@ class Camera:
         if self.link is not None:
             T = fk_fast(model, np.asarray(q, dtype=np.float64))
             eye, target, up = T[:3, :3] @ eye + T[:3, 3], T[:3, :3] @ target + T[:3, 3], T[:3, :3] @ up
-        return View(eye, target, up, self.fovy, self.near, self.far)
+        return View(eye, target, up, self.fovy, self.near, self.far, fixed=self.link is None)
 
 
 #: The cameras by name. ``scene``: a fixed three-quarter view of the arm's base and the workspace

@@ -20,6 +20,8 @@ from ..model._core import _c7
 from ..model.kinematics import check_q
 from ..model.params import N_JOINTS, Model
 from .base import MAX_IMAGE_SIZE, PlantBase, check_damping, check_image_size, hold_speed_limit, speed_limit  # noqa: F401  (MAX_IMAGE_SIZE: render()'s limit)
+from .cameras import FLOOR_CENTRE, FLOOR_HALF_EXTENTS, FLOOR_RGBA
+from .floor_layer import FloorLayer
 from .quiet import quiet_fds
 from .stops import check_limit_stops
 
@@ -131,43 +133,52 @@ class PyBulletSim:
         ``width`` and ``height`` are ints in [1, MAX_IMAGE_SIZE] (checked: PyBullet would abort)."""
         width, height = check_image_size("width", width), check_image_size("height", height)
         c = self.client
-        self._add_floor()
         view = c.computeViewMatrixFromYawPitchRoll(list(target), distance, yaw, pitch, 0.0, 2)
         proj = c.computeProjectionMatrixFOV(45.0, width / height, 0.05, 10.0)
-        _, _, rgba, _, _ = c.getCameraImage(width, height, view, proj, renderer=self._pb.ER_TINY_RENDERER)
-        return np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[..., :3]
+        return self._picture(width, height, view, proj, floor=True)[0][..., :3]
 
     #: TinyRenderer gives a depth buffer with every picture.
     renders_depth = True
     _floor: int | None = None
+    _floor_hidden = False  # the floor's alpha set to 0 (TinyRenderer skips it) for a floor layer
 
-    def _add_floor(self) -> None:
-        """The cameras' floor (:data:`~cobot7_env.plants.cameras.FLOOR_HALF_EXTENTS`), visual only,
-        added before the first picture (a copy adds its own)."""
-        if self._floor is None:
-            from .cameras import FLOOR_CENTRE, FLOOR_HALF_EXTENTS, FLOOR_RGBA
-
-            half = FLOOR_HALF_EXTENTS
-            shape = self.client.createVisualShape(self._pb.GEOM_BOX, halfExtents=list(half), rgbaColor=list(FLOOR_RGBA))
-            self._floor = self.client.createMultiBody(
-                baseMass=0.0, baseVisualShapeIndex=shape, basePosition=list(FLOOR_CENTRE)
-            )
+    def _picture(self, width: int, height: int, view, proj, floor: bool) -> tuple[np.ndarray, np.ndarray]:
+        """TinyRenderer's (rgba (height, width, 4) uint8, OpenGL depth z (height, width) float32)
+        of PyBullet's view and projection matrices, with or without the floor."""
+        c = self.client
+        if self._floor is None:  # before the first picture (a copy adds its own)
+            self._floor = _add_floor(c)
+        if self._floor_hidden == floor:
+            c.changeVisualShape(self._floor, -1, rgbaColor=list(FLOOR_RGBA) if floor else [0.0] * 4)
+            self._floor_hidden = not floor
+        # no segmentation mask: nothing reads it (it costs a pass over the pixels and a copy)
+        _, _, rgba, zbuf, _ = c.getCameraImage(
+            width, height, view, proj, renderer=self._pb.ER_TINY_RENDERER, flags=self._pb.ER_NO_SEGMENTATION_MASK
+        )
+        return (np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4),
+                np.asarray(zbuf, dtype=np.float32).reshape(height, width))  # fmt: skip
 
     def camera_image(self, view, width: int, height: int, depth: bool = False):
         """(rgb (height, width, 3) uint8, depth (height, width) float32 m or None) of ``view`` (a
-        :class:`~cobot7_env.plants.cameras.View`) from TinyRenderer (works in DIRECT)."""
+        :class:`~cobot7_env.plants.cameras.View`) from TinyRenderer (works in DIRECT). A fixed
+        view's floor is drawn once (:mod:`~cobot7_env.plants.floor_layer`), except in the GUI,
+        which shows what the client holds."""
         c = self.client
-        self._add_floor()
         matrix = c.computeViewMatrix(
             [float(x) for x in view.eye], [float(x) for x in view.target], [float(x) for x in view.up]
         )
         proj = c.computeProjectionMatrixFOV(float(view.fovy), width / height, float(view.near), float(view.far))
-        _, _, rgba, zbuf, _ = c.getCameraImage(width, height, matrix, proj, renderer=self._pb.ER_TINY_RENDERER)
-        rgb = np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[..., :3]
-        if not depth:
+        drawn = None
+        if view.fixed and not self.gui:
+            layer = floor_layer(tuple(matrix), tuple(proj), width, height)
+            drawn = layer.composite(*self._picture(width, height, matrix, proj, floor=False), with_depth=depth)
+        if drawn is None:  # a moving camera, or a surface too close to the floor to lay it in
+            rgba, z = self._picture(width, height, matrix, proj, floor=True)
+            drawn = rgba[..., :3], z
+        rgb, z = drawn
+        if not depth or z is None:
             return rgb, None
         # OpenGL's depth buffer z in [0, 1] back to the distance along the view axis, m
-        z = np.asarray(zbuf, dtype=np.float32).reshape(height, width)
         near, far = float(view.near), float(view.far)
         return rgb, (far * near / (far - (far - near) * z)).astype(np.float32)
 
@@ -193,6 +204,35 @@ class PyBulletSim:
             return
         self.__init__(state["model"], state["dt"], gui=state["gui"])  # type: ignore[misc]  # how the copy rebuilds its engine
         self.reset(state["q"], state["qd"])
+
+
+def _add_floor(client) -> int:
+    """The cameras' floor (:data:`~cobot7_env.plants.cameras.FLOOR_HALF_EXTENTS`), visual only, in
+    ``client`` (a BulletClient): its body."""
+    import pybullet
+
+    half, rgba = list(FLOOR_HALF_EXTENTS), list(FLOOR_RGBA)
+    shape = client.createVisualShape(pybullet.GEOM_BOX, halfExtents=half, rgbaColor=rgba)
+    return client.createMultiBody(baseMass=0.0, baseVisualShapeIndex=shape, basePosition=list(FLOOR_CENTRE))
+
+
+@functools.lru_cache(maxsize=16)
+def floor_layer(view: tuple, proj: tuple, width: int, height: int) -> FloorLayer:
+    """The floor alone in TinyRenderer's picture of PyBullet's ``view`` and ``proj`` matrices,
+    drawn once per camera and size in a client holding only the floor (every PyBulletSim's)."""
+    import pybullet
+    from pybullet_utils import bullet_client
+
+    with quiet_fds(1):
+        client = _client_class(bullet_client)(connection_mode=pybullet.DIRECT)
+    try:
+        _add_floor(client)
+        _, _, rgba, zbuf, seg = client.getCameraImage(width, height, view, proj, renderer=pybullet.ER_TINY_RENDERER)
+    finally:
+        client.disconnect()
+    shape = (height, width)
+    return FloorLayer(np.asarray(rgba, dtype=np.uint8).reshape(*shape, 4), np.asarray(zbuf).reshape(shape),
+                      np.asarray(seg).reshape(shape))  # fmt: skip
 
 
 def render_scene(model: Model) -> PyBulletSim:
