@@ -45,7 +45,7 @@ class FloorLayer:
         self.depth = np.where(covered, depth, np.float32(np.inf))
         self.tolerance = np.where(covered, TIE_ULPS * np.spacing(depth), np.float32(0.0)).astype(np.float32)
         for array in (self.rgba, self.depth, self.tolerance):
-            array.setflags(write=False)  # one layer serves every client with this camera
+            array.setflags(write=False)  # every picture of its camera reads it
 
     def composite(self, rgba: np.ndarray, depth: np.ndarray, with_depth: bool = True):
         """(rgb (H, W, 3) uint8, depth (H, W) float32 OpenGL z, or None without ``with_depth``) of

@@ -68,6 +68,7 @@ class PyBulletSim:
                 f"cannot connect to PyBullet in {'GUI' if gui else 'DIRECT'} mode: {exc}"
             ) from None
         self.client = client
+        self._floor_layers = {}
         c = self.client
         c.setTimeStep(self.dt)
         c.setGravity(*model.gravity)
@@ -141,6 +142,7 @@ class PyBulletSim:
     renders_depth = True
     _floor: int | None = None
     _floor_hidden = False  # the floor's alpha set to 0 (TinyRenderer skips it) for a floor layer
+    _floor_layers: dict  # this sim's floor layers by camera and size (set in __init__)
 
     def _picture(self, width: int, height: int, view, proj, floor: bool) -> tuple[np.ndarray, np.ndarray]:
         """TinyRenderer's (rgba (height, width, 4) uint8, OpenGL depth z (height, width) float32)
@@ -170,7 +172,10 @@ class PyBulletSim:
         proj = c.computeProjectionMatrixFOV(float(view.fovy), width / height, float(view.near), float(view.far))
         drawn = None
         if view.fixed and not self.gui:
-            layer = floor_layer(tuple(matrix), tuple(proj), width, height)
+            key = (tuple(matrix), tuple(proj), width, height)
+            layer = self._floor_layers.get(key)
+            if layer is None:
+                layer = self._floor_layers[key] = floor_layer(*key)
             drawn = layer.composite(*self._picture(width, height, matrix, proj, floor=False), with_depth=depth)
         if drawn is None:  # a moving camera, or a surface too close to the floor to lay it in
             rgba, z = self._picture(width, height, matrix, proj, floor=True)
@@ -216,10 +221,10 @@ def _add_floor(client) -> int:
     return client.createMultiBody(baseMass=0.0, baseVisualShapeIndex=shape, basePosition=list(FLOOR_CENTRE))
 
 
-@functools.lru_cache(maxsize=16)
 def floor_layer(view: tuple, proj: tuple, width: int, height: int) -> FloorLayer:
     """The floor alone in TinyRenderer's picture of PyBullet's ``view`` and ``proj`` matrices,
-    drawn once per camera and size in a client holding only the floor (every PyBulletSim's)."""
+    drawn in a client of its own holding only the floor, disconnected before it returns (each
+    PyBulletSim keeps its own layers: no state outside a sim's own client and its arrays)."""
     import pybullet
     from pybullet_utils import bullet_client
 

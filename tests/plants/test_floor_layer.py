@@ -201,3 +201,26 @@ def test_only_a_fixed_camera_is_fixed():
     model = Model.default()
     q = np.zeros(7)
     assert CAMERAS["scene"].view(model, q).fixed and not CAMERAS["wrist"].view(model, q).fixed
+
+
+def test_each_scene_draws_and_keeps_its_own_floor_layer():
+    # no state outside a sim's own client: two scenes' layers are their own, and a closed scene's
+    # leave the other's pictures as they were
+    model = Model.default()
+    sim, other = _scenes(model)
+    q = np.array([0.3, -0.4, 0.2, -1.6, 0.1, 1.2, 0.4])
+    view = CAMERAS["scene"].view(model, q)
+    for s in (sim, other):
+        s.reset(q)
+        s.camera_image(view, 32, 24)
+    (mine,), (theirs,) = sim._floor_layers.values(), other._floor_layers.values()
+    assert mine is not theirs
+    np.testing.assert_array_equal(mine.rgba, theirs.rgba)
+    sim.close()
+    ref = pb_module.render_scene(model)
+    ref.add_marker((0.35, -0.35, 0.25), 0.015, (0.1, 0.8, 0.2, 1.0))
+    ref.reset(q)
+    pictures = _Reference(other, ref)
+    _assert_same(*pictures(view, 32, 24, True))
+    other.close()
+    ref.close()
