@@ -6,18 +6,25 @@ small difference of large inputs. :class:`GoalErrorExtractor` hands the network 
 directly, scaled, beside the flattened observation. It is computed inside the policy from the two
 goal entries, so HER's relabelling of ``desired_goal`` stays consistent (the ``observation`` entry
 never depends on the goal).
+
+:class:`PixelGoalExtractor` is the same for camera observations (``obs_mode="rgb"``): each image
+key through SB3's NatureCNN, as ``MultiInputPolicy``'s CombinedExtractor does, beside the goal
+error; with ``see_achieved_goal=False`` the network gets neither the hand's position nor the error,
+only the pictures and the goal, so it must read where the hand is from the pictures (HER still
+relabels with ``achieved_goal``: the reward is the env's, not the network's).
 """
 
 from __future__ import annotations
 
 import gymnasium as gym
 import torch as th
-from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
+from stable_baselines3.common.preprocessing import get_flattened_obs_dim, is_image_space
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, NatureCNN
 
 from cobot7_env.errors import Cobot7ValueError
 
 #: The extractors a config may name in ``policy_kwargs.features_extractor_class``.
-__all__ = ["GoalErrorExtractor"]
+__all__ = ["GoalErrorExtractor", "PixelGoalExtractor"]
 
 
 class GoalErrorExtractor(BaseFeaturesExtractor):
@@ -53,3 +60,60 @@ class GoalErrorExtractor(BaseFeaturesExtractor):
     def forward(self, observations: dict) -> th.Tensor:
         a, d = observations["achieved_goal"], observations["desired_goal"]
         return th.cat([a, d, observations["observation"], (d - a) / self.error_scale], dim=1)
+
+
+class PixelGoalExtractor(BaseFeaturesExtractor):
+    """NatureCNN features of every image key, the other vector keys flattened, and, with
+    ``see_achieved_goal``, ``achieved_goal`` and ``(desired_goal - achieved_goal) / error_scale``.
+
+    Args:
+        observation_space: a goal-conditioned Dict space with at least one image key.
+        error_scale: the goal error (m) that becomes 1 in the feature.
+        cnn_output_dim: features per image (CombinedExtractor's default, 256).
+        see_achieved_goal: False hides the hand's position (and so the error) from the network.
+    """
+
+    GOALS = ("achieved_goal", "desired_goal")
+
+    def __init__(
+        self,
+        observation_space: gym.spaces.Dict,
+        error_scale: float = 0.02,
+        cnn_output_dim: int = 256,
+        see_achieved_goal: bool = True,
+    ):
+        spaces = observation_space.spaces
+        missing = [k for k in self.GOALS if k not in spaces]
+        images = [k for k, space in spaces.items() if k not in self.GOALS and is_image_space(space)]
+        if missing or not images:
+            raise Cobot7ValueError(
+                f"features_extractor_class PixelGoalExtractor: expected a goal-conditioned Dict observation "
+                f"with {self.GOALS} and an image key (obs_mode 'rgb', 'rgbd' or 'state+rgb'); got keys {sorted(spaces)}"
+            )
+        if not error_scale > 0:
+            raise Cobot7ValueError(
+                f"features_extractor_kwargs.error_scale: expected a goal error > 0 (m), got {error_scale!r}"
+            )
+        if isinstance(cnn_output_dim, bool) or not isinstance(cnn_output_dim, int) or cnn_output_dim < 1:
+            raise Cobot7ValueError(
+                f"features_extractor_kwargs.cnn_output_dim: expected an int >= 1, got {cnn_output_dim!r}"
+            )
+        if not isinstance(see_achieved_goal, bool):
+            raise Cobot7ValueError(
+                f"features_extractor_kwargs.see_achieved_goal: expected true or false, got {see_achieved_goal!r}"
+            )
+        goal = int(spaces["desired_goal"].shape[0])  # type: ignore[index]  # a Box: its shape is set
+        keys = [k for k in spaces if k != "achieved_goal" or see_achieved_goal]
+        extractors = {
+            k: NatureCNN(spaces[k], features_dim=cnn_output_dim) if k in images else th.nn.Flatten() for k in keys
+        }
+        size = sum(cnn_output_dim if k in images else get_flattened_obs_dim(spaces[k]) for k in keys)
+        super().__init__(observation_space, size + (goal if see_achieved_goal else 0))
+        self.extractors = th.nn.ModuleDict(extractors)
+        self.error_scale, self.see_achieved_goal = float(error_scale), see_achieved_goal
+
+    def forward(self, observations: dict) -> th.Tensor:
+        parts = [extractor(observations[k]) for k, extractor in self.extractors.items()]
+        if self.see_achieved_goal:
+            parts.append((observations["desired_goal"] - observations["achieved_goal"]) / self.error_scale)
+        return th.cat(parts, dim=1)

@@ -44,3 +44,74 @@ def test_goal_error_extractor_appends_scaled_goal_error():
     unequal = gym.spaces.Dict({**space.spaces, "desired_goal": gym.spaces.Box(-1, 1, (2,))})
     with pytest.raises(Cobot7ValueError, match="achieved_goal and desired_goal of one size"):
         GoalErrorExtractor(unequal)
+
+
+def _pixel_batch(**kwargs):
+    """(space as SB3's policy sees it, channel-first; a batch of two resets) of Reach rgb."""
+    import gymnasium as gym
+    import torch as th
+    from stable_baselines3.common.preprocessing import preprocess_obs
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecTransposeImage
+
+    venv = VecTransposeImage(DummyVecEnv([lambda: gym.make(REACH, control="task", obs_mode="rgb", image_size=40)]))
+    try:
+        obs = [venv.reset() for _ in range(2)]
+    finally:
+        venv.close()
+    space = venv.observation_space
+    batch = {k: th.as_tensor(np.concatenate([o[k] for o in obs])) for k in space.spaces}
+    return space, preprocess_obs(batch, space)
+
+
+def test_pixel_goal_extractor_is_the_cnn_beside_the_goal_error():
+    import torch as th
+
+    from cobot7_agents.extractors import PixelGoalExtractor
+
+    space, batch = _pixel_batch()
+    th.manual_seed(0)
+    ext = PixelGoalExtractor(space, error_scale=0.01, cnn_output_dim=16)
+    out = ext(batch).detach().numpy()
+    assert out.shape == (2, ext.features_dim) and ext.features_dim == 3 + 3 + 16 + 3
+    a, d = batch["achieved_goal"].numpy(), batch["desired_goal"].numpy()
+    np.testing.assert_allclose(out[:, :6], np.concatenate([a, d], axis=1))
+    np.testing.assert_allclose(out[:, 6:22], ext.extractors["scene"](batch["scene"]).detach().numpy())
+    np.testing.assert_allclose(out[:, -3:], (d - a) / 0.01, rtol=1e-5)
+    # hidden: the hand's position moves nothing; the picture and the goal do
+    th.manual_seed(0)
+    blind = PixelGoalExtractor(space, error_scale=0.01, cnn_output_dim=16, see_achieved_goal=False)
+    assert blind.features_dim == 3 + 16 and "achieved_goal" not in blind.extractors
+    moved = dict(batch, achieved_goal=batch["achieved_goal"] + 0.1)
+    th.testing.assert_close(blind(moved), blind(batch))
+    assert not th.equal(blind(dict(batch, desired_goal=batch["desired_goal"] + 0.1)), blind(batch))
+    assert not th.equal(blind(dict(batch, scene=1.0 - batch["scene"])), blind(batch))
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"error_scale": -1.0}, "error_scale: expected a goal error > 0"),
+        ({"cnn_output_dim": 0}, "cnn_output_dim: expected an int >= 1, got 0"),
+        ({"cnn_output_dim": 2.5}, "cnn_output_dim: expected an int >= 1, got 2.5"),
+        ({"see_achieved_goal": "no"}, "see_achieved_goal: expected true or false, got 'no'"),
+    ],
+)
+def test_pixel_goal_extractor_bad_arguments(kwargs, match):
+    from cobot7_agents.extractors import PixelGoalExtractor
+
+    space, _ = _pixel_batch()
+    with pytest.raises(Cobot7ValueError, match=match):
+        PixelGoalExtractor(space, **kwargs)
+
+
+def test_pixel_goal_extractor_needs_goals_and_a_picture():
+    import gymnasium as gym
+
+    from cobot7_agents.extractors import PixelGoalExtractor
+
+    env = gym.make(REACH, control="task")
+    try:
+        with pytest.raises(Cobot7ValueError, match=r"PixelGoalExtractor: expected .* an image key .*got keys \['achieved_goal', 'desired_goal', 'observation'\]"):
+            PixelGoalExtractor(env.observation_space)
+    finally:
+        env.close()

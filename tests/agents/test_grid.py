@@ -211,3 +211,19 @@ def test_the_shipped_transfer_grid_is_issue_25s_rows():
     assert {c.cfg["checkpoint_freq"] for c in cells if c.cfg["env_id"] == REACH} == {1000}  # steps to 95 %
     assert all(c.evaluation["engines"] == ["pybullet", "mujoco", "ideal", "fmu"] and c.evaluation["episodes"] == 20
                for c in cells)
+
+
+def test_the_shipped_pixels_grid_is_issue_28s_pixel_result():
+    from importlib.resources import files
+
+    cells = gridmod.cells(gridmod.load_grid(Path(str(files("cobot7_agents") / "grids" / "pixels.yaml"))))
+    rows = {c.target: c.cfg for c in cells}
+    assert sorted(rows) == [10000, 30000]
+    for cfg in rows.values():
+        assert (cfg["algo"], cfg["env_id"], cfg["seed"], cfg["checkpoint_freq"]) == ("sac", REACH, 0, 1000)
+        kwargs = cfg["env_kwargs"]
+        assert (kwargs["control"], kwargs["obs_mode"], kwargs["image_size"], list(kwargs["cameras"])) == \
+            ("task", "rgb", 84, ["scene"])  # fmt: skip
+        assert cfg["policy_kwargs"]["features_extractor_class"] == "PixelGoalExtractor"
+    sees = {t: cfg["policy_kwargs"]["features_extractor_kwargs"].get("see_achieved_goal", True) for t, cfg in rows.items()}
+    assert sees == {10000: True, 30000: False}  # the longer row reads the hand from the picture
