@@ -55,6 +55,10 @@ INTERFACE_KEYS = (
     "max_linear_speed",
     "max_angular_speed",
     "distance_threshold",
+    # what the policy observes (camera observations: its network takes their Dict keys)
+    "obs_mode",
+    "cameras",
+    "image_size",
 )
 
 

@@ -98,3 +98,18 @@ def test_the_final_model_is_evaluated_on_every_engine_and_plant_of_the_grid(tmp_
     assert ("progress", {"phase": "evaluating on every engine"}) in report.sent
     assert cellmod.engine_env_kwargs(result["config"], "fmu", "mismatch") == {
         "control": "task", "max_angular_speed": 0.1, "plant": "fmu", "payload_mass": 2.0, "joint_friction": 1.0}
+
+
+def test_a_camera_cell_is_evaluated_on_the_observation_it_was_trained_on(tmp_path):
+    # obs_mode, cameras and image_size are the policy's interface: its network takes their keys
+    path = tmp_path / "pixels.yaml"
+    path.write_text(GRID.replace("steps: 300\n", "steps: 120\n").replace("max_episode_steps: 50}", "max_episode_steps: 50, obs_mode: rgb, image_size: 36, "
+                                 "cameras: [scene]}").replace(
+        "policy_kwargs.net_arch: [16]}", "policy_kwargs.net_arch: [16], policy_kwargs.features_extractor_class: "
+        "PixelGoalExtractor, policy_kwargs.features_extractor_kwargs: {cnn_output_dim: 8}}")
+        + "eval: {episodes: 2, seed: 7, max_episode_steps: 20, checkpoints: false}\n")
+    (cell,) = gridmod.cells(gridmod.load_grid(path))
+    result, _ = _run(cellmod.prepare(cell, tmp_path / "p" / cell.name, ["cobot7", "sweep", str(path)]))
+    assert [e["seed"] for e in result["final"]["episodes"]] == [7, 8]
+    kwargs = cellmod.eval_env_kwargs(result["config"])
+    assert (kwargs["obs_mode"], kwargs["image_size"], list(kwargs["cameras"])) == ("rgb", 36, ["scene"])
