@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 from collections.abc import Mapping
 
 import numpy as np
@@ -30,6 +31,11 @@ RANDOMIZABLE = (
     "torque_delay_ticks",
     "joint_speed_limit",
 )
+#: The ``randomize`` key that is no range: the probability, in [0, 1], that an episode's plant is
+#: the nominal one (every value above at its default: no payload, friction, noise, delay or speed
+#: limit), drawn after the ranges (so it leaves their draws of a seed as they were). It puts
+#: weight on the plant a uniform range only touches at a corner (docs/AGENTS.md, issue 25).
+NOMINAL_PROBABILITY = "nominal_probability"
 #: The longest torque delay, physics ticks (10 ms at the default 1 kHz: beyond a motor driver's).
 MAX_TORQUE_DELAY_TICKS = 10
 #: Each value's accepted shapes and what it is (for the errors); all but the offset are >= 0.
@@ -95,7 +101,8 @@ def _speed_limit(name: str, value) -> np.ndarray:
 
 
 def check_randomize(randomize) -> None:
-    """``randomize``: None or ``{key: (low, high)}``, keys in RANDOMIZABLE, finite low <= high."""
+    """``randomize``: None or ``{key: (low, high)}``, keys in RANDOMIZABLE, finite low <= high,
+    and optionally ``nominal_probability``: a number in [0, 1]."""
     if randomize is None:
         return
     if not isinstance(randomize, Mapping):
@@ -104,8 +111,16 @@ def check_randomize(randomize) -> None:
             f"{RANDOMIZABLE}, got {randomize!r} ({type(randomize).__name__})"
         )
     for key, pair in randomize.items():
+        if key == NOMINAL_PROBABILITY:
+            if isinstance(pair, bool) or not isinstance(pair, numbers.Real) or not 0.0 <= float(pair) <= 1.0:
+                raise Cobot7ValueError(
+                    f"randomize[{key!r}]: expected a probability, a number in [0, 1], got {short_repr(pair)}"
+                )
+            continue
         if key not in RANDOMIZABLE:
-            raise Cobot7ValueError(f"randomize: unknown key {key!r}; expected one of {RANDOMIZABLE}")
+            raise Cobot7ValueError(
+                f"randomize: unknown key {key!r}; expected one of {(*RANDOMIZABLE, NOMINAL_PROBABILITY)}"
+            )
         if isinstance(pair, (str, bytes, Mapping)) or not hasattr(pair, "__len__") or len(pair) != 2:
             raise Cobot7ValueError(f"randomize[{key!r}]: expected a pair (low, high), got {pair!r}")
         lo, hi = (check_value(f"randomize[{key!r}] {end}", key, x) for end, x in zip(("low", "high"), pair))
@@ -130,7 +145,8 @@ class PlantMismatch:
         torque_delay_ticks: the motor torque reaches the joints this many physics ticks after the
             controller computed it (a transport delay; the first torque of an episode fills it).
         randomize: ``{key: (low, high)}`` for keys in ``RANDOMIZABLE``; at every reset the value is
-            drawn uniformly from the range (per element for vectors) and replaces the fixed one.
+            drawn uniformly from the range (per element for vectors) and replaces the fixed one;
+            ``"nominal_probability": p`` makes the episode's plant the nominal one with probability p.
     """
 
     payload_mass: float = 0.0
@@ -190,4 +206,7 @@ class PlantMismatch:
                 shape = np.shape(values[key])
                 draw = rng.uniform(np.broadcast_to(lo, shape), np.broadcast_to(hi, shape))
                 values[key] = float(draw) if shape == () else draw
+        p = self.randomize.get(NOMINAL_PROBABILITY) if self.randomize else None
+        if p is not None and rng.uniform() < float(p):  # drawn last, even when p is 0
+            return PlantMismatch().values()
         return values

@@ -63,3 +63,37 @@ def test_the_largest_observation_noise_still_observes_finite_numbers():
         obs, reward, *_ = env.step(env.action_space.sample())
         assert all(np.isfinite(v).all() for v in obs.values()) and np.isfinite(reward)
     env.close()
+
+
+def test_nominal_probability_makes_that_share_of_episodes_the_nominal_plant():
+    ranges = {"payload_mass": (0.5, 2.0), "joint_friction": (0.1, 0.3), "torque_delay_ticks": (1, 2),
+              "joint_speed_limit": (1.5, 3.0)}
+    nominal = PlantMismatch().values()
+    for p, lo, hi in ((0.0, 0, 0), (1.0, 400, 400), (0.25, 70, 130)):  # 400 draws: 100 +- 3 sigma at 0.25
+        m = PlantMismatch(payload_mass=2.0, joint_friction=1.0, randomize={**ranges, "nominal_probability": p})
+        rng = np.random.default_rng(9)
+        draws = [m.sample(rng) for _ in range(400)]
+        plain = [d for d in draws if d["payload_mass"] != 0.0]
+        assert lo <= len(draws) - len(plain) <= hi
+        for d in draws:
+            if d["payload_mass"] == 0.0:  # the nominal plant, whole: no friction, delay or speed limit
+                assert all(np.array_equal(d[k], v) for k, v in nominal.items())
+        assert all(0.5 <= d["payload_mass"] <= 2.0 and d["torque_delay_ticks"] >= 1 for d in plain)
+    # drawn after the ranges: with p = 0 a seed's plants are those without the key
+    a, b = np.random.default_rng(3), np.random.default_rng(3)
+    with_key = PlantMismatch(randomize={**ranges, "nominal_probability": 0.0})
+    without = PlantMismatch(randomize=ranges)
+    for _ in range(5):
+        x, y = with_key.sample(a), without.sample(b)
+        b.uniform()  # the key's own draw
+        assert all(np.array_equal(x[k], y[k]) for k in x)
+    env = make("cobot7/TrackLine-v0", payload_mass=2.0, randomize={**ranges, "nominal_probability": 1.0})
+    env.reset(seed=0)
+    assert env.unwrapped.robot.plant_values["payload_mass"] == 0.0
+    env.close()
+
+
+@pytest.mark.parametrize("p", [-0.1, 1.5, "0.5", True, float("nan"), (0.1, 0.2)])
+def test_a_bad_nominal_probability_is_refused(p):
+    with pytest.raises(ValueError, match=r"randomize\['nominal_probability'\]: expected a probability, a number in \[0, 1\], got "):
+        PlantMismatch(randomize={"nominal_probability": p})
