@@ -85,7 +85,9 @@ MISMATCH = """The plant may differ from the nominal model the controllers and th
     at ``payload_offset``, ``joint_friction``, ``torque_noise_std``, ``obs_noise_std`` and
     ``torque_delay_ticks`` (the torque reaches the joints that many physics ticks late) and
     ``joint_speed_limit`` (a hard speed limit of the plant, rad/s, as the model's ``qd_limit``), each fixed
-    or drawn per reset from ``randomize`` ranges (with ``np_random``, so a seed fixes them)."""
+    or drawn per reset from ``randomize`` ranges (with ``np_random``, so a seed fixes them);
+    ``randomize["nominal_probability"]`` (in [0, 1]) makes an episode's plant the nominal one with
+    that probability."""
 
 INFO = """``info`` always has ``position_error_m`` (m), ``orientation_error_rad`` (geodesic, rad),
     ``joint_limit_margin`` (smallest joint margin, fraction of the range), ``torque_saturated``,
@@ -109,6 +111,11 @@ CAMERAS = """With ``obs_mode`` "rgb" or "rgbd" the observation is instead a Dict
     H x W, depth the fourth channel), with "state+rgb" the images beside the state (a Box state as
     key ``state``); a goal-conditioned env keeps ``achieved_goal`` and ``desired_goal`` in every mode
     (docs/cameras.md)."""
+
+#: Every ID's Version History line for ``randomize``'s ``nominal_probability``.
+NOMINAL_PROBABILITY_VERSION = """* v0, later: ``randomize``'s ``nominal_probability`` key (absent: every draw as
+      before)."""
+
 CAMERAS_VERSION = """* v0, later: the ``obs_mode``, ``cameras`` and ``image_size`` arguments (default ``"state"``:
       the observation of the initial version)."""
 

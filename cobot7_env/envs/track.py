@@ -117,6 +117,7 @@ class TrackEnv(Cobot7Env):
     * v0, later: the ``nominal_drives`` argument (default True; no effect on a model without
       ``[drives]``, as every model before them).
     {_doc.CAMERAS_VERSION}
+    {_doc.NOMINAL_PROBABILITY_VERSION}
     """  # noqa: E501  (Markdown table rows cannot wrap)
 
     @arguments.takes(ARGUMENTS)
