@@ -10,15 +10,16 @@ never depends on the goal).
 :class:`PixelGoalExtractor` is the same for camera observations (``obs_mode="rgb"``): each image
 key through SB3's NatureCNN, as ``MultiInputPolicy``'s CombinedExtractor does, beside the goal
 error; with ``see_achieved_goal=False`` the network gets neither the hand's position nor the error,
-only the pictures and the goal, so it must read where the hand is from the pictures (HER still
-relabels with ``achieved_goal``: the reward is the env's, not the network's).
+only the pictures and the goal, so it must read where the hand is from the pictures (and it refuses
+an observation whose other vectors, e.g. ``state+rgb``'s joint state and hand position, would
+show it). With HER, the pictures show the episode's goal and not the relabelled one.
 """
 
 from __future__ import annotations
 
 import gymnasium as gym
 import torch as th
-from stable_baselines3.common.preprocessing import get_flattened_obs_dim, is_image_space
+from stable_baselines3.common.preprocessing import get_flattened_obs_dim, is_image_space, is_image_space_channels_first
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, NatureCNN
 
 from cobot7_env.errors import Cobot7ValueError
@@ -101,6 +102,18 @@ class PixelGoalExtractor(BaseFeaturesExtractor):
         if not isinstance(see_achieved_goal, bool):
             raise Cobot7ValueError(
                 f"features_extractor_kwargs.see_achieved_goal: expected true or false, got {see_achieved_goal!r}"
+            )
+        vectors = [k for k in spaces if k not in self.GOALS and k not in images]
+        if not see_achieved_goal and vectors:  # e.g. state+rgb's observation holds the hand's position
+            raise Cobot7ValueError(
+                f"features_extractor_kwargs.see_achieved_goal: false hides the hand's position, but the "
+                f"observation's {vectors} would show it; expected obs_mode 'rgb' or 'rgbd' (pictures and goals only)"
+            )
+        last = [k for k in images if not is_image_space_channels_first(spaces[k])]  # type: ignore[arg-type]  # Boxes
+        if last:
+            raise Cobot7ValueError(
+                f"PixelGoalExtractor: expected channel-first pictures (SB3's VecTransposeImage, which its "
+                f"algorithms apply themselves), got {last} of shape {spaces[last[0]].shape}"
             )
         goal = int(spaces["desired_goal"].shape[0])  # type: ignore[index]  # a Box: its shape is set
         keys = [k for k in spaces if k != "achieved_goal" or see_achieved_goal]

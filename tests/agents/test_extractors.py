@@ -115,3 +115,20 @@ def test_pixel_goal_extractor_needs_goals_and_a_picture():
             PixelGoalExtractor(env.observation_space)
     finally:
         env.close()
+
+
+def test_pixel_goal_extractor_refuses_to_hide_a_hand_the_state_shows_and_channel_last_pictures():
+    import gymnasium as gym
+
+    from cobot7_agents.extractors import PixelGoalExtractor
+
+    env = gym.make(REACH, control="task", obs_mode="state+rgb", image_size=40)
+    try:
+        space = env.observation_space
+    finally:
+        env.close()
+    with pytest.raises(Cobot7ValueError, match=r"see_achieved_goal: false hides the hand's position, but the "
+                       r"observation's \['observation'\] would show it; expected obs_mode 'rgb' or 'rgbd'"):
+        PixelGoalExtractor(space, see_achieved_goal=False)
+    with pytest.raises(Cobot7ValueError, match=r"expected channel-first pictures .*got \['scene'\] of shape \(40, 40, 3\)"):
+        PixelGoalExtractor(space)  # the env's own channel-last space, not the one SB3 hands its policy

@@ -218,12 +218,15 @@ def test_the_shipped_pixels_grid_is_issue_28s_pixel_result():
 
     cells = gridmod.cells(gridmod.load_grid(Path(str(files("cobot7_agents") / "grids" / "pixels.yaml"))))
     rows = {c.target: c.cfg for c in cells}
-    assert sorted(rows) == [10000, 30000]
+    assert sorted(rows) == [10000, 20000]
     for cfg in rows.values():
         assert (cfg["algo"], cfg["env_id"], cfg["seed"], cfg["checkpoint_freq"]) == ("sac", REACH, 0, 1000)
         kwargs = cfg["env_kwargs"]
         assert (kwargs["control"], kwargs["obs_mode"], kwargs["image_size"], list(kwargs["cameras"])) == \
             ("task", "rgb", 84, ["scene"])  # fmt: skip
         assert cfg["policy_kwargs"]["features_extractor_class"] == "PixelGoalExtractor"
-    sees = {t: cfg["policy_kwargs"]["features_extractor_kwargs"].get("see_achieved_goal", True) for t, cfg in rows.items()}
-    assert sees == {10000: True, 30000: False}  # the longer row reads the hand from the picture
+    with_her, blind = rows[10000], rows[20000]
+    assert with_her["replay_buffer_class"] == "HerReplayBuffer" and with_her["policy_kwargs"]["share_features_extractor"]
+    # the row that reads the hand from the picture: no HER (its goals are the pictures'), a CNN per network
+    assert blind["policy_kwargs"]["features_extractor_kwargs"]["see_achieved_goal"] is False
+    assert blind.get("replay_buffer_class") is None and blind["policy_kwargs"]["share_features_extractor"] is False

@@ -1,13 +1,16 @@
 # SAC + HER on cobot7/Reach-v0 from the scene camera's pictures (issue 28 item 2's pixel result,
-# docs/AGENTS.md "Training on pixels"): sac_reach.yaml's env choices and HER, the observation
+# docs/AGENTS.md "Training on pixels", agents/grids/pixels.yaml): sac_reach.yaml's env choices and HER, the observation
 # obs_mode "rgb" at 84x84 (the picture, the goal and the hand's position: no joint state), each
 # picture through SB3's NatureCNN (PixelGoalExtractor, agents/extractors.py).
-# - share_features_extractor: one CNN for the actor and the critics, trained by the critics' loss
-#   (SB3's SAC default gives each its own: three CNNs' backward passes per gradient step on a CPU);
+# - share_features_extractor: one CNN for the actor and the critics (SB3's SAC default gives each its
+#   own: two CNNs' backward passes and the target critic's forward pass per gradient step). SB3
+#   trains a shared CNN through the actor's loss only (the critics' optimiser leaves it out and
+#   their features carry no gradient): enough here, where the goal error carries the task; the
+#   grid's row that hides the hand's position gives each network its own CNN;
 # - batch_size 64 and a 20k-transition buffer: a picture is 21 kB, twice per transition (obs and
 #   next_obs), so 20k transitions hold ~0.9 GB;
-# - `--hyperparams policy_kwargs.features_extractor_kwargs.see_achieved_goal=false` hides the hand's
-#   position from the network: it must then read it from the picture.
+# - the picture shows the episode's goal, not HER's relabelled ones: the goal error vector carries
+#   the goal the reward pays for (agents/grids/pixels.yaml's second row: no HER, the hand hidden).
 cobot7/Reach-v0:
   n_timesteps: 20000
   policy: MultiInputPolicy
