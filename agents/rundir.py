@@ -14,7 +14,7 @@ import dataclasses
 import shutil
 import signal
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any, NamedTuple
 
@@ -41,7 +41,7 @@ class TrainOptions:
         resume: continue from the newest checkpoint in ``out`` (its config.yaml wins).
         tensorboard: log to ``<out>/tb``.  config: a hyperparameter YAML (default: the shipped one).
         hyperparams, env_kwargs: merged over the config entry.  mismatch: train on config.MISMATCH.
-        randomize: draw the plant per reset from config.RANDOMIZE's ranges (env_kwargs' own wins).
+        randomize: draw the plant per reset from config.RANDOMIZE's ranges (env_kwargs' own keys win).
         progress_bar: SB3's progress bar.  checkpoint_freq: env steps between checkpoints
         (default: the config's).  init_actor: a model.zip (e.g. ``cobot7 bc``'s) whose actor
         weights start this run's actor.  callbacks: extra SB3 callbacks (the tests use one to
@@ -180,9 +180,13 @@ def prepare_run_dir(opts: TrainOptions) -> PreparedRun:
 def new_config(opts: TrainOptions) -> dict:
     """The resolved and checked config of a new run (what its config.yaml holds)."""
     extra_env: dict = dict(cfgmod.MISMATCH) if opts.mismatch else {}
-    if opts.randomize:
-        extra_env["randomize"] = {k: list(v) for k, v in cfgmod.RANDOMIZE.items()}
-    extra_env.update(opts.env_kwargs or {})
+    own = dict(opts.env_kwargs or {})
+    if opts.randomize:  # the preset's ranges, a randomize of the user's own key by key over them
+        preset = {k: list(v) for k, v in cfgmod.RANDOMIZE.items()}
+        if isinstance(own.get("randomize"), Mapping):
+            own["randomize"] = {**preset, **own["randomize"]}
+        extra_env["randomize"] = preset
+    extra_env.update(own)
     cfg = cfgmod.resolve(opts.algo, opts.env_id, opts.control, opts.config, opts.hyperparams, extra_env)
     if opts.steps is not None:
         cfg["n_timesteps"] = int(opts.steps)

@@ -1,8 +1,9 @@
 # Issue 25's nominal-plant target, one experiment before it is shipped (docs/AGENTS.md "Across
 # engines"): transfer.yaml's across-engines TrackLine row (residual SAC, the randomised mismatch,
 # 50k steps, all four engines, the same evaluation), with one in four episodes on the nominal plant
-# (the env's randomize key nominal_probability 0.25; cobot7_agents.config.RANDOMIZE's ranges
-# otherwise). Its seed 0 is compared with transfer.yaml's seed 0 of that row.
+# (the env's randomize key nominal_probability 0.25 over cobot7_agents.config.RANDOMIZE's ranges).
+# Its seed 0 beside transfer.yaml's seed 0 of that row: the same seed, not the same episodes (the
+# key's draw moves every later draw of the env's generator).
 # Run:    cobot7 sweep agents/grids/transfer_nominal.yaml --out runs/sweep_nominal --workers 1
 seed: [0]
 env: cobot7/TrackLine-v0
@@ -14,11 +15,5 @@ steps: 50000
 checkpoint_freq: 5000
 engines: [[pybullet, mujoco, ideal, fmu]]
 env_kwargs:
-  randomize:
-    payload_mass: [0.0, 3.0]
-    joint_friction: [0.0, 1.5]
-    torque_noise_std: [0.0, 0.01]
-    torque_delay_ticks: [0, 2]
-    joint_speed_limit: [1.5, 3.0]
-    nominal_probability: 0.25
+  randomize: {nominal_probability: 0.25}
 eval: {episodes: 20, seed: 1000, engines: [pybullet, mujoco, ideal, fmu], plants: [nominal, mismatch]}

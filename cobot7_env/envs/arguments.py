@@ -116,7 +116,7 @@ TAIL: tuple[Argument, ...] = (
         "dict | None",
         "{key: (low, high)} drawn uniformly per reset for any of payload_mass, payload_offset, "
         "joint_friction, torque_noise_std, obs_noise_std, torque_delay_ticks (a whole number), "
-        "joint_speed_limit",
+        "joint_speed_limit; and nominal_probability: p, the probability of an episode on the nominal plant",
     ),
     Argument("width", DEFAULT_WIDTH, "rgb_array frame width, pixels", "int"),
     Argument("height", DEFAULT_HEIGHT, "rgb_array frame height, pixels", "int"),

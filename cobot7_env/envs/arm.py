@@ -209,6 +209,7 @@ class Arm:
         # for the model; in any other the payload is in the plant's model: a new payload is a new plant.
         settable, built = self._payload_settable, self._plant_key
         if self.plant is None or built is None or (key != built and (not settable or key[2] != built[2])):
+            layers = getattr(getattr(self.plant, "sim", None), "floor_layers", None)  # the pictures' floor
             self.close()
             payload = {} if settable else {"payload_mass": v["payload_mass"], "payload_offset": v["payload_offset"]}
             same_limit = np.array_equal(limit, self.model.qd_limit)
@@ -218,6 +219,8 @@ class Arm:
                 else self.model
             )
             self.plant = make_plant(self.plant_name, model, dt=self.dt, **self.plant_options)
+            if layers:  # the same cameras see the same floor: not drawn again for a new payload
+                self.plant.sim.floor_layers.update(layers)  # type: ignore[attr-defined]  # a PyBullet plant's, as before
             self._plant_key = (model.payload_mass, tuple(model.payload_offset), tuple(model.qd_limit))
         if key != self._plant_key:
             self.plant.set_payload(v["payload_mass"], v["payload_offset"])  # type: ignore[attr-defined]  # settable: checked at __init__

@@ -32,9 +32,11 @@ RANDOMIZABLE = (
     "joint_speed_limit",
 )
 #: The ``randomize`` key that is no range: the probability, in [0, 1], that an episode's plant is
-#: the nominal one (every value above at its default: no payload, friction, noise, delay or speed
-#: limit), drawn after the ranges (so it leaves their draws of a seed as they were). It puts
-#: weight on the plant a uniform range only touches at a corner (docs/AGENTS.md, issue 25).
+#: the nominal one (every value above at its default: no payload, friction, torque or observation
+#: noise, delay or speed limit), drawn after the ranges: an episode's ranges are drawn as without
+#: the key, and the key's own draw then moves the generator's later draws (the next goals and
+#: plants). It puts weight on the plant a uniform range only touches at a corner (docs/AGENTS.md,
+#: issue 25).
 NOMINAL_PROBABILITY = "nominal_probability"
 #: The longest torque delay, physics ticks (10 ms at the default 1 kHz: beyond a motor driver's).
 MAX_TORQUE_DELAY_TICKS = 10
@@ -108,7 +110,7 @@ def check_randomize(randomize) -> None:
     if not isinstance(randomize, Mapping):
         raise Cobot7TypeError(
             f"randomize: expected None or a dict {{key: (low, high)}} with keys in "
-            f"{RANDOMIZABLE}, got {randomize!r} ({type(randomize).__name__})"
+            f"{RANDOMIZABLE} (and {NOMINAL_PROBABILITY!r}: p), got {randomize!r} ({type(randomize).__name__})"
         )
     for key, pair in randomize.items():
         if key == NOMINAL_PROBABILITY:

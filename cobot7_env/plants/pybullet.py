@@ -68,7 +68,7 @@ class PyBulletSim:
                 f"cannot connect to PyBullet in {'GUI' if gui else 'DIRECT'} mode: {exc}"
             ) from None
         self.client = client
-        self._floor_layers = {}
+        self.floor_layers = {}
         c = self.client
         c.setTimeStep(self.dt)
         c.setGravity(*model.gravity)
@@ -142,7 +142,9 @@ class PyBulletSim:
     renders_depth = True
     _floor: int | None = None
     _floor_hidden = False  # the floor's alpha set to 0 (TinyRenderer skips it) for a floor layer
-    _floor_layers: dict  # this sim's floor layers by camera and size (set in __init__)
+    #: This sim's floor layers (read-only arrays, no simulator state) by camera and size, set in
+    #: __init__: an env whose plant is rebuilt (a new payload) hands them to the new sim.
+    floor_layers: dict
 
     def _picture(self, width: int, height: int, view, proj, floor: bool) -> tuple[np.ndarray, np.ndarray]:
         """TinyRenderer's (rgba (height, width, 4) uint8, OpenGL depth z (height, width) float32)
@@ -173,9 +175,9 @@ class PyBulletSim:
         drawn = None
         if view.fixed and not self.gui:
             key = (tuple(matrix), tuple(proj), width, height)
-            layer = self._floor_layers.get(key)
+            layer = self.floor_layers.get(key)
             if layer is None:
-                layer = self._floor_layers[key] = floor_layer(*key)
+                layer = self.floor_layers[key] = floor_layer(*key)
             drawn = layer.composite(*self._picture(width, height, matrix, proj, floor=False), with_depth=depth)
         if drawn is None:  # a moving camera, or a surface too close to the floor to lay it in
             rgba, z = self._picture(width, height, matrix, proj, floor=True)
@@ -206,6 +208,7 @@ class PyBulletSim:
         # A closed sim copies as closed; markers and other bodies added later are not carried.
         if state["q"] is None:
             self.client, self.model, self.dt, self.gui = None, state["model"], state["dt"], state["gui"]
+            self.floor_layers = {}
             return
         self.__init__(state["model"], state["dt"], gui=state["gui"])  # type: ignore[misc]  # how the copy rebuilds its engine
         self.reset(state["q"], state["qd"])

@@ -75,9 +75,17 @@ def test_randomize_draws_the_plant_per_reset_is_named_and_kept_on_resume(tmp_pat
     assert "randomize" not in cfg2 and "randomize" not in cfg2["env_kwargs"]
     with pytest.raises(Cobot7ValueError, match="--randomize: the run trains on a fixed plant"):
         prepare_run_dir(TrainOptions("sac", LINE, out=str(fixed_dir), resume=True, randomize=True))
-    # the user's own ranges win over the preset's
+    # the user's own keys win over the preset's, the preset's others stay
     own = TrainOptions("sac", LINE, steps=50, randomize=True, out=str(tmp_path / "own"),
-                       env_kwargs={"randomize": {"payload_mass": [0.0, 1.0]}})
+                       env_kwargs={"randomize": {"payload_mass": [0.0, 1.0], "nominal_probability": 0.25}})
     cfg3, _, _, lock3, _ = prepare_run_dir(own)
     lock3.release()
-    assert cfg3["env_kwargs"]["randomize"] == {"payload_mass": [0.0, 1.0]}
+    from cobot7_agents.config import RANDOMIZE
+    assert cfg3["env_kwargs"]["randomize"] == {**{k: list(v) for k, v in RANDOMIZE.items()},
+                                               "payload_mass": [0.0, 1.0], "nominal_probability": 0.25}
+    # without --randomize a randomize of one's own is the whole of it
+    alone = TrainOptions("sac", LINE, steps=50, out=str(tmp_path / "alone"),
+                         env_kwargs={"randomize": {"payload_mass": [0.0, 1.0]}})
+    cfg4, _, _, lock4, _ = prepare_run_dir(alone)
+    lock4.release()
+    assert cfg4["env_kwargs"]["randomize"] == {"payload_mass": [0.0, 1.0]} and "randomize" not in cfg4

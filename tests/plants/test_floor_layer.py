@@ -213,7 +213,7 @@ def test_each_scene_draws_and_keeps_its_own_floor_layer():
     for s in (sim, other):
         s.reset(q)
         s.camera_image(view, 32, 24)
-    (mine,), (theirs,) = sim._floor_layers.values(), other._floor_layers.values()
+    (mine,), (theirs,) = sim.floor_layers.values(), other.floor_layers.values()
     assert mine is not theirs
     np.testing.assert_array_equal(mine.rgba, theirs.rgba)
     sim.close()
@@ -224,3 +224,23 @@ def test_each_scene_draws_and_keeps_its_own_floor_layer():
     _assert_same(*pictures(view, 32, 24, True))
     other.close()
     ref.close()
+
+
+def test_a_new_payload_rebuilds_the_plant_but_not_its_floor_layer(monkeypatch):
+    # a randomised payload makes a new PyBullet plant at every reset; the floor it sees is the same
+    drawn = []
+    real = pb_module.floor_layer
+
+    def counted(*key):
+        drawn.append(key)
+        return real(*key)
+
+    monkeypatch.setattr(pb_module, "floor_layer", counted)
+    env = make("cobot7/Reach-v0", obs_mode="rgb", image_size=32, randomize={"payload_mass": (0.0, 3.0)})
+    sims = []  # kept alive: their ids stay distinct
+    for seed in range(4):
+        env.reset(seed=seed)
+        sims.append(env.unwrapped.robot.plant.sim)
+        env.step(env.action_space.sample())
+    env.close()
+    assert len({id(s) for s in sims}) == 4 and len(drawn) == 1  # four plants, one floor layer
