@@ -1,4 +1,4 @@
-# The grid behind issue 25's benchmark (the README's agents table, docs/AGENTS.md): 35 cells, 5
+# The grid behind issue 25's benchmark (the README's agents table, docs/AGENTS.md): 45 cells, 5
 # training seeds a row, every cell's final model evaluated on every engine, nominal and mismatched:
 # - Reach-v0 in task mode, the nominal plant, 10k steps: SAC, TD3 and TQC (HER, the goal-error
 #   extractor); a checkpoint every 1k steps gives the steps to 95 % success;
@@ -8,7 +8,10 @@
 #   (cobot7_agents.config.RANDOMIZE), 50k steps, trained on PyBullet only or on all four engines;
 #   and across engines with no residual on joint 7 (residual_fraction 0 there: the ablation of
 #   docs/AGENTS.md, benchmarks/ablate_transfer.py, found the policies' joint-7 residual undamps that
-#   joint on the nominal plant, Kd M_77 = 0.02 N m s/rad).
+#   joint on the nominal plant, Kd M_77 = 0.02 N m s/rad);
+# - both TrackLine engine rows again with one in four episodes on the nominal plant (the env's
+#   randomize key nominal_probability 0.25 over the preset's ranges: agents/grids/transfer_nominal.yaml's
+#   experiment, docs/AGENTS.md), the recipe that holds the nominal plant too.
 # Run:    cobot7 sweep agents/grids/transfer.yaml --out runs/sweep_transfer --workers 2
 # Report: cobot7 bench --sweep runs/sweep_transfer --out docs/results/sweep_transfer
 # A grid is one product of its axes; the rows differ in several keys, so the combinations that mix
@@ -22,8 +25,9 @@ control: [task, torque, residual]
 mismatch: [false, true]
 randomize: [false, true]
 steps: [10000, 30000, 50000]
-env_kwargs: [{}, {joint_limits: enforce}, {residual_fraction: [0.25, 0.25, 0.25, 0.25, 0.25, 0.25, 0.0]}]
-engines: [[pybullet], [pybullet, mujoco, ideal, fmu]]
+env_kwargs: [{}, {joint_limits: enforce}, {residual_fraction: [0.25, 0.25, 0.25, 0.25, 0.25, 0.25, 0.0]},
+             {randomize: {nominal_probability: 0.25}}]
+engines: [[pybullet, mujoco, ideal, fmu], [pybullet]]
 # A checkpoint (and its evaluation: a point of the curves) every 1k steps on Reach, 5k on TrackLine.
 checkpoint_freq: [1000, 5000]
 exclude:
@@ -39,6 +43,7 @@ exclude:
   - {env: cobot7/Reach-v0, control: torque, steps: 10000}
   - {env: cobot7/Reach-v0, control: torque, env_kwargs: {}}
   - {env: cobot7/Reach-v0, env_kwargs: {residual_fraction: [0.25, 0.25, 0.25, 0.25, 0.25, 0.25, 0.0]}}
+  - {env: cobot7/Reach-v0, env_kwargs: {randomize: {nominal_probability: 0.25}}}
   - {env: cobot7/TrackLine-v0, engines: [pybullet], env_kwargs: {residual_fraction: [0.25, 0.25, 0.25, 0.25, 0.25, 0.25, 0.0]}}
   - {env: cobot7/TrackLine-v0, control: [task, torque]}
   - {env: cobot7/TrackLine-v0, algo: [td3, tqc]}

@@ -188,10 +188,16 @@ def test_randomize_and_the_engines_evaluation_are_options_a_grid_without_them_la
 def test_the_shipped_transfer_grid_is_issue_25s_rows():
     from importlib.resources import files
 
+    from cobot7_agents.config import RANDOMIZE
+
     cells = gridmod.cells(gridmod.load_grid(Path(str(files("cobot7_agents") / "grids" / "transfer.yaml"))))
     rows = {}
     for c in cells:
         fraction = c.cfg["env_kwargs"].get("residual_fraction")
+        nominal = c.cfg["env_kwargs"].get("randomize", {}).get("nominal_probability")
+        if nominal is not None:  # the preset's ranges with one in four episodes on the nominal plant
+            assert c.cfg["env_kwargs"]["randomize"] == {**{k: list(v) for k, v in RANDOMIZE.items()}, "nominal_probability": nominal}
+            fraction = (fraction, nominal)
         key = (c.cfg["algo"], c.cfg["env_id"], c.cfg["env_kwargs"]["control"], c.cfg["mismatch"],
                c.cfg.get("randomize", False), tuple(c.cfg["engines"]), c.target,
                tuple(fraction) if isinstance(fraction, list) else fraction)
@@ -205,7 +211,9 @@ def test_the_shipped_transfer_grid_is_issue_25s_rows():
         ("td3", REACH, "torque", False, False, ("pybullet",), 30000, None),
         ("sac", LINE, "residual", True, True, ("pybullet",), 50000, 0.25),
         ("sac", LINE, "residual", True, True, all4, 50000, 0.25),
-        ("sac", LINE, "residual", True, True, all4, 50000, no7)], key=str)  # the ablation row: no joint-7 residual
+        ("sac", LINE, "residual", True, True, all4, 50000, no7),  # the ablation row: no joint-7 residual
+        ("sac", LINE, "residual", True, True, ("pybullet",), 50000, (0.25, 0.25)),  # with nominal episodes
+        ("sac", LINE, "residual", True, True, all4, 50000, (0.25, 0.25))], key=str)
     torque = [c for c in cells if c.cfg["env_kwargs"]["control"] == "torque"]
     assert all(c.cfg["env_kwargs"]["joint_limits"] == "enforce" for c in torque)  # from scratch, stops held
     assert {c.cfg["checkpoint_freq"] for c in cells if c.cfg["env_id"] == REACH} == {1000}  # steps to 95 %
