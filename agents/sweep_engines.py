@@ -95,6 +95,7 @@ HEAD = {
     "randomize": "plant per reset",
     "engines": "trained on",
     "residual_fraction": "residual (of tau_max)",
+    "nominal_probability": "nominal episodes",
     "algo": "policy",
 }
 

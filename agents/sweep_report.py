@@ -44,6 +44,7 @@ HEADERS = {
     "randomize": "plant per reset",
     "engines": "trained on",
     "residual_fraction": "residual (of tau_max)",
+    "nominal_probability": "nominal episodes",
     "eval_plant": "evaluated plant",
     "eval_engine": "evaluated on",
 }
@@ -59,6 +60,8 @@ def key_text(key: str, value) -> str:
         return "randomised" if value else "fixed"
     if key == "residual_fraction":  # one number, or per joint: "0.25, 0 on joint 7"
         return residual_text(value)
+    if key == "nominal_probability":  # the share of episodes on the nominal plant
+        return "-" if value is None else f"{value:g}"
     return str(value)
 
 

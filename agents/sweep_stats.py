@@ -81,8 +81,9 @@ from .sweep_speed import time_to_success
 RESULT, EXPERT = "result.json", "expert.json"
 ROW_KEYS = ("env", "control", "mismatch", "algo")
 #: Keys that split rows too where the cells differ in them (a grid's ``randomize`` or ``engines``
-#: axis, or a residual cell's ``env_kwargs["residual_fraction"]``, read into the config as that key).
-OPTIONAL_ROW_KEYS = ("randomize", "engines", "residual_fraction")
+#: axis, or a residual cell's ``env_kwargs["residual_fraction"]``, read into the config as that key,
+#: and ``env_kwargs["randomize"]["nominal_probability"]`` likewise: None where a cell has none).
+OPTIONAL_ROW_KEYS = ("randomize", "engines", "residual_fraction", "nominal_probability")
 #: metric name -> (episode field, higher is better, label).
 METRICS = {
     "success_rate": ("success", True, "success rate"),
@@ -198,6 +199,9 @@ def _normalized(config: dict, sweep_dir: Path) -> dict:
         cfg["residual_fraction"] = frac
     if "engines" not in cfg:
         cfg["engines"] = [kwargs.get("plant", DEFAULT_ENGINE) if isinstance(kwargs, dict) else DEFAULT_ENGINE]
+    if "nominal_probability" not in cfg:  # the share of nominal-plant episodes (None: no such key)
+        randomize = kwargs.get("randomize") if isinstance(kwargs, dict) else None
+        cfg["nominal_probability"] = randomize.get("nominal_probability") if isinstance(randomize, dict) else None
     return cfg
 
 
@@ -375,7 +379,7 @@ def row_groups(rows: list[dict], row_keys: tuple) -> dict[str, list[dict]]:
     seen: dict[str, int] = {}
     for g, members in groups.items():
         keyed = zip([k for k in row_keys if k != "algo"], json.loads(g))  # no residual part for another mode
-        parts = [slug(k, v) for k, v in keyed if not (k == "residual_fraction" and v is None)]
+        parts = [slug(k, v) for k, v in keyed if not (k in ("residual_fraction", "nominal_probability") and v is None)]
         stem = "_".join(parts) or "all"
         seen[stem] = seen.get(stem, 0) + 1
         named[stem + (f"_{seen[stem]}" if seen[stem] > 1 else "")] = members
@@ -398,6 +402,8 @@ def slug(key: str, value) -> str:
     """A row key's value as a plot-name part (and as stats.md shows env and plant)."""
     if key == "residual_fraction":
         value = residual_text(value)
+    if key == "nominal_probability":
+        value = f"nominal-episodes-{value:g}"
     if key == "mismatch":
         return "mismatch" if value else "nominal"
     if key == "env" and isinstance(value, str):

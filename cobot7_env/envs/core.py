@@ -199,8 +199,17 @@ class Cobot7Env(gym.Env):
         info["_features"] = f_true
         return obs, info
 
+    @property
+    def state_observation(self):
+        """The task's state observation (obs_mode "state"'s) of the last reset or step, also under
+        camera observations, which may leave it out: what the expert acts on."""
+        return self._state_obs
+
+    _state_obs = None  # before the first reset
+
     def _with_images(self, obs):
         """The env's observation from the task's: the cameras' images added (obs_mode)."""
+        self._state_obs = obs
         pix = self._pixels
         if not pix.pixels:
             return obs

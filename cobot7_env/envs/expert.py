@@ -32,7 +32,7 @@ import numpy as np
 from ..atomic import atomic_path
 from ..errors import Cobot7TypeError, Cobot7ValueError
 from ..tasks.features import joint_state_from_obs
-from .core import Cobot7Env
+from .core import Cobot7Env, ResetNeeded
 from .modes import FEEDBACK_GAIN
 
 __all__ = ["Expert", "record_expert_episodes"]
@@ -62,7 +62,16 @@ class Expert:
         self.feedback_gain = float(feedback_gain)
 
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
-        """(action, state): one action (7,) / (6,) or, for batched observations, (n_envs, 7)."""
+        """(action, state): one action (7,) / (6,) or, for batched observations, (n_envs, 7). A
+        camera observation without the joint state (obs_mode "rgb", "rgbd"): the expert acts on
+        the state observation its env made beside it (the same joint state, noise included)."""
+        if isinstance(observation, dict) and "observation" not in observation:
+            states = [e.state_observation for e in self.envs]
+            if any(x is None for x in states):
+                raise ResetNeeded("Expert.predict: an env has no observation yet: call reset() first")
+            states = [x["observation"] if isinstance(x, dict) else x for x in states]
+            batched = any(np.ndim(v) == 4 for v in observation.values())  # (n, H, W, C) pictures
+            observation = {"observation": np.stack(states) if batched else states[0]}
         obs = observation["observation"] if isinstance(observation, dict) else observation
         obs = np.asarray(obs, dtype=np.float64)
         if obs.ndim == 1:

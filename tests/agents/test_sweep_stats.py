@@ -207,3 +207,24 @@ def test_a_config_file_reads_relative_to_the_sweep_in_either_form(tmp_path):
     _cell(root, "cells/new", "sac", 1, 1e-3, config_file="../configs/sac_reach.yaml")
     (row,) = sweep_report.write_sweep_stats(root, **FAST)["rows"]
     assert row["seeds"] == [0, 1] and row["config"]["config_file"] == "../configs/sac_reach.yaml"
+
+
+def test_cells_with_nominal_episodes_are_another_row(tmp_path):
+    """env_kwargs' randomize nominal_probability splits rows (a column, a plot-name part); the
+    cells without it show "-" there and keep their plot names."""
+    root = tmp_path / "sweep"
+    ranges = {"payload_mass": [0.0, 3.0]}
+    for seed in (0, 1):
+        for name, extra, err in (("plain", {}, 1e-3), ("nom", {"nominal_probability": 0.25}, 2e-3)):
+            _cell(root, f"{name}{seed}", "sac", seed, err, env=LINE, control="residual",
+                  env_kwargs={"control": "residual", "randomize": {**ranges, **extra}})
+    doc = sweep_report.write_sweep_stats(root, **FAST)
+    assert "nominal_probability" in doc["row_keys"]
+    rows = {json.dumps(r["key"]["nominal_probability"]): r for r in doc["rows"]}
+    assert set(rows) == {"0.25", "null"}
+    assert rows["0.25"]["cells"] == ["nom0", "nom1"] and rows["null"]["cells"] == ["plain0", "plain1"]
+    assert rows["0.25"]["metrics"]["pos_err_rms_m"]["per_seed"] == pytest.approx([2.3e-3, 2.3e-3])
+    md = (root / "stats.md").read_text()
+    assert "| nominal episodes |" in md and "| 0.25 |" in md and "| - |" in md
+    stems = {name.split("_", 2)[-1] for name in doc["plots"]}
+    assert stems == {"TrackLine-v0_residual_nominal.png", "TrackLine-v0_residual_nominal_nominal-episodes-0.25.png"}

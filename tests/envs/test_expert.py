@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from cobot7_env.envs.arm import Arm, ArmConfig
-from cobot7_env.envs.core import Cobot7Env
+from cobot7_env.envs.core import Cobot7Env, ResetNeeded
 from cobot7_env.envs.expert import Expert, record_expert_episodes
 from cobot7_env.envs.mismatch import PlantMismatch
 from cobot7_env.model import Model
@@ -114,3 +114,31 @@ def test_expert_batched_and_count_checks():
     with pytest.raises(ValueError, match="observation"):
         expert.predict(obs[0])
     venv.close()
+
+
+@pytest.mark.parametrize("env_id", ["cobot7/Reach-v0", "cobot7/TrackLine-v0"])
+def test_the_expert_acts_on_camera_observations_as_on_the_state(env_id):
+    # obs_mode "rgb" leaves the joint state out: the expert acts on the state observation its env
+    # made beside the pictures, so its episode is the state env's, step for step
+    def run(obs_mode: str, batched: bool = False):
+        env = make(env_id, control="task", obs_mode=obs_mode, image_size=36, obs_noise_std=1e-3)
+        expert = Expert(env)
+        obs, _ = env.reset(seed=5)
+        actions = []
+        for _ in range(15):
+            if batched:  # a VecEnv's batch of one
+                a = expert.predict({k: np.asarray(v)[None] for k, v in obs.items()})[0][0]
+            else:
+                a = expert.predict(obs)[0]
+            actions.append(a)
+            obs, *_ = env.step(a)
+        env.close()
+        return np.array(actions)
+
+    state = run("state")
+    np.testing.assert_array_equal(run("rgb"), state)
+    np.testing.assert_array_equal(run("rgb", batched=True), state)
+    env = make(env_id, obs_mode="rgb", image_size=36)
+    with pytest.raises(ResetNeeded, match="call reset"):
+        Expert(env).predict(env.observation_space.sample())
+    env.close()
