@@ -76,7 +76,7 @@ def prepare(cell, cell_dir: str | Path, argv: list[str]) -> dict:
             {
                 "name": cell.name,
                 "hash": cell.hash,
-                "params": cell.params,
+                "params": runs.portable_params(cell.params, cell_dir.parent.parent),
                 "hashed": cell_hash(cell.cfg, cell.evaluation)[1],
             },
         )
@@ -307,7 +307,7 @@ def train_and_evaluate(spec: dict, report: Reporter, log) -> dict:
     result = {
         "hash": spec["hash"],
         "name": cell_dir.name,
-        "params": spec["params"],
+        "params": runs.portable_params(spec["params"], cell_dir.parent.parent),
         "config": config,
         "evaluation": {**evaluation, "env_id": cfg["env_id"], "env_kwargs": eval_env_kwargs(cfg)},
         "final": {"steps": steps, "episodes": final["episodes"], "mean": final["mean"]},

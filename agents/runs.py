@@ -88,6 +88,14 @@ def relative_path(path: str | os.PathLike, base: str | os.PathLike) -> str:
         return path
 
 
+def portable_params(params: dict, base: str | os.PathLike) -> dict:
+    """A sweep cell's grid values as its JSON files store them: a ``config`` file relative to the
+    sweep directory ``base`` (:func:`relative_path`; the grid resolved it to an absolute path)."""
+    if isinstance(params.get("config"), str):
+        return {**params, "config": relative_path(params["config"], base)}
+    return params
+
+
 def resolve_path(stored: str, base: str | os.PathLike) -> Path:
     """The file a stored path names: a relative one (:func:`relative_path`) from ``base``, an
     absolute one (what sweeps wrote before 0.2) as it is."""

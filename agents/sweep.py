@@ -115,7 +115,7 @@ class Sweep:
             entry = {
                 "name": c.name,
                 "hash": c.hash,
-                "params": c.params,
+                "params": runs.portable_params(c.params, self.out),
                 "target": c.target,
                 "state": "done" if result else "pending",
                 "steps": c.target if result else _disk_steps(d),

@@ -62,3 +62,31 @@ def test_the_committed_sweeps_paths_resolve_inside_the_checkout():
         config_file = json.loads(path.read_text())["config"]["config_file"]
         resolved = runs.resolve_path(config_file, sweep)
         assert resolved.parent == ROOT / "agents" / "configs" and resolved.is_file(), config_file
+
+
+@pytest.mark.parametrize("name, grid", [("sweep_transfer", "transfer.yaml"), ("sweep_pixels", "pixels.yaml")])
+def test_every_committed_sweeps_stored_paths_resolve_inside_the_checkout(name, grid):
+    # the grid, each cell's config file and a grid's own `config` (params), in every JSON file
+    from cobot7_agents import runs
+
+    sweep = ROOT / "docs" / "results" / name
+    manifest = json.loads((sweep / "manifest.json").read_text())
+    assert runs.resolve_path(manifest["grid"], sweep) == ROOT / "agents" / "grids" / grid
+    stored = []
+
+    def walk(value):
+        if isinstance(value, dict):
+            for k, v in value.items():
+                if k in ("config_file", "config", "grid") and isinstance(v, str):
+                    stored.append(v)
+                walk(v)
+        elif isinstance(value, list):
+            for v in value:
+                walk(v)
+
+    for path in sweep.rglob("*.json"):
+        walk(json.loads(path.read_text()))
+    assert stored
+    for value in stored:
+        resolved = runs.resolve_path(value, sweep)
+        assert resolved.is_file() and ROOT / "agents" in resolved.parents, value

@@ -2,6 +2,7 @@
 the value, before anything is trained) and the cell hash (the config file's contents included)."""
 from __future__ import annotations
 
+import json
 import shutil
 from pathlib import Path
 
@@ -238,3 +239,20 @@ def test_the_shipped_pixels_grid_is_issue_28s_pixel_result():
     # the row that reads the hand from the picture: no HER (its goals are the pictures'), a CNN per network
     assert blind["policy_kwargs"]["features_extractor_kwargs"]["see_achieved_goal"] is False
     assert blind.get("replay_buffer_class") is None and blind["policy_kwargs"]["share_features_extractor"] is False
+
+
+def test_a_grids_config_is_stored_relative_to_the_sweep(tmp_path):
+    # the grid resolves `config` to an absolute path; what the sweep writes names it from the sweep
+    from cobot7_agents import cell as cellmod
+    from cobot7_agents import runs
+
+    (tmp_path / "recipes").mkdir()
+    shutil.copy(cfgmod.config_path("sac", REACH), tmp_path / "recipes" / "mine.yaml")
+    path = _grid(tmp_path, f"algo: sac\nenv: {REACH}\ncontrol: task\nsteps: 300\nconfig: recipes/mine.yaml\n")
+    (cell,) = gridmod.cells(gridmod.load_grid(path))
+    assert Path(cell.params["config"]).is_absolute()
+    sweep = tmp_path / "out"
+    cellmod.prepare(cell, sweep / "cells" / cell.name, ["cobot7", "sweep", str(path)])
+    stored = json.loads((sweep / "cells" / cell.name / "cell.json").read_text())["params"]["config"]
+    assert stored == "../recipes/mine.yaml" and runs.resolve_path(stored, sweep) == tmp_path / "recipes" / "mine.yaml"
+    assert runs.portable_params({"seed": 0}, sweep) == {"seed": 0}
