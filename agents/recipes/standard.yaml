@@ -4,9 +4,9 @@
 # (cobot7_agents.config.MISMATCH: +2 kg payload, joint friction 1 N m s/rad). IDs are the defaults,
 # cobot7/<task>-<control>-expert[-mismatch]-v0.
 #
-# A trained agent's episodes (policy: RUN, a run directory): the shipped sweep
-# (docs/results/sweep_readme) commits each cell's cell.json and result.json but no model.zip, so
-# there is no trained agent to ship a recipe entry for; add one per run directory you have, e.g.
+# A trained agent's episodes (policy: RUN, a run directory): agents/recipes/agents.yaml, the
+# transfer sweep's agents (the shipped sweeps commit results, not models: train them first); add
+# an entry per run directory you have, e.g.
 #   - {env: cobot7/Reach-v0, policy: runs/sac_reach_task_s0}
 episodes: 10
 seed: 0

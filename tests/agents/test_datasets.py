@@ -262,3 +262,19 @@ def test_a_dataset_is_recorded_alike_after_rl_zoo3_patched_gymnasiums_time_limit
     finally:
         for home, original in zip(homes, originals):
             home.TimeLimit = original
+
+
+def test_the_agents_recipe_names_cells_of_the_shipped_transfer_grid():
+    # a cell's directory is its hash: the recipe's runs are what the grid trains on any machine,
+    # each in the control mode, task and plant it was trained for
+    from cobot7_agents import grid as gridmod
+    from cobot7_agents.dataset_cli import read_recipe
+
+    cells = {c.name: c for c in gridmod.cells(gridmod.load_grid("agents/grids/transfer.yaml"))}
+    jobs = read_recipe("agents/recipes/agents.yaml")
+    assert len(jobs) == 3 and {j["mismatch"] for j in jobs} == {False, True}
+    for job in jobs:
+        parent, name = job["policy"].rsplit("/", 1)
+        assert parent == "runs/sweep_transfer/cells" and name in cells, job["policy"]
+        cfg = cells[name].cfg
+        assert (cfg["env_id"], cfg["env_kwargs"]["control"]) == (job["env"], job["control"])
