@@ -71,7 +71,7 @@ class Expert:
                 raise ResetNeeded("Expert.predict: an env has no observation yet: call reset() first")
             states = [x["observation"] if isinstance(x, dict) else x for x in states]
             batched = any(np.ndim(v) == 4 for v in observation.values())  # (n, H, W, C) pictures
-            observation = {"observation": np.stack(states) if batched else states[0]}
+            observation = np.stack(states) if batched else states[0]
         obs = observation["observation"] if isinstance(observation, dict) else observation
         obs = np.asarray(obs, dtype=np.float64)
         if obs.ndim == 1:
