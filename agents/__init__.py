@@ -23,5 +23,5 @@ Nothing here is imported by ``cobot7_env``; it needs the ``rl`` extra (stable-ba
 Bad input raises a :mod:`cobot7_env.errors` class (or an OSError with the path as ``filename``).
 """
 
-#: The algorithms ``cobot7 train`` runs: stable-baselines3's SAC, TD3, PPO and sb3-contrib's TQC.
-ALGOS = ("sac", "td3", "ppo", "tqc")
+#: The algorithms ``cobot7 train`` runs: stable-baselines3's SAC, TD3, PPO and sb3-contrib's TQC, CrossQ.
+ALGOS = ("sac", "td3", "ppo", "tqc", "crossq")

@@ -38,7 +38,7 @@ __all__ = ["Actor", "describe", "SUPPORTED"]
 SUPPORTED = {
     "algorithms": ("SAC", "TD3", "PPO", "TQC", "CrossQ"),
     "policies": ("MlpPolicy", "MultiInputPolicy"),
-    "extractors": ("FlattenExtractor", "CombinedExtractor", "GoalErrorExtractor"),
+    "extractors": ("FlattenExtractor", "CombinedExtractor", "GoalErrorExtractor", "FlatGoalErrorExtractor"),
     "layers": ("Linear", "ReLU", "Tanh", "BatchRenorm1d"),
 }
 #: The classes those policy names are (SB3's ``MlpPolicy`` is an alias of each algorithm's own).
@@ -183,6 +183,9 @@ def _goal_error(extractor, layout: list[dict]) -> dict | None:
         if not all(type(m).__name__ == "Flatten" for m in parts):
             raise _unsupported("features extractor", "CombinedExtractor with image entries")
         return None
+    if name == "FlatGoalErrorExtractor" and keys == [None]:  # the goal Dict flattened: (a, d, observation)
+        g = extractor.goal_size
+        return {"achieved": (0, g), "desired": (g, g), "scale": float(extractor.error_scale)}
     if name != "GoalErrorExtractor" or list(extractor.KEYS) != keys:
         raise _unsupported("features extractor", name)
     at = {e["key"]: (e["start"], e["size"]) for e in layout}

@@ -39,7 +39,7 @@ import numpy as np
 
 from cobot7_env.errors import Cobot7ValueError
 
-from . import bench_report, locking, runs
+from . import bench_report, locking, runs, wrappers
 from . import engines as engmod
 from .config import MISMATCH, check_algo
 from .envids import check_env
@@ -114,7 +114,7 @@ def _check_run(run_dir: Path) -> tuple[str | None, dict | None]:
 
         env = make_env(cfg["env_id"], interface_kwargs(cfg.get("env_kwargs", {})))
         model = load_agent(run, env).model  # load_agent's predict carries its model
-        why = _mismatch(cfg, model, env)
+        why = _mismatch(cfg, model, wrappers.wrap(env, cfg.get("env_wrapper")))
     except Exception as exc:  # noqa: BLE001  (a truncated or foreign file: any error of the unpickling is possible)
         return f"cannot load its model: {type(exc).__name__}: {' '.join(str(exc).split())[:200]}", None
     finally:
@@ -161,14 +161,14 @@ def load_agent(run: dict, env=None):
 
     # no replay buffer (HER's would need an env) for evaluation
     model = load_model(run["dir"] / runs.MODEL, run["cfg"]["algo"], inference=True)
-    stats = run["dir"] / runs.VECNORMALIZE
+    stats, wrapper = run["dir"] / runs.VECNORMALIZE, run["cfg"].get("env_wrapper")
     vecnorm = None
-    if stats.exists():
-        if env is None:
-            from .vecenv import make_env
+    if env is None and (stats.exists() or wrapper):
+        from .vecenv import make_env
 
-            env = make_env(run["cfg"]["env_id"], interface_kwargs(run["cfg"].get("env_kwargs", {})))
-        vecnorm = load_vecnormalize(stats, env)
+        env = make_env(run["cfg"]["env_id"], interface_kwargs(run["cfg"].get("env_kwargs", {})))
+    if stats.exists():
+        vecnorm = load_vecnormalize(stats, wrappers.wrap(env, wrapper))
 
     def predict(obs):
         if vecnorm is not None:
@@ -177,7 +177,7 @@ def load_agent(run: dict, env=None):
         return action
 
     predict.model = model  # type: ignore[attr-defined]  # what scan_runs checks against the env
-    return predict
+    return predict if not wrapper else wrappers.adapt(predict, wrapper, env.observation_space)
 
 
 def evaluate(

@@ -36,7 +36,7 @@ from pathlib import Path
 
 from cobot7_env.errors import Cobot7Error, Cobot7ValueError
 
-from . import bench, locking, runs
+from . import bench, locking, runs, wrappers
 from .config import MISMATCH
 
 RESULT, CELL, CHECKPOINT_EVALS, LOG = "result.json", "cell.json", "checkpoint_evals.json", "train.log"
@@ -106,7 +106,7 @@ def _predictor(cfg: dict, model_path: Path, vecnorm_path: Path | None):
     model = load_model(model_path, cfg["algo"], inference=True)
     vecnorm = None
     if vecnorm_path is not None and Path(vecnorm_path).exists():
-        env = make_env(cfg["env_id"], eval_env_kwargs(cfg))
+        env = make_env(cfg["env_id"], eval_env_kwargs(cfg), wrapper=cfg.get("env_wrapper"))
         vecnorm = load_vecnormalize(vecnorm_path, env)
         env.close()  # only its spaces were needed
 
@@ -145,7 +145,7 @@ def evaluate_model(
     episodes = bench.episode_records(
         cfg["env_id"],
         eval_env_kwargs(cfg) if env_kwargs is None else env_kwargs,
-        lambda env: predict,
+        lambda env: wrappers.adapt(predict, cfg.get("env_wrapper"), env.observation_space),
         evaluation["episodes"],
         evaluation["seed"],
         evaluation.get("max_episode_steps"),

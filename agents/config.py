@@ -19,6 +19,7 @@ space), one env, no VecNormalize, ``is_success`` logged where its task has a suc
 | ``checkpoint_freq`` | env steps between checkpoints (model, replay buffer, VecNormalize) |
 | ``noise_type``, ``noise_std`` | TD3/SAC action noise: ``normal`` or ``ornstein-uhlenbeck`` |
 | ``replay_buffer_class`` | ``HerReplayBuffer`` turns on HER (with ``replay_buffer_kwargs``) |
+| ``env_wrapper`` | ``gymnasium.wrappers.FlattenObservation`` (rl-zoo3's key; :mod:`~cobot7_agents.wrappers`) |
 
 Every other key is a constructor argument of the algorithm (``policy_kwargs`` of its policy), and
 :func:`algo_kwargs` rejects one that is not, naming it, before anything is built. Schedules are
@@ -43,6 +44,7 @@ from cobot7_env.errors import require as require_module
 from . import ALGOS, bounds
 from .envids import check_env, check_env_kwargs, default_policy, env_traits
 from .runs import missing_path, read_yaml, write_text
+from .wrappers import check_observation
 
 CONFIG_DIR = Path(__file__).resolve().parent / "configs"
 #: rl-zoo3's own hyperparameter files (``-conf``), written from ``CONFIG_DIR`` by :func:`write_zoo_files`.
@@ -51,7 +53,7 @@ ZOO_DIR = Path(__file__).resolve().parent / "zoo"
 ZOO_RECIPES = (("sac", "cobot7/Reach-v0"), ("td3", "cobot7/Reach-v0"))
 #: Keys of a config entry that are not constructor arguments but that rl-zoo3 reads too, with the
 #: same meaning (its ``ExperimentManager`` consumes them before building the model).
-ZOO_KEYS = ("n_timesteps", "policy", "n_envs", "normalize", "env_kwargs", "noise_type", "noise_std")
+ZOO_KEYS = ("n_timesteps", "policy", "n_envs", "normalize", "env_kwargs", "noise_type", "noise_std", "env_wrapper")
 #: The project's own keys: neither SB3 nor rl-zoo3 takes them (the zoo checkpoints with ``--save-freq``);
 #: :func:`zoo_entry` leaves them out.
 PROJECT_KEYS = ("control_overrides", "checkpoint_freq")
@@ -90,12 +92,12 @@ def check_algo(algo: str, allowed: tuple = CONFIG_ALGOS) -> str:
 
 
 def algo_class(algo: str):
-    """The stable-baselines3 (sb3-contrib for TQC) class of ``algo`` (``bc`` runs are SAC models)."""
+    """The stable-baselines3 (sb3-contrib for TQC, CrossQ) class of ``algo`` (``bc`` runs are SAC models)."""
     import stable_baselines3 as sb3
 
     check_algo(algo)
-    if algo == "tqc":
-        return require_module("sb3_contrib", "rl").TQC
+    if algo in ("tqc", "crossq"):
+        return getattr(require_module("sb3_contrib", "rl"), {"tqc": "TQC", "crossq": "CrossQ"}[algo])
     return {"sac": sb3.SAC, "td3": sb3.TD3, "ppo": sb3.PPO, "bc": sb3.SAC}[algo]
 
 
@@ -222,6 +224,7 @@ def algo_kwargs(cfg: dict, env) -> dict:
     features extractor resolved), after checking every key against the algorithm and its policy.
     With ``env`` None it only checks (no action noise is built)."""
     bounds.check_config(cfg)
+    check_observation(cfg)
     kwargs = {k: copy.deepcopy(v) for k, v in cfg.items() if k not in META_KEYS + NON_ALGO_KEYS}
     cls = algo_class(cfg["algo"])
     _check_params(kwargs, cls, f"a {cfg['algo']} hyperparameter", cfg)

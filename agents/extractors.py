@@ -25,7 +25,7 @@ from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, NatureC
 from cobot7_env.errors import Cobot7ValueError
 
 #: The extractors a config may name in ``policy_kwargs.features_extractor_class``.
-__all__ = ["GoalErrorExtractor", "PixelGoalExtractor"]
+__all__ = ["GoalErrorExtractor", "FlatGoalErrorExtractor", "PixelGoalExtractor"]
 
 
 class GoalErrorExtractor(BaseFeaturesExtractor):
@@ -61,6 +61,43 @@ class GoalErrorExtractor(BaseFeaturesExtractor):
     def forward(self, observations: dict) -> th.Tensor:
         a, d = observations["achieved_goal"], observations["desired_goal"]
         return th.cat([a, d, observations["observation"], (d - a) / self.error_scale], dim=1)
+
+
+class FlatGoalErrorExtractor(BaseFeaturesExtractor):
+    """:class:`GoalErrorExtractor`'s features, the same numbers, from the goal Dict flattened by
+    ``gymnasium.wrappers.FlattenObservation`` (a config's ``env_wrapper``), for an algorithm that
+    takes no Dict observation (sb3-contrib's CrossQ): gymnasium's Dict sorts its keys, so the flat
+    vector is ``achieved_goal``, ``desired_goal``, ``observation``, and the goal error is appended.
+
+    Args:
+        observation_space: the flattened goal Dict, a 1-D Box.
+        goal_size: the entries of each goal (Reach's: 3, a position).
+        error_scale: the goal error (m) that becomes 1 in the feature.
+    """
+
+    def __init__(self, observation_space: gym.spaces.Box, goal_size: int = 3, error_scale: float = 0.02):
+        shape = getattr(observation_space, "shape", None)
+        if not isinstance(observation_space, gym.spaces.Box) or shape is None or len(shape) != 1:
+            raise Cobot7ValueError(
+                f"features_extractor_class FlatGoalErrorExtractor: expected a flat Box observation "
+                f"(env_wrapper gymnasium.wrappers.FlattenObservation of a goal Dict), got {observation_space}"
+            )
+        if isinstance(goal_size, bool) or not isinstance(goal_size, int) or not 1 <= goal_size <= shape[0] // 2:
+            raise Cobot7ValueError(
+                f"features_extractor_kwargs.goal_size: expected an int in 1..{shape[0] // 2} (the entries "
+                f"of achieved_goal, the first of the flat observation of size {shape[0]}), got {goal_size!r}"
+            )
+        if not error_scale > 0:
+            raise Cobot7ValueError(
+                f"features_extractor_kwargs.error_scale: expected a goal error > 0 (m), got {error_scale!r}"
+            )
+        super().__init__(observation_space, shape[0] + goal_size)
+        self.goal_size, self.error_scale = goal_size, float(error_scale)
+
+    def forward(self, observations: th.Tensor) -> th.Tensor:
+        g = self.goal_size
+        a, d = observations[:, :g], observations[:, g : 2 * g]
+        return th.cat([observations, (d - a) / self.error_scale], dim=1)
 
 
 class PixelGoalExtractor(BaseFeaturesExtractor):

@@ -75,7 +75,7 @@ def load_run(run_dir: str | Path, arg: str = "--run"):
     model = load_model(check_model_zip(arg, model_zip), cfg["algo"], inference=True)
     vecnorm = None
     if (run_dir / runs.VECNORMALIZE).is_file():
-        env = make_env(cfg["env_id"], interface_kwargs(cfg.get("env_kwargs", {})))
+        env = make_env(cfg["env_id"], interface_kwargs(cfg.get("env_kwargs", {})), wrapper=cfg.get("env_wrapper"))
         vecnorm = load_vecnormalize(run_dir / runs.VECNORMALIZE, env)
     return cfg, model, vecnorm
 
@@ -203,13 +203,16 @@ def export_run(run_dir: str | Path, out: str | Path | None = None) -> Path:
     return target
 
 
-def collect_observations(env_id: str, env_kwargs: dict, n: int, seed: int = 0) -> list:
-    """``n`` observations of episodes of the env, acting uniformly at random (reset seeds seed, seed + 1, ...)."""
+def collect_observations(env_id: str, env_kwargs: dict, n: int, seed: int = 0, wrapper: str | None = None) -> list:
+    """``n`` observations of episodes of the env inside a config's ``env_wrapper`` (the model's
+    observations), acting uniformly at random (reset seeds seed, seed + 1, ...)."""
     import gymnasium as gym
 
     import cobot7_env.envs  # noqa: F401  (registers the IDs)
 
-    env = gym.make(env_id, **env_kwargs)
+    from .wrappers import wrap
+
+    env = wrap(gym.make(env_id, **env_kwargs), wrapper)
     env.action_space.seed(seed)
     obs, _ = env.reset(seed=seed)
     out, episode = [obs], 0
@@ -262,7 +265,7 @@ def check(run_dir: str | Path, onnx_path: str | Path, n: int = 10_000, seed: int
     if n < 1:
         raise Cobot7ValueError(f"--check {n}: expected a number of observations >= 1")
     cfg, model, vecnorm = load_run(run_dir)
-    observations = collect_observations(cfg["env_id"], cfg.get("env_kwargs", {}), n, seed)
+    observations = collect_observations(cfg["env_id"], cfg.get("env_kwargs", {}), n, seed, cfg.get("env_wrapper"))
     sess = session(onnx_path)
     layout = json.loads(sess.get_modelmeta().custom_metadata_map["cobot7.obs_layout"])
     flat = flatten(layout, observations)

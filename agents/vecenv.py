@@ -11,7 +11,7 @@ from pathlib import Path
 
 from cobot7_env.errors import Cobot7ValueError, require_one_of
 
-from . import curves, runs
+from . import curves, runs, wrappers
 from .envids import has_success
 
 #: ``--vec``: SB3's DummyVecEnv (the default) or :class:`NativeVecEnv`.
@@ -78,9 +78,11 @@ def make_env(
     monitor_file: str | None = None,
     info_keywords: tuple | None = (),
     override_existing: bool = True,
+    wrapper: str | None = None,
 ):
-    """One monitored gymnasium env (``max_episode_steps`` in ``env_kwargs`` goes to ``gym.make``);
-    ``info_keywords`` None: ``is_success`` where the env's task has a success test, else none."""
+    """One monitored gymnasium env (``max_episode_steps`` in ``env_kwargs`` goes to ``gym.make``)
+    inside a config's ``env_wrapper`` (:mod:`~cobot7_agents.wrappers`); ``info_keywords`` None:
+    ``is_success`` where the env's task has a success test, else none."""
     import gymnasium as gym
     from stable_baselines3.common.monitor import Monitor
 
@@ -91,7 +93,7 @@ def make_env(
         if info_keywords is None:
             info_keywords = ("is_success",) if has_success(env) else ()
         env = Monitor(env, monitor_file, info_keywords=info_keywords, override_existing=override_existing)
-    return env
+    return wrappers.wrap(env, wrapper)
 
 
 def build_vec_env(cfg: dict, run_dir: Path | None, resume_steps: int | None = None, vec: str | None = None):
@@ -121,7 +123,7 @@ def build_vec_env(cfg: dict, run_dir: Path | None, resume_steps: int | None = No
 
         def fn(m=monitor, a=append, r=rank, kw=kwargs) -> SeededResets:  # the defaults bind this rank's values
             return SeededResets(
-                make_env(cfg["env_id"], kw, None if m is None else str(m), None, override_existing=not a),
+                make_env(cfg["env_id"], kw, None if m is None else str(m), None, not a, cfg.get("env_wrapper")),
                 int(cfg.get("seed", 0)),
                 r,
             )

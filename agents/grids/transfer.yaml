@@ -1,7 +1,8 @@
-# The grid behind issue 25's benchmark (the README's agents table, docs/AGENTS.md): 45 cells, 5
+# The grid behind issue 25's benchmark (the README's agents table, docs/AGENTS.md): 50 cells, 5
 # training seeds a row, every cell's final model evaluated on every engine, nominal and mismatched:
 # - Reach-v0 in task mode, the nominal plant, 10k steps: SAC, TD3 and TQC (HER, the goal-error
-#   extractor); a checkpoint every 1k steps gives the steps to 95 % success;
+#   extractor) and CrossQ (no HER: its update takes no Dict observation, so it trains on the goal
+#   Dict flattened, the goal error appended); a checkpoint every 1k steps gives the steps to 95 % success;
 # - Reach-v0 in torque mode from scratch (joint_limits enforce, no expert inside the action), TD3,
 #   30k steps: what the paper's structure (task mode's CLIK and computed torque) buys;
 # - TrackLine-v0, residual SAC under the mismatch with the plant randomised per reset
@@ -20,7 +21,7 @@
 # TrackLine first in a seed; the order is not in a cell's hash, so reordering keeps every cell done.
 seed: [0, 1, 2, 3, 4]
 env: [cobot7/TrackLine-v0, cobot7/Reach-v0]
-algo: [sac, td3, tqc]
+algo: [sac, td3, tqc, crossq]
 control: [task, torque, residual]
 mismatch: [false, true]
 randomize: [false, true]
@@ -39,14 +40,14 @@ exclude:
   - {env: cobot7/Reach-v0, checkpoint_freq: 5000}
   - {env: cobot7/Reach-v0, control: task, steps: 30000}
   - {env: cobot7/Reach-v0, control: task, env_kwargs: {joint_limits: enforce}}
-  - {env: cobot7/Reach-v0, control: torque, algo: [sac, tqc]}
+  - {env: cobot7/Reach-v0, control: torque, algo: [sac, tqc, crossq]}
   - {env: cobot7/Reach-v0, control: torque, steps: 10000}
   - {env: cobot7/Reach-v0, control: torque, env_kwargs: {}}
   - {env: cobot7/Reach-v0, env_kwargs: {residual_fraction: [0.25, 0.25, 0.25, 0.25, 0.25, 0.25, 0.0]}}
   - {env: cobot7/Reach-v0, env_kwargs: {randomize: {nominal_probability: 0.25}}}
   - {env: cobot7/TrackLine-v0, engines: [pybullet], env_kwargs: {residual_fraction: [0.25, 0.25, 0.25, 0.25, 0.25, 0.25, 0.0]}}
   - {env: cobot7/TrackLine-v0, control: [task, torque]}
-  - {env: cobot7/TrackLine-v0, algo: [td3, tqc]}
+  - {env: cobot7/TrackLine-v0, algo: [td3, tqc, crossq]}
   - {env: cobot7/TrackLine-v0, mismatch: false}
   - {env: cobot7/TrackLine-v0, randomize: false}
   - {env: cobot7/TrackLine-v0, steps: [10000, 30000]}

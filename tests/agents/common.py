@@ -15,6 +15,7 @@ TINY = {
     "sac": (REACH, "task", 1000, SMALL),
     "td3": (REACH, "task", 1000, SMALL),
     "tqc": (REACH, "task", 1000, SMALL),
+    "crossq": (REACH, "task", 1000, SMALL),  # on the flattened goal Dict (its recipe's env_wrapper)
     "ppo": (LINE, "residual", 1024, {"n_steps": 256, "n_envs": 2, "batch_size": 128, "n_epochs": 2}),
 }
 
@@ -84,9 +85,10 @@ def made_up_vecnorm(env_id, kwargs, seed, clip_obs=2.0):
     return vn
 
 
-def untrained(algo, env_id, kwargs, bounds=None, **policy_kwargs):
+def untrained(algo, env_id, kwargs, bounds=None, flatten=False, **policy_kwargs):
     """An SB3 (or sb3-contrib) model of ``algo`` (its class name) on the env, seed 3, not trained;
-    ``bounds`` (low, high): its actions rescaled to them (gymnasium's RescaleAction)."""
+    ``bounds`` (low, high): its actions rescaled to them (gymnasium's RescaleAction); ``flatten``:
+    on its observation flattened (gymnasium's FlattenObservation)."""
     import gymnasium as gym
     import numpy as np
     import sb3_contrib
@@ -98,6 +100,8 @@ def untrained(algo, env_id, kwargs, bounds=None, **policy_kwargs):
     env = gym.make(env_id, **kwargs)
     if bounds is not None:
         env = gym.wrappers.RescaleAction(env, *(np.asarray(b, np.float32) for b in bounds))
+    if flatten:
+        env = gym.wrappers.FlattenObservation(env)
     policy = "MultiInputPolicy" if isinstance(env.observation_space, gym.spaces.Dict) else "MlpPolicy"
     extra = {"learning_starts": 0} if algo != "PPO" else {}
     return cls(policy, env, seed=3, device="cpu", policy_kwargs=policy_kwargs or None, **extra)

@@ -50,6 +50,34 @@ def test_the_description_in_numpy_equals_predict(name):
         np.testing.assert_array_equal(mine.astype(np.float32), normed)  # bit for bit
 
 
+def test_crossq_on_the_flattened_goal_dict_keeps_the_goal_error_in_the_description():
+    import gymnasium as gym
+    import torch
+
+    from cobot7_agents import onnx_export as ox
+    from cobot7_agents import wrappers
+    from cobot7_agents.actor import describe
+    from cobot7_agents.extractors import FlatGoalErrorExtractor
+
+    model = untrained("CrossQ", REACH, REACH_KW, net_arch=[32, 32], features_extractor_class=FlatGoalErrorExtractor,
+                      features_extractor_kwargs={"error_scale": 0.02}, flatten=True)
+    gen = torch.Generator().manual_seed(4)
+    for m in model.policy.actor.modules():
+        if type(m).__name__ == "BatchRenorm1d":
+            m.ra_mean.copy_(torch.randn(m.num_features, generator=gen) * 0.5)
+            m.ra_var.copy_(torch.rand(m.num_features, generator=gen) + 0.2)
+    model.policy.set_training_mode(False)
+    actor = describe(model)
+    assert [(e["key"], e["start"], e["size"]) for e in actor.layout] == [(None, 0, 37)]
+    assert actor.goal_error == {"achieved": (0, 3), "desired": (3, 3), "scale": 0.02}
+    obs = ox.collect_observations(REACH, REACH_KW, N_OBS, seed=6, wrapper=wrappers.FLATTEN)
+    assert isinstance(obs[0], np.ndarray) and obs[0].shape == (37,)
+    want = ox.sb3_actions(model, None, obs)
+    assert np.median(np.ptp(want, axis=0)) > 1e-3
+    np.testing.assert_allclose(actor(ox.flatten(actor.layout, obs)), want, atol=1e-6, rtol=0)
+    assert isinstance(model.observation_space, gym.spaces.Box)
+
+
 def test_unsupported_policies_are_one_line_errors_naming_what_is():
     import gymnasium as gym
     import stable_baselines3 as sb3

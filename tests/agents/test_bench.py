@@ -122,9 +122,9 @@ def test_bench_on_two_engines_names_each_and_keeps_pybullet_rows(trained, tmp_pa
     root, _ = trained
     kwargs = dict(runs_dir=root, episodes=1, seed=5, max_episode_steps=20, plants=("nominal",), log=lambda *_: None)
     rows = bench.run_bench(out=tmp_path / "e", engines=("pybullet", "mujoco"), **kwargs)
-    # each policy's engines side by side: expert, sac, td3, tqc on Reach, expert, ppo on TrackLine
+    # each policy's engines side by side: expert, crossq, sac, td3, tqc on Reach, expert, ppo on TrackLine
     assert [(r["policy"], r["engine"]) for r in rows] == [
-        (p, e) for p in ("expert", "sac_tiny", "td3_tiny", "tqc_tiny", "expert", "ppo_tiny")
+        (p, e) for p in ("expert", "crossq_tiny", "sac_tiny", "td3_tiny", "tqc_tiny", "expert", "ppo_tiny")
         for e in ("pybullet", "mujoco")]
     assert {r["train_engine"] for r in rows if r["policy"] != "expert"} == {"pybullet"}
     assert {r["train_engine"] for r in rows if r["policy"] == "expert"} == {engines.NOT_TRAINED}
@@ -134,7 +134,7 @@ def test_bench_on_two_engines_names_each_and_keeps_pybullet_rows(trained, tmp_pa
     assert [(r["policy"], r["engine"]) for r in table] == [(r["policy"], r["engine"]) for r in rows]
     for name in ("bench.md", "bench_short.md"):
         md = (tmp_path / "e" / name).read_text()
-        assert "| evaluated on | trained on |" in md and md.count("| mujoco | pybullet |") == 4, name  # the 4 policies
+        assert "| evaluated on | trained on |" in md and md.count("| mujoco | pybullet |") == 5, name  # the 5 policies
         assert "mujoco = MuJoCo" in md
     data = json.loads((tmp_path / "e" / "bench.json").read_text())
     assert list(data["engines"]) == ["mujoco", "pybullet"] and all("engine" in r for r in data["rows"])

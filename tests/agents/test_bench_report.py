@@ -17,15 +17,15 @@ def test_bench_writes_every_column_and_is_deterministic(trained, tmp_path):
     root, _ = trained
     kwargs = dict(runs_dir=root, episodes=1, seed=5, max_episode_steps=20, log=lambda *_: None)
     rows = bench.run_bench(out=tmp_path / "a", **kwargs)
-    # per plant: expert + sac + td3 + tqc on Reach, expert + ppo on TrackLine residual
-    assert len(rows) == 2 * (4 + 2)
+    # per plant: expert + crossq + sac + td3 + tqc on Reach, expert + ppo on TrackLine residual
+    assert len(rows) == 2 * (5 + 2)
     with open(tmp_path / "a" / "bench.csv") as fh:
         table = list(csv.DictReader(fh))
     assert tuple(table[0].keys()) == bench_report.COLUMNS and len(table) == len(rows)
     for row in table:
         assert all(row[k] != "" for k in bench_report.COLUMNS)
     assert {r["plant"] for r in table} == {"nominal", "mismatch"}
-    assert {r["policy"] for r in table} == {"expert", "sac_tiny", "td3_tiny", "tqc_tiny", "ppo_tiny"}
+    assert {r["policy"] for r in table} == {"expert", "crossq_tiny", "sac_tiny", "td3_tiny", "tqc_tiny", "ppo_tiny"}
     md = (tmp_path / "a" / "bench.md").read_text()
     assert md.count("\n| ") == len(rows) + 1 and "torque RMS" in md and "train steps" in md
     short = (tmp_path / "a" / "bench_short.md").read_text().splitlines()[-len(rows) - 2:]

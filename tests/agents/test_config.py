@@ -80,7 +80,7 @@ def test_algo_kwargs_rejects_bad_keys_and_names(algo, env_id, hyperparams, match
 
 
 def test_resolve_rejects_bad_algo_env_file_and_env_kwargs(tmp_path):
-    with pytest.raises(Cobot7ValueError, match="--algo: expected one of sac, td3, ppo, tqc, bc, got 'a2c'"):
+    with pytest.raises(Cobot7ValueError, match="--algo: expected one of sac, td3, ppo, tqc, crossq, bc, got 'a2c'"):
         config.resolve("a2c", LINE)
     with pytest.raises(Cobot7ValueError, match="--env: expected a cobot7 env ID .* got 'cobot7/Nope-v0'"):
         config.resolve("sac", "cobot7/Nope-v0")
@@ -138,7 +138,7 @@ def test_zoo_entry_keeps_the_project_keys_out_and_names_classes_by_import_path()
         "dict(activation_fn=nn.Tanh, net_arch=dict(pi=[8], vf=(8,)))"
     td3 = config.zoo_entry("td3", REACH, path=None)
     assert (td3["noise_type"], td3["noise_std"]) == ("normal", 0.1)
-    with pytest.raises(Cobot7ValueError, match="--algo: expected one of sac, td3, ppo, tqc, got 'bc'"):
+    with pytest.raises(Cobot7ValueError, match="--algo: expected one of sac, td3, ppo, tqc, crossq, got 'bc'"):
         config.zoo_entry("bc", REACH)
 
 

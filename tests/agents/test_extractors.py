@@ -46,6 +46,34 @@ def test_goal_error_extractor_appends_scaled_goal_error():
         GoalErrorExtractor(unequal)
 
 
+def test_the_flat_goal_error_extractor_gives_the_dict_extractors_features():
+    import gymnasium as gym
+    import torch as th
+
+    from cobot7_agents.extractors import FlatGoalErrorExtractor, GoalErrorExtractor
+
+    env = gym.make(REACH, control="task")
+    try:
+        space = env.observation_space
+        obs = [env.reset(seed=s)[0] for s in (0, 1, 2)]
+    finally:
+        env.close()
+    flat_space = gym.spaces.flatten_space(space)
+    want = GoalErrorExtractor(space, error_scale=0.03)({k: th.as_tensor(np.stack([o[k] for o in obs])) for k in space.spaces})
+    flat = th.as_tensor(np.stack([gym.spaces.flatten(space, o) for o in obs]))
+    got = FlatGoalErrorExtractor(flat_space, goal_size=3, error_scale=0.03)(flat)
+    assert got.shape == want.shape and FlatGoalErrorExtractor(flat_space).features_dim == want.shape[1]
+    np.testing.assert_array_equal(got.numpy(), want.numpy())
+    with pytest.raises(Cobot7ValueError, match="FlatGoalErrorExtractor: expected a flat Box observation"):
+        FlatGoalErrorExtractor(space)
+    with pytest.raises(Cobot7ValueError, match=r"goal_size: expected an int in 1\.\.18 .* got 19"):
+        FlatGoalErrorExtractor(flat_space, goal_size=19)
+    with pytest.raises(Cobot7ValueError, match="goal_size: expected an int .* got True"):
+        FlatGoalErrorExtractor(flat_space, goal_size=True)
+    with pytest.raises(Cobot7ValueError, match="error_scale: expected a goal error > 0"):
+        FlatGoalErrorExtractor(flat_space, error_scale=0)
+
+
 def _pixel_batch(**kwargs):
     """(space as SB3's policy sees it, channel-first; a batch of two resets) of Reach rgb."""
     import gymnasium as gym

@@ -96,7 +96,7 @@ def test_the_hash_follows_the_config_files_contents_not_its_path(tmp_path):
 @pytest.mark.parametrize("text, message", [
     ("algos: [sac]\n", "'algos' (= ['sac']): not a grid key; expected one of algo, env,"),
     (f"env: {REACH}\n", "algo: missing"),
-    ("algo: [sac, dqn]\n" + BASE, "algo: expected one of sac, td3, ppo, tqc, got 'dqn'"),
+    ("algo: [sac, dqn]\n" + BASE, "algo: expected one of sac, td3, ppo, tqc, crossq, got 'dqn'"),
     ("algo: sac\nenv: cobot7/Nope-v0\n", "env: expected a cobot7 env ID"),
     ("algo: sac\n" + BASE + "seed: [0, -1]\n", "seed: expected a seed (an integer >= 0), got -1"),
     ("algo: sac\n" + BASE + "seed: true\n", "seed: expected a seed (an integer >= 0), got True"),
@@ -209,6 +209,7 @@ def test_the_shipped_transfer_grid_is_issue_25s_rows():
         ("sac", REACH, "task", False, False, ("pybullet",), 10000, None),
         ("td3", REACH, "task", False, False, ("pybullet",), 10000, None),
         ("tqc", REACH, "task", False, False, ("pybullet",), 10000, None),
+        ("crossq", REACH, "task", False, False, ("pybullet",), 10000, None),  # no HER: the goal Dict flattened
         ("td3", REACH, "torque", False, False, ("pybullet",), 30000, None),
         ("sac", LINE, "residual", True, True, ("pybullet",), 50000, 0.25),
         ("sac", LINE, "residual", True, True, all4, 50000, 0.25),
@@ -218,6 +219,8 @@ def test_the_shipped_transfer_grid_is_issue_25s_rows():
     torque = [c for c in cells if c.cfg["env_kwargs"]["control"] == "torque"]
     assert all(c.cfg["env_kwargs"]["joint_limits"] == "enforce" for c in torque)  # from scratch, stops held
     assert {c.cfg["checkpoint_freq"] for c in cells if c.cfg["env_id"] == REACH} == {1000}  # steps to 95 %
+    assert {c.cfg.get("env_wrapper") for c in cells if c.cfg["algo"] == "crossq"} == {"gymnasium.wrappers.FlattenObservation"}
+    assert {c.cfg.get("env_wrapper") for c in cells if c.cfg["algo"] != "crossq"} == {None}
     assert all(c.evaluation["engines"] == ["pybullet", "mujoco", "ideal", "fmu"] and c.evaluation["episodes"] == 20
                for c in cells)
 

@@ -56,7 +56,7 @@ def _export(run, tmp_path, *extra):
 
 
 @pytest.mark.slow  # the trained runs
-@pytest.mark.parametrize("algo", ["sac", "td3", "ppo", "tqc"])
+@pytest.mark.parametrize("algo", ["sac", "td3", "ppo", "tqc", "crossq"])
 def test_export_of_a_trained_run_equals_predict_and_carries_its_metadata(trained, tmp_path, capsys, algo):
     from cobot7_agents import onnx_export as ox
 
@@ -82,12 +82,14 @@ def test_export_of_a_trained_run_equals_predict_and_carries_its_metadata(trained
     assert scaling["tau_max"] == Model.default().tau_max.tolist()
     assert (json.loads(meta["cobot7.vecnormalize"]) is None) == (not (run / "vecnormalize.pkl").exists())
     layout = json.loads(meta["cobot7.obs_layout"])
-    if algo != "ppo":  # Reach: the Dict's keys in gymnasium's flatten order
-        keys = [(e["key"], e["size"]) for e in layout]
+    keys = [(e["key"], e["size"]) for e in layout]
+    if algo == "crossq":  # trained on the goal Dict flattened (env_wrapper): one vector, the same order
+        assert keys == [(None, 37)] and cfg["env_wrapper"] == "gymnasium.wrappers.FlattenObservation"
+    elif algo != "ppo":  # Reach: the Dict's keys in gymnasium's flatten order
         assert keys == [("achieved_goal", 3), ("desired_goal", 3), ("observation", 31)]
     # independently of --check: a fresh episode set (another seed), SB3 as cobot7 bench calls it
     _, model, vecnorm = ox.load_run(run)
-    obs = ox.collect_observations(cfg["env_id"], cfg["env_kwargs"], 500, seed=77)
+    obs = ox.collect_observations(cfg["env_id"], cfg["env_kwargs"], 500, seed=77, wrapper=cfg.get("env_wrapper"))
     got = ox.session(out).run(["action"], {"obs": ox.flatten(layout, obs)})[0]
     np.testing.assert_allclose(got, ox.sb3_actions(model, vecnorm, obs), atol=1e-6, rtol=0)
 

@@ -16,7 +16,7 @@ from .common import LINE, REACH  # noqa: E402
 
 
 @pytest.mark.parametrize("options, match", [
-    ({"algo": "bc"}, "--algo: expected one of sac, td3, ppo, tqc, got 'bc'"),
+    ({"algo": "bc"}, "--algo: expected one of sac, td3, ppo, tqc, crossq, got 'bc'"),
     ({"env_id": "cobot7/Nope-v0"}, "--env: expected a cobot7 env ID"),
     ({"steps": 0}, "--steps: expected a number of env steps > 0, got 0"),
     ({"checkpoint_freq": -1}, "--checkpoint-freq: expected"),
