@@ -192,9 +192,11 @@ def _goal_error(extractor, layout: list[dict]) -> dict | None:
     return {"achieved": at["achieved_goal"], "desired": at["desired_goal"], "scale": float(extractor.error_scale)}
 
 
-def describe(model, vecnorm=None) -> Actor:
+def describe(model, vecnorm=None, observation_space=None) -> Actor:
     """The :class:`Actor` of an SB3 (or sb3-contrib) model, with ``vecnorm``'s observation statistics
-    (a VecNormalize or None); a Cobot7ValueError naming what is supported for anything else."""
+    (a VecNormalize or None); a Cobot7ValueError naming what is supported for anything else.
+    ``observation_space``: the env's Dict space of a model that takes it flattened (a config's
+    ``env_wrapper``): the same input vector, its layout naming the Dict's keys."""
     import gymnasium as gym
 
     algo = type(model).__name__
@@ -219,11 +221,20 @@ def describe(model, vecnorm=None) -> Actor:
         layers = _layers([actor.mu]) if algo == "TD3" else _layers([actor.latent_pi, actor.mu]) + [("tanh",)]
     if output == "unscale" and not policy.squash_output:
         raise _unsupported("policy", f"{type(policy).__name__} without squash_output")
+    norm, goal_error = _norm(vecnorm, layout), _goal_error(extractor, layout)
+    if observation_space is not None:
+        named = _layout(observation_space)
+        if [e["key"] for e in layout] != [None] or sum(e["size"] for e in named) != layout[0]["size"]:
+            raise Cobot7ValueError(
+                f"observation_space: expected the space whose flattening is the model's input "
+                f"{model.observation_space}, got {observation_space}"
+            )
+        layout = named
     return Actor(
         algo.lower(),
         layout,
-        _norm(vecnorm, layout),
-        _goal_error(extractor, layout),
+        norm,
+        goal_error,
         layers,
         output,
         space.low.astype(np.float32),

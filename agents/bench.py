@@ -94,6 +94,7 @@ def _check_run(run_dir: Path) -> tuple[str | None, dict | None]:
         cfg = runs.read_run_config(run_dir)
         check_env(cfg["env_id"])
         check_algo(cfg["algo"])
+        wrappers.check_env_wrapper(cfg.get("env_wrapper"))
     except (Cobot7ValueError, yaml.YAMLError, OSError) as exc:
         return f"bad config.yaml: {' '.join(str(exc).split())}", None
     try:
@@ -162,13 +163,18 @@ def load_agent(run: dict, env=None):
     # no replay buffer (HER's would need an env) for evaluation
     model = load_model(run["dir"] / runs.MODEL, run["cfg"]["algo"], inference=True)
     stats, wrapper = run["dir"] / runs.VECNORMALIZE, run["cfg"].get("env_wrapper")
-    vecnorm = None
+    vecnorm, made = None, None
     if env is None and (stats.exists() or wrapper):
         from .vecenv import make_env
 
-        env = make_env(run["cfg"]["env_id"], interface_kwargs(run["cfg"].get("env_kwargs", {})))
-    if stats.exists():
-        vecnorm = load_vecnormalize(stats, wrappers.wrap(env, wrapper))
+        env = made = make_env(run["cfg"]["env_id"], interface_kwargs(run["cfg"].get("env_kwargs", {})))
+    try:
+        space = None if env is None else env.observation_space
+        if stats.exists():
+            vecnorm = load_vecnormalize(stats, wrappers.wrap(env, wrapper))
+    finally:
+        if made is not None:
+            made.close()  # only its spaces were needed
 
     def predict(obs):
         if vecnorm is not None:
@@ -177,7 +183,7 @@ def load_agent(run: dict, env=None):
         return action
 
     predict.model = model  # type: ignore[attr-defined]  # what scan_runs checks against the env
-    return predict if not wrapper else wrappers.adapt(predict, wrapper, env.observation_space)
+    return predict if not wrapper else wrappers.adapt(predict, wrapper, space)
 
 
 def evaluate(

@@ -40,6 +40,11 @@ class GoalErrorExtractor(BaseFeaturesExtractor):
     KEYS = ("achieved_goal", "desired_goal", "observation")
 
     def __init__(self, observation_space: gym.spaces.Dict, error_scale: float = 0.02):
+        if not isinstance(observation_space, gym.spaces.Dict):  # e.g. the goal Dict flattened
+            raise Cobot7ValueError(
+                f"features_extractor_class GoalErrorExtractor: expected a goal-conditioned Dict observation "
+                f"with {self.KEYS}, got {observation_space} (a flattened one: FlatGoalErrorExtractor)"
+            )
         missing = [k for k in self.KEYS if k not in observation_space.spaces]
         if missing:
             raise Cobot7ValueError(

@@ -29,6 +29,7 @@ from cobot7_env.errors import Cobot7ValueError
 from . import config as cfgmod
 from . import locking, runs
 from .bcdata import check_fits, load_npz, save_data
+from .wrappers import check_observation
 
 
 def collect(env_id: str, env_kwargs: dict, episodes: int, seed: int = 0, noise_std: float = 0.0, log=print) -> dict:
@@ -281,6 +282,12 @@ def bc_config(
             f"{', '.join(map(repr, unknown))}: not a bc config key (config "
             f"{cfg['config_file']}, --hyperparams); expected one of {', '.join(BC_KEYS)}"
         )
+    if cfg.get("env_wrapper") is not None:
+        raise Cobot7ValueError(
+            f"env_wrapper {cfg['env_wrapper']!r}: cobot7 bc clones the expert on the env's own "
+            "observation; expected none"
+        )
+    check_observation(cfg)
     cfgmod.require(cfg, ("epochs",) + (() if data else ("episodes", "noise_std")))
     for key, what in (
         ("epochs", "a number of epochs"),

@@ -80,6 +80,19 @@ def load_run(run_dir: str | Path, arg: str = "--run"):
     return cfg, model, vecnorm
 
 
+def run_actor(cfg: dict, model, vecnorm) -> Actor:
+    """:func:`~cobot7_agents.actor.describe` of a run's model; one trained on the goal Dict
+    flattened (``env_wrapper``) keeps the Dict's keys in its layout (the same input vector, which
+    gymnasium flattens in key order), so its input is every other Reach agent's."""
+    from .bench import interface_kwargs
+    from .envids import env_traits
+
+    space = None
+    if cfg.get("env_wrapper") is not None:
+        space = env_traits(cfg["env_id"], interface_kwargs(cfg.get("env_kwargs", {})))[0]
+    return describe(model, vecnorm, space)
+
+
 def env_scaling(cfg: dict) -> dict:
     """What the env does with the action: its ArmConfig (control mode, action rate, the mode's
     scales) and tau_max (torque mode: tau = a tau_max; residual: residual_fraction a tau_max)."""
@@ -196,23 +209,20 @@ def export_run(run_dir: str | Path, out: str | Path | None = None) -> Path:
     run_dir = Path(run_dir)
     target = check_out_file(Path(out) if out is not None else run_dir / DEFAULT_NAME, "--out")
     cfg, model, vecnorm = load_run(run_dir)
-    actor = describe(model, vecnorm)
+    actor = run_actor(cfg, model, vecnorm)
     proto = build_model(actor, metadata(run_dir, cfg, actor, vecnorm))
     with atomic_path(target) as tmp:
         onnx.save_model(proto, str(tmp))
     return target
 
 
-def collect_observations(env_id: str, env_kwargs: dict, n: int, seed: int = 0, wrapper: str | None = None) -> list:
-    """``n`` observations of episodes of the env inside a config's ``env_wrapper`` (the model's
-    observations), acting uniformly at random (reset seeds seed, seed + 1, ...)."""
+def collect_observations(env_id: str, env_kwargs: dict, n: int, seed: int = 0) -> list:
+    """``n`` observations of episodes of the env, acting uniformly at random (reset seeds seed, seed + 1, ...)."""
     import gymnasium as gym
 
     import cobot7_env.envs  # noqa: F401  (registers the IDs)
 
-    from .wrappers import wrap
-
-    env = wrap(gym.make(env_id, **env_kwargs), wrapper)
+    env = gym.make(env_id, **env_kwargs)
     env.action_space.seed(seed)
     obs, _ = env.reset(seed=seed)
     out, episode = [obs], 0
@@ -265,10 +275,12 @@ def check(run_dir: str | Path, onnx_path: str | Path, n: int = 10_000, seed: int
     if n < 1:
         raise Cobot7ValueError(f"--check {n}: expected a number of observations >= 1")
     cfg, model, vecnorm = load_run(run_dir)
-    observations = collect_observations(cfg["env_id"], cfg.get("env_kwargs", {}), n, seed, cfg.get("env_wrapper"))
+    observations = collect_observations(cfg["env_id"], cfg.get("env_kwargs", {}), n, seed)
     sess = session(onnx_path)
     layout = json.loads(sess.get_modelmeta().custom_metadata_map["cobot7.obs_layout"])
     flat = flatten(layout, observations)
+    if cfg.get("env_wrapper") is not None:  # the model takes the same vector (FlattenObservation's)
+        observations = list(flat)
     theirs = sb3_actions(model, vecnorm, observations)
     k = min(n, SINGLE)
     ours_1 = np.concatenate([sess.run(["action"], {"obs": flat[i : i + 1]})[0] for i in range(k)])

@@ -108,12 +108,11 @@ def policy_fmu_spec(run_dir: str | Path, arg: str = "--run"):
     :func:`cobot7_agents.actor.describe` reads it (a non-MLP policy: its one-line error)."""
     from cobot7_env.export.fmu_policy import policy_spec
 
-    from .actor import describe
-    from .onnx_export import load_run
+    from .onnx_export import load_run, run_actor
     from .policy_c import generate
 
     cfg, model, vecnorm = load_run(run_dir, arg)
-    actor = describe(model, vecnorm)
+    actor = run_actor(cfg, model, vecnorm)
     # The run's env as it was made (its model, physics rate, control interface), less what is no
     # part of the policy: the episode's length, the plant and its engine, the rendering.
     kwargs = {k: v for k, v in cfg.get("env_kwargs", {}).items() if k not in NOT_THE_POLICY}

@@ -27,7 +27,8 @@ from .envids import check_env, env_traits
 from .loading import check_model_zip
 from .vecenv import apply_vec, check_vec, check_vec_threads
 
-OFF_POLICY = ("sac", "td3", "tqc")
+#: The off-policy algorithms: a replay buffer checkpointed and resumed, an actor --init-actor can start.
+OFF_POLICY = ("sac", "td3", "tqc", "crossq")
 
 
 @dataclasses.dataclass

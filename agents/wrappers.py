@@ -5,8 +5,9 @@ takes no Dict observation (no ``MultiInputPolicy``, no HER): its Reach recipe tr
 ``gymnasium.wrappers.FlattenObservation`` of the goal Dict. That is the one wrapper a config may
 name (any other is refused, naming this one): a run's model then acts on the flattened observation,
 and everything that runs a saved model (``cobot7 bench``, a sweep's evaluations, datasets, the ONNX
-check) flattens the env's observation the same way (:func:`adapt`), so the env it is scored on is
-the unwrapped one every other agent and the expert see.
+check) hands it the env's observation flattened as the wrapper does (:func:`adapt`,
+``gymnasium.spaces.flatten``), so the env it is scored on is the unwrapped one every other agent
+and the expert see.
 """
 
 from __future__ import annotations
@@ -30,29 +31,37 @@ def check_env_wrapper(value) -> str | None:
     )
 
 
+#: The extractors that take the goal Dict itself (cobot7_agents.extractors).
+DICT_EXTRACTORS = ("GoalErrorExtractor", "PixelGoalExtractor")
+
+
 def check_observation(cfg: dict) -> None:
-    """A resolved config's ``env_wrapper``, and its ``MlpPolicy`` on an observation it can take:
-    SB3 refuses a Dict observation only when the model is built, after the run directory is made."""
+    """A resolved config's ``env_wrapper``, and its policy and features extractor on the
+    observation they will get: SB3 and the extractors refuse a misfit only when the model is built,
+    after the run directory is made, and :class:`~cobot7_agents.extractors.FlatGoalErrorExtractor`
+    cannot tell a flattened goal Dict from any other vector."""
     wrapper = check_env_wrapper(cfg.get("env_wrapper"))
+    extractor = (cfg.get("policy_kwargs") or {}).get("features_extractor_class")
+    extractor = getattr(extractor, "__name__", extractor)  # a name, or a class (resolved)
     if wrapper is not None:
+        why = None
         if cfg.get("replay_buffer_class") == "HerReplayBuffer":
-            raise Cobot7ValueError(
-                f"env_wrapper {wrapper}: HER (replay_buffer_class HerReplayBuffer) relabels the goal Dict, "
-                "which the wrapper flattens; expected one or the other"
-            )
-        if cfg.get("policy") == "MultiInputPolicy":
-            raise Cobot7ValueError(
-                f"env_wrapper {wrapper}: the observation is one vector; expected policy MlpPolicy, got MultiInputPolicy"
-            )
-        return
-    if cfg.get("policy") != "MlpPolicy":
+            why = "HER (replay_buffer_class HerReplayBuffer) relabels the goal Dict, which the wrapper flattens"
+        elif cfg.get("policy") == "MultiInputPolicy":
+            why = "the observation is one vector; expected policy MlpPolicy, got MultiInputPolicy"
+        elif extractor in DICT_EXTRACTORS:
+            why = f"features_extractor_class {extractor} takes the goal Dict, which the wrapper flattens"
+        if why is not None:
+            raise Cobot7ValueError(f"env_wrapper {wrapper}: {why}")
+    flat = extractor == "FlatGoalErrorExtractor"
+    if not flat and (cfg.get("policy") != "MlpPolicy" or wrapper is not None):
         return
     import gymnasium as gym
 
     from .envids import env_traits
 
     space = env_traits(cfg["env_id"], cfg.get("env_kwargs", {}))[0]
-    if isinstance(space, gym.spaces.Dict):
+    if wrapper is None and cfg.get("policy") == "MlpPolicy" and isinstance(space, gym.spaces.Dict):
         hint = (
             f"; CrossQ takes no Dict observation: expected env_wrapper {FLATTEN} (its Reach recipe's)"
             if cfg.get("algo") == "crossq"
@@ -61,6 +70,33 @@ def check_observation(cfg: dict) -> None:
         raise Cobot7ValueError(
             f"policy MlpPolicy: {cfg['env_id']}'s observation is a Dict ({', '.join(space.spaces)}), "
             f"which MlpPolicy cannot take{hint}"
+        )
+    if flat and wrapper is None:
+        raise Cobot7ValueError(
+            f"features_extractor_class FlatGoalErrorExtractor: it reads the goal Dict flattened; expected "
+            f"env_wrapper {FLATTEN}, got none"
+        )
+    if flat:
+        _check_flat_goal(cfg, space)
+
+
+def _check_flat_goal(cfg: dict, space) -> None:
+    """FlatGoalErrorExtractor's reading of the flat vector (achieved_goal, desired_goal first, each
+    ``goal_size`` long) true of the env's observation, which gymnasium flattens in its key order."""
+    import gymnasium as gym
+
+    keys = list(space.spaces) if isinstance(space, gym.spaces.Dict) else []
+    goal_size = ((cfg.get("policy_kwargs") or {}).get("features_extractor_kwargs") or {}).get("goal_size", 3)
+    if keys[:2] != ["achieved_goal", "desired_goal"]:
+        raise Cobot7ValueError(
+            f"features_extractor_class FlatGoalErrorExtractor: expected a goal Dict whose flat vector starts "
+            f"with achieved_goal, desired_goal; {cfg['env_id']}'s observation is {space}"
+        )
+    sizes = [int(space.spaces[k].shape[0]) for k in keys[:2]]
+    if sizes != [goal_size, goal_size]:
+        raise Cobot7ValueError(
+            f"features_extractor_kwargs.goal_size: expected {sizes[0]} (the size of {cfg['env_id']}'s "
+            f"achieved_goal and desired_goal: {sizes}), got {goal_size!r}"
         )
 
 

@@ -67,15 +67,22 @@ def test_crossq_on_the_flattened_goal_dict_keeps_the_goal_error_in_the_descripti
             m.ra_mean.copy_(torch.randn(m.num_features, generator=gen) * 0.5)
             m.ra_var.copy_(torch.rand(m.num_features, generator=gen) + 0.2)
     model.policy.set_training_mode(False)
-    actor = describe(model)
-    assert [(e["key"], e["start"], e["size"]) for e in actor.layout] == [(None, 0, 37)]
+    assert [(e["key"], e["start"], e["size"]) for e in describe(model).layout] == [(None, 0, 37)]
+    env = gym.make(REACH, **REACH_KW)
+    space = env.observation_space
+    env.close()
+    actor = describe(model, observation_space=space)  # the env's Dict: its keys named, as every Reach agent's
+    assert [(e["key"], e["start"], e["size"]) for e in actor.layout] == [
+        ("achieved_goal", 0, 3), ("desired_goal", 3, 3), ("observation", 6, 31)]
     assert actor.goal_error == {"achieved": (0, 3), "desired": (3, 3), "scale": 0.02}
-    obs = ox.collect_observations(REACH, REACH_KW, N_OBS, seed=6, wrapper=wrappers.FLATTEN)
-    assert isinstance(obs[0], np.ndarray) and obs[0].shape == (37,)
-    want = ox.sb3_actions(model, None, obs)
+    obs = ox.collect_observations(REACH, REACH_KW, N_OBS, seed=6)
+    adapted = wrappers.observation_fn(wrappers.FLATTEN, space)
+    want = ox.sb3_actions(model, None, [adapted(o) for o in obs])  # the model on FlattenObservation's vector
     assert np.median(np.ptp(want, axis=0)) > 1e-3
     np.testing.assert_allclose(actor(ox.flatten(actor.layout, obs)), want, atol=1e-6, rtol=0)
     assert isinstance(model.observation_space, gym.spaces.Box)
+    with pytest.raises(Cobot7ValueError, match="^observation_space: expected the space whose flattening is the model's input"):
+        describe(model, observation_space=gym.spaces.Dict({"a": gym.spaces.Box(-1, 1, (36,))}))
 
 
 def test_unsupported_policies_are_one_line_errors_naming_what_is():

@@ -66,6 +66,8 @@ def test_the_flat_goal_error_extractor_gives_the_dict_extractors_features():
     np.testing.assert_array_equal(got.numpy(), want.numpy())
     with pytest.raises(Cobot7ValueError, match="FlatGoalErrorExtractor: expected a flat Box observation"):
         FlatGoalErrorExtractor(space)
+    with pytest.raises(Cobot7ValueError, match=r"GoalErrorExtractor: expected a goal-conditioned Dict .*FlatGoalErrorExtractor\)$"):
+        GoalErrorExtractor(flat_space)
     with pytest.raises(Cobot7ValueError, match=r"goal_size: expected an int in 1\.\.18 .* got 19"):
         FlatGoalErrorExtractor(flat_space, goal_size=19)
     with pytest.raises(Cobot7ValueError, match="goal_size: expected an int .* got True"):

@@ -90,6 +90,10 @@ def test_bc_bad_input_is_a_user_error(tmp_path):
         imitation.load_npz(bad)
     with pytest.raises(Cobot7ValueError, match="'epoch': not a bc config key"):
         imitation.train_bc(LINE, out=tmp_path / "bc", hyperparams={"epoch": 3})
+    with pytest.raises(Cobot7ValueError, match="^env_wrapper 'gymnasium.wrappers.FlattenObservation': cobot7 bc clones"):
+        imitation.train_bc(LINE, out=tmp_path / "bc", hyperparams={"env_wrapper": "gymnasium.wrappers.FlattenObservation"})
+    with pytest.raises(Cobot7ValueError, match="^policy MlpPolicy: cobot7/Reach-v0's observation is a Dict"):
+        imitation.train_bc("cobot7/Reach-v0", control="task", out=tmp_path / "bc", hyperparams={"policy": "MlpPolicy"})
     with pytest.raises(FileNotFoundError) as missing:
         imitation.train_bc(LINE, out=tmp_path / "bc", data=tmp_path / "none.npz")
     assert missing.value.filename == str(tmp_path / "none.npz")

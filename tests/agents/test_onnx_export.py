@@ -15,6 +15,8 @@ pytest.importorskip("stable_baselines3")
 pytest.importorskip("onnxruntime")
 
 
+from cobot7_agents import wrappers  # noqa: E402
+
 from .common import ACTOR_CASES, REACH, actor_case
 
 N_OBS = 400  # observations per untrained model (about 0.5 s of env steps)
@@ -42,6 +44,14 @@ def test_the_graph_in_onnxruntime_equals_predict(name):
     single = np.concatenate([sess.run(["action"], {"obs": flat[i : i + 1]})[0] for i in range(20)])
     np.testing.assert_allclose(single, np.concatenate([ox.sb3_actions(model, vecnorm, [o]) for o in obs[:20]]),
                                atol=1e-6, rtol=0)  # batch 1, as a controller calls it
+
+
+def _reach_space(kwargs):
+    import gymnasium as gym
+
+    env = gym.make(REACH, **kwargs)
+    env.close()
+    return env.observation_space
 
 
 def _boxes(space):
@@ -82,15 +92,17 @@ def test_export_of_a_trained_run_equals_predict_and_carries_its_metadata(trained
     assert scaling["tau_max"] == Model.default().tau_max.tolist()
     assert (json.loads(meta["cobot7.vecnormalize"]) is None) == (not (run / "vecnormalize.pkl").exists())
     layout = json.loads(meta["cobot7.obs_layout"])
-    keys = [(e["key"], e["size"]) for e in layout]
-    if algo == "crossq":  # trained on the goal Dict flattened (env_wrapper): one vector, the same order
-        assert keys == [(None, 37)] and cfg["env_wrapper"] == "gymnasium.wrappers.FlattenObservation"
-    elif algo != "ppo":  # Reach: the Dict's keys in gymnasium's flatten order
+    if algo != "ppo":  # Reach: the Dict's keys in gymnasium's flatten order (CrossQ's too: the same vector)
+        keys = [(e["key"], e["size"]) for e in layout]
         assert keys == [("achieved_goal", 3), ("desired_goal", 3), ("observation", 31)]
     # independently of --check: a fresh episode set (another seed), SB3 as cobot7 bench calls it
     _, model, vecnorm = ox.load_run(run)
-    obs = ox.collect_observations(cfg["env_id"], cfg["env_kwargs"], 500, seed=77, wrapper=cfg.get("env_wrapper"))
+    obs = ox.collect_observations(cfg["env_id"], cfg["env_kwargs"], 500, seed=77)
     got = ox.session(out).run(["action"], {"obs": ox.flatten(layout, obs)})[0]
+    if algo == "crossq":  # trained inside FlattenObservation: SB3 gets the flattened Dict, as cobot7 bench gives it
+        assert cfg["env_wrapper"] == "gymnasium.wrappers.FlattenObservation"
+        flat = wrappers.observation_fn(cfg["env_wrapper"], _reach_space(cfg["env_kwargs"]))
+        obs = [flat(o) for o in obs]
     np.testing.assert_allclose(got, ox.sb3_actions(model, vecnorm, obs), atol=1e-6, rtol=0)
 
 

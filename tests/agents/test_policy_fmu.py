@@ -16,13 +16,14 @@ from .common import ACTOR_CASES, actor_case
 N_OBS = 300
 
 
-def _compare(actor, model, vecnorm, obs):
+def _compare(actor, model, vecnorm, obs, flat_model=False):
+    """``flat_model``: the model takes the flattened Dict (a run's env_wrapper), the network's input."""
     from cobot7_agents import onnx_export as ox
     from cobot7_agents.policy_c import CPolicy
 
     flat = ox.flatten(actor.layout, obs)
     got = CPolicy(actor)(flat)
-    want = ox.sb3_actions(model, vecnorm, obs)
+    want = ox.sb3_actions(model, vecnorm, list(flat) if flat_model else obs)
     assert np.median(np.ptp(want, axis=0)) > 1e-3  # the actions vary: the comparison means something
     assert got.shape == want.shape and got.dtype == np.float64
     np.testing.assert_allclose(got, actor(flat, np.float64), atol=1e-12, rtol=0)
@@ -57,14 +58,15 @@ def test_the_float64_description_rounds_to_the_float32_one():
 
 
 @pytest.mark.slow  # the trained runs
-@pytest.mark.parametrize("algo", ["sac", "td3", "tqc", "ppo"])
+@pytest.mark.parametrize("algo", ["sac", "td3", "tqc", "ppo", "crossq"])
 def test_the_generated_network_of_a_trained_run_equals_predict(trained, algo):
     from cobot7_agents import onnx_export as ox
-    from cobot7_agents.actor import describe
 
     cfg, model, vecnorm = ox.load_run(trained[1][algo])
     obs = ox.collect_observations(cfg["env_id"], cfg["env_kwargs"], 1000, seed=21)
-    _compare(describe(model, vecnorm), model, vecnorm, obs)
+    actor = ox.run_actor(cfg, model, vecnorm)  # CrossQ's Reach layout: the Dict's keys, as the others'
+    assert [e["key"] for e in actor.layout] == ([None] if algo == "ppo" else ["achieved_goal", "desired_goal", "observation"])
+    _compare(actor, model, vecnorm, obs, flat_model=algo == "crossq")
 
 
 def test_a_network_with_a_non_finite_weight_is_refused():

@@ -52,7 +52,7 @@ def _params(run_dir, algo):
     return load_model(run_dir / "model.zip", algo, inference=True).policy.state_dict()
 
 
-@pytest.mark.parametrize("algo, stop", [("sac", "ctrl-c"), ("td3", "crash"), ("td3", "stop")])
+@pytest.mark.parametrize("algo, stop", [("sac", "ctrl-c"), ("td3", "crash"), ("td3", "stop"), ("crossq", "crash")])
 def test_resumed_run_equals_the_uninterrupted_one(trained, tmp_path, algo, stop):
     """The fixture's run is the uninterrupted one; this one stops at step 700 (SAC: a Ctrl-C, which
     finishes the episode and saves there; TD3 + HER: an error, so the resume starts from the

@@ -27,22 +27,37 @@ def test_any_other_wrapper_is_refused_naming_the_one_there_is(value):
         config.algo_kwargs(cfg, None)  # before anything is built
 
 
-@pytest.mark.parametrize("algo, hyperparams, match", [
-    ("crossq", {"env_wrapper": None}, r"^policy MlpPolicy: cobot7/Reach-v0's observation is a Dict \(achieved_goal, "
+FLAT = {"env_wrapper": wrappers.FLATTEN, "policy_kwargs": {"features_extractor_class": "FlatGoalErrorExtractor"}}
+
+
+@pytest.mark.parametrize("algo, env_id, hyperparams, match", [
+    ("crossq", REACH, {"env_wrapper": None}, r"^policy MlpPolicy: cobot7/Reach-v0's observation is a Dict \(achieved_goal, "
      r"desired_goal, observation\), which MlpPolicy cannot take; CrossQ takes no Dict observation: expected env_wrapper "
      r"gymnasium\.wrappers\.FlattenObservation"),
-    ("sac", {"policy": "MlpPolicy"}, r"which MlpPolicy cannot take; expected policy MultiInputPolicy$"),
-    ("sac", {"env_wrapper": wrappers.FLATTEN}, r"HER \(replay_buffer_class HerReplayBuffer\) relabels the goal Dict"),
-    ("sac", {"env_wrapper": wrappers.FLATTEN, "replay_buffer_class": None},
+    ("sac", REACH, {"policy": "MlpPolicy"}, r"which MlpPolicy cannot take; expected policy MultiInputPolicy$"),
+    ("sac", REACH, {"env_wrapper": wrappers.FLATTEN},
+     r"HER \(replay_buffer_class HerReplayBuffer\) relabels the goal Dict, which the wrapper flattens$"),
+    ("sac", REACH, {"env_wrapper": wrappers.FLATTEN, "replay_buffer_class": None},
      r"the observation is one vector; expected policy MlpPolicy, got MultiInputPolicy$"),
+    ("crossq", REACH, {"policy_kwargs": {"features_extractor_class": "GoalErrorExtractor"}},
+     r"^env_wrapper gymnasium\.wrappers\.FlattenObservation: features_extractor_class GoalErrorExtractor takes the goal Dict"),
+    ("crossq", REACH, {"policy_kwargs": {"features_extractor_kwargs": {"goal_size": 2}}},
+     r"^features_extractor_kwargs\.goal_size: expected 3 \(the size of cobot7/Reach-v0's achieved_goal and "
+     r"desired_goal: \[3, 3\]\), got 2$"),
+    ("sac", REACH, {"replay_buffer_class": None, "policy_kwargs": {"features_extractor_class": "FlatGoalErrorExtractor"}},
+     r"^features_extractor_class FlatGoalErrorExtractor: it reads the goal Dict flattened; expected env_wrapper "
+     r"gymnasium\.wrappers\.FlattenObservation, got none$"),
+    # a flat vector that is no goal Dict: the extractor alone could not tell
+    ("crossq", "cobot7/TrackLine-v0", FLAT, r"^features_extractor_class FlatGoalErrorExtractor: expected a goal Dict "
+     r"whose flat vector starts with achieved_goal, desired_goal; cobot7/TrackLine-v0's observation is Box"),
 ])
-def test_a_policy_that_cannot_take_the_observation_is_refused_before_anything_is_built(algo, hyperparams, match):
+def test_a_policy_that_cannot_take_the_observation_is_refused_before_anything_is_built(algo, env_id, hyperparams, match):
     from cobot7_agents import config
 
-    cfg = config.resolve(algo, REACH, hyperparams=hyperparams)
+    cfg = config.resolve(algo, env_id, hyperparams=hyperparams)
     with pytest.raises(Cobot7ValueError, match=match):
         config.algo_kwargs(cfg, None)
-    assert config.algo_kwargs(config.resolve(algo, REACH), None)  # the shipped recipe is fine
+    assert config.algo_kwargs(config.resolve(algo, env_id), None)  # the shipped recipe is fine
 
 
 def test_the_flat_observation_is_the_sorted_goal_dict_and_adapt_flattens_for_the_model():
