@@ -36,7 +36,7 @@ class TrainOptions:
     """One training request (the options of ``cobot7 train``).
 
     Attributes:
-        algo: "sac", "td3" or "ppo".  env_id: a cobot7 ID.  control: overrides the config's mode.
+        algo: one of cobot7_agents.ALGOS.  env_id: a cobot7 ID.  control: overrides the config's mode.
         steps: total env steps (default: the config's ``n_timesteps``); on resume, the new total.
         seed: the run's seed.  out: run directory (default :func:`cobot7_agents.runs.default_run_dir`).
         resume: continue from the newest checkpoint in ``out`` (its config.yaml wins).
