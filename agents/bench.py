@@ -183,7 +183,7 @@ def load_agent(run: dict, env=None):
         return action
 
     predict.model = model  # type: ignore[attr-defined]  # what scan_runs checks against the env
-    return predict if not wrapper else wrappers.adapt(predict, wrapper, space)
+    return wrappers.adapt(predict, wrapper, space)
 
 
 def evaluate(

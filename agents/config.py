@@ -83,6 +83,8 @@ NON_ALGO_KEYS = (
 )  # fmt: skip
 #: Every algorithm name a config or a run directory may carry (a ``bc`` run saves a SAC model).
 CONFIG_ALGOS = ALGOS + ("bc",)
+#: The algorithms of sb3-contrib, by their class names there.
+CONTRIB_CLASSES = {"tqc": "TQC", "crossq": "CrossQ"}
 #: The action noises of ``noise_type``.
 NOISE_TYPES = ("normal", "ornstein-uhlenbeck")
 
@@ -96,8 +98,8 @@ def algo_class(algo: str):
     import stable_baselines3 as sb3
 
     check_algo(algo)
-    if algo in ("tqc", "crossq"):
-        return getattr(require_module("sb3_contrib", "rl"), {"tqc": "TQC", "crossq": "CrossQ"}[algo])
+    if algo in CONTRIB_CLASSES:
+        return getattr(require_module("sb3_contrib", "rl"), CONTRIB_CLASSES[algo])
     return {"sac": sb3.SAC, "td3": sb3.TD3, "ppo": sb3.PPO, "bc": sb3.SAC}[algo]
 
 

@@ -28,6 +28,13 @@ from cobot7_env.errors import Cobot7ValueError
 __all__ = ["GoalErrorExtractor", "FlatGoalErrorExtractor", "PixelGoalExtractor"]
 
 
+def _check_error_scale(error_scale) -> None:
+    if not error_scale > 0:
+        raise Cobot7ValueError(
+            f"features_extractor_kwargs.error_scale: expected a goal error > 0 (m), got {error_scale!r}"
+        )
+
+
 class GoalErrorExtractor(BaseFeaturesExtractor):
     """Flatten ``observation``, ``achieved_goal``, ``desired_goal`` and append
     ``(desired_goal - achieved_goal) / error_scale``.
@@ -51,10 +58,7 @@ class GoalErrorExtractor(BaseFeaturesExtractor):
                 f"features_extractor_class GoalErrorExtractor: expected a goal-conditioned "
                 f"Dict observation with {self.KEYS}; missing {missing}"
             )
-        if not error_scale > 0:
-            raise Cobot7ValueError(
-                f"features_extractor_kwargs.error_scale: expected a goal error > 0 (m), got {error_scale!r}"
-            )
+        _check_error_scale(error_scale)
         sizes = {k: int(observation_space.spaces[k].shape[0]) for k in self.KEYS}  # type: ignore[index]  # Boxes: shapes set
         if sizes["achieved_goal"] != sizes["desired_goal"]:
             raise Cobot7ValueError(
@@ -92,10 +96,7 @@ class FlatGoalErrorExtractor(BaseFeaturesExtractor):
                 f"features_extractor_kwargs.goal_size: expected an int in 1..{shape[0] // 2} (the entries "
                 f"of achieved_goal, the first of the flat observation of size {shape[0]}), got {goal_size!r}"
             )
-        if not error_scale > 0:
-            raise Cobot7ValueError(
-                f"features_extractor_kwargs.error_scale: expected a goal error > 0 (m), got {error_scale!r}"
-            )
+        _check_error_scale(error_scale)
         super().__init__(observation_space, shape[0] + goal_size)
         self.goal_size, self.error_scale = goal_size, float(error_scale)
 
@@ -133,10 +134,7 @@ class PixelGoalExtractor(BaseFeaturesExtractor):
                 f"features_extractor_class PixelGoalExtractor: expected a goal-conditioned Dict observation "
                 f"with {self.GOALS} and an image key (obs_mode 'rgb', 'rgbd' or 'state+rgb'); got keys {sorted(spaces)}"
             )
-        if not error_scale > 0:
-            raise Cobot7ValueError(
-                f"features_extractor_kwargs.error_scale: expected a goal error > 0 (m), got {error_scale!r}"
-            )
+        _check_error_scale(error_scale)
         if isinstance(cnn_output_dim, bool) or not isinstance(cnn_output_dim, int) or cnn_output_dim < 1:
             raise Cobot7ValueError(
                 f"features_extractor_kwargs.cnn_output_dim: expected an int >= 1, got {cnn_output_dim!r}"

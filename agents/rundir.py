@@ -27,7 +27,7 @@ from .envids import check_env, env_traits
 from .loading import check_model_zip
 from .vecenv import apply_vec, check_vec, check_vec_threads
 
-#: The off-policy algorithms: a replay buffer checkpointed and resumed, an actor --init-actor can start.
+#: The off-policy algorithms: those whose actor --init-actor can start.
 OFF_POLICY = ("sac", "td3", "tqc", "crossq")
 
 

@@ -37,7 +37,7 @@ from cobot7_env.errors import ENVIRONMENT_ERRNOS, Cobot7ValueError, unwritable_p
 from . import config as cfgmod
 from . import curves, integrity, locking, runs
 from .loading import legacy_module_names, load_model, load_vecnormalize
-from .rundir import OFF_POLICY, PreparedRun, TrainOptions, discard_unstarted, prepare_run_dir, resume_command
+from .rundir import PreparedRun, TrainOptions, discard_unstarted, prepare_run_dir, resume_command
 from .vecenv import build_vec_env, normalize_kwargs
 
 
@@ -296,7 +296,7 @@ def _resume_model(cfg: dict, run_dir: Path, ck: dict, opts: TrainOptions):
         if normalize_kwargs(cfg) is not None:
             env = load_vecnormalize(ck["vecnormalize"], env, training=True)
         model = load_model(ck["model"], cfg["algo"], env=env, tensorboard_log=_tensorboard_dir(run_dir, opts))
-        if cfg["algo"] in OFF_POLICY and "replay_buffer" in ck:
+        if "replay_buffer" in ck:  # saved where the model has one (RunCheckpointCallback): off-policy
             with legacy_module_names():
                 model.load_replay_buffer(str(ck["replay_buffer"]))
     except BaseException:
